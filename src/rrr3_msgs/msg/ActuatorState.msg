@@ -3,6 +3,10 @@
 # step is the simulator's step index k (t_k = k * dt); a TorqueCommand answers it by echoing it.
 std_msgs/Header header
 uint64 step
+# Run token: a random non-zero number the simulator draws at start-up and announces with every
+# sample; a TorqueCommand must echo it, so a command from another cell's controller or a stray
+# publisher (which never saw this run's samples) is refused.
+uint64 session
 float64[3] position      # theta_1..3 [rad]
 float64[3] velocity      # [rad/s]
 float64[3] acceleration  # [rad/s^2], measured over the step that ended at header.stamp
