@@ -28,6 +28,7 @@ from rrr3_control.fuzzy import derive_error_ranges
 from rrr3_sim.disturbance import named_disturbance
 
 from .metrics import format_metrics_table, tracking_metrics
+from .stray_burst import StrayBurst
 # Scenario and load_scenario are imported here for existing callers; the concept is scenario.py's.
 from .scenario import Scenario, load_scenario, make_scenario, resolve_scenario, start_state  # noqa: F401
 
@@ -89,8 +90,13 @@ def _make_plant(scenario: Scenario, dt: float, robot):
     return Plant(cfg, robot)
 
 
-def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerConfig] = None) -> Tuple[Trace, Dict[str, Any]]:
-    """Run one scenario; returns (Trace, metrics). See the module docstring for the semantics."""
+def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerConfig] = None,
+                    stray: Optional[StrayBurst] = None) -> Tuple[Trace, Dict[str, Any]]:
+    """Run one scenario; returns (Trace, metrics). See the module docstring for the semantics.
+
+    stray: a StrayBurst whose torques the actuators apply instead of the controller's command
+    during its steps (a second publisher on the command topic; issue 8 item 6).
+    """
     from rrr3_model.model import Rrr3Model
     from rrr3_model.params import load_robot_params
 
@@ -118,7 +124,8 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
         sample = ActuatorSample(s.joint_position, s.joint_velocity, s.joint_acceleration, s.joint_effort)
         ref = traj.setpoint(t)
         out = ctl.update(t, sample, ref)
-        res = plant.step(out.torque)  # torque held over [t_k, t_k+1]
+        stray_tau = None if stray is None else stray.torque_at(k)
+        res = plant.step(out.torque if stray_tau is None else stray_tau)  # held over [t_k, t_k+1]
         rec["desired_pose"][k], rec["desired_velocity"][k] = ref.pose, ref.velocity
         rec["actual_pose"][k], rec["actual_velocity"][k] = s.pose, s.pose_dot
         rec["estimated_pose"][k] = out.pose_estimate

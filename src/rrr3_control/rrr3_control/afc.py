@@ -17,6 +17,23 @@ IN theta'' (the rest of the inertia, the velocity terms and the external disturb
 time-delay estimation. Adding the classic tau_d* on top of a full computed torque would apply the
 modelled dynamics once through the model and once more through the estimate.
 
+Bounds and anti-windup (issue 8 item 6; docs/robustness.md). Written as a time-delay estimate,
+the classic loop is an integrator, tau_k = Q_(k-1) + IN (theta_ref''_k - theta''_(k-1)): its state is
+the measured torque. A torque the controller did not command (a stray publisher's burst, clipped by
+the actuators to their limit) would enter that state and be applied again by the controller itself,
+decaying only by (1 - IN/M) = 0.89 per step; a 10 ms burst that the plain computed torque rides out
+then drives the platform into a singularity. So:
+
+    Q used          = clip(Q, last own command - torque_band, last own command + torque_band),
+                      and within +-torque_limit (the actuators cannot apply more)
+    tau_d*          = clip(Q used - nominal torque, -torque_limit, +torque_limit)
+    command         = clip(IN theta_ref'' + tau_d*, -torque_limit, +torque_limit); when it clips,
+                      tau_d* is set back to (command - IN theta_ref'') (back-calculation), so the
+                      estimate never holds torque the actuators cannot deliver.
+
+In a run where the actuators obey (Q equals the last command, the command stays inside the limit)
+none of the bounds acts, and the results are bit-identical to the unbounded estimator.
+
 Sign: the plant obeys M theta'' + C theta' + G = tau + tau_dist. Eq. 32's tau_d* is the torque the
 actuators must add, i.e. minus the disturbance. ``disturbance_estimate`` reports -tau_d*, the
 estimate of tau_dist in the plant's convention, so that it compares directly with the applied
@@ -46,11 +63,17 @@ class AfcParams:
     inertia: diagonal of IN, shape (3,) [kg m^2] (paper: 0.1 each).
     combination: 'classic' (tau = IN theta_ref'' + tau_d*) or 'model_based' (disturbance observer).
     cutoff_hz: first-order low-pass on tau_d* [Hz]; 0 switches the filter off.
+    torque_limit: the actuators' limit per joint, shape (3,) [N m] (controller.yaml torque_limit):
+    bound of the measured torque used, of tau_d* and of the AFC torque.
+    torque_band: how far the measured torque may depart from the controller's own last command
+    before it is bounded (anti-windup against torques the controller did not command) [N m], >= 0.
     """
 
     inertia: Tuple[float, float, float]
     combination: str
     cutoff_hz: float
+    torque_limit: Tuple[float, float, float]
+    torque_band: float
 
     def __post_init__(self) -> None:
         v = np.asarray(self.inertia, dtype=float)
@@ -63,6 +86,17 @@ class AfcParams:
         if not np.isfinite(c) or c < 0:
             raise ControlConfigError(f"AFC: cutoff_hz must be >= 0 (0 = off), got {self.cutoff_hz!r}")
         object.__setattr__(self, "cutoff_hz", c)
+        lim = np.asarray(self.torque_limit, dtype=float)
+        if lim.shape != (3,) or not np.all(np.isfinite(lim)) or np.any(lim <= 0):
+            raise ControlConfigError(f"AFC: torque_limit must be three positive numbers [N m], got {self.torque_limit!r}")
+        object.__setattr__(self, "torque_limit", tuple(float(a) for a in lim))
+        try:
+            band = float(self.torque_band)
+        except (TypeError, ValueError):
+            band = float("nan")
+        if not (math.isfinite(band) and band >= 0):
+            raise ControlConfigError(f"AFC: torque_band must be a number >= 0 [N m], got {self.torque_band!r}")
+        object.__setattr__(self, "torque_band", band)
 
 
 class FirstOrderLowPass:
@@ -109,12 +143,16 @@ class ActiveForceControl:
         self.params = params
         self.inertia = np.asarray(params.inertia, dtype=float)
         self._filter = FirstOrderLowPass(params.cutoff_hz, dt)
+        self._limit = np.asarray(params.torque_limit, dtype=float)
+        self._band = params.torque_band
         self._estimate = np.zeros(3)
+        self.bounded_updates = 0
 
     def reset(self) -> None:
         """Zero estimate, empty filter."""
         self._filter.reset()
         self._estimate = np.zeros(3)
+        self.bounded_updates = 0
 
     @property
     def tau_d_star(self) -> np.ndarray:
@@ -144,11 +182,29 @@ class ActiveForceControl:
             raise ControlConfigError("AFC model_based: the model's M and C theta' + G are required")
         return np.asarray(mass) @ theta_dd + np.asarray(bias)
 
-    def update(self, q_measured: np.ndarray, nominal_torque: np.ndarray) -> np.ndarray:
-        """Eq. 32: tau_d* = Q - (nominal torque), low-pass filtered; returns shape (3,) [N m]."""
-        raw = np.asarray(q_measured, dtype=float) - np.asarray(nominal_torque, dtype=float)
+    def update(self, q_measured: np.ndarray, nominal_torque: np.ndarray,
+               commanded: Optional[np.ndarray] = None) -> np.ndarray:
+        """Eq. 32: tau_d* = Q - (nominal torque), low-pass filtered, bounded (module docstring);
+        returns shape (3,) [N m].
+
+        commanded: the controller's own last command (3,) [N m], the centre of the band the
+        measured torque Q is held to (None: no band, only the actuators' limit).
+        """
+        q = np.asarray(q_measured, dtype=float)
+        lim = self._limit
+        if commanded is not None:
+            c = np.asarray(commanded, dtype=float)
+            lo, hi = np.maximum(c - self._band, -lim), np.minimum(c + self._band, lim)
+        else:
+            lo, hi = -lim, lim
+        q_used = np.minimum(np.maximum(q, lo), hi)  # = np.clip, cheaper on (3,)
+        raw = q_used - np.asarray(nominal_torque, dtype=float)
         if all(map(math.isfinite, raw.ravel().tolist())):  # cheaper than np.isfinite on (3,)
-            self._estimate = self._filter(raw)
+            est = self._filter(raw)
+            bounded = np.minimum(np.maximum(est, -lim), lim)
+            if (bounded != est).any() or (q_used != q).any():
+                self.bounded_updates += 1
+            self._estimate = bounded
         return self._estimate.copy()
 
     def command(
@@ -156,12 +212,24 @@ class ActiveForceControl:
         theta_ref_dd: np.ndarray,
         computed_torque: Optional[np.ndarray] = None,
     ) -> np.ndarray:
-        """The AFC torque: classic IN theta_ref'' + tau_d*; model_based computed_torque + tau_d*.
+        """The AFC torque: classic IN theta_ref'' + tau_d*; model_based computed_torque + tau_d*;
+        within +-torque_limit, with back-calculation of tau_d* when it clips (module docstring).
 
         theta_ref_dd: shape (3,) [rad/s^2]; computed_torque: M theta_ref'' + C theta' + G, shape (3,).
+        A non-finite base torque is returned unbounded (the controller's fault path handles it).
         """
         if self.params.combination == "classic":
-            return self.inertia * np.asarray(theta_ref_dd, dtype=float) + self._estimate
-        if computed_torque is None:
+            base = self.inertia * np.asarray(theta_ref_dd, dtype=float)
+        elif computed_torque is None:
             raise ControlConfigError("AFC model_based: the computed torque is required")
-        return np.asarray(computed_torque, dtype=float) + self._estimate
+        else:
+            base = np.asarray(computed_torque, dtype=float)
+        tau = base + self._estimate
+        lim = self._limit
+        tau_b = np.minimum(np.maximum(tau, -lim), lim)
+        if (tau_b != tau).any() and all(map(math.isfinite, tau.tolist())):
+            # back-calculation: keep only what the actuators deliver
+            self._estimate = np.minimum(np.maximum(tau_b - base, -lim), lim)
+            self.bounded_updates += 1
+            return tau_b
+        return tau

@@ -69,6 +69,8 @@ CONTROLLER_SPECS: Dict[str, ParamSpec] = {
     "afc_combination": ParamSpec("how AFC combines with RAC [-] (classic: tau = IN theta_ref'' + "
                                  "tau_d*)", choices=("classic", "model_based")),
     "afc_cutoff_hz": ParamSpec("first-order low-pass on tau_d* [Hz]; 0 = off", 0.0, 1e6),
+    "afc_torque_band": ParamSpec("AFC anti-windup: band around the own last command that the "
+                                 "measured torque is held to [N m]", 0.0, 1e6),
     "torque_limit": ParamSpec("controller torque limit per joint [N m]", 1e-6, 1e6),
     "singularity_threshold": ParamSpec("normalised singularity margin below which the command is "
                                        "flagged near_singularity [-]", 0.0, 1.0),

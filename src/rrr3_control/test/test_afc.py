@@ -108,6 +108,53 @@ def test_invalid_params(kw):
     with pytest.raises(ControlConfigError):
         afc_params(**kw)
     good = afc_params()
-    assert good == AfcParams(inertia=(0.1, 0.1, 0.1), combination="classic", cutoff_hz=0.0)  # controller.yaml
+    assert good == AfcParams(inertia=(0.1, 0.1, 0.1), combination="classic", cutoff_hz=0.0,
+                             torque_limit=(200.0, 200.0, 200.0), torque_band=10.0)  # controller.yaml
     with pytest.raises(ControlConfigError):
         AfcParams(**{**good.__dict__, **kw})
+
+
+@pytest.mark.parametrize("kw", [dict(torque_band=-1.0), dict(torque_band=float("nan")),
+                                dict(torque_limit=(200.0, 0.0, 200.0))])
+def test_invalid_bounds(kw):
+    good = afc_params()
+    with pytest.raises(ControlConfigError):
+        AfcParams(**{**good.__dict__, **kw})
+
+
+def test_bounds_do_not_act_when_the_actuators_obey():
+    """Q = the own last command, command inside the limit: the same numbers as Eq. 32 unbounded."""
+    afc = ActiveForceControl(afc_params(), DT)
+    free = ActiveForceControl(AfcParams(**{**afc_params().__dict__, "torque_limit": (1e300,) * 3}), DT)
+    rng = np.random.default_rng(3)
+    cmd = np.zeros(3)
+    for _ in range(200):
+        a_meas = rng.normal(0.0, 50.0, 3)
+        est = afc.update(cmd, afc.nominal_torque(a_meas), cmd)
+        np.testing.assert_array_equal(est, free.update(cmd, free.nominal_torque(a_meas)))
+        a_ref = rng.normal(0.0, 50.0, 3)
+        tau = afc.command(a_ref)
+        np.testing.assert_array_equal(tau, 0.1 * a_ref + est)
+        assert np.all(np.abs(tau) < 200.0)
+        cmd = tau
+    assert afc.bounded_updates == 0
+
+
+def test_measured_torque_held_to_the_band_around_the_own_command():
+    afc = ActiveForceControl(afc_params(), DT)  # band 10 N m, limit 200 N m (controller.yaml)
+    own = np.array([1.0, -2.0, 195.0])
+    est = afc.update(np.array([200.0, -200.0, 200.0]), np.zeros(3), own)
+    np.testing.assert_array_equal(est, [11.0, -12.0, 200.0])  # own +- band, within the limit
+    assert afc.bounded_updates == 1
+    # without an own command only the actuators' limit bounds Q; the estimate is bounded too
+    est = afc.update(np.array([1e6, 0.0, 0.0]), np.array([-1e6, 0.0, 0.0]))
+    np.testing.assert_array_equal(est, [200.0, 0.0, 0.0])
+
+
+def test_command_clips_with_back_calculation():
+    afc = ActiveForceControl(afc_params(), DT)
+    afc.update(np.array([150.0, 0.0, 0.0]), np.zeros(3))
+    tau = afc.command(np.array([1000.0, 0.0, -3000.0]))  # IN theta_ref'' = 100, -300
+    np.testing.assert_array_equal(tau, [200.0, 0.0, -200.0])
+    # the estimate keeps only what the actuators deliver: 200 - 100 and -200 + 300
+    np.testing.assert_array_equal(afc.tau_d_star, [100.0, 0.0, 100.0])

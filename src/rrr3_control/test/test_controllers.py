@@ -161,8 +161,10 @@ def test_near_singularity_is_flagged_and_torque_finite(model, traj, mode):
 
 def test_mode_switch_torque_equals_new_law_with_warm_states(model, traj):
     """Switching rac -> flrac_afc at step N gives exactly the torque a controller that ran
-    flrac_afc on the same inputs gives: no extra jump from cold estimates or filters."""
-    cfg = load_controller_config(overrides={"afc_cutoff_hz": 20.0})
+    flrac_afc on the same inputs gives: no extra jump from cold estimates or filters.
+    (The efforts here are random, not the commands: the AFC's anti-windup band, centred on each
+    controller's own last command, is opened so that it does not act; docs/robustness.md.)"""
+    cfg = load_controller_config(overrides={"afc_cutoff_hz": 20.0, "afc_torque_band": 1e6})
     a2, b = make_controller("rac", model, cfg), make_controller("flrac_afc", model, cfg)
     rng = np.random.default_rng(11)
     sp0 = traj.setpoint(0.0)

@@ -32,6 +32,11 @@ fuzzy_inference: product_sum    # product_sum (centre average) | min_max (centro
 afc_inertia: [0.1, 0.1, 0.1]    # [kg m^2]
 afc_combination: classic        # classic: tau = IN theta_ref'' + tau_d* | model_based: CT + tau_d*
 afc_cutoff_hz: 0.0              # first-order low-pass on tau_d* [Hz]; 0 = off (noiseless sensors)
+# Anti-windup band [N m]: the measured torque Q enters Eq. 32 only within +-afc_torque_band of the
+# controller's own last command (and within torque_limit), so a torque it did not command (a stray
+# publisher's burst) is not applied again by the AFC. 10 N m = 5 % of the limit: far above a torque
+# sensor's noise, far below a stray burst; when the actuators obey it never acts (docs/robustness.md).
+afc_torque_band: 10.0
 
 # Safety: the controller's own torque limit [N m] and the normalised singularity margin below which
 # the command is flagged near_singularity [-].
