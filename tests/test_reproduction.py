@@ -11,7 +11,7 @@ import pytest
 
 from rrr3_bringup.bag_io import read_messages
 from rrr3_common.stamps import msg_stamp_ns
-from rrr3_bringup.metrics import METRIC_KEYS
+from rrr3_bringup.metrics import METRIC_KEYS, REASON_KEY
 from rrr3_bringup.reproduce import DISTURBANCES, MODES, _agree, _missing_steps, main, reproduce
 
 DURATION = 0.56   # s per run: past the 0.5 s settling time of the AFC estimate metric
@@ -36,7 +36,8 @@ def test_metrics_file_has_the_six_runs_and_every_metric(reproduction):
     assert data == table
     assert sorted(data) == sorted(f"{m}/{d}" for m in MODES for d in DISTURBANCES)
     for key, m in data.items():
-        assert set(m) == set(METRIC_KEYS), key
+        assert set(m) == set(METRIC_KEYS) | {REASON_KEY}, key
+        assert m["diverged"] is False and m[REASON_KEY] == "", key
         assert len(m["peak_torque_nm"]) == 3 and len(m["rms_torque_nm"]) == 3
         assert all(np.isfinite(m[k]) for k in ("rms_pos_err_m", "max_pos_err_m", "rms_phi_err_rad"))
         assert 0 < m["rms_pos_err_m"] <= m["max_pos_err_m"] < 0.05, key     # tracks the butterfly

@@ -27,7 +27,8 @@ from rrr3_control.controllers import ActuatorSample, ControllerConfig, load_cont
 from rrr3_control.fuzzy import derive_error_ranges
 from rrr3_sim.disturbance import named_disturbance
 
-from .metrics import format_metrics_table, tracking_metrics
+from .divergence import DivergenceCriterion, DivergenceMonitor, load_divergence_criterion
+from .metrics import format_metrics_table, position_error_norm, tracking_metrics, wrap_angle
 from .stray_burst import StrayBurst
 # Scenario and load_scenario are imported here for existing callers; the concept is scenario.py's.
 from .scenario import Scenario, load_scenario, make_scenario, resolve_scenario, start_state  # noqa: F401
@@ -91,11 +92,15 @@ def _make_plant(scenario: Scenario, dt: float, robot):
 
 
 def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerConfig] = None,
-                    stray: Optional[StrayBurst] = None) -> Tuple[Trace, Dict[str, Any]]:
+                    stray: Optional[StrayBurst] = None,
+                    stop_on_divergence: bool = True) -> Tuple[Trace, Dict[str, Any]]:
     """Run one scenario; returns (Trace, metrics). See the module docstring for the semantics.
 
     stray: a StrayBurst whose torques the actuators apply instead of the controller's command
     during its steps (a second publisher on the command topic; issue 8 item 6).
+    stop_on_divergence: stop at the first step the divergence monitor (rrr3_bringup.divergence,
+    the scenario's divergence_overrides) flags; the trace then ends with that step and the
+    metrics carry diverged = True and the reason.
     """
     from rrr3_model.model import Rrr3Model
     from rrr3_model.params import load_robot_params
@@ -111,6 +116,8 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
     ctl = make_controller(scenario.mode, ctl_model, cfg)
     ctl.reset()
 
+    criterion = load_divergence_criterion(scenario.divergence_overrides)
+    monitor = DivergenceMonitor(criterion)
     n = int(round(scenario.duration / dt))
     rec = {k: np.zeros((n, 3)) for k in ("desired_pose", "actual_pose", "estimated_pose", "desired_velocity",
                                           "actual_velocity", "pose_error", "velocity_error", "torque",
@@ -135,12 +142,20 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
         rec["disturbance_estimate"][k] = out.disturbance_estimate
         saturated[k] = out.saturated or bool(res.saturated)
         near[k], margin[k] = out.near_singularity, out.singularity_margin
+        des, act = rec["desired_pose"][k:k + 1], rec["actual_pose"][k:k + 1]
+        if monitor.update(float(position_error_norm(des, act)[0]), float(wrap_angle(des[0, 2] - act[0, 2])),
+                          bool(saturated[k])) and stop_on_divergence:
+            n = k + 1
+            rec = {key: v[:n] for key, v in rec.items()}
+            saturated, near, margin = saturated[:n], near[:n], margin[:n]
+            break
     trace = Trace(t=np.arange(n) * dt, saturated=saturated, near_singularity=near, singularity_margin=margin,
                   mode=scenario.mode, **rec)
-    return trace, compute_metrics(trace, afc=scenario.mode.endswith("_afc"))
+    return trace, compute_metrics(trace, afc=scenario.mode.endswith("_afc"), criterion=criterion)
 
 
-def compute_metrics(trace: Trace, afc: bool, settle: float = 0.5) -> Dict[str, Any]:
+def compute_metrics(trace: Trace, afc: bool, settle: float = 0.5,
+                    criterion: Optional[DivergenceCriterion] = None) -> Dict[str, Any]:
     """Metrics of issue 5 from a trace (errors: desired minus ground truth at t_k).
 
     rms_pos_err_m, max_pos_err_m: Cartesian position-error norm [m]; rms_phi_err_rad;
@@ -148,11 +163,12 @@ def compute_metrics(trace: Trace, afc: bool, settle: float = 0.5) -> Dict[str, A
     dist_rms_nm: RMS of the applied disturbance's norm [N m]; dist_est_rms_err_nm: RMS of the norm
     of (estimate - applied) at the same t_k after ``settle`` s (AFC modes only, else None). The
     estimate at t_k comes from the torque held up to t_k and the acceleration measured at t_k, so
-    it refers to the disturbance at t_k.
+    it refers to the disturbance at t_k. diverged, diverged_reason: the divergence verdict
+    (criterion None: config/divergence.yaml).
     """
     return tracking_metrics(trace.t, trace.desired_pose, trace.actual_pose, trace.torque, trace.saturated,
                             disturbance=trace.disturbance, disturbance_estimate=trace.disturbance_estimate,
-                            afc=afc, settle=settle)
+                            afc=afc, settle=settle, criterion=criterion)
 
 
 def paper_table(duration: Optional[float] = None, modes: Sequence[str] = ("rac", "flrac", "flrac_afc", "rac_afc"),

@@ -10,6 +10,10 @@ Inputs are arrays over the control steps k = 0..N-1 at t_k:
     dist_rms_nm                    RMS of the applied disturbance's norm [N m] (None if not given)
     dist_est_rms_err_nm            RMS of |tau_d* - tau_dist| at the same t_k for t_k >= settle
                                    (AFC runs only, else None) [N m]
+    diverged, diverged_reason      the divergence verdict (rrr3_bringup.divergence, interface I6):
+                                   bool and its reason ('' if not diverged)
+
+Tables (``format_metrics_table``) print ``diverged`` instead of the numbers of a diverged run.
 """
 
 from __future__ import annotations
@@ -18,14 +22,17 @@ from typing import Any, Dict, Mapping, Optional
 
 import numpy as np
 
+from .divergence import DivergenceCriterion, divergence_verdict
 from .errors import MetricsError
 
-__all__ = ["METRIC_KEYS", "SETTLE_S", "wrap_angle", "position_error_norm", "tracking_metrics",
+__all__ = ["METRIC_KEYS", "REASON_KEY", "SETTLE_S", "wrap_angle", "position_error_norm", "tracking_metrics",
            "format_metrics_table"]
 
 #: Keys of the metrics dictionary, in table order.
 METRIC_KEYS = ("rms_pos_err_m", "max_pos_err_m", "rms_phi_err_rad", "peak_torque_nm", "rms_torque_nm",
-               "saturated_steps", "dist_rms_nm", "dist_est_rms_err_nm")
+               "saturated_steps", "dist_rms_nm", "dist_est_rms_err_nm", "diverged")
+#: The key of the divergence verdict's reason (a string: not compared as a number).
+REASON_KEY = "diverged_reason"
 #: Time after which the disturbance estimate is judged [s] (the estimator's start-up is excluded).
 SETTLE_S = 0.5
 
@@ -48,13 +55,13 @@ def _rms(x: np.ndarray, axis=None) -> np.ndarray:
 def tracking_metrics(t: np.ndarray, desired_pose: np.ndarray, actual_pose: np.ndarray, torque: np.ndarray,
                      saturated: np.ndarray, disturbance: Optional[np.ndarray] = None,
                      disturbance_estimate: Optional[np.ndarray] = None, afc: bool = False,
-                     settle: float = SETTLE_S) -> Dict[str, Any]:
+                     settle: float = SETTLE_S, criterion: Optional[DivergenceCriterion] = None) -> Dict[str, Any]:
     """The metrics of the module docstring.
 
     t (N,) [s]; desired_pose, actual_pose (N, 3) [m, m, rad]; torque (N, 3) [N m] commanded;
     saturated (N,) bool; disturbance, disturbance_estimate (N, 3) [N m] or None; afc: whether the
-    run's controller estimates the disturbance (only then is dist_est_rms_err_nm computed).
-    Raises MetricsError (a ValueError) on empty or mismatched inputs.
+    run's controller estimates the disturbance (only then is dist_est_rms_err_nm computed);
+    criterion: the divergence criterion (None: config/divergence.yaml). Raises MetricsError (a ValueError) on empty or mismatched inputs.
     """
     t = np.asarray(t, dtype=float)
     n = t.shape[0]
@@ -89,6 +96,7 @@ def tracking_metrics(t: np.ndarray, desired_pose: np.ndarray, actual_pose: np.nd
             if est.shape != (n, 3):
                 raise MetricsError(f"tracking_metrics: disturbance_estimate has shape {est.shape}, expected {(n, 3)}")
             m["dist_est_rms_err_nm"] = float(_rms(np.linalg.norm(est[after] - dist[after], axis=1)))
+    m["diverged"], m[REASON_KEY] = divergence_verdict(pos, phi, sat, criterion)
     return m
 
 
@@ -99,6 +107,7 @@ def format_metrics_table(table: Mapping[str, Mapping[str, Any]],
     table: {run label: metrics of ``tracking_metrics``}, in row order; extra: more columns,
     {column header: {run label: cell text}} (e.g. the wall time or the real-time factor), appended
     on the right ('-' where a run has no entry). Used by the closed loop, the cell and reproduce.
+    A diverged run (``m['diverged']``) shows ``diverged`` in every column but the saturated steps.
     """
     extra = dict(extra or {})
 
@@ -109,6 +118,10 @@ def format_metrics_table(table: Mapping[str, Mapping[str, Any]],
             "| RMS torque [N m] (1, 2, 3) | sat. steps | dist. RMS [N m] | AFC est. RMS err. [N m] |")
     rows = [head + "".join(f" {h} |" for h in extra), "|---" * (9 + len(extra)) + "|"]
     for key, m in table.items():
+        if m.get("diverged"):
+            rows.append(f"| {key} |" + " diverged |" * 5 + f" {m['saturated_steps']} |" + " diverged |" * 2
+                        + "".join(f" {col.get(key, '-')} |" for col in extra.values()))
+            continue
         rows.append(f"| {key} | {1e3 * m['rms_pos_err_m']:.4f} | {1e3 * m['max_pos_err_m']:.4f} | "
                     f"{1e3 * m['rms_phi_err_rad']:.4f} | {', '.join(f'{v:.2f}' for v in m['peak_torque_nm'])} | "
                     f"{', '.join(f'{v:.2f}' for v in m['rms_torque_nm'])} | {m['saturated_steps']} | "

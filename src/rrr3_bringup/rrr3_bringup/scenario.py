@@ -53,7 +53,8 @@ __all__ = [
 #: 'on_path': start at the path's pose and velocity at t = 0; 'rest': its pose, zero velocity.
 INITIAL_STATES = ("on_path", "rest")
 
-_MAPPINGS = ("controller_overrides", "controller_model_overrides", "trajectory_overrides", "plant_overrides")
+_MAPPINGS = ("controller_overrides", "controller_model_overrides", "trajectory_overrides", "plant_overrides",
+             "divergence_overrides")
 
 
 @dataclass(frozen=True)
@@ -65,7 +66,8 @@ class Scenario:
     initial_state: one of INITIAL_STATES; initial_offset (3,) added to the start pose [m, m, rad];
     controller / trajectory / plant overrides: mappings passed to the respective loaders;
     controller_model_overrides: robot-parameter overrides for the controller's own model only
-    (robustness runs; the plant keeps the nominal parameters); name: a label ('' = none).
+    (robustness runs; the plant keeps the nominal parameters); divergence_overrides: keys of
+    rrr3_bringup config/divergence.yaml (the verdict's thresholds); name: a label ('' = none).
     Raises ScenarioError on a bad value.
     """
 
@@ -78,6 +80,7 @@ class Scenario:
     controller_model_overrides: Mapping[str, Any]
     trajectory_overrides: Mapping[str, Any]
     plant_overrides: Mapping[str, Any]
+    divergence_overrides: Mapping[str, Any]
     name: str
 
     def __post_init__(self) -> None:

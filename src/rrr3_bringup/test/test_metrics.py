@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from rrr3_bringup.errors import BringupError, MetricsError
-from rrr3_bringup.metrics import METRIC_KEYS, format_metrics_table, position_error_norm, tracking_metrics, wrap_angle
+from rrr3_bringup.metrics import METRIC_KEYS, REASON_KEY, format_metrics_table, position_error_norm, tracking_metrics, wrap_angle
 
 N = 2000
 DT = 1e-3
@@ -30,7 +30,8 @@ def test_constant_offset_gives_its_norm_as_rms_and_max():
     assert m["rms_pos_err_m"] == pytest.approx(0.005, rel=1e-12)
     assert m["max_pos_err_m"] == pytest.approx(0.005, rel=1e-12)
     assert m["rms_phi_err_rad"] == 0.0
-    assert set(m) == set(METRIC_KEYS)
+    assert set(m) == set(METRIC_KEYS) | {REASON_KEY}
+    assert m["diverged"] is False and m[REASON_KEY] == ""
 
 
 def test_ramp_error_rms_is_the_continuous_value():
@@ -116,3 +117,32 @@ def test_the_metrics_table_shows_every_metric_in_its_unit():
     cells = [c.strip() for c in lines[3].strip("|").split("|")]
     assert cells[0] == "b/step" and cells[-3:] == ["2.000", "0.250", "-"]
     assert all(line.count("|") == 11 for line in lines)
+
+
+def test_divergence_verdict_in_every_metrics_dict():
+    """The I6 verdict: error bound, orientation bound, saturation fraction (config/divergence.yaml)."""
+    from rrr3_bringup.divergence import load_divergence_criterion
+
+    r = _run()
+    n = len(r["t"])
+    r["actual_pose"] = r["desired_pose"].copy()
+    r["actual_pose"][n // 2:, 0] += 0.2  # 200 mm off from the middle on
+    m = tracking_metrics(**r)
+    assert m["diverged"] is True and f"at step {n // 2}" in m[REASON_KEY]
+    r = _run()
+    r["actual_pose"] = r["desired_pose"].copy()
+    r["actual_pose"][3:, 2] += 1.0
+    assert "orientation" in tracking_metrics(**r)[REASON_KEY]
+    crit = load_divergence_criterion({"saturation_window_steps": 10, "saturation_fraction": 0.5})
+    sat = np.zeros(n, dtype=bool)
+    sat[20:24] = True
+    assert tracking_metrics(**_run(saturated=sat), criterion=crit)["diverged"] is False  # 4 of 10
+    sat[24] = True
+    m = tracking_metrics(**_run(saturated=sat), criterion=crit)
+    assert m["diverged"] is True and "5 of the last 10" in m[REASON_KEY] and "step 24" in m[REASON_KEY]
+    for bad in ({"saturation_fraction": 1.5}, {"max_position_error_m": -1.0}, {"nope": 1},
+                {"saturation_window_steps": 2.5}):
+        with pytest.raises(ValueError):
+            load_divergence_criterion(bad)
+    table = format_metrics_table({"bad": m})
+    assert table.splitlines()[-1].count("diverged") == 7

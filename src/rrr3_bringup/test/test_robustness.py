@@ -29,7 +29,28 @@ def test_stray_burst_without_the_anti_windup_band_ends_in_a_singularity():
     sc = make_scenario(mode="flrac_afc", disturbance="harmonic", duration=1.4,
                        controller_overrides={"afc_torque_band": 1e6})
     with pytest.raises(PlantStateError):
-        run_closed_loop(sc, stray=PAPER_BURST)
+        run_closed_loop(sc, stray=PAPER_BURST, stop_on_divergence=False)
+    # by default the divergence monitor stops it first, with the verdict
+    trace, m = run_closed_loop(sc, stray=PAPER_BURST)
+    assert m["diverged"] and "position error" in m["diverged_reason"]
+    assert trace.t[-1] < 1.4 - 1e-9
+
+
+def test_in_08_is_diverged_and_stopped():
+    """Issue 8 item 7: FLRAC-AFC with IN = 0.8 at the default home pose (time-delay estimation
+    needs IN < 0.66 here): diverged, stopped, and the table says so instead of numbers."""
+    from rrr3_bringup.metrics import format_metrics_table
+
+    sc = make_scenario(mode="flrac_afc", disturbance="harmonic", controller_overrides={"afc_inertia": [0.8] * 3})
+    trace, m = run_closed_loop(sc)
+    assert m["diverged"] is True and "saturated" in m["diverged_reason"]
+    assert len(trace.t) < 5000  # stopped
+    assert int(np.count_nonzero(trace.saturated[-200:])) >= 180
+    ok_trace, ok = run_closed_loop(make_scenario(mode="flrac_afc", disturbance="harmonic", duration=0.5))
+    assert ok["diverged"] is False and ok["diverged_reason"] == ""
+    table = format_metrics_table({"in08": m, "ok": ok})
+    row = [r for r in table.splitlines() if r.startswith("| in08 ")][0]
+    assert row.count("diverged") == 7 and "diverged" not in [r for r in table.splitlines() if r.startswith("| ok ")][0]
 
 
 def test_stray_burst_validation_and_commands():

@@ -27,9 +27,10 @@ then drives the platform into a singularity. So:
     Q used          = clip(Q, last own command - torque_band, last own command + torque_band),
                       and within +-torque_limit (the actuators cannot apply more)
     tau_d*          = clip(Q used - nominal torque, -torque_limit, +torque_limit)
-    command         = clip(IN theta_ref'' + tau_d*, -torque_limit, +torque_limit); when it clips,
-                      tau_d* is set back to (command - IN theta_ref'') (back-calculation), so the
-                      estimate never holds torque the actuators cannot deliver.
+    command         = IN theta_ref'' + tau_d*, clipped by the controller to +-torque_limit; when it
+                      clips, tau_d* is set back to (clipped command - IN theta_ref'')
+                      (back-calculation), so the estimate never holds torque the actuators cannot
+                      deliver.
 
 In a run where the actuators obey (Q equals the last command, the command stays inside the limit)
 none of the bounds acts, and the results are bit-identical to the unbounded estimator.
@@ -212,8 +213,10 @@ class ActiveForceControl:
         theta_ref_dd: np.ndarray,
         computed_torque: Optional[np.ndarray] = None,
     ) -> np.ndarray:
-        """The AFC torque: classic IN theta_ref'' + tau_d*; model_based computed_torque + tau_d*;
-        within +-torque_limit, with back-calculation of tau_d* when it clips (module docstring).
+        """The AFC torque: classic IN theta_ref'' + tau_d*; model_based computed_torque + tau_d*.
+        When it exceeds +-torque_limit, tau_d* is set back (back-calculation, module docstring) so
+        that the clipped torque equals base + tau_d*; the torque is returned unclipped (the
+        controller clips it and flags the step saturated).
 
         theta_ref_dd: shape (3,) [rad/s^2]; computed_torque: M theta_ref'' + C theta' + G, shape (3,).
         A non-finite base torque is returned unbounded (the controller's fault path handles it).
@@ -231,5 +234,4 @@ class ActiveForceControl:
             # back-calculation: keep only what the actuators deliver
             self._estimate = np.minimum(np.maximum(tau_b - base, -lim), lim)
             self.bounded_updates += 1
-            return tau_b
         return tau

@@ -155,6 +155,6 @@ def test_command_clips_with_back_calculation():
     afc = ActiveForceControl(afc_params(), DT)
     afc.update(np.array([150.0, 0.0, 0.0]), np.zeros(3))
     tau = afc.command(np.array([1000.0, 0.0, -3000.0]))  # IN theta_ref'' = 100, -300
-    np.testing.assert_array_equal(tau, [200.0, 0.0, -200.0])
+    np.testing.assert_array_equal(tau, [250.0, 0.0, -300.0])  # returned unclipped: the controller clips
     # the estimate keeps only what the actuators deliver: 200 - 100 and -200 + 300
     np.testing.assert_array_equal(afc.tau_d_star, [100.0, 0.0, 100.0])

@@ -11,4 +11,5 @@ controller_overrides: {}            # rrr3_control controller.yaml keys
 controller_model_overrides: {}      # robot.yaml keys, for the controller's own model only
 trajectory_overrides: {}            # rrr3_control trajectory.yaml keys (and home_pose)
 plant_overrides: {}                 # rrr3_sim plant.yaml keys
+divergence_overrides: {}            # rrr3_bringup config/divergence.yaml keys (the verdict)
 name: ""

@@ -1,0 +1,140 @@
+"""The divergence verdict (issue 8 item 7, interface I6): pure, no ROS.
+
+A run is *diverged* from the first step k at which one of these holds (parameters in
+``config/divergence.yaml``, overridable per scenario by ``divergence_overrides``):
+
+    |(x, y)_des - (x, y)_act|_k  > max_position_error_m
+    |wrap(phi_des - phi_act)|_k  > max_orientation_error_rad
+    saturated steps among the last saturation_window_steps (k included)
+                                 >= saturation_fraction * saturation_window_steps
+
+``DivergenceMonitor`` checks step by step (the closed loop stops a diverged run at that step; the
+cell can do the same from the simulator's ground truth and the controller's saturation flag);
+``divergence_verdict`` runs the same monitor over recorded arrays (metrics of a trace or a bag), so
+both give the same verdict. A non-finite error is diverged too.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from typing import Any, Mapping, Optional, Tuple
+
+import numpy as np
+
+from rrr3_common.errors import ParameterSpecError
+from rrr3_common.params import ParameterValidator, load_node_settings
+
+from .errors import MetricsError
+
+__all__ = ["DivergenceCriterion", "load_divergence_criterion", "DivergenceMonitor", "divergence_verdict"]
+
+
+@dataclass(frozen=True)
+class DivergenceCriterion:
+    """The thresholds of the module docstring (no defaults: ``load_divergence_criterion``).
+
+    max_position_error_m [m]; max_orientation_error_rad [rad]; saturation_window_steps [steps];
+    saturation_fraction [-] in [0, 1].
+    """
+
+    max_position_error_m: float
+    max_orientation_error_rad: float
+    saturation_window_steps: int
+    saturation_fraction: float
+
+
+_SETTINGS = None
+
+
+def _settings():
+    global _SETTINGS
+    if _SETTINGS is None:
+        _SETTINGS = load_node_settings("rrr3_bringup", "divergence")
+    return _SETTINGS
+
+
+def load_divergence_criterion(overrides: Optional[Mapping[str, Any]] = None) -> DivergenceCriterion:
+    """The packaged criterion (config/divergence.yaml) with ``overrides``; unknown names or values
+    outside their bounds raise MetricsError."""
+    s = _settings()
+    values = dict(s.defaults)
+    overrides = dict(overrides or {})
+    unknown = sorted(set(overrides) - set(values))
+    if unknown:
+        raise MetricsError(f"divergence: unknown parameter(s) {unknown}; known: {sorted(values)}")
+    values.update(overrides)
+    check = ParameterValidator(s.specs)
+    for name, v in values.items():
+        try:
+            why = check.reason(name, v)
+        except (TypeError, ParameterSpecError) as exc:
+            why = str(exc)
+        if why or isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise MetricsError(f"divergence: bad value {why or f'{name}: {v!r}'}")
+    if int(values["saturation_window_steps"]) != values["saturation_window_steps"]:
+        raise MetricsError("divergence: saturation_window_steps must be an integer")
+    return DivergenceCriterion(float(values["max_position_error_m"]), float(values["max_orientation_error_rad"]),
+                               int(values["saturation_window_steps"]), float(values["saturation_fraction"]))
+
+
+class DivergenceMonitor:
+    """Step-by-step verdict. ``update(pos_err, phi_err, saturated)`` (position error norm [m],
+    orientation error [rad], torque clipped in this step) returns the reason (str) at the step the
+    run diverges and on every later step, '' before; ``diverged``, ``reason``, ``step`` (k of the
+    first diverged step, None before)."""
+
+    def __init__(self, criterion: Optional[DivergenceCriterion] = None):
+        self.criterion = load_divergence_criterion() if criterion is None else criterion
+        c = self.criterion
+        self._window: deque = deque(maxlen=c.saturation_window_steps)
+        self._need = c.saturation_fraction * c.saturation_window_steps
+        self._count = 0
+        self._k = 0
+        self.reason = ""
+        self.step: Optional[int] = None
+
+    @property
+    def diverged(self) -> bool:
+        return bool(self.reason)
+
+    def update(self, pos_err: float, phi_err: float, saturated: bool) -> str:
+        if self.reason:
+            return self.reason
+        c = self.criterion
+        k, self._k = self._k, self._k + 1
+        if len(self._window) == self._window.maxlen:
+            self._count -= self._window[0]
+        sat = 1 if saturated else 0
+        self._window.append(sat)
+        self._count += sat
+        why = ""
+        if not (math.isfinite(pos_err) and math.isfinite(phi_err)):
+            why = f"non-finite tracking error at step {k}"
+        elif pos_err > c.max_position_error_m:
+            why = (f"position error {pos_err * 1e3:.1f} mm > {c.max_position_error_m * 1e3:.1f} mm "
+                   f"at step {k}")
+        elif abs(phi_err) > c.max_orientation_error_rad:
+            why = (f"orientation error {abs(phi_err):.3f} rad > {c.max_orientation_error_rad:.3f} rad "
+                   f"at step {k}")
+        elif len(self._window) == self._window.maxlen and self._count >= self._need:
+            why = (f"torque saturated in {self._count} of the last {self._window.maxlen} steps "
+                   f"(>= {c.saturation_fraction:.0%}) at step {k}")
+        if why:
+            self.reason, self.step = why, k
+        return why
+
+
+def divergence_verdict(position_error: np.ndarray, phi_error: np.ndarray, saturated: np.ndarray,
+                       criterion: Optional[DivergenceCriterion] = None) -> Tuple[bool, str]:
+    """(diverged, reason) of recorded arrays (N,) each: position error norm [m], orientation error
+    [rad] (wrapped), saturated flags; the DivergenceMonitor run over them."""
+    mon = DivergenceMonitor(criterion)
+    pos = np.asarray(position_error, dtype=float).tolist()
+    phi = np.asarray(phi_error, dtype=float).tolist()
+    sat = np.asarray(saturated, dtype=bool).tolist()
+    for p, f, s in zip(pos, phi, sat):
+        if mon.update(p, f, s):
+            break
+    return mon.diverged, mon.reason
