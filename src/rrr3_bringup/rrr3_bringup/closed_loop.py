@@ -81,7 +81,7 @@ class Trace:
 
 
 def _make_plant(scenario: Scenario, dt: float, robot):
-    """rrr3_sim's Plant for the scenario: nominal robot parameters, plant_overrides, the scenario's
+    """rrr3_sim's Plant for the scenario: the plant's robot ``robot``, plant_overrides, the scenario's
     disturbance, dt = the control period, started at the scenario's start state."""
     from rrr3_sim.plant import Plant, load_plant_config
 
@@ -103,15 +103,14 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
     metrics carry diverged = True and the reason.
     """
     from rrr3_model.model import Rrr3Model
-    from rrr3_model.params import load_robot_params
 
-    from .scenario import scenario_trajectory
+    from .scenario import controller_robot, plant_robot, scenario_trajectory
 
     cfg = controller_config if controller_config is not None else load_controller_config(overrides=scenario.controller_overrides)
     dt = cfg.control_period
-    robot = load_robot_params()
+    robot = plant_robot(scenario)
     plant = _make_plant(scenario, dt, robot)
-    ctl_model = Rrr3Model(robot.replace(**dict(scenario.controller_model_overrides)) if scenario.controller_model_overrides else robot)
+    ctl_model = Rrr3Model(controller_robot(scenario))
     traj = scenario_trajectory(scenario, robot)
     ctl = make_controller(scenario.mode, ctl_model, cfg)
     ctl.reset()

@@ -11,6 +11,15 @@ from the package that owns the parameter (one source of truth each):
     disturbance  rrr3_sim config/plant.yaml ``disturbance``
     the rest     rrr3_bringup config/scenario.yaml (start on the path, no offset, no overrides)
 
+Two robots (issue 11 item 1): ``plant_robot_overrides`` sets the plant's robot, and
+``controller_model_overrides`` the controller's model, each on top of rrr3_model's robot.yaml (keys
+of robot.yaml plus ``payload_mass`` [kg] and ``payload_inertia`` [kg m^2], a payload at the platform
+centre added to the platform's mass and inertia). The home pose and the working modes are the plant
+robot's: the trajectory is centred on its home pose (and checked on it), the start state is on it,
+and the controller's model takes the plant's working modes and home pose. Moving the path with
+``trajectory_overrides: {home_pose: ...}`` is refused (it would keep the other robot's working
+modes), and so is a controller model with other working modes or home pose than the plant's.
+
 A disturbance given as a string names a packaged disturbance of rrr3_sim
 (``config/disturbances.yaml``: ``none``, ``harmonic`` = the paper's 20 sin 50t N m on joint 1).
 One file runs ROS-free (``closed_loop``) or through the ROS graph (``cell``); the named files are
@@ -31,6 +40,7 @@ import yaml
 from rrr3_control.controllers import check_mode, load_controller_config
 from rrr3_control.errors import ControlError
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
+from rrr3_model.errors import ModelError
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_sim.disturbance import disturbance_from_config, named_disturbance
 from rrr3_sim.errors import SimError
@@ -48,13 +58,49 @@ __all__ = [
     "list_scenarios",
     "scenario_path",
     "resolve_scenario",
+    "ROBOT_EXTRA_KEYS",
+    "robot_with_overrides",
+    "plant_robot",
+    "controller_robot",
 ]
 
 #: 'on_path': start at the path's pose and velocity at t = 0; 'rest': its pose, zero velocity.
 INITIAL_STATES = ("on_path", "rest")
 
 _MAPPINGS = ("controller_overrides", "controller_model_overrides", "trajectory_overrides", "plant_overrides",
-             "divergence_overrides")
+             "plant_robot_overrides", "divergence_overrides")
+#: Robot override keys beyond robot.yaml's: a payload at the platform centre [kg], [kg m^2].
+ROBOT_EXTRA_KEYS = ("payload_mass", "payload_inertia")
+#: What the controller's model must share with the plant's robot (the same robot, not a mismatch).
+_SHARED_WITH_PLANT = ("working_modes", "home_pose")
+
+
+def robot_with_overrides(base: RobotParams, overrides: Mapping[str, Any], what: str = "robot") -> RobotParams:
+    """``base`` with robot.yaml keys replaced and a payload (ROBOT_EXTRA_KEYS, >= 0) added to the
+    platform's mass and inertia. Raises ScenarioError on unknown keys or bad values."""
+    over = dict(overrides)
+    extra = {k: over.pop(k) for k in ROBOT_EXTRA_KEYS if k in over}
+    known = sorted(f.name for f in dataclasses.fields(RobotParams))
+    unknown = sorted(set(over) - set(known))
+    if unknown:
+        raise ScenarioError(f"{what}: unknown robot key(s) {unknown}; known: {known + list(ROBOT_EXTRA_KEYS)}")
+    for k, v in extra.items():
+        try:
+            ok = float(v) >= 0 and np.isfinite(float(v))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok or isinstance(v, bool):
+            raise ScenarioError(f"{what}: {k} must be a number >= 0, got {v!r}")
+    if extra:
+        over["platform_mass"] = float(over.get("platform_mass", base.platform_mass)) + float(extra.get("payload_mass", 0.0))
+        over["platform_inertia"] = (float(over.get("platform_inertia", base.platform_inertia))
+                                    + float(extra.get("payload_inertia", 0.0)))
+    if not over:
+        return base
+    try:
+        return base.replace(**over)
+    except (ModelError, TypeError, ValueError) as exc:
+        raise ScenarioError(f"{what}: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -65,8 +111,9 @@ class Scenario:
     config mapping, or the name of a packaged one (stored as its mapping); duration [s];
     initial_state: one of INITIAL_STATES; initial_offset (3,) added to the start pose [m, m, rad];
     controller / trajectory / plant overrides: mappings passed to the respective loaders;
-    controller_model_overrides: robot-parameter overrides for the controller's own model only
-    (robustness runs; the plant keeps the nominal parameters); divergence_overrides: keys of
+    controller_model_overrides: robot overrides for the controller's own model (robot.yaml plus
+    these; working modes and home pose always the plant's); plant_robot_overrides: robot overrides
+    for the plant's robot (robot.yaml plus these; see the module docstring); divergence_overrides: keys of
     rrr3_bringup config/divergence.yaml (the verdict's thresholds); name: a label ('' = none).
     Raises ScenarioError on a bad value.
     """
@@ -80,6 +127,7 @@ class Scenario:
     controller_model_overrides: Mapping[str, Any]
     trajectory_overrides: Mapping[str, Any]
     plant_overrides: Mapping[str, Any]
+    plant_robot_overrides: Mapping[str, Any]
     divergence_overrides: Mapping[str, Any]
     name: str
 
@@ -114,6 +162,23 @@ class Scenario:
             object.__setattr__(self, key, dict(value))
         if not isinstance(self.name, str):
             raise ScenarioError(f"scenario: name must be a string, got {self.name!r}")
+        if "home_pose" in self.trajectory_overrides:
+            raise ScenarioError(
+                f"scenario {self.name!r}: trajectory_overrides.home_pose is refused: the home pose "
+                f"belongs to the plant's robot (with its working modes); set plant_robot_overrides: "
+                f"{{home_pose: {list(self.trajectory_overrides['home_pose'])}, working_modes: [...]}}")
+        plant = plant_robot(self)
+        for key in _SHARED_WITH_PLANT:
+            if key in self.controller_model_overrides:
+                mine = robot_with_overrides(load_robot_params(), {key: self.controller_model_overrides[key]},
+                                            f"scenario {self.name!r}: controller_model_overrides")
+                if getattr(mine, key) != getattr(plant, key):
+                    raise ScenarioError(
+                        f"scenario {self.name!r}: controller_model_overrides.{key} = "
+                        f"{list(getattr(mine, key))} differs from the plant's {list(getattr(plant, key))}: "
+                        f"a model mismatch is masses, inertias or lengths, not another robot (the "
+                        f"{key} follow plant_robot_overrides)")
+        controller_robot(self)  # validate
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":
@@ -166,10 +231,28 @@ def load_scenario(path: Union[str, Path]) -> Scenario:
     return make_scenario(**_read_yaml(Path(path), "scenario"))
 
 
+def plant_robot(scenario: Scenario) -> RobotParams:
+    """The plant's robot: robot.yaml plus the scenario's plant_robot_overrides (module docstring)."""
+    return robot_with_overrides(load_robot_params(), scenario.plant_robot_overrides,
+                                f"scenario {scenario.name!r}: plant_robot_overrides")
+
+
+def controller_robot(scenario: Scenario) -> RobotParams:
+    """The controller's model: robot.yaml plus controller_model_overrides, with the plant robot's
+    working modes and home pose (module docstring)."""
+    plant = plant_robot(scenario)
+    base = load_robot_params()
+    shared = {k: getattr(plant, k) for k in _SHARED_WITH_PLANT if getattr(plant, k) != getattr(base, k)}
+    if shared:
+        base = base.replace(**shared)
+    return robot_with_overrides(base, scenario.controller_model_overrides,
+                                f"scenario {scenario.name!r}: controller_model_overrides")
+
+
 def scenario_trajectory(scenario: Scenario, robot: Optional[RobotParams] = None) -> ButterflyTrajectory:
     """The scenario's desired path: trajectory.yaml plus its trajectory_overrides on ``robot``'s
-    home pose (default: robot.yaml)."""
-    robot = load_robot_params() if robot is None else robot
+    home pose (default: the plant's robot, ``plant_robot``)."""
+    robot = plant_robot(scenario) if robot is None else robot
     try:
         return ButterflyTrajectory(load_trajectory_params(robot_params=robot, overrides=scenario.trajectory_overrides))
     except ControlError as exc:
@@ -179,7 +262,8 @@ def scenario_trajectory(scenario: Scenario, robot: Optional[RobotParams] = None)
 def start_state(scenario: Scenario, robot: Optional[RobotParams] = None) -> Tuple[np.ndarray, np.ndarray]:
     """The plant's start (pose (3,) [m, m, rad], pose_dot (3,) [m/s, m/s, rad/s]) from the
     scenario's trajectory at t = 0: its pose plus initial_offset, and its velocity ('on_path') or
-    zero ('rest'). The one place the start is computed: the plant knows no path."""
+    zero ('rest'). The one place the start is computed: the plant knows no path. robot: default
+    the plant's (``plant_robot``)."""
     sp0 = scenario_trajectory(scenario, robot).setpoint(0.0)
     pose = sp0.pose + np.asarray(scenario.initial_offset, dtype=float)
     vel = sp0.velocity.copy() if scenario.initial_state == "on_path" else np.zeros(3)

@@ -63,3 +63,50 @@ def test_stray_burst_validation_and_commands():
                 dict(start_step=0, steps=1, torque=(0, np.nan, 0))):
         with pytest.raises(ScenarioError):
             StrayBurst(**bad)
+
+
+MIRROR = {"home_pose": [0.5083, 0.2895, 1.9635], "working_modes": [-1, -1, -1]}  # docs/home-pose.md
+
+
+def test_home_pose_alone_on_the_trajectory_is_refused():
+    """Issue 11: moving the path alone would keep robot.yaml's working modes (another robot)."""
+    from rrr3_bringup.errors import ScenarioError
+
+    with pytest.raises(ScenarioError, match="plant_robot_overrides"):
+        make_scenario(mode="rac", trajectory_overrides={"home_pose": MIRROR["home_pose"]})
+    with pytest.raises(ScenarioError, match="working_modes"):
+        make_scenario(mode="rac", controller_model_overrides={"working_modes": [-1, -1, -1]})
+    with pytest.raises(ScenarioError, match="unknown robot key"):
+        make_scenario(mode="rac", plant_robot_overrides={"platform_weight": 1.0})
+    with pytest.raises(ScenarioError, match="payload_mass"):
+        make_scenario(mode="rac", plant_robot_overrides={"payload_mass": -1.0})
+
+
+def test_plant_robot_sets_path_start_and_model_consistently():
+    from rrr3_bringup.scenario import controller_robot, plant_robot, scenario_trajectory, start_state
+
+    sc = make_scenario(mode="rac", disturbance="harmonic", duration=1.0, plant_robot_overrides=MIRROR,
+                       controller_model_overrides={"platform_mass": 9.0})
+    plant, model = plant_robot(sc), controller_robot(sc)
+    assert plant.working_modes == model.working_modes == (-1, -1, -1)
+    assert plant.home_pose == model.home_pose == tuple(MIRROR["home_pose"])
+    assert model.platform_mass == 9.0 and plant.platform_mass == 8.0
+    assert scenario_trajectory(sc).params.home_pose == tuple(MIRROR["home_pose"])
+    pose, _ = start_state(sc)
+    assert pose[0] == pytest.approx(MIRROR["home_pose"][0] + 0.1)  # x = x_p0 + A at t = 0
+    trace, m = run_closed_loop(sc)
+    assert not m["diverged"] and m["rms_pos_err_m"] < 2e-3
+    np.testing.assert_allclose(trace.actual_pose[:, 2], MIRROR["home_pose"][2], atol=0.05)
+
+
+def test_plant_payload_is_a_model_mismatch_unless_the_model_knows_it():
+    """Payload 4 kg on the platform: the exact computed torque tracks to micrometres only when the
+    controller's model carries the same payload."""
+    payload = {"payload_mass": 4.0, "payload_inertia": 0.02}
+    base = dict(mode="rac", disturbance="none", duration=1.0)
+    _, nominal = run_closed_loop(make_scenario(**base))
+    _, mismatch = run_closed_loop(make_scenario(**base, plant_robot_overrides=payload))
+    _, known = run_closed_loop(make_scenario(**base, plant_robot_overrides=payload,
+                                             controller_model_overrides=payload))
+    assert nominal["max_pos_err_m"] < 2e-5 and known["max_pos_err_m"] < 2e-5
+    assert mismatch["max_pos_err_m"] > 10 * known["max_pos_err_m"]

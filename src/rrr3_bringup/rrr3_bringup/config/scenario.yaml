@@ -8,8 +8,10 @@
 initial_state: on_path
 initial_offset: [0.0, 0.0, 0.0]     # added to the start pose [m, m, rad]
 controller_overrides: {}            # rrr3_control controller.yaml keys
-controller_model_overrides: {}      # robot.yaml keys, for the controller's own model only
-trajectory_overrides: {}            # rrr3_control trajectory.yaml keys (and home_pose)
+controller_model_overrides: {}      # robot.yaml keys (+ payload_mass, payload_inertia), the controller's model
+plant_robot_overrides: {}           # robot.yaml keys (+ payload_mass, payload_inertia), the plant's robot;
+                                    # its home_pose and working_modes are the trajectory's and the model's
+trajectory_overrides: {}            # rrr3_control trajectory.yaml keys (home_pose: see plant_robot_overrides)
 plant_overrides: {}                 # rrr3_sim plant.yaml keys
 divergence_overrides: {}            # rrr3_bringup config/divergence.yaml keys (the verdict)
 name: ""
