@@ -82,13 +82,15 @@ class Trace:
 
 def _make_plant(scenario: Scenario, dt: float, robot):
     """rrr3_sim's Plant for the scenario: the plant's robot ``robot``, plant_overrides, the scenario's
-    disturbance, dt = the control period, started at the scenario's start state."""
+    disturbance, dt = the control period, started at the scenario's start state, the scenario's
+    sensor models (sensor_overrides)."""
     from rrr3_sim.plant import Plant, load_plant_config
+    from rrr3_sim.sensor_models import SensorModel, load_sensor_config
 
     pose, vel = start_state(scenario, robot)
     cfg = load_plant_config(**{**dict(scenario.plant_overrides), "disturbance": dict(scenario.disturbance), "dt": dt,
                                "initial_pose": tuple(pose), "initial_velocity": tuple(vel)})
-    return Plant(cfg, robot)
+    return Plant(cfg, robot, sensor_model=SensorModel(load_sensor_config(**scenario.sensor_overrides), dt))
 
 
 def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerConfig] = None,

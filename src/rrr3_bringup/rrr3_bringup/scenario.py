@@ -44,6 +44,7 @@ from rrr3_model.errors import ModelError
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_sim.disturbance import disturbance_from_config, named_disturbance
 from rrr3_sim.errors import SimError
+from rrr3_sim.sensor_models import load_sensor_config
 
 from .errors import ScenarioError
 
@@ -68,7 +69,7 @@ __all__ = [
 INITIAL_STATES = ("on_path", "rest")
 
 _MAPPINGS = ("controller_overrides", "controller_model_overrides", "trajectory_overrides", "plant_overrides",
-             "plant_robot_overrides", "divergence_overrides")
+             "plant_robot_overrides", "sensor_overrides", "divergence_overrides")
 #: Robot override keys beyond robot.yaml's: a payload at the platform centre [kg], [kg m^2].
 ROBOT_EXTRA_KEYS = ("payload_mass", "payload_inertia")
 #: What the controller's model must share with the plant's robot (the same robot, not a mismatch).
@@ -113,7 +114,8 @@ class Scenario:
     controller / trajectory / plant overrides: mappings passed to the respective loaders;
     controller_model_overrides: robot overrides for the controller's own model (robot.yaml plus
     these; working modes and home pose always the plant's); plant_robot_overrides: robot overrides
-    for the plant's robot (robot.yaml plus these; see the module docstring); divergence_overrides: keys of
+    for the plant's robot (robot.yaml plus these; see the module docstring); sensor_overrides:
+    keys of rrr3_sim config/sensors.yaml (sensor models; {} = exact sensors); divergence_overrides: keys of
     rrr3_bringup config/divergence.yaml (the verdict's thresholds); name: a label ('' = none).
     Raises ScenarioError on a bad value.
     """
@@ -128,6 +130,7 @@ class Scenario:
     trajectory_overrides: Mapping[str, Any]
     plant_overrides: Mapping[str, Any]
     plant_robot_overrides: Mapping[str, Any]
+    sensor_overrides: Mapping[str, Any]
     divergence_overrides: Mapping[str, Any]
     name: str
 
@@ -179,6 +182,10 @@ class Scenario:
                         f"a model mismatch is masses, inertias or lengths, not another robot (the "
                         f"{key} follow plant_robot_overrides)")
         controller_robot(self)  # validate
+        try:
+            load_sensor_config(**self.sensor_overrides)
+        except SimError as exc:
+            raise ScenarioError(f"scenario {self.name!r}: sensor_overrides: {exc}") from None
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":

@@ -110,3 +110,39 @@ def test_plant_payload_is_a_model_mismatch_unless_the_model_knows_it():
                                              controller_model_overrides=payload))
     assert nominal["max_pos_err_m"] < 2e-5 and known["max_pos_err_m"] < 2e-5
     assert mismatch["max_pos_err_m"] > 10 * known["max_pos_err_m"]
+
+
+def test_flrac_afc_finite_difference_acceleration_matches_the_hand_computation():
+    """With acceleration = (v_k - v_(k-1)) / dt, Eq. 32 reads tau_d*_k = Q_(k-1) - IN (v_k - v_(k-1)) / dt
+    (Q_(k-1): the torque applied over the last step, the controller's own command): the estimate
+    the controller reports (-tau_d*) is that formula on the plant's joint velocities, at every step
+    (docs/robustness.md, "Finite-difference acceleration")."""
+    from rrr3_bringup.closed_loop import _make_plant
+    from rrr3_bringup.scenario import controller_robot, plant_robot, scenario_trajectory
+    from rrr3_control.controllers import ActuatorSample, load_controller_config, make_controller
+    from rrr3_model.model import Rrr3Model
+
+    sc = make_scenario(mode="flrac_afc", disturbance="harmonic", duration=0.5,
+                       sensor_overrides={"acceleration": "finite_difference"})
+    cfg = load_controller_config()
+    plant = _make_plant(sc, cfg.control_period, plant_robot(sc))
+    ctl = make_controller("flrac_afc", Rrr3Model(controller_robot(sc)), cfg)
+    traj = scenario_trajectory(sc)
+    dt, inertia = cfg.control_period, np.asarray(cfg.afc_inertia)
+    v_prev = q_prev = None
+    for k in range(500):
+        s = plant.sensors()
+        out = ctl.update(k * dt, ActuatorSample(s.joint_position, s.joint_velocity, s.joint_acceleration,
+                                                s.joint_effort), traj.setpoint(k * dt))
+        if k >= 1:
+            hand = q_prev - inertia * (s.joint_velocity - v_prev) / dt
+            np.testing.assert_allclose(-out.disturbance_estimate, hand, rtol=0, atol=1e-9)
+            np.testing.assert_array_equal(s.joint_effort, q_prev)
+        v_prev, q_prev = s.joint_velocity.copy(), out.torque.copy()
+        plant.step(out.torque)
+    # and the whole run: 5 s, FLRAC-AFC harmonic, exact vs finite-difference acceleration
+    _, exact = run_closed_loop(make_scenario(mode="flrac_afc", disturbance="harmonic"))
+    _, fd = run_closed_loop(make_scenario(mode="flrac_afc", disturbance="harmonic",
+                                          sensor_overrides={"acceleration": "finite_difference"}))
+    assert 1.05 < fd["rms_phi_err_rad"] / exact["rms_phi_err_rad"] < 1.25  # +15 % (0.573 -> 0.658 mrad)
+    assert 1.0 < fd["rms_pos_err_m"] / exact["rms_pos_err_m"] < 1.1        # +5 % (0.580 -> 0.611 mm)

@@ -170,11 +170,14 @@ class Plant:
     """Fixed-step simulation of the 3-RRR at the control rate.
 
     Parameters: config (PlantConfig, default packaged plant.yaml), robot (RobotParams, default
-    packaged robot.yaml), disturbance (Disturbance or config mapping; default from config).
+    packaged robot.yaml), disturbance (Disturbance or config mapping; default from config),
+    sensor_model (rrr3_sim.sensor_models.SensorModel or None = exact sensors): applied to the
+    joint position, velocity, acceleration and effort that ``sensors()`` reports.
     """
 
     def __init__(self, config: Optional[PlantConfig] = None, robot: Optional[RobotParams] = None,
-                 disturbance=None):
+                 disturbance=None, sensor_model=None):
+        self.sensor_model = sensor_model
         self.config = load_plant_config() if config is None else config
         self.robot = load_robot_params() if robot is None else robot
         self.disturbance = disturbance_from_config(
@@ -217,6 +220,8 @@ class Plant:
         self._thdd[:] = thdd
         self._dist = d
         self.saturated_steps = 0
+        if self.sensor_model is not None:
+            self.sensor_model.reset()
 
     @property
     def t(self) -> float:
@@ -288,6 +293,9 @@ class Plant:
             raise PlantStateError(f"joint angles undefined at {self._s[:3].tolist()}")
         pose = self._s[:3].copy()
         pose_dot = self._s[3:].copy()
-        return Sensors(self._k, self.t, q9[:3].copy(), thd, self._thdd.copy(), self._tau.copy(), q9,
+        meas = (q9[:3].copy(), thd, self._thdd.copy(), self._tau.copy())
+        if self.sensor_model is not None:
+            meas = self.sensor_model.measure(self._k, *meas)
+        return Sensors(self._k, self.t, *meas, q9,
                        pose, pose_dot, self._sdot[3:].copy(), np.asarray(self._dist, float).copy(),
                        self._margins.copy())

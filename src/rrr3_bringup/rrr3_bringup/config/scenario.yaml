@@ -13,5 +13,6 @@ plant_robot_overrides: {}           # robot.yaml keys (+ payload_mass, payload_i
                                     # its home_pose and working_modes are the trajectory's and the model's
 trajectory_overrides: {}            # rrr3_control trajectory.yaml keys (home_pose: see plant_robot_overrides)
 plant_overrides: {}                 # rrr3_sim plant.yaml keys
+sensor_overrides: {}                # rrr3_sim config/sensors.yaml keys ({} = exact sensors)
 divergence_overrides: {}            # rrr3_bringup config/divergence.yaml keys (the verdict)
 name: ""

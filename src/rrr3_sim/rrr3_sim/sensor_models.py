@@ -1,0 +1,163 @@
+"""Sensor models of the active joints (issue 11 item 2): what the simulator reports as measured
+joint angle, velocity, acceleration and torque, from the plant's exact values. Pure numpy.
+
+Parameters (``SensorConfig``, packaged ``config/sensors.yaml``; defaults = exact sensors, which
+return the plant's arrays unchanged, so every earlier result is bit-identical):
+
+    encoder_counts_per_rev  N > 0: theta_m = round(theta / q) q with q = 2 pi / N; 0: exact
+    velocity                exact | difference: v_k = (theta_m,k - theta_m,k-1) / dt
+    acceleration            exact | finite_difference: a_k = (v_k - v_(k-1)) / dt (measured v)
+                            | accelerometer: a_k = theta''_k + bias + n_k, n_k ~ N(0, (density)^2 / dt)
+    torque                  exact | noisy: Q_k = Q + e_k, e_k ~ N(0, torque_noise_std^2)
+    seed                    numpy default_rng seed; draws per step: accelerometer (3), then torque (3)
+
+At the first sample (k = 0) a difference has no predecessor: the exact value is reported (the start
+state is known). ``SensorModel.measure(k, ...)`` is called once per step index; calling it again for
+the same k returns the same values (the simulator reads its sensors more than once per step).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any, Optional, Tuple, Union
+
+import numpy as np
+import yaml
+
+from .errors import PlantConfigError
+
+__all__ = ["VELOCITY_MODELS", "ACCELERATION_MODELS", "TORQUE_MODELS", "SensorConfig", "load_sensor_config",
+           "SensorModel"]
+
+VELOCITY_MODELS = ("exact", "difference")
+ACCELERATION_MODELS = ("exact", "finite_difference", "accelerometer")
+TORQUE_MODELS = ("exact", "noisy")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """The parameters of the module docstring (no defaults: ``load_sensor_config``).
+
+    encoder_counts_per_rev [counts/rev] (0 = exact); velocity, acceleration, torque: model names;
+    accelerometer_noise_density [rad/s^2/sqrt(Hz)]; accelerometer_bias (3,) [rad/s^2];
+    torque_noise_std [N m]; seed (int >= 0).
+    """
+
+    encoder_counts_per_rev: int
+    velocity: str
+    acceleration: str
+    accelerometer_noise_density: float
+    accelerometer_bias: Tuple[float, float, float]
+    torque: str
+    torque_noise_std: float
+    seed: int
+
+    def __post_init__(self) -> None:
+        n = self.encoder_counts_per_rev
+        if isinstance(n, bool) or not isinstance(n, (int, float)) or n != int(n) or n < 0:
+            raise PlantConfigError(f"sensors: encoder_counts_per_rev must be an integer >= 0, got {n!r}")
+        object.__setattr__(self, "encoder_counts_per_rev", int(n))
+        for name, choices in (("velocity", VELOCITY_MODELS), ("acceleration", ACCELERATION_MODELS),
+                              ("torque", TORQUE_MODELS)):
+            if getattr(self, name) not in choices:
+                raise PlantConfigError(f"sensors: {name} {getattr(self, name)!r} is not one of {choices}")
+        for name in ("accelerometer_noise_density", "torque_noise_std"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise PlantConfigError(f"sensors: {name} must be a number >= 0, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        try:
+            bias = tuple(float(b) for b in self.accelerometer_bias)
+        except (TypeError, ValueError):
+            bias = ()
+        if len(bias) != 3 or not all(math.isfinite(b) for b in bias):
+            raise PlantConfigError(f"sensors: accelerometer_bias must be 3 numbers, got {self.accelerometer_bias!r}")
+        object.__setattr__(self, "accelerometer_bias", bias)
+        s = self.seed
+        if isinstance(s, bool) or not isinstance(s, (int, float)) or s != int(s) or s < 0:
+            raise PlantConfigError(f"sensors: seed must be an integer >= 0, got {s!r}")
+        object.__setattr__(self, "seed", int(s))
+
+    @property
+    def exact(self) -> bool:
+        """True when every sensor is exact (the model returns the plant's values unchanged)."""
+        return (self.encoder_counts_per_rev == 0 and self.velocity == "exact" and self.acceleration == "exact"
+                and self.torque == "exact")
+
+
+def load_sensor_config(path: Optional[Union[str, Path]] = None, **overrides: Any) -> SensorConfig:
+    """SensorConfig from YAML (default: the packaged config/sensors.yaml) plus overrides; unknown
+    names raise PlantConfigError."""
+    if path is None:
+        path = Path(str(resources.files("rrr3_sim").joinpath("config", "sensors.yaml")))
+    try:
+        data = dict(yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {})
+    except (OSError, yaml.YAMLError) as exc:
+        raise PlantConfigError(f"cannot read sensor config {path}: {exc}") from exc
+    data.update(overrides)
+    names = {f.name for f in dataclasses.fields(SensorConfig)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise PlantConfigError(f"unknown sensor parameter(s) {unknown}; known: {sorted(names)}")
+    missing = sorted(names - set(data))
+    if missing:
+        raise PlantConfigError(f"sensor config {path} lacks {missing}")
+    return SensorConfig(**data)
+
+
+class SensorModel:
+    """The measured joint values of the module docstring; ``dt`` the sample period [s]."""
+
+    def __init__(self, config: SensorConfig, dt: float):
+        if not (math.isfinite(dt) and dt > 0):
+            raise PlantConfigError(f"sensors: dt must be positive, got {dt!r}")
+        self.config = config
+        self.dt = float(dt)
+        c = config
+        self._quantum = 2.0 * math.pi / c.encoder_counts_per_rev if c.encoder_counts_per_rev else 0.0
+        self._acc_std = c.accelerometer_noise_density / math.sqrt(self.dt)
+        self._bias = np.asarray(c.accelerometer_bias, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous sample and restart the noise generator from the seed."""
+        self._rng = np.random.default_rng(self.config.seed)
+        self._prev: Optional[Tuple[np.ndarray, np.ndarray]] = None
+        self._last: Optional[Tuple[int, Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]] = None
+
+    def measure(self, k: int, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
+                effort: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(position, velocity, acceleration, effort) measured at step k from the exact values, each
+        (3,) [rad, rad/s, rad/s^2, N m]. Exact sensors return the given arrays themselves."""
+        if self._last is not None and self._last[0] == k:
+            return self._last[1]
+        c = self.config
+        if c.exact:
+            out = (position, velocity, acceleration, effort)
+            self._last = (k, out)
+            return out
+        pos = np.asarray(position, dtype=float)
+        if self._quantum:
+            pos = np.round(pos / self._quantum) * self._quantum
+        first = self._prev is None or k == 0
+        if c.velocity == "difference" and not first:
+            vel = (pos - self._prev[0]) / self.dt
+        else:
+            vel = np.asarray(velocity, dtype=float)
+        if c.acceleration == "finite_difference":
+            acc = np.asarray(acceleration, dtype=float) if first else (vel - self._prev[1]) / self.dt
+        elif c.acceleration == "accelerometer":
+            acc = np.asarray(acceleration, dtype=float) + self._bias + self._acc_std * self._rng.standard_normal(3)
+        else:
+            acc = np.asarray(acceleration, dtype=float)
+        eff = np.asarray(effort, dtype=float)
+        if c.torque == "noisy":
+            eff = eff + c.torque_noise_std * self._rng.standard_normal(3)
+        self._prev = (pos, vel)
+        out = (pos, vel, acc, eff)
+        self._last = (k, out)
+        return out
