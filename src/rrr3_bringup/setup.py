@@ -45,6 +45,7 @@ setup(
             'recorder = rrr3_bringup.recorder:main',
             'report = rrr3_bringup.report:main',
             'reproduce = rrr3_bringup.reproduce:main',
+            'sweep = rrr3_bringup.sweep:main',
         ],
     },
 )

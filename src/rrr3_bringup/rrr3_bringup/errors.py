@@ -37,3 +37,7 @@ class CellError(BringupError):
 
 class MetricsError(BringupError, ValueError):
     """Metrics asked of empty or mismatched arrays."""
+
+
+class SweepError(BringupError, ValueError):
+    """A bad sweep spec or a failed sweep (rrr3_bringup.sweep)."""

@@ -51,7 +51,7 @@ import numpy as np
 
 from .errors import ControlConfigError
 
-__all__ = ["AFC_COMBINATIONS", "AfcParams", "FirstOrderLowPass", "ActiveForceControl"]
+__all__ = ["AFC_COMBINATIONS", "AfcParams", "FirstOrderLowPass", "ActiveForceControl", "tde_inertia_bound"]
 
 AFC_COMBINATIONS = ("classic", "model_based")
 
@@ -235,3 +235,16 @@ class ActiveForceControl:
             self._estimate = np.minimum(np.maximum(tau_b - base, -lim), lim)
             self.bounded_updates += 1
         return tau
+
+
+def tde_inertia_bound(mass_matrices: np.ndarray) -> float:
+    """The largest IN (= c I, scalar c [kg m^2]) for which the classic AFC's time-delay estimate is
+    stable at every given joint-space inertia matrix M (shape (N, 3, 3) or (3, 3)) [kg m^2].
+
+    With the actuators obeying, the estimate's error obeys e_(k+1) = (I - IN M^-1) e_k; its
+    eigenvalues are 1 - c / lambda_i(M), inside the unit circle iff 0 < c < 2 lambda_i(M). So the
+    bound is 2 min_i lambda_i(M) over the matrices (docs/robustness.md).
+    """
+    m = np.asarray(mass_matrices, dtype=float).reshape(-1, 3, 3)
+    lam = np.linalg.eigvalsh(0.5 * (m + np.transpose(m, (0, 2, 1))))
+    return float(2.0 * lam.min())
