@@ -366,9 +366,11 @@ def run_sweep(spec: Union[SweepSpec, str, Path], output_dir: Union[str, Path], *
         finally:
             _write_part(out, pending)  # what finished is kept, also on SIGINT
             bar.close()
-    wanted = {r["run_id"] for r in runs}
+    index = {r["run_id"]: r["run_index"] for r in runs}  # this spec's order (a resumed row may come from another)
     df = read_sweep(out)
-    df = df[df["run_id"].isin(wanted)].reset_index(drop=True)
+    df = df[df["run_id"].isin(index)].copy()
+    df["run_index"] = df["run_id"].map(index).astype("int64")
+    df = df.sort_values("run_index").reset_index(drop=True)
     tmp = out / (ROWS_FILE + ".tmp")
     df.to_parquet(tmp, index=False)
     tmp.rename(out / ROWS_FILE)
