@@ -81,16 +81,17 @@ class Trace:
 
 
 def _make_plant(scenario: Scenario, dt: float, robot):
-    """rrr3_sim's Plant for the scenario: the plant's robot ``robot``, plant_overrides, the scenario's
-    disturbance, dt = the control period, started at the scenario's start state, the scenario's
-    sensor models (sensor_overrides)."""
+    """rrr3_sim's Plant for the scenario: the plant's robot ``robot``, plant_overrides, the
+    scenario's disturbance, dt = the control period, started at the scenario's start state, the
+    scenario's sensor models (sensor_overrides)."""
     from rrr3_sim.plant import Plant, load_plant_config
     from rrr3_sim.sensor_models import SensorModel, load_sensor_config
 
     pose, vel = start_state(scenario, robot)
     cfg = load_plant_config(**{**dict(scenario.plant_overrides), "disturbance": dict(scenario.disturbance), "dt": dt,
                                "initial_pose": tuple(pose), "initial_velocity": tuple(vel)})
-    return Plant(cfg, robot, sensor_model=SensorModel(load_sensor_config(**scenario.sensor_overrides), dt))
+    sensors = SensorModel(load_sensor_config(**scenario.sensor_overrides), dt)
+    return Plant(cfg, robot, sensor_model=sensors)
 
 
 def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerConfig] = None,
@@ -144,8 +145,9 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
         saturated[k] = out.saturated or bool(res.saturated)
         near[k], margin[k] = out.near_singularity, out.singularity_margin
         des, act = rec["desired_pose"][k:k + 1], rec["actual_pose"][k:k + 1]
-        if monitor.update(float(position_error_norm(des, act)[0]), float(wrap_angle(des[0, 2] - act[0, 2])),
-                          bool(saturated[k])) and stop_on_divergence:
+        pos_err = float(position_error_norm(des, act)[0])
+        phi_err = float(wrap_angle(des[0, 2] - act[0, 2]))
+        if monitor.update(pos_err, phi_err, bool(saturated[k])) and stop_on_divergence:
             n = k + 1
             rec = {key: v[:n] for key, v in rec.items()}
             saturated, near, margin = saturated[:n], near[:n], margin[:n]

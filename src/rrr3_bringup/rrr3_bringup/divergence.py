@@ -28,7 +28,12 @@ from rrr3_common.params import ParameterValidator, load_node_settings
 
 from .errors import MetricsError
 
-__all__ = ["DivergenceCriterion", "load_divergence_criterion", "DivergenceMonitor", "divergence_verdict"]
+__all__ = [
+    "DivergenceCriterion",
+    "load_divergence_criterion",
+    "DivergenceMonitor",
+    "divergence_verdict",
+]
 
 
 @dataclass(frozen=True)
@@ -75,8 +80,12 @@ def load_divergence_criterion(overrides: Optional[Mapping[str, Any]] = None) -> 
             raise MetricsError(f"divergence: bad value {why or f'{name}: {v!r}'}")
     if int(values["saturation_window_steps"]) != values["saturation_window_steps"]:
         raise MetricsError("divergence: saturation_window_steps must be an integer")
-    return DivergenceCriterion(float(values["max_position_error_m"]), float(values["max_orientation_error_rad"]),
-                               int(values["saturation_window_steps"]), float(values["saturation_fraction"]))
+    return DivergenceCriterion(
+        float(values["max_position_error_m"]),
+        float(values["max_orientation_error_rad"]),
+        int(values["saturation_window_steps"]),
+        float(values["saturation_fraction"]),
+    )
 
 
 class DivergenceMonitor:
@@ -113,21 +122,31 @@ class DivergenceMonitor:
         if not (math.isfinite(pos_err) and math.isfinite(phi_err)):
             why = f"non-finite tracking error at step {k}"
         elif pos_err > c.max_position_error_m:
-            why = (f"position error {pos_err * 1e3:.1f} mm > {c.max_position_error_m * 1e3:.1f} mm "
-                   f"at step {k}")
+            why = (
+                f"position error {pos_err * 1e3:.1f} mm > {c.max_position_error_m * 1e3:.1f} mm "
+                f"at step {k}"
+            )
         elif abs(phi_err) > c.max_orientation_error_rad:
-            why = (f"orientation error {abs(phi_err):.3f} rad > {c.max_orientation_error_rad:.3f} rad "
-                   f"at step {k}")
+            why = (
+                f"orientation error {abs(phi_err):.3f} rad > {c.max_orientation_error_rad:.3f} rad "
+                f"at step {k}"
+            )
         elif len(self._window) == self._window.maxlen and self._count >= self._need:
-            why = (f"torque saturated in {self._count} of the last {self._window.maxlen} steps "
-                   f"(>= {c.saturation_fraction:.0%}) at step {k}")
+            why = (
+                f"torque saturated in {self._count} of the last {self._window.maxlen} steps "
+                f"(>= {c.saturation_fraction:.0%}) at step {k}"
+            )
         if why:
             self.reason, self.step = why, k
         return why
 
 
-def divergence_verdict(position_error: np.ndarray, phi_error: np.ndarray, saturated: np.ndarray,
-                       criterion: Optional[DivergenceCriterion] = None) -> Tuple[bool, str]:
+def divergence_verdict(
+    position_error: np.ndarray,
+    phi_error: np.ndarray,
+    saturated: np.ndarray,
+    criterion: Optional[DivergenceCriterion] = None,
+) -> Tuple[bool, str]:
     """(diverged, reason) of recorded arrays (N,) each: position error norm [m], orientation error
     [rad] (wrapped), saturated flags; the DivergenceMonitor run over them."""
     mon = DivergenceMonitor(criterion)

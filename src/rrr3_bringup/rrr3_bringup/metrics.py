@@ -25,7 +25,8 @@ import numpy as np
 from .divergence import DivergenceCriterion, divergence_verdict
 from .errors import MetricsError
 
-__all__ = ["METRIC_KEYS", "REASON_KEY", "SETTLE_S", "wrap_angle", "position_error_norm", "tracking_metrics",
+__all__ = ["METRIC_KEYS", "REASON_KEY", "SETTLE_S", "wrap_angle", "position_error_norm",
+           "tracking_metrics",
            "format_metrics_table"]
 
 #: Keys of the metrics dictionary, in table order.
@@ -55,13 +56,15 @@ def _rms(x: np.ndarray, axis=None) -> np.ndarray:
 def tracking_metrics(t: np.ndarray, desired_pose: np.ndarray, actual_pose: np.ndarray, torque: np.ndarray,
                      saturated: np.ndarray, disturbance: Optional[np.ndarray] = None,
                      disturbance_estimate: Optional[np.ndarray] = None, afc: bool = False,
-                     settle: float = SETTLE_S, criterion: Optional[DivergenceCriterion] = None) -> Dict[str, Any]:
+                     settle: float = SETTLE_S,
+                     criterion: Optional[DivergenceCriterion] = None) -> Dict[str, Any]:
     """The metrics of the module docstring.
 
     t (N,) [s]; desired_pose, actual_pose (N, 3) [m, m, rad]; torque (N, 3) [N m] commanded;
     saturated (N,) bool; disturbance, disturbance_estimate (N, 3) [N m] or None; afc: whether the
     run's controller estimates the disturbance (only then is dist_est_rms_err_nm computed);
-    criterion: the divergence criterion (None: config/divergence.yaml). Raises MetricsError (a ValueError) on empty or mismatched inputs.
+    criterion: the divergence criterion (None: config/divergence.yaml). Raises MetricsError (a
+    ValueError) on empty or mismatched inputs.
     """
     t = np.asarray(t, dtype=float)
     n = t.shape[0]
@@ -119,7 +122,8 @@ def format_metrics_table(table: Mapping[str, Mapping[str, Any]],
     rows = [head + "".join(f" {h} |" for h in extra), "|---" * (9 + len(extra)) + "|"]
     for key, m in table.items():
         if m.get("diverged"):
-            rows.append(f"| {key} |" + " diverged |" * 5 + f" {m['saturated_steps']} |" + " diverged |" * 2
+            rows.append(f"| {key} |" + " diverged |" * 5 + f" {m['saturated_steps']} |"
+                        + " diverged |" * 2
                         + "".join(f" {col.get(key, '-')} |" for col in extra.values()))
             continue
         rows.append(f"| {key} | {1e3 * m['rms_pos_err_m']:.4f} | {1e3 * m['max_pos_err_m']:.4f} | "

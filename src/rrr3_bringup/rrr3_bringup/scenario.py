@@ -68,15 +68,16 @@ __all__ = [
 #: 'on_path': start at the path's pose and velocity at t = 0; 'rest': its pose, zero velocity.
 INITIAL_STATES = ("on_path", "rest")
 
-_MAPPINGS = ("controller_overrides", "controller_model_overrides", "trajectory_overrides", "plant_overrides",
-             "plant_robot_overrides", "sensor_overrides", "divergence_overrides")
+_MAPPINGS = ("controller_overrides", "controller_model_overrides", "trajectory_overrides",
+             "plant_overrides", "plant_robot_overrides", "sensor_overrides", "divergence_overrides")
 #: Robot override keys beyond robot.yaml's: a payload at the platform centre [kg], [kg m^2].
 ROBOT_EXTRA_KEYS = ("payload_mass", "payload_inertia")
 #: What the controller's model must share with the plant's robot (the same robot, not a mismatch).
 _SHARED_WITH_PLANT = ("working_modes", "home_pose")
 
 
-def robot_with_overrides(base: RobotParams, overrides: Mapping[str, Any], what: str = "robot") -> RobotParams:
+def robot_with_overrides(base: RobotParams, overrides: Mapping[str, Any],
+                         what: str = "robot") -> RobotParams:
     """``base`` with robot.yaml keys replaced and a payload (ROBOT_EXTRA_KEYS, >= 0) added to the
     platform's mass and inertia. Raises ScenarioError on unknown keys or bad values."""
     over = dict(overrides)
@@ -84,7 +85,8 @@ def robot_with_overrides(base: RobotParams, overrides: Mapping[str, Any], what: 
     known = sorted(f.name for f in dataclasses.fields(RobotParams))
     unknown = sorted(set(over) - set(known))
     if unknown:
-        raise ScenarioError(f"{what}: unknown robot key(s) {unknown}; known: {known + list(ROBOT_EXTRA_KEYS)}")
+        raise ScenarioError(
+            f"{what}: unknown robot key(s) {unknown}; known: {known + list(ROBOT_EXTRA_KEYS)}")
     for k, v in extra.items():
         try:
             ok = float(v) >= 0 and np.isfinite(float(v))
@@ -93,7 +95,8 @@ def robot_with_overrides(base: RobotParams, overrides: Mapping[str, Any], what: 
         if not ok or isinstance(v, bool):
             raise ScenarioError(f"{what}: {k} must be a number >= 0, got {v!r}")
     if extra:
-        over["platform_mass"] = float(over.get("platform_mass", base.platform_mass)) + float(extra.get("payload_mass", 0.0))
+        over["platform_mass"] = (float(over.get("platform_mass", base.platform_mass))
+                                 + float(extra.get("payload_mass", 0.0)))
         over["platform_inertia"] = (float(over.get("platform_inertia", base.platform_inertia))
                                     + float(extra.get("payload_inertia", 0.0)))
     if not over:
@@ -115,7 +118,8 @@ class Scenario:
     controller_model_overrides: robot overrides for the controller's own model (robot.yaml plus
     these; working modes and home pose always the plant's); plant_robot_overrides: robot overrides
     for the plant's robot (robot.yaml plus these; see the module docstring); sensor_overrides:
-    keys of rrr3_sim config/sensors.yaml (sensor models; {} = exact sensors); divergence_overrides: keys of
+    keys of rrr3_sim config/sensors.yaml (sensor models; {} = exact sensors);
+    divergence_overrides: keys of
     rrr3_bringup config/divergence.yaml (the verdict's thresholds); name: a label ('' = none).
     Raises ScenarioError on a bad value.
     """
@@ -168,17 +172,20 @@ class Scenario:
         if "home_pose" in self.trajectory_overrides:
             raise ScenarioError(
                 f"scenario {self.name!r}: trajectory_overrides.home_pose is refused: the home pose "
-                f"belongs to the plant's robot (with its working modes); set plant_robot_overrides: "
-                f"{{home_pose: {list(self.trajectory_overrides['home_pose'])}, working_modes: [...]}}")
+                f"belongs to the plant's robot (with its working modes); set "
+                f"plant_robot_overrides: {{home_pose: {list(self.trajectory_overrides['home_pose'])}, "
+                f"working_modes: [...]}}")
         plant = plant_robot(self)
         for key in _SHARED_WITH_PLANT:
             if key in self.controller_model_overrides:
-                mine = robot_with_overrides(load_robot_params(), {key: self.controller_model_overrides[key]},
+                mine = robot_with_overrides(load_robot_params(),
+                                            {key: self.controller_model_overrides[key]},
                                             f"scenario {self.name!r}: controller_model_overrides")
                 if getattr(mine, key) != getattr(plant, key):
                     raise ScenarioError(
                         f"scenario {self.name!r}: controller_model_overrides.{key} = "
-                        f"{list(getattr(mine, key))} differs from the plant's {list(getattr(plant, key))}: "
+                        f"{list(getattr(mine, key))} differs from the plant's "
+                        f"{list(getattr(plant, key))}: "
                         f"a model mismatch is masses, inertias or lengths, not another robot (the "
                         f"{key} follow plant_robot_overrides)")
         controller_robot(self)  # validate
@@ -239,7 +246,7 @@ def load_scenario(path: Union[str, Path]) -> Scenario:
 
 
 def plant_robot(scenario: Scenario) -> RobotParams:
-    """The plant's robot: robot.yaml plus the scenario's plant_robot_overrides (module docstring)."""
+    """The plant's robot: robot.yaml plus the scenario's plant_robot_overrides (module doc)."""
     return robot_with_overrides(load_robot_params(), scenario.plant_robot_overrides,
                                 f"scenario {scenario.name!r}: plant_robot_overrides")
 
@@ -249,7 +256,8 @@ def controller_robot(scenario: Scenario) -> RobotParams:
     working modes and home pose (module docstring)."""
     plant = plant_robot(scenario)
     base = load_robot_params()
-    shared = {k: getattr(plant, k) for k in _SHARED_WITH_PLANT if getattr(plant, k) != getattr(base, k)}
+    shared = {k: getattr(plant, k) for k in _SHARED_WITH_PLANT
+              if getattr(plant, k) != getattr(base, k)}
     if shared:
         base = base.replace(**shared)
     return robot_with_overrides(base, scenario.controller_model_overrides,

@@ -31,12 +31,16 @@ class StrayBurst:
 
     def __post_init__(self) -> None:
         if int(self.start_step) != self.start_step or self.start_step < 0:
-            raise ScenarioError(f"stray burst: start_step must be an integer >= 0, got {self.start_step!r}")
+            raise ScenarioError(
+                f"stray burst: start_step must be an integer >= 0, got {self.start_step!r}"
+            )
         if int(self.steps) != self.steps or self.steps < 1:
             raise ScenarioError(f"stray burst: steps must be an integer >= 1, got {self.steps!r}")
         tau = np.asarray(self.torque, dtype=float)
         if tau.shape != (3,) or not np.all(np.isfinite(tau)):
-            raise ScenarioError(f"stray burst: torque must be three finite numbers, got {self.torque!r}")
+            raise ScenarioError(
+                f"stray burst: torque must be three finite numbers, got {self.torque!r}"
+            )
         object.__setattr__(self, "start_step", int(self.start_step))
         object.__setattr__(self, "steps", int(self.steps))
         object.__setattr__(self, "torque", tuple(float(v) for v in tau))
@@ -49,7 +53,10 @@ class StrayBurst:
 
     def commands(self, dt: float) -> List[Tuple[float, np.ndarray]]:
         """(t_k [s], torque (3,) [N m]) for every stray step, dt the control period [s]."""
-        return [(k * dt, np.array(self.torque)) for k in range(self.start_step, self.start_step + self.steps)]
+        return [
+            (k * dt, np.array(self.torque))
+            for k in range(self.start_step, self.start_step + self.steps)
+        ]
 
 
 #: The tests' burst (module docstring).

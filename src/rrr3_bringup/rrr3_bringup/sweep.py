@@ -1,4 +1,4 @@
-"""Sweeps (issue 11 item 3): many ROS-free closed-loop runs over scenario keys, one Parquet row each.
+"""Sweeps (issue 11 item 3): ROS-free closed-loop runs over scenario keys, one Parquet row each.
 
 A spec (YAML, ``load_sweep_spec``) names
 
@@ -8,7 +8,7 @@ A spec (YAML, ``load_sweep_spec``) names
                  ``zip`` entry {key: [values], key2: [values]} varies its keys together (one axis)
     monte_carlo  {runs: N, seed: S, keys: {key: {uniform: [lo, hi]} | {normal: [mean, std]} |
                  {choice: [values]}}}: N seeded draws (numpy default_rng(S)), drawn up front
-    figures      [{kind: heatmap, x, y, value} | {kind: curve, x, value, by}] (rrr3_bringup.sweep_plots)
+    figures      [{kind: heatmap, x, y, value} | {kind: curve, x, value, by}] (sweep_plots)
 
 A key is a scenario key (``mode``, ``duration``...) or a dotted path into one of its mappings
 (``controller_overrides.afc_inertia``, ``plant_robot_overrides.payload_mass``,
@@ -24,7 +24,7 @@ local process pool (``workers``, default the CPU count) or a Dask cluster (``sch
 address of a dask.distributed scheduler); both run ``run_sweep_row``, so their rows are equal but
 for wall_s.
 
-    ros2 run rrr3_bringup sweep <spec.yaml> [-o <folder>] [--ros-args -p scheduler:=<address> -p workers:=2]
+    ros2 run rrr3_bringup sweep <spec.yaml> [-o <folder>] [--ros-args -p scheduler:=<address>]
     python -m rrr3_bringup.sweep <spec.yaml> [-o <folder>] [--scheduler <address>] [--workers N]
 """
 
@@ -42,7 +42,7 @@ import time
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Union
 
 import numpy as np
 import yaml
@@ -54,14 +54,32 @@ from .errors import BringupError, ScenarioError, SweepError
 from .metrics import METRIC_KEYS, REASON_KEY
 from .scenario import make_scenario
 
-__all__ = ["SweepError", "SweepSpec", "load_sweep_spec", "sweeps_dir", "list_sweeps", "sweep_runs",
-           "run_sweep_row", "run_sweep", "read_sweep", "main"]
+__all__ = [
+    "SweepError",
+    "SweepSpec",
+    "load_sweep_spec",
+    "sweeps_dir",
+    "list_sweeps",
+    "sweep_runs",
+    "run_sweep_row",
+    "run_sweep",
+    "read_sweep",
+    "main",
+]
 
 #: File of the combined rows inside a sweep's folder; per-chunk files go to PARTS_DIR.
 ROWS_FILE = "sweep.parquet"
 PARTS_DIR = "parts"
-_SCENARIO_MAPPINGS = ("disturbance", "controller_overrides", "controller_model_overrides", "trajectory_overrides",
-                      "plant_overrides", "plant_robot_overrides", "sensor_overrides", "divergence_overrides")
+_SCENARIO_MAPPINGS = (
+    "disturbance",
+    "controller_overrides",
+    "controller_model_overrides",
+    "trajectory_overrides",
+    "plant_overrides",
+    "plant_robot_overrides",
+    "sensor_overrides",
+    "divergence_overrides",
+)
 _SPEC_KEYS = ("name", "base", "grid", "monte_carlo", "figures")
 
 
@@ -82,9 +100,13 @@ class SweepSpec:
         unknown = sorted(set(data) - set(_SPEC_KEYS))
         if unknown:
             raise SweepError(f"sweep spec: unknown key(s) {unknown}; known: {list(_SPEC_KEYS)}")
-        spec = cls(name=str(data.get("name") or name), base=dict(data.get("base") or {}),
-                   grid=dict(data.get("grid") or {}), monte_carlo=data.get("monte_carlo"),
-                   figures=list(data.get("figures") or []))
+        spec = cls(
+            name=str(data.get("name") or name),
+            base=dict(data.get("base") or {}),
+            grid=dict(data.get("grid") or {}),
+            monte_carlo=data.get("monte_carlo"),
+            figures=list(data.get("figures") or []),
+        )
         if not spec.grid and not spec.monte_carlo:
             raise SweepError(f"sweep {spec.name!r}: needs a grid or a monte_carlo section")
         return spec
@@ -106,8 +128,10 @@ def load_sweep_spec(name_or_path: Union[str, Path]) -> SweepSpec:
     if not p.is_file():
         p = sweeps_dir() / f"{name_or_path}.yaml"
     if not p.is_file():
-        raise SweepError(f"no sweep spec {str(name_or_path)!r}: not a file and not one of the packaged "
-                         f"{list_sweeps()} ({sweeps_dir()})")
+        raise SweepError(
+            f"no sweep spec {str(name_or_path)!r}: not a file and not one of the packaged "
+            f"{list_sweeps()} ({sweeps_dir()})"
+        )
     try:
         data = yaml.safe_load(p.read_text(encoding="utf-8"))
     except (OSError, yaml.YAMLError) as exc:
@@ -115,7 +139,7 @@ def load_sweep_spec(name_or_path: Union[str, Path]) -> SweepSpec:
     return SweepSpec.from_dict(data, name=p.stem)
 
 
-# -- the runs ---------------------------------------------------------------------------------------
+# -- the runs ------------------------------------------------------------
 def _grid_axes(grid: Mapping[str, Any]) -> List[List[Dict[str, Any]]]:
     axes = []
     for key, values in grid.items():
@@ -143,10 +167,15 @@ def _draws(mc: Mapping[str, Any]) -> List[Dict[str, Any]]:
         raise SweepError("sweep monte_carlo: runs >= 1 and at least one key")
     rng = np.random.default_rng(seed)
     cols: Dict[str, List[Any]] = {}
-    for key, dist in keys.items():  # one key after the other: adding a key does not change the others'
+    for (
+        key,
+        dist,
+    ) in keys.items():  # one key after the other: adding a key does not change the others'
         if not isinstance(dist, Mapping) or len(dist) != 1:
-            raise SweepError(f"sweep monte_carlo: {key} needs one of uniform, normal, choice; got {dist!r}")
-        (kind, args), = dist.items()
+            raise SweepError(
+                f"sweep monte_carlo: {key} needs one of uniform, normal, choice; got {dist!r}"
+            )
+        ((kind, args),) = dist.items()
         if kind == "uniform":
             cols[key] = [float(v) for v in rng.uniform(float(args[0]), float(args[1]), runs)]
         elif kind == "normal":
@@ -154,7 +183,9 @@ def _draws(mc: Mapping[str, Any]) -> List[Dict[str, Any]]:
         elif kind == "choice":
             cols[key] = [args[int(i)] for i in rng.integers(0, len(args), runs)]
         else:
-            raise SweepError(f"sweep monte_carlo: {key}: unknown distribution {kind!r} (uniform, normal, choice)")
+            raise SweepError(
+                f"sweep monte_carlo: {key}: unknown distribution {kind!r} (uniform, normal, choice)"
+            )
     return [{k: cols[k][i] for k in keys} for i in range(runs)]
 
 
@@ -164,7 +195,10 @@ def _set_key(fields: Dict[str, Any], key: str, value: Any) -> None:
         fields[head] = value
         return
     if head not in _SCENARIO_MAPPINGS:
-        raise SweepError(f"sweep key {key!r}: {head!r} is not a scenario mapping ({', '.join(_SCENARIO_MAPPINGS)})")
+        raise SweepError(
+            f"sweep key {key!r}: {head!r} is not a scenario mapping "
+            f"({', '.join(_SCENARIO_MAPPINGS)})"
+        )
     if "." in rest:
         raise SweepError(f"sweep key {key!r}: one level below the scenario key only")
     cur = fields.get(head)
@@ -196,8 +230,10 @@ def sweep_runs(spec: SweepSpec) -> List[Dict[str, Any]]:
     run otherwise)."""
     points: List[Dict[str, Any]] = [{}]
     if spec.grid:
-        points = [dict(itertools.chain.from_iterable(d.items() for d in combo))
-                  for combo in itertools.product(*_grid_axes(spec.grid))]
+        points = [
+            dict(itertools.chain.from_iterable(d.items() for d in combo))
+            for combo in itertools.product(*_grid_axes(spec.grid))
+        ]
     if spec.monte_carlo:
         draws = _draws(spec.monte_carlo)
         points = [{**p, **d} for p in points for d in draws]
@@ -214,7 +250,9 @@ def sweep_runs(spec: SweepSpec) -> List[Dict[str, Any]]:
         runs.append({"run_index": i, "run_id": run_id, "swept": _plain(swept), "scenario": fields})
     ids = [r["run_id"] for r in runs]
     if len(set(ids)) != len(ids):
-        raise SweepError(f"sweep {spec.name!r}: two runs have the same scenario (a repeated grid value?)")
+        raise SweepError(
+            f"sweep {spec.name!r}: two runs have the same scenario (a repeated grid value?)"
+        )
     return runs
 
 
@@ -254,7 +292,7 @@ def run_sweep_row(run: Mapping[str, Any]) -> Dict[str, Any]:
     return row
 
 
-# -- execution --------------------------------------------------------------------------------------
+# -- execution ------------------------------------------------------------
 def _progress(total: int, enabled: Optional[bool]):
     from tqdm import tqdm
 
@@ -300,7 +338,7 @@ def _dask_results(runs: Sequence[Mapping[str, Any]], scheduler: Any) -> Iterable
 
 
 def read_sweep(folder: Union[str, Path]):
-    """The rows written to ``folder`` so far (pandas DataFrame sorted by run_index; empty if none)."""
+    """The rows written to ``folder`` so far (pandas DataFrame by run_index; empty if none)."""
     import pandas as pd
 
     folder = Path(folder)
@@ -324,9 +362,17 @@ def _write_part(folder: Path, rows: List[Dict[str, Any]]) -> None:
     tmp.rename(parts / name)  # atomic: a half-written part is never read
 
 
-def run_sweep(spec: Union[SweepSpec, str, Path], output_dir: Union[str, Path], *, workers: int = 0,
-              scheduler: Any = None, progress: Optional[bool] = None, figures: bool = True,
-              chunk: int = 8, log: Callable[[str], None] = lambda s: None):
+def run_sweep(
+    spec: Union[SweepSpec, str, Path],
+    output_dir: Union[str, Path],
+    *,
+    workers: int = 0,
+    scheduler: Any = None,
+    progress: Optional[bool] = None,
+    figures: bool = True,
+    chunk: int = 8,
+    log: Callable[[str], None] = lambda s: None,
+):
     """Run a sweep into ``output_dir`` and return its rows (pandas DataFrame, by run_index).
 
     spec: SweepSpec, packaged name or YAML path; workers: local processes (0: os.cpu_count(); 1: in
@@ -345,15 +391,30 @@ def run_sweep(spec: Union[SweepSpec, str, Path], output_dir: Union[str, Path], *
     done = read_sweep(out)
     done_ids = set(done["run_id"]) if len(done) else set()
     todo = [r for r in runs if r["run_id"] not in done_ids]
-    log(f"sweep {spec.name!r}: {len(runs)} runs, {len(runs) - len(todo)} already in {out}, {len(todo)} to run "
-        f"({'dask ' + str(scheduler) if scheduler is not None else f'{workers or os.cpu_count()} local worker(s)'})")
-    (out / "spec.yaml").write_text(yaml.safe_dump({"name": spec.name, "base": _plain(dict(spec.base)),
-                                                   "grid": _plain(dict(spec.grid)),
-                                                   "monte_carlo": _plain(spec.monte_carlo),
-                                                   "figures": _plain(list(spec.figures))}, sort_keys=False))
+    where = (f"dask {scheduler}" if scheduler is not None
+             else f"{workers or os.cpu_count()} local worker(s)")
+    log(
+        f"sweep {spec.name!r}: {len(runs)} runs, {len(runs) - len(todo)} already in {out}, "
+        f"{len(todo)} to run ({where})"
+    )
+    (out / "spec.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "name": spec.name,
+                "base": _plain(dict(spec.base)),
+                "grid": _plain(dict(spec.grid)),
+                "monte_carlo": _plain(spec.monte_carlo),
+                "figures": _plain(list(spec.figures)),
+            },
+            sort_keys=False,
+        )
+    )
     if todo:
-        results = (_dask_results(todo, scheduler) if scheduler is not None
-                   else _local_results(todo, workers or os.cpu_count() or 1))
+        results = (
+            _dask_results(todo, scheduler)
+            if scheduler is not None
+            else _local_results(todo, workers or os.cpu_count() or 1)
+        )
         pending: List[Dict[str, Any]] = []
         bar = _progress(len(todo), progress)
         try:
@@ -366,7 +427,9 @@ def run_sweep(spec: Union[SweepSpec, str, Path], output_dir: Union[str, Path], *
         finally:
             _write_part(out, pending)  # what finished is kept, also on SIGINT
             bar.close()
-    index = {r["run_id"]: r["run_index"] for r in runs}  # this spec's order (a resumed row may come from another)
+    index = {
+        r["run_id"]: r["run_index"] for r in runs
+    }  # this spec's order (a resumed row may come from another)
     df = read_sweep(out)
     df = df[df["run_id"].isin(index)].copy()
     df["run_index"] = df["run_id"].map(index).astype("int64")
@@ -384,20 +447,35 @@ def run_sweep(spec: Union[SweepSpec, str, Path], output_dir: Union[str, Path], *
     return df
 
 
-# -- executable -------------------------------------------------------------------------------------
+# -- executable ------------------------------------------------------------
 def _job(ros: dict, own: List[str], logger) -> int:
     from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK
 
-    parser = argparse.ArgumentParser(prog="sweep", description="ROS-free closed-loop runs over scenario keys")
-    parser.add_argument("spec", help="sweep spec YAML, or a packaged name: " + ", ".join(list_sweeps()))
-    parser.add_argument("-o", "--output", type=Path, default=None,
-                        help="output folder (default: the 'output_dir' parameter / <spec name>)")
+    parser = argparse.ArgumentParser(
+        prog="sweep", description="ROS-free closed-loop runs over scenario keys"
+    )
+    parser.add_argument(
+        "spec", help="sweep spec YAML, or a packaged name: " + ", ".join(list_sweeps())
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=None,
+        help="output folder (default: the 'output_dir' parameter / <spec name>)",
+    )
     args = parser.parse_args(own)
     try:
         spec = load_sweep_spec(args.spec)
         out = args.output or Path(ros["output_dir"] or ".") / spec.name
-        run_sweep(spec, out, workers=int(ros["workers"]), scheduler=ros["scheduler"] or None,
-                  figures=bool(ros["figures"]), log=logger.info)
+        run_sweep(
+            spec,
+            out,
+            workers=int(ros["workers"]),
+            scheduler=ros["scheduler"] or None,
+            figures=bool(ros["figures"]),
+            log=logger.info,
+        )
     except (SweepError, ScenarioError, OSError) as exc:
         logger.error(str(exc))
         return EXIT_FAILED
@@ -405,8 +483,11 @@ def _job(ros: dict, own: List[str], logger) -> int:
 
 
 def _smoke(folder: str, logger) -> str:
-    spec = SweepSpec(name="smoke", base={"mode": "rac", "duration": 0.02},
-                     grid={"controller_overrides.kp": [60.0, 80.0]})
+    spec = SweepSpec(
+        name="smoke",
+        base={"mode": "rac", "duration": 0.02},
+        grid={"controller_overrides.kp": [60.0, 80.0]},
+    )
     df = run_sweep(spec, folder, workers=1, progress=False, figures=False)
     return f"a 2-run sweep of 0.02 s runs, {len(df)} rows"
 
@@ -418,12 +499,18 @@ def main(argv: Optional[List[str]] = None) -> int:
     from rrr3_common.entry_point import run_batch
     from rrr3_common.params import load_node_settings
 
-    return run_batch("sweep", load_node_settings("rrr3_bringup", "sweep"), sys.argv if argv is None else argv,
-                     _job, smoke_job=_smoke, job_errors=(BringupError,))
+    return run_batch(
+        "sweep",
+        load_node_settings("rrr3_bringup", "sweep"),
+        sys.argv if argv is None else argv,
+        _job,
+        smoke_job=_smoke,
+        job_errors=(BringupError,),
+    )
 
 
 def _plain_main(argv: Sequence[str]) -> int:
-    """``python -m rrr3_bringup.sweep <spec> [-o folder] [--scheduler address] [--workers N]`` (no ROS)."""
+    """``python -m rrr3_bringup.sweep <spec> [-o folder] [--scheduler address] [--workers N]``."""
     parser = argparse.ArgumentParser(prog="python -m rrr3_bringup.sweep")
     parser.add_argument("spec")
     parser.add_argument("-o", "--output", type=Path, default=None)
@@ -432,8 +519,13 @@ def _plain_main(argv: Sequence[str]) -> int:
     args = parser.parse_args(list(argv))
     try:
         spec = load_sweep_spec(args.spec)
-        run_sweep(spec, args.output or Path(spec.name), workers=args.workers, scheduler=args.scheduler,
-                  log=lambda s: print(s, file=sys.stderr))
+        run_sweep(
+            spec,
+            args.output or Path(spec.name),
+            workers=args.workers,
+            scheduler=args.scheduler,
+            log=lambda s: print(s, file=sys.stderr),
+        )
     except (SweepError, ScenarioError, OSError) as exc:
         print(f"sweep: {exc}", file=sys.stderr)
         return 1

@@ -32,8 +32,11 @@ from .scenario import make_scenario, plant_robot, scenario_trajectory  # noqa: E
 __all__ = ["path_tde_bound", "sweep_figures"]
 
 #: Metric columns in mm / mrad on the figures (the rows hold SI units).
-_SCALE = {"rms_pos_err_m": (1e3, "RMS position error [mm]"), "max_pos_err_m": (1e3, "max position error [mm]"),
-          "rms_phi_err_rad": (1e3, "RMS orientation error [mrad]")}
+_SCALE = {
+    "rms_pos_err_m": (1e3, "RMS position error [mm]"),
+    "max_pos_err_m": (1e3, "max position error [mm]"),
+    "rms_phi_err_rad": (1e3, "RMS orientation error [mrad]"),
+}
 
 
 def path_tde_bound(scenario_fields: Mapping[str, Any], samples: int = 201) -> float:
@@ -86,20 +89,36 @@ def _heatmap(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
         return np.concatenate([[2 * c[0] - mid[0]], mid, [2 * c[-1] - mid[-1]]])
 
     ex, ey = edges(cx), edges(cy)
-    mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(grid), cmap="viridis", shading="flat",
-                         norm=matplotlib.colors.LogNorm() if np.nanmin(grid, initial=np.inf) > 0 else None)
+    mesh = ax.pcolormesh(
+        ex,
+        ey,
+        np.ma.masked_invalid(grid),
+        cmap="viridis",
+        shading="flat",
+        norm=matplotlib.colors.LogNorm() if np.nanmin(grid, initial=np.inf) > 0 else None,
+    )
     fig.colorbar(mesh, ax=ax, label=_label(value))
     for i in range(len(uy)):
         for j in range(len(ux)):
             if div[i, j]:
-                ax.add_patch(matplotlib.patches.Rectangle((ex[j], ey[i]), ex[j + 1] - ex[j], ey[i + 1] - ey[i],
-                                                          facecolor="0.85", hatch="//", edgecolor="0.4"))
+                ax.add_patch(
+                    matplotlib.patches.Rectangle(
+                        (ex[j], ey[i]),
+                        ex[j + 1] - ex[j],
+                        ey[i + 1] - ey[i],
+                        facecolor="0.85",
+                        hatch="//",
+                        edgecolor="0.4",
+                    )
+                )
                 ax.text(cx[j], cy[i], "div", ha="center", va="center", fontsize=8)
     if fig_spec.get("bound") == "tde":
         b = path_tde_bound(spec.base)
         yb = np.log10(b) if fig_spec.get("log_y") else b
         ax.axhline(yb, color="red", lw=2)
-        ax.text(ex[0], yb, f" TDE bound IN < 2 min eig(M) = {b:.3f} kg m^2", color="red", va="bottom")
+        ax.text(
+            ex[0], yb, f" TDE bound IN < 2 min eig(M) = {b:.3f} kg m^2", color="red", va="bottom"
+        )
     ax.set_xlabel(("log10 " if fig_spec.get("log_x") else "") + x)
     ax.set_ylabel(("log10 " if fig_spec.get("log_y") else "") + y)
     ax.set_title(f"{spec.name}: {_label(value)}")
@@ -116,12 +135,26 @@ def _curve(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
     for name, g in groups:
         xs = _numeric(g[x])
         order = np.argsort(xs)
-        vals = np.array([np.nan if (d or v is None) else scale * float(v) for v, d in zip(g[value], g["diverged"])])
-        line, = ax.plot(xs[order], vals[order], "o-", label=str(name) if name is not None else value)
+        vals = np.array(
+            [
+                np.nan if (d or v is None) else scale * float(v)
+                for v, d in zip(g[value], g["diverged"])
+            ]
+        )
+        (line,) = ax.plot(
+            xs[order], vals[order], "o-", label=str(name) if name is not None else value
+        )
         dv = np.array([bool(d) for d in g["diverged"]])
         if dv.any():
-            ax.scatter(xs[dv], np.full(dv.sum(), 1.0), marker="x", color=line.get_color(),
-                       transform=ax.get_xaxis_transform(), clip_on=False, label=f"{name}: diverged")
+            ax.scatter(
+                xs[dv],
+                np.full(dv.sum(), 1.0),
+                marker="x",
+                color=line.get_color(),
+                transform=ax.get_xaxis_transform(),
+                clip_on=False,
+                label=f"{name}: diverged",
+            )
     if fig_spec.get("log_x"):
         xs_all = _numeric(df[x])
         if np.any(xs_all <= 0):  # a zero baseline: linear up to the smallest positive value
@@ -146,10 +179,18 @@ def sweep_figures(df, spec, folder: Path) -> List[Path]:
     for i, f in enumerate(spec.figures):
         kind = f.get("kind")
         if kind not in ("heatmap", "curve") or "x" not in f or (kind == "heatmap" and "y" not in f):
-            raise SweepError(f"sweep {spec.name!r}: figure {i}: needs kind heatmap (x, y) or curve (x), got {dict(f)}")
-        for key in [f["x"]] + ([f["y"]] if kind == "heatmap" else []) + ([f["by"]] if f.get("by") else []):
+            raise SweepError(
+                f"sweep {spec.name!r}: figure {i}: needs kind heatmap (x, y) or curve (x), "
+                f"got {dict(f)}"
+            )
+        for key in (
+            [f["x"]] + ([f["y"]] if kind == "heatmap" else []) + ([f["by"]] if f.get("by") else [])
+        ):
             if key not in df.columns:
-                raise SweepError(f"sweep {spec.name!r}: figure {i}: {key!r} is not a swept key ({list(df.columns)})")
+                raise SweepError(
+                    f"sweep {spec.name!r}: figure {i}: {key!r} is not a swept key "
+                    f"({list(df.columns)})"
+                )
         path = Path(folder) / f.get("file", f"{spec.name}_{kind}_{i}.png")
         (_heatmap if kind == "heatmap" else _curve)(df, f, spec, path)
         paths.append(path)

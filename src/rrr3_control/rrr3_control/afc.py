@@ -18,8 +18,8 @@ time-delay estimation. Adding the classic tau_d* on top of a full computed torqu
 modelled dynamics once through the model and once more through the estimate.
 
 Bounds and anti-windup (issue 8 item 6; docs/robustness.md). Written as a time-delay estimate,
-the classic loop is an integrator, tau_k = Q_(k-1) + IN (theta_ref''_k - theta''_(k-1)): its state is
-the measured torque. A torque the controller did not command (a stray publisher's burst, clipped by
+the classic loop is an integrator, tau_k = Q_(k-1) + IN (theta_ref''_k - theta''_(k-1)): its state
+is the measured torque. A torque the controller did not command (a stray publisher's burst, clipped by
 the actuators to their limit) would enter that state and be applied again by the controller itself,
 decaying only by (1 - IN/M) = 0.89 per step; a 10 ms burst that the plain computed torque rides out
 then drives the platform into a singularity. So:
@@ -51,7 +51,8 @@ import numpy as np
 
 from .errors import ControlConfigError
 
-__all__ = ["AFC_COMBINATIONS", "AfcParams", "FirstOrderLowPass", "ActiveForceControl", "tde_inertia_bound"]
+__all__ = ["AFC_COMBINATIONS", "AfcParams", "FirstOrderLowPass", "ActiveForceControl",
+           "tde_inertia_bound"]
 
 AFC_COMBINATIONS = ("classic", "model_based")
 
@@ -89,14 +90,16 @@ class AfcParams:
         object.__setattr__(self, "cutoff_hz", c)
         lim = np.asarray(self.torque_limit, dtype=float)
         if lim.shape != (3,) or not np.all(np.isfinite(lim)) or np.any(lim <= 0):
-            raise ControlConfigError(f"AFC: torque_limit must be three positive numbers [N m], got {self.torque_limit!r}")
+            raise ControlConfigError(
+                f"AFC: torque_limit must be three positive numbers [N m], got {self.torque_limit!r}")
         object.__setattr__(self, "torque_limit", tuple(float(a) for a in lim))
         try:
             band = float(self.torque_band)
         except (TypeError, ValueError):
             band = float("nan")
         if not (math.isfinite(band) and band >= 0):
-            raise ControlConfigError(f"AFC: torque_band must be a number >= 0 [N m], got {self.torque_band!r}")
+            raise ControlConfigError(
+                f"AFC: torque_band must be a number >= 0 [N m], got {self.torque_band!r}")
         object.__setattr__(self, "torque_band", band)
 
 

@@ -84,7 +84,8 @@ class ControllerConfig:
     packaged config/controller.yaml; build it with ``load_controller_config`` (or ``replace``).
 
     Gains per axis (x, y, phi): kp [1/s^2], kd [1/s]; fuzzy_e_max [m, m, rad]; fuzzy_peaks_e/_de (S1, S2);
-    afc_inertia [kg m^2]; afc_cutoff_hz [Hz]; afc_torque_band [N m]; torque_limit [N m]; singularity_threshold [-];
+    afc_inertia [kg m^2]; afc_cutoff_hz [Hz]; afc_torque_band [N m]; torque_limit [N m];
+    singularity_threshold [-];
     control_period [s] (the spacing the controller expects between sample stamps).
     """
 
@@ -129,8 +130,9 @@ class ControllerConfig:
 
     def afc_params(self) -> AfcParams:
         """The AFC loop's parameters."""
-        return AfcParams(inertia=self.afc_inertia, combination=self.afc_combination, cutoff_hz=self.afc_cutoff_hz,
-                         torque_limit=self.torque_limit, torque_band=self.afc_torque_band)
+        return AfcParams(inertia=self.afc_inertia, combination=self.afc_combination,
+                         cutoff_hz=self.afc_cutoff_hz, torque_limit=self.torque_limit,
+                         torque_band=self.afc_torque_band)
 
     def replace(self, **overrides: Any) -> "ControllerConfig":
         """A copy with some fields replaced (validated)."""
@@ -334,7 +336,8 @@ class Controller:
             mass = terms.mass
             bias = terms.velocity_torque + terms.gravity_torque
             # AFC estimate from the last step's measured torque and acceleration (Eq. 32); every mode
-            self.afc.update(q_meas, self.afc.nominal_torque(theta_dd, mass=mass, bias=bias), self._last_torque)
+            self.afc.update(q_meas, self.afc.nominal_torque(theta_dd, mass=mass, bias=bias),
+                            self._last_torque)
             tau_ct = rac.computed_torque(mass, bias, theta_ref_dd)
             tau = self.afc.command(theta_ref_dd, computed_torque=tau_ct) if self._spec.afc else tau_ct
         except (ModelError, ValueError, np.linalg.LinAlgError) as exc:

@@ -7,9 +7,10 @@ return the plant's arrays unchanged, so every earlier result is bit-identical):
     encoder_counts_per_rev  N > 0: theta_m = round(theta / q) q with q = 2 pi / N; 0: exact
     velocity                exact | difference: v_k = (theta_m,k - theta_m,k-1) / dt
     acceleration            exact | finite_difference: a_k = (v_k - v_(k-1)) / dt (measured v)
-                            | accelerometer: a_k = theta''_k + bias + n_k, n_k ~ N(0, (density)^2 / dt)
+                            | accelerometer: a_k = theta''_k + bias + n_k,
+                              n_k ~ N(0, density^2 / dt)
     torque                  exact | noisy: Q_k = Q + e_k, e_k ~ N(0, torque_noise_std^2)
-    seed                    numpy default_rng seed; draws per step: accelerometer (3), then torque (3)
+    seed                    numpy default_rng seed; per step: accelerometer (3), then torque (3)
 
 At the first sample (k = 0) a difference has no predecessor: the exact value is reported (the start
 state is known). ``SensorModel.measure(k, ...)`` is called once per step index; calling it again for
@@ -30,8 +31,14 @@ import yaml
 
 from .errors import PlantConfigError
 
-__all__ = ["VELOCITY_MODELS", "ACCELERATION_MODELS", "TORQUE_MODELS", "SensorConfig", "load_sensor_config",
-           "SensorModel"]
+__all__ = [
+    "VELOCITY_MODELS",
+    "ACCELERATION_MODELS",
+    "TORQUE_MODELS",
+    "SensorConfig",
+    "load_sensor_config",
+    "SensorModel",
+]
 
 VELOCITY_MODELS = ("exact", "difference")
 ACCELERATION_MODELS = ("exact", "finite_difference", "accelerometer")
@@ -59,15 +66,27 @@ class SensorConfig:
     def __post_init__(self) -> None:
         n = self.encoder_counts_per_rev
         if isinstance(n, bool) or not isinstance(n, (int, float)) or n != int(n) or n < 0:
-            raise PlantConfigError(f"sensors: encoder_counts_per_rev must be an integer >= 0, got {n!r}")
+            raise PlantConfigError(
+                f"sensors: encoder_counts_per_rev must be an integer >= 0, got {n!r}"
+            )
         object.__setattr__(self, "encoder_counts_per_rev", int(n))
-        for name, choices in (("velocity", VELOCITY_MODELS), ("acceleration", ACCELERATION_MODELS),
-                              ("torque", TORQUE_MODELS)):
+        for name, choices in (
+            ("velocity", VELOCITY_MODELS),
+            ("acceleration", ACCELERATION_MODELS),
+            ("torque", TORQUE_MODELS),
+        ):
             if getattr(self, name) not in choices:
-                raise PlantConfigError(f"sensors: {name} {getattr(self, name)!r} is not one of {choices}")
+                raise PlantConfigError(
+                    f"sensors: {name} {getattr(self, name)!r} is not one of {choices}"
+                )
         for name in ("accelerometer_noise_density", "torque_noise_std"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            if (
+                isinstance(v, bool)
+                or not isinstance(v, (int, float))
+                or not math.isfinite(v)
+                or v < 0
+            ):
                 raise PlantConfigError(f"sensors: {name} must be a number >= 0, got {v!r}")
             object.__setattr__(self, name, float(v))
         try:
@@ -75,7 +94,9 @@ class SensorConfig:
         except (TypeError, ValueError):
             bias = ()
         if len(bias) != 3 or not all(math.isfinite(b) for b in bias):
-            raise PlantConfigError(f"sensors: accelerometer_bias must be 3 numbers, got {self.accelerometer_bias!r}")
+            raise PlantConfigError(
+                f"sensors: accelerometer_bias must be 3 numbers, got {self.accelerometer_bias!r}"
+            )
         object.__setattr__(self, "accelerometer_bias", bias)
         s = self.seed
         if isinstance(s, bool) or not isinstance(s, (int, float)) or s != int(s) or s < 0:
@@ -85,8 +106,12 @@ class SensorConfig:
     @property
     def exact(self) -> bool:
         """True when every sensor is exact (the model returns the plant's values unchanged)."""
-        return (self.encoder_counts_per_rev == 0 and self.velocity == "exact" and self.acceleration == "exact"
-                and self.torque == "exact")
+        return (
+            self.encoder_counts_per_rev == 0
+            and self.velocity == "exact"
+            and self.acceleration == "exact"
+            and self.torque == "exact"
+        )
 
 
 def load_sensor_config(path: Optional[Union[str, Path]] = None, **overrides: Any) -> SensorConfig:
@@ -118,7 +143,9 @@ class SensorModel:
         self.config = config
         self.dt = float(dt)
         c = config
-        self._quantum = 2.0 * math.pi / c.encoder_counts_per_rev if c.encoder_counts_per_rev else 0.0
+        self._quantum = (
+            2.0 * math.pi / c.encoder_counts_per_rev if c.encoder_counts_per_rev else 0.0
+        )
         self._acc_std = c.accelerometer_noise_density / math.sqrt(self.dt)
         self._bias = np.asarray(c.accelerometer_bias, dtype=float)
         self.reset()
@@ -127,10 +154,18 @@ class SensorModel:
         """Forget the previous sample and restart the noise generator from the seed."""
         self._rng = np.random.default_rng(self.config.seed)
         self._prev: Optional[Tuple[np.ndarray, np.ndarray]] = None
-        self._last: Optional[Tuple[int, Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]] = None
+        self._last: Optional[Tuple[int, Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]] = (
+            None
+        )
 
-    def measure(self, k: int, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray,
-                effort: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def measure(
+        self,
+        k: int,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        acceleration: np.ndarray,
+        effort: np.ndarray,
+    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(position, velocity, acceleration, effort) measured at step k from the exact values, each
         (3,) [rad, rad/s, rad/s^2, N m]. Exact sensors return the given arrays themselves."""
         if self._last is not None and self._last[0] == k:
@@ -149,9 +184,15 @@ class SensorModel:
         else:
             vel = np.asarray(velocity, dtype=float)
         if c.acceleration == "finite_difference":
-            acc = np.asarray(acceleration, dtype=float) if first else (vel - self._prev[1]) / self.dt
+            acc = (
+                np.asarray(acceleration, dtype=float) if first else (vel - self._prev[1]) / self.dt
+            )
         elif c.acceleration == "accelerometer":
-            acc = np.asarray(acceleration, dtype=float) + self._bias + self._acc_std * self._rng.standard_normal(3)
+            acc = (
+                np.asarray(acceleration, dtype=float)
+                + self._bias
+                + self._acc_std * self._rng.standard_normal(3)
+            )
         else:
             acc = np.asarray(acceleration, dtype=float)
         eff = np.asarray(effort, dtype=float)

@@ -1,4 +1,5 @@
-"""Sensor models (issue 11 item 2): defaults exact and bit-identical, each model against its formula,
+"""Sensor models (issue 11 item 2): defaults exact and bit-identical, each model against its
+formula,
 seeded noise reproducible."""
 
 import math
@@ -24,7 +25,10 @@ def _stream(n=400, seed=1):
 
 
 def _run(model, stream):
-    return [tuple(np.array(a) for a in model.measure(k, *(s[k] for s in stream))) for k in range(len(stream[0]))]
+    return [
+        tuple(np.array(a) for a in model.measure(k, *(s[k] for s in stream)))
+        for k in range(len(stream[0]))
+    ]
 
 
 def test_defaults_are_exact_and_return_the_plants_arrays():
@@ -48,8 +52,12 @@ def test_encoder_velocity_and_acceleration_differences():
     stream = _stream()
     counts = 4096
     q = 2 * math.pi / counts
-    m = SensorModel(load_sensor_config(encoder_counts_per_rev=counts, velocity="difference",
-                                       acceleration="finite_difference"), DT)
+    m = SensorModel(
+        load_sensor_config(
+            encoder_counts_per_rev=counts, velocity="difference", acceleration="finite_difference"
+        ),
+        DT,
+    )
     out = _run(m, stream)
     pos = np.array([o[0] for o in out])
     vel = np.array([o[1] for o in out])
@@ -69,13 +77,21 @@ def test_encoder_velocity_and_acceleration_differences():
 def test_accelerometer_and_torque_noise_statistics_and_seed():
     n = 20000
     stream = _stream(n)
-    kw = dict(acceleration="accelerometer", accelerometer_noise_density=0.02, accelerometer_bias=[0.5, 0.0, -0.1],
-              torque="noisy", torque_noise_std=0.3, seed=7)
+    kw = dict(
+        acceleration="accelerometer",
+        accelerometer_noise_density=0.02,
+        accelerometer_bias=[0.5, 0.0, -0.1],
+        torque="noisy",
+        torque_noise_std=0.3,
+        seed=7,
+    )
     out = _run(SensorModel(load_sensor_config(**kw), DT), stream)
     acc_err = np.array([o[2] for o in out]) - stream[2]
     eff_err = np.array([o[3] for o in out]) - stream[3]
     np.testing.assert_allclose(acc_err.mean(axis=0), [0.5, 0.0, -0.1], atol=0.03)
-    np.testing.assert_allclose(acc_err.std(axis=0), 0.02 / math.sqrt(DT), rtol=0.03)  # 0.632 rad/s^2
+    np.testing.assert_allclose(
+        acc_err.std(axis=0), 0.02 / math.sqrt(DT), rtol=0.03
+    )  # 0.632 rad/s^2
     np.testing.assert_allclose(eff_err.std(axis=0), 0.3, rtol=0.03)
     np.testing.assert_array_equal(np.array([o[0] for o in out]), stream[0])
     same = _run(SensorModel(load_sensor_config(**kw), DT), stream)
@@ -84,10 +100,21 @@ def test_accelerometer_and_torque_noise_statistics_and_seed():
     assert not np.array_equal(np.array([o[2] for o in other]), np.array([o[2] for o in out]))
 
 
-@pytest.mark.parametrize("kw", [dict(velocity="kalman"), dict(acceleration="exactly"), dict(torque="x"),
-                                dict(encoder_counts_per_rev=-1), dict(encoder_counts_per_rev=1.5),
-                                dict(torque_noise_std=-0.1), dict(accelerometer_bias=[0.0, 1.0]),
-                                dict(seed=-1), dict(accelerometer_noise_density=float("nan")), dict(nope=1)])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        dict(velocity="kalman"),
+        dict(acceleration="exactly"),
+        dict(torque="x"),
+        dict(encoder_counts_per_rev=-1),
+        dict(encoder_counts_per_rev=1.5),
+        dict(torque_noise_std=-0.1),
+        dict(accelerometer_bias=[0.0, 1.0]),
+        dict(seed=-1),
+        dict(accelerometer_noise_density=float("nan")),
+        dict(nope=1),
+    ],
+)
 def test_bad_sensor_config_is_refused(kw):
     with pytest.raises(PlantConfigError):
         load_sensor_config(**kw)
