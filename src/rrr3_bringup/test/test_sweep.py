@@ -168,3 +168,30 @@ def test_shipped_specs_load_and_stay_small():
         runs = sweep_runs(load_sweep_spec(name))
         sim_s = sum(r["scenario"].get("duration", 5.0) for r in runs)
         assert len(runs) <= 60 and sim_s <= 300, name  # a few minutes on 2 cores
+
+
+def test_interrupted_sweep_keeps_the_finished_rows(tmp_path, monkeypatch):
+    """Ctrl-C in the 3rd run (in-process): the two finished rows are on disk, the rerun adds the
+    rest and does not run those two again."""
+    import rrr3_bringup.sweep as sweep_mod
+
+    spec = SweepSpec(name="int", base={"mode": "rac", "duration": 0.05},
+                     grid={"controller_overrides.kp": [40.0, 50.0, 60.0, 70.0]})
+    real = sweep_mod.run_sweep_row
+    calls = []
+
+    def flaky(run):
+        calls.append(run["run_id"])
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(run)
+
+    monkeypatch.setattr(sweep_mod, "run_sweep_row", flaky)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, tmp_path, workers=1, progress=False)
+    assert len(read_sweep(tmp_path)) == 2
+    monkeypatch.setattr(sweep_mod, "run_sweep_row", real)
+    calls.clear()
+    monkeypatch.setattr(sweep_mod, "run_sweep_row", lambda run: calls.append(run) or real(run))
+    df = run_sweep(spec, tmp_path, workers=1, progress=False)
+    assert len(df) == 4 and len(calls) == 2
