@@ -38,6 +38,7 @@ __all__ = [
     "PAPER_DISTURBANCES",
     "Trace",
     "run_closed_loop",
+    "divergence_step",
     "compute_metrics",
     "paper_table",
     "derive_ranges_from_rac",
@@ -144,10 +145,8 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
         rec["disturbance_estimate"][k] = out.disturbance_estimate
         saturated[k] = out.saturated or bool(res.saturated)
         near[k], margin[k] = out.near_singularity, out.singularity_margin
-        des, act = rec["desired_pose"][k:k + 1], rec["actual_pose"][k:k + 1]
-        pos_err = float(position_error_norm(des, act)[0])
-        phi_err = float(wrap_angle(des[0, 2] - act[0, 2]))
-        if monitor.update(pos_err, phi_err, bool(saturated[k])) and stop_on_divergence:
+        if divergence_step(monitor, rec["desired_pose"][k], rec["actual_pose"][k],
+                           bool(saturated[k])) and stop_on_divergence:
             n = k + 1
             rec = {key: v[:n] for key, v in rec.items()}
             saturated, near, margin = saturated[:n], near[:n], margin[:n]
@@ -155,6 +154,23 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
     trace = Trace(t=np.arange(n) * dt, saturated=saturated, near_singularity=near, singularity_margin=margin,
                   mode=scenario.mode, **rec)
     return trace, compute_metrics(trace, afc=scenario.mode.endswith("_afc"), criterion=criterion)
+
+
+def divergence_step(monitor: DivergenceMonitor, desired_pose: np.ndarray, actual_pose: np.ndarray,
+                    saturated: bool) -> str:
+    """Feed one step to ``monitor``: desired and actual (ground-truth) pose (3,) [m, m, rad] at t_k
+    and whether a torque was clipped in that step; returns the divergence reason ('' if none).
+
+    The errors are computed as ``tracking_metrics`` computes them, so the verdict of a stopped run
+    equals its metrics' verdict. The cell can stop a diverged run the same way: one monitor
+    (``DivergenceMonitor(load_divergence_criterion(scenario.divergence_overrides))``) fed each new
+    simulator step, and the simulator stopped when this returns a reason.
+    """
+    des = np.asarray(desired_pose, dtype=float).reshape(1, 3)
+    act = np.asarray(actual_pose, dtype=float).reshape(1, 3)
+    pos_err = float(position_error_norm(des, act)[0])
+    phi_err = float(wrap_angle(des[0, 2] - act[0, 2]))
+    return monitor.update(pos_err, phi_err, bool(saturated))
 
 
 def compute_metrics(trace: Trace, afc: bool, settle: float = 0.5,
