@@ -63,6 +63,7 @@ __all__ = [
     "robot_with_overrides",
     "plant_robot",
     "controller_robot",
+    "robot_yaml_overrides",
 ]
 
 #: 'on_path': start at the path's pose and velocity at t = 0; 'rest': its pose, zero velocity.
@@ -173,8 +174,8 @@ class Scenario:
             raise ScenarioError(
                 f"scenario {self.name!r}: trajectory_overrides.home_pose is refused: the home pose "
                 f"belongs to the plant's robot (with its working modes); set "
-                f"plant_robot_overrides: {{home_pose: {list(self.trajectory_overrides['home_pose'])}, "
-                f"working_modes: [...]}}")
+                f"plant_robot_overrides: {{home_pose: "
+                f"{list(self.trajectory_overrides['home_pose'])}, working_modes: [...]}}")
         plant = plant_robot(self)
         for key in _SHARED_WITH_PLANT:
             if key in self.controller_model_overrides:
@@ -262,6 +263,16 @@ def controller_robot(scenario: Scenario) -> RobotParams:
         base = base.replace(**shared)
     return robot_with_overrides(base, scenario.controller_model_overrides,
                                 f"scenario {scenario.name!r}: controller_model_overrides")
+
+
+def robot_yaml_overrides(robot: RobotParams) -> Dict[str, Any]:
+    """The robot.yaml keys (RobotParams.to_dict form: lists for triples) in which ``robot`` differs
+    from the packaged robot.yaml: what a node's ``robot.*`` parameters must be set to, e.g.
+    ``robot_yaml_overrides(plant_robot(sc))`` for the simulator and
+    ``robot_yaml_overrides(controller_robot(sc))`` for the controller (a payload appears as the
+    platform's mass and inertia)."""
+    base = load_robot_params().to_dict()
+    return {k: v for k, v in robot.to_dict().items() if v != base[k]}
 
 
 def scenario_trajectory(scenario: Scenario, robot: Optional[RobotParams] = None) -> ButterflyTrajectory:

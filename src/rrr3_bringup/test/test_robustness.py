@@ -192,3 +192,18 @@ def test_flrac_afc_finite_difference_acceleration_matches_the_hand_computation()
         1.05 < fd["rms_phi_err_rad"] / exact["rms_phi_err_rad"] < 1.25
     )  # +15 % (0.573 -> 0.658 mrad)
     assert 1.0 < fd["rms_pos_err_m"] / exact["rms_pos_err_m"] < 1.1  # +5 % (0.580 -> 0.611 mm)
+
+
+def test_robot_yaml_overrides_for_the_nodes():
+    """What the graph's nodes need as robot.* parameters: robot.yaml keys, payload folded in."""
+    from rrr3_bringup.scenario import controller_robot, plant_robot, robot_yaml_overrides
+
+    sc = make_scenario(mode="rac", plant_robot_overrides={**MIRROR, "payload_mass": 2.0},
+                       controller_model_overrides={"payload_inertia": 0.01})
+    assert robot_yaml_overrides(plant_robot(make_scenario(mode="rac"))) == {}
+    plant = robot_yaml_overrides(plant_robot(sc))
+    assert plant == {"working_modes": [-1, -1, -1], "home_pose": MIRROR["home_pose"],
+                     "platform_mass": 10.0}
+    ctl = robot_yaml_overrides(controller_robot(sc))
+    assert ctl == {"working_modes": [-1, -1, -1], "home_pose": MIRROR["home_pose"],
+                   "platform_inertia": pytest.approx(0.0917)}
