@@ -17,6 +17,7 @@ from __future__ import annotations
 from typing import Any, Dict, Mapping, Optional
 
 import numpy as np
+from rrr3_model.kinematics import wrap_angle  # the one wrap (re-exported for plots)
 
 from .errors import MetricsError
 
@@ -28,11 +29,6 @@ METRIC_KEYS = ("rms_pos_err_m", "max_pos_err_m", "rms_phi_err_rad", "peak_torque
                "saturated_steps", "dist_rms_nm", "dist_est_rms_err_nm")
 #: Time after which the disturbance estimate is judged [s] (the estimator's start-up is excluded).
 SETTLE_S = 0.5
-
-
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Angles (any shape) [rad] wrapped to [-pi, pi)."""
-    return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def position_error_norm(desired_pose: np.ndarray, actual_pose: np.ndarray) -> np.ndarray:

@@ -112,6 +112,15 @@ class Scenario:
         if not isinstance(self.name, str):
             raise ScenarioError(f"scenario: name must be a string, got {self.name!r}")
 
+    def replace(self, **overrides: Any) -> "Scenario":
+        """The one way to copy a scenario with some keys replaced (validated again); an unknown
+        key raises ScenarioError listing the known ones."""
+        known = [f.name for f in dataclasses.fields(self)]
+        unknown = sorted(set(overrides) - set(known))
+        if unknown:
+            raise ScenarioError(f"scenario: unknown key(s) {unknown}; known: {sorted(known)}")
+        return dataclasses.replace(self, **overrides)
+
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":
         """A Scenario from a mapping (e.g. parsed YAML): unknown keys are refused, missing keys
@@ -212,4 +221,4 @@ def resolve_scenario(name_or_path: Union[str, Path]) -> Scenario:
         sc = load_scenario(path)
     except ScenarioError as exc:
         raise ScenarioError(f"scenario {path}: {exc}") from exc
-    return sc if sc.name else dataclasses.replace(sc, name=path.stem)
+    return sc if sc.name else sc.replace(name=path.stem)

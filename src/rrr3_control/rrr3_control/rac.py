@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import Tuple
 
 import numpy as np
+from rrr3_model.kinematics import wrap_angle
 
 __all__ = ["tracking_errors", "linear_pd", "resolved_acceleration", "joint_reference_acceleration", "computed_torque"]
 
@@ -26,7 +27,7 @@ def tracking_errors(
     The orientation error is wrapped to [-pi, pi).
     """
     e = np.asarray(pose_des, dtype=float) - np.asarray(pose_act, dtype=float)
-    e[2] = (e[2] + np.pi) % (2.0 * np.pi) - np.pi
+    e[2] = wrap_angle(e[2])
     de = np.asarray(vel_des, dtype=float) - np.asarray(vel_act, dtype=float)
     return e, de
 

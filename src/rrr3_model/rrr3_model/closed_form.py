@@ -23,9 +23,11 @@ The parameter vector ``p`` is built by ``pack_params(RobotParams)`` (layout in t
 from __future__ import annotations
 
 import math
+from typing import Optional, Sequence
 
 import numpy as np
 
+from .errors import ModelError, SingularityError, UnreachablePoseError
 from .jit import njit
 from .params import RobotParams
 
@@ -34,7 +36,8 @@ __all__ = [
     "leg_terms", "dynamics_terms", "state_derivative", "solve_sym3", "margin_terms",
     "energy_terms", "potential_energy_terms", "joint_angle_terms",
     "NOT_CONVERGED", "ASSEMBLY_JUMP", "BAD_INPUT", "DK_INFO_SIZE", "N_MARGINS",
-    "direct_kinematics_newton", "jacobian_dot_terms", "control_terms",
+    "direct_kinematics_newton", "jacobian_dot_terms", "control_terms", "STATUS_NAMES",
+    "status_error",
 ]
 
 OK = 0
@@ -43,6 +46,32 @@ SINGULAR = 2
 NOT_CONVERGED = 3    # direct kinematics: Newton did not converge (no assembly near the seed)
 ASSEMBLY_JUMP = 4    # direct kinematics: converged, but to another assembly mode than the seed's
 BAD_INPUT = 5        # non-finite input
+
+#: What each status code means, in words.
+STATUS_NAMES = {OK: "ok", UNREACHABLE: "unreachable", SINGULAR: "singular",
+                NOT_CONVERGED: "not converged", ASSEMBLY_JUMP: "assembly mode jump",
+                BAD_INPUT: "bad input"}
+
+
+def status_error(status: int, pose: Sequence[float], singular: str = "is singular",
+                 bad_input: str = "") -> Optional[Exception]:
+    """The exception a kernel's ``status`` means at ``pose`` (3,) [m, m, rad]; None for ``OK``.
+
+    The one status-to-exception mapping (``Rrr3Model`` raises it, the plant chains its own error
+    to it): UNREACHABLE -> UnreachablePoseError "pose [..] is unreachable"; SINGULAR ->
+    SingularityError "pose [..] <singular>"; BAD_INPUT -> ValueError(bad_input); any other code ->
+    ModelError naming it.
+    """
+    if status == OK:
+        return None
+    where = f"pose {np.asarray(pose, dtype=float).tolist()}"
+    if status == UNREACHABLE:
+        return UnreachablePoseError(f"{where} is unreachable")
+    if status == SINGULAR:
+        return SingularityError(f"{where} {singular}")
+    if status == BAD_INPUT:
+        return ValueError(bad_input or f"{where}: non-finite input")
+    return ModelError(f"{where}: {STATUS_NAMES.get(status, 'unknown')} (status {status})")
 
 # layout of the packed parameter vector
 P_L1, P_L2, P_L3 = 0, 1, 2

@@ -12,6 +12,8 @@ Conventions (see docs/kinematics.md):
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from .errors import SingularityError, UnreachablePoseError
@@ -35,8 +37,9 @@ __all__ = [
 TYPE1_TOL = 1e-12
 
 
-def wrap_angle(a):
-    """Angle(s) wrapped to [-pi, pi)."""
+def wrap_angle(a: Any) -> np.ndarray:
+    """Angle(s) (any shape) [rad] wrapped to [-pi, pi): the one wrap of the workspace (the
+    orientation error of rrr3_control.rac, the metrics of rrr3_bringup)."""
     return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
 
 

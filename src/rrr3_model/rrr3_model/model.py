@@ -156,22 +156,17 @@ class Rrr3Model:
         status = cf.control_terms(pose, rate, joint, self.packed, *out)
         if status == cf.OK:
             return out
-        if status == cf.UNREACHABLE:
-            raise UnreachablePoseError(f"pose {pose.tolist()} is unreachable")
-        if status == cf.SINGULAR:
-            raise SingularityError(f"pose {pose.tolist()} is singular (type 1, or J not invertible)")
-        raise ValueError(f"control_terms: pose and rate must be finite, got {pose.tolist()}, "
-                         f"{rate.tolist()}")
+        raise cf.status_error(status, pose, singular="is singular (type 1, or J not invertible)",
+                              bad_input=f"control_terms: pose and rate must be finite, got "
+                                        f"{pose.tolist()}, {rate.tolist()}")
 
     # ---- dynamics -----------------------------------------------------------------------------
     def _terms(self, pose, pose_dot):
         s = np.concatenate([np.asarray(pose, float), np.asarray(pose_dot, float)])
         status = cf.dynamics_terms(s, self.packed, self._J, self._jdxd, self._Mx, self._cx,
                                    self._gx, self._th, self._thd)
-        if status == cf.UNREACHABLE:
-            raise UnreachablePoseError(f"pose {s[:3].tolist()} is unreachable")
-        if status == cf.SINGULAR:
-            raise SingularityError(f"pose {s[:3].tolist()} is a type-1 singularity (J not defined)")
+        if status != cf.OK:
+            raise cf.status_error(status, s[:3], singular="is a type-1 singularity (J not defined)")
         return self._J.copy(), self._jdxd.copy(), self._Mx.copy(), self._cx.copy(), self._gx.copy()
 
     def cartesian_dynamics(self, pose, pose_dot):
@@ -228,5 +223,5 @@ class Rrr3Model:
             raise UnreachablePoseError(f"pose must be 3 finite numbers (x, y, phi), got {pose!r}")
         status, pe = cf.potential_energy_terms(pose[0], pose[1], pose[2], self.packed)
         if status != cf.OK:
-            raise UnreachablePoseError(f"pose {pose.tolist()} is unreachable")
+            raise cf.status_error(status, pose)
         return float(pe)

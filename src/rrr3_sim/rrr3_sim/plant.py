@@ -114,7 +114,8 @@ def plant_rhs(t: float, s, tau, p: np.ndarray, disturbance: Optional[Disturbance
     thdd = np.empty(3)
     status = cf.state_derivative(np.asarray(s, dtype=float), u, p, ds, thdd)
     if status != cf.OK:
-        raise PlantStateError(f"model undefined at state {list(s)} (status {status})")
+        cause = cf.status_error(status, s[:3])
+        raise PlantStateError(f"model undefined at state {np.asarray(s).tolist()} ({cause})") from cause
     return ds
 
 
@@ -206,8 +207,9 @@ class Plant:
         d = self.disturbance(t)
         status = cf.state_derivative(s, d, self._p, sdot, thdd)
         if status != cf.OK:
+            cause = cf.status_error(status, pose)
             raise PlantStateError(f"cannot start at pose {pose.tolist()}: the model is undefined "
-                                  f"there (status {status}: unreachable or singular)")
+                                  f"there (status {status}: {cause})") from cause
         self._check_margins(s, f"cannot start at t = {float(t):.6f} s")
         self._s = s
         self._t0 = float(t)
@@ -248,13 +250,12 @@ class Plant:
         if status != cf.OK:
             m = self._margins
             cf.margin_terms(self._s[0], self._s[1], self._s[2], self._p, m)
+            cause = cf.status_error(status, self._s_out[:3])
             raise PlantStateError(
                 f"integration failed in the step from t = {t0:.6f} s: the platform reached a pose "
-                f"where the model is undefined (status {status}: "
-                f"{'unreachable' if status == cf.UNREACHABLE else 'singular'}) near "
-                f"{self._s_out[:3].tolist()} (margins at the last accepted state: type 1 = "
-                f"{m[0]:.3e}, type 2 = {m[1]:.3e}; singularity_stop_margin = "
-                f"{self.config.singularity_stop_margin:.3e})")
+                f"where the model is undefined (status {status}: {cause}) (margins at the last "
+                f"accepted state: type 1 = {m[0]:.3e}, type 2 = {m[1]:.3e}; "
+                f"singularity_stop_margin = {self.config.singularity_stop_margin:.3e})") from cause
         self._check_margins(self._s_out, f"stopped in the step from t = {t0:.6f} s")
         self._s = self._s_out.copy()
         self._k += 1
