@@ -21,11 +21,12 @@ import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Dict, Mapping, NamedTuple, Optional, Tuple, Union
+from typing import Any, Callable, Dict, Mapping, NamedTuple, Optional, Protocol, Tuple, Union
 
 import numpy as np
 import yaml
 from rrr3_model.errors import ModelError
+from rrr3_model.model import ControlTerms
 
 from . import rac
 from .afc import ActiveForceControl, AfcParams
@@ -41,6 +42,11 @@ __all__ = [
     "ActuatorSample",
     "ControlOutput",
     "Controller",
+    "ControllerModel",
+    "JointSample",
+    "OuterLoop",
+    "LinearPD",
+    "OUTER_LOOPS",
     "load_controller_config",
     "make_controller",
 ]
@@ -213,23 +219,128 @@ def _vec3(v: Any) -> Optional[np.ndarray]:
     return a
 
 
+# -- the contract's types ----------------------------------------------------------------------
+class ControllerModel(Protocol):
+    """What the controller needs of its own model (rrr3_model.model.Rrr3Model provides it)."""
+
+    def direct_kinematics_fast(self, theta: np.ndarray, seed: np.ndarray) -> np.ndarray:
+        """pose (3,) [m, m, rad] for theta (3,) [rad], Newton from seed (3,)."""
+        ...
+
+    def control_terms(self, pose: np.ndarray, pose_dot: Optional[np.ndarray] = None, *,
+                      theta_dot: Optional[np.ndarray] = None) -> ControlTerms:
+        """J, J_dot, M, C theta' + G, the margins and x' at pose (3,) (one compiled call)."""
+        ...
+
+
+class JointSample(Protocol):
+    """What the controller reads of a sensor sample (ActuatorSample, or a message converted to
+    one): each of shape (3,), possibly malformed (then the sample is rejected)."""
+
+    @property
+    def position(self) -> Any:
+        """Active joint angles [rad]."""
+
+    @property
+    def velocity(self) -> Any:
+        """Active joint rates [rad/s]."""
+
+    @property
+    def acceleration(self) -> Any:
+        """Active joint accelerations over the last step [rad/s^2]."""
+
+    @property
+    def effort(self) -> Any:
+        """Measured actuator torque over the last step [N m]."""
+
+
+class OuterLoop(Protocol):
+    """The outer loop of Eq. 17: u_PD (3,) [m/s^2, m/s^2, rad/s^2] from e, e' (3,) each."""
+
+    def __call__(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
+        """u_PD for the errors e (3,) [m, m, rad] and e' (3,) [m/s, m/s, rad/s]."""
+        ...
+
+
+class LinearPD:
+    """The linear RAC outer loop (Eq. 17): u_PD = Kp e + Kd e' with per-axis gains (3,)."""
+
+    def __init__(self, kp: np.ndarray, kd: np.ndarray):
+        self.kp = np.asarray(kp)
+        self.kd = np.asarray(kd)
+
+    def __call__(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
+        """Kp e + Kd e' (3,)."""
+        return rac.linear_pd(e, de, self.kp, self.kd)
+
+
+#: The outer loops a ModeSpec names, each built once per Controller from its ControllerConfig.
+OUTER_LOOPS: Dict[str, Callable[[ControllerConfig], OuterLoop]] = {
+    "pd": lambda config: LinearPD(np.asarray(config.kp), np.asarray(config.kd)),
+    "fuzzy": lambda config: RuleCoupledFuzzyPD(config.fuzzy_params()),
+}
+
+
+class _Inputs(NamedTuple):
+    """One sample's accepted inputs: theta, theta', theta'' [rad, rad/s, rad/s^2], the measured
+    torque [N m] (3,) each; the setpoint used and whether it is a held (stale) one."""
+
+    theta: np.ndarray
+    theta_d: np.ndarray
+    theta_dd: np.ndarray
+    q_meas: np.ndarray
+    ref: Setpoint
+    stale: bool
+
+
+class _Estimate(NamedTuple):
+    """The pose estimate of one sample: pose, x' (3,), the model terms there, the smaller margin."""
+
+    pose: np.ndarray
+    vel: np.ndarray
+    terms: ControlTerms
+    margin: float
+
+
+class _Law(NamedTuple):
+    """The control law's result: torque (3,) [N m] before the limit, e, e' (3,), theta_ref''."""
+
+    tau: np.ndarray
+    e: np.ndarray
+    de: np.ndarray
+    theta_ref_dd: np.ndarray
+
+
+class _Hold(Exception):
+    """Internal: the law cannot run for this sample; ``update`` answers with the held torque."""
+
+    def __init__(self, message: str, stale: bool, margin: float = float("nan")):
+        super().__init__(message)
+        self.message, self.stale, self.margin = message, stale, margin
+
+
+_NAN3 = np.full(3, np.nan)
+
+
 class Controller:
     """A controller of the registry. Never touches hardware: arrays in, ControlOutput out.
 
-    model: the controller's own rrr3_model.model.Rrr3Model (its parameters may differ from the
-    plant's); config: ControllerConfig; mode: one of CONTROLLERS (default config.mode).
+    model: the controller's own model (ControllerModel, e.g. rrr3_model.model.Rrr3Model: its
+    parameters may differ from the plant's); config: ControllerConfig; mode: one of CONTROLLERS
+    (default config.mode). The mode's outer loop is an OuterLoop object (OUTER_LOOPS).
     """
 
-    def __init__(self, model: Any, config: ControllerConfig, mode: Optional[str] = None):
+    def __init__(self, model: ControllerModel, config: ControllerConfig, mode: Optional[str] = None):
         self.model = model
         self.config = config
-        self._kp = np.asarray(config.kp)
-        self._kd = np.asarray(config.kd)
         self._limit = np.asarray(config.torque_limit)
-        self.fuzzy = RuleCoupledFuzzyPD(config.fuzzy_params())
+        self.outer_loops: Dict[str, OuterLoop] = {
+            name: OUTER_LOOPS[name](config) for name in sorted({m.outer for m in CONTROLLERS.values()})}
+        self.fuzzy = self.outer_loops["fuzzy"]
         self.afc = ActiveForceControl(config.afc_params(), config.control_period)
         self.mode = config.mode if mode is None else mode
         self._spec = check_mode(self.mode)
+        self._outer = self.outer_loops[self._spec.outer]
         self.reset()
 
     # -- lifecycle ---------------------------------------------------------------------------------
@@ -249,6 +360,7 @@ class Controller:
     def switch_mode(self, new_mode: str) -> None:
         """Change the control law at run time; pose estimate and AFC/filter states are kept."""
         self._spec = check_mode(new_mode)
+        self._outer = self.outer_loops[self._spec.outer]
         self.mode = new_mode
 
     @property
@@ -257,22 +369,8 @@ class Controller:
         return None if self._pose is None else self._pose.copy()
 
     # -- the step ----------------------------------------------------------------------------------
-    def _hold(self, message: str, stale: bool, margin: float = float("nan")) -> ControlOutput:
-        """Fallback output (fault = True): the last good torque within the limit, the last good estimate."""
-        self.faults += 1
-        tau = np.clip(self._last_torque, -self._limit, self._limit)
-        pose = self._pose if self._pose is not None else np.full(3, np.nan)
-        nan3 = np.full(3, np.nan)
-        return ControlOutput(
-            mode=self.mode, torque=tau, pose_estimate=pose.copy(), velocity_estimate=self._vel.copy(),
-            pose_error=nan3, velocity_error=nan3.copy(),
-            disturbance_estimate=self.afc.disturbance_estimate if self._spec.afc else np.zeros(3),
-            theta_ref_dd=nan3.copy(), saturated=bool((tau != self._last_torque).any()), fault=True,
-            near_singularity=not (margin >= self.config.singularity_threshold),
-            singularity_margin=margin, setpoint_stale=stale, rejected_inputs=self.rejected_inputs, message=message,
-        )
-
-    def update(self, t: float, sample: Any, ref: Optional[Setpoint], setpoint_stale: bool = False) -> ControlOutput:
+    def update(self, t: float, sample: JointSample, ref: Optional[Setpoint],
+               setpoint_stale: bool = False) -> ControlOutput:
         """One control step at time t [s].
 
         sample: an ActuatorSample (or anything with position, velocity, acceleration, effort of
@@ -282,13 +380,37 @@ class Controller:
         t is the sample's stamp: consecutive stamps must be control_period apart, or a whole multiple
         of it (lost samples, counted in ``lost_samples`` and noted in the message); anything else
         means the plant's dt differs from control_period and raises SamplePeriodError.
+
+        Four steps: read the inputs, estimate the pose, run the law, build the output; a step that
+        cannot go on answers with the held torque (fault, ``_hold``).
         """
         lost = self._check_sample_time(t)
-        # -- inputs -------------------------------------------------------------------------------
-        theta, theta_d, theta_dd, q_meas = (_vec3(getattr(sample, n, None)) for n in ("position", "velocity", "acceleration", "effort"))
+        try:
+            inputs = self._read_inputs(sample, ref, setpoint_stale)
+            est = self._estimate_pose(inputs)
+            law = self._law(inputs, est)
+        except _Hold as hold:
+            return self._hold(hold.message, hold.stale, hold.margin)
+        messages = [f"{lost} sample(s) lost before this one"] if lost else []
+        if not (est.margin >= self.config.singularity_threshold):
+            messages.append(f"near singularity (margin {est.margin:.3g})")
+        tau_sat = np.minimum(np.maximum(law.tau, -self._limit), self._limit)  # = np.clip (finite)
+        saturated = bool((tau_sat != law.tau).any())
+        if saturated:
+            messages.append("torque clipped to the limit")
+        self._last_torque = tau_sat
+        return self._output(tau_sat, est.pose, est.vel, law.e, law.de, law.theta_ref_dd, saturated,
+                            False, est.margin, inputs.stale, "; ".join(messages))
+
+    def _read_inputs(self, sample: JointSample, ref: Optional[Setpoint], stale: bool) -> _Inputs:
+        """Step 1: the sensor sample and the setpoint, checked (a malformed one is counted in
+        rejected_inputs; a missing or malformed setpoint holds the last one, stale)."""
+        theta, theta_d, theta_dd, q_meas = (_vec3(getattr(sample, n, None)) for n in
+                                            ("position", "velocity", "acceleration", "effort"))
         if theta is None or theta_d is None or theta_dd is None or q_meas is None:
             self.rejected_inputs += 1
-            return self._hold("rejected sensor sample (NaN, inf or wrong length)", setpoint_stale or self._last_ref is None)
+            raise _Hold("rejected sensor sample (NaN, inf or wrong length)",
+                        stale or self._last_ref is None)
         fields = None if ref is None else [_vec3(getattr(ref, n, None)) for n in Setpoint._fields]
         if fields is not None and all(f is not None for f in fields):
             ref = Setpoint(*fields)
@@ -297,60 +419,78 @@ class Controller:
             if ref is not None:
                 self.rejected_inputs += 1
             if self._last_ref is None:
-                return self._hold("no setpoint yet", True)
-            ref, setpoint_stale = self._last_ref, True
+                raise _Hold("no setpoint yet", True)
+            ref, stale = self._last_ref, True
+        return _Inputs(theta, theta_d, theta_dd, q_meas, ref, stale)
 
-        # -- pose estimate by direct kinematics, seeded by the previous estimate -----------------
-        seed = self._pose if self._pose is not None else ref.pose
-        messages = [f"{lost} sample(s) lost before this one"] if lost else []
+    def _estimate_pose(self, inputs: _Inputs) -> _Estimate:
+        """Step 2: the pose by direct kinematics seeded by the previous estimate, x' = J^-1 theta'
+        (Eq. 1), and the model terms there; on failure the last good estimate is held."""
+        seed = self._pose if self._pose is not None else inputs.ref.pose
         try:
             # compiled kernels, equal to direct_kinematics / jacobian / singularity_margins /
             # jacobian_dot / joint_space_dynamics to rounding (rrr3_model test_fast_paths.py)
-            pose = self.model.direct_kinematics_fast(theta, seed)
+            pose = self.model.direct_kinematics_fast(inputs.theta, seed)
             if pose.shape != (3,) or not _finite3(pose):
                 raise ValueError("non-finite direct kinematics")
-            terms = self.model.control_terms(pose, theta_dot=theta_d)  # x' = J^-1 theta' (Eq. 1)
-            jac, vel = terms.jacobian, terms.velocity
+            terms = self.model.control_terms(pose, theta_dot=inputs.theta_d)
+            vel = terms.velocity
             margin = float(min(terms.margins[0], terms.margins[1]))
         except (ModelError, ValueError, np.linalg.LinAlgError) as exc:
-            self._update_afc_classic_only(q_meas, theta_dd)
-            return self._hold(f"pose estimate failed, last good estimate held: {exc}", setpoint_stale)
+            self._update_afc_classic_only(inputs.q_meas, inputs.theta_dd)
+            raise _Hold(f"pose estimate failed, last good estimate held: {exc}",
+                        inputs.stale) from None
         if not _finite3(vel):
-            self._update_afc_classic_only(q_meas, theta_dd)
-            return self._hold("velocity estimate not finite (singular J), last good estimate held", setpoint_stale)
+            self._update_afc_classic_only(inputs.q_meas, inputs.theta_dd)
+            raise _Hold("velocity estimate not finite (singular J), last good estimate held",
+                        inputs.stale)
         self._pose, self._vel = pose, vel
-        near_sing = not (margin >= self.config.singularity_threshold)
-        if near_sing:
-            messages.append(f"near singularity (margin {margin:.3g})")
+        return _Estimate(pose, vel, terms, margin)
 
-        # -- the control law ------------------------------------------------------------------------
+    def _law(self, inputs: _Inputs, est: _Estimate) -> _Law:
+        """Step 3: the mode's outer loop (Eq. 17), Eq. 7, computed torque, AFC (Eq. 32) in series
+        when the mode has it. The AFC estimate runs in every mode (warm after a switch)."""
+        terms, ref = est.terms, inputs.ref
         try:
-            e, de = rac.tracking_errors(ref.pose, ref.velocity, pose, vel)
-            u_pd = self.fuzzy(e, de) if self._spec.outer == "fuzzy" else rac.linear_pd(e, de, self._kp, self._kd)
-            acc_ref = rac.resolved_acceleration(ref.acceleration, u_pd)  # Eq. 17
-            theta_ref_dd = rac.joint_reference_acceleration(jac, terms.jacobian_dot, acc_ref, vel)  # Eq. 7
+            e, de = rac.tracking_errors(ref.pose, ref.velocity, est.pose, est.vel)
+            acc_ref = rac.resolved_acceleration(ref.acceleration, self._outer(e, de))  # Eq. 17
+            theta_ref_dd = rac.joint_reference_acceleration(terms.jacobian, terms.jacobian_dot,
+                                                            acc_ref, est.vel)  # Eq. 7
             mass = terms.mass
             bias = terms.velocity_torque + terms.gravity_torque
-            # AFC estimate from the last step's measured torque and acceleration (Eq. 32); every mode
-            self.afc.update(q_meas, self.afc.nominal_torque(theta_dd, mass=mass, bias=bias))
+            # AFC estimate from the last step's measured torque and acceleration (Eq. 32)
+            self.afc.update(inputs.q_meas, self.afc.nominal_torque(inputs.theta_dd, mass=mass,
+                                                                   bias=bias))
             tau_ct = rac.computed_torque(mass, bias, theta_ref_dd)
             tau = self.afc.command(theta_ref_dd, computed_torque=tau_ct) if self._spec.afc else tau_ct
         except (ModelError, ValueError, np.linalg.LinAlgError) as exc:
-            return self._hold(f"control law failed: {exc}", setpoint_stale, margin)
+            raise _Hold(f"control law failed: {exc}", inputs.stale, est.margin) from None
         if not _finite3(tau):
-            return self._hold("control law gave a non-finite torque, last torque held", setpoint_stale, margin)
-        tau_sat = np.minimum(np.maximum(tau, -self._limit), self._limit)  # = np.clip for finite tau
-        saturated = bool((tau_sat != tau).any())
-        if saturated:
-            messages.append("torque clipped to the limit")
-        self._last_torque = tau_sat
+            raise _Hold("control law gave a non-finite torque, last torque held", inputs.stale,
+                        est.margin)
+        return _Law(tau, e, de, theta_ref_dd)
+
+    def _hold(self, message: str, stale: bool, margin: float = float("nan")) -> ControlOutput:
+        """Fallback output (fault = True): the last good torque within the limit, the last good
+        estimate."""
+        self.faults += 1
+        tau = np.clip(self._last_torque, -self._limit, self._limit)
+        pose = self._pose if self._pose is not None else _NAN3
+        return self._output(tau, pose, self._vel, _NAN3.copy(), _NAN3.copy(), _NAN3.copy(),
+                            bool((tau != self._last_torque).any()), True, margin, stale, message)
+
+    def _output(self, torque: np.ndarray, pose: np.ndarray, vel: np.ndarray, e: np.ndarray,
+                de: np.ndarray, theta_ref_dd: np.ndarray, saturated: bool, fault: bool,
+                margin: float, stale: bool, message: str) -> ControlOutput:
+        """Step 4, the one place a ControlOutput is built (estimates copied)."""
         return ControlOutput(
-            mode=self.mode, torque=tau_sat, pose_estimate=pose.copy(), velocity_estimate=vel.copy(),
+            mode=self.mode, torque=torque, pose_estimate=pose.copy(), velocity_estimate=vel.copy(),
             pose_error=e, velocity_error=de,
             disturbance_estimate=self.afc.disturbance_estimate if self._spec.afc else np.zeros(3),
-            theta_ref_dd=theta_ref_dd, saturated=saturated, fault=False, near_singularity=near_sing,
-            singularity_margin=float(margin), setpoint_stale=bool(setpoint_stale),
-            rejected_inputs=self.rejected_inputs, message="; ".join(messages),
+            theta_ref_dd=theta_ref_dd, saturated=saturated, fault=fault,
+            near_singularity=not (margin >= self.config.singularity_threshold),
+            singularity_margin=float(margin), setpoint_stale=bool(stale),
+            rejected_inputs=self.rejected_inputs, message=message,
         )
 
     def _check_sample_time(self, t: float) -> int:
@@ -383,7 +523,7 @@ class Controller:
             self.afc.update(q_meas, self.afc.nominal_torque(theta_dd))
 
 
-def make_controller(mode: str, model: Any, config: Optional[ControllerConfig] = None) -> Controller:
+def make_controller(mode: str, model: ControllerModel, config: Optional[ControllerConfig] = None) -> Controller:
     """A Controller for ``mode`` (one of CONTROLLERS) on the controller's own ``model``.
 
     config: ControllerConfig (default: load_controller_config()). Unknown mode: UnknownModeError
