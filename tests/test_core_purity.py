@@ -112,7 +112,8 @@ def declared_rrr3_dependencies(package: str) -> set[str]:
 def test_the_simulator_and_the_controller_do_not_need_each_other_nor_bringup():
     assert declared_rrr3_dependencies("rrr3_sim") == {"rrr3_common", "rrr3_model", "rrr3_msgs"}
     assert declared_rrr3_dependencies("rrr3_control") == {"rrr3_common", "rrr3_model", "rrr3_msgs"}
-    assert declared_rrr3_dependencies("rrr3_common") == set()
+    # rrr3_common sits on the ROS-free rrr3_model only (its parameter schemas, rrr3_model.schema)
+    assert declared_rrr3_dependencies("rrr3_common") == {"rrr3_model"}
 
 
 @pytest.mark.parametrize("module", ALL_MODULES)

@@ -36,6 +36,9 @@ import yaml
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 
+from rrr3_model.errors import SchemaError
+from rrr3_model.schema import ParamSpec, Schema, infer_type, load_schema
+
 from .errors import ParameterSpecError
 
 __all__ = [
@@ -46,48 +49,29 @@ __all__ = [
     "ParameterValidator",
     "NodeSettings",
     "load_node_settings",
+    "load_specs",
     "declare_settings",
     "refuse_undeclared",
     "ROBOT_SPECS",
 ]
 
 
-@dataclass(frozen=True)
-class ParamSpec:
-    """How one parameter is shown and checked.
-
-    description: what it is, with its unit in brackets; lo, hi: inclusive bounds (numbers, applied to
-    every element of an array); read_only: may not change after the node started; choices: the
-    allowed strings (empty: any).
-    """
-
-    description: str
-    lo: Optional[float] = None
-    hi: Optional[float] = None
-    read_only: bool = True
-    choices: Tuple[str, ...] = ()
+_ROS_TYPES = {
+    "bool": ParameterType.PARAMETER_BOOL, "int": ParameterType.PARAMETER_INTEGER,
+    "double": ParameterType.PARAMETER_DOUBLE, "string": ParameterType.PARAMETER_STRING,
+    "bool_array": ParameterType.PARAMETER_BOOL_ARRAY,
+    "int_array": ParameterType.PARAMETER_INTEGER_ARRAY,
+    "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "string_array": ParameterType.PARAMETER_STRING_ARRAY,
+}
 
 
 def _ros_type(value: Any) -> int:
-    if isinstance(value, bool):
-        return ParameterType.PARAMETER_BOOL
-    if isinstance(value, int):
-        return ParameterType.PARAMETER_INTEGER
-    if isinstance(value, float):
-        return ParameterType.PARAMETER_DOUBLE
-    if isinstance(value, str):
-        return ParameterType.PARAMETER_STRING
-    if isinstance(value, (list, tuple)) and value:
-        if all(isinstance(v, bool) for v in value):
-            return ParameterType.PARAMETER_BOOL_ARRAY
-        if all(isinstance(v, int) and not isinstance(v, bool) for v in value):
-            return ParameterType.PARAMETER_INTEGER_ARRAY
-        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-            return ParameterType.PARAMETER_DOUBLE_ARRAY
-        if all(isinstance(v, str) for v in value):
-            return ParameterType.PARAMETER_STRING_ARRAY
-    raise ParameterSpecError(f"cannot declare a ROS parameter for the value {value!r} "
-                             "(empty or mixed lists have no ROS type)")
+    ptype = infer_type(value)
+    if ptype is None or ptype not in _ROS_TYPES:
+        raise ParameterSpecError(f"cannot declare a ROS parameter for the value {value!r} "
+                                 "(empty or mixed lists have no ROS type)")
+    return _ROS_TYPES[ptype]
 
 
 def _ros_value(value: Any, ptype: int) -> Any:
@@ -183,21 +167,9 @@ class ParameterValidator:
         self.extra = list(extra)
 
     def reason(self, name: str, value: Any) -> Optional[str]:
-        """Why ``value`` is not acceptable for ``name`` (None if it is)."""
+        """Why ``value`` is not acceptable for ``name`` (None if it is; ParamSpec.reason)."""
         spec = self.specs.get(name)
-        if spec is None:
-            return None
-        if spec.choices and value not in spec.choices:
-            return f"{name}: {value!r} is not one of {', '.join(spec.choices)}"
-        if spec.lo is None and spec.hi is None:
-            return None
-        values = value if isinstance(value, (list, tuple)) else [value]
-        for v in values:
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
-                if not math.isfinite(float(v)) or (spec.lo is not None and v < spec.lo) or \
-                        (spec.hi is not None and v > spec.hi):
-                    return f"{name}: {value!r} is outside [{spec.lo}, {spec.hi}]"
-        return None
+        return None if spec is None else spec.reason(name, value)
 
     def __call__(self, params: list) -> SetParametersResult:
         for p in params:
@@ -211,96 +183,32 @@ class ParameterValidator:
         return SetParametersResult(successful=True, reason="")
 
 
-#: Robot geometry and inertia (rrr3_model RobotParams): read-only, declared under the prefix 'robot.'.
-ROBOT_SPECS: Dict[str, ParamSpec] = {
-    "l1": ParamSpec("active link length l1 [m] (Appendix A)", 1e-3, 10.0),
-    "l2": ParamSpec("passive link length l2 [m] (Appendix A)", 1e-3, 10.0),
-    "l3": ParamSpec("platform centre to platform joint l3 [m] (Appendix A)", 1e-3, 10.0),
-    "base_x": ParamSpec("motor x positions x_oi [m] (A.9)", -10.0, 10.0),
-    "base_y": ParamSpec("motor y positions y_oi [m] (A.10)", -10.0, 10.0),
-    "platform_joint_offsets": ParamSpec("platform joint offsets phi_i - phi [rad] (A.6-A.8)", -7.0, 7.0),
-    "active_link_mass": ParamSpec("active link masses m1..m3 [kg]", 1e-6, 1e3),
-    "active_link_inertia": ParamSpec("active link inertias I1..I3 [kg m^2]", 1e-9, 1e3),
-    "passive_link_mass": ParamSpec("passive link masses m4..m6 [kg]", 1e-6, 1e3),
-    "passive_link_inertia": ParamSpec("passive link inertias I4..I6 [kg m^2]", 1e-9, 1e3),
-    "platform_mass": ParamSpec("platform mass m7 [kg]", 1e-6, 1e3),
-    "platform_inertia": ParamSpec("platform inertia I7 [kg m^2]", 1e-9, 1e3),
-    "inertia_reference_active": ParamSpec("reference point of the printed active link inertias [-]",
-                                          choices=("centroidal", "proximal")),
-    "inertia_reference_passive": ParamSpec("reference point of the printed passive link inertias [-]",
-                                           choices=("centroidal", "proximal")),
-    "gravity": ParamSpec("gravity in the plane of motion [m/s^2] (0, 0: horizontal)", -100.0, 100.0),
-    "working_modes": ParamSpec("working mode sign per leg in A.1 [-] (+1 or -1)", -1, 1),
-    "home_pose": ParamSpec("butterfly centre (x_p0 [m], y_p0 [m], phi_0 [rad])", -10.0, 10.0),
-}
+#: Robot geometry and inertia (rrr3_model RobotParams), from rrr3_model/config/robot.yaml:
+#: read-only, declared under the prefix 'robot.'.
+ROBOT_SPECS: Mapping[str, ParamSpec] = load_schema("rrr3_model", "robot").specs
 
-
-@dataclass(frozen=True)
-class NodeSettings:
-    """A node's own parameters as its packaged YAML gives them: ``defaults`` (name -> value) and
-    ``specs`` (name -> ParamSpec), both read-only mappings with the same keys; ``source``: the file."""
-
-    source: str
-    defaults: Mapping[str, Any]
-    specs: Mapping[str, ParamSpec]
-
-
-_ENTRY_KEYS = {"default", "description", "lo", "hi", "read_only", "choices"}
-
-
-def _number(value: Any, what: str) -> Optional[float]:
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterSpecError(f"{what} must be a number, got {value!r} (YAML 1.1 reads 1e6 as a "
-                                 "string: write 1.0e+6)")
-    return value
+#: A node's own parameters (defaults and specs) as its packaged YAML gives them.
+NodeSettings = Schema
 
 
 def load_node_settings(package: str, node: str) -> NodeSettings:
     """The own parameters of ``node`` from ``<package>/config/<node>.yaml`` (package data).
 
-    Each top-level key is a parameter: a mapping with ``default`` and ``description`` (unit in
-    brackets), optional ``lo``/``hi`` (inclusive bounds), ``read_only`` (default true) and
-    ``choices`` (allowed strings). The default must satisfy its own spec. Raises
-    ParameterSpecError naming the file and the entry on anything else.
+    Each top-level key is a parameter entry (rrr3_model.schema: ``default`` and ``description``
+    with the unit in brackets; optional ``type``, ``unit``, ``lo``/``hi``, ``size``,
+    ``read_only`` (default true), ``choices``). Raises ParameterSpecError naming the file and the
+    entry on anything else.
     """
-    ref = resources.files(package).joinpath("config", f"{node}.yaml")
-    source = f"{package}/config/{node}.yaml"
+    return load_specs(package, node)
+
+
+def load_specs(package: str, name: str) -> Schema:
+    """The Schema of ``<package>/config/<name>.yaml`` (rrr3_model.schema.load_schema), its errors
+    as ParameterSpecError."""
     try:
-        data = yaml.safe_load(ref.read_text(encoding="utf-8"))
-    except (OSError, yaml.YAMLError) as exc:
-        raise ParameterSpecError(f"cannot read the settings of {node!r} ({source}): {exc}") from exc
-    if not isinstance(data, dict) or not data:
-        raise ParameterSpecError(f"{source}: expected a mapping of parameter entries, got {data!r}")
-    defaults: Dict[str, Any] = {}
-    specs: Dict[str, ParamSpec] = {}
-    for name, entry in data.items():
-        what = f"{source}: {name}"
-        if not isinstance(entry, dict) or "default" not in entry or "description" not in entry:
-            raise ParameterSpecError(f"{what}: needs a mapping with 'default' and 'description', got {entry!r}")
-        unknown = sorted(set(entry) - _ENTRY_KEYS)
-        if unknown:
-            raise ParameterSpecError(f"{what}: unknown key(s) {unknown}; known: {sorted(_ENTRY_KEYS)}")
-        choices = entry.get("choices") or ()
-        if not isinstance(choices, (list, tuple)) or not all(isinstance(c, str) for c in choices):
-            raise ParameterSpecError(f"{what}: choices must be a list of strings, got {choices!r}")
-        read_only = entry.get("read_only", True)
-        if not isinstance(read_only, bool):
-            raise ParameterSpecError(f"{what}: read_only must be true or false, got {read_only!r}")
-        spec = ParamSpec(str(entry["description"]), _number(entry.get("lo"), f"{what}: lo"),
-                         _number(entry.get("hi"), f"{what}: hi"), read_only, tuple(choices))
-        default = entry["default"]
-        try:
-            _ros_type(default)
-        except ParameterSpecError as exc:
-            raise ParameterSpecError(f"{what}: {exc}") from None
-        why = ParameterValidator({name: spec}).reason(name, default)
-        if why:
-            raise ParameterSpecError(f"{source}: the default violates its own spec: {why}")
-        defaults[name] = tuple(default) if isinstance(default, list) else default
-        specs[name] = spec
-    return NodeSettings(source, MappingProxyType(defaults), MappingProxyType(specs))
+        return load_schema(package, name)
+    except SchemaError as exc:
+        raise ParameterSpecError(str(exc)) from None
 
 
 def refuse_undeclared(node) -> None:

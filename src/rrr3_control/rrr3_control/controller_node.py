@@ -26,7 +26,7 @@ own (config/controller_node.yaml: setpoint_timeout, status_decimation, setpoint_
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Optional
+from typing import Any, Dict, List, Mapping, Optional
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -44,7 +44,8 @@ from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, decl
 from rrr3_common.qos import GRAPH_QOS
 from rrr3_common.stamps import msg_stamp_ns
 
-from .controllers import CONTROLLERS, Controller, ControllerConfig, check_mode, load_controller_config
+from .controllers import (Controller, ControllerConfig, check_mode, controller_schema,
+                          load_controller_config)
 from .conversions import (fill_controller_status, fill_torque_command, sample_from_msg, setpoint_from_msg,
                           torque_effort)
 from .errors import ControlError
@@ -53,26 +54,8 @@ from .trajectory_node import setpoint_qos
 
 __all__ = ["ControllerNode", "CONTROLLER_SPECS", "main"]
 
-CONTROLLER_SPECS: Dict[str, ParamSpec] = {
-    "mode": ParamSpec("control law; may change at run time [-]", read_only=False,
-                      choices=tuple(sorted(CONTROLLERS))),
-    "control_period": ParamSpec("control period [s] (the AFC filter's step)", 1e-6, 1.0),
-    "kp": ParamSpec("RAC proportional gain per axis x, y, phi [1/s^2] (Eq. 17; paper 60)", 0.0, 1e6),
-    "kd": ParamSpec("RAC derivative gain per axis [1/s] (Eq. 17; paper 40)", 0.0, 1e6),
-    "fuzzy_e_max": ParamSpec("fuzzy normalisation ranges e_max = 1/S_e per axis [m, m, rad] "
-                             "(Eq. 28-29)", 1e-9, 100.0),
-    "fuzzy_peaks_e": ParamSpec("level-2 tuning: inner error-input peaks (S1, S2) [-]", 1e-6, 1.0),
-    "fuzzy_peaks_de": ParamSpec("level-2 tuning: inner rate-input peaks (S1, S2) [-]", 1e-6, 1.0),
-    "fuzzy_inference": ParamSpec("fuzzy inference [-]", choices=("product_sum", "min_max")),
-    "afc_inertia": ParamSpec("AFC estimated inertia IN per joint [kg m^2] (Eq. 32; paper 0.1)",
-                             0.0, 100.0),
-    "afc_combination": ParamSpec("how AFC combines with RAC [-] (classic: tau = IN theta_ref'' + "
-                                 "tau_d*)", choices=("classic", "model_based")),
-    "afc_cutoff_hz": ParamSpec("first-order low-pass on tau_d* [Hz]; 0 = off", 0.0, 1e6),
-    "torque_limit": ParamSpec("controller torque limit per joint [N m]", 1e-6, 1e6),
-    "singularity_threshold": ParamSpec("normalised singularity margin below which the command is "
-                                       "flagged near_singularity [-]", 0.0, 1.0),
-}
+#: The ControllerConfig parameters' descriptors: rrr3_control/config/controller.yaml.
+CONTROLLER_SPECS: Mapping[str, ParamSpec] = controller_schema().specs
 
 
 def _key(ns: int) -> int:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any, Callable, Dict, Mapping, NamedTuple, Optional, Protocol, Tuple, Union
 
@@ -27,6 +26,7 @@ import numpy as np
 import yaml
 from rrr3_model.errors import ModelError
 from rrr3_model.model import ControlTerms
+from rrr3_model.schema import Schema, check_fields, file_values, load_schema
 
 from . import rac
 from .afc import ActiveForceControl, AfcParams
@@ -48,6 +48,7 @@ __all__ = [
     "LinearPD",
     "OUTER_LOOPS",
     "load_controller_config",
+    "controller_schema",
     "make_controller",
 ]
 
@@ -73,6 +74,16 @@ def check_mode(mode: str) -> ModeSpec:
         return CONTROLLERS[mode]
     except (KeyError, TypeError):
         raise UnknownModeError(f"unknown controller mode {mode!r}; valid modes: {', '.join(sorted(CONTROLLERS))}") from None
+
+
+_SCHEMA: list = []
+
+
+def controller_schema() -> Schema:
+    """The schema of ControllerConfig (config/controller.yaml), read once."""
+    if not _SCHEMA:
+        _SCHEMA.append(load_schema("rrr3_control", "controller"))
+    return _SCHEMA[0]
 
 
 def _triple(name: str, value: Any) -> Tuple[float, float, float]:
@@ -112,15 +123,15 @@ class ControllerConfig:
         check_mode(self.mode)
         for name in ("kp", "kd", "fuzzy_e_max", "afc_inertia", "torque_limit"):
             object.__setattr__(self, name, _triple(name, getattr(self, name)))
-        if np.any(np.asarray(self.torque_limit) <= 0):
-            raise ControlConfigError(f"controller: torque_limit must be positive, got {self.torque_limit}")
-        dt = float(self.control_period)
-        if not (np.isfinite(dt) and dt > 0):
-            raise ControlConfigError(f"controller: control_period must be positive, got {self.control_period!r}")
-        object.__setattr__(self, "control_period", dt)
-        object.__setattr__(self, "fuzzy_peaks_e", tuple(float(v) for v in self.fuzzy_peaks_e))
-        object.__setattr__(self, "fuzzy_peaks_de", tuple(float(v) for v in self.fuzzy_peaks_de))
-        object.__setattr__(self, "singularity_threshold", float(self.singularity_threshold))
+        try:
+            for name in ("control_period", "afc_cutoff_hz", "singularity_threshold"):
+                object.__setattr__(self, name, float(getattr(self, name)))
+            for name in ("fuzzy_peaks_e", "fuzzy_peaks_de"):
+                object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
+        except (TypeError, ValueError) as exc:
+            raise ControlConfigError(f"controller: a parameter is not a number: {exc}") from exc
+        # types, sizes, finiteness, bounds and choices: the schema (config/controller.yaml)
+        check_fields(self, controller_schema(), ControlConfigError, "controller: ")
         # validate the parts now, so that a bad file fails at load time with a clear message
         self.fuzzy_params()
         self.afc_params()
@@ -145,11 +156,14 @@ def load_controller_config(
     path: Optional[Union[str, Path]] = None, overrides: Optional[Mapping[str, Any]] = None
 ) -> ControllerConfig:
     """ControllerConfig from YAML (default: the packaged config/controller.yaml) plus overrides."""
-    path = Path(path) if path is not None else Path(str(resources.files("rrr3_control") / "config" / "controller.yaml"))
-    try:
-        data = dict(yaml.safe_load(path.read_text()) or {})
-    except (OSError, yaml.YAMLError) as exc:
-        raise ControlConfigError(f"controller: cannot read {path}: {exc}") from exc
+    if path is None:
+        data = dict(controller_schema().defaults)
+    else:
+        path = Path(path)
+        try:
+            data = file_values(yaml.safe_load(path.read_text()) or {})
+        except (OSError, yaml.YAMLError) as exc:
+            raise ControlConfigError(f"controller: cannot read {path}: {exc}") from exc
     data.update(dict(overrides or {}))
     known = {f.name for f in dataclasses.fields(ControllerConfig)}
     unknown = sorted(set(data) - known)
@@ -157,7 +171,7 @@ def load_controller_config(
         raise ControlConfigError(f"controller: unknown parameter(s) {unknown}; known: {sorted(known)}")
     missing = sorted(known - set(data))
     if missing:
-        raise ControlConfigError(f"controller: {path} lacks parameter(s) {missing}")
+        raise ControlConfigError(f"controller: {path or 'controller.yaml'} lacks parameter(s) {missing}")
     return ControllerConfig(**data)
 
 

@@ -19,6 +19,8 @@ from typing import Any, Mapping, NamedTuple, Optional, Tuple, Union
 import numpy as np
 import yaml
 
+from rrr3_model.schema import Schema, check_fields, file_values, load_schema
+
 from .errors import ControlConfigError, TrajectoryError
 
 __all__ = [
@@ -27,6 +29,7 @@ __all__ = [
     "ButterflyTrajectory",
     "PathCheck",
     "load_trajectory_params",
+    "trajectory_schema",
     "min_singularity_margin",
 ]
 
@@ -64,15 +67,23 @@ class ButterflyParams:
         if home.shape != (3,) or not np.all(np.isfinite(home)):
             raise ControlConfigError(f"trajectory: home_pose must be three finite numbers, got {self.home_pose!r}")
         object.__setattr__(self, "home_pose", tuple(float(v) for v in home))
-        for name in ("amplitude", "omega_x", "omega_y", "duration", "check_margin"):
-            v = float(getattr(self, name))
-            if not np.isfinite(v) or v < 0:
-                raise ControlConfigError(f"trajectory: {name} must be a finite non-negative number, got {v}")
-            object.__setattr__(self, name, v)
-        if self.duration <= 0:
-            raise ControlConfigError("trajectory: duration must be positive")
-        if int(self.check_samples) < 2:
-            raise ControlConfigError("trajectory: check_samples must be at least 2")
+        try:
+            for name in ("amplitude", "omega_x", "omega_y", "duration", "check_margin"):
+                object.__setattr__(self, name, float(getattr(self, name)))
+        except (TypeError, ValueError) as exc:
+            raise ControlConfigError(f"trajectory: a parameter is not a number: {exc}") from exc
+        # types, finiteness, bounds: the schema (config/trajectory.yaml)
+        check_fields(self, trajectory_schema(), ControlConfigError, "trajectory: ")
+
+
+_SCHEMA: list = []
+
+
+def trajectory_schema() -> Schema:
+    """The schema of ButterflyParams (config/trajectory.yaml), read once."""
+    if not _SCHEMA:
+        _SCHEMA.append(load_schema("rrr3_control", "trajectory"))
+    return _SCHEMA[0]
 
 
 def _default_yaml() -> Path:
@@ -89,12 +100,16 @@ def load_trajectory_params(
     The home pose comes from ``overrides['home_pose']`` if given, else from ``robot_params.home_pose``
     (rrr3_model.params.load_robot_params() when robot_params is None).
     """
-    path = Path(path) if path is not None else _default_yaml()
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as exc:
-        raise ControlConfigError(f"trajectory: cannot read {path}: {exc}") from exc
-    data = dict(data)
+    if path is None:
+        data = dict(trajectory_schema().defaults)
+        if not data["home_pose"]:  # [] in trajectory.yaml: the robot's home pose
+            del data["home_pose"]
+    else:
+        path = Path(path)
+        try:
+            data = file_values(yaml.safe_load(path.read_text()) or {})
+        except (OSError, yaml.YAMLError) as exc:
+            raise ControlConfigError(f"trajectory: cannot read {path}: {exc}") from exc
     data.update(dict(overrides or {}))
     if "home_pose" not in data:
         if robot_params is None:
@@ -108,7 +123,7 @@ def load_trajectory_params(
         raise ControlConfigError(f"trajectory: unknown parameter(s) {unknown}; known: {sorted(known)}")
     missing = sorted(known - set(data))
     if missing:
-        raise ControlConfigError(f"trajectory: {path} lacks parameter(s) {missing}")
+        raise ControlConfigError(f"trajectory: {path or _default_yaml()} lacks parameter(s) {missing}")
     return ButterflyParams(**data)
 
 

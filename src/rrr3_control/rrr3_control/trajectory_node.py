@@ -23,7 +23,7 @@ reachable, both singularity margins >= ``check_margin``) and refuses to start wi
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Mapping, Optional
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -36,30 +36,22 @@ from rrr3_model.model import Rrr3Model
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_common.entry_point import run_node
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
-                                declare_parameters, load_node_settings, read_parameters,
-                                refuse_undeclared)
+                                declare_parameters, load_node_settings, load_specs,
+                                read_parameters, refuse_undeclared)
 from rrr3_common.stamps import msg_stamp_ns, stamp_ns
 
 from .controllers import load_controller_config
 from .conversions import fill_setpoint_msg
 from .errors import ControlError, TrajectoryError
-from .trajectory import ButterflyParams, ButterflyTrajectory, load_trajectory_params
+from .trajectory import (ButterflyParams, ButterflyTrajectory, load_trajectory_params,
+                         trajectory_schema)
 
 __all__ = ["TrajectoryNode", "TRAJECTORY_SPECS", "setpoint_qos", "main"]
 
-TRAJECTORY_SPECS: Dict[str, ParamSpec] = {
-    "home_pose": ParamSpec("butterfly centre (x_p0 [m], y_p0 [m], phi_0 [rad]); default: robot.yaml",
-                           -10.0, 10.0),
-    "amplitude": ParamSpec("butterfly amplitude A [m] (Eq. 33-34; paper 0.1)", 0.0, 10.0),
-    "omega_x": ParamSpec("x angular frequency [rad/s] (Eq. 33; paper 0.4 pi)", 0.0, 1e4),
-    "omega_y": ParamSpec("y angular frequency [rad/s] (Eq. 34; paper 0.8 pi)", 0.0, 1e4),
-    "duration": ParamSpec("length of the moving path [s] (paper 5)", 1e-6, 1e6),
-    "hold_after_end": ParamSpec("after duration hold the final pose at rest [-]"),
-    "check_samples": ParamSpec("samples of the start-up path check [-]", 2, 10_000_000),
-    "check_margin": ParamSpec("smallest acceptable normalised singularity margin along the path [-]",
-                              0.0, 1.0),
-    "period": ParamSpec("setpoint grid period [s] (= the controller's control period)", 1e-6, 1.0),
-}
+#: Descriptors of the ButterflyParams fields (rrr3_control/config/trajectory.yaml) and of the
+#: setpoint grid period (rrr3_control/config/setpoint_grid.yaml).
+TRAJECTORY_SPECS: Mapping[str, ParamSpec] = {**trajectory_schema().specs,
+                                             **load_specs("rrr3_control", "setpoint_grid").specs}
 
 
 def setpoint_qos(depth: int) -> QoSProfile:

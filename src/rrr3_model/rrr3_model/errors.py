@@ -3,6 +3,7 @@
 __all__ = [
     "ModelError",
     "ParameterError",
+    "SchemaError",
     "UnreachablePoseError",
     "DirectKinematicsError",
     "AssemblyModeJumpError",
@@ -16,6 +17,10 @@ class ModelError(Exception):
 
 class ParameterError(ModelError, ValueError):
     """A robot parameter is missing, malformed or physically impossible."""
+
+
+class SchemaError(ModelError, ValueError):
+    """A parameter schema file (rrr3_model.schema) is malformed, or a default violates its entry."""
 
 
 class UnreachablePoseError(ModelError):

@@ -19,11 +19,23 @@ import numpy as np
 import yaml
 
 from .errors import ParameterError
+from .schema import Schema, check_fields, file_values, load_schema
 
-__all__ = ["RobotParams", "load_robot_params", "default_robot_yaml", "INERTIA_REFERENCES"]
+__all__ = ["RobotParams", "load_robot_params", "default_robot_yaml", "robot_schema",
+           "INERTIA_REFERENCES"]
 
 #: accepted values of ``inertia_reference_active`` / ``inertia_reference_passive``
 INERTIA_REFERENCES = ("centroidal", "proximal")
+
+_SCHEMA: list = []
+
+
+def robot_schema() -> Schema:
+    """The schema of RobotParams (config/robot.yaml), read once."""
+    if not _SCHEMA:
+        _SCHEMA.append(load_schema("rrr3_model", "robot"))
+    return _SCHEMA[0]
+
 
 _TRIPLES = (
     "base_x",
@@ -95,29 +107,17 @@ class RobotParams:
     home_pose: Tuple[float, float, float]
 
     def __post_init__(self) -> None:
-        for name in ("l1", "l2", "l3", "platform_mass", "platform_inertia"):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ParameterError(f"{name} must be a finite positive number, got {v!r}")
         for name in _TRIPLES:
             kind = int if name == "working_modes" else float
             object.__setattr__(self, name, _triple(name, getattr(self, name), kind))
-            if not all(math.isfinite(v) for v in getattr(self, name)):
-                raise ParameterError(f"{name} has a non-finite entry: {getattr(self, name)!r}")
-        g = tuple(float(v) for v in self.gravity)
-        if len(g) != 2 or not all(math.isfinite(v) for v in g):
-            raise ParameterError(f"gravity must be 2 finite numbers (in-plane), got {self.gravity!r}")
-        object.__setattr__(self, "gravity", g)
+        try:
+            object.__setattr__(self, "gravity", tuple(float(v) for v in self.gravity))
+        except (TypeError, ValueError) as exc:
+            raise ParameterError(f"gravity must be 2 numbers (in-plane), got {self.gravity!r}") from exc
+        # types, sizes, finiteness, bounds and choices: the schema (config/robot.yaml)
+        check_fields(self, robot_schema(), ParameterError)
         if any(m not in (1, -1) for m in self.working_modes):
             raise ParameterError(f"working_modes must be +1 or -1 per leg, got {self.working_modes!r}")
-        for name in ("active_link_mass", "active_link_inertia", "passive_link_mass",
-                     "passive_link_inertia"):
-            if any(v <= 0 for v in getattr(self, name)):
-                raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("inertia_reference_active", "inertia_reference_passive"):
-            if getattr(self, name) not in INERTIA_REFERENCES:
-                raise ParameterError(f"{name} must be one of {INERTIA_REFERENCES}, got "
-                                     f"{getattr(self, name)!r}")
         # the centroidal inertias must be positive whatever the reading
         _ = self.active_link_centroidal_inertia, self.passive_link_centroidal_inertia
 
@@ -181,21 +181,25 @@ def load_robot_params(path: Optional[Union[str, Path]] = None, **overrides) -> R
     ``overrides`` replace single keys (e.g. ``gravity=(0, -9.81)``); unknown keys raise
     ``ParameterError``.
     """
-    path = default_robot_yaml() if path is None else Path(path)
-    try:
-        with open(path, "r", encoding="utf-8") as fh:
-            data = yaml.safe_load(fh)
-    except OSError as exc:
-        raise ParameterError(f"cannot read robot parameters from {path}: {exc}") from exc
-    if not isinstance(data, Mapping):
-        raise ParameterError(f"{path} does not hold a mapping of parameters")
-    data = dict(data)
+    if path is None:
+        data: dict = dict(robot_schema().defaults)
+    else:
+        path = Path(path)
+        try:
+            with open(path, "r", encoding="utf-8") as fh:
+                raw = yaml.safe_load(fh)
+        except OSError as exc:
+            raise ParameterError(f"cannot read robot parameters from {path}: {exc}") from exc
+        if not isinstance(raw, Mapping):
+            raise ParameterError(f"{path} does not hold a mapping of parameters")
+        data = file_values(raw)
     data.update(overrides)
     names = {f.name for f in dataclasses.fields(RobotParams)}
     unknown = sorted(set(data) - names)
     missing = sorted(names - set(data))
+    where = default_robot_yaml() if path is None else path
     if unknown:
-        raise ParameterError(f"unknown robot parameter(s) {unknown} (from {path} or overrides)")
+        raise ParameterError(f"unknown robot parameter(s) {unknown} (from {where} or overrides)")
     if missing:
-        raise ParameterError(f"missing robot parameter(s) {missing} in {path}")
+        raise ParameterError(f"missing robot parameter(s) {missing} in {where}")
     return RobotParams(**data)

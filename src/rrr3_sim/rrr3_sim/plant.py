@@ -12,9 +12,7 @@ inside the integrator; the active joint angles follow by inverse kinematics.  Eq
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping, Optional, Tuple, Union
 
@@ -23,13 +21,24 @@ import yaml
 
 from rrr3_model import closed_form as cf
 from rrr3_model.params import RobotParams, load_robot_params
+from rrr3_model.schema import Schema, check_fields, file_values, load_schema
 
 from .disturbance import Disturbance, disturbance_from_config
 from .errors import PlantConfigError, PlantStateError, TorqueCommandError
 from .integrators import INTEGRATORS
 
-__all__ = ["PlantConfig", "load_plant_config", "Plant", "PlantState", "StepResult", "Sensors",
+__all__ = ["PlantConfig", "load_plant_config", "plant_schema", "Plant", "PlantState", "StepResult", "Sensors",
            "plant_rhs"]
+
+
+_SCHEMA: list = []
+
+
+def plant_schema() -> Schema:
+    """The schema of PlantConfig (config/plant.yaml), read once."""
+    if not _SCHEMA:
+        _SCHEMA.append(load_schema("rrr3_sim", "plant"))
+    return _SCHEMA[0]
 
 
 @dataclass(frozen=True)
@@ -54,29 +63,19 @@ class PlantConfig:
     singularity_stop_margin: float
 
     def __post_init__(self):
-        if not (isinstance(self.dt, (int, float)) and math.isfinite(self.dt) and self.dt > 0):
-            raise PlantConfigError(f"dt must be a positive number of seconds, got {self.dt!r}")
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
-            raise PlantConfigError(f"substeps must be an integer >= 1, got {self.substeps!r}")
-        if self.integrator not in INTEGRATORS:
-            raise PlantConfigError(f"unknown integrator {self.integrator!r}; have {sorted(INTEGRATORS)}")
-        lim = tuple(float(v) for v in self.torque_limit)
-        if len(lim) != 3 or not all(v > 0 for v in lim):
-            raise PlantConfigError(f"torque_limit must be 3 positive numbers, got {self.torque_limit!r}")
-        object.__setattr__(self, "torque_limit", lim)
-        pose = tuple(float(v) for v in (self.initial_pose or ()))
-        if len(pose) not in (0, 3):
+        try:
+            for name in ("torque_limit", "initial_velocity"):
+                object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
+            object.__setattr__(self, "initial_pose", tuple(float(v) for v in (self.initial_pose or ())))
+        except (TypeError, ValueError) as exc:
+            raise PlantConfigError(f"torque_limit, initial_pose and initial_velocity must be lists of "
+                                   f"numbers: {exc}") from exc
+        # types, sizes, finiteness, bounds and choices: the schema (config/plant.yaml)
+        check_fields(self, plant_schema(), PlantConfigError)
+        if len(self.initial_pose) not in (0, 3):
             raise PlantConfigError(f"initial_pose must be [] or 3 numbers, got {self.initial_pose!r}")
-        object.__setattr__(self, "initial_pose", pose)
-        vel = tuple(float(v) for v in self.initial_velocity)
-        if len(vel) != 3:
-            raise PlantConfigError(f"initial_velocity must be 3 numbers, got {self.initial_velocity!r}")
-        object.__setattr__(self, "initial_velocity", vel)
         disturbance_from_config(self.disturbance)        # validate early
-        m = self.singularity_stop_margin
-        if isinstance(m, bool) or not isinstance(m, (int, float)) or not 0.0 <= m < 1.0:
-            raise PlantConfigError(f"singularity_stop_margin must be a number in [0, 1), got {m!r}")
-        object.__setattr__(self, "singularity_stop_margin", float(m))
+        object.__setattr__(self, "singularity_stop_margin", float(self.singularity_stop_margin))
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -89,13 +88,14 @@ class PlantConfig:
 def load_plant_config(path: Optional[Union[str, Path]] = None, **overrides) -> PlantConfig:
     """Load ``PlantConfig`` from YAML (default: packaged ``config/plant.yaml``) plus overrides."""
     if path is None:
-        path = Path(str(resources.files("rrr3_sim").joinpath("config", "plant.yaml")))
-    try:
-        with open(path, "r", encoding="utf-8") as fh:
-            data = yaml.safe_load(fh) or {}
-    except OSError as exc:
-        raise PlantConfigError(f"cannot read plant config {path}: {exc}") from exc
-    data = dict(data)
+        data = dict(plant_schema().defaults)
+        data["disturbance"] = dict(data["disturbance"])
+    else:
+        try:
+            with open(path, "r", encoding="utf-8") as fh:
+                data = file_values(yaml.safe_load(fh) or {})
+        except OSError as exc:
+            raise PlantConfigError(f"cannot read plant config {path}: {exc}") from exc
     data.update(overrides)
     names = {f.name for f in dataclasses.fields(PlantConfig)}
     unknown = sorted(set(data) - names)

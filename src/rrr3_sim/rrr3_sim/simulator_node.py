@@ -46,7 +46,7 @@ from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_model.errors import ModelError
 from rrr3_common.entry_point import run_node
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
-                                declare_parameters, load_node_settings, read_parameters,
+                                declare_parameters, load_node_settings, load_specs, read_parameters,
                                 refuse_undeclared)
 from rrr3_common.qos import GRAPH_QOS
 from rrr3_common.stamps import set_stamp, stamp_ns
@@ -54,7 +54,7 @@ from rrr3_common.stamps import set_stamp, stamp_ns
 from .disturbance import named_disturbance
 from .errors import PlantConfigError, SimError
 from .integrators import INTEGRATORS
-from .plant import Plant, PlantConfig, load_plant_config
+from .plant import Plant, PlantConfig, load_plant_config, plant_schema
 
 __all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_parameters", "main"]
 
@@ -66,28 +66,10 @@ _HARMONIC_KEYS = ("joint", "amplitude", "omega", "phase")
 JOINT_NAMES = tuple([f"active_joint_{i}" for i in (1, 2, 3)] + [f"passive_joint_{i}" for i in (1, 2, 3)]
                     + [f"platform_joint_{i}" for i in (1, 2, 3)])
 
-_PLANT_SPECS: Dict[str, ParamSpec] = {
-    "dt": ParamSpec("simulation step = control period dt [s]", 1e-6, 1.0),
-    "substeps": ParamSpec("integrator sub-steps per dt [-]", 1, 1000),
-    "integrator": ParamSpec("fixed-step integrator [-]", choices=tuple(sorted(INTEGRATORS))),
-    "torque_limit": ParamSpec("actuator torque limit per joint [N m]", 1e-6, 1e6),
-    "initial_pose": ParamSpec("initial platform pose (x [m], y [m], phi [rad])", -10.0, 10.0),
-    "initial_velocity": ParamSpec("initial platform velocity [m/s, m/s, rad/s]", -100.0, 100.0),
-    "singularity_stop_margin": ParamSpec("stop the plant when the smaller normalised singularity "
-                                         "margin falls below this [-]", 0.0, 0.999999),
-}
-
-_DIST_SPECS: Dict[str, ParamSpec] = {
-    "model": ParamSpec("disturbance model on the active joints [-] (harmonic keys below; other "
-                       "models through disturbance.spec)",
-                       choices=("none", "harmonic", "harmonics", "step", "noise")),
-    "joint": ParamSpec("harmonic disturbance: joint number (paper: 1) [-]", 1, 3),
-    "amplitude": ParamSpec("harmonic disturbance amplitude [N m] (paper: 20)", -1e4, 1e4),
-    "omega": ParamSpec("harmonic disturbance angular frequency [rad/s] (paper: 50)", 0.0, 1e6),
-    "phase": ParamSpec("harmonic disturbance phase [rad]", -100.0, 100.0),
-    "spec": ParamSpec("full disturbance mapping as YAML flow text, e.g. '{model: step, time: 1.0, "
-                      "value: [5, 0, 0]}'; overrides the keys above when not empty [-]"),
-}
+#: Descriptors of the PlantConfig fields (rrr3_sim/config/plant.yaml; the disturbance mapping is
+#: declared flat, disturbance.*: rrr3_sim/config/disturbance_parameters.yaml).
+_PLANT_SPECS: Mapping[str, ParamSpec] = plant_schema().specs
+_DIST_SPECS: Mapping[str, ParamSpec] = load_specs("rrr3_sim", "disturbance_parameters").specs
 
 def disturbance_parameters(cfg: Mapping[str, Any]) -> Dict[str, Any]:
     """The ``disturbance.*`` parameter values (without prefix) for a disturbance config mapping:

@@ -1,15 +1,50 @@
 # Controller parameters (rrr3_control.controllers.ControllerConfig). Flat keys and flat lists only,
 # so that every entry is a valid ROS 2 parameter of the controller node. See docs/control.md.
+# Entry format (rrr3_model.schema): type, default, unit, description (unit in brackets), lo/hi
+# (inclusive, every element), size, choices, read_only (default true). The one source of the
+# defaults, the ROS declarations, the dataclass's field checks, docs/nodes.md and the --params-file
+# files (tools/params_schema.py).
 
-mode: flrac_afc                 # rac | flrac | flrac_afc | rac_afc
+# mode: rac | flrac | flrac_afc | rac_afc
+mode:
+  type: string
+  default: flrac_afc
+  unit: '-'
+  description: control law; may change at run time [-]
+  choices: [flrac, flrac_afc, rac, rac_afc]
+  read_only: false
+
 # [s] (1 kHz): the spacing the controller expects between sample stamps (it must equal the plant's
 # dt, rrr3_sim plant.yaml: a spacing that is not a whole multiple raises SamplePeriodError) and the
 # AFC filter's step.
-control_period: 0.001
+control_period:
+  type: double
+  default: 0.001
+  unit: s
+  description: control period [s] (the AFC filter's step)
+  lo: 1.0e-06
+  hi: 1.0
 
 # RAC outer loop (Eq. 17), per axis x, y, phi: the paper's Kp = 60, Ki = 0, Kd = 40.
-kp: [60.0, 60.0, 60.0]          # [1/s^2]
-kd: [40.0, 40.0, 40.0]          # [1/s]
+# kp: [1/s^2]
+kp:
+  type: double_array
+  default: [60.0, 60.0, 60.0]
+  unit: 1/s^2
+  description: RAC proportional gain per axis x, y, phi [1/s^2] (Eq. 17; paper 60)
+  lo: 0.0
+  hi: 1000000.0
+  size: 3
+
+# kd: [1/s]
+kd:
+  type: double_array
+  default: [40.0, 40.0, 40.0]
+  unit: 1/s
+  description: RAC derivative gain per axis [1/s] (Eq. 17; paper 40)
+  lo: 0.0
+  hi: 1000000.0
+  size: 3
 
 # Fuzzy PD (FLRAC), two-level tuning after Mann, Hu and Gosine (2001).
 # Normalisation ranges e_max = 1/S_e per axis [m, m, rad], from the linear RAC run with the paper's
@@ -19,21 +54,88 @@ kd: [40.0, 40.0, 40.0]          # [1/s]
 # Regenerate: python -m rrr3_bringup.closed_loop derive-ranges  (printed [0.05038, 0.05038, 0.2231] for the home pose [0.4917, 0.2895, -1.9635]).
 # The undisturbed run cannot serve: with an exact model its errors are at the level of the
 # discretisation (~1e-6 m), which would saturate the fuzzy inputs at once.
-fuzzy_e_max: [0.05038, 0.05038, 0.2231]
+fuzzy_e_max:
+  type: double_array
+  default: [0.05038, 0.05038, 0.2231]
+  unit: m, m, rad
+  description: fuzzy normalisation ranges e_max = 1/S_e per axis [m, m, rad] (Eq. 28-29)
+  lo: 1.0e-09
+  hi: 100.0
+  size: 3
+
 # Level-2 (nonlinear) tuning: inner input peaks (S1, S2) of the error and of the error-rate input.
 # (1/3, 2/3) is the linear level-1 controller. Mann et al.'s values were not found in the stored
 # material; (0.2, 0.5) raises the small-signal gains by 1/(3*0.2) = 1.67 and leaves the full-scale
 # output (the largest command) unchanged. See docs/control.md.
-fuzzy_peaks_e: [0.2, 0.5]
-fuzzy_peaks_de: [0.2, 0.5]
-fuzzy_inference: product_sum    # product_sum (centre average) | min_max (centroid)
+fuzzy_peaks_e:
+  type: double_array
+  default: [0.2, 0.5]
+  unit: '-'
+  description: 'level-2 tuning: inner error-input peaks (S1, S2) [-]'
+  lo: 1.0e-06
+  hi: 1.0
+  size: 2
+
+fuzzy_peaks_de:
+  type: double_array
+  default: [0.2, 0.5]
+  unit: '-'
+  description: 'level-2 tuning: inner rate-input peaks (S1, S2) [-]'
+  lo: 1.0e-06
+  hi: 1.0
+  size: 2
+
+# fuzzy_inference: product_sum (centre average) | min_max (centroid)
+fuzzy_inference:
+  type: string
+  default: product_sum
+  unit: '-'
+  description: fuzzy inference [-]
+  choices: [product_sum, min_max]
 
 # AFC (Eq. 32): IN = diag(0.1, 0.1, 0.1) kg m^2 (paper).
-afc_inertia: [0.1, 0.1, 0.1]    # [kg m^2]
-afc_combination: classic        # classic: tau = IN theta_ref'' + tau_d* | model_based: CT + tau_d*
-afc_cutoff_hz: 0.0              # first-order low-pass on tau_d* [Hz]; 0 = off (noiseless sensors)
+# afc_inertia: [kg m^2]
+afc_inertia:
+  type: double_array
+  default: [0.1, 0.1, 0.1]
+  unit: kg m^2
+  description: AFC estimated inertia IN per joint [kg m^2] (Eq. 32; paper 0.1)
+  lo: 0.0
+  hi: 100.0
+  size: 3
+
+# afc_combination: classic: tau = IN theta_ref'' + tau_d* | model_based: CT + tau_d*
+afc_combination:
+  type: string
+  default: classic
+  unit: '-'
+  description: 'how AFC combines with RAC [-] (classic: tau = IN theta_ref'''' + tau_d*)'
+  choices: [classic, model_based]
+
+# afc_cutoff_hz: first-order low-pass on tau_d* [Hz]; 0 = off (noiseless sensors)
+afc_cutoff_hz:
+  type: double
+  default: 0.0
+  unit: Hz
+  description: first-order low-pass on tau_d* [Hz]; 0 = off
+  lo: 0.0
+  hi: 1000000.0
 
 # Safety: the controller's own torque limit [N m] and the normalised singularity margin below which
 # the command is flagged near_singularity [-].
-torque_limit: [200.0, 200.0, 200.0]
-singularity_threshold: 0.05
+torque_limit:
+  type: double_array
+  default: [200.0, 200.0, 200.0]
+  unit: N m
+  description: controller torque limit per joint [N m]
+  lo: 1.0e-06
+  hi: 1000000.0
+  size: 3
+
+singularity_threshold:
+  type: double
+  default: 0.05
+  unit: '-'
+  description: normalised singularity margin below which the command is flagged near_singularity [-]
+  lo: 0.0
+  hi: 1.0

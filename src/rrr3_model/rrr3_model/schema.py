@@ -1,0 +1,240 @@
+"""Parameter schemas: one packaged YAML per parameter set, each entry a default with its descriptor.
+
+The style of generate_parameter_library, kept ROS-free so that the core dataclasses validate with
+it (``RobotParams`` here, ``PlantConfig`` in rrr3_sim, ``ControllerConfig`` and ``ButterflyParams``
+in rrr3_control) and rrr3_common declares the ROS parameters from it. Each top-level key of
+``<package>/config/<name>.yaml`` is a parameter::
+
+    l1:
+      type: double            # optional: bool, int, double, string, *_array, mapping
+      default: 0.4
+      unit: m                 # optional; when given, the description names it as [unit]
+      description: "active link length l1 [m] (Appendix A)"
+      lo: 1.0e-3              # optional inclusive bounds (every element of an array)
+      hi: 10.0
+      size: 3                 # optional fixed length of an array
+      choices: [a, b]         # optional allowed strings
+      read_only: true         # optional, default true
+
+``type`` is inferred from the default when left out (an empty list or a mapping then has no type).
+A default must satisfy its own entry. The node's own settings files (``config/<node>.yaml``) use the
+same format. Write floats with a dot and an explicit exponent sign (1.0e+6): YAML 1.1 reads 1e6 as a
+string.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from importlib import resources
+from types import MappingProxyType
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple, Type
+
+import yaml
+
+from .errors import SchemaError
+
+__all__ = ["ParamSpec", "Schema", "TYPES", "ENTRY_KEYS", "infer_type", "parse_schema",
+           "load_schema", "file_values", "check_fields"]
+
+#: Parameter types (generate_parameter_library names); ``mapping`` is no ROS parameter type.
+TYPES = ("bool", "int", "double", "string", "bool_array", "int_array", "double_array",
+         "string_array", "mapping")
+#: Keys an entry may have.
+ENTRY_KEYS = ("type", "default", "unit", "description", "lo", "hi", "size", "choices", "read_only")
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """How one parameter is shown and checked.
+
+    description: what it is, with its unit in brackets; lo, hi: inclusive bounds (numbers, applied
+    to every element of an array); read_only: may not change after the node started; choices: the
+    allowed strings (empty: any); unit: the unit alone ('' = not given); type: one of TYPES ('' =
+    inferred from the default); size: the fixed length of an array (None = any).
+    """
+
+    description: str
+    lo: Optional[float] = None
+    hi: Optional[float] = None
+    read_only: bool = True
+    choices: Tuple[str, ...] = ()
+    unit: str = ""
+    type: str = ""
+    size: Optional[int] = None
+
+    def reason(self, name: str, value: Any) -> Optional[str]:
+        """Why ``value`` is not acceptable for ``name`` (None if it is): choices, the size, and
+        the bounds and finiteness of every number (element-wise for arrays)."""
+        if self.choices and value not in self.choices:
+            return f"{name}: {value!r} is not one of {', '.join(self.choices)}"
+        if self.size is not None and isinstance(value, (list, tuple)) and len(value) != self.size:
+            return f"{name}: {value!r} must have {self.size} entries, has {len(value)}"
+        if self.lo is None and self.hi is None:
+            return None
+        values = value if isinstance(value, (list, tuple)) else [value]
+        for v in values:
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                if not math.isfinite(float(v)) or (self.lo is not None and v < self.lo) or \
+                        (self.hi is not None and v > self.hi):
+                    return f"{name}: {value!r} is outside [{self.lo}, {self.hi}]"
+        return None
+
+
+@dataclass(frozen=True)
+class Schema:
+    """One parameter set as its packaged YAML gives it: ``defaults`` (name -> value, lists as
+    tuples) and ``specs`` (name -> ParamSpec), read-only mappings with the same keys in file
+    order; ``source``: '<package>/config/<name>.yaml'."""
+
+    source: str
+    defaults: Mapping[str, Any]
+    specs: Mapping[str, ParamSpec]
+
+
+def infer_type(value: Any) -> Optional[str]:
+    """The TYPES name of ``value`` (None for an empty or mixed list, a mapping, or None)."""
+    if isinstance(value, bool):
+        return "bool"
+    if isinstance(value, int):
+        return "int"
+    if isinstance(value, float):
+        return "double"
+    if isinstance(value, str):
+        return "string"
+    if isinstance(value, (list, tuple)) and value:
+        if all(isinstance(v, bool) for v in value):
+            return "bool_array"
+        if all(isinstance(v, int) and not isinstance(v, bool) for v in value):
+            return "int_array"
+        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            return "double_array"
+        if all(isinstance(v, str) for v in value):
+            return "string_array"
+    return None
+
+
+def _fits(value: Any, ptype: str) -> bool:
+    if ptype == "mapping":
+        return isinstance(value, dict)
+    if ptype.endswith("_array"):
+        return isinstance(value, (list, tuple)) and (not value or _fits_all(value, ptype[:-6]))
+    return _fits_all([value], ptype)
+
+
+def _fits_all(values: Sequence[Any], ptype: str) -> bool:
+    if ptype == "bool":
+        return all(isinstance(v, bool) for v in values)
+    if ptype == "int":
+        return all(isinstance(v, int) and not isinstance(v, bool) for v in values)
+    if ptype == "double":
+        return all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+    return all(isinstance(v, str) for v in values)
+
+
+def _number(value: Any, what: str) -> Optional[float]:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SchemaError(f"{what} must be a number, got {value!r} (YAML 1.1 reads 1e6 as a "
+                          "string: write 1.0e+6)")
+    return value
+
+
+def _entry(source: str, name: str, entry: Any) -> Tuple[Any, ParamSpec]:
+    what = f"{source}: {name}"
+    if not isinstance(entry, dict) or "default" not in entry or "description" not in entry:
+        raise SchemaError(f"{what}: needs a mapping with 'default' and 'description', got {entry!r}")
+    unknown = sorted(set(entry) - set(ENTRY_KEYS))
+    if unknown:
+        raise SchemaError(f"{what}: unknown key(s) {unknown}; known: {sorted(ENTRY_KEYS)}")
+    choices = entry.get("choices") or ()
+    if not isinstance(choices, (list, tuple)) or not all(isinstance(c, str) for c in choices):
+        raise SchemaError(f"{what}: choices must be a list of strings, got {choices!r}")
+    read_only = entry.get("read_only", True)
+    if not isinstance(read_only, bool):
+        raise SchemaError(f"{what}: read_only must be true or false, got {read_only!r}")
+    default = entry["default"]
+    ptype = entry.get("type", "")
+    if ptype:
+        if ptype not in TYPES:
+            raise SchemaError(f"{what}: type {ptype!r} is not one of {', '.join(TYPES)}")
+        if not _fits(default, ptype):
+            raise SchemaError(f"{what}: the default {default!r} is not of type {ptype}")
+    elif infer_type(default) is None:
+        raise SchemaError(f"{what}: cannot declare a ROS parameter for the value {default!r} "
+                          "(empty or mixed lists have no ROS type: give 'type')")
+    unit = entry.get("unit", "")
+    if not isinstance(unit, str) or (unit and f"[{unit}]" not in str(entry["description"])):
+        raise SchemaError(f"{what}: unit {unit!r} must be a string the description names as [unit]")
+    size = entry.get("size")
+    if size is not None and (isinstance(size, bool) or not isinstance(size, int) or size < 1):
+        raise SchemaError(f"{what}: size must be a positive integer, got {size!r}")
+    spec = ParamSpec(str(entry["description"]), _number(entry.get("lo"), f"{what}: lo"),
+                     _number(entry.get("hi"), f"{what}: hi"), read_only, tuple(choices), unit,
+                     ptype, size)
+    if ptype == "double" and isinstance(default, int):
+        default = float(default)
+    elif ptype == "double_array":
+        default = [float(v) for v in default]
+    why = spec.reason(name, default)
+    if why:
+        raise SchemaError(f"{source}: the default violates its own spec: {why}")
+    return (tuple(default) if isinstance(default, list) else default), spec
+
+
+def parse_schema(data: Any, source: str) -> Schema:
+    """A Schema from parsed YAML ``data`` (see the module docstring); SchemaError naming
+    ``source`` and the entry on anything else."""
+    if not isinstance(data, dict) or not data:
+        raise SchemaError(f"{source}: expected a mapping of parameter entries, got {data!r}")
+    defaults: Dict[str, Any] = {}
+    specs: Dict[str, ParamSpec] = {}
+    for name, entry in data.items():
+        defaults[name], specs[name] = _entry(source, str(name), entry)
+    return Schema(source, MappingProxyType(defaults), MappingProxyType(specs))
+
+
+def load_schema(package: str, name: str) -> Schema:
+    """The Schema in ``<package>/config/<name>.yaml`` (package data); SchemaError on failure."""
+    ref = resources.files(package).joinpath("config", f"{name}.yaml")
+    source = f"{package}/config/{name}.yaml"
+    try:
+        data = yaml.safe_load(ref.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise SchemaError(f"cannot read the settings of {name!r} ({source}): {exc}") from exc
+    return parse_schema(data, source)
+
+
+def file_values(data: Mapping[str, Any]) -> Dict[str, Any]:
+    """The values of a parsed parameter file: an entry (a mapping with ``default`` and
+    ``description``) gives its default (lists as tuples, as in ``Schema.defaults``), any other
+    value is taken as it is (a flat ``name: value`` file)."""
+    out = {}
+    for name, value in data.items():
+        if isinstance(value, dict) and "default" in value and "description" in value:
+            value = value["default"]
+            value = tuple(value) if isinstance(value, list) else value
+        out[name] = value
+    return out
+
+
+def check_fields(instance: Any, schema: Schema, error: Type[Exception], what: str = "") -> None:
+    """Validate every field of the dataclass ``instance`` that ``schema`` describes: its type
+    (numbers finite, no bool for a number), its size, bounds and choices. Raises ``error`` with
+    ``what`` + a reason naming the field. Fields without an entry are the dataclass's own."""
+    for f in fields(instance):
+        spec = schema.specs.get(f.name)
+        if spec is None:
+            continue
+        value = getattr(instance, f.name)
+        ptype = spec.type or infer_type(schema.defaults[f.name]) or ""
+        if ptype and not _fits(value, ptype):
+            raise error(f"{what}{f.name} must be of type {ptype}, got {value!r}")
+        if ptype in ("double", "double_array"):
+            values = value if isinstance(value, (list, tuple)) else [value]
+            if not all(math.isfinite(float(v)) for v in values):
+                raise error(f"{what}{f.name} must be finite, got {value!r}")
+        why = spec.reason(f.name, value)
+        if why:
+            raise error(f"{what}{why}")
