@@ -139,3 +139,22 @@ def test_schema_choices_and_derived_defaults_equal_the_core():
     assert dict(dist.defaults) == disturbance_parameters(load_plant_config().disturbance)
     assert load_schema("rrr3_control", "setpoint_grid").defaults["period"] == \
         load_controller_config().control_period
+
+
+def test_the_other_dataclasses_use_the_schema_with_their_own_errors():
+    from rrr3_control.controllers import load_controller_config
+    from rrr3_control.errors import ControlConfigError
+    from rrr3_control.trajectory import load_trajectory_params
+    from rrr3_sim.errors import PlantConfigError
+    from rrr3_sim.plant import load_plant_config
+
+    with pytest.raises(PlantConfigError, match=r"dt: 0.0 is outside"):
+        load_plant_config(dt=0.0)
+    with pytest.raises(PlantConfigError, match="integrator: 'rk5' is not one of"):
+        load_plant_config(integrator="rk5")
+    with pytest.raises(ControlConfigError, match=r"controller: kp: .* is outside \[0.0, "):
+        load_controller_config(overrides={"kp": -1.0})
+    with pytest.raises(ControlConfigError, match="controller: fuzzy_peaks_e: .* must have 2 entries"):
+        load_controller_config(overrides={"fuzzy_peaks_e": (0.2, 0.5, 0.7)})
+    with pytest.raises(ControlConfigError, match="trajectory: check_samples: 1 is outside"):
+        load_trajectory_params(overrides={"check_samples": 1, "home_pose": (0.5, 0.3, -1.9)})
