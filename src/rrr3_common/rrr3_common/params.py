@@ -1,37 +1,36 @@
-"""ROS 2 parameters declared from the YAML dataclasses (one source of truth), with descriptors.
+"""ROS 2 parameters declared from the one parameter schema (the packaged YAML), with descriptors.
 
-Each node turns a frozen config dataclass (``RobotParams``, ``PlantConfig``, ``ControllerConfig``,
-``ButterflyParams``) into ROS parameters: the dataclass instance loaded from the packaged YAML gives
-the defaults and the types, a table of ``ParamSpec`` gives the description (with units), bounds and
-whether the parameter is read-only (``ParameterDescriptor``). The node reads the values once
-(``read_parameters``) and rebuilds the dataclass from them, so the dataclass's own validation applies
-to command-line overrides too. ``ParameterValidator`` is the ``add_on_set_parameters_callback``
-callback: it checks bounds (also element-wise for arrays, which rclpy does not check) and choices,
-and refuses with a clear reason.
+Every parameter set has one schema: ``<package>/config/<name>.yaml``, each entry a default with its
+descriptor (type, unit, description, bounds, size, choices, read_only; ``rrr3_model.schema``). The
+dataclass configs (``RobotParams``, ``PlantConfig``, ``ControllerConfig``, ``ButterflyParams``) load
+their defaults from it and check their fields with it; the nodes declare their parameters from the
+same entries: ``declare_parameters`` / ``declare_dataclass`` give each a ``ParameterDescriptor``
+(its ``ParamSpec``), ``read_parameters`` reads the start-up values once (checked against the specs;
+the node then rebuilds the dataclass, which checks again with the same schema), and
+``ParameterValidator`` is the ``add_on_set_parameters_callback`` callback: bounds (also
+element-wise for arrays, which rclpy does not check), sizes and choices, refused with a clear
+reason.
 
 Types: float -> DOUBLE, int -> INTEGER, bool -> BOOL, str -> STRING, tuple/list of floats ->
 DOUBLE_ARRAY, of ints -> INTEGER_ARRAY. Names may carry a prefix (``robot.l1``).
 
 A node's own settings (those of no core dataclass: timing, timeouts, decimations...) live in its
-package's ``config/<node>.yaml``, each entry a default with its descriptor (``load_node_settings``):
-the YAML is their one source, as the dataclass YAMLs are for the rest. ``refuse_undeclared`` turns a
-mistyped override (``-p Mode:=rac``) into a clear error instead of a silently ignored parameter.
+package's ``config/<node>.yaml`` in the same entry format (``load_node_settings``).
+``refuse_undeclared`` turns a mistyped override (``-p Mode:=rac``) into a clear error instead of a
+silently ignored parameter. docs/nodes.md's tables and the ``--params-file`` files are generated
+from the same schemas (tools/params_schema.py).
 
-Layering: this module lives in rrr3_common, below rrr3_sim, rrr3_control and rrr3_bringup, so each
-node's package declares it in its package.xml without a cycle (docs/architecture.md). It needs
-rcl_interfaces (the descriptor messages) but not rclpy: ``node`` is any rclpy Node.
+Layering: this module lives in rrr3_common, below rrr3_sim, rrr3_control and rrr3_bringup and above
+the ROS-free rrr3_model only (its schema module), so each node's package declares it without a
+cycle (docs/architecture.md). It needs rcl_interfaces (the descriptor messages) but not rclpy:
+``node`` is any rclpy Node.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass
-from importlib import resources
-from types import MappingProxyType
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
-
-import yaml
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
