@@ -3,7 +3,7 @@
 # folder, as `colcon test` does per package: each package's src/<pkg>/test/, then tests/.
 # Separate processes keep the suites independent (their conftest.py files, equal test file names,
 # and the rclpy state of one never leak into another). pytest's exit 5 ("no tests collected") is a
-# failure. A last line sums all runs up: "N passed, N failed, N skipped" (xfail counts as skipped).
+# failure. Before the suites: the lint and type gates (tools/lint.sh); a finding fails the run. A last line sums all runs up: "N passed, N failed, N skipped" (xfail counts as skipped).
 # Extra arguments go to every pytest run (e.g. tools/run_tests.sh -x -k roundtrip).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -16,6 +16,13 @@ for d in src/*/test tests; do [[ -d "$d" ]] && dirs+=("$d"); done
 [[ ${#dirs[@]} -gt 0 ]] || { echo "run_tests: no test folders found" >&2; exit 1; }
 
 failed=()
+# The lint and type gates first (tools/lint.sh: ruff + mypy on the core packages); their closing
+# line is not a test count, and the summary below stays the last line.
+echo "=== lint (tools/lint.sh)"
+if ! bash "$ROOT/tools/lint.sh"; then
+    failed+=("lint (tools/lint.sh)")
+fi
+
 for d in "${dirs[@]}"; do
     name="${d//\//_}"
     echo "=== pytest $d"

@@ -17,6 +17,7 @@ from __future__ import annotations
 from typing import Any, Dict, Mapping, Optional
 
 import numpy as np
+
 from rrr3_model.kinematics import wrap_angle  # the one wrap (re-exported for plots)
 
 from .errors import MetricsError

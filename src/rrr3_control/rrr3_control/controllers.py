@@ -10,7 +10,8 @@ Modes (``CONTROLLERS``):
 
 The pose is estimated by direct kinematics from the joint sensors (seeded by the previous estimate),
 never from the ground truth; x' = J^-1 theta'. The AFC estimator runs in every mode, so a run-time
-``switch_mode`` finds warm states: the torque after a switch is exactly what the new law asks for the
+``switch_mode`` finds warm states: the torque after a switch is exactly what the new law asks for
+the
 same inputs. The torque is always finite and within the controller's torque limit.
 """
 
@@ -20,10 +21,23 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Dict, Mapping, NamedTuple, Optional, Protocol, Tuple, Union
+from typing import (
+    Any,
+    Callable,
+    Dict,
+    List,
+    Mapping,
+    NamedTuple,
+    Optional,
+    Protocol,
+    Tuple,
+    Union,
+    cast,
+)
 
 import numpy as np
 import yaml
+
 from rrr3_model.errors import ModelError
 from rrr3_model.model import ControlTerms
 from rrr3_model.schema import Schema, check_fields, file_values, load_schema
@@ -54,7 +68,8 @@ __all__ = [
 
 
 class ModeSpec(NamedTuple):
-    """What a mode is made of: the outer loop ('pd' or 'fuzzy') and whether AFC closes the inner loop."""
+    """What a mode is made of: the outer loop ('pd' or 'fuzzy') and whether AFC closes the inner
+    loop."""
 
     outer: str
     afc: bool
@@ -69,11 +84,14 @@ CONTROLLERS: Dict[str, ModeSpec] = {
 
 
 def check_mode(mode: str) -> ModeSpec:
-    """The ModeSpec of ``mode``; UnknownModeError (the one wording, listing the valid modes) otherwise."""
+    """The ModeSpec of ``mode``; UnknownModeError (the one wording, listing the valid modes)
+    otherwise."""
     try:
         return CONTROLLERS[mode]
     except (KeyError, TypeError):
-        raise UnknownModeError(f"unknown controller mode {mode!r}; valid modes: {', '.join(sorted(CONTROLLERS))}") from None
+        raise UnknownModeError(
+            f"unknown controller mode {mode!r}; valid modes: {', '.join(sorted(CONTROLLERS))}"
+        ) from None
 
 
 _SCHEMA: list = []
@@ -91,8 +109,10 @@ def _triple(name: str, value: Any) -> Tuple[float, float, float]:
     if v.shape == ():
         v = np.full(3, float(v))
     if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ControlConfigError(f"controller: {name} must be a number or three finite numbers, got {value!r}")
-    return tuple(float(a) for a in v)
+        raise ControlConfigError(
+            f"controller: {name} must be a number or three finite numbers, got {value!r}"
+        )
+    return (float(v[0]), float(v[1]), float(v[2]))
 
 
 @dataclass(frozen=True)
@@ -100,7 +120,8 @@ class ControllerConfig:
     """All controller parameters. No defaults here: the values (the paper's) live once, in the
     packaged config/controller.yaml; build it with ``load_controller_config`` (or ``replace``).
 
-    Gains per axis (x, y, phi): kp [1/s^2], kd [1/s]; fuzzy_e_max [m, m, rad]; fuzzy_peaks_e/_de (S1, S2);
+    Gains per axis (x, y, phi): kp [1/s^2], kd [1/s]; fuzzy_e_max [m, m, rad]; fuzzy_peaks_e/_de
+    (S1, S2);
     afc_inertia [kg m^2]; afc_cutoff_hz [Hz]; torque_limit [N m]; singularity_threshold [-];
     control_period [s] (the spacing the controller expects between sample stamps).
     """
@@ -139,13 +160,19 @@ class ControllerConfig:
     def fuzzy_params(self) -> FuzzyPDParams:
         """The fuzzy PD's parameters (level 1 from kp, kd, fuzzy_e_max; level 2 from the peaks)."""
         return FuzzyPDParams(
-            kp=self.kp, kd=self.kd, e_max=self.fuzzy_e_max,
-            peaks_e=self.fuzzy_peaks_e, peaks_de=self.fuzzy_peaks_de, inference=self.fuzzy_inference,
+            kp=self.kp,
+            kd=self.kd,
+            e_max=self.fuzzy_e_max,
+            peaks_e=self.fuzzy_peaks_e,
+            peaks_de=self.fuzzy_peaks_de,
+            inference=self.fuzzy_inference,
         )
 
     def afc_params(self) -> AfcParams:
         """The AFC loop's parameters."""
-        return AfcParams(inertia=self.afc_inertia, combination=self.afc_combination, cutoff_hz=self.afc_cutoff_hz)
+        return AfcParams(
+            inertia=self.afc_inertia, combination=self.afc_combination, cutoff_hz=self.afc_cutoff_hz
+        )
 
     def replace(self, **overrides: Any) -> "ControllerConfig":
         """A copy with some fields replaced (validated)."""
@@ -168,10 +195,14 @@ def load_controller_config(
     known = {f.name for f in dataclasses.fields(ControllerConfig)}
     unknown = sorted(set(data) - known)
     if unknown:
-        raise ControlConfigError(f"controller: unknown parameter(s) {unknown}; known: {sorted(known)}")
+        raise ControlConfigError(
+            f"controller: unknown parameter(s) {unknown}; known: {sorted(known)}"
+        )
     missing = sorted(known - set(data))
     if missing:
-        raise ControlConfigError(f"controller: {path or 'controller.yaml'} lacks parameter(s) {missing}")
+        raise ControlConfigError(
+            f"controller: {path or 'controller.yaml'} lacks parameter(s) {missing}"
+        )
     return ControllerConfig(**data)
 
 
@@ -192,7 +223,8 @@ class ControlOutput:
     """What the controller did for one sample (rrr3_msgs/ControllerStatus + TorqueCommand).
 
     torque (3,) [N m] (finite, within the limit); pose_estimate, velocity_estimate (3,);
-    pose_error, velocity_error (3,) = desired - estimated; disturbance_estimate (3,) [N m] (the AFC's
+    pose_error, velocity_error (3,) = desired - estimated; disturbance_estimate (3,) [N m] (the
+    AFC's
     estimate of the applied disturbance, plant sign; zeros in modes without AFC); theta_ref_dd (3,).
     saturated: the control law's torque was clipped to the torque limit (real clipping only);
     fault: the control law did not run for this sample (rejected input, no setpoint yet, pose
@@ -241,8 +273,13 @@ class ControllerModel(Protocol):
         """pose (3,) [m, m, rad] for theta (3,) [rad], Newton from seed (3,)."""
         ...
 
-    def control_terms(self, pose: np.ndarray, pose_dot: Optional[np.ndarray] = None, *,
-                      theta_dot: Optional[np.ndarray] = None) -> ControlTerms:
+    def control_terms(
+        self,
+        pose: np.ndarray,
+        pose_dot: Optional[np.ndarray] = None,
+        *,
+        theta_dot: Optional[np.ndarray] = None,
+    ) -> ControlTerms:
         """J, J_dot, M, C theta' + G, the margins and x' at pose (3,) (one compiled call)."""
         ...
 
@@ -344,12 +381,16 @@ class Controller:
     (default config.mode). The mode's outer loop is an OuterLoop object (OUTER_LOOPS).
     """
 
-    def __init__(self, model: ControllerModel, config: ControllerConfig, mode: Optional[str] = None):
+    def __init__(
+        self, model: ControllerModel, config: ControllerConfig, mode: Optional[str] = None
+    ):
         self.model = model
         self.config = config
         self._limit = np.asarray(config.torque_limit)
         self.outer_loops: Dict[str, OuterLoop] = {
-            name: OUTER_LOOPS[name](config) for name in sorted({m.outer for m in CONTROLLERS.values()})}
+            name: OUTER_LOOPS[name](config)
+            for name in sorted({m.outer for m in CONTROLLERS.values()})
+        }
         self.fuzzy = self.outer_loops["fuzzy"]
         self.afc = ActiveForceControl(config.afc_params(), config.control_period)
         self.mode = config.mode if mode is None else mode
@@ -383,15 +424,17 @@ class Controller:
         return None if self._pose is None else self._pose.copy()
 
     # -- the step ----------------------------------------------------------------------------------
-    def update(self, t: float, sample: JointSample, ref: Optional[Setpoint],
-               setpoint_stale: bool = False) -> ControlOutput:
+    def update(
+        self, t: float, sample: JointSample, ref: Optional[Setpoint], setpoint_stale: bool = False
+    ) -> ControlOutput:
         """One control step at time t [s].
 
         sample: an ActuatorSample (or anything with position, velocity, acceleration, effort of
         shape (3,)); ref: the Setpoint of the same instant (None or malformed: the last one is held
         and setpoint_stale is reported). Returns ControlOutput; its torque is held over [t, t + dt].
 
-        t is the sample's stamp: consecutive stamps must be control_period apart, or a whole multiple
+        t is the sample's stamp: consecutive stamps must be control_period apart, or a whole
+        multiple
         of it (lost samples, counted in ``lost_samples`` and noted in the message); anything else
         means the plant's dt differs from control_period and raises SamplePeriodError.
 
@@ -413,21 +456,35 @@ class Controller:
         if saturated:
             messages.append("torque clipped to the limit")
         self._last_torque = tau_sat
-        return self._output(tau_sat, est.pose, est.vel, law.e, law.de, law.theta_ref_dd, saturated,
-                            False, est.margin, inputs.stale, "; ".join(messages))
+        return self._output(
+            tau_sat,
+            est.pose,
+            est.vel,
+            law.e,
+            law.de,
+            law.theta_ref_dd,
+            saturated,
+            False,
+            est.margin,
+            inputs.stale,
+            "; ".join(messages),
+        )
 
     def _read_inputs(self, sample: JointSample, ref: Optional[Setpoint], stale: bool) -> _Inputs:
         """Step 1: the sensor sample and the setpoint, checked (a malformed one is counted in
         rejected_inputs; a missing or malformed setpoint holds the last one, stale)."""
-        theta, theta_d, theta_dd, q_meas = (_vec3(getattr(sample, n, None)) for n in
-                                            ("position", "velocity", "acceleration", "effort"))
+        theta, theta_d, theta_dd, q_meas = (
+            _vec3(getattr(sample, n, None))
+            for n in ("position", "velocity", "acceleration", "effort")
+        )
         if theta is None or theta_d is None or theta_dd is None or q_meas is None:
             self.rejected_inputs += 1
-            raise _Hold("rejected sensor sample (NaN, inf or wrong length)",
-                        stale or self._last_ref is None)
+            raise _Hold(
+                "rejected sensor sample (NaN, inf or wrong length)", stale or self._last_ref is None
+            )
         fields = None if ref is None else [_vec3(getattr(ref, n, None)) for n in Setpoint._fields]
         if fields is not None and all(f is not None for f in fields):
-            ref = Setpoint(*fields)
+            ref = Setpoint(*cast(List[np.ndarray], fields))
             self._last_ref = ref
         else:
             if ref is not None:
@@ -452,12 +509,14 @@ class Controller:
             margin = float(min(terms.margins[0], terms.margins[1]))
         except (ModelError, ValueError, np.linalg.LinAlgError) as exc:
             self._update_afc_classic_only(inputs.q_meas, inputs.theta_dd)
-            raise _Hold(f"pose estimate failed, last good estimate held: {exc}",
-                        inputs.stale) from None
+            raise _Hold(
+                f"pose estimate failed, last good estimate held: {exc}", inputs.stale
+            ) from None
         if not _finite3(vel):
             self._update_afc_classic_only(inputs.q_meas, inputs.theta_dd)
-            raise _Hold("velocity estimate not finite (singular J), last good estimate held",
-                        inputs.stale)
+            raise _Hold(
+                "velocity estimate not finite (singular J), last good estimate held", inputs.stale
+            )
         self._pose, self._vel = pose, vel
         return _Estimate(pose, vel, terms, margin)
 
@@ -468,20 +527,25 @@ class Controller:
         try:
             e, de = rac.tracking_errors(ref.pose, ref.velocity, est.pose, est.vel)
             acc_ref = rac.resolved_acceleration(ref.acceleration, self._outer(e, de))  # Eq. 17
-            theta_ref_dd = rac.joint_reference_acceleration(terms.jacobian, terms.jacobian_dot,
-                                                            acc_ref, est.vel)  # Eq. 7
+            theta_ref_dd = rac.joint_reference_acceleration(
+                terms.jacobian, terms.jacobian_dot, acc_ref, est.vel
+            )  # Eq. 7
             mass = terms.mass
             bias = terms.velocity_torque + terms.gravity_torque
             # AFC estimate from the last step's measured torque and acceleration (Eq. 32)
-            self.afc.update(inputs.q_meas, self.afc.nominal_torque(inputs.theta_dd, mass=mass,
-                                                                   bias=bias))
+            self.afc.update(
+                inputs.q_meas, self.afc.nominal_torque(inputs.theta_dd, mass=mass, bias=bias)
+            )
             tau_ct = rac.computed_torque(mass, bias, theta_ref_dd)
-            tau = self.afc.command(theta_ref_dd, computed_torque=tau_ct) if self._spec.afc else tau_ct
+            tau = (
+                self.afc.command(theta_ref_dd, computed_torque=tau_ct) if self._spec.afc else tau_ct
+            )
         except (ModelError, ValueError, np.linalg.LinAlgError) as exc:
             raise _Hold(f"control law failed: {exc}", inputs.stale, est.margin) from None
         if not _finite3(tau):
-            raise _Hold("control law gave a non-finite torque, last torque held", inputs.stale,
-                        est.margin)
+            raise _Hold(
+                "control law gave a non-finite torque, last torque held", inputs.stale, est.margin
+            )
         return _Law(tau, e, de, theta_ref_dd)
 
     def _hold(self, message: str, stale: bool, margin: float = float("nan")) -> ControlOutput:
@@ -490,25 +554,56 @@ class Controller:
         self.faults += 1
         tau = np.clip(self._last_torque, -self._limit, self._limit)
         pose = self._pose if self._pose is not None else _NAN3
-        return self._output(tau, pose, self._vel, _NAN3.copy(), _NAN3.copy(), _NAN3.copy(),
-                            bool((tau != self._last_torque).any()), True, margin, stale, message)
+        return self._output(
+            tau,
+            pose,
+            self._vel,
+            _NAN3.copy(),
+            _NAN3.copy(),
+            _NAN3.copy(),
+            bool((tau != self._last_torque).any()),
+            True,
+            margin,
+            stale,
+            message,
+        )
 
-    def _output(self, torque: np.ndarray, pose: np.ndarray, vel: np.ndarray, e: np.ndarray,
-                de: np.ndarray, theta_ref_dd: np.ndarray, saturated: bool, fault: bool,
-                margin: float, stale: bool, message: str) -> ControlOutput:
+    def _output(
+        self,
+        torque: np.ndarray,
+        pose: np.ndarray,
+        vel: np.ndarray,
+        e: np.ndarray,
+        de: np.ndarray,
+        theta_ref_dd: np.ndarray,
+        saturated: bool,
+        fault: bool,
+        margin: float,
+        stale: bool,
+        message: str,
+    ) -> ControlOutput:
         """Step 4, the one place a ControlOutput is built (estimates copied)."""
         return ControlOutput(
-            mode=self.mode, torque=torque, pose_estimate=pose.copy(), velocity_estimate=vel.copy(),
-            pose_error=e, velocity_error=de,
+            mode=self.mode,
+            torque=torque,
+            pose_estimate=pose.copy(),
+            velocity_estimate=vel.copy(),
+            pose_error=e,
+            velocity_error=de,
             disturbance_estimate=self.afc.disturbance_estimate if self._spec.afc else np.zeros(3),
-            theta_ref_dd=theta_ref_dd, saturated=saturated, fault=fault,
+            theta_ref_dd=theta_ref_dd,
+            saturated=saturated,
+            fault=fault,
             near_singularity=not (margin >= self.config.singularity_threshold),
-            singularity_margin=float(margin), setpoint_stale=bool(stale),
-            rejected_inputs=self.rejected_inputs, message=message,
+            singularity_margin=float(margin),
+            setpoint_stale=bool(stale),
+            rejected_inputs=self.rejected_inputs,
+            message=message,
         )
 
     def _check_sample_time(self, t: float) -> int:
-        """Check the stamp t [s] against the previous one; returns the number of lost samples (0 when
+        """Check the stamp t [s] against the previous one; returns the number of lost samples (0
+        when
         the spacing is one control period). Raises SamplePeriodError otherwise."""
         dt = self.config.control_period
         t = float(t)
@@ -527,9 +622,11 @@ class Controller:
         raise SamplePeriodError(
             f"controller: sample at t = {t:.9f} s comes {gap * 1e3:.6g} ms after the previous one "
             f"(t = {prev:.9f} s), which is not a whole multiple of the control period "
-            f"control_period = {dt * 1e3:.6g} ms: the plant's step (rrr3_sim plant.yaml / simulator "
-            f"parameter 'dt') must equal the controller's control_period (controller.yaml)"
-            + (" (time did not advance)" if gap <= 0 else ""))
+            f"control_period = {dt * 1e3:.6g} ms: the plant's step (rrr3_sim plant.yaml / "
+            f"simulator parameter 'dt') must equal the controller's control_period "
+            f"(controller.yaml)"
+            + (" (time did not advance)" if gap <= 0 else "")
+        )
 
     def _update_afc_classic_only(self, q_meas: np.ndarray, theta_dd: np.ndarray) -> None:
         """Keep the AFC estimate current when no pose is available (classic form needs none)."""
@@ -537,7 +634,9 @@ class Controller:
             self.afc.update(q_meas, self.afc.nominal_torque(theta_dd))
 
 
-def make_controller(mode: str, model: ControllerModel, config: Optional[ControllerConfig] = None) -> Controller:
+def make_controller(
+    mode: str, model: ControllerModel, config: Optional[ControllerConfig] = None
+) -> Controller:
     """A Controller for ``mode`` (one of CONTROLLERS) on the controller's own ``model``.
 
     config: ControllerConfig (default: load_controller_config()). Unknown mode: UnknownModeError

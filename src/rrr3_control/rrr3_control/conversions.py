@@ -29,15 +29,23 @@ __all__ = [
 
 
 def sample_from_msg(msg) -> ActuatorSample:
-    """rrr3_msgs/ActuatorState -> ActuatorSample (copies; no validation: the controller validates)."""
-    return ActuatorSample(np.array(msg.position, dtype=float), np.array(msg.velocity, dtype=float),
-                          np.array(msg.acceleration, dtype=float), np.array(msg.effort, dtype=float))
+    """rrr3_msgs/ActuatorState -> ActuatorSample (copies; no validation: the controller
+    validates)."""
+    return ActuatorSample(
+        np.array(msg.position, dtype=float),
+        np.array(msg.velocity, dtype=float),
+        np.array(msg.acceleration, dtype=float),
+        np.array(msg.effort, dtype=float),
+    )
 
 
 def setpoint_from_msg(msg) -> Setpoint:
     """rrr3_msgs/CartesianSetpoint -> Setpoint (copies)."""
-    return Setpoint(np.array(msg.pose, dtype=float), np.array(msg.velocity, dtype=float),
-                    np.array(msg.acceleration, dtype=float))
+    return Setpoint(
+        np.array(msg.pose, dtype=float),
+        np.array(msg.velocity, dtype=float),
+        np.array(msg.acceleration, dtype=float),
+    )
 
 
 def fill_setpoint_msg(msg, sp: Setpoint, ns: int) -> None:

@@ -26,8 +26,10 @@ from dataclasses import dataclass
 from typing import Tuple
 
 import numpy as np
-from rrr3_model.jit import njit
+from numpy.typing import ArrayLike
 from scipy.integrate import trapezoid
+
+from rrr3_model.jit import njit
 
 from .errors import ControlConfigError
 
@@ -52,7 +54,8 @@ _RULE_INDEX = np.add.outer(np.arange(_N_SETS), np.arange(_N_SETS))  # (7, 7)
 
 
 def input_peaks(s1: float, s2: float) -> np.ndarray:
-    """Peaks of the seven input sets E_-3..E_3 for inner peaks (S1, S2); shape (7,), normalised [-]."""
+    """Peaks of the seven input sets E_-3..E_3 for inner peaks (S1, S2); shape (7,), normalised
+    [-]."""
     return np.array([-1.0, -s2, -s1, 0.0, s1, s2, 1.0])
 
 
@@ -151,28 +154,39 @@ class FuzzyPDParams:
         for name in ("kp", "kd", "e_max"):
             v = np.asarray(getattr(self, name), dtype=float)
             if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
-                raise ControlConfigError(f"fuzzy PD: {name} must be three positive finite numbers, got {getattr(self, name)!r}")
+                raise ControlConfigError(
+                    f"fuzzy PD: {name} must be three positive finite numbers, got "
+                    f"{getattr(self, name)!r}"
+                )
             object.__setattr__(self, name, tuple(float(a) for a in v))
         for name in ("peaks_e", "peaks_de"):
-            v = tuple(float(a) for a in getattr(self, name))
-            if len(v) != 2 or not (0.0 < v[0] < v[1] < 1.0):
-                raise ControlConfigError(f"fuzzy PD: {name} must be (S1, S2) with 0 < S1 < S2 < 1, got {getattr(self, name)!r}")
-            object.__setattr__(self, name, v)
+            peaks = tuple(float(a) for a in getattr(self, name))
+            if len(peaks) != 2 or not (0.0 < peaks[0] < peaks[1] < 1.0):
+                raise ControlConfigError(
+                    f"fuzzy PD: {name} must be (S1, S2) with 0 < S1 < S2 < 1, got "
+                    f"{getattr(self, name)!r}"
+                )
+            object.__setattr__(self, name, peaks)
         if self.inference not in INFERENCE_METHODS:
-            raise ControlConfigError(f"fuzzy PD: inference {self.inference!r} is not one of {INFERENCE_METHODS}")
+            raise ControlConfigError(
+                f"fuzzy PD: inference {self.inference!r} is not one of {INFERENCE_METHODS}"
+            )
         if int(self.centroid_points) < 101:
             raise ControlConfigError("fuzzy PD: centroid_points must be at least 101")
 
     @property
     def is_linear(self) -> bool:
         """True when both inputs use the level-1 peaks (1/3, 2/3)."""
-        return bool(np.allclose(self.peaks_e, LINEAR_PEAKS) and np.allclose(self.peaks_de, LINEAR_PEAKS))
+        return bool(
+            np.allclose(self.peaks_e, LINEAR_PEAKS) and np.allclose(self.peaks_de, LINEAR_PEAKS)
+        )
 
 
 class RuleCoupledFuzzyPD:
     """The rule-coupled fuzzy PD, vectorised over the three Cartesian axes.
 
-    ``u = pd(e, de)`` with e, de shape (3,) [m, m, rad] and [m/s, m/s, rad/s]; returns the outer-loop
+    ``u = pd(e, de)`` with e, de shape (3,) [m, m, rad] and [m/s, m/s, rad/s]; returns the
+    outer-loop
     acceleration correction u_PD, shape (3,) [m/s^2, m/s^2, rad/s^2] (it replaces Kp e + Kd de in
     Eq. 17). Stateless.
     """
@@ -189,7 +203,8 @@ class RuleCoupledFuzzyPD:
         self._grid = np.linspace(-1.0, 1.0, int(params.centroid_points))
         if params.inference == "min_max":
             h = 1.0 / 6.0
-            self._out_mf = np.stack([_trimf(self._grid, c - h, c, c + h) for c in _OUT_CENTRES])  # (13, G)
+            # (13, G)
+            self._out_mf = np.stack([_trimf(self._grid, c - h, c, c + h) for c in _OUT_CENTRES])
 
     def normalise(self, e: np.ndarray, de: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Eq. 28-29: normalised, clipped inputs; shapes (3,), (3,) in [-1, 1]."""
@@ -198,9 +213,13 @@ class RuleCoupledFuzzyPD:
         return e_n, de_n
 
     def normalised_output(self, e_n: np.ndarray, de_n: np.ndarray) -> np.ndarray:
-        """u_hat in [-1, 1] for normalised inputs, shape (n,) each -> (n,), by the 7x7 rule matrix."""
+        """u_hat in [-1, 1] for normalised inputs, shape (n,) each -> (n,), by the 7x7 rule
+        matrix."""
         if self.params.inference == "product_sum":  # compiled (_product_sum_pd)
-            e_n, de_n = np.ascontiguousarray(e_n, dtype=float), np.ascontiguousarray(de_n, dtype=float)
+            e_n, de_n = (
+                np.ascontiguousarray(e_n, dtype=float),
+                np.ascontiguousarray(de_n, dtype=float),
+            )
             out = np.empty(e_n.shape[0])
             _product_sum_pd(e_n, de_n, out, out, out, self._peaks_e, self._peaks_de, False, out)
             return out
@@ -217,22 +236,33 @@ class RuleCoupledFuzzyPD:
 
     def __call__(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
         """u_PD = S_u * u_hat(e_n, de_n), shape (3,)."""
-        if self.params.inference == "product_sum":  # normalise, infer and scale in one compiled call
+        # normalise, infer and scale in one compiled call
+        if self.params.inference == "product_sum":
             out = np.empty(3)
-            _product_sum_pd(np.ascontiguousarray(e, dtype=float), np.ascontiguousarray(de, dtype=float),
-                            self.s_e, self.s_de, self.s_u, self._peaks_e, self._peaks_de, True, out)
+            _product_sum_pd(
+                np.ascontiguousarray(e, dtype=float),
+                np.ascontiguousarray(de, dtype=float),
+                self.s_e,
+                self.s_de,
+                self.s_u,
+                self._peaks_e,
+                self._peaks_de,
+                True,
+                out,
+            )
             return out
         e_n, de_n = self.normalise(e, de)
         return self.s_u * self.normalised_output(e_n, de_n)
 
     def small_signal_gains(self) -> Tuple[np.ndarray, np.ndarray]:
-        """Gains of u_PD at zero error (product-sum): Kp / (3 S1_e), Kd / (3 S1_de); shapes (3,), (3,)."""
+        """Gains of u_PD at zero error (product-sum): Kp / (3 S1_e), Kd / (3 S1_de); shapes (3,),
+        (3,)."""
         kp, kd = np.asarray(self.params.kp), np.asarray(self.params.kd)
         return kp / (3.0 * self.params.peaks_e[0]), kd / (3.0 * self.params.peaks_de[0])
 
 
 def derive_error_ranges(
-    pose_errors: np.ndarray, velocity_errors: np.ndarray, kp: np.ndarray, kd: np.ndarray
+    pose_errors: np.ndarray, velocity_errors: np.ndarray, kp: ArrayLike, kd: ArrayLike
 ) -> np.ndarray:
     """Normalisation ranges e_max (= 1/S_e) from a linear RAC run (paper: from the maximum position
     and orientation errors of the end-effector).
@@ -247,13 +277,20 @@ def derive_error_ranges(
     err = np.asarray(pose_errors, dtype=float)
     derr = np.asarray(velocity_errors, dtype=float)
     if err.ndim != 2 or err.shape[1] != 3 or err.shape[0] == 0 or derr.shape != err.shape:
-        raise ControlConfigError(f"derive_error_ranges: expected two arrays of shape (N, 3), got {err.shape}, {derr.shape}")
+        raise ControlConfigError(
+            f"derive_error_ranges: expected two arrays of shape (N, 3), got {err.shape}, "
+            f"{derr.shape}"
+        )
     if not (np.all(np.isfinite(err)) and np.all(np.isfinite(derr))):
         raise ControlConfigError("derive_error_ranges: the run's errors contain NaN or inf")
     ratio = np.asarray(kd, dtype=float) / np.asarray(kp, dtype=float)
-    pos = max(float(np.max(np.hypot(err[:, 0], err[:, 1]))),
-              float(np.max(np.hypot(ratio[0] * derr[:, 0], ratio[1] * derr[:, 1]))))
+    pos = max(
+        float(np.max(np.hypot(err[:, 0], err[:, 1]))),
+        float(np.max(np.hypot(ratio[0] * derr[:, 0], ratio[1] * derr[:, 1]))),
+    )
     phi = max(float(np.max(np.abs(err[:, 2]))), float(ratio[2] * np.max(np.abs(derr[:, 2]))))
     if pos <= 0.0 or phi <= 0.0:
-        raise ControlConfigError(f"derive_error_ranges: zero error range (position {pos}, orientation {phi})")
+        raise ControlConfigError(
+            f"derive_error_ranges: zero error range (position {pos}, orientation {phi})"
+        )
     return np.array([pos, pos, phi])

@@ -2,7 +2,8 @@
 
     x_ref''     = x_des'' + u_PD,   u_PD = Kp e + Kd e'  (Eq. 17; FLRAC: u_PD from the fuzzy PD)
     theta_ref'' = J x_ref'' + J_dot x'                   (Eq. 7; J x' = theta', Eq. 1)
-    tau         = M theta_ref'' + C theta' + G           (computed torque, the controller's own model)
+    tau         = M theta_ref'' + C theta' + G           (computed torque, the controller's own
+    model)
 
 with e = x_des - x_act (Eq. 18, phi error wrapped to [-pi, pi)) and x_act, x' estimated from the
 joint sensors (direct kinematics seeded by the previous estimate; x' = J^-1 theta').
@@ -14,9 +15,16 @@ from __future__ import annotations
 from typing import Tuple
 
 import numpy as np
+
 from rrr3_model.kinematics import wrap_angle
 
-__all__ = ["tracking_errors", "linear_pd", "resolved_acceleration", "joint_reference_acceleration", "computed_torque"]
+__all__ = [
+    "tracking_errors",
+    "linear_pd",
+    "resolved_acceleration",
+    "joint_reference_acceleration",
+    "computed_torque",
+]
 
 
 def tracking_errors(
@@ -33,7 +41,8 @@ def tracking_errors(
 
 
 def linear_pd(e: np.ndarray, de: np.ndarray, kp: np.ndarray, kd: np.ndarray) -> np.ndarray:
-    """Outer loop of the linear RAC (Eq. 17): Kp e + Kd e' (per-axis gains, shapes (3,)) [m/s^2, rad/s^2]."""
+    """Outer loop of the linear RAC (Eq. 17): Kp e + Kd e' (per-axis gains, shapes (3,)) [m/s^2,
+    rad/s^2]."""
     return np.asarray(kp) * e + np.asarray(kd) * de
 
 
@@ -50,5 +59,6 @@ def joint_reference_acceleration(
 
 
 def computed_torque(mass: np.ndarray, bias: np.ndarray, theta_ref_dd: np.ndarray) -> np.ndarray:
-    """tau = M theta_ref'' + (C theta' + G); M (3, 3) [kg m^2], bias (3,) [N m]; returns (3,) [N m]."""
+    """tau = M theta_ref'' + (C theta' + G); M (3, 3) [kg m^2], bias (3,) [N m]; returns (3,) [N
+    m]."""
     return np.asarray(mass) @ theta_ref_dd + np.asarray(bias)

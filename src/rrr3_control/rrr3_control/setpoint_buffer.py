@@ -75,7 +75,9 @@ class SetpointBuffer:
 
     def __init__(self, capacity: int = 100_000):
         if isinstance(capacity, bool) or not isinstance(capacity, int) or capacity < 1:
-            raise ControlConfigError(f"setpoint buffer: capacity must be a positive integer, got {capacity!r}")
+            raise ControlConfigError(
+                f"setpoint buffer: capacity must be a positive integer, got {capacity!r}"
+            )
         self.capacity = capacity
         self._setpoints: Dict[int, Any] = {}
         self._keys: List[int] = []  # heap of the keys in _setpoints (lazy: stale entries skipped)

@@ -65,7 +65,9 @@ class ButterflyParams:
     def __post_init__(self) -> None:
         home = np.asarray(self.home_pose, dtype=float)
         if home.shape != (3,) or not np.all(np.isfinite(home)):
-            raise ControlConfigError(f"trajectory: home_pose must be three finite numbers, got {self.home_pose!r}")
+            raise ControlConfigError(
+                f"trajectory: home_pose must be three finite numbers, got {self.home_pose!r}"
+            )
         object.__setattr__(self, "home_pose", tuple(float(v) for v in home))
         try:
             for name in ("amplitude", "omega_x", "omega_y", "duration", "check_margin"):
@@ -97,7 +99,8 @@ def load_trajectory_params(
 ) -> ButterflyParams:
     """Load ButterflyParams from YAML (default: the packaged config/trajectory.yaml).
 
-    The home pose comes from ``overrides['home_pose']`` if given, else from ``robot_params.home_pose``
+    The home pose comes from ``overrides['home_pose']`` if given, else from
+    ``robot_params.home_pose``
     (rrr3_model.params.load_robot_params() when robot_params is None).
     """
     if path is None:
@@ -120,10 +123,14 @@ def load_trajectory_params(
     known = {f.name for f in dataclasses.fields(ButterflyParams)}
     unknown = sorted(set(data) - known)
     if unknown:
-        raise ControlConfigError(f"trajectory: unknown parameter(s) {unknown}; known: {sorted(known)}")
+        raise ControlConfigError(
+            f"trajectory: unknown parameter(s) {unknown}; known: {sorted(known)}"
+        )
     missing = sorted(known - set(data))
     if missing:
-        raise ControlConfigError(f"trajectory: {path or _default_yaml()} lacks parameter(s) {missing}")
+        raise ControlConfigError(
+            f"trajectory: {path or _default_yaml()} lacks parameter(s) {missing}"
+        )
     return ButterflyParams(**data)
 
 
@@ -143,7 +150,7 @@ def min_singularity_margin(model: Any, pose: np.ndarray) -> float:
     m = model.singularity_margins(np.asarray(pose, dtype=float))
     if isinstance(m, Mapping):
         values = list(m.values())
-    elif dataclasses.is_dataclass(m):
+    elif dataclasses.is_dataclass(m) and not isinstance(m, type):
         values = list(dataclasses.astuple(m))
     else:
         values = list(np.ravel(np.asarray(m, dtype=float)))
@@ -184,7 +191,9 @@ class ButterflyTrajectory:
         sps = [self.setpoint(t) for t in np.asarray(times, dtype=float)]
         return Setpoint(*(np.array([getattr(s, f) for s in sps]) for f in Setpoint._fields))
 
-    def check_path(self, model: Any, margin: Optional[float] = None, samples: Optional[int] = None) -> PathCheck:
+    def check_path(
+        self, model: Any, margin: Optional[float] = None, samples: Optional[int] = None
+    ) -> PathCheck:
         """Verify the whole path is reachable and clear of both singularity kinds by ``margin``.
 
         model: an rrr3_model.model.Rrr3Model (inverse_kinematics, singularity_margins).
@@ -201,12 +210,19 @@ class ButterflyTrajectory:
                 theta = np.asarray(model.inverse_kinematics(pose), dtype=float)
                 m = min_singularity_margin(model, pose)
             except ModelError as exc:
-                raise TrajectoryError(f"butterfly path: pose {pose.round(4).tolist()} at t = {t:.3f} s is not reachable: {exc}") from exc
+                raise TrajectoryError(
+                    f"butterfly path: pose {pose.round(4).tolist()} at t = {t:.3f} s is not "
+                    f"reachable: {exc}"
+                ) from exc
             if not np.all(np.isfinite(theta)) or not np.isfinite(m):
-                raise TrajectoryError(f"butterfly path: non-finite joint angles or margin at t = {t:.3f} s, pose {pose.round(4).tolist()}")
+                raise TrajectoryError(
+                    f"butterfly path: non-finite joint angles or margin at t = {t:.3f} s, pose "
+                    f"{pose.round(4).tolist()}"
+                )
             if m < margin:
                 raise TrajectoryError(
-                    f"butterfly path: singularity margin {m:.4f} < {margin:.4f} at t = {t:.3f} s, pose {pose.round(4).tolist()}"
+                    f"butterfly path: singularity margin {m:.4f} < {margin:.4f} at t = {t:.3f} s, "
+                    f"pose {pose.round(4).tolist()}"
                 )
             if m < worst:
                 worst, t_worst = m, float(t)

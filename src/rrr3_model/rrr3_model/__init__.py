@@ -5,8 +5,14 @@ Parameters (``params``), kinematics (``kinematics``, ``direct_kinematics``), NOC
 home-pose analysis (``workspace``).
 """
 
-from .errors import (AssemblyModeJumpError, DirectKinematicsError, ModelError, ParameterError,
-                     SingularityError, UnreachablePoseError)
+from .errors import (
+    AssemblyModeJumpError,
+    DirectKinematicsError,
+    ModelError,
+    ParameterError,
+    SingularityError,
+    UnreachablePoseError,
+)
 from .model import Rrr3Model
 from .params import RobotParams, load_robot_params
 

@@ -23,7 +23,7 @@ The parameter vector ``p`` is built by ``pack_params(RobotParams)`` (layout in t
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -53,17 +53,15 @@ STATUS_NAMES = {OK: "ok", UNREACHABLE: "unreachable", SINGULAR: "singular",
                 BAD_INPUT: "bad input"}
 
 
-def status_error(status: int, pose: Sequence[float], singular: str = "is singular",
-                 bad_input: str = "") -> Optional[Exception]:
-    """The exception a kernel's ``status`` means at ``pose`` (3,) [m, m, rad]; None for ``OK``.
+def status_error(status: int, pose: Any, singular: str = "is singular",
+                 bad_input: str = "") -> Exception:
+    """The exception a kernel's ``status`` (not ``OK``) means at ``pose`` (3,) [m, m, rad].
 
     The one status-to-exception mapping (``Rrr3Model`` raises it, the plant chains its own error
     to it): UNREACHABLE -> UnreachablePoseError "pose [..] is unreachable"; SINGULAR ->
     SingularityError "pose [..] <singular>"; BAD_INPUT -> ValueError(bad_input); any other code ->
-    ModelError naming it.
+    ModelError naming it (``OK`` too: callers ask only for a failed status).
     """
-    if status == OK:
-        return None
     where = f"pose {np.asarray(pose, dtype=float).tolist()}"
     if status == UNREACHABLE:
         return UnreachablePoseError(f"{where} is unreachable")
@@ -232,7 +230,8 @@ def dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad):
         vyr[0] = 0.5 * (qy0 + ry0)
         vyr[1] = 0.5 * (qy1 + ry1)
         vyr[2] = 0.5 * (qy2 + ry2)
-        # velocity-product accelerations (x'' = 0): P'' = l3 phi'^2 u_phi, E'' = l1 (theta'' perp - theta'^2 u)
+        # velocity-product accelerations (x'' = 0): P'' = l3 phi'^2 u_phi, E'' = l1 (theta'' perp -
+        # theta'^2 u)
         pbx = l3 * phid * phid * cph
         pby = l3 * phid * phid * sph
         ebx = l1 * (-st * jd - ct * thd * thd)
@@ -352,7 +351,8 @@ def margin_terms(x, y, phi, p, out):
 
     out[0] type 1 (inverse kinematic, J singular): min_i |sin(angle between link 1 and link 2)|
     = min_i |B_ii| / (l1 l2).  out[1] type 2 (direct kinematic, A singular): inverse condition
-    number sigma_min / sigma_max of A with rows divided by l2 and the phi column by l3 (dimensionless).
+    number sigma_min / sigma_max of A with rows divided by l2 and the phi column by l3
+    (dimensionless).
     Returns UNREACHABLE when a leg cannot be assembled (out untouched).
     """
     l1, l2, l3 = p[P_L1], p[P_L2], p[P_L3]

@@ -2,7 +2,8 @@
 
 With theta known the elbows E_i are fixed and the platform must satisfy the three loop-closure
 equations F_i(x) = |P_i(x) - E_i|^2 - l2^2 = 0 (a 3-RPR with legs of length l2).  The paper's route
-(A.11-A.19, a four-bar coupler curve; A.12 prints x_11 where y_11 is meant) solves the same equations;
+(A.11-A.19, a four-bar coupler curve; A.12 prints x_11 where y_11 is meant) solves the same
+equations;
 here:
 
 * ``direct_kinematics``: Newton on F with dF/dx = 2 A (A from ``kinematics.constraint_matrices``),
@@ -13,17 +14,20 @@ here:
   g is a trigonometric polynomial of degree <= 5 (degree <= 10 in t = tan(phi/2) or z = e^{i phi},
   of which at most six roots are real, Gosselin).  Method 'polynomial' finds its coefficients
   exactly by FFT of samples and takes ``numpy.roots``; method 'scan' brackets sign changes of g on a
-  grid and refines them with ``scipy.optimize.brentq``.  Every root is polished by Newton on the full
+  grid and refines them with ``scipy.optimize.brentq``.  Every root is polished by Newton on the
+  full
   system and kept only if its residual vanishes.
 """
 
 from __future__ import annotations
 
+from typing import List
+
 import numpy as np
 from scipy.optimize import brentq
 
 from .errors import AssemblyModeJumpError, DirectKinematicsError
-from .kinematics import constraint_matrices, elbows, platform_joints, wrap_angle
+from .kinematics import elbows, platform_joints, wrap_angle
 from .params import RobotParams
 
 __all__ = ["direct_kinematics", "assembly_modes", "newton_polish", "elimination_function"]
@@ -63,8 +67,15 @@ def newton_polish(params: RobotParams, theta, seed, tol: float = 1e-13, max_iter
     return x, bool(np.max(np.abs(F)) < 1e3 * tol * params.l2 ** 2), max_iter
 
 
-def direct_kinematics(params: RobotParams, theta, seed, max_jump: float = 0.1,
-                      check_mode: bool = True, tol: float = 1e-13, max_iter: int = 50) -> np.ndarray:
+def direct_kinematics(
+    params: RobotParams,
+    theta,
+    seed,
+    max_jump: float = 0.1,
+    check_mode: bool = True,
+    tol: float = 1e-13,
+    max_iter: int = 50,
+) -> np.ndarray:
     """Platform pose (3,) for active angles theta (3,), seeded by the previous pose seed (3,).
 
     Raises ``DirectKinematicsError`` if Newton does not converge (e.g. theta admits no assembly)
@@ -74,17 +85,22 @@ def direct_kinematics(params: RobotParams, theta, seed, max_jump: float = 0.1,
     """
     theta = np.asarray(theta, dtype=float)
     seed = np.asarray(seed, dtype=float)
-    if theta.shape != (3,) or seed.shape != (3,) or not (np.all(np.isfinite(theta))
-                                                         and np.all(np.isfinite(seed))):
-        raise DirectKinematicsError(f"theta and seed must be 3 finite numbers each, got "
-                                    f"{theta!r}, {seed!r}")
+    if (
+        theta.shape != (3,)
+        or seed.shape != (3,)
+        or not (np.all(np.isfinite(theta)) and np.all(np.isfinite(seed)))
+    ):
+        raise DirectKinematicsError(
+            f"theta and seed must be 3 finite numbers each, got {theta!r}, {seed!r}"
+        )
     x, ok, it = newton_polish(params, theta, seed, tol=tol, max_iter=max_iter)
     if not ok:
         F, _ = _residual_and_A(params, x, elbows(params, theta))
         raise DirectKinematicsError(
             f"direct kinematics did not converge for theta {theta.tolist()} from seed "
             f"{seed.tolist()} ({it} iterations, residual {np.max(np.abs(F)):.3e} m^2): no assembly "
-            f"near the seed")
+            f"near the seed"
+        )
     if check_mode:
         E = elbows(params, theta)
         d0 = np.linalg.det(_residual_and_A(params, seed, E)[1])
@@ -93,21 +109,24 @@ def direct_kinematics(params: RobotParams, theta, seed, max_jump: float = 0.1,
         if np.sign(d0) != np.sign(d1) or jump > max_jump:
             raise AssemblyModeJumpError(
                 f"direct kinematics left the seed's assembly mode: det A {d0:.3e} -> {d1:.3e}, "
-                f"moved {jump:.4f} m (bound {max_jump} m) from {seed.tolist()} to {x.tolist()}")
+                f"moved {jump:.4f} m (bound {max_jump} m) from {seed.tolist()} to {x.tolist()}"
+            )
     return x
 
 
 def _elimination_terms(params: RobotParams, theta, phi):
     """Terms of the elimination at angles phi (n,): D (n,), numerator n (n, 2), e_1 (n, 2)."""
-    E = elbows(params, theta)                                        # (3, 2)
-    a = phi[:, None] + np.asarray(params.platform_joint_offsets)[None, :]   # (n, 3)
+    E = elbows(params, theta)  # (3, 2)
+    a = phi[:, None] + np.asarray(params.platform_joint_offsets)[None, :]  # (n, 3)
     e = -params.l3 * np.stack([np.cos(a), np.sin(a)], axis=-1) - E[None, :, :]  # (n, 3, 2)
-    K = 2.0 * (e[:, 1:, :] - e[:, :1, :])                           # (n, 2, 2)
+    K = 2.0 * (e[:, 1:, :] - e[:, :1, :])  # (n, 2, 2)
     ee = np.sum(e * e, axis=-1)
-    r = ee[:, :1] - ee[:, 1:]                                        # (n, 2)
+    r = ee[:, :1] - ee[:, 1:]  # (n, 2)
     D = K[:, 0, 0] * K[:, 1, 1] - K[:, 0, 1] * K[:, 1, 0]
-    num = np.stack([K[:, 1, 1] * r[:, 0] - K[:, 0, 1] * r[:, 1],
-                    -K[:, 1, 0] * r[:, 0] + K[:, 0, 0] * r[:, 1]], axis=-1)
+    num = np.stack(
+        [K[:, 1, 1] * r[:, 0] - K[:, 0, 1] * r[:, 1], -K[:, 1, 0] * r[:, 0] + K[:, 0, 0] * r[:, 1]],
+        axis=-1,
+    )
     return D, num, e[:, 0, :]
 
 
@@ -119,14 +138,17 @@ def elimination_function(params: RobotParams, theta, phi) -> np.ndarray:
     """
     phi = np.atleast_1d(np.asarray(phi, dtype=float))
     D, num, e1 = _elimination_terms(params, theta, phi)
-    return (np.sum(num * num, axis=1) + 2.0 * D * np.sum(num * e1, axis=1)
-            + D * D * (np.sum(e1 * e1, axis=1) - params.l2 ** 2))
+    return (
+        np.sum(num * num, axis=1)
+        + 2.0 * D * np.sum(num * e1, axis=1)
+        + D * D * (np.sum(e1 * e1, axis=1) - params.l2**2)
+    )
 
 
 def _phi_roots_polynomial(params, theta) -> np.ndarray:
     n = 64
     phi = 2.0 * np.pi * np.arange(n) / n
-    ck = np.fft.fft(elimination_function(params, theta, phi)) / n   # g = sum_k ck z^k
+    ck = np.fft.fft(elimination_function(params, theta, phi)) / n  # g = sum_k ck z^k
     deg = 5
     coeffs = np.array([ck[k % n] for k in range(deg, -deg - 1, -1)])  # z^5 g(z): highest first
     scale = np.max(np.abs(coeffs))
@@ -145,13 +167,17 @@ def _phi_roots_scan(params, theta, n: int = 2048) -> np.ndarray:
     roots = list(phi[:-1][g[:-1] == 0.0])
     idx = np.flatnonzero(g[:-1] * g[1:] < 0.0)
     for k in idx:
-        roots.append(brentq(lambda f: elimination_function(params, theta, f)[0],
-                            phi[k], phi[k + 1], xtol=1e-14))
+        roots.append(
+            brentq(
+                lambda f: elimination_function(params, theta, f)[0], phi[k], phi[k + 1], xtol=1e-14
+            )
+        )
     return np.asarray(roots)
 
 
-def assembly_modes(params: RobotParams, theta, method: str = "polynomial",
-                   tol: float = 1e-11) -> np.ndarray:
+def assembly_modes(
+    params: RobotParams, theta, method: str = "polynomial", tol: float = 1e-11
+) -> np.ndarray:
     """All real assembly modes (k, 3), 0 <= k <= 6, for active angles theta (3,).
 
     method 'polynomial' (numpy.roots of the eliminated polynomial) or 'scan' (sign changes on a
@@ -165,7 +191,7 @@ def assembly_modes(params: RobotParams, theta, method: str = "polynomial",
         phis = _phi_roots_scan(params, theta)
     else:
         raise ValueError(f"assembly_modes: method must be 'polynomial' or 'scan', got {method!r}")
-    found = []
+    found: List[np.ndarray] = []
     for phi in phis:
         D, num, _ = _elimination_terms(params, theta, np.array([phi]))
         if abs(D[0]) < 1e-300:
@@ -175,11 +201,13 @@ def assembly_modes(params: RobotParams, theta, method: str = "polynomial",
         if not ok:
             continue
         F, _ = _residual_and_A(params, x, elbows(params, theta))
-        if np.max(np.abs(F)) > tol * params.l2 ** 2:
+        if np.max(np.abs(F)) > tol * params.l2**2:
             continue
         x[2] = float(wrap_angle(x[2]))
-        duplicate = any(np.linalg.norm(x[:2] - y[:2]) < 1e-7 and abs(wrap_angle(x[2] - y[2])) < 1e-7
-                        for y in found)
+        duplicate = any(
+            np.linalg.norm(x[:2] - y[:2]) < 1e-7 and abs(wrap_angle(x[2] - y[2])) < 1e-7
+            for y in found
+        )
         if not duplicate:
             found.append(x)
     out = np.array(found).reshape(-1, 3)

@@ -24,7 +24,8 @@ class SchemaError(ModelError, ValueError):
 
 
 class UnreachablePoseError(ModelError):
-    """A platform pose cannot be assembled: some leg is too short or too long (A.3 has |cos| > 1)."""
+    """A platform pose cannot be assembled: some leg is too short or too long (A.3 has |cos| >
+    1)."""
 
 
 class DirectKinematicsError(ModelError):

@@ -8,13 +8,15 @@ very same source runs either way (a test compares the two paths).
 from __future__ import annotations
 
 import os
+from typing import Any, Callable
 
 __all__ = ["njit", "JIT_ENABLED"]
 
-_njit = None
+_njit: Any = None
 if os.environ.get("RRR3_NO_JIT", "0") != "1":
     try:  # numba is optional
-        from numba import njit as _njit
+        from numba import njit as _numba_njit
+        _njit = _numba_njit
     except ImportError:  # pragma: no cover - depends on the installation
         _njit = None
 
@@ -22,7 +24,7 @@ if os.environ.get("RRR3_NO_JIT", "0") != "1":
 JIT_ENABLED = _njit is not None
 
 
-def njit(fn):
+def njit(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Compile ``fn`` with numba (nopython, cached on disk) if available, else return it as is."""
     if _njit is None:
         return fn

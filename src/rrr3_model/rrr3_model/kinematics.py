@@ -6,7 +6,8 @@ Conventions (see docs/kinematics.md):
 * platform joint i: P_i = (x, y) - l3 (cos phi_i, sin phi_i), phi_i = phi + offset_i (A.4-A.8);
 * elbow i: E_i = O_i + l1 (cos theta_i, sin theta_i); passive link vector w_i = P_i - E_i;
 * loop closure: |P_i - E_i|^2 = l2^2;  differentiating, A x' = B theta' with
-  A_i = (w_x, w_y, l3 (w_x sin phi_i - w_y cos phi_i)),  B_ii = l1 (w_y cos theta_i - w_x sin theta_i),
+  A_i = (w_x, w_y, l3 (w_x sin phi_i - w_y cos phi_i)),  B_ii = l1 (w_y cos theta_i - w_x sin
+  theta_i),
   so J = B^-1 A (Eq. 1, J x' = theta') and J_dot = B^-1 (A_dot - B_dot J) (Eq. 7).
 """
 
@@ -65,7 +66,8 @@ def inverse_kinematics(params: RobotParams, pose) -> np.ndarray:
 
     theta_i = alpha_i + mode_i psi_i (A.1), alpha_i the direction of P_i - O_i (A.2, written
     atan2(y, x) here), psi_i by the law of cosines (A.3); reported in [c_i - pi, c_i + pi) with c_i
-    the direction from motor i to the base centroid (``RobotParams.active_angle_centres``).  Raises ``UnreachablePoseError`` when a leg
+    the direction from motor i to the base centroid (``RobotParams.active_angle_centres``).  Raises
+    ``UnreachablePoseError`` when a leg
     cannot reach its platform joint (never returns NaN).
     """
     pose = np.asarray(pose, dtype=float)
@@ -112,9 +114,11 @@ def constraint_matrices(params: RobotParams, pose, theta=None):
 def _check_type1(params: RobotParams, b: np.ndarray, pose) -> None:
     s = np.abs(b) / (params.l1 * params.l2)
     if np.any(s < TYPE1_TOL):
-        raise SingularityError(f"pose {np.asarray(pose).tolist()} is a type-1 (inverse-kinematic) "
-                               f"singularity: leg(s) {(np.flatnonzero(s < TYPE1_TOL) + 1).tolist()} "
-                               f"stretched or folded")
+        raise SingularityError(
+            f"pose {np.asarray(pose).tolist()} is a type-1 (inverse-kinematic) "
+            f"singularity: leg(s) {(np.flatnonzero(s < TYPE1_TOL) + 1).tolist()} "
+            f"stretched or folded"
+        )
 
 
 def jacobian(params: RobotParams, pose) -> np.ndarray:
@@ -138,9 +142,13 @@ def constraint_matrices_dot(params: RobotParams, pose, pose_dot):
     pdot = np.column_stack([xd[0] + params.l3 * sa * xd[2], xd[1] - params.l3 * ca * xd[2]])
     edot = params.l1 * thd[:, None] * np.column_stack([-st, ct])
     wd = pdot - edot
-    A_dot = np.column_stack([wd[:, 0], wd[:, 1],
-                             params.l3 * (wd[:, 0] * sa - wd[:, 1] * ca
-                                          + xd[2] * (w[:, 0] * ca + w[:, 1] * sa))])
+    A_dot = np.column_stack(
+        [
+            wd[:, 0],
+            wd[:, 1],
+            params.l3 * (wd[:, 0] * sa - wd[:, 1] * ca + xd[2] * (w[:, 0] * ca + w[:, 1] * sa)),
+        ]
+    )
     b_dot = params.l1 * (wd[:, 1] * ct - wd[:, 0] * st - thd * (w[:, 1] * st + w[:, 0] * ct))
     return A_dot, b_dot
 

@@ -18,8 +18,12 @@ import numpy as np
 from . import closed_form as cf
 from . import direct_kinematics as dkin
 from . import kinematics as kin
-from .errors import (AssemblyModeJumpError, DirectKinematicsError, SingularityError,
-                     UnreachablePoseError)
+from .errors import (
+    AssemblyModeJumpError,
+    DirectKinematicsError,
+    SingularityError,
+    UnreachablePoseError,
+)
 from .params import RobotParams, load_robot_params
 
 __all__ = ["Rrr3Model", "ControlTerms", "JOINT_SPACE_MIN_MARGIN"]
@@ -32,8 +36,11 @@ __all__ = ["Rrr3Model", "ControlTerms", "JOINT_SPACE_MIN_MARGIN"]
 JOINT_SPACE_MIN_MARGIN = 1e-3
 
 # the fast direct kinematics takes its defaults from the numpy reference (one source of truth)
-_DK_DEFAULTS = {k: v.default for k, v in inspect.signature(dkin.direct_kinematics).parameters.items()
-                if v.default is not inspect.Parameter.empty}
+_DK_DEFAULTS = {
+    k: v.default
+    for k, v in inspect.signature(dkin.direct_kinematics).parameters.items()
+    if v.default is not inspect.Parameter.empty
+}
 _DK_MAX_STEP = inspect.signature(dkin.newton_polish).parameters["max_step"].default
 
 
@@ -80,10 +87,15 @@ class Rrr3Model:
         """pose (3,) for theta (3,) by Newton from seed (3,); see ``direct_kinematics``."""
         return dkin.direct_kinematics(self.params, theta, seed, **kwargs)
 
-    def direct_kinematics_fast(self, theta, seed, max_jump: float = _DK_DEFAULTS["max_jump"],
-                               check_mode: bool = _DK_DEFAULTS["check_mode"],
-                               tol: float = _DK_DEFAULTS["tol"],
-                               max_iter: int = _DK_DEFAULTS["max_iter"]) -> np.ndarray:
+    def direct_kinematics_fast(
+        self,
+        theta,
+        seed,
+        max_jump: float = _DK_DEFAULTS["max_jump"],
+        check_mode: bool = _DK_DEFAULTS["check_mode"],
+        tol: float = _DK_DEFAULTS["tol"],
+        max_iter: int = _DK_DEFAULTS["max_iter"],
+    ) -> np.ndarray:
         """The compiled twin of ``direct_kinematics`` (closed_form.direct_kinematics_newton).
 
         Same arguments, iteration, result (to rounding) and exceptions: ``DirectKinematicsError``
@@ -93,26 +105,40 @@ class Rrr3Model:
         theta = np.ascontiguousarray(theta, dtype=float)
         seed = np.ascontiguousarray(seed, dtype=float)
         if theta.shape != (3,) or seed.shape != (3,):
-            raise DirectKinematicsError(f"theta and seed must be 3 finite numbers each, got "
-                                        f"{theta!r}, {seed!r}")
+            raise DirectKinematicsError(
+                f"theta and seed must be 3 finite numbers each, got {theta!r}, {seed!r}"
+            )
         x = np.empty(3)
         info = self._dk_info
-        status = cf.direct_kinematics_newton(theta, seed, self.packed, float(tol), int(max_iter),
-                                             _DK_MAX_STEP, float(max_jump), bool(check_mode), x, info)
+        status = cf.direct_kinematics_newton(
+            theta,
+            seed,
+            self.packed,
+            float(tol),
+            int(max_iter),
+            _DK_MAX_STEP,
+            float(max_jump),
+            bool(check_mode),
+            x,
+            info,
+        )
         if status == cf.OK:
             return x
         if status == cf.BAD_INPUT:
-            raise DirectKinematicsError(f"theta and seed must be 3 finite numbers each, got "
-                                        f"{theta!r}, {seed!r}")
+            raise DirectKinematicsError(
+                f"theta and seed must be 3 finite numbers each, got {theta!r}, {seed!r}"
+            )
         if status == cf.NOT_CONVERGED:
             raise DirectKinematicsError(
                 f"direct kinematics did not converge for theta {theta.tolist()} from seed "
                 f"{seed.tolist()} ({int(info[0])} iterations, residual {info[1]:.3e} m^2): no "
-                f"assembly near the seed")
+                f"assembly near the seed"
+            )
         raise AssemblyModeJumpError(
             f"direct kinematics left the seed's assembly mode: det A {info[2]:.3e} -> "
             f"{info[3]:.3e}, moved {info[4]:.4f} m (bound {max_jump} m) from {seed.tolist()} to "
-            f"{x.tolist()}")
+            f"{x.tolist()}"
+        )
 
     def assembly_modes(self, theta, method: str = "polynomial") -> np.ndarray:
         """All real assembly modes (k, 3), k <= 6, for theta (3,)."""
@@ -140,7 +166,8 @@ class Rrr3Model:
         Give exactly one rate: pose_dot (3,) x', or theta_dot (3,) the measured joint rates, from
         which x' = J^-1 theta' (Eq. 1).  Equal (to rounding) to jacobian, jacobian_dot,
         joint_space_dynamics and singularity_margins; unlike joint_space_dynamics it applies no
-        margin threshold (the margins are returned for the caller to check).  Raises UnreachablePoseError,
+        margin threshold (the margins are returned for the caller to check).  Raises
+        UnreachablePoseError,
         SingularityError (type 1, or J not invertible) or ValueError (bad input).
         """
         if (pose_dot is None) == (theta_dot is None):
@@ -149,22 +176,36 @@ class Rrr3Model:
         pose = np.ascontiguousarray(pose, dtype=float)
         rate = np.ascontiguousarray(theta_dot if joint else pose_dot, dtype=float)
         if pose.shape != (3,) or rate.shape != (3,):
-            raise ValueError(f"control_terms: pose and rate must have shape (3,), got {pose.shape}, "
-                             f"{rate.shape}")
-        out = ControlTerms(np.empty(3), np.empty((3, 3)), np.empty((3, 3)), np.empty(3),
-                           np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(cf.N_MARGINS))
+            raise ValueError(
+                f"control_terms: pose and rate must have shape (3,), got {pose.shape}, {rate.shape}"
+            )
+        out = ControlTerms(
+            np.empty(3),
+            np.empty((3, 3)),
+            np.empty((3, 3)),
+            np.empty(3),
+            np.empty((3, 3)),
+            np.empty(3),
+            np.empty(3),
+            np.empty(cf.N_MARGINS),
+        )
         status = cf.control_terms(pose, rate, joint, self.packed, *out)
         if status == cf.OK:
             return out
-        raise cf.status_error(status, pose, singular="is singular (type 1, or J not invertible)",
-                              bad_input=f"control_terms: pose and rate must be finite, got "
-                                        f"{pose.tolist()}, {rate.tolist()}")
+        raise cf.status_error(
+            status,
+            pose,
+            singular="is singular (type 1, or J not invertible)",
+            bad_input=f"control_terms: pose and rate must be finite, got "
+            f"{pose.tolist()}, {rate.tolist()}",
+        )
 
     # ---- dynamics -----------------------------------------------------------------------------
     def _terms(self, pose, pose_dot):
         s = np.concatenate([np.asarray(pose, float), np.asarray(pose_dot, float)])
-        status = cf.dynamics_terms(s, self.packed, self._J, self._jdxd, self._Mx, self._cx,
-                                   self._gx, self._th, self._thd)
+        status = cf.dynamics_terms(
+            s, self.packed, self._J, self._jdxd, self._Mx, self._cx, self._gx, self._th, self._thd
+        )
         if status != cf.OK:
             raise cf.status_error(status, s[:3], singular="is a type-1 singularity (J not defined)")
         return self._J.copy(), self._jdxd.copy(), self._Mx.copy(), self._cx.copy(), self._gx.copy()
@@ -185,16 +226,19 @@ class Rrr3Model:
         J, jdxd, Mx, cx, gx = self._terms(pose, pose_dot)
         margins = np.empty(cf.N_MARGINS)
         x, y, phi = (float(v) for v in pose)
-        cf.margin_terms(x, y, phi, self.packed, margins)        # reachable: _terms passed
+        cf.margin_terms(x, y, phi, self.packed, margins)  # reachable: _terms passed
         if np.min(margins) < min_margin:
             raise SingularityError(
                 f"pose {list(pose)} is too close to a singularity for the joint-space dynamics: "
                 f"margins type 1 = {margins[0]:.3e}, type 2 = {margins[1]:.3e} < min_margin = "
-                f"{min_margin:.3e} (M = J^-T Mx J^-1 would be ill-conditioned)")
+                f"{min_margin:.3e} (M = J^-T Mx J^-1 would be ill-conditioned)"
+            )
         try:
             Jinv = np.linalg.inv(J)
         except np.linalg.LinAlgError as exc:
-            raise SingularityError(f"pose {list(pose)} is a type-2 singularity (J singular)") from exc
+            raise SingularityError(
+                f"pose {list(pose)} is a type-2 singularity (J singular)"
+            ) from exc
         M = Jinv.T @ Mx @ Jinv
         c = Jinv.T @ (cx - Mx @ (Jinv @ jdxd))
         g = Jinv.T @ gx

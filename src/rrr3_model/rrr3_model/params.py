@@ -9,7 +9,6 @@ angles in rad.
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -113,11 +112,14 @@ class RobotParams:
         try:
             object.__setattr__(self, "gravity", tuple(float(v) for v in self.gravity))
         except (TypeError, ValueError) as exc:
-            raise ParameterError(f"gravity must be 2 numbers (in-plane), got {self.gravity!r}") from exc
+            raise ParameterError(
+                f"gravity must be 2 numbers (in-plane), got {self.gravity!r}") from exc
         # types, sizes, finiteness, bounds and choices: the schema (config/robot.yaml)
         check_fields(self, robot_schema(), ParameterError)
         if any(m not in (1, -1) for m in self.working_modes):
-            raise ParameterError(f"working_modes must be +1 or -1 per leg, got {self.working_modes!r}")
+            raise ParameterError(
+                f"working_modes must be +1 or -1 per leg, got {self.working_modes!r}"
+            )
         # the centroidal inertias must be positive whatever the reading
         _ = self.active_link_centroidal_inertia, self.passive_link_centroidal_inertia
 
@@ -142,20 +144,31 @@ class RobotParams:
         if np.any(inertia <= 0.0):
             raise ParameterError(
                 f"{what} inertias {tuple(inertias)} read as '{reference}' give a non-positive "
-                f"centroidal inertia {tuple(inertia)}: choose the other inertia reference")
+                f"centroidal inertia {tuple(inertia)}: choose the other inertia reference"
+            )
         return inertia
 
     @property
     def active_link_centroidal_inertia(self) -> np.ndarray:
         """(3,) centroidal inertias of the active links [kg m^2] (centre of mass at l1/2)."""
-        return self._centroidal(self.active_link_mass, self.active_link_inertia, self.l1,
-                                self.inertia_reference_active, "active link")
+        return self._centroidal(
+            self.active_link_mass,
+            self.active_link_inertia,
+            self.l1,
+            self.inertia_reference_active,
+            "active link",
+        )
 
     @property
     def passive_link_centroidal_inertia(self) -> np.ndarray:
         """(3,) centroidal inertias of the passive links [kg m^2] (centre of mass at l2/2)."""
-        return self._centroidal(self.passive_link_mass, self.passive_link_inertia, self.l2,
-                                self.inertia_reference_passive, "passive link")
+        return self._centroidal(
+            self.passive_link_mass,
+            self.passive_link_inertia,
+            self.l2,
+            self.inertia_reference_passive,
+            "passive link",
+        )
 
     def to_dict(self) -> dict:
         """Flat dict with the YAML's keys (lists for triples): valid ROS 2 parameter values."""

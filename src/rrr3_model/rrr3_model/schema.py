@@ -144,7 +144,8 @@ def _number(value: Any, what: str) -> Optional[float]:
 def _entry(source: str, name: str, entry: Any) -> Tuple[Any, ParamSpec]:
     what = f"{source}: {name}"
     if not isinstance(entry, dict) or "default" not in entry or "description" not in entry:
-        raise SchemaError(f"{what}: needs a mapping with 'default' and 'description', got {entry!r}")
+        raise SchemaError(
+            f"{what}: needs a mapping with 'default' and 'description', got {entry!r}")
     unknown = sorted(set(entry) - set(ENTRY_KEYS))
     if unknown:
         raise SchemaError(f"{what}: unknown key(s) {unknown}; known: {sorted(ENTRY_KEYS)}")
@@ -162,17 +163,26 @@ def _entry(source: str, name: str, entry: Any) -> Tuple[Any, ParamSpec]:
         if not _fits(default, ptype):
             raise SchemaError(f"{what}: the default {default!r} is not of type {ptype}")
     elif infer_type(default) is None:
-        raise SchemaError(f"{what}: cannot declare a ROS parameter for the value {default!r} "
-                          "(empty or mixed lists have no ROS type: give 'type')")
+        raise SchemaError(
+            f"{what}: cannot declare a ROS parameter for the value {default!r} "
+            "(empty or mixed lists have no ROS type: give 'type')"
+        )
     unit = entry.get("unit", "")
     if not isinstance(unit, str) or (unit and f"[{unit}]" not in str(entry["description"])):
         raise SchemaError(f"{what}: unit {unit!r} must be a string the description names as [unit]")
     size = entry.get("size")
     if size is not None and (isinstance(size, bool) or not isinstance(size, int) or size < 1):
         raise SchemaError(f"{what}: size must be a positive integer, got {size!r}")
-    spec = ParamSpec(str(entry["description"]), _number(entry.get("lo"), f"{what}: lo"),
-                     _number(entry.get("hi"), f"{what}: hi"), read_only, tuple(choices), unit,
-                     ptype, size)
+    spec = ParamSpec(
+        str(entry["description"]),
+        _number(entry.get("lo"), f"{what}: lo"),
+        _number(entry.get("hi"), f"{what}: hi"),
+        read_only,
+        tuple(choices),
+        unit,
+        ptype,
+        size,
+    )
     if ptype == "double" and isinstance(default, int):
         default = float(default)
     elif ptype == "double_array":

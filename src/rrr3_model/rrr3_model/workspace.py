@@ -121,8 +121,8 @@ def search_home_pose(params: Optional[RobotParams] = None, grid_step: float = 0.
             x0 = np.array([xs[i], ys[j], phis[k]])
             res = minimize(lambda h: -_objective(p, h, n_fine), x0, method="Nelder-Mead",
                            options=dict(xatol=1e-4, fatol=1e-6, maxiter=400,
-                                        initial_simplex=x0 + np.vstack([np.zeros(3),
-                                                                        np.diag([0.02, 0.02, 0.05])])))
+                                        initial_simplex=x0 + np.vstack(
+                                            [np.zeros(3), np.diag([0.02, 0.02, 0.05])])))
             h = res.x if -res.fun >= scores[i, j, k] else x0
             m1, m2 = path_min_margin(h[0], h[1], h[2], p, n_check)
             cand = HomeCandidate(tuple(modes), tuple(float(v) for v in h), min(m1, m2), m1, m2)
@@ -138,7 +138,9 @@ def search_home_pose(params: Optional[RobotParams] = None, grid_step: float = 0.
 
 
 def main() -> None:  # pragma: no cover - a report script
+    """Print the home-pose analysis (docs/home-pose.md): python -m rrr3_model.workspace."""
     import time
+
     t0 = time.perf_counter()
     res = search_home_pose()
     print(f"home-pose search: {time.perf_counter() - t0:.1f} s")
@@ -146,8 +148,10 @@ def main() -> None:  # pragma: no cover - a report script
     print("|---|---|---|---|---|---|---|")
     for c in res:
         x, y, ph = c.home_pose
-        print(f"| {c.name} | {x:.4f} | {y:.4f} | {math.degrees(ph):.2f} | {c.min_margin:.4f} | "
-              f"{c.type1:.4f} | {c.type2:.4f} |")
+        print(
+            f"| {c.name} | {x:.4f} | {y:.4f} | {math.degrees(ph):.2f} | {c.min_margin:.4f} | "
+            f"{c.type1:.4f} | {c.type2:.4f} |"
+        )
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,7 +13,7 @@ from rrr3_model.model import Rrr3Model
 
 def test_each_status_maps_to_its_exception_naming_the_pose():
     pose = np.array([0.5, 0.25, -1.0])
-    assert cf.status_error(cf.OK, pose) is None
+    assert type(cf.status_error(cf.OK, pose)) is ModelError  # callers ask only for failures
     e = cf.status_error(cf.UNREACHABLE, pose)
     assert isinstance(e, UnreachablePoseError) and str(e) == "pose [0.5, 0.25, -1.0] is unreachable"
     e = cf.status_error(cf.SINGULAR, pose, singular="is a type-1 singularity")

@@ -3,7 +3,8 @@
 Models (key ``model``; joints numbered 1..3 as in the paper):
 
 * ``none``: zero.
-* ``harmonic``: ``amplitude * sin(omega * t + phase)`` on ``joint`` (paper: 20 sin 50t N m on joint 1).
+* ``harmonic``: ``amplitude * sin(omega * t + phase)`` on ``joint`` (paper: 20 sin 50t N m on joint
+1).
 * ``harmonics``: the sum of ``components``, a list of harmonic mappings.
 * ``step``: ``value`` (3,) [N m] from ``time`` [s] on (zero before).
 * ``noise``: band-limited Gaussian noise, white noise at ``sample_rate_hz`` through a Butterworth
@@ -48,6 +49,8 @@ class Disturbance:
 
 
 class NoDisturbance(Disturbance):
+    """Zero torque on every joint."""
+
     name = "none"
 
     def sample(self, times) -> np.ndarray:
@@ -56,7 +59,9 @@ class NoDisturbance(Disturbance):
 
 def _joint_index(joint) -> int:
     if isinstance(joint, bool) or not isinstance(joint, (int, np.integer)) or not 1 <= joint <= 3:
-        raise PlantConfigError(f"disturbance joint must be 1, 2 or 3 (paper numbering), got {joint!r}")
+        raise PlantConfigError(
+            f"disturbance joint must be 1, 2 or 3 (paper numbering), got {joint!r}"
+        )
     return int(joint) - 1
 
 
@@ -82,8 +87,9 @@ class Harmonics(Disturbance):
     name = "harmonics"
 
     def __init__(self, components):
-        self.components = [c if isinstance(c, Harmonic) else Harmonic(**_kwargs(c, Harmonic))
-                           for c in components]
+        self.components = [
+            c if isinstance(c, Harmonic) else Harmonic(**_kwargs(c, Harmonic)) for c in components
+        ]
         if not self.components:
             raise PlantConfigError("harmonics disturbance needs at least one component")
 
@@ -113,21 +119,30 @@ class BandLimitedNoise(Disturbance):
     name = "noise"
     _BLOCK_S = 1.0
 
-    def __init__(self, std=(1.0, 0.0, 0.0), cutoff_hz: float = 20.0, seed: int = 0,
-                 sample_rate_hz: float = 2000.0, order: int = 4):
+    def __init__(
+        self,
+        std=(1.0, 0.0, 0.0),
+        cutoff_hz: float = 20.0,
+        seed: int = 0,
+        sample_rate_hz: float = 2000.0,
+        order: int = 4,
+    ):
         self.std = np.asarray(std, dtype=float)
         if self.std.shape != (3,) or np.any(self.std < 0):
             raise PlantConfigError(f"noise std must be 3 non-negative numbers, got {std!r}")
         self.fs = float(sample_rate_hz)
         if not 0.0 < float(cutoff_hz) < 0.5 * self.fs:
-            raise PlantConfigError(f"noise cutoff_hz must lie in (0, sample_rate_hz/2), got {cutoff_hz}")
+            raise PlantConfigError(
+                f"noise cutoff_hz must lie in (0, sample_rate_hz/2), got {cutoff_hz}"
+            )
         self.cutoff_hz, self.seed, self.order = float(cutoff_hz), int(seed), int(order)
         self._sos = signal.butter(self.order, self.cutoff_hz, fs=self.fs, output="sos")
         self._zi = np.zeros((self._sos.shape[0], 2, 3))
         self._rng = np.random.default_rng(self.seed)
         # white noise of variance fs / (2 fc) has unit variance in the band [0, fc]
         self._gain = np.sqrt(self.fs / (2.0 * self.cutoff_hz))
-        self._values = np.zeros((1, 3))        # sample k at t = k / fs; sample 0 = 0 (filter at rest)
+        # sample k at t = k / fs; sample 0 = 0 (filter at rest)
+        self._values = np.zeros((1, 3))
 
     def _extend(self, t_max: float) -> None:
         n_block = int(round(self._BLOCK_S * self.fs))
@@ -149,17 +164,24 @@ class BandLimitedNoise(Disturbance):
         return (1.0 - f) * self._values[i0] + f * self._values[i0 + 1]
 
 
-_CLASSES = {"none": NoDisturbance, "harmonic": Harmonic, "harmonics": Harmonics, "step": Step,
-            "noise": BandLimitedNoise}
+_CLASSES = {
+    "none": NoDisturbance,
+    "harmonic": Harmonic,
+    "harmonics": Harmonics,
+    "step": Step,
+    "noise": BandLimitedNoise,
+}
 
 
 def _kwargs(cfg: Mapping, cls) -> dict:
     import inspect
+
     allowed = set(inspect.signature(cls.__init__).parameters) - {"self"}
     extra = sorted(set(cfg) - allowed - {"model"})
     if extra:
-        raise PlantConfigError(f"unknown key(s) {extra} for disturbance '{cls.name}' "
-                               f"(allowed: {sorted(allowed)})")
+        raise PlantConfigError(
+            f"unknown key(s) {extra} for disturbance '{cls.name}' (allowed: {sorted(allowed)})"
+        )
     return {k: v for k, v in cfg.items() if k != "model"}
 
 
@@ -170,7 +192,9 @@ def disturbance_from_config(cfg) -> Disturbance:
     if isinstance(cfg, Disturbance):
         return cfg
     if not isinstance(cfg, Mapping) or "model" not in cfg:
-        raise PlantConfigError(f"disturbance config must be a mapping with a 'model' key, got {cfg!r}")
+        raise PlantConfigError(
+            f"disturbance config must be a mapping with a 'model' key, got {cfg!r}"
+        )
     model = cfg["model"]
     if model not in _CLASSES:
         raise PlantConfigError(f"unknown disturbance model {model!r}; choose one of {MODEL_NAMES}")
@@ -208,8 +232,9 @@ def named_disturbance(name: str) -> Dict[str, Any]:
     20 sin 50t N m on joint 1), validated; a fresh dict on every call."""
     named = _named()
     if name not in named:
-        raise PlantConfigError(f"no named disturbance {name!r}; have {sorted(named)} "
-                               f"(in {_named_file()})")
+        raise PlantConfigError(
+            f"no named disturbance {name!r}; have {sorted(named)} (in {_named_file()})"
+        )
     cfg = dict(named[name])
     disturbance_from_config(cfg)
     return cfg
