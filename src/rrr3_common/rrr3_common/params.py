@@ -10,7 +10,9 @@ callback: it checks bounds (also element-wise for arrays, which rclpy does not c
 and refuses with a clear reason.
 
 Types: float -> DOUBLE, int -> INTEGER, bool -> BOOL, str -> STRING, tuple/list of floats ->
-DOUBLE_ARRAY, of ints -> INTEGER_ARRAY. Names may carry a prefix (``robot.l1``).
+DOUBLE_ARRAY, of ints -> INTEGER_ARRAY. Names may carry a prefix (``robot.l1``). A list of strings
+whose default may be empty (``[]`` has no ROS type) says so in its YAML entry: ``type:
+string_array`` (declared with dynamic typing; the validator requires a list of strings).
 
 A node's own settings (those of no core dataclass: timing, timeouts, decimations...) live in its
 package's ``config/<node>.yaml``, each entry a default with its descriptor (``load_node_settings``):
@@ -58,7 +60,9 @@ class ParamSpec:
 
     description: what it is, with its unit in brackets; lo, hi: inclusive bounds (numbers, applied to
     every element of an array); read_only: may not change after the node started; choices: the
-    allowed strings (empty: any).
+    allowed strings (empty: any); value_type: '' (the ROS type follows the default's) or
+    'string_array' (a list of strings whose default may be empty, which has no ROS type of its
+    own: declared with dynamic typing, the validator then requires a list of strings).
     """
 
     description: str
@@ -66,6 +70,7 @@ class ParamSpec:
     hi: Optional[float] = None
     read_only: bool = True
     choices: Tuple[str, ...] = ()
+    value_type: str = ""
 
 
 def _ros_type(value: Any) -> int:
@@ -100,10 +105,18 @@ def _ros_value(value: Any, ptype: int) -> Any:
     return value
 
 
+#: ``ParamSpec.value_type`` values besides '' (the ROS type of the default).
+VALUE_TYPES = ("string_array",)
+_PLAIN = ParamSpec("")
+
+
 def _descriptor(name: str, spec: ParamSpec, ptype: int) -> ParameterDescriptor:
     desc = spec.description
     if spec.choices:
         desc += f" (one of: {', '.join(spec.choices)})"
+    if spec.value_type == "string_array":  # an empty default has no type: the validator checks it
+        return ParameterDescriptor(name=name, description=desc + " (a list of strings)",
+                                   read_only=spec.read_only, dynamic_typing=True)
     d = ParameterDescriptor(name=name, type=ptype, description=desc, read_only=spec.read_only)
     if ptype == ParameterType.PARAMETER_DOUBLE and (spec.lo is not None or spec.hi is not None):
         d.floating_point_range = [FloatingPointRange(
@@ -129,7 +142,8 @@ def declare_parameters(node, defaults: Mapping[str, Any], specs: Mapping[str, Pa
     if missing:
         raise ParameterSpecError(f"no ParamSpec for parameter(s) {missing}")
     for name, value in defaults.items():
-        ptype = _ros_type(value)
+        ptype = (ParameterType.PARAMETER_STRING_ARRAY if specs[name].value_type == "string_array"
+                 else _ros_type(value))
         full = prefix + name
         node.declare_parameter(full, _ros_value(value, ptype), _descriptor(full, specs[name], ptype))
         names.append(full)
@@ -162,6 +176,8 @@ def read_parameters(node, names: Sequence[str], prefix: str = "",
     for full in names:
         key = full[len(prefix):] if prefix and full.startswith(prefix) else full
         value = node.get_parameter(full).value
+        if validator is not None and validator.specs.get(full, _PLAIN).value_type == "string_array":
+            value = () if value is None else tuple(value)  # -p name:=[] leaves it unset
         if validator is not None:
             why = validator.reason(full, value)
             if why:
@@ -187,6 +203,11 @@ class ParameterValidator:
         spec = self.specs.get(name)
         if spec is None:
             return None
+        if spec.value_type == "string_array":
+            if value is None or (isinstance(value, (list, tuple)) and
+                                 all(isinstance(v, str) for v in value)):
+                return None
+            return f"{name}: {value!r} is not a list of strings"
         if spec.choices and value not in spec.choices:
             return f"{name}: {value!r} is not one of {', '.join(spec.choices)}"
         if spec.lo is None and spec.hi is None:
@@ -245,7 +266,7 @@ class NodeSettings:
     specs: Mapping[str, ParamSpec]
 
 
-_ENTRY_KEYS = {"default", "description", "lo", "hi", "read_only", "choices"}
+_ENTRY_KEYS = {"default", "description", "lo", "hi", "read_only", "choices", "type"}
 
 
 def _number(value: Any, what: str) -> Optional[float]:
@@ -288,11 +309,20 @@ def load_node_settings(package: str, node: str) -> NodeSettings:
         read_only = entry.get("read_only", True)
         if not isinstance(read_only, bool):
             raise ParameterSpecError(f"{what}: read_only must be true or false, got {read_only!r}")
+        value_type = entry.get("type", "")
+        if value_type not in ("", *VALUE_TYPES):
+            raise ParameterSpecError(f"{what}: type must be one of {list(VALUE_TYPES)}, got "
+                                     f"{value_type!r}")
         spec = ParamSpec(str(entry["description"]), _number(entry.get("lo"), f"{what}: lo"),
-                         _number(entry.get("hi"), f"{what}: hi"), read_only, tuple(choices))
+                         _number(entry.get("hi"), f"{what}: hi"), read_only, tuple(choices),
+                         value_type)
         default = entry["default"]
         try:
-            _ros_type(default)
+            if not value_type:
+                _ros_type(default)
+            elif not isinstance(default, list):
+                raise ParameterSpecError(f"the default of a {value_type} must be a list, got "
+                                         f"{default!r}")
         except ParameterSpecError as exc:
             raise ParameterSpecError(f"{what}: {exc}") from None
         why = ParameterValidator({name: spec}).reason(name, default)

@@ -37,6 +37,7 @@ import numpy as np
 import yaml
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
 
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
@@ -56,9 +57,11 @@ from .errors import PlantConfigError, SimError
 from .integrators import INTEGRATORS
 from .plant import Plant, PlantConfig, load_plant_config
 
-__all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_parameters", "main"]
+__all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_parameters",
+           "subscriber_matches", "main"]
 
 TIMING_MODES = ("lockstep", "realtime")
+_TRANSIENT_LOCAL = DurabilityPolicy.TRANSIENT_LOCAL  # a subscriber our volatile writers never match
 #: Keys of the flat harmonic disturbance parameters (``disturbance.<key>``).
 _HARMONIC_KEYS = ("joint", "amplitude", "omega", "phase")
 
@@ -88,6 +91,14 @@ _DIST_SPECS: Dict[str, ParamSpec] = {
     "spec": ParamSpec("full disturbance mapping as YAML flow text, e.g. '{model: step, time: 1.0, "
                       "value: [5, 0, 0]}'; overrides the keys above when not empty [-]"),
 }
+
+def subscriber_matches(required: str, node_namespace: str, node_name: str) -> bool:
+    """Whether the node ``node_namespace``/``node_name`` is the ``required`` one: '/ns/name' (or
+    '/name') exactly, a plain 'name' in any namespace."""
+    if required.startswith("/"):
+        return required == node_namespace.rstrip("/") + "/" + node_name
+    return required == node_name
+
 
 def disturbance_parameters(cfg: Mapping[str, Any]) -> Dict[str, Any]:
     """The ``disturbance.*`` parameter values (without prefix) for a disturbance config mapping:
@@ -168,13 +179,23 @@ class SimulatorNode(Node):
                      ("clock", "platform", "disturbance", "joint_state", "status")}
 
         # -- ROS interfaces ----------------------------------------------------------------------
-        self._pub_clock = self.create_publisher(ClockMsg, "/clock", GRAPH_QOS)
-        self._pub_state = self.create_publisher(ActuatorState, "/actuators/state", GRAPH_QOS)
-        self._pub_platform = self.create_publisher(PlatformState, "/platform/state", GRAPH_QOS)
-        self._pub_dist = self.create_publisher(Disturbance, "/disturbance", GRAPH_QOS)
-        self._pub_joints = self.create_publisher(JointState, "/joint_states", GRAPH_QOS)
-        self._pub_status = self.create_publisher(SimulatorStatus, "/simulator/status", GRAPH_QOS)
-        self._sub_cmd = self.create_subscription(TorqueCommand, "/actuators/command", self._on_command, GRAPH_QOS)
+        # relative names (docs/nodes.md): '-r __ns:=/cell2' moves them all; no namespace: /clock...
+        self._pub_clock = self.create_publisher(ClockMsg, "clock", GRAPH_QOS)
+        self._pub_state = self.create_publisher(ActuatorState, "actuators/state", GRAPH_QOS)
+        self._pub_platform = self.create_publisher(PlatformState, "platform/state", GRAPH_QOS)
+        self._pub_dist = self.create_publisher(Disturbance, "disturbance", GRAPH_QOS)
+        self._pub_joints = self.create_publisher(JointState, "joint_states", GRAPH_QOS)
+        self._pub_status = self.create_publisher(SimulatorStatus, "simulator/status", GRAPH_QOS)
+        self._sub_cmd = self.create_subscription(TorqueCommand, "actuators/command",
+                                                 self._on_command, GRAPH_QOS)
+        self._publishers_all = (self._pub_clock, self._pub_state, self._pub_platform,
+                                self._pub_dist, self._pub_joints, self._pub_status)
+        self._required = tuple(str(n) for n in self.settings["required_subscribers"])
+        bad = [n for n in self._required if not n or n.endswith("/") or
+               (not n.startswith("/") and "/" in n)]
+        if bad:
+            raise SimError(f"required_subscribers: {bad!r} are not node names ('name' or "
+                           "'/namespace/name')")
         self._m_clock, self._m_state, self._m_platform = ClockMsg(), ActuatorState(), PlatformState()
         self._m_dist, self._m_status = Disturbance(), SimulatorStatus()
         self._m_dist.model = self.plant.disturbance.name
@@ -354,6 +375,58 @@ class SimulatorNode(Node):
         """True once the run ended (done or error)."""
         return self.done or self.error is not None
 
+    # ---- start-up -----------------------------------------------------------------------------
+    def missing_subscribers(self) -> List[str]:
+        """What keeps ``required_subscribers`` from being met: one 'name on topic' per required
+        node (see ``subscriber_matches``) that the graph does not show subscribed to a topic this
+        node publishes, or 'topic: n of m subscribers matched' while DDS has not yet matched every
+        (QoS-compatible) subscriber the graph shows. [] when all are there."""
+        out = []
+        if not self._required:
+            return out
+        for pub in self._publishers_all:
+            topic = pub.topic_name
+            infos = self.get_subscriptions_info_by_topic(topic)
+            present = [(i.node_namespace, i.node_name) for i in infos]
+            out += [f"{r} on {topic}" for r in self._required
+                    if not any(subscriber_matches(r, ns, n) for ns, n in present)]
+            need = sum(1 for i in infos if i.qos_profile.durability != _TRANSIENT_LOCAL)
+            have = pub.get_subscription_count()
+            if have < need:
+                out.append(f"{topic}: {have} of {need} subscribers matched")
+        return out
+
+    def _start_blockers(self) -> List[str]:
+        """Why the first step may not run yet ([] = it may): the controller's /actuators/state
+        subscription, the /clock one (start_after_clock_subscriber), required_subscribers."""
+        why = []
+        if self._pub_state.get_subscription_count() == 0:
+            why.append(f"nothing subscribes to {self._pub_state.topic_name}")
+        if self.settings["start_after_clock_subscriber"] and \
+                self._pub_clock.get_subscription_count() == 0:
+            why.append(f"nothing subscribes to {self._pub_clock.topic_name}")
+        missing = self.missing_subscribers()
+        if missing:
+            why.append("required_subscribers " + ", ".join(missing))
+        return why
+
+    def _wait_to_start(self, now: float) -> bool:
+        """Before the first step (both timings): True when it may start; else stop with a clear
+        error after command_timeout, and log (throttled) who is missing."""
+        why = self._start_blockers()
+        if not why:
+            return True
+        waited = now - self._t_created
+        if waited >= float(self.settings["command_timeout"]):
+            self._stop(f"{self.timing}: not started, so no command for step 0, within "
+                       f"command_timeout = {self.settings['command_timeout']} s "
+                       f"({'; '.join(why)}): is the controller running (and every required "
+                       "subscriber), on this domain and namespace? Stopping.")
+        elif self._required:
+            self.get_logger().info(f"waiting {waited:.1f} s to start: {'; '.join(why)}",
+                                   throttle_duration_sec=1.0)
+        return False
+
     # ---- lockstep -----------------------------------------------------------------------------
     def _on_command(self, msg: TorqueCommand) -> None:
         if self.stopped:
@@ -381,6 +454,10 @@ class SimulatorNode(Node):
         if self.stopped:
             return
         now = time.monotonic()
+        if not self.started:
+            if self._wait_to_start(now):
+                self._start()
+            return
         idle = now - self._last_progress
         if idle >= float(self.settings["command_timeout"]):
             if self._pub_state.get_subscription_count() == 0:
@@ -390,12 +467,6 @@ class SimulatorNode(Node):
             self._stop(f"lockstep: no command for step {self._sensors.step} (t = {self._sensors.t:.6f} s) "
                        f"within command_timeout = {self.settings['command_timeout']} s ({why}): is the "
                        f"controller running, and does it receive setpoints? Stopping.")
-            return
-        if not self.started:
-            clock_ok = (not self.settings["start_after_clock_subscriber"]
-                        or self._pub_clock.get_subscription_count() > 0)
-            if self._pub_state.get_subscription_count() > 0 and clock_ok:
-                self._start()
             return
         if idle >= float(self.settings["resend_period"]):
             self.resends += 1
@@ -407,8 +478,9 @@ class SimulatorNode(Node):
             return
         now = time.monotonic()
         if not self.started:
-            self._t_start_wall = now
-            self._start()
+            if self._wait_to_start(now):
+                self._t_start_wall = now
+                self._start()
             return
         k = self._sensors.step
         if now - (self._t_start_wall + k * self.dt) > self.dt:

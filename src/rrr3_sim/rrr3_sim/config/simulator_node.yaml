@@ -58,3 +58,7 @@ status_decimation:
 smoke_test:
   default: false
   description: "executables contract: accepted; the simulator runs until stopped or done either way [-]"
+required_subscribers:
+  type: string_array
+  default: []
+  description: "node names that must subscribe to EVERY topic the simulator publishes before the first step, in both timings: 'recorder' matches a node of that name in any namespace, '/ns/recorder' exactly (a separate recorder: ['recorder']); bounded by command_timeout [-]"
