@@ -30,6 +30,10 @@ decimations); every one declared with a descriptor, an unknown override refused.
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
+import secrets
+import tempfile
 import time
 from typing import Any, Dict, List, Mapping, Optional
 
@@ -56,9 +60,10 @@ from .disturbance import named_disturbance
 from .errors import PlantConfigError, SimError
 from .integrators import INTEGRATORS
 from .plant import Plant, PlantConfig, load_plant_config
+from .step_schedule import StepSchedule
 
 __all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_parameters",
-           "subscriber_matches", "main"]
+           "subscriber_matches", "draw_session", "MAX_CATCH_UP", "main"]
 
 TIMING_MODES = ("lockstep", "realtime")
 _TRANSIENT_LOCAL = DurabilityPolicy.TRANSIENT_LOCAL  # a subscriber our volatile writers never match
@@ -91,6 +96,18 @@ _DIST_SPECS: Dict[str, ParamSpec] = {
     "spec": ParamSpec("full disturbance mapping as YAML flow text, e.g. '{model: step, time: 1.0, "
                       "value: [5, 0, 0]}'; overrides the keys above when not empty [-]"),
 }
+
+#: Realtime: at most this many overdue steps are run back to back in one timer call.
+MAX_CATCH_UP = 10
+
+
+def draw_session() -> int:
+    """A run token: a random non-zero uint64 from the OS's entropy (secrets), one per run."""
+    while True:
+        token = secrets.randbits(64)
+        if token:
+            return token
+
 
 def subscriber_matches(required: str, node_namespace: str, node_name: str) -> bool:
     """Whether the node ``node_namespace``/``node_name`` is the ``required`` one: '/ns/name' (or
@@ -206,13 +223,25 @@ class SimulatorNode(Node):
         # -- run state ---------------------------------------------------------------------------
         self.done = False
         self.error: Optional[str] = None
-        self.started = False
+        self.started = False          # sample 0 published (lockstep: the run is on)
+        self.clock_running = False    # realtime: the wall-clock schedule runs (step 0 answered)
+        self.session = draw_session()
+        self._m_state.session = self.session
+        self._m_status.session = self.session
         self.rejected_commands = 0
-        self.deadline_misses = 0
+        self.refused_commands = 0
+        self.stale_commands = 0
         self.missed_commands = 0
         self.resends = 0
         self.watchdog_tripped = False
+        self.watchdog_trips = 0
+        #: fully qualified names of the nodes seen publishing on the command topic (graph), and of
+        #: those among them that are not the paired controller
+        self.command_publishers: List[str] = []
+        self.intruders: List[str] = []
+        self._paired: Optional[str] = None
         self._tau = np.zeros(3)
+        self._tau_step = -1           # realtime: the sample the held torque answers
         self._fresh = False
         self._sensors = self.plant.sensors()
         self._last_result = None
@@ -221,20 +250,29 @@ class SimulatorNode(Node):
         self._t_created = time.monotonic()
         self._last_progress = self._t_created
         self._last_cmd_wall: Optional[float] = None
+        self._t_run: Optional[float] = None      # wall time of the first step's origin
+        self._t_end: Optional[float] = None      # wall time the run ended (done or stopped)
+        self.schedule = StepSchedule(self.dt, float(self.settings["deadline_tolerance"]))
+        self._summary_path = str(self.settings["summary_path"])
         self._keep = keep_history
         self._hist: Dict[str, List[np.ndarray]] = {k: [] for k in
                                                     ("t", "pose", "pose_dot", "disturbance", "applied_torque",
                                                      "saturated")}
-        if self.timing == "lockstep":
-            self._timer = self.create_timer(float(self.settings["resend_period"]), self._lockstep_tick,
-                                            clock=self._steady)
-        else:
-            self._timer = self.create_timer(self.dt, self._realtime_tick, clock=self._steady)
-            self._t_start_wall: Optional[float] = None
+        period = float(self.settings["resend_period"])
+        tick = self._lockstep_tick if self.timing == "lockstep" else self._hold_tick
+        self._timer = self.create_timer(period, tick, clock=self._steady)
+        self._step_timer = None       # realtime: the dt timer, made when the clock starts
+        self._graph_timer = self.create_timer(float(self.settings["intruder_check_period"]),
+                                              self.check_command_publishers, clock=self._steady)
         self.get_logger().info(
             f"simulator ready: timing={self.timing}, dt={self.dt} s, duration="
             f"{dur if dur > 0 else 'unlimited'} s, disturbance={self.plant.disturbance.name}, "
-            f"start pose {np.round(self.plant.state.pose, 4).tolist()}")
+            f"start pose {np.round(self.plant.state.pose, 4).tolist()}, session {self.session}")
+
+    @property
+    def deadline_misses(self) -> int:
+        """Realtime steps that started later than due + deadline_tolerance (StepSchedule)."""
+        return self.schedule.misses
 
     # ---- publishing ---------------------------------------------------------------------------
     def _stamp_ns(self, k: int) -> int:
@@ -287,6 +325,12 @@ class SimulatorNode(Node):
         m.saturated_steps = self.plant.saturated_steps
         m.deadline_misses = self.deadline_misses
         m.missed_commands = self.missed_commands
+        m.refused_commands = self.refused_commands
+        m.stale_commands = self.stale_commands
+        m.watchdog_trips = self.watchdog_trips
+        m.clock_running = self.clock_running if self.timing == "realtime" else self.started
+        m.command_publishers = list(self.command_publishers)
+        m.intruders = list(self.intruders)
         m.saturated = bool(self._last_result.saturated) if self._last_result is not None else False
         m.watchdog_tripped = self.watchdog_tripped
         m.singularity_margin = float(min(s.singularity_margins))  # the plant's, at every accepted state
@@ -348,32 +392,95 @@ class SimulatorNode(Node):
     def _start(self) -> None:
         self.started = True
         self._last_progress = time.monotonic()
+        if self.timing == "lockstep":
+            self._t_run = self._last_progress
         s = self._sensors
         self._publish_sample(s)
-        self._publish_truth(s, force_status=True, message="started")
+        self._publish_truth(s, force_status=True, message="started" if self.timing == "lockstep"
+                            else "started: holding the start state until step 0 is answered")
+
+    def _end_timers(self) -> None:
+        for t in (self._timer, self._step_timer, self._graph_timer):
+            if t is not None:
+                t.cancel()
 
     def _finish(self) -> None:
         self.done = True
-        self._timer.cancel()
+        self._t_end = time.monotonic()
+        self._end_timers()
         s = self._sensors
         msg = (f"done: {s.step} steps, t = {s.t:.6f} s; rejected commands {self.rejected_commands}, "
                f"saturated steps {self.plant.saturated_steps}, deadline misses {self.deadline_misses}, "
-               f"missed commands {self.missed_commands}")
+               f"missed commands {self.missed_commands}, refused commands {self.refused_commands}, "
+               f"stale commands {self.stale_commands}, watchdog trips {self.watchdog_trips}")
         set_stamp(self._m_clock.clock, self._stamp_ns(s.step))
         self._pub_clock.publish(self._m_clock)
         self._publish_truth(s, force_status=True, message=msg)
         self.get_logger().info(msg)
+        self.write_summary()
 
     def _stop(self, reason: str) -> None:
         self.error = reason
-        self._timer.cancel()
+        self._t_end = time.monotonic()
+        self._end_timers()
         self.get_logger().error(reason)
         self._publish_status(self._sensors, "stopped: " + reason)
+        self.write_summary()
 
     @property
     def stopped(self) -> bool:
         """True once the run ended (done or error)."""
         return self.done or self.error is not None
+
+    # ---- the run's summary (I3) ---------------------------------------------------------------
+    def summary(self) -> Dict[str, Any]:
+        """The run's counters as the summary_path JSON holds them (docs/nodes.md): steps, sim_time
+        [s], wall_time [s] (from the first step's origin: lockstep the first sample, realtime the
+        clock start; null before), real_time_factor, the command and deadline counters, lateness
+        p50/p99/max [ms] (realtime; null otherwise), done, error, session, intruders."""
+        s = self._sensors
+        wall = None
+        if self._t_run is not None:
+            wall = (self._t_end if self._t_end is not None else time.monotonic()) - self._t_run
+        sim_t = s.step * self.dt
+        out = {"steps": int(s.step), "sim_time": sim_t, "wall_time": wall,
+               "real_time_factor": (sim_t / wall) if wall else None,
+               "missed_commands": self.missed_commands, "deadline_misses": self.deadline_misses,
+               "rejected_commands": self.rejected_commands,
+               "refused_commands": self.refused_commands, "stale_commands": self.stale_commands,
+               "watchdog_trips": self.watchdog_trips, **self.schedule.summary(),
+               "done": bool(self.done), "error": self.error, "session": int(self.session),
+               "intruders": list(self.intruders), "command_publishers": list(self.command_publishers),
+               "timing": self.timing, "dt": self.dt, "started": self.started,
+               "clock_running": self.clock_running if self.timing == "realtime" else self.started,
+               "resends": self.resends, "saturated_steps": int(self.plant.saturated_steps)}
+        return out
+
+    def write_summary(self) -> Optional[str]:
+        """Write ``summary()`` to summary_path atomically (a temporary file in the same folder, then
+        rename); returns the path, or None when summary_path is ''. An OSError is logged."""
+        if not self._summary_path:
+            return None
+        path = self._summary_path
+        try:
+            folder = os.path.dirname(os.path.abspath(path))
+            os.makedirs(folder, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=".summary_", suffix=".json", dir=folder)
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                json.dump(self.summary(), f, indent=2)
+            os.replace(tmp, path)
+        except OSError as exc:
+            self.get_logger().error(f"cannot write summary_path {path!r}: {exc}")
+            return None
+        return path
+
+    def destroy_node(self) -> None:
+        """Write the summary (every exit path ends here: done, stopped, SIGINT/SIGTERM through
+        rrr3_common.entry_point.run_node's finally, the one-process cell), then destroy."""
+        if self._t_end is None:
+            self._t_end = time.monotonic()
+        self.write_summary()
+        super().destroy_node()
 
     # ---- start-up -----------------------------------------------------------------------------
     def missing_subscribers(self) -> List[str]:
@@ -427,29 +534,88 @@ class SimulatorNode(Node):
                                    throttle_duration_sec=1.0)
         return False
 
-    # ---- lockstep -----------------------------------------------------------------------------
+    # ---- commands (both timings) ---------------------------------------------------------------
     def _on_command(self, msg: TorqueCommand) -> None:
         if self.stopped:
             return
-        if self.timing == "realtime":
-            tau = self._validated_torque(msg)
-            self._tau = np.zeros(3) if tau is None else tau
-            self._fresh = True
-            self._last_cmd_wall = time.monotonic()
+        if msg.session != self.session:
+            self.refused_commands += 1
+            self.get_logger().warning(
+                f"refused a torque command for step {msg.step} with session {msg.session} (this "
+                f"run's: {self.session}): another cell's controller or a stray publisher "
+                f"({self.refused_commands} refused so far; command publishers "
+                f"{self.command_publishers or '?'})", throttle_duration_sec=1.0)
             return
         if not self.started:
-            return
+            return  # no sample sent yet: nothing carries this session
         k = self._sensors.step
-        if msg.step != k:
-            if msg.step > k:  # answers a sample that was never sent
-                self.rejected_commands += 1
-                self.get_logger().warning(f"command for step {msg.step} while at step {k}: ignored",
-                                          throttle_duration_sec=1.0)
-            return  # an older step: a duplicate answer to a re-sent sample
+        if msg.step > k:  # answers a sample that was never sent
+            self.rejected_commands += 1
+            self.get_logger().warning(f"command for step {msg.step} while at step {k}: ignored "
+                                      f"({self.rejected_commands} rejected so far)",
+                                      throttle_duration_sec=1.0)
+            return
+        if msg.step < k:
+            self._on_stale_command(msg, k)
+            return
+        if self._paired is None:
+            self._pair()
+        if self.timing == "realtime":
+            self._on_realtime_command(msg)
+            return
         tau = self._validated_torque(msg)
         self._last_progress = time.monotonic()
         self._advance(np.zeros(3) if tau is None else tau)
 
+    def _on_stale_command(self, msg: TorqueCommand, k: int) -> None:
+        """A command for a step already passed: a duplicate answer to a re-sent sample, a late
+        answer (realtime) or stale garbage. Counted and logged; realtime holds a late answer's
+        torque if it is newer than the held one (it still is no fresh command for step k)."""
+        self.stale_commands += 1
+        self.get_logger().warning(
+            f"command for step {msg.step} while at step {k}: stale ({self.stale_commands} stale so "
+            "far; duplicates of re-sent samples, late answers or stale garbage)",
+            throttle_duration_sec=1.0)
+        if self.timing == "realtime" and self.clock_running:
+            self._last_cmd_wall = time.monotonic()  # the controller is alive
+            if msg.step > self._tau_step:
+                tau = self._validated_torque(msg)
+                self._tau = np.zeros(3) if tau is None else tau
+                self._tau_step = msg.step
+
+    def _pair(self) -> None:
+        """At the first command with this session: the one publisher on the command topic is the
+        paired controller (if several publish, none is; all are reported)."""
+        self.check_command_publishers()
+        if len(self.command_publishers) == 1 and not self.intruders:
+            self._paired = self.command_publishers[0]
+            self.get_logger().info(f"paired with {self._paired} (session {self.session})")
+        else:
+            self._paired = ""
+
+    def check_command_publishers(self) -> List[str]:
+        """Graph check (every intruder_check_period [s wall], not per step): the nodes publishing
+        on the command topic; every one but the paired controller is an intruder (a warning names
+        it once; status and summary list it). Returns the new intruders."""
+        infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
+        names = [i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos]
+        self.command_publishers = sorted(set(names))
+        if self._paired:  # anyone else, or a second publisher under the paired name
+            suspects = [n for n in self.command_publishers
+                        if n != self._paired or names.count(n) > 1]
+        else:  # not (or not unambiguously) paired: more than one publisher, all are suspects
+            suspects = self.command_publishers if len(names) > 1 else []
+        new = [n for n in suspects if n not in self.intruders]
+        if new:
+            self.intruders += new
+            self.get_logger().warning(
+                f"{len(infos)} publishers on {self._sub_cmd.topic_name}: {', '.join(names)}; "
+                f"intruder(s) {', '.join(new)} (paired with {self._paired or 'none'}); commands "
+                "without this run's session are refused")
+            self._publish_status(self._sensors, "intruder on the command topic: " + ", ".join(new))
+        return new
+
+    # ---- lockstep -----------------------------------------------------------------------------
     def _lockstep_tick(self) -> None:
         if self.stopped:
             return
@@ -461,7 +627,7 @@ class SimulatorNode(Node):
         idle = now - self._last_progress
         if idle >= float(self.settings["command_timeout"]):
             if self._pub_state.get_subscription_count() == 0:
-                why = "nothing subscribes to /actuators/state"
+                why = f"nothing subscribes to {self._pub_state.topic_name}"
             else:
                 why = "a subscriber exists but no TorqueCommand with that step arrived"
             self._stop(f"lockstep: no command for step {self._sensors.step} (t = {self._sensors.t:.6f} s) "
@@ -473,26 +639,69 @@ class SimulatorNode(Node):
             self._publish_sample(self._sensors)
 
     # ---- realtime -----------------------------------------------------------------------------
-    def _realtime_tick(self) -> None:
-        if self.stopped:
+    def _hold_tick(self) -> None:
+        """Realtime before the clock runs (every resend_period): wait for the subscribers, then
+        hold the start state, re-sending sample 0, until the controller answers it; stop after
+        command_timeout without that answer."""
+        if self.stopped or self.clock_running:
             return
         now = time.monotonic()
         if not self.started:
             if self._wait_to_start(now):
-                self._t_start_wall = now
                 self._start()
             return
+        if now - self._last_progress >= float(self.settings["command_timeout"]):
+            self._stop(f"realtime: no command for step 0 within command_timeout = "
+                       f"{self.settings['command_timeout']} s of holding the start state "
+                       f"({self._pub_state.get_subscription_count()} subscriber(s) of "
+                       f"{self._pub_state.topic_name}; refused {self.refused_commands}): is the "
+                       "controller running, does it echo the session and receive setpoints? "
+                       "Stopping.")
+            return
+        self.resends += 1
+        self._publish_sample(self._sensors)
+
+    def _on_realtime_command(self, msg: TorqueCommand) -> None:
+        """The answer to the current sample: held from the next step on (fresh). The answer to
+        sample 0 starts the clock: the wall schedule's origin is its arrival."""
+        now = time.monotonic()
+        tau = self._validated_torque(msg)
+        self._tau = np.zeros(3) if tau is None else tau
+        self._tau_step = msg.step
+        self._fresh = True
+        self._last_cmd_wall = now
+        if not self.clock_running:
+            self.clock_running = True
+            self._t_run = now
+            self.schedule.start(now)
+            self._timer.cancel()
+            self._step_timer = self.create_timer(self.dt, self._realtime_tick, clock=self._steady)
+            self.get_logger().info(f"clock running: step 0 answered after "
+                                   f"{now - self._last_progress:.3f} s of holding the start state")
+            self._publish_status(self._sensors, "clock running")
+
+    def _realtime_tick(self) -> None:
+        """Every due step (catching up, at most MAX_CATCH_UP per call, when the timer was late)."""
+        n = 0
+        while not self.stopped and n < MAX_CATCH_UP:
+            now = time.monotonic()
+            if now < self.schedule.due(self._sensors.step):
+                return
+            self._realtime_step(now)
+            n += 1
+
+    def _realtime_step(self, now: float) -> None:
         k = self._sensors.step
-        if now - (self._t_start_wall + k * self.dt) > self.dt:
-            self.deadline_misses += 1
-        last = self._last_cmd_wall if self._last_cmd_wall is not None else self._t_start_wall
-        silent = now - last > float(self.settings["watchdog_timeout"])
+        self.schedule.record(k, now)
+        silent = now - self._last_cmd_wall > float(self.settings["watchdog_timeout"])
         if silent:
             if not self.watchdog_tripped:
                 self.watchdog_tripped = True
+                self.watchdog_trips += 1
                 self.get_logger().error(
-                    f"watchdog: no torque command for {now - last:.3f} s (> watchdog_timeout = "
-                    f"{self.settings['watchdog_timeout']} s) at t = {self._sensors.t:.3f} s: zero torque")
+                    f"watchdog: no torque command for {now - self._last_cmd_wall:.3f} s (> "
+                    f"watchdog_timeout = {self.settings['watchdog_timeout']} s) at t = "
+                    f"{self._sensors.t:.3f} s: zero torque ({self.watchdog_trips} trips so far)")
                 self._publish_status(self._sensors, "watchdog tripped: zero torque")
             tau = np.zeros(3)
         else:

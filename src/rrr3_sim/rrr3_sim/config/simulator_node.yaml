@@ -62,3 +62,16 @@ required_subscribers:
   type: string_array
   default: []
   description: "node names that must subscribe to EVERY topic the simulator publishes before the first step, in both timings: 'recorder' matches a node of that name in any namespace, '/ns/recorder' exactly (a separate recorder: ['recorder']); bounded by command_timeout [-]"
+summary_path:
+  default: ""
+  description: "write the run's summary JSON here when the simulator exits (done, stopped, SIGINT/SIGTERM), atomically (temporary file + rename): steps, times, real-time factor, command and deadline counters, lateness p50/p99/max, done, error, session, intruders (docs/nodes.md); '' = none [path]"
+deadline_tolerance:
+  default: 5.0e-4
+  description: "realtime: a step is a deadline miss when it starts later than its due time t0 + (k + 1) dt plus this (default: half the 1 kHz period, the p99 lateness target) [s wall]"
+  lo: 0.0
+  hi: 10.0
+intruder_check_period:
+  default: 1.0
+  description: "look at the graph for other publishers on the command topic this often (never per step) [s wall]"
+  lo: 1.0e-2
+  hi: 3600.0
