@@ -2,14 +2,18 @@
 
     ros2 run rrr3_control controller --ros-args -p mode:=flrac_afc
 
-Subscribes ``/actuators/state`` (sample k) and ``/setpoint`` (buffered by stamp); publishes
-``/actuators/command`` (TorqueCommand echoing the sample's ``step`` and stamp) and
-``/controller/status``. Each sample is paired with the setpoint of the same stamp, whatever the
-order in which the two arrive: a sample whose setpoint has not arrived waits for it. If none comes
-within ``setpoint_timeout`` wall seconds (the stream stopped), the last setpoint is held, the status
-says ``setpoint_stale``, and later samples without a setpoint are answered at once in the same way
-until the stream comes back. Before the very first setpoint the node waits (the simulator's own
-timeout reports a graph that never starts).
+Subscribes ``actuators/state`` (sample k) and ``setpoint`` (buffered by stamp); publishes
+``actuators/command`` (TorqueCommand echoing the sample's ``step``, stamp and ``session``, the
+simulator's run token) and ``controller/status``. Topic names are relative: without a namespace
+they are ``/actuators/state`` ..., with ``-r __ns:=/cell2`` the whole cell moves. Each sample is
+paired with the setpoint of the same stamp, whatever the order in which the two arrive: a sample
+whose setpoint has not arrived waits for it. Until one sample has been answered with a setpoint
+of its own stamp the node waits without a timeout (it answers a sample only when it has that
+sample's setpoint; the simulator's own timeout reports a graph that never starts, and the realtime
+simulator holds the robot until step 0 is answered). After that, if no setpoint comes within
+``setpoint_timeout`` wall seconds (the stream stopped), the last setpoint is held, the status says
+``setpoint_stale``, and later samples without a setpoint are answered at once in the same way
+until the stream comes back.
 
 The pose is estimated by direct kinematics from the joint sensors inside the core (never from
 ground truth). ``mode`` can change at run time through the parameter service: the on-set callback
@@ -121,17 +125,21 @@ class ControllerNode(Node):
         self._buffer = SetpointBuffer(int(own["setpoint_capacity"]))
         self.controller = Controller(Rrr3Model(self.robot), self.config, self.config.mode)
 
-        self._sub_state = self.create_subscription(ActuatorState, "/actuators/state", self._on_state, GRAPH_QOS)
-        self._sub_sp = self.create_subscription(CartesianSetpoint, "/setpoint", self._on_setpoint,
+        # relative names (INTERFACES I4): `--ros-args -r __ns:=/cell2` moves the whole cell
+        self._sub_state = self.create_subscription(ActuatorState, "actuators/state", self._on_state,
+                                                   GRAPH_QOS)
+        self._sub_sp = self.create_subscription(CartesianSetpoint, "setpoint", self._on_setpoint,
                                                 setpoint_qos(1000))
-        self._pub_cmd = self.create_publisher(TorqueCommand, "/actuators/command", GRAPH_QOS)
-        self._pub_status = self.create_publisher(ControllerStatus, "/controller/status", GRAPH_QOS)
+        self._pub_cmd = self.create_publisher(TorqueCommand, "actuators/command", GRAPH_QOS)
+        self._pub_status = self.create_publisher(ControllerStatus, "controller/status", GRAPH_QOS)
         self._m_cmd, self._m_status = TorqueCommand(), ControllerStatus()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = self.create_timer(self.setpoint_timeout, self._on_setpoint_timeout,
                                         clock=self._steady, autostart=False)
 
         self._last_sp = None
+        #: a sample has been answered with a setpoint of its own stamp (before that, never answer)
+        self._paired_once = False
         self.samples = 0
         self.stale_samples = 0
         self._last_step: Optional[int] = None
@@ -181,7 +189,11 @@ class ControllerNode(Node):
             return
         self._timer.cancel()  # a wait (if any) ended: answered, superseded or a new one begins
         if d.action is Action.WAIT:
-            if self._buffer.has_setpoint:  # before the first setpoint: wait without a timeout
+            # Until a sample has been answered with its own setpoint, wait without a timeout: the
+            # controller answers a sample only when it has a setpoint for that stamp (INTERFACES
+            # I5: the realtime simulator holds the robot until step 0 is answered). Afterwards a
+            # missing setpoint times out into the stale hold.
+            if self._paired_once:
                 self._timer.reset()
             return
         self._process(d.pairing)
@@ -205,8 +217,10 @@ class ControllerNode(Node):
         stale = sp is None
         if not stale:
             self._last_sp = sp
+            self._paired_once = True
         out = self.controller.update(ns * 1e-9, sample_from_msg(msg), sp, setpoint_stale=stale)
         fill_torque_command(self._m_cmd, out, msg.step, msg.header.stamp)
+        self._m_cmd.session = msg.session  # echo the run token (INTERFACES I1)
         if not np.all(np.isfinite(self._m_cmd.effort)):  # the core guarantees it; never publish one
             self.get_logger().error(f"non-finite torque {list(self._m_cmd.effort)} at step {msg.step}: zeros sent")
             self._m_cmd.effort = torque_effort(np.zeros(3))

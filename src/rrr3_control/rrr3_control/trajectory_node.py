@@ -1,4 +1,7 @@
-"""The ``trajectory`` node: publishes the butterfly (Eq. 33-34) as ``/setpoint``, stamped in sim time.
+"""The ``trajectory`` node: publishes the butterfly (Eq. 33-34) as ``setpoint``, stamped in sim time.
+
+Topic names are relative (``setpoint``, ``clock``): ``/setpoint`` and ``/clock`` without a
+namespace, ``/cell2/setpoint`` ... with ``--ros-args -r __ns:=/cell2``.
 
 Setpoints lie on the grid t_j = j * period (period = the controller's control period, read-only).
 Lookahead scheme: at start the node publishes every t_j <= lookahead; on each ``/clock`` message at
@@ -104,8 +107,9 @@ class TrajectoryNode(Node):
 
         #: setpoints kept for late joiners = the most one /clock message may publish
         self.depth = int(math.ceil(self.lookahead / self.period)) + 8
-        self._pub = self.create_publisher(CartesianSetpoint, "/setpoint", setpoint_qos(self.depth))
-        self._sub = self.create_subscription(ClockMsg, "/clock", self._on_clock, 10)
+        # relative names (INTERFACES I4): `--ros-args -r __ns:=/cell2` moves the whole cell
+        self._pub = self.create_publisher(CartesianSetpoint, "setpoint", setpoint_qos(self.depth))
+        self._sub = self.create_subscription(ClockMsg, "clock", self._on_clock, 10)
         self._msg = CartesianSetpoint()
         self._next = 0
         self.published = 0
