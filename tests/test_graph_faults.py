@@ -23,12 +23,13 @@ from rcl_interfaces.msg import Log
 from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, SimulatorStatus, TorqueCommand
 
 from rrr3_common.errors import ParameterSpecError
+from rrr3_common.qos import setpoint_qos
 from rrr3_common.stamps import stamp_ns
 from rrr3_control.controller_node import ControllerNode
 from rrr3_control.conversions import fill_setpoint_msg
 from rrr3_control.errors import TrajectoryError, UnknownModeError
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
-from rrr3_control.trajectory_node import TrajectoryNode, setpoint_qos
+from rrr3_control.trajectory_node import TrajectoryNode
 from rrr3_sim.plant import Plant
 from rrr3_sim.simulator_node import SimulatorNode
 

@@ -2,13 +2,14 @@
 
 The simulator stamps sample k with ``stamp_ns(k * dt)``, the trajectory stamps the setpoint of time t
 with ``stamp_ns(t)``, and the controller pairs a sample with the setpoint of the same key: one
-rounding rule (round to the nearest nanosecond) in one place keeps the keys equal. Messages are
+rounding rule (round to the nearest nanosecond) in one place keeps the keys equal. ``pairing_key``
+is that key: the stamp in whole microseconds. Messages are
 duck-typed (``builtin_interfaces/Time``: ``sec``, ``nanosec``), so this module imports no ROS.
 """
 
 from __future__ import annotations
 
-__all__ = ["stamp_ns", "msg_stamp_ns", "set_stamp"]
+__all__ = ["stamp_ns", "msg_stamp_ns", "set_stamp", "pairing_key"]
 
 _NS = 1_000_000_000
 
@@ -26,3 +27,9 @@ def msg_stamp_ns(stamp) -> int:
 def set_stamp(stamp, ns: int) -> None:
     """Write integer nanoseconds ns (>= 0) into builtin_interfaces/Time ``stamp`` (in place)."""
     stamp.sec, stamp.nanosec = divmod(int(ns), _NS)
+
+
+def pairing_key(ns: int) -> int:
+    """Pairing key of a stamp of ns [ns]: microseconds, rounded to nearest (sim time grids are far
+    coarser than 1 us, so a sample and the setpoint of the same instant share the key)."""
+    return (int(ns) + 500) // 1000

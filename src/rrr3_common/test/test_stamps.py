@@ -20,3 +20,12 @@ def test_the_grid_k_dt_gives_distinct_exact_keys():
     assert keys == [k * 1_000_000 for k in range(200_000)]  # round to nearest, not truncation
     assert stamp_ns(0.1 + 0.2) == 300_000_000  # 0.30000000000000004 s
     assert stamp_ns(2.9999999996) == 3_000_000_000 and stamp_ns(2.9999999994) == 2_999_999_999
+
+
+def test_the_pairing_key_is_the_stamp_in_microseconds_rounded_to_nearest():
+    from rrr3_common.stamps import pairing_key
+
+    assert [pairing_key(stamp_ns(k * 1e-3)) for k in range(5)] == [0, 1000, 2000, 3000, 4000]
+    # a stamp rounded either way by a nanosecond grid still pairs with its instant
+    assert pairing_key(2_999_999_999) == pairing_key(3_000_000_000) == pairing_key(3_000_000_499)
+    assert pairing_key(3_000_000_500) == 3_000_001

@@ -45,15 +45,14 @@ from rrr3_common.entry_point import run_node
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, read_parameters,
                                 refuse_undeclared)
-from rrr3_common.qos import GRAPH_QOS
-from rrr3_common.stamps import msg_stamp_ns
+from rrr3_common.qos import GRAPH_QOS, setpoint_qos
+from rrr3_common.stamps import msg_stamp_ns, pairing_key
 
 from .controllers import CONTROLLERS, Controller, ControllerConfig, check_mode, load_controller_config
 from .conversions import (fill_controller_status, fill_torque_command, sample_from_msg, setpoint_from_msg,
                           torque_effort)
 from .errors import ControlError
 from .setpoint_buffer import Action, Pairing, SetpointBuffer
-from .trajectory_node import setpoint_qos
 
 __all__ = ["ControllerNode", "CONTROLLER_SPECS", "main"]
 
@@ -77,11 +76,6 @@ CONTROLLER_SPECS: Dict[str, ParamSpec] = {
     "singularity_threshold": ParamSpec("normalised singularity margin below which the command is "
                                        "flagged near_singularity [-]", 0.0, 1.0),
 }
-
-
-def _key(ns: int) -> int:
-    """Pairing key of a stamp: microseconds (sim time grids are far coarser than 1 us)."""
-    return (int(ns) + 500) // 1000
 
 
 def _mode_reason(params: list) -> Optional[str]:
@@ -175,13 +169,13 @@ class ControllerNode(Node):
 
     # ---- inputs -------------------------------------------------------------------------------
     def _on_setpoint(self, msg: CartesianSetpoint) -> None:
-        pairing = self._buffer.offer_setpoint(_key(msg_stamp_ns(msg.header.stamp)), setpoint_from_msg(msg))
+        pairing = self._buffer.offer_setpoint(pairing_key(msg_stamp_ns(msg.header.stamp)), setpoint_from_msg(msg))
         if pairing is not None:  # it completes the waiting sample
             self._timer.cancel()
             self._process(pairing)
 
     def _on_state(self, msg: ActuatorState) -> None:
-        d = self._buffer.offer_sample(_key(msg_stamp_ns(msg.header.stamp)), msg.step, msg)
+        d = self._buffer.offer_sample(pairing_key(msg_stamp_ns(msg.header.stamp)), msg.step, msg)
         if d.action is Action.ANSWER_AGAIN:  # a re-sent sample: the same answer again
             self._pub_cmd.publish(self._m_cmd)
             return

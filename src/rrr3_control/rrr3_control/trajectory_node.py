@@ -29,7 +29,6 @@ import math
 from typing import Any, Dict, Optional
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rosgraph_msgs.msg import Clock as ClockMsg
 from rrr3_msgs.msg import CartesianSetpoint
@@ -41,6 +40,7 @@ from rrr3_common.entry_point import run_node
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, read_parameters,
                                 refuse_undeclared)
+from rrr3_common.qos import setpoint_qos
 from rrr3_common.stamps import msg_stamp_ns, stamp_ns
 
 from .controllers import load_controller_config
@@ -48,7 +48,7 @@ from .conversions import fill_setpoint_msg
 from .errors import ControlError, TrajectoryError
 from .trajectory import ButterflyParams, ButterflyTrajectory, load_trajectory_params
 
-__all__ = ["TrajectoryNode", "TRAJECTORY_SPECS", "setpoint_qos", "main"]
+__all__ = ["TrajectoryNode", "TRAJECTORY_SPECS", "main"]
 
 TRAJECTORY_SPECS: Dict[str, ParamSpec] = {
     "home_pose": ParamSpec("butterfly centre (x_p0 [m], y_p0 [m], phi_0 [rad]); default: robot.yaml",
@@ -63,12 +63,6 @@ TRAJECTORY_SPECS: Dict[str, ParamSpec] = {
                               0.0, 1.0),
     "period": ParamSpec("setpoint grid period [s] (= the controller's control period)", 1e-6, 1.0),
 }
-
-
-def setpoint_qos(depth: int) -> QoSProfile:
-    """Reliable, transient-local, keep-last ``depth``: late joiners get the lookahead window."""
-    return QoSProfile(depth=max(1, int(depth)), reliability=ReliabilityPolicy.RELIABLE,
-                      history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class TrajectoryNode(Node):

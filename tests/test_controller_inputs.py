@@ -1,0 +1,154 @@
+"""The controller node's inputs (issue 8): what it answers, what it refuses, how it reports it.
+
+* Session echo (INTERFACES I1): every TorqueCommand carries the ActuatorState.session of the sample
+  it answers, also for a re-sent sample.
+* Relative topic names (I4): a namespaced controller lives on ``/<ns>/actuators/...``.
+* Start (I5): a sample is answered only once its own setpoint is there; no stale answer (zero
+  torque) before the first pairing, however long the wait.
+* Rejected inputs: non-finite sensor samples, non-finite / unreachable / singular setpoints and
+  stale setpoints (stamped before the last answered sample) are each counted in ControllerStatus
+  and logged with the running count; a rejected setpoint makes the controller hold the last good
+  one (``setpoint_held``).
+
+Private rclpy.Context per test, callbacks driven directly or over DDS with bounded waits.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from rcl_interfaces.msg import Log
+from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
+
+from rrr3_common.qos import GRAPH_QOS, setpoint_qos
+from rrr3_common.stamps import stamp_ns
+from rrr3_control.controller_node import ControllerNode
+from rrr3_control.conversions import fill_setpoint_msg
+from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
+from rrr3_sim.plant import Plant
+
+SESSION = 0x5EED_1234_ABCD
+
+
+@pytest.fixture
+def graph():
+    """(context, executor, add(node) -> node); every node destroyed, the context shut down."""
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    exe = SingleThreadedExecutor(context=ctx)
+    nodes = []
+
+    def add(node):
+        nodes.append(node)
+        exe.add_node(node)
+        return node
+
+    yield ctx, exe, add
+    exe.shutdown(timeout_sec=1.0)
+    for n in nodes:
+        n.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+
+
+def spin_until(exe, cond, bound_s: float = 20.0) -> None:
+    deadline = time.monotonic() + bound_s
+    while not cond():
+        assert time.monotonic() < deadline, "condition not reached within the bound"
+        exe.spin_once(timeout_sec=0.02)
+
+
+def _samples(n=12, session=SESSION):
+    """ActuatorState messages of an open-loop plant run and the setpoints of the same stamps."""
+    plant = Plant()
+    traj = ButterflyTrajectory(load_trajectory_params())
+    sp0 = traj.setpoint(0.0)
+    plant.reset(sp0.pose, sp0.velocity)
+    states, setpoints = [], []
+    for k in range(n):
+        s = plant.sensors()
+        m = ActuatorState()
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns(k * 1e-3), 10**9)
+        m.step = k
+        m.session = session
+        m.position[:], m.velocity[:] = s.joint_position, s.joint_velocity
+        m.acceleration[:], m.effort[:] = s.joint_acceleration, s.joint_effort
+        states.append(m)
+        sp = CartesianSetpoint()
+        fill_setpoint_msg(sp, traj.setpoint(k * 1e-3), stamp_ns(k * 1e-3))
+        setpoints.append(sp)
+        plant.step([1.0, -1.0, 0.5])
+    return states, setpoints
+
+
+def _controller(ctx, namespace=None, **params) -> ControllerNode:
+    kw = {} if namespace is None else {"namespace": namespace}
+    return ControllerNode(context=ctx, keep_history=True, **kw,
+                          parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+
+
+class Probe(Node):
+    """Collects commands, statuses and /rosout lines; publishes samples and setpoints."""
+
+    def __init__(self, ctx, prefix=""):
+        super().__init__("inputs_probe", context=ctx)
+        self.commands, self.statuses, self.logs = [], [], []
+        self.create_subscription(TorqueCommand, prefix + "/actuators/command", self.commands.append,
+                                 GRAPH_QOS)
+        self.create_subscription(ControllerStatus, prefix + "/controller/status",
+                                 self.statuses.append, 1000)
+        self.create_subscription(Log, "/rosout", self.logs.append, 1000)
+        self.pub_state = self.create_publisher(ActuatorState, prefix + "/actuators/state", GRAPH_QOS)
+        self.pub_sp = self.create_publisher(CartesianSetpoint, prefix + "/setpoint", setpoint_qos(100))
+
+
+def _connected(exe, probe, ctl):
+    spin_until(exe, lambda: probe.pub_state.get_subscription_count() > 0
+               and probe.pub_sp.get_subscription_count() > 0
+               and ctl._pub_cmd.get_subscription_count() > 0
+               and ctl._pub_status.get_subscription_count() > 0)
+
+
+# ------------------------------------------------------------------------- session, names, start
+@pytest.mark.parametrize("namespace", [None, "/cell2"])
+def test_every_command_echoes_the_session_on_relative_topics(graph, namespace):
+    ctx, exe, add = graph
+    ctl = add(_controller(ctx, namespace))
+    probe = add(Probe(ctx, namespace or ""))
+    assert ctl._pub_cmd.topic_name == (namespace or "") + "/actuators/command"
+    _connected(exe, probe, ctl)
+    states, sps = _samples(4)
+    for st, sp in zip(states, sps):
+        probe.pub_sp.publish(sp)
+        probe.pub_state.publish(st)
+        n = len(probe.commands)
+        spin_until(exe, lambda: len(probe.commands) > n)
+    probe.pub_state.publish(states[-1])  # a re-sent sample: the same answer, the same session
+    spin_until(exe, lambda: len(probe.commands) > 4)
+    assert [m.step for m in probe.commands] == [0, 1, 2, 3, 3]
+    assert all(m.session == SESSION for m in probe.commands)
+    assert list(probe.commands[-1].effort) == list(probe.commands[-2].effort)
+
+
+def test_no_answer_before_the_sample_has_its_own_setpoint(graph):
+    """Setpoints of other stamps are there, the sample's is not: the controller waits (no stale
+    zero-torque answer after setpoint_timeout); once its setpoint comes, it answers with it."""
+    ctx, exe, add = graph
+    ctl = add(_controller(ctx, setpoint_timeout=0.05))
+    states, sps = _samples(6)
+    for sp in sps[1:4]:
+        ctl._on_setpoint(sp)
+    ctl._on_state(states[0])
+    end = time.monotonic() + 0.5  # ten setpoint_timeouts
+    while time.monotonic() < end:
+        exe.spin_once(timeout_sec=0.02)
+    assert ctl.samples == 0 and ctl.stale_samples == 0
+    ctl._on_setpoint(sps[0])
+    assert ctl.samples == 1 and ctl.stale_samples == 0
+    assert not ctl.history()["setpoint_stale"].any()
