@@ -1,4 +1,7 @@
-"""The ``trajectory`` node: publishes the butterfly (Eq. 33-34) as ``/setpoint``, stamped in sim time.
+"""The ``trajectory`` node: publishes the butterfly (Eq. 33-34) as ``setpoint``, stamped in sim time.
+
+Topic names are relative (``setpoint``, ``clock``): ``/setpoint`` and ``/clock`` without a
+namespace, ``/cell2/setpoint`` ... with ``--ros-args -r __ns:=/cell2``.
 
 Setpoints lie on the grid t_j = j * period (period = the controller's control period, read-only).
 Lookahead scheme: at start the node publishes every t_j <= lookahead; on each ``/clock`` message at
@@ -26,7 +29,6 @@ import math
 from typing import Any, Dict, Optional
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rosgraph_msgs.msg import Clock as ClockMsg
 from rrr3_msgs.msg import CartesianSetpoint
@@ -38,6 +40,7 @@ from rrr3_common.entry_point import run_node
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, read_parameters,
                                 refuse_undeclared)
+from rrr3_common.qos import setpoint_qos
 from rrr3_common.stamps import msg_stamp_ns, stamp_ns
 
 from .controllers import load_controller_config
@@ -45,7 +48,7 @@ from .conversions import fill_setpoint_msg
 from .errors import ControlError, TrajectoryError
 from .trajectory import ButterflyParams, ButterflyTrajectory, load_trajectory_params
 
-__all__ = ["TrajectoryNode", "TRAJECTORY_SPECS", "setpoint_qos", "main"]
+__all__ = ["TrajectoryNode", "TRAJECTORY_SPECS", "main"]
 
 TRAJECTORY_SPECS: Dict[str, ParamSpec] = {
     "home_pose": ParamSpec("butterfly centre (x_p0 [m], y_p0 [m], phi_0 [rad]); default: robot.yaml",
@@ -60,12 +63,6 @@ TRAJECTORY_SPECS: Dict[str, ParamSpec] = {
                               0.0, 1.0),
     "period": ParamSpec("setpoint grid period [s] (= the controller's control period)", 1e-6, 1.0),
 }
-
-
-def setpoint_qos(depth: int) -> QoSProfile:
-    """Reliable, transient-local, keep-last ``depth``: late joiners get the lookahead window."""
-    return QoSProfile(depth=max(1, int(depth)), reliability=ReliabilityPolicy.RELIABLE,
-                      history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 class TrajectoryNode(Node):
@@ -104,8 +101,9 @@ class TrajectoryNode(Node):
 
         #: setpoints kept for late joiners = the most one /clock message may publish
         self.depth = int(math.ceil(self.lookahead / self.period)) + 8
-        self._pub = self.create_publisher(CartesianSetpoint, "/setpoint", setpoint_qos(self.depth))
-        self._sub = self.create_subscription(ClockMsg, "/clock", self._on_clock, 10)
+        # relative names (INTERFACES I4): `--ros-args -r __ns:=/cell2` moves the whole cell
+        self._pub = self.create_publisher(CartesianSetpoint, "setpoint", setpoint_qos(self.depth))
+        self._sub = self.create_subscription(ClockMsg, "clock", self._on_clock, 10)
         self._msg = CartesianSetpoint()
         self._next = 0
         self.published = 0
