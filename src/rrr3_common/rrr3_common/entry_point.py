@@ -48,13 +48,17 @@ def run_node(factory: Callable[[], object], name: str, args: Optional[Sequence[s
              startup_errors: Tuple[Type[BaseException], ...] = (),
              runtime_errors: Tuple[Type[BaseException], ...] = (),
              finished: Optional[Callable[[object], bool]] = None,
-             exit_code: Optional[Callable[[object], int]] = None) -> int:
+             exit_code: Optional[Callable[[object], int]] = None,
+             spin_once: Optional[Callable[[object, object], None]] = None) -> int:
     """Run the node ``factory()`` as an executable named ``name``; returns the exit code.
 
     startup_errors: exception types of a refused construction (besides CommonError, ValueError and
     rclpy's ParameterException); runtime_errors: exception types a callback may raise that end the
     run with a logged error (besides the startup ones); finished(node): stop spinning when true
-    (None: spin until SIGINT); exit_code(node): the code once finished (default 0).
+    (None: spin until SIGINT); exit_code(node): the code once finished (default 0);
+    spin_once(node, executor): one turn of the spin loop, returning within about SPIN_TIMEOUT_S
+    (default ``executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)``; the realtime simulator waits for
+    its commands itself).
     """
     rclpy.init(args=None if args is None else list(args))
     logger = rclpy.logging.get_logger(name)
@@ -73,7 +77,10 @@ def run_node(factory: Callable[[], object], name: str, args: Optional[Sequence[s
         node.get_logger().info("ready")  # inside the try: a SIGINT right after it is handled
         try:
             while rclpy.ok() and (finished is None or not finished(node)):
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+                if spin_once is None:
+                    executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+                else:
+                    spin_once(node, executor)
         except failed as exc:
             node.get_logger().error(f"stopped at run time: {exc}")
             return EXIT_FAILED

@@ -40,6 +40,7 @@ from typing import Any, Dict, List, Mapping, Optional
 import numpy as np
 import yaml
 from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 
@@ -99,6 +100,10 @@ _DIST_SPECS: Dict[str, ParamSpec] = {
 
 #: Realtime: at most this many overdue steps are run back to back in one timer call.
 MAX_CATCH_UP = 10
+#: spin_once: the executor's turn when it waits for anything [s wall] (run_node's granularity).
+SPIN_TIMEOUT_S = 0.5
+#: spin_once in realtime with the clock running: the executor's non-blocking turn this often [s].
+SERVICE_PERIOD_S = 0.01
 
 
 def draw_session() -> int:
@@ -262,6 +267,9 @@ class SimulatorNode(Node):
         tick = self._lockstep_tick if self.timing == "lockstep" else self._hold_tick
         self._timer = self.create_timer(period, tick, clock=self._steady)
         self._step_timer = None       # realtime: the dt timer, made when the clock starts
+        self._driven = False          # spin_once drives this node (the executable): no dt timer
+        self._wait_set = None
+        self._next_service = 0.0
         self._graph_timer = self.create_timer(float(self.settings["intruder_check_period"]),
                                               self.check_command_publishers, clock=self._steady)
         self.get_logger().info(
@@ -675,10 +683,54 @@ class SimulatorNode(Node):
             self._t_run = now
             self.schedule.start(now)
             self._timer.cancel()
-            self._step_timer = self.create_timer(self.dt, self._realtime_tick, clock=self._steady)
+            if not self._driven:  # an executor we do not drive (the one-process cell): a dt timer
+                self._step_timer = self.create_timer(self.dt, self._realtime_tick,
+                                                     clock=self._steady)
             self.get_logger().info(f"clock running: step 0 answered after "
                                    f"{now - self._last_progress:.3f} s of holding the start state")
             self._publish_status(self._sensors, "clock running")
+
+    def spin_once(self, executor) -> None:
+        """One turn of the executable's spin loop (``rrr3_common.entry_point.run_node``'s
+        ``spin_once``). Lockstep, and realtime until the clock runs: ``executor.spin_once``.
+        Realtime with the clock running: the node waits for its commands itself, on a wait set
+        holding the command subscription alone, up to the next step's due time, and steps on
+        time; the executor gets a non-blocking turn every SERVICE_PERIOD_S for everything else
+        (parameter services, the graph check). That saves the executor's per-callback cost (its
+        wait set holds every timer and service, ~0.1 ms a callback here) twice per step
+        (docs/nodes.md, "Real time across processes")."""
+        self._driven = True
+        if self.timing != "realtime" or not self.clock_running or self.stopped:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            return
+        now = time.monotonic()
+        if now >= self._next_service:
+            self._next_service = now + SERVICE_PERIOD_S
+            executor.spin_once(timeout_sec=0.0)
+            if self.stopped:
+                return
+        wait = self.schedule.due(self._sensors.step) - time.monotonic()
+        if wait > 0.0:
+            self._wait_for_commands(wait)
+            if time.monotonic() < self.schedule.due(self._sensors.step):
+                return
+        self._realtime_tick()
+
+    def _wait_for_commands(self, timeout: float) -> None:
+        """Wait up to ``timeout`` [s] for the command subscription, then take and handle every
+        command there is (``_on_command``, as the executor would)."""
+        sub = self._sub_cmd
+        if self._wait_set is None:
+            self._wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
+        ws = self._wait_set
+        ws.clear_entities()
+        ws.add_subscription(sub.handle)
+        ws.wait(int(timeout * 1e9))
+        while not self.stopped:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                return
+            self._on_command(taken[0])
 
     def _realtime_tick(self) -> None:
         """Every due step (catching up, at most MAX_CATCH_UP per call, when the timer was late)."""
@@ -726,7 +778,8 @@ def main(args: Optional[list] = None) -> int:
     refused start (bad or unknown parameter) exits 2 (rrr3_common.entry_point.run_node)."""
     return run_node(SimulatorNode, "simulator", args, startup_errors=(SimError, ModelError),
                     runtime_errors=(SimError, ModelError), finished=lambda n: n.stopped,
-                    exit_code=lambda n: 0 if n.error is None else 1)
+                    exit_code=lambda n: 0 if n.error is None else 1,
+                    spin_once=lambda n, executor: n.spin_once(executor))
 
 
 if __name__ == "__main__":

@@ -1,0 +1,186 @@
+#!/usr/bin/env python3
+"""Benchmark: the realtime cell as three separate processes at 1 kHz (issue 8 item 2, simulator side).
+
+The installed executables (``make build``) simulator (``timing:=realtime``), trajectory and
+controller (default ``flrac_afc``) run as separate OS processes, each in its own process group,
+with the launch file's parameters (rrr3_bringup.cell.launch_parameter_values), no recorder, in a
+DDS domain of their own. The simulator holds the start state until the controller answered
+sample 0, runs ``--seconds`` of simulation time and writes its summary JSON (summary_path); the
+numbers come from that summary (missed commands, deadline misses, step lateness p50/p99/max,
+real-time factor, watchdog trips) and the CPU time each process used (os.wait4 / /proc).
+
+Run alone (not under pytest; the machine should be quiet):
+
+    python bench/bench_realtime_processes.py [--seconds 10] [--mode flrac_afc] [--repeat 1]
+        [--taskset]   # pin simulator and controller to a core each, trajectory with the simulator
+        [--set simulator.clock_decimation=10 ...]   # extra node parameters (the knobs)
+
+Merges keys into results/bench/bench.json: realtime_processes_missed_fraction,
+realtime_processes_rtf, realtime_processes_lateness_p50_ms, _p99_ms, _max_ms,
+realtime_processes_deadline_misses, realtime_processes_watchdog_trips,
+realtime_processes_cpu_s (per process) and realtime_processes_meta (load average before and
+after, seconds, mode, repeat). Target (quiet 2-core machine): missed < 0.1 %, RTF 1.00 +/- 0.01,
+p99 lateness < 0.5 ms. With --repeat N the worst run of N is reported (and every run in _runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+from ros2run import find_executable  # noqa: E402  (tools/ is not a package)
+
+#: (package, executable, node name), in start order: the simulator last
+NODES = (("rrr3_control", "trajectory", "trajectory"), ("rrr3_control", "controller", "controller"),
+         ("rrr3_sim", "simulator", "simulator"))
+START_S = 60.0     # bound on start-up (numba caches, discovery) on top of the run
+EXIT_S = 10.0      # bound on each exit after SIGINT
+
+
+def _cpu_s(pid: int) -> float:
+    """User + system CPU time [s] of a running process (/proc/<pid>/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _parse_sets(sets) -> dict:
+    """['simulator.clock_decimation=10', ...] -> {'simulator': {'clock_decimation': 10}} (YAML
+    values)."""
+    out: dict = {}
+    for item in sets or ():
+        key, _, text = item.partition("=")
+        node, _, name = key.partition(".")
+        if not name or node not in {n for _, _, n in NODES}:
+            raise SystemExit(f"--set {item!r}: expected <simulator|trajectory|controller>.<name>=<value>")
+        out.setdefault(node, {})[name] = yaml.safe_load(text)
+    return out
+
+
+def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None) -> dict:
+    """One three-process realtime run of ``seconds``; the simulator's summary plus cpu_s and
+    the exit codes. sets: extra parameters per node ({'simulator': {name: value}}). Raises
+    RuntimeError when the run did not end within its bounds."""
+    from rrr3_bringup.cell import launch_parameter_values
+
+    values = launch_parameter_values(duration=str(seconds), timing="realtime", mode=mode)
+    for node, extra in (sets or {}).items():
+        values[node].update(extra)
+    summary_path = folder / "summary.json"
+    values["simulator"]["summary_path"] = str(summary_path)
+    domain = 1 + (os.getpid() + 17) % 100
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+           "PYTHONUNBUFFERED": "1", "RCUTILS_COLORIZED_OUTPUT": "0"}
+    cores = {"simulator": "0", "trajectory": "0", "controller": "1"}
+    procs, logs, cpu = {}, {}, {}
+    try:
+        for pkg, exe, name in NODES:
+            pfile = folder / f"{name}.yaml"
+            pfile.write_text(yaml.dump({"/**": {"ros__parameters": values[name]}}))
+            cmd = [find_executable(pkg, exe), "--ros-args", "-r", f"__node:={name}",
+                   "--params-file", str(pfile)]
+            if taskset:
+                cmd = ["taskset", "-c", cores[name]] + cmd
+            logs[name] = open(folder / f"{name}.log", "w")
+            procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT,
+                                           env=env, start_new_session=True)
+        sim = procs["simulator"]
+        deadline = time.monotonic() + START_S + 2.0 * seconds
+        while time.monotonic() < deadline:
+            pid, status, usage = os.wait4(sim.pid, os.WNOHANG)
+            if pid:
+                sim.returncode = os.waitstatus_to_exitcode(status)
+                cpu["simulator"] = usage.ru_utime + usage.ru_stime
+                break
+            time.sleep(0.05)
+        else:
+            raise RuntimeError(f"the simulator did not end within {START_S + 2 * seconds:.0f} s; "
+                               f"logs in {folder}")
+        for name in ("trajectory", "controller"):
+            if procs[name].poll() is None:
+                cpu[name] = _cpu_s(procs[name].pid)
+                procs[name].send_signal(signal.SIGINT)
+        codes = {"simulator": sim.returncode}
+        for name in ("trajectory", "controller"):
+            try:
+                codes[name] = procs[name].wait(timeout=EXIT_S)
+            except subprocess.TimeoutExpired:
+                codes[name] = None
+        summary = json.loads(summary_path.read_text())
+        return {**summary, "cpu_s": cpu, "exit_codes": codes}
+    finally:
+        for p in procs.values():  # only the process groups this run made
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                p.wait(timeout=EXIT_S)
+        for f in logs.values():
+            f.close()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seconds", type=float, default=10.0, help="simulated (= wall) seconds per run")
+    ap.add_argument("--mode", default="flrac_afc")
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--taskset", action="store_true", help="pin the processes to cores")
+    ap.add_argument("--set", action="append", metavar="NODE.NAME=VALUE",
+                    help="an extra node parameter, e.g. simulator.clock_decimation=10 (repeatable)")
+    ap.add_argument("--keep", help="keep logs and summaries in this folder")
+    ap.add_argument("--no-write", action="store_true", help="print only; leave bench.json alone")
+    a = ap.parse_args(argv)
+    load0 = os.getloadavg()
+    runs = []
+    for i in range(a.repeat):
+        with tempfile.TemporaryDirectory(prefix="rrr3_rt_bench_") as tmp:
+            folder = Path(a.keep) / f"run{i}" if a.keep else Path(tmp)
+            folder.mkdir(parents=True, exist_ok=True)
+            r = run_once(a.seconds, a.mode, a.taskset, folder, _parse_sets(a.set))
+        steps = max(1, r["steps"])
+        r["missed_fraction"] = r["missed_commands"] / steps
+        runs.append(r)
+        print(json.dumps({k: r[k] for k in ("steps", "real_time_factor", "missed_commands",
+                                            "missed_fraction", "deadline_misses", "lateness_p50_ms",
+                                            "lateness_p99_ms", "lateness_max_ms", "watchdog_trips",
+                                            "stale_commands", "refused_commands", "cpu_s",
+                                            "exit_codes", "error")}), flush=True)
+    load1 = os.getloadavg()
+    worst = max(runs, key=lambda r: (r["missed_fraction"], r["lateness_p99_ms"] or 0.0))
+    keys = {"realtime_processes_missed_fraction": worst["missed_fraction"],
+            "realtime_processes_rtf": worst["real_time_factor"],
+            "realtime_processes_lateness_p50_ms": worst["lateness_p50_ms"],
+            "realtime_processes_lateness_p99_ms": worst["lateness_p99_ms"],
+            "realtime_processes_lateness_max_ms": worst["lateness_max_ms"],
+            "realtime_processes_deadline_misses": worst["deadline_misses"],
+            "realtime_processes_watchdog_trips": worst["watchdog_trips"],
+            "realtime_processes_cpu_s": worst["cpu_s"],
+            "realtime_processes_runs": runs,
+            "realtime_processes_meta": {"seconds": a.seconds, "mode": a.mode, "repeat": a.repeat,
+                                        "taskset": a.taskset, "set": a.set or [],
+                                        "loadavg_before": load0,
+                                        "loadavg_after": load1, "cpus": os.cpu_count()}}
+    print(json.dumps({k: v for k, v in keys.items() if k != "realtime_processes_runs"}, indent=1))
+    if not a.no_write:
+        out = ROOT / "results" / "bench" / "bench.json"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        data = json.loads(out.read_text()) if out.exists() else {}
+        data.update(keys)
+        out.write_text(json.dumps(data, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
