@@ -240,6 +240,7 @@ class SimulatorNode(Node):
         self.resends = 0
         self.watchdog_tripped = False
         self.watchdog_trips = 0
+        self.first_watchdog_trip_time: Optional[float] = None  # [s of simulation]
         #: fully qualified names of the nodes seen publishing on the command topic (graph), and of
         #: those among them that are not the paired controller
         self.command_publishers: List[str] = []
@@ -456,7 +457,9 @@ class SimulatorNode(Node):
                "missed_commands": self.missed_commands, "deadline_misses": self.deadline_misses,
                "rejected_commands": self.rejected_commands,
                "refused_commands": self.refused_commands, "stale_commands": self.stale_commands,
-               "watchdog_trips": self.watchdog_trips, **self.schedule.summary(),
+               "watchdog_trips": self.watchdog_trips,
+               "first_watchdog_trip_time": self.first_watchdog_trip_time,
+               **self.schedule.summary(),
                "done": bool(self.done), "error": self.error, "session": int(self.session),
                "intruders": list(self.intruders), "command_publishers": list(self.command_publishers),
                "timing": self.timing, "dt": self.dt, "started": self.started,
@@ -593,13 +596,15 @@ class SimulatorNode(Node):
 
     def _pair(self) -> None:
         """At the first command with this session: the one publisher on the command topic is the
-        paired controller (if several publish, none is; all are reported)."""
+        paired controller (if several publish, none is; all are reported). rclpy's message info
+        names no publisher, so this is the graph's word at that moment."""
         self.check_command_publishers()
-        if len(self.command_publishers) == 1 and not self.intruders:
+        if len(self.command_publishers) == 1:
             self._paired = self.command_publishers[0]
             self.get_logger().info(f"paired with {self._paired} (session {self.session})")
         else:
             self._paired = ""
+            self.check_command_publishers()
 
     def check_command_publishers(self) -> List[str]:
         """Graph check (every intruder_check_period [s wall], not per step): the nodes publishing
@@ -608,17 +613,20 @@ class SimulatorNode(Node):
         infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
         names = [i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos]
         self.command_publishers = sorted(set(names))
+        if self._paired is None:  # before the first command of this session: no verdict yet
+            return []
         if self._paired:  # anyone else, or a second publisher under the paired name
             suspects = [n for n in self.command_publishers
                         if n != self._paired or names.count(n) > 1]
-        else:  # not (or not unambiguously) paired: more than one publisher, all are suspects
+        else:  # several publishers at the pairing: which one echoes the session is unknown
             suspects = self.command_publishers if len(names) > 1 else []
         new = [n for n in suspects if n not in self.intruders]
         if new:
             self.intruders += new
             self.get_logger().warning(
                 f"{len(infos)} publishers on {self._sub_cmd.topic_name}: {', '.join(names)}; "
-                f"intruder(s) {', '.join(new)} (paired with {self._paired or 'none'}); commands "
+                f"intruder(s) {', '.join(new)} (paired with "
+                f"{self._paired or 'none: several published at the first command'}); commands "
                 "without this run's session are refused")
             self._publish_status(self._sensors, "intruder on the command topic: " + ", ".join(new))
         return new
@@ -750,6 +758,8 @@ class SimulatorNode(Node):
             if not self.watchdog_tripped:
                 self.watchdog_tripped = True
                 self.watchdog_trips += 1
+                if self.first_watchdog_trip_time is None:
+                    self.first_watchdog_trip_time = self._sensors.t
                 self.get_logger().error(
                     f"watchdog: no torque command for {now - self._last_cmd_wall:.3f} s (> "
                     f"watchdog_timeout = {self.settings['watchdog_timeout']} s) at t = "
