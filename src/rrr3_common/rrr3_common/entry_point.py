@@ -8,9 +8,28 @@ The executables contract (docs/architecture.md): ``rclpy.init(args)`` so ``--ros
 the node is made and every override checked against the declared parameters (``refuse_undeclared``:
 ``-p Mode:=rac`` is an error, not an ignored value); a construction error (bad parameter, refused
 path...) is logged as ``refused to start: ...`` and exits with ``EXIT_REFUSED`` (2), without a
-traceback; then ``ready`` is logged and the node spins until ``finished(node)`` (or forever). An
-error raised while spinning (a package error from a callback) is logged as ``stopped at run time:
-...`` and exits with ``EXIT_FAILED`` (1). SIGINT / external shutdown exit 0.
+traceback; ``before_ready(node, stop)`` may refuse too (e.g. a node of the same name is already on
+the graph: ``rrr3_common.unique_name``); then ``ready`` is logged and the node spins until
+``finished(node)`` (or forever). An error raised while spinning (a package error from a callback)
+is logged as ``stopped at run time: ...`` and exits with ``EXIT_FAILED`` (1). SIGINT, SIGTERM or an
+external shutdown exit 0.
+
+Clean stop (issue 8): rclpy's own signal handlers (``rclpy.init``'s default) shut the context down
+from the signal, under the callbacks that are still running: a callback then failed with
+``RCLError: Failed to publish: publisher's context is invalid`` and the next ``spin_once`` with
+``failed to initialize wait set: the given context is not valid`` (seen in 5 of 9 controller
+interrupts). ``run_node`` therefore initialises rclpy with ``SignalHandlerOptions.NO`` and installs
+its own SIGINT/SIGTERM handlers (``StopRequest``): a signal only records the request; Python runs
+the handler in the main thread between two bytecodes, so a callback that is running finishes
+normally; the spin loop then ends (within ``SPIN_TIMEOUT_S`` when idle), ``on_exit(node, reason)``
+runs with the node and context still valid (a last status, a summary file), and only then are the
+executor, the node and the context shut down, in that order, by the one thread that spins. A signal
+during construction lets the construction finish and exits 0 without spinning. When ``args`` is
+None (an executable: ``sys.argv``) the handlers stay installed until the process ends, so a second
+signal during the teardown (Ctrl-C in a terminal reaches a whole process group, and a parent such
+as ``cell_processes`` forwards it once more) is absorbed too; a library call with explicit ``args``
+gets its previous handlers back. Not covered: a signal before ``run_node`` runs (the Python imports
+of the executable, ~1 s) has its default effect.
 
 ``batch_parameters`` is the parameter side of a batch job without a node of its own (report,
 reproduce): the ``--ros-args`` parameters read through a short-lived node in a private context,
@@ -23,16 +42,19 @@ from __future__ import annotations
 
 import signal
 import tempfile
-from typing import Callable, List, Optional, Sequence, Tuple, Type
+import threading
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Type
 
 import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from .errors import CommonError
 from .params import NodeSettings, declare_settings, refuse_undeclared
 
-__all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_REFUSED", "run_node", "batch_parameters", "run_batch"]
+__all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_REFUSED", "STOP_SIGNALS", "StopRequest", "run_node",
+           "batch_parameters", "run_batch"]
 
 EXIT_OK = 0
 #: The node started and then failed (its own error state, or an error raised while spinning).
@@ -40,51 +62,147 @@ EXIT_FAILED = 1
 #: The node refused to start (bad or unknown parameter, invalid configuration).
 EXIT_REFUSED = 2
 
-#: Spin granularity [s wall] while waiting for ``finished``.
+#: Spin granularity [s wall] while waiting for ``finished`` or a stop request (the longest an idle
+#: node takes to notice a signal: Python runs signal handlers only between bytecodes, not inside
+#: the executor's wait).
 SPIN_TIMEOUT_S = 0.5
+#: The signals that ask a node executable to stop.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
-def run_node(factory: Callable[[], object], name: str, args: Optional[Sequence[str]] = None, *,
+class StopRequest:
+    """A stop asked by SIGINT/SIGTERM: a flag set by the signal handler, nothing else.
+
+    ``install()`` sets the handlers (main thread only; elsewhere it does nothing and the caller
+    keeps the process's handlers), ``restore()`` puts the previous ones back. ``stop()`` (calling
+    the object) is true once a signal came; ``signum`` is the first one. ``request(signum)`` is the
+    handler's body, callable directly (tests, a parent that wants to stop the node).
+    The shape other mains can adopt (e.g. the recorder's): install, spin while ``not stop()``,
+    drain/finalise, destroy the node, ``rclpy.try_shutdown()``.
+    """
+
+    def __init__(self) -> None:
+        self.signum: Optional[int] = None
+        self.count = 0
+        self.executor: Any = None  # woken on a request (when a handler runs, the wait has ended)
+        self._previous: Dict[int, Any] = {}
+
+    def __call__(self) -> bool:
+        return self.signum is not None
+
+    def request(self, signum: int, _frame: Any = None) -> None:
+        """Record a stop request (the signal handler)."""
+        self.count += 1
+        if self.signum is None:
+            self.signum = signum
+        exe = self.executor
+        if exe is not None:
+            try:
+                exe.wake()
+            except Exception:  # noqa: BLE001 - a handler must never raise; the flag is what counts
+                pass
+
+    def install(self) -> bool:
+        """Install ``request`` for STOP_SIGNALS; False (nothing done) outside the main thread."""
+        if threading.current_thread() is not threading.main_thread():
+            return False
+        for s in STOP_SIGNALS:
+            self._previous[s] = signal.signal(s, self.request)
+        return True
+
+    def restore(self) -> None:
+        """Put back the handlers ``install`` replaced."""
+        while self._previous:
+            s, h = self._previous.popitem()
+            signal.signal(s, h)
+
+
+def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]] = None, *,
              startup_errors: Tuple[Type[BaseException], ...] = (),
              runtime_errors: Tuple[Type[BaseException], ...] = (),
-             finished: Optional[Callable[[object], bool]] = None,
-             exit_code: Optional[Callable[[object], int]] = None) -> int:
+             finished: Optional[Callable[[Any], bool]] = None,
+             exit_code: Optional[Callable[[Any], int]] = None,
+             before_ready: Optional[Callable[[Any, Callable[[], bool]], None]] = None,
+             on_exit: Optional[Callable[[Any, str], None]] = None,
+             keep_signal_handlers: Optional[bool] = None) -> int:
     """Run the node ``factory()`` as an executable named ``name``; returns the exit code.
 
     startup_errors: exception types of a refused construction (besides CommonError, ValueError and
     rclpy's ParameterException); runtime_errors: exception types a callback may raise that end the
     run with a logged error (besides the startup ones); finished(node): stop spinning when true
-    (None: spin until SIGINT); exit_code(node): the code once finished (default 0).
+    (None: spin until a signal); exit_code(node): the code once finished (default 0).
+    before_ready(node, stop): runs after construction, before ``ready`` and before any callback
+    (e.g. ``unique_name.wait_for_unique_name``); it may raise a startup error (refused, exit 2) and
+    should return early once ``stop()`` is true. on_exit(node, reason): runs once after spinning
+    ended, before anything is destroyed (node and context valid), reason one of 'finished',
+    'signal', 'failed', 'shutdown'; a runtime/startup error from it is logged and gives exit 1.
+    keep_signal_handlers: leave the SIGINT/SIGTERM handlers installed after returning (default:
+    when ``args`` is None, i.e. an executable). See the module docstring for the stop sequence.
     """
-    rclpy.init(args=None if args is None else list(args))
+    stop = StopRequest()
+    installed = stop.install()
+    keep = (args is None) if keep_signal_handlers is None else bool(keep_signal_handlers)
+    try:
+        rclpy.init(args=None if args is None else list(args),
+                   signal_handler_options=SignalHandlerOptions.NO if installed else None)
+        try:
+            return _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_code,
+                        before_ready, on_exit)
+        finally:
+            rclpy.try_shutdown()
+    finally:
+        if not keep:
+            stop.restore()
+
+
+def _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_code, before_ready,
+         on_exit) -> int:
+    """run_node's body inside an initialised default context."""
     logger = rclpy.logging.get_logger(name)
     refused = (CommonError, ValueError, ParameterException, *startup_errors)
     failed = (*refused, *runtime_errors)
-    executor = SingleThreadedExecutor()  # made before 'ready': a SIGINT cannot interrupt its set-up
+    executor = SingleThreadedExecutor()
+    stop.executor = executor
     node = None
     try:
         try:
             node = factory()
             refuse_undeclared(node)
+            if before_ready is not None and not stop():
+                before_ready(node, stop)
         except refused as exc:
             logger.error(f"refused to start: {exc}")
             return EXIT_REFUSED
+        if stop():
+            logger.info("stopped before ready (signal)")
+            return EXIT_OK
         executor.add_node(node)
-        node.get_logger().info("ready")  # inside the try: a SIGINT right after it is handled
+        node.get_logger().info("ready")
+        reason, code = "shutdown", EXIT_OK
         try:
-            while rclpy.ok() and (finished is None or not finished(node)):
+            while rclpy.ok() and not stop() and (finished is None or not finished(node)):
                 executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            if stop():
+                reason = "signal"
+            elif finished is not None and finished(node):
+                reason, code = "finished", EXIT_OK if exit_code is None else int(exit_code(node))
         except failed as exc:
             node.get_logger().error(f"stopped at run time: {exc}")
-            return EXIT_FAILED
-        return EXIT_OK if exit_code is None else int(exit_code(node))
-    except (KeyboardInterrupt, ExternalShutdownException):
-        return EXIT_OK
+            reason, code = "failed", EXIT_FAILED
+        except ExternalShutdownException:
+            reason = "shutdown"
+        if on_exit is not None and rclpy.ok():
+            try:
+                on_exit(node, reason)
+            except failed as exc:
+                node.get_logger().error(f"failed while stopping: {exc}")
+                code = EXIT_FAILED
+        return code
     finally:
+        stop.executor = None
         executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
 
 
 def batch_parameters(name: str, settings: NodeSettings, args: Sequence[str]) -> dict:

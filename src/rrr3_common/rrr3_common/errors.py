@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["CommonError", "ParameterSpecError"]
+__all__ = ["CommonError", "ParameterSpecError", "DuplicateNodeNameError"]
 
 
 class CommonError(Exception):
@@ -12,3 +12,7 @@ class CommonError(Exception):
 class ParameterSpecError(CommonError, ValueError):
     """A node parameter cannot be declared from its dataclass field (no spec, no ROS type), or a
     value is outside its declared bounds/choices."""
+
+
+class DuplicateNodeNameError(CommonError):
+    """Another node with this node's fully qualified name is already on the ROS graph."""

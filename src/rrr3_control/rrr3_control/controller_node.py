@@ -47,6 +47,7 @@ from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, decl
                                 refuse_undeclared)
 from rrr3_common.qos import GRAPH_QOS, setpoint_qos
 from rrr3_common.stamps import msg_stamp_ns, pairing_key
+from rrr3_common.unique_name import SameNameMonitor, wait_for_unique_name
 
 from .controllers import CONTROLLERS, Controller, ControllerConfig, check_mode, load_controller_config
 from .conversions import (fill_controller_status, fill_torque_command, sample_from_msg, setpoint_from_msg,
@@ -130,6 +131,10 @@ class ControllerNode(Node):
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = self.create_timer(self.setpoint_timeout, self._on_setpoint_timeout,
                                         clock=self._steady, autostart=False)
+        #: start-up wait of the executable for a same-name node (main: run_node before_ready)
+        self.name_check_wait = float(own["name_check_wait"])
+        period = float(own["name_check_period"])
+        self.name_monitor = SameNameMonitor(self, period, self._steady) if period > 0 else None
 
         self._last_sp = None
         #: a sample has been answered with a setpoint of its own stamp (before that, never answer)
@@ -254,9 +259,12 @@ class ControllerNode(Node):
 
 def main(args: Optional[list] = None) -> int:
     """``ros2 run rrr3_control controller [--ros-args -p mode:=flrac_afc ...]``: spins until
-    SIGINT (0); a refused start exits 2, a run-time error 1 (rrr3_common.entry_point.run_node)."""
+    SIGINT/SIGTERM (0); a refused start exits 2 (also when another node of its fully qualified
+    name shows up within ``name_check_wait``), a run-time error 1 (rrr3_common.entry_point.run_node)."""
     return run_node(ControllerNode, "controller", args, startup_errors=(ControlError, ModelError),
-                    runtime_errors=(ControlError, ModelError))
+                    runtime_errors=(ControlError, ModelError),
+                    before_ready=lambda node, stop: wait_for_unique_name(
+                        node, node.name_check_wait, stop=stop))
 
 
 if __name__ == "__main__":
