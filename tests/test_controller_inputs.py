@@ -152,3 +152,83 @@ def test_no_answer_before_the_sample_has_its_own_setpoint(graph):
     ctl._on_setpoint(sps[0])
     assert ctl.samples == 1 and ctl.stale_samples == 0
     assert not ctl.history()["setpoint_stale"].any()
+
+
+# ------------------------------------------------------------------------------ rejected inputs
+def _publish_run(exe, probe, pairs):
+    """Publish (setpoint or None, sample or None) pairs; after each sample wait for its answer."""
+    for sp, st in pairs:
+        if sp is not None:
+            probe.pub_sp.publish(sp)
+        if st is not None:
+            n = len(probe.commands)
+            probe.pub_state.publish(st)
+            spin_until(exe, lambda: len(probe.commands) > n)
+
+
+def _logged(exe, probe, text, bound_s=5.0):
+    spin_until(exe, lambda: any(text in m.msg for m in probe.logs), bound_s)
+    return [m.msg for m in probe.logs if text in m.msg]
+
+
+def test_rejected_inputs_are_counted_logged_and_a_refused_setpoint_holds_the_last_good(graph):
+    ctx, exe, add = graph
+    ctl = add(_controller(ctx))
+    probe = add(Probe(ctx))
+    _connected(exe, probe, ctl)
+    states, sps = _samples(9)
+    sps[2].pose[0] = float("nan")                 # non-finite
+    sps[3].pose[:] = [5.0, 5.0, 3.0]              # unreachable (issue 8's example)
+    states[5].velocity[1] = float("inf")          # a bad sensor sample
+    _publish_run(exe, probe, [(sps[k], states[k]) for k in range(7)])
+    probe.pub_sp.publish(sps[1])                  # long after its sample was answered: stale
+    _publish_run(exe, probe, [(sps[k], states[k]) for k in (7, 8)])
+
+    assert [m.step for m in probe.commands] == list(range(9))
+    assert all(np.all(np.isfinite(m.effort)) for m in probe.commands)
+    assert (ctl.rejected_setpoints, ctl.rejected_samples, ctl.stale_setpoints) == (2, 1, 1)
+    h = ctl.history()
+    assert list(h["setpoint_held"]) == [k in (2, 3) for k in range(9)]
+    good = np.array(sps[1].pose)
+    assert np.array_equal(h["desired_pose"][2], good) and np.array_equal(h["desired_pose"][3], good)
+    assert np.array_equal(h["desired_pose"][4], np.array(sps[4].pose))  # back on the stream
+    assert not h["setpoint_stale"][[0, 1, 4, 6, 7, 8]].any()
+
+    spin_until(exe, lambda: any(s.step == 8 for s in probe.statuses))
+    by_step = {s.step: s for s in probe.statuses}
+    assert by_step[2].setpoint_held and by_step[2].setpoint_stale and by_step[3].setpoint_held
+    assert "setpoint refused" in by_step[3].message
+    assert not by_step[4].setpoint_held
+    assert (by_step[3].rejected_setpoints, by_step[3].rejected_inputs) == (2, 2)
+    last = by_step[8]
+    assert (last.rejected_setpoints, last.rejected_samples, last.stale_setpoints) == (2, 1, 1)
+    assert last.rejected_inputs == 4 and not last.setpoint_held
+
+    assert _logged(exe, probe, "rejected setpoint for t = 0.002000 s: non-finite pose")[0].endswith(
+        "(1 rejected setpoints so far)")
+    assert "(1 rejected samples so far)" in _logged(exe, probe, "rejected sensor sample for step 5")[0]
+    assert "(1 stale setpoints so far)" in _logged(exe, probe, "setpoint for t = 0.001000 s came after")[0]
+
+
+def test_an_unreachable_setpoint_is_named_as_such_and_a_low_margin_one_is_refused(graph):
+    """Node callbacks driven directly: the reason of each refusal, as logged, and the threshold."""
+    ctx, exe, add = graph
+    probe = add(Probe(ctx))
+    ctl = add(_controller(ctx))
+    states, sps = _samples(3)
+    sps[1].pose[:] = [5.0, 5.0, 3.0]
+    for k in range(3):
+        ctl._on_setpoint(sps[k])
+        ctl._on_state(states[k])
+    assert ctl.rejected_setpoints == 1 and list(ctl.history()["setpoint_held"]) == [False, True, False]
+    assert "unreachable pose [5.0, 5.0, 3.0]" in _logged(exe, probe, "rejected setpoint for t = 0.001")[0]
+    # the butterfly's margin is ~0.7 here: a threshold above it refuses every setpoint
+    strict = add(ControllerNode("strict", context=ctx, keep_history=True, parameter_overrides=[
+        Parameter("setpoint_min_margin", value=0.99)]))
+    strict._on_setpoint(sps[0])
+    strict._on_state(states[0])
+    assert strict.rejected_setpoints == 1 and strict.samples == 1
+    assert strict.history()["setpoint_held"][0]
+    spin_until(exe, lambda: any(m.name == "strict" and "rejected setpoint" in m.msg for m in probe.logs))
+    line = [m.msg for m in probe.logs if m.name == "strict" and "rejected setpoint" in m.msg][0]
+    assert "below setpoint_min_margin 0.99" in line, line

@@ -25,7 +25,18 @@ stale-state decisions are the pure ``rrr3_control.setpoint_buffer.SetpointBuffer
 translates messages, publishes and runs the wall-clock timer.
 
 Parameters: the robot's (``robot.*``), the ControllerConfig fields (controller.yaml) and the node's
-own (config/controller_node.yaml: setpoint_timeout, status_decimation, setpoint_capacity).
+own (config/controller_node.yaml: setpoint_timeout, status_decimation, setpoint_capacity,
+setpoint_min_margin, name_check_wait, name_check_period).
+
+Rejected inputs (issue 8), each counted in ControllerStatus (``rejected_samples``,
+``rejected_setpoints``, ``stale_setpoints``; ``rejected_inputs`` is their sum) and logged as a
+throttled warning with the running count: a sensor sample with NaN/inf (the core holds the last good
+torque); a setpoint that is non-finite, unreachable or singular for the controller's own model or
+has a singularity margin below ``setpoint_min_margin`` (``rrr3_control.setpoint_check``): its
+sample is answered with the last good setpoint held, flagged ``setpoint_held`` (and
+``setpoint_stale``); a setpoint stamped at or before the last answered sample (it came too late to
+be used): dropped. At start-up the executable refuses to run when another node of its fully
+qualified name is on the graph, and later warns when one appears (``rrr3_common.unique_name``).
 """
 
 from __future__ import annotations
@@ -54,6 +65,7 @@ from .conversions import (fill_controller_status, fill_torque_command, sample_fr
                           torque_effort)
 from .errors import ControlError
 from .setpoint_buffer import Action, Pairing, SetpointBuffer
+from .setpoint_check import setpoint_rejection
 
 __all__ = ["ControllerNode", "CONTROLLER_SPECS", "main"]
 
@@ -77,6 +89,11 @@ CONTROLLER_SPECS: Dict[str, ParamSpec] = {
     "singularity_threshold": ParamSpec("normalised singularity margin below which the command is "
                                        "flagged near_singularity [-]", 0.0, 1.0),
 }
+
+
+#: Stands in the setpoint buffer for a refused setpoint: its sample is answered with the last good
+#: one held (the pairing stays exact, no setpoint_timeout wait).
+_REFUSED = object()
 
 
 def _mode_reason(params: list) -> Optional[str]:
@@ -119,6 +136,9 @@ class ControllerNode(Node):
         self.status_decimation = int(own["status_decimation"])
         self._buffer = SetpointBuffer(int(own["setpoint_capacity"]))
         self.controller = Controller(Rrr3Model(self.robot), self.config, self.config.mode)
+        #: the setpoint admission test's own model instance (same parameters as the controller's)
+        self._check_model = Rrr3Model(self.robot)
+        self.setpoint_min_margin = float(own["setpoint_min_margin"])
 
         # relative names (INTERFACES I4): `--ros-args -r __ns:=/cell2` moves the whole cell
         self._sub_state = self.create_subscription(ActuatorState, "actuators/state", self._on_state,
@@ -141,15 +161,26 @@ class ControllerNode(Node):
         self._paired_once = False
         self.samples = 0
         self.stale_samples = 0
+        #: rejected inputs by kind (ControllerStatus), and samples answered with a held setpoint
+        self.rejected_samples = 0
+        self.rejected_setpoints = 0
+        self.stale_setpoints = 0
+        self.held_samples = 0
+        self._last_key: Optional[int] = None
         self._last_step: Optional[int] = None
         self._last_flags: tuple = ()
         self._keep = keep_history
         self._hist: Dict[str, List[Any]] = {k: [] for k in (
             "step", "t", "torque", "pose_estimate", "pose_error", "velocity_error", "disturbance_estimate",
             "desired_pose", "desired_velocity", "saturated", "near_singularity", "singularity_margin",
-            "setpoint_stale", "mode")}
+            "setpoint_stale", "setpoint_held", "mode")}
         self.get_logger().info(f"controller ready: mode={self.controller.mode}, "
                                f"control period {self.config.control_period} s")
+
+    @property
+    def rejected_inputs(self) -> int:
+        """Every rejected input so far: sensor samples, setpoints, stale setpoints."""
+        return self.rejected_samples + self.rejected_setpoints + self.stale_setpoints
 
     @property
     def stale(self) -> bool:
@@ -174,7 +205,24 @@ class ControllerNode(Node):
 
     # ---- inputs -------------------------------------------------------------------------------
     def _on_setpoint(self, msg: CartesianSetpoint) -> None:
-        pairing = self._buffer.offer_setpoint(pairing_key(msg_stamp_ns(msg.header.stamp)), setpoint_from_msg(msg))
+        ns = msg_stamp_ns(msg.header.stamp)
+        key = pairing_key(ns)
+        if self._last_key is not None and key <= self._last_key:
+            self.stale_setpoints += 1
+            self.get_logger().warning(
+                f"setpoint for t = {ns * 1e-9:.6f} s came after the sample of t = "
+                f"{self._last_key * 1e-6:.6f} s had been answered: dropped ({self.stale_setpoints} "
+                "stale setpoints so far)", throttle_duration_sec=1.0)
+            return
+        sp = setpoint_from_msg(msg)
+        why = setpoint_rejection(self._check_model, sp, self.setpoint_min_margin)
+        if why is not None:  # its sample will be answered with the last good setpoint held
+            self.rejected_setpoints += 1
+            self.get_logger().warning(
+                f"rejected setpoint for t = {ns * 1e-9:.6f} s: {why}; holding the last good one "
+                f"({self.rejected_setpoints} rejected setpoints so far)", throttle_duration_sec=1.0)
+            sp = _REFUSED
+        pairing = self._buffer.offer_setpoint(key, sp)
         if pairing is not None:  # it completes the waiting sample
             self._timer.cancel()
             self._process(pairing)
@@ -213,11 +261,22 @@ class ControllerNode(Node):
                 "last setpoint (setpoint_stale)")
         elif pairing.stale_ended:
             self.get_logger().info("setpoint stream is back")
+        held = sp is _REFUSED
         stale = sp is None
-        if not stale:
+        if held:  # a refused setpoint: the core holds the last good one (and flags it stale)
+            sp = None
+        elif not stale:
             self._last_sp = sp
             self._paired_once = True
-        out = self.controller.update(ns * 1e-9, sample_from_msg(msg), sp, setpoint_stale=stale)
+        rejected_before = self.controller.rejected_inputs
+        out = self.controller.update(ns * 1e-9, sample_from_msg(msg), sp, setpoint_stale=stale or held)
+        self._last_key = pairing.key
+        if self.controller.rejected_inputs != rejected_before:  # a NaN/inf sensor sample
+            self.rejected_samples += self.controller.rejected_inputs - rejected_before
+            self.get_logger().warning(
+                f"rejected sensor sample for step {msg.step} (NaN or inf): {out.message}; the last "
+                f"good torque is held ({self.rejected_samples} rejected samples so far)",
+                throttle_duration_sec=1.0)
         fill_torque_command(self._m_cmd, out, msg.step, msg.header.stamp)
         self._m_cmd.session = msg.session  # echo the run token (INTERFACES I1)
         if not np.all(np.isfinite(self._m_cmd.effort)):  # the core guarantees it; never publish one
@@ -227,10 +286,18 @@ class ControllerNode(Node):
         self._last_step = msg.step
         self.samples += 1
         self.stale_samples += stale
-        flags = (out.saturated, out.near_singularity, out.setpoint_stale, out.message, out.mode)
+        self.held_samples += held
+        message = "; ".join(filter(None, ["setpoint refused: last good one held" if held else "",
+                                          out.message]))
+        flags = (out.saturated, out.near_singularity, out.setpoint_stale, held, message, out.mode,
+                 self.rejected_inputs)  # a status on every flag change and every new rejection
         if self.samples % self.status_decimation == 0 or flags != self._last_flags:
-            fill_controller_status(self._m_status, out, msg.step, msg.header.stamp)
-            self._pub_status.publish(self._m_status)
+            m = self._m_status
+            fill_controller_status(m, out, msg.step, msg.header.stamp)
+            m.rejected_samples, m.rejected_setpoints = self.rejected_samples, self.rejected_setpoints
+            m.stale_setpoints, m.rejected_inputs = self.stale_setpoints, self.rejected_inputs
+            m.setpoint_held, m.message = held, message
+            self._pub_status.publish(m)
         self._last_flags = flags
         if self._keep:
             h = self._hist
@@ -248,12 +315,13 @@ class ControllerNode(Node):
             h["near_singularity"].append(out.near_singularity)
             h["singularity_margin"].append(out.singularity_margin)
             h["setpoint_stale"].append(out.setpoint_stale)
+            h["setpoint_held"].append(held)
             h["mode"].append(out.mode)
 
     def history(self) -> Dict[str, np.ndarray]:
         """Per-sample arrays (keep_history=True): step, t (N,); torque, pose_estimate, pose_error,
         velocity_error, disturbance_estimate, desired_pose, desired_velocity (N, 3); saturated,
-        near_singularity, singularity_margin, setpoint_stale, mode (N,)."""
+        near_singularity, singularity_margin, setpoint_stale, setpoint_held, mode (N,)."""
         return {k: np.array(v) for k, v in self._hist.items()}
 
 

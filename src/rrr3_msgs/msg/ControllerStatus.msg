@@ -10,5 +10,11 @@ bool saturated                     # the command was clipped to the torque limit
 bool near_singularity              # a singularity margin fell below its threshold
 float64 singularity_margin         # smallest normalised margin of both singularity kinds [-]
 bool setpoint_stale                # no setpoint for this instant: the last one is held
-uint32 rejected_inputs             # malformed sensor or setpoint messages so far
+uint32 rejected_inputs             # every rejected input so far (= the three counts below)
 string message                     # human-readable note ('' when all is well)
+# Rejected inputs, each kind counted since start (rejected_inputs above is their sum), each logged
+# (throttled, with the running count):
+uint32 rejected_samples            # sensor samples with NaN/inf: the last good torque was held
+uint32 rejected_setpoints          # non-finite, unreachable or singular setpoints (the controller's model, setpoint_min_margin)
+uint32 stale_setpoints             # setpoints that came after their sample had been answered: dropped
+bool setpoint_held                 # this sample's setpoint was refused: the last good one is held (setpoint_stale is set too)

@@ -30,3 +30,8 @@ name_check_period:
   description: "after start-up: look for a node of this fully qualified name this often and warn when one appears; 0 = never [s wall]"
   lo: 0.0
   hi: 3600.0
+setpoint_min_margin:
+  default: 0.01
+  description: "refuse a setpoint whose pose is unreachable for the controller's own model, or whose smaller normalised singularity margin is below this, and hold the last good one (setpoint_held); the trajectory refuses paths below its check_margin 0.05, the simulator stops below 0.001 [-]"
+  lo: 0.0
+  hi: 1.0
