@@ -107,7 +107,8 @@ def test_each_graph_node_starts_with_its_params_file(node, tmp_path):
         declared = {name: n.get_parameter(name).value for name in n._parameters
                     if name not in n.rclpy_own}
         assert set(declared) == set(want), "the file names exactly the node's parameters"
-        assert {k: list(v) if not isinstance(v, (str, bool, int, float)) else v
+        # a string list given as [] stays unset in rclpy (None): the node reads it as empty
+        assert {k: [] if v is None else list(v) if not isinstance(v, (str, bool, int, float)) else v
                 for k, v in declared.items()} == want
     finally:
         n.destroy_node()

@@ -14,12 +14,12 @@ SCOPE=(
     src/rrr3_model/rrr3_model
     src/rrr3_sim/rrr3_sim/__init__.py src/rrr3_sim/rrr3_sim/errors.py
     src/rrr3_sim/rrr3_sim/integrators.py src/rrr3_sim/rrr3_sim/disturbance.py
-    src/rrr3_sim/rrr3_sim/plant.py
+    src/rrr3_sim/rrr3_sim/plant.py src/rrr3_sim/rrr3_sim/step_schedule.py
     src/rrr3_control/rrr3_control/__init__.py src/rrr3_control/rrr3_control/errors.py
     src/rrr3_control/rrr3_control/rac.py src/rrr3_control/rrr3_control/fuzzy.py
     src/rrr3_control/rrr3_control/afc.py src/rrr3_control/rrr3_control/trajectory.py
     src/rrr3_control/rrr3_control/setpoint_buffer.py src/rrr3_control/rrr3_control/conversions.py
-    src/rrr3_control/rrr3_control/controllers.py
+    src/rrr3_control/rrr3_control/controllers.py src/rrr3_control/rrr3_control/setpoint_check.py
     src/rrr3_bringup/rrr3_bringup/scenario.py src/rrr3_bringup/rrr3_bringup/closed_loop.py
     src/rrr3_bringup/rrr3_bringup/metrics.py
     tools/params_schema.py

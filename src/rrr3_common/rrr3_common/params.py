@@ -12,7 +12,9 @@ element-wise for arrays, which rclpy does not check), sizes and choices, refused
 reason.
 
 Types: float -> DOUBLE, int -> INTEGER, bool -> BOOL, str -> STRING, tuple/list of floats ->
-DOUBLE_ARRAY, of ints -> INTEGER_ARRAY. Names may carry a prefix (``robot.l1``).
+DOUBLE_ARRAY, of ints -> INTEGER_ARRAY. Names may carry a prefix (``robot.l1``). A list of strings
+whose default may be empty (``[]`` has no ROS type) says so in its YAML entry: ``type:
+string_array`` (declared with dynamic typing; the validator requires a list of strings).
 
 A node's own settings (those of no core dataclass: timing, timeouts, decimations...) live in its
 package's ``config/<node>.yaml`` in the same entry format (``load_node_settings``).
@@ -83,10 +85,18 @@ def _ros_value(value: Any, ptype: int) -> Any:
     return value
 
 
+#: ``ParamSpec.value_type`` values besides '' (the ROS type of the default).
+VALUE_TYPES = ("string_array",)
+_PLAIN = ParamSpec("")
+
+
 def _descriptor(name: str, spec: ParamSpec, ptype: int) -> ParameterDescriptor:
     desc = spec.description
     if spec.choices:
         desc += f" (one of: {', '.join(spec.choices)})"
+    if spec.value_type == "string_array":  # an empty default has no type: the validator checks it
+        return ParameterDescriptor(name=name, description=desc + " (a list of strings)",
+                                   read_only=spec.read_only, dynamic_typing=True)
     d = ParameterDescriptor(name=name, type=ptype, description=desc, read_only=spec.read_only)
     if ptype == ParameterType.PARAMETER_DOUBLE and (spec.lo is not None or spec.hi is not None):
         d.floating_point_range = [FloatingPointRange(
@@ -112,7 +122,8 @@ def declare_parameters(node, defaults: Mapping[str, Any], specs: Mapping[str, Pa
     if missing:
         raise ParameterSpecError(f"no ParamSpec for parameter(s) {missing}")
     for name, value in defaults.items():
-        ptype = _ros_type(value)
+        ptype = (ParameterType.PARAMETER_STRING_ARRAY if specs[name].value_type == "string_array"
+                 else _ros_type(value))
         full = prefix + name
         node.declare_parameter(full, _ros_value(value, ptype), _descriptor(full, specs[name], ptype))
         names.append(full)
@@ -145,6 +156,8 @@ def read_parameters(node, names: Sequence[str], prefix: str = "",
     for full in names:
         key = full[len(prefix):] if prefix and full.startswith(prefix) else full
         value = node.get_parameter(full).value
+        if validator is not None and validator.specs.get(full, _PLAIN).value_type == "string_array":
+            value = () if value is None else tuple(value)  # -p name:=[] leaves it unset
         if validator is not None:
             why = validator.reason(full, value)
             if why:

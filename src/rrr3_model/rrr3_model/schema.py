@@ -63,9 +63,21 @@ class ParamSpec:
     type: str = ""
     size: Optional[int] = None
 
+    @property
+    def value_type(self) -> str:
+        """'string_array' for a list of strings whose default may be empty ([] has no ROS type of
+        its own: the node declares it with dynamic typing, ``reason`` requires a list of strings,
+        unset counts as empty); '' for every other type (the ROS type follows the default's)."""
+        return "string_array" if self.type == "string_array" else ""
+
     def reason(self, name: str, value: Any) -> Optional[str]:
         """Why ``value`` is not acceptable for ``name`` (None if it is): choices, the size, and
         the bounds and finiteness of every number (element-wise for arrays)."""
+        if self.type == "string_array":
+            if value is None or (isinstance(value, (list, tuple)) and
+                                 all(isinstance(v, str) for v in value)):
+                return None
+            return f"{name}: {value!r} is not a list of strings"
         if self.choices and value not in self.choices:
             return f"{name}: {value!r} is not one of {', '.join(self.choices)}"
         if self.size is not None and isinstance(value, (list, tuple)) and len(value) != self.size:

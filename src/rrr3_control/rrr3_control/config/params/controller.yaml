@@ -38,3 +38,6 @@ controller:
     status_decimation: 1
     setpoint_capacity: 100000
     smoke_test: false
+    name_check_wait: 3.0
+    name_check_period: 1.0
+    setpoint_min_margin: 0.01

@@ -41,3 +41,7 @@ simulator:
     joint_state_decimation: 20
     status_decimation: 50
     smoke_test: false
+    required_subscribers: []
+    summary_path: ''
+    deadline_tolerance: 0.0005
+    intruder_check_period: 1.0
