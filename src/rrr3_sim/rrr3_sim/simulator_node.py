@@ -100,6 +100,9 @@ _DIST_SPECS: Dict[str, ParamSpec] = {
 
 #: Realtime: at most this many overdue steps are run back to back in one timer call.
 MAX_CATCH_UP = 10
+#: Graph checks a publisher may stay without a node name before it is reported as it is.
+UNNAMED_CHECKS = 3
+_UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name of an endpoint whose node is not known (yet)
 #: spin_once: the executor's turn when it waits for anything [s wall] (run_node's granularity).
 SPIN_TIMEOUT_S = 0.5
 #: spin_once in realtime with the clock running: the executor's non-blocking turn this often [s].
@@ -112,6 +115,21 @@ def draw_session() -> int:
         token = secrets.randbits(64)
         if token:
             return token
+
+
+def _warm_up(config: PlantConfig, robot: RobotParams) -> None:
+    """Step a throwaway plant of the same configuration (plain and saturated torque) so that the
+    compiled kernels (numba: compiled or loaded from its cache at the first call, tens to hundreds
+    of ms) are ready before a realtime run's first step; the run's own plant is not touched. A
+    failure here is left to the real first step."""
+    try:
+        p = Plant(config, robot)
+        p.reset(config.initial_pose, config.initial_velocity)
+        p.step(np.zeros(3))
+        p.step(10.0 * np.asarray(config.torque_limit, dtype=float))
+        p.sensors()
+    except SimError:
+        pass
 
 
 def subscriber_matches(required: str, node_namespace: str, node_name: str) -> bool:
@@ -193,6 +211,8 @@ class SimulatorNode(Node):
         self.settings = read_parameters(self, sim_names, "", self._validator)
         self.plant = Plant(self.plant_config, self.robot)
         self.plant.reset(self.plant_config.initial_pose, self.plant_config.initial_velocity)
+        if self.settings["timing"] == "realtime":
+            _warm_up(self.plant_config, self.robot)
         self.dt = self.plant_config.dt
         self.timing = self.settings["timing"]
         dur = float(self.settings["duration"])
@@ -246,6 +266,7 @@ class SimulatorNode(Node):
         self.command_publishers: List[str] = []
         self.intruders: List[str] = []
         self._paired: Optional[str] = None
+        self._unnamed_checks = 0
         self._tau = np.zeros(3)
         self._tau_step = -1           # realtime: the sample the held torque answers
         self._fresh = False
@@ -612,6 +633,12 @@ class SimulatorNode(Node):
         it once; status and summary list it). Returns the new intruders."""
         infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
         names = [i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos]
+        # a writer discovered before its node's graph information shows no name for a moment:
+        # it gets its verdict once named (or, if it stays nameless, after UNNAMED_CHECKS checks)
+        unnamed = [n for n in names if _UNKNOWN_NODE in n]
+        self._unnamed_checks = self._unnamed_checks + 1 if unnamed else 0
+        if unnamed and self._unnamed_checks < UNNAMED_CHECKS:
+            names = [n for n in names if _UNKNOWN_NODE not in n]
         self.command_publishers = sorted(set(names))
         if self._paired is None:  # before the first command of this session: no verdict yet
             return []

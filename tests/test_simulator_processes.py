@@ -1,0 +1,318 @@
+"""The simulator among separate processes (issue 8 items 2 and 5, issue 9 item 1; INTERFACES
+I1-I3, I5): the installed executables (``make build``) started with subprocess, each in a process
+group of its own, with the launch file's parameters (rrr3_bringup.cell.launch_parameter_values),
+every wait bounded, only the groups started here killed. Fakes (a stray publisher, a late
+subscriber) are small rclpy scripts run as processes of their own. Outcomes are read from the
+simulator's summary JSON (summary_path) and, where the start matters, from a probe node in this
+process that the simulator must wait for (``required_subscribers``), so it sees the run from
+sample 0.
+
+* realtime, three processes (simulator, trajectory, controller flrac_afc): they start connected:
+  the clock is held (statuses at step 0, clock_running false, /clock at 0) until the controller
+  answered sample 0, no watchdog trip at start-up, the run ends done. The controller must echo the
+  session (engineer ctl's change, merged here).
+* a stray process on the command topic, without the session or with stale steps: refused or
+  counted as stale, named as an intruder; the run ends done.
+* required_subscribers: the lockstep start waits (logging who is missing) until a separate
+  process with the named node subscribes to every topic, then runs to the end.
+
+The 1 kHz timing targets are a benchmark's business (bench/bench_realtime_processes.py), not a
+test's: here the realtime run uses a 5 ms period so that the start-up behaviour is judged, not
+the shared machine's load.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+import yaml
+
+from ros2run import find_executable
+
+START_S = 90.0    # start-up (Python imports, numba caches, discovery ~2.5 s) and the run
+EXIT_S = 15.0     # after SIGINT
+#: (package, executable, node name), in start order
+NODES = (("rrr3_control", "trajectory", "trajectory"), ("rrr3_control", "controller", "controller"),
+         ("rrr3_sim", "simulator", "simulator"))
+PROBE = "sim_probe"
+
+#: A stray publisher process: argv[1] = 'no_session' (its own commands, session 0, at 200 Hz) or
+#: 'stale_step' (echoes each sample's session but answers step k - 3).
+STRAY = r"""
+import sys, time, rclpy
+from rrr3_msgs.msg import ActuatorState, TorqueCommand
+rclpy.init()
+node = rclpy.create_node(sys.argv[2])
+pub = node.create_publisher(TorqueCommand, "actuators/command", 10)
+kind = sys.argv[1]
+def on_state(msg):
+    if kind == "stale_step" and msg.step >= 3:
+        cmd = TorqueCommand(step=msg.step - 3, session=msg.session, effort=[0.0, 0.0, 0.0])
+        pub.publish(cmd)
+node.create_subscription(ActuatorState, "actuators/state", on_state, 10)
+def tick():
+    if kind == "no_session":
+        pub.publish(TorqueCommand(step=0, session=0, effort=[150.0, -150.0, 150.0]))
+node.create_timer(0.005, tick)
+print("stray up", flush=True)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+    pass
+"""
+
+#: A late subscriber process: node argv[1] subscribes to every topic the simulator publishes.
+LATE_SUBSCRIBER = r"""
+import sys, rclpy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus
+from rrr3_common.qos import GRAPH_QOS
+rclpy.init()
+node = rclpy.create_node(sys.argv[1])
+for t, n in ((Clock, "clock"), (ActuatorState, "actuators/state"), (PlatformState, "platform/state"),
+             (Disturbance, "disturbance"), (JointState, "joint_states"),
+             (SimulatorStatus, "simulator/status")):
+    node.create_subscription(t, n, lambda m: None, GRAPH_QOS)
+print("subscribed", flush=True)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+    pass
+"""
+
+
+class Processes:
+    """Children of one test, each in its own process group; output lines collected per name."""
+
+    def __init__(self, tmp_path):
+        self.tmp = tmp_path
+        self.procs: dict = {}
+        self.logs: dict = {}
+        self.env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+    def start(self, name: str, cmd: list) -> subprocess.Popen:
+        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             env=self.env, start_new_session=True)
+        self.procs[name], self.logs[name] = p, []
+        threading.Thread(target=self._read, args=(name, p.stdout), daemon=True).start()
+        return p
+
+    def _read(self, name, stream):
+        for line in stream:
+            self.logs[name].append(line.rstrip("\n"))
+
+    def node(self, pkg, exe, name, values: dict) -> subprocess.Popen:
+        pfile = self.tmp / f"{name}.yaml"
+        pfile.write_text(yaml.dump({"/**": {"ros__parameters": values}}))
+        return self.start(name, [find_executable(pkg, exe), "--ros-args", "-r", f"__node:={name}",
+                                 "--params-file", str(pfile)])
+
+    def script(self, name, text, *args) -> subprocess.Popen:
+        path = self.tmp / f"{name}.py"
+        path.write_text(text)
+        return self.start(name, [sys.executable, str(path), *args])
+
+    def report(self) -> str:
+        return "\n".join(f"--- {n} (exit {p.poll()}):\n" + "\n".join(self.logs[n][-30:])
+                         for n, p in self.procs.items())
+
+    def wait_line(self, name, text, bound_s, spin=None) -> str:
+        deadline = time.monotonic() + bound_s
+        while time.monotonic() < deadline:
+            hits = [ln for ln in self.logs[name] if text in ln]
+            if hits:
+                return hits[0]
+            if spin is not None:
+                spin(0.05)
+            else:
+                time.sleep(0.05)
+        raise AssertionError(f"no line with {text!r} from {name} within {bound_s} s:\n{self.report()}")
+
+    def wait_exit(self, name, bound_s, spin=None) -> int:
+        p = self.procs[name]
+        deadline = time.monotonic() + bound_s
+        while p.poll() is None and time.monotonic() < deadline:
+            if spin is not None:
+                spin(0.05)
+            else:
+                time.sleep(0.05)
+        assert p.poll() is not None, f"{name} still running after {bound_s} s:\n{self.report()}"
+        return p.returncode
+
+    def interrupt_all(self) -> dict:
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        codes = {}
+        for n, p in self.procs.items():
+            try:
+                codes[n] = p.wait(timeout=EXIT_S)
+            except subprocess.TimeoutExpired:
+                codes[n] = None
+        return codes
+
+    def kill_all(self):
+        for p in self.procs.values():
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=EXIT_S)
+            except subprocess.TimeoutExpired:
+                pass
+
+
+@pytest.fixture
+def procs(tmp_path):
+    ps = Processes(tmp_path)
+    yield ps
+    ps.kill_all()
+
+
+@pytest.fixture
+def probe():
+    """A probe node named PROBE in this process (private context) subscribed to every simulator
+    topic; returns (node, spin(timeout), received: {topic: [msgs]})."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+    from rrr3_common.qos import GRAPH_QOS
+    from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node(PROBE, context=ctx, use_global_arguments=False)
+    received: dict = {}
+    for t, n in ((Clock, "/clock"), (ActuatorState, "/actuators/state"),
+                 (PlatformState, "/platform/state"), (Disturbance, "/disturbance"),
+                 (JointState, "/joint_states"), (SimulatorStatus, "/simulator/status")):
+        received[n] = []
+        node.create_subscription(t, n, received[n].append, GRAPH_QOS)
+    exe = SingleThreadedExecutor(context=ctx)
+    exe.add_node(node)
+    yield node, (lambda timeout: exe.spin_once(timeout_sec=timeout)), received
+    exe.shutdown(timeout_sec=1.0)
+    node.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+
+
+def _values(timing: str, duration: float, period: float = None, **sim) -> dict:
+    from rrr3_bringup.cell import launch_parameter_values
+
+    values = launch_parameter_values(duration=str(duration), timing=timing, mode="flrac_afc")
+    if period is not None:  # the same period for the three nodes
+        values["simulator"]["dt"] = period
+        values["trajectory"]["period"] = period
+        values["controller"]["control_period"] = period
+    values["simulator"].update(sim)
+    return values
+
+
+def _start_cell(procs, values):
+    for pkg, exe, name in NODES:
+        procs.node(pkg, exe, name, values[name])
+
+
+def test_realtime_three_processes_start_connected_and_hold_the_clock_until_answered(procs, probe,
+                                                                                     tmp_path):
+    _, spin, got = probe
+    summary = tmp_path / "summary.json"
+    # watchdog_timeout 0.5 s (10x the default): the shared machine stalls processes for tens of
+    # ms; a start before the controller is connected still trips it (discovery takes ~2.5 s here)
+    values = _values("realtime", 1.0, period=0.005, summary_path=str(summary),
+                     required_subscribers=[PROBE], watchdog_timeout=0.5)
+    _start_cell(procs, values)
+    code = procs.wait_exit("simulator", START_S, spin)
+    assert code == 0, f"simulator exit {code}:\n{procs.report()}"
+    data = json.loads(summary.read_text())
+    assert data["done"] is True and data["error"] is None, data
+    assert data["steps"] == 200 and data["timing"] == "realtime" and data["clock_running"]
+    # connected from the start: no watchdog trip while starting (the first one, if the shared
+    # machine caused any at all, came long after the start)
+    first_trip = data["first_watchdog_trip_time"]
+    assert first_trip is None or first_trip > 0.25, (data, procs.report())
+    assert data["refused_commands"] == 0 and data["rejected_commands"] == 0
+    assert data["session"] > 0 and data["intruders"] == [], data
+    hold = procs.wait_line("simulator", "clock running: step 0 answered after", 1.0)
+    assert hold
+    # the probe saw the run from sample 0 (required_subscribers): held at step 0 until the
+    # status that says the clock runs; /clock stayed at 0 until then
+    end = time.monotonic() + EXIT_S
+    while not any(s.message.startswith("done") for s in got["/simulator/status"]):
+        assert time.monotonic() < end, procs.report()
+        spin(0.05)
+    statuses = got["/simulator/status"]
+    assert statuses[0].message.startswith("started: holding") and not statuses[0].clock_running
+    i_run = next(i for i, s in enumerate(statuses) if s.clock_running)
+    assert statuses[i_run].message == "clock running" and statuses[i_run].step == 0
+    assert all(s.step == 0 and not s.clock_running for s in statuses[:i_run])
+    assert {m.session for m in got["/actuators/state"]} == {data["session"]}
+    steps = [m.step for m in got["/actuators/state"]]
+    assert steps[0] == 0 and steps[-1] == 199 and sorted(set(steps)) == list(range(200))
+    codes = procs.interrupt_all()
+    assert codes["controller"] == 0 and codes["trajectory"] == 0, (codes, procs.report())
+
+
+@pytest.mark.parametrize("kind", ["no_session", "stale_step"])
+def test_a_stray_process_on_the_command_topic_is_refused_counted_and_named(procs, probe, tmp_path,
+                                                                          kind):
+    """Lockstep three processes; once the run is on, a separate process publishes on the command
+    topic: its own commands without the session (refused) or the right session with stale steps
+    (counted stale). Either way it is named as an intruder and the run ends done."""
+    _, spin, got = probe
+    summary = tmp_path / "summary.json"
+    values = _values("lockstep", 3.0, summary_path=str(summary), required_subscribers=[PROBE],
+                     intruder_check_period=0.2)
+    _start_cell(procs, values)
+    end = time.monotonic() + START_S
+    while len(got["/actuators/state"]) < 50:
+        assert time.monotonic() < end and procs.procs["simulator"].poll() is None, procs.report()
+        spin(0.05)
+    procs.script("stray", STRAY, kind, "stray_torque")
+    code = procs.wait_exit("simulator", START_S, spin)
+    assert code == 0, f"simulator exit {code}:\n{procs.report()}"
+    assert procs.procs["stray"].poll() is None, f"the stray ended early:\n{procs.report()}"
+    data = json.loads(summary.read_text())
+    assert data["done"] is True and data["steps"] == 3000, data
+    assert data["intruders"] == ["/stray_torque"], (data, procs.report())
+    assert "/controller" in data["command_publishers"]
+    if kind == "no_session":
+        # (stale ones may come too: the controller's answers to samples re-sent under load)
+        assert data["refused_commands"] >= 10, data
+        assert [ln for ln in procs.logs["simulator"] if "refused so far" in ln]
+    else:
+        assert data["stale_commands"] >= 10 and data["refused_commands"] == 0, data
+        assert [ln for ln in procs.logs["simulator"] if "stale so far" in ln]
+    assert [ln for ln in procs.logs["simulator"] if "intruder(s) /stray_torque" in ln]
+    codes = procs.interrupt_all()
+    assert codes["controller"] == 0 and codes["trajectory"] == 0, (codes, procs.report())
+
+
+def test_required_subscribers_hold_the_start_until_a_separate_node_subscribes(procs, tmp_path):
+    summary = tmp_path / "summary.json"
+    values = _values("lockstep", 0.3, summary_path=str(summary), required_subscribers=["late_rec"],
+                     command_timeout=60.0)
+    _start_cell(procs, values)
+    line = procs.wait_line("simulator", "waiting", START_S)
+    assert "required_subscribers late_rec on /clock" in line, line
+    time.sleep(2.0)  # discovery has had its time: still nothing stepped
+    assert procs.procs["simulator"].poll() is None and not summary.exists(), procs.report()
+    assert not [ln for ln in procs.logs["simulator"] if "done:" in ln]
+    procs.script("late_rec", LATE_SUBSCRIBER, "late_rec")
+    code = procs.wait_exit("simulator", START_S)
+    assert code == 0, f"simulator exit {code}:\n{procs.report()}"
+    data = json.loads(summary.read_text())
+    assert data["done"] is True and data["steps"] == 300 and data["error"] is None, data
+    codes = procs.interrupt_all()
+    assert codes["controller"] == 0 and codes["trajectory"] == 0, (codes, procs.report())
