@@ -316,3 +316,43 @@ def test_required_subscribers_hold_the_start_until_a_separate_node_subscribes(pr
     assert data["done"] is True and data["steps"] == 300 and data["error"] is None, data
     codes = procs.interrupt_all()
     assert codes["controller"] == 0 and codes["trajectory"] == 0, (codes, procs.report())
+
+
+@pytest.mark.parametrize("signame, phase", [("SIGINT", "lockstep_run"), ("SIGTERM", "lockstep_run"),
+                                            ("SIGTERM", "realtime_hold")])
+def test_a_signal_mid_run_exits_0_and_writes_the_summary(procs, probe, tmp_path, signame, phase):
+    """SIGINT/SIGTERM to the simulator mid-run (lockstep, three processes) or while it holds the
+    start state (realtime, no controller): exit 0, no traceback, and the summary JSON of the run
+    so far (done false, no error)."""
+    _, spin, got = probe
+    summary = tmp_path / "summary.json"
+    timing = "realtime" if phase == "realtime_hold" else "lockstep"
+    values = _values(timing, 60.0, summary_path=str(summary), required_subscribers=[PROBE],
+                     command_timeout=60.0)
+    if phase == "realtime_hold":
+        procs.node("rrr3_sim", "simulator", "simulator", values["simulator"])
+        procs.wait_line("simulator", "ready", START_S, spin)
+        end = time.monotonic() + START_S
+        while not got["/actuators/state"]:  # the held sample 0 (the probe is its subscriber)
+            assert time.monotonic() < end, procs.report()
+            spin(0.05)
+    else:
+        _start_cell(procs, values)
+        end = time.monotonic() + START_S
+        while len(got["/actuators/state"]) < 200:
+            assert time.monotonic() < end and procs.procs["simulator"].poll() is None, procs.report()
+            spin(0.05)
+    procs.procs["simulator"].send_signal(getattr(signal, signame))
+    code = procs.wait_exit("simulator", EXIT_S, spin)
+    time.sleep(0.2)  # the reader thread takes the last lines
+    assert code == 0, f"simulator exit {code} on {signame}:\n{procs.report()}"
+    assert not [ln for ln in procs.logs["simulator"] if "Traceback" in ln], procs.report()
+    data = json.loads(summary.read_text())
+    assert data["done"] is False and data["error"] is None, data
+    if phase == "realtime_hold":
+        assert data["started"] is True and data["clock_running"] is False and data["steps"] == 0
+        assert data["wall_time"] is None
+    else:
+        assert data["steps"] >= 199 and data["wall_time"] > 0 and data["real_time_factor"] > 0
+    assert not list(tmp_path.glob(".summary_*"))  # the temporary file was renamed
+    procs.interrupt_all()
