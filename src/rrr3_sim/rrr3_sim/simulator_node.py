@@ -100,6 +100,8 @@ _DIST_SPECS: Dict[str, ParamSpec] = {
 
 #: Realtime: at most this many overdue steps are run back to back in one timer call.
 MAX_CATCH_UP = 10
+#: Repeated warnings (bad, refused, stale commands...): at most one line per kind this often [s].
+LOG_THROTTLE_S = 1.0
 #: Graph checks a publisher may stay without a node name before it is reported as it is.
 UNNAMED_CHECKS = 3
 _UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name of an endpoint whose node is not known (yet)
@@ -242,6 +244,7 @@ class SimulatorNode(Node):
         self._m_dist, self._m_status = Disturbance(), SimulatorStatus()
         self._m_dist.model = self.plant.disturbance.name
         self._m_status.timing = self.timing
+        self._state_first = self.timing == "realtime"
         self._m_joints = JointState()
         self._m_joints.name = list(JOINT_NAMES)
 
@@ -267,6 +270,7 @@ class SimulatorNode(Node):
         self.intruders: List[str] = []
         self._paired: Optional[str] = None
         self._unnamed_checks = 0
+        self._log_next: Dict[str, float] = {}
         self._tau = np.zeros(3)
         self._tau_step = -1           # realtime: the sample the held torque answers
         self._fresh = False
@@ -309,11 +313,9 @@ class SimulatorNode(Node):
         return stamp_ns(k * self.dt)  # t_k = k dt, the rounding every node uses (rrr3_common.stamps)
 
     def _publish_sample(self, s) -> None:
-        """The essential per-step messages: /clock and /actuators/state of sensors ``s``."""
+        """The essential per-step messages: /clock and /actuators/state of sensors ``s``
+        (realtime: the state first, it is the controller's critical path; lockstep: as ever)."""
         ns = self._stamp_ns(s.step)
-        if s.step % self._dec["clock"] == 0:
-            set_stamp(self._m_clock.clock, ns)
-            self._pub_clock.publish(self._m_clock)
         m = self._m_state
         set_stamp(m.header.stamp, ns)
         m.step = s.step
@@ -321,7 +323,13 @@ class SimulatorNode(Node):
         m.velocity[:] = s.joint_velocity
         m.acceleration[:] = s.joint_acceleration
         m.effort[:] = s.joint_effort
-        self._pub_state.publish(m)
+        if self._state_first:
+            self._pub_state.publish(m)
+        if s.step % self._dec["clock"] == 0:
+            set_stamp(self._m_clock.clock, ns)
+            self._pub_clock.publish(self._m_clock)
+        if not self._state_first:
+            self._pub_state.publish(m)
 
     def _publish_truth(self, s, force_status: bool = False, message: str = "") -> None:
         """Ground truth, joint states and status of sensors ``s`` (each with its decimation)."""
@@ -381,11 +389,12 @@ class SimulatorNode(Node):
         n = "?" if tau is None else tau.size
         why = ("not numbers" if tau is None else f"{n} values instead of 3" if tau.shape != (3,)
                else "NaN or inf")
-        shown = list(msg.effort)[:6]
-        self.get_logger().warning(
-            f"rejected torque command for step {msg.step} ({why}: {shown!r}"
-            f"{'...' if n != '?' and n > 6 else ''}); zero torque for that step "
-            f"({self.rejected_commands} rejected so far)", throttle_duration_sec=1.0)
+        if self._throttled("rejected"):
+            shown = list(msg.effort)[:6]
+            self.get_logger().warning(
+                f"rejected torque command for step {msg.step} ({why}: {shown!r}"
+                f"{'...' if n != '?' and n > 6 else ''}); zero torque for that step "
+                f"({self.rejected_commands} rejected so far)")
         return None
 
     def _advance(self, tau: np.ndarray) -> None:
@@ -456,6 +465,16 @@ class SimulatorNode(Node):
         self.get_logger().error(reason)
         self._publish_status(self._sensors, "stopped: " + reason)
         self.write_summary()
+
+    def _throttled(self, key: str) -> bool:
+        """True at most once per LOG_THROTTLE_S for ``key``, checked before a message is built:
+        rclpy's own throttle looks up the caller's frame and file on every call (~0.1 ms here),
+        too dear for a line that may come every step."""
+        now = time.monotonic()
+        if now < self._log_next.get(key, 0.0):
+            return False
+        self._log_next[key] = now + LOG_THROTTLE_S
+        return True
 
     @property
     def stopped(self) -> bool:
@@ -561,9 +580,8 @@ class SimulatorNode(Node):
                        f"command_timeout = {self.settings['command_timeout']} s "
                        f"({'; '.join(why)}): is the controller running (and every required "
                        "subscriber), on this domain and namespace? Stopping.")
-        elif self._required:
-            self.get_logger().info(f"waiting {waited:.1f} s to start: {'; '.join(why)}",
-                                   throttle_duration_sec=1.0)
+        elif self._required and self._throttled("waiting"):
+            self.get_logger().info(f"waiting {waited:.1f} s to start: {'; '.join(why)}")
         return False
 
     # ---- commands (both timings) ---------------------------------------------------------------
@@ -572,20 +590,21 @@ class SimulatorNode(Node):
             return
         if msg.session != self.session:
             self.refused_commands += 1
-            self.get_logger().warning(
-                f"refused a torque command for step {msg.step} with session {msg.session} (this "
-                f"run's: {self.session}): another cell's controller or a stray publisher "
-                f"({self.refused_commands} refused so far; command publishers "
-                f"{self.command_publishers or '?'})", throttle_duration_sec=1.0)
+            if self._throttled("refused"):
+                self.get_logger().warning(
+                    f"refused a torque command for step {msg.step} with session {msg.session} "
+                    f"(this run's: {self.session}): another cell's controller or a stray "
+                    f"publisher ({self.refused_commands} refused so far; command publishers "
+                    f"{self.command_publishers or '?'})")
             return
         if not self.started:
             return  # no sample sent yet: nothing carries this session
         k = self._sensors.step
         if msg.step > k:  # answers a sample that was never sent
             self.rejected_commands += 1
-            self.get_logger().warning(f"command for step {msg.step} while at step {k}: ignored "
-                                      f"({self.rejected_commands} rejected so far)",
-                                      throttle_duration_sec=1.0)
+            if self._throttled("future"):
+                self.get_logger().warning(f"command for step {msg.step} while at step {k}: "
+                                          f"ignored ({self.rejected_commands} rejected so far)")
             return
         if msg.step < k:
             self._on_stale_command(msg, k)
@@ -604,10 +623,10 @@ class SimulatorNode(Node):
         answer (realtime) or stale garbage. Counted and logged; realtime holds a late answer's
         torque if it is newer than the held one (it still is no fresh command for step k)."""
         self.stale_commands += 1
-        self.get_logger().warning(
-            f"command for step {msg.step} while at step {k}: stale ({self.stale_commands} stale so "
-            "far; duplicates of re-sent samples, late answers or stale garbage)",
-            throttle_duration_sec=1.0)
+        if self._throttled("stale"):
+            self.get_logger().warning(
+                f"command for step {msg.step} while at step {k}: stale ({self.stale_commands} "
+                "stale so far; duplicates of re-sent samples, late answers or stale garbage)")
         if self.timing == "realtime" and self.clock_running:
             self._last_cmd_wall = time.monotonic()  # the controller is alive
             if msg.step > self._tau_step:
