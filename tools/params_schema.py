@@ -21,6 +21,7 @@ the products against the schema and starts each graph node with its file.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 from typing import Any, Dict, List, NamedTuple, Tuple
@@ -159,8 +160,9 @@ def docs_table(node: str) -> str:
         default = _fmt(value) + (" (derived)" if derived else "")
         ptype = spec.type or _infer(value)
         desc = spec.description.replace("|", "\\|")
+        unit = spec.unit or (re.findall(r"\[([^\]]*)\]", spec.description) or ["-"])[-1]
         rows.append(
-            f"| `{full}` | {ptype} | {default} | {spec.unit or '-'} | {_bounds(spec)} | "
+            f"| `{full}` | {ptype} | {default} | {unit} | {_bounds(spec)} | "
             f"{'read-only' if spec.read_only else 'writable'} | {desc} |"
         )
     return "\n".join(rows)

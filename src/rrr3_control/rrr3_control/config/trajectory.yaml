@@ -75,6 +75,7 @@ check_margin:
 home_pose:
   type: double_array
   default: []
-  description: butterfly centre (x_p0 [m], y_p0 [m], phi_0 [rad]); [] = robot.yaml's home_pose
+  unit: m, m, rad
+  description: "butterfly centre (x_p0, y_p0, phi_0) [m, m, rad]; [] = robot.yaml's home_pose"
   lo: -10.0
   hi: 10.0

@@ -162,7 +162,8 @@ working_modes:
 home_pose:
   type: double_array
   default: [0.4917, 0.2895, -1.9635]
-  description: butterfly centre (x_p0 [m], y_p0 [m], phi_0 [rad])
+  unit: m, m, rad
+  description: butterfly centre (x_p0, y_p0, phi_0) [m, m, rad]
   lo: -10.0
   hi: 10.0
   size: 3

@@ -63,7 +63,8 @@ singularity_stop_margin:
 initial_pose:
   type: double_array
   default: []
-  description: initial platform pose (x [m], y [m], phi [rad])
+  unit: m, m, rad
+  description: initial platform pose (x, y, phi) [m, m, rad]; [] = robot.yaml's home_pose
   lo: -10.0
   hi: 10.0
 
