@@ -76,13 +76,13 @@ class EchoController(Node):
     real controller does, I1); optionally also sends a duplicate of the previous answer (a stale
     step), and answers nothing while ``silent``. Collects statuses, /clock stamps and /rosout."""
 
-    def __init__(self, ctx, name="echo_controller", stale_duplicates=False):
-        super().__init__(name, context=ctx)
-        self.pub = self.create_publisher(TorqueCommand, "/actuators/command", 10)
-        self.create_subscription(ActuatorState, "/actuators/state", self._on_state, 10)
+    def __init__(self, ctx, name="echo_controller", stale_duplicates=False, namespace=""):
+        super().__init__(name, context=ctx, namespace=namespace)
+        self.pub = self.create_publisher(TorqueCommand, "actuators/command", 10)
+        self.create_subscription(ActuatorState, "actuators/state", self._on_state, 10)
         self.states, self.statuses, self.clocks, self.logs = [], [], [], []
-        self.create_subscription(SimulatorStatus, "/simulator/status", self.statuses.append, 100)
-        self.create_subscription(ClockMsg, "/clock", self.clocks.append, 100)
+        self.create_subscription(SimulatorStatus, "simulator/status", self.statuses.append, 100)
+        self.create_subscription(ClockMsg, "clock", self.clocks.append, 100)
         self.create_subscription(Log, "/rosout", self.logs.append, 100)
         self.stale_duplicates = stale_duplicates
         self.silent = False
@@ -230,6 +230,31 @@ def test_stale_step_commands_are_counted_and_logged(graph):
     spin_until(exe, lambda: any(s.message.startswith("done") for s in ctl.statuses), 5.0)
     final = [s for s in ctl.statuses if s.message.startswith("done")][-1]
     assert final.stale_commands == ctl.duplicates_sent and final.refused_commands == 0
+
+
+def test_a_namespace_moves_every_simulator_topic_and_two_cells_keep_apart(graph):
+    """Relative topic names (I4): '-r __ns:=/cell2' puts every topic of the simulator under
+    /cell2; a cell in / and one in /cell2 run side by side on one domain, each refusing nothing
+    (nothing of the other cell reaches it) and naming no intruder."""
+    ctx, exe, add = graph
+    sim2 = add(SimulatorNode(context=ctx, keep_history=True, cli_args=["--ros-args", "-r",
+                                                                       "__ns:=/cell2"],
+                             parameter_overrides=[Parameter("duration", value=0.05),
+                                                  Parameter("intruder_check_period", value=0.02)]))
+    names = sorted(p.topic_name for p in sim2._publishers_all) + [sim2._sub_cmd.topic_name]
+    assert names == ["/cell2/actuators/state", "/cell2/clock", "/cell2/disturbance",
+                     "/cell2/joint_states", "/cell2/platform/state", "/cell2/simulator/status",
+                     "/cell2/actuators/command"]
+    sim1 = add(_sim(ctx, duration=0.05, intruder_check_period=0.02))
+    assert sim1._sub_cmd.topic_name == "/actuators/command"
+    add(EchoController(ctx, "controller"))
+    add(EchoController(ctx, "controller", namespace="/cell2"))
+    spin_until(exe, lambda: sim1.stopped and sim2.stopped)
+    for sim, ns in ((sim1, ""), (sim2, "/cell2")):
+        assert sim.done and sim.refused_commands == 0 and sim.intruders == []
+        assert sim.command_publishers == [f"{ns}/controller"]
+        assert np.all(sim.history()["applied_torque"] == GOOD)
+    assert sim1.session != sim2.session
 
 
 # ---------------------------------------------------------------------------------- start-up

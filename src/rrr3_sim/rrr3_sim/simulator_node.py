@@ -269,6 +269,7 @@ class SimulatorNode(Node):
         self.command_publishers: List[str] = []
         self.intruders: List[str] = []
         self._paired: Optional[str] = None
+        self._session_seen = False    # a command of this session came (the pairing may follow)
         self._unnamed_checks = 0
         self._log_next: Dict[str, float] = {}
         self._tau = np.zeros(3)
@@ -609,7 +610,8 @@ class SimulatorNode(Node):
         if msg.step < k:
             self._on_stale_command(msg, k)
             return
-        if self._paired is None:
+        if not self._session_seen:
+            self._session_seen = True
             self._pair()
         if self.timing == "realtime":
             self._on_realtime_command(msg)
@@ -635,21 +637,34 @@ class SimulatorNode(Node):
                 self._tau_step = msg.step
 
     def _pair(self) -> None:
-        """At the first command with this session: the one publisher on the command topic is the
-        paired controller (if several publish, none is; all are reported). rclpy's message info
-        names no publisher, so this is the graph's word at that moment."""
-        self.check_command_publishers()
-        if len(self.command_publishers) == 1:
-            self._paired = self.command_publishers[0]
+        """From the first command with this session on: the one publisher on the command topic
+        is the paired controller (if several publish, none is; all are reported). rclpy's message
+        info names no publisher, so this is the graph's word at that moment; a graph that does
+        not show the publisher yet (across processes the first command can come before its
+        node's graph information) leaves the pairing to the next graph check."""
+        infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
+        names = sorted({i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos
+                        if _UNKNOWN_NODE not in i.node_name})
+        unnamed = (any(_UNKNOWN_NODE in i.node_name for i in infos)
+                   and self._unnamed_checks < UNNAMED_CHECKS)
+        if not names or unnamed:
+            if unnamed:
+                self._unnamed_checks += 1
+            return
+        if len(names) == 1 and len(infos) == 1:
+            self._paired = names[0]
             self.get_logger().info(f"paired with {self._paired} (session {self.session})")
         else:
             self._paired = ""
-            self.check_command_publishers()
+        self.check_command_publishers()
 
     def check_command_publishers(self) -> List[str]:
         """Graph check (every intruder_check_period [s wall], not per step): the nodes publishing
         on the command topic; every one but the paired controller is an intruder (a warning names
         it once; status and summary list it). Returns the new intruders."""
+        if self._paired is None and self._session_seen:
+            self._pair()  # calls back here once paired
+            return []
         infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
         names = [i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos]
         # a writer discovered before its node's graph information shows no name for a moment:
@@ -708,6 +723,11 @@ class SimulatorNode(Node):
         if self.stopped or self.clock_running:
             return
         now = time.monotonic()
+        if self.settings["smoke_test"]:  # the executables contract: a run of its own, at once
+            self._start()
+            self._start_clock(now, "smoke_test: no start-up wait, no controller needed (the "
+                                   "watchdog applies zero torque)")
+            return
         if not self.started:
             if self._wait_to_start(now):
                 self._start()
@@ -733,16 +753,20 @@ class SimulatorNode(Node):
         self._fresh = True
         self._last_cmd_wall = now
         if not self.clock_running:
-            self.clock_running = True
-            self._t_run = now
-            self.schedule.start(now)
-            self._timer.cancel()
-            if not self._driven:  # an executor we do not drive (the one-process cell): a dt timer
-                self._step_timer = self.create_timer(self.dt, self._realtime_tick,
-                                                     clock=self._steady)
-            self.get_logger().info(f"clock running: step 0 answered after "
-                                   f"{now - self._last_progress:.3f} s of holding the start state")
-            self._publish_status(self._sensors, "clock running")
+            self._start_clock(now, f"step 0 answered after {now - self._last_progress:.3f} s of "
+                                   "holding the start state")
+
+    def _start_clock(self, now: float, why: str) -> None:
+        """The realtime schedule's origin t0 = now; stepping from here on."""
+        self.clock_running = True
+        self._t_run = now
+        self._last_cmd_wall = now
+        self.schedule.start(now)
+        self._timer.cancel()
+        if not self._driven:  # an executor we do not drive (the one-process cell): a dt timer
+            self._step_timer = self.create_timer(self.dt, self._realtime_tick, clock=self._steady)
+        self.get_logger().info(f"clock running: {why}")
+        self._publish_status(self._sensors, "clock running")
 
     def spin_once(self, executor) -> None:
         """One turn of the executable's spin loop (``rrr3_common.entry_point.run_node``'s

@@ -57,7 +57,7 @@ status_decimation:
   hi: 100000
 smoke_test:
   default: false
-  description: "executables contract: accepted; the simulator runs until stopped or done either way [-]"
+  description: "executables contract: a run of its own; realtime: no start-up wait and no hold, the clock starts at once (the watchdog applies zero torque without a controller); lockstep: runs until stopped or done either way [-]"
 required_subscribers:
   type: string_array
   default: []
