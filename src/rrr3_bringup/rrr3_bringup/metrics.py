@@ -22,6 +22,8 @@ from typing import Any, Dict, Mapping, Optional
 
 import numpy as np
 
+from rrr3_model.kinematics import wrap_angle  # the one wrap (re-exported for plots)
+
 from .divergence import DivergenceCriterion, divergence_verdict
 from .errors import MetricsError
 
@@ -36,11 +38,6 @@ METRIC_KEYS = ("rms_pos_err_m", "max_pos_err_m", "rms_phi_err_rad", "peak_torque
 REASON_KEY = "diverged_reason"
 #: Time after which the disturbance estimate is judged [s] (the estimator's start-up is excluded).
 SETTLE_S = 0.5
-
-
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Angles (any shape) [rad] wrapped to [-pi, pi)."""
-    return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def position_error_norm(desired_pose: np.ndarray, actual_pose: np.ndarray) -> np.ndarray:

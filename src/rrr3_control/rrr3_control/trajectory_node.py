@@ -1,4 +1,7 @@
-"""The ``trajectory`` node: publishes the butterfly (Eq. 33-34) as ``/setpoint``, stamped in sim time.
+"""The ``trajectory`` node: publishes the butterfly (Eq. 33-34) as ``setpoint``, stamped in sim time.
+
+Topic names are relative (``setpoint``, ``clock``): ``/setpoint`` and ``/clock`` without a
+namespace, ``/cell2/setpoint`` ... with ``--ros-args -r __ns:=/cell2``.
 
 Setpoints lie on the grid t_j = j * period (period = the controller's control period, read-only).
 Lookahead scheme: at start the node publishes every t_j <= lookahead; on each ``/clock`` message at
@@ -23,10 +26,9 @@ reachable, both singularity margins >= ``check_margin``) and refuses to start wi
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, Optional
+from typing import Any, Dict, Mapping, Optional
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rosgraph_msgs.msg import Clock as ClockMsg
 from rrr3_msgs.msg import CartesianSetpoint
@@ -36,36 +38,23 @@ from rrr3_model.model import Rrr3Model
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_common.entry_point import run_node
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
-                                declare_parameters, load_node_settings, read_parameters,
-                                refuse_undeclared)
+                                declare_parameters, load_node_settings, load_specs,
+                                read_parameters, refuse_undeclared)
+from rrr3_common.qos import setpoint_qos
 from rrr3_common.stamps import msg_stamp_ns, stamp_ns
 
 from .controllers import load_controller_config
 from .conversions import fill_setpoint_msg
 from .errors import ControlError, TrajectoryError
-from .trajectory import ButterflyParams, ButterflyTrajectory, load_trajectory_params
+from .trajectory import (ButterflyParams, ButterflyTrajectory, load_trajectory_params,
+                         trajectory_schema)
 
-__all__ = ["TrajectoryNode", "TRAJECTORY_SPECS", "setpoint_qos", "main"]
+__all__ = ["TrajectoryNode", "TRAJECTORY_SPECS", "main"]
 
-TRAJECTORY_SPECS: Dict[str, ParamSpec] = {
-    "home_pose": ParamSpec("butterfly centre (x_p0 [m], y_p0 [m], phi_0 [rad]); default: robot.yaml",
-                           -10.0, 10.0),
-    "amplitude": ParamSpec("butterfly amplitude A [m] (Eq. 33-34; paper 0.1)", 0.0, 10.0),
-    "omega_x": ParamSpec("x angular frequency [rad/s] (Eq. 33; paper 0.4 pi)", 0.0, 1e4),
-    "omega_y": ParamSpec("y angular frequency [rad/s] (Eq. 34; paper 0.8 pi)", 0.0, 1e4),
-    "duration": ParamSpec("length of the moving path [s] (paper 5)", 1e-6, 1e6),
-    "hold_after_end": ParamSpec("after duration hold the final pose at rest [-]"),
-    "check_samples": ParamSpec("samples of the start-up path check [-]", 2, 10_000_000),
-    "check_margin": ParamSpec("smallest acceptable normalised singularity margin along the path [-]",
-                              0.0, 1.0),
-    "period": ParamSpec("setpoint grid period [s] (= the controller's control period)", 1e-6, 1.0),
-}
-
-
-def setpoint_qos(depth: int) -> QoSProfile:
-    """Reliable, transient-local, keep-last ``depth``: late joiners get the lookahead window."""
-    return QoSProfile(depth=max(1, int(depth)), reliability=ReliabilityPolicy.RELIABLE,
-                      history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Descriptors of the ButterflyParams fields (rrr3_control/config/trajectory.yaml) and of the
+#: setpoint grid period (rrr3_control/config/setpoint_grid.yaml).
+TRAJECTORY_SPECS: Mapping[str, ParamSpec] = {**trajectory_schema().specs,
+                                             **load_specs("rrr3_control", "setpoint_grid").specs}
 
 
 class TrajectoryNode(Node):
@@ -104,8 +93,9 @@ class TrajectoryNode(Node):
 
         #: setpoints kept for late joiners = the most one /clock message may publish
         self.depth = int(math.ceil(self.lookahead / self.period)) + 8
-        self._pub = self.create_publisher(CartesianSetpoint, "/setpoint", setpoint_qos(self.depth))
-        self._sub = self.create_subscription(ClockMsg, "/clock", self._on_clock, 10)
+        # relative names (INTERFACES I4): `--ros-args -r __ns:=/cell2` moves the whole cell
+        self._pub = self.create_publisher(CartesianSetpoint, "setpoint", setpoint_qos(self.depth))
+        self._sub = self.create_subscription(ClockMsg, "clock", self._on_clock, 10)
         self._msg = CartesianSetpoint()
         self._next = 0
         self.published = 0

@@ -3,6 +3,7 @@
 __all__ = [
     "ModelError",
     "ParameterError",
+    "SchemaError",
     "UnreachablePoseError",
     "DirectKinematicsError",
     "AssemblyModeJumpError",
@@ -18,8 +19,13 @@ class ParameterError(ModelError, ValueError):
     """A robot parameter is missing, malformed or physically impossible."""
 
 
+class SchemaError(ModelError, ValueError):
+    """A parameter schema file (rrr3_model.schema) is malformed, or a default violates its entry."""
+
+
 class UnreachablePoseError(ModelError):
-    """A platform pose cannot be assembled: some leg is too short or too long (A.3 has |cos| > 1)."""
+    """A platform pose cannot be assembled: some leg is too short or too long (A.3 has |cos| >
+    1)."""
 
 
 class DirectKinematicsError(ModelError):
