@@ -39,6 +39,9 @@ __all__ = [
     "type_description_hash",
     "message_class",
     "qos_from_rclpy",
+    "STEPPED_TYPES",
+    "STAMPED_TYPES",
+    "cdr_stamp_step",
     "RunData",
     "read_messages",
     "read_run",
@@ -56,6 +59,16 @@ CELL_TOPICS: Mapping[str, str] = {
     "/controller/status": "rrr3_msgs/msg/ControllerStatus",
     "/simulator/status": "rrr3_msgs/msg/SimulatorStatus",
 }
+
+#: Per-step message types that carry the step index as ``uint64 step`` right after their
+#: std_msgs/Header (one message per simulator step; SimulatorStatus is decimated, so not here).
+STEPPED_TYPES = frozenset({"rrr3_msgs/msg/ActuatorState", "rrr3_msgs/msg/TorqueCommand",
+                           "rrr3_msgs/msg/ControllerStatus"})
+#: Per-step message types whose step is their stamp on the dt grid: a std_msgs/Header first
+#: (or, for Clock, a builtin_interfaces/Time first).
+STAMPED_TYPES = frozenset({"rrr3_msgs/msg/CartesianSetpoint", "rrr3_msgs/msg/PlatformState",
+                           "rrr3_msgs/msg/Disturbance", "sensor_msgs/msg/JointState",
+                           "rosgraph_msgs/msg/Clock"})
 
 #: rosbag2 metadata format written by ``ros2 bag record`` of Jazzy (rosbag2 0.26): version 9
 #: (QoS profiles as a YAML list with policy names, type_description_hash, ros_distro).
@@ -174,6 +187,30 @@ def qos_from_rclpy(profile) -> "object":
                _qos_time(profile.deadline), _qos_time(profile.lifespan),
                policy(QosLiveliness, profile.liveliness), _qos_time(profile.liveliness_lease_duration),
                bool(profile.avoid_ros_namespace_conventions))
+
+
+def cdr_stamp_step(data: bytes, with_step: bool) -> Tuple[int, Optional[int]]:
+    """(stamp [ns], step or None) read straight from serialized CDR without deserialising.
+
+    For a message that starts with a std_msgs/Header (or a builtin_interfaces/Time): int32 sec,
+    uint32 nanosec, then (Header) the frame_id string; with ``with_step`` the uint64 that follows
+    the header, 8-aligned (STEPPED_TYPES). Plain CDR, either byte order. Raises ValueError on a
+    buffer too short for that layout.
+    """
+    if len(data) < 12:
+        raise ValueError(f"CDR buffer of {len(data)} bytes is too short for a stamp")
+    order = "little" if data[1] & 1 else "big"
+    body = memoryview(data)[4:]
+    sec = int.from_bytes(body[0:4], order, signed=True)
+    stamp = sec * 1_000_000_000 + int.from_bytes(body[4:8], order)
+    if not with_step:
+        return stamp, None
+    n = int.from_bytes(body[8:12], order)
+    off = 12 + n
+    off += -off % 8
+    if len(body) < off + 8:
+        raise ValueError(f"CDR buffer of {len(data)} bytes is too short for header + step")
+    return stamp, int.from_bytes(body[off:off + 8], order)
 
 
 # ------------------------------------------------------------------------------------- reading
