@@ -43,6 +43,7 @@ setup(
         'console_scripts': [
             'cell = rrr3_bringup.cell:main',
             'recorder = rrr3_bringup.recorder:main',
+            'reindex = rrr3_bringup.reindex:main',
             'report = rrr3_bringup.report:main',
             'reproduce = rrr3_bringup.reproduce:main',
         ],

@@ -43,6 +43,7 @@ __all__ = [
     "STAMPED_TYPES",
     "cdr_stamp_step",
     "RunData",
+    "fallback_typestore",
     "read_messages",
     "read_run",
 ]
@@ -65,10 +66,10 @@ CELL_TOPICS: Mapping[str, str] = {
 STEPPED_TYPES = frozenset({"rrr3_msgs/msg/ActuatorState", "rrr3_msgs/msg/TorqueCommand",
                            "rrr3_msgs/msg/ControllerStatus"})
 #: Per-step message types whose step is their stamp on the dt grid: a std_msgs/Header first
-#: (or, for Clock, a builtin_interfaces/Time first).
+#: (or, for Clock, a builtin_interfaces/Time first). Not JointState (decimated for viewers by
+#: default) nor SimulatorStatus (decimated and on change).
 STAMPED_TYPES = frozenset({"rrr3_msgs/msg/CartesianSetpoint", "rrr3_msgs/msg/PlatformState",
-                           "rrr3_msgs/msg/Disturbance", "sensor_msgs/msg/JointState",
-                           "rosgraph_msgs/msg/Clock"})
+                           "rrr3_msgs/msg/Disturbance", "rosgraph_msgs/msg/Clock"})
 
 #: rosbag2 metadata format written by ``ros2 bag record`` of Jazzy (rosbag2 0.26): version 9
 #: (QoS profiles as a YAML list with policy names, type_description_hash, ros_distro).
@@ -216,7 +217,7 @@ def cdr_stamp_step(data: bytes, with_step: bool) -> Tuple[int, Optional[int]]:
 # ------------------------------------------------------------------------------------- reading
 
 
-def _fallback_typestore():
+def fallback_typestore():
     """Jazzy's standard types plus the installed rrr3_msgs (for bags without definitions)."""
     from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
@@ -248,7 +249,7 @@ def read_messages(bag: Union[str, Path], topics: Optional[Iterable[str]] = None)
     wanted = None if topics is None else set(topics)
     out: Dict[str, List[Tuple[int, object]]] = {}
     try:
-        with AnyReader([path], default_typestore=_fallback_typestore()) as reader:
+        with AnyReader([path], default_typestore=fallback_typestore()) as reader:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             for conn, timestamp, raw in reader.messages(connections=conns):
                 out.setdefault(conn.topic, []).append((timestamp, reader.deserialize(raw, conn.msgtype)))

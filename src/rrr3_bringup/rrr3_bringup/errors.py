@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 # (ParameterSpecError lives in rrr3_common.errors, with the parameter declaration it belongs to.)
-__all__ = ["BringupError", "RecorderError", "BagReadError", "ReportError", "ReproductionError",
+__all__ = ["BringupError", "RecorderError", "BagReadError", "ReindexError", "ReportError", "ReproductionError",
            "ScenarioError", "CellError", "MetricsError"]
 
 
@@ -17,6 +17,10 @@ class RecorderError(BringupError):
 
 class BagReadError(BringupError):
     """A bag cannot be read, or lacks the topics an analysis needs."""
+
+
+class ReindexError(BagReadError):
+    """A bag's storage file cannot be read back into a bag (none, several, unreadable tables)."""
 
 
 class ReportError(BringupError):
