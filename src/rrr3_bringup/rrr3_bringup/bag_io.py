@@ -24,7 +24,7 @@ import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Set, Tuple, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Set, Tuple, Union
 
 import numpy as np
 
@@ -46,6 +46,10 @@ __all__ = [
     "fallback_typestore",
     "read_messages",
     "read_run",
+    "bag_topics",
+    "run_namespace",
+    "run_coverage",
+    "PER_STEP_TOPICS",
 ]
 
 #: The cell's topics and their types (docs/architecture.md, "Topics").
@@ -268,7 +272,11 @@ class RunData:
     (controller clipped at t_k, or the simulator clipped the step that started at t_k);
     disturbance (N, 3) [N m] applied (ground truth; None when /disturbance is absent);
     disturbance_estimate (N, 3) [N m] (ControllerStatus; None when absent); mode and
-    disturbance_model: the strings the cell published ('' when absent).
+    disturbance_model: the strings the cell published ('' when absent; mode: the last one).
+    modes: every controller mode of the run in order of first use; segments: the run cut where
+    the mode switched, [(mode, i0, i1)] (sample indices i0 <= k < i1 of t; [] without
+    /controller/status). coverage: coverage.coverage_section of the bag's per-step topics
+    (steps 0 .. the last simulator step). namespace: the topics' prefix ('' = root).
     """
 
     t: np.ndarray
@@ -282,11 +290,25 @@ class RunData:
     disturbance_model: str = ""
     source: str = ""
     topics: Dict[str, int] = field(default_factory=dict)
+    modes: List[str] = field(default_factory=list)
+    segments: List[Tuple[str, int, int]] = field(default_factory=list)
+    coverage: Dict[str, Any] = field(default_factory=dict)
+    namespace: str = ""
 
     @property
     def afc(self) -> bool:
-        """True when the controller ran an AFC mode."""
+        """True when the controller ran an AFC mode (its last mode)."""
         return self.mode.endswith("_afc")
+
+    @property
+    def complete(self) -> bool:
+        """True when every per-step topic holds every step once (coverage says so)."""
+        return bool(self.coverage.get("complete", True))
+
+    @property
+    def label(self) -> str:
+        """Every mode the run used, in order ('rac -> flrac'), or its mode."""
+        return " -> ".join(self.modes) if self.modes else self.mode
 
 
 def _by_stamp(msgs: Sequence[Tuple[int, object]]) -> Dict[int, object]:
@@ -312,13 +334,98 @@ def _plant_saturation(status_msgs: Sequence[Tuple[int, object]], t: np.ndarray) 
     return out
 
 
+#: Topics of a run (relative to its namespace) that carry one message per step.
+PER_STEP_TOPICS = ("actuators/state", "actuators/command", "controller/status", "platform/state",
+                   "disturbance", "setpoint", "clock")
+_RUN_TOPICS = PER_STEP_TOPICS + ("simulator/status",)
+
+
+def bag_topics(bag: Union[str, Path]) -> Dict[str, str]:
+    """topic -> type of a bag (metadata only, no message read)."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    path = Path(bag)
+    if not (path / "metadata.yaml").is_file():
+        raise BagReadError(f"{path} is not a rosbag2 bag (no metadata.yaml); was it finalised? "
+                           "(`ros2 run rrr3_bringup reindex` rebuilds the metadata of an interrupted bag)")
+    try:
+        with AnyReader([path], default_typestore=fallback_typestore()) as reader:
+            return {c.topic: c.msgtype for c in reader.connections}
+    except AnyReaderError as exc:
+        raise BagReadError(f"cannot read {path}: {exc}") from exc
+
+
+def run_namespace(topics: Iterable[str]) -> str:
+    """The namespace of the cell recorded in a bag: '' when /setpoint is there, else the one
+    prefix P with P/setpoint; BagReadError when several cells are in the bag."""
+    topics = set(topics)
+    if "/setpoint" in topics:
+        return ""
+    prefixes = sorted(t[: -len("/setpoint")] for t in topics if t.endswith("/setpoint"))
+    if len(prefixes) > 1:
+        raise BagReadError(f"several cells in one bag ({prefixes}); not supported")
+    return prefixes[0] if prefixes else ""
+
+
+def _step_of(topic: str, msg) -> Optional[Tuple[int, Optional[int]]]:
+    if topic.endswith("clock"):
+        return msg_stamp_ns(msg.clock), None
+    step = getattr(msg, "step", None)
+    return msg_stamp_ns(msg.header.stamp), (None if step is None else int(step))
+
+
+def run_coverage(msgs: Mapping[str, Sequence[Tuple[int, object]]], namespace: str = "") -> Dict[str, Any]:
+    """coverage.coverage_section of the per-step topics of ``msgs`` (topic -> [(t, msg)]):
+    stepped topics by their step field, the others by stamp / dt (dt from the stepped ones);
+    expected steps: 0 .. the last step of /actuators/state (else of any stepped topic)."""
+    from .coverage import coverage_section, infer_period_ns
+
+    stepped: Dict[str, List[int]] = {}
+    stamped: Dict[str, List[int]] = {}
+    pairs: List[Tuple[int, int]] = []
+    for rel in PER_STEP_TOPICS:
+        topic = f"{namespace}/{rel}"
+        if not msgs.get(topic):
+            continue
+        for _, m in msgs[topic]:
+            stamp, step = _step_of(topic, m)
+            if step is None:
+                stamped.setdefault(topic, []).append(stamp)
+            else:
+                stepped.setdefault(topic, []).append(step)
+                pairs.append((stamp, step))
+    period = infer_period_ns(pairs)
+    per_topic = dict(stepped)
+    if period:
+        for topic, stamps in stamped.items():
+            per_topic[topic] = [int((s + period // 2) // period) for s in stamps]
+    ref = stepped.get(f"{namespace}/actuators/state") or [k for v in stepped.values() for k in v]
+    last = max(ref) if ref else None
+    section = coverage_section(per_topic, 0, last)
+    section["period_ns"] = period
+    section["untracked"] = sorted(set(stamped) - set(per_topic))
+    return section
+
+
+def _segments(modes: Sequence[str]) -> List[Tuple[str, int, int]]:
+    out: List[Tuple[str, int, int]] = []
+    for k, m in enumerate(modes):
+        if out and out[-1][0] == m:
+            out[-1] = (m, out[-1][1], k + 1)
+        else:
+            out.append((m, k, k + 1))
+    return out
+
+
 def read_run(bag: Union[str, Path]) -> RunData:
     """Read a bag of the cell into a ``RunData`` (see its docstring for the pairing rules)."""
-    msgs = read_messages(bag, topics=["/setpoint", "/platform/state", "/controller/status",
-                                      "/actuators/command", "/disturbance", "/simulator/status"])
+    ns = run_namespace(bag_topics(bag))
+    msgs = read_messages(bag, topics=[f"{ns}/{t}" for t in _RUN_TOPICS])
+    if ns:   # analyse under the root names
+        msgs = {k[len(ns):]: v for k, v in msgs.items()}
     missing = [t for t in ("/setpoint", "/platform/state") if not msgs.get(t)]
     if missing:
-        raise BagReadError(f"{bag}: no messages on {missing}; found {sorted(msgs)}")
+        raise BagReadError(f"{bag}: no messages on {[ns + t for t in missing]}; found {sorted(msgs)}")
     sp, gt = _by_stamp(msgs["/setpoint"]), _by_stamp(msgs["/platform/state"])
     status = _by_stamp(msgs.get("/controller/status", []))
     command = _by_stamp(msgs.get("/actuators/command", []))
@@ -338,7 +445,9 @@ def read_run(bag: Union[str, Path]) -> RunData:
         torque=np.array([torque_src[s].effort for s in stamps], dtype=float),
         saturated=ctl_sat | _plant_saturation(msgs.get("/simulator/status", []), t),
         source=str(bag),
-        topics={k: len(v) for k, v in msgs.items()},
+        topics={ns + k: len(v) for k, v in msgs.items()},
+        coverage=run_coverage(msgs),
+        namespace=ns,
     )
     if dist:
         run.disturbance = np.array([dist[s].effort if s in dist else np.zeros(3) for s in stamps], dtype=float)
@@ -346,4 +455,7 @@ def read_run(bag: Union[str, Path]) -> RunData:
     if status:
         run.disturbance_estimate = np.array([status[s].disturbance_estimate for s in stamps], dtype=float)
         run.mode = str(status[stamps[-1]].mode)
+        per_sample = [str(status[s].mode) for s in stamps]
+        run.segments = _segments(per_sample)
+        run.modes = list(dict.fromkeys(per_sample))
     return run

@@ -24,14 +24,18 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 from . import plots
 from .bag_io import RunData, read_run
 from .errors import BagReadError, ReportError
 from .metrics import tracking_metrics
 
-__all__ = ["run_metrics", "report_run", "report_overlay", "report", "smoke_job", "main"]
+__all__ = ["run_metrics", "segment_metrics", "coverage_note", "open_run", "run_report_metrics", "report_run", "report_overlay", "report", "smoke_job", "main"]
+
+
+def _stderr(msg: str) -> None:
+    print(f"report: WARNING: {msg}", file=sys.stderr)
 
 
 def run_metrics(run: RunData) -> Dict[str, Any]:
@@ -41,8 +45,45 @@ def run_metrics(run: RunData) -> Dict[str, Any]:
                             afc=run.afc)
 
 
+def segment_metrics(run: RunData) -> List[Dict[str, Any]]:
+    """Per mode segment (the run cut at each mode switch read from /controller/status): mode,
+    t_start, t_end [s], steps, and the metrics over that segment's samples alone (AFC judged
+    by the segment's own mode)."""
+    out = []
+    for mode, i0, i1 in run.segments:
+        sl = slice(i0, i1)
+        m = tracking_metrics(run.t[sl], run.desired_pose[sl], run.actual_pose[sl], run.torque[sl],
+                             run.saturated[sl],
+                             disturbance=None if run.disturbance is None else run.disturbance[sl],
+                             disturbance_estimate=None if run.disturbance_estimate is None
+                             else run.disturbance_estimate[sl], afc=mode.endswith("_afc"))
+        out.append({"mode": mode, "t_start": float(run.t[i0]), "t_end": float(run.t[i1 - 1]),
+                    "steps": int(i1 - i0), **m})
+    return out
+
+
+def coverage_note(run: RunData) -> str:
+    """'' for complete data, else one line saying what is missing (for titles and warnings)."""
+    if run.complete:
+        return ""
+    parts = []
+    for topic, c in run.coverage.get("topics", {}).items():
+        if c["missing"] or c["duplicates"]:
+            what = [f"{100 * c['fraction']:.1f} % of steps"]
+            if c["missing_start"]:
+                what.append("start missing")
+            if c["gap_count"]:
+                what.append(f"{c['gap_count']} gaps")
+            if c["duplicates"]:
+                what.append(f"{c['duplicates']} duplicates")
+            parts.append(f"{topic}: {', '.join(what)}")
+    return "incomplete data: " + "; ".join(parts)
+
+
 def _describe(run: RunData) -> str:
-    parts = [p for p in (run.mode, run.disturbance_model and f"disturbance {run.disturbance_model}") if p]
+    parts = [p for p in (run.label, run.disturbance_model and f"disturbance {run.disturbance_model}") if p]
+    if not run.complete:
+        parts.append("INCOMPLETE DATA")
     return ", ".join(parts)
 
 
@@ -60,12 +101,43 @@ def _figures(runs: Mapping[str, RunData], out: Path, prefix: str, what: str) -> 
     return files
 
 
-def report_run(bag: Union[str, Path], out_dir: Union[str, Path], label: str = "") -> Dict[str, Any]:
+def open_run(bag: Union[str, Path], warn: Callable[[str], None] = _stderr) -> RunData:
+    """read_run, after ``reindex`` (with a warning) when the bag has no metadata.yaml (a killed
+    recorder); a warning when the data are incomplete."""
+    path = Path(bag)
+    if path.is_dir() and not (path / "metadata.yaml").is_file():
+        from .reindex import reindex
+
+        warn(f"{path} has no metadata.yaml (recorder killed?); reindexing it from its storage file")
+        result = reindex(path)
+        warn(f"{path}: reindexed, {result['message_count']} messages recovered"
+             + (f" (the file was cut: {result['error']})" if result["truncated"] else ""))
+    run = read_run(path)
+    note = coverage_note(run)
+    if note:
+        warn(f"{path}: metrics over {note}")
+    return run
+
+
+def run_report_metrics(run: RunData) -> Dict[str, Any]:
+    """metrics.json of one run: the metrics, ``data_complete``, ``data_note``, ``modes``, the
+    per-segment metrics (``segments``) and the ``coverage`` section."""
+    metrics = run_metrics(run)
+    metrics["data_complete"] = run.complete
+    metrics["data_note"] = coverage_note(run)
+    metrics["modes"] = list(run.modes)
+    metrics["segments"] = segment_metrics(run) if len(run.segments) > 1 else []
+    metrics["coverage"] = run.coverage
+    return metrics
+
+
+def report_run(bag: Union[str, Path], out_dir: Union[str, Path], label: str = "",
+               warn: Callable[[str], None] = _stderr) -> Dict[str, Any]:
     """Metrics and figures of one bag into ``out_dir``; returns the metrics (also in metrics.json)."""
-    run = read_run(bag)
+    run = open_run(bag, warn)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    metrics = run_metrics(run)
+    metrics = run_report_metrics(run)
     label = label or Path(bag).name
     _figures({label: run}, out, "", _describe(run) or label)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
@@ -80,7 +152,7 @@ def report_overlay(runs: Mapping[str, RunData], out_dir: Union[str, Path], name:
 
 
 def report(bags: Sequence[Union[str, Path]], out_dir: Union[str, Path], labels: Optional[Sequence[str]] = None,
-           overlay: str = "overlay") -> Dict[str, Any]:
+           overlay: str = "overlay", warn: Callable[[str], None] = _stderr) -> Dict[str, Any]:
     """Report on one or several bags (see the module docstring); returns what metrics.json holds."""
     if not bags:
         raise ReportError("report: give at least one bag")
@@ -89,12 +161,13 @@ def report(bags: Sequence[Union[str, Path]], out_dir: Union[str, Path], labels: 
         raise ReportError(f"report: need one distinct label per bag, got {labels} for {len(bags)} bags")
     out = Path(out_dir)
     if len(bags) == 1:
-        return report_run(bags[0], out, labels[0])
+        return report_run(bags[0], out, labels[0], warn)
     runs, table = {}, {}
     for bag, label in zip(bags, labels):
+        table[label] = report_run(bag, out / label, label, warn)
         runs[label] = read_run(bag)
-        table[label] = report_run(bag, out / label, label)
-    report_overlay(runs, out, overlay)
+    what = ", ".join(k + ("" if r.complete else " (INCOMPLETE DATA)") for k, r in runs.items())
+    report_overlay(runs, out, overlay, what)
     (out / "metrics.json").write_text(json.dumps(table, indent=2) + "\n")
     return table
 
@@ -137,7 +210,7 @@ def _job(ros: dict, own: List[str], logger) -> int:
     args = parser.parse_args(own)
     out = args.output or args.bags[0].with_name(args.bags[0].name + "_report")
     try:
-        result = report(args.bags, out, args.label, args.overlay)
+        result = report(args.bags, out, args.label, args.overlay, warn=logger.warning)
     except (BagReadError, ReportError) as exc:
         logger.error(str(exc))
         return EXIT_FAILED

@@ -43,9 +43,12 @@ def _signals(offset=0.0):
     return dict(t=t, des=des, act=act, tau=tau, dist=dist, est=est, sat=sat)
 
 
-def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", drop_platform=(), plant_sat=()):
+def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", drop_platform=(), plant_sat=(),
+               drop_all=(), repeat_status=()):
     """A bag of the cell's topics, stamped t_k = k ms; the plant clips the steps in ``plant_sat``
-    (SimulatorStatus published every 100 steps and on every change, as the simulator does)."""
+    (SimulatorStatus published every 100 steps and on every change, as the simulator does).
+    mode: a string, or a function of k (run-time switches); drop_all: steps absent from every
+    topic; repeat_status: steps whose /controller/status is recorded twice."""
     store = _store()
     T = store.types
     Time, Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
@@ -58,6 +61,8 @@ def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", dr
 
         prev_sat = False
         for k in range(N):
+            if k in drop_all:
+                continue
             hdr = Header(stamp=Time(sec=(k * DT_NS) // 10**9, nanosec=(k * DT_NS) % 10**9), frame_id="")
             z = np.zeros(3)
             put("/setpoint", k, T[TYPES["/setpoint"]](header=hdr, pose=sig["des"][k], velocity=z, acceleration=z))
@@ -65,10 +70,12 @@ def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", dr
                 put("/platform/state", k, T[TYPES["/platform/state"]](header=hdr, pose=sig["act"][k], velocity=z,
                                                                         acceleration=z))
             put("/disturbance", k, T[TYPES["/disturbance"]](header=hdr, effort=sig["dist"][k], model="harmonic"))
-            put("/controller/status", k, T[TYPES["/controller/status"]](
-                header=hdr, step=k, mode=mode, pose_error=z, velocity_error=z, disturbance_estimate=sig["est"][k],
-                effort=sig["tau"][k], saturated=bool(sig["sat"][k]), near_singularity=False, singularity_margin=1.0,
-                setpoint_stale=False, rejected_inputs=0, message=""))
+            for _ in range(2 if k in repeat_status else 1):
+                put("/controller/status", k, T[TYPES["/controller/status"]](
+                    header=hdr, step=k, mode=mode(k) if callable(mode) else mode, pose_error=z, velocity_error=z,
+                    disturbance_estimate=sig["est"][k], effort=sig["tau"][k], saturated=bool(sig["sat"][k]),
+                    near_singularity=False, singularity_margin=1.0, setpoint_stale=False, rejected_inputs=0,
+                    message=""))
             sat_now = (k - 1) in plant_sat          # the step that ended at t_k
             if k % 100 == 0 or sat_now != prev_sat:
                 put("/simulator/status", k, T[TYPES["/simulator/status"]](
@@ -90,12 +97,12 @@ def _expected(sig, keep=None, plant_sat=()):
             "peak_torque_nm": np.abs(tau).max(axis=0), "rms_torque_nm": np.sqrt(np.mean(tau**2, axis=0)),
             "saturated_steps": int(sat[keep].sum()),
             "dist_rms_nm": np.sqrt(np.mean(np.sum(sig["dist"][keep] ** 2, axis=1))),
-            "dist_est_rms_err_nm": np.sqrt(np.mean(np.sum(d_err**2, axis=1)))}
+            "dist_est_rms_err_nm": np.sqrt(np.mean(np.sum(d_err**2, axis=1))) if late.any() else None}
 
 
 def _check(metrics, exp):
     for key, value in exp.items():
-        if key == "saturated_steps":
+        if key == "saturated_steps" or value is None:
             assert metrics[key] == value
         else:
             assert np.allclose(metrics[key], value, rtol=1e-12, atol=0), key
@@ -166,3 +173,136 @@ def test_command_line(tmp_path, capsys):
     _write_bag(tmp_path / "bag", _signals())
     assert main(["report", str(tmp_path / "bag"), "-o", str(tmp_path / "cli")]) == 0
     assert json.loads(capsys.readouterr().out)["saturated_steps"] == 3
+
+
+def test_complete_bag_has_a_full_coverage_section(tmp_path):
+    _write_bag(tmp_path / "bag", _signals())
+    m = report([tmp_path / "bag"], tmp_path / "rep")
+    cov = m["coverage"]
+    assert m["data_complete"] is True and m["data_note"] == "" and cov["complete"] is True
+    assert cov["first"] == 0 and cov["last"] == N - 1 and cov["period_ns"] == DT_NS
+    assert set(cov["topics"]) == {"/setpoint", "/platform/state", "/controller/status", "/disturbance"}
+    for c in cov["topics"].values():
+        assert c["fraction"] == 1.0 and c["gaps"] == [] and not c["missing_start"] and c["duplicates"] == 0
+
+
+def test_incomplete_bag_is_labelled_and_warned_about(tmp_path):
+    sig = _signals()
+    dropped = set(range(0, 5)) | set(range(200, 260))
+    _write_bag(tmp_path / "bag", sig, drop_all=dropped, repeat_status=(400,))
+    warnings = []
+    m = report([tmp_path / "bag"], tmp_path / "rep", warn=warnings.append)
+    cov = m["coverage"]
+    assert m["data_complete"] is False and cov["complete"] is False
+    for topic in ("/setpoint", "/platform/state", "/disturbance", "/controller/status"):
+        c = cov["topics"][topic]
+        assert c["gaps"] == [[0, 4], [200, 259]] and c["missing_start"] is True, (topic, c)
+        assert c["missing"] == 65 and c["fraction"] == pytest.approx((N - 65) / N)
+    assert cov["topics"]["/controller/status"]["duplicates"] == 1
+    assert cov["topics"]["/setpoint"]["duplicates"] == 0
+    assert "incomplete data" in m["data_note"] and "start missing" in m["data_note"]
+    assert len(warnings) == 1 and "metrics over incomplete data" in warnings[0], warnings
+    # the metrics are still those of the steps present
+    keep = np.array([k not in dropped for k in range(N)])
+    _check(m, _expected(sig, keep=keep))
+
+
+def test_mode_switches_give_segments_labels_and_marks(tmp_path):
+    sig = _signals()
+
+    def mode(k):
+        return "rac" if k < 300 else ("flrac" if k < 600 else "flrac_afc")
+
+    _write_bag(tmp_path / "bag", sig, mode=mode)
+    run = read_run(tmp_path / "bag")
+    assert run.modes == ["rac", "flrac", "flrac_afc"] and run.label == "rac -> flrac -> flrac_afc"
+    assert run.segments == [("rac", 0, 300), ("flrac", 300, 600), ("flrac_afc", 600, N)]
+    m = report([tmp_path / "bag"], tmp_path / "rep")
+    assert m["modes"] == ["rac", "flrac", "flrac_afc"]
+    seg = m["segments"]
+    assert [(s["mode"], s["steps"]) for s in seg] == [("rac", 300), ("flrac", 300), ("flrac_afc", 300)]
+    assert [v for s in seg for v in (s["t_start"], s["t_end"])] == pytest.approx(
+        [0.0, 0.299, 0.3, 0.599, 0.6, N * 1e-3 - 1e-3], abs=1e-12)
+    for s, (i0, i1) in zip(seg, ((0, 300), (300, 600), (600, N))):
+        keep = np.zeros(N, bool)
+        keep[i0:i1] = True
+        exp = _expected(sig, keep=keep)
+        for key in ("rms_pos_err_m", "max_pos_err_m", "peak_torque_nm", "rms_torque_nm"):
+            assert np.allclose(s[key], exp[key], rtol=1e-12, atol=0), key
+        assert (s["dist_est_rms_err_nm"] is None) == (s["mode"] != "flrac_afc")
+    assert (tmp_path / "rep" / "torques.png").is_file()
+
+
+def test_figures_mark_switches_and_keep_legends_off_the_data(tmp_path):
+    from rrr3_bringup import plots
+
+    sig = _signals()
+    _write_bag(tmp_path / "bag", sig, mode=lambda k: "rac" if k < 450 else "flrac_afc")
+    run = read_run(tmp_path / "bag")
+    import matplotlib.pyplot as plt
+
+    captured = {}
+
+    def keep_open(fig, path):          # plots._save without closing the figure
+        fig.savefig(path, dpi=plots.DPI)
+        captured[Path(path).stem] = fig
+        return Path(path)
+
+    real_save, plots._save = plots._save, keep_open
+    try:
+        plots.torque_figure({"r": run}, tmp_path / "torques.png")
+        plots.error_figure({"r": run}, tmp_path / "error.png")
+        plots.disturbance_figure({"r": run}, tmp_path / "disturbance.png")
+        plots.path_figure({"r": run}, tmp_path / "path.png")
+    finally:
+        plots._save = real_save
+    assert set(captured) == {"torques", "error", "disturbance", "path"}
+    for name, fig in captured.items():
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        for ax in fig.axes:
+            leg = ax.get_legend()
+            if leg is None:
+                continue
+            box = leg.get_window_extent(renderer)
+            for other in fig.axes:
+                if other.get_label() == "<colorbar>":
+                    continue
+                assert not box.overlaps(other.get_window_extent(renderer).shrunk(0.999, 0.999)), \
+                    f"{name}: a legend overlaps the data area"
+        if name != "path":
+            # a vertical line at the switch, t = 0.45 s, on every time axis
+            for ax in fig.axes:
+                xs = [line.get_xdata() for line in ax.get_lines()]
+                assert any(len(x) == 2 and x[0] == x[1] == pytest.approx(0.45) for x in xs), name
+        plt.close(fig)
+
+
+def test_path_error_is_magnified_to_be_visible():
+    from rrr3_bringup.plots import error_magnification
+    from rrr3_bringup.bag_io import RunData
+
+    t = np.arange(100) * 1e-3
+    des = np.stack([0.1 * np.cos(t * 60), 0.1 * np.sin(t * 60), np.zeros(100)], 1)   # 200 mm circle
+    act = des.copy()
+    act[:, 0] += 1e-3                                                                 # 1 mm error
+    run = RunData(t, des, act, np.zeros((100, 3)), np.zeros(100, bool))
+    mag = error_magnification({"r": run})
+    assert mag == 20.0          # 0.15 * 200 mm / 1 mm = 30 -> the 1-2-5 number below: 20
+    assert error_magnification({"r": RunData(t, des, des, np.zeros((100, 3)), np.zeros(100, bool))}) == 1.0
+
+
+def test_report_reindexes_a_bag_without_metadata(tmp_path):
+    bag = tmp_path / "bag"
+    _write_bag(bag, _signals())
+    (bag / "metadata.yaml").unlink()
+    mcap = next(bag.glob("*.mcap"))
+    data = mcap.read_bytes()
+    mcap.write_bytes(data[: len(data) - 100])      # cut in the summary, as a kill -9 at close would
+    warnings = []
+    m = report([bag], tmp_path / "rep", warn=warnings.append)
+    assert (bag / "metadata.yaml").is_file()
+    assert any("no metadata.yaml" in w and "reindexing" in w for w in warnings), warnings
+    assert any("reindexed" in w and "cut" in w for w in warnings), warnings
+    assert m["data_complete"] and m["coverage"]["last"] == N - 1
+    _check(m, _expected(_signals()))
