@@ -32,7 +32,7 @@ EXTRA_PARAMS = {("rrr3_control", "controller"): (["mode:=rac"], "controller read
                 ("rrr3_sim", "simulator"): (["timing:=realtime", "duration:=0.01"], "done: 10 steps")}
 #: Executables that end by themselves (batch jobs, or a node given a finite run above).
 ENDS_BY_ITSELF = {("rrr3_sim", "simulator"), ("rrr3_bringup", "cell"), ("rrr3_bringup", "report"),
-                  ("rrr3_bringup", "reproduce")}
+                  ("rrr3_bringup", "reproduce"), ("rrr3_bringup", "reindex")}
 #: One bad value per executable (wrong type or outside its bounds/choices) and the name to be named.
 BAD_PARAMS = {("rrr3_sim", "simulator"): ("dt:=abc", "dt"),
               ("rrr3_control", "trajectory"): ("amplitude:=-1.0", "amplitude"),
@@ -40,6 +40,7 @@ BAD_PARAMS = {("rrr3_sim", "simulator"): ("dt:=abc", "dt"),
               ("rrr3_bringup", "cell"): ("timing:=fast", "timing"),
               ("rrr3_bringup", "recorder"): ("storage:=zip", "storage"),
               ("rrr3_bringup", "report"): ("smoke_test:=maybe", "smoke_test"),
+              ("rrr3_bringup", "reindex"): ("smoke_test:=maybe", "smoke_test"),
               ("rrr3_bringup", "reproduce"): ("duration:=abc", "duration")}
 #: The executables the issues declare: a floor for discovery, not its source.
 REQUIRED = {("rrr3_sim", "simulator"), ("rrr3_control", "trajectory"), ("rrr3_control", "controller"),

@@ -68,9 +68,9 @@ class Procs:
         self.lines = queue.Queue()
         self.t0 = time.monotonic()
 
-    def start(self, name, cmd):
+    def start(self, name, cmd, env=None):
         p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True)
+                             env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}, start_new_session=True)
         self.procs[name] = p
         self.logs[name] = []
         threading.Thread(target=_reader, args=(name, p.stdout, self.lines), daemon=True).start()
@@ -129,7 +129,8 @@ def _hog() -> list:
     return [sys.executable, "-c", "while True: pass"]
 
 
-def run_cell_beside_recorder(tmp_path, duration, hogs=2, kill_recorder_after=None, recorder_args=()):
+def run_cell_beside_recorder(tmp_path, duration, hogs=2, kill_recorder_after=None, recorder_args=(),
+                             recorder_env=None):
     """Recorder first, then trajectory, controller, simulator (lockstep ``duration`` s). Returns
     (bag, procs, info): info['kill_wall'] = wall time of the SIGKILL (if asked), info['sim_steps_at_kill']
     unknown (read from the bag). ``kill_recorder_after``: SIGKILL the recorder this long [s wall]
@@ -142,7 +143,7 @@ def run_cell_beside_recorder(tmp_path, duration, hogs=2, kill_recorder_after=Non
         for k in range(hogs):
             procs.start(f"hog{k}", _hog())
         procs.start("recorder", [_exe("rrr3_bringup", "recorder"), "--ros-args", "-p", f"output_dir:={bag}",
-                                 *recorder_args])
+                                 *recorder_args], env=recorder_env)
         procs.wait_line("recorder", "ready", deadline)
         procs.start("trajectory", [_exe("rrr3_control", "trajectory")])
         procs.start("controller", [_exe("rrr3_control", "controller")])
