@@ -354,3 +354,226 @@ def test_signal_leaves_a_finalised_bag(ctx, tmp_path, sig):
     n_warm = len(poses) - N_MSGS
     assert poses[:n_warm] == [[-1.0, -1.0, -1.0]] * n_warm
     assert poses[n_warm:] == [list(_messages(k)["/setpoint"].pose) for k in range(N_MSGS)]   # none lost
+
+
+# ------------------------------------------------------------------ issue 9: the recorder's side
+
+def _spin_until(ex, cond, timeout=20.0, what=""):
+    deadline = time.monotonic() + timeout
+    while not cond():
+        assert time.monotonic() < deadline, what
+        ex.spin_once(timeout_sec=0.02)
+
+
+def _ns() -> str:
+    return f"/rec_{uuid.uuid4().hex[:10]}"   # a namespace of its own: no other test's endpoints
+
+
+def test_topics_resolve_against_the_namespace_and_the_start_window_is_recorded_when_the_recorder_starts_first(ctx, tmp_path):
+    """I4 + 9.1: the default topic list is relative; with the recorder made before the trajectory
+    publisher exists, /<ns>/setpoint is subscribed transient local and gets the window."""
+    ns = _ns()
+    rec = RecorderNode(tmp_path / "bag", context=ctx, namespace=ns, status_period=0.0)
+    assert set(rec.topics) == {ns + t for t in TOPICS} | {ns + t for t in (
+        "/actuators/state", "/actuators/command", "/platform/state", "/disturbance", "/simulator/status")}
+    assert rec.subscription_qos[f"{ns}/setpoint"].durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert rec.subscription_qos[f"{ns}/clock"].durability == DurabilityPolicy.VOLATILE
+    pub_node = rclpy.create_node("late_trajectory", context=ctx, namespace=ns)
+    qos = QoSProfile(depth=58, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pub = pub_node.create_publisher(CartesianSetpoint, "setpoint", qos)
+    for k in range(51):                           # the start window, before anyone matched
+        pub.publish(_messages(k)["/setpoint"])
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(pub_node)
+    ex.add_node(rec)
+    try:
+        _spin_until(ex, lambda: rec.counts.get(f"{ns}/setpoint", 0) >= 51, what=str(rec.counts))
+        rec.drain(ex)
+        rec.close()
+    finally:
+        ex.shutdown()
+        rec.destroy_node()
+        pub_node.destroy_node()
+    msgs = read_messages(tmp_path / "bag")
+    assert list(msgs) == [f"{ns}/setpoint"]
+    assert [list(m.pose) for _, m in msgs[f"{ns}/setpoint"]] == [list(_messages(k)["/setpoint"].pose)
+                                                                for k in range(51)]
+
+
+def test_a_publisher_that_needs_other_qos_is_resubscribed_without_loss_or_duplicates(ctx, tmp_path):
+    """A volatile publisher on a topic the recorder subscribed transient local (incompatible) is
+    matched by a new subscription; messages published across the switch are written once."""
+    ns = _ns()
+    rec = RecorderNode(tmp_path / "bag", topics=["setpoint"], context=ctx, namespace=ns, status_period=0.0)
+    topic = f"{ns}/setpoint"
+    assert rec.subscription_qos[topic].durability == DurabilityPolicy.TRANSIENT_LOCAL
+    pub_node = rclpy.create_node("volatile_pub", context=ctx, namespace=ns)
+    pub = pub_node.create_publisher(CartesianSetpoint, "setpoint", 10)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(pub_node)
+    ex.add_node(rec)
+    try:
+        _spin_until(ex, lambda: rec.subscription_qos[topic].durability == DurabilityPolicy.VOLATILE
+                    and rec.matched_publishers(topic) == 1 and pub.get_subscription_count() >= 1,
+                    what="not re-subscribed")
+        for k in range(N_MSGS):
+            pub.publish(_messages(k)["/setpoint"])
+            ex.spin_once(timeout_sec=0.0)
+        assert pub.wait_for_all_acked(rclpy.duration.Duration(seconds=10.0))
+        _spin_until(ex, lambda: rec.counts.get(topic, 0) >= N_MSGS, what=str(rec.counts))
+        rec.drain(ex)
+        rec.close()
+    finally:
+        ex.shutdown()
+        rec.destroy_node()
+        pub_node.destroy_node()
+    poses = [list(m.pose) for _, m in read_messages(tmp_path / "bag")[topic]]
+    assert poses == [list(_messages(k)["/setpoint"].pose) for k in range(N_MSGS)]
+
+
+def test_named_topics_take_their_type_from_the_graph_and_all_records_topics_that_appear_later(ctx, tmp_path):
+    from std_msgs.msg import String
+
+    ns = _ns()
+    pub_node = rclpy.create_node("graph_pub", context=ctx, namespace=ns)
+    early = pub_node.create_publisher(String, "notes", 10)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(pub_node)
+    named = RecorderNode(tmp_path / "named", topics=[f"{ns}/notes", f"{ns}/later"], context=ctx,
+                         discovery_timeout=10.0, status_period=0.0)
+    assert named.topics == {f"{ns}/notes": "std_msgs/msg/String"}     # typed from the graph
+    assert named.pending_topics == [f"{ns}/later"]                   # no publisher yet: waits
+    every = RecorderNode(tmp_path / "all", record_all=True, context=ctx, namespace=ns, status_period=0.0)
+    ex.add_node(named)
+    ex.add_node(every)
+    try:
+        later = pub_node.create_publisher(JointState, "later", 10)
+        _spin_until(ex, lambda: f"{ns}/later" in named.topics and f"{ns}/later" in every.topics
+                    and later.get_subscription_count() >= 2 and early.get_subscription_count() >= 2,
+                    what=f"{named.topics} {every.topics}")
+        time.sleep(0.5)                          # both sides of the match (asymmetric discovery)
+        for k in range(5):
+            early.publish(String(data=f"note {k}"))
+            later.publish(_messages(k)["/joint_states"])
+        for p in (early, later):
+            assert p.wait_for_all_acked(rclpy.duration.Duration(seconds=10.0))
+        _spin_until(ex, lambda: sum(named.counts.values()) >= 10 and
+                    every.counts.get(f"{ns}/notes", 0) + every.counts.get(f"{ns}/later", 0) >= 10,
+                    what=f"{named.counts} {every.counts}")
+        named.close()
+        every.close()
+    finally:
+        ex.shutdown()
+        for n in (named, every, pub_node):
+            n.destroy_node()
+    for bag in ("named", "all"):
+        msgs = read_messages(tmp_path / bag)
+        assert [m.data for _, m in msgs[f"{ns}/notes"]] == [f"note {k}" for k in range(5)], bag
+        assert len(msgs[f"{ns}/later"]) == 5, bag
+    assert every.status_topic == f"{ns}/recorder/status"
+    assert every.status_topic not in read_messages(tmp_path / "all")
+
+
+def test_unknown_named_topic_type_not_installed_is_refused(ctx, tmp_path):
+    with pytest.raises(RecorderError, match="cannot import the message class"):
+        RecorderNode(tmp_path / "bag", topics={"/x": "no_such_pkg/msg/Nothing"}, context=ctx)
+
+
+def test_live_gaps_go_to_the_log_the_status_topic_and_custom_data(ctx, tmp_path):
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from rrr3_msgs.msg import ActuatorState
+
+    ns = _ns()
+    pub_node = rclpy.create_node("gappy_sim", context=ctx, namespace=ns)
+    pub = pub_node.create_publisher(ActuatorState, "actuators/state", 100)
+    sp = pub_node.create_publisher(CartesianSetpoint, "setpoint", 100)
+    statuses = []
+    pub_node.create_subscription(DiagnosticStatus, "recorder/status", statuses.append, 10)
+    rec = RecorderNode(tmp_path / "bag", topics=["actuators/state", "setpoint"], context=ctx, namespace=ns,
+                       status_period=0.2)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(pub_node)
+    ex.add_node(rec)
+    sent = [k for k in range(30) if not 10 <= k < 15]
+    try:
+        _spin_until(ex, lambda: rec.matched_publishers(f"{ns}/actuators/state") == 1 and
+                    pub.get_subscription_count() >= 1 and sp.get_subscription_count() >= 1)
+        time.sleep(0.5)
+        for k in sent:
+            m = ActuatorState()
+            m.header.stamp.sec, m.header.stamp.nanosec = divmod(k * 1_000_000, 10**9)
+            m.step = k
+            pub.publish(m)
+            if k not in (20, 21):
+                sp.publish(_messages(k)["/setpoint"])
+        _spin_until(ex, lambda: sum(rec.counts.values()) >= 2 * len(sent) - 2, what=str(rec.counts))
+        _spin_until(ex, lambda: any(s.level == DiagnosticStatus.WARN for s in statuses), what="no status")
+        cov = rec.coverage()
+        rec.close()
+    finally:
+        ex.shutdown()
+        rec.destroy_node()
+        pub_node.destroy_node()
+    assert cov["period_ns"] == 1_000_000
+    assert cov["topics"][f"{ns}/actuators/state"]["gaps"] == [[10, 14]]
+    assert cov["topics"][f"{ns}/setpoint"]["gaps"] == [[10, 14], [20, 21]]
+    assert cov["missing"] == 5 + 7 and cov["gaps"] == 3
+    warn = [s for s in statuses if s.level == DiagnosticStatus.WARN][-1]
+    assert "steps missing" in warn.message and {v.key for v in warn.values} == set(cov["topics"])
+    meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    import json
+
+    assert json.loads(meta["custom_data"]["rrr3_recorder.coverage"]) == json.loads(json.dumps(cov))
+
+
+def test_data_is_on_disk_within_the_flush_period_before_close(ctx, tmp_path):
+    """What a SIGKILL would leave: the MCAP file holds the messages written more than
+    flush_period ago (recovered by reindex's reader), without close()."""
+    from rrr3_bringup.reindex import recover_mcap
+
+    pub_node = rclpy.create_node("flush_pub", context=ctx)
+    topic = f"/flush_{uuid.uuid4().hex[:10]}/setpoint"
+    pub = pub_node.create_publisher(CartesianSetpoint, topic, 10)
+    rec = RecorderNode(tmp_path / "bag", topics={topic: TOPICS["/setpoint"]}, context=ctx, flush_period=0.2,
+                       status_period=0.0)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(pub_node)
+    ex.add_node(rec)
+    try:
+        _spin_until(ex, lambda: rec.matched_publishers(topic) == 1 and pub.get_subscription_count() >= 1)
+        time.sleep(0.5)
+        for k in range(N_MSGS):
+            pub.publish(_messages(k)["/setpoint"])
+        _spin_until(ex, lambda: rec.counts.get(topic, 0) >= N_MSGS, what=str(rec.counts))
+        end = time.monotonic() + 0.5             # > flush_period: the timer flushes an idle recorder
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+        channels, messages, info = recover_mcap(next((tmp_path / "bag").glob("*.mcap")))
+        assert info["truncated"] and len(messages) == N_MSGS     # no footer yet, every message there
+        assert [c[0] for c in channels.values()] == [topic]
+    finally:
+        rec.close()
+        ex.shutdown()
+        rec.destroy_node()
+        pub_node.destroy_node()
+
+
+def test_cdr_stamp_step_reads_the_serialized_header_and_step():
+    from rclpy.serialization import serialize_message
+
+    from rrr3_bringup.bag_io import cdr_stamp_step
+    from rrr3_msgs.msg import ActuatorState, TorqueCommand
+
+    for cls in (ActuatorState, TorqueCommand, ControllerStatus):
+        for frame in ("", "a", "abc", "abcd", "abcdefgh", "base_link_x"):
+            m = cls()
+            m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = 7, 123456789, frame
+            m.step = 2**40 + 3
+            assert cdr_stamp_step(serialize_message(m), True) == (7_123_456_789, 2**40 + 3), (cls, frame)
+    clk = Clock()
+    clk.clock.sec, clk.clock.nanosec = 2, 5
+    assert cdr_stamp_step(serialize_message(clk), False) == (2_000_000_005, None)
+    with pytest.raises(ValueError):
+        cdr_stamp_step(b"\x00\x01\x00\x00", True)
