@@ -36,7 +36,10 @@ def test_metrics_file_has_the_six_runs_and_every_metric(reproduction):
     assert data == table
     assert sorted(data) == sorted(f"{m}/{d}" for m in MODES for d in DISTURBANCES)
     for key, m in data.items():
-        assert set(m) == set(METRIC_KEYS), key
+        # the metrics, plus what the report says of its data (issue 9.4): complete, one mode
+        assert set(METRIC_KEYS) <= set(m), key
+        assert m["data_complete"] is True and m["coverage"]["complete"] is True, (key, m["data_note"])
+        assert m["modes"] == [key.split("/")[0]] and m["segments"] == [], key
         assert len(m["peak_torque_nm"]) == 3 and len(m["rms_torque_nm"]) == 3
         assert all(np.isfinite(m[k]) for k in ("rms_pos_err_m", "max_pos_err_m", "rms_phi_err_rad"))
         assert 0 < m["rms_pos_err_m"] <= m["max_pos_err_m"] < 0.05, key     # tracks the butterfly
