@@ -31,10 +31,15 @@ OUT = ROOT / "results" / "bench" / "bench.json"
 SECONDS = float(os.environ.get("BENCH_RECORDER_S", "5.0"))
 REPEATS = int(os.environ.get("BENCH_REPEATS", "3"))
 DT_NS = 1_000_000
-TOPICS = {"clock": "rosgraph_msgs/msg/Clock", "actuators/state": "rrr3_msgs/msg/ActuatorState",
-          "actuators/command": "rrr3_msgs/msg/TorqueCommand", "platform/state": "rrr3_msgs/msg/PlatformState",
-          "disturbance": "rrr3_msgs/msg/Disturbance", "setpoint": "rrr3_msgs/msg/CartesianSetpoint",
-          "controller/status": "rrr3_msgs/msg/ControllerStatus"}
+TOPICS = {
+    "clock": "rosgraph_msgs/msg/Clock",
+    "actuators/state": "rrr3_msgs/msg/ActuatorState",
+    "actuators/command": "rrr3_msgs/msg/TorqueCommand",
+    "platform/state": "rrr3_msgs/msg/PlatformState",
+    "disturbance": "rrr3_msgs/msg/Disturbance",
+    "setpoint": "rrr3_msgs/msg/CartesianSetpoint",
+    "controller/status": "rrr3_msgs/msg/ControllerStatus",
+}
 
 
 def _messages(k: int):
@@ -69,9 +74,11 @@ def publisher(seconds: float) -> int:
     ex = SingleThreadedExecutor()
     ex.add_node(node)
     deadline = time.monotonic() + 30.0
-    while any(p.get_subscription_count() < 1 for p in pubs.values()) and time.monotonic() < deadline:
+    while (
+        any(p.get_subscription_count() < 1 for p in pubs.values()) and time.monotonic() < deadline
+    ):
         ex.spin_once(timeout_sec=0.05)
-    time.sleep(1.0)   # discovery is asymmetric: let the recorder match us too
+    time.sleep(1.0)  # discovery is asymmetric: let the recorder match us too
     msgs = _messages(0)
     state = {"k": 0}
     n = int(round(seconds * 1e9 / DT_NS))
@@ -121,10 +128,16 @@ def write_path_us() -> float:
     best = float("inf")
     try:
         for r in range(REPEATS):
-            rec = RecorderNode(tmp / f"bag{r}", topics={f"/{t}": typ for t, typ in TOPICS.items()},
-                               context=ctx, status_period=0.0)
+            rec = RecorderNode(
+                tmp / f"bag{r}",
+                topics={f"/{t}": typ for t, typ in TOPICS.items()},
+                context=ctx,
+                status_period=0.0,
+            )
             n = 3000
-            payloads = [(t, serialize_message(m)) for k in range(n) for t, m in _messages(k).items()]
+            payloads = [
+                (t, serialize_message(m)) for k in range(n) for t, m in _messages(k).items()
+            ]
             recs = {f"/{t}": rec._t[f"/{t}"] for t in TOPICS}
             t0 = time.perf_counter()
             for t, data in payloads:
@@ -144,17 +157,35 @@ def end_to_end() -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="rrr3_bench_rec_"))
     bag = tmp / "bag"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    rec = subprocess.Popen([sys.executable, "-m", "rrr3_bringup.recorder", "--ros-args", "-p", f"output_dir:={bag}",
-                            "-p", "topics:=" + json.dumps(list(TOPICS)).replace('"', "'")],
-                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
-                           start_new_session=True)
+    rec = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "rrr3_bringup.recorder",
+            "--ros-args",
+            "-p",
+            f"output_dir:={bag}",
+            "-p",
+            "topics:=" + json.dumps(list(TOPICS)).replace('"', "'"),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
     pub = None
     try:
         for line in rec.stdout:
             if line.rstrip().endswith("ready"):
                 break
-        pub = subprocess.Popen([sys.executable, __file__, "--publisher", str(SECONDS)], stdout=subprocess.PIPE,
-                               text=True, env=env, start_new_session=True)
+        pub = subprocess.Popen(
+            [sys.executable, __file__, "--publisher", str(SECONDS)],
+            stdout=subprocess.PIPE,
+            text=True,
+            env=env,
+            start_new_session=True,
+        )
         assert pub.stdout.readline().strip() == "publishing"
         cpu0, t0 = _cpu_s(rec.pid), time.monotonic()
         result = json.loads(pub.stdout.readline())
@@ -164,11 +195,18 @@ def end_to_end() -> dict:
         rec.wait(timeout=60)
         meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
         live = json.loads(meta["custom_data"]["rrr3_recorder.coverage"])
-        return {"publish_rate_hz": 1 / (DT_NS * 1e-9), "seconds": SECONDS, "steps_sent": result["steps"],
-                "publisher_wall_s": result["wall_s"], "messages_recorded": meta["message_count"],
-                "messages_sent": result["steps"] * len(TOPICS), "steps_missing": live["missing"],
-                "gaps": live["gaps"], "recorder_cpu_fraction": (cpu1 - cpu0) / (t1 - t0),
-                "load_avg_1min": os.getloadavg()[0]}
+        return {
+            "publish_rate_hz": 1 / (DT_NS * 1e-9),
+            "seconds": SECONDS,
+            "steps_sent": result["steps"],
+            "publisher_wall_s": result["wall_s"],
+            "messages_recorded": meta["message_count"],
+            "messages_sent": result["steps"] * len(TOPICS),
+            "steps_missing": live["missing"],
+            "gaps": live["gaps"],
+            "recorder_cpu_fraction": (cpu1 - cpu0) / (t1 - t0),
+            "load_avg_1min": os.getloadavg()[0],
+        }
     finally:
         for p in (pub, rec):
             if p is not None and p.poll() is None:
@@ -179,17 +217,32 @@ def end_to_end() -> dict:
 
 def main() -> int:
     us = write_path_us()
-    print(f"recorder write path {us:6.1f} us/message (budget at 1 kHz x {len(TOPICS)} topics: "
-          f"{1e6 / (1000 * len(TOPICS)):.0f} us)", flush=True)
+    print(
+        f"recorder write path {us:6.1f} us/message (budget at 1 kHz x {len(TOPICS)} topics: "
+        f"{1e6 / (1000 * len(TOPICS)):.0f} us)",
+        flush=True,
+    )
     e2e = end_to_end()
-    print(f"recorder at 1 kHz: {e2e['messages_recorded']} of {e2e['messages_sent']} messages, "
-          f"{e2e['steps_missing']} steps missing, CPU {100 * e2e['recorder_cpu_fraction']:.0f} % of a core, "
-          f"load {e2e['load_avg_1min']:.1f}", flush=True)
+    print(
+        f"recorder at 1 kHz: {e2e['messages_recorded']} of {e2e['messages_sent']} messages, "
+        f"{e2e['steps_missing']} steps missing, "
+        f"CPU {100 * e2e['recorder_cpu_fraction']:.0f} % of a core, "
+        f"load {e2e['load_avg_1min']:.1f}",
+        flush=True,
+    )
     data = json.loads(OUT.read_text()) if OUT.exists() else {}
-    data.update({"recorder_write_us_per_msg": us, "recorder_1khz": e2e,
-                 "recorder_bench_info": {"repeats": REPEATS, "cpus": os.cpu_count(),
-                                         "python": platform.python_version(),
-                                         "time": time.strftime("%Y-%m-%dT%H:%M:%S")}})
+    data.update(
+        {
+            "recorder_write_us_per_msg": us,
+            "recorder_1khz": e2e,
+            "recorder_bench_info": {
+                "repeats": REPEATS,
+                "cpus": os.cpu_count(),
+                "python": platform.python_version(),
+                "time": time.strftime("%Y-%m-%dT%H:%M:%S"),
+            },
+        }
+    )
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(data, indent=2) + "\n")
     print(f"merged into {OUT}")

@@ -18,8 +18,14 @@ from __future__ import annotations
 from collections import Counter
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
-__all__ = ["step_coverage", "coverage_section", "steps_from_stamps", "infer_period_ns",
-           "GapTracker", "MAX_LISTED_GAPS"]
+__all__ = [
+    "step_coverage",
+    "coverage_section",
+    "steps_from_stamps",
+    "infer_period_ns",
+    "GapTracker",
+    "MAX_LISTED_GAPS",
+]
 
 #: At most this many gap ranges are listed per topic (the count and the missing steps stay exact).
 MAX_LISTED_GAPS = 100
@@ -37,7 +43,9 @@ def _gap_ranges(present: Sequence[int], first: int, last: int) -> List[List[int]
     return gaps
 
 
-def step_coverage(steps: Iterable[int], first: int = 0, last: Optional[int] = None) -> Dict[str, Any]:
+def step_coverage(
+    steps: Iterable[int], first: int = 0, last: Optional[int] = None
+) -> Dict[str, Any]:
     """Coverage of one topic's ``steps`` (any order, repeats allowed) over first..last inclusive
     (last None: the largest step seen). Returns the dict described in the module docstring;
     fraction is count / expected (1.0 for an empty expected range with nothing missing)."""
@@ -48,18 +56,23 @@ def step_coverage(steps: Iterable[int], first: int = 0, last: Optional[int] = No
     expected = max(0, last - first + 1)
     gaps = _gap_ranges(present, first, last)
     return {
-        "first": first, "last": last, "expected": expected, "count": len(present),
+        "first": first,
+        "last": last,
+        "expected": expected,
+        "count": len(present),
         "fraction": (len(present) / expected) if expected else 1.0,
         "missing": expected - len(present),
-        "gaps": gaps[:MAX_LISTED_GAPS], "gap_count": len(gaps),
+        "gaps": gaps[:MAX_LISTED_GAPS],
+        "gap_count": len(gaps),
         "missing_start": expected > 0 and (not present or present[0] > first),
         "duplicates": int(sum(c - 1 for c in counts.values())),
         "out_of_range": int(sum(c for k, c in counts.items() if not first <= k <= last)),
     }
 
 
-def coverage_section(per_topic: Mapping[str, Iterable[int]], first: int = 0,
-                     last: Optional[int] = None) -> Dict[str, Any]:
+def coverage_section(
+    per_topic: Mapping[str, Iterable[int]], first: int = 0, last: Optional[int] = None
+) -> Dict[str, Any]:
     """metrics.json's coverage: {"first", "last", "complete", "topics": {topic: step_coverage}}.
 
     last None: the largest step any topic holds. complete: every topic has every step of the
@@ -128,6 +141,12 @@ class GapTracker:
 
     def summary(self) -> Dict[str, Any]:
         """JSON-ready: first_expected, highest, count, missing, gap_count, gaps, repeats."""
-        return {"first_expected": self.first_expected, "highest": self.highest, "count": self.count,
-                "missing": self.missing, "gap_count": self.gap_count, "gaps": list(self.gaps),
-                "repeats": self.repeats}
+        return {
+            "first_expected": self.first_expected,
+            "highest": self.highest,
+            "count": self.count,
+            "missing": self.missing,
+            "gap_count": self.gap_count,
+            "gaps": list(self.gaps),
+            "repeats": self.repeats,
+        }

@@ -1,15 +1,23 @@
-"""The recorder node: the cell's topics into a rosbag2 bag, as ``ros2 bag record`` (Jazzy) stores it.
+"""The recorder node: topics into a rosbag2 bag, as ``ros2 bag record`` (Jazzy) stores it.
 
     ros2 run rrr3_bringup recorder --ros-args -p output_dir:=results/run1 [-p storage:=sqlite3]
-        [-p topics:="['/setpoint', '/platform/state']"] [-p overwrite:=true] [-p use_sim_time:=true]
+        [-p topics:="['setpoint', '/rosout']"] [-p all:=true] [-p overwrite:=true]
+        [-p use_sim_time:=true] [-p flush_period:=0.25] [-p status_period:=1.0] [-r __ns:=/cell2]
 
 Parameters: config/recorder.yaml (defaults and descriptors); an unknown one is refused (exit 2).
+
+Topics are resolved against the node's namespace (relative cell topic names by default); a named
+topic that is not a cell topic takes its type from the graph (bounded wait, then subscribed
+whenever a publisher appears); ``all`` records every topic, also later ones (graph poll).
 
 What is written (rosbags.rosbag2.Writer, metadata format version 9 as Jazzy writes it):
 serialized CDR exactly as received (``raw=True`` subscriptions: no deserialisation), per topic the
 type, the message definition (the installed .msg text and its dependencies, rosbag2's format), the
 RIHS01 type hash and the publishers' offered QoS profiles (queried when the first message of the
-topic arrives, so a topic appears in the bag once it has carried a message).
+topic arrives, so a topic appears in the bag once it has carried a message); in ``custom_data``
+the live step coverage (``COVERAGE_KEY``). At most ``flush_period`` of data is in memory (MCAP
+chunk closed and flushed, sqlite3 committed), so a SIGKILL loses about that much and
+``reindex`` makes the bag readable again.
 
 Timestamps: the receive time on the node's clock, as ``ros2 bag record`` does: simulation time
 when ``use_sim_time`` is true (the last /clock the node has seen), else system time. The analysis
@@ -19,14 +27,17 @@ Nothing lost: a volatile subscription gets only what is published after it has m
 publisher, and a transient-local one gets the publisher's kept history only asynchronously
 (Fast DDS sends it after a heartbeat/acknack exchange, observed 0.2-0.7 s late on a loaded
 machine): a producer must not start before ``ready_problems`` is empty (``cell.run_cell`` waits
-for it). ``drain(executor)`` takes everything still queued before ``close()`` finalises
-(idempotent). ``main`` installs its own SIGINT and SIGTERM handlers (rclpy's default SIGINT
-handling is switched off), so every way out closes the writer.
+for it; a separate lockstep simulator waits through its ``required_subscribers``). The setpoint
+topic is subscribed transient local even before its publisher exists (the start window);
+subscriptions are re-made when later publishers call for other QoS (no loss, no duplicate).
+A per-step topic's skipped step is logged, counted (``coverage()``, ``recorder/status``) and
+stored in the bag. ``drain(executor)`` takes everything still queued before ``close()``
+finalises (idempotent). ``main`` installs its own SIGINT and SIGTERM handlers (rclpy's default
+SIGINT handling is switched off), so every way out closes the writer.
 An existing output is refused unless ``overwrite`` (and then only a bag directory is replaced).
 An unwritable path raises RecorderError at construction; a write error while recording (full
 disk) stops the recorder: it logs why, unsubscribes and finalises what it wrote (``error`` holds
-the reason). A hard kill (SIGKILL) cannot be caught: the MCAP chunks already flushed stay
-recoverable with ``ros2 bag reindex``.
+the reason).
 """
 
 from __future__ import annotations
@@ -42,7 +53,7 @@ import time
 from collections import Counter
 from functools import partial
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks

@@ -55,7 +55,9 @@ def _rihs01(msgtype: str, text: str, encoding: str) -> str:
     return store.hash_rihs01(msgtype)
 
 
-def recover_mcap(path: Union[str, Path]) -> Tuple[Dict[int, Channel], List[Tuple[int, int, bytes]], Dict[str, Any]]:
+def recover_mcap(
+    path: Union[str, Path],
+) -> Tuple[Dict[int, Channel], List[Tuple[int, int, bytes]], Dict[str, Any]]:
     """Complete records of an MCAP file, however it ends.
 
     Returns (channels: id -> Channel, messages: [(channel id, log time ns, data)] in file order,
@@ -79,10 +81,19 @@ def recover_mcap(path: Union[str, Path]) -> Tuple[Dict[int, Channel], List[Tuple
                 elif isinstance(rec, McapChannel):
                     sch = schemas.get(rec.schema_id)
                     if sch is None:
-                        raise ReindexError(f"{path}: channel {rec.topic!r} names an unknown schema {rec.schema_id}")
+                        raise ReindexError(
+                            f"{path}: channel {rec.topic!r} names an unknown schema {rec.schema_id}"
+                        )
                     qos_text = rec.metadata.get("offered_qos_profiles", "")
-                    channels[rec.id] = (rec.topic, sch.name, rec.message_encoding, sch.data.decode(),
-                                        sch.encoding, "", parse_qos(qos_text) if qos_text else [])
+                    channels[rec.id] = (
+                        rec.topic,
+                        sch.name,
+                        rec.message_encoding,
+                        sch.data.decode(),
+                        sch.encoding,
+                        "",
+                        parse_qos(qos_text) if qos_text else [],
+                    )
                 elif isinstance(rec, Message):
                     if rec.channel_id in channels:
                         messages.append((rec.channel_id, rec.log_time, bytes(rec.data)))
@@ -95,35 +106,55 @@ def recover_mcap(path: Union[str, Path]) -> Tuple[Dict[int, Channel], List[Tuple
     return channels, messages, info
 
 
-def recover_sqlite3(path: Union[str, Path]) -> Tuple[Dict[int, Channel], Iterator[Tuple[int, int, bytes]], Dict[str, Any]]:
+def recover_sqlite3(
+    path: Union[str, Path],
+) -> Tuple[Dict[int, Channel], Iterator[Tuple[int, int, bytes]], Dict[str, Any]]:
     """Topics and committed messages of a rosbag2 sqlite3 file (schema 3 or 4)."""
     path = Path(path)
-    con = sqlite3.connect(str(path))   # rolls back a hot journal of an interrupted transaction
+    con = sqlite3.connect(str(path))  # rolls back a hot journal of an interrupted transaction
     try:
         cols = {row[1] for row in con.execute("PRAGMA table_info(topics)")}
         has_hash = "type_description_hash" in cols
         defs: Dict[str, Tuple[str, str]] = {}
-        if con.execute("SELECT name FROM sqlite_master WHERE name='message_definitions'").fetchone():
+        if con.execute(
+            "SELECT name FROM sqlite_master WHERE name='message_definitions'"
+        ).fetchone():
             for typ, enc, text in con.execute(
-                    "SELECT topic_type, encoding, encoded_message_definition FROM message_definitions"):
+                "SELECT topic_type, encoding, encoded_message_definition FROM message_definitions"
+            ):
                 defs[typ] = (text, enc)
         from rosbags.rosbag2.metadata import parse_qos
 
         channels: Dict[int, Channel] = {}
-        query = ("SELECT id, name, type, serialization_format, offered_qos_profiles"
-                 + (", type_description_hash" if has_hash else "") + " FROM topics")
+        query = (
+            "SELECT id, name, type, serialization_format, offered_qos_profiles"
+            + (", type_description_hash" if has_hash else "")
+            + " FROM topics"
+        )
         for row in con.execute(query):
             tid, name, typ, fmt, qos = row[:5]
             text, enc = defs.get(typ, ("", "ros2msg"))
-            channels[tid] = (name, typ, fmt, text, enc, row[5] if has_hash else "",
-                             parse_qos(qos) if qos else [])
-        messages = con.execute("SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id").fetchall()
+            channels[tid] = (
+                name,
+                typ,
+                fmt,
+                text,
+                enc,
+                row[5] if has_hash else "",
+                parse_qos(qos) if qos else [],
+            )
+        messages = con.execute(
+            "SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id"
+        ).fetchall()
     except sqlite3.DatabaseError as exc:
         raise ReindexError(f"{path}: cannot read the sqlite3 tables: {exc}") from exc
     finally:
         con.close()
-    return channels, iter((t, ts, bytes(d)) for t, ts, d in messages), {"file_size": path.stat().st_size,
-                                                                       "truncated": False, "error": None}
+    return (
+        channels,
+        iter((t, ts, bytes(d)) for t, ts, d in messages),
+        {"file_size": path.stat().st_size, "truncated": False, "error": None},
+    )
 
 
 def _storage_file(bag: Path, storage: Optional[str]) -> Tuple[Path, str]:
@@ -137,8 +168,10 @@ def _storage_file(bag: Path, storage: Optional[str]) -> Tuple[Path, str]:
         raise ReindexError(f"reindex: {bag} holds both MCAP and sqlite3 files; give --storage")
     files = found[kinds[0]]
     if len(files) > 1:
-        raise ReindexError(f"reindex: {bag} holds {len(files)} {kinds[0]} files ({[f.name for f in files]}); "
-                           "a split bag is not supported")
+        raise ReindexError(
+            f"reindex: {bag} holds {len(files)} {kinds[0]} files ({[f.name for f in files]}); "
+            "a split bag is not supported"
+        )
     return files[0], kinds[0]
 
 
@@ -159,24 +192,37 @@ def reindex(bag: Union[str, Path], storage: Optional[str] = None) -> Dict[str, A
     if work.exists():
         shutil.rmtree(work)
     work.mkdir()
-    tmp_bag = work / file.stem            # rosbags names its file <dir>.<ext>: the original name
+    tmp_bag = work / file.stem  # rosbags names its file <dir>.<ext>: the original name
     counts: Dict[str, int] = {}
     start, end = None, None
     try:
-        writer = Writer(tmp_bag, version=ROSBAG2_VERSION, storage_plugin=StoragePlugin[kind.upper()])
+        writer = Writer(
+            tmp_bag, version=ROSBAG2_VERSION, storage_plugin=StoragePlugin[kind.upper()]
+        )
         writer.open()
         conns = {}
         fallback = None
         for cid, (topic, typ, fmt, text, enc, rihs01, qos) in sorted(channels.items()):
             if text:
-                conns[cid] = writer.add_connection(topic, typ, msgdef=text, rihs01=rihs01 or _rihs01(typ, text, enc),
-                                                   serialization_format=fmt, offered_qos_profiles=qos)
-            else:   # no stored definition: Jazzy's types and the installed rrr3_msgs
+                conns[cid] = writer.add_connection(
+                    topic,
+                    typ,
+                    msgdef=text,
+                    rihs01=rihs01 or _rihs01(typ, text, enc),
+                    serialization_format=fmt,
+                    offered_qos_profiles=qos,
+                )
+            else:  # no stored definition: Jazzy's types and the installed rrr3_msgs
                 from .bag_io import fallback_typestore
 
                 fallback = fallback or fallback_typestore()
-                conns[cid] = writer.add_connection(topic, typ, typestore=fallback, serialization_format=fmt,
-                                                   offered_qos_profiles=qos)
+                conns[cid] = writer.add_connection(
+                    topic,
+                    typ,
+                    typestore=fallback,
+                    serialization_format=fmt,
+                    offered_qos_profiles=qos,
+                )
         for cid, ts, data in messages:
             conn = conns.get(cid)
             if conn is None:
@@ -185,19 +231,35 @@ def reindex(bag: Union[str, Path], storage: Optional[str] = None) -> Dict[str, A
             counts[conn.topic] = counts.get(conn.topic, 0) + 1
             start = ts if start is None else min(start, ts)
             end = ts if end is None else max(end, ts)
-        result = {"storage": kind, "file": file.name, "message_count": sum(counts.values()),
-                  "topics": counts, "truncated": bool(info["truncated"]), "error": info["error"],
-                  "start_ns": start, "end_ns": end}
-        writer.set_custom_data(REINDEX_KEY, json.dumps(
-            {"messages": result["message_count"], "truncated": result["truncated"],
-             "file_size": info["file_size"], "error": info["error"]}, separators=(",", ":")))
+        result = {
+            "storage": kind,
+            "file": file.name,
+            "message_count": sum(counts.values()),
+            "topics": counts,
+            "truncated": bool(info["truncated"]),
+            "error": info["error"],
+            "start_ns": start,
+            "end_ns": end,
+        }
+        writer.set_custom_data(
+            REINDEX_KEY,
+            json.dumps(
+                {
+                    "messages": result["message_count"],
+                    "truncated": result["truncated"],
+                    "file_size": info["file_size"],
+                    "error": info["error"],
+                },
+                separators=(",", ":"),
+            ),
+        )
         writer.close()
     except (WriterError, OSError, ValueError, KeyError) as exc:
         shutil.rmtree(work, ignore_errors=True)
         raise ReindexError(f"reindex: cannot rebuild {bag}: {exc}") from exc
     new_file = tmp_bag / file.name
     os.replace(new_file, file)
-    for extra in bag.glob(file.name + "-*"):       # sqlite3 -journal / -wal / -shm of the old file
+    for extra in bag.glob(file.name + "-*"):  # sqlite3 -journal / -wal / -shm of the old file
         extra.unlink()
     os.replace(tmp_bag / "metadata.yaml", bag / "metadata.yaml")
     shutil.rmtree(work, ignore_errors=True)
@@ -220,7 +282,7 @@ def _smoke(folder: str, _logger) -> str:
     w.close()
     mcap = next(bag.glob("*.mcap"))
     (bag / "metadata.yaml").unlink()
-    with open(mcap, "r+b") as fh:                  # drop the summary and footer
+    with open(mcap, "r+b") as fh:  # drop the summary and footer
         fh.truncate(mcap.stat().st_size - 40)
     result = reindex(bag)
     if result["message_count"] != 10:
@@ -231,11 +293,18 @@ def _smoke(folder: str, _logger) -> str:
 def _job(_ros: dict, own: List[str], logger) -> int:
     from rrr3_common.entry_point import EXIT_FAILED
 
-    parser = argparse.ArgumentParser(prog="reindex", description="rebuild a bag's metadata.yaml "
-                                     "(and an MCAP file's summary) from its storage file")
+    parser = argparse.ArgumentParser(
+        prog="reindex",
+        description="rebuild a bag's metadata.yaml "
+        "(and an MCAP file's summary) from its storage file",
+    )
     parser.add_argument("bag", type=Path, help="rosbag2 bag directory")
-    parser.add_argument("--storage", choices=("mcap", "sqlite3"), default=None,
-                        help="storage plugin (default: from the file found)")
+    parser.add_argument(
+        "--storage",
+        choices=("mcap", "sqlite3"),
+        default=None,
+        help="storage plugin (default: from the file found)",
+    )
     args = parser.parse_args(own)
     try:
         result = reindex(args.bag, args.storage)
@@ -243,8 +312,10 @@ def _job(_ros: dict, own: List[str], logger) -> int:
         logger.error(str(exc))
         return EXIT_FAILED
     cut = " (the file was cut: " + str(result["error"]) + ")" if result["truncated"] else ""
-    logger.info(f"reindexed {args.bag}: {result['message_count']} messages on {len(result['topics'])} "
-                f"topics{cut}")
+    logger.info(
+        f"reindexed {args.bag}: {result['message_count']} messages on {len(result['topics'])} "
+        f"topics{cut}"
+    )
     print(json.dumps(result, indent=2))
     return 0
 
@@ -255,8 +326,14 @@ def main(argv: Optional[List[str]] = None) -> int:
     from rrr3_common.entry_point import run_batch
     from rrr3_common.params import load_node_settings
 
-    return run_batch("reindex", load_node_settings("rrr3_bringup", "reindex"),
-                     sys.argv if argv is None else argv, _job, smoke_job=_smoke, job_errors=(ReindexError,))
+    return run_batch(
+        "reindex",
+        load_node_settings("rrr3_bringup", "reindex"),
+        sys.argv if argv is None else argv,
+        _job,
+        smoke_job=_smoke,
+        job_errors=(ReindexError,),
+    )
 
 
 if __name__ == "__main__":

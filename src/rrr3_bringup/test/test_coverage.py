@@ -2,18 +2,25 @@
 
 import pytest
 
-from rrr3_bringup.coverage import (GapTracker, coverage_section, infer_period_ns, step_coverage,
-                                   steps_from_stamps)
+from rrr3_bringup.coverage import (
+    GapTracker,
+    coverage_section,
+    infer_period_ns,
+    step_coverage,
+    steps_from_stamps,
+)
 
 
 def test_complete_steps():
     c = step_coverage(range(10), 0, 9)
     assert (c["count"], c["expected"], c["fraction"], c["missing"]) == (10, 10, 1.0, 0)
-    assert c["gaps"] == [] and c["gap_count"] == 0 and not c["missing_start"] and c["duplicates"] == 0
+    assert (
+        c["gaps"] == [] and c["gap_count"] == 0 and not c["missing_start"] and c["duplicates"] == 0
+    )
 
 
 def test_gaps_missing_start_duplicates_and_out_of_range():
-    steps = [3, 4, 4, 5, 9, 10, 10, 10, 14, 20, 21]     # expected 0..15
+    steps = [3, 4, 4, 5, 9, 10, 10, 10, 14, 20, 21]  # expected 0..15
     c = step_coverage(steps, 0, 15)
     assert c["gaps"] == [[0, 2], [6, 8], [11, 13], [15, 15]] and c["gap_count"] == 4
     assert c["missing_start"] is True and c["missing"] == 3 + 3 + 3 + 1
@@ -29,10 +36,10 @@ def test_empty_topic_and_default_last():
 
 def test_section_and_completeness():
     sec = coverage_section({"/a": range(5), "/b": [0, 1, 2, 3, 4, 5, 6]}, 0, 4)
-    assert sec["complete"] is True          # /b's steps beyond the range (published ahead) are fine
+    assert sec["complete"] is True  # /b's steps beyond the range (published ahead) are fine
     assert sec["topics"]["/b"]["out_of_range"] == 2
     sec = coverage_section({"/a": [0, 1, 1, 2]}, 0, 2)
-    assert sec["complete"] is False         # a duplicate
+    assert sec["complete"] is False  # a duplicate
     assert coverage_section({"/a": [0, 2]})["last"] == 2
 
 
@@ -53,4 +60,4 @@ def test_gap_tracker_matches_the_offline_coverage():
     assert s["highest"] == 13 and s["missing"] == 6 and s["gap_count"] == 2 and s["repeats"] == 2
     assert s["count"] == len(steps)
     late = GapTracker(0)
-    assert late.add(40) == [0, 39]          # a recording that starts late: the start is a gap
+    assert late.add(40) == [0, 39]  # a recording that starts late: the start is a gap

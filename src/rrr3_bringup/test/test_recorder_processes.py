@@ -16,6 +16,7 @@ ament index as ``ros2 run`` does), the recorder started first, two CPU hogs spin
 
 Every wait is bounded; only the process groups made here are killed.
 """
+
 from __future__ import annotations
 
 import os
@@ -34,15 +35,22 @@ import yaml
 os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
-DT_NS = 1_000_000                       # plant.yaml dt [ns]
-OVERALL_S = 180.0                       # start-up on a loaded 2-core machine plus the run
+DT_NS = 1_000_000  # plant.yaml dt [ns]
+OVERALL_S = 180.0  # start-up on a loaded 2-core machine plus the run
 EXIT_S = 20.0
 #: the per-step topics: one message per simulator step each
 #: the simulator waits for the recorder on every topic it publishes (I2) and for the trajectory's
 #: /clock subscription
 SIM_ARGS = ("-p", "required_subscribers:=['recorder']", "-p", "start_after_clock_subscriber:=true")
-PER_STEP = ("/clock", "/actuators/state", "/actuators/command", "/platform/state", "/disturbance",
-            "/controller/status", "/setpoint")
+PER_STEP = (
+    "/clock",
+    "/actuators/state",
+    "/actuators/command",
+    "/platform/state",
+    "/disturbance",
+    "/controller/status",
+    "/setpoint",
+)
 
 
 def _exe(pkg: str, name: str) -> str:
@@ -69,8 +77,14 @@ class Procs:
         self.t0 = time.monotonic()
 
     def start(self, name, cmd, env=None):
-        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}, start_new_session=True)
+        p = subprocess.Popen(
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            env={**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})},
+            start_new_session=True,
+        )
         self.procs[name] = p
         self.logs[name] = []
         threading.Thread(target=_reader, args=(name, p.stdout, self.lines), daemon=True).start()
@@ -108,8 +122,10 @@ class Procs:
             os.killpg(p.pid, sig)
 
     def report(self):
-        return "\n".join(f"--- {n} (exit {self.procs[n].poll()}):\n" + "\n".join(log[-30:])
-                         for n, log in self.logs.items())
+        return "\n".join(
+            f"--- {n} (exit {self.procs[n].poll()}):\n" + "\n".join(log[-30:])
+            for n, log in self.logs.items()
+        )
 
     def close(self):
         for name, p in self.procs.items():
@@ -129,12 +145,13 @@ def _hog() -> list:
     return [sys.executable, "-c", "while True: pass"]
 
 
-def run_cell_beside_recorder(tmp_path, duration, hogs=2, kill_recorder_after=None, recorder_args=(),
-                             recorder_env=None):
-    """Recorder first, then trajectory, controller, simulator (lockstep ``duration`` s). Returns
-    (bag, procs, info): info['kill_wall'] = wall time of the SIGKILL (if asked), info['sim_steps_at_kill']
-    unknown (read from the bag). ``kill_recorder_after``: SIGKILL the recorder this long [s wall]
-    after the simulator logged its first step."""
+def run_cell_beside_recorder(
+    tmp_path, duration, hogs=2, kill_recorder_after=None, recorder_args=(), recorder_env=None
+):
+    """Recorder first, then trajectory, controller, simulator (lockstep ``duration`` s).
+    Returns (bag, procs, info); info['kill_wall']: monotonic time of the SIGKILL (if asked).
+    ``kill_recorder_after``: SIGKILL the recorder this long [s wall] after it recorded the
+    controller's first answer; recorder_env: extra environment of the recorder process."""
     bag = tmp_path / "bag"
     procs = Procs()
     info = {}
@@ -142,16 +159,27 @@ def run_cell_beside_recorder(tmp_path, duration, hogs=2, kill_recorder_after=Non
     try:
         for k in range(hogs):
             procs.start(f"hog{k}", _hog())
-        procs.start("recorder", [_exe("rrr3_bringup", "recorder"), "--ros-args", "-p", f"output_dir:={bag}",
-                                 *recorder_args], env=recorder_env)
+        procs.start(
+            "recorder",
+            [
+                _exe("rrr3_bringup", "recorder"),
+                "--ros-args",
+                "-p",
+                f"output_dir:={bag}",
+                *recorder_args,
+            ],
+            env=recorder_env,
+        )
         procs.wait_line("recorder", "ready", deadline)
         procs.start("trajectory", [_exe("rrr3_control", "trajectory")])
         procs.start("controller", [_exe("rrr3_control", "controller")])
         # not needed for the recording; it keeps the simulator from re-sending step 0 while the
         # controller is still compiling (re-sends are real duplicates on the wire)
         procs.wait_line("controller", "controller ready", deadline)
-        procs.start("simulator", [_exe("rrr3_sim", "simulator"), "--ros-args", "-p", f"duration:={duration}",
-                                  *SIM_ARGS])
+        procs.start(
+            "simulator",
+            [_exe("rrr3_sim", "simulator"), "--ros-args", "-p", f"duration:={duration}", *SIM_ARGS],
+        )
         if kill_recorder_after is not None:
             procs.wait_line("recorder", "first message on /controller/status", deadline)
             end = time.monotonic() + kill_recorder_after
@@ -205,7 +233,7 @@ def test_a_separate_recorder_under_cpu_contention_records_every_step(tmp_path):
     duration = 2.0
     n = int(round(duration * 1e9 / DT_NS))
     bag, procs, _ = run_cell_beside_recorder(tmp_path, duration, hogs=2)
-    steps = _steps_by_topic(bag, raw=True)      # rosbags' AnyReader on the finalised bag
+    steps = _steps_by_topic(bag, raw=True)  # rosbags' AnyReader on the finalised bag
     resent = {}
     for topic in PER_STEP:
         got = steps.get(topic, {})
@@ -216,8 +244,12 @@ def test_a_separate_recorder_under_cpu_contention_records_every_step(tmp_path):
             assert len(set(payloads)) == 1, f"{topic}: step {k} recorded with different contents"
         resent[topic] = sum(len(p) - 1 for p in got.values())
         present = sorted(got)
-        if topic == "/setpoint":      # published ahead by the lookahead: the run's steps exactly once
-            assert [k for k in present if k < n] == list(range(n)), (topic, present[:5], len(present))
+        if topic == "/setpoint":  # published ahead by the lookahead: the run's steps exactly once
+            assert [k for k in present if k < n] == list(range(n)), (
+                topic,
+                present[:5],
+                len(present),
+            )
             assert resent[topic] == 0, "the start window was recorded twice"
         else:
             assert present[0] == 0, f"{topic}: the start is missing (first step {present[0]})"
@@ -226,9 +258,9 @@ def test_a_separate_recorder_under_cpu_contention_records_every_step(tmp_path):
     print(f"re-sent (duplicates on the wire) per topic: {resent}")
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     live = json.loads(meta["custom_data"]["rrr3_recorder.coverage"])
-    assert live["missing"] == 0 and live["gaps"] == 0, live      # the recorder's own verdict
+    assert live["missing"] == 0 and live["gaps"] == 0, live  # the recorder's own verdict
     assert live["period_ns"] == DT_NS
-    assert set(live["topics"]) == set(PER_STEP)     # every per-step topic tracked live
+    assert set(live["topics"]) == set(PER_STEP)  # every per-step topic tracked live
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
@@ -238,14 +270,15 @@ def test_kill_9_loses_at_most_half_a_second_and_reindex_reopens_the_bag(tmp_path
     from rrr3_bringup.bag_io import read_messages
     from rrr3_bringup.reindex import reindex
 
-    bag, procs, info = run_cell_beside_recorder(tmp_path, 3.0, hogs=0, kill_recorder_after=1.5,
-                                                recorder_args=("-p", f"storage:={storage}"))
+    bag, procs, info = run_cell_beside_recorder(
+        tmp_path, 3.0, hogs=0, kill_recorder_after=1.5, recorder_args=("-p", f"storage:={storage}")
+    )
     assert not (bag / "metadata.yaml").exists()
     log = "\n".join(procs.logs["recorder"])
     # what the recorder had received by the kill: its log says when the first /actuators/state came
     result = reindex(bag)
     assert (bag / "metadata.yaml").is_file()
-    msgs = read_messages(bag)                  # rosbags' AnyReader
+    msgs = read_messages(bag)  # rosbags' AnyReader
     assert msgs, log
     total = sum(len(v) for v in msgs.values())
     assert result["message_count"] == total
@@ -266,5 +299,7 @@ def test_kill_9_loses_at_most_half_a_second_and_reindex_reopens_the_bag(tmp_path
         with open(files[0], "rb") as fh:
             n_mcap = sum(1 for _ in make_reader(fh).iter_messages())
         assert n_mcap == total
-    print(f"{storage}: {total} messages recovered over {1e-9 * (last_ns - first_ns):.2f} s, "
-          f"the last {lost_s * 1e3:.0f} ms before the kill")
+    print(
+        f"{storage}: {total} messages recovered over {1e-9 * (last_ns - first_ns):.2f} s, "
+        f"the last {lost_s * 1e3:.0f} ms before the kill"
+    )

@@ -35,7 +35,7 @@ def _killed_bag(path: Path, storage, n=300, flush_every=50):
                 w.storage.conn.commit()
             flushed = k + 1
     if storage == StoragePlugin.MCAP:
-        w.storage.bio.flush()       # the OS has what was written; the process "dies" here
+        w.storage.bio.flush()  # the OS has what was written; the process "dies" here
     return flushed
 
 
@@ -46,7 +46,7 @@ def test_cut_mcap_is_reindexed_and_opens_in_both_readers(tmp_path):
     flushed = _killed_bag(bag, StoragePlugin.MCAP, n=280)
     mcap = next(bag.glob("*.mcap"))
     data = mcap.read_bytes()
-    mcap.write_bytes(data[:-7])     # and the last write was cut mid-record
+    mcap.write_bytes(data[:-7])  # and the last write was cut mid-record
     assert not (bag / "metadata.yaml").exists()
     result = reindex(bag)
     assert result["truncated"] is True and result["message_count"] == flushed == 250
@@ -62,7 +62,7 @@ def test_cut_mcap_is_reindexed_and_opens_in_both_readers(tmp_path):
     tm = meta["topics_with_message_count"][0]["topic_metadata"]
     assert tm["type_description_hash"] == STORE.hash_rihs01("std_msgs/msg/String")
     assert json.loads(meta["custom_data"][REINDEX_KEY])["truncated"] is True
-    assert not list(tmp_path.glob(".*reindex*"))         # no temporary left behind
+    assert not list(tmp_path.glob(".*reindex*"))  # no temporary left behind
 
 
 def test_sqlite3_keeps_what_was_committed(tmp_path):
@@ -70,7 +70,9 @@ def test_sqlite3_keeps_what_was_committed(tmp_path):
     flushed = _killed_bag(bag, StoragePlugin.SQLITE3, n=130)
     result = reindex(bag)
     assert result["message_count"] == flushed == 100 and result["storage"] == "sqlite3"
-    assert [m.data for _, m in read_messages(bag)["/notes"]] == [f"note {k}" for k in range(flushed)]
+    assert [m.data for _, m in read_messages(bag)["/notes"]] == [
+        f"note {k}" for k in range(flushed)
+    ]
 
 
 def test_a_finalised_bag_is_rebuilt_identically(tmp_path):
