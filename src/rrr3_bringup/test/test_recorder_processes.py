@@ -32,6 +32,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rrr3_bringup.coverage import step_coverage
+
 os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
@@ -253,8 +255,13 @@ def test_a_separate_recorder_under_cpu_contention_records_every_step(tmp_path):
             assert resent[topic] == 0, "the start window was recorded twice"
         else:
             assert present[0] == 0, f"{topic}: the start is missing (first step {present[0]})"
-            assert present == list(range(present[-1] + 1)), f"{topic}: steps missing"
-            assert present[-1] in (n - 1, n), (topic, present[-1])
+            gaps = step_coverage(present, 0, present[-1])["gaps"]
+            assert not gaps, (f"{topic}: steps {gaps} missing mid-run (a reliable keep-last writer "
+                              "dropped them before the recorder acknowledged: its history is too "
+                              f"short for the stall; recorder log:\n{procs.report()}")
+            assert present[-1] in (n - 1, n), (
+                f"{topic}: the last step recorded is {present[-1]}, the run had {n}: the simulator "
+                "ended before its last samples reached the recorder")
     print(f"re-sent (duplicates on the wire) per topic: {resent}")
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     live = json.loads(meta["custom_data"]["rrr3_recorder.coverage"])

@@ -30,6 +30,27 @@ def _store():
     return store
 
 
+def _msg(store, typ, **given):
+    """A message of ``typ`` with the given fields, every other base field zero / False / '' and
+    every sequence empty (fields other engineers add to the status messages need no edit here)."""
+    _consts, fields = store.fielddefs[typ]
+    values = {}
+    for name, (kind, detail) in fields:
+        if name in given:
+            values[name] = given[name]
+        elif kind.name == "BASE":
+            base = detail[0]
+            values[name] = "" if base == "string" else (False if base == "bool" else
+                                                        (0.0 if base.startswith("float") else 0))
+        elif kind.name == "SEQUENCE":
+            values[name] = [] if detail[0][1][0] == "string" else np.zeros(0)
+        elif kind.name == "ARRAY":
+            values[name] = np.zeros(detail[1])
+        else:
+            raise AssertionError(f"{typ}.{name}: give it")
+    return store.types[typ](**values)
+
+
 def _signals(offset=0.0):
     t = np.arange(N) * 1e-3
     des = np.stack([0.5 + 0.1 * np.cos(0.4 * np.pi * t), 0.3 + 0.1 * np.sin(0.8 * np.pi * t), np.full(N, 1.3)], 1)
@@ -71,16 +92,15 @@ def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", dr
                                                                         acceleration=z))
             put("/disturbance", k, T[TYPES["/disturbance"]](header=hdr, effort=sig["dist"][k], model="harmonic"))
             for _ in range(2 if k in repeat_status else 1):
-                put("/controller/status", k, T[TYPES["/controller/status"]](
-                    header=hdr, step=k, mode=mode(k) if callable(mode) else mode, pose_error=z, velocity_error=z,
-                    disturbance_estimate=sig["est"][k], effort=sig["tau"][k], saturated=bool(sig["sat"][k]),
-                    near_singularity=False, singularity_margin=1.0, setpoint_stale=False, rejected_inputs=0,
-                    message=""))
+                put("/controller/status", k, _msg(
+                    store, TYPES["/controller/status"], header=hdr, step=k,
+                    mode=mode(k) if callable(mode) else mode, pose_error=z, velocity_error=z,
+                    disturbance_estimate=sig["est"][k], effort=sig["tau"][k],
+                    saturated=bool(sig["sat"][k]), singularity_margin=1.0))
             sat_now = (k - 1) in plant_sat          # the step that ended at t_k
             if k % 100 == 0 or sat_now != prev_sat:
-                put("/simulator/status", k, T[TYPES["/simulator/status"]](
-                    header=hdr, step=k, timing="lockstep", rejected_commands=0, saturated_steps=0, deadline_misses=0,
-                    missed_commands=0, saturated=sat_now, watchdog_tripped=False, singularity_margin=1.0, message=""))
+                put("/simulator/status", k, _msg(store, TYPES["/simulator/status"], header=hdr, step=k,
+                                                 timing="lockstep", saturated=sat_now, singularity_margin=1.0))
             prev_sat = sat_now
 
 
