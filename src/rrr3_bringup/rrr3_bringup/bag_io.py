@@ -346,7 +346,8 @@ def bag_topics(bag: Union[str, Path]) -> Dict[str, str]:
     path = Path(bag)
     if not (path / "metadata.yaml").is_file():
         raise BagReadError(f"{path} is not a rosbag2 bag (no metadata.yaml); was it finalised? "
-                           "(`ros2 run rrr3_bringup reindex` rebuilds the metadata of an interrupted bag)")
+                           "(`ros2 run rrr3_bringup reindex` rebuilds the metadata of an "
+                           "interrupted bag)")
     try:
         with AnyReader([path], default_typestore=fallback_typestore()) as reader:
             return {c.topic: c.msgtype for c in reader.connections}
@@ -373,7 +374,8 @@ def _step_of(topic: str, msg) -> Optional[Tuple[int, Optional[int]]]:
     return msg_stamp_ns(msg.header.stamp), (None if step is None else int(step))
 
 
-def run_coverage(msgs: Mapping[str, Sequence[Tuple[int, object]]], namespace: str = "") -> Dict[str, Any]:
+def run_coverage(msgs: Mapping[str, Sequence[Tuple[int, object]]],
+                 namespace: str = "") -> Dict[str, Any]:
     """coverage.coverage_section of the per-step topics of ``msgs`` (topic -> [(t, msg)]):
     stepped topics by their step field, the others by stamp / dt (dt from the stepped ones);
     expected steps: 0 .. the last step of /actuators/state (else of any stepped topic)."""
@@ -424,7 +426,8 @@ def read_run(bag: Union[str, Path]) -> RunData:
         msgs = {k[len(ns):]: v for k, v in msgs.items()}
     missing = [t for t in ("/setpoint", "/platform/state") if not msgs.get(t)]
     if missing:
-        raise BagReadError(f"{bag}: no messages on {[ns + t for t in missing]}; found {sorted(msgs)}")
+        raise BagReadError(f"{bag}: no messages on {[ns + t for t in missing]}; "
+                           f"found {sorted(msgs)}")
     sp, gt = _by_stamp(msgs["/setpoint"]), _by_stamp(msgs["/platform/state"])
     status = _by_stamp(msgs.get("/controller/status", []))
     command = _by_stamp(msgs.get("/actuators/command", []))

@@ -30,8 +30,14 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from .bag_io import RunData  # noqa: E402
 from .metrics import position_error_norm, wrap_angle  # noqa: E402
 
-__all__ = ["path_figure", "torque_figure", "disturbance_figure", "error_figure", "error_magnification",
-           "DPI"]
+__all__ = [
+    "path_figure",
+    "torque_figure",
+    "disturbance_figure",
+    "error_figure",
+    "error_magnification",
+    "DPI",
+]
 
 #: Resolution of the PNGs (small files: they are committed under docs/figures/).
 DPI = 90
@@ -51,16 +57,32 @@ def _legend_above(ax, ncol: int) -> None:
     """The legend in a row above the axes (outside the data area)."""
     handles, labels = ax.get_legend_handles_labels()
     if handles:
-        ax.legend(handles, labels, loc="lower left", bbox_to_anchor=(0.0, 1.01, 1.0, 0.1), mode="expand",
-                  ncol=max(1, min(ncol, len(handles))), fontsize=8, frameon=False, borderaxespad=0.0)
+        ax.legend(
+            handles,
+            labels,
+            loc="lower left",
+            bbox_to_anchor=(0.0, 1.01, 1.0, 0.1),
+            mode="expand",
+            ncol=max(1, min(ncol, len(handles))),
+            fontsize=8,
+            frameon=False,
+            borderaxespad=0.0,
+        )
 
 
 def _legend_right(ax) -> None:
     """The legend to the right of the axes (outside the data area), one entry a line."""
     handles, labels = ax.get_legend_handles_labels()
     if handles:
-        ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False,
-                  borderaxespad=0.0)
+        ax.legend(
+            handles,
+            labels,
+            loc="upper left",
+            bbox_to_anchor=(1.01, 1.0),
+            fontsize=8,
+            frameon=False,
+            borderaxespad=0.0,
+        )
 
 
 def _mark_switches(axes, runs: Mapping[str, RunData], label_top: bool = True) -> None:
@@ -76,9 +98,18 @@ def _mark_switches(axes, runs: Mapping[str, RunData], label_top: bool = True) ->
                     ax.axvline(t, color="0.35", ls=":", lw=1.0, zorder=0.5)
             if label_top:
                 name = mode if len(runs) == 1 else f"{label}: {mode}"
-                axes[0].annotate(f"{name}", xy=(t, 1.0), xycoords=("data", "axes fraction"),
-                                 xytext=(0, 2 + 9 * ((n + r) % 2)), textcoords="offset points",
-                                 fontsize=7, va="bottom", ha="center", color="0.25", annotation_clip=False)
+                axes[0].annotate(
+                    f"{name}",
+                    xy=(t, 1.0),
+                    xycoords=("data", "axes fraction"),
+                    xytext=(0, 2 + 9 * ((n + r) % 2)),
+                    textcoords="offset points",
+                    fontsize=7,
+                    va="bottom",
+                    ha="center",
+                    color="0.25",
+                    annotation_clip=False,
+                )
 
 
 def error_magnification(runs: Mapping[str, RunData]) -> float:
@@ -86,7 +117,9 @@ def error_magnification(runs: Mapping[str, RunData]) -> float:
     MAGNIFIED_FRACTION of the desired path's extent."""
     first = next(iter(runs.values()))
     extent = float(np.ptp(first.desired_pose[:, :2], axis=0).max()) if len(first.t) > 1 else 0.0
-    err = max(float(np.max(position_error_norm(r.desired_pose, r.actual_pose))) for r in runs.values())
+    err = max(
+        float(np.max(position_error_norm(r.desired_pose, r.actual_pose))) for r in runs.values()
+    )
     if err <= 0.0 or extent <= 0.0:
         return 1.0
     target = MAGNIFIED_FRACTION * extent / err
@@ -116,13 +149,24 @@ def path_figure(runs: Mapping[str, RunData], path: Union[str, Path], title: str 
         fig.colorbar(lc, ax=ax, shrink=0.8, label="|e_xy| [mm]")
     else:
         for label, run in runs.items():
-            ax.plot(1e3 * run.actual_pose[:, 0], 1e3 * run.actual_pose[:, 1], lw=1.0, label=f"actual: {label}")
+            ax.plot(
+                1e3 * run.actual_pose[:, 0],
+                1e3 * run.actual_pose[:, 1],
+                lw=1.0,
+                label=f"actual: {label}",
+            )
     for label, run in runs.items():
         magnified = des + mag * (1e3 * run.actual_pose[:, :2] - 1e3 * run.desired_pose[:, :2])
-        axm.plot(magnified[:, 0], magnified[:, 1], lw=1.0,
-                 label=f"actual, error x{mag:g}" + ("" if len(runs) == 1 else f": {label}"))
+        axm.plot(
+            magnified[:, 0],
+            magnified[:, 1],
+            lw=1.0,
+            label=f"actual, error x{mag:g}" + ("" if len(runs) == 1 else f": {label}"),
+        )
     ax.set_title("as recorded", fontsize=9, pad=18)
-    axm.set_title(f"error magnified {mag:g} times: desired + {mag:g} (actual - desired)", fontsize=9, pad=18)
+    axm.set_title(
+        f"error magnified {mag:g} times: desired + {mag:g} (actual - desired)", fontsize=9, pad=18
+    )
     for a in (ax, axm):
         a.set_xlabel("x [mm]")
         a.set_ylabel("y [mm]")
@@ -149,8 +193,13 @@ def torque_figure(runs: Mapping[str, RunData], path: Union[str, Path], title: st
     return _save(fig, path)
 
 
-def disturbance_figure(runs: Mapping[str, RunData], path: Union[str, Path], joint: int = 1,
-                       title: str = "", zoom_s: float = 0.4) -> Path:
+def disturbance_figure(
+    runs: Mapping[str, RunData],
+    path: Union[str, Path],
+    joint: int = 1,
+    title: str = "",
+    zoom_s: float = 0.4,
+) -> Path:
     """Applied disturbance on ``joint`` (1-based) and each AFC run's estimate [N m]: the whole run
     above, the last ``zoom_s`` seconds below (the 50 rad/s harmonic is unreadable at full scale).
     Each distinct applied disturbance is drawn once (black, dashed for a second one)."""
@@ -160,13 +209,18 @@ def disturbance_figure(runs: Mapping[str, RunData], path: Union[str, Path], join
     for k, ax in enumerate(axes):
         drawn = []
         for label, run in runs.items():
-            if run.disturbance is not None and not any(d.shape == run.disturbance.shape and
-                                                       (d == run.disturbance).all() for d in drawn):
+            if run.disturbance is not None and not any(
+                d.shape == run.disturbance.shape and (d == run.disturbance).all() for d in drawn
+            ):
                 style = "k-" if not drawn else "k--"
                 ax.plot(run.t, run.disturbance[:, j], style, lw=1.4, label=f"applied: {label}")
                 drawn.append(run.disturbance)
-            if run.disturbance_estimate is not None and (run.afc or any(m.endswith("_afc") for m in run.modes)):
-                ax.plot(run.t, run.disturbance_estimate[:, j], lw=0.9, label=f"AFC estimate: {label}")
+            if run.disturbance_estimate is not None and (
+                run.afc or any(m.endswith("_afc") for m in run.modes)
+            ):
+                ax.plot(
+                    run.t, run.disturbance_estimate[:, j], lw=0.9, label=f"AFC estimate: {label}"
+                )
         ax.set_ylabel(f"torque on joint {joint} [N m]")
         ax.grid(True, alpha=0.3)
         if k == 1:
@@ -185,8 +239,15 @@ def error_figure(runs: Mapping[str, RunData], path: Union[str, Path], title: str
     """Position-error norm [mm] and orientation error [mrad] (desired minus ground truth) over time."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 6.0), sharex=True, layout="constrained")
     for label, run in runs.items():
-        ax1.plot(run.t, 1e3 * position_error_norm(run.desired_pose, run.actual_pose), lw=0.9, label=label)
-        ax2.plot(run.t, 1e3 * wrap_angle(run.desired_pose[:, 2] - run.actual_pose[:, 2]), lw=0.9, label=label)
+        ax1.plot(
+            run.t, 1e3 * position_error_norm(run.desired_pose, run.actual_pose), lw=0.9, label=label
+        )
+        ax2.plot(
+            run.t,
+            1e3 * wrap_angle(run.desired_pose[:, 2] - run.actual_pose[:, 2]),
+            lw=0.9,
+            label=label,
+        )
     ax1.set_ylabel("|e_xy| [mm]")
     ax2.set_ylabel("e_phi [mrad]")
     ax2.set_xlabel("t [s]")

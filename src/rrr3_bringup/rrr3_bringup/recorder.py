@@ -139,7 +139,8 @@ class _Topic:
         self.stamped = msgtype in STAMPED_TYPES
         self.tracker = GapTracker(0) if (self.with_step or self.stamped) else None
         self.old_sub = None                 # the subscription being replaced (QoS adaptation)
-        self.seen: Dict[int, Counter] = {}  # during a replacement: sub id -> payloads not yet paired
+        # during a replacement: subscription id -> payloads not yet paired
+        self.seen: Dict[int, Counter] = {}
         self.resub_t0 = 0.0
         self.incompatible = 0
 
@@ -170,7 +171,8 @@ class RecorderNode(Node):
         if storage not in STORAGES:
             raise RecorderError(f"recorder: storage {storage!r} is not one of {STORAGES}")
         cfg = _settings()
-        self.discovery_timeout = float(cfg["discovery_timeout"] if discovery_timeout is None else discovery_timeout)
+        self.discovery_timeout = float(cfg["discovery_timeout"] if discovery_timeout is None
+                                       else discovery_timeout)
         self.flush_period = float(cfg["flush_period"] if flush_period is None else flush_period)
         status_period = float(cfg["status_period"] if status_period is None else status_period)
         if isinstance(topics, (list, tuple)) and not topics and not record_all:
@@ -211,7 +213,8 @@ class RecorderNode(Node):
         except (RecorderError, BagReadError) as exc:
             self._abort_open()
             super().destroy_node()
-            raise RecorderError(str(exc) if isinstance(exc, RecorderError) else f"recorder: {exc}") from exc
+            why = str(exc) if isinstance(exc, RecorderError) else f"recorder: {exc}"
+            raise RecorderError(why) from exc
         self._status_pub = None
         if status_period > 0:
             from diagnostic_msgs.msg import DiagnosticStatus
@@ -267,7 +270,8 @@ class RecorderNode(Node):
             for name, types in self.get_topic_names_and_types():
                 if name in topics and types:
                     if len(types) > 1:
-                        self.get_logger().warning(f"{name}: several types {types}; recording {types[0]}")
+                        self.get_logger().warning(
+                            f"{name}: several types {types}; recording {types[0]}")
                     found[name] = types[0]
             if len(found) == len(topics) or time.monotonic() >= deadline:
                 return found
@@ -299,7 +303,8 @@ class RecorderNode(Node):
         return qos
 
     def _create_sub(self, rec: _Topic, qos: QoSProfile):
-        events = SubscriptionEventCallbacks(incompatible_qos=partial(self._on_incompatible, rec.name))
+        events = SubscriptionEventCallbacks(
+            incompatible_qos=partial(self._on_incompatible, rec.name))
         holder: List[object] = []
         sub = self.create_subscription(message_class(rec.msgtype), rec.name,
                                        lambda data: self._on_message(rec, holder[0], data), qos,
@@ -379,7 +384,8 @@ class RecorderNode(Node):
             return
         self.get_logger().info(
             f"{rec.name}: publishers offer {want.reliability.name.lower()}/"
-            f"{want.durability.name.lower()}; re-subscribing (was {rec.qos.reliability.name.lower()}/"
+            f"{want.durability.name.lower()}; re-subscribing (was "
+            f"{rec.qos.reliability.name.lower()}/"
             f"{rec.qos.durability.name.lower()})")
         with self._lock:
             rec.old_sub = rec.sub
@@ -500,12 +506,14 @@ class RecorderNode(Node):
             return
         self._closed = True
         try:
-            self._writer.set_custom_data(COVERAGE_KEY, json.dumps(self.coverage(), separators=(",", ":")))
+            self._writer.set_custom_data(COVERAGE_KEY,
+                                         json.dumps(self.coverage(), separators=(",", ":")))
             self._writer.close()
         except OSError as exc:
             self.error = self.error or f"cannot finalise {self.path}: {exc}"
-            self.get_logger().error(f"recorder: cannot finalise {self.path}: {exc}; the flushed data "
-                                    "remain (`ros2 run rrr3_bringup reindex` rebuilds the metadata)")
+            self.get_logger().error(f"recorder: cannot finalise {self.path}: {exc}; the flushed "
+                                    "data remain (`ros2 run rrr3_bringup reindex` rebuilds the "
+                                    "metadata)")
             self._writer.abort()
 
     # ----------------------------------------------------------------------------------- public
@@ -525,9 +533,10 @@ class RecorderNode(Node):
         """Live coverage per per-step topic (coverage.GapTracker summaries: highest step,
         count, missing, gaps, repeats), plus the dt [ns] learnt (None before any step > 0)."""
         with self._lock:
-            topics = {t: r.tracker.summary() for t, r in sorted(self._t.items()) if r.tracker is not None
-                      and r.tracker.count}
-            return {"period_ns": self._period_ns, "gaps": sum(v["gap_count"] for v in topics.values()),
+            topics = {t: r.tracker.summary() for t, r in sorted(self._t.items())
+                      if r.tracker is not None and r.tracker.count}
+            return {"period_ns": self._period_ns,
+                    "gaps": sum(v["gap_count"] for v in topics.values()),
                     "missing": sum(v["missing"] for v in topics.values()), "topics": topics}
 
     def publish_status(self) -> None:
@@ -544,7 +553,8 @@ class RecorderNode(Node):
         msg.level = DiagnosticStatus.WARN if cov["missing"] else DiagnosticStatus.OK
         msg.message = (f"{sum(self.counts.values())} messages, {len(self.counts)} topics, "
                        f"{cov['gaps']} gaps, {cov['missing']} steps missing")
-        msg.values = [KeyValue(key=t, value=f"count={v['count']} missing={v['missing']} gaps={v['gap_count']}")
+        msg.values = [KeyValue(key=t, value=f"count={v['count']} missing={v['missing']} "
+                                            f"gaps={v['gap_count']}")
                       for t, v in cov["topics"].items()]
         self._status_pub.publish(msg)
 
@@ -645,7 +655,8 @@ class RecorderNode(Node):
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Entry point: parameters of config/recorder.yaml (output_dir, storage, topics, all,
-    overwrite, discovery_timeout, flush_period, status_period, smoke_test; declared with descriptors, validated, an unknown name refused) and use_sim_time.
+    overwrite, discovery_timeout, flush_period, status_period, smoke_test; declared with
+    descriptors, validated, an unknown name refused) and use_sim_time.
 
     Exit code 0 after SIGINT/SIGTERM with the bag finalised; 1 when the recorder could not start
     or stopped on a write error; 2 for a bad or unknown parameter. Errors go to the ROS log.

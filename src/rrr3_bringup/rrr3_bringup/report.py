@@ -31,7 +31,8 @@ from .bag_io import RunData, read_run
 from .errors import BagReadError, ReportError
 from .metrics import tracking_metrics
 
-__all__ = ["run_metrics", "segment_metrics", "coverage_note", "open_run", "run_report_metrics", "report_run", "report_overlay", "report", "smoke_job", "main"]
+__all__ = ["run_metrics", "segment_metrics", "coverage_note", "open_run", "run_report_metrics",
+           "report_run", "report_overlay", "report", "smoke_job", "main"]
 
 
 def _stderr(msg: str) -> None:
@@ -81,7 +82,8 @@ def coverage_note(run: RunData) -> str:
 
 
 def _describe(run: RunData) -> str:
-    parts = [p for p in (run.label, run.disturbance_model and f"disturbance {run.disturbance_model}") if p]
+    dist = run.disturbance_model and f"disturbance {run.disturbance_model}"
+    parts = [p for p in (run.label, dist) if p]
     if not run.complete:
         parts.append("INCOMPLETE DATA")
     return ", ".join(parts)
