@@ -11,7 +11,8 @@
 Each takes ``runs``: a mapping label -> bag_io.RunData (one entry for a single run) and the PNG
 path to write; it returns the path. Titles, axis units and legends on every figure; legends sit
 outside the axes (above them), so they never cover data. Every time plot marks each run's
-controller mode switches (RunData.segments) with a vertical line and the new mode's name.
+controller mode switches (RunData.segments) with a vertical line and the new mode's name, and
+breaks its lines where samples are missing (never a straight line across a gap).
 """
 
 from __future__ import annotations
@@ -51,6 +52,20 @@ def _save(fig, path: Union[str, Path]) -> Path:
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
+
+
+def _broken(t: np.ndarray, y: np.ndarray):
+    """(t, y) with a NaN after every gap (a step longer than 1.5 x the median), so that a time
+    plot shows missing samples as a break instead of bridging them with a straight line."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if t.shape[0] < 3:
+        return t, y
+    dt = np.diff(t)
+    cut = np.nonzero(dt > 1.5 * np.median(dt))[0] + 1
+    if not cut.size:
+        return t, y
+    return np.insert(t, cut, np.nan), np.insert(y, cut, np.nan)
 
 
 def _legend_above(ax, ncol: int) -> None:
@@ -183,7 +198,7 @@ def torque_figure(runs: Mapping[str, RunData], path: Union[str, Path], title: st
     fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.0), sharex=True, layout="constrained")
     for j, ax in enumerate(axes):
         for label, run in runs.items():
-            ax.plot(run.t, run.torque[:, j], lw=0.9, label=label)
+            ax.plot(*_broken(run.t, run.torque[:, j]), lw=0.9, label=label)
         ax.set_ylabel(f"tau_{j + 1} [N m]")
         ax.grid(True, alpha=0.3)
     _mark_switches(axes, runs)
@@ -213,14 +228,14 @@ def disturbance_figure(
                 d.shape == run.disturbance.shape and (d == run.disturbance).all() for d in drawn
             ):
                 style = "k-" if not drawn else "k--"
-                ax.plot(run.t, run.disturbance[:, j], style, lw=1.4, label=f"applied: {label}")
+                ax.plot(*_broken(run.t, run.disturbance[:, j]), style, lw=1.4,
+                        label=f"applied: {label}")
                 drawn.append(run.disturbance)
             if run.disturbance_estimate is not None and (
                 run.afc or any(m.endswith("_afc") for m in run.modes)
             ):
-                ax.plot(
-                    run.t, run.disturbance_estimate[:, j], lw=0.9, label=f"AFC estimate: {label}"
-                )
+                ax.plot(*_broken(run.t, run.disturbance_estimate[:, j]), lw=0.9,
+                        label=f"AFC estimate: {label}")
         ax.set_ylabel(f"torque on joint {joint} [N m]")
         ax.grid(True, alpha=0.3)
         if k == 1:
@@ -239,15 +254,10 @@ def error_figure(runs: Mapping[str, RunData], path: Union[str, Path], title: str
     """Position-error norm [mm] and orientation error [mrad] (desired minus ground truth) over time."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 6.0), sharex=True, layout="constrained")
     for label, run in runs.items():
-        ax1.plot(
-            run.t, 1e3 * position_error_norm(run.desired_pose, run.actual_pose), lw=0.9, label=label
-        )
-        ax2.plot(
-            run.t,
-            1e3 * wrap_angle(run.desired_pose[:, 2] - run.actual_pose[:, 2]),
-            lw=0.9,
-            label=label,
-        )
+        exy = 1e3 * position_error_norm(run.desired_pose, run.actual_pose)
+        ephi = 1e3 * wrap_angle(run.desired_pose[:, 2] - run.actual_pose[:, 2])
+        ax1.plot(*_broken(run.t, exy), lw=0.9, label=label)
+        ax2.plot(*_broken(run.t, ephi), lw=0.9, label=label)
     ax1.set_ylabel("|e_xy| [mm]")
     ax2.set_ylabel("e_phi [mrad]")
     ax2.set_xlabel("t [s]")

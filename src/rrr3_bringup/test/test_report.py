@@ -326,3 +326,12 @@ def test_report_reindexes_a_bag_without_metadata(tmp_path):
     assert any("reindexed" in w and "cut" in w for w in warnings), warnings
     assert m["data_complete"] and m["coverage"]["last"] == N - 1
     _check(m, _expected(_signals()))
+
+
+def test_time_plots_break_at_missing_samples():
+    from rrr3_bringup.plots import _broken
+
+    t = np.array([0.0, 0.001, 0.002, 0.010, 0.011])
+    tb, yb = _broken(t, t * 2)
+    assert np.isnan(tb[3]) and np.isnan(yb[3]) and len(tb) == 6
+    assert np.array_equal(_broken(t[:3], t[:3])[0], t[:3])      # nothing missing: unchanged
