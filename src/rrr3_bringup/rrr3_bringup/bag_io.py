@@ -20,11 +20,10 @@ from __future__ import annotations
 
 import importlib
 import json
-import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, Iterable, List, Mapping, Optional, Sequence, Set, Tuple, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Set, Tuple, Union
 
 import numpy as np
 
@@ -39,9 +38,17 @@ __all__ = [
     "type_description_hash",
     "message_class",
     "qos_from_rclpy",
+    "STEPPED_TYPES",
+    "STAMPED_TYPES",
+    "cdr_stamp_step",
     "RunData",
+    "fallback_typestore",
     "read_messages",
     "read_run",
+    "bag_topics",
+    "run_namespace",
+    "run_coverage",
+    "PER_STEP_TOPICS",
 ]
 
 #: The cell's topics and their types (docs/architecture.md, "Topics").
@@ -56,6 +63,16 @@ CELL_TOPICS: Mapping[str, str] = {
     "/controller/status": "rrr3_msgs/msg/ControllerStatus",
     "/simulator/status": "rrr3_msgs/msg/SimulatorStatus",
 }
+
+#: Per-step message types that carry the step index as ``uint64 step`` right after their
+#: std_msgs/Header (one message per simulator step; SimulatorStatus is decimated, so not here).
+STEPPED_TYPES = frozenset({"rrr3_msgs/msg/ActuatorState", "rrr3_msgs/msg/TorqueCommand",
+                           "rrr3_msgs/msg/ControllerStatus"})
+#: Per-step message types whose step is their stamp on the dt grid: a std_msgs/Header first
+#: (or, for Clock, a builtin_interfaces/Time first). Not JointState (decimated for viewers by
+#: default) nor SimulatorStatus (decimated and on change).
+STAMPED_TYPES = frozenset({"rrr3_msgs/msg/CartesianSetpoint", "rrr3_msgs/msg/PlatformState",
+                           "rrr3_msgs/msg/Disturbance", "rosgraph_msgs/msg/Clock"})
 
 #: rosbag2 metadata format written by ``ros2 bag record`` of Jazzy (rosbag2 0.26): version 9
 #: (QoS profiles as a YAML list with policy names, type_description_hash, ros_distro).
@@ -176,10 +193,34 @@ def qos_from_rclpy(profile) -> "object":
                bool(profile.avoid_ros_namespace_conventions))
 
 
+def cdr_stamp_step(data: bytes, with_step: bool) -> Tuple[int, Optional[int]]:
+    """(stamp [ns], step or None) read straight from serialized CDR without deserialising.
+
+    For a message that starts with a std_msgs/Header (or a builtin_interfaces/Time): int32 sec,
+    uint32 nanosec, then (Header) the frame_id string; with ``with_step`` the uint64 that follows
+    the header, 8-aligned (STEPPED_TYPES). Plain CDR, either byte order. Raises ValueError on a
+    buffer too short for that layout.
+    """
+    if len(data) < 12:
+        raise ValueError(f"CDR buffer of {len(data)} bytes is too short for a stamp")
+    order = "little" if data[1] & 1 else "big"
+    body = memoryview(data)[4:]
+    sec = int.from_bytes(body[0:4], order, signed=True)
+    stamp = sec * 1_000_000_000 + int.from_bytes(body[4:8], order)
+    if not with_step:
+        return stamp, None
+    n = int.from_bytes(body[8:12], order)
+    off = 12 + n
+    off += -off % 8
+    if len(body) < off + 8:
+        raise ValueError(f"CDR buffer of {len(data)} bytes is too short for header + step")
+    return stamp, int.from_bytes(body[off:off + 8], order)
+
+
 # ------------------------------------------------------------------------------------- reading
 
 
-def _fallback_typestore():
+def fallback_typestore():
     """Jazzy's standard types plus the installed rrr3_msgs (for bags without definitions)."""
     from rosbags.typesys import Stores, get_typestore, get_types_from_msg
 
@@ -211,7 +252,7 @@ def read_messages(bag: Union[str, Path], topics: Optional[Iterable[str]] = None)
     wanted = None if topics is None else set(topics)
     out: Dict[str, List[Tuple[int, object]]] = {}
     try:
-        with AnyReader([path], default_typestore=_fallback_typestore()) as reader:
+        with AnyReader([path], default_typestore=fallback_typestore()) as reader:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             for conn, timestamp, raw in reader.messages(connections=conns):
                 out.setdefault(conn.topic, []).append((timestamp, reader.deserialize(raw, conn.msgtype)))
@@ -230,7 +271,11 @@ class RunData:
     (controller clipped at t_k, or the simulator clipped the step that started at t_k);
     disturbance (N, 3) [N m] applied (ground truth; None when /disturbance is absent);
     disturbance_estimate (N, 3) [N m] (ControllerStatus; None when absent); mode and
-    disturbance_model: the strings the cell published ('' when absent).
+    disturbance_model: the strings the cell published ('' when absent; mode: the last one).
+    modes: every controller mode of the run in order of first use; segments: the run cut where
+    the mode switched, [(mode, i0, i1)] (sample indices i0 <= k < i1 of t; [] without
+    /controller/status). coverage: coverage.coverage_section of the bag's per-step topics
+    (steps 0 .. the last simulator step). namespace: the topics' prefix ('' = root).
     """
 
     t: np.ndarray
@@ -244,11 +289,25 @@ class RunData:
     disturbance_model: str = ""
     source: str = ""
     topics: Dict[str, int] = field(default_factory=dict)
+    modes: List[str] = field(default_factory=list)
+    segments: List[Tuple[str, int, int]] = field(default_factory=list)
+    coverage: Dict[str, Any] = field(default_factory=dict)
+    namespace: str = ""
 
     @property
     def afc(self) -> bool:
-        """True when the controller ran an AFC mode."""
+        """True when the controller ran an AFC mode (its last mode)."""
         return self.mode.endswith("_afc")
+
+    @property
+    def complete(self) -> bool:
+        """True when every per-step topic holds every step once (coverage says so)."""
+        return bool(self.coverage.get("complete", True))
+
+    @property
+    def label(self) -> str:
+        """Every mode the run used, in order ('rac -> flrac'), or its mode."""
+        return " -> ".join(self.modes) if self.modes else self.mode
 
 
 def _by_stamp(msgs: Sequence[Tuple[int, object]]) -> Dict[int, object]:
@@ -274,13 +333,101 @@ def _plant_saturation(status_msgs: Sequence[Tuple[int, object]], t: np.ndarray) 
     return out
 
 
+#: Topics of a run (relative to its namespace) that carry one message per step.
+PER_STEP_TOPICS = ("actuators/state", "actuators/command", "controller/status", "platform/state",
+                   "disturbance", "setpoint", "clock")
+_RUN_TOPICS = PER_STEP_TOPICS + ("simulator/status",)
+
+
+def bag_topics(bag: Union[str, Path]) -> Dict[str, str]:
+    """topic -> type of a bag (metadata only, no message read)."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+
+    path = Path(bag)
+    if not (path / "metadata.yaml").is_file():
+        raise BagReadError(f"{path} is not a rosbag2 bag (no metadata.yaml); was it finalised? "
+                           "(`ros2 run rrr3_bringup reindex` rebuilds the metadata of an "
+                           "interrupted bag)")
+    try:
+        with AnyReader([path], default_typestore=fallback_typestore()) as reader:
+            return {c.topic: c.msgtype for c in reader.connections}
+    except AnyReaderError as exc:
+        raise BagReadError(f"cannot read {path}: {exc}") from exc
+
+
+def run_namespace(topics: Iterable[str]) -> str:
+    """The namespace of the cell recorded in a bag: '' when /setpoint is there, else the one
+    prefix P with P/setpoint; BagReadError when several cells are in the bag."""
+    topics = set(topics)
+    if "/setpoint" in topics:
+        return ""
+    prefixes = sorted(t[: -len("/setpoint")] for t in topics if t.endswith("/setpoint"))
+    if len(prefixes) > 1:
+        raise BagReadError(f"several cells in one bag ({prefixes}); not supported")
+    return prefixes[0] if prefixes else ""
+
+
+def _step_of(topic: str, msg) -> Optional[Tuple[int, Optional[int]]]:
+    if topic.endswith("clock"):
+        return msg_stamp_ns(msg.clock), None
+    step = getattr(msg, "step", None)
+    return msg_stamp_ns(msg.header.stamp), (None if step is None else int(step))
+
+
+def run_coverage(msgs: Mapping[str, Sequence[Tuple[int, object]]],
+                 namespace: str = "") -> Dict[str, Any]:
+    """coverage.coverage_section of the per-step topics of ``msgs`` (topic -> [(t, msg)]):
+    stepped topics by their step field, the others by stamp / dt (dt from the stepped ones);
+    expected steps: 0 .. the last step of /actuators/state (else of any stepped topic)."""
+    from .coverage import coverage_section, infer_period_ns
+
+    stepped: Dict[str, List[int]] = {}
+    stamped: Dict[str, List[int]] = {}
+    pairs: List[Tuple[int, int]] = []
+    for rel in PER_STEP_TOPICS:
+        topic = f"{namespace}/{rel}"
+        if not msgs.get(topic):
+            continue
+        for _, m in msgs[topic]:
+            stamp, step = _step_of(topic, m)
+            if step is None:
+                stamped.setdefault(topic, []).append(stamp)
+            else:
+                stepped.setdefault(topic, []).append(step)
+                pairs.append((stamp, step))
+    period = infer_period_ns(pairs)
+    per_topic = dict(stepped)
+    if period:
+        for topic, stamps in stamped.items():
+            per_topic[topic] = [int((s + period // 2) // period) for s in stamps]
+    ref = stepped.get(f"{namespace}/actuators/state") or [k for v in stepped.values() for k in v]
+    last = max(ref) if ref else None
+    section = coverage_section(per_topic, 0, last)
+    section["period_ns"] = period
+    section["untracked"] = sorted(set(stamped) - set(per_topic))
+    return section
+
+
+def _segments(modes: Sequence[str]) -> List[Tuple[str, int, int]]:
+    out: List[Tuple[str, int, int]] = []
+    for k, m in enumerate(modes):
+        if out and out[-1][0] == m:
+            out[-1] = (m, out[-1][1], k + 1)
+        else:
+            out.append((m, k, k + 1))
+    return out
+
+
 def read_run(bag: Union[str, Path]) -> RunData:
     """Read a bag of the cell into a ``RunData`` (see its docstring for the pairing rules)."""
-    msgs = read_messages(bag, topics=["/setpoint", "/platform/state", "/controller/status",
-                                      "/actuators/command", "/disturbance", "/simulator/status"])
+    ns = run_namespace(bag_topics(bag))
+    msgs = read_messages(bag, topics=[f"{ns}/{t}" for t in _RUN_TOPICS])
+    if ns:   # analyse under the root names
+        msgs = {k[len(ns):]: v for k, v in msgs.items()}
     missing = [t for t in ("/setpoint", "/platform/state") if not msgs.get(t)]
     if missing:
-        raise BagReadError(f"{bag}: no messages on {missing}; found {sorted(msgs)}")
+        raise BagReadError(f"{bag}: no messages on {[ns + t for t in missing]}; "
+                           f"found {sorted(msgs)}")
     sp, gt = _by_stamp(msgs["/setpoint"]), _by_stamp(msgs["/platform/state"])
     status = _by_stamp(msgs.get("/controller/status", []))
     command = _by_stamp(msgs.get("/actuators/command", []))
@@ -300,7 +447,9 @@ def read_run(bag: Union[str, Path]) -> RunData:
         torque=np.array([torque_src[s].effort for s in stamps], dtype=float),
         saturated=ctl_sat | _plant_saturation(msgs.get("/simulator/status", []), t),
         source=str(bag),
-        topics={k: len(v) for k, v in msgs.items()},
+        topics={ns + k: len(v) for k, v in msgs.items()},
+        coverage=run_coverage(msgs),
+        namespace=ns,
     )
     if dist:
         run.disturbance = np.array([dist[s].effort if s in dist else np.zeros(3) for s in stamps], dtype=float)
@@ -308,4 +457,7 @@ def read_run(bag: Union[str, Path]) -> RunData:
     if status:
         run.disturbance_estimate = np.array([status[s].disturbance_estimate for s in stamps], dtype=float)
         run.mode = str(status[stamps[-1]].mode)
+        per_sample = [str(status[s].mode) for s in stamps]
+        run.segments = _segments(per_sample)
+        run.modes = list(dict.fromkeys(per_sample))
     return run
