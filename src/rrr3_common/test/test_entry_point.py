@@ -64,3 +64,67 @@ def test_an_error_while_spinning_exits_1_as_a_run_time_error(capfd):
 def test_an_unexpected_error_is_not_swallowed():
     with pytest.raises(ZeroDivisionError):
         run_node(lambda: _Ticker(ZeroDivisionError("bug")), "ticker", ["ticker"], finished=lambda n: n.ticks >= 100)
+
+
+class _Publisher(_Ticker):
+    """A ticker that publishes on every tick and sends itself ``signum`` at tick 3 (from inside a
+    callback, the moment that used to fail: rclpy's handler shut the context down under it)."""
+
+    def __init__(self, signum):
+        super().__init__()
+        from std_msgs.msg import UInt32
+
+        self.msg = UInt32()
+        self.pub = self.create_publisher(UInt32, "ticks", 10)
+        self.signum = signum
+        self.after_signal = 0
+
+    def _tick(self):
+        super()._tick()
+        self.msg.data = self.ticks
+        self.pub.publish(self.msg)
+        if self.ticks == 3:
+            import os
+
+            os.kill(os.getpid(), self.signum)
+            self.pub.publish(self.msg)  # the callback goes on after the signal: context valid
+            self.after_signal += 1
+
+
+@pytest.mark.parametrize("signum", ["SIGINT", "SIGTERM"])
+def test_a_signal_inside_a_callback_stops_cleanly_with_on_exit_before_teardown(capfd, signum):
+    import signal
+
+    sig = getattr(signal, signum)
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    seen = {}
+
+    def on_exit(node, reason):
+        seen["reason"] = reason
+        node.pub.publish(node.msg)  # node and context still valid
+        seen["context_ok"] = node.context.ok()
+
+    made = []
+    code = run_node(lambda: made.append(_Publisher(sig)) or made[-1], "ticker", ["ticker"],
+                    finished=lambda n: n.ticks >= 10_000, on_exit=on_exit)
+    assert code == 0
+    assert seen == {"reason": "signal", "context_ok": True}
+    assert made[0].after_signal == 1 and made[0].ticks < 10_000
+    assert {s: signal.getsignal(s) for s in before} == before  # explicit args: handlers restored
+    assert "Traceback" not in capfd.readouterr().err
+
+
+def test_before_ready_may_refuse_and_on_exit_sees_the_finish(capfd):
+    from rrr3_common.errors import DuplicateNodeNameError
+
+    def refuse(node, stop):
+        assert not stop()
+        raise DuplicateNodeNameError("another node named /ticker is already on the graph")
+
+    assert run_node(_Ticker, "ticker", ["ticker"], before_ready=refuse) == EXIT_REFUSED
+    err = capfd.readouterr().err
+    assert "refused to start: another node named /ticker" in err and ": ready" not in err
+    reasons = []
+    code = run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 3,
+                    exit_code=lambda n: 4, on_exit=lambda n, r: reasons.append(r))
+    assert (code, reasons) == (4, ["finished"])
