@@ -17,8 +17,9 @@ Run parameters chosen so that only the signal ends a process: a long simulation 
 DURATION_S), the lockstep ``command_timeout`` longer than the test (an interrupted controller
 must not make the simulator stop with an error first), and in real time the robot at rest at its
 home pose (amplitude 0: an interrupted controller leaves nothing that coasts into a singularity).
-The controller's ``name_check_wait`` is cut to 0.5 s to keep the test's wall time down (one
-controller per domain). Every wait is bounded; only the process groups started here are killed.
+The controller's and the trajectory's ``name_check_wait`` is cut to 0.5 s to keep the test's wall
+time down (one of each per domain). Every wait is bounded; only the process groups started here
+are killed.
 """
 from __future__ import annotations
 
@@ -62,6 +63,7 @@ def _params(timing: str, tmp) -> dict:
     values = launch_parameter_values(duration=str(DURATION_S), timing=timing)
     values["simulator"]["command_timeout"] = 1.0e4
     values["controller"]["name_check_wait"] = 0.5
+    values["trajectory"]["name_check_wait"] = 0.5
     if timing == "realtime":
         home = list(values["trajectory"].get("home_pose") or values["simulator"]["initial_pose"])
         from rrr3_model.params import load_robot_params
@@ -96,7 +98,8 @@ def _trial(timing: str, index: int, tmp_root) -> list:
     probe = rclpy.create_node("clean_stop_probe", context=ctx, use_global_arguments=False)
     last_step = [-1]
     probe.create_subscription(ControllerStatus, "/controller/status",
-                              lambda m: last_step.__setitem__(0, max(last_step[0], m.step)), GRAPH_QOS)
+                              lambda m: last_step.__setitem__(0, max(last_step[0], m.step)),
+                              GRAPH_QOS)
     exe = SingleThreadedExecutor(context=ctx)
     exe.add_node(probe)
     lines: queue.Queue = queue.Queue()

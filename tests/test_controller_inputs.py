@@ -104,8 +104,10 @@ class Probe(Node):
         self.create_subscription(ControllerStatus, prefix + "/controller/status",
                                  self.statuses.append, 1000)
         self.create_subscription(Log, "/rosout", self.logs.append, 1000)
-        self.pub_state = self.create_publisher(ActuatorState, prefix + "/actuators/state", GRAPH_QOS)
-        self.pub_sp = self.create_publisher(CartesianSetpoint, prefix + "/setpoint", setpoint_qos(100))
+        self.pub_state = self.create_publisher(ActuatorState, prefix + "/actuators/state",
+                                               GRAPH_QOS)
+        self.pub_sp = self.create_publisher(CartesianSetpoint, prefix + "/setpoint",
+                                            setpoint_qos(100))
 
 
 def _connected(exe, probe, ctl):
@@ -206,8 +208,10 @@ def test_rejected_inputs_are_counted_logged_and_a_refused_setpoint_holds_the_las
 
     assert _logged(exe, probe, "rejected setpoint for t = 0.002000 s: non-finite pose")[0].endswith(
         "(1 rejected setpoints so far)")
-    assert "(1 rejected samples so far)" in _logged(exe, probe, "rejected sensor sample for step 5")[0]
-    assert "(1 stale setpoints so far)" in _logged(exe, probe, "setpoint for t = 0.001000 s came after")[0]
+    line = _logged(exe, probe, "rejected sensor sample for step 5")[0]
+    assert "(1 rejected samples so far)" in line
+    line = _logged(exe, probe, "setpoint for t = 0.001000 s came after")[0]
+    assert "(1 stale setpoints so far)" in line
 
 
 def test_an_unreachable_setpoint_is_named_as_such_and_a_low_margin_one_is_refused(graph):
@@ -220,8 +224,10 @@ def test_an_unreachable_setpoint_is_named_as_such_and_a_low_margin_one_is_refuse
     for k in range(3):
         ctl._on_setpoint(sps[k])
         ctl._on_state(states[k])
-    assert ctl.rejected_setpoints == 1 and list(ctl.history()["setpoint_held"]) == [False, True, False]
-    assert "unreachable pose [5.0, 5.0, 3.0]" in _logged(exe, probe, "rejected setpoint for t = 0.001")[0]
+    assert ctl.rejected_setpoints == 1
+    assert list(ctl.history()["setpoint_held"]) == [False, True, False]
+    line = _logged(exe, probe, "rejected setpoint for t = 0.001")[0]
+    assert "unreachable pose [5.0, 5.0, 3.0]" in line
     # the butterfly's margin is ~0.7 here: a threshold above it refuses every setpoint
     strict = add(ControllerNode("strict", context=ctx, keep_history=True, parameter_overrides=[
         Parameter("setpoint_min_margin", value=0.99)]))
@@ -229,6 +235,7 @@ def test_an_unreachable_setpoint_is_named_as_such_and_a_low_margin_one_is_refuse
     strict._on_state(states[0])
     assert strict.rejected_setpoints == 1 and strict.samples == 1
     assert strict.history()["setpoint_held"][0]
-    spin_until(exe, lambda: any(m.name == "strict" and "rejected setpoint" in m.msg for m in probe.logs))
+    spin_until(exe, lambda: any(m.name == "strict" and "rejected setpoint" in m.msg
+                                for m in probe.logs))
     line = [m.msg for m in probe.logs if m.name == "strict" and "rejected setpoint" in m.msg][0]
     assert "below setpoint_min_margin 0.99" in line, line

@@ -21,6 +21,6 @@ GRAPH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history
 
 
 def setpoint_qos(depth: int) -> QoSProfile:
-    """Reliable, transient-local, keep-last ``depth`` (>= 1): late joiners get the lookahead window."""
+    """Reliable, transient-local, keep-last ``depth`` (>= 1): late joiners get the window."""
     return QoSProfile(depth=max(1, int(depth)), reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.TRANSIENT_LOCAL)

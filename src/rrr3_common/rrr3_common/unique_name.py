@@ -17,16 +17,23 @@ parameter set reaches only one of them. Two pieces, usable by any node (duck-typ
   nodes of the same name and log a warning (with the count) when one appears, again every
   ``REPEAT_S`` while it stays, and an info line when it is gone. A node that was killed
   (SIGKILL) stays on the graph until its DDS participant lease expires (tens of seconds).
+* ``leave_graph_on_failure``: a decorator for a node class's ``__init__``: when the constructor
+  raises after ``Node.__init__`` (a refused parameter, a refused path), the half-made node is
+  destroyed before the error goes on. Without it the node stayed on the graph under its name until
+  the garbage collector ran (seen: a test's refused ``/controller`` made a later controller
+  executable on the same domain refuse to start).
 """
 
 from __future__ import annotations
 
+import functools
 import time
 from typing import Any, Callable, Optional
 
 from .errors import DuplicateNodeNameError
 
-__all__ = ["fully_qualified_name", "same_name_count", "wait_for_unique_name", "SameNameMonitor"]
+__all__ = ["fully_qualified_name", "same_name_count", "wait_for_unique_name", "SameNameMonitor",
+           "leave_graph_on_failure"]
 
 #: Poll interval of the start-up wait [s wall].
 POLL_S = 0.05
@@ -87,7 +94,7 @@ class SameNameMonitor:
         self.timer = node.create_timer(float(period_s), self.check, **kw)
 
     def check(self) -> int:
-        """Look once; log on a change (and every REPEAT_S while a duplicate stays). Returns count."""
+        """Look once; log on a change (and every REPEAT_S while a duplicate stays); the count."""
         n = same_name_count(self.node)
         now = time.monotonic()
         log = self.node.get_logger()
@@ -103,3 +110,21 @@ class SameNameMonitor:
             log.info(f"the other node named {fully_qualified_name(self.node)} is gone")
         self.count = n
         return n
+
+
+def leave_graph_on_failure(init: Callable[..., None]) -> Callable[..., None]:
+    """Decorate a node class's ``__init__``: if it raises, ``self.destroy_node()`` (when the node
+    got that far), then re-raise the same exception."""
+
+    @functools.wraps(init)
+    def wrapper(self: Any, *args: Any, **kwargs: Any) -> None:
+        try:
+            init(self, *args, **kwargs)
+        except BaseException:
+            try:
+                self.destroy_node()
+            except Exception:  # noqa: BLE001 - Node.__init__ itself failed: nothing to destroy
+                pass
+            raise
+
+    return wrapper

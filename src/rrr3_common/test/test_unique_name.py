@@ -99,3 +99,28 @@ def test_the_monitor_warns_when_a_same_name_node_appears_and_notes_when_it_is_go
     finally:
         exe.shutdown(timeout_sec=1.0)
         a.destroy_node()
+
+
+def test_a_node_whose_constructor_fails_leaves_the_graph_at_once(ctx):
+    import gc
+
+    from rclpy.node import Node
+
+    from rrr3_common.unique_name import leave_graph_on_failure
+
+    class Refusing(Node):
+        @leave_graph_on_failure
+        def __init__(self):
+            super().__init__("refusing", context=ctx)
+            raise ValueError("refused parameter")
+
+    watcher = _node(ctx, "watcher")
+    gc.disable()  # the half-made node must go without the garbage collector's help
+    try:
+        with pytest.raises(ValueError, match="refused parameter"):
+            Refusing()
+        time.sleep(0.3)
+        assert ("refusing", "/") not in watcher.get_node_names_and_namespaces()
+    finally:
+        gc.enable()
+        watcher.destroy_node()

@@ -58,7 +58,7 @@ from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, decl
                                 refuse_undeclared)
 from rrr3_common.qos import GRAPH_QOS, setpoint_qos
 from rrr3_common.stamps import msg_stamp_ns, pairing_key
-from rrr3_common.unique_name import SameNameMonitor, wait_for_unique_name
+from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 
 from .controllers import CONTROLLERS, Controller, ControllerConfig, check_mode, load_controller_config
 from .conversions import (fill_controller_status, fill_torque_command, sample_from_msg, setpoint_from_msg,
@@ -110,6 +110,7 @@ class ControllerNode(Node):
     """The controller node (see the module docstring). Keyword arguments go to
     ``rclpy.node.Node``; ``keep_history=True`` keeps per-sample arrays in memory (``history()``)."""
 
+    @leave_graph_on_failure
     def __init__(self, node_name: str = "controller", *, keep_history: bool = False, **kwargs: Any):
         super().__init__(node_name, **kwargs)
         robot0 = load_robot_params()
@@ -269,7 +270,8 @@ class ControllerNode(Node):
             self._last_sp = sp
             self._paired_once = True
         rejected_before = self.controller.rejected_inputs
-        out = self.controller.update(ns * 1e-9, sample_from_msg(msg), sp, setpoint_stale=stale or held)
+        out = self.controller.update(ns * 1e-9, sample_from_msg(msg), sp,
+                                     setpoint_stale=stale or held)
         self._last_key = pairing.key
         if self.controller.rejected_inputs != rejected_before:  # a NaN/inf sensor sample
             self.rejected_samples += self.controller.rejected_inputs - rejected_before
@@ -294,7 +296,8 @@ class ControllerNode(Node):
         if self.samples % self.status_decimation == 0 or flags != self._last_flags:
             m = self._m_status
             fill_controller_status(m, out, msg.step, msg.header.stamp)
-            m.rejected_samples, m.rejected_setpoints = self.rejected_samples, self.rejected_setpoints
+            m.rejected_samples = self.rejected_samples
+            m.rejected_setpoints = self.rejected_setpoints
             m.stale_setpoints, m.rejected_inputs = self.stale_setpoints, self.rejected_inputs
             m.setpoint_held, m.message = held, message
             self._pub_status.publish(m)
@@ -328,7 +331,8 @@ class ControllerNode(Node):
 def main(args: Optional[list] = None) -> int:
     """``ros2 run rrr3_control controller [--ros-args -p mode:=flrac_afc ...]``: spins until
     SIGINT/SIGTERM (0); a refused start exits 2 (also when another node of its fully qualified
-    name shows up within ``name_check_wait``), a run-time error 1 (rrr3_common.entry_point.run_node)."""
+    name shows up within ``name_check_wait``), a run-time error 1
+    (rrr3_common.entry_point.run_node)."""
     return run_node(ControllerNode, "controller", args, startup_errors=(ControlError, ModelError),
                     runtime_errors=(ControlError, ModelError),
                     before_ready=lambda node, stop: wait_for_unique_name(

@@ -1,4 +1,4 @@
-"""The ``trajectory`` node: publishes the butterfly (Eq. 33-34) as ``setpoint``, stamped in sim time.
+"""The ``trajectory`` node: publishes the butterfly (Eq. 33-34) as ``setpoint``, in sim time.
 
 Topic names are relative (``setpoint``, ``clock``): ``/setpoint`` and ``/clock`` without a
 namespace, ``/cell2/setpoint`` ... with ``--ros-args -r __ns:=/cell2``.
@@ -19,6 +19,10 @@ warning, so one /clock message costs at most ``depth`` setpoints.
 Parameters: the robot's (``robot.*``), the ButterflyParams fields (trajectory.yaml), ``period``
 (default: controller.yaml's control_period) and the node's own (config/trajectory_node.yaml).
 
+Like the controller, the executable refuses to start (exit 2) when another node of its fully
+qualified name is on the graph within ``name_check_wait`` and later warns when one appears
+(``rrr3_common.unique_name``): two trajectories would both publish every setpoint.
+
 Before it publishes anything the node checks the whole path (``ButterflyTrajectory.check_path``:
 reachable, both singularity margins >= ``check_margin``) and refuses to start with a clear error.
 """
@@ -28,6 +32,7 @@ from __future__ import annotations
 import math
 from typing import Any, Dict, Optional
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -42,6 +47,7 @@ from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, decl
                                 refuse_undeclared)
 from rrr3_common.qos import setpoint_qos
 from rrr3_common.stamps import msg_stamp_ns, stamp_ns
+from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 
 from .controllers import load_controller_config
 from .conversions import fill_setpoint_msg
@@ -69,6 +75,7 @@ class TrajectoryNode(Node):
     """The trajectory node (see the module docstring). Raises TrajectoryError (after logging it)
     when the path fails its check. Keyword arguments go to ``rclpy.node.Node``."""
 
+    @leave_graph_on_failure
     def __init__(self, node_name: str = "trajectory", **kwargs: Any):
         super().__init__(node_name, **kwargs)
         robot0 = load_robot_params()
@@ -89,6 +96,9 @@ class TrajectoryNode(Node):
         own = read_parameters(self, own_names, "", self._validator)
         self.period = float(own["period"])
         self.lookahead = float(own["lookahead"])
+        #: start-up wait of the executable for a same-name node (main: run_node before_ready)
+        self.name_check_wait = float(own["name_check_wait"])
+        period = float(own["name_check_period"])
         self.trajectory = ButterflyTrajectory(self.params)
         try:
             self.path_check = self.trajectory.check_path(Rrr3Model(self.robot))
@@ -105,6 +115,8 @@ class TrajectoryNode(Node):
         self._pub = self.create_publisher(CartesianSetpoint, "setpoint", setpoint_qos(self.depth))
         self._sub = self.create_subscription(ClockMsg, "clock", self._on_clock, 10)
         self._msg = CartesianSetpoint()
+        self.name_monitor = (SameNameMonitor(self, period, Clock(clock_type=ClockType.STEADY_TIME))
+                             if period > 0 else None)
         self._next = 0
         self.published = 0
         self.clock_jumps = 0
@@ -139,10 +151,13 @@ class TrajectoryNode(Node):
 
 
 def main(args: Optional[list] = None) -> int:
-    """``ros2 run rrr3_control trajectory [--ros-args ...]``: spins until SIGINT (0); a refused
-    start (bad parameter, path check) exits 2 (rrr3_common.entry_point.run_node)."""
+    """``ros2 run rrr3_control trajectory [--ros-args ...]``: spins until SIGINT/SIGTERM (0); a
+    refused start (bad parameter, path check, another node of its fully qualified name on the
+    graph within ``name_check_wait``) exits 2 (rrr3_common.entry_point.run_node)."""
     return run_node(TrajectoryNode, "trajectory", args, startup_errors=(ControlError, ModelError),
-                    runtime_errors=(ControlError, ModelError))
+                    runtime_errors=(ControlError, ModelError),
+                    before_ready=lambda node, stop: wait_for_unique_name(
+                        node, node.name_check_wait, stop=stop))
 
 
 if __name__ == "__main__":

@@ -9,3 +9,13 @@ lookahead:
 smoke_test:
   default: false
   description: "executables contract: accepted; the trajectory node runs until stopped either way [-]"
+name_check_wait:
+  default: 3.0
+  description: "executable start-up: watch the graph this long for another node of this fully qualified name (two trajectories would both publish every setpoint) and refuse to start (exit 2) if one shows up; Fast DDS discovery across processes takes up to ~2.5 s here; 0 = one look [s wall]"
+  lo: 0.0
+  hi: 60.0
+name_check_period:
+  default: 1.0
+  description: "after start-up: look for a node of this fully qualified name this often and warn when one appears; 0 = never [s wall]"
+  lo: 0.0
+  hi: 3600.0
