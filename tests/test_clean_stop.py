@@ -16,7 +16,9 @@ every executable is interrupted 2 x TRIALS_PER_TIMING times, half with SIGINT, h
 Run parameters chosen so that only the signal ends a process: a long simulation (``duration``
 DURATION_S), the lockstep ``command_timeout`` longer than the test (an interrupted controller
 must not make the simulator stop with an error first), and in real time the robot at rest at its
-home pose (amplitude 0: an interrupted controller leaves nothing that coasts into a singularity).
+home pose without disturbance (amplitude 0, disturbance none: an interrupted controller leaves
+nothing that coasts or is pushed into a singularity; seen with the demo's harmonic disturbance: the
+realtime simulator stopped at a singular pose, exit 1, before its own signal).
 The controller's and the trajectory's ``name_check_wait`` is cut to 0.5 s to keep the test's wall
 time down (one of each per domain). Every wait is bounded; only the process groups started here
 are killed.
@@ -65,7 +67,6 @@ def _params(timing: str, tmp) -> dict:
     values["controller"]["name_check_wait"] = 0.5
     values["trajectory"]["name_check_wait"] = 0.5
     if timing == "realtime":
-        home = list(values["trajectory"].get("home_pose") or values["simulator"]["initial_pose"])
         from rrr3_model.params import load_robot_params
 
         home = [float(v) for v in load_robot_params().home_pose]
@@ -73,6 +74,7 @@ def _params(timing: str, tmp) -> dict:
         values["trajectory"]["home_pose"] = home
         values["simulator"]["initial_pose"] = home
         values["simulator"]["initial_velocity"] = [0.0, 0.0, 0.0]
+        values["simulator"]["disturbance.model"] = "none"  # nothing pushes a robot left alone
     values["recorder"] = {"output_dir": str(tmp / "bag"), "use_sim_time": False}
     return values
 
@@ -95,7 +97,8 @@ def _trial(timing: str, index: int, tmp_root) -> list:
     values = _params(timing, tmp)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
-    probe = rclpy.create_node("clean_stop_probe", context=ctx, use_global_arguments=False)
+    probe = rclpy.create_node(f"clean_stop_probe_{timing}_{index}", context=ctx,
+                              use_global_arguments=False)
     last_step = [-1]
     probe.create_subscription(ControllerStatus, "/controller/status",
                               lambda m: last_step.__setitem__(0, max(last_step[0], m.step)),

@@ -68,7 +68,8 @@ def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", dr
             put("/controller/status", k, T[TYPES["/controller/status"]](
                 header=hdr, step=k, mode=mode, pose_error=z, velocity_error=z, disturbance_estimate=sig["est"][k],
                 effort=sig["tau"][k], saturated=bool(sig["sat"][k]), near_singularity=False, singularity_margin=1.0,
-                setpoint_stale=False, rejected_inputs=0, message=""))
+                setpoint_stale=False, rejected_inputs=0, message="",
+                    rejected_samples=0, rejected_setpoints=0, stale_setpoints=0, setpoint_held=False))
             sat_now = (k - 1) in plant_sat          # the step that ended at t_k
             if k % 100 == 0 or sat_now != prev_sat:
                 put("/simulator/status", k, T[TYPES["/simulator/status"]](

@@ -2,7 +2,8 @@
 
     def main(args=None) -> int:
         return run_node(SimulatorNode, "simulator", args, startup_errors=(SimError, ModelError),
-                        finished=lambda n: n.stopped, exit_code=lambda n: 0 if n.error is None else 1)
+                        finished=lambda n: n.stopped,
+                        exit_code=lambda n: 0 if n.error is None else 1)
 
 The executables contract (docs/architecture.md): ``rclpy.init(args)`` so ``--ros-args -p`` works;
 the node is made and every override checked against the declared parameters (``refuse_undeclared``:
@@ -25,10 +26,12 @@ normally; the spin loop then ends (within ``SPIN_TIMEOUT_S`` when idle), ``on_ex
 runs with the node and context still valid (a last status, a summary file), and only then are the
 executor, the node and the context shut down, in that order, by the one thread that spins. A signal
 during construction lets the construction finish and exits 0 without spinning. When ``args`` is
-None (an executable: ``sys.argv``) the handlers stay installed until the process ends, so a second
-signal during the teardown (Ctrl-C in a terminal reaches a whole process group, and a parent such
-as ``cell_processes`` forwards it once more) is absorbed too; a library call with explicit ``args``
-gets its previous handlers back. Not covered: a signal before ``run_node`` runs (the Python imports
+None (an executable: ``sys.argv``) a signal after ``run_node`` returned is ignored until the
+process ends (SIG_IGN: Python's finalisation resets a Python-level handler to SIG_DFL, and a
+SIGTERM then killed a simulator that was exiting with -15), so a second signal during the teardown
+(Ctrl-C in a terminal reaches a whole process group, and a parent such as ``cell_processes``
+forwards it once more) is absorbed too; a library call with explicit ``args`` gets its previous
+handlers back. Not covered: a signal before ``run_node`` runs (the Python imports
 of the executable, ~1 s) has its default effect.
 
 ``batch_parameters`` is the parameter side of a batch job without a node of its own (report,
@@ -84,23 +87,18 @@ class StopRequest:
     def __init__(self) -> None:
         self.signum: Optional[int] = None
         self.count = 0
-        self.executor: Any = None  # woken on a request (when a handler runs, the wait has ended)
         self._previous: Dict[int, Any] = {}
 
     def __call__(self) -> bool:
         return self.signum is not None
 
     def request(self, signum: int, _frame: Any = None) -> None:
-        """Record a stop request (the signal handler)."""
+        """Record a stop request (the signal handler). Nothing else: no rclpy call from a handler
+        (Python runs it between two bytecodes of whatever the main thread does, and only after
+        the executor's wait has returned, so waking the executor would gain nothing)."""
         self.count += 1
         if self.signum is None:
             self.signum = signum
-        exe = self.executor
-        if exe is not None:
-            try:
-                exe.wake()
-            except Exception:  # noqa: BLE001 - a handler must never raise; the flag is what counts
-                pass
 
     def install(self) -> bool:
         """Install ``request`` for STOP_SIGNALS; False (nothing done) outside the main thread."""
@@ -136,8 +134,9 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
     should return early once ``stop()`` is true. on_exit(node, reason): runs once after spinning
     ended, before anything is destroyed (node and context valid), reason one of 'finished',
     'signal', 'failed', 'shutdown'; a runtime/startup error from it is logged and gives exit 1.
-    keep_signal_handlers: leave the SIGINT/SIGTERM handlers installed after returning (default:
-    when ``args`` is None, i.e. an executable). See the module docstring for the stop sequence.
+    keep_signal_handlers: after returning, ignore SIGINT/SIGTERM instead of restoring the previous
+    handlers (default: when ``args`` is None, i.e. an executable about to exit). See the module
+    docstring for the stop sequence.
     """
     stop = StopRequest()
     installed = stop.install()
@@ -153,6 +152,9 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
     finally:
         if not keep:
             stop.restore()
+        elif installed:  # the process is ending: a late signal is ignored, not fatal (see above)
+            for s in STOP_SIGNALS:
+                signal.signal(s, signal.SIG_IGN)
 
 
 def _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_code, before_ready,
@@ -162,7 +164,6 @@ def _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_cod
     refused = (CommonError, ValueError, ParameterException, *startup_errors)
     failed = (*refused, *runtime_errors)
     executor = SingleThreadedExecutor()
-    stop.executor = executor
     node = None
     try:
         try:
@@ -199,7 +200,6 @@ def _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_cod
                 code = EXIT_FAILED
         return code
     finally:
-        stop.executor = None
         executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()

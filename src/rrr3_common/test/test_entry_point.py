@@ -128,3 +128,20 @@ def test_before_ready_may_refuse_and_on_exit_sees_the_finish(capfd):
     code = run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 3,
                     exit_code=lambda n: 4, on_exit=lambda n, r: reasons.append(r))
     assert (code, reasons) == (4, ["finished"])
+
+
+def test_an_executable_ignores_a_late_signal_after_run_node_returned():
+    """keep_signal_handlers (the default for args=None, an executable): after the run, SIGINT and
+    SIGTERM are ignored (SIG_IGN survives Python's finalisation, a Python handler does not)."""
+    import os
+    import signal
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        assert run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 2,
+                        keep_signal_handlers=True) == 0
+        assert all(signal.getsignal(s) is signal.SIG_IGN for s in before)
+        os.kill(os.getpid(), signal.SIGTERM)  # would end this test process otherwise
+    finally:
+        for s, h in before.items():
+            signal.signal(s, h)
