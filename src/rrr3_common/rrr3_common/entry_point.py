@@ -134,9 +134,8 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
     should return early once ``stop()`` is true. on_exit(node, reason): runs once after spinning
     ended, before anything is destroyed (node and context valid), reason one of 'finished',
     'signal', 'failed', 'shutdown'; a runtime/startup error from it is logged and gives exit 1.
-    keep_signal_handlers: after returning, ignore SIGINT/SIGTERM instead of restoring the previous
-    handlers (default: when ``args`` is None, i.e. an executable about to exit). See the module
-    docstring for the stop sequence.
+    keep_signal_handlers: leave the SIGINT/SIGTERM handlers installed after returning (default:
+    when ``args`` is None, i.e. an executable). See the module docstring for the stop sequence.
     """
     stop = StopRequest()
     installed = stop.install()
@@ -152,7 +151,7 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
     finally:
         if not keep:
             stop.restore()
-        elif installed:  # the process is ending: a late signal is ignored, not fatal (see above)
+        elif installed:  # kept, as SIG_IGN: the process is ending; a late signal must not kill it
             for s in STOP_SIGNALS:
                 signal.signal(s, signal.SIG_IGN)
 
