@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark: the realtime cell as three separate processes at 1 kHz (issue 8 item 2, simulator side).
+"""Benchmark: the realtime cell as three separate processes at 1 kHz (issue 8 item 2, simulator).
 
 The installed executables (``make build``) simulator (``timing:=realtime``), trajectory and
 controller (default ``flrac_afc``) run as separate OS processes, each in its own process group,
@@ -63,7 +63,8 @@ def _parse_sets(sets) -> dict:
         key, _, text = item.partition("=")
         node, _, name = key.partition(".")
         if not name or node not in {n for _, _, n in NODES}:
-            raise SystemExit(f"--set {item!r}: expected <simulator|trajectory|controller>.<name>=<value>")
+            raise SystemExit(f"--set {item!r}: expected "
+                             "<simulator|trajectory|controller>.<name>=<value>")
         out.setdefault(node, {})[name] = yaml.safe_load(text)
     return out
 
@@ -133,7 +134,8 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None) 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seconds", type=float, default=10.0, help="simulated (= wall) seconds per run")
+    ap.add_argument("--seconds", type=float, default=10.0,
+                    help="simulated (= wall) seconds per run")
     ap.add_argument("--mode", default="flrac_afc")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--taskset", action="store_true", help="pin the processes to cores")

@@ -134,10 +134,15 @@ def _sim(ctx, **params) -> SimulatorNode:
                          parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
 
 
+def _matched(x) -> bool:
+    """A publisher with a subscriber, or a subscription with a publisher."""
+    if hasattr(x, "get_subscription_count"):
+        return x.get_subscription_count() > 0
+    return x.get_publisher_count() > 0
+
+
 def _wait_matched(exe, pubs_subs, bound_s=10.0):
-    spin_until(exe, lambda: all(x.get_subscription_count() > 0 if hasattr(x, "get_subscription_count")
-                                else x.get_publisher_count() > 0 for x in pubs_subs), bound_s,
-               "discovery")
+    spin_until(exe, lambda: all(_matched(x) for x in pubs_subs), bound_s, "discovery")
 
 
 # ---------------------------------------------------------------------------------- session
@@ -184,7 +189,8 @@ def test_commands_of_another_session_are_refused_counted_logged_and_never_applie
     assert sim.rejected_commands == 0 and sim.stale_commands == 0
     spin_until(exe, lambda: ctl.lines("refused a torque command"), 5.0, "the refusal log line")
     first = ctl.lines("refused a torque command")[0]
-    assert "refused so far" in first and f"session {0 if offset is None else sim.session + 1}" in first
+    wrong = 0 if offset is None else sim.session + 1
+    assert "refused so far" in first and f"session {wrong} " in first
     # the graph check names the second publisher (and only it: the echo controller is paired)
     assert sim.intruders == ["/stray_publisher"], sim.intruders
     assert sim.command_publishers == ["/echo_controller", "/stray_publisher"]

@@ -73,7 +73,9 @@ def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", dr
             if k % 100 == 0 or sat_now != prev_sat:
                 put("/simulator/status", k, T[TYPES["/simulator/status"]](
                     header=hdr, step=k, timing="lockstep", rejected_commands=0, saturated_steps=0, deadline_misses=0,
-                    missed_commands=0, saturated=sat_now, watchdog_tripped=False, singularity_margin=1.0, message=""))
+                    missed_commands=0, refused_commands=0, stale_commands=0, watchdog_trips=0, session=1,
+                    clock_running=True, command_publishers=["/controller"], intruders=[], saturated=sat_now,
+                    watchdog_tripped=False, singularity_margin=1.0, message=""))
             prev_sat = sat_now
 
 

@@ -1,30 +1,43 @@
 """The ``simulator`` node: a thin ROS 2 shell around ``rrr3_sim.plant.Plant``.
 
-Publishes (stamped with simulation time t_k = k dt): ``/clock``, ``/actuators/state``
-(rrr3_msgs/ActuatorState, step k), ``/platform/state`` (ground truth), ``/disturbance`` (applied),
-``/joint_states`` (9 joints, decimated), ``/simulator/status`` (decimated, and on every event).
-Subscribes ``/actuators/command`` (rrr3_msgs/TorqueCommand; ``step`` echoes the sample it answers).
+Publishes (stamped with simulation time t_k = k dt; relative names, so ``-r __ns:=/cell2`` moves
+them all; without a namespace ``/clock`` ...): ``clock``, ``actuators/state``
+(rrr3_msgs/ActuatorState, step k, this run's ``session``), ``platform/state`` (ground truth),
+``disturbance`` (applied), ``joint_states`` (9 joints, decimated), ``simulator/status``
+(decimated, and on every event). Subscribes ``actuators/command`` (rrr3_msgs/TorqueCommand;
+``step`` and ``session`` echo the sample it answers).
+
+Start (both timings): once ``actuators/state`` has a subscriber (and ``clock`` with
+``start_after_clock_subscriber``) and every node of ``required_subscribers`` subscribes to every
+topic above; waiting is logged naming who is missing, bounded by ``command_timeout``.
 
 Timing (parameter ``timing``, read-only):
 
 * ``lockstep`` (default): step k -> k+1 runs inside the command callback, only when the command
-  with ``step == k`` arrived (event-driven). A slow steady-clock timer (``resend_period``) starts the
-  run once ``/actuators/state`` has a subscriber, re-sends the current sample if no answer came
-  (startup races), and stops the node with a clear error after ``command_timeout`` wall seconds
-  without an answer (missing controller).
-* ``realtime``: a steady-clock timer at dt steps the plant with the latest command held; deadline
-  misses (a step later than one period behind its wall-clock slot) and steps without a fresh
-  command are counted; after ``watchdog_timeout`` wall seconds of silence the torque is zero and
-  ``watchdog_tripped`` is reported.
+  with ``step == k`` arrived (event-driven). A slow steady-clock timer (``resend_period``)
+  starts the run, re-sends the current sample if no answer came (startup races), and stops the
+  node with a clear error after ``command_timeout`` wall seconds without an answer.
+* ``realtime``: sample 0 is held (no step, ``clock`` at 0, re-sent every ``resend_period``)
+  until the controller answers it; from that moment t0 the step k -> k+1 is due at
+  t0 + (k + 1) dt (``step_schedule.StepSchedule``: lateness, deadline misses beyond
+  ``deadline_tolerance``). The executable steps from its own loop (``spin_once``); under another
+  executor a steady dt timer does. The latest command is held; steps without the answer to their
+  own sample are missed commands; after ``watchdog_timeout`` wall seconds of silence the torque
+  is zero (``watchdog_tripped``, ``watchdog_trips``).
 
-Bad commands (NaN, inf, wrong length) are logged (throttled), counted, and zero torque is applied
-for that step; the run goes on. Torques beyond the limit are clipped by the plant and reported.
-With ``duration`` > 0 [s of simulation] the node reports done (``done``; status message 'done').
+Commands with another session are refused (``refused_commands``), for a past step counted stale
+(``stale_commands``), for a future step rejected; bad commands (NaN, inf, wrong length) are
+rejected with zero torque for that step; each kind is logged (one line a second, with the running
+count) and the run goes on. Other publishers on the command topic are named from the graph
+(``intruders``). Torques beyond the limit are clipped by the plant and reported. With
+``duration`` > 0 [s of simulation] the node reports done (``done``; status message 'done'). On
+exit (done, stopped, SIGINT/SIGTERM) the run's summary goes to ``summary_path`` (JSON).
 
 Parameters: the robot's (``robot.*``, robot.yaml), the plant's (PlantConfig fields, plant.yaml),
 the disturbance (``disturbance.*``: plant.yaml's, the harmonic keys' defaults the paper's from
 disturbances.yaml) and the node's own (config/simulator_node.yaml: timing, duration, timeouts,
-decimations); every one declared with a descriptor, an unknown override refused.
+decimations, required_subscribers, summary_path...); every one declared with a descriptor, an
+unknown override refused.
 """
 
 from __future__ import annotations
@@ -502,7 +515,8 @@ class SimulatorNode(Node):
                "first_watchdog_trip_time": self.first_watchdog_trip_time,
                **self.schedule.summary(),
                "done": bool(self.done), "error": self.error, "session": int(self.session),
-               "intruders": list(self.intruders), "command_publishers": list(self.command_publishers),
+               "intruders": list(self.intruders),
+               "command_publishers": list(self.command_publishers),
                "timing": self.timing, "dt": self.dt, "started": self.started,
                "clock_running": self.clock_running if self.timing == "realtime" else self.started,
                "resends": self.resends, "saturated_steps": int(self.plant.saturated_steps)}

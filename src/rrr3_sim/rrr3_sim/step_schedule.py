@@ -85,7 +85,10 @@ class StepSchedule:
 
     def summary(self) -> Dict[str, Optional[float]]:
         """lateness_p50_ms, lateness_p99_ms, lateness_max_ms [ms] (None before any step)."""
-        ms = (lambda v: None if v is None else 1e3 * v)
-        return {"lateness_p50_ms": ms(self.percentile(50.0)),
-                "lateness_p99_ms": ms(self.percentile(99.0)),
-                "lateness_max_ms": ms(self.max_lateness if self.steps else None)}
+        return {"lateness_p50_ms": _ms(self.percentile(50.0)),
+                "lateness_p99_ms": _ms(self.percentile(99.0)),
+                "lateness_max_ms": _ms(self.max_lateness if self.steps else None)}
+
+
+def _ms(seconds: Optional[float]) -> Optional[float]:
+    return None if seconds is None else 1e3 * seconds
