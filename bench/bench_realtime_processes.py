@@ -14,6 +14,7 @@ Run alone (not under pytest; the machine should be quiet):
     python bench/bench_realtime_processes.py [--seconds 10] [--mode flrac_afc] [--repeat 1]
         [--taskset]   # pin simulator and controller to a core each, trajectory with the simulator
         [--set simulator.clock_decimation=10 ...]   # extra node parameters (the knobs)
+        [--partner echo]   # a minimal answering process instead of trajectory + controller
 
 Merges keys into results/bench/bench.json: realtime_processes_missed_fraction,
 realtime_processes_rtf, realtime_processes_lateness_p50_ms, _p99_ms, _max_ms,
@@ -21,6 +22,7 @@ realtime_processes_deadline_misses, realtime_processes_watchdog_trips,
 realtime_processes_cpu_s (per process) and realtime_processes_meta (load average before and
 after, seconds, mode, repeat). Target (quiet 2-core machine): missed < 0.1 %, RTF 1.00 +/- 0.01,
 p99 lateness < 0.5 ms. With --repeat N the worst run of N is reported (and every run in _runs).
+With --partner echo the keys are realtime_processes_echo_* (the simulator's own share).
 """
 
 from __future__ import annotations
@@ -45,6 +47,29 @@ from ros2run import find_executable  # noqa: E402  (tools/ is not a package)
 #: (package, executable, node name), in start order: the simulator last
 NODES = (("rrr3_control", "trajectory", "trajectory"), ("rrr3_control", "controller", "controller"),
          ("rrr3_sim", "simulator", "simulator"))
+#: --partner echo: a minimal answering process instead of trajectory + controller (the
+#: simulator's own share of the budget: a reply costs one callback and one publish)
+ECHO = r"""
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rrr3_common.qos import GRAPH_QOS
+from rrr3_msgs.msg import ActuatorState, TorqueCommand
+rclpy.init()
+node = rclpy.create_node("controller")
+pub = node.create_publisher(TorqueCommand, "actuators/command", GRAPH_QOS)
+cmd = TorqueCommand(effort=[0.0, 0.0, 0.0])
+def on_state(msg):
+    cmd.header.stamp, cmd.step, cmd.session = msg.header.stamp, msg.step, msg.session
+    pub.publish(cmd)
+node.create_subscription(ActuatorState, "actuators/state", on_state, GRAPH_QOS)
+exe = SingleThreadedExecutor()
+exe.add_node(node)
+try:
+    while rclpy.ok():
+        exe.spin_once(timeout_sec=0.5)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+"""
 START_S = 60.0     # bound on start-up (numba caches, discovery) on top of the run
 EXIT_S = 10.0      # bound on each exit after SIGINT
 
@@ -69,7 +94,8 @@ def _parse_sets(sets) -> dict:
     return out
 
 
-def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None) -> dict:
+def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
+             partner: str = "cell") -> dict:
     """One three-process realtime run of ``seconds``; the simulator's summary plus cpu_s and
     the exit codes. sets: extra parameters per node ({'simulator': {name: value}}). Raises
     RuntimeError when the run did not end within its bounds."""
@@ -86,11 +112,21 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None) 
     cores = {"simulator": "0", "trajectory": "0", "controller": "1"}
     procs, logs, cpu = {}, {}, {}
     try:
+        if partner == "echo":  # no trajectory: the path's start velocity would coast away
+            values["simulator"]["initial_velocity"] = [0.0, 0.0, 0.0]
+            values["simulator"]["start_after_clock_subscriber"] = False
+            values["simulator"]["disturbance.model"] = "none"  # zero torque: it must stay put
+            values["simulator"]["disturbance.spec"] = ""
         for pkg, exe, name in NODES:
+            if partner == "echo" and name == "trajectory":
+                continue
             pfile = folder / f"{name}.yaml"
             pfile.write_text(yaml.dump({"/**": {"ros__parameters": values[name]}}))
             cmd = [find_executable(pkg, exe), "--ros-args", "-r", f"__node:={name}",
                    "--params-file", str(pfile)]
+            if partner == "echo" and name == "controller":
+                (folder / "echo.py").write_text(ECHO)
+                cmd = [sys.executable, str(folder / "echo.py")]
             if taskset:
                 cmd = ["taskset", "-c", cores[name]] + cmd
             logs[name] = open(folder / f"{name}.log", "w")
@@ -108,12 +144,13 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None) 
         else:
             raise RuntimeError(f"the simulator did not end within {START_S + 2 * seconds:.0f} s; "
                                f"logs in {folder}")
-        for name in ("trajectory", "controller"):
+        others = [n for n in ("trajectory", "controller") if n in procs]
+        for name in others:
             if procs[name].poll() is None:
                 cpu[name] = _cpu_s(procs[name].pid)
                 procs[name].send_signal(signal.SIGINT)
         codes = {"simulator": sim.returncode}
-        for name in ("trajectory", "controller"):
+        for name in others:
             try:
                 codes[name] = procs[name].wait(timeout=EXIT_S)
             except subprocess.TimeoutExpired:
@@ -139,6 +176,9 @@ def main(argv=None) -> int:
     ap.add_argument("--mode", default="flrac_afc")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--taskset", action="store_true", help="pin the processes to cores")
+    ap.add_argument("--partner", choices=("cell", "echo"), default="cell",
+                    help="cell: trajectory + controller; echo: a minimal answering process "
+                         "(the simulator's own share)")
     ap.add_argument("--set", action="append", metavar="NODE.NAME=VALUE",
                     help="an extra node parameter, e.g. simulator.clock_decimation=10 (repeatable)")
     ap.add_argument("--keep", help="keep logs and summaries in this folder")
@@ -150,7 +190,7 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory(prefix="rrr3_rt_bench_") as tmp:
             folder = Path(a.keep) / f"run{i}" if a.keep else Path(tmp)
             folder.mkdir(parents=True, exist_ok=True)
-            r = run_once(a.seconds, a.mode, a.taskset, folder, _parse_sets(a.set))
+            r = run_once(a.seconds, a.mode, a.taskset, folder, _parse_sets(a.set), a.partner)
         steps = max(1, r["steps"])
         r["missed_fraction"] = r["missed_commands"] / steps
         runs.append(r)
@@ -161,6 +201,7 @@ def main(argv=None) -> int:
                                             "exit_codes", "error")}), flush=True)
     load1 = os.getloadavg()
     worst = max(runs, key=lambda r: (r["missed_fraction"], r["lateness_p99_ms"] or 0.0))
+    prefix = "realtime_processes" if a.partner == "cell" else "realtime_processes_echo"
     keys = {"realtime_processes_missed_fraction": worst["missed_fraction"],
             "realtime_processes_rtf": worst["real_time_factor"],
             "realtime_processes_lateness_p50_ms": worst["lateness_p50_ms"],
@@ -172,9 +213,11 @@ def main(argv=None) -> int:
             "realtime_processes_runs": runs,
             "realtime_processes_meta": {"seconds": a.seconds, "mode": a.mode, "repeat": a.repeat,
                                         "taskset": a.taskset, "set": a.set or [],
+                                        "partner": a.partner,
                                         "loadavg_before": load0,
                                         "loadavg_after": load1, "cpus": os.cpu_count()}}
-    print(json.dumps({k: v for k, v in keys.items() if k != "realtime_processes_runs"}, indent=1))
+    keys = {prefix + k[len("realtime_processes"):]: v for k, v in keys.items()}
+    print(json.dumps({k: v for k, v in keys.items() if not k.endswith("_runs")}, indent=1))
     if not a.no_write:
         out = ROOT / "results" / "bench" / "bench.json"
         out.parent.mkdir(parents=True, exist_ok=True)
