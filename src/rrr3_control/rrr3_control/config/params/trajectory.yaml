@@ -32,3 +32,5 @@ trajectory:
     period: 0.001
     lookahead: 0.05
     smoke_test: false
+    name_check_wait: 3.0
+    name_check_period: 1.0
