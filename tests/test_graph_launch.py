@@ -1,6 +1,7 @@
 """The launch file of the three-process cell: always compiled; imported and its description built
 where `launch`/`launch_ros` import (a full ROS 2 install), skipped with the reason otherwise; the
-parameters it gives the nodes (rrr3_bringup.cell.launch_parameter_values) are checked everywhere."""
+parameters it gives the nodes (rrr3_bringup.graph_parameters.launch_parameter_values, the ROS-free
+module the cell and cell_processes use too) are checked everywhere."""
 
 from __future__ import annotations
 
@@ -38,10 +39,41 @@ def test_the_launch_description_names_the_three_nodes():
     assert sorted(n.node_executable for n in nodes) == ["controller", "simulator", "trajectory"]
 
 
+def test_the_launch_file_reads_the_ros_free_parameters_only():
+    """The launch file imports rrr3_bringup.graph_parameters (no rclpy, no node class), not the
+    cell, and declares a launch argument for every launch_parameter_values argument (bag: the
+    recorder)."""
+    import ast
+    import inspect
+
+    from rrr3_bringup.graph_parameters import launch_parameter_values
+
+    tree = ast.parse(open(LAUNCH, encoding="utf-8").read())
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    assert "rrr3_bringup.graph_parameters" in imported
+    assert not [m for m in imported if m and m.startswith("rrr3_") and m != "rrr3_bringup.graph_parameters"]
+    arguments = next(n for n in tree.body if isinstance(n, ast.Assign)
+                     and getattr(n.targets[0], "id", "") == "ARGUMENTS")
+    names = [e.elts[0].value for e in arguments.value.elts]
+    assert names == list(inspect.signature(launch_parameter_values).parameters)
+    assert "bag" in names
+
+
+def test_the_launch_parameters_with_a_bag_start_the_recorder(tmp_path):
+    from rrr3_bringup.graph_parameters import launch_parameter_values, simulator_declares
+
+    bag = str(tmp_path / "bag")
+    values = launch_parameter_values(duration="0.3", bag=bag)
+    assert values["recorder"] == {"output_dir": bag}
+    if simulator_declares("required_subscribers"):   # I2 (engineer sim)
+        assert values["simulator"]["required_subscribers"] == ["recorder"]
+    assert "recorder" not in launch_parameter_values(duration="0.3")
+
+
 def test_the_launch_parameters_are_the_cells_with_the_start_velocity_on_the_path():
     """The three-process graph gets the one-process cell's parameters (launch_parameter_values ->
     graph_parameter_values): the simulator starts at the path's start pose AND velocity."""
-    from rrr3_bringup.cell import graph_parameter_values, launch_parameter_values
+    from rrr3_bringup.graph_parameters import graph_parameter_values, launch_parameter_values
     from rrr3_bringup.scenario import make_scenario, resolve_scenario, start_state
 
     values = launch_parameter_values()  # the launch file's defaults

@@ -1,17 +1,19 @@
 """The cell as three processes (full ROS 2 install: `ros2 launch rrr3_bringup cell.launch.py`).
 
 The same nodes as the one-process `cell` (rrr3_bringup.cell), each in its own process:
-simulator, trajectory and controller, with the parameters the cell gives them
-(`rrr3_bringup.cell.launch_parameter_values`: the scenario's start state, initial pose AND
-velocity on the path, its disturbance, duration and mode, dt = the control period), so both graphs
-run the same. The launch ends when the simulator exits (its `duration` reached, or a stop with an
+simulator, trajectory and controller (and the recorder with `bag:=<dir>`), with the parameters
+the cell and `cell_processes` give them (`rrr3_bringup.graph_parameters.launch_parameter_values`,
+ROS-free, interface I7: the scenario's start state, initial pose AND velocity on the path, its
+disturbance, duration and mode, dt = the control period), so the graphs run the same. The launch ends when the simulator exits (its `duration` reached, or a stop with an
 error). Arguments ('' = the scenario's): scenario (name or YAML path), mode, disturbance (a name of
-rrr3_sim config/disturbances.yaml: none | harmonic), duration [s], timing (lockstep | realtime).
+rrr3_sim config/disturbances.yaml: none | harmonic), duration [s], timing (lockstep | realtime),
+bag (a bag directory: the recorder records the run there and the simulator waits for it, its
+required_subscribers; '' = no recorder).
 
     ros2 launch rrr3_bringup cell.launch.py scenario:=demo mode:=flrac_afc disturbance:=harmonic
 
 `launch` and `launch_ros` are not on PyPI: on this machine the file is only compiled by the tests
-(the parameter values are tested through `launch_parameter_values`).
+(the parameter values are tested through `launch_parameter_values`; tests/test_graph_launch.py).
 """
 
 from launch import LaunchDescription
@@ -27,22 +29,22 @@ ARGUMENTS = (
     ("disturbance", "", "none | harmonic ('' = the scenario's)"),
     ("duration", "", "run length [s of simulation] ('' = the scenario's)"),
     ("timing", "lockstep", "lockstep | realtime"),
+    ("bag", "", "record the run into this bag directory ('' = no recorder)"),
 )
 
 
 def _graph(context):
-    from rrr3_bringup.cell import launch_parameter_values
+    from rrr3_bringup.graph_parameters import GRAPH_NODES, RECORDER_NODE, launch_parameter_values
 
     args = {name: LaunchConfiguration(name).perform(context) for name, _, _ in ARGUMENTS}
     values = launch_parameter_values(**args)
-    trajectory = Node(package="rrr3_control", executable="trajectory", name="trajectory", output="screen",
-                      parameters=[values["trajectory"]])
-    controller = Node(package="rrr3_control", executable="controller", name="controller", output="screen",
-                      parameters=[values["controller"]])
-    simulator = Node(package="rrr3_sim", executable="simulator", name="simulator", output="screen",
-                     parameters=[values["simulator"]])
-    return [trajectory, controller, simulator,
-            RegisterEventHandler(OnProcessExit(target_action=simulator, on_exit=[EmitEvent(event=Shutdown())]))]
+    order = list(GRAPH_NODES)
+    if RECORDER_NODE.name in values:  # before the simulator, which waits for it anyway
+        order.insert(len(order) - 1, RECORDER_NODE)
+    nodes = {n.name: Node(package=n.package, executable=n.executable, name=n.name,
+                          output="screen", parameters=[values[n.name]]) for n in order}
+    on_exit = OnProcessExit(target_action=nodes["simulator"], on_exit=[EmitEvent(event=Shutdown())])
+    return [*nodes.values(), RegisterEventHandler(on_exit)]
 
 
 def generate_launch_description() -> LaunchDescription:

@@ -102,7 +102,7 @@ def report(bags: Sequence[Union[str, Path]], out_dir: Union[str, Path], labels: 
 def smoke_job(folder: Union[str, Path]) -> Dict[str, Any]:
     """The smoke test's tiny job: the demo scenario for 0.02 s through the cell, recorded into
     ``folder/bag`` and reported into ``folder/report``; returns the bag's metrics."""
-    from .cell import run_cell  # ROS: only for this job
+    from .cell_run import run_cell  # ROS: only for this job (cell_run imports no report)
     from .scenario import resolve_scenario
 
     scenario = dataclasses.replace(resolve_scenario("demo"), duration=0.02, name="report_smoke")

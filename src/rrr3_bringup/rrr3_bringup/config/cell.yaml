@@ -39,4 +39,4 @@ report:
   description: "after recording, write metrics.json and the figures into <output_dir> (rrr3_bringup.report) [-]"
 smoke_test:
   default: false
-  description: "tiny run (0.02 s, no recording) to check the executable [-]"
+  description: "tiny run of the default scenario, timing and executor (0.02 s, no recording) to check the executable [-]"

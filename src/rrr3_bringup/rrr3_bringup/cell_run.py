@@ -1,0 +1,290 @@
+"""The one-process cell as a library: simulator, trajectory and controller nodes (and optionally
+the recorder) in ONE process on ONE executor, running a scenario until the simulator is done.
+
+``run_cell(scenario)`` (tests, bench, reproduction, the ``cell`` executable) builds the nodes in
+a private ``rclpy.Context`` from the scenario (the same ``scenario.Scenario`` the ROS-free loop
+runs; parameter values from rrr3_bringup.graph_parameters, interface I7), then runs the named
+steps ``build_nodes`` -> ``wait_ready`` -> ``run`` -> ``drain`` -> ``report``, spinning with a
+bounded loop (``spin_once(timeout_sec)`` under a wall-clock deadline), and returns a
+``CellResult``: the run as a ``closed_loop.Trace`` (from the nodes' in-memory histories: ground
+truth from the simulator, commands and estimates from the controller) and its metrics.
+The graph nodes are made with ``use_global_arguments=False``: the scenario, not stray
+command-line parameters, defines them. This module imports no other executable's module (the
+``cell`` executable, rrr3_bringup.cell, and ``report`` import it, not the other way round).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
+
+import numpy as np
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+
+from rrr3_common.params import load_node_settings
+from rrr3_control.controller_node import ControllerNode
+from rrr3_control.trajectory_node import TrajectoryNode
+from rrr3_sim.simulator_node import SimulatorNode
+
+from .closed_loop import Trace, compute_metrics
+from .errors import CellError, RecorderError
+from .graph_parameters import graph_parameter_values
+from .graph_trace import trace_from_histories
+from .metrics import format_metrics_table
+from .recorder import RecorderNode
+from .scenario import Scenario, resolve_scenario, scenario_trajectory
+
+__all__ = ["CellResult", "CellGraph", "EXECUTORS", "graph_parameters", "new_graph", "build_nodes",
+           "wait_ready", "run", "drain", "report", "run_cell", "format_table"]
+
+#: Executors of the one process (the choices of the cell's ``executor`` parameter, cell.yaml).
+EXECUTORS = load_node_settings("rrr3_bringup", "cell").specs["executor"].choices
+
+
+@dataclass
+class CellResult:
+    """Outcome of ``run_cell``: trace (closed_loop.Trace over the simulator's steps), metrics (issue
+    5 metrics), steps, wall_s [s], rtf (simulated / wall time), simulator_status (counters),
+    controller (samples, stale_samples, rejected_inputs), bag (path or None), controller_history
+    (ControllerNode.history(): per-sample step, mode, torque...)."""
+
+    scenario: Scenario
+    trace: Trace
+    metrics: Dict[str, Any]
+    steps: int
+    wall_s: float
+    rtf: float
+    simulator_status: Dict[str, Any]
+    controller: Dict[str, Any]
+    bag: Optional[str] = None
+    timing: str = "lockstep"
+    controller_history: Dict[str, np.ndarray] = field(default_factory=dict)
+
+
+@dataclass
+class CellGraph:
+    """The nodes of one run in their private context, and the run's wall-clock budget.
+
+    nodes: name -> node ('trajectory', 'controller', 'recorder' when recording, 'simulator' once
+    ``wait_ready`` made it; on_step callbacks may add their own); deadline: time.monotonic() [s]
+    beyond which the run is a CellError; limit [s]: its length."""
+
+    scenario: Scenario
+    context: rclpy.Context
+    executor: Executor
+    params: Dict[str, List[Parameter]]
+    deadline: float
+    limit: float
+    nodes: Dict[str, Any] = field(default_factory=dict)
+    recorder: Optional[RecorderNode] = None
+    bag: Optional[str] = None
+
+    @property
+    def simulator(self) -> SimulatorNode:
+        return self.nodes["simulator"]
+
+    def producers(self) -> List[Any]:
+        """The graph nodes whose messages the recorder takes (not the recorder, not probes)."""
+        return [self.nodes[n] for n in ("trajectory", "controller", "simulator") if n in self.nodes]
+
+
+def graph_parameters(scenario: Scenario, timing: str = "lockstep",
+                     simulator: Optional[Mapping[str, Any]] = None,
+                     controller: Optional[Mapping[str, Any]] = None,
+                     trajectory: Optional[Mapping[str, Any]] = None) -> Dict[str, List[Parameter]]:
+    """``graph_parameters.graph_parameter_values`` as rclpy Parameter overrides, per node."""
+    values = graph_parameter_values(scenario, timing, simulator, controller, trajectory)
+    return {name: [Parameter(k, value=v) for k, v in d.items()] for name, d in values.items()}
+
+
+def _graph_endpoints(graph: Sequence[Any], topics) -> tuple:
+    """(publishers, subscriptions) of the graph nodes on the recorded ``topics``."""
+    pubs = [p for n in graph for p in n.publishers if p.topic_name in topics]
+    subs = [s for n in graph for s in n.subscriptions if s.topic_name in topics]
+    return pubs, subs
+
+
+def _recorder_ready(g: CellGraph, timeout: float) -> None:
+    """Spin until the recorder cannot miss a message of the producers (every recorded topic
+    matched both ways, the setpoints sent so far recorded); CellError after ``timeout`` s or the
+    deadline."""
+    pubs, subs = _graph_endpoints(g.producers(), g.recorder.topics)
+    published = {"/setpoint": g.nodes["trajectory"].published}
+    try:
+        g.recorder.wait_until_ready(g.executor, pubs, subs, published,
+                                    timeout=max(0.0, min(timeout, g.deadline - time.monotonic())))
+    except RecorderError as exc:
+        raise CellError(f"cell: {exc}") from exc
+
+
+def new_graph(scenario: Scenario, params: Dict[str, List[Parameter]], context: rclpy.Context,
+              executor: str, bag: Optional[str], limit: float) -> CellGraph:
+    """An empty graph of one run: a new executor ('events' | 'single_threaded') in ``context``,
+    the deadline ``limit`` [s] from now, no node yet."""
+    if executor == "events":
+        from rclpy.experimental import EventsExecutor
+
+        exe: Executor = EventsExecutor(context=context)
+    else:
+        exe = SingleThreadedExecutor(context=context)
+    return CellGraph(scenario, context, exe, params, time.monotonic() + limit, limit, bag=bag)
+
+
+def build_nodes(g: CellGraph, overwrite: bool = False) -> None:
+    """Step 1: the trajectory, the controller and (``g.bag``: a bag directory) the recorder,
+    added to the executor. The recorder comes after the trajectory, so that it subscribes
+    /setpoint transient local (rosbag2's QoS adaptation) and gets the start window published
+    before it existed. The simulator is not made yet (``wait_ready``)."""
+    common = dict(context=g.context, use_global_arguments=False)
+    g.nodes["trajectory"] = TrajectoryNode(parameter_overrides=g.params["trajectory"], **common)
+    g.nodes["controller"] = ControllerNode(keep_history=True,
+                                           parameter_overrides=g.params["controller"], **common)
+    if g.bag is not None:
+        g.recorder = g.nodes["recorder"] = RecorderNode(g.bag, overwrite=overwrite, **common)
+    for node in g.nodes.values():
+        g.executor.add_node(node)
+
+
+def wait_ready(g: CellGraph) -> None:
+    """Step 2: the recorder (if any) holds the start window, then the simulator is made (it comes
+    last: nothing is stepped before the recorder can take every message of the run) and joins
+    the executor once the recorder matched it too."""
+    if g.recorder is not None:
+        # the start window arrives asynchronously (late-joiner delivery); its writer keeps only
+        # the last ceil(lookahead / period) + 8 setpoints, so it must be in before the run moves
+        _recorder_ready(g, 10.0)
+    sim = g.nodes["simulator"] = SimulatorNode(keep_history=True,
+                                               parameter_overrides=g.params["simulator"],
+                                               context=g.context, use_global_arguments=False)
+    if g.recorder is not None:
+        # the simulator's command_timeout runs from its creation: stay well inside it
+        _recorder_ready(g, 0.5 * float(sim.settings["command_timeout"]))
+    g.executor.add_node(sim)
+
+
+def run(g: CellGraph, on_step: Optional[Callable[[Dict[str, Any], Executor], None]] = None
+        ) -> float:
+    """Step 3: spin until the simulator stops; returns the wall time of the run [s]. CellError
+    beyond the deadline or when the simulator stopped with an error. on_step(nodes, executor)
+    after every spin_once."""
+    sim = g.simulator
+    t0 = time.perf_counter()
+    while not sim.stopped:
+        if time.monotonic() > g.deadline:
+            raise CellError(f"cell: scenario {g.scenario.name!r} not done within {g.limit:.0f} s "
+                            f"wall (at step {sim.plant.step_index})")
+        g.executor.spin_once(timeout_sec=0.05)
+        if on_step is not None:
+            on_step(g.nodes, g.executor)
+    wall = time.perf_counter() - t0
+    if sim.error is not None:
+        raise CellError(f"cell: the simulator stopped: {sim.error}")
+    return wall
+
+
+def drain(g: CellGraph) -> None:
+    """Step 4 (recorded runs): every producer's messages acknowledged by their reliable
+    subscribers (the recorder among them), everything queued taken (the trajectory answers the
+    last /clock meanwhile), then the bag finalised. CellError when a publisher stays
+    unacknowledged."""
+    if g.recorder is None:
+        return
+    pubs, _ = _graph_endpoints(g.producers(), g.recorder.topics)
+    for p in pubs:
+        left = max(0.1, min(10.0, g.deadline - time.monotonic()))
+        if not p.wait_for_all_acked(Duration(seconds=left)):
+            raise CellError(f"cell: the messages on {p.topic_name} were not all acknowledged "
+                            f"within {left:.1f} s; the bag would miss some")
+    try:
+        g.recorder.drain(g.executor, timeout=max(1.0, min(10.0, g.deadline - time.monotonic())))
+    except RecorderError as exc:
+        raise CellError(f"cell: {exc}") from exc
+    g.recorder.close()
+
+
+def report(g: CellGraph, wall: float, timing: str) -> CellResult:
+    """Step 5: the run's trace from the nodes' histories, its metrics and counters."""
+    sim, ctl = g.simulator, g.nodes["controller"]
+    trace = trace_from_histories(sim.history(), ctl.history(), scenario_trajectory(g.scenario),
+                                 ctl.controller.mode)
+    metrics = compute_metrics(trace, afc=trace.mode.endswith("_afc"))
+    steps = len(trace.t)
+    status = {"rejected_commands": sim.rejected_commands,
+              "saturated_steps": sim.plant.saturated_steps,
+              "deadline_misses": sim.deadline_misses, "missed_commands": sim.missed_commands,
+              "resends": sim.resends, "watchdog_tripped": sim.watchdog_tripped}
+    ctl_info = {"samples": ctl.samples, "stale_samples": ctl.stale_samples,
+                "rejected_inputs": ctl.controller.rejected_inputs, "mode": ctl.controller.mode}
+    rtf = steps * sim.dt / wall if wall > 0 else float("inf")
+    return CellResult(g.scenario, trace, metrics, steps, wall, rtf, status, ctl_info, g.bag,
+                      timing, ctl.history())
+
+
+def _close(g: CellGraph) -> None:
+    """Tear down: executor, every node (a recorder still open is finalised first), context."""
+    g.executor.shutdown(timeout_sec=1.0)
+    for node in g.nodes.values():
+        if isinstance(node, RecorderNode) and not node.closed:
+            node.close()
+        node.destroy_node()
+
+
+def run_cell(scenario: Union[Scenario, str, Path], *, timing: str = "lockstep",
+             executor: str = "events", output_dir: Optional[Union[str, Path]] = None,
+             record: bool = False, overwrite: bool = False,
+             wall_timeout: Optional[float] = None,
+             simulator_parameters: Optional[Mapping[str, Any]] = None,
+             controller_parameters: Optional[Mapping[str, Any]] = None,
+             trajectory_parameters: Optional[Mapping[str, Any]] = None,
+             on_step: Optional[Callable[[Dict[str, Any], Executor], None]] = None,
+             context_args: Optional[List[str]] = None) -> CellResult:
+    """Run ``scenario`` (a Scenario, a packaged name or a YAML path) through the ROS graph in one
+    process.
+
+    timing: 'lockstep' | 'realtime'; executor: 'single_threaded' | 'events' (rclpy.experimental);
+    output_dir + record: record a bag into <output_dir>/bag (an existing bag is an error unless
+    overwrite); wall_timeout [s]: CellError beyond it (None: 60 s + 30 x duration);
+    simulator_, controller_, trajectory_parameters: extra node parameters (decimations,
+    setpoint_timeout, lookahead...); on_step(nodes: dict, executor) is called after every
+    spin_once (tests: run-time parameter changes, faults); context_args: rclpy.init arguments of
+    the private context. Raises CellError when the run did not finish.
+    """
+    if not isinstance(scenario, Scenario):
+        scenario = resolve_scenario(scenario)
+    if executor not in EXECUTORS:
+        raise CellError(f"executor must be one of {EXECUTORS}, got {executor!r}")
+    params = graph_parameters(scenario, timing, simulator_parameters, controller_parameters,
+                              trajectory_parameters)
+    bag = str(Path(output_dir) / "bag") if record and output_dir else None
+    limit = wall_timeout if wall_timeout else 60.0 + 30.0 * scenario.duration
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=context_args)
+    g: Optional[CellGraph] = None
+    try:
+        g = new_graph(scenario, params, ctx, executor, bag, limit)
+        build_nodes(g, overwrite)
+        wait_ready(g)
+        wall = run(g, on_step)
+        drain(g)
+        return report(g, wall, timing)
+    finally:
+        if g is not None:
+            _close(g)
+        rclpy.try_shutdown(context=ctx)
+
+
+def format_table(results: List[CellResult]) -> str:
+    """A short results table of cell runs (rrr3_bringup.metrics.format_metrics_table: RMS/max
+    errors, peak torques...), with each run's mode, disturbance and real-time factor."""
+    label = {id(r): f"{r.scenario.name or '-'}" for r in results}
+    table = {label[id(r)]: r.metrics for r in results}
+    extra = {"mode": {label[id(r)]: r.trace.mode for r in results},
+             "disturbance": {label[id(r)]: str(r.scenario.disturbance.get("model", "?"))
+                             for r in results},
+             "RTF": {label[id(r)]: f"{r.rtf:.2f}" for r in results}}
+    return format_metrics_table(table, extra)

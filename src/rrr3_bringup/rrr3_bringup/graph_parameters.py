@@ -1,0 +1,200 @@
+"""The graph's parameter values, without ROS (interface I7): what each node of the cell is given
+for a scenario and a timing. One source for the three ways the graph is started, so they cannot
+drift: the one-process ``cell`` (rrr3_bringup.cell_run), the separate processes of
+``cell_processes`` and the launch file (launch/cell.launch.py).
+
+    values = graph_parameter_values(resolve_scenario("demo"), "lockstep")
+    values["simulator"]["dt"]        # 0.001 [s], the controller's control period
+    process_parameter_values(...)    # the same, with the cross-process start-up guard (+ recorder)
+
+Semantics (those of the ROS-free closed loop, rrr3_bringup.closed_loop): plant dt = control
+period; the simulator starts at the scenario's start state (scenario.start_state: pose AND
+velocity on the path); the controller's own model may differ (controller_model_overrides).
+Values are as ROS takes them: lists not tuples, numbers of a float parameter as floats.
+Only core modules are imported here (no rclpy): tests/test_core_purity.py checks it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Dict, Mapping, Optional, Tuple
+
+import yaml
+
+from rrr3_common.params import load_node_settings
+from rrr3_control.controllers import load_controller_config
+from rrr3_model.params import load_robot_params
+from rrr3_sim.disturbance import named_disturbance
+
+from .errors import ScenarioError
+from .scenario import Scenario, resolve_scenario, start_state
+
+__all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
+           "disturbance_parameters", "graph_parameter_values", "scenario_with",
+           "process_parameter_values", "launch_parameter_values", "simulator_declares"]
+
+
+@dataclass(frozen=True)
+class GraphNode:
+    """One node of the cell: its name (also the key of the parameter dicts), the ament package
+    and the executable that runs it on its own (``ros2 run <package> <executable>``)."""
+
+    name: str
+    package: str
+    executable: str
+
+
+#: The graph's nodes in start order: the simulator last (nothing steps before the others exist).
+GRAPH_NODES: Tuple[GraphNode, ...] = (GraphNode("trajectory", "rrr3_control", "trajectory"),
+                                      GraphNode("controller", "rrr3_control", "controller"),
+                                      GraphNode("simulator", "rrr3_sim", "simulator"))
+#: The recorder, when a run is recorded (started before the simulator).
+RECORDER_NODE = GraphNode("recorder", "rrr3_bringup", "recorder")
+
+#: Separate processes only: the lockstep simulator must not step before the trajectory hears
+#: /clock (ticks sent before discovery completes are lost and the setpoints stall); the one
+#: process cell orders its start-up itself.
+CROSS_PROCESS_SIMULATOR: Mapping[str, Any] = {"start_after_clock_subscriber": True}
+
+#: Keys of the flat harmonic disturbance parameters (rrr3_sim simulator_node ``disturbance.*``).
+_HARMONIC_KEYS = ("joint", "amplitude", "omega", "phase")
+
+
+def disturbance_parameters(cfg: Mapping[str, Any]) -> Dict[str, Any]:
+    """The simulator's ``disturbance.*`` parameter values (without prefix) for a disturbance
+    config mapping: a harmonic one (or none) flat, any other as YAML text in ``spec``; harmonic
+    keys a mapping leaves out take the paper's values (rrr3_sim config/disturbances.yaml).
+
+    The same encoding as rrr3_sim.simulator_node.disturbance_parameters, which lives in a node
+    module (rclpy): tests/test_graph_parameters.py checks that the two agree."""
+    paper = named_disturbance("harmonic")
+    out: Dict[str, Any] = {"model": "none", **{k: paper[k] for k in _HARMONIC_KEYS}, "spec": ""}
+    cfg = dict(cfg or {"model": "none"})
+    if cfg.get("model") in ("none", "harmonic") and set(cfg) <= set(out):
+        for k, v in cfg.items():
+            out[k] = type(out[k])(v)
+    else:
+        out["model"] = str(cfg.get("model", "none"))
+        out["spec"] = yaml.safe_dump(cfg, default_flow_style=True).strip()
+    return out
+
+
+def _ros_value(value: Any) -> Any:
+    """A parameter value as ROS takes it: tuples as lists, mixed int/float lists as floats."""
+    if isinstance(value, tuple):
+        value = list(value)
+    if (isinstance(value, list) and value
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+            and any(isinstance(v, float) for v in value)):
+        value = [float(v) for v in value]
+    return value
+
+
+def _floats(mapping: Mapping[str, Any], reference: Mapping[str, Any]) -> Dict[str, Any]:
+    """Cast numbers to the type of the reference default (ROS parameter types are strict)."""
+    out = {}
+    for k, v in mapping.items():
+        ref = reference.get(k)
+        if isinstance(ref, float) and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        elif (isinstance(ref, (list, tuple)) and ref and isinstance(ref[0], float)
+              and isinstance(v, (list, tuple))):
+            v = [float(x) for x in v]
+        out[k] = v
+    return out
+
+
+def graph_parameter_values(scenario: Scenario, timing: str = "lockstep",
+                           simulator: Optional[Mapping[str, Any]] = None,
+                           controller: Optional[Mapping[str, Any]] = None,
+                           trajectory: Optional[Mapping[str, Any]] = None
+                           ) -> Dict[str, Dict[str, Any]]:
+    """Parameter values of each graph node for ``scenario``: {'simulator': {name: value},
+    'trajectory': {...}, 'controller': {...}} (module docstring). timing: 'lockstep' |
+    'realtime'. simulator, controller, trajectory: extra node parameters (e.g. decimations,
+    setpoint_timeout, lookahead), applied last."""
+    cfg = load_controller_config(overrides=scenario.controller_overrides)
+    robot = load_robot_params().to_dict()
+    pose, vel = start_state(scenario)
+    sim = {"timing": timing, "duration": float(scenario.duration), "dt": cfg.control_period,
+           "initial_pose": [float(v) for v in pose], "initial_velocity": [float(v) for v in vel]}
+    plant = dict(scenario.plant_overrides)
+    for key in ("dt", "initial_pose", "initial_velocity", "disturbance"):
+        plant.pop(key, None)
+    sim.update(_floats(plant, {"torque_limit": [1.0], "substeps": 1}))
+    sim.update({"disturbance." + k: v
+                for k, v in disturbance_parameters(scenario.disturbance).items()})
+    sim.update(dict(simulator or {}))
+    ctl = {"mode": scenario.mode, **_floats(dict(scenario.controller_overrides), cfg.__dict__)}
+    ctl.update({"robot." + k: v
+                for k, v in _floats(dict(scenario.controller_model_overrides), robot).items()})
+    traj = {"period": cfg.control_period, **dict(scenario.trajectory_overrides)}
+    if "home_pose" in traj:
+        traj["home_pose"] = [float(v) for v in traj["home_pose"]]
+    ctl.update(dict(controller or {}))
+    traj.update(dict(trajectory or {}))
+    return {name: {k: _ros_value(v) for k, v in d.items()}
+            for name, d in (("simulator", sim), ("trajectory", traj), ("controller", ctl))}
+
+
+def scenario_with(scenario: Scenario, mode: str = "", disturbance: str = "",
+                  duration: Optional[float] = None) -> Scenario:
+    """``scenario`` with the arguments the executables and the launch file take ('' / None =
+    the scenario's own): controller mode, named disturbance (rrr3_sim disturbances.yaml),
+    duration [s] (> 0). ScenarioError on a bad one."""
+    changes: Dict[str, Any] = {}
+    if mode:
+        changes["mode"] = mode
+    if disturbance:
+        changes["disturbance"] = disturbance
+    if duration is not None:
+        changes["duration"] = duration
+    return dataclasses.replace(scenario, **changes) if changes else scenario
+
+
+def simulator_declares(name: str) -> bool:
+    """Whether the installed simulator declares the parameter ``name`` (its packaged schema,
+    rrr3_sim config/simulator_node.yaml): an undeclared override makes it refuse to start."""
+    return name in load_node_settings("rrr3_sim", "simulator_node").defaults
+
+
+def process_parameter_values(scenario: Scenario, timing: str = "lockstep", *,
+                             bag: str = "", summary_path: str = "",
+                             simulator: Optional[Mapping[str, Any]] = None
+                             ) -> Dict[str, Dict[str, Any]]:
+    """``graph_parameter_values`` for the graph as separate processes (cell_processes, the
+    launch file): the simulator also gets ``CROSS_PROCESS_SIMULATOR``; with ``bag`` (a bag
+    directory) a 'recorder' entry (output_dir = bag) and the simulator's
+    ``required_subscribers`` ['recorder'] (I2: nothing is stepped before the recorder has
+    subscribed every topic); with ``summary_path`` the simulator's ``summary_path`` (I3).
+    required_subscribers and summary_path are given only where the simulator declares them
+    (simulator_declares) and left out otherwise."""
+    sim = dict(CROSS_PROCESS_SIMULATOR)
+    if bag and simulator_declares("required_subscribers"):
+        sim["required_subscribers"] = [RECORDER_NODE.name]
+    if summary_path and simulator_declares("summary_path"):
+        sim["summary_path"] = summary_path
+    sim.update(dict(simulator or {}))
+    values = graph_parameter_values(scenario, timing, simulator=sim)
+    if bag:
+        values[RECORDER_NODE.name] = {"output_dir": bag}
+    return values
+
+
+def launch_parameter_values(scenario: str = "demo", mode: str = "", disturbance: str = "",
+                            duration: str = "", timing: str = "lockstep",
+                            bag: str = "") -> Dict[str, Dict[str, Any]]:
+    """``process_parameter_values`` from the launch arguments of launch/cell.launch.py (strings
+    as launch gives them; '' = the scenario's value): scenario name or YAML path, controller
+    mode, named disturbance, duration [s], timing, bag directory ('' = no recorder).
+    ScenarioError on a bad one."""
+    seconds = None
+    if duration:
+        try:
+            seconds = float(duration)
+        except ValueError:
+            raise ScenarioError("launch: duration must be a number of seconds, got "
+                                f"{duration!r}") from None
+    sc = scenario_with(resolve_scenario(scenario), mode, disturbance, seconds)
+    return process_parameter_values(sc, timing, bag=bag)

@@ -1,0 +1,60 @@
+"""The graph's parameter values (rrr3_bringup.graph_parameters, interface I7): one ROS-free source
+for the one-process cell, cell_processes and the launch file.
+
+Checked here: the module imports no rclpy (a fresh interpreter), its disturbance encoding equals
+the simulator node's own (rrr3_sim.simulator_node.disturbance_parameters, which lives in a node
+module), and the one-process cell's Parameter overrides are exactly these values.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from rrr3_bringup.graph_parameters import (CROSS_PROCESS_SIMULATOR, GRAPH_NODES, disturbance_parameters,
+                                           graph_parameter_values, process_parameter_values, scenario_with)
+from rrr3_bringup.scenario import resolve_scenario
+
+
+def test_the_module_imports_no_rclpy():
+    code = ("import json, sys, rrr3_bringup.graph_parameters\n"
+            "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] == 'rclpy')))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads(proc.stdout.strip().splitlines()[-1]) == []
+
+
+@pytest.mark.parametrize("cfg", [{"model": "none"}, {"model": "harmonic"},
+                                 {"model": "harmonic", "amplitude": 5, "joint": 2},
+                                 {"model": "step", "joint": 1, "amplitude": 3.0, "t0": 0.1}, {}])
+def test_the_disturbance_encoding_is_the_simulators(cfg):
+    from rrr3_sim.simulator_node import disturbance_parameters as sim_encoding
+
+    assert disturbance_parameters(cfg) == sim_encoding(cfg)
+
+
+def test_the_cell_overrides_are_these_values():
+    from rrr3_bringup.cell_run import graph_parameters
+
+    sc = resolve_scenario("demo")
+    values = graph_parameter_values(sc, "realtime", controller={"status_decimation": 10})
+    params = graph_parameters(sc, "realtime", controller={"status_decimation": 10})
+    assert set(params) == set(values) == {n.name for n in GRAPH_NODES}
+    for name, plist in params.items():
+        assert {p.name: p.value for p in plist} == values[name]
+
+
+def test_the_processes_add_only_the_start_up_guard_and_the_recorder(tmp_path):
+    sc = scenario_with(resolve_scenario("demo"), "rac", "none", 0.5)
+    assert (sc.mode, sc.disturbance, sc.duration) == ("rac", {"model": "none"}, 0.5)
+    plain = graph_parameter_values(sc, "lockstep")
+    procs = process_parameter_values(sc, "lockstep")
+    assert procs == graph_parameter_values(sc, "lockstep", simulator=CROSS_PROCESS_SIMULATOR)
+    assert {k: v for k, v in procs["simulator"].items() if k not in CROSS_PROCESS_SIMULATOR} \
+        == plain["simulator"]
+    bag = str(tmp_path / "bag")
+    rec = process_parameter_values(sc, "lockstep", bag=bag)
+    assert rec["recorder"] == {"output_dir": bag}
+    assert {k: rec[k] for k in plain} != {} and rec["controller"] == plain["controller"]

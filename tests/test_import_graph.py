@@ -1,0 +1,154 @@
+"""No import cycle among the workspace's modules, not even through imports inside functions.
+
+The import graph is read from the sources (``ast``: every ``import`` and ``from ... import``
+statement anywhere in a module: top level, functions, methods, ``if TYPE_CHECKING`` blocks), not
+from an interpreter, so an import hidden in a function body counts like a top-level one. Nodes are
+the modules of every Python package under src/ (rrr3_common, rrr3_model, rrr3_sim, rrr3_control,
+rrr3_bringup); ``from pkg import name`` is an edge to ``pkg.name`` when that is a module, else to
+``pkg``; relative imports are resolved against the importing module. A cycle is a strongly
+connected component of more than one module (or a module importing itself); the test names its
+modules and one import statement per edge.
+"""
+from __future__ import annotations
+
+import ast
+import os
+from typing import Dict, List, Set, Tuple
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SRC = os.path.join(REPO, "src")
+
+#: edge (importer, imported) -> "file:line" of one statement that makes it
+Edges = Dict[Tuple[str, str], str]
+
+
+def source_modules(src: str = SRC) -> Dict[str, str]:
+    """module name -> file, for every Python package src/<pkg>/<pkg>/ (ament_python layout)."""
+    found: Dict[str, str] = {}
+    for pkg in sorted(os.listdir(src)):
+        root = os.path.join(src, pkg, pkg)
+        if not os.path.isfile(os.path.join(root, "__init__.py")):
+            continue
+        for folder, dirs, files in os.walk(root):
+            dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+            for name in sorted(files):
+                if not name.endswith(".py"):
+                    continue
+                rel = os.path.relpath(os.path.join(folder, name), os.path.join(src, pkg))
+                parts = rel[:-3].split(os.sep)
+                if parts[-1] == "__init__":
+                    parts = parts[:-1]
+                found[".".join(parts)] = os.path.join(folder, name)
+    return found
+
+
+def _is_package(module: str, modules: Dict[str, str]) -> bool:
+    return modules.get(module, "").endswith("__init__.py")
+
+
+def import_edges(modules: Dict[str, str]) -> Edges:
+    """Every import between ``modules`` (see the module docstring)."""
+    edges: Edges = {}
+    for module, path in modules.items():
+        with open(path, encoding="utf-8") as fh:
+            tree = ast.parse(fh.read(), filename=path)
+        package = module if _is_package(module, modules) else module.rpartition(".")[0]
+        for node in ast.walk(tree):
+            targets: List[str] = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = package.split(".")
+                    base = base[:len(base) - (node.level - 1)]
+                    prefix = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    prefix = node.module or ""
+                for alias in node.names:
+                    sub = f"{prefix}.{alias.name}"
+                    targets.append(sub if sub in modules else prefix)
+            for target in targets:
+                while target and target not in modules:  # import a.b.c of a non-module: its module
+                    target = target.rpartition(".")[0]
+                if target:
+                    edges.setdefault((module, target), f"{os.path.relpath(path, REPO)}:{node.lineno}")
+    return edges
+
+
+def cycles(nodes: Set[str], edges: Edges) -> List[List[str]]:
+    """Strongly connected components with a cycle (Tarjan), each sorted; sorted list."""
+    succ: Dict[str, List[str]] = {n: [] for n in nodes}
+    for a, b in edges:
+        succ[a].append(b)
+    index: Dict[str, int] = {}
+    low: Dict[str, int] = {}
+    stack: List[str] = []
+    on: Set[str] = set()
+    out: List[List[str]] = []
+    counter = [0]
+
+    def visit(v: str) -> None:  # recursion depth <= number of modules (~60)
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in succ[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1 or (v, v) in edges:
+                out.append(sorted(comp))
+
+    for n in sorted(nodes):
+        if n not in index:
+            visit(n)
+    return sorted(out)
+
+
+def test_the_sources_are_found():
+    modules = source_modules()
+    for pkg in ("rrr3_common", "rrr3_model", "rrr3_sim", "rrr3_control", "rrr3_bringup"):
+        assert pkg in modules, f"package {pkg} not found under {SRC}"
+    assert "rrr3_bringup.cell" in modules and "rrr3_bringup.graph_parameters" in modules
+
+
+def test_the_import_graph_has_no_cycle():
+    modules = source_modules()
+    edges = import_edges(modules)
+    assert ("rrr3_bringup.cell", "rrr3_bringup.cell_run") in edges  # the reader sees the imports
+    found = cycles(set(modules), edges)
+    detail = []
+    for comp in found:
+        members = set(comp)
+        detail.append(" <-> ".join(comp) + ":\n" + "\n".join(
+            f"    {a} -> {b} ({where})" for (a, b), where in sorted(edges.items())
+            if a in members and b in members))
+    assert not found, "import cycles:\n" + "\n".join(detail)
+
+
+def test_imports_inside_functions_count(tmp_path):
+    """The checker itself: a cycle made only by an import inside a function is found, relative
+    and absolute forms alike; a chain without a way back is not a cycle."""
+    pkg = tmp_path / "demo_pkg" / "demo_pkg"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from . import b\n")
+    (pkg / "b.py").write_text("def f():\n    from .c import g\n    return g\n")
+    (pkg / "c.py").write_text("def g():\n    import demo_pkg.a\n")
+    (pkg / "d.py").write_text("from demo_pkg.a import x\n")
+    modules = source_modules(str(tmp_path))
+    assert set(modules) == {"demo_pkg", "demo_pkg.a", "demo_pkg.b", "demo_pkg.c", "demo_pkg.d"}
+    edges = import_edges(modules)
+    assert cycles(set(modules), edges) == [["demo_pkg.a", "demo_pkg.b", "demo_pkg.c"]]
+    (pkg / "c.py").write_text("def g():\n    import demo_pkg\n")
+    assert cycles(set(modules), import_edges(modules)) == []
