@@ -32,19 +32,20 @@ EXTRA_PARAMS = {("rrr3_control", "controller"): (["mode:=rac"], "controller read
                 ("rrr3_sim", "simulator"): (["timing:=realtime", "duration:=0.01"], "done: 10 steps")}
 #: Executables that end by themselves (batch jobs, or a node given a finite run above).
 ENDS_BY_ITSELF = {("rrr3_sim", "simulator"), ("rrr3_bringup", "cell"), ("rrr3_bringup", "report"),
-                  ("rrr3_bringup", "reproduce")}
+                  ("rrr3_bringup", "reproduce"), ("rrr3_bringup", "cell_processes")}
 #: One bad value per executable (wrong type or outside its bounds/choices) and the name to be named.
 BAD_PARAMS = {("rrr3_sim", "simulator"): ("dt:=abc", "dt"),
               ("rrr3_control", "trajectory"): ("amplitude:=-1.0", "amplitude"),
               ("rrr3_control", "controller"): ("mode:=pid", "mode"),
               ("rrr3_bringup", "cell"): ("timing:=fast", "timing"),
+              ("rrr3_bringup", "cell_processes"): ("stop_timeout:=0.0", "stop_timeout"),
               ("rrr3_bringup", "recorder"): ("storage:=zip", "storage"),
               ("rrr3_bringup", "report"): ("smoke_test:=maybe", "smoke_test"),
               ("rrr3_bringup", "reproduce"): ("duration:=abc", "duration")}
 #: The executables the issues declare: a floor for discovery, not its source.
 REQUIRED = {("rrr3_sim", "simulator"), ("rrr3_control", "trajectory"), ("rrr3_control", "controller"),
             ("rrr3_bringup", "cell"), ("rrr3_bringup", "recorder"), ("rrr3_bringup", "report"),
-            ("rrr3_bringup", "reproduce")}
+            ("rrr3_bringup", "reproduce"), ("rrr3_bringup", "cell_processes")}
 READY_S = 60.0   # numba compiles on first use: generous, but bounded
 EXIT_S = 15.0
 GRACE_S = 1.5    # after 'ready', time for a batch job to end by itself before it gets SIGINT

@@ -64,7 +64,7 @@ def test_the_launch_parameters_with_a_bag_start_the_recorder(tmp_path):
 
     bag = str(tmp_path / "bag")
     values = launch_parameter_values(duration="0.3", bag=bag)
-    assert values["recorder"] == {"output_dir": bag}
+    assert values["recorder"] == {"output_dir": bag, "overwrite": False}
     if simulator_declares("required_subscribers"):   # I2 (engineer sim)
         assert values["simulator"]["required_subscribers"] == ["recorder"]
     assert "recorder" not in launch_parameter_values(duration="0.3")

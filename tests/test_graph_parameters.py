@@ -56,5 +56,5 @@ def test_the_processes_add_only_the_start_up_guard_and_the_recorder(tmp_path):
         == plain["simulator"]
     bag = str(tmp_path / "bag")
     rec = process_parameter_values(sc, "lockstep", bag=bag)
-    assert rec["recorder"] == {"output_dir": bag}
+    assert rec["recorder"] == {"output_dir": bag, "overwrite": False}
     assert {k: rec[k] for k in plain} != {} and rec["controller"] == plain["controller"]

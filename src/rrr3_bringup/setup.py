@@ -42,6 +42,7 @@ setup(
     entry_points={
         'console_scripts': [
             'cell = rrr3_bringup.cell:main',
+            'cell_processes = rrr3_bringup.cell_processes:main',
             'recorder = rrr3_bringup.recorder:main',
             'report = rrr3_bringup.report:main',
             'reproduce = rrr3_bringup.reproduce:main',

@@ -8,7 +8,9 @@ disturbance, duration and mode, dt = the control period), so the graphs run the 
 error). Arguments ('' = the scenario's): scenario (name or YAML path), mode, disturbance (a name of
 rrr3_sim config/disturbances.yaml: none | harmonic), duration [s], timing (lockstep | realtime),
 bag (a bag directory: the recorder records the run there and the simulator waits for it, its
-required_subscribers; '' = no recorder).
+required_subscribers; '' = no recorder), overwrite (an existing bag), summary_path (the
+simulator's final counters as JSON). `ros2 run rrr3_bringup cell_processes` starts the same
+processes with the same values where `launch` is not installed (docs/processes.md).
 
     ros2 launch rrr3_bringup cell.launch.py scenario:=demo mode:=flrac_afc disturbance:=harmonic
 
@@ -30,6 +32,8 @@ ARGUMENTS = (
     ("duration", "", "run length [s of simulation] ('' = the scenario's)"),
     ("timing", "lockstep", "lockstep | realtime"),
     ("bag", "", "record the run into this bag directory ('' = no recorder)"),
+    ("overwrite", "false", "true: replace an existing bag at bag"),
+    ("summary_path", "", "the simulator writes its final counters there as JSON ('' = none)"),
 )
 
 

@@ -160,16 +160,16 @@ def simulator_declares(name: str) -> bool:
 
 
 def process_parameter_values(scenario: Scenario, timing: str = "lockstep", *,
-                             bag: str = "", summary_path: str = "",
+                             bag: str = "", overwrite: bool = False, summary_path: str = "",
                              simulator: Optional[Mapping[str, Any]] = None
                              ) -> Dict[str, Dict[str, Any]]:
     """``graph_parameter_values`` for the graph as separate processes (cell_processes, the
     launch file): the simulator also gets ``CROSS_PROCESS_SIMULATOR``; with ``bag`` (a bag
-    directory) a 'recorder' entry (output_dir = bag) and the simulator's
+    directory) a 'recorder' entry (output_dir = bag, overwrite) and the simulator's
     ``required_subscribers`` ['recorder'] (I2: nothing is stepped before the recorder has
-    subscribed every topic); with ``summary_path`` the simulator's ``summary_path`` (I3).
-    required_subscribers and summary_path are given only where the simulator declares them
-    (simulator_declares) and left out otherwise."""
+    subscribed every topic); with ``summary_path`` the simulator's ``summary_path`` (I3: its final
+    counters as JSON). required_subscribers and summary_path are given only where the installed
+    simulator declares them (simulator_declares) and left out otherwise."""
     sim = dict(CROSS_PROCESS_SIMULATOR)
     if bag and simulator_declares("required_subscribers"):
         sim["required_subscribers"] = [RECORDER_NODE.name]
@@ -178,16 +178,26 @@ def process_parameter_values(scenario: Scenario, timing: str = "lockstep", *,
     sim.update(dict(simulator or {}))
     values = graph_parameter_values(scenario, timing, simulator=sim)
     if bag:
-        values[RECORDER_NODE.name] = {"output_dir": bag}
+        values[RECORDER_NODE.name] = {"output_dir": bag, "overwrite": bool(overwrite)}
     return values
 
 
+def _flag(text: str, what: str) -> bool:
+    if text.strip().lower() in ("true", "1", "yes"):
+        return True
+    if text.strip().lower() in ("false", "0", "no", ""):
+        return False
+    raise ScenarioError(f"launch: {what} must be true or false, got {text!r}")
+
+
 def launch_parameter_values(scenario: str = "demo", mode: str = "", disturbance: str = "",
-                            duration: str = "", timing: str = "lockstep",
-                            bag: str = "") -> Dict[str, Dict[str, Any]]:
+                            duration: str = "", timing: str = "lockstep", bag: str = "",
+                            overwrite: str = "false", summary_path: str = ""
+                            ) -> Dict[str, Dict[str, Any]]:
     """``process_parameter_values`` from the launch arguments of launch/cell.launch.py (strings
     as launch gives them; '' = the scenario's value): scenario name or YAML path, controller
-    mode, named disturbance, duration [s], timing, bag directory ('' = no recorder).
+    mode, named disturbance, duration [s], timing, bag directory ('' = no recorder), overwrite
+    (true | false: an existing bag), summary_path (the simulator's final counters, '' = none).
     ScenarioError on a bad one."""
     seconds = None
     if duration:
@@ -197,4 +207,5 @@ def launch_parameter_values(scenario: str = "demo", mode: str = "", disturbance:
             raise ScenarioError("launch: duration must be a number of seconds, got "
                                 f"{duration!r}") from None
     sc = scenario_with(resolve_scenario(scenario), mode, disturbance, seconds)
-    return process_parameter_values(sc, timing, bag=bag)
+    return process_parameter_values(sc, timing, bag=bag, overwrite=_flag(overwrite, "overwrite"),
+                                    summary_path=summary_path)

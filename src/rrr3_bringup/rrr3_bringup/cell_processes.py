@@ -1,0 +1,454 @@
+"""The ``cell_processes`` executable: the cell as separate OS processes, without ``launch``.
+
+    ros2 run rrr3_bringup cell_processes --ros-args -p timing:=realtime -p duration:=5.0 \\
+        -p mode:=flrac_afc -p scenario:=demo -p output_dir:=results/processes [-r __ns:=/cell2]
+
+Starts the trajectory, the controller, (with ``output_dir`` and ``record``) the recorder, and the
+simulator as separate processes, each resolved through the ament index as ``ros2 run`` resolves
+it (``<prefix>/lib/<pkg>/<exe>``) and each in a process group of its own, with exactly the
+launch file's parameters (rrr3_bringup.graph_parameters.process_parameter_values, I7), given
+the way launch_ros gives them (``--ros-args -r __node:=<name> --params-file <file>``, the file
+``{'/**': {'ros__parameters': values}}``). A ``-r __ns:=/cell2`` on its own command line is given
+to every child (the whole cell moves; its topics are relative, I4).
+
+Sequence: trajectory, controller and recorder first, each awaited until it logs ``ready``
+(``start_timeout``), then the simulator (which itself waits for its subscribers:
+start_after_clock_subscriber, required_subscribers). When the simulator exits, the trajectory and
+the controller get SIGINT, then the recorder (it drains and finalises the bag). SIGINT or SIGTERM
+to ``cell_processes`` is forwarded to every child's process group; a child still running
+``stop_timeout`` s after its signal is killed (SIGKILL to its group). Exit code 0 only if every
+child exited 0; 1 otherwise (or beyond ``wall_timeout``); 2 for a bad or unknown parameter.
+
+With ``output_dir``: ``params/<node>.yaml`` (the files given), ``logs/<node>.log`` (each child's
+output, also printed here prefixed ``[<node>]``), the simulator's ``simulator_summary.json``
+(I3 ``summary_path``) and ``run.json``: each child's exit code, pid, whether it was signalled or
+killed, and the simulator's final counters from its summary (or why they are missing). Written
+atomically (tmp + rename). docs/processes.md describes it.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Mapping, Optional, Sequence, TextIO
+
+import yaml
+
+from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, run_batch
+from rrr3_common.params import load_node_settings
+
+from .errors import BringupError, CellError
+from .graph_parameters import (GRAPH_NODES, RECORDER_NODE, GraphNode, process_parameter_values,
+                               scenario_with)
+from .scenario import resolve_scenario
+
+__all__ = ["SETTINGS", "RUN_FILE", "SUMMARY_FILE", "Child", "find_executable", "namespace_of",
+           "child_command", "write_params_file", "supervise", "main"]
+
+#: The executable's own parameters (config/cell_processes.yaml).
+SETTINGS = load_node_settings("rrr3_bringup", "cell_processes")
+RUN_FILE = "run.json"
+SUMMARY_FILE = "simulator_summary.json"
+#: The counters run.json copies from the simulator's summary (I3), when it has them.
+SUMMARY_KEYS = ("steps", "sim_time", "wall_time", "real_time_factor", "missed_commands",
+                "deadline_misses", "rejected_commands", "refused_commands", "stale_commands",
+                "watchdog_trips", "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms", "done",
+                "error", "session", "intruders")
+#: A log line that ends in 'ready' (the executables contract).
+READY_LINE = re.compile(r"(^|[\]:]\s*)ready\s*$")
+#: Polling period of the supervisor [s wall].
+POLL_S = 0.05
+SMOKE_DURATION_S = 0.02
+
+
+def find_executable(package: str, executable: str) -> str:
+    """``<prefix>/lib/<package>/<executable>`` from the ament index, as ``ros2 run`` finds it
+    (tools/ros2run.py does the same for the shell); CellError when it is not there."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
+    try:
+        prefix = get_package_prefix(package)
+    except PackageNotFoundError:
+        raise CellError(f"cell_processes: package {package!r} is not in the ament index "
+                        "(build the workspace and source tools/env.sh)") from None
+    path = os.path.join(prefix, "lib", package, executable)
+    if not (os.path.isfile(path) and os.access(path, os.X_OK)):
+        raise CellError(f"cell_processes: no executable {path}")
+    return path
+
+
+def namespace_of(argv: Sequence[str]) -> str:
+    """The namespace remapping (``-r __ns:=/ns`` or ``--remap __ns:=/ns``, also with this node's
+    name as prefix) in the ``--ros-args`` part of ``argv``; '' when there is none."""
+    ns = ""
+    inside = False
+    args = list(argv)
+    for i, arg in enumerate(args):
+        if arg == "--ros-args":
+            inside = True
+        elif arg == "--":
+            inside = False
+        elif inside and arg in ("-r", "--remap") and i + 1 < len(args):
+            rule = args[i + 1]
+            lhs, _, rhs = rule.partition(":=")
+            if lhs in ("__ns", "cell_processes:__ns") and rhs:
+                ns = rhs if rhs.startswith("/") else "/" + rhs
+    return ns
+
+
+def write_params_file(path: Path, values: Mapping[str, Any]) -> Path:
+    """The parameter file launch_ros writes for ``Node(parameters=[values])``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": dict(values)}},
+                                   default_flow_style=False))
+    return path
+
+
+def child_command(node: GraphNode, params_file: Path, namespace: str = "") -> List[str]:
+    """The command line of one child, as launch_ros's ``Node`` makes it."""
+    cmd = [find_executable(node.package, node.executable), "--ros-args", "-r",
+           f"__node:={node.name}"]
+    if namespace:
+        cmd += ["-r", f"__ns:={namespace}"]
+    return cmd + ["--params-file", str(params_file)]
+
+
+@dataclass
+class Child:
+    """One child process: its node, Popen, output lines, and how it ended."""
+
+    node: GraphNode
+    proc: subprocess.Popen
+    log: Optional[TextIO] = None
+    ready: threading.Event = field(default_factory=threading.Event)
+    eof: threading.Event = field(default_factory=threading.Event)
+    lines: List[str] = field(default_factory=list)
+    signalled: Optional[int] = None
+    killed: bool = False
+    signal_time: float = 0.0
+
+    def running(self) -> bool:
+        return self.proc.poll() is None
+
+    def signal(self, signum: int) -> None:
+        """``signum`` to the child's process group (its own: start_new_session), once."""
+        if self.running() and self.signalled is None:
+            try:
+                os.killpg(self.proc.pid, signum)
+            except ProcessLookupError:
+                return
+            if self.signalled is None:
+                self.signalled, self.signal_time = signum, time.monotonic()
+
+    def kill(self) -> None:
+        if self.running():
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                return
+            self.killed = True
+
+    def record(self) -> Dict[str, Any]:
+        return {"exit_code": self.proc.returncode, "pid": self.proc.pid,
+                "signalled": signal.Signals(self.signalled).name if self.signalled else None,
+                "killed": self.killed, "ready": self.ready.is_set()}
+
+
+def _pump(child: Child, echo: bool) -> None:
+    """Read the child's output: prefix and print it, log it, notice 'ready'."""
+    assert child.proc.stdout is not None
+    for raw in child.proc.stdout:
+        line = raw.rstrip("\n")
+        child.lines.append(line)
+        if len(child.lines) > 200:
+            del child.lines[:100]
+        if READY_LINE.search(line):
+            child.ready.set()
+        if echo:
+            print(f"[{child.node.name}] {line}", flush=True)
+        if child.log is not None:
+            child.log.write(line + "\n")
+            child.log.flush()
+    child.eof.set()
+
+
+class _Supervisor:
+    """Starts, watches and stops the children of one run (see ``supervise``)."""
+
+    def __init__(self, folder: Path, logs: Optional[Path], namespace: str, env: Mapping[str, str],
+                 logger, echo: bool, stop_timeout: float):
+        self.folder, self.logs, self.namespace, self.env = folder, logs, namespace, dict(env)
+        self.logger, self.echo, self.stop_timeout = logger, echo, stop_timeout
+        self.children: Dict[str, Child] = {}
+        self.interrupted: Optional[int] = None
+
+    def start(self, node: GraphNode, values: Mapping[str, Any]) -> Child:
+        params = write_params_file(self.folder / "params" / f"{node.name}.yaml", values)
+        log = None
+        if self.logs is not None:
+            self.logs.mkdir(parents=True, exist_ok=True)
+            log = open(self.logs / f"{node.name}.log", "w", encoding="utf-8")
+        proc = subprocess.Popen(child_command(node, params, self.namespace), env=self.env,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                start_new_session=True)
+        child = self.children[node.name] = Child(node, proc, log)
+        threading.Thread(target=_pump, args=(child, self.echo), daemon=True).start()
+        self.logger.info(f"started {node.name} (pid {proc.pid})")
+        if self.interrupted is not None:  # a signal came while it was being started
+            child.signal(self.interrupted)
+        return child
+
+    def forward(self, signum: int, _frame: Any = None) -> None:
+        """Signal handler: SIGINT/SIGTERM to every running child's group."""
+        self.interrupted = signum
+        for child in self.children.values():
+            child.signal(signum)
+
+    def await_ready(self, child: Child, timeout: float) -> None:
+        """Until the child logged 'ready'; CellError when it exited or ``timeout`` [s] passed."""
+        deadline = time.monotonic() + timeout
+        while not child.ready.is_set():
+            if self.interrupted is not None:
+                return
+            if not child.running():
+                child.eof.wait(timeout=2.0)
+                tail = "\n".join(child.lines[-10:])
+                raise CellError(f"cell_processes: {child.node.name} exited with "
+                                f"{child.proc.returncode} before 'ready':\n{tail}")
+            if time.monotonic() > deadline:
+                raise CellError(f"cell_processes: {child.node.name} not ready within "
+                                f"{timeout:g} s")
+            child.ready.wait(timeout=POLL_S)
+
+    def stop(self, names: Sequence[str], signum: int = signal.SIGINT) -> None:
+        """``signum`` to the named children still running, then wait (bounded) and kill."""
+        group = [self.children[n] for n in names if n in self.children]
+        for child in group:
+            child.signal(signum)
+        for child in group:
+            self.wait(child)
+
+    def wait(self, child: Child) -> None:
+        """Wait for a signalled child (``stop_timeout`` from its signal), SIGKILL beyond."""
+        while child.running():
+            if child.signalled is None and self.interrupted is not None:
+                child.signal(self.interrupted)
+            left = (child.signal_time or time.monotonic()) + self.stop_timeout - time.monotonic()
+            if left <= 0:
+                self.logger.warning(f"{child.node.name} still running {self.stop_timeout:g} s "
+                                    "after its signal: killed")
+                child.kill()
+                break
+            try:
+                child.proc.wait(timeout=min(POLL_S, left))
+            except subprocess.TimeoutExpired:
+                pass
+        child.proc.wait(timeout=self.stop_timeout)
+        child.eof.wait(timeout=2.0)
+
+    def close(self) -> None:
+        """Nothing left running (kill what is), output files closed."""
+        for child in self.children.values():
+            child.kill()
+        for child in self.children.values():
+            try:
+                child.proc.wait(timeout=self.stop_timeout)
+            except subprocess.TimeoutExpired:
+                pass
+            child.eof.wait(timeout=2.0)
+            if child.log is not None:
+                child.log.close()
+
+
+def _order(values: Mapping[str, Any]) -> List[GraphNode]:
+    """Start order: trajectory, controller, the recorder (if any), then the simulator."""
+    first = [n for n in GRAPH_NODES if n.name != "simulator"]
+    if RECORDER_NODE.name in values:
+        first.append(RECORDER_NODE)
+    return first + [n for n in GRAPH_NODES if n.name == "simulator"]
+
+
+def _read_summary(path: Optional[Path]) -> tuple:
+    """(counters or None, why missing or None) from the simulator's summary file."""
+    if path is None:
+        return None, "no summary_path given"
+    from .graph_parameters import simulator_declares
+
+    if not simulator_declares("summary_path"):
+        return None, "the installed simulator does not declare summary_path (I3)"
+    if not path.is_file():
+        return None, f"the simulator wrote no summary at {path}"
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        return None, f"unreadable summary {path}: {exc}"
+    return {k: data[k] for k in SUMMARY_KEYS if k in data}, None
+
+
+def _write_json_atomically(path: Path, data: Mapping[str, Any]) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def supervise(values: Mapping[str, Mapping[str, Any]], folder: Path, *, namespace: str = "",
+              logs: Optional[Path] = None, summary_path: Optional[Path] = None,
+              run_file: Optional[Path] = None, env: Optional[Mapping[str, str]] = None,
+              start_timeout: float = 60.0, wall_timeout: float = 120.0,
+              stop_timeout: float = 15.0, handle_signals: bool = True, echo: bool = True,
+              logger=None, info: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
+    """Run the graph of ``values`` (node name -> parameter values, process_parameter_values) as
+    separate processes (module docstring); parameter files under ``folder``/params. Returns the
+    run record (also written to ``run_file`` when given): ok, children {name: exit_code, pid,
+    signalled, killed, ready}, simulator (summary counters or None), simulator_summary_missing,
+    interrupted (signal name or None), error (str or None), wall_s, namespace, info."""
+    logger = logger or _PrintLogger()
+    sup = _Supervisor(folder, logs, namespace, env if env is not None else os.environ, logger,
+                      echo, stop_timeout)
+    previous = {}
+    if handle_signals:
+        previous = {s: signal.signal(s, sup.forward) for s in (signal.SIGINT, signal.SIGTERM)}
+    error: Optional[str] = None
+    t0 = time.monotonic()
+    try:
+        order = _order(values)
+        for node in order[:-1]:
+            sup.await_ready(sup.start(node, values[node.name]), start_timeout)
+            if sup.interrupted is not None:
+                break
+        if sup.interrupted is None:
+            sim = sup.start(order[-1], values[order[-1].name])
+            deadline = t0 + wall_timeout
+            while sim.running() and sup.interrupted is None:
+                gone = [c for c in sup.children.values() if c is not sim and not c.running()]
+                if gone:
+                    error = (f"{gone[0].node.name} exited with {gone[0].proc.returncode} "
+                             "while the simulator was running")
+                    break
+                if time.monotonic() > deadline:
+                    error = f"not done within {wall_timeout:g} s wall"
+                    break
+                try:
+                    sim.proc.wait(timeout=POLL_S)
+                except subprocess.TimeoutExpired:
+                    pass
+        if sup.interrupted is not None:
+            sup.stop(list(sup.children), sup.interrupted)
+        else:
+            if error is not None:
+                sup.stop(["simulator"])
+            producers = [n.name for n in GRAPH_NODES if n.name != "simulator"]
+            sup.stop(producers)
+            sup.stop([RECORDER_NODE.name])
+    except CellError as exc:
+        error = str(exc)
+        sup.stop(list(sup.children), sup.interrupted or signal.SIGINT)
+    finally:
+        sup.close()
+        for s, h in previous.items():
+            signal.signal(s, h)
+    counters, missing = _read_summary(summary_path)
+    children = {name: c.record() for name, c in sup.children.items()}
+    ok = (error is None and set(children) == {n.name for n in _order(values)}
+          and all(c["exit_code"] == 0 and not c["killed"] for c in children.values()))
+    record = {"ok": ok, "children": children, "simulator": counters,
+              "simulator_summary_missing": missing,
+              "interrupted": signal.Signals(sup.interrupted).name if sup.interrupted else None,
+              "error": error, "wall_s": round(time.monotonic() - t0, 3), "namespace": namespace,
+              "domain_id": (env or os.environ).get("ROS_DOMAIN_ID", ""),
+              **({"info": dict(info)} if info else {})}
+    if run_file is not None:
+        _write_json_atomically(run_file, record)
+    return record
+
+
+class _PrintLogger:
+    def info(self, msg: str) -> None:
+        print(msg, flush=True)
+
+    warning = error = info
+
+
+def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
+         smoke: bool = False) -> int:
+    """One run of the parameters ``p`` with its files in ``folder`` (kept: output_dir). smoke:
+    run_batch's smoke job (SIGINT ignored, 'ready' logged by run_batch afterwards)."""
+    scenario = scenario_with(resolve_scenario(p["scenario"]), p["mode"], p["disturbance"],
+                             p["duration"] if p["duration"] > 0 else None)
+    record = keep and bool(p["record"])
+    bag = str(folder / "bag") if record else ""
+    summary = folder / SUMMARY_FILE
+    values = process_parameter_values(scenario, p["timing"], bag=bag,
+                                      overwrite=bool(p["overwrite"]), summary_path=str(summary))
+    if summary.exists():
+        summary.unlink()  # a previous run's
+    wall = p["wall_timeout"] or 60.0 + 30.0 * scenario.duration
+    info = {"scenario": scenario.name, "mode": scenario.mode, "timing": p["timing"],
+            "duration_s": scenario.duration, "bag": bag or None}
+    logger.info(f"cell_processes: scenario {scenario.name!r}, mode {scenario.mode}, "
+                f"{scenario.duration} s, timing {p['timing']}"
+                + (f", namespace {namespace}" if namespace else "")
+                + (f", bag {bag}" if bag else "") + f", files in {folder}")
+    if not smoke:
+        logger.info("ready")
+    result = supervise(values, folder, namespace=namespace, logs=folder / "logs",
+                       summary_path=summary, run_file=folder / RUN_FILE if keep else None,
+                       start_timeout=p["start_timeout"], wall_timeout=wall,
+                       stop_timeout=p["stop_timeout"], handle_signals=not smoke,
+                       logger=logger, info=info)
+    codes = {n: c["exit_code"] for n, c in result["children"].items()}
+    counters = result["simulator"] or {}
+    logger.info(f"cell_processes: exit codes {codes}; simulator "
+                + (", ".join(f"{k} {counters[k]}" for k in ("steps", "real_time_factor",
+                                                             "missed_commands", "deadline_misses")
+                             if k in counters) or f"summary missing: "
+                   f"{result['simulator_summary_missing']}")
+                + (f"; error: {result['error']}" if result["error"] else ""))
+    if not result["ok"]:
+        if result["error"]:
+            logger.error(f"cell_processes: {result['error']}")
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Entry point (module docstring); returns the exit code."""
+    argv = list(sys.argv if argv is None else argv)
+    namespace = namespace_of(argv)
+
+    def job(p: Dict[str, Any], own: List[str], logger) -> int:
+        try:
+            if p["output_dir"]:
+                folder = Path(p["output_dir"]).absolute()
+                folder.mkdir(parents=True, exist_ok=True)
+                return _run(p, folder, True, namespace, logger)
+            with tempfile.TemporaryDirectory(prefix="rrr3_cell_processes_") as tmp:
+                return _run(p, Path(tmp), False, namespace, logger)
+        except (BringupError, OSError, ValueError) as exc:
+            logger.error(f"cell_processes: {exc}")
+            return EXIT_FAILED
+
+    def smoke(folder: str, logger) -> str:
+        p = {**SETTINGS.defaults, "duration": SMOKE_DURATION_S, "output_dir": folder,
+             "record": False}
+        rc = _run(p, Path(folder), True, "", logger, smoke=True)
+        run = json.loads((Path(folder) / RUN_FILE).read_text())
+        if rc != EXIT_OK:
+            raise CellError(f"the smoke run failed: {run['error'] or run['children']}")
+        return f"three processes, exit codes {[c['exit_code'] for c in run['children'].values()]}"
+
+    return run_batch("cell_processes", SETTINGS, argv, job, smoke_job=smoke,
+                     job_errors=(BringupError, OSError))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

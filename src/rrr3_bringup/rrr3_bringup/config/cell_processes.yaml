@@ -1,0 +1,48 @@
+# The cell_processes executable's own parameters (rrr3_common.params.load_node_settings). The
+# children's parameters come from the scenario through rrr3_bringup.graph_parameters (I7), as the
+# launch file's do. Entry format: see rrr3_sim simulator_node.yaml.
+scenario:
+  default: demo
+  description: "scenario name (rrr3_bringup/config/scenarios/<name>.yaml) or YAML path [-]"
+mode:
+  default: ""
+  description: "controller mode; '' = the scenario's [-]"
+disturbance:
+  default: ""
+  description: "named disturbance (rrr3_sim config/disturbances.yaml: none | harmonic); '' = the scenario's [-]"
+duration:
+  default: 0.0
+  description: "run length [s of simulation]; 0 = the scenario's"
+  lo: 0.0
+  hi: 1.0e+6
+timing:
+  default: lockstep
+  description: "simulator timing [-]"
+  choices: [lockstep, realtime]
+output_dir:
+  default: ""
+  description: "results folder: run.json, the children's parameter files and logs, and (record) the bag in <output_dir>/bag; '' = none [-]"
+record:
+  default: true
+  description: "with output_dir: start the recorder too (the simulator waits for it: required_subscribers) [-]"
+overwrite:
+  default: false
+  description: "replace an existing bag in <output_dir>/bag [-]"
+start_timeout:
+  default: 60.0
+  description: "wait this long for each child's 'ready' before the simulator starts [s wall]"
+  lo: 1.0
+  hi: 3600.0
+wall_timeout:
+  default: 0.0
+  description: "stop the cell (exit 1) after this long [s wall]; 0 = 60 s + 30 x duration"
+  lo: 0.0
+  hi: 1.0e+6
+stop_timeout:
+  default: 15.0
+  description: "after SIGINT/SIGTERM, wait this long for a child to exit before SIGKILL [s wall]"
+  lo: 0.1
+  hi: 600.0
+smoke_test:
+  default: false
+  description: "tiny job: the default scenario for 0.02 s, lockstep, three processes, no recorder, in a temporary folder [-]"
