@@ -1,0 +1,138 @@
+"""``cell_processes``: the cell as separate OS processes (issue 8 item 1).
+
+Each test starts the installed executable (resolved as ``ros2 run`` resolves it) in a process
+group of its own, bounds every wait and kills only that group in the end. The DDS domain is this
+test session's (conftest.py); the namespaced run uses a namespace of its own on top.
+
+* a short lockstep run with output_dir: exit 0; run.json names each child with exit code 0; the
+  parameter files the children got equal the launch file's values for the same arguments
+  (graph_parameters.launch_parameter_values); the recorder's bag exists; the simulator's counters
+  (I3 summary_path) are in run.json once the simulator writes them;
+* SIGINT to cell_processes mid-run (namespaced: every child seen on the graph in that namespace
+  first) is forwarded to every child; it exits within a bounded time, nothing is left running,
+  run.json says interrupted, and its exit code is 0 exactly when every child's was.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from ros2run import find_executable
+
+RUN_S = 120.0    # start-up (four Python processes on two shared cores) and a short run
+STOP_S = 40.0    # after SIGINT: the children's stop_timeout (15 s) and the supervisor's own exit
+
+
+def _start(args: list, log: Path) -> subprocess.Popen:
+    cmd = [find_executable("rrr3_bringup", "cell_processes"), "--ros-args", *args]
+    return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT,
+                            start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+
+
+def _finish(proc: subprocess.Popen, timeout: float) -> int:
+    try:
+        return proc.wait(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(timeout=10)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:   # a zombie is gone for our purposes
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_namespace_of_reads_the_remapping():
+    from rrr3_bringup.cell_processes import namespace_of
+
+    assert namespace_of(["x", "--ros-args", "-r", "__ns:=/cell2", "-p", "a:=1"]) == "/cell2"
+    assert namespace_of(["x", "--ros-args", "--remap", "__ns:=cellB"]) == "/cellB"
+    assert namespace_of(["x", "--ros-args", "-r", "cell_processes:__ns:=/c"]) == "/c"
+    assert namespace_of(["x", "--ros-args", "-r", "__node:=other"]) == ""
+    assert namespace_of(["x", "-r", "__ns:=/not_ros_args"]) == ""
+
+
+def test_a_short_lockstep_run_with_the_launch_files_parameters(tmp_path):
+    from rrr3_bringup.graph_parameters import launch_parameter_values, simulator_declares
+
+    out = tmp_path / "run"
+    proc = _start(["-p", "duration:=0.2", "-p", "mode:=rac", "-p", "timing:=lockstep",
+                   "-p", f"output_dir:={out}"], tmp_path / "cell_processes.log")
+    rc = _finish(proc, RUN_S)
+    text = (tmp_path / "cell_processes.log").read_text()
+    assert rc == 0, text[-4000:]
+    run = json.loads((out / "run.json").read_text())
+    assert run["ok"] and run["error"] is None and run["interrupted"] is None, run
+    assert set(run["children"]) == {"trajectory", "controller", "recorder", "simulator"}
+    assert all(c["exit_code"] == 0 and not c["killed"] for c in run["children"].values()), run
+    pids = [c["pid"] for c in run["children"].values()]
+    assert len(set(pids)) == 4 and not [p for p in pids if _alive(p)]
+    # exactly the launch file's parameters for the same arguments
+    expected = launch_parameter_values(duration="0.2", mode="rac", timing="lockstep",
+                                       bag=str(out / "bag"),
+                                       summary_path=str(out / "simulator_summary.json"))
+    for name, values in expected.items():
+        given = yaml.safe_load((out / "params" / f"{name}.yaml").read_text())
+        assert given == {"/**": {"ros__parameters": values}}, name
+    assert (out / "bag" / "metadata.yaml").is_file()
+    assert "Traceback" not in text, text[-4000:]
+    if not simulator_declares("summary_path"):
+        assert run["simulator"] is None and "summary_path" in run["simulator_summary_missing"]
+        pytest.skip("the simulator's summary_path (I3, engineer sim) is not merged: counters "
+                    "not checked")
+    counters = run["simulator"]
+    assert run["simulator_summary_missing"] is None, run
+    assert counters["steps"] == 200 and counters["done"] is True and counters["error"] is None
+    assert counters["rejected_commands"] == 0 and counters["missed_commands"] == 0
+
+
+def test_sigint_is_forwarded_and_a_namespace_moves_every_child(tmp_path):
+    import rclpy
+
+    ns = f"/cp{os.getpid()}"
+    out = tmp_path / "run"
+    proc = _start(["-r", f"__ns:={ns}", "-p", "duration:=30.0", "-p", "timing:=lockstep",
+                   "-p", "record:=false", "-p", f"output_dir:={out}"], tmp_path / "cp.log")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("cell_processes_probe", context=ctx, use_global_arguments=False)
+    try:
+        want = {("trajectory", ns), ("controller", ns), ("simulator", ns)}
+        seen: set = set()
+        deadline = time.monotonic() + RUN_S
+        while not want <= seen and proc.poll() is None and time.monotonic() < deadline:
+            seen = set(node.get_node_names_and_namespaces())
+            time.sleep(0.2)
+        log = (tmp_path / "cp.log").read_text()
+        assert want <= seen, f"nodes seen {sorted(seen)}:\n{log[-3000:]}"
+        assert not [n for n, s in seen if n in ("trajectory", "controller", "simulator")
+                    and s == ns and (n, s) not in want]
+        os.kill(proc.pid, signal.SIGINT)  # to cell_processes only: it forwards
+        rc = _finish(proc, STOP_S)
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    log = (tmp_path / "cp.log").read_text()
+    run = json.loads((out / "run.json").read_text())
+    assert run["interrupted"] == "SIGINT" and run["namespace"] == ns, run
+    assert set(run["children"]) == {"trajectory", "controller", "simulator"}
+    for name, child in run["children"].items():
+        assert child["signalled"] == "SIGINT", (name, child)
+        assert not _alive(child["pid"]), f"{name} still running"
+    codes = [c["exit_code"] for c in run["children"].values()]
+    assert (rc == 0) == (all(c == 0 for c in codes) and run["ok"]), (rc, run, log[-3000:])
