@@ -26,6 +26,8 @@ test: build
 # The demo scenario of the whole cell (butterfly path, harmonic disturbance, flrac_afc);
 # results (bag, plots, table) in results/demo/. results/ holds products, not inputs: a re-run
 # replaces the previous demo (overwrite:=true). See docs/architecture.md, "Executables contract".
+# demo, reproduce and bench run in a DDS domain of their own (rrr3_bringup.isolation; a set
+# ROS_DOMAIN_ID wins): two at once on one machine do not see each other (docs/processes.md).
 demo: build
 	$(ENV) && $(RUN) rrr3_bringup cell --ros-args -p scenario:=demo -p output_dir:=$(ROOT)/results/demo \
 	    -p overwrite:=true
@@ -39,7 +41,7 @@ bench: build
 	$(ENV) && shopt -s nullglob && files=(bench/*.py) && \
 	if [ $${#files[@]} -eq 0 ]; then echo "make bench: no bench/*.py yet"; exit 0; fi && \
 	rm -f results/bench/bench.json && \
-	for f in "$${files[@]}"; do echo "== $$f"; python "$$f"; done
+	for f in "$${files[@]}"; do echo "== $$f"; python -m rrr3_bringup.isolation python "$$f"; done
 
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log

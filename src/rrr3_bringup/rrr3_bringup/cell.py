@@ -6,7 +6,8 @@ Parameters: config/cell.yaml (declared with descriptors; a bad or unknown one ex
 ``rrr3_common.entry_point.run_batch`` like every batch job's. The run itself is
 ``cell_run.run_cell``; with ``output_dir`` the executable writes ``cell_summary.json`` and, when
 recorded and ``report`` is true, the bag's own analysis (rrr3_bringup.report: metrics.json and
-the figures). ``smoke_test`` makes a 0.02 s run without recording. Exit code 0 when the scenario
+the figures). ``smoke_test`` makes a 0.02 s run without recording. The run is isolated: a DDS
+domain of its own unless ROS_DOMAIN_ID or ``domain_id`` names one (rrr3_bringup.isolation). Exit code 0 when the scenario
 ran (and on SIGINT), 2 for a bad or unknown parameter, 1 when the run failed.
 
 The library names that lived here (run_cell, CellResult, format_table, graph_parameter_values,
@@ -31,6 +32,7 @@ from rrr3_sim.errors import SimError
 from .cell_run import EXECUTORS, CellResult, format_table, graph_parameters, run_cell
 from .errors import BringupError
 from .graph_parameters import graph_parameter_values, launch_parameter_values, scenario_with
+from .isolation import isolate
 from .scenario import resolve_scenario
 
 __all__ = ["CellResult", "EXECUTORS", "CELL_SETTINGS", "CELL_SPECS", "graph_parameter_values",
@@ -70,6 +72,8 @@ def _smoke(folder: str, logger) -> str:
 def _job(p: Dict[str, Any], own: List[str], logger) -> int:
     """The run of the parameters ``p`` (config/cell.yaml); returns the exit code."""
     try:
+        if p["domain_id"] >= 0:
+            logger.info(isolate(p["domain_id"]).describe())
         scenario = _scenario(p)
         out = Path(p["output_dir"]) if p["output_dir"] else None
         logger.info(f"running scenario {scenario.name!r}: mode {scenario.mode}, disturbance "
@@ -102,7 +106,15 @@ def _job(p: Dict[str, Any], own: List[str], logger) -> int:
 
 def main(args: Optional[list] = None) -> int:
     """``ros2 run rrr3_bringup cell --ros-args -p scenario:=demo -p output_dir:=results/demo``
-    (module docstring); returns the exit code."""
+    (module docstring); returns the exit code. The run takes a DDS domain of its own unless
+    ROS_DOMAIN_ID or the domain_id parameter says otherwise (rrr3_bringup.isolation), chosen
+    before any rclpy context exists."""
+    try:
+        iso = isolate()
+    except BringupError as exc:
+        print(f"cell: refused to start: {exc}", file=sys.stderr)
+        return 2
+    print(f"cell: {iso.describe()}", file=sys.stderr, flush=True)
     return run_batch("cell", CELL_SETTINGS, sys.argv if args is None else args, _job,
                      smoke_job=_smoke, job_errors=RUN_ERRORS)
 

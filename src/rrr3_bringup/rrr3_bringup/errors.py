@@ -4,7 +4,7 @@ from __future__ import annotations
 
 # (ParameterSpecError lives in rrr3_common.errors, with the parameter declaration it belongs to.)
 __all__ = ["BringupError", "RecorderError", "BagReadError", "ReportError", "ReproductionError",
-           "ScenarioError", "CellError", "MetricsError"]
+           "ScenarioError", "CellError", "MetricsError", "IsolationError"]
 
 
 class BringupError(Exception):
@@ -37,3 +37,7 @@ class CellError(BringupError):
 
 class MetricsError(BringupError, ValueError):
     """Metrics asked of empty or mismatched arrays."""
+
+
+class IsolationError(BringupError):
+    """No free DDS domain for an isolated run, or a bad explicit one (rrr3_bringup.isolation)."""

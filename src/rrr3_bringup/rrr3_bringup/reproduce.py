@@ -39,7 +39,7 @@ from rrr3_sim.disturbance import named_disturbance
 from .bag_io import read_run
 from .closed_loop import PAPER_DISTURBANCES
 from .scenario import make_scenario
-from .errors import ReproductionError
+from .errors import BringupError, ReproductionError
 from .metrics import METRIC_KEYS, format_metrics_table
 from .report import report_overlay, report_run
 
@@ -157,8 +157,19 @@ def reproduce(output_dir: Union[str, Path] = DEFAULT_OUTPUT, duration: Optional[
 def main(argv: Optional[List[str]] = None) -> int:
     """Entry point; exit code 0 on success and on SIGINT (executables contract; the runs made so
     far stay in the output folder, metrics.json is written only at the end), 1 when a run or a
-    check failed, 2 for a bad or unknown parameter. Messages go to the ROS log."""
-    from rrr3_common.entry_point import run_batch
+    check failed, 2 for a bad or unknown parameter. Messages go to the ROS log. The runs take a
+    DDS domain of their own unless ROS_DOMAIN_ID or the domain_id parameter says otherwise
+    (rrr3_bringup.isolation), chosen before any rclpy context exists."""
+    from rrr3_common.entry_point import EXIT_REFUSED, run_batch
+
+    from .isolation import isolate
+
+    try:
+        iso = isolate()
+    except BringupError as exc:
+        print(f"reproduce: refused to start: {exc}", file=sys.stderr)
+        return EXIT_REFUSED
+    print(f"reproduce: {iso.describe()}", file=sys.stderr, flush=True)
 
     def smoke(folder: str, logger) -> str:  # a tiny job: one short run, recorded, checked and reported
         table = reproduce(folder, 0.02, modes=("flrac_afc",), disturbances=("harmonic",), log=logger.info)
@@ -176,6 +187,10 @@ def _job(ros: dict, own: List[str], logger) -> int:
                         help="simulated seconds per run; 0 = the path's duration (trajectory.yaml)")
     parser.add_argument("--output", type=Path, default=Path(ros["output_dir"]), help="results folder")
     args = parser.parse_args(own)
+    if ros["domain_id"] >= 0:
+        from .isolation import isolate
+
+        logger.info(isolate(ros["domain_id"]).describe())
     if not args.duration >= 0:
         logger.error(f"refused to start: --duration must be >= 0 s, got {args.duration}")
         return EXIT_REFUSED

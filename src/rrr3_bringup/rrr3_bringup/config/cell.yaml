@@ -40,3 +40,8 @@ report:
 smoke_test:
   default: false
   description: "tiny run of the default scenario, timing and executor (0.02 s, no recording) to check the executable [-]"
+domain_id:
+  default: -1
+  description: "DDS domain of the run; -1 = ROS_DOMAIN_ID if set, else a free one of its own (rrr3_bringup.isolation, docs/processes.md) [-]"
+  lo: -1
+  hi: 232

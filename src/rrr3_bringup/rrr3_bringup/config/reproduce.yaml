@@ -11,3 +11,8 @@ duration:
 smoke_test:
   default: false
   description: "tiny job: one 0.02 s run (flrac_afc, harmonic) into a temporary folder [-]"
+domain_id:
+  default: -1
+  description: "DDS domain of the run; -1 = ROS_DOMAIN_ID if set, else a free one of its own (rrr3_bringup.isolation, docs/processes.md) [-]"
+  lo: -1
+  hi: 232

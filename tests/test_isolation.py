@@ -1,0 +1,146 @@
+"""Runs that nobody watches keep to themselves (issue 8 item 4; rrr3_bringup.isolation).
+
+* the domain choice: the environment's ROS_DOMAIN_ID or an explicit one wins; otherwise a free
+  domain of its own, locked for the life of the process: a second process never gets the same
+  one while the first lives, and gets it once the first is gone;
+* two ``reproduce`` runs at once (no ROS_DOMAIN_ID given: each takes its own) give metrics
+  equal to a solo run's, bit for bit (lockstep is deterministic);
+* two namespaced cells (``cell_processes -r __ns:=/cellA`` and ``/cellB``, lockstep) side by
+  side on ONE domain: each ends by itself with exactly its own steps and nothing refused.
+Every process is started in its own process group and only those groups are killed.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ros2run import find_executable
+
+REPRODUCE_S = 600.0   # six short recorded runs with their reports, two at once on 2 shared cores
+CELL_S = 180.0
+DURATION = "0.1"      # [s of simulation] per reproduce run
+
+
+def _env_without_domain() -> dict:
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    return {**env, "PYTHONUNBUFFERED": "1"}
+
+
+def _popen(cmd: list, log: Path, env: dict) -> subprocess.Popen:
+    return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT, env=env,
+                            start_new_session=True)
+
+
+def _wait_all(procs: list, timeout: float) -> list:
+    deadline = time.monotonic() + timeout
+    try:
+        return [p.wait(timeout=max(0.1, deadline - time.monotonic())) for p in procs]
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait(timeout=10)
+
+
+# ------------------------------------------------------------------------ the choice itself
+
+def test_the_users_choice_wins(tmp_path):
+    from rrr3_bringup.isolation import isolate
+
+    env = {"ROS_DOMAIN_ID": "42"}
+    iso = isolate(environ=env, lock_dir=str(tmp_path))
+    assert (iso.domain_id, iso.source, env["ROS_DOMAIN_ID"]) == (42, "environment", "42")
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    iso = isolate(7, environ=env, lock_dir=str(tmp_path))
+    assert (iso.domain_id, iso.source, env["ROS_DOMAIN_ID"]) == (7, "parameter", "7")
+    assert not list(tmp_path.iterdir())  # nothing locked for a given domain
+
+
+_HOLDER = """
+import sys
+from rrr3_bringup.isolation import isolate
+iso = isolate(environ={}, lock_dir=sys.argv[1], pid=0)
+print(iso.domain_id, flush=True)
+sys.stdin.read()
+"""
+
+
+def test_a_locked_domain_is_not_handed_out_twice(tmp_path):
+    from rrr3_bringup.isolation import DOMAINS, isolate
+
+    holder = subprocess.Popen([sys.executable, "-c", _HOLDER, str(tmp_path)], text=True,
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    try:
+        held = int(holder.stdout.readline())
+        assert held == DOMAINS[0]  # pid 0: the first candidate
+        env: dict = {}
+        mine = isolate(environ=env, lock_dir=str(tmp_path), pid=0)
+        assert mine.source == "own" and mine.domain_id != held and mine.domain_id in DOMAINS
+        assert env["ROS_DOMAIN_ID"] == str(mine.domain_id)
+        # the same process asks again (a second run): not the domain it already uses
+        again = isolate(environ={}, lock_dir=str(tmp_path), pid=0)
+        assert again.domain_id not in (held, mine.domain_id)
+    finally:
+        holder.stdin.close()
+        holder.wait(timeout=30)
+    # the holder is gone: its domain is free again (the kernel dropped the lock)
+    assert isolate(environ={}, lock_dir=str(tmp_path), pid=0).domain_id == held
+
+
+# -------------------------------------------------------------- two reproduce runs at once
+
+def _reproduce(out: Path, log: Path) -> subprocess.Popen:
+    cmd = [find_executable("rrr3_bringup", "reproduce"), "--ros-args", "-p",
+           f"output_dir:={out}", "-p", f"duration:={DURATION}"]
+    return _popen(cmd, log, _env_without_domain())
+
+
+def test_two_reproduce_runs_at_once_give_the_solo_results(tmp_path):
+    solo = _reproduce(tmp_path / "solo", tmp_path / "solo.log")
+    assert _wait_all([solo], REPRODUCE_S) == [0], (tmp_path / "solo.log").read_text()[-3000:]
+    pair = [_reproduce(tmp_path / f"run{i}", tmp_path / f"run{i}.log") for i in (1, 2)]
+    codes = _wait_all(pair, REPRODUCE_S)
+    logs = [(tmp_path / f"run{i}.log").read_text() for i in (1, 2)]
+    assert codes == [0, 0], "\n----\n".join(t[-3000:] for t in logs)
+    domains = [re.search(r"DDS domain (\d+) \(a domain of its own", t) for t in logs]
+    assert all(domains), logs
+    assert domains[0].group(1) != domains[1].group(1)
+    reference = json.loads((tmp_path / "solo" / "metrics.json").read_text())
+    assert len(reference) == 6
+    for i in (1, 2):
+        assert json.loads((tmp_path / f"run{i}" / "metrics.json").read_text()) == reference
+
+
+# ------------------------------------------------------- two namespaced cells on one domain
+
+def test_two_namespaced_cells_side_by_side_on_one_domain(tmp_path):
+    from rrr3_bringup.graph_parameters import simulator_declares
+
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}   # the test session's domain, shared
+    cells = {}
+    for ns in ("cellA", "cellB"):
+        cmd = [find_executable("rrr3_bringup", "cell_processes"), "--ros-args", "-r",
+               f"__ns:=/{ns}", "-p", "timing:=lockstep", "-p", "duration:=0.3",
+               "-p", f"output_dir:={tmp_path / ns}"]
+        cells[ns] = _popen(cmd, tmp_path / f"{ns}.log", env)
+    codes = _wait_all(list(cells.values()), CELL_S)
+    logs = {ns: (tmp_path / f"{ns}.log").read_text() for ns in cells}
+    assert codes == [0, 0], "\n----\n".join(f"{ns}:\n{t[-3000:]}" for ns, t in logs.items())
+    for ns, text in logs.items():
+        run = json.loads((tmp_path / ns / "run.json").read_text())
+        assert run["ok"] and run["namespace"] == f"/{ns}", run
+        assert run["domain_id"] == os.environ["ROS_DOMAIN_ID"]
+        done = re.findall(r"\[simulator\].*done: (\d+) steps.*rejected commands (\d+)", text)
+        assert done == [("300", "0")], f"{ns}: {done}\n{text[-3000:]}"
+        if simulator_declares("summary_path"):
+            sim = run["simulator"]
+            assert sim["steps"] == 300 and sim["refused_commands"] == 0, sim
+            assert sim["intruders"] == [] and sim["missed_commands"] == 0, sim
