@@ -44,6 +44,7 @@ setup(
             'cell = rrr3_bringup.cell:main',
             'cell_processes = rrr3_bringup.cell_processes:main',
             'recorder = rrr3_bringup.recorder:main',
+            'reindex = rrr3_bringup.reindex:main',
             'report = rrr3_bringup.report:main',
             'reproduce = rrr3_bringup.reproduce:main',
         ],
