@@ -144,3 +144,26 @@ def test_two_namespaced_cells_side_by_side_on_one_domain(tmp_path):
             sim = run["simulator"]
             assert sim["steps"] == 300 and sim["refused_commands"] == 0, sim
             assert sim["intruders"] == [] and sim["missed_commands"] == 0, sim
+
+
+@pytest.mark.parametrize("given", [None, "own"])
+def test_cell_takes_its_own_domain_unless_one_is_given(tmp_path, given):
+    """``cell`` (make demo) picks a domain of its own when ROS_DOMAIN_ID is unset, and keeps the
+    environment's when it is set; it says which on stderr, before any context exists."""
+    env = _env_without_domain()
+    if given is None:
+        env["ROS_DOMAIN_ID"] = os.environ["ROS_DOMAIN_ID"]
+    cmd = [find_executable("rrr3_bringup", "cell"), "--ros-args", "-p", "smoke_test:=true"]
+    proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                          env=env, timeout=CELL_S)
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    if given is None:
+        assert (f"cell: DDS domain {os.environ['ROS_DOMAIN_ID']} (ROS_DOMAIN_ID from the "
+                "environment)") in proc.stdout, proc.stdout[-3000:]
+    else:
+        found = re.search(r"cell: DDS domain (\d+) \(a domain of its own, locked by "
+                          r"/tmp/rrr3_dds_domain_(\d+)\.lock\)", proc.stdout)
+        assert found and found.group(1) == found.group(2), proc.stdout[-3000:]
+        from rrr3_bringup.isolation import DOMAINS
+
+        assert int(found.group(1)) in DOMAINS
