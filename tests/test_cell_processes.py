@@ -8,7 +8,7 @@ test session's (conftest.py); the namespaced run uses a namespace of its own on 
   parameter files the children got equal the launch file's values for the same arguments
   (graph_parameters.launch_parameter_values); the recorder's bag exists; the simulator's counters
   (I3 summary_path) are in run.json once the simulator writes them;
-* SIGINT to cell_processes mid-run (namespaced: every child seen on the graph in that namespace
+* SIGINT or SIGTERM to cell_processes mid-run (namespaced: every child seen on the graph in that namespace
   first) is forwarded to every child; it exits within a bounded time, nothing is left running,
   run.json says interrupted, and its exit code is 0 exactly when every child's was.
 """
@@ -101,10 +101,11 @@ def test_a_short_lockstep_run_with_the_launch_files_parameters(tmp_path):
     assert counters["rejected_commands"] == 0 and counters["missed_commands"] == 0
 
 
-def test_sigint_is_forwarded_and_a_namespace_moves_every_child(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_is_forwarded_and_a_namespace_moves_every_child(tmp_path, signum):
     import rclpy
 
-    ns = f"/cp{os.getpid()}"
+    ns = f"/cp{os.getpid()}_{signum}"
     out = tmp_path / "run"
     proc = _start(["-r", f"__ns:={ns}", "-p", "duration:=30.0", "-p", "timing:=lockstep",
                    "-p", "record:=false", "-p", f"output_dir:={out}"], tmp_path / "cp.log")
@@ -122,17 +123,18 @@ def test_sigint_is_forwarded_and_a_namespace_moves_every_child(tmp_path):
         assert want <= seen, f"nodes seen {sorted(seen)}:\n{log[-3000:]}"
         assert not [n for n, s in seen if n in ("trajectory", "controller", "simulator")
                     and s == ns and (n, s) not in want]
-        os.kill(proc.pid, signal.SIGINT)  # to cell_processes only: it forwards
+        os.kill(proc.pid, signum)  # to cell_processes only: it forwards
         rc = _finish(proc, STOP_S)
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     log = (tmp_path / "cp.log").read_text()
     run = json.loads((out / "run.json").read_text())
-    assert run["interrupted"] == "SIGINT" and run["namespace"] == ns, run
+    name = signal.Signals(signum).name
+    assert run["interrupted"] == name and run["namespace"] == ns, run
     assert set(run["children"]) == {"trajectory", "controller", "simulator"}
     for name, child in run["children"].items():
-        assert child["signalled"] == "SIGINT", (name, child)
+        assert child["signalled"] == signal.Signals(signum).name, (name, child)
         assert not _alive(child["pid"]), f"{name} still running"
     codes = [c["exit_code"] for c in run["children"].values()]
     assert (rc == 0) == (all(c == 0 for c in codes) and run["ok"]), (rc, run, log[-3000:])
