@@ -8,9 +8,9 @@ test session's (conftest.py); the namespaced run uses a namespace of its own on 
   parameter files the children got equal the launch file's values for the same arguments
   (graph_parameters.launch_parameter_values); the recorder's bag exists; the simulator's counters
   (I3 summary_path) are in run.json once the simulator writes them;
-* SIGINT or SIGTERM to cell_processes mid-run (namespaced: every child seen on the graph in that namespace
-  first) is forwarded to every child; it exits within a bounded time, nothing is left running,
-  run.json says interrupted, and its exit code is 0 exactly when every child's was.
+* SIGINT or SIGTERM to cell_processes mid-run (namespaced: every child seen on the graph in that
+  namespace first) is forwarded to every child; it exits within a bounded time, nothing is left
+  running, run.json says interrupted, and its exit code is 0 exactly when every child's was.
 """
 from __future__ import annotations
 
@@ -23,7 +23,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
 from ros2run import find_executable
 
 RUN_S = 120.0    # start-up (four Python processes on two shared cores) and a short run

@@ -51,7 +51,8 @@ def test_the_launch_file_reads_the_ros_free_parameters_only():
     tree = ast.parse(open(LAUNCH, encoding="utf-8").read())
     imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     assert "rrr3_bringup.graph_parameters" in imported
-    assert not [m for m in imported if m and m.startswith("rrr3_") and m != "rrr3_bringup.graph_parameters"]
+    others = [m for m in imported if m and m.startswith("rrr3_")]
+    assert others == ["rrr3_bringup.graph_parameters"], others
     arguments = next(n for n in tree.body if isinstance(n, ast.Assign)
                      and getattr(n.targets[0], "id", "") == "ARGUMENTS")
     names = [e.elts[0].value for e in arguments.value.elts]

@@ -12,9 +12,14 @@ import subprocess
 import sys
 
 import pytest
-
-from rrr3_bringup.graph_parameters import (CROSS_PROCESS_SIMULATOR, GRAPH_NODES, disturbance_parameters,
-                                           graph_parameter_values, process_parameter_values, scenario_with)
+from rrr3_bringup.graph_parameters import (
+    CROSS_PROCESS_SIMULATOR,
+    GRAPH_NODES,
+    disturbance_parameters,
+    graph_parameter_values,
+    process_parameter_values,
+    scenario_with,
+)
 from rrr3_bringup.scenario import resolve_scenario
 
 

@@ -71,7 +71,8 @@ def import_edges(modules: Dict[str, str]) -> Edges:
                 while target and target not in modules:  # import a.b.c of a non-module: its module
                     target = target.rpartition(".")[0]
                 if target:
-                    edges.setdefault((module, target), f"{os.path.relpath(path, REPO)}:{node.lineno}")
+                    where = f"{os.path.relpath(path, REPO)}:{node.lineno}"
+                    edges.setdefault((module, target), where)
     return edges
 
 

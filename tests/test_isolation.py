@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 
 import pytest
-
 from ros2run import find_executable
 
 REPRODUCE_S = 600.0   # six short recorded runs with their reports, two at once on 2 shared cores

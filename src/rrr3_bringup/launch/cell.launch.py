@@ -4,8 +4,9 @@ The same nodes as the one-process `cell` (rrr3_bringup.cell), each in its own pr
 simulator, trajectory and controller (and the recorder with `bag:=<dir>`), with the parameters
 the cell and `cell_processes` give them (`rrr3_bringup.graph_parameters.launch_parameter_values`,
 ROS-free, interface I7: the scenario's start state, initial pose AND velocity on the path, its
-disturbance, duration and mode, dt = the control period), so the graphs run the same. The launch ends when the simulator exits (its `duration` reached, or a stop with an
-error). Arguments ('' = the scenario's): scenario (name or YAML path), mode, disturbance (a name of
+disturbance, duration and mode, dt = the control period), so the graphs run the same. The
+launch ends when the simulator exits (its `duration` reached, or a stop with an error).
+Arguments ('' = the scenario's): scenario (name or YAML path), mode, disturbance (a name of
 rrr3_sim config/disturbances.yaml: none | harmonic), duration [s], timing (lockstep | realtime),
 bag (a bag directory: the recorder records the run there and the simulator waits for it, its
 required_subscribers; '' = no recorder), overwrite (an existing bag), summary_path (the
@@ -47,10 +48,12 @@ def _graph(context):
         order.insert(len(order) - 1, RECORDER_NODE)
     nodes = {n.name: Node(package=n.package, executable=n.executable, name=n.name,
                           output="screen", parameters=[values[n.name]]) for n in order}
-    on_exit = OnProcessExit(target_action=nodes["simulator"], on_exit=[EmitEvent(event=Shutdown())])
+    on_exit = OnProcessExit(target_action=nodes["simulator"],
+                            on_exit=[EmitEvent(event=Shutdown())])
     return [*nodes.values(), RegisterEventHandler(on_exit)]
 
 
 def generate_launch_description() -> LaunchDescription:
     return LaunchDescription([DeclareLaunchArgument(name, default_value=default, description=desc)
-                              for name, default, desc in ARGUMENTS] + [OpaqueFunction(function=_graph)])
+                              for name, default, desc in ARGUMENTS]
+                             + [OpaqueFunction(function=_graph)])

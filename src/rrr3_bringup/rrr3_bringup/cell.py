@@ -7,8 +7,9 @@ Parameters: config/cell.yaml (declared with descriptors; a bad or unknown one ex
 ``cell_run.run_cell``; with ``output_dir`` the executable writes ``cell_summary.json`` and, when
 recorded and ``report`` is true, the bag's own analysis (rrr3_bringup.report: metrics.json and
 the figures). ``smoke_test`` makes a 0.02 s run without recording. The run is isolated: a DDS
-domain of its own unless ROS_DOMAIN_ID or ``domain_id`` names one (rrr3_bringup.isolation). Exit code 0 when the scenario
-ran (and on SIGINT), 2 for a bad or unknown parameter, 1 when the run failed.
+domain of its own unless ROS_DOMAIN_ID or ``domain_id`` names one (rrr3_bringup.isolation).
+Exit code 0 when the scenario ran (and on SIGINT), 2 for a bad or unknown parameter, 1 when the
+run failed.
 
 The library names that lived here (run_cell, CellResult, format_table, graph_parameter_values,
 launch_parameter_values) are re-exported from cell_run and graph_parameters.
@@ -22,7 +23,6 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional
 
 from rclpy.executors import ExternalShutdownException
-
 from rrr3_common.entry_point import EXIT_FAILED, run_batch
 from rrr3_common.params import ParamSpec, load_node_settings
 from rrr3_control.errors import ControlError
@@ -48,9 +48,11 @@ RUN_ERRORS = (BringupError, ControlError, SimError, ModelError, ValueError)
 
 
 def _summary(r: CellResult) -> Dict[str, Any]:
-    return {"scenario": r.scenario.name, "mode": r.trace.mode, "disturbance": dict(r.scenario.disturbance),
-            "duration_s": r.scenario.duration, "timing": r.timing, "steps": r.steps, "wall_s": r.wall_s,
-            "rtf": r.rtf, "metrics": r.metrics, "simulator": r.simulator_status, "controller": r.controller,
+    """What cell_summary.json holds for the run ``r``."""
+    return {"scenario": r.scenario.name, "mode": r.trace.mode,
+            "disturbance": dict(r.scenario.disturbance), "duration_s": r.scenario.duration,
+            "timing": r.timing, "steps": r.steps, "wall_s": r.wall_s, "rtf": r.rtf,
+            "metrics": r.metrics, "simulator": r.simulator_status, "controller": r.controller,
             "bag": r.bag}
 
 

@@ -42,13 +42,17 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, TextIO
 
 import yaml
-
 from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, run_batch
 from rrr3_common.params import load_node_settings
 
 from .errors import BringupError, CellError
-from .graph_parameters import (GRAPH_NODES, RECORDER_NODE, GraphNode, process_parameter_values,
-                               scenario_with)
+from .graph_parameters import (
+    GRAPH_NODES,
+    RECORDER_NODE,
+    GraphNode,
+    process_parameter_values,
+    scenario_with,
+)
 from .scenario import resolve_scenario
 
 __all__ = ["SETTINGS", "RUN_FILE", "SUMMARY_FILE", "Child", "find_executable", "namespace_of",

@@ -25,7 +25,6 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
-
 from rrr3_common.params import load_node_settings
 from rrr3_control.controller_node import ControllerNode
 from rrr3_control.trajectory_node import TrajectoryNode

@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from typing import Any, Dict, Mapping, Optional, Tuple
 
 import yaml
-
 from rrr3_common.params import load_node_settings
 from rrr3_control.controllers import load_controller_config
 from rrr3_model.params import load_robot_params
