@@ -100,6 +100,9 @@ _DIST_SPECS: Dict[str, ParamSpec] = {
 
 #: Realtime: at most this many overdue steps are run back to back in one timer call.
 MAX_CATCH_UP = 10
+#: Graph checks a publisher may stay without a node name before it is reported as it is.
+UNNAMED_CHECKS = 3
+_UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name of an endpoint whose node is not known (yet)
 #: spin_once: the executor's turn when it waits for anything [s wall] (run_node's granularity).
 SPIN_TIMEOUT_S = 0.5
 #: spin_once in realtime with the clock running: the executor's non-blocking turn this often [s].
@@ -112,6 +115,21 @@ def draw_session() -> int:
         token = secrets.randbits(64)
         if token:
             return token
+
+
+def _warm_up(config: PlantConfig, robot: RobotParams) -> None:
+    """Step a throwaway plant of the same configuration (plain and saturated torque) so that the
+    compiled kernels (numba: compiled or loaded from its cache at the first call, tens to hundreds
+    of ms) are ready before a realtime run's first step; the run's own plant is not touched. A
+    failure here is left to the real first step."""
+    try:
+        p = Plant(config, robot)
+        p.reset(config.initial_pose, config.initial_velocity)
+        p.step(np.zeros(3))
+        p.step(10.0 * np.asarray(config.torque_limit, dtype=float))
+        p.sensors()
+    except SimError:
+        pass
 
 
 def subscriber_matches(required: str, node_namespace: str, node_name: str) -> bool:
@@ -193,6 +211,8 @@ class SimulatorNode(Node):
         self.settings = read_parameters(self, sim_names, "", self._validator)
         self.plant = Plant(self.plant_config, self.robot)
         self.plant.reset(self.plant_config.initial_pose, self.plant_config.initial_velocity)
+        if self.settings["timing"] == "realtime":
+            _warm_up(self.plant_config, self.robot)
         self.dt = self.plant_config.dt
         self.timing = self.settings["timing"]
         dur = float(self.settings["duration"])
@@ -240,11 +260,13 @@ class SimulatorNode(Node):
         self.resends = 0
         self.watchdog_tripped = False
         self.watchdog_trips = 0
+        self.first_watchdog_trip_time: Optional[float] = None  # [s of simulation]
         #: fully qualified names of the nodes seen publishing on the command topic (graph), and of
         #: those among them that are not the paired controller
         self.command_publishers: List[str] = []
         self.intruders: List[str] = []
         self._paired: Optional[str] = None
+        self._unnamed_checks = 0
         self._tau = np.zeros(3)
         self._tau_step = -1           # realtime: the sample the held torque answers
         self._fresh = False
@@ -456,7 +478,9 @@ class SimulatorNode(Node):
                "missed_commands": self.missed_commands, "deadline_misses": self.deadline_misses,
                "rejected_commands": self.rejected_commands,
                "refused_commands": self.refused_commands, "stale_commands": self.stale_commands,
-               "watchdog_trips": self.watchdog_trips, **self.schedule.summary(),
+               "watchdog_trips": self.watchdog_trips,
+               "first_watchdog_trip_time": self.first_watchdog_trip_time,
+               **self.schedule.summary(),
                "done": bool(self.done), "error": self.error, "session": int(self.session),
                "intruders": list(self.intruders), "command_publishers": list(self.command_publishers),
                "timing": self.timing, "dt": self.dt, "started": self.started,
@@ -593,13 +617,15 @@ class SimulatorNode(Node):
 
     def _pair(self) -> None:
         """At the first command with this session: the one publisher on the command topic is the
-        paired controller (if several publish, none is; all are reported)."""
+        paired controller (if several publish, none is; all are reported). rclpy's message info
+        names no publisher, so this is the graph's word at that moment."""
         self.check_command_publishers()
-        if len(self.command_publishers) == 1 and not self.intruders:
+        if len(self.command_publishers) == 1:
             self._paired = self.command_publishers[0]
             self.get_logger().info(f"paired with {self._paired} (session {self.session})")
         else:
             self._paired = ""
+            self.check_command_publishers()
 
     def check_command_publishers(self) -> List[str]:
         """Graph check (every intruder_check_period [s wall], not per step): the nodes publishing
@@ -607,18 +633,27 @@ class SimulatorNode(Node):
         it once; status and summary list it). Returns the new intruders."""
         infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
         names = [i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos]
+        # a writer discovered before its node's graph information shows no name for a moment:
+        # it gets its verdict once named (or, if it stays nameless, after UNNAMED_CHECKS checks)
+        unnamed = [n for n in names if _UNKNOWN_NODE in n]
+        self._unnamed_checks = self._unnamed_checks + 1 if unnamed else 0
+        if unnamed and self._unnamed_checks < UNNAMED_CHECKS:
+            names = [n for n in names if _UNKNOWN_NODE not in n]
         self.command_publishers = sorted(set(names))
+        if self._paired is None:  # before the first command of this session: no verdict yet
+            return []
         if self._paired:  # anyone else, or a second publisher under the paired name
             suspects = [n for n in self.command_publishers
                         if n != self._paired or names.count(n) > 1]
-        else:  # not (or not unambiguously) paired: more than one publisher, all are suspects
+        else:  # several publishers at the pairing: which one echoes the session is unknown
             suspects = self.command_publishers if len(names) > 1 else []
         new = [n for n in suspects if n not in self.intruders]
         if new:
             self.intruders += new
             self.get_logger().warning(
                 f"{len(infos)} publishers on {self._sub_cmd.topic_name}: {', '.join(names)}; "
-                f"intruder(s) {', '.join(new)} (paired with {self._paired or 'none'}); commands "
+                f"intruder(s) {', '.join(new)} (paired with "
+                f"{self._paired or 'none: several published at the first command'}); commands "
                 "without this run's session are refused")
             self._publish_status(self._sensors, "intruder on the command topic: " + ", ".join(new))
         return new
@@ -750,6 +785,8 @@ class SimulatorNode(Node):
             if not self.watchdog_tripped:
                 self.watchdog_tripped = True
                 self.watchdog_trips += 1
+                if self.first_watchdog_trip_time is None:
+                    self.first_watchdog_trip_time = self._sensors.t
                 self.get_logger().error(
                     f"watchdog: no torque command for {now - self._last_cmd_wall:.3f} s (> "
                     f"watchdog_timeout = {self.settings['watchdog_timeout']} s) at t = "
