@@ -15,8 +15,10 @@ Sequence: trajectory, controller and recorder first, each awaited until it logs 
 (``start_timeout``), then the simulator (which itself waits for its subscribers:
 start_after_clock_subscriber, required_subscribers). When the simulator exits, the trajectory and
 the controller get SIGINT, then the recorder (it drains and finalises the bag). SIGINT or SIGTERM
-to ``cell_processes`` is forwarded to every child's process group; a child still running
-``stop_timeout`` s after its signal is killed (SIGKILL to its group). Exit code 0 only if every
+to ``cell_processes`` is forwarded to every child's process group (to a child still starting once
+it is ready: a Python process signalled while it imports dies before its handlers exist; at once
+on a second signal or ``start_timeout`` after its start); a child still running ``stop_timeout``
+s after its signal is killed (SIGKILL to its group). Exit code 0 only if every
 child exited 0; 1 otherwise (or beyond ``wall_timeout``); 2 for a bad or unknown parameter.
 
 With ``output_dir``: ``params/<node>.yaml`` (the files given), ``logs/<node>.log`` (each child's
@@ -139,6 +141,8 @@ class Child:
     signalled: Optional[int] = None
     killed: bool = False
     signal_time: float = 0.0
+    pending: Optional[int] = None
+    started: float = field(default_factory=time.monotonic)
 
     def running(self) -> bool:
         return self.proc.poll() is None
@@ -189,11 +193,30 @@ class _Supervisor:
     """Starts, watches and stops the children of one run (see ``supervise``)."""
 
     def __init__(self, folder: Path, logs: Optional[Path], namespace: str, env: Mapping[str, str],
-                 logger, echo: bool, stop_timeout: float):
+                 logger, echo: bool, start_timeout: float, stop_timeout: float):
         self.folder, self.logs, self.namespace, self.env = folder, logs, namespace, dict(env)
-        self.logger, self.echo, self.stop_timeout = logger, echo, stop_timeout
+        self.logger, self.echo = logger, echo
+        self.start_timeout, self.stop_timeout = start_timeout, stop_timeout
         self.children: Dict[str, Child] = {}
         self.interrupted: Optional[int] = None
+        self.signals = 0  # how many SIGINT/SIGTERM came
+
+    def request(self, child: Child, signum: int) -> None:
+        """Ask ``child`` to stop with ``signum``: sent now if it is ready, else once it is (a
+        Python process signalled while it still imports dies of the default handler, exit -2 /
+        -15, before its own handlers exist); sent anyway after ``start_timeout`` from its start
+        or on a second SIGINT/SIGTERM to cell_processes."""
+        if child.pending is None:
+            child.pending = signum
+        self.deliver(child)
+
+    def deliver(self, child: Child) -> None:
+        """Send a requested signal that is due (see ``request``)."""
+        if child.pending is None or child.signalled is not None or not child.running():
+            return
+        if (child.ready.is_set() or self.signals >= 2
+                or time.monotonic() > child.started + self.start_timeout):
+            child.signal(child.pending)
 
     def start(self, node: GraphNode, values: Mapping[str, Any]) -> Child:
         params = write_params_file(self.folder / "params" / f"{node.name}.yaml", values)
@@ -208,14 +231,16 @@ class _Supervisor:
         threading.Thread(target=_pump, args=(child, self.echo), daemon=True).start()
         self.logger.info(f"started {node.name} (pid {proc.pid})")
         if self.interrupted is not None:  # a signal came while it was being started
-            child.signal(self.interrupted)
+            self.request(child, self.interrupted)
         return child
 
     def forward(self, signum: int, _frame: Any = None) -> None:
-        """Signal handler: SIGINT/SIGTERM to every running child's group."""
-        self.interrupted = signum
+        """Signal handler: SIGINT/SIGTERM to every running child's group (``request``)."""
+        self.signals += 1
+        if self.interrupted is None:
+            self.interrupted = signum
         for child in self.children.values():
-            child.signal(signum)
+            self.request(child, signum)
 
     def await_ready(self, child: Child, timeout: float) -> None:
         """Until the child logged 'ready'; CellError when it exited or ``timeout`` [s] passed."""
@@ -237,15 +262,17 @@ class _Supervisor:
         """``signum`` to the named children still running, then wait (bounded) and kill."""
         group = [self.children[n] for n in names if n in self.children]
         for child in group:
-            child.signal(signum)
+            self.request(child, signum)
         for child in group:
             self.wait(child)
 
     def wait(self, child: Child) -> None:
-        """Wait for a signalled child (``stop_timeout`` from its signal), SIGKILL beyond."""
+        """Wait for a child asked to stop (its signal delivered when due, ``request``), SIGKILL
+        ``stop_timeout`` after the signal."""
         while child.running():
-            if child.signalled is None and self.interrupted is not None:
-                child.signal(self.interrupted)
+            if child.pending is None and self.interrupted is not None:
+                self.request(child, self.interrupted)
+            self.deliver(child)
             left = (child.signal_time or time.monotonic()) + self.stop_timeout - time.monotonic()
             if left <= 0:
                 self.logger.warning(f"{child.node.name} still running {self.stop_timeout:g} s "
@@ -309,26 +336,31 @@ def supervise(values: Mapping[str, Mapping[str, Any]], folder: Path, *, namespac
               run_file: Optional[Path] = None, env: Optional[Mapping[str, str]] = None,
               start_timeout: float = 60.0, wall_timeout: float = 120.0,
               stop_timeout: float = 15.0, handle_signals: bool = True, echo: bool = True,
-              logger=None, info: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
+              logger=None, info: Optional[Mapping[str, Any]] = None,
+              early: Sequence[int] = ()) -> Dict[str, Any]:
     """Run the graph of ``values`` (node name -> parameter values, process_parameter_values) as
     separate processes (module docstring); parameter files under ``folder``/params. Returns the
     run record (also written to ``run_file`` when given): ok, children {name: exit_code, pid,
     signalled, killed, ready}, simulator (summary counters or None), simulator_summary_missing,
-    interrupted (signal name or None), error (str or None), wall_s, namespace, info."""
+    interrupted (signal name or None), error (str or None), wall_s, namespace, info.
+    early: the SIGINT/SIGTERMs noted before (a list the caller's handler appends to; read once
+    this function's handlers are in place): with one, nothing is started."""
     logger = logger or _PrintLogger()
     sup = _Supervisor(folder, logs, namespace, env if env is not None else os.environ, logger,
-                      echo, stop_timeout)
+                      echo, start_timeout, stop_timeout)
     previous = {}
     if handle_signals:
         previous = {s: signal.signal(s, sup.forward) for s in (signal.SIGINT, signal.SIGTERM)}
+    if early:
+        sup.interrupted, sup.signals = early[0], len(early)
     error: Optional[str] = None
     t0 = time.monotonic()
     try:
         order = _order(values)
         for node in order[:-1]:
-            sup.await_ready(sup.start(node, values[node.name]), start_timeout)
             if sup.interrupted is not None:
                 break
+            sup.await_ready(sup.start(node, values[node.name]), start_timeout)
         if sup.interrupted is None:
             sim = sup.start(order[-1], values[order[-1].name])
             deadline = t0 + wall_timeout
@@ -362,7 +394,8 @@ def supervise(values: Mapping[str, Mapping[str, Any]], folder: Path, *, namespac
             signal.signal(s, h)
     counters, missing = _read_summary(summary_path)
     children = {name: c.record() for name, c in sup.children.items()}
-    ok = (error is None and set(children) == {n.name for n in _order(values)}
+    complete = set(children) == {n.name for n in _order(values)}
+    ok = (error is None and (complete or sup.interrupted is not None)
           and all(c["exit_code"] == 0 and not c["killed"] for c in children.values()))
     record = {"ok": ok, "children": children, "simulator": counters,
               "simulator_summary_missing": missing,
@@ -383,9 +416,10 @@ class _PrintLogger:
 
 
 def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
-         smoke: bool = False) -> int:
+         smoke: bool = False, early: Sequence[int] = ()) -> int:
     """One run of the parameters ``p`` with its files in ``folder`` (kept: output_dir). smoke:
-    run_batch's smoke job (SIGINT ignored, 'ready' logged by run_batch afterwards)."""
+    run_batch's smoke job (SIGINT ignored, 'ready' logged by run_batch afterwards); early: the
+    signals that came before the supervisor took over (then nothing is started)."""
     scenario = scenario_with(resolve_scenario(p["scenario"]), p["mode"], p["disturbance"],
                              p["duration"] if p["duration"] > 0 else None)
     record = keep and bool(p["record"])
@@ -408,7 +442,7 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
                        summary_path=summary, run_file=folder / RUN_FILE if keep else None,
                        start_timeout=p["start_timeout"], wall_timeout=wall,
                        stop_timeout=p["stop_timeout"], handle_signals=not smoke,
-                       logger=logger, info=info)
+                       logger=logger, info=info, early=early)
     codes = {n: c["exit_code"] for n, c in result["children"].items()}
     counters = result["simulator"] or {}
     logger.info(f"cell_processes: exit codes {codes}; simulator "
@@ -428,15 +462,20 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Entry point (module docstring); returns the exit code."""
     argv = list(sys.argv if argv is None else argv)
     namespace = namespace_of(argv)
+    # From the start, a SIGINT/SIGTERM is noted (not a KeyboardInterrupt somewhere in the set-up,
+    # nor SIGTERM's default death with children running): the supervisor acts on it.
+    early: List[int] = []
+    previous = {s: signal.signal(s, lambda signum, _frame: early.append(signum))
+                for s in (signal.SIGINT, signal.SIGTERM)}
 
     def job(p: Dict[str, Any], own: List[str], logger) -> int:
         try:
             if p["output_dir"]:
                 folder = Path(p["output_dir"]).absolute()
                 folder.mkdir(parents=True, exist_ok=True)
-                return _run(p, folder, True, namespace, logger)
+                return _run(p, folder, True, namespace, logger, early=early)
             with tempfile.TemporaryDirectory(prefix="rrr3_cell_processes_") as tmp:
-                return _run(p, Path(tmp), False, namespace, logger)
+                return _run(p, Path(tmp), False, namespace, logger, early=early)
         except (BringupError, OSError, ValueError) as exc:
             logger.error(f"cell_processes: {exc}")
             return EXIT_FAILED
@@ -450,8 +489,12 @@ def main(argv: Optional[List[str]] = None) -> int:
             raise CellError(f"the smoke run failed: {run['error'] or run['children']}")
         return f"three processes, exit codes {[c['exit_code'] for c in run['children'].values()]}"
 
-    return run_batch("cell_processes", SETTINGS, argv, job, smoke_job=smoke,
-                     job_errors=(BringupError, OSError))
+    try:
+        return run_batch("cell_processes", SETTINGS, argv, job, smoke_job=smoke,
+                         job_errors=(BringupError, OSError))
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 if __name__ == "__main__":
