@@ -10,7 +10,8 @@ test session's (conftest.py); the namespaced run uses a namespace of its own on 
   (I3 summary_path) are in run.json once the simulator writes them;
 * SIGINT or SIGTERM to cell_processes mid-run (namespaced: every child seen on the graph in that
   namespace first) is forwarded to every child; it exits within a bounded time, nothing is left
-  running, run.json says interrupted, and its exit code is 0 exactly when every child's was.
+  running, run.json says interrupted, every child exits 0 without a traceback and so does
+  cell_processes.
 """
 from __future__ import annotations
 
@@ -135,5 +136,8 @@ def test_a_signal_is_forwarded_and_a_namespace_moves_every_child(tmp_path, signu
     for name, child in run["children"].items():
         assert child["signalled"] == signal.Signals(signum).name, (name, child)
         assert not _alive(child["pid"]), f"{name} still running"
-    codes = [c["exit_code"] for c in run["children"].values()]
-    assert (rc == 0) == (all(c == 0 for c in codes) and run["ok"]), (rc, run, log[-3000:])
+    # mid-run, every child ready: each stops cleanly (executables contract 3), so does the cell
+    codes = {n: c["exit_code"] for n, c in run["children"].items()}
+    assert codes == {"trajectory": 0, "controller": 0, "simulator": 0}, (codes, log[-3000:])
+    assert rc == 0 and run["ok"], (rc, run, log[-3000:])
+    assert "Traceback (most recent call last)" not in log, log[-3000:]
