@@ -7,7 +7,7 @@ test session's (conftest.py); the namespaced run uses a namespace of its own on 
 * a short lockstep run with output_dir: exit 0; run.json names each child with exit code 0; the
   parameter files the children got equal the launch file's values for the same arguments
   (graph_parameters.launch_parameter_values); the recorder's bag exists; the simulator's counters
-  (I3 summary_path) are in run.json once the simulator writes them;
+  (I3 summary_path) are in run.json;
 * SIGINT or SIGTERM to cell_processes mid-run (namespaced: every child seen on the graph in that
   namespace first) is forwarded to every child; it exits within a bounded time, nothing is left
   running, run.json says interrupted, every child exits 0 without a traceback and so does
@@ -68,7 +68,7 @@ def test_namespace_of_reads_the_remapping():
 
 
 def test_a_short_lockstep_run_with_the_launch_files_parameters(tmp_path):
-    from rrr3_bringup.graph_parameters import launch_parameter_values, simulator_declares
+    from rrr3_bringup.graph_parameters import launch_parameter_values
 
     out = tmp_path / "run"
     proc = _start(["-p", "duration:=0.2", "-p", "mode:=rac", "-p", "timing:=lockstep",
@@ -91,10 +91,6 @@ def test_a_short_lockstep_run_with_the_launch_files_parameters(tmp_path):
         assert given == {"/**": {"ros__parameters": values}}, name
     assert (out / "bag" / "metadata.yaml").is_file()
     assert "Traceback" not in text, text[-4000:]
-    if not simulator_declares("summary_path"):
-        assert run["simulator"] is None and "summary_path" in run["simulator_summary_missing"]
-        pytest.skip("the simulator's summary_path (I3, engineer sim) is not merged: counters "
-                    "not checked")
     counters = run["simulator"]
     assert run["simulator_summary_missing"] is None, run
     assert counters["steps"] == 200 and counters["done"] is True and counters["error"] is None

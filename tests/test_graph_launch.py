@@ -61,13 +61,12 @@ def test_the_launch_file_reads_the_ros_free_parameters_only():
 
 
 def test_the_launch_parameters_with_a_bag_start_the_recorder(tmp_path):
-    from rrr3_bringup.graph_parameters import launch_parameter_values, simulator_declares
+    from rrr3_bringup.graph_parameters import launch_parameter_values
 
     bag = str(tmp_path / "bag")
     values = launch_parameter_values(duration="0.3", bag=bag)
     assert values["recorder"] == {"output_dir": bag, "overwrite": False}
-    if simulator_declares("required_subscribers"):   # I2 (engineer sim)
-        assert values["simulator"]["required_subscribers"] == ["recorder"]
+    assert values["simulator"]["required_subscribers"] == ["recorder"]   # I2
     assert "recorder" not in launch_parameter_values(duration="0.3")
 
 

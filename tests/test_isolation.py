@@ -121,8 +121,6 @@ def test_two_reproduce_runs_at_once_give_the_solo_results(tmp_path):
 # ------------------------------------------------------- two namespaced cells on one domain
 
 def test_two_namespaced_cells_side_by_side_on_one_domain(tmp_path):
-    from rrr3_bringup.graph_parameters import simulator_declares
-
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}   # the test session's domain, shared
     cells = {}
     for ns in ("cellA", "cellB"):
@@ -139,10 +137,9 @@ def test_two_namespaced_cells_side_by_side_on_one_domain(tmp_path):
         assert run["domain_id"] == os.environ["ROS_DOMAIN_ID"]
         done = re.findall(r"\[simulator\].*done: (\d+) steps.*rejected commands (\d+)", text)
         assert done == [("300", "0")], f"{ns}: {done}\n{text[-3000:]}"
-        if simulator_declares("summary_path"):
-            sim = run["simulator"]
-            assert sim["steps"] == 300 and sim["refused_commands"] == 0, sim
-            assert sim["intruders"] == [] and sim["missed_commands"] == 0, sim
+        sim = run["simulator"]
+        assert sim["steps"] == 300 and sim["refused_commands"] == 0, sim
+        assert sim["intruders"] == [] and sim["missed_commands"] == 0, sim
 
 
 @pytest.mark.parametrize("given", [None, "own"])

@@ -312,10 +312,6 @@ def _read_summary(path: Optional[Path]) -> tuple:
     """(counters or None, why missing or None) from the simulator's summary file."""
     if path is None:
         return None, "no summary_path given"
-    from .graph_parameters import simulator_declares
-
-    if not simulator_declares("summary_path"):
-        return None, "the installed simulator does not declare summary_path (I3)"
     if not path.is_file():
         return None, f"the simulator wrote no summary at {path}"
     try:

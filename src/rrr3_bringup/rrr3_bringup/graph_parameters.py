@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from typing import Any, Dict, Mapping, Optional, Tuple
 
 import yaml
-from rrr3_common.params import load_node_settings
 from rrr3_control.controllers import load_controller_config
 from rrr3_model.params import load_robot_params
 from rrr3_sim.disturbance import named_disturbance
@@ -31,7 +30,7 @@ from .scenario import Scenario, resolve_scenario, start_state
 
 __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
            "disturbance_parameters", "graph_parameter_values", "scenario_with",
-           "process_parameter_values", "launch_parameter_values", "simulator_declares"]
+           "process_parameter_values", "launch_parameter_values"]
 
 
 @dataclass(frozen=True)
@@ -152,12 +151,6 @@ def scenario_with(scenario: Scenario, mode: str = "", disturbance: str = "",
     return dataclasses.replace(scenario, **changes) if changes else scenario
 
 
-def simulator_declares(name: str) -> bool:
-    """Whether the installed simulator declares the parameter ``name`` (its packaged schema,
-    rrr3_sim config/simulator_node.yaml): an undeclared override makes it refuse to start."""
-    return name in load_node_settings("rrr3_sim", "simulator_node").defaults
-
-
 def process_parameter_values(scenario: Scenario, timing: str = "lockstep", *,
                              bag: str = "", overwrite: bool = False, summary_path: str = "",
                              simulator: Optional[Mapping[str, Any]] = None
@@ -167,12 +160,11 @@ def process_parameter_values(scenario: Scenario, timing: str = "lockstep", *,
     directory) a 'recorder' entry (output_dir = bag, overwrite) and the simulator's
     ``required_subscribers`` ['recorder'] (I2: nothing is stepped before the recorder has
     subscribed every topic); with ``summary_path`` the simulator's ``summary_path`` (I3: its final
-    counters as JSON). required_subscribers and summary_path are given only where the installed
-    simulator declares them (simulator_declares) and left out otherwise."""
+    counters as JSON)."""
     sim = dict(CROSS_PROCESS_SIMULATOR)
-    if bag and simulator_declares("required_subscribers"):
+    if bag:
         sim["required_subscribers"] = [RECORDER_NODE.name]
-    if summary_path and simulator_declares("summary_path"):
+    if summary_path:
         sim["summary_path"] = summary_path
     sim.update(dict(simulator or {}))
     values = graph_parameter_values(scenario, timing, simulator=sim)
