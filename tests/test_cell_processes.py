@@ -1,8 +1,10 @@
 """``cell_processes``: the cell as separate OS processes (issue 8 item 1).
 
 Each test starts the installed executable (resolved as ``ros2 run`` resolves it) in a process
-group of its own, bounds every wait and kills only that group in the end. The DDS domain is this
-test session's (conftest.py); the namespaced run uses a namespace of its own on top.
+group of its own, bounds every wait and kills only that group in the end. Each test runs its
+cell in a DDS domain locked for it (rrr3_bringup.isolation: the PID-derived domain of the session
+can be another engineer's session's too, and a stray /clock breaks a lockstep start); the
+namespaced run uses a namespace of its own on top.
 
 * a short lockstep run with output_dir: exit 0; run.json names each child with exit code 0; the
   parameter files the children got equal the launch file's values for the same arguments
@@ -30,10 +32,19 @@ RUN_S = 120.0    # start-up (four Python processes on two shared cores) and a sh
 STOP_S = 40.0    # after SIGINT: the children's stop_timeout (15 s) and the supervisor's own exit
 
 
-def _start(args: list, log: Path) -> subprocess.Popen:
+def _domain_env() -> dict:
+    """The environment with a DDS domain locked for the calling test (held while it runs)."""
+    from rrr3_bringup.isolation import isolate
+
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    isolate(environ=env)
+    return {**env, "PYTHONUNBUFFERED": "1"}
+
+
+def _start(args: list, log: Path, env: dict) -> subprocess.Popen:
     cmd = [find_executable("rrr3_bringup", "cell_processes"), "--ros-args", *args]
     return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT,
-                            start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                            start_new_session=True, env=env)
 
 
 def _finish(proc: subprocess.Popen, timeout: float) -> int:
@@ -72,7 +83,7 @@ def test_a_short_lockstep_run_with_the_launch_files_parameters(tmp_path):
 
     out = tmp_path / "run"
     proc = _start(["-p", "duration:=0.2", "-p", "mode:=rac", "-p", "timing:=lockstep",
-                   "-p", f"output_dir:={out}"], tmp_path / "cell_processes.log")
+                   "-p", f"output_dir:={out}"], tmp_path / "cell_processes.log", _domain_env())
     rc = _finish(proc, RUN_S)
     text = (tmp_path / "cell_processes.log").read_text()
     assert rc == 0, text[-4000:]
@@ -103,10 +114,11 @@ def test_a_signal_is_forwarded_and_a_namespace_moves_every_child(tmp_path, signu
 
     ns = f"/cp{os.getpid()}_{signum}"
     out = tmp_path / "run"
+    env = _domain_env()
     proc = _start(["-r", f"__ns:={ns}", "-p", "duration:=30.0", "-p", "timing:=lockstep",
-                   "-p", "record:=false", "-p", f"output_dir:={out}"], tmp_path / "cp.log")
+                   "-p", "record:=false", "-p", f"output_dir:={out}"], tmp_path / "cp.log", env)
     ctx = rclpy.Context()
-    rclpy.init(context=ctx)
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
     node = rclpy.create_node("cell_processes_probe", context=ctx, use_global_arguments=False)
     try:
         want = {("trajectory", ns), ("controller", ns), ("simulator", ns)}

@@ -4,9 +4,12 @@
   domain of its own, locked for the life of the process: a second process never gets the same
   one while the first lives, and gets it once the first is gone;
 * two ``reproduce`` runs at once (no ROS_DOMAIN_ID given: each takes its own) give metrics
-  equal to a solo run's, bit for bit (lockstep is deterministic);
+  equal to a solo run's, bit for bit (lockstep is deterministic): every metric of the table
+  (rrr3_bringup.metrics.METRIC_KEYS, and the divergence verdict where there is one), not the
+  bag's bookkeeping (coverage, notes);
 * two namespaced cells (``cell_processes -r __ns:=/cellA`` and ``/cellB``, lockstep) side by
-  side on ONE domain: each ends by itself with exactly its own steps and nothing refused.
+  side on ONE domain (one locked for this test, so no other session's graph is on it): each
+  ends by itself with exactly its own steps and nothing refused.
 Every process is started in its own process group and only those groups are killed.
 """
 from __future__ import annotations
@@ -112,16 +115,28 @@ def test_two_reproduce_runs_at_once_give_the_solo_results(tmp_path):
     domains = [re.search(r"DDS domain (\d+) \(a domain of its own", t) for t in logs]
     assert all(domains), logs
     assert domains[0].group(1) != domains[1].group(1)
-    reference = json.loads((tmp_path / "solo" / "metrics.json").read_text())
-    assert len(reference) == 6
+    from rrr3_bringup.metrics import METRIC_KEYS
+
+    keys = (*METRIC_KEYS, "diverged", "diverged_reason")
+
+    def table(folder: Path) -> dict:
+        data = json.loads((folder / "metrics.json").read_text())
+        return {run: {k: m[k] for k in keys if k in m} for run, m in data.items()}
+
+    reference = table(tmp_path / "solo")
+    assert len(reference) == 6 and all(set(METRIC_KEYS) <= set(m) for m in reference.values())
     for i in (1, 2):
-        assert json.loads((tmp_path / f"run{i}" / "metrics.json").read_text()) == reference
+        assert table(tmp_path / f"run{i}") == reference
 
 
 # ------------------------------------------------------- two namespaced cells on one domain
 
 def test_two_namespaced_cells_side_by_side_on_one_domain(tmp_path):
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}   # the test session's domain, shared
+    from rrr3_bringup.isolation import isolate
+
+    env = _env_without_domain()
+    shared = isolate(environ=env)   # one domain, locked for this test: both cells on it
+    assert shared.source == "own"
     cells = {}
     for ns in ("cellA", "cellB"):
         cmd = [find_executable("rrr3_bringup", "cell_processes"), "--ros-args", "-r",
@@ -134,7 +149,7 @@ def test_two_namespaced_cells_side_by_side_on_one_domain(tmp_path):
     for ns, text in logs.items():
         run = json.loads((tmp_path / ns / "run.json").read_text())
         assert run["ok"] and run["namespace"] == f"/{ns}", run
-        assert run["domain_id"] == os.environ["ROS_DOMAIN_ID"]
+        assert run["domain_id"] == str(shared.domain_id)
         done = re.findall(r"\[simulator\].*done: (\d+) steps.*rejected commands (\d+)", text)
         assert done == [("300", "0")], f"{ns}: {done}\n{text[-3000:]}"
         sim = run["simulator"]
