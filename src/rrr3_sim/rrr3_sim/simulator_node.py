@@ -1,30 +1,43 @@
 """The ``simulator`` node: a thin ROS 2 shell around ``rrr3_sim.plant.Plant``.
 
-Publishes (stamped with simulation time t_k = k dt): ``/clock``, ``/actuators/state``
-(rrr3_msgs/ActuatorState, step k), ``/platform/state`` (ground truth), ``/disturbance`` (applied),
-``/joint_states`` (9 joints, decimated), ``/simulator/status`` (decimated, and on every event).
-Subscribes ``/actuators/command`` (rrr3_msgs/TorqueCommand; ``step`` echoes the sample it answers).
+Publishes (stamped with simulation time t_k = k dt; relative names, so ``-r __ns:=/cell2`` moves
+them all; without a namespace ``/clock`` ...): ``clock``, ``actuators/state``
+(rrr3_msgs/ActuatorState, step k, this run's ``session``), ``platform/state`` (ground truth),
+``disturbance`` (applied), ``joint_states`` (9 joints, decimated), ``simulator/status``
+(decimated, and on every event). Subscribes ``actuators/command`` (rrr3_msgs/TorqueCommand;
+``step`` and ``session`` echo the sample it answers).
+
+Start (both timings): once ``actuators/state`` has a subscriber (and ``clock`` with
+``start_after_clock_subscriber``) and every node of ``required_subscribers`` subscribes to every
+topic above; waiting is logged naming who is missing, bounded by ``command_timeout``.
 
 Timing (parameter ``timing``, read-only):
 
 * ``lockstep`` (default): step k -> k+1 runs inside the command callback, only when the command
-  with ``step == k`` arrived (event-driven). A slow steady-clock timer (``resend_period``) starts the
-  run once ``/actuators/state`` has a subscriber, re-sends the current sample if no answer came
-  (startup races), and stops the node with a clear error after ``command_timeout`` wall seconds
-  without an answer (missing controller).
-* ``realtime``: a steady-clock timer at dt steps the plant with the latest command held; deadline
-  misses (a step later than one period behind its wall-clock slot) and steps without a fresh
-  command are counted; after ``watchdog_timeout`` wall seconds of silence the torque is zero and
-  ``watchdog_tripped`` is reported.
+  with ``step == k`` arrived (event-driven). A slow steady-clock timer (``resend_period``)
+  starts the run, re-sends the current sample if no answer came (startup races), and stops the
+  node with a clear error after ``command_timeout`` wall seconds without an answer.
+* ``realtime``: sample 0 is held (no step, ``clock`` at 0, re-sent every ``resend_period``)
+  until the controller answers it; from that moment t0 the step k -> k+1 is due at
+  t0 + (k + 1) dt (``step_schedule.StepSchedule``: lateness, deadline misses beyond
+  ``deadline_tolerance``). The executable steps from its own loop (``spin_once``); under another
+  executor a steady dt timer does. The latest command is held; steps without the answer to their
+  own sample are missed commands; after ``watchdog_timeout`` wall seconds of silence the torque
+  is zero (``watchdog_tripped``, ``watchdog_trips``).
 
-Bad commands (NaN, inf, wrong length) are logged (throttled), counted, and zero torque is applied
-for that step; the run goes on. Torques beyond the limit are clipped by the plant and reported.
-With ``duration`` > 0 [s of simulation] the node reports done (``done``; status message 'done').
+Commands with another session are refused (``refused_commands``), for a past step counted stale
+(``stale_commands``), for a future step rejected; bad commands (NaN, inf, wrong length) are
+rejected with zero torque for that step; each kind is logged (one line a second, with the running
+count) and the run goes on. Other publishers on the command topic are named from the graph
+(``intruders``). Torques beyond the limit are clipped by the plant and reported. With
+``duration`` > 0 [s of simulation] the node reports done (``done``; status message 'done'). On
+exit (done, stopped, SIGINT/SIGTERM) the run's summary goes to ``summary_path`` (JSON).
 
 Parameters: the robot's (``robot.*``, robot.yaml), the plant's (PlantConfig fields, plant.yaml),
 the disturbance (``disturbance.*``: plant.yaml's, the harmonic keys' defaults the paper's from
 disturbances.yaml) and the node's own (config/simulator_node.yaml: timing, duration, timeouts,
-decimations); every one declared with a descriptor, an unknown override refused.
+decimations, required_subscribers, summary_path...); every one declared with a descriptor, an
+unknown override refused.
 """
 
 from __future__ import annotations
@@ -100,6 +113,8 @@ _DIST_SPECS: Dict[str, ParamSpec] = {
 
 #: Realtime: at most this many overdue steps are run back to back in one timer call.
 MAX_CATCH_UP = 10
+#: Repeated warnings (bad, refused, stale commands...): at most one line per kind this often [s].
+LOG_THROTTLE_S = 1.0
 #: Graph checks a publisher may stay without a node name before it is reported as it is.
 UNNAMED_CHECKS = 3
 _UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name of an endpoint whose node is not known (yet)
@@ -242,6 +257,7 @@ class SimulatorNode(Node):
         self._m_dist, self._m_status = Disturbance(), SimulatorStatus()
         self._m_dist.model = self.plant.disturbance.name
         self._m_status.timing = self.timing
+        self._state_first = self.timing == "realtime"
         self._m_joints = JointState()
         self._m_joints.name = list(JOINT_NAMES)
 
@@ -266,7 +282,9 @@ class SimulatorNode(Node):
         self.command_publishers: List[str] = []
         self.intruders: List[str] = []
         self._paired: Optional[str] = None
+        self._session_seen = False    # a command of this session came (the pairing may follow)
         self._unnamed_checks = 0
+        self._log_next: Dict[str, float] = {}
         self._tau = np.zeros(3)
         self._tau_step = -1           # realtime: the sample the held torque answers
         self._fresh = False
@@ -309,11 +327,9 @@ class SimulatorNode(Node):
         return stamp_ns(k * self.dt)  # t_k = k dt, the rounding every node uses (rrr3_common.stamps)
 
     def _publish_sample(self, s) -> None:
-        """The essential per-step messages: /clock and /actuators/state of sensors ``s``."""
+        """The essential per-step messages: /clock and /actuators/state of sensors ``s``
+        (realtime: the state first, it is the controller's critical path; lockstep: as ever)."""
         ns = self._stamp_ns(s.step)
-        if s.step % self._dec["clock"] == 0:
-            set_stamp(self._m_clock.clock, ns)
-            self._pub_clock.publish(self._m_clock)
         m = self._m_state
         set_stamp(m.header.stamp, ns)
         m.step = s.step
@@ -321,7 +337,13 @@ class SimulatorNode(Node):
         m.velocity[:] = s.joint_velocity
         m.acceleration[:] = s.joint_acceleration
         m.effort[:] = s.joint_effort
-        self._pub_state.publish(m)
+        if self._state_first:
+            self._pub_state.publish(m)
+        if s.step % self._dec["clock"] == 0:
+            set_stamp(self._m_clock.clock, ns)
+            self._pub_clock.publish(self._m_clock)
+        if not self._state_first:
+            self._pub_state.publish(m)
 
     def _publish_truth(self, s, force_status: bool = False, message: str = "") -> None:
         """Ground truth, joint states and status of sensors ``s`` (each with its decimation)."""
@@ -381,11 +403,12 @@ class SimulatorNode(Node):
         n = "?" if tau is None else tau.size
         why = ("not numbers" if tau is None else f"{n} values instead of 3" if tau.shape != (3,)
                else "NaN or inf")
-        shown = list(msg.effort)[:6]
-        self.get_logger().warning(
-            f"rejected torque command for step {msg.step} ({why}: {shown!r}"
-            f"{'...' if n != '?' and n > 6 else ''}); zero torque for that step "
-            f"({self.rejected_commands} rejected so far)", throttle_duration_sec=1.0)
+        if self._throttled("rejected"):
+            shown = list(msg.effort)[:6]
+            self.get_logger().warning(
+                f"rejected torque command for step {msg.step} ({why}: {shown!r}"
+                f"{'...' if n != '?' and n > 6 else ''}); zero torque for that step "
+                f"({self.rejected_commands} rejected so far)")
         return None
 
     def _advance(self, tau: np.ndarray) -> None:
@@ -457,6 +480,16 @@ class SimulatorNode(Node):
         self._publish_status(self._sensors, "stopped: " + reason)
         self.write_summary()
 
+    def _throttled(self, key: str) -> bool:
+        """True at most once per LOG_THROTTLE_S for ``key``, checked before a message is built:
+        rclpy's own throttle looks up the caller's frame and file on every call (~0.1 ms here),
+        too dear for a line that may come every step."""
+        now = time.monotonic()
+        if now < self._log_next.get(key, 0.0):
+            return False
+        self._log_next[key] = now + LOG_THROTTLE_S
+        return True
+
     @property
     def stopped(self) -> bool:
         """True once the run ended (done or error)."""
@@ -482,7 +515,8 @@ class SimulatorNode(Node):
                "first_watchdog_trip_time": self.first_watchdog_trip_time,
                **self.schedule.summary(),
                "done": bool(self.done), "error": self.error, "session": int(self.session),
-               "intruders": list(self.intruders), "command_publishers": list(self.command_publishers),
+               "intruders": list(self.intruders),
+               "command_publishers": list(self.command_publishers),
                "timing": self.timing, "dt": self.dt, "started": self.started,
                "clock_running": self.clock_running if self.timing == "realtime" else self.started,
                "resends": self.resends, "saturated_steps": int(self.plant.saturated_steps)}
@@ -561,9 +595,8 @@ class SimulatorNode(Node):
                        f"command_timeout = {self.settings['command_timeout']} s "
                        f"({'; '.join(why)}): is the controller running (and every required "
                        "subscriber), on this domain and namespace? Stopping.")
-        elif self._required:
-            self.get_logger().info(f"waiting {waited:.1f} s to start: {'; '.join(why)}",
-                                   throttle_duration_sec=1.0)
+        elif self._required and self._throttled("waiting"):
+            self.get_logger().info(f"waiting {waited:.1f} s to start: {'; '.join(why)}")
         return False
 
     # ---- commands (both timings) ---------------------------------------------------------------
@@ -572,25 +605,27 @@ class SimulatorNode(Node):
             return
         if msg.session != self.session:
             self.refused_commands += 1
-            self.get_logger().warning(
-                f"refused a torque command for step {msg.step} with session {msg.session} (this "
-                f"run's: {self.session}): another cell's controller or a stray publisher "
-                f"({self.refused_commands} refused so far; command publishers "
-                f"{self.command_publishers or '?'})", throttle_duration_sec=1.0)
+            if self._throttled("refused"):
+                self.get_logger().warning(
+                    f"refused a torque command for step {msg.step} with session {msg.session} "
+                    f"(this run's: {self.session}): another cell's controller or a stray "
+                    f"publisher ({self.refused_commands} refused so far; command publishers "
+                    f"{self.command_publishers or '?'})")
             return
         if not self.started:
             return  # no sample sent yet: nothing carries this session
         k = self._sensors.step
         if msg.step > k:  # answers a sample that was never sent
             self.rejected_commands += 1
-            self.get_logger().warning(f"command for step {msg.step} while at step {k}: ignored "
-                                      f"({self.rejected_commands} rejected so far)",
-                                      throttle_duration_sec=1.0)
+            if self._throttled("future"):
+                self.get_logger().warning(f"command for step {msg.step} while at step {k}: "
+                                          f"ignored ({self.rejected_commands} rejected so far)")
             return
         if msg.step < k:
             self._on_stale_command(msg, k)
             return
-        if self._paired is None:
+        if not self._session_seen:
+            self._session_seen = True
             self._pair()
         if self.timing == "realtime":
             self._on_realtime_command(msg)
@@ -604,10 +639,10 @@ class SimulatorNode(Node):
         answer (realtime) or stale garbage. Counted and logged; realtime holds a late answer's
         torque if it is newer than the held one (it still is no fresh command for step k)."""
         self.stale_commands += 1
-        self.get_logger().warning(
-            f"command for step {msg.step} while at step {k}: stale ({self.stale_commands} stale so "
-            "far; duplicates of re-sent samples, late answers or stale garbage)",
-            throttle_duration_sec=1.0)
+        if self._throttled("stale"):
+            self.get_logger().warning(
+                f"command for step {msg.step} while at step {k}: stale ({self.stale_commands} "
+                "stale so far; duplicates of re-sent samples, late answers or stale garbage)")
         if self.timing == "realtime" and self.clock_running:
             self._last_cmd_wall = time.monotonic()  # the controller is alive
             if msg.step > self._tau_step:
@@ -616,21 +651,34 @@ class SimulatorNode(Node):
                 self._tau_step = msg.step
 
     def _pair(self) -> None:
-        """At the first command with this session: the one publisher on the command topic is the
-        paired controller (if several publish, none is; all are reported). rclpy's message info
-        names no publisher, so this is the graph's word at that moment."""
-        self.check_command_publishers()
-        if len(self.command_publishers) == 1:
-            self._paired = self.command_publishers[0]
+        """From the first command with this session on: the one publisher on the command topic
+        is the paired controller (if several publish, none is; all are reported). rclpy's message
+        info names no publisher, so this is the graph's word at that moment; a graph that does
+        not show the publisher yet (across processes the first command can come before its
+        node's graph information) leaves the pairing to the next graph check."""
+        infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
+        names = sorted({i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos
+                        if _UNKNOWN_NODE not in i.node_name})
+        unnamed = (any(_UNKNOWN_NODE in i.node_name for i in infos)
+                   and self._unnamed_checks < UNNAMED_CHECKS)
+        if not names or unnamed:
+            if unnamed:
+                self._unnamed_checks += 1
+            return
+        if len(names) == 1 and len(infos) == 1:
+            self._paired = names[0]
             self.get_logger().info(f"paired with {self._paired} (session {self.session})")
         else:
             self._paired = ""
-            self.check_command_publishers()
+        self.check_command_publishers()
 
     def check_command_publishers(self) -> List[str]:
         """Graph check (every intruder_check_period [s wall], not per step): the nodes publishing
         on the command topic; every one but the paired controller is an intruder (a warning names
         it once; status and summary list it). Returns the new intruders."""
+        if self._paired is None and self._session_seen:
+            self._pair()  # calls back here once paired
+            return []
         infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
         names = [i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos]
         # a writer discovered before its node's graph information shows no name for a moment:
@@ -689,6 +737,11 @@ class SimulatorNode(Node):
         if self.stopped or self.clock_running:
             return
         now = time.monotonic()
+        if self.settings["smoke_test"]:  # the executables contract: a run of its own, at once
+            self._start()
+            self._start_clock(now, "smoke_test: no start-up wait, no controller needed (the "
+                                   "watchdog applies zero torque)")
+            return
         if not self.started:
             if self._wait_to_start(now):
                 self._start()
@@ -714,16 +767,20 @@ class SimulatorNode(Node):
         self._fresh = True
         self._last_cmd_wall = now
         if not self.clock_running:
-            self.clock_running = True
-            self._t_run = now
-            self.schedule.start(now)
-            self._timer.cancel()
-            if not self._driven:  # an executor we do not drive (the one-process cell): a dt timer
-                self._step_timer = self.create_timer(self.dt, self._realtime_tick,
-                                                     clock=self._steady)
-            self.get_logger().info(f"clock running: step 0 answered after "
-                                   f"{now - self._last_progress:.3f} s of holding the start state")
-            self._publish_status(self._sensors, "clock running")
+            self._start_clock(now, f"step 0 answered after {now - self._last_progress:.3f} s of "
+                                   "holding the start state")
+
+    def _start_clock(self, now: float, why: str) -> None:
+        """The realtime schedule's origin t0 = now; stepping from here on."""
+        self.clock_running = True
+        self._t_run = now
+        self._last_cmd_wall = now
+        self.schedule.start(now)
+        self._timer.cancel()
+        if not self._driven:  # an executor we do not drive (the one-process cell): a dt timer
+            self._step_timer = self.create_timer(self.dt, self._realtime_tick, clock=self._steady)
+        self.get_logger().info(f"clock running: {why}")
+        self._publish_status(self._sensors, "clock running")
 
     def spin_once(self, executor) -> None:
         """One turn of the executable's spin loop (``rrr3_common.entry_point.run_node``'s
