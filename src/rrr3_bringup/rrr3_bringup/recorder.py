@@ -1,15 +1,23 @@
-"""The recorder node: the cell's topics into a rosbag2 bag, as ``ros2 bag record`` (Jazzy) stores it.
+"""The recorder node: topics into a rosbag2 bag, as ``ros2 bag record`` (Jazzy) stores it.
 
     ros2 run rrr3_bringup recorder --ros-args -p output_dir:=results/run1 [-p storage:=sqlite3]
-        [-p topics:="['/setpoint', '/platform/state']"] [-p overwrite:=true] [-p use_sim_time:=true]
+        [-p topics:="['setpoint', '/rosout']"] [-p all:=true] [-p overwrite:=true]
+        [-p use_sim_time:=true] [-p flush_period:=0.25] [-p status_period:=1.0] [-r __ns:=/cell2]
 
 Parameters: config/recorder.yaml (defaults and descriptors); an unknown one is refused (exit 2).
+
+Topics are resolved against the node's namespace (relative cell topic names by default); a named
+topic that is not a cell topic takes its type from the graph (bounded wait, then subscribed
+whenever a publisher appears); ``all`` records every topic, also later ones (graph poll).
 
 What is written (rosbags.rosbag2.Writer, metadata format version 9 as Jazzy writes it):
 serialized CDR exactly as received (``raw=True`` subscriptions: no deserialisation), per topic the
 type, the message definition (the installed .msg text and its dependencies, rosbag2's format), the
 RIHS01 type hash and the publishers' offered QoS profiles (queried when the first message of the
-topic arrives, so a topic appears in the bag once it has carried a message).
+topic arrives, so a topic appears in the bag once it has carried a message); in ``custom_data``
+the live step coverage (``COVERAGE_KEY``). At most ``flush_period`` of data is in memory (MCAP
+chunk closed and flushed, sqlite3 committed), so a SIGKILL loses about that much and
+``reindex`` makes the bag readable again.
 
 Timestamps: the receive time on the node's clock, as ``ros2 bag record`` does: simulation time
 when ``use_sim_time`` is true (the last /clock the node has seen), else system time. The analysis
@@ -19,14 +27,17 @@ Nothing lost: a volatile subscription gets only what is published after it has m
 publisher, and a transient-local one gets the publisher's kept history only asynchronously
 (Fast DDS sends it after a heartbeat/acknack exchange, observed 0.2-0.7 s late on a loaded
 machine): a producer must not start before ``ready_problems`` is empty (``cell.run_cell`` waits
-for it). ``drain(executor)`` takes everything still queued before ``close()`` finalises
-(idempotent). ``main`` installs its own SIGINT and SIGTERM handlers (rclpy's default SIGINT
-handling is switched off), so every way out closes the writer.
+for it; a separate lockstep simulator waits through its ``required_subscribers``). The setpoint
+topic is subscribed transient local even before its publisher exists (the start window);
+subscriptions are re-made when later publishers call for other QoS (no loss, no duplicate).
+A per-step topic's skipped step is logged, counted (``coverage()``, ``recorder/status``) and
+stored in the bag. ``drain(executor)`` takes everything still queued before ``close()``
+finalises (idempotent). ``main`` installs its own SIGINT and SIGTERM handlers (rclpy's default
+SIGINT handling is switched off), so every way out closes the writer.
 An existing output is refused unless ``overwrite`` (and then only a bag directory is replaced).
 An unwritable path raises RecorderError at construction; a write error while recording (full
 disk) stops the recorder: it logs why, unsubscribes and finalises what it wrote (``error`` holds
-the reason). A hard kill (SIGKILL) cannot be caught: the MCAP chunks already flushed stay
-recoverable with ``ros2 bag reindex``.
+the reason).
 """
 
 from __future__ import annotations
@@ -42,7 +53,7 @@ import time
 from collections import Counter
 from functools import partial
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -128,7 +139,8 @@ class _Topic:
         self.stamped = msgtype in STAMPED_TYPES
         self.tracker = GapTracker(0) if (self.with_step or self.stamped) else None
         self.old_sub = None                 # the subscription being replaced (QoS adaptation)
-        self.seen: Dict[int, Counter] = {}  # during a replacement: sub id -> payloads not yet paired
+        # during a replacement: subscription id -> payloads not yet paired
+        self.seen: Dict[int, Counter] = {}
         self.resub_t0 = 0.0
         self.incompatible = 0
 
@@ -159,7 +171,8 @@ class RecorderNode(Node):
         if storage not in STORAGES:
             raise RecorderError(f"recorder: storage {storage!r} is not one of {STORAGES}")
         cfg = _settings()
-        self.discovery_timeout = float(cfg["discovery_timeout"] if discovery_timeout is None else discovery_timeout)
+        self.discovery_timeout = float(cfg["discovery_timeout"] if discovery_timeout is None
+                                       else discovery_timeout)
         self.flush_period = float(cfg["flush_period"] if flush_period is None else flush_period)
         status_period = float(cfg["status_period"] if status_period is None else status_period)
         if isinstance(topics, (list, tuple)) and not topics and not record_all:
@@ -200,7 +213,8 @@ class RecorderNode(Node):
         except (RecorderError, BagReadError) as exc:
             self._abort_open()
             super().destroy_node()
-            raise RecorderError(str(exc) if isinstance(exc, RecorderError) else f"recorder: {exc}") from exc
+            why = str(exc) if isinstance(exc, RecorderError) else f"recorder: {exc}"
+            raise RecorderError(why) from exc
         self._status_pub = None
         if status_period > 0:
             from diagnostic_msgs.msg import DiagnosticStatus
@@ -256,7 +270,8 @@ class RecorderNode(Node):
             for name, types in self.get_topic_names_and_types():
                 if name in topics and types:
                     if len(types) > 1:
-                        self.get_logger().warning(f"{name}: several types {types}; recording {types[0]}")
+                        self.get_logger().warning(
+                            f"{name}: several types {types}; recording {types[0]}")
                     found[name] = types[0]
             if len(found) == len(topics) or time.monotonic() >= deadline:
                 return found
@@ -288,7 +303,8 @@ class RecorderNode(Node):
         return qos
 
     def _create_sub(self, rec: _Topic, qos: QoSProfile):
-        events = SubscriptionEventCallbacks(incompatible_qos=partial(self._on_incompatible, rec.name))
+        events = SubscriptionEventCallbacks(
+            incompatible_qos=partial(self._on_incompatible, rec.name))
         holder: List[object] = []
         sub = self.create_subscription(message_class(rec.msgtype), rec.name,
                                        lambda data: self._on_message(rec, holder[0], data), qos,
@@ -368,7 +384,8 @@ class RecorderNode(Node):
             return
         self.get_logger().info(
             f"{rec.name}: publishers offer {want.reliability.name.lower()}/"
-            f"{want.durability.name.lower()}; re-subscribing (was {rec.qos.reliability.name.lower()}/"
+            f"{want.durability.name.lower()}; re-subscribing (was "
+            f"{rec.qos.reliability.name.lower()}/"
             f"{rec.qos.durability.name.lower()})")
         with self._lock:
             rec.old_sub = rec.sub
@@ -489,12 +506,14 @@ class RecorderNode(Node):
             return
         self._closed = True
         try:
-            self._writer.set_custom_data(COVERAGE_KEY, json.dumps(self.coverage(), separators=(",", ":")))
+            self._writer.set_custom_data(COVERAGE_KEY,
+                                         json.dumps(self.coverage(), separators=(",", ":")))
             self._writer.close()
         except OSError as exc:
             self.error = self.error or f"cannot finalise {self.path}: {exc}"
-            self.get_logger().error(f"recorder: cannot finalise {self.path}: {exc}; the flushed data "
-                                    "remain (`ros2 run rrr3_bringup reindex` rebuilds the metadata)")
+            self.get_logger().error(f"recorder: cannot finalise {self.path}: {exc}; the flushed "
+                                    "data remain (`ros2 run rrr3_bringup reindex` rebuilds the "
+                                    "metadata)")
             self._writer.abort()
 
     # ----------------------------------------------------------------------------------- public
@@ -514,9 +533,10 @@ class RecorderNode(Node):
         """Live coverage per per-step topic (coverage.GapTracker summaries: highest step,
         count, missing, gaps, repeats), plus the dt [ns] learnt (None before any step > 0)."""
         with self._lock:
-            topics = {t: r.tracker.summary() for t, r in sorted(self._t.items()) if r.tracker is not None
-                      and r.tracker.count}
-            return {"period_ns": self._period_ns, "gaps": sum(v["gap_count"] for v in topics.values()),
+            topics = {t: r.tracker.summary() for t, r in sorted(self._t.items())
+                      if r.tracker is not None and r.tracker.count}
+            return {"period_ns": self._period_ns,
+                    "gaps": sum(v["gap_count"] for v in topics.values()),
                     "missing": sum(v["missing"] for v in topics.values()), "topics": topics}
 
     def publish_status(self) -> None:
@@ -533,7 +553,8 @@ class RecorderNode(Node):
         msg.level = DiagnosticStatus.WARN if cov["missing"] else DiagnosticStatus.OK
         msg.message = (f"{sum(self.counts.values())} messages, {len(self.counts)} topics, "
                        f"{cov['gaps']} gaps, {cov['missing']} steps missing")
-        msg.values = [KeyValue(key=t, value=f"count={v['count']} missing={v['missing']} gaps={v['gap_count']}")
+        msg.values = [KeyValue(key=t, value=f"count={v['count']} missing={v['missing']} "
+                                            f"gaps={v['gap_count']}")
                       for t, v in cov["topics"].items()]
         self._status_pub.publish(msg)
 
@@ -634,7 +655,8 @@ class RecorderNode(Node):
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Entry point: parameters of config/recorder.yaml (output_dir, storage, topics, all,
-    overwrite, discovery_timeout, flush_period, status_period, smoke_test; declared with descriptors, validated, an unknown name refused) and use_sim_time.
+    overwrite, discovery_timeout, flush_period, status_period, smoke_test; declared with
+    descriptors, validated, an unknown name refused) and use_sim_time.
 
     Exit code 0 after SIGINT/SIGTERM with the bag finalised; 1 when the recorder could not start
     or stopped on a write error; 2 for a bad or unknown parameter. Errors go to the ROS log.
