@@ -4,7 +4,7 @@ from __future__ import annotations
 
 # (ParameterSpecError lives in rrr3_common.errors, with the parameter declaration it belongs to.)
 __all__ = ["BringupError", "RecorderError", "BagReadError", "ReindexError", "ReportError", "ReproductionError",
-           "ScenarioError", "CellError", "MetricsError"]
+           "ScenarioError", "CellError", "MetricsError", "IsolationError"]
 
 
 class BringupError(Exception):
@@ -45,3 +45,7 @@ class MetricsError(BringupError, ValueError):
 
 class SweepError(BringupError, ValueError):
     """A bad sweep spec or a failed sweep (rrr3_bringup.sweep)."""
+
+
+class IsolationError(BringupError):
+    """No free DDS domain for an isolated run, or a bad explicit one (rrr3_bringup.isolation)."""
