@@ -414,7 +414,8 @@ class _PrintLogger:
 def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
          smoke: bool = False, early: Sequence[int] = ()) -> int:
     """One run of the parameters ``p`` with its files in ``folder`` (kept: output_dir). smoke:
-    run_batch's smoke job (SIGINT ignored, 'ready' logged by run_batch afterwards); early: the
+    run_batch's smoke job (SIGINT ignored, 'ready' logged by run_batch afterwards, so the
+    children's output, their own 'ready' lines among it, is not echoed); early: the
     signals that came before the supervisor took over (then nothing is started)."""
     scenario = scenario_with(resolve_scenario(p["scenario"]), p["mode"], p["disturbance"],
                              p["duration"] if p["duration"] > 0 else None)
@@ -437,7 +438,7 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
     result = supervise(values, folder, namespace=namespace, logs=folder / "logs",
                        summary_path=summary, run_file=folder / RUN_FILE if keep else None,
                        start_timeout=p["start_timeout"], wall_timeout=wall,
-                       stop_timeout=p["stop_timeout"], handle_signals=not smoke,
+                       stop_timeout=p["stop_timeout"], handle_signals=not smoke, echo=not smoke,
                        logger=logger, info=info, early=early)
     codes = {n: c["exit_code"] for n, c in result["children"].items()}
     counters = result["simulator"] or {}
