@@ -173,8 +173,9 @@ class ControllerConfig:
     def afc_params(self) -> AfcParams:
         """The AFC loop's parameters."""
         return AfcParams(
-            inertia=self.afc_inertia, combination=self.afc_combination, cutoff_hz=self.afc_cutoff_hz,
-            torque_limit=self.torque_limit, torque_band=self.afc_torque_band,
+            inertia=self.afc_inertia, combination=self.afc_combination,
+            cutoff_hz=self.afc_cutoff_hz, torque_limit=self.torque_limit,
+            torque_band=self.afc_torque_band,
         )
 
     def replace(self, **overrides: Any) -> "ControllerConfig":
@@ -535,7 +536,8 @@ class Controller:
             )  # Eq. 7
             mass = terms.mass
             bias = terms.velocity_torque + terms.gravity_torque
-            # AFC estimate from the last step's measured torque and acceleration (Eq. 32); every mode
+            # AFC estimate from the last step's measured torque and acceleration (Eq. 32),
+            # in every mode
             self.afc.update(
                 inputs.q_meas, self.afc.nominal_torque(inputs.theta_dd, mass=mass, bias=bias),
                 self._last_torque,
