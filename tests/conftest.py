@@ -2,9 +2,10 @@
 
 * Puts ``tools/`` on ``sys.path`` so the tests resolve executables with the same code as
   ``tools/ros2run.py`` (the ament-index lookup ``ros2 run`` does).
-* Isolates DDS traffic of this test session: unless the caller chose a ``ROS_DOMAIN_ID``, one is
-  derived from the process id (1..100), and discovery is limited to this host, so parallel sessions
-  on one machine (other engineers, CI) do not see each other's topics. Subprocesses inherit it.
+* Isolates DDS traffic of this test session: unless the caller (tools/run_tests.sh) chose a
+  ``ROS_DOMAIN_ID``, a free one is locked for the session's life (rrr3_bringup.isolation: flock on
+  /tmp/rrr3_dds_domain_<id>.lock), and discovery is limited to this host, so parallel sessions on
+  one machine (other engineers, CI, make demo) never share a domain. Subprocesses inherit it.
 * Discovery shared by the tests, exposed as fixtures and parameters (test modules never import
   this file): ``workspace_packages`` (the packages of this repository's install space, from the
   ament index), ``declared_scripts`` (the console scripts the installed distributions declare),
@@ -24,7 +25,12 @@ INSTALL_SPACE = os.path.realpath(os.path.join(REPO, "ros2_ws", "install"))
 if TOOLS not in sys.path:
     sys.path.insert(0, TOOLS)
 
-os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+if not os.environ.get("ROS_DOMAIN_ID", "").strip():
+    # pytest run directly (tools/run_tests.sh sets one): a domain locked for this session's life,
+    # so concurrent sessions on one machine never share it (rrr3_bringup.isolation)
+    from rrr3_bringup.isolation import isolate
+
+    isolate()
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
 os.environ.setdefault("PYTHONUNBUFFERED", "1")

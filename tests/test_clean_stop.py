@@ -35,8 +35,9 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import yaml
-
 from ros2run import find_executable
+
+from rrr3_bringup.isolation import isolate
 
 #: (package, executable, node name), in start order.
 NODES = (("rrr3_control", "trajectory", "trajectory"), ("rrr3_control", "controller", "controller"),
@@ -50,8 +51,6 @@ DELAY_S = (0.0, 2.0)  # each process's signal delay after the run is under way [
 EXIT_S = 15.0        # after a process's signal
 KNOWN_FAILURES = ("Traceback (most recent call last)", "context is invalid",
                   "failed to initialize wait set")
-#: Domains of their own: not conftest's (1..100) nor test_graph_processes' pick.
-DOMAIN_BASE = 120 + os.getpid() % 50
 
 
 def _reader(name, stream, lines: queue.Queue) -> None:
@@ -91,7 +90,8 @@ def _trial(timing: str, index: int, tmp_root) -> list:
     rng = random.Random(1000 * TIMINGS.index(timing) + index)
     tmp = tmp_root / f"{timing}_{index}"
     tmp.mkdir()
-    domain = DOMAIN_BASE + 2 * index + TIMINGS.index(timing) * 2 * TRIALS_PER_TIMING
+    # a DDS domain of its own per trial, locked for this session (rrr3_bringup.isolation)
+    domain = isolate(environ={}).domain_id
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1",
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     values = _params(timing, tmp)

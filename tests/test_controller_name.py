@@ -13,7 +13,9 @@ import time
 
 from ros2run import find_executable
 
-DOMAIN = 1 + (os.getpid() + 33) % 100
+from rrr3_bringup.isolation import isolate
+
+DOMAIN = isolate(environ={}).domain_id  # locked for this session (rrr3_bringup.isolation)
 READY_S = 60.0
 EXIT_S = 20.0
 

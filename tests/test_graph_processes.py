@@ -33,8 +33,9 @@ import threading
 import time
 
 import yaml
-
 from ros2run import find_executable
+
+from rrr3_bringup.isolation import isolate
 
 DURATION = "0.3"     # [s of simulation]: a short lockstep run
 OVERALL_S = 90.0     # start-up (numba cache loading, three processes on two cores) and the run
@@ -42,8 +43,8 @@ EXIT_S = 15.0        # after SIGINT / for the status to catch up
 #: (package, executable, node name) in the launch file's order
 NODES = (("rrr3_control", "trajectory", "trajectory"), ("rrr3_control", "controller", "controller"),
          ("rrr3_sim", "simulator", "simulator"))
-#: A DDS domain of its own: never the one conftest gave this session's other tests (1 + pid % 100).
-DOMAIN_ID = 1 + (os.getpid() + 50) % 100
+#: A DDS domain of its own: never the one conftest gave this session's other tests.
+DOMAIN_ID = isolate(environ={}).domain_id  # locked for this session (rrr3_bringup.isolation)
 DONE = re.compile(r"done: (\d+) steps, t = [0-9.]+ s; rejected commands (\d+)")
 
 

@@ -27,7 +27,10 @@ for d in "${dirs[@]}"; do
     name="${d//\//_}"
     echo "=== pytest $d"
     set +e
-    python -m pytest -q -p no:cacheprovider --junitxml="$REPORTS/$name.xml" "$@" "$d"
+    # each suite in a DDS domain of its own, locked for its life (rrr3_bringup.isolation; a
+    # ROS_DOMAIN_ID set by the caller wins), inherited by the processes its tests start
+    python -m rrr3_bringup.isolation \
+        python -m pytest -q -p no:cacheprovider --junitxml="$REPORTS/$name.xml" "$@" "$d"
     rc=$?
     set -e
     if [[ $rc -eq 5 ]]; then
