@@ -27,6 +27,7 @@ __all__ = [
     "jacobian",
     "jacobian_dot",
     "joint_angles",
+    "joint_rates",
     "singularity_margins",
     "wrap_angle",
 ]
@@ -165,6 +166,28 @@ def joint_angles(params: RobotParams, pose) -> np.ndarray:
     beta = wrap_angle(link2 - theta)
     gamma = wrap_angle(_platform_angles(params, pose[2]) - link2)
     return np.concatenate([theta, beta, gamma])
+
+
+def joint_rates(params: RobotParams, pose, pose_dot, theta_dot=None) -> np.ndarray:
+    """Rates (9,) of the nine joint angles of ``joint_angles`` [rad/s] at pose (3,), pose_dot (3,).
+
+    theta_dot (3,): the active rates (e.g. measured); default J pose_dot (Eq. 1). The link-2
+    direction a_i = atan2(w_iy, w_ix) of w_i = P_i - E_i turns at a_i' = (w_i x w_i') / |w_i|^2,
+    with P_i' = (x', y') + l3 phi' (sin phi_i, -cos phi_i) and E_i' = l1 theta_i' (-sin theta_i,
+    cos theta_i); then beta_i' = a_i' - theta_i' and gamma_i' = phi' - a_i'.
+    """
+    pose = np.asarray(pose, dtype=float)
+    xd = np.asarray(pose_dot, dtype=float)
+    theta = inverse_kinematics(params, pose)
+    thd = jacobian(params, pose) @ xd if theta_dot is None else np.asarray(theta_dot, float)
+    a = _platform_angles(params, pose[2])
+    w = platform_joints(params, pose) - elbows(params, theta)
+    pdot = np.column_stack([xd[0] + params.l3 * np.sin(a) * xd[2],
+                            xd[1] - params.l3 * np.cos(a) * xd[2]])
+    edot = params.l1 * thd[:, None] * np.column_stack([-np.sin(theta), np.cos(theta)])
+    wd = pdot - edot
+    link2_dot = (w[:, 0] * wd[:, 1] - w[:, 1] * wd[:, 0]) / np.sum(w * w, axis=1)
+    return np.concatenate([thd, link2_dot - thd, xd[2] - link2_dot])
 
 
 def singularity_margins(params: RobotParams, pose) -> np.ndarray:

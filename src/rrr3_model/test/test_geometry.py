@@ -76,3 +76,18 @@ def test_series_rows_equal_single_instants(model, poses):
 def test_unreachable_pose_raises(model):
     with pytest.raises(UnreachablePoseError):
         mechanism_geometry(model.params, [3.0, 3.0, 0.0])
+
+
+def test_joint_rates_are_the_time_derivative_of_the_nine_joint_angles(model, poses):
+    from conftest import fd1
+
+    p = model.params
+    rng = np.random.default_rng(5)
+    for x in poses[:30]:
+        v = rng.normal(size=3) * [0.3, 0.3, 1.0]
+        rates = kin.joint_rates(p, x, v)
+        fd = fd1(lambda t: kin.wrap_angle(kin.joint_angles(p, x + t * v)
+                                          - kin.joint_angles(p, x)), 1e-4)
+        assert np.linalg.norm(rates - fd) < 1e-6 * np.linalg.norm(fd)
+        thd = model.jacobian(x) @ v
+        assert np.max(np.abs(kin.joint_rates(p, x, v, theta_dot=thd) - rates)) < 1e-12
