@@ -55,6 +55,11 @@ CELL_TOPICS: Mapping[str, str] = {
     "/setpoint": "rrr3_msgs/msg/CartesianSetpoint",
     "/controller/status": "rrr3_msgs/msg/ControllerStatus",
     "/simulator/status": "rrr3_msgs/msg/SimulatorStatus",
+    # standard types for viewers (issue 10: RViz/Foxglove, fixed frame world; diagnostics panel)
+    "/robot_markers": "visualization_msgs/msg/MarkerArray",
+    "/platform/pose": "geometry_msgs/msg/PoseStamped",
+    "/setpoint/pose": "geometry_msgs/msg/PoseStamped",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 
 #: rosbag2 metadata format written by ``ros2 bag record`` of Jazzy (rosbag2 0.26): version 9

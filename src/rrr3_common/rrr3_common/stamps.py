@@ -8,7 +8,7 @@ duck-typed (``builtin_interfaces/Time``: ``sec``, ``nanosec``), so this module i
 
 from __future__ import annotations
 
-__all__ = ["stamp_ns", "msg_stamp_ns", "set_stamp"]
+__all__ = ["stamp_ns", "msg_stamp_ns", "set_stamp", "decimation"]
 
 _NS = 1_000_000_000
 
@@ -26,3 +26,11 @@ def msg_stamp_ns(stamp) -> int:
 def set_stamp(stamp, ns: int) -> None:
     """Write integer nanoseconds ns (>= 0) into builtin_interfaces/Time ``stamp`` (in place)."""
     stamp.sec, stamp.nanosec = divmod(int(ns), _NS)
+
+
+def decimation(rate_hz: float, period: float) -> int:
+    """Grid steps between two publications at rate_hz [Hz of simulation time] on a grid of
+    period [s] (at least 1); 0 when rate_hz <= 0 (publication off)."""
+    if rate_hz <= 0:
+        return 0
+    return max(1, int(round(1.0 / (float(rate_hz) * float(period)))))

@@ -20,3 +20,12 @@ def test_the_grid_k_dt_gives_distinct_exact_keys():
     assert keys == [k * 1_000_000 for k in range(200_000)]  # round to nearest, not truncation
     assert stamp_ns(0.1 + 0.2) == 300_000_000  # 0.30000000000000004 s
     assert stamp_ns(2.9999999996) == 3_000_000_000 and stamp_ns(2.9999999994) == 2_999_999_999
+
+
+def test_decimation_of_a_rate_in_simulation_time():
+    from rrr3_common.stamps import decimation
+
+    assert decimation(30.0, 1e-3) == 33
+    assert decimation(1.0, 1e-3) == 1000
+    assert decimation(5000.0, 1e-3) == 1       # faster than the grid: every step
+    assert decimation(0.0, 1e-3) == 0          # off

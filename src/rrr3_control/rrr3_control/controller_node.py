@@ -4,7 +4,8 @@
 
 Subscribes ``/actuators/state`` (sample k) and ``/setpoint`` (buffered by stamp); publishes
 ``/actuators/command`` (TorqueCommand echoing the sample's ``step`` and stamp) and
-``/controller/status``. Each sample is paired with the setpoint of the same stamp, whatever the
+``/controller/status``, and ``diagnostics`` (diagnostic_msgs, every ``diagnostics_rate`` of
+simulation time, rrr3_control.standard_outputs.ControllerHealth). Each sample is paired with the setpoint of the same stamp, whatever the
 order in which the two arrive: a sample whose setpoint has not arrived waits for it. If none comes
 within ``setpoint_timeout`` wall seconds (the stream stopped), the last setpoint is held, the status
 says ``setpoint_stale``, and later samples without a setpoint are answered at once in the same way
@@ -32,6 +33,7 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
 
 from rrr3_model.errors import ModelError
@@ -42,13 +44,14 @@ from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, decl
                                 declare_parameters, load_node_settings, read_parameters,
                                 refuse_undeclared)
 from rrr3_common.qos import GRAPH_QOS
-from rrr3_common.stamps import msg_stamp_ns
+from rrr3_common.stamps import decimation, msg_stamp_ns
 
 from .controllers import CONTROLLERS, Controller, ControllerConfig, check_mode, load_controller_config
 from .conversions import (fill_controller_status, fill_torque_command, sample_from_msg, setpoint_from_msg,
                           torque_effort)
 from .errors import ControlError
 from .setpoint_buffer import Action, Pairing, SetpointBuffer
+from .standard_outputs import ControllerHealth
 from .trajectory_node import setpoint_qos
 
 __all__ = ["ControllerNode", "CONTROLLER_SPECS", "main"]
@@ -120,12 +123,18 @@ class ControllerNode(Node):
         self.status_decimation = int(own["status_decimation"])
         self._buffer = SetpointBuffer(int(own["setpoint_capacity"]))
         self.controller = Controller(Rrr3Model(self.robot), self.config, self.config.mode)
+        self._diag_every = decimation(own["diagnostics_rate"], self.config.control_period)
+        try:
+            self._health = ControllerHealth(own, node_name=self.get_name())
+        except ValueError as exc:
+            raise ControlError(f"controller: bad diagnostics thresholds: {exc}") from exc
 
         self._sub_state = self.create_subscription(ActuatorState, "/actuators/state", self._on_state, GRAPH_QOS)
         self._sub_sp = self.create_subscription(CartesianSetpoint, "/setpoint", self._on_setpoint,
                                                 setpoint_qos(1000))
         self._pub_cmd = self.create_publisher(TorqueCommand, "/actuators/command", GRAPH_QOS)
         self._pub_status = self.create_publisher(ControllerStatus, "/controller/status", GRAPH_QOS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", GRAPH_QOS)
         self._m_cmd, self._m_status = TorqueCommand(), ControllerStatus()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = self.create_timer(self.setpoint_timeout, self._on_setpoint_timeout,
@@ -219,6 +228,9 @@ class ControllerNode(Node):
             fill_controller_status(self._m_status, out, msg.step, msg.header.stamp)
             self._pub_status.publish(self._m_status)
         self._last_flags = flags
+        self._health.observe(out)
+        if self._diag_every and self.samples % self._diag_every == 0:
+            self._pub_diag.publish(self._health.fill(ns))
         if self._keep:
             h = self._hist
             ref = self._last_sp

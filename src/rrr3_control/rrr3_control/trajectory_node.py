@@ -16,6 +16,10 @@ warning, so one /clock message costs at most ``depth`` setpoints.
 Parameters: the robot's (``robot.*``), the ButterflyParams fields (trajectory.yaml), ``period``
 (default: controller.yaml's control_period) and the node's own (config/trajectory_node.yaml).
 
+For viewers (rrr3_control.standard_outputs.TrajectoryOutputs): ``setpoint/pose`` (PoseStamped of
+the desired pose at the /clock time, ``marker_rate``) and the whole desired path on
+``robot_markers`` (at the first /clock, then every 1 / ``path_marker_rate``).
+
 Before it publishes anything the node checks the whole path (``ButterflyTrajectory.check_path``:
 reachable, both singularity margins >= ``check_margin``) and refuses to start with a clear error.
 """
@@ -28,7 +32,9 @@ from typing import Any, Dict, Optional
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock as ClockMsg
+from visualization_msgs.msg import MarkerArray
 from rrr3_msgs.msg import CartesianSetpoint
 
 from rrr3_model.errors import ModelError
@@ -38,11 +44,13 @@ from rrr3_common.entry_point import run_node
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, read_parameters,
                                 refuse_undeclared)
-from rrr3_common.stamps import msg_stamp_ns, stamp_ns
+from rrr3_common.qos import GRAPH_QOS
+from rrr3_common.stamps import decimation, msg_stamp_ns, stamp_ns
 
 from .controllers import load_controller_config
 from .conversions import fill_setpoint_msg
 from .errors import ControlError, TrajectoryError
+from .standard_outputs import TrajectoryOutputs
 from .trajectory import ButterflyParams, ButterflyTrajectory, load_trajectory_params
 
 __all__ = ["TrajectoryNode", "TRAJECTORY_SPECS", "setpoint_qos", "main"]
@@ -111,6 +119,13 @@ class TrajectoryNode(Node):
         self.published = 0
         self.clock_jumps = 0
         self.skipped = 0
+        self._views = TrajectoryOutputs(self.trajectory)
+        self._pose_every = decimation(own["marker_rate"], self.period)   # grid periods; 0 = off
+        self._path_every = decimation(own["path_marker_rate"], self.period)
+        self._pub_pose = self.create_publisher(PoseStamped, "setpoint/pose", GRAPH_QOS)
+        self._pub_path = self.create_publisher(MarkerArray, "robot_markers", GRAPH_QOS)
+        self._pose_slot = -1  # last j // _pose_every published (j: the /clock's grid index)
+        self._path_slot = -1  # the path goes out at the first /clock, then once per _path_every
         self._publish_until(0.0)
 
     def _publish_until(self, t: float) -> None:
@@ -137,7 +152,15 @@ class TrajectoryNode(Node):
             self.published += 1
 
     def _on_clock(self, msg: ClockMsg) -> None:
-        self._publish_until(msg_stamp_ns(msg.clock) * 1e-9)
+        ns = msg_stamp_ns(msg.clock)
+        self._publish_until(ns * 1e-9)
+        j = int(round(ns * 1e-9 / self.period))  # the clock's grid index
+        if self._pose_every and j // self._pose_every > self._pose_slot:  # once per slot
+            self._pose_slot = j // self._pose_every
+            self._pub_pose.publish(self._views.fill_pose(j * self.period, ns))
+        if self._path_every and j // self._path_every > self._path_slot:
+            self._path_slot = j // self._path_every
+            self._pub_path.publish(self._views.fill_path(ns))
 
 
 def main(args: Optional[list] = None) -> int:

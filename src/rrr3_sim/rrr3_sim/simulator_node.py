@@ -2,7 +2,10 @@
 
 Publishes (stamped with simulation time t_k = k dt): ``/clock``, ``/actuators/state``
 (rrr3_msgs/ActuatorState, step k), ``/platform/state`` (ground truth), ``/disturbance`` (applied),
-``/joint_states`` (9 joints, decimated), ``/simulator/status`` (decimated, and on every event).
+``/joint_states`` (9 joints: positions, velocities, efforts; decimated), ``/simulator/status``
+(decimated, and on every event); standard types for viewers (rrr3_sim.standard_outputs, rates in
+simulation time): ``robot_markers`` and ``platform/pose`` (``marker_rate``), ``diagnostics``
+(``diagnostics_rate``, and when the run ends).
 Subscribes ``/actuators/command`` (rrr3_msgs/TorqueCommand; ``step`` echoes the sample it answers).
 
 Timing (parameter ``timing``, read-only):
@@ -39,7 +42,10 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from rosgraph_msgs.msg import Clock as ClockMsg
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus, TorqueCommand
 
 from rrr3_model.params import RobotParams, load_robot_params
@@ -49,12 +55,13 @@ from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, decl
                                 declare_parameters, load_node_settings, read_parameters,
                                 refuse_undeclared)
 from rrr3_common.qos import GRAPH_QOS
-from rrr3_common.stamps import set_stamp, stamp_ns
+from rrr3_common.stamps import decimation, set_stamp, stamp_ns
 
 from .disturbance import named_disturbance
 from .errors import PlantConfigError, SimError
 from .integrators import INTEGRATORS
 from .plant import Plant, PlantConfig, load_plant_config
+from .standard_outputs import SimulatorOutputs
 
 __all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_parameters", "main"]
 
@@ -166,6 +173,14 @@ class SimulatorNode(Node):
         self.n_steps = int(round(dur / self.dt)) if dur > 0 else 0
         self._dec = {k: int(self.settings[k + "_decimation"]) for k in
                      ("clock", "platform", "disturbance", "joint_state", "status")}
+        self._dec_markers = decimation(self.settings["marker_rate"], self.dt)  # 0 = off
+        self._dec_diag = decimation(self.settings["diagnostics_rate"], self.dt)
+        try:
+            self._views = SimulatorOutputs(self.robot, JOINT_NAMES,
+                                           int(self.settings["marker_trail_length"]), self.settings,
+                                           node_name=self.get_name())
+        except ValueError as exc:
+            raise PlantConfigError(f"simulator: bad diagnostics thresholds: {exc}") from exc
 
         # -- ROS interfaces ----------------------------------------------------------------------
         self._pub_clock = self.create_publisher(ClockMsg, "/clock", GRAPH_QOS)
@@ -174,13 +189,14 @@ class SimulatorNode(Node):
         self._pub_dist = self.create_publisher(Disturbance, "/disturbance", GRAPH_QOS)
         self._pub_joints = self.create_publisher(JointState, "/joint_states", GRAPH_QOS)
         self._pub_status = self.create_publisher(SimulatorStatus, "/simulator/status", GRAPH_QOS)
+        self._pub_markers = self.create_publisher(MarkerArray, "robot_markers", GRAPH_QOS)
+        self._pub_pose = self.create_publisher(PoseStamped, "platform/pose", GRAPH_QOS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", GRAPH_QOS)
         self._sub_cmd = self.create_subscription(TorqueCommand, "/actuators/command", self._on_command, GRAPH_QOS)
         self._m_clock, self._m_state, self._m_platform = ClockMsg(), ActuatorState(), PlatformState()
         self._m_dist, self._m_status = Disturbance(), SimulatorStatus()
         self._m_dist.model = self.plant.disturbance.name
         self._m_status.timing = self.timing
-        self._m_joints = JointState()
-        self._m_joints.name = list(JOINT_NAMES)
 
         # -- run state ---------------------------------------------------------------------------
         self.done = False
@@ -251,10 +267,12 @@ class SimulatorNode(Node):
             m.effort[:] = s.disturbance
             self._pub_dist.publish(m)
         if k % self._dec["joint_state"] == 0:
-            m = self._m_joints
-            set_stamp(m.header.stamp, ns)
-            m.position = [float(v) for v in s.joint_angles]
-            self._pub_joints.publish(m)
+            self._pub_joints.publish(self._views.fill_joint_state(s, ns))
+        if self._dec_markers and k % self._dec_markers == 0:
+            self._pub_markers.publish(self._views.fill_markers(s, ns))
+            self._pub_pose.publish(self._views.fill_pose(s, ns))
+        if self._dec_diag and k % self._dec_diag == 0:
+            self._publish_diagnostics(s)
         if k % self._dec["status"] == 0 or force_status:
             self._publish_status(s, message)
 
@@ -271,6 +289,17 @@ class SimulatorNode(Node):
         m.singularity_margin = float(min(s.singularity_margins))  # the plant's, at every accepted state
         m.message = message
         self._pub_status.publish(m)
+
+    def _publish_diagnostics(self, s) -> None:
+        state = ("stopped" if self.error is not None else "done" if self.done else
+                 "running" if self.started else "waiting")
+        values = {"deadline_misses": self.deadline_misses, "missed_commands": self.missed_commands,
+                  "watchdog_tripped": self.watchdog_tripped, "timing": self.timing,
+                  "rejected_commands": self.rejected_commands,
+                  "saturated_steps": self.plant.saturated_steps,
+                  "singularity_margin": float(min(s.singularity_margins)), "state": state,
+                  "error": self.error or ""}
+        self._pub_diag.publish(self._views.fill_diagnostics(values, self._stamp_ns(s.step)))
 
     # ---- stepping -----------------------------------------------------------------------------
     def _validated_torque(self, msg) -> Optional[np.ndarray]:
@@ -341,6 +370,8 @@ class SimulatorNode(Node):
         set_stamp(self._m_clock.clock, self._stamp_ns(s.step))
         self._pub_clock.publish(self._m_clock)
         self._publish_truth(s, force_status=True, message=msg)
+        if self._dec_diag and s.step % self._dec_diag:  # else _publish_truth just did
+            self._publish_diagnostics(s)
         self.get_logger().info(msg)
 
     def _stop(self, reason: str) -> None:
@@ -348,6 +379,8 @@ class SimulatorNode(Node):
         self._timer.cancel()
         self.get_logger().error(reason)
         self._publish_status(self._sensors, "stopped: " + reason)
+        if self._dec_diag:
+            self._publish_diagnostics(self._sensors)
 
     @property
     def stopped(self) -> bool:

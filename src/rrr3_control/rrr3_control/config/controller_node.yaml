@@ -17,6 +17,36 @@ setpoint_capacity:
   description: "setpoints kept while waiting for their samples; the oldest is dropped beyond [-]"
   lo: 1
   hi: 10000000
+diagnostics_rate:
+  default: 1.0
+  description: "publish /diagnostics (DiagnosticArray) every 1/rate of simulation time (counted in samples); 0 = off [Hz of simulation time]"
+  lo: 0.0
+  hi: 1000.0
+diagnostics_stale_samples:
+  default: [1, 50]
+  description: "diagnostics timing: WARN, ERROR at this many samples answered with a held (stale) setpoint within one diagnostics period [-]"
+  lo: 1
+  hi: 1000000000
+diagnostics_rejected_inputs:
+  default: [1, 10]
+  description: "diagnostics inputs: WARN, ERROR at this many rejected sensor samples or setpoints within one diagnostics period [-]"
+  lo: 1
+  hi: 1000000000
+diagnostics_faults:
+  default: [1, 10]
+  description: "diagnostics inputs: WARN, ERROR at this many samples without a control-law result (last torque held) within one diagnostics period [-]"
+  lo: 1
+  hi: 1000000000
+diagnostics_saturated_samples:
+  default: [1, 500]
+  description: "diagnostics saturation: WARN, ERROR at this many torque-clipped samples within one diagnostics period [-]"
+  lo: 1
+  hi: 1000000000
+diagnostics_singularity_margin:
+  default: [0.2, 0.05]
+  description: "diagnostics singularity: WARN, ERROR below this normalised singularity margin (smallest since the previous report) [-]"
+  lo: 0.0
+  hi: 1.0
 smoke_test:
   default: false
   description: "executables contract: accepted; the controller runs until stopped either way [-]"

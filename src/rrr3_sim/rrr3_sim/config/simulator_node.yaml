@@ -55,6 +55,46 @@ status_decimation:
   description: "publish /simulator/status every N steps (and on events) [-]"
   lo: 1
   hi: 100000
+marker_rate:
+  default: 30.0
+  description: "publish /robot_markers (MarkerArray of the mechanism and the actual-path trail, frame world) and /platform/pose at this rate; 0 = off [Hz of simulation time]"
+  lo: 0.0
+  hi: 1.0e+4
+marker_trail_length:
+  default: 300
+  description: "points of the actual-path trail in /robot_markers, one per marker message (300 at 30 Hz: the last 10 s) [-]"
+  lo: 1
+  hi: 100000
+diagnostics_rate:
+  default: 1.0
+  description: "publish /diagnostics (DiagnosticArray) at this rate, and once when the run ends; 0 = off [Hz of simulation time]"
+  lo: 0.0
+  hi: 1000.0
+diagnostics_deadline_misses:
+  default: [1, 50]
+  description: "diagnostics timing: WARN, ERROR at this many deadline misses within one diagnostics period [-]"
+  lo: 1
+  hi: 1000000000
+diagnostics_missed_commands:
+  default: [1, 50]
+  description: "diagnostics timing: WARN, ERROR at this many steps without a fresh command within one diagnostics period [-]"
+  lo: 1
+  hi: 1000000000
+diagnostics_rejected_commands:
+  default: [1, 10]
+  description: "diagnostics inputs: WARN, ERROR at this many rejected torque commands within one diagnostics period [-]"
+  lo: 1
+  hi: 1000000000
+diagnostics_saturated_steps:
+  default: [1, 500]
+  description: "diagnostics saturation: WARN, ERROR at this many torque-clipped steps within one diagnostics period [-]"
+  lo: 1
+  hi: 1000000000
+diagnostics_singularity_margin:
+  default: [0.2, 0.05]
+  description: "diagnostics singularity: WARN, ERROR below this normalised singularity margin (the plant stops at singularity_stop_margin) [-]"
+  lo: 0.0
+  hi: 1.0
 smoke_test:
   default: false
   description: "executables contract: accepted; the simulator runs until stopped or done either way [-]"

@@ -1,0 +1,106 @@
+"""The simulator's standard-type outputs (issue 10), filled from the plant's ``Sensors``.
+
+* ``robot_markers`` (visualization_msgs/MarkerArray, frame ``world``): the mechanism at the sample
+  (rrr3_model.geometry, through rrr3_common.visualization) and a trail of the actual path;
+* ``platform/pose`` (geometry_msgs/PoseStamped): the actual platform pose;
+* ``joint_states`` (sensor_msgs/JointState, frame ``world``): positions, velocities and efforts of
+  all nine joints: the three actuated ones as measured (effort = the applied torque of the last
+  step [N m]), the passive and platform joints' positions and rates from the kinematics
+  (rrr3_model.kinematics.joint_rates) and effort 0 (unactuated, frictionless);
+* ``diagnostics`` (diagnostic_msgs/DiagnosticArray): timing, inputs, saturation, singularity margin
+  and run state, levels from ``rrr3_common.diagnostics`` with the node's thresholds.
+
+No rclpy: the node owns the publishers and the decimation; this module only fills messages.
+Stamps are the sample's simulation time (integer ns).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping, Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
+
+from rrr3_common.diagnostics import (ERROR, CountRule, DiagnosticsMonitor, ErrorTextRule, FlagRule,
+                                     MarginRule, TextRule, fill_diagnostic_array)
+from rrr3_common.stamps import set_stamp
+from rrr3_common.visualization import (FRAME_ID, Trail, fill_marker_array, fill_pose_stamped,
+                                       mechanism_markers, path_marker)
+from rrr3_model import kinematics as kin
+from rrr3_model.geometry import mechanism_geometry
+from rrr3_model.params import RobotParams
+
+__all__ = ["SimulatorOutputs", "simulator_monitor", "DIAGNOSTIC_KEYS"]
+
+#: the values ``SimulatorOutputs.diagnostics`` needs (the node's counters and state)
+DIAGNOSTIC_KEYS = ("deadline_misses", "missed_commands", "watchdog_tripped", "timing",
+                   "rejected_commands", "saturated_steps", "singularity_margin", "state", "error")
+
+
+def simulator_monitor(settings: Mapping[str, Any]) -> DiagnosticsMonitor:
+    """The simulator's diagnostics groups with the thresholds of its settings
+    (``diagnostics_<key>`` = [warn, error]); raises ValueError for inconsistent thresholds."""
+    def count(key):
+        warn, error = settings["diagnostics_" + key]
+        return CountRule(key, int(warn), int(error))
+
+    warn, error = settings["diagnostics_singularity_margin"]
+    return DiagnosticsMonitor({
+        "timing": [count("deadline_misses"), count("missed_commands"),
+                   FlagRule("watchdog_tripped", ERROR), TextRule("timing")],
+        "inputs": [count("rejected_commands")],
+        "saturation": [count("saturated_steps")],
+        "singularity": [MarginRule("singularity_margin", float(warn), float(error))],
+        "run": [TextRule("state"), ErrorTextRule("error")],
+    })
+
+
+class SimulatorOutputs:
+    """Fills the standard messages for one robot (see the module docstring).
+
+    robot: the RobotParams; joint_names (9,); trail_length: points of the actual-path trail
+    (one per marker message); settings: the node's settings (``diagnostics_*`` thresholds);
+    node_name: the diagnostics' status prefix. Reuses its message objects (publish them at once).
+    """
+
+    def __init__(self, robot: RobotParams, joint_names: Sequence[str], trail_length: int,
+                 settings: Mapping[str, Any], node_name: str = "simulator"):
+        self.robot = robot
+        self.trail = Trail(trail_length)
+        self.monitor = simulator_monitor(settings)
+        self.node_name = node_name
+        self.markers = MarkerArray()
+        self.pose = PoseStamped()
+        self.joints = JointState()
+        self.joints.name = list(joint_names)
+        self.joints.header.frame_id = FRAME_ID
+        self.diagnostic_array = DiagnosticArray()
+
+    def fill_markers(self, s, stamp_ns: int) -> MarkerArray:
+        """The mechanism at sensors s (pose, measured theta) plus the trail, appended with s.pose."""
+        geo = mechanism_geometry(self.robot, s.pose, s.joint_position)
+        self.trail.append(s.pose[:2])
+        specs = mechanism_markers(geo) + [path_marker("actual_path", self.trail.points())]
+        return fill_marker_array(self.markers, specs, stamp_ns)
+
+    def fill_pose(self, s, stamp_ns: int) -> PoseStamped:
+        """The actual platform pose of sensors s."""
+        return fill_pose_stamped(self.pose, s.pose, stamp_ns)
+
+    def fill_joint_state(self, s, stamp_ns: int) -> JointState:
+        """All nine joints of sensors s (positions, rates, efforts; see the module docstring)."""
+        m = self.joints
+        set_stamp(m.header.stamp, stamp_ns)
+        m.position = [float(v) for v in s.joint_angles]
+        rates = kin.joint_rates(self.robot, s.pose, s.pose_dot, theta_dot=s.joint_velocity)
+        rates[:3] = s.joint_velocity
+        m.velocity = [float(v) for v in rates]
+        m.effort = [float(v) for v in s.joint_effort] + [0.0] * (len(m.name) - 3)
+        return m
+
+    def fill_diagnostics(self, values: Mapping[str, Any], stamp_ns: int) -> DiagnosticArray:
+        """The DiagnosticArray for the node's current values (keys ``DIAGNOSTIC_KEYS``)."""
+        return fill_diagnostic_array(self.diagnostic_array, self.monitor.evaluate(values),
+                                     stamp_ns, self.node_name)
