@@ -1,0 +1,185 @@
+"""Issue 10 in a recorded bag: the standard-type topics, read back with rosbags.
+
+One short recorded run of the one-process cell (demo scenario, lockstep). The bag carries
+/robot_markers, /platform/pose, /setpoint/pose and /diagnostics with type hashes equal to the
+installed packages' (and to rosbags' own from the stored definition); the marker points are the
+mechanism of rrr3_model at the recorded pose and measured angles (1e-12); the poses equal the
+ground truth and the setpoints of the same stamp; /joint_states is complete. A second run with a
+provoked fault (plant torque limit 2 N m against a 20 N m disturbance) shows the levels.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Dict, List
+
+import numpy as np
+import pytest
+import yaml
+
+from rrr3_bringup.bag_io import (CELL_TOPICS, message_definition, read_messages,
+                                 type_description_hash)
+from rrr3_bringup.cell import run_cell
+from rrr3_bringup.scenario import resolve_scenario, scenario_trajectory
+from rrr3_common.diagnostics import ERROR, OK, WARN
+from rrr3_common.stamps import msg_stamp_ns
+from rrr3_model import kinematics as kin
+from rrr3_model.geometry import mechanism_geometry
+from rrr3_model.params import load_robot_params
+
+NEW_TOPICS = {"/robot_markers": "visualization_msgs/msg/MarkerArray",
+              "/platform/pose": "geometry_msgs/msg/PoseStamped",
+              "/setpoint/pose": "geometry_msgs/msg/PoseStamped",
+              "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+DURATION = 0.4
+DIAG = {"diagnostics_rate": 10.0}   # 10 reports in 1 s of simulation (default 1 Hz)
+
+
+@pytest.fixture(scope="module")
+def bag(tmp_path_factory):
+    sc = dataclasses.replace(resolve_scenario("demo"), duration=DURATION, name="standard_outputs")
+    out = tmp_path_factory.mktemp("std")
+    res = run_cell(sc, output_dir=out, record=True, simulator_parameters=DIAG,
+                   controller_parameters=DIAG)
+    assert res.steps == int(round(DURATION / 1e-3))
+    return res.bag, sc
+
+
+@pytest.fixture(scope="module")
+def msgs(bag):
+    return read_messages(bag[0])
+
+
+def _by_stamp(items) -> Dict[int, object]:
+    return {msg_stamp_ns(m.header.stamp): m for _, m in items}
+
+
+def test_the_new_topics_are_recorded_by_default_with_the_installed_type_hashes(bag, msgs):
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    assert all(CELL_TOPICS[t] == typ for t, typ in NEW_TOPICS.items())
+    meta = yaml.safe_load((Path(bag[0]) / "metadata.yaml").read_text())
+    meta = meta["rosbag2_bagfile_information"]
+    topics = {t["topic_metadata"]["name"]: t for t in meta["topics_with_message_count"]}
+    for name, typ in NEW_TOPICS.items():
+        tm = topics[name]["topic_metadata"]
+        assert tm["type"] == typ and topics[name]["message_count"] > 0
+        assert tm["type_description_hash"] == type_description_hash(typ)
+        store = get_typestore(Stores.EMPTY)
+        store.register(get_types_from_msg(message_definition(typ), typ))
+        assert store.hash_rihs01(typ) == tm["type_description_hash"]
+        assert len(msgs[name]) == topics[name]["message_count"]
+
+
+def test_marker_points_are_the_model_mechanism_at_the_recorded_state(msgs):
+    robot = load_robot_params()
+    truth = _by_stamp(msgs["/platform/state"])
+    sensors = _by_stamp(msgs["/actuators/state"])
+    mech = [(ns, m) for _, arr in msgs["/robot_markers"] for m in arr.markers
+            for ns in [msg_stamp_ns(m.header.stamp)] if m.ns != "desired_path"]
+    stamps = sorted({ns for ns, _ in mech})
+    assert len(stamps) >= int(DURATION * 30)                   # ~30 Hz of simulation time
+    assert np.all(np.diff(stamps) == 33_000_000)               # round(1 / (30 Hz * 1 ms)) steps
+    checked = 0
+    for ns, m in mech:
+        assert m.header.frame_id == "world"
+        pts = np.array([[p.x, p.y] for p in m.points])
+        assert all(p.z == 0.0 for p in m.points)
+        pose = np.array(truth[ns].pose)
+        g = mechanism_geometry(robot, pose, np.array(sensors[ns].position))
+        o, e, p = g.motors, g.elbows, g.platform_joints
+        expected = {"base": o[[0, 1, 2, 0]], "motors": o,
+                    "active_links": np.stack([o, e], 1).reshape(-1, 2),
+                    "passive_links": np.stack([e, p], 1).reshape(-1, 2),
+                    "joints": np.vstack([e, p]), "platform": p[[0, 1, 2, 0]]}
+        if m.ns in expected:
+            assert np.max(np.abs(pts - expected[m.ns])) < 1e-12, m.ns
+            checked += 1
+        if m.ns == "passive_links":  # the measured angles and the pose close the loops
+            seg = pts.reshape(3, 2, 2)
+            assert np.max(np.abs(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1) - robot.l2)) < 1e-9
+            assert np.max(np.abs(p - kin.platform_joints(robot, pose))) < 1e-12
+        if m.ns == "actual_path":    # the trail ends at the current pose
+            assert np.max(np.abs(pts[-1] - pose[:2])) < 1e-12
+    assert checked == 6 * len(stamps)
+
+
+def test_the_desired_path_marker_is_the_whole_path(bag, msgs):
+    traj = scenario_trajectory(bag[1])
+    paths = [m for _, arr in msgs["/robot_markers"] for m in arr.markers if m.ns == "desired_path"]
+    assert paths, "no desired_path marker recorded"
+    pts = np.array([[p.x, p.y] for p in paths[0].points])
+    t = np.linspace(0.0, traj.params.duration, len(pts))
+    want = np.array([traj.setpoint(ti).pose[:2] for ti in t])
+    assert len(pts) >= 100 and np.max(np.abs(pts - want)) < 1e-12
+
+
+def test_poses_equal_the_ground_truth_and_the_setpoints(msgs):
+    truth = _by_stamp(msgs["/platform/state"])
+    setpoints = _by_stamp(msgs["/setpoint"])
+    for topic, ref in (("/platform/pose", truth), ("/setpoint/pose", setpoints)):
+        poses = msgs[topic]
+        assert len(poses) >= int(DURATION * 30)
+        for _, m in poses:
+            ns = msg_stamp_ns(m.header.stamp)
+            x, y, phi = ref[ns].pose
+            q = m.pose.orientation
+            assert m.header.frame_id == "world"
+            assert (m.pose.position.x, m.pose.position.y, m.pose.position.z) == (x, y, 0.0)
+            assert abs(2.0 * np.arctan2(q.z, q.w) - phi) < 1e-12
+
+
+def test_joint_states_carry_positions_velocities_efforts(msgs):
+    sensors = _by_stamp(msgs["/actuators/state"])
+    states = msgs["/joint_states"]
+    assert states
+    for _, m in states:
+        ns = msg_stamp_ns(m.header.stamp)
+        assert m.header.frame_id == "world"
+        assert len(m.name) == len(m.position) == len(m.velocity) == len(m.effort) == 9
+        assert np.all(np.isfinite(m.velocity))
+        s = sensors.get(ns)
+        if s is None:   # the final state (t = duration) is not a sample: no /actuators/state
+            assert ns == int(round(DURATION * 1e9))
+            continue
+        assert list(m.position[:3]) == list(s.position)
+        assert list(m.velocity[:3]) == list(s.velocity)
+        assert list(m.effort[:3]) == list(s.effort) and list(m.effort[3:]) == [0.0] * 6
+
+
+def _levels(msgs, node: str) -> Dict[str, List[int]]:
+    out: Dict[str, List[int]] = {}
+    for _, arr in msgs["/diagnostics"]:
+        for st in arr.status:
+            if st.name.startswith(node + ": "):
+                out.setdefault(st.name.split(": ", 1)[1], []).append(int(st.level))
+    return out
+
+
+def test_diagnostics_of_a_healthy_run_are_ok(msgs):
+    sim, ctl = _levels(msgs, "simulator"), _levels(msgs, "controller")
+    assert set(sim) == {"timing", "inputs", "saturation", "singularity", "run"}
+    assert set(ctl) == {"timing", "inputs", "saturation", "singularity", "mode"}
+    assert len(sim["timing"]) >= int(DURATION * 10)          # 10 Hz of simulation time + the end
+    assert len(ctl["timing"]) >= int(DURATION * 10) - 1
+    for levels in list(sim.values()) + list(ctl.values()):
+        assert set(levels) == {OK}
+
+
+def test_diagnostics_under_a_provoked_fault(tmp_path):
+    """The plant's torque limit 2 N m against the paper's 20 N m disturbance: every step clips."""
+    sc = dataclasses.replace(resolve_scenario("demo"), duration=0.3, name="saturating")
+    res = run_cell(sc, output_dir=tmp_path, record=True,
+                   simulator_parameters={**DIAG, "torque_limit": [2.0, 2.0, 2.0],
+                                         "diagnostics_saturated_steps": [1, 50]},
+                   controller_parameters={**DIAG, "diagnostics_singularity_margin": [0.9, 0.05]})
+    assert res.simulator_status["saturated_steps"] > 100
+    msgs = read_messages(res.bag, ["/diagnostics"])
+    sim, ctl = _levels(msgs, "simulator"), _levels(msgs, "controller")
+    assert ERROR in sim["saturation"][1:]                       # > 50 clipped steps per 0.1 s
+    assert set(sim["timing"]) == set(sim["inputs"]) == {OK}     # nothing else is wrong
+    assert set(ctl["singularity"]) == {WARN}                    # margin ~0.66 < 0.9, > 0.05
+    texts = [st.message for _, a in msgs["/diagnostics"] for st in a.status
+             if st.name == "simulator: saturation" and int(st.level) == ERROR]
+    assert texts and texts[0].startswith("saturated_steps +")
