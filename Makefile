@@ -24,11 +24,11 @@ test: build
 	$(ENV) && bash tools/run_tests.sh $(PYTEST_ARGS)
 
 # The demo scenario of the whole cell (butterfly path, harmonic disturbance, flrac_afc);
-# results (bag, plots, table) in results/demo/. results/ holds products, not inputs: a re-run
-# replaces the previous demo (overwrite:=true). See docs/architecture.md, "Executables contract".
+# results (bag, plots, table, animation.gif) in results/demo/. results/ holds products, not
+# inputs: a re-run replaces the previous demo (overwrite:=true). See docs/architecture.md, "Executables contract".
 demo: build
 	$(ENV) && $(RUN) rrr3_bringup cell --ros-args -p scenario:=demo -p output_dir:=$(ROOT)/results/demo \
-	    -p overwrite:=true
+	    -p overwrite:=true -p animation:=true
 
 # The paper's six runs (3 modes x 2 disturbances), recorded and reported into results/reproduction/
 # (the issue's name); each run replaces its previous bag.

@@ -183,3 +183,22 @@ def test_diagnostics_under_a_provoked_fault(tmp_path):
     texts = [st.message for _, a in msgs["/diagnostics"] for st in a.status
              if st.name == "simulator: saturation" and int(st.level) == ERROR]
     assert texts and texts[0].startswith("saturated_steps +")
+
+
+def test_report_animates_the_recorded_bag(bag, tmp_path):
+    """``report BAG -o OUT --ros-args -p animation:=true``: OUT/animation.gif, one frame per
+    1/20 s of the run, the figures and metrics as without it."""
+    from PIL import Image
+
+    from rrr3_bringup.animation import frame_indices
+    from rrr3_bringup.bag_io import read_run
+    from rrr3_bringup.report import main
+
+    out = tmp_path / "report"
+    assert main(["report", str(bag[0]), "-o", str(out), "--ros-args", "-p", "animation:=true"]) == 0
+    gif = out / "animation.gif"
+    assert (out / "metrics.json").is_file() and (out / "path.png").is_file()
+    with Image.open(gif) as im:
+        assert im.n_frames == len(frame_indices(read_run(bag[0]).t, 20.0)) == 9
+    assert main(["report", str(bag[0]), "-o", str(tmp_path / "plain")]) == 0
+    assert not (tmp_path / "plain" / "animation.gif").exists()

@@ -373,7 +373,8 @@ def main(args: Optional[list] = None) -> int:
             if result.bag and p["report"]:
                 from .report import report_run  # the bag's own analysis (issue 5)
 
-                report_run(result.bag, out, label=scenario.name)
+                report_run(result.bag, out, label=scenario.name,
+                           animation="gif" if p["animation"] else "")
                 logger.info(f"report (metrics.json, figures) of {result.bag} written to {out}")
         return 0
     except (KeyboardInterrupt, ExternalShutdownException):

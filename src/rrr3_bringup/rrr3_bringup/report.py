@@ -8,6 +8,8 @@ One bag: ``OUT/metrics.json`` (the metrics of rrr3_bringup.metrics) and ``path.p
 ``disturbance.png``. Several bags: per bag a sub-folder ``OUT/<label>/`` as above, plus
 ``OUT/metrics.json`` keyed by label and overlay figures ``OUT/<overlay>_{path,torques,error,
 disturbance}.png`` (all runs in one figure). Labels default to the bag folder names.
+With ``-p animation:=true`` each bag's folder also gets ``animation.gif`` (``-p
+animation_format:=mp4``: ``animation.mp4``): the mechanism moving (rrr3_bringup.animation).
 
 A bag is read with rosbags' AnyReader and its own message definitions (bag_io.read_run): MCAP or
 sqlite3, recorded by our recorder or by ``ros2 bag record`` of the cell's topics (at least
@@ -60,8 +62,10 @@ def _figures(runs: Mapping[str, RunData], out: Path, prefix: str, what: str) -> 
     return files
 
 
-def report_run(bag: Union[str, Path], out_dir: Union[str, Path], label: str = "") -> Dict[str, Any]:
-    """Metrics and figures of one bag into ``out_dir``; returns the metrics (also in metrics.json)."""
+def report_run(bag: Union[str, Path], out_dir: Union[str, Path], label: str = "",
+               animation: str = "") -> Dict[str, Any]:
+    """Metrics and figures of one bag into ``out_dir``; returns the metrics (also in metrics.json).
+    animation: '' (none), 'gif' or 'mp4': also ``out_dir/animation.<animation>``."""
     run = read_run(bag)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -69,6 +73,11 @@ def report_run(bag: Union[str, Path], out_dir: Union[str, Path], label: str = ""
     label = label or Path(bag).name
     _figures({label: run}, out, "", _describe(run) or label)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    if animation:
+        from .animation import render_animation
+
+        render_animation(run.t, run.desired_pose, run.actual_pose, out / f"animation.{animation}",
+                         title=f"{label}: {_describe(run)}")
     return metrics
 
 
@@ -80,7 +89,7 @@ def report_overlay(runs: Mapping[str, RunData], out_dir: Union[str, Path], name:
 
 
 def report(bags: Sequence[Union[str, Path]], out_dir: Union[str, Path], labels: Optional[Sequence[str]] = None,
-           overlay: str = "overlay") -> Dict[str, Any]:
+           overlay: str = "overlay", animation: str = "") -> Dict[str, Any]:
     """Report on one or several bags (see the module docstring); returns what metrics.json holds."""
     if not bags:
         raise ReportError("report: give at least one bag")
@@ -89,11 +98,11 @@ def report(bags: Sequence[Union[str, Path]], out_dir: Union[str, Path], labels: 
         raise ReportError(f"report: need one distinct label per bag, got {labels} for {len(bags)} bags")
     out = Path(out_dir)
     if len(bags) == 1:
-        return report_run(bags[0], out, labels[0])
+        return report_run(bags[0], out, labels[0], animation)
     runs, table = {}, {}
     for bag, label in zip(bags, labels):
         runs[label] = read_run(bag)
-        table[label] = report_run(bag, out / label, label)
+        table[label] = report_run(bag, out / label, label, animation)
     report_overlay(runs, out, overlay)
     (out / "metrics.json").write_text(json.dumps(table, indent=2) + "\n")
     return table
@@ -137,7 +146,8 @@ def _job(ros: dict, own: List[str], logger) -> int:
     args = parser.parse_args(own)
     out = args.output or args.bags[0].with_name(args.bags[0].name + "_report")
     try:
-        result = report(args.bags, out, args.label, args.overlay)
+        result = report(args.bags, out, args.label, args.overlay,
+                        ros["animation_format"] if ros["animation"] else "")
     except (BagReadError, ReportError) as exc:
         logger.error(str(exc))
         return EXIT_FAILED

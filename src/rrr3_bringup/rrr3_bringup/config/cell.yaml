@@ -37,6 +37,9 @@ overwrite:
 report:
   default: true
   description: "after recording, write metrics.json and the figures into <output_dir> (rrr3_bringup.report) [-]"
+animation:
+  default: false
+  description: "with report: also write <output_dir>/animation.gif, the mechanism moving (rrr3_bringup.animation) [-]"
 smoke_test:
   default: false
   description: "tiny run (0.02 s, no recording) to check the executable [-]"
