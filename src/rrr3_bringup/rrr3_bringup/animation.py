@@ -50,12 +50,17 @@ def frame_indices(t: np.ndarray, fps: float, speed: float = 1.0) -> np.ndarray:
 
 
 def error_gain_for(position_error: np.ndarray) -> float:
-    """A power of ten that draws the largest position error (N, 2) [m] at most ~5 cm long (>= 1)."""
+    """The largest of 1, 2, 5 x 10^k (>= 1) that draws the largest position error (N, 2) [m] at
+    most ~5 cm long."""
     e = float(np.max(np.linalg.norm(np.asarray(position_error, dtype=float).reshape(-1, 2), axis=1),
                      initial=0.0))
     if not e > 0 or not math.isfinite(e):
         return 1.0
-    return float(max(1.0, 10.0 ** math.floor(math.log10(_ERROR_DRAWN_M / e))))
+    room = _ERROR_DRAWN_M / e
+    if room < 1.0:
+        return 1.0
+    k = math.floor(math.log10(room))
+    return float(max(m * 10.0 ** k for m in (1, 2, 5) if m * 10.0 ** k <= room * (1 + 1e-12)))
 
 
 def _writer(path: Path, fps: float):

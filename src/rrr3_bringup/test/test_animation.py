@@ -33,8 +33,10 @@ def test_frame_indices_cover_the_run_at_the_frame_rate():
         frame_indices(t, fps=0)
 
 
-def test_error_gain_is_a_power_of_ten_that_makes_the_error_visible():
-    assert error_gain_for(np.array([[1e-4, 0.0]])) == 100.0
+def test_error_gain_is_a_round_number_that_makes_the_error_visible():
+    assert error_gain_for(np.array([[1e-4, 0.0]])) == 500.0
+    assert error_gain_for(np.array([[0.99e-3, 0.0]])) == 50.0
+    assert error_gain_for(np.array([[3e-3, 0.0]])) == 10.0      # 16.7 -> 10
     assert error_gain_for(np.array([[3e-6, 4e-6]])) == 1e4      # |e| = 5 um -> 5 cm drawn
     assert error_gain_for(np.array([[0.2, 0.0]])) == 1.0
     assert error_gain_for(np.zeros((3, 2))) == 1.0
