@@ -100,8 +100,10 @@ def test_marker_points_are_the_model_mechanism_at_the_recorded_state(msgs):
             seg = pts.reshape(3, 2, 2)
             assert np.max(np.abs(np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1) - robot.l2)) < 1e-9
             assert np.max(np.abs(p - kin.platform_joints(robot, pose))) < 1e-12
-        if m.ns == "actual_path":    # the trail ends at the current pose
-            assert np.max(np.abs(pts[-1] - pose[:2])) < 1e-12
+        if m.ns == "actual_path":    # every 3rd marker message's pose (marker_trail_decimation)
+            i = stamps.index(ns)
+            want = np.array([truth[k].pose[:2] for k in stamps[0:i + 1:3]])
+            assert pts.shape == want.shape and np.max(np.abs(pts - want)) < 1e-12
     assert checked == 6 * len(stamps)
 
 

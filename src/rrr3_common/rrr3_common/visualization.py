@@ -133,29 +133,34 @@ def planar_quaternion(phi: float) -> Tuple[float, float, float, float]:
 # ------------------------------------------------------------------------ message part
 
 
-def _fill_marker(m: Marker, spec: MarkerSpec, stamp_ns: int, frame_id: str) -> None:
+def _fill_marker(m: Marker, spec: MarkerSpec, stamp_ns: int, frame_id: str, full: bool) -> None:
     set_stamp(m.header.stamp, stamp_ns)
-    m.header.frame_id = frame_id
-    m.ns = spec.ns
-    m.id = int(spec.id)
-    m.type = KINDS[spec.kind]
-    m.action = Marker.ADD
-    m.pose.orientation.w = 1.0
-    m.scale.x = m.scale.y = m.scale.z = float(spec.scale)
-    m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in spec.colour)
-    m.points = [Point(x=float(x), y=float(y), z=0.0) for x, y in spec.points]
+    if full:  # a new Marker, or another marker than last time: every constant field too
+        m.header.frame_id = frame_id
+        m.ns = spec.ns
+        m.id = int(spec.id)
+        m.type = KINDS[spec.kind]
+        m.action = Marker.ADD
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = float(spec.scale)
+        m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in spec.colour)
+    m.points = [Point(x=x, y=y, z=0.0) for x, y in np.asarray(spec.points, dtype=float).tolist()]
 
 
 def fill_marker_array(msg: MarkerArray, specs: Iterable[MarkerSpec], stamp_ns: int,
                       frame_id: str = FRAME_ID) -> MarkerArray:
     """Write ``specs`` into ``msg`` (reusing its Marker objects when the count matches), every
     marker stamped stamp_ns [ns of simulation time] in frame_id, action ADD, lifetime 0 (kept
-    until replaced), identity pose (the points are world coordinates, z = 0); returns msg."""
+    until replaced), identity pose (the points are world coordinates, z = 0); returns msg.
+    A reused Marker that already shows the same ns, id and frame gets only its stamp and points
+    (the constant fields cost more than the points in Python)."""
     specs = list(specs)
     if len(msg.markers) != len(specs):
         msg.markers = [Marker() for _ in specs]
     for m, spec in zip(msg.markers, specs):
-        _fill_marker(m, spec, stamp_ns, frame_id)
+        same = (m.ns == spec.ns and m.id == spec.id and m.header.frame_id == frame_id
+                and m.type == KINDS[spec.kind])
+        _fill_marker(m, spec, stamp_ns, frame_id, full=not same)
     return msg
 
 

@@ -177,8 +177,9 @@ class SimulatorNode(Node):
         self._dec_diag = decimation(self.settings["diagnostics_rate"], self.dt)
         try:
             self._views = SimulatorOutputs(self.robot, JOINT_NAMES,
-                                           int(self.settings["marker_trail_length"]), self.settings,
-                                           node_name=self.get_name())
+                                           int(self.settings["marker_trail_length"]),
+                                           int(self.settings["marker_trail_decimation"]),
+                                           self.settings, node_name=self.get_name())
         except ValueError as exc:
             raise PlantConfigError(f"simulator: bad diagnostics thresholds: {exc}") from exc
 

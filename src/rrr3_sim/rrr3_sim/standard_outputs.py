@@ -1,7 +1,8 @@
 """The simulator's standard-type outputs (issue 10), filled from the plant's ``Sensors``.
 
 * ``robot_markers`` (visualization_msgs/MarkerArray, frame ``world``): the mechanism at the sample
-  (rrr3_model.geometry, through rrr3_common.visualization) and a trail of the actual path;
+  (rrr3_model.geometry, through rrr3_common.visualization) and a trail of the actual path (the
+  current pose is the trail's last point when it was just appended);
 * ``platform/pose`` (geometry_msgs/PoseStamped): the actual platform pose;
 * ``joint_states`` (sensor_msgs/JointState, frame ``world``): positions, velocities and efforts of
   all nine joints: the three actuated ones as measured (effort = the applied torque of the last
@@ -60,15 +61,18 @@ def simulator_monitor(settings: Mapping[str, Any]) -> DiagnosticsMonitor:
 class SimulatorOutputs:
     """Fills the standard messages for one robot (see the module docstring).
 
-    robot: the RobotParams; joint_names (9,); trail_length: points of the actual-path trail
-    (one per marker message); settings: the node's settings (``diagnostics_*`` thresholds);
+    robot: the RobotParams; joint_names (9,); trail_length: points of the actual-path trail,
+    one every trail_decimation marker messages (the trail's points dominate the cost of a
+    MarkerArray: about 4 us per point to serialise); settings: the node's settings (``diagnostics_*`` thresholds);
     node_name: the diagnostics' status prefix. Reuses its message objects (publish them at once).
     """
 
     def __init__(self, robot: RobotParams, joint_names: Sequence[str], trail_length: int,
-                 settings: Mapping[str, Any], node_name: str = "simulator"):
+                 trail_decimation: int, settings: Mapping[str, Any], node_name: str = "simulator"):
         self.robot = robot
         self.trail = Trail(trail_length)
+        self.trail_decimation = max(1, int(trail_decimation))
+        self._marker_messages = 0
         self.monitor = simulator_monitor(settings)
         self.node_name = node_name
         self.markers = MarkerArray()
@@ -79,9 +83,12 @@ class SimulatorOutputs:
         self.diagnostic_array = DiagnosticArray()
 
     def fill_markers(self, s, stamp_ns: int) -> MarkerArray:
-        """The mechanism at sensors s (pose, measured theta) plus the trail, appended with s.pose."""
+        """The mechanism at sensors s (pose, measured theta) plus the trail (s.pose appended
+        every trail_decimation calls, the first one included)."""
         geo = mechanism_geometry(self.robot, s.pose, s.joint_position)
-        self.trail.append(s.pose[:2])
+        if self._marker_messages % self.trail_decimation == 0:
+            self.trail.append(s.pose[:2])
+        self._marker_messages += 1
         specs = mechanism_markers(geo) + [path_marker("actual_path", self.trail.points())]
         return fill_marker_array(self.markers, specs, stamp_ns)
 

@@ -61,8 +61,13 @@ marker_rate:
   lo: 0.0
   hi: 1.0e+4
 marker_trail_length:
-  default: 300
-  description: "points of the actual-path trail in /robot_markers, one per marker message (300 at 30 Hz: the last 10 s) [-]"
+  default: 100
+  description: "points of the actual-path trail in /robot_markers (100 at 10 Hz: the last 10 s; each costs about 4 us to serialise) [-]"
+  lo: 1
+  hi: 100000
+marker_trail_decimation:
+  default: 3
+  description: "add a trail point every N marker messages (3 at marker_rate 30 Hz: 10 Hz) [-]"
   lo: 1
   hi: 100000
 diagnostics_rate:
