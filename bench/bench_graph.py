@@ -9,6 +9,8 @@ Merges into results/bench/bench.json:
   graph_step_us              wall time per step of that graph [us]
   ros_roundtrip_us_per_step  graph_step_us - closed_loop_step_us (flrac_afc): what ROS costs a step
   graph_variants             {name: {rtf, step_us, ros_us_per_step, ...}} executor x decimation
+  viewer_outputs_us_per_step events_lean - events_lean_no_viewers step time: what the markers,
+                             platform pose and diagnostics (default rates) cost a step [us]
                              (single_threaded = SingleThreadedExecutor with every topic every step)
 Scenario: flrac_afc with the harmonic disturbance (the demo), BENCH_DURATION s (default 2).
 Machine load matters (2 cores shared): figures are the minimum of BENCH_REPEATS interleaved runs
@@ -44,6 +46,10 @@ VARIANTS = {
     "events": ("events", {}, {}),
     "single_threaded_lean": ("single_threaded", LEAN_SIM, LEAN_CTL),
     "events_lean": ("events", LEAN_SIM, LEAN_CTL),
+    # the same without the standard-type outputs for viewers (issue 10: markers, platform pose,
+    # diagnostics); the difference is what they cost a step
+    "events_lean_no_viewers": ("events", {**LEAN_SIM, "marker_rate": 0.0, "diagnostics_rate": 0.0},
+                               {**LEAN_CTL, "diagnostics_rate": 0.0}),
 }
 
 
@@ -92,6 +98,7 @@ def main() -> int:
         "graph_step_us": default["step_us"],
         "ros_roundtrip_us_per_step": default["ros_us_per_step"],
         "graph_variants": variants,
+        "viewer_outputs_us_per_step": default["step_us"] - variants["events_lean_no_viewers"]["step_us"],
         "graph_bench_info": {"scenario": "flrac_afc + harmonic, lockstep, 1 kHz, no recorder",
                              "duration_s": DURATION, "repeats": REPEATS, "statistic": "min of interleaved repeats",
                              "cpus": os.cpu_count(), "python": platform.python_version(),
