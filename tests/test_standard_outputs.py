@@ -18,8 +18,12 @@ import numpy as np
 import pytest
 import yaml
 
-from rrr3_bringup.bag_io import (CELL_TOPICS, message_definition, read_messages,
-                                 type_description_hash)
+from rrr3_bringup.bag_io import (
+    CELL_TOPICS,
+    message_definition,
+    read_messages,
+    type_description_hash,
+)
 from rrr3_bringup.cell import run_cell
 from rrr3_bringup.scenario import resolve_scenario, scenario_trajectory
 from rrr3_common.diagnostics import ERROR, OK, WARN

@@ -63,7 +63,7 @@ def error_gain_for(position_error: np.ndarray) -> float:
     return float(max(m * 10.0 ** k for m in (1, 2, 5) if m * 10.0 ** k <= room * (1 + 1e-12)))
 
 
-def _writer(path: Path, fps: float):
+def _writer(path: Path, fps: int):
     import matplotlib.animation as manim
 
     kind = WRITERS.get(path.suffix.lower())
@@ -83,7 +83,7 @@ def _writer(path: Path, fps: float):
 
 
 def render_animation(t, desired_pose, actual_pose, path: Union[str, Path],
-                     params: Optional[RobotParams] = None, *, fps: float = 20.0, speed: float = 1.0,
+                     params: Optional[RobotParams] = None, *, fps: int = 20, speed: float = 1.0,
                      error_gain: Optional[float] = None, title: str = "", dpi: int = 72,
                      size_in: float = 5.0) -> Path:
     """Write the animation of one run to ``path`` ('.gif' or '.mp4'); returns the path.
@@ -109,7 +109,9 @@ def render_animation(t, desired_pose, actual_pose, path: Union[str, Path],
     if t.size and not (np.all(np.isfinite(des)) and np.all(np.isfinite(act))):
         raise ReportError("animation: the poses hold NaN or inf")
     path = Path(path)
-    writer = _writer(path, fps)
+    if int(fps) != fps or fps < 1:
+        raise ReportError(f"animation: fps must be a positive whole number, got {fps}")
+    writer = _writer(path, int(fps))
     params = load_robot_params() if params is None else params
     idx = frame_indices(t, fps, speed)
     geo = mechanism_geometry_series(params, act[idx])
@@ -118,8 +120,8 @@ def render_animation(t, desired_pose, actual_pose, path: Union[str, Path],
     err_mm = 1e3 * np.linalg.norm(err, axis=1)
 
     fig = plt.figure(figsize=(size_in, size_in * 1.3), dpi=dpi)
-    ax = fig.add_axes([0.12, 0.34, 0.83, 0.6])
-    ax_e = fig.add_axes([0.14, 0.07, 0.81, 0.15])
+    ax = fig.add_axes((0.12, 0.34, 0.83, 0.6))
+    ax_e = fig.add_axes((0.14, 0.07, 0.81, 0.15))
     o = params.base_positions
     ax.plot(*np.vstack([o, o[:1]]).T, color="0.45", lw=2)
     ax.plot(o[:, 0], o[:, 1], "s", color="0.15", ms=8)

@@ -20,7 +20,6 @@ from collections import deque
 from typing import Iterable, List, NamedTuple, Sequence, Tuple
 
 import numpy as np
-
 from geometry_msgs.msg import Point, PoseStamped
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -164,7 +163,8 @@ def fill_marker_array(msg: MarkerArray, specs: Iterable[MarkerSpec], stamp_ns: i
     return msg
 
 
-def fill_pose_stamped(msg: PoseStamped, pose, stamp_ns: int, frame_id: str = FRAME_ID) -> PoseStamped:
+def fill_pose_stamped(msg: PoseStamped, pose, stamp_ns: int,
+                      frame_id: str = FRAME_ID) -> PoseStamped:
     """Write the planar pose (3,) = (x [m], y [m], phi [rad]) into msg: position (x, y, 0),
     orientation ``planar_quaternion(phi)``, stamp stamp_ns [ns], frame_id; returns msg."""
     x, y, phi = (float(v) for v in pose)

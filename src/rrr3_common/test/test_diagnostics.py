@@ -4,12 +4,23 @@ from __future__ import annotations
 import math
 
 import pytest
-
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
-from rrr3_common.diagnostics import (ERROR, OK, WARN, CountRule, DiagnosticsMonitor, ErrorTextRule,
-                                     FlagRule, MarginRule, TextRule, counter_level,
-                                     fill_diagnostic_array, level_of, margin_level)
+from rrr3_common.diagnostics import (
+    ERROR,
+    OK,
+    WARN,
+    CountRule,
+    DiagnosticsMonitor,
+    ErrorTextRule,
+    FlagRule,
+    MarginRule,
+    TextRule,
+    counter_level,
+    fill_diagnostic_array,
+    level_of,
+    margin_level,
+)
 from rrr3_common.stamps import msg_stamp_ns
 
 

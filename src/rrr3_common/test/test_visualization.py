@@ -5,14 +5,20 @@ import math
 
 import numpy as np
 import pytest
-
 from geometry_msgs.msg import PoseStamped
 from visualization_msgs.msg import Marker, MarkerArray
 
 from rrr3_common.stamps import msg_stamp_ns
-from rrr3_common.visualization import (FRAME_ID, MECHANISM_NAMESPACES, Trail, fill_marker_array,
-                                       fill_pose_stamped, mechanism_markers, path_marker,
-                                       planar_quaternion)
+from rrr3_common.visualization import (
+    FRAME_ID,
+    MECHANISM_NAMESPACES,
+    Trail,
+    fill_marker_array,
+    fill_pose_stamped,
+    mechanism_markers,
+    path_marker,
+    planar_quaternion,
+)
 from rrr3_model import kinematics as kin
 from rrr3_model.geometry import mechanism_geometry
 from rrr3_model.params import load_robot_params

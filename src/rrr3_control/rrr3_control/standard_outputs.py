@@ -16,13 +16,19 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 import numpy as np
-
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from visualization_msgs.msg import MarkerArray
 
-from rrr3_common.diagnostics import (WARN, CountRule, DiagnosticsMonitor, FlagRule, MarginRule,
-                                     TextRule, fill_diagnostic_array)
+from rrr3_common.diagnostics import (
+    WARN,
+    CountRule,
+    DiagnosticsMonitor,
+    FlagRule,
+    MarginRule,
+    TextRule,
+    fill_diagnostic_array,
+)
 from rrr3_common.visualization import fill_marker_array, fill_pose_stamped, path_marker
 
 __all__ = ["TrajectoryOutputs", "ControllerHealth", "controller_monitor", "PATH_MARKER_SAMPLES"]

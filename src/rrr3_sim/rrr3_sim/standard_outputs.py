@@ -24,11 +24,25 @@ from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
-from rrr3_common.diagnostics import (ERROR, CountRule, DiagnosticsMonitor, ErrorTextRule, FlagRule,
-                                     MarginRule, TextRule, fill_diagnostic_array)
+from rrr3_common.diagnostics import (
+    ERROR,
+    CountRule,
+    DiagnosticsMonitor,
+    ErrorTextRule,
+    FlagRule,
+    MarginRule,
+    TextRule,
+    fill_diagnostic_array,
+)
 from rrr3_common.stamps import set_stamp
-from rrr3_common.visualization import (FRAME_ID, Trail, fill_marker_array, fill_pose_stamped,
-                                       mechanism_markers, path_marker)
+from rrr3_common.visualization import (
+    FRAME_ID,
+    Trail,
+    fill_marker_array,
+    fill_pose_stamped,
+    mechanism_markers,
+    path_marker,
+)
 from rrr3_model import kinematics as kin
 from rrr3_model.geometry import mechanism_geometry
 from rrr3_model.params import RobotParams
@@ -63,8 +77,8 @@ class SimulatorOutputs:
 
     robot: the RobotParams; joint_names (9,); trail_length: points of the actual-path trail,
     one every trail_decimation marker messages (the trail's points dominate the cost of a
-    MarkerArray: about 4 us per point to serialise); settings: the node's settings (``diagnostics_*`` thresholds);
-    node_name: the diagnostics' status prefix. Reuses its message objects (publish them at once).
+    MarkerArray: about 4 us per point to serialise); settings: the node's settings
+    (``diagnostics_*`` thresholds); node_name: the diagnostics' status prefix. Reuses its message objects (publish them at once).
     """
 
     def __init__(self, robot: RobotParams, joint_names: Sequence[str], trail_length: int,
