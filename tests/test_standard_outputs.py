@@ -18,6 +18,8 @@ import numpy as np
 import pytest
 import yaml
 
+from diagnostic_msgs.msg import DiagnosticStatus
+
 from rrr3_bringup.bag_io import (
     CELL_TOPICS,
     message_definition,
@@ -208,3 +210,68 @@ def test_report_animates_the_recorded_bag(bag, tmp_path):
         assert im.n_frames == len(frame_indices(read_run(bag[0]).t, 20.0)) == 9
     assert main(["report", str(bag[0]), "-o", str(tmp_path / "plain")]) == 0
     assert not (tmp_path / "plain" / "animation.gif").exists()
+
+
+def test_realtime_silent_controller_gives_timing_error_with_the_watchdog():
+    """Node level: the simulator in realtime, a controller that answers the first 40 samples and
+    falls silent: /diagnostics 'simulator: timing' goes ERROR (watchdog tripped, every step
+    without a fresh command), inputs stay OK, and the run's end is reported ('done')."""
+    import time
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    from rrr3_msgs.msg import ActuatorState, TorqueCommand
+    from rrr3_sim.simulator_node import SimulatorNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    nodes = []
+    try:
+        sim = SimulatorNode(context=ctx, parameter_overrides=[
+            Parameter("timing", value="realtime"), Parameter("duration", value=0.4),
+            Parameter("watchdog_timeout", value=0.02), Parameter("diagnostics_rate", value=10.0)])
+        fake = Node("fake_controller", context=ctx)
+        nodes += [sim, fake]
+        pub = fake.create_publisher(TorqueCommand, "/actuators/command", 10)
+        got: List[DiagnosticArray] = []
+        fake.create_subscription(DiagnosticArray, "/diagnostics", got.append, 100)
+
+        def answer(msg):
+            if msg.step < 40:
+                cmd = TorqueCommand(step=msg.step, session=msg.session, effort=[0.0, 0.0, 0.0])
+                cmd.header.stamp = msg.header.stamp
+                pub.publish(cmd)
+
+        fake.create_subscription(ActuatorState, "/actuators/state", answer, 10)
+        exe = SingleThreadedExecutor(context=ctx)
+        for n in nodes:
+            exe.add_node(n)
+        deadline = time.monotonic() + 60.0
+        while not (sim.stopped and any(_run_state(a) == "done" for a in got)):
+            assert time.monotonic() < deadline, "the realtime run did not end within 60 s"
+            exe.spin_once(timeout_sec=0.02)
+        assert sim.done and sim.watchdog_tripped
+        timing = [st for a in got for st in a.status if st.name == "simulator: timing"]
+        errors = [st for st in timing if st.level == DiagnosticStatus.ERROR]
+        assert errors, [st.message for st in timing]
+        assert any({kv.key: kv.value for kv in st.values}["watchdog_tripped"] == "true"
+                   for st in errors)
+        assert any("missed_commands +" in st.message for st in errors)
+        inputs = [st for a in got for st in a.status if st.name == "simulator: inputs"]
+        assert inputs and all(st.level == DiagnosticStatus.OK for st in inputs)
+        exe.shutdown(timeout_sec=1.0)
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+
+
+def _run_state(arr) -> str:
+    for st in arr.status:
+        if st.name == "simulator: run":
+            return {kv.key: kv.value for kv in st.values}["state"]
+    return ""
