@@ -29,3 +29,12 @@ def test_decimation_of_a_rate_in_simulation_time():
     assert decimation(1.0, 1e-3) == 1000
     assert decimation(5000.0, 1e-3) == 1       # faster than the grid: every step
     assert decimation(0.0, 1e-3) == 0          # off
+
+
+def test_the_pairing_key_is_the_stamp_in_microseconds_rounded_to_nearest():
+    from rrr3_common.stamps import pairing_key
+
+    assert [pairing_key(stamp_ns(k * 1e-3)) for k in range(5)] == [0, 1000, 2000, 3000, 4000]
+    # a stamp rounded either way by a nanosecond grid still pairs with its instant
+    assert pairing_key(2_999_999_999) == pairing_key(3_000_000_000) == pairing_key(3_000_000_499)
+    assert pairing_key(3_000_000_500) == 3_000_001

@@ -13,7 +13,7 @@ The nodes own the publishers and decide when; this module fills the messages.
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any, Mapping, Optional
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -91,13 +91,15 @@ class ControllerHealth:
         self._min_margin = float("inf")
         self._last = None
 
-    def observe(self, out) -> None:
-        """Account one ControlOutput (saturated, fault, setpoint_stale, singularity_margin,
-        rejected_inputs, mode)."""
+    def observe(self, out, rejected_inputs: Optional[int] = None) -> None:
+        """Account one ControlOutput (saturated, fault, setpoint_stale, singularity_margin, mode);
+        rejected_inputs: the node's running total of rejected inputs (default: the core's
+        ``out.rejected_inputs``)."""
         self.saturated_samples += bool(out.saturated)
         self.faults += bool(out.fault)
         self.stale_samples += bool(out.setpoint_stale)
-        self.rejected_inputs = int(out.rejected_inputs)
+        self.rejected_inputs = int(out.rejected_inputs if rejected_inputs is None
+                                   else rejected_inputs)
         self._min_margin = min(self._min_margin, float(out.singularity_margin))
         self._last = out
 

@@ -33,13 +33,19 @@ decimations); every one declared with a descriptor, an unknown override refused.
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
+import secrets
+import tempfile
 import time
 from typing import Any, Dict, List, Mapping, Optional
 
 import numpy as np
 import yaml
 from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy
 
 from rosgraph_msgs.msg import Clock as ClockMsg
 from diagnostic_msgs.msg import DiagnosticArray
@@ -62,10 +68,13 @@ from .errors import PlantConfigError, SimError
 from .integrators import INTEGRATORS
 from .plant import Plant, PlantConfig, load_plant_config
 from .standard_outputs import SimulatorOutputs
+from .step_schedule import StepSchedule
 
-__all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_parameters", "main"]
+__all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_parameters",
+           "subscriber_matches", "draw_session", "MAX_CATCH_UP", "main"]
 
 TIMING_MODES = ("lockstep", "realtime")
+_TRANSIENT_LOCAL = DurabilityPolicy.TRANSIENT_LOCAL  # a subscriber our volatile writers never match
 #: Keys of the flat harmonic disturbance parameters (``disturbance.<key>``).
 _HARMONIC_KEYS = ("joint", "amplitude", "omega", "phase")
 
@@ -95,6 +104,50 @@ _DIST_SPECS: Dict[str, ParamSpec] = {
     "spec": ParamSpec("full disturbance mapping as YAML flow text, e.g. '{model: step, time: 1.0, "
                       "value: [5, 0, 0]}'; overrides the keys above when not empty [-]"),
 }
+
+#: Realtime: at most this many overdue steps are run back to back in one timer call.
+MAX_CATCH_UP = 10
+#: Repeated warnings (bad, refused, stale commands...): at most one line per kind this often [s].
+LOG_THROTTLE_S = 1.0
+#: Graph checks a publisher may stay without a node name before it is reported as it is.
+UNNAMED_CHECKS = 3
+_UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name of an endpoint whose node is not known (yet)
+#: spin_once: the executor's turn when it waits for anything [s wall] (run_node's granularity).
+SPIN_TIMEOUT_S = 0.5
+#: spin_once in realtime with the clock running: the executor's non-blocking turn this often [s].
+SERVICE_PERIOD_S = 0.01
+
+
+def draw_session() -> int:
+    """A run token: a random non-zero uint64 from the OS's entropy (secrets), one per run."""
+    while True:
+        token = secrets.randbits(64)
+        if token:
+            return token
+
+
+def _warm_up(config: PlantConfig, robot: RobotParams) -> None:
+    """Step a throwaway plant of the same configuration (plain and saturated torque) so that the
+    compiled kernels (numba: compiled or loaded from its cache at the first call, tens to hundreds
+    of ms) are ready before a realtime run's first step; the run's own plant is not touched. A
+    failure here is left to the real first step."""
+    try:
+        p = Plant(config, robot)
+        p.reset(config.initial_pose, config.initial_velocity)
+        p.step(np.zeros(3))
+        p.step(10.0 * np.asarray(config.torque_limit, dtype=float))
+        p.sensors()
+    except SimError:
+        pass
+
+
+def subscriber_matches(required: str, node_namespace: str, node_name: str) -> bool:
+    """Whether the node ``node_namespace``/``node_name`` is the ``required`` one: '/ns/name' (or
+    '/name') exactly, a plain 'name' in any namespace."""
+    if required.startswith("/"):
+        return required == node_namespace.rstrip("/") + "/" + node_name
+    return required == node_name
+
 
 def disturbance_parameters(cfg: Mapping[str, Any]) -> Dict[str, Any]:
     """The ``disturbance.*`` parameter values (without prefix) for a disturbance config mapping:
@@ -167,6 +220,8 @@ class SimulatorNode(Node):
         self.settings = read_parameters(self, sim_names, "", self._validator)
         self.plant = Plant(self.plant_config, self.robot)
         self.plant.reset(self.plant_config.initial_pose, self.plant_config.initial_velocity)
+        if self.settings["timing"] == "realtime":
+            _warm_up(self.plant_config, self.robot)
         self.dt = self.plant_config.dt
         self.timing = self.settings["timing"]
         dur = float(self.settings["duration"])
@@ -184,31 +239,61 @@ class SimulatorNode(Node):
             raise PlantConfigError(f"simulator: bad diagnostics thresholds: {exc}") from exc
 
         # -- ROS interfaces ----------------------------------------------------------------------
-        self._pub_clock = self.create_publisher(ClockMsg, "/clock", GRAPH_QOS)
-        self._pub_state = self.create_publisher(ActuatorState, "/actuators/state", GRAPH_QOS)
-        self._pub_platform = self.create_publisher(PlatformState, "/platform/state", GRAPH_QOS)
-        self._pub_dist = self.create_publisher(Disturbance, "/disturbance", GRAPH_QOS)
-        self._pub_joints = self.create_publisher(JointState, "/joint_states", GRAPH_QOS)
-        self._pub_status = self.create_publisher(SimulatorStatus, "/simulator/status", GRAPH_QOS)
+        # relative names (docs/nodes.md): '-r __ns:=/cell2' moves them all; no namespace: /clock...
+        self._pub_clock = self.create_publisher(ClockMsg, "clock", GRAPH_QOS)
+        self._pub_state = self.create_publisher(ActuatorState, "actuators/state", GRAPH_QOS)
+        self._pub_platform = self.create_publisher(PlatformState, "platform/state", GRAPH_QOS)
+        self._pub_dist = self.create_publisher(Disturbance, "disturbance", GRAPH_QOS)
+        self._pub_joints = self.create_publisher(JointState, "joint_states", GRAPH_QOS)
+        self._pub_status = self.create_publisher(SimulatorStatus, "simulator/status", GRAPH_QOS)
         self._pub_markers = self.create_publisher(MarkerArray, "robot_markers", GRAPH_QOS)
         self._pub_pose = self.create_publisher(PoseStamped, "platform/pose", GRAPH_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", GRAPH_QOS)
-        self._sub_cmd = self.create_subscription(TorqueCommand, "/actuators/command", self._on_command, GRAPH_QOS)
+        self._sub_cmd = self.create_subscription(TorqueCommand, "actuators/command",
+                                                 self._on_command, GRAPH_QOS)
+        self._publishers_all = (self._pub_clock, self._pub_state, self._pub_platform,
+                                self._pub_dist, self._pub_joints, self._pub_status)
+        # the viewers' topics (issue 10) count only when they are published at all
+        self._publishers_all += ((self._pub_markers, self._pub_pose) if self._dec_markers else ())
+        self._publishers_all += (self._pub_diag,) if self._dec_diag else ()
+        self._required = tuple(str(n) for n in self.settings["required_subscribers"])
+        bad = [n for n in self._required if not n or n.endswith("/") or
+               (not n.startswith("/") and "/" in n)]
+        if bad:
+            raise SimError(f"required_subscribers: {bad!r} are not node names ('name' or "
+                           "'/namespace/name')")
         self._m_clock, self._m_state, self._m_platform = ClockMsg(), ActuatorState(), PlatformState()
         self._m_dist, self._m_status = Disturbance(), SimulatorStatus()
         self._m_dist.model = self.plant.disturbance.name
         self._m_status.timing = self.timing
+        self._state_first = self.timing == "realtime"
 
         # -- run state ---------------------------------------------------------------------------
         self.done = False
         self.error: Optional[str] = None
-        self.started = False
+        self.started = False          # sample 0 published (lockstep: the run is on)
+        self.clock_running = False    # realtime: the wall-clock schedule runs (step 0 answered)
+        self.session = draw_session()
+        self._m_state.session = self.session
+        self._m_status.session = self.session
         self.rejected_commands = 0
-        self.deadline_misses = 0
+        self.refused_commands = 0
+        self.stale_commands = 0
         self.missed_commands = 0
         self.resends = 0
         self.watchdog_tripped = False
+        self.watchdog_trips = 0
+        self.first_watchdog_trip_time: Optional[float] = None  # [s of simulation]
+        #: fully qualified names of the nodes seen publishing on the command topic (graph), and of
+        #: those among them that are not the paired controller
+        self.command_publishers: List[str] = []
+        self.intruders: List[str] = []
+        self._paired: Optional[str] = None
+        self._session_seen = False    # a command of this session came (the pairing may follow)
+        self._unnamed_checks = 0
+        self._log_next: Dict[str, float] = {}
         self._tau = np.zeros(3)
+        self._tau_step = -1           # realtime: the sample the held torque answers
         self._fresh = False
         self._sensors = self.plant.sensors()
         self._last_result = None
@@ -217,31 +302,41 @@ class SimulatorNode(Node):
         self._t_created = time.monotonic()
         self._last_progress = self._t_created
         self._last_cmd_wall: Optional[float] = None
+        self._t_run: Optional[float] = None      # wall time of the first step's origin
+        self._t_end: Optional[float] = None      # wall time the run ended (done or stopped)
+        self.schedule = StepSchedule(self.dt, float(self.settings["deadline_tolerance"]))
+        self._summary_path = str(self.settings["summary_path"])
         self._keep = keep_history
         self._hist: Dict[str, List[np.ndarray]] = {k: [] for k in
                                                     ("t", "pose", "pose_dot", "disturbance", "applied_torque",
                                                      "saturated")}
-        if self.timing == "lockstep":
-            self._timer = self.create_timer(float(self.settings["resend_period"]), self._lockstep_tick,
-                                            clock=self._steady)
-        else:
-            self._timer = self.create_timer(self.dt, self._realtime_tick, clock=self._steady)
-            self._t_start_wall: Optional[float] = None
+        period = float(self.settings["resend_period"])
+        tick = self._lockstep_tick if self.timing == "lockstep" else self._hold_tick
+        self._timer = self.create_timer(period, tick, clock=self._steady)
+        self._step_timer = None       # realtime: the dt timer, made when the clock starts
+        self._driven = False          # spin_once drives this node (the executable): no dt timer
+        self._wait_set = None
+        self._next_service = 0.0
+        self._graph_timer = self.create_timer(float(self.settings["intruder_check_period"]),
+                                              self.check_command_publishers, clock=self._steady)
         self.get_logger().info(
             f"simulator ready: timing={self.timing}, dt={self.dt} s, duration="
             f"{dur if dur > 0 else 'unlimited'} s, disturbance={self.plant.disturbance.name}, "
-            f"start pose {np.round(self.plant.state.pose, 4).tolist()}")
+            f"start pose {np.round(self.plant.state.pose, 4).tolist()}, session {self.session}")
+
+    @property
+    def deadline_misses(self) -> int:
+        """Realtime steps that started later than due + deadline_tolerance (StepSchedule)."""
+        return self.schedule.misses
 
     # ---- publishing ---------------------------------------------------------------------------
     def _stamp_ns(self, k: int) -> int:
         return stamp_ns(k * self.dt)  # t_k = k dt, the rounding every node uses (rrr3_common.stamps)
 
     def _publish_sample(self, s) -> None:
-        """The essential per-step messages: /clock and /actuators/state of sensors ``s``."""
+        """The essential per-step messages: /clock and /actuators/state of sensors ``s``
+        (realtime: the state first, it is the controller's critical path; lockstep: as ever)."""
         ns = self._stamp_ns(s.step)
-        if s.step % self._dec["clock"] == 0:
-            set_stamp(self._m_clock.clock, ns)
-            self._pub_clock.publish(self._m_clock)
         m = self._m_state
         set_stamp(m.header.stamp, ns)
         m.step = s.step
@@ -249,7 +344,13 @@ class SimulatorNode(Node):
         m.velocity[:] = s.joint_velocity
         m.acceleration[:] = s.joint_acceleration
         m.effort[:] = s.joint_effort
-        self._pub_state.publish(m)
+        if self._state_first:
+            self._pub_state.publish(m)
+        if s.step % self._dec["clock"] == 0:
+            set_stamp(self._m_clock.clock, ns)
+            self._pub_clock.publish(self._m_clock)
+        if not self._state_first:
+            self._pub_state.publish(m)
 
     def _publish_truth(self, s, force_status: bool = False, message: str = "") -> None:
         """Ground truth, joint states and status of sensors ``s`` (each with its decimation)."""
@@ -285,6 +386,12 @@ class SimulatorNode(Node):
         m.saturated_steps = self.plant.saturated_steps
         m.deadline_misses = self.deadline_misses
         m.missed_commands = self.missed_commands
+        m.refused_commands = self.refused_commands
+        m.stale_commands = self.stale_commands
+        m.watchdog_trips = self.watchdog_trips
+        m.clock_running = self.clock_running if self.timing == "realtime" else self.started
+        m.command_publishers = list(self.command_publishers)
+        m.intruders = list(self.intruders)
         m.saturated = bool(self._last_result.saturated) if self._last_result is not None else False
         m.watchdog_tripped = self.watchdog_tripped
         m.singularity_margin = float(min(s.singularity_margins))  # the plant's, at every accepted state
@@ -295,8 +402,10 @@ class SimulatorNode(Node):
         state = ("stopped" if self.error is not None else "done" if self.done else
                  "running" if self.started else "waiting")
         values = {"deadline_misses": self.deadline_misses, "missed_commands": self.missed_commands,
+                  "stale_commands": self.stale_commands,
                   "watchdog_tripped": self.watchdog_tripped, "timing": self.timing,
                   "rejected_commands": self.rejected_commands,
+                  "refused_commands": self.refused_commands, "intruders": bool(self.intruders),
                   "saturated_steps": self.plant.saturated_steps,
                   "singularity_margin": float(min(s.singularity_margins)), "state": state,
                   "error": self.error or ""}
@@ -316,11 +425,12 @@ class SimulatorNode(Node):
         n = "?" if tau is None else tau.size
         why = ("not numbers" if tau is None else f"{n} values instead of 3" if tau.shape != (3,)
                else "NaN or inf")
-        shown = list(msg.effort)[:6]
-        self.get_logger().warning(
-            f"rejected torque command for step {msg.step} ({why}: {shown!r}"
-            f"{'...' if n != '?' and n > 6 else ''}); zero torque for that step "
-            f"({self.rejected_commands} rejected so far)", throttle_duration_sec=1.0)
+        if self._throttled("rejected"):
+            shown = list(msg.effort)[:6]
+            self.get_logger().warning(
+                f"rejected torque command for step {msg.step} ({why}: {shown!r}"
+                f"{'...' if n != '?' and n > 6 else ''}); zero torque for that step "
+                f"({self.rejected_commands} rejected so far)")
         return None
 
     def _advance(self, tau: np.ndarray) -> None:
@@ -357,104 +467,412 @@ class SimulatorNode(Node):
     def _start(self) -> None:
         self.started = True
         self._last_progress = time.monotonic()
+        if self.timing == "lockstep":
+            self._t_run = self._last_progress
         s = self._sensors
         self._publish_sample(s)
-        self._publish_truth(s, force_status=True, message="started")
+        self._publish_truth(s, force_status=True, message="started" if self.timing == "lockstep"
+                            else "started: holding the start state until step 0 is answered")
+
+    def _end_timers(self) -> None:
+        for t in (self._timer, self._step_timer, self._graph_timer):
+            if t is not None:
+                t.cancel()
 
     def _finish(self) -> None:
         self.done = True
-        self._timer.cancel()
+        self._t_end = time.monotonic()
+        self._end_timers()
         s = self._sensors
         msg = (f"done: {s.step} steps, t = {s.t:.6f} s; rejected commands {self.rejected_commands}, "
                f"saturated steps {self.plant.saturated_steps}, deadline misses {self.deadline_misses}, "
-               f"missed commands {self.missed_commands}")
+               f"missed commands {self.missed_commands}, refused commands {self.refused_commands}, "
+               f"stale commands {self.stale_commands}, watchdog trips {self.watchdog_trips}")
         set_stamp(self._m_clock.clock, self._stamp_ns(s.step))
         self._pub_clock.publish(self._m_clock)
         self._publish_truth(s, force_status=True, message=msg)
         if self._dec_diag and s.step % self._dec_diag:  # else _publish_truth just did
             self._publish_diagnostics(s)
         self.get_logger().info(msg)
+        self.write_summary()
 
     def _stop(self, reason: str) -> None:
         self.error = reason
-        self._timer.cancel()
+        self._t_end = time.monotonic()
+        self._end_timers()
         self.get_logger().error(reason)
         self._publish_status(self._sensors, "stopped: " + reason)
         if self._dec_diag:
             self._publish_diagnostics(self._sensors)
+        self.write_summary()
+
+    def _throttled(self, key: str) -> bool:
+        """True at most once per LOG_THROTTLE_S for ``key``, checked before a message is built:
+        rclpy's own throttle looks up the caller's frame and file on every call (~0.1 ms here),
+        too dear for a line that may come every step."""
+        now = time.monotonic()
+        if now < self._log_next.get(key, 0.0):
+            return False
+        self._log_next[key] = now + LOG_THROTTLE_S
+        return True
 
     @property
     def stopped(self) -> bool:
         """True once the run ended (done or error)."""
         return self.done or self.error is not None
 
-    # ---- lockstep -----------------------------------------------------------------------------
+    # ---- the run's summary (I3) ---------------------------------------------------------------
+    def summary(self) -> Dict[str, Any]:
+        """The run's counters as the summary_path JSON holds them (docs/nodes.md): steps, sim_time
+        [s], wall_time [s] (from the first step's origin: lockstep the first sample, realtime the
+        clock start; null before), real_time_factor, the command and deadline counters, lateness
+        p50/p99/max [ms] (realtime; null otherwise), done, error, session, intruders."""
+        s = self._sensors
+        wall = None
+        if self._t_run is not None:
+            wall = (self._t_end if self._t_end is not None else time.monotonic()) - self._t_run
+        sim_t = s.step * self.dt
+        out = {"steps": int(s.step), "sim_time": sim_t, "wall_time": wall,
+               "real_time_factor": (sim_t / wall) if wall else None,
+               "missed_commands": self.missed_commands, "deadline_misses": self.deadline_misses,
+               "rejected_commands": self.rejected_commands,
+               "refused_commands": self.refused_commands, "stale_commands": self.stale_commands,
+               "watchdog_trips": self.watchdog_trips,
+               "first_watchdog_trip_time": self.first_watchdog_trip_time,
+               **self.schedule.summary(),
+               "done": bool(self.done), "error": self.error, "session": int(self.session),
+               "intruders": list(self.intruders), "command_publishers": list(self.command_publishers),
+               "timing": self.timing, "dt": self.dt, "started": self.started,
+               "clock_running": self.clock_running if self.timing == "realtime" else self.started,
+               "resends": self.resends, "saturated_steps": int(self.plant.saturated_steps)}
+        return out
+
+    def write_summary(self) -> Optional[str]:
+        """Write ``summary()`` to summary_path atomically (a temporary file in the same folder, then
+        rename); returns the path, or None when summary_path is ''. An OSError is logged."""
+        if not self._summary_path:
+            return None
+        path = self._summary_path
+        try:
+            folder = os.path.dirname(os.path.abspath(path))
+            os.makedirs(folder, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=".summary_", suffix=".json", dir=folder)
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                json.dump(self.summary(), f, indent=2)
+            os.replace(tmp, path)
+        except OSError as exc:
+            self.get_logger().error(f"cannot write summary_path {path!r}: {exc}")
+            return None
+        return path
+
+    def destroy_node(self) -> None:
+        """Write the summary (every exit path ends here: done, stopped, SIGINT/SIGTERM through
+        rrr3_common.entry_point.run_node's finally, the one-process cell), then destroy."""
+        if self._t_end is None:
+            self._t_end = time.monotonic()
+        self.write_summary()
+        super().destroy_node()
+
+    # ---- start-up -----------------------------------------------------------------------------
+    def missing_subscribers(self) -> List[str]:
+        """What keeps ``required_subscribers`` from being met: one 'name on topic' per required
+        node (see ``subscriber_matches``) that the graph does not show subscribed to a topic this
+        node publishes, or 'topic: n of m subscribers matched' while DDS has not yet matched every
+        (QoS-compatible) subscriber the graph shows. [] when all are there."""
+        out = []
+        if not self._required:
+            return out
+        for pub in self._publishers_all:
+            topic = pub.topic_name
+            infos = self.get_subscriptions_info_by_topic(topic)
+            present = [(i.node_namespace, i.node_name) for i in infos]
+            out += [f"{r} on {topic}" for r in self._required
+                    if not any(subscriber_matches(r, ns, n) for ns, n in present)]
+            need = sum(1 for i in infos if i.qos_profile.durability != _TRANSIENT_LOCAL)
+            have = pub.get_subscription_count()
+            if have < need:
+                out.append(f"{topic}: {have} of {need} subscribers matched")
+        return out
+
+    def _start_blockers(self) -> List[str]:
+        """Why the first step may not run yet ([] = it may): the controller's /actuators/state
+        subscription, the /clock one (start_after_clock_subscriber), required_subscribers."""
+        why = []
+        if self._pub_state.get_subscription_count() == 0:
+            why.append(f"nothing subscribes to {self._pub_state.topic_name}")
+        if self.settings["start_after_clock_subscriber"] and \
+                self._pub_clock.get_subscription_count() == 0:
+            why.append(f"nothing subscribes to {self._pub_clock.topic_name}")
+        missing = self.missing_subscribers()
+        if missing:
+            why.append("required_subscribers " + ", ".join(missing))
+        return why
+
+    def _wait_to_start(self, now: float) -> bool:
+        """Before the first step (both timings): True when it may start; else stop with a clear
+        error after command_timeout, and log (throttled) who is missing."""
+        why = self._start_blockers()
+        if not why:
+            return True
+        waited = now - self._t_created
+        if waited >= float(self.settings["command_timeout"]):
+            self._stop(f"{self.timing}: not started, so no command for step 0, within "
+                       f"command_timeout = {self.settings['command_timeout']} s "
+                       f"({'; '.join(why)}): is the controller running (and every required "
+                       "subscriber), on this domain and namespace? Stopping.")
+        elif self._required and self._throttled("waiting"):
+            self.get_logger().info(f"waiting {waited:.1f} s to start: {'; '.join(why)}")
+        return False
+
+    # ---- commands (both timings) ---------------------------------------------------------------
     def _on_command(self, msg: TorqueCommand) -> None:
         if self.stopped:
             return
-        if self.timing == "realtime":
-            tau = self._validated_torque(msg)
-            self._tau = np.zeros(3) if tau is None else tau
-            self._fresh = True
-            self._last_cmd_wall = time.monotonic()
+        if msg.session != self.session:
+            self.refused_commands += 1
+            if self._throttled("refused"):
+                self.get_logger().warning(
+                    f"refused a torque command for step {msg.step} with session {msg.session} "
+                    f"(this run's: {self.session}): another cell's controller or a stray "
+                    f"publisher ({self.refused_commands} refused so far; command publishers "
+                    f"{self.command_publishers or '?'})")
             return
         if not self.started:
-            return
+            return  # no sample sent yet: nothing carries this session
         k = self._sensors.step
-        if msg.step != k:
-            if msg.step > k:  # answers a sample that was never sent
-                self.rejected_commands += 1
-                self.get_logger().warning(f"command for step {msg.step} while at step {k}: ignored",
-                                          throttle_duration_sec=1.0)
-            return  # an older step: a duplicate answer to a re-sent sample
+        if msg.step > k:  # answers a sample that was never sent
+            self.rejected_commands += 1
+            if self._throttled("future"):
+                self.get_logger().warning(f"command for step {msg.step} while at step {k}: "
+                                          f"ignored ({self.rejected_commands} rejected so far)")
+            return
+        if msg.step < k:
+            self._on_stale_command(msg, k)
+            return
+        if not self._session_seen:
+            self._session_seen = True
+            self._pair()
+        if self.timing == "realtime":
+            self._on_realtime_command(msg)
+            return
         tau = self._validated_torque(msg)
         self._last_progress = time.monotonic()
         self._advance(np.zeros(3) if tau is None else tau)
 
+    def _on_stale_command(self, msg: TorqueCommand, k: int) -> None:
+        """A command for a step already passed: a duplicate answer to a re-sent sample, a late
+        answer (realtime) or stale garbage. Counted and logged; realtime holds a late answer's
+        torque if it is newer than the held one (it still is no fresh command for step k)."""
+        self.stale_commands += 1
+        if self._throttled("stale"):
+            self.get_logger().warning(
+                f"command for step {msg.step} while at step {k}: stale ({self.stale_commands} "
+                "stale so far; duplicates of re-sent samples, late answers or stale garbage)")
+        if self.timing == "realtime" and self.clock_running:
+            self._last_cmd_wall = time.monotonic()  # the controller is alive
+            if msg.step > self._tau_step:
+                tau = self._validated_torque(msg)
+                self._tau = np.zeros(3) if tau is None else tau
+                self._tau_step = msg.step
+
+    def _pair(self) -> None:
+        """From the first command with this session on: the one publisher on the command topic
+        is the paired controller (if several publish, none is; all are reported). rclpy's message
+        info names no publisher, so this is the graph's word at that moment; a graph that does
+        not show the publisher yet (across processes the first command can come before its
+        node's graph information) leaves the pairing to the next graph check."""
+        infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
+        names = sorted({i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos
+                        if _UNKNOWN_NODE not in i.node_name})
+        unnamed = (any(_UNKNOWN_NODE in i.node_name for i in infos)
+                   and self._unnamed_checks < UNNAMED_CHECKS)
+        if not names or unnamed:
+            if unnamed:
+                self._unnamed_checks += 1
+            return
+        if len(names) == 1 and len(infos) == 1:
+            self._paired = names[0]
+            self.get_logger().info(f"paired with {self._paired} (session {self.session})")
+        else:
+            self._paired = ""
+        self.check_command_publishers()
+
+    def check_command_publishers(self) -> List[str]:
+        """Graph check (every intruder_check_period [s wall], not per step): the nodes publishing
+        on the command topic; every one but the paired controller is an intruder (a warning names
+        it once; status and summary list it). Returns the new intruders."""
+        if self._paired is None and self._session_seen:
+            self._pair()  # calls back here once paired
+            return []
+        infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
+        names = [i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos]
+        # a writer discovered before its node's graph information shows no name for a moment:
+        # it gets its verdict once named (or, if it stays nameless, after UNNAMED_CHECKS checks)
+        unnamed = [n for n in names if _UNKNOWN_NODE in n]
+        self._unnamed_checks = self._unnamed_checks + 1 if unnamed else 0
+        if unnamed and self._unnamed_checks < UNNAMED_CHECKS:
+            names = [n for n in names if _UNKNOWN_NODE not in n]
+        self.command_publishers = sorted(set(names))
+        if self._paired is None:  # before the first command of this session: no verdict yet
+            return []
+        if self._paired:  # anyone else, or a second publisher under the paired name
+            suspects = [n for n in self.command_publishers
+                        if n != self._paired or names.count(n) > 1]
+        else:  # several publishers at the pairing: which one echoes the session is unknown
+            suspects = self.command_publishers if len(names) > 1 else []
+        new = [n for n in suspects if n not in self.intruders]
+        if new:
+            self.intruders += new
+            self.get_logger().warning(
+                f"{len(infos)} publishers on {self._sub_cmd.topic_name}: {', '.join(names)}; "
+                f"intruder(s) {', '.join(new)} (paired with "
+                f"{self._paired or 'none: several published at the first command'}); commands "
+                "without this run's session are refused")
+            self._publish_status(self._sensors, "intruder on the command topic: " + ", ".join(new))
+        return new
+
+    # ---- lockstep -----------------------------------------------------------------------------
     def _lockstep_tick(self) -> None:
         if self.stopped:
             return
         now = time.monotonic()
+        if not self.started:
+            if self._wait_to_start(now):
+                self._start()
+            return
         idle = now - self._last_progress
         if idle >= float(self.settings["command_timeout"]):
             if self._pub_state.get_subscription_count() == 0:
-                why = "nothing subscribes to /actuators/state"
+                why = f"nothing subscribes to {self._pub_state.topic_name}"
             else:
                 why = "a subscriber exists but no TorqueCommand with that step arrived"
             self._stop(f"lockstep: no command for step {self._sensors.step} (t = {self._sensors.t:.6f} s) "
                        f"within command_timeout = {self.settings['command_timeout']} s ({why}): is the "
                        f"controller running, and does it receive setpoints? Stopping.")
             return
-        if not self.started:
-            clock_ok = (not self.settings["start_after_clock_subscriber"]
-                        or self._pub_clock.get_subscription_count() > 0)
-            if self._pub_state.get_subscription_count() > 0 and clock_ok:
-                self._start()
-            return
         if idle >= float(self.settings["resend_period"]):
             self.resends += 1
             self._publish_sample(self._sensors)
 
     # ---- realtime -----------------------------------------------------------------------------
-    def _realtime_tick(self) -> None:
-        if self.stopped:
+    def _hold_tick(self) -> None:
+        """Realtime before the clock runs (every resend_period): wait for the subscribers, then
+        hold the start state, re-sending sample 0, until the controller answers it; stop after
+        command_timeout without that answer."""
+        if self.stopped or self.clock_running:
             return
         now = time.monotonic()
-        if not self.started:
-            self._t_start_wall = now
+        if self.settings["smoke_test"]:  # the executables contract: a run of its own, at once
             self._start()
+            self._start_clock(now, "smoke_test: no start-up wait, no controller needed (the "
+                                   "watchdog applies zero torque)")
             return
+        if not self.started:
+            if self._wait_to_start(now):
+                self._start()
+            return
+        if now - self._last_progress >= float(self.settings["command_timeout"]):
+            self._stop(f"realtime: no command for step 0 within command_timeout = "
+                       f"{self.settings['command_timeout']} s of holding the start state "
+                       f"({self._pub_state.get_subscription_count()} subscriber(s) of "
+                       f"{self._pub_state.topic_name}; refused {self.refused_commands}): is the "
+                       "controller running, does it echo the session and receive setpoints? "
+                       "Stopping.")
+            return
+        self.resends += 1
+        self._publish_sample(self._sensors)
+
+    def _on_realtime_command(self, msg: TorqueCommand) -> None:
+        """The answer to the current sample: held from the next step on (fresh). The answer to
+        sample 0 starts the clock: the wall schedule's origin is its arrival."""
+        now = time.monotonic()
+        tau = self._validated_torque(msg)
+        self._tau = np.zeros(3) if tau is None else tau
+        self._tau_step = msg.step
+        self._fresh = True
+        self._last_cmd_wall = now
+        if not self.clock_running:
+            self._start_clock(now, f"step 0 answered after {now - self._last_progress:.3f} s of "
+                                   "holding the start state")
+
+    def _start_clock(self, now: float, why: str) -> None:
+        """The realtime schedule's origin t0 = now; stepping from here on."""
+        self.clock_running = True
+        self._t_run = now
+        self._last_cmd_wall = now
+        self.schedule.start(now)
+        self._timer.cancel()
+        if not self._driven:  # an executor we do not drive (the one-process cell): a dt timer
+            self._step_timer = self.create_timer(self.dt, self._realtime_tick, clock=self._steady)
+        self.get_logger().info(f"clock running: {why}")
+        self._publish_status(self._sensors, "clock running")
+
+    def spin_once(self, executor) -> None:
+        """One turn of the executable's spin loop (``rrr3_common.entry_point.run_node``'s
+        ``spin_once``). Lockstep, and realtime until the clock runs: ``executor.spin_once``.
+        Realtime with the clock running: the node waits for its commands itself, on a wait set
+        holding the command subscription alone, up to the next step's due time, and steps on
+        time; the executor gets a non-blocking turn every SERVICE_PERIOD_S for everything else
+        (parameter services, the graph check). That saves the executor's per-callback cost (its
+        wait set holds every timer and service, ~0.1 ms a callback here) twice per step
+        (docs/nodes.md, "Real time across processes")."""
+        self._driven = True
+        if self.timing != "realtime" or not self.clock_running or self.stopped:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            return
+        now = time.monotonic()
+        if now >= self._next_service:
+            self._next_service = now + SERVICE_PERIOD_S
+            executor.spin_once(timeout_sec=0.0)
+            if self.stopped:
+                return
+        wait = self.schedule.due(self._sensors.step) - time.monotonic()
+        if wait > 0.0:
+            self._wait_for_commands(wait)
+            if time.monotonic() < self.schedule.due(self._sensors.step):
+                return
+        self._realtime_tick()
+
+    def _wait_for_commands(self, timeout: float) -> None:
+        """Wait up to ``timeout`` [s] for the command subscription, then take and handle every
+        command there is (``_on_command``, as the executor would)."""
+        sub = self._sub_cmd
+        if self._wait_set is None:
+            self._wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
+        ws = self._wait_set
+        ws.clear_entities()
+        ws.add_subscription(sub.handle)
+        ws.wait(int(timeout * 1e9))
+        while not self.stopped:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                return
+            self._on_command(taken[0])
+
+    def _realtime_tick(self) -> None:
+        """Every due step (catching up, at most MAX_CATCH_UP per call, when the timer was late)."""
+        n = 0
+        while not self.stopped and n < MAX_CATCH_UP:
+            now = time.monotonic()
+            if now < self.schedule.due(self._sensors.step):
+                return
+            self._realtime_step(now)
+            n += 1
+
+    def _realtime_step(self, now: float) -> None:
         k = self._sensors.step
-        if now - (self._t_start_wall + k * self.dt) > self.dt:
-            self.deadline_misses += 1
-        last = self._last_cmd_wall if self._last_cmd_wall is not None else self._t_start_wall
-        silent = now - last > float(self.settings["watchdog_timeout"])
+        self.schedule.record(k, now)
+        silent = now - self._last_cmd_wall > float(self.settings["watchdog_timeout"])
         if silent:
             if not self.watchdog_tripped:
                 self.watchdog_tripped = True
+                self.watchdog_trips += 1
+                if self.first_watchdog_trip_time is None:
+                    self.first_watchdog_trip_time = self._sensors.t
                 self.get_logger().error(
-                    f"watchdog: no torque command for {now - last:.3f} s (> watchdog_timeout = "
-                    f"{self.settings['watchdog_timeout']} s) at t = {self._sensors.t:.3f} s: zero torque")
+                    f"watchdog: no torque command for {now - self._last_cmd_wall:.3f} s (> "
+                    f"watchdog_timeout = {self.settings['watchdog_timeout']} s) at t = "
+                    f"{self._sensors.t:.3f} s: zero torque ({self.watchdog_trips} trips so far)")
                 self._publish_status(self._sensors, "watchdog tripped: zero torque")
             tau = np.zeros(3)
         else:
@@ -479,7 +897,8 @@ def main(args: Optional[list] = None) -> int:
     refused start (bad or unknown parameter) exits 2 (rrr3_common.entry_point.run_node)."""
     return run_node(SimulatorNode, "simulator", args, startup_errors=(SimError, ModelError),
                     runtime_errors=(SimError, ModelError), finished=lambda n: n.stopped,
-                    exit_code=lambda n: 0 if n.error is None else 1)
+                    exit_code=lambda n: 0 if n.error is None else 1,
+                    spin_once=lambda n, executor: n.spin_once(executor))
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ from visualization_msgs.msg import MarkerArray
 
 from rrr3_common.diagnostics import (
     ERROR,
+    WARN,
     CountRule,
     DiagnosticsMonitor,
     ErrorTextRule,
@@ -50,8 +51,9 @@ from rrr3_model.params import RobotParams
 __all__ = ["SimulatorOutputs", "simulator_monitor", "DIAGNOSTIC_KEYS"]
 
 #: the values ``SimulatorOutputs.diagnostics`` needs (the node's counters and state)
-DIAGNOSTIC_KEYS = ("deadline_misses", "missed_commands", "watchdog_tripped", "timing",
-                   "rejected_commands", "saturated_steps", "singularity_margin", "state", "error")
+DIAGNOSTIC_KEYS = ("deadline_misses", "missed_commands", "stale_commands", "watchdog_tripped",
+                   "timing", "rejected_commands", "refused_commands", "intruders",
+                   "saturated_steps", "singularity_margin", "state", "error")
 
 
 def simulator_monitor(settings: Mapping[str, Any]) -> DiagnosticsMonitor:
@@ -63,9 +65,10 @@ def simulator_monitor(settings: Mapping[str, Any]) -> DiagnosticsMonitor:
 
     warn, error = settings["diagnostics_singularity_margin"]
     return DiagnosticsMonitor({
-        "timing": [count("deadline_misses"), count("missed_commands"),
+        "timing": [count("deadline_misses"), count("missed_commands"), count("stale_commands"),
                    FlagRule("watchdog_tripped", ERROR), TextRule("timing")],
-        "inputs": [count("rejected_commands")],
+        "inputs": [count("rejected_commands"), count("refused_commands"),
+                   FlagRule("intruders", WARN)],
         "saturation": [count("saturated_steps")],
         "singularity": [MarginRule("singularity_margin", float(warn), float(error))],
         "run": [TextRule("state"), ErrorTextRule("error")],

@@ -90,6 +90,16 @@ diagnostics_rejected_commands:
   description: "diagnostics inputs: WARN, ERROR at this many rejected torque commands within one diagnostics period [-]"
   lo: 1
   hi: 1000000000
+diagnostics_stale_commands:
+  default: [1, 50]
+  description: "diagnostics timing: WARN, ERROR at this many commands for a step already passed within one diagnostics period [-]"
+  lo: 1
+  hi: 1000000000
+diagnostics_refused_commands:
+  default: [1, 10]
+  description: "diagnostics inputs: WARN, ERROR at this many commands of another session (stray or other cell) within one diagnostics period; any intruder publishing commands is WARN [-]"
+  lo: 1
+  hi: 1000000000
 diagnostics_saturated_steps:
   default: [1, 500]
   description: "diagnostics saturation: WARN, ERROR at this many torque-clipped steps within one diagnostics period [-]"
@@ -102,4 +112,21 @@ diagnostics_singularity_margin:
   hi: 1.0
 smoke_test:
   default: false
-  description: "executables contract: accepted; the simulator runs until stopped or done either way [-]"
+  description: "executables contract: a run of its own; realtime: no start-up wait and no hold, the clock starts at once (the watchdog applies zero torque without a controller); lockstep: runs until stopped or done either way [-]"
+required_subscribers:
+  type: string_array
+  default: []
+  description: "node names that must subscribe to EVERY topic the simulator publishes before the first step, in both timings: 'recorder' matches a node of that name in any namespace, '/ns/recorder' exactly (a separate recorder: ['recorder']); bounded by command_timeout [-]"
+summary_path:
+  default: ""
+  description: "write the run's summary JSON here when the simulator exits (done, stopped, SIGINT/SIGTERM), atomically (temporary file + rename): steps, times, real-time factor, command and deadline counters, lateness p50/p99/max, done, error, session, intruders (docs/nodes.md); '' = none [path]"
+deadline_tolerance:
+  default: 5.0e-4
+  description: "realtime: a step is a deadline miss when it starts later than its due time t0 + (k + 1) dt plus this (default: half the 1 kHz period, the p99 lateness target) [s wall]"
+  lo: 0.0
+  hi: 10.0
+intruder_check_period:
+  default: 1.0
+  description: "look at the graph for other publishers on the command topic this often (never per step) [s wall]"
+  lo: 1.0e-2
+  hi: 3600.0
