@@ -253,9 +253,9 @@ class SimulatorNode(Node):
                                                  self._on_command, GRAPH_QOS)
         self._publishers_all = (self._pub_clock, self._pub_state, self._pub_platform,
                                 self._pub_dist, self._pub_joints, self._pub_status)
-        # the viewers' topics (issue 10) count only when they are published at all
-        self._publishers_all += ((self._pub_markers, self._pub_pose) if self._dec_markers else ())
-        self._publishers_all += (self._pub_diag,) if self._dec_diag else ()
+        # not in _publishers_all (required_subscribers): the viewers' topics (issue 10:
+        # robot_markers, platform/pose, diagnostics) are not waited for; a late recorder may miss
+        # their first messages, never a data topic's
         self._required = tuple(str(n) for n in self.settings["required_subscribers"])
         bad = [n for n in self._required if not n or n.endswith("/") or
                (not n.startswith("/") and "/" in n)]
