@@ -339,7 +339,7 @@ def test_a_signal_mid_run_exits_0_and_writes_the_summary(procs, probe, tmp_path,
     else:
         _start_cell(procs, values)
         end = time.monotonic() + START_S
-        while len(got["/actuators/state"]) < 200:
+        while len({m.step for m in got["/actuators/state"]}) < 200:  # re-sent samples count once
             assert time.monotonic() < end and procs.procs["simulator"].poll() is None, procs.report()
             spin(0.05)
     procs.procs["simulator"].send_signal(getattr(signal, signame))
