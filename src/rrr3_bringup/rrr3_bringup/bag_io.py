@@ -62,6 +62,11 @@ CELL_TOPICS: Mapping[str, str] = {
     "/setpoint": "rrr3_msgs/msg/CartesianSetpoint",
     "/controller/status": "rrr3_msgs/msg/ControllerStatus",
     "/simulator/status": "rrr3_msgs/msg/SimulatorStatus",
+    # standard types for viewers (issue 10: RViz/Foxglove, fixed frame world; diagnostics panel)
+    "/robot_markers": "visualization_msgs/msg/MarkerArray",
+    "/platform/pose": "geometry_msgs/msg/PoseStamped",
+    "/setpoint/pose": "geometry_msgs/msg/PoseStamped",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
 
 #: Per-step message types that carry the step index as ``uint64 step`` right after their

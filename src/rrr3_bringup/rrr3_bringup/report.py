@@ -8,6 +8,8 @@ One bag: ``OUT/metrics.json`` (the metrics of rrr3_bringup.metrics) and ``path.p
 ``disturbance.png``. Several bags: per bag a sub-folder ``OUT/<label>/`` as above, plus
 ``OUT/metrics.json`` keyed by label and overlay figures ``OUT/<overlay>_{path,torques,error,
 disturbance}.png`` (all runs in one figure). Labels default to the bag folder names.
+With ``-p animation:=true`` each bag's folder also gets ``animation.gif`` (``-p
+animation_format:=mp4``: ``animation.mp4``): the mechanism moving (rrr3_bringup.animation).
 
 A bag is read with rosbags' AnyReader and its own message definitions (bag_io.read_run): MCAP or
 sqlite3, recorded by our recorder or by ``ros2 bag record`` of the cell's topics (at least
@@ -134,8 +136,9 @@ def run_report_metrics(run: RunData) -> Dict[str, Any]:
 
 
 def report_run(bag: Union[str, Path], out_dir: Union[str, Path], label: str = "",
-               warn: Callable[[str], None] = _stderr) -> Dict[str, Any]:
-    """Metrics and figures of one bag into ``out_dir``; returns the metrics (also in metrics.json)."""
+               warn: Callable[[str], None] = _stderr, animation: str = "") -> Dict[str, Any]:
+    """Metrics and figures of one bag into ``out_dir``; returns the metrics (also in metrics.json).
+    animation: '' (none), 'gif' or 'mp4': also ``out_dir/animation.<animation>``."""
     run = open_run(bag, warn)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -143,6 +146,11 @@ def report_run(bag: Union[str, Path], out_dir: Union[str, Path], label: str = ""
     label = label or Path(bag).name
     _figures({label: run}, out, "", _describe(run) or label)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    if animation:
+        from .animation import render_animation
+
+        render_animation(run.t, run.desired_pose, run.actual_pose, out / f"animation.{animation}",
+                         title=f"{label}: {_describe(run)}")
     return metrics
 
 
@@ -154,7 +162,8 @@ def report_overlay(runs: Mapping[str, RunData], out_dir: Union[str, Path], name:
 
 
 def report(bags: Sequence[Union[str, Path]], out_dir: Union[str, Path], labels: Optional[Sequence[str]] = None,
-           overlay: str = "overlay", warn: Callable[[str], None] = _stderr) -> Dict[str, Any]:
+           overlay: str = "overlay", warn: Callable[[str], None] = _stderr,
+           animation: str = "") -> Dict[str, Any]:
     """Report on one or several bags (see the module docstring); returns what metrics.json holds."""
     if not bags:
         raise ReportError("report: give at least one bag")
@@ -163,10 +172,10 @@ def report(bags: Sequence[Union[str, Path]], out_dir: Union[str, Path], labels: 
         raise ReportError(f"report: need one distinct label per bag, got {labels} for {len(bags)} bags")
     out = Path(out_dir)
     if len(bags) == 1:
-        return report_run(bags[0], out, labels[0], warn)
+        return report_run(bags[0], out, labels[0], warn, animation)
     runs, table = {}, {}
     for bag, label in zip(bags, labels):
-        table[label] = report_run(bag, out / label, label, warn)
+        table[label] = report_run(bag, out / label, label, warn, animation)
         runs[label] = read_run(bag)
     what = ", ".join(k + ("" if r.complete else " (INCOMPLETE DATA)") for k, r in runs.items())
     report_overlay(runs, out, overlay, what)
@@ -212,7 +221,8 @@ def _job(ros: dict, own: List[str], logger) -> int:
     args = parser.parse_args(own)
     out = args.output or args.bags[0].with_name(args.bags[0].name + "_report")
     try:
-        result = report(args.bags, out, args.label, args.overlay, warn=logger.warning)
+        result = report(args.bags, out, args.label, args.overlay, warn=logger.warning,
+                        animation=ros["animation_format"] if ros["animation"] else "")
     except (BagReadError, ReportError) as exc:
         logger.error(str(exc))
         return EXIT_FAILED

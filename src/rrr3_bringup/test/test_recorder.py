@@ -375,7 +375,8 @@ def test_topics_resolve_against_the_namespace_and_the_start_window_is_recorded_w
     ns = _ns()
     rec = RecorderNode(tmp_path / "bag", context=ctx, namespace=ns, status_period=0.0)
     assert set(rec.topics) == {ns + t for t in TOPICS} | {ns + t for t in (
-        "/actuators/state", "/actuators/command", "/platform/state", "/disturbance", "/simulator/status")}
+        "/actuators/state", "/actuators/command", "/platform/state", "/disturbance", "/simulator/status",
+        "/robot_markers", "/platform/pose", "/setpoint/pose", "/diagnostics")}
     assert rec.subscription_qos[f"{ns}/setpoint"].durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert rec.subscription_qos[f"{ns}/clock"].durability == DurabilityPolicy.VOLATILE
     pub_node = rclpy.create_node("late_trajectory", context=ctx, namespace=ns)

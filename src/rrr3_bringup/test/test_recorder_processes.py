@@ -221,7 +221,8 @@ def _steps_by_topic(bag, raw=False):
             if hasattr(m, "step") and topic != "/simulator/status":
                 step = int(m.step)
             else:
-                ns = msg_stamp_ns(m.clock if topic == "/clock" else m.header.stamp)
+                stamped = m.markers[0] if hasattr(m, "markers") else m  # MarkerArray: no header
+                ns = msg_stamp_ns(m.clock if topic == "/clock" else stamped.header.stamp)
                 assert ns % DT_NS == 0, (topic, ns)
                 step = ns // DT_NS
             if raw:

@@ -13,7 +13,8 @@ sample's setpoint; the simulator's own timeout reports a graph that never starts
 simulator holds the robot until step 0 is answered). After that, if no setpoint comes within
 ``setpoint_timeout`` wall seconds (the stream stopped), the last setpoint is held, the status says
 ``setpoint_stale``, and later samples without a setpoint are answered at once in the same way
-until the stream comes back.
+until the stream comes back. Also ``diagnostics`` (diagnostic_msgs, every ``diagnostics_rate`` of
+simulation time, rrr3_control.standard_outputs.ControllerHealth).
 
 The pose is estimated by direct kinematics from the joint sensors inside the core (never from
 ground truth). ``mode`` can change at run time through the parameter service: the on-set callback
@@ -47,6 +48,7 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
 
 from rrr3_model.errors import ModelError
@@ -57,7 +59,7 @@ from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, decl
                                 declare_parameters, load_node_settings, read_parameters,
                                 refuse_undeclared)
 from rrr3_common.qos import GRAPH_QOS, setpoint_qos
-from rrr3_common.stamps import msg_stamp_ns, pairing_key
+from rrr3_common.stamps import decimation, msg_stamp_ns, pairing_key
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 
 from .controllers import (Controller, ControllerConfig, check_mode, controller_schema,
@@ -67,6 +69,7 @@ from .conversions import (fill_controller_status, fill_torque_command, sample_fr
 from .errors import ControlError
 from .setpoint_buffer import Action, Pairing, SetpointBuffer
 from .setpoint_check import setpoint_rejection
+from .standard_outputs import ControllerHealth
 
 __all__ = ["ControllerNode", "CONTROLLER_SPECS", "main"]
 
@@ -120,6 +123,11 @@ class ControllerNode(Node):
         self.status_decimation = int(own["status_decimation"])
         self._buffer = SetpointBuffer(int(own["setpoint_capacity"]))
         self.controller = Controller(Rrr3Model(self.robot), self.config, self.config.mode)
+        self._diag_every = decimation(own["diagnostics_rate"], self.config.control_period)
+        try:
+            self._health = ControllerHealth(own, node_name=self.get_name())
+        except ValueError as exc:
+            raise ControlError(f"controller: bad diagnostics thresholds: {exc}") from exc
         #: the setpoint admission test's own model instance (same parameters as the controller's)
         self._check_model = Rrr3Model(self.robot)
         self.setpoint_min_margin = float(own["setpoint_min_margin"])
@@ -131,6 +139,7 @@ class ControllerNode(Node):
                                                 setpoint_qos(1000))
         self._pub_cmd = self.create_publisher(TorqueCommand, "actuators/command", GRAPH_QOS)
         self._pub_status = self.create_publisher(ControllerStatus, "controller/status", GRAPH_QOS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", GRAPH_QOS)
         self._m_cmd, self._m_status = TorqueCommand(), ControllerStatus()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = self.create_timer(self.setpoint_timeout, self._on_setpoint_timeout,
@@ -285,6 +294,9 @@ class ControllerNode(Node):
             m.setpoint_held, m.message = held, message
             self._pub_status.publish(m)
         self._last_flags = flags
+        self._health.observe(out, rejected_inputs=self.rejected_inputs)
+        if self._diag_every and self.samples % self._diag_every == 0:
+            self._pub_diag.publish(self._health.fill(ns))
         if self._keep:
             h = self._hist
             ref = self._last_sp

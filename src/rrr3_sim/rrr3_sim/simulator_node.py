@@ -3,9 +3,12 @@
 Publishes (stamped with simulation time t_k = k dt; relative names, so ``-r __ns:=/cell2`` moves
 them all; without a namespace ``/clock`` ...): ``clock``, ``actuators/state``
 (rrr3_msgs/ActuatorState, step k, this run's ``session``), ``platform/state`` (ground truth),
-``disturbance`` (applied), ``joint_states`` (9 joints, decimated), ``simulator/status``
-(decimated, and on every event). Subscribes ``actuators/command`` (rrr3_msgs/TorqueCommand;
-``step`` and ``session`` echo the sample it answers).
+``disturbance`` (applied), ``joint_states`` (9 joints: positions, velocities, efforts;
+decimated), ``simulator/status`` (decimated, and on every event); standard types for viewers
+(rrr3_sim.standard_outputs, rates in simulation time): ``robot_markers`` and ``platform/pose``
+(``marker_rate``), ``diagnostics`` (``diagnostics_rate``, and when the run ends). Subscribes
+``actuators/command`` (rrr3_msgs/TorqueCommand; ``step`` and ``session`` echo the sample it
+answers).
 
 Start (both timings): once ``actuators/state`` has a subscriber (and ``clock`` with
 ``start_after_clock_subscriber``) and every node of ``required_subscribers`` subscribes to every
@@ -58,7 +61,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 
 from rosgraph_msgs.msg import Clock as ClockMsg
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus, TorqueCommand
 
 from rrr3_model.params import RobotParams, load_robot_params
@@ -68,12 +74,13 @@ from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, decl
                                 declare_parameters, load_node_settings, load_specs, read_parameters,
                                 refuse_undeclared)
 from rrr3_common.qos import GRAPH_QOS
-from rrr3_common.stamps import set_stamp, stamp_ns
+from rrr3_common.stamps import decimation, set_stamp, stamp_ns
 
 from .disturbance import named_disturbance
 from .errors import PlantConfigError, SimError
 from .integrators import INTEGRATORS
 from .plant import Plant, PlantConfig, load_plant_config, plant_schema
+from .standard_outputs import SimulatorOutputs
 from .step_schedule import StepSchedule
 
 __all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_parameters",
@@ -216,6 +223,15 @@ class SimulatorNode(Node):
         self.n_steps = int(round(dur / self.dt)) if dur > 0 else 0
         self._dec = {k: int(self.settings[k + "_decimation"]) for k in
                      ("clock", "platform", "disturbance", "joint_state", "status")}
+        self._dec_markers = decimation(self.settings["marker_rate"], self.dt)  # 0 = off
+        self._dec_diag = decimation(self.settings["diagnostics_rate"], self.dt)
+        try:
+            self._views = SimulatorOutputs(self.robot, JOINT_NAMES,
+                                           int(self.settings["marker_trail_length"]),
+                                           int(self.settings["marker_trail_decimation"]),
+                                           self.settings, node_name=self.get_name())
+        except ValueError as exc:
+            raise PlantConfigError(f"simulator: bad diagnostics thresholds: {exc}") from exc
 
         # -- ROS interfaces ----------------------------------------------------------------------
         # relative names (docs/nodes.md): '-r __ns:=/cell2' moves them all; no namespace: /clock...
@@ -225,10 +241,16 @@ class SimulatorNode(Node):
         self._pub_dist = self.create_publisher(Disturbance, "disturbance", GRAPH_QOS)
         self._pub_joints = self.create_publisher(JointState, "joint_states", GRAPH_QOS)
         self._pub_status = self.create_publisher(SimulatorStatus, "simulator/status", GRAPH_QOS)
+        self._pub_markers = self.create_publisher(MarkerArray, "robot_markers", GRAPH_QOS)
+        self._pub_pose = self.create_publisher(PoseStamped, "platform/pose", GRAPH_QOS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", GRAPH_QOS)
         self._sub_cmd = self.create_subscription(TorqueCommand, "actuators/command",
                                                  self._on_command, GRAPH_QOS)
         self._publishers_all = (self._pub_clock, self._pub_state, self._pub_platform,
                                 self._pub_dist, self._pub_joints, self._pub_status)
+        # not in _publishers_all (required_subscribers): the viewers' topics (issue 10:
+        # robot_markers, platform/pose, diagnostics) are not waited for; a late recorder may miss
+        # their first messages, never a data topic's
         self._required = tuple(str(n) for n in self.settings["required_subscribers"])
         bad = [n for n in self._required if not n or n.endswith("/") or
                (not n.startswith("/") and "/" in n)]
@@ -240,8 +262,6 @@ class SimulatorNode(Node):
         self._m_dist.model = self.plant.disturbance.name
         self._m_status.timing = self.timing
         self._state_first = self.timing == "realtime"
-        self._m_joints = JointState()
-        self._m_joints.name = list(JOINT_NAMES)
 
         # -- run state ---------------------------------------------------------------------------
         self.done = False
@@ -344,10 +364,12 @@ class SimulatorNode(Node):
             m.effort[:] = s.disturbance
             self._pub_dist.publish(m)
         if k % self._dec["joint_state"] == 0:
-            m = self._m_joints
-            set_stamp(m.header.stamp, ns)
-            m.position = [float(v) for v in s.joint_angles]
-            self._pub_joints.publish(m)
+            self._pub_joints.publish(self._views.fill_joint_state(s, ns))
+        if self._dec_markers and k % self._dec_markers == 0:
+            self._pub_markers.publish(self._views.fill_markers(s, ns))
+            self._pub_pose.publish(self._views.fill_pose(s, ns))
+        if self._dec_diag and k % self._dec_diag == 0:
+            self._publish_diagnostics(s)
         if k % self._dec["status"] == 0 or force_status:
             self._publish_status(s, message)
 
@@ -370,6 +392,19 @@ class SimulatorNode(Node):
         m.singularity_margin = float(min(s.singularity_margins))  # the plant's, at every accepted state
         m.message = message
         self._pub_status.publish(m)
+
+    def _publish_diagnostics(self, s) -> None:
+        state = ("stopped" if self.error is not None else "done" if self.done else
+                 "running" if self.started else "waiting")
+        values = {"deadline_misses": self.deadline_misses, "missed_commands": self.missed_commands,
+                  "stale_commands": self.stale_commands,
+                  "watchdog_tripped": self.watchdog_tripped, "timing": self.timing,
+                  "rejected_commands": self.rejected_commands,
+                  "refused_commands": self.refused_commands, "intruders": bool(self.intruders),
+                  "saturated_steps": self.plant.saturated_steps,
+                  "singularity_margin": float(min(s.singularity_margins)), "state": state,
+                  "error": self.error or ""}
+        self._pub_diag.publish(self._views.fill_diagnostics(values, self._stamp_ns(s.step)))
 
     # ---- stepping -----------------------------------------------------------------------------
     def _validated_torque(self, msg) -> Optional[np.ndarray]:
@@ -451,6 +486,8 @@ class SimulatorNode(Node):
         set_stamp(self._m_clock.clock, self._stamp_ns(s.step))
         self._pub_clock.publish(self._m_clock)
         self._publish_truth(s, force_status=True, message=msg)
+        if self._dec_diag and s.step % self._dec_diag:  # else _publish_truth just did
+            self._publish_diagnostics(s)
         self.get_logger().info(msg)
         self.write_summary()
 
@@ -460,6 +497,8 @@ class SimulatorNode(Node):
         self._end_timers()
         self.get_logger().error(reason)
         self._publish_status(self._sensors, "stopped: " + reason)
+        if self._dec_diag:
+            self._publish_diagnostics(self._sensors)
         self.write_summary()
 
     def _throttled(self, key: str) -> bool:

@@ -38,6 +38,12 @@ controller:
     setpoint_timeout: 0.5
     status_decimation: 1
     setpoint_capacity: 100000
+    diagnostics_rate: 1.0
+    diagnostics_stale_samples: [1, 50]
+    diagnostics_rejected_inputs: [1, 10]
+    diagnostics_faults: [1, 10]
+    diagnostics_saturated_samples: [1, 500]
+    diagnostics_singularity_margin: [0.2, 0.05]
     smoke_test: false
     name_check_wait: 3.0
     name_check_period: 1.0

@@ -40,6 +40,17 @@ simulator:
     disturbance_decimation: 1
     joint_state_decimation: 20
     status_decimation: 50
+    marker_rate: 30.0
+    marker_trail_length: 100
+    marker_trail_decimation: 3
+    diagnostics_rate: 1.0
+    diagnostics_deadline_misses: [1, 50]
+    diagnostics_missed_commands: [1, 50]
+    diagnostics_rejected_commands: [1, 10]
+    diagnostics_stale_commands: [1, 50]
+    diagnostics_refused_commands: [1, 10]
+    diagnostics_saturated_steps: [1, 500]
+    diagnostics_singularity_margin: [0.2, 0.05]
     smoke_test: false
     required_subscribers: []
     summary_path: ''
