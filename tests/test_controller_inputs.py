@@ -239,3 +239,34 @@ def test_an_unreachable_setpoint_is_named_as_such_and_a_low_margin_one_is_refuse
                                 for m in probe.logs))
     line = [m.msg for m in probe.logs if m.name == "strict" and "rejected setpoint" in m.msg][0]
     assert "below setpoint_min_margin 0.99" in line, line
+
+
+# ------------------------------------------------------------------- realtime: newest sample only
+@pytest.mark.parametrize("newest", [True, False])
+def test_a_burst_of_samples_is_answered_by_the_newest_only_and_the_rest_counted(graph, newest):
+    """A late controller finds 8 samples queued at once (steps 0..7, their setpoints all there):
+    with ``newest_sample_only`` it answers step 7 alone and counts 7 skipped samples (the
+    simulator has stepped past them); without it (the default, lockstep) every sample is answered
+    in order."""
+    ctx, exe, add = graph
+    ctl = add(_controller(ctx, newest_sample_only=newest))
+    probe = add(Probe(ctx))
+    _connected(exe, probe, ctl)
+    states, sps = _samples(8)
+    for sp in sps:
+        ctl._on_setpoint(sp)  # every setpoint in the buffer before any sample
+    for st in states:
+        probe.pub_state.publish(st)
+    time.sleep(1.0)  # no spin: the 8 samples queue up in the controller's reader (depth 10)
+    spin_until(exe, lambda: len(probe.commands) >= (1 if newest else 8))
+    end = time.monotonic() + 0.5
+    while time.monotonic() < end:  # nothing more comes
+        exe.spin_once(timeout_sec=0.02)
+    if newest:
+        assert [m.step for m in probe.commands] == [7]
+        assert (ctl.samples, ctl.skipped_samples) == (1, 7)
+        assert ctl.history()["step"].tolist() == [7]
+    else:
+        assert [m.step for m in probe.commands] == list(range(8))
+        assert (ctl.samples, ctl.skipped_samples) == (8, 0)
+    assert all(m.session == SESSION for m in probe.commands)

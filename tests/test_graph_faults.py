@@ -297,6 +297,41 @@ def test_a_clock_jump_publishes_one_window_not_every_setpoint_in_between(graph, 
     assert stamps[11:] == [stamp_ns(j * 1e-3) for j in range(last - traj.depth + 1, last + 3)]
 
 
+@pytest.mark.parametrize("max_catch_up", [1.0, 0.05])
+def test_a_clock_burst_publishes_every_setpoint_a_clock_jump_only_the_window(graph, max_catch_up):
+    """/clock advancing 100 steps at once (a CPU-starved trajectory takes several ticks together,
+    or its keep-last reader dropped some): with max_catch_up 1 s that is a burst, every setpoint
+    in between is published (``caught_up``), no jump; with max_catch_up 0.05 s (50 setpoints) the
+    same advance is a jump (only the window). A 10 s advance is a jump either way."""
+    from rosgraph_msgs.msg import Clock as ClockMsg
+
+    ctx, exe, add = graph
+    traj = add(TrajectoryNode(context=ctx, parameter_overrides=[
+        Parameter("lookahead", value=0.01), Parameter("max_catch_up", value=max_catch_up)]))
+    got = []
+    probe = add(Node("burst_probe", context=ctx))
+    probe.create_subscription(CartesianSetpoint, "/setpoint", got.append, setpoint_qos(1000))
+    assert (traj.published, traj.depth) == (11, 18)
+    assert traj.history_depth >= 1000  # deeper than the window: repairs of a starved reader
+    spin_until(exe, lambda: len(got) == 11)
+    clock = ClockMsg()
+    clock.clock.sec, clock.clock.nanosec = divmod(stamp_ns(0.1), 10**9)
+    traj._on_clock(clock)  # horizon 0.11 s: setpoints 11..110, 100 of them, > depth 18
+    if max_catch_up == 1.0:
+        assert (traj.published, traj.caught_up, traj.clock_jumps, traj.skipped) == (111, 1, 0, 0)
+        spin_until(exe, lambda: len(got) >= 111)
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got]
+        assert stamps == [stamp_ns(j * 1e-3) for j in range(111)]
+    else:
+        assert (traj.published, traj.caught_up, traj.clock_jumps) == (11 + 18, 0, 1)
+        assert traj.skipped == 100 - 18
+    before = traj.published
+    clock.clock.sec, clock.clock.nanosec = divmod(stamp_ns(10.0), 10**9)
+    traj._on_clock(clock)  # 10 s ahead: a jump whatever max_catch_up (<= 1 s here)
+    assert traj.published == before + traj.depth
+    assert traj.clock_jumps == (1 if max_catch_up == 1.0 else 2)
+
+
 def test_the_trajectory_node_publishes_the_lookahead_window_on_the_grid(graph):
     ctx, exe, add = graph
     traj = add(TrajectoryNode(context=ctx, parameter_overrides=[Parameter("lookahead", value=0.01)]))

@@ -1,26 +1,66 @@
 """QoS of the node graph's per-step topics, one definition for every node that uses them.
 
-``GRAPH_QOS``: reliable, keep-last 10, volatile. Used by the simulator (rrr3_sim) and the controller
-(rrr3_control) for /clock, /actuators/state, /actuators/command, /platform/state, /disturbance,
-/joint_states and the statuses (docs/nodes.md, "Topics and QoS"). Lockstep needs reliable delivery:
-a lost sample or command would stall the step pairing until the simulator re-sends.
+``GRAPH_QOS``: reliable, keep-last 10, volatile: the *subscriptions* of the per-step topics
+(/actuators/state, /actuators/command, /clock ...). Lockstep needs reliable delivery: a lost sample
+or command would stall the step pairing until the simulator re-sends.
+
+``STREAM_QOS``: reliable, keep-last ``STREAM_DEPTH`` (1000), volatile: the *publishers* of those
+topics (simulator, controller). A reliable keep-last writer is reliable only within its history:
+when a reader (a separate recorder starved of CPU) has not acknowledged a sample and the writer's
+history is full, the sample is overwritten, and Fast DDS can repair a reader's missing sample only
+from that history, after a heartbeat/acknack exchange (the default heartbeat period is 3 s). With
+keep last 10 a separate recorder lost runs of 58 consecutive /clock messages under two CPU hogs
+(docs/recording.md). 1000 samples cover 4 s of a lockstep run at the real-time factor ~0.25 seen
+under contention, 1 s at 1 kHz real time; the history costs memory only (about 1000 x 100-300
+bytes per topic), not time per publish. Volatile: a late joiner gets nothing of it.
 
 ``setpoint_qos(depth)``: reliable, keep-last ``depth``, **transient local**: the trajectory node
-publishes /setpoint with it (depth = its lookahead window) and the controller subscribes with it, so
-a controller that joins late still receives the window (a volatile publisher is incompatible).
+publishes /setpoint with it and the controller subscribes with it, so a controller (or recorder)
+that joins late still receives the start window (a volatile publisher is incompatible).
+
+``wait_for_acks(publishers, timeout)``: before a node exits, wait (bounded) until every reader
+acknowledged what it published, so a separate recorder gets the run's last samples.
 """
 
 from __future__ import annotations
 
+import time
+from typing import Iterable, List
+
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["GRAPH_QOS", "setpoint_qos"]
+__all__ = ["GRAPH_QOS", "STREAM_DEPTH", "STREAM_QOS", "setpoint_qos", "wait_for_acks"]
 
-GRAPH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
-                       durability=DurabilityPolicy.VOLATILE)
+GRAPH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
+
+#: History depth of the per-step publishers [samples] (module docstring).
+STREAM_DEPTH = 1000
+
+STREAM_QOS = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                        history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
 
 
 def setpoint_qos(depth: int) -> QoSProfile:
     """Reliable, transient-local, keep-last ``depth`` (>= 1): late joiners get the window."""
     return QoSProfile(depth=max(1, int(depth)), reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def wait_for_acks(publishers: Iterable, timeout: float) -> List[str]:
+    """Wait until every reader matched by each of ``publishers`` (rclpy Publisher) acknowledged
+    all its samples, ``timeout`` [s wall] for all of them together (a reader that died holds a
+    wait until DDS declares it gone; the bound keeps an exit prompt). Returns the topic names
+    still not acknowledged ([] = everything delivered)."""
+    end = time.monotonic() + max(0.0, float(timeout))
+    left = []
+    for pub in publishers:
+        remaining = max(0.0, end - time.monotonic())
+        try:
+            ok = pub.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9)))
+        except RuntimeError:  # rclpy's RCLError / InvalidHandle (context gone): not fatal here
+            ok = False
+        if not ok:
+            left.append(pub.topic_name)
+    return left

@@ -56,7 +56,7 @@ from rrr3_common.entry_point import run_node
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, read_parameters,
                                 refuse_undeclared)
-from rrr3_common.qos import GRAPH_QOS, setpoint_qos
+from rrr3_common.qos import GRAPH_QOS, STREAM_QOS, setpoint_qos, wait_for_acks
 from rrr3_common.stamps import msg_stamp_ns, pairing_key
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 
@@ -129,8 +129,13 @@ class ControllerNode(Node):
                                                    GRAPH_QOS)
         self._sub_sp = self.create_subscription(CartesianSetpoint, "setpoint", self._on_setpoint,
                                                 setpoint_qos(1000))
-        self._pub_cmd = self.create_publisher(TorqueCommand, "actuators/command", GRAPH_QOS)
-        self._pub_status = self.create_publisher(ControllerStatus, "controller/status", GRAPH_QOS)
+        # writers keep STREAM_DEPTH samples (repairs of a starved separate recorder, rrr3_common.qos)
+        self._pub_cmd = self.create_publisher(TorqueCommand, "actuators/command", STREAM_QOS)
+        self._pub_status = self.create_publisher(ControllerStatus, "controller/status", STREAM_QOS)
+        self.newest_sample_only = bool(own["newest_sample_only"])
+        #: samples taken from the queue but not answered, a newer one being there (newest policy)
+        self.skipped_samples = 0
+        self._log_next = 0.0
         self._m_cmd, self._m_status = TorqueCommand(), ControllerStatus()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = self.create_timer(self.setpoint_timeout, self._on_setpoint_timeout,
@@ -211,7 +216,31 @@ class ControllerNode(Node):
             self._timer.cancel()
             self._process(pairing)
 
+    def _newest_sample(self, msg: ActuatorState) -> ActuatorState:
+        """``newest_sample_only``: ``msg`` or, if more samples are already queued behind it, the
+        newest of them (taken from the subscription now; the older ones are counted in
+        ``skipped_samples`` and never answered: a late controller answers the sample the
+        simulator is at, not a backlog of steps it has passed). A queued copy of the same step (a
+        re-sent sample) is not a skip."""
+        sub = self._sub_state
+        while True:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                return msg
+            newer = taken[0]
+            if newer.step != msg.step:
+                self.skipped_samples += 1
+                now = self._steady.now().nanoseconds * 1e-9
+                if now >= self._log_next:
+                    self._log_next = now + 1.0
+                    self.get_logger().info(
+                        f"sample {newer.step} came while sample {msg.step} was queued: answering "
+                        f"the newest only ({self.skipped_samples} samples skipped so far)")
+            msg = newer
+
     def _on_state(self, msg: ActuatorState) -> None:
+        if self.newest_sample_only:
+            msg = self._newest_sample(msg)
         d = self._buffer.offer_sample(pairing_key(msg_stamp_ns(msg.header.stamp)), msg.step, msg)
         if d.action is Action.ANSWER_AGAIN:  # a re-sent sample: the same answer again
             self._pub_cmd.publish(self._m_cmd)
@@ -311,6 +340,19 @@ class ControllerNode(Node):
         return {k: np.array(v) for k, v in self._hist.items()}
 
 
+#: On exit: wait this long [s wall] for every reader to acknowledge the last commands/statuses.
+EXIT_ACK_TIMEOUT_S = 2.0
+
+
+def _on_exit(node: ControllerNode, reason: str) -> None:
+    """run_node's on_exit: wait (bounded) until the readers acknowledged the last commands and
+    statuses, so that a separate recorder gets them (rrr3_common.qos.wait_for_acks)."""
+    left = wait_for_acks((node._pub_cmd, node._pub_status), EXIT_ACK_TIMEOUT_S)
+    if left:
+        node.get_logger().warning(f"exit: not every reader acknowledged the last samples within "
+                                  f"{EXIT_ACK_TIMEOUT_S} s on {', '.join(left)}")
+
+
 def main(args: Optional[list] = None) -> int:
     """``ros2 run rrr3_control controller [--ros-args -p mode:=flrac_afc ...]``: spins until
     SIGINT/SIGTERM (0); a refused start exits 2 (also when another node of its fully qualified
@@ -319,7 +361,7 @@ def main(args: Optional[list] = None) -> int:
     return run_node(ControllerNode, "controller", args, startup_errors=(ControlError, ModelError),
                     runtime_errors=(ControlError, ModelError),
                     before_ready=lambda node, stop: wait_for_unique_name(
-                        node, node.name_check_wait, stop=stop))
+                        node, node.name_check_wait, stop=stop), on_exit=_on_exit)
 
 
 if __name__ == "__main__":

@@ -8,13 +8,22 @@ Lookahead scheme: at start the node publishes every t_j <= lookahead; on each ``
 t_c it publishes every t_j <= t_c + lookahead not yet sent. The setpoint of an instant therefore
 reaches the controller before (or at worst together with) the sensor sample of that instant, and
 the setpoint stream never sits on the lockstep critical path. ``lookahead`` must cover the
-simulator's ``clock_decimation`` periods. The publisher is reliable and transient-local with a
-depth covering the lookahead window, so a controller that joins late still receives the window.
+simulator's ``clock_decimation`` periods. The publisher is reliable and transient-local, so a
+controller (or recorder) that joins late still receives the start window. Its history keeps
+``history_depth`` = max(``depth``, rrr3_common.qos.STREAM_DEPTH) setpoints (1000): a separate
+recorder starved of CPU is repaired from it (a keep-last 58 writer lost 599 setpoints of a
+lockstep run under two CPU hogs, docs/recording.md). Before the run starts the history holds
+only the start window (nothing else was published), so a late joiner at start gets exactly it; one
+joining mid-run gets up to ``history_depth`` past setpoints, which the controller drops with its
+first answer (they are older than its sample) and a recorder records as published.
 
-A /clock that jumps ahead by more than the window (``depth`` grid periods: a garbage stamp, a
-system-time clock) does not make the node publish every setpoint in between: it skips forward to
-the window of the new time, counts the jump (``clock_jumps``, ``skipped``) and logs a throttled
-warning, so one /clock message costs at most ``depth`` setpoints.
+A /clock that advances by more than the window (``depth`` grid periods) is told apart by how far:
+up to ``max_catch_up`` [s of simulation] it is a burst (a CPU-starved node takes several /clock
+ticks at once, or its keep-last reader dropped some): every setpoint in between is published, as
+the controller needs each of them (``caught_up`` counts such bursts). Beyond ``max_catch_up`` it is
+a jump (a garbage stamp, a system-time clock): the node skips forward to the window of the new
+time, counts the jump (``clock_jumps``, ``skipped``) and logs a throttled warning, so one /clock
+message costs at most max(``depth``, max_catch_up / period) setpoints.
 
 Parameters: the robot's (``robot.*``), the ButterflyParams fields (trajectory.yaml), ``period``
 (default: controller.yaml's control_period) and the node's own (config/trajectory_node.yaml).
@@ -45,7 +54,7 @@ from rrr3_common.entry_point import run_node
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, load_specs,
                                 read_parameters, refuse_undeclared)
-from rrr3_common.qos import setpoint_qos
+from rrr3_common.qos import STREAM_DEPTH, setpoint_qos
 from rrr3_common.stamps import msg_stamp_ns, stamp_ns
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 
@@ -101,10 +110,16 @@ class TrajectoryNode(Node):
             f"butterfly on home pose {list(self.params.home_pose)}: path checked, smallest singularity "
             f"margin {self.path_check.min_margin:.3f} at t = {self.path_check.t_min:.3f} s")
 
-        #: setpoints kept for late joiners = the most one /clock message may publish
+        #: the window: setpoints one /clock tick publishes at most in a steady run
         self.depth = int(math.ceil(self.lookahead / self.period)) + 8
+        #: a /clock advance publishing more than this many setpoints is a jump (module docstring)
+        self.max_catch_up = max(self.depth,
+                                int(math.floor(float(own["max_catch_up"]) / self.period)))
+        #: the writer's history (late joiners, repairs of a starved reader)
+        self.history_depth = max(self.depth, STREAM_DEPTH)
         # relative names (INTERFACES I4): `--ros-args -r __ns:=/cell2` moves the whole cell
-        self._pub = self.create_publisher(CartesianSetpoint, "setpoint", setpoint_qos(self.depth))
+        self._pub = self.create_publisher(CartesianSetpoint, "setpoint",
+                                          setpoint_qos(self.history_depth))
         self._sub = self.create_subscription(ClockMsg, "clock", self._on_clock, 10)
         self._msg = CartesianSetpoint()
         self.name_monitor = (SameNameMonitor(self, period, Clock(clock_type=ClockType.STEADY_TIME))
@@ -113,16 +128,21 @@ class TrajectoryNode(Node):
         self.published = 0
         self.clock_jumps = 0
         self.skipped = 0
+        self.caught_up = 0
         self._publish_until(0.0)
 
     def _publish_until(self, t: float) -> None:
-        """Publish every grid setpoint with t_j <= t + lookahead not yet sent (at most ``depth``:
-        a jump beyond the window skips ahead, counted and logged)."""
+        """Publish every grid setpoint with t_j <= t + lookahead not yet sent: beyond the window
+        ``depth`` a burst up to ``max_catch_up`` setpoints (all published, counted in
+        ``caught_up``), beyond that a jump (only the window of the new time; counted, logged)."""
         horizon = t + self.lookahead + 1e-9 * self.period
         if not math.isfinite(horizon):
             return
         last = math.floor(horizon / self.period)  # index of the last grid point to send
-        if last - self._next + 1 > self.depth:
+        count = last - self._next + 1
+        if self.depth < count <= self.max_catch_up:
+            self.caught_up += 1
+        elif count > self.max_catch_up:
             first = last - self.depth + 1
             self.clock_jumps += 1
             self.skipped += first - self._next

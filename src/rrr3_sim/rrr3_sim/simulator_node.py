@@ -67,7 +67,7 @@ from rrr3_common.entry_point import run_node
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, load_specs, read_parameters,
                                 refuse_undeclared)
-from rrr3_common.qos import GRAPH_QOS
+from rrr3_common.qos import GRAPH_QOS, STREAM_QOS, wait_for_acks
 from rrr3_common.stamps import set_stamp, stamp_ns
 
 from .disturbance import named_disturbance
@@ -219,12 +219,14 @@ class SimulatorNode(Node):
 
         # -- ROS interfaces ----------------------------------------------------------------------
         # relative names (docs/nodes.md): '-r __ns:=/cell2' moves them all; no namespace: /clock...
-        self._pub_clock = self.create_publisher(ClockMsg, "clock", GRAPH_QOS)
-        self._pub_state = self.create_publisher(ActuatorState, "actuators/state", GRAPH_QOS)
-        self._pub_platform = self.create_publisher(PlatformState, "platform/state", GRAPH_QOS)
-        self._pub_dist = self.create_publisher(Disturbance, "disturbance", GRAPH_QOS)
-        self._pub_joints = self.create_publisher(JointState, "joint_states", GRAPH_QOS)
-        self._pub_status = self.create_publisher(SimulatorStatus, "simulator/status", GRAPH_QOS)
+        # writers keep STREAM_DEPTH samples: a separate recorder starved of CPU is repaired from
+        # them (rrr3_common.qos); the command subscription stays GRAPH_QOS
+        self._pub_clock = self.create_publisher(ClockMsg, "clock", STREAM_QOS)
+        self._pub_state = self.create_publisher(ActuatorState, "actuators/state", STREAM_QOS)
+        self._pub_platform = self.create_publisher(PlatformState, "platform/state", STREAM_QOS)
+        self._pub_dist = self.create_publisher(Disturbance, "disturbance", STREAM_QOS)
+        self._pub_joints = self.create_publisher(JointState, "joint_states", STREAM_QOS)
+        self._pub_status = self.create_publisher(SimulatorStatus, "simulator/status", STREAM_QOS)
         self._sub_cmd = self.create_subscription(TorqueCommand, "actuators/command",
                                                  self._on_command, GRAPH_QOS)
         self._publishers_all = (self._pub_clock, self._pub_state, self._pub_platform,
@@ -521,6 +523,16 @@ class SimulatorNode(Node):
             self.get_logger().error(f"cannot write summary_path {path!r}: {exc}")
             return None
         return path
+
+    def wait_for_delivery(self, timeout: float) -> List[str]:
+        """Wait (bounded by ``timeout`` [s wall] in all) until every reader of every topic this
+        node publishes acknowledged all its samples; a topic still not acknowledged is logged.
+        Returns those topics' names."""
+        left = wait_for_acks(self._publishers_all, timeout)
+        if left:
+            self.get_logger().warning(f"exit: not every reader acknowledged the last samples "
+                                      f"within {timeout} s on {', '.join(left)}")
+        return left
 
     def destroy_node(self) -> None:
         """Write the summary (every exit path ends here: done, stopped, SIGINT/SIGTERM through
@@ -849,13 +861,25 @@ class SimulatorNode(Node):
         return {k: np.array(v) for k, v in self._hist.items()}
 
 
+#: On exit: wait this long [s wall] for every reader to acknowledge the last samples.
+EXIT_ACK_TIMEOUT_S = 3.0
+
+
+def _on_exit(node: "SimulatorNode", reason: str) -> None:
+    """run_node's on_exit: the run is over (done, stopped, signal); before the node and its
+    writers go, wait (bounded, EXIT_ACK_TIMEOUT_S) until every matched reader acknowledged what
+    was published, so that a separate recorder gets the last step (a process that exits at once
+    takes its unsent or unrepaired samples with it)."""
+    node.wait_for_delivery(EXIT_ACK_TIMEOUT_S)
+
+
 def main(args: Optional[list] = None) -> int:
     """``ros2 run rrr3_sim simulator [--ros-args ...]``: spin until done (0) or stopped (1); a
     refused start (bad or unknown parameter) exits 2 (rrr3_common.entry_point.run_node)."""
     return run_node(SimulatorNode, "simulator", args, startup_errors=(SimError, ModelError),
                     runtime_errors=(SimError, ModelError), finished=lambda n: n.stopped,
                     exit_code=lambda n: 0 if n.error is None else 1,
-                    spin_once=lambda n, executor: n.spin_once(executor))
+                    spin_once=lambda n, executor: n.spin_once(executor), on_exit=_on_exit)
 
 
 if __name__ == "__main__":

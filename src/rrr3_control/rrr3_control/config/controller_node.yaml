@@ -17,6 +17,9 @@ setpoint_capacity:
   description: "setpoints kept while waiting for their samples; the oldest is dropped beyond [-]"
   lo: 1
   hi: 10000000
+newest_sample_only:
+  default: false
+  description: "real time: on each sample take every sample already queued and answer only the newest (the older ones are counted as skipped_samples, never answered: the simulator has stepped past them); false answers every sample in order, as lockstep needs [-]"
 smoke_test:
   default: false
   description: "executables contract: accepted; the controller runs until stopped either way [-]"

@@ -6,6 +6,11 @@ lookahead:
   description: "publish setpoints this far ahead of /clock [s of simulation]; must cover the simulator's clock_decimation periods"
   lo: 0.0
   hi: 100.0
+max_catch_up:
+  default: 1.0
+  description: "a /clock advance needing more setpoints than the lookahead window is a burst (several ticks taken at once by a CPU-starved node: every setpoint in between is published) up to this much simulated time, beyond it a clock jump (only the window of the new time is published, the rest skipped and counted) [s of simulation]"
+  lo: 0.0
+  hi: 100.0
 smoke_test:
   default: false
   description: "executables contract: accepted; the trajectory node runs until stopped either way [-]"
