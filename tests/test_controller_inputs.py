@@ -242,14 +242,26 @@ def test_an_unreachable_setpoint_is_named_as_such_and_a_low_margin_one_is_refuse
 
 
 # ------------------------------------------------------------------- realtime: newest sample only
-@pytest.mark.parametrize("newest", [True, False])
-def test_a_burst_of_samples_is_answered_by_the_newest_only_and_the_rest_counted(graph, newest):
+@pytest.mark.parametrize("newest, own_loop", [(True, False), (False, False), (True, True),
+                                             (False, True)])
+def test_a_burst_of_samples_is_answered_by_the_newest_only_and_the_rest_counted(graph, newest,
+                                                                                 own_loop):
     """A late controller finds 8 samples queued at once (steps 0..7, their setpoints all there):
     with ``newest_sample_only`` it answers step 7 alone and counts 7 skipped samples (the
     simulator has stepped past them); without it (the default, lockstep) every sample is answered
-    in order."""
+    in order. The same through the executable's own loop (``own_loop``: its wait set takes them,
+    the executor only serves the rest)."""
     ctx, exe, add = graph
-    ctl = add(_controller(ctx, newest_sample_only=newest))
+    ctl = add(_controller(ctx, newest_sample_only=newest, own_loop=own_loop))
+    if own_loop:
+        real = exe
+
+        class _Loop:  # spin_until's executor: the node's own loop turn, as run_node calls it
+            @staticmethod
+            def spin_once(timeout_sec=None):
+                ctl.spin_once(real)
+
+        exe = _Loop()
     probe = add(Probe(ctx))
     _connected(exe, probe, ctl)
     states, sps = _samples(8)

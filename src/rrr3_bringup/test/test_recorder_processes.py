@@ -43,7 +43,12 @@ EXIT_S = 20.0
 #: the per-step topics: one message per simulator step each
 #: the simulator waits for the recorder on every topic it publishes (I2) and for the trajectory's
 #: /clock subscription
-SIM_ARGS = ("-p", "required_subscribers:=['recorder']", "-p", "start_after_clock_subscriber:=true")
+#: command_timeout 30 s (default 5): under the two hogs and a loaded machine a lockstep step can
+#: stall for several seconds when a sample or command is lost in transport, as Fast DDS repairs it
+#: only after the writer's next heartbeat (3 s period by default); seen once in 10 runs (8.3 s at
+#: step 1, load 10). The run then goes on and the bag is complete; the test is about the bag.
+SIM_ARGS = ("-p", "required_subscribers:=['recorder']", "-p", "start_after_clock_subscriber:=true",
+            "-p", "command_timeout:=30.0")
 PER_STEP = (
     "/clock",
     "/actuators/state",

@@ -41,10 +41,12 @@ qualified name is on the graph, and later warns when one appears (``rrr3_common.
 
 from __future__ import annotations
 
+import time
 from typing import Any, Dict, List, Mapping, Optional
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
@@ -73,6 +75,11 @@ __all__ = ["ControllerNode", "CONTROLLER_SPECS", "main"]
 #: The ControllerConfig parameters' descriptors: rrr3_control/config/controller.yaml.
 CONTROLLER_SPECS: Mapping[str, ParamSpec] = controller_schema().specs
 
+
+#: spin_once without own_loop: the executor's turn [s wall] (run_node's granularity).
+SPIN_TIMEOUT_S = 0.5
+#: own_loop: the executor's non-blocking turn this often [s wall].
+SERVICE_PERIOD_S = 0.01
 
 #: Stands in the setpoint buffer for a refused setpoint: its sample is answered with the last good
 #: one held (the pairing stays exact, no setpoint_timeout wait).
@@ -133,6 +140,9 @@ class ControllerNode(Node):
         self._pub_cmd = self.create_publisher(TorqueCommand, "actuators/command", STREAM_QOS)
         self._pub_status = self.create_publisher(ControllerStatus, "controller/status", STREAM_QOS)
         self.newest_sample_only = bool(own["newest_sample_only"])
+        self.own_loop = bool(own["own_loop"])
+        self._wait_set = None
+        self._next_service = 0.0
         #: samples taken from the queue but not answered, a newer one being there (newest policy)
         self.skipped_samples = 0
         self._log_next = 0.0
@@ -215,6 +225,36 @@ class ControllerNode(Node):
         if pairing is not None:  # it completes the waiting sample
             self._timer.cancel()
             self._process(pairing)
+
+    def spin_once(self, executor) -> None:
+        """One turn of the executable's spin loop (run_node's ``spin_once``). Without
+        ``own_loop``: ``executor.spin_once``. With it: wait up to SERVICE_PERIOD_S on a wait set
+        holding only the sample and setpoint subscriptions, take and handle what is there (the
+        same callbacks), and give the executor a non-blocking turn every SERVICE_PERIOD_S (the
+        setpoint timeout, parameter services, the same-name check)."""
+        if not self.own_loop:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            return
+        now = time.monotonic()
+        if now >= self._next_service:
+            self._next_service = now + SERVICE_PERIOD_S
+            executor.spin_once(timeout_sec=0.0)
+        subs = (self._sub_sp, self._sub_state)  # setpoints first: a sample may need its setpoint
+        if self._wait_set is None:
+            self._wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.context.handle)
+        ws = self._wait_set
+        ws.clear_entities()
+        for sub in subs:
+            ws.add_subscription(sub.handle)
+        ws.wait(int(max(0.0, self._next_service - time.monotonic()) * 1e9))
+        for sub, handle in ((self._sub_sp, self._on_setpoint), (self._sub_state, self._on_state)):
+            while True:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                handle(taken[0])
+                if sub is self._sub_state and self.newest_sample_only:
+                    break  # _on_state took the rest of the queue itself
 
     def _newest_sample(self, msg: ActuatorState) -> ActuatorState:
         """``newest_sample_only``: ``msg`` or, if more samples are already queued behind it, the
@@ -361,7 +401,8 @@ def main(args: Optional[list] = None) -> int:
     return run_node(ControllerNode, "controller", args, startup_errors=(ControlError, ModelError),
                     runtime_errors=(ControlError, ModelError),
                     before_ready=lambda node, stop: wait_for_unique_name(
-                        node, node.name_check_wait, stop=stop), on_exit=_on_exit)
+                        node, node.name_check_wait, stop=stop), on_exit=_on_exit,
+                    spin_once=lambda node, executor: node.spin_once(executor))
 
 
 if __name__ == "__main__":

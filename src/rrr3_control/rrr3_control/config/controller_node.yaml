@@ -20,6 +20,9 @@ setpoint_capacity:
 newest_sample_only:
   default: false
   description: "real time: on each sample take every sample already queued and answer only the newest (the older ones are counted as skipped_samples, never answered: the simulator has stepped past them); false answers every sample in order, as lockstep needs [-]"
+own_loop:
+  default: false
+  description: "executable only (real time): wait for samples and setpoints on a wait set holding just those two subscriptions and handle them directly; the executor (parameters, timers, graph checks) gets a non-blocking turn every 10 ms; saves the executor's per-callback cost (~0.1 ms here) twice per step [-]"
 smoke_test:
   default: false
   description: "executables contract: accepted; the controller runs until stopped either way [-]"
