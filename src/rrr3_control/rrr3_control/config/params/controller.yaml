@@ -38,6 +38,8 @@ controller:
     setpoint_timeout: 0.5
     status_decimation: 1
     setpoint_capacity: 100000
+    newest_sample_only: false
+    own_loop: false
     smoke_test: false
     name_check_wait: 3.0
     name_check_period: 1.0

@@ -31,6 +31,7 @@ trajectory:
     home_pose: [0.4917, 0.2895, -1.9635]
     period: 0.001
     lookahead: 0.05
+    max_catch_up: 1.0
     smoke_test: false
     name_check_wait: 3.0
     name_check_period: 1.0
