@@ -34,7 +34,13 @@ import yaml
 
 from rrr3_bringup.coverage import step_coverage
 
-os.environ.setdefault("ROS_DOMAIN_ID", str(101 + os.getpid() % 100))
+if not os.environ.get("ROS_DOMAIN_ID", "").strip():
+    # run directly (not through tools/run_tests.sh, which locks one): a domain locked for this
+    # process's life; a domain from the PID alone was shared once with another session's cell
+    # (two simulators' step 0 in one bag)
+    from rrr3_bringup.isolation import isolate
+
+    isolate()
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 DT_NS = 1_000_000  # plant.yaml dt [ns]
