@@ -76,7 +76,12 @@ STORAGES = ("mcap", "sqlite3")
 #: once; in lockstep each topic then carries one message per step and the recorder is served on
 #: the same executor, so its backlog stays a few messages (tests/test_reproduction.py measures it).
 #: A transient-local topic gets at least twice the publishers' kept depth.
-QUEUE_DEPTH = 1000
+#: Across processes under contention the recorder's executor can fall far behind: a separate
+#: recorder (two CPU hogs, load average ~11) lost /clock steps 67..904 of a 2 s lockstep run in
+#: alternating gaps, one message surviving every 40-110 steps: the round-robin take of a reader
+#: history (1000) that was full and overwritten (the writers acknowledge on receipt, not on take).
+#: 10000 = 16 s of a lockstep run at ~600 steps/s behind; memory only (engineer `rt`).
+QUEUE_DEPTH = 10000
 #: Cell topics (relative names) published transient local by design (the trajectory's start
 #: window): subscribed so even when the recorder starts before their publisher.
 TRANSIENT_LOCAL_CELL_TOPICS = ("setpoint",)
