@@ -16,6 +16,11 @@ path_marker_rate:
   description: "publish the whole desired path on /robot_markers (namespace desired_path, frame world) at the first /clock and then at this rate; 0 = off [Hz of simulation time]"
   lo: 0.0
   hi: 1000.0
+max_catch_up:
+  default: 1.0
+  description: "a /clock advance needing more setpoints than the lookahead window is a burst (several ticks taken at once by a CPU-starved node: every setpoint in between is published) up to this much simulated time, beyond it a clock jump (only the window of the new time is published, the rest skipped and counted) [s of simulation]"
+  lo: 0.0
+  hi: 100.0
 smoke_test:
   default: false
   description: "executables contract: accepted; the trajectory node runs until stopped either way [-]"

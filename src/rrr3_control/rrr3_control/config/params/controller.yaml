@@ -44,6 +44,8 @@ controller:
     diagnostics_faults: [1, 10]
     diagnostics_saturated_samples: [1, 500]
     diagnostics_singularity_margin: [0.2, 0.05]
+    newest_sample_only: false
+    own_loop: false
     smoke_test: false
     name_check_wait: 3.0
     name_check_period: 1.0

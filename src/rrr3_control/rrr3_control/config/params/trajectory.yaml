@@ -33,6 +33,7 @@ trajectory:
     lookahead: 0.05
     marker_rate: 30.0
     path_marker_rate: 1.0
+    max_catch_up: 1.0
     smoke_test: false
     name_check_wait: 3.0
     name_check_period: 1.0
