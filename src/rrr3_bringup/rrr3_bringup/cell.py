@@ -8,7 +8,8 @@ Parameters: config/cell.yaml (declared with descriptors; a bad or unknown one ex
 recorded and ``report`` is true, the bag's own analysis (rrr3_bringup.report: metrics.json and
 the figures). ``smoke_test`` makes a 0.02 s run without recording. The run is isolated: a DDS
 domain of its own unless ROS_DOMAIN_ID or ``domain_id`` names one (rrr3_bringup.isolation).
-Exit code 0 when the scenario ran (and on SIGINT), 2 for a bad or unknown parameter, 1 when the
+Exit code 0 when the scenario ran (and on SIGINT/SIGTERM: the run stops between two spins of its
+executor, the bag is finalised, ``interrupted`` is logged), 2 for a bad or unknown parameter, 1 when the
 run failed.
 
 The library names that lived here (run_cell, CellResult, format_table, graph_parameter_values,
@@ -23,14 +24,14 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional
 
 from rclpy.executors import ExternalShutdownException
-from rrr3_common.entry_point import EXIT_FAILED, run_batch
+from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, StopRequest, run_batch
 from rrr3_common.params import ParamSpec, load_node_settings
 from rrr3_control.errors import ControlError
 from rrr3_model.errors import ModelError
 from rrr3_sim.errors import SimError
 
 from .cell_run import EXECUTORS, CellResult, format_table, graph_parameters, run_cell
-from .errors import BringupError
+from .errors import BringupError, CellInterrupted
 from .graph_parameters import graph_parameter_values, launch_parameter_values, scenario_with
 from .isolation import isolate
 from .scenario import resolve_scenario
@@ -71,8 +72,9 @@ def _smoke(folder: str, logger) -> str:
     return f"{result.steps} steps, rms_pos_err {1e3 * result.metrics['rms_pos_err_m']:.4f} mm"
 
 
-def _job(p: Dict[str, Any], own: List[str], logger) -> int:
-    """The run of the parameters ``p`` (config/cell.yaml); returns the exit code."""
+def _job(p: Dict[str, Any], own: List[str], logger, stop: Optional[StopRequest] = None) -> int:
+    """The run of the parameters ``p`` (config/cell.yaml); returns the exit code. stop: the
+    stop request the run polls (SIGINT/SIGTERM: the run ends, nothing is written, exit 0)."""
     try:
         if p["domain_id"] >= 0:
             logger.info(isolate(p["domain_id"]).describe())
@@ -84,7 +86,8 @@ def _job(p: Dict[str, Any], own: List[str], logger) -> int:
         logger.info("ready")
         result = run_cell(scenario, timing=p["timing"], executor=p["executor"], output_dir=out,
                           record=bool(p["record"]) and out is not None,
-                          overwrite=bool(p["overwrite"]), wall_timeout=p["wall_timeout"] or None)
+                          overwrite=bool(p["overwrite"]), wall_timeout=p["wall_timeout"] or None,
+                          stop=stop)
         print(format_table([result]), flush=True)
         print(f"{result.steps} steps in {result.wall_s:.2f} s wall (real-time factor "
               f"{result.rtf:.2f}); simulator {result.simulator_status}; controller "
@@ -99,8 +102,8 @@ def _job(p: Dict[str, Any], own: List[str], logger) -> int:
                 report_run(result.bag, out, label=scenario.name)
                 logger.info(f"report (metrics.json, figures) of {result.bag} written to {out}")
         return 0
-    except ExternalShutdownException:
-        return 0
+    except (ExternalShutdownException, CellInterrupted):
+        return EXIT_OK
     except RUN_ERRORS as exc:
         logger.error(f"cell: {exc}")
         return EXIT_FAILED
@@ -117,8 +120,10 @@ def main(args: Optional[list] = None) -> int:
         print(f"cell: refused to start: {exc}", file=sys.stderr)
         return 2
     print(f"cell: {iso.describe()}", file=sys.stderr, flush=True)
-    return run_batch("cell", CELL_SETTINGS, sys.argv if args is None else args, _job,
-                     smoke_job=_smoke, job_errors=RUN_ERRORS)
+    stop = StopRequest()
+    return run_batch("cell", CELL_SETTINGS, sys.argv if args is None else args,
+                     lambda p, own, logger: _job(p, own, logger, stop), smoke_job=_smoke,
+                     job_errors=RUN_ERRORS, stop=stop, ignore_late_signals=args is None)
 
 
 if __name__ == "__main__":

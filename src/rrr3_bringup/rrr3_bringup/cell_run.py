@@ -31,7 +31,7 @@ from rrr3_control.trajectory_node import TrajectoryNode
 from rrr3_sim.simulator_node import SimulatorNode
 
 from .closed_loop import Trace, compute_metrics
-from .errors import CellError, RecorderError
+from .errors import CellError, CellInterrupted, RecorderError
 from .graph_parameters import graph_parameter_values
 from .graph_trace import trace_from_histories
 from .metrics import format_metrics_table
@@ -82,6 +82,8 @@ class CellGraph:
     nodes: Dict[str, Any] = field(default_factory=dict)
     recorder: Optional[RecorderNode] = None
     bag: Optional[str] = None
+    #: stop(): a stop request (SIGINT/SIGTERM, rrr3_common.entry_point.StopRequest) ends the run
+    stop: Callable[[], bool] = lambda: False
 
     @property
     def simulator(self) -> SimulatorNode:
@@ -116,7 +118,8 @@ def _recorder_ready(g: CellGraph, timeout: float) -> None:
     published = {"/setpoint": g.nodes["trajectory"].published}
     try:
         g.recorder.wait_until_ready(g.executor, pubs, subs, published,
-                                    timeout=max(0.0, min(timeout, g.deadline - time.monotonic())))
+                                    timeout=max(0.0, min(timeout, g.deadline - time.monotonic())),
+                                    stop=g.stop)
     except RecorderError as exc:
         raise CellError(f"cell: {exc}") from exc
 
@@ -157,6 +160,8 @@ def wait_ready(g: CellGraph) -> None:
         # the start window arrives asynchronously (late-joiner delivery); its writer keeps only
         # the last ceil(lookahead / period) + 8 setpoints, so it must be in before the run moves
         _recorder_ready(g, 10.0)
+    if g.stop():
+        return
     sim = g.nodes["simulator"] = SimulatorNode(keep_history=True,
                                                parameter_overrides=g.params["simulator"],
                                                context=g.context, use_global_arguments=False)
@@ -169,11 +174,17 @@ def wait_ready(g: CellGraph) -> None:
 def run(g: CellGraph, on_step: Optional[Callable[[Dict[str, Any], Executor], None]] = None
         ) -> float:
     """Step 3: spin until the simulator stops; returns the wall time of the run [s]. CellError
-    beyond the deadline or when the simulator stopped with an error. on_step(nodes, executor)
-    after every spin_once."""
+    beyond the deadline or when the simulator stopped with an error; CellInterrupted once
+    ``g.stop()`` is true (checked between two spins: a callback always finishes).
+    on_step(nodes, executor) after every spin_once."""
+    if g.stop():
+        raise CellInterrupted(f"cell: scenario {g.scenario.name!r} interrupted before its start")
     sim = g.simulator
     t0 = time.perf_counter()
     while not sim.stopped:
+        if g.stop():
+            raise CellInterrupted(f"cell: scenario {g.scenario.name!r} interrupted at step "
+                                  f"{sim.plant.step_index}")
         if time.monotonic() > g.deadline:
             raise CellError(f"cell: scenario {g.scenario.name!r} not done within {g.limit:.0f} s "
                             f"wall (at step {sim.plant.step_index})")
@@ -241,7 +252,8 @@ def run_cell(scenario: Union[Scenario, str, Path], *, timing: str = "lockstep",
              controller_parameters: Optional[Mapping[str, Any]] = None,
              trajectory_parameters: Optional[Mapping[str, Any]] = None,
              on_step: Optional[Callable[[Dict[str, Any], Executor], None]] = None,
-             context_args: Optional[List[str]] = None) -> CellResult:
+             context_args: Optional[List[str]] = None,
+             stop: Optional[Callable[[], bool]] = None) -> CellResult:
     """Run ``scenario`` (a Scenario, a packaged name or a YAML path) through the ROS graph in one
     process.
 
@@ -251,7 +263,9 @@ def run_cell(scenario: Union[Scenario, str, Path], *, timing: str = "lockstep",
     simulator_, controller_, trajectory_parameters: extra node parameters (decimations,
     setpoint_timeout, lookahead...); on_step(nodes: dict, executor) is called after every
     spin_once (tests: run-time parameter changes, faults); context_args: rclpy.init arguments of
-    the private context. Raises CellError when the run did not finish.
+    the private context; stop(): a stop request (rrr3_common.entry_point.StopRequest), polled
+    between two spins: the run ends with CellInterrupted (the nodes torn down, an open bag
+    finalised). Raises CellError when the run did not finish.
     """
     if not isinstance(scenario, Scenario):
         scenario = resolve_scenario(scenario)
@@ -266,6 +280,8 @@ def run_cell(scenario: Union[Scenario, str, Path], *, timing: str = "lockstep",
     g: Optional[CellGraph] = None
     try:
         g = new_graph(scenario, params, ctx, executor, bag, limit)
+        if stop is not None:
+            g.stop = stop
         build_nodes(g, overwrite)
         wait_ready(g)
         wall = run(g, on_step)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 # (ParameterSpecError lives in rrr3_common.errors, with the parameter declaration it belongs to.)
 __all__ = ["BringupError", "RecorderError", "BagReadError", "ReindexError", "ReportError", "ReproductionError",
-           "ScenarioError", "CellError", "MetricsError", "IsolationError"]
+           "ScenarioError", "CellError", "CellInterrupted", "MetricsError", "IsolationError"]
 
 
 class BringupError(Exception):
@@ -37,6 +37,11 @@ class ScenarioError(BringupError, ValueError):
 
 class CellError(BringupError):
     """The one-process cell could not run its scenario to the end (node refused, stop, timeout)."""
+
+
+class CellInterrupted(CellError):
+    """The one-process cell stopped on a stop request (SIGINT/SIGTERM through
+    rrr3_common.entry_point.StopRequest) before its scenario was done; not a failure."""
 
 
 class MetricsError(BringupError, ValueError):

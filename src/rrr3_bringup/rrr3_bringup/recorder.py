@@ -53,7 +53,7 @@ import time
 from collections import Counter
 from functools import partial
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -595,17 +595,18 @@ class RecorderNode(Node):
         return problems
 
     def wait_until_ready(self, executor, publishers: Sequence[object], subscriptions: Sequence[object] = (),
-                         published: Optional[Mapping[str, int]] = None, timeout: float = 10.0) -> float:
+                         published: Optional[Mapping[str, int]] = None, timeout: float = 10.0,
+                         stop: Optional[Callable[[], bool]] = None) -> float:
         """Spin ``executor`` until ``ready_problems(...)`` is empty; returns the wall time taken [s].
 
         Bounded: raises RecorderError naming what is missing after ``timeout`` s (wall), or when
-        the recorder stopped (write error).
+        the recorder stopped (write error). Returns early (not ready) once ``stop()`` is true.
         """
         t0 = time.monotonic()
         deadline = t0 + timeout
         while True:
             problems = self.ready_problems(publishers, subscriptions, published)
-            if not problems:
+            if not problems or (stop is not None and stop()):
                 return time.monotonic() - t0
             if self._closed:
                 raise RecorderError(f"recorder: stopped before the run started: {self.error or 'closed'}")

@@ -39,7 +39,7 @@ from rrr3_sim.disturbance import named_disturbance
 from .bag_io import read_run
 from .closed_loop import PAPER_DISTURBANCES
 from .scenario import make_scenario
-from .errors import BringupError, ReproductionError
+from .errors import BringupError, CellInterrupted, ReproductionError
 from .metrics import METRIC_KEYS, format_metrics_table
 from .report import report_overlay, report_run
 
@@ -92,8 +92,11 @@ def _missing_steps(bag_t: np.ndarray, run_t: np.ndarray) -> List[float]:
 
 def reproduce(output_dir: Union[str, Path] = DEFAULT_OUTPUT, duration: Optional[float] = None,
               modes: Sequence[str] = MODES, disturbances: Sequence[str] = tuple(DISTURBANCES),
-              log=print) -> Dict[str, Dict[str, Any]]:
+              log=print, stop=None) -> Dict[str, Dict[str, Any]]:
     """Run, record and report every mode x disturbance; returns the metrics keyed '<mode>/<dist>'.
+
+    stop(): a stop request polled by each run (rrr3_common.entry_point.StopRequest): the run in
+    progress ends with CellInterrupted (raised from here; metrics.json is not written).
 
     duration [s] per run: None = the scenario default (the path's duration, trajectory.yaml)."""
     from .cell import run_cell  # ROS: imported only when runs are made
@@ -114,7 +117,9 @@ def reproduce(output_dir: Union[str, Path] = DEFAULT_OUTPUT, duration: Optional[
                                      **extra)
             t0 = time.perf_counter()
             try:
-                result = run_cell(scenario, output_dir=folder, record=True)
+                result = run_cell(scenario, output_dir=folder, record=True, stop=stop)
+            except CellInterrupted:
+                raise
             except Exception as exc:  # noqa: BLE001 - the cell's own errors carry the reason
                 raise ReproductionError(f"reproduce: run {key} failed: {exc}") from exc
             if not result.bag:
@@ -160,7 +165,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     check failed, 2 for a bad or unknown parameter. Messages go to the ROS log. The runs take a
     DDS domain of their own unless ROS_DOMAIN_ID or the domain_id parameter says otherwise
     (rrr3_bringup.isolation), chosen before any rclpy context exists."""
-    from rrr3_common.entry_point import EXIT_REFUSED, run_batch
+    from rrr3_common.entry_point import EXIT_REFUSED, StopRequest, run_batch
 
     from .isolation import isolate
 
@@ -175,11 +180,14 @@ def main(argv: Optional[List[str]] = None) -> int:
         table = reproduce(folder, 0.02, modes=("flrac_afc",), disturbances=("harmonic",), log=logger.info)
         return f"{sorted(table)} reproduced"
 
-    return run_batch("reproduce", SETTINGS, sys.argv if argv is None else argv, _job, smoke_job=smoke,
-                     job_errors=(ReproductionError,), interrupted="interrupted; metrics.json not written")
+    stop = StopRequest()
+    return run_batch("reproduce", SETTINGS, sys.argv if argv is None else argv,
+                     lambda ros, own, logger: _job(ros, own, logger, stop), smoke_job=smoke,
+                     job_errors=(ReproductionError,), interrupted="interrupted; metrics.json not written",
+                     stop=stop, ignore_late_signals=argv is None)
 
 
-def _job(ros: dict, own: List[str], logger) -> int:
+def _job(ros: dict, own: List[str], logger, stop=None) -> int:
     from rrr3_common.entry_point import EXIT_FAILED, EXIT_REFUSED
 
     parser = argparse.ArgumentParser(prog="reproduce", description="the paper's six runs through the ROS graph")
@@ -196,7 +204,9 @@ def _job(ros: dict, own: List[str], logger) -> int:
         return EXIT_REFUSED
     logger.info("ready")
     try:
-        reproduce(args.output, args.duration or None, log=logger.info)
+        reproduce(args.output, args.duration or None, log=logger.info, stop=stop)
+    except CellInterrupted:
+        return 0
     except ReproductionError as exc:
         logger.error(str(exc))
         return EXIT_FAILED

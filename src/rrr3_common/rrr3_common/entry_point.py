@@ -232,7 +232,8 @@ def run_batch(name: str, settings: NodeSettings, argv: Sequence[str],
               job: Callable[[dict, List[str], object], int], *,
               smoke_job: Callable[[str, object], str],
               job_errors: Tuple[Type[BaseException], ...],
-              interrupted: str = "interrupted") -> int:
+              interrupted: str = "interrupted", stop: Optional[StopRequest] = None,
+              ignore_late_signals: bool = False) -> int:
     """``main()`` of a batch executable ``name``; returns the exit code.
 
     The ``--ros-args`` parameters of ``settings`` are read by ``batch_parameters`` (a bad or unknown
@@ -241,6 +242,14 @@ def run_batch(name: str, settings: NodeSettings, argv: Sequence[str],
     a summary line; one of ``job_errors`` from it is logged and gives EXIT_FAILED. Otherwise
     ``job(ros_values, own_args, logger)`` runs, ``own_args`` being the command line before
     ``--ros-args`` (without the program name). SIGINT logs ``interrupted`` and exits 0.
+
+    stop: a StopRequest the job polls (a job that spins rclpy executors itself, e.g. the
+    one-process cell): it is installed for the job's run (SIGINT/SIGTERM only set the flag, as in
+    ``run_node``: Python's KeyboardInterrupt raised inside an executor's callback left a publisher
+    on an invalid context), and when it was set the job's return is followed by ``interrupted``
+    and EXIT_OK. Without it, SIGINT raises KeyboardInterrupt into the job. ignore_late_signals
+    (an executable): after the job, SIGINT/SIGTERM are ignored until the process ends (see
+    ``run_node``); otherwise the previous handlers come back.
     """
     logger = rclpy.logging.get_logger(name)
     argv = list(argv)
@@ -262,7 +271,21 @@ def run_batch(name: str, settings: NodeSettings, argv: Sequence[str],
             logger.info("ready")
             return EXIT_OK
         own = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
-        return job(ros, own, logger)
+        if stop is None:
+            return job(ros, own, logger)
+        installed = stop.install()
+        try:
+            code = job(ros, own, logger)
+        finally:
+            if installed and ignore_late_signals:
+                for s in STOP_SIGNALS:
+                    signal.signal(s, signal.SIG_IGN)
+            elif installed:
+                stop.restore()
+        if stop():
+            logger.warning(interrupted)
+            return EXIT_OK
+        return code
     except KeyboardInterrupt:
         logger.warning(interrupted)
         return EXIT_OK

@@ -1,0 +1,115 @@
+"""Clean stop of the one-process ``cell`` executable (issue 8 item 3): SIGINT or SIGTERM mid-run
+exits 0 with ``interrupted`` logged and no traceback.
+
+Before the fix, the cell's run was interrupted by Python's KeyboardInterrupt wherever it landed (a
+callback of the executor: ``RCLError ... publisher's context is invalid``, exit 1, in 4 of 6 tries)
+and SIGTERM killed it (-15). Now ``cell.main`` installs rrr3_common.entry_point.StopRequest for the
+job and ``cell_run.run_cell`` polls it between two spins (rrr3_bringup.cell_run).
+
+TRIALS runs of the installed ``cell`` (a long lockstep run: only the signal ends it), half of them
+recorded (the bag must be finalised), SIGINT and SIGTERM alternately, each at a random moment once a
+probe on the run's own DDS domain has seen the controller's status for a step > 0. Every wait is
+bounded; only the process groups started here are killed.
+"""
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+from ros2run import find_executable
+
+from rrr3_bringup.isolation import isolate
+
+TRIALS = 6
+PARALLEL = 2
+DURATION_S = 600.0   # [s of simulation]: never done during a trial
+READY_S = 90.0       # imports, numba caches, graph set-up on 2 busy cores [s wall]
+DELAY_S = (0.0, 1.5)  # the signal's delay once the run is under way [s wall]
+EXIT_S = 20.0        # after the signal
+KNOWN_FAILURES = ("Traceback (most recent call last)", "context is invalid",
+                  "failed to initialize wait set")
+
+
+def _trial(index: int, tmp_root) -> dict:
+    """One cell run interrupted once; returns what happened."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from rrr3_common.qos import GRAPH_QOS
+    from rrr3_msgs.msg import ControllerStatus
+
+    rng = random.Random(index)
+    sig = signal.SIGINT if index % 2 == 0 else signal.SIGTERM
+    record = index % 4 >= 2
+    out = tmp_root / f"cell_{index}"
+    domain = isolate(environ={}).domain_id  # a domain of the trial's own, locked for the session
+    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1",
+           "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    probe = rclpy.create_node(f"cell_stop_probe_{index}", context=ctx, use_global_arguments=False)
+    step = [-1]
+    probe.create_subscription(ControllerStatus, "/controller/status",
+                              lambda m: step.__setitem__(0, max(step[0], m.step)), GRAPH_QOS)
+    exe = SingleThreadedExecutor(context=ctx)
+    exe.add_node(probe)
+    cmd = [find_executable("rrr3_bringup", "cell"), "--ros-args", "-p", f"duration:={DURATION_S}",
+           "-p", "scenario:=demo", "-p", "report:=false"]
+    if record:
+        cmd += ["-p", f"output_dir:={out}", "-p", "record:=true"]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                         env=env, start_new_session=True)
+    lines: list = []
+    reader = threading.Thread(target=lambda: lines.extend(p.stdout), daemon=True)
+    reader.start()
+    try:
+        deadline = time.monotonic() + READY_S
+        while step[0] < 1 and p.poll() is None and time.monotonic() < deadline:
+            exe.spin_once(timeout_sec=0.05)
+        assert step[0] >= 1, f"trial {index}: the run never got under way:\n{''.join(lines)}"
+        delay = rng.uniform(*DELAY_S)
+        end = time.monotonic() + delay
+        while time.monotonic() < end:
+            exe.spin_once(timeout_sec=0.02)
+        assert p.poll() is None, f"trial {index}: cell ended before its signal:\n{''.join(lines)}"
+        seen = step[0]
+        p.send_signal(sig)
+        try:
+            rc = p.wait(timeout=EXIT_S)
+        except subprocess.TimeoutExpired:
+            rc = None
+        reader.join(timeout=5.0)
+    finally:
+        if p.poll() is None:
+            try:
+                os.killpg(p.pid, signal.SIGKILL)  # the group this trial created
+            except ProcessLookupError:
+                pass
+            p.wait(timeout=EXIT_S)
+        exe.shutdown(timeout_sec=1.0)
+        probe.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    text = "".join(lines)
+    return {"index": index, "signal": signal.Signals(sig).name, "record": record,
+            "delay": round(delay, 3), "step": seen, "rc": rc, "text": text,
+            "failures": [k for k in KNOWN_FAILURES if k in text],
+            "bag_final": (out / "bag" / "metadata.yaml").is_file() if record else None}
+
+
+def test_cell_exits_0_on_sigint_or_sigterm_mid_run(tmp_path):
+    with ThreadPoolExecutor(max_workers=PARALLEL) as pool:
+        rows = list(pool.map(lambda i: _trial(i, tmp_path), range(TRIALS)))
+    bad = [f"trial {r['index']} ({r['signal']} {r['delay']} s in, at step {r['step']}, recorded "
+           f"{r['record']}): exit {r['rc']}, {r['failures']}, bag finalised {r['bag_final']}\n"
+           + r["text"][-3000:]
+           for r in rows
+           if r["rc"] != 0 or r["failures"] or "interrupted" not in r["text"]
+           or r["bag_final"] is False]
+    assert not bad, f"{len(bad)} unclean stop(s) of cell:\n" + "\n\n".join(bad)
+    assert {r["signal"] for r in rows} == {"SIGINT", "SIGTERM"}
+    assert {r["record"] for r in rows} == {True, False}
