@@ -106,6 +106,10 @@ def test_a_short_lockstep_run_with_the_launch_files_parameters(tmp_path):
     assert run["simulator_summary_missing"] is None, run
     assert counters["steps"] == 200 and counters["done"] is True and counters["error"] is None
     assert counters["rejected_commands"] == 0 and counters["missed_commands"] == 0
+    # the bag's metrics with the divergence verdict (I6)
+    assert run["metrics_error"] is None, run
+    assert run["metrics"]["diverged"] is False and run["metrics"]["diverged_reason"] == ""
+    assert 0.0 < run["metrics"]["rms_pos_err_m"] < 1e-2, run["metrics"]  # rac, 0.2 s
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

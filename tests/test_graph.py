@@ -198,3 +198,31 @@ def test_the_realtime_graph_runs_to_the_end_and_reports_its_counters():
     assert res.steps - st["missed_commands"] <= res.controller["samples"] <= res.steps
     assert st["deadline_misses"] <= res.steps and st["rejected_commands"] == 0
     assert np.all(np.isfinite(res.trace.applied_torque))
+
+
+def test_the_cell_stops_a_diverged_run_like_the_ros_free_loop():
+    """Issue 8 item 7 in the graph: FLRAC-AFC with IN = 0.8 at the default home pose diverges
+    (time-delay estimation needs IN < 0.66); the cell halts the simulator at the step the
+    divergence monitor flags, its trace ends there and its verdict, reason and stop step equal
+    the ROS-free loop's."""
+    sc = make_scenario(mode="flrac_afc", disturbance="harmonic", duration=1.0,
+                       controller_overrides={"afc_inertia": [0.8] * 3}, name="in_0.8")
+    ref, ref_metrics = run_closed_loop(sc)
+    assert ref_metrics["diverged"] and len(ref.t) < 1000, ref_metrics  # stopped early
+    res = run_cell(sc)
+    assert res.metrics["diverged"] is True
+    assert res.metrics["diverged_reason"] == ref_metrics["diverged_reason"] != ""
+    assert res.steps == len(ref.t)
+    assert np.array_equal(res.trace.t, ref.t)
+    assert _max_diff(res.trace, ref) <= 1e-9
+    assert res.simulator_status["diverged"] is True
+    assert res.simulator_status["diverged_reason"] == ref_metrics["diverged_reason"]
+    for key in ("rms_pos_err_m", "saturated_steps"):
+        assert res.metrics[key] == pytest.approx(ref_metrics[key], abs=1e-12), key
+
+
+def test_a_sound_run_is_not_cut_by_the_divergence_watch():
+    sc = _scenario("flrac_afc", HARMONIC, duration=0.3)
+    res = run_cell(sc)
+    assert res.steps == 300 and res.metrics["diverged"] is False
+    assert res.simulator_status["diverged"] is False

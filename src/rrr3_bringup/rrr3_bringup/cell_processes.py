@@ -24,8 +24,10 @@ child exited 0; 1 otherwise (or beyond ``wall_timeout``); 2 for a bad or unknown
 With ``output_dir``: ``params/<node>.yaml`` (the files given), ``logs/<node>.log`` (each child's
 output, also printed here prefixed ``[<node>]``), the simulator's ``simulator_summary.json``
 (I3 ``summary_path``) and ``run.json``: each child's exit code, pid, whether it was signalled or
-killed, and the simulator's final counters from its summary (or why they are missing). Written
-atomically (tmp + rename). docs/processes.md describes it.
+killed, and the simulator's final counters from its summary (or why they are missing); when a bag
+was recorded, ``metrics``: the bag's metrics (rrr3_bringup.report.run_metrics, with the divergence
+verdict ``diverged``/``diverged_reason``, I6) or ``metrics_error`` saying why there are none.
+Written atomically (tmp + rename). docs/processes.md describes it.
 """
 
 from __future__ import annotations
@@ -411,6 +413,17 @@ class _PrintLogger:
     warning = error = info
 
 
+def bag_metrics(bag: str) -> tuple:
+    """(metrics, error): the recorded run's metrics (report.run_metrics: the divergence verdict
+    among them) or (None, why not) when the bag cannot be read."""
+    from .report import open_run, run_metrics  # the bag's analysis (matplotlib): only when recorded
+
+    try:
+        return run_metrics(open_run(bag, warn=lambda _msg: None)), None
+    except BringupError as exc:
+        return None, str(exc)
+
+
 def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
          smoke: bool = False, early: Sequence[int] = ()) -> int:
     """One run of the parameters ``p`` with its files in ``folder`` (kept: output_dir). smoke:
@@ -440,6 +453,12 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
                        start_timeout=p["start_timeout"], wall_timeout=wall,
                        stop_timeout=p["stop_timeout"], handle_signals=not smoke, echo=not smoke,
                        logger=logger, info=info, early=early)
+    if keep and bag and Path(bag, "metadata.yaml").is_file():
+        result["metrics"], result["metrics_error"] = bag_metrics(bag)
+        _write_json_atomically(folder / RUN_FILE, result)
+        if result["metrics"] is not None and result["metrics"]["diverged"]:
+            logger.warning(f"cell_processes: the run diverged: "
+                           f"{result['metrics']['diverged_reason']}")
     codes = {n: c["exit_code"] for n, c in result["children"].items()}
     counters = result["simulator"] or {}
     logger.info(f"cell_processes: exit codes {codes}; simulator "

@@ -31,9 +31,10 @@ from rrr3_control.trajectory_node import TrajectoryNode
 from rrr3_sim.simulator_node import SimulatorNode
 
 from .closed_loop import Trace, compute_metrics
+from .divergence import load_divergence_criterion
 from .errors import CellError, CellInterrupted, RecorderError
 from .graph_parameters import graph_parameter_values
-from .graph_trace import trace_from_histories
+from .graph_trace import DivergenceWatch, trace_from_histories, truncate_trace
 from .metrics import format_metrics_table
 from .recorder import RecorderNode
 from .scenario import Scenario, resolve_scenario, scenario_trajectory
@@ -84,6 +85,8 @@ class CellGraph:
     bag: Optional[str] = None
     #: stop(): a stop request (SIGINT/SIGTERM, rrr3_common.entry_point.StopRequest) ends the run
     stop: Callable[[], bool] = lambda: False
+    #: the divergence stop (the scenario's divergence_overrides), fed after every spin
+    watch: Optional[DivergenceWatch] = None
 
     @property
     def simulator(self) -> SimulatorNode:
@@ -134,7 +137,10 @@ def new_graph(scenario: Scenario, params: Dict[str, List[Parameter]], context: r
         exe: Executor = EventsExecutor(context=context)
     else:
         exe = SingleThreadedExecutor(context=context)
-    return CellGraph(scenario, context, exe, params, time.monotonic() + limit, limit, bag=bag)
+    watch = DivergenceWatch(load_divergence_criterion(scenario.divergence_overrides),
+                            scenario_trajectory(scenario))
+    return CellGraph(scenario, context, exe, params, time.monotonic() + limit, limit, bag=bag,
+                     watch=watch)
 
 
 def build_nodes(g: CellGraph, overwrite: bool = False) -> None:
@@ -176,7 +182,9 @@ def run(g: CellGraph, on_step: Optional[Callable[[Dict[str, Any], Executor], Non
     """Step 3: spin until the simulator stops; returns the wall time of the run [s]. CellError
     beyond the deadline or when the simulator stopped with an error; CellInterrupted once
     ``g.stop()`` is true (checked between two spins: a callback always finishes).
-    on_step(nodes, executor) after every spin_once."""
+    on_step(nodes, executor) after every spin_once. The divergence watch sees every new step
+    after each spin; at a diverged step the simulator is halted (the trace ends there in
+    ``report``, as the ROS-free loop's does)."""
     if g.stop():
         raise CellInterrupted(f"cell: scenario {g.scenario.name!r} interrupted before its start")
     sim = g.simulator
@@ -191,10 +199,20 @@ def run(g: CellGraph, on_step: Optional[Callable[[Dict[str, Any], Executor], Non
         g.executor.spin_once(timeout_sec=0.05)
         if on_step is not None:
             on_step(g.nodes, g.executor)
+        if _diverged(g):
+            sim.halt(f"diverged at step {g.watch.stop_step}: {g.watch.reason}")
     wall = time.perf_counter() - t0
-    if sim.error is not None:
+    diverged = _diverged(g)  # the last steps too (the simulator may have finished meanwhile)
+    if sim.error is not None and not diverged:
         raise CellError(f"cell: the simulator stopped: {sim.error}")
     return wall
+
+
+def _diverged(g: CellGraph) -> bool:
+    """The watch fed with the steps made so far; True once it flagged one."""
+    ctl = g.nodes["controller"]
+    return g.watch is not None and bool(g.watch.check(g.simulator.history_rows(),
+                                                      ctl.history_rows()))
 
 
 def drain(g: CellGraph) -> None:
@@ -218,16 +236,24 @@ def drain(g: CellGraph) -> None:
 
 
 def report(g: CellGraph, wall: float, timing: str) -> CellResult:
-    """Step 5: the run's trace from the nodes' histories, its metrics and counters."""
+    """Step 5: the run's trace from the nodes' histories (ending at the diverged step when the
+    watch flagged one), its metrics (with the scenario's divergence criterion) and counters."""
     sim, ctl = g.simulator, g.nodes["controller"]
     trace = trace_from_histories(sim.history(), ctl.history(), scenario_trajectory(g.scenario),
                                  ctl.controller.mode)
-    metrics = compute_metrics(trace, afc=trace.mode.endswith("_afc"))
+    criterion = None
+    if g.watch is not None:
+        criterion = g.watch.criterion
+        if g.watch.stop_step is not None:
+            trace = truncate_trace(trace, g.watch.stop_step + 1)
+    metrics = compute_metrics(trace, afc=trace.mode.endswith("_afc"), criterion=criterion)
     steps = len(trace.t)
     status = {"rejected_commands": sim.rejected_commands,
               "saturated_steps": sim.plant.saturated_steps,
               "deadline_misses": sim.deadline_misses, "missed_commands": sim.missed_commands,
-              "resends": sim.resends, "watchdog_tripped": sim.watchdog_tripped}
+              "resends": sim.resends, "watchdog_tripped": sim.watchdog_tripped,
+              "diverged": bool(metrics["diverged"]),
+              "diverged_reason": metrics["diverged_reason"]}
     ctl_info = {"samples": ctl.samples, "stale_samples": ctl.stale_samples,
                 "rejected_inputs": ctl.controller.rejected_inputs, "mode": ctl.controller.mode}
     rtf = steps * sim.dt / wall if wall > 0 else float("inf")

@@ -9,18 +9,25 @@ saturated, near_singularity, singularity_margin (M,). In lockstep every step has
 (M = N); in realtime some steps have none (the simulator held the last command or the watchdog
 zero): there the desired motion is the path's own at t_k, the commanded torque the applied one,
 the controller's estimates NaN (unknown, not invented).
+
+``DivergenceWatch`` applies the closed loop's divergence stop (``closed_loop.divergence_step``) to
+the growing histories of a running graph, step by step, with the same desired pose and saturation
+flag as ``trace_from_histories`` gives that step; ``truncate_trace`` cuts a trace after the step
+the watch flagged, as the ROS-free loop ends its own.
 """
 
 from __future__ import annotations
 
-from typing import Mapping
+import dataclasses
+from typing import Any, Dict, Mapping, Optional, Sequence
 
 import numpy as np
 
-from .closed_loop import Trace
+from .closed_loop import Trace, divergence_step
+from .divergence import DivergenceCriterion, DivergenceMonitor
 from .errors import CellError
 
-__all__ = ["trace_from_histories"]
+__all__ = ["trace_from_histories", "DivergenceWatch", "truncate_trace"]
 
 _CONTROLLER_COLUMNS = (("desired_pose", "desired_pose"), ("desired_velocity", "desired_velocity"),
                        ("estimated_pose", "pose_estimate"), ("pose_error", "pose_error"),
@@ -68,3 +75,58 @@ def trace_from_histories(sim: Mapping[str, np.ndarray], ctl: Mapping[str, np.nda
     return Trace(t=t, actual_pose=shaped["pose"], actual_velocity=shaped["pose_dot"],
                  applied_torque=shaped["applied_torque"], disturbance=shaped["disturbance"],
                  saturated=sat | sim_sat, near_singularity=near, singularity_margin=margin, mode=mode, **cols)
+
+
+def truncate_trace(trace: Trace, n: int) -> Trace:
+    """The first ``n`` steps of ``trace`` (every per-step array cut to n rows)."""
+    cut = {f.name: (getattr(trace, f.name)[:n] if isinstance(getattr(trace, f.name), np.ndarray)
+                    else getattr(trace, f.name)) for f in dataclasses.fields(trace)}
+    return Trace(**cut)
+
+
+class DivergenceWatch:
+    """The divergence stop of a running graph (the ROS-free loop's, rrr3_bringup.closed_loop).
+
+    ``check(sim_rows, ctl_rows)`` takes the simulator's and the controller's live history rows
+    (``history_rows()``: lists that grow as the graph steps; the keys of trace_from_histories'
+    ``sim`` and ``ctl``) and feeds every step the simulator completed since the last call to one
+    DivergenceMonitor of ``criterion``: the desired pose the controller used for that step (the
+    path's own at t_k where it did not answer), the ground-truth pose at t_k, and the step's
+    saturation (controller or plant). Returns the reason at the first diverged step ('' until
+    then); ``stop_step`` is that step (None before), after which the graph's trace is to end
+    (``truncate_trace(trace, stop_step + 1)``). Steps after it are not checked.
+    """
+
+    def __init__(self, criterion: DivergenceCriterion, trajectory):
+        self.criterion = criterion
+        self.monitor = DivergenceMonitor(criterion)
+        self.trajectory = trajectory
+        self.reason = ""
+        self.stop_step: Optional[int] = None
+        self._k = 0         # the next simulator step to check
+        self._j = 0         # the next controller row to index
+        self._rows: Dict[int, int] = {}  # step -> controller row
+
+    def check(self, sim_rows: Mapping[str, Sequence[Any]],
+              ctl_rows: Mapping[str, Sequence[Any]]) -> str:
+        if self.stop_step is not None:
+            return self.reason
+        steps = ctl_rows.get("step", ())
+        while self._j < len(steps):
+            self._rows.setdefault(int(steps[self._j]), self._j)
+            self._j += 1
+        n = len(sim_rows["t"])
+        while self._k < n:
+            k = self._k
+            self._k += 1
+            j = self._rows.get(k)
+            des = None if j is None else np.asarray(ctl_rows["desired_pose"][j], dtype=float)
+            if des is None or np.isnan(des[0]):
+                des = self.trajectory.setpoint(float(sim_rows["t"][k])).pose
+            sat = bool(sim_rows["saturated"][k]) or (j is not None
+                                                     and bool(ctl_rows["saturated"][j]))
+            reason = divergence_step(self.monitor, des, sim_rows["pose"][k], sat)
+            if reason:
+                self.reason, self.stop_step = reason, k
+                return reason
+        return ""

@@ -41,7 +41,7 @@ qualified name is on the graph, and later warns when one appears (``rrr3_common.
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Mapping, Optional
+from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -309,6 +309,11 @@ class ControllerNode(Node):
         velocity_error, disturbance_estimate, desired_pose, desired_velocity (N, 3); saturated,
         near_singularity, singularity_margin, setpoint_stale, setpoint_held, mode (N,)."""
         return {k: np.array(v) for k, v in self._hist.items()}
+
+    def history_rows(self) -> Mapping[str, Sequence[Any]]:
+        """The live per-sample lists behind ``history()`` (no copy; read them, never change
+        them): a watcher of the run (the cell's divergence stop) reads the new rows."""
+        return self._hist
 
 
 def main(args: Optional[list] = None) -> int:

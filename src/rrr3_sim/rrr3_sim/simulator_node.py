@@ -48,7 +48,7 @@ import os
 import secrets
 import tempfile
 import time
-from typing import Any, Dict, List, Mapping, Optional
+from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 import yaml
@@ -246,6 +246,7 @@ class SimulatorNode(Node):
         # -- run state ---------------------------------------------------------------------------
         self.done = False
         self.error: Optional[str] = None
+        self.halted: Optional[str] = None  # the run ended from outside (halt), not an error
         self.started = False          # sample 0 published (lockstep: the run is on)
         self.clock_running = False    # realtime: the wall-clock schedule runs (step 0 answered)
         self.session = draw_session()
@@ -472,10 +473,23 @@ class SimulatorNode(Node):
         self._log_next[key] = now + LOG_THROTTLE_S
         return True
 
+    def halt(self, reason: str) -> None:
+        """End the run from outside (the one-process cell's divergence stop): the timers end, a
+        last status ``halted: <reason>`` goes out, the summary is written; ``stopped`` is then
+        true, ``error`` stays None, ``halted`` holds the reason. Nothing once stopped."""
+        if self.stopped:
+            return
+        self.halted = reason
+        self._t_end = time.monotonic()
+        self._end_timers()
+        self.get_logger().warning(f"halted: {reason}")
+        self._publish_status(self._sensors, "halted: " + reason)
+        self.write_summary()
+
     @property
     def stopped(self) -> bool:
-        """True once the run ended (done or error)."""
-        return self.done or self.error is not None
+        """True once the run ended (done, error or halted)."""
+        return self.done or self.error is not None or self.halted is not None
 
     # ---- the run's summary (I3) ---------------------------------------------------------------
     def summary(self) -> Dict[str, Any]:
@@ -496,7 +510,8 @@ class SimulatorNode(Node):
                "watchdog_trips": self.watchdog_trips,
                "first_watchdog_trip_time": self.first_watchdog_trip_time,
                **self.schedule.summary(),
-               "done": bool(self.done), "error": self.error, "session": int(self.session),
+               "done": bool(self.done), "error": self.error, "halted": self.halted,
+               "session": int(self.session),
                "intruders": list(self.intruders),
                "command_publishers": list(self.command_publishers),
                "timing": self.timing, "dt": self.dt, "started": self.started,
@@ -847,6 +862,11 @@ class SimulatorNode(Node):
         """Per-step arrays (keep_history=True): t (N,), pose, pose_dot, disturbance (N, 3) at t_k
         before step k, applied_torque (N, 3) held over [t_k, t_k+1], saturated (N,)."""
         return {k: np.array(v) for k, v in self._hist.items()}
+
+    def history_rows(self) -> Mapping[str, Sequence[Any]]:
+        """The live per-step lists behind ``history()`` (no copy; read them, never change them):
+        a watcher of the run (the cell's divergence stop) reads the new rows after each spin."""
+        return self._hist
 
 
 def main(args: Optional[list] = None) -> int:
