@@ -226,3 +226,28 @@ def test_a_sound_run_is_not_cut_by_the_divergence_watch():
     res = run_cell(sc)
     assert res.steps == 300 and res.metrics["diverged"] is False
     assert res.simulator_status["diverged"] is False
+
+
+def test_two_robots_and_sensor_models_through_the_graph_equal_the_ros_free_loop():
+    """Issue 11 items 1-2 in the ROS graph: the plant's robot (a payload, lighter active links),
+    the controller's own model, and non-exact sensors (encoder quantisation, velocity by
+    differencing, accelerometer noise, noisy torque) reach the simulator's robot.* / sensors.*
+    and the controller's robot.* (rrr3_bringup.graph_parameters); the lockstep graph equals the
+    ROS-free loop."""
+    sc = _scenario("flrac_afc", HARMONIC, duration=0.4,
+                   plant_robot_overrides={"payload_mass": 2.0, "payload_inertia": 0.02,
+                                          "active_link_mass": [1.5, 1.5, 1.5]},
+                   controller_model_overrides={"payload_mass": 0.5},
+                   sensor_overrides={"encoder_counts_per_rev": 2 ** 20, "velocity": "difference",
+                                     "acceleration": "accelerometer",
+                                     "accelerometer_noise_density": 0.01,
+                                     "torque": "noisy", "torque_noise_std": 0.05, "seed": 7})
+    ref, ref_metrics = run_closed_loop(sc)
+    nominal, _ = run_closed_loop(_scenario("flrac_afc", HARMONIC, duration=0.4))
+    # the overrides act (not the packaged robot, not exact sensors)
+    assert float(np.max(np.abs(ref.torque - nominal.torque))) > 1e-3
+    res = run_cell(sc)
+    assert res.steps == len(ref.t) == 400
+    diff = _max_diff(res.trace, ref)
+    assert diff <= 1e-9, f"graph differs from the closed loop by {diff}"
+    assert res.metrics["rms_pos_err_m"] == pytest.approx(ref_metrics["rms_pos_err_m"], abs=1e-12)

@@ -1,9 +1,8 @@
 """The graph's parameter values (rrr3_bringup.graph_parameters, interface I7): one ROS-free source
 for the one-process cell, cell_processes and the launch file.
 
-Checked here: the module imports no rclpy (a fresh interpreter), its disturbance encoding equals
-the simulator node's own (rrr3_sim.simulator_node.disturbance_parameters, which lives in a node
-module), and the one-process cell's Parameter overrides are exactly these values.
+Checked here: the module imports no rclpy (a fresh interpreter), its disturbance encoding is
+the simulator node's own (one implementation, rrr3_sim.disturbance.disturbance_parameters), and the one-process cell's Parameter overrides are exactly these values.
 """
 from __future__ import annotations
 
@@ -35,9 +34,14 @@ def test_the_module_imports_no_rclpy():
                                  {"model": "harmonic", "amplitude": 5, "joint": 2},
                                  {"model": "step", "joint": 1, "amplitude": 3.0, "t0": 0.1}, {}])
 def test_the_disturbance_encoding_is_the_simulators(cfg):
+    from rrr3_sim.disturbance import flat_disturbance_config
     from rrr3_sim.simulator_node import disturbance_parameters as sim_encoding
 
-    assert disturbance_parameters(cfg) == sim_encoding(cfg)
+    assert sim_encoding is disturbance_parameters  # one implementation (rrr3_sim.disturbance)
+    flat = disturbance_parameters(cfg)
+    # the simulator reads back what it was given (the inverse of the encoding)
+    back = flat_disturbance_config(flat)
+    assert disturbance_parameters(back) == flat
 
 
 def test_the_cell_overrides_are_these_values():

@@ -50,6 +50,7 @@ _ROBOT = Section("robot.", "rrr3_model", "robot")
 NODES: Dict[str, Tuple[str, List[Section]]] = {
     "simulator": ("rrr3_sim", [_ROBOT, Section("", "rrr3_sim", "plant"),
                                Section("disturbance.", "rrr3_sim", "disturbance_parameters"),
+                               Section("sensors.", "rrr3_sim", "sensors"),
                                Section("", "rrr3_sim", "simulator_node")]),
     "controller": ("rrr3_control", [_ROBOT, Section("", "rrr3_control", "controller"),
                                     Section("", "rrr3_control", "controller_node")]),

@@ -9,7 +9,12 @@ drift: the one-process ``cell`` (rrr3_bringup.cell_run), the separate processes 
 
 Semantics (those of the ROS-free closed loop, rrr3_bringup.closed_loop): plant dt = control
 period; the simulator starts at the scenario's start state (scenario.start_state: pose AND
-velocity on the path); the controller's own model may differ (controller_model_overrides).
+velocity on the path); the simulator's robot.* are the plant's robot (plant_robot_overrides, a
+payload folded into the platform's mass and inertia: scenario.robot_yaml_overrides), its sensors.*
+the scenario's sensor_overrides; the controller's robot.* its own model (controller_model_overrides
+on the plant's working modes and home pose: scenario.controller_robot); the trajectory's robot.*
+the plant's (its home pose and working modes). divergence_overrides are no node parameter: the
+one-process cell's divergence stop reads them from the scenario (cell_run).
 Values are as ROS takes them: lists not tuples, numbers of a float parameter as floats.
 Only core modules are imported here (no rclpy): tests/test_core_purity.py checks it.
 """
@@ -20,13 +25,14 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Any, Dict, Mapping, Optional, Tuple
 
-import yaml
 from rrr3_control.controllers import load_controller_config
 from rrr3_model.params import load_robot_params
-from rrr3_sim.disturbance import named_disturbance
+from rrr3_sim.disturbance import disturbance_parameters
+from rrr3_sim.sensor_models import load_sensor_config
 
 from .errors import ScenarioError
-from .scenario import Scenario, resolve_scenario, start_state
+from .scenario import (Scenario, controller_robot, plant_robot, resolve_scenario,
+                       robot_yaml_overrides, start_state)
 
 __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
            "disturbance_parameters", "graph_parameter_values", "scenario_with",
@@ -54,29 +60,6 @@ RECORDER_NODE = GraphNode("recorder", "rrr3_bringup", "recorder")
 #: /clock (ticks sent before discovery completes are lost and the setpoints stall); the one
 #: process cell orders its start-up itself.
 CROSS_PROCESS_SIMULATOR: Mapping[str, Any] = {"start_after_clock_subscriber": True}
-
-#: Keys of the flat harmonic disturbance parameters (rrr3_sim simulator_node ``disturbance.*``).
-_HARMONIC_KEYS = ("joint", "amplitude", "omega", "phase")
-
-
-def disturbance_parameters(cfg: Mapping[str, Any]) -> Dict[str, Any]:
-    """The simulator's ``disturbance.*`` parameter values (without prefix) for a disturbance
-    config mapping: a harmonic one (or none) flat, any other as YAML text in ``spec``; harmonic
-    keys a mapping leaves out take the paper's values (rrr3_sim config/disturbances.yaml).
-
-    The same encoding as rrr3_sim.simulator_node.disturbance_parameters, which lives in a node
-    module (rclpy): tests/test_graph_parameters.py checks that the two agree."""
-    paper = named_disturbance("harmonic")
-    out: Dict[str, Any] = {"model": "none", **{k: paper[k] for k in _HARMONIC_KEYS}, "spec": ""}
-    cfg = dict(cfg or {"model": "none"})
-    if cfg.get("model") in ("none", "harmonic") and set(cfg) <= set(out):
-        for k, v in cfg.items():
-            out[k] = type(out[k])(v)
-    else:
-        out["model"] = str(cfg.get("model", "none"))
-        out["spec"] = yaml.safe_dump(cfg, default_flow_style=True).strip()
-    return out
-
 
 def _ros_value(value: Any) -> Any:
     """A parameter value as ROS takes it: tuples as lists, mixed int/float lists as floats."""
@@ -114,6 +97,7 @@ def graph_parameter_values(scenario: Scenario, timing: str = "lockstep",
     setpoint_timeout, lookahead), applied last."""
     cfg = load_controller_config(overrides=scenario.controller_overrides)
     robot = load_robot_params().to_dict()
+    plant_robot_values = _floats(robot_yaml_overrides(plant_robot(scenario)), robot)
     pose, vel = start_state(scenario)
     sim = {"timing": timing, "duration": float(scenario.duration), "dt": cfg.control_period,
            "initial_pose": [float(v) for v in pose], "initial_velocity": [float(v) for v in vel]}
@@ -123,11 +107,16 @@ def graph_parameter_values(scenario: Scenario, timing: str = "lockstep",
     sim.update(_floats(plant, {"torque_limit": [1.0], "substeps": 1}))
     sim.update({"disturbance." + k: v
                 for k, v in disturbance_parameters(scenario.disturbance).items()})
+    sim.update({"robot." + k: v for k, v in plant_robot_values.items()})
+    sim.update({"sensors." + k: v for k, v in _floats(
+        dict(scenario.sensor_overrides), load_sensor_config().__dict__).items()})
     sim.update(dict(simulator or {}))
     ctl = {"mode": scenario.mode, **_floats(dict(scenario.controller_overrides), cfg.__dict__)}
-    ctl.update({"robot." + k: v
-                for k, v in _floats(dict(scenario.controller_model_overrides), robot).items()})
-    traj = {"period": cfg.control_period, **dict(scenario.trajectory_overrides)}
+    ctl.update({"robot." + k: v for k, v in _floats(
+        robot_yaml_overrides(controller_robot(scenario)), robot).items()})
+    # the path is centred on the plant's home pose, in the plant's working modes (scenario.py)
+    traj = {"period": cfg.control_period, **{"robot." + k: v for k, v in plant_robot_values.items()},
+            **dict(scenario.trajectory_overrides)}
     if "home_pose" in traj:
         traj["home_pose"] = [float(v) for v in traj["home_pose"]]
     ctl.update(dict(controller or {}))

@@ -30,7 +30,8 @@ from scipy import signal
 from .errors import PlantConfigError
 
 __all__ = ["Disturbance", "NoDisturbance", "Harmonic", "Harmonics", "Step", "BandLimitedNoise",
-           "disturbance_from_config", "MODEL_NAMES", "named_disturbance", "disturbance_names"]
+           "disturbance_from_config", "MODEL_NAMES", "named_disturbance", "disturbance_names",
+           "HARMONIC_KEYS", "disturbance_parameters", "flat_disturbance_config"]
 
 MODEL_NAMES = ("none", "harmonic", "harmonics", "step", "noise")
 
@@ -238,3 +239,44 @@ def named_disturbance(name: str) -> Dict[str, Any]:
     cfg = dict(named[name])
     disturbance_from_config(cfg)
     return cfg
+
+
+#: Keys of the flat harmonic disturbance parameters (the simulator's ``disturbance.<key>``,
+#: config/disturbance_parameters.yaml).
+HARMONIC_KEYS = ("joint", "amplitude", "omega", "phase")
+
+
+def disturbance_parameters(cfg: Mapping[str, Any]) -> Dict[str, Any]:
+    """The simulator's flat ``disturbance.*`` parameter values (without prefix) for a disturbance
+    config mapping: a harmonic one (or none) flat, any other as YAML text in ``spec``. The
+    harmonic keys a mapping leaves out take the paper's values (config/disturbances.yaml
+    ``harmonic``). The one encoding: the simulator node declares these, the ROS-free graph
+    parameters (rrr3_bringup.graph_parameters) give them; ``flat_disturbance_config`` inverts."""
+    paper = named_disturbance("harmonic")
+    out: Dict[str, Any] = {"model": "none", **{k: paper[k] for k in HARMONIC_KEYS}, "spec": ""}
+    cfg = dict(cfg or {"model": "none"})
+    if cfg.get("model") in ("none", "harmonic") and set(cfg) <= set(out):
+        for k, v in cfg.items():
+            out[k] = type(out[k])(v)
+    else:
+        out["model"] = str(cfg.get("model", "none"))
+        out["spec"] = yaml.safe_dump(cfg, default_flow_style=True).strip()
+    return out
+
+
+def flat_disturbance_config(values: Mapping[str, Any]) -> Dict[str, Any]:
+    """The disturbance config mapping of the flat ``disturbance.*`` values (the inverse of
+    ``disturbance_parameters``); PlantConfigError on a bad ``spec`` or a model without one."""
+    if values["spec"]:
+        try:
+            cfg = yaml.safe_load(values["spec"])
+        except yaml.YAMLError as exc:
+            raise PlantConfigError(f"disturbance.spec is not YAML: {exc}") from exc
+        if not isinstance(cfg, dict):
+            raise PlantConfigError(f"disturbance.spec must be a mapping, got {values['spec']!r}")
+        return cfg
+    if values["model"] == "none":
+        return {"model": "none"}
+    if values["model"] != "harmonic":
+        raise PlantConfigError(f"disturbance.model {values['model']!r} needs disturbance.spec")
+    return {"model": "harmonic", **{k: values[k] for k in HARMONIC_KEYS}}

@@ -22,12 +22,12 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any, Optional, Tuple, Union
 
 import numpy as np
 import yaml
+from rrr3_model.schema import Schema, file_values, load_schema
 
 from .errors import PlantConfigError
 
@@ -36,6 +36,7 @@ __all__ = [
     "ACCELERATION_MODELS",
     "TORQUE_MODELS",
     "SensorConfig",
+    "sensor_schema",
     "load_sensor_config",
     "SensorModel",
 ]
@@ -114,15 +115,28 @@ class SensorConfig:
         )
 
 
+def sensor_schema() -> Schema:
+    """The schema of SensorConfig (config/sensors.yaml: the simulator's ``sensors.*``), read
+    once."""
+    if not _SCHEMA:
+        _SCHEMA.append(load_schema("rrr3_sim", "sensors"))
+    return _SCHEMA[0]
+
+
+_SCHEMA: list = []
+
+
 def load_sensor_config(path: Optional[Union[str, Path]] = None, **overrides: Any) -> SensorConfig:
-    """SensorConfig from YAML (default: the packaged config/sensors.yaml) plus overrides; unknown
-    names raise PlantConfigError."""
+    """SensorConfig from YAML (default: the packaged config/sensors.yaml, schema entries; a file
+    of entries or of plain ``name: value`` lines) plus overrides; unknown names raise
+    PlantConfigError."""
     if path is None:
-        path = Path(str(resources.files("rrr3_sim").joinpath("config", "sensors.yaml")))
-    try:
-        data = dict(yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {})
-    except (OSError, yaml.YAMLError) as exc:
-        raise PlantConfigError(f"cannot read sensor config {path}: {exc}") from exc
+        data = dict(sensor_schema().defaults)
+    else:
+        try:
+            data = file_values(yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {})
+        except (OSError, yaml.YAMLError) as exc:
+            raise PlantConfigError(f"cannot read sensor config {path}: {exc}") from exc
     data.update(overrides)
     names = {f.name for f in dataclasses.fields(SensorConfig)}
     unknown = sorted(set(data) - names)

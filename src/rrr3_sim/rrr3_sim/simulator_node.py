@@ -35,7 +35,7 @@ exit (done, stopped, SIGINT/SIGTERM) the run's summary goes to ``summary_path`` 
 
 Parameters: the robot's (``robot.*``, robot.yaml), the plant's (PlantConfig fields, plant.yaml),
 the disturbance (``disturbance.*``: plant.yaml's, the harmonic keys' defaults the paper's from
-disturbances.yaml) and the node's own (config/simulator_node.yaml: timing, duration, timeouts,
+disturbances.yaml), the joint sensor models (``sensors.*``, sensors.yaml: defaults exact) and the node's own (config/simulator_node.yaml: timing, duration, timeouts,
 decimations, required_subscribers, summary_path...); every one declared with a descriptor, an
 unknown override refused.
 """
@@ -51,7 +51,6 @@ import time
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
-import yaml
 from rclpy.clock import Clock, ClockType
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -70,10 +69,11 @@ from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, decl
 from rrr3_common.qos import GRAPH_QOS
 from rrr3_common.stamps import set_stamp, stamp_ns
 
-from .disturbance import named_disturbance
-from .errors import PlantConfigError, SimError
+from .disturbance import disturbance_parameters, flat_disturbance_config
+from .errors import SimError
 from .integrators import INTEGRATORS
 from .plant import Plant, PlantConfig, load_plant_config, plant_schema
+from .sensor_models import SensorModel, load_sensor_config, sensor_schema
 from .step_schedule import StepSchedule
 
 __all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_parameters",
@@ -81,8 +81,6 @@ __all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_paramete
 
 TIMING_MODES = ("lockstep", "realtime")
 _TRANSIENT_LOCAL = DurabilityPolicy.TRANSIENT_LOCAL  # a subscriber our volatile writers never match
-#: Keys of the flat harmonic disturbance parameters (``disturbance.<key>``).
-_HARMONIC_KEYS = ("joint", "amplitude", "omega", "phase")
 
 #: Names of the nine joints of /joint_states (order of rrr3_model.kinematics.joint_angles).
 JOINT_NAMES = tuple([f"active_joint_{i}" for i in (1, 2, 3)] + [f"passive_joint_{i}" for i in (1, 2, 3)]
@@ -137,38 +135,6 @@ def subscriber_matches(required: str, node_namespace: str, node_name: str) -> bo
     return required == node_name
 
 
-def disturbance_parameters(cfg: Mapping[str, Any]) -> Dict[str, Any]:
-    """The ``disturbance.*`` parameter values (without prefix) for a disturbance config mapping:
-    a harmonic one (or none) flat, any other as YAML text in ``spec``. The harmonic keys a mapping
-    leaves out take the paper's values (rrr3_sim config/disturbances.yaml ``harmonic``)."""
-    paper = named_disturbance("harmonic")
-    out = {"model": "none", **{k: paper[k] for k in _HARMONIC_KEYS}, "spec": ""}
-    cfg = dict(cfg or {"model": "none"})
-    if cfg.get("model") in ("none", "harmonic") and set(cfg) <= set(out):
-        for k, v in cfg.items():
-            out[k] = type(out[k])(v)
-    else:
-        out["model"] = str(cfg.get("model", "none"))
-        out["spec"] = yaml.safe_dump(cfg, default_flow_style=True).strip()
-    return out
-
-
-def _disturbance_config(values: Mapping[str, Any]) -> Dict[str, Any]:
-    if values["spec"]:
-        try:
-            cfg = yaml.safe_load(values["spec"])
-        except yaml.YAMLError as exc:
-            raise PlantConfigError(f"disturbance.spec is not YAML: {exc}") from exc
-        if not isinstance(cfg, dict):
-            raise PlantConfigError(f"disturbance.spec must be a mapping, got {values['spec']!r}")
-        return cfg
-    if values["model"] == "none":
-        return {"model": "none"}
-    if values["model"] != "harmonic":
-        raise PlantConfigError(f"disturbance.model {values['model']!r} needs disturbance.spec")
-    return {"model": "harmonic", **{k: values[k] for k in _HARMONIC_KEYS}}
-
-
 class SimulatorNode(Node):
     """The simulator node (see the module docstring).
 
@@ -183,8 +149,10 @@ class SimulatorNode(Node):
         robot0 = load_robot_params()
         plant0 = load_plant_config()
         own = load_node_settings("rrr3_sim", "simulator_node")
+        sensors0 = sensor_schema()
         specs = {**{"robot." + k: v for k, v in ROBOT_SPECS.items()}, **_PLANT_SPECS,
-                 **{"disturbance." + k: v for k, v in _DIST_SPECS.items()}, **own.specs}
+                 **{"disturbance." + k: v for k, v in _DIST_SPECS.items()},
+                 **{"sensors." + k: v for k, v in sensors0.specs.items()}, **own.specs}
         self._validator = ParameterValidator(specs)
         robot_names = declare_dataclass(self, robot0, ROBOT_SPECS, prefix="robot.")
         self.robot = RobotParams(**read_parameters(self, robot_names, "robot.", self._validator))
@@ -197,16 +165,21 @@ class SimulatorNode(Node):
         plant_names = declare_parameters(self, plant_defaults, _PLANT_SPECS)
         dist_names = declare_parameters(self, disturbance_parameters(plant0.disturbance), _DIST_SPECS,
                                         prefix="disturbance.")
+        sensor_names = declare_parameters(self, sensors0.defaults, sensors0.specs,
+                                          prefix="sensors.")
         sim_names = declare_parameters(self, own.defaults, own.specs)
         self.add_on_set_parameters_callback(self._validator)
         refuse_undeclared(self)
 
         # -- read once, build the core (package errors are reported at the node boundary: main) --
         pv = read_parameters(self, plant_names, "", self._validator)
-        dist = _disturbance_config(read_parameters(self, dist_names, "disturbance.", self._validator))
+        dist = flat_disturbance_config(read_parameters(self, dist_names, "disturbance.", self._validator))
         self.plant_config = PlantConfig(**pv, disturbance=dist)
         self.settings = read_parameters(self, sim_names, "", self._validator)
-        self.plant = Plant(self.plant_config, self.robot)
+        self.sensor_config = load_sensor_config(
+            **read_parameters(self, sensor_names, "sensors.", self._validator))
+        self.plant = Plant(self.plant_config, self.robot,
+                           sensor_model=SensorModel(self.sensor_config, self.plant_config.dt))
         self.plant.reset(self.plant_config.initial_pose, self.plant_config.initial_velocity)
         if self.settings["timing"] == "realtime":
             _warm_up(self.plant_config, self.robot)

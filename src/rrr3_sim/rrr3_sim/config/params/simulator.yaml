@@ -29,6 +29,15 @@ simulator:
     initial_pose: [0.4917, 0.2895, -1.9635]
     initial_velocity: [0.0, 0.0, 0.0]
     disturbance: {model: none, joint: 1, amplitude: 20.0, omega: 50.0, phase: 0.0, spec: ''}
+    sensors:
+      encoder_counts_per_rev: 0
+      velocity: exact
+      acceleration: exact
+      accelerometer_noise_density: 0.0
+      accelerometer_bias: [0.0, 0.0, 0.0]
+      torque: exact
+      torque_noise_std: 0.0
+      seed: 0
     timing: lockstep
     duration: 0.0
     command_timeout: 5.0
