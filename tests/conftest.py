@@ -11,6 +11,8 @@
   ament index), ``declared_scripts`` (the console scripts the installed distributions declare),
   and the parameter ``workspace_executable`` = (package, executable) for every file in
   ``<prefix>/lib/<pkg>/``, as ``ros2 run`` resolves it.
+* ``graph``: an in-process node graph of the test's own, (context, executor, add(node) -> node)
+  in a private rclpy.Context; every node destroyed and the context shut down afterwards.
 """
 from __future__ import annotations
 
@@ -101,3 +103,26 @@ def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
     if "workspace_executable" in metafunc.fixturenames:
         exes = installed_executables()
         metafunc.parametrize("workspace_executable", exes, ids=[f"{p}/{e}" for p, e in exes])
+
+
+@pytest.fixture
+def graph():
+    """(context, executor, add(node) -> node); every node destroyed, the context shut down."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    exe = SingleThreadedExecutor(context=ctx)
+    nodes = []
+
+    def add(node):
+        nodes.append(node)
+        exe.add_node(node)
+        return node
+
+    yield ctx, exe, add
+    exe.shutdown(timeout_sec=1.0)
+    for n in nodes:
+        n.destroy_node()
+    rclpy.try_shutdown(context=ctx)

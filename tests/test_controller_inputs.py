@@ -19,8 +19,6 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -35,26 +33,6 @@ from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_sim.plant import Plant
 
 SESSION = 0x5EED_1234_ABCD
-
-
-@pytest.fixture
-def graph():
-    """(context, executor, add(node) -> node); every node destroyed, the context shut down."""
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    exe = SingleThreadedExecutor(context=ctx)
-    nodes = []
-
-    def add(node):
-        nodes.append(node)
-        exe.add_node(node)
-        return node
-
-    yield ctx, exe, add
-    exe.shutdown(timeout_sec=1.0)
-    for n in nodes:
-        n.destroy_node()
-    rclpy.try_shutdown(context=ctx)
 
 
 def spin_until(exe, cond, bound_s: float = 20.0) -> None:

@@ -13,9 +13,7 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -32,26 +30,6 @@ from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_control.trajectory_node import TrajectoryNode
 from rrr3_sim.plant import Plant
 from rrr3_sim.simulator_node import SimulatorNode
-
-
-@pytest.fixture
-def graph():
-    """(context, executor, add(node) -> node); every node destroyed, the context shut down."""
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    exe = SingleThreadedExecutor(context=ctx)
-    nodes = []
-
-    def add(node):
-        nodes.append(node)
-        exe.add_node(node)
-        return node
-
-    yield ctx, exe, add
-    exe.shutdown(timeout_sec=1.0)
-    for n in nodes:
-        n.destroy_node()
-    rclpy.try_shutdown(context=ctx)
 
 
 def spin_until(exe, cond, bound_s: float = 30.0) -> None:

@@ -18,8 +18,6 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -36,26 +34,6 @@ GOOD = [1.0, 0.5, -0.5]
 SIM_TOPICS = (("/clock", ClockMsg), ("/actuators/state", ActuatorState),
               ("/platform/state", PlatformState), ("/disturbance", Disturbance),
               ("/joint_states", JointState), ("/simulator/status", SimulatorStatus))
-
-
-@pytest.fixture
-def graph():
-    """(context, executor, add(node) -> node); every node destroyed, the context shut down."""
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    exe = SingleThreadedExecutor(context=ctx)
-    nodes = []
-
-    def add(node):
-        nodes.append(node)
-        exe.add_node(node)
-        return node
-
-    yield ctx, exe, add
-    exe.shutdown(timeout_sec=1.0)
-    for n in nodes:
-        n.destroy_node()
-    rclpy.try_shutdown(context=ctx)
 
 
 def spin_until(exe, cond, bound_s: float = 30.0, what: str = "condition") -> None:

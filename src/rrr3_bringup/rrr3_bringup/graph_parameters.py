@@ -21,7 +21,6 @@ Only core modules are imported here (no rclpy): tests/test_core_purity.py checks
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any, Dict, Mapping, Optional, Tuple
 
@@ -137,7 +136,7 @@ def scenario_with(scenario: Scenario, mode: str = "", disturbance: str = "",
         changes["disturbance"] = disturbance
     if duration is not None:
         changes["duration"] = duration
-    return dataclasses.replace(scenario, **changes) if changes else scenario
+    return scenario.replace(**changes) if changes else scenario
 
 
 def process_parameter_values(scenario: Scenario, timing: str = "lockstep", *,

@@ -20,7 +20,6 @@ run recorded into a temporary folder, reported from that bag. ROS parameters: co
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -180,7 +179,7 @@ def smoke_job(folder: Union[str, Path]) -> Dict[str, Any]:
     from .cell_run import run_cell  # ROS: only for this job (cell_run imports no report)
     from .scenario import resolve_scenario
 
-    scenario = dataclasses.replace(resolve_scenario("demo"), duration=0.02, name="report_smoke")
+    scenario = resolve_scenario("demo").replace(duration=0.02, name="report_smoke")
     result = run_cell(scenario, output_dir=folder, record=True)
     return report_run(result.bag, Path(folder) / "report", label="smoke")
 

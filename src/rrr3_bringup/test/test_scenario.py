@@ -65,7 +65,7 @@ def test_start_state_is_the_trajectory_at_zero():
     np.testing.assert_array_equal(pose, sp0.pose + [0.01, -0.02, 0.03])
     np.testing.assert_array_equal(vel, sp0.velocity)
     assert np.linalg.norm(vel) > 0  # the butterfly starts moving (y' = A omega_y)
-    pose_r, vel_r = start_state(dataclasses.replace(sc, initial_state="rest"))
+    pose_r, vel_r = start_state(sc.replace(initial_state="rest"))
     np.testing.assert_array_equal(pose_r, pose)
     np.testing.assert_array_equal(vel_r, 0.0)
     # a trajectory override moves the start with it (no amplitude copied anywhere else)
