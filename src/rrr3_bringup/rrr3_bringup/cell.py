@@ -9,8 +9,8 @@ recorded and ``report`` is true, the bag's own analysis (rrr3_bringup.report: me
 the figures). ``smoke_test`` makes a 0.02 s run without recording. The run is isolated: a DDS
 domain of its own unless ROS_DOMAIN_ID or ``domain_id`` names one (rrr3_bringup.isolation).
 Exit code 0 when the scenario ran (and on SIGINT/SIGTERM: the run stops between two spins of its
-executor, the bag is finalised, ``interrupted`` is logged), 2 for a bad or unknown parameter, 1 when the
-run failed.
+executor, the bag is finalised, ``interrupted`` is logged), 2 for a bad or unknown parameter,
+1 when the run failed.
 
 The library names that lived here (run_cell, CellResult, format_table, graph_parameter_values,
 launch_parameter_values) are re-exported from cell_run and graph_parameters.

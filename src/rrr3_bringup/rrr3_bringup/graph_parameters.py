@@ -114,7 +114,8 @@ def graph_parameter_values(scenario: Scenario, timing: str = "lockstep",
     ctl.update({"robot." + k: v for k, v in _floats(
         robot_yaml_overrides(controller_robot(scenario)), robot).items()})
     # the path is centred on the plant's home pose, in the plant's working modes (scenario.py)
-    traj = {"period": cfg.control_period, **{"robot." + k: v for k, v in plant_robot_values.items()},
+    traj = {"period": cfg.control_period,
+            **{"robot." + k: v for k, v in plant_robot_values.items()},
             **dict(scenario.trajectory_overrides)}
     if "home_pose" in traj:
         traj["home_pose"] = [float(v) for v in traj["home_pose"]]

@@ -183,8 +183,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     stop = StopRequest()
     return run_batch("reproduce", SETTINGS, sys.argv if argv is None else argv,
                      lambda ros, own, logger: _job(ros, own, logger, stop), smoke_job=smoke,
-                     job_errors=(ReproductionError,), interrupted="interrupted; metrics.json not written",
-                     stop=stop, ignore_late_signals=argv is None)
+                     job_errors=(ReproductionError,),
+                     interrupted="interrupted; metrics.json not written", stop=stop, ignore_late_signals=argv is None)
 
 
 def _job(ros: dict, own: List[str], logger, stop=None) -> int:

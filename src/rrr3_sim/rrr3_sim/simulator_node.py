@@ -35,8 +35,9 @@ exit (done, stopped, SIGINT/SIGTERM) the run's summary goes to ``summary_path`` 
 
 Parameters: the robot's (``robot.*``, robot.yaml), the plant's (PlantConfig fields, plant.yaml),
 the disturbance (``disturbance.*``: plant.yaml's, the harmonic keys' defaults the paper's from
-disturbances.yaml), the joint sensor models (``sensors.*``, sensors.yaml: defaults exact) and the node's own (config/simulator_node.yaml: timing, duration, timeouts,
-decimations, required_subscribers, summary_path...); every one declared with a descriptor, an
+disturbances.yaml), the joint sensor models (``sensors.*``, sensors.yaml: defaults exact) and
+the node's own (config/simulator_node.yaml: timing, duration, timeouts, decimations,
+required_subscribers, summary_path...); every one declared with a descriptor, an
 unknown override refused.
 """
 
@@ -173,7 +174,8 @@ class SimulatorNode(Node):
 
         # -- read once, build the core (package errors are reported at the node boundary: main) --
         pv = read_parameters(self, plant_names, "", self._validator)
-        dist = flat_disturbance_config(read_parameters(self, dist_names, "disturbance.", self._validator))
+        dist = flat_disturbance_config(
+            read_parameters(self, dist_names, "disturbance.", self._validator))
         self.plant_config = PlantConfig(**pv, disturbance=dist)
         self.settings = read_parameters(self, sim_names, "", self._validator)
         self.sensor_config = load_sensor_config(
@@ -469,7 +471,8 @@ class SimulatorNode(Node):
         """The run's counters as the summary_path JSON holds them (docs/nodes.md): steps, sim_time
         [s], wall_time [s] (from the first step's origin: lockstep the first sample, realtime the
         clock start; null before), real_time_factor, the command and deadline counters, lateness
-        p50/p99/max [ms] (realtime; null otherwise), done, error, session, intruders."""
+        p50/p99/max [ms] (realtime; null otherwise), done, error, halted (the reason of a
+        ``halt``, else null), session, intruders."""
         s = self._sensors
         wall = None
         if self._t_run is not None:
