@@ -1,5 +1,5 @@
-"""Clean stop of the one-process ``cell`` executable (issue 8 item 3): SIGINT or SIGTERM mid-run
-exits 0 with ``interrupted`` logged and no traceback.
+"""Clean stop of the one-process ``cell`` executable and of ``reproduce`` (issue 8 item 3):
+SIGINT or SIGTERM mid-run exits 0 with ``interrupted`` logged and no traceback.
 
 Before the fix, the cell's run was interrupted by Python's KeyboardInterrupt wherever it landed (a
 callback of the executor: ``RCLError ... publisher's context is invalid``, exit 1, in 4 of 6 tries)
@@ -35,8 +35,9 @@ KNOWN_FAILURES = ("Traceback (most recent call last)", "context is invalid",
                   "failed to initialize wait set")
 
 
-def _trial(index: int, tmp_root) -> dict:
-    """One cell run interrupted once; returns what happened."""
+def _trial(index: int, tmp_root, executable: str = "cell") -> dict:
+    """One run of ``executable`` ('cell' or 'reproduce') interrupted once; returns what
+    happened."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
@@ -52,16 +53,22 @@ def _trial(index: int, tmp_root) -> dict:
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
-    probe = rclpy.create_node(f"cell_stop_probe_{index}", context=ctx, use_global_arguments=False)
+    probe = rclpy.create_node(f"{executable}_stop_probe_{index}", context=ctx,
+                              use_global_arguments=False)
     step = [-1]
     probe.create_subscription(ControllerStatus, "/controller/status",
                               lambda m: step.__setitem__(0, max(step[0], m.step)), GRAPH_QOS)
     exe = SingleThreadedExecutor(context=ctx)
     exe.add_node(probe)
-    cmd = [find_executable("rrr3_bringup", "cell"), "--ros-args", "-p", f"duration:={DURATION_S}",
-           "-p", "scenario:=demo", "-p", "report:=false"]
-    if record:
-        cmd += ["-p", f"output_dir:={out}", "-p", "record:=true"]
+    if executable == "reproduce":  # its runs are always recorded
+        record = True
+        cmd = [find_executable("rrr3_bringup", "reproduce"), "--duration", str(DURATION_S),
+               "--ros-args", "-p", f"output_dir:={out}"]
+    else:
+        cmd = [find_executable("rrr3_bringup", "cell"), "--ros-args",
+               "-p", f"duration:={DURATION_S}", "-p", "scenario:=demo", "-p", "report:=false"]
+        if record:
+            cmd += ["-p", f"output_dir:={out}", "-p", "record:=true"]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                          env=env, start_new_session=True)
     lines: list = []
@@ -98,7 +105,7 @@ def _trial(index: int, tmp_root) -> dict:
     return {"index": index, "signal": signal.Signals(sig).name, "record": record,
             "delay": round(delay, 3), "step": seen, "rc": rc, "text": text,
             "failures": [k for k in KNOWN_FAILURES if k in text],
-            "bag_final": (out / "bag" / "metadata.yaml").is_file() if record else None}
+            "bag_final": any(out.glob("**/bag/metadata.yaml")) if record else None}
 
 
 def test_cell_exits_0_on_sigint_or_sigterm_mid_run(tmp_path):
@@ -113,3 +120,17 @@ def test_cell_exits_0_on_sigint_or_sigterm_mid_run(tmp_path):
     assert not bad, f"{len(bad)} unclean stop(s) of cell:\n" + "\n\n".join(bad)
     assert {r["signal"] for r in rows} == {"SIGINT", "SIGTERM"}
     assert {r["record"] for r in rows} == {True, False}
+
+
+def test_reproduce_exits_0_on_sigint_or_sigterm_mid_run(tmp_path):
+    """The same for ``reproduce`` (its runs go through the same run_cell and StopRequest):
+    'interrupted; metrics.json not written', exit 0, the interrupted run's bag finalised."""
+    with ThreadPoolExecutor(max_workers=PARALLEL) as pool:
+        rows = list(pool.map(lambda i: _trial(i, tmp_path, "reproduce"), range(2)))
+    bad = [f"trial {r['index']} ({r['signal']}): exit {r['rc']}, {r['failures']}, bag finalised "
+           f"{r['bag_final']}\n" + r["text"][-3000:]
+           for r in rows
+           if r["rc"] != 0 or r["failures"] or "interrupted" not in r["text"]
+           or not r["bag_final"]]
+    assert not bad, f"{len(bad)} unclean stop(s) of reproduce:\n" + "\n\n".join(bad)
+    assert {r["signal"] for r in rows} == {"SIGINT", "SIGTERM"}
