@@ -38,8 +38,9 @@ exit (done, stopped, SIGINT/SIGTERM) the run's summary goes to ``summary_path`` 
 
 Parameters: the robot's (``robot.*``, robot.yaml), the plant's (PlantConfig fields, plant.yaml),
 the disturbance (``disturbance.*``: plant.yaml's, the harmonic keys' defaults the paper's from
-disturbances.yaml) and the node's own (config/simulator_node.yaml: timing, duration, timeouts,
-decimations, required_subscribers, summary_path...); every one declared with a descriptor, an
+disturbances.yaml), the joint sensor models (``sensors.*``, sensors.yaml: defaults exact) and
+the node's own (config/simulator_node.yaml: timing, duration, timeouts, decimations,
+required_subscribers, summary_path...); every one declared with a descriptor, an
 unknown override refused.
 """
 
@@ -51,35 +52,42 @@ import os
 import secrets
 import tempfile
 import time
-from typing import Any, Dict, List, Mapping, Optional
+from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
-import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
-
 from rosgraph_msgs.msg import Clock as ClockMsg
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
-from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus, TorqueCommand
 
-from rrr3_model.params import RobotParams, load_robot_params
-from rrr3_model.errors import ModelError
 from rrr3_common.entry_point import run_node
-from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
-                                declare_parameters, load_node_settings, load_specs, read_parameters,
-                                refuse_undeclared)
+from rrr3_common.params import (
+    ROBOT_SPECS,
+    ParameterValidator,
+    ParamSpec,
+    declare_dataclass,
+    declare_parameters,
+    load_node_settings,
+    load_specs,
+    read_parameters,
+    refuse_undeclared,
+)
 from rrr3_common.qos import GRAPH_QOS, STREAM_QOS, wait_for_acks
 from rrr3_common.stamps import decimation, set_stamp, stamp_ns
+from rrr3_model.errors import ModelError
+from rrr3_model.params import RobotParams, load_robot_params
+from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus, TorqueCommand
 
-from .disturbance import named_disturbance
-from .errors import PlantConfigError, SimError
+from .disturbance import disturbance_parameters, flat_disturbance_config
+from .errors import SimError
 from .integrators import INTEGRATORS
 from .plant import Plant, PlantConfig, load_plant_config, plant_schema
+from .sensor_models import SensorModel, load_sensor_config, sensor_schema
 from .standard_outputs import SimulatorOutputs
 from .step_schedule import StepSchedule
 
@@ -88,8 +96,6 @@ __all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_paramete
 
 TIMING_MODES = ("lockstep", "realtime")
 _TRANSIENT_LOCAL = DurabilityPolicy.TRANSIENT_LOCAL  # a subscriber our volatile writers never match
-#: Keys of the flat harmonic disturbance parameters (``disturbance.<key>``).
-_HARMONIC_KEYS = ("joint", "amplitude", "omega", "phase")
 
 #: Names of the nine joints of /joint_states (order of rrr3_model.kinematics.joint_angles).
 JOINT_NAMES = tuple([f"active_joint_{i}" for i in (1, 2, 3)] + [f"passive_joint_{i}" for i in (1, 2, 3)]
@@ -144,38 +150,6 @@ def subscriber_matches(required: str, node_namespace: str, node_name: str) -> bo
     return required == node_name
 
 
-def disturbance_parameters(cfg: Mapping[str, Any]) -> Dict[str, Any]:
-    """The ``disturbance.*`` parameter values (without prefix) for a disturbance config mapping:
-    a harmonic one (or none) flat, any other as YAML text in ``spec``. The harmonic keys a mapping
-    leaves out take the paper's values (rrr3_sim config/disturbances.yaml ``harmonic``)."""
-    paper = named_disturbance("harmonic")
-    out = {"model": "none", **{k: paper[k] for k in _HARMONIC_KEYS}, "spec": ""}
-    cfg = dict(cfg or {"model": "none"})
-    if cfg.get("model") in ("none", "harmonic") and set(cfg) <= set(out):
-        for k, v in cfg.items():
-            out[k] = type(out[k])(v)
-    else:
-        out["model"] = str(cfg.get("model", "none"))
-        out["spec"] = yaml.safe_dump(cfg, default_flow_style=True).strip()
-    return out
-
-
-def _disturbance_config(values: Mapping[str, Any]) -> Dict[str, Any]:
-    if values["spec"]:
-        try:
-            cfg = yaml.safe_load(values["spec"])
-        except yaml.YAMLError as exc:
-            raise PlantConfigError(f"disturbance.spec is not YAML: {exc}") from exc
-        if not isinstance(cfg, dict):
-            raise PlantConfigError(f"disturbance.spec must be a mapping, got {values['spec']!r}")
-        return cfg
-    if values["model"] == "none":
-        return {"model": "none"}
-    if values["model"] != "harmonic":
-        raise PlantConfigError(f"disturbance.model {values['model']!r} needs disturbance.spec")
-    return {"model": "harmonic", **{k: values[k] for k in _HARMONIC_KEYS}}
-
-
 class SimulatorNode(Node):
     """The simulator node (see the module docstring).
 
@@ -190,8 +164,10 @@ class SimulatorNode(Node):
         robot0 = load_robot_params()
         plant0 = load_plant_config()
         own = load_node_settings("rrr3_sim", "simulator_node")
+        sensors0 = sensor_schema()
         specs = {**{"robot." + k: v for k, v in ROBOT_SPECS.items()}, **_PLANT_SPECS,
-                 **{"disturbance." + k: v for k, v in _DIST_SPECS.items()}, **own.specs}
+                 **{"disturbance." + k: v for k, v in _DIST_SPECS.items()},
+                 **{"sensors." + k: v for k, v in sensors0.specs.items()}, **own.specs}
         self._validator = ParameterValidator(specs)
         robot_names = declare_dataclass(self, robot0, ROBOT_SPECS, prefix="robot.")
         self.robot = RobotParams(**read_parameters(self, robot_names, "robot.", self._validator))
@@ -204,16 +180,22 @@ class SimulatorNode(Node):
         plant_names = declare_parameters(self, plant_defaults, _PLANT_SPECS)
         dist_names = declare_parameters(self, disturbance_parameters(plant0.disturbance), _DIST_SPECS,
                                         prefix="disturbance.")
+        sensor_names = declare_parameters(self, sensors0.defaults, sensors0.specs,
+                                          prefix="sensors.")
         sim_names = declare_parameters(self, own.defaults, own.specs)
         self.add_on_set_parameters_callback(self._validator)
         refuse_undeclared(self)
 
         # -- read once, build the core (package errors are reported at the node boundary: main) --
         pv = read_parameters(self, plant_names, "", self._validator)
-        dist = _disturbance_config(read_parameters(self, dist_names, "disturbance.", self._validator))
+        dist = flat_disturbance_config(
+            read_parameters(self, dist_names, "disturbance.", self._validator))
         self.plant_config = PlantConfig(**pv, disturbance=dist)
         self.settings = read_parameters(self, sim_names, "", self._validator)
-        self.plant = Plant(self.plant_config, self.robot)
+        self.sensor_config = load_sensor_config(
+            **read_parameters(self, sensor_names, "sensors.", self._validator))
+        self.plant = Plant(self.plant_config, self.robot,
+                           sensor_model=SensorModel(self.sensor_config, self.plant_config.dt))
         self.plant.reset(self.plant_config.initial_pose, self.plant_config.initial_velocity)
         if self.settings["timing"] == "realtime":
             _warm_up(self.plant_config, self.robot)
@@ -268,6 +250,7 @@ class SimulatorNode(Node):
         # -- run state ---------------------------------------------------------------------------
         self.done = False
         self.error: Optional[str] = None
+        self.halted: Optional[str] = None  # the run ended from outside (halt), not an error
         self.started = False          # sample 0 published (lockstep: the run is on)
         self.clock_running = False    # realtime: the wall-clock schedule runs (step 0 answered)
         self.session = draw_session()
@@ -513,17 +496,31 @@ class SimulatorNode(Node):
         self._log_next[key] = now + LOG_THROTTLE_S
         return True
 
+    def halt(self, reason: str) -> None:
+        """End the run from outside (the one-process cell's divergence stop): the timers end, a
+        last status ``halted: <reason>`` goes out, the summary is written; ``stopped`` is then
+        true, ``error`` stays None, ``halted`` holds the reason. Nothing once stopped."""
+        if self.stopped:
+            return
+        self.halted = reason
+        self._t_end = time.monotonic()
+        self._end_timers()
+        self.get_logger().warning(f"halted: {reason}")
+        self._publish_status(self._sensors, "halted: " + reason)
+        self.write_summary()
+
     @property
     def stopped(self) -> bool:
-        """True once the run ended (done or error)."""
-        return self.done or self.error is not None
+        """True once the run ended (done, error or halted)."""
+        return self.done or self.error is not None or self.halted is not None
 
     # ---- the run's summary (I3) ---------------------------------------------------------------
     def summary(self) -> Dict[str, Any]:
         """The run's counters as the summary_path JSON holds them (docs/nodes.md): steps, sim_time
         [s], wall_time [s] (from the first step's origin: lockstep the first sample, realtime the
         clock start; null before), real_time_factor, the command and deadline counters, lateness
-        p50/p99/max [ms] (realtime; null otherwise), done, error, session, intruders."""
+        p50/p99/max [ms] (realtime; null otherwise), done, error, halted (the reason of a
+        ``halt``, else null), session, intruders."""
         s = self._sensors
         wall = None
         if self._t_run is not None:
@@ -537,7 +534,8 @@ class SimulatorNode(Node):
                "watchdog_trips": self.watchdog_trips,
                "first_watchdog_trip_time": self.first_watchdog_trip_time,
                **self.schedule.summary(),
-               "done": bool(self.done), "error": self.error, "session": int(self.session),
+               "done": bool(self.done), "error": self.error, "halted": self.halted,
+               "session": int(self.session),
                "intruders": list(self.intruders),
                "command_publishers": list(self.command_publishers),
                "timing": self.timing, "dt": self.dt, "started": self.started,
@@ -898,6 +896,11 @@ class SimulatorNode(Node):
         """Per-step arrays (keep_history=True): t (N,), pose, pose_dot, disturbance (N, 3) at t_k
         before step k, applied_torque (N, 3) held over [t_k, t_k+1], saturated (N,)."""
         return {k: np.array(v) for k, v in self._hist.items()}
+
+    def history_rows(self) -> Mapping[str, Sequence[Any]]:
+        """The live per-step lists behind ``history()`` (no copy; read them, never change them):
+        a watcher of the run (the cell's divergence stop) reads the new rows after each spin."""
+        return self._hist
 
 
 #: On exit: wait this long [s wall] for every reader to acknowledge the last samples.
