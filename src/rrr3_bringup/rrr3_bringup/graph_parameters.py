@@ -34,6 +34,7 @@ from .scenario import (Scenario, controller_robot, plant_robot, resolve_scenario
                        robot_yaml_overrides, start_state)
 
 __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
+           "REALTIME_CROSS_PROCESS_CONTROLLER",
            "disturbance_parameters", "graph_parameter_values", "scenario_with",
            "process_parameter_values", "launch_parameter_values"]
 
@@ -59,6 +60,11 @@ RECORDER_NODE = GraphNode("recorder", "rrr3_bringup", "recorder")
 #: /clock (ticks sent before discovery completes are lost and the setpoints stall); the one
 #: process cell orders its start-up itself.
 CROSS_PROCESS_SIMULATOR: Mapping[str, Any] = {"start_after_clock_subscriber": True}
+#: Separate processes in real time: a controller short of CPU answers only the newest sample
+#: (an older one's answer would be late anyway) and waits on its own wait set rather than the
+#: executor (~0.1 ms a callback saved twice a step; docs/processes.md).
+REALTIME_CROSS_PROCESS_CONTROLLER: Mapping[str, Any] = {"newest_sample_only": True,
+                                                        "own_loop": True}
 
 def _ros_value(value: Any) -> Any:
     """A parameter value as ROS takes it: tuples as lists, mixed int/float lists as floats."""
@@ -145,7 +151,8 @@ def process_parameter_values(scenario: Scenario, timing: str = "lockstep", *,
                              simulator: Optional[Mapping[str, Any]] = None
                              ) -> Dict[str, Dict[str, Any]]:
     """``graph_parameter_values`` for the graph as separate processes (cell_processes, the
-    launch file): the simulator also gets ``CROSS_PROCESS_SIMULATOR``; with ``bag`` (a bag
+    launch file): the simulator also gets ``CROSS_PROCESS_SIMULATOR``, in real time the
+    controller ``REALTIME_CROSS_PROCESS_CONTROLLER``; with ``bag`` (a bag
     directory) a 'recorder' entry (output_dir = bag, overwrite) and the simulator's
     ``required_subscribers`` ['recorder'] (I2: nothing is stepped before the recorder has
     subscribed every topic); with ``summary_path`` the simulator's ``summary_path`` (I3: its final
@@ -156,7 +163,8 @@ def process_parameter_values(scenario: Scenario, timing: str = "lockstep", *,
     if summary_path:
         sim["summary_path"] = summary_path
     sim.update(dict(simulator or {}))
-    values = graph_parameter_values(scenario, timing, simulator=sim)
+    ctl = dict(REALTIME_CROSS_PROCESS_CONTROLLER) if timing == "realtime" else {}
+    values = graph_parameter_values(scenario, timing, simulator=sim, controller=ctl)
     if bag:
         values[RECORDER_NODE.name] = {"output_dir": bag, "overwrite": bool(overwrite)}
     return values
