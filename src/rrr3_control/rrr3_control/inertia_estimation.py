@@ -1,0 +1,251 @@
+"""Online estimation of the AFC's estimated inertia IN (issue 12; docs/adaptive-afc.md).
+
+The paper takes IN = diag(0.1, 0.1, 0.1) kg m^2 from trial runs and names "intelligent methods"
+as the alternative. Here IN comes from the measurements the AFC already reads, the actuator torque
+Q_k (applied over the step that ended at t_k) and the joint acceleration a_k at t_k. Over one step
+the plant gives M(theta) a_k = Q_k - h_k (h = C theta' + G - tau_dist, slowly varying), so the
+increments obey
+
+    dQ_k = Q_k - Q_(k-1) = M dA_k + dh_k,        dA_k = a_k - a_(k-1)          (3,) each
+
+and M (the joint-space inertia, full 3 x 3) is estimated from (dA_k, dQ_k), without the model:
+
+    rls       recursive least squares with exponential forgetting (factor lam):
+                  g = P dA / (lam + dA' P dA);  W += (dQ - W dA) g';  P = (P - g dA' P) / lam
+              P bounded by trace(P) <= p_max (no wind-up when the data do not excite)
+    gradient  normalised gradient (NLMS): W += mu (dQ - W dA) dA' / (eps + dA' dA)
+
+Both update only when |dA| >= excitation_min (a dead zone: below it the increment is sensor noise
+and dh). From W the AFC's IN (diagonal, c I) is the projection
+
+    IN = c I,  c = clip(2 kappa lambda_min(sym W), in_min, in_max)   (in_min if sym W is not > 0)
+
+The time-delay-estimation loop e_(k+1) = (I - IN M^-1) e_k contracts iff 0 < IN < 2 M (in the
+matrix sense; for IN = c I: c < 2 lambda_min(M)). The projection keeps c <= 2 kappa lambda_min(W),
+so it contracts whenever the estimate does not over-state the smallest eigenvalue by more than
+1 / kappa (docs/adaptive-afc.md has the argument and the measured estimate errors); in_max is a
+plausibility ceiling, in_min the floor (a bound of the arm's lightest inertia). None of it needs
+the controller's model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Tuple
+
+import numpy as np
+
+from .errors import ControlConfigError
+
+__all__ = ["INERTIA_ESTIMATORS", "InertiaEstimatorParams", "InertiaEstimator", "project_inertia"]
+
+INERTIA_ESTIMATORS = ("contraction", "rls", "gradient")
+
+
+@dataclass(frozen=True)
+class InertiaEstimatorParams:
+    """Parameters (no defaults: built by ``ControllerConfig.inertia_estimator_params`` from
+    controller.yaml's aafc_* entries).
+
+    estimator: 'rls' or 'gradient'; initial_inertia (3,) [kg m^2]: the starting IN (the AFC's
+    afc_inertia), also the starting estimate of M (diagonal); forgetting: RLS factor lam in (0, 1];
+    initial_covariance: RLS P_0 = p0 I [kg^-2 m^-4 s^-4 ... as (rad/s^2)^-2]; covariance_max:
+    bound of trace(P); gradient_gain: NLMS step mu in (0, 2); excitation_min: dead zone on |dA|
+    [rad/s^2]; contraction_margin kappa in (0, 1); inertia_min, inertia_max: bounds of c [kg m^2].
+    """
+
+    estimator: str
+    initial_inertia: Tuple[float, float, float]
+    forgetting: float
+    initial_covariance: float
+    covariance_max: float
+    gradient_gain: float
+    excitation_min: float
+    contraction_margin: float
+    inertia_min: float
+    inertia_max: float
+    step_factor: float
+    tracking_factor: float
+    stair_samples: int
+
+    def __post_init__(self) -> None:
+        if self.estimator not in INERTIA_ESTIMATORS:
+            raise ControlConfigError(
+                f"AAFC: estimator {self.estimator!r} is not one of {INERTIA_ESTIMATORS}")
+        v = np.asarray(self.initial_inertia, dtype=float)
+        if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
+            raise ControlConfigError(
+                f"AAFC: initial inertia must be three positive numbers, got {self.initial_inertia!r}")
+        object.__setattr__(self, "initial_inertia", tuple(float(a) for a in v))
+        checks = (
+            ("forgetting", lambda x: 0 < x <= 1), ("initial_covariance", lambda x: x > 0),
+            ("covariance_max", lambda x: x > 0), ("gradient_gain", lambda x: 0 < x < 2),
+            ("excitation_min", lambda x: x >= 0), ("contraction_margin", lambda x: 0 < x < 1),
+            ("inertia_min", lambda x: x > 0), ("inertia_max", lambda x: x > 0),
+            ("step_factor", lambda x: x >= 1), ("tracking_factor", lambda x: x >= 1),
+        )
+        for name, ok in checks:
+            x = float(getattr(self, name))
+            if not (math.isfinite(x) and ok(x)):
+                raise ControlConfigError(f"AAFC: {name} out of range, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, x)
+        h = self.stair_samples
+        if isinstance(h, bool) or not isinstance(h, (int, float)) or h != int(h) or h < 6:
+            raise ControlConfigError(f"AAFC: stair_samples must be an integer >= 6, got {h!r}")
+        object.__setattr__(self, "stair_samples", int(h))
+        if max(self.step_factor, self.tracking_factor) > 2.0 * self.contraction_margin:
+            raise ControlConfigError(
+                f"AAFC: step_factor {self.step_factor} and tracking_factor {self.tracking_factor} "
+                f"must be <= 2 kappa = {2.0 * self.contraction_margin} (contraction_margin): a "
+                f"larger stair could jump from below lambda_min past 2 kappa lambda_min")
+        if self.inertia_min > self.inertia_max:
+            raise ControlConfigError(
+                f"AAFC: inertia_min {self.inertia_min} > inertia_max {self.inertia_max}")
+
+
+def project_inertia(mass_estimate: np.ndarray, kappa: float, lo: float, hi: float) -> np.ndarray:
+    """The AFC's IN (3,) [kg m^2] (diagonal c I) from an estimate W (3, 3) of M: c = 2 kappa
+    lambda_min((W + W') / 2) clipped to [lo, hi]; lo when the symmetric part is not positive
+    definite or not finite. Always lo <= c <= hi and c <= max(lo, 2 kappa lambda_min)."""
+    w = np.asarray(mass_estimate, dtype=float)
+    if not np.all(np.isfinite(w)):
+        return np.full(3, lo)
+    lam = float(np.linalg.eigvalsh(0.5 * (w + w.T))[0])
+    c = 2.0 * kappa * lam if lam > 0 else lo
+    return np.full(3, min(max(c, lo), hi))
+
+
+class InertiaEstimator:
+    """The online IN (module docstring): one of INERTIA_ESTIMATORS.
+
+    ``update(q_measured, acceleration)`` takes one sample's measured torque Q_k and acceleration
+    a_k, shape (3,) each [N m, rad/s^2], and returns the IN to use at this step, shape (3,)
+    [kg m^2]. ``mass_estimate`` is W (3, 3) (rls, gradient), ``alternation`` the measured
+    |rho| of the fast TDE mode (contraction), ``inertia`` the current IN, ``updates`` the samples
+    that changed the estimate, ``cuts`` the contraction estimator's corrections.
+
+    dt: the control period [s] (the climb rate is per second).
+    """
+
+    def __init__(self, params: InertiaEstimatorParams, dt: float):
+        if not (math.isfinite(dt) and dt > 0):
+            raise ControlConfigError(f"AAFC: dt must be positive, got {dt!r}")
+        self.params = params
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the start: W = diag(initial_inertia), P = p0 I, IN = c I with c the mean of
+        initial_inertia (contraction) or initial_inertia (rls, gradient), no previous sample."""
+        p = self.params
+        self._w = np.diag(np.asarray(p.initial_inertia, dtype=float))
+        self._p = p.initial_covariance * np.eye(3)
+        self._prev_q = None
+        self._prev_a = None
+        self._dq_hist: list = []
+        self._prev_y = None
+        self._sxy = 0.0
+        self._syy = 0.0
+        self._parity = 1.0
+        self._stair = 0
+        self.measured = False
+        if p.estimator == "contraction":
+            c = min(max(float(np.mean(p.initial_inertia)), p.inertia_min), p.inertia_max)
+            self._inertia = np.full(3, c)
+        else:
+            self._inertia = np.asarray(p.initial_inertia, dtype=float).copy()
+        self.alternation = float("nan")
+        self.updates = 0
+        self.cuts = 0
+
+    @property
+    def mass_estimate(self) -> np.ndarray:
+        """W, the current estimate of M (3, 3) [kg m^2] (rls, gradient; the start value else)."""
+        return self._w.copy()
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """The current IN (3,) [kg m^2]."""
+        return self._inertia.copy()
+
+    def update(self, q_measured: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
+        """One sample (module docstring); returns IN (3,) [kg m^2]. Non-finite inputs are skipped
+        (the previous sample is kept)."""
+        q = np.asarray(q_measured, dtype=float)
+        a = np.asarray(acceleration, dtype=float)
+        if not (all(map(math.isfinite, q.tolist())) and all(map(math.isfinite, a.tolist()))):
+            return self._inertia.copy()
+        prev_q, prev_a = self._prev_q, self._prev_a
+        self._prev_q, self._prev_a = q.copy(), a.copy()
+        if prev_q is None:
+            return self._inertia.copy()
+        dq = q - prev_q
+        if self.params.estimator == "contraction":
+            self._contraction(dq)
+        else:
+            self._regression(dq, a - prev_a)
+        return self._inertia.copy()
+
+    def _contraction(self, dq: np.ndarray) -> None:
+        """The measured-contraction tuner (docs/adaptive-afc.md). IN = c I is held for a stair of
+        stair_samples samples; over the stair the fast TDE mode's eigenvalue is measured as the
+        lag-1 regression rho of y_k = (-1)^k (second difference of Q). At the stair's end: rho > 0
+        (an alternating mode, c > lambda_min): c = 2 kappa c / (1 + rho), which is 2 kappa
+        lambda_min for the measured mode; else c grows by step_factor (tracking_factor once a mode
+        has been measured); within [inertia_min, inertia_max]. The stair's own step in c excites
+        the mode it measures."""
+        p = self.params
+        hist = self._dq_hist
+        hist.append(dq)
+        self._parity = -self._parity
+        if len(hist) > 2:
+            del hist[0]
+        self._stair += 1
+        if len(hist) == 2 and self._stair > 2:
+            y = self._parity * (hist[1] - hist[0])  # demodulated second difference of Q
+            prev_y, self._prev_y = self._prev_y, y
+            if prev_y is not None:
+                self._sxy += float(y @ prev_y)
+                self._syy += float(prev_y @ prev_y)
+        if self._stair < p.stair_samples and not (
+            self._stair >= 6 and self._sxy > self._syy > 1e-300
+        ):
+            return  # a stair ends early when the measured mode grows (rho > 1: not contracting)
+        rho = self._sxy / self._syy if self._syy > 1e-300 else float("nan")
+        self.alternation = rho
+        c = float(self._inertia[0])
+        grow = p.tracking_factor if self.measured else p.step_factor
+        if rho > 0.0:
+            # an alternating mode: lambda_min = c / (1 + rho), measured; never grow past a stair
+            c = min(2.0 * p.contraction_margin * c / (1.0 + rho), c * grow)
+            self.measured = True
+            self.cuts += 1
+        else:
+            c = c * grow
+        c = min(max(c, p.inertia_min), p.inertia_max)
+        if c != self._inertia[0]:
+            self.updates += 1
+        self._inertia = np.full(3, c)
+        self._stair = 0
+        self._sxy = self._syy = 0.0
+        self._prev_y = None
+
+    def _regression(self, dq: np.ndarray, da: np.ndarray) -> None:
+        """rls / gradient on dQ = W dA (module docstring), then the projection."""
+        p = self.params
+        if math.sqrt(float(da @ da)) < p.excitation_min:
+            return
+        err = dq - self._w @ da
+        if p.estimator == "rls":
+            pda = self._p @ da
+            g = pda / (p.forgetting + float(da @ pda))
+            self._w = self._w + np.outer(err, g)
+            pn = (self._p - np.outer(g, pda)) / p.forgetting
+            pn = 0.5 * (pn + pn.T)
+            tr = float(np.trace(pn))
+            self._p = pn * (p.covariance_max / tr) if tr > p.covariance_max else pn
+        else:
+            self._w = self._w + (p.gradient_gain / (1e-12 + float(da @ da))) * np.outer(err, da)
+        self.updates += 1
+        self._inertia = project_inertia(self._w, p.contraction_margin, p.inertia_min,
+                                        p.inertia_max)
