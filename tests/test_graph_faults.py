@@ -248,7 +248,8 @@ def test_the_controller_never_publishes_a_non_finite_torque(graph):
 
 def test_an_unknown_mode_is_refused_with_the_valid_ones(graph):
     ctx, _, add = graph
-    with pytest.raises(UnknownModeError, match="valid modes: flrac, flrac_afc, rac, rac_afc"):
+    with pytest.raises(UnknownModeError,
+                       match="valid modes: flrac, flrac_aafc, flrac_afc, rac, rac_aafc, rac_afc"):
         _controller(ctx, mode="pid")
     ctl = add(_controller(ctx, mode="rac"))
     res = ctl.set_parameters([Parameter("mode", value="fuzzy")])[0]

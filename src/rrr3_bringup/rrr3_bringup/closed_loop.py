@@ -23,8 +23,10 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from rrr3_control.controllers import ActuatorSample, ControllerConfig, load_controller_config, make_controller
+from rrr3_control.controllers import (ActuatorSample, ControllerConfig, check_mode,
+                                      load_controller_config, make_controller)
 from rrr3_control.fuzzy import derive_error_ranges
+from rrr3_control.inertia_estimation import convergence_time
 from rrr3_sim.disturbance import named_disturbance
 
 from .divergence import DivergenceCriterion, DivergenceMonitor, load_divergence_criterion
@@ -60,7 +62,8 @@ class Trace:
     controller; torque (N, 3) [N m] commanded (held over [t_k, t_k+1]); applied_torque (N, 3) after
     the plant's limit; disturbance (N, 3) [N m] applied at t_k (ground truth); disturbance_estimate
     (N, 3) [N m] (zeros without AFC); saturated (N,) bool (controller or plant clipped);
-    near_singularity (N,) bool; singularity_margin (N,).
+    near_singularity (N,) bool; singularity_margin (N,); inertia_estimate (N, 3) [kg m^2]: the
+    controller's online IN (issue 12; None when not recorded).
     """
 
     t: np.ndarray
@@ -79,6 +82,7 @@ class Trace:
     near_singularity: np.ndarray
     singularity_margin: np.ndarray
     mode: str = ""
+    inertia_estimate: Optional[np.ndarray] = None
 
 
 def _make_plant(scenario: Scenario, dt: float, robot):
@@ -124,7 +128,8 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
     n = int(round(scenario.duration / dt))
     rec = {k: np.zeros((n, 3)) for k in ("desired_pose", "actual_pose", "estimated_pose", "desired_velocity",
                                           "actual_velocity", "pose_error", "velocity_error", "torque",
-                                          "applied_torque", "disturbance", "disturbance_estimate")}
+                                          "applied_torque", "disturbance", "disturbance_estimate",
+                                          "inertia_estimate")}
     saturated = np.zeros(n, dtype=bool)
     near = np.zeros(n, dtype=bool)
     margin = np.zeros(n)
@@ -143,6 +148,7 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
         rec["torque"][k], rec["applied_torque"][k] = out.torque, res.applied_torque
         rec["disturbance"][k] = s.disturbance
         rec["disturbance_estimate"][k] = out.disturbance_estimate
+        rec["inertia_estimate"][k] = out.inertia_estimate
         saturated[k] = out.saturated or bool(res.saturated)
         near[k], margin[k] = out.near_singularity, out.singularity_margin
         if divergence_step(monitor, rec["desired_pose"][k], rec["actual_pose"][k],
@@ -153,7 +159,11 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
             break
     trace = Trace(t=np.arange(n) * dt, saturated=saturated, near_singularity=near, singularity_margin=margin,
                   mode=scenario.mode, **rec)
-    return trace, compute_metrics(trace, afc=scenario.mode.endswith("_afc"), criterion=criterion)
+    metrics = compute_metrics(trace, afc=check_mode(scenario.mode).afc, criterion=criterion)
+    if check_mode(scenario.mode).adaptive:  # issue 12: the online IN's final value, convergence
+        metrics["inertia_final"], metrics["inertia_convergence_s"] = convergence_time(
+            trace.t, trace.inertia_estimate)
+    return trace, metrics
 
 
 def divergence_step(monitor: DivergenceMonitor, desired_pose: np.ndarray, actual_pose: np.ndarray,

@@ -173,15 +173,17 @@ class ActiveForceControl:
         theta_dd: np.ndarray,
         mass: Optional[np.ndarray] = None,
         bias: Optional[np.ndarray] = None,
+        inertia: Optional[np.ndarray] = None,
     ) -> np.ndarray:
         """Torque the nominal model explains for the measured acceleration theta_dd (shape (3,)).
 
         classic: IN theta''; model_based: M theta'' + bias with M shape (3, 3) and bias = C theta' + G
-        shape (3,), both from the controller's own model.
+        shape (3,), both from the controller's own model. inertia: the diagonal of IN (3,) to use
+        instead of the fixed one (the online estimate of the *_aafc modes); None: params.inertia.
         """
         theta_dd = np.asarray(theta_dd, dtype=float)
         if self.params.combination == "classic":
-            return self.inertia * theta_dd
+            return (self.inertia if inertia is None else inertia) * theta_dd
         if mass is None or bias is None:
             raise ControlConfigError("AFC model_based: the model's M and C theta' + G are required")
         return np.asarray(mass) @ theta_dd + np.asarray(bias)
@@ -215,6 +217,7 @@ class ActiveForceControl:
         self,
         theta_ref_dd: np.ndarray,
         computed_torque: Optional[np.ndarray] = None,
+        inertia: Optional[np.ndarray] = None,
     ) -> np.ndarray:
         """The AFC torque: classic IN theta_ref'' + tau_d*; model_based computed_torque + tau_d*.
         When it exceeds +-torque_limit, tau_d* is set back (back-calculation, module docstring) so
@@ -222,10 +225,12 @@ class ActiveForceControl:
         controller clips it and flags the step saturated).
 
         theta_ref_dd: shape (3,) [rad/s^2]; computed_torque: M theta_ref'' + C theta' + G, shape (3,).
+        inertia: IN's diagonal (3,) instead of the fixed one (None: params.inertia).
         A non-finite base torque is returned unbounded (the controller's fault path handles it).
         """
         if self.params.combination == "classic":
-            base = self.inertia * np.asarray(theta_ref_dd, dtype=float)
+            base = (self.inertia if inertia is None else inertia) * np.asarray(
+                theta_ref_dd, dtype=float)
         elif computed_torque is None:
             raise ControlConfigError("AFC model_based: the computed torque is required")
         else:

@@ -7,6 +7,8 @@ Modes (``CONTROLLERS``):
     flrac      fuzzy PD outer loop (two-level tuning), Eq. 7, computed torque
     flrac_afc  fuzzy PD, Eq. 7, AFC (Eq. 32) in series: tau = IN theta_ref'' + tau_d* (classic)
     rac_afc    linear PD, Eq. 7, AFC (ablation)
+    flrac_aafc fuzzy PD, Eq. 7, AFC with IN estimated online (inertia_estimation; issue 12)
+    rac_aafc   linear PD, Eq. 7, AFC with IN estimated online (ablation)
 
 The pose is estimated by direct kinematics from the joint sensors (seeded by the previous estimate),
 never from the ground truth; x' = J^-1 theta'. The AFC estimator runs in every mode, so a run-time
@@ -44,6 +46,7 @@ from rrr3_model.schema import Schema, check_fields, file_values, load_schema
 
 from . import rac
 from .afc import ActiveForceControl, AfcParams
+from .inertia_estimation import InertiaEstimator, InertiaEstimatorParams
 from .errors import ControlConfigError, SamplePeriodError, UnknownModeError
 from .fuzzy import FuzzyPDParams, RuleCoupledFuzzyPD
 from .trajectory import Setpoint
@@ -68,11 +71,13 @@ __all__ = [
 
 
 class ModeSpec(NamedTuple):
-    """What a mode is made of: the outer loop ('pd' or 'fuzzy') and whether AFC closes the inner
-    loop."""
+    """What a mode is made of: the outer loop ('pd' or 'fuzzy'), whether AFC closes the inner
+    loop, and whether the AFC's IN is the online estimate (inertia_estimation) rather than the
+    fixed afc_inertia."""
 
     outer: str
     afc: bool
+    adaptive: bool = False
 
 
 CONTROLLERS: Dict[str, ModeSpec] = {
@@ -80,6 +85,8 @@ CONTROLLERS: Dict[str, ModeSpec] = {
     "flrac": ModeSpec("fuzzy", False),
     "flrac_afc": ModeSpec("fuzzy", True),
     "rac_afc": ModeSpec("pd", True),
+    "flrac_aafc": ModeSpec("fuzzy", True, True),
+    "rac_aafc": ModeSpec("pd", True, True),
 }
 
 
@@ -123,7 +130,7 @@ class ControllerConfig:
     Gains per axis (x, y, phi): kp [1/s^2], kd [1/s]; fuzzy_e_max [m, m, rad]; fuzzy_peaks_e/_de
     (S1, S2);
     afc_inertia [kg m^2]; afc_cutoff_hz [Hz]; afc_torque_band [N m]; torque_limit [N m];
-    singularity_threshold [-];
+    singularity_threshold [-]; aafc_*: the online IN estimator (inertia_estimation; controller.yaml);
     control_period [s] (the spacing the controller expects between sample stamps).
     """
 
@@ -141,13 +148,29 @@ class ControllerConfig:
     afc_torque_band: float
     torque_limit: Tuple[float, float, float]
     singularity_threshold: float
+    aafc_estimator: str
+    aafc_forgetting: float
+    aafc_initial_covariance: float
+    aafc_covariance_max: float
+    aafc_gradient_gain: float
+    aafc_excitation_min: float
+    aafc_contraction_margin: float
+    aafc_inertia_min: float
+    aafc_inertia_max: float
+    aafc_step_factor: float
+    aafc_tracking_factor: float
+    aafc_stair_samples: int
 
     def __post_init__(self) -> None:
         check_mode(self.mode)
         for name in ("kp", "kd", "fuzzy_e_max", "afc_inertia", "torque_limit"):
             object.__setattr__(self, name, _triple(name, getattr(self, name)))
         try:
-            for name in ("control_period", "afc_cutoff_hz", "singularity_threshold"):
+            for name in ("control_period", "afc_cutoff_hz", "singularity_threshold",
+                         "aafc_forgetting", "aafc_initial_covariance", "aafc_covariance_max",
+                         "aafc_gradient_gain", "aafc_excitation_min", "aafc_contraction_margin",
+                         "aafc_inertia_min", "aafc_inertia_max", "aafc_step_factor",
+                         "aafc_tracking_factor"):
                 object.__setattr__(self, name, float(getattr(self, name)))
             for name in ("fuzzy_peaks_e", "fuzzy_peaks_de"):
                 object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
@@ -158,6 +181,7 @@ class ControllerConfig:
         # validate the parts now, so that a bad file fails at load time with a clear message
         self.fuzzy_params()
         self.afc_params()
+        self.inertia_estimator_params()
 
     def fuzzy_params(self) -> FuzzyPDParams:
         """The fuzzy PD's parameters (level 1 from kp, kd, fuzzy_e_max; level 2 from the peaks)."""
@@ -175,6 +199,19 @@ class ControllerConfig:
         return AfcParams(
             inertia=self.afc_inertia, combination=self.afc_combination, cutoff_hz=self.afc_cutoff_hz,
             torque_limit=self.torque_limit, torque_band=self.afc_torque_band,
+        )
+
+    def inertia_estimator_params(self) -> InertiaEstimatorParams:
+        """The online IN estimator's parameters (the *_aafc modes); it starts from afc_inertia."""
+        return InertiaEstimatorParams(
+            estimator=self.aafc_estimator, initial_inertia=self.afc_inertia,
+            forgetting=self.aafc_forgetting, initial_covariance=self.aafc_initial_covariance,
+            covariance_max=self.aafc_covariance_max, gradient_gain=self.aafc_gradient_gain,
+            excitation_min=self.aafc_excitation_min,
+            contraction_margin=self.aafc_contraction_margin,
+            inertia_min=self.aafc_inertia_min, inertia_max=self.aafc_inertia_max,
+            step_factor=self.aafc_step_factor, tracking_factor=self.aafc_tracking_factor,
+            stair_samples=self.aafc_stair_samples,
         )
 
     def replace(self, **overrides: Any) -> "ControllerConfig":
@@ -232,6 +269,8 @@ class ControlOutput:
     saturated: the control law's torque was clipped to the torque limit (real clipping only);
     fault: the control law did not run for this sample (rejected input, no setpoint yet, pose
     estimate or control law failed) and the last good torque is held; ``message`` says why.
+    inertia_estimate (3,) [kg m^2]: the online IN (inertia_estimation; it runs in every mode, the
+    *_aafc modes apply it).
     """
 
     mode: str
@@ -249,6 +288,7 @@ class ControlOutput:
     setpoint_stale: bool
     rejected_inputs: int
     message: str = ""
+    inertia_estimate: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
 
 
 def _finite3(a: np.ndarray) -> bool:
@@ -396,6 +436,10 @@ class Controller:
         }
         self.fuzzy = self.outer_loops["fuzzy"]
         self.afc = ActiveForceControl(config.afc_params(), config.control_period)
+        #: the AFC estimator of the *_aafc modes (IN = the online estimate); both run every step
+        self.aafc = ActiveForceControl(config.afc_params(), config.control_period)
+        self.inertia_estimator = InertiaEstimator(
+            config.inertia_estimator_params(), config.control_period)
         self.mode = config.mode if mode is None else mode
         self._spec = check_mode(self.mode)
         self._outer = self.outer_loops[self._spec.outer]
@@ -406,6 +450,9 @@ class Controller:
         """Forget all state. seed_pose (3,): first seed of the direct kinematics (default: the first
         setpoint's pose)."""
         self.afc.reset()
+        self.aafc.reset()
+        self.inertia_estimator.reset()
+        self._inertia = self.inertia_estimator.inertia
         self._pose = None if seed_pose is None else np.asarray(seed_pose, dtype=float).copy()
         self._vel = np.zeros(3)
         self._last_torque = np.zeros(3)
@@ -447,6 +494,8 @@ class Controller:
         lost = self._check_sample_time(t)
         try:
             inputs = self._read_inputs(sample, ref, setpoint_stale)
+            # the online IN estimate, from the measured torque and acceleration: every mode
+            self._inertia = self.inertia_estimator.update(inputs.q_meas, inputs.theta_dd)
             est = self._estimate_pose(inputs)
             law = self._law(inputs, est)
         except _Hold as hold:
@@ -540,10 +589,20 @@ class Controller:
                 inputs.q_meas, self.afc.nominal_torque(inputs.theta_dd, mass=mass, bias=bias),
                 self._last_torque,
             )
-            tau_ct = rac.computed_torque(mass, bias, theta_ref_dd)
-            tau = (
-                self.afc.command(theta_ref_dd, computed_torque=tau_ct) if self._spec.afc else tau_ct
+            self.aafc.update(
+                inputs.q_meas,
+                self.aafc.nominal_torque(inputs.theta_dd, mass=mass, bias=bias,
+                                         inertia=self._inertia),
+                self._last_torque,
             )
+            tau_ct = rac.computed_torque(mass, bias, theta_ref_dd)
+            if not self._spec.afc:
+                tau = tau_ct
+            elif self._spec.adaptive:
+                tau = self.aafc.command(theta_ref_dd, computed_torque=tau_ct,
+                                        inertia=self._inertia)
+            else:
+                tau = self.afc.command(theta_ref_dd, computed_torque=tau_ct)
         except (ModelError, ValueError, np.linalg.LinAlgError) as exc:
             raise _Hold(f"control law failed: {exc}", inputs.stale, est.margin) from None
         if not _finite3(tau):
@@ -594,7 +653,10 @@ class Controller:
             velocity_estimate=vel.copy(),
             pose_error=e,
             velocity_error=de,
-            disturbance_estimate=self.afc.disturbance_estimate if self._spec.afc else np.zeros(3),
+            disturbance_estimate=(
+                (self.aafc if self._spec.adaptive else self.afc).disturbance_estimate
+                if self._spec.afc else np.zeros(3)
+            ),
             theta_ref_dd=theta_ref_dd,
             saturated=saturated,
             fault=fault,
@@ -603,6 +665,7 @@ class Controller:
             setpoint_stale=bool(stale),
             rejected_inputs=self.rejected_inputs,
             message=message,
+            inertia_estimate=self._inertia.copy(),
         )
 
     def _check_sample_time(self, t: float) -> int:
@@ -636,6 +699,8 @@ class Controller:
         """Keep the AFC estimate current when no pose is available (classic form needs none)."""
         if self.afc.params.combination == "classic":
             self.afc.update(q_meas, self.afc.nominal_torque(theta_dd), self._last_torque)
+            self.aafc.update(q_meas, self.aafc.nominal_torque(theta_dd, inertia=self._inertia),
+                             self._last_torque)
 
 
 def make_controller(

@@ -89,6 +89,7 @@ def fill_controller_status(msg, out: ControlOutput, step: int, stamp) -> None:
     msg.pose_error[:] = out.pose_error
     msg.velocity_error[:] = out.velocity_error
     msg.disturbance_estimate[:] = _finite_or_zero(out.disturbance_estimate)
+    msg.inertia_estimate[:] = _finite_or_zero(out.inertia_estimate)
     msg.effort[:] = out.torque
     msg.saturated = bool(out.saturated)
     msg.near_singularity = bool(out.near_singularity)

@@ -38,7 +38,8 @@ import numpy as np
 
 from .errors import ControlConfigError
 
-__all__ = ["INERTIA_ESTIMATORS", "InertiaEstimatorParams", "InertiaEstimator", "project_inertia"]
+__all__ = ["INERTIA_ESTIMATORS", "InertiaEstimatorParams", "InertiaEstimator", "project_inertia",
+           "convergence_time"]
 
 INERTIA_ESTIMATORS = ("contraction", "rls", "gradient")
 
@@ -249,3 +250,22 @@ class InertiaEstimator:
         self.updates += 1
         self._inertia = project_inertia(self._w, p.contraction_margin, p.inertia_min,
                                         p.inertia_max)
+
+
+def convergence_time(t: np.ndarray, inertia: np.ndarray, tol: float = 0.1,
+                     final_window: float = 0.5) -> Tuple[float, float]:
+    """(final IN [kg m^2], convergence time [s]) of a recorded IN (N,) or (N, 3) (first column)
+    over the times t (N,) [s]: the final value is the median over the last ``final_window`` s,
+    the convergence time the first t from which |IN - final| <= tol final holds to the end
+    (nan, nan for an empty record)."""
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(inertia, dtype=float)
+    x = x[:, 0] if x.ndim == 2 else x
+    if len(t) == 0:
+        return float("nan"), float("nan")
+    final = float(np.median(x[t >= t[-1] - final_window]))
+    outside = np.nonzero(np.abs(x - final) > tol * abs(final))[0]
+    if len(outside) == 0:
+        return final, float(t[0])
+    k = int(outside[-1]) + 1
+    return final, float(t[k]) if k < len(t) else float("nan")

@@ -197,7 +197,7 @@ def test_config_defaults_are_the_papers_and_validated():
     cfg = load_controller_config()
     assert cfg.kp == (60.0, 60.0, 60.0) and cfg.kd == (40.0, 40.0, 40.0)
     assert cfg.afc_inertia == (0.1, 0.1, 0.1)
-    assert set(CONTROLLERS) == {"rac", "flrac", "flrac_afc", "rac_afc"}
+    assert set(CONTROLLERS) == {"rac", "flrac", "flrac_afc", "rac_afc", "flrac_aafc", "rac_aafc"}
     with pytest.raises(ControlConfigError, match="unknown"):
         load_controller_config(overrides={"kpp": 1.0})
     with pytest.raises(ControlConfigError):

@@ -1,7 +1,7 @@
 # What the controller did for the sample at header.stamp (simulation time).
 std_msgs/Header header
 uint64 step
-string mode                        # rac | flrac | flrac_afc | rac_afc
+string mode                        # rac | flrac | flrac_afc | rac_afc | flrac_aafc | rac_aafc
 float64[3] pose_error              # x_des - x_act: [m, m, rad]
 float64[3] velocity_error          # [m/s, m/s, rad/s]
 float64[3] disturbance_estimate    # AFC estimate tau_d* [N m] (zeros without AFC)
@@ -18,3 +18,4 @@ uint32 rejected_samples            # sensor samples with NaN/inf: the last good 
 uint32 rejected_setpoints          # non-finite, unreachable or singular setpoints (the controller's model, setpoint_min_margin)
 uint32 stale_setpoints             # setpoints that came after their sample had been answered: dropped
 bool setpoint_held                 # this sample's setpoint was refused: the last good one is held (setpoint_stale is set too)
+float64[3] inertia_estimate        # online AFC inertia IN, diagonal [kg m^2] (issue 12; estimated in every mode, applied by *_aafc)

@@ -5,13 +5,13 @@
 # defaults, the ROS declarations, the dataclass's field checks, docs/nodes.md and the --params-file
 # files (tools/params_schema.py).
 
-# mode: rac | flrac | flrac_afc | rac_afc
+# mode: rac | flrac | flrac_afc | rac_afc | flrac_aafc | rac_aafc (the last two: IN online, issue 12)
 mode:
   type: string
   default: flrac_afc
   unit: '-'
   description: control law; may change at run time [-]
-  choices: [flrac, flrac_afc, rac, rac_afc]
+  choices: [flrac, flrac_aafc, flrac_afc, rac, rac_aafc, rac_afc]
   read_only: false
 
 # [s] (1 kHz): the spacing the controller expects between sample stamps (it must equal the plant's
@@ -151,3 +151,110 @@ singularity_threshold:
   description: normalised singularity margin below which the command is flagged near_singularity [-]
   lo: 0.0
   hi: 1.0
+
+# Online estimate of IN (modes flrac_aafc, rac_aafc; rrr3_control.inertia_estimation,
+# docs/adaptive-afc.md). It starts from afc_inertia, estimates the joint-space inertia M from the
+# measured torque and acceleration increments dQ = M dA, and applies IN = c I with
+# c = 2 kappa lambda_min(M estimate), within [aafc_inertia_min, aafc_inertia_max]. No model used.
+aafc_estimator:
+  type: string
+  default: contraction
+  unit: '-'
+  description: 'online IN estimator [-] (contraction: measured TDE contraction; rls: least squares with forgetting; gradient: NLMS)'
+  choices: [contraction, gradient, rls]
+
+aafc_forgetting:
+  type: double
+  default: 0.99
+  unit: '-'
+  description: RLS forgetting factor per informative sample [-] (memory about 1/(1 - factor) samples)
+  lo: 0.5
+  hi: 1.0
+
+aafc_initial_covariance:
+  type: double
+  default: 1000.0
+  unit: (rad/s^2)^-2
+  description: RLS initial covariance P0 = value x I [(rad/s^2)^-2]
+  lo: 1.0e-09
+  hi: 1.0e+12
+
+aafc_covariance_max:
+  type: double
+  default: 10000.0
+  unit: (rad/s^2)^-2
+  description: RLS bound of trace(P) against wind-up [(rad/s^2)^-2]
+  lo: 1.0e-09
+  hi: 1.0e+12
+
+aafc_gradient_gain:
+  type: double
+  default: 0.1
+  unit: '-'
+  description: normalised gradient (NLMS) step for aafc_estimator gradient [-], in (0, 2)
+  lo: 1.0e-09
+  hi: 1.999
+
+aafc_excitation_min:
+  type: double
+  default: 0.01
+  unit: rad/s^2
+  description: dead zone of the estimator on the norm of the acceleration increment [rad/s^2]
+  lo: 0.0
+  hi: 1.0e+6
+
+# kappa: IN = c I with c <= 2 kappa lambda_min(M estimate); the TDE loop contracts iff c < 2 lambda_min(M),
+# so kappa < 1 leaves 1/kappa room for an over-stated estimate (docs/adaptive-afc.md).
+aafc_contraction_margin:
+  type: double
+  default: 0.9
+  unit: '-'
+  description: 'contraction margin kappa [-]: IN <= 2 kappa lambda_min(estimated M)'
+  lo: 0.01
+  hi: 0.999
+
+aafc_inertia_min:
+  type: double
+  default: 0.05
+  unit: kg m^2
+  description: floor of the online IN [kg m^2] (also used while the estimate is not positive definite)
+  lo: 1.0e-06
+  hi: 100.0
+
+aafc_inertia_max:
+  type: double
+  default: 5.0
+  unit: kg m^2
+  description: ceiling of the online IN [kg m^2] (a plausibility bound)
+  lo: 1.0e-06
+  hi: 100.0
+
+# The contraction estimator (default): IN = c I is held for aafc_stair_samples samples; over the
+# stair the fast TDE mode's eigenvalue rho is measured from the sign-demodulated second difference of
+# the measured torque (lag-1 least squares); at the stair's end an alternating mode (rho > 0, i.e.
+# c > lambda_min(M)) sets c = 2 kappa c / (1 + rho) = 2 kappa lambda_min (measured), otherwise c grows
+# by aafc_step_factor (aafc_tracking_factor once a mode has been measured). Both factors <= 2 kappa:
+# a stair from below lambda_min cannot pass 2 kappa lambda_min (docs/adaptive-afc.md).
+aafc_step_factor:
+  type: double
+  default: 1.8
+  unit: '-'
+  description: growth of the online IN per stair until a fast mode is measured [-] (<= 2 aafc_contraction_margin)
+  lo: 1.0
+  hi: 2.0
+
+aafc_tracking_factor:
+  type: double
+  default: 1.05
+  unit: '-'
+  description: growth per stair once a fast mode has been measured (follows a rising lambda_min) [-]
+  lo: 1.0
+  hi: 2.0
+
+aafc_stair_samples:
+  type: int
+  default: 6
+  unit: samples
+  description: samples IN is held between two corrections (the measurement window) [samples]
+  lo: 6
+  hi: 1000000

@@ -35,6 +35,15 @@ controller:
     afc_torque_band: 10.0
     torque_limit: [200.0, 200.0, 200.0]
     singularity_threshold: 0.05
+    aafc_estimator: rls
+    aafc_forgetting: 0.99
+    aafc_initial_covariance: 1000.0
+    aafc_covariance_max: 10000.0
+    aafc_gradient_gain: 0.1
+    aafc_excitation_min: 0.01
+    aafc_contraction_margin: 0.9
+    aafc_inertia_min: 0.05
+    aafc_inertia_max: 5.0
     setpoint_timeout: 0.5
     status_decimation: 1
     setpoint_capacity: 100000

@@ -1,0 +1,151 @@
+"""The online IN estimator (issue 12): the estimators against independent computations, the
+projection's bound, the contraction tuner on a linear time-delay-estimation loop with a known M."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from rrr3_control.controllers import load_controller_config
+from rrr3_control.errors import ControlConfigError
+from rrr3_control.inertia_estimation import (
+    InertiaEstimator,
+    convergence_time,
+    project_inertia,
+)
+
+DT = 1e-3
+M_TRUE = np.array([[0.859, -0.316, -0.286], [-0.316, 0.900, -0.170], [-0.286, -0.170, 0.835]])
+
+
+def _params(**overrides):
+    cfg = load_controller_config()
+    return dataclasses.replace(cfg.inertia_estimator_params(), **overrides)
+
+
+def _increment_data(n=400, seed=3, noise=0.0):
+    """Q_k, a_k (n, 3) with Q_k - Q_(k-1) = M (a_k - a_(k-1)) + noise."""
+    rng = np.random.default_rng(seed)
+    a = np.cumsum(rng.normal(size=(n, 3)), axis=0)
+    q = a @ M_TRUE.T + noise * rng.normal(size=(n, 3))
+    return q, a
+
+
+def test_rls_equals_weighted_batch_least_squares():
+    """RLS with forgetting lam and P0 = p0 I is the exponentially weighted least squares with the
+    prior W0 = diag(initial) and a ridge lam^N / p0 (computed here independently, in one solve)."""
+    lam, p0 = 0.98, 10.0
+    p = _params(estimator="rls", forgetting=lam, initial_covariance=p0, covariance_max=1e12,
+                excitation_min=0.0, initial_inertia=(0.2, 0.3, 0.4))
+    est = InertiaEstimator(p, DT)
+    q, a = _increment_data(noise=0.05)
+    for k in range(len(q)):
+        est.update(q[k], a[k])
+    dq, da = np.diff(q, axis=0), np.diff(a, axis=0)
+    n = len(dq)
+    w = lam ** (n - 1 - np.arange(n))
+    w0 = np.diag([0.2, 0.3, 0.4])
+    ridge = lam ** n / p0
+    lhs = (da * w[:, None]).T @ da + ridge * np.eye(3)
+    rhs = (da * w[:, None]).T @ dq + ridge * w0.T
+    w_batch = np.linalg.solve(lhs, rhs).T
+    np.testing.assert_allclose(est.mass_estimate, w_batch, rtol=1e-8, atol=1e-10)
+    assert np.abs(est.mass_estimate - M_TRUE).max() < 0.03
+
+
+def test_gradient_converges_to_the_true_inertia_on_clean_data():
+    est = InertiaEstimator(_params(estimator="gradient", gradient_gain=0.5, excitation_min=0.0), DT)
+    q, a = _increment_data(n=3000)
+    for k in range(len(q)):
+        est.update(q[k], a[k])
+    np.testing.assert_allclose(est.mass_estimate, M_TRUE, atol=1e-6)
+    # and the IN it gives is the projection of that estimate
+    lam_min = np.linalg.eigvalsh(M_TRUE)[0]
+    np.testing.assert_allclose(est.inertia, 2 * 0.9 * lam_min, rtol=1e-5)
+
+
+def test_dead_zone_and_non_finite_inputs_leave_the_estimate():
+    est = InertiaEstimator(_params(estimator="rls", excitation_min=1.0), DT)
+    w0 = est.mass_estimate
+    est.update(np.zeros(3), np.zeros(3))
+    est.update(np.ones(3), np.full(3, 0.1))  # |dA| < 1: dead zone
+    est.update(np.full(3, np.nan), np.ones(3))
+    np.testing.assert_array_equal(est.mass_estimate, w0)
+    assert est.updates == 0
+
+
+def test_projection_keeps_the_bound():
+    rng = np.random.default_rng(5)
+    for _ in range(500):
+        w = rng.normal(size=(3, 3)) * rng.uniform(0.01, 3.0)
+        kappa, lo, hi = rng.uniform(0.05, 0.99), 0.05, 2.0
+        c = project_inertia(w, kappa, lo, hi)
+        lam = np.linalg.eigvalsh(0.5 * (w + w.T))[0]
+        assert c.shape == (3,) and np.all(c == c[0])
+        assert lo <= c[0] <= hi
+        assert c[0] <= max(lo, 2 * kappa * lam) + 1e-15
+    assert project_inertia(np.full((3, 3), np.nan), 0.9, 0.05, 2.0)[0] == 0.05
+    assert project_inertia(-np.eye(3), 0.9, 0.05, 2.0)[0] == 0.05
+
+
+def _tde_loop(est, mass, steps, rng, h_amp=0.0, noise=0.0, c_fixed=None):
+    """A linear time-delay-estimation loop: the plant M a_k = Q_k - h_k (Q_k = the last command),
+    the classic AFC command tau_k = c r_k + Q_k - c a_k (r = 0: regulation), the estimator fed
+    (Q_k, a_k). Returns the IN applied per step and the command norms."""
+    q = np.zeros(3)
+    cs, taus = [], []
+    for k in range(steps):
+        h = h_amp * np.array([np.sin(50 * k * DT), 0.3, -0.2])
+        a = np.linalg.solve(mass, q - h) + noise * rng.normal(size=3)
+        c = est.update(q, a) if c_fixed is None else np.full(3, c_fixed)
+        tau = q - c * a
+        cs.append(c[0])
+        taus.append(np.linalg.norm(tau))
+        q = tau + (1e-3 * rng.normal(size=3) if k == 0 else 0.0)
+    return np.array(cs), np.array(taus)
+
+
+MASSES = (M_TRUE, 2.5 * M_TRUE, np.diag([0.4, 1.0, 1.5]))
+
+
+@pytest.mark.parametrize("start", [0.05, 0.3, 1.0])
+@pytest.mark.parametrize("mass", MASSES)
+def test_contraction_tuner_measures_lambda_min(start, mass):
+    """On the linear TDE loop with a known M, excited once (a 1e-3 N m kick), the tuner ends at
+    2 kappa lambda_min (0.5 %) from below and from above the stability bound 2 lambda_min, and the
+    applied IN is above 2 lambda_min only in the first stairs (< 2 % of the steps)."""
+    lam_min = np.linalg.eigvalsh(mass)[0]
+    est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(start,) * 3), DT)
+    cs, taus = _tde_loop(est, mass, 1000, np.random.default_rng(1))
+    assert est.measured and est.cuts >= 1
+    np.testing.assert_allclose(cs[-1], 2 * 0.9 * lam_min, rtol=0.005)
+    assert (cs > 2 * lam_min).mean() < 0.02
+    assert taus.max() < 0.05  # the kick never grew
+
+
+@pytest.mark.parametrize("mass", MASSES)
+def test_contraction_tuner_under_a_smooth_disturbance_stays_bounded(mass):
+    """With a 50 rad/s disturbance the measurement is biased toward a larger lambda_min (the
+    disturbance's demodulated content; docs/adaptive-afc.md): the IN then hugs the bound, median
+    within [1.7, 2.1] lambda_min, and the loop stays bounded (the command stays at the torque
+    that cancels h, |h| <= 1.06 N m)."""
+    lam_min = np.linalg.eigvalsh(mass)[0]
+    est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(0.05,) * 3), DT)
+    cs, taus = _tde_loop(est, mass, 1500, np.random.default_rng(2), h_amp=1.0)
+    assert 1.7 * lam_min <= np.median(cs[500:]) <= 2.1 * lam_min
+    assert np.isfinite(taus).all() and taus[100:].max() < 1.5
+
+
+def test_stair_factor_is_refused_above_two_kappa():
+    with pytest.raises(ControlConfigError, match="2 kappa"):
+        _params(step_factor=1.9, contraction_margin=0.9)
+    with pytest.raises(ControlConfigError, match="estimator"):
+        _params(estimator="fuzzy")
+
+
+def test_convergence_time():
+    t = np.arange(1000) * DT
+    x = np.where(t < 0.2, 0.1, 0.6)
+    final, tc = convergence_time(t, x)
+    assert final == 0.6 and tc == pytest.approx(0.2)
+    assert convergence_time(t, np.full(1000, 0.3)) == (0.3, 0.0)
