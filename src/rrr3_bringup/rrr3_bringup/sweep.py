@@ -287,7 +287,7 @@ def run_sweep_row(run: Mapping[str, Any]) -> Dict[str, Any]:
                 row[f"{key}_{j}"] = None
         else:
             row[key] = v
-    for key in ("inertia_final", "inertia_convergence_s"):  # *_aafc modes (issue 12)
+    for key in ("inertia_final", "inertia_convergence_s", "inertia_outside_fraction"):  # issue 12
         row[key] = float(m[key]) if m.get(key) is not None else None
     row["steps"] = steps
     row["wall_s"] = time.perf_counter() - t0

@@ -1,31 +1,32 @@
 """Online estimation of the AFC's estimated inertia IN (issue 12; docs/adaptive-afc.md).
 
 The paper takes IN = diag(0.1, 0.1, 0.1) kg m^2 from trial runs and names "intelligent methods"
-as the alternative. Here IN comes from the measurements the AFC already reads, the actuator torque
-Q_k (applied over the step that ended at t_k) and the joint acceleration a_k at t_k. Over one step
-the plant gives M(theta) a_k = Q_k - h_k (h = C theta' + G - tau_dist, slowly varying), so the
-increments obey
+as the alternative. Here IN = c I comes from what the AFC already measures, the actuator torque
+Q_k (applied over the step that ended at t_k) and the joint acceleration a_k, without the model.
 
-    dQ_k = Q_k - Q_(k-1) = M dA_k + dh_k,        dA_k = a_k - a_(k-1)          (3,) each
+The classic AFC is a time-delay estimator (TDE). With the actuators obeying, its error follows
+e_(k+1) = (I - IN M^-1) e_k: the eigenvalues are 1 - c / lambda_i(M), so the loop contracts iff
+0 < c < 2 lambda_min(M), and for c > lambda_min the fastest mode alternates in sign each step.
 
-and M (the joint-space inertia, full 3 x 3) is estimated from (dA_k, dQ_k), without the model:
+    contraction (default)  the measured-contraction tuner. c is held for a stair of stair_samples
+              samples. Over the stair, y_k = (-1)^k (Q_k - 2 Q_(k-1) + Q_(k-2)) turns the
+              alternating TDE mode (-|rho|)^k into the geometric |rho|^k, while the slow signals
+              (path, disturbance up to 200 rad/s) stay alternating; rho = sum y_k y_(k-1) /
+              sum y_(k-1)^2. At the stair's end, rho > 0 (an alternating mode: c > lambda_min)
+              gives lambda_min = c / (1 + rho), measured by the loop itself, and c = 2 kappa
+              lambda_min; otherwise c grows by step_factor (tracking_factor once a mode has been
+              measured). A stair ends at once when the mode grows (rho > 1). step_factor <= 2 kappa,
+              so a stair from c < lambda_min ends below 2 kappa lambda_min.
+    rls       recursive least squares with forgetting lam on the increments dQ_k = M dA_k + dh_k
+              (dA_k = a_k - a_(k-1), h = C theta' + G - tau_dist):
+                  g = P dA / (lam + dA' P dA);  W += (dQ - W dA) g';  P = (P - g dA' P) / lam,
+              trace(P) <= covariance_max; then IN = project_inertia(W)
+    gradient  normalised gradient (NLMS): W += mu (dQ - W dA) dA' / (eps + dA' dA), then the same
 
-    rls       recursive least squares with exponential forgetting (factor lam):
-                  g = P dA / (lam + dA' P dA);  W += (dQ - W dA) g';  P = (P - g dA' P) / lam
-              P bounded by trace(P) <= p_max (no wind-up when the data do not excite)
-    gradient  normalised gradient (NLMS): W += mu (dQ - W dA) dA' / (eps + dA' dA)
-
-Both update only when |dA| >= excitation_min (a dead zone: below it the increment is sensor noise
-and dh). From W the AFC's IN (diagonal, c I) is the projection
-
-    IN = c I,  c = clip(2 kappa lambda_min(sym W), in_min, in_max)   (in_min if sym W is not > 0)
-
-The time-delay-estimation loop e_(k+1) = (I - IN M^-1) e_k contracts iff 0 < IN < 2 M (in the
-matrix sense; for IN = c I: c < 2 lambda_min(M)). The projection keeps c <= 2 kappa lambda_min(W),
-so it contracts whenever the estimate does not over-state the smallest eigenvalue by more than
-1 / kappa (docs/adaptive-afc.md has the argument and the measured estimate errors); in_max is a
-plausibility ceiling, in_min the floor (a bound of the arm's lightest inertia). None of it needs
-the controller's model.
+The regressions update only when |dA| >= excitation_min. In closed loop under a disturbance they are
+biased: the AFC makes dQ follow the disturbance while dA stays small, so the disturbed joint's
+inertia comes out several times too large (docs/adaptive-afc.md); the contraction tuner measures
+the quantity the stability depends on instead. c is always within [inertia_min, inertia_max].
 """
 
 from __future__ import annotations
@@ -253,19 +254,20 @@ class InertiaEstimator:
 
 
 def convergence_time(t: np.ndarray, inertia: np.ndarray, tol: float = 0.1,
-                     final_window: float = 0.5) -> Tuple[float, float]:
-    """(final IN [kg m^2], convergence time [s]) of a recorded IN (N,) or (N, 3) (first column)
-    over the times t (N,) [s]: the final value is the median over the last ``final_window`` s,
-    the convergence time the first t from which |IN - final| <= tol final holds to the end
-    (nan, nan for an empty record)."""
+                     final_window: float = 0.5) -> Tuple[float, float, float]:
+    """(final IN [kg m^2], convergence time [s], fraction outside) of a recorded IN (N,) or (N, 3)
+    (first column) over the times t (N,) [s]. The final value is the median over the last
+    ``final_window`` s; the convergence time the first t at which |IN - final| <= tol final; the
+    fraction outside: of the samples after it, those outside that band (the tuner's stairs move IN
+    by a few per cent around its final value). nan, nan, nan for an empty record."""
     t = np.asarray(t, dtype=float)
     x = np.asarray(inertia, dtype=float)
     x = x[:, 0] if x.ndim == 2 else x
     if len(t) == 0:
-        return float("nan"), float("nan")
+        return float("nan"), float("nan"), float("nan")
     final = float(np.median(x[t >= t[-1] - final_window]))
-    outside = np.nonzero(np.abs(x - final) > tol * abs(final))[0]
-    if len(outside) == 0:
-        return final, float(t[0])
-    k = int(outside[-1]) + 1
-    return final, float(t[k]) if k < len(t) else float("nan")
+    inside = np.abs(x - final) <= tol * abs(final)
+    k = int(np.argmax(inside))  # inside is never all False: the median is a sample or between two
+    if not inside[k]:
+        return final, float("nan"), float("nan")
+    return final, float(t[k]), float(1.0 - inside[k:].mean())

@@ -146,6 +146,7 @@ def test_stair_factor_is_refused_above_two_kappa():
 def test_convergence_time():
     t = np.arange(1000) * DT
     x = np.where(t < 0.2, 0.1, 0.6)
-    final, tc = convergence_time(t, x)
-    assert final == 0.6 and tc == pytest.approx(0.2)
-    assert convergence_time(t, np.full(1000, 0.3)) == (0.3, 0.0)
+    x[700] = 0.9  # one excursion after convergence
+    final, tc, outside = convergence_time(t, x)
+    assert final == 0.6 and tc == pytest.approx(0.2) and outside == pytest.approx(1 / 800)
+    assert convergence_time(t, np.full(1000, 0.3)) == (0.3, 0.0, 0.0)

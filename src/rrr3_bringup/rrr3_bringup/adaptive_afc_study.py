@@ -1,0 +1,217 @@
+"""The online-IN study of issue 12 (docs/adaptive-afc.md): from the rows of the aafc_* sweeps, per
+case the best fixed IN, FLRAC-AFC at the paper's IN = 0.1, FLRAC-AAFC from every starting IN, the
+model-based ideal; the divergence count and the convergence time; the figures and the table.
+
+    python -m rrr3_bringup.adaptive_afc_study <sweeps folder> <figures folder> [--table out.md]
+
+The sweeps folder holds aafc_payload, aafc_disturbance, aafc_sensors and aafc_ideal* (written by
+``python -m rrr3_bringup.sweep <spec> -o <sweeps folder>/<spec>``). Pure (no rclpy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Dict, List, Sequence, Tuple
+
+import numpy as np
+
+__all__ = ["CASE_SETS", "case_summary", "markdown_table", "inertia_path_figure", "main"]
+
+_IN = "controller_overrides.afc_inertia"
+_PAY = "plant_robot_overrides.payload_mass"
+_OM = "disturbance.omega"
+_AMP = "disturbance.amplitude"
+_ACC = "sensor_overrides.acceleration"
+_DEN = "sensor_overrides.accelerometer_noise_density"
+
+#: sweep of the fixed / adaptive runs, sweep of the ideal, the columns that make a case
+CASE_SETS: Dict[str, Tuple[str, str, Tuple[str, ...]]] = {
+    "payload": ("aafc_payload", "aafc_ideal_payload", (_PAY,)),
+    "disturbance": ("aafc_disturbance", "aafc_ideal", (_AMP, _OM)),
+    "sensors": ("aafc_sensors", "aafc_ideal_sensors", (_ACC, _DEN)),
+}
+
+
+def _read(folder: Path):
+    import pandas as pd
+
+    return pd.read_parquet(folder / "sweep.parquet")
+
+
+def case_summary(rows, ideal, keys: Sequence[str]):
+    """One row per case (the ``keys`` columns): rms at IN = 0.1, the best fixed IN and its rms,
+    the adaptive mode's worst and median rms over the starting INs, worst / best-fixed ratio,
+    diverged counts, the largest convergence time and the final IN; rms in mm."""
+    import pandas as pd
+
+    out = []
+    for case, g in rows.groupby(list(keys), sort=True):
+        case = case if isinstance(case, tuple) else (case,)
+        fixed = g[g["mode"] == "flrac_afc"]
+        ok = fixed[~fixed["diverged"].astype(bool)]
+        best = ok.loc[ok["rms_pos_err_m"].idxmin()]
+        paper = fixed[np.isclose(fixed[_IN], 0.1)]
+        ad = g[g["mode"] == "flrac_aafc"]
+        sel = np.ones(len(ideal), dtype=bool)
+        for k, v in zip(keys, case):
+            sel &= (ideal[k] == v).to_numpy()
+        rec = dict(zip(keys, case))
+        rec.update({
+            "rms_in01_mm": 1e3 * float(paper["rms_pos_err_m"].iloc[0]),
+            "best_in": float(best[_IN]),
+            "rms_best_mm": 1e3 * float(best["rms_pos_err_m"]),
+            "fixed_diverged": int(fixed["diverged"].astype(bool).sum()),
+            "rms_aafc_worst_mm": 1e3 * float(ad["rms_pos_err_m"].max()),
+            "worst_start": float(ad.loc[ad["rms_pos_err_m"].idxmax(), _IN]),
+            "rms_aafc_median_mm": 1e3 * float(ad["rms_pos_err_m"].median()),
+            "aafc_diverged": int(ad["diverged"].astype(bool).sum()),
+            "conv_max_s": float(ad["inertia_convergence_s"].max()),
+            "in_final": float(ad["inertia_final"].median()),
+            "outside_max": float(ad["inertia_outside_fraction"].max()),
+            "rms_ideal_mm": 1e3 * float(ideal.loc[sel, "rms_pos_err_m"].iloc[0]) if sel.any()
+            else float("nan"),
+        })
+        rec["ratio_worst"] = rec["rms_aafc_worst_mm"] / rec["rms_best_mm"]
+        rec["ratio_median"] = rec["rms_aafc_median_mm"] / rec["rms_best_mm"]
+        out.append(rec)
+    return pd.DataFrame(out)
+
+
+def markdown_table(summaries: Dict[str, object]) -> str:
+    """The table of docs/adaptive-afc.md from the case summaries (mm, kg m^2, s)."""
+    lines = [
+        "| case | IN 0.1 | best fixed IN | best fixed | AAFC median / worst start | "
+        "worst / best | AAFC final IN | conv. max [s] | model-based |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, df in summaries.items():
+        keys = CASE_SETS[name][2]
+        for _, r in df.iterrows():
+            label = ", ".join(f"{k.split('.')[-1]} {r[k]}" for k in keys)
+            lines.append(
+                f"| {label} | {r.rms_in01_mm:.4f} | {r.best_in:g} | {r.rms_best_mm:.4f} | "
+                f"{r.rms_aafc_median_mm:.4f} / {r.rms_aafc_worst_mm:.4f} (IN0 {r.worst_start:g}) | "
+                f"{r.ratio_worst:.2f} | {r.in_final:.3f} | {r.conv_max_s:.3f} | "
+                f"{r.rms_ideal_mm:.4f} |")
+    return "\n".join(lines)
+
+
+def _curves(ax, x, df, log_x=False):
+    ax.plot(x, df["rms_in01_mm"], "o-", label="FLRAC-AFC, IN = 0.1 (paper)")
+    ax.plot(x, df["rms_best_mm"], "s-", label="FLRAC-AFC, best fixed IN of the sweep")
+    ax.plot(x, df["rms_aafc_median_mm"], "^-", label="FLRAC-AAFC (online IN), median start")
+    ax.plot(x, df["rms_aafc_worst_mm"], "v--", label="FLRAC-AAFC, worst start IN")
+    ax.plot(x, df["rms_ideal_mm"], "k:", label="model-based combination (ideal)")
+    ax.set_yscale("log")
+    if log_x:
+        ax.set_xscale("log")
+    ax.set_ylabel("RMS position error [mm]")
+    ax.grid(True, which="both", alpha=0.3)
+
+
+def sweep_figures(summaries: Dict[str, object], out: Path) -> List[Path]:
+    """error_vs_payload.png, error_vs_frequency.png in ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    df = summaries["payload"]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    _curves(ax, df[_PAY], df)
+    ax.set_xlabel("payload on the platform [kg] (8 kg = +100 %), harmonic 20 sin 50t N m")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "error_vs_payload.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+    df = summaries["disturbance"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
+    for ax, amp in zip(axes, (20.0, 40.0)):
+        d = df[np.isclose(df[_AMP], amp)].sort_values(_OM)
+        _curves(ax, d[_OM], d, log_x=True)
+        ax.set_xlabel(f"disturbance frequency [rad/s], {amp:g} N m on joint 1")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "error_vs_frequency.png")
+    fig.savefig(paths[-1], dpi=120)
+    plt.close(fig)
+    return paths
+
+
+def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.0),
+                        payload: float = 0.0) -> Path:
+    """inertia_vs_eig.png: the online IN over time from several starting INs (harmonic, 5 s)
+    against the eigenvalues of the plant's M along the path and the bound 2 lambda_min."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rrr3_model.model import Rrr3Model
+
+    from .closed_loop import run_closed_loop
+    from .scenario import make_scenario, plant_robot
+
+    over = {"plant_robot_overrides": {"payload_mass": payload,
+                                      "payload_inertia": payload / 8.0 * 0.0817}}
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    eig = None
+    for s in starts:
+        sc = make_scenario(mode="flrac_aafc", disturbance="harmonic",
+                           controller_overrides={"afc_inertia": s}, **over)
+        tr, _ = run_closed_loop(sc)
+        ax.plot(tr.t, tr.inertia_estimate[:, 0], lw=0.8, label=f"online IN, start {s:g}")
+        if eig is None:
+            model = Rrr3Model(plant_robot(sc))
+            idx = np.arange(0, len(tr.t), 10)
+            eig = np.array([np.linalg.eigvalsh(model.joint_space_dynamics(
+                tr.actual_pose[k], tr.actual_velocity[k])[0]) for k in idx])
+            t_e = tr.t[idx]
+    for i in range(3):
+        ax.plot(t_e, eig[:, i], "k-", lw=1.2, alpha=0.6,
+                label="eigenvalues of M along the path" if i == 0 else None)
+    ax.plot(t_e, 2 * eig[:, 0], "r--", lw=1.2, label="2 lambda_min(M): TDE stability bound")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("[kg m^2]")
+    ax.set_ylim(0, 1.6)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "inertia_vs_eig.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def main(argv: Sequence[str] = ()) -> int:
+    ap = argparse.ArgumentParser(prog="python -m rrr3_bringup.adaptive_afc_study")
+    ap.add_argument("sweeps", type=Path)
+    ap.add_argument("figures", type=Path)
+    ap.add_argument("--table", type=Path, default=None)
+    args = ap.parse_args(list(argv))
+    summaries = {}
+    for name, (rows, ideal, keys) in CASE_SETS.items():
+        summaries[name] = case_summary(_read(args.sweeps / rows), _read(args.sweeps / ideal), keys)
+    table = markdown_table(summaries)
+    print(table)
+    for name, df in summaries.items():
+        print(f"{name}: {len(df)} cases, AAFC diverged {int(df.aafc_diverged.sum())}, fixed "
+              f"diverged {int(df.fixed_diverged.sum())}, worst/best > 1.2 in "
+              f"{int((df.ratio_worst > 1.2).sum())}, median/best > 1.2 in "
+              f"{int((df.ratio_median > 1.2).sum())}, convergence max {df.conv_max_s.max():.3f} s")
+    if args.table:
+        args.table.write_text(table + "\n")
+    for p in sweep_figures(summaries, args.figures):
+        print(f"figure {p}")
+    print(f"figure {inertia_path_figure(args.figures)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
