@@ -35,7 +35,7 @@ controller:
     afc_torque_band: 10.0
     torque_limit: [200.0, 200.0, 200.0]
     singularity_threshold: 0.05
-    aafc_estimator: rls
+    aafc_estimator: contraction
     aafc_forgetting: 0.99
     aafc_initial_covariance: 1000.0
     aafc_covariance_max: 10000.0
@@ -44,6 +44,9 @@ controller:
     aafc_contraction_margin: 0.9
     aafc_inertia_min: 0.05
     aafc_inertia_max: 5.0
+    aafc_step_factor: 1.8
+    aafc_tracking_factor: 1.05
+    aafc_stair_samples: 6
     setpoint_timeout: 0.5
     status_decimation: 1
     setpoint_capacity: 100000
