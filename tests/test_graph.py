@@ -107,7 +107,8 @@ def test_run_time_mode_switch_through_the_parameter_service():
     res = run_cell(sc, on_step=on_step)
     refused, accepted = state["refused"], state["accepted"]
     assert not refused.successful
-    assert "pid" in refused.reason and "valid modes: flrac, flrac_afc, rac, rac_afc" in refused.reason
+    assert "pid" in refused.reason
+    assert "valid modes: flrac, flrac_aafc, flrac_afc, rac, rac_aafc, rac_afc" in refused.reason
     assert accepted.successful, accepted.reason
     modes = res.controller_history["mode"]
     ks = int(np.argmax(modes == "rac"))
