@@ -253,8 +253,8 @@ def test_an_unknown_mode_is_refused_with_the_valid_ones(graph):
         _controller(ctx, mode="pid")
     ctl = add(_controller(ctx, mode="rac"))
     res = ctl.set_parameters([Parameter("mode", value="fuzzy")])[0]
-    assert not res.successful and ("valid modes: flrac, flrac_aafc, flrac_afc, rac, rac_aafc, rac_afc"
-                                       in res.reason)
+    assert not res.successful
+    assert "valid modes: flrac, flrac_aafc, flrac_afc, rac, rac_aafc, rac_afc" in res.reason
     assert ctl.controller.mode == "rac"
     assert ctl.set_parameters([Parameter("mode", value="flrac")])[0].successful
     assert ctl.controller.mode == "flrac"
