@@ -89,6 +89,8 @@ def markdown_table(summaries: Dict[str, object]) -> str:
     for name, df in summaries.items():
         keys = CASE_SETS[name][2]
         for _, r in df.iterrows():
+            if _AMP in keys and r[_AMP] == 0 and r[_OM] != df[_OM].min():
+                continue  # without a disturbance its frequency does not matter: one row
             label = ", ".join(f"{k.split('.')[-1]} {r[k]}" for k in keys)
             lines.append(
                 f"| {label} | {r.rms_in01_mm:.4f} | {r.best_in:g} | {r.rms_best_mm:.4f} | "
