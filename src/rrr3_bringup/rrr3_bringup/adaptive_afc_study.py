@@ -4,8 +4,10 @@ model-based ideal; the divergence count and the convergence time; the figures an
 
     python -m rrr3_bringup.adaptive_afc_study <sweeps folder> <figures folder> [--table out.md]
 
-The sweeps folder holds aafc_payload, aafc_disturbance, aafc_sensors and aafc_ideal* (written by
-``python -m rrr3_bringup.sweep <spec> -o <sweeps folder>/<spec>``). Pure (no rclpy).
+The sweeps folder holds the folders of the aafc_* specs (aafc_payload, aafc_frequency_20,
+aafc_frequency_40, aafc_undisturbed, aafc_sensors, aafc_ideal, aafc_ideal_payload,
+aafc_ideal_sensors), written by ``python -m rrr3_bringup.sweep <spec> -o <sweeps folder>/<spec>``.
+Pure (no rclpy).
 """
 
 from __future__ import annotations
@@ -26,18 +28,29 @@ _AMP = "disturbance.amplitude"
 _ACC = "sensor_overrides.acceleration"
 _DEN = "sensor_overrides.accelerometer_noise_density"
 
-#: sweep of the fixed / adaptive runs, sweep of the ideal, the columns that make a case
-CASE_SETS: Dict[str, Tuple[str, str, Tuple[str, ...]]] = {
-    "payload": ("aafc_payload", "aafc_ideal_payload", (_PAY,)),
-    "disturbance": ("aafc_disturbance", "aafc_ideal", (_AMP, _OM)),
-    "sensors": ("aafc_sensors", "aafc_ideal_sensors", (_ACC, _DEN)),
+#: sweeps of the fixed / adaptive runs, sweep of the ideal, the columns that make a case
+CASE_SETS: Dict[str, Tuple[Tuple[str, ...], str, Tuple[str, ...]]] = {
+    "payload": (("aafc_payload",), "aafc_ideal_payload", (_PAY,)),
+    "disturbance": (("aafc_undisturbed", "aafc_frequency_20", "aafc_frequency_40"), "aafc_ideal",
+                    (_AMP, _OM)),
+    "sensors": (("aafc_sensors",), "aafc_ideal_sensors", (_ACC, _DEN)),
 }
+#: the disturbance of a spec that does not sweep it (aafc_undisturbed: amplitude 0)
+_FIXED_COLUMNS = {"aafc_undisturbed": {_AMP: 0.0, _OM: 1.0},
+                  "aafc_frequency_20": {_AMP: 20.0}, "aafc_frequency_40": {_AMP: 40.0}}
 
 
-def _read(folder: Path):
+def _read(sweeps: Path, names) -> "object":
     import pandas as pd
 
-    return pd.read_parquet(folder / "sweep.parquet")
+    names = (names,) if isinstance(names, str) else names
+    frames = []
+    for name in names:
+        df = pd.read_parquet(sweeps / name / "sweep.parquet")
+        for col, v in _FIXED_COLUMNS.get(name, {}).items():
+            df[col] = v
+        frames.append(df)
+    return pd.concat(frames, ignore_index=True)
 
 
 def case_summary(rows, ideal, keys: Sequence[str]):
@@ -199,7 +212,7 @@ def main(argv: Sequence[str] = ()) -> int:
     args = ap.parse_args(list(argv))
     summaries = {}
     for name, (rows, ideal, keys) in CASE_SETS.items():
-        summaries[name] = case_summary(_read(args.sweeps / rows), _read(args.sweeps / ideal), keys)
+        summaries[name] = case_summary(_read(args.sweeps, rows), _read(args.sweeps, ideal), keys)
     table = markdown_table(summaries)
     print(table)
     for name, df in summaries.items():
