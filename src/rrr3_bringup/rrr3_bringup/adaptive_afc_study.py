@@ -205,6 +205,7 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
 
 
 def main(argv: Sequence[str] = ()) -> int:
+    """The command line of the module docstring: table on stdout (and --table), the figures."""
     ap = argparse.ArgumentParser(prog="python -m rrr3_bringup.adaptive_afc_study")
     ap.add_argument("sweeps", type=Path)
     ap.add_argument("figures", type=Path)

@@ -14,6 +14,7 @@ def _run(mode, **over):
 
 
 def test_flrac_aafc_converges_and_beats_the_papers_in():
+    """1.5 s, harmonic, start IN 0.1: not diverged, IN near the path's bound, converged early."""
     tr, m = _run("flrac_aafc")
     assert not m["diverged"] and m["saturated_steps"] == 0
     assert tr.inertia_estimate.shape == (len(tr.t), 3)

@@ -130,7 +130,8 @@ class ControllerConfig:
     Gains per axis (x, y, phi): kp [1/s^2], kd [1/s]; fuzzy_e_max [m, m, rad]; fuzzy_peaks_e/_de
     (S1, S2);
     afc_inertia [kg m^2]; afc_cutoff_hz [Hz]; afc_torque_band [N m]; torque_limit [N m];
-    singularity_threshold [-]; aafc_*: the online IN estimator (inertia_estimation; controller.yaml);
+    singularity_threshold [-]; aafc_*: the online IN estimator (inertia_estimation,
+    controller.yaml);
     control_period [s] (the spacing the controller expects between sample stamps).
     """
 

@@ -78,7 +78,8 @@ class InertiaEstimatorParams:
         v = np.asarray(self.initial_inertia, dtype=float)
         if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
             raise ControlConfigError(
-                f"AAFC: initial inertia must be three positive numbers, got {self.initial_inertia!r}")
+                "AAFC: initial inertia must be three positive numbers, got "
+                f"{self.initial_inertia!r}")
         object.__setattr__(self, "initial_inertia", tuple(float(a) for a in v))
         checks = (
             ("forgetting", lambda x: 0 < x <= 1), ("initial_covariance", lambda x: x > 0),

@@ -17,6 +17,7 @@ DT = 1e-3
 
 @pytest.fixture(scope="module")
 def model():
+    """The packaged robot's model."""
     from rrr3_model.model import Rrr3Model
 
     return Rrr3Model()
@@ -24,6 +25,7 @@ def model():
 
 @pytest.fixture(scope="module")
 def traj(model):
+    """The butterfly of trajectory.yaml."""
     return ButterflyTrajectory(load_trajectory_params(robot_params=model.params))
 
 
@@ -35,6 +37,7 @@ def _stream(model, traj, n, seed):
 
 
 def test_registry_has_the_adaptive_modes():
+    """Both adaptive modes are AFC modes with the online IN; the others are not adaptive."""
     assert CONTROLLERS["flrac_aafc"] == ("fuzzy", True, True)
     assert CONTROLLERS["rac_aafc"] == ("pd", True, True)
     assert not CONTROLLERS["flrac_afc"].adaptive and not CONTROLLERS["rac"].adaptive
@@ -55,7 +58,8 @@ def test_switch_to_and_from_aafc_keeps_warm_states(model, traj, pair):
         b.update(k * DT, s, traj.setpoint(k * DT))
     a.switch_mode(second)
     for k, s in enumerate(stream[30:], start=30):
-        oa, ob = a.update(k * DT, s, traj.setpoint(k * DT)), b.update(k * DT, s, traj.setpoint(k * DT))
+        sp = traj.setpoint(k * DT)
+        oa, ob = a.update(k * DT, s, sp), b.update(k * DT, s, sp)
         np.testing.assert_array_equal(oa.torque, ob.torque)
         np.testing.assert_array_equal(oa.disturbance_estimate, ob.disturbance_estimate)
         np.testing.assert_array_equal(oa.inertia_estimate, ob.inertia_estimate)

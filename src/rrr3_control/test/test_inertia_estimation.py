@@ -54,6 +54,7 @@ def test_rls_equals_weighted_batch_least_squares():
 
 
 def test_gradient_converges_to_the_true_inertia_on_clean_data():
+    """NLMS on noiseless increments reaches M; its IN is the projection of M."""
     est = InertiaEstimator(_params(estimator="gradient", gradient_gain=0.5, excitation_min=0.0), DT)
     q, a = _increment_data(n=3000)
     for k in range(len(q)):
@@ -65,6 +66,7 @@ def test_gradient_converges_to_the_true_inertia_on_clean_data():
 
 
 def test_dead_zone_and_non_finite_inputs_leave_the_estimate():
+    """Below excitation_min and for NaN inputs the regression does not move."""
     est = InertiaEstimator(_params(estimator="rls", excitation_min=1.0), DT)
     w0 = est.mass_estimate
     est.update(np.zeros(3), np.zeros(3))
@@ -75,6 +77,7 @@ def test_dead_zone_and_non_finite_inputs_leave_the_estimate():
 
 
 def test_projection_keeps_the_bound():
+    """lo <= c <= hi and c <= max(lo, 2 kappa lambda_min) for random estimates; lo if not > 0."""
     rng = np.random.default_rng(5)
     for _ in range(500):
         w = rng.normal(size=(3, 3)) * rng.uniform(0.01, 3.0)
@@ -137,6 +140,7 @@ def test_contraction_tuner_under_a_smooth_disturbance_stays_bounded(mass):
 
 
 def test_stair_factor_is_refused_above_two_kappa():
+    """A stair factor above 2 kappa (the argument's condition) and unknown estimators refused."""
     with pytest.raises(ControlConfigError, match="2 kappa"):
         _params(step_factor=1.9, contraction_margin=0.9)
     with pytest.raises(ControlConfigError, match="estimator"):
@@ -144,6 +148,7 @@ def test_stair_factor_is_refused_above_two_kappa():
 
 
 def test_convergence_time():
+    """First entry into the 10 % band, final value, the fraction outside afterwards."""
     t = np.arange(1000) * DT
     x = np.where(t < 0.2, 0.1, 0.6)
     x[700] = 0.9  # one excursion after convergence
