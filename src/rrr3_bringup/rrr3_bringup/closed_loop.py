@@ -162,7 +162,7 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
     metrics = compute_metrics(trace, afc=check_mode(scenario.mode).afc, criterion=criterion)
     if check_mode(scenario.mode).adaptive:  # issue 12: the online IN's final value, convergence
         (metrics["inertia_final"], metrics["inertia_convergence_s"],
-         metrics["inertia_outside_fraction"]) = convergence_time(trace.t, trace.inertia_estimate)
+         metrics["inertia_outside_fraction"]) = convergence_time(trace.t, rec["inertia_estimate"])
     return trace, metrics
 
 

@@ -46,9 +46,9 @@ from rrr3_model.schema import Schema, check_fields, file_values, load_schema
 
 from . import rac
 from .afc import ActiveForceControl, AfcParams
-from .inertia_estimation import InertiaEstimator, InertiaEstimatorParams
 from .errors import ControlConfigError, SamplePeriodError, UnknownModeError
 from .fuzzy import FuzzyPDParams, RuleCoupledFuzzyPD
+from .inertia_estimation import InertiaEstimator, InertiaEstimatorParams
 from .trajectory import Setpoint
 
 __all__ = [
@@ -198,8 +198,9 @@ class ControllerConfig:
     def afc_params(self) -> AfcParams:
         """The AFC loop's parameters."""
         return AfcParams(
-            inertia=self.afc_inertia, combination=self.afc_combination, cutoff_hz=self.afc_cutoff_hz,
-            torque_limit=self.torque_limit, torque_band=self.afc_torque_band,
+            inertia=self.afc_inertia, combination=self.afc_combination,
+            cutoff_hz=self.afc_cutoff_hz, torque_limit=self.torque_limit,
+            torque_band=self.afc_torque_band,
         )
 
     def inertia_estimator_params(self) -> InertiaEstimatorParams:
@@ -585,7 +586,8 @@ class Controller:
             )  # Eq. 7
             mass = terms.mass
             bias = terms.velocity_torque + terms.gravity_torque
-            # AFC estimate from the last step's measured torque and acceleration (Eq. 32); every mode
+            # AFC estimate from the last step's measured torque and acceleration (Eq. 32),
+            # in every mode
             self.afc.update(
                 inputs.q_meas, self.afc.nominal_torque(inputs.theta_dd, mass=mass, bias=bias),
                 self._last_torque,
