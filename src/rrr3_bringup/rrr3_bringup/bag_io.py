@@ -28,6 +28,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Set, 
 import numpy as np
 
 from rrr3_common.stamps import msg_stamp_ns
+from rrr3_control.controllers import is_afc_mode
 
 from .errors import BagReadError
 
@@ -227,7 +228,7 @@ def cdr_stamp_step(data: bytes, with_step: bool) -> Tuple[int, Optional[int]]:
 
 def fallback_typestore():
     """Jazzy's standard types plus the installed rrr3_msgs (for bags without definitions)."""
-    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     store = get_typestore(Stores.ROS2_JAZZY)
     types = {}
@@ -302,7 +303,7 @@ class RunData:
     @property
     def afc(self) -> bool:
         """True when the controller ran an AFC mode (its last mode)."""
-        return self.mode.endswith("_afc")
+        return is_afc_mode(self.mode)
 
     @property
     def complete(self) -> bool:

@@ -25,8 +25,10 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import Executor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
+
 from rrr3_common.params import load_node_settings
 from rrr3_control.controller_node import ControllerNode
+from rrr3_control.controllers import is_afc_mode
 from rrr3_control.trajectory_node import TrajectoryNode
 from rrr3_sim.simulator_node import SimulatorNode
 
@@ -246,7 +248,7 @@ def report(g: CellGraph, wall: float, timing: str) -> CellResult:
         criterion = g.watch.criterion
         if g.watch.stop_step is not None:
             trace = truncate_trace(trace, g.watch.stop_step + 1)
-    metrics = compute_metrics(trace, afc=trace.mode.endswith("_afc"), criterion=criterion)
+    metrics = compute_metrics(trace, afc=is_afc_mode(trace.mode), criterion=criterion)
     steps = len(trace.t)
     status = {"rejected_commands": sim.rejected_commands,
               "saturated_steps": sim.plant.saturated_steps,

@@ -28,6 +28,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
+from rrr3_control.controllers import is_afc_mode
+
 from .bag_io import RunData  # noqa: E402
 from .metrics import position_error_norm, wrap_angle  # noqa: E402
 
@@ -232,7 +234,7 @@ def disturbance_figure(
                         label=f"applied: {label}")
                 drawn.append(run.disturbance)
             if run.disturbance_estimate is not None and (
-                run.afc or any(m.endswith("_afc") for m in run.modes)
+                run.afc or any(is_afc_mode(m) for m in run.modes)
             ):
                 ax.plot(*_broken(run.t, run.disturbance_estimate[:, j]), lw=0.9,
                         label=f"AFC estimate: {label}")

@@ -27,6 +27,8 @@ import sys
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
+from rrr3_control.controllers import is_afc_mode
+
 from . import plots
 from .bag_io import RunData, read_run
 from .errors import BagReadError, ReportError
@@ -58,7 +60,7 @@ def segment_metrics(run: RunData) -> List[Dict[str, Any]]:
                              run.saturated[sl],
                              disturbance=None if run.disturbance is None else run.disturbance[sl],
                              disturbance_estimate=None if run.disturbance_estimate is None
-                             else run.disturbance_estimate[sl], afc=mode.endswith("_afc"))
+                             else run.disturbance_estimate[sl], afc=is_afc_mode(mode))
         out.append({"mode": mode, "t_start": float(run.t[i0]), "t_end": float(run.t[i1 - 1]),
                     "steps": int(i1 - i0), **m})
     return out
