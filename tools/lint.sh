@@ -22,6 +22,11 @@ SCOPE=(
     src/rrr3_control/rrr3_control/controllers.py src/rrr3_control/rrr3_control/setpoint_check.py
     src/rrr3_bringup/rrr3_bringup/scenario.py src/rrr3_bringup/rrr3_bringup/closed_loop.py
     src/rrr3_bringup/rrr3_bringup/metrics.py
+    src/rrr3_sim/rrr3_sim/sensor_models.py src/rrr3_control/rrr3_control/inertia_estimation.py
+    src/rrr3_bringup/rrr3_bringup/divergence.py src/rrr3_bringup/rrr3_bringup/sweep.py
+    src/rrr3_bringup/rrr3_bringup/stray_burst.py src/rrr3_bringup/rrr3_bringup/coverage.py
+    src/rrr3_bringup/rrr3_bringup/graph_parameters.py src/rrr3_bringup/rrr3_bringup/isolation.py
+    src/rrr3_common/rrr3_common/diagnostics.py src/rrr3_common/rrr3_common/visualization.py
     tools/params_schema.py
 )
 

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional
 
 from rclpy.executors import ExternalShutdownException
+
 from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, StopRequest, run_batch
 from rrr3_common.params import ParamSpec, load_node_settings
 from rrr3_control.errors import ControlError

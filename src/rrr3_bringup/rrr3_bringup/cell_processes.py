@@ -46,6 +46,7 @@ from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, TextIO
 
 import yaml
+
 from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, run_batch
 from rrr3_common.params import load_node_settings
 

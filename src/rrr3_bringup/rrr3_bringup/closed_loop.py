@@ -1,11 +1,13 @@
-"""The ROS-free closed loop: plant + butterfly trajectory + controller, lockstep at the control rate.
+"""The ROS-free closed loop: plant + butterfly trajectory + controller, lockstep at the control
+rate.
 
 Lockstep semantics (the same as the ROS graph's): at step k the controller sees the plant's sensors
 at t_k = k dt and the setpoint of t_k; its torque is held over [t_k, t_k+1]. Returns a ``Trace``
 (arrays over k = 0..N-1) and the metrics of issue 5. What is run is a ``rrr3_bringup.scenario``
 Scenario (mode, disturbance, duration, start, overrides; defaults from the packaged YAML).
 
-    python -m rrr3_bringup.closed_loop table            # every mode x {none, harmonic}, the path's duration
+    # every mode x {none, harmonic}, the path's duration
+    python -m rrr3_bringup.closed_loop table
     python -m rrr3_bringup.closed_loop derive-ranges    # fuzzy normalisation ranges from RAC
     python -m rrr3_bringup.closed_loop run SCENARIO     # one packaged name or YAML file
 """
@@ -23,17 +25,23 @@ from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from rrr3_control.controllers import (ActuatorSample, ControllerConfig, check_mode,
-                                      load_controller_config, make_controller)
+from rrr3_control.controllers import (
+    ActuatorSample,
+    ControllerConfig,
+    check_mode,
+    load_controller_config,
+    make_controller,
+)
 from rrr3_control.fuzzy import derive_error_ranges
 from rrr3_control.inertia_estimation import convergence_time
 from rrr3_sim.disturbance import named_disturbance
 
 from .divergence import DivergenceCriterion, DivergenceMonitor, load_divergence_criterion
 from .metrics import format_metrics_table, position_error_norm, tracking_metrics, wrap_angle
-from .stray_burst import StrayBurst
+
 # Scenario and load_scenario are imported here for existing callers; the concept is scenario.py's.
 from .scenario import Scenario, load_scenario, make_scenario, resolve_scenario, start_state  # noqa: F401
+from .stray_burst import StrayBurst
 
 __all__ = [
     "HARMONIC",
@@ -93,15 +101,25 @@ def _make_plant(scenario: Scenario, dt: float, robot):
     from rrr3_sim.sensor_models import SensorModel, load_sensor_config
 
     pose, vel = start_state(scenario, robot)
-    cfg = load_plant_config(**{**dict(scenario.plant_overrides), "disturbance": dict(scenario.disturbance), "dt": dt,
-                               "initial_pose": tuple(pose), "initial_velocity": tuple(vel)})
+    cfg = load_plant_config(
+        **{
+            **dict(scenario.plant_overrides),
+            "disturbance": dict(scenario.disturbance),
+            "dt": dt,
+            "initial_pose": tuple(pose),
+            "initial_velocity": tuple(vel),
+        }
+    )
     sensors = SensorModel(load_sensor_config(**scenario.sensor_overrides), dt)
     return Plant(cfg, robot, sensor_model=sensors)
 
 
-def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerConfig] = None,
-                    stray: Optional[StrayBurst] = None,
-                    stop_on_divergence: bool = True) -> Tuple[Trace, Dict[str, Any]]:
+def run_closed_loop(
+    scenario: Scenario,
+    controller_config: Optional[ControllerConfig] = None,
+    stray: Optional[StrayBurst] = None,
+    stop_on_divergence: bool = True,
+) -> Tuple[Trace, Dict[str, Any]]:
     """Run one scenario; returns (Trace, metrics). See the module docstring for the semantics.
 
     stray: a StrayBurst whose torques the actuators apply instead of the controller's command
@@ -114,7 +132,11 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
 
     from .scenario import controller_robot, plant_robot, scenario_trajectory
 
-    cfg = controller_config if controller_config is not None else load_controller_config(overrides=scenario.controller_overrides)
+    cfg = (
+        controller_config
+        if controller_config is not None
+        else load_controller_config(overrides=scenario.controller_overrides)
+    )
     dt = cfg.control_period
     robot = plant_robot(scenario)
     plant = _make_plant(scenario, dt, robot)
@@ -126,17 +148,32 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
     criterion = load_divergence_criterion(scenario.divergence_overrides)
     monitor = DivergenceMonitor(criterion)
     n = int(round(scenario.duration / dt))
-    rec = {k: np.zeros((n, 3)) for k in ("desired_pose", "actual_pose", "estimated_pose", "desired_velocity",
-                                          "actual_velocity", "pose_error", "velocity_error", "torque",
-                                          "applied_torque", "disturbance", "disturbance_estimate",
-                                          "inertia_estimate")}
+    rec = {
+        k: np.zeros((n, 3))
+        for k in (
+            "desired_pose",
+            "actual_pose",
+            "estimated_pose",
+            "desired_velocity",
+            "actual_velocity",
+            "pose_error",
+            "velocity_error",
+            "torque",
+            "applied_torque",
+            "disturbance",
+            "disturbance_estimate",
+            "inertia_estimate",
+        )
+    }
     saturated = np.zeros(n, dtype=bool)
     near = np.zeros(n, dtype=bool)
     margin = np.zeros(n)
     for k in range(n):
         t = k * dt
         s = plant.sensors()  # at t_k: measured joints and ground truth
-        sample = ActuatorSample(s.joint_position, s.joint_velocity, s.joint_acceleration, s.joint_effort)
+        sample = ActuatorSample(
+            s.joint_position, s.joint_velocity, s.joint_acceleration, s.joint_effort
+        )
         ref = traj.setpoint(t)
         out = ctl.update(t, sample, ref)
         stray_tau = None if stray is None else stray.torque_at(k)
@@ -151,23 +188,37 @@ def run_closed_loop(scenario: Scenario, controller_config: Optional[ControllerCo
         rec["inertia_estimate"][k] = out.inertia_estimate
         saturated[k] = out.saturated or bool(res.saturated)
         near[k], margin[k] = out.near_singularity, out.singularity_margin
-        if divergence_step(monitor, rec["desired_pose"][k], rec["actual_pose"][k],
-                           bool(saturated[k])) and stop_on_divergence:
+        if (
+            divergence_step(
+                monitor, rec["desired_pose"][k], rec["actual_pose"][k], bool(saturated[k])
+            )
+            and stop_on_divergence
+        ):
             n = k + 1
             rec = {key: v[:n] for key, v in rec.items()}
             saturated, near, margin = saturated[:n], near[:n], margin[:n]
             break
-    trace = Trace(t=np.arange(n) * dt, saturated=saturated, near_singularity=near, singularity_margin=margin,
-                  mode=scenario.mode, **rec)
+    trace = Trace(
+        t=np.arange(n) * dt,
+        saturated=saturated,
+        near_singularity=near,
+        singularity_margin=margin,
+        mode=scenario.mode,
+        **rec,
+    )
     metrics = compute_metrics(trace, afc=check_mode(scenario.mode).afc, criterion=criterion)
     if check_mode(scenario.mode).adaptive:  # issue 12: the online IN's final value, convergence
-        (metrics["inertia_final"], metrics["inertia_convergence_s"],
-         metrics["inertia_outside_fraction"]) = convergence_time(trace.t, rec["inertia_estimate"])
+        (
+            metrics["inertia_final"],
+            metrics["inertia_convergence_s"],
+            metrics["inertia_outside_fraction"],
+        ) = convergence_time(trace.t, rec["inertia_estimate"])
     return trace, metrics
 
 
-def divergence_step(monitor: DivergenceMonitor, desired_pose: np.ndarray, actual_pose: np.ndarray,
-                    saturated: bool) -> str:
+def divergence_step(
+    monitor: DivergenceMonitor, desired_pose: np.ndarray, actual_pose: np.ndarray, saturated: bool
+) -> str:
     """Feed one step to ``monitor``: desired and actual (ground-truth) pose (3,) [m, m, rad] at t_k
     and whether a torque was clipped in that step; returns the divergence reason ('' if none).
 
@@ -183,8 +234,9 @@ def divergence_step(monitor: DivergenceMonitor, desired_pose: np.ndarray, actual
     return monitor.update(pos_err, phi_err, bool(saturated))
 
 
-def compute_metrics(trace: Trace, afc: bool, settle: float = 0.5,
-                    criterion: Optional[DivergenceCriterion] = None) -> Dict[str, Any]:
+def compute_metrics(
+    trace: Trace, afc: bool, settle: float = 0.5, criterion: Optional[DivergenceCriterion] = None
+) -> Dict[str, Any]:
     """Metrics of issue 5 from a trace (errors: desired minus ground truth at t_k).
 
     rms_pos_err_m, max_pos_err_m: Cartesian position-error norm [m]; rms_phi_err_rad;
@@ -195,20 +247,34 @@ def compute_metrics(trace: Trace, afc: bool, settle: float = 0.5,
     it refers to the disturbance at t_k. diverged, diverged_reason: the divergence verdict
     (criterion None: config/divergence.yaml).
     """
-    return tracking_metrics(trace.t, trace.desired_pose, trace.actual_pose, trace.torque, trace.saturated,
-                            disturbance=trace.disturbance, disturbance_estimate=trace.disturbance_estimate,
-                            afc=afc, settle=settle, criterion=criterion)
+    return tracking_metrics(
+        trace.t,
+        trace.desired_pose,
+        trace.actual_pose,
+        trace.torque,
+        trace.saturated,
+        disturbance=trace.disturbance,
+        disturbance_estimate=trace.disturbance_estimate,
+        afc=afc,
+        settle=settle,
+        criterion=criterion,
+    )
 
 
-def paper_table(duration: Optional[float] = None, modes: Sequence[str] = ("rac", "flrac", "flrac_afc", "rac_afc"),
-                disturbances: Sequence[str] = PAPER_DISTURBANCES) -> Dict[str, Dict[str, Any]]:
+def paper_table(
+    duration: Optional[float] = None,
+    modes: Sequence[str] = ("rac", "flrac", "flrac_afc", "rac_afc"),
+    disturbances: Sequence[str] = PAPER_DISTURBANCES,
+) -> Dict[str, Dict[str, Any]]:
     """Metrics keyed '<mode>/<disturbance>' for every mode and named disturbance; duration [s]
     (None: the scenario default, the path's duration in trajectory.yaml)."""
     table = {}
     for mode in modes:
         for dname in disturbances:
             extra = {} if duration is None else {"duration": duration}
-            _, metrics = run_closed_loop(make_scenario(mode=mode, disturbance=dname, name=f"{mode}/{dname}", **extra))
+            _, metrics = run_closed_loop(
+                make_scenario(mode=mode, disturbance=dname, name=f"{mode}/{dname}", **extra)
+            )
             table[f"{mode}/{dname}"] = metrics
     return table
 
@@ -226,12 +292,22 @@ def derive_ranges_from_rac(duration: Optional[float] = None) -> np.ndarray:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description="ROS-free closed loop of the 3-RRR cell")
     sub = parser.add_subparsers(dest="cmd", required=True)
-    p_table = sub.add_parser("table", help="RMS tracking error of every mode with and without the harmonic disturbance")
-    p_table.add_argument("--duration", type=float, default=None, help="[s]; default: the path's (trajectory.yaml)")
+    p_table = sub.add_parser(
+        "table", help="RMS tracking error of every mode with and without the harmonic disturbance"
+    )
+    p_table.add_argument(
+        "--duration", type=float, default=None, help="[s]; default: the path's (trajectory.yaml)"
+    )
     p_table.add_argument("--json", type=Path, default=None, help="also write the metrics here")
-    p_rng = sub.add_parser("derive-ranges", help="fuzzy normalisation ranges from the linear RAC run")
-    p_rng.add_argument("--duration", type=float, default=None, help="[s]; default: the path's (trajectory.yaml)")
-    p_run = sub.add_parser("run", help="run one scenario (packaged name or YAML file) and print its metrics")
+    p_rng = sub.add_parser(
+        "derive-ranges", help="fuzzy normalisation ranges from the linear RAC run"
+    )
+    p_rng.add_argument(
+        "--duration", type=float, default=None, help="[s]; default: the path's (trajectory.yaml)"
+    )
+    p_run = sub.add_parser(
+        "run", help="run one scenario (packaged name or YAML file) and print its metrics"
+    )
     p_run.add_argument("scenario")
     args = parser.parse_args(argv)
     if args.cmd == "table":

@@ -30,8 +30,14 @@ from rrr3_sim.disturbance import disturbance_parameters
 from rrr3_sim.sensor_models import load_sensor_config
 
 from .errors import ScenarioError
-from .scenario import (Scenario, controller_robot, plant_robot, resolve_scenario,
-                       robot_yaml_overrides, start_state)
+from .scenario import (
+    Scenario,
+    controller_robot,
+    plant_robot,
+    resolve_scenario,
+    robot_yaml_overrides,
+    start_state,
+)
 
 __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
            "REALTIME_CROSS_PROCESS_CONTROLLER",

@@ -60,8 +60,17 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .bag_io import (CELL_TOPICS, ROSBAG2_VERSION, STAMPED_TYPES, STEPPED_TYPES, cdr_stamp_step,
-                     message_class, message_definition, qos_from_rclpy, type_description_hash)
+from .bag_io import (
+    CELL_TOPICS,
+    ROSBAG2_VERSION,
+    STAMPED_TYPES,
+    STEPPED_TYPES,
+    cdr_stamp_step,
+    message_class,
+    message_definition,
+    qos_from_rclpy,
+    type_description_hash,
+)
 from .coverage import GapTracker
 from .errors import BagReadError, RecorderError
 

@@ -47,7 +47,7 @@ Channel = Tuple[str, str, str, str, str, str, list]
 
 
 def _rihs01(msgtype: str, text: str, encoding: str) -> str:
-    from rosbags.typesys import Stores, get_typestore, get_types_from_idl, get_types_from_msg
+    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
     store = get_typestore(Stores.EMPTY)
     types = get_types_from_msg(text, msgtype) if encoding == "ros2msg" else get_types_from_idl(text)
@@ -62,7 +62,8 @@ def recover_mcap(
 
     Returns (channels: id -> Channel, messages: [(channel id, log time ns, data)] in file order,
     info: bytes_read, file_size, truncated (bool), error (str or None))."""
-    from mcap.records import Channel as McapChannel, Message, Schema
+    from mcap.records import Channel as McapChannel
+    from mcap.records import Message, Schema
     from mcap.stream_reader import StreamReader
     from rosbags.rosbag2.metadata import parse_qos
 

@@ -38,10 +38,10 @@ from rrr3_sim.disturbance import named_disturbance
 
 from .bag_io import read_run
 from .closed_loop import PAPER_DISTURBANCES
-from .scenario import make_scenario
 from .errors import BringupError, CellInterrupted, ReproductionError
 from .metrics import METRIC_KEYS, format_metrics_table
 from .report import report_overlay, report_run
+from .scenario import make_scenario
 
 __all__ = ["MODES", "DISTURBANCES", "SETTINGS", "DEFAULT_OUTPUT", "reproduce", "main"]
 

@@ -69,16 +69,24 @@ __all__ = [
 #: 'on_path': start at the path's pose and velocity at t = 0; 'rest': its pose, zero velocity.
 INITIAL_STATES = ("on_path", "rest")
 
-_MAPPINGS = ("controller_overrides", "controller_model_overrides", "trajectory_overrides",
-             "plant_overrides", "plant_robot_overrides", "sensor_overrides", "divergence_overrides")
+_MAPPINGS = (
+    "controller_overrides",
+    "controller_model_overrides",
+    "trajectory_overrides",
+    "plant_overrides",
+    "plant_robot_overrides",
+    "sensor_overrides",
+    "divergence_overrides",
+)
 #: Robot override keys beyond robot.yaml's: a payload at the platform centre [kg], [kg m^2].
 ROBOT_EXTRA_KEYS = ("payload_mass", "payload_inertia")
 #: What the controller's model must share with the plant's robot (the same robot, not a mismatch).
 _SHARED_WITH_PLANT = ("working_modes", "home_pose")
 
 
-def robot_with_overrides(base: RobotParams, overrides: Mapping[str, Any],
-                         what: str = "robot") -> RobotParams:
+def robot_with_overrides(
+    base: RobotParams, overrides: Mapping[str, Any], what: str = "robot"
+) -> RobotParams:
     """``base`` with robot.yaml keys replaced and a payload (ROBOT_EXTRA_KEYS, >= 0) added to the
     platform's mass and inertia. Raises ScenarioError on unknown keys or bad values."""
     over = dict(overrides)
@@ -87,7 +95,8 @@ def robot_with_overrides(base: RobotParams, overrides: Mapping[str, Any],
     unknown = sorted(set(over) - set(known))
     if unknown:
         raise ScenarioError(
-            f"{what}: unknown robot key(s) {unknown}; known: {known + list(ROBOT_EXTRA_KEYS)}")
+            f"{what}: unknown robot key(s) {unknown}; known: {known + list(ROBOT_EXTRA_KEYS)}"
+        )
     for k, v in extra.items():
         try:
             ok = float(v) >= 0 and np.isfinite(float(v))
@@ -96,10 +105,12 @@ def robot_with_overrides(base: RobotParams, overrides: Mapping[str, Any],
         if not ok or isinstance(v, bool):
             raise ScenarioError(f"{what}: {k} must be a number >= 0, got {v!r}")
     if extra:
-        over["platform_mass"] = (float(over.get("platform_mass", base.platform_mass))
-                                 + float(extra.get("payload_mass", 0.0)))
-        over["platform_inertia"] = (float(over.get("platform_inertia", base.platform_inertia))
-                                    + float(extra.get("payload_inertia", 0.0)))
+        over["platform_mass"] = float(over.get("platform_mass", base.platform_mass)) + float(
+            extra.get("payload_mass", 0.0)
+        )
+        over["platform_inertia"] = float(
+            over.get("platform_inertia", base.platform_inertia)
+        ) + float(extra.get("payload_inertia", 0.0))
     if not over:
         return base
     try:
@@ -142,31 +153,46 @@ class Scenario:
     def __post_init__(self) -> None:
         try:
             check_mode(self.mode)
-            dist = named_disturbance(self.disturbance) if isinstance(self.disturbance, str) else self.disturbance
+            dist = (
+                named_disturbance(self.disturbance)
+                if isinstance(self.disturbance, str)
+                else self.disturbance
+            )
             disturbance_from_config(dist)
         except (ControlError, SimError) as exc:
             raise ScenarioError(f"scenario {self.name!r}: {exc}") from None
         object.__setattr__(self, "disturbance", dict(dist))
         if self.initial_state not in INITIAL_STATES:
-            raise ScenarioError(f"scenario {self.name!r}: initial_state {self.initial_state!r} is not one of {INITIAL_STATES}")
+            raise ScenarioError(
+                f"scenario {self.name!r}: initial_state {self.initial_state!r} is not one of "
+                f"{INITIAL_STATES}"
+            )
         try:
             d = float(self.duration)
         except (TypeError, ValueError):
             d = float("nan")
         if not (np.isfinite(d) and d > 0):
-            raise ScenarioError(f"scenario {self.name!r}: duration must be a positive number of seconds, got {self.duration!r}")
+            raise ScenarioError(
+                f"scenario {self.name!r}: duration must be a positive number of seconds, got "
+                f"{self.duration!r}"
+            )
         object.__setattr__(self, "duration", d)
         try:
             off = np.asarray(self.initial_offset, dtype=float)
         except (TypeError, ValueError):
             off = np.full(1, np.nan)
         if off.shape != (3,) or not np.all(np.isfinite(off)):
-            raise ScenarioError(f"scenario {self.name!r}: initial_offset must be three finite numbers, got {self.initial_offset!r}")
+            raise ScenarioError(
+                f"scenario {self.name!r}: initial_offset must be three finite numbers, got "
+                f"{self.initial_offset!r}"
+            )
         object.__setattr__(self, "initial_offset", tuple(float(v) for v in off))
         for key in _MAPPINGS:
             value = getattr(self, key)
             if not isinstance(value, Mapping):
-                raise ScenarioError(f"scenario {self.name!r}: {key} must be a mapping, got {value!r}")
+                raise ScenarioError(
+                    f"scenario {self.name!r}: {key} must be a mapping, got {value!r}"
+                )
             object.__setattr__(self, key, dict(value))
         if not isinstance(self.name, str):
             raise ScenarioError(f"scenario: name must be a string, got {self.name!r}")
@@ -175,20 +201,24 @@ class Scenario:
                 f"scenario {self.name!r}: trajectory_overrides.home_pose is refused: the home pose "
                 f"belongs to the plant's robot (with its working modes); set "
                 f"plant_robot_overrides: {{home_pose: "
-                f"{list(self.trajectory_overrides['home_pose'])}, working_modes: [...]}}")
+                f"{list(self.trajectory_overrides['home_pose'])}, working_modes: [...]}}"
+            )
         plant = plant_robot(self)
         for key in _SHARED_WITH_PLANT:
             if key in self.controller_model_overrides:
-                mine = robot_with_overrides(load_robot_params(),
-                                            {key: self.controller_model_overrides[key]},
-                                            f"scenario {self.name!r}: controller_model_overrides")
+                mine = robot_with_overrides(
+                    load_robot_params(),
+                    {key: self.controller_model_overrides[key]},
+                    f"scenario {self.name!r}: controller_model_overrides",
+                )
                 if getattr(mine, key) != getattr(plant, key):
                     raise ScenarioError(
                         f"scenario {self.name!r}: controller_model_overrides.{key} = "
                         f"{list(getattr(mine, key))} differs from the plant's "
                         f"{list(getattr(plant, key))}: "
                         f"a model mismatch is masses, inertias or lengths, not another robot (the "
-                        f"{key} follow plant_robot_overrides)")
+                        f"{key} follow plant_robot_overrides)"
+                    )
         controller_robot(self)  # validate
         try:
             load_sensor_config(**self.sensor_overrides)
@@ -221,7 +251,9 @@ def _read_yaml(path: Path, what: str) -> Dict[str, Any]:
     except (OSError, yaml.YAMLError) as exc:
         raise ScenarioError(f"{what}: cannot read {path}: {exc}") from exc
     if not isinstance(data, Mapping):
-        raise ScenarioError(f"{what}: {path} must hold a mapping of scenario keys, got {type(data).__name__}")
+        raise ScenarioError(
+            f"{what}: {path} must hold a mapping of scenario keys, got {type(data).__name__}"
+        )
     return dict(data)
 
 
@@ -237,7 +269,9 @@ def make_scenario(**fields: Any) -> Scenario:
         if "mode" not in data:
             data["mode"] = load_controller_config().mode
         if "duration" not in data:
-            data["duration"] = load_trajectory_params(overrides=data.get("trajectory_overrides") or {}).duration
+            data["duration"] = load_trajectory_params(
+                overrides=data.get("trajectory_overrides") or {}
+            ).duration
         if "disturbance" not in data:
             from rrr3_sim.plant import load_plant_config
 
@@ -257,8 +291,11 @@ def load_scenario(path: Union[str, Path]) -> Scenario:
 
 def plant_robot(scenario: Scenario) -> RobotParams:
     """The plant's robot: robot.yaml plus the scenario's plant_robot_overrides (module doc)."""
-    return robot_with_overrides(load_robot_params(), scenario.plant_robot_overrides,
-                                f"scenario {scenario.name!r}: plant_robot_overrides")
+    return robot_with_overrides(
+        load_robot_params(),
+        scenario.plant_robot_overrides,
+        f"scenario {scenario.name!r}: plant_robot_overrides",
+    )
 
 
 def controller_robot(scenario: Scenario) -> RobotParams:
@@ -266,12 +303,16 @@ def controller_robot(scenario: Scenario) -> RobotParams:
     working modes and home pose (module docstring)."""
     plant = plant_robot(scenario)
     base = load_robot_params()
-    shared = {k: getattr(plant, k) for k in _SHARED_WITH_PLANT
-              if getattr(plant, k) != getattr(base, k)}
+    shared = {
+        k: getattr(plant, k) for k in _SHARED_WITH_PLANT if getattr(plant, k) != getattr(base, k)
+    }
     if shared:
         base = base.replace(**shared)
-    return robot_with_overrides(base, scenario.controller_model_overrides,
-                                f"scenario {scenario.name!r}: controller_model_overrides")
+    return robot_with_overrides(
+        base,
+        scenario.controller_model_overrides,
+        f"scenario {scenario.name!r}: controller_model_overrides",
+    )
 
 
 def robot_yaml_overrides(robot: RobotParams) -> Dict[str, Any]:
@@ -284,17 +325,23 @@ def robot_yaml_overrides(robot: RobotParams) -> Dict[str, Any]:
     return {k: v for k, v in robot.to_dict().items() if v != base[k]}
 
 
-def scenario_trajectory(scenario: Scenario, robot: Optional[RobotParams] = None) -> ButterflyTrajectory:
+def scenario_trajectory(
+    scenario: Scenario, robot: Optional[RobotParams] = None
+) -> ButterflyTrajectory:
     """The scenario's desired path: trajectory.yaml plus its trajectory_overrides on ``robot``'s
     home pose (default: the plant's robot, ``plant_robot``)."""
     robot = plant_robot(scenario) if robot is None else robot
     try:
-        return ButterflyTrajectory(load_trajectory_params(robot_params=robot, overrides=scenario.trajectory_overrides))
+        return ButterflyTrajectory(
+            load_trajectory_params(robot_params=robot, overrides=scenario.trajectory_overrides)
+        )
     except ControlError as exc:
         raise ScenarioError(f"scenario {scenario.name!r}: {exc}") from exc
 
 
-def start_state(scenario: Scenario, robot: Optional[RobotParams] = None) -> Tuple[np.ndarray, np.ndarray]:
+def start_state(
+    scenario: Scenario, robot: Optional[RobotParams] = None
+) -> Tuple[np.ndarray, np.ndarray]:
     """The plant's start (pose (3,) [m, m, rad], pose_dot (3,) [m/s, m/s, rad/s]) from the
     scenario's trajectory at t = 0: its pose plus initial_offset, and its velocity ('on_path') or
     zero ('rest'). The one place the start is computed: the plant knows no path. robot: default
@@ -323,8 +370,10 @@ def scenario_path(name_or_path: Union[str, Path]) -> Path:
     candidate = scenarios_dir() / f"{name_or_path}.yaml"
     if candidate.is_file():
         return candidate
-    raise ScenarioError(f"no scenario {str(name_or_path)!r}: not a YAML file and not one of the "
-                        f"packaged scenarios {list_scenarios()} (in {scenarios_dir()})")
+    raise ScenarioError(
+        f"no scenario {str(name_or_path)!r}: not a YAML file and not one of the "
+        f"packaged scenarios {list_scenarios()} (in {scenarios_dir()})"
+    )
 
 
 def resolve_scenario(name_or_path: Union[str, Path]) -> Scenario:

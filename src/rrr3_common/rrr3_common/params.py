@@ -34,8 +34,13 @@ import dataclasses
 import math
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence
 
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
 
 from rrr3_model.errors import SchemaError
 from rrr3_model.schema import ParamSpec, Schema, infer_type, load_schema

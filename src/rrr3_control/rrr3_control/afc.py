@@ -19,7 +19,8 @@ modelled dynamics once through the model and once more through the estimate.
 
 Bounds and anti-windup (issue 8 item 6; docs/robustness.md). Written as a time-delay estimate,
 the classic loop is an integrator, tau_k = Q_(k-1) + IN (theta_ref''_k - theta''_(k-1)): its state
-is the measured torque. A torque the controller did not command (a stray publisher's burst, clipped by
+is the measured torque. A torque the controller did not command (a stray publisher's burst,
+clipped by
 the actuators to their limit) would enter that state and be applied again by the controller itself,
 decaying only by (1 - IN/M) = 0.89 per step; a 10 ms burst that the plain computed torque rides out
 then drives the platform into a singularity. So:
@@ -51,8 +52,13 @@ import numpy as np
 
 from .errors import ControlConfigError
 
-__all__ = ["AFC_COMBINATIONS", "AfcParams", "FirstOrderLowPass", "ActiveForceControl",
-           "tde_inertia_bound"]
+__all__ = [
+    "AFC_COMBINATIONS",
+    "AfcParams",
+    "FirstOrderLowPass",
+    "ActiveForceControl",
+    "tde_inertia_bound",
+]
 
 AFC_COMBINATIONS = ("classic", "model_based")
 
@@ -80,18 +86,25 @@ class AfcParams:
     def __post_init__(self) -> None:
         v = np.asarray(self.inertia, dtype=float)
         if v.shape != (3,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
-            raise ControlConfigError(f"AFC: inertia must be three positive numbers [kg m^2], got {self.inertia!r}")
+            raise ControlConfigError(
+                f"AFC: inertia must be three positive numbers [kg m^2], got {self.inertia!r}"
+            )
         object.__setattr__(self, "inertia", tuple(float(a) for a in v))
         if self.combination not in AFC_COMBINATIONS:
-            raise ControlConfigError(f"AFC: combination {self.combination!r} is not one of {AFC_COMBINATIONS}")
+            raise ControlConfigError(
+                f"AFC: combination {self.combination!r} is not one of {AFC_COMBINATIONS}"
+            )
         c = float(self.cutoff_hz)
         if not np.isfinite(c) or c < 0:
-            raise ControlConfigError(f"AFC: cutoff_hz must be >= 0 (0 = off), got {self.cutoff_hz!r}")
+            raise ControlConfigError(
+                f"AFC: cutoff_hz must be >= 0 (0 = off), got {self.cutoff_hz!r}"
+            )
         object.__setattr__(self, "cutoff_hz", c)
         lim = np.asarray(self.torque_limit, dtype=float)
         if lim.shape != (3,) or not np.all(np.isfinite(lim)) or np.any(lim <= 0):
             raise ControlConfigError(
-                f"AFC: torque_limit must be three positive numbers [N m], got {self.torque_limit!r}")
+                f"AFC: torque_limit must be three positive numbers [N m], got {self.torque_limit!r}"
+            )
         object.__setattr__(self, "torque_limit", tuple(float(a) for a in lim))
         try:
             band = float(self.torque_band)
@@ -99,7 +112,8 @@ class AfcParams:
             band = float("nan")
         if not (math.isfinite(band) and band >= 0):
             raise ControlConfigError(
-                f"AFC: torque_band must be a number >= 0 [N m], got {self.torque_band!r}")
+                f"AFC: torque_band must be a number >= 0 [N m], got {self.torque_band!r}"
+            )
         object.__setattr__(self, "torque_band", band)
 
 
@@ -107,7 +121,8 @@ class FirstOrderLowPass:
     """Discrete first-order low-pass y_k = y_(k-1) + a (u_k - y_(k-1)), a = 1 - exp(-2 pi f_c dt)
     (exact discretisation of 1 / (1 + s / (2 pi f_c)) for a held input). cutoff_hz = 0: y_k = u_k.
 
-    Signals of shape (3,); the first sample after reset() initialises the state (no start-up transient).
+    Signals of shape (3,); the first sample after reset() initialises the state (no start-up
+    transient).
     """
 
     def __init__(self, cutoff_hz: float, dt: float):
@@ -137,7 +152,8 @@ class FirstOrderLowPass:
 class ActiveForceControl:
     """The AFC loop's estimator (Eq. 32) with its optional filter.
 
-    ``update(q_measured, nominal_torque)`` takes the measured actuator torque Q over the last step and
+    ``update(q_measured, nominal_torque)`` takes the measured actuator torque Q over the last step
+    and
     the torque the nominal model explains for the measured motion (IN theta'' for 'classic';
     M theta'' + C theta' + G for 'model_based', see ``nominal_torque``), both shape (3,) [N m], and
     returns tau_d* (Eq. 32), shape (3,) [N m].
@@ -165,7 +181,8 @@ class ActiveForceControl:
 
     @property
     def disturbance_estimate(self) -> np.ndarray:
-        """Estimate of the applied disturbance in the plant's sign convention, -tau_d*, shape (3,) [N m]."""
+        """Estimate of the applied disturbance in the plant's sign convention, -tau_d*, shape (3,)
+        [N m]."""
         return -self._estimate
 
     def nominal_torque(
@@ -177,7 +194,8 @@ class ActiveForceControl:
     ) -> np.ndarray:
         """Torque the nominal model explains for the measured acceleration theta_dd (shape (3,)).
 
-        classic: IN theta''; model_based: M theta'' + bias with M shape (3, 3) and bias = C theta' + G
+        classic: IN theta''; model_based: M theta'' + bias with M shape (3, 3) and
+        bias = C theta' + G
         shape (3,), both from the controller's own model. inertia: the diagonal of IN (3,) to use
         instead of the fixed one (the online estimate of the *_aafc modes); None: params.inertia.
         """
@@ -188,8 +206,12 @@ class ActiveForceControl:
             raise ControlConfigError("AFC model_based: the model's M and C theta' + G are required")
         return np.asarray(mass) @ theta_dd + np.asarray(bias)
 
-    def update(self, q_measured: np.ndarray, nominal_torque: np.ndarray,
-               commanded: Optional[np.ndarray] = None) -> np.ndarray:
+    def update(
+        self,
+        q_measured: np.ndarray,
+        nominal_torque: np.ndarray,
+        commanded: Optional[np.ndarray] = None,
+    ) -> np.ndarray:
         """Eq. 32: tau_d* = Q - (nominal torque), low-pass filtered, bounded (module docstring);
         returns shape (3,) [N m].
 
@@ -224,13 +246,15 @@ class ActiveForceControl:
         that the clipped torque equals base + tau_d*; the torque is returned unclipped (the
         controller clips it and flags the step saturated).
 
-        theta_ref_dd: shape (3,) [rad/s^2]; computed_torque: M theta_ref'' + C theta' + G, shape (3,).
+        theta_ref_dd: shape (3,) [rad/s^2]; computed_torque: M theta_ref'' + C theta' + G,
+        shape (3,).
         inertia: IN's diagonal (3,) instead of the fixed one (None: params.inertia).
         A non-finite base torque is returned unbounded (the controller's fault path handles it).
         """
         if self.params.combination == "classic":
             base = (self.inertia if inertia is None else inertia) * np.asarray(
-                theta_ref_dd, dtype=float)
+                theta_ref_dd, dtype=float
+            )
         elif computed_torque is None:
             raise ControlConfigError("AFC model_based: the computed torque is required")
         else:

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 
@@ -143,8 +143,8 @@ class InertiaEstimator:
         p = self.params
         self._w = np.diag(np.asarray(p.initial_inertia, dtype=float))
         self._p = p.initial_covariance * np.eye(3)
-        self._prev_q = None
-        self._prev_a = None
+        self._prev_q: Optional[np.ndarray] = None
+        self._prev_a: Optional[np.ndarray] = None
         self._dq_hist: list = []
         self._prev_y = None
         self._sxy = 0.0

@@ -20,6 +20,7 @@ import math
 from typing import Any, Optional
 
 import numpy as np
+
 from rrr3_model.errors import ModelError, SingularityError, UnreachablePoseError
 
 __all__ = ["setpoint_rejection"]

@@ -27,8 +27,16 @@ from .disturbance import Disturbance, disturbance_from_config
 from .errors import PlantConfigError, PlantStateError, TorqueCommandError
 from .integrators import INTEGRATORS
 
-__all__ = ["PlantConfig", "load_plant_config", "plant_schema", "Plant", "PlantState", "StepResult", "Sensors",
-           "plant_rhs"]
+__all__ = [
+    "PlantConfig",
+    "load_plant_config",
+    "plant_schema",
+    "Plant",
+    "PlantState",
+    "StepResult",
+    "Sensors",
+    "plant_rhs",
+]
 
 
 _SCHEMA: list = []
@@ -43,7 +51,8 @@ def plant_schema() -> Schema:
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Plant settings: no defaults here, build it with ``load_plant_config`` (``config/plant.yaml``).
+    """Plant settings: no defaults here, build it with ``load_plant_config``
+    (``config/plant.yaml``).
 
     dt [s] control period; substeps per period; integrator name; torque_limit (3,) [N m];
     initial_pose (3,) or () for the robot's home pose (robot.yaml; the plant knows no path: the
@@ -66,15 +75,20 @@ class PlantConfig:
         try:
             for name in ("torque_limit", "initial_velocity"):
                 object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
-            object.__setattr__(self, "initial_pose", tuple(float(v) for v in (self.initial_pose or ())))
+            object.__setattr__(
+                self, "initial_pose", tuple(float(v) for v in (self.initial_pose or ()))
+            )
         except (TypeError, ValueError) as exc:
-            raise PlantConfigError(f"torque_limit, initial_pose and initial_velocity must be lists of "
-                                   f"numbers: {exc}") from exc
+            raise PlantConfigError(
+                f"torque_limit, initial_pose and initial_velocity must be lists of numbers: {exc}"
+            ) from exc
         # types, sizes, finiteness, bounds and choices: the schema (config/plant.yaml)
         check_fields(self, plant_schema(), PlantConfigError)
         if len(self.initial_pose) not in (0, 3):
-            raise PlantConfigError(f"initial_pose must be [] or 3 numbers, got {self.initial_pose!r}")
-        disturbance_from_config(self.disturbance)        # validate early
+            raise PlantConfigError(
+                f"initial_pose must be [] or 3 numbers, got {self.initial_pose!r}"
+            )
+        disturbance_from_config(self.disturbance)  # validate early
         object.__setattr__(self, "singularity_stop_margin", float(self.singularity_stop_margin))
 
     def to_dict(self) -> dict:
@@ -115,7 +129,9 @@ def plant_rhs(t: float, s, tau, p: np.ndarray, disturbance: Optional[Disturbance
     status = cf.state_derivative(np.asarray(s, dtype=float), u, p, ds, thdd)
     if status != cf.OK:
         cause = cf.status_error(status, s[:3])
-        raise PlantStateError(f"model undefined at state {np.asarray(s).tolist()} ({cause})") from cause
+        raise PlantStateError(
+            f"model undefined at state {np.asarray(s).tolist()} ({cause})"
+        ) from cause
     return ds
 
 
@@ -131,7 +147,8 @@ class PlantState:
 @dataclass(frozen=True)
 class StepResult:
     """Outcome of one control period: step index k (t_k = k dt), time t [s] at its end,
-    applied (saturated) torque (3,) [N m], saturated flag per joint (3,) and any, disturbance at t."""
+    applied (saturated) torque (3,) [N m], saturated flag per joint (3,) and any, disturbance at
+    t."""
 
     step: int
     t: float
@@ -176,13 +193,19 @@ class Plant:
     joint position, velocity, acceleration and effort that ``sensors()`` reports.
     """
 
-    def __init__(self, config: Optional[PlantConfig] = None, robot: Optional[RobotParams] = None,
-                 disturbance=None, sensor_model=None):
+    def __init__(
+        self,
+        config: Optional[PlantConfig] = None,
+        robot: Optional[RobotParams] = None,
+        disturbance=None,
+        sensor_model=None,
+    ):
         self.sensor_model = sensor_model
         self.config = load_plant_config() if config is None else config
         self.robot = load_robot_params() if robot is None else robot
         self.disturbance = disturbance_from_config(
-            self.config.disturbance if disturbance is None else disturbance)
+            self.config.disturbance if disturbance is None else disturbance
+        )
         self._p = cf.pack_params(self.robot)
         self._stepper = INTEGRATORS[self.config.integrator]
         self._limit = np.asarray(self.config.torque_limit)
@@ -203,7 +226,9 @@ class Plant:
         pose = np.asarray(pose, dtype=float)
         pose_dot = np.zeros(3) if pose_dot is None else np.asarray(pose_dot, dtype=float)
         if pose.shape != (3,) or pose_dot.shape != (3,):
-            raise PlantConfigError(f"reset needs pose (3,) and pose_dot (3,), got {pose!r}, {pose_dot!r}")
+            raise PlantConfigError(
+                f"reset needs pose (3,) and pose_dot (3,), got {pose!r}, {pose_dot!r}"
+            )
         s = np.concatenate([pose, pose_dot])
         thdd = np.empty(3)
         sdot = np.empty(6)
@@ -211,8 +236,10 @@ class Plant:
         status = cf.state_derivative(s, d, self._p, sdot, thdd)
         if status != cf.OK:
             cause = cf.status_error(status, pose)
-            raise PlantStateError(f"cannot start at pose {pose.tolist()}: the model is undefined "
-                                  f"there (status {status}: {cause})") from cause
+            raise PlantStateError(
+                f"cannot start at pose {pose.tolist()}: the model is undefined "
+                f"there (status {status}: {cause})"
+            ) from cause
         self._check_margins(s, f"cannot start at t = {float(t):.6f} s")
         self._s = s
         self._t0 = float(t)
@@ -243,15 +270,26 @@ class Plant:
         try:
             tau = np.asarray(tau_cmd, dtype=float)
         except (TypeError, ValueError) as exc:
-            raise TorqueCommandError(f"torque command must be 3 finite numbers, got {tau_cmd!r}") from exc
+            raise TorqueCommandError(
+                f"torque command must be 3 finite numbers, got {tau_cmd!r}"
+            ) from exc
         if tau.shape != (3,) or not np.all(np.isfinite(tau)):
             raise TorqueCommandError(f"torque command must be 3 finite numbers, got {tau_cmd!r}")
         sat = np.abs(tau) > self._limit
         tau = np.clip(tau, -self._limit, self._limit)
         t0 = self.t
         dist = self.disturbance.sample((t0 + self._stage_offsets).ravel()).reshape(-1, 3, 3)
-        status = self._stepper(self._s, tau, dist, self._h, self.config.substeps, self._p,
-                               self._s_out, self._sdot, self._thdd)
+        status = self._stepper(
+            self._s,
+            tau,
+            dist,
+            self._h,
+            self.config.substeps,
+            self._p,
+            self._s_out,
+            self._sdot,
+            self._thdd,
+        )
         if status != cf.OK:
             m = self._margins
             cf.margin_terms(self._s[0], self._s[1], self._s[2], self._p, m)
@@ -260,7 +298,8 @@ class Plant:
                 f"integration failed in the step from t = {t0:.6f} s: the platform reached a pose "
                 f"where the model is undefined (status {status}: {cause}) (margins at the last "
                 f"accepted state: type 1 = {m[0]:.3e}, type 2 = {m[1]:.3e}; "
-                f"singularity_stop_margin = {self.config.singularity_stop_margin:.3e})") from cause
+                f"singularity_stop_margin = {self.config.singularity_stop_margin:.3e})"
+            ) from cause
         self._check_margins(self._s_out, f"stopped in the step from t = {t0:.6f} s")
         self._s = self._s_out.copy()
         self._k += 1
@@ -284,7 +323,8 @@ class Plant:
             raise PlantStateError(
                 f"{what}: the platform is too close to a singularity at pose {s[:3].tolist()}: "
                 f"margins type 1 = {m[0]:.3e}, type 2 = {m[1]:.3e}, below "
-                f"singularity_stop_margin = {limit:.3e}")
+                f"singularity_stop_margin = {limit:.3e}"
+            )
 
     def sensors(self) -> Sensors:
         """Measurements and ground truth at the current time (see ``Sensors``)."""
@@ -297,6 +337,14 @@ class Plant:
         meas = (q9[:3].copy(), thd, self._thdd.copy(), self._tau.copy())
         if self.sensor_model is not None:
             meas = self.sensor_model.measure(self._k, *meas)
-        return Sensors(self._k, self.t, *meas, q9,
-                       pose, pose_dot, self._sdot[3:].copy(), np.asarray(self._dist, float).copy(),
-                       self._margins.copy())
+        return Sensors(
+            self._k,
+            self.t,
+            *meas,
+            q9,
+            pose,
+            pose_dot,
+            self._sdot[3:].copy(),
+            np.asarray(self._dist, float).copy(),
+            self._margins.copy(),
+        )

@@ -27,6 +27,7 @@ from typing import Any, Optional, Tuple, Union
 
 import numpy as np
 import yaml
+
 from rrr3_model.schema import Schema, file_values, load_schema
 
 from .errors import PlantConfigError
@@ -192,14 +193,17 @@ class SensorModel:
         pos = np.asarray(position, dtype=float)
         if self._quantum:
             pos = np.round(pos / self._quantum) * self._quantum
-        first = self._prev is None or k == 0
-        if c.velocity == "difference" and not first:
-            vel = (pos - self._prev[0]) / self.dt
+        prev = self._prev
+        first = prev is None or k == 0
+        if c.velocity == "difference" and prev is not None and not first:
+            vel = (pos - prev[0]) / self.dt
         else:
             vel = np.asarray(velocity, dtype=float)
         if c.acceleration == "finite_difference":
             acc = (
-                np.asarray(acceleration, dtype=float) if first else (vel - self._prev[1]) / self.dt
+                np.asarray(acceleration, dtype=float)
+                if first or prev is None
+                else (vel - prev[1]) / self.dt
             )
         elif c.acceleration == "accelerometer":
             acc = (

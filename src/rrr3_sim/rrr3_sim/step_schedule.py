@@ -23,6 +23,8 @@ from typing import Dict, Optional
 
 import numpy as np
 
+from .errors import SimError
+
 __all__ = ["StepSchedule"]
 
 
@@ -56,13 +58,18 @@ class StepSchedule:
     def started(self) -> bool:
         return self.t0 is not None
 
+    def _origin(self) -> float:
+        if self.t0 is None:
+            raise SimError("StepSchedule: start(t0) was not called before the first step")
+        return self.t0
+
     def due(self, k: int) -> float:
         """Wall time [s] at which the step from sample k to k + 1 is due."""
-        return self.t0 + (k + 1) * self.dt
+        return self._origin() + (k + 1) * self.dt
 
     def record(self, k: int, t: float) -> float:
         """Book the step k -> k + 1 started at wall time t [s]; returns its lateness [s]."""
-        late = t - (self.t0 + (k + 1) * self.dt)
+        late = t - (self._origin() + (k + 1) * self.dt)
         b = int(late / self.bin_s) if late > 0.0 else 0
         self._counts[b if b < self._last_bin else self._last_bin] += 1
         self.steps += 1
