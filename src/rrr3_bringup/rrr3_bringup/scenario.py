@@ -49,6 +49,7 @@ from rrr3_sim.sensor_models import load_sensor_config
 from .errors import ScenarioError
 
 __all__ = [
+    "MAPPING_KEYS",
     "INITIAL_STATES",
     "Scenario",
     "make_scenario",
@@ -69,7 +70,8 @@ __all__ = [
 #: 'on_path': start at the path's pose and velocity at t = 0; 'rest': its pose, zero velocity.
 INITIAL_STATES = ("on_path", "rest")
 
-_MAPPINGS = (
+#: The scenario keys that hold a mapping of overrides.
+MAPPING_KEYS = (
     "controller_overrides",
     "controller_model_overrides",
     "trajectory_overrides",
@@ -187,7 +189,7 @@ class Scenario:
                 f"{self.initial_offset!r}"
             )
         object.__setattr__(self, "initial_offset", tuple(float(v) for v in off))
-        for key in _MAPPINGS:
+        for key in MAPPING_KEYS:
             value = getattr(self, key)
             if not isinstance(value, Mapping):
                 raise ScenarioError(

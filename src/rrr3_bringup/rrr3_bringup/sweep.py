@@ -52,7 +52,7 @@ from rrr3_sim.errors import PlantStateError
 from .closed_loop import run_closed_loop
 from .errors import BringupError, ScenarioError, SweepError
 from .metrics import METRIC_KEYS, REASON_KEY
-from .scenario import make_scenario
+from .scenario import MAPPING_KEYS, make_scenario
 
 __all__ = [
     "SweepError",
@@ -70,16 +70,8 @@ __all__ = [
 #: File of the combined rows inside a sweep's folder; per-chunk files go to PARTS_DIR.
 ROWS_FILE = "sweep.parquet"
 PARTS_DIR = "parts"
-_SCENARIO_MAPPINGS = (
-    "disturbance",
-    "controller_overrides",
-    "controller_model_overrides",
-    "trajectory_overrides",
-    "plant_overrides",
-    "plant_robot_overrides",
-    "sensor_overrides",
-    "divergence_overrides",
-)
+#: Scenario keys a swept key may name the inside of ("<key>.<inner>").
+_SCENARIO_MAPPINGS = ("disturbance",) + MAPPING_KEYS
 _SPEC_KEYS = ("name", "base", "grid", "monte_carlo", "figures")
 
 

@@ -31,7 +31,7 @@ from .stamps import set_stamp
 __all__ = [
     "OK", "WARN", "ERROR", "LEVEL_NAMES", "CountRule", "MarginRule", "FlagRule", "TextRule",
     "ErrorTextRule", "Check", "DiagnosticsMonitor", "counter_level", "margin_level",
-    "fill_diagnostic_array", "level_of",
+    "fill_diagnostic_array", "level_of", "count_rule", "margin_rule",
 ]
 
 OK, WARN, ERROR = 0, 1, 2          # == DiagnosticStatus.OK / WARN / ERROR (bytes on the wire)
@@ -58,12 +58,24 @@ class CountRule(NamedTuple):
     error: int
 
 
+def count_rule(settings: Mapping[str, Any], key: str) -> CountRule:
+    """The CountRule of ``key`` with the node setting ``diagnostics_<key>`` = [warn, error]."""
+    warn, error = settings["diagnostics_" + key]
+    return CountRule(key, int(warn), int(error))
+
+
 class MarginRule(NamedTuple):
     """A value that is bad when small (error <= warn)."""
 
     key: str
     warn: float
     error: float
+
+
+def margin_rule(settings: Mapping[str, Any], key: str) -> MarginRule:
+    """The MarginRule of ``key`` with the node setting ``diagnostics_<key>`` = [warn, error]."""
+    warn, error = settings["diagnostics_" + key]
+    return MarginRule(key, float(warn), float(error))
 
 
 class FlagRule(NamedTuple):

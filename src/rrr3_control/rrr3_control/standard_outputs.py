@@ -25,9 +25,10 @@ from rrr3_common.diagnostics import (
     CountRule,
     DiagnosticsMonitor,
     FlagRule,
-    MarginRule,
     TextRule,
+    count_rule,
     fill_diagnostic_array,
+    margin_rule,
 )
 from rrr3_common.visualization import fill_marker_array, fill_pose_stamped, path_marker
 
@@ -61,16 +62,14 @@ class TrajectoryOutputs:
 def controller_monitor(settings: Mapping[str, Any]) -> DiagnosticsMonitor:
     """The controller's diagnostics groups with the thresholds of its settings
     (``diagnostics_<key>`` = [warn, error]); raises ValueError for inconsistent thresholds."""
-    def count(key):
-        warn, error = settings["diagnostics_" + key]
-        return CountRule(key, int(warn), int(error))
+    def count(key: str) -> CountRule:
+        return count_rule(settings, key)
 
-    warn, error = settings["diagnostics_singularity_margin"]
     return DiagnosticsMonitor({
         "timing": [count("stale_samples"), FlagRule("setpoint_stale", WARN)],
         "inputs": [count("rejected_inputs"), count("faults")],
         "saturation": [count("saturated_samples")],
-        "singularity": [MarginRule("singularity_margin", float(warn), float(error))],
+        "singularity": [margin_rule(settings, "singularity_margin")],
         "mode": [TextRule("mode")],
     })
 

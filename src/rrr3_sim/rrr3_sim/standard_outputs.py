@@ -31,9 +31,10 @@ from rrr3_common.diagnostics import (
     DiagnosticsMonitor,
     ErrorTextRule,
     FlagRule,
-    MarginRule,
     TextRule,
+    count_rule,
     fill_diagnostic_array,
+    margin_rule,
 )
 from rrr3_common.stamps import set_stamp
 from rrr3_common.visualization import (
@@ -59,18 +60,16 @@ DIAGNOSTIC_KEYS = ("deadline_misses", "missed_commands", "stale_commands", "watc
 def simulator_monitor(settings: Mapping[str, Any]) -> DiagnosticsMonitor:
     """The simulator's diagnostics groups with the thresholds of its settings
     (``diagnostics_<key>`` = [warn, error]); raises ValueError for inconsistent thresholds."""
-    def count(key):
-        warn, error = settings["diagnostics_" + key]
-        return CountRule(key, int(warn), int(error))
+    def count(key: str) -> CountRule:
+        return count_rule(settings, key)
 
-    warn, error = settings["diagnostics_singularity_margin"]
     return DiagnosticsMonitor({
         "timing": [count("deadline_misses"), count("missed_commands"), count("stale_commands"),
                    FlagRule("watchdog_tripped", ERROR), TextRule("timing")],
         "inputs": [count("rejected_commands"), count("refused_commands"),
                    FlagRule("intruders", WARN)],
         "saturation": [count("saturated_steps")],
-        "singularity": [MarginRule("singularity_margin", float(warn), float(error))],
+        "singularity": [margin_rule(settings, "singularity_margin")],
         "run": [TextRule("state"), ErrorTextRule("error")],
     })
 
