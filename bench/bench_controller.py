@@ -27,8 +27,8 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("rrr3_model", "rrr3_sim", "rrr3_control", "rrr3_bringup")
-MODES = ("rac", "flrac", "flrac_afc", "rac_afc")
+PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_bringup")
+MODES = ("rac", "flrac", "flrac_afc", "rac_afc", "flrac_aafc", "rac_aafc")
 #: the last commit before the compiled controller paths (the "before" of the fast paths)
 DEFAULT_BASELINE = "2fc512b"
 

@@ -124,7 +124,11 @@ def main() -> int:
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(data, indent=2) + "\n")
     print(f"merged into {OUT}")
-    return 0 if run.get("ok") else 1
+    if not run.get("ok"):
+        # a measurement, not a test: the failed run is in the keys (info.ok, info.error), and the
+        # other benchmarks of `make bench` still run
+        print("bench_processes: the run did not end cleanly (see processes_realtime_info)")
+    return 0
 
 
 if __name__ == "__main__":
