@@ -30,7 +30,8 @@ from typing import Iterable, List
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["GRAPH_QOS", "STREAM_DEPTH", "STREAM_QOS", "setpoint_qos", "wait_for_acks"]
+__all__ = ["GRAPH_QOS", "STREAM_DEPTH", "STREAM_QOS", "STREAM_LATE_JOINER_QOS", "setpoint_qos",
+           "wait_for_acks"]
 
 GRAPH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
@@ -40,6 +41,15 @@ STREAM_DEPTH = 1000
 
 STREAM_QOS = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                         history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
+#: STREAM_QOS, transient-local: the controller's topics. The simulator holds its first step until
+#: a separate recorder has matched the simulator's own topics (required_subscribers), but the
+#: recorder's match with the controller's writers is a separate discovery that can finish later
+#: (a 0.2 s run lost every command in one of ~5 runs); from a transient-local writer a recorder
+#: that matches late still gets the samples it missed (the last STREAM_DEPTH). Volatile readers
+#: (the simulator) are compatible with it.
+STREAM_LATE_JOINER_QOS = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                                    history=HistoryPolicy.KEEP_LAST,
+                                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def setpoint_qos(depth: int) -> QoSProfile:

@@ -60,7 +60,7 @@ from rrr3_common.entry_point import run_node
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, read_parameters,
                                 refuse_undeclared)
-from rrr3_common.qos import GRAPH_QOS, STREAM_QOS, setpoint_qos, wait_for_acks
+from rrr3_common.qos import GRAPH_QOS, STREAM_LATE_JOINER_QOS, setpoint_qos, wait_for_acks
 from rrr3_common.stamps import decimation, msg_stamp_ns, pairing_key
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 
@@ -145,8 +145,11 @@ class ControllerNode(Node):
         self._sub_sp = self.create_subscription(CartesianSetpoint, "setpoint", self._on_setpoint,
                                                 setpoint_qos(1000))
         # writers keep STREAM_DEPTH samples (repairs of a starved separate recorder, rrr3_common.qos)
-        self._pub_cmd = self.create_publisher(TorqueCommand, "actuators/command", STREAM_QOS)
-        self._pub_status = self.create_publisher(ControllerStatus, "controller/status", STREAM_QOS)
+        # transient local: a separate recorder that matches late still gets them (rrr3_common.qos)
+        self._pub_cmd = self.create_publisher(TorqueCommand, "actuators/command",
+                                              STREAM_LATE_JOINER_QOS)
+        self._pub_status = self.create_publisher(ControllerStatus, "controller/status",
+                                                 STREAM_LATE_JOINER_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", GRAPH_QOS)
         self.newest_sample_only = bool(own["newest_sample_only"])
         self.own_loop = bool(own["own_loop"])
