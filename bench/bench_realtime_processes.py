@@ -19,7 +19,8 @@ Run alone (not under pytest; the machine should be quiet):
 Merges keys into results/bench/bench.json: realtime_processes_missed_fraction,
 realtime_processes_rtf, realtime_processes_lateness_p50_ms, _p99_ms, _max_ms,
 realtime_processes_deadline_misses, realtime_processes_watchdog_trips,
-realtime_processes_cpu_s (per process) and realtime_processes_meta (load average before and
+realtime_processes_cpu_s (per process, start-up included), realtime_processes_cpu_per_s_running
+(per process: CPU seconds per second of the running clock, start-up excluded) and realtime_processes_meta (load average before and
 after, seconds, mode, repeat). Target (quiet 2-core machine): missed < 0.1 %, RTF 1.00 +/- 0.01,
 p99 lateness < 0.5 ms. With --repeat N the worst run of N is reported (and every run in _runs).
 With --partner echo the keys are realtime_processes_echo_* (the simulator's own share).
@@ -95,9 +96,10 @@ def _parse_sets(sets) -> dict:
 
 
 def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
-             partner: str = "cell") -> dict:
+             partner: str = "cell", profile=()) -> dict:
     """One three-process realtime run of ``seconds``; the simulator's summary plus cpu_s and
-    the exit codes. sets: extra parameters per node ({'simulator': {name: value}}). Raises
+    the exit codes. sets: extra parameters per node ({'simulator': {name: value}}); profile:
+    node names run under cProfile (``<folder>/<name>.prof``; slower, for where the time goes). Raises
     RuntimeError when the run did not end within its bounds."""
     from rrr3_bringup.cell import launch_parameter_values
 
@@ -127,6 +129,8 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
             if partner == "echo" and name == "controller":
                 (folder / "echo.py").write_text(ECHO)
                 cmd = [sys.executable, str(folder / "echo.py")]
+            if name in profile:
+                cmd = [sys.executable, "-m", "cProfile", "-o", str(folder / f"{name}.prof")] + cmd
             if taskset:
                 cmd = ["taskset", "-c", cores[name]] + cmd
             logs[name] = open(folder / f"{name}.log", "w")
@@ -134,7 +138,11 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
                                            env=env, start_new_session=True)
         sim = procs["simulator"]
         deadline = time.monotonic() + START_S + 2.0 * seconds
+        cpu0: dict = {}  # CPU [s] of each process when the clock started (start-up excluded)
         while time.monotonic() < deadline:
+            if not cpu0 and "clock running" in (folder / "simulator.log").read_text():
+                cpu0 = {n: _cpu_s(p.pid) for n, p in procs.items() if p.poll() is None}
+                t_clock = time.monotonic()
             pid, status, usage = os.wait4(sim.pid, os.WNOHANG)
             if pid:
                 sim.returncode = os.waitstatus_to_exitcode(status)
@@ -156,7 +164,10 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
             except subprocess.TimeoutExpired:
                 codes[name] = None
         summary = json.loads(summary_path.read_text())
-        return {**summary, "cpu_s": cpu, "exit_codes": codes}
+        run_wall = time.monotonic() - t_clock if cpu0 else float("nan")
+        # CPU per second of the running clock (after start-up: imports, discovery, name checks)
+        cpu_rate = {n: round((cpu[n] - cpu0[n]) / run_wall, 3) for n in cpu0 if n in cpu}
+        return {**summary, "cpu_s": cpu, "cpu_per_s_running": cpu_rate, "exit_codes": codes}
     finally:
         for p in procs.values():  # only the process groups this run made
             if p.poll() is None:
@@ -182,6 +193,8 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", metavar="NODE.NAME=VALUE",
                     help="an extra node parameter, e.g. simulator.clock_decimation=10 (repeatable)")
     ap.add_argument("--keep", help="keep logs and summaries in this folder")
+    ap.add_argument("--profile", action="append", default=[], metavar="NODE",
+                    help="run NODE under cProfile (NODE.prof in the --keep folder; repeatable)")
     ap.add_argument("--no-write", action="store_true", help="print only; leave bench.json alone")
     a = ap.parse_args(argv)
     load0 = os.getloadavg()
@@ -190,7 +203,8 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory(prefix="rrr3_rt_bench_") as tmp:
             folder = Path(a.keep) / f"run{i}" if a.keep else Path(tmp)
             folder.mkdir(parents=True, exist_ok=True)
-            r = run_once(a.seconds, a.mode, a.taskset, folder, _parse_sets(a.set), a.partner)
+            r = run_once(a.seconds, a.mode, a.taskset, folder, _parse_sets(a.set), a.partner,
+                         a.profile)
         steps = max(1, r["steps"])
         r["missed_fraction"] = r["missed_commands"] / steps
         runs.append(r)
@@ -198,6 +212,7 @@ def main(argv=None) -> int:
                                             "missed_fraction", "deadline_misses", "lateness_p50_ms",
                                             "lateness_p99_ms", "lateness_max_ms", "watchdog_trips",
                                             "stale_commands", "refused_commands", "cpu_s",
+                                            "cpu_per_s_running",
                                             "exit_codes", "error")}), flush=True)
     load1 = os.getloadavg()
     worst = max(runs, key=lambda r: (r["missed_fraction"], r["lateness_p99_ms"] or 0.0))
@@ -210,6 +225,7 @@ def main(argv=None) -> int:
             "realtime_processes_deadline_misses": worst["deadline_misses"],
             "realtime_processes_watchdog_trips": worst["watchdog_trips"],
             "realtime_processes_cpu_s": worst["cpu_s"],
+            "realtime_processes_cpu_per_s_running": worst["cpu_per_s_running"],
             "realtime_processes_runs": runs,
             "realtime_processes_meta": {"seconds": a.seconds, "mode": a.mode, "repeat": a.repeat,
                                         "taskset": a.taskset, "set": a.set or [],

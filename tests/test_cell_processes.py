@@ -153,3 +153,41 @@ def test_a_signal_is_forwarded_and_a_namespace_moves_every_child(tmp_path, signu
     assert codes == {"trajectory": 0, "controller": 0, "simulator": 0}, (codes, log[-3000:])
     assert rc == 0 and run["ok"], (rc, run, log[-3000:])
     assert "Traceback (most recent call last)" not in log, log[-3000:]
+
+
+def test_a_short_realtime_run_records_every_step_through_the_recorders_own_loop(tmp_path):
+    """Real time across processes: the children get the realtime graph parameters (controller,
+    trajectory and recorder in their own loops: rrr3_common.own_loop) and the recorder, taking
+    ~7000 messages a second from its own wait set, holds every step of every topic the
+    simulator and the trajectory publish per step, from 0 to the simulator's last (its live
+    coverage in the bag's metadata: no gap, nothing missing), whatever the run's own timing on a
+    loaded machine. (Commands and controller statuses exist only for the samples the controller
+    answered: in real time it skips the ones it was late for, newest_sample_only.)"""
+    from rrr3_bringup.graph_parameters import launch_parameter_values
+
+    out = tmp_path / "run"
+    proc = _start(["-p", "duration:=0.5", "-p", "mode:=rac", "-p", "timing:=realtime",
+                   "-p", f"output_dir:={out}"], tmp_path / "cell_processes.log", _domain_env())
+    rc = _finish(proc, RUN_S)
+    text = (tmp_path / "cell_processes.log").read_text()
+    run = json.loads((out / "run.json").read_text())
+    assert run["children"]["recorder"]["exit_code"] == 0, text[-4000:]
+    assert "Traceback" not in text, text[-4000:]
+    expected = launch_parameter_values(duration="0.5", mode="rac", timing="realtime",
+                                       bag=str(out / "bag"),
+                                       summary_path=str(out / "simulator_summary.json"))
+    for name in ("controller", "trajectory", "recorder"):
+        assert expected[name]["own_loop"] is True, name
+        given = yaml.safe_load((out / "params" / f"{name}.yaml").read_text())
+        assert given == {"/**": {"ros__parameters": expected[name]}}, name
+    steps = run["simulator"]["steps"]
+    assert steps > 0, run
+    meta = yaml.safe_load((out / "bag" / "metadata.yaml").read_text())
+    live = json.loads(meta["rosbag2_bagfile_information"]["custom_data"]["rrr3_recorder.coverage"])
+    for topic in ("/clock", "/actuators/state", "/platform/state", "/disturbance", "/setpoint"):
+        cov = live["topics"][topic]
+        assert cov["missing"] == 0 and cov["highest"] >= steps - 1, (topic, cov)
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in meta["rosbag2_bagfile_information"]["topics_with_message_count"]}
+    for topic in ("/clock", "/actuators/state", "/platform/state", "/disturbance"):
+        assert counts[topic] >= steps, (topic, counts[topic], steps)  # >=: re-sent start samples

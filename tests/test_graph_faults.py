@@ -326,6 +326,44 @@ def test_the_trajectory_node_publishes_the_lookahead_window_on_the_grid(graph):
         assert np.array_equal(m.pose, ref.setpoint(j * 1e-3).pose)
 
 
+def test_the_trajectory_own_loop_publishes_the_same_stream_from_its_wait_set(graph):
+    """Real time across processes (``own_loop``): the node takes /clock from a wait set of its
+    own, at most every ``wake_period`` (queued ticks together; the executor only gets a turn
+    every 10 ms), driven by its own spin_once alone: 30 ticks sent at once publish every grid setpoint up to the last tick + lookahead, in order,
+    equal to the path; a wake_period not below lookahead / 2 is refused."""
+    from rosgraph_msgs.msg import Clock as ClockMsg
+
+    from rrr3_common.qos import GRAPH_QOS
+
+    ctx, exe, add = graph
+    with pytest.raises(TrajectoryError, match="wake_period"):
+        TrajectoryNode(context=ctx, parameter_overrides=[
+            Parameter("own_loop", value=True), Parameter("lookahead", value=0.01),
+            Parameter("wake_period", value=0.005)])
+    traj = add(TrajectoryNode(context=ctx, parameter_overrides=[
+        Parameter("own_loop", value=True), Parameter("lookahead", value=0.02),
+        Parameter("wake_period", value=0.005), Parameter("marker_rate", value=0.0)]))
+    got = []
+    probe = add(Node("own_loop_probe", context=ctx))
+    probe.create_subscription(CartesianSetpoint, "/setpoint", got.append, setpoint_qos(1000))
+    pub = probe.create_publisher(ClockMsg, "/clock", GRAPH_QOS)
+    spin_until(exe, lambda: len(got) == 21 and pub.get_subscription_count() == 1)
+    for k in range(1, 31):  # 1 .. 30 ms at once: the node's keep-last-10 reader keeps the last 10
+        clock = ClockMsg()
+        clock.clock.sec, clock.clock.nanosec = divmod(stamp_ns(k * 1e-3), 10**9)
+        pub.publish(clock)
+    deadline = time.monotonic() + 20.0
+    while traj.published < 51:  # horizon 30 ms + 20 ms: setpoints 0 .. 50
+        assert time.monotonic() < deadline, f"published {traj.published} of 51"
+        traj.spin_once(exe)  # the executable's loop turn (run_node's spin_once)
+    spin_until(exe, lambda: len(got) >= 51)
+    ref = ButterflyTrajectory(load_trajectory_params())
+    assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got] == \
+        [stamp_ns(j * 1e-3) for j in range(51)]
+    assert all(np.array_equal(m.pose, ref.setpoint(j * 1e-3).pose) for j, m in enumerate(got))
+    assert traj.clock_jumps == 0 and traj.skipped == 0
+
+
 # ---------------------------------------------------------------------------------- parameters
 def test_parameters_have_descriptors_units_bounds_and_read_only(graph):
     ctx, _, add = graph

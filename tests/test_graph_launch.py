@@ -91,6 +91,7 @@ def test_the_launch_parameters_are_the_cells_with_the_start_velocity_on_the_path
                                                              "controller_overrides", "controller_model_overrides",
                                                              "trajectory_overrides", "plant_overrides")},
         "mode": "rac", "disturbance": "none", "duration": 0.5}), "realtime", simulator=across,
-        controller={"newest_sample_only": True, "own_loop": True})  # real time across processes
+        controller={"newest_sample_only": True, "own_loop": True},  # real time across processes
+        trajectory={"own_loop": True})
     assert moved["controller"]["mode"] == "rac" and moved["simulator"]["duration"] == 0.5
     assert moved["simulator"]["disturbance.model"] == "none" and moved["simulator"]["timing"] == "realtime"

@@ -41,6 +41,7 @@ from .scenario import (
 
 __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
            "REALTIME_CROSS_PROCESS_CONTROLLER",
+           "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_CROSS_PROCESS_RECORDER",
            "disturbance_parameters", "graph_parameter_values", "scenario_with",
            "process_parameter_values", "launch_parameter_values"]
 
@@ -71,6 +72,12 @@ CROSS_PROCESS_SIMULATOR: Mapping[str, Any] = {"start_after_clock_subscriber": Tr
 #: executor (~0.1 ms a callback saved twice a step; docs/processes.md).
 REALTIME_CROSS_PROCESS_CONTROLLER: Mapping[str, Any] = {"newest_sample_only": True,
                                                         "own_loop": True}
+#: Separate processes in real time: the trajectory waits for /clock on its own wait set and wakes
+#: at most every wake_period (5 ms), taking the queued ticks together (docs/processes.md).
+REALTIME_CROSS_PROCESS_TRAJECTORY: Mapping[str, Any] = {"own_loop": True}
+#: Separate processes in real time: the recorder takes its ~7000 messages a second from its own
+#: wait set instead of the executor's callbacks (docs/processes.md).
+REALTIME_CROSS_PROCESS_RECORDER: Mapping[str, Any] = {"own_loop": True}
 
 def _ros_value(value: Any) -> Any:
     """A parameter value as ROS takes it: tuples as lists, mixed int/float lists as floats."""
@@ -158,7 +165,9 @@ def process_parameter_values(scenario: Scenario, timing: str = "lockstep", *,
                              ) -> Dict[str, Dict[str, Any]]:
     """``graph_parameter_values`` for the graph as separate processes (cell_processes, the
     launch file): the simulator also gets ``CROSS_PROCESS_SIMULATOR``, in real time the
-    controller ``REALTIME_CROSS_PROCESS_CONTROLLER``; with ``bag`` (a bag
+    controller ``REALTIME_CROSS_PROCESS_CONTROLLER`` and the trajectory
+    ``REALTIME_CROSS_PROCESS_TRAJECTORY`` (and the recorder, when there is one,
+    ``REALTIME_CROSS_PROCESS_RECORDER``); with ``bag`` (a bag
     directory) a 'recorder' entry (output_dir = bag, overwrite) and the simulator's
     ``required_subscribers`` ['recorder'] (I2: nothing is stepped before the recorder has
     subscribed every topic); with ``summary_path`` the simulator's ``summary_path`` (I3: its final
@@ -169,10 +178,14 @@ def process_parameter_values(scenario: Scenario, timing: str = "lockstep", *,
     if summary_path:
         sim["summary_path"] = summary_path
     sim.update(dict(simulator or {}))
-    ctl = dict(REALTIME_CROSS_PROCESS_CONTROLLER) if timing == "realtime" else {}
-    values = graph_parameter_values(scenario, timing, simulator=sim, controller=ctl)
+    realtime = timing == "realtime"
+    ctl = dict(REALTIME_CROSS_PROCESS_CONTROLLER) if realtime else {}
+    traj = dict(REALTIME_CROSS_PROCESS_TRAJECTORY) if realtime else {}
+    values = graph_parameter_values(scenario, timing, simulator=sim, controller=ctl,
+                                    trajectory=traj)
     if bag:
-        values[RECORDER_NODE.name] = {"output_dir": bag, "overwrite": bool(overwrite)}
+        values[RECORDER_NODE.name] = {"output_dir": bag, "overwrite": bool(overwrite),
+                                      **(REALTIME_CROSS_PROCESS_RECORDER if realtime else {})}
     return values
 
 

@@ -60,6 +60,8 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from rrr3_common.own_loop import OwnLoop
+
 from .bag_io import (
     CELL_TOPICS,
     ROSBAG2_VERSION,
@@ -572,6 +574,10 @@ class RecorderNode(Node):
                       for t, v in cov["topics"].items()]
         self._status_pub.publish(msg)
 
+    def stream_subscriptions(self) -> List[Any]:
+        """The subscriptions recording now (a copy; two for a topic during a QoS switch)."""
+        return list(self._subs)
+
     def matched_publishers(self, topic: str) -> int:
         """How many publishers the recorder's subscription on ``topic`` has matched (DDS matching,
         not the graph cache); 0 once the recorder stopped."""
@@ -722,6 +728,8 @@ def main(argv: Optional[List[str]] = None) -> int:
         executor.add_node(node)
         guard = node.create_guard_condition(lambda: None)
         node.get_logger().info("ready")
+        if p["own_loop"]:
+            _own_loop(node, executor, stop)
         while not stop.is_set() and not node.closed and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
         try:   # what is already queued; a producer that never stops must not keep us here
@@ -743,6 +751,22 @@ def main(argv: Optional[List[str]] = None) -> int:
         if tmp:
             shutil.rmtree(tmp, ignore_errors=True)
     return rc
+
+
+def _own_loop(node: "RecorderNode", executor, stop: threading.Event) -> None:
+    """``own_loop``: until ``stop``, the node closes or the context goes: wait on the recorded
+    topics' subscriptions only and take their messages directly (rrr3_common.own_loop; the
+    subscription set is re-read when it changes: a late topic, a QoS switch)."""
+    subs: Tuple[Any, ...] = ()
+    loop = OwnLoop(node, ())
+    while not stop.is_set() and not node.closed and node.context.ok():
+        loop.serve(executor)  # may subscribe or destroy a subscription (a QoS switch ending)
+        if tuple(node.stream_subscriptions()) != subs:
+            subs = tuple(node.stream_subscriptions())
+            loop = OwnLoop(node, [(sub, sub.callback, False) for sub in subs])
+            loop.next_service = time.monotonic() + loop.service_period
+        loop.wait(loop.next_service - time.monotonic())
+        loop.take(stop=stop.is_set)
 
 
 def time_named_output() -> str:

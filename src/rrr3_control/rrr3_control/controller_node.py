@@ -47,7 +47,6 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -57,6 +56,7 @@ from rrr3_model.errors import ModelError
 from rrr3_model.model import Rrr3Model
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_common.entry_point import run_node
+from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, read_parameters,
                                 refuse_undeclared)
@@ -81,8 +81,6 @@ CONTROLLER_SPECS: Mapping[str, ParamSpec] = controller_schema().specs
 
 #: spin_once without own_loop: the executor's turn [s wall] (run_node's granularity).
 SPIN_TIMEOUT_S = 0.5
-#: own_loop: the executor's non-blocking turn this often [s wall].
-SERVICE_PERIOD_S = 0.01
 
 #: Stands in the setpoint buffer for a refused setpoint: its sample is answered with the last good
 #: one held (the pairing stays exact, no setpoint_timeout wait).
@@ -153,8 +151,10 @@ class ControllerNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", GRAPH_QOS)
         self.newest_sample_only = bool(own["newest_sample_only"])
         self.own_loop = bool(own["own_loop"])
-        self._wait_set = None
-        self._next_service = 0.0
+        # setpoints first: a sample may need its setpoint; with newest_sample_only _on_state takes
+        # the rest of the sample queue itself
+        self._own_loop = OwnLoop(self, [(self._sub_sp, self._on_setpoint, False),
+                                        (self._sub_state, self._on_state, self.newest_sample_only)])
         #: samples taken from the queue but not answered, a newer one being there (newest policy)
         self.skipped_samples = 0
         self._log_next = 0.0
@@ -240,33 +240,18 @@ class ControllerNode(Node):
 
     def spin_once(self, executor) -> None:
         """One turn of the executable's spin loop (run_node's ``spin_once``). Without
-        ``own_loop``: ``executor.spin_once``. With it: wait up to SERVICE_PERIOD_S on a wait set
-        holding only the sample and setpoint subscriptions, take and handle what is there (the
-        same callbacks), and give the executor a non-blocking turn every SERVICE_PERIOD_S (the
-        setpoint timeout, parameter services, the same-name check)."""
+        ``own_loop``: ``executor.spin_once``. With it (rrr3_common.own_loop): wait up to the
+        executor's next turn on a wait set holding only the setpoint and sample subscriptions,
+        take and handle what is there (the same callbacks), and give the executor a non-blocking
+        turn every SERVICE_PERIOD_S (the setpoint timeout, parameter services, the same-name
+        check)."""
         if not self.own_loop:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
             return
-        now = time.monotonic()
-        if now >= self._next_service:
-            self._next_service = now + SERVICE_PERIOD_S
-            executor.spin_once(timeout_sec=0.0)
-        subs = (self._sub_sp, self._sub_state)  # setpoints first: a sample may need its setpoint
-        if self._wait_set is None:
-            self._wait_set = _rclpy.WaitSet(len(subs), 0, 0, 0, 0, 0, self.context.handle)
-        ws = self._wait_set
-        ws.clear_entities()
-        for sub in subs:
-            ws.add_subscription(sub.handle)
-        ws.wait(int(max(0.0, self._next_service - time.monotonic()) * 1e9))
-        for sub, handle in ((self._sub_sp, self._on_setpoint), (self._sub_state, self._on_state)):
-            while True:
-                taken = sub.handle.take_message(sub.msg_type, sub.raw)
-                if taken is None:
-                    break
-                handle(taken[0])
-                if sub is self._sub_state and self.newest_sample_only:
-                    break  # _on_state took the rest of the queue itself
+        loop = self._own_loop
+        loop.serve(executor)
+        loop.wait(loop.next_service - time.monotonic())
+        loop.take()
 
     def _newest_sample(self, msg: ActuatorState) -> ActuatorState:
         """``newest_sample_only``: ``msg`` or, if more samples are already queued behind it, the

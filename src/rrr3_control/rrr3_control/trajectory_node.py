@@ -32,6 +32,11 @@ For viewers (rrr3_control.standard_outputs.TrajectoryOutputs): ``setpoint/pose``
 the desired pose at the /clock time, ``marker_rate``) and the whole desired path on
 ``robot_markers`` (at the first /clock, then every 1 / ``path_marker_rate``).
 
+Real time across processes (``own_loop``, set by rrr3_bringup.graph_parameters): the executable
+waits for /clock on a wait set of its own and wakes at most every ``wake_period`` (the queued
+ticks are taken together), so at 1 kHz it wakes 200 times a second; the lookahead window keeps
+the setpoints ahead in between (``wake_period`` < lookahead / 2, refused otherwise).
+
 Like the controller, the executable refuses to start (exit 2) when another node of its fully
 qualified name is on the graph within ``name_check_wait`` and later warns when one appears
 (``rrr3_common.unique_name``): two trajectories would both publish every setpoint.
@@ -43,6 +48,7 @@ reachable, both singularity margins >= ``check_margin``) and refuses to start wi
 from __future__ import annotations
 
 import math
+import time
 from typing import Any, Dict, Mapping, Optional
 
 from rclpy.clock import Clock, ClockType
@@ -57,6 +63,7 @@ from rrr3_model.errors import ModelError
 from rrr3_model.model import Rrr3Model
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_common.entry_point import run_node
+from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, load_specs,
                                 read_parameters, refuse_undeclared)
@@ -72,6 +79,9 @@ from .trajectory import (ButterflyParams, ButterflyTrajectory, load_trajectory_p
                          trajectory_schema)
 
 __all__ = ["TrajectoryNode", "TRAJECTORY_SPECS", "main"]
+
+#: spin_once without own_loop: the executor's turn [s wall] (run_node's granularity).
+SPIN_TIMEOUT_S = 0.5
 
 #: Descriptors of the ButterflyParams fields (rrr3_control/config/trajectory.yaml) and of the
 #: setpoint grid period (rrr3_control/config/setpoint_grid.yaml).
@@ -104,6 +114,13 @@ class TrajectoryNode(Node):
         own = read_parameters(self, own_names, "", self._validator)
         self.period = float(own["period"])
         self.lookahead = float(own["lookahead"])
+        self.own_loop = bool(own["own_loop"])
+        self.wake_period = float(own["wake_period"])
+        if self.own_loop and self.wake_period >= 0.5 * self.lookahead:
+            msg = (f"wake_period = {self.wake_period} s must stay below lookahead / 2 = "
+                   f"{0.5 * self.lookahead} s with own_loop (the setpoints would fall behind)")
+            self.get_logger().error(f"refusing to start: {msg}")
+            raise TrajectoryError(f"trajectory node refuses to start: {msg}")
         #: start-up wait of the executable for a same-name node (main: run_node before_ready)
         self.name_check_wait = float(own["name_check_wait"])
         period = float(own["name_check_period"])
@@ -128,6 +145,8 @@ class TrajectoryNode(Node):
         self._pub = self.create_publisher(CartesianSetpoint, "setpoint",
                                           setpoint_qos(self.history_depth))
         self._sub = self.create_subscription(ClockMsg, "clock", self._on_clock, 10)
+        self._own_loop = OwnLoop(self, [(self._sub, self._on_clock, False)])
+        self._next_wake = 0.0
         self._msg = CartesianSetpoint()
         self.name_monitor = (SameNameMonitor(self, period, Clock(clock_type=ClockType.STEADY_TIME))
                              if period > 0 else None)
@@ -184,6 +203,28 @@ class TrajectoryNode(Node):
             self._pub_path.publish(self._views.fill_path(ns))
 
 
+    def spin_once(self, executor) -> None:
+        """One turn of the executable's spin loop (run_node's ``spin_once``). Without
+        ``own_loop``: ``executor.spin_once``. With it (rrr3_common.own_loop): sleep until
+        ``wake_period`` after the last wake, wait up to the executor's next turn on a wait set
+        holding only the /clock subscription, take every queued /clock (``_on_clock`` each, in
+        order) and give the executor a non-blocking turn every SERVICE_PERIOD_S (parameter
+        services, the same-name check). At 1 kHz and a 5 ms wake_period the node wakes 200
+        times a second instead of 1000, publishing every setpoint all the same."""
+        if not self.own_loop:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            return
+        loop = self._own_loop
+        loop.serve(executor)
+        now = time.monotonic()
+        rest = min(self._next_wake, loop.next_service) - now
+        if rest > 0.0:
+            time.sleep(rest)
+        loop.wait(loop.next_service - time.monotonic())
+        if loop.take():
+            self._next_wake = time.monotonic() + self.wake_period
+
+
 def main(args: Optional[list] = None) -> int:
     """``ros2 run rrr3_control trajectory [--ros-args ...]``: spins until SIGINT/SIGTERM (0); a
     refused start (bad parameter, path check, another node of its fully qualified name on the
@@ -191,7 +232,8 @@ def main(args: Optional[list] = None) -> int:
     return run_node(TrajectoryNode, "trajectory", args, startup_errors=(ControlError, ModelError),
                     runtime_errors=(ControlError, ModelError),
                     before_ready=lambda node, stop: wait_for_unique_name(
-                        node, node.name_check_wait, stop=stop))
+                        node, node.name_check_wait, stop=stop),
+                    spin_once=lambda node, executor: node.spin_once(executor))
 
 
 if __name__ == "__main__":

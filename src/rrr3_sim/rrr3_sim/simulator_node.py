@@ -58,7 +58,6 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
-from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -66,6 +65,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from rrr3_common.entry_point import run_node
+from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import (
     ROBOT_SPECS,
     ParameterValidator,
@@ -115,8 +115,6 @@ UNNAMED_CHECKS = 3
 _UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name of an endpoint whose node is not known (yet)
 #: spin_once: the executor's turn when it waits for anything [s wall] (run_node's granularity).
 SPIN_TIMEOUT_S = 0.5
-#: spin_once in realtime with the clock running: the executor's non-blocking turn this often [s].
-SERVICE_PERIOD_S = 0.01
 
 
 def draw_session() -> int:
@@ -295,8 +293,8 @@ class SimulatorNode(Node):
         self._timer = self.create_timer(period, tick, clock=self._steady)
         self._step_timer = None       # realtime: the dt timer, made when the clock starts
         self._driven = False          # spin_once drives this node (the executable): no dt timer
-        self._wait_set = None
-        self._next_service = 0.0
+        # realtime with the clock running: the executable's own loop (rrr3_common.own_loop)
+        self._own_loop = OwnLoop(self, [(self._sub_cmd, self._on_command, False)])
         self._graph_timer = self.create_timer(float(self.settings["intruder_check_period"]),
                                               self.check_command_publishers, clock=self._steady)
         self.get_logger().info(
@@ -818,42 +816,25 @@ class SimulatorNode(Node):
         ``spin_once``). Lockstep, and realtime until the clock runs: ``executor.spin_once``.
         Realtime with the clock running: the node waits for its commands itself, on a wait set
         holding the command subscription alone, up to the next step's due time, and steps on
-        time; the executor gets a non-blocking turn every SERVICE_PERIOD_S for everything else
-        (parameter services, the graph check). That saves the executor's per-callback cost (its
+        time (rrr3_common.own_loop); the executor gets a non-blocking turn every
+        own_loop.SERVICE_PERIOD_S for everything else (parameter services, the graph check).
+        That saves the executor's per-callback cost (its
         wait set holds every timer and service, ~0.1 ms a callback here) twice per step
         (docs/nodes.md, "Real time across processes")."""
         self._driven = True
         if self.timing != "realtime" or not self.clock_running or self.stopped:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
             return
-        now = time.monotonic()
-        if now >= self._next_service:
-            self._next_service = now + SERVICE_PERIOD_S
-            executor.spin_once(timeout_sec=0.0)
-            if self.stopped:
-                return
+        loop = self._own_loop
+        if loop.serve(executor) and self.stopped:
+            return
         wait = self.schedule.due(self._sensors.step) - time.monotonic()
         if wait > 0.0:
-            self._wait_for_commands(wait)
+            loop.wait(wait)
+            loop.take(stop=lambda: self.stopped)
             if time.monotonic() < self.schedule.due(self._sensors.step):
                 return
         self._realtime_tick()
-
-    def _wait_for_commands(self, timeout: float) -> None:
-        """Wait up to ``timeout`` [s] for the command subscription, then take and handle every
-        command there is (``_on_command``, as the executor would)."""
-        sub = self._sub_cmd
-        if self._wait_set is None:
-            self._wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
-        ws = self._wait_set
-        ws.clear_entities()
-        ws.add_subscription(sub.handle)
-        ws.wait(int(timeout * 1e9))
-        while not self.stopped:
-            taken = sub.handle.take_message(sub.msg_type, sub.raw)
-            if taken is None:
-                return
-            self._on_command(taken[0])
 
     def _realtime_tick(self) -> None:
         """Every due step (catching up, at most MAX_CATCH_UP per call, when the timer was late)."""

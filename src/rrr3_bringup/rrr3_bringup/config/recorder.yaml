@@ -34,3 +34,6 @@ status_period:
   description: "publish diagnostic_msgs/DiagnosticStatus on recorder/status (messages, gaps, missing steps per topic) this often; 0 = no status topic [s wall]"
   lo: 0.0
   hi: 3600.0
+own_loop:
+  default: false
+  description: "executable only (real time across processes): wait on a wait set holding just the recorded topics' subscriptions and take their messages directly (rrr3_common.own_loop); the executor (timers, graph polls, status, /clock for use_sim_time receive stamps) gets a non-blocking turn every 10 ms [-]"

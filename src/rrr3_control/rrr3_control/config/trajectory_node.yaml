@@ -21,6 +21,14 @@ max_catch_up:
   description: "a /clock advance needing more setpoints than the lookahead window is a burst (several ticks taken at once by a CPU-starved node: every setpoint in between is published) up to this much simulated time, beyond it a clock jump (only the window of the new time is published, the rest skipped and counted) [s of simulation]"
   lo: 0.0
   hi: 100.0
+own_loop:
+  default: false
+  description: "executable only (real time across processes): wait for /clock on a wait set holding just that subscription and handle it directly (rrr3_common.own_loop), taking /clock at most every wake_period; the executor (parameters, timers, graph checks) gets a non-blocking turn every 10 ms [-]"
+wake_period:
+  default: 0.005
+  description: "own_loop: after a wake, sleep until this long has passed before taking /clock again (the queued ticks are then taken together); the lookahead window keeps the setpoints ahead meanwhile, so it must stay below lookahead / 2 (refused otherwise); 0 = wake on every /clock [s wall]"
+  lo: 0.0
+  hi: 1.0
 smoke_test:
   default: false
   description: "executables contract: accepted; the trajectory node runs until stopped either way [-]"

@@ -34,6 +34,8 @@ trajectory:
     marker_rate: 30.0
     path_marker_rate: 1.0
     max_catch_up: 1.0
+    own_loop: false
+    wake_period: 0.005
     smoke_test: false
     name_check_wait: 3.0
     name_check_period: 1.0

@@ -1,0 +1,92 @@
+"""A node's own spin loop for real time across processes: wait on chosen subscriptions only.
+
+rclpy's ``SingleThreadedExecutor.spin_once`` rebuilds a wait set of every entity of the node
+(its timers, the six or seven parameter and type-description services, the guard conditions) and
+runs the callback through its task machinery: about 0.1 ms per callback on this machine
+(docs/nodes.md, "Real time across processes"), paid on every message of a 1 kHz stream. A node
+that steps in real time (the simulator, the controller, the trajectory) instead waits on a wait
+set holding only the subscriptions of its stream, takes their messages directly and hands them to
+the same handlers the executor would call; the executor still gets a non-blocking turn every
+``service_period`` for everything else (timers, parameter services, graph checks), so nothing
+the node offers is lost, only served at that granularity.
+
+    loop = OwnLoop(node, [(node.sub_a, node.on_a, False), (node.sub_b, node.on_b, True)])
+    def spin_once(executor):                     # rrr3_common.entry_point.run_node's spin_once
+        loop.serve(executor)                     # the executor's turn, when due
+        loop.wait(loop.next_service - time.monotonic())
+        loop.take()                              # handlers in the entries' order
+
+An entry's third field ``once``: take at most one message of that subscription per ``take``
+(its handler takes the rest itself, e.g. the controller's newest-sample policy).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Optional, Sequence, Tuple
+
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+__all__ = ["OwnLoop", "SERVICE_PERIOD_S"]
+
+#: The executor's non-blocking turn this often [s wall] (timers, services, graph checks).
+SERVICE_PERIOD_S = 0.01
+
+#: (subscription, handler(message), once)
+Entry = Tuple[Any, Callable[[Any], None], bool]
+
+
+class OwnLoop:
+    """The wait set and service schedule of one node's own loop (module docstring).
+
+    node: the rclpy Node (its context makes the wait set); entries: (subscription, handler,
+    once) in take order; service_period [s wall] between the executor's turns."""
+
+    def __init__(self, node: Any, entries: Sequence[Entry],
+                 service_period: float = SERVICE_PERIOD_S):
+        self._node = node
+        self._entries = tuple(entries)
+        self.service_period = float(service_period)
+        #: monotonic time [s] of the executor's next turn
+        self.next_service = 0.0
+        self._wait_set: Optional[Any] = None
+
+    def serve(self, executor: Any, now: Optional[float] = None) -> bool:
+        """Give ``executor`` a non-blocking turn (``spin_once(timeout_sec=0)``) when one is due;
+        True if it had one. now: time.monotonic() if None."""
+        now = time.monotonic() if now is None else now
+        if now < self.next_service:
+            return False
+        self.next_service = now + self.service_period
+        executor.spin_once(timeout_sec=0.0)
+        return True
+
+    def wait(self, timeout: float) -> None:
+        """Wait up to ``timeout`` [s wall] (<= 0: do not block) until a subscription has data
+        (no subscriptions: sleep ``timeout``; rcl refuses an empty wait set)."""
+        if not self._entries:
+            time.sleep(max(0.0, timeout))
+            return
+        if self._wait_set is None:
+            self._wait_set = _rclpy.WaitSet(len(self._entries), 0, 0, 0, 0, 0,
+                                            self._node.context.handle)
+        ws = self._wait_set
+        ws.clear_entities()
+        for sub, _, _ in self._entries:
+            ws.add_subscription(sub.handle)
+        ws.wait(int(max(0.0, timeout) * 1e9))
+
+    def take(self, stop: Callable[[], bool] = lambda: False) -> int:
+        """Take every queued message of each subscription in turn (one only for a ``once``
+        entry) and hand it to its handler, until ``stop()`` is true; returns how many."""
+        taken_count = 0
+        for sub, handler, once in self._entries:
+            while not stop():
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+                if taken is None:
+                    break
+                handler(taken[0])
+                taken_count += 1
+                if once:
+                    break
+        return taken_count
