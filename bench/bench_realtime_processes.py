@@ -71,6 +71,7 @@ try:
 except (KeyboardInterrupt, ExternalShutdownException):
     pass
 """
+FIFO_PRIORITY = 40  # --fifo: the SCHED_FIFO priority (chrt -f)
 START_S = 60.0     # bound on start-up (numba caches, discovery) on top of the run
 EXIT_S = 10.0      # bound on each exit after SIGINT
 
@@ -96,7 +97,7 @@ def _parse_sets(sets) -> dict:
 
 
 def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
-             partner: str = "cell", profile=()) -> dict:
+             partner: str = "cell", profile=(), fifo=()) -> dict:
     """One three-process realtime run of ``seconds``; the simulator's summary plus cpu_s and
     the exit codes. sets: extra parameters per node ({'simulator': {name: value}}); profile:
     node names run under cProfile (``<folder>/<name>.prof``; slower, for where the time goes). Raises
@@ -133,6 +134,8 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
                 cmd = [sys.executable, "-m", "cProfile", "-o", str(folder / f"{name}.prof")] + cmd
             if taskset:
                 cmd = ["taskset", "-c", cores[name]] + cmd
+            if name in fifo:  # chrt: the whole process (DDS threads too) SCHED_FIFO
+                cmd = ["chrt", "-f", str(FIFO_PRIORITY)] + cmd
             logs[name] = open(folder / f"{name}.log", "w")
             procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT,
                                            env=env, start_new_session=True)
@@ -193,6 +196,8 @@ def main(argv=None) -> int:
     ap.add_argument("--set", action="append", metavar="NODE.NAME=VALUE",
                     help="an extra node parameter, e.g. simulator.clock_decimation=10 (repeatable)")
     ap.add_argument("--keep", help="keep logs and summaries in this folder")
+    ap.add_argument("--fifo", action="append", default=[], metavar="NODE",
+                    help=f"run NODE under SCHED_FIFO (chrt -f {FIFO_PRIORITY}; repeatable)")
     ap.add_argument("--profile", action="append", default=[], metavar="NODE",
                     help="run NODE under cProfile (NODE.prof in the --keep folder; repeatable)")
     ap.add_argument("--no-write", action="store_true", help="print only; leave bench.json alone")
@@ -204,7 +209,7 @@ def main(argv=None) -> int:
             folder = Path(a.keep) / f"run{i}" if a.keep else Path(tmp)
             folder.mkdir(parents=True, exist_ok=True)
             r = run_once(a.seconds, a.mode, a.taskset, folder, _parse_sets(a.set), a.partner,
-                         a.profile)
+                         a.profile, a.fifo)
         steps = max(1, r["steps"])
         r["missed_fraction"] = r["missed_commands"] / steps
         runs.append(r)

@@ -156,7 +156,9 @@ def test_a_signal_is_forwarded_and_a_namespace_moves_every_child(tmp_path, signu
 
 
 def test_a_short_realtime_run_records_every_step_through_the_recorders_own_loop(tmp_path):
-    """Real time across processes: the children get the realtime graph parameters (controller,
+    """Real time across processes: the children run under SCHED_FIFO (realtime_priority 40,
+    where the OS allows it, else the refusal is in run.json) and get the realtime graph
+    parameters (controller,
     trajectory and recorder in their own loops: rrr3_common.own_loop) and the recorder, taking
     ~7000 messages a second from its own wait set, holds every step of every topic the
     simulator and the trajectory publish per step, from 0 to the simulator's last (its live
@@ -182,6 +184,20 @@ def test_a_short_realtime_run_records_every_step_through_the_recorders_own_loop(
         assert given == {"/**": {"ros__parameters": expected[name]}}, name
     steps = run["simulator"]["steps"]
     assert steps > 0, run
+    # SCHED_FIFO (realtime_priority 40, rrr3_bringup.scheduling) where the OS allows it
+    probe = subprocess.Popen(["sleep", "10"])
+    try:
+        from rrr3_bringup.scheduling import set_fifo
+
+        allowed = set_fifo(probe.pid, 1) == ""
+    finally:
+        probe.kill()
+        probe.wait(timeout=10)
+    want = {"simulator": 40, "controller": 40, "trajectory": 39, "recorder": 38}
+    for name, prio in want.items():
+        got = run["children"][name]["scheduling"]
+        assert got == (f"SCHED_FIFO {prio}" if allowed else
+                       f"SCHED_FIFO {prio} refused: Operation not permitted"), (name, got)
     meta = yaml.safe_load((out / "bag" / "metadata.yaml").read_text())
     live = json.loads(meta["rosbag2_bagfile_information"]["custom_data"]["rrr3_recorder.coverage"])
     for topic in ("/clock", "/actuators/state", "/platform/state", "/disturbance", "/setpoint"):

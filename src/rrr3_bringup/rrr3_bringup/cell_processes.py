@@ -20,6 +20,7 @@ it is ready: a Python process signalled while it imports dies before its handler
 on a second signal or ``start_timeout`` after its start); a child still running ``stop_timeout``
 s after its signal is killed (SIGKILL to its group). Exit code 0 only if every
 child exited 0; 1 otherwise (or beyond ``wall_timeout``); 2 for a bad or unknown parameter.
+In real time the children run under SCHED_FIFO (``realtime_priority``: rrr3_bringup.scheduling).
 
 With ``output_dir``: ``params/<node>.yaml`` (the files given), ``logs/<node>.log`` (each child's
 output, also printed here prefixed ``[<node>]``), the simulator's ``simulator_summary.json``
@@ -59,6 +60,7 @@ from .graph_parameters import (
     scenario_with,
 )
 from .scenario import resolve_scenario
+from .scheduling import child_priorities, describe_policy, set_fifo
 
 __all__ = ["SETTINGS", "RUN_FILE", "SUMMARY_FILE", "Child", "find_executable", "namespace_of",
            "child_command", "write_params_file", "supervise", "main"]
@@ -146,6 +148,8 @@ class Child:
     signal_time: float = 0.0
     pending: Optional[int] = None
     started: float = field(default_factory=time.monotonic)
+    #: the scheduling it got ('SCHED_FIFO 40', 'SCHED_OTHER', or why SCHED_FIFO was refused)
+    scheduling: str = ""
 
     def running(self) -> bool:
         return self.proc.poll() is None
@@ -171,7 +175,8 @@ class Child:
     def record(self) -> Dict[str, Any]:
         return {"exit_code": self.proc.returncode, "pid": self.proc.pid,
                 "signalled": signal.Signals(self.signalled).name if self.signalled else None,
-                "killed": self.killed, "ready": self.ready.is_set()}
+                "killed": self.killed, "ready": self.ready.is_set(),
+                "scheduling": self.scheduling}
 
 
 def _pump(child: Child, echo: bool) -> None:
@@ -196,8 +201,10 @@ class _Supervisor:
     """Starts, watches and stops the children of one run (see ``supervise``)."""
 
     def __init__(self, folder: Path, logs: Optional[Path], namespace: str, env: Mapping[str, str],
-                 logger, echo: bool, start_timeout: float, stop_timeout: float):
+                 logger, echo: bool, start_timeout: float, stop_timeout: float,
+                 priorities: Optional[Mapping[str, int]] = None):
         self.folder, self.logs, self.namespace, self.env = folder, logs, namespace, dict(env)
+        self.priorities = dict(priorities or {})
         self.logger, self.echo = logger, echo
         self.start_timeout, self.stop_timeout = start_timeout, stop_timeout
         self.children: Dict[str, Child] = {}
@@ -231,6 +238,11 @@ class _Supervisor:
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 start_new_session=True)
         child = self.children[node.name] = Child(node, proc, log)
+        priority = self.priorities.get(node.name, 0)
+        refused = set_fifo(proc.pid, priority) if priority else ""
+        if refused:
+            self.logger.warning(f"{node.name}: {refused}; normal scheduling")
+        child.scheduling = refused or describe_policy(proc.pid)
         threading.Thread(target=_pump, args=(child, self.echo), daemon=True).start()
         self.logger.info(f"started {node.name} (pid {proc.pid})")
         if self.interrupted is not None:  # a signal came while it was being started
@@ -336,17 +348,19 @@ def supervise(values: Mapping[str, Mapping[str, Any]], folder: Path, *, namespac
               start_timeout: float = 60.0, wall_timeout: float = 120.0,
               stop_timeout: float = 15.0, handle_signals: bool = True, echo: bool = True,
               logger=None, info: Optional[Mapping[str, Any]] = None,
-              early: Sequence[int] = ()) -> Dict[str, Any]:
+              early: Sequence[int] = (),
+              priorities: Optional[Mapping[str, int]] = None) -> Dict[str, Any]:
     """Run the graph of ``values`` (node name -> parameter values, process_parameter_values) as
     separate processes (module docstring); parameter files under ``folder``/params. Returns the
     run record (also written to ``run_file`` when given): ok, children {name: exit_code, pid,
     signalled, killed, ready}, simulator (summary counters or None), simulator_summary_missing,
     interrupted (signal name or None), error (str or None), wall_s, namespace, info.
     early: the SIGINT/SIGTERMs noted before (a list the caller's handler appends to; read once
-    this function's handlers are in place): with one, nothing is started."""
+    this function's handlers are in place): with one, nothing is started. priorities: node
+    name -> SCHED_FIFO priority of its process (rrr3_bringup.scheduling; absent: normal)."""
     logger = logger or _PrintLogger()
     sup = _Supervisor(folder, logs, namespace, env if env is not None else os.environ, logger,
-                      echo, start_timeout, stop_timeout)
+                      echo, start_timeout, stop_timeout, priorities)
     previous = {}
     if handle_signals:
         previous = {s: signal.signal(s, sup.forward) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -453,7 +467,9 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
                        summary_path=summary, run_file=folder / RUN_FILE if keep else None,
                        start_timeout=p["start_timeout"], wall_timeout=wall,
                        stop_timeout=p["stop_timeout"], handle_signals=not smoke, echo=not smoke,
-                       logger=logger, info=info, early=early)
+                       logger=logger, info=info, early=early,
+                       priorities=child_priorities(p["realtime_priority"], values)
+                       if p["timing"] == "realtime" else None)
     if keep and bag and Path(bag, "metadata.yaml").is_file():
         result["metrics"], result["metrics_error"] = bag_metrics(bag)
         _write_json_atomically(folder / RUN_FILE, result)

@@ -43,6 +43,11 @@ stop_timeout:
   description: "after SIGINT/SIGTERM, wait this long for a child to exit before SIGKILL [s wall]"
   lo: 0.1
   hi: 600.0
+realtime_priority:
+  default: 40
+  description: "timing realtime: run the simulator and the controller under SCHED_FIFO at this priority, the trajectory at priority - 1 and the recorder at priority - 2 (as ros2_control's thread_priority; rrr3_bringup.scheduling); refused by the OS: a warning, normal scheduling, noted in run.json scheduling; 0 = normal scheduling; lockstep: unused [-]"
+  lo: 0
+  hi: 98
 smoke_test:
   default: false
   description: "tiny job: the default scenario for 0.02 s, lockstep, three processes, no recorder, in a temporary folder [-]"
