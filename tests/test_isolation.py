@@ -178,3 +178,32 @@ def test_cell_takes_its_own_domain_unless_one_is_given(tmp_path, given):
         from rrr3_bringup.isolation import DOMAINS
 
         assert int(found.group(1)) in DOMAINS
+
+
+@pytest.mark.parametrize("executable, code, line", [
+    ("cell", 2, "cell: refused to start: ROS_DOMAIN_ID='abc' is not a number"),
+    ("reproduce", 2, "reproduce: refused to start: ROS_DOMAIN_ID='abc' is not a number"),
+    ("isolation", 1, "isolation: ROS_DOMAIN_ID='abc' is not a number")])
+def test_a_domain_refused_before_start_exits_with_the_executables_code(executable, code, line):
+    """The one domain choice of ``cell``, ``reproduce`` and ``python -m rrr3_bringup.isolation``
+    (isolation.choose_domain): a ROS_DOMAIN_ID that is not a number is refused with the
+    executable's message and exit code, before anything runs."""
+    env = {**_env_without_domain(), "ROS_DOMAIN_ID": "abc"}
+    if executable == "isolation":
+        cmd = [sys.executable, "-m", "rrr3_bringup.isolation", "true"]
+    else:
+        cmd = [find_executable("rrr3_bringup", executable)]
+    proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          env=env, timeout=CELL_S)
+    assert (proc.returncode, proc.stderr.strip(), proc.stdout) == (code, line, ""), proc
+
+
+def test_choose_domain_says_which_domain_and_returns_none(capfd, monkeypatch):
+    from rrr3_bringup.isolation import choose_domain
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", "42")
+    assert choose_domain("x", 9) is None
+    assert capfd.readouterr().err == "x: DDS domain 42 (ROS_DOMAIN_ID from the environment)\n"
+    monkeypatch.setenv("ROS_DOMAIN_ID", "4 2")
+    assert choose_domain("x", 9, refusal="no: ") == 9
+    assert capfd.readouterr().err == "x: no: ROS_DOMAIN_ID='4 2' is not a number\n"

@@ -25,7 +25,7 @@ from typing import Any, Dict, List, Mapping, Optional
 
 from rclpy.executors import ExternalShutdownException
 
-from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, StopRequest, run_batch
+from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, EXIT_REFUSED, StopRequest, run_batch
 from rrr3_common.params import ParamSpec, load_node_settings
 from rrr3_control.errors import ControlError
 from rrr3_model.errors import ModelError
@@ -34,7 +34,7 @@ from rrr3_sim.errors import SimError
 from .cell_run import EXECUTORS, CellResult, format_table, graph_parameters, run_cell
 from .errors import BringupError, CellInterrupted
 from .graph_parameters import graph_parameter_values, launch_parameter_values, scenario_with
-from .isolation import isolate
+from .isolation import choose_domain, isolate
 from .scenario import resolve_scenario
 
 __all__ = ["CellResult", "EXECUTORS", "CELL_SETTINGS", "CELL_SPECS", "graph_parameter_values",
@@ -116,12 +116,9 @@ def main(args: Optional[list] = None) -> int:
     (module docstring); returns the exit code. The run takes a DDS domain of its own unless
     ROS_DOMAIN_ID or the domain_id parameter says otherwise (rrr3_bringup.isolation), chosen
     before any rclpy context exists."""
-    try:
-        iso = isolate()
-    except BringupError as exc:
-        print(f"cell: refused to start: {exc}", file=sys.stderr)
-        return 2
-    print(f"cell: {iso.describe()}", file=sys.stderr, flush=True)
+    refused = choose_domain("cell", EXIT_REFUSED)
+    if refused is not None:
+        return refused
     stop = StopRequest()
     return run_batch("cell", CELL_SETTINGS, sys.argv if args is None else args,
                      lambda p, own, logger: _job(p, own, logger, stop), smoke_job=_smoke,

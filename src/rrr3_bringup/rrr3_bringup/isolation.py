@@ -29,7 +29,8 @@ from typing import List, MutableMapping, Optional
 
 from .errors import IsolationError
 
-__all__ = ["DOMAINS", "LOCK_DIR", "Isolation", "IsolationError", "isolate", "main"]
+__all__ = ["DOMAINS", "LOCK_DIR", "Isolation", "IsolationError", "choose_domain", "isolate",
+           "main"]
 
 #: Domain ids this module hands out.
 DOMAINS = range(101, 233)
@@ -104,6 +105,22 @@ def isolate(domain_id: int = -1, environ: Optional[MutableMapping[str, str]] = N
                          f"{LOCK_DIR}/rrr3_dds_domain_*.lock is held)")
 
 
+def choose_domain(executable: str, refused: int,
+                  refusal: str = "refused to start: ") -> Optional[int]:
+    """The domain choice of an executable's ``main`` (``cell``, ``reproduce``, ``python -m
+    rrr3_bringup.isolation``), made before any rclpy context exists: ``isolate()``, then
+    ``<executable>: DDS domain ...`` (Isolation.describe) on stderr, and None. When isolate()
+    refuses (IsolationError): ``<executable>: <refusal><why>`` on stderr, and ``refused``, the
+    executable's exit code for a refusal."""
+    try:
+        iso = isolate()
+    except IsolationError as exc:
+        print(f"{executable}: {refusal}{exc}", file=sys.stderr)
+        return refused
+    print(f"{executable}: {iso.describe()}", file=sys.stderr, flush=True)
+    return None
+
+
 def main(argv: Optional[List[str]] = None) -> int:
     """``python -m rrr3_bringup.isolation CMD [ARGS...]``: CMD in a domain of its own (unless
     ROS_DOMAIN_ID is set), the lock kept across ``exec`` for CMD's life."""
@@ -111,12 +128,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     if not argv:
         print(main.__doc__, file=sys.stderr)
         return 2
-    try:
-        iso = isolate()
-    except IsolationError as exc:
-        print(f"isolation: {exc}", file=sys.stderr)
-        return 1
-    print(f"isolation: {iso.describe()}", file=sys.stderr, flush=True)
+    refused = choose_domain("isolation", 1, refusal="")
+    if refused is not None:
+        return refused
     for fd in _HELD.values():
         os.set_inheritable(fd, True)
     os.execvp(argv[0], argv)

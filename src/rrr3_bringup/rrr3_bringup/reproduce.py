@@ -38,7 +38,7 @@ from rrr3_sim.disturbance import named_disturbance
 
 from .bag_io import read_run
 from .closed_loop import PAPER_DISTURBANCES
-from .errors import BringupError, CellInterrupted, ReproductionError
+from .errors import CellInterrupted, ReproductionError
 from .metrics import METRIC_KEYS, format_metrics_table
 from .report import report_overlay, report_run
 from .scenario import make_scenario
@@ -167,14 +167,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     (rrr3_bringup.isolation), chosen before any rclpy context exists."""
     from rrr3_common.entry_point import EXIT_REFUSED, StopRequest, run_batch
 
-    from .isolation import isolate
+    from .isolation import choose_domain
 
-    try:
-        iso = isolate()
-    except BringupError as exc:
-        print(f"reproduce: refused to start: {exc}", file=sys.stderr)
-        return EXIT_REFUSED
-    print(f"reproduce: {iso.describe()}", file=sys.stderr, flush=True)
+    refused = choose_domain("reproduce", EXIT_REFUSED)
+    if refused is not None:
+        return refused
 
     def smoke(folder: str, logger) -> str:  # a tiny job: one short run, recorded, checked and reported
         table = reproduce(folder, 0.02, modes=("flrac_afc",), disturbances=("harmonic",), log=logger.info)
