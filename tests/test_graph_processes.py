@@ -20,20 +20,16 @@ trajectory would never extend its 50 ms start window and the controller would ho
 Checks: the simulator ends by itself with exit code 0 and logs ``done`` with the expected step
 count and no rejected command; the controller's /controller/status, observed from this process (a
 private context), reaches the last sample; controller and trajectory then exit 0 on SIGINT; no
-process prints a traceback. Every wait is bounded; all children are killed in the end.
+process prints a traceback. Every wait is bounded; each child runs in a process group of its
+own (tests/process_support.py), and only those groups are killed in the end.
 """
 from __future__ import annotations
 
-import os
-import queue
 import re
 import signal
-import subprocess
-import threading
 import time
 
-import yaml
-from ros2run import find_executable
+from process_support import Probe, Processes
 
 from rrr3_bringup.isolation import isolate
 
@@ -48,25 +44,8 @@ DOMAIN_ID = isolate(environ={}).domain_id  # locked for this session (rrr3_bring
 DONE = re.compile(r"done: (\d+) steps, t = [0-9.]+ s; rejected commands (\d+)")
 
 
-def _reader(name: str, stream, lines: queue.Queue) -> None:
-    for line in stream:
-        lines.put((name, line.rstrip("\n")))
-    lines.put((name, None))
-
-
-def _params_file(tmp_path, name: str, values: dict) -> str:
-    """The parameter file launch_ros writes for ``Node(parameters=[values])``."""
-    path = tmp_path / f"launch_params_{name}.yaml"
-    path.write_text(yaml.dump({"/**": {"ros__parameters": values}}, default_flow_style=False))
-    return str(path)
-
-
 def test_the_three_processes_run_a_lockstep_scenario_like_the_launch_file(tmp_path):
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
     from rrr3_bringup.cell import launch_parameter_values
-    from rrr3_common.qos import GRAPH_QOS
     from rrr3_msgs.msg import ControllerStatus
 
     values = launch_parameter_values(duration=DURATION, timing="lockstep")  # as cell.launch.py calls it
@@ -76,71 +55,37 @@ def test_the_three_processes_run_a_lockstep_scenario_like_the_launch_file(tmp_pa
     expected_steps = int(round(sim_values["duration"] / sim_values["dt"]))
     mode = values["controller"]["mode"]
 
-    env = {**os.environ, "ROS_DOMAIN_ID": str(DOMAIN_ID), "PYTHONUNBUFFERED": "1"}
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
-    node = rclpy.create_node("graph_processes_probe", context=ctx, use_global_arguments=False)
-    statuses: list = []
-    status_sub = node.create_subscription(ControllerStatus, "/controller/status", statuses.append, GRAPH_QOS)
-    exe = SingleThreadedExecutor(context=ctx)
-    exe.add_node(node)
-
-    lines: queue.Queue = queue.Queue()
-    logs = {name: [] for _, _, name in NODES}
-    procs: dict = {}
-    eof: set = set()
-    t0 = time.monotonic()
-    deadline = t0 + OVERALL_S
-
-    def pump(timeout: float) -> None:
-        """Spin the probe once, then take every output line that is there."""
-        exe.spin_once(timeout_sec=timeout)
-        while True:
-            try:
-                name, line = lines.get_nowait()
-            except queue.Empty:
-                return
-            if line is None:
-                eof.add(name)
-            else:
-                logs[name].append(f"{time.monotonic() - t0:7.2f} {line}")
-
-    def report() -> str:
-        return "\n".join(f"--- {n} (exit {procs[n].poll() if n in procs else '-'}):\n" + "\n".join(logs[n][-25:])
-                         for n in logs)
-
-    try:
+    with Probe("graph_processes_probe", DOMAIN_ID) as probe, Processes(
+            {"ROS_DOMAIN_ID": str(DOMAIN_ID)}, EXIT_S) as procs:
+        statuses = probe.received.setdefault("/controller/status", [])
+        status_sub = probe.subscribe(ControllerStatus, "/controller/status")
+        spin, report, deadline = probe.spin, (lambda: procs.report(25)), procs.t0 + OVERALL_S
         for pkg, exe_name, name in NODES:
-            cmd = [find_executable(pkg, exe_name), "--ros-args", "-r", f"__node:={name}",
-                   "--params-file", _params_file(tmp_path, name, values[name])]
             if name == "simulator":  # the probe must see the run: matched before it can start
-                while status_sub.get_publisher_count() == 0 and time.monotonic() < deadline:
-                    pump(0.05)
-                assert status_sub.get_publisher_count() > 0, f"/controller/status never matched:\n{report()}"
-            procs[name] = p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                               text=True, env=env)
-            threading.Thread(target=_reader, args=(name, p.stdout, lines), daemon=True).start()
-        sim = procs["simulator"]
+                procs.wait_until(lambda: status_sub.get_publisher_count() > 0,
+                                 deadline - time.monotonic(), spin)
+                assert status_sub.get_publisher_count() > 0, \
+                    f"/controller/status never matched:\n{report()}"
+            procs.node(tmp_path, pkg, exe_name, name, values[name])
+        sim = procs.procs["simulator"]
 
         # the simulator ends the run by itself (as the launch does: OnProcessExit of the simulator)
-        while sim.poll() is None and time.monotonic() < deadline:
-            pump(0.05)
-        assert sim.poll() is not None, f"the simulator did not finish within {OVERALL_S} s:\n{report()}"
+        procs.wait_exit("simulator", deadline - time.monotonic(), spin)
+        assert sim.poll() is not None, \
+            f"the simulator did not finish within {OVERALL_S} s:\n{report()}"
         sim.wait(timeout=EXIT_S)
         for name in ("trajectory", "controller"):
-            assert procs[name].poll() is None, f"{name} ended before the simulator did:\n{report()}"
-        while "simulator" not in eof and time.monotonic() < deadline:  # its last lines
-            pump(0.05)
+            assert procs.running(name), f"{name} ended before the simulator did:\n{report()}"
+        procs.wait_output_end(deadline - time.monotonic(), spin, ["simulator"])  # its last lines
         assert sim.returncode == 0, f"simulator exit code {sim.returncode}:\n{report()}"
-        done = [m for m in map(DONE.search, logs["simulator"]) if m]
+        done = [m for m in map(DONE.search, procs.logs["simulator"]) if m]
         assert done, f"no 'done' line from the simulator:\n{report()}"
         assert int(done[-1].group(1)) == expected_steps, report()
         assert int(done[-1].group(2)) == 0, f"the simulator rejected commands:\n{report()}"
 
         # the controller answered every sample 0 .. expected_steps - 1; its status shows the last
-        status_deadline = min(deadline, time.monotonic() + EXIT_S)
-        while not any(s.step == expected_steps - 1 for s in statuses) and time.monotonic() < status_deadline:
-            pump(0.05)
+        procs.wait_until(lambda: any(s.step == expected_steps - 1 for s in statuses),
+                         min(deadline - time.monotonic(), EXIT_S), spin)
         steps = sorted({s.step for s in statuses})
         assert steps and steps[-1] == expected_steps - 1, (
             f"/controller/status: {len(statuses)} messages, last steps {steps[-5:]}, expected "
@@ -152,27 +97,14 @@ def test_the_three_processes_run_a_lockstep_scenario_like_the_launch_file(tmp_pa
         assert last.mode == mode and not last.setpoint_stale and last.rejected_inputs == 0, last
 
         for name in ("controller", "trajectory"):
-            procs[name].send_signal(signal.SIGINT)
+            procs.signal(name, signal.SIGINT)
         for name in ("controller", "trajectory"):
-            end = time.monotonic() + EXIT_S
-            while procs[name].poll() is None and time.monotonic() < end:
-                pump(0.05)
-            assert procs[name].poll() is not None, f"{name} still running {EXIT_S} s after SIGINT:\n{report()}"
-            assert procs[name].returncode == 0, f"{name} exit code {procs[name].returncode} on SIGINT:\n{report()}"
-        while eof != set(logs) and time.monotonic() < deadline:
-            pump(0.05)
-        for name, log in logs.items():
+            procs.wait_exit(name, EXIT_S, spin)
+            assert not procs.running(name), \
+                f"{name} still running {EXIT_S} s after SIGINT:\n{report()}"
+            assert procs.procs[name].returncode == 0, \
+                f"{name} exit code {procs.procs[name].returncode} on SIGINT:\n{report()}"
+        procs.wait_output_end(deadline - time.monotonic(), spin)
+        for name, log in procs.logs.items():
             assert not [ln for ln in log if "Traceback (most recent call last)" in ln], \
                 f"{name} printed a traceback:\n{report()}"
-    finally:
-        for p in procs.values():
-            if p.poll() is None:
-                p.kill()
-        for p in procs.values():
-            try:
-                p.wait(timeout=EXIT_S)
-            except subprocess.TimeoutExpired:
-                pass
-        exe.shutdown(timeout_sec=1.0)
-        node.destroy_node()
-        rclpy.try_shutdown(context=ctx)
