@@ -30,8 +30,8 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 
 import yaml
 
-__all__ = ["EXIT_S", "Probe", "Processes", "finish", "kill_group", "node_command", "params_file",
-           "start_in_group", "stop", "wait_until"]
+__all__ = ["EXIT_S", "Probe", "Processes", "domain_env", "finish", "kill_group", "node_command",
+           "params_file", "start_in_group", "stop", "wait_until"]
 
 #: Default bound of a wait for a process to end after its signal [s wall].
 EXIT_S = 15.0
@@ -49,15 +49,25 @@ def start_in_group(cmd: Sequence[str], env: Optional[Mapping[str, str]] = None,
                             env=None if env is None else dict(env), start_new_session=True)
 
 
-def kill_group(proc: subprocess.Popen, exit_s: float = EXIT_S) -> Optional[int]:
+def domain_env(domain_id: int) -> Dict[str, str]:
+    """The environment entries that put a child on DDS domain ``domain_id``, this host only."""
+    return {"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+
+def _sigkill_group(proc: subprocess.Popen) -> None:
     """SIGKILL to the process group of ``proc`` (made by start_in_group: its id is proc's PID)
-    when proc still runs, then a wait of at most ``exit_s``; returns the exit code (None: still
-    there)."""
+    when proc still runs (a group whose leader has been reaped is never signalled)."""
     if proc.poll() is None:
         try:
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
+
+
+def kill_group(proc: subprocess.Popen, exit_s: float = EXIT_S) -> Optional[int]:
+    """SIGKILL to the process group of ``proc`` when proc still runs, then a wait of at most
+    ``exit_s``; returns the exit code (None: still there)."""
+    _sigkill_group(proc)
     try:
         return proc.wait(timeout=exit_s)
     except subprocess.TimeoutExpired:
@@ -237,11 +247,7 @@ class Processes:
     def close(self) -> None:
         """SIGKILL to every group started here whose child still runs; bounded waits."""
         for p in self.procs.values():
-            if p.poll() is None:
-                try:
-                    os.killpg(p.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
+            _sigkill_group(p)
         for p in self.procs.values():
             kill_group(p, self.exit_s)
 
@@ -281,6 +287,17 @@ class Probe:
         if callback is None:
             callback = self.received.setdefault(topic, []).append
         return self.node.create_subscription(msg_type, topic, callback, qos)
+
+    def latest_step(self, msg_type: Any, topic: str) -> Callable[[], int]:
+        """A subscription to ``topic`` that keeps only the largest ``step`` of its samples;
+        returns the function that tells it (-1 before the first sample)."""
+        latest = [-1]
+
+        def on_sample(msg: Any) -> None:
+            latest[0] = max(latest[0], msg.step)
+
+        self.subscribe(msg_type, topic, on_sample)
+        return lambda: latest[0]
 
     def spin(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=timeout)

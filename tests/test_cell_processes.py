@@ -26,6 +26,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from process_support import finish, start_in_group
 from ros2run import find_executable
 
 RUN_S = 120.0    # start-up (four Python processes on two shared cores) and a short run
@@ -43,17 +44,11 @@ def _domain_env() -> dict:
 
 def _start(args: list, log: Path, env: dict) -> subprocess.Popen:
     cmd = [find_executable("rrr3_bringup", "cell_processes"), "--ros-args", *args]
-    return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT,
-                            start_new_session=True, env=env)
+    return start_in_group(cmd, env, stdout=open(log, "w"))
 
 
 def _finish(proc: subprocess.Popen, timeout: float) -> int:
-    try:
-        return proc.wait(timeout=timeout)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait(timeout=10)
+    return finish([proc], timeout)[0]
 
 
 def _alive(pid: int) -> bool:

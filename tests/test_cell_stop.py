@@ -13,14 +13,11 @@ bounded; only the process groups started here are killed.
 """
 from __future__ import annotations
 
-import os
 import random
 import signal
-import subprocess
-import threading
-import time
 from concurrent.futures import ThreadPoolExecutor
 
+from process_support import Probe, Processes, domain_env
 from ros2run import find_executable
 
 from rrr3_bringup.isolation import isolate
@@ -38,10 +35,6 @@ KNOWN_FAILURES = ("Traceback (most recent call last)", "context is invalid",
 def _trial(index: int, tmp_root, executable: str = "cell") -> dict:
     """One run of ``executable`` ('cell' or 'reproduce') interrupted once; returns what
     happened."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
-    from rrr3_common.qos import GRAPH_QOS
     from rrr3_msgs.msg import ControllerStatus
 
     rng = random.Random(index)
@@ -49,17 +42,6 @@ def _trial(index: int, tmp_root, executable: str = "cell") -> dict:
     record = index % 4 >= 2
     out = tmp_root / f"cell_{index}"
     domain = isolate(environ={}).domain_id  # a domain of the trial's own, locked for the session
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1",
-           "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    probe = rclpy.create_node(f"{executable}_stop_probe_{index}", context=ctx,
-                              use_global_arguments=False)
-    step = [-1]
-    probe.create_subscription(ControllerStatus, "/controller/status",
-                              lambda m: step.__setitem__(0, max(step[0], m.step)), GRAPH_QOS)
-    exe = SingleThreadedExecutor(context=ctx)
-    exe.add_node(probe)
     if executable == "reproduce":  # its runs are always recorded
         record = True
         cmd = [find_executable("rrr3_bringup", "reproduce"), "--duration", str(DURATION_S),
@@ -69,39 +51,22 @@ def _trial(index: int, tmp_root, executable: str = "cell") -> dict:
                "-p", f"duration:={DURATION_S}", "-p", "scenario:=demo", "-p", "report:=false"]
         if record:
             cmd += ["-p", f"output_dir:={out}", "-p", "record:=true"]
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                         env=env, start_new_session=True)
-    lines: list = []
-    reader = threading.Thread(target=lambda: lines.extend(p.stdout), daemon=True)
-    reader.start()
-    try:
-        deadline = time.monotonic() + READY_S
-        while step[0] < 1 and p.poll() is None and time.monotonic() < deadline:
-            exe.spin_once(timeout_sec=0.05)
-        assert step[0] >= 1, f"trial {index}: the run never got under way:\n{''.join(lines)}"
+    with Probe(f"{executable}_stop_probe_{index}", domain) as probe, \
+            Processes(domain_env(domain), EXIT_S) as procs:
+        step = probe.latest_step(ControllerStatus, "/controller/status")
+        procs.start(executable, cmd)
+        lines = procs.logs[executable]
+        procs.wait_until(lambda: step() >= 1, READY_S, probe.spin, alive=[executable])
+        assert step() >= 1, f"trial {index}: the run never got under way:\n" + "\n".join(lines)
         delay = rng.uniform(*DELAY_S)
-        end = time.monotonic() + delay
-        while time.monotonic() < end:
-            exe.spin_once(timeout_sec=0.02)
-        assert p.poll() is None, f"trial {index}: cell ended before its signal:\n{''.join(lines)}"
-        seen = step[0]
-        p.send_signal(sig)
-        try:
-            rc = p.wait(timeout=EXIT_S)
-        except subprocess.TimeoutExpired:
-            rc = None
-        reader.join(timeout=5.0)
-    finally:
-        if p.poll() is None:
-            try:
-                os.killpg(p.pid, signal.SIGKILL)  # the group this trial created
-            except ProcessLookupError:
-                pass
-            p.wait(timeout=EXIT_S)
-        exe.shutdown(timeout_sec=1.0)
-        probe.destroy_node()
-        rclpy.try_shutdown(context=ctx)
-    text = "".join(lines)
+        probe.spin_for(delay)
+        assert procs.running(executable), \
+            f"trial {index}: cell ended before its signal:\n" + "\n".join(lines)
+        seen = step()
+        procs.signal(executable, sig)
+        rc = procs.wait_exit(executable, EXIT_S)
+        procs.wait_output_end(5.0, names=[executable])
+    text = "\n".join(lines)
     return {"index": index, "signal": signal.Signals(sig).name, "record": record,
             "delay": round(delay, 3), "step": seen, "rc": rc, "text": text,
             "failures": [k for k in KNOWN_FAILURES if k in text],

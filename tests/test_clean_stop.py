@@ -25,17 +25,12 @@ are killed.
 """
 from __future__ import annotations
 
-import os
-import queue
 import random
 import signal
-import subprocess
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 
-import yaml
-from ros2run import find_executable
+from process_support import Probe, Processes, domain_env
 
 from rrr3_bringup.isolation import isolate
 
@@ -51,11 +46,6 @@ DELAY_S = (0.0, 2.0)  # each process's signal delay after the run is under way [
 EXIT_S = 15.0        # after a process's signal
 KNOWN_FAILURES = ("Traceback (most recent call last)", "context is invalid",
                   "failed to initialize wait set")
-
-
-def _reader(name, stream, lines: queue.Queue) -> None:
-    for line in stream:
-        lines.put((name, line.rstrip("\n")))
 
 
 def _params(timing: str, tmp) -> dict:
@@ -81,10 +71,6 @@ def _params(timing: str, tmp) -> dict:
 def _trial(timing: str, index: int, tmp_root) -> list:
     """One graph, each process interrupted once at its own random moment; returns a row per
     process: (name, signal, delay, step seen when signalled, exit code, output tail)."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
-
-    from rrr3_common.qos import GRAPH_QOS
     from rrr3_msgs.msg import ControllerStatus
 
     rng = random.Random(1000 * TIMINGS.index(timing) + index)
@@ -92,97 +78,38 @@ def _trial(timing: str, index: int, tmp_root) -> list:
     tmp.mkdir()
     # a DDS domain of its own per trial, locked for this session (rrr3_bringup.isolation)
     domain = isolate(environ={}).domain_id
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "PYTHONUNBUFFERED": "1",
-           "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     values = _params(timing, tmp)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=domain)
-    probe = rclpy.create_node(f"clean_stop_probe_{timing}_{index}", context=ctx,
-                              use_global_arguments=False)
-    last_step = [-1]
-    probe.create_subscription(ControllerStatus, "/controller/status",
-                              lambda m: last_step.__setitem__(0, max(last_step[0], m.step)),
-                              GRAPH_QOS)
-    exe = SingleThreadedExecutor(context=ctx)
-    exe.add_node(probe)
-    lines: queue.Queue = queue.Queue()
-    logs = {name: [] for _, _, name in NODES}
-    procs = {}
     rows = []
-
-    def pump(timeout: float) -> None:
-        exe.spin_once(timeout_sec=timeout)
-        while True:
-            try:
-                name, line = lines.get_nowait()
-            except queue.Empty:
-                return
-            logs[name].append(line)
-
-    try:
-        for j, (pkg, exe_name, name) in enumerate(NODES):
-            pfile = tmp / f"{name}.yaml"
-            pfile.write_text(yaml.dump({"/**": {"ros__parameters": values[name]}}))
-            cmd = [find_executable(pkg, exe_name), "--ros-args", "-r", f"__node:={name}",
-                   "--params-file", str(pfile)]
-            p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                 env=env, start_new_session=True)  # its own process group
-            procs[name] = p
-            for stream in (p.stdout, p.stderr):
-                threading.Thread(target=_reader, args=(name, stream, lines), daemon=True).start()
-        deadline = time.monotonic() + READY_S
-        while last_step[0] < 1 and time.monotonic() < deadline and all(
-                p.poll() is None for p in procs.values()):
-            pump(0.05)
-        assert last_step[0] >= 1, (f"{timing} trial {index}: the run never got under way "
-                                   f"(exit codes {[(n, p.poll()) for n, p in procs.items()]}):\n"
-                                   + _tails(logs))
+    with Probe(f"clean_stop_probe_{timing}_{index}", domain) as probe, \
+            Processes(domain_env(domain), EXIT_S) as procs:
+        last_step = probe.latest_step(ControllerStatus, "/controller/status")
+        for pkg, exe_name, name in NODES:
+            procs.node(tmp, pkg, exe_name, name, values[name])
+        procs.wait_until(lambda: last_step() >= 1, READY_S, probe.spin, alive=procs.procs)
+        codes = [(n, p.poll()) for n, p in procs.procs.items()]
+        assert last_step() >= 1, (f"{timing} trial {index}: the run never got under way "
+                                   f"(exit codes {codes}):\n" + procs.report(12))
         t0 = time.monotonic()
         plan = sorted((rng.uniform(*DELAY_S), name,
                        signal.SIGINT if (index + j) % 2 == 0 else signal.SIGTERM)
                       for j, (_, _, name) in enumerate(NODES))
         sent = {}
         for delay, name, sig in plan:
-            while time.monotonic() < t0 + delay:
-                pump(min(0.02, max(0.0, t0 + delay - time.monotonic())))
-            assert procs[name].poll() is None, (
-                f"{timing} trial {index}: {name} ended (exit {procs[name].poll()}) before its "
-                f"signal:\n" + _tails(logs))
-            procs[name].send_signal(sig)
-            sent[name] = (sig, delay, last_step[0], time.monotonic())
+            probe.spin_for(t0 + delay - time.monotonic())
+            assert procs.running(name), (
+                f"{timing} trial {index}: {name} ended (exit {procs.procs[name].poll()}) before "
+                f"its signal:\n" + procs.report(12))
+            procs.signal(name, sig)
+            sent[name] = (sig, delay, last_step(), time.monotonic())
         for name, (sig, delay, step, at) in sent.items():
-            p = procs[name]
-            while p.poll() is None and time.monotonic() < at + EXIT_S:
-                pump(0.05)
-            rows.append([name, signal.Signals(sig).name, round(delay, 3), step, p.poll()])
-        end = time.monotonic() + 5.0  # the last lines of every process
-        while time.monotonic() < end and not all(p.poll() is not None for p in procs.values()):
-            pump(0.05)
-        time.sleep(0.2)
-        pump(0.0)
+            rc = procs.wait_exit(name, at + EXIT_S - time.monotonic(), probe.spin)
+            rows.append([name, signal.Signals(sig).name, round(delay, 3), step, rc])
+        procs.wait_output_end(5.0, probe.spin)  # the last lines of every process
         for row in rows:
-            row.append("\n".join(logs[row[0]][-15:]))
-            row.append([k for k in KNOWN_FAILURES if any(k in ln for ln in logs[row[0]])])
-    finally:
-        for p in procs.values():
-            if p.poll() is None:
-                try:
-                    os.killpg(p.pid, signal.SIGKILL)  # the group this trial created
-                except ProcessLookupError:
-                    pass
-        for p in procs.values():
-            try:
-                p.wait(timeout=EXIT_S)
-            except subprocess.TimeoutExpired:
-                pass
-        exe.shutdown(timeout_sec=1.0)
-        probe.destroy_node()
-        rclpy.try_shutdown(context=ctx)
+            log = procs.logs[row[0]]
+            row.append("\n".join(log[-15:]))
+            row.append([k for k in KNOWN_FAILURES if any(k in ln for ln in log)])
     return rows
-
-
-def _tails(logs: dict) -> str:
-    return "\n".join(f"--- {n}:\n" + "\n".join(v[-12:]) for n, v in logs.items())
 
 
 def test_every_executable_stops_cleanly_on_sigint_or_sigterm_at_random_moments(tmp_path):

@@ -91,8 +91,9 @@ def test_the_three_processes_run_a_lockstep_scenario_like_the_launch_file(tmp_pa
             f"/controller/status: {len(statuses)} messages, last steps {steps[-5:]}, expected "
             f"{expected_steps - 1}:\n{report()}")
         stale = sorted({s.step for s in statuses if s.setpoint_stale})
-        assert not stale, (f"the controller held a stale setpoint at steps {stale[:3]}..{stale[-1:]} "
-                           f"({len(stale)} of {len(steps)} observed):\n{report()}")
+        assert not stale, (f"the controller held a stale setpoint at steps "
+                           f"{stale[:3]}..{stale[-1:]} ({len(stale)} of {len(steps)} observed):"
+                           f"\n{report()}")
         last = next(s for s in statuses if s.step == expected_steps - 1)
         assert last.mode == mode and not last.setpoint_stale and last.rejected_inputs == 0, last
 

@@ -17,13 +17,12 @@ from __future__ import annotations
 import json
 import os
 import re
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from process_support import finish, start_in_group
 from ros2run import find_executable
 
 REPRODUCE_S = 600.0   # six short recorded runs with their reports, two at once on 2 shared cores
@@ -37,19 +36,7 @@ def _env_without_domain() -> dict:
 
 
 def _popen(cmd: list, log: Path, env: dict) -> subprocess.Popen:
-    return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT, env=env,
-                            start_new_session=True)
-
-
-def _wait_all(procs: list, timeout: float) -> list:
-    deadline = time.monotonic() + timeout
-    try:
-        return [p.wait(timeout=max(0.1, deadline - time.monotonic())) for p in procs]
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait(timeout=10)
+    return start_in_group(cmd, env, stdout=open(log, "w"))
 
 
 # ------------------------------------------------------------------------ the choice itself
@@ -107,9 +94,9 @@ def _reproduce(out: Path, log: Path) -> subprocess.Popen:
 
 def test_two_reproduce_runs_at_once_give_the_solo_results(tmp_path):
     solo = _reproduce(tmp_path / "solo", tmp_path / "solo.log")
-    assert _wait_all([solo], REPRODUCE_S) == [0], (tmp_path / "solo.log").read_text()[-3000:]
+    assert finish([solo], REPRODUCE_S) == [0], (tmp_path / "solo.log").read_text()[-3000:]
     pair = [_reproduce(tmp_path / f"run{i}", tmp_path / f"run{i}.log") for i in (1, 2)]
-    codes = _wait_all(pair, REPRODUCE_S)
+    codes = finish(pair, REPRODUCE_S)
     logs = [(tmp_path / f"run{i}.log").read_text() for i in (1, 2)]
     assert codes == [0, 0], "\n----\n".join(t[-3000:] for t in logs)
     domains = [re.search(r"DDS domain (\d+) \(a domain of its own", t) for t in logs]
@@ -143,7 +130,7 @@ def test_two_namespaced_cells_side_by_side_on_one_domain(tmp_path):
                f"__ns:=/{ns}", "-p", "timing:=lockstep", "-p", "duration:=0.3",
                "-p", f"output_dir:={tmp_path / ns}"]
         cells[ns] = _popen(cmd, tmp_path / f"{ns}.log", env)
-    codes = _wait_all(list(cells.values()), CELL_S)
+    codes = finish(list(cells.values()), CELL_S)
     logs = {ns: (tmp_path / f"{ns}.log").read_text() for ns in cells}
     assert codes == [0, 0], "\n----\n".join(f"{ns}:\n{t[-3000:]}" for ns, t in logs.items())
     for ns, text in logs.items():

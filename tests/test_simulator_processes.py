@@ -23,17 +23,12 @@ the shared machine's load.
 from __future__ import annotations
 
 import json
-import os
 import signal
-import subprocess
 import sys
-import threading
 import time
 
 import pytest
-import yaml
-
-from ros2run import find_executable
+from process_support import Probe, Processes
 
 START_S = 90.0    # start-up (Python imports, numba caches, discovery ~2.5 s) and the run
 EXIT_S = 15.0     # after SIGINT
@@ -89,124 +84,33 @@ except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
 """
 
 
-class Processes:
-    """Children of one test, each in its own process group; output lines collected per name."""
-
-    def __init__(self, tmp_path):
-        self.tmp = tmp_path
-        self.procs: dict = {}
-        self.logs: dict = {}
-        self.env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-
-    def start(self, name: str, cmd: list) -> subprocess.Popen:
-        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             env=self.env, start_new_session=True)
-        self.procs[name], self.logs[name] = p, []
-        threading.Thread(target=self._read, args=(name, p.stdout), daemon=True).start()
-        return p
-
-    def _read(self, name, stream):
-        for line in stream:
-            self.logs[name].append(line.rstrip("\n"))
-
-    def node(self, pkg, exe, name, values: dict) -> subprocess.Popen:
-        pfile = self.tmp / f"{name}.yaml"
-        pfile.write_text(yaml.dump({"/**": {"ros__parameters": values}}))
-        return self.start(name, [find_executable(pkg, exe), "--ros-args", "-r", f"__node:={name}",
-                                 "--params-file", str(pfile)])
-
-    def script(self, name, text, *args) -> subprocess.Popen:
-        path = self.tmp / f"{name}.py"
-        path.write_text(text)
-        return self.start(name, [sys.executable, str(path), *args])
-
-    def report(self) -> str:
-        return "\n".join(f"--- {n} (exit {p.poll()}):\n" + "\n".join(self.logs[n][-30:])
-                         for n, p in self.procs.items())
-
-    def wait_line(self, name, text, bound_s, spin=None) -> str:
-        deadline = time.monotonic() + bound_s
-        while time.monotonic() < deadline:
-            hits = [ln for ln in self.logs[name] if text in ln]
-            if hits:
-                return hits[0]
-            if spin is not None:
-                spin(0.05)
-            else:
-                time.sleep(0.05)
-        raise AssertionError(f"no line with {text!r} from {name} within {bound_s} s:\n"
-                             f"{self.report()}")
-
-    def wait_exit(self, name, bound_s, spin=None) -> int:
-        p = self.procs[name]
-        deadline = time.monotonic() + bound_s
-        while p.poll() is None and time.monotonic() < deadline:
-            if spin is not None:
-                spin(0.05)
-            else:
-                time.sleep(0.05)
-        assert p.poll() is not None, f"{name} still running after {bound_s} s:\n{self.report()}"
-        return p.returncode
-
-    def interrupt_all(self) -> dict:
-        for p in self.procs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        codes = {}
-        for n, p in self.procs.items():
-            try:
-                codes[n] = p.wait(timeout=EXIT_S)
-            except subprocess.TimeoutExpired:
-                codes[n] = None
-        return codes
-
-    def kill_all(self):
-        for p in self.procs.values():
-            if p.poll() is None:
-                try:
-                    os.killpg(p.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-        for p in self.procs.values():
-            try:
-                p.wait(timeout=EXIT_S)
-            except subprocess.TimeoutExpired:
-                pass
-
-
 @pytest.fixture
-def procs(tmp_path):
-    ps = Processes(tmp_path)
-    yield ps
-    ps.kill_all()
+def procs():
+    with Processes(exit_s=EXIT_S) as ps:
+        yield ps
+
+
+def _script(procs, tmp_path, name, text, *args):
+    """The script ``text`` (a fake: stray publisher, late subscriber) as child ``name``."""
+    path = tmp_path / f"{name}.py"
+    path.write_text(text)
+    return procs.start(name, [sys.executable, str(path), *args])
 
 
 @pytest.fixture
 def probe():
     """A probe node named PROBE in this process (private context) subscribed to every simulator
     topic; returns (node, spin(timeout), received: {topic: [msgs]})."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
-    from rrr3_common.qos import GRAPH_QOS
     from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus
 
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    node = rclpy.create_node(PROBE, context=ctx, use_global_arguments=False)
-    received: dict = {}
-    for t, n in ((Clock, "/clock"), (ActuatorState, "/actuators/state"),
-                 (PlatformState, "/platform/state"), (Disturbance, "/disturbance"),
-                 (JointState, "/joint_states"), (SimulatorStatus, "/simulator/status")):
-        received[n] = []
-        node.create_subscription(t, n, received[n].append, GRAPH_QOS)
-    exe = SingleThreadedExecutor(context=ctx)
-    exe.add_node(node)
-    yield node, (lambda timeout: exe.spin_once(timeout_sec=timeout)), received
-    exe.shutdown(timeout_sec=1.0)
-    node.destroy_node()
-    rclpy.try_shutdown(context=ctx)
+    with Probe(PROBE) as p:
+        for t, n in ((Clock, "/clock"), (ActuatorState, "/actuators/state"),
+                     (PlatformState, "/platform/state"), (Disturbance, "/disturbance"),
+                     (JointState, "/joint_states"), (SimulatorStatus, "/simulator/status")):
+            p.subscribe(t, n)
+        yield p.node, p.spin, p.received
 
 
 def _values(timing: str, duration: float, period: float = None, **sim) -> dict:
@@ -221,9 +125,9 @@ def _values(timing: str, duration: float, period: float = None, **sim) -> dict:
     return values
 
 
-def _start_cell(procs, values):
+def _start_cell(procs, tmp_path, values):
     for pkg, exe, name in NODES:
-        procs.node(pkg, exe, name, values[name])
+        procs.node(tmp_path, pkg, exe, name, values[name])
 
 
 def test_realtime_three_processes_start_connected_and_hold_the_clock_until_answered(procs, probe,
@@ -238,7 +142,7 @@ def test_realtime_three_processes_start_connected_and_hold_the_clock_until_answe
     # window it took them for a clock jump and skipped setpoints (seen once under load 10): a
     # 0.5 s window keeps this test on the start-up (trajectory and controller unchanged)
     values["trajectory"]["lookahead"] = 0.5
-    _start_cell(procs, values)
+    _start_cell(procs, tmp_path, values)
     code = procs.wait_exit("simulator", START_S, spin)
     assert code == 0, f"simulator exit {code}:\n{procs.report()}"
     data = json.loads(summary.read_text())
@@ -254,10 +158,9 @@ def test_realtime_three_processes_start_connected_and_hold_the_clock_until_answe
     assert hold
     # the probe saw the run from sample 0 (required_subscribers): held at step 0 until the
     # status that says the clock runs; /clock stayed at 0 until then
-    end = time.monotonic() + EXIT_S
-    while not any(s.message.startswith("done") for s in got["/simulator/status"]):
-        assert time.monotonic() < end, procs.report()
-        spin(0.05)
+    assert procs.wait_until(
+        lambda: any(s.message.startswith("done") for s in got["/simulator/status"]), EXIT_S,
+        spin), procs.report()
     statuses = got["/simulator/status"]
     assert statuses[0].message.startswith("started: holding") and not statuses[0].clock_running
     i_run = next(i for i, s in enumerate(statuses) if s.clock_running)
@@ -282,12 +185,10 @@ def test_a_stray_process_on_the_command_topic_is_refused_counted_and_named(procs
     summary = tmp_path / "summary.json"
     values = _values("lockstep", 3.0, summary_path=str(summary), required_subscribers=[PROBE],
                      intruder_check_period=0.2)
-    _start_cell(procs, values)
-    end = time.monotonic() + START_S
-    while len(got["/actuators/state"]) < 50:
-        assert time.monotonic() < end and procs.procs["simulator"].poll() is None, procs.report()
-        spin(0.05)
-    procs.script("stray", STRAY, kind, "stray_torque")
+    _start_cell(procs, tmp_path, values)
+    assert procs.wait_until(lambda: len(got["/actuators/state"]) >= 50, START_S, spin,
+                            alive=["simulator"]), procs.report()
+    _script(procs, tmp_path, "stray", STRAY, kind, "stray_torque")
     code = procs.wait_exit("simulator", START_S, spin)
     assert code == 0, f"simulator exit {code}:\n{procs.report()}"
     assert procs.procs["stray"].poll() is None, f"the stray ended early:\n{procs.report()}"
@@ -311,13 +212,13 @@ def test_required_subscribers_hold_the_start_until_a_separate_node_subscribes(pr
     summary = tmp_path / "summary.json"
     values = _values("lockstep", 0.3, summary_path=str(summary), required_subscribers=["late_rec"],
                      command_timeout=60.0)
-    _start_cell(procs, values)
+    _start_cell(procs, tmp_path, values)
     line = procs.wait_line("simulator", "waiting", START_S)
     assert "required_subscribers late_rec on /clock" in line, line
     time.sleep(2.0)  # discovery has had its time: still nothing stepped
     assert procs.procs["simulator"].poll() is None and not summary.exists(), procs.report()
     assert not [ln for ln in procs.logs["simulator"] if "done:" in ln]
-    procs.script("late_rec", LATE_SUBSCRIBER, "late_rec")
+    _script(procs, tmp_path, "late_rec", LATE_SUBSCRIBER, "late_rec")
     code = procs.wait_exit("simulator", START_S)
     assert code == 0, f"simulator exit {code}:\n{procs.report()}"
     data = json.loads(summary.read_text())
@@ -338,22 +239,19 @@ def test_a_signal_mid_run_exits_0_and_writes_the_summary(procs, probe, tmp_path,
     values = _values(timing, 60.0, summary_path=str(summary), required_subscribers=[PROBE],
                      command_timeout=60.0)
     if phase == "realtime_hold":
-        procs.node("rrr3_sim", "simulator", "simulator", values["simulator"])
+        procs.node(tmp_path, "rrr3_sim", "simulator", "simulator", values["simulator"])
         procs.wait_line("simulator", "ready", START_S, spin)
-        end = time.monotonic() + START_S
-        while not got["/actuators/state"]:  # the held sample 0 (the probe is its subscriber)
-            assert time.monotonic() < end, procs.report()
-            spin(0.05)
+        # the held sample 0 (the probe is its subscriber)
+        assert procs.wait_until(lambda: got["/actuators/state"], START_S, spin), procs.report()
     else:
-        _start_cell(procs, values)
-        end = time.monotonic() + START_S
-        while len({m.step for m in got["/actuators/state"]}) < 200:  # re-sent samples count once
-            assert time.monotonic() < end and procs.procs["simulator"].poll() is None, procs.report()
-            spin(0.05)
+        _start_cell(procs, tmp_path, values)
+        # (re-sent samples count once)
+        assert procs.wait_until(lambda: len({m.step for m in got["/actuators/state"]}) >= 200,
+                                START_S, spin, alive=["simulator"]), procs.report()
     seen = max(m.step for m in got["/actuators/state"])  # (re-sent samples repeat a step)
     procs.procs["simulator"].send_signal(getattr(signal, signame))
     code = procs.wait_exit("simulator", EXIT_S, spin)
-    time.sleep(0.2)  # the reader thread takes the last lines
+    procs.wait_output_end(2.0, spin, ["simulator"])  # the reader thread takes the last lines
     assert code == 0, f"simulator exit {code} on {signame}:\n{procs.report()}"
     assert not [ln for ln in procs.logs["simulator"] if "Traceback" in ln], procs.report()
     data = json.loads(summary.read_text())

@@ -20,16 +20,13 @@ Every wait is bounded; only the process started here is stopped.
 """
 from __future__ import annotations
 
-import os
-import signal
-import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from process_support import Probe, Processes, wait_until
 
 from rrr3_bringup.cell import run_cell
 from rrr3_bringup.closed_loop import run_closed_loop
@@ -45,56 +42,24 @@ TRACE_FIELDS = ("actual_pose", "actual_velocity", "torque", "applied_torque", "d
                 "disturbance_estimate", "desired_pose")
 
 
-def _start_stray():
+def _start_stray(procs: Processes) -> None:
+    """The stray process as child ``stray`` of ``procs``, waited for until it is ready."""
     burst = PAPER_BURST
     cmd = [sys.executable, str(STRAY), str(burst.start_step), str(burst.steps),
            *[repr(v) for v in burst.torque], "300"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"}, start_new_session=True)
-    lines: list = []
-    ready = threading.Event()
-
-    def read():
-        for line in proc.stdout:
-            lines.append(line)
-            if line.strip() == "ready":
-                ready.set()
-
-    threading.Thread(target=read, daemon=True).start()
-    if not ready.wait(READY_S):
-        _stop(proc)
-        pytest.fail(f"the stray process did not get ready within {READY_S} s:\n{''.join(lines)}")
-    return proc, lines
+    procs.start("stray", cmd)
+    procs.wait_line("stray", lambda ln: ln.strip() == "ready", READY_S)
 
 
-def _stop(proc) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=EXIT_S)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)  # the group this test created
-            proc.wait(timeout=EXIT_S)
-
-
-class _Probe:
+class _Probe(Probe):
     """A node in a context of its own that sees the stray's commands (|effort| > 1e5 N m)."""
 
     def __init__(self):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-
-        from rrr3_common.qos import GRAPH_QOS
         from rrr3_msgs.msg import TorqueCommand
 
-        self.ctx = rclpy.Context()
-        rclpy.init(context=self.ctx)
-        self.node = rclpy.create_node("stray_burst_probe", context=self.ctx,
-                                      use_global_arguments=False)
+        super().__init__("stray_burst_probe")
         self.seen: set = set()
-        self.node.create_subscription(TorqueCommand, "/actuators/command", self._on, GRAPH_QOS)
-        self.exe = SingleThreadedExecutor(context=self.ctx)
-        self.exe.add_node(self.node)
+        self.subscribe(TorqueCommand, "/actuators/command", self._on)
         self.waited: set = set()
 
     def _on(self, msg) -> None:
@@ -108,17 +73,8 @@ class _Probe:
         if not (burst.start_step <= k < burst.start_step + burst.steps) or k in self.waited:
             return
         self.waited.add(k)
-        deadline = time.monotonic() + ANSWER_S
-        while k not in self.seen and time.monotonic() < deadline:
-            self.exe.spin_once(timeout_sec=0.01)
+        wait_until(lambda: k in self.seen, ANSWER_S, self.spin, step=0.01)
         time.sleep(0.005)  # the simulator's reader got it too (same host, same writer)
-
-    def close(self) -> None:
-        import rclpy
-
-        self.exe.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.ctx)
 
 
 @pytest.mark.parametrize("mode", ["flrac", "flrac_afc"])
@@ -127,14 +83,14 @@ def test_a_stray_burst_from_another_process_is_survived(mode):
                        name=f"stray_{mode}")
     ref, ref_metrics = run_closed_loop(sc, stray=PAPER_BURST)
     assert ref_metrics["diverged"] is False, ref_metrics  # the ROS-free verdict: survived
-    proc, lines = _start_stray()
-    probe = _Probe()
-    try:
-        res = run_cell(sc, executor="single_threaded", on_step=probe.on_step)
-    finally:
-        probe.close()
-        _stop(proc)
-    out = "".join(lines)
+    with Processes(exit_s=EXIT_S) as procs:
+        try:
+            _start_stray(procs)
+            with _Probe() as probe:
+                res = run_cell(sc, executor="single_threaded", on_step=probe.on_step)
+        finally:
+            procs.interrupt_all()  # SIGINT, a bounded wait; then the group killed if still there
+    out = "\n".join(procs.logs["stray"])
     burst = range(PAPER_BURST.start_step, PAPER_BURST.start_step + PAPER_BURST.steps)
     assert set(burst) <= probe.seen, f"the stray's answers seen: {sorted(probe.seen)}\n{out}"
     # every burst step applied the stray torque, clipped by the actuators

@@ -81,7 +81,10 @@ def _reader(name, stream, lines):
 
 
 class Procs:
-    """Child processes, each in a process group of its own; their output lines in ``logs``."""
+    """Child processes, each in a process group of its own; their output lines in ``logs``.
+
+    Local, not tests/process_support.py: this package suite runs as a pytest process of its own
+    (tools/run_tests.sh) with neither tests/ on its path nor an installed copy to import."""
 
     def __init__(self):
         self.procs = {}
