@@ -14,16 +14,13 @@ value and an unknown parameter name: it must log an error naming the parameter a
 from __future__ import annotations
 
 import os
-import queue
 import re
 import signal
-import sys
 import subprocess
-import threading
-import time
+import sys
 
 import pytest
-
+from process_support import Processes, wait_until
 from ros2run import ExecutableNotFound, find_executable
 
 #: Extra parameters per executable (on top of smoke_test:=true), each away from its YAML default,
@@ -75,66 +72,36 @@ def test_unknown_executable_is_reported_clearly():
         find_executable("rrr3_no_such_package", "x")
 
 
-def _reader(stream, lines: queue.Queue) -> None:
-    for line in stream:
-        lines.put(line.rstrip("\n"))
-    lines.put(None)
-
-
 def run_contract(cmd: list[str], ready_s: float = READY_S, exit_s: float = EXIT_S,
-                 grace_s: float = GRACE_S, interrupted: list | None = None) -> tuple[bool, int, list[str]]:
-    """Start ``cmd``, wait (bounded) for a line ending in ``ready``, give it ``grace_s`` to finish by
-    itself (a batch job), else SIGINT it; return (ready seen, exit code, output lines); appends
-    True to ``interrupted`` when it had to send SIGINT. Never sleeps: it blocks on the output queue
-    or on the process with deadlines, and kills the process if it outlives ``exit_s`` after SIGINT."""
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    lines: queue.Queue = queue.Queue()
-    threading.Thread(target=_reader, args=(proc.stdout, lines), daemon=True).start()
-    log: list[str] = []
-    ready = eof = False
-    rc = None
-    try:
-        deadline = time.monotonic() + ready_s
-        while not ready and not eof:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                break
-            try:
-                line = lines.get(timeout=remaining)
-            except queue.Empty:
-                break
-            if line is None:
-                eof = True
-            else:
-                log.append(line)
-                ready = bool(READY_LINE.search(line))
-        if ready and proc.poll() is None:
-            try:  # a batch job may be finishing by itself: let it, then interrupt a running node
-                proc.wait(timeout=grace_s)
-            except subprocess.TimeoutExpired:
-                proc.send_signal(signal.SIGINT)
-                if interrupted is not None:
-                    interrupted.append(True)
+                 grace_s: float = GRACE_S,
+                 interrupted: list | None = None) -> tuple[bool, int, list[str]]:
+    """Start ``cmd`` (in a process group of its own, tests/process_support.py), wait (bounded)
+    for a line ending in ``ready``, give it ``grace_s`` to finish by itself (a batch job), else
+    SIGINT it; return (ready seen, exit code, output lines); appends True to ``interrupted``
+    when it had to send SIGINT. Every wait is bounded; the group is killed if the process
+    outlives ``exit_s`` after SIGINT (or never logs ready)."""
+    with Processes(exit_s=exit_s) as procs:
+        procs.start("exe", cmd)
+        log = procs.logs["exe"]
+
+        def seen_ready() -> bool:
+            return any(READY_LINE.search(ln) for ln in list(log))
+
+        wait_until(lambda: seen_ready() or procs.ended("exe"), ready_s)
+        ready, eof = seen_ready(), procs.ended("exe")
+        rc, note = None, []
+        # a batch job may be finishing by itself: let it, then interrupt a running node
+        if ready and procs.wait_exit("exe", grace_s) is None:
+            procs.signal("exe", signal.SIGINT)
+            if interrupted is not None:
+                interrupted.append(True)
         if ready or eof:
-            rc = proc.wait(timeout=exit_s)
-    except subprocess.TimeoutExpired:
-        log.append(f"<still running {exit_s} s after SIGINT: killed>")
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=exit_s)
-        if rc is None:
-            rc = proc.returncode
-    while not eof:
-        try:
-            line = lines.get(timeout=exit_s)
-        except queue.Empty:
-            break
-        if line is None:
-            break
-        log.append(line)
-    return ready, rc, log
+            rc = procs.wait_exit("exe", exit_s)
+            if rc is None:
+                note = [f"<still running {exit_s} s after SIGINT: killed>"]
+    # (leaving the block killed the group of a process still running)
+    procs.wait_output_end(exit_s)
+    return ready, procs.procs["exe"].returncode if rc is None else rc, list(log) + note
 
 
 def test_executable_starts_and_stops_cleanly(workspace_executable, declared_scripts):
