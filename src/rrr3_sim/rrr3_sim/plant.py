@@ -12,20 +12,22 @@ inside the integrator; the active joint angles follow by inverse kinematics.  Eq
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Optional, Tuple, Union
+from typing import Any, Mapping, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 import yaml
 
 from rrr3_model import closed_form as cf
+from rrr3_model.jit import njit
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_model.schema import Schema, check_fields, file_values, load_schema
 
-from .disturbance import Disturbance, disturbance_from_config
+from .disturbance import Disturbance, NoDisturbance, disturbance_from_config
 from .errors import PlantConfigError, PlantStateError, TorqueCommandError
-from .integrators import INTEGRATORS
+from .integrators import INTEGRATORS, rk4_step
 
 __all__ = [
     "PlantConfig",
@@ -36,6 +38,7 @@ __all__ = [
     "StepResult",
     "Sensors",
     "plant_rhs",
+    "plant_step",
 ]
 
 
@@ -135,6 +138,27 @@ def plant_rhs(t: float, s, tau, p: np.ndarray, disturbance: Optional[Disturbance
     return ds
 
 
+@njit
+def plant_step(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, margins, tau, sat):
+    """One control period of the plant (the kernel of ``Plant.step``, also the compiled closed
+    loop's): saturation of tau_cmd (3,) [N m] to +-limit (3,) into tau (3,) with the flags sat
+    (3,) bool, RK4 over nsub sub-steps of h [s] from s (6,) with the stage
+    disturbances dist (nsub, 3, 3) (``rk4_step``: writes s_out, sdot, thdd), then the singularity
+    margins (2,) of the end state (``closed_form.margin_terms``) into margins.
+
+    Returns (integration status, margin status) of ``closed_form`` (OK = 0); the caller compares
+    the margins with its stop margin. Only clipping and comparisons are added to the compiled RK4
+    step, so ``Plant.step`` gives the same numbers as before it used this kernel.
+    """
+    for j in range(3):
+        sat[j] = abs(tau_cmd[j]) > limit[j]
+        tau[j] = min(max(tau_cmd[j], -limit[j]), limit[j])
+    status = rk4_step(s, tau, dist, h, nsub, p, s_out, sdot, thdd)
+    if status != cf.OK:
+        return status, cf.OK
+    return status, cf.margin_terms(s_out[0], s_out[1], s_out[2], p, margins)
+
+
 @dataclass(frozen=True)
 class PlantState:
     """t [s]; pose (3,) [m, m, rad]; pose_dot (3,)."""
@@ -144,8 +168,7 @@ class PlantState:
     pose_dot: np.ndarray
 
 
-@dataclass(frozen=True)
-class StepResult:
+class StepResult(NamedTuple):
     """Outcome of one control period: step index k (t_k = k dt), time t [s] at its end,
     applied (saturated) torque (3,) [N m], saturated flag per joint (3,) and any, disturbance at
     t."""
@@ -216,6 +239,8 @@ class Plant:
         self._sdot = np.empty(6)
         self._thdd = np.empty(3)
         self._margins = np.empty(cf.N_MARGINS)
+        self._no_disturbance = type(self.disturbance) is NoDisturbance
+        self._zero_dist = np.zeros((n, 3, 3))  # read only (plant_step does not write dist)
         self.saturated_steps = 0
         pose = self.config.initial_pose or tuple(self.robot.home_pose)
         self.reset(pose, self.config.initial_velocity)
@@ -273,25 +298,24 @@ class Plant:
             raise TorqueCommandError(
                 f"torque command must be 3 finite numbers, got {tau_cmd!r}"
             ) from exc
-        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
+        if tau.shape != (3,) or not (
+            math.isfinite(tau[0]) and math.isfinite(tau[1]) and math.isfinite(tau[2])
+        ):
             raise TorqueCommandError(f"torque command must be 3 finite numbers, got {tau_cmd!r}")
-        sat = np.abs(tau) > self._limit
-        tau = np.clip(tau, -self._limit, self._limit)
-        t0 = self.t
-        dist = self.disturbance.sample((t0 + self._stage_offsets).ravel()).reshape(-1, 3, 3)
-        status = self._stepper(
-            self._s,
-            tau,
-            dist,
-            self._h,
-            self.config.substeps,
-            self._p,
-            self._s_out,
-            self._sdot,
-            self._thdd,
+        tau_in = tau
+        t0 = self._t0 + self._k * self.config.dt  # = self.t
+        if self._no_disturbance:  # the same zeros, without sampling
+            dist = self._zero_dist
+        else:
+            dist = self.disturbance.sample((t0 + self._stage_offsets).ravel()).reshape(-1, 3, 3)
+        tau = np.empty(3)
+        sat = np.empty(3, dtype=np.bool_)
+        m = self._margins
+        status, m_status = plant_step(
+            self._s, tau_in, self._limit, dist, self._h, self.config.substeps,
+            self._p, self._s_out, self._sdot, self._thdd, m, tau, sat,
         )
         if status != cf.OK:
-            m = self._margins
             cf.margin_terms(self._s[0], self._s[1], self._s[2], self._p, m)
             cause = cf.status_error(status, self._s_out[:3])
             raise PlantStateError(
@@ -300,12 +324,13 @@ class Plant:
                 f"accepted state: type 1 = {m[0]:.3e}, type 2 = {m[1]:.3e}; "
                 f"singularity_stop_margin = {self.config.singularity_stop_margin:.3e})"
             ) from cause
-        self._check_margins(self._s_out, f"stopped in the step from t = {t0:.6f} s")
-        self._s = self._s_out.copy()
+        if m_status != cf.OK or min(m[0], m[1]) < self.config.singularity_stop_margin:
+            self._check_margins(self._s_out, f"stopped in the step from t = {t0:.6f} s")
+        self._s, self._s_out = self._s_out, self._s  # the new state; the old buffer is reused
         self._k += 1
         self._tau = tau
         self._dist = dist[-1, 2].copy()
-        any_sat = bool(np.any(sat))
+        any_sat = bool(sat[0] or sat[1] or sat[2])
         self.saturated_steps += any_sat
         return StepResult(self._k, self.t, tau.copy(), sat, any_sat, self._dist.copy())
 
