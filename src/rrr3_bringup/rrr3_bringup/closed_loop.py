@@ -36,8 +36,15 @@ from rrr3_control.fuzzy import derive_error_ranges
 from rrr3_control.inertia_estimation import convergence_time
 from rrr3_sim.disturbance import named_disturbance
 
-from .divergence import DivergenceCriterion, DivergenceMonitor, load_divergence_criterion
-from .metrics import format_metrics_table, position_error_norm, tracking_metrics, wrap_angle
+from .divergence import (
+    DivergenceCriterion,
+    DivergenceMonitor,
+    load_divergence_criterion,
+    step_errors,
+)
+from .errors import ScenarioError
+from .fast_loop import ENGINES, LoopParts, run_fast
+from .metrics import format_metrics_table, tracking_metrics
 
 # Scenario and load_scenario are imported here for existing callers; the concept is scenario.py's.
 from .scenario import Scenario, load_scenario, make_scenario, resolve_scenario, start_state  # noqa: F401
@@ -114,29 +121,13 @@ def _make_plant(scenario: Scenario, dt: float, robot):
     return Plant(cfg, robot, sensor_model=sensors)
 
 
-def run_closed_loop(
-    scenario: Scenario,
-    controller_config: Optional[ControllerConfig] = None,
-    stray: Optional[StrayBurst] = None,
-    stop_on_divergence: bool = True,
-) -> Tuple[Trace, Dict[str, Any]]:
-    """Run one scenario; returns (Trace, metrics). See the module docstring for the semantics.
-
-    stray: a StrayBurst whose torques the actuators apply instead of the controller's command
-    during its steps (a second publisher on the command topic; issue 8 item 6).
-    stop_on_divergence: stop at the first step the divergence monitor (rrr3_bringup.divergence,
-    the scenario's divergence_overrides) flags; the trace then ends with that step and the
-    metrics carry diverged = True and the reason.
-    """
+def _loop_parts(scenario: Scenario, cfg: ControllerConfig) -> LoopParts:
+    """The objects of one run, fresh: (scenario, plant, controller model, trajectory, controller
+    (reset), divergence criterion, monitor, steps n)."""
     from rrr3_model.model import Rrr3Model
 
     from .scenario import controller_robot, plant_robot, scenario_trajectory
 
-    cfg = (
-        controller_config
-        if controller_config is not None
-        else load_controller_config(overrides=scenario.controller_overrides)
-    )
     dt = cfg.control_period
     robot = plant_robot(scenario)
     plant = _make_plant(scenario, dt, robot)
@@ -144,10 +135,46 @@ def run_closed_loop(
     traj = scenario_trajectory(scenario, robot)
     ctl = make_controller(scenario.mode, ctl_model, cfg)
     ctl.reset()
-
     criterion = load_divergence_criterion(scenario.divergence_overrides)
     monitor = DivergenceMonitor(criterion)
     n = int(round(scenario.duration / dt))
+    return LoopParts(scenario, plant, ctl_model, traj, ctl, criterion, monitor, n)
+
+
+def run_closed_loop(
+    scenario: Scenario,
+    controller_config: Optional[ControllerConfig] = None,
+    stray: Optional[StrayBurst] = None,
+    stop_on_divergence: bool = True,
+    engine: str = "reference",
+) -> Tuple[Trace, Dict[str, Any]]:
+    """Run one scenario; returns (Trace, metrics). See the module docstring for the semantics.
+
+    engine: 'reference' (the controller, plant and monitor classes, step by step in Python: the
+    numbers of every recorded result) or 'fast' (rrr3_bringup.fast_loop: the same kernels
+    compiled into one loop, ~10x faster, equal to the reference to rounding; a run it does not
+    cover is run by the reference). docs/speed.md.
+
+    stray: a StrayBurst whose torques the actuators apply instead of the controller's command
+    during its steps (a second publisher on the command topic; issue 8 item 6).
+    stop_on_divergence: stop at the first step the divergence monitor (rrr3_bringup.divergence,
+    the scenario's divergence_overrides) flags; the trace then ends with that step and the
+    metrics carry diverged = True and the reason.
+    """
+    if engine not in ENGINES:
+        raise ScenarioError(f"closed loop: engine {engine!r} is not one of {ENGINES}")
+    cfg = (
+        controller_config
+        if controller_config is not None
+        else load_controller_config(overrides=scenario.controller_overrides)
+    )
+    dt = cfg.control_period
+    if engine == "fast":
+        fast = run_fast(_loop_parts(scenario, cfg), stray, stop_on_divergence)
+        if fast is not None:  # else: not covered, the reference runs with fresh objects
+            arrays, n, criterion = fast
+            return _finish(scenario, dt, n, arrays, criterion)
+    _, plant, ctl_model, traj, ctl, criterion, monitor, n = _loop_parts(scenario, cfg)
     rec = {
         k: np.zeros((n, 3))
         for k in (
@@ -198,21 +225,26 @@ def run_closed_loop(
             rec = {key: v[:n] for key, v in rec.items()}
             saturated, near, margin = saturated[:n], near[:n], margin[:n]
             break
-    trace = Trace(
-        t=np.arange(n) * dt,
-        saturated=saturated,
-        near_singularity=near,
-        singularity_margin=margin,
-        mode=scenario.mode,
-        **rec,
-    )
+    arrays = {**rec, "saturated": saturated, "near_singularity": near, "singularity_margin": margin}
+    return _finish(scenario, dt, n, arrays, criterion)
+
+
+def _finish(
+    scenario: Scenario,
+    dt: float,
+    n: int,
+    arrays: Dict[str, np.ndarray],
+    criterion: DivergenceCriterion,
+) -> Tuple[Trace, Dict[str, Any]]:
+    """The Trace of n recorded steps (arrays: the Trace's fields but t) and its metrics."""
+    trace = Trace(t=np.arange(n) * dt, mode=scenario.mode, **arrays)
     metrics = compute_metrics(trace, afc=check_mode(scenario.mode).afc, criterion=criterion)
     if check_mode(scenario.mode).adaptive:  # issue 12: the online IN's final value, convergence
         (
             metrics["inertia_final"],
             metrics["inertia_convergence_s"],
             metrics["inertia_outside_fraction"],
-        ) = convergence_time(trace.t, rec["inertia_estimate"])
+        ) = convergence_time(trace.t, arrays["inertia_estimate"])
     return trace, metrics
 
 
@@ -227,10 +259,7 @@ def divergence_step(
     (``DivergenceMonitor(load_divergence_criterion(scenario.divergence_overrides))``) fed each new
     simulator step, and the simulator stopped when this returns a reason.
     """
-    des = np.asarray(desired_pose, dtype=float).reshape(1, 3)
-    act = np.asarray(actual_pose, dtype=float).reshape(1, 3)
-    pos_err = float(position_error_norm(des, act)[0])
-    phi_err = float(wrap_angle(des[0, 2] - act[0, 2]))
+    pos_err, phi_err = step_errors(desired_pose, actual_pose)
     return monitor.update(pos_err, phi_err, bool(saturated))
 
 

@@ -17,7 +17,6 @@ both give the same verdict. A non-finite error is diverged too.
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 from typing import Any, Mapping, Optional, Tuple
 
@@ -25,6 +24,8 @@ import numpy as np
 
 from rrr3_common.errors import ParameterSpecError
 from rrr3_common.params import ParameterValidator, load_node_settings
+from rrr3_model.closed_form import _wrap as wrap_scalar
+from rrr3_model.jit import interpreted, njit
 
 from .errors import MetricsError
 
@@ -33,7 +34,65 @@ __all__ = [
     "load_divergence_criterion",
     "DivergenceMonitor",
     "divergence_verdict",
+    "monitor_kernel",
+    "tracking_error_kernel",
+    "step_errors",
+    "MONITOR_STATE_SIZE",
 ]
+
+#: the monitor's state vector (``monitor_kernel``): steps seen, saturated steps in the window,
+#: next window slot, window entries filled
+MONITOR_STATE_SIZE = 4
+#: monitor_kernel's verdict codes
+OK, NON_FINITE, POSITION, ORIENTATION, SATURATION = range(5)
+
+
+@njit
+def tracking_error_kernel(desired_pose, actual_pose):
+    """(|(x, y)_des - (x, y)_act| [m], wrap(phi_des - phi_act) [rad]) of one step's poses (3,):
+    the errors the monitor judges, as metrics.tracking_metrics computes them (np.hypot, the one
+    wrap; run interpreted by ``step_errors``, compiled by the fast closed loop)."""
+    pos = np.hypot(desired_pose[0] - actual_pose[0], desired_pose[1] - actual_pose[1])
+    return pos, wrap_scalar(desired_pose[2] - actual_pose[2])
+
+
+def step_errors(desired_pose: Any, actual_pose: Any) -> Tuple[float, float]:
+    """``tracking_error_kernel`` on poses (3,) [m, m, rad], as Python floats."""
+    pos, phi = interpreted(tracking_error_kernel)(
+        np.asarray(desired_pose, dtype=float).reshape(3),
+        np.asarray(actual_pose, dtype=float).reshape(3),
+    )
+    return float(pos), float(phi)
+
+
+@njit
+def monitor_kernel(pos_err, phi_err, saturated, window, st, max_pos, max_phi, need):
+    """One step of ``DivergenceMonitor`` (run interpreted by the class, compiled by the fast
+    closed loop): position error norm [m], orientation error [rad], saturated flag; window (W,)
+    the last W saturation flags (ring), st (MONITOR_STATE_SIZE,) in place; need = fraction * W.
+    Returns the verdict code: OK (0), NON_FINITE, POSITION, ORIENTATION or SATURATION."""
+    st[0] += 1.0
+    w = window.shape[0]
+    full = st[3] == w
+    head = int(st[2])
+    if full:
+        st[1] -= window[head]
+    sat = 1.0 if saturated else 0.0
+    window[head] = sat
+    st[2] = (head + 1) % w
+    if not full:
+        st[3] += 1.0
+    st[1] += sat
+    if not (math.isfinite(pos_err) and math.isfinite(phi_err)):
+        return NON_FINITE
+    if pos_err > max_pos:
+        return POSITION
+    if abs(phi_err) > max_phi:
+        return ORIENTATION
+    if st[3] == w and st[1] >= need:
+        return SATURATION
+    return OK
+
 
 
 @dataclass(frozen=True)
@@ -97,10 +156,9 @@ class DivergenceMonitor:
     def __init__(self, criterion: Optional[DivergenceCriterion] = None):
         self.criterion = load_divergence_criterion() if criterion is None else criterion
         c = self.criterion
-        self._window: deque = deque(maxlen=c.saturation_window_steps)
+        self._window = np.zeros(int(c.saturation_window_steps))
+        self._st = np.zeros(MONITOR_STATE_SIZE)
         self._need = c.saturation_fraction * c.saturation_window_steps
-        self._count = 0
-        self._k = 0
         self.reason = ""
         self.step: Optional[int] = None
 
@@ -112,33 +170,35 @@ class DivergenceMonitor:
         if self.reason:
             return self.reason
         c = self.criterion
-        k, self._k = self._k, self._k + 1
-        if len(self._window) == self._window.maxlen:
-            self._count -= self._window[0]
-        sat = 1 if saturated else 0
-        self._window.append(sat)
-        self._count += sat
-        why = ""
-        if not (math.isfinite(pos_err) and math.isfinite(phi_err)):
-            why = f"non-finite tracking error at step {k}"
-        elif pos_err > c.max_position_error_m:
-            why = (
-                f"position error {pos_err * 1e3:.1f} mm > {c.max_position_error_m * 1e3:.1f} mm "
-                f"at step {k}"
-            )
-        elif abs(phi_err) > c.max_orientation_error_rad:
-            why = (
-                f"orientation error {abs(phi_err):.3f} rad > {c.max_orientation_error_rad:.3f} rad "
-                f"at step {k}"
-            )
-        elif len(self._window) == self._window.maxlen and self._count >= self._need:
-            why = (
-                f"torque saturated in {self._count} of the last {self._window.maxlen} steps "
-                f"(>= {c.saturation_fraction:.0%}) at step {k}"
-            )
+        k = int(self._st[0])
+        code = interpreted(monitor_kernel)(
+            pos_err, phi_err, bool(saturated), self._window, self._st, c.max_position_error_m,
+            c.max_orientation_error_rad, self._need,
+        )
+        why = "" if code == OK else self.reason_text(code, k, pos_err, phi_err)
         if why:
             self.reason, self.step = why, k
         return why
+
+    def reason_text(self, code: int, k: int, pos_err: float, phi_err: float) -> str:
+        """The reason of verdict ``code`` (monitor_kernel) at step k with these errors."""
+        c = self.criterion
+        if code == NON_FINITE:
+            return f"non-finite tracking error at step {k}"
+        if code == POSITION:
+            return (
+                f"position error {pos_err * 1e3:.1f} mm > {c.max_position_error_m * 1e3:.1f} mm "
+                f"at step {k}"
+            )
+        if code == ORIENTATION:
+            return (
+                f"orientation error {abs(phi_err):.3f} rad > {c.max_orientation_error_rad:.3f} rad "
+                f"at step {k}"
+            )
+        return (
+            f"torque saturated in {int(self._st[1])} of the last {self._window.shape[0]} steps "
+            f"(>= {c.saturation_fraction:.0%}) at step {k}"
+        )
 
 
 def divergence_verdict(

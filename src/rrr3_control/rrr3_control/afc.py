@@ -50,6 +50,8 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from rrr3_model.jit import interpreted, njit
+
 from .errors import ControlConfigError
 
 __all__ = [
@@ -58,7 +60,77 @@ __all__ = [
     "FirstOrderLowPass",
     "ActiveForceControl",
     "tde_inertia_bound",
+    "low_pass_kernel",
+    "afc_nominal_kernel",
+    "afc_update_kernel",
+    "afc_base_kernel",
+    "afc_command_kernel",
 ]
+
+# The kernels: the AFC's arithmetic on float arrays (3,) (numpy syntax). The classes below run
+# them interpreted (``rrr3_model.jit.interpreted``: the reference's numbers); the compiled closed
+# loop (rrr3_bringup.fast_loop) runs them compiled. One source for both.
+
+
+@njit
+def low_pass_kernel(y, u, alpha):
+    """One step of ``FirstOrderLowPass`` from the state y: y + alpha (u - y)."""
+    return y + alpha * (u - y)
+
+
+@njit
+def afc_nominal_kernel(classic, inertia, theta_dd, mass, bias):
+    """``ActiveForceControl.nominal_torque``: IN theta'' (classic) or M theta'' + bias."""
+    if classic:
+        return inertia * theta_dd
+    return mass @ theta_dd + bias
+
+
+@njit
+def afc_update_kernel(q, nominal, commanded, use_band, lim, band, alpha, y, y_valid, estimate):
+    """``ActiveForceControl.update`` (Eq. 32 with the bounds of the module docstring) in place:
+    y (3,) the low-pass state (used if y_valid), estimate (3,) tau_d* [N m] (left as it is when
+    the raw estimate is not finite). q, nominal, commanded, lim (3,) [N m]; use_band: bound Q to
+    commanded +- band. Returns (the filter state's validity, a bound acted)."""
+    if use_band:
+        lo = np.maximum(commanded - band, -lim)
+        hi = np.minimum(commanded + band, lim)
+    else:
+        lo = -lim
+        hi = lim
+    q_used = np.minimum(np.maximum(q, lo), hi)  # = np.clip, cheaper on (3,)
+    raw = q_used - nominal
+    if not (math.isfinite(raw[0]) and math.isfinite(raw[1]) and math.isfinite(raw[2])):
+        return y_valid, False
+    est = low_pass_kernel(y, raw, alpha) if y_valid else raw.copy()
+    y[:] = est
+    bounded = np.minimum(np.maximum(est, -lim), lim)
+    estimate[:] = bounded
+    return True, bool((bounded != est).any() or (q_used != q).any())
+
+
+@njit
+def afc_base_kernel(classic, inertia, theta_ref_dd, computed_torque):
+    """The AFC command's base torque: IN theta_ref'' (classic) or the computed torque."""
+    if classic:
+        return inertia * theta_ref_dd
+    return computed_torque.copy()
+
+
+@njit
+def afc_command_kernel(base, estimate, lim):
+    """``ActiveForceControl.command`` from its base torque (3,): returns (tau = base + tau_d*
+    unclipped, back-calculated); when tau exceeds +-lim (and is finite) estimate (3,) is set back
+    in place so that the clipped torque equals base + tau_d*."""
+    tau = base + estimate
+    tau_b = np.minimum(np.maximum(tau, -lim), lim)
+    if (tau_b != tau).any() and (
+        math.isfinite(tau[0]) and math.isfinite(tau[1]) and math.isfinite(tau[2])
+    ):
+        # back-calculation: keep only what the actuators deliver
+        estimate[:] = np.minimum(np.maximum(tau_b - base, -lim), lim)
+        return tau, True
+    return tau, False
 
 AFC_COMBINATIONS = ("classic", "model_based")
 
@@ -145,7 +217,7 @@ class FirstOrderLowPass:
         if self._y is None:
             self._y = u.copy()
         else:
-            self._y = self._y + self.alpha * (u - self._y)
+            self._y = interpreted(low_pass_kernel)(self._y, u, self.alpha)
         return self._y.copy()
 
 
@@ -201,10 +273,14 @@ class ActiveForceControl:
         """
         theta_dd = np.asarray(theta_dd, dtype=float)
         if self.params.combination == "classic":
-            return (self.inertia if inertia is None else inertia) * theta_dd
+            return interpreted(afc_nominal_kernel)(
+                True, self.inertia if inertia is None else inertia, theta_dd, None, None
+            )
         if mass is None or bias is None:
             raise ControlConfigError("AFC model_based: the model's M and C theta' + G are required")
-        return np.asarray(mass) @ theta_dd + np.asarray(bias)
+        return interpreted(afc_nominal_kernel)(
+            False, None, theta_dd, np.asarray(mass), np.asarray(bias)
+        )
 
     def update(
         self,
@@ -220,19 +296,20 @@ class ActiveForceControl:
         """
         q = np.asarray(q_measured, dtype=float)
         lim = self._limit
-        if commanded is not None:
-            c = np.asarray(commanded, dtype=float)
-            lo, hi = np.maximum(c - self._band, -lim), np.minimum(c + self._band, lim)
-        else:
-            lo, hi = -lim, lim
-        q_used = np.minimum(np.maximum(q, lo), hi)  # = np.clip, cheaper on (3,)
-        raw = q_used - np.asarray(nominal_torque, dtype=float)
-        if all(map(math.isfinite, raw.ravel().tolist())):  # cheaper than np.isfinite on (3,)
-            est = self._filter(raw)
-            bounded = np.minimum(np.maximum(est, -lim), lim)
-            if (bounded != est).any() or (q_used != q).any():
-                self.bounded_updates += 1
-            self._estimate = bounded
+        use_band = commanded is not None
+        c = np.asarray(commanded, dtype=float) if use_band else lim
+        f = self._filter
+        y_valid = f._y is not None
+        y = f._y if f._y is not None else np.empty(3)
+        estimate = self._estimate.copy()
+        y_valid, bounded = interpreted(afc_update_kernel)(
+            q, np.asarray(nominal_torque, dtype=float), c, use_band, lim, self._band, f.alpha,
+            y, y_valid, estimate,
+        )
+        if y_valid:
+            f._y = y
+        self.bounded_updates += int(bounded)
+        self._estimate = estimate
         return self._estimate.copy()
 
     def command(
@@ -251,21 +328,19 @@ class ActiveForceControl:
         inertia: IN's diagonal (3,) instead of the fixed one (None: params.inertia).
         A non-finite base torque is returned unbounded (the controller's fault path handles it).
         """
-        if self.params.combination == "classic":
-            base = (self.inertia if inertia is None else inertia) * np.asarray(
-                theta_ref_dd, dtype=float
-            )
-        elif computed_torque is None:
+        classic = self.params.combination == "classic"
+        if not classic and computed_torque is None:
             raise ControlConfigError("AFC model_based: the computed torque is required")
-        else:
-            base = np.asarray(computed_torque, dtype=float)
-        tau = base + self._estimate
-        lim = self._limit
-        tau_b = np.minimum(np.maximum(tau, -lim), lim)
-        if (tau_b != tau).any() and all(map(math.isfinite, tau.tolist())):
-            # back-calculation: keep only what the actuators deliver
-            self._estimate = np.minimum(np.maximum(tau_b - base, -lim), lim)
-            self.bounded_updates += 1
+        base = interpreted(afc_base_kernel)(
+            classic,
+            self.inertia if inertia is None else inertia,
+            np.asarray(theta_ref_dd, dtype=float),
+            None if classic else np.asarray(computed_torque, dtype=float),
+        )
+        estimate = self._estimate.copy()
+        tau, back = interpreted(afc_command_kernel)(base, estimate, self._limit)
+        self._estimate = estimate
+        self.bounded_updates += int(back)
         return tau
 
 

@@ -37,10 +37,13 @@ from typing import Optional, Tuple
 
 import numpy as np
 
+from rrr3_model.jit import interpreted, njit
+
 from .errors import ControlConfigError
 
 __all__ = ["INERTIA_ESTIMATORS", "InertiaEstimatorParams", "InertiaEstimator", "project_inertia",
-           "convergence_time"]
+           "convergence_time", "contraction_kernel", "CONTRACTION_STATE_SIZE",
+           "contraction_settings"]
 
 INERTIA_ESTIMATORS = ("contraction", "rls", "gradient")
 
@@ -119,6 +122,80 @@ def project_inertia(mass_estimate: np.ndarray, kappa: float, lo: float, hi: floa
     return np.full(3, min(max(c, lo), hi))
 
 
+#: Layout of the contraction tuner's state vector (``contraction_kernel``): a previous sample
+#: exists, parity, samples in the stair, sum y_k y_(k-1), sum y_(k-1)^2, second differences held
+#: (0..2), a previous y exists, a mode was measured, c [kg m^2], the last rho, updates, cuts.
+_HAS_PREV, _PARITY, _STAIR, _SXY, _SYY, _NHIST, _HAS_Y, _MEASURED, _C, _RHO, _UPDATES, _CUTS = (
+    range(12))
+CONTRACTION_STATE_SIZE = 12
+
+
+@njit
+def contraction_kernel(q, a, prev_q, hist, prev_y, st, prm):
+    """One sample of the measured-contraction tuner (``InertiaEstimator`` with estimator
+    'contraction'; its arithmetic, run interpreted by the class and compiled by the fast loop).
+
+    q, a (3,) the measured torque [N m] and acceleration [rad/s^2]; state in place: prev_q (3,),
+    hist (2, 3) the last two dQ, prev_y (3,), st (CONTRACTION_STATE_SIZE,) (layout above); prm
+    (6,) = ``contraction_settings``. Non-finite inputs are skipped (returns False)."""
+    if not (math.isfinite(q[0]) and math.isfinite(q[1]) and math.isfinite(q[2])
+            and math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])):
+        return False
+    had = st[_HAS_PREV] != 0.0
+    if had:
+        dq = q - prev_q
+    prev_q[:] = q
+    st[_HAS_PREV] = 1.0
+    if not had:
+        return True
+    if st[_NHIST] < 2.0:
+        hist[int(st[_NHIST])] = dq
+        st[_NHIST] += 1.0
+    else:
+        hist[0] = hist[1]
+        hist[1] = dq
+    st[_PARITY] = -st[_PARITY]
+    st[_STAIR] += 1.0
+    if st[_NHIST] == 2.0 and st[_STAIR] > 2.0:
+        y = st[_PARITY] * (hist[1] - hist[0])  # demodulated second difference of Q
+        if st[_HAS_Y] != 0.0:
+            st[_SXY] += y @ prev_y
+            st[_SYY] += prev_y @ prev_y
+        prev_y[:] = y
+        st[_HAS_Y] = 1.0
+    stair = st[_STAIR]
+    if stair < prm[0] and not (stair >= 6.0 and st[_SXY] > st[_SYY] > 1e-300):
+        return True  # a stair ends early when the measured mode grows (rho > 1: not contracting)
+    rho = st[_SXY] / st[_SYY] if st[_SYY] > 1e-300 else math.nan
+    st[_RHO] = rho
+    c = st[_C]
+    grow = prm[2] if st[_MEASURED] != 0.0 else prm[1]
+    if rho > 0.0:
+        # an alternating mode: lambda_min = c / (1 + rho), measured; never grow past a stair
+        c = min(2.0 * prm[3] * c / (1.0 + rho), c * grow)
+        st[_MEASURED] = 1.0
+        st[_CUTS] += 1.0
+    else:
+        c = c * grow
+    c = min(max(c, prm[4]), prm[5])
+    if c != st[_C]:
+        st[_UPDATES] += 1.0
+    st[_C] = c
+    st[_STAIR] = 0.0
+    st[_SXY] = 0.0
+    st[_SYY] = 0.0
+    st[_HAS_Y] = 0.0
+    return True
+
+
+def contraction_settings(params: "InertiaEstimatorParams") -> np.ndarray:
+    """The parameter vector (6,) of ``contraction_kernel``: stair_samples, step_factor,
+    tracking_factor, contraction_margin, inertia_min, inertia_max."""
+    p = params
+    return np.array([p.stair_samples, p.step_factor, p.tracking_factor, p.contraction_margin,
+                     p.inertia_min, p.inertia_max], dtype=float)
+
+
 class InertiaEstimator:
     """The online IN (module docstring): one of INERTIA_ESTIMATORS.
 
@@ -145,21 +222,40 @@ class InertiaEstimator:
         self._p = p.initial_covariance * np.eye(3)
         self._prev_q: Optional[np.ndarray] = None
         self._prev_a: Optional[np.ndarray] = None
-        self._dq_hist: list = []
-        self._prev_y = None
-        self._sxy = 0.0
-        self._syy = 0.0
-        self._parity = 1.0
-        self._stair = 0
-        self.measured = False
+        # the contraction tuner's state (contraction_kernel); updates also count the regressions'
+        self._cst = np.zeros(CONTRACTION_STATE_SIZE)
+        self._cst[_PARITY] = 1.0
+        self._cprm = contraction_settings(p)
+        self._c_prev_q = np.zeros(3)
+        self._c_hist = np.zeros((2, 3))
+        self._c_prev_y = np.zeros(3)
         if p.estimator == "contraction":
             c = min(max(float(np.mean(p.initial_inertia)), p.inertia_min), p.inertia_max)
+            self._cst[_C] = c
             self._inertia = np.full(3, c)
         else:
             self._inertia = np.asarray(p.initial_inertia, dtype=float).copy()
-        self.alternation = float("nan")
-        self.updates = 0
-        self.cuts = 0
+        self._cst[_RHO] = float("nan")
+
+    @property
+    def measured(self) -> bool:
+        """The contraction tuner has measured an alternating mode."""
+        return bool(self._cst[_MEASURED])
+
+    @property
+    def alternation(self) -> float:
+        """The last measured rho of the fast TDE mode (contraction; nan before)."""
+        return float(self._cst[_RHO])
+
+    @property
+    def updates(self) -> int:
+        """Samples that changed the estimate."""
+        return int(self._cst[_UPDATES])
+
+    @property
+    def cuts(self) -> int:
+        """The contraction tuner's corrections."""
+        return int(self._cst[_CUTS])
 
     @property
     def mass_estimate(self) -> np.ndarray:
@@ -176,62 +272,21 @@ class InertiaEstimator:
         (the previous sample is kept)."""
         q = np.asarray(q_measured, dtype=float)
         a = np.asarray(acceleration, dtype=float)
+        if self.params.estimator == "contraction":
+            interpreted(contraction_kernel)(
+                q, a, self._c_prev_q, self._c_hist, self._c_prev_y, self._cst, self._cprm
+            )
+            if self._cst[_C] != self._inertia[0]:
+                self._inertia = np.full(3, self._cst[_C])
+            return self._inertia.copy()
         if not (all(map(math.isfinite, q.tolist())) and all(map(math.isfinite, a.tolist()))):
             return self._inertia.copy()
         prev_q, prev_a = self._prev_q, self._prev_a
         self._prev_q, self._prev_a = q.copy(), a.copy()
-        if prev_q is None:
+        if prev_q is None or prev_a is None:
             return self._inertia.copy()
-        dq = q - prev_q
-        if self.params.estimator == "contraction":
-            self._contraction(dq)
-        else:
-            self._regression(dq, a - prev_a)
+        self._regression(q - prev_q, a - prev_a)
         return self._inertia.copy()
-
-    def _contraction(self, dq: np.ndarray) -> None:
-        """The measured-contraction tuner (docs/adaptive-afc.md). IN = c I is held for a stair of
-        stair_samples samples; over the stair the fast TDE mode's eigenvalue is measured as the
-        lag-1 regression rho of y_k = (-1)^k (second difference of Q). At the stair's end: rho > 0
-        (an alternating mode, c > lambda_min): c = 2 kappa c / (1 + rho), which is 2 kappa
-        lambda_min for the measured mode; else c grows by step_factor (tracking_factor once a mode
-        has been measured); within [inertia_min, inertia_max]. The stair's own step in c excites
-        the mode it measures."""
-        p = self.params
-        hist = self._dq_hist
-        hist.append(dq)
-        self._parity = -self._parity
-        if len(hist) > 2:
-            del hist[0]
-        self._stair += 1
-        if len(hist) == 2 and self._stair > 2:
-            y = self._parity * (hist[1] - hist[0])  # demodulated second difference of Q
-            prev_y, self._prev_y = self._prev_y, y
-            if prev_y is not None:
-                self._sxy += float(y @ prev_y)
-                self._syy += float(prev_y @ prev_y)
-        if self._stair < p.stair_samples and not (
-            self._stair >= 6 and self._sxy > self._syy > 1e-300
-        ):
-            return  # a stair ends early when the measured mode grows (rho > 1: not contracting)
-        rho = self._sxy / self._syy if self._syy > 1e-300 else float("nan")
-        self.alternation = rho
-        c = float(self._inertia[0])
-        grow = p.tracking_factor if self.measured else p.step_factor
-        if rho > 0.0:
-            # an alternating mode: lambda_min = c / (1 + rho), measured; never grow past a stair
-            c = min(2.0 * p.contraction_margin * c / (1.0 + rho), c * grow)
-            self.measured = True
-            self.cuts += 1
-        else:
-            c = c * grow
-        c = min(max(c, p.inertia_min), p.inertia_max)
-        if c != self._inertia[0]:
-            self.updates += 1
-        self._inertia = np.full(3, c)
-        self._stair = 0
-        self._sxy = self._syy = 0.0
-        self._prev_y = None
 
     def _regression(self, dq: np.ndarray, da: np.ndarray) -> None:
         """rls / gradient on dQ = W dA (module docstring), then the projection."""
@@ -249,7 +304,7 @@ class InertiaEstimator:
             self._p = pn * (p.covariance_max / tr) if tr > p.covariance_max else pn
         else:
             self._w = self._w + (p.gradient_gain / (1e-12 + float(da @ da))) * np.outer(err, da)
-        self.updates += 1
+        self._cst[_UPDATES] += 1.0
         self._inertia = project_inertia(self._w, p.contraction_margin, p.inertia_min,
                                         p.inertia_max)
 

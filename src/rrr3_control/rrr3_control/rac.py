@@ -16,7 +16,8 @@ from typing import Tuple
 
 import numpy as np
 
-from rrr3_model.kinematics import wrap_angle
+from rrr3_model.closed_form import _wrap as wrap_scalar
+from rrr3_model.jit import interpreted, njit
 
 __all__ = [
     "tracking_errors",
@@ -24,7 +25,53 @@ __all__ = [
     "resolved_acceleration",
     "joint_reference_acceleration",
     "computed_torque",
+    "tracking_errors_kernel",
+    "linear_pd_kernel",
+    "resolved_acceleration_kernel",
+    "joint_reference_acceleration_kernel",
+    "computed_torque_kernel",
 ]
+
+# The kernels: the laws themselves, on float arrays (numpy syntax). The functions below run them
+# interpreted (``rrr3_model.jit.interpreted``: numpy, the reference's numbers); the compiled closed
+# loop (rrr3_bringup.fast_loop) calls them compiled. One source for both.
+
+
+@njit
+def tracking_errors_kernel(pose_des, vel_des, pose_act, vel_act):
+    """``tracking_errors`` on float arrays (3,): e (phi wrapped by closed_form's scalar wrap, the
+    compiled twin of kinematics.wrap_angle), e'."""
+    e = pose_des - pose_act
+    e[2] = wrap_scalar(e[2])
+    de = vel_des - vel_act
+    return e, de
+
+
+@njit
+def linear_pd_kernel(e, de, kp, kd):
+    """``linear_pd`` on float arrays (3,)."""
+    return kp * e + kd * de
+
+
+@njit
+def resolved_acceleration_kernel(acc_des, u_pd):
+    """``resolved_acceleration`` on float arrays (3,)."""
+    return acc_des + u_pd
+
+
+@njit
+def joint_reference_acceleration_kernel(jac, jac_dot, acc_ref, vel):
+    """``joint_reference_acceleration`` on float arrays (J, J_dot C-contiguous (3, 3))."""
+    return jac @ acc_ref + jac_dot @ vel
+
+
+@njit
+def computed_torque_kernel(mass, bias, theta_ref_dd):
+    """``computed_torque`` on float arrays (M C-contiguous (3, 3))."""
+    return mass @ theta_ref_dd + bias
+
+
+_f = np.asarray
 
 
 def tracking_errors(
@@ -34,31 +81,35 @@ def tracking_errors(
 
     The orientation error is wrapped to [-pi, pi).
     """
-    e = np.asarray(pose_des, dtype=float) - np.asarray(pose_act, dtype=float)
-    e[2] = wrap_angle(e[2])
-    de = np.asarray(vel_des, dtype=float) - np.asarray(vel_act, dtype=float)
-    return e, de
+    return interpreted(tracking_errors_kernel)(
+        _f(pose_des, dtype=float), _f(vel_des, dtype=float), _f(pose_act, dtype=float),
+        _f(vel_act, dtype=float),
+    )
 
 
 def linear_pd(e: np.ndarray, de: np.ndarray, kp: np.ndarray, kd: np.ndarray) -> np.ndarray:
     """Outer loop of the linear RAC (Eq. 17): Kp e + Kd e' (per-axis gains, shapes (3,)) [m/s^2,
     rad/s^2]."""
-    return np.asarray(kp) * e + np.asarray(kd) * de
+    return interpreted(linear_pd_kernel)(e, de, np.asarray(kp), np.asarray(kd))
 
 
 def resolved_acceleration(acc_des: np.ndarray, u_pd: np.ndarray) -> np.ndarray:
     """Eq. 17: x_ref'' = x_des'' + u_PD, shape (3,) [m/s^2, m/s^2, rad/s^2]."""
-    return np.asarray(acc_des, dtype=float) + np.asarray(u_pd, dtype=float)
+    return interpreted(resolved_acceleration_kernel)(
+        _f(acc_des, dtype=float), _f(u_pd, dtype=float)
+    )
 
 
 def joint_reference_acceleration(
     jac: np.ndarray, jac_dot: np.ndarray, acc_ref: np.ndarray, vel: np.ndarray
 ) -> np.ndarray:
     """Eq. 7: theta_ref'' = J x_ref'' + J_dot x'; J, J_dot shape (3, 3); returns (3,) [rad/s^2]."""
-    return np.asarray(jac) @ acc_ref + np.asarray(jac_dot) @ vel
+    return interpreted(joint_reference_acceleration_kernel)(
+        np.asarray(jac), np.asarray(jac_dot), acc_ref, vel
+    )
 
 
 def computed_torque(mass: np.ndarray, bias: np.ndarray, theta_ref_dd: np.ndarray) -> np.ndarray:
     """tau = M theta_ref'' + (C theta' + G); M (3, 3) [kg m^2], bias (3,) [N m]; returns (3,) [N
     m]."""
-    return np.asarray(mass) @ theta_ref_dd + np.asarray(bias)
+    return interpreted(computed_torque_kernel)(np.asarray(mass), np.asarray(bias), theta_ref_dd)

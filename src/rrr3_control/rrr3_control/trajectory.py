@@ -157,6 +157,13 @@ def min_singularity_margin(model: Any, pose: np.ndarray) -> float:
     return float(np.min(np.asarray(values, dtype=float)))
 
 
+def _butterfly(tt: Any, a: float, wx: float, wy: float) -> Any:
+    """Eq. 33-34 about the home pose at time(s) tt [s] (a float or an array): the (x, y) offsets
+    of pose, velocity and acceleration, ((px, py), (vx, vy), (ax, ay)), each like tt."""
+    cx, sx, cy, sy = np.cos(wx * tt), np.sin(wx * tt), np.cos(wy * tt), np.sin(wy * tt)
+    return (a * cx, a * sy), (-a * wx * sx, a * wy * cy), (-a * wx * wx * cx, -a * wy * wy * sy)
+
+
 class ButterflyTrajectory:
     """The butterfly of Eq. 33-34; ``setpoint(t)`` gives pose, velocity and acceleration."""
 
@@ -177,13 +184,30 @@ class ButterflyTrajectory:
         p = self.params
         hold = p.hold_after_end and t > p.duration
         tt = p.duration if hold else t
-        a, wx, wy = p.amplitude, p.omega_x, p.omega_y
-        cx, sx, cy, sy = np.cos(wx * tt), np.sin(wx * tt), np.cos(wy * tt), np.sin(wy * tt)
-        pose = self._home + np.array([a * cx, a * sy, 0.0])  # Eq. 33-34
+        (px, py), (vx, vy), (ax, ay) = _butterfly(tt, p.amplitude, p.omega_x, p.omega_y)
+        pose = self._home + np.array([px, py, 0.0])  # Eq. 33-34
         if hold:
             return Setpoint(pose, np.zeros(3), np.zeros(3))
-        vel = np.array([-a * wx * sx, a * wy * cy, 0.0])
-        acc = np.array([-a * wx * wx * cx, -a * wy * wy * sy, 0.0])
+        vel = np.array([vx, vy, 0.0])
+        acc = np.array([ax, ay, 0.0])
+        return Setpoint(pose, vel, acc)
+
+    def motion(self, times: np.ndarray) -> Setpoint:
+        """``setpoint`` at many times (N,) [s] (finite, >= 0) at once, vectorised (the same
+        formula, ``_butterfly``; numpy's sin and cos on arrays may differ from the scalar calls in
+        the last bit); arrays of shape (N, 3). The compiled closed loop's setpoints."""
+        t = np.asarray(times, dtype=float)
+        if not (np.all(np.isfinite(t)) and np.all(t >= 0.0)):
+            raise TrajectoryError("trajectory: times must be finite and >= 0")
+        p = self.params
+        hold = (t > p.duration) if p.hold_after_end else np.zeros(t.shape, dtype=bool)
+        tt = np.where(hold, p.duration, t)
+        (px, py), (vx, vy), (ax, ay) = _butterfly(tt, p.amplitude, p.omega_x, p.omega_y)
+        zero = np.zeros(t.shape)
+        pose = self._home[None, :] + np.stack([px, py, zero], axis=1)
+        moving = ~hold[:, None]
+        vel = np.where(moving, np.stack([vx, vy, zero], axis=1), 0.0)
+        acc = np.where(moving, np.stack([ax, ay, zero], axis=1), 0.0)
         return Setpoint(pose, vel, acc)
 
     def sample(self, times: np.ndarray) -> Setpoint:

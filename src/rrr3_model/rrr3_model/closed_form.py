@@ -346,6 +346,43 @@ def energy_terms(s, p, out):
 
 
 @njit
+def _margin_rows(x, y, phi, p, Ah):
+    """The type 1 margin and the scaled A (3, 3) of ``margin_terms``: (status, m1), Ah written."""
+    l1, l2, l3 = p[P_L1], p[P_L2], p[P_L3]
+    lt = np.empty(10)
+    m1 = 1.0
+    for i in range(3):
+        status, b = leg_terms(x, y, phi, p, i, lt)
+        if status == UNREACHABLE:
+            return status, m1
+        m1 = min(m1, abs(b) / (l1 * l2))
+        Ah[i, 0] = lt[7] / l2
+        Ah[i, 1] = lt[8] / l2
+        Ah[i, 2] = lt[9] / (l2 * l3)
+    return OK, m1
+
+
+@njit
+def margins_above(x, y, phi, p, limit):
+    """True when both margins of ``margin_terms`` at the pose are certainly >= limit, decided
+    without the eigenvalues: the type 1 margin as margin_terms computes it, and the type 2 margin
+    sigma_min / sigma_max >= |det A| / |A|_F^3 (lambda_1 >= det / lambda_3^2 for the squared
+    singular values, lambda_3 <= trace) with a factor 2 to spare for rounding. False means
+    "compute margin_terms" (also when a leg cannot be assembled). The compiled closed loop's
+    stop check; the margins it skips are not recorded."""
+    Ah = np.empty((3, 3))
+    status, m1 = _margin_rows(x, y, phi, p, Ah)
+    if status != OK or not m1 >= limit:
+        return False
+    det = _det3(Ah)
+    fro2 = 0.0
+    for i in range(3):
+        for j in range(3):
+            fro2 += Ah[i, j] * Ah[i, j]
+    return abs(det) > 2.0 * limit * fro2 * math.sqrt(fro2)
+
+
+@njit
 def margin_terms(x, y, phi, p, out):
     """Normalised singularity margins at a pose, out (2,) in [0, 1].
 
@@ -355,18 +392,10 @@ def margin_terms(x, y, phi, p, out):
     (dimensionless).
     Returns UNREACHABLE when a leg cannot be assembled (out untouched).
     """
-    l1, l2, l3 = p[P_L1], p[P_L2], p[P_L3]
-    lt = np.empty(10)
     Ah = np.empty((3, 3))
-    m1 = 1.0
-    for i in range(3):
-        status, b = leg_terms(x, y, phi, p, i, lt)
-        if status == UNREACHABLE:
-            return status
-        m1 = min(m1, abs(b) / (l1 * l2))
-        Ah[i, 0] = lt[7] / l2
-        Ah[i, 1] = lt[8] / l2
-        Ah[i, 2] = lt[9] / (l2 * l3)
+    status, m1 = _margin_rows(x, y, phi, p, Ah)
+    if status != OK:
+        return status
     ev = np.linalg.eigvalsh(Ah.T @ Ah)          # ascending squared singular values
     out[0] = m1
     out[1] = math.sqrt(max(ev[0], 0.0) / ev[2])

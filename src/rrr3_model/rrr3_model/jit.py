@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from typing import Any, Callable
 
-__all__ = ["njit", "JIT_ENABLED"]
+__all__ = ["njit", "interpreted", "JIT_ENABLED"]
 
 _njit: Any = None
 if os.environ.get("RRR3_NO_JIT", "0") != "1":
@@ -29,3 +29,13 @@ def njit(fn: Callable[..., Any]) -> Callable[..., Any]:
     if _njit is None:
         return fn
     return _njit(cache=True, fastmath=False)(fn)
+
+
+def interpreted(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """The plain Python function of a kernel made by ``njit`` (``py_func``), else ``fn`` itself.
+
+    The reference classes run a kernel's source interpreted (numpy semantics, numbers unchanged
+    from before the kernel existed); the compiled closed loop (rrr3_bringup.fast_loop) runs the
+    same source compiled. Calls from an interpreted kernel to other kernels stay compiled.
+    """
+    return getattr(fn, "py_func", fn)

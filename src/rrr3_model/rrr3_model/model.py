@@ -11,7 +11,7 @@ Shapes: pose, pose_dot, pose_ddot (3,) = (x, y, phi) [m, rad] and rates; theta a
 from __future__ import annotations
 
 import inspect
-from typing import NamedTuple, Optional
+from typing import NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -139,6 +139,14 @@ class Rrr3Model:
             f"{info[3]:.3e}, moved {info[4]:.4f} m (bound {max_jump} m) from {seed.tolist()} to "
             f"{x.tolist()}"
         )
+
+    def direct_kinematics_settings(self) -> Tuple[float, int, float, float, bool]:
+        """The default (tol, max_iter, max_step, max_jump, check_mode) of
+        ``direct_kinematics_fast``, in the argument order of closed_form.direct_kinematics_newton
+        (the compiled closed loop calls that kernel with them)."""
+        d = _DK_DEFAULTS
+        return (float(d["tol"]), int(d["max_iter"]), float(_DK_MAX_STEP), float(d["max_jump"]),
+                bool(d["check_mode"]))
 
     def assembly_modes(self, theta, method: str = "polynomial") -> np.ndarray:
         """All real assembly modes (k, 3), k <= 6, for theta (3,)."""

@@ -39,6 +39,7 @@ __all__ = [
     "Sensors",
     "plant_rhs",
     "plant_step",
+    "plant_advance",
 ]
 
 
@@ -139,6 +140,16 @@ def plant_rhs(t: float, s, tau, p: np.ndarray, disturbance: Optional[Disturbance
 
 
 @njit
+def plant_advance(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat):
+    """``plant_step`` without the margins: saturation into tau, sat and the RK4 step; returns
+    the integration status."""
+    for j in range(3):
+        sat[j] = abs(tau_cmd[j]) > limit[j]
+        tau[j] = min(max(tau_cmd[j], -limit[j]), limit[j])
+    return rk4_step(s, tau, dist, h, nsub, p, s_out, sdot, thdd)
+
+
+@njit
 def plant_step(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, margins, tau, sat):
     """One control period of the plant (the kernel of ``Plant.step``, also the compiled closed
     loop's): saturation of tau_cmd (3,) [N m] to +-limit (3,) into tau (3,) with the flags sat
@@ -150,10 +161,7 @@ def plant_step(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, margins, 
     the margins with its stop margin. Only clipping and comparisons are added to the compiled RK4
     step, so ``Plant.step`` gives the same numbers as before it used this kernel.
     """
-    for j in range(3):
-        sat[j] = abs(tau_cmd[j]) > limit[j]
-        tau[j] = min(max(tau_cmd[j], -limit[j]), limit[j])
-    status = rk4_step(s, tau, dist, h, nsub, p, s_out, sdot, thdd)
+    status = plant_advance(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat)
     if status != cf.OK:
         return status, cf.OK
     return status, cf.margin_terms(s_out[0], s_out[1], s_out[2], p, margins)

@@ -28,6 +28,7 @@ from typing import Any, Optional, Tuple, Union
 import numpy as np
 import yaml
 
+from rrr3_model.jit import interpreted, njit
 from rrr3_model.schema import Schema, file_values, load_schema
 
 from .errors import PlantConfigError
@@ -40,11 +41,41 @@ __all__ = [
     "sensor_schema",
     "load_sensor_config",
     "SensorModel",
+    "measure_kernel",
+    "ACCELERATION_CODES",
 ]
 
 VELOCITY_MODELS = ("exact", "difference")
 ACCELERATION_MODELS = ("exact", "finite_difference", "accelerometer")
 TORQUE_MODELS = ("exact", "noisy")
+#: the acceleration model's code in ``measure_kernel``
+ACCELERATION_CODES = {name: i for i, name in enumerate(ACCELERATION_MODELS)}
+
+
+@njit
+def measure_kernel(first, position, velocity, acceleration, effort, prev_pos, prev_vel, quantum,
+                   velocity_difference, acc_code, dt, bias, acc_noise, torque_noisy, eff_noise):
+    """The measured (position, velocity, acceleration, effort) (3,) each of ``SensorModel`` from
+    the exact values (float arrays (3,)), the previous measured position and velocity (ignored
+    when ``first``), the encoder quantum [rad] (0: exact), velocity by difference or exact, the
+    acceleration model (ACCELERATION_CODES), dt [s], the accelerometer bias (3,) and noise (3,)
+    (already scaled), and the torque noise (3,) [N m] (used if torque_noisy). Run interpreted by
+    ``SensorModel`` and compiled by the fast closed loop: one source."""
+    pos = position
+    if quantum != 0.0:
+        pos = np.round(pos / quantum) * quantum
+    if velocity_difference and not first:
+        vel = (pos - prev_pos) / dt
+    else:
+        vel = velocity
+    if acc_code == 1 and not first:
+        acc = (vel - prev_vel) / dt
+    elif acc_code == 2:
+        acc = acceleration + bias + acc_noise
+    else:
+        acc = acceleration
+    eff = effort + eff_noise if torque_noisy else effort
+    return pos, vel, acc, eff
 
 
 @dataclass(frozen=True)
@@ -149,6 +180,9 @@ def load_sensor_config(path: Optional[Union[str, Path]] = None, **overrides: Any
     return SensorConfig(**data)
 
 
+_ZERO3 = np.zeros(3)  # read only
+
+
 class SensorModel:
     """The measured joint values of the module docstring; ``dt`` the sample period [s]."""
 
@@ -190,32 +224,30 @@ class SensorModel:
             out = (position, velocity, acceleration, effort)
             self._last = (k, out)
             return out
-        pos = np.asarray(position, dtype=float)
-        if self._quantum:
-            pos = np.round(pos / self._quantum) * self._quantum
         prev = self._prev
         first = prev is None or k == 0
-        if c.velocity == "difference" and prev is not None and not first:
-            vel = (pos - prev[0]) / self.dt
-        else:
-            vel = np.asarray(velocity, dtype=float)
-        if c.acceleration == "finite_difference":
-            acc = (
-                np.asarray(acceleration, dtype=float)
-                if first or prev is None
-                else (vel - prev[1]) / self.dt
-            )
-        elif c.acceleration == "accelerometer":
-            acc = (
-                np.asarray(acceleration, dtype=float)
-                + self._bias
-                + self._acc_std * self._rng.standard_normal(3)
-            )
-        else:
-            acc = np.asarray(acceleration, dtype=float)
-        eff = np.asarray(effort, dtype=float)
-        if c.torque == "noisy":
-            eff = eff + c.torque_noise_std * self._rng.standard_normal(3)
+        acc_code = ACCELERATION_CODES[c.acceleration]
+        # the draws: accelerometer (3), then torque (3), per step
+        acc_noise = self._acc_std * self._rng.standard_normal(3) if acc_code == 2 else _ZERO3
+        noisy = c.torque == "noisy"
+        eff_noise = c.torque_noise_std * self._rng.standard_normal(3) if noisy else _ZERO3
+        pos, vel, acc, eff = interpreted(measure_kernel)(
+            first,
+            np.asarray(position, dtype=float),
+            np.asarray(velocity, dtype=float),
+            np.asarray(acceleration, dtype=float),
+            np.asarray(effort, dtype=float),
+            _ZERO3 if prev is None else prev[0],
+            _ZERO3 if prev is None else prev[1],
+            self._quantum,
+            c.velocity == "difference",
+            acc_code,
+            self.dt,
+            self._bias,
+            acc_noise,
+            noisy,
+            eff_noise,
+        )
         self._prev = (pos, vel)
         out = (pos, vel, acc, eff)
         self._last = (k, out)

@@ -1,0 +1,333 @@
+"""The compiled ROS-free closed loop (issue 11 item 4): ``run_closed_loop(..., engine="fast")``.
+
+The same lockstep loop as ``closed_loop.run_closed_loop`` (the reference), with every per-step
+computation in one numba-compiled driver (``_loop``) that calls the kernels the reference classes
+run interpreted, so that no law exists twice:
+
+    plant        rrr3_sim.plant.plant_advance (the kernel of Plant.step), closed_form
+                 joint_angle_terms, margins_above / margin_terms (the stop check)
+    sensors      rrr3_sim.sensor_models.measure_kernel (SensorModel.measure)
+    pose         closed_form.direct_kinematics_newton, closed_form.control_terms (Rrr3Model)
+    laws         rrr3_control.rac *_kernel, fuzzy._product_sum_pd (RuleCoupledFuzzyPD),
+                 afc.afc_*_kernel (ActiveForceControl), inertia_estimation.contraction_kernel
+    divergence   divergence.monitor_kernel, divergence.tracking_error_kernel (DivergenceMonitor)
+
+The open-loop inputs are computed before the loop by the reference objects themselves: the
+setpoints (ButterflyTrajectory.motion, the setpoint formula on arrays), the disturbance at every
+RK4 stage time (the scenario's Disturbance.sample) and the sensor noise (the SensorModel's seeded
+generator, drawn in the order measure draws it). The configuration (gains, fuzzy scales, AFC
+filter, limits) is read from the reference Controller and Plant objects built for the run.
+
+Equal to the reference to rounding (tests/test_fast_loop.py: 1e-12 in every mode, with and
+without the harmonic disturbance, with sensor models): compiled numpy matrix products and sin/cos
+may differ from the interpreted ones in the last bit. Whatever the driver does not cover makes
+``run_fast`` return None and the caller runs the reference loop instead, which then gives the
+reference's result or raises the reference's exception: a controller fault (rejected sample,
+failed pose estimate, non-finite torque), a plant failure or singularity stop, a fuzzy PD with
+min_max inference, an online IN estimator other than 'contraction'.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Dict, NamedTuple, Optional, Tuple
+
+import numpy as np
+
+from rrr3_control.afc import (
+    afc_base_kernel,
+    afc_command_kernel,
+    afc_nominal_kernel,
+    afc_update_kernel,
+)
+from rrr3_control.controllers import ControllerConfig, check_mode
+from rrr3_control.fuzzy import _product_sum_pd
+from rrr3_control.inertia_estimation import contraction_kernel
+from rrr3_control.rac import (
+    computed_torque_kernel,
+    joint_reference_acceleration_kernel,
+    linear_pd_kernel,
+    resolved_acceleration_kernel,
+    tracking_errors_kernel,
+)
+from rrr3_model import closed_form as cf
+from rrr3_model.jit import njit
+from rrr3_sim.disturbance import NoDisturbance, disturbance_from_config
+from rrr3_sim.plant import plant_advance
+from rrr3_sim.sensor_models import ACCELERATION_CODES, measure_kernel
+
+from .divergence import OK as MONITOR_OK
+from .divergence import monitor_kernel, tracking_error_kernel
+
+__all__ = ["ENGINES", "LoopParts", "run_fast", "fast_supported"]
+
+#: the closed loop's engines: the reference (interpreted classes) and the compiled driver
+ENGINES = ("reference", "fast")
+
+# _loop's exit codes
+_DONE, _FAULT, _PLANT = 0, 1, 2
+
+# recorded (n, 3) arrays, in _loop's argument order
+_REC3 = (
+    "desired_pose", "actual_pose", "estimated_pose", "desired_velocity", "actual_velocity",
+    "pose_error", "velocity_error", "torque", "applied_torque", "disturbance",
+    "disturbance_estimate", "inertia_estimate",
+)
+
+
+@njit
+def _finite3_k(a):
+    """All three entries of a (3,) finite."""
+    return math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
+
+
+@njit
+def _loop(
+    n, s0, thdd0, dist0, dist_stage, h, nsub, p_plant, limit_plant, stop_margin,
+    sens_exact, quantum, vel_diff, acc_code, dt, bias, acc_noise, torque_noisy, eff_noise,
+    ref_pose, ref_vel, ref_acc,
+    p_ctl, dk_tol, dk_iter, dk_step, dk_jump, dk_mode,
+    fuzzy, kp, kd, s_e, s_de, s_u, peaks_e, peaks_de,
+    afc, adaptive, classic, afc_inertia, lim_ctl, band, alpha, sing_thr,
+    ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_prm,
+    mon_window, mon_st, max_pos, max_phi, need, stop_on_divergence,
+    stray_mask, stray_tau,
+    r_des, r_act, r_est, r_desv, r_actv, r_e, r_de, r_tau, r_app, r_dist, r_dest, r_in,
+    r_sat, r_near, r_margin,
+):
+    """The lockstep loop over n steps; returns (steps recorded, exit code, monitor code)."""
+    s = s0.copy()
+    s_out = np.empty(6)
+    sdot = np.empty(6)
+    thdd = thdd0.copy()
+    q9 = np.empty(9)
+    margins_p = np.empty(cf.N_MARGINS)
+    tau_applied = np.zeros(3)
+    sat_p = np.empty(3, dtype=np.bool_)
+    dist_k = dist0.copy()
+    prev_pos = np.zeros(3)
+    prev_vel = np.zeros(3)
+    pose_est = np.zeros(3)
+    dk_x = np.empty(3)
+    dk_info = np.empty(cf.DK_INFO_SIZE)
+    vel = np.empty(3)
+    jac = np.empty((3, 3))
+    jac_dot = np.empty((3, 3))
+    jdxd = np.empty(3)
+    mass = np.empty((3, 3))
+    c_th = np.empty(3)
+    grav = np.empty(3)
+    margins_c = np.empty(cf.N_MARGINS)
+    u = np.empty(3)
+    y1 = np.zeros(3)
+    y2 = np.zeros(3)
+    y1_valid = False
+    y2_valid = False
+    est1 = np.zeros(3)
+    est2 = np.zeros(3)
+    last_torque = np.zeros(3)
+    zero3 = np.zeros(3)
+    for k in range(n):
+        # the plant's sensors at t_k (Plant.sensors)
+        thd = np.empty(3)
+        if cf.joint_angle_terms(s, p_plant, q9, thd) != cf.OK:
+            return k, _PLANT, MONITOR_OK
+        theta = q9[:3].copy()
+        theta_d = thd
+        theta_dd = thdd.copy()
+        q_meas = tau_applied.copy()
+        if not sens_exact:
+            theta, theta_d, theta_dd, q_meas = measure_kernel(
+                k == 0, theta, theta_d, theta_dd, q_meas, prev_pos, prev_vel, quantum, vel_diff,
+                acc_code, dt, bias, acc_noise[k], torque_noisy, eff_noise[k],
+            )
+            prev_pos = theta
+            prev_vel = theta_d
+        # the controller (Controller.update): inputs, online IN, pose estimate, law
+        if not (_finite3_k(theta) and _finite3_k(theta_d) and _finite3_k(theta_dd)
+                and _finite3_k(q_meas)):
+            return k, _FAULT, MONITOR_OK
+        contraction_kernel(q_meas, theta_dd, ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_prm)
+        inertia = np.full(3, ie_st[8])
+        seed = pose_est.copy() if k > 0 else ref_pose[k].copy()
+        if cf.direct_kinematics_newton(
+            theta, seed, p_ctl, dk_tol, dk_iter, dk_step, dk_jump, dk_mode, dk_x, dk_info
+        ) != cf.OK or not _finite3_k(dk_x):
+            return k, _FAULT, MONITOR_OK
+        pose = dk_x.copy()
+        if cf.control_terms(
+            pose, theta_d, True, p_ctl, vel, jac, jac_dot, jdxd, mass, c_th, grav, margins_c
+        ) != cf.OK or not _finite3_k(vel):
+            return k, _FAULT, MONITOR_OK
+        margin = min(margins_c[0], margins_c[1])
+        pose_est = pose
+        vel_k = vel.copy()
+        e, de = tracking_errors_kernel(ref_pose[k], ref_vel[k], pose, vel_k)
+        if fuzzy:
+            _product_sum_pd(e, de, s_e, s_de, s_u, peaks_e, peaks_de, True, u)
+            u_pd = u.copy()
+        else:
+            u_pd = linear_pd_kernel(e, de, kp, kd)
+        acc_ref = resolved_acceleration_kernel(ref_acc[k], u_pd)
+        th_ref_dd = joint_reference_acceleration_kernel(jac, jac_dot, acc_ref, vel_k)
+        bias_t = c_th + grav
+        nom1 = afc_nominal_kernel(classic, afc_inertia, theta_dd, mass, bias_t)
+        y1_valid, _b1 = afc_update_kernel(
+            q_meas, nom1, last_torque, True, lim_ctl, band, alpha, y1, y1_valid, est1
+        )
+        nom2 = afc_nominal_kernel(classic, inertia, theta_dd, mass, bias_t)
+        y2_valid, _b2 = afc_update_kernel(
+            q_meas, nom2, last_torque, True, lim_ctl, band, alpha, y2, y2_valid, est2
+        )
+        tau_ct = computed_torque_kernel(mass, bias_t, th_ref_dd)
+        if not afc:
+            tau = tau_ct
+        elif adaptive:
+            tau, _c2 = afc_command_kernel(
+                afc_base_kernel(classic, inertia, th_ref_dd, tau_ct), est2, lim_ctl
+            )
+        else:
+            tau, _c1 = afc_command_kernel(
+                afc_base_kernel(classic, afc_inertia, th_ref_dd, tau_ct), est1, lim_ctl
+            )
+        if not _finite3_k(tau):
+            return k, _FAULT, MONITOR_OK
+        tau_sat = np.minimum(np.maximum(tau, -lim_ctl), lim_ctl)
+        sat_c = bool((tau_sat != tau).any())
+        last_torque = tau_sat
+        # the actuators: the stray burst's torque instead of the command during its steps
+        cmd = stray_tau if stray_mask[k] else tau_sat
+        status = plant_advance(
+            s, cmd, limit_plant, dist_stage[k], h, nsub, p_plant, s_out, sdot, thdd,
+            tau_applied, sat_p,
+        )
+        if status != cf.OK:
+            return k, _PLANT, MONITOR_OK
+        # Plant.step's stop check (the plant's margins are not recorded): the exact margins
+        # only when the sufficient test cannot decide
+        if not cf.margins_above(s_out[0], s_out[1], s_out[2], p_plant, stop_margin):
+            m_status = cf.margin_terms(s_out[0], s_out[1], s_out[2], p_plant, margins_p)
+            if m_status != cf.OK or min(margins_p[0], margins_p[1]) < stop_margin:
+                return k, _PLANT, MONITOR_OK
+        r_des[k] = ref_pose[k]
+        r_desv[k] = ref_vel[k]
+        r_act[k] = s[:3]
+        r_actv[k] = s[3:]
+        r_est[k] = pose
+        r_e[k] = e
+        r_de[k] = de
+        r_tau[k] = tau_sat
+        r_app[k] = tau_applied
+        r_dist[k] = dist_k
+        if afc:
+            r_dest[k] = -(est2 if adaptive else est1)
+        else:
+            r_dest[k] = zero3
+        r_in[k] = inertia
+        r_sat[k] = sat_c or sat_p[0] or sat_p[1] or sat_p[2]
+        r_near[k] = not (margin >= sing_thr)
+        r_margin[k] = margin
+        s, s_out = s_out, s
+        dist_k = dist_stage[k][nsub - 1, 2].copy()
+        # the divergence monitor on the ground truth at t_k (closed_loop.divergence_step)
+        pos_err, phi_err = tracking_error_kernel(r_des[k], r_act[k])
+        code = monitor_kernel(pos_err, phi_err, r_sat[k], mon_window, mon_st, max_pos, max_phi,
+                              need)
+        if code != MONITOR_OK and stop_on_divergence:
+            return k + 1, _DONE, code
+    return n, _DONE, MONITOR_OK
+
+
+def fast_supported(mode: str, cfg: ControllerConfig) -> bool:
+    """True when the compiled driver covers this configuration: product-sum fuzzy inference and
+    the 'contraction' online IN estimator (it runs in every mode)."""
+    check_mode(mode)
+    return cfg.fuzzy_inference == "product_sum" and cfg.aafc_estimator == "contraction"
+
+
+class LoopParts(NamedTuple):
+    """The objects of one closed-loop run, built by the reference (closed_loop._loop_parts): the
+    Scenario, rrr3_sim Plant (reset to the start), the controller's Rrr3Model, the
+    ButterflyTrajectory, the Controller (reset), the DivergenceCriterion and a fresh
+    DivergenceMonitor, the number of steps."""
+
+    scenario: Any
+    plant: Any
+    ctl_model: Any
+    traj: Any
+    ctl: Any
+    criterion: Any
+    monitor: Any
+    n: int
+
+
+def run_fast(
+    parts: LoopParts, stray: Any, stop_on_divergence: bool
+) -> Optional[Tuple[Dict[str, np.ndarray], int, Any]]:
+    """Run the compiled loop on fresh ``parts`` (their states are used up); returns (recorded
+    arrays, steps, criterion) or None when the driver does not cover the run (module docstring;
+    the caller runs the reference then, on fresh objects)."""
+    scenario, plant, ctl_model, traj, ctl, criterion, monitor, n = parts
+    cfg = ctl.config
+    if not fast_supported(scenario.mode, cfg):
+        return None
+    dt = cfg.control_period
+    spec = check_mode(scenario.mode)
+
+    # open-loop inputs, from the reference objects
+    steps = np.arange(n)
+    ref = traj.motion(steps * dt)
+    nsub = plant.config.substeps
+    t_k = plant._t0 + steps * dt  # = Plant.t at step k
+    if type(plant.disturbance) is NoDisturbance:
+        dist_stage = np.zeros((n, nsub, 3, 3))
+    else:
+        fresh = disturbance_from_config(dict(scenario.disturbance))  # its own (noise) state
+        times = (t_k[:, None] + plant._stage_offsets.ravel()[None, :]).ravel()
+        dist_stage = fresh.sample(times).reshape(n, nsub, 3, 3)
+    sm = plant.sensor_model
+    sc = sm.config
+    acc_code = ACCELERATION_CODES[sc.acceleration]
+    noisy = sc.torque == "noisy"
+    draws = np.random.default_rng(sc.seed).standard_normal(
+        (n, 3 * (int(acc_code == 2) + int(noisy)))
+    )
+    acc_noise = sm._acc_std * draws[:, :3] if acc_code == 2 else np.zeros((n, 3))
+    eff_noise = sc.torque_noise_std * draws[:, -3:] if noisy else np.zeros((n, 3))
+    stray_mask = np.zeros(n, dtype=np.bool_)
+    stray_tau = np.zeros(3)
+    if stray is not None:
+        stray_mask[stray.start_step:stray.start_step + stray.steps] = True
+        stray_tau = np.array(stray.torque, dtype=float)
+
+    fz = ctl.fuzzy
+    ie = ctl.inertia_estimator
+    rec = {k: np.zeros((n, 3)) for k in _REC3}
+    saturated = np.zeros(n, dtype=np.bool_)
+    near = np.zeros(n, dtype=np.bool_)
+    margin = np.zeros(n)
+    done, code, _ = _loop(
+        n, plant._s, plant._thdd, np.asarray(plant._dist, dtype=float), dist_stage, plant._h,
+        nsub, plant._p, plant._limit, plant.config.singularity_stop_margin,
+        sc.exact, sm._quantum, sc.velocity == "difference", acc_code, sm.dt, sm._bias,
+        acc_noise, noisy, eff_noise,
+        np.ascontiguousarray(ref.pose), np.ascontiguousarray(ref.velocity),
+        np.ascontiguousarray(ref.acceleration),
+        ctl_model.packed, *ctl_model.direct_kinematics_settings(),
+        spec.outer == "fuzzy", np.asarray(cfg.kp), np.asarray(cfg.kd), fz.s_e, fz.s_de, fz.s_u,
+        fz._peaks_e, fz._peaks_de,
+        spec.afc, spec.adaptive, cfg.afc_combination == "classic", ctl.afc.inertia,
+        ctl.afc._limit, ctl.afc._band, ctl.afc._filter.alpha, cfg.singularity_threshold,
+        ie._c_prev_q, ie._c_hist, ie._c_prev_y, ie._cst, ie._cprm,
+        monitor._window, monitor._st, criterion.max_position_error_m,
+        criterion.max_orientation_error_rad, monitor._need, stop_on_divergence,
+        stray_mask, stray_tau,
+        *(rec[k] for k in _REC3), saturated, near, margin,
+    )
+    if code != _DONE:
+        return None
+    out = {k: v[:done] for k, v in rec.items()}
+    out["saturated"], out["near_singularity"], out["singularity_margin"] = (
+        saturated[:done], near[:done], margin[:done]
+    )
+    return out, done, criterion
