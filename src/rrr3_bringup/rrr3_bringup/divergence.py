@@ -210,10 +210,27 @@ def divergence_verdict(
     """(diverged, reason) of recorded arrays (N,) each: position error norm [m], orientation error
     [rad] (wrapped), saturated flags; the DivergenceMonitor run over them."""
     mon = DivergenceMonitor(criterion)
-    pos = np.asarray(position_error, dtype=float).tolist()
-    phi = np.asarray(phi_error, dtype=float).tolist()
-    sat = np.asarray(saturated, dtype=bool).tolist()
-    for p, f, s in zip(pos, phi, sat):
-        if mon.update(p, f, s):
-            break
+    c = mon.criterion
+    pos = np.ascontiguousarray(position_error, dtype=float).reshape(-1)
+    phi = np.ascontiguousarray(phi_error, dtype=float).reshape(-1)
+    sat = np.ascontiguousarray(saturated, dtype=bool).reshape(-1)
+    n = min(pos.shape[0], phi.shape[0], sat.shape[0])
+    k, code = _first_divergence(
+        pos[:n], phi[:n], sat[:n], mon._window, mon._st, c.max_position_error_m,
+        c.max_orientation_error_rad, mon._need,
+    )
+    if code != OK:
+        mon.reason = mon.reason_text(code, k, float(pos[k]), float(phi[k]))
+        mon.step = k
     return mon.diverged, mon.reason
+
+
+@njit
+def _first_divergence(pos, phi, sat, window, st, max_pos, max_phi, need):
+    """``monitor_kernel`` over recorded arrays (n,): (first diverged step, its code), or (-1,
+    OK). Comparisons and counts only, so compiled and interpreted agree exactly."""
+    for k in range(pos.shape[0]):
+        code = monitor_kernel(pos[k], phi[k], sat[k], window, st, max_pos, max_phi, need)
+        if code != OK:
+            return k, code
+    return -1, OK

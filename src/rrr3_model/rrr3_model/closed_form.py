@@ -167,6 +167,14 @@ def dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad):
     T^T Mtot T [kg, kg m, kg m^2], cx (3,) = T^T Mtot T_dot x', gx (3,) = -T^T W^g [N, N, N m],
     theta (3,) [rad], thetad (3,) [rad/s].  Returns the status code.
     """
+    return _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, np.empty(10), np.empty(3),
+                           np.empty(3), np.empty(3))
+
+
+@njit
+def _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, lt, wr, vxr, vyr):
+    """``dynamics_terms`` with its scratch arrays given: lt (10,), wr, vxr, vyr (3,) (fully
+    written before they are read, so reusing them changes no number)."""
     x, y, phi, xd, yd, phid = s[0], s[1], s[2], s[3], s[4], s[5]
     l1 = p[P_L1]
     l2 = p[P_L2]
@@ -185,10 +193,6 @@ def dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad):
     Mx[2, 2] += p[P_I7]
     gx[0] -= p[P_M7] * gxg
     gx[1] -= p[P_M7] * gyg
-    lt = np.empty(10)
-    wr = np.empty(3)
-    vxr = np.empty(3)
-    vyr = np.empty(3)
     for i in range(3):
         status, b = leg_terms(x, y, phi, p, i, lt)
         if status != OK:
@@ -267,26 +271,34 @@ def solve_sym3(Mx, r, out):
 
 
 @njit
+def state_derivative_work():
+    """A scratch tuple for ``state_derivative_ws`` (allocated once per RK4 step, not per
+    evaluation)."""
+    return (np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3),
+            np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(10), np.empty(3),
+            np.empty(3), np.empty(3))
+
+
+@njit
 def state_derivative(s, tau, p, ds, thetadd):
     """ODE right-hand side f(s, tau): ds = (x', y', phi', x'', y'', phi'') (6,).
 
     tau (3,) is the total active-joint torque (command + disturbance) [N m]; thetadd (3,) receives
     theta'' = J x'' + J_dot x' (Eq. 7).  Forward dynamics: Mx x'' = J^T tau - cx - gx.
     """
-    J = np.empty((3, 3))
-    Mx = np.empty((3, 3))
-    jdxd = np.empty(3)
-    cx = np.empty(3)
-    gx = np.empty(3)
-    th = np.empty(3)
-    thd = np.empty(3)
-    status = dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd)
+    return state_derivative_ws(s, tau, p, ds, thetadd, state_derivative_work())
+
+
+@njit
+def state_derivative_ws(s, tau, p, ds, thetadd, w):
+    """``state_derivative`` with the scratch tuple w (``state_derivative_work``): every scratch
+    array is written before it is read, so the numbers do not depend on reusing w."""
+    J, Mx, jdxd, cx, gx, th, thd, rhs, acc = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8]
+    status = _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd, w[9], w[10], w[11], w[12])
     if status != OK:
         return status
-    rhs = np.empty(3)
     for c in range(3):
         rhs[c] = J[0, c] * tau[0] + J[1, c] * tau[1] + J[2, c] * tau[2] - cx[c] - gx[c]
-    acc = np.empty(3)
     status = solve_sym3(Mx, rhs, acc)
     if status != OK:
         return status

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rrr3_model.closed_form import OK, state_derivative
+from rrr3_model.closed_form import OK, state_derivative_work, state_derivative_ws
 from rrr3_model.jit import njit
 
 __all__ = ["rk4_step", "INTEGRATORS", "EVALUATIONS_PER_SUBSTEP"]
@@ -34,10 +34,11 @@ def rk4_step(s, tau, dist, h, nsub, p, s_out, sdot_out, thetadd_out):
     tmp = np.empty(6)
     u = np.empty(3)
     thdd = np.empty(3)
+    w = state_derivative_work()  # scratch of the 4 nsub + 1 evaluations
     for n in range(nsub):
         for j in range(3):
             u[j] = tau[j] + dist[n, 0, j]
-        st = state_derivative(y, u, p, k1, thdd)
+        st = state_derivative_ws(y, u, p, k1, thdd, w)
         if st != OK:
             s_out[:] = y
             return st
@@ -45,13 +46,13 @@ def rk4_step(s, tau, dist, h, nsub, p, s_out, sdot_out, thetadd_out):
             u[j] = tau[j] + dist[n, 1, j]
         for j in range(6):
             tmp[j] = y[j] + 0.5 * h * k1[j]
-        st = state_derivative(tmp, u, p, k2, thdd)
+        st = state_derivative_ws(tmp, u, p, k2, thdd, w)
         if st != OK:
             s_out[:] = y
             return st
         for j in range(6):
             tmp[j] = y[j] + 0.5 * h * k2[j]
-        st = state_derivative(tmp, u, p, k3, thdd)
+        st = state_derivative_ws(tmp, u, p, k3, thdd, w)
         if st != OK:
             s_out[:] = y
             return st
@@ -59,7 +60,7 @@ def rk4_step(s, tau, dist, h, nsub, p, s_out, sdot_out, thetadd_out):
             u[j] = tau[j] + dist[n, 2, j]
         for j in range(6):
             tmp[j] = y[j] + h * k3[j]
-        st = state_derivative(tmp, u, p, k4, thdd)
+        st = state_derivative_ws(tmp, u, p, k4, thdd, w)
         if st != OK:
             s_out[:] = y
             return st
@@ -67,7 +68,7 @@ def rk4_step(s, tau, dist, h, nsub, p, s_out, sdot_out, thetadd_out):
             y[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
     for j in range(3):
         u[j] = tau[j] + dist[nsub - 1, 2, j]
-    st = state_derivative(y, u, p, sdot_out, thetadd_out)
+    st = state_derivative_ws(y, u, p, sdot_out, thetadd_out, w)
     s_out[:] = y
     return st
 
