@@ -78,7 +78,8 @@ class Trace:
     the plant's limit; disturbance (N, 3) [N m] applied at t_k (ground truth); disturbance_estimate
     (N, 3) [N m] (zeros without AFC); saturated (N,) bool (controller or plant clipped);
     near_singularity (N,) bool; singularity_margin (N,); inertia_estimate (N, 3) [kg m^2]: the
-    controller's online IN (issue 12; None when not recorded).
+    controller's online IN (issue 12; None when not recorded); engine: the loop that ran it
+    ('reference' or 'fast', run_closed_loop).
     """
 
     t: np.ndarray
@@ -98,6 +99,7 @@ class Trace:
     singularity_margin: np.ndarray
     mode: str = ""
     inertia_estimate: Optional[np.ndarray] = None
+    engine: str = "reference"
 
 
 def _make_plant(scenario: Scenario, dt: float, robot):
@@ -173,7 +175,7 @@ def run_closed_loop(
         fast = run_fast(_loop_parts(scenario, cfg), stray, stop_on_divergence)
         if fast is not None:  # else: not covered, the reference runs with fresh objects
             arrays, n, criterion = fast
-            return _finish(scenario, dt, n, arrays, criterion)
+            return _finish(scenario, dt, n, arrays, criterion, "fast")
     _, plant, ctl_model, traj, ctl, criterion, monitor, n = _loop_parts(scenario, cfg)
     rec = {
         k: np.zeros((n, 3))
@@ -235,9 +237,10 @@ def _finish(
     n: int,
     arrays: Dict[str, np.ndarray],
     criterion: DivergenceCriterion,
+    engine: str = "reference",
 ) -> Tuple[Trace, Dict[str, Any]]:
     """The Trace of n recorded steps (arrays: the Trace's fields but t) and its metrics."""
-    trace = Trace(t=np.arange(n) * dt, mode=scenario.mode, **arrays)
+    trace = Trace(t=np.arange(n) * dt, mode=scenario.mode, engine=engine, **arrays)
     metrics = compute_metrics(trace, afc=check_mode(scenario.mode).afc, criterion=criterion)
     if check_mode(scenario.mode).adaptive:  # issue 12: the online IN's final value, convergence
         (

@@ -51,6 +51,7 @@ from rrr3_sim.errors import PlantStateError
 
 from .closed_loop import run_closed_loop
 from .errors import BringupError, ScenarioError, SweepError
+from .fast_loop import ENGINES
 from .metrics import METRIC_KEYS, REASON_KEY
 from .scenario import MAPPING_KEYS, make_scenario
 
@@ -255,15 +256,16 @@ def _cell(v: Any) -> Any:
     return json.dumps(_plain(v))
 
 
-def run_sweep_row(run: Mapping[str, Any]) -> Dict[str, Any]:
+def run_sweep_row(run: Mapping[str, Any], engine: str = "fast") -> Dict[str, Any]:
     """One row: the ROS-free closed loop of ``run['scenario']`` (one item of ``sweep_runs``) and its
-    metrics; a plant stopped at a singularity gives diverged = True with the plant's message."""
+    metrics; a plant stopped at a singularity gives diverged = True with the plant's message.
+    engine: run_closed_loop's ('fast': compiled, equal to 'reference' to 1e-12; docs/speed.md)."""
     t0 = time.perf_counter()
     sc = make_scenario(**run["scenario"])
     row: Dict[str, Any] = {"run_index": int(run["run_index"]), "run_id": run["run_id"]}
     row.update({k: _cell(v) for k, v in run["swept"].items()})
     try:
-        trace, m = run_closed_loop(sc)
+        trace, m = run_closed_loop(sc, engine=engine)
         steps = int(len(trace.t))
     except PlantStateError as exc:
         m = {k: None for k in METRIC_KEYS}
@@ -294,14 +296,16 @@ def _progress(total: int, enabled: Optional[bool]):
     return tqdm(total=total, unit="run", disable=not enabled, dynamic_ncols=True)
 
 
-def _local_results(runs: Sequence[Mapping[str, Any]], workers: int) -> Iterable[Dict[str, Any]]:
+def _local_results(
+    runs: Sequence[Mapping[str, Any]], workers: int, engine: str
+) -> Iterable[Dict[str, Any]]:
     if workers == 1:
         for r in runs:
-            yield run_sweep_row(r)
+            yield run_sweep_row(r, engine)
         return
     pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
     try:
-        futures = [pool.submit(run_sweep_row, r) for r in runs]
+        futures = [pool.submit(run_sweep_row, r, engine) for r in runs]
         for fut in concurrent.futures.as_completed(futures):
             yield fut.result()
     finally:
@@ -315,12 +319,14 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _dask_results(runs: Sequence[Mapping[str, Any]], scheduler: Any) -> Iterable[Dict[str, Any]]:
+def _dask_results(
+    runs: Sequence[Mapping[str, Any]], scheduler: Any, engine: str
+) -> Iterable[Dict[str, Any]]:
     from distributed import Client, as_completed
 
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler, timeout="30s")
     try:
-        futures = client.map(run_sweep_row, list(runs), pure=False)
+        futures = client.map(run_sweep_row, list(runs), engine=engine, pure=False)
         try:
             for fut in as_completed(futures):
                 yield fut.result()
@@ -366,18 +372,23 @@ def run_sweep(
     figures: bool = True,
     chunk: int = 8,
     log: Callable[[str], None] = lambda s: None,
+    engine: str = "fast",
 ):
     """Run a sweep into ``output_dir`` and return its rows (pandas DataFrame, by run_index).
 
     spec: SweepSpec, packaged name or YAML path; workers: local processes (0: os.cpu_count(); 1: in
     this process); scheduler: a dask.distributed scheduler address or Client (then workers is
     unused); progress: a tqdm bar (None: only on a terminal); figures: write the spec's figures;
-    chunk: rows per Parquet part written while running (the resume granularity). Rows whose run_id
-    is already in ``output_dir`` are not run again. Writes ``<output_dir>/sweep.parquet``,
+    chunk: rows per Parquet part written while running (the resume granularity); engine: the
+    closed loop's (run_closed_loop; 'fast' by default: the compiled loop equals the reference to
+    1e-12, tests/test_fast_loop.py, and is ~10x faster). Rows whose run_id is already in
+    ``output_dir`` are not run again. Writes ``<output_dir>/sweep.parquet``,
     ``spec.yaml`` and the figures.
     """
     import pandas as pd
 
+    if engine not in ENGINES:
+        raise SweepError(f"sweep: engine {engine!r} is not one of {ENGINES}")
     spec = spec if isinstance(spec, SweepSpec) else load_sweep_spec(spec)
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -405,9 +416,9 @@ def run_sweep(
     )
     if todo:
         results = (
-            _dask_results(todo, scheduler)
+            _dask_results(todo, scheduler, engine)
             if scheduler is not None
-            else _local_results(todo, workers or os.cpu_count() or 1)
+            else _local_results(todo, workers or os.cpu_count() or 1, engine)
         )
         pending: List[Dict[str, Any]] = []
         bar = _progress(len(todo), progress)
@@ -469,6 +480,7 @@ def _job(ros: dict, own: List[str], logger) -> int:
             scheduler=ros["scheduler"] or None,
             figures=bool(ros["figures"]),
             log=logger.info,
+            engine=str(ros["engine"]),
         )
     except (SweepError, ScenarioError, OSError) as exc:
         logger.error(str(exc))
@@ -510,6 +522,7 @@ def _plain_main(argv: Sequence[str]) -> int:
     parser.add_argument("-o", "--output", type=Path, default=None)
     parser.add_argument("--scheduler", default=None, help="dask.distributed scheduler address")
     parser.add_argument("--workers", type=int, default=0, help="local processes (0: CPU count)")
+    parser.add_argument("--engine", default="fast", choices=ENGINES, help="closed-loop engine")
     args = parser.parse_args(list(argv))
     try:
         spec = load_sweep_spec(args.spec)
@@ -519,6 +532,7 @@ def _plain_main(argv: Sequence[str]) -> int:
             workers=args.workers,
             scheduler=args.scheduler,
             log=lambda s: print(s, file=sys.stderr),
+            engine=args.engine,
         )
     except (SweepError, ScenarioError, OSError) as exc:
         print(f"sweep: {exc}", file=sys.stderr)

@@ -9,6 +9,10 @@ workers:
   description: "local pool processes; 0: the CPU count, 1: in this process (unused with a scheduler) [-]"
   lo: 0
   hi: 1024
+engine:
+  default: fast
+  description: "closed loop of each run: fast (rrr3_bringup.fast_loop, compiled, equal to the reference to 1e-12) or reference (the classes step by step) [-]"
+  choices: [fast, reference]
 output_dir:
   default: "results/sweeps"
   description: "folder of the sweep folders (<output_dir>/<spec name>) when -o is not given [-]"

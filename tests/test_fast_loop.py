@@ -1,0 +1,157 @@
+"""The compiled closed loop (rrr3_bringup.fast_loop, ``run_closed_loop(engine="fast")``) equals
+the reference loop (the controller, plant, sensor and monitor classes step by step) to 1e-12 in
+every mode, with and without the harmonic disturbance, with exact and with modelled sensors; a
+stray burst, a divergence stop and the runs the driver does not cover give the reference's
+result or exception; the sweep's fast rows equal its reference rows (issue 11 item 4).
+
+One module compiles the driver (numba, cached on disk): the first test pays the compile."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from rrr3_bringup.closed_loop import Trace, run_closed_loop
+from rrr3_bringup.errors import ScenarioError
+from rrr3_bringup.scenario import make_scenario
+from rrr3_bringup.stray_burst import PAPER_BURST
+from rrr3_control.controllers import CONTROLLERS
+from rrr3_sim.errors import PlantStateError
+
+TOL = 1e-12
+MODES = sorted(CONTROLLERS)
+#: sensor models of issue 11 item 2: finite-difference acceleration; all of them at once (encoder,
+#: velocity by difference, accelerometer with noise and bias, noisy torque)
+SENSORS = {
+    "exact": {},
+    "finite_difference": {"acceleration": "finite_difference"},
+    "all": {
+        "encoder_counts_per_rev": 2**16,
+        "velocity": "difference",
+        "acceleration": "accelerometer",
+        "accelerometer_noise_density": 0.02,
+        "accelerometer_bias": [0.01, 0.0, -0.01],
+        "torque": "noisy",
+        "torque_noise_std": 0.05,
+        "seed": 3,
+    },
+}
+
+
+def _assert_equal_runs(ref, fast, tol=TOL):
+    (tr_a, m_a), (tr_b, m_b) = ref, fast
+    assert len(tr_a.t) == len(tr_b.t)
+    for f in dataclasses.fields(Trace):
+        a, b = getattr(tr_a, f.name), getattr(tr_b, f.name)
+        if isinstance(a, np.ndarray):
+            assert a.shape == b.shape, f.name
+            if a.dtype == bool:
+                np.testing.assert_array_equal(a, b, err_msg=f.name)
+            else:
+                np.testing.assert_allclose(b, a, rtol=0, atol=tol, err_msg=f.name)
+        elif f.name != "engine":
+            assert a == b, f.name
+    assert tr_a.engine == "reference"
+    assert m_a.keys() == m_b.keys()
+    for key, va in m_a.items():
+        vb = m_b[key]
+        if isinstance(va, (float, list)) and va is not None:
+            np.testing.assert_allclose(vb, va, rtol=0, atol=tol, err_msg=key)
+        else:
+            assert va == vb, key
+
+
+@pytest.mark.parametrize("sensors", sorted(SENSORS))
+@pytest.mark.parametrize("disturbance", ["none", "harmonic"])
+@pytest.mark.parametrize("mode", MODES)
+def test_fast_loop_equals_the_reference(mode, disturbance, sensors):
+    """0.6 s (600 steps: the aafc tuner's first stairs, the harmonic's 5 periods)."""
+    sc = make_scenario(
+        mode=mode, disturbance=disturbance, duration=0.6, sensor_overrides=SENSORS[sensors]
+    )
+    ref = run_closed_loop(sc)
+    fast = run_closed_loop(sc, engine="fast")
+    _assert_equal_runs(ref, fast)
+    assert fast[0].engine == "fast"  # the compiled loop ran (no fallback)
+    assert np.any(ref[0].torque != 0.0)
+
+
+def test_fast_loop_equals_the_reference_over_the_whole_path():
+    """The paper's run (FLRAC-AFC, harmonic disturbance, the path's 5 s)."""
+    sc = make_scenario(mode="flrac_afc", disturbance="harmonic")
+    ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+    _assert_equal_runs(ref, fast)
+    assert len(fast[0].t) == 5000 and fast[0].engine == "fast"
+
+
+def test_stray_burst_and_divergence_stop_are_the_references():
+    """The burst without the anti-windup band: both stop at the same step with the same verdict;
+    the IN = 0.8 run stops on saturation at the same step."""
+    sc = make_scenario(
+        mode="flrac_afc", disturbance="harmonic", duration=1.4,
+        controller_overrides={"afc_torque_band": 1e6},
+    )
+    ref = run_closed_loop(sc, stray=PAPER_BURST)
+    fast = run_closed_loop(sc, stray=PAPER_BURST, engine="fast")
+    _assert_equal_runs(ref, fast)
+    assert fast[0].engine == "fast"
+    assert fast[1]["diverged"] and "position error" in fast[1]["diverged_reason"]
+    sc = make_scenario(
+        mode="flrac_afc", disturbance="harmonic", controller_overrides={"afc_inertia": [0.8] * 3}
+    )
+    ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+    _assert_equal_runs(ref, fast)
+    assert fast[0].engine == "fast"
+    assert fast[1]["diverged"] and "saturated" in fast[1]["diverged_reason"]
+    assert len(fast[0].t) < 5000
+
+
+def test_runs_the_driver_does_not_cover_are_the_references():
+    """A plant stopped at a singularity raises the reference's PlantStateError (same message);
+    min_max inference and the rls estimator run the reference loop."""
+    sc = make_scenario(
+        mode="flrac_afc", disturbance="harmonic", duration=1.4,
+        controller_overrides={"afc_torque_band": 1e6},
+    )
+    with pytest.raises(PlantStateError) as ref_exc:
+        run_closed_loop(sc, stray=PAPER_BURST, stop_on_divergence=False)
+    with pytest.raises(PlantStateError) as fast_exc:
+        run_closed_loop(sc, stray=PAPER_BURST, stop_on_divergence=False, engine="fast")
+    assert str(fast_exc.value) == str(ref_exc.value)
+    for mode, over in (
+        ("flrac", {"fuzzy_inference": "min_max"}),
+        ("flrac_aafc", {"aafc_estimator": "rls"}),
+    ):
+        sc = make_scenario(mode=mode, disturbance="harmonic", duration=0.1,
+                           controller_overrides=over)
+        ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+        _assert_equal_runs(ref, fast, tol=0.0)
+        assert fast[0].engine == "reference"  # not covered: the reference ran
+
+
+def test_unknown_engine_is_refused():
+    with pytest.raises(ScenarioError, match="engine"):
+        run_closed_loop(make_scenario(mode="rac", duration=0.01), engine="turbo")
+
+
+def test_sweep_rows_fast_equal_reference(tmp_path):
+    """The sweep's default engine (fast) gives the reference's rows (metrics to 1e-12)."""
+    from rrr3_bringup.sweep import SweepSpec, run_sweep
+
+    spec = SweepSpec(
+        name="engines",
+        base={"mode": "flrac_aafc", "disturbance": "harmonic", "duration": 0.3},
+        grid={"controller_overrides.afc_inertia": [0.1, 0.8]},
+    )
+    fast = run_sweep(spec, tmp_path / "fast", workers=1, progress=False, figures=False)
+    ref = run_sweep(spec, tmp_path / "ref", workers=1, progress=False, figures=False,
+                    engine="reference")
+    assert list(fast["run_id"]) == list(ref["run_id"]) and len(fast) == 2
+    for col in ref.columns:
+        if col == "wall_s":
+            continue
+        a, b = ref[col].to_numpy(), fast[col].to_numpy()
+        if a.dtype.kind == "f":
+            np.testing.assert_allclose(b, a, rtol=0, atol=TOL, err_msg=col)
+        else:
+            assert list(a) == list(b), col
