@@ -5,8 +5,11 @@ for the working tree and, on request (--baseline REV), in the same run for a bas
 
 Run alone (not under pytest):  python bench/bench_controller.py [--seconds 5] [--baseline REV]
 Writes/merges keys into results/bench/bench.json: controller_update_us (_min, _cpu variants),
-controller_update_us_baseline (and _cpu), closed_loop_rtf_by_mode, closed_loop_rtf_by_mode_baseline,
-closed_loop_max_torque_diff_nm, controller_bench_meta.
+controller_update_us_baseline (and _cpu), closed_loop_rtf_by_mode (the fast engine,
+rrr3_bringup.fast_loop; best of 3 after a warm-up that compiles or loads it),
+closed_loop_cpu_rtf_by_mode (process CPU time), closed_loop_rtf_by_mode_reference (and _cpu: the
+reference engine, one run), closed_loop_fast_vs_reference_max_torque_diff_nm,
+closed_loop_rtf_by_mode_baseline, closed_loop_max_torque_diff_nm, controller_bench_meta.
 
 Each tree is measured in its own interpreter (PYTHONPATH = that tree's src/ packages); the
 baseline tree is exported with ``git archive``. update_us is the median over 7 batches of the
@@ -41,6 +44,9 @@ from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_sim.plant import Plant, load_plant_config
 from rrr3_bringup.closed_loop import HARMONIC, run_closed_loop
 from rrr3_bringup.scenario import make_scenario
+import inspect
+# the engines of run_closed_loop (a tree before the compiled loop has none: "")
+ENGINES = ("reference", "fast") if "engine" in inspect.signature(run_closed_loop).parameters else ("",)
 
 modes, n_updates, seconds, trace_path = json.loads(sys.argv[1])
 model = Rrr3Model()
@@ -73,11 +79,22 @@ for mode in modes:
     out["update_us"][mode] = round(statistics.median(batches), 1)
     out.setdefault("update_us_min", {})[mode] = round(min(batches), 1)
     out.setdefault("update_cpu_us", {})[mode] = round(statistics.median(cpu), 1)
-    run_closed_loop(make_scenario(mode=mode, disturbance=dict(HARMONIC), duration=0.05))   # warm-up
-    t0 = time.perf_counter()
-    trace, _ = run_closed_loop(make_scenario(mode=mode, disturbance=dict(HARMONIC), duration=seconds))
-    out["rtf"][mode] = round(seconds / (time.perf_counter() - t0), 3)
-    torques[mode] = trace.torque
+    sc = make_scenario(mode=mode, disturbance=dict(HARMONIC), duration=seconds)
+    warm = make_scenario(mode=mode, disturbance=dict(HARMONIC), duration=0.05)
+    for engine in ENGINES:                        # warm-up (the fast engine compiles or loads)
+        run_closed_loop(warm, **({"engine": engine} if engine else {}))
+    for engine in ENGINES:
+        kw = {"engine": engine} if engine else {}
+        walls, cpus = [], []
+        for _ in range(3 if engine == "fast" else 1):
+            t0, c0 = time.perf_counter(), time.process_time()
+            trace, _ = run_closed_loop(sc, **kw)
+            walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
+        key = "rtf" if engine in ("fast", "") else "rtf_reference"
+        out.setdefault(key, {})[mode] = round(seconds / min(walls), 3)
+        out.setdefault(key + "_cpu", {})[mode] = round(seconds / min(cpus), 3)
+        torques[mode if key == "rtf" else mode + "/reference"] = trace.torque
 np.savez(trace_path, **torques)
 print(json.dumps(out))
 """
@@ -115,6 +132,8 @@ def main() -> None:
                          "the compiled paths; its API must match this script's); default: none")
     ap.add_argument("--out", default=str(ROOT / "results/bench/bench.json"))
     args = ap.parse_args()
+    import numpy as np
+
     out = {}
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
@@ -123,10 +142,15 @@ def main() -> None:
         out["controller_update_us"] = now["update_us"]
         out["controller_update_us_min"] = now["update_us_min"]
         out["controller_update_cpu_us"] = now["update_cpu_us"]
-        out["closed_loop_rtf_by_mode"] = now["rtf"]
+        out["closed_loop_rtf_by_mode"] = now["rtf"]  # the fast engine (issue 11 item 4)
+        out["closed_loop_cpu_rtf_by_mode"] = now["rtf_cpu"]
+        out["closed_loop_rtf_by_mode_reference"] = now.get("rtf_reference")
+        out["closed_loop_cpu_rtf_by_mode_reference"] = now.get("rtf_reference_cpu")
+        a = np.load(tmp / "now.npz")
+        out["closed_loop_fast_vs_reference_max_torque_diff_nm"] = {
+            m: float(np.max(np.abs(a[m] - a[m + "/reference"]))) for m in MODES
+            if m + "/reference" in a.files}
         if args.baseline:
-            import numpy as np
-
             base = _measure(_export(args.baseline, tmp / "baseline"), args, tmp / "base.npz")
             out["controller_update_us_baseline"] = base["update_us"]
             out["controller_update_cpu_us_baseline"] = base.get("update_cpu_us")

@@ -256,16 +256,17 @@ def _cell(v: Any) -> Any:
     return json.dumps(_plain(v))
 
 
-def run_sweep_row(run: Mapping[str, Any], engine: str = "fast") -> Dict[str, Any]:
+def run_sweep_row(run: Mapping[str, Any]) -> Dict[str, Any]:
     """One row: the ROS-free closed loop of ``run['scenario']`` (one item of ``sweep_runs``) and its
     metrics; a plant stopped at a singularity gives diverged = True with the plant's message.
-    engine: run_closed_loop's ('fast': compiled, equal to 'reference' to 1e-12; docs/speed.md)."""
+    ``run['engine']``: run_closed_loop's (default 'fast': compiled, equal to 'reference' to
+    1e-12; docs/speed.md)."""
     t0 = time.perf_counter()
     sc = make_scenario(**run["scenario"])
     row: Dict[str, Any] = {"run_index": int(run["run_index"]), "run_id": run["run_id"]}
     row.update({k: _cell(v) for k, v in run["swept"].items()})
     try:
-        trace, m = run_closed_loop(sc, engine=engine)
+        trace, m = run_closed_loop(sc, engine=run.get("engine", "fast"))
         steps = int(len(trace.t))
     except PlantStateError as exc:
         m = {k: None for k in METRIC_KEYS}
@@ -296,16 +297,14 @@ def _progress(total: int, enabled: Optional[bool]):
     return tqdm(total=total, unit="run", disable=not enabled, dynamic_ncols=True)
 
 
-def _local_results(
-    runs: Sequence[Mapping[str, Any]], workers: int, engine: str
-) -> Iterable[Dict[str, Any]]:
+def _local_results(runs: Sequence[Mapping[str, Any]], workers: int) -> Iterable[Dict[str, Any]]:
     if workers == 1:
         for r in runs:
-            yield run_sweep_row(r, engine)
+            yield run_sweep_row(r)
         return
     pool = concurrent.futures.ProcessPoolExecutor(max_workers=workers, initializer=_worker_init)
     try:
-        futures = [pool.submit(run_sweep_row, r, engine) for r in runs]
+        futures = [pool.submit(run_sweep_row, r) for r in runs]
         for fut in concurrent.futures.as_completed(futures):
             yield fut.result()
     finally:
@@ -319,14 +318,12 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _dask_results(
-    runs: Sequence[Mapping[str, Any]], scheduler: Any, engine: str
-) -> Iterable[Dict[str, Any]]:
+def _dask_results(runs: Sequence[Mapping[str, Any]], scheduler: Any) -> Iterable[Dict[str, Any]]:
     from distributed import Client, as_completed
 
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler, timeout="30s")
     try:
-        futures = client.map(run_sweep_row, list(runs), engine=engine, pure=False)
+        futures = client.map(run_sweep_row, list(runs), pure=False)
         try:
             for fut in as_completed(futures):
                 yield fut.result()
@@ -395,7 +392,7 @@ def run_sweep(
     runs = sweep_runs(spec)
     done = read_sweep(out)
     done_ids = set(done["run_id"]) if len(done) else set()
-    todo = [r for r in runs if r["run_id"] not in done_ids]
+    todo = [dict(r, engine=engine) for r in runs if r["run_id"] not in done_ids]
     where = (f"dask {scheduler}" if scheduler is not None
              else f"{workers or os.cpu_count()} local worker(s)")
     log(
@@ -416,9 +413,9 @@ def run_sweep(
     )
     if todo:
         results = (
-            _dask_results(todo, scheduler, engine)
+            _dask_results(todo, scheduler)
             if scheduler is not None
-            else _local_results(todo, workers or os.cpu_count() or 1, engine)
+            else _local_results(todo, workers or os.cpu_count() or 1)
         )
         pending: List[Dict[str, Any]] = []
         bar = _progress(len(todo), progress)

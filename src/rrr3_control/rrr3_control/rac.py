@@ -18,6 +18,7 @@ import numpy as np
 
 from rrr3_model.closed_form import _wrap as wrap_scalar
 from rrr3_model.jit import interpreted, njit
+from rrr3_model.kinematics import wrap_angle  # the one wrap; wrap_scalar is its compiled twin
 
 __all__ = [
     "tracking_errors",
@@ -30,6 +31,7 @@ __all__ = [
     "resolved_acceleration_kernel",
     "joint_reference_acceleration_kernel",
     "computed_torque_kernel",
+    "wrap_angle",
 ]
 
 # The kernels: the laws themselves, on float arrays (numpy syntax). The functions below run them

@@ -50,3 +50,18 @@ def test_wrap_angle_is_the_one_of_the_workspace():
     e, _ = rac.tracking_errors(np.array([0.0, 0.0, 3.0]), np.zeros(3), np.array([0.0, 0.0, -3.0]),
                                np.zeros(3))
     assert e[2] == (6.0 + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def test_the_compiled_scalar_wrap_is_the_workspace_wrap_bit_for_bit():
+    """closed_form._wrap (the compiled closed loop's, via rac.tracking_errors_kernel and
+    divergence.tracking_error_kernel) gives wrap_angle's values exactly, compiled and
+    interpreted."""
+    from rrr3_model.closed_form import _wrap
+
+    rng = np.random.default_rng(7)
+    a = np.concatenate([rng.normal(0.0, 1.0, 20000), rng.uniform(-20.0, 20.0, 20000),
+                        [-np.pi, np.pi, 3.0 * np.pi, -3.0 * np.pi, 0.0, -0.0, 1e-300]])
+    w = wrap_angle(a)
+    for fn in (_wrap, getattr(_wrap, "py_func", _wrap)):
+        got = np.array([fn(float(v)) for v in a])
+        assert np.array_equal(got, w) and np.array_equal(np.signbit(got), np.signbit(w))
