@@ -21,7 +21,7 @@ SCOPE=(
     src/rrr3_control/rrr3_control/setpoint_buffer.py src/rrr3_control/rrr3_control/conversions.py
     src/rrr3_control/rrr3_control/controllers.py src/rrr3_control/rrr3_control/setpoint_check.py
     src/rrr3_bringup/rrr3_bringup/scenario.py src/rrr3_bringup/rrr3_bringup/closed_loop.py
-    src/rrr3_bringup/rrr3_bringup/metrics.py
+    src/rrr3_bringup/rrr3_bringup/metrics.py src/rrr3_bringup/rrr3_bringup/fast_loop.py
     src/rrr3_sim/rrr3_sim/sensor_models.py src/rrr3_control/rrr3_control/inertia_estimation.py
     src/rrr3_bringup/rrr3_bringup/divergence.py src/rrr3_bringup/rrr3_bringup/sweep.py
     src/rrr3_bringup/rrr3_bringup/stray_burst.py src/rrr3_bringup/rrr3_bringup/coverage.py

@@ -326,7 +326,7 @@ def run_fast(
     )
     if code != _DONE:
         return None
-    out = {k: v[:done] for k, v in rec.items()}
+    out: Dict[str, np.ndarray] = {k: v[:done] for k, v in rec.items()}
     out["saturated"], out["near_singularity"], out["singularity_margin"] = (
         saturated[:done], near[:done], margin[:done]
     )
