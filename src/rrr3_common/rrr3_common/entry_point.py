@@ -34,6 +34,14 @@ forwards it once more) is absorbed too; a library call with explicit ``args`` ge
 handlers back. Not covered: a signal before ``run_node`` runs (the Python imports
 of the executable, ~1 s) has its default effect.
 
+Garbage collection (issue 8 item 2): right before ``ready`` the start-up objects (modules, numba
+dispatchers, configurations: ~100,000-160,000 objects per node) are collected once and frozen
+(``gc.freeze()``: moved to a permanent generation the collector no longer scans). Unfrozen, the
+first full (generation-2) collection during a run walked all of them: a 70-110 ms pause of the
+controller or the trajectory in a 10 s real-time run across processes here (measured with
+``gc.callbacks``), longer than the simulator's 50 ms watchdog. Frozen, the run's collections scan
+only what the run itself allocated (none of generation 2 in the same 10 s). Results do not change.
+
 ``batch_parameters`` is the parameter side of a batch job without a node of its own (report,
 reproduce): the ``--ros-args`` parameters read through a short-lived node in a private context,
 declared from the job's settings YAML, validated, unknown names refused. ``run_batch`` is such a
@@ -43,6 +51,7 @@ a temporary folder, then the job itself with its own (non-ROS) command-line argu
 
 from __future__ import annotations
 
+import gc
 import signal
 import tempfile
 import threading
@@ -57,7 +66,7 @@ from .errors import CommonError
 from .params import NodeSettings, declare_settings, refuse_undeclared
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_REFUSED", "STOP_SIGNALS", "StopRequest", "run_node",
-           "batch_parameters", "run_batch"]
+           "freeze_start_up_objects", "batch_parameters", "run_batch"]
 
 EXIT_OK = 0
 #: The node started and then failed (its own error state, or an error raised while spinning).
@@ -160,6 +169,14 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
                 signal.signal(s, signal.SIG_IGN)
 
 
+def freeze_start_up_objects() -> int:
+    """Collect once, then ``gc.freeze()`` everything alive (module docstring, "Garbage
+    collection"); returns how many objects are frozen."""
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
+
+
 def _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_code, before_ready,
          on_exit, spin_once=None) -> int:
     """run_node's body inside an initialised default context."""
@@ -181,6 +198,7 @@ def _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_cod
             logger.info("stopped before ready (signal)")
             return EXIT_OK
         executor.add_node(node)
+        freeze_start_up_objects()
         node.get_logger().info("ready")
         reason, code = "shutdown", EXIT_OK
         try:

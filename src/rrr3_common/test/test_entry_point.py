@@ -145,3 +145,28 @@ def test_an_executable_ignores_a_late_signal_after_run_node_returned():
     finally:
         for s, h in before.items():
             signal.signal(s, h)
+
+
+def test_the_start_up_objects_are_frozen_before_the_node_spins():
+    """gc.freeze before 'ready': the node (made before) is out of the collector's generations
+    while it spins, so a full collection does not walk the start-up heap; an object made while
+    spinning is not frozen."""
+    import gc
+
+    seen = {}
+
+    def spin_once(node, executor):
+        made_now = [object()]
+        tracked = {id(o) for o in gc.get_objects()}
+        seen.update(frozen=gc.get_freeze_count(), node_tracked=id(node) in tracked,
+                    new_tracked=id(made_now) in tracked)
+        node.ticks = 99
+
+    gc.unfreeze()
+    try:
+        assert run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 99,
+                        spin_once=spin_once) == 0
+    finally:
+        gc.unfreeze()
+    assert seen["frozen"] > 1000, seen
+    assert not seen["node_tracked"] and seen["new_tracked"], seen

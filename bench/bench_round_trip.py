@@ -1,0 +1,272 @@
+#!/usr/bin/env python3
+"""Benchmark: the floor of a 1 kHz round trip between two rclpy processes on this machine
+(issue 8 item 2, "where the machine is the limit").
+
+Not the cell: two bare processes with the cell's message types and QoS, each on its own wait
+set (rrr3_common.own_loop, no executor), so what is measured is rclpy + Fast DDS + the OS, not
+the nodes' work. ``ping`` steps at 1 kHz on the monotonic clock: at tick k it counts step k - 1
+as missed when its answer has not arrived, publishes ActuatorState step k (STREAM_QOS, as the
+simulator) and waits on its wait set until tick k + 1, taking answers. ``echo`` waits on its
+wait set for ActuatorState and answers each with a TorqueCommand of the same step (GRAPH_QOS
+reader, STREAM_LATE_JOINER_QOS writer, as the controller). ``--listeners N`` adds N processes
+that only take /state (as a recorder does: every subscriber costs the publisher a delivery).
+
+Measured per run: missed fraction, round-trip time (publish of k to the answer's take) p50 /
+p99 / max, the mean time of one ``publish`` call, tick lateness p99, and CPU per step of each
+side (``time.process_time`` over the stepping). With ``--fifo`` ping and echo run under
+SCHED_FIFO 40 (rrr3_bringup.scheduling), as cell_processes runs the cell in real time.
+
+Run alone (not under pytest; the machine should be quiet):
+
+    python -m rrr3_bringup.isolation python bench/bench_round_trip.py [--seconds 10]
+        [--fifo] [--listeners 1] [--no-write]
+
+Merges keys into results/bench/bench.json: round_trip_<variant>_missed_fraction,
+_rtt_p50_ms, _rtt_p99_ms, _rtt_max_ms, _publish_us, _cpu_us_per_step (ping, echo),
+round_trip_meta. Variants (without options, all four run one after the other): ``plain``,
+``fifo``, ``fifo_listener`` (FIFO + one listener) and ``no_subscriber_publish_us`` (the publish
+call with nobody matched: the serialisation and the call alone).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+STEP_S = 0.001
+START_S = 30.0  # bound on discovery before the stepping
+FIFO_PRIORITY = 40
+
+
+def _node(name: str):
+    import rclpy
+
+    rclpy.init()
+    return rclpy.create_node(name)
+
+
+def _stats(values_s) -> dict:
+    import numpy as np
+
+    if not len(values_s):
+        return {"p50": None, "p99": None, "max": None}
+    v = np.asarray(values_s) * 1e3
+    return {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99)),
+            "max": float(v.max())}
+
+
+def role_ping(seconds: float, listeners: int) -> dict:
+    from rrr3_common.own_loop import OwnLoop
+    from rrr3_common.qos import GRAPH_QOS, STREAM_QOS
+    from rrr3_msgs.msg import ActuatorState, TorqueCommand
+
+    node = _node("rt_ping")
+    pub = node.create_publisher(ActuatorState, "state", STREAM_QOS)
+    sent: dict = {}
+    rtt: list = []
+    answered = set()
+
+    def on_answer(msg) -> None:
+        t = sent.get(msg.step)
+        if t is not None and msg.step not in answered:
+            answered.add(msg.step)
+            rtt.append(time.perf_counter() - t)
+
+    sub = node.create_subscription(TorqueCommand, "command", on_answer, GRAPH_QOS)
+    loop = OwnLoop(node, [(sub, on_answer, False)])
+    end = time.monotonic() + START_S
+    while pub.get_subscription_count() < 1 + listeners or sub.handle.get_publisher_count() < 1:
+        if time.monotonic() > end:
+            raise SystemExit("ping: the echo (and listeners) never matched")
+        time.sleep(0.01)
+    time.sleep(1.0)  # let the matches settle (reliable writers' first heartbeats)
+    msg = ActuatorState(position=[0.0] * 3, velocity=[0.0] * 3, acceleration=[0.0] * 3,
+                        effort=[0.0] * 3)
+    n = int(round(seconds / STEP_S))
+    missed, lateness, publish_s = 0, [], 0.0
+    t0 = time.monotonic() + 0.01
+    c0 = time.process_time()
+    for k in range(n):
+        due = t0 + k * STEP_S
+        while True:
+            now = time.monotonic()
+            if now >= due:
+                break
+            loop.wait(due - now)
+            loop.take()
+        lateness.append(now - due)
+        if k and (k - 1) not in answered:
+            missed += 1
+        msg.step = k
+        a = time.perf_counter()
+        sent[k] = a
+        pub.publish(msg)
+        publish_s += time.perf_counter() - a
+    end = time.monotonic() + 0.05
+    while time.monotonic() < end:  # the last answer
+        loop.wait(end - time.monotonic())
+        loop.take()
+    cpu = time.process_time() - c0
+    r = _stats(rtt)
+    return {"steps": n, "missed_fraction": missed / max(1, n - 1), "answered": len(answered),
+            "rtt_p50_ms": r["p50"], "rtt_p99_ms": r["p99"], "rtt_max_ms": r["max"],
+            "late_p99_ms": _stats(lateness)["p99"], "publish_us": publish_s / n * 1e6,
+            "cpu_us_per_step_ping": cpu / n * 1e6}
+
+
+def role_echo(seconds: float) -> dict:
+    from rrr3_common.own_loop import OwnLoop
+    from rrr3_common.qos import GRAPH_QOS, STREAM_LATE_JOINER_QOS
+    from rrr3_msgs.msg import ActuatorState, TorqueCommand
+
+    node = _node("rt_echo")
+    pub = node.create_publisher(TorqueCommand, "command", STREAM_LATE_JOINER_QOS)
+    cmd = TorqueCommand(effort=[0.0] * 3)
+    count = [0, 0.0]
+
+    def on_state(msg) -> None:
+        if count[0] == 0:
+            count[1] = time.process_time()
+        count[0] += 1
+        cmd.step = msg.step
+        pub.publish(cmd)
+
+    sub = node.create_subscription(ActuatorState, "state", on_state, GRAPH_QOS)
+    loop = OwnLoop(node, [(sub, on_state, False)])
+    end = time.monotonic() + START_S + seconds + 5.0
+    last = None
+    while time.monotonic() < end:
+        loop.wait(0.5)
+        if loop.take():
+            last = time.monotonic()
+        elif last is not None and time.monotonic() - last > 0.5:
+            break  # the ping is done
+    cpu = time.process_time() - count[1] if count[0] else 0.0
+    return {"answered": count[0], "cpu_us_per_step_echo": cpu / max(1, count[0]) * 1e6}
+
+
+def role_listen(seconds: float) -> dict:
+    from rrr3_common.own_loop import OwnLoop
+    from rrr3_common.qos import GRAPH_QOS
+    from rrr3_msgs.msg import ActuatorState
+
+    node = _node("rt_listen")
+    got = [0]
+
+    def on_state(msg) -> None:
+        got[0] += 1
+
+    sub = node.create_subscription(ActuatorState, "state", on_state, GRAPH_QOS)
+    loop = OwnLoop(node, [(sub, on_state, False)])
+    end = time.monotonic() + START_S + seconds + 5.0
+    last = None
+    while time.monotonic() < end:
+        loop.wait(0.5)
+        if loop.take():
+            last = time.monotonic()
+        elif last is not None and time.monotonic() - last > 0.5:
+            break
+    return {"taken": got[0]}
+
+
+def no_subscriber_publish_us(n: int = 5000) -> float:
+    """The publish call of an ActuatorState with nobody matched [us]: serialisation and call."""
+    from rrr3_common.qos import STREAM_QOS
+    from rrr3_msgs.msg import ActuatorState
+
+    node = _node("rt_alone")
+    pub = node.create_publisher(ActuatorState, "alone", STREAM_QOS)
+    msg = ActuatorState(position=[0.0] * 3, velocity=[0.0] * 3, acceleration=[0.0] * 3,
+                        effort=[0.0] * 3)
+    for _ in range(200):
+        pub.publish(msg)
+    a = time.perf_counter()
+    for _ in range(n):
+        pub.publish(msg)
+    return (time.perf_counter() - a) / n * 1e6
+
+
+def run_variant(seconds: float, fifo: bool, listeners: int) -> dict:
+    """One ping / echo (/ listeners) run in separate processes; the ping's and echo's numbers."""
+    me = [sys.executable, str(Path(__file__).resolve())]
+    chrt = ["chrt", "-f", str(FIFO_PRIORITY)] if fifo else []
+    procs = []
+    try:
+        for _ in range(listeners):
+            procs.append(subprocess.Popen(me + ["--role", "listen", "--seconds", str(seconds)],
+                                          stdout=subprocess.PIPE, start_new_session=True))
+        echo = subprocess.Popen(chrt + me + ["--role", "echo", "--seconds", str(seconds)],
+                                stdout=subprocess.PIPE, start_new_session=True)
+        procs.append(echo)
+        ping = subprocess.Popen(chrt + me + ["--role", "ping", "--seconds", str(seconds),
+                                             "--listeners", str(listeners)],
+                                stdout=subprocess.PIPE, start_new_session=True)
+        procs.append(ping)
+        bound = START_S + seconds + 20.0
+        out_ping, _ = ping.communicate(timeout=bound)
+        out_echo, _ = echo.communicate(timeout=bound)
+        for p in procs[:listeners]:
+            p.communicate(timeout=bound)
+        if ping.returncode or echo.returncode:
+            raise RuntimeError(f"ping exit {ping.returncode}, echo exit {echo.returncode}")
+        r = json.loads(out_ping.decode().strip().splitlines()[-1])
+        r.update(json.loads(out_echo.decode().strip().splitlines()[-1]))
+        return r
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                os.killpg(p.pid, 9)
+                p.wait(timeout=10)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--fifo", action="store_true", help="only the SCHED_FIFO variant")
+    ap.add_argument("--listeners", type=int, default=None, help="only this many listeners")
+    ap.add_argument("--role", choices=("ping", "echo", "listen"), help=argparse.SUPPRESS)
+    ap.add_argument("--no-write", action="store_true", help="print only; leave bench.json alone")
+    a = ap.parse_args(argv)
+    if a.role:
+        fn = {"ping": lambda: role_ping(a.seconds, a.listeners or 0),
+              "echo": lambda: role_echo(a.seconds), "listen": lambda: role_listen(a.seconds)}
+        print(json.dumps(fn[a.role]()), flush=True)
+        return 0
+    if a.fifo or a.listeners is not None:
+        variants = {"custom": (a.fifo, a.listeners or 0)}
+    else:
+        variants = {"plain": (False, 0), "fifo": (True, 0), "fifo_listener": (True, 1)}
+    load0 = os.getloadavg()
+    keys: dict = {}
+    for name, (fifo, listeners) in variants.items():
+        r = run_variant(a.seconds, fifo, listeners)
+        print(f"bench_round_trip {name}: {json.dumps(r)}", flush=True)
+        for k in ("missed_fraction", "rtt_p50_ms", "rtt_p99_ms", "rtt_max_ms", "late_p99_ms",
+                  "publish_us", "cpu_us_per_step_ping", "cpu_us_per_step_echo"):
+            keys[f"round_trip_{name}_{k}"] = r[k]
+    alone = subprocess.run([sys.executable, "-c",
+                            "import sys; sys.path.insert(0, %r); import bench_round_trip as b; "
+                            "print(b.no_subscriber_publish_us())" % str(Path(__file__).parent)],
+                           capture_output=True, text=True, timeout=120)
+    keys["round_trip_no_subscriber_publish_us"] = float(alone.stdout.strip().splitlines()[-1])
+    keys["round_trip_meta"] = {"seconds": a.seconds, "loadavg_before": load0,
+                               "loadavg_after": os.getloadavg(), "cpus": os.cpu_count(),
+                               "fifo_priority": FIFO_PRIORITY}
+    print(json.dumps(keys, indent=1))
+    if not a.no_write:
+        out = ROOT / "results" / "bench" / "bench.json"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        data = json.loads(out.read_text()) if out.exists() else {}
+        data.update(keys)
+        out.write_text(json.dumps(data, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
