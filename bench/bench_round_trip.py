@@ -62,6 +62,7 @@ def _stats(values_s) -> dict:
 
 
 def role_ping(seconds: float, listeners: int) -> dict:
+    """The stepping side (module docstring); its numbers."""
     from rrr3_common.own_loop import OwnLoop
     from rrr3_common.qos import GRAPH_QOS, STREAM_QOS
     from rrr3_msgs.msg import ActuatorState, TorqueCommand
@@ -121,6 +122,7 @@ def role_ping(seconds: float, listeners: int) -> dict:
 
 
 def role_echo(seconds: float) -> dict:
+    """The answering side: one TorqueCommand per ActuatorState taken; its CPU per answer."""
     from rrr3_common.own_loop import OwnLoop
     from rrr3_common.qos import GRAPH_QOS, STREAM_LATE_JOINER_QOS
     from rrr3_msgs.msg import ActuatorState, TorqueCommand
@@ -152,6 +154,7 @@ def role_echo(seconds: float) -> dict:
 
 
 def role_listen(seconds: float) -> dict:
+    """A passive reader of /state (as a recorder)."""
     from rrr3_common.own_loop import OwnLoop
     from rrr3_common.qos import GRAPH_QOS
     from rrr3_msgs.msg import ActuatorState
@@ -226,6 +229,7 @@ def run_variant(seconds: float, fifo: bool, listeners: int) -> dict:
 
 
 def main(argv=None) -> int:
+    """Run the variants (or one role, for the child processes); merge the keys."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--fifo", action="store_true", help="only the SCHED_FIFO variant")
