@@ -276,7 +276,9 @@ class RunData:
     commanded (ControllerStatus.effort, else TorqueCommand.effort); saturated (N,) bool
     (controller clipped at t_k, or the simulator clipped the step that started at t_k);
     disturbance (N, 3) [N m] applied (ground truth; None when /disturbance is absent);
-    disturbance_estimate (N, 3) [N m] (ControllerStatus; None when absent); mode and
+    disturbance_estimate (N, 3) [N m] (ControllerStatus; None when absent); inertia_estimate
+    (N, 3) [kg m^2] the controller's online IN (ControllerStatus, issue 12; None when absent,
+    nan in a bag of a status without the field); mode and
     disturbance_model: the strings the cell published ('' when absent; mode: the last one).
     modes: every controller mode of the run in order of first use; segments: the run cut where
     the mode switched, [(mode, i0, i1)] (sample indices i0 <= k < i1 of t; [] without
@@ -291,6 +293,7 @@ class RunData:
     saturated: np.ndarray
     disturbance: Optional[np.ndarray] = None
     disturbance_estimate: Optional[np.ndarray] = None
+    inertia_estimate: Optional[np.ndarray] = None
     mode: str = ""
     disturbance_model: str = ""
     source: str = ""
@@ -462,6 +465,9 @@ def read_run(bag: Union[str, Path]) -> RunData:
         run.disturbance_model = str(next(iter(dist.values())).model)
     if status:
         run.disturbance_estimate = np.array([status[s].disturbance_estimate for s in stamps], dtype=float)
+        # issue 12: the online IN (nan in a bag recorded before ControllerStatus had the field)
+        run.inertia_estimate = np.array(
+            [getattr(status[s], "inertia_estimate", (np.nan,) * 3) for s in stamps], dtype=float)
         run.mode = str(status[stamps[-1]].mode)
         per_sample = [str(status[s].mode) for s in stamps]
         run.segments = _segments(per_sample)

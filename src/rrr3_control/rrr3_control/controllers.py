@@ -169,6 +169,8 @@ class ControllerConfig:
     aafc_step_factor: float
     aafc_tracking_factor: float
     aafc_stair_samples: int
+    aafc_backoff: float
+    aafc_backoff_release: float
 
     def __post_init__(self) -> None:
         check_mode(self.mode)
@@ -179,7 +181,7 @@ class ControllerConfig:
                          "aafc_forgetting", "aafc_initial_covariance", "aafc_covariance_max",
                          "aafc_gradient_gain", "aafc_excitation_min", "aafc_contraction_margin",
                          "aafc_inertia_min", "aafc_inertia_max", "aafc_step_factor",
-                         "aafc_tracking_factor"):
+                         "aafc_tracking_factor", "aafc_backoff", "aafc_backoff_release"):
                 object.__setattr__(self, name, float(getattr(self, name)))
             for name in ("fuzzy_peaks_e", "fuzzy_peaks_de"):
                 object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
@@ -221,7 +223,8 @@ class ControllerConfig:
             contraction_margin=self.aafc_contraction_margin,
             inertia_min=self.aafc_inertia_min, inertia_max=self.aafc_inertia_max,
             step_factor=self.aafc_step_factor, tracking_factor=self.aafc_tracking_factor,
-            stair_samples=self.aafc_stair_samples,
+            stair_samples=self.aafc_stair_samples, backoff=self.aafc_backoff,
+            backoff_release=self.aafc_backoff_release,
         )
 
     def replace(self, **overrides: Any) -> "ControllerConfig":

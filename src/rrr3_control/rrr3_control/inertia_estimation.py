@@ -16,7 +16,9 @@ e_(k+1) = (I - IN M^-1) e_k: the eigenvalues are 1 - c / lambda_i(M), so the loo
               gives lambda_min = c / (1 + rho), measured by the loop itself, and c = 2 kappa
               lambda_min; otherwise c grows by step_factor (tracking_factor once a mode has been
               measured). A stair ends at once when the mode grows (rho > 1). step_factor <= 2 kappa,
-              so a stair from c < lambda_min ends below 2 kappa lambda_min.
+              so a stair from c < lambda_min ends below 2 kappa lambda_min. Optional back-off
+              (backoff < 1): after a growing mode at c, c <= cap = backoff c, the cap released by
+              backoff_release per stair; it only lowers c.
     rls       recursive least squares with forgetting lam on the increments dQ_k = M dA_k + dh_k
               (dA_k = a_k - a_(k-1), h = C theta' + G - tau_dist):
                   g = P dA / (lam + dA' P dA);  W += (dQ - W dA) g';  P = (P - g dA' P) / lam,
@@ -54,7 +56,10 @@ class InertiaEstimatorParams:
     afc_inertia), also the starting estimate of M (diagonal); forgetting: RLS factor lam in (0, 1];
     initial_covariance: RLS P_0 = p0 I [kg^-2 m^-4 s^-4 ... as (rad/s^2)^-2]; covariance_max:
     bound of trace(P); gradient_gain: NLMS step mu in (0, 2); excitation_min: dead zone on |dA|
-    [rad/s^2]; contraction_margin kappa in (0, 1); inertia_min, inertia_max: bounds of c [kg m^2].
+    [rad/s^2]; contraction_margin kappa in (0, 1); inertia_min, inertia_max: bounds of c [kg m^2];
+    step_factor, tracking_factor, stair_samples: the contraction tuner's stairs; backoff in (0, 1]
+    (1: off) and backoff_release >= 1: the cap of the contraction tuner (c <= a cap set to backoff
+    x the c at which a growing mode was measured, raised by backoff_release per stair).
     """
 
     estimator: str
@@ -70,6 +75,8 @@ class InertiaEstimatorParams:
     step_factor: float
     tracking_factor: float
     stair_samples: int
+    backoff: float = 1.0
+    backoff_release: float = 1.0
 
     def __post_init__(self) -> None:
         if self.estimator not in INERTIA_ESTIMATORS:
@@ -87,6 +94,7 @@ class InertiaEstimatorParams:
             ("excitation_min", lambda x: x >= 0), ("contraction_margin", lambda x: 0 < x < 1),
             ("inertia_min", lambda x: x > 0), ("inertia_max", lambda x: x > 0),
             ("step_factor", lambda x: x >= 1), ("tracking_factor", lambda x: x >= 1),
+            ("backoff", lambda x: 0 < x <= 1), ("backoff_release", lambda x: x >= 1),
         )
         for name, ok in checks:
             x = float(getattr(self, name))
@@ -152,6 +160,7 @@ class InertiaEstimator:
         self._parity = 1.0
         self._stair = 0
         self.measured = False
+        self.cap = float("inf")
         if p.estimator == "contraction":
             c = min(max(float(np.mean(p.initial_inertia)), p.inertia_min), p.inertia_max)
             self._inertia = np.full(3, c)
@@ -196,7 +205,9 @@ class InertiaEstimator:
         (an alternating mode, c > lambda_min): c = 2 kappa c / (1 + rho), which is 2 kappa
         lambda_min for the measured mode; else c grows by step_factor (tracking_factor once a mode
         has been measured); within [inertia_min, inertia_max]. The stair's own step in c excites
-        the mode it measures."""
+        the mode it measures. With backoff < 1, a stair that measures a growing mode (rho > 1)
+        at c sets the cap to backoff c, the cap rises by backoff_release per stair, and c never
+        exceeds it."""
         p = self.params
         hist = self._dq_hist
         hist.append(dq)
@@ -225,6 +236,12 @@ class InertiaEstimator:
             self.cuts += 1
         else:
             c = c * grow
+        if p.backoff < 1.0:
+            # back off from the last measured growth: a cap only lowers c (never less safe)
+            self.cap *= p.backoff_release
+            if rho > 1.0:
+                self.cap = min(self.cap, p.backoff * float(self._inertia[0]))
+            c = min(c, self.cap)
         c = min(max(c, p.inertia_min), p.inertia_max)
         if c != self._inertia[0]:
             self.updates += 1

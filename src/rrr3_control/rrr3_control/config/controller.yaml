@@ -258,3 +258,22 @@ aafc_stair_samples:
   description: samples IN is held between two corrections (the measurement window) [samples]
   lo: 6
   hi: 1000000
+
+# Back-off of the contraction estimator (issue 12 follow-up, docs/adaptive-afc.md): a stair that
+# measures a growing mode (rho > 1) at c caps the IN at aafc_backoff x c; the cap rises by
+# aafc_backoff_release per stair. It only lowers the IN. 1.0 = off (the default).
+aafc_backoff:
+  type: double
+  default: 1.0
+  unit: '-'
+  description: 'cap of the online IN after a measured growing mode, as a fraction of the IN at which it grew [-] (1: off)'
+  lo: 0.01
+  hi: 1.0
+
+aafc_backoff_release:
+  type: double
+  default: 1.0
+  unit: '-'
+  description: growth of the back-off cap per stair [-] (1 = the cap only falls)
+  lo: 1.0
+  hi: 2.0

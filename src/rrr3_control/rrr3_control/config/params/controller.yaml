@@ -47,6 +47,8 @@ controller:
     aafc_step_factor: 1.8
     aafc_tracking_factor: 1.05
     aafc_stair_samples: 6
+    aafc_backoff: 1.0
+    aafc_backoff_release: 1.0
     setpoint_timeout: 0.5
     status_decimation: 1
     setpoint_capacity: 100000
