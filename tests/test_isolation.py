@@ -17,13 +17,12 @@ from __future__ import annotations
 import json
 import os
 import re
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from process_support import finish, start_in_group
 from ros2run import find_executable
 
 REPRODUCE_S = 600.0   # six short recorded runs with their reports, two at once on 2 shared cores
@@ -37,19 +36,7 @@ def _env_without_domain() -> dict:
 
 
 def _popen(cmd: list, log: Path, env: dict) -> subprocess.Popen:
-    return subprocess.Popen(cmd, stdout=open(log, "w"), stderr=subprocess.STDOUT, env=env,
-                            start_new_session=True)
-
-
-def _wait_all(procs: list, timeout: float) -> list:
-    deadline = time.monotonic() + timeout
-    try:
-        return [p.wait(timeout=max(0.1, deadline - time.monotonic())) for p in procs]
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                os.killpg(p.pid, signal.SIGKILL)
-                p.wait(timeout=10)
+    return start_in_group(cmd, env, stdout=open(log, "w"))
 
 
 # ------------------------------------------------------------------------ the choice itself
@@ -107,9 +94,9 @@ def _reproduce(out: Path, log: Path) -> subprocess.Popen:
 
 def test_two_reproduce_runs_at_once_give_the_solo_results(tmp_path):
     solo = _reproduce(tmp_path / "solo", tmp_path / "solo.log")
-    assert _wait_all([solo], REPRODUCE_S) == [0], (tmp_path / "solo.log").read_text()[-3000:]
+    assert finish([solo], REPRODUCE_S) == [0], (tmp_path / "solo.log").read_text()[-3000:]
     pair = [_reproduce(tmp_path / f"run{i}", tmp_path / f"run{i}.log") for i in (1, 2)]
-    codes = _wait_all(pair, REPRODUCE_S)
+    codes = finish(pair, REPRODUCE_S)
     logs = [(tmp_path / f"run{i}.log").read_text() for i in (1, 2)]
     assert codes == [0, 0], "\n----\n".join(t[-3000:] for t in logs)
     domains = [re.search(r"DDS domain (\d+) \(a domain of its own", t) for t in logs]
@@ -143,7 +130,7 @@ def test_two_namespaced_cells_side_by_side_on_one_domain(tmp_path):
                f"__ns:=/{ns}", "-p", "timing:=lockstep", "-p", "duration:=0.3",
                "-p", f"output_dir:={tmp_path / ns}"]
         cells[ns] = _popen(cmd, tmp_path / f"{ns}.log", env)
-    codes = _wait_all(list(cells.values()), CELL_S)
+    codes = finish(list(cells.values()), CELL_S)
     logs = {ns: (tmp_path / f"{ns}.log").read_text() for ns in cells}
     assert codes == [0, 0], "\n----\n".join(f"{ns}:\n{t[-3000:]}" for ns, t in logs.items())
     for ns, text in logs.items():
@@ -178,3 +165,32 @@ def test_cell_takes_its_own_domain_unless_one_is_given(tmp_path, given):
         from rrr3_bringup.isolation import DOMAINS
 
         assert int(found.group(1)) in DOMAINS
+
+
+@pytest.mark.parametrize("executable, code, line", [
+    ("cell", 2, "cell: refused to start: ROS_DOMAIN_ID='abc' is not a number"),
+    ("reproduce", 2, "reproduce: refused to start: ROS_DOMAIN_ID='abc' is not a number"),
+    ("isolation", 1, "isolation: ROS_DOMAIN_ID='abc' is not a number")])
+def test_a_domain_refused_before_start_exits_with_the_executables_code(executable, code, line):
+    """The one domain choice of ``cell``, ``reproduce`` and ``python -m rrr3_bringup.isolation``
+    (isolation.choose_domain): a ROS_DOMAIN_ID that is not a number is refused with the
+    executable's message and exit code, before anything runs."""
+    env = {**_env_without_domain(), "ROS_DOMAIN_ID": "abc"}
+    if executable == "isolation":
+        cmd = [sys.executable, "-m", "rrr3_bringup.isolation", "true"]
+    else:
+        cmd = [find_executable("rrr3_bringup", executable)]
+    proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          env=env, timeout=CELL_S)
+    assert (proc.returncode, proc.stderr.strip(), proc.stdout) == (code, line, ""), proc
+
+
+def test_choose_domain_says_which_domain_and_returns_none(capfd, monkeypatch):
+    from rrr3_bringup.isolation import choose_domain
+
+    monkeypatch.setenv("ROS_DOMAIN_ID", "42")
+    assert choose_domain("x", 9) is None
+    assert capfd.readouterr().err == "x: DDS domain 42 (ROS_DOMAIN_ID from the environment)\n"
+    monkeypatch.setenv("ROS_DOMAIN_ID", "4 2")
+    assert choose_domain("x", 9, refusal="no: ") == 9
+    assert capfd.readouterr().err == "x: no: ROS_DOMAIN_ID='4 2' is not a number\n"

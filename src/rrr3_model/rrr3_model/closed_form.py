@@ -167,6 +167,14 @@ def dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad):
     T^T Mtot T [kg, kg m, kg m^2], cx (3,) = T^T Mtot T_dot x', gx (3,) = -T^T W^g [N, N, N m],
     theta (3,) [rad], thetad (3,) [rad/s].  Returns the status code.
     """
+    return _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, np.empty(10), np.empty(3),
+                           np.empty(3), np.empty(3))
+
+
+@njit
+def _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, lt, wr, vxr, vyr):
+    """``dynamics_terms`` with its scratch arrays given: lt (10,), wr, vxr, vyr (3,) (fully
+    written before they are read, so reusing them changes no number)."""
     x, y, phi, xd, yd, phid = s[0], s[1], s[2], s[3], s[4], s[5]
     l1 = p[P_L1]
     l2 = p[P_L2]
@@ -185,10 +193,6 @@ def dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad):
     Mx[2, 2] += p[P_I7]
     gx[0] -= p[P_M7] * gxg
     gx[1] -= p[P_M7] * gyg
-    lt = np.empty(10)
-    wr = np.empty(3)
-    vxr = np.empty(3)
-    vyr = np.empty(3)
     for i in range(3):
         status, b = leg_terms(x, y, phi, p, i, lt)
         if status != OK:
@@ -267,26 +271,34 @@ def solve_sym3(Mx, r, out):
 
 
 @njit
+def state_derivative_work():
+    """A scratch tuple for ``state_derivative_ws`` (allocated once per RK4 step, not per
+    evaluation)."""
+    return (np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3),
+            np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(10), np.empty(3),
+            np.empty(3), np.empty(3))
+
+
+@njit
 def state_derivative(s, tau, p, ds, thetadd):
     """ODE right-hand side f(s, tau): ds = (x', y', phi', x'', y'', phi'') (6,).
 
     tau (3,) is the total active-joint torque (command + disturbance) [N m]; thetadd (3,) receives
     theta'' = J x'' + J_dot x' (Eq. 7).  Forward dynamics: Mx x'' = J^T tau - cx - gx.
     """
-    J = np.empty((3, 3))
-    Mx = np.empty((3, 3))
-    jdxd = np.empty(3)
-    cx = np.empty(3)
-    gx = np.empty(3)
-    th = np.empty(3)
-    thd = np.empty(3)
-    status = dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd)
+    return state_derivative_ws(s, tau, p, ds, thetadd, state_derivative_work())
+
+
+@njit
+def state_derivative_ws(s, tau, p, ds, thetadd, w):
+    """``state_derivative`` with the scratch tuple w (``state_derivative_work``): every scratch
+    array is written before it is read, so the numbers do not depend on reusing w."""
+    J, Mx, jdxd, cx, gx, th, thd, rhs, acc = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8]
+    status = _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd, w[9], w[10], w[11], w[12])
     if status != OK:
         return status
-    rhs = np.empty(3)
     for c in range(3):
         rhs[c] = J[0, c] * tau[0] + J[1, c] * tau[1] + J[2, c] * tau[2] - cx[c] - gx[c]
-    acc = np.empty(3)
     status = solve_sym3(Mx, rhs, acc)
     if status != OK:
         return status
@@ -346,6 +358,43 @@ def energy_terms(s, p, out):
 
 
 @njit
+def _margin_rows(x, y, phi, p, Ah):
+    """The type 1 margin and the scaled A (3, 3) of ``margin_terms``: (status, m1), Ah written."""
+    l1, l2, l3 = p[P_L1], p[P_L2], p[P_L3]
+    lt = np.empty(10)
+    m1 = 1.0
+    for i in range(3):
+        status, b = leg_terms(x, y, phi, p, i, lt)
+        if status == UNREACHABLE:
+            return status, m1
+        m1 = min(m1, abs(b) / (l1 * l2))
+        Ah[i, 0] = lt[7] / l2
+        Ah[i, 1] = lt[8] / l2
+        Ah[i, 2] = lt[9] / (l2 * l3)
+    return OK, m1
+
+
+@njit
+def margins_above(x, y, phi, p, limit):
+    """True when both margins of ``margin_terms`` at the pose are certainly >= limit, decided
+    without the eigenvalues: the type 1 margin as margin_terms computes it, and the type 2 margin
+    sigma_min / sigma_max >= |det A| / |A|_F^3 (lambda_1 >= det / lambda_3^2 for the squared
+    singular values, lambda_3 <= trace) with a factor 2 to spare for rounding. False means
+    "compute margin_terms" (also when a leg cannot be assembled). The compiled closed loop's
+    stop check; the margins it skips are not recorded."""
+    Ah = np.empty((3, 3))
+    status, m1 = _margin_rows(x, y, phi, p, Ah)
+    if status != OK or not m1 >= limit:
+        return False
+    det = _det3(Ah)
+    fro2 = 0.0
+    for i in range(3):
+        for j in range(3):
+            fro2 += Ah[i, j] * Ah[i, j]
+    return abs(det) > 2.0 * limit * fro2 * math.sqrt(fro2)
+
+
+@njit
 def margin_terms(x, y, phi, p, out):
     """Normalised singularity margins at a pose, out (2,) in [0, 1].
 
@@ -355,18 +404,10 @@ def margin_terms(x, y, phi, p, out):
     (dimensionless).
     Returns UNREACHABLE when a leg cannot be assembled (out untouched).
     """
-    l1, l2, l3 = p[P_L1], p[P_L2], p[P_L3]
-    lt = np.empty(10)
     Ah = np.empty((3, 3))
-    m1 = 1.0
-    for i in range(3):
-        status, b = leg_terms(x, y, phi, p, i, lt)
-        if status == UNREACHABLE:
-            return status
-        m1 = min(m1, abs(b) / (l1 * l2))
-        Ah[i, 0] = lt[7] / l2
-        Ah[i, 1] = lt[8] / l2
-        Ah[i, 2] = lt[9] / (l2 * l3)
+    status, m1 = _margin_rows(x, y, phi, p, Ah)
+    if status != OK:
+        return status
     ev = np.linalg.eigvalsh(Ah.T @ Ah)          # ascending squared singular values
     out[0] = m1
     out[1] = math.sqrt(max(ev[0], 0.0) / ev[2])
