@@ -18,11 +18,13 @@ DURATION = 0.15
 
 def _scenario(mode: str):
     return make_scenario(mode=mode, disturbance=dict(HARMONIC), duration=DURATION,
-                         name=f"aafc_bag_{mode}", controller_overrides={"afc_inertia": [0.1, 0.1, 0.1]})
+                         name=f"aafc_bag_{mode}",
+                         controller_overrides={"afc_inertia": [0.1, 0.1, 0.1]})
 
 
 @pytest.mark.parametrize("mode", ["flrac_aafc", "flrac_afc"])
 def test_the_recorded_inertia_estimate_is_the_closed_loops(tmp_path, mode):
+    """Recorded by the cell, read by read_run: the closed loop's IN (1e-12), not a constant."""
     sc = _scenario(mode)
     ref, _ = run_closed_loop(sc)
     res = run_cell(sc, output_dir=tmp_path, record=True)

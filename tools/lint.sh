@@ -26,7 +26,7 @@ SCOPE=(
     src/rrr3_bringup/rrr3_bringup/divergence.py src/rrr3_bringup/rrr3_bringup/sweep.py
     src/rrr3_bringup/rrr3_bringup/stray_burst.py src/rrr3_bringup/rrr3_bringup/coverage.py
     src/rrr3_bringup/rrr3_bringup/graph_parameters.py src/rrr3_bringup/rrr3_bringup/isolation.py
-    src/rrr3_bringup/rrr3_bringup/scheduling.py
+    src/rrr3_bringup/rrr3_bringup/scheduling.py src/rrr3_bringup/rrr3_bringup/adaptive_afc_study.py
     src/rrr3_common/rrr3_common/diagnostics.py src/rrr3_common/rrr3_common/visualization.py
     tools/params_schema.py
 )

@@ -155,3 +155,51 @@ def test_convergence_time():
     final, tc, outside = convergence_time(t, x)
     assert final == 0.6 and tc == pytest.approx(0.2) and outside == pytest.approx(1 / 800)
     assert convergence_time(t, np.full(1000, 0.3)) == (0.3, 0.0, 0.0)
+
+
+def test_backoff_off_leaves_the_tuner_unchanged():
+    """aafc_backoff = 1 (the default) is the tuner without back-off, whatever the release."""
+    runs = []
+    for over in ({}, {"backoff": 1.0, "backoff_release": 1.5}):
+        est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(0.05,) * 3,
+                                       **over), DT)
+        runs.append(_tde_loop(est, M_TRUE, 600, np.random.default_rng(2), h_amp=1.0)[0])
+    assert np.array_equal(runs[0], runs[1])
+
+
+@pytest.mark.parametrize("release", [1.0, 1.01])
+def test_backoff_caps_the_in_below_the_in_at_which_a_mode_grew(release):
+    """Started above the bound (IN 1.0 > 2 lambda_min), the first stair measures a growing mode
+    (rho > 1): the cap becomes backoff x that IN, it then rises by release per stair only, and the
+    applied IN never exceeds it; with the cap above 2 kappa lambda_min the tuner still ends
+    there."""
+    lam_min = np.linalg.eigvalsh(M_TRUE)[0]
+    assert 1.0 > 2 * lam_min
+    est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(1.0,) * 3,
+                                   backoff=0.8, backoff_release=release), DT)
+    rng = np.random.default_rng(1)
+    q = np.zeros(3)
+    caps, cs, first = [], [], None
+    for k in range(1000):
+        c_before = float(est.inertia[0])
+        a = np.linalg.solve(M_TRUE, q)
+        c = est.update(q, a)
+        if first is None and est.cap < float("inf"):
+            first = (c_before, est.alternation, est.cap)
+        caps.append(est.cap)
+        cs.append(c[0])
+        q = q - c * a + (1e-3 * rng.normal(size=3) if k == 0 else 0.0)
+    assert first is not None and first[1] > 1.0 and first[2] == pytest.approx(0.8 * first[0])
+    caps, cs = np.array(caps), np.array(cs)
+    k0 = int(np.argmax(np.isfinite(caps)))
+    assert np.all(cs[k0:] <= caps[k0:] + 1e-15)
+    ratio = caps[k0 + 1:] / caps[k0:-1]
+    assert np.all((ratio <= release * (1 + 1e-12)))
+    np.testing.assert_allclose(cs[-1], 2 * 0.9 * lam_min, rtol=0.005)
+
+
+def test_backoff_bounds_are_refused():
+    """backoff outside (0, 1] and a release below 1 refused."""
+    for over in ({"backoff": 0.0}, {"backoff": 1.2}, {"backoff_release": 0.99}):
+        with pytest.raises(ControlConfigError, match="backoff"):
+            _params(**over)
