@@ -1,8 +1,9 @@
 """The compiled closed loop (rrr3_bringup.fast_loop, ``run_closed_loop(engine="fast")``) equals
 the reference loop (the controller, plant, sensor and monitor classes step by step) to 1e-12 in
 every mode, with and without the harmonic disturbance, with exact and with modelled sensors; a
-stray burst, a divergence stop and the runs the driver does not cover give the reference's
-result or exception; the sweep's fast rows equal its reference rows (issue 11 item 4).
+stray burst, a divergence stop, the contraction tuner's back-off and the runs the driver does not
+cover give the reference's result or exception; the sweep's fast rows equal its reference rows
+(issue 11 item 4).
 
 One module compiles the driver (numba, cached on disk): the first test pays the compile."""
 
@@ -104,6 +105,20 @@ def test_stray_burst_and_divergence_stop_are_the_references():
     assert fast[0].engine == "fast"
     assert fast[1]["diverged"] and "saturated" in fast[1]["diverged_reason"]
     assert len(fast[0].t) < 5000
+
+
+def test_contraction_back_off_is_the_references():
+    """The tuner's back-off (aafc_backoff < 1) is in contraction_kernel, so the compiled loop
+    covers it: equal to the reference, and it acts (the IN differs from the run without it)."""
+    over = {"aafc_backoff": 0.7, "aafc_backoff_release": 1.02}
+    sc = make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6,
+                       controller_overrides=over)
+    ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+    _assert_equal_runs(ref, fast)
+    assert fast[0].engine == "fast"
+    off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6),
+                          engine="fast")
+    assert np.abs(off[0].inertia_estimate - fast[0].inertia_estimate).max() > 0.05
 
 
 def test_runs_the_driver_does_not_cover_are_the_references():

@@ -240,7 +240,8 @@ def _loop(
 
 def fast_supported(mode: str, cfg: ControllerConfig) -> bool:
     """True when the compiled driver covers this configuration: product-sum fuzzy inference and
-    the 'contraction' online IN estimator (it runs in every mode)."""
+    the 'contraction' online IN estimator (it runs in every mode; its back-off, aafc_backoff < 1,
+    is part of contraction_kernel, so it is covered too)."""
     check_mode(mode)
     return cfg.fuzzy_inference == "product_sum" and cfg.aafc_estimator == "contraction"
 

@@ -16,7 +16,9 @@ e_(k+1) = (I - IN M^-1) e_k: the eigenvalues are 1 - c / lambda_i(M), so the loo
               gives lambda_min = c / (1 + rho), measured by the loop itself, and c = 2 kappa
               lambda_min; otherwise c grows by step_factor (tracking_factor once a mode has been
               measured). A stair ends at once when the mode grows (rho > 1). step_factor <= 2 kappa,
-              so a stair from c < lambda_min ends below 2 kappa lambda_min.
+              so a stair from c < lambda_min ends below 2 kappa lambda_min. Optional back-off
+              (backoff < 1): after a growing mode at c, c <= cap = backoff c, the cap released by
+              backoff_release per stair; it only lowers c.
     rls       recursive least squares with forgetting lam on the increments dQ_k = M dA_k + dh_k
               (dA_k = a_k - a_(k-1), h = C theta' + G - tau_dist):
                   g = P dA / (lam + dA' P dA);  W += (dQ - W dA) g';  P = (P - g dA' P) / lam,
@@ -57,7 +59,10 @@ class InertiaEstimatorParams:
     afc_inertia), also the starting estimate of M (diagonal); forgetting: RLS factor lam in (0, 1];
     initial_covariance: RLS P_0 = p0 I [kg^-2 m^-4 s^-4 ... as (rad/s^2)^-2]; covariance_max:
     bound of trace(P); gradient_gain: NLMS step mu in (0, 2); excitation_min: dead zone on |dA|
-    [rad/s^2]; contraction_margin kappa in (0, 1); inertia_min, inertia_max: bounds of c [kg m^2].
+    [rad/s^2]; contraction_margin kappa in (0, 1); inertia_min, inertia_max: bounds of c [kg m^2];
+    step_factor, tracking_factor, stair_samples: the contraction tuner's stairs; backoff in (0, 1]
+    (1: off) and backoff_release >= 1: the cap of the contraction tuner (c <= a cap set to backoff
+    x the c at which a growing mode was measured, raised by backoff_release per stair).
     """
 
     estimator: str
@@ -73,6 +78,8 @@ class InertiaEstimatorParams:
     step_factor: float
     tracking_factor: float
     stair_samples: int
+    backoff: float = 1.0
+    backoff_release: float = 1.0
 
     def __post_init__(self) -> None:
         if self.estimator not in INERTIA_ESTIMATORS:
@@ -90,6 +97,7 @@ class InertiaEstimatorParams:
             ("excitation_min", lambda x: x >= 0), ("contraction_margin", lambda x: 0 < x < 1),
             ("inertia_min", lambda x: x > 0), ("inertia_max", lambda x: x > 0),
             ("step_factor", lambda x: x >= 1), ("tracking_factor", lambda x: x >= 1),
+            ("backoff", lambda x: 0 < x <= 1), ("backoff_release", lambda x: x >= 1),
         )
         for name, ok in checks:
             x = float(getattr(self, name))
@@ -124,10 +132,11 @@ def project_inertia(mass_estimate: np.ndarray, kappa: float, lo: float, hi: floa
 
 #: Layout of the contraction tuner's state vector (``contraction_kernel``): a previous sample
 #: exists, parity, samples in the stair, sum y_k y_(k-1), sum y_(k-1)^2, second differences held
-#: (0..2), a previous y exists, a mode was measured, c [kg m^2], the last rho, updates, cuts.
-_HAS_PREV, _PARITY, _STAIR, _SXY, _SYY, _NHIST, _HAS_Y, _MEASURED, _C, _RHO, _UPDATES, _CUTS = (
-    range(12))
-CONTRACTION_STATE_SIZE = 12
+#: (0..2), a previous y exists, a mode was measured, c [kg m^2], the last rho, updates, cuts,
+#: the back-off's cap on c [kg m^2] (inf: none).
+(_HAS_PREV, _PARITY, _STAIR, _SXY, _SYY, _NHIST, _HAS_Y, _MEASURED, _C, _RHO, _UPDATES, _CUTS,
+ _CAP) = range(13)
+CONTRACTION_STATE_SIZE = 13
 
 
 @njit
@@ -137,7 +146,11 @@ def contraction_kernel(q, a, prev_q, hist, prev_y, st, prm):
 
     q, a (3,) the measured torque [N m] and acceleration [rad/s^2]; state in place: prev_q (3,),
     hist (2, 3) the last two dQ, prev_y (3,), st (CONTRACTION_STATE_SIZE,) (layout above); prm
-    (6,) = ``contraction_settings``. Non-finite inputs are skipped (returns False)."""
+    (8,) = ``contraction_settings``. Non-finite inputs are skipped (returns False).
+
+    With backoff prm[6] < 1, a stair that measures a growing mode (rho > 1) at c sets the cap to
+    backoff c, the cap rises by backoff_release prm[7] per stair, and c never exceeds it; with
+    backoff = 1 (off) that branch is not taken and the arithmetic is the tuner's without it."""
     if not (math.isfinite(q[0]) and math.isfinite(q[1]) and math.isfinite(q[2])
             and math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])):
         return False
@@ -177,6 +190,12 @@ def contraction_kernel(q, a, prev_q, hist, prev_y, st, prm):
         st[_CUTS] += 1.0
     else:
         c = c * grow
+    if prm[6] < 1.0:
+        # back off from the last measured growth: a cap only lowers c (never less safe)
+        st[_CAP] *= prm[7]
+        if rho > 1.0:
+            st[_CAP] = min(st[_CAP], prm[6] * st[_C])
+        c = min(c, st[_CAP])
     c = min(max(c, prm[4]), prm[5])
     if c != st[_C]:
         st[_UPDATES] += 1.0
@@ -189,11 +208,11 @@ def contraction_kernel(q, a, prev_q, hist, prev_y, st, prm):
 
 
 def contraction_settings(params: "InertiaEstimatorParams") -> np.ndarray:
-    """The parameter vector (6,) of ``contraction_kernel``: stair_samples, step_factor,
-    tracking_factor, contraction_margin, inertia_min, inertia_max."""
+    """The parameter vector (8,) of ``contraction_kernel``: stair_samples, step_factor,
+    tracking_factor, contraction_margin, inertia_min, inertia_max, backoff, backoff_release."""
     p = params
     return np.array([p.stair_samples, p.step_factor, p.tracking_factor, p.contraction_margin,
-                     p.inertia_min, p.inertia_max], dtype=float)
+                     p.inertia_min, p.inertia_max, p.backoff, p.backoff_release], dtype=float)
 
 
 class InertiaEstimator:
@@ -225,6 +244,7 @@ class InertiaEstimator:
         # the contraction tuner's state (contraction_kernel); updates also count the regressions'
         self._cst = np.zeros(CONTRACTION_STATE_SIZE)
         self._cst[_PARITY] = 1.0
+        self._cst[_CAP] = math.inf
         self._cprm = contraction_settings(p)
         self._c_prev_q = np.zeros(3)
         self._c_hist = np.zeros((2, 3))
@@ -246,6 +266,11 @@ class InertiaEstimator:
     def alternation(self) -> float:
         """The last measured rho of the fast TDE mode (contraction; nan before)."""
         return float(self._cst[_RHO])
+
+    @property
+    def cap(self) -> float:
+        """The contraction tuner's back-off cap on c [kg m^2] (inf while none is set)."""
+        return float(self._cst[_CAP])
 
     @property
     def updates(self) -> int:
