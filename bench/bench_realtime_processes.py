@@ -49,25 +49,28 @@ from ros2run import find_executable  # noqa: E402  (tools/ is not a package)
 NODES = (("rrr3_control", "trajectory", "trajectory"), ("rrr3_control", "controller", "controller"),
          ("rrr3_sim", "simulator", "simulator"))
 #: --partner echo: a minimal answering process instead of trajectory + controller (the
-#: simulator's own share of the budget: a reply costs one callback and one publish)
+#: simulator's own share of the budget: a reply costs one take and one publish, on its own wait
+#: set as the controller's own_loop)
 ECHO = r"""
+import time
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rrr3_common.qos import GRAPH_QOS
+from rclpy.executors import ExternalShutdownException
+from rrr3_common.own_loop import OwnLoop
+from rrr3_common.qos import GRAPH_QOS, STREAM_LATE_JOINER_QOS
 from rrr3_msgs.msg import ActuatorState, TorqueCommand
 rclpy.init()
 node = rclpy.create_node("controller")
-pub = node.create_publisher(TorqueCommand, "actuators/command", GRAPH_QOS)
+pub = node.create_publisher(TorqueCommand, "actuators/command", STREAM_LATE_JOINER_QOS)
 cmd = TorqueCommand(effort=[0.0, 0.0, 0.0])
 def on_state(msg):
     cmd.header.stamp, cmd.step, cmd.session = msg.header.stamp, msg.step, msg.session
     pub.publish(cmd)
-node.create_subscription(ActuatorState, "actuators/state", on_state, GRAPH_QOS)
-exe = SingleThreadedExecutor()
-exe.add_node(node)
+sub = node.create_subscription(ActuatorState, "actuators/state", on_state, GRAPH_QOS)
+loop = OwnLoop(node, [(sub, on_state, False)])  # its own wait set, as the controller's own_loop
 try:
     while rclpy.ok():
-        exe.spin_once(timeout_sec=0.5)
+        loop.wait(0.5)
+        loop.take()
 except (KeyboardInterrupt, ExternalShutdownException):
     pass
 """
