@@ -85,12 +85,21 @@ def main() -> int:
             return 1
         run = json.loads(run_file.read_text())
         bag_messages = None
+        coverage = None
         meta = out / "bag" / "metadata.yaml"
         if meta.is_file():
             import yaml
 
             info = yaml.safe_load(meta.read_text()).get("rosbag2_bagfile_information", {})
             bag_messages = info.get("message_count")
+            # the recorder's live coverage (rrr3_recorder.coverage, GapTracker summaries): per topic
+            # the steps held, the highest and how many below it are missing
+            raw = (info.get("custom_data") or {}).get("rrr3_recorder.coverage")
+            if raw:
+                cov = json.loads(raw)
+                coverage = {t: {k: c.get(k) for k in ("count", "highest", "missing",
+                                                      "gap_count")}
+                            for t, c in cov.items() if isinstance(c, dict)}
     sim = run.get("simulator") or {}
     if not sim:
         print(f"bench_processes: no simulator summary: {run.get('simulator_summary_missing')}")
@@ -110,7 +119,8 @@ def main() -> int:
             "duration_s": DURATION, "steps": steps, "done": sim.get("done"),
             "error": sim.get("error"), "ok": run.get("ok"), "exit_code": rc,
             "exit_codes": {n: c["exit_code"] for n, c in run["children"].items()},
-            "bag_messages": bag_messages, "wall_s": round(wall, 1),
+            "scheduling": {n: c.get("scheduling") for n, c in run["children"].items()},
+            "bag_messages": bag_messages, "bag_coverage": coverage, "wall_s": round(wall, 1),
             "domain": iso.domain_id, "uptime_before": before, "uptime_after": after,
             "cpus": os.cpu_count(), "python": platform.python_version(),
             "time": time.strftime("%Y-%m-%dT%H:%M:%S")},

@@ -44,6 +44,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 
 from ros2run import find_executable  # noqa: E402  (tools/ is not a package)
+from rrr3_bringup.scheduling import child_priorities, set_fifo  # noqa: E402
 
 #: (package, executable, node name), in start order: the simulator last
 NODES = (("rrr3_control", "trajectory", "trajectory"), ("rrr3_control", "controller", "controller"),
@@ -74,7 +75,9 @@ try:
 except (KeyboardInterrupt, ExternalShutdownException):
     pass
 """
-FIFO_PRIORITY = 40  # --fifo: the SCHED_FIFO priority (chrt -f)
+#: --fifo: the cell's realtime_priority (rrr3_bringup.scheduling: simulator and controller at it,
+#: the trajectory one below, as cell_processes -p realtime_priority:=40)
+REALTIME_PRIORITY = 40
 START_S = 60.0     # bound on start-up (numba caches, discovery) on top of the run
 EXIT_S = 10.0      # bound on each exit after SIGINT
 
@@ -137,11 +140,14 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
                 cmd = [sys.executable, "-m", "cProfile", "-o", str(folder / f"{name}.prof")] + cmd
             if taskset:
                 cmd = ["taskset", "-c", cores[name]] + cmd
-            if name in fifo:  # chrt: the whole process (DDS threads too) SCHED_FIFO
-                cmd = ["chrt", "-f", str(FIFO_PRIORITY)] + cmd
             logs[name] = open(folder / f"{name}.log", "w")
             procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT,
                                            env=env, start_new_session=True)
+            if name in fifo:  # from its start, the whole process (its DDS threads inherit it)
+                prio = child_priorities(REALTIME_PRIORITY, [name]).get(name, REALTIME_PRIORITY)
+                refused = set_fifo(procs[name].pid, prio)
+                if refused:
+                    raise RuntimeError(f"{name}: {refused}")
         sim = procs["simulator"]
         deadline = time.monotonic() + START_S + 2.0 * seconds
         cpu0: dict = {}  # CPU [s] of each process when the clock started (start-up excluded)
@@ -200,7 +206,8 @@ def main(argv=None) -> int:
                     help="an extra node parameter, e.g. simulator.clock_decimation=10 (repeatable)")
     ap.add_argument("--keep", help="keep logs and summaries in this folder")
     ap.add_argument("--fifo", action="append", default=[], metavar="NODE",
-                    help=f"run NODE under SCHED_FIFO (chrt -f {FIFO_PRIORITY}; repeatable)")
+                    help=f"run NODE under SCHED_FIFO (realtime_priority {REALTIME_PRIORITY}, "
+                         "rrr3_bringup.scheduling's per-node offsets; repeatable)")
     ap.add_argument("--profile", action="append", default=[], metavar="NODE",
                     help="run NODE under cProfile (NODE.prof in the --keep folder; repeatable)")
     ap.add_argument("--no-write", action="store_true", help="print only; leave bench.json alone")

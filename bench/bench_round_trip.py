@@ -14,7 +14,9 @@ that only take /state (as a recorder does: every subscriber costs the publisher 
 Measured per run: missed fraction, round-trip time (publish of k to the answer's take) p50 /
 p99 / max, the mean time of one ``publish`` call, tick lateness p99, and CPU per step of each
 side (``time.process_time`` over the stepping). With ``--fifo`` ping and echo run under
-SCHED_FIFO 40 (rrr3_bringup.scheduling), as cell_processes runs the cell in real time.
+SCHED_FIFO 40 and a listener at 38 (``rrr3_bringup.scheduling``: the priorities cell_processes
+gives the simulator, the controller and the recorder with ``realtime_priority:=40``), set right
+after each process is started.
 
 Run alone (not under pytest; the machine should be quiet):
 
@@ -23,9 +25,10 @@ Run alone (not under pytest; the machine should be quiet):
 
 Merges keys into results/bench/bench.json: round_trip_<variant>_missed_fraction,
 _rtt_p50_ms, _rtt_p99_ms, _rtt_max_ms, _publish_us, _cpu_us_per_step (ping, echo),
-round_trip_meta. Variants (without options, all four run one after the other): ``plain``,
-``fifo``, ``fifo_listener`` (FIFO + one listener) and ``no_subscriber_publish_us`` (the publish
-call with nobody matched: the serialisation and the call alone).
+round_trip_meta. Variants (without options, one after the other): ``plain``, ``fifo``,
+``fifo_listener`` (FIFO + one listener), and ``round_trip_no_subscriber_publish_us`` (the publish
+call with nobody matched: the serialisation and the call alone). ``--fifo`` / ``--listeners``
+run one variant and only print (bench.json keeps the make bench variants).
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -41,7 +45,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 STEP_S = 0.001
 START_S = 30.0  # bound on discovery before the stepping
-FIFO_PRIORITY = 40
+#: --fifo: the cell's realtime_priority; ping / echo / listener as simulator / controller / recorder
+REALTIME_PRIORITY = 40
 
 
 def _node(name: str):
@@ -197,24 +202,32 @@ def no_subscriber_publish_us(n: int = 5000) -> float:
 
 def run_variant(seconds: float, fifo: bool, listeners: int) -> dict:
     """One ping / echo (/ listeners) run in separate processes; the ping's and echo's numbers."""
+    from rrr3_bringup.scheduling import child_priorities, set_fifo
+
+    prio = child_priorities(REALTIME_PRIORITY if fifo else 0,
+                            ("simulator", "controller", "recorder"))
     me = [sys.executable, str(Path(__file__).resolve())]
-    chrt = ["chrt", "-f", str(FIFO_PRIORITY)] if fifo else []
     procs = []
+
+    def start(args, as_node):
+        proc = subprocess.Popen(me + args, stdout=subprocess.PIPE, start_new_session=True)
+        procs.append(proc)
+        if as_node in prio:
+            refused = set_fifo(proc.pid, prio[as_node])
+            if refused:
+                raise RuntimeError(refused)
+        return proc
+
     try:
-        for _ in range(listeners):
-            procs.append(subprocess.Popen(me + ["--role", "listen", "--seconds", str(seconds)],
-                                          stdout=subprocess.PIPE, start_new_session=True))
-        echo = subprocess.Popen(chrt + me + ["--role", "echo", "--seconds", str(seconds)],
-                                stdout=subprocess.PIPE, start_new_session=True)
-        procs.append(echo)
-        ping = subprocess.Popen(chrt + me + ["--role", "ping", "--seconds", str(seconds),
-                                             "--listeners", str(listeners)],
-                                stdout=subprocess.PIPE, start_new_session=True)
-        procs.append(ping)
+        lst = [start(["--role", "listen", "--seconds", str(seconds)], "recorder")
+               for _ in range(listeners)]
+        echo = start(["--role", "echo", "--seconds", str(seconds)], "controller")
+        ping = start(["--role", "ping", "--seconds", str(seconds), "--listeners", str(listeners)],
+                     "simulator")
         bound = START_S + seconds + 20.0
         out_ping, _ = ping.communicate(timeout=bound)
         out_echo, _ = echo.communicate(timeout=bound)
-        for p in procs[:listeners]:
+        for p in lst:
             p.communicate(timeout=bound)
         if ping.returncode or echo.returncode:
             raise RuntimeError(f"ping exit {ping.returncode}, echo exit {echo.returncode}")
@@ -222,14 +235,22 @@ def run_variant(seconds: float, fifo: bool, listeners: int) -> dict:
         r.update(json.loads(out_echo.decode().strip().splitlines()[-1]))
         return r
     finally:
-        for p in procs:
+        for p in procs:  # every group first, then the (bounded) waits
             if p.poll() is None:
-                os.killpg(p.pid, 9)
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+        for p in procs:
+            try:
                 p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                print(f"bench_round_trip: pid {p.pid} still there after SIGKILL", file=sys.stderr)
 
 
 def main(argv=None) -> int:
     """Run the variants (or one role, for the child processes); merge the keys."""
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # the finally kills the children
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--fifo", action="store_true", help="only the SCHED_FIFO variant")
@@ -242,7 +263,8 @@ def main(argv=None) -> int:
               "echo": lambda: role_echo(a.seconds), "listen": lambda: role_listen(a.seconds)}
         print(json.dumps(fn[a.role]()), flush=True)
         return 0
-    if a.fifo or a.listeners is not None:
+    custom = a.fifo or a.listeners is not None
+    if custom:
         variants = {"custom": (a.fifo, a.listeners or 0)}
     else:
         variants = {"plain": (False, 0), "fifo": (True, 0), "fifo_listener": (True, 1)}
@@ -258,12 +280,15 @@ def main(argv=None) -> int:
                             "import sys; sys.path.insert(0, %r); import bench_round_trip as b; "
                             "print(b.no_subscriber_publish_us())" % str(Path(__file__).parent)],
                            capture_output=True, text=True, timeout=120)
+    if alone.returncode or not alone.stdout.strip():
+        raise SystemExit(f"bench_round_trip: the no-subscriber run failed (exit "
+                         f"{alone.returncode}): {alone.stderr[-2000:]}")
     keys["round_trip_no_subscriber_publish_us"] = float(alone.stdout.strip().splitlines()[-1])
     keys["round_trip_meta"] = {"seconds": a.seconds, "loadavg_before": load0,
                                "loadavg_after": os.getloadavg(), "cpus": os.cpu_count(),
-                               "fifo_priority": FIFO_PRIORITY}
+                               "realtime_priority": REALTIME_PRIORITY}
     print(json.dumps(keys, indent=1))
-    if not a.no_write:
+    if not a.no_write and not custom:
         out = ROOT / "results" / "bench" / "bench.json"
         out.parent.mkdir(parents=True, exist_ok=True)
         data = json.loads(out.read_text()) if out.exists() else {}

@@ -86,6 +86,8 @@ def test_a_short_lockstep_run_with_the_launch_files_parameters(tmp_path):
     assert run["ok"] and run["error"] is None and run["interrupted"] is None, run
     assert set(run["children"]) == {"trajectory", "controller", "recorder", "simulator"}
     assert all(c["exit_code"] == 0 and not c["killed"] for c in run["children"].values()), run
+    # lockstep (and the default realtime_priority 0): normal scheduling, as started
+    assert {c["scheduling"] for c in run["children"].values()} == {"SCHED_OTHER"}, run
     pids = [c["pid"] for c in run["children"].values()]
     assert len(set(pids)) == 4 and not [p for p in pids if _alive(p)]
     # exactly the launch file's parameters for the same arguments
@@ -151,8 +153,9 @@ def test_a_signal_is_forwarded_and_a_namespace_moves_every_child(tmp_path, signu
 
 
 def test_a_short_realtime_run_records_every_step_through_the_recorders_own_loop(tmp_path):
-    """Real time across processes: the children run under SCHED_FIFO (realtime_priority 40,
-    where the OS allows it, else the refusal is in run.json) and get the realtime graph
+    """Real time across processes: with realtime_priority 40 the children, once ready, run
+    under SCHED_FIFO (where the OS allows it, else the refusal is in run.json) and get the
+    realtime graph
     parameters (controller,
     trajectory and recorder in their own loops: rrr3_common.own_loop) and the recorder, taking
     ~7000 messages a second from its own wait set, holds every step of every topic the
@@ -164,7 +167,8 @@ def test_a_short_realtime_run_records_every_step_through_the_recorders_own_loop(
 
     out = tmp_path / "run"
     proc = _start(["-p", "duration:=0.5", "-p", "mode:=rac", "-p", "timing:=realtime",
-                   "-p", f"output_dir:={out}"], tmp_path / "cell_processes.log", _domain_env())
+                   "-p", "realtime_priority:=40", "-p", f"output_dir:={out}"],
+                  tmp_path / "cell_processes.log", _domain_env())
     rc = _finish(proc, RUN_S)
     text = (tmp_path / "cell_processes.log").read_text()
     run = json.loads((out / "run.json").read_text())
@@ -184,15 +188,17 @@ def test_a_short_realtime_run_records_every_step_through_the_recorders_own_loop(
     try:
         from rrr3_bringup.scheduling import set_fifo
 
-        allowed = set_fifo(probe.pid, 1) == ""
+        allowed = set_fifo(probe.pid, 40) == ""
     finally:
         probe.kill()
         probe.wait(timeout=10)
     want = {"simulator": 40, "controller": 40, "trajectory": 39, "recorder": 38}
     for name, prio in want.items():
         got = run["children"][name]["scheduling"]
-        assert got == (f"SCHED_FIFO {prio}" if allowed else
-                       f"SCHED_FIFO {prio} refused: Operation not permitted"), (name, got)
+        if allowed:
+            assert got == f"SCHED_FIFO {prio}", (name, got)
+        else:
+            assert got.startswith(f"SCHED_FIFO {prio} refused: "), (name, got)
     meta = yaml.safe_load((out / "bag" / "metadata.yaml").read_text())
     live = json.loads(meta["rosbag2_bagfile_information"]["custom_data"]["rrr3_recorder.coverage"])
     for topic in ("/clock", "/actuators/state", "/platform/state", "/disturbance", "/setpoint"):

@@ -20,7 +20,8 @@ it is ready: a Python process signalled while it imports dies before its handler
 on a second signal or ``start_timeout`` after its start); a child still running ``stop_timeout``
 s after its signal is killed (SIGKILL to its group). Exit code 0 only if every
 child exited 0; 1 otherwise (or beyond ``wall_timeout``); 2 for a bad or unknown parameter.
-In real time the children run under SCHED_FIFO (``realtime_priority``: rrr3_bringup.scheduling).
+In real time with ``realtime_priority`` > 0 each child, once ready, runs under SCHED_FIFO
+(rrr3_bringup.scheduling).
 
 With ``output_dir``: ``params/<node>.yaml`` (the files given), ``logs/<node>.log`` (each child's
 output, also printed here prefixed ``[<node>]``), the simulator's ``simulator_summary.json``
@@ -238,11 +239,7 @@ class _Supervisor:
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 start_new_session=True)
         child = self.children[node.name] = Child(node, proc, log)
-        priority = self.priorities.get(node.name, 0)
-        refused = set_fifo(proc.pid, priority) if priority else ""
-        if refused:
-            self.logger.warning(f"{node.name}: {refused}; normal scheduling")
-        child.scheduling = refused or describe_policy(proc.pid)
+        child.scheduling = describe_policy(proc.pid)
         threading.Thread(target=_pump, args=(child, self.echo), daemon=True).start()
         self.logger.info(f"started {node.name} (pid {proc.pid})")
         if self.interrupted is not None:  # a signal came while it was being started
@@ -272,6 +269,19 @@ class _Supervisor:
                 raise CellError(f"cell_processes: {child.node.name} not ready within "
                                 f"{timeout:g} s")
             child.ready.wait(timeout=POLL_S)
+        self.schedule(child)
+
+    def schedule(self, child: Child) -> None:
+        """Once the child is ready: SCHED_FIFO at its priority (``priorities``) for every thread
+        it has (its imports, numba caches and DDS start-up ran with normal scheduling); the
+        result, or the refusal, in ``child.scheduling``."""
+        priority = self.priorities.get(child.node.name, 0)
+        if not priority or not child.running():
+            return
+        refused = set_fifo(child.proc.pid, priority)
+        if refused:
+            self.logger.warning(f"{child.node.name}: {refused}; normal scheduling")
+        child.scheduling = refused or describe_policy(child.proc.pid)
 
     def stop(self, names: Sequence[str], signum: int = signal.SIGINT) -> None:
         """``signum`` to the named children still running, then wait (bounded) and kill."""
@@ -353,7 +363,7 @@ def supervise(values: Mapping[str, Mapping[str, Any]], folder: Path, *, namespac
     """Run the graph of ``values`` (node name -> parameter values, process_parameter_values) as
     separate processes (module docstring); parameter files under ``folder``/params. Returns the
     run record (also written to ``run_file`` when given): ok, children {name: exit_code, pid,
-    signalled, killed, ready}, simulator (summary counters or None), simulator_summary_missing,
+    signalled, killed, ready, scheduling}, simulator (summary counters or None), simulator_summary_missing,
     interrupted (signal name or None), error (str or None), wall_s, namespace, info.
     early: the SIGINT/SIGTERMs noted before (a list the caller's handler appends to; read once
     this function's handlers are in place): with one, nothing is started. priorities: node
@@ -377,7 +387,11 @@ def supervise(values: Mapping[str, Mapping[str, Any]], folder: Path, *, namespac
         if sup.interrupted is None:
             sim = sup.start(order[-1], values[order[-1].name])
             deadline = t0 + wall_timeout
+            scheduled = False
             while sim.running() and sup.interrupted is None:
+                if not scheduled and sim.ready.is_set():
+                    sup.schedule(sim)  # ready: it holds the start state, the clock not running
+                    scheduled = True
                 gone = [c for c in sup.children.values() if c is not sim and not c.running()]
                 if gone:
                     error = (f"{gone[0].node.name} exited with {gone[0].proc.returncode} "

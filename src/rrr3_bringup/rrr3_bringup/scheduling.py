@@ -2,18 +2,23 @@
 
 In real time on a shared machine the step-critical processes (simulator, controller) compete
 for the cores with everything else (the trajectory, the recorder, other jobs): a step is late
-whenever the scheduler lets another process finish its time slice first. A real cell runs its
-control loop under ``SCHED_FIFO`` (ros2_control's controller manager: ``thread_priority``, 50 by
-default, via realtime_tools); ``cell_processes`` does the same for its children when the timing
-is real time: ``realtime_priority`` P for the simulator and the controller, P - 1 for the
-trajectory and P - 2 for the recorder (they have slack: the setpoint lookahead, the recorder's
-1000-sample histories), set on the child's main thread right after it is started (it is still
-importing, so the DDS threads it creates later inherit the policy). Linux keeps 5 % of each
-second for other tasks (``sched_rt_runtime_us``), and every loop of the nodes blocks on a wait
-set, so nothing spins. Where the OS refuses (no ``CAP_SYS_NICE`` and no ``rtprio`` limit), the
-child runs with normal scheduling and the refusal is reported (run.json ``scheduling``).
+whenever the scheduler lets another process finish its time slice first. ``cell_processes``
+can run its children under ``SCHED_FIFO`` when the timing is real time (opt-in,
+``realtime_priority`` P > 0; 0, the default, leaves normal scheduling): P for the simulator and
+the controller, P - 1 for the trajectory and P - 2 for the recorder (``PRIORITY_OFFSETS``: they
+have slack, the setpoint lookahead and the recorder's queues). The policy is set once a child
+has logged ``ready`` (its imports, numba cache loads and DDS start-up run with normal
+scheduling, so they cannot starve the machine), on every thread it has then (``/proc/<pid>/
+task``); threads it makes later inherit it. Unlike ros2_control, whose controller manager puts
+only its update thread under SCHED_FIFO (``thread_priority``), the whole process is raised here
+(its DDS threads deliver the step's messages). Most loops block on a wait set; a late simulator
+runs its overdue steps back to back (at most MAX_CATCH_UP per turn) without blocking, and
+Linux's real-time throttling (``sched_rt_runtime_us``, 95 % by default) keeps 5 % of each
+second for normal tasks. Where the OS refuses (no ``CAP_SYS_NICE`` and no ``rtprio`` limit), the
+child keeps normal scheduling and the refusal is reported (run.json ``scheduling``). Whether it
+helps here is not established: docs/nodes.md, "The floor on this machine".
 
-By hand: ``chrt -f 40 ros2 run rrr3_sim simulator ...`` does the same for one process.
+By hand: ``chrt -f 40 ros2 run rrr3_sim simulator ...`` (from the start, the whole process).
 """
 
 from __future__ import annotations
@@ -41,12 +46,20 @@ def child_priorities(priority: int, names) -> Dict[str, int]:
 
 
 def set_fifo(pid: int, priority: int) -> str:
-    """Put process ``pid``'s main thread under SCHED_FIFO at ``priority``; returns '' or why it
-    was refused (the OS error)."""
+    """Put every thread of process ``pid`` (``/proc/<pid>/task``; the main thread alone where
+    that is not readable) under SCHED_FIFO at ``priority``; returns '' or why it was refused
+    (the OS error; a thread that ended meanwhile is skipped)."""
     try:
-        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(priority))
-    except (PermissionError, OSError) as exc:
-        return f"SCHED_FIFO {priority} refused: {exc.strerror or exc}"
+        threads = sorted(int(t) for t in os.listdir(f"/proc/{pid}/task"))
+    except OSError:
+        threads = [pid]
+    for tid in threads:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+        except ProcessLookupError:
+            continue
+        except OSError as exc:
+            return f"SCHED_FIFO {priority} refused: {exc.strerror or exc}"
     return ""
 
 

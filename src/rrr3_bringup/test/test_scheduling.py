@@ -41,3 +41,28 @@ def test_sched_fifo_is_set_on_the_child_or_the_refusal_is_said(child):
     child.kill()
     child.wait(timeout=10)
     assert describe_policy(child.pid) == ""  # gone
+
+
+def test_every_thread_of_a_running_child_is_raised():
+    """set_fifo after start-up (cell_processes: once the child is ready) reaches the threads the
+    child already made (a node's DDS threads), not only its main thread."""
+    import sys
+
+    code = ("import threading, time, sys\n"
+            "for _ in range(3): threading.Thread(target=time.sleep, args=(30,), daemon=True).start()\n"
+            "print('ready', flush=True); time.sleep(30)\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        tids = [int(t) for t in os.listdir(f"/proc/{proc.pid}/task")]
+        assert len(tids) >= 4
+        why = set_fifo(proc.pid, 5)
+        policies = {os.sched_getscheduler(t) for t in tids}
+        if why:
+            assert why.startswith("SCHED_FIFO 5 refused: ") and policies == {os.SCHED_OTHER}
+        else:
+            assert policies == {os.SCHED_FIFO}, policies
+            assert {os.sched_getparam(t).sched_priority for t in tids} == {5}
+    finally:
+        proc.kill()
+        proc.wait(timeout=10)

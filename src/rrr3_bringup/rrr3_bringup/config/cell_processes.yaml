@@ -44,10 +44,10 @@ stop_timeout:
   lo: 0.1
   hi: 600.0
 realtime_priority:
-  default: 40
-  description: "timing realtime: run the simulator and the controller under SCHED_FIFO at this priority, the trajectory at priority - 1 and the recorder at priority - 2 (as ros2_control's thread_priority; rrr3_bringup.scheduling); refused by the OS: a warning, normal scheduling, noted in run.json scheduling; 0 = normal scheduling; lockstep: unused [-]"
+  default: 0
+  description: "timing realtime, opt-in: once each child is ready, run it (every thread) under SCHED_FIFO, the simulator and the controller at this priority, the trajectory at priority - 1, the recorder at priority - 2 (rrr3_bringup.scheduling); refused by the OS: a warning, normal scheduling, noted in run.json scheduling; 0 = normal scheduling; lockstep: unused [-]"
   lo: 0
-  hi: 98
+  hi: 80
 smoke_test:
   default: false
   description: "tiny job: the default scenario for 0.02 s, lockstep, three processes, no recorder, in a temporary folder [-]"
