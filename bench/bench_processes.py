@@ -97,9 +97,10 @@ def main() -> int:
             raw = (info.get("custom_data") or {}).get("rrr3_recorder.coverage")
             if raw:
                 cov = json.loads(raw)
-                coverage = {t: {k: c.get(k) for k in ("count", "highest", "missing",
-                                                      "gap_count")}
-                            for t, c in cov.items() if isinstance(c, dict)}
+                coverage = {"missing": cov.get("missing"), "gaps": cov.get("gaps"),
+                            "topics": {t: {k: c.get(k) for k in ("count", "highest", "missing",
+                                                                 "gap_count")}
+                                       for t, c in (cov.get("topics") or {}).items()}}
     sim = run.get("simulator") or {}
     if not sim:
         print(f"bench_processes: no simulator summary: {run.get('simulator_summary_missing')}")
