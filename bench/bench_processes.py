@@ -38,7 +38,11 @@ from rrr3_bringup.cell_processes import RUN_FILE, find_executable
 from rrr3_bringup.isolation import isolate
 
 ROOT = Path(__file__).resolve().parent.parent
-OUT = ROOT / "results" / "bench" / "bench.json"
+sys.path.insert(0, str(ROOT / "tools"))
+
+from bench_results import BENCH_JSON, merge_bench_keys  # noqa: E402  (tools/ is not a package)
+
+OUT = BENCH_JSON
 DURATION = float(os.environ.get("BENCH_PROCESSES_DURATION", "30.0"))
 MODE = "flrac_afc"
 #: start-up and stop on top of the run [s wall]
@@ -130,10 +134,7 @@ def main() -> int:
         if key != PREFIX + "info":
             print(f"{key:40s} {value}", flush=True)
     print(f"load: before [{before}], after [{after}]", flush=True)
-    data = json.loads(OUT.read_text()) if OUT.exists() else {}
-    data.update(results)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps(data, indent=2) + "\n")
+    merge_bench_keys(results, OUT)
     print(f"merged into {OUT}")
     if not run.get("ok"):
         # a measurement, not a test: the failed run is in the keys (info.ok, info.error), and the

@@ -43,7 +43,9 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 
-from ros2run import find_executable  # noqa: E402  (tools/ is not a package)
+from bench_results import merge_bench_keys  # noqa: E402  (tools/ is not a package)
+from ros2run import find_executable  # noqa: E402
+
 from rrr3_bringup.scheduling import child_priorities, set_fifo  # noqa: E402
 
 #: (package, executable, node name), in start order: the simulator last
@@ -250,11 +252,7 @@ def main(argv=None) -> int:
     keys = {prefix + k[len("realtime_processes"):]: v for k, v in keys.items()}
     print(json.dumps({k: v for k, v in keys.items() if not k.endswith("_runs")}, indent=1))
     if not a.no_write:
-        out = ROOT / "results" / "bench" / "bench.json"
-        out.parent.mkdir(parents=True, exist_ok=True)
-        data = json.loads(out.read_text()) if out.exists() else {}
-        data.update(keys)
-        out.write_text(json.dumps(data, indent=2))
+        merge_bench_keys(keys)
     return 0
 
 

@@ -43,6 +43,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+from bench_results import merge_bench_keys  # noqa: E402  (tools/ is not a package)
+
 STEP_S = 0.001
 START_S = 30.0  # bound on discovery before the stepping
 #: --fifo: the cell's realtime_priority; ping / echo / listener as simulator / controller / recorder
@@ -64,6 +68,19 @@ def _stats(values_s) -> dict:
     v = np.asarray(values_s) * 1e3
     return {"p50": float(np.percentile(v, 50)), "p99": float(np.percentile(v, 99)),
             "max": float(v.max())}
+
+
+def _take_until_quiet(loop, seconds: float) -> None:
+    """Take and handle /state on ``loop`` until the ping is done: 0.5 s without a message after
+    the first, at most START_S + seconds + 5 s in all."""
+    end = time.monotonic() + START_S + seconds + 5.0
+    last = None
+    while time.monotonic() < end:
+        loop.wait(0.5)
+        if loop.take():
+            last = time.monotonic()
+        elif last is not None and time.monotonic() - last > 0.5:
+            break
 
 
 def role_ping(seconds: float, listeners: int) -> dict:
@@ -146,14 +163,7 @@ def role_echo(seconds: float) -> dict:
 
     sub = node.create_subscription(ActuatorState, "state", on_state, GRAPH_QOS)
     loop = OwnLoop(node, [(sub, on_state, False)])
-    end = time.monotonic() + START_S + seconds + 5.0
-    last = None
-    while time.monotonic() < end:
-        loop.wait(0.5)
-        if loop.take():
-            last = time.monotonic()
-        elif last is not None and time.monotonic() - last > 0.5:
-            break  # the ping is done
+    _take_until_quiet(loop, seconds)
     cpu = time.process_time() - count[1] if count[0] else 0.0
     return {"answered": count[0], "cpu_us_per_step_echo": cpu / max(1, count[0]) * 1e6}
 
@@ -172,14 +182,7 @@ def role_listen(seconds: float) -> dict:
 
     sub = node.create_subscription(ActuatorState, "state", on_state, GRAPH_QOS)
     loop = OwnLoop(node, [(sub, on_state, False)])
-    end = time.monotonic() + START_S + seconds + 5.0
-    last = None
-    while time.monotonic() < end:
-        loop.wait(0.5)
-        if loop.take():
-            last = time.monotonic()
-        elif last is not None and time.monotonic() - last > 0.5:
-            break
+    _take_until_quiet(loop, seconds)
     return {"taken": got[0]}
 
 
@@ -289,11 +292,7 @@ def main(argv=None) -> int:
                                "realtime_priority": REALTIME_PRIORITY}
     print(json.dumps(keys, indent=1))
     if not a.no_write and not custom:
-        out = ROOT / "results" / "bench" / "bench.json"
-        out.parent.mkdir(parents=True, exist_ok=True)
-        data = json.loads(out.read_text()) if out.exists() else {}
-        data.update(keys)
-        out.write_text(json.dumps(data, indent=2))
+        merge_bench_keys(keys)
     return 0
 
 

@@ -1,0 +1,25 @@
+"""The benchmarks' one results file: ``results/bench/bench.json``, merged key by key.
+
+Each ``bench/*.py`` of ``make bench`` writes its own keys into the same JSON object (the Makefile
+removes the file before the run), so one run's keys sit side by side.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Mapping
+
+ROOT = Path(__file__).resolve().parents[1]
+#: the file make bench fills
+BENCH_JSON = ROOT / "results" / "bench" / "bench.json"
+
+
+def merge_bench_keys(keys: Mapping[str, Any], path: Path = BENCH_JSON) -> Path:
+    """Merge ``keys`` into the JSON object at ``path`` (made, with its folder, if absent); the
+    keys given replace those of the same name. Returns ``path``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = json.loads(path.read_text()) if path.exists() else {}
+    data.update(keys)
+    path.write_text(json.dumps(data, indent=2) + "\n")
+    return path
