@@ -62,9 +62,14 @@ sys.stdin.read()
 """
 
 
-def test_a_locked_domain_is_not_handed_out_twice(tmp_path):
+def test_a_locked_domain_is_not_handed_out_twice(tmp_path, monkeypatch):
+    from rrr3_bringup import isolation
     from rrr3_bringup.isolation import DOMAINS, isolate
 
+    # the domains this pytest process already holds for earlier tests' cells (isolation._HELD,
+    # whatever their lock folder) are skipped by isolate; which ones depends on the PIDs, so
+    # the test starts from none of them (it failed in one full run of ~5: domain 115, not 101)
+    monkeypatch.setattr(isolation, "_HELD", {})
     holder = subprocess.Popen([sys.executable, "-c", _HOLDER, str(tmp_path)], text=True,
                               stdin=subprocess.PIPE, stdout=subprocess.PIPE)
     try:
