@@ -126,6 +126,7 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
         if partner == "echo":  # no trajectory: the path's start velocity would coast away
             values["simulator"]["initial_velocity"] = [0.0, 0.0, 0.0]
             values["simulator"]["start_after_clock_subscriber"] = False
+            values["simulator"]["required_clock_subscribers"] = []
             values["simulator"]["disturbance.model"] = "none"  # zero torque: it must stay put
             values["simulator"]["disturbance.spec"] = ""
         for pkg, exe, name in NODES:

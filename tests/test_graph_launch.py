@@ -77,10 +77,13 @@ def test_the_launch_parameters_are_the_cells_with_the_start_velocity_on_the_path
     from rrr3_bringup.scenario import make_scenario, resolve_scenario, start_state
 
     values = launch_parameter_values()  # the launch file's defaults
-    # the one documented difference: across processes the simulator also waits for /clock's subscriber
-    across = {"start_after_clock_subscriber": True}
+    # the one documented difference: across processes the simulator also waits for /clock's
+    # subscriber, and for the trajectory's by name (docs/processes.md)
+    across = {"start_after_clock_subscriber": True, "required_clock_subscribers": ["trajectory"]}
     assert values == graph_parameter_values(resolve_scenario("demo"), simulator=across)
-    assert "start_after_clock_subscriber" not in graph_parameter_values(resolve_scenario("demo"))["simulator"]
+    one_process = graph_parameter_values(resolve_scenario("demo"))["simulator"]
+    assert "start_after_clock_subscriber" not in one_process
+    assert "required_clock_subscribers" not in one_process
     pose, vel = start_state(resolve_scenario("demo"))
     sim = values["simulator"]
     assert sim["initial_pose"] == list(pose) and sim["initial_velocity"] == list(vel)

@@ -15,7 +15,9 @@ the observer cannot miss the run. Fast DDS discovery between processes can take 
 simulator that stepped before the trajectory's /clock subscription matched would lose the ticks, the
 trajectory would never extend its 50 ms start window and the controller would hold a stale setpoint
 (seen in 2 of 3 runs before the fix): the launch parameters therefore set the simulator's
-``start_after_clock_subscriber`` (checked below, and the check on setpoint_stale stays).
+``start_after_clock_subscriber`` and, since any /clock subscriber met that one (this test's probe,
+a recorder) while the trajectory's was not yet discovered, ``required_clock_subscribers``
+['trajectory'] (both checked below, and the check on setpoint_stale stays).
 
 Checks: the simulator ends by itself with exit code 0 and logs ``done`` with the expected step
 count and no rejected command; the controller's /controller/status, observed from this process (a
@@ -51,7 +53,8 @@ def test_the_three_processes_run_a_lockstep_scenario_like_the_launch_file(tmp_pa
     values = launch_parameter_values(duration=DURATION, timing="lockstep")  # as cell.launch.py calls it
     sim_values = values["simulator"]
     assert sim_values["timing"] == "lockstep" and sim_values["duration"] == float(DURATION)
-    assert sim_values["start_after_clock_subscriber"] is True   # the cross-process start-up guard
+    assert sim_values["start_after_clock_subscriber"] is True   # the cross-process start-up guards
+    assert sim_values["required_clock_subscribers"] == ["trajectory"]
     expected_steps = int(round(sim_values["duration"] / sim_values["dt"]))
     mode = values["controller"]["mode"]
 

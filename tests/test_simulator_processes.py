@@ -208,17 +208,41 @@ def test_a_stray_process_on_the_command_topic_is_refused_counted_and_named(procs
     assert codes["controller"] == 0 and codes["trajectory"] == 0, (codes, procs.report())
 
 
-def test_required_subscribers_hold_the_start_until_a_separate_node_subscribes(procs, tmp_path):
+#: A late /clock-only subscriber process: node argv[1] subscribes to clock and nothing else.
+LATE_CLOCK_SUBSCRIBER = r"""
+import sys, rclpy
+from rosgraph_msgs.msg import Clock
+rclpy.init()
+node = rclpy.create_node(sys.argv[1])
+node.create_subscription(Clock, "clock", lambda m: None, 10)
+print("subscribed", flush=True)
+try:
+    rclpy.spin(node)
+except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+    pass
+"""
+
+
+@pytest.mark.parametrize("key, late, script", [
+    ("required_subscribers", "late_rec", LATE_SUBSCRIBER),
+    ("required_clock_subscribers", "late_clk", LATE_CLOCK_SUBSCRIBER)])
+def test_required_subscribers_hold_the_start_until_a_separate_node_subscribes(procs, tmp_path, key,
+                                                                              late, script):
+    """required_subscribers: the named node on every simulator topic; required_clock_subscribers:
+    on /clock only, and another /clock subscriber (the trajectory's) does not stand in for it.
+    The cross-process graph's simulator waits for the trajectory by name on /clock
+    (graph_parameters.CROSS_PROCESS_SIMULATOR)."""
     summary = tmp_path / "summary.json"
-    values = _values("lockstep", 0.3, summary_path=str(summary), required_subscribers=["late_rec"],
-                     command_timeout=60.0)
+    values = _values("lockstep", 0.3, summary_path=str(summary), command_timeout=60.0)
+    assert values["simulator"]["required_clock_subscribers"] == ["trajectory"], values["simulator"]
+    values["simulator"][key] = values["simulator"].get(key, []) + [late]
     _start_cell(procs, tmp_path, values)
-    line = procs.wait_line("simulator", "waiting", START_S)
-    assert "required_subscribers late_rec on /clock" in line, line
+    line = procs.wait_line("simulator", f"{late} on /clock", START_S)
+    assert f"{key} " in line and "waiting" in line, line
     time.sleep(2.0)  # discovery has had its time: still nothing stepped
     assert procs.procs["simulator"].poll() is None and not summary.exists(), procs.report()
     assert not [ln for ln in procs.logs["simulator"] if "done:" in ln]
-    _script(procs, tmp_path, "late_rec", LATE_SUBSCRIBER, "late_rec")
+    _script(procs, tmp_path, late, script, late)
     code = procs.wait_exit("simulator", START_S)
     assert code == 0, f"simulator exit {code}:\n{procs.report()}"
     data = json.loads(summary.read_text())
@@ -238,7 +262,8 @@ def test_a_signal_mid_run_exits_0_and_writes_the_summary(procs, probe, tmp_path,
     timing = "realtime" if phase == "realtime_hold" else "lockstep"
     values = _values(timing, 60.0, summary_path=str(summary), required_subscribers=[PROBE],
                      command_timeout=60.0)
-    if phase == "realtime_hold":
+    if phase == "realtime_hold":  # the simulator alone: no trajectory to wait for on /clock
+        values["simulator"]["required_clock_subscribers"] = []
         procs.node(tmp_path, "rrr3_sim", "simulator", "simulator", values["simulator"])
         procs.wait_line("simulator", "ready", START_S, spin)
         # the held sample 0 (the probe is its subscriber)

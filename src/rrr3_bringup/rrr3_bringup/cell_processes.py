@@ -13,8 +13,9 @@ to every child (the whole cell moves; its topics are relative, I4).
 
 Sequence: trajectory, controller and recorder first, each awaited until it logs ``ready``
 (``start_timeout``), then the simulator (which itself waits for its subscribers:
-start_after_clock_subscriber, required_subscribers). When the simulator exits, the trajectory and
-the controller get SIGINT, then the recorder (it drains and finalises the bag). SIGINT or SIGTERM
+start_after_clock_subscriber, required_clock_subscribers, required_subscribers). When the
+simulator exits, the trajectory and the controller get SIGINT (each waits, bounded, for its
+readers' acknowledgements), then the recorder (it drains and finalises the bag). SIGINT or SIGTERM
 to ``cell_processes`` is forwarded to every child's process group (to a child still starting once
 it is ready: a Python process signalled while it imports dies before its handlers exist; at once
 on a second signal or ``start_timeout`` after its start); a child still running ``stop_timeout``

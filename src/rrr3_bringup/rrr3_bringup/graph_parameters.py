@@ -63,10 +63,14 @@ GRAPH_NODES: Tuple[GraphNode, ...] = (GraphNode("trajectory", "rrr3_control", "t
 #: The recorder, when a run is recorded (started before the simulator).
 RECORDER_NODE = GraphNode("recorder", "rrr3_bringup", "recorder")
 
-#: Separate processes only: the lockstep simulator must not step before the trajectory hears
-#: /clock (ticks sent before discovery completes are lost and the setpoints stall); the one
-#: process cell orders its start-up itself.
-CROSS_PROCESS_SIMULATOR: Mapping[str, Any] = {"start_after_clock_subscriber": True}
+#: Separate processes only: the simulator must not step before the trajectory hears /clock
+#: (ticks sent before discovery completes are lost and the setpoints stall; in real time the run
+#: goes on without them). Any /clock subscriber (start_after_clock_subscriber) is not enough: the
+#: recorder's can match first, while the simulator's participant has not yet discovered the
+#: trajectory's, for a whole 0.5 s realtime run in 17 of 30 (docs/processes.md); so the
+#: trajectory by name (required_clock_subscribers). The one-process cell orders its start-up itself.
+CROSS_PROCESS_SIMULATOR: Mapping[str, Any] = {"start_after_clock_subscriber": True,
+                                              "required_clock_subscribers": ["trajectory"]}
 #: Separate processes in real time: a controller short of CPU answers only the newest sample
 #: (an older one's answer would be late anyway) and waits on its own wait set rather than the
 #: executor (~0.1 ms a callback saved twice a step; docs/processes.md).

@@ -19,19 +19,21 @@ publishes /setpoint with it and the controller subscribes with it, so a controll
 that joins late still receives the start window (a volatile publisher is incompatible).
 
 ``wait_for_acks(publishers, timeout)``: before a node exits, wait (bounded) until every reader
-acknowledged what it published, so a separate recorder gets the run's last samples.
+acknowledged what it published, so a separate recorder gets the run's last samples;
+``wait_for_acks_on_exit(node, publishers, timeout)`` the same, with a warning naming what was not
+acknowledged (the simulator, the controller and the trajectory on exit).
 """
 
 from __future__ import annotations
 
 import time
-from typing import Iterable, List
+from typing import Any, Iterable, List
 
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ["GRAPH_QOS", "STREAM_DEPTH", "STREAM_QOS", "STREAM_LATE_JOINER_QOS", "setpoint_qos",
-           "wait_for_acks"]
+           "wait_for_acks", "wait_for_acks_on_exit"]
 
 GRAPH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
@@ -73,4 +75,15 @@ def wait_for_acks(publishers: Iterable, timeout: float) -> List[str]:
             ok = False
         if not ok:
             left.append(pub.topic_name)
+    return left
+
+
+def wait_for_acks_on_exit(node: Any, publishers: Iterable, timeout: float) -> List[str]:
+    """``wait_for_acks`` before ``node`` exits (a process that exits at once takes its unsent or
+    unrepaired samples with it: a separate recorder would miss the last ones); a warning on the
+    node's logger names the topics still not acknowledged. Returns them."""
+    left = wait_for_acks(publishers, timeout)
+    if left:
+        node.get_logger().warning(f"exit: not every reader acknowledged the last samples within "
+                                  f"{timeout} s on {', '.join(left)}")
     return left

@@ -60,7 +60,7 @@ from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, read_parameters,
                                 refuse_undeclared)
-from rrr3_common.qos import GRAPH_QOS, STREAM_LATE_JOINER_QOS, setpoint_qos, wait_for_acks
+from rrr3_common.qos import GRAPH_QOS, STREAM_LATE_JOINER_QOS, setpoint_qos, wait_for_acks_on_exit
 from rrr3_common.stamps import decimation, msg_stamp_ns, pairing_key
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 
@@ -392,10 +392,7 @@ EXIT_ACK_TIMEOUT_S = 2.0
 def _on_exit(node: ControllerNode, reason: str) -> None:
     """run_node's on_exit: wait (bounded) until the readers acknowledged the last commands and
     statuses, so that a separate recorder gets them (rrr3_common.qos.wait_for_acks)."""
-    left = wait_for_acks((node._pub_cmd, node._pub_status), EXIT_ACK_TIMEOUT_S)
-    if left:
-        node.get_logger().warning(f"exit: not every reader acknowledged the last samples within "
-                                  f"{EXIT_ACK_TIMEOUT_S} s on {', '.join(left)}")
+    wait_for_acks_on_exit(node, (node._pub_cmd, node._pub_status), EXIT_ACK_TIMEOUT_S)
 
 
 def main(args: Optional[list] = None) -> int:

@@ -67,7 +67,7 @@ from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, load_specs,
                                 read_parameters, refuse_undeclared)
-from rrr3_common.qos import GRAPH_QOS, STREAM_DEPTH, setpoint_qos
+from rrr3_common.qos import GRAPH_QOS, STREAM_DEPTH, setpoint_qos, wait_for_acks_on_exit
 from rrr3_common.stamps import decimation, msg_stamp_ns, stamp_ns
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 
@@ -225,6 +225,17 @@ class TrajectoryNode(Node):
             self._next_wake = time.monotonic() + self.wake_period
 
 
+#: On exit: wait this long [s wall] for every reader to acknowledge the last setpoints.
+EXIT_ACK_TIMEOUT_S = 2.0
+
+
+def _on_exit(node: TrajectoryNode, reason: str) -> None:
+    """run_node's on_exit: wait (bounded) until every reader acknowledged the last setpoints, so
+    that a separate recorder starved of CPU gets them repaired before this writer goes (measured:
+    without it a realtime recording under SCHED_FIFO lost the last 66 of 551 setpoints)."""
+    wait_for_acks_on_exit(node, (node._pub,), EXIT_ACK_TIMEOUT_S)
+
+
 def main(args: Optional[list] = None) -> int:
     """``ros2 run rrr3_control trajectory [--ros-args ...]``: spins until SIGINT/SIGTERM (0); a
     refused start (bad parameter, path check, another node of its fully qualified name on the
@@ -232,7 +243,7 @@ def main(args: Optional[list] = None) -> int:
     return run_node(TrajectoryNode, "trajectory", args, startup_errors=(ControlError, ModelError),
                     runtime_errors=(ControlError, ModelError),
                     before_ready=lambda node, stop: wait_for_unique_name(
-                        node, node.name_check_wait, stop=stop),
+                        node, node.name_check_wait, stop=stop), on_exit=_on_exit,
                     spin_once=lambda node, executor: node.spin_once(executor))
 
 

@@ -11,8 +11,9 @@ decimated), ``simulator/status`` (decimated, and on every event); standard types
 answers).
 
 Start (both timings): once ``actuators/state`` has a subscriber (and ``clock`` with
-``start_after_clock_subscriber``) and every node of ``required_subscribers`` subscribes to every
-topic above; waiting is logged naming who is missing, bounded by ``command_timeout``.
+``start_after_clock_subscriber``), every node of ``required_subscribers`` subscribes to every
+topic above and every node of ``required_clock_subscribers`` to ``clock`` (each matched by DDS,
+not only in the graph); waiting is logged naming who is missing, bounded by ``command_timeout``.
 
 Timing (parameter ``timing``, read-only):
 
@@ -77,7 +78,7 @@ from rrr3_common.params import (
     read_parameters,
     refuse_undeclared,
 )
-from rrr3_common.qos import GRAPH_QOS, STREAM_QOS, wait_for_acks
+from rrr3_common.qos import GRAPH_QOS, STREAM_QOS, wait_for_acks_on_exit
 from rrr3_common.stamps import decimation, set_stamp, stamp_ns
 from rrr3_model.errors import ModelError
 from rrr3_model.params import RobotParams, load_robot_params
@@ -138,6 +139,16 @@ def _warm_up(config: PlantConfig, robot: RobotParams) -> None:
         p.sensors()
     except SimError:
         pass
+
+
+def _node_names(settings: Mapping[str, Any], key: str) -> tuple:
+    """The node names of the string-array parameter ``key`` ('name' or '/namespace/name');
+    SimError for one that is neither."""
+    names = tuple(str(n) for n in settings[key])
+    bad = [n for n in names if not n or n.endswith("/") or (not n.startswith("/") and "/" in n)]
+    if bad:
+        raise SimError(f"{key}: {bad!r} are not node names ('name' or '/namespace/name')")
+    return names
 
 
 def subscriber_matches(required: str, node_namespace: str, node_name: str) -> bool:
@@ -233,12 +244,8 @@ class SimulatorNode(Node):
         # not in _publishers_all (required_subscribers): the viewers' topics (issue 10:
         # robot_markers, platform/pose, diagnostics) are not waited for; a late recorder may miss
         # their first messages, never a data topic's
-        self._required = tuple(str(n) for n in self.settings["required_subscribers"])
-        bad = [n for n in self._required if not n or n.endswith("/") or
-               (not n.startswith("/") and "/" in n)]
-        if bad:
-            raise SimError(f"required_subscribers: {bad!r} are not node names ('name' or "
-                           "'/namespace/name')")
+        self._required = _node_names(self.settings, "required_subscribers")
+        self._required_clock = _node_names(self.settings, "required_clock_subscribers")
         self._m_clock, self._m_state, self._m_platform = ClockMsg(), ActuatorState(), PlatformState()
         self._m_dist, self._m_status = Disturbance(), SimulatorStatus()
         self._m_dist.model = self.plant.disturbance.name
@@ -563,11 +570,7 @@ class SimulatorNode(Node):
         """Wait (bounded by ``timeout`` [s wall] in all) until every reader of every topic this
         node publishes acknowledged all its samples; a topic still not acknowledged is logged.
         Returns those topics' names."""
-        left = wait_for_acks(self._publishers_all, timeout)
-        if left:
-            self.get_logger().warning(f"exit: not every reader acknowledged the last samples "
-                                      f"within {timeout} s on {', '.join(left)}")
-        return left
+        return wait_for_acks_on_exit(self, self._publishers_all, timeout)
 
     def destroy_node(self) -> None:
         """Write the summary (every exit path ends here: done, stopped, SIGINT/SIGTERM through
@@ -583,14 +586,18 @@ class SimulatorNode(Node):
         node (see ``subscriber_matches``) that the graph does not show subscribed to a topic this
         node publishes, or 'topic: n of m subscribers matched' while DDS has not yet matched every
         (QoS-compatible) subscriber the graph shows. [] when all are there."""
-        out = []
-        if not self._required:
+        return self._missing_on(self._publishers_all, self._required)
+
+    def _missing_on(self, publishers: Sequence[Any], required: Sequence[str]) -> List[str]:
+        """``missing_subscribers`` for the nodes ``required`` on the topics of ``publishers``."""
+        out: List[str] = []
+        if not required:
             return out
-        for pub in self._publishers_all:
+        for pub in publishers:
             topic = pub.topic_name
             infos = self.get_subscriptions_info_by_topic(topic)
             present = [(i.node_namespace, i.node_name) for i in infos]
-            out += [f"{r} on {topic}" for r in self._required
+            out += [f"{r} on {topic}" for r in required
                     if not any(subscriber_matches(r, ns, n) for ns, n in present)]
             need = sum(1 for i in infos if i.qos_profile.durability != _TRANSIENT_LOCAL)
             have = pub.get_subscription_count()
@@ -610,6 +617,9 @@ class SimulatorNode(Node):
         missing = self.missing_subscribers()
         if missing:
             why.append("required_subscribers " + ", ".join(missing))
+        missing = self._missing_on((self._pub_clock,), self._required_clock)
+        if missing:
+            why.append("required_clock_subscribers " + ", ".join(missing))
         return why
 
     def _wait_to_start(self, now: float) -> bool:
@@ -624,7 +634,7 @@ class SimulatorNode(Node):
                        f"command_timeout = {self.settings['command_timeout']} s "
                        f"({'; '.join(why)}): is the controller running (and every required "
                        "subscriber), on this domain and namespace? Stopping.")
-        elif self._required and self._throttled("waiting"):
+        elif (self._required or self._required_clock) and self._throttled("waiting"):
             self.get_logger().info(f"waiting {waited:.1f} s to start: {'; '.join(why)}")
         return False
 

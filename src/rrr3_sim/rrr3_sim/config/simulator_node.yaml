@@ -117,6 +117,10 @@ required_subscribers:
   type: string_array
   default: []
   description: "node names that must subscribe to EVERY topic the simulator publishes before the first step, in both timings: 'recorder' matches a node of that name in any namespace, '/ns/recorder' exactly (a separate recorder: ['recorder']); bounded by command_timeout [-]"
+required_clock_subscribers:
+  type: string_array
+  default: []
+  description: "node names that must subscribe to clock (the graph shows them and DDS has matched them) before the first step, in both timings: the nodes that run on the simulator's clock (the separate trajectory: ['trajectory']; a realtime run does not wait for it otherwise, and a reader discovered late misses the run: docs/processes.md); 'trajectory' matches a node of that name in any namespace, '/ns/trajectory' exactly; bounded by command_timeout [-]"
 summary_path:
   default: ""
   description: "write the run's summary JSON here when the simulator exits (done, stopped, SIGINT/SIGTERM), atomically (temporary file + rename): steps, times, real-time factor, command and deadline counters, lateness p50/p99/max, done, error, session, intruders (docs/nodes.md); '' = none [path]"
