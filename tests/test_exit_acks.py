@@ -6,8 +6,8 @@ starved of CPU then silently misses the last setpoints (docs/processes.md, "Star
 trajectory by name, and the writers' last samples"). Here a reader process that has taken the
 start window is stopped (SIGSTOP: it cannot acknowledge), this test's /clock moves the trajectory
 on, this test's own /setpoint subscription sees the new setpoints published, and the trajectory,
-given SIGINT, waits for the stopped reader (its 2 s bound) and says which topic was not
-acknowledged; with the reader running the same exit has nothing to say. Every wait is bounded;
+given SIGINT, waits for the stopped reader: the reader let go on 0.5 s later still gets the last
+setpoint, and one that stays stopped is named in a warning after the 2 s bound. Every wait is bounded;
 the test stops only the processes it started (process groups, tests/process_support.py).
 """
 from __future__ import annotations
@@ -36,6 +36,9 @@ def on_setpoint(msg):
     got.append(msg)
     if len(got) == 51:
         print("window", flush=True)
+    t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+    if abs(t - 0.15) < 1e-9:
+        print("got t = 0.15", flush=True)
 node.create_subscription(CartesianSetpoint, "setpoint", on_setpoint, setpoint_qos(100))
 try:
     rclpy.spin(node)
@@ -44,9 +47,12 @@ except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
 """
 
 
-@pytest.mark.parametrize("reader_stopped", [True, False])
+@pytest.mark.parametrize("resume_after_s", [None, 0.5])
 def test_the_trajectory_waits_for_its_readers_acknowledgements_before_it_exits(tmp_path,
-                                                                              reader_stopped):
+                                                                              resume_after_s):
+    """resume_after_s None: the reader stays stopped, the trajectory waits its 2 s and warns;
+    0.5: the reader goes on 0.5 s after the trajectory's SIGINT and gets the last setpoint
+    (t = 0.15 s, published while it was stopped) from the trajectory still waiting for it."""
     from rosgraph_msgs.msg import Clock
     from rrr3_msgs.msg import CartesianSetpoint
 
@@ -66,8 +72,7 @@ def test_the_trajectory_waits_for_its_readers_acknowledgements_before_it_exits(t
         procs.wait_line("trajectory", "ready", START_S, probe.spin)
         reader = procs.start("reader", [sys.executable, str(script)])
         procs.wait_line("reader", "window", START_S, probe.spin)
-        if reader_stopped:
-            reader.send_signal(signal.SIGSTOP)
+        reader.send_signal(signal.SIGSTOP)
         try:
             # /clock at t = 0.1 s until the trajectory has published up to t = 0.15 s (lookahead)
             msg = Clock()
@@ -79,17 +84,21 @@ def test_the_trajectory_waits_for_its_readers_acknowledgements_before_it_exits(t
             assert seen and max(seen) >= 0.149, (max(seen, default=None), procs.report())
             t0 = time.monotonic()
             procs.signal("trajectory")
+            if resume_after_s is not None:
+                probe.spin_for(resume_after_s)
+                reader.send_signal(signal.SIGCONT)
             code = procs.wait_exit("trajectory", EXIT_S, probe.spin)
             took = time.monotonic() - t0
             procs.wait_output_end(2.0, probe.spin, ["trajectory"])
         finally:
-            if reader_stopped:
-                reader.send_signal(signal.SIGCONT)
+            reader.send_signal(signal.SIGCONT)
         assert code == 0, procs.report()
         warned = [ln for ln in procs.logs["trajectory"] if ACK_WARNING in ln]
-        if reader_stopped:
+        if resume_after_s is None:
             assert warned and "/setpoint" in warned[0], procs.report()
             assert took >= 2.0, took   # it waited its EXIT_ACK_TIMEOUT_S for the stopped reader
-        else:
+        else:  # (without the exit wait this case failed in 1 of 2 runs: what reached the stopped
+            # reader's socket before the writer went can still be read; the case above always fails)
+            procs.wait_line("reader", "got t = 0.15", START_S, probe.spin)
             assert not warned, procs.report()
         procs.interrupt_all()

@@ -14,7 +14,8 @@ sample 0.
 * a stray process on the command topic, without the session or with stale steps: refused or
   counted as stale, named as an intruder; the run ends done.
 * required_subscribers: the lockstep start waits (logging who is missing) until a separate
-  process with the named node subscribes to every topic, then runs to the end.
+  process with the named node subscribes to every topic, then runs to the end;
+  required_clock_subscribers the same for /clock alone (another /clock subscriber does not count).
 
 The 1 kHz timing targets are a benchmark's business (bench/bench_realtime_processes.py), not a
 test's: here the realtime run uses a 5 ms period so that the start-up behaviour is judged, not

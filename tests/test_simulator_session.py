@@ -295,6 +295,20 @@ def test_a_required_subscriber_that_never_comes_stops_the_start_naming_it(graph,
     assert data["wall_time"] is None and data["started"] is False
 
 
+@pytest.mark.parametrize("timing", ["lockstep", "realtime"])
+def test_start_wait_timeout_bounds_the_start_up_wait_instead_of_command_timeout(graph, timing):
+    """start_wait_timeout > 0 replaces command_timeout as the bound of the start-up wait (here
+    for a required /clock subscriber that never comes), in both timings; the message names it."""
+    ctx, exe, add = graph
+    sim = add(_sim(ctx, timing=timing, duration=1.0, required_clock_subscribers=["never_clk"],
+                   command_timeout=30.0, start_wait_timeout=0.5, resend_period=0.05))
+    add(EchoController(ctx))
+    spin_until(exe, lambda: sim.stopped, 20.0, "the stop")  # within 20 s, not command_timeout's 30
+    assert not sim.started
+    assert "within start_wait_timeout = 0.5 s" in sim.error, sim.error
+    assert "required_clock_subscribers never_clk on /clock" in sim.error, sim.error
+
+
 def test_realtime_holds_the_start_state_until_step_0_is_answered(graph, tmp_path):
     """Realtime: while the controller is silent the simulator publishes sample 0 (and /clock 0)
     again every resend_period, steps nothing and trips no watchdog; the first answer to step 0

@@ -5,7 +5,7 @@ drift: the one-process ``cell`` (rrr3_bringup.cell_run), the separate processes 
 
     values = graph_parameter_values(resolve_scenario("demo"), "lockstep")
     values["simulator"]["dt"]        # 0.001 [s], the controller's control period
-    process_parameter_values(...)    # the same, with the cross-process start-up guard (+ recorder)
+    process_parameter_values(...)    # the same, with the cross-process start-up guards (+ recorder)
 
 Semantics (those of the ROS-free closed loop, rrr3_bringup.closed_loop): plant dt = control
 period; the simulator starts at the scenario's start state (scenario.start_state: pose AND
@@ -68,9 +68,12 @@ RECORDER_NODE = GraphNode("recorder", "rrr3_bringup", "recorder")
 #: goes on without them). Any /clock subscriber (start_after_clock_subscriber) is not enough: the
 #: recorder's can match first, while the simulator's participant has not yet discovered the
 #: trajectory's, for a whole 0.5 s realtime run in 17 of 30 (docs/processes.md); so the
-#: trajectory by name (required_clock_subscribers). The one-process cell orders its start-up itself.
+#: trajectory by name (required_clock_subscribers), for up to start_wait_timeout (discovery took
+#: up to 2.6 s here; the default bound, command_timeout's 5 s, left little to spare). The
+#: one-process cell orders its start-up itself.
 CROSS_PROCESS_SIMULATOR: Mapping[str, Any] = {"start_after_clock_subscriber": True,
-                                              "required_clock_subscribers": ["trajectory"]}
+                                              "required_clock_subscribers": ("trajectory",),
+                                              "start_wait_timeout": 30.0}
 #: Separate processes in real time: a controller short of CPU answers only the newest sample
 #: (an older one's answer would be late anyway) and waits on its own wait set rather than the
 #: executor (~0.1 ms a callback saved twice a step; docs/processes.md).

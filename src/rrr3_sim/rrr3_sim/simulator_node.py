@@ -607,7 +607,8 @@ class SimulatorNode(Node):
 
     def _start_blockers(self) -> List[str]:
         """Why the first step may not run yet ([] = it may): the controller's /actuators/state
-        subscription, the /clock one (start_after_clock_subscriber), required_subscribers."""
+        subscription, the /clock one (start_after_clock_subscriber), required_subscribers,
+        required_clock_subscribers."""
         why = []
         if self._pub_state.get_subscription_count() == 0:
             why.append(f"nothing subscribes to {self._pub_state.topic_name}")
@@ -617,7 +618,9 @@ class SimulatorNode(Node):
         missing = self.missing_subscribers()
         if missing:
             why.append("required_subscribers " + ", ".join(missing))
-        missing = self._missing_on((self._pub_clock,), self._required_clock)
+        # (a count line such as '/clock: 1 of 2 subscribers matched' once, not per guard)
+        missing = [m for m in self._missing_on((self._pub_clock,), self._required_clock)
+                   if not any(m in w for w in why)]
         if missing:
             why.append("required_clock_subscribers " + ", ".join(missing))
         return why
@@ -629,9 +632,12 @@ class SimulatorNode(Node):
         if not why:
             return True
         waited = now - self._t_created
-        if waited >= float(self.settings["command_timeout"]):
+        bound, name = float(self.settings["start_wait_timeout"]), "start_wait_timeout"
+        if bound <= 0.0:
+            bound, name = float(self.settings["command_timeout"]), "command_timeout"
+        if waited >= bound:
             self._stop(f"{self.timing}: not started, so no command for step 0, within "
-                       f"command_timeout = {self.settings['command_timeout']} s "
+                       f"{name} = {bound:g} s "
                        f"({'; '.join(why)}): is the controller running (and every required "
                        "subscriber), on this domain and namespace? Stopping.")
         elif (self._required or self._required_clock) and self._throttled("waiting"):

@@ -24,7 +24,7 @@ resend_period:
   hi: 100.0
 start_after_clock_subscriber:
   default: false
-  description: "lockstep: before the first step wait also for a /clock subscriber (the trajectory node), not only for the controller; the launch file sets it, since across processes /clock ticks sent before discovery completes are lost and the setpoints stall [-]"
+  description: "before the first step (both timings) wait also for a /clock subscriber, any one, not only for the controller; the cross-process graph sets it, and names the trajectory in required_clock_subscribers, since another /clock subscriber (a recorder's) can match first and /clock ticks sent before the trajectory is discovered are lost [-]"
 watchdog_timeout:
   default: 0.05
   description: "realtime: zero torque after this long without a command [s wall]"
@@ -116,11 +116,16 @@ smoke_test:
 required_subscribers:
   type: string_array
   default: []
-  description: "node names that must subscribe to EVERY topic the simulator publishes before the first step, in both timings: 'recorder' matches a node of that name in any namespace, '/ns/recorder' exactly (a separate recorder: ['recorder']); bounded by command_timeout [-]"
+  description: "node names that must subscribe to EVERY topic the simulator publishes before the first step, in both timings: 'recorder' matches a node of that name in any namespace, '/ns/recorder' exactly (a separate recorder: ['recorder']); bounded by start_wait_timeout [-]"
+start_wait_timeout:
+  default: 0.0
+  description: "before the first step (both timings): stop with an error after this long waiting for the subscribers (the controller's, start_after_clock_subscriber, required_clock_subscribers, required_subscribers); 0 = command_timeout. Across processes 30 s (graph_parameters.CROSS_PROCESS_SIMULATOR: discovery of a process started earlier took up to 2.6 s here, docs/processes.md) [s wall]"
+  lo: 0.0
+  hi: 3600.0
 required_clock_subscribers:
   type: string_array
   default: []
-  description: "node names that must subscribe to clock (the graph shows them and DDS has matched them) before the first step, in both timings: the nodes that run on the simulator's clock (the separate trajectory: ['trajectory']; a realtime run does not wait for it otherwise, and a reader discovered late misses the run: docs/processes.md); 'trajectory' matches a node of that name in any namespace, '/ns/trajectory' exactly; bounded by command_timeout [-]"
+  description: "node names that must subscribe to clock (the graph shows each of them, and DDS has matched as many /clock subscribers as the graph shows) before the first step, in both timings: the nodes that run on the simulator's clock (the separate trajectory: ['trajectory']; a realtime run does not wait for it otherwise, and a reader discovered late misses the run: docs/processes.md); 'trajectory' matches a node of that name in any namespace, '/ns/trajectory' exactly; bounded by start_wait_timeout [-]"
 summary_path:
   default: ""
   description: "write the run's summary JSON here when the simulator exits (done, stopped, SIGINT/SIGTERM), atomically (temporary file + rename): steps, times, real-time factor, command and deadline counters, lateness p50/p99/max, done, error, session, intruders (docs/nodes.md); '' = none [path]"

@@ -62,6 +62,7 @@ simulator:
     diagnostics_singularity_margin: [0.2, 0.05]
     smoke_test: false
     required_subscribers: []
+    start_wait_timeout: 0.0
     required_clock_subscribers: []
     summary_path: ''
     deadline_tolerance: 0.0005
