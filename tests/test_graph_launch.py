@@ -78,8 +78,9 @@ def test_the_launch_parameters_are_the_cells_with_the_start_velocity_on_the_path
 
     values = launch_parameter_values()  # the launch file's defaults
     # the one documented difference: across processes the simulator also waits for /clock's
-    # subscriber, and for the trajectory's by name (docs/processes.md)
-    across = {"start_after_clock_subscriber": True, "required_clock_subscribers": ["trajectory"]}
+    # subscriber, and for the trajectory's by name, up to 30 s (docs/processes.md)
+    across = {"start_after_clock_subscriber": True, "required_clock_subscribers": ["trajectory"],
+              "start_wait_timeout": 30.0}
     assert values == graph_parameter_values(resolve_scenario("demo"), simulator=across)
     one_process = graph_parameter_values(resolve_scenario("demo"))["simulator"]
     assert "start_after_clock_subscriber" not in one_process
