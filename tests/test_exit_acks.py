@@ -7,7 +7,8 @@ trajectory by name, and the writers' last samples"). Here a reader process that 
 start window is stopped (SIGSTOP: it cannot acknowledge), this test's /clock moves the trajectory
 on, this test's own /setpoint subscription sees the new setpoints published, and the trajectory,
 given SIGINT, waits for the stopped reader: the reader let go on 0.5 s later still gets the last
-setpoint, and one that stays stopped is named in a warning after the 2 s bound. Every wait is bounded;
+setpoint, and one that stays stopped is named in a warning after the bound (EXIT_ACK_TIMEOUT_S,
+4 s: the acknowledgements come with Fast DDS's heartbeat, every 3 s). Every wait is bounded;
 the test stops only the processes it started (process groups, tests/process_support.py).
 """
 from __future__ import annotations
@@ -50,14 +51,14 @@ except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
 @pytest.mark.parametrize("resume_after_s", [None, 0.5])
 def test_the_trajectory_waits_for_its_readers_acknowledgements_before_it_exits(tmp_path,
                                                                               resume_after_s):
-    """resume_after_s None: the reader stays stopped, the trajectory waits its 2 s and warns;
+    """resume_after_s None: the reader stays stopped, the trajectory waits its 4 s and warns;
     0.5: the reader goes on 0.5 s after the trajectory's SIGINT and gets the last setpoint
     (t = 0.15 s, published while it was stopped) from the trajectory still waiting for it."""
     from rosgraph_msgs.msg import Clock
     from rrr3_msgs.msg import CartesianSetpoint
 
     from rrr3_bringup.cell import launch_parameter_values
-    from rrr3_common.qos import setpoint_qos
+    from rrr3_common.qos import EXIT_ACK_TIMEOUT_S, setpoint_qos
 
     values = launch_parameter_values(duration="1.0", timing="lockstep")
     script = tmp_path / "reader.py"
@@ -96,7 +97,7 @@ def test_the_trajectory_waits_for_its_readers_acknowledgements_before_it_exits(t
         warned = [ln for ln in procs.logs["trajectory"] if ACK_WARNING in ln]
         if resume_after_s is None:
             assert warned and "/setpoint" in warned[0], procs.report()
-            assert took >= 2.0, took   # it waited its EXIT_ACK_TIMEOUT_S for the stopped reader
+            assert took >= EXIT_ACK_TIMEOUT_S, took   # it waited its bound for the stopped reader
         else:  # (without the exit wait this case failed in 1 of 2 runs: what reached the stopped
             # reader's socket before the writer went can still be read; the case above always fails)
             procs.wait_line("reader", "got t = 0.15", START_S, probe.spin)

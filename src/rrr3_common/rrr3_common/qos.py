@@ -33,7 +33,7 @@ from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ["GRAPH_QOS", "STREAM_DEPTH", "STREAM_QOS", "STREAM_LATE_JOINER_QOS", "setpoint_qos",
-           "wait_for_acks", "wait_for_acks_on_exit"]
+           "wait_for_acks", "wait_for_acks_on_exit", "EXIT_ACK_TIMEOUT_S"]
 
 GRAPH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                        history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
@@ -58,6 +58,15 @@ def setpoint_qos(depth: int) -> QoSProfile:
     """Reliable, transient-local, keep-last ``depth`` (>= 1): late joiners get the window."""
     return QoSProfile(depth=max(1, int(depth)), reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+#: How long a node waits on exit for its readers' acknowledgements [s wall]. A Fast DDS reader
+#: acknowledges when a heartbeat asks, and the writer's periodic heartbeat comes every 3 s (Fast
+#: DDS's default; rmw exposes no setting): measured, wait_for_all_acked after 100 samples to a
+#: live reader in another process returned after 2.07-2.63 s in 16 of 16 trials (= 3 s less the
+#: time since the last heartbeat), so a bound under 3 s usually ends before any acknowledgement
+#: (docs/processes.md). 4 s: the next heartbeat and 1 s to spare.
+EXIT_ACK_TIMEOUT_S = 4.0
 
 
 def wait_for_acks(publishers: Iterable, timeout: float) -> List[str]:

@@ -60,7 +60,13 @@ from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, read_parameters,
                                 refuse_undeclared)
-from rrr3_common.qos import GRAPH_QOS, STREAM_LATE_JOINER_QOS, setpoint_qos, wait_for_acks_on_exit
+from rrr3_common.qos import (
+    EXIT_ACK_TIMEOUT_S,
+    GRAPH_QOS,
+    STREAM_LATE_JOINER_QOS,
+    setpoint_qos,
+    wait_for_acks_on_exit,
+)
 from rrr3_common.stamps import decimation, msg_stamp_ns, pairing_key
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 
@@ -383,10 +389,6 @@ class ControllerNode(Node):
         """The live per-sample lists behind ``history()`` (no copy; read them, never change
         them): a watcher of the run (the cell's divergence stop) reads the new rows."""
         return self._hist
-
-
-#: On exit: wait this long [s wall] for every reader to acknowledge the last commands/statuses.
-EXIT_ACK_TIMEOUT_S = 2.0
 
 
 def _on_exit(node: ControllerNode, reason: str) -> None:

@@ -67,7 +67,13 @@ from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
                                 declare_parameters, load_node_settings, load_specs,
                                 read_parameters, refuse_undeclared)
-from rrr3_common.qos import GRAPH_QOS, STREAM_DEPTH, setpoint_qos, wait_for_acks_on_exit
+from rrr3_common.qos import (
+    EXIT_ACK_TIMEOUT_S,
+    GRAPH_QOS,
+    STREAM_DEPTH,
+    setpoint_qos,
+    wait_for_acks_on_exit,
+)
 from rrr3_common.stamps import decimation, msg_stamp_ns, stamp_ns
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 
@@ -223,10 +229,6 @@ class TrajectoryNode(Node):
         loop.wait(loop.next_service - time.monotonic())
         if loop.take():
             self._next_wake = time.monotonic() + self.wake_period
-
-
-#: On exit: wait this long [s wall] for every reader to acknowledge the last setpoints.
-EXIT_ACK_TIMEOUT_S = 2.0
 
 
 def _on_exit(node: TrajectoryNode, reason: str) -> None:

@@ -78,7 +78,7 @@ from rrr3_common.params import (
     read_parameters,
     refuse_undeclared,
 )
-from rrr3_common.qos import GRAPH_QOS, STREAM_QOS, wait_for_acks_on_exit
+from rrr3_common.qos import EXIT_ACK_TIMEOUT_S, GRAPH_QOS, STREAM_QOS, wait_for_acks_on_exit
 from rrr3_common.stamps import decimation, set_stamp, stamp_ns
 from rrr3_model.errors import ModelError
 from rrr3_model.params import RobotParams, load_robot_params
@@ -898,10 +898,6 @@ class SimulatorNode(Node):
         """The live per-step lists behind ``history()`` (no copy; read them, never change them):
         a watcher of the run (the cell's divergence stop) reads the new rows after each spin."""
         return self._hist
-
-
-#: On exit: wait this long [s wall] for every reader to acknowledge the last samples.
-EXIT_ACK_TIMEOUT_S = 3.0
 
 
 def _on_exit(node: "SimulatorNode", reason: str) -> None:
