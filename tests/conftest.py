@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 
 import pytest
@@ -26,6 +27,14 @@ TOOLS = os.path.join(REPO, "tools")
 INSTALL_SPACE = os.path.realpath(os.path.join(REPO, "ros2_ws", "install"))
 if TOOLS not in sys.path:
     sys.path.insert(0, TOOLS)
+
+# A non-interactive shell starts a background job (`make test &`) with SIGINT ignored, and an
+# ignored signal stays ignored across fork and exec: every process the tests start would ignore
+# the SIGINT they send it (a Python child then has no KeyboardInterrupt; rclpy's handler only
+# shuts down). Measured: tests/test_process_support.py failed so started, and passed in the
+# foreground. The test processes start from the default disposition.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 if not os.environ.get("ROS_DOMAIN_ID", "").strip():
     # pytest run directly (tools/run_tests.sh sets one): a domain locked for this session's life,
