@@ -13,7 +13,8 @@ answers).
 Start (both timings): once ``actuators/state`` has a subscriber (and ``clock`` with
 ``start_after_clock_subscriber``), every node of ``required_subscribers`` subscribes to every
 topic above and every node of ``required_clock_subscribers`` to ``clock`` (each matched by DDS,
-not only in the graph); waiting is logged naming who is missing, bounded by ``command_timeout``.
+not only in the graph); waiting is logged naming who is missing, bounded by
+``start_wait_timeout`` (0: ``command_timeout``).
 
 Timing (parameter ``timing``, read-only):
 
@@ -566,12 +567,6 @@ class SimulatorNode(Node):
             return None
         return path
 
-    def wait_for_delivery(self, timeout: float) -> List[str]:
-        """Wait (bounded by ``timeout`` [s wall] in all) until every reader of every topic this
-        node publishes acknowledged all its samples; a topic still not acknowledged is logged.
-        Returns those topics' names."""
-        return wait_for_acks_on_exit(self, self._publishers_all, timeout)
-
     def destroy_node(self) -> None:
         """Write the summary (every exit path ends here: done, stopped, SIGINT/SIGTERM through
         rrr3_common.entry_point.run_node's finally, the one-process cell), then destroy."""
@@ -588,8 +583,10 @@ class SimulatorNode(Node):
         (QoS-compatible) subscriber the graph shows. [] when all are there."""
         return self._missing_on(self._publishers_all, self._required)
 
-    def _missing_on(self, publishers: Sequence[Any], required: Sequence[str]) -> List[str]:
-        """``missing_subscribers`` for the nodes ``required`` on the topics of ``publishers``."""
+    def _missing_on(self, publishers: Sequence[Any], required: Sequence[str],
+                    counts: bool = True) -> List[str]:
+        """``missing_subscribers`` for the nodes ``required`` on the topics of ``publishers``;
+        without ``counts`` the 'n of m subscribers matched' lines are left out."""
         out: List[str] = []
         if not required:
             return out
@@ -601,7 +598,7 @@ class SimulatorNode(Node):
                     if not any(subscriber_matches(r, ns, n) for ns, n in present)]
             need = sum(1 for i in infos if i.qos_profile.durability != _TRANSIENT_LOCAL)
             have = pub.get_subscription_count()
-            if have < need:
+            if counts and have < need:
                 out.append(f"{topic}: {have} of {need} subscribers matched")
         return out
 
@@ -618,9 +615,9 @@ class SimulatorNode(Node):
         missing = self.missing_subscribers()
         if missing:
             why.append("required_subscribers " + ", ".join(missing))
-        # (a count line such as '/clock: 1 of 2 subscribers matched' once, not per guard)
-        missing = [m for m in self._missing_on((self._pub_clock,), self._required_clock)
-                   if not any(m in w for w in why)]
+        # /clock's 'n of m subscribers matched' is already among required_subscribers' lines
+        missing = self._missing_on((self._pub_clock,), self._required_clock,
+                                   counts=not self._required)
         if missing:
             why.append("required_clock_subscribers " + ", ".join(missing))
         return why
@@ -905,7 +902,7 @@ def _on_exit(node: "SimulatorNode", reason: str) -> None:
     writers go, wait (bounded, EXIT_ACK_TIMEOUT_S) until every matched reader acknowledged what
     was published, so that a separate recorder gets the last step (a process that exits at once
     takes its unsent or unrepaired samples with it)."""
-    node.wait_for_delivery(EXIT_ACK_TIMEOUT_S)
+    wait_for_acks_on_exit(node, node._publishers_all, EXIT_ACK_TIMEOUT_S)
 
 
 def main(args: Optional[list] = None) -> int:
