@@ -53,7 +53,8 @@ from rrr3_control.rac import (
 from rrr3_model import closed_form as cf
 from rrr3_model.jit import njit
 from rrr3_sim.disturbance import NoDisturbance, disturbance_from_config
-from rrr3_sim.plant import plant_advance
+from rrr3_sim.integrators import rk4_work
+from rrr3_sim.plant import plant_advance_ws
 from rrr3_sim.sensor_models import ACCELERATION_CODES, measure_kernel
 
 from .divergence import OK as MONITOR_OK
@@ -127,6 +128,9 @@ def _loop(
     est2 = np.zeros(3)
     last_torque = np.zeros(3)
     zero3 = np.zeros(3)
+    rk4_w = rk4_work()                      # the kernels' scratch, allocated once
+    dk_w = cf.direct_kinematics_work()
+    ct_w = cf.control_terms_work()
     for k in range(n):
         # the plant's sensors at t_k (Plant.sensors)
         thd = np.empty(3)
@@ -150,13 +154,13 @@ def _loop(
         contraction_kernel(q_meas, theta_dd, ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_prm)
         inertia = np.full(3, ie_st[8])
         seed = pose_est.copy() if k > 0 else ref_pose[k].copy()
-        if cf.direct_kinematics_newton(
-            theta, seed, p_ctl, dk_tol, dk_iter, dk_step, dk_jump, dk_mode, dk_x, dk_info
+        if cf.direct_kinematics_newton_ws(
+            theta, seed, p_ctl, dk_tol, dk_iter, dk_step, dk_jump, dk_mode, dk_x, dk_info, dk_w
         ) != cf.OK or not _finite3_k(dk_x):
             return k, _FAULT, MONITOR_OK
         pose = dk_x.copy()
-        if cf.control_terms(
-            pose, theta_d, True, p_ctl, vel, jac, jac_dot, jdxd, mass, c_th, grav, margins_c
+        if cf.control_terms_ws(
+            pose, theta_d, True, p_ctl, vel, jac, jac_dot, jdxd, mass, c_th, grav, margins_c, ct_w
         ) != cf.OK or not _finite3_k(vel):
             return k, _FAULT, MONITOR_OK
         margin = min(margins_c[0], margins_c[1])
@@ -197,9 +201,9 @@ def _loop(
         last_torque = tau_sat
         # the actuators: the stray burst's torque instead of the command during its steps
         cmd = stray_tau if stray_mask[k] else tau_sat
-        status = plant_advance(
+        status = plant_advance_ws(
             s, cmd, limit_plant, dist_stage[k], h, nsub, p_plant, s_out, sdot, thdd,
-            tau_applied, sat_p,
+            tau_applied, sat_p, rk4_w,
         )
         if status != cf.OK:
             return k, _PLANT, MONITOR_OK

@@ -37,7 +37,8 @@ __all__ = [
     "energy_terms", "potential_energy_terms", "joint_angle_terms",
     "NOT_CONVERGED", "ASSEMBLY_JUMP", "BAD_INPUT", "DK_INFO_SIZE", "N_MARGINS",
     "direct_kinematics_newton", "jacobian_dot_terms", "control_terms", "STATUS_NAMES",
-    "status_error",
+    "status_error", "state_derivative_work", "state_derivative_ws", "direct_kinematics_work",
+    "direct_kinematics_newton_ws", "control_terms_work", "control_terms_ws",
 ]
 
 OK = 0
@@ -167,15 +168,56 @@ def dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad):
     T^T Mtot T [kg, kg m, kg m^2], cx (3,) = T^T Mtot T_dot x', gx (3,) = -T^T W^g [N, N, N m],
     theta (3,) [rad], thetad (3,) [rad/s].  Returns the status code.
     """
-    return _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, np.empty(10), np.empty(3),
-                           np.empty(3), np.empty(3))
+    return _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, np.empty((3, 10)),
+                           np.empty(3), np.empty(3, dtype=np.int64), np.empty(3), np.empty(3),
+                           np.empty(3))
 
 
 @njit
-def _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, lt, wr, vxr, vyr):
-    """``dynamics_terms`` with its scratch arrays given: lt (10,), wr, vxr, vyr (3,) (fully
-    written before they are read, so reusing them changes no number)."""
-    x, y, phi, xd, yd, phid = s[0], s[1], s[2], s[3], s[4], s[5]
+def _leg_rows(x, y, phi, p, LT, B, ST):
+    """``leg_terms`` of the three legs at one pose: LT (3, 10) the rows ``out``, B (3,) the b_ii,
+    ST (3,) int64 the statuses (a leg that cannot be assembled leaves its row as it was). Every
+    kernel of one pose (``control_terms``) reads its legs from here, computed once."""
+    for i in range(3):
+        status, b = leg_terms(x, y, phi, p, i, LT[i])
+        ST[i] = status
+        B[i] = b
+
+
+@njit
+def _first_failure(ST):
+    """The first status in ST (3,) that is not OK, in leg order (OK if none)."""
+    for i in range(3):
+        if ST[i] != OK:
+            return ST[i]
+    return OK
+
+
+@njit
+def _any_unreachable(ST):
+    """UNREACHABLE if a leg of ST (3,) cannot be assembled, else OK."""
+    for i in range(3):
+        if ST[i] == UNREACHABLE:
+            return UNREACHABLE
+    return OK
+
+
+@njit
+def _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, LT, B, ST, wr, vxr, vyr):
+    """``dynamics_terms`` with its scratch arrays given: LT (3, 10), B (3,), ST (3,) int64 (the
+    legs, ``_leg_rows``), wr, vxr, vyr (3,) (fully written before they are read, so reusing them
+    changes no number)."""
+    _leg_rows(s[0], s[1], s[2], p, LT, B, ST)
+    status = _first_failure(ST)
+    if status != OK:
+        return status
+    return _dynamics_from_legs(s, p, LT, B, J, jdxd, Mx, cx, gx, theta, thetad, wr, vxr, vyr)
+
+
+@njit
+def _dynamics_from_legs(s, p, LT, B, J, jdxd, Mx, cx, gx, theta, thetad, wr, vxr, vyr):
+    """The terms of ``dynamics_terms`` at state s from the legs LT, B of its pose (all OK)."""
+    xd, yd, phid = s[3], s[4], s[5]
     l1 = p[P_L1]
     l2 = p[P_L2]
     l3 = p[P_L3]
@@ -194,9 +236,8 @@ def _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, lt, wr, vxr, vyr):
     gx[0] -= p[P_M7] * gxg
     gx[1] -= p[P_M7] * gyg
     for i in range(3):
-        status, b = leg_terms(x, y, phi, p, i, lt)
-        if status != OK:
-            return status
+        lt = LT[i]
+        b = B[i]
         ct, st, cph, sph, wx, wy = lt[1], lt[2], lt[3], lt[4], lt[5], lt[6]
         a0, a1, a2 = lt[7], lt[8], lt[9]
         theta[i] = lt[0]
@@ -275,8 +316,8 @@ def state_derivative_work():
     """A scratch tuple for ``state_derivative_ws`` (allocated once per RK4 step, not per
     evaluation)."""
     return (np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3),
-            np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(10), np.empty(3),
-            np.empty(3), np.empty(3))
+            np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty((3, 10)), np.empty(3),
+            np.empty(3, dtype=np.int64), np.empty(3), np.empty(3), np.empty(3))
 
 
 @njit
@@ -294,7 +335,8 @@ def state_derivative_ws(s, tau, p, ds, thetadd, w):
     """``state_derivative`` with the scratch tuple w (``state_derivative_work``): every scratch
     array is written before it is read, so the numbers do not depend on reusing w."""
     J, Mx, jdxd, cx, gx, th, thd, rhs, acc = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8]
-    status = _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd, w[9], w[10], w[11], w[12])
+    status = _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd, w[9], w[10], w[11], w[12],
+                             w[13], w[14])
     if status != OK:
         return status
     for c in range(3):
@@ -359,19 +401,37 @@ def energy_terms(s, p, out):
 
 @njit
 def _margin_rows(x, y, phi, p, Ah):
-    """The type 1 margin and the scaled A (3, 3) of ``margin_terms``: (status, m1), Ah written."""
+    """The type 1 margin and the scaled A (3, 3) of ``margin_terms``: (status, m1), Ah written
+    (status UNREACHABLE when a leg cannot be assembled, m1 = 1 and Ah unwritten then)."""
+    LT = np.empty((3, 10))
+    B = np.empty(3)
+    ST = np.empty(3, dtype=np.int64)
+    _leg_rows(x, y, phi, p, LT, B, ST)
+    if _any_unreachable(ST) != OK:
+        return UNREACHABLE, 1.0
+    return OK, _margin_rows_legs(LT, B, p, Ah)
+
+
+@njit
+def _margin_rows_legs(LT, B, p, Ah):
+    """The type 1 margin min_i |B_ii| / (l1 l2) and the scaled A (3, 3) from the legs LT, B of a
+    pose (``_leg_rows``; every leg assembled, singular ones included)."""
     l1, l2, l3 = p[P_L1], p[P_L2], p[P_L3]
-    lt = np.empty(10)
     m1 = 1.0
     for i in range(3):
-        status, b = leg_terms(x, y, phi, p, i, lt)
-        if status == UNREACHABLE:
-            return status, m1
-        m1 = min(m1, abs(b) / (l1 * l2))
-        Ah[i, 0] = lt[7] / l2
-        Ah[i, 1] = lt[8] / l2
-        Ah[i, 2] = lt[9] / (l2 * l3)
-    return OK, m1
+        m1 = min(m1, abs(B[i]) / (l1 * l2))
+        Ah[i, 0] = LT[i, 7] / l2
+        Ah[i, 1] = LT[i, 8] / l2
+        Ah[i, 2] = LT[i, 9] / (l2 * l3)
+    return m1
+
+
+@njit
+def _margins_from_rows(m1, Ah, out):
+    """out (2,) = (m1, sigma_min / sigma_max of Ah) (``margin_terms``)."""
+    ev = np.linalg.eigvalsh(Ah.T @ Ah)          # ascending squared singular values
+    out[0] = m1
+    out[1] = math.sqrt(max(ev[0], 0.0) / ev[2])
 
 
 @njit
@@ -408,9 +468,7 @@ def margin_terms(x, y, phi, p, out):
     status, m1 = _margin_rows(x, y, phi, p, Ah)
     if status != OK:
         return status
-    ev = np.linalg.eigvalsh(Ah.T @ Ah)          # ascending squared singular values
-    out[0] = m1
-    out[1] = math.sqrt(max(ev[0], 0.0) / ev[2])
+    _margins_from_rows(m1, Ah, out)
     return OK
 
 
@@ -451,7 +509,12 @@ N_MARGINS = 2
 def _solve3(A, r, out):
     """Solve A out = r for a general 3x3 A by Gaussian elimination with partial pivoting (the
     algorithm of LAPACK's dgesv).  Returns False if a pivot is exactly zero (A singular)."""
-    a = np.empty((3, 4))
+    return _solve3_ws(A, r, out, np.empty((3, 4)))
+
+
+@njit
+def _solve3_ws(A, r, out, a):
+    """``_solve3`` with its scratch a (3, 4) given (fully written before it is read)."""
     for i in range(3):
         for j in range(3):
             a[i, j] = A[i, j]
@@ -524,20 +587,30 @@ def direct_kinematics_newton(theta, seed, p, tol, max_iter, max_step, max_jump, 
     Returns OK, BAD_INPUT, NOT_CONVERGED or (check_mode) ASSEMBLY_JUMP when det A changed sign
     or the pose moved farther than max_jump.
     """
+    return direct_kinematics_newton_ws(theta, seed, p, tol, max_iter, max_step, max_jump,
+                                       check_mode, x_out, info, direct_kinematics_work())
+
+
+@njit
+def direct_kinematics_work():
+    """The scratch tuple of ``direct_kinematics_newton_ws`` (allocated once per loop, not per
+    call; every array is written before it is read)."""
+    return (np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3)), np.empty((3, 3)),
+            np.empty(3), np.empty(3), np.empty((3, 4)))
+
+
+@njit
+def direct_kinematics_newton_ws(theta, seed, p, tol, max_iter, max_step, max_jump, check_mode,
+                                x_out, info, w):
+    """``direct_kinematics_newton`` with the scratch tuple w (``direct_kinematics_work``)."""
     for k in range(3):
         if not (math.isfinite(theta[k]) and math.isfinite(seed[k])):
             return BAD_INPUT
     l1, l2, l3 = p[P_L1], p[P_L2], p[P_L3]
-    ex = np.empty(3)
-    ey = np.empty(3)
+    ex, ey, F, A, A2, rhs, dx, a34 = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]
     for i in range(3):
         ex[i] = p[P_OX + i] + l1 * math.cos(theta[i])
         ey[i] = p[P_OY + i] + l1 * math.sin(theta[i])
-    F = np.empty(3)
-    A = np.empty((3, 3))
-    A2 = np.empty((3, 3))
-    rhs = np.empty(3)
-    dx = np.empty(3)
     x0, x1, x2 = seed[0], seed[1], seed[2]
     ftol = tol * l2 * l2
     converged = False
@@ -549,7 +622,7 @@ def direct_kinematics_newton(theta, seed, p, tol, max_iter, max_step, max_jump, 
             rhs[r] = -F[r]
             for c in range(3):
                 A2[r, c] = 2.0 * A[r, c]
-        if not _solve3(A2, rhs, dx):
+        if not _solve3_ws(A2, rhs, dx, a34):
             solved = False
             iterations = it
             break
@@ -598,12 +671,24 @@ def jacobian_dot_terms(x, y, phi, xd, yd, phid, p, Jd):
     Same formulas as ``kinematics.jacobian_dot`` and as the jdxd of ``dynamics_terms``
     (jdxd = J_dot x').  Returns the status code (UNREACHABLE, SINGULAR for a type-1 pose).
     """
+    LT = np.empty((3, 10))
+    B = np.empty(3)
+    ST = np.empty(3, dtype=np.int64)
+    _leg_rows(x, y, phi, p, LT, B, ST)
+    status = _first_failure(ST)
+    if status != OK:
+        return status
+    _jacobian_dot_legs(LT, B, xd, yd, phid, p, Jd)
+    return OK
+
+
+@njit
+def _jacobian_dot_legs(LT, B, xd, yd, phid, p, Jd):
+    """``jacobian_dot_terms`` from the legs LT, B of the pose (``_leg_rows``, all OK)."""
     l1, l3 = p[P_L1], p[P_L3]
-    lt = np.empty(10)
     for i in range(3):
-        status, b = leg_terms(x, y, phi, p, i, lt)
-        if status != OK:
-            return status
+        lt = LT[i]
+        b = B[i]
         ct, st, cph, sph, wx, wy = lt[1], lt[2], lt[3], lt[4], lt[5], lt[6]
         j0, j1, j2 = lt[7] / b, lt[8] / b, lt[9] / b
         thd = j0 * xd + j1 * yd + j2 * phid
@@ -614,7 +699,6 @@ def jacobian_dot_terms(x, y, phi, xd, yd, phid, p, Jd):
         Jd[i, 0] = (wdx - bd * j0) / b
         Jd[i, 1] = (wdy - bd * j1) / b
         Jd[i, 2] = (ad2 - bd * j2) / b
-    return OK
 
 
 @njit
@@ -628,46 +712,59 @@ def control_terms(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, margi
     c = J^-T (cx - Mx J^-1 J_dot x'), g = J^-T gx) and margins (2,) (``margin_terms``).
     Returns OK, BAD_INPUT, UNREACHABLE or SINGULAR (type 1, or J not invertible).
     """
+    return control_terms_ws(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, margins,
+                            control_terms_work())
+
+
+@njit
+def control_terms_work():
+    """The scratch tuple of ``control_terms_ws`` (allocated once per loop, not per call; every
+    array is written before it is read)."""
+    return (np.empty((3, 10)), np.empty(3), np.empty(3, dtype=np.int64), np.empty((3, 3)),
+            np.empty(6), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
+            np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3)), np.empty((3, 3)),
+            np.empty(3), np.empty(3), np.empty((3, 4)))
+
+
+@njit
+def control_terms_ws(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, margins, w):
+    """``control_terms`` with the scratch tuple w (``control_terms_work``). The legs of the pose
+    are computed once (``_leg_rows``) for the margins, J, the dynamics and J_dot, which each
+    computed them again before: the same numbers."""
     for k in range(3):
         if not (math.isfinite(pose[k]) and math.isfinite(rate[k])):
             return BAD_INPUT
+    LT, B, ST, Ah, s, Mx, cx, gx, th, thd = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], \
+        w[8], w[9]
+    wr, vxr, vyr, Ji, MJ, u, v, a34 = w[10], w[11], w[12], w[13], w[14], w[15], w[16], w[17]
     x, y, phi = pose[0], pose[1], pose[2]
-    status = margin_terms(x, y, phi, p, margins)
+    _leg_rows(x, y, phi, p, LT, B, ST)
+    status = _any_unreachable(ST)      # margin_terms' status
     if status != OK:
         return status
-    lt = np.empty(10)
+    _margins_from_rows(_margin_rows_legs(LT, B, p, Ah), Ah, margins)
+    status = _first_failure(ST)        # type 1 singular
+    if status != OK:
+        return status
     for i in range(3):
-        status, b = leg_terms(x, y, phi, p, i, lt)
-        if status != OK:
-            return status
-        J[i, 0] = lt[7] / b
-        J[i, 1] = lt[8] / b
-        J[i, 2] = lt[9] / b
+        J[i, 0] = LT[i, 7] / B[i]
+        J[i, 1] = LT[i, 8] / B[i]
+        J[i, 2] = LT[i, 9] / B[i]
     if rate_is_joint:
-        if not _solve3(J, rate, vel):
+        if not _solve3_ws(J, rate, vel, a34):
             return SINGULAR
     else:
         for k in range(3):
             vel[k] = rate[k]
-    s = np.empty(6)
     for k in range(3):
         s[k] = pose[k]
         s[3 + k] = vel[k]
-    Mx = np.empty((3, 3))
-    cx = np.empty(3)
-    gx = np.empty(3)
-    th = np.empty(3)
-    thd = np.empty(3)
-    status = dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd)
-    if status != OK:
-        return status
-    status = jacobian_dot_terms(x, y, phi, vel[0], vel[1], vel[2], p, Jd)
-    if status != OK:
-        return status
+    _dynamics_from_legs(s, p, LT, B, J, jdxd, Mx, cx, gx, th, thd, wr, vxr, vyr)
+    _jacobian_dot_legs(LT, B, vel[0], vel[1], vel[2], p, Jd)
     det = _det3(J)
     if det == 0.0:
         return SINGULAR
-    Ji = np.empty((3, 3))               # J^-1 by the adjugate
+    # J^-1 by the adjugate
     Ji[0, 0] = (J[1, 1] * J[2, 2] - J[1, 2] * J[2, 1]) / det
     Ji[0, 1] = (J[0, 2] * J[2, 1] - J[0, 1] * J[2, 2]) / det
     Ji[0, 2] = (J[0, 1] * J[1, 2] - J[0, 2] * J[1, 1]) / det
@@ -677,8 +774,7 @@ def control_terms(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, margi
     Ji[2, 0] = (J[1, 0] * J[2, 1] - J[1, 1] * J[2, 0]) / det
     Ji[2, 1] = (J[0, 1] * J[2, 0] - J[0, 0] * J[2, 1]) / det
     Ji[2, 2] = (J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]) / det
-    MJ = np.empty((3, 3))               # Mx J^-1
-    for r in range(3):
+    for r in range(3):                  # Mx J^-1
         for k in range(3):
             MJ[r, k] = Mx[r, 0] * Ji[0, k] + Mx[r, 1] * Ji[1, k] + Mx[r, 2] * Ji[2, k]
     for r in range(3):
@@ -689,10 +785,8 @@ def control_terms(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, margi
             m = 0.5 * (M[r, k] + M[k, r])
             M[r, k] = m
             M[k, r] = m
-    u = np.empty(3)                     # J^-1 J_dot x'
-    for r in range(3):
+    for r in range(3):                  # J^-1 J_dot x'
         u[r] = Ji[r, 0] * jdxd[0] + Ji[r, 1] * jdxd[1] + Ji[r, 2] * jdxd[2]
-    v = np.empty(3)
     for r in range(3):
         v[r] = cx[r] - (Mx[r, 0] * u[0] + Mx[r, 1] * u[1] + Mx[r, 2] * u[2])
     for r in range(3):

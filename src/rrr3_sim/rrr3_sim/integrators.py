@@ -14,7 +14,7 @@ import numpy as np
 from rrr3_model.closed_form import OK, state_derivative_work, state_derivative_ws
 from rrr3_model.jit import njit
 
-__all__ = ["rk4_step", "INTEGRATORS", "EVALUATIONS_PER_SUBSTEP"]
+__all__ = ["rk4_step", "rk4_step_ws", "rk4_work", "INTEGRATORS", "EVALUATIONS_PER_SUBSTEP"]
 
 
 @njit
@@ -26,15 +26,23 @@ def rk4_step(s, tau, dist, h, nsub, p, s_out, sdot_out, thetadd_out):
     end (pose_dot, pose_ddot) and thetadd_out (3,) joint accelerations at the end.
     Returns the status of ``closed_form`` (OK = 0); on failure s_out holds the last good state.
     """
-    y = s.copy()
-    k1 = np.empty(6)
-    k2 = np.empty(6)
-    k3 = np.empty(6)
-    k4 = np.empty(6)
-    tmp = np.empty(6)
-    u = np.empty(3)
-    thdd = np.empty(3)
-    w = state_derivative_work()  # scratch of the 4 nsub + 1 evaluations
+    return rk4_step_ws(s, tau, dist, h, nsub, p, s_out, sdot_out, thetadd_out, rk4_work())
+
+
+@njit
+def rk4_work():
+    """The scratch tuple of ``rk4_step_ws``: the stages, the state, the held input and the
+    dynamics' own scratch (``state_derivative_work``); allocated once per loop, not per step
+    (every array is written before it is read, so reusing it changes no number)."""
+    return (np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6), np.empty(6),
+            np.empty(3), np.empty(3), state_derivative_work())
+
+
+@njit
+def rk4_step_ws(s, tau, dist, h, nsub, p, s_out, sdot_out, thetadd_out, rw):
+    """``rk4_step`` with the scratch tuple rw (``rk4_work``)."""
+    y, k1, k2, k3, k4, tmp, u, thdd, w = rw
+    y[:] = s
     for n in range(nsub):
         for j in range(3):
             u[j] = tau[j] + dist[n, 0, j]

@@ -27,7 +27,7 @@ from rrr3_model.schema import Schema, check_fields, file_values, load_schema
 
 from .disturbance import Disturbance, NoDisturbance, disturbance_from_config
 from .errors import PlantConfigError, PlantStateError, TorqueCommandError
-from .integrators import INTEGRATORS, rk4_step
+from .integrators import INTEGRATORS, rk4_step_ws, rk4_work
 
 __all__ = [
     "PlantConfig",
@@ -40,6 +40,7 @@ __all__ = [
     "plant_rhs",
     "plant_step",
     "plant_advance",
+    "plant_advance_ws",
 ]
 
 
@@ -143,10 +144,17 @@ def plant_rhs(t: float, s, tau, p: np.ndarray, disturbance: Optional[Disturbance
 def plant_advance(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat):
     """``plant_step`` without the margins: saturation into tau, sat and the RK4 step; returns
     the integration status."""
+    return plant_advance_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat,
+                            rk4_work())
+
+
+@njit
+def plant_advance_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat, rw):
+    """``plant_advance`` with the integrator's scratch rw (``integrators.rk4_work``)."""
     for j in range(3):
         sat[j] = abs(tau_cmd[j]) > limit[j]
         tau[j] = min(max(tau_cmd[j], -limit[j]), limit[j])
-    return rk4_step(s, tau, dist, h, nsub, p, s_out, sdot, thdd)
+    return rk4_step_ws(s, tau, dist, h, nsub, p, s_out, sdot, thdd, rw)
 
 
 @njit
