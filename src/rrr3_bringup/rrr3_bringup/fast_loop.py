@@ -4,8 +4,9 @@ The same lockstep loop as ``closed_loop.run_closed_loop`` (the reference), with 
 computation in one numba-compiled driver (``_loop``) that calls the kernels the reference classes
 run interpreted, so that no law exists twice:
 
-    plant        rrr3_sim.plant.plant_advance (the kernel of Plant.step), closed_form
-                 joint_angle_terms, margins_above / margin_terms (the stop check)
+    plant        rrr3_sim.plant.plant_step (the kernel of Plant.step: RK4 and the stop check's
+                 sufficient test), closed_form joint_angle_terms, margin_terms (the stop check
+                 when the sufficient test cannot decide)
     sensors      rrr3_sim.sensor_models.measure_kernel (SensorModel.measure)
     pose         closed_form.direct_kinematics_newton, closed_form.control_terms (Rrr3Model)
     laws         rrr3_control.rac *_kernel, fuzzy._product_sum_pd (RuleCoupledFuzzyPD),
@@ -35,6 +36,8 @@ from typing import Any, Dict, NamedTuple, Optional, Tuple
 import numpy as np
 
 from rrr3_control.afc import (
+    _maximum,
+    _minimum,
     afc_base_kernel,
     afc_command_kernel,
     afc_nominal_kernel,
@@ -54,7 +57,7 @@ from rrr3_model import closed_form as cf
 from rrr3_model.jit import njit
 from rrr3_sim.disturbance import NoDisturbance, disturbance_from_config
 from rrr3_sim.integrators import rk4_work
-from rrr3_sim.plant import plant_advance_ws
+from rrr3_sim.plant import plant_step
 from rrr3_sim.sensor_models import ACCELERATION_CODES, measure_kernel
 
 from .divergence import OK as MONITOR_OK
@@ -119,15 +122,26 @@ def _loop(
     c_th = np.empty(3)
     grav = np.empty(3)
     margins_c = np.empty(cf.N_MARGINS)
-    u = np.empty(3)
     y1 = np.zeros(3)
     y2 = np.zeros(3)
     y1_valid = False
     y2_valid = False
     est1 = np.zeros(3)
     est2 = np.zeros(3)
-    last_torque = np.zeros(3)
+    tau_sat = np.zeros(3)                   # the clipped command; the AFC's last own torque
+    last_torque = tau_sat
     zero3 = np.zeros(3)
+    e = np.empty(3)                         # the law's intermediate results, written each step
+    de = np.empty(3)
+    u_pd = np.empty(3)
+    acc_ref = np.empty(3)
+    th_ref_dd = np.empty(3)
+    work3 = np.empty(3)
+    bias_t = np.empty(3)
+    nom = np.empty(3)
+    tau_ct = np.empty(3)
+    base = np.empty(3)
+    tau_afc = np.empty(3)
     rk4_w = rk4_work()                      # the kernels' scratch, allocated once
     dk_w = cf.direct_kinematics_work()
     ct_w = cf.control_terms_work()
@@ -165,51 +179,52 @@ def _loop(
             return k, _FAULT, MONITOR_OK
         margin = min(margins_c[0], margins_c[1])
         pose_est = pose
-        vel_k = vel.copy()
-        e, de = tracking_errors_kernel(ref_pose[k], ref_vel[k], pose, vel_k)
+        vel_k = vel                 # control_terms' output, not written again in this step
+        tracking_errors_kernel(ref_pose[k], ref_vel[k], pose, vel_k, e, de)
         if fuzzy:
-            _product_sum_pd(e, de, s_e, s_de, s_u, peaks_e, peaks_de, True, u)
-            u_pd = u.copy()
+            _product_sum_pd(e, de, s_e, s_de, s_u, peaks_e, peaks_de, True, u_pd)
         else:
-            u_pd = linear_pd_kernel(e, de, kp, kd)
-        acc_ref = resolved_acceleration_kernel(ref_acc[k], u_pd)
-        th_ref_dd = joint_reference_acceleration_kernel(jac, jac_dot, acc_ref, vel_k)
-        bias_t = c_th + grav
-        nom1 = afc_nominal_kernel(classic, afc_inertia, theta_dd, mass, bias_t)
+            linear_pd_kernel(e, de, kp, kd, u_pd)
+        resolved_acceleration_kernel(ref_acc[k], u_pd, acc_ref)
+        joint_reference_acceleration_kernel(jac, jac_dot, acc_ref, vel_k, th_ref_dd, work3)
+        for j in range(3):
+            bias_t[j] = c_th[j] + grav[j]
+        afc_nominal_kernel(classic, afc_inertia, theta_dd, mass, bias_t, nom)
         y1_valid, _b1 = afc_update_kernel(
-            q_meas, nom1, last_torque, True, lim_ctl, band, alpha, y1, y1_valid, est1
+            q_meas, nom, last_torque, True, lim_ctl, band, alpha, y1, y1_valid, est1
         )
-        nom2 = afc_nominal_kernel(classic, inertia, theta_dd, mass, bias_t)
+        afc_nominal_kernel(classic, inertia, theta_dd, mass, bias_t, nom)
         y2_valid, _b2 = afc_update_kernel(
-            q_meas, nom2, last_torque, True, lim_ctl, band, alpha, y2, y2_valid, est2
+            q_meas, nom, last_torque, True, lim_ctl, band, alpha, y2, y2_valid, est2
         )
-        tau_ct = computed_torque_kernel(mass, bias_t, th_ref_dd)
+        computed_torque_kernel(mass, bias_t, th_ref_dd, tau_ct)
         if not afc:
             tau = tau_ct
         elif adaptive:
-            tau, _c2 = afc_command_kernel(
-                afc_base_kernel(classic, inertia, th_ref_dd, tau_ct), est2, lim_ctl
-            )
+            afc_base_kernel(classic, inertia, th_ref_dd, tau_ct, base)
+            afc_command_kernel(base, est2, lim_ctl, tau_afc)
+            tau = tau_afc
         else:
-            tau, _c1 = afc_command_kernel(
-                afc_base_kernel(classic, afc_inertia, th_ref_dd, tau_ct), est1, lim_ctl
-            )
+            afc_base_kernel(classic, afc_inertia, th_ref_dd, tau_ct, base)
+            afc_command_kernel(base, est1, lim_ctl, tau_afc)
+            tau = tau_afc
         if not _finite3_k(tau):
             return k, _FAULT, MONITOR_OK
-        tau_sat = np.minimum(np.maximum(tau, -lim_ctl), lim_ctl)
-        sat_c = bool((tau_sat != tau).any())
-        last_torque = tau_sat
+        sat_c = False
+        for j in range(3):          # np.clip(tau, -lim, lim); last_torque is this buffer
+            tau_sat[j] = _minimum(_maximum(tau[j], -lim_ctl[j]), lim_ctl[j])
+            sat_c = sat_c or tau_sat[j] != tau[j]
         # the actuators: the stray burst's torque instead of the command during its steps
         cmd = stray_tau if stray_mask[k] else tau_sat
-        status = plant_advance_ws(
+        status, above = plant_step(
             s, cmd, limit_plant, dist_stage[k], h, nsub, p_plant, s_out, sdot, thdd,
-            tau_applied, sat_p, rk4_w,
+            tau_applied, sat_p, stop_margin, rk4_w,
         )
         if status != cf.OK:
             return k, _PLANT, MONITOR_OK
         # Plant.step's stop check (the plant's margins are not recorded): the exact margins
         # only when the sufficient test cannot decide
-        if not cf.margins_above(s_out[0], s_out[1], s_out[2], p_plant, stop_margin):
+        if not above:
             m_status = cf.margin_terms(s_out[0], s_out[1], s_out[2], p_plant, margins_p)
             if m_status != cf.OK or min(margins_p[0], margins_p[1]) < stop_margin:
                 return k, _PLANT, MONITOR_OK

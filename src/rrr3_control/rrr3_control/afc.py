@@ -50,7 +50,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from rrr3_model.jit import interpreted, njit
+from rrr3_model.jit import interpreted, jitable, njit
 
 from .errors import ControlConfigError
 
@@ -78,12 +78,41 @@ def low_pass_kernel(y, u, alpha):
     return y + alpha * (u - y)
 
 
+@jitable
+def _maximum(a, b):
+    """np.maximum of two floats (a NaN wins), without an array."""
+    return a if (a >= b or a != a) else b
+
+
+@jitable
+def _minimum(a, b):
+    """np.minimum of two floats (a NaN wins), without an array."""
+    return a if (a <= b or a != a) else b
+
+
 @njit
-def afc_nominal_kernel(classic, inertia, theta_dd, mass, bias):
-    """``ActiveForceControl.nominal_torque``: IN theta'' (classic) or M theta'' + bias."""
+def afc_nominal_kernel(classic, inertia, theta_dd, mass, bias, out):
+    """``ActiveForceControl.nominal_torque`` into out (3,): IN theta'' (classic) or
+    M theta'' + bias (numpy's product)."""
     if classic:
-        return inertia * theta_dd
-    return mass @ theta_dd + bias
+        for j in range(3):
+            out[j] = inertia[j] * theta_dd[j]
+        return
+    np.dot(mass, theta_dd, out)
+    for j in range(3):
+        out[j] += bias[j]
+
+
+@jitable
+def _used_torque(q, commanded, use_band, lim, band, j):
+    """The measured torque of joint j bounded to commanded +- band (use_band) and to +-lim."""
+    if use_band:
+        lo = _maximum(commanded[j] - band, -lim[j])
+        hi = _minimum(commanded[j] + band, lim[j])
+    else:
+        lo = -lim[j]
+        hi = lim[j]
+    return _minimum(_maximum(q[j], lo), hi)
 
 
 @njit
@@ -91,46 +120,49 @@ def afc_update_kernel(q, nominal, commanded, use_band, lim, band, alpha, y, y_va
     """``ActiveForceControl.update`` (Eq. 32 with the bounds of the module docstring) in place:
     y (3,) the low-pass state (used if y_valid), estimate (3,) tau_d* [N m] (left as it is when
     the raw estimate is not finite). q, nominal, commanded, lim (3,) [N m]; use_band: bound Q to
-    commanded +- band. Returns (the filter state's validity, a bound acted)."""
-    if use_band:
-        lo = np.maximum(commanded - band, -lim)
-        hi = np.minimum(commanded + band, lim)
-    else:
-        lo = -lim
-        hi = lim
-    q_used = np.minimum(np.maximum(q, lo), hi)  # = np.clip, cheaper on (3,)
-    raw = q_used - nominal
-    if not (math.isfinite(raw[0]) and math.isfinite(raw[1]) and math.isfinite(raw[2])):
-        return y_valid, False
-    est = low_pass_kernel(y, raw, alpha) if y_valid else raw.copy()
-    y[:] = est
-    bounded = np.minimum(np.maximum(est, -lim), lim)
-    estimate[:] = bounded
-    return True, bool((bounded != est).any() or (q_used != q).any())
+    commanded +- band. Returns (the filter state's validity, a bound acted). Element by element,
+    the operations of np.clip / np.minimum / np.maximum on (3,) arrays, without temporaries."""
+    for j in range(3):
+        if not math.isfinite(_used_torque(q, commanded, use_band, lim, band, j) - nominal[j]):
+            return y_valid, False
+    acted = False
+    for j in range(3):
+        q_used = _used_torque(q, commanded, use_band, lim, band, j)
+        raw = q_used - nominal[j]
+        est = y[j] + alpha * (raw - y[j]) if y_valid else raw
+        y[j] = est
+        bounded = _minimum(_maximum(est, -lim[j]), lim[j])
+        estimate[j] = bounded
+        acted = acted or bounded != est or q_used != q[j]
+    return True, acted
 
 
 @njit
-def afc_base_kernel(classic, inertia, theta_ref_dd, computed_torque):
-    """The AFC command's base torque: IN theta_ref'' (classic) or the computed torque."""
-    if classic:
-        return inertia * theta_ref_dd
-    return computed_torque.copy()
+def afc_base_kernel(classic, inertia, theta_ref_dd, computed_torque, out):
+    """The AFC command's base torque into out (3,): IN theta_ref'' (classic) or the computed
+    torque."""
+    for j in range(3):
+        out[j] = inertia[j] * theta_ref_dd[j] if classic else computed_torque[j]
 
 
 @njit
-def afc_command_kernel(base, estimate, lim):
-    """``ActiveForceControl.command`` from its base torque (3,): returns (tau = base + tau_d*
-    unclipped, back-calculated); when tau exceeds +-lim (and is finite) estimate (3,) is set back
-    in place so that the clipped torque equals base + tau_d*."""
-    tau = base + estimate
-    tau_b = np.minimum(np.maximum(tau, -lim), lim)
-    if (tau_b != tau).any() and (
+def afc_command_kernel(base, estimate, lim, tau):
+    """``ActiveForceControl.command`` from its base torque (3,): writes tau (3,) = base + tau_d*
+    unclipped and returns whether it back-calculated; when tau exceeds +-lim (and is finite)
+    estimate (3,) is set back in place so that the clipped torque equals base + tau_d*."""
+    clipped = False
+    for j in range(3):
+        tau[j] = base[j] + estimate[j]
+        clipped = clipped or _minimum(_maximum(tau[j], -lim[j]), lim[j]) != tau[j]
+    if clipped and (
         math.isfinite(tau[0]) and math.isfinite(tau[1]) and math.isfinite(tau[2])
     ):
         # back-calculation: keep only what the actuators deliver
-        estimate[:] = np.minimum(np.maximum(tau_b - base, -lim), lim)
-        return tau, True
-    return tau, False
+        for j in range(3):
+            tau_b = _minimum(_maximum(tau[j], -lim[j]), lim[j])
+            estimate[j] = _minimum(_maximum(tau_b - base[j], -lim[j]), lim[j])
+        return True
+    return False
 
 AFC_COMBINATIONS = ("classic", "model_based")
 
@@ -272,15 +304,18 @@ class ActiveForceControl:
         instead of the fixed one (the online estimate of the *_aafc modes); None: params.inertia.
         """
         theta_dd = np.asarray(theta_dd, dtype=float)
+        out = np.empty(3)
         if self.params.combination == "classic":
-            return interpreted(afc_nominal_kernel)(
-                True, self.inertia if inertia is None else inertia, theta_dd, None, None
+            interpreted(afc_nominal_kernel)(
+                True, self.inertia if inertia is None else inertia, theta_dd, None, None, out
             )
+            return out
         if mass is None or bias is None:
             raise ControlConfigError("AFC model_based: the model's M and C theta' + G are required")
-        return interpreted(afc_nominal_kernel)(
-            False, None, theta_dd, np.asarray(mass), np.asarray(bias)
+        interpreted(afc_nominal_kernel)(
+            False, None, theta_dd, np.asarray(mass), np.asarray(bias), out
         )
+        return out
 
     def update(
         self,
@@ -331,14 +366,17 @@ class ActiveForceControl:
         classic = self.params.combination == "classic"
         if not classic and computed_torque is None:
             raise ControlConfigError("AFC model_based: the computed torque is required")
-        base = interpreted(afc_base_kernel)(
+        base = np.empty(3)
+        interpreted(afc_base_kernel)(
             classic,
             self.inertia if inertia is None else inertia,
             np.asarray(theta_ref_dd, dtype=float),
             None if classic else np.asarray(computed_torque, dtype=float),
+            base,
         )
         estimate = self._estimate.copy()
-        tau, back = interpreted(afc_command_kernel)(base, estimate, self._limit)
+        tau = np.empty(3)
+        back = interpreted(afc_command_kernel)(base, estimate, self._limit, tau)
         self._estimate = estimate
         self.bounded_updates += int(back)
         return tau

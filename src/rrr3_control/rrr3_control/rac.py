@@ -34,43 +34,53 @@ __all__ = [
     "wrap_angle",
 ]
 
-# The kernels: the laws themselves, on float arrays (numpy syntax). The functions below run them
-# interpreted (``rrr3_model.jit.interpreted``: numpy, the reference's numbers); the compiled closed
-# loop (rrr3_bringup.fast_loop) calls them compiled. One source for both.
+# The kernels: the laws themselves, on float arrays (3,), written into outputs element by element
+# (no temporaries: the compiled closed loop allocates nothing per step; elementwise arithmetic is
+# the same IEEE operations as numpy's, the matrix products are numpy's np.dot). The functions
+# below run them interpreted (``rrr3_model.jit.interpreted``: the reference's numbers); the
+# compiled closed loop (rrr3_bringup.fast_loop) calls them compiled. One source for both.
 
 
 @njit
-def tracking_errors_kernel(pose_des, vel_des, pose_act, vel_act):
-    """``tracking_errors`` on float arrays (3,): e (phi wrapped by closed_form's scalar wrap, the
-    compiled twin of kinematics.wrap_angle), e'."""
-    e = pose_des - pose_act
+def tracking_errors_kernel(pose_des, vel_des, pose_act, vel_act, e, de):
+    """``tracking_errors`` on float arrays (3,) into e, de (3,): e (phi wrapped by closed_form's
+    scalar wrap, the compiled twin of kinematics.wrap_angle), e'."""
+    for j in range(3):
+        e[j] = pose_des[j] - pose_act[j]
+        de[j] = vel_des[j] - vel_act[j]
     e[2] = wrap_scalar(e[2])
-    de = vel_des - vel_act
-    return e, de
 
 
 @njit
-def linear_pd_kernel(e, de, kp, kd):
-    """``linear_pd`` on float arrays (3,)."""
-    return kp * e + kd * de
+def linear_pd_kernel(e, de, kp, kd, out):
+    """``linear_pd`` on float arrays (3,) into out (3,)."""
+    for j in range(3):
+        out[j] = kp[j] * e[j] + kd[j] * de[j]
 
 
 @njit
-def resolved_acceleration_kernel(acc_des, u_pd):
-    """``resolved_acceleration`` on float arrays (3,)."""
-    return acc_des + u_pd
+def resolved_acceleration_kernel(acc_des, u_pd, out):
+    """``resolved_acceleration`` on float arrays (3,) into out (3,)."""
+    for j in range(3):
+        out[j] = acc_des[j] + u_pd[j]
 
 
 @njit
-def joint_reference_acceleration_kernel(jac, jac_dot, acc_ref, vel):
-    """``joint_reference_acceleration`` on float arrays (J, J_dot C-contiguous (3, 3))."""
-    return jac @ acc_ref + jac_dot @ vel
+def joint_reference_acceleration_kernel(jac, jac_dot, acc_ref, vel, out, work):
+    """``joint_reference_acceleration`` on float arrays (J, J_dot C-contiguous (3, 3)) into out
+    (3,); work (3,) scratch. The products are numpy's (BLAS), as before."""
+    np.dot(jac, acc_ref, out)
+    np.dot(jac_dot, vel, work)
+    for j in range(3):
+        out[j] += work[j]
 
 
 @njit
-def computed_torque_kernel(mass, bias, theta_ref_dd):
-    """``computed_torque`` on float arrays (M C-contiguous (3, 3))."""
-    return mass @ theta_ref_dd + bias
+def computed_torque_kernel(mass, bias, theta_ref_dd, out):
+    """``computed_torque`` on float arrays (M C-contiguous (3, 3)) into out (3,)."""
+    np.dot(mass, theta_ref_dd, out)
+    for j in range(3):
+        out[j] += bias[j]
 
 
 _f = np.asarray
@@ -83,35 +93,43 @@ def tracking_errors(
 
     The orientation error is wrapped to [-pi, pi).
     """
-    return interpreted(tracking_errors_kernel)(
+    e, de = np.empty(3), np.empty(3)
+    interpreted(tracking_errors_kernel)(
         _f(pose_des, dtype=float), _f(vel_des, dtype=float), _f(pose_act, dtype=float),
-        _f(vel_act, dtype=float),
+        _f(vel_act, dtype=float), e, de,
     )
+    return e, de
 
 
 def linear_pd(e: np.ndarray, de: np.ndarray, kp: np.ndarray, kd: np.ndarray) -> np.ndarray:
     """Outer loop of the linear RAC (Eq. 17): Kp e + Kd e' (per-axis gains, shapes (3,)) [m/s^2,
     rad/s^2]."""
-    return interpreted(linear_pd_kernel)(e, de, np.asarray(kp), np.asarray(kd))
+    out = np.empty(3)
+    interpreted(linear_pd_kernel)(e, de, np.asarray(kp), np.asarray(kd), out)
+    return out
 
 
 def resolved_acceleration(acc_des: np.ndarray, u_pd: np.ndarray) -> np.ndarray:
     """Eq. 17: x_ref'' = x_des'' + u_PD, shape (3,) [m/s^2, m/s^2, rad/s^2]."""
-    return interpreted(resolved_acceleration_kernel)(
-        _f(acc_des, dtype=float), _f(u_pd, dtype=float)
-    )
+    out = np.empty(3)
+    interpreted(resolved_acceleration_kernel)(_f(acc_des, dtype=float), _f(u_pd, dtype=float), out)
+    return out
 
 
 def joint_reference_acceleration(
     jac: np.ndarray, jac_dot: np.ndarray, acc_ref: np.ndarray, vel: np.ndarray
 ) -> np.ndarray:
     """Eq. 7: theta_ref'' = J x_ref'' + J_dot x'; J, J_dot shape (3, 3); returns (3,) [rad/s^2]."""
-    return interpreted(joint_reference_acceleration_kernel)(
-        np.asarray(jac), np.asarray(jac_dot), acc_ref, vel
+    out = np.empty(3)
+    interpreted(joint_reference_acceleration_kernel)(
+        np.asarray(jac), np.asarray(jac_dot), acc_ref, vel, out, np.empty(3)
     )
+    return out
 
 
 def computed_torque(mass: np.ndarray, bias: np.ndarray, theta_ref_dd: np.ndarray) -> np.ndarray:
     """tau = M theta_ref'' + (C theta' + G); M (3, 3) [kg m^2], bias (3,) [N m]; returns (3,) [N
     m]."""
-    return interpreted(computed_torque_kernel)(np.asarray(mass), np.asarray(bias), theta_ref_dd)
+    out = np.empty(3)
+    interpreted(computed_torque_kernel)(np.asarray(mass), np.asarray(bias), theta_ref_dd, out)
+    return out

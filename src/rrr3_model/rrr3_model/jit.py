@@ -10,13 +10,16 @@ from __future__ import annotations
 import os
 from typing import Any, Callable
 
-__all__ = ["njit", "interpreted", "JIT_ENABLED"]
+__all__ = ["njit", "jitable", "interpreted", "JIT_ENABLED"]
 
 _njit: Any = None
+_register_jitable: Any = None
 if os.environ.get("RRR3_NO_JIT", "0") != "1":
     try:  # numba is optional
         from numba import njit as _numba_njit
+        from numba.extending import register_jitable as _numba_register_jitable
         _njit = _numba_njit
+        _register_jitable = _numba_register_jitable
     except ImportError:  # pragma: no cover - depends on the installation
         _njit = None
 
@@ -29,6 +32,15 @@ def njit(fn: Callable[..., Any]) -> Callable[..., Any]:
     if _njit is None:
         return fn
     return _njit(cache=True, fastmath=False)(fn)
+
+
+def jitable(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """A small scalar helper of the kernels: compiled into the compiled kernels that call it
+    (``numba.extending.register_jitable``), and the plain Python function itself everywhere
+    else, so that an interpreted kernel calls it without a compiled call's dispatch cost."""
+    if _register_jitable is None:
+        return fn
+    return _register_jitable(fn)
 
 
 def interpreted(fn: Callable[..., Any]) -> Callable[..., Any]:

@@ -40,7 +40,6 @@ __all__ = [
     "plant_rhs",
     "plant_step",
     "plant_advance",
-    "plant_advance_ws",
 ]
 
 
@@ -141,16 +140,9 @@ def plant_rhs(t: float, s, tau, p: np.ndarray, disturbance: Optional[Disturbance
 
 
 @njit
-def plant_advance(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat):
-    """``plant_step`` without the margins: saturation into tau, sat and the RK4 step; returns
-    the integration status."""
-    return plant_advance_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat,
-                            rk4_work())
-
-
-@njit
-def plant_advance_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat, rw):
-    """``plant_advance`` with the integrator's scratch rw (``integrators.rk4_work``)."""
+def plant_advance(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat, rw):
+    """``plant_step`` without the stop check: saturation into tau, sat and the RK4 step (rw the
+    integrator's scratch, ``integrators.rk4_work``); returns the integration status."""
     for j in range(3):
         sat[j] = abs(tau_cmd[j]) > limit[j]
         tau[j] = min(max(tau_cmd[j], -limit[j]), limit[j])
@@ -158,21 +150,25 @@ def plant_advance_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau
 
 
 @njit
-def plant_step(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, margins, tau, sat):
+def plant_step(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat, stop_margin,
+               rw):
     """One control period of the plant (the kernel of ``Plant.step``, also the compiled closed
     loop's): saturation of tau_cmd (3,) [N m] to +-limit (3,) into tau (3,) with the flags sat
     (3,) bool, RK4 over nsub sub-steps of h [s] from s (6,) with the stage
-    disturbances dist (nsub, 3, 3) (``rk4_step``: writes s_out, sdot, thdd), then the singularity
-    margins (2,) of the end state (``closed_form.margin_terms``) into margins.
+    disturbances dist (nsub, 3, 3) (``rk4_step``: writes s_out, sdot, thdd; rw its scratch,
+    ``integrators.rk4_work``), then the stop check's sufficient test at the end state: both
+    singularity margins certainly >= stop_margin (``closed_form.margins_above``).
 
-    Returns (integration status, margin status) of ``closed_form`` (OK = 0); the caller compares
-    the margins with its stop margin. Only clipping and comparisons are added to the compiled RK4
-    step, so ``Plant.step`` gives the same numbers as before it used this kernel.
+    Returns (integration status of ``closed_form``, OK = 0; margins certainly above). When the
+    second is False the caller decides with the exact margins (``closed_form.margin_terms``).
+    Only clipping and comparisons are added to the compiled RK4 step, so ``Plant.step`` gives the
+    same numbers as before it used this kernel.
     """
-    status = plant_advance(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat)
+    status = plant_advance(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat,
+                              rw)
     if status != cf.OK:
-        return status, cf.OK
-    return status, cf.margin_terms(s_out[0], s_out[1], s_out[2], p, margins)
+        return status, False
+    return status, cf.margins_above(s_out[0], s_out[1], s_out[2], p, stop_margin)
 
 
 @dataclass(frozen=True)
@@ -206,7 +202,7 @@ class Sensors:
     (3,) applied torque of the last step [N m]; joint_angles (9,) (see rrr3_model.kinematics);
     pose, pose_dot, pose_ddot (3,) ground truth; disturbance (3,) [N m] at t; step index;
     singularity_margins (2,) [-] normalised type 1 / type 2 margins of the pose (closed_form
-    margin_terms, computed by the stop check at every accepted state).
+    margin_terms of the current state).
     """
 
     step: int
@@ -255,6 +251,8 @@ class Plant:
         self._sdot = np.empty(6)
         self._thdd = np.empty(3)
         self._margins = np.empty(cf.N_MARGINS)
+        self._margins_step = -1  # the step whose state _margins holds (-1: none)
+        self._rk4_work = rk4_work()
         self._no_disturbance = type(self.disturbance) is NoDisturbance
         self._zero_dist = np.zeros((n, 3, 3))  # read only (plant_step does not write dist)
         self.saturated_steps = 0
@@ -285,6 +283,7 @@ class Plant:
         self._s = s
         self._t0 = float(t)
         self._k = 0
+        self._margins_step = 0  # _check_margins computed them at s
         self._tau = np.zeros(3)
         self._sdot[:] = sdot
         self._thdd[:] = thdd
@@ -326,29 +325,41 @@ class Plant:
             dist = self.disturbance.sample((t0 + self._stage_offsets).ravel()).reshape(-1, 3, 3)
         tau = np.empty(3)
         sat = np.empty(3, dtype=np.bool_)
-        m = self._margins
-        status, m_status = plant_step(
+        limit = self.config.singularity_stop_margin
+        status, above = plant_step(
             self._s, tau_in, self._limit, dist, self._h, self.config.substeps,
-            self._p, self._s_out, self._sdot, self._thdd, m, tau, sat,
+            self._p, self._s_out, self._sdot, self._thdd, tau, sat, limit, self._rk4_work,
         )
         if status != cf.OK:
-            cf.margin_terms(self._s[0], self._s[1], self._s[2], self._p, m)
+            m = self._margins_now()
             cause = cf.status_error(status, self._s_out[:3])
             raise PlantStateError(
                 f"integration failed in the step from t = {t0:.6f} s: the platform reached a pose "
                 f"where the model is undefined (status {status}: {cause}) (margins at the last "
                 f"accepted state: type 1 = {m[0]:.3e}, type 2 = {m[1]:.3e}; "
-                f"singularity_stop_margin = {self.config.singularity_stop_margin:.3e})"
+                f"singularity_stop_margin = {limit:.3e})"
             ) from cause
-        if m_status != cf.OK or min(m[0], m[1]) < self.config.singularity_stop_margin:
+        if not above:  # the sufficient test cannot tell: the exact margins decide
             self._check_margins(self._s_out, f"stopped in the step from t = {t0:.6f} s")
+            self._margins_step = self._k + 1
         self._s, self._s_out = self._s_out, self._s  # the new state; the old buffer is reused
         self._k += 1
         self._tau = tau
-        self._dist = dist[-1, 2].copy()
+        d_end = dist[-1, 2]
+        self._dist = d_end.copy()
         any_sat = bool(sat[0] or sat[1] or sat[2])
         self.saturated_steps += any_sat
-        return StepResult(self._k, self.t, tau.copy(), sat, any_sat, self._dist.copy())
+        return StepResult(self._k, self.t, tau.copy(), sat, any_sat, d_end.copy())
+
+    def _margins_now(self) -> np.ndarray:
+        """The singularity margins (2,) of the current state (``closed_form.margin_terms``),
+        computed once per step when asked for (the stop check decides without them when it
+        can)."""
+        if self._margins_step != self._k:
+            s = self._s
+            cf.margin_terms(s[0], s[1], s[2], self._p, self._margins)
+            self._margins_step = self._k
+        return self._margins
 
     def _check_margins(self, s, what: str) -> None:
         """Raise PlantStateError if a singularity margin at state s (6,) is below the stop margin.
@@ -358,6 +369,7 @@ class Plant:
         before a state is exactly singular; the state is left at the last accepted step.
         """
         m = self._margins
+        self._margins_step = -1  # m is about to hold the margins of s, not of the state
         status = cf.margin_terms(s[0], s[1], s[2], self._p, m)
         limit = self.config.singularity_stop_margin
         if status != cf.OK or min(m[0], m[1]) < limit:
@@ -387,5 +399,5 @@ class Plant:
             pose_dot,
             self._sdot[3:].copy(),
             np.asarray(self._dist, float).copy(),
-            self._margins.copy(),
+            self._margins_now().copy(),
         )
