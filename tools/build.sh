@@ -37,5 +37,11 @@ colcon build \
     --parallel-workers "${RRR3_BUILD_WORKERS:-2}" \
     --cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$(command -v python)" \
     "$@"
+# numba's on-disk cache (cache=True, __pycache__/*.nbi, *.nbc next to the installed modules) is
+# keyed by each kernel's own source file, not by the kernels it calls in other files: after a
+# rebuild that changed a callee only, a cached caller can carry the old callee (seen: a segfault
+# once control_terms' scratch tuple changed). A build therefore starts the cache afresh (the next
+# run compiles once, ~12 s: bench_plant numba_compile_cold_s).
+find "$WS/install" \( -name '*.nbi' -o -name '*.nbc' \) -delete
 echo "$WANT" > "$STAMP"
 echo "build: done in $((SECONDS - T0)) s"

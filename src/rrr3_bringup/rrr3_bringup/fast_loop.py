@@ -4,7 +4,7 @@ The same lockstep loop as ``closed_loop.run_closed_loop`` (the reference), with 
 computation in one numba-compiled driver (``_loop``) that calls the kernels the reference classes
 run interpreted, so that no law exists twice:
 
-    plant        rrr3_sim.plant.plant_step (the kernel of Plant.step: RK4 and the stop check's
+    plant        rrr3_sim.plant.plant_step_ws (the kernel of Plant.step: RK4 and the stop check's
                  sufficient test), closed_form joint_angle_terms, margin_terms (the stop check
                  when the sufficient test cannot decide)
     sensors      rrr3_sim.sensor_models.measure_kernel (SensorModel.measure)
@@ -57,7 +57,7 @@ from rrr3_model import closed_form as cf
 from rrr3_model.jit import njit
 from rrr3_sim.disturbance import NoDisturbance, disturbance_from_config
 from rrr3_sim.integrators import rk4_work
-from rrr3_sim.plant import plant_step
+from rrr3_sim.plant import plant_step_ws
 from rrr3_sim.sensor_models import ACCELERATION_CODES, measure_kernel
 
 from .divergence import OK as MONITOR_OK
@@ -216,7 +216,7 @@ def _loop(
             sat_c = sat_c or tau_sat[j] != tau[j]
         # the actuators: the stray burst's torque instead of the command during its steps
         cmd = stray_tau if stray_mask[k] else tau_sat
-        status, above = plant_step(
+        status, above = plant_step_ws(
             s, cmd, limit_plant, dist_stage[k], h, nsub, p_plant, s_out, sdot, thdd,
             tau_applied, sat_p, stop_margin, rk4_w,
         )

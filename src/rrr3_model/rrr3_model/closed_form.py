@@ -168,9 +168,8 @@ def dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad):
     T^T Mtot T [kg, kg m, kg m^2], cx (3,) = T^T Mtot T_dot x', gx (3,) = -T^T W^g [N, N, N m],
     theta (3,) [rad], thetad (3,) [rad/s].  Returns the status code.
     """
-    return _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, np.empty((3, 10)),
-                           np.empty(3), np.empty(3, dtype=np.int64), np.empty(3), np.empty(3),
-                           np.empty(3))
+    return _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, np.empty(10), np.empty(3),
+                           np.empty(3), np.empty(3))
 
 
 @njit
@@ -203,21 +202,10 @@ def _any_unreachable(ST):
 
 
 @njit
-def _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, LT, B, ST, wr, vxr, vyr):
-    """``dynamics_terms`` with its scratch arrays given: LT (3, 10), B (3,), ST (3,) int64 (the
-    legs, ``_leg_rows``), wr, vxr, vyr (3,) (fully written before they are read, so reusing them
-    changes no number)."""
-    _leg_rows(s[0], s[1], s[2], p, LT, B, ST)
-    status = _first_failure(ST)
-    if status != OK:
-        return status
-    return _dynamics_from_legs(s, p, LT, B, J, jdxd, Mx, cx, gx, theta, thetad, wr, vxr, vyr)
-
-
-@njit
-def _dynamics_from_legs(s, p, LT, B, J, jdxd, Mx, cx, gx, theta, thetad, wr, vxr, vyr):
-    """The terms of ``dynamics_terms`` at state s from the legs LT, B of its pose (all OK)."""
-    xd, yd, phid = s[3], s[4], s[5]
+def _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, lt, wr, vxr, vyr):
+    """``dynamics_terms`` with its scratch arrays given: lt (10,), wr, vxr, vyr (3,) (fully
+    written before they are read, so reusing them changes no number)."""
+    x, y, phi, xd, yd, phid = s[0], s[1], s[2], s[3], s[4], s[5]
     l1 = p[P_L1]
     l2 = p[P_L2]
     l3 = p[P_L3]
@@ -236,8 +224,9 @@ def _dynamics_from_legs(s, p, LT, B, J, jdxd, Mx, cx, gx, theta, thetad, wr, vxr
     gx[0] -= p[P_M7] * gxg
     gx[1] -= p[P_M7] * gyg
     for i in range(3):
-        lt = LT[i]
-        b = B[i]
+        status, b = leg_terms(x, y, phi, p, i, lt)
+        if status != OK:
+            return status
         ct, st, cph, sph, wx, wy = lt[1], lt[2], lt[3], lt[4], lt[5], lt[6]
         a0, a1, a2 = lt[7], lt[8], lt[9]
         theta[i] = lt[0]
@@ -316,8 +305,8 @@ def state_derivative_work():
     """A scratch tuple for ``state_derivative_ws`` (allocated once per RK4 step, not per
     evaluation)."""
     return (np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3),
-            np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty((3, 10)), np.empty(3),
-            np.empty(3, dtype=np.int64), np.empty(3), np.empty(3), np.empty(3))
+            np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(10), np.empty(3),
+            np.empty(3), np.empty(3))
 
 
 @njit
@@ -335,8 +324,7 @@ def state_derivative_ws(s, tau, p, ds, thetadd, w):
     """``state_derivative`` with the scratch tuple w (``state_derivative_work``): every scratch
     array is written before it is read, so the numbers do not depend on reusing w."""
     J, Mx, jdxd, cx, gx, th, thd, rhs, acc = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8]
-    status = _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd, w[9], w[10], w[11], w[12],
-                             w[13], w[14])
+    status = _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd, w[9], w[10], w[11], w[12])
     if status != OK:
         return status
     for c in range(3):
@@ -723,20 +711,21 @@ def control_terms_work():
     return (np.empty((3, 10)), np.empty(3), np.empty(3, dtype=np.int64), np.empty((3, 3)),
             np.empty(6), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
             np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3)), np.empty((3, 3)),
-            np.empty(3), np.empty(3), np.empty((3, 4)))
+            np.empty(3), np.empty(3), np.empty((3, 4)), np.empty(10))
 
 
 @njit
 def control_terms_ws(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, margins, w):
     """``control_terms`` with the scratch tuple w (``control_terms_work``). The legs of the pose
-    are computed once (``_leg_rows``) for the margins, J, the dynamics and J_dot, which each
-    computed them again before: the same numbers."""
+    are computed once (``_leg_rows``) for the margins, J and J_dot, which each computed them again
+    before (the dynamics still compute their own): the same numbers."""
     for k in range(3):
         if not (math.isfinite(pose[k]) and math.isfinite(rate[k])):
             return BAD_INPUT
     LT, B, ST, Ah, s, Mx, cx, gx, th, thd = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], \
         w[8], w[9]
     wr, vxr, vyr, Ji, MJ, u, v, a34 = w[10], w[11], w[12], w[13], w[14], w[15], w[16], w[17]
+    lt = w[18]
     x, y, phi = pose[0], pose[1], pose[2]
     _leg_rows(x, y, phi, p, LT, B, ST)
     status = _any_unreachable(ST)      # margin_terms' status
@@ -759,7 +748,8 @@ def control_terms_ws(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, ma
     for k in range(3):
         s[k] = pose[k]
         s[3 + k] = vel[k]
-    _dynamics_from_legs(s, p, LT, B, J, jdxd, Mx, cx, gx, th, thd, wr, vxr, vyr)
+    # the dynamics compute their legs again (one leg loop, shared with the plant's hot path)
+    _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd, lt, wr, vxr, vyr)
     _jacobian_dot_legs(LT, B, vel[0], vel[1], vel[2], p, Jd)
     det = _det3(J)
     if det == 0.0:

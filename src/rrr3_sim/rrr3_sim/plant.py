@@ -40,6 +40,8 @@ __all__ = [
     "plant_rhs",
     "plant_step",
     "plant_advance",
+    "plant_step_ws",
+    "sensor_terms",
 ]
 
 
@@ -150,8 +152,16 @@ def plant_advance(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, s
 
 
 @njit
-def plant_step(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat, stop_margin,
-               rw):
+def plant_step(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat, stop_margin):
+    """``plant_step_ws`` with the integrator's scratch made in the call (Plant.step: a tuple of
+    arrays is costlier to pass from Python than to allocate here)."""
+    return plant_step_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat,
+                         stop_margin, rk4_work())
+
+
+@njit
+def plant_step_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat, stop_margin,
+                  rw):
     """One control period of the plant (the kernel of ``Plant.step``, also the compiled closed
     loop's): saturation of tau_cmd (3,) [N m] to +-limit (3,) into tau (3,) with the flags sat
     (3,) bool, RK4 over nsub sub-steps of h [s] from s (6,) with the stage
@@ -169,6 +179,17 @@ def plant_step(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat,
     if status != cf.OK:
         return status, False
     return status, cf.margins_above(s_out[0], s_out[1], s_out[2], p, stop_margin)
+
+
+@njit
+def sensor_terms(s, p, q9, thetad, with_margins, margins):
+    """``Plant.sensors``' kinematics in one compiled call: the joint angles q9 (9,) and rates
+    thetad (3,) at state s (6,) (``closed_form.joint_angle_terms``; returns its status) and, if
+    with_margins, the singularity margins (2,) of the pose (``closed_form.margin_terms``)."""
+    status = cf.joint_angle_terms(s, p, q9, thetad)
+    if status == cf.OK and with_margins:
+        cf.margin_terms(s[0], s[1], s[2], p, margins)
+    return status
 
 
 @dataclass(frozen=True)
@@ -193,9 +214,9 @@ class StepResult(NamedTuple):
     disturbance: np.ndarray
 
 
-@dataclass(frozen=True)
-class Sensors:
-    """What the simulator publishes at time t (end of the last step).
+class Sensors(NamedTuple):
+    """What the simulator publishes at time t (end of the last step) (immutable; a NamedTuple,
+    built every step: a quarter of a frozen dataclass's construction time).
 
     joint_position, joint_velocity, joint_acceleration (3,) of the active joints [rad, rad/s,
     rad/s^2] (acceleration = value at t with the torque held over the last step), joint_effort
@@ -244,6 +265,8 @@ class Plant:
         self._p = cf.pack_params(self.robot)
         self._stepper = INTEGRATORS[self.config.integrator]
         self._limit = np.asarray(self.config.torque_limit)
+        self._dt = self.config.dt
+        self._stop_margin = self.config.singularity_stop_margin
         n = self.config.substeps
         self._h = self.config.dt / n
         self._stage_offsets = (np.arange(n)[:, None] + np.array([0.0, 0.5, 1.0])[None, :]) * self._h
@@ -252,7 +275,6 @@ class Plant:
         self._thdd = np.empty(3)
         self._margins = np.empty(cf.N_MARGINS)
         self._margins_step = -1  # the step whose state _margins holds (-1: none)
-        self._rk4_work = rk4_work()
         self._no_disturbance = type(self.disturbance) is NoDisturbance
         self._zero_dist = np.zeros((n, 3, 3))  # read only (plant_step does not write dist)
         self.saturated_steps = 0
@@ -294,7 +316,7 @@ class Plant:
 
     @property
     def t(self) -> float:
-        return self._t0 + self._k * self.config.dt
+        return self._t0 + self._k * self._dt
 
     @property
     def step_index(self) -> int:
@@ -318,17 +340,17 @@ class Plant:
         ):
             raise TorqueCommandError(f"torque command must be 3 finite numbers, got {tau_cmd!r}")
         tau_in = tau
-        t0 = self._t0 + self._k * self.config.dt  # = self.t
+        t0 = self._t0 + self._k * self._dt  # = self.t
         if self._no_disturbance:  # the same zeros, without sampling
             dist = self._zero_dist
         else:
             dist = self.disturbance.sample((t0 + self._stage_offsets).ravel()).reshape(-1, 3, 3)
         tau = np.empty(3)
         sat = np.empty(3, dtype=np.bool_)
-        limit = self.config.singularity_stop_margin
+        limit = self._stop_margin
         status, above = plant_step(
             self._s, tau_in, self._limit, dist, self._h, self.config.substeps,
-            self._p, self._s_out, self._sdot, self._thdd, tau, sat, limit, self._rk4_work,
+            self._p, self._s_out, self._sdot, self._thdd, tau, sat, limit,
         )
         if status != cf.OK:
             m = self._margins_now()
@@ -349,7 +371,8 @@ class Plant:
         self._dist = d_end.copy()
         any_sat = bool(sat[0] or sat[1] or sat[2])
         self.saturated_steps += any_sat
-        return StepResult(self._k, self.t, tau.copy(), sat, any_sat, d_end.copy())
+        return StepResult(self._k, self._t0 + self._k * self._dt, tau.copy(), sat, any_sat,
+                          d_end.copy())
 
     def _margins_now(self) -> np.ndarray:
         """The singularity margins (2,) of the current state (``closed_form.margin_terms``),
@@ -371,7 +394,7 @@ class Plant:
         m = self._margins
         self._margins_step = -1  # m is about to hold the margins of s, not of the state
         status = cf.margin_terms(s[0], s[1], s[2], self._p, m)
-        limit = self.config.singularity_stop_margin
+        limit = self._stop_margin
         if status != cf.OK or min(m[0], m[1]) < limit:
             raise PlantStateError(
                 f"{what}: the platform is too close to a singularity at pose {s[:3].tolist()}: "
@@ -383,8 +406,11 @@ class Plant:
         """Measurements and ground truth at the current time (see ``Sensors``)."""
         q9 = np.empty(9)
         thd = np.empty(3)
-        if cf.joint_angle_terms(self._s, self._p, q9, thd) != cf.OK:
+        need = self._margins_step != self._k
+        if sensor_terms(self._s, self._p, q9, thd, need, self._margins) != cf.OK:
             raise PlantStateError(f"joint angles undefined at {self._s[:3].tolist()}")
+        if need:
+            self._margins_step = self._k
         pose = self._s[:3].copy()
         pose_dot = self._s[3:].copy()
         meas = (q9[:3].copy(), thd, self._thdd.copy(), self._tau.copy())
@@ -399,5 +425,5 @@ class Plant:
             pose_dot,
             self._sdot[3:].copy(),
             np.asarray(self._dist, float).copy(),
-            self._margins_now().copy(),
+            self._margins.copy(),
         )
