@@ -170,3 +170,20 @@ def test_sweep_rows_fast_equal_reference(tmp_path):
             np.testing.assert_allclose(b, a, rtol=0, atol=TOL, err_msg=col)
         else:
             assert list(a) == list(b), col
+
+
+def test_contraction_first_stairs_and_pool_are_the_references():
+    """The first stairs (aafc_start_stair_samples) and the pooled measurement
+    (aafc_pool_forgetting, issue 12 item 3) are in contraction_kernel: the compiled loop equals
+    the reference with them on, with accelerometer noise, and they act."""
+    over = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95, "afc_inertia": 0.05}
+    sens = {"acceleration": "accelerometer", "accelerometer_noise_density": 0.01, "seed": 1}
+    sc = make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6,
+                       controller_overrides=over, sensor_overrides=sens)
+    ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+    _assert_equal_runs(ref, fast)
+    assert fast[0].engine == "fast"
+    off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6,
+                                        controller_overrides={"afc_inertia": 0.05},
+                                        sensor_overrides=sens), engine="fast")
+    assert np.abs(off[0].inertia_estimate - fast[0].inertia_estimate).max() > 0.05

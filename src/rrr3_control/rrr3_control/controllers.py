@@ -171,6 +171,9 @@ class ControllerConfig:
     aafc_stair_samples: int
     aafc_backoff: float
     aafc_backoff_release: float
+    aafc_start_stair_samples: int
+    aafc_pool_forgetting: float
+    aafc_pool_loud_factor: float
 
     def __post_init__(self) -> None:
         check_mode(self.mode)
@@ -181,7 +184,8 @@ class ControllerConfig:
                          "aafc_forgetting", "aafc_initial_covariance", "aafc_covariance_max",
                          "aafc_gradient_gain", "aafc_excitation_min", "aafc_contraction_margin",
                          "aafc_inertia_min", "aafc_inertia_max", "aafc_step_factor",
-                         "aafc_tracking_factor", "aafc_backoff", "aafc_backoff_release"):
+                         "aafc_tracking_factor", "aafc_backoff", "aafc_backoff_release",
+                         "aafc_pool_forgetting", "aafc_pool_loud_factor"):
                 object.__setattr__(self, name, float(getattr(self, name)))
             for name in ("fuzzy_peaks_e", "fuzzy_peaks_de"):
                 object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
@@ -225,6 +229,9 @@ class ControllerConfig:
             step_factor=self.aafc_step_factor, tracking_factor=self.aafc_tracking_factor,
             stair_samples=self.aafc_stair_samples, backoff=self.aafc_backoff,
             backoff_release=self.aafc_backoff_release,
+            start_stair_samples=self.aafc_start_stair_samples,
+            pool_forgetting=self.aafc_pool_forgetting,
+            pool_loud_factor=self.aafc_pool_loud_factor,
         )
 
     def replace(self, **overrides: Any) -> "ControllerConfig":

@@ -16,7 +16,17 @@ e_(k+1) = (I - IN M^-1) e_k: the eigenvalues are 1 - c / lambda_i(M), so the loo
               gives lambda_min = c / (1 + rho), measured by the loop itself, and c = 2 kappa
               lambda_min; otherwise c grows by step_factor (tracking_factor once a mode has been
               measured). A stair ends at once when the mode grows (rho > 1). step_factor <= 2 kappa,
-              so a stair from c < lambda_min ends below 2 kappa lambda_min. Optional back-off
+              so a stair from c < lambda_min ends below 2 kappa lambda_min. Until a mode has been
+              measured the stairs after the first are start_stair_samples long (default 6: all
+              stairs alike; the item-3 specs use 4). Pooled (pool_forgetting > 0; default 0, off;
+              the item-3 specs use 0.95): 1 + rho_j = c_j / lambda_min for every stair j, so the
+              sums of the stairs that measured an alternating mode (rho_j > 0) are pooled,
+              weighted by their energy and with forgetting per pooled stair, into one least-squares
+              lambda_min = sum c_j SYY_j / sum (SXY_j + SYY_j), a convex combination of the
+              stairs' own c_j / (1 + rho_j); rho = c / lambda_min - 1 then drives the rule above.
+              A stair with its own rho > 1 and an energy above pool_loud_factor times the pool's
+              mean acts on its own rho when that is the larger. The pool keeps one noisy stair
+              from setting c. Optional back-off
               (backoff < 1): after a growing mode at c, c <= cap = backoff c, the cap released by
               backoff_release per stair; it only lowers c.
     rls       recursive least squares with forgetting lam on the increments dQ_k = M dA_k + dh_k
@@ -62,7 +72,11 @@ class InertiaEstimatorParams:
     [rad/s^2]; contraction_margin kappa in (0, 1); inertia_min, inertia_max: bounds of c [kg m^2];
     step_factor, tracking_factor, stair_samples: the contraction tuner's stairs; backoff in (0, 1]
     (1: off) and backoff_release >= 1: the cap of the contraction tuner (c <= a cap set to backoff
-    x the c at which a growing mode was measured, raised by backoff_release per stair).
+    x the c at which a growing mode was measured, raised by backoff_release per stair);
+    start_stair_samples >= 4: the stairs' length until a mode has been measured; pool_forgetting
+    in [0, 1) (0: off) and pool_loud_factor > 0: the pooled measurement (module docstring). The
+    defaults of the last three are controller.yaml's: start_stair_samples = 6 with
+    pool_forgetting = 0 is the tuner without them (issue 12 item 3's specs set 4 and 0.95).
     """
 
     estimator: str
@@ -80,6 +94,9 @@ class InertiaEstimatorParams:
     stair_samples: int
     backoff: float = 1.0
     backoff_release: float = 1.0
+    start_stair_samples: int = 6
+    pool_forgetting: float = 0.0
+    pool_loud_factor: float = 20.0
 
     def __post_init__(self) -> None:
         if self.estimator not in INERTIA_ESTIMATORS:
@@ -98,6 +115,7 @@ class InertiaEstimatorParams:
             ("inertia_min", lambda x: x > 0), ("inertia_max", lambda x: x > 0),
             ("step_factor", lambda x: x >= 1), ("tracking_factor", lambda x: x >= 1),
             ("backoff", lambda x: 0 < x <= 1), ("backoff_release", lambda x: x >= 1),
+            ("pool_forgetting", lambda x: 0 <= x < 1), ("pool_loud_factor", lambda x: x > 0),
         )
         for name, ok in checks:
             x = float(getattr(self, name))
@@ -108,6 +126,11 @@ class InertiaEstimatorParams:
         if isinstance(h, bool) or not isinstance(h, (int, float)) or h != int(h) or h < 6:
             raise ControlConfigError(f"AAFC: stair_samples must be an integer >= 6, got {h!r}")
         object.__setattr__(self, "stair_samples", int(h))
+        h0 = self.start_stair_samples
+        if isinstance(h0, bool) or not isinstance(h0, (int, float)) or h0 != int(h0) or h0 < 4:
+            raise ControlConfigError(
+                f"AAFC: start_stair_samples must be an integer >= 4, got {h0!r}")
+        object.__setattr__(self, "start_stair_samples", int(h0))
         if max(self.step_factor, self.tracking_factor) > 2.0 * self.contraction_margin:
             raise ControlConfigError(
                 f"AAFC: step_factor {self.step_factor} and tracking_factor {self.tracking_factor} "
@@ -133,10 +156,11 @@ def project_inertia(mass_estimate: np.ndarray, kappa: float, lo: float, hi: floa
 #: Layout of the contraction tuner's state vector (``contraction_kernel``): a previous sample
 #: exists, parity, samples in the stair, sum y_k y_(k-1), sum y_(k-1)^2, second differences held
 #: (0..2), a previous y exists, a mode was measured, c [kg m^2], the last rho, updates, cuts,
-#: the back-off's cap on c [kg m^2] (inf: none).
+#: the back-off's cap on c [kg m^2] (inf: none), the pool's sum (SXY + SYY), sum c SYY and sum SYY
+#: (each with forgetting pool_forgetting per pooled stair).
 (_HAS_PREV, _PARITY, _STAIR, _SXY, _SYY, _NHIST, _HAS_Y, _MEASURED, _C, _RHO, _UPDATES, _CUTS,
- _CAP) = range(13)
-CONTRACTION_STATE_SIZE = 13
+ _CAP, _POOL_A, _POOL_B, _POOL_S, _STAIRS) = range(17)
+CONTRACTION_STATE_SIZE = 17
 
 
 @njit
@@ -146,7 +170,12 @@ def contraction_kernel(q, a, prev_q, hist, prev_y, st, prm):
 
     q, a (3,) the measured torque [N m] and acceleration [rad/s^2]; state in place: prev_q (3,),
     hist (2, 3) the last two dQ, prev_y (3,), st (CONTRACTION_STATE_SIZE,) (layout above); prm
-    (8,) = ``contraction_settings``. Non-finite inputs are skipped (returns False).
+    (11,) = ``contraction_settings``. Non-finite inputs are skipped (returns False).
+
+    Until a mode has been measured a stair is start_stair_samples prm[8] long, then stair_samples
+    prm[0]. With pool_forgetting prm[9] > 0 the rho that sets c is the pooled one (module
+    docstring; a loud growing stair, energy > pool_loud_factor prm[10] x the pool's mean, acts on
+    its own rho when larger); with prm[9] = 0 each stair acts on its own rho.
 
     With backoff prm[6] < 1, a stair that measures a growing mode (rho > 1) at c sets the cap to
     backoff c, the cap rises by backoff_release prm[7] per stair, and c never exceeds it; with
@@ -177,11 +206,29 @@ def contraction_kernel(q, a, prev_q, hist, prev_y, st, prm):
         prev_y[:] = y
         st[_HAS_Y] = 1.0
     stair = st[_STAIR]
-    if stair < prm[0] and not (stair >= 6.0 and st[_SXY] > st[_SYY] > 1e-300):
+    # start_stair_samples until a mode has been measured, except the first stair (the starting IN
+    # may be above the bound: its stair is a full one, to see the growing mode)
+    length = prm[8] if st[_MEASURED] == 0.0 and st[_STAIRS] > 0.0 else prm[0]
+    if stair < length and not (stair >= 6.0 and st[_SXY] > st[_SYY] > 1e-300):
         return True  # a stair ends early when the measured mode grows (rho > 1: not contracting)
     rho = st[_SXY] / st[_SYY] if st[_SYY] > 1e-300 else math.nan
-    st[_RHO] = rho
     c = st[_C]
+    if prm[9] > 0.0:
+        # the pool: 1 + rho_j = c_j / lambda_min for every stair j, so the SYY-weighted least
+        # squares over the stairs with rho_j > 0 (forgetting prm[9] per such stair) is
+        # lambda_min = B / A, A = sum (SXY_j + SYY_j), B = sum c_j SYY_j (a convex combination of
+        # the stairs' c_j / (1 + rho_j)); rho := c / lambda_min - 1 at the current c
+        loud = st[_SYY] > prm[10] * (1.0 - prm[9]) * st[_POOL_S]
+        st[_POOL_S] = prm[9] * st[_POOL_S] + st[_SYY]
+        if st[_SYY] > 1e-300 and rho > 0.0:  # only stairs that measured an alternating mode
+            st[_POOL_A] = prm[9] * st[_POOL_A] + (st[_SXY] + st[_SYY])
+            st[_POOL_B] = prm[9] * st[_POOL_B] + c * st[_SYY]
+        if st[_POOL_B] > 1e-300:
+            pooled = c * st[_POOL_A] / st[_POOL_B] - 1.0
+            # a loud stair whose own mode grows acts on its own rho when that is the larger
+            if not (rho > 1.0 and loud and pooled < rho):
+                rho = pooled
+    st[_RHO] = rho
     grow = prm[2] if st[_MEASURED] != 0.0 else prm[1]
     if rho > 0.0:
         # an alternating mode: lambda_min = c / (1 + rho), measured; never grow past a stair
@@ -200,6 +247,7 @@ def contraction_kernel(q, a, prev_q, hist, prev_y, st, prm):
     if c != st[_C]:
         st[_UPDATES] += 1.0
     st[_C] = c
+    st[_STAIRS] += 1.0
     st[_STAIR] = 0.0
     st[_SXY] = 0.0
     st[_SYY] = 0.0
@@ -208,11 +256,13 @@ def contraction_kernel(q, a, prev_q, hist, prev_y, st, prm):
 
 
 def contraction_settings(params: "InertiaEstimatorParams") -> np.ndarray:
-    """The parameter vector (8,) of ``contraction_kernel``: stair_samples, step_factor,
-    tracking_factor, contraction_margin, inertia_min, inertia_max, backoff, backoff_release."""
+    """The parameter vector (11,) of ``contraction_kernel``: stair_samples, step_factor,
+    tracking_factor, contraction_margin, inertia_min, inertia_max, backoff, backoff_release,
+    start_stair_samples, pool_forgetting, pool_loud_factor."""
     p = params
     return np.array([p.stair_samples, p.step_factor, p.tracking_factor, p.contraction_margin,
-                     p.inertia_min, p.inertia_max, p.backoff, p.backoff_release], dtype=float)
+                     p.inertia_min, p.inertia_max, p.backoff, p.backoff_release,
+                     p.start_stair_samples, p.pool_forgetting, p.pool_loud_factor], dtype=float)
 
 
 class InertiaEstimator:

@@ -203,3 +203,130 @@ def test_backoff_bounds_are_refused():
     for over in ({"backoff": 0.0}, {"backoff": 1.2}, {"backoff_release": 0.99}):
         with pytest.raises(ControlConfigError, match="backoff"):
             _params(**over)
+
+
+# -- issue 12 item 3: the first stairs and the pooled measurement ---------------------------------
+def _stair_sums(q, stair=6):
+    """Per stair j (ending at sample 6 + 6 j) the kernel's lag-1 sums from the definition:
+    y_i = (-1)^i (Q_i - 2 Q_(i-1) + Q_(i-2)) on the stair's samples 3..6, SXY = sum y_i y_(i-1),
+    SYY = sum y_(i-1)^2 (the sign pattern cancels in y_i y_(i-1) = -z_i z_(i-1))."""
+    z = q[2:] - 2 * q[1:-1] + q[:-2]  # z[i - 2] is sample i's second difference
+    out = []
+    for end in range(stair, len(q), stair):
+        idx = [end - 2, end - 1, end]
+        sxy = -sum(float(z[i - 2] @ z[i - 3]) for i in idx)
+        syy = sum(float(z[i - 3] @ z[i - 3]) for i in idx)
+        out.append((end, sxy, syy))
+    return out
+
+
+def test_pool_is_the_energy_weighted_least_squares_of_the_alternating_stairs():
+    """An open-loop torque record (the stairs' sums do not depend on c): after each stair the rho
+    that set c is c_j A_j / B_j - 1 with A_j = sum f^(m-l) (SXY_l + SYY_l), B_j = sum f^(m-l) c_l
+    SYY_l over the stairs l <= j whose own rho_l > 0 (computed here from the torque; m - l counts
+    the pooled stairs since l), the pooled
+    lambda_min = B / A lies within the pooled stairs' own c_l / (1 + rho_l), and c follows the
+    documented rule with that rho."""
+    f = 0.9
+    rng = np.random.default_rng(4)
+    n = 600
+    k = np.arange(n)
+    slow = 30.0 * np.sin(0.3 * k)[:, None] * ((k // 60) % 2 == 1)[:, None]
+    q = rng.normal(size=(n, 3)) + slow
+    est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(0.3,) * 3,
+                                   pool_forgetting=f, pool_loud_factor=1e12), DT)
+    c_before, rho_after, c_after = {}, {}, {}
+    for i in range(n):
+        c_before[i] = float(est.inertia[0])
+        est.update(q[i], np.zeros(3))
+        rho_after[i], c_after[i] = est.alternation, float(est.inertia[0])
+    a_pool = b_pool = 0.0
+    own = []
+    kinds = set()
+    for end, sxy, syy in _stair_sums(q):
+        c = c_before[end]
+        rho_own = sxy / syy
+        if rho_own > 0:  # the forgetting counts the pooled stairs
+            a_pool, b_pool = f * a_pool, f * b_pool
+            own = [(lam, w * f) for lam, w in own]
+            a_pool += sxy + syy
+            b_pool += c * syy
+            own.append((c / (1 + rho_own), (sxy + syy)))
+        kinds.add(rho_own > 0)
+        if b_pool > 0:
+            rho = c * a_pool / b_pool - 1
+            lams = [lam for lam, w in own if w > 1e-12 * a_pool]
+            assert min(lams) * (1 - 1e-12) <= b_pool / a_pool <= max(lams) * (1 + 1e-12)
+        else:
+            rho = rho_own
+        assert rho_after[end] == pytest.approx(rho, rel=1e-9, abs=1e-12)
+        grow = 1.05 if est.measured and c != 0.3 else 1.8
+        if rho > 0:
+            expect = min(2 * 0.9 * c / (1 + rho), c * grow)
+        else:
+            expect = c * grow
+        expect = min(max(expect, 0.05), 5.0)
+        if est.measured and c != 0.3:
+            assert c_after[end] == pytest.approx(expect, rel=1e-12)
+    assert kinds == {True, False}  # stairs of both kinds were seen (the slow blocks: rho < 0)
+
+
+def test_a_loud_growing_stair_acts_on_its_own_rho():
+    """After quiet stairs, a stair of a growing alternating mode (Q_k ~ (-1.5)^k: rho = 1.5 exactly)
+    with far more energy than the pool's mean acts on its own rho; with an unreachable energy
+    factor the pooled rho (below it) acts instead."""
+    rng = np.random.default_rng(6)
+    quiet = 1e-3 * rng.normal(size=(121, 3))  # stairs end at samples 6, ..., 120
+    burst = 1.0 * (-1.5) ** np.arange(1, 7)[:, None] * np.ones((6, 3))
+    q = np.vstack([quiet, quiet[-1] + burst])
+    rhos = []
+    for loud in (20.0, 1e12):
+        est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(0.3,) * 3,
+                                       pool_forgetting=0.95, pool_loud_factor=loud), DT)
+        for i in range(len(q)):
+            est.update(q[i], np.zeros(3))
+        rhos.append(est.alternation)
+    assert rhos[0] == pytest.approx(1.5, rel=1e-9)
+    assert rhos[1] < 1.5
+
+
+def test_item3_options_off_are_the_tuner_without_them():
+    """start_stair_samples = stair_samples and pool_forgetting = 0 (the defaults) are the tuner
+    as it was, whatever the loud factor: the same IN sequence on the disturbed linear loop."""
+    runs = []
+    for over in ({}, {"start_stair_samples": 6, "pool_forgetting": 0.0, "pool_loud_factor": 3.0}):
+        est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(0.05,) * 3,
+                                       **over), DT)
+        runs.append(_tde_loop(est, M_TRUE, 600, np.random.default_rng(2), h_amp=1.0)[0])
+    assert np.array_equal(runs[0], runs[1])
+
+
+def test_first_stairs_are_start_stair_samples_long():
+    """From a small start on the linear loop, the first stair is a full one (stair_samples: the
+    start may be above the bound), the next ones, until a mode is measured, start_stair_samples
+    long, each growing IN by step_factor; afterwards the stairs are stair_samples long."""
+    est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(0.05,) * 3,
+                                   start_stair_samples=4, pool_forgetting=0.95), DT)
+    cs, _ = _tde_loop(est, M_TRUE, 200, np.random.default_rng(1))
+    changes = np.flatnonzero(np.diff(cs) != 0) + 1  # the first sample with a new IN
+    levels = cs[np.r_[0, changes]]
+    # the first stair ends at sample 6 (the first sample only sets the previous Q): the IN
+    # returned there is the new one
+    assert changes[0] == 6
+    growth = levels[1:] / levels[:-1]
+    n_up = int(np.argmax(~np.isclose(growth, 1.8)))  # stairs that grew by step_factor
+    assert n_up >= 2
+    np.testing.assert_array_equal(np.diff(changes[:n_up + 1]), 4)
+    assert est.measured
+    lam_min = np.linalg.eigvalsh(M_TRUE)[0]
+    np.testing.assert_allclose(cs[-1], 2 * 0.9 * lam_min, rtol=0.01)
+
+
+def test_item3_bounds_are_refused():
+    """start_stair_samples below 4, pool_forgetting outside [0, 1), loud factor <= 0 refused."""
+    for over, word in (({"start_stair_samples": 3}, "start_stair_samples"),
+                       ({"pool_forgetting": 1.0}, "pool_forgetting"),
+                       ({"pool_forgetting": -0.1}, "pool_forgetting"),
+                       ({"pool_loud_factor": 0.0}, "pool_loud_factor")):
+        with pytest.raises(ControlConfigError, match=word):
+            _params(**over)

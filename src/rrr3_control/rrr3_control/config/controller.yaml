@@ -277,3 +277,43 @@ aafc_backoff_release:
   description: growth of the back-off cap per stair [-] (1 = the cap only falls)
   lo: 1.0
   hi: 2.0
+
+# The contraction estimator's first stairs (issue 12 item 3, docs/adaptive-afc.md): until a fast
+# mode has been measured, IN is held for aafc_start_stair_samples samples per stair instead of
+# aafc_stair_samples (not the very first stair: the starting IN may be above the bound). Each stair
+# still grows IN by at most aafc_step_factor <= 2 kappa, so the contraction argument is unchanged;
+# shorter stairs reach the region sooner from a small start. 6 = as every stair (the default; the
+# issue's aafc_* sweep specs use 4).
+aafc_start_stair_samples:
+  type: int
+  default: 6
+  unit: samples
+  description: samples per stair until a fast mode has been measured (the first stairs) [samples]
+  lo: 4
+  hi: 1000000
+
+# Pooled measurement of the contraction estimator (issue 12 item 3, docs/adaptive-afc.md): each
+# stair j's lag-1 sums give 1 + rho_j = c_j / lambda_min; the stairs are pooled, weighted by their
+# energy sum y^2 and with this forgetting per pooled stair, into one least-squares lambda_min, so that a
+# noisy stair does not set c alone (white accelerometer noise made single stairs cut c often).
+# Only stairs that measured an alternating mode (rho_j > 0) enter the pool, so the pooled lambda_min
+# is a convex combination of the stairs' own measurements c_j / (1 + rho_j).
+# 0 = off (each stair alone; the default; the issue's aafc_* sweep specs use 0.95).
+aafc_pool_forgetting:
+  type: double
+  default: 0.0
+  unit: '-'
+  description: 'forgetting per pooled stair of the pooled lambda_min measurement [-] (0: each stair alone)'
+  lo: 0.0
+  hi: 0.999
+
+# A stair whose own rho > 1 (a growing mode) and whose energy exceeds this factor times the pool's
+# mean energy per stair acts on its own rho when that is larger than the pooled one (the cut of a
+# growing mode is not diluted by the pool; a noisy stair of ordinary energy is).
+aafc_pool_loud_factor:
+  type: double
+  default: 20.0
+  unit: '-'
+  description: energy factor over the pool's mean above which a stair with a growing mode acts on its own rho [-]
+  lo: 1.0e-06
+  hi: 1.0e+12

@@ -49,6 +49,9 @@ controller:
     aafc_stair_samples: 6
     aafc_backoff: 1.0
     aafc_backoff_release: 1.0
+    aafc_start_stair_samples: 6
+    aafc_pool_forgetting: 0.0
+    aafc_pool_loud_factor: 20.0
     setpoint_timeout: 0.5
     status_decimation: 1
     setpoint_capacity: 100000
