@@ -237,10 +237,17 @@ def sweep_figures(summaries: Dict[str, Any], out: Path) -> List[Path]:
     return paths
 
 
+#: the contraction tuner's options that the issue's aafc_* specs set (issue 12 item 3: first
+#: stairs, pooled measurement; docs/adaptive-afc.md); the IN figure runs with them too
+ITEM3_OVERRIDES: Dict[str, Any] = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95}
+
+
 def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.0),
-                        payload: float = 0.0) -> Path:
+                        payload: float = 0.0,
+                        overrides: Optional[Dict[str, Any]] = None) -> Path:
     """inertia_vs_eig.png: the online IN over time from several starting INs (harmonic, 5 s)
-    against the eigenvalues of the plant's M along the path and the bound 2 lambda_min."""
+    against the eigenvalues of the plant's M along the path and the bound 2 lambda_min; the
+    tuner with ``overrides`` (default ITEM3_OVERRIDES, as the specs)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -258,7 +265,8 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
     t_e = np.zeros(0)
     for s in starts:
         sc = make_scenario(mode="flrac_aafc", disturbance="harmonic",
-                           controller_overrides={"afc_inertia": s}, **over)
+                           controller_overrides={**(ITEM3_OVERRIDES if overrides is None
+                                                    else overrides), "afc_inertia": s}, **over)
         tr, _ = run_closed_loop(sc)
         est = tr.inertia_estimate
         assert est is not None, "an adaptive mode records its IN"

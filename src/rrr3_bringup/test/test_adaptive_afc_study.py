@@ -115,3 +115,15 @@ def test_figures_of_the_sets_that_are_there(tmp_path):
     s = st.case_summary(rows, None, (_AMP, _OM), "rac_afc", "rac_aafc")
     paths = st.sweep_figures({"rac": s}, tmp_path)
     assert [p.name for p in paths] == ["error_vs_frequency_rac.png"] and paths[0].stat().st_size
+
+
+def test_the_issue_specs_set_the_item3_options():
+    """The issue's aafc_* specs and the IN figure run the tuner with the same item-3 options
+    (first stairs, pooled measurement); the back-off specs run it without them."""
+    for name in ("aafc_payload", "aafc_frequency_20", "aafc_frequency_40", "aafc_undisturbed",
+                 "aafc_sensors", "aafc_rac"):
+        over = load_sweep_spec(name).base["controller_overrides"]
+        assert {k: over[k] for k in st.ITEM3_OVERRIDES} == st.ITEM3_OVERRIDES, name
+    for name in ("aafc_backoff_frequency", "aafc_backoff_sensors"):
+        over = load_sweep_spec(name).base["controller_overrides"]
+        assert not set(st.ITEM3_OVERRIDES) & set(over), name
