@@ -12,7 +12,8 @@ reference engine, one run), closed_loop_fast_vs_reference_max_torque_diff_nm,
 closed_loop_rtf_by_mode_baseline, closed_loop_max_torque_diff_nm, controller_bench_meta.
 
 Each tree is measured in its own interpreter (PYTHONPATH = that tree's src/ packages); the
-baseline tree is exported with ``git archive``. update_us is the median over 7 batches of the
+baseline tree is exported with ``git archive``. With --rounds N (default 3 with a baseline) the
+trees are measured N times each, alternating, and the best per mode is kept. update_us is the median over 7 batches of the
 mean wall time per update (update_cpu_us: process CPU time, less sensitive to other load),
 replaying sensor samples recorded from a closed loop (after a warm-up that compiles the kernels).
 The machine is shared: the load average is recorded with the numbers.
@@ -111,6 +112,16 @@ def _measure(src: Path, args, trace_path: Path) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
+def _best(results: list) -> dict:
+    """Per mode, the best of several measurements of one tree: the largest real-time factors, the
+    smallest update times (each key of ``_measure``'s result on its own)."""
+    best: dict = {}
+    for key in results[0]:
+        pick = max if key.startswith("rtf") else min
+        best[key] = {m: pick(r[key][m] for r in results) for m in results[0][key]}
+    return best
+
+
 def _export(rev: str, dest: Path) -> Path:
     """The src/ tree of git revision rev, extracted under dest; returns dest / 'src'."""
     dest.mkdir(parents=True, exist_ok=True)
@@ -130,15 +141,26 @@ def main() -> None:
     ap.add_argument("--baseline", default="",
                     help=f"git revision to compare with, e.g. {DEFAULT_BASELINE} (the last commit before "
                          "the compiled paths; its API must match this script's); default: none")
+    ap.add_argument("--rounds", type=int, default=0,
+                    help="measurements of each tree, alternating (the best per mode is kept: the "
+                         "machine's speed drifts by tens of percent over minutes, and alternating "
+                         "rounds see the same drift); default 3 with --baseline, else 1")
     ap.add_argument("--out", default=str(ROOT / "results/bench/bench.json"))
     args = ap.parse_args()
+    rounds = args.rounds or (3 if args.baseline else 1)
     import numpy as np
 
     out = {}
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        now = _measure(ROOT / "src", args, tmp / "now.npz")
+        base_src = _export(args.baseline, tmp / "baseline") if args.baseline else None
+        nows, bases = [], []
+        for _ in range(rounds):  # alternating, so that both trees see the machine's drift
+            nows.append(_measure(ROOT / "src", args, tmp / "now.npz"))
+            if base_src is not None:
+                bases.append(_measure(base_src, args, tmp / "base.npz"))
+        now = _best(nows)
         out["controller_update_us"] = now["update_us"]
         out["controller_update_us_min"] = now["update_us_min"]
         out["controller_update_cpu_us"] = now["update_cpu_us"]
@@ -151,7 +173,7 @@ def main() -> None:
             m: float(np.max(np.abs(a[m] - a[m + "/reference"]))) for m in MODES
             if m + "/reference" in a.files}
         if args.baseline:
-            base = _measure(_export(args.baseline, tmp / "baseline"), args, tmp / "base.npz")
+            base = _best(bases)
             out["controller_update_us_baseline"] = base["update_us"]
             out["controller_update_cpu_us_baseline"] = base.get("update_cpu_us")
             out["closed_loop_rtf_by_mode_baseline"] = base["rtf"]
@@ -159,6 +181,7 @@ def main() -> None:
             out["closed_loop_max_torque_diff_nm"] = {m: float(np.max(np.abs(a[m] - b[m]))) for m in MODES}
     out["controller_bench_meta"] = {
         "baseline": args.baseline or None, "seconds": args.seconds, "updates": args.updates,
+        "rounds": rounds,
         "disturbance": "harmonic 20 sin(50 t) N m on joint 1",
         "loadavg_1min_start_end": [round(load0[0], 2), round(os.getloadavg()[0], 2)],
         "cpus": os.cpu_count(),

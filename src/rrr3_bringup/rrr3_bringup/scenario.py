@@ -42,6 +42,7 @@ from rrr3_control.errors import ControlError
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_model.errors import ModelError
 from rrr3_model.params import RobotParams, load_robot_params
+from rrr3_model.yaml_files import read_yaml
 from rrr3_sim.disturbance import disturbance_from_config, named_disturbance
 from rrr3_sim.errors import SimError
 from rrr3_sim.sensor_models import load_sensor_config
@@ -249,7 +250,7 @@ def _base_file() -> Path:
 
 def _read_yaml(path: Path, what: str) -> Dict[str, Any]:
     try:
-        data = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+        data = read_yaml(path) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise ScenarioError(f"{what}: cannot read {path}: {exc}") from exc
     if not isinstance(data, Mapping):

@@ -47,6 +47,7 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 import numpy as np
 import yaml
 
+from rrr3_model.yaml_files import read_yaml
 from rrr3_sim.errors import PlantStateError
 
 from .closed_loop import run_closed_loop
@@ -126,7 +127,7 @@ def load_sweep_spec(name_or_path: Union[str, Path]) -> SweepSpec:
             f"{list_sweeps()} ({sweeps_dir()})"
         )
     try:
-        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+        data = read_yaml(p)
     except (OSError, yaml.YAMLError) as exc:
         raise SweepError(f"sweep spec {p}: {exc}") from exc
     return SweepSpec.from_dict(data, name=p.stem)

@@ -43,6 +43,7 @@ import yaml
 from rrr3_model.errors import ModelError
 from rrr3_model.model import ControlTerms
 from rrr3_model.schema import Schema, check_fields, file_values, load_schema
+from rrr3_model.yaml_files import read_yaml
 
 from . import rac
 from .afc import ActiveForceControl, AfcParams
@@ -248,7 +249,7 @@ def load_controller_config(
     else:
         path = Path(path)
         try:
-            data = file_values(yaml.safe_load(path.read_text()) or {})
+            data = file_values(read_yaml(path) or {})
         except (OSError, yaml.YAMLError) as exc:
             raise ControlConfigError(f"controller: cannot read {path}: {exc}") from exc
     data.update(dict(overrides or {}))

@@ -20,6 +20,7 @@ import numpy as np
 import yaml
 
 from rrr3_model.schema import Schema, check_fields, file_values, load_schema
+from rrr3_model.yaml_files import read_yaml
 
 from .errors import ControlConfigError, TrajectoryError
 
@@ -110,7 +111,7 @@ def load_trajectory_params(
     else:
         path = Path(path)
         try:
-            data = file_values(yaml.safe_load(path.read_text()) or {})
+            data = file_values(read_yaml(path) or {})
         except (OSError, yaml.YAMLError) as exc:
             raise ControlConfigError(f"trajectory: cannot read {path}: {exc}") from exc
     data.update(dict(overrides or {}))

@@ -15,10 +15,10 @@ from pathlib import Path
 from typing import Any, Mapping, Optional, Tuple, Union
 
 import numpy as np
-import yaml
 
 from .errors import ParameterError
 from .schema import Schema, check_fields, file_values, load_schema
+from .yaml_files import read_yaml
 
 __all__ = ["RobotParams", "load_robot_params", "default_robot_yaml", "robot_schema",
            "INERTIA_REFERENCES"]
@@ -199,8 +199,7 @@ def load_robot_params(path: Optional[Union[str, Path]] = None, **overrides) -> R
     else:
         path = Path(path)
         try:
-            with open(path, "r", encoding="utf-8") as fh:
-                raw = yaml.safe_load(fh)
+            raw = read_yaml(path)
         except OSError as exc:
             raise ParameterError(f"cannot read robot parameters from {path}: {exc}") from exc
         if not isinstance(raw, Mapping):

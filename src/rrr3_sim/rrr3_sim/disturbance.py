@@ -27,6 +27,8 @@ import numpy as np
 import yaml
 from scipy import signal
 
+from rrr3_model.yaml_files import read_yaml
+
 from .errors import PlantConfigError
 
 __all__ = ["Disturbance", "NoDisturbance", "Harmonic", "Harmonics", "Step", "BandLimitedNoise",
@@ -215,7 +217,7 @@ def _named_file() -> Path:
 def _named() -> Dict[str, Any]:
     path = _named_file()
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+        data = read_yaml(path) or {}
     except (OSError, yaml.YAMLError) as exc:
         raise PlantConfigError(f"cannot read the named disturbances {path}: {exc}") from exc
     if not isinstance(data, Mapping):

@@ -18,12 +18,12 @@ from pathlib import Path
 from typing import Any, Mapping, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
-import yaml
 
 from rrr3_model import closed_form as cf
 from rrr3_model.jit import njit
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_model.schema import Schema, check_fields, file_values, load_schema
+from rrr3_model.yaml_files import read_yaml
 
 from .disturbance import Disturbance, NoDisturbance, disturbance_from_config
 from .errors import PlantConfigError, PlantStateError, TorqueCommandError
@@ -112,8 +112,7 @@ def load_plant_config(path: Optional[Union[str, Path]] = None, **overrides) -> P
         data["disturbance"] = dict(data["disturbance"])
     else:
         try:
-            with open(path, "r", encoding="utf-8") as fh:
-                data = file_values(yaml.safe_load(fh) or {})
+            data = file_values(read_yaml(path) or {})
         except OSError as exc:
             raise PlantConfigError(f"cannot read plant config {path}: {exc}") from exc
     data.update(overrides)

@@ -30,6 +30,7 @@ import yaml
 
 from rrr3_model.jit import interpreted, njit
 from rrr3_model.schema import Schema, file_values, load_schema
+from rrr3_model.yaml_files import read_yaml
 
 from .errors import PlantConfigError
 
@@ -166,7 +167,7 @@ def load_sensor_config(path: Optional[Union[str, Path]] = None, **overrides: Any
         data = dict(sensor_schema().defaults)
     else:
         try:
-            data = file_values(yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {})
+            data = file_values(read_yaml(path) or {})
         except (OSError, yaml.YAMLError) as exc:
             raise PlantConfigError(f"cannot read sensor config {path}: {exc}") from exc
     data.update(overrides)
