@@ -155,7 +155,7 @@ def run_closed_loop(
     engine: 'reference' (the controller, plant and monitor classes, step by step in Python: the
     numbers of every recorded result) or 'fast' (rrr3_bringup.fast_loop: the same kernels
     compiled into one loop, ~10x faster, equal to the reference to rounding; a run it does not
-    cover is run by the reference). docs/speed.md.
+    cover is run by the reference). docs/robustness.md, section Speed.
 
     stray: a StrayBurst whose torques the actuators apply instead of the controller's command
     during its steps (a second publisher on the command topic; issue 8 item 6).

@@ -261,7 +261,7 @@ def run_sweep_row(run: Mapping[str, Any]) -> Dict[str, Any]:
     """One row: the ROS-free closed loop of ``run['scenario']`` (one item of ``sweep_runs``) and its
     metrics; a plant stopped at a singularity gives diverged = True with the plant's message.
     ``run['engine']``: run_closed_loop's (default 'fast': compiled, equal to 'reference' to
-    1e-12; docs/speed.md)."""
+    1e-12; docs/robustness.md, section Speed)."""
     t0 = time.perf_counter()
     sc = make_scenario(**run["scenario"])
     row: Dict[str, Any] = {"run_index": int(run["run_index"]), "run_id": run["run_id"]}
