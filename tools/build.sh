@@ -42,6 +42,7 @@ colcon build \
 # rebuild that changed a callee only, a cached caller can carry the old callee (seen: a segfault
 # once control_terms' scratch tuple changed). A build therefore starts the cache afresh (the next
 # run compiles once, ~12 s: bench_plant numba_compile_cold_s).
-find "$WS/install" \( -name '*.nbi' -o -name '*.nbc' \) -delete
+# Runs from the source tree (bench scripts, tools/bench_compare.py) cache next to src/ likewise.
+find "$WS/install" "$ROOT/src" \( -name '*.nbi' -o -name '*.nbc' \) -delete
 echo "$WANT" > "$STAMP"
 echo "build: done in $((SECONDS - T0)) s"

@@ -67,14 +67,17 @@ __all__ = [
     "afc_command_kernel",
 ]
 
-# The kernels: the AFC's arithmetic on float arrays (3,) (numpy syntax). The classes below run
+# The kernels: the AFC's arithmetic on float arrays (3,), written into outputs element by element
+# (no temporaries; the clips follow np.minimum / np.maximum's scalar rule). The classes below run
 # them interpreted (``rrr3_model.jit.interpreted``: the reference's numbers); the compiled closed
 # loop (rrr3_bringup.fast_loop) runs them compiled. One source for both.
 
 
-@njit
+@jitable
 def low_pass_kernel(y, u, alpha):
-    """One step of ``FirstOrderLowPass`` from the state y: y + alpha (u - y)."""
+    """One step of ``FirstOrderLowPass`` from the state y: y + alpha (u - y), on floats or float
+    arrays alike (``FirstOrderLowPass`` on (3,) arrays, ``afc_update_kernel`` element by
+    element)."""
     return y + alpha * (u - y)
 
 
@@ -129,7 +132,7 @@ def afc_update_kernel(q, nominal, commanded, use_band, lim, band, alpha, y, y_va
     for j in range(3):
         q_used = _used_torque(q, commanded, use_band, lim, band, j)
         raw = q_used - nominal[j]
-        est = y[j] + alpha * (raw - y[j]) if y_valid else raw
+        est = low_pass_kernel(y[j], raw, alpha) if y_valid else raw
         y[j] = est
         bounded = _minimum(_maximum(est, -lim[j]), lim[j])
         estimate[j] = bounded

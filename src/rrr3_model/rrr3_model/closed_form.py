@@ -175,8 +175,9 @@ def dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad):
 @njit
 def _leg_rows(x, y, phi, p, LT, B, ST):
     """``leg_terms`` of the three legs at one pose: LT (3, 10) the rows ``out``, B (3,) the b_ii,
-    ST (3,) int64 the statuses (a leg that cannot be assembled leaves its row as it was). Every
-    kernel of one pose (``control_terms``) reads its legs from here, computed once."""
+    ST (3,) int64 the statuses (a leg that cannot be assembled leaves its row as it was). The
+    margins, J and J_dot of ``control_terms`` read their legs from here, computed once (the
+    dynamics compute their own, in the RK4 hot path's loop)."""
     for i in range(3):
         status, b = leg_terms(x, y, phi, p, i, LT[i])
         ST[i] = status
@@ -428,8 +429,10 @@ def margins_above(x, y, phi, p, limit):
     without the eigenvalues: the type 1 margin as margin_terms computes it, and the type 2 margin
     sigma_min / sigma_max >= |det A| / |A|_F^3 (lambda_1 >= det / lambda_3^2 for the squared
     singular values, lambda_3 <= trace) with a factor 2 to spare for rounding. False means
-    "compute margin_terms" (also when a leg cannot be assembled). The compiled closed loop's
-    stop check; the margins it skips are not recorded."""
+    "compute margin_terms" (also when a leg cannot be assembled). The plant's stop check
+    (``plant_step``, for Plant.step and the compiled closed loop). For a limit below ~1e-8 the
+    exact margin's eigenvalue (absolute error ~ eps lambda_max) is the less accurate of the two,
+    so there the two tests may disagree on states that are singular to rounding."""
     Ah = np.empty((3, 3))
     status, m1 = _margin_rows(x, y, phi, p, Ah)
     if status != OK or not m1 >= limit:

@@ -170,8 +170,8 @@ def plant_step_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, s
 
     Returns (integration status of ``closed_form``, OK = 0; margins certainly above). When the
     second is False the caller decides with the exact margins (``closed_form.margin_terms``).
-    Only clipping and comparisons are added to the compiled RK4 step, so ``Plant.step`` gives the
-    same numbers as before it used this kernel.
+    Clipping, comparisons and the margins' sufficient test are all that is added to the compiled
+    RK4 step, so ``Plant.step`` gives the same numbers as before it used this kernel.
     """
     status = plant_advance(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat,
                               rw)
