@@ -3,11 +3,12 @@
 Every configuration file a run reads (robot, plant, controller, trajectory and sensor files given
 by path, scenario.yaml, the named disturbances, a sweep spec) goes through ``read_yaml``; the
 schemas (package data, ``schema.load_schema``) are read once per process anyway. A sweep builds
-two scenarios per run, each reading scenario.yaml and disturbances.yaml: with PyYAML's pure-Python parser that was ~4 ms a file, a
-fifth of a 5 s run's wall time on the fast engine. The parse of a file is kept per (path,
-modification time, size), so an edited file is read again, and each caller gets its own deep copy.
-``yaml.CSafeLoader`` (libyaml's scanner and parser, PyYAML's safe constructor: the same values) is
-used when PyYAML was built with it, else ``yaml.SafeLoader``.
+two scenarios per run, each reading scenario.yaml and disturbances.yaml: with PyYAML's
+pure-Python parser that was ~4 ms a file, a fifth of a 5 s run's wall time on the fast engine.
+The parse of a file is kept per (path, modification time, size), so an edited file is read
+again, and each caller gets its own deep copy. ``yaml.CSafeLoader`` (libyaml's scanner and
+parser, PyYAML's safe constructor: the same values) is used when PyYAML was built with it, else
+``yaml.SafeLoader``.
 """
 
 from __future__ import annotations
