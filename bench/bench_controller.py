@@ -31,6 +31,9 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+from bench_results import better  # noqa: E402  (tools/ is not a package)
+
 PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_bringup")
 MODES = ("rac", "flrac", "flrac_afc", "rac_afc", "flrac_aafc", "rac_aafc")
 #: the last commit before the compiled controller paths (the "before" of the fast paths)
@@ -117,7 +120,7 @@ def _best(results: list) -> dict:
     smallest update times (each key of ``_measure``'s result on its own)."""
     best: dict = {}
     for key in results[0]:
-        pick = max if key.startswith("rtf") else min
+        pick = better(key)
         best[key] = {m: pick(r[key][m] for r in results) for m in results[0][key]}
     return best
 

@@ -29,6 +29,8 @@ from pathlib import Path
 from typing import Any, Dict, List
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+from bench_results import better  # noqa: E402  (tools/ is not a package)
 
 
 def _export(rev: str, dest: Path) -> Path:
@@ -52,19 +54,12 @@ def _run(tree: Path, script: str, out: Path, timeout: float) -> Dict[str, Any]:
     return json.loads(out.read_text())
 
 
-#: keys where larger is better (real-time factors, rates); for the others smaller is better
-_LARGER = ("rtf", "per_s", "per_wall_s")
-
-
-def _better(key: str):
-    return max if any(tag in key for tag in _LARGER) else min
-
-
 def _summary(values: Dict[str, Dict[str, List[float]]]) -> Dict[str, Any]:
-    """Per key: each tree's best value (``_better``), their ratio now / baseline, the rounds."""
+    """Per key: each tree's best value (``bench_results.better``), their ratio now / baseline,
+    the rounds."""
     result: Dict[str, Any] = {}
     for k, v in values.items():
-        pick = _better(k)
+        pick = better(k)
         now, base = pick(v["now"]), pick(v["baseline"])
         result[k] = {"now": now, "baseline": base, "ratio": round(now / base, 3) if base else None,
                      "rounds": v}

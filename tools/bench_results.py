@@ -23,3 +23,13 @@ def merge_bench_keys(keys: Mapping[str, Any], path: Path = BENCH_JSON) -> Path:
     data.update(keys)
     path.write_text(json.dumps(data, indent=2) + "\n")
     return path
+
+
+#: words in a benchmark key whose values are better when larger (real-time factors, rates)
+LARGER_IS_BETTER = ("rtf", "per_s", "per_wall_s")
+
+
+def better(key: str):
+    """``max`` for a key whose values are better when larger (``LARGER_IS_BETTER``), else
+    ``min`` (times): how several measurements of one key reduce to the best."""
+    return max if any(tag in key for tag in LARGER_IS_BETTER) else min

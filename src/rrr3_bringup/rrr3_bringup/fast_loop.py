@@ -36,12 +36,11 @@ from typing import Any, Dict, NamedTuple, Optional, Tuple
 import numpy as np
 
 from rrr3_control.afc import (
-    _maximum,
-    _minimum,
     afc_base_kernel,
     afc_command_kernel,
     afc_nominal_kernel,
     afc_update_kernel,
+    clip_scalar,
 )
 from rrr3_control.controllers import ControllerConfig, check_mode
 from rrr3_control.fuzzy import _product_sum_pd
@@ -57,7 +56,7 @@ from rrr3_model import closed_form as cf
 from rrr3_model.jit import njit
 from rrr3_sim.disturbance import NoDisturbance, disturbance_from_config
 from rrr3_sim.integrators import rk4_work
-from rrr3_sim.plant import plant_step_ws
+from rrr3_sim.plant import margins_below, plant_step_ws
 from rrr3_sim.sensor_models import ACCELERATION_CODES, measure_kernel
 
 from .divergence import OK as MONITOR_OK
@@ -212,7 +211,7 @@ def _loop(
             return k, _FAULT, MONITOR_OK
         sat_c = False
         for j in range(3):          # np.clip(tau, -lim, lim); last_torque is this buffer
-            tau_sat[j] = _minimum(_maximum(tau[j], -lim_ctl[j]), lim_ctl[j])
+            tau_sat[j] = clip_scalar(tau[j], lim_ctl[j])
             sat_c = sat_c or tau_sat[j] != tau[j]
         # the actuators: the stray burst's torque instead of the command during its steps
         cmd = stray_tau if stray_mask[k] else tau_sat
@@ -224,10 +223,8 @@ def _loop(
             return k, _PLANT, MONITOR_OK
         # Plant.step's stop check (the plant's margins are not recorded): the exact margins
         # only when the sufficient test cannot decide
-        if not above:
-            m_status = cf.margin_terms(s_out[0], s_out[1], s_out[2], p_plant, margins_p)
-            if m_status != cf.OK or min(margins_p[0], margins_p[1]) < stop_margin:
-                return k, _PLANT, MONITOR_OK
+        if not above and margins_below(s_out, p_plant, stop_margin, margins_p):
+            return k, _PLANT, MONITOR_OK
         r_des[k] = ref_pose[k]
         r_desv[k] = ref_vel[k]
         r_act[k] = s[:3]

@@ -65,6 +65,7 @@ __all__ = [
     "afc_update_kernel",
     "afc_base_kernel",
     "afc_command_kernel",
+    "clip_scalar",
 ]
 
 # The kernels: the AFC's arithmetic on float arrays (3,), written into outputs element by element
@@ -91,6 +92,12 @@ def _maximum(a, b):
 def _minimum(a, b):
     """np.minimum of two floats (a NaN wins), without an array."""
     return a if (a <= b or a != a) else b
+
+
+@jitable
+def clip_scalar(v, lim):
+    """np.clip(v, -lim, lim) of one float (np.minimum(np.maximum(v, -lim), lim): a NaN wins)."""
+    return _minimum(_maximum(v, -lim), lim)
 
 
 @njit
@@ -134,7 +141,7 @@ def afc_update_kernel(q, nominal, commanded, use_band, lim, band, alpha, y, y_va
         raw = q_used - nominal[j]
         est = low_pass_kernel(y[j], raw, alpha) if y_valid else raw
         y[j] = est
-        bounded = _minimum(_maximum(est, -lim[j]), lim[j])
+        bounded = clip_scalar(est, lim[j])
         estimate[j] = bounded
         acted = acted or bounded != est or q_used != q[j]
     return True, acted
@@ -156,14 +163,13 @@ def afc_command_kernel(base, estimate, lim, tau):
     clipped = False
     for j in range(3):
         tau[j] = base[j] + estimate[j]
-        clipped = clipped or _minimum(_maximum(tau[j], -lim[j]), lim[j]) != tau[j]
+        clipped = clipped or clip_scalar(tau[j], lim[j]) != tau[j]
     if clipped and (
         math.isfinite(tau[0]) and math.isfinite(tau[1]) and math.isfinite(tau[2])
     ):
         # back-calculation: keep only what the actuators deliver
         for j in range(3):
-            tau_b = _minimum(_maximum(tau[j], -lim[j]), lim[j])
-            estimate[j] = _minimum(_maximum(tau_b - base[j], -lim[j]), lim[j])
+            estimate[j] = clip_scalar(clip_scalar(tau[j], lim[j]) - base[j], lim[j])
         return True
     return False
 

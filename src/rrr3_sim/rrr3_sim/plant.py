@@ -41,6 +41,7 @@ __all__ = [
     "plant_step",
     "plant_advance",
     "plant_step_ws",
+    "margins_below",
     "sensor_terms",
 ]
 
@@ -178,6 +179,16 @@ def plant_step_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, s
     if status != cf.OK:
         return status, False
     return status, cf.margins_above(s_out[0], s_out[1], s_out[2], p, stop_margin)
+
+
+@njit
+def margins_below(s, p, stop_margin, margins):
+    """The stop check's exact decision at state s (6,): True when a leg cannot be assembled or
+    the smaller singularity margin (``closed_form.margin_terms``, written into margins (2,)) is
+    below stop_margin (Plant.step and the compiled closed loop, when ``plant_step``'s sufficient
+    test cannot decide)."""
+    status = cf.margin_terms(s[0], s[1], s[2], p, margins)
+    return status != cf.OK or min(margins[0], margins[1]) < stop_margin
 
 
 @njit
@@ -370,8 +381,7 @@ class Plant:
         self._dist = d_end.copy()
         any_sat = bool(sat[0] or sat[1] or sat[2])
         self.saturated_steps += any_sat
-        return StepResult(self._k, self._t0 + self._k * self._dt, tau.copy(), sat, any_sat,
-                          d_end.copy())
+        return StepResult(self._k, self.t, tau.copy(), sat, any_sat, d_end.copy())
 
     def _margins_now(self) -> np.ndarray:
         """The singularity margins (2,) of the current state (``closed_form.margin_terms``),
@@ -392,9 +402,8 @@ class Plant:
         """
         m = self._margins
         self._margins_step = -1  # m is about to hold the margins of s, not of the state
-        status = cf.margin_terms(s[0], s[1], s[2], self._p, m)
         limit = self._stop_margin
-        if status != cf.OK or min(m[0], m[1]) < limit:
+        if margins_below(s, self._p, limit, m):
             raise PlantStateError(
                 f"{what}: the platform is too close to a singularity at pose {s[:3].tolist()}: "
                 f"margins type 1 = {m[0]:.3e}, type 2 = {m[1]:.3e}, below "
