@@ -34,6 +34,16 @@ forwards it once more) is absorbed too; a library call with explicit ``args`` ge
 handlers back. Not covered: a signal before ``run_node`` runs (the Python imports
 of the executable, ~1 s) has its default effect.
 
+Bounded teardown: the shutdown of the executor, the node and the context is DDS's (Fast DDS
+deletes the node's writers and readers and its participant); once in 26 runs of the recorder's
+kill -9 test a trajectory whose matched recorder had been SIGKILLed did not come back from it
+within 20 s after its ``on_exit`` had ended (the cause inside DDS not found; a py-spy dump on the
+hang: docs/processes.md). An executable (``args`` None) therefore arms a watchdog for the
+teardown: if it has not ended within ``TEARDOWN_TIMEOUT_S`` the process logs ``teardown did not
+end within ... s; exiting without it`` on stderr and ends with the run's exit code
+(``os._exit``). Nothing is lost by it: ``on_exit`` (last status, acknowledgements) has run, and
+what is left to do is only freeing DDS entities, which the process's end frees as well.
+
 Garbage collection (issue 8 item 2): right before ``ready`` the start-up objects (modules, numba
 dispatchers, configurations: ~100,000-160,000 objects per node) are collected once and frozen
 (``gc.freeze()``: moved to a permanent generation the collector no longer scans). Unfrozen, the
@@ -51,7 +61,10 @@ a temporary folder, then the job itself with its own (non-ROS) command-line argu
 
 from __future__ import annotations
 
+import faulthandler
 import gc
+import math
+import os
 import signal
 import tempfile
 import threading
@@ -65,7 +78,8 @@ from rclpy.signals import SignalHandlerOptions
 from .errors import CommonError
 from .params import NodeSettings, declare_settings, refuse_undeclared
 
-__all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_REFUSED", "STOP_SIGNALS", "StopRequest", "run_node",
+__all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_REFUSED", "STOP_SIGNALS", "TEARDOWN_TIMEOUT_S",
+           "StopRequest", "run_node",
            "freeze_start_up_objects", "batch_parameters", "run_batch"]
 
 EXIT_OK = 0
@@ -80,6 +94,10 @@ EXIT_REFUSED = 2
 SPIN_TIMEOUT_S = 0.5
 #: The signals that ask a node executable to stop.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: The longest an executable's teardown (executor, node, context) may take [s wall] before the
+#: process ends without it (module docstring, "Bounded teardown"): the executor's own bound (1 s)
+#: and a few seconds for DDS to delete its entities (about 0.1 s when it works).
+TEARDOWN_TIMEOUT_S = 5.0
 
 
 class StopRequest:
@@ -132,7 +150,8 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
              before_ready: Optional[Callable[[Any, Callable[[], bool]], None]] = None,
              on_exit: Optional[Callable[[Any, str], None]] = None,
              keep_signal_handlers: Optional[bool] = None,
-             spin_once: Optional[Callable[[Any, Any], None]] = None) -> int:
+             spin_once: Optional[Callable[[Any, Any], None]] = None,
+             teardown_timeout: Optional[float] = None) -> int:
     """Run the node ``factory()`` as an executable named ``name``; returns the exit code.
 
     startup_errors: exception types of a refused construction (besides CommonError, ValueError and
@@ -149,18 +168,27 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
     spin_once(node, executor): one turn of the spin loop, returning within about SPIN_TIMEOUT_S
     (default ``executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)``; the realtime simulator waits
     for its commands itself and steps on time).
+    teardown_timeout: [s wall] the longest the teardown may take before the process ends with the
+    run's code without it (``os._exit``; module docstring, "Bounded teardown"); ``math.inf``:
+    unbounded. None (default): TEARDOWN_TIMEOUT_S for an executable (``args`` None), unbounded
+    for a library call (a test process must not end from under its caller).
     """
+    if teardown_timeout is None:
+        teardown_timeout = TEARDOWN_TIMEOUT_S if args is None else math.inf
     stop = StopRequest()
     installed = stop.install()
     keep = (args is None) if keep_signal_handlers is None else bool(keep_signal_handlers)
     try:
         rclpy.init(args=None if args is None else list(args),
                    signal_handler_options=SignalHandlerOptions.NO if installed else None)
+        made: Dict[str, Any] = {}
+        code = EXIT_FAILED  # an unexpected exception from _run propagates
         try:
-            return _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_code,
-                        before_ready, on_exit, spin_once)
+            code = _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_code,
+                        before_ready, on_exit, spin_once, made)
+            return code
         finally:
-            rclpy.try_shutdown()
+            _teardown(name, made.get("executor"), made.get("node"), teardown_timeout, code)
     finally:
         if not keep:
             stop.restore()
@@ -177,56 +205,84 @@ def freeze_start_up_objects() -> int:
     return gc.get_freeze_count()
 
 
+def _teardown(name: str, executor: Any, node: Any, timeout: float, code: int) -> None:
+    """Shut down ``executor``, destroy ``node``, shut the default context down, in that order;
+    with a finite ``timeout`` [s] a watchdog ends the process with ``code`` if that takes longer."""
+    watchdog = None
+    if math.isfinite(timeout):
+        watchdog = threading.Timer(float(timeout), _abandon_teardown, args=(name, float(timeout),
+                                                                            int(code)))
+        watchdog.daemon = True
+        watchdog.start()
+    try:
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    finally:
+        if watchdog is not None:
+            watchdog.cancel()
+
+
+def _abandon_teardown(name: str, timeout: float, code: int) -> None:
+    """The teardown watchdog's end: a line and every thread's Python stack on stderr (plain
+    writes to the descriptor: no lock the hung thread could hold), then the process ends with
+    ``code``."""
+    line = (f"[WARN] [{name}]: teardown did not end within {timeout:g} s (DDS entities still "
+            f"being deleted); exiting with {code} without it; where each thread was:\n")
+    try:
+        os.write(2, line.encode())
+        faulthandler.dump_traceback(file=2, all_threads=True)
+    finally:
+        os._exit(code)
+
+
 def _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_code, before_ready,
-         on_exit, spin_once=None) -> int:
-    """run_node's body inside an initialised default context."""
+         on_exit, spin_once, made) -> int:
+    """run_node's body inside an initialised default context; ``made`` gets the executor and the
+    node for the teardown (run_node's ``_teardown``)."""
     logger = rclpy.logging.get_logger(name)
     refused = (CommonError, ValueError, ParameterException, *startup_errors)
     failed = (*refused, *runtime_errors)
-    executor = SingleThreadedExecutor()
-    node = None
+    executor = made["executor"] = SingleThreadedExecutor()
     try:
-        try:
-            node = factory()
-            refuse_undeclared(node)
-            if before_ready is not None and not stop():
-                before_ready(node, stop)
-        except refused as exc:
-            logger.error(f"refused to start: {exc}")
-            return EXIT_REFUSED
+        node = made["node"] = factory()
+        refuse_undeclared(node)
+        if before_ready is not None and not stop():
+            before_ready(node, stop)
+    except refused as exc:
+        logger.error(f"refused to start: {exc}")
+        return EXIT_REFUSED
+    if stop():
+        logger.info("stopped before ready (signal)")
+        return EXIT_OK
+    executor.add_node(node)
+    freeze_start_up_objects()
+    node.get_logger().info("ready")
+    reason, code = "shutdown", EXIT_OK
+    try:
+        while rclpy.ok() and not stop() and (finished is None or not finished(node)):
+            if spin_once is None:
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            else:
+                spin_once(node, executor)
         if stop():
-            logger.info("stopped before ready (signal)")
-            return EXIT_OK
-        executor.add_node(node)
-        freeze_start_up_objects()
-        node.get_logger().info("ready")
-        reason, code = "shutdown", EXIT_OK
+            reason = "signal"
+        elif finished is not None and finished(node):
+            reason, code = "finished", EXIT_OK if exit_code is None else int(exit_code(node))
+    except failed as exc:
+        node.get_logger().error(f"stopped at run time: {exc}")
+        reason, code = "failed", EXIT_FAILED
+    except ExternalShutdownException:
+        reason = "shutdown"
+    if on_exit is not None and rclpy.ok():
         try:
-            while rclpy.ok() and not stop() and (finished is None or not finished(node)):
-                if spin_once is None:
-                    executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
-                else:
-                    spin_once(node, executor)
-            if stop():
-                reason = "signal"
-            elif finished is not None and finished(node):
-                reason, code = "finished", EXIT_OK if exit_code is None else int(exit_code(node))
+            on_exit(node, reason)
         except failed as exc:
-            node.get_logger().error(f"stopped at run time: {exc}")
-            reason, code = "failed", EXIT_FAILED
-        except ExternalShutdownException:
-            reason = "shutdown"
-        if on_exit is not None and rclpy.ok():
-            try:
-                on_exit(node, reason)
-            except failed as exc:
-                node.get_logger().error(f"failed while stopping: {exc}")
-                code = EXIT_FAILED
-        return code
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
+            node.get_logger().error(f"failed while stopping: {exc}")
+            code = EXIT_FAILED
+    return code
 
 
 def batch_parameters(name: str, settings: NodeSettings, args: Sequence[str]) -> dict:

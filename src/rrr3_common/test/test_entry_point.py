@@ -170,3 +170,48 @@ def test_the_start_up_objects_are_frozen_before_the_node_spins():
         gc.unfreeze()
     assert seen["frozen"] > 1000, seen
     assert not seen["node_tracked"] and seen["new_tracked"], seen
+
+
+_STUCK_TEARDOWN = """
+import sys, threading
+from rclpy.node import Node
+from rrr3_common.entry_point import run_node
+
+class Stuck(Node):
+    def __init__(self):
+        super().__init__("stuck_teardown")
+
+    def destroy_node(self):  # a teardown that never ends (as DDS once did, docs/processes.md)
+        print("destroying", flush=True)
+        if sys.argv[1] == "hang":
+            threading.Event().wait()
+        return super().destroy_node()
+
+sys.exit(run_node(Stuck, "stuck", finished=lambda n: True, exit_code=lambda n: 3,
+                  teardown_timeout=float(sys.argv[2])))
+"""
+
+
+@pytest.mark.parametrize("case", ["hang", "normal"])
+def test_an_executable_whose_teardown_hangs_ends_with_its_code_after_the_bound(case):
+    """A separate process (an executable: run_node with args None) whose node's destroy_node
+    never returns ends, teardown_timeout after the teardown began, with the run's exit code, a
+    warning and the threads' stacks; a teardown that ends normally gives the same code and
+    neither."""
+    import subprocess
+    import sys
+    import time
+
+    proc = subprocess.Popen([sys.executable, "-c", _STUCK_TEARDOWN, case, "1.5"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+    assert "destroying" in out, (out, err)
+    assert proc.returncode == 3, (proc.returncode, err)
+    warned = "teardown did not end within 1.5 s" in err
+    assert warned == (case == "hang"), err
+    assert ("in destroy_node" in err) == (case == "hang"), err  # the threads' stacks
