@@ -192,8 +192,23 @@ def load_robot_params(path: Optional[Union[str, Path]] = None, **overrides) -> R
     """Load ``RobotParams`` from a YAML file (default: the packaged ``config/robot.yaml``).
 
     ``overrides`` replace single keys (e.g. ``gravity=(0, -9.81)``); unknown keys raise
-    ``ParameterError``.
+    ``ParameterError``. The packaged robot without overrides is built once per process (from the
+    schema, itself read once) and shared: RobotParams is immutable (a sweep row asked for it six
+    times, 2 ms each, mostly validation).
     """
+    if path is None and not overrides:
+        if not _DEFAULT_ROBOT:
+            _DEFAULT_ROBOT.append(_load_robot_params(None, {}))
+        return _DEFAULT_ROBOT[0]
+    return _load_robot_params(path, overrides)
+
+
+_DEFAULT_ROBOT: list = []
+
+
+def _load_robot_params(path: Optional[Union[str, Path]], overrides: Mapping[str, Any]
+                       ) -> RobotParams:
+    """load_robot_params without the shared default."""
     if path is None:
         data: dict = dict(robot_schema().defaults)
     else:

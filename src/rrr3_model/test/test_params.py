@@ -39,3 +39,20 @@ def test_proximal_reading_of_active_links_is_rejected():
         load_robot_params(inertia_reference_active="proximal")
     p = load_robot_params(inertia_reference_passive="proximal")
     np.testing.assert_allclose(p.passive_link_centroidal_inertia, 0.12 - 1.0 * 0.3 ** 2)
+
+
+def test_the_packaged_robot_is_built_once_and_equals_the_packaged_file():
+    """load_robot_params() without arguments is one shared, immutable object per process; it
+    equals the robot read from the packaged YAML file itself, and an override still gives a new,
+    validated one."""
+    import dataclasses
+
+    p = load_robot_params()
+    assert load_robot_params() is p
+    assert load_robot_params(default_robot_yaml()) == p
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        p.l1 = 1.0
+    q = load_robot_params(platform_mass=9.0)
+    assert q is not p and q.platform_mass == 9.0 and p.platform_mass == 8.0
+    with pytest.raises(ParameterError):
+        load_robot_params(platform_mass=-1.0)

@@ -19,6 +19,7 @@ packaged ``config/disturbances.yaml``; the model classes hold no paper values.
 
 from __future__ import annotations
 
+import functools
 from importlib import resources
 from pathlib import Path
 from typing import Any, Dict, List, Mapping
@@ -176,10 +177,16 @@ _CLASSES = {
 }
 
 
-def _kwargs(cfg: Mapping, cls) -> dict:
+@functools.lru_cache(maxsize=None)
+def _allowed_keys(cls) -> frozenset:
+    """The keyword names of ``cls.__init__`` (one signature per class: 0.25 ms each)."""
     import inspect
 
-    allowed = set(inspect.signature(cls.__init__).parameters) - {"self"}
+    return frozenset(inspect.signature(cls.__init__).parameters) - {"self"}
+
+
+def _kwargs(cfg: Mapping, cls) -> dict:
+    allowed = _allowed_keys(cls)
     extra = sorted(set(cfg) - allowed - {"model"})
     if extra:
         raise PlantConfigError(
