@@ -43,6 +43,7 @@ the reason).
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import signal
@@ -688,10 +689,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     from rclpy.parameter import Parameter
     from rclpy.signals import SignalHandlerOptions
 
-    from rrr3_common.entry_point import EXIT_FAILED, EXIT_REFUSED
+    from rrr3_common.entry_point import (EXIT_FAILED, EXIT_REFUSED, TEARDOWN_TIMEOUT_S,
+                                         teardown_bound)
     from rrr3_common.errors import CommonError
     from rrr3_common.params import declare_settings, load_node_settings
 
+    executable = argv is None
     argv = sys.argv if argv is None else argv
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     logger = rclpy.logging.get_logger("recorder")
@@ -714,7 +717,8 @@ def main(argv: Optional[List[str]] = None) -> int:
             use_sim_time = bool(params.get_parameter("use_sim_time").value)
         except (CommonError, ValueError, ParameterException) as exc:
             logger.error(f"refused to start: {exc}")
-            return EXIT_REFUSED
+            rc = EXIT_REFUSED
+            return rc
         finally:
             params.destroy_node()
         tmp = tempfile.mkdtemp(prefix="rrr3_recorder_smoke_") if p["smoke_test"] else None
@@ -744,8 +748,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     finally:
         if node is not None:
             node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+        # the bag is closed: the rest is DDS's teardown, bounded for the executable (entry_point)
+        with teardown_bound("recorder", rc, TEARDOWN_TIMEOUT_S if executable else math.inf):
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
         for s, h in previous.items():
             signal.signal(s, h)
         if tmp:

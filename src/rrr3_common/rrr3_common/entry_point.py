@@ -43,6 +43,8 @@ teardown: if it has not ended within ``TEARDOWN_TIMEOUT_S`` the process logs ``t
 end within ... s; exiting without it`` on stderr and ends with the run's exit code
 (``os._exit``). Nothing is lost by it: ``on_exit`` (last status, acknowledgements) has run, and
 what is left to do is only freeing DDS entities, which the process's end frees as well.
+``teardown_bound`` is the same bound for another executable's last steps (the recorder's, after
+its bag is closed).
 
 Garbage collection (issue 8 item 2): right before ``ready`` the start-up objects (modules, numba
 dispatchers, configurations: ~100,000-160,000 objects per node) are collected once and frozen
@@ -61,6 +63,7 @@ a temporary folder, then the job itself with its own (non-ROS) command-line argu
 
 from __future__ import annotations
 
+import contextlib
 import faulthandler
 import gc
 import math
@@ -68,7 +71,7 @@ import os
 import signal
 import tempfile
 import threading
-from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Type
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Type
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -79,7 +82,7 @@ from .errors import CommonError
 from .params import NodeSettings, declare_settings, refuse_undeclared
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_REFUSED", "STOP_SIGNALS", "TEARDOWN_TIMEOUT_S",
-           "StopRequest", "run_node",
+           "StopRequest", "run_node", "teardown_bound",
            "freeze_start_up_objects", "batch_parameters", "run_batch"]
 
 EXIT_OK = 0
@@ -205,24 +208,35 @@ def freeze_start_up_objects() -> int:
     return gc.get_freeze_count()
 
 
-def _teardown(name: str, executor: Any, node: Any, timeout: float, code: int) -> None:
-    """Shut down ``executor``, destroy ``node``, shut the default context down, in that order;
-    with a finite ``timeout`` [s] a watchdog ends the process with ``code`` if that takes longer."""
+@contextlib.contextmanager
+def teardown_bound(name: str, code: int, timeout: float = TEARDOWN_TIMEOUT_S) -> Iterator[None]:
+    """Bound the teardown inside the ``with`` block: if it has not ended within ``timeout`` [s
+    wall] (finite), a watchdog thread writes a warning and every thread's stack to stderr and
+    ends the process with ``code`` (module docstring, "Bounded teardown"). For an executable's
+    last steps only (after its data is safe: ``on_exit`` run, a bag closed); ``math.inf``: no
+    bound."""
     watchdog = None
     if math.isfinite(timeout):
-        watchdog = threading.Timer(float(timeout), _abandon_teardown, args=(name, float(timeout),
-                                                                            int(code)))
+        watchdog = threading.Timer(float(timeout), _abandon_teardown,
+                                   args=(name, float(timeout), int(code)))
         watchdog.daemon = True
         watchdog.start()
     try:
+        yield
+    finally:
+        if watchdog is not None:
+            watchdog.cancel()
+
+
+def _teardown(name: str, executor: Any, node: Any, timeout: float, code: int) -> None:
+    """Shut down ``executor``, destroy ``node``, shut the default context down, in that order,
+    within ``teardown_bound``."""
+    with teardown_bound(name, code, timeout):
         if executor is not None:
             executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
-    finally:
-        if watchdog is not None:
-            watchdog.cancel()
 
 
 def _abandon_teardown(name: str, timeout: float, code: int) -> None:
