@@ -211,6 +211,9 @@ class PlantState:
     pose_dot: np.ndarray
 
 
+_F64 = np.dtype(np.float64)
+
+
 class StepResult(NamedTuple):
     """Outcome of one control period: step index k (t_k = k dt), time t [s] at its end,
     applied (saturated) torque (3,) [N m], saturated flag per joint (3,) and any, disturbance at
@@ -286,7 +289,9 @@ class Plant:
         self._margins = np.empty(cf.N_MARGINS)
         self._margins_step = -1  # the step whose state _margins holds (-1: none)
         self._no_disturbance = type(self.disturbance) is NoDisturbance
-        self._zero_dist = np.zeros((n, 3, 3))  # read only (plant_step does not write dist)
+        # never written (plant_step does not write dist; step() keeps a view of it as _dist); not
+        # flagged read-only: numba would compile every kernel it reaches once more for that type
+        self._zero_dist = np.zeros((n, 3, 3))
         self.saturated_steps = 0
         pose = self.config.initial_pose or tuple(self.robot.home_pose)
         self.reset(pose, self.config.initial_velocity)
@@ -339,21 +344,25 @@ class Plant:
     # ---- stepping -----------------------------------------------------------------------------
     def step(self, tau_cmd) -> StepResult:
         """Advance one control period dt with tau_cmd (3,) [N m] held (after saturation)."""
-        try:
-            tau = np.asarray(tau_cmd, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise TorqueCommandError(
-                f"torque command must be 3 finite numbers, got {tau_cmd!r}"
-            ) from exc
-        if tau.shape != (3,) or not (
-            math.isfinite(tau[0]) and math.isfinite(tau[1]) and math.isfinite(tau[2])
-        ):
+        if type(tau_cmd) is np.ndarray and tau_cmd.dtype == _F64:  # the usual case, as it is
+            tau = tau_cmd
+        else:
+            try:
+                tau = np.asarray(tau_cmd, dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise TorqueCommandError(
+                    f"torque command must be 3 finite numbers, got {tau_cmd!r}"
+                ) from exc
+        if tau.shape != (3,):
+            raise TorqueCommandError(f"torque command must be 3 finite numbers, got {tau_cmd!r}")
+        a, b, c = tau.tolist()  # Python floats: isfinite on them is a third of numpy scalars'
+        if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
             raise TorqueCommandError(f"torque command must be 3 finite numbers, got {tau_cmd!r}")
         tau_in = tau
-        t0 = self._t0 + self._k * self._dt  # = self.t
         if self._no_disturbance:  # the same zeros, without sampling
             dist = self._zero_dist
         else:
+            t0 = self._t0 + self._k * self._dt  # = self.t
             dist = self.disturbance.sample((t0 + self._stage_offsets).ravel()).reshape(-1, 3, 3)
         tau = np.empty(3)
         sat = np.empty(3, dtype=np.bool_)
@@ -365,6 +374,7 @@ class Plant:
         if status != cf.OK:
             m = self._margins_now()
             cause = cf.status_error(status, self._s_out[:3])
+            t0 = self.t
             raise PlantStateError(
                 f"integration failed in the step from t = {t0:.6f} s: the platform reached a pose "
                 f"where the model is undefined (status {status}: {cause}) (margins at the last "
@@ -372,16 +382,17 @@ class Plant:
                 f"singularity_stop_margin = {limit:.3e})"
             ) from cause
         if not above:  # the sufficient test cannot tell: the exact margins decide
-            self._check_margins(self._s_out, f"stopped in the step from t = {t0:.6f} s")
+            self._check_margins(self._s_out, f"stopped in the step from t = {self.t:.6f} s")
             self._margins_step = self._k + 1
         self._s, self._s_out = self._s_out, self._s  # the new state; the old buffer is reused
         self._k += 1
         self._tau = tau
         d_end = dist[-1, 2]
-        self._dist = d_end.copy()
+        self._dist = d_end  # a view: dist is new each step, or the zeros never written
         any_sat = bool(sat[0] or sat[1] or sat[2])
         self.saturated_steps += any_sat
-        return StepResult(self._k, self.t, tau.copy(), sat, any_sat, d_end.copy())
+        return StepResult(self._k, self._t0 + self._k * self._dt, tau.copy(), sat, any_sat,
+                          d_end.copy())
 
     def _margins_now(self) -> np.ndarray:
         """The singularity margins (2,) of the current state (``closed_form.margin_terms``),

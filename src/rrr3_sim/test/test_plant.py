@@ -124,9 +124,26 @@ def test_saturation_and_command_validation():
     np.testing.assert_allclose(r.applied_torque, [5.0, -1.0, -5.0])
     np.testing.assert_allclose(pl.sensors().joint_effort, [5.0, -1.0, -5.0])
     assert pl.saturated_steps == 1
-    for bad in ([1.0, 2.0], [np.nan, 0, 0], "abc"):
+    for bad in ([1.0, 2.0], [np.nan, 0, 0], "abc", np.array([0.0, np.inf, 0.0]),
+                np.zeros((3, 1)), np.array([1, -1, "x"], dtype=object), None):
         with pytest.raises(TorqueCommandError):
             pl.step(bad)
+
+
+def test_every_form_of_a_torque_command_steps_the_same():
+    """A float64 array goes to the kernel as it is; a list, an int or float32 array and a
+    strided float64 view are converted first: all five give the same state, bit for bit."""
+    cmd = [1.5, -2.0, 3.0]
+    forms = [np.array(cmd), cmd, np.array([3, -4, 6])[::1] / 2, np.array(cmd, dtype=np.float32),
+             np.array([1.5, 0.0, -2.0, 0.0, 3.0, 0.0])[::2]]
+    states = []
+    for form in forms:
+        pl = Plant()
+        r = pl.step(form)
+        states.append((pl._s.copy(), r.applied_torque, pl.sensors().joint_acceleration))
+    for st in states[1:]:
+        for a, b in zip(states[0], st):
+            assert np.array_equal(a, b)
 
 
 def test_sensors_match_the_model():
