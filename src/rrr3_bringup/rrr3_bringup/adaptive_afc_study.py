@@ -238,8 +238,9 @@ def sweep_figures(summaries: Dict[str, Any], out: Path) -> List[Path]:
 
 
 #: the contraction tuner's options that the issue's aafc_* specs set (issue 12 item 3: first
-#: stairs, pooled measurement; docs/adaptive-afc.md); the IN figure runs with them too
-ITEM3_OVERRIDES: Dict[str, Any] = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95}
+#: stairs, pooled measurement, first growth; docs/adaptive-afc.md); the IN figure runs with them too
+ITEM3_OVERRIDES: Dict[str, Any] = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95,
+                                   "aafc_start_step_factor": 2.0}
 
 
 def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.0),

@@ -26,7 +26,10 @@ e_(k+1) = (I - IN M^-1) e_k: the eigenvalues are 1 - c / lambda_i(M), so the loo
               stairs' own c_j / (1 + rho_j); rho = c / lambda_min - 1 then drives the rule above.
               A stair with its own rho > 1 and an energy above pool_loud_factor times the pool's
               mean acts on its own rho when that is the larger. The pool keeps one noisy stair
-              from setting c. Optional back-off
+              from setting c. First growth (start_step_factor in [1, 2]; default 0, off: the
+              step_factor; the item-3 specs use 2): until a mode has been measured c grows by it
+              per stair, a stair from below lambda_min then ends below 2 lambda_min, inside the
+              region (without the margin kappa). Optional back-off
               (backoff < 1): after a growing mode at c, c <= cap = backoff c, the cap released by
               backoff_release per stair; it only lowers c.
     rls       recursive least squares with forgetting lam on the increments dQ_k = M dA_k + dh_k
@@ -74,9 +77,11 @@ class InertiaEstimatorParams:
     (1: off) and backoff_release >= 1: the cap of the contraction tuner (c <= a cap set to backoff
     x the c at which a growing mode was measured, raised by backoff_release per stair);
     start_stair_samples >= 4: the stairs' length until a mode has been measured; pool_forgetting
-    in [0, 1) (0: off) and pool_loud_factor > 0: the pooled measurement (module docstring). The
-    defaults of the last three are controller.yaml's: start_stair_samples = 6 with
-    pool_forgetting = 0 is the tuner without them (issue 12 item 3's specs set 4 and 0.95).
+    in [0, 1) (0: off) and pool_loud_factor > 0: the pooled measurement (module docstring);
+    start_step_factor 0 (off: step_factor) or in [1, 2]: the growth per stair until a mode has
+    been measured. The defaults of the last four are controller.yaml's: start_stair_samples = 6
+    with pool_forgetting = 0 and start_step_factor = 0 is the tuner without them (issue 12 item
+    3's specs set 4, 0.95 and 2).
     """
 
     estimator: str
@@ -97,6 +102,7 @@ class InertiaEstimatorParams:
     start_stair_samples: int = 6
     pool_forgetting: float = 0.0
     pool_loud_factor: float = 20.0
+    start_step_factor: float = 0.0
 
     def __post_init__(self) -> None:
         if self.estimator not in INERTIA_ESTIMATORS:
@@ -116,6 +122,7 @@ class InertiaEstimatorParams:
             ("step_factor", lambda x: x >= 1), ("tracking_factor", lambda x: x >= 1),
             ("backoff", lambda x: 0 < x <= 1), ("backoff_release", lambda x: x >= 1),
             ("pool_forgetting", lambda x: 0 <= x < 1), ("pool_loud_factor", lambda x: x > 0),
+            ("start_step_factor", lambda x: x == 0 or 1 <= x <= 2),
         )
         for name, ok in checks:
             x = float(getattr(self, name))
@@ -170,12 +177,14 @@ def contraction_kernel(q, a, prev_q, hist, prev_y, st, prm):
 
     q, a (3,) the measured torque [N m] and acceleration [rad/s^2]; state in place: prev_q (3,),
     hist (2, 3) the last two dQ, prev_y (3,), st (CONTRACTION_STATE_SIZE,) (layout above); prm
-    (11,) = ``contraction_settings``. Non-finite inputs are skipped (returns False).
+    (12,) = ``contraction_settings``. Non-finite inputs are skipped (returns False).
 
     Until a mode has been measured a stair is start_stair_samples prm[8] long, then stair_samples
     prm[0]. With pool_forgetting prm[9] > 0 the rho that sets c is the pooled one (module
     docstring; a loud growing stair, energy > pool_loud_factor prm[10] x the pool's mean, acts on
-    its own rho when larger); with prm[9] = 0 each stair acts on its own rho.
+    its own rho when larger); with prm[9] = 0 each stair acts on its own rho. Until a mode has
+    been measured a stair without one grows c by prm[11] (start_step_factor, <= 2; step_factor
+    when off); the correction of a measured mode still grows c by at most step_factor.
 
     With backoff prm[6] < 1, a stair that measures a growing mode (rho > 1) at c sets the cap to
     backoff c, the cap rises by backoff_release prm[7] per stair, and c never exceeds it; with
@@ -235,6 +244,10 @@ def contraction_kernel(q, a, prev_q, hist, prev_y, st, prm):
         c = min(2.0 * prm[3] * c / (1.0 + rho), c * grow)
         st[_MEASURED] = 1.0
         st[_CUTS] += 1.0
+    elif st[_MEASURED] == 0.0:
+        # no mode measured yet: start_step_factor prm[11] (<= 2: a stair from below lambda_min
+        # ends below 2 lambda_min; prm[11] = step_factor when the option is off)
+        c = c * prm[11]
     else:
         c = c * grow
     if prm[6] < 1.0:
@@ -256,13 +269,16 @@ def contraction_kernel(q, a, prev_q, hist, prev_y, st, prm):
 
 
 def contraction_settings(params: "InertiaEstimatorParams") -> np.ndarray:
-    """The parameter vector (11,) of ``contraction_kernel``: stair_samples, step_factor,
+    """The parameter vector (12,) of ``contraction_kernel``: stair_samples, step_factor,
     tracking_factor, contraction_margin, inertia_min, inertia_max, backoff, backoff_release,
-    start_stair_samples, pool_forgetting, pool_loud_factor."""
+    start_stair_samples, pool_forgetting, pool_loud_factor, the first growth (start_step_factor,
+    or step_factor when it is 0)."""
     p = params
     return np.array([p.stair_samples, p.step_factor, p.tracking_factor, p.contraction_margin,
                      p.inertia_min, p.inertia_max, p.backoff, p.backoff_release,
-                     p.start_stair_samples, p.pool_forgetting, p.pool_loud_factor], dtype=float)
+                     p.start_stair_samples, p.pool_forgetting, p.pool_loud_factor,
+                     p.start_step_factor if p.start_step_factor > 0 else p.step_factor],
+                    dtype=float)
 
 
 class InertiaEstimator:

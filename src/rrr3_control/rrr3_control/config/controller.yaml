@@ -317,3 +317,17 @@ aafc_pool_loud_factor:
   description: energy factor over the pool's mean above which a stair with a growing mode acts on its own rho [-]
   lo: 1.0e-06
   hi: 1.0e+12
+
+# Faster first growth of the contraction estimator (issue 12 item 3, docs/adaptive-afc.md): until
+# a fast mode has been measured, each stair grows IN by this factor instead of aafc_step_factor.
+# At most 2: a stair from below lambda_min(M) then ends below 2 lambda_min, still inside the region
+# where the loop contracts (without the margin kappa of aafc_step_factor <= 2 kappa); the
+# correction of a measured mode still grows IN by at most aafc_step_factor. 0 = off (the
+# default: aafc_step_factor; the issue's aafc_* sweep specs use 2.0).
+aafc_start_step_factor:
+  type: double
+  default: 0.0
+  unit: '-'
+  description: 'growth of the online IN per stair until a fast mode is measured [-] (0: aafc_step_factor; else 1 .. 2)'
+  lo: 0.0
+  hi: 2.0

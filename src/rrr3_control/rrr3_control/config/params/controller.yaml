@@ -52,6 +52,7 @@ controller:
     aafc_start_stair_samples: 6
     aafc_pool_forgetting: 0.0
     aafc_pool_loud_factor: 20.0
+    aafc_start_step_factor: 0.0
     setpoint_timeout: 0.5
     status_decimation: 1
     setpoint_capacity: 100000
