@@ -187,3 +187,23 @@ def test_contraction_first_stairs_and_pool_are_the_references():
                                         controller_overrides={"afc_inertia": 0.05},
                                         sensor_overrides=sens), engine="fast")
     assert np.abs(off[0].inertia_estimate - fast[0].inertia_estimate).max() > 0.05
+
+
+def test_contraction_first_growth_is_the_reference():
+    """The first growth (aafc_start_step_factor, issue 12 item 3) is in contraction_kernel: the
+    compiled loop equals the reference with it and the other item-3 options on, from a small
+    start, exact and finite-difference acceleration, and it acts (reaches the bound's region
+    sooner than without it)."""
+    over = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95, "afc_inertia": 0.05}
+    for sens in ({}, {"acceleration": "finite_difference"}):
+        sc = make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.3,
+                           controller_overrides={**over, "aafc_start_step_factor": 2.0},
+                           sensor_overrides=sens)
+        ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+        _assert_equal_runs(ref, fast)
+        off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic",
+                                            duration=0.3, controller_overrides=over,
+                                            sensor_overrides=sens), engine="fast")
+        first = int(np.argmax(fast[0].inertia_estimate[:, 0] > 0.3))
+        first_off = int(np.argmax(off[0].inertia_estimate[:, 0] > 0.3))
+        assert 0 < first < first_off

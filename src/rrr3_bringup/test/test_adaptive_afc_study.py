@@ -119,7 +119,7 @@ def test_figures_of_the_sets_that_are_there(tmp_path):
 
 def test_the_issue_specs_set_the_item3_options():
     """The issue's aafc_* specs and the IN figure run the tuner with the same item-3 options
-    (first stairs, pooled measurement); the back-off specs run it without them."""
+    (first stairs, pooled measurement, first growth); the back-off specs run it without them."""
     for name in ("aafc_payload", "aafc_frequency_20", "aafc_frequency_40", "aafc_undisturbed",
                  "aafc_sensors", "aafc_rac"):
         over = load_sweep_spec(name).base["controller_overrides"]

@@ -10,6 +10,7 @@ from rrr3_control.controllers import load_controller_config
 from rrr3_control.errors import ControlConfigError
 from rrr3_control.inertia_estimation import (
     InertiaEstimator,
+    contraction_settings,
     convergence_time,
     project_inertia,
 )
@@ -330,3 +331,76 @@ def test_item3_bounds_are_refused():
                        ({"pool_loud_factor": 0.0}, "pool_loud_factor")):
         with pytest.raises(ControlConfigError, match=word):
             _params(**over)
+
+
+def test_first_growth_off_is_the_tuner_without_it():
+    """start_step_factor = 0 (the default) and start_step_factor = step_factor are the tuner as it
+    was: the kernel's first growth is step_factor, the same IN sequence on the disturbed linear
+    loop, with and without the other item-3 options."""
+    assert contraction_settings(_params())[11] == _params().step_factor
+    for item3 in ({}, {"start_stair_samples": 4, "pool_forgetting": 0.95}):
+        runs = []
+        for over in ({}, {"start_step_factor": 0.0}, {"start_step_factor": 1.8}):
+            est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(0.05,) * 3,
+                                           **item3, **over), DT)
+            runs.append(_tde_loop(est, M_TRUE, 600, np.random.default_rng(2), h_amp=1.0)[0])
+        assert np.array_equal(runs[0], runs[1]) and np.array_equal(runs[0], runs[2])
+
+
+def _levels(cs):
+    """The IN levels of a run and the first sample of each (a new IN starts a stair)."""
+    changes = np.flatnonzero(np.diff(cs) != 0) + 1
+    return cs[np.r_[0, changes]], np.r_[0, changes]
+
+
+@pytest.mark.parametrize("mass", MASSES)
+def test_first_growth_is_start_step_factor_until_a_mode_is_measured(mass):
+    """From a small start on the linear loop, with start_step_factor 2: until the first measured
+    mode every stair grows IN by exactly 2 (computed here from the levels), the first correction
+    grows it by at most step_factor, the tuner ends at 2 kappa lambda_min and the kick never
+    grows (that it gets there sooner: tests/test_fast_loop.py, closed loop). Start 0.06, not 0.05:
+    0.05 x 2^3 is exactly lambda_min of diag(0.4, 1, 1.5), a dead-beat stair that zeroes that
+    mode's state exactly, so that the later stairs cannot see it (docs/adaptive-afc.md)."""
+    lam_min = np.linalg.eigvalsh(mass)[0]
+    base = dict(estimator="contraction", initial_inertia=(0.06,) * 3, start_stair_samples=4,
+                pool_forgetting=0.95)
+    est = InertiaEstimator(_params(**base, start_step_factor=2.0), DT)
+    cs, taus = _tde_loop(est, mass, 1000, np.random.default_rng(1))
+    levels, _ = _levels(cs)
+    growth = levels[1:] / levels[:-1]
+    n_up = int(np.argmax(~np.isclose(growth, 2.0, rtol=1e-12)))  # stairs that grew by 2
+    assert n_up >= 2
+    assert growth[n_up] <= 1.8 * (1 + 1e-12)  # the first correction: at most step_factor
+    np.testing.assert_allclose(cs[-1], 2 * 0.9 * lam_min, rtol=0.005)
+    assert taus.max() < 0.05
+
+
+@pytest.mark.parametrize("mass", MASSES)
+def test_first_growth_from_below_lambda_min_stays_in_the_region(mass):
+    """The argument's first point with start_step_factor 2: from every start below lambda_min
+    (20 starts, undisturbed and disturbed linear loop), each stair that grew IN from below
+    lambda_min ends below 2 lambda_min, and the kick never grows."""
+    lam_min = np.linalg.eigvalsh(mass)[0]
+    for start in np.geomspace(0.05, 0.99 * lam_min, 20):
+        for h_amp in (0.0, 1.0):
+            est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(start,) * 3,
+                                           start_stair_samples=4, pool_forgetting=0.95,
+                                           start_step_factor=2.0), DT)
+            cs, taus = _tde_loop(est, mass, 400, np.random.default_rng(1), h_amp=h_amp)
+            levels, _ = _levels(cs)
+            below = levels[:-1] < lam_min
+            assert np.all(levels[1:][below] < 2 * lam_min), start
+            assert np.isfinite(taus).all()
+            if h_amp == 0.0:
+                assert taus.max() < 0.05, start
+
+
+def test_first_growth_bounds_are_refused():
+    """start_step_factor outside {0} and [1, 2] refused (above 2 a stair from below lambda_min
+    could end past 2 lambda_min)."""
+    for bad in (2.01, 3.0, 0.5, -1.0, float("nan")):
+        with pytest.raises(ControlConfigError, match="start_step_factor"):
+            _params(start_step_factor=bad)
+    with pytest.raises(ControlConfigError):
+        load_controller_config(overrides={"aafc_start_step_factor": 2.5})
+    assert _params(start_step_factor=2.0).start_step_factor == 2.0
