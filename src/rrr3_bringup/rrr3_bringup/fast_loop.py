@@ -144,34 +144,48 @@ def _loop(
     rk4_w = rk4_work()                      # the kernels' scratch, allocated once
     dk_w = cf.direct_kinematics_work()
     ct_w = cf.control_terms_work()
+    # the step's own copies, written element by element each step (no allocation per step):
+    # the exact sensors, the online IN, the pose seed and estimate, the end disturbance
+    th_b = np.empty(3)
+    thd_b = np.empty(3)
+    thdd_b = np.empty(3)
+    q_b = np.empty(3)
+    inertia = np.empty(3)
+    seed = np.empty(3)
+    pose = np.empty(3)
     for k in range(n):
         # the plant's sensors at t_k (Plant.sensors)
-        thd = np.empty(3)
-        if cf.joint_angle_terms(s, p_plant, q9, thd) != cf.OK:
+        if cf.joint_angle_terms(s, p_plant, q9, thd_b) != cf.OK:
             return k, _PLANT, MONITOR_OK
-        theta = q9[:3].copy()
-        theta_d = thd
-        theta_dd = thdd.copy()
-        q_meas = tau_applied.copy()
+        for j in range(3):
+            th_b[j] = q9[j]
+            thdd_b[j] = thdd[j]
+            q_b[j] = tau_applied[j]
+        theta = th_b
+        theta_d = thd_b
+        theta_dd = thdd_b
+        q_meas = q_b
         if not sens_exact:
             theta, theta_d, theta_dd, q_meas = measure_kernel(
                 k == 0, theta, theta_d, theta_dd, q_meas, prev_pos, prev_vel, quantum, vel_diff,
                 acc_code, dt, bias, acc_noise[k], torque_noisy, eff_noise[k],
             )
-            prev_pos = theta
-            prev_vel = theta_d
+            prev_pos = theta.copy()     # the measured values may be th_b / thd_b themselves,
+            prev_vel = theta_d.copy()   # which the next step writes before it reads these
         # the controller (Controller.update): inputs, online IN, pose estimate, law
         if not (_finite3_k(theta) and _finite3_k(theta_d) and _finite3_k(theta_dd)
                 and _finite3_k(q_meas)):
             return k, _FAULT, MONITOR_OK
         contraction_kernel(q_meas, theta_dd, ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_prm)
-        inertia = np.full(3, ie_st[8])
-        seed = pose_est.copy() if k > 0 else ref_pose[k].copy()
+        for j in range(3):
+            inertia[j] = ie_st[8]
+            seed[j] = pose_est[j] if k > 0 else ref_pose[k][j]
         if cf.direct_kinematics_newton_ws(
             theta, seed, p_ctl, dk_tol, dk_iter, dk_step, dk_jump, dk_mode, dk_x, dk_info, dk_w
         ) != cf.OK or not _finite3_k(dk_x):
             return k, _FAULT, MONITOR_OK
-        pose = dk_x.copy()
+        for j in range(3):
+            pose[j] = dk_x[j]
         if cf.control_terms_ws(
             pose, theta_d, True, p_ctl, vel, jac, jac_dot, jdxd, mass, c_th, grav, margins_c, ct_w
         ) != cf.OK or not _finite3_k(vel):
@@ -236,7 +250,9 @@ def _loop(
         r_app[k] = tau_applied
         r_dist[k] = dist_k
         if afc:
-            r_dest[k] = -(est2 if adaptive else est1)
+            est = est2 if adaptive else est1
+            for j in range(3):
+                r_dest[k, j] = -est[j]
         else:
             r_dest[k] = zero3
         r_in[k] = inertia
@@ -244,7 +260,8 @@ def _loop(
         r_near[k] = not (margin >= sing_thr)
         r_margin[k] = margin
         s, s_out = s_out, s
-        dist_k = dist_stage[k][nsub - 1, 2].copy()
+        for j in range(3):
+            dist_k[j] = dist_stage[k][nsub - 1, 2, j]
         # the divergence monitor on the ground truth at t_k (closed_loop.divergence_step)
         pos_err, phi_err = tracking_error_kernel(r_des[k], r_act[k])
         code = monitor_kernel(pos_err, phi_err, r_sat[k], mon_window, mon_st, max_pos, max_phi,
