@@ -5,13 +5,19 @@
 worker, Parquet parts, the final table; no figures).
 
 Run alone (not under pytest):  python bench/bench_sweep.py [--runs-per-mode 8] [--seconds 5]
+    [--large-runs-per-mode 67]
 Writes/merges keys into results/bench/bench.json: sweep_sim_s_per_wall_s (2 workers, fast
 engine), sweep_sim_s_per_wall_s_reference (the same sweep, reference engine; only with
---reference), sweep_bench_meta (runs, seconds, workers, load average, CPU count).
+--reference), sweep_sim_s_per_wall_s_large (the same on a grid of 6 x 67 = 402 runs, the size of
+the issue's "400-run grid of 5 s runs"; 0: not run), sweep_bench_meta (runs, seconds, workers,
+load average, CPU count).
 
 The grid: every mode x runs-per-mode values of the AFC's IN (0.05 .. 0.6, all stable) with the
 harmonic disturbance, the path's 5 s each. The numba cache is warmed in this process first (a
-0.05 s run), as after any earlier use of the installed package.
+0.05 s run), as after any earlier use of the installed package. The 48-run sweep (about 2 s) and
+the 402-run one (about 15 s) differ by their share of the fixed costs: the pool's start, the
+first pandas/pyarrow import, the final table. The large one runs second, in the same process,
+so its imports are warm: it is the rate of a long sweep.
 """
 
 from __future__ import annotations
@@ -38,6 +44,8 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per run")
     ap.add_argument("--workers", type=int, default=2, help="local pool processes")
     ap.add_argument("--reference", action="store_true", help="also time the reference engine")
+    ap.add_argument("--large-runs-per-mode", type=int, default=67,
+                    help="IN values per mode of the large sweep (0: not run)")
     ap.add_argument("--out", default=str(ROOT / "results/bench/bench.json"))
     args = ap.parse_args()
     # the pool's workers import the packages from this tree, like this process
@@ -75,6 +83,27 @@ def main() -> None:
         out[key] = round(sim_s / wall, 2)
         out.setdefault("sweep_bench_meta", {})[engine] = {
             "wall_s": round(wall, 2), "sim_s": round(sim_s, 2),
+            "diverged": int(df["diverged"].fillna(False).astype(bool).sum()),
+        }
+    if args.large_runs_per_mode > 0:
+        large = [round(float(v), 4) for v in np.geomspace(0.05, 0.6, args.large_runs_per_mode)]
+        spec_l = SweepSpec(
+            name="bench_large",
+            base={"disturbance": "harmonic", "duration": args.seconds},
+            grid={"mode": sorted(CONTROLLERS), "controller_overrides.afc_inertia": large},
+        )
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            df = run_sweep(spec_l, Path(tmp) / "rows", workers=args.workers, progress=False,
+                           figures=False, engine="fast")
+            wall = time.perf_counter() - t0
+        n_large = len(CONTROLLERS) * len(large)
+        if len(df) != n_large:
+            raise SystemExit(f"bench_sweep: {len(df)} rows, expected {n_large}")
+        sim_s = float(np.nansum(df["steps"].to_numpy(dtype=float))) * 1e-3
+        out["sweep_sim_s_per_wall_s_large"] = round(sim_s / wall, 2)
+        out["sweep_bench_meta"]["large"] = {
+            "runs": n_large, "wall_s": round(wall, 2), "sim_s": round(sim_s, 2),
             "diverged": int(df["diverged"].fillna(False).astype(bool).sum()),
         }
     out["sweep_bench_meta"].update({

@@ -335,6 +335,11 @@ def _dask_results(runs: Sequence[Mapping[str, Any]], scheduler: Any) -> Iterable
             client.close()
 
 
+def _has_parts(folder: Path) -> bool:
+    """True when ``folder`` holds rows written by an earlier run (``read_sweep``'s parts)."""
+    return any((folder / PARTS_DIR).glob("*.parquet"))
+
+
 def read_sweep(folder: Union[str, Path]):
     """The rows written to ``folder`` so far (pandas DataFrame by run_index; empty if none)."""
     import pandas as pd
@@ -381,18 +386,17 @@ def run_sweep(
     closed loop's (run_closed_loop; 'fast' by default: the compiled loop equals the reference to
     1e-12, tests/test_fast_loop.py, and is ~10x faster). Rows whose run_id is already in
     ``output_dir`` are not run again. Writes ``<output_dir>/sweep.parquet``,
-    ``spec.yaml`` and the figures.
+    ``spec.yaml`` and the figures. pandas is imported only once the runs are under way (a part to
+    write, or the rows done before, when resuming): its import (~0.3 s) overlaps the workers'
+    first runs instead of delaying them.
     """
-    import pandas as pd
-
     if engine not in ENGINES:
         raise SweepError(f"sweep: engine {engine!r} is not one of {ENGINES}")
     spec = spec if isinstance(spec, SweepSpec) else load_sweep_spec(spec)
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     runs = sweep_runs(spec)
-    done = read_sweep(out)
-    done_ids = set(done["run_id"]) if len(done) else set()
+    done_ids = set(read_sweep(out)["run_id"]) if _has_parts(out) else set()
     todo = [dict(r, engine=engine) for r in runs if r["run_id"] not in done_ids]
     where = (f"dask {scheduler}" if scheduler is not None
              else f"{workers or os.cpu_count()} local worker(s)")
@@ -445,7 +449,7 @@ def run_sweep(
 
         for path in sweep_figures(df, spec, out):
             log(f"figure {path}")
-    n_div = int(pd.Series(df["diverged"]).fillna(False).astype(bool).sum()) if len(df) else 0
+    n_div = int(df["diverged"].fillna(False).astype(bool).sum()) if len(df) else 0
     log(f"sweep {spec.name!r}: {len(df)} rows ({n_div} diverged) in {out / ROWS_FILE}")
     return df
 
