@@ -745,6 +745,9 @@ def main(argv: Optional[List[str]] = None) -> int:
     except RecorderError as exc:
         logger.error(str(exc))
         rc = EXIT_FAILED
+    except BaseException:
+        rc = EXIT_FAILED  # the code the teardown's bound exits with, should it have to
+        raise
     finally:
         if node is not None:
             node.close()

@@ -35,13 +35,14 @@ handlers back. Not covered: a signal before ``run_node`` runs (the Python import
 of the executable, ~1 s) has its default effect.
 
 Bounded teardown: the shutdown of the executor, the node and the context is DDS's (Fast DDS
-deletes the node's writers and readers and its participant); once in 26 runs of the recorder's
-kill -9 test a trajectory whose matched recorder had been SIGKILLed did not come back from it
-within 20 s after its ``on_exit`` had ended (the cause inside DDS not found; a py-spy dump on the
-hang: docs/processes.md). An executable (``args`` None) therefore arms a watchdog for the
-teardown: if it has not ended within ``TEARDOWN_TIMEOUT_S`` the process logs ``teardown did not
-end within ... s; exiting without it`` on stderr and ends with the run's exit code
-(``os._exit``). Nothing is lost by it: ``on_exit`` (last status, acknowledgements) has run, and
+deletes the node's writers and readers and its participant); twice in the recorder's kill -9
+test a trajectory whose matched recorder had been SIGKILLed did not come back from it within 20 s
+after its ``on_exit`` had ended (the cause inside DDS not found: docs/processes.md). An
+executable (``args`` None) therefore arms a watchdog for the teardown: if it has not ended within
+``TEARDOWN_TIMEOUT_S`` the process logs ``teardown did not end within ... s; exiting without it``
+and every thread's stack on stderr and ends with the run's exit code (``os._exit``). rclpy's
+bindings hold the GIL while they call rcl/DDS, and a Python thread cannot run then; faulthandler's
+C watchdog therefore backs it up 1 s later (the stacks, exit code 1). Nothing is lost by it: ``on_exit`` (last status, acknowledgements) has run, and
 what is left to do is only freeing DDS entities, which the process's end frees as well.
 ``teardown_bound`` is the same bound for another executable's last steps (the recorder's, after
 its bag is closed).
@@ -71,6 +72,7 @@ import os
 import signal
 import tempfile
 import threading
+import traceback
 from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Type
 
 import rclpy
@@ -82,7 +84,7 @@ from .errors import CommonError
 from .params import NodeSettings, declare_settings, refuse_undeclared
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_REFUSED", "STOP_SIGNALS", "TEARDOWN_TIMEOUT_S",
-           "StopRequest", "run_node", "teardown_bound",
+           "BACKSTOP_DELAY_S", "StopRequest", "run_node", "teardown_bound",
            "freeze_start_up_objects", "batch_parameters", "run_batch"]
 
 EXIT_OK = 0
@@ -186,12 +188,18 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
                    signal_handler_options=SignalHandlerOptions.NO if installed else None)
         made: Dict[str, Any] = {}
         code = EXIT_FAILED  # an unexpected exception from _run propagates
+        note = ""
         try:
             code = _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_code,
                         before_ready, on_exit, spin_once, made)
             return code
+        except BaseException:
+            # printed by the interpreter only after the teardown: the watchdog shows it if it
+            # ends the process first
+            note = "the run ended with:\n" + traceback.format_exc()
+            raise
         finally:
-            _teardown(name, made.get("executor"), made.get("node"), teardown_timeout, code)
+            _teardown(name, made.get("executor"), made.get("node"), teardown_timeout, code, note)
     finally:
         if not keep:
             stop.restore()
@@ -208,45 +216,60 @@ def freeze_start_up_objects() -> int:
     return gc.get_freeze_count()
 
 
+#: How much later than the Python watchdog the GIL-free backstop ends the process [s].
+BACKSTOP_DELAY_S = 1.0
+
+
 @contextlib.contextmanager
-def teardown_bound(name: str, code: int, timeout: float = TEARDOWN_TIMEOUT_S) -> Iterator[None]:
-    """Bound the teardown inside the ``with`` block: if it has not ended within ``timeout`` [s
-    wall] (finite), a watchdog thread writes a warning and every thread's stack to stderr and
-    ends the process with ``code`` (module docstring, "Bounded teardown"). For an executable's
-    last steps only (after its data is safe: ``on_exit`` run, a bag closed); ``math.inf``: no
-    bound."""
+def teardown_bound(name: str, code: int, timeout: float = TEARDOWN_TIMEOUT_S,
+                   note: str = "") -> Iterator[None]:
+    """Bound the teardown inside the ``with`` block (module docstring, "Bounded teardown"): if it
+    has not ended within ``timeout`` [s wall] (finite), a watchdog thread writes a warning,
+    ``note`` (e.g. the error the run ended with) and every thread's stack to stderr and ends the
+    process with ``code``. That thread needs the GIL, which a C call of rclpy/DDS may hold for the
+    whole hang, so faulthandler's own watchdog (a C thread) backs it up BACKSTOP_DELAY_S later:
+    the stacks on stderr and exit code 1. For an executable's last steps only (after its data is
+    safe: ``on_exit`` run, a bag closed; faulthandler has one such timer per process, this one
+    takes it); ``math.inf``: no bound."""
     watchdog = None
     if math.isfinite(timeout):
         watchdog = threading.Timer(float(timeout), _abandon_teardown,
-                                   args=(name, float(timeout), int(code)))
+                                   args=(name, float(timeout), int(code), note))
         watchdog.daemon = True
         watchdog.start()
+        faulthandler.dump_traceback_later(float(timeout) + BACKSTOP_DELAY_S, exit=True, file=2)
     try:
         yield
     finally:
         if watchdog is not None:
+            faulthandler.cancel_dump_traceback_later()
             watchdog.cancel()
 
 
-def _teardown(name: str, executor: Any, node: Any, timeout: float, code: int) -> None:
-    """Shut down ``executor``, destroy ``node``, shut the default context down, in that order,
-    within ``teardown_bound``."""
-    with teardown_bound(name, code, timeout):
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def _teardown(name: str, executor: Any, node: Any, timeout: float, code: int,
+              note: str = "") -> None:
+    """Shut down ``executor``, destroy ``node``, shut the default context down, in that order
+    (the context also when an earlier step raised), within ``teardown_bound``."""
+    with teardown_bound(name, code, timeout, note):
+        try:
+            if executor is not None:
+                executor.shutdown(timeout_sec=1.0)
+            if node is not None:
+                node.destroy_node()
+        finally:
+            rclpy.try_shutdown()
 
 
-def _abandon_teardown(name: str, timeout: float, code: int) -> None:
-    """The teardown watchdog's end: a line and every thread's Python stack on stderr (plain
-    writes to the descriptor: no lock the hung thread could hold), then the process ends with
-    ``code``."""
+def _abandon_teardown(name: str, timeout: float, code: int, note: str = "") -> None:
+    """The teardown watchdog's end: a line, ``note`` and every thread's Python stack on stderr
+    (plain writes to the descriptor: no lock the hung thread could hold), then the process ends
+    with ``code``."""
     line = (f"[WARN] [{name}]: teardown did not end within {timeout:g} s (DDS entities still "
             f"being deleted); exiting with {code} without it; where each thread was:\n")
     try:
         os.write(2, line.encode())
+        if note:
+            os.write(2, note.encode(errors="replace"))
         faulthandler.dump_traceback(file=2, all_threads=True)
     finally:
         os._exit(code)

@@ -183,8 +183,11 @@ class Stuck(Node):
 
     def destroy_node(self):  # a teardown that never ends (as DDS once did, docs/processes.md)
         print("destroying", flush=True)
-        if sys.argv[1] == "hang":
+        if sys.argv[1] == "hang":  # waits without the GIL: the Python watchdog ends it
             threading.Event().wait()
+        if sys.argv[1] == "hang_holding_gil":  # as a C call of rclpy would: only the backstop
+            import ctypes
+            ctypes.PyDLL(None).sleep(60)
         return super().destroy_node()
 
 sys.exit(run_node(Stuck, "stuck", finished=lambda n: True, exit_code=lambda n: 3,
@@ -192,26 +195,28 @@ sys.exit(run_node(Stuck, "stuck", finished=lambda n: True, exit_code=lambda n: 3
 """
 
 
-@pytest.mark.parametrize("case", ["hang", "normal"])
+@pytest.mark.parametrize("case", ["hang", "hang_holding_gil", "normal"])
 def test_an_executable_whose_teardown_hangs_ends_with_its_code_after_the_bound(case):
     """A separate process (an executable: run_node with args None) whose node's destroy_node
     never returns ends, teardown_timeout after the teardown began, with the run's exit code, a
-    warning and the threads' stacks; a teardown that ends normally gives the same code and
-    neither."""
+    warning and the threads' stacks; one whose hang holds the GIL (a C call: the Python watchdog
+    cannot run) is ended by faulthandler's backstop 1 s later, code 1, with the stacks; a
+    teardown that ends normally (a bound far above its time) gives the run's code and neither."""
     import subprocess
     import sys
-    import time
 
-    proc = subprocess.Popen([sys.executable, "-c", _STUCK_TEARDOWN, case, "1.5"],
+    bound = "30" if case == "normal" else "1.5"
+    proc = subprocess.Popen([sys.executable, "-c", _STUCK_TEARDOWN, case, bound],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        out, err = proc.communicate(timeout=60)
+        out, err = proc.communicate(timeout=50)  # < the GIL-holding sleep's 60 s
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait(10)
     assert "destroying" in out, (out, err)
-    assert proc.returncode == 3, (proc.returncode, err)
-    warned = "teardown did not end within 1.5 s" in err
-    assert warned == (case == "hang"), err
-    assert ("in destroy_node" in err) == (case == "hang"), err  # the threads' stacks
+    expected = {"hang": 3, "hang_holding_gil": 1, "normal": 3}[case]
+    assert proc.returncode == expected, (proc.returncode, err)
+    assert ("teardown did not end within 1.5 s" in err) == (case == "hang"), err
+    assert ("Timeout (0:00:02.500000)!" in err) == (case == "hang_holding_gil"), err
+    assert ("in destroy_node" in err) == (case != "normal"), err  # the threads' stacks

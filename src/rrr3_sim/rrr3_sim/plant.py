@@ -344,11 +344,12 @@ class Plant:
     # ---- stepping -----------------------------------------------------------------------------
     def step(self, tau_cmd) -> StepResult:
         """Advance one control period dt with tau_cmd (3,) [N m] held (after saturation)."""
-        if type(tau_cmd) is np.ndarray and tau_cmd.dtype == _F64:  # the usual case, as it is
+        if (type(tau_cmd) is np.ndarray and tau_cmd.dtype == _F64
+                and tau_cmd.flags.c_contiguous):  # the usual case, as it is
             tau = tau_cmd
-        else:
+        else:  # contiguous too: the kernel is compiled for one array layout
             try:
-                tau = np.asarray(tau_cmd, dtype=float)
+                tau = np.ascontiguousarray(tau_cmd, dtype=float)
             except (TypeError, ValueError) as exc:
                 raise TorqueCommandError(
                     f"torque command must be 3 finite numbers, got {tau_cmd!r}"
