@@ -392,8 +392,7 @@ class Plant:
         self._dist = d_end  # a view: dist is new each step, or the zeros never written
         any_sat = bool(sat[0] or sat[1] or sat[2])
         self.saturated_steps += any_sat
-        return StepResult(self._k, self._t0 + self._k * self._dt, tau.copy(), sat, any_sat,
-                          d_end.copy())
+        return StepResult(self._k, self.t, tau.copy(), sat, any_sat, d_end.copy())
 
     def _margins_now(self) -> np.ndarray:
         """The singularity margins (2,) of the current state (``closed_form.margin_terms``),
