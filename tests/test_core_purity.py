@@ -34,8 +34,16 @@ _PROBE = """
 import importlib, json, sys
 importlib.import_module(sys.argv[1])
 print(json.dumps({"rclpy": sorted(m for m in sys.modules if m == 'rclpy' or m.startswith('rclpy.')),
-                  "rrr3": sorted({m.split('.')[0] for m in sys.modules if m.startswith('rrr3_')})}))
+                  "rrr3": sorted({m.split('.')[0] for m in sys.modules if m.startswith('rrr3_')}),
+                  "scipy": sorted(m for m in sys.modules if m.count('.') == 1
+                                  and m.startswith('scipy.') and not m.startswith('scipy._'))}))
 """
+
+#: scipy's subpackages that only some classes and functions need (the band-limited noise, the
+#: min_max fuzzy inference, the scan for assembly modes, the home-pose search) and import where
+#: they are used: together ~1 s of every process's start-up (-X importtime, 2026-12-21), which
+#: the nodes, the recorder and a sweep's workers do not pay.
+LAZY_SCIPY = frozenset({"scipy.signal", "scipy.optimize", "scipy.integrate", "scipy.stats"})
 
 
 def is_core(module: str) -> bool:
@@ -56,6 +64,9 @@ def all_modules(package: str) -> list[str]:
 
 ALL_MODULES = [m for p in PACKAGES for m in all_modules(p)]
 CORE_MODULES = [m for m in ALL_MODULES if is_core(m)]
+#: the executables' modules (what ``ros2 run`` and a sweep start)
+STARTUP_MODULES = [m for m in ALL_MODULES if m.endswith("_node")] + [
+    "rrr3_bringup.recorder", "rrr3_bringup.cell_processes", "rrr3_bringup.sweep"]
 
 
 def _probe(module: str) -> tuple[int, str, str]:
@@ -91,6 +102,20 @@ def test_core_module_does_not_import_rclpy(module, probes):
     assert rc == 0, f"import {module} failed:\n{err[-3000:]}"
     leaked = json.loads(out.strip().splitlines()[-1])["rclpy"]
     assert not leaked, f"importing {module} imports {leaked}: core modules must stay ROS-free"
+
+
+@pytest.mark.parametrize("module", STARTUP_MODULES)
+def test_starting_an_executable_does_not_import_the_heavy_scipy_subpackages(module, probes):
+    rc, out, err = probes[module]
+    assert rc == 0, f"import {module} failed:\n{err[-3000:]}"
+    heavy = set(json.loads(out.strip().splitlines()[-1])["scipy"]) & LAZY_SCIPY
+    assert not heavy, f"importing {module} imports {sorted(heavy)}: import them where used"
+
+
+def test_probe_detects_a_scipy_subpackage():
+    rc, out, err = _probe("scipy.signal")
+    assert rc == 0, err
+    assert "scipy.signal" in json.loads(out.strip().splitlines()[-1])["scipy"]
 
 
 def test_probe_detects_rclpy():

@@ -27,7 +27,6 @@ from typing import Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.integrate import trapezoid
 
 from rrr3_model.jit import njit
 
@@ -232,6 +231,8 @@ class RuleCoupledFuzzyPD:
             mask = _RULE_INDEX == k
             strength[:, k] = np.max(w[:, mask], axis=1)
         agg = np.max(np.minimum(strength[:, :, None], self._out_mf[None, :, :]), axis=1)  # (n, G)
+        from scipy.integrate import trapezoid  # here, not at import: only min_max needs scipy
+
         return trapezoid(agg * self._grid, self._grid, axis=1) / trapezoid(agg, self._grid, axis=1)
 
     def __call__(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:

@@ -24,7 +24,6 @@ from __future__ import annotations
 from typing import List
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .errors import AssemblyModeJumpError, DirectKinematicsError
 from .kinematics import elbows, platform_joints, wrap_angle
@@ -162,6 +161,8 @@ def _phi_roots_polynomial(params, theta) -> np.ndarray:
 
 
 def _phi_roots_scan(params, theta, n: int = 2048) -> np.ndarray:
+    from scipy.optimize import brentq  # here, not at import: scipy.optimize costs ~0.3 s
+
     phi = np.linspace(-np.pi, np.pi, n + 1)
     g = elimination_function(params, theta, phi)
     roots = list(phi[:-1][g[:-1] == 0.0])

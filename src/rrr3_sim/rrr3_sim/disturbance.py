@@ -26,7 +26,6 @@ from typing import Any, Dict, List, Mapping
 
 import numpy as np
 import yaml
-from scipy import signal
 
 from rrr3_model.yaml_files import read_yaml
 
@@ -140,6 +139,8 @@ class BandLimitedNoise(Disturbance):
                 f"noise cutoff_hz must lie in (0, sample_rate_hz/2), got {cutoff_hz}"
             )
         self.cutoff_hz, self.seed, self.order = float(cutoff_hz), int(seed), int(order)
+        from scipy import signal  # here, not at import: ~0.4 s that only this class needs
+
         self._sos = signal.butter(self.order, self.cutoff_hz, fs=self.fs, output="sos")
         self._zi = np.zeros((self._sos.shape[0], 2, 3))
         self._rng = np.random.default_rng(self.seed)
@@ -149,6 +150,8 @@ class BandLimitedNoise(Disturbance):
         self._values = np.zeros((1, 3))
 
     def _extend(self, t_max: float) -> None:
+        from scipy import signal
+
         n_block = int(round(self._BLOCK_S * self.fs))
         while (self._values.shape[0] - 1) / self.fs < t_max:
             w = self._rng.standard_normal((n_block, 3)) * self._gain
