@@ -193,9 +193,53 @@ def test_two_publishers_at_the_first_command_are_both_reported(graph):
     spin_until(exe, lambda: len(sim.command_publishers) == 2, 10.0, "both publishers on the graph")
     assert sim.intruders == []  # no verdict before the first command of this session
     spin_until(exe, lambda: sim.stopped)
-    assert sim.done and sim.refused_commands >= 1
+    assert sim.done and sim.refused_commands >= 1, (sim.error, sim.refused_commands)
     assert sim.intruders == ["/early_stray", "/echo_controller"]
     assert np.all(sim.history()["applied_torque"] == GOOD)
+
+
+def test_a_nameless_intruder_is_reported_then_listed_once_under_its_name(graph):
+    """A writer whose node the graph does not name yet (rmw's _NODE_NAME_UNKNOWN_) gets no
+    verdict for UNNAMED_CHECKS checks, is then reported as it is, and once it has its name the
+    name replaces the placeholder (a slow machine's discovery, seen in a fresh-clone run: the
+    summary listed both). The graph is the real one with the answers of
+    get_publishers_info_by_topic replaced, so the order of discovery is the test's."""
+    from types import SimpleNamespace
+
+    from rrr3_sim.simulator_node import UNNAMED_CHECKS
+
+    ctx, exe, add = graph
+    sim = add(_sim(ctx, duration=30.0, status_decimation=1000, intruder_check_period=0.02))
+    ctl = add(EchoController(ctx))
+    spin_until(exe, lambda: sim.plant.step_index >= 5 and sim._paired == "/echo_controller",
+               30.0, "paired and running")
+    echo = SimpleNamespace(node_name="echo_controller", node_namespace="/")
+    nameless = SimpleNamespace(node_name="_NODE_NAME_UNKNOWN_",
+                               node_namespace="_NODE_NAMESPACE_UNKNOWN_")
+    seen = {"infos": [echo, nameless], "checks": 0}
+
+    def fake_infos(topic):
+        seen["checks"] += 1
+        return list(seen["infos"])
+
+    sim.get_publishers_info_by_topic = fake_infos
+    spin_until(exe, lambda: seen["checks"] >= UNNAMED_CHECKS + 2, 10.0, "the graph checks")
+    placeholder = "_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_"
+    assert sim.intruders == [placeholder]  # nameless for too long: reported as it is
+    seen["infos"] = [echo, SimpleNamespace(node_name="stray", node_namespace="/")]
+    n = seen["checks"]
+    spin_until(exe, lambda: seen["checks"] >= n + 2, 10.0, "the graph checks")
+    assert sim.intruders == ["/stray"], sim.intruders  # its name, once
+    assert ctl.lines("intruder(s) /stray")
+    # a second nameless writer that leaves without a name stays listed as it was
+    seen["infos"] = [echo, SimpleNamespace(node_name="stray", node_namespace="/"), nameless]
+    n = seen["checks"]
+    spin_until(exe, lambda: seen["checks"] >= n + UNNAMED_CHECKS + 2, 10.0, "the graph checks")
+    seen["infos"] = [echo, SimpleNamespace(node_name="stray", node_namespace="/")]
+    n = seen["checks"]
+    spin_until(exe, lambda: seen["checks"] >= n + 2, 10.0, "the graph checks")
+    assert sim.intruders == ["/stray", placeholder], sim.intruders
+    assert not sim.stopped and sim.error is None
 
 
 def test_stale_step_commands_are_counted_and_logged(graph):

@@ -70,13 +70,14 @@ from rrr3_common.qos import (
 from rrr3_common.stamps import decimation, msg_stamp_ns, pairing_key
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 
-from .controllers import (Controller, ControllerConfig, check_mode, controller_schema,
-                          load_controller_config)
+from .controllers import (CONTROLLERS, ActuatorSample, Controller, ControllerConfig, check_mode,
+                          controller_schema, load_controller_config)
 from .conversions import (fill_controller_status, fill_torque_command, sample_from_msg, setpoint_from_msg,
                           torque_effort)
 from .errors import ControlError
 from .setpoint_buffer import Action, Pairing, SetpointBuffer
 from .setpoint_check import setpoint_rejection
+from .trajectory import Setpoint
 from .standard_outputs import ControllerHealth
 
 __all__ = ["ControllerNode", "CONTROLLER_SPECS", "main"]
@@ -91,6 +92,23 @@ SPIN_TIMEOUT_S = 0.5
 #: Stands in the setpoint buffer for a refused setpoint: its sample is answered with the last good
 #: one held (the pairing stays exact, no setpoint_timeout wait).
 _REFUSED = object()
+
+
+def _warm_up(robot: RobotParams, config: ControllerConfig) -> None:
+    """One step of a throwaway controller in every mode (the node can be switched to any), at
+    rest on the home pose, so that the compiled kernels (numba: loaded from its cache at the first
+    call, or compiled after a build, seconds to a minute) are ready before the node says it is
+    ready: the first sample is answered within the simulator's command_timeout. The node's own
+    controller is not touched. A failure here is left to the real first step."""
+    model = Rrr3Model(robot)
+    z = np.zeros(3)
+    for mode in sorted(CONTROLLERS):
+        try:
+            pose = np.asarray(robot.home_pose, dtype=float)
+            sample = ActuatorSample(model.inverse_kinematics(pose), z, z, z)
+            Controller(model, config, mode).update(0.0, sample, Setpoint(pose, z, z))
+        except (ControlError, ModelError):
+            pass
 
 
 def _mode_reason(params: list) -> Optional[str]:
@@ -133,6 +151,7 @@ class ControllerNode(Node):
         self.setpoint_timeout = float(own["setpoint_timeout"])
         self.status_decimation = int(own["status_decimation"])
         self._buffer = SetpointBuffer(int(own["setpoint_capacity"]))
+        _warm_up(self.robot, self.config)
         self.controller = Controller(Rrr3Model(self.robot), self.config, self.config.mode)
         self._diag_every = decimation(own["diagnostics_rate"], self.config.control_period)
         try:

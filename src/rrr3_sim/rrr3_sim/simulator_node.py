@@ -129,9 +129,11 @@ def draw_session() -> int:
 
 def _warm_up(config: PlantConfig, robot: RobotParams) -> None:
     """Step a throwaway plant of the same configuration (plain and saturated torque) so that the
-    compiled kernels (numba: compiled or loaded from its cache at the first call, tens to hundreds
-    of ms) are ready before a realtime run's first step; the run's own plant is not touched. A
-    failure here is left to the real first step."""
+    compiled kernels (numba: loaded from its cache at the first call, tens to hundreds of ms, or
+    compiled after a build, seconds to a minute) are ready before the node says it is ready: a
+    realtime run's first steps keep their period and a lockstep run's first step does not stall
+    the samples. The run's own plant is not touched. A failure here is left to the real first
+    step."""
     try:
         p = Plant(config, robot)
         p.reset(config.initial_pose, config.initial_velocity)
@@ -207,8 +209,7 @@ class SimulatorNode(Node):
         self.plant = Plant(self.plant_config, self.robot,
                            sensor_model=SensorModel(self.sensor_config, self.plant_config.dt))
         self.plant.reset(self.plant_config.initial_pose, self.plant_config.initial_velocity)
-        if self.settings["timing"] == "realtime":
-            _warm_up(self.plant_config, self.robot)
+        _warm_up(self.plant_config, self.robot)
         self.dt = self.plant_config.dt
         self.timing = self.settings["timing"]
         dur = float(self.settings["duration"])
@@ -673,8 +674,11 @@ class SimulatorNode(Node):
             self._on_realtime_command(msg)
             return
         tau = self._validated_torque(msg)
-        self._last_progress = time.monotonic()
         self._advance(np.zeros(3) if tau is None else tau)
+        # the next sample is out: command_timeout counts from here, not from before the step
+        # (a step that compiles a kernel, tens of seconds on a loaded machine, is not the
+        # controller's silence)
+        self._last_progress = time.monotonic()
 
     def _on_stale_command(self, msg: TorqueCommand, k: int) -> None:
         """A command for a step already passed: a duplicate answer to a re-sent sample, a late
@@ -738,6 +742,12 @@ class SimulatorNode(Node):
         else:  # several publishers at the pairing: which one echoes the session is unknown
             suspects = self.command_publishers if len(names) > 1 else []
         new = [n for n in suspects if n not in self.intruders]
+        if new and not unnamed:
+            # a nameless writer reported as it was (after UNNAMED_CHECKS) that now has its name
+            # (every writer is named, a new intruder is): the name replaces the placeholder, so
+            # one publisher is not listed twice. One that leaves without a name stays listed, until
+            # a newly named intruder is taken for it.
+            self.intruders = [n for n in self.intruders if _UNKNOWN_NODE not in n]
         if new:
             self.intruders += new
             self.get_logger().warning(
