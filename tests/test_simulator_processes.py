@@ -137,7 +137,12 @@ def test_realtime_three_processes_start_connected_and_hold_the_clock_until_answe
     summary = tmp_path / "summary.json"
     # watchdog_timeout 0.5 s (10x the default): the shared machine stalls processes for tens of
     # ms; a start before the controller is connected still trips it (discovery takes ~2.5 s here)
-    values = _values("realtime", 1.0, period=0.005, summary_path=str(summary),
+    # period 20 ms (4 s, 200 steps): this test is about the start-up, and the realtime loop must
+    # keep its period beside the rest of the suite. At 5 ms, in the slowest phase seen here (a
+    # lockstep round trip of 19 ms, fresh clone 2026-12-21), the controller fell 3 steps behind
+    # at once and the plant, driven by late answers, left the workspace at step 135. The closed
+    # loop itself is stable at 20 ms (ROS-free, 2 s, harmonic disturbance, flrac_afc and rac).
+    values = _values("realtime", 4.0, period=0.02, summary_path=str(summary),
                      required_subscribers=[PROBE], watchdog_timeout=0.5)
     # a trajectory starved of CPU sees several /clock ticks at once; with the 10-period (50 ms)
     # window it took them for a clock jump and skipped setpoints (seen once under load 10): a

@@ -44,7 +44,10 @@ if not os.environ.get("ROS_DOMAIN_ID", "").strip():
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 DT_NS = 1_000_000  # plant.yaml dt [ns]
-OVERALL_S = 180.0  # start-up on a loaded 2-core machine plus the run
+# start-up on a loaded 2-core machine plus the run: a bound, not an expectation. A 3 s lockstep
+# run beside the recorder takes ~12 s of wall time here (RTF 0.25, 2026-12-21); in the slowest
+# phase seen (fresh clone 2026-12-21, other lockstep runs at RTF 0.05) it did not end within 180 s.
+OVERALL_S = 600.0
 EXIT_S = 20.0
 #: the per-step topics: one message per simulator step each
 #: the simulator waits for the recorder on every topic it publishes (I2) and for the trajectory's
