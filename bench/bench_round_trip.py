@@ -203,6 +203,25 @@ def no_subscriber_publish_us(n: int = 5000) -> float:
     return (time.perf_counter() - a) / n * 1e6
 
 
+def _result(proc, role: str, deadline: float, hung: list) -> str:
+    """The JSON line a role printed. A role that printed it but did not exit by ``deadline`` is
+    killed and named in ``hung`` (its numbers are whole: it prints them, flushed, before its
+    teardown; rclpy's teardown has hung beside a stopped peer before, docs/processes.md "A
+    teardown that does not end"); one without the line is an error."""
+    try:
+        out, _ = proc.communicate(timeout=max(0.1, deadline - time.monotonic()))
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        out, _ = proc.communicate(timeout=10)
+        hung.append(role)
+        print(f"bench_round_trip: {role} (pid {proc.pid}) had not exited by the bound: killed",
+              file=sys.stderr)
+    lines = [ln for ln in out.decode().strip().splitlines() if ln.startswith("{")]
+    if not lines:
+        raise RuntimeError(f"{role}: no result (exit {proc.returncode})")
+    return lines[-1]
+
+
 def run_variant(seconds: float, fifo: bool, listeners: int) -> dict:
     """One ping / echo (/ listeners) run in separate processes; the ping's and echo's numbers."""
     from rrr3_bringup.scheduling import child_priorities, set_fifo
@@ -227,15 +246,17 @@ def run_variant(seconds: float, fifo: bool, listeners: int) -> dict:
         echo = start(["--role", "echo", "--seconds", str(seconds)], "controller")
         ping = start(["--role", "ping", "--seconds", str(seconds), "--listeners", str(listeners)],
                      "simulator")
-        bound = START_S + seconds + 20.0
-        out_ping, _ = ping.communicate(timeout=bound)
-        out_echo, _ = echo.communicate(timeout=bound)
+        bound = time.monotonic() + START_S + seconds + 20.0
+        hung: list = []
+        out_ping = _result(ping, "ping", bound, hung)
+        out_echo = _result(echo, "echo", bound, hung)
         for p in lst:
-            p.communicate(timeout=bound)
-        if ping.returncode or echo.returncode:
+            _result(p, "listen", bound, hung)
+        if not hung and (ping.returncode or echo.returncode):
             raise RuntimeError(f"ping exit {ping.returncode}, echo exit {echo.returncode}")
-        r = json.loads(out_ping.decode().strip().splitlines()[-1])
-        r.update(json.loads(out_echo.decode().strip().splitlines()[-1]))
+        r = json.loads(out_ping)
+        r.update(json.loads(out_echo))
+        r["exit_hung"] = hung
         return r
     finally:
         for p in procs:  # every group first, then the (bounded) waits
@@ -277,7 +298,7 @@ def main(argv=None) -> int:
         r = run_variant(a.seconds, fifo, listeners)
         print(f"bench_round_trip {name}: {json.dumps(r)}", flush=True)
         for k in ("missed_fraction", "rtt_p50_ms", "rtt_p99_ms", "rtt_max_ms", "late_p99_ms",
-                  "publish_us", "cpu_us_per_step_ping", "cpu_us_per_step_echo"):
+                  "publish_us", "cpu_us_per_step_ping", "cpu_us_per_step_echo", "exit_hung"):
             keys[f"round_trip_{name}_{k}"] = r[k]
     alone = subprocess.run([sys.executable, "-c",
                             "import sys; sys.path.insert(0, %r); import bench_round_trip as b; "
