@@ -176,6 +176,8 @@ class ControllerConfig:
     aafc_pool_forgetting: float
     aafc_pool_loud_factor: float
     aafc_start_step_factor: float
+    aafc_schedule_steps: int
+    aafc_schedule_inertia: float
 
     def __post_init__(self) -> None:
         check_mode(self.mode)
@@ -187,7 +189,8 @@ class ControllerConfig:
                          "aafc_gradient_gain", "aafc_excitation_min", "aafc_contraction_margin",
                          "aafc_inertia_min", "aafc_inertia_max", "aafc_step_factor",
                          "aafc_tracking_factor", "aafc_backoff", "aafc_backoff_release",
-                         "aafc_pool_forgetting", "aafc_pool_loud_factor", "aafc_start_step_factor"):
+                         "aafc_pool_forgetting", "aafc_pool_loud_factor", "aafc_start_step_factor",
+                         "aafc_schedule_inertia"):
                 object.__setattr__(self, name, float(getattr(self, name)))
             for name in ("fuzzy_peaks_e", "fuzzy_peaks_de"):
                 object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
@@ -235,6 +238,8 @@ class ControllerConfig:
             pool_forgetting=self.aafc_pool_forgetting,
             pool_loud_factor=self.aafc_pool_loud_factor,
             start_step_factor=self.aafc_start_step_factor,
+            schedule_steps=self.aafc_schedule_steps,
+            schedule_inertia=self.aafc_schedule_inertia,
         )
 
     def replace(self, **overrides: Any) -> "ControllerConfig":

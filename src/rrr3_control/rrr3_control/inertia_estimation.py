@@ -37,6 +37,14 @@ e_(k+1) = (I - IN M^-1) e_k: the eigenvalues are 1 - c / lambda_i(M), so the loo
                   g = P dA / (lam + dA' P dA);  W += (dQ - W dA) g';  P = (P - g dA' P) / lam,
               trace(P) <= covariance_max; then IN = project_inertia(W)
     gradient  normalised gradient (NLMS): W += mu (dQ - W dA) dA' / (eps + dA' dA), then the same
+    schedule  not an estimator but a reference for studies: IN = initial_inertia for the first
+              schedule_steps samples, then schedule_inertia I (a value known beforehand, e.g. the
+              best fixed IN of a case). It bounds from below what an online estimator that
+              reaches that IN after that many samples can do (docs/adaptive-afc.md).
+    climb     the same kind of reference: the fastest climb the contraction argument admits,
+              stopped at schedule_inertia known beforehand: c = mean(initial_inertia) for the
+              first stair (stair_samples), then x start_step_factor (step_factor if 0) per
+              start_stair_samples samples, capped at schedule_inertia. It measures nothing.
 
 The regressions update only when |dA| >= excitation_min. In closed loop under a disturbance they are
 biased: the AFC makes dQ follow the disturbance while dA stays small, so the disturbed joint's
@@ -60,7 +68,7 @@ __all__ = ["INERTIA_ESTIMATORS", "InertiaEstimatorParams", "InertiaEstimator", "
            "convergence_time", "contraction_kernel", "CONTRACTION_STATE_SIZE",
            "contraction_settings"]
 
-INERTIA_ESTIMATORS = ("contraction", "rls", "gradient")
+INERTIA_ESTIMATORS = ("contraction", "rls", "gradient", "schedule", "climb")
 
 
 @dataclass(frozen=True)
@@ -79,7 +87,9 @@ class InertiaEstimatorParams:
     start_stair_samples >= 4: the stairs' length until a mode has been measured; pool_forgetting
     in [0, 1) (0: off) and pool_loud_factor > 0: the pooled measurement (module docstring);
     start_step_factor 0 (off: step_factor) or in [1, 2]: the growth per stair until a mode has
-    been measured. The defaults of the last four are controller.yaml's: start_stair_samples = 6
+    been measured; schedule_steps >= 0 and schedule_inertia > 0 [kg m^2]: the 'schedule'
+    reference. The defaults of start_stair_samples .. start_step_factor are controller.yaml's:
+    start_stair_samples = 6
     with pool_forgetting = 0 and start_step_factor = 0 is the tuner without them (issue 12 item
     3's specs set 4, 0.95 and 2).
     """
@@ -103,6 +113,8 @@ class InertiaEstimatorParams:
     pool_forgetting: float = 0.0
     pool_loud_factor: float = 20.0
     start_step_factor: float = 0.0
+    schedule_steps: int = 0
+    schedule_inertia: float = 0.6
 
     def __post_init__(self) -> None:
         if self.estimator not in INERTIA_ESTIMATORS:
@@ -123,6 +135,7 @@ class InertiaEstimatorParams:
             ("backoff", lambda x: 0 < x <= 1), ("backoff_release", lambda x: x >= 1),
             ("pool_forgetting", lambda x: 0 <= x < 1), ("pool_loud_factor", lambda x: x > 0),
             ("start_step_factor", lambda x: x == 0 or 1 <= x <= 2),
+            ("schedule_inertia", lambda x: x > 0),
         )
         for name, ok in checks:
             x = float(getattr(self, name))
@@ -138,6 +151,11 @@ class InertiaEstimatorParams:
             raise ControlConfigError(
                 f"AAFC: start_stair_samples must be an integer >= 4, got {h0!r}")
         object.__setattr__(self, "start_stair_samples", int(h0))
+        ks = self.schedule_steps
+        if isinstance(ks, bool) or not isinstance(ks, (int, float)) or ks != int(ks) or ks < 0:
+            raise ControlConfigError(
+                f"AAFC: schedule_steps must be an integer >= 0, got {ks!r}")
+        object.__setattr__(self, "schedule_steps", int(ks))
         if max(self.step_factor, self.tracking_factor) > 2.0 * self.contraction_margin:
             raise ControlConfigError(
                 f"AAFC: step_factor {self.step_factor} and tracking_factor {self.tracking_factor} "
@@ -301,7 +319,8 @@ class InertiaEstimator:
 
     def reset(self) -> None:
         """Back to the start: W = diag(initial_inertia), P = p0 I, IN = c I with c the mean of
-        initial_inertia (contraction) or initial_inertia (rls, gradient), no previous sample."""
+        initial_inertia (contraction, climb) or initial_inertia (rls, gradient, schedule), no
+        previous sample."""
         p = self.params
         self._w = np.diag(np.asarray(p.initial_inertia, dtype=float))
         self._p = p.initial_covariance * np.eye(3)
@@ -315,13 +334,14 @@ class InertiaEstimator:
         self._c_prev_q = np.zeros(3)
         self._c_hist = np.zeros((2, 3))
         self._c_prev_y = np.zeros(3)
-        if p.estimator == "contraction":
+        if p.estimator in ("contraction", "climb"):
             c = min(max(float(np.mean(p.initial_inertia)), p.inertia_min), p.inertia_max)
             self._cst[_C] = c
             self._inertia = np.full(3, c)
         else:
             self._inertia = np.asarray(p.initial_inertia, dtype=float).copy()
         self._cst[_RHO] = float("nan")
+        self._samples = 0  # the schedule's sample count
 
     @property
     def measured(self) -> bool:
@@ -369,6 +389,32 @@ class InertiaEstimator:
             )
             if self._cst[_C] != self._inertia[0]:
                 self._inertia = np.full(3, self._cst[_C])
+            return self._inertia.copy()
+        if self.params.estimator == "climb":
+            p = self.params
+            k = self._samples  # this sample's index
+            self._samples += 1
+            c0 = min(max(float(np.mean(p.initial_inertia)), p.inertia_min), p.inertia_max)
+            if k >= p.stair_samples:
+                g = p.start_step_factor or p.step_factor
+                n = 1 + (k - p.stair_samples) // p.start_stair_samples  # stairs climbed
+                c = c0
+                for _ in range(n):
+                    if c >= p.schedule_inertia:
+                        break
+                    c *= g
+                c = min(max(min(c, p.schedule_inertia), p.inertia_min), p.inertia_max)
+                if c != self._inertia[0]:
+                    self._inertia = np.full(3, c)
+                    self._cst[_UPDATES] += 1.0
+            return self._inertia.copy()
+        if self.params.estimator == "schedule":
+            self._samples += 1
+            if self._samples == self.params.schedule_steps + 1:  # this sample is the first after
+                p = self.params
+                self._inertia = np.full(3, min(max(p.schedule_inertia, p.inertia_min),
+                                               p.inertia_max))
+                self._cst[_UPDATES] += 1.0
             return self._inertia.copy()
         if not (all(map(math.isfinite, q.tolist())) and all(map(math.isfinite, a.tolist()))):
             return self._inertia.copy()

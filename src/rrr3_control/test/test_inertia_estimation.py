@@ -404,3 +404,60 @@ def test_first_growth_bounds_are_refused():
     with pytest.raises(ControlConfigError):
         load_controller_config(overrides={"aafc_start_step_factor": 2.5})
     assert _params(start_step_factor=2.0).start_step_factor == 2.0
+
+
+# ---------------------------------------------------------------- the schedule reference
+@pytest.mark.parametrize("steps", [0, 1, 7])
+def test_schedule_holds_the_start_for_its_samples_then_the_given_in(steps):
+    """'schedule' measures nothing: IN = initial_inertia (as given, per joint) for the first
+    schedule_steps samples, then schedule_inertia on every joint, whatever the inputs (NaN too)."""
+    est = InertiaEstimator(_params(estimator="schedule", initial_inertia=(0.1, 0.2, 0.3),
+                                   schedule_steps=steps, schedule_inertia=0.6), DT)
+    assert np.array_equal(est.inertia, [0.1, 0.2, 0.3])  # before the first sample
+    rng = np.random.default_rng(5)
+    got = [est.update(rng.normal(size=3), np.full(3, np.nan) if k == 2 else rng.normal(size=3))
+           for k in range(steps + 5)]
+    want = [[0.1, 0.2, 0.3]] * steps + [[0.6] * 3] * 5
+    assert np.array_equal(np.array(got), np.array(want))
+    assert est.updates == 1
+    est.reset()
+    assert np.array_equal(est.inertia, [0.1, 0.2, 0.3])
+    assert np.array_equal(est.update(np.zeros(3), np.zeros(3)),
+                          [0.6] * 3 if steps == 0 else [0.1, 0.2, 0.3])
+
+
+def test_schedule_keeps_to_the_in_bounds_and_refuses_bad_values():
+    est = InertiaEstimator(_params(estimator="schedule", schedule_steps=0, schedule_inertia=9.0,
+                                   inertia_max=5.0), DT)
+    assert np.array_equal(est.update(np.zeros(3), np.zeros(3)), [5.0] * 3)
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ControlConfigError, match="schedule_steps"):
+            _params(estimator="schedule", schedule_steps=bad)
+    for bad in (0.0, -0.1, float("nan")):
+        with pytest.raises(ControlConfigError, match="schedule_inertia"):
+            _params(estimator="schedule", schedule_inertia=bad)
+    with pytest.raises(ControlConfigError):
+        load_controller_config(overrides={"aafc_schedule_steps": -3})
+
+
+@pytest.mark.parametrize("start,target", [(0.05, 0.6), (0.1, 0.6), (0.3, 0.7), (0.8, 0.6)])
+def test_climb_is_the_fastest_staircase_the_argument_admits_stopped_at_the_target(start, target):
+    """'climb' measures nothing: the first stair (stair_samples) at the start, then x
+    start_step_factor per start_stair_samples samples until the target, which caps it (a start
+    above the target stays there for the first stair, then is the target). Against the staircase
+    written out here."""
+    est = InertiaEstimator(_params(estimator="climb", initial_inertia=(start,) * 3,
+                                   stair_samples=6, start_stair_samples=4, start_step_factor=2.0,
+                                   schedule_inertia=target), DT)
+
+    c0 = float(np.mean([start] * 3))  # as the contraction tuner starts (the mean of the three)
+
+    def want(k):
+        if k < 6:
+            return c0
+        return min(target, c0 * 2.0 ** (1 + (k - 6) // 4))
+
+    got = [est.update(np.zeros(3), np.zeros(3)) for _ in range(40)]
+    assert np.array_equal(np.array(got), np.array([[want(k)] * 3 for k in range(40)]))
+    est.reset()
+    assert np.array_equal(est.update(np.zeros(3), np.zeros(3)), [c0] * 3)

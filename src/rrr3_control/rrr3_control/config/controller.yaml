@@ -160,8 +160,8 @@ aafc_estimator:
   type: string
   default: contraction
   unit: '-'
-  description: 'online IN estimator [-] (contraction: measured TDE contraction; rls: least squares with forgetting; gradient: NLMS)'
-  choices: [contraction, gradient, rls]
+  description: 'online IN estimator [-] (contraction: measured TDE contraction; rls: least squares with forgetting; gradient: NLMS; schedule, climb: references that measure nothing, aafc_schedule_*)'
+  choices: [climb, contraction, gradient, rls, schedule]
 
 aafc_forgetting:
   type: double
@@ -331,3 +331,27 @@ aafc_start_step_factor:
   description: 'growth of the online IN per stair until a fast mode is measured [-] (0: aafc_step_factor; else 1 .. 2)'
   lo: 0.0
   hi: 2.0
+
+# A reference instead of an estimator (aafc_estimator: schedule; for studies, it measures
+# nothing): IN = afc_inertia for the first aafc_schedule_steps samples, then
+# aafc_schedule_inertia I, a value known beforehand (the best fixed IN of a case, found by a
+# sweep). What it gives bounds from below what an online estimator that reaches that IN after
+# that many samples can give (docs/adaptive-afc.md, "A lower bound: the best IN known in
+# hindsight"). Both within [aafc_inertia_min, aafc_inertia_max]. aafc_estimator: climb is the
+# fastest climb the contraction argument admits (the first stair at afc_inertia, then
+# aafc_start_step_factor per aafc_start_stair_samples samples), stopped at aafc_schedule_inertia.
+aafc_schedule_steps:
+  type: int
+  default: 0
+  unit: '-'
+  description: 'aafc_estimator schedule: samples at afc_inertia before the switch to aafc_schedule_inertia [-]'
+  lo: 0
+  hi: 1000000000
+
+aafc_schedule_inertia:
+  type: double
+  default: 0.6
+  unit: kg m^2
+  description: 'aafc_estimator schedule: the IN after aafc_schedule_steps samples; climb: where the climb stops [kg m^2]'
+  lo: 1.0e-06
+  hi: 100.0

@@ -53,6 +53,8 @@ controller:
     aafc_pool_forgetting: 0.0
     aafc_pool_loud_factor: 20.0
     aafc_start_step_factor: 0.0
+    aafc_schedule_steps: 0
+    aafc_schedule_inertia: 0.6
     setpoint_timeout: 0.5
     status_decimation: 1
     setpoint_capacity: 100000

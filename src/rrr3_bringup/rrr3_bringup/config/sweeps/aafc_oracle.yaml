@@ -1,0 +1,15 @@
+# Issue 12 item 3: a lower bound, not an estimator (docs/adaptive-afc.md, "A lower bound: the best
+# IN known in hindsight"). FLRAC-AAFC's law with aafc_estimator: schedule: the starting IN for
+# aafc_schedule_steps samples, then 0.6, the best fixed IN of these cases (aafc_frequency_20),
+# known beforehand. An online estimator that reaches 0.6 from that start only after K samples
+# does not do much better. 20 N m on joint 1 at 20-200 rad/s; 2 starts x 4 K x 4 = 32 runs, 160 s
+# (the reference engine: the compiled loop covers the contraction estimator only).
+name: aafc_oracle
+base:
+  mode: flrac_aafc
+  controller_overrides: {aafc_estimator: schedule, aafc_schedule_inertia: 0.6}
+  disturbance: {model: harmonic, joint: 1, amplitude: 20.0, omega: 50.0, phase: 0.0}
+grid:
+  controller_overrides.afc_inertia: [0.05, 0.1]
+  controller_overrides.aafc_schedule_steps: [4, 8, 12, 18]
+  disturbance.omega: [20.0, 50.0, 100.0, 200.0]
