@@ -211,15 +211,21 @@ def _result(proc, role: str, deadline: float, hung: list) -> str:
     try:
         out, _ = proc.communicate(timeout=max(0.1, deadline - time.monotonic()))
     except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:  # it exited in between
+            pass
         out, _ = proc.communicate(timeout=10)
         hung.append(role)
         print(f"bench_round_trip: {role} (pid {proc.pid}) had not exited by the bound: killed",
               file=sys.stderr)
-    lines = [ln for ln in out.decode().strip().splitlines() if ln.startswith("{")]
-    if not lines:
-        raise RuntimeError(f"{role}: no result (exit {proc.returncode})")
-    return lines[-1]
+    for line in reversed(out.decode().strip().splitlines()):
+        try:
+            json.loads(line)
+        except ValueError:  # not a result, or one cut off by the kill
+            continue
+        return line
+    raise RuntimeError(f"{role}: no result (exit {proc.returncode})")
 
 
 def run_variant(seconds: float, fifo: bool, listeners: int) -> dict:
@@ -252,8 +258,10 @@ def run_variant(seconds: float, fifo: bool, listeners: int) -> dict:
         out_echo = _result(echo, "echo", bound, hung)
         for p in lst:
             _result(p, "listen", bound, hung)
-        if not hung and (ping.returncode or echo.returncode):
-            raise RuntimeError(f"ping exit {ping.returncode}, echo exit {echo.returncode}")
+        bad = {r: p.returncode for r, p in (("ping", ping), ("echo", echo))
+               if r not in hung and p.returncode}
+        if bad:
+            raise RuntimeError(f"exit codes {bad}")
         r = json.loads(out_ping)
         r.update(json.loads(out_echo))
         r["exit_hung"] = hung

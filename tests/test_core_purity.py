@@ -42,7 +42,7 @@ print(json.dumps({"rclpy": sorted(m for m in sys.modules if m == 'rclpy' or m.st
 #: scipy's subpackages that only some classes and functions need (the band-limited noise, the
 #: min_max fuzzy inference, the scan for assembly modes, the home-pose search) and import where
 #: they are used: together ~1 s of every process's start-up (-X importtime, 2026-12-21), which
-#: the nodes, the recorder and a sweep's workers do not pay.
+#: the executables do not pay (a sweep's pool workers are forked: they inherit the parent's).
 LAZY_SCIPY = frozenset({"scipy.signal", "scipy.optimize", "scipy.integrate", "scipy.stats"})
 
 
@@ -65,8 +65,15 @@ def all_modules(package: str) -> list[str]:
 ALL_MODULES = [m for p in PACKAGES for m in all_modules(p)]
 CORE_MODULES = [m for m in ALL_MODULES if is_core(m)]
 #: the executables' modules (what ``ros2 run`` and a sweep start)
-STARTUP_MODULES = [m for m in ALL_MODULES if m.endswith("_node")] + [
-    "rrr3_bringup.recorder", "rrr3_bringup.cell_processes", "rrr3_bringup.sweep"]
+def _executable_modules() -> list[str]:
+    """The modules of the packages' console scripts (what ``ros2 run`` starts), installed."""
+    from importlib.metadata import entry_points
+
+    return sorted({e.value.split(":")[0] for e in entry_points(group="console_scripts")
+                   if e.value.split(".")[0] in PACKAGES})
+
+
+STARTUP_MODULES = _executable_modules()
 
 
 def _probe(module: str) -> tuple[int, str, str]:
@@ -110,6 +117,12 @@ def test_starting_an_executable_does_not_import_the_heavy_scipy_subpackages(modu
     assert rc == 0, f"import {module} failed:\n{err[-3000:]}"
     heavy = set(json.loads(out.strip().splitlines()[-1])["scipy"]) & LAZY_SCIPY
     assert not heavy, f"importing {module} imports {sorted(heavy)}: import them where used"
+
+
+def test_the_executables_are_found():
+    assert {"rrr3_sim.simulator_node", "rrr3_control.controller_node",
+            "rrr3_control.trajectory_node", "rrr3_bringup.recorder",
+            "rrr3_bringup.sweep"} <= set(STARTUP_MODULES), STARTUP_MODULES
 
 
 def test_probe_detects_a_scipy_subpackage():

@@ -144,9 +144,10 @@ def test_realtime_three_processes_start_connected_and_hold_the_clock_until_answe
     # loop itself is stable at 20 ms (ROS-free, 2 s, harmonic disturbance, flrac_afc and rac).
     values = _values("realtime", 4.0, period=0.02, summary_path=str(summary),
                      required_subscribers=[PROBE], watchdog_timeout=0.5)
-    # a trajectory starved of CPU sees several /clock ticks at once; with the 10-period (50 ms)
-    # window it took them for a clock jump and skipped setpoints (seen once under load 10): a
-    # 0.5 s window keeps this test on the start-up (trajectory and controller unchanged)
+    # a trajectory starved of CPU sees several /clock ticks at once; with the 10-period window
+    # (then 50 ms, at 5 ms) it took them for a clock jump and skipped setpoints (seen once under
+    # load 10): a 0.5 s window keeps this test on the start-up (trajectory and controller
+    # unchanged)
     values["trajectory"]["lookahead"] = 0.5
     _start_cell(procs, tmp_path, values)
     code = procs.wait_exit("simulator", START_S, spin)
@@ -155,7 +156,8 @@ def test_realtime_three_processes_start_connected_and_hold_the_clock_until_answe
     assert data["done"] is True and data["error"] is None, data
     assert data["steps"] == 200 and data["timing"] == "realtime" and data["clock_running"]
     # connected from the start: no watchdog trip while starting (the first one, if the shared
-    # machine caused any at all, came long after the start)
+    # machine caused any at all, came long after the start; 0.25 s: 12 periods at 20 ms, 50 at
+    # the former 5 ms)
     first_trip = data["first_watchdog_trip_time"]
     assert first_trip is None or first_trip > 0.25, (data, procs.report())
     assert data["refused_commands"] == 0 and data["rejected_commands"] == 0

@@ -200,45 +200,63 @@ def test_two_publishers_at_the_first_command_are_both_reported(graph):
 
 def test_a_nameless_intruder_is_reported_then_listed_once_under_its_name(graph):
     """A writer whose node the graph does not name yet (rmw's _NODE_NAME_UNKNOWN_) gets no
-    verdict for UNNAMED_CHECKS checks, is then reported as it is, and once it has its name the
-    name replaces the placeholder (a slow machine's discovery, seen in a fresh-clone run: the
-    summary listed both). The graph is the real one with the answers of
-    get_publishers_info_by_topic replaced, so the order of discovery is the test's."""
+    verdict for UNNAMED_CHECKS checks, is then reported as it is, and is followed by its endpoint
+    gid: once that writer is named, the placeholder goes and the name gets its own verdict (a
+    slow machine's discovery, seen in a fresh-clone run: the summary listed both). Four orders of
+    discovery: named a new intruder; named as one already listed; named as the paired controller
+    (a restarted controller's new writer); gone without a name while another intruder comes.
+    The graph is the real one with get_publishers_info_by_topic's answers replaced."""
     from types import SimpleNamespace
 
     from rrr3_sim.simulator_node import UNNAMED_CHECKS
 
     ctx, exe, add = graph
-    sim = add(_sim(ctx, duration=30.0, status_decimation=1000, intruder_check_period=0.02))
+    sim = add(_sim(ctx, duration=60.0, status_decimation=1000, intruder_check_period=0.02))
     ctl = add(EchoController(ctx))
     spin_until(exe, lambda: sim.plant.step_index >= 5 and sim._paired == "/echo_controller",
                30.0, "paired and running")
-    echo = SimpleNamespace(node_name="echo_controller", node_namespace="/")
-    nameless = SimpleNamespace(node_name="_NODE_NAME_UNKNOWN_",
-                               node_namespace="_NODE_NAMESPACE_UNKNOWN_")
-    seen = {"infos": [echo, nameless], "checks": 0}
+    placeholder = "_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_"
+
+    def writer(gid, name=None):
+        if name is None:
+            return SimpleNamespace(endpoint_gid=[gid] * 16, node_name="_NODE_NAME_UNKNOWN_",
+                                   node_namespace="_NODE_NAMESPACE_UNKNOWN_")
+        return SimpleNamespace(endpoint_gid=[gid] * 16, node_name=name, node_namespace="/")
+
+    echo = writer(1, "echo_controller")
+    seen = {"infos": [echo], "checks": 0}
 
     def fake_infos(topic):
         seen["checks"] += 1
         return list(seen["infos"])
 
+    def graph_shows(*infos, checks=2):
+        seen["infos"] = [echo, *infos]
+        n = seen["checks"]
+        spin_until(exe, lambda: seen["checks"] >= n + checks, 10.0, "the graph checks")
+
     sim.get_publishers_info_by_topic = fake_infos
-    spin_until(exe, lambda: seen["checks"] >= UNNAMED_CHECKS + 2, 10.0, "the graph checks")
-    placeholder = "_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_"
-    assert sim.intruders == [placeholder]  # nameless for too long: reported as it is
-    seen["infos"] = [echo, SimpleNamespace(node_name="stray", node_namespace="/")]
-    n = seen["checks"]
-    spin_until(exe, lambda: seen["checks"] >= n + 2, 10.0, "the graph checks")
-    assert sim.intruders == ["/stray"], sim.intruders  # its name, once
+    # 1. nameless for too long: reported as it is; then named: the name replaces it
+    graph_shows(writer(2), checks=UNNAMED_CHECKS + 2)
+    assert sim.intruders == [placeholder]
+    graph_shows(writer(2, "stray"))
+    assert sim.intruders == ["/stray"], sim.intruders
     assert ctl.lines("intruder(s) /stray")
-    # a second nameless writer that leaves without a name stays listed as it was
-    seen["infos"] = [echo, SimpleNamespace(node_name="stray", node_namespace="/"), nameless]
-    n = seen["checks"]
-    spin_until(exe, lambda: seen["checks"] >= n + UNNAMED_CHECKS + 2, 10.0, "the graph checks")
-    seen["infos"] = [echo, SimpleNamespace(node_name="stray", node_namespace="/")]
-    n = seen["checks"]
-    spin_until(exe, lambda: seen["checks"] >= n + 2, 10.0, "the graph checks")
-    assert sim.intruders == ["/stray", placeholder], sim.intruders
+    # 2. a second writer of /stray, nameless for too long, then named /stray: listed once
+    graph_shows(writer(2, "stray"), writer(3), checks=UNNAMED_CHECKS + 2)
+    assert sim.intruders == ["/stray", placeholder]
+    graph_shows(writer(2, "stray"), writer(3, "stray"))
+    assert sim.intruders == ["/stray"], sim.intruders
+    # 3. the paired controller's new writer (a restart), nameless for too long, then named
+    graph_shows(writer(2, "stray"), writer(4), checks=UNNAMED_CHECKS + 2)
+    assert sim.intruders == ["/stray", placeholder]
+    graph_shows(writer(2, "stray"), writer(4, "echo_controller"))
+    assert sim.intruders == ["/stray", "/echo_controller"], sim.intruders  # two under its name
+    # 4. a nameless writer reported, gone without a name, another intruder named: both listed
+    graph_shows(writer(5), checks=UNNAMED_CHECKS + 2)
+    assert sim.intruders == ["/stray", "/echo_controller", placeholder]
+    graph_shows(writer(6, "other"))
+    assert sim.intruders == ["/stray", "/echo_controller", placeholder, "/other"], sim.intruders
     assert not sim.stopped and sim.error is None
 
 

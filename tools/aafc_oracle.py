@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""The hindsight lower bound of issue 12 item 3 over the issue's 24 cases (docs/adaptive-afc.md,
-"A lower bound: the best IN known in hindsight").
+"""The hindsight references of issue 12 item 3 over the issue's 24 cases (docs/adaptive-afc.md,
+"References that know the best IN in hindsight").
 
 For every case of the five issue specs (aafc_payload, aafc_frequency_20, aafc_frequency_40,
 aafc_undisturbed, aafc_sensors) and the starts 0.05 and 0.1: the best fixed IN of the case (the

@@ -75,6 +75,7 @@ from .controllers import (CONTROLLERS, ActuatorSample, Controller, ControllerCon
 from .conversions import (fill_controller_status, fill_torque_command, sample_from_msg, setpoint_from_msg,
                           torque_effort)
 from .errors import ControlError
+from .inertia_estimation import REFERENCE_ESTIMATORS
 from .setpoint_buffer import Action, Pairing, SetpointBuffer
 from .setpoint_check import setpoint_rejection
 from .trajectory import Setpoint
@@ -151,7 +152,16 @@ class ControllerNode(Node):
         self.setpoint_timeout = float(own["setpoint_timeout"])
         self.status_decimation = int(own["status_decimation"])
         self._buffer = SetpointBuffer(int(own["setpoint_capacity"]))
+        t_warm = time.monotonic()
+        self.get_logger().info("loading the control laws' compiled kernels (numba; after a build "
+                               "they compile once, seconds to a minute)")
         _warm_up(self.robot, self.config)
+        self.get_logger().info(f"kernels ready in {time.monotonic() - t_warm:.2f} s")
+        if self.config.aafc_estimator in REFERENCE_ESTIMATORS:
+            self.get_logger().warning(
+                f"aafc_estimator {self.config.aafc_estimator!r} is a reference for studies: it "
+                "measures nothing and sets IN from aafc_schedule_* (counted from the controller's "
+                "reset), whatever the robot carries")
         self.controller = Controller(Rrr3Model(self.robot), self.config, self.config.mode)
         self._diag_every = decimation(own["diagnostics_rate"], self.config.control_period)
         try:

@@ -39,8 +39,9 @@ e_(k+1) = (I - IN M^-1) e_k: the eigenvalues are 1 - c / lambda_i(M), so the loo
     gradient  normalised gradient (NLMS): W += mu (dQ - W dA) dA' / (eps + dA' dA), then the same
     schedule  not an estimator but a reference for studies: IN = initial_inertia for the first
               schedule_steps samples, then schedule_inertia I (a value known beforehand, e.g. the
-              best fixed IN of a case). It bounds from below what an online estimator that
-              reaches that IN after that many samples can do (docs/adaptive-afc.md).
+              best fixed IN of a case): what the samples spent at the start cost when the IN
+              to switch to is known (docs/adaptive-afc.md; a climb through intermediate INs
+              can do better than holding and jumping, so this is a reference, not a bound).
     climb     the same kind of reference: the fastest climb the contraction argument admits,
               stopped at schedule_inertia known beforehand: c = mean(initial_inertia) for the
               first stair (stair_samples), then x start_step_factor (step_factor if 0) per
@@ -64,11 +65,13 @@ from rrr3_model.jit import interpreted, njit
 
 from .errors import ControlConfigError
 
-__all__ = ["INERTIA_ESTIMATORS", "InertiaEstimatorParams", "InertiaEstimator", "project_inertia",
-           "convergence_time", "contraction_kernel", "CONTRACTION_STATE_SIZE",
-           "contraction_settings"]
+__all__ = ["INERTIA_ESTIMATORS", "REFERENCE_ESTIMATORS", "InertiaEstimatorParams",
+           "InertiaEstimator", "project_inertia", "convergence_time", "contraction_kernel",
+           "CONTRACTION_STATE_SIZE", "contraction_settings"]
 
 INERTIA_ESTIMATORS = ("contraction", "rls", "gradient", "schedule", "climb")
+#: the entries of INERTIA_ESTIMATORS that measure nothing (references for studies)
+REFERENCE_ESTIMATORS = ("schedule", "climb")
 
 
 @dataclass(frozen=True)
@@ -341,7 +344,9 @@ class InertiaEstimator:
         else:
             self._inertia = np.asarray(p.initial_inertia, dtype=float).copy()
         self._cst[_RHO] = float("nan")
-        self._samples = 0  # the schedule's sample count
+        self._samples = 0  # the schedule's and the climb's sample count
+        self._climb_c = float(self._inertia[0])  # the climb's level before the target's cap
+        self._climb_next = p.stair_samples  # the sample at which the climb's next stair begins
 
     @property
     def measured(self) -> bool:
@@ -394,16 +399,12 @@ class InertiaEstimator:
             p = self.params
             k = self._samples  # this sample's index
             self._samples += 1
-            c0 = min(max(float(np.mean(p.initial_inertia)), p.inertia_min), p.inertia_max)
-            if k >= p.stair_samples:
-                g = p.start_step_factor or p.step_factor
-                n = 1 + (k - p.stair_samples) // p.start_stair_samples  # stairs climbed
-                c = c0
-                for _ in range(n):
-                    if c >= p.schedule_inertia:
-                        break
-                    c *= g
-                c = min(max(min(c, p.schedule_inertia), p.inertia_min), p.inertia_max)
+            if k == self._climb_next:  # a stair ends: one growth step, until the target
+                self._climb_next += p.start_stair_samples
+                if self._climb_c < p.schedule_inertia:
+                    self._climb_c *= p.start_step_factor or p.step_factor
+                c = min(max(min(self._climb_c, p.schedule_inertia), p.inertia_min),
+                        p.inertia_max)
                 if c != self._inertia[0]:
                     self._inertia = np.full(3, c)
                     self._cst[_UPDATES] += 1.0

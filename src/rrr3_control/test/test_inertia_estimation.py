@@ -461,3 +461,26 @@ def test_climb_is_the_fastest_staircase_the_argument_admits_stopped_at_the_targe
     assert np.array_equal(np.array(got), np.array([[want(k)] * 3 for k in range(40)]))
     est.reset()
     assert np.array_equal(est.update(np.zeros(3), np.zeros(3)), [c0] * 3)
+
+
+@pytest.mark.parametrize("over", [
+    {},  # controller.yaml's stairs: 6 samples, growth step_factor 1.8 (start_step_factor 0)
+    {"start_stair_samples": 4, "start_step_factor": 2.0},
+    {"start_stair_samples": 5, "start_step_factor": 1.5, "stair_samples": 7},
+])
+@pytest.mark.parametrize("initial", [(0.1, 0.2, 0.3), (0.05, 0.05, 0.05), (0.01, 0.01, 0.01)])
+def test_climb_without_a_target_is_the_contraction_tuner_that_never_sees_a_mode(over, initial):
+    """An independent reference for 'climb': the contraction tuner fed zero torque and
+    acceleration never measures a mode, so it climbs by its first growth per first stair up to
+    inertia_max: the climb with an unreachable target must give the same INs, bit for bit, and
+    the same count of changes (mean of the three starting INs, clamped to inertia_min 0.05)."""
+    climb = InertiaEstimator(_params(estimator="climb", initial_inertia=initial,
+                                     schedule_inertia=1e9, **over), DT)
+    tuner = InertiaEstimator(_params(estimator="contraction", initial_inertia=initial, **over),
+                             DT)
+    z = np.zeros(3)
+    a = np.array([climb.update(z, z) for _ in range(120)])
+    b = np.array([tuner.update(z, z) for _ in range(120)])
+    assert np.array_equal(a, b)
+    assert a[0, 0] == max(float(np.mean(initial)), 0.05) and a[-1, 0] == 5.0  # clamped both ends
+    assert climb.updates == tuner.updates > 3

@@ -278,6 +278,8 @@ class SimulatorNode(Node):
         self._paired: Optional[str] = None
         self._session_seen = False    # a command of this session came (the pairing may follow)
         self._unnamed_checks = 0
+        #: endpoint gids of writers reported without a name (check_command_publishers)
+        self._nameless_reported: set = set()
         self._log_next: Dict[str, float] = {}
         self._tau = np.zeros(3)
         self._tau_step = -1           # realtime: the sample the held torque answers
@@ -721,14 +723,20 @@ class SimulatorNode(Node):
     def check_command_publishers(self) -> List[str]:
         """Graph check (every intruder_check_period [s wall], not per step): the nodes publishing
         on the command topic; every one but the paired controller is an intruder (a warning names
-        it once; status and summary list it). Returns the new intruders."""
+        it once; status and summary list it). Returns the new intruders.
+
+        A writer discovered before its node's graph information shows no name for a moment: it
+        gets its verdict once named, or, if it stays nameless for UNNAMED_CHECKS checks, is
+        reported as it is (``_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_``). Such a writer is
+        followed by its endpoint gid: once that writer has its name, the placeholder goes (the
+        name gets its own verdict: a new intruder, one already listed, or the paired controller
+        itself); one that leaves the graph without a name stays listed as it was."""
         if self._paired is None and self._session_seen:
             self._pair()  # calls back here once paired
             return []
         infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
+        named = {tuple(i.endpoint_gid) for i in infos if _UNKNOWN_NODE not in i.node_name}
         names = [i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos]
-        # a writer discovered before its node's graph information shows no name for a moment:
-        # it gets its verdict once named (or, if it stays nameless, after UNNAMED_CHECKS checks)
         unnamed = [n for n in names if _UNKNOWN_NODE in n]
         self._unnamed_checks = self._unnamed_checks + 1 if unnamed else 0
         if unnamed and self._unnamed_checks < UNNAMED_CHECKS:
@@ -736,18 +744,19 @@ class SimulatorNode(Node):
         self.command_publishers = sorted(set(names))
         if self._paired is None:  # before the first command of this session: no verdict yet
             return []
+        if self._nameless_reported & named:  # reported nameless writers that now have a name
+            self._nameless_reported -= named
+            if not self._nameless_reported:
+                self.intruders = [n for n in self.intruders if _UNKNOWN_NODE not in n]
         if self._paired:  # anyone else, or a second publisher under the paired name
             suspects = [n for n in self.command_publishers
                         if n != self._paired or names.count(n) > 1]
         else:  # several publishers at the pairing: which one echoes the session is unknown
             suspects = self.command_publishers if len(names) > 1 else []
+        if any(_UNKNOWN_NODE in n for n in suspects):
+            self._nameless_reported |= {tuple(i.endpoint_gid) for i in infos
+                                        if _UNKNOWN_NODE in i.node_name}
         new = [n for n in suspects if n not in self.intruders]
-        if new and not unnamed:
-            # a nameless writer reported as it was (after UNNAMED_CHECKS) that now has its name
-            # (every writer is named, a new intruder is): the name replaces the placeholder, so
-            # one publisher is not listed twice. One that leaves without a name stays listed, until
-            # a newly named intruder is taken for it.
-            self.intruders = [n for n in self.intruders if _UNKNOWN_NODE not in n]
         if new:
             self.intruders += new
             self.get_logger().warning(

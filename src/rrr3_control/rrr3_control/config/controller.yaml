@@ -335,11 +335,14 @@ aafc_start_step_factor:
 # A reference instead of an estimator (aafc_estimator: schedule; for studies, it measures
 # nothing): IN = afc_inertia for the first aafc_schedule_steps samples, then
 # aafc_schedule_inertia I, a value known beforehand (the best fixed IN of a case, found by a
-# sweep). What it gives bounds from below what an online estimator that reaches that IN after
-# that many samples can give (docs/adaptive-afc.md, "A lower bound: the best IN known in
-# hindsight"). Both within [aafc_inertia_min, aafc_inertia_max]. aafc_estimator: climb is the
-# fastest climb the contraction argument admits (the first stair at afc_inertia, then
+# sweep): what the samples spent at the start cost when the IN to switch to is known
+# (docs/adaptive-afc.md, "References that know the best IN in hindsight"). aafc_estimator: climb
+# is the fastest climb the contraction argument admits (the first stair at afc_inertia, then
 # aafc_start_step_factor per aafc_start_stair_samples samples), stopped at aafc_schedule_inertia.
+# The schedule starts at afc_inertia as given, the climb at its mean within [aafc_inertia_min,
+# aafc_inertia_max] (as the contraction tuner); the IN they move to is kept within that range.
+# The controller node warns when one of them is chosen; samples count from the controller's
+# reset, not from a switch to an aafc mode.
 aafc_schedule_steps:
   type: int
   default: 0

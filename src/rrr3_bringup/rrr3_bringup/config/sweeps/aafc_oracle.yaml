@@ -1,9 +1,9 @@
-# Issue 12 item 3: a lower bound, not an estimator (docs/adaptive-afc.md, "A lower bound: the best
-# IN known in hindsight"). FLRAC-AAFC's law with aafc_estimator: schedule: the starting IN for
-# aafc_schedule_steps samples, then 0.6, the best fixed IN of these cases (aafc_frequency_20),
-# known beforehand. An online estimator that reaches 0.6 from that start only after K samples
-# does not do much better. 20 N m on joint 1 at 20-200 rad/s; 2 starts x 4 K x 4 = 32 runs, 160 s
-# (the reference engine: the compiled loop covers the contraction estimator only).
+# Issue 12 item 3: a reference, not an estimator (docs/adaptive-afc.md, "References that know the
+# best IN in hindsight"). FLRAC-AAFC's law with aafc_estimator: schedule: the starting IN for
+# aafc_schedule_steps samples, then 0.6, the best of the fixed INs of aafc_frequency_20 in these
+# cases, known beforehand: what K samples at the start cost. 20 N m on joint 1 at 20-200 rad/s;
+# 2 starts x 4 K x 4 = 32 runs, 160 s (the reference engine: the compiled loop covers the
+# contraction estimator only).
 name: aafc_oracle
 base:
   mode: flrac_aafc
