@@ -203,6 +203,14 @@ def no_subscriber_publish_us(n: int = 5000) -> float:
     return (time.perf_counter() - a) / n * 1e6
 
 
+def _kill_group(proc) -> None:
+    """SIGKILL the process group of ``proc`` (started with start_new_session), if still there."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:  # it exited in between
+        pass
+
+
 def _result(proc, role: str, deadline: float, hung: list) -> str:
     """The JSON line a role printed. A role that printed it but did not exit by ``deadline`` is
     killed and named in ``hung`` (its numbers are whole: it prints them, flushed, before its
@@ -211,10 +219,7 @@ def _result(proc, role: str, deadline: float, hung: list) -> str:
     try:
         out, _ = proc.communicate(timeout=max(0.1, deadline - time.monotonic()))
     except subprocess.TimeoutExpired:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:  # it exited in between
-            pass
+        _kill_group(proc)
         out, _ = proc.communicate(timeout=10)
         hung.append(role)
         print(f"bench_round_trip: {role} (pid {proc.pid}) had not exited by the bound: killed",
@@ -258,8 +263,8 @@ def run_variant(seconds: float, fifo: bool, listeners: int) -> dict:
         out_echo = _result(echo, "echo", bound, hung)
         for p in lst:
             _result(p, "listen", bound, hung)
-        bad = {r: p.returncode for r, p in (("ping", ping), ("echo", echo))
-               if r not in hung and p.returncode}
+        bad = {role: proc.returncode for role, proc in (("ping", ping), ("echo", echo))
+               if role not in hung and proc.returncode}
         if bad:
             raise RuntimeError(f"exit codes {bad}")
         r = json.loads(out_ping)
@@ -269,10 +274,7 @@ def run_variant(seconds: float, fifo: bool, listeners: int) -> dict:
     finally:
         for p in procs:  # every group first, then the (bounded) waits
             if p.poll() is None:
-                try:
-                    os.killpg(p.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
+                _kill_group(p)
         for p in procs:
             try:
                 p.wait(timeout=10)

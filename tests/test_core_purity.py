@@ -64,7 +64,8 @@ def all_modules(package: str) -> list[str]:
 
 ALL_MODULES = [m for p in PACKAGES for m in all_modules(p)]
 CORE_MODULES = [m for m in ALL_MODULES if is_core(m)]
-#: the executables' modules (what ``ros2 run`` and a sweep start)
+
+
 def _executable_modules() -> list[str]:
     """The modules of the packages' console scripts (what ``ros2 run`` starts), installed."""
     from importlib.metadata import entry_points

@@ -103,10 +103,13 @@ def _warm_up(robot: RobotParams, config: ControllerConfig) -> None:
     controller is not touched. A failure here is left to the real first step."""
     model = Rrr3Model(robot)
     z = np.zeros(3)
+    pose = np.asarray(robot.home_pose, dtype=float)
+    try:
+        sample = ActuatorSample(model.inverse_kinematics(pose), z, z, z)
+    except ModelError:
+        return
     for mode in sorted(CONTROLLERS):
         try:
-            pose = np.asarray(robot.home_pose, dtype=float)
-            sample = ActuatorSample(model.inverse_kinematics(pose), z, z, z)
             Controller(model, config, mode).update(0.0, sample, Setpoint(pose, z, z))
         except (ControlError, ModelError):
             pass

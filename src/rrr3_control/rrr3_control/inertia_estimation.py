@@ -338,7 +338,7 @@ class InertiaEstimator:
         self._c_hist = np.zeros((2, 3))
         self._c_prev_y = np.zeros(3)
         if p.estimator in ("contraction", "climb"):
-            c = min(max(float(np.mean(p.initial_inertia)), p.inertia_min), p.inertia_max)
+            c = self._within_bounds(float(np.mean(p.initial_inertia)))
             self._cst[_C] = c
             self._inertia = np.full(3, c)
         else:
@@ -346,7 +346,10 @@ class InertiaEstimator:
         self._cst[_RHO] = float("nan")
         self._samples = 0  # the schedule's and the climb's sample count
         self._climb_c = float(self._inertia[0])  # the climb's level before the target's cap
-        self._climb_next = p.stair_samples  # the sample at which the climb's next stair begins
+
+    def _within_bounds(self, c: float) -> float:
+        """c [kg m^2] kept within [inertia_min, inertia_max]."""
+        return min(max(c, self.params.inertia_min), self.params.inertia_max)
 
     @property
     def measured(self) -> bool:
@@ -399,12 +402,11 @@ class InertiaEstimator:
             p = self.params
             k = self._samples  # this sample's index
             self._samples += 1
-            if k == self._climb_next:  # a stair ends: one growth step, until the target
-                self._climb_next += p.start_stair_samples
+            if k >= p.stair_samples and (k - p.stair_samples) % p.start_stair_samples == 0:
+                # a stair ends: one growth step, until the target
                 if self._climb_c < p.schedule_inertia:
                     self._climb_c *= p.start_step_factor or p.step_factor
-                c = min(max(min(self._climb_c, p.schedule_inertia), p.inertia_min),
-                        p.inertia_max)
+                c = self._within_bounds(min(self._climb_c, p.schedule_inertia))
                 if c != self._inertia[0]:
                     self._inertia = np.full(3, c)
                     self._cst[_UPDATES] += 1.0
@@ -412,9 +414,7 @@ class InertiaEstimator:
         if self.params.estimator == "schedule":
             self._samples += 1
             if self._samples == self.params.schedule_steps + 1:  # this sample is the first after
-                p = self.params
-                self._inertia = np.full(3, min(max(p.schedule_inertia, p.inertia_min),
-                                               p.inertia_max))
+                self._inertia = np.full(3, self._within_bounds(self.params.schedule_inertia))
                 self._cst[_UPDATES] += 1.0
             return self._inertia.copy()
         if not (all(map(math.isfinite, q.tolist())) and all(map(math.isfinite, a.tolist()))):
