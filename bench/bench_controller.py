@@ -6,7 +6,7 @@ for the working tree and, on request (--baseline REV), in the same run for a bas
 Run alone (not under pytest):  python bench/bench_controller.py [--seconds 5] [--baseline REV]
 Writes/merges keys into results/bench/bench.json: controller_update_us (_min, _cpu variants),
 controller_update_us_baseline (and _cpu), closed_loop_rtf_by_mode (the fast engine,
-rrr3_bringup.fast_loop; best of 3 after a warm-up that compiles or loads it),
+rrr3_study.fast_loop; best of 3 after a warm-up that compiles or loads it),
 closed_loop_cpu_rtf_by_mode (process CPU time), closed_loop_rtf_by_mode_reference (and _cpu: the
 reference engine, one run), closed_loop_fast_vs_reference_max_torque_diff_nm,
 closed_loop_rtf_by_mode_baseline, closed_loop_max_torque_diff_nm, controller_bench_meta.
@@ -34,7 +34,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
 from bench_results import better  # noqa: E402  (tools/ is not a package)
 
-PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_bringup")
+PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
+            "rrr3_bringup")
 MODES = ("rac", "flrac", "flrac_afc", "rac_afc", "flrac_aafc", "rac_aafc")
 #: the last commit before the compiled controller paths (the "before" of the fast paths)
 DEFAULT_BASELINE = "2fc512b"
@@ -46,8 +47,8 @@ from rrr3_model.model import Rrr3Model
 from rrr3_control.controllers import ActuatorSample, load_controller_config, make_controller
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_sim.plant import Plant, load_plant_config
-from rrr3_bringup.closed_loop import HARMONIC, run_closed_loop
-from rrr3_bringup.scenario import make_scenario
+from rrr3_study.closed_loop import HARMONIC, run_closed_loop
+from rrr3_study.scenario import make_scenario
 import inspect
 # the engines of run_closed_loop (a tree before the compiled loop has none: "")
 ENGINES = ("reference", "fast") if "engine" in inspect.signature(run_closed_loop).parameters else ("",)

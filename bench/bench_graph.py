@@ -27,8 +27,8 @@ import time
 from pathlib import Path
 
 from rrr3_bringup.cell import run_cell
-from rrr3_bringup.closed_loop import HARMONIC, run_closed_loop
-from rrr3_bringup.scenario import make_scenario
+from rrr3_study.closed_loop import HARMONIC, run_closed_loop
+from rrr3_study.scenario import make_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "results" / "bench" / "bench.json"

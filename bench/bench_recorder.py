@@ -44,7 +44,7 @@ TOPICS = {
 
 def _messages(k: int):
     """One message per topic for step k (stamps on the 1 ms grid)."""
-    from rrr3_bringup.bag_io import message_class
+    from rrr3_recording.bag_io import message_class
 
     out = {}
     sec, nsec = divmod(k * DT_NS, 1_000_000_000)
@@ -65,8 +65,8 @@ def publisher(seconds: float) -> int:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    from rrr3_bringup.bag_io import message_class
     from rrr3_common.qos import GRAPH_QOS
+    from rrr3_recording.bag_io import message_class
 
     rclpy.init()
     node = rclpy.create_node("bench_publisher")
@@ -120,7 +120,7 @@ def write_path_us() -> float:
     import rclpy
     from rclpy.serialization import serialize_message
 
-    from rrr3_bringup.recorder import RecorderNode
+    from rrr3_recording.recorder import RecorderNode
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -161,7 +161,7 @@ def end_to_end() -> dict:
         [
             sys.executable,
             "-m",
-            "rrr3_bringup.recorder",
+            "rrr3_recording.recorder",
             "--ros-args",
             "-p",
             f"output_dir:={bag}",

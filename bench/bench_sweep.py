@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark of the sweep (issue 11 item 4): simulated seconds per wall-clock second of
-``rrr3_bringup.sweep.run_sweep`` on a local pool of 2 processes over the fast closed loop
-(rrr3_bringup.fast_loop), everything included (pool start, imports, numba cache load in each
+``rrr3_study.sweep.run_sweep`` on a local pool of 2 processes over the fast closed loop
+(rrr3_study.fast_loop), everything included (pool start, imports, numba cache load in each
 worker, Parquet parts, the final table; no figures).
 
 Run alone (not under pytest):  python bench/bench_sweep.py [--runs-per-mode 8] [--seconds 5]
@@ -32,7 +32,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_bringup")
+PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
+            "rrr3_bringup")
 for sub in PACKAGES:
     if str(ROOT / "src" / sub) not in sys.path:
         sys.path.insert(0, str(ROOT / "src" / sub))
@@ -55,10 +56,10 @@ def main() -> None:
 
     import numpy as np
 
-    from rrr3_bringup.closed_loop import run_closed_loop
-    from rrr3_bringup.scenario import make_scenario
-    from rrr3_bringup.sweep import SweepSpec, run_sweep
     from rrr3_control.controllers import CONTROLLERS
+    from rrr3_study.closed_loop import run_closed_loop
+    from rrr3_study.scenario import make_scenario
+    from rrr3_study.sweep import SweepSpec, run_sweep
 
     run_closed_loop(make_scenario(mode="rac", duration=0.05), engine="fast")  # cache warm
     inertias = [round(float(v), 4) for v in np.geomspace(0.05, 0.6, args.runs_per_mode)]

@@ -47,7 +47,7 @@ os.environ.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
 os.environ.setdefault("PYTHONUNBUFFERED", "1")
 
 #: The Python packages of this repository (src/), in dependency order.
-PY_PACKAGES = ("rrr3_model", "rrr3_sim", "rrr3_control", "rrr3_bringup")
+PY_PACKAGES = ("rrr3_model", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording", "rrr3_bringup")
 
 
 def workspace_package_names() -> list[str]:

@@ -1,5 +1,5 @@
 """Issue 12 in a recorded bag: the online IN of flrac_aafc (ControllerStatus.inertia_estimate) is
-recorded by the cell and read back by rrr3_bringup.bag_io.read_run, equal to the ROS-free closed
+recorded by the cell and read back by rrr3_recording.bag_io.read_run, equal to the ROS-free closed
 loop's Trace.inertia_estimate (the lockstep cell equals the closed loop); a fixed-IN mode's bag
 carries the estimator that runs in every mode, not applied."""
 
@@ -8,10 +8,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rrr3_bringup.bag_io import read_run
 from rrr3_bringup.cell import run_cell
-from rrr3_bringup.closed_loop import HARMONIC, run_closed_loop
-from rrr3_bringup.scenario import make_scenario
+from rrr3_recording.bag_io import read_run
+from rrr3_study.closed_loop import HARMONIC, run_closed_loop
+from rrr3_study.scenario import make_scenario
 
 DURATION = 0.15
 

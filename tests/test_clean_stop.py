@@ -36,7 +36,7 @@ from rrr3_bringup.isolation import isolate
 
 #: (package, executable, node name), in start order.
 NODES = (("rrr3_control", "trajectory", "trajectory"), ("rrr3_control", "controller", "controller"),
-         ("rrr3_sim", "simulator", "simulator"), ("rrr3_bringup", "recorder", "recorder"))
+         ("rrr3_sim", "simulator", "simulator"), ("rrr3_recording", "recorder", "recorder"))
 TIMINGS = ("lockstep", "realtime")
 TRIALS_PER_TIMING = 5
 PARALLEL = 2

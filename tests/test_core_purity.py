@@ -26,8 +26,9 @@ import pytest
 SHELL_MODULES = frozenset({"rrr3_common.qos", "rrr3_common.entry_point", "rrr3_common.own_loop",
                            "rrr3_bringup.cell",
                            "rrr3_bringup.cell_run", "rrr3_bringup.cell_processes",
-                           "rrr3_bringup.recorder"})
-PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_bringup")
+                           "rrr3_recording.recorder"})
+PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
+            "rrr3_bringup")
 IMPORT_TIMEOUT_S = 120.0
 
 _PROBE = """
@@ -122,7 +123,7 @@ def test_starting_an_executable_does_not_import_the_heavy_scipy_subpackages(modu
 
 def test_the_executables_are_found():
     assert {"rrr3_sim.simulator_node", "rrr3_control.controller_node",
-            "rrr3_control.trajectory_node", "rrr3_bringup.recorder",
+            "rrr3_control.trajectory_node", "rrr3_recording.recorder",
             "rrr3_bringup.sweep"} <= set(STARTUP_MODULES), STARTUP_MODULES
 
 

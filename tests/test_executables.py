@@ -30,21 +30,21 @@ EXTRA_PARAMS = {("rrr3_control", "controller"): (["mode:=rac"], "controller read
 #: Executables that end by themselves (batch jobs, or a node given a finite run above).
 ENDS_BY_ITSELF = {("rrr3_sim", "simulator"), ("rrr3_bringup", "cell"), ("rrr3_bringup", "report"),
                   ("rrr3_bringup", "reproduce"), ("rrr3_bringup", "sweep"),
-                  ("rrr3_bringup", "reindex"), ("rrr3_bringup", "cell_processes")}
+                  ("rrr3_recording", "reindex"), ("rrr3_bringup", "cell_processes")}
 #: One bad value per executable (wrong type or outside its bounds/choices) and the name to be named.
 BAD_PARAMS = {("rrr3_sim", "simulator"): ("dt:=abc", "dt"),
               ("rrr3_control", "trajectory"): ("amplitude:=-1.0", "amplitude"),
               ("rrr3_control", "controller"): ("mode:=pid", "mode"),
               ("rrr3_bringup", "cell"): ("timing:=fast", "timing"),
               ("rrr3_bringup", "cell_processes"): ("stop_timeout:=0.0", "stop_timeout"),
-              ("rrr3_bringup", "recorder"): ("storage:=zip", "storage"),
+              ("rrr3_recording", "recorder"): ("storage:=zip", "storage"),
               ("rrr3_bringup", "report"): ("smoke_test:=maybe", "smoke_test"),
-              ("rrr3_bringup", "reindex"): ("smoke_test:=maybe", "smoke_test"),
+              ("rrr3_recording", "reindex"): ("smoke_test:=maybe", "smoke_test"),
               ("rrr3_bringup", "reproduce"): ("duration:=abc", "duration"),
               ("rrr3_bringup", "sweep"): ("workers:=-1", "workers")}
 #: The executables the issues declare: a floor for discovery, not its source.
 REQUIRED = {("rrr3_sim", "simulator"), ("rrr3_control", "trajectory"), ("rrr3_control", "controller"),
-            ("rrr3_bringup", "cell"), ("rrr3_bringup", "recorder"), ("rrr3_bringup", "report"),
+            ("rrr3_bringup", "cell"), ("rrr3_recording", "recorder"), ("rrr3_bringup", "report"),
             ("rrr3_bringup", "reproduce"), ("rrr3_bringup", "sweep"),
             ("rrr3_bringup", "cell_processes")}
 READY_S = 60.0   # numba compiles on first use: generous, but bounded

@@ -1,4 +1,4 @@
-"""The compiled closed loop (rrr3_bringup.fast_loop, ``run_closed_loop(engine="fast")``) equals
+"""The compiled closed loop (rrr3_study.fast_loop, ``run_closed_loop(engine="fast")``) equals
 the reference loop (the controller, plant, sensor and monitor classes step by step) to 1e-12 in
 every mode, with and without the harmonic disturbance, with exact and with modelled sensors; a
 stray burst, a divergence stop, the contraction tuner's back-off and the runs the driver does not
@@ -12,12 +12,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rrr3_bringup.closed_loop import Trace, run_closed_loop
-from rrr3_bringup.errors import ScenarioError
-from rrr3_bringup.scenario import make_scenario
-from rrr3_bringup.stray_burst import PAPER_BURST
 from rrr3_control.controllers import CONTROLLERS
 from rrr3_sim.errors import PlantStateError
+from rrr3_study.closed_loop import Trace, run_closed_loop
+from rrr3_study.errors import ScenarioError
+from rrr3_study.scenario import make_scenario
+from rrr3_study.stray_burst import PAPER_BURST
 
 TOL = 1e-12
 MODES = sorted(CONTROLLERS)
@@ -151,7 +151,7 @@ def test_unknown_engine_is_refused():
 
 def test_sweep_rows_fast_equal_reference(tmp_path):
     """The sweep's default engine (fast) gives the reference's rows (metrics to 1e-12)."""
-    from rrr3_bringup.sweep import SweepSpec, run_sweep
+    from rrr3_study.sweep import SweepSpec, run_sweep
 
     spec = SweepSpec(
         name="engines",

@@ -17,9 +17,9 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
 from rrr3_bringup.cell import run_cell
-from rrr3_bringup.closed_loop import HARMONIC, run_closed_loop
-from rrr3_bringup.scenario import Scenario, make_scenario
 from rrr3_control.controllers import CONTROLLERS
+from rrr3_study.closed_loop import HARMONIC, run_closed_loop
+from rrr3_study.scenario import Scenario, make_scenario
 
 TRACE_FIELDS = ("actual_pose", "actual_velocity", "estimated_pose", "pose_error", "velocity_error", "torque",
                 "applied_torque", "disturbance", "disturbance_estimate", "desired_pose", "desired_velocity")
@@ -158,6 +158,7 @@ def test_stopped_setpoint_stream_holds_the_last_setpoint_and_flags_it():
         traj = nodes["trajectory"]
         if "probe" not in nodes:
             from rclpy.node import Node
+
             from rrr3_msgs.msg import ControllerStatus
 
             probe = Node("status_probe", context=traj.context, use_global_arguments=False)

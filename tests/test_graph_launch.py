@@ -74,7 +74,7 @@ def test_the_launch_parameters_are_the_cells_with_the_start_velocity_on_the_path
     """The three-process graph gets the one-process cell's parameters (launch_parameter_values ->
     graph_parameter_values): the simulator starts at the path's start pose AND velocity."""
     from rrr3_bringup.graph_parameters import graph_parameter_values, launch_parameter_values
-    from rrr3_bringup.scenario import make_scenario, resolve_scenario, start_state
+    from rrr3_study.scenario import make_scenario, resolve_scenario, start_state
 
     values = launch_parameter_values()  # the launch file's defaults
     # the one documented difference: across processes the simulator also waits for /clock's

@@ -11,6 +11,7 @@ import subprocess
 import sys
 
 import pytest
+
 from rrr3_bringup.graph_parameters import (
     CROSS_PROCESS_SIMULATOR,
     GRAPH_NODES,
@@ -19,7 +20,7 @@ from rrr3_bringup.graph_parameters import (
     process_parameter_values,
     scenario_with,
 )
-from rrr3_bringup.scenario import resolve_scenario
+from rrr3_study.scenario import resolve_scenario
 
 
 def test_the_module_imports_no_rclpy():

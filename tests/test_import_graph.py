@@ -118,7 +118,8 @@ def cycles(nodes: Set[str], edges: Edges) -> List[List[str]]:
 
 def test_the_sources_are_found():
     modules = source_modules()
-    for pkg in ("rrr3_common", "rrr3_model", "rrr3_sim", "rrr3_control", "rrr3_bringup"):
+    for pkg in ("rrr3_common", "rrr3_model", "rrr3_sim", "rrr3_control", "rrr3_study",
+                "rrr3_recording", "rrr3_bringup"):
         assert pkg in modules, f"package {pkg} not found under {SRC}"
     assert "rrr3_bringup.cell" in modules and "rrr3_bringup.graph_parameters" in modules
 

@@ -5,7 +5,7 @@
   one while the first lives, and gets it once the first is gone;
 * two ``reproduce`` runs at once (no ROS_DOMAIN_ID given: each takes its own) give metrics
   equal to a solo run's, bit for bit (lockstep is deterministic): every metric of the table
-  (rrr3_bringup.metrics.METRIC_KEYS, and the divergence verdict where there is one), not the
+  (rrr3_study.metrics.METRIC_KEYS, and the divergence verdict where there is one), not the
   bag's bookkeeping (coverage, notes);
 * two namespaced cells (``cell_processes -r __ns:=/cellA`` and ``/cellB``, lockstep) side by
   side on ONE domain (one locked for this test, so no other session's graph is on it): each
@@ -107,7 +107,7 @@ def test_two_reproduce_runs_at_once_give_the_solo_results(tmp_path):
     domains = [re.search(r"DDS domain (\d+) \(a domain of its own", t) for t in logs]
     assert all(domains), logs
     assert domains[0].group(1) != domains[1].group(1)
-    from rrr3_bringup.metrics import METRIC_KEYS
+    from rrr3_study.metrics import METRIC_KEYS
 
     keys = (*METRIC_KEYS, "diverged", "diverged_reason")
 

@@ -9,10 +9,10 @@ import signal
 import numpy as np
 import pytest
 
-from rrr3_bringup.bag_io import read_messages
-from rrr3_common.stamps import msg_stamp_ns
-from rrr3_bringup.metrics import METRIC_KEYS, REASON_KEY
 from rrr3_bringup.reproduce import DISTURBANCES, MODES, _agree, _missing_steps, main, reproduce
+from rrr3_common.stamps import msg_stamp_ns
+from rrr3_recording.bag_io import read_messages
+from rrr3_study.metrics import METRIC_KEYS, REASON_KEY
 
 DURATION = 0.56   # s per run: past the 0.5 s settling time of the AFC estimate metric
 STEPS = 560
@@ -55,7 +55,7 @@ def test_every_bag_is_read_by_the_independent_mcap_reader(reproduction):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    from rrr3_bringup.bag_io import read_messages
+    from rrr3_recording.bag_io import read_messages
 
     out, _ = reproduction
     for m in MODES:
@@ -99,8 +99,8 @@ def test_recorder_backlog_stays_far_below_its_queue_depth(tmp_path):
     """During a recorded run, published minus recorded messages per topic (the recorder's queue
     fill) stays a few messages: the keep-last depth cannot overflow."""
     from rrr3_bringup.cell import run_cell
-    from rrr3_bringup.scenario import make_scenario
-    from rrr3_bringup.recorder import QUEUE_DEPTH
+    from rrr3_recording.recorder import QUEUE_DEPTH
+    from rrr3_study.scenario import make_scenario
 
     backlog = {"/setpoint": 0, "/platform/state": 0}
 

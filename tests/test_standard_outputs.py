@@ -17,22 +17,21 @@ from typing import Dict, List
 import numpy as np
 import pytest
 import yaml
-
 from diagnostic_msgs.msg import DiagnosticStatus
 
-from rrr3_bringup.bag_io import (
-    CELL_TOPICS,
-    message_definition,
-    read_messages,
-    type_description_hash,
-)
 from rrr3_bringup.cell import run_cell
-from rrr3_bringup.scenario import resolve_scenario, scenario_trajectory
 from rrr3_common.diagnostics import ERROR, OK, WARN
 from rrr3_common.stamps import msg_stamp_ns
 from rrr3_model import kinematics as kin
 from rrr3_model.geometry import mechanism_geometry
 from rrr3_model.params import load_robot_params
+from rrr3_recording.bag_io import (
+    CELL_TOPICS,
+    message_definition,
+    read_messages,
+    type_description_hash,
+)
+from rrr3_study.scenario import resolve_scenario, scenario_trajectory
 
 NEW_TOPICS = {"/robot_markers": "visualization_msgs/msg/MarkerArray",
               "/platform/pose": "geometry_msgs/msg/PoseStamped",
@@ -198,9 +197,9 @@ def test_report_animates_the_recorded_bag(bag, tmp_path):
     1/20 s of the run, the figures and metrics as without it."""
     from PIL import Image
 
-    from rrr3_bringup.animation import frame_indices
-    from rrr3_bringup.bag_io import read_run
     from rrr3_bringup.report import main
+    from rrr3_recording.bag_io import read_run
+    from rrr3_study.animation import frame_indices
 
     out = tmp_path / "report"
     assert main(["report", str(bag[0]), "-o", str(out), "--ros-args", "-p", "animation:=true"]) == 0

@@ -3,7 +3,7 @@
 The stray (tests/stray_controller.py) is a buggy second controller in its own OS process on the
 test's DDS domain: it copies each sample's stamp, step and session from ``actuators/state`` (the
 simulator's session check cannot tell it from the real controller) and answers the samples of
-``rrr3_bringup.stray_burst.PAPER_BURST`` (10 ms of (+1e6, -1e6, +1e6) N m from t = 1 s, clipped by
+``rrr3_study.stray_burst.PAPER_BURST`` (10 ms of (+1e6, -1e6, +1e6) N m from t = 1 s, clipped by
 the actuators to +-200 N m) before the real controller does. The graph is the one-process lockstep
 cell (``run_cell``) in this process.
 
@@ -29,9 +29,9 @@ import pytest
 from process_support import Probe, Processes, wait_until
 
 from rrr3_bringup.cell import run_cell
-from rrr3_bringup.closed_loop import run_closed_loop
-from rrr3_bringup.scenario import make_scenario
-from rrr3_bringup.stray_burst import PAPER_BURST
+from rrr3_study.closed_loop import run_closed_loop
+from rrr3_study.scenario import make_scenario
+from rrr3_study.stray_burst import PAPER_BURST
 
 STRAY = Path(__file__).with_name("stray_controller.py")
 READY_S = 60.0      # the stray process's imports and endpoints [s wall]

@@ -22,9 +22,9 @@ import json
 import time
 from collections import defaultdict
 
-from rrr3_bringup.closed_loop import run_closed_loop
-from rrr3_bringup.scenario import make_scenario
-from rrr3_bringup.sweep import load_sweep_spec, sweep_runs
+from rrr3_study.closed_loop import run_closed_loop
+from rrr3_study.scenario import make_scenario
+from rrr3_study.sweep import load_sweep_spec, sweep_runs
 
 SPECS = ("aafc_payload", "aafc_frequency_20", "aafc_frequency_40", "aafc_undisturbed",
          "aafc_sensors")

@@ -20,14 +20,16 @@ SCOPE=(
     src/rrr3_control/rrr3_control/afc.py src/rrr3_control/rrr3_control/trajectory.py
     src/rrr3_control/rrr3_control/setpoint_buffer.py src/rrr3_control/rrr3_control/conversions.py
     src/rrr3_control/rrr3_control/controllers.py src/rrr3_control/rrr3_control/setpoint_check.py
-    src/rrr3_bringup/rrr3_bringup/scenario.py src/rrr3_bringup/rrr3_bringup/closed_loop.py
-    src/rrr3_bringup/rrr3_bringup/metrics.py src/rrr3_bringup/rrr3_bringup/fast_loop.py
+    src/rrr3_study/rrr3_study/scenario.py src/rrr3_study/rrr3_study/closed_loop.py
+    src/rrr3_study/rrr3_study/metrics.py src/rrr3_study/rrr3_study/fast_loop.py
     src/rrr3_sim/rrr3_sim/sensor_models.py src/rrr3_control/rrr3_control/inertia_estimation.py
-    src/rrr3_bringup/rrr3_bringup/divergence.py src/rrr3_bringup/rrr3_bringup/sweep.py
-    src/rrr3_bringup/rrr3_bringup/stray_burst.py src/rrr3_bringup/rrr3_bringup/coverage.py
+    src/rrr3_study/rrr3_study/divergence.py src/rrr3_study/rrr3_study/sweep.py
+    src/rrr3_study/rrr3_study/stray_burst.py src/rrr3_recording/rrr3_recording/coverage.py
     src/rrr3_bringup/rrr3_bringup/graph_parameters.py src/rrr3_bringup/rrr3_bringup/isolation.py
-    src/rrr3_bringup/rrr3_bringup/scheduling.py src/rrr3_bringup/rrr3_bringup/adaptive_afc_study.py
+    src/rrr3_bringup/rrr3_bringup/scheduling.py src/rrr3_study/rrr3_study/adaptive_afc_study.py
     src/rrr3_common/rrr3_common/diagnostics.py src/rrr3_common/rrr3_common/visualization.py
+    src/rrr3_study/rrr3_study/errors.py src/rrr3_study/rrr3_study/run_data.py
+    src/rrr3_study/rrr3_study/__init__.py
     tools/params_schema.py
 )
 

@@ -58,7 +58,7 @@ NODES: Dict[str, Tuple[str, List[Section]]] = {
                                     Section("", "rrr3_control", "setpoint_grid"),
                                     Section("", "rrr3_control", "trajectory_node")]),
     "cell": ("rrr3_bringup", [Section("", "rrr3_bringup", "cell")]),
-    "recorder": ("rrr3_bringup", [Section("", "rrr3_bringup", "recorder")]),
+    "recorder": ("rrr3_recording", [Section("", "rrr3_recording", "recorder")]),
     "report": ("rrr3_bringup", [Section("", "rrr3_bringup", "report")]),
     "reproduce": ("rrr3_bringup", [Section("", "rrr3_bringup", "reproduce")]),
 }

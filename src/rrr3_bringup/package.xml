@@ -3,7 +3,7 @@
 <package format="3">
   <name>rrr3_bringup</name>
   <version>0.1.0</version>
-  <description>Bring-up of the 3-RRR cell: ROS-free closed loop, one-process cell runner, launch file, scenarios, recorder, report and reproduction.</description>
+  <description>Bring-up of the 3-RRR cell: the runners (one-process cell, cell_processes, reproduce, report, sweep) and the launch file.</description>
   <maintainer email="rrr3@example.com">rrr3 cell team</maintainer>
   <license>Apache-2.0</license>
 
@@ -23,6 +23,8 @@
   <exec_depend>rrr3_model</exec_depend>
   <exec_depend>rrr3_sim</exec_depend>
   <exec_depend>rrr3_control</exec_depend>
+  <exec_depend>rrr3_study</exec_depend>
+  <exec_depend>rrr3_recording</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

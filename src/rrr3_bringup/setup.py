@@ -37,14 +37,12 @@ setup(
     zip_safe=False,
     maintainer='rrr3 cell team',
     maintainer_email='rrr3@example.com',
-    description='Bring-up of the 3-RRR cell: ROS-free closed loop, one-process cell runner, launch file, scenarios, recorder, report and reproduction.',
+    description='Bring-up of the 3-RRR cell: the runners (one-process cell, cell_processes, reproduce, report, sweep) and the launch file.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'cell = rrr3_bringup.cell:main',
             'cell_processes = rrr3_bringup.cell_processes:main',
-            'recorder = rrr3_bringup.recorder:main',
-            'reindex = rrr3_bringup.reindex:main',
             'report = rrr3_bringup.report:main',
             'reproduce = rrr3_bringup.reproduce:main',
             'sweep = rrr3_bringup.sweep:main',

@@ -1,3 +1,3 @@
-"""Bring-up of the 3-RRR cell: ROS-free closed loop, one-process cell runner, launch file, scenarios, recorder, report and reproduction."""
+"""Bring-up of the 3-RRR cell: the runners (one-process cell, cell_processes, reproduce, report, sweep) and the launch file."""
 
 __all__: list[str] = []

@@ -30,12 +30,12 @@ from rrr3_common.params import ParamSpec, load_node_settings
 from rrr3_control.errors import ControlError
 from rrr3_model.errors import ModelError
 from rrr3_sim.errors import SimError
+from rrr3_study.scenario import resolve_scenario
 
 from .cell_run import EXECUTORS, CellResult, format_table, graph_parameters, run_cell
-from .errors import BringupError, CellInterrupted
+from .errors import PROJECT_ERRORS, CellInterrupted
 from .graph_parameters import graph_parameter_values, launch_parameter_values, scenario_with
 from .isolation import choose_domain, isolate
-from .scenario import resolve_scenario
 
 __all__ = ["CellResult", "EXECUTORS", "CELL_SETTINGS", "CELL_SPECS", "graph_parameter_values",
            "launch_parameter_values", "graph_parameters", "run_cell", "format_table", "main"]
@@ -46,7 +46,7 @@ CELL_SPECS: Mapping[str, ParamSpec] = CELL_SETTINGS.specs
 #: Smoke test run length [s of simulation].
 SMOKE_DURATION_S = 0.02
 #: Errors of a run that end the executable with EXIT_FAILED (logged, no traceback).
-RUN_ERRORS = (BringupError, ControlError, SimError, ModelError, ValueError)
+RUN_ERRORS = (*PROJECT_ERRORS, ControlError, SimError, ModelError, ValueError)
 
 
 def _summary(r: CellResult) -> Dict[str, Any]:

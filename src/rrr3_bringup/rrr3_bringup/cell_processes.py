@@ -52,8 +52,9 @@ import yaml
 
 from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, run_batch
 from rrr3_common.params import load_node_settings
+from rrr3_study.scenario import resolve_scenario
 
-from .errors import BringupError, CellError
+from .errors import PROJECT_ERRORS, CellError
 from .graph_parameters import (
     GRAPH_NODES,
     RECORDER_NODE,
@@ -61,7 +62,6 @@ from .graph_parameters import (
     process_parameter_values,
     scenario_with,
 )
-from .scenario import resolve_scenario
 from .scheduling import child_priorities, describe_policy, set_fifo
 
 __all__ = ["SETTINGS", "RUN_FILE", "SUMMARY_FILE", "Child", "find_executable", "namespace_of",
@@ -450,7 +450,7 @@ def bag_metrics(bag: str) -> tuple:
 
     try:
         return run_metrics(open_run(bag, warn=lambda _msg: None)), None
-    except BringupError as exc:
+    except PROJECT_ERRORS as exc:
         return None, str(exc)
 
 
@@ -524,7 +524,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                 return _run(p, folder, True, namespace, logger, early=early)
             with tempfile.TemporaryDirectory(prefix="rrr3_cell_processes_") as tmp:
                 return _run(p, Path(tmp), False, namespace, logger, early=early)
-        except (BringupError, OSError, ValueError) as exc:
+        except (*PROJECT_ERRORS, OSError, ValueError) as exc:
             logger.error(f"cell_processes: {exc}")
             return EXIT_FAILED
 
@@ -539,7 +539,7 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     try:
         return run_batch("cell_processes", SETTINGS, argv, job, smoke_job=smoke,
-                         job_errors=(BringupError, OSError))
+                         job_errors=(*PROJECT_ERRORS, OSError))
     finally:
         for s, h in previous.items():
             signal.signal(s, h)

@@ -30,16 +30,17 @@ from rrr3_common.params import load_node_settings
 from rrr3_control.controller_node import ControllerNode
 from rrr3_control.controllers import is_afc_mode
 from rrr3_control.trajectory_node import TrajectoryNode
+from rrr3_recording.errors import RecorderError
+from rrr3_recording.recorder import RecorderNode
 from rrr3_sim.simulator_node import SimulatorNode
+from rrr3_study.closed_loop import Trace, compute_metrics
+from rrr3_study.divergence import load_divergence_criterion
+from rrr3_study.metrics import format_metrics_table
+from rrr3_study.scenario import Scenario, resolve_scenario, scenario_trajectory
 
-from .closed_loop import Trace, compute_metrics
-from .divergence import load_divergence_criterion
-from .errors import CellError, CellInterrupted, RecorderError
+from .errors import CellError, CellInterrupted
 from .graph_parameters import graph_parameter_values
 from .graph_trace import DivergenceWatch, trace_from_histories, truncate_trace
-from .metrics import format_metrics_table
-from .recorder import RecorderNode
-from .scenario import Scenario, resolve_scenario, scenario_trajectory
 
 __all__ = ["CellResult", "CellGraph", "EXECUTORS", "graph_parameters", "new_graph", "build_nodes",
            "wait_ready", "run", "drain", "report", "run_cell", "format_table"]
@@ -322,7 +323,7 @@ def run_cell(scenario: Union[Scenario, str, Path], *, timing: str = "lockstep",
 
 
 def format_table(results: List[CellResult]) -> str:
-    """A short results table of cell runs (rrr3_bringup.metrics.format_metrics_table: RMS/max
+    """A short results table of cell runs (rrr3_study.metrics.format_metrics_table: RMS/max
     errors, peak torques...), with each run's mode, disturbance and real-time factor."""
     label = {id(r): f"{r.scenario.name or '-'}" for r in results}
     table = {label[id(r)]: r.metrics for r in results}

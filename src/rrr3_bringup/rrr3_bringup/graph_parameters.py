@@ -7,7 +7,7 @@ drift: the one-process ``cell`` (rrr3_bringup.cell_run), the separate processes 
     values["simulator"]["dt"]        # 0.001 [s], the controller's control period
     process_parameter_values(...)    # the same, with the cross-process start-up guards (+ recorder)
 
-Semantics (those of the ROS-free closed loop, rrr3_bringup.closed_loop): plant dt = control
+Semantics (those of the ROS-free closed loop, rrr3_study.closed_loop): plant dt = control
 period; the simulator starts at the scenario's start state (scenario.start_state: pose AND
 velocity on the path); the simulator's robot.* are the plant's robot (plant_robot_overrides, a
 payload folded into the platform's mass and inertia: scenario.robot_yaml_overrides), its sensors.*
@@ -28,9 +28,8 @@ from rrr3_control.controllers import load_controller_config
 from rrr3_model.params import load_robot_params
 from rrr3_sim.disturbance import disturbance_parameters
 from rrr3_sim.sensor_models import load_sensor_config
-
-from .errors import ScenarioError
-from .scenario import (
+from rrr3_study.errors import ScenarioError
+from rrr3_study.scenario import (
     Scenario,
     controller_robot,
     plant_robot,
@@ -61,7 +60,7 @@ GRAPH_NODES: Tuple[GraphNode, ...] = (GraphNode("trajectory", "rrr3_control", "t
                                       GraphNode("controller", "rrr3_control", "controller"),
                                       GraphNode("simulator", "rrr3_sim", "simulator"))
 #: The recorder, when a run is recorded (started before the simulator).
-RECORDER_NODE = GraphNode("recorder", "rrr3_bringup", "recorder")
+RECORDER_NODE = GraphNode("recorder", "rrr3_recording", "recorder")
 
 #: Separate processes only: the simulator must not step before the trajectory hears /clock
 #: (ticks sent before discovery completes are lost and the setpoints stall; in real time the run

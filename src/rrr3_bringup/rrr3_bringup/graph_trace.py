@@ -23,8 +23,9 @@ from typing import Any, Dict, Mapping, Optional, Sequence
 
 import numpy as np
 
-from .closed_loop import Trace, divergence_step
-from .divergence import DivergenceCriterion, DivergenceMonitor
+from rrr3_study.closed_loop import Trace, divergence_step
+from rrr3_study.divergence import DivergenceCriterion, DivergenceMonitor
+
 from .errors import CellError
 
 __all__ = ["trace_from_histories", "DivergenceWatch", "truncate_trace"]
@@ -85,7 +86,7 @@ def truncate_trace(trace: Trace, n: int) -> Trace:
 
 
 class DivergenceWatch:
-    """The divergence stop of a running graph (the ROS-free loop's, rrr3_bringup.closed_loop).
+    """The divergence stop of a running graph (the ROS-free loop's, rrr3_study.closed_loop).
 
     ``check(sim_rows, ctl_rows)`` takes the simulator's and the controller's live history rows
     (``history_rows()``: lists that grow as the graph steps; the keys of trace_from_histories'

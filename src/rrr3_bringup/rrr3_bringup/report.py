@@ -3,13 +3,13 @@
     ros2 run rrr3_bringup report BAG [BAG ...] [-o OUT] [--label NAME ...] [--overlay NAME]
     python -m rrr3_bringup.report results/demo/bag -o results/demo/report
 
-One bag: ``OUT/metrics.json`` (the metrics of rrr3_bringup.metrics) and ``path.png``,
+One bag: ``OUT/metrics.json`` (the metrics of rrr3_study.metrics) and ``path.png``,
 ``torques.png``, ``error.png`` and, when the bag has a disturbance or an AFC estimate,
 ``disturbance.png``. Several bags: per bag a sub-folder ``OUT/<label>/`` as above, plus
 ``OUT/metrics.json`` keyed by label and overlay figures ``OUT/<overlay>_{path,torques,error,
 disturbance}.png`` (all runs in one figure). Labels default to the bag folder names.
 With ``-p animation:=true`` each bag's folder also gets ``animation.gif`` (``-p
-animation_format:=mp4``: ``animation.mp4``): the mechanism moving (rrr3_bringup.animation).
+animation_format:=mp4``: ``animation.mp4``): the mechanism moving (rrr3_study.animation).
 
 A bag is read with rosbags' AnyReader and its own message definitions (bag_io.read_run): MCAP or
 sqlite3, recorded by our recorder or by ``ros2 bag record`` of the cell's topics (at least
@@ -28,11 +28,12 @@ from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
 
 from rrr3_control.controllers import is_afc_mode
-
-from . import plots
-from .bag_io import RunData, read_run
-from .errors import BagReadError, ReportError
-from .metrics import tracking_metrics
+from rrr3_recording.bag_io import read_run
+from rrr3_recording.errors import BagReadError
+from rrr3_study import plots
+from rrr3_study.errors import ReportError
+from rrr3_study.metrics import tracking_metrics
+from rrr3_study.run_data import RunData
 
 __all__ = ["run_metrics", "segment_metrics", "coverage_note", "open_run", "run_report_metrics",
            "report_run", "report_overlay", "report", "smoke_job", "main"]
@@ -43,7 +44,7 @@ def _stderr(msg: str) -> None:
 
 
 def run_metrics(run: RunData) -> Dict[str, Any]:
-    """The issue-5 metrics of a recorded run (rrr3_bringup.metrics.tracking_metrics)."""
+    """The issue-5 metrics of a recorded run (rrr3_study.metrics.tracking_metrics)."""
     return tracking_metrics(run.t, run.desired_pose, run.actual_pose, run.torque, run.saturated,
                             disturbance=run.disturbance, disturbance_estimate=run.disturbance_estimate,
                             afc=run.afc)
@@ -111,7 +112,7 @@ def open_run(bag: Union[str, Path], warn: Callable[[str], None] = _stderr) -> Ru
     recorder); a warning when the data are incomplete."""
     path = Path(bag)
     if path.is_dir() and not (path / "metadata.yaml").is_file():
-        from .reindex import reindex
+        from rrr3_recording.reindex import reindex
 
         warn(f"{path} has no metadata.yaml (recorder killed?); reindexing it from its storage file")
         result = reindex(path)
@@ -148,7 +149,7 @@ def report_run(bag: Union[str, Path], out_dir: Union[str, Path], label: str = ""
     _figures({label: run}, out, "", _describe(run) or label)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     if animation:
-        from .animation import render_animation
+        from rrr3_study.animation import render_animation
 
         render_animation(run.t, run.desired_pose, run.actual_pose, out / f"animation.{animation}",
                          title=f"{label}: {_describe(run)}")
@@ -187,8 +188,9 @@ def report(bags: Sequence[Union[str, Path]], out_dir: Union[str, Path], labels: 
 def smoke_job(folder: Union[str, Path]) -> Dict[str, Any]:
     """The smoke test's tiny job: the demo scenario for 0.02 s through the cell, recorded into
     ``folder/bag`` and reported into ``folder/report``; returns the bag's metrics."""
+    from rrr3_study.scenario import resolve_scenario
+
     from .cell_run import run_cell  # ROS: only for this job (cell_run imports no report)
-    from .scenario import resolve_scenario
 
     scenario = resolve_scenario("demo").replace(duration=0.02, name="report_smoke")
     result = run_cell(scenario, output_dir=folder, record=True)
@@ -201,14 +203,14 @@ def main(argv: Optional[List[str]] = None) -> int:
     from rrr3_common.entry_point import run_batch
     from rrr3_common.params import load_node_settings
 
-    from .errors import BringupError
+    from .errors import PROJECT_ERRORS
 
     def smoke(folder: str, logger) -> str:
         metrics = smoke_job(folder)
         return f"a 0.02 s run reported, rms_pos_err {1e3 * metrics['rms_pos_err_m']:.4f} mm"
 
     return run_batch("report", load_node_settings("rrr3_bringup", "report"),
-                     sys.argv if argv is None else argv, _job, smoke_job=smoke, job_errors=(BringupError,))
+                     sys.argv if argv is None else argv, _job, smoke_job=smoke, job_errors=PROJECT_ERRORS)
 
 
 def _job(ros: dict, own: List[str], logger) -> int:

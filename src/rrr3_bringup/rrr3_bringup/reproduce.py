@@ -34,14 +34,14 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from rrr3_common.params import load_node_settings
+from rrr3_recording.bag_io import read_run
 from rrr3_sim.disturbance import named_disturbance
+from rrr3_study.closed_loop import PAPER_DISTURBANCES
+from rrr3_study.metrics import METRIC_KEYS, format_metrics_table
+from rrr3_study.scenario import make_scenario
 
-from .bag_io import read_run
-from .closed_loop import PAPER_DISTURBANCES
 from .errors import CellInterrupted, ReproductionError
-from .metrics import METRIC_KEYS, format_metrics_table
 from .report import report_overlay, report_run
-from .scenario import make_scenario
 
 __all__ = ["MODES", "DISTURBANCES", "SETTINGS", "DEFAULT_OUTPUT", "reproduce", "main"]
 

@@ -8,13 +8,13 @@ from pathlib import Path
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
-
 from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from rrr3_bringup.bag_io import message_definition, read_run
-from rrr3_bringup.errors import BagReadError, ReportError
 from rrr3_bringup.report import main, report
+from rrr3_recording.bag_io import message_definition, read_run
+from rrr3_recording.errors import BagReadError
+from rrr3_study.errors import ReportError
 
 N = 900            # samples, dt = 1 ms
 DT_NS = 1_000_000
@@ -254,7 +254,7 @@ def test_mode_switches_give_segments_labels_and_marks(tmp_path):
 
 
 def test_figures_mark_switches_and_keep_legends_off_the_data(tmp_path):
-    from rrr3_bringup import plots
+    from rrr3_study import plots
 
     sig = _signals()
     _write_bag(tmp_path / "bag", sig, mode=lambda k: "rac" if k < 450 else "flrac_afc")
@@ -299,8 +299,8 @@ def test_figures_mark_switches_and_keep_legends_off_the_data(tmp_path):
 
 
 def test_path_error_is_magnified_to_be_visible():
-    from rrr3_bringup.plots import error_magnification
-    from rrr3_bringup.bag_io import RunData
+    from rrr3_study.plots import error_magnification
+    from rrr3_study.run_data import RunData
 
     t = np.arange(100) * 1e-3
     des = np.stack([0.1 * np.cos(t * 60), 0.1 * np.sin(t * 60), np.zeros(100)], 1)   # 200 mm circle
@@ -329,7 +329,7 @@ def test_report_reindexes_a_bag_without_metadata(tmp_path):
 
 
 def test_time_plots_break_at_missing_samples():
-    from rrr3_bringup.plots import _broken
+    from rrr3_study.plots import _broken
 
     t = np.array([0.0, 0.001, 0.002, 0.010, 0.011])
     tb, yb = _broken(t, t * 2)

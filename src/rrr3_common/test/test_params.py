@@ -15,9 +15,16 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rrr3_common.errors import CommonError, ParameterSpecError
-from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
-                                declare_parameters, load_node_settings, read_parameters,
-                                refuse_undeclared)
+from rrr3_common.params import (
+    ROBOT_SPECS,
+    ParameterValidator,
+    ParamSpec,
+    declare_dataclass,
+    declare_parameters,
+    load_node_settings,
+    read_parameters,
+    refuse_undeclared,
+)
 
 
 @dataclass(frozen=True)
@@ -144,7 +151,7 @@ def test_robot_specs_cover_every_robot_field_with_a_unit():
 #: Every node settings file of the workspace: (package, node).
 NODE_SETTINGS = [("rrr3_sim", "simulator_node"), ("rrr3_control", "controller_node"),
                  ("rrr3_control", "trajectory_node"), ("rrr3_bringup", "cell"),
-                 ("rrr3_bringup", "recorder"), ("rrr3_bringup", "report"), ("rrr3_bringup", "reproduce")]
+                 ("rrr3_recording", "recorder"), ("rrr3_bringup", "report"), ("rrr3_bringup", "reproduce")]
 
 
 @pytest.mark.parametrize("package, node", NODE_SETTINGS)

@@ -71,7 +71,7 @@ __all__ = [
 # The kernels: the AFC's arithmetic on float arrays (3,), written into outputs element by element
 # (no temporaries; the clips follow np.minimum / np.maximum's scalar rule). The classes below run
 # them interpreted (``rrr3_model.jit.interpreted``: the reference's numbers); the compiled closed
-# loop (rrr3_bringup.fast_loop) runs them compiled. One source for both.
+# loop (rrr3_study.fast_loop) runs them compiled. One source for both.
 
 
 @jitable

@@ -38,7 +38,7 @@ __all__ = [
 # (no temporaries: the compiled closed loop allocates nothing per step; elementwise arithmetic is
 # the same IEEE operations as numpy's, the matrix products are numpy's np.dot). The functions
 # below run them interpreted (``rrr3_model.jit.interpreted``: the reference's numbers); the
-# compiled closed loop (rrr3_bringup.fast_loop) calls them compiled. One source for both.
+# compiled closed loop (rrr3_study.fast_loop) calls them compiled. One source for both.
 
 
 @njit

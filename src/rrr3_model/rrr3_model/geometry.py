@@ -2,7 +2,7 @@
 
 The points come from the kinematics' own functions (``kinematics.elbows``,
 ``kinematics.platform_joints``, ``kinematics.inverse_kinematics``): nothing is derived twice, so
-the markers (rrr3_common.visualization) and the animation (rrr3_bringup.animation) draw exactly
+the markers (rrr3_common.visualization) and the animation (rrr3_study.animation) draw exactly
 the robot the model computes. Conventions of docs/kinematics.md:
 
 * motors O_i (3, 2) [m] (A.9-A.10), the base triangle O_1 O_2 O_3;

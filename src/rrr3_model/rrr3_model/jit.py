@@ -47,7 +47,7 @@ def interpreted(fn: Callable[..., Any]) -> Callable[..., Any]:
     """The plain Python function of a kernel made by ``njit`` (``py_func``), else ``fn`` itself.
 
     The reference classes run a kernel's source interpreted (numpy semantics, numbers unchanged
-    from before the kernel existed); the compiled closed loop (rrr3_bringup.fast_loop) runs the
+    from before the kernel existed); the compiled closed loop (rrr3_study.fast_loop) runs the
     same source compiled. Calls from an interpreted kernel to other kernels stay compiled.
     """
     return getattr(fn, "py_func", fn)

@@ -39,7 +39,7 @@ report:
   description: "after recording, write metrics.json and the figures into <output_dir> (rrr3_bringup.report) [-]"
 animation:
   default: false
-  description: "with report: also write <output_dir>/animation.gif, the mechanism moving (rrr3_bringup.animation) [-]"
+  description: "with report: also write <output_dir>/animation.gif, the mechanism moving (rrr3_study.animation) [-]"
 smoke_test:
   default: false
   description: "tiny run of the default scenario, timing and executor (0.02 s, no recording) to check the executable [-]"

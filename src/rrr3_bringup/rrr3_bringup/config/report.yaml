@@ -2,7 +2,7 @@
 # command-line arguments (bags, -o, --label, --overlay). Entry format: see rrr3_sim simulator_node.yaml.
 animation:
   default: false
-  description: "also render each run's mechanism moving to <output>/animation.<animation_format> (rrr3_bringup.animation) [-]"
+  description: "also render each run's mechanism moving to <output>/animation.<animation_format> (rrr3_study.animation) [-]"
 animation_format:
   default: gif
   description: "animation file format: gif (Pillow) or mp4 (needs the imageio-ffmpeg wheel) [-]"

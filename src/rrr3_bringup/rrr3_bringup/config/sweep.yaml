@@ -11,7 +11,7 @@ workers:
   hi: 1024
 engine:
   default: fast
-  description: "closed loop of each run: fast (rrr3_bringup.fast_loop, compiled, equal to the reference to 1e-12) or reference (the classes step by step) [-]"
+  description: "closed loop of each run: fast (rrr3_study.fast_loop, compiled, equal to the reference to 1e-12) or reference (the classes step by step) [-]"
   choices: [fast, reference]
 output_dir:
   default: "results/sweeps"

@@ -51,7 +51,7 @@ kd:
 # harmonic disturbance (20 sin 50t N m on joint 1), 5 s butterfly started on the path, 1 kHz, exact
 # model: e_max = max(max|e|, (Kd/Kp) max|e'|), x and y sharing the position value, so that both
 # normalised inputs of that run stay inside [-1, 1] (rrr3_control.fuzzy.derive_error_ranges).
-# Regenerate: python -m rrr3_bringup.closed_loop derive-ranges  (printed [0.05038, 0.05038, 0.2231] for the home pose [0.4917, 0.2895, -1.9635]).
+# Regenerate: python -m rrr3_study.closed_loop derive-ranges  (printed [0.05038, 0.05038, 0.2231] for the home pose [0.4917, 0.2895, -1.9635]).
 # The undisturbed run cannot serve: with an exact model its errors are at the level of the
 # discretisation (~1e-6 m), which would saturate the fuzzy inputs at once.
 fuzzy_e_max:

@@ -58,7 +58,7 @@ singularity_stop_margin:
 
 # Initial state.  initial_pose: [] means robot.yaml's home_pose (the plant knows no path; whoever
 # runs a path, the closed loop, the cell or the launch file, passes the path's start pose and
-# velocity from the trajectory, rrr3_bringup.scenario.start_state).  initial_velocity
+# velocity from the trajectory, rrr3_study.scenario.start_state).  initial_velocity
 # [m/s, m/s, rad/s]: zeros = at rest.
 initial_pose:
   type: double_array

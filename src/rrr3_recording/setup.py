@@ -1,0 +1,47 @@
+"""Packaging of rrr3_recording (ament_python).
+
+Config YAML (config/*.yaml and its subfolders, e.g. config/scenarios/) ships twice: as package data
+inside the Python package (loaded with importlib.resources) and in share/rrr3_recording/config (found through the ament index, as ROS tools expect).
+Executables land in lib/rrr3_recording/ (setup.cfg), where `ros2 run rrr3_recording <exe>` looks.
+"""
+import os
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'rrr3_recording'
+
+
+def config_data_files() -> list[tuple[str, list[str]]]:
+    """share/<pkg>/config/... entries mirroring <pkg>/config/ (every folder's *.yaml)."""
+    entries = []
+    for folder, _dirs, _files in sorted(os.walk(os.path.join(PACKAGE, 'config'))):
+        yamls = sorted(glob(os.path.join(folder, '*.yaml')))
+        if yamls:
+            rel = os.path.relpath(folder, PACKAGE)
+            entries.append((os.path.join('share', PACKAGE, rel), yamls))
+    return entries
+
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    package_data={PACKAGE: ['config/*.yaml', 'config/**/*.yaml']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        (os.path.join('share', PACKAGE), ['package.xml']),
+    ] + config_data_files(),
+    install_requires=['setuptools'],
+    zip_safe=False,
+    maintainer='rrr3 cell team',
+    maintainer_email='rrr3@example.com',
+    description='Recording of the 3-RRR cell: the recorder node (rosbag2 bags, MCAP or SQLite), bag reading into runs, reindexing of interrupted bags, per-step coverage.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'recorder = rrr3_recording.recorder:main',
+            'reindex = rrr3_recording.reindex:main',
+        ],
+    },
+)

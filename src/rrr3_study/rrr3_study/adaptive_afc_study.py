@@ -1,0 +1,338 @@
+"""The online-IN study of issue 12 (docs/adaptive-afc.md): from the rows of the aafc_* sweeps, per
+case the best fixed IN, FLRAC-AFC at the paper's IN = 0.1, FLRAC-AAFC from every starting IN, the
+model-based ideal; the divergence count and the convergence time; the figures and the table.
+
+    python -m rrr3_study.adaptive_afc_study <sweeps folder> <figures folder> [--table out.md]
+
+The sweeps folder holds the folders of the aafc_* specs (aafc_payload, aafc_frequency_20,
+aafc_frequency_40, aafc_undisturbed, aafc_sensors, aafc_ideal, aafc_ideal_payload,
+aafc_ideal_sensors; aafc_rac for the RAC ablation; aafc_backoff_frequency, aafc_backoff_sensors for
+the tuner's back-off), written by ``python -m rrr3_study.sweep <spec> -o <sweeps folder>/<spec>``.
+A case set (``CASE_SETS``) whose sweeps are not all there is left out (said on stdout). Pure (no
+rclpy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
+
+import numpy as np
+
+__all__ = ["WITHIN", "CaseSet", "CASE_SETS", "case_rows", "case_summary", "markdown_table",
+           "inertia_path_figure", "main"]
+
+#: the issue's criterion: the adaptive run's RMS at most WITHIN x the best fixed IN's
+WITHIN = 1.2
+
+_IN = "controller_overrides.afc_inertia"
+_PAY = "plant_robot_overrides.payload_mass"
+_OM = "disturbance.omega"
+_AMP = "disturbance.amplitude"
+_ACC = "sensor_overrides.acceleration"
+_DEN = "sensor_overrides.accelerometer_noise_density"
+
+class CaseSet(NamedTuple):
+    """A set of cases: the sweeps with the fixed and the adaptive runs, the sweep of the ideal
+    (None: no ideal), the columns that make a case, the fixed and the adaptive mode, and the
+    sweeps whose adaptive runs replace those of ``rows`` (None: ``rows``' own; the back-off)."""
+
+    rows: Tuple[str, ...]
+    ideal: Optional[str]
+    keys: Tuple[str, ...]
+    fixed_mode: str = "flrac_afc"
+    adaptive_mode: str = "flrac_aafc"
+    adaptive_rows: Optional[Tuple[str, ...]] = None
+
+
+#: the case sets of the study (payload, disturbance, sensors: the issue's; rac: the ablation;
+#: backoff_*: the contraction tuner with aafc_backoff on against the same fixed runs)
+CASE_SETS: Dict[str, CaseSet] = {
+    "payload": CaseSet(("aafc_payload",), "aafc_ideal_payload", (_PAY,)),
+    "disturbance": CaseSet(("aafc_undisturbed", "aafc_frequency_20", "aafc_frequency_40"),
+                           "aafc_ideal", (_AMP, _OM)),
+    "sensors": CaseSet(("aafc_sensors",), "aafc_ideal_sensors", (_ACC, _DEN)),
+    "rac": CaseSet(("aafc_rac",), None, (_AMP, _OM), "rac_afc", "rac_aafc"),
+    "backoff_frequency": CaseSet(("aafc_frequency_20",), "aafc_ideal", (_AMP, _OM),
+                                 adaptive_rows=("aafc_backoff_frequency",)),
+    "backoff_sensors": CaseSet(("aafc_sensors",), "aafc_ideal_sensors", (_ACC, _DEN),
+                               adaptive_rows=("aafc_backoff_sensors",)),
+}
+#: the disturbance (and the mode) of a spec that does not sweep it (aafc_undisturbed:
+#: amplitude 0)
+_FIXED_COLUMNS: Dict[str, Dict[str, Any]] = {"aafc_undisturbed": {_AMP: 0.0, _OM: 1.0},
+                  "aafc_frequency_20": {_AMP: 20.0}, "aafc_frequency_40": {_AMP: 40.0},
+                  "aafc_rac": {_AMP: 20.0},
+                  "aafc_backoff_frequency": {_AMP: 20.0, "mode": "flrac_aafc"},
+                  "aafc_backoff_sensors": {"mode": "flrac_aafc"}}
+
+
+def _read(sweeps: Path, names) -> Any:
+    import pandas as pd
+
+    names = (names,) if isinstance(names, str) else names
+    frames = []
+    for name in names:
+        df = pd.read_parquet(sweeps / name / "sweep.parquet")
+        for col, v in _FIXED_COLUMNS.get(name, {}).items():
+            df[col] = v
+        frames.append(df)
+    return pd.concat(frames, ignore_index=True)
+
+
+def case_rows(sweeps: Path, cs: CaseSet):
+    """The rows of a case set: ``rows``' runs, with the adaptive runs taken from
+    ``adaptive_rows`` when given."""
+    import pandas as pd
+
+    rows = _read(sweeps, cs.rows)
+    if cs.adaptive_rows is None:
+        return rows
+    fixed = rows[rows["mode"] == cs.fixed_mode]
+    return pd.concat([fixed, _read(sweeps, cs.adaptive_rows)], ignore_index=True)
+
+
+def case_summary(rows, ideal, keys: Sequence[str], fixed_mode: str = "flrac_afc",
+                 adaptive_mode: str = "flrac_aafc"):
+    """One row per case (the ``keys`` columns): rms at IN = 0.1, the best fixed IN and its rms,
+    the adaptive mode's worst and median rms over the starting INs, worst / best-fixed ratio,
+    the starts within 20 % of the best fixed (``within``, of ``starts``), diverged counts, the
+    largest convergence time and the final IN; rms in mm. ideal: None gives nan."""
+    import pandas as pd
+
+    out = []
+    for case, g in rows.groupby(list(keys), sort=True):
+        case = case if isinstance(case, tuple) else (case,)
+        fixed = g[g["mode"] == fixed_mode]
+        ok = fixed[~fixed["diverged"].astype(bool)]
+        best = ok.loc[ok["rms_pos_err_m"].idxmin()]
+        paper = fixed[np.isclose(fixed[_IN], 0.1)]
+        ad = g[g["mode"] == adaptive_mode]
+        sel = np.ones(0 if ideal is None else len(ideal), dtype=bool)
+        for k, v in zip(keys, case if ideal is not None else ()):
+            sel &= (ideal[k] == v).to_numpy()
+        rec = dict(zip(keys, case))
+        rec.update({
+            "rms_in01_mm": 1e3 * float(paper["rms_pos_err_m"].iloc[0]),
+            "best_in": float(best[_IN]),
+            "rms_best_mm": 1e3 * float(best["rms_pos_err_m"]),
+            "fixed_diverged": int(fixed["diverged"].astype(bool).sum()),
+            "rms_aafc_worst_mm": 1e3 * float(ad["rms_pos_err_m"].max()),
+            "worst_start": float(ad.loc[ad["rms_pos_err_m"].idxmax(), _IN]),
+            "rms_aafc_median_mm": 1e3 * float(ad["rms_pos_err_m"].median()),
+            "aafc_diverged": int(ad["diverged"].astype(bool).sum()),
+            "starts": int(len(ad)),
+            "within": int((ad["rms_pos_err_m"] <= WITHIN * float(best["rms_pos_err_m"])).sum()),
+            "better": int((ad["rms_pos_err_m"] < float(best["rms_pos_err_m"])).sum()),
+            "conv_max_s": float(ad["inertia_convergence_s"].max()),
+            "in_final": float(ad["inertia_final"].median()),
+            "outside_max": float(ad["inertia_outside_fraction"].max()),
+            "rms_ideal_mm": 1e3 * float(ideal.loc[sel, "rms_pos_err_m"].iloc[0])
+            if ideal is not None and sel.any() else float("nan"),
+        })
+        rec["ratio_worst"] = rec["rms_aafc_worst_mm"] / rec["rms_best_mm"]
+        rec["ratio_median"] = rec["rms_aafc_median_mm"] / rec["rms_best_mm"]
+        out.append(rec)
+    return pd.DataFrame(out)
+
+
+def _mm(x: float) -> str:
+    return "-" if np.isnan(x) else f"{x:.4f}"
+
+
+def markdown_table(summaries: Dict[str, Any]) -> str:
+    """The table of docs/adaptive-afc.md from the case summaries (mm, kg m^2, s; "-": no
+    model-based run for the case set)."""
+    lines = [
+        "| case | IN 0.1 | best fixed IN | best fixed | AAFC median / worst start | "
+        "worst / best | within 20 % (better) | AAFC final IN | conv. max [s] | model-based |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, df in summaries.items():
+        keys = CASE_SETS[name].keys
+        for _, r in df.iterrows():
+            if _AMP in keys and r[_AMP] == 0 and r[_OM] != df[_OM].min():
+                continue  # without a disturbance its frequency does not matter: one row
+            label = ", ".join(f"{k.split('.')[-1]} {r[k]}" for k in keys)
+            lines.append(
+                f"| {label} | {r.rms_in01_mm:.4f} | {r.best_in:g} | {r.rms_best_mm:.4f} | "
+                f"{r.rms_aafc_median_mm:.4f} / {r.rms_aafc_worst_mm:.4f} (IN0 {r.worst_start:g}) | "
+                f"{r.ratio_worst:.2f} | {int(r.within)}/{int(r.starts)} ({int(r.better)}) | "
+                f"{r.in_final:.3f} | {r.conv_max_s:.3f} | "
+                f"{_mm(r.rms_ideal_mm)} |")
+    return "\n".join(lines)
+
+
+def _curves(ax, x, df, log_x=False):
+    ax.plot(x, df["rms_in01_mm"], "o-", label="FLRAC-AFC, IN = 0.1 (paper)")
+    ax.plot(x, df["rms_best_mm"], "s-", label="FLRAC-AFC, best fixed IN of the sweep")
+    ax.plot(x, df["rms_aafc_median_mm"], "^-", label="FLRAC-AAFC (online IN), median start")
+    ax.plot(x, df["rms_aafc_worst_mm"], "v--", label="FLRAC-AAFC, worst start IN")
+    ax.plot(x, df["rms_ideal_mm"], "k:", label="model-based combination (ideal)")
+    ax.set_yscale("log")
+    if log_x:
+        ax.set_xscale("log")
+    ax.set_ylabel("RMS position error [mm]")
+    ax.grid(True, which="both", alpha=0.3)
+
+
+def sweep_figures(summaries: Dict[str, Any], out: Path) -> List[Path]:
+    """error_vs_payload.png, error_vs_frequency.png (with the back-off when its summary is
+    there) and error_vs_frequency_rac.png (when the rac summary is there) in ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out.mkdir(parents=True, exist_ok=True)
+    paths: List[Path] = []
+    if "payload" in summaries:
+        df = summaries["payload"]
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        _curves(ax, df[_PAY], df)
+        ax.set_xlabel("payload on the platform [kg] (8 kg = +100 %), harmonic 20 sin 50t N m")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        paths.append(out / "error_vs_payload.png")
+        fig.savefig(paths[-1], dpi=120)
+        plt.close(fig)
+    if "disturbance" in summaries:
+        df = summaries["disturbance"]
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
+        for ax, amp in zip(axes, (20.0, 40.0)):
+            d = df[np.isclose(df[_AMP], amp)].sort_values(_OM)
+            _curves(ax, d[_OM], d, log_x=True)
+            ax.set_xlabel(f"disturbance frequency [rad/s], {amp:g} N m on joint 1")
+        if "backoff_frequency" in summaries:  # the back-off (aafc_backoff), the 20 N m cases
+            b = summaries["backoff_frequency"]
+            b = b[np.isclose(b[_AMP], 20.0)].sort_values(_OM)
+            axes[0].plot(b[_OM], b["rms_aafc_median_mm"], "^-", color="tab:purple",
+                         label="FLRAC-AAFC with back-off, median start")
+            axes[0].plot(b[_OM], b["rms_aafc_worst_mm"], "v--", color="tab:purple",
+                         label="FLRAC-AAFC with back-off, worst start")
+        axes[0].legend(fontsize=7)
+        fig.tight_layout()
+        paths.append(out / "error_vs_frequency.png")
+        fig.savefig(paths[-1], dpi=120)
+        plt.close(fig)
+    if "rac" in summaries:  # the ablation: the linear outer loop
+        d = summaries["rac"].sort_values(_OM)
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        ax.plot(d[_OM], d["rms_in01_mm"], "o-", label="RAC-AFC, IN = 0.1")
+        ax.plot(d[_OM], d["rms_best_mm"], "s-", label="RAC-AFC, best fixed IN of the sweep")
+        ax.plot(d[_OM], d["rms_aafc_median_mm"], "^-", label="RAC-AAFC (online IN), median start")
+        ax.plot(d[_OM], d["rms_aafc_worst_mm"], "v--", label="RAC-AAFC, worst start IN")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("disturbance frequency [rad/s], 20 N m on joint 1")
+        ax.set_ylabel("RMS position error [mm]")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        paths.append(out / "error_vs_frequency_rac.png")
+        fig.savefig(paths[-1], dpi=120)
+        plt.close(fig)
+    return paths
+
+
+#: the contraction tuner's options that the issue's aafc_* specs set (issue 12 item 3: first
+#: stairs, pooled measurement, first growth; docs/adaptive-afc.md); the IN figure runs with them too
+ITEM3_OVERRIDES: Dict[str, Any] = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95,
+                                   "aafc_start_step_factor": 2.0}
+
+
+def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.0),
+                        payload: float = 0.0,
+                        overrides: Optional[Dict[str, Any]] = None) -> Path:
+    """inertia_vs_eig.png: the online IN over time from several starting INs (harmonic, 5 s)
+    against the eigenvalues of the plant's M along the path and the bound 2 lambda_min; the
+    tuner with ``overrides`` (default ITEM3_OVERRIDES, as the specs)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rrr3_model.model import Rrr3Model
+
+    from .closed_loop import run_closed_loop
+    from .scenario import make_scenario, plant_robot
+
+    over = {"plant_robot_overrides": {"payload_mass": payload,
+                                      "payload_inertia": payload / 8.0 * 0.0817}}
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    eig: Optional[np.ndarray] = None
+    t_e = np.zeros(0)
+    for s in starts:
+        sc = make_scenario(mode="flrac_aafc", disturbance="harmonic",
+                           controller_overrides={**(ITEM3_OVERRIDES if overrides is None
+                                                    else overrides), "afc_inertia": s}, **over)
+        tr, _ = run_closed_loop(sc)
+        est = tr.inertia_estimate
+        assert est is not None, "an adaptive mode records its IN"
+        ax.plot(tr.t, est[:, 0], lw=0.8, label=f"online IN, start {s:g}")
+        if eig is None:
+            model = Rrr3Model(plant_robot(sc))
+            idx = np.arange(0, len(tr.t), 10)
+            masses: List[Any] = [model.joint_space_dynamics(tr.actual_pose[k],
+                                                             tr.actual_velocity[k])[0]
+                                 for k in idx]
+            eig = np.array([np.linalg.eigvalsh(m) for m in masses])
+            t_e = tr.t[idx]
+    assert eig is not None, "no starting IN"
+    for i in range(3):
+        ax.plot(t_e, eig[:, i], "k-", lw=1.2, alpha=0.6,
+                label="eigenvalues of M along the path" if i == 0 else None)
+    ax.plot(t_e, 2 * eig[:, 0], "r--", lw=1.2, label="2 lambda_min(M): TDE stability bound")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("[kg m^2]")
+    ax.set_ylim(0, 1.6)
+    ax.legend(fontsize=8, loc="upper right")
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "inertia_vs_eig.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def main(argv: Sequence[str] = ()) -> int:
+    """The command line of the module docstring: table on stdout (and --table), the figures."""
+    ap = argparse.ArgumentParser(prog="python -m rrr3_study.adaptive_afc_study")
+    ap.add_argument("sweeps", type=Path)
+    ap.add_argument("figures", type=Path)
+    ap.add_argument("--table", type=Path, default=None)
+    args = ap.parse_args(list(argv))
+    summaries = {}
+    tables = {}
+    for name, cs in CASE_SETS.items():
+        if not all((args.sweeps / n / "sweep.parquet").exists()
+                   for n in cs.rows + (cs.adaptive_rows or ())):
+            print(f"{name}: not all of its sweeps are in {args.sweeps}: left out")
+            continue
+        ideal = _read(args.sweeps, cs.ideal) if cs.ideal is not None else None
+        summaries[name] = case_summary(case_rows(args.sweeps, cs), ideal, cs.keys,
+                                       cs.fixed_mode, cs.adaptive_mode)
+        tables[name] = markdown_table({name: summaries[name]})
+    table = "\n\n".join(f"{name}:\n\n{t}" for name, t in tables.items())
+    print(table)
+    for name, df in summaries.items():
+        print(f"{name}: {len(df)} cases, AAFC runs within 20 % {int(df.within.sum())} of "
+              f"{int(df.starts.sum())} (better {int(df.better.sum())}), "
+              f"AAFC diverged {int(df.aafc_diverged.sum())}, fixed "
+              f"diverged {int(df.fixed_diverged.sum())}, worst/best > {WITHIN:g} in "
+              f"{int((df.ratio_worst > WITHIN).sum())}, median/best > {WITHIN:g} in "
+              f"{int((df.ratio_median > WITHIN).sum())}, worst ratio "
+              f"{df.ratio_worst.max():.2f}, convergence max {df.conv_max_s.max():.3f} s")
+    if args.table:
+        args.table.write_text(table + "\n")
+    for p in sweep_figures(summaries, args.figures):
+        print(f"figure {p}")
+    print(f"figure {inertia_path_figure(args.figures)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

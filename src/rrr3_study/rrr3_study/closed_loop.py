@@ -1,0 +1,362 @@
+"""The ROS-free closed loop: plant + butterfly trajectory + controller, lockstep at the control
+rate.
+
+Lockstep semantics (the same as the ROS graph's): at step k the controller sees the plant's sensors
+at t_k = k dt and the setpoint of t_k; its torque is held over [t_k, t_k+1]. Returns a ``Trace``
+(arrays over k = 0..N-1) and the metrics of issue 5. What is run is a ``rrr3_study.scenario``
+Scenario (mode, disturbance, duration, start, overrides; defaults from the packaged YAML).
+
+    # every mode x {none, harmonic}, the path's duration
+    python -m rrr3_study.closed_loop table
+    python -m rrr3_study.closed_loop derive-ranges    # fuzzy normalisation ranges from RAC
+    python -m rrr3_study.closed_loop run SCENARIO     # one packaged name or YAML file
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
+
+import numpy as np
+
+from rrr3_control.controllers import (
+    ActuatorSample,
+    ControllerConfig,
+    check_mode,
+    load_controller_config,
+    make_controller,
+)
+from rrr3_control.fuzzy import derive_error_ranges
+from rrr3_control.inertia_estimation import convergence_time
+from rrr3_sim.disturbance import named_disturbance
+
+from .divergence import (
+    DivergenceCriterion,
+    DivergenceMonitor,
+    load_divergence_criterion,
+    step_errors,
+)
+from .errors import ScenarioError
+from .fast_loop import ENGINES, LoopParts, run_fast
+from .metrics import format_metrics_table, tracking_metrics
+
+# Scenario and load_scenario are imported here for existing callers; the concept is scenario.py's.
+from .scenario import Scenario, load_scenario, make_scenario, resolve_scenario, start_state  # noqa: F401
+from .stray_burst import StrayBurst
+
+__all__ = [
+    "HARMONIC",
+    "PAPER_DISTURBANCES",
+    "Trace",
+    "run_closed_loop",
+    "divergence_step",
+    "compute_metrics",
+    "paper_table",
+    "derive_ranges_from_rac",
+]
+
+#: The disturbances of the paper's runs, by name (rrr3_sim config/disturbances.yaml).
+PAPER_DISTURBANCES = ("none", "harmonic")
+#: The paper's disturbance (20 sin(50 t) N m on joint 1), read from rrr3_sim's
+#: config/disturbances.yaml (read-only view; the YAML is the one source).
+HARMONIC: Mapping[str, Any] = MappingProxyType(named_disturbance("harmonic"))
+
+
+@dataclass
+class Trace:
+    """Arrays over the control steps k = 0..N-1 (t_k = k dt).
+
+    t (N,) [s]; desired_pose, actual_pose (ground truth), estimated_pose (N, 3) [m, m, rad];
+    desired_velocity, actual_velocity (N, 3); pose_error, velocity_error (N, 3) as seen by the
+    controller; torque (N, 3) [N m] commanded (held over [t_k, t_k+1]); applied_torque (N, 3) after
+    the plant's limit; disturbance (N, 3) [N m] applied at t_k (ground truth); disturbance_estimate
+    (N, 3) [N m] (zeros without AFC); saturated (N,) bool (controller or plant clipped);
+    near_singularity (N,) bool; singularity_margin (N,); inertia_estimate (N, 3) [kg m^2]: the
+    controller's online IN (issue 12; None when not recorded); engine: the loop that ran it
+    ('reference' or 'fast', run_closed_loop).
+    """
+
+    t: np.ndarray
+    desired_pose: np.ndarray
+    actual_pose: np.ndarray
+    estimated_pose: np.ndarray
+    desired_velocity: np.ndarray
+    actual_velocity: np.ndarray
+    pose_error: np.ndarray
+    velocity_error: np.ndarray
+    torque: np.ndarray
+    applied_torque: np.ndarray
+    disturbance: np.ndarray
+    disturbance_estimate: np.ndarray
+    saturated: np.ndarray
+    near_singularity: np.ndarray
+    singularity_margin: np.ndarray
+    mode: str = ""
+    inertia_estimate: Optional[np.ndarray] = None
+    engine: str = "reference"
+
+
+def _make_plant(scenario: Scenario, dt: float, robot):
+    """rrr3_sim's Plant for the scenario: the plant's robot ``robot``, plant_overrides, the
+    scenario's disturbance, dt = the control period, started at the scenario's start state, the
+    scenario's sensor models (sensor_overrides)."""
+    from rrr3_sim.plant import Plant, load_plant_config
+    from rrr3_sim.sensor_models import SensorModel, load_sensor_config
+
+    pose, vel = start_state(scenario, robot)
+    cfg = load_plant_config(
+        **{
+            **dict(scenario.plant_overrides),
+            "disturbance": dict(scenario.disturbance),
+            "dt": dt,
+            "initial_pose": tuple(pose),
+            "initial_velocity": tuple(vel),
+        }
+    )
+    sensors = SensorModel(load_sensor_config(**scenario.sensor_overrides), dt)
+    return Plant(cfg, robot, sensor_model=sensors)
+
+
+def _loop_parts(scenario: Scenario, cfg: ControllerConfig) -> LoopParts:
+    """The objects of one run, fresh: (scenario, plant, controller model, trajectory, controller
+    (reset), divergence criterion, monitor, steps n)."""
+    from rrr3_model.model import Rrr3Model
+
+    from .scenario import controller_robot, plant_robot, scenario_trajectory
+
+    dt = cfg.control_period
+    robot = plant_robot(scenario)
+    plant = _make_plant(scenario, dt, robot)
+    ctl_model = Rrr3Model(controller_robot(scenario))
+    traj = scenario_trajectory(scenario, robot)
+    ctl = make_controller(scenario.mode, ctl_model, cfg)
+    ctl.reset()
+    criterion = load_divergence_criterion(scenario.divergence_overrides)
+    monitor = DivergenceMonitor(criterion)
+    n = int(round(scenario.duration / dt))
+    return LoopParts(scenario, plant, ctl_model, traj, ctl, criterion, monitor, n)
+
+
+def run_closed_loop(
+    scenario: Scenario,
+    controller_config: Optional[ControllerConfig] = None,
+    stray: Optional[StrayBurst] = None,
+    stop_on_divergence: bool = True,
+    engine: str = "reference",
+) -> Tuple[Trace, Dict[str, Any]]:
+    """Run one scenario; returns (Trace, metrics). See the module docstring for the semantics.
+
+    engine: 'reference' (the controller, plant and monitor classes, step by step in Python: the
+    numbers of every recorded result) or 'fast' (rrr3_study.fast_loop: the same kernels
+    compiled into one loop, ~10x faster, equal to the reference to rounding; a run it does not
+    cover is run by the reference). docs/robustness.md, section Speed.
+
+    stray: a StrayBurst whose torques the actuators apply instead of the controller's command
+    during its steps (a second publisher on the command topic; issue 8 item 6).
+    stop_on_divergence: stop at the first step the divergence monitor (rrr3_study.divergence,
+    the scenario's divergence_overrides) flags; the trace then ends with that step and the
+    metrics carry diverged = True and the reason.
+    """
+    if engine not in ENGINES:
+        raise ScenarioError(f"closed loop: engine {engine!r} is not one of {ENGINES}")
+    cfg = (
+        controller_config
+        if controller_config is not None
+        else load_controller_config(overrides=scenario.controller_overrides)
+    )
+    dt = cfg.control_period
+    if engine == "fast":
+        fast = run_fast(_loop_parts(scenario, cfg), stray, stop_on_divergence)
+        if fast is not None:  # else: not covered, the reference runs with fresh objects
+            arrays, n, criterion = fast
+            return _finish(scenario, dt, n, arrays, criterion, "fast")
+    _, plant, ctl_model, traj, ctl, criterion, monitor, n = _loop_parts(scenario, cfg)
+    rec = {
+        k: np.zeros((n, 3))
+        for k in (
+            "desired_pose",
+            "actual_pose",
+            "estimated_pose",
+            "desired_velocity",
+            "actual_velocity",
+            "pose_error",
+            "velocity_error",
+            "torque",
+            "applied_torque",
+            "disturbance",
+            "disturbance_estimate",
+            "inertia_estimate",
+        )
+    }
+    saturated = np.zeros(n, dtype=bool)
+    near = np.zeros(n, dtype=bool)
+    margin = np.zeros(n)
+    for k in range(n):
+        t = k * dt
+        s = plant.sensors()  # at t_k: measured joints and ground truth
+        sample = ActuatorSample(
+            s.joint_position, s.joint_velocity, s.joint_acceleration, s.joint_effort
+        )
+        ref = traj.setpoint(t)
+        out = ctl.update(t, sample, ref)
+        stray_tau = None if stray is None else stray.torque_at(k)
+        res = plant.step(out.torque if stray_tau is None else stray_tau)  # held over [t_k, t_k+1]
+        rec["desired_pose"][k], rec["desired_velocity"][k] = ref.pose, ref.velocity
+        rec["actual_pose"][k], rec["actual_velocity"][k] = s.pose, s.pose_dot
+        rec["estimated_pose"][k] = out.pose_estimate
+        rec["pose_error"][k], rec["velocity_error"][k] = out.pose_error, out.velocity_error
+        rec["torque"][k], rec["applied_torque"][k] = out.torque, res.applied_torque
+        rec["disturbance"][k] = s.disturbance
+        rec["disturbance_estimate"][k] = out.disturbance_estimate
+        rec["inertia_estimate"][k] = out.inertia_estimate
+        saturated[k] = out.saturated or bool(res.saturated)
+        near[k], margin[k] = out.near_singularity, out.singularity_margin
+        if (
+            divergence_step(
+                monitor, rec["desired_pose"][k], rec["actual_pose"][k], bool(saturated[k])
+            )
+            and stop_on_divergence
+        ):
+            n = k + 1
+            rec = {key: v[:n] for key, v in rec.items()}
+            saturated, near, margin = saturated[:n], near[:n], margin[:n]
+            break
+    arrays = {**rec, "saturated": saturated, "near_singularity": near, "singularity_margin": margin}
+    return _finish(scenario, dt, n, arrays, criterion)
+
+
+def _finish(
+    scenario: Scenario,
+    dt: float,
+    n: int,
+    arrays: Dict[str, np.ndarray],
+    criterion: DivergenceCriterion,
+    engine: str = "reference",
+) -> Tuple[Trace, Dict[str, Any]]:
+    """The Trace of n recorded steps (arrays: the Trace's fields but t) and its metrics."""
+    trace = Trace(t=np.arange(n) * dt, mode=scenario.mode, engine=engine, **arrays)
+    metrics = compute_metrics(trace, afc=check_mode(scenario.mode).afc, criterion=criterion)
+    if check_mode(scenario.mode).adaptive:  # issue 12: the online IN's final value, convergence
+        (
+            metrics["inertia_final"],
+            metrics["inertia_convergence_s"],
+            metrics["inertia_outside_fraction"],
+        ) = convergence_time(trace.t, arrays["inertia_estimate"])
+    return trace, metrics
+
+
+def divergence_step(
+    monitor: DivergenceMonitor, desired_pose: np.ndarray, actual_pose: np.ndarray, saturated: bool
+) -> str:
+    """Feed one step to ``monitor``: desired and actual (ground-truth) pose (3,) [m, m, rad] at t_k
+    and whether a torque was clipped in that step; returns the divergence reason ('' if none).
+
+    The errors are computed as ``tracking_metrics`` computes them, so the verdict of a stopped run
+    equals its metrics' verdict. The cell can stop a diverged run the same way: one monitor
+    (``DivergenceMonitor(load_divergence_criterion(scenario.divergence_overrides))``) fed each new
+    simulator step, and the simulator stopped when this returns a reason.
+    """
+    pos_err, phi_err = step_errors(desired_pose, actual_pose)
+    return monitor.update(pos_err, phi_err, bool(saturated))
+
+
+def compute_metrics(
+    trace: Trace, afc: bool, settle: float = 0.5, criterion: Optional[DivergenceCriterion] = None
+) -> Dict[str, Any]:
+    """Metrics of issue 5 from a trace (errors: desired minus ground truth at t_k).
+
+    rms_pos_err_m, max_pos_err_m: Cartesian position-error norm [m]; rms_phi_err_rad;
+    peak_torque_nm, rms_torque_nm: per joint (3 values) of the commanded torque; saturated_steps;
+    dist_rms_nm: RMS of the applied disturbance's norm [N m]; dist_est_rms_err_nm: RMS of the norm
+    of (estimate - applied) at the same t_k after ``settle`` s (AFC modes only, else None). The
+    estimate at t_k comes from the torque held up to t_k and the acceleration measured at t_k, so
+    it refers to the disturbance at t_k. diverged, diverged_reason: the divergence verdict
+    (criterion None: config/divergence.yaml).
+    """
+    return tracking_metrics(
+        trace.t,
+        trace.desired_pose,
+        trace.actual_pose,
+        trace.torque,
+        trace.saturated,
+        disturbance=trace.disturbance,
+        disturbance_estimate=trace.disturbance_estimate,
+        afc=afc,
+        settle=settle,
+        criterion=criterion,
+    )
+
+
+def paper_table(
+    duration: Optional[float] = None,
+    modes: Sequence[str] = ("rac", "flrac", "flrac_afc", "rac_afc"),
+    disturbances: Sequence[str] = PAPER_DISTURBANCES,
+) -> Dict[str, Dict[str, Any]]:
+    """Metrics keyed '<mode>/<disturbance>' for every mode and named disturbance; duration [s]
+    (None: the scenario default, the path's duration in trajectory.yaml)."""
+    table = {}
+    for mode in modes:
+        for dname in disturbances:
+            extra = {} if duration is None else {"duration": duration}
+            _, metrics = run_closed_loop(
+                make_scenario(mode=mode, disturbance=dname, name=f"{mode}/{dname}", **extra)
+            )
+            table[f"{mode}/{dname}"] = metrics
+    return table
+
+
+def derive_ranges_from_rac(duration: Optional[float] = None) -> np.ndarray:
+    """Fuzzy normalisation ranges e_max (3,) [m, m, rad] from the linear RAC run with the paper's
+    harmonic disturbance (rrr3_control.fuzzy.derive_error_ranges on the controller's errors);
+    duration [s] (None: the path's duration)."""
+    cfg = load_controller_config()
+    extra = {} if duration is None else {"duration": duration}
+    trace, _ = run_closed_loop(make_scenario(mode="rac", disturbance="harmonic", **extra), cfg)
+    return derive_error_ranges(trace.pose_error, trace.velocity_error, cfg.kp, cfg.kd)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description="ROS-free closed loop of the 3-RRR cell")
+    sub = parser.add_subparsers(dest="cmd", required=True)
+    p_table = sub.add_parser(
+        "table", help="RMS tracking error of every mode with and without the harmonic disturbance"
+    )
+    p_table.add_argument(
+        "--duration", type=float, default=None, help="[s]; default: the path's (trajectory.yaml)"
+    )
+    p_table.add_argument("--json", type=Path, default=None, help="also write the metrics here")
+    p_rng = sub.add_parser(
+        "derive-ranges", help="fuzzy normalisation ranges from the linear RAC run"
+    )
+    p_rng.add_argument(
+        "--duration", type=float, default=None, help="[s]; default: the path's (trajectory.yaml)"
+    )
+    p_run = sub.add_parser(
+        "run", help="run one scenario (packaged name or YAML file) and print its metrics"
+    )
+    p_run.add_argument("scenario")
+    args = parser.parse_args(argv)
+    if args.cmd == "table":
+        t0 = time.perf_counter()
+        table = paper_table(args.duration)
+        print(format_metrics_table(table))
+        print(f"wall time {time.perf_counter() - t0:.1f} s")
+        if args.json:
+            args.json.write_text(json.dumps(table, indent=2))
+    elif args.cmd == "derive-ranges":
+        e_max = derive_ranges_from_rac(args.duration)
+        print("fuzzy_e_max:", json.dumps([float(f"{v:.4g}") for v in e_max]))
+    else:
+        _, metrics = run_closed_loop(resolve_scenario(args.scenario))
+        print(json.dumps(metrics, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,129 @@
+"""The issue 12 study (rrr3_study.adaptive_afc_study): per case the best fixed IN (diverged runs
+left out), the adaptive runs within 20 % of it and better than it, the ratios; the back-off's case
+sets take their adaptive runs from the back-off sweeps and their fixed runs from the plain ones; the
+case sets match the shipped sweep specs; a set without an ideal shows "-"; a set whose sweeps are
+missing is left out."""
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rrr3_study import adaptive_afc_study as st
+from rrr3_study.sweep import load_sweep_spec
+
+_IN, _OM, _AMP = st._IN, st._OM, st._AMP
+
+
+def _rows(mode, rms_by_in, omega=50.0, diverged=()):
+    """Sweep rows of one mode at one frequency: {IN: rms [m]}."""
+    return pd.DataFrame({
+        "mode": mode, _IN: list(rms_by_in), _OM: omega,
+        "rms_pos_err_m": list(rms_by_in.values()),
+        "diverged": [i in diverged for i in rms_by_in],
+        "inertia_final": 0.65, "inertia_convergence_s": 0.04, "inertia_outside_fraction": 0.1,
+    })
+
+
+def test_case_summary_counts_the_starts_within_20_percent_of_the_best_fixed_in():
+    """The best fixed IN among the runs not diverged; within (<= 1.2 x), better (< 1 x)."""
+    # fixed: 1.0 diverged (its small rms must not count), best 0.6 at 1.0 mm
+    fixed = _rows("flrac_afc", {0.1: 5e-3, 0.6: 1e-3, 1.0: 1e-4}, diverged=(1.0,))
+    # adaptive: 0.9 (better), 1.19 (within), 1.3 (outside)
+    ad = _rows("flrac_aafc", {0.1: 1.19e-3, 0.6: 0.9e-3, 1.0: 1.3e-3})
+    rows = pd.concat([fixed, ad], ignore_index=True)
+    rows[_AMP] = 20.0
+    ideal = pd.DataFrame({_AMP: [20.0, 20.0], _OM: [50.0, 100.0],
+                          "rms_pos_err_m": [4e-4, 9e-4]})
+    s = st.case_summary(rows, ideal, (_AMP, _OM))
+    assert len(s) == 1
+    r = s.iloc[0]
+    assert r.best_in == 0.6 and r.rms_best_mm == pytest.approx(1.0)
+    assert r.rms_in01_mm == pytest.approx(5.0)
+    assert (r.starts, r.within, r.better) == (3, 2, 1)
+    assert r.rms_aafc_worst_mm == pytest.approx(1.3) and r.worst_start == 1.0
+    assert r.ratio_worst == pytest.approx(1.3) and r.ratio_median == pytest.approx(1.19)
+    assert r.rms_ideal_mm == pytest.approx(0.4)  # the ideal of this case, not of omega 100
+    assert r.fixed_diverged == 1 and r.aafc_diverged == 0
+    # no ideal (the rac ablation): nan, shown as "-"
+    s = st.case_summary(rows.replace({"flrac_afc": "rac_afc", "flrac_aafc": "rac_aafc"}), None,
+                        (_AMP, _OM), "rac_afc", "rac_aafc")
+    assert math.isnan(s.iloc[0].rms_ideal_mm) and s.iloc[0].within == 2
+    table = st.markdown_table({"rac": s})
+    assert table.splitlines()[2].endswith("| - |") and "| 2/3 (1) |" in table
+
+
+def test_back_off_case_sets_take_fixed_runs_from_the_plain_sweep(tmp_path):
+    """backoff_frequency: the fixed runs of aafc_frequency_20, the adaptive ones of the back-off."""
+    plain = pd.concat([_rows("flrac_afc", {0.1: 5e-3, 0.6: 1e-3}),
+                       _rows("flrac_aafc", {0.1: 9e-3, 0.6: 9e-3})], ignore_index=True)
+    backoff = _rows("flrac_aafc", {0.1: 1.1e-3, 0.6: 0.8e-3}).drop(columns="mode")
+    for name, df in (("aafc_frequency_20", plain), ("aafc_backoff_frequency", backoff)):
+        (tmp_path / name).mkdir()
+        df.to_parquet(tmp_path / name / "sweep.parquet")
+    cs = st.CASE_SETS["backoff_frequency"]
+    rows = st.case_rows(tmp_path, cs)
+    assert sorted(rows["mode"]) == ["flrac_aafc"] * 2 + ["flrac_afc"] * 2
+    assert np.all(rows[_AMP] == 20.0)  # the specs' base amplitude
+    r = st.case_summary(rows, None, cs.keys).iloc[0]
+    assert (r.within, r.better) == (2, 1)  # the back-off's runs, not the plain 9 mm ones
+    plain_r = st.case_summary(st.case_rows(tmp_path, st.CASE_SETS["disturbance"]._replace(
+        rows=("aafc_frequency_20",))), None, cs.keys).iloc[0]
+    assert plain_r.within == 0
+
+
+@pytest.mark.parametrize("name", sorted(st.CASE_SETS))
+def test_case_sets_match_the_shipped_specs(name):
+    """Every case key is swept by every spec of the set or fixed by its base (_FIXED_COLUMNS, equal
+    to the spec's base); fixed and adaptive runs share the starting INs; the back-off sets run the
+    adaptive mode with aafc_backoff < 1 and the ideal sweeps hold every case's keys."""
+    cs = st.CASE_SETS[name]
+    ins = []
+    for spec_name in cs.rows + (cs.adaptive_rows or ()):
+        spec = load_sweep_spec(spec_name)
+        grid = set(spec.grid) | set(spec.grid.get("zip", {}))
+        fixed = st._FIXED_COLUMNS.get(spec_name, {})
+        for key in cs.keys:
+            assert key in grid or key in fixed, (spec_name, key)
+        for key, v in fixed.items():
+            base = spec.base
+            for part in key.split(".")[:-1]:
+                base = base[part]
+            assert base[key.split(".")[-1]] == v, (spec_name, key)
+        modes = spec.grid.get("mode", [spec.base.get("mode")])
+        if spec_name in (cs.adaptive_rows or ()):
+            assert modes == [cs.adaptive_mode]
+            assert spec.base["controller_overrides"]["aafc_backoff"] < 1.0
+        else:
+            assert set(modes) == {cs.fixed_mode, cs.adaptive_mode}
+        ins.append(spec.grid[_IN])
+    assert all(v == ins[0] for v in ins)
+    if cs.ideal is not None:
+        spec = load_sweep_spec(cs.ideal)
+        grid = set(spec.grid) | set(spec.grid.get("zip", {}))
+        assert set(cs.keys) <= grid
+        assert spec.base["controller_overrides"]["afc_combination"] == "model_based"
+
+
+def test_figures_of_the_sets_that_are_there(tmp_path):
+    """Only the rac set: its own figure and no payload / frequency figure (no KeyError)."""
+    rows = pd.concat([_rows("rac_afc", {0.1: 5e-3, 0.6: 1e-3}, omega=w) for w in (1.0, 50.0)]
+                     + [_rows("rac_aafc", {0.1: 1e-3, 0.6: 1e-3}, omega=w) for w in (1.0, 50.0)],
+                     ignore_index=True)
+    rows[_AMP] = 20.0
+    s = st.case_summary(rows, None, (_AMP, _OM), "rac_afc", "rac_aafc")
+    paths = st.sweep_figures({"rac": s}, tmp_path)
+    assert [p.name for p in paths] == ["error_vs_frequency_rac.png"] and paths[0].stat().st_size
+
+
+def test_the_issue_specs_set_the_item3_options():
+    """The issue's aafc_* specs and the IN figure run the tuner with the same item-3 options
+    (first stairs, pooled measurement, first growth); the back-off specs run it without them."""
+    for name in ("aafc_payload", "aafc_frequency_20", "aafc_frequency_40", "aafc_undisturbed",
+                 "aafc_sensors", "aafc_rac"):
+        over = load_sweep_spec(name).base["controller_overrides"]
+        assert {k: over[k] for k in st.ITEM3_OVERRIDES} == st.ITEM3_OVERRIDES, name
+    for name in ("aafc_backoff_frequency", "aafc_backoff_sensors"):
+        over = load_sweep_spec(name).base["controller_overrides"]
+        assert not set(st.ITEM3_OVERRIDES) & set(over), name
