@@ -154,3 +154,56 @@ def test_imports_inside_functions_count(tmp_path):
     assert cycles(set(modules), edges) == [["demo_pkg.a", "demo_pkg.b", "demo_pkg.c"]]
     (pkg / "c.py").write_text("def g():\n    import demo_pkg\n")
     assert cycles(set(modules), import_edges(modules)) == []
+
+
+#: The packages' layers, lowest first: a package imports only packages of lower layers (never one
+#: of its own layer nor above). rrr3_common is the ROS shell's toolbox (parameters, entry points,
+#: stamps); the ROS-free packages below never import it (ROS_FREE; tests/test_ros_free.py runs
+#: them where ROS cannot be imported).
+LAYERS = (("rrr3_model",), ("rrr3_common",), ("rrr3_sim", "rrr3_control"), ("rrr3_study",),
+          ("rrr3_recording",), ("rrr3_bringup",))
+ROS_FREE = {"rrr3_model", "rrr3_study"}
+
+
+def package_edges(edges: Edges) -> Dict[Tuple[str, str], str]:
+    """(importer package, imported package) -> one statement, for imports across packages."""
+    out: Dict[Tuple[str, str], str] = {}
+    for (a, b), where in sorted(edges.items()):
+        pa, pb = a.split(".")[0], b.split(".")[0]
+        if pa != pb:
+            out.setdefault((pa, pb), f"{a} -> {b} ({where})")
+    return out
+
+
+def layer_violations(pkg_edges: Dict[Tuple[str, str], str]) -> List[str]:
+    """Every cross-package import that goes sideways, up, or from a ROS-free package into
+    rrr3_common."""
+    level = {p: i for i, layer in enumerate(LAYERS) for p in layer}
+    bad = []
+    for (pa, pb), where in sorted(pkg_edges.items()):
+        if pa not in level or pb not in level:
+            continue
+        if level[pb] >= level[pa] or (pa in ROS_FREE and pb == "rrr3_common"):
+            bad.append(f"{pa} may not import {pb}: {where}")
+    return bad
+
+
+def test_every_package_has_a_layer():
+    packages = {m.split(".")[0] for m in source_modules()}
+    assert packages == {p for layer in LAYERS for p in layer}, packages
+
+
+def test_packages_import_only_lower_layers():
+    pkg_edges = package_edges(import_edges(source_modules()))
+    assert ("rrr3_bringup", "rrr3_study") in pkg_edges  # the reader sees cross-package imports
+    bad = layer_violations(pkg_edges)
+    assert not bad, "imports against the layers:\n" + "\n".join(bad)
+
+
+def test_the_layer_rule_finds_an_upward_import():
+    edges = {("rrr3_study.scenario", "rrr3_bringup.cell"): "x:1",
+             ("rrr3_sim.plant", "rrr3_control.controllers"): "x:2",
+             ("rrr3_study.sweep", "rrr3_common.params"): "x:3",
+             ("rrr3_bringup.cell", "rrr3_study.scenario"): "x:4"}
+    bad = layer_violations(package_edges(edges))
+    assert len(bad) == 3 and all("rrr3_bringup.cell -> rrr3_study" not in b for b in bad), bad
