@@ -2,8 +2,9 @@
 # Set up the project's Python environment (.venv/ at the repository root), idempotently.
 #
 #   tools/setup.sh            (what `make setup` runs)
+#   tools/setup.sh --check    (say what it would do, change nothing; exit 0 when up to date, else 1)
 #
-# Two ways (issue 2):
+# Two ways:
 #  * A ROS 2 is already sourced (ROS_DISTRO set and `python3 -c "import rclpy"` works): the venv is
 #    created with --system-site-packages and only the non-ROS Python requirements that the system
 #    lacks are installed into it (requirements/python.txt, no dependency resolution, so the system's
@@ -14,16 +15,29 @@
 #    files are rewritten (tools/fix_cmake_paths.py).
 #
 # A stamp file (.venv/.rrr3-setup-stamp) holds the hash of the requirement files, this script, the
-# path fixer, the mode and the interpreter: when it matches, the script is a no-op (~1 s). The stamp
-# is written last, so a set-up interrupted half-way is simply redone by running the script again;
-# a venv whose interpreter no longer runs is deleted and recreated.
+# path fixer, the mode, the interpreter and the venv's own path (also written out, `venv=<path>`):
+# when it matches, the script is a no-op (~1 s). The stamp is written last, so a set-up interrupted
+# half-way is simply redone by running the script again. A venv is deleted and recreated when its
+# interpreter no longer runs, when it runs another Python or mode, and when it was made for another
+# path. A venv moved or copied with its checkout keeps its old place in its scripts' #! lines and in
+# the CMake files the path fixer wrote, so its commands would run, and its builds use, the original
+# venv: it is recognised by the `command` line of pyvenv.cfg, the VIRTUAL_ENV of bin/activate or the
+# stamp's venv= line naming another path than the venv's own (compared after resolving symlinks).
 #
 # Environment: PYTHON (interpreter to build the venv from; default python3), RRR3_VENV (default
 # <repo>/.venv), RRR3_SETUP_FORCE=1 (ignore the stamp).
 set -euo pipefail
 
+CHECK=0
+case "${1:-}" in
+    "") ;;
+    --check) CHECK=1 ;;
+    *) printf 'usage: tools/setup.sh [--check]\n' >&2; exit 2 ;;
+esac
+
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="${RRR3_VENV:-$ROOT/.venv}"
+VENV_REAL="$(realpath -m "$VENV")"
 STAMP="$VENV/.rrr3-setup-stamp"
 MODEFILE="$VENV/.rrr3-mode"
 REQ="$ROOT/requirements"
@@ -55,17 +69,73 @@ ROSREQ="$REQ/ros-jazzy.txt"
 
 hash_inputs() {
     {
-        echo "mode=$MODE py=$PY ver=$PYVER ros=${ROS_DISTRO:-}"
+        echo "mode=$MODE py=$PY ver=$PYVER ros=${ROS_DISTRO:-} venv=$VENV_REAL"
         cat "$PYREQ" "$ROSREQ" "$ROOT/tools/setup.sh" "$ROOT/tools/fix_cmake_paths.py"
     } | sha256sum | cut -d' ' -f1
 }
 WANT="$(hash_inputs)"
+STAMP_TEXT="$WANT"$'\n'"venv=$VENV_REAL"
 
 venv_ok() { [[ -x "$VENV/bin/python" ]] && "$VENV/bin/python" -c "import sys" >/dev/null 2>&1; }
 
-if [[ "${RRR3_SETUP_FORCE:-0}" != 1 && -f "$STAMP" && "$(cat "$STAMP")" == "$WANT" ]] && venv_ok; then
+# The paths the venv names as its own place, one "<where> <path>" a line (a marker absent or in
+# another form gives no line): pyvenv.cfg's `command = <python> -m venv [--options] <path>` (written
+# by Python >= 3.11), the VIRTUAL_ENV="<path>" of bin/activate, and the stamp's venv=<path>.
+venv_named_paths() {
+    local line
+    if [[ -f "$VENV/pyvenv.cfg" ]]; then
+        line="$(sed -n 's/^command = .* -m venv \(.*\)$/\1/p' "$VENV/pyvenv.cfg" | tail -n1)"
+        while [[ "$line" == -*" "* ]]; do line="${line#* }"; done
+        [[ "$line" == /* ]] && echo "pyvenv.cfg $line"
+    fi
+    if [[ -f "$VENV/bin/activate" ]]; then
+        line="$(sed -n "s/^[[:space:]]*\(export \)\{0,1\}VIRTUAL_ENV=[\"']\(\/[^\"']*\)[\"'].*$/\2/p" \
+            "$VENV/bin/activate" | tail -n1)"
+        [[ -n "$line" ]] && echo "bin/activate $line"
+    fi
+    if [[ -f "$STAMP" ]]; then
+        line="$(sed -n 's/^venv=//p' "$STAMP" | tail -n1)"
+        [[ -n "$line" ]] && echo "$(basename "$STAMP") $line"
+    fi
+    return 0
+}
+
+# Why the venv at $VENV must be deleted and made again (one line), or nothing when it can be kept.
+recreate_reason() {
+    local where path
+    [[ -d "$VENV" ]] || return 0
+    if ! venv_ok; then
+        echo "it is broken (its interpreter does not run)"; return 0
+    fi
+    if [[ "$("$VENV/bin/python" -c 'import sys; print("%d.%d" % sys.version_info[:2])')" != "$PYVER" ]]; then
+        echo "it uses another Python than $PYVER"; return 0
+    fi
+    while read -r where path; do
+        if [[ "$(realpath -m "$path")" != "$VENV_REAL" ]]; then
+            echo "it was made for another path (its $where names $path)"; return 0
+        fi
+    done < <(venv_named_paths)
+    if [[ "$(cat "$MODEFILE" 2>/dev/null || true)" != "$MODE" ]]; then
+        echo "it was made for another mode"; return 0
+    fi
+}
+
+if [[ "${RRR3_SETUP_FORCE:-0}" != 1 && -f "$STAMP" && "$(cat "$STAMP")" == "$STAMP_TEXT" ]] && venv_ok \
+        && [[ -z "$(recreate_reason)" ]]; then
     say "up to date ($MODE, Python $PYVER, $VENV)"
     exit 0
+fi
+
+if [[ "$CHECK" == 1 ]]; then
+    why="$(recreate_reason)"
+    if [[ ! -d "$VENV" ]]; then
+        say "would create the venv at $VENV ($MODE, Python $PYVER)"
+    elif [[ -n "$why" ]]; then
+        say "would recreate the venv at $VENV: $why"
+    else
+        say "would update the venv at $VENV: its stamp does not match (requirements, set-up files, interpreter, mode or path changed, or a set-up did not finish)"
+    fi
+    exit 1
 fi
 
 # ---------------------------------------------------------------- prerequisites
@@ -104,17 +174,11 @@ check_registry() {
 }
 
 # ---------------------------------------------------------------- the venv
-recreate=0
-if [[ -d "$VENV" ]]; then
-    if ! venv_ok; then
-        say "the venv at $VENV is broken: recreating it"; recreate=1
-    elif [[ "$("$VENV/bin/python" -c 'import sys; print("%d.%d" % sys.version_info[:2])')" != "$PYVER" ]]; then
-        say "the venv at $VENV uses another Python than $PYVER: recreating it"; recreate=1
-    elif [[ "$(cat "$MODEFILE" 2>/dev/null || true)" != "$MODE" ]]; then
-        say "the venv at $VENV was made for another mode: recreating it"; recreate=1
-    fi
+why="$(recreate_reason)"
+if [[ -n "$why" ]]; then
+    say "the venv at $VENV: $why: recreating it"
+    rm -rf "$VENV"
 fi
-[[ "$recreate" == 1 ]] && rm -rf "$VENV"
 T0=$SECONDS
 if [[ ! -d "$VENV" ]]; then
     say "creating $VENV ($MODE, Python $PYVER from $PY)"
@@ -175,5 +239,5 @@ fi
     || die "the environment was installed but an import failed (see above)."
 command -v colcon >/dev/null 2>&1 || [[ -x "$VENV/bin/colcon" ]] || die "colcon is not available."
 
-echo "$WANT" > "$STAMP"
+printf '%s\n' "$STAMP_TEXT" > "$STAMP"
 say "done in $((SECONDS - T0)) s: $(du -sh "$VENV" | cut -f1) at $VENV, $("$VPY" -m pip list 2>/dev/null | grep -c '^ros-' || true) ros-* distributions"
