@@ -330,6 +330,29 @@ def test_setup_recognises_a_venv_made_for_another_path(tmp_path, small_venv, kep
                 f"(its {kept} names {small_venv})") in out, out
 
 
+def test_setup_recreates_a_moved_venv_before_it_installs(tmp_path, small_venv):
+    """The set-up itself (not --check) on a moved venv deletes it and makes it anew at its own
+    path; it is stopped at its registry check by an index on a closed local port, so nothing is
+    downloaded and no stamp is written."""
+    moved = tmp_path / "b" / "venv"
+    shutil.copytree(small_venv, moved, symlinks=True)
+    (moved / "old-file").write_text("left by the copy\n")
+    env = _bare_env(RRR3_VENV=str(moved), PYTHON=os.path.realpath(sys.executable),
+                    PIP_CONFIG_FILE=os.devnull, PIP_INDEX_URL="http://127.0.0.1:9/simple",
+                    PIP_NO_INPUT="1")
+    rc, out = _run(["bash", str(REPO / "tools" / "setup.sh")], tmp_path, env,
+                   tmp_path / "setup.log", SMALL_S)
+    assert rc == 1 and "cannot reach the Python package registry" in out, out
+    assert (f"the venv at {moved}: it was made for another path (its pyvenv.cfg names "
+            f"{small_venv}): recreating it") in out, out
+    assert not (moved / "old-file").exists()
+    assert f"-m venv {moved}" in (moved / "pyvenv.cfg").read_text()
+    assert f'VIRTUAL_ENV="{moved}"' in (moved / "bin" / "activate").read_text()
+    assert (moved / ".rrr3-mode").read_text() == "pip\n"
+    assert not (moved / ".rrr3-setup-stamp").exists()
+    assert str(small_venv) in (small_venv / "pyvenv.cfg").read_text()  # the original is kept
+
+
 def test_the_shared_venv_is_at_home(tmp_path):
     """The venv this suite runs in is not taken for one made elsewhere (as `make setup` sees
     it here: a sourced ROS 2, if any, decides the mode)."""

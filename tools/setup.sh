@@ -133,7 +133,8 @@ if [[ "$CHECK" == 1 ]]; then
     elif [[ -n "$why" ]]; then
         say "would recreate the venv at $VENV: $why"
     else
-        say "would update the venv at $VENV: its stamp does not match (requirements, set-up files, interpreter, mode or path changed, or a set-up did not finish)"
+        say "would update the venv at $VENV: its stamp does not match (requirements, set-up" \
+            "files, interpreter, mode or path changed, or a set-up did not finish)"
     fi
     exit 1
 fi
