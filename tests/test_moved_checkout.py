@@ -7,9 +7,10 @@
   foreign trees and builds its own: no file of its build/ or install/ names this checkout any
   more, its CMake cache and stamp name the copy, a second ``tools/build.sh --check`` there says
   "up to date", and in the copy's environment the packages, their ament prefixes and the message
-  libraries a serialisation loads all come from the copy. This checkout's build/ and install/
-  (every file's size, modification time and content; the caches that the suite's own runs write,
-  ``__pycache__``, left out) and its colcon logs are the same before and after.
+  libraries a serialisation loads all come from the copy. This checkout's ros2_ws/build,
+  ros2_ws/install and src/ (every file's size, modification time and content; the caches that the
+  suite's own runs write, ``__pycache__``, left out) and its colcon logs are the same before and
+  after.
 * Each place build.sh reads a tree's home from is read: a real marker file of this checkout's
   trees, put into a scratch checkout, makes ``tools/build.sh --check`` name it; the same file
   rewritten for the scratch checkout does not.
@@ -52,6 +53,8 @@ _TOP_LEFT_OUT = {".venv", ".git", "results"}
 #: Runtime caches the suite's own runs write next to the installed modules (byte code, numba's
 #: cache): never copied, never compared.
 _CACHES = {"__pycache__", ".pytest_cache"}
+#: The trees of this checkout compared before and after the copy's build.
+_COMPARED = ("ros2_ws/build", "ros2_ws/install", "src")
 
 
 def _bare_env(**extra: str) -> dict[str, str]:
@@ -170,7 +173,8 @@ def test_a_copied_checkout_builds_its_own_trees_and_leaves_the_original_alone(tm
         "the workspace of this checkout is not built (make test builds it first)"
     copy = tmp_path / "copy"
     assert not str(copy).startswith(str(REPO) + os.sep)
-    before, logs_before = _tree_state(WS), _colcon_logs(WS)
+    before = {tree: _tree_state(REPO / tree) for tree in _COMPARED}
+    logs_before = _colcon_logs(WS)
     shutil.copytree(REPO, copy, symlinks=True, ignore=_ignore_for_copy)
     cws = copy / "ros2_ws"
     # what the copy starts from: this checkout's trees, made for this path
@@ -213,9 +217,11 @@ def test_a_copied_checkout_builds_its_own_trees_and_leaves_the_original_alone(tm
     assert all(p.startswith(own) for p in seen["libs"]), seen["libs"]
 
     # this checkout is as it was
-    after = _tree_state(WS)
-    changed = sorted(k for k in before.keys() | after.keys() if before.get(k) != after.get(k))
-    assert not changed, f"files of {WS} changed by the copy's build: {changed[:20]}"
+    for tree in _COMPARED:
+        after = _tree_state(REPO / tree)
+        changed = sorted(k for k in before[tree].keys() | after.keys()
+                         if before[tree].get(k) != after.get(k))
+        assert not changed, f"files of {REPO / tree} changed by the copy's build: {changed[:20]}"
     assert _colcon_logs(WS) == logs_before
 
 
