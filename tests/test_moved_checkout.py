@@ -21,8 +21,9 @@
   for minutes): small real venvs (``python -m venv --without-pip``), one copied to another path
   with only one of its three markers (pyvenv.cfg, bin/activate, the set-up stamp) still naming the
   old path, make ``tools/setup.sh --check`` say it would recreate the venv and which file names
-  which path; with no marker left naming it, it would only update. The shared venv is not taken
-  for one made elsewhere.
+  which path; with no marker left naming it, it would only update. The set-up itself, run on such
+  a moved venv, deletes it and makes it anew at its own path, and is then stopped at its registry
+  check by an index on a closed local port. The shared venv is not taken for one made elsewhere.
 
 Nothing here writes into this checkout: every build runs in a copy under pytest's tmp_path.
 """
