@@ -40,9 +40,9 @@ def test_the_launch_description_names_the_three_nodes():
 
 
 def test_the_launch_file_reads_the_ros_free_parameters_only():
-    """The launch file imports rrr3_bringup.graph_parameters (no rclpy, no node class), not the
-    cell, and declares a launch argument for every launch_parameter_values argument (bag: the
-    recorder)."""
+    """The launch file imports rrr3_bringup.graph_parameters (no rclpy, no node class) and the
+    controller registry (rrr3_control.controllers, for the mode list), not the cell, and declares
+    a launch argument for every launch_parameter_values argument (bag: the recorder)."""
     import ast
     import inspect
 
@@ -51,13 +51,30 @@ def test_the_launch_file_reads_the_ros_free_parameters_only():
     tree = ast.parse(open(LAUNCH, encoding="utf-8").read())
     imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     assert "rrr3_bringup.graph_parameters" in imported
-    others = [m for m in imported if m and m.startswith("rrr3_")]
-    assert others == ["rrr3_bringup.graph_parameters"], others
+    others = sorted(m for m in imported if m and m.startswith("rrr3_"))
+    assert others == ["rrr3_bringup.graph_parameters", "rrr3_control.controllers"], others
     arguments = next(n for n in tree.body if isinstance(n, ast.Assign)
                      and getattr(n.targets[0], "id", "") == "ARGUMENTS")
     names = [e.elts[0].value for e in arguments.value.elts]
     assert names == list(inspect.signature(launch_parameter_values).parameters)
     assert "bag" in names
+
+
+def test_the_launch_files_mode_help_lists_every_registered_mode():
+    """The mode argument's help is made from the controller registry: every mode of
+    rrr3_control.controllers.CONTROLLERS, in the registry's order, and nothing else."""
+    import ast
+
+    from rrr3_control.controllers import CONTROLLERS
+
+    tree = ast.parse(open(LAUNCH, encoding="utf-8").read())
+    arguments = next(n for n in tree.body if isinstance(n, ast.Assign)
+                     and getattr(n.targets[0], "id", "") == "ARGUMENTS")
+    mode = next(e for e in arguments.value.elts if e.elts[0].value == "mode")
+    help_text = eval(compile(ast.Expression(mode.elts[2]), LAUNCH, "eval"),
+                     {"CONTROLLERS": CONTROLLERS})
+    listed = help_text.split(" (")[0].split(" | ")
+    assert listed == list(CONTROLLERS), help_text
 
 
 def test_the_launch_parameters_with_a_bag_start_the_recorder(tmp_path):

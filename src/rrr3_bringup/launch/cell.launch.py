@@ -6,7 +6,8 @@ the cell and `cell_processes` give them (`rrr3_bringup.graph_parameters.launch_p
 ROS-free, interface I7: the scenario's start state, initial pose AND velocity on the path, its
 disturbance, duration and mode, dt = the control period), so the graphs run the same. The
 launch ends when the simulator exits (its `duration` reached, or a stop with an error).
-Arguments ('' = the scenario's): scenario (name or YAML path), mode, disturbance (a name of
+Arguments ('' = the scenario's): scenario (name or YAML path), mode (a mode of the controller
+registry, rrr3_control.controllers.CONTROLLERS), disturbance (a name of
 rrr3_sim config/disturbances.yaml: none | harmonic), duration [s], timing (lockstep | realtime),
 bag (a bag directory: the recorder records the run there and the simulator waits for it, its
 required_subscribers; '' = no recorder), overwrite (an existing bag), summary_path (the
@@ -26,9 +27,11 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from rrr3_control.controllers import CONTROLLERS
+
 ARGUMENTS = (
     ("scenario", "demo", "scenario name (rrr3_bringup config/scenarios) or YAML path"),
-    ("mode", "", "rac | flrac | flrac_afc | rac_afc ('' = the scenario's)"),
+    ("mode", "", f"{' | '.join(CONTROLLERS)} ('' = the scenario's)"),
     ("disturbance", "", "none | harmonic ('' = the scenario's)"),
     ("duration", "", "run length [s of simulation] ('' = the scenario's)"),
     ("timing", "lockstep", "lockstep | realtime"),
