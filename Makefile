@@ -38,11 +38,14 @@ demo: build
 reproduce: build
 	$(ENV) && $(RUN) rrr3_bringup reproduce --ros-args -p output_dir:=$(ROOT)/results/reproduction
 
+# Every bench/*.py into results/bench/bench.json, then the record docs/benchmarks.json and its page
+# docs/benchmarks.md (tools/bench_report.py).
 bench: build
 	$(ENV) && shopt -s nullglob && files=(bench/*.py) && \
 	if [ $${#files[@]} -eq 0 ]; then echo "make bench: no bench/*.py yet"; exit 0; fi && \
 	rm -f results/bench/bench.json && \
-	for f in "$${files[@]}"; do echo "== $$f"; python -m rrr3_bringup.isolation python "$$f"; done
+	for f in "$${files[@]}"; do echo "== $$f"; python -m rrr3_bringup.isolation python "$$f"; done; \
+	python tools/bench_report.py
 
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log

@@ -1,0 +1,83 @@
+"""tools/bench_report.py: docs/benchmarks.md is the page of docs/benchmarks.json, a record keeps the
+time of its run, and the page's verdicts follow the numbers (tools/ is on sys.path: conftest)."""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import os
+
+import bench_report
+
+
+def test_the_committed_page_is_the_committed_records():
+    assert bench_report.main(["--check"]) == 0, (
+        "docs/benchmarks.md differs from what tools/bench_report.py writes from "
+        "docs/benchmarks.json: run python tools/bench_report.py --page-only")
+
+
+def test_the_committed_record_states_when_its_run_was():
+    record = json.loads(bench_report.RECORD.read_text())
+    run = record[bench_report.RUN_KEY]
+    assert run["start_utc"] <= run["end_utc"]
+    page = bench_report.PAGE.read_text()
+    assert "UTC" in page.split("## The run")[1].split("##")[0]
+
+
+def _local(text: str) -> float:
+    return dt.datetime.strptime(text, bench_report.BENCH_TIME_FORMAT).astimezone().timestamp()
+
+
+def test_a_record_takes_the_runs_times_machine_and_load_from_the_benches(tmp_path):
+    bench = {
+        "plant_rtf": 99.0,
+        "graph_rtf": 1.7,
+        "graph_bench_info": {"time": "2030-01-02T03:04:05", "cpus": 2, "python": "3.12.3",
+                             "load_avg_1min": 2.5},
+        "recorder_bench_info": {"time": "2030-01-02T03:01:00", "cpus": 2},
+        "sweep_bench_meta": {"loadavg_1min_start_end": [0.5, 1.0]},
+        "a_new_key": 1,
+    }
+    path = tmp_path / "bench.json"
+    path.write_text(json.dumps(bench))
+    mtime = _local("2030-01-02T03:06:00")
+    os.utime(path, (mtime, mtime))
+    record_path, page_path = tmp_path / "record.json", tmp_path / "page.md"
+    assert bench_report.main([str(path), "--record", str(record_path), "--page",
+                              str(page_path)]) == 0
+    record = json.loads(record_path.read_text())
+    run = record[bench_report.RUN_KEY]
+    utc = dt.datetime.fromtimestamp(_local("2030-01-02T03:01:00"), dt.timezone.utc)
+    assert run["start_utc"] == utc.strftime("%Y-%m-%dT%H:%M:%SZ")
+    assert run["end_utc"] == dt.datetime.fromtimestamp(mtime, dt.timezone.utc).strftime(
+        "%Y-%m-%dT%H:%M:%SZ")
+    assert run["cpus"] == [2] and run["python"] == ["3.12.3"]
+    assert run["load_avg_1min"] == [0.5, 2.5]
+    assert {k: v for k, v in record.items() if k != bench_report.RUN_KEY} == bench
+    page = page_path.read_text()
+    assert page == bench_report.render_page(record)
+    rows = {line.split(" | ")[0]: line for line in page.splitlines() if line.startswith("| `")}
+    assert rows["| `plant_rtf` ..."].endswith(">= 100: not met |")
+    assert rows["| `graph_rtf` ..."].endswith(">= 1.5: met |")
+    assert "`a_new_key`" in page.split("## Other keys of the record")[1]
+    assert bench_report.main(["--check", "--record", str(record_path), "--page",
+                              str(page_path)]) == 0
+    page_path.write_text(page.replace("not met", "met"))
+    assert bench_report.main(["--check", "--record", str(record_path), "--page",
+                              str(page_path)]) == 1
+
+
+def test_the_realtime_targets_follow_the_numbers():
+    rec = {"processes_realtime_missed_fraction": 0.0005, "processes_realtime_rtf": 1.02,
+           "processes_realtime_lateness_p50_ms": 0.1, "processes_realtime_lateness_p99_ms": 0.4}
+    line = next(x for x in bench_report.render_page(rec).splitlines()
+                if x.startswith("| `processes_realtime_missed_fraction`"))
+    assert line.endswith("missed < 0.1 %: met; RTF 1.00 +/- 0.01: not met; "
+                         "p99 lateness < 0.5 ms: met |"), line
+
+
+def test_a_missing_bench_json_is_a_clear_refusal(tmp_path, capsys):
+    assert bench_report.main([str(tmp_path / "nothing.json"), "--record",
+                              str(tmp_path / "r.json"), "--page", str(tmp_path / "p.md")]) == 1
+    assert "no such file" in capsys.readouterr().err
+    assert not (tmp_path / "r.json").exists()
