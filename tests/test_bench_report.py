@@ -11,12 +11,14 @@ import bench_report
 
 
 def test_the_committed_page_is_the_committed_records():
+    """docs/benchmarks.md is what the tool writes from docs/benchmarks.json."""
     assert bench_report.main(["--check"]) == 0, (
         "docs/benchmarks.md differs from what tools/bench_report.py writes from "
         "docs/benchmarks.json: run python tools/bench_report.py --page-only")
 
 
 def test_the_committed_record_states_when_its_run_was():
+    """The record has the run's start and end, and the page prints them in UTC."""
     record = json.loads(bench_report.RECORD.read_text())
     run = record[bench_report.RUN_KEY]
     assert run["start_utc"] <= run["end_utc"]
@@ -29,6 +31,8 @@ def _local(text: str) -> float:
 
 
 def test_a_record_takes_the_runs_times_machine_and_load_from_the_benches(tmp_path):
+    """A fresh bench.json becomes a record with the run's span, machine and load; --check sees a
+    page that is not the record's."""
     bench = {
         "plant_rtf": 99.0,
         "graph_rtf": 1.7,
@@ -68,6 +72,7 @@ def test_a_record_takes_the_runs_times_machine_and_load_from_the_benches(tmp_pat
 
 
 def test_the_realtime_targets_follow_the_numbers():
+    """Each realtime target is judged from its own number."""
     rec = {"processes_realtime_missed_fraction": 0.0005, "processes_realtime_rtf": 1.02,
            "processes_realtime_lateness_p50_ms": 0.1, "processes_realtime_lateness_p99_ms": 0.4}
     line = next(x for x in bench_report.render_page(rec).splitlines()
@@ -77,6 +82,7 @@ def test_the_realtime_targets_follow_the_numbers():
 
 
 def test_a_missing_bench_json_is_a_clear_refusal(tmp_path, capsys):
+    """No bench.json: exit 1 with the reason, no record written."""
     assert bench_report.main([str(tmp_path / "nothing.json"), "--record",
                               str(tmp_path / "r.json"), "--page", str(tmp_path / "p.md")]) == 1
     assert "no such file" in capsys.readouterr().err
