@@ -185,6 +185,22 @@ def _own_domain_env() -> dict[str, str]:
     return env
 
 
+def run_block(text: str, work: Path, timeout_s: float = BLOCK_TIMEOUT_S) -> tuple[int, str]:
+    """(exit code, output) of a block's ``text`` run as the module docstring says, in ``work``;
+    past ``timeout_s`` its process group is killed and the test fails."""
+    script = f"{END_TRAP}\nset -e -o pipefail\n. tools/env.sh\n{text}"
+    proc = subprocess.Popen(["bash", "-c", script], cwd=work, env=_own_domain_env(),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
+    try:
+        out, _ = proc.communicate(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)  # not reaped yet: the group is still this block's
+        out, _ = proc.communicate(timeout=30)
+        pytest.fail(f"still running after {timeout_s:.0f} s (killed); output:\n{out[-4000:]}")
+    return proc.returncode, out
+
+
 @pytest.mark.parametrize("block", BLOCKS, ids=_blocks_id)
 def test_the_command_block_runs_as_pasted(block: Block, tmp_path: Path):
     """The block exits 0 in its own folder and DDS domain and makes what it names (module doc)."""
@@ -193,21 +209,11 @@ def test_the_command_block_runs_as_pasted(block: Block, tmp_path: Path):
     if block.needs and shutil.which(block.needs) is None:
         pytest.skip(f"README.md:{block.line}: needs {block.needs}, not on PATH")
     work = _work_folder(tmp_path)
-    script = f"{END_TRAP}\nset -e -o pipefail\n. tools/env.sh\n{block.text}"
-    proc = subprocess.Popen(["bash", "-c", script], cwd=work, env=_own_domain_env(),
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
-    try:
-        out, _ = proc.communicate(timeout=BLOCK_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        out, _ = proc.communicate(timeout=30)
-        pytest.fail(f"README.md:{block.line}: still running after {BLOCK_TIMEOUT_S:.0f} s "
-                    f"(killed); output:\n{out[-4000:]}")
+    rc, out = run_block(block.text, work)
     where = f"README.md:{block.line}"
     assert LEFT_RUNNING not in out, f"{where}: left jobs of its own running (killed); " \
                                     f"output:\n{out[-4000:]}"
-    assert proc.returncode == 0, f"{where}: exit {proc.returncode}; output:\n{out[-4000:]}"
+    assert rc == 0, f"{where}: exit {rc}; output:\n{out[-4000:]}"
     for path in block.writes:
         target = work / path
         assert target.exists(), f"{where}: names {path}, which it did not write; " \
@@ -216,3 +222,28 @@ def test_the_command_block_runs_as_pasted(block: Block, tmp_path: Path):
     for text in block.prints:
         assert text in out, f"{where}: names the output {text!r}, not printed; " \
                             f"output:\n{out[-3000:]}"
+
+
+def test_the_parser_reads_markers_and_expectations():
+    """Markers, `# writes` and `# prints` as the module docstring says; a fence of an unknown
+    language is refused, so that no command block escapes the test by its language."""
+    text = ("```bash\n# not run by tests/test_readme.py: the reason\nmake x\n```\n\n"
+            "```bash\n# needs ros2: a full install\nros2 launch a b\n```\n\n"
+            "```bash\necho hi   # prints \"hi there\"\n"
+            "touch a/b   # writes a/b, c/d.json\n```\n\n```yaml\nk: v\n```\n")
+    blocks = command_blocks(text)
+    assert [(b.not_run, b.needs) for b in blocks] == [("the reason", ""), ("", "ros2"), ("", "")]
+    assert blocks[2].prints == ("hi there",) and blocks[2].writes == ("a/b", "c/d.json")
+    assert blocks[2].line == 12  # its first line after the fence
+    with pytest.raises(AssertionError, match="fence language 'python'"):
+        command_blocks("```python\nprint(1)\n```\n")
+
+
+def test_a_block_that_leaves_a_job_running_fails_and_the_job_is_killed(tmp_path: Path):
+    """The end trap: a background job still running at the block's end is killed by the block's
+    own shell, which exits 3 and says so; the output pipe closes at once."""
+    rc, out = run_block("sleep 300 &\necho body done\n", _work_folder(tmp_path), timeout_s=60)
+    assert rc == 3 and "body done" in out and LEFT_RUNNING in out, (rc, out)
+    (tmp_path / "b").mkdir()
+    rc, out = run_block("sleep 300 &\nfalse\n", _work_folder(tmp_path / "b"), timeout_s=60)
+    assert rc == 1 and LEFT_RUNNING in out, (rc, out)
