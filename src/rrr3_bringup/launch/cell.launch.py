@@ -3,7 +3,7 @@
 The same nodes as the one-process `cell` (rrr3_bringup.cell), each in its own process:
 simulator, trajectory and controller (and the recorder with `bag:=<dir>`), with the parameters
 the cell and `cell_processes` give them (`rrr3_bringup.graph_parameters.launch_parameter_values`,
-ROS-free, interface I7: the scenario's start state, initial pose AND velocity on the path, its
+ROS-free: the scenario's start state, initial pose AND velocity on the path, its
 disturbance, duration and mode, dt = the control period), so the graphs run the same. The
 launch ends when the simulator exits (its `duration` reached, or a stop with an error).
 Arguments ('' = the scenario's): scenario (name or YAML path), mode (a mode of the controller
