@@ -24,7 +24,7 @@ import pytest
 #: ROS shell modules that are not named *_node (they may import rclpy). Keep in step with
 #: docs/architecture.md, "Executables contract".
 SHELL_MODULES = frozenset({"rrr3_common.qos", "rrr3_common.entry_point", "rrr3_common.own_loop",
-                           "rrr3_bringup.cell",
+                           "rrr3_bringup.cell", "rrr3_bringup.sweep",
                            "rrr3_bringup.cell_run", "rrr3_bringup.cell_processes",
                            "rrr3_recording.recorder"})
 PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",

@@ -15,6 +15,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>rrr3_msgs</exec_depend>
   <exec_depend>rrr3_common</exec_depend>
+  <exec_depend>rrr3_model</exec_depend>
   <exec_depend>rrr3_control</exec_depend>
   <exec_depend>rrr3_study</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
