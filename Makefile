@@ -10,7 +10,7 @@ RUN := python tools/ros2run.py
 # Extra pytest arguments for every suite, e.g. make test PYTEST_ARGS="-x -k roundtrip".
 PYTEST_ARGS ?=
 
-.PHONY: setup build test demo bench reproduce clean distclean
+.PHONY: setup build test demo bench reproduce golden clean distclean
 
 setup:
 	bash tools/setup.sh
@@ -37,6 +37,11 @@ demo: build
 # (the issue's name); each run replaces its previous bag.
 reproduce: build
 	$(ENV) && $(RUN) rrr3_bringup reproduce --ros-args -p output_dir:=$(ROOT)/results/reproduction
+
+# Regenerate tests/golden/*.json (the pinned metrics tests/test_golden.py checks) when a change of
+# the numbers is meant; prints what changed (tools/regen_golden.py, docs/control.md).
+golden: build
+	$(ENV) && python tools/regen_golden.py
 
 bench: build
 	$(ENV) && shopt -s nullglob && files=(bench/*.py) && \
