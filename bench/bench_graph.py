@@ -1,7 +1,8 @@
 """Speed of the ROS-free closed loop and of the whole ROS graph in one process (not a test).
 
 Merges into results/bench/bench.json:
-  closed_loop_rtf            {mode: real-time factor} ROS-free (closed_loop.run_closed_loop), 1 kHz
+  closed_loop_rtf            {mode: real-time factor} ROS-free (closed_loop.run_closed_loop), 1 kHz,
+                             the reference engine (the graph's nodes run the same classes)
   closed_loop_step_us        {mode: wall time per control step [us]}
   graph_rtf                  the graph in lockstep, 1 kHz, one process, no recorder: EventsExecutor,
                              state/setpoint/command every step, the recorder-only topics (clock,
@@ -56,7 +57,7 @@ VARIANTS = {
 def _closed_loop_wall(mode: str) -> float:
     sc = make_scenario(mode=mode, disturbance=dict(HARMONIC), duration=DURATION)
     t0 = time.perf_counter()
-    run_closed_loop(sc)
+    run_closed_loop(sc, engine="reference")
     return time.perf_counter() - t0
 
 

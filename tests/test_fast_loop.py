@@ -2,8 +2,8 @@
 the reference loop (the controller, plant, sensor and monitor classes step by step) to 1e-12 in
 every mode, with and without the harmonic disturbance, with exact and with modelled sensors; a
 stray burst, a divergence stop, the contraction tuner's back-off and the runs the driver does not
-cover give the reference's result or exception; the sweep's fast rows equal its reference rows
-(issue 11 item 4).
+cover give the reference's result or exception (and the metrics say the reference ran, and why);
+the sweep's fast rows equal its reference rows.
 
 One module compiles the driver (numba, cached on disk): the first test pays the compile."""
 
@@ -39,6 +39,10 @@ SENSORS = {
 }
 
 
+#: the metrics that name the engine that ran, not a result
+ENGINE_KEYS = ("engine", "engine_fallback")
+
+
 def _assert_equal_runs(ref, fast, tol=TOL):
     (tr_a, m_a), (tr_b, m_b) = ref, fast
     assert len(tr_a.t) == len(tr_b.t)
@@ -52,9 +56,12 @@ def _assert_equal_runs(ref, fast, tol=TOL):
                 np.testing.assert_allclose(b, a, rtol=0, atol=tol, err_msg=f.name)
         elif f.name != "engine":
             assert a == b, f.name
-    assert tr_a.engine == "reference"
+    assert tr_a.engine == m_a["engine"] == "reference" and m_a["engine_fallback"] == ""
+    assert tr_b.engine == m_b["engine"]
     assert m_a.keys() == m_b.keys()
     for key, va in m_a.items():
+        if key in ENGINE_KEYS:
+            continue
         vb = m_b[key]
         if isinstance(va, (float, list)) and va is not None:
             np.testing.assert_allclose(vb, va, rtol=0, atol=tol, err_msg=key)
@@ -70,17 +77,18 @@ def test_fast_loop_equals_the_reference(mode, disturbance, sensors):
     sc = make_scenario(
         mode=mode, disturbance=disturbance, duration=0.6, sensor_overrides=SENSORS[sensors]
     )
-    ref = run_closed_loop(sc)
+    ref = run_closed_loop(sc, engine="reference")
     fast = run_closed_loop(sc, engine="fast")
     _assert_equal_runs(ref, fast)
-    assert fast[0].engine == "fast"  # the compiled loop ran (no fallback)
+    assert fast[0].engine == fast[1]["engine"] == "fast"  # the compiled loop ran (no fallback)
+    assert fast[1]["engine_fallback"] == ""
     assert np.any(ref[0].torque != 0.0)
 
 
 def test_fast_loop_equals_the_reference_over_the_whole_path():
     """The paper's run (FLRAC-AFC, harmonic disturbance, the path's 5 s)."""
     sc = make_scenario(mode="flrac_afc", disturbance="harmonic")
-    ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+    ref, fast = run_closed_loop(sc, engine="reference"), run_closed_loop(sc, engine="fast")
     _assert_equal_runs(ref, fast)
     assert len(fast[0].t) == 5000 and fast[0].engine == "fast"
 
@@ -92,7 +100,7 @@ def test_stray_burst_and_divergence_stop_are_the_references():
         mode="flrac_afc", disturbance="harmonic", duration=1.4,
         controller_overrides={"afc_torque_band": 1e6},
     )
-    ref = run_closed_loop(sc, stray=PAPER_BURST)
+    ref = run_closed_loop(sc, stray=PAPER_BURST, engine="reference")
     fast = run_closed_loop(sc, stray=PAPER_BURST, engine="fast")
     _assert_equal_runs(ref, fast)
     assert fast[0].engine == "fast"
@@ -100,7 +108,7 @@ def test_stray_burst_and_divergence_stop_are_the_references():
     sc = make_scenario(
         mode="flrac_afc", disturbance="harmonic", controller_overrides={"afc_inertia": [0.8] * 3}
     )
-    ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+    ref, fast = run_closed_loop(sc, engine="reference"), run_closed_loop(sc, engine="fast")
     _assert_equal_runs(ref, fast)
     assert fast[0].engine == "fast"
     assert fast[1]["diverged"] and "saturated" in fast[1]["diverged_reason"]
@@ -113,7 +121,7 @@ def test_contraction_back_off_is_the_references():
     over = {"aafc_backoff": 0.7, "aafc_backoff_release": 1.02}
     sc = make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6,
                        controller_overrides=over)
-    ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+    ref, fast = run_closed_loop(sc, engine="reference"), run_closed_loop(sc, engine="fast")
     _assert_equal_runs(ref, fast)
     assert fast[0].engine == "fast"
     off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6),
@@ -123,25 +131,28 @@ def test_contraction_back_off_is_the_references():
 
 def test_runs_the_driver_does_not_cover_are_the_references():
     """A plant stopped at a singularity raises the reference's PlantStateError (same message);
-    min_max inference and the rls estimator run the reference loop."""
+    min_max inference and the rls estimator run the reference loop, and the metrics say so (the
+    engine that ran and why the fast one did not)."""
     sc = make_scenario(
         mode="flrac_afc", disturbance="harmonic", duration=1.4,
         controller_overrides={"afc_torque_band": 1e6},
     )
     with pytest.raises(PlantStateError) as ref_exc:
-        run_closed_loop(sc, stray=PAPER_BURST, stop_on_divergence=False)
+        run_closed_loop(sc, stray=PAPER_BURST, stop_on_divergence=False, engine="reference")
     with pytest.raises(PlantStateError) as fast_exc:
         run_closed_loop(sc, stray=PAPER_BURST, stop_on_divergence=False, engine="fast")
     assert str(fast_exc.value) == str(ref_exc.value)
-    for mode, over in (
-        ("flrac", {"fuzzy_inference": "min_max"}),
-        ("flrac_aafc", {"aafc_estimator": "rls"}),
+    for mode, over, why in (
+        ("flrac", {"fuzzy_inference": "min_max"}, "fuzzy_inference 'min_max'"),
+        ("flrac_aafc", {"aafc_estimator": "rls"}, "aafc_estimator 'rls'"),
     ):
         sc = make_scenario(mode=mode, disturbance="harmonic", duration=0.1,
                            controller_overrides=over)
-        ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+        ref, fast = run_closed_loop(sc, engine="reference"), run_closed_loop(sc)  # the default
         _assert_equal_runs(ref, fast, tol=0.0)
-        assert fast[0].engine == "reference"  # not covered: the reference ran
+        assert fast[0].engine == fast[1]["engine"] == "reference"  # not covered: the reference ran
+        assert "fast engine does not cover" in fast[1]["engine_fallback"], fast[1]
+        assert why in fast[1]["engine_fallback"], fast[1]
 
 
 def test_unknown_engine_is_refused():
@@ -150,7 +161,8 @@ def test_unknown_engine_is_refused():
 
 
 def test_sweep_rows_fast_equal_reference(tmp_path):
-    """The sweep's default engine (fast) gives the reference's rows (metrics to 1e-12)."""
+    """The sweep's default engine (fast) gives the reference's rows (metrics to 1e-12); each row
+    names the engine that ran it."""
     from rrr3_bringup.sweep import SweepSpec, run_sweep
 
     spec = SweepSpec(
@@ -162,8 +174,9 @@ def test_sweep_rows_fast_equal_reference(tmp_path):
     ref = run_sweep(spec, tmp_path / "ref", workers=1, progress=False, figures=False,
                     engine="reference")
     assert list(fast["run_id"]) == list(ref["run_id"]) and len(fast) == 2
+    assert list(fast["engine"]) == ["fast"] * 2 and list(ref["engine"]) == ["reference"] * 2
     for col in ref.columns:
-        if col == "wall_s":
+        if col in ("wall_s", "engine"):
             continue
         a, b = ref[col].to_numpy(), fast[col].to_numpy()
         if a.dtype.kind == "f":
@@ -180,7 +193,7 @@ def test_contraction_first_stairs_and_pool_are_the_references():
     sens = {"acceleration": "accelerometer", "accelerometer_noise_density": 0.01, "seed": 1}
     sc = make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6,
                        controller_overrides=over, sensor_overrides=sens)
-    ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+    ref, fast = run_closed_loop(sc, engine="reference"), run_closed_loop(sc, engine="fast")
     _assert_equal_runs(ref, fast)
     assert fast[0].engine == "fast"
     off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6,
@@ -199,7 +212,7 @@ def test_contraction_first_growth_is_the_reference():
         sc = make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.3,
                            controller_overrides={**over, "aafc_start_step_factor": 2.0},
                            sensor_overrides=sens)
-        ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+        ref, fast = run_closed_loop(sc, engine="reference"), run_closed_loop(sc, engine="fast")
         _assert_equal_runs(ref, fast)
         off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic",
                                             duration=0.3, controller_overrides=over,

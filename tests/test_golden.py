@@ -26,9 +26,11 @@ from regen_golden import (
 @pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize("group, name", case_ids(), ids=[f"{g}:{n}" for g, n in case_ids()])
 def test_the_run_equals_its_golden_values(group: str, name: str, engine: str) -> None:
-    """The case run by the engine gives its file's record (scenario, steps, metrics)."""
+    """The case, run by the engine asked for (no fallback: it covers every case), gives its
+    file's record (scenario, steps, metrics)."""
     golden = load_golden(group)["cases"][name]
     record = run_case(GROUPS[group][1][name], engine)
+    assert record["ran"] == {"engine": engine, "engine_fallback": ""}, record["ran"]
     diff = differences(golden, pinned(record))
     assert not diff, f"{group}: {name} ({engine}) departs from tests/golden:\n" + "\n".join(diff)
 

@@ -6,8 +6,13 @@ at t_k = k dt and the setpoint of t_k; its torque is held over [t_k, t_k+1]. Ret
 (arrays over k = 0..N-1) and the metrics of issue 5. What is run is a ``rrr3_bringup.scenario``
 Scenario (mode, disturbance, duration, start, overrides; defaults from the packaged YAML).
 
+Two engines run the loop: 'fast' (the default: rrr3_bringup.fast_loop, compiled) and 'reference'
+(the controller, plant and monitor classes step by step). Where the fast engine does not cover a
+run, the reference runs it; the metrics say which engine ran (``engine``) and why the fast one did
+not (``engine_fallback``, '' when the engine asked for ran).
+
     # every mode x {none, harmonic}, the path's duration
-    python -m rrr3_bringup.closed_loop table
+    python -m rrr3_bringup.closed_loop table [--engine reference]
     python -m rrr3_bringup.closed_loop derive-ranges    # fuzzy normalisation ranges from RAC
     python -m rrr3_bringup.closed_loop run SCENARIO     # one packaged name or YAML file
 """
@@ -43,7 +48,7 @@ from .divergence import (
     step_errors,
 )
 from .errors import ScenarioError
-from .fast_loop import ENGINES, LoopParts, run_fast
+from .fast_loop import DEFAULT_ENGINE, ENGINES, FastRun, LoopParts, run_fast
 from .metrics import format_metrics_table, tracking_metrics
 
 # Scenario and load_scenario are imported here for existing callers; the concept is scenario.py's.
@@ -53,6 +58,8 @@ from .stray_burst import StrayBurst
 __all__ = [
     "HARMONIC",
     "PAPER_DISTURBANCES",
+    "ENGINES",
+    "DEFAULT_ENGINE",
     "Trace",
     "run_closed_loop",
     "divergence_step",
@@ -79,7 +86,7 @@ class Trace:
     (N, 3) [N m] (zeros without AFC); saturated (N,) bool (controller or plant clipped);
     near_singularity (N,) bool; singularity_margin (N,); inertia_estimate (N, 3) [kg m^2]: the
     controller's online IN (issue 12; None when not recorded); engine: the loop that ran it
-    ('reference' or 'fast', run_closed_loop).
+    ('reference' or 'fast', run_closed_loop; a trace of the ROS graph says 'reference').
     """
 
     t: np.ndarray
@@ -148,14 +155,17 @@ def run_closed_loop(
     controller_config: Optional[ControllerConfig] = None,
     stray: Optional[StrayBurst] = None,
     stop_on_divergence: bool = True,
-    engine: str = "reference",
+    engine: str = DEFAULT_ENGINE,
 ) -> Tuple[Trace, Dict[str, Any]]:
     """Run one scenario; returns (Trace, metrics). See the module docstring for the semantics.
 
-    engine: 'reference' (the controller, plant and monitor classes, step by step in Python: the
-    numbers of every recorded result) or 'fast' (rrr3_bringup.fast_loop: the same kernels
-    compiled into one loop, ~10x faster, equal to the reference to rounding; a run it does not
-    cover is run by the reference). docs/robustness.md, section Speed.
+    engine: 'fast' (the default; rrr3_bringup.fast_loop: the reference's kernels compiled into
+    one loop, equal to the reference to rounding; make bench: closed_loop_rtf_by_mode against
+    closed_loop_rtf_by_mode_reference) or 'reference' (the controller, plant and monitor
+    classes, step by step in Python). A run the fast engine does not cover is run by the
+    reference; the metrics' ``engine`` names the engine that ran and ``engine_fallback`` why the
+    fast one did not ('' when the engine asked for ran). docs/control.md, section Engines and
+    the golden results.
 
     stray: a StrayBurst whose torques the actuators apply instead of the controller's command
     during its steps (a second publisher on the command topic; issue 8 item 6).
@@ -171,11 +181,13 @@ def run_closed_loop(
         else load_controller_config(overrides=scenario.controller_overrides)
     )
     dt = cfg.control_period
+    fallback = ""
     if engine == "fast":
         fast = run_fast(_loop_parts(scenario, cfg), stray, stop_on_divergence)
-        if fast is not None:  # else: not covered, the reference runs with fresh objects
-            arrays, n, criterion = fast
-            return _finish(scenario, dt, n, arrays, criterion, "fast")
+        if isinstance(fast, FastRun):
+            return _finish(scenario, dt, fast.steps, fast.arrays, fast.criterion, "fast")
+        # not covered: the reference runs, with fresh objects, and the metrics say why
+        fallback = f"the fast engine does not cover this run: {fast}"
     _, plant, ctl_model, traj, ctl, criterion, monitor, n = _loop_parts(scenario, cfg)
     rec = {
         k: np.zeros((n, 3))
@@ -228,7 +240,7 @@ def run_closed_loop(
             saturated, near, margin = saturated[:n], near[:n], margin[:n]
             break
     arrays = {**rec, "saturated": saturated, "near_singularity": near, "singularity_margin": margin}
-    return _finish(scenario, dt, n, arrays, criterion)
+    return _finish(scenario, dt, n, arrays, criterion, "reference", fallback)
 
 
 def _finish(
@@ -237,9 +249,11 @@ def _finish(
     n: int,
     arrays: Dict[str, np.ndarray],
     criterion: DivergenceCriterion,
-    engine: str = "reference",
+    engine: str,
+    fallback: str = "",
 ) -> Tuple[Trace, Dict[str, Any]]:
-    """The Trace of n recorded steps (arrays: the Trace's fields but t) and its metrics."""
+    """The Trace of n recorded steps (arrays: the Trace's fields but t) and its metrics, with the
+    engine that ran and the reason of a fallback to the reference ('' if none)."""
     trace = Trace(t=np.arange(n) * dt, mode=scenario.mode, engine=engine, **arrays)
     metrics = compute_metrics(trace, afc=check_mode(scenario.mode).afc, criterion=criterion)
     if check_mode(scenario.mode).adaptive:  # issue 12: the online IN's final value, convergence
@@ -248,6 +262,7 @@ def _finish(
             metrics["inertia_convergence_s"],
             metrics["inertia_outside_fraction"],
         ) = convergence_time(trace.t, arrays["inertia_estimate"])
+    metrics["engine"], metrics["engine_fallback"] = engine, fallback
     return trace, metrics
 
 
@@ -297,27 +312,34 @@ def paper_table(
     duration: Optional[float] = None,
     modes: Sequence[str] = ("rac", "flrac", "flrac_afc", "rac_afc"),
     disturbances: Sequence[str] = PAPER_DISTURBANCES,
+    engine: str = DEFAULT_ENGINE,
 ) -> Dict[str, Dict[str, Any]]:
     """Metrics keyed '<mode>/<disturbance>' for every mode and named disturbance; duration [s]
-    (None: the scenario default, the path's duration in trajectory.yaml)."""
+    (None: the scenario default, the path's duration in trajectory.yaml); engine: run_closed_loop's
+    (each run's metrics name the engine that ran)."""
     table = {}
     for mode in modes:
         for dname in disturbances:
             extra = {} if duration is None else {"duration": duration}
             _, metrics = run_closed_loop(
-                make_scenario(mode=mode, disturbance=dname, name=f"{mode}/{dname}", **extra)
+                make_scenario(mode=mode, disturbance=dname, name=f"{mode}/{dname}", **extra),
+                engine=engine,
             )
             table[f"{mode}/{dname}"] = metrics
     return table
 
 
-def derive_ranges_from_rac(duration: Optional[float] = None) -> np.ndarray:
+def derive_ranges_from_rac(
+    duration: Optional[float] = None, engine: str = DEFAULT_ENGINE
+) -> np.ndarray:
     """Fuzzy normalisation ranges e_max (3,) [m, m, rad] from the linear RAC run with the paper's
     harmonic disturbance (rrr3_control.fuzzy.derive_error_ranges on the controller's errors);
-    duration [s] (None: the path's duration)."""
+    duration [s] (None: the path's duration); engine: run_closed_loop's."""
     cfg = load_controller_config()
     extra = {} if duration is None else {"duration": duration}
-    trace, _ = run_closed_loop(make_scenario(mode="rac", disturbance="harmonic", **extra), cfg)
+    trace, _ = run_closed_loop(
+        make_scenario(mode="rac", disturbance="harmonic", **extra), cfg, engine=engine
+    )
     return derive_error_ranges(trace.pose_error, trace.velocity_error, cfg.kp, cfg.kd)
 
 
@@ -341,21 +363,39 @@ def main(argv=None) -> int:
         "run", help="run one scenario (packaged name or YAML file) and print its metrics"
     )
     p_run.add_argument("scenario")
+    for p in (p_table, p_rng, p_run):
+        p.add_argument(
+            "--engine",
+            choices=ENGINES,
+            default=DEFAULT_ENGINE,
+            help=f"the closed loop's engine (default {DEFAULT_ENGINE}; where it does not cover a "
+            "run, the reference runs it and the metrics say so)",
+        )
     args = parser.parse_args(argv)
     if args.cmd == "table":
         t0 = time.perf_counter()
-        table = paper_table(args.duration)
-        print(format_metrics_table(table))
+        table = paper_table(args.duration, engine=args.engine)
+        ran = {k: _engine_cell(m) for k, m in table.items()}
+        print(format_metrics_table(table, extra={"engine": ran}))
+        for k, m in table.items():
+            if m["engine_fallback"]:
+                print(f"{k}: {m['engine_fallback']}; the reference ran")
         print(f"wall time {time.perf_counter() - t0:.1f} s")
         if args.json:
             args.json.write_text(json.dumps(table, indent=2))
     elif args.cmd == "derive-ranges":
-        e_max = derive_ranges_from_rac(args.duration)
+        e_max = derive_ranges_from_rac(args.duration, engine=args.engine)
         print("fuzzy_e_max:", json.dumps([float(f"{v:.4g}") for v in e_max]))
     else:
-        _, metrics = run_closed_loop(resolve_scenario(args.scenario))
+        _, metrics = run_closed_loop(resolve_scenario(args.scenario), engine=args.engine)
         print(json.dumps(metrics, indent=2))
     return 0
+
+
+def _engine_cell(metrics: Mapping[str, Any]) -> str:
+    """The table's engine column: the engine that ran, '(fallback)' when it was not the one
+    asked for."""
+    return metrics["engine"] + (" (fallback)" if metrics["engine_fallback"] else "")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The compiled ROS-free closed loop (issue 11 item 4): ``run_closed_loop(..., engine="fast")``.
+"""The compiled ROS-free closed loop: ``run_closed_loop(..., engine="fast")``, the default engine.
 
 The same lockstep loop as ``closed_loop.run_closed_loop`` (the reference), with every per-step
 computation in one numba-compiled driver (``_loop``) that calls the kernels the reference classes
@@ -22,16 +22,17 @@ filter, limits) is read from the reference Controller and Plant objects built fo
 Equal to the reference to rounding (tests/test_fast_loop.py: 1e-12 in every mode, with and
 without the harmonic disturbance, with sensor models): compiled numpy matrix products and sin/cos
 may differ from the interpreted ones in the last bit. Whatever the driver does not cover makes
-``run_fast`` return None and the caller runs the reference loop instead, which then gives the
-reference's result or raises the reference's exception: a controller fault (rejected sample,
-failed pose estimate, non-finite torque), a plant failure or singularity stop, a fuzzy PD with
-min_max inference, an online IN estimator other than 'contraction'.
+``run_fast`` return the reason (a string) instead of a ``FastRun``, and the caller runs the
+reference loop, which then gives the reference's result or raises the reference's exception: a
+controller fault (rejected sample, failed pose estimate, non-finite torque), a plant failure or
+singularity stop, a fuzzy PD with min_max inference, an online IN estimator other than
+'contraction' (``fast_unsupported`` names the last two before a run).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, NamedTuple, Optional, Tuple
+from typing import Any, Dict, NamedTuple, Union
 
 import numpy as np
 
@@ -62,10 +63,13 @@ from rrr3_sim.sensor_models import ACCELERATION_CODES, measure_kernel
 from .divergence import OK as MONITOR_OK
 from .divergence import monitor_kernel, tracking_error_kernel
 
-__all__ = ["ENGINES", "LoopParts", "run_fast", "fast_supported"]
+__all__ = ["ENGINES", "DEFAULT_ENGINE", "LoopParts", "FastRun", "run_fast", "fast_supported",
+           "fast_unsupported"]
 
 #: the closed loop's engines: the reference (interpreted classes) and the compiled driver
 ENGINES = ("reference", "fast")
+#: the engine of run_closed_loop, its CLI and the sweeps unless one is asked for
+DEFAULT_ENGINE = "fast"
 
 # _loop's exit codes
 _DONE, _FAULT, _PLANT = 0, 1, 2
@@ -271,12 +275,21 @@ def _loop(
     return n, _DONE, MONITOR_OK
 
 
-def fast_supported(mode: str, cfg: ControllerConfig) -> bool:
-    """True when the compiled driver covers this configuration: product-sum fuzzy inference and
-    the 'contraction' online IN estimator (it runs in every mode; its back-off, aafc_backoff < 1,
-    is part of contraction_kernel, so it is covered too)."""
+def fast_unsupported(mode: str, cfg: ControllerConfig) -> str:
+    """Why the compiled driver does not cover this configuration, '' when it does. It covers
+    product-sum fuzzy inference and the 'contraction' online IN estimator (which runs in every
+    mode; its back-off, aafc_backoff < 1, is part of contraction_kernel, so it is covered too)."""
     check_mode(mode)
-    return cfg.fuzzy_inference == "product_sum" and cfg.aafc_estimator == "contraction"
+    if cfg.fuzzy_inference != "product_sum":
+        return f"fuzzy_inference {cfg.fuzzy_inference!r} (compiled: 'product_sum' only)"
+    if cfg.aafc_estimator != "contraction":
+        return f"aafc_estimator {cfg.aafc_estimator!r} (compiled: 'contraction' only)"
+    return ""
+
+
+def fast_supported(mode: str, cfg: ControllerConfig) -> bool:
+    """True when the compiled driver covers this configuration (``fast_unsupported`` is '')."""
+    return not fast_unsupported(mode, cfg)
 
 
 class LoopParts(NamedTuple):
@@ -295,16 +308,24 @@ class LoopParts(NamedTuple):
     n: int
 
 
-def run_fast(
-    parts: LoopParts, stray: Any, stop_on_divergence: bool
-) -> Optional[Tuple[Dict[str, np.ndarray], int, Any]]:
-    """Run the compiled loop on fresh ``parts`` (their states are used up); returns (recorded
-    arrays, steps, criterion) or None when the driver does not cover the run (module docstring;
-    the caller runs the reference then, on fresh objects)."""
+class FastRun(NamedTuple):
+    """A run of the compiled loop: the recorded arrays (the Trace's fields but t, ``steps`` long),
+    the steps recorded and the run's DivergenceCriterion."""
+
+    arrays: Dict[str, np.ndarray]
+    steps: int
+    criterion: Any
+
+
+def run_fast(parts: LoopParts, stray: Any, stop_on_divergence: bool) -> Union[FastRun, str]:
+    """Run the compiled loop on fresh ``parts`` (their states are used up); returns the FastRun,
+    or why the driver does not cover the run (module docstring; the caller runs the reference
+    then, on fresh objects)."""
     scenario, plant, ctl_model, traj, ctl, criterion, monitor, n = parts
     cfg = ctl.config
-    if not fast_supported(scenario.mode, cfg):
-        return None
+    reason = fast_unsupported(scenario.mode, cfg)
+    if reason:
+        return reason
     dt = cfg.control_period
     spec = check_mode(scenario.mode)
 
@@ -358,10 +379,12 @@ def run_fast(
         stray_mask, stray_tau,
         *(rec[k] for k in _REC3), saturated, near, margin,
     )
-    if code != _DONE:
-        return None
+    if code == _FAULT:
+        return f"a controller fault at step {done} (rejected sample, pose estimate or torque)"
+    if code == _PLANT:
+        return f"the plant failed or stopped at step {done}"
     out: Dict[str, np.ndarray] = {k: v[:done] for k, v in rec.items()}
     out["saturated"], out["near_singularity"], out["singularity_margin"] = (
         saturated[:done], near[:done], margin[:done]
     )
-    return out, done, criterion
+    return FastRun(out, done, criterion)

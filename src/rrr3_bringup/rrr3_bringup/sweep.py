@@ -19,7 +19,8 @@ written to the same folder again skips the rows already there (resumable).
 
 Rows: run_index, run_id, one column per swept key (lists as JSON text), the metrics
 (rrr3_bringup.metrics; per-joint lists as ``<name>_1..3``), diverged, diverged_reason (a plant that
-stops at a singularity is diverged too, with the plant's message), steps, wall_s. Execution: a
+stops at a singularity is diverged too, with the plant's message), steps, engine (the closed
+loop's engine that ran the row), wall_s. Execution: a
 local process pool (``workers``, default the CPU count) or a Dask cluster (``scheduler``, the
 address of a dask.distributed scheduler); both run ``run_sweep_row``, so their rows are equal but
 for wall_s.
@@ -286,6 +287,9 @@ def run_sweep_row(run: Mapping[str, Any]) -> Dict[str, Any]:
     for key in ("inertia_final", "inertia_convergence_s", "inertia_outside_fraction"):  # issue 12
         row[key] = float(m[key]) if m.get(key) is not None else None
     row["steps"] = steps
+    # the engine that ran (a plant stop is raised by the reference: the fast engine hands such a
+    # run to it)
+    row["engine"] = m.get("engine", "reference")
     row["wall_s"] = time.perf_counter() - t0
     return row
 

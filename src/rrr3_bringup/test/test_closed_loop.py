@@ -155,3 +155,47 @@ def test_scenario_from_yaml(tmp_path):
         load_scenario(p)
     with pytest.raises(ScenarioError):
         make_scenario(initial_state="flying")
+
+
+def test_the_fast_engine_is_the_default_and_the_metrics_name_the_engine():
+    """run_closed_loop runs the compiled loop unless asked for the reference; trace and metrics
+    say which ran, and the two give the same numbers."""
+    sc = make_scenario(mode="flrac_afc", disturbance="harmonic", duration=0.2)
+    fast, ref = run_closed_loop(sc), run_closed_loop(sc, engine="reference")
+    assert fast[0].engine == fast[1]["engine"] == "fast" and fast[1]["engine_fallback"] == ""
+    assert ref[0].engine == ref[1]["engine"] == "reference" and ref[1]["engine_fallback"] == ""
+    np.testing.assert_allclose(fast[0].actual_pose, ref[0].actual_pose, rtol=0, atol=1e-12)
+    assert fast[1]["rms_pos_err_m"] == pytest.approx(ref[1]["rms_pos_err_m"], rel=1e-9)
+
+
+def test_the_cli_table_states_the_engine(capsys):
+    """``closed_loop table`` prints an engine column: fast by default, reference when asked."""
+    from rrr3_bringup.closed_loop import main
+
+    assert main(["table", "--duration", "0.05"]) == 0
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    rows = [r for r in lines if r.startswith("| ") and "/" in r.split("|")[1]]
+    assert lines[0].startswith("| run |") and lines[0].endswith("| engine |")
+    assert len(rows) == 8 and all(r.endswith("| fast |") for r in rows)  # 4 modes x 2
+    assert main(["table", "--duration", "0.05", "--engine", "reference"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    rows = [r for r in lines if r.startswith("| ") and "/" in r.split("|")[1]]
+    assert len(rows) == 8 and all(r.endswith("| reference |") for r in rows)
+
+
+def test_the_cli_run_says_when_the_reference_stood_in(tmp_path, capsys):
+    """A run the fast engine does not cover (min-max fuzzy inference) is run by the reference,
+    and the printed metrics say so and why."""
+    import json
+
+    from rrr3_bringup.closed_loop import main
+
+    p = tmp_path / "minmax.yaml"
+    p.write_text("mode: flrac\nduration: 0.05\ncontroller_overrides: {fuzzy_inference: min_max}\n")
+    assert main(["run", str(p)]) == 0
+    m = json.loads(capsys.readouterr().out)
+    assert m["engine"] == "reference" and "fuzzy_inference 'min_max'" in m["engine_fallback"]
+    assert main(["run", str(p), "--engine", "reference"]) == 0
+    m = json.loads(capsys.readouterr().out)
+    assert m["engine"] == "reference" and m["engine_fallback"] == ""
