@@ -190,34 +190,37 @@ def run_case(case: Case, engine: str) -> dict[str, Any]:
     return {**desc, "steps": int(len(trace.t)), "metrics": metrics, "ran": ran}
 
 
-def differences(golden: Any, actual: Any, where: str = "", rtol: float = RTOL) -> list[str]:
+def differences(
+    golden: Any, actual: Any, where: str = "", rtol: float = RTOL, was: str = "golden"
+) -> list[str]:
     """Where ``actual`` departs from ``golden``: floats beyond ``rtol`` relative, anything else
-    unequal (types: a float and an int are both numbers; a bool is not a number here)."""
+    unequal (types: a float and an int are both numbers; a bool is not a number here); ``was``
+    names the golden side in the lines."""
     if isinstance(golden, dict) and isinstance(actual, dict):
         out = []
         for k in golden.keys() | actual.keys():
             if k not in actual:
-                out.append(f"{where}.{k}: missing (golden {golden[k]!r})")
+                out.append(f"{where}.{k}: missing ({was} {golden[k]!r})")
             elif k not in golden:
                 out.append(f"{where}.{k}: new ({actual[k]!r})")
             else:
-                out += differences(golden[k], actual[k], f"{where}.{k}", rtol)
+                out += differences(golden[k], actual[k], f"{where}.{k}", rtol, was)
         return sorted(out)
     if isinstance(golden, list) and isinstance(actual, list):
         if len(golden) != len(actual):
-            return [f"{where}: {len(actual)} values, golden {len(golden)}"]
+            return [f"{where}: {len(actual)} values, {was} {len(golden)}"]
         return [d for i, (g, a) in enumerate(zip(golden, actual, strict=True))
-                for d in differences(g, a, f"{where}[{i}]", rtol)]
+                for d in differences(g, a, f"{where}[{i}]", rtol, was)]
     if _is_float(golden) or _is_float(actual):
         if not (_is_number(golden) and _is_number(actual)):
-            return [f"{where}: {actual!r}, golden {golden!r}"]
+            return [f"{where}: {actual!r}, {was} {golden!r}"]
         g, a = float(golden), float(actual)
         if g == a or (math.isnan(g) and math.isnan(a)):
             return []
         rel = abs(a - g) / abs(g) if g != 0.0 else math.inf
-        return [] if rel <= rtol else [f"{where}: {a!r}, golden {g!r} (relative {rel:.3g})"]
+        return [] if rel <= rtol else [f"{where}: {a!r}, {was} {g!r} (relative {rel:.3g})"]
     if type(golden) is not type(actual) or golden != actual:
-        return [f"{where}: {actual!r}, golden {golden!r}"]
+        return [f"{where}: {actual!r}, {was} {golden!r}"]
     return []
 
 
@@ -322,7 +325,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 elif name not in old:
                     print(f"{group}: {name}: added")
                 else:
-                    for d in differences(old[name], new[name], rtol=0.0):
+                    for d in differences(old[name], new[name], rtol=0.0, was="was"):
                         print(f"{group}: {name}{d}")
                         changed += 1
             doc = {"about": GROUPS[group][0], "rtol": RTOL, "cases": new}
