@@ -49,12 +49,9 @@ from rrr3_model import kinematics as kin
 from rrr3_model.geometry import mechanism_geometry
 from rrr3_model.params import RobotParams
 
-__all__ = ["SimulatorOutputs", "simulator_monitor", "DIAGNOSTIC_KEYS"]
+from .run_report import DIAGNOSTIC_KEYS
 
-#: the values ``SimulatorOutputs.diagnostics`` needs (the node's counters and state)
-DIAGNOSTIC_KEYS = ("deadline_misses", "missed_commands", "stale_commands", "watchdog_tripped",
-                   "timing", "rejected_commands", "refused_commands", "intruders",
-                   "saturated_steps", "singularity_margin", "state", "error")
+__all__ = ["SimulatorOutputs", "simulator_monitor", "DIAGNOSTIC_KEYS"]
 
 
 def simulator_monitor(settings: Mapping[str, Any]) -> DiagnosticsMonitor:
@@ -80,7 +77,8 @@ class SimulatorOutputs:
     robot: the RobotParams; joint_names (9,); trail_length: points of the actual-path trail,
     one every trail_decimation marker messages (the trail's points dominate the cost of a
     MarkerArray: about 4 us per point to serialise); settings: the node's settings
-    (``diagnostics_*`` thresholds); node_name: the diagnostics' status prefix. Reuses its message objects (publish them at once).
+    (``diagnostics_*`` thresholds); node_name: the diagnostics' status prefix. Reuses its
+    message objects (publish them at once).
     """
 
     def __init__(self, robot: RobotParams, joint_names: Sequence[str], trail_length: int,
