@@ -26,7 +26,7 @@ from rrr3_model.schema import Schema, check_fields, file_values, load_schema
 from rrr3_model.yaml_files import read_yaml
 
 from .disturbance import Disturbance, NoDisturbance, disturbance_from_config
-from .errors import PlantConfigError, PlantStateError, TorqueCommandError
+from .errors import PlantConfigError, PlantStateError, SimError, TorqueCommandError
 from .integrators import INTEGRATORS, rk4_step_ws, rk4_work
 
 __all__ = [
@@ -43,6 +43,7 @@ __all__ = [
     "plant_step_ws",
     "margins_below",
     "sensor_terms",
+    "warm_up",
 ]
 
 
@@ -446,3 +447,19 @@ class Plant:
             np.asarray(self._dist, float).copy(),
             self._margins.copy(),
         )
+
+
+def warm_up(config: PlantConfig, robot: RobotParams) -> None:
+    """Step a throwaway plant of the same configuration (plain and saturated torque) so that the
+    compiled kernels (numba: loaded from its cache at the first call, tens to hundreds of ms, or
+    compiled after a build, seconds to a minute) are ready before a node says it is ready: a
+    realtime run's first steps keep their period and a lockstep run's first step does not stall
+    the samples. No other plant is touched. A failure here is left to the real first step."""
+    try:
+        p = Plant(config, robot)
+        p.reset(config.initial_pose, config.initial_velocity)
+        p.step(np.zeros(3))
+        p.step(10.0 * np.asarray(config.torque_limit, dtype=float))
+        p.sensors()
+    except SimError:
+        pass

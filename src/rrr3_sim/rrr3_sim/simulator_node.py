@@ -44,17 +44,21 @@ disturbances.yaml), the joint sensor models (``sensors.*``, sensors.yaml: defaul
 the node's own (config/simulator_node.yaml: timing, duration, timeouts, decimations,
 required_subscribers, summary_path...); every one declared with a descriptor, an
 unknown override refused.
+
+The node translates messages, parameters and timers into calls on pure cores beside
+``plant.py`` (no ROS, tested without rclpy): ``command_arbiter`` (each command's session and
+step, the torque check), ``run_state`` (the run's course, what the steady timer does),
+``start_gate`` (who must be there before the first step), ``realtime_hold`` and ``watchdog``
+(the torque of a realtime step), ``step_schedule`` (due times, lateness), ``intruder_verdict``
+(the paired controller, the intruders), ``counters``, ``log_throttle``, ``step_history`` and
+``run_summary``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
-import secrets
-import tempfile
 import time
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -85,23 +89,31 @@ from rrr3_model.errors import ModelError
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus, TorqueCommand
 
+from .command_arbiter import CommandArbiter, Verdict, draw_session
+from .counters import CommandCounters
 from .disturbance import disturbance_parameters, flat_disturbance_config
 from .errors import PlantConfigError, SimError
-from .integrators import INTEGRATORS
-from .plant import Plant, PlantConfig, load_plant_config, plant_schema
-from .sensor_models import SensorModel, load_sensor_config, sensor_schema
+from .intruder_verdict import UNNAMED_CHECKS, IntruderVerdict, Writer
+from .log_throttle import LogThrottle
+from .plant import Plant, PlantConfig, load_plant_config, plant_schema, warm_up
+from .realtime_hold import RealtimeHold
+from .run_report import RunReport, write_summary
+from .run_state import TIMING_MODES, RunState, Tick
+from .sensor_models import SensorConfig, SensorModel, load_sensor_config, sensor_schema
 from .standard_outputs import SimulatorOutputs
+from .start_gate import StartGate, Subscriber, node_names, subscriber_matches
+from .step_history import StepHistory
 from .step_schedule import StepSchedule
+from .watchdog import Change, Watchdog
 
 __all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_parameters",
-           "subscriber_matches", "draw_session", "MAX_CATCH_UP", "main"]
+           "subscriber_matches", "draw_session", "MAX_CATCH_UP", "UNNAMED_CHECKS", "main"]
 
-TIMING_MODES = ("lockstep", "realtime")
 _TRANSIENT_LOCAL = DurabilityPolicy.TRANSIENT_LOCAL  # a subscriber our volatile writers never match
 
 #: Names of the nine joints of /joint_states (order of rrr3_model.kinematics.joint_angles).
-JOINT_NAMES = tuple([f"active_joint_{i}" for i in (1, 2, 3)] + [f"passive_joint_{i}" for i in (1, 2, 3)]
-                    + [f"platform_joint_{i}" for i in (1, 2, 3)])
+JOINT_NAMES = tuple(f"{kind}_joint_{i}" for kind in ("active", "passive", "platform")
+                    for i in (1, 2, 3))
 
 #: Descriptors of the PlantConfig fields (rrr3_sim/config/plant.yaml; the disturbance mapping is
 #: declared flat, disturbance.*: rrr3_sim/config/disturbance_parameters.yaml).
@@ -110,219 +122,119 @@ _DIST_SPECS: Mapping[str, ParamSpec] = load_specs("rrr3_sim", "disturbance_param
 
 #: Realtime: at most this many overdue steps are run back to back in one timer call.
 MAX_CATCH_UP = 10
-#: Repeated warnings (bad, refused, stale commands...): at most one line per kind this often [s].
-LOG_THROTTLE_S = 1.0
-#: Graph checks a publisher may stay without a node name before it is reported as it is.
-UNNAMED_CHECKS = 3
-_UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  # rmw's name of an endpoint whose node is not known (yet)
 #: spin_once: the executor's turn when it waits for anything [s wall] (run_node's granularity).
 SPIN_TIMEOUT_S = 0.5
 
 
-def draw_session() -> int:
-    """A run token: a random non-zero uint64 from the OS's entropy (secrets), one per run."""
-    while True:
-        token = secrets.randbits(64)
-        if token:
-            return token
+class _Parameters(NamedTuple):
+    robot: RobotParams
+    plant_config: PlantConfig
+    sensor_config: SensorConfig
+    settings: Dict[str, Any]
+    validator: ParameterValidator
 
 
-def _warm_up(config: PlantConfig, robot: RobotParams) -> None:
-    """Step a throwaway plant of the same configuration (plain and saturated torque) so that the
-    compiled kernels (numba: loaded from its cache at the first call, tens to hundreds of ms, or
-    compiled after a build, seconds to a minute) are ready before the node says it is ready: a
-    realtime run's first steps keep their period and a lockstep run's first step does not stall
-    the samples. The run's own plant is not touched. A failure here is left to the real first
-    step."""
-    try:
-        p = Plant(config, robot)
-        p.reset(config.initial_pose, config.initial_velocity)
-        p.step(np.zeros(3))
-        p.step(10.0 * np.asarray(config.torque_limit, dtype=float))
-        p.sensors()
-    except SimError:
-        pass
+def _declare_and_read(node: Node) -> _Parameters:
+    """Declare every parameter of the simulator on ``node`` with its descriptor (an unknown
+    override refused; later sets checked by the validator) and read them once."""
+    robot0 = load_robot_params()
+    plant0 = load_plant_config()
+    own = load_node_settings("rrr3_sim", "simulator_node")
+    sensors0 = sensor_schema()
+    specs = {**{"robot." + k: v for k, v in ROBOT_SPECS.items()}, **_PLANT_SPECS,
+             **{"disturbance." + k: v for k, v in _DIST_SPECS.items()},
+             **{"sensors." + k: v for k, v in sensors0.specs.items()}, **own.specs}
+    validator = ParameterValidator(specs)
+    robot_names = declare_dataclass(node, robot0, ROBOT_SPECS, prefix="robot.")
+    robot = RobotParams(**read_parameters(node, robot_names, "robot.", validator))
+    # every PlantConfig field but the disturbance mapping (declared flat below); a new field
+    # without a ParamSpec fails here loudly
+    plant_defaults = {f.name: getattr(plant0, f.name) for f in dataclasses.fields(PlantConfig)
+                      if f.name != "disturbance"}
+    if not plant_defaults["initial_pose"]:  # [] in plant.yaml: this robot's home pose
+        plant_defaults["initial_pose"] = tuple(float(v) for v in robot.home_pose)
+    plant_names = declare_parameters(node, plant_defaults, _PLANT_SPECS)
+    dist_names = declare_parameters(node, disturbance_parameters(plant0.disturbance),
+                                    _DIST_SPECS, prefix="disturbance.")
+    sensor_names = declare_parameters(node, sensors0.defaults, sensors0.specs, prefix="sensors.")
+    sim_names = declare_parameters(node, own.defaults, own.specs)
+    node.add_on_set_parameters_callback(validator)
+    refuse_undeclared(node)
+    dist = flat_disturbance_config(read_parameters(node, dist_names, "disturbance.", validator))
+    plant_config = PlantConfig(**read_parameters(node, plant_names, "", validator),
+                               disturbance=dist)
+    settings = read_parameters(node, sim_names, "", validator)
+    sensor_config = load_sensor_config(**read_parameters(node, sensor_names, "sensors.",
+                                                         validator))
+    return _Parameters(robot, plant_config, sensor_config, settings, validator)
 
 
-def _node_names(settings: Mapping[str, Any], key: str) -> tuple:
-    """The node names of the string-array parameter ``key`` ('name' or '/namespace/name');
-    SimError for one that is neither."""
-    names = tuple(str(n) for n in settings[key])
-    bad = [n for n in names if not n or n.endswith("/") or (not n.startswith("/") and "/" in n)]
-    if bad:
-        raise SimError(f"{key}: {bad!r} are not node names ('name' or '/namespace/name')")
-    return names
+def _of(core: str, name: str, doc: str) -> property:
+    """A read-only attribute of the node that is the attribute ``name`` of its core ``core``."""
+    return property(lambda self: getattr(getattr(self, core), name), doc=doc)
 
 
-def subscriber_matches(required: str, node_namespace: str, node_name: str) -> bool:
-    """Whether the node ``node_namespace``/``node_name`` is the ``required`` one: '/ns/name' (or
-    '/name') exactly, a plain 'name' in any namespace."""
-    if required.startswith("/"):
-        return required == node_namespace.rstrip("/") + "/" + node_name
-    return required == node_name
+class _Graph:
+    """The node's graph as ``start_gate.StartGate`` reads it (writers: rclpy publishers)."""
+
+    def __init__(self, node: Node):
+        self._node = node
+
+    def topic(self, w: Any) -> str:
+        return w.topic_name
+
+    def matched(self, w: Any) -> int:
+        return w.get_subscription_count()
+
+    def subscribers(self, w: Any) -> List[Subscriber]:
+        return [Subscriber(i.node_namespace, i.node_name,
+                           i.qos_profile.durability != _TRANSIENT_LOCAL)
+                for i in self._node.get_subscriptions_info_by_topic(w.topic_name)]
 
 
-class SimulatorNode(Node):
-    """The simulator node (see the module docstring).
+class _Writers:
+    """The simulator's publishers and reused messages: fill and publish, each topic with its
+    decimation. Relative names (docs/nodes.md): '-r __ns:=/cell2' moves them all; no
+    namespace: /clock... The data writers keep STREAM_DEPTH samples (a separate recorder starved
+    of CPU is repaired from them: rrr3_common.qos); the viewers' writers are GRAPH_QOS.
 
-    Keyword arguments go to ``rclpy.node.Node`` (``context``, ``parameter_overrides``,
-    ``cli_args``...). ``keep_history=True`` keeps per-step arrays in memory (``history()``) for the
-    one-process cell and the tests; it publishes nothing more. Attributes ``done`` (bool) and
-    ``error`` (str or None) tell how the run ended.
+    node: the SimulatorNode; report: its ``RunReport`` (status and diagnostics values); views:
+    its ``SimulatorOutputs`` (the standard messages); settings: the node's (decimations, rates).
     """
 
-    def __init__(self, node_name: str = "simulator", *, keep_history: bool = False, **kwargs: Any):
-        super().__init__(node_name, **kwargs)
-        robot0 = load_robot_params()
-        plant0 = load_plant_config()
-        own = load_node_settings("rrr3_sim", "simulator_node")
-        sensors0 = sensor_schema()
-        specs = {**{"robot." + k: v for k, v in ROBOT_SPECS.items()}, **_PLANT_SPECS,
-                 **{"disturbance." + k: v for k, v in _DIST_SPECS.items()},
-                 **{"sensors." + k: v for k, v in sensors0.specs.items()}, **own.specs}
-        self._validator = ParameterValidator(specs)
-        robot_names = declare_dataclass(self, robot0, ROBOT_SPECS, prefix="robot.")
-        self.robot = RobotParams(**read_parameters(self, robot_names, "robot.", self._validator))
-        # every PlantConfig field but the disturbance mapping (declared flat below); a new field
-        # without a ParamSpec fails here loudly
-        plant_defaults = {f.name: getattr(plant0, f.name) for f in dataclasses.fields(PlantConfig)
-                          if f.name != "disturbance"}
-        if not plant_defaults["initial_pose"]:  # [] in plant.yaml: this robot's home pose
-            plant_defaults["initial_pose"] = tuple(float(v) for v in self.robot.home_pose)
-        plant_names = declare_parameters(self, plant_defaults, _PLANT_SPECS)
-        dist_names = declare_parameters(self, disturbance_parameters(plant0.disturbance), _DIST_SPECS,
-                                        prefix="disturbance.")
-        sensor_names = declare_parameters(self, sensors0.defaults, sensors0.specs,
-                                          prefix="sensors.")
-        sim_names = declare_parameters(self, own.defaults, own.specs)
-        self.add_on_set_parameters_callback(self._validator)
-        refuse_undeclared(self)
-
-        # -- read once, build the core (package errors are reported at the node boundary: main) --
-        pv = read_parameters(self, plant_names, "", self._validator)
-        dist = flat_disturbance_config(
-            read_parameters(self, dist_names, "disturbance.", self._validator))
-        self.plant_config = PlantConfig(**pv, disturbance=dist)
-        self.settings = read_parameters(self, sim_names, "", self._validator)
-        self.sensor_config = load_sensor_config(
-            **read_parameters(self, sensor_names, "sensors.", self._validator))
-        self.plant = Plant(self.plant_config, self.robot,
-                           sensor_model=SensorModel(self.sensor_config, self.plant_config.dt))
-        self.plant.reset(self.plant_config.initial_pose, self.plant_config.initial_velocity)
-        _warm_up(self.plant_config, self.robot)
-        self.dt = self.plant_config.dt
-        self.timing = self.settings["timing"]
-        dur = float(self.settings["duration"])
-        self.n_steps = int(round(dur / self.dt)) if dur > 0 else 0
-        self._dec = {k: int(self.settings[k + "_decimation"]) for k in
+    def __init__(self, node: Node, report: RunReport, views: SimulatorOutputs,
+                 settings: Mapping[str, Any], dt: float, timing: str, disturbance: str):
+        pub = node.create_publisher
+        self.clock = pub(ClockMsg, "clock", STREAM_QOS)
+        self.state = pub(ActuatorState, "actuators/state", STREAM_QOS)
+        self.platform = pub(PlatformState, "platform/state", STREAM_QOS)
+        self.dist = pub(Disturbance, "disturbance", STREAM_QOS)
+        self.joints = pub(JointState, "joint_states", STREAM_QOS)
+        self.status = pub(SimulatorStatus, "simulator/status", STREAM_QOS)
+        self.markers = pub(MarkerArray, "robot_markers", GRAPH_QOS)
+        self.pose = pub(PoseStamped, "platform/pose", GRAPH_QOS)
+        self.diag = pub(DiagnosticArray, "diagnostics", GRAPH_QOS)
+        # the data topics (required_subscribers subscribe to each); not the viewers' topics
+        # (robot_markers, platform/pose, diagnostics): a late recorder may miss their first
+        # messages, never a data topic's
+        self.data = (self.clock, self.state, self.platform, self.dist, self.joints, self.status)
+        self._report, self._views, self._dt = report, views, dt
+        self._dec = {k: int(settings[k + "_decimation"]) for k in
                      ("clock", "platform", "disturbance", "joint_state", "status")}
-        self._dec_markers = decimation(self.settings["marker_rate"], self.dt)  # 0 = off
-        self._dec_diag = decimation(self.settings["diagnostics_rate"], self.dt)
-        try:
-            self._views = SimulatorOutputs(self.robot, JOINT_NAMES,
-                                           int(self.settings["marker_trail_length"]),
-                                           int(self.settings["marker_trail_decimation"]),
-                                           self.settings, node_name=self.get_name())
-        except ValueError as exc:
-            raise PlantConfigError(f"simulator: bad diagnostics thresholds: {exc}") from exc
+        self._dec_markers = decimation(settings["marker_rate"], dt)  # 0 = off
+        self.dec_diag = decimation(settings["diagnostics_rate"], dt)
+        self._m_clock, self._m_state = ClockMsg(), ActuatorState()
+        self._m_platform, self._m_dist, self._m_status = (PlatformState(), Disturbance(),
+                                                          SimulatorStatus())
+        self._m_dist.model = disturbance
+        self._m_status.timing = timing
+        self._m_state.session = self._m_status.session = report.session
+        self._state_first = timing == "realtime"
 
-        # -- ROS interfaces ----------------------------------------------------------------------
-        # relative names (docs/nodes.md): '-r __ns:=/cell2' moves them all; no namespace: /clock...
-        # writers keep STREAM_DEPTH samples: a separate recorder starved of CPU is repaired from
-        # them (rrr3_common.qos); the command subscription stays GRAPH_QOS
-        self._pub_clock = self.create_publisher(ClockMsg, "clock", STREAM_QOS)
-        self._pub_state = self.create_publisher(ActuatorState, "actuators/state", STREAM_QOS)
-        self._pub_platform = self.create_publisher(PlatformState, "platform/state", STREAM_QOS)
-        self._pub_dist = self.create_publisher(Disturbance, "disturbance", STREAM_QOS)
-        self._pub_joints = self.create_publisher(JointState, "joint_states", STREAM_QOS)
-        self._pub_status = self.create_publisher(SimulatorStatus, "simulator/status", STREAM_QOS)
-        self._pub_markers = self.create_publisher(MarkerArray, "robot_markers", GRAPH_QOS)
-        self._pub_pose = self.create_publisher(PoseStamped, "platform/pose", GRAPH_QOS)
-        self._pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", GRAPH_QOS)
-        self._sub_cmd = self.create_subscription(TorqueCommand, "actuators/command",
-                                                 self._on_command, GRAPH_QOS)
-        self._publishers_all = (self._pub_clock, self._pub_state, self._pub_platform,
-                                self._pub_dist, self._pub_joints, self._pub_status)
-        # not in _publishers_all (required_subscribers): the viewers' topics (issue 10:
-        # robot_markers, platform/pose, diagnostics) are not waited for; a late recorder may miss
-        # their first messages, never a data topic's
-        self._required = _node_names(self.settings, "required_subscribers")
-        self._required_clock = _node_names(self.settings, "required_clock_subscribers")
-        self._m_clock, self._m_state, self._m_platform = ClockMsg(), ActuatorState(), PlatformState()
-        self._m_dist, self._m_status = Disturbance(), SimulatorStatus()
-        self._m_dist.model = self.plant.disturbance.name
-        self._m_status.timing = self.timing
-        self._state_first = self.timing == "realtime"
-
-        # -- run state ---------------------------------------------------------------------------
-        self.done = False
-        self.error: Optional[str] = None
-        self.halted: Optional[str] = None  # the run ended from outside (halt), not an error
-        self.started = False          # sample 0 published (lockstep: the run is on)
-        self.clock_running = False    # realtime: the wall-clock schedule runs (step 0 answered)
-        self.session = draw_session()
-        self._m_state.session = self.session
-        self._m_status.session = self.session
-        self.rejected_commands = 0
-        self.refused_commands = 0
-        self.stale_commands = 0
-        self.missed_commands = 0
-        self.resends = 0
-        self.watchdog_tripped = False
-        self.watchdog_trips = 0
-        self.first_watchdog_trip_time: Optional[float] = None  # [s of simulation]
-        #: fully qualified names of the nodes seen publishing on the command topic (graph), and of
-        #: those among them that are not the paired controller
-        self.command_publishers: List[str] = []
-        self.intruders: List[str] = []
-        self._paired: Optional[str] = None
-        self._session_seen = False    # a command of this session came (the pairing may follow)
-        self._unnamed_checks = 0
-        #: endpoint gids of writers reported without a name (check_command_publishers)
-        self._nameless_reported: set = set()
-        self._log_next: Dict[str, float] = {}
-        self._tau = np.zeros(3)
-        self._tau_step = -1           # realtime: the sample the held torque answers
-        self._fresh = False
-        self._sensors = self.plant.sensors()
-        self._last_result = None
-        self._prev_saturated = False
-        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._t_created = time.monotonic()
-        self._last_progress = self._t_created
-        self._last_cmd_wall: Optional[float] = None
-        self._t_run: Optional[float] = None      # wall time of the first step's origin
-        self._t_end: Optional[float] = None      # wall time the run ended (done or stopped)
-        self.schedule = StepSchedule(self.dt, float(self.settings["deadline_tolerance"]))
-        self._summary_path = str(self.settings["summary_path"])
-        self._keep = keep_history
-        self._hist: Dict[str, List[np.ndarray]] = {k: [] for k in
-                                                    ("t", "pose", "pose_dot", "disturbance", "applied_torque",
-                                                     "saturated")}
-        period = float(self.settings["resend_period"])
-        tick = self._lockstep_tick if self.timing == "lockstep" else self._hold_tick
-        self._timer = self.create_timer(period, tick, clock=self._steady)
-        self._step_timer = None       # realtime: the dt timer, made when the clock starts
-        self._driven = False          # spin_once drives this node (the executable): no dt timer
-        # realtime with the clock running: the executable's own loop (rrr3_common.own_loop)
-        self._own_loop = OwnLoop(self, [(self._sub_cmd, self._on_command, False)])
-        self._graph_timer = self.create_timer(float(self.settings["intruder_check_period"]),
-                                              self.check_command_publishers, clock=self._steady)
-        self.get_logger().info(
-            f"simulator ready: timing={self.timing}, dt={self.dt} s, duration="
-            f"{dur if dur > 0 else 'unlimited'} s, disturbance={self.plant.disturbance.name}, "
-            f"start pose {np.round(self.plant.state.pose, 4).tolist()}, session {self.session}")
-
-    @property
-    def deadline_misses(self) -> int:
-        """Realtime steps that started later than due + deadline_tolerance (StepSchedule)."""
-        return self.schedule.misses
-
-    # ---- publishing ---------------------------------------------------------------------------
     def _stamp_ns(self, k: int) -> int:
-        return stamp_ns(k * self.dt)  # t_k = k dt, the rounding every node uses (rrr3_common.stamps)
+        return stamp_ns(k * self._dt)  # t_k = k dt, every node's rounding (rrr3_common.stamps)
 
-    def _publish_sample(self, s) -> None:
+    def sample(self, s) -> None:
         """The essential per-step messages: /clock and /actuators/state of sensors ``s``
         (realtime: the state first, it is the controller's critical path; lockstep: as ever)."""
         ns = self._stamp_ns(s.step)
@@ -334,15 +246,20 @@ class SimulatorNode(Node):
         m.acceleration[:] = s.joint_acceleration
         m.effort[:] = s.joint_effort
         if self._state_first:
-            self._pub_state.publish(m)
+            self.state.publish(m)
         if s.step % self._dec["clock"] == 0:
-            set_stamp(self._m_clock.clock, ns)
-            self._pub_clock.publish(self._m_clock)
+            self.clock_at(s.step)
         if not self._state_first:
-            self._pub_state.publish(m)
+            self.state.publish(m)
 
-    def _publish_truth(self, s, force_status: bool = False, message: str = "") -> None:
-        """Ground truth, joint states and status of sensors ``s`` (each with its decimation)."""
+    def clock_at(self, k: int) -> None:
+        """/clock at sample k."""
+        set_stamp(self._m_clock.clock, self._stamp_ns(k))
+        self.clock.publish(self._m_clock)
+
+    def truth(self, s, saturated: bool, force_status: bool = False, message: str = "") -> None:
+        """Ground truth, joint states, viewers, diagnostics and status of sensors ``s`` (each
+        with its decimation; ``force_status``: platform, disturbance and status anyway)."""
         ns = self._stamp_ns(s.step)
         k = s.step
         if k % self._dec["platform"] == 0 or force_status:
@@ -351,76 +268,144 @@ class SimulatorNode(Node):
             m.pose[:] = s.pose
             m.velocity[:] = s.pose_dot
             m.acceleration[:] = s.pose_ddot
-            self._pub_platform.publish(m)
+            self.platform.publish(m)
         if k % self._dec["disturbance"] == 0 or force_status:
             m = self._m_dist
             set_stamp(m.header.stamp, ns)
             m.effort[:] = s.disturbance
-            self._pub_dist.publish(m)
+            self.dist.publish(m)
         if k % self._dec["joint_state"] == 0:
-            self._pub_joints.publish(self._views.fill_joint_state(s, ns))
+            self.joints.publish(self._views.fill_joint_state(s, ns))
         if self._dec_markers and k % self._dec_markers == 0:
-            self._pub_markers.publish(self._views.fill_markers(s, ns))
-            self._pub_pose.publish(self._views.fill_pose(s, ns))
-        if self._dec_diag and k % self._dec_diag == 0:
-            self._publish_diagnostics(s)
+            self.markers.publish(self._views.fill_markers(s, ns))
+            self.pose.publish(self._views.fill_pose(s, ns))
+        if self.dec_diag and k % self.dec_diag == 0:
+            self.diagnostics(s)
         if k % self._dec["status"] == 0 or force_status:
-            self._publish_status(s, message)
+            self.status_of(s, saturated, message)
 
-    def _publish_status(self, s, message: str = "") -> None:
+    def status_of(self, s, saturated: bool, message: str = "") -> None:
+        """/simulator/status at sensors ``s`` (``RunReport.status``)."""
         m = self._m_status
         set_stamp(m.header.stamp, self._stamp_ns(s.step))
-        m.step = s.step
-        m.rejected_commands = self.rejected_commands
-        m.saturated_steps = self.plant.saturated_steps
-        m.deadline_misses = self.deadline_misses
-        m.missed_commands = self.missed_commands
-        m.refused_commands = self.refused_commands
-        m.stale_commands = self.stale_commands
-        m.watchdog_trips = self.watchdog_trips
-        m.clock_running = self.clock_running if self.timing == "realtime" else self.started
-        m.command_publishers = list(self.command_publishers)
-        m.intruders = list(self.intruders)
-        m.saturated = bool(self._last_result.saturated) if self._last_result is not None else False
-        m.watchdog_tripped = self.watchdog_tripped
-        m.singularity_margin = float(min(s.singularity_margins))  # the plant's, at every accepted state
-        m.message = message
-        self._pub_status.publish(m)
+        for key, value in self._report.status(s.step, s.singularity_margins, saturated,
+                                              message).items():
+            setattr(m, key, value)
+        self.status.publish(m)
 
-    def _publish_diagnostics(self, s) -> None:
-        state = ("stopped" if self.error is not None else "done" if self.done else
-                 "running" if self.started else "waiting")
-        values = {"deadline_misses": self.deadline_misses, "missed_commands": self.missed_commands,
-                  "stale_commands": self.stale_commands,
-                  "watchdog_tripped": self.watchdog_tripped, "timing": self.timing,
-                  "rejected_commands": self.rejected_commands,
-                  "refused_commands": self.refused_commands, "intruders": bool(self.intruders),
-                  "saturated_steps": self.plant.saturated_steps,
-                  "singularity_margin": float(min(s.singularity_margins)), "state": state,
-                  "error": self.error or ""}
-        self._pub_diag.publish(self._views.fill_diagnostics(values, self._stamp_ns(s.step)))
+    def diagnostics(self, s) -> None:
+        """/diagnostics at sensors ``s`` (``RunReport.diagnostics``)."""
+        values = self._report.diagnostics(s.singularity_margins)
+        self.diag.publish(self._views.fill_diagnostics(values, self._stamp_ns(s.step)))
+
+
+class SimulatorNode(Node):
+    """The simulator node (see the module docstring).
+
+    Keyword arguments go to ``rclpy.node.Node`` (``context``, ``parameter_overrides``,
+    ``cli_args``...). ``keep_history=True`` keeps per-step arrays in memory (``history()``) for the
+    one-process cell and the tests; it publishes nothing more. Attributes ``done`` (bool) and
+    ``error`` (str or None) tell how the run ended.
+    """
+
+    done = _of("_run", "done", "The run reached its duration.")
+    error = _of("_run", "error", "Why the run stopped with an error, or None.")
+    halted = _of("_run", "halted", "The reason of an end from outside (halt), or None.")
+    started = _of("_run", "started", "Sample 0 was published (lockstep: the run is on).")
+    clock_running = _of("_run", "clock_running", "Realtime: the schedule runs (step 0 answered).")
+    stopped = _of("_run", "stopped", "True once the run ended (done, error or halted).")
+    session = _of("_arbiter", "session", "This run's token (non-zero uint64).")
+    rejected_commands = _of("counters", "rejected_commands", "Bad or future-step commands.")
+    refused_commands = _of("counters", "refused_commands", "Commands of another session.")
+    stale_commands = _of("counters", "stale_commands", "Commands for a step already passed.")
+    missed_commands = _of("counters", "missed_commands", "Realtime steps without their answer.")
+    resends = _of("counters", "resends", "Samples published again for want of an answer.")
+    watchdog_tripped = _of("_watchdog", "tripped", "Realtime: zero torque for silence now.")
+    watchdog_trips = _of("_watchdog", "trips", "Realtime: how often the watchdog tripped.")
+    first_watchdog_trip_time = _of("_watchdog", "first_trip_time",
+                                   "Simulation time [s] of the first trip, or None.")
+    command_publishers = _of("_verdict", "command_publishers",
+                             "Fully qualified names of the nodes publishing commands (graph).")
+    intruders = _of("_verdict", "intruders", "Command publishers other than the paired one.")
+    _paired = _of("_verdict", "paired", "The paired controller ('' several, None not yet).")
+    deadline_misses = _of("schedule", "misses", "Realtime steps later than due + tolerance.")
+
+    def __init__(self, node_name: str = "simulator", *, keep_history: bool = False, **kwargs: Any):
+        super().__init__(node_name, **kwargs)
+        self.robot, self.plant_config, self.sensor_config, self.settings, self._validator = \
+            _declare_and_read(self)
+        # -- the plant and the run's cores (package errors are reported at the boundary: main) --
+        st = self.settings
+        self.plant = Plant(self.plant_config, self.robot,
+                           sensor_model=SensorModel(self.sensor_config, self.plant_config.dt))
+        self.plant.reset(self.plant_config.initial_pose, self.plant_config.initial_velocity)
+        warm_up(self.plant_config, self.robot)
+        self.dt = self.plant_config.dt
+        self.timing = st["timing"]
+        dur = float(st["duration"])
+        self.n_steps = int(round(dur / self.dt)) if dur > 0 else 0
+        try:
+            views = SimulatorOutputs(self.robot, JOINT_NAMES, int(st["marker_trail_length"]),
+                                     int(st["marker_trail_decimation"]), st,
+                                     node_name=self.get_name())
+        except ValueError as exc:
+            raise PlantConfigError(f"simulator: bad diagnostics thresholds: {exc}") from exc
+        self.counters = CommandCounters()
+        self._arbiter = CommandArbiter(self.counters)
+        self._run = RunState(self.timing, st["command_timeout"], st["resend_period"],
+                             st["smoke_test"], self.counters, time.monotonic())
+        self._watchdog = Watchdog(st["watchdog_timeout"])
+        self._hold = RealtimeHold(self._watchdog, self.counters)
+        self._verdict = IntruderVerdict()
+        self.schedule = StepSchedule(self.dt, float(st["deadline_tolerance"]))
+        self._report = RunReport(dt=self.dt, session=self.session, run=self._run,
+                                 counters=self.counters, schedule=self.schedule,
+                                 watchdog=self._watchdog, verdict=self._verdict, plant=self.plant)
+        self._throttle = LogThrottle()
+        self._history = StepHistory(keep_history)
+        self._sensors = self.plant.sensors()
+        self._saturated = False  # the last step's
+        self._summary_path = str(st["summary_path"])
+
+        # -- ROS interfaces ------------------------------------------------------------------------
+        self._out = _Writers(self, self._report, views, st, self.dt, self.timing,
+                             self.plant.disturbance.name)
+        self._pub_state, self._pub_clock = self._out.state, self._out.clock
+        self._publishers_all = self._out.data
+        self._sub_cmd = self.create_subscription(TorqueCommand, "actuators/command",
+                                                 self._on_command, GRAPH_QOS)
+        self._gate = StartGate(self.timing, node_names(st, "required_subscribers"),
+                               node_names(st, "required_clock_subscribers"),
+                               st["start_after_clock_subscriber"], st["start_wait_timeout"],
+                               st["command_timeout"])
+        self._graph = _Graph(self)
+        # timers: the steady tick, the graph check; realtime's dt timer (an executor we do not
+        # drive) or the executable's own loop (rrr3_common.own_loop) once the clock runs
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timer = self.create_timer(float(st["resend_period"]), self._tick, clock=self._steady)
+        self._step_timer: Any = None
+        self._driven = False  # spin_once drives this node (the executable): no dt timer
+        self._own_loop = OwnLoop(self, [(self._sub_cmd, self._on_command, False)])
+        self._graph_timer = self.create_timer(float(st["intruder_check_period"]),
+                                              self.check_command_publishers, clock=self._steady)
+        self.get_logger().info(
+            f"simulator ready: timing={self.timing}, dt={self.dt} s, duration="
+            f"{dur if dur > 0 else 'unlimited'} s, disturbance={self.plant.disturbance.name}, "
+            f"start pose {np.round(self.plant.state.pose, 4).tolist()}, session {self.session}")
 
     # ---- stepping -----------------------------------------------------------------------------
-    def _validated_torque(self, msg) -> Optional[np.ndarray]:
-        """The (3,) torque of a TorqueCommand, or None (logged, counted) when ``effort`` (an
-        unbounded float64[] on the wire) does not hold exactly 3 finite values."""
-        try:
-            tau = np.array(msg.effort, dtype=float)
-        except (TypeError, ValueError):
-            tau = None
-        if tau is not None and tau.shape == (3,) and np.isfinite(tau).all():
-            return tau
-        self.rejected_commands += 1
-        n = "?" if tau is None else tau.size
-        why = ("not numbers" if tau is None else f"{n} values instead of 3" if tau.shape != (3,)
-               else "NaN or inf")
-        if self._throttled("rejected"):
+    def _torque(self, msg: TorqueCommand) -> np.ndarray:
+        """The torque of a command (``CommandArbiter.torque``); zeros for a rejected one (logged
+        with its reason, throttled)."""
+        check = self._arbiter.torque(msg.effort)
+        if not check.ok and self._throttle.allow("rejected"):
+            n = check.size
             shown = list(msg.effort)[:6]
             self.get_logger().warning(
-                f"rejected torque command for step {msg.step} ({why}: {shown!r}"
-                f"{'...' if n != '?' and n > 6 else ''}); zero torque for that step "
-                f"({self.rejected_commands} rejected so far)")
-        return None
+                f"rejected torque command for step {msg.step} ({check.why}: {shown!r}"
+                f"{'...' if isinstance(n, int) and n > 6 else ''}); zero torque for that step "
+                f"({self.counters.rejected_commands} rejected so far)")
+        return check.applied()
 
     def _advance(self, tau: np.ndarray) -> None:
         """One plant step with tau held; publish the new sample (or finish)."""
@@ -430,15 +415,8 @@ class SimulatorNode(Node):
         except SimError as exc:
             self._stop(f"plant integration failed at step {s0.step}: {exc}")
             return
-        self._last_result = res
-        if self._keep:
-            h = self._hist
-            h["t"].append(s0.t)
-            h["pose"].append(s0.pose)
-            h["pose_dot"].append(s0.pose_dot)
-            h["disturbance"].append(s0.disturbance)
-            h["applied_torque"].append(res.applied_torque)
-            h["saturated"].append(res.saturated)
+        self._history.record(s0, res)
+        prev, self._saturated = self._saturated, bool(res.saturated)
         try:
             s = self.plant.sensors()
         except SimError as exc:
@@ -448,400 +426,199 @@ class SimulatorNode(Node):
         if self.n_steps and s.step >= self.n_steps:
             self._finish()
             return
-        self._publish_sample(s)
-        prev = self._prev_saturated
-        self._prev_saturated = res.saturated
-        self._publish_truth(s, force_status=res.saturated != prev)  # status on every change
+        self._out.sample(s)
+        self._out.truth(s, self._saturated, force_status=self._saturated != prev)  # on changes
+
+    def _status(self, message: str) -> None:
+        self._out.status_of(self._sensors, self._saturated, message)
 
     def _start(self) -> None:
-        self.started = True
-        self._last_progress = time.monotonic()
-        if self.timing == "lockstep":
-            self._t_run = self._last_progress
+        self._run.start(time.monotonic())
         s = self._sensors
-        self._publish_sample(s)
-        self._publish_truth(s, force_status=True, message="started" if self.timing == "lockstep"
-                            else "started: holding the start state until step 0 is answered")
+        self._out.sample(s)
+        self._out.truth(s, self._saturated, force_status=True,
+                        message="started" if self.timing == "lockstep"
+                        else "started: holding the start state until step 0 is answered")
 
-    def _end_timers(self) -> None:
+    def _end(self) -> None:
         for t in (self._timer, self._step_timer, self._graph_timer):
             if t is not None:
                 t.cancel()
 
     def _finish(self) -> None:
-        self.done = True
-        self._t_end = time.monotonic()
-        self._end_timers()
+        self._run.finish(time.monotonic())
+        self._end()
         s = self._sensors
-        msg = (f"done: {s.step} steps, t = {s.t:.6f} s; rejected commands {self.rejected_commands}, "
-               f"saturated steps {self.plant.saturated_steps}, deadline misses {self.deadline_misses}, "
-               f"missed commands {self.missed_commands}, refused commands {self.refused_commands}, "
-               f"stale commands {self.stale_commands}, watchdog trips {self.watchdog_trips}")
-        set_stamp(self._m_clock.clock, self._stamp_ns(s.step))
-        self._pub_clock.publish(self._m_clock)
-        self._publish_truth(s, force_status=True, message=msg)
-        if self._dec_diag and s.step % self._dec_diag:  # else _publish_truth just did
-            self._publish_diagnostics(s)
+        msg = self._report.done_message(s.step, s.t)
+        self._out.clock_at(s.step)
+        self._out.truth(s, self._saturated, force_status=True, message=msg)
+        if self._out.dec_diag and s.step % self._out.dec_diag:  # else truth() just did
+            self._out.diagnostics(s)
         self.get_logger().info(msg)
         self.write_summary()
 
     def _stop(self, reason: str) -> None:
-        self.error = reason
-        self._t_end = time.monotonic()
-        self._end_timers()
+        self._run.stop(reason, time.monotonic())
+        self._end()
         self.get_logger().error(reason)
-        self._publish_status(self._sensors, "stopped: " + reason)
-        if self._dec_diag:
-            self._publish_diagnostics(self._sensors)
+        self._status("stopped: " + reason)
+        if self._out.dec_diag:
+            self._out.diagnostics(self._sensors)
         self.write_summary()
-
-    def _throttled(self, key: str) -> bool:
-        """True at most once per LOG_THROTTLE_S for ``key``, checked before a message is built:
-        rclpy's own throttle looks up the caller's frame and file on every call (~0.1 ms here),
-        too dear for a line that may come every step."""
-        now = time.monotonic()
-        if now < self._log_next.get(key, 0.0):
-            return False
-        self._log_next[key] = now + LOG_THROTTLE_S
-        return True
 
     def halt(self, reason: str) -> None:
         """End the run from outside (the one-process cell's divergence stop): the timers end, a
         last status ``halted: <reason>`` goes out, the summary is written; ``stopped`` is then
         true, ``error`` stays None, ``halted`` holds the reason. Nothing once stopped."""
-        if self.stopped:
+        if not self._run.halt(reason, time.monotonic()):
             return
-        self.halted = reason
-        self._t_end = time.monotonic()
-        self._end_timers()
+        self._end()
         self.get_logger().warning(f"halted: {reason}")
-        self._publish_status(self._sensors, "halted: " + reason)
+        self._status("halted: " + reason)
         self.write_summary()
-
-    @property
-    def stopped(self) -> bool:
-        """True once the run ended (done, error or halted)."""
-        return self.done or self.error is not None or self.halted is not None
 
     # ---- the run's summary (I3) ---------------------------------------------------------------
     def summary(self) -> Dict[str, Any]:
-        """The run's counters as the summary_path JSON holds them (docs/nodes.md): steps, sim_time
-        [s], wall_time [s] (from the first step's origin: lockstep the first sample, realtime the
-        clock start; null before), real_time_factor, the command and deadline counters, lateness
-        p50/p99/max [ms] (realtime; null otherwise), done, error, halted (the reason of a
-        ``halt``, else null), session, intruders."""
-        s = self._sensors
-        wall = None
-        if self._t_run is not None:
-            wall = (self._t_end if self._t_end is not None else time.monotonic()) - self._t_run
-        sim_t = s.step * self.dt
-        out = {"steps": int(s.step), "sim_time": sim_t, "wall_time": wall,
-               "real_time_factor": (sim_t / wall) if wall else None,
-               "missed_commands": self.missed_commands, "deadline_misses": self.deadline_misses,
-               "rejected_commands": self.rejected_commands,
-               "refused_commands": self.refused_commands, "stale_commands": self.stale_commands,
-               "watchdog_trips": self.watchdog_trips,
-               "first_watchdog_trip_time": self.first_watchdog_trip_time,
-               **self.schedule.summary(),
-               "done": bool(self.done), "error": self.error, "halted": self.halted,
-               "session": int(self.session),
-               "intruders": list(self.intruders),
-               "command_publishers": list(self.command_publishers),
-               "timing": self.timing, "dt": self.dt, "started": self.started,
-               "clock_running": self.clock_running if self.timing == "realtime" else self.started,
-               "resends": self.resends, "saturated_steps": int(self.plant.saturated_steps)}
-        return out
+        """The run's counters as the summary_path JSON holds them (``RunReport.summary``)."""
+        return self._report.summary(self._sensors.step, time.monotonic())
 
     def write_summary(self) -> Optional[str]:
-        """Write ``summary()`` to summary_path atomically (a temporary file in the same folder, then
-        rename); returns the path, or None when summary_path is ''. An OSError is logged."""
+        """Write ``summary()`` to summary_path atomically; returns the path, or None when
+        summary_path is ''. An OSError is logged."""
         if not self._summary_path:
             return None
-        path = self._summary_path
         try:
-            folder = os.path.dirname(os.path.abspath(path))
-            os.makedirs(folder, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(prefix=".summary_", suffix=".json", dir=folder)
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                json.dump(self.summary(), f, indent=2)
-            os.replace(tmp, path)
+            return write_summary(self._summary_path, self.summary())
         except OSError as exc:
-            self.get_logger().error(f"cannot write summary_path {path!r}: {exc}")
+            self.get_logger().error(f"cannot write summary_path {self._summary_path!r}: {exc}")
             return None
-        return path
 
     def destroy_node(self) -> None:
         """Write the summary (every exit path ends here: done, stopped, SIGINT/SIGTERM through
         rrr3_common.entry_point.run_node's finally, the one-process cell), then destroy."""
-        if self._t_end is None:
-            self._t_end = time.monotonic()
+        self._run.close(time.monotonic())
         self.write_summary()
         super().destroy_node()
 
-    # ---- start-up -----------------------------------------------------------------------------
+    # ---- start-up and the steady timer ----------------------------------------------------------
     def missing_subscribers(self) -> List[str]:
-        """What keeps ``required_subscribers`` from being met: one 'name on topic' per required
-        node (see ``subscriber_matches``) that the graph does not show subscribed to a topic this
-        node publishes, or 'topic: n of m subscribers matched' while DDS has not yet matched every
-        (QoS-compatible) subscriber the graph shows. [] when all are there."""
-        return self._missing_on(self._publishers_all, self._required)
+        """What keeps ``required_subscribers`` from being met (``StartGate.missing``) on the
+        topics this node publishes. [] when all are there."""
+        return self._gate.missing(self._graph, self._publishers_all, self._gate.required)
 
-    def _missing_on(self, publishers: Sequence[Any], required: Sequence[str],
-                    counts: bool = True) -> List[str]:
-        """``missing_subscribers`` for the nodes ``required`` on the topics of ``publishers``;
-        without ``counts`` the 'n of m subscribers matched' lines are left out."""
-        out: List[str] = []
-        if not required:
-            return out
-        for pub in publishers:
-            topic = pub.topic_name
-            infos = self.get_subscriptions_info_by_topic(topic)
-            present = [(i.node_namespace, i.node_name) for i in infos]
-            out += [f"{r} on {topic}" for r in required
-                    if not any(subscriber_matches(r, ns, n) for ns, n in present)]
-            need = sum(1 for i in infos if i.qos_profile.durability != _TRANSIENT_LOCAL)
-            have = pub.get_subscription_count()
-            if counts and have < need:
-                out.append(f"{topic}: {have} of {need} subscribers matched")
-        return out
-
-    def _start_blockers(self) -> List[str]:
-        """Why the first step may not run yet ([] = it may): the controller's /actuators/state
-        subscription, the /clock one (start_after_clock_subscriber), required_subscribers,
-        required_clock_subscribers."""
-        why = []
-        if self._pub_state.get_subscription_count() == 0:
-            why.append(f"nothing subscribes to {self._pub_state.topic_name}")
-        if self.settings["start_after_clock_subscriber"] and \
-                self._pub_clock.get_subscription_count() == 0:
-            why.append(f"nothing subscribes to {self._pub_clock.topic_name}")
-        missing = self.missing_subscribers()
-        if missing:
-            why.append("required_subscribers " + ", ".join(missing))
-        # /clock's 'n of m subscribers matched' is already among required_subscribers' lines
-        missing = self._missing_on((self._pub_clock,), self._required_clock,
-                                   counts=not self._required)
-        if missing:
-            why.append("required_clock_subscribers " + ", ".join(missing))
-        return why
-
-    def _wait_to_start(self, now: float) -> bool:
-        """Before the first step (both timings): True when it may start; else stop with a clear
-        error after command_timeout, and log (throttled) who is missing."""
-        why = self._start_blockers()
-        if not why:
-            return True
-        waited = now - self._t_created
-        bound, name = float(self.settings["start_wait_timeout"]), "start_wait_timeout"
-        if bound <= 0.0:
-            bound, name = float(self.settings["command_timeout"]), "command_timeout"
-        if waited >= bound:
-            self._stop(f"{self.timing}: not started, so no command for step 0, within "
-                       f"{name} = {bound:g} s "
-                       f"({'; '.join(why)}): is the controller running (and every required "
-                       "subscriber), on this domain and namespace? Stopping.")
-        elif (self._required or self._required_clock) and self._throttled("waiting"):
-            self.get_logger().info(f"waiting {waited:.1f} s to start: {'; '.join(why)}")
-        return False
+    def _tick(self) -> None:
+        """The steady timer (every resend_period): what ``RunState.tick`` asks for."""
+        now = time.monotonic()
+        tick = self._run.tick(now)
+        if tick is Tick.STARTUP:
+            decision = self._gate.decide(now - self._run.t_created, self._gate.blockers(
+                self._graph, self._pub_state, self._pub_clock, self._publishers_all))
+            if decision.start:
+                self._start()
+            elif decision.stop is not None:
+                self._stop(decision.stop)
+            elif decision.waiting is not None and self._throttle.allow("waiting"):
+                self.get_logger().info(decision.waiting)
+        elif tick is Tick.SMOKE:  # the executables contract: a run of its own, at once
+            self._start()
+            self._start_clock(now, "smoke_test: no start-up wait, no controller needed (the "
+                                   "watchdog applies zero torque)")
+        elif tick is Tick.TIMEOUT:
+            s = self._sensors
+            self._stop(self._run.timeout_reason(s.step, s.t, self._pub_state.topic_name,
+                                                self._pub_state.get_subscription_count()))
+        elif tick is Tick.RESEND:
+            self._out.sample(self._sensors)
 
     # ---- commands (both timings) ---------------------------------------------------------------
     def _on_command(self, msg: TorqueCommand) -> None:
-        if self.stopped:
+        if self._run.stopped:
             return
-        if msg.session != self.session:
-            self.refused_commands += 1
-            if self._throttled("refused"):
+        k = self._sensors.step
+        verdict = self._arbiter.judge(msg.session, msg.step, k, self._run.started)
+        if verdict is Verdict.CURRENT:
+            if self._verdict.note_session_command():
+                self._pair()
+            if self.timing == "realtime":
+                now = time.monotonic()  # the answer is held from the next step on (fresh)
+                self._hold.answer(msg.step, self._torque(msg), now)
+                if not self._run.clock_running:  # the answer to sample 0: the schedule's origin
+                    self._start_clock(now, f"step 0 answered after "
+                                           f"{now - self._run.last_progress:.3f} s of holding "
+                                           "the start state")
+                return
+            self._advance(self._torque(msg))
+            # the next sample is out: command_timeout counts from here, not from before the step
+            # (a step that compiles a kernel, tens of seconds on a loaded machine, is not the
+            # controller's silence)
+            self._run.progress(time.monotonic())
+        elif verdict is Verdict.REFUSED:
+            if self._throttle.allow("refused"):
                 self.get_logger().warning(
                     f"refused a torque command for step {msg.step} with session {msg.session} "
                     f"(this run's: {self.session}): another cell's controller or a stray "
-                    f"publisher ({self.refused_commands} refused so far; command publishers "
-                    f"{self.command_publishers or '?'})")
-            return
-        if not self.started:
-            return  # no sample sent yet: nothing carries this session
-        k = self._sensors.step
-        if msg.step > k:  # answers a sample that was never sent
-            self.rejected_commands += 1
-            if self._throttled("future"):
-                self.get_logger().warning(f"command for step {msg.step} while at step {k}: "
-                                          f"ignored ({self.rejected_commands} rejected so far)")
-            return
-        if msg.step < k:
-            self._on_stale_command(msg, k)
-            return
-        if not self._session_seen:
-            self._session_seen = True
-            self._pair()
-        if self.timing == "realtime":
-            self._on_realtime_command(msg)
-            return
-        tau = self._validated_torque(msg)
-        self._advance(np.zeros(3) if tau is None else tau)
-        # the next sample is out: command_timeout counts from here, not from before the step
-        # (a step that compiles a kernel, tens of seconds on a loaded machine, is not the
-        # controller's silence)
-        self._last_progress = time.monotonic()
+                    f"publisher ({self.counters.refused_commands} refused so far; command "
+                    f"publishers {self._verdict.command_publishers or '?'})")
+        elif verdict is Verdict.FUTURE:  # answers a sample that was never sent
+            if self._throttle.allow("future"):
+                self.get_logger().warning(
+                    f"command for step {msg.step} while at step {k}: ignored "
+                    f"({self.counters.rejected_commands} rejected so far)")
+        elif verdict is Verdict.STALE:
+            if self._throttle.allow("stale"):
+                self.get_logger().warning(
+                    f"command for step {msg.step} while at step {k}: stale "
+                    f"({self.counters.stale_commands} stale so far; duplicates of re-sent "
+                    "samples, late answers or stale garbage)")
+            # realtime holds a late answer's torque if it is newer (no fresh command for step k)
+            if self.timing == "realtime" and self._run.clock_running \
+                    and self._hold.late(msg.step, time.monotonic()):
+                self._hold.hold_late(msg.step, self._torque(msg))
 
-    def _on_stale_command(self, msg: TorqueCommand, k: int) -> None:
-        """A command for a step already passed: a duplicate answer to a re-sent sample, a late
-        answer (realtime) or stale garbage. Counted and logged; realtime holds a late answer's
-        torque if it is newer than the held one (it still is no fresh command for step k)."""
-        self.stale_commands += 1
-        if self._throttled("stale"):
-            self.get_logger().warning(
-                f"command for step {msg.step} while at step {k}: stale ({self.stale_commands} "
-                "stale so far; duplicates of re-sent samples, late answers or stale garbage)")
-        if self.timing == "realtime" and self.clock_running:
-            self._last_cmd_wall = time.monotonic()  # the controller is alive
-            if msg.step > self._tau_step:
-                tau = self._validated_torque(msg)
-                self._tau = np.zeros(3) if tau is None else tau
-                self._tau_step = msg.step
+    def _command_writers(self) -> List[Writer]:
+        return [Writer(i.node_namespace, i.node_name, tuple(i.endpoint_gid))
+                for i in self.get_publishers_info_by_topic(self._sub_cmd.topic_name)]
 
     def _pair(self) -> None:
-        """From the first command with this session on: the one publisher on the command topic
-        is the paired controller (if several publish, none is; all are reported). rclpy's message
-        info names no publisher, so this is the graph's word at that moment; a graph that does
-        not show the publisher yet (across processes the first command can come before its
-        node's graph information) leaves the pairing to the next graph check."""
-        infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
-        names = sorted({i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos
-                        if _UNKNOWN_NODE not in i.node_name})
-        unnamed = (any(_UNKNOWN_NODE in i.node_name for i in infos)
-                   and self._unnamed_checks < UNNAMED_CHECKS)
-        if not names or unnamed:
-            if unnamed:
-                self._unnamed_checks += 1
-            return
-        if len(names) == 1 and len(infos) == 1:
-            self._paired = names[0]
-            self.get_logger().info(f"paired with {self._paired} (session {self.session})")
-        else:
-            self._paired = ""
+        """From the first command with this session on: pair with the one publisher on the
+        command topic (``IntruderVerdict.pair``); once paired, a graph check at once."""
+        paired = self._verdict.pair(self._command_writers())
+        if paired is None:
+            return  # the graph does not name the writers yet: the next graph check pairs
+        if paired:
+            self.get_logger().info(f"paired with {paired} (session {self.session})")
         self.check_command_publishers()
 
     def check_command_publishers(self) -> List[str]:
         """Graph check (every intruder_check_period [s wall], not per step): the nodes publishing
-        on the command topic; every one but the paired controller is an intruder (a warning names
-        it once; status and summary list it). Returns the new intruders.
-
-        A writer discovered before its node's graph information shows no name for a moment: it
-        gets its verdict once named, or, if it stays nameless for UNNAMED_CHECKS checks, is
-        reported as it is (``_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_``). Such a writer is
-        followed by its endpoint gid: once that writer has its name, the placeholder goes (the
-        name gets its own verdict: a new intruder, one already listed, or the paired controller
-        itself); one that leaves the graph without a name stays listed as it was."""
-        if self._paired is None and self._session_seen:
+        on the command topic; every one but the paired controller is an intruder
+        (``IntruderVerdict.check``): a warning names it once; status and summary list it.
+        Returns the new intruders."""
+        if self._verdict.needs_pairing:
             self._pair()  # calls back here once paired
             return []
-        infos = self.get_publishers_info_by_topic(self._sub_cmd.topic_name)
-        named = {tuple(i.endpoint_gid) for i in infos if _UNKNOWN_NODE not in i.node_name}
-        names = [i.node_namespace.rstrip("/") + "/" + i.node_name for i in infos]
-        unnamed = [n for n in names if _UNKNOWN_NODE in n]
-        self._unnamed_checks = self._unnamed_checks + 1 if unnamed else 0
-        if unnamed and self._unnamed_checks < UNNAMED_CHECKS:
-            names = [n for n in names if _UNKNOWN_NODE not in n]
-        self.command_publishers = sorted(set(names))
-        if self._paired is None:  # before the first command of this session: no verdict yet
-            return []
-        if self._nameless_reported & named:  # reported nameless writers that now have a name
-            self._nameless_reported -= named
-            if not self._nameless_reported:
-                self.intruders = [n for n in self.intruders if _UNKNOWN_NODE not in n]
-        if self._paired:  # anyone else, or a second publisher under the paired name
-            suspects = [n for n in self.command_publishers
-                        if n != self._paired or names.count(n) > 1]
-        else:  # several publishers at the pairing: which one echoes the session is unknown
-            suspects = self.command_publishers if len(names) > 1 else []
-        if any(_UNKNOWN_NODE in n for n in suspects):
-            self._nameless_reported |= {tuple(i.endpoint_gid) for i in infos
-                                        if _UNKNOWN_NODE in i.node_name}
-        new = [n for n in suspects if n not in self.intruders]
-        if new:
-            self.intruders += new
+        check = self._verdict.check(self._command_writers())
+        if check.new:
+            new = ", ".join(check.new)
             self.get_logger().warning(
-                f"{len(infos)} publishers on {self._sub_cmd.topic_name}: {', '.join(names)}; "
-                f"intruder(s) {', '.join(new)} (paired with "
-                f"{self._paired or 'none: several published at the first command'}); commands "
-                "without this run's session are refused")
-            self._publish_status(self._sensors, "intruder on the command topic: " + ", ".join(new))
-        return new
-
-    # ---- lockstep -----------------------------------------------------------------------------
-    def _lockstep_tick(self) -> None:
-        if self.stopped:
-            return
-        now = time.monotonic()
-        if not self.started:
-            if self._wait_to_start(now):
-                self._start()
-            return
-        idle = now - self._last_progress
-        if idle >= float(self.settings["command_timeout"]):
-            if self._pub_state.get_subscription_count() == 0:
-                why = f"nothing subscribes to {self._pub_state.topic_name}"
-            else:
-                why = "a subscriber exists but no TorqueCommand with that step arrived"
-            self._stop(f"lockstep: no command for step {self._sensors.step} (t = {self._sensors.t:.6f} s) "
-                       f"within command_timeout = {self.settings['command_timeout']} s ({why}): is the "
-                       f"controller running, and does it receive setpoints? Stopping.")
-            return
-        if idle >= float(self.settings["resend_period"]):
-            self.resends += 1
-            self._publish_sample(self._sensors)
+                f"{check.writers} publishers on {self._sub_cmd.topic_name}: "
+                f"{', '.join(check.names)}; intruder(s) {new} (paired with "
+                f"{self._verdict.paired or 'none: several published at the first command'}); "
+                "commands without this run's session are refused")
+            self._status("intruder on the command topic: " + new)
+        return list(check.new)
 
     # ---- realtime -----------------------------------------------------------------------------
-    def _hold_tick(self) -> None:
-        """Realtime before the clock runs (every resend_period): wait for the subscribers, then
-        hold the start state, re-sending sample 0, until the controller answers it; stop after
-        command_timeout without that answer."""
-        if self.stopped or self.clock_running:
-            return
-        now = time.monotonic()
-        if self.settings["smoke_test"]:  # the executables contract: a run of its own, at once
-            self._start()
-            self._start_clock(now, "smoke_test: no start-up wait, no controller needed (the "
-                                   "watchdog applies zero torque)")
-            return
-        if not self.started:
-            if self._wait_to_start(now):
-                self._start()
-            return
-        if now - self._last_progress >= float(self.settings["command_timeout"]):
-            self._stop(f"realtime: no command for step 0 within command_timeout = "
-                       f"{self.settings['command_timeout']} s of holding the start state "
-                       f"({self._pub_state.get_subscription_count()} subscriber(s) of "
-                       f"{self._pub_state.topic_name}; refused {self.refused_commands}): is the "
-                       "controller running, does it echo the session and receive setpoints? "
-                       "Stopping.")
-            return
-        self.resends += 1
-        self._publish_sample(self._sensors)
-
-    def _on_realtime_command(self, msg: TorqueCommand) -> None:
-        """The answer to the current sample: held from the next step on (fresh). The answer to
-        sample 0 starts the clock: the wall schedule's origin is its arrival."""
-        now = time.monotonic()
-        tau = self._validated_torque(msg)
-        self._tau = np.zeros(3) if tau is None else tau
-        self._tau_step = msg.step
-        self._fresh = True
-        self._last_cmd_wall = now
-        if not self.clock_running:
-            self._start_clock(now, f"step 0 answered after {now - self._last_progress:.3f} s of "
-                                   "holding the start state")
-
     def _start_clock(self, now: float, why: str) -> None:
         """The realtime schedule's origin t0 = now; stepping from here on."""
-        self.clock_running = True
-        self._t_run = now
-        self._last_cmd_wall = now
+        self._run.start_clock(now)
+        self._watchdog.feed(now)
         self.schedule.start(now)
         self._timer.cancel()
         if not self._driven:  # an executor we do not drive (the one-process cell): a dt timer
             self._step_timer = self.create_timer(self.dt, self._realtime_tick, clock=self._steady)
         self.get_logger().info(f"clock running: {why}")
-        self._publish_status(self._sensors, "clock running")
+        self._status("clock running")
 
     def spin_once(self, executor) -> None:
         """One turn of the executable's spin loop (``rrr3_common.entry_point.run_node``'s
@@ -850,20 +627,21 @@ class SimulatorNode(Node):
         holding the command subscription alone, up to the next step's due time, and steps on
         time (rrr3_common.own_loop); the executor gets a non-blocking turn every
         own_loop.SERVICE_PERIOD_S for everything else (parameter services, the graph check).
-        That saves the executor's per-callback cost (its
-        wait set holds every timer and service, ~0.1 ms a callback here) twice per step
-        (docs/nodes.md, "Real time across processes")."""
+        That saves the executor's per-callback cost (its wait set holds every timer and
+        service, ~0.1 ms a callback here) twice per step (docs/nodes.md, "Real time across
+        processes")."""
         self._driven = True
-        if self.timing != "realtime" or not self.clock_running or self.stopped:
+        run = self._run
+        if self.timing != "realtime" or not run.clock_running or run.stopped:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
             return
         loop = self._own_loop
-        if loop.serve(executor) and self.stopped:
+        if loop.serve(executor) and run.stopped:
             return
         wait = self.schedule.due(self._sensors.step) - time.monotonic()
         if wait > 0.0:
             loop.wait(wait)
-            loop.take(stop=lambda: self.stopped)
+            loop.take(stop=lambda: run.stopped)
             if time.monotonic() < self.schedule.due(self._sensors.step):
                 return
         self._realtime_tick()
@@ -871,49 +649,34 @@ class SimulatorNode(Node):
     def _realtime_tick(self) -> None:
         """Every due step (catching up, at most MAX_CATCH_UP per call, when the timer was late)."""
         n = 0
-        while not self.stopped and n < MAX_CATCH_UP:
+        while not self._run.stopped and n < MAX_CATCH_UP:
             now = time.monotonic()
-            if now < self.schedule.due(self._sensors.step):
+            s = self._sensors
+            if now < self.schedule.due(s.step):
                 return
-            self._realtime_step(now)
-            n += 1
-
-    def _realtime_step(self, now: float) -> None:
-        k = self._sensors.step
-        self.schedule.record(k, now)
-        silent = now - self._last_cmd_wall > float(self.settings["watchdog_timeout"])
-        if silent:
-            if not self.watchdog_tripped:
-                self.watchdog_tripped = True
-                self.watchdog_trips += 1
-                if self.first_watchdog_trip_time is None:
-                    self.first_watchdog_trip_time = self._sensors.t
+            self.schedule.record(s.step, now)
+            change = self._hold.check(now, s.t)
+            if change is Change.TRIPPED:
                 self.get_logger().error(
-                    f"watchdog: no torque command for {now - self._last_cmd_wall:.3f} s (> "
+                    f"watchdog: no torque command for {self._watchdog.silence(now):.3f} s (> "
                     f"watchdog_timeout = {self.settings['watchdog_timeout']} s) at t = "
-                    f"{self._sensors.t:.3f} s: zero torque ({self.watchdog_trips} trips so far)")
-                self._publish_status(self._sensors, "watchdog tripped: zero torque")
-            tau = np.zeros(3)
-        else:
-            if self.watchdog_tripped:
-                self.watchdog_tripped = False
+                    f"{s.t:.3f} s: zero torque ({self._watchdog.trips} trips so far)")
+                self._status("watchdog tripped: zero torque")
+            elif change is Change.CLEARED:
                 self.get_logger().info("watchdog: commands are back")
-            tau = self._tau
-        if not self._fresh:
-            self.missed_commands += 1
-        self._fresh = False
-        self._advance(tau)
+            self._advance(self._hold.take())
+            n += 1
 
     # ---- results ------------------------------------------------------------------------------
     def history(self) -> Dict[str, np.ndarray]:
         """Per-step arrays (keep_history=True): t (N,), pose, pose_dot, disturbance (N, 3) at t_k
         before step k, applied_torque (N, 3) held over [t_k, t_k+1], saturated (N,)."""
-        return {k: np.array(v) for k, v in self._hist.items()}
+        return self._history.arrays()
 
     def history_rows(self) -> Mapping[str, Sequence[Any]]:
         """The live per-step lists behind ``history()`` (no copy; read them, never change them):
         a watcher of the run (the cell's divergence stop) reads the new rows after each spin."""
-        return self._hist
+        return self._history.rows()
 
 
 def _on_exit(node: "SimulatorNode", reason: str) -> None:
