@@ -28,7 +28,6 @@ import numpy as np
 from rrr3_control.controllers import (
     ActuatorSample,
     ControllerConfig,
-    check_mode,
     load_controller_config,
     make_controller,
 )
@@ -39,7 +38,6 @@ from rrr3_sim.disturbance import named_disturbance
 from .divergence import (
     DivergenceCriterion,
     DivergenceMonitor,
-    load_divergence_criterion,
     step_errors,
 )
 from .errors import ScenarioError
@@ -47,7 +45,18 @@ from .fast_loop import ENGINES, LoopParts, run_fast
 from .metrics import format_metrics_table, tracking_metrics
 
 # Scenario and load_scenario are imported here for existing callers; the concept is scenario.py's.
-from .scenario import Scenario, load_scenario, make_scenario, resolve_scenario, start_state  # noqa: F401
+from .scenario import (  # noqa: F401
+    ResolvedScenario,
+    Scenario,
+    ScenarioSource,
+    load_scenario,
+    make_scenario,
+    resolve,
+    resolve_scenario,
+    scenario_plant_config,
+    sensor_config,
+    start_state,
+)
 from .stray_burst import StrayBurst
 
 __all__ = [
@@ -103,54 +112,50 @@ class Trace:
 
 
 def _make_plant(scenario: Scenario, dt: float, robot):
-    """rrr3_sim's Plant for the scenario: the plant's robot ``robot``, plant_overrides, the
-    scenario's disturbance, dt = the control period, started at the scenario's start state, the
-    scenario's sensor models (sensor_overrides)."""
-    from rrr3_sim.plant import Plant, load_plant_config
-    from rrr3_sim.sensor_models import SensorModel, load_sensor_config
-
+    """rrr3_sim's Plant for the scenario outside a run (a run's is made from its ResolvedScenario,
+    ``_loop_parts``): the plant's robot ``robot``, step ``dt`` [s], started at the scenario's
+    start state, its plant_overrides, disturbance and sensor models."""
     pose, vel = start_state(scenario, robot)
-    cfg = load_plant_config(
-        **{
-            **dict(scenario.plant_overrides),
-            "disturbance": dict(scenario.disturbance),
-            "dt": dt,
-            "initial_pose": tuple(pose),
-            "initial_velocity": tuple(vel),
-        }
+    return _new_plant(
+        scenario_plant_config(scenario, dt, pose, vel), robot, sensor_config(scenario), dt
     )
-    sensors = SensorModel(load_sensor_config(**scenario.sensor_overrides), dt)
-    return Plant(cfg, robot, sensor_model=sensors)
 
 
-def _loop_parts(scenario: Scenario, cfg: ControllerConfig) -> LoopParts:
-    """The objects of one run, fresh: (scenario, plant, controller model, trajectory, controller
+def _new_plant(config, robot, sensors, dt: float):
+    """A fresh rrr3_sim Plant of a PlantConfig, a RobotParams and a SensorConfig (step dt)."""
+    from rrr3_sim.plant import Plant
+    from rrr3_sim.sensor_models import SensorModel
+
+    return Plant(config, robot, sensor_model=SensorModel(sensors, dt))
+
+
+def _loop_parts(rs: ResolvedScenario) -> LoopParts:
+    """The objects of one run, fresh, from the resolved scenario's parts: (scenario, plant (the
+    plant's robot and configuration, the sensor models), controller model, trajectory, controller
     (reset), divergence criterion, monitor, steps n)."""
     from rrr3_model.model import Rrr3Model
 
-    from .scenario import controller_robot, plant_robot, scenario_trajectory
-
-    dt = cfg.control_period
-    robot = plant_robot(scenario)
-    plant = _make_plant(scenario, dt, robot)
-    ctl_model = Rrr3Model(controller_robot(scenario))
-    traj = scenario_trajectory(scenario, robot)
-    ctl = make_controller(scenario.mode, ctl_model, cfg)
+    plant = _new_plant(rs.plant_config, rs.plant_robot, rs.sensor_config, rs.dt)
+    ctl_model = Rrr3Model(rs.controller_robot)
+    ctl = make_controller(rs.mode, ctl_model, rs.controller_config)
     ctl.reset()
-    criterion = load_divergence_criterion(scenario.divergence_overrides)
-    monitor = DivergenceMonitor(criterion)
-    n = int(round(scenario.duration / dt))
-    return LoopParts(scenario, plant, ctl_model, traj, ctl, criterion, monitor, n)
+    monitor = DivergenceMonitor(rs.divergence)
+    return LoopParts(
+        rs.scenario, plant, ctl_model, rs.trajectory, ctl, rs.divergence, monitor, rs.steps
+    )
 
 
 def run_closed_loop(
-    scenario: Scenario,
+    scenario: ScenarioSource,
     controller_config: Optional[ControllerConfig] = None,
     stray: Optional[StrayBurst] = None,
     stop_on_divergence: bool = True,
     engine: str = "reference",
 ) -> Tuple[Trace, Dict[str, Any]]:
     """Run one scenario; returns (Trace, metrics). See the module docstring for the semantics.
+
+    scenario: a ResolvedScenario, or what ``scenario.resolve`` takes (a Scenario, keys, a name or
+    a path), resolved once here; controller_config: instead of the scenario's (resolve).
 
     engine: 'reference' (the controller, plant and monitor classes, step by step in Python: the
     numbers of every recorded result) or 'fast' (rrr3_study.fast_loop: the same kernels
@@ -165,18 +170,14 @@ def run_closed_loop(
     """
     if engine not in ENGINES:
         raise ScenarioError(f"closed loop: engine {engine!r} is not one of {ENGINES}")
-    cfg = (
-        controller_config
-        if controller_config is not None
-        else load_controller_config(overrides=scenario.controller_overrides)
-    )
-    dt = cfg.control_period
+    rs = resolve(scenario, controller_config)
+    dt = rs.dt
     if engine == "fast":
-        fast = run_fast(_loop_parts(scenario, cfg), stray, stop_on_divergence)
+        fast = run_fast(_loop_parts(rs), stray, stop_on_divergence)
         if fast is not None:  # else: not covered, the reference runs with fresh objects
             arrays, n, criterion = fast
-            return _finish(scenario, dt, n, arrays, criterion, "fast")
-    _, plant, ctl_model, traj, ctl, criterion, monitor, n = _loop_parts(scenario, cfg)
+            return _finish(rs, dt, n, arrays, criterion, "fast")
+    _, plant, ctl_model, traj, ctl, criterion, monitor, n = _loop_parts(rs)
     rec = {
         k: np.zeros((n, 3))
         for k in (
@@ -228,11 +229,11 @@ def run_closed_loop(
             saturated, near, margin = saturated[:n], near[:n], margin[:n]
             break
     arrays = {**rec, "saturated": saturated, "near_singularity": near, "singularity_margin": margin}
-    return _finish(scenario, dt, n, arrays, criterion)
+    return _finish(rs, dt, n, arrays, criterion)
 
 
 def _finish(
-    scenario: Scenario,
+    rs: ResolvedScenario,
     dt: float,
     n: int,
     arrays: Dict[str, np.ndarray],
@@ -240,9 +241,9 @@ def _finish(
     engine: str = "reference",
 ) -> Tuple[Trace, Dict[str, Any]]:
     """The Trace of n recorded steps (arrays: the Trace's fields but t) and its metrics."""
-    trace = Trace(t=np.arange(n) * dt, mode=scenario.mode, engine=engine, **arrays)
-    metrics = compute_metrics(trace, afc=check_mode(scenario.mode).afc, criterion=criterion)
-    if check_mode(scenario.mode).adaptive:  # issue 12: the online IN's final value, convergence
+    trace = Trace(t=np.arange(n) * dt, mode=rs.mode, engine=engine, **arrays)
+    metrics = compute_metrics(trace, afc=rs.mode_spec.afc, criterion=criterion)
+    if rs.mode_spec.adaptive:  # issue 12: the online IN's final value, convergence
         (
             metrics["inertia_final"],
             metrics["inertia_convergence_s"],
@@ -353,7 +354,7 @@ def main(argv=None) -> int:
         e_max = derive_ranges_from_rac(args.duration)
         print("fuzzy_e_max:", json.dumps([float(f"{v:.4g}") for v in e_max]))
     else:
-        _, metrics = run_closed_loop(resolve_scenario(args.scenario))
+        _, metrics = run_closed_loop(resolve(args.scenario))
         print(json.dumps(metrics, indent=2))
     return 0
 

@@ -9,7 +9,7 @@ from the package that owns the parameter (one source of truth each):
     mode         rrr3_control config/controller.yaml ``mode``
     duration     rrr3_control config/trajectory.yaml ``duration`` (the path's length)
     disturbance  rrr3_sim config/plant.yaml ``disturbance``
-    the rest     rrr3_bringup config/scenario.yaml (start on the path, no offset, no overrides)
+    the rest     rrr3_study config/scenario.yaml (start on the path, no offset, no overrides)
 
 Two robots (issue 11 item 1): ``plant_robot_overrides`` sets the plant's robot, and
 ``controller_model_overrides`` the controller's model, each on top of rrr3_model's robot.yaml (keys
@@ -23,7 +23,15 @@ modes), and so is a controller model with other working modes or home pose than 
 A disturbance given as a string names a packaged disturbance of rrr3_sim
 (``config/disturbances.yaml``: ``none``, ``harmonic`` = the paper's 20 sin 50t N m on joint 1).
 One file runs ROS-free (``closed_loop``) or through the ROS graph (``cell``); the named files are
-``rrr3_bringup/config/scenarios/<name>.yaml``.
+``rrr3_study/config/scenarios/<name>.yaml``.
+
+A scenario resolves once: ``resolve`` turns a name, a path, a mapping of keys or a Scenario into a
+``ResolvedScenario`` (the plant's robot, the controller's model and configuration, the trajectory,
+the start state, the plant and sensor configurations, the disturbance, the divergence criterion),
+each file read once and each check made once; the runners (``closed_loop.run_closed_loop``, the
+compiled loop, ``rrr3_bringup``'s cell, cell_processes and launch file, the sweeps) take it, and
+make only the per-run objects (plant, controller, monitor) from it. The robots and the sensor
+configuration are built by the Scenario's own checks and kept with it.
 """
 
 from __future__ import annotations
@@ -32,12 +40,17 @@ import dataclasses
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
+from typing import TYPE_CHECKING, Any, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 import yaml
 
-from rrr3_control.controllers import check_mode, load_controller_config
+from rrr3_control.controllers import (
+    ControllerConfig,
+    ModeSpec,
+    check_mode,
+    load_controller_config,
+)
 from rrr3_control.errors import ControlError
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_model.errors import ModelError
@@ -45,9 +58,13 @@ from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_model.yaml_files import read_yaml
 from rrr3_sim.disturbance import disturbance_from_config, named_disturbance
 from rrr3_sim.errors import SimError
-from rrr3_sim.sensor_models import load_sensor_config
+from rrr3_sim.sensor_models import SensorConfig, load_sensor_config
 
+from .divergence import DivergenceCriterion, load_divergence_criterion
 from .errors import ScenarioError
+
+if TYPE_CHECKING:
+    from rrr3_sim.plant import PlantConfig
 
 __all__ = [
     "MAPPING_KEYS",
@@ -57,14 +74,19 @@ __all__ = [
     "load_scenario",
     "scenario_trajectory",
     "start_state",
+    "scenario_plant_config",
     "scenarios_dir",
     "list_scenarios",
     "scenario_path",
     "resolve_scenario",
+    "ResolvedScenario",
+    "ScenarioSource",
+    "resolve",
     "ROBOT_EXTRA_KEYS",
     "robot_with_overrides",
     "plant_robot",
     "controller_robot",
+    "sensor_config",
     "robot_yaml_overrides",
 ]
 
@@ -122,6 +144,15 @@ def robot_with_overrides(
         raise ScenarioError(f"{what}: {exc}") from None
 
 
+class _Checked(NamedTuple):
+    """What a Scenario's checks build (kept by the scenario, handed on by ``resolve``)."""
+
+    mode_spec: ModeSpec
+    plant_robot: RobotParams
+    controller_robot: RobotParams
+    sensor_config: SensorConfig
+
+
 @dataclass(frozen=True)
 class Scenario:
     """One closed-loop run (build it with ``make_scenario`` / ``load_scenario``: no defaults here).
@@ -135,7 +166,7 @@ class Scenario:
     for the plant's robot (robot.yaml plus these; see the module docstring); sensor_overrides:
     keys of rrr3_sim config/sensors.yaml (sensor models; {} = exact sensors);
     divergence_overrides: keys of
-    rrr3_bringup config/divergence.yaml (the verdict's thresholds); name: a label ('' = none).
+    rrr3_study config/divergence.yaml (the verdict's thresholds); name: a label ('' = none).
     Raises ScenarioError on a bad value.
     """
 
@@ -155,7 +186,7 @@ class Scenario:
 
     def __post_init__(self) -> None:
         try:
-            check_mode(self.mode)
+            spec = check_mode(self.mode)
             dist = (
                 named_disturbance(self.disturbance)
                 if isinstance(self.disturbance, str)
@@ -206,7 +237,7 @@ class Scenario:
                 f"plant_robot_overrides: {{home_pose: "
                 f"{list(self.trajectory_overrides['home_pose'])}, working_modes: [...]}}"
             )
-        plant = plant_robot(self)
+        plant = _plant_robot(self)
         for key in _SHARED_WITH_PLANT:
             if key in self.controller_model_overrides:
                 mine = robot_with_overrides(
@@ -222,11 +253,16 @@ class Scenario:
                         f"a model mismatch is masses, inertias or lengths, not another robot (the "
                         f"{key} follow plant_robot_overrides)"
                     )
-        controller_robot(self)  # validate
+        controller = _controller_robot(self, plant)
         try:
-            load_sensor_config(**self.sensor_overrides)
+            sensors = load_sensor_config(**self.sensor_overrides)
         except SimError as exc:
             raise ScenarioError(f"scenario {self.name!r}: sensor_overrides: {exc}") from None
+        # what the checks built is the scenario's: resolve() takes it from here, nothing is built
+        # twice (not a field: no key of the scenario, not compared, rebuilt by replace())
+        object.__setattr__(
+            self, "_checked", _Checked(spec, plant, controller, sensors)
+        )
 
     def replace(self, **overrides: Any) -> "Scenario":
         """The one way to copy a scenario with some keys replaced (validated again); an unknown
@@ -292,8 +328,7 @@ def load_scenario(path: Union[str, Path]) -> Scenario:
     return make_scenario(**_read_yaml(Path(path), "scenario"))
 
 
-def plant_robot(scenario: Scenario) -> RobotParams:
-    """The plant's robot: robot.yaml plus the scenario's plant_robot_overrides (module doc)."""
+def _plant_robot(scenario: Scenario) -> RobotParams:
     return robot_with_overrides(
         load_robot_params(),
         scenario.plant_robot_overrides,
@@ -301,10 +336,7 @@ def plant_robot(scenario: Scenario) -> RobotParams:
     )
 
 
-def controller_robot(scenario: Scenario) -> RobotParams:
-    """The controller's model: robot.yaml plus controller_model_overrides, with the plant robot's
-    working modes and home pose (module docstring)."""
-    plant = plant_robot(scenario)
+def _controller_robot(scenario: Scenario, plant: RobotParams) -> RobotParams:
     base = load_robot_params()
     shared = {
         k: getattr(plant, k) for k in _SHARED_WITH_PLANT if getattr(plant, k) != getattr(base, k)
@@ -316,6 +348,24 @@ def controller_robot(scenario: Scenario) -> RobotParams:
         scenario.controller_model_overrides,
         f"scenario {scenario.name!r}: controller_model_overrides",
     )
+
+
+def plant_robot(scenario: Scenario) -> RobotParams:
+    """The plant's robot: robot.yaml plus the scenario's plant_robot_overrides (module doc);
+    built once, when the scenario was made."""
+    return scenario._checked.plant_robot
+
+
+def controller_robot(scenario: Scenario) -> RobotParams:
+    """The controller's model: robot.yaml plus controller_model_overrides, with the plant robot's
+    working modes and home pose (module docstring); built once, when the scenario was made."""
+    return scenario._checked.controller_robot
+
+
+def sensor_config(scenario: Scenario) -> SensorConfig:
+    """The sensor models: rrr3_sim config/sensors.yaml plus sensor_overrides; built once, when
+    the scenario was made."""
+    return scenario._checked.sensor_config
 
 
 def robot_yaml_overrides(robot: RobotParams) -> Dict[str, Any]:
@@ -349,10 +399,33 @@ def start_state(
     scenario's trajectory at t = 0: its pose plus initial_offset, and its velocity ('on_path') or
     zero ('rest'). The one place the start is computed: the plant knows no path. robot: default
     the plant's (``plant_robot``)."""
-    sp0 = scenario_trajectory(scenario, robot).setpoint(0.0)
+    return _start(scenario, scenario_trajectory(scenario, robot))
+
+
+def _start(scenario: Scenario, trajectory: ButterflyTrajectory) -> Tuple[np.ndarray, np.ndarray]:
+    sp0 = trajectory.setpoint(0.0)
     pose = sp0.pose + np.asarray(scenario.initial_offset, dtype=float)
     vel = sp0.velocity.copy() if scenario.initial_state == "on_path" else np.zeros(3)
     return pose, vel
+
+
+def scenario_plant_config(
+    scenario: Scenario, dt: float, pose: np.ndarray, velocity: np.ndarray
+) -> "PlantConfig":
+    """rrr3_sim's PlantConfig of the scenario: plant.yaml plus plant_overrides, the scenario's
+    disturbance, step ``dt`` [s] (the control period), started at ``pose`` (3,) [m, m, rad] and
+    ``velocity`` (3,) [m/s, m/s, rad/s] (``start_state``). Raises rrr3_sim's PlantConfigError."""
+    from rrr3_sim.plant import load_plant_config
+
+    return load_plant_config(
+        **{
+            **dict(scenario.plant_overrides),
+            "disturbance": dict(scenario.disturbance),
+            "dt": dt,
+            "initial_pose": tuple(pose),
+            "initial_velocity": tuple(velocity),
+        }
+    )
 
 
 def scenarios_dir() -> Path:
@@ -381,9 +454,134 @@ def scenario_path(name_or_path: Union[str, Path]) -> Path:
 
 def resolve_scenario(name_or_path: Union[str, Path]) -> Scenario:
     """The Scenario of a packaged name or a YAML path; its ``name`` defaults to the file's stem."""
+    return _file_scenario(name_or_path, {})
+
+
+def _file_scenario(name_or_path: Union[str, Path], changes: Mapping[str, Any]) -> Scenario:
+    """The Scenario of a packaged name or a YAML path (read once) with ``changes`` (scenario
+    keys) in place of the file's; ``name`` (when neither gives one) the file's stem."""
     path = scenario_path(name_or_path)
     try:
-        sc = load_scenario(path)
+        fields = {**_read_yaml(path, "scenario"), **changes}
+        if fields.get("name", "") == "":
+            fields["name"] = path.stem
+        return make_scenario(**fields)
     except ScenarioError as exc:
         raise ScenarioError(f"scenario {path}: {exc}") from exc
-    return sc if sc.name else sc.replace(name=path.stem)
+
+
+@dataclass(frozen=True, eq=False)
+class ResolvedScenario:
+    """A scenario and every part a run is made of, each built once (``resolve``): what the
+    runners take (the ROS-free and the compiled loop, the cell, its separate processes and the
+    launch file through rrr3_bringup.graph_parameters, the sweeps). The stateful objects (plant,
+    controller, divergence monitor) are made per run from these parts.
+
+    scenario: the Scenario (its keys); mode_spec: the ModeSpec of its mode (rrr3_control);
+    plant_robot, controller_robot: the plant's robot and the controller's model (module
+    docstring); controller_config: controller.yaml plus controller_overrides (or the one given to
+    ``resolve``); trajectory: the desired path on the plant robot's home pose; start_pose (3,)
+    [m, m, rad], start_velocity (3,) [m/s, m/s, rad/s]: the plant's start (read-only);
+    plant_config: rrr3_sim's PlantConfig (plant.yaml plus plant_overrides, the disturbance, dt =
+    the control period, the start state); sensor_config: sensor_overrides on sensors.yaml;
+    divergence: the DivergenceCriterion (divergence_overrides); steps: control steps of the run.
+    Compared by identity.
+    """
+
+    scenario: Scenario
+    mode_spec: ModeSpec
+    plant_robot: RobotParams
+    controller_robot: RobotParams
+    controller_config: ControllerConfig
+    trajectory: ButterflyTrajectory
+    start_pose: np.ndarray
+    start_velocity: np.ndarray
+    plant_config: "PlantConfig"
+    sensor_config: SensorConfig
+    divergence: DivergenceCriterion
+    steps: int
+
+    @property
+    def name(self) -> str:
+        return self.scenario.name
+
+    @property
+    def mode(self) -> str:
+        return self.scenario.mode
+
+    @property
+    def duration(self) -> float:
+        """[s]"""
+        return self.scenario.duration
+
+    @property
+    def disturbance(self) -> Mapping[str, Any]:
+        """The disturbance's config mapping (rrr3_sim.disturbance; each run makes its own)."""
+        return self.scenario.disturbance
+
+    @property
+    def dt(self) -> float:
+        """The control period = the plant's step [s]."""
+        return self.controller_config.control_period
+
+
+#: What ``resolve`` takes: a resolved scenario, a Scenario, a mapping of scenario keys, or a
+#: packaged scenario name or YAML path.
+ScenarioSource = Union[ResolvedScenario, Scenario, Mapping[str, Any], str, Path]
+
+
+def resolve(
+    source: ScenarioSource,
+    controller_config: Optional[ControllerConfig] = None,
+    **changes: Any,
+) -> ResolvedScenario:
+    """The one resolution of a scenario into its parts (ResolvedScenario), each file read once
+    and each check made once.
+
+    source: a ResolvedScenario (returned as it is, unless changes or another controller_config
+    are given: then its scenario is resolved again), a Scenario, a mapping of scenario keys
+    (``make_scenario``) or a packaged name or YAML path (``resolve_scenario``). changes:
+    scenario keys replacing the source's before the scenario is validated (e.g. the mode,
+    disturbance and duration the executables take). controller_config: instead of
+    controller.yaml plus the scenario's controller_overrides (the ROS-free loop only: the graph's
+    controller takes controller_overrides). Raises ScenarioError on a bad scenario, and the
+    owners' errors on a bad override (ControlError, SimError, MetricsError), as their loaders do.
+    """
+    if isinstance(source, ResolvedScenario):
+        if not changes and controller_config in (None, source.controller_config):
+            return source
+        source = source.scenario
+    if isinstance(source, Scenario):
+        sc = source.replace(**changes) if changes else source
+    elif isinstance(source, Mapping):
+        sc = make_scenario(**{**source, **changes})
+    else:
+        sc = _file_scenario(source, changes)
+    return _resolve(sc, controller_config)
+
+
+def _resolve(scenario: Scenario, cfg: Optional[ControllerConfig]) -> ResolvedScenario:
+    checked: _Checked = scenario._checked
+    if cfg is None:
+        cfg = load_controller_config(overrides=scenario.controller_overrides)
+    trajectory = scenario_trajectory(scenario, checked.plant_robot)
+    pose, vel = _start(scenario, trajectory)
+    dt = cfg.control_period
+    plant_config = scenario_plant_config(scenario, dt, pose, vel)
+    divergence = load_divergence_criterion(scenario.divergence_overrides)
+    pose.setflags(write=False)
+    vel.setflags(write=False)
+    return ResolvedScenario(
+        scenario,
+        checked.mode_spec,
+        checked.plant_robot,
+        checked.controller_robot,
+        cfg,
+        trajectory,
+        pose,
+        vel,
+        plant_config,
+        checked.sensor_config,
+        divergence,
+        int(round(scenario.duration / dt)),
+    )
