@@ -257,7 +257,7 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
     from rrr3_model.model import Rrr3Model
 
     from .closed_loop import run_closed_loop
-    from .scenario import make_scenario, plant_robot
+    from .scenario import resolve
 
     over = {"plant_robot_overrides": {"payload_mass": payload,
                                       "payload_inertia": payload / 8.0 * 0.0817}}
@@ -265,15 +265,15 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
     eig: Optional[np.ndarray] = None
     t_e = np.zeros(0)
     for s in starts:
-        sc = make_scenario(mode="flrac_aafc", disturbance="harmonic",
-                           controller_overrides={**(ITEM3_OVERRIDES if overrides is None
-                                                    else overrides), "afc_inertia": s}, **over)
+        sc = resolve(dict(mode="flrac_aafc", disturbance="harmonic",
+                          controller_overrides={**(ITEM3_OVERRIDES if overrides is None
+                                                   else overrides), "afc_inertia": s}, **over))
         tr, _ = run_closed_loop(sc)
         est = tr.inertia_estimate
         assert est is not None, "an adaptive mode records its IN"
         ax.plot(tr.t, est[:, 0], lw=0.8, label=f"online IN, start {s:g}")
         if eig is None:
-            model = Rrr3Model(plant_robot(sc))
+            model = Rrr3Model(sc.plant_robot)
             idx = np.arange(0, len(tr.t), 10)
             masses: List[Any] = [model.joint_space_dynamics(tr.actual_pose[k],
                                                              tr.actual_velocity[k])[0]

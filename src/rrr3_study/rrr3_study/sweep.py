@@ -47,14 +47,16 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 import numpy as np
 import yaml
 
+from rrr3_control.errors import ControlError
+from rrr3_model.errors import ModelError
 from rrr3_model.yaml_files import read_yaml
-from rrr3_sim.errors import PlantStateError
+from rrr3_sim.errors import PlantStateError, SimError
 
 from .closed_loop import run_closed_loop
-from .errors import ScenarioError, SweepError
+from .errors import MetricsError, ScenarioError, SweepError
 from .fast_loop import ENGINES
 from .metrics import METRIC_KEYS, REASON_KEY
-from .scenario import MAPPING_KEYS, make_scenario
+from .scenario import MAPPING_KEYS, resolve
 
 __all__ = [
     "SweepError",
@@ -74,6 +76,8 @@ PARTS_DIR = "parts"
 #: Scenario keys a swept key may name the inside of ("<key>.<inner>").
 _SCENARIO_MAPPINGS = ("disturbance",) + MAPPING_KEYS
 _SPEC_KEYS = ("name", "base", "grid", "monte_carlo", "figures")
+#: What resolving a run's scenario raises on a bad key or override (scenario.resolve).
+_SCENARIO_ERRORS = (ScenarioError, ControlError, SimError, MetricsError, ModelError)
 
 
 @dataclass(frozen=True)
@@ -218,8 +222,9 @@ def _plain(v: Any) -> Any:
 
 
 def sweep_runs(spec: SweepSpec) -> List[Dict[str, Any]]:
-    """Every run of ``spec``: dicts with run_index, run_id, swept ({key: value}) and scenario
-    (make_scenario keyword arguments); every scenario is validated here (SweepError naming the
+    """Every run of ``spec``: dicts with run_index, run_id, swept ({key: value}), scenario
+    (make_scenario keyword arguments) and resolved (its scenario.ResolvedScenario, what the run
+    runs); every scenario is resolved here, so validated before any run (SweepError naming the
     run otherwise)."""
     points: List[Dict[str, Any]] = [{}]
     if spec.grid:
@@ -236,11 +241,12 @@ def sweep_runs(spec: SweepSpec) -> List[Dict[str, Any]]:
         for key, value in swept.items():
             _set_key(fields, key, _plain(value))
         try:
-            make_scenario(**fields)
-        except ScenarioError as exc:
+            resolved = resolve(fields)
+        except _SCENARIO_ERRORS as exc:
             raise SweepError(f"sweep {spec.name!r}, run {i} ({swept}): {exc}") from None
         run_id = hashlib.sha256(json.dumps(fields, sort_keys=True).encode()).hexdigest()[:16]
-        runs.append({"run_index": i, "run_id": run_id, "swept": _plain(swept), "scenario": fields})
+        runs.append({"run_index": i, "run_id": run_id, "swept": _plain(swept), "scenario": fields,
+                     "resolved": resolved})
     ids = [r["run_id"] for r in runs]
     if len(set(ids)) != len(ids):
         raise SweepError(
@@ -257,12 +263,13 @@ def _cell(v: Any) -> Any:
 
 
 def run_sweep_row(run: Mapping[str, Any]) -> Dict[str, Any]:
-    """One row: the ROS-free closed loop of ``run['scenario']`` (one item of ``sweep_runs``) and its
-    metrics; a plant stopped at a singularity gives diverged = True with the plant's message.
-    ``run['engine']``: run_closed_loop's (default 'fast': compiled, equal to 'reference' to
-    1e-12; docs/robustness.md, section Speed)."""
+    """One row: the ROS-free closed loop of ``run['resolved']`` (one item of ``sweep_runs``;
+    without it, ``run['scenario']`` resolved here) and its metrics; a plant stopped at a
+    singularity gives diverged = True with the plant's message. ``run['engine']``:
+    run_closed_loop's (default 'fast': compiled, equal to 'reference' to 1e-12;
+    docs/robustness.md, section Speed)."""
     t0 = time.perf_counter()
-    sc = make_scenario(**run["scenario"])
+    sc = run["resolved"] if "resolved" in run else resolve(run["scenario"])
     row: Dict[str, Any] = {"run_index": int(run["run_index"]), "run_id": run["run_id"]}
     row.update({k: _cell(v) for k, v in run["swept"].items()})
     try:
