@@ -30,11 +30,11 @@ from rrr3_common.params import ParamSpec, load_node_settings
 from rrr3_control.errors import ControlError
 from rrr3_model.errors import ModelError
 from rrr3_sim.errors import SimError
-from rrr3_study.scenario import resolve_scenario
+from rrr3_study.scenario import ResolvedScenario, resolve
 
 from .cell_run import EXECUTORS, CellResult, format_table, graph_parameters, run_cell
 from .errors import PROJECT_ERRORS, CellInterrupted
-from .graph_parameters import graph_parameter_values, launch_parameter_values, scenario_with
+from .graph_parameters import graph_parameter_values, launch_parameter_values, scenario_changes
 from .isolation import choose_domain, isolate
 
 __all__ = ["CellResult", "EXECUTORS", "CELL_SETTINGS", "CELL_SPECS", "graph_parameter_values",
@@ -58,10 +58,11 @@ def _summary(r: CellResult) -> Dict[str, Any]:
             "bag": r.bag}
 
 
-def _scenario(p: Mapping[str, Any], smoke: bool = False):
-    """The scenario of the parameters ``p``: its mode and duration when given (smoke: 0.02 s)."""
+def _scenario(p: Mapping[str, Any], smoke: bool = False) -> ResolvedScenario:
+    """The resolved scenario of the parameters ``p``: its mode and duration when given (smoke:
+    0.02 s)."""
     duration = SMOKE_DURATION_S if smoke else (p["duration"] if p["duration"] > 0 else None)
-    return scenario_with(resolve_scenario(p["scenario"]), p["mode"], "", duration)
+    return resolve(p["scenario"], **scenario_changes(p["mode"], "", duration))
 
 
 def _smoke(folder: str, logger) -> str:

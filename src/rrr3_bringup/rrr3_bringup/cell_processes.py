@@ -52,7 +52,7 @@ import yaml
 
 from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, run_batch
 from rrr3_common.params import load_node_settings
-from rrr3_study.scenario import resolve_scenario
+from rrr3_study.scenario import resolve
 
 from .errors import PROJECT_ERRORS, CellError
 from .graph_parameters import (
@@ -60,7 +60,7 @@ from .graph_parameters import (
     RECORDER_NODE,
     GraphNode,
     process_parameter_values,
-    scenario_with,
+    scenario_changes,
 )
 from .scheduling import child_priorities, describe_policy, set_fifo
 
@@ -460,8 +460,8 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
     run_batch's smoke job (SIGINT ignored, 'ready' logged by run_batch afterwards, so the
     children's output, their own 'ready' lines among it, is not echoed); early: the
     signals that came before the supervisor took over (then nothing is started)."""
-    scenario = scenario_with(resolve_scenario(p["scenario"]), p["mode"], p["disturbance"],
-                             p["duration"] if p["duration"] > 0 else None)
+    scenario = resolve(p["scenario"], **scenario_changes(
+        p["mode"], p["disturbance"], p["duration"] if p["duration"] > 0 else None))
     record = keep and bool(p["record"])
     bag = str(folder / "bag") if record else ""
     summary = folder / SUMMARY_FILE

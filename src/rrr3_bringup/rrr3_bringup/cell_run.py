@@ -2,10 +2,12 @@
 the recorder) in ONE process on ONE executor, running a scenario until the simulator is done.
 
 ``run_cell(scenario)`` (tests, bench, reproduction, the ``cell`` executable) builds the nodes in
-a private ``rclpy.Context`` from the scenario (the same ``scenario.Scenario`` the ROS-free loop
-runs; parameter values from rrr3_bringup.graph_parameters, interface I7), then runs the named
-steps ``build_nodes`` -> ``wait_ready`` -> ``run`` -> ``drain`` -> ``report``, spinning with a
-bounded loop (``spin_once(timeout_sec)`` under a wall-clock deadline), and returns a
+a private ``rclpy.Context`` from the scenario, resolved once (the same
+``rrr3_study.scenario.ResolvedScenario`` the ROS-free loop runs; parameter values from
+rrr3_bringup.graph_parameters, interface I7; the divergence stop's criterion and path from the
+resolved scenario), then runs the named steps ``build_nodes`` -> ``wait_ready`` -> ``run`` ->
+``drain`` -> ``report``, spinning with a bounded loop (``spin_once(timeout_sec)`` under a
+wall-clock deadline), and returns a
 ``CellResult``: the run as a ``closed_loop.Trace`` (from the nodes' in-memory histories: ground
 truth from the simulator, commands and estimates from the controller) and its metrics.
 The graph nodes are made with ``use_global_arguments=False``: the scenario, not stray
@@ -34,9 +36,8 @@ from rrr3_recording.errors import RecorderError
 from rrr3_recording.recorder import RecorderNode
 from rrr3_sim.simulator_node import SimulatorNode
 from rrr3_study.closed_loop import Trace, compute_metrics
-from rrr3_study.divergence import load_divergence_criterion
 from rrr3_study.metrics import format_metrics_table
-from rrr3_study.scenario import Scenario, resolve_scenario, scenario_trajectory
+from rrr3_study.scenario import ResolvedScenario, Scenario, ScenarioSource, resolve
 
 from .errors import CellError, CellInterrupted
 from .graph_parameters import graph_parameter_values
@@ -73,11 +74,12 @@ class CellResult:
 class CellGraph:
     """The nodes of one run in their private context, and the run's wall-clock budget.
 
-    nodes: name -> node ('trajectory', 'controller', 'recorder' when recording, 'simulator' once
-    ``wait_ready`` made it; on_step callbacks may add their own); deadline: time.monotonic() [s]
-    beyond which the run is a CellError; limit [s]: its length."""
+    scenario: the run's resolved scenario; nodes: name -> node ('trajectory', 'controller',
+    'recorder' when recording, 'simulator' once ``wait_ready`` made it; on_step callbacks may add
+    their own); deadline: time.monotonic() [s] beyond which the run is a CellError; limit [s]: its
+    length."""
 
-    scenario: Scenario
+    scenario: ResolvedScenario
     context: rclpy.Context
     executor: Executor
     params: Dict[str, List[Parameter]]
@@ -100,7 +102,7 @@ class CellGraph:
         return [self.nodes[n] for n in ("trajectory", "controller", "simulator") if n in self.nodes]
 
 
-def graph_parameters(scenario: Scenario, timing: str = "lockstep",
+def graph_parameters(scenario: ScenarioSource, timing: str = "lockstep",
                      simulator: Optional[Mapping[str, Any]] = None,
                      controller: Optional[Mapping[str, Any]] = None,
                      trajectory: Optional[Mapping[str, Any]] = None) -> Dict[str, List[Parameter]]:
@@ -130,18 +132,19 @@ def _recorder_ready(g: CellGraph, timeout: float) -> None:
         raise CellError(f"cell: {exc}") from exc
 
 
-def new_graph(scenario: Scenario, params: Dict[str, List[Parameter]], context: rclpy.Context,
-              executor: str, bag: Optional[str], limit: float) -> CellGraph:
+def new_graph(scenario: ResolvedScenario, params: Dict[str, List[Parameter]],
+              context: rclpy.Context, executor: str, bag: Optional[str], limit: float
+              ) -> CellGraph:
     """An empty graph of one run: a new executor ('events' | 'single_threaded') in ``context``,
-    the deadline ``limit`` [s] from now, no node yet."""
+    the deadline ``limit`` [s] from now, the divergence watch (the scenario's criterion and
+    path), no node yet."""
     if executor == "events":
         from rclpy.experimental import EventsExecutor
 
         exe: Executor = EventsExecutor(context=context)
     else:
         exe = SingleThreadedExecutor(context=context)
-    watch = DivergenceWatch(load_divergence_criterion(scenario.divergence_overrides),
-                            scenario_trajectory(scenario))
+    watch = DivergenceWatch(scenario.divergence, scenario.trajectory)
     return CellGraph(scenario, context, exe, params, time.monotonic() + limit, limit, bag=bag,
                      watch=watch)
 
@@ -242,7 +245,7 @@ def report(g: CellGraph, wall: float, timing: str) -> CellResult:
     """Step 5: the run's trace from the nodes' histories (ending at the diverged step when the
     watch flagged one), its metrics (with the scenario's divergence criterion) and counters."""
     sim, ctl = g.simulator, g.nodes["controller"]
-    trace = trace_from_histories(sim.history(), ctl.history(), scenario_trajectory(g.scenario),
+    trace = trace_from_histories(sim.history(), ctl.history(), g.scenario.trajectory,
                                  ctl.controller.mode)
     criterion = None
     if g.watch is not None:
@@ -260,8 +263,8 @@ def report(g: CellGraph, wall: float, timing: str) -> CellResult:
     ctl_info = {"samples": ctl.samples, "stale_samples": ctl.stale_samples,
                 "rejected_inputs": ctl.controller.rejected_inputs, "mode": ctl.controller.mode}
     rtf = steps * sim.dt / wall if wall > 0 else float("inf")
-    return CellResult(g.scenario, trace, metrics, steps, wall, rtf, status, ctl_info, g.bag,
-                      timing, ctl.history())
+    return CellResult(g.scenario.scenario, trace, metrics, steps, wall, rtf, status, ctl_info,
+                      g.bag, timing, ctl.history())
 
 
 def _close(g: CellGraph) -> None:
@@ -273,7 +276,7 @@ def _close(g: CellGraph) -> None:
         node.destroy_node()
 
 
-def run_cell(scenario: Union[Scenario, str, Path], *, timing: str = "lockstep",
+def run_cell(scenario: ScenarioSource, *, timing: str = "lockstep",
              executor: str = "events", output_dir: Optional[Union[str, Path]] = None,
              record: bool = False, overwrite: bool = False,
              wall_timeout: Optional[float] = None,
@@ -283,7 +286,8 @@ def run_cell(scenario: Union[Scenario, str, Path], *, timing: str = "lockstep",
              on_step: Optional[Callable[[Dict[str, Any], Executor], None]] = None,
              context_args: Optional[List[str]] = None,
              stop: Optional[Callable[[], bool]] = None) -> CellResult:
-    """Run ``scenario`` (a Scenario, a packaged name or a YAML path) through the ROS graph in one
+    """Run ``scenario`` (a ResolvedScenario, or what rrr3_study.scenario.resolve takes: a
+    Scenario, a packaged name or a YAML path, resolved once here) through the ROS graph in one
     process.
 
     timing: 'lockstep' | 'realtime'; executor: 'single_threaded' | 'events' (rclpy.experimental);
@@ -296,8 +300,7 @@ def run_cell(scenario: Union[Scenario, str, Path], *, timing: str = "lockstep",
     between two spins: the run ends with CellInterrupted (the nodes torn down, an open bag
     finalised). Raises CellError when the run did not finish.
     """
-    if not isinstance(scenario, Scenario):
-        scenario = resolve_scenario(scenario)
+    scenario = resolve(scenario)
     if executor not in EXECUTORS:
         raise CellError(f"executor must be one of {EXECUTORS}, got {executor!r}")
     params = graph_parameters(scenario, timing, simulator_parameters, controller_parameters,

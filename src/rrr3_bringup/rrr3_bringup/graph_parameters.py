@@ -3,18 +3,19 @@ for a scenario and a timing. One source for the three ways the graph is started,
 drift: the one-process ``cell`` (rrr3_bringup.cell_run), the separate processes of
 ``cell_processes`` and the launch file (launch/cell.launch.py).
 
-    values = graph_parameter_values(resolve_scenario("demo"), "lockstep")
+    values = graph_parameter_values(resolve("demo"), "lockstep")
     values["simulator"]["dt"]        # 0.001 [s], the controller's control period
     process_parameter_values(...)    # the same, with the cross-process start-up guards (+ recorder)
 
-Semantics (those of the ROS-free closed loop, rrr3_study.closed_loop): plant dt = control
-period; the simulator starts at the scenario's start state (scenario.start_state: pose AND
-velocity on the path); the simulator's robot.* are the plant's robot (plant_robot_overrides, a
-payload folded into the platform's mass and inertia: scenario.robot_yaml_overrides), its sensors.*
-the scenario's sensor_overrides; the controller's robot.* its own model (controller_model_overrides
-on the plant's working modes and home pose: scenario.controller_robot); the trajectory's robot.*
-the plant's (its home pose and working modes). divergence_overrides are no node parameter: the
-one-process cell's divergence stop reads them from the scenario (cell_run).
+The values come from the scenario's one resolution (rrr3_study.scenario.resolve: a
+ResolvedScenario is taken as it is, anything else is resolved here). Semantics (those of the
+ROS-free closed loop, rrr3_study.closed_loop): plant dt = control period; the simulator starts at
+the scenario's start state (pose AND velocity on the path); the simulator's robot.* are the
+plant's robot (plant_robot_overrides, a payload folded into the platform's mass and inertia:
+scenario.robot_yaml_overrides), its sensors.* the scenario's sensor_overrides; the controller's
+robot.* its own model (controller_model_overrides on the plant's working modes and home pose);
+the trajectory's robot.* the plant's (its home pose and working modes). divergence_overrides are
+no node parameter: the one-process cell's divergence stop takes the resolved criterion (cell_run).
 Values are as ROS takes them: lists not tuples, numbers of a float parameter as floats.
 Only core modules are imported here (no rclpy): tests/test_core_purity.py checks it.
 """
@@ -24,24 +25,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Dict, Mapping, Optional, Tuple
 
-from rrr3_control.controllers import load_controller_config
 from rrr3_model.params import load_robot_params
 from rrr3_sim.disturbance import disturbance_parameters
 from rrr3_sim.sensor_models import load_sensor_config
 from rrr3_study.errors import ScenarioError
-from rrr3_study.scenario import (
-    Scenario,
-    controller_robot,
-    plant_robot,
-    resolve_scenario,
-    robot_yaml_overrides,
-    start_state,
-)
+from rrr3_study.scenario import Scenario, ScenarioSource, resolve, robot_yaml_overrides
 
 __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
            "REALTIME_CROSS_PROCESS_CONTROLLER",
            "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_CROSS_PROCESS_RECORDER",
-           "disturbance_parameters", "graph_parameter_values", "scenario_with",
+           "disturbance_parameters", "graph_parameter_values", "scenario_changes", "scenario_with",
            "process_parameter_values", "launch_parameter_values"]
 
 
@@ -110,19 +103,21 @@ def _floats(mapping: Mapping[str, Any], reference: Mapping[str, Any]) -> Dict[st
     return out
 
 
-def graph_parameter_values(scenario: Scenario, timing: str = "lockstep",
+def graph_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
                            simulator: Optional[Mapping[str, Any]] = None,
                            controller: Optional[Mapping[str, Any]] = None,
                            trajectory: Optional[Mapping[str, Any]] = None
                            ) -> Dict[str, Dict[str, Any]]:
-    """Parameter values of each graph node for ``scenario``: {'simulator': {name: value},
-    'trajectory': {...}, 'controller': {...}} (module docstring). timing: 'lockstep' |
-    'realtime'. simulator, controller, trajectory: extra node parameters (e.g. decimations,
-    setpoint_timeout, lookahead), applied last."""
-    cfg = load_controller_config(overrides=scenario.controller_overrides)
+    """Parameter values of each graph node for ``scenario`` (a ResolvedScenario, or what
+    rrr3_study.scenario.resolve takes): {'simulator': {name: value}, 'trajectory': {...},
+    'controller': {...}} (module docstring). timing: 'lockstep' | 'realtime'. simulator,
+    controller, trajectory: extra node parameters (e.g. decimations, setpoint_timeout,
+    lookahead), applied last."""
+    rs = resolve(scenario)
+    scenario, cfg = rs.scenario, rs.controller_config
     robot = load_robot_params().to_dict()
-    plant_robot_values = _floats(robot_yaml_overrides(plant_robot(scenario)), robot)
-    pose, vel = start_state(scenario)
+    plant_robot_values = _floats(robot_yaml_overrides(rs.plant_robot), robot)
+    pose, vel = rs.start_pose, rs.start_velocity
     sim = {"timing": timing, "duration": float(scenario.duration), "dt": cfg.control_period,
            "initial_pose": [float(v) for v in pose], "initial_velocity": [float(v) for v in vel]}
     plant = dict(scenario.plant_overrides)
@@ -137,7 +132,7 @@ def graph_parameter_values(scenario: Scenario, timing: str = "lockstep",
     sim.update(dict(simulator or {}))
     ctl = {"mode": scenario.mode, **_floats(dict(scenario.controller_overrides), cfg.__dict__)}
     ctl.update({"robot." + k: v for k, v in _floats(
-        robot_yaml_overrides(controller_robot(scenario)), robot).items()})
+        robot_yaml_overrides(rs.controller_robot), robot).items()})
     # the path is centred on the plant's home pose, in the plant's working modes (scenario.py)
     traj = {"period": cfg.control_period,
             **{"robot." + k: v for k, v in plant_robot_values.items()},
@@ -150,11 +145,11 @@ def graph_parameter_values(scenario: Scenario, timing: str = "lockstep",
             for name, d in (("simulator", sim), ("trajectory", traj), ("controller", ctl))}
 
 
-def scenario_with(scenario: Scenario, mode: str = "", disturbance: str = "",
-                  duration: Optional[float] = None) -> Scenario:
-    """``scenario`` with the arguments the executables and the launch file take ('' / None =
+def scenario_changes(mode: str = "", disturbance: str = "",
+                     duration: Optional[float] = None) -> Dict[str, Any]:
+    """The scenario keys of the arguments the executables and the launch file take ('' / None =
     the scenario's own): controller mode, named disturbance (rrr3_sim disturbances.yaml),
-    duration [s] (> 0). ScenarioError on a bad one."""
+    duration [s] (> 0); e.g. ``resolve(name, **scenario_changes(mode, '', 2.0))``."""
     changes: Dict[str, Any] = {}
     if mode:
         changes["mode"] = mode
@@ -162,10 +157,18 @@ def scenario_with(scenario: Scenario, mode: str = "", disturbance: str = "",
         changes["disturbance"] = disturbance
     if duration is not None:
         changes["duration"] = duration
+    return changes
+
+
+def scenario_with(scenario: Scenario, mode: str = "", disturbance: str = "",
+                  duration: Optional[float] = None) -> Scenario:
+    """``scenario`` with ``scenario_changes(mode, disturbance, duration)``. ScenarioError on a
+    bad one."""
+    changes = scenario_changes(mode, disturbance, duration)
     return scenario.replace(**changes) if changes else scenario
 
 
-def process_parameter_values(scenario: Scenario, timing: str = "lockstep", *,
+def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep", *,
                              bag: str = "", overwrite: bool = False, summary_path: str = "",
                              simulator: Optional[Mapping[str, Any]] = None
                              ) -> Dict[str, Dict[str, Any]]:
@@ -219,6 +222,6 @@ def launch_parameter_values(scenario: str = "demo", mode: str = "", disturbance:
         except ValueError:
             raise ScenarioError("launch: duration must be a number of seconds, got "
                                 f"{duration!r}") from None
-    sc = scenario_with(resolve_scenario(scenario), mode, disturbance, seconds)
-    return process_parameter_values(sc, timing, bag=bag, overwrite=_flag(overwrite, "overwrite"),
+    rs = resolve(scenario, **scenario_changes(mode, disturbance, seconds))
+    return process_parameter_values(rs, timing, bag=bag, overwrite=_flag(overwrite, "overwrite"),
                                     summary_path=summary_path)

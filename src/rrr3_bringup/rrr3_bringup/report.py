@@ -188,11 +188,11 @@ def report(bags: Sequence[Union[str, Path]], out_dir: Union[str, Path], labels: 
 def smoke_job(folder: Union[str, Path]) -> Dict[str, Any]:
     """The smoke test's tiny job: the demo scenario for 0.02 s through the cell, recorded into
     ``folder/bag`` and reported into ``folder/report``; returns the bag's metrics."""
-    from rrr3_study.scenario import resolve_scenario
+    from rrr3_study.scenario import resolve
 
     from .cell_run import run_cell  # ROS: only for this job (cell_run imports no report)
 
-    scenario = resolve_scenario("demo").replace(duration=0.02, name="report_smoke")
+    scenario = resolve("demo", duration=0.02, name="report_smoke")
     result = run_cell(scenario, output_dir=folder, record=True)
     return report_run(result.bag, Path(folder) / "report", label="smoke")
 

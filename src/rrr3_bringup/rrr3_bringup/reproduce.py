@@ -38,7 +38,7 @@ from rrr3_recording.bag_io import read_run
 from rrr3_sim.disturbance import named_disturbance
 from rrr3_study.closed_loop import PAPER_DISTURBANCES
 from rrr3_study.metrics import METRIC_KEYS, format_metrics_table
-from rrr3_study.scenario import make_scenario
+from rrr3_study.scenario import resolve
 
 from .errors import CellInterrupted, ReproductionError
 from .report import report_overlay, report_run
@@ -113,8 +113,8 @@ def reproduce(output_dir: Union[str, Path] = DEFAULT_OUTPUT, duration: Optional[
             key, folder = f"{mode}/{dname}", out / f"{mode}_{dname}"
             _clear_bag(folder / "bag")
             extra = {} if duration is None else {"duration": duration}
-            scenario = make_scenario(mode=mode, disturbance=dict(DISTURBANCES[dname]), name=f"{mode}_{dname}",
-                                     **extra)
+            scenario = resolve(dict(mode=mode, disturbance=dict(DISTURBANCES[dname]),
+                                    name=f"{mode}_{dname}", **extra))
             t0 = time.perf_counter()
             try:
                 result = run_cell(scenario, output_dir=folder, record=True, stop=stop)
