@@ -328,6 +328,12 @@ def load_scenario(path: Union[str, Path]) -> Scenario:
     return make_scenario(**_read_yaml(Path(path), "scenario"))
 
 
+def _parts(scenario: Scenario) -> _Checked:
+    """What the scenario's checks built (Scenario.__post_init__)."""
+    parts: _Checked = scenario.__dict__["_checked"]
+    return parts
+
+
 def _plant_robot(scenario: Scenario) -> RobotParams:
     return robot_with_overrides(
         load_robot_params(),
@@ -353,19 +359,19 @@ def _controller_robot(scenario: Scenario, plant: RobotParams) -> RobotParams:
 def plant_robot(scenario: Scenario) -> RobotParams:
     """The plant's robot: robot.yaml plus the scenario's plant_robot_overrides (module doc);
     built once, when the scenario was made."""
-    return scenario._checked.plant_robot
+    return _parts(scenario).plant_robot
 
 
 def controller_robot(scenario: Scenario) -> RobotParams:
     """The controller's model: robot.yaml plus controller_model_overrides, with the plant robot's
     working modes and home pose (module docstring); built once, when the scenario was made."""
-    return scenario._checked.controller_robot
+    return _parts(scenario).controller_robot
 
 
 def sensor_config(scenario: Scenario) -> SensorConfig:
     """The sensor models: rrr3_sim config/sensors.yaml plus sensor_overrides; built once, when
     the scenario was made."""
-    return scenario._checked.sensor_config
+    return _parts(scenario).sensor_config
 
 
 def robot_yaml_overrides(robot: RobotParams) -> Dict[str, Any]:
@@ -561,7 +567,7 @@ def resolve(
 
 
 def _resolve(scenario: Scenario, cfg: Optional[ControllerConfig]) -> ResolvedScenario:
-    checked: _Checked = scenario._checked
+    checked = _parts(scenario)
     if cfg is None:
         cfg = load_controller_config(overrides=scenario.controller_overrides)
     trajectory = scenario_trajectory(scenario, checked.plant_robot)
