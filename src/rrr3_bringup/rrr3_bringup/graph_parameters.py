@@ -114,29 +114,29 @@ def graph_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     controller, trajectory: extra node parameters (e.g. decimations, setpoint_timeout,
     lookahead), applied last."""
     rs = resolve(scenario)
-    scenario, cfg = rs.scenario, rs.controller_config
+    sc, cfg = rs.scenario, rs.controller_config
     robot = load_robot_params().to_dict()
     plant_robot_values = _floats(robot_yaml_overrides(rs.plant_robot), robot)
     pose, vel = rs.start_pose, rs.start_velocity
-    sim = {"timing": timing, "duration": float(scenario.duration), "dt": cfg.control_period,
+    sim = {"timing": timing, "duration": float(sc.duration), "dt": cfg.control_period,
            "initial_pose": [float(v) for v in pose], "initial_velocity": [float(v) for v in vel]}
-    plant = dict(scenario.plant_overrides)
+    plant = dict(sc.plant_overrides)
     for key in ("dt", "initial_pose", "initial_velocity", "disturbance"):
         plant.pop(key, None)
     sim.update(_floats(plant, {"torque_limit": [1.0], "substeps": 1}))
     sim.update({"disturbance." + k: v
-                for k, v in disturbance_parameters(scenario.disturbance).items()})
+                for k, v in disturbance_parameters(sc.disturbance).items()})
     sim.update({"robot." + k: v for k, v in plant_robot_values.items()})
     sim.update({"sensors." + k: v for k, v in _floats(
-        dict(scenario.sensor_overrides), load_sensor_config().__dict__).items()})
+        dict(sc.sensor_overrides), load_sensor_config().__dict__).items()})
     sim.update(dict(simulator or {}))
-    ctl = {"mode": scenario.mode, **_floats(dict(scenario.controller_overrides), cfg.__dict__)}
+    ctl = {"mode": sc.mode, **_floats(dict(sc.controller_overrides), cfg.__dict__)}
     ctl.update({"robot." + k: v for k, v in _floats(
         robot_yaml_overrides(rs.controller_robot), robot).items()})
     # the path is centred on the plant's home pose, in the plant's working modes (scenario.py)
     traj = {"period": cfg.control_period,
             **{"robot." + k: v for k, v in plant_robot_values.items()},
-            **dict(scenario.trajectory_overrides)}
+            **dict(sc.trajectory_overrides)}
     if "home_pose" in traj:
         traj["home_pose"] = [float(v) for v in traj["home_pose"]]
     ctl.update(dict(controller or {}))

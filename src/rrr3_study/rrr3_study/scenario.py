@@ -260,9 +260,7 @@ class Scenario:
             raise ScenarioError(f"scenario {self.name!r}: sensor_overrides: {exc}") from None
         # what the checks built is the scenario's: resolve() takes it from here, nothing is built
         # twice (not a field: no key of the scenario, not compared, rebuilt by replace())
-        object.__setattr__(
-            self, "_checked", _Checked(spec, plant, controller, sensors)
-        )
+        object.__setattr__(self, "_checked", _Checked(spec, plant, controller, sensors))
 
     def replace(self, **overrides: Any) -> "Scenario":
         """The one way to copy a scenario with some keys replaced (validated again); an unknown
