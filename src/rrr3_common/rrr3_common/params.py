@@ -4,12 +4,15 @@ Every parameter set has one schema: ``<package>/config/<name>.yaml``, each entry
 descriptor (type, unit, description, bounds, size, choices, read_only; ``rrr3_model.schema``). The
 dataclass configs (``RobotParams``, ``PlantConfig``, ``ControllerConfig``, ``ButterflyParams``) load
 their defaults from it and check their fields with it; the nodes declare their parameters from the
-same entries: ``declare_parameters`` / ``declare_dataclass`` give each a ``ParameterDescriptor``
-(its ``ParamSpec``), ``read_parameters`` reads the start-up values once (checked against the specs;
-the node then rebuilds the dataclass, which checks again with the same schema), and
-``ParameterValidator`` is the ``add_on_set_parameters_callback`` callback: bounds (also
-element-wise for arrays, which rclpy does not check), sizes and choices, refused with a clear
-reason.
+same entries, each through one ``NodeParameters`` (the one settings path of every node: declare,
+validate, read): its groups are declared with a ``ParameterDescriptor`` each (its ``ParamSpec``:
+``declare_parameters`` / ``declare_dataclass``), one ``ParameterValidator`` is the
+``add_on_set_parameters_callback`` callback (bounds, also element-wise for arrays, which rclpy
+does not check, sizes and choices, refused with a clear reason; a core may add its own check of
+one parameter, e.g. the controller's mode), an undeclared override is refused, and each group's
+start-up values are read once (checked against the same specs; the node then rebuilds the
+dataclass, which checks again with the same schema). ``declare_settings`` is that path for a node
+whose only parameters are its own settings.
 
 Types: float -> DOUBLE, int -> INTEGER, bool -> BOOL, str -> STRING, tuple/list of floats ->
 DOUBLE_ARRAY, of ints -> INTEGER_ARRAY. Names may carry a prefix (``robot.l1``). A list of strings
@@ -32,7 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Type
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -53,6 +56,7 @@ __all__ = [
     "declare_dataclass",
     "read_parameters",
     "ParameterValidator",
+    "NodeParameters",
     "NodeSettings",
     "load_node_settings",
     "load_specs",
@@ -164,29 +168,57 @@ def read_parameters(node, names: Sequence[str], prefix: str = "",
         if validator is not None and validator.specs.get(full, _PLAIN).value_type == "string_array":
             value = () if value is None else tuple(value)  # -p name:=[] leaves it unset
         if validator is not None:
-            why = validator.reason(full, value)
-            if why:
-                raise ParameterSpecError(f"bad parameter {why}")
+            validator.require(full, value)
         out[key] = value
     return out
+
+
+#: A core's own check of one parameter's value: raises one of its errors for a bad value.
+CoreCheck = Callable[[Any], Any]
 
 
 class ParameterValidator:
     """On-set callback: bounds (element-wise for arrays) and choices of every spec'd parameter.
 
     specs: full parameter name -> ParamSpec; extra: optional callables (params) -> reason or None,
-    run after the generic checks (e.g. the controller's mode check).
+    run after the per-parameter checks. ``add_check`` gives one parameter a core's own check,
+    run before its spec's (e.g. the controller's mode: the registry's wording, with the valid
+    modes).
     """
 
     def __init__(self, specs: Mapping[str, ParamSpec],
                  extra: Sequence[Callable[[list], Optional[str]]] = ()):
         self.specs = dict(specs)
         self.extra = list(extra)
+        self.checks: Dict[str, Tuple[CoreCheck, Tuple[Type[BaseException], ...]]] = {}
+
+    def add_check(self, name: str, check: CoreCheck,
+                  errors: Tuple[Type[BaseException], ...]) -> None:
+        """Check ``name``'s values with ``check(value)`` too, which raises one of ``errors`` for a
+        bad one: at start-up that error itself (``require``), on a set its message as the reason."""
+        self.checks[name] = (check, tuple(errors))
 
     def reason(self, name: str, value: Any) -> Optional[str]:
-        """Why ``value`` is not acceptable for ``name`` (None if it is; ParamSpec.reason)."""
+        """Why ``value`` is not acceptable for ``name`` (None if it is): the core's check (its
+        message), then ParamSpec.reason."""
+        if name in self.checks:
+            check, errors = self.checks[name]
+            try:
+                check(value)
+            except errors as exc:
+                return str(exc)
         spec = self.specs.get(name)
         return None if spec is None else spec.reason(name, value)
+
+    def require(self, name: str, value: Any) -> None:
+        """Raise if ``value`` is not acceptable for ``name``: the core's check raises its own
+        error, the spec's refusal is a ParameterSpecError ``bad parameter <reason>``."""
+        if name in self.checks:
+            self.checks[name][0](value)
+        spec = self.specs.get(name)
+        why = None if spec is None else spec.reason(name, value)
+        if why:
+            raise ParameterSpecError(f"bad parameter {why}")
 
     def __call__(self, params: list) -> SetParametersResult:
         for p in params:
@@ -241,13 +273,87 @@ def refuse_undeclared(node) -> None:
             f"declared: {', '.join(declared)}")
 
 
+class NodeParameters:
+    """A node's one settings path: declare its parameters from their schemas (descriptors), check
+    them with one validator, refuse undeclared overrides, read the validated start-up values.
+
+        params = NodeParameters(node)
+        params.declare_dataclass("robot", load_robot_params(), ROBOT_SPECS, prefix="robot.")
+        params.declare_schema("own", load_node_settings("rrr3_control", "controller_node"))
+        params.add_check("mode", check_mode, (ControlError,))    # a core's own check, optional
+        params.start()                 # the validator as on-set callback; undeclared: refused
+        robot = RobotParams(**params.read("robot"))              # keyed without the prefix
+
+    Each ``declare*`` call makes a group (its names, its prefix) and adds its specs to the one
+    validator; ``read(group)`` checks every start-up value (overrides bypass the on-set callback,
+    and rclpy does not check array bounds): a bad one raises ParameterSpecError naming it, or the
+    core check's own error. A group may be read before ``start`` (a later group's defaults may
+    follow from it: the simulator's initial pose from the robot's home pose); ``start`` comes
+    once every parameter is declared. ``validator`` is the on-set callback ``start`` installs.
+    """
+
+    def __init__(self, node: Any) -> None:
+        self.node = node
+        self.validator = ParameterValidator({})
+        self._groups: Dict[str, Tuple[List[str], str]] = {}
+        self.started = False
+
+    def declare(self, group: str, defaults: Mapping[str, Any], specs: Mapping[str, ParamSpec],
+                prefix: str = "") -> List[str]:
+        """Declare ``prefix + name`` for every name of ``defaults`` with its spec (descriptors,
+        ``declare_parameters``) as the group ``group``; returns the full names."""
+        if group in self._groups:
+            raise ParameterSpecError(f"parameter group {group!r} is declared already")
+        if self.started:
+            raise ParameterSpecError(f"parameter group {group!r} declared after start(): "
+                                     "declare every parameter first")
+        names = declare_parameters(self.node, defaults, specs, prefix)
+        self.validator.specs.update({prefix + k: specs[k] for k in defaults})
+        self._groups[group] = (names, prefix)
+        return names
+
+    def declare_dataclass(self, group: str, instance: Any, specs: Mapping[str, ParamSpec],
+                          prefix: str = "", skip: Iterable[str] = ()) -> List[str]:
+        """``declare`` with one parameter per field of the dataclass ``instance`` (its values the
+        defaults)."""
+        return self.declare(group, _dataclass_defaults(instance, skip), specs, prefix)
+
+    def declare_schema(self, group: str, schema: Schema, prefix: str = "") -> List[str]:
+        """``declare`` with the defaults and specs of ``schema`` (a node's own settings:
+        ``load_node_settings``)."""
+        return self.declare(group, schema.defaults, schema.specs, prefix)
+
+    def add_check(self, name: str, check: CoreCheck,
+                  errors: Tuple[Type[BaseException], ...]) -> None:
+        """Check the values of the declared parameter ``name`` (full name) with a core's own
+        ``check(value)`` too, before its spec (ParameterValidator.add_check)."""
+        self.validator.add_check(name, check, errors)
+
+    def start(self) -> None:
+        """Once every parameter is declared: install the validator as the on-set callback and
+        refuse an override of an undeclared name (``refuse_undeclared``)."""
+        if self.started:
+            return
+        self.started = True
+        self.node.add_on_set_parameters_callback(self.validator)
+        refuse_undeclared(self.node)
+
+    def read(self, group: str) -> Dict[str, Any]:
+        """The validated start-up values of ``group``, keyed without its prefix."""
+        try:
+            names, prefix = self._groups[group]
+        except KeyError:
+            raise ParameterSpecError(f"no parameter group {group!r} declared "
+                                     f"(declared: {', '.join(self._groups)})") from None
+        return read_parameters(self.node, names, prefix, self.validator)
+
+
 def declare_settings(node, settings: NodeSettings, prefix: str = "") -> Dict[str, Any]:
     """Declare ``settings`` on ``node`` (descriptors), install their validator as the on-set
     callback, refuse undeclared overrides, and return the validated start-up values (keyed
-    without ``prefix``). For nodes whose only parameters are their own settings (the batch
-    executables); a node with more parameters declares them all, then calls ``refuse_undeclared``."""
-    names = declare_parameters(node, settings.defaults, settings.specs, prefix)
-    validator = ParameterValidator({prefix + k: v for k, v in settings.specs.items()})
-    node.add_on_set_parameters_callback(validator)
-    refuse_undeclared(node)
-    return read_parameters(node, names, prefix, validator)
+    without ``prefix``): ``NodeParameters`` for a node whose only parameters are its own settings
+    (the batch executables)."""
+    params = NodeParameters(node)
+    params.declare_schema("settings", settings, prefix)
+    params.start()
+    return params.read("settings")

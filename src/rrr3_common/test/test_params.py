@@ -227,3 +227,98 @@ def test_an_override_of_an_undeclared_parameter_is_refused(make_node):
     declare_dataclass(ok, Example(), SPECS)
     refuse_undeclared(ok)  # every override declared (and use_sim_time, rclpy's own): no error
     assert ok.get_parameter("gain").value == 3.0
+
+
+# ------------------------------------------------------------------ NodeParameters: the one path
+def test_node_parameters_declare_validate_refuse_and_read_in_groups(make_node):
+    from rrr3_common.params import NodeParameters
+
+    node = make_node(overrides=[("ex.gain", 3.0), ("rate", 4.0)])
+    params = NodeParameters(node)
+    names = params.declare_dataclass("example", Example(), SPECS, prefix="ex.")
+    assert names == [f"ex.{f}" for f in ("gain", "count", "enabled", "law", "limits", "modes")]
+    assert node.describe_parameter("ex.gain").floating_point_range[0].to_value == 10.0
+    assert params.read("example")["gain"] == 3.0  # a group can be read before start()
+    rate = ParamSpec("a rate [1/s]", 0.0, 5.0, read_only=False)
+    params.declare("own", {"rate": 2.0}, {"rate": rate})
+    params.start()
+    assert params.read("own") == {"rate": 4.0}
+    assert set(params.validator.specs) == {*names, "rate"}
+    res = node.set_parameters([Parameter("rate", value=6.0)])[0]   # the one validator is installed
+    assert not res.successful and "rate" in res.reason
+    res = node.set_parameters([Parameter("ex.limits", value=[1.0, 6.0, 1.0])])[0]
+    assert not res.successful and "outside [0.0, 5.0]" in res.reason
+    assert node.set_parameters([Parameter("rate", value=1.0)])[0].successful
+    with pytest.raises(ParameterSpecError, match="declared already"):
+        params.declare("own", {}, {})
+    with pytest.raises(ParameterSpecError, match="after start"):
+        params.declare("late", {"late": 1.0}, {"late": ParamSpec("late [-]")})
+    with pytest.raises(ParameterSpecError,
+                       match=r"no parameter group 'nope' declared \(declared: example, own\)"):
+        params.read("nope")
+
+
+def test_node_parameters_refuse_an_undeclared_override_and_a_bad_start_up_value(make_node):
+    from rrr3_common.params import NodeParameters
+
+    params = NodeParameters(make_node(overrides=[("Gain", 3.0)]))
+    params.declare_dataclass("example", Example(), SPECS)
+    with pytest.raises(ParameterSpecError, match=r"unknown parameter\(s\) \['Gain'\]"):
+        params.start()
+    params = NodeParameters(make_node("params_probe_bad", overrides=[("limits", [1.0, 9.0, 1.0])]))
+    params.declare_dataclass("example", Example(), SPECS)
+    params.start()
+    with pytest.raises(ParameterSpecError,
+                       match=r"bad parameter limits: .* is outside \[0.0, 5.0\]"):
+        params.read("example")
+
+
+class _LawError(CommonError, KeyError):
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
+def _check_law(value):
+    if value not in ("rac", "flrac"):
+        raise _LawError(f"unknown law {value!r}; valid laws: flrac, rac")
+
+
+def test_a_core_check_runs_before_the_spec_with_its_own_error_and_wording(make_node):
+    from rrr3_common.params import NodeParameters
+
+    params = NodeParameters(make_node(overrides=[("law", "pid")]))
+    params.declare_dataclass("example", Example(), SPECS)
+    params.add_check("law", _check_law, (_LawError,))
+    params.start()
+    with pytest.raises(_LawError, match="valid laws: flrac, rac"):  # the core's error, as it is
+        params.read("example")
+    node = make_node("params_probe_law")
+    params = NodeParameters(node)
+    params.declare_dataclass("example", Example(), SPECS)
+    params.add_check("law", _check_law, (_LawError,))
+    params.start()
+    assert params.read("example")["law"] == "rac"
+    res = node.set_parameters([Parameter("law", value="pid")])[0]
+    assert not res.successful and res.reason == "unknown law 'pid'; valid laws: flrac, rac"
+    res = node.set_parameters([Parameter("gain", value=-1.0)])[0]
+    assert not res.successful  # the spec still checks every other parameter
+    assert node.set_parameters([Parameter("law", value="flrac")])[0].successful
+
+
+def test_declare_settings_is_the_node_parameters_path(tmp_path, monkeypatch, make_node):
+    from rrr3_common.params import declare_settings
+
+    pkg = _settings_package(tmp_path, monkeypatch, """
+rate:
+  default: 2.5
+  description: "a rate [1/s]"
+  lo: 0.0
+  hi: 1.0e+3
+  read_only: false
+""")
+    node = make_node(overrides=[("rate", 7.0)])
+    assert declare_settings(node, load_node_settings(pkg, "probe")) == {"rate": 7.0}
+    assert not node.set_parameters([Parameter("rate", value=2e3)])[0].successful
+    with pytest.raises(ParameterSpecError, match=r"unknown parameter\(s\) \['Rate'\]"):
+        declare_settings(make_node("params_probe_typo", overrides=[("Rate", 1.0)]),
+                         load_node_settings(pkg, "probe"))
