@@ -57,9 +57,7 @@ from rrr3_model.model import Rrr3Model
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_common.entry_point import run_node
 from rrr3_common.own_loop import OwnLoop
-from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
-                                declare_parameters, load_node_settings, read_parameters,
-                                refuse_undeclared)
+from rrr3_common.params import ROBOT_SPECS, NodeParameters, ParamSpec, load_node_settings
 from rrr3_common.qos import (
     EXIT_ACK_TIMEOUT_S,
     GRAPH_QOS,
@@ -115,16 +113,6 @@ def _warm_up(robot: RobotParams, config: ControllerConfig) -> None:
             pass
 
 
-def _mode_reason(params: list) -> Optional[str]:
-    for p in params:
-        if p.name == "mode":
-            try:
-                check_mode(p.value)
-            except ControlError as exc:  # the core's wording, with the valid modes
-                return str(exc)
-    return None
-
-
 class ControllerNode(Node):
     """The controller node (see the module docstring). Keyword arguments go to
     ``rclpy.node.Node``; ``keep_history=True`` keeps per-sample arrays in memory (``history()``)."""
@@ -132,26 +120,18 @@ class ControllerNode(Node):
     @leave_graph_on_failure
     def __init__(self, node_name: str = "controller", *, keep_history: bool = False, **kwargs: Any):
         super().__init__(node_name, **kwargs)
-        robot0 = load_robot_params()
-        cfg0 = load_controller_config()
-        robot_names = declare_dataclass(self, robot0, ROBOT_SPECS, prefix="robot.")
-        cfg_names = declare_dataclass(self, cfg0, CONTROLLER_SPECS)
-        own_settings = load_node_settings("rrr3_control", "controller_node")
-        own_names = declare_parameters(self, own_settings.defaults, own_settings.specs)
-        specs = {**{"robot." + k: v for k, v in ROBOT_SPECS.items()}, **CONTROLLER_SPECS,
-                 **own_settings.specs}
-        # choices of 'mode' are checked by _mode_reason with the core's wording
-        specs["mode"] = ParamSpec(CONTROLLER_SPECS["mode"].description, read_only=False)
-        self._validator = ParameterValidator(specs, extra=[_mode_reason])
-        self.add_on_set_parameters_callback(self._validator)
+        params = NodeParameters(self)
+        params.declare_dataclass("robot", load_robot_params(), ROBOT_SPECS, prefix="robot.")
+        params.declare_dataclass("controller", load_controller_config(), CONTROLLER_SPECS)
+        params.declare_schema("own", load_node_settings("rrr3_control", "controller_node"))
+        # the registry checks 'mode' first: UnknownModeError, its wording with the valid modes
+        params.add_check("mode", check_mode, (ControlError,))
+        params.start()
         self.add_post_set_parameters_callback(self._on_parameters_set)
-        refuse_undeclared(self)
 
-        self.robot = RobotParams(**read_parameters(self, robot_names, "robot.", self._validator))
-        values = read_parameters(self, cfg_names, "", self._validator)
-        check_mode(values["mode"])  # UnknownModeError with the valid modes
-        self.config = ControllerConfig(**values)
-        own = read_parameters(self, own_names, "", self._validator)
+        self.robot = RobotParams(**params.read("robot"))
+        self.config = ControllerConfig(**params.read("controller"))
+        own = params.read("own")
         self.setpoint_timeout = float(own["setpoint_timeout"])
         self.status_decimation = int(own["status_decimation"])
         self._buffer = SetpointBuffer(int(own["setpoint_capacity"]))

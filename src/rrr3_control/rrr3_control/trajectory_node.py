@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Dict, Mapping, Optional
+from typing import Any, Mapping, Optional
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -64,9 +64,8 @@ from rrr3_model.model import Rrr3Model
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_common.entry_point import run_node
 from rrr3_common.own_loop import OwnLoop
-from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
-                                declare_parameters, load_node_settings, load_specs,
-                                read_parameters, refuse_undeclared)
+from rrr3_common.params import (ROBOT_SPECS, NodeParameters, ParamSpec, load_node_settings,
+                                load_specs)
 from rrr3_common.qos import (
     EXIT_ACK_TIMEOUT_S,
     GRAPH_QOS,
@@ -103,21 +102,18 @@ class TrajectoryNode(Node):
     def __init__(self, node_name: str = "trajectory", **kwargs: Any):
         super().__init__(node_name, **kwargs)
         robot0 = load_robot_params()
-        traj0 = load_trajectory_params(robot_params=robot0)
-        robot_names = declare_dataclass(self, robot0, ROBOT_SPECS, prefix="robot.")
-        traj_names = declare_dataclass(self, traj0, TRAJECTORY_SPECS)
-        settings = load_node_settings("rrr3_control", "trajectory_node")
-        own_names = declare_parameters(self, {"period": load_controller_config().control_period},
-                                       TRAJECTORY_SPECS)
-        own_names += declare_parameters(self, settings.defaults, settings.specs)
-        self._validator = ParameterValidator(
-            {**{"robot." + k: v for k, v in ROBOT_SPECS.items()}, **TRAJECTORY_SPECS, **settings.specs})
-        self.add_on_set_parameters_callback(self._validator)
-        refuse_undeclared(self)
+        params = NodeParameters(self)
+        params.declare_dataclass("robot", robot0, ROBOT_SPECS, prefix="robot.")
+        params.declare_dataclass("trajectory", load_trajectory_params(robot_params=robot0),
+                                 TRAJECTORY_SPECS)
+        params.declare("grid", {"period": load_controller_config().control_period},
+                       TRAJECTORY_SPECS)
+        params.declare_schema("own", load_node_settings("rrr3_control", "trajectory_node"))
+        params.start()
 
-        self.robot = RobotParams(**read_parameters(self, robot_names, "robot.", self._validator))
-        self.params = ButterflyParams(**read_parameters(self, traj_names, "", self._validator))
-        own = read_parameters(self, own_names, "", self._validator)
+        self.robot = RobotParams(**params.read("robot"))
+        self.params = ButterflyParams(**params.read("trajectory"))
+        own = {**params.read("grid"), **params.read("own")}
         self.period = float(own["period"])
         self.lookahead = float(own["lookahead"])
         self.own_loop = bool(own["own_loop"])
