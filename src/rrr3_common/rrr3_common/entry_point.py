@@ -44,8 +44,8 @@ and every thread's stack on stderr and ends with the run's exit code (``os._exit
 bindings may hold the GIL while they call rcl/DDS, and a Python thread cannot run then; faulthandler's
 C watchdog therefore backs it up 1 s later (the stacks, exit code 1). Nothing is lost by it: ``on_exit`` (last status, acknowledgements) has run, and
 what is left to do is only freeing DDS entities, which the process's end frees as well.
-``teardown_bound`` is the same bound for another executable's last steps (the recorder's, after
-its bag is closed).
+``teardown_bound`` is that bound as a context manager. Data that must be safe are made safe
+before it, outside the bound: ``finalise(node)`` (the recorder closes its bag there).
 
 Garbage collection (issue 8 item 2): right before ``ready`` the start-up objects (modules, numba
 dispatchers, configurations: ~100,000-160,000 objects per node) are collected once and frozen
@@ -112,8 +112,6 @@ class StopRequest:
     keeps the process's handlers), ``restore()`` puts the previous ones back. ``stop()`` (calling
     the object) is true once a signal came; ``signum`` is the first one. ``request(signum)`` is the
     handler's body, callable directly (tests, a parent that wants to stop the node).
-    The shape other mains can adopt (e.g. the recorder's): install, spin while ``not stop()``,
-    drain/finalise, destroy the node, ``rclpy.try_shutdown()``.
     """
 
     def __init__(self) -> None:
@@ -149,18 +147,22 @@ class StopRequest:
 
 def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]] = None, *,
              startup_errors: Tuple[Type[BaseException], ...] = (),
+             start_failures: Tuple[Type[BaseException], ...] = (),
              runtime_errors: Tuple[Type[BaseException], ...] = (),
              finished: Optional[Callable[[Any], bool]] = None,
              exit_code: Optional[Callable[[Any], int]] = None,
              before_ready: Optional[Callable[[Any, Callable[[], bool]], None]] = None,
              on_exit: Optional[Callable[[Any, str], None]] = None,
+             finalise: Optional[Callable[[Any], None]] = None,
              keep_signal_handlers: Optional[bool] = None,
              spin_once: Optional[Callable[[Any, Any], None]] = None,
              teardown_timeout: Optional[float] = None) -> int:
     """Run the node ``factory()`` as an executable named ``name``; returns the exit code.
 
     startup_errors: exception types of a refused construction (besides CommonError, ValueError and
-    rclpy's ParameterException); runtime_errors: exception types a callback may raise that end the
+    rclpy's ParameterException); start_failures: exception types of a construction that failed
+    for a reason other than its configuration (the recorder's output exists or cannot be
+    created): logged as ``could not start: ...``, EXIT_FAILED; runtime_errors: exception types a callback may raise that end the
     run with a logged error (besides the startup ones); finished(node): stop spinning when true
     (None: spin until a signal); exit_code(node): the code once finished (default 0).
     before_ready(node, stop): runs after construction, before ``ready`` and before any callback
@@ -168,6 +170,9 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
     should return early once ``stop()`` is true. on_exit(node, reason): runs once after spinning
     ended, before anything is destroyed (node and context valid), reason one of 'finished',
     'signal', 'failed', 'shutdown'; a runtime/startup error from it is logged and gives exit 1.
+    finalise(node): runs once the node was made, after spinning and ``on_exit``, on every way out
+    (also after an error, an external shutdown or a signal before ``ready``), before the teardown
+    and outside its time bound: for data that must be safe (the recorder closes its bag).
     keep_signal_handlers: leave the SIGINT/SIGTERM handlers installed after returning (default:
     when ``args`` is None, i.e. an executable). See the module docstring for the stop sequence.
     spin_once(node, executor): one turn of the spin loop, returning within about SPIN_TIMEOUT_S
@@ -190,8 +195,8 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
         code = EXIT_FAILED  # an unexpected exception from _run propagates
         note = ""
         try:
-            code = _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_code,
-                        before_ready, on_exit, spin_once, made)
+            code = _run(factory, name, stop, startup_errors, start_failures, runtime_errors,
+                        finished, exit_code, before_ready, on_exit, spin_once, made)
             return code
         except BaseException:
             # printed by the interpreter only after the teardown: the watchdog shows it if it
@@ -199,7 +204,12 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
             note = "the run ended with:\n" + traceback.format_exc()
             raise
         finally:
-            _teardown(name, made.get("executor"), made.get("node"), teardown_timeout, code, note)
+            try:
+                if finalise is not None and made.get("node") is not None:
+                    finalise(made["node"])
+            finally:
+                _teardown(name, made.get("executor"), made.get("node"), teardown_timeout, code,
+                          note)
     finally:
         if not keep:
             stop.restore()
@@ -275,8 +285,8 @@ def _abandon_teardown(name: str, timeout: float, code: int, note: str = "") -> N
         os._exit(code)
 
 
-def _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_code, before_ready,
-         on_exit, spin_once, made) -> int:
+def _run(factory, name, stop, startup_errors, start_failures, runtime_errors, finished, exit_code,
+         before_ready, on_exit, spin_once, made) -> int:
     """run_node's body inside an initialised default context; ``made`` gets the executor and the
     node for the teardown (run_node's ``_teardown``)."""
     logger = rclpy.logging.get_logger(name)
@@ -291,6 +301,9 @@ def _run(factory, name, stop, startup_errors, runtime_errors, finished, exit_cod
     except refused as exc:
         logger.error(f"refused to start: {exc}")
         return EXIT_REFUSED
+    except start_failures as exc:
+        logger.error(f"could not start: {exc}")
+        return EXIT_FAILED
     if stop():
         logger.info("stopped before ready (signal)")
         return EXIT_OK

@@ -130,6 +130,35 @@ def test_before_ready_may_refuse_and_on_exit_sees_the_finish(capfd):
     assert (code, reasons) == (4, ["finished"])
 
 
+class _OutputExists(Exception):
+    pass
+
+
+def test_a_start_failure_exits_1_and_finalise_runs_on_every_way_out(capfd):
+    def fails():
+        raise _OutputExists("output exists already")
+
+    assert run_node(fails, "ticker", ["ticker"], start_failures=(_OutputExists,)) == EXIT_FAILED
+    err = capfd.readouterr().err
+    assert "[ticker]: could not start: output exists already" in err and ": ready" not in err
+    order = []
+    code = run_node(lambda: _Ticker(_PackageError("disk full")), "ticker", ["ticker"],
+                    runtime_errors=(_PackageError,), finished=lambda n: n.ticks >= 100,
+                    on_exit=lambda n, r: order.append(("on_exit", r)),
+                    finalise=lambda n: order.append(("finalise", n.context.ok())))
+    assert code == EXIT_FAILED
+    assert order == [("on_exit", "failed"), ("finalise", True)]  # before the context goes
+    order.clear()
+    with pytest.raises(ZeroDivisionError):  # an unexpected error: finalise all the same
+        run_node(lambda: _Ticker(ZeroDivisionError("bug")), "ticker", ["ticker"],
+                 finished=lambda n: n.ticks >= 100, finalise=lambda n: order.append("finalise"))
+    assert order == ["finalise"]
+    order.clear()
+    assert run_node(fails, "ticker", ["ticker"], start_failures=(_OutputExists,),
+                    finalise=lambda n: order.append("finalise")) == EXIT_FAILED
+    assert order == []  # no node was made: nothing to finalise
+
+
 def test_an_executable_ignores_a_late_signal_after_run_node_returned():
     """keep_signal_handlers (the default for args=None, an executable): after the run, SIGINT and
     SIGTERM are ignored (SIG_IGN survives Python's finalisation, a Python handler does not)."""
