@@ -10,13 +10,15 @@ the dt grid (setpoint, platform state, disturbance, joint states, clock): ``step
         duplicates (messages repeating a step already seen), out_of_range (steps outside)
     coverage_section(per_topic, first, last) the report's metrics.json section (+ complete flag)
     GapTracker                          the recorder's incremental form (gaps as they happen)
+    StepCoverage                        GapTrackers of every per-step topic of a recording, dt
+                                        learnt from the first stepped message (the recorder's)
     infer_period_ns(pairs)              dt [ns] from (stamp_ns, step) pairs of a stepped topic
 """
 
 from __future__ import annotations
 
 from collections import Counter
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, Iterable, List, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 __all__ = [
     "step_coverage",
@@ -24,6 +26,8 @@ __all__ = [
     "steps_from_stamps",
     "infer_period_ns",
     "GapTracker",
+    "Gap",
+    "StepCoverage",
     "MAX_LISTED_GAPS",
 ]
 
@@ -150,3 +154,81 @@ class GapTracker:
             "gaps": list(self.gaps),
             "repeats": self.repeats,
         }
+
+
+class Gap(NamedTuple):
+    """A gap as it opened on one topic: steps first..last (inclusive) missing, with the topic's
+    and the recording's counts at that moment."""
+
+    topic: str
+    first: int
+    last: int
+    topic_gaps: int
+    topic_missing: int
+    gaps_seen: int
+
+    def describe(self) -> str:
+        """The recorder's log line for it."""
+        return (f"{self.topic}: steps {self.first}..{self.last} missing "
+                f"({self.last - self.first + 1} messages; {self.topic_gaps} gaps, "
+                f"{self.topic_missing} steps missing on this topic; {self.gaps_seen} gaps in all)")
+
+
+class StepCoverage:
+    """Live step coverage of a recording's per-step topics (the recorder's; O(1) per message).
+
+    ``watch(topic)`` starts a topic's GapTracker (from step 0). ``add(topic, stamp_ns, step)``
+    takes one message: ``step`` its step field, or None for a topic whose step is its stamp on the
+    dt grid. dt [ns] is learnt from the first message with a step field > 0 (stamp / step); a
+    stamped message that arrives before it waits in a buffer of at most ``EARLY_LIMIT`` and is
+    placed then. Returns the gaps the message opened (``Gap``; several when the buffered ones
+    are placed).
+    """
+
+    #: Stamped messages kept while dt is unknown (beyond: not tracked).
+    EARLY_LIMIT = 100_000
+
+    def __init__(self) -> None:
+        self.trackers: Dict[str, GapTracker] = {}
+        #: dt [ns] once learnt
+        self.period_ns: Optional[int] = None
+        #: gaps opened so far, every topic
+        self.gaps_seen = 0
+        self._early: List[Tuple[str, int]] = []
+
+    def watch(self, topic: str) -> None:
+        """Track ``topic`` from step 0 (a new tracker)."""
+        self.trackers[topic] = GapTracker(0)
+
+    def add(self, topic: str, stamp_ns: int, step: Optional[int]) -> List[Gap]:
+        """Take one message of the watched ``topic`` (class docstring)."""
+        period = self.period_ns
+        if step is None:
+            if period is None:
+                if len(self._early) < self.EARLY_LIMIT:
+                    self._early.append((topic, stamp_ns))
+                return []
+            return self._add_step(topic, (stamp_ns + period // 2) // period)
+        gaps: List[Gap] = []
+        if period is None and step > 0:
+            period = self.period_ns = int(round(stamp_ns / step))
+            early, self._early = self._early, []
+            for t, st in early:
+                gaps += self._add_step(t, (st + period // 2) // period)
+        return gaps + self._add_step(topic, step)
+
+    def _add_step(self, topic: str, step: int) -> List[Gap]:
+        tracker = self.trackers[topic]
+        gap = tracker.add(step)
+        if gap is None:
+            return []
+        self.gaps_seen += 1
+        return [Gap(topic, gap[0], gap[1], tracker.gap_count, tracker.missing, self.gaps_seen)]
+
+    def summary(self) -> Dict[str, Any]:
+        """JSON-ready: period_ns (None before dt is known), gaps and missing (every topic), and
+        per topic that has a message its GapTracker summary (sorted by topic)."""
+        topics = {t: tr.summary() for t, tr in sorted(self.trackers.items()) if tr.count}
+        return {"period_ns": self.period_ns,
+                "gaps": sum(v["gap_count"] for v in topics.values()),
+                "missing": sum(v["missing"] for v in topics.values()), "topics": topics}

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["RecordingError", "RecorderError", "BagReadError", "ReindexError"]
+__all__ = ["RecordingError", "RecorderError", "BagWriteError", "BagReadError", "ReindexError"]
 
 
 class RecordingError(Exception):
@@ -11,6 +11,10 @@ class RecordingError(Exception):
 
 class RecorderError(RecordingError):
     """The recorder cannot start or had to stop (existing output, unwritable path, write failure)."""
+
+
+class BagWriteError(RecorderError):
+    """A write into the bag being recorded failed (full disk, a topic that cannot be added)."""
 
 
 class BagReadError(RecordingError):

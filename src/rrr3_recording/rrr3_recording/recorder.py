@@ -32,8 +32,12 @@ topic is subscribed transient local even before its publisher exists (the start 
 subscriptions are re-made when later publishers call for other QoS (no loss, no duplicate).
 A per-step topic's skipped step is logged, counted (``coverage()``, ``recorder/status``) and
 stored in the bag. ``drain(executor)`` takes everything still queued before ``close()``
-finalises (idempotent). ``main`` installs its own SIGINT and SIGTERM handlers (rclpy's default
-SIGINT handling is switched off), so every way out closes the writer.
+finalises (idempotent). ``main`` runs the node through ``rrr3_common.entry_point.run_node``:
+SIGINT and SIGTERM only ask its spin loop to stop (rclpy's own signal handling is off), the
+recorder then drains (``on_exit``) and finalises the bag (``finalise``, on every way out) before
+the node and the context go.
+The bag itself (writing, counts, live coverage, flushing, finalising) is the ROS-free
+``recording.BagRecording``; this node is its ROS shell.
 An existing output is refused unless ``overwrite`` (and then only a bag directory is replaced).
 An unwritable path raises RecorderError at construction; a write error while recording (full
 disk) stops the recorder: it logs why, unsubscribes and finalises what it wrote (``error`` holds
@@ -42,16 +46,11 @@ the reason).
 
 from __future__ import annotations
 
-import json
-import math
 import os
 import shutil
-import signal
-import sys
 import tempfile
 import threading
 import time
-from collections import Counter
 from functools import partial
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
@@ -61,27 +60,26 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, run_node
 from rrr3_common.own_loop import OwnLoop
+from rrr3_common.params import NodeParameters, load_node_settings
 
-from .bag_io import (
-    CELL_TOPICS,
-    ROSBAG2_VERSION,
-    STAMPED_TYPES,
-    STEPPED_TYPES,
-    cdr_stamp_step,
-    message_class,
-    message_definition,
-    qos_from_rclpy,
-    type_description_hash,
+from .bag_io import CELL_TOPICS, message_class, qos_from_rclpy
+from .errors import BagReadError, BagWriteError, RecorderError
+from .recording import (
+    COVERAGE_KEY,
+    STORAGES,
+    BagRecording,
+    SwitchDedup,
+    adapted_qos,
+    ready_problems,
+    status_summary,
+    wanted_topics,
 )
-from .coverage import GapTracker
-from .errors import BagReadError, RecorderError
 
 __all__ = ["RecorderNode", "STORAGES", "QUEUE_DEPTH", "TRANSIENT_LOCAL_CELL_TOPICS", "STATUS_TOPIC",
            "COVERAGE_KEY", "main"]
 
-#: Storage plugins: name -> rosbags StoragePlugin member name.
-STORAGES = ("mcap", "sqlite3")
 #: Subscription queue depth (keep last, reliable). A reliable reader drops only when its own
 #: history is full of untaken messages: the largest burst in the cell is the trajectory's
 #: transient-local window (ceil(lookahead / period) + 8 = 58 setpoints by default) arriving at
@@ -99,41 +97,41 @@ QUEUE_DEPTH = 10000
 TRANSIENT_LOCAL_CELL_TOPICS = ("setpoint",)
 #: The recorder's own status topic (relative; diagnostic_msgs/DiagnosticStatus), never recorded.
 STATUS_TOPIC = "recorder/status"
-#: custom_data key of metadata.yaml holding the live coverage (JSON: topic -> GapTracker summary).
-COVERAGE_KEY = "rrr3_recorder.coverage"
 #: Graph poll period [s wall]: new publishers (QoS adaptation), named topics' types, ``all``.
 GRAPH_POLL_S = 0.1
-
-_SETTINGS = None
-
-
-def _settings() -> Mapping[str, Any]:
-    """config/recorder.yaml defaults (the library keywords left None take these)."""
-    global _SETTINGS
-    if _SETTINGS is None:
-        from rrr3_common.params import load_node_settings
-
-        _SETTINGS = load_node_settings("rrr3_recording", "recorder").defaults
-    return _SETTINGS
+#: The executable's spin turn without own_loop [s wall]: the longest an idle recorder takes to
+#: notice a stop request.
+SPIN_TIMEOUT_S = 0.1
 
 
-def _is_bag_dir(path: Path) -> bool:
-    """True for a directory that holds only what a rosbag2 bag holds (safe to replace)."""
-    entries = list(path.iterdir())
-    return all(p.is_file() and (p.name == "metadata.yaml" or p.suffix in (".mcap", ".db3", ".zstd")
-                                or p.name.endswith((".db3-shm", ".db3-wal", ".db3-journal",
-                                                    ".yaml.tmp"))) for p in entries)
+def _keyword_settings(output_dir, topics, storage, overwrite, record_all, discovery_timeout,
+                      flush_period, status_period) -> Dict[str, Any]:
+    """The library keywords as config/recorder.yaml's settings (None: the file's default)."""
+    if output_dir is None:
+        raise RecorderError("recorder: no output_dir given")
+    cfg = load_node_settings("rrr3_recording", "recorder").defaults
+    given = {"discovery_timeout": discovery_timeout, "flush_period": flush_period,
+             "status_period": status_period}
+    return {**{k: cfg[k] if v is None else v for k, v in given.items()},
+            "output_dir": output_dir, "topics": topics, "storage": storage,
+            "overwrite": overwrite, "all": record_all, "own_loop": False}
 
 
-def _prepare_output(path: Path, overwrite: bool) -> None:
-    if path.exists() or path.is_symlink():
-        if not overwrite:
-            raise RecorderError(f"recorder: output {path} exists already; not overwriting it "
-                                "(choose another output_dir, or set overwrite to true)")
-        if not path.is_dir() or not _is_bag_dir(path):
-            raise RecorderError(f"recorder: output {path} exists and is not a rosbag2 bag directory; "
-                                "refusing to delete it even with overwrite")
-        shutil.rmtree(path)
+def parameter_settings(node: Node) -> Dict[str, Any]:
+    """The executable's settings: config/recorder.yaml's entries as the ROS parameters of
+    ``node`` (rrr3_common.params.NodeParameters: declared with descriptors, validated, an
+    undeclared override refused). With ``smoke_test`` a temporary folder (``smoke_dir``, None
+    otherwise) holds the bag unless ``output_dir`` is given; output_dir '' is rosbag2's
+    time-named default; topics [''] is every cell topic."""
+    params = NodeParameters(node)
+    params.declare_schema("settings", load_node_settings("rrr3_recording", "recorder"))
+    params.start()
+    p = params.read("settings")
+    p["smoke_dir"] = tempfile.mkdtemp(prefix="rrr3_recorder_smoke_") if p["smoke_test"] else None
+    p["output_dir"] = p["output_dir"] or (os.path.join(p["smoke_dir"], "bag") if p["smoke_dir"]
+                                          else time_named_output())
+    p["topics"] = [t for t in p["topics"] if t] or None
+    return p
 
 
 def _hidden(topic: str) -> bool:
@@ -141,23 +139,18 @@ def _hidden(topic: str) -> bool:
 
 
 class _Topic:
-    """One recorded topic: type, subscription(s), connection, live step coverage."""
+    """One recorded topic: type, subscription(s) (two during a QoS switch)."""
 
-    __slots__ = ("name", "msgtype", "sub", "qos", "conn", "tracker", "with_step", "stamped",
-                 "old_sub", "seen", "resub_t0", "incompatible")
+    __slots__ = ("name", "msgtype", "sub", "qos", "old_sub", "dedup", "resub_t0", "incompatible")
 
     def __init__(self, name: str, msgtype: str) -> None:
         self.name = name
         self.msgtype = msgtype
         self.sub = None
         self.qos: Optional[QoSProfile] = None
-        self.conn = None
-        self.with_step = msgtype in STEPPED_TYPES
-        self.stamped = msgtype in STAMPED_TYPES
-        self.tracker = GapTracker(0) if (self.with_step or self.stamped) else None
         self.old_sub = None                 # the subscription being replaced (QoS adaptation)
-        # during a replacement: subscription id -> payloads not yet paired
-        self.seen: Dict[int, Counter] = {}
+        #: during a replacement: what both subscriptions deliver, written once
+        self.dedup: Optional[SwitchDedup] = None
         self.resub_t0 = 0.0
         self.incompatible = 0
 
@@ -176,63 +169,65 @@ class RecorderNode(Node):
     status_period [s wall]: diagnostic_msgs/DiagnosticStatus on ``recorder/status`` (0 = none).
     Keywords left None take config/recorder.yaml's defaults. node_kwargs go to rclpy's Node
     (e.g. ``parameter_overrides``, ``context``); ``node_name`` defaults to 'recorder'.
+    from_parameters (the executable): the settings are the node's own ROS parameters instead
+    (``parameter_settings``; the keywords are not used).
     Raises RecorderError when the output exists (and not overwrite) or cannot be created.
     """
 
-    def __init__(self, output_dir: Union[str, Path], topics=None, storage: str = "mcap", overwrite: bool = False,
-                 node_name: str = "recorder", record_all: bool = False,
-                 discovery_timeout: Optional[float] = None, flush_period: Optional[float] = None,
-                 status_period: Optional[float] = None, **node_kwargs) -> None:
-        from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
-
-        if storage not in STORAGES:
-            raise RecorderError(f"recorder: storage {storage!r} is not one of {STORAGES}")
-        cfg = _settings()
-        self.discovery_timeout = float(cfg["discovery_timeout"] if discovery_timeout is None
-                                       else discovery_timeout)
-        self.flush_period = float(cfg["flush_period"] if flush_period is None else flush_period)
-        status_period = float(cfg["status_period"] if status_period is None else status_period)
-        if isinstance(topics, (list, tuple)) and not topics and not record_all:
-            raise RecorderError("recorder: the topic list is empty")
-        self.path = Path(output_dir).absolute()
-        _prepare_output(self.path, overwrite)
-        self._lock = threading.RLock()
-        self._writer = Writer(self.path, version=ROSBAG2_VERSION, storage_plugin=StoragePlugin[storage.upper()])
+    def __init__(self, output_dir: Union[str, Path, None] = None, topics=None,
+                 storage: str = "mcap", overwrite: bool = False, node_name: str = "recorder",
+                 record_all: bool = False, discovery_timeout: Optional[float] = None,
+                 flush_period: Optional[float] = None, status_period: Optional[float] = None, *,
+                 from_parameters: bool = False, **node_kwargs) -> None:
+        super().__init__(node_name, **node_kwargs)
+        self._bag: Optional[BagRecording] = None
+        #: the smoke test's temporary folder (from_parameters with smoke_test), else None
+        self.smoke_dir: Optional[str] = None
         try:
-            self._writer.open()
-        except (OSError, WriterError) as exc:
-            raise RecorderError(f"recorder: cannot create the bag at {self.path}: {exc}") from exc
-        self._closed = False
-        try:
-            super().__init__(node_name, **node_kwargs)
-        except Exception:
-            self._abort_open()
+            if from_parameters:
+                settings = parameter_settings(self)
+                self.smoke_dir = settings["smoke_dir"]
+            else:
+                settings = _keyword_settings(output_dir, topics, storage, overwrite, record_all,
+                                             discovery_timeout, flush_period, status_period)
+            self._start(settings)
+        except BaseException as exc:
+            if self._bag is not None:
+                self._bag.abort()
+            super().destroy_node()
+            self.remove_smoke_dir()
+            if isinstance(exc, BagReadError):
+                raise RecorderError(f"recorder: {exc}") from exc
             raise
-        self.storage = storage
-        self.record_all = bool(record_all)
-        self.error: Optional[str] = None
-        self.counts: Dict[str, int] = {}
+
+    def _start(self, s: Mapping[str, Any]) -> None:
+        """Open the bag, subscribe what has a type, make the status publisher and the timers."""
+        topics = s["topics"]
+        self.record_all = bool(s["all"])
+        self.discovery_timeout = float(s["discovery_timeout"])
+        self.flush_period = float(s["flush_period"])
+        #: the executable's spin: a wait set of the recorded topics only (_SpinTurn)
+        self.own_loop = bool(s["own_loop"])
+        if isinstance(topics, (list, tuple)) and not topics and not self.record_all:
+            raise RecorderError("recorder: the topic list is empty")
+        self._bag = BagRecording(Path(s["output_dir"]), s["storage"], bool(s["overwrite"]),
+                                 self.flush_period)
+        #: the rosbags Writer (``_bag.writer``)
+        self._writer = self._bag.writer
+        self.path = self._bag.path
+        self.storage = self._bag.storage
+        self._lock = threading.RLock()
         self._t: Dict[str, _Topic] = {}
         self._pending: List[str] = []          # named topics whose type the graph has not told yet
-        self._subs = []
+        self._subs: List[Any] = []
         self._sub_of: Dict[str, object] = {}
-        self._flushed_at = time.monotonic()
-        self._unflushed = 0
-        self.gaps_seen = 0
-        self._period_ns: Optional[int] = None
-        self._early: List[Tuple[_Topic, int]] = []
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.status_topic = self.resolve_topic_name(STATUS_TOPIC)
         #: the QoS each topic is subscribed with (topic -> rclpy QoSProfile)
         self.subscription_qos: Dict[str, QoSProfile] = {}
-        try:
-            self._start(topics)
-        except (RecorderError, BagReadError) as exc:
-            self._abort_open()
-            super().destroy_node()
-            why = str(exc) if isinstance(exc, RecorderError) else f"recorder: {exc}"
-            raise RecorderError(why) from exc
+        self._subscribe_wanted(topics)
         self._status_pub = None
+        status_period = float(s["status_period"])
         if status_period > 0:
             from diagnostic_msgs.msg import DiagnosticStatus
 
@@ -242,26 +237,30 @@ class RecorderNode(Node):
         if self.flush_period > 0:
             self.create_timer(0.5 * self.flush_period, self._flush_if_due, clock=self._steady)
         what = "every topic" if self.record_all else f"{len(self._t) + len(self._pending)} topics"
-        self.get_logger().info(f"recording {what} to {self.path} ({storage})")
+        self.get_logger().info(f"recording {what} to {self.path} ({self.storage})")
+
+    def remove_smoke_dir(self) -> None:
+        """Remove the smoke test's temporary folder (if any)."""
+        if self.smoke_dir:
+            shutil.rmtree(self.smoke_dir, ignore_errors=True)
+            self.smoke_dir = None
+
+    @property
+    def error(self) -> Optional[str]:
+        """Why the recorder stopped early (a write error), None while it did not."""
+        return self._bag.error
+
+    @property
+    def counts(self) -> Dict[str, int]:
+        """Messages written per topic (absolute name; a topic appears with its first message)."""
+        return self._bag.counts
 
     # -------------------------------------------------------------------------------- internals
 
-    def _start(self, topics) -> None:
+    def _subscribe_wanted(self, topics) -> None:
         """Resolve the topic list against the namespace; subscribe what has a type."""
-        if topics is None and not self.record_all:
-            topics = {name.lstrip("/"): typ for name, typ in CELL_TOPICS.items()}
-        cell = {}
-        for name, typ in CELL_TOPICS.items():
-            cell[self.resolve_topic_name(name.lstrip("/"))] = typ
-            cell.setdefault(name, typ)
-        wanted: Dict[str, Optional[str]] = {}
-        if isinstance(topics, Mapping):
-            for k, v in topics.items():
-                wanted[self.resolve_topic_name(str(k))] = str(v)
-        elif topics is not None:
-            for k in topics:
-                full = self.resolve_topic_name(str(k))
-                wanted[full] = cell.get(full)
+        wanted = ({} if topics is None and self.record_all else
+                  wanted_topics(topics, self.resolve_topic_name, CELL_TOPICS))
         unknown = [t for t, v in wanted.items() if v is None]
         if unknown:
             found = self._types_from_graph(unknown, self.discovery_timeout)
@@ -294,30 +293,21 @@ class RecorderNode(Node):
                 return found
             time.sleep(0.05)
 
-    def _abort_open(self) -> None:
-        try:
-            self._writer.close()
-        except Exception:  # noqa: BLE001 - best effort on a failed start
-            self._writer.abort()
-        self._closed = True
-
     def _desired_qos(self, topic: str, initial: bool) -> QoSProfile:
         """Reliable and volatile, deep queue; adapted as rosbag2 does to the publishers that exist:
         best effort if any publisher is best effort, transient local if all are. Without any
         publisher a cell topic published transient local by design is subscribed so."""
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QUEUE_DEPTH,
-                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-        pubs = self.get_publishers_info_by_topic(topic)
-        if pubs:
-            if any(p.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for p in pubs):
-                qos.reliability = ReliabilityPolicy.BEST_EFFORT
-            if all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in pubs):
-                qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
-                kept = sum(int(p.qos_profile.depth) for p in pubs)
-                qos.depth = max(QUEUE_DEPTH, 2 * kept)
-        elif initial and topic in {self.resolve_topic_name(t) for t in TRANSIENT_LOCAL_CELL_TOPICS}:
-            qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
-        return qos
+        offers = [(q.reliability == ReliabilityPolicy.BEST_EFFORT,
+                   q.durability == DurabilityPolicy.TRANSIENT_LOCAL, int(q.depth))
+                  for q in (p.qos_profile for p in self.get_publishers_info_by_topic(topic))]
+        by_design = initial and topic in {self.resolve_topic_name(t)
+                                          for t in TRANSIENT_LOCAL_CELL_TOPICS}
+        best_effort, transient, depth = adapted_qos(offers, by_design, QUEUE_DEPTH)
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                          reliability=(ReliabilityPolicy.BEST_EFFORT if best_effort
+                                       else ReliabilityPolicy.RELIABLE),
+                          durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient
+                                      else DurabilityPolicy.VOLATILE))
 
     def _create_sub(self, rec: _Topic, qos: QoSProfile):
         events = SubscriptionEventCallbacks(
@@ -331,6 +321,7 @@ class RecorderNode(Node):
 
     def _subscribe(self, topic: str, msgtype: str, initial: bool = False) -> None:
         rec = self._t[topic] = _Topic(topic, msgtype)
+        self._bag.add_topic(topic, msgtype)
         rec.qos = self.subscription_qos[topic] = self._desired_qos(topic, initial)
         rec.sub = self._create_sub(rec, rec.qos)
         self._subs.append(rec.sub)
@@ -346,7 +337,7 @@ class RecorderNode(Node):
     def _poll_graph(self) -> None:
         """Adapt subscriptions to publishers that appeared, type the pending named topics,
         discover new topics for ``all``."""
-        if self._closed:
+        if self._bag.closed:
             return
         if self._pending:
             found = self._types_from_graph(self._pending, 0.0)
@@ -392,7 +383,7 @@ class RecorderNode(Node):
                 if old in self._subs:
                     self._subs.remove(old)
                 # payloads still unpaired came from one subscription only: nothing to drop later
-                rec.seen = {}
+                rec.dedup = None
             return
         if not self.count_publishers(rec.name):
             return
@@ -406,132 +397,62 @@ class RecorderNode(Node):
             f"{rec.qos.durability.name.lower()})")
         with self._lock:
             rec.old_sub = rec.sub
-            rec.seen = {id(rec.old_sub): Counter()}
             rec.qos = self.subscription_qos[rec.name] = want
             rec.sub = self._create_sub(rec, want)
-            rec.seen[id(rec.sub)] = Counter()
+            rec.dedup = SwitchDedup(id(rec.old_sub), id(rec.sub))
             rec.resub_t0 = time.monotonic()
             self._subs.append(rec.sub)
             self._sub_of[rec.name] = rec.sub
 
-    def _add_connection(self, rec: _Topic):
-        topic, msgtype = rec.name, rec.msgtype
-        pubs = self.get_publishers_info_by_topic(topic)
-        offered = [qos_from_rclpy(p.qos_profile) for p in pubs]
-        rihs01 = str(pubs[0].topic_type_hash) if pubs and str(pubs[0].topic_type_hash).startswith("RIHS01_") \
-            else type_description_hash(msgtype)
-        conn = self._writer.add_connection(topic, msgtype, msgdef=message_definition(msgtype), rihs01=rihs01,
-                                           serialization_format="cdr", offered_qos_profiles=offered)
-        rec.conn = conn
-        self.counts[topic] = 0
-        self.get_logger().info(f"first message on {topic} ({msgtype}): recording it")
-        return conn
+    def _connect(self, rec: _Topic) -> None:
+        """The bag's connection of ``rec`` at its first message: the publishers' offered QoS
+        and type hash from the graph (BagWriteError if it cannot be added)."""
+        pubs = self.get_publishers_info_by_topic(rec.name)
+        self._bag.connect(rec.name, rec.msgtype, [qos_from_rclpy(p.qos_profile) for p in pubs],
+                          str(pubs[0].topic_type_hash) if pubs else "")
+        self.get_logger().info(f"first message on {rec.name} ({rec.msgtype}): recording it")
 
     def _on_message(self, rec: _Topic, sub, data: bytes) -> None:
         stamp = self.get_clock().now().nanoseconds
         with self._lock:
-            if self._closed:
+            bag = self._bag
+            if bag.closed or (rec.dedup is not None and
+                              not rec.dedup.first_delivery(id(sub), data)):
                 return
-            if rec.seen and id(sub) in rec.seen:   # a subscription switch in progress
-                for key, other in rec.seen.items():
-                    if key != id(sub) and other[data] > 0:
-                        other[data] -= 1        # the other subscription wrote it already
-                        return
-                rec.seen[id(sub)][data] += 1
             try:
-                conn = rec.conn or self._add_connection(rec)
-                self._writer.write(conn, stamp, data)
-            except OSError as exc:
-                self._fail(f"cannot write to {self.path}: {exc}")
-                return
-            except (BagReadError, ValueError) as exc:
-                self._fail(f"cannot add {rec.name} to the bag: {exc}")
-                return
-            self.counts[rec.name] += 1
-            self._unflushed += 1
-            if rec.tracker is not None:
-                self._track(rec, data)
-            if self.flush_period > 0 and time.monotonic() - self._flushed_at >= self.flush_period:
-                self._flush()
-
-    def _track(self, rec: _Topic, data: bytes) -> None:
-        """Live coverage from the step number (field, or stamp on the dt grid; dt learnt from
-        the first stepped message with step > 0: stamp / step). Stamped messages that arrive
-        before dt is known wait in a bounded buffer."""
-        try:
-            stamp, step = cdr_stamp_step(data, rec.with_step)
-        except ValueError:
-            return
-        if step is None:
-            if self._period_ns is None:
-                if len(self._early) < 100_000:
-                    self._early.append((rec, stamp))
-                return
-            step = (stamp + self._period_ns // 2) // self._period_ns
-        elif self._period_ns is None and step > 0:
-            self._period_ns = int(round(stamp / step))
-            early, self._early = self._early, []
-            for r, st in early:
-                self._add_step(r, (st + self._period_ns // 2) // self._period_ns)
-        self._add_step(rec, step)
-
-    def _add_step(self, rec: _Topic, step: int) -> None:
-        gap = rec.tracker.add(step)
-        if gap is not None:
-            self.gaps_seen += 1
-            self.get_logger().warning(
-                f"{rec.name}: steps {gap[0]}..{gap[1]} missing ({gap[1] - gap[0] + 1} messages; "
-                f"{rec.tracker.gap_count} gaps, {rec.tracker.missing} steps missing on this topic; "
-                f"{self.gaps_seen} gaps in all)", throttle_duration_sec=1.0)
-
-    def _flush(self) -> None:
-        """Put what is recorded on disk (lock held): MCAP chunk closed and written, sqlite3
-        committed. After this a SIGKILL loses nothing already flushed (``reindex`` recovers it)."""
-        self._flushed_at = time.monotonic()
-        if not self._unflushed:
-            return
-        storage = getattr(self._writer, "storage", None)
-        try:
-            if hasattr(storage, "close_chunk"):          # rosbags McapWriter
-                if storage.chunk.bio.tell():
-                    storage.close_chunk()
-                storage.bio.flush()
-            elif hasattr(storage, "conn"):               # rosbags Sqlite3Writer
-                storage.conn.commit()
-        except OSError as exc:
-            self._fail(f"cannot write to {self.path}: {exc}")
-            return
-        self._unflushed = 0
+                if not bag.connected(rec.name):
+                    self._connect(rec)
+                for gap in bag.write(rec.name, stamp, data):
+                    self.get_logger().warning(gap.describe(), throttle_duration_sec=1.0)
+                if bag.flush_due():
+                    bag.flush()
+            except BagWriteError as exc:
+                self._fail(str(exc))
 
     def _flush_if_due(self) -> None:
         with self._lock:
-            if not self._closed and time.monotonic() - self._flushed_at >= self.flush_period:
-                self._flush()
+            if not self._bag.closed and self._bag.flush_due():
+                try:
+                    self._bag.flush()
+                except BagWriteError as exc:
+                    self._fail(str(exc))
 
     def _fail(self, reason: str) -> None:
         """Stop recording after a write error; finalise what was written (lock held)."""
-        self.error = reason
-        self.get_logger().error(f"recorder stopped: {reason}; {sum(self.counts.values())} messages were written "
-                                "before the error and are kept")
+        self._bag.error = reason
+        self.get_logger().error(f"recorder stopped: {reason}; {self._bag.total} messages were "
+                                "written before the error and are kept")
         for sub in self._subs:
             self.destroy_subscription(sub)
         self._subs = []
         self._finalise()
 
     def _finalise(self) -> None:
-        if self._closed:
-            return
-        self._closed = True
-        try:
-            self._writer.set_custom_data(COVERAGE_KEY,
-                                         json.dumps(self.coverage(), separators=(",", ":")))
-            self._writer.close()
-        except OSError as exc:
-            self.error = self.error or f"cannot finalise {self.path}: {exc}"
-            self.get_logger().error(f"recorder: cannot finalise {self.path}: {exc}; the flushed "
+        why = self._bag.finalise()
+        if why is not None:
+            self.get_logger().error(f"recorder: cannot finalise {self.path}: {why}; the flushed "
                                     "data remain (`ros2 run rrr3_recording reindex` rebuilds the "
                                     "metadata)")
-            self._writer.abort()
 
     # ----------------------------------------------------------------------------------- public
 
@@ -550,30 +471,20 @@ class RecorderNode(Node):
         """Live coverage per per-step topic (coverage.GapTracker summaries: highest step,
         count, missing, gaps, repeats), plus the dt [ns] learnt (None before any step > 0)."""
         with self._lock:
-            topics = {t: r.tracker.summary() for t, r in sorted(self._t.items())
-                      if r.tracker is not None and r.tracker.count}
-            return {"period_ns": self._period_ns,
-                    "gaps": sum(v["gap_count"] for v in topics.values()),
-                    "missing": sum(v["missing"] for v in topics.values()), "topics": topics}
+            return self._bag.coverage.summary()
 
     def publish_status(self) -> None:
         """One diagnostic_msgs/DiagnosticStatus on ``recorder/status``: level WARN once a step is
         missing on a per-step topic; values per topic ``count missing gaps``."""
-        if self._status_pub is None or self._closed:
+        if self._status_pub is None or self._bag.closed:
             return
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
-        cov = self.coverage()
-        msg = DiagnosticStatus()
-        msg.name = self.get_fully_qualified_name()
-        msg.hardware_id = str(self.path)
-        msg.level = DiagnosticStatus.WARN if cov["missing"] else DiagnosticStatus.OK
-        msg.message = (f"{sum(self.counts.values())} messages, {len(self.counts)} topics, "
-                       f"{cov['gaps']} gaps, {cov['missing']} steps missing")
-        msg.values = [KeyValue(key=t, value=f"count={v['count']} missing={v['missing']} "
-                                            f"gaps={v['gap_count']}")
-                      for t, v in cov["topics"].items()]
-        self._status_pub.publish(msg)
+        warn, message, values = status_summary(self.coverage(), self.counts)
+        self._status_pub.publish(DiagnosticStatus(
+            name=self.get_fully_qualified_name(), hardware_id=str(self.path), message=message,
+            level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
+            values=[KeyValue(key=k, value=v) for k, v in values]))
 
     def stream_subscriptions(self) -> List[Any]:
         """The subscriptions recording now (a copy; two for a topic during a QoS switch)."""
@@ -583,37 +494,14 @@ class RecorderNode(Node):
         """How many publishers the recorder's subscription on ``topic`` has matched (DDS matching,
         not the graph cache); 0 once the recorder stopped."""
         sub = self._sub_of.get(topic)
-        return int(sub.get_publisher_count()) if sub is not None and not self._closed else 0
+        return int(sub.get_publisher_count()) if sub is not None and not self.closed else 0
 
     def ready_problems(self, publishers: Sequence[object], subscriptions: Sequence[object] = (),
                        published: Optional[Mapping[str, int]] = None) -> List[str]:
-        """Why the recorder could still miss a message of ``publishers`` ([] = it cannot).
-
-        publishers: the rclpy Publishers of the producers (any topic; only recorded topics count);
-        subscriptions: every other rclpy Subscription of those producers (their publishers must
-        also have matched them, so that nothing is sent before the whole graph listens);
-        published: topic -> messages published so far (e.g. a transient-local history sent before
-        the recorder existed): the recorder must have written that many. For each recorded topic:
-        the recorder's subscription has matched every publisher, and each publisher has matched
-        the recorder and every given subscription of its topic.
-        """
-        problems = []
-        published = dict(published or {})
-        for topic in self.topics:
-            pubs = [p for p in publishers if p.topic_name == topic]
-            n_subs = 1 + sum(1 for s in subscriptions if s.topic_name == topic)
-            matched = self.matched_publishers(topic)
-            if matched < len(pubs):
-                problems.append(f"{topic}: the recorder matched {matched} of {len(pubs)} publishers")
-            for p in pubs:
-                got = p.get_subscription_count()
-                if got < n_subs:
-                    problems.append(f"{topic}: a publisher matched {got} of {n_subs} subscriptions")
-            want = published.get(topic, 0)
-            if self.counts.get(topic, 0) < want:
-                problems.append(f"{topic}: {self.counts.get(topic, 0)} of the {want} messages published so far "
-                                "recorded")
-        return problems
+        """Why the recorder could still miss a message of ``publishers`` ([] = it cannot):
+        recording.ready_problems for the recorded topics (rclpy Publishers and Subscriptions)."""
+        return ready_problems(list(self.topics), self.counts, self.matched_publishers,
+                              publishers, subscriptions, published)
 
     def wait_until_ready(self, executor, publishers: Sequence[object], subscriptions: Sequence[object] = (),
                          published: Optional[Mapping[str, int]] = None, timeout: float = 10.0,
@@ -629,7 +517,7 @@ class RecorderNode(Node):
             problems = self.ready_problems(publishers, subscriptions, published)
             if not problems or (stop is not None and stop()):
                 return time.monotonic() - t0
-            if self._closed:
+            if self.closed:
                 raise RecorderError(f"recorder: stopped before the run started: {self.error or 'closed'}")
             if time.monotonic() > deadline:
                 raise RecorderError(f"recorder: not ready to record without loss within {timeout:g} s "
@@ -643,7 +531,7 @@ class RecorderNode(Node):
         start = sum(self.counts.values())
         deadline = time.monotonic() + timeout
         idle = 0
-        while idle < patience and not self._closed:
+        while idle < patience and not self.closed:
             if time.monotonic() > deadline:
                 raise RecorderError(f"recorder: messages still arriving after {timeout:g} s of draining "
                                     f"({sum(self.counts.values()) - start} taken)")
@@ -655,12 +543,12 @@ class RecorderNode(Node):
     @property
     def closed(self) -> bool:
         """True once the bag is finalised (by ``close()`` or after a write error)."""
-        return self._closed
+        return self._bag.closed
 
     def close(self) -> None:
         """Finalise the bag (metadata.yaml, MCAP summary / sqlite3 commit). Idempotent."""
         with self._lock:
-            was_open = not self._closed
+            was_open = not self._bag.closed
             self._finalise()
         if was_open:
             self.get_logger().info(f"bag finalised: {self.path} ({sum(self.counts.values())} messages, "
@@ -675,112 +563,76 @@ class RecorderNode(Node):
 # ------------------------------------------------------------------------------------ executable
 
 
-def main(argv: Optional[List[str]] = None) -> int:
-    """Entry point: parameters of config/recorder.yaml (output_dir, storage, topics, all,
-    overwrite, discovery_timeout, flush_period, status_period, smoke_test; declared with
-    descriptors, validated, an unknown name refused) and use_sim_time.
+class _SpinTurn:
+    """The executable's spin loop turn (run_node's ``spin_once``). Without ``own_loop``:
+    ``executor.spin_once`` (turns of SPIN_TIMEOUT_S, the longest an idle recorder takes to see a
+    stop). With it: wait on the recorded topics' subscriptions only and take their messages
+    directly, until the stop request (rrr3_common.own_loop; the subscription set is re-read when
+    it changes: a late topic, a QoS switch); the executor (timers, graph polls, status, /clock)
+    gets a non-blocking turn every SERVICE_PERIOD_S."""
 
-    Exit code 0 after SIGINT/SIGTERM with the bag finalised; 1 when the recorder could not start
-    or stopped on a write error; 2 for a bad or unknown parameter. Errors go to the ROS log.
-    """
-    import rclpy
-    from rclpy.exceptions import ParameterException
-    from rclpy.executors import SingleThreadedExecutor
-    from rclpy.parameter import Parameter
-    from rclpy.signals import SignalHandlerOptions
+    def __init__(self) -> None:
+        self.stop: Callable[[], bool] = lambda: False
+        self._subs: Tuple[Any, ...] = ()
+        self._loop: Optional[OwnLoop] = None
 
-    from rrr3_common.entry_point import (
-        EXIT_FAILED,
-        EXIT_REFUSED,
-        TEARDOWN_TIMEOUT_S,
-        teardown_bound,
-    )
-    from rrr3_common.errors import CommonError
-    from rrr3_common.params import declare_settings, load_node_settings
+    def before_ready(self, _node: RecorderNode, stop: Callable[[], bool]) -> None:
+        """run_node's before_ready: keep its stop request (the own loop's take ends on it)."""
+        self.stop = stop
 
-    executable = argv is None
-    argv = sys.argv if argv is None else argv
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    logger = rclpy.logging.get_logger("recorder")
-    stop = threading.Event()
-    guard = None
-
-    def on_signal(signum, _frame):
-        stop.set()
-        if guard is not None:
-            guard.trigger()
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    tmp = None
-    rc = 0
-    try:
-        params = rclpy.create_node("recorder")  # reads and checks the parameters, then goes
-        try:
-            p = declare_settings(params, load_node_settings("rrr3_recording", "recorder"))
-            use_sim_time = bool(params.get_parameter("use_sim_time").value)
-        except (CommonError, ValueError, ParameterException) as exc:
-            logger.error(f"refused to start: {exc}")
-            rc = EXIT_REFUSED
-            return rc
-        finally:
-            params.destroy_node()
-        tmp = tempfile.mkdtemp(prefix="rrr3_recorder_smoke_") if p["smoke_test"] else None
-        output_dir = p["output_dir"] or (os.path.join(tmp, "bag") if tmp else time_named_output())
-        topics = [t for t in p["topics"] if t] or None
-        node = RecorderNode(output_dir, topics=topics, storage=p["storage"], overwrite=p["overwrite"],
-                            record_all=p["all"], discovery_timeout=p["discovery_timeout"],
-                            flush_period=p["flush_period"], status_period=p["status_period"],
-                            parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)])
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        guard = node.create_guard_condition(lambda: None)
-        node.get_logger().info("ready")
-        if p["own_loop"]:
-            _own_loop(node, executor, stop)
-        while not stop.is_set() and not node.closed and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-        try:   # what is already queued; a producer that never stops must not keep us here
-            node.drain(executor, timeout=5.0, patience=20, idle_wait=0.0)
-        except RecorderError as exc:
-            node.get_logger().warning(f"{exc}; finalising anyway")
-        if node.error:
-            rc = EXIT_FAILED
-    except RecorderError as exc:
-        logger.error(str(exc))
-        rc = EXIT_FAILED
-    except BaseException:
-        rc = EXIT_FAILED  # the code the teardown's bound exits with, should it have to
-        raise
-    finally:
-        if node is not None:
-            node.close()
-        # the bag is closed: the rest is DDS's teardown, bounded for the executable (entry_point)
-        with teardown_bound("recorder", rc, TEARDOWN_TIMEOUT_S if executable else math.inf):
-            if node is not None:
-                node.destroy_node()
-            rclpy.try_shutdown()
-        for s, h in previous.items():
-            signal.signal(s, h)
-        if tmp:
-            shutil.rmtree(tmp, ignore_errors=True)
-    return rc
-
-
-def _own_loop(node: "RecorderNode", executor, stop: threading.Event) -> None:
-    """``own_loop``: until ``stop``, the node closes or the context goes: wait on the recorded
-    topics' subscriptions only and take their messages directly (rrr3_common.own_loop; the
-    subscription set is re-read when it changes: a late topic, a QoS switch)."""
-    subs: Tuple[Any, ...] = ()
-    loop = OwnLoop(node, ())
-    while not stop.is_set() and not node.closed and node.context.ok():
+    def __call__(self, node: RecorderNode, executor) -> None:
+        if not node.own_loop:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+            return
+        loop = self._loop = self._loop or OwnLoop(node, ())
         loop.serve(executor)  # may subscribe or destroy a subscription (a QoS switch ending)
-        if tuple(node.stream_subscriptions()) != subs:
-            subs = tuple(node.stream_subscriptions())
-            loop = OwnLoop(node, [(sub, sub.callback, False) for sub in subs])
+        if tuple(node.stream_subscriptions()) != self._subs:
+            self._subs = tuple(node.stream_subscriptions())
+            loop = self._loop = OwnLoop(node, [(sub, sub.callback, False) for sub in self._subs])
             loop.next_service = time.monotonic() + loop.service_period
         loop.wait(loop.next_service - time.monotonic())
-        loop.take(stop=stop.is_set)
+        loop.take(stop=self.stop)
+
+
+def _on_exit(node: RecorderNode, reason: str) -> None:
+    """run_node's on_exit: take what is already queued (bounded: a producer that never stops
+    must not keep the recorder here); a write error meanwhile ends the run with exit 1. The bag
+    is finalised next (run_node's ``finalise``: ``close``), whatever the way out."""
+    failed_before = node.error is not None
+    try:
+        node.drain(node.executor, timeout=5.0, patience=20, idle_wait=0.0)
+    except RecorderError as exc:
+        node.get_logger().warning(f"{exc}; finalising anyway")
+    if node.error is not None and not failed_before:
+        raise RecorderError(f"recorder stopped while draining: {node.error}")
+
+
+def main(args: Optional[List[str]] = None) -> int:
+    """Entry point (rrr3_common.entry_point.run_node): parameters of config/recorder.yaml
+    (output_dir, storage, topics, all, overwrite, discovery_timeout, flush_period,
+    status_period, own_loop, smoke_test; declared with descriptors, validated, an unknown name
+    refused) and use_sim_time.
+
+    Exit code 0 after SIGINT/SIGTERM with the bag finalised; 1 when the recorder could not start
+    (the output exists, cannot be created) or stopped on a write error; 2 for a bad or unknown
+    parameter. Errors go to the ROS log.
+    """
+    made: List[RecorderNode] = []
+
+    def make() -> RecorderNode:
+        made.append(RecorderNode(from_parameters=True))
+        return made[-1]
+
+    turn = _SpinTurn()
+    try:
+        return run_node(make, "recorder", args, start_failures=(RecorderError,),
+                        runtime_errors=(RecorderError,), finished=lambda node: node.closed,
+                        exit_code=lambda node: EXIT_OK if node.error is None else EXIT_FAILED,
+                        before_ready=turn.before_ready, on_exit=_on_exit,
+                        finalise=lambda node: node.close(), spin_once=turn)
+    finally:
+        for node in made:
+            node.remove_smoke_dir()
 
 
 def time_named_output() -> str:
@@ -789,4 +641,4 @@ def time_named_output() -> str:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(main())

@@ -61,3 +61,40 @@ def test_gap_tracker_matches_the_offline_coverage():
     assert s["count"] == len(steps)
     late = GapTracker(0)
     assert late.add(40) == [0, 39]  # a recording that starts late: the start is a gap
+
+
+def test_step_coverage_learns_dt_places_early_stamps_and_reports_gaps_as_they_open():
+    from rrr3_recording.coverage import StepCoverage
+
+    cov = StepCoverage()
+    cov.watch("/clock")
+    cov.watch("/cmd")
+    assert cov.add("/clock", 0, None) == [] and cov.add("/clock", 3_000_000, None) == []
+    assert cov.period_ns is None                           # buffered: dt not known yet
+    assert cov.add("/cmd", 0, 0) == []                     # step 0 tells no dt
+    gaps = cov.add("/cmd", 2_000_000, 2)                   # dt = 1 ms: the buffer is placed
+    assert cov.period_ns == 1_000_000
+    assert [(g.topic, g.first, g.last) for g in gaps] == [("/clock", 1, 2), ("/cmd", 1, 1)]
+    assert (gaps[1].topic_gaps, gaps[1].topic_missing, gaps[1].gaps_seen) == (1, 1, 2)
+    assert cov.add("/clock", 5_000_000, None)[0].describe() == (
+        "/clock: steps 4..4 missing (1 messages; 2 gaps, 3 steps missing on this topic; "
+        "3 gaps in all)")
+    summary = cov.summary()
+    assert summary["period_ns"] == 1_000_000 and summary["gaps"] == 3 and summary["missing"] == 4
+    assert list(summary["topics"]) == ["/clock", "/cmd"]
+    assert summary["topics"]["/clock"]["gaps"] == [[1, 2], [4, 4]]
+    cov.watch("/quiet")
+    assert "/quiet" not in cov.summary()["topics"]         # no message yet: not listed
+
+
+def test_step_coverage_keeps_at_most_early_limit_stamps_before_dt_is_known():
+    from rrr3_recording.coverage import StepCoverage
+
+    cov = StepCoverage()
+    cov.EARLY_LIMIT = 3
+    cov.watch("/clock")
+    cov.watch("/cmd")
+    for k in range(5):
+        cov.add("/clock", k * 1_000_000, None)
+    cov.add("/cmd", 1_000_000, 1)
+    assert cov.trackers["/clock"].count == 3                # the two beyond the limit untracked
