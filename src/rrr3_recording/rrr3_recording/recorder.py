@@ -180,7 +180,7 @@ class RecorderNode(Node):
                  flush_period: Optional[float] = None, status_period: Optional[float] = None, *,
                  from_parameters: bool = False, **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
-        self._bag: Optional[BagRecording] = None
+        self._bag: BagRecording  # _start opens it
         #: the smoke test's temporary folder (from_parameters with smoke_test), else None
         self.smoke_dir: Optional[str] = None
         try:
@@ -192,8 +192,9 @@ class RecorderNode(Node):
                                              discovery_timeout, flush_period, status_period)
             self._start(settings)
         except BaseException as exc:
-            if self._bag is not None:
-                self._bag.abort()
+            bag = getattr(self, "_bag", None)
+            if bag is not None:
+                bag.abort()
             super().destroy_node()
             self.remove_smoke_dir()
             if isinstance(exc, BagReadError):
@@ -220,7 +221,7 @@ class RecorderNode(Node):
         self._t: Dict[str, _Topic] = {}
         self._pending: List[str] = []          # named topics whose type the graph has not told yet
         self._subs: List[Any] = []
-        self._sub_of: Dict[str, object] = {}
+        self._sub_of: Dict[str, Any] = {}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.status_topic = self.resolve_topic_name(STATUS_TOPIC)
         #: the QoS each topic is subscribed with (topic -> rclpy QoSProfile)

@@ -164,7 +164,7 @@ class BagRecording:
         self._flushed_at = self._clock()
         if not self._unflushed:
             return
-        storage = getattr(self.writer, "storage", None)
+        storage: Any = getattr(self.writer, "storage", None)
         try:
             if hasattr(storage, "close_chunk"):          # rosbags McapWriter
                 if storage.chunk.bio.tell():

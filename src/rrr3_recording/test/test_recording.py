@@ -90,8 +90,14 @@ def test_a_bag_is_written_counted_and_finalised_with_its_live_coverage(tmp_path)
 
 
 def test_the_connection_has_the_definition_the_hash_and_the_offered_qos(tmp_path):
-    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability
-    from rosbags.interfaces import QosTime
+    from rosbags.interfaces import (
+        Qos,
+        QosDurability,
+        QosHistory,
+        QosLiveliness,
+        QosReliability,
+        QosTime,
+    )
 
     never = QosTime(0, 0)
     offered = Qos(QosHistory.KEEP_LAST, 10, QosReliability.RELIABLE, QosDurability.VOLATILE,
