@@ -5,9 +5,17 @@ stray burst, a divergence stop, the contraction tuner's back-off and the runs th
 cover give the reference's result or exception; the sweep's fast rows equal its reference rows
 (issue 11 item 4).
 
+Both engines also equal the traces stored in data/closed_loop_pinned.npz to 1e-12: the six
+modes and three configurations the compiled loop does not cover (min_max inference, the rls
+estimator) or covers by a flag (model_based AFC), recorded before the controller sequence became
+one compiled step for both engines. Regenerate them only for an intended change of the results:
+``python tests/test_fast_loop.py --write``.
+
 One module compiles the driver (numba, cached on disk): the first test pays the compile."""
 
 import dataclasses
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +29,7 @@ from rrr3_study.stray_burst import PAPER_BURST
 
 TOL = 1e-12
 MODES = sorted(CONTROLLERS)
+PINNED = Path(__file__).resolve().parent / "data" / "closed_loop_pinned.npz"
 #: sensor models of issue 11 item 2: finite-difference acceleration; all of them at once (encoder,
 #: velocity by difference, accelerometer with noise and bias, noisy torque)
 SENSORS = {
@@ -207,3 +216,51 @@ def test_contraction_first_growth_is_the_reference():
         first = int(np.argmax(fast[0].inertia_estimate[:, 0] > 0.3))
         first_off = int(np.argmax(off[0].inertia_estimate[:, 0] > 0.3))
         assert 0 < first < first_off
+
+
+#: the pinned runs: name -> (mode, duration [s], controller overrides, sensor overrides)
+PINNED_RUNS = {
+    **{m: (m, 0.25, {}, SENSORS["all"]) for m in MODES},
+    "flrac_min_max": ("flrac", 0.1, {"fuzzy_inference": "min_max"}, {}),
+    "flrac_aafc_rls": ("flrac_aafc", 0.1, {"aafc_estimator": "rls"}, {}),
+    "rac_afc_model_based": ("rac_afc", 0.1, {"afc_combination": "model_based"}, {}),
+}
+#: the Trace fields pinned
+PINNED_FIELDS = ("actual_pose", "estimated_pose", "velocity_error", "torque",
+                 "disturbance_estimate", "inertia_estimate", "singularity_margin", "saturated",
+                 "near_singularity")
+
+
+def _pinned_run(name, engine):
+    mode, duration, ctl, sens = PINNED_RUNS[name]
+    sc = make_scenario(mode=mode, disturbance="harmonic", duration=duration,
+                       controller_overrides=ctl, sensor_overrides=sens)
+    trace, _ = run_closed_loop(sc, engine=engine)
+    return trace
+
+
+@pytest.mark.parametrize("name", sorted(PINNED_RUNS))
+def test_both_engines_give_the_pinned_traces(name):
+    with np.load(PINNED) as data:
+        pinned = {k: data[k] for k in data.files if k.startswith(name + "/")}
+    assert len(pinned) == len(PINNED_FIELDS)
+    for engine in ("reference", "fast"):
+        trace = _pinned_run(name, engine)
+        for field in PINNED_FIELDS:
+            np.testing.assert_allclose(getattr(trace, field).astype(float),
+                                       pinned[f"{name}/{field}"], rtol=0, atol=TOL,
+                                       err_msg=f"{name} {engine} {field}")
+    assert np.abs(pinned[f"{name}/torque"]).max() > 1.0
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--write"]:
+        sys.exit(f"usage: python {Path(__file__).name} --write  (stores the traces in {PINNED})")
+    PINNED.parent.mkdir(exist_ok=True)
+    arrays = {}
+    for run_name in sorted(PINNED_RUNS):
+        tr = _pinned_run(run_name, "reference")
+        for field in PINNED_FIELDS:
+            arrays[f"{run_name}/{field}"] = getattr(tr, field).astype(float)
+    np.savez_compressed(PINNED, **arrays)
+    print(f"wrote {len(arrays)} arrays to {PINNED}")

@@ -1,0 +1,170 @@
+"""The model's numbers are pinned: every public function of ``kinematics``, ``dynamics``,
+``Rrr3Model`` and the ``closed_form`` kernels, at a fixed set of poses, velocities and torques,
+equals the values stored in ``data/pinned_values.npz`` to 1e-12 (absolute, or relative for values
+above 1).
+
+The stored values were computed by the model before its numpy functions became a layer over the
+compiled kernels (one source per formula), so this test shows that the change kept the numbers.
+Regenerate them only for an intended change of the model's results:
+
+    python src/rrr3_model/test/test_pinned_values.py --write
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Dict
+
+import numpy as np
+import pytest
+
+from rrr3_model import Rrr3Model, load_robot_params
+from rrr3_model import closed_form as cf
+from rrr3_model import dynamics as dyn
+from rrr3_model import kinematics as kin
+from rrr3_model.errors import UnreachablePoseError
+
+DATA = Path(__file__).resolve().parent / "data" / "pinned_values.npz"
+TOL = 1e-12
+
+
+def _states(model: Rrr3Model):
+    """Poses (n, 3): 16 well inside the workspace (both margins > 0.05) and 6 nearer a
+    singularity (smaller margin in [0.003, 0.02]); velocities, joint rates and torques (n, 3)."""
+    rng = np.random.default_rng(20)
+    home = np.asarray(model.params.home_pose)
+    far, near = [], []
+    for _ in range(200000):
+        x = home + rng.uniform([-0.25, -0.25, -0.8], [0.25, 0.25, 0.8])
+        try:
+            m = float(np.min(kin.singularity_margins(model.params, x)))
+        except UnreachablePoseError:
+            continue
+        if m > 0.05 and len(far) < 16:
+            far.append(x)
+        elif 0.003 <= m <= 0.02 and len(near) < 6:
+            near.append(x)
+        if len(far) == 16 and len(near) == 6:
+            break
+    poses = np.array(far + near)
+    n = len(poses)
+    vel = rng.normal(size=(n, 3)) * [0.3, 0.3, 1.0]
+    rates = rng.normal(size=(n, 3))
+    tau = rng.normal(size=(n, 3)) * 5.0
+    return poses, vel, rates, tau
+
+
+def compute() -> Dict[str, np.ndarray]:
+    """Every pinned quantity, by name (arrays stacked over the states)."""
+    model = Rrr3Model(load_robot_params(gravity=[0.0, -9.81]))
+    p = model.params
+    poses, vel, rates, tau = _states(model)
+    out: Dict[str, list] = {}
+
+    def put(name, value):
+        out.setdefault(name, []).append(np.array(value, dtype=float))
+
+    for x, xd, thd, t in zip(poses, vel, rates, tau):
+        theta = kin.inverse_kinematics(p, x)
+        put("kin.platform_joints", kin.platform_joints(p, x))
+        put("kin.elbows", kin.elbows(p, theta))
+        put("kin.inverse_kinematics", theta)
+        put("kin.loop_closure_residual", kin.loop_closure_residual(p, x, theta + 0.01))
+        A, b = kin.constraint_matrices(p, x)
+        put("kin.constraint_matrices.A", A)
+        put("kin.constraint_matrices.b", b)
+        A_dot, b_dot = kin.constraint_matrices_dot(p, x, xd)
+        put("kin.constraint_matrices_dot.A", A_dot)
+        put("kin.constraint_matrices_dot.b", b_dot)
+        put("kin.jacobian", kin.jacobian(p, x))
+        put("kin.jacobian_dot", kin.jacobian_dot(p, x, xd))
+        put("kin.joint_angles", kin.joint_angles(p, x))
+        put("kin.joint_rates", kin.joint_rates(p, x, xd))
+        put("kin.joint_rates.measured", kin.joint_rates(p, x, xd, theta_dot=thd))
+        put("kin.singularity_margins", kin.singularity_margins(p, x))
+        put("dyn.twist_map", dyn.twist_map(p, x))
+        put("dyn.twist_bias", dyn.twist_bias(p, x, xd))
+        for name, v in zip("Mcg", dyn.cartesian_dynamics_noc(p, x, xd)):
+            put(f"dyn.cartesian_dynamics_noc.{name}", v)
+        for name, v in zip("Mcg", dyn.joint_space_dynamics_noc(p, x, xd)):
+            put(f"dyn.joint_space_dynamics_noc.{name}", v)
+        for name, v in zip("Mcg", model.cartesian_dynamics(x, xd)):
+            put(f"model.cartesian_dynamics.{name}", v)
+        for name, v in zip("Mcg", model.joint_space_dynamics(x, xd, min_margin=0.0)):
+            put(f"model.joint_space_dynamics.{name}", v)
+        thdd, xdd = model.forward_dynamics(x, xd, t)
+        put("model.forward_dynamics.theta_ddot", thdd)
+        put("model.forward_dynamics.pose_ddot", xdd)
+        put("model.kinetic_energy", model.kinetic_energy(x, xd))
+        put("model.potential_energy", model.potential_energy(x))
+        put("model.inverse_kinematics", model.inverse_kinematics(x))
+        put("model.jacobian", model.jacobian(x))
+        put("model.jacobian_dot", model.jacobian_dot(x, xd))
+        put("model.joint_angles", model.joint_angles(x))
+        put("model.singularity_margins", model.singularity_margins(x))
+        seed = x + 0.004 * np.array([1.0, -1.0, 2.0])
+        put("model.direct_kinematics", model.direct_kinematics(theta, seed))
+        put("model.direct_kinematics_fast", model.direct_kinematics_fast(theta, seed))
+        for tag, terms in (("pose_dot", model.control_terms(x, xd)),
+                           ("theta_dot", model.control_terms(x, theta_dot=thd))):
+            for name, v in zip(terms._fields, terms):
+                put(f"model.control_terms.{tag}.{name}", v)
+        # the kernels themselves
+        s = np.concatenate([x, xd])
+        J, Mx = np.empty((3, 3)), np.empty((3, 3))
+        jdxd, cx, gx, th, thv = (np.empty(3) for _ in range(5))
+        assert cf.dynamics_terms(s, model.packed, J, jdxd, Mx, cx, gx, th, thv) == cf.OK
+        for name, v in (("J", J), ("jdxd", jdxd), ("Mx", Mx), ("cx", cx), ("gx", gx),
+                        ("theta", th), ("thetad", thv)):
+            put(f"cf.dynamics_terms.{name}", v)
+        ds, thdd_k = np.empty(6), np.empty(3)
+        assert cf.state_derivative(s, t, model.packed, ds, thdd_k) == cf.OK
+        put("cf.state_derivative.ds", ds)
+        put("cf.state_derivative.thetadd", thdd_k)
+        energy = np.empty(2)
+        assert cf.energy_terms(s, model.packed, energy) == cf.OK
+        put("cf.energy_terms", energy)
+        margins = np.empty(2)
+        assert cf.margin_terms(x[0], x[1], x[2], model.packed, margins) == cf.OK
+        put("cf.margin_terms", margins)
+        q9, thd9 = np.empty(9), np.empty(3)
+        assert cf.joint_angle_terms(s, model.packed, q9, thd9) == cf.OK
+        put("cf.joint_angle_terms.q9", q9)
+        put("cf.joint_angle_terms.thetad", thd9)
+        Jd = np.empty((3, 3))
+        assert cf.jacobian_dot_terms(x[0], x[1], x[2], xd[0], xd[1], xd[2], model.packed,
+                                     Jd) == cf.OK
+        put("cf.jacobian_dot_terms", Jd)
+    put("kin.wrap_angle", kin.wrap_angle(np.linspace(-20.0, 20.0, 101)))
+    put("dyn.body_mass_matrix", dyn.body_mass_matrix(p))
+    put("dyn.gravity_wrench", dyn.gravity_wrench(p))
+    home = np.asarray(p.home_pose)
+    put("model.assembly_modes", model.assembly_modes(model.inverse_kinematics(home)))
+    return {k: np.stack(v) for k, v in out.items()}
+
+
+@pytest.fixture(scope="module")
+def pinned():
+    if not DATA.exists():
+        pytest.fail(f"{DATA} is missing: the pinned values are part of the test")
+    with np.load(DATA) as data:
+        return dict(data)
+
+
+def test_every_pinned_value_is_unchanged(pinned):
+    now = compute()
+    assert sorted(now) == sorted(pinned)
+    for name, ref in pinned.items():
+        assert now[name].shape == ref.shape, name
+        np.testing.assert_allclose(now[name], ref, rtol=TOL, atol=TOL, err_msg=name)
+    assert len(pinned) > 60 and pinned["kin.jacobian"].shape == (22, 3, 3)
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--write"]:
+        sys.exit(f"usage: python {Path(__file__).name} --write  (stores today's values in {DATA})")
+    DATA.parent.mkdir(exist_ok=True)
+    values = compute()
+    np.savez_compressed(DATA, **values)
+    print(f"wrote {len(values)} arrays to {DATA}")
