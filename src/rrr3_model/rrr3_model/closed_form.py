@@ -1,10 +1,19 @@
-"""Scalar closed form of kinematics and dynamics for one state (the plant's hot kernel).
+"""The kinematics and dynamics of the 3-RRR for one state: the one source of their formulas.
 
-The same formulas as ``kinematics`` (A.1-A.10, J = B^-1 A, J_dot) and ``dynamics`` (NOC in Cartesian
-form, Mx = T^T Mtot T, cx = T^T Mtot T_dot x', gx = -T^T W^g), written leg by leg in scalars so that
-numba compiles them to a few microseconds per evaluation (``jit.njit``; pure Python if numba is
-absent or ``RRR3_NO_JIT=1``).  Inputs are float64 arrays; outputs are written into preallocated
-arrays; functions return a status code instead of raising (numba-friendly):
+Inverse kinematics, J = B^-1 A and J_dot (A.1-A.10, Eq. 1, Eq. 7), the singularity margins, the
+nine joint angles and rates, the direct kinematics' Newton, and the NOC dynamics (the twist map T,
+Mx = T^T Mtot T, cx = T^T Mtot T_dot x', gx = -T^T W^g, and the joint-space M, C theta', G), written
+leg by leg in scalars so that numba compiles them to a few microseconds per evaluation
+(``jit.njit``; pure Python if numba is absent or ``RRR3_NO_JIT=1``).  The numpy functions of
+``kinematics``, ``dynamics`` and ``direct_kinematics`` and the methods of ``model.Rrr3Model`` call
+these kernels (``kinematics`` computes a pose's legs once with ``leg_rows`` and hands them to the
+``legs_*`` kernels); the plant (rrr3_sim), the controller (rrr3_control) and the compiled closed
+loop (rrr3_study.fast_loop) call them directly. The checks are independent of them: a second
+formulation of the dynamics (constrained multibody, ``test/test_independent_dynamics.py``) and
+finite differences (``test/test_kinematics.py``, ``test/test_dynamics.py``).
+
+Inputs are float64 arrays; outputs are written into preallocated arrays; functions return a
+status code instead of raising (numba-friendly):
 
 * ``OK`` (0): success,
 * ``UNREACHABLE`` (1): some leg cannot be assembled (A.3 with |cos psi| > 1),
@@ -12,16 +21,12 @@ arrays; functions return a status code instead of raising (numba-friendly):
 * ``NOT_CONVERGED`` (3), ``ASSEMBLY_JUMP`` (4): direct kinematics failures (``direct_kinematics``),
 * ``BAD_INPUT`` (5): a non-finite input.
 
-The controller's per-step kernels (``direct_kinematics_newton``, ``control_terms``) are the scalar
-forms of ``direct_kinematics.direct_kinematics`` and of ``kinematics.jacobian`` /
-``jacobian_dot`` / ``singularity_margins`` plus ``Rrr3Model.joint_space_dynamics``; the tests in
-``test/test_fast_paths.py`` check them against those numpy implementations.
-
 The parameter vector ``p`` is built by ``pack_params(RobotParams)`` (layout in the ``P_*`` indices).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -38,7 +43,10 @@ __all__ = [
     "NOT_CONVERGED", "ASSEMBLY_JUMP", "BAD_INPUT", "DK_INFO_SIZE", "N_MARGINS",
     "direct_kinematics_newton", "jacobian_dot_terms", "control_terms", "STATUS_NAMES",
     "status_error", "state_derivative_work", "state_derivative_ws", "direct_kinematics_work",
-    "direct_kinematics_newton_ws", "control_terms_work", "control_terms_ws",
+    "direct_kinematics_newton_ws", "control_terms_work", "control_terms_ws", "packed_params",
+    "LEG_SIZE", "leg_rows", "twist_terms", "platform_joint_terms", "elbow_terms",
+    "loop_closure_terms", "constraint_terms", "legs_jacobian", "legs_jacobian_dot",
+    "legs_constraint_rates", "legs_joint_angles", "legs_joint_rates", "legs_margins",
 ]
 
 OK = 0
@@ -103,22 +111,65 @@ def pack_params(params: RobotParams) -> np.ndarray:
     return p
 
 
+@functools.lru_cache(maxsize=64)
+def packed_params(params: RobotParams) -> np.ndarray:
+    """``pack_params(params)``, built once per parameter set (RobotParams is frozen): the vector
+    the numpy functions of ``kinematics`` and ``dynamics`` hand to the kernels. Shared between
+    callers, so never written to."""
+    return pack_params(params)
+
+
+#: length of a leg's row of ``leg_terms``
+LEG_SIZE = 12
+
+
+@njit
+def _wrap(a):
+    """Angle a [rad] wrapped to [-pi, pi) (floats, or numpy arrays when run interpreted:
+    ``kinematics.wrap_angle`` is this function on arrays)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@njit
+def _platform_joint(x, y, phi, p, i):
+    """Platform joint i, P_i = (x, y) - l3 (cos phi_i, sin phi_i) (A.4-A.5), and (cos phi_i,
+    sin phi_i) of phi_i = phi + offset_i (A.6-A.8): (px, py, cos phi_i, sin phi_i)."""
+    cph = math.cos(phi + p[P_OFF + i])
+    sph = math.sin(phi + p[P_OFF + i])
+    return x - p[P_L3] * cph, y - p[P_L3] * sph, cph, sph
+
+
+@njit
+def _elbow(ct, st, p, i):
+    """Elbow i, E_i = O_i + l1 (cos theta_i, sin theta_i), from ct, st = cos, sin theta_i."""
+    return p[P_OX + i] + p[P_L1] * ct, p[P_OY + i] + p[P_L1] * st
+
+
+@njit
+def _a_phi(wx, wy, cph, sph, l3):
+    """A_i2 = l3 (w_x sin phi_i - w_y cos phi_i), the phi entry of row i of A (A_i0, A_i1 =
+    w_x, w_y) in A x' = B theta'."""
+    return l3 * (wx * sph - wy * cph)
+
+
+@njit
+def _b_diag(wx, wy, ct, st, l1):
+    """B_ii = l1 (u_theta x w) = l1 (w_y cos theta_i - w_x sin theta_i) (planar cross product,
+    u_theta = (cos theta_i, sin theta_i)), the diagonal of B in A x' = B theta'."""
+    return l1 * (wy * ct - wx * st)
+
+
 @njit
 def leg_terms(x, y, phi, p, i, out):
     """Kinematics of leg i at pose (x, y, phi).
 
-    out (10,) receives: theta_i, cos/sin theta_i, cos/sin phi_i, w_x, w_y (w = P_i - E_i, the
-    passive link vector), A_i0, A_i1, A_i2 (row of A), and returns (status, b_ii) where
-    b_ii = l1 (u_theta x w) = l1 (w_y cos theta_i - w_x sin theta_i) = B_ii (planar cross product,
-    u_theta = (cos theta_i, sin theta_i)), the diagonal of B in A x' = B theta'.
+    out (LEG_SIZE,) receives: theta_i, cos/sin theta_i, cos/sin phi_i, w_x, w_y (w = P_i - E_i,
+    the passive link vector), A_i0, A_i1, A_i2 (row of A), P_ix, P_iy (the platform joint), and
+    returns (status, b_ii) with b_ii = B_ii (``_b_diag``).
     """
     l1 = p[P_L1]
     l2 = p[P_L2]
-    l3 = p[P_L3]
-    cph = math.cos(phi + p[P_OFF + i])
-    sph = math.sin(phi + p[P_OFF + i])
-    px = x - l3 * cph                      # platform joint (A.4-A.5)
-    py = y - l3 * sph
+    px, py, cph, sph = _platform_joint(x, y, phi, p, i)
     dx = px - p[P_OX + i]
     dy = py - p[P_OY + i]
     d = math.sqrt(dx * dx + dy * dy)
@@ -129,11 +180,21 @@ def leg_terms(x, y, phi, p, i, out):
         return UNREACHABLE, 0.0
     theta = math.atan2(dy, dx) + p[P_MODE + i] * math.acos(cpsi)   # A.1-A.2
     c = p[P_CDIR + i]                      # report theta in [c - pi, c + pi)
-    theta = c + ((theta - c + math.pi) % (2.0 * math.pi) - math.pi)
+    b = _leg_row(px, py, cph, sph, c + _wrap(theta - c), p, i, out)
+    if abs(b) < _SING_TOL * l1 * l2:
+        return SINGULAR, b
+    return OK, b
+
+
+@njit
+def _leg_row(px, py, cph, sph, theta, p, i, out):
+    """The row out (LEG_SIZE,) of ``leg_terms`` for leg i with platform joint (px, py), (cos, sin)
+    phi_i = (cph, sph) and active angle theta (the inverse kinematics', or any); returns b_ii."""
     ct = math.cos(theta)
     st = math.sin(theta)
-    wx = px - (p[P_OX + i] + l1 * ct)
-    wy = py - (p[P_OY + i] + l1 * st)
+    ex, ey = _elbow(ct, st, p, i)
+    wx = px - ex
+    wy = py - ey
     out[0] = theta
     out[1] = ct
     out[2] = st
@@ -143,11 +204,40 @@ def leg_terms(x, y, phi, p, i, out):
     out[6] = wy
     out[7] = wx
     out[8] = wy
-    out[9] = l3 * (wx * sph - wy * cph)
-    b = l1 * (wy * ct - wx * st)
-    if abs(b) < _SING_TOL * l1 * l2:
-        return SINGULAR, b
-    return OK, b
+    out[9] = _a_phi(wx, wy, cph, sph, p[P_L3])
+    out[10] = px
+    out[11] = py
+    return _b_diag(wx, wy, ct, st, p[P_L1])
+
+
+@njit
+def _jacobian_row(lt, b, J, i):
+    """Row i of J = B^-1 A (Eq. 1) from leg i's row lt of ``leg_terms`` and its b_ii."""
+    J[i, 0] = lt[7] / b
+    J[i, 1] = lt[8] / b
+    J[i, 2] = lt[9] / b
+
+
+@njit
+def _row_rate(J, i, xd, yd, phid):
+    """theta_i' = J_i x' (row i of Eq. 1) along x' = (xd, yd, phid)."""
+    return J[i, 0] * xd + J[i, 1] * yd + J[i, 2] * phid
+
+
+@njit
+def _leg_rates(lt, thd, xd, yd, phid, p):
+    """Time derivatives along x' = (xd, yd, phid) of leg i (row lt of ``leg_terms``) turning at
+    theta_i' = thd: (w_x', w_y', A_i2', B_ii') with w' = P_i' - E_i', P_i' = (x', y') + l3 phi'
+    (sin phi_i, -cos phi_i), E_i' = l1 theta_i' (-sin theta_i, cos theta_i); A_i0' = w_x',
+    A_i1' = w_y'. Eq. 7: A_dot x' - B_dot theta' = B J_dot x'."""
+    l1 = p[P_L1]
+    l3 = p[P_L3]
+    ct, st, cph, sph, wx, wy = lt[1], lt[2], lt[3], lt[4], lt[5], lt[6]
+    wdx = xd + l3 * sph * phid + l1 * st * thd
+    wdy = yd - l3 * cph * phid - l1 * ct * thd
+    ad2 = l3 * (wdx * sph - wdy * cph + phid * (wx * cph + wy * sph))
+    bd = l1 * (wdy * ct - wdx * st - thd * (wy * st + wx * ct))
+    return wdx, wdy, ad2, bd
 
 
 @njit
@@ -168,15 +258,15 @@ def dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad):
     T^T Mtot T [kg, kg m, kg m^2], cx (3,) = T^T Mtot T_dot x', gx (3,) = -T^T W^g [N, N, N m],
     theta (3,) [rad], thetad (3,) [rad/s].  Returns the status code.
     """
-    return _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, np.empty(10), np.empty(3),
-                           np.empty(3), np.empty(3))
+    return _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, np.empty(LEG_SIZE),
+                           np.empty((21, 3)), np.empty(21))
 
 
 @njit
-def _leg_rows(x, y, phi, p, LT, B, ST):
-    """``leg_terms`` of the three legs at one pose: LT (3, 10) the rows ``out``, B (3,) the b_ii,
-    ST (3,) int64 the statuses (a leg that cannot be assembled leaves its row as it was). The
-    margins, J and J_dot of ``control_terms`` read their legs from here, computed once (the
+def leg_rows(x, y, phi, p, LT, B, ST):
+    """``leg_terms`` of the three legs at one pose: LT (3, LEG_SIZE) the rows ``out``, B (3,) the
+    b_ii, ST (3,) int64 the statuses (a leg that cannot be assembled leaves its row as it was).
+    The margins, J and J_dot of ``control_terms`` read their legs from here, computed once (the
     dynamics compute their own, in the RK4 hot path's loop)."""
     for i in range(3):
         status, b = leg_terms(x, y, phi, p, i, LT[i])
@@ -203,77 +293,103 @@ def _any_unreachable(ST):
 
 
 @njit
-def _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, lt, wr, vxr, vyr):
-    """``dynamics_terms`` with its scratch arrays given: lt (10,), wr, vxr, vyr (3,) (fully
-    written before they are read, so reusing them changes no number)."""
+def _twists(s, p, J, jdxd, theta, thetad, lt, T, Tb):
+    """The NOC twists at state s (6,): the twist map T (21, 3), body twists [omega, v_x, v_y] at
+    the centres of mass = T x' (bodies: active links 1-3, passive links 4-6, platform 7; units
+    1/m, 1, m), and the bias Tb (21,) = T_dot x' (the twist rates when x'' = 0). Also writes J
+    (Eq. 1), jdxd = J_dot x' (Eq. 7), theta, thetad = J x' (3,); lt (LEG_SIZE,) scratch. Returns
+    the status code (the first leg that is not OK)."""
     x, y, phi, xd, yd, phid = s[0], s[1], s[2], s[3], s[4], s[5]
     l1 = p[P_L1]
     l2 = p[P_L2]
     l3 = p[P_L3]
-    gxg = p[P_GX]
-    gyg = p[P_GY]
     h = 0.5 * l1
-    for r in range(3):
-        cx[r] = 0.0
-        gx[r] = 0.0
-        for c in range(3):
-            Mx[r, c] = 0.0
-    # platform (body 7): omega = phi', v = (x', y'); no bias
-    Mx[0, 0] += p[P_M7]
-    Mx[1, 1] += p[P_M7]
-    Mx[2, 2] += p[P_I7]
-    gx[0] -= p[P_M7] * gxg
-    gx[1] -= p[P_M7] * gyg
+    for c in range(3):                     # platform (body 7): omega = phi', v = (x', y')
+        T[18, c] = 1.0 if c == 2 else 0.0
+        T[19, c] = 1.0 if c == 0 else 0.0
+        T[20, c] = 1.0 if c == 1 else 0.0
+        Tb[18 + c] = 0.0
     for i in range(3):
         status, b = leg_terms(x, y, phi, p, i, lt)
         if status != OK:
             return status
         ct, st, cph, sph, wx, wy = lt[1], lt[2], lt[3], lt[4], lt[5], lt[6]
-        a0, a1, a2 = lt[7], lt[8], lt[9]
         theta[i] = lt[0]
-        J[i, 0] = a0 / b
-        J[i, 1] = a1 / b
-        J[i, 2] = a2 / b
-        thd = J[i, 0] * xd + J[i, 1] * yd + J[i, 2] * phid
+        _jacobian_row(lt, b, J, i)
+        thd = _row_rate(J, i, xd, yd, phid)
         thetad[i] = thd
-        # time derivatives (Eq. 7): A_dot x' - B_dot theta' = B J_dot x'
-        wdx = xd + l3 * sph * phid + l1 * st * thd
-        wdy = yd - l3 * cph * phid - l1 * ct * thd
-        ad2 = l3 * (wdx * sph - wdy * cph + phid * (wx * cph + wy * sph))
-        bd = l1 * (wdy * ct - wdx * st - thd * (wy * st + wx * ct))
+        wdx, wdy, ad2, bd = _leg_rates(lt, thd, xd, yd, phid, p)
         jd = (wdx * xd + wdy * yd + ad2 * phid - bd * thd) / b
         jdxd[i] = jd
         # active link i (body i): omega = theta_i', centre of mass at O_i + (l1/2) u_theta
+        k = 3 * i
         for c in range(3):
-            wr[c] = J[i, c]
-            vxr[c] = -h * st * J[i, c]
-            vyr[c] = h * ct * J[i, c]
-        _add_body(Mx, cx, gx, p[P_MA + i], p[P_IA + i], wr, vxr, vyr, jd,
-                  h * (-st * jd - ct * thd * thd), h * (ct * jd - st * thd * thd), gxg, gyg)
+            T[k, c] = J[i, c]
+            T[k + 1, c] = -h * st * J[i, c]
+            T[k + 2, c] = h * ct * J[i, c]
+        Tb[k] = jd
+        Tb[k + 1] = h * (-st * jd - ct * thd * thd)
+        Tb[k + 2] = h * (ct * jd - st * thd * thd)
         # passive link i (body 3 + i): P' = Q x', E' = R x'; omega = (w x w') / l2^2
         qx0, qx1, qx2 = 1.0, 0.0, l3 * sph
         qy0, qy1, qy2 = 0.0, 1.0, -l3 * cph
         rx0, rx1, rx2 = -l1 * st * J[i, 0], -l1 * st * J[i, 1], -l1 * st * J[i, 2]
         ry0, ry1, ry2 = l1 * ct * J[i, 0], l1 * ct * J[i, 1], l1 * ct * J[i, 2]
         il22 = 1.0 / (l2 * l2)
-        wr[0] = (wx * (qy0 - ry0) - wy * (qx0 - rx0)) * il22
-        wr[1] = (wx * (qy1 - ry1) - wy * (qx1 - rx1)) * il22
-        wr[2] = (wx * (qy2 - ry2) - wy * (qx2 - rx2)) * il22
-        vxr[0] = 0.5 * (qx0 + rx0)
-        vxr[1] = 0.5 * (qx1 + rx1)
-        vxr[2] = 0.5 * (qx2 + rx2)
-        vyr[0] = 0.5 * (qy0 + ry0)
-        vyr[1] = 0.5 * (qy1 + ry1)
-        vyr[2] = 0.5 * (qy2 + ry2)
+        k = 3 * (3 + i)
+        T[k, 0] = (wx * (qy0 - ry0) - wy * (qx0 - rx0)) * il22
+        T[k, 1] = (wx * (qy1 - ry1) - wy * (qx1 - rx1)) * il22
+        T[k, 2] = (wx * (qy2 - ry2) - wy * (qx2 - rx2)) * il22
+        T[k + 1, 0] = 0.5 * (qx0 + rx0)
+        T[k + 1, 1] = 0.5 * (qx1 + rx1)
+        T[k + 1, 2] = 0.5 * (qx2 + rx2)
+        T[k + 2, 0] = 0.5 * (qy0 + ry0)
+        T[k + 2, 1] = 0.5 * (qy1 + ry1)
+        T[k + 2, 2] = 0.5 * (qy2 + ry2)
         # velocity-product accelerations (x'' = 0): P'' = l3 phi'^2 u_phi, E'' = l1 (theta'' perp -
         # theta'^2 u)
         pbx = l3 * phid * phid * cph
         pby = l3 * phid * phid * sph
         ebx = l1 * (-st * jd - ct * thd * thd)
         eby = l1 * (ct * jd - st * thd * thd)
-        wb = (wx * (pby - eby) - wy * (pbx - ebx)) * il22
-        _add_body(Mx, cx, gx, p[P_MP + i], p[P_IP + i], wr, vxr, vyr, wb,
-                  0.5 * (pbx + ebx), 0.5 * (pby + eby), gxg, gyg)
+        Tb[k] = (wx * (pby - eby) - wy * (pbx - ebx)) * il22
+        Tb[k + 1] = 0.5 * (pbx + ebx)
+        Tb[k + 2] = 0.5 * (pby + eby)
+    return OK
+
+
+@njit
+def twist_terms(s, p, T, Tb):
+    """The twist map T (21, 3) and the twist bias Tb (21,) = T_dot x' at state s (6,) (``_twists``;
+    the rows of ``dynamics.twist_map`` / ``twist_bias``). Returns the status code."""
+    return _twists(s, p, np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3),
+                   np.empty(LEG_SIZE), T, Tb)
+
+
+@njit
+def _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, lt, T, Tb):
+    """``dynamics_terms`` with its scratch arrays given: lt (LEG_SIZE,), T (21, 3), Tb (21,)
+    (fully written before they are read, so reusing them changes no number). Mx = T^T Mtot T,
+    cx = T^T Mtot Tb, gx = -T^T W^g, summed body by body (platform first)."""
+    status = _twists(s, p, J, jdxd, theta, thetad, lt, T, Tb)
+    if status != OK:
+        return status
+    gxg = p[P_GX]
+    gyg = p[P_GY]
+    for r in range(3):
+        cx[r] = 0.0
+        gx[r] = 0.0
+        for c in range(3):
+            Mx[r, c] = 0.0
+    _add_body(Mx, cx, gx, p[P_M7], p[P_I7], T[18], T[19], T[20], Tb[18], Tb[19], Tb[20], gxg,
+              gyg)
+    for i in range(3):
+        k = 3 * i
+        _add_body(Mx, cx, gx, p[P_MA + i], p[P_IA + i], T[k], T[k + 1], T[k + 2], Tb[k],
+                  Tb[k + 1], Tb[k + 2], gxg, gyg)
+        k = 3 * (3 + i)
+        _add_body(Mx, cx, gx, p[P_MP + i], p[P_IP + i], T[k], T[k + 1], T[k + 2], Tb[k],
+                  Tb[k + 1], Tb[k + 2], gxg, gyg)
     return OK
 
 
@@ -306,8 +422,8 @@ def state_derivative_work():
     """A scratch tuple for ``state_derivative_ws`` (allocated once per RK4 step, not per
     evaluation)."""
     return (np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3),
-            np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(10), np.empty(3),
-            np.empty(3), np.empty(3))
+            np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(LEG_SIZE),
+            np.empty((21, 3)), np.empty(21))
 
 
 @njit
@@ -325,7 +441,7 @@ def state_derivative_ws(s, tau, p, ds, thetadd, w):
     """``state_derivative`` with the scratch tuple w (``state_derivative_work``): every scratch
     array is written before it is read, so the numbers do not depend on reusing w."""
     J, Mx, jdxd, cx, gx, th, thd, rhs, acc = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8]
-    status = _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd, w[9], w[10], w[11], w[12])
+    status = _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd, w[9], w[10], w[11])
     if status != OK:
         return status
     for c in range(3):
@@ -348,10 +464,10 @@ def potential_energy_terms(x, y, phi, p):
     Returns (status, V): OK, or UNREACHABLE (V = 0).  Needs no J, so it is defined at type-1
     singular poses too (leg_terms' SINGULAR status is ignored: its positions are valid there).
     """
-    l1, l3 = p[P_L1], p[P_L3]
+    l1 = p[P_L1]
     gxg, gyg = p[P_GX], p[P_GY]
     pe = -p[P_M7] * (gxg * x + gyg * y)
-    lt = np.empty(10)
+    lt = np.empty(LEG_SIZE)
     for i in range(3):
         status, b = leg_terms(x, y, phi, p, i, lt)
         if status == UNREACHABLE:
@@ -359,9 +475,8 @@ def potential_energy_terms(x, y, phi, p):
         ox, oy = p[P_OX + i], p[P_OY + i]
         # active link centre of mass, passive link centre of mass (midpoint of E_i and P_i)
         pe -= p[P_MA + i] * (gxg * (ox + 0.5 * l1 * lt[1]) + gyg * (oy + 0.5 * l1 * lt[2]))
-        ex, ey = ox + l1 * lt[1], oy + l1 * lt[2]
-        pxj, pyj = x - l3 * lt[3], y - l3 * lt[4]
-        pe -= p[P_MP + i] * (gxg * 0.5 * (ex + pxj) + gyg * 0.5 * (ey + pyj))
+        ex, ey = _elbow(lt[1], lt[2], p, i)
+        pe -= p[P_MP + i] * (gxg * 0.5 * (ex + lt[10]) + gyg * 0.5 * (ey + lt[11]))
     return OK, pe
 
 
@@ -392,10 +507,10 @@ def energy_terms(s, p, out):
 def _margin_rows(x, y, phi, p, Ah):
     """The type 1 margin and the scaled A (3, 3) of ``margin_terms``: (status, m1), Ah written
     (status UNREACHABLE when a leg cannot be assembled, m1 = 1 and Ah unwritten then)."""
-    LT = np.empty((3, 10))
+    LT = np.empty((3, LEG_SIZE))
     B = np.empty(3)
     ST = np.empty(3, dtype=np.int64)
-    _leg_rows(x, y, phi, p, LT, B, ST)
+    leg_rows(x, y, phi, p, LT, B, ST)
     if _any_unreachable(ST) != OK:
         return UNREACHABLE, 1.0
     return OK, _margin_rows_legs(LT, B, p, Ah)
@@ -404,7 +519,7 @@ def _margin_rows(x, y, phi, p, Ah):
 @njit
 def _margin_rows_legs(LT, B, p, Ah):
     """The type 1 margin min_i |B_ii| / (l1 l2) and the scaled A (3, 3) from the legs LT, B of a
-    pose (``_leg_rows``; every leg assembled, singular ones included)."""
+    pose (``leg_rows``; every leg assembled, singular ones included)."""
     l1, l2, l3 = p[P_L1], p[P_L2], p[P_L3]
     m1 = 1.0
     for i in range(3):
@@ -464,8 +579,14 @@ def margin_terms(x, y, phi, p, out):
 
 
 @njit
-def _wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+def _leg_joint_angles(lt, phi, p, i, q9):
+    """The three joint angles of leg i into q9 (9,) (``joint_angle_terms``' convention) from its
+    row lt of ``leg_terms``: theta_i, the link-2 direction relative to link 1, the platform ray's
+    relative to link 2."""
+    link2 = math.atan2(lt[6], lt[5])
+    q9[i] = lt[0]
+    q9[3 + i] = _wrap(link2 - lt[0])
+    q9[6 + i] = _wrap(phi + p[P_OFF + i] - link2)
 
 
 @njit
@@ -475,17 +596,129 @@ def joint_angle_terms(s, p, q9, thetad):
     Same convention as ``kinematics.joint_angles``: active absolute, passive = link 2 relative to
     link 1, platform = ray P_i -> C (phi_i) relative to link 2, relative angles in [-pi, pi).
     """
-    lt = np.empty(10)
+    lt = np.empty(LEG_SIZE)
     for i in range(3):
         status, b = leg_terms(s[0], s[1], s[2], p, i, lt)
         if status != OK:
             return status
-        link2 = math.atan2(lt[6], lt[5])
-        q9[i] = lt[0]
-        q9[3 + i] = _wrap(link2 - lt[0])
-        q9[6 + i] = _wrap(s[2] + p[P_OFF + i] - link2)
+        _leg_joint_angles(lt, s[2], p, i, q9)
         thetad[i] = (lt[7] * s[3] + lt[8] * s[4] + lt[9] * s[5]) / b
     return OK
+
+
+# ---- the kernels of the numpy functions (kinematics, dynamics) ---------------------------------
+# ``kinematics`` computes a pose's legs with ``leg_rows`` (raising on an unreachable or singular
+# leg with its own messages) and hands them to these; every formula is the kernels' own.
+
+
+@njit
+def platform_joint_terms(pose, p, P):
+    """The platform joints P (3, 2) [m] at pose (3,) (A.4-A.5)."""
+    for i in range(3):
+        px, py, _c, _s = _platform_joint(pose[0], pose[1], pose[2], p, i)
+        P[i, 0] = px
+        P[i, 1] = py
+
+
+@njit
+def elbow_terms(theta, p, E):
+    """The elbows E (3, 2) [m] for the active angles theta (3,) [rad]."""
+    for i in range(3):
+        ex, ey = _elbow(math.cos(theta[i]), math.sin(theta[i]), p, i)
+        E[i, 0] = ex
+        E[i, 1] = ey
+
+
+@njit
+def loop_closure_terms(pose, theta, p, F):
+    """The loop-closure residuals F (3,) = |P_i - E_i|^2 - l2^2 [m^2] at pose (3,) and theta
+    (3,) (the residual of the direct kinematics' Newton)."""
+    ex = np.empty(3)
+    ey = np.empty(3)
+    for i in range(3):
+        ex[i], ey[i] = _elbow(math.cos(theta[i]), math.sin(theta[i]), p, i)
+    _dk_residual_and_A(pose[0], pose[1], pose[2], p, ex, ey, F, np.empty((3, 3)))
+
+
+@njit
+def constraint_terms(pose, theta, p, A, b):
+    """A (3, 3) and the diagonal b (3,) of B in A x' = B theta' at pose (3,) and the active
+    angles theta (3,) (any: A and B as functions of both)."""
+    lt = np.empty(LEG_SIZE)
+    for i in range(3):
+        px, py, cph, sph = _platform_joint(pose[0], pose[1], pose[2], p, i)
+        b[i] = _leg_row(px, py, cph, sph, theta[i], p, i, lt)
+        A[i, 0] = lt[7]
+        A[i, 1] = lt[8]
+        A[i, 2] = lt[9]
+
+
+@njit
+def legs_jacobian(LT, B, J):
+    """J (3, 3) = B^-1 A (Eq. 1) from the legs LT (3, LEG_SIZE), B (3,) of ``leg_rows`` (no leg
+    singular)."""
+    for i in range(3):
+        _jacobian_row(LT[i], B[i], J, i)
+
+
+@njit
+def legs_jacobian_dot(LT, B, pose_dot, p, J, Jd):
+    """J (3, 3) (Eq. 1) and J_dot (3, 3) along pose_dot (3,) (Eq. 7) from the legs of
+    ``leg_rows`` (no leg singular): the formulas of ``jacobian_dot_terms``."""
+    legs_jacobian(LT, B, J)
+    _jacobian_dot_legs(LT, B, J, pose_dot[0], pose_dot[1], pose_dot[2], p, Jd)
+
+
+@njit
+def legs_constraint_rates(LT, B, pose_dot, p, A_dot, b_dot):
+    """A_dot (3, 3) and b_dot (3,): the time derivatives of A and b along pose_dot (3,) with
+    theta' = J x' (``_leg_rates``), from the legs of ``leg_rows`` (no leg singular)."""
+    J = np.empty((3, 3))
+    legs_jacobian(LT, B, J)
+    xd, yd, phid = pose_dot[0], pose_dot[1], pose_dot[2]
+    for i in range(3):
+        wdx, wdy, ad2, bd = _leg_rates(LT[i], _row_rate(J, i, xd, yd, phid), xd, yd, phid, p)
+        A_dot[i, 0] = wdx
+        A_dot[i, 1] = wdy
+        A_dot[i, 2] = ad2
+        b_dot[i] = bd
+
+
+@njit
+def legs_joint_angles(LT, phi, p, q9):
+    """The nine joint angles q9 (9,) (``joint_angle_terms``' convention) from the legs of
+    ``leg_rows`` at a pose of orientation phi (singular legs included)."""
+    for i in range(3):
+        _leg_joint_angles(LT[i], phi, p, i, q9)
+
+
+@njit
+def legs_joint_rates(LT, B, pose_dot, theta_dot, measured, p, out):
+    """The rates out (9,) of the nine joint angles [rad/s] along pose_dot (3,), from the legs of
+    ``leg_rows``: the active rates theta_dot (3,) if measured, else J x' (then no leg may be
+    singular); the link-2 direction turns at (w x w') / |w|^2 (w' of ``_leg_rates``), so the
+    passive rate is that minus theta_i' and the platform joint's phi' minus it."""
+    xd, yd, phid = pose_dot[0], pose_dot[1], pose_dot[2]
+    J = np.empty((3, 3))
+    if not measured:
+        legs_jacobian(LT, B, J)
+    for i in range(3):
+        lt = LT[i]
+        thd = theta_dot[i] if measured else _row_rate(J, i, xd, yd, phid)
+        wdx, wdy, _ad2, _bd = _leg_rates(lt, thd, xd, yd, phid, p)
+        wx, wy = lt[5], lt[6]
+        link2_dot = (wx * wdy - wy * wdx) / (wx * wx + wy * wy)
+        out[i] = thd
+        out[3 + i] = link2_dot - thd
+        out[6 + i] = phid - link2_dot
+
+
+@njit
+def legs_margins(LT, B, p, out):
+    """The singularity margins out (2,) of ``margin_terms`` from the legs of ``leg_rows`` (every
+    leg assembled, singular ones included)."""
+    Ah = np.empty((3, 3))
+    _margins_from_rows(_margin_rows_legs(LT, B, p, Ah), Ah, out)
 
 
 # ---- the controller's per-step kernels ---------------------------------------------------------
@@ -555,14 +788,13 @@ def _dk_residual_and_A(x, y, phi, p, ex, ey, F, A):
     """Loop-closure residuals F_i = |P_i - E_i|^2 - l2^2 (3,) [m^2] and A (3, 3), dF/dx = 2 A."""
     l2, l3 = p[P_L2], p[P_L3]
     for i in range(3):
-        cph = math.cos(phi + p[P_OFF + i])
-        sph = math.sin(phi + p[P_OFF + i])
-        wx = (x - l3 * cph) - ex[i]
-        wy = (y - l3 * sph) - ey[i]
+        px, py, cph, sph = _platform_joint(x, y, phi, p, i)
+        wx = px - ex[i]
+        wy = py - ey[i]
         F[i] = (wx * wx + wy * wy) - l2 * l2
         A[i, 0] = wx
         A[i, 1] = wy
-        A[i, 2] = l3 * (wx * sph - wy * cph)
+        A[i, 2] = _a_phi(wx, wy, cph, sph, l3)
 
 
 @njit
@@ -597,11 +829,10 @@ def direct_kinematics_newton_ws(theta, seed, p, tol, max_iter, max_step, max_jum
     for k in range(3):
         if not (math.isfinite(theta[k]) and math.isfinite(seed[k])):
             return BAD_INPUT
-    l1, l2, l3 = p[P_L1], p[P_L2], p[P_L3]
+    l2, l3 = p[P_L2], p[P_L3]
     ex, ey, F, A, A2, rhs, dx, a34 = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7]
     for i in range(3):
-        ex[i] = p[P_OX + i] + l1 * math.cos(theta[i])
-        ey[i] = p[P_OY + i] + l1 * math.sin(theta[i])
+        ex[i], ey[i] = _elbow(math.cos(theta[i]), math.sin(theta[i]), p, i)
     x0, x1, x2 = seed[0], seed[1], seed[2]
     ftol = tol * l2 * l2
     converged = False
@@ -662,31 +893,29 @@ def jacobian_dot_terms(x, y, phi, xd, yd, phid, p, Jd):
     Same formulas as ``kinematics.jacobian_dot`` and as the jdxd of ``dynamics_terms``
     (jdxd = J_dot x').  Returns the status code (UNREACHABLE, SINGULAR for a type-1 pose).
     """
-    LT = np.empty((3, 10))
+    LT = np.empty((3, LEG_SIZE))
     B = np.empty(3)
     ST = np.empty(3, dtype=np.int64)
-    _leg_rows(x, y, phi, p, LT, B, ST)
+    leg_rows(x, y, phi, p, LT, B, ST)
     status = _first_failure(ST)
     if status != OK:
         return status
-    _jacobian_dot_legs(LT, B, xd, yd, phid, p, Jd)
+    J = np.empty((3, 3))
+    for i in range(3):
+        _jacobian_row(LT[i], B[i], J, i)
+    _jacobian_dot_legs(LT, B, J, xd, yd, phid, p, Jd)
     return OK
 
 
 @njit
-def _jacobian_dot_legs(LT, B, xd, yd, phid, p, Jd):
-    """``jacobian_dot_terms`` from the legs LT, B of the pose (``_leg_rows``, all OK)."""
-    l1, l3 = p[P_L1], p[P_L3]
+def _jacobian_dot_legs(LT, B, J, xd, yd, phid, p, Jd):
+    """``jacobian_dot_terms`` from the legs LT, B of the pose (``leg_rows``, all OK) and their J:
+    J_dot = B^-1 (A_dot - B_dot J)."""
     for i in range(3):
-        lt = LT[i]
         b = B[i]
-        ct, st, cph, sph, wx, wy = lt[1], lt[2], lt[3], lt[4], lt[5], lt[6]
-        j0, j1, j2 = lt[7] / b, lt[8] / b, lt[9] / b
-        thd = j0 * xd + j1 * yd + j2 * phid
-        wdx = xd + l3 * sph * phid + l1 * st * thd
-        wdy = yd - l3 * cph * phid - l1 * ct * thd
-        ad2 = l3 * (wdx * sph - wdy * cph + phid * (wx * cph + wy * sph))
-        bd = l1 * (wdy * ct - wdx * st - thd * (wy * st + wx * ct))
+        j0, j1, j2 = J[i, 0], J[i, 1], J[i, 2]
+        thd = _row_rate(J, i, xd, yd, phid)
+        wdx, wdy, ad2, bd = _leg_rates(LT[i], thd, xd, yd, phid, p)
         Jd[i, 0] = (wdx - bd * j0) / b
         Jd[i, 1] = (wdy - bd * j1) / b
         Jd[i, 2] = (ad2 - bd * j2) / b
@@ -711,26 +940,25 @@ def control_terms(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, margi
 def control_terms_work():
     """The scratch tuple of ``control_terms_ws`` (allocated once per loop, not per call; every
     array is written before it is read)."""
-    return (np.empty((3, 10)), np.empty(3), np.empty(3, dtype=np.int64), np.empty((3, 3)),
+    return (np.empty((3, LEG_SIZE)), np.empty(3), np.empty(3, dtype=np.int64), np.empty((3, 3)),
             np.empty(6), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
-            np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3)), np.empty((3, 3)),
-            np.empty(3), np.empty(3), np.empty((3, 4)), np.empty(10))
+            np.empty((21, 3)), np.empty(21), np.empty((3, 3)), np.empty((3, 3)), np.empty(3),
+            np.empty(3), np.empty((3, 4)), np.empty(LEG_SIZE))
 
 
 @njit
 def control_terms_ws(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, margins, w):
     """``control_terms`` with the scratch tuple w (``control_terms_work``). The legs of the pose
-    are computed once (``_leg_rows``) for the margins, J and J_dot, which each computed them again
+    are computed once (``leg_rows``) for the margins, J and J_dot, which each computed them again
     before (the dynamics still compute their own): the same numbers."""
     for k in range(3):
         if not (math.isfinite(pose[k]) and math.isfinite(rate[k])):
             return BAD_INPUT
     LT, B, ST, Ah, s, Mx, cx, gx, th, thd = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], \
         w[8], w[9]
-    wr, vxr, vyr, Ji, MJ, u, v, a34 = w[10], w[11], w[12], w[13], w[14], w[15], w[16], w[17]
-    lt = w[18]
+    T, Tb, Ji, MJ, u, v, a34, lt = w[10], w[11], w[12], w[13], w[14], w[15], w[16], w[17]
     x, y, phi = pose[0], pose[1], pose[2]
-    _leg_rows(x, y, phi, p, LT, B, ST)
+    leg_rows(x, y, phi, p, LT, B, ST)
     status = _any_unreachable(ST)      # margin_terms' status
     if status != OK:
         return status
@@ -739,9 +967,7 @@ def control_terms_ws(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, ma
     if status != OK:
         return status
     for i in range(3):
-        J[i, 0] = LT[i, 7] / B[i]
-        J[i, 1] = LT[i, 8] / B[i]
-        J[i, 2] = LT[i, 9] / B[i]
+        _jacobian_row(LT[i], B[i], J, i)
     if rate_is_joint:
         if not _solve3_ws(J, rate, vel, a34):
             return SINGULAR
@@ -752,8 +978,8 @@ def control_terms_ws(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, ma
         s[k] = pose[k]
         s[3 + k] = vel[k]
     # the dynamics compute their legs again (one leg loop, shared with the plant's hot path)
-    _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd, lt, wr, vxr, vyr)
-    _jacobian_dot_legs(LT, B, vel[0], vel[1], vel[2], p, Jd)
+    _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, th, thd, lt, T, Tb)
+    _jacobian_dot_legs(LT, B, J, vel[0], vel[1], vel[2], p, Jd)
     det = _det3(J)
     if det == 0.0:
         return SINGULAR
