@@ -6,9 +6,11 @@ equations F_i(x) = |P_i(x) - E_i|^2 - l2^2 = 0 (a 3-RPR with legs of length l2).
 equations;
 here:
 
-* ``direct_kinematics``: Newton on F with dF/dx = 2 A (A from ``kinematics.constraint_matrices``),
+* ``direct_kinematics``: Newton on F with dF/dx = 2 A (A of ``kinematics.constraint_matrices``),
   seeded by the previous pose, detecting non-convergence (``DirectKinematicsError``) and a jump to
-  another assembly mode (``AssemblyModeJumpError``: sign of det A changed or moved too far).
+  another assembly mode (``AssemblyModeJumpError``: sign of det A changed or moved too far); the
+  iteration is the compiled kernel ``closed_form.direct_kinematics_newton`` (the controller's, one
+  source), these functions map its status to the exceptions.
 * ``assembly_modes``: all real solutions (up to six).  Subtracting equation 1 from 2 and 3 leaves a
   system linear in the centre c = (x, y); eliminating c gives one scalar equation g(phi) = 0 where
   g is a trigonometric polynomial of degree <= 5 (degree <= 10 in t = tan(phi/2) or z = e^{i phi},
@@ -21,49 +23,78 @@ here:
 
 from __future__ import annotations
 
-from typing import List
+import math
+from typing import List, Optional
 
 import numpy as np
 
+from . import closed_form as cf
 from .errors import AssemblyModeJumpError, DirectKinematicsError
-from .kinematics import elbows, platform_joints, wrap_angle
+from .kinematics import elbows, loop_closure_residual, wrap_angle
 from .params import RobotParams
 
-__all__ = ["direct_kinematics", "assembly_modes", "newton_polish", "elimination_function"]
+__all__ = ["direct_kinematics", "direct_kinematics_packed", "assembly_modes", "newton_polish",
+           "elimination_function"]
 
 
-def _residual_and_A(params: RobotParams, pose, E):
-    w = platform_joints(params, pose) - E
-    a = pose[2] + np.asarray(params.platform_joint_offsets)
-    A = np.column_stack([w[:, 0], w[:, 1],
-                         params.l3 * (w[:, 0] * np.sin(a) - w[:, 1] * np.cos(a))])
-    return np.sum(w * w, axis=1) - params.l2 ** 2, A
+def _inputs(theta, seed):
+    """theta, seed as contiguous float arrays (3,); DirectKinematicsError unless both are 3 finite
+    numbers."""
+    th = np.ascontiguousarray(theta, dtype=float)
+    x0 = np.ascontiguousarray(seed, dtype=float)
+    if th.shape != (3,) or x0.shape != (3,) or not (np.all(np.isfinite(th))
+                                                     and np.all(np.isfinite(x0))):
+        raise DirectKinematicsError(
+            f"theta and seed must be 3 finite numbers each, got {theta!r}, {seed!r}"
+        )
+    return th, x0
+
+
+#: the cap of Newton's homogenised step [m] (``newton_polish``, ``direct_kinematics``)
+_NEWTON_MAX_STEP = 0.05
 
 
 def newton_polish(params: RobotParams, theta, seed, tol: float = 1e-13, max_iter: int = 50,
-                  max_step: float = 0.05):
+                  max_step: float = _NEWTON_MAX_STEP):
     """Newton iteration on F(x) = 0 from seed (3,); returns (pose (3,), converged, iterations).
 
     tol: convergence when max |F_i| < tol * l2^2 and the last step < 1e-12 m; max_step [m] caps the
     homogenised step length (phi scaled by l3) to keep Newton from leaping across assembly modes.
+    (``closed_form.direct_kinematics_newton`` without the assembly-mode check.)
     """
-    E = elbows(params, theta)
-    x = np.array(seed, dtype=float)
-    scale = np.array([1.0, 1.0, params.l3])
-    for it in range(1, max_iter + 1):
-        F, A = _residual_and_A(params, x, E)
-        try:
-            dx = np.linalg.solve(2.0 * A, -F)
-        except np.linalg.LinAlgError:
-            return x, False, it
-        n = np.linalg.norm(dx * scale)
-        if n > max_step:
-            dx *= max_step / n
-        x = x + dx
-        if np.max(np.abs(F)) < tol * params.l2 ** 2 and n < 1e-12:
-            return x, True, it
-    F, _ = _residual_and_A(params, x, E)
-    return x, bool(np.max(np.abs(F)) < 1e3 * tol * params.l2 ** 2), max_iter
+    th, x0 = _inputs(theta, seed)
+    x, info = np.empty(3), np.empty(cf.DK_INFO_SIZE)
+    status = cf.direct_kinematics_newton(th, x0, cf.packed_params(params), float(tol),
+                                         int(max_iter), float(max_step), math.inf, False, x, info)
+    return x, status == cf.OK, int(info[0])
+
+
+def direct_kinematics_packed(p: np.ndarray, theta, seed, max_jump: float, check_mode: bool,
+                             tol: float, max_iter: int, max_step: float,
+                             info: Optional[np.ndarray] = None) -> np.ndarray:
+    """``direct_kinematics`` on the packed parameters p (``closed_form.pack_params``): the kernel
+    ``closed_form.direct_kinematics_newton`` and its status as the exceptions. info
+    (DK_INFO_SIZE,): the kernel's info vector, written (default: a new one)."""
+    th, x0 = _inputs(theta, seed)
+    x = np.empty(3)
+    info = np.empty(cf.DK_INFO_SIZE) if info is None else info
+    status = cf.direct_kinematics_newton(th, x0, p, float(tol), int(max_iter), float(max_step),
+                                         float(max_jump), bool(check_mode), x, info)
+    if status == cf.OK:
+        return x
+    if status == cf.NOT_CONVERGED:
+        raise DirectKinematicsError(
+            f"direct kinematics did not converge for theta {th.tolist()} from seed "
+            f"{x0.tolist()} ({int(info[0])} iterations, residual {info[1]:.3e} m^2): no assembly "
+            f"near the seed"
+        )
+    if status == cf.ASSEMBLY_JUMP:
+        raise AssemblyModeJumpError(
+            f"direct kinematics left the seed's assembly mode: det A {info[2]:.3e} -> "
+            f"{info[3]:.3e}, moved {info[4]:.4f} m (bound {max_jump} m) from {x0.tolist()} to "
+            f"{x.tolist()}"
+        )
+    raise cf.status_error(status, x0)
 
 
 def direct_kinematics(
@@ -82,35 +113,8 @@ def direct_kinematics(
     at the seed or lies farther than max_jump [m] (homogenised, phi scaled by l3) from the seed.
     The returned phi keeps the seed's branch (no wrapping).
     """
-    theta = np.asarray(theta, dtype=float)
-    seed = np.asarray(seed, dtype=float)
-    if (
-        theta.shape != (3,)
-        or seed.shape != (3,)
-        or not (np.all(np.isfinite(theta)) and np.all(np.isfinite(seed)))
-    ):
-        raise DirectKinematicsError(
-            f"theta and seed must be 3 finite numbers each, got {theta!r}, {seed!r}"
-        )
-    x, ok, it = newton_polish(params, theta, seed, tol=tol, max_iter=max_iter)
-    if not ok:
-        F, _ = _residual_and_A(params, x, elbows(params, theta))
-        raise DirectKinematicsError(
-            f"direct kinematics did not converge for theta {theta.tolist()} from seed "
-            f"{seed.tolist()} ({it} iterations, residual {np.max(np.abs(F)):.3e} m^2): no assembly "
-            f"near the seed"
-        )
-    if check_mode:
-        E = elbows(params, theta)
-        d0 = np.linalg.det(_residual_and_A(params, seed, E)[1])
-        d1 = np.linalg.det(_residual_and_A(params, x, E)[1])
-        jump = float(np.linalg.norm((x - seed) * np.array([1.0, 1.0, params.l3])))
-        if np.sign(d0) != np.sign(d1) or jump > max_jump:
-            raise AssemblyModeJumpError(
-                f"direct kinematics left the seed's assembly mode: det A {d0:.3e} -> {d1:.3e}, "
-                f"moved {jump:.4f} m (bound {max_jump} m) from {seed.tolist()} to {x.tolist()}"
-            )
-    return x
+    return direct_kinematics_packed(cf.packed_params(params), theta, seed, max_jump, check_mode,
+                                    tol, max_iter, _NEWTON_MAX_STEP)
 
 
 def _elimination_terms(params: RobotParams, theta, phi):
@@ -201,7 +205,7 @@ def assembly_modes(
         x, ok, _ = newton_polish(params, theta, seed, max_step=0.02)
         if not ok:
             continue
-        F, _ = _residual_and_A(params, x, elbows(params, theta))
+        F = loop_closure_residual(params, x, theta)
         if np.max(np.abs(F)) > tol * params.l2**2:
             continue
         x[2] = float(wrap_angle(x[2]))

@@ -13,16 +13,20 @@ velocity: t = T(x) x' with the twist map T (21, 3).  With theta' = J x' (Eq. 1):
 * Cartesian form: Mx = T^T Mtot T, cx = T^T Mtot (T_dot x'), gx = -T^T W^g, and
   Mx x'' + cx + gx = J^T tau.  Both forms are the same equations (M = J^-T Mx J^-1, ...).
 
-This module builds the 21-row matrices with numpy (readable reference, ~100 us); the plant and the
-model class use ``closed_form`` (the same formulas in scalars, compiled), checked against it.
+The formulas are the compiled kernels' (``closed_form``: ``twist_terms`` writes T and T_dot x'
+row by row, ``dynamics_terms`` sums Mx, cx, gx over the bodies from those rows and
+``control_terms`` forms M, c, g); these functions return them as numpy arrays, with the body
+data Mtot and W^g, for reading and for tests. The checks are independent of the kernels: a
+constrained-multibody formulation (test/test_independent_dynamics.py) and finite differences of the
+kinematics (test/test_dynamics.py).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .errors import SingularityError
-from .kinematics import constraint_matrices, inverse_kinematics, jacobian, jacobian_dot
+from . import closed_form as cf
+from .kinematics import pose_legs
 from .params import RobotParams
 
 __all__ = [
@@ -54,78 +58,54 @@ def gravity_wrench(params: RobotParams) -> np.ndarray:
     return np.column_stack([np.zeros(7), m * g[0], m * g[1]]).ravel()
 
 
-def _legs(params: RobotParams, pose):
-    pose = np.asarray(pose, dtype=float)
-    theta = inverse_kinematics(params, pose)
-    A, b = constraint_matrices(params, pose, theta)
-    if np.any(np.abs(b) < 1e-12 * params.l1 * params.l2):
-        raise SingularityError(f"pose {pose.tolist()} is a type-1 singularity")
-    J = A / b[:, None]
-    a = pose[2] + np.asarray(params.platform_joint_offsets)
-    return pose, theta, J, A[:, :2], np.cos(a), np.sin(a)
+def _state(params: RobotParams, pose, pose_dot):
+    """(s (6,), p) at a pose where J is defined (UnreachablePoseError, SingularityError else)."""
+    x, p, _, _ = pose_legs(params, pose, type1=True)
+    return np.concatenate([x, np.asarray(pose_dot, dtype=float).reshape(3)]), p
+
+
+def _twists(params: RobotParams, pose, pose_dot):
+    s, p = _state(params, pose, pose_dot)
+    T, Tb = np.empty((21, 3)), np.empty(21)
+    status = cf.twist_terms(s, p, T, Tb)
+    if status != cf.OK:
+        raise cf.status_error(status, s[:3])
+    return T, Tb
 
 
 def twist_map(params: RobotParams, pose) -> np.ndarray:
     """T (21, 3): body twists [omega, v_x, v_y] at the centres of mass = T x' (units 1/m, 1, m)."""
-    pose, theta, J, w, ca, sa = _legs(params, pose)
-    l1, l2, l3 = params.l1, params.l2, params.l3
-    T = np.zeros((21, 3))
-    for i in range(3):
-        ut = np.array([np.cos(theta[i]), np.sin(theta[i])])
-        perp = np.array([-ut[1], ut[0]])
-        T[3 * i] = J[i]                                        # omega of active link i
-        T[3 * i + 1: 3 * i + 3] = 0.5 * l1 * np.outer(perp, J[i])   # its centre of mass
-        Q = np.array([[1.0, 0.0, l3 * sa[i]], [0.0, 1.0, -l3 * ca[i]]])   # P_i' = Q x'
-        R = l1 * np.outer(perp, J[i])                              # E_i' = R x'
-        k = 3 * (3 + i)
-        T[k] = (w[i, 0] * (Q[1] - R[1]) - w[i, 1] * (Q[0] - R[0])) / l2 ** 2
-        T[k + 1: k + 3] = 0.5 * (Q + R)
-    T[18:21] = [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]   # platform [phi', x', y']
-    return T
+    return _twists(params, pose, np.zeros(3))[0]
 
 
 def twist_bias(params: RobotParams, pose, pose_dot) -> np.ndarray:
     """T_dot x' (21,): body twist rates when x'' = 0 (velocity-product terms) [1/s^2, m/s^2]."""
-    pose, theta, J, w, ca, sa = _legs(params, pose)
-    xd = np.asarray(pose_dot, dtype=float)
-    l1, l2, l3 = params.l1, params.l2, params.l3
-    thd = J @ xd
-    thdd = jacobian_dot(params, pose, xd) @ xd
-    out = np.zeros(21)
-    for i in range(3):
-        ut = np.array([np.cos(theta[i]), np.sin(theta[i])])
-        perp = np.array([-ut[1], ut[0]])
-        e_acc = l1 * (perp * thdd[i] - ut * thd[i] ** 2)          # E_i'' (x'' = 0)
-        p_acc = l3 * xd[2] ** 2 * np.array([ca[i], sa[i]])        # P_i'' (x'' = 0)
-        out[3 * i] = thdd[i]
-        out[3 * i + 1: 3 * i + 3] = 0.5 * e_acc
-        dw = p_acc - e_acc
-        k = 3 * (3 + i)
-        out[k] = (w[i, 0] * dw[1] - w[i, 1] * dw[0]) / l2 ** 2    # d/dt (w x w') / l2^2
-        out[k + 1: k + 3] = 0.5 * (p_acc + e_acc)
-    return out
+    return _twists(params, pose, pose_dot)[1]
 
 
 def cartesian_dynamics_noc(params: RobotParams, pose, pose_dot):
     """(Mx (3, 3), cx (3,), gx (3,)) with Mx x'' + cx + gx = J^T tau (NOC in Cartesian form)."""
-    T = twist_map(params, pose)
-    Mt = body_mass_matrix(params)
-    Mx = T.T @ Mt @ T
-    cx = T.T @ Mt @ twist_bias(params, pose, pose_dot)
-    gx = -T.T @ gravity_wrench(params)
+    s, p = _state(params, pose, pose_dot)
+    J, Mx = np.empty((3, 3)), np.empty((3, 3))
+    jdxd, cx, gx, theta, thetad = (np.empty(3) for _ in range(5))
+    status = cf.dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad)
+    if status != cf.OK:
+        raise cf.status_error(status, s[:3])
     return Mx, cx, gx
 
 
 def joint_space_dynamics_noc(params: RobotParams, pose, pose_dot):
     """(M (3, 3) [kg m^2], c = C theta' (3,) [N m], g = G (3,) [N m]) by A.24-A.26.
 
-    N = T J^-1, N_dot theta' = T_dot x' - T J^-1 J_dot x'.
+    N = T J^-1, N_dot theta' = T_dot x' - T J^-1 J_dot x'; M = N^T Mtot N = J^-T Mx J^-1,
+    C theta' = N^T Mtot N_dot theta' = J^-T (cx - Mx J^-1 J_dot x'), G = -N^T W^g = J^-T gx
+    (``closed_form.control_terms``; M symmetrised). No margin threshold (see
+    ``Rrr3Model.joint_space_dynamics``).
     """
-    xd = np.asarray(pose_dot, dtype=float)
-    T = twist_map(params, pose)
-    J = jacobian(params, pose)
-    Jinv = np.linalg.inv(J)
-    N = T @ Jinv
-    Ndot_qd = twist_bias(params, pose, xd) - N @ (jacobian_dot(params, pose, xd) @ xd)
-    Mt = body_mass_matrix(params)
-    return N.T @ Mt @ N, N.T @ Mt @ Ndot_qd, -N.T @ gravity_wrench(params)
+    s, p = _state(params, pose, pose_dot)
+    out = tuple(np.empty(shape) for shape in ((3,), (3, 3), (3, 3), (3,), (3, 3), (3,), (3,),
+                                              (cf.N_MARGINS,)))
+    status = cf.control_terms(s[:3].copy(), s[3:].copy(), False, p, *out)
+    if status != cf.OK:
+        raise cf.status_error(status, s[:3], singular="is singular (J not invertible)")
+    return out[4], out[5], out[6]

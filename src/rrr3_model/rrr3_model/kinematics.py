@@ -9,15 +9,21 @@ Conventions (see docs/kinematics.md):
   A_i = (w_x, w_y, l3 (w_x sin phi_i - w_y cos phi_i)),  B_ii = l1 (w_y cos theta_i - w_x sin
   theta_i),
   so J = B^-1 A (Eq. 1, J x' = theta') and J_dot = B^-1 (A_dot - B_dot J) (Eq. 7).
+
+The formulas are those of the compiled kernels (``closed_form``: one source): these functions
+check their inputs, compute the pose's legs once (``closed_form.leg_rows``), raise
+``UnreachablePoseError`` / ``SingularityError`` with the reason, and return numpy arrays.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Tuple
 
 import numpy as np
 
+from . import closed_form as cf
 from .errors import SingularityError, UnreachablePoseError
+from .jit import interpreted
 from .params import RobotParams
 
 __all__ = [
@@ -33,33 +39,75 @@ __all__ = [
     "joint_rates",
     "singularity_margins",
     "wrap_angle",
+    "pose_legs",
 ]
 
-#: |sin| of a leg's elbow angle below which J is treated as singular
-TYPE1_TOL = 1e-12
+#: |sin| of a leg's elbow angle below which J is treated as singular (the kernels' tolerance)
+TYPE1_TOL = cf._SING_TOL
 
 
 def wrap_angle(a: Any) -> np.ndarray:
     """Angle(s) (any shape) [rad] wrapped to [-pi, pi): the one wrap of the workspace (the
-    orientation error of rrr3_control.rac, the metrics of rrr3_bringup)."""
-    return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+    orientation error of rrr3_control.rac, the metrics of rrr3_study), the kernels' own
+    (``closed_form._wrap``) run on arrays."""
+    return interpreted(cf._wrap)(np.asarray(a, dtype=float))
 
 
-def _platform_angles(params: RobotParams, phi: float) -> np.ndarray:
-    return phi + np.asarray(params.platform_joint_offsets)           # A.6-A.8
+def _vector3(v) -> np.ndarray:
+    """v as a contiguous float array (3,) (the kernels' argument)."""
+    return np.ascontiguousarray(v, dtype=float).reshape(3)
+
+
+def _pose(pose) -> np.ndarray:
+    """pose as a float array (3,); UnreachablePoseError unless it is 3 finite numbers."""
+    x = np.asarray(pose, dtype=float)
+    if x.shape != (3,) or not np.all(np.isfinite(x)):
+        raise UnreachablePoseError(f"pose must be 3 finite numbers (x, y, phi), got {pose!r}")
+    return np.ascontiguousarray(x)
+
+
+def pose_legs(params: RobotParams, pose, type1: bool
+              ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(pose (3,), p, LT (3, LEG_SIZE), B (3,)): the legs of ``closed_form.leg_rows`` at pose
+    (p = ``closed_form.packed_params(params)``), for the kernels that take a pose's legs.
+
+    Raises UnreachablePoseError when a leg cannot reach its platform joint and, if type1,
+    SingularityError when a leg is stretched or folded (J undefined)."""
+    x = _pose(pose)
+    p = cf.packed_params(params)
+    LT = np.empty((3, cf.LEG_SIZE))
+    B = np.empty(3)
+    ST = np.empty(3, dtype=np.int64)
+    cf.leg_rows(x[0], x[1], x[2], p, LT, B, ST)
+    bad = ST == cf.UNREACHABLE
+    if np.any(bad):
+        d = platform_joints(params, x) - params.base_positions
+        dist = np.hypot(d[:, 0], d[:, 1])
+        l1, l2 = params.l1, params.l2
+        raise UnreachablePoseError(
+            f"pose {x.tolist()} is unreachable: leg(s) {(np.flatnonzero(bad) + 1).tolist()} need "
+            f"a motor-to-joint distance in [{abs(l2 - l1):.3f}, {l1 + l2:.3f}] m, have "
+            f"{dist[bad].round(4).tolist()} m")
+    if type1 and np.any(ST == cf.SINGULAR):
+        raise SingularityError(
+            f"pose {x.tolist()} is a type-1 (inverse-kinematic) singularity: leg(s) "
+            f"{(np.flatnonzero(ST == cf.SINGULAR) + 1).tolist()} stretched or folded"
+        )
+    return x, p, LT, B
 
 
 def platform_joints(params: RobotParams, pose) -> np.ndarray:
     """(3, 2) platform joint positions P_i [m] at pose (3,) (A.4-A.5)."""
-    x, y, phi = np.asarray(pose, dtype=float)
-    a = _platform_angles(params, phi)
-    return np.column_stack([x - params.l3 * np.cos(a), y - params.l3 * np.sin(a)])
+    P = np.empty((3, 2))
+    cf.platform_joint_terms(_vector3(pose), cf.packed_params(params), P)
+    return P
 
 
 def elbows(params: RobotParams, theta) -> np.ndarray:
     """(3, 2) elbow positions E_i [m] for active angles theta (3,) [rad]."""
-    theta = np.asarray(theta, dtype=float)
-    return params.base_positions + params.l1 * np.column_stack([np.cos(theta), np.sin(theta)])
+    E = np.empty((3, 2))
+    cf.elbow_terms(_vector3(theta), cf.packed_params(params), E)
+    return E
 
 
 def inverse_kinematics(params: RobotParams, pose) -> np.ndarray:
@@ -71,30 +119,15 @@ def inverse_kinematics(params: RobotParams, pose) -> np.ndarray:
     ``UnreachablePoseError`` when a leg
     cannot reach its platform joint (never returns NaN).
     """
-    pose = np.asarray(pose, dtype=float)
-    if pose.shape != (3,) or not np.all(np.isfinite(pose)):
-        raise UnreachablePoseError(f"pose must be 3 finite numbers (x, y, phi), got {pose!r}")
-    d = platform_joints(params, pose) - params.base_positions
-    dist = np.hypot(d[:, 0], d[:, 1])
-    l1, l2 = params.l1, params.l2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cpsi = (l1 ** 2 - l2 ** 2 + dist ** 2) / (2.0 * l1 * dist)
-    bad = ~(np.abs(cpsi) <= 1.0)
-    if np.any(bad):
-        legs = [int(i) + 1 for i in np.flatnonzero(bad)]
-        raise UnreachablePoseError(
-            f"pose {pose.tolist()} is unreachable: leg(s) {legs} need a motor-to-joint distance in "
-            f"[{abs(l2 - l1):.3f}, {l1 + l2:.3f}] m, have {dist[bad].round(4).tolist()} m")
-    alpha = np.arctan2(d[:, 1], d[:, 0])
-    theta = alpha + np.asarray(params.working_modes) * np.arccos(cpsi)
-    c = params.active_angle_centres
-    return c + wrap_angle(theta - c)          # in [c_i - pi, c_i + pi): continuous in the workspace
+    _, _, LT, _ = pose_legs(params, pose, type1=False)
+    return LT[:, 0].copy()
 
 
 def loop_closure_residual(params: RobotParams, pose, theta) -> np.ndarray:
     """(3,) residuals |P_i - E_i|^2 - l2^2 [m^2] of the loop-closure equations."""
-    w = platform_joints(params, pose) - elbows(params, theta)
-    return np.sum(w * w, axis=1) - params.l2 ** 2
+    F = np.empty(3)
+    cf.loop_closure_terms(_vector3(pose), _vector3(theta), cf.packed_params(params), F)
+    return F
 
 
 def constraint_matrices(params: RobotParams, pose, theta=None):
@@ -102,65 +135,36 @@ def constraint_matrices(params: RobotParams, pose, theta=None):
 
     A rows [m, m, m^2], b [m^2].  theta defaults to the inverse kinematics of pose.
     """
-    pose = np.asarray(pose, dtype=float)
-    theta = inverse_kinematics(params, pose) if theta is None else np.asarray(theta, float)
-    a = _platform_angles(params, pose[2])
-    w = platform_joints(params, pose) - elbows(params, theta)
-    A = np.column_stack([w[:, 0], w[:, 1],
-                         params.l3 * (w[:, 0] * np.sin(a) - w[:, 1] * np.cos(a))])
-    b = params.l1 * (w[:, 1] * np.cos(theta) - w[:, 0] * np.sin(theta))
+    if theta is None:
+        _, _, LT, B = pose_legs(params, pose, type1=False)
+        return LT[:, 7:10].copy(), B
+    A, b = np.empty((3, 3)), np.empty(3)
+    cf.constraint_terms(_vector3(pose), _vector3(theta), cf.packed_params(params), A, b)
     return A, b
-
-
-def _check_type1(params: RobotParams, b: np.ndarray, pose) -> None:
-    s = np.abs(b) / (params.l1 * params.l2)
-    if np.any(s < TYPE1_TOL):
-        raise SingularityError(
-            f"pose {np.asarray(pose).tolist()} is a type-1 (inverse-kinematic) "
-            f"singularity: leg(s) {(np.flatnonzero(s < TYPE1_TOL) + 1).tolist()} "
-            f"stretched or folded"
-        )
 
 
 def jacobian(params: RobotParams, pose) -> np.ndarray:
     """J (3, 3) of Eq. 1 (J x' = theta'): J = B^-1 A; rows [1/m, 1/m, 1]."""
-    A, b = constraint_matrices(params, pose)
-    _check_type1(params, b, pose)
-    return A / b[:, None]
+    _, _, LT, B = pose_legs(params, pose, type1=True)
+    J = np.empty((3, 3))
+    cf.legs_jacobian(LT, B, J)
+    return J
 
 
 def constraint_matrices_dot(params: RobotParams, pose, pose_dot):
     """A_dot (3, 3) and b_dot (3,): time derivatives of A and b along pose_dot (3,)."""
-    pose = np.asarray(pose, dtype=float)
-    xd = np.asarray(pose_dot, dtype=float)
-    theta = inverse_kinematics(params, pose)
-    A, b = constraint_matrices(params, pose, theta)
-    _check_type1(params, b, pose)
-    thd = (A / b[:, None]) @ xd
-    a = _platform_angles(params, pose[2])
-    ca, sa, ct, st = np.cos(a), np.sin(a), np.cos(theta), np.sin(theta)
-    w = A[:, :2]
-    pdot = np.column_stack([xd[0] + params.l3 * sa * xd[2], xd[1] - params.l3 * ca * xd[2]])
-    edot = params.l1 * thd[:, None] * np.column_stack([-st, ct])
-    wd = pdot - edot
-    A_dot = np.column_stack(
-        [
-            wd[:, 0],
-            wd[:, 1],
-            params.l3 * (wd[:, 0] * sa - wd[:, 1] * ca + xd[2] * (w[:, 0] * ca + w[:, 1] * sa)),
-        ]
-    )
-    b_dot = params.l1 * (wd[:, 1] * ct - wd[:, 0] * st - thd * (w[:, 1] * st + w[:, 0] * ct))
+    _, p, LT, B = pose_legs(params, pose, type1=True)
+    A_dot, b_dot = np.empty((3, 3)), np.empty(3)
+    cf.legs_constraint_rates(LT, B, _vector3(pose_dot), p, A_dot, b_dot)
     return A_dot, b_dot
 
 
 def jacobian_dot(params: RobotParams, pose, pose_dot) -> np.ndarray:
     """J_dot (3, 3) along pose_dot (3,) (Eq. 7): J_dot = B^-1 (A_dot - B_dot J)."""
-    A, b = constraint_matrices(params, pose)
-    _check_type1(params, b, pose)
-    J = A / b[:, None]
-    A_dot, b_dot = constraint_matrices_dot(params, pose, pose_dot)
-    return (A_dot - b_dot[:, None] * J) / b[:, None]
+    _, p, LT, B = pose_legs(params, pose, type1=True)
+    J, Jd = np.empty((3, 3)), np.empty((3, 3))
+    cf.legs_jacobian_dot(LT, B, _vector3(pose_dot), p, J, Jd)
+    return Jd
 
 
 def joint_angles(params: RobotParams, pose) -> np.ndarray:
@@ -170,13 +174,10 @@ def joint_angles(params: RobotParams, pose) -> np.ndarray:
     link 2 (E_i -> P_i) relative to link 1; [gamma_1..3] platform joints, the angle of the platform
     ray P_i -> C (direction phi_i) relative to link 2.  Relative angles wrapped to [-pi, pi).
     """
-    pose = np.asarray(pose, dtype=float)
-    theta = inverse_kinematics(params, pose)
-    w = platform_joints(params, pose) - elbows(params, theta)
-    link2 = np.arctan2(w[:, 1], w[:, 0])
-    beta = wrap_angle(link2 - theta)
-    gamma = wrap_angle(_platform_angles(params, pose[2]) - link2)
-    return np.concatenate([theta, beta, gamma])
+    x, p, LT, _ = pose_legs(params, pose, type1=False)
+    q9 = np.empty(9)
+    cf.legs_joint_angles(LT, x[2], p, q9)
+    return q9
 
 
 def joint_rates(params: RobotParams, pose, pose_dot, theta_dot=None) -> np.ndarray:
@@ -187,18 +188,12 @@ def joint_rates(params: RobotParams, pose, pose_dot, theta_dot=None) -> np.ndarr
     with P_i' = (x', y') + l3 phi' (sin phi_i, -cos phi_i) and E_i' = l1 theta_i' (-sin theta_i,
     cos theta_i); then beta_i' = a_i' - theta_i' and gamma_i' = phi' - a_i'.
     """
-    pose = np.asarray(pose, dtype=float)
-    xd = np.asarray(pose_dot, dtype=float)
-    theta = inverse_kinematics(params, pose)
-    thd = jacobian(params, pose) @ xd if theta_dot is None else np.asarray(theta_dot, float)
-    a = _platform_angles(params, pose[2])
-    w = platform_joints(params, pose) - elbows(params, theta)
-    pdot = np.column_stack([xd[0] + params.l3 * np.sin(a) * xd[2],
-                            xd[1] - params.l3 * np.cos(a) * xd[2]])
-    edot = params.l1 * thd[:, None] * np.column_stack([-np.sin(theta), np.cos(theta)])
-    wd = pdot - edot
-    link2_dot = (w[:, 0] * wd[:, 1] - w[:, 1] * wd[:, 0]) / np.sum(w * w, axis=1)
-    return np.concatenate([thd, link2_dot - thd, xd[2] - link2_dot])
+    measured = theta_dot is not None
+    _, p, LT, B = pose_legs(params, pose, type1=not measured)
+    out = np.empty(9)
+    cf.legs_joint_rates(LT, B, _vector3(pose_dot),
+                        _vector3(theta_dot) if measured else np.zeros(3), measured, p, out)
+    return out
 
 
 def singularity_margins(params: RobotParams, pose) -> np.ndarray:
@@ -209,8 +204,7 @@ def singularity_margins(params: RobotParams, pose) -> np.ndarray:
     [1] type 2 (direct kinematic, A singular): sigma_min / sigma_max of A with rows divided by l2
         and the phi column divided by l3 (dimensionally homogeneous, inverse condition number).
     """
-    A, b = constraint_matrices(params, pose)
-    Ah = A / params.l2
-    Ah[:, 2] /= params.l3
-    sv = np.linalg.svd(Ah, compute_uv=False)
-    return np.array([np.min(np.abs(b)) / (params.l1 * params.l2), sv[-1] / sv[0]])
+    _, p, LT, B = pose_legs(params, pose, type1=False)
+    out = np.empty(cf.N_MARGINS)
+    cf.legs_margins(LT, B, p, out)
+    return out

@@ -1,10 +1,10 @@
 """``Rrr3Model``: the robot model as one object (kinematics, direct kinematics, dynamics, energy).
 
-Kinematics come from ``kinematics`` / ``direct_kinematics``; the dynamics from the compiled scalar
-kernel ``closed_form`` (identical to the NOC matrix form of ``dynamics``, which the tests check).
-The controller's per-step calls have compiled twins: ``direct_kinematics_fast`` (same Newton, same
-failure and assembly-jump detection as ``direct_kinematics``) and ``control_terms`` (J, J_dot,
-M, c, g and the margins in one call); ``test_fast_paths.py`` checks them against the numpy forms.
+Every number comes from the compiled kernels of ``closed_form`` (the one source of the formulas),
+through ``kinematics`` / ``direct_kinematics`` or directly: the dynamics (``dynamics_terms``,
+``control_terms``, ``state_derivative``, ``energy_terms``), the direct kinematics' Newton
+(``direct_kinematics_fast``: the kernel without the numpy wrapper's overhead) and ``control_terms``
+(J, J_dot, M, c, g and the margins in one call, the controller's per-step call).
 Shapes: pose, pose_dot, pose_ddot (3,) = (x, y, phi) [m, rad] and rates; theta and torques (3,).
 """
 
@@ -18,12 +18,7 @@ import numpy as np
 from . import closed_form as cf
 from . import direct_kinematics as dkin
 from . import kinematics as kin
-from .errors import (
-    AssemblyModeJumpError,
-    DirectKinematicsError,
-    SingularityError,
-    UnreachablePoseError,
-)
+from .errors import SingularityError, UnreachablePoseError
 from .params import RobotParams, load_robot_params
 
 __all__ = ["Rrr3Model", "ControlTerms", "JOINT_SPACE_MIN_MARGIN"]
@@ -96,49 +91,14 @@ class Rrr3Model:
         tol: float = _DK_DEFAULTS["tol"],
         max_iter: int = _DK_DEFAULTS["max_iter"],
     ) -> np.ndarray:
-        """The compiled twin of ``direct_kinematics`` (closed_form.direct_kinematics_newton).
-
-        Same arguments, iteration, result (to rounding) and exceptions: ``DirectKinematicsError``
-        (bad input or no convergence), ``AssemblyModeJumpError`` (det A changed sign, or the pose
-        moved farther than max_jump [m] from seed (3,)).  theta (3,) [rad]; returns pose (3,).
+        """``direct_kinematics`` on this model's packed parameters (the controller's call: no
+        parameter lookup). Same kernel, arguments, result and exceptions:
+        ``DirectKinematicsError`` (bad input or no convergence), ``AssemblyModeJumpError`` (det A
+        changed sign, or the pose moved farther than max_jump [m] from seed (3,)).  theta (3,)
+        [rad]; returns pose (3,).
         """
-        theta = np.ascontiguousarray(theta, dtype=float)
-        seed = np.ascontiguousarray(seed, dtype=float)
-        if theta.shape != (3,) or seed.shape != (3,):
-            raise DirectKinematicsError(
-                f"theta and seed must be 3 finite numbers each, got {theta!r}, {seed!r}"
-            )
-        x = np.empty(3)
-        info = self._dk_info
-        status = cf.direct_kinematics_newton(
-            theta,
-            seed,
-            self.packed,
-            float(tol),
-            int(max_iter),
-            _DK_MAX_STEP,
-            float(max_jump),
-            bool(check_mode),
-            x,
-            info,
-        )
-        if status == cf.OK:
-            return x
-        if status == cf.BAD_INPUT:
-            raise DirectKinematicsError(
-                f"theta and seed must be 3 finite numbers each, got {theta!r}, {seed!r}"
-            )
-        if status == cf.NOT_CONVERGED:
-            raise DirectKinematicsError(
-                f"direct kinematics did not converge for theta {theta.tolist()} from seed "
-                f"{seed.tolist()} ({int(info[0])} iterations, residual {info[1]:.3e} m^2): no "
-                f"assembly near the seed"
-            )
-        raise AssemblyModeJumpError(
-            f"direct kinematics left the seed's assembly mode: det A {info[2]:.3e} -> "
-            f"{info[3]:.3e}, moved {info[4]:.4f} m (bound {max_jump} m) from {seed.tolist()} to "
-            f"{x.tolist()}"
-        )
+        return dkin.direct_kinematics_packed(self.packed, theta, seed, max_jump, check_mode, tol,
+                                             max_iter, _DK_MAX_STEP, self._dk_info)
 
     def direct_kinematics_settings(self) -> Tuple[float, int, float, float, bool]:
         """The default (tol, max_iter, max_step, max_jump, check_mode) of
@@ -209,60 +169,59 @@ class Rrr3Model:
         )
 
     # ---- dynamics -----------------------------------------------------------------------------
-    def _terms(self, pose, pose_dot):
-        s = np.concatenate([np.asarray(pose, float), np.asarray(pose_dot, float)])
+    @staticmethod
+    def _state(pose, pose_dot) -> np.ndarray:
+        return np.concatenate([np.asarray(pose, float), np.asarray(pose_dot, float)])
+
+    def cartesian_dynamics(self, pose, pose_dot):
+        """(Mx (3,3), cx (3,), gx (3,)): Mx x'' + cx + gx = J^T tau (Cartesian NOC form)."""
+        s = self._state(pose, pose_dot)
         status = cf.dynamics_terms(
             s, self.packed, self._J, self._jdxd, self._Mx, self._cx, self._gx, self._th, self._thd
         )
         if status != cf.OK:
             raise cf.status_error(status, s[:3], singular="is a type-1 singularity (J not defined)")
-        return self._J.copy(), self._jdxd.copy(), self._Mx.copy(), self._cx.copy(), self._gx.copy()
-
-    def cartesian_dynamics(self, pose, pose_dot):
-        """(Mx (3,3), cx (3,), gx (3,)): Mx x'' + cx + gx = J^T tau (Cartesian NOC form)."""
-        _, _, Mx, cx, gx = self._terms(pose, pose_dot)
-        return Mx, cx, gx
+        return self._Mx.copy(), self._cx.copy(), self._gx.copy()
 
     def joint_space_dynamics(self, pose, pose_dot, min_margin: float = JOINT_SPACE_MIN_MARGIN):
         """(M (3,3) [kg m^2], c = C theta' (3,) [N m], g = G (3,) [N m]) (A.24-A.26, Eq. 16).
 
         M theta'' + c + g = tau, with M = J^-T Mx J^-1, c = J^-T (cx - Mx J^-1 J_dot x'),
-        g = J^-T gx.  Raises SingularityError when either singularity margin at pose is below
-        min_margin (dimensionless, default ``JOINT_SPACE_MIN_MARGIN``; 0 = only exactly singular
-        poses) or J cannot be inverted, UnreachablePoseError when a leg cannot be assembled.
+        g = J^-T gx (``control_terms``).  Raises SingularityError when either singularity margin
+        at pose is below min_margin (dimensionless, default ``JOINT_SPACE_MIN_MARGIN``; 0 = only
+        exactly singular poses) or J cannot be inverted, UnreachablePoseError when a leg cannot be
+        assembled.
         """
-        J, jdxd, Mx, cx, gx = self._terms(pose, pose_dot)
-        margins = np.empty(cf.N_MARGINS)
-        x, y, phi = (float(v) for v in pose)
-        cf.margin_terms(x, y, phi, self.packed, margins)  # reachable: _terms passed
+        terms = self.control_terms(pose, pose_dot)
+        margins = terms.margins
         if np.min(margins) < min_margin:
             raise SingularityError(
                 f"pose {list(pose)} is too close to a singularity for the joint-space dynamics: "
                 f"margins type 1 = {margins[0]:.3e}, type 2 = {margins[1]:.3e} < min_margin = "
                 f"{min_margin:.3e} (M = J^-T Mx J^-1 would be ill-conditioned)"
             )
-        try:
-            Jinv = np.linalg.inv(J)
-        except np.linalg.LinAlgError as exc:
-            raise SingularityError(
-                f"pose {list(pose)} is a type-2 singularity (J singular)"
-            ) from exc
-        M = Jinv.T @ Mx @ Jinv
-        c = Jinv.T @ (cx - Mx @ (Jinv @ jdxd))
-        g = Jinv.T @ gx
-        return 0.5 * (M + M.T), c, g
+        return terms.mass, terms.velocity_torque, terms.gravity_torque
 
     def forward_dynamics(self, pose, pose_dot, tau):
-        """(theta_ddot (3,) [rad/s^2], pose_ddot (3,)) for total joint torque tau (3,) [N m]."""
-        J, jdxd, Mx, cx, gx = self._terms(pose, pose_dot)
-        pose_ddot = np.linalg.solve(Mx, J.T @ np.asarray(tau, float) - cx - gx)
-        return J @ pose_ddot + jdxd, pose_ddot
+        """(theta_ddot (3,) [rad/s^2], pose_ddot (3,)) for total joint torque tau (3,) [N m]:
+        x'' = Mx^-1 (J^T tau - cx - gx), theta'' = J x'' + J_dot x' (the plant's
+        ``closed_form.state_derivative``)."""
+        s = self._state(pose, pose_dot)
+        ds, thetadd = np.empty(6), np.empty(3)
+        status = cf.state_derivative(s, np.ascontiguousarray(tau, dtype=float), self.packed, ds,
+                                     thetadd)
+        if status != cf.OK:
+            raise cf.status_error(status, s[:3], singular="is singular (J or Mx not invertible)")
+        return thetadd, ds[3:].copy()
 
     def kinetic_energy(self, pose, pose_dot) -> float:
-        """Kinetic energy 1/2 x'^T Mx x' [J]."""
-        _, _, Mx, _, _ = self._terms(pose, pose_dot)
-        xd = np.asarray(pose_dot, float)
-        return float(0.5 * xd @ Mx @ xd)
+        """Kinetic energy 1/2 x'^T Mx x' [J] (``closed_form.energy_terms``)."""
+        s = self._state(pose, pose_dot)
+        out = np.empty(2)
+        status = cf.energy_terms(s, self.packed, out)
+        if status != cf.OK:
+            raise cf.status_error(status, s[:3], singular="is a type-1 singularity (J not defined)")
+        return float(out[0])
 
     def potential_energy(self, pose) -> float:
         """Potential energy -sum_k m_k g . r_k [J] (zero for a horizontal plane) at pose (3,).

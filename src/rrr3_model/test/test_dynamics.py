@@ -7,6 +7,7 @@ from rrr3_model import kinematics as kin
 from rrr3_model.errors import SingularityError
 
 from conftest import fd1
+from test_fast_paths import noc_matrix_form
 
 
 def butterfly(home, t):
@@ -46,15 +47,40 @@ def _kinetic_energy_fd(p, pose, pose_dot):
     return 0.5 * np.sum(inertia * v[:, 0] ** 2 + m * (v[:, 1] ** 2 + v[:, 2] ** 2))
 
 
-def test_closed_form_kernel_equals_noc_matrix_form(gmodel, poses):
+def test_kernel_sums_equal_the_noc_matrix_form(gmodel, poses):
+    """The kernel's body-by-body sums equal T^T Mtot T, T^T Mtot T_dot x', -T^T W^g formed with
+    numpy from its twist rows, and the joint-space terms the N = T J^-1 algebra."""
+    p = gmodel.params
     rng = np.random.default_rng(4)
+    Mt, Wg = dyn.body_mass_matrix(p), dyn.gravity_wrench(p)
     for x in poses[:30]:
         xd = rng.normal(size=3) * [0.3, 0.3, 1.0]
-        for a, b in zip(gmodel.cartesian_dynamics(x, xd), dyn.cartesian_dynamics_noc(gmodel.params, x, xd)):
+        T, Tb = dyn.twist_map(p, x), dyn.twist_bias(p, x, xd)
+        for a, b in zip(gmodel.cartesian_dynamics(x, xd), (T.T @ Mt @ T, T.T @ Mt @ Tb, -T.T @ Wg)):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
-        for a, b in zip(gmodel.joint_space_dynamics(x, xd),
-                        dyn.joint_space_dynamics_noc(gmodel.params, x, xd)):
+        for a, b in zip(dyn.cartesian_dynamics_noc(p, x, xd), gmodel.cartesian_dynamics(x, xd)):
+            np.testing.assert_array_equal(a, b)
+        _, _, M, c, g = noc_matrix_form(p, x, xd)
+        for a, b in zip(gmodel.joint_space_dynamics(x, xd), (M, c, g)):
             np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-10)
+        for a, b in zip(dyn.joint_space_dynamics_noc(p, x, xd), gmodel.joint_space_dynamics(x, xd)):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_twist_map_is_the_velocity_of_the_bodies(gmodel, poses):
+    """T x' equals the body velocities [omega, v_x, v_y] at the centres of mass by finite
+    differences of the body positions (from the kinematics only), and T_dot x' the rate of T x'
+    along x(t) = x + x' t (x'' = 0)."""
+    p = gmodel.params
+    rng = np.random.default_rng(7)
+    for x in poses[:15]:
+        xd = rng.normal(size=3) * [0.3, 0.3, 1.0]
+        v_fd = fd1(lambda t: _body_coordinates(p, x + t * xd), 1e-4)
+        v = (dyn.twist_map(p, x) @ xd).reshape(7, 3)
+        assert np.max(np.abs(v - v_fd)) < 1e-9 * np.max(np.abs(v))
+        tb_fd = fd1(lambda t: dyn.twist_map(p, x + t * xd) @ xd, 1e-4)
+        tb = dyn.twist_bias(p, x, xd)
+        assert np.max(np.abs(tb - tb_fd)) < 1e-9 * np.max(np.abs(tb))
 
 
 def test_mass_matrix_symmetric_positive_definite_along_the_path(model):
@@ -65,7 +91,7 @@ def test_mass_matrix_symmetric_positive_definite_along_the_path(model):
         Mx, _, _ = model.cartesian_dynamics(x, np.zeros(3))
         Jinv = np.linalg.inv(model.jacobian(x))
         M_raw = Jinv.T @ Mx @ Jinv
-        M_noc, _, _ = dyn.joint_space_dynamics_noc(model.params, x, np.zeros(3))
+        _, _, M_noc, _, _ = noc_matrix_form(model.params, x, np.zeros(3))
         scale = np.max(np.abs(M_raw))
         assert np.max(np.abs(Mx - Mx.T)) < 1e-14 * np.max(np.abs(Mx))
         assert np.max(np.abs(M_raw - M_raw.T)) < 1e-12 * scale

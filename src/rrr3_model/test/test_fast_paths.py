@@ -1,7 +1,9 @@
 """The controller's compiled per-step paths (closed_form.direct_kinematics_newton, control_terms)
-against the numpy implementations they replace: direct_kinematics (Newton, failure and assembly-
-jump detection), kinematics.jacobian / jacobian_dot / singularity_margins and the NOC matrix form
-of the joint-space dynamics (dynamics.joint_space_dynamics_noc, an independent formulation)."""
+against what they must compute: the direct kinematics returns the pose the inverse kinematics
+started from, one of the assembly modes (found by the elimination polynomial), and raises exactly
+when Newton fails or the pose leaves the seed's assembly mode; control_terms equals the NOC matrix
+algebra done here with numpy (N = T J^-1, M = N^T Mtot N, ..., from the twist map) and the margins
+by an SVD; both paths raise alike at the workspace boundary; compiled and interpreted agree."""
 
 import json
 import os
@@ -37,23 +39,28 @@ def _outcome(f):
         return type(exc), None
 
 
-def test_fast_dk_equals_numpy_dk_from_perturbed_seeds(model, poses):
+def test_dk_returns_the_pose_from_perturbed_seeds(model, poses):
     rng = np.random.default_rng(11)
     for x in poses:
         theta = model.inverse_kinematics(x)
         for scale in (0.002, 0.02):
             seed = x + rng.normal(size=3) * np.array([1.0, 1.0, 2.0]) * scale
-            ref = model.direct_kinematics(theta, seed)
-            fast = model.direct_kinematics_fast(theta, seed)
-            np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-12)
-            assert np.max(np.abs(fast - x)) < 1e-9
+            for dk in (model.direct_kinematics, model.direct_kinematics_fast):
+                assert np.max(np.abs(dk(theta, seed) - x)) < 1e-9
 
 
-def test_fast_dk_detects_the_same_failures_and_jumps(model, poses):
-    """Seeds on the segment towards another assembly mode, with and without the mode check and
-    with a tight iteration budget: both implementations raise the same exception or return the
-    same pose; every outcome kind occurs."""
+def _det_a(model, pose, theta):
+    return np.linalg.det(kin.constraint_matrices(model.params, pose, theta)[0])
+
+
+def test_dk_detects_failures_and_jumps(model, poses):
+    """Seeds on the segment towards another assembly mode, with the default bound, a tight one
+    and a tight iteration budget: without the mode check the result is one of the assembly modes
+    (or Newton fails); with it, that same pose is returned exactly when det A keeps the seed's
+    sign and the pose stays within max_jump of the seed (homogenised, phi scaled by l3), else
+    AssemblyModeJumpError; a failed Newton fails both ways. Every outcome kind occurs."""
     seen = set()
+    l3 = model.params.l3
     for x in poses[:8]:
         theta = model.inverse_kinematics(x)
         modes = model.assembly_modes(theta)
@@ -62,13 +69,28 @@ def test_fast_dk_detects_the_same_failures_and_jumps(model, poses):
         other[2] = x[2] + kin.wrap_angle(other[2] - x[2])
         for t in np.linspace(0.05, 0.95, 10):
             seed = x + t * (other - x)
-            for kwargs in ({}, {"max_jump": 0.05}, {"check_mode": False}, {"max_iter": 3}):
-                e_ref, v_ref = _outcome(lambda: model.direct_kinematics(theta, seed, **kwargs))
-                e_fast, v_fast = _outcome(lambda: model.direct_kinematics_fast(theta, seed, **kwargs))
-                assert e_fast is e_ref, (seed, kwargs, e_ref, e_fast)
-                if e_ref is None:
-                    np.testing.assert_allclose(v_fast, v_ref, rtol=0, atol=1e-12)
-                seen.add(e_ref)
+            for kwargs in ({}, {"max_jump": 0.05}, {"max_iter": 3}):
+                budget = {k: v for k, v in kwargs.items() if k == "max_iter"}
+                e_free, free = _outcome(lambda: model.direct_kinematics_fast(
+                    theta, seed, check_mode=False, **budget))
+                e_chk, checked = _outcome(
+                    lambda: model.direct_kinematics_fast(theta, seed, **kwargs))
+                if e_free is not None:
+                    assert e_free is DirectKinematicsError and e_chk is DirectKinematicsError
+                    seen.add(e_free)
+                    continue
+                dist = np.min([np.linalg.norm(free[:2] - m[:2])
+                               + abs(kin.wrap_angle(free[2] - m[2])) for m in modes])
+                assert dist < 1e-9
+                jump = np.linalg.norm((free - seed) * [1.0, 1.0, l3])
+                stays = (np.sign(_det_a(model, seed, theta)) == np.sign(_det_a(model, free, theta))
+                         and jump <= kwargs.get("max_jump", 0.1))
+                if stays:
+                    assert e_chk is None
+                    np.testing.assert_array_equal(checked, free)
+                else:
+                    assert e_chk is AssemblyModeJumpError
+                seen.add(e_chk)
     assert {None, AssemblyModeJumpError, DirectKinematicsError} <= seen
 
 
@@ -88,15 +110,38 @@ def test_fast_dk_reports_no_assembly_and_bad_input(model):
             model.direct_kinematics_fast(th, seed)
 
 
-def test_control_terms_equal_the_numpy_implementations(gmodel):
+def noc_matrix_form(p, x, xd):
+    """(J, J_dot, M, c, g) at pose x (3,), x' = xd (3,) by the NOC's matrix algebra in numpy
+    (A.24-A.26): N = T J^-1, N_dot theta' = T_dot x' - N J_dot x', M = N^T Mtot N,
+    c = N^T Mtot N_dot theta', g = -N^T W^g, with T, T_dot x' the kernel's twist rows and J = B^-1 A
+    from A, b of kinematics.constraint_matrices."""
+    A, b = kin.constraint_matrices(p, x)
+    J = A / b[:, None]
+    Jd = kin.jacobian_dot(p, x, xd)
+    T, Tb = dyn.twist_map(p, x), dyn.twist_bias(p, x, xd)
+    N = T @ np.linalg.inv(J)
+    Ndot_qd = Tb - N @ (Jd @ xd)
+    Mt = dyn.body_mass_matrix(p)
+    return J, Jd, N.T @ Mt @ N, N.T @ Mt @ Ndot_qd, -N.T @ dyn.gravity_wrench(p)
+
+
+def svd_margins(p, x):
+    """The two singularity margins by numpy: min |b| / (l1 l2) and sigma_min / sigma_max of A
+    homogenised (rows / l2, phi column / l3)."""
+    A, b = kin.constraint_matrices(p, x)
+    Ah = A / p.l2
+    Ah[:, 2] /= p.l3
+    sv = np.linalg.svd(Ah, compute_uv=False)
+    return np.array([np.min(np.abs(b)) / (p.l1 * p.l2), sv[-1] / sv[0]])
+
+
+def test_control_terms_equal_the_matrix_form(gmodel):
     p = gmodel.params
     rng = np.random.default_rng(12)
     for x in random_poses(gmodel, 40, seed=5):
         xd = rng.normal(size=3) * [0.3, 0.3, 1.0]
-        J = kin.jacobian(p, x)
-        Jd = kin.jacobian_dot(p, x, xd)
-        M, c, g = dyn.joint_space_dynamics_noc(p, x, xd)
-        margins = kin.singularity_margins(p, x)
+        J, Jd, M, c, g = noc_matrix_form(p, x, xd)
+        margins = svd_margins(p, x)
         for terms in (gmodel.control_terms(x, xd), gmodel.control_terms(x, theta_dot=J @ xd)):
             np.testing.assert_allclose(terms.velocity, xd, rtol=1e-10, atol=1e-12)
             np.testing.assert_allclose(terms.jacobian, J, rtol=1e-12, atol=1e-12)
