@@ -48,8 +48,6 @@ INFERENCE_METHODS = ("product_sum", "min_max")
 
 _N_SETS = 7  # input sets per input
 _OUT_CENTRES = np.arange(-6, 7) / 6.0  # 13 output centres U_-6..U_6 [-]
-# Rule matrix: input set i (0..6) and j (0..6) fire output set U_(i+j) -> index i + j in 0..12.
-_RULE_INDEX = np.add.outer(np.arange(_N_SETS), np.arange(_N_SETS))  # (7, 7)
 
 
 def input_peaks(s1: float, s2: float) -> np.ndarray:
@@ -120,6 +118,122 @@ def _product_sum_pd(e, de, s_e, s_de, s_u, peaks_e, peaks_de, normalise, out):
             out[r] = s_u[r] * (num / den)
         else:
             out[r] = num / den
+
+
+@njit
+def _block_sum(a, lo, n):
+    """numpy's sum of a block a[lo:lo + n], n <= 128: one accumulator below 8 entries, else eight
+    (entry i into accumulator i % 8) combined pairwise, then the rest (``_pairwise_sum``)."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        r0 += a[lo + i]
+        r1 += a[lo + i + 1]
+        r2 += a[lo + i + 2]
+        r3 += a[lo + i + 3]
+        r4 += a[lo + i + 4]
+        r5 += a[lo + i + 5]
+        r6 += a[lo + i + 6]
+        r7 += a[lo + i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@njit
+def _pairwise_sum(a, lo, n):
+    """The sum of a[lo:lo + n] in numpy's pairwise order (np.sum of a float64 array: blocks of up
+    to 128 entries (``_block_sum``), a longer range split in two at n / 2 rounded down to a
+    multiple of 8, the halves' sums added), so that the compiled min-max inference rounds as
+    ``scipy.integrate.trapezoid`` did. numpy's recursion is run on an explicit stack (numba does
+    not cache recursive functions)."""
+    depth = 64
+    los = np.empty(depth, dtype=np.int64)
+    ns = np.empty(depth, dtype=np.int64)
+    stage = np.empty(depth, dtype=np.int64)
+    vals = np.empty(depth)
+    los[0], ns[0], stage[0] = lo, n, 0
+    sp, vsp = 1, 0
+    while sp > 0:
+        top = sp - 1
+        m = ns[top]
+        if m <= 128:
+            vals[vsp] = _block_sum(a, los[top], m)
+            vsp += 1
+            sp -= 1
+            continue
+        n2 = m // 2
+        n2 -= n2 % 8
+        if stage[top] == 0:             # the left half first
+            stage[top] = 1
+            los[sp], ns[sp], stage[sp] = los[top], n2, 0
+            sp += 1
+        elif stage[top] == 1:           # then the right half
+            stage[top] = 2
+            los[sp], ns[sp], stage[sp] = los[top] + n2, m - n2, 0
+            sp += 1
+        else:                           # both done: their sum
+            vals[vsp - 2] = vals[vsp - 2] + vals[vsp - 1]
+            vsp -= 1
+            sp -= 1
+    return vals[0]
+
+
+@njit
+def _trapezoid(y, x, terms):
+    """The trapezoid rule of scipy.integrate.trapezoid(y, x) on (G,) arrays: the terms
+    (x_(i+1) - x_i) (y_(i+1) + y_i) / 2 into terms (G - 1,) and their pairwise sum."""
+    n = x.shape[0] - 1
+    for i in range(n):
+        terms[i] = (x[i + 1] - x[i]) * (y[i + 1] + y[i]) / 2.0
+    return _pairwise_sum(terms, 0, n)
+
+
+@njit
+def _min_max_pd(e, de, s_e, s_de, s_u, peaks_e, peaks_de, normalise, grid, out_mf, work, out):
+    """Min AND, max aggregation per output set, centroid of the clipped union, per element.
+
+    e, de (n,), normalise, s_e, s_de, s_u (n,) as in ``_product_sum_pd``; grid (G,) the output
+    grid, out_mf (13, G) the output sets on it, work (3, G) scratch. Only the rules between the
+    two non-zero memberships of each input fire (the others have strength 0, as does every set
+    they alone would reach); the centroid is the ratio of two trapezoid integrals."""
+    agg, y, terms = work[0], work[1], work[2]
+    strength = np.zeros(13)
+    for r in range(e.shape[0]):
+        en = e[r]
+        dn = de[r]
+        if normalise:
+            en = min(max(s_e[r] * en, -1.0), 1.0)
+            dn = min(max(s_de[r] * dn, -1.0), 1.0)
+        if not (math.isfinite(en) and math.isfinite(dn)):
+            out[r] = math.nan
+            continue
+        ke, we = _left_peak(en, peaks_e)
+        kd, wd = _left_peak(dn, peaks_de)
+        for k in range(13):
+            strength[k] = 0.0
+        for a in range(2):
+            ma = we if a == 1 else 1.0 - we
+            for b in range(2):
+                k = ke + a + kd + b
+                strength[k] = max(strength[k], min(ma, wd if b == 1 else 1.0 - wd))
+        for g in range(grid.shape[0]):
+            v = 0.0
+            for k in range(ke + kd, ke + kd + 3):
+                v = max(v, min(strength[k], out_mf[k, g]))
+            agg[g] = v
+            y[g] = v * grid[g]
+        u = _trapezoid(y, grid, terms) / _trapezoid(agg, grid, terms)
+        out[r] = s_u[r] * u if normalise else u
 
 
 def _trimf(u: np.ndarray, a: float, b: float, c: float) -> np.ndarray:
@@ -200,10 +314,10 @@ class RuleCoupledFuzzyPD:
         self._peaks_e = input_peaks(*params.peaks_e)
         self._peaks_de = input_peaks(*params.peaks_de)
         self._grid = np.linspace(-1.0, 1.0, int(params.centroid_points))
-        if params.inference == "min_max":
-            h = 1.0 / 6.0
-            # (13, G)
-            self._out_mf = np.stack([_trimf(self._grid, c - h, c, c + h) for c in _OUT_CENTRES])
+        h = 1.0 / 6.0
+        #: the output sets on the grid (13, G) and the min-max inference's scratch (3, G)
+        self._out_mf = np.stack([_trimf(self._grid, c - h, c, c + h) for c in _OUT_CENTRES])
+        self._mm_work = np.empty((3, self._grid.shape[0]))
 
     def normalise(self, e: np.ndarray, de: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Eq. 28-29: normalised, clipped inputs; shapes (3,), (3,) in [-1, 1]."""
@@ -222,18 +336,15 @@ class RuleCoupledFuzzyPD:
             out = np.empty(e_n.shape[0])
             _product_sum_pd(e_n, de_n, out, out, out, self._peaks_e, self._peaks_de, False, out)
             return out
-        # min AND, max aggregation per output set, centroid of the clipped union
-        mu_e = input_memberships(e_n, self._peaks_e)  # (n, 7)
-        mu_de = input_memberships(de_n, self._peaks_de)  # (n, 7)
-        w = np.minimum(mu_e[:, :, None], mu_de[:, None, :])  # (n, 7, 7)
-        strength = np.zeros((w.shape[0], _OUT_CENTRES.size))
-        for k in range(_OUT_CENTRES.size):
-            mask = _RULE_INDEX == k
-            strength[:, k] = np.max(w[:, mask], axis=1)
-        agg = np.max(np.minimum(strength[:, :, None], self._out_mf[None, :, :]), axis=1)  # (n, G)
-        from scipy.integrate import trapezoid  # here, not at import: only min_max needs scipy
-
-        return trapezoid(agg * self._grid, self._grid, axis=1) / trapezoid(agg, self._grid, axis=1)
+        # min AND, max aggregation per output set, centroid of the clipped union (compiled)
+        e_n, de_n = (
+            np.ascontiguousarray(e_n, dtype=float),
+            np.ascontiguousarray(de_n, dtype=float),
+        )
+        out = np.empty(e_n.shape[0])
+        _min_max_pd(e_n, de_n, out, out, out, self._peaks_e, self._peaks_de, False, self._grid,
+                    self._out_mf, self._mm_work, out)
+        return out
 
     def __call__(self, e: np.ndarray, de: np.ndarray) -> np.ndarray:
         """u_PD = S_u * u_hat(e_n, de_n), shape (3,)."""
@@ -252,8 +363,22 @@ class RuleCoupledFuzzyPD:
                 out,
             )
             return out
-        e_n, de_n = self.normalise(e, de)
-        return self.s_u * self.normalised_output(e_n, de_n)
+        out = np.empty(3)
+        _min_max_pd(
+            np.ascontiguousarray(e, dtype=float),
+            np.ascontiguousarray(de, dtype=float),
+            self.s_e,
+            self.s_de,
+            self.s_u,
+            self._peaks_e,
+            self._peaks_de,
+            True,
+            self._grid,
+            self._out_mf,
+            self._mm_work,
+            out,
+        )
+        return out
 
     def small_signal_gains(self) -> Tuple[np.ndarray, np.ndarray]:
         """Gains of u_PD at zero error (product-sum): Kp / (3 S1_e), Kd / (3 S1_de); shapes (3,),
