@@ -1,15 +1,15 @@
 """The compiled closed loop (rrr3_study.fast_loop, ``run_closed_loop(engine="fast")``) equals
 the reference loop (the controller, plant, sensor and monitor classes step by step) to 1e-12 in
-every mode, with and without the harmonic disturbance, with exact and with modelled sensors; a
-stray burst, a divergence stop, the contraction tuner's back-off and the runs the driver does not
-cover give the reference's result or exception; the sweep's fast rows equal its reference rows
-(issue 11 item 4).
+every mode, with and without the harmonic disturbance, with exact and with modelled sensors, with
+min_max inference; a stray burst, a divergence stop, the contraction tuner's back-off and the runs
+the driver does not cover give the reference's result or exception; the sweep's fast rows equal
+its reference rows (issue 11 item 4).
 
 Both engines also equal the traces stored in data/closed_loop_pinned.npz to 1e-12: the six
-modes and three configurations the compiled loop does not cover (min_max inference, the rls
-estimator) or covers by a flag (model_based AFC), recorded before the controller sequence became
-one compiled step for both engines. Regenerate them only for an intended change of the results:
-``python tests/test_fast_loop.py --write``.
+modes (modelled sensors) and three other configurations (min_max inference, the rls estimator,
+the model_based AFC), recorded before the controller's sequence became one compiled step
+(rrr3_control.controllers.control_step) that both engines run. Regenerate them only for an
+intended change of the results: ``python tests/test_fast_loop.py --write``.
 
 One module compiles the driver (numba, cached on disk): the first test pays the compile."""
 
@@ -132,7 +132,8 @@ def test_contraction_back_off_is_the_references():
 
 def test_runs_the_driver_does_not_cover_are_the_references():
     """A plant stopped at a singularity raises the reference's PlantStateError (same message);
-    min_max inference and the rls estimator run the reference loop."""
+    the rls estimator runs the reference loop; min_max inference is control_step's (compiled):
+    the fast loop runs it, equal to the reference."""
     sc = make_scenario(
         mode="flrac_afc", disturbance="harmonic", duration=1.4,
         controller_overrides={"afc_torque_band": 1e6},
@@ -142,15 +143,16 @@ def test_runs_the_driver_does_not_cover_are_the_references():
     with pytest.raises(PlantStateError) as fast_exc:
         run_closed_loop(sc, stray=PAPER_BURST, stop_on_divergence=False, engine="fast")
     assert str(fast_exc.value) == str(ref_exc.value)
-    for mode, over in (
-        ("flrac", {"fuzzy_inference": "min_max"}),
-        ("flrac_aafc", {"aafc_estimator": "rls"}),
-    ):
-        sc = make_scenario(mode=mode, disturbance="harmonic", duration=0.1,
-                           controller_overrides=over)
-        ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
-        _assert_equal_runs(ref, fast, tol=0.0)
-        assert fast[0].engine == "reference"  # not covered: the reference ran
+    sc = make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.1,
+                       controller_overrides={"aafc_estimator": "rls"})
+    ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+    _assert_equal_runs(ref, fast, tol=0.0)
+    assert fast[0].engine == "reference"  # not covered: the reference ran
+    sc = make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.3,
+                       controller_overrides={"fuzzy_inference": "min_max"})
+    ref, fast = run_closed_loop(sc), run_closed_loop(sc, engine="fast")
+    _assert_equal_runs(ref, fast)
+    assert fast[0].engine == "fast"
 
 
 def test_unknown_engine_is_refused():

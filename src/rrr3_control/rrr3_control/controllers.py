@@ -40,15 +40,25 @@ from typing import (
 import numpy as np
 import yaml
 
-from rrr3_model.errors import ModelError
-from rrr3_model.model import ControlTerms
+from rrr3_model import closed_form as cf
+from rrr3_model.direct_kinematics import direct_kinematics_error
+from rrr3_model.jit import njit
+from rrr3_model.model import control_terms_error
 from rrr3_model.schema import Schema, check_fields, file_values, load_schema
 from rrr3_model.yaml_files import read_yaml
 
 from . import rac
-from .afc import ActiveForceControl, AfcParams
+from .afc import (
+    AfcParams,
+    FirstOrderLowPass,
+    afc_base_kernel,
+    afc_command_kernel,
+    afc_nominal_kernel,
+    afc_update_kernel,
+    clip_scalar,
+)
 from .errors import ControlConfigError, SamplePeriodError, UnknownModeError
-from .fuzzy import FuzzyPDParams, RuleCoupledFuzzyPD
+from .fuzzy import FuzzyPDParams, RuleCoupledFuzzyPD, _min_max_pd, _product_sum_pd
 from .inertia_estimation import InertiaEstimator, InertiaEstimatorParams
 from .trajectory import Setpoint
 
@@ -69,6 +79,13 @@ __all__ = [
     "load_controller_config",
     "controller_schema",
     "make_controller",
+    "control_step",
+    "StepParams",
+    "StepState",
+    "StepOutput",
+    "step_mode",
+    "step_work",
+    "STEP_OK",
 ]
 
 
@@ -326,9 +343,10 @@ def _finite3(a: np.ndarray) -> bool:
 
 
 def _vec3(v: Any) -> Optional[np.ndarray]:
-    """v as a finite float array of shape (3,), or None."""
+    """v as a finite float array of shape (3,) (a contiguous writeable copy: the compiled step's
+    argument type), or None."""
     try:
-        a = np.asarray(v, dtype=float)
+        a = np.array(v, dtype=float)
     except (TypeError, ValueError):
         return None
     if a.shape != (3,) or not _finite3(a):
@@ -338,20 +356,16 @@ def _vec3(v: Any) -> Optional[np.ndarray]:
 
 # -- the contract's types ----------------------------------------------------------------------
 class ControllerModel(Protocol):
-    """What the controller needs of its own model (rrr3_model.model.Rrr3Model provides it)."""
+    """What the controller needs of its own model (rrr3_model.model.Rrr3Model provides it): the
+    packed parameters and the direct kinematics' settings the compiled step runs with."""
 
-    def direct_kinematics_fast(self, theta: np.ndarray, seed: np.ndarray) -> np.ndarray:
-        """pose (3,) [m, m, rad] for theta (3,) [rad], Newton from seed (3,)."""
+    @property
+    def packed(self) -> np.ndarray:
+        """The model's parameters packed for the kernels (rrr3_model.closed_form.pack_params)."""
         ...
 
-    def control_terms(
-        self,
-        pose: np.ndarray,
-        pose_dot: Optional[np.ndarray] = None,
-        *,
-        theta_dot: Optional[np.ndarray] = None,
-    ) -> ControlTerms:
-        """J, J_dot, M, C theta' + G, the margins and x' at pose (3,) (one compiled call)."""
+    def direct_kinematics_settings(self) -> Tuple[float, int, float, float, bool]:
+        """(tol, max_iter, max_step, max_jump, check_mode) of the direct kinematics."""
         ...
 
 
@@ -403,6 +417,211 @@ OUTER_LOOPS: Dict[str, Callable[[ControllerConfig], OuterLoop]] = {
 }
 
 
+# -- the control step: the one spelling of the controller's sequence ------------------------------
+#: control_step's results: OK, or where the step stopped (the controller holds its last torque)
+STEP_OK = 0
+STEP_DK_FAILED = 1         # the direct kinematics failed (its status in StepOutput.codes[0])
+STEP_DK_NOT_FINITE = 2     # it returned a non-finite pose
+STEP_TERMS_FAILED = 3      # control_terms failed (its status in StepOutput.codes[0])
+STEP_VEL_NOT_FINITE = 4    # x' = J^-1 theta' is not finite
+STEP_TAU_NOT_FINITE = 5    # the law gave a non-finite torque
+#: the outer loop of a mode, as control_step's mode tuple names it
+OUTER_PD, OUTER_FUZZY_PRODUCT_SUM, OUTER_FUZZY_MIN_MAX = 0, 1, 2
+
+
+class StepParams(NamedTuple):
+    """What ``control_step`` runs with, fixed for a Controller (``Controller.step_params``).
+
+    p: the controller model's packed parameters; dk_*: the direct kinematics' settings; kp, kd
+    (3,): the linear PD; s_e, s_de, s_u (3,), peaks_e, peaks_de (7,), grid (G,), out_mf (13, G):
+    the fuzzy PD (RuleCoupledFuzzyPD); classic: the AFC combination; afc_inertia (3,) [kg m^2]:
+    the fixed IN; limit (3,) [N m]: the torque limit; band [N m]: the AFC's torque band; alpha:
+    its low-pass factor."""
+
+    p: np.ndarray
+    dk_tol: float
+    dk_max_iter: int
+    dk_max_step: float
+    dk_max_jump: float
+    dk_check_mode: bool
+    kp: np.ndarray
+    kd: np.ndarray
+    s_e: np.ndarray
+    s_de: np.ndarray
+    s_u: np.ndarray
+    peaks_e: np.ndarray
+    peaks_de: np.ndarray
+    grid: np.ndarray
+    out_mf: np.ndarray
+    classic: bool
+    afc_inertia: np.ndarray
+    limit: np.ndarray
+    band: float
+    alpha: float
+
+
+class StepState(NamedTuple):
+    """The controller's state between steps (arrays ``control_step`` updates in place).
+
+    pose, vel (3,): the last good pose estimate and x'; last_torque (3,) [N m]: the last clipped
+    command (the AFC's band centre); afc_y, tau_d (2, 3): the low-pass states and the estimates
+    tau_d* of the two AFC estimators (row 0: the fixed IN, row 1: the online IN of the *_aafc
+    modes; both run in every mode); flags (3,) int64: a pose estimate exists, and each filter's
+    state is valid."""
+
+    pose: np.ndarray
+    vel: np.ndarray
+    last_torque: np.ndarray
+    afc_y: np.ndarray
+    tau_d: np.ndarray
+    flags: np.ndarray
+
+
+class StepOutput(NamedTuple):
+    """What ``control_step`` wrote (buffers reused every step).
+
+    pose, vel (3,): this sample's estimate; e, de (3,): the errors; theta_ref_dd (3,); tau (3,):
+    the law's torque, torque (3,): clipped to the limit; margins (2,); dk_info (DK_INFO_SIZE,):
+    the direct kinematics' info; codes (2,) int64: the failed kernel's status, saturated."""
+
+    pose: np.ndarray
+    vel: np.ndarray
+    e: np.ndarray
+    de: np.ndarray
+    theta_ref_dd: np.ndarray
+    tau: np.ndarray
+    torque: np.ndarray
+    margins: np.ndarray
+    dk_info: np.ndarray
+    codes: np.ndarray
+
+
+def step_work(grid_points: int) -> Tuple[Any, ...]:
+    """The scratch tuple of ``control_step`` (every array written before it is read): the kernels'
+    own, J, J_dot, J_dot x', M, c, g, and the law's intermediate results; grid_points: the fuzzy
+    PD's output grid (its min-max scratch)."""
+    return (cf.direct_kinematics_work(), cf.control_terms_work(), np.empty((3, 3)),
+            np.empty((3, 3)), np.empty(3), np.empty((3, 3)), np.empty(3), np.empty(3),
+            np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
+            np.empty(3), np.empty(3), np.empty((3, grid_points)))
+
+
+def step_mode(spec: ModeSpec, inference: str) -> Tuple[int, bool, bool]:
+    """``control_step``'s mode tuple (outer loop code, AFC, adaptive IN) of a ModeSpec."""
+    if spec.outer == "pd":
+        outer = OUTER_PD
+    else:
+        outer = OUTER_FUZZY_MIN_MAX if inference == "min_max" else OUTER_FUZZY_PRODUCT_SUM
+    return outer, bool(spec.afc), bool(spec.adaptive)
+
+
+@njit
+def _finite3_kernel(a):
+    """All three entries of a (3,) finite."""
+    return math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
+
+
+@njit
+def _afc_update(k, inertia, theta_dd, mass, bias, q_meas, prm, st, nom):
+    """AFC estimator k (0: fixed IN, 1: online IN) from the measured torque and acceleration
+    (Eq. 32, ActiveForceControl.update with the last command as the band's centre)."""
+    afc_nominal_kernel(prm.classic, inertia, theta_dd, mass, bias, nom)
+    valid, _bounded = afc_update_kernel(q_meas, nom, st.last_torque, True, prm.limit, prm.band,
+                                        prm.alpha, st.afc_y[k], st.flags[1 + k] != 0,
+                                        st.tau_d[k])
+    st.flags[1 + k] = 1 if valid else 0
+
+
+@njit
+def _afc_without_pose(theta_dd, q_meas, inertia, prm, st, nom, mass, bias):
+    """A step without a pose estimate keeps the classic AFC estimates current (they need no
+    pose: IN theta''); the model-based ones wait."""
+    if prm.classic:
+        _afc_update(0, prm.afc_inertia, theta_dd, mass, bias, q_meas, prm, st, nom)
+        _afc_update(1, inertia, theta_dd, mass, bias, q_meas, prm, st, nom)
+
+
+@njit
+def control_step(sample, ref, inertia, mode, prm, st, out, w):
+    """One controller step after its inputs were accepted: the pose estimate, the mode's law, the
+    AFC estimates and the clipped command (``Controller.update`` and the compiled closed loop,
+    rrr3_study.fast_loop, both run it).
+
+    sample: (theta, theta', theta'', Q) (3,) each [rad, rad/s, rad/s^2, N m], finite; ref: the
+    setpoint (pose, velocity, acceleration) (3,) each; inertia (3,) [kg m^2]: the online IN of
+    this sample; mode: ``step_mode``'s (outer loop, AFC, adaptive); prm: StepParams; st:
+    StepState (updated); out: StepOutput (written); w: ``step_work``'s scratch.
+
+    1. the pose by direct kinematics seeded by the last estimate (the setpoint's pose before the
+       first), x' = J^-1 theta' (Eq. 1) and the model terms there (closed_form.control_terms);
+       on failure the estimate is held and the classic AFC estimates are kept current;
+    2. e, e' (Eq. 18), the outer loop (Eq. 17: linear PD or fuzzy PD), Eq. 7;
+    3. both AFC estimates from the last step's torque and acceleration (Eq. 32), every mode;
+    4. the computed torque, or the AFC command (Eq. 32 in series, fixed or online IN) with its
+       back-calculation; clipped to the limit.
+    Returns STEP_OK or the STEP_* code of where it stopped.
+    """
+    theta, theta_d, theta_dd, q_meas = sample
+    ref_pose, ref_vel, ref_acc = ref
+    outer, afc, adaptive = mode
+    dk_w, ct_w, J, Jd, jdxd, M, c, g, seed, u_pd, acc_ref, bias, nom, tau_ct, base, work3, \
+        mm_work = w
+    for j in range(3):
+        seed[j] = st.pose[j] if st.flags[0] != 0 else ref_pose[j]
+    status = cf.direct_kinematics_newton_ws(
+        theta, seed, prm.p, prm.dk_tol, prm.dk_max_iter, prm.dk_max_step, prm.dk_max_jump,
+        prm.dk_check_mode, out.pose, out.dk_info, dk_w,
+    )
+    if status != cf.OK or not _finite3_kernel(out.pose):
+        out.codes[0] = status
+        _afc_without_pose(theta_dd, q_meas, inertia, prm, st, nom, M, bias)
+        return STEP_DK_FAILED if status != cf.OK else STEP_DK_NOT_FINITE
+    status = cf.control_terms_ws(out.pose, theta_d, True, prm.p, out.vel, J, Jd, jdxd, M, c, g,
+                                 out.margins, ct_w)
+    if status != cf.OK or not _finite3_kernel(out.vel):
+        out.codes[0] = status
+        _afc_without_pose(theta_dd, q_meas, inertia, prm, st, nom, M, bias)
+        return STEP_TERMS_FAILED if status != cf.OK else STEP_VEL_NOT_FINITE
+    for j in range(3):
+        st.pose[j] = out.pose[j]
+        st.vel[j] = out.vel[j]
+    st.flags[0] = 1
+    rac.tracking_errors_kernel(ref_pose, ref_vel, out.pose, out.vel, out.e, out.de)
+    if outer == OUTER_PD:
+        rac.linear_pd_kernel(out.e, out.de, prm.kp, prm.kd, u_pd)
+    elif outer == OUTER_FUZZY_PRODUCT_SUM:
+        _product_sum_pd(out.e, out.de, prm.s_e, prm.s_de, prm.s_u, prm.peaks_e, prm.peaks_de,
+                        True, u_pd)
+    else:
+        _min_max_pd(out.e, out.de, prm.s_e, prm.s_de, prm.s_u, prm.peaks_e, prm.peaks_de, True,
+                    prm.grid, prm.out_mf, mm_work, u_pd)
+    rac.resolved_acceleration_kernel(ref_acc, u_pd, acc_ref)                     # Eq. 17
+    rac.joint_reference_acceleration_kernel(J, Jd, acc_ref, out.vel, out.theta_ref_dd,
+                                            work3)                               # Eq. 7
+    for j in range(3):
+        bias[j] = c[j] + g[j]
+    _afc_update(0, prm.afc_inertia, theta_dd, M, bias, q_meas, prm, st, nom)
+    _afc_update(1, inertia, theta_dd, M, bias, q_meas, prm, st, nom)
+    rac.computed_torque_kernel(M, bias, out.theta_ref_dd, tau_ct)
+    if afc:
+        k = 1 if adaptive else 0
+        afc_base_kernel(prm.classic, inertia if adaptive else prm.afc_inertia,
+                        out.theta_ref_dd, tau_ct, base)
+        afc_command_kernel(base, st.tau_d[k], prm.limit, out.tau)
+    else:
+        for j in range(3):
+            out.tau[j] = tau_ct[j]
+    if not _finite3_kernel(out.tau):
+        return STEP_TAU_NOT_FINITE
+    saturated = False
+    for j in range(3):                  # np.clip(tau, -limit, limit)
+        out.torque[j] = clip_scalar(out.tau[j], prm.limit[j])
+        saturated = saturated or out.torque[j] != out.tau[j]
+        st.last_torque[j] = out.torque[j]
+    out.codes[1] = 1 if saturated else 0
+    return STEP_OK
+
+
 class _Inputs(NamedTuple):
     """One sample's accepted inputs: theta, theta', theta'' [rad, rad/s, rad/s^2], the measured
     torque [N m] (3,) each; the setpoint used and whether it is a held (stale) one."""
@@ -413,24 +632,6 @@ class _Inputs(NamedTuple):
     q_meas: np.ndarray
     ref: Setpoint
     stale: bool
-
-
-class _Estimate(NamedTuple):
-    """The pose estimate of one sample: pose, x' (3,), the model terms there, the smaller margin."""
-
-    pose: np.ndarray
-    vel: np.ndarray
-    terms: ControlTerms
-    margin: float
-
-
-class _Law(NamedTuple):
-    """The control law's result: torque (3,) [N m] before the limit, e, e' (3,), theta_ref''."""
-
-    tau: np.ndarray
-    e: np.ndarray
-    de: np.ndarray
-    theta_ref_dd: np.ndarray
 
 
 class _Hold(Exception):
@@ -449,7 +650,8 @@ class Controller:
 
     model: the controller's own model (ControllerModel, e.g. rrr3_model.model.Rrr3Model: its
     parameters may differ from the plant's); config: ControllerConfig; mode: one of CONTROLLERS
-    (default config.mode). The mode's outer loop is an OuterLoop object (OUTER_LOOPS).
+    (default config.mode). The mode's outer loop is an OuterLoop object (OUTER_LOOPS); the step
+    itself is the compiled ``control_step`` on ``step_params`` and ``step_state``.
     """
 
     def __init__(
@@ -462,28 +664,47 @@ class Controller:
             name: OUTER_LOOPS[name](config)
             for name in sorted({m.outer for m in CONTROLLERS.values()})
         }
-        self.fuzzy = self.outer_loops["fuzzy"]
-        self.afc = ActiveForceControl(config.afc_params(), config.control_period)
-        #: the AFC estimator of the *_aafc modes (IN = the online estimate); both run every step
-        self.aafc = ActiveForceControl(config.afc_params(), config.control_period)
+        self.fuzzy = cast(RuleCoupledFuzzyPD, self.outer_loops["fuzzy"])
+        pd = cast(LinearPD, self.outer_loops["pd"])
+        afc = config.afc_params()
+        tol, max_iter, max_step, max_jump, dk_check = model.direct_kinematics_settings()
+        fz = self.fuzzy
+        #: control_step's fixed inputs
+        self.step_params = StepParams(
+            np.ascontiguousarray(model.packed, dtype=float), tol, max_iter, max_step, max_jump,
+            dk_check, np.array(pd.kp, dtype=float), np.array(pd.kd, dtype=float), fz.s_e,
+            fz.s_de, fz.s_u, fz._peaks_e, fz._peaks_de, fz._grid, fz._out_mf,
+            afc.combination == "classic", np.array(afc.inertia), np.array(afc.torque_limit),
+            afc.torque_band, FirstOrderLowPass(afc.cutoff_hz, config.control_period).alpha,
+        )
+        #: the state control_step updates (reset() zeroes it)
+        self.step_state = StepState(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros((2, 3)),
+                                    np.zeros((2, 3)), np.zeros(3, dtype=np.int64))
+        self.step_output = StepOutput(np.empty(3), np.empty(3), np.empty(3), np.empty(3),
+                                      np.empty(3), np.empty(3), np.empty(3),
+                                      np.empty(cf.N_MARGINS), np.empty(cf.DK_INFO_SIZE),
+                                      np.zeros(2, dtype=np.int64))
+        self.step_scratch = step_work(fz._grid.shape[0])
         self.inertia_estimator = InertiaEstimator(
             config.inertia_estimator_params(), config.control_period)
         self.mode = config.mode if mode is None else mode
         self._spec = check_mode(self.mode)
         self._outer = self.outer_loops[self._spec.outer]
+        self.step_mode = step_mode(self._spec, config.fuzzy_inference)
         self.reset()
 
     # -- lifecycle ---------------------------------------------------------------------------------
     def reset(self, seed_pose: Optional[np.ndarray] = None) -> None:
         """Forget all state. seed_pose (3,): first seed of the direct kinematics (default: the first
         setpoint's pose)."""
-        self.afc.reset()
-        self.aafc.reset()
+        st = self.step_state
         self.inertia_estimator.reset()
         self._inertia = self.inertia_estimator.inertia
-        self._pose = None if seed_pose is None else np.asarray(seed_pose, dtype=float).copy()
-        self._vel = np.zeros(3)
-        self._last_torque = np.zeros(3)
+        for a in (st.vel, st.last_torque, st.afc_y, st.tau_d, st.flags):
+            a[...] = 0
+        if seed_pose is not None:
+            st.pose[:] = np.asarray(seed_pose, dtype=float)
+            st.flags[0] = 1
         self._last_ref: Optional[Setpoint] = None
         self._t_prev: Optional[float] = None
         self.rejected_inputs = 0
@@ -494,12 +715,14 @@ class Controller:
         """Change the control law at run time; pose estimate and AFC/filter states are kept."""
         self._spec = check_mode(new_mode)
         self._outer = self.outer_loops[self._spec.outer]
+        self.step_mode = step_mode(self._spec, self.config.fuzzy_inference)
         self.mode = new_mode
 
     @property
     def pose_estimate(self) -> Optional[np.ndarray]:
         """Last good pose estimate (3,) or None before the first sample."""
-        return None if self._pose is None else self._pose.copy()
+        st = self.step_state
+        return st.pose.copy() if st.flags[0] else None
 
     # -- the step ----------------------------------------------------------------------------------
     def update(
@@ -516,42 +739,66 @@ class Controller:
         of it (lost samples, counted in ``lost_samples`` and noted in the message); anything else
         means the plant's dt differs from control_period and raises SamplePeriodError.
 
-        Four steps: read the inputs, estimate the pose, run the law, build the output; a step that
-        cannot go on answers with the held torque (fault, ``_hold``).
+        Read the inputs, update the online IN, then ``control_step`` (pose estimate, law, AFC,
+        clipped command); a step that cannot go on answers with the held torque (fault,
+        ``_hold``).
         """
         lost = self._check_sample_time(t)
         try:
             inputs = self._read_inputs(sample, ref, setpoint_stale)
-            # the online IN estimate, from the measured torque and acceleration: every mode
-            self._inertia = self.inertia_estimator.update(inputs.q_meas, inputs.theta_dd)
-            est = self._estimate_pose(inputs)
-            law = self._law(inputs, est)
         except _Hold as hold:
             return self._hold(hold.message, hold.stale, hold.margin)
+        # the online IN estimate, from the measured torque and acceleration: every mode
+        self._inertia = self.inertia_estimator.update(inputs.q_meas, inputs.theta_dd)
+        st, out, r = self.step_state, self.step_output, inputs.ref
+        seed = st.pose.copy() if st.flags[0] else r.pose
+        status = control_step(
+            (inputs.theta, inputs.theta_d, inputs.theta_dd, inputs.q_meas),
+            (r.pose, r.velocity, r.acceleration), self._inertia, self.step_mode,
+            self.step_params, st, out, self.step_scratch,
+        )
+        margin = float(min(out.margins[0], out.margins[1]))
+        if status != STEP_OK:
+            return self._hold(self._step_failure(status, inputs, seed), inputs.stale,
+                              margin if status == STEP_TAU_NOT_FINITE else float("nan"))
         messages = [f"{lost} sample(s) lost before this one"] if lost else []
-        if not (est.margin >= self.config.singularity_threshold):
-            messages.append(f"near singularity (margin {est.margin:.3g})")
-        tau_sat = np.minimum(np.maximum(law.tau, -self._limit), self._limit)  # = np.clip (finite)
-        saturated = bool((tau_sat != law.tau).any())
+        if not (margin >= self.config.singularity_threshold):
+            messages.append(f"near singularity (margin {margin:.3g})")
+        saturated = bool(out.codes[1])
         if saturated:
             messages.append("torque clipped to the limit")
-        self._last_torque = tau_sat
         return self._output(
-            tau_sat,
-            est.pose,
-            est.vel,
-            law.e,
-            law.de,
-            law.theta_ref_dd,
+            out.torque.copy(),
+            out.pose,
+            out.vel,
+            out.e.copy(),
+            out.de.copy(),
+            out.theta_ref_dd.copy(),
             saturated,
             False,
-            est.margin,
+            margin,
             inputs.stale,
             "; ".join(messages),
         )
 
+    def _step_failure(self, status: int, inputs: _Inputs, seed: np.ndarray) -> str:
+        """The message of a ``control_step`` that stopped with ``status``."""
+        out = self.step_output
+        if status == STEP_DK_FAILED:
+            exc = direct_kinematics_error(int(out.codes[0]), inputs.theta, seed, out.pose,
+                                          out.dk_info, self.step_params.dk_max_jump)
+            return f"pose estimate failed, last good estimate held: {exc}"
+        if status == STEP_DK_NOT_FINITE:
+            return "pose estimate failed, last good estimate held: non-finite direct kinematics"
+        if status == STEP_TERMS_FAILED:
+            exc = control_terms_error(int(out.codes[0]), out.pose, inputs.theta_d)
+            return f"pose estimate failed, last good estimate held: {exc}"
+        if status == STEP_VEL_NOT_FINITE:
+            return "velocity estimate not finite (singular J), last good estimate held"
+        return "control law gave a non-finite torque, last torque held"
+
     def _read_inputs(self, sample: JointSample, ref: Optional[Setpoint], stale: bool) -> _Inputs:
-        """Step 1: the sensor sample and the setpoint, checked (a malformed one is counted in
+        """The sensor sample and the setpoint, checked (a malformed one is counted in
         rejected_inputs; a missing or malformed setpoint holds the last one, stale)."""
         theta, theta_d, theta_dd, q_meas = (
             _vec3(getattr(sample, n, None))
@@ -574,86 +821,21 @@ class Controller:
             ref, stale = self._last_ref, True
         return _Inputs(theta, theta_d, theta_dd, q_meas, ref, stale)
 
-    def _estimate_pose(self, inputs: _Inputs) -> _Estimate:
-        """Step 2: the pose by direct kinematics seeded by the previous estimate, x' = J^-1 theta'
-        (Eq. 1), and the model terms there; on failure the last good estimate is held."""
-        seed = self._pose if self._pose is not None else inputs.ref.pose
-        try:
-            # compiled kernels, equal to direct_kinematics / jacobian / singularity_margins /
-            # jacobian_dot / joint_space_dynamics to rounding (rrr3_model test_fast_paths.py)
-            pose = self.model.direct_kinematics_fast(inputs.theta, seed)
-            if pose.shape != (3,) or not _finite3(pose):
-                raise ValueError("non-finite direct kinematics")
-            terms = self.model.control_terms(pose, theta_dot=inputs.theta_d)
-            vel = terms.velocity
-            margin = float(min(terms.margins[0], terms.margins[1]))
-        except (ModelError, ValueError, np.linalg.LinAlgError) as exc:
-            self._update_afc_classic_only(inputs.q_meas, inputs.theta_dd)
-            raise _Hold(
-                f"pose estimate failed, last good estimate held: {exc}", inputs.stale
-            ) from None
-        if not _finite3(vel):
-            self._update_afc_classic_only(inputs.q_meas, inputs.theta_dd)
-            raise _Hold(
-                "velocity estimate not finite (singular J), last good estimate held", inputs.stale
-            )
-        self._pose, self._vel = pose, vel
-        return _Estimate(pose, vel, terms, margin)
-
-    def _law(self, inputs: _Inputs, est: _Estimate) -> _Law:
-        """Step 3: the mode's outer loop (Eq. 17), Eq. 7, computed torque, AFC (Eq. 32) in series
-        when the mode has it. The AFC estimate runs in every mode (warm after a switch)."""
-        terms, ref = est.terms, inputs.ref
-        try:
-            e, de = rac.tracking_errors(ref.pose, ref.velocity, est.pose, est.vel)
-            acc_ref = rac.resolved_acceleration(ref.acceleration, self._outer(e, de))  # Eq. 17
-            theta_ref_dd = rac.joint_reference_acceleration(
-                terms.jacobian, terms.jacobian_dot, acc_ref, est.vel
-            )  # Eq. 7
-            mass = terms.mass
-            bias = terms.velocity_torque + terms.gravity_torque
-            # AFC estimate from the last step's measured torque and acceleration (Eq. 32),
-            # in every mode
-            self.afc.update(
-                inputs.q_meas, self.afc.nominal_torque(inputs.theta_dd, mass=mass, bias=bias),
-                self._last_torque,
-            )
-            self.aafc.update(
-                inputs.q_meas,
-                self.aafc.nominal_torque(inputs.theta_dd, mass=mass, bias=bias,
-                                         inertia=self._inertia),
-                self._last_torque,
-            )
-            tau_ct = rac.computed_torque(mass, bias, theta_ref_dd)
-            if not self._spec.afc:
-                tau = tau_ct
-            elif self._spec.adaptive:
-                tau = self.aafc.command(theta_ref_dd, computed_torque=tau_ct,
-                                        inertia=self._inertia)
-            else:
-                tau = self.afc.command(theta_ref_dd, computed_torque=tau_ct)
-        except (ModelError, ValueError, np.linalg.LinAlgError) as exc:
-            raise _Hold(f"control law failed: {exc}", inputs.stale, est.margin) from None
-        if not _finite3(tau):
-            raise _Hold(
-                "control law gave a non-finite torque, last torque held", inputs.stale, est.margin
-            )
-        return _Law(tau, e, de, theta_ref_dd)
-
     def _hold(self, message: str, stale: bool, margin: float = float("nan")) -> ControlOutput:
         """Fallback output (fault = True): the last good torque within the limit, the last good
         estimate."""
         self.faults += 1
-        tau = np.clip(self._last_torque, -self._limit, self._limit)
-        pose = self._pose if self._pose is not None else _NAN3
+        st = self.step_state
+        tau = np.clip(st.last_torque, -self._limit, self._limit)
+        pose = st.pose if st.flags[0] else _NAN3
         return self._output(
             tau,
             pose,
-            self._vel,
+            st.vel,
             _NAN3.copy(),
             _NAN3.copy(),
             _NAN3.copy(),
-            bool((tau != self._last_torque).any()),
+            bool((tau != st.last_torque).any()),
             True,
             margin,
             stale,
@@ -674,7 +856,8 @@ class Controller:
         stale: bool,
         message: str,
     ) -> ControlOutput:
-        """Step 4, the one place a ControlOutput is built (estimates copied)."""
+        """The one place a ControlOutput is built (estimates copied)."""
+        spec = self._spec
         return ControlOutput(
             mode=self.mode,
             torque=torque,
@@ -683,8 +866,7 @@ class Controller:
             pose_error=e,
             velocity_error=de,
             disturbance_estimate=(
-                (self.aafc if self._spec.adaptive else self.afc).disturbance_estimate
-                if self._spec.afc else np.zeros(3)
+                -self.step_state.tau_d[1 if spec.adaptive else 0] if spec.afc else np.zeros(3)
             ),
             theta_ref_dd=theta_ref_dd,
             saturated=saturated,
@@ -723,13 +905,6 @@ class Controller:
             f"(controller.yaml)"
             + (" (time did not advance)" if gap <= 0 else "")
         )
-
-    def _update_afc_classic_only(self, q_meas: np.ndarray, theta_dd: np.ndarray) -> None:
-        """Keep the AFC estimate current when no pose is available (classic form needs none)."""
-        if self.afc.params.combination == "classic":
-            self.afc.update(q_meas, self.afc.nominal_torque(theta_dd), self._last_torque)
-            self.aafc.update(q_meas, self.aafc.nominal_torque(theta_dd, inertia=self._inertia),
-                             self._last_torque)
 
 
 def make_controller(

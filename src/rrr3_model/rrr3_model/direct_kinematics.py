@@ -33,8 +33,8 @@ from .errors import AssemblyModeJumpError, DirectKinematicsError
 from .kinematics import elbows, loop_closure_residual, wrap_angle
 from .params import RobotParams
 
-__all__ = ["direct_kinematics", "direct_kinematics_packed", "assembly_modes", "newton_polish",
-           "elimination_function"]
+__all__ = ["direct_kinematics", "direct_kinematics_packed", "direct_kinematics_error",
+           "assembly_modes", "newton_polish", "elimination_function"]
 
 
 def _inputs(theta, seed):
@@ -69,12 +69,37 @@ def newton_polish(params: RobotParams, theta, seed, tol: float = 1e-13, max_iter
     return x, status == cf.OK, int(info[0])
 
 
+def direct_kinematics_error(status: int, theta: np.ndarray, seed: np.ndarray, x: np.ndarray,
+                            info: np.ndarray, max_jump: float) -> Exception:
+    """The exception a failed ``closed_form.direct_kinematics_newton`` means: its status (not OK),
+    theta, seed (3,), the last iterate x (3,) and its info vector (DK_INFO_SIZE,).
+    NOT_CONVERGED: DirectKinematicsError; ASSEMBLY_JUMP: AssemblyModeJumpError (max_jump [m]
+    named); BAD_INPUT: DirectKinematicsError on the inputs."""
+    if status == cf.NOT_CONVERGED:
+        return DirectKinematicsError(
+            f"direct kinematics did not converge for theta {np.asarray(theta).tolist()} from seed "
+            f"{np.asarray(seed).tolist()} ({int(info[0])} iterations, residual {info[1]:.3e} "
+            f"m^2): no assembly near the seed"
+        )
+    if status == cf.ASSEMBLY_JUMP:
+        return AssemblyModeJumpError(
+            f"direct kinematics left the seed's assembly mode: det A {info[2]:.3e} -> "
+            f"{info[3]:.3e}, moved {info[4]:.4f} m (bound {max_jump} m) from "
+            f"{np.asarray(seed).tolist()} to {np.asarray(x).tolist()}"
+        )
+    if status == cf.BAD_INPUT:
+        return DirectKinematicsError(
+            f"theta and seed must be 3 finite numbers each, got {theta!r}, {seed!r}")
+    return cf.status_error(status, seed)
+
+
 def direct_kinematics_packed(p: np.ndarray, theta, seed, max_jump: float, check_mode: bool,
                              tol: float, max_iter: int, max_step: float,
                              info: Optional[np.ndarray] = None) -> np.ndarray:
     """``direct_kinematics`` on the packed parameters p (``closed_form.pack_params``): the kernel
-    ``closed_form.direct_kinematics_newton`` and its status as the exceptions. info
-    (DK_INFO_SIZE,): the kernel's info vector, written (default: a new one)."""
+    ``closed_form.direct_kinematics_newton`` and its status as the exceptions
+    (``direct_kinematics_error``). info (DK_INFO_SIZE,): the kernel's info vector, written
+    (default: a new one)."""
     th, x0 = _inputs(theta, seed)
     x = np.empty(3)
     info = np.empty(cf.DK_INFO_SIZE) if info is None else info
@@ -82,19 +107,7 @@ def direct_kinematics_packed(p: np.ndarray, theta, seed, max_jump: float, check_
                                          float(max_jump), bool(check_mode), x, info)
     if status == cf.OK:
         return x
-    if status == cf.NOT_CONVERGED:
-        raise DirectKinematicsError(
-            f"direct kinematics did not converge for theta {th.tolist()} from seed "
-            f"{x0.tolist()} ({int(info[0])} iterations, residual {info[1]:.3e} m^2): no assembly "
-            f"near the seed"
-        )
-    if status == cf.ASSEMBLY_JUMP:
-        raise AssemblyModeJumpError(
-            f"direct kinematics left the seed's assembly mode: det A {info[2]:.3e} -> "
-            f"{info[3]:.3e}, moved {info[4]:.4f} m (bound {max_jump} m) from {x0.tolist()} to "
-            f"{x.tolist()}"
-        )
-    raise cf.status_error(status, x0)
+    raise direct_kinematics_error(status, th, x0, x, info, max_jump)
 
 
 def direct_kinematics(

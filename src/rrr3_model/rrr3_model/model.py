@@ -21,7 +21,7 @@ from . import kinematics as kin
 from .errors import SingularityError, UnreachablePoseError
 from .params import RobotParams, load_robot_params
 
-__all__ = ["Rrr3Model", "ControlTerms", "JOINT_SPACE_MIN_MARGIN"]
+__all__ = ["Rrr3Model", "ControlTerms", "JOINT_SPACE_MIN_MARGIN", "control_terms_error"]
 
 #: default smallest singularity margin (either type, ``closed_form.margin_terms``) at which
 #: ``joint_space_dynamics`` still answers: near a type-2 singularity M = J^-T Mx J^-1 grows like
@@ -37,6 +37,19 @@ _DK_DEFAULTS = {
     if v.default is not inspect.Parameter.empty
 }
 _DK_MAX_STEP = inspect.signature(dkin.newton_polish).parameters["max_step"].default
+
+
+def control_terms_error(status: int, pose: np.ndarray, rate: np.ndarray) -> Exception:
+    """The exception a failed ``closed_form.control_terms`` means (status not OK) at pose (3,)
+    with the rate (3,) it was given: UnreachablePoseError, SingularityError (type 1, or J not
+    invertible) or ValueError (non-finite input)."""
+    return cf.status_error(
+        status,
+        pose,
+        singular="is singular (type 1, or J not invertible)",
+        bad_input=f"control_terms: pose and rate must be finite, got "
+        f"{np.asarray(pose).tolist()}, {np.asarray(rate).tolist()}",
+    )
 
 
 class ControlTerms(NamedTuple):
@@ -160,13 +173,7 @@ class Rrr3Model:
         status = cf.control_terms(pose, rate, joint, self.packed, *out)
         if status == cf.OK:
             return out
-        raise cf.status_error(
-            status,
-            pose,
-            singular="is singular (type 1, or J not invertible)",
-            bad_input=f"control_terms: pose and rate must be finite, got "
-            f"{pose.tolist()}, {rate.tolist()}",
-        )
+        raise control_terms_error(status, pose, rate)
 
     # ---- dynamics -----------------------------------------------------------------------------
     @staticmethod

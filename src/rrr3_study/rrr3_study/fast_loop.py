@@ -2,30 +2,30 @@
 
 The same lockstep loop as ``closed_loop.run_closed_loop`` (the reference), with every per-step
 computation in one numba-compiled driver (``_loop``) that calls the kernels the reference classes
-run interpreted, so that no law exists twice:
+run, so that no law exists twice:
 
     plant        rrr3_sim.plant.plant_step_ws (the kernel of Plant.step: RK4 and the stop check's
                  sufficient test), closed_form joint_angle_terms, margin_terms (the stop check
                  when the sufficient test cannot decide)
     sensors      rrr3_sim.sensor_models.measure_kernel (SensorModel.measure)
-    pose         closed_form.direct_kinematics_newton, closed_form.control_terms (Rrr3Model)
-    laws         rrr3_control.rac *_kernel, fuzzy._product_sum_pd (RuleCoupledFuzzyPD),
-                 afc.afc_*_kernel (ActiveForceControl), inertia_estimation.contraction_kernel
+    controller   inertia_estimation.contraction_kernel (the online IN, InertiaEstimator.update),
+                 then rrr3_control.controllers.control_step: the step Controller.update runs
+                 (pose estimate, the mode's law, AFC, clipped command) on the Controller's own
+                 parameters and state (Controller.step_params, step_state)
     divergence   divergence.monitor_kernel, divergence.tracking_error_kernel (DivergenceMonitor)
 
 The open-loop inputs are computed before the loop by the reference objects themselves: the
 setpoints (ButterflyTrajectory.motion, the setpoint formula on arrays), the disturbance at every
 RK4 stage time (the scenario's Disturbance.sample) and the sensor noise (the SensorModel's seeded
-generator, drawn in the order measure draws it). The configuration (gains, fuzzy scales, AFC
-filter, limits) is read from the reference Controller and Plant objects built for the run.
+generator, drawn in the order measure draws it).
 
 Equal to the reference to rounding (tests/test_fast_loop.py: 1e-12 in every mode, with and
 without the harmonic disturbance, with sensor models): compiled numpy matrix products and sin/cos
 may differ from the interpreted ones in the last bit. Whatever the driver does not cover makes
 ``run_fast`` return None and the caller runs the reference loop instead, which then gives the
 reference's result or raises the reference's exception: a controller fault (rejected sample,
-failed pose estimate, non-finite torque), a plant failure or singularity stop, a fuzzy PD with
-min_max inference, an online IN estimator other than 'contraction'.
+failed pose estimate, non-finite torque), a plant failure or singularity stop, an online IN
+estimator other than 'contraction'.
 """
 
 from __future__ import annotations
@@ -35,23 +35,8 @@ from typing import Any, Dict, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from rrr3_control.afc import (
-    afc_base_kernel,
-    afc_command_kernel,
-    afc_nominal_kernel,
-    afc_update_kernel,
-    clip_scalar,
-)
-from rrr3_control.controllers import ControllerConfig, check_mode
-from rrr3_control.fuzzy import _product_sum_pd
+from rrr3_control.controllers import STEP_OK, ControllerConfig, check_mode, control_step
 from rrr3_control.inertia_estimation import contraction_kernel
-from rrr3_control.rac import (
-    computed_torque_kernel,
-    joint_reference_acceleration_kernel,
-    linear_pd_kernel,
-    resolved_acceleration_kernel,
-    tracking_errors_kernel,
-)
 from rrr3_model import closed_form as cf
 from rrr3_model.jit import njit
 from rrr3_sim.disturbance import NoDisturbance, disturbance_from_config
@@ -70,7 +55,7 @@ ENGINES = ("reference", "fast")
 # _loop's exit codes
 _DONE, _FAULT, _PLANT = 0, 1, 2
 
-# recorded (n, 3) arrays, in _loop's argument order
+# recorded (n, 3) arrays, in the order of _loop's rec tuple
 _REC3 = (
     "desired_pose", "actual_pose", "estimated_pose", "desired_velocity", "actual_velocity",
     "pose_error", "velocity_error", "torque", "applied_torque", "disturbance",
@@ -85,20 +70,27 @@ def _finite3_k(a):
 
 
 @njit
-def _loop(
-    n, s0, thdd0, dist0, dist_stage, h, nsub, p_plant, limit_plant, stop_margin,
-    sens_exact, quantum, vel_diff, acc_code, dt, bias, acc_noise, torque_noisy, eff_noise,
-    ref_pose, ref_vel, ref_acc,
-    p_ctl, dk_tol, dk_iter, dk_step, dk_jump, dk_mode,
-    fuzzy, kp, kd, s_e, s_de, s_u, peaks_e, peaks_de,
-    afc, adaptive, classic, afc_inertia, lim_ctl, band, alpha, sing_thr,
-    ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_prm,
-    mon_window, mon_st, max_pos, max_phi, need, stop_on_divergence,
-    stray_mask, stray_tau,
-    r_des, r_act, r_est, r_desv, r_actv, r_e, r_de, r_tau, r_app, r_dist, r_dest, r_in,
-    r_sat, r_near, r_margin,
-):
-    """The lockstep loop over n steps; returns (steps recorded, exit code, monitor code)."""
+def _loop(n, plant, sensors, inputs, controller, estimator, monitor, rec):
+    """The lockstep loop over n steps; returns (steps recorded, exit code, monitor code).
+
+    plant: (s0 (6,), theta''_0 (3,), disturbance at t_0 (3,), stage disturbances (n, nsub, 3, 3),
+    h, nsub, packed parameters, torque limit (3,), stop margin); sensors: (exact, encoder quantum,
+    velocity by difference, acceleration code, dt, accelerometer bias (3,), its noise (n, 3),
+    torque noisy, torque noise (n, 3)); inputs: (setpoint pose, velocity, acceleration (n, 3),
+    stray-burst mask (n,), its torque (3,)); controller: (control_step's mode, StepParams,
+    StepState, StepOutput, scratch, singularity threshold); estimator: the contraction tuner's
+    arrays (contraction_kernel); monitor: (window, state, max position and orientation errors,
+    samples needed, stop on divergence); rec: the recorded arrays (_REC3, then saturated, near
+    singularity, margin)."""
+    s0, thdd0, dist0, dist_stage, h, nsub, p_plant, limit_plant, stop_margin = plant
+    sens_exact, quantum, vel_diff, acc_code, dt, bias, acc_noise, torque_noisy, eff_noise = sensors
+    ref_pose, ref_vel, ref_acc, stray_mask, stray_tau = inputs
+    mode, prm, st, out, work, sing_thr = controller
+    ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_prm = estimator
+    mon_window, mon_st, max_pos, max_phi, need, stop_on_divergence = monitor
+    r_des, r_act, r_est, r_desv, r_actv, r_e, r_de, r_tau, r_app, r_dist, r_dest, r_in, \
+        r_sat, r_near, r_margin = rec
+    afc, adaptive = mode[1], mode[2]
     s = s0.copy()
     s_out = np.empty(6)
     sdot = np.empty(6)
@@ -110,49 +102,14 @@ def _loop(
     dist_k = dist0.copy()
     prev_pos = np.zeros(3)
     prev_vel = np.zeros(3)
-    pose_est = np.zeros(3)
-    dk_x = np.empty(3)
-    dk_info = np.empty(cf.DK_INFO_SIZE)
-    vel = np.empty(3)
-    jac = np.empty((3, 3))
-    jac_dot = np.empty((3, 3))
-    jdxd = np.empty(3)
-    mass = np.empty((3, 3))
-    c_th = np.empty(3)
-    grav = np.empty(3)
-    margins_c = np.empty(cf.N_MARGINS)
-    y1 = np.zeros(3)
-    y2 = np.zeros(3)
-    y1_valid = False
-    y2_valid = False
-    est1 = np.zeros(3)
-    est2 = np.zeros(3)
-    tau_sat = np.zeros(3)                   # the clipped command; the AFC's last own torque
-    last_torque = tau_sat
-    zero3 = np.zeros(3)
-    e = np.empty(3)                         # the law's intermediate results, written each step
-    de = np.empty(3)
-    u_pd = np.empty(3)
-    acc_ref = np.empty(3)
-    th_ref_dd = np.empty(3)
-    work3 = np.empty(3)
-    bias_t = np.empty(3)
-    nom = np.empty(3)
-    tau_ct = np.empty(3)
-    base = np.empty(3)
-    tau_afc = np.empty(3)
-    rk4_w = rk4_work()                      # the kernels' scratch, allocated once
-    dk_w = cf.direct_kinematics_work()
-    ct_w = cf.control_terms_work()
+    rk4_w = rk4_work()                      # the plant's scratch, allocated once
     # the step's own copies, written element by element each step (no allocation per step):
-    # the exact sensors, the online IN, the pose seed and estimate, the end disturbance
+    # the exact sensors and the online IN
     th_b = np.empty(3)
     thd_b = np.empty(3)
     thdd_b = np.empty(3)
     q_b = np.empty(3)
     inertia = np.empty(3)
-    seed = np.empty(3)
-    pose = np.empty(3)
     for k in range(n):
         # the plant's sensors at t_k (Plant.sensors)
         if cf.joint_angle_terms(s, p_plant, q9, thd_b) != cf.OK:
@@ -172,63 +129,19 @@ def _loop(
             )
             prev_pos = theta.copy()     # the measured values may be th_b / thd_b themselves,
             prev_vel = theta_d.copy()   # which the next step writes before it reads these
-        # the controller (Controller.update): inputs, online IN, pose estimate, law
+        # the controller (Controller.update): the accepted inputs, the online IN, control_step
         if not (_finite3_k(theta) and _finite3_k(theta_d) and _finite3_k(theta_dd)
                 and _finite3_k(q_meas)):
             return k, _FAULT, MONITOR_OK
         contraction_kernel(q_meas, theta_dd, ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_prm)
         for j in range(3):
             inertia[j] = ie_st[8]
-            seed[j] = pose_est[j] if k > 0 else ref_pose[k][j]
-        if cf.direct_kinematics_newton_ws(
-            theta, seed, p_ctl, dk_tol, dk_iter, dk_step, dk_jump, dk_mode, dk_x, dk_info, dk_w
-        ) != cf.OK or not _finite3_k(dk_x):
+        if control_step((theta, theta_d, theta_dd, q_meas), (ref_pose[k], ref_vel[k], ref_acc[k]),
+                        inertia, mode, prm, st, out, work) != STEP_OK:
             return k, _FAULT, MONITOR_OK
-        for j in range(3):
-            pose[j] = dk_x[j]
-        if cf.control_terms_ws(
-            pose, theta_d, True, p_ctl, vel, jac, jac_dot, jdxd, mass, c_th, grav, margins_c, ct_w
-        ) != cf.OK or not _finite3_k(vel):
-            return k, _FAULT, MONITOR_OK
-        margin = min(margins_c[0], margins_c[1])
-        pose_est = pose
-        vel_k = vel                 # control_terms' output, not written again in this step
-        tracking_errors_kernel(ref_pose[k], ref_vel[k], pose, vel_k, e, de)
-        if fuzzy:
-            _product_sum_pd(e, de, s_e, s_de, s_u, peaks_e, peaks_de, True, u_pd)
-        else:
-            linear_pd_kernel(e, de, kp, kd, u_pd)
-        resolved_acceleration_kernel(ref_acc[k], u_pd, acc_ref)
-        joint_reference_acceleration_kernel(jac, jac_dot, acc_ref, vel_k, th_ref_dd, work3)
-        for j in range(3):
-            bias_t[j] = c_th[j] + grav[j]
-        afc_nominal_kernel(classic, afc_inertia, theta_dd, mass, bias_t, nom)
-        y1_valid, _b1 = afc_update_kernel(
-            q_meas, nom, last_torque, True, lim_ctl, band, alpha, y1, y1_valid, est1
-        )
-        afc_nominal_kernel(classic, inertia, theta_dd, mass, bias_t, nom)
-        y2_valid, _b2 = afc_update_kernel(
-            q_meas, nom, last_torque, True, lim_ctl, band, alpha, y2, y2_valid, est2
-        )
-        computed_torque_kernel(mass, bias_t, th_ref_dd, tau_ct)
-        if not afc:
-            tau = tau_ct
-        elif adaptive:
-            afc_base_kernel(classic, inertia, th_ref_dd, tau_ct, base)
-            afc_command_kernel(base, est2, lim_ctl, tau_afc)
-            tau = tau_afc
-        else:
-            afc_base_kernel(classic, afc_inertia, th_ref_dd, tau_ct, base)
-            afc_command_kernel(base, est1, lim_ctl, tau_afc)
-            tau = tau_afc
-        if not _finite3_k(tau):
-            return k, _FAULT, MONITOR_OK
-        sat_c = False
-        for j in range(3):          # np.clip(tau, -lim, lim); last_torque is this buffer
-            tau_sat[j] = clip_scalar(tau[j], lim_ctl[j])
-            sat_c = sat_c or tau_sat[j] != tau[j]
+        margin = min(out.margins[0], out.margins[1])
         # the actuators: the stray burst's torque instead of the command during its steps
-        cmd = stray_tau if stray_mask[k] else tau_sat
+        cmd = stray_tau if stray_mask[k] else out.torque
         status, above = plant_step_ws(
             s, cmd, limit_plant, dist_stage[k], h, nsub, p_plant, s_out, sdot, thdd,
             tau_applied, sat_p, stop_margin, rk4_w,
@@ -243,20 +156,16 @@ def _loop(
         r_desv[k] = ref_vel[k]
         r_act[k] = s[:3]
         r_actv[k] = s[3:]
-        r_est[k] = pose
-        r_e[k] = e
-        r_de[k] = de
-        r_tau[k] = tau_sat
+        r_est[k] = out.pose
+        r_e[k] = out.e
+        r_de[k] = out.de
+        r_tau[k] = out.torque
         r_app[k] = tau_applied
         r_dist[k] = dist_k
-        if afc:
-            est = est2 if adaptive else est1
-            for j in range(3):
-                r_dest[k, j] = -est[j]
-        else:
-            r_dest[k] = zero3
+        for j in range(3):
+            r_dest[k, j] = -st.tau_d[1 if adaptive else 0, j] if afc else 0.0
         r_in[k] = inertia
-        r_sat[k] = sat_c or sat_p[0] or sat_p[1] or sat_p[2]
+        r_sat[k] = out.codes[1] != 0 or sat_p[0] or sat_p[1] or sat_p[2]
         r_near[k] = not (margin >= sing_thr)
         r_margin[k] = margin
         s, s_out = s_out, s
@@ -272,11 +181,12 @@ def _loop(
 
 
 def fast_supported(mode: str, cfg: ControllerConfig) -> bool:
-    """True when the compiled driver covers this configuration: product-sum fuzzy inference and
-    the 'contraction' online IN estimator (it runs in every mode; its back-off, aafc_backoff < 1,
-    is part of contraction_kernel, so it is covered too)."""
+    """True when the compiled driver covers this configuration: the 'contraction' online IN
+    estimator (it runs in every mode; its back-off, aafc_backoff < 1, is part of
+    contraction_kernel, so it is covered too). Every mode, outer loop and AFC form is
+    control_step's."""
     check_mode(mode)
-    return cfg.fuzzy_inference == "product_sum" and cfg.aafc_estimator == "contraction"
+    return cfg.aafc_estimator == "contraction"
 
 
 class LoopParts(NamedTuple):
@@ -306,7 +216,6 @@ def run_fast(
     if not fast_supported(scenario.mode, cfg):
         return None
     dt = cfg.control_period
-    spec = check_mode(scenario.mode)
 
     # open-loop inputs, from the reference objects
     steps = np.arange(n)
@@ -334,29 +243,25 @@ def run_fast(
         stray_mask[stray.start_step:stray.start_step + stray.steps] = True
         stray_tau = np.array(stray.torque, dtype=float)
 
-    fz = ctl.fuzzy
     ie = ctl.inertia_estimator
     rec = {k: np.zeros((n, 3)) for k in _REC3}
     saturated = np.zeros(n, dtype=np.bool_)
     near = np.zeros(n, dtype=np.bool_)
     margin = np.zeros(n)
     done, code, _ = _loop(
-        n, plant._s, plant._thdd, np.asarray(plant._dist, dtype=float), dist_stage, plant._h,
-        nsub, plant._p, plant._limit, plant.config.singularity_stop_margin,
-        sc.exact, sm._quantum, sc.velocity == "difference", acc_code, sm.dt, sm._bias,
-        acc_noise, noisy, eff_noise,
-        np.ascontiguousarray(ref.pose), np.ascontiguousarray(ref.velocity),
-        np.ascontiguousarray(ref.acceleration),
-        ctl_model.packed, *ctl_model.direct_kinematics_settings(),
-        spec.outer == "fuzzy", np.asarray(cfg.kp), np.asarray(cfg.kd), fz.s_e, fz.s_de, fz.s_u,
-        fz._peaks_e, fz._peaks_de,
-        spec.afc, spec.adaptive, cfg.afc_combination == "classic", ctl.afc.inertia,
-        ctl.afc._limit, ctl.afc._band, ctl.afc._filter.alpha, cfg.singularity_threshold,
-        ie._c_prev_q, ie._c_hist, ie._c_prev_y, ie._cst, ie._cprm,
-        monitor._window, monitor._st, criterion.max_position_error_m,
-        criterion.max_orientation_error_rad, monitor._need, stop_on_divergence,
-        stray_mask, stray_tau,
-        *(rec[k] for k in _REC3), saturated, near, margin,
+        n,
+        (plant._s, plant._thdd, np.asarray(plant._dist, dtype=float), dist_stage, plant._h, nsub,
+         plant._p, plant._limit, plant.config.singularity_stop_margin),
+        (sc.exact, sm._quantum, sc.velocity == "difference", acc_code, sm.dt, sm._bias,
+         acc_noise, noisy, eff_noise),
+        (np.ascontiguousarray(ref.pose), np.ascontiguousarray(ref.velocity),
+         np.ascontiguousarray(ref.acceleration), stray_mask, stray_tau),
+        (ctl.step_mode, ctl.step_params, ctl.step_state, ctl.step_output, ctl.step_scratch,
+         cfg.singularity_threshold),
+        (ie._c_prev_q, ie._c_hist, ie._c_prev_y, ie._cst, ie._cprm),
+        (monitor._window, monitor._st, criterion.max_position_error_m,
+         criterion.max_orientation_error_rad, monitor._need, stop_on_divergence),
+        (*(rec[k] for k in _REC3), saturated, near, margin),
     )
     if code != _DONE:
         return None
