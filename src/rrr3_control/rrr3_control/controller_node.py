@@ -46,15 +46,10 @@ import time
 from typing import Any, Dict, List, Mapping, Optional, Sequence
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from diagnostic_msgs.msg import DiagnosticArray
-from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
-
-from rrr3_model.errors import ModelError
-from rrr3_model.model import Rrr3Model
-from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_common.entry_point import run_node
 from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import ROBOT_SPECS, NodeParameters, ParamSpec, load_node_settings
@@ -67,17 +62,33 @@ from rrr3_common.qos import (
 )
 from rrr3_common.stamps import decimation, msg_stamp_ns, pairing_key
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
+from rrr3_model.errors import ModelError
+from rrr3_model.model import Rrr3Model
+from rrr3_model.params import RobotParams, load_robot_params
+from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
 
-from .controllers import (CONTROLLERS, ActuatorSample, Controller, ControllerConfig, check_mode,
-                          controller_schema, load_controller_config)
-from .conversions import (fill_controller_status, fill_torque_command, sample_from_msg, setpoint_from_msg,
-                          torque_effort)
+from .controllers import (
+    CONTROLLERS,
+    ActuatorSample,
+    Controller,
+    ControllerConfig,
+    check_mode,
+    controller_schema,
+    load_controller_config,
+)
+from .conversions import (
+    fill_controller_status,
+    fill_torque_command,
+    sample_from_msg,
+    setpoint_from_msg,
+    torque_effort,
+)
 from .errors import ControlError
 from .inertia_estimation import REFERENCE_ESTIMATORS
 from .setpoint_buffer import Action, Pairing, SetpointBuffer
 from .setpoint_check import setpoint_rejection
-from .trajectory import Setpoint
 from .standard_outputs import ControllerHealth
+from .trajectory import Setpoint
 
 __all__ = ["ControllerNode", "CONTROLLER_SPECS", "main"]
 

@@ -51,21 +51,21 @@ import math
 import time
 from typing import Any, Mapping, Optional
 
+from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-
-from geometry_msgs.msg import PoseStamped
 from rosgraph_msgs.msg import Clock as ClockMsg
 from visualization_msgs.msg import MarkerArray
-from rrr3_msgs.msg import CartesianSetpoint
 
-from rrr3_model.errors import ModelError
-from rrr3_model.model import Rrr3Model
-from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_common.entry_point import run_node
 from rrr3_common.own_loop import OwnLoop
-from rrr3_common.params import (ROBOT_SPECS, NodeParameters, ParamSpec, load_node_settings,
-                                load_specs)
+from rrr3_common.params import (
+    ROBOT_SPECS,
+    NodeParameters,
+    ParamSpec,
+    load_node_settings,
+    load_specs,
+)
 from rrr3_common.qos import (
     EXIT_ACK_TIMEOUT_S,
     GRAPH_QOS,
@@ -75,13 +75,21 @@ from rrr3_common.qos import (
 )
 from rrr3_common.stamps import decimation, msg_stamp_ns, stamp_ns
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
+from rrr3_model.errors import ModelError
+from rrr3_model.model import Rrr3Model
+from rrr3_model.params import RobotParams, load_robot_params
+from rrr3_msgs.msg import CartesianSetpoint
 
 from .controllers import load_controller_config
 from .conversions import fill_setpoint_msg
 from .errors import ControlError, TrajectoryError
 from .standard_outputs import TrajectoryOutputs
-from .trajectory import (ButterflyParams, ButterflyTrajectory, load_trajectory_params,
-                         trajectory_schema)
+from .trajectory import (
+    ButterflyParams,
+    ButterflyTrajectory,
+    load_trajectory_params,
+    trajectory_schema,
+)
 
 __all__ = ["TrajectoryNode", "TRAJECTORY_SPECS", "main"]
 

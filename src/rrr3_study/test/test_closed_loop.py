@@ -191,17 +191,17 @@ def test_the_cli_table_states_the_engine(capsys):
 
 
 def test_the_cli_run_says_when_the_reference_stood_in(tmp_path, capsys):
-    """A run the fast engine does not cover (min-max fuzzy inference) is run by the reference,
+    """A run the fast engine does not cover (the rls IN estimator) is run by the reference,
     and the printed metrics say so and why."""
     import json
 
     from rrr3_study.closed_loop import main
 
-    p = tmp_path / "minmax.yaml"
-    p.write_text("mode: flrac\nduration: 0.05\ncontroller_overrides: {fuzzy_inference: min_max}\n")
+    p = tmp_path / "rls.yaml"
+    p.write_text("mode: flrac_aafc\nduration: 0.05\ncontroller_overrides: {aafc_estimator: rls}\n")
     assert main(["run", str(p)]) == 0
     m = json.loads(capsys.readouterr().out)
-    assert m["engine"] == "reference" and "fuzzy_inference 'min_max'" in m["engine_fallback"]
+    assert m["engine"] == "reference" and "aafc_estimator 'rls'" in m["engine_fallback"]
     assert main(["run", str(p), "--engine", "reference"]) == 0
     m = json.loads(capsys.readouterr().out)
     assert m["engine"] == "reference" and m["engine_fallback"] == ""
