@@ -86,7 +86,7 @@ from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus, TorqueCommand
 
 from .disturbance import disturbance_parameters, flat_disturbance_config
-from .errors import SimError
+from .errors import PlantConfigError, SimError
 from .integrators import INTEGRATORS
 from .plant import Plant, PlantConfig, load_plant_config, plant_schema
 from .sensor_models import SensorModel, load_sensor_config, sensor_schema
