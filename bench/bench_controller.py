@@ -139,6 +139,7 @@ def _export(rev: str, dest: Path) -> Path:
 
 
 def main() -> None:
+    """Measure (module docstring) and merge the keys into --out."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds of each closed loop")
     ap.add_argument("--updates", type=int, default=1000, help="updates per timing batch")

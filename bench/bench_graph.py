@@ -62,6 +62,7 @@ def _closed_loop_wall(mode: str) -> float:
 
 
 def main() -> int:
+    """Measure (module docstring), merge the keys into results/bench/bench.json; 0."""
     run_closed_loop(make_scenario(mode="flrac_afc", duration=0.05))  # JIT warm-up
     n = int(round(DURATION / 1e-3))
     sc = make_scenario(mode="flrac_afc", disturbance=dict(HARMONIC), duration=DURATION, name="bench")

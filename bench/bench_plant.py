@@ -59,6 +59,7 @@ def _sub(code: str, env_extra: dict) -> str:
 
 
 def main() -> None:
+    """Measure (module docstring) and merge the keys into --out."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per measurement")
     ap.add_argument("--out", default=str(ROOT / "results/bench/bench.json"))

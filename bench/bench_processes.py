@@ -58,6 +58,7 @@ def _uptime() -> str:
 
 
 def main() -> int:
+    """Run and measure (module docstring), merge the keys into results/bench/bench.json."""
     iso = isolate()
     print(f"bench_processes: {iso.describe()}", flush=True)
     before = _uptime()

@@ -143,7 +143,7 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
                 cmd = [sys.executable, "-m", "cProfile", "-o", str(folder / f"{name}.prof")] + cmd
             if taskset:
                 cmd = ["taskset", "-c", cores[name]] + cmd
-            logs[name] = open(folder / f"{name}.log", "w")
+            logs[name] = open(folder / f"{name}.log", "w")  # noqa: SIM115 - closed with the child
             procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT,
                                            env=env, start_new_session=True)
             if name in fifo:  # from its start, the whole process (its DDS threads inherit it)
@@ -196,6 +196,7 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
 
 
 def main(argv=None) -> int:
+    """Run and measure (module docstring), merge the keys into results/bench/bench.json."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=10.0,
                     help="simulated (= wall) seconds per run")

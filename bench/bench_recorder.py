@@ -152,6 +152,7 @@ def write_path_us() -> float:
 
 
 def end_to_end() -> dict:
+    """The recorder_1khz measurement (module docstring): its numbers."""
     import yaml
 
     tmp = Path(tempfile.mkdtemp(prefix="rrr3_bench_rec_"))
@@ -216,6 +217,7 @@ def end_to_end() -> dict:
 
 
 def main() -> int:
+    """Measure both (module docstring), merge the keys into results/bench/bench.json."""
     us = write_path_us()
     print(
         f"recorder write path {us:6.1f} us/message (budget at 1 kHz x {len(TOPICS)} topics: "

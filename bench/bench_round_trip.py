@@ -177,7 +177,7 @@ def role_listen(seconds: float) -> dict:
     node = _node("rt_listen")
     got = [0]
 
-    def on_state(msg) -> None:
+    def on_state(_msg) -> None:
         got[0] += 1
 
     sub = node.create_subscription(ActuatorState, "state", on_state, GRAPH_QOS)
@@ -311,8 +311,8 @@ def main(argv=None) -> int:
                   "publish_us", "cpu_us_per_step_ping", "cpu_us_per_step_echo", "exit_hung"):
             keys[f"round_trip_{name}_{k}"] = r[k]
     alone = subprocess.run([sys.executable, "-c",
-                            "import sys; sys.path.insert(0, %r); import bench_round_trip as b; "
-                            "print(b.no_subscriber_publish_us())" % str(Path(__file__).parent)],
+                            f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+                            "import bench_round_trip as b; print(b.no_subscriber_publish_us())"],
                            capture_output=True, text=True, timeout=120)
     if alone.returncode or not alone.stdout.strip():
         raise SystemExit(f"bench_round_trip: the no-subscriber run failed (exit "

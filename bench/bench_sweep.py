@@ -40,6 +40,7 @@ for sub in PACKAGES:
 
 
 def main() -> None:
+    """Measure (module docstring) and merge the keys into --out."""
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs-per-mode", type=int, default=8, help="IN values per mode")

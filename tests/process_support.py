@@ -240,8 +240,10 @@ class Processes:
     def report(self, tail: int = 30) -> str:
         """The last ``tail`` output lines of every child, stamped [s since the start]."""
         return "\n".join(
+            # strict=False: the reader thread appends a line's stamp, then the line
             f"--- {n} (exit {p.poll()}):\n" + "\n".join(
-                f"{t:7.2f} {ln}" for t, ln in list(zip(self._stamps[n], self.logs[n]))[-tail:])
+                f"{t:7.2f} {ln}"
+                for t, ln in list(zip(self._stamps[n], self.logs[n], strict=False))[-tail:])
             for n, p in self.procs.items())
 
     def close(self) -> None:
@@ -283,7 +285,8 @@ class Probe:
         """A subscription to ``topic`` (GRAPH_QOS unless ``qos``); without ``callback`` its
         samples go to received[topic]. Returns the subscription."""
         if qos is None:
-            from rrr3_common.qos import GRAPH_QOS as qos
+            from rrr3_common.qos import GRAPH_QOS
+            qos = GRAPH_QOS
         if callback is None:
             callback = self.received.setdefault(topic, []).append
         return self.node.create_subscription(msg_type, topic, callback, qos)

@@ -169,7 +169,7 @@ def test_a_short_realtime_run_records_every_step_through_the_recorders_own_loop(
     proc = _start(["-p", "duration:=0.5", "-p", "mode:=rac", "-p", "timing:=realtime",
                    "-p", "realtime_priority:=40", "-p", f"output_dir:={out}"],
                   tmp_path / "cell_processes.log", _domain_env())
-    rc = _finish(proc, RUN_S)
+    _finish(proc, RUN_S)
     text = (tmp_path / "cell_processes.log").read_text()
     run = json.loads((out / "run.json").read_text())
     assert run["children"]["recorder"]["exit_code"] == 0, text[-4000:]

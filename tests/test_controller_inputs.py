@@ -104,11 +104,11 @@ def test_every_command_echoes_the_session_on_relative_topics(graph, namespace):
     assert ctl._pub_cmd.topic_name == (namespace or "") + "/actuators/command"
     _connected(exe, probe, ctl)
     states, sps = _samples(4)
-    for st, sp in zip(states, sps):
+    for st, sp in zip(states, sps, strict=True):
         probe.pub_sp.publish(sp)
         probe.pub_state.publish(st)
         n = len(probe.commands)
-        spin_until(exe, lambda: len(probe.commands) > n)
+        spin_until(exe, lambda n=n: len(probe.commands) > n)
     probe.pub_state.publish(states[-1])  # a re-sent sample: the same answer, the same session
     spin_until(exe, lambda: len(probe.commands) > 4)
     assert [m.step for m in probe.commands] == [0, 1, 2, 3, 3]
@@ -143,7 +143,7 @@ def _publish_run(exe, probe, pairs):
         if st is not None:
             n = len(probe.commands)
             probe.pub_state.publish(st)
-            spin_until(exe, lambda: len(probe.commands) > n)
+            spin_until(exe, lambda n=n: len(probe.commands) > n)
 
 
 def _logged(exe, probe, text, bound_s=5.0):
@@ -236,7 +236,7 @@ def test_a_burst_of_samples_is_answered_by_the_newest_only_and_the_rest_counted(
 
         class _Loop:  # spin_until's executor: the node's own loop turn, as run_node calls it
             @staticmethod
-            def spin_once(timeout_sec=None):
+            def spin_once(timeout_sec=None):  # noqa: ARG004 - spin_until passes it by name
                 ctl.spin_once(real)
 
         exe = _Loop()

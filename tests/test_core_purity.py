@@ -87,7 +87,7 @@ def _probe(module: str) -> tuple[int, str, str]:
 @pytest.fixture(scope="module")
 def probes() -> dict[str, tuple[int, str, str]]:
     with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(2, os.cpu_count() or 1))) as pool:
-        return dict(zip(ALL_MODULES, pool.map(_probe, ALL_MODULES)))
+        return dict(zip(ALL_MODULES, pool.map(_probe, ALL_MODULES), strict=True))
 
 
 def test_rule_classifies_modules():

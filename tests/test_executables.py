@@ -21,7 +21,7 @@ import sys
 
 import pytest
 from process_support import Processes, wait_until
-from ros2run import ExecutableNotFound, find_executable
+from ros2run import ExecutableNotFoundError, find_executable
 
 #: Extra parameters per executable (on top of smoke_test:=true), each away from its YAML default,
 #: and a log line that shows the node took it.
@@ -66,9 +66,9 @@ def test_rrr3_model_is_in_the_index_without_executables(workspace_packages, inst
 
 
 def test_unknown_executable_is_reported_clearly():
-    with pytest.raises(ExecutableNotFound, match="no executable 'no_such_exe'"):
+    with pytest.raises(ExecutableNotFoundError, match="no executable 'no_such_exe'"):
         find_executable("rrr3_sim", "no_such_exe")
-    with pytest.raises(ExecutableNotFound, match="not in the ament index"):
+    with pytest.raises(ExecutableNotFoundError, match="not in the ament index"):
         find_executable("rrr3_no_such_package", "x")
 
 

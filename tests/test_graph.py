@@ -76,7 +76,7 @@ def test_afc_rejects_the_harmonic_disturbance_in_the_graph():
     assert afc["rms_pos_err_m"] < fl["rms_pos_err_m"], (afc, fl)
 
 
-def _call_service(nodes, exe, future, bound=400):
+def _call_service(exe, future, bound=400):
     for _ in range(bound):
         if future.done():
             return future.result()
@@ -99,9 +99,9 @@ def test_run_time_mode_switch_through_the_parameter_service():
             state["client"] = AsyncParameterClient(helper, "controller")
         if state["refused"] is None and nodes["simulator"].plant.step_index >= 100:
             fut = state["client"].set_parameters([Parameter("mode", value="pid")])
-            state["refused"] = _call_service(nodes, exe, fut).results[0]
+            state["refused"] = _call_service(exe, fut).results[0]
             fut = state["client"].set_parameters([Parameter("mode", value="rac")])
-            state["accepted"] = _call_service(nodes, exe, fut).results[0]
+            state["accepted"] = _call_service(exe, fut).results[0]
             state["switch_step"] = nodes["simulator"].plant.step_index
 
     res = run_cell(sc, on_step=on_step)

@@ -125,7 +125,7 @@ def test_lockstep_without_controller_stops_with_a_clear_error(graph, subscriber)
     ctx, exe, add = graph
     sim = add(_sim(ctx, duration=1.0, command_timeout=0.3, resend_period=0.05))
     if subscriber:
-        fake = add(FakeController(ctx, lambda k: None))  # listens, never answers
+        fake = add(FakeController(ctx, lambda _k: None))  # listens, never answers
     spin_until(exe, lambda: sim.stopped, bound_s=20.0)
     assert not sim.done
     assert "no command for step 0" in sim.error and "is the controller running" in sim.error
@@ -213,11 +213,11 @@ def test_the_controller_never_publishes_a_non_finite_torque(graph):
     states, sps = _samples(6)
     states[3].position[:] = [np.nan, 0.0, 0.0]
     states[4].velocity[:] = [np.inf, 0.0, 0.0]
-    for st, sp in zip(states, sps):
+    for st, sp in zip(states, sps, strict=True):
         pub_sp.publish(sp)
         pub_s.publish(st)
         n = len(got)
-        spin_until(exe, lambda: len(got) > n, bound_s=10.0)
+        spin_until(exe, lambda n=n: len(got) > n, bound_s=10.0)
     assert [m.step for m in got] == list(range(6))
     assert all(np.all(np.isfinite(m.effort)) for m in got)
     assert ctl.controller.rejected_inputs == 2

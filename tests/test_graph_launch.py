@@ -8,6 +8,7 @@ from __future__ import annotations
 import importlib.util
 import os
 import py_compile
+from pathlib import Path
 
 import pytest
 
@@ -48,7 +49,7 @@ def test_the_launch_file_reads_the_ros_free_parameters_only():
 
     from rrr3_bringup.graph_parameters import launch_parameter_values
 
-    tree = ast.parse(open(LAUNCH, encoding="utf-8").read())
+    tree = ast.parse(Path(LAUNCH).read_text(encoding="utf-8"))
     imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     assert "rrr3_bringup.graph_parameters" in imported
     others = sorted(m for m in imported if m and m.startswith("rrr3_"))
@@ -67,7 +68,7 @@ def test_the_launch_files_mode_help_lists_every_registered_mode():
 
     from rrr3_control.controllers import CONTROLLERS
 
-    tree = ast.parse(open(LAUNCH, encoding="utf-8").read())
+    tree = ast.parse(Path(LAUNCH).read_text(encoding="utf-8"))
     arguments = next(n for n in tree.body if isinstance(n, ast.Assign)
                      and getattr(n.targets[0], "id", "") == "ARGUMENTS")
     mode = next(e for e in arguments.value.elts if e.elts[0].value == "mode")

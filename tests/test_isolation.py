@@ -150,7 +150,7 @@ def test_two_namespaced_cells_side_by_side_on_one_domain(tmp_path):
 
 
 @pytest.mark.parametrize("given", [None, "own"])
-def test_cell_takes_its_own_domain_unless_one_is_given(tmp_path, given):
+def test_cell_takes_its_own_domain_unless_one_is_given(given):
     """``cell`` (make demo) picks a domain of its own when ROS_DOMAIN_ID is unset, and keeps the
     environment's when it is set; it says which on stderr, before any context exists."""
     env = _env_without_domain()
@@ -185,8 +185,7 @@ def test_a_domain_refused_before_start_exits_with_the_executables_code(executabl
         cmd = [sys.executable, "-m", "rrr3_bringup.isolation", "true"]
     else:
         cmd = [find_executable("rrr3_bringup", executable)]
-    proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                          env=env, timeout=CELL_S)
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=CELL_S)
     assert (proc.returncode, proc.stderr.strip(), proc.stdout) == (code, line, ""), proc
 
 

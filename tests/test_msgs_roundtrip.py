@@ -94,7 +94,7 @@ def make_message(cls: type, c: _Counter | None = None):
     """An instance of ``cls`` with a non-default value in every field (recursively)."""
     c = c or _Counter()
     msg = cls()
-    for field, slot in zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES):
+    for field, slot in zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES, strict=True):
         setattr(msg, field, _value_for(slot, c))
     return msg
 
@@ -113,7 +113,7 @@ def assert_same(a, b, path: str = "msg") -> None:
     elif isinstance(a, _SEQUENCES) or isinstance(b, _SEQUENCES):
         la, lb = list(a), list(b)
         assert len(la) == len(lb), f"{path}: length {len(la)} != {len(lb)}"
-        for i, (x, y) in enumerate(zip(la, lb)):
+        for i, (x, y) in enumerate(zip(la, lb, strict=True)):
             assert_same(x, y, f"{path}[{i}]")
     else:
         if isinstance(a, float) or isinstance(b, float):

@@ -75,12 +75,16 @@ def test_the_installed_params_file_holds_the_schema_defaults(node):
 def _start(node: str, params_file: str):
     import rclpy
 
+    cls: type
     if node == "simulator":
-        from rrr3_sim.simulator_node import SimulatorNode as cls
+        from rrr3_sim.simulator_node import SimulatorNode
+        cls = SimulatorNode
     elif node == "controller":
-        from rrr3_control.controller_node import ControllerNode as cls
+        from rrr3_control.controller_node import ControllerNode
+        cls = ControllerNode
     else:
-        from rrr3_control.trajectory_node import TrajectoryNode as cls
+        from rrr3_control.trajectory_node import TrajectoryNode
+        cls = TrajectoryNode
     from rclpy.node import Node
 
     ctx = rclpy.Context()

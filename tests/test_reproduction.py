@@ -26,7 +26,7 @@ PER_STATE = ("/platform/state", "/disturbance", "/clock")
 @pytest.fixture(scope="module")
 def reproduction(tmp_path_factory):
     out = tmp_path_factory.mktemp("reproduction")
-    table = reproduce(out, DURATION, log=lambda s: None)
+    table = reproduce(out, DURATION, log=lambda _s: None)
     return out, table
 
 

@@ -226,7 +226,7 @@ def test_a_nameless_intruder_is_reported_then_listed_once_under_its_name(graph):
     echo = writer(1, "echo_controller")
     seen = {"infos": [echo], "checks": 0}
 
-    def fake_infos(topic):
+    def fake_infos(_topic):
         seen["checks"] += 1
         return list(seen["infos"])
 
@@ -332,12 +332,12 @@ def test_required_subscribers_hold_the_start_until_the_named_node_subscribes_eve
     line = ctl.lines("waiting")[0]
     assert "late_recorder on /clock" in line and "late_recorder on /simulator/status" in line
     rec = add(Node("late_recorder", context=ctx))
-    subs = [rec.create_subscription(t, n, lambda m: None, 10) for n, t in SIM_TOPICS[:-1]]
+    subs = [rec.create_subscription(t, n, lambda _m: None, 10) for n, t in SIM_TOPICS[:-1]]
     _wait_matched(exe, subs)
     spin_for(exe, 0.3)
     assert not sim.started, "started with /simulator/status not subscribed by late_recorder"
     assert sim.missing_subscribers() == ["late_recorder on /simulator/status"]
-    subs.append(rec.create_subscription(SimulatorStatus, "/simulator/status", lambda m: None, 10))
+    subs.append(rec.create_subscription(SimulatorStatus, "/simulator/status", lambda _m: None, 10))
     spin_until(exe, lambda: sim.stopped, 30.0, "the run")
     assert sim.done and sim.error is None, sim.error
     assert sim.missing_subscribers() == []

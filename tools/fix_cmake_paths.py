@@ -72,6 +72,7 @@ def fix_prefix(prefix: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Rewrite the files of the prefix argv[0] (default sys.prefix, ``fix_prefix``); 0."""
     argv = sys.argv[1:] if argv is None else argv
     prefix = os.path.abspath(argv[0]) if argv else sys.prefix
     n = fix_prefix(prefix)

@@ -73,6 +73,7 @@ def _write(path: str, dists: dict[str, md.Distribution], header: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line (module docstring); the exit code."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--suffix", default="", help="file name suffix, e.g. -cp310")
     parser.add_argument("--python-only", action="store_true",

@@ -16,10 +16,10 @@ import os
 import shutil
 import sys
 
-__all__ = ["ExecutableNotFound", "find_executable", "list_executables", "main"]
+__all__ = ["ExecutableNotFoundError", "find_executable", "list_executables", "main"]
 
 
-class ExecutableNotFound(LookupError):
+class ExecutableNotFoundError(LookupError):
     """The package is not in the ament index, or has no such executable in lib/<pkg>/."""
 
 
@@ -29,7 +29,7 @@ def _package_libdir(package: str) -> str:
     try:
         prefix = get_package_prefix(package)
     except PackageNotFoundError as exc:
-        raise ExecutableNotFound(
+        raise ExecutableNotFoundError(
             f"package '{package}' is not in the ament index (AMENT_PREFIX_PATH="
             f"{os.environ.get('AMENT_PREFIX_PATH', '')!r}); build the workspace and source "
             "ros2_ws/install/setup.bash (or tools/env.sh)") from exc
@@ -47,21 +47,22 @@ def list_executables(package: str) -> list[str]:
 
 
 def find_executable(package: str, executable: str) -> str:
-    """Absolute path of ``<prefix>/lib/<package>/<executable>``; raises ExecutableNotFound."""
+    """Absolute path of ``<prefix>/lib/<package>/<executable>``; raises ExecutableNotFoundError."""
     libdir = _package_libdir(package)
     path = os.path.join(libdir, executable)
     if not (os.path.isfile(path) and os.access(path, os.X_OK)):
         found = list_executables(package)
-        raise ExecutableNotFound(f"no executable '{executable}' in {libdir} (found: {found or 'none'})")
+        raise ExecutableNotFoundError(f"no executable '{executable}' in {libdir} (found: {found or 'none'})")
     return path
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The command line (module docstring): replaced by the executable; 1 or 2 when refused."""
     argv = sys.argv[1:] if argv is None else argv
     if len(argv) == 2 and argv[0] == "--list":
         try:
             print("\n".join(list_executables(argv[1])))
-        except ExecutableNotFound as exc:
+        except ExecutableNotFoundError as exc:
             print(f"ros2run: {exc}", file=sys.stderr)
             return 1
         return 0
@@ -74,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
         os.execv(ros2, [ros2, "run", package, executable, *rest])
     try:
         path = find_executable(package, executable)
-    except ExecutableNotFound as exc:
+    except ExecutableNotFoundError as exc:
         print(f"ros2run: {exc}", file=sys.stderr)
         return 1
     sys.stdout.flush()

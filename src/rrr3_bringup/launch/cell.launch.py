@@ -57,6 +57,7 @@ def _graph(context):
 
 
 def generate_launch_description() -> LaunchDescription:
+    """The launch arguments (ARGUMENTS) and the graph they configure."""
     return LaunchDescription([DeclareLaunchArgument(name, default_value=default, description=desc)
                               for name, default, desc in ARGUMENTS]
                              + [OpaqueFunction(function=_graph)])

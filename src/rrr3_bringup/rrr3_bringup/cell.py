@@ -64,7 +64,7 @@ def _scenario(p: Mapping[str, Any], smoke: bool = False):
     return scenario_with(resolve_scenario(p["scenario"]), p["mode"], "", duration)
 
 
-def _smoke(folder: str, logger) -> str:
+def _smoke(_folder: str, _logger) -> str:
     """The smoke test's tiny job (like report's and reproduce's, it does not see the other
     parameters): the default scenario for 0.02 s with the default timing and executor, not
     recorded."""
@@ -73,7 +73,7 @@ def _smoke(folder: str, logger) -> str:
     return f"{result.steps} steps, rms_pos_err {1e3 * result.metrics['rms_pos_err_m']:.4f} mm"
 
 
-def _job(p: Dict[str, Any], own: List[str], logger, stop: Optional[StopRequest] = None) -> int:
+def _job(p: Dict[str, Any], _own: List[str], logger, stop: Optional[StopRequest] = None) -> int:
     """The run of the parameters ``p`` (config/cell.yaml); returns the exit code. stop: the
     stop request the run polls (SIGINT/SIGTERM: the run ends, nothing is written, exit 0)."""
     try:

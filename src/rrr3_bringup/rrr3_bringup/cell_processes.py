@@ -235,7 +235,8 @@ class _Supervisor:
         log = None
         if self.logs is not None:
             self.logs.mkdir(parents=True, exist_ok=True)
-            log = open(self.logs / f"{node.name}.log", "w", encoding="utf-8")
+            path = self.logs / f"{node.name}.log"
+            log = open(path, "w", encoding="utf-8")  # noqa: SIM115 - closed with the child
         proc = subprocess.Popen(child_command(node, params, self.namespace), env=self.env,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                 start_new_session=True)
@@ -516,7 +517,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     previous = {s: signal.signal(s, lambda signum, _frame: early.append(signum))
                 for s in (signal.SIGINT, signal.SIGTERM)}
 
-    def job(p: Dict[str, Any], own: List[str], logger) -> int:
+    def job(p: Dict[str, Any], _own: List[str], logger) -> int:
         try:
             if p["output_dir"]:
                 folder = Path(p["output_dir"]).absolute()

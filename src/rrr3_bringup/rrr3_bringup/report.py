@@ -176,7 +176,7 @@ def report(bags: Sequence[Union[str, Path]], out_dir: Union[str, Path], labels: 
     if len(bags) == 1:
         return report_run(bags[0], out, labels[0], warn, animation)
     runs, table = {}, {}
-    for bag, label in zip(bags, labels):
+    for bag, label in zip(bags, labels, strict=True):
         table[label] = report_run(bag, out / label, label, warn, animation)
         runs[label] = read_run(bag)
     what = ", ".join(k + ("" if r.complete else " (INCOMPLETE DATA)") for k, r in runs.items())
@@ -205,7 +205,7 @@ def main(argv: Optional[List[str]] = None) -> int:
 
     from .errors import PROJECT_ERRORS
 
-    def smoke(folder: str, logger) -> str:
+    def smoke(folder: str, _logger) -> str:
         metrics = smoke_job(folder)
         return f"a 0.02 s run reported, rms_pos_err {1e3 * metrics['rms_pos_err_m']:.4f} mm"
 

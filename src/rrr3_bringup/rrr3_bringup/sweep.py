@@ -55,7 +55,7 @@ def _job(ros: dict, own: List[str], logger) -> int:
     return EXIT_OK
 
 
-def _smoke(folder: str, logger) -> str:
+def _smoke(folder: str, _logger) -> str:
     spec = SweepSpec(
         name="smoke",
         base={"mode": "rac", "duration": 0.02},

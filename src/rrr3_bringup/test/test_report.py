@@ -243,7 +243,7 @@ def test_mode_switches_give_segments_labels_and_marks(tmp_path):
     assert [(s["mode"], s["steps"]) for s in seg] == [("rac", 300), ("flrac", 300), ("flrac_afc", 300)]
     assert [v for s in seg for v in (s["t_start"], s["t_end"])] == pytest.approx(
         [0.0, 0.299, 0.3, 0.599, 0.6, N * 1e-3 - 1e-3], abs=1e-12)
-    for s, (i0, i1) in zip(seg, ((0, 300), (300, 600), (600, N))):
+    for s, (i0, i1) in zip(seg, ((0, 300), (300, 600), (600, N)), strict=True):
         keep = np.zeros(N, bool)
         keep[i0:i1] = True
         exp = _expected(sig, keep=keep)

@@ -45,7 +45,7 @@ def counter_level(increase: int, warn: int, error: int) -> int:
 
 def margin_level(value: float, warn: float, error: float) -> int:
     """Level of a margin (bad when small): < error ERROR, < warn WARN; NaN is ERROR."""
-    if not math.isfinite(value) and not value == math.inf:
+    if not math.isfinite(value) and value != math.inf:
         return ERROR
     return ERROR if value < error else WARN if value < warn else OK
 

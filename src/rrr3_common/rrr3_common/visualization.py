@@ -156,7 +156,7 @@ def fill_marker_array(msg: MarkerArray, specs: Iterable[MarkerSpec], stamp_ns: i
     specs = list(specs)
     if len(msg.markers) != len(specs):
         msg.markers = [Marker() for _ in specs]
-    for m, spec in zip(msg.markers, specs):
+    for m, spec in zip(msg.markers, specs, strict=True):
         same = (m.ns == spec.ns and m.id == spec.id and m.header.frame_id == frame_id
                 and m.type == KINDS[spec.kind])
         _fill_marker(m, spec, stamp_ns, frame_id, full=not same)

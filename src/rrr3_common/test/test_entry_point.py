@@ -27,7 +27,7 @@ class _Ticker(Node):
 
 
 def test_a_node_that_finishes_returns_its_exit_code_after_ready(capfd):
-    code = run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 5, exit_code=lambda n: 7)
+    code = run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 5, exit_code=lambda _n: 7)
     assert code == 7
     assert capfd.readouterr().err.rstrip().endswith("[ticker]: ready")
 
@@ -43,7 +43,7 @@ def test_a_refused_construction_exits_2_without_ready(capfd):
 
 def test_an_undeclared_override_is_refused(capfd):
     args = ["ticker", "--ros-args", "-p", "Gain:=2.0"]
-    assert run_node(_Ticker, "ticker", args, finished=lambda n: True) == EXIT_REFUSED
+    assert run_node(_Ticker, "ticker", args, finished=lambda _n: True) == EXIT_REFUSED
     assert "unknown parameter(s) ['Gain']" in capfd.readouterr().err
     assert run_node(_Ticker, "ticker", ["ticker", "--ros-args", "-p", "gain:=2.0"],
                     finished=lambda n: n.get_parameter("gain").value == 2.0) == 0
@@ -117,7 +117,7 @@ def test_a_signal_inside_a_callback_stops_cleanly_with_on_exit_before_teardown(c
 def test_before_ready_may_refuse_and_on_exit_sees_the_finish(capfd):
     from rrr3_common.errors import DuplicateNodeNameError
 
-    def refuse(node, stop):
+    def refuse(_node, stop):
         assert not stop()
         raise DuplicateNodeNameError("another node named /ticker is already on the graph")
 
@@ -126,7 +126,7 @@ def test_before_ready_may_refuse_and_on_exit_sees_the_finish(capfd):
     assert "refused to start: another node named /ticker" in err and ": ready" not in err
     reasons = []
     code = run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 3,
-                    exit_code=lambda n: 4, on_exit=lambda n, r: reasons.append(r))
+                    exit_code=lambda _n: 4, on_exit=lambda _n, r: reasons.append(r))
     assert (code, reasons) == (4, ["finished"])
 
 
@@ -155,7 +155,7 @@ def test_the_start_up_objects_are_frozen_before_the_node_spins():
 
     seen = {}
 
-    def spin_once(node, executor):
+    def spin_once(node, _executor):
         made_now = [object()]
         tracked = {id(o) for o in gc.get_objects()}
         seen.update(frozen=gc.get_freeze_count(), node_tracked=id(node) in tracked,

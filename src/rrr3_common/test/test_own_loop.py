@@ -68,7 +68,7 @@ def test_messages_are_taken_in_entry_order_by_their_handlers_and_once_takes_one(
 
 def test_stop_ends_a_take_and_leaves_the_rest_queued(node):
     got = []
-    sub = node.create_subscription(Int32, "c", lambda m: None, QOS)
+    sub = node.create_subscription(Int32, "c", lambda _m: None, QOS)
     pub = node.create_publisher(Int32, "c", QOS)
     _wait_matched([pub])
     loop = OwnLoop(node, [(sub, lambda m: got.append(m.data), False)])

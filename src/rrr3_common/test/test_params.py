@@ -29,6 +29,8 @@ from rrr3_common.params import (
 
 @dataclass(frozen=True)
 class Example:
+    """A settings dataclass of every supported field type."""
+
     gain: float = 2.5
     count: int = 4
     enabled: bool = True

@@ -423,7 +423,7 @@ class ControllerNode(Node):
         return self._hist
 
 
-def _on_exit(node: ControllerNode, reason: str) -> None:
+def _on_exit(node: ControllerNode, _reason: str) -> None:
     """run_node's on_exit: wait (bounded) until the readers acknowledged the last commands and
     statuses, so that a separate recorder gets them (rrr3_common.qos.wait_for_acks_on_exit)."""
     wait_for_acks_on_exit(node, (node._pub_cmd, node._pub_status), EXIT_ACK_TIMEOUT_S)

@@ -231,7 +231,7 @@ class TrajectoryNode(Node):
             self._next_wake = time.monotonic() + self.wake_period
 
 
-def _on_exit(node: TrajectoryNode, reason: str) -> None:
+def _on_exit(node: TrajectoryNode, _reason: str) -> None:
     """run_node's on_exit: wait (bounded) until every reader acknowledged the last setpoints, so
     that a separate recorder starved of CPU gets them repaired before this writer goes (measured:
     without it a realtime recording under SCHED_FIFO lost the last 66 of 551 setpoints)."""

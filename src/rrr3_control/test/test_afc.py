@@ -41,7 +41,7 @@ def afc_params(**kw) -> AfcParams:
 def test_classic_estimate_converges_to_constant_disturbance():
     afc = ActiveForceControl(afc_params(inertia=(0.1, 0.1, 0.1)), DT)
     d0 = np.array([5.0, -3.0, 1.0])
-    applied, est = run_toy(afc, lambda t: d0, 10000)
+    applied, est = run_toy(afc, lambda _t: d0, 10000)
     # the error of the estimate is (M - IN) theta'' of the last step; the slow closed-loop pole
     # (about Kp/Kd = 1.5 1/s) leaves exp(-15) of the start-up transient after 10 s
     np.testing.assert_allclose(est[-1], d0, atol=1e-5)
@@ -79,7 +79,7 @@ def test_low_pass_matches_first_order_step_response():
 def test_filtered_estimate_still_converges():
     afc = ActiveForceControl(afc_params(cutoff_hz=30.0), DT)
     d0 = np.array([2.0, 2.0, -4.0])
-    _, est = run_toy(afc, lambda t: d0, 10000)
+    _, est = run_toy(afc, lambda _t: d0, 10000)
     np.testing.assert_allclose(est[-1], d0, atol=1e-5)
 
 

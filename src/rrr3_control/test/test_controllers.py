@@ -32,10 +32,9 @@ def traj(model):
     return ButterflyTrajectory(load_trajectory_params(robot_params=model.params))
 
 
-def simulate(model, ctl, traj, x0, xd0, n_steps, disturbance=lambda t: np.zeros(3), substeps=4):
+def simulate(model, ctl, traj, x0, xd0, n_steps, disturbance=lambda _t: np.zeros(3), substeps=4):
     """Closed loop at 1 kHz, torque held over each step; returns actual poses (n+1, 3), outputs."""
     x, xd = np.asarray(x0, float), np.asarray(xd0, float)
-    thd_prev = model.jacobian(x) @ xd
     q_meas, a_meas = np.zeros(3), np.zeros(3)
     poses, outs = [x.copy()], []
     h = DT / substeps
@@ -142,7 +141,7 @@ def _near_stretched_pose(model, home):
 
 
 @pytest.mark.parametrize("mode", sorted(CONTROLLERS))
-def test_near_singularity_is_flagged_and_torque_finite(model, traj, mode):
+def test_near_singularity_is_flagged_and_torque_finite(model, mode):
     home = np.asarray(model.params.home_pose, float)
     pose = _near_stretched_pose(model, home)
     margin = float(np.min(model.singularity_margins(pose)))

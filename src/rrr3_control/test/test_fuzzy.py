@@ -157,7 +157,7 @@ def test_level1_on_derived_ranges_reproduces_the_run():
     derr = rng.normal(size=(400, 3)) * [5e-2, 5e-2, 1e-1]
     e_max = derive_error_ranges(err, derr, KP, KD)
     pd = RuleCoupledFuzzyPD(FuzzyPDParams(kp=KP, kd=KD, e_max=tuple(e_max)))
-    for e, de in zip(err, derr):
+    for e, de in zip(err, derr, strict=True):
         np.testing.assert_allclose(pd(e, de), 60.0 * e + 40.0 * de, rtol=0, atol=1e-12)
 
 

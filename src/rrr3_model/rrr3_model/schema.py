@@ -86,10 +86,10 @@ class ParamSpec:
             return None
         values = value if isinstance(value, (list, tuple)) else [value]
         for v in values:
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
-                if not math.isfinite(float(v)) or (self.lo is not None and v < self.lo) or \
-                        (self.hi is not None and v > self.hi):
-                    return f"{name}: {value!r} is outside [{self.lo}, {self.hi}]"
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and (
+                    not math.isfinite(float(v)) or (self.lo is not None and v < self.lo)
+                    or (self.hi is not None and v > self.hi)):
+                return f"{name}: {value!r} is outside [{self.lo}, {self.hi}]"
         return None
 
 

@@ -119,7 +119,7 @@ def search_home_pose(params: Optional[RobotParams] = None, grid_step: float = 0.
             if scores[i, j, k] <= 0:
                 continue
             x0 = np.array([xs[i], ys[j], phis[k]])
-            res = minimize(lambda h: -_objective(p, h, n_fine), x0, method="Nelder-Mead",
+            res = minimize(lambda h, p=p: -_objective(p, h, n_fine), x0, method="Nelder-Mead",
                            options=dict(xatol=1e-4, fatol=1e-6, maxiter=400,
                                         initial_simplex=x0 + np.vstack(
                                             [np.zeros(3), np.diag([0.02, 0.02, 0.05])])))

@@ -1,3 +1,5 @@
+"""Direct kinematics: IK then DK returns the pose, no assembly and mode jumps are reported, the
+assembly modes and the degree-six polynomial in tan(phi/2)."""
 import numpy as np
 import pytest
 
@@ -19,9 +21,9 @@ def test_dk_reports_no_assembly(model):
     # all three active links pointing at the base centroid: the elbows form a small triangle
     # (circumradius 0.177 m) and no platform (circumradius l3 = 0.4 m) has all joints l2 from them
     m = model
-    O = m.params.base_positions
-    c = O.mean(axis=0)
-    theta = np.arctan2(c[1] - O[:, 1], c[0] - O[:, 0])
+    bases = m.params.base_positions
+    c = bases.mean(axis=0)
+    theta = np.arctan2(c[1] - bases[:, 1], c[0] - bases[:, 0])
     assert m.assembly_modes(theta).shape == (0, 3)
     assert m.assembly_modes(theta, method="scan").shape == (0, 3)
     with pytest.raises(DirectKinematicsError, match="did not converge"):

@@ -1,3 +1,6 @@
+"""NOC dynamics M, C, G: the closed-form kernel equals the matrix form, and M, the velocity terms
+and the gravity agree with kinetic and potential energy; forward dynamics solves the equation of
+motion."""
 import numpy as np
 import pytest
 
@@ -50,10 +53,10 @@ def test_closed_form_kernel_equals_noc_matrix_form(gmodel, poses):
     rng = np.random.default_rng(4)
     for x in poses[:30]:
         xd = rng.normal(size=3) * [0.3, 0.3, 1.0]
-        for a, b in zip(gmodel.cartesian_dynamics(x, xd), dyn.cartesian_dynamics_noc(gmodel.params, x, xd)):
+        for a, b in zip(gmodel.cartesian_dynamics(x, xd), dyn.cartesian_dynamics_noc(gmodel.params, x, xd), strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
         for a, b in zip(gmodel.joint_space_dynamics(x, xd),
-                        dyn.joint_space_dynamics_noc(gmodel.params, x, xd)):
+                        dyn.joint_space_dynamics_noc(gmodel.params, x, xd), strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-10)
 
 
@@ -79,7 +82,10 @@ def test_noc_mass_matrix_equals_kinetic_energy_of_the_bodies(model, poses):
     for x in poses[:15]:
         M, _, _ = model.joint_space_dynamics(x, np.zeros(3))
         Jinv = np.linalg.inv(model.jacobian(x))
-        ke = lambda qd: _kinetic_energy_fd(p, x, Jinv @ qd)
+
+        def ke(qd, x=x, Jinv=Jinv):
+            return _kinetic_energy_fd(p, x, Jinv @ qd)
+
         Mfd = np.zeros((3, 3))
         e = np.eye(3)
         for i in range(3):
@@ -92,10 +98,13 @@ def test_noc_mass_matrix_equals_kinetic_energy_of_the_bodies(model, poses):
 def test_velocity_terms_equal_lagrange_christoffel_form(model, poses):
     # cx_i = sum_j (dMx_ij/dx . x') x'_j - 1/2 x'^T dMx/dx_i x'  (Lagrange), against the NOC cx
     rng = np.random.default_rng(5)
+
+    def Mx(y):
+        return model.cartesian_dynamics(y, np.zeros(3))[0]
+
     for x in poses[:15]:
         xd = rng.normal(size=3) * [0.3, 0.3, 1.0]
-        Mx = lambda y: model.cartesian_dynamics(y, np.zeros(3))[0]
-        dM = [fd1(lambda t: Mx(x + t * e), 1e-4) for e in np.eye(3)]     # dMx/dx_k
+        dM = [fd1(lambda t, x=x, e=e: Mx(x + t * e), 1e-4) for e in np.eye(3)]     # dMx/dx_k
         Mdot = sum(dM[k] * xd[k] for k in range(3))
         c_lag = Mdot @ xd - 0.5 * np.array([xd @ dM[i] @ xd for i in range(3)])
         _, cx, _ = model.cartesian_dynamics(x, xd)
@@ -105,7 +114,8 @@ def test_velocity_terms_equal_lagrange_christoffel_form(model, poses):
 def test_gravity_is_the_gradient_of_the_potential_energy(gmodel, poses):
     for x in poses[:15]:
         _, _, gx = gmodel.cartesian_dynamics(x, np.zeros(3))
-        grad = np.array([fd1(lambda t: gmodel.potential_energy(x + t * e), 1e-4) for e in np.eye(3)])
+        grad = np.array([fd1(lambda t, x=x, e=e: gmodel.potential_energy(x + t * e), 1e-4)
+                         for e in np.eye(3)])
         assert np.linalg.norm(gx - grad) < 1e-7 * np.linalg.norm(gx)
         # joint space: G = dV/dtheta = J^-T dV/dx
         _, _, g = gmodel.joint_space_dynamics(x, np.zeros(3))

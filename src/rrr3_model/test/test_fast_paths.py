@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -63,8 +64,9 @@ def test_fast_dk_detects_the_same_failures_and_jumps(model, poses):
         for t in np.linspace(0.05, 0.95, 10):
             seed = x + t * (other - x)
             for kwargs in ({}, {"max_jump": 0.05}, {"check_mode": False}, {"max_iter": 3}):
-                e_ref, v_ref = _outcome(lambda: model.direct_kinematics(theta, seed, **kwargs))
-                e_fast, v_fast = _outcome(lambda: model.direct_kinematics_fast(theta, seed, **kwargs))
+                e_ref, v_ref = _outcome(partial(model.direct_kinematics, theta, seed, **kwargs))
+                e_fast, v_fast = _outcome(partial(model.direct_kinematics_fast, theta, seed,
+                                                  **kwargs))
                 assert e_fast is e_ref, (seed, kwargs, e_ref, e_fast)
                 if e_ref is None:
                     np.testing.assert_allclose(v_fast, v_ref, rtol=0, atol=1e-12)
@@ -73,9 +75,9 @@ def test_fast_dk_detects_the_same_failures_and_jumps(model, poses):
 
 
 def test_fast_dk_reports_no_assembly_and_bad_input(model):
-    O = model.params.base_positions
-    c = O.mean(axis=0)
-    theta = np.arctan2(c[1] - O[:, 1], c[0] - O[:, 0])      # no assembly (test_direct_kinematics)
+    bases = model.params.base_positions
+    c = bases.mean(axis=0)
+    theta = np.arctan2(c[1] - bases[:, 1], c[0] - bases[:, 0])      # no assembly (test_direct_kinematics)
     home = np.asarray(model.params.home_pose)
     with pytest.raises(DirectKinematicsError, match="did not converge"):
         model.direct_kinematics(theta, home)

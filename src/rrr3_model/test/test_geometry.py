@@ -86,8 +86,8 @@ def test_joint_rates_are_the_time_derivative_of_the_nine_joint_angles(model, pos
     for x in poses[:30]:
         v = rng.normal(size=3) * [0.3, 0.3, 1.0]
         rates = kin.joint_rates(p, x, v)
-        fd = fd1(lambda t: kin.wrap_angle(kin.joint_angles(p, x + t * v)
-                                          - kin.joint_angles(p, x)), 1e-4)
+        fd = fd1(lambda t, x=x, v=v: kin.wrap_angle(kin.joint_angles(p, x + t * v)
+                                                    - kin.joint_angles(p, x)), 1e-4)
         assert np.linalg.norm(rates - fd) < 1e-6 * np.linalg.norm(fd)
         thd = model.jacobian(x) @ v
         assert np.max(np.abs(kin.joint_rates(p, x, v, theta_dot=thd) - rates)) < 1e-12

@@ -1,3 +1,5 @@
+"""Inverse kinematics, the Jacobian and its derivative against finite differences, the nine
+joint angles and the singularity margins."""
 import numpy as np
 import pytest
 
@@ -41,11 +43,11 @@ def test_jacobian_dot_matches_finite_differences_along_motion(model, poses):
         v = rng.normal(size=3) * [0.3, 0.3, 1.0]
         a = rng.normal(size=3)
         # along x(t) = x + v t + a t^2/2: theta'' = J a + J_dot v
-        fd = fd2(lambda t: model.inverse_kinematics(x + v * t + 0.5 * a * t * t), 3e-4)
+        fd = fd2(lambda t, x=x, v=v, a=a: model.inverse_kinematics(x + v * t + 0.5 * a * t * t), 3e-4)
         pred = model.jacobian(x) @ a + model.jacobian_dot(x, v) @ v
         assert np.linalg.norm(pred - fd) < 1e-6 * np.linalg.norm(fd)
         # J_dot itself against the central difference of J along v
-        jfd = fd1(lambda t: model.jacobian(x + t * v), 1e-4)
+        jfd = fd1(lambda t, x=x, v=v: model.jacobian(x + t * v), 1e-4)
         jd = model.jacobian_dot(x, v)
         assert np.linalg.norm(jd - jfd) < 1e-6 * np.linalg.norm(jfd)
 

@@ -1,3 +1,5 @@
+"""The Rrr3Model facade: shapes of its answers, its errors, every module's __all__, and the
+refusal of poses near a type 2 singularity."""
 from pathlib import Path
 
 import numpy as np

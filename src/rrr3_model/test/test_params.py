@@ -1,3 +1,5 @@
+"""Robot parameters: the paper's values by default, overrides, validation and the packaged
+robot."""
 import math
 
 import numpy as np
@@ -18,7 +20,7 @@ def test_defaults_are_the_papers_values():
     assert default_robot_yaml().is_file()
 
 
-def test_overrides_and_round_trip(tmp_path):
+def test_overrides_and_round_trip():
     p = load_robot_params(gravity=[0.0, -9.81])
     assert p.gravity == (0.0, -9.81)
     q = RobotParams(**p.to_dict())

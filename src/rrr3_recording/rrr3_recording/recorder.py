@@ -705,7 +705,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     stop = threading.Event()
     guard = None
 
-    def on_signal(signum, _frame):
+    def on_signal(_signum, _frame):
         stop.set()
         if guard is not None:
             guard.trigger()

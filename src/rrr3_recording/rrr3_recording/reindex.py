@@ -95,9 +95,8 @@ def recover_mcap(
                         "",
                         parse_qos(qos_text) if qos_text else [],
                     )
-                elif isinstance(rec, Message):
-                    if rec.channel_id in channels:
-                        messages.append((rec.channel_id, rec.log_time, bytes(rec.data)))
+                elif isinstance(rec, Message) and rec.channel_id in channels:
+                    messages.append((rec.channel_id, rec.log_time, bytes(rec.data)))
         except ReindexError:
             raise
         except Exception as exc:  # noqa: BLE001 - any decoding error marks the end of what is whole

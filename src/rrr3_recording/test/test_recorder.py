@@ -116,7 +116,7 @@ def _record(ctx, bag: Path, storage: str = "mcap", inject_error_after=None):
 
 def _assert_same_setpoints(decoded, sent):
     assert len(decoded) == len(sent)
-    for got, msgs in zip(decoded, sent):
+    for got, msgs in zip(decoded, sent, strict=True):
         exp = msgs["/setpoint"]
         assert (got["sec"], got["nanosec"]) == (exp.header.stamp.sec, exp.header.stamp.nanosec)
         assert list(got["pose"]) == list(exp.pose)          # bit-exact: CDR, not text
@@ -160,7 +160,7 @@ def test_mcap_round_trip_rosbags_and_independent_mcap_reader_agree(ctx, tmp_path
             elif channel.topic == "/controller/status":
                 status_mcap.append(dec)
     _assert_same_setpoints(via_mcap, sent)
-    for a, b in zip(status, status_mcap):   # both readers decode identical values
+    for a, b in zip(status, status_mcap, strict=True):   # both readers decode identical values
         assert (a.step, a.mode, a.message, a.saturated) == (b.step, b.mode, b.message, b.saturated)
         assert list(a.effort) == list(b.effort) and list(a.disturbance_estimate) == list(b.disturbance_estimate)
 

@@ -916,7 +916,7 @@ class SimulatorNode(Node):
         return self._hist
 
 
-def _on_exit(node: "SimulatorNode", reason: str) -> None:
+def _on_exit(node: "SimulatorNode", _reason: str) -> None:
     """run_node's on_exit: the run is over (done, stopped, signal); before the node and its
     writers go, wait (bounded, EXIT_ACK_TIMEOUT_S) until every matched reader acknowledged what
     was published, so that a separate recorder gets the last step (a process that exits at once

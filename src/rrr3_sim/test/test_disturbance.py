@@ -1,3 +1,5 @@
+"""Disturbance models (none, harmonic, harmonics, step, band-limited noise) and their
+configuration."""
 import numpy as np
 import pytest
 from scipy import signal

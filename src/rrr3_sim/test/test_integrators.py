@@ -1,3 +1,4 @@
+"""The integrators: the compiled and pure-Python paths agree, RK4 is fourth order."""
 import json
 import os
 import subprocess

@@ -1,3 +1,5 @@
+"""The plant: its start state, energy balance, integration step, torque commands, sensors,
+configuration errors and the stops at the workspace border and before singularities."""
 import numpy as np
 import pytest
 
@@ -142,7 +144,7 @@ def test_every_form_of_a_torque_command_steps_the_same():
         r = pl.step(form)
         states.append((pl._s.copy(), r.applied_torque, pl.sensors().joint_acceleration))
     for st in states[1:]:
-        for a, b in zip(states[0], st):
+        for a, b in zip(states[0], st, strict=True):
             assert np.array_equal(a, b)
 
 

@@ -42,7 +42,7 @@ def simulate_dae(mb, pose, pose_dot, taus):
     y = np.concatenate([q, qd])
     Q, QD, res = [q], [qd], 0.0
     for k, tau in enumerate(taus):
-        def rhs(t, y, tau=tau):
+        def rhs(_t, y, tau=tau):
             qdd, _ = mb.accelerations(y[:21], y[21:], tau, baumgarte=BAUMGARTE)
             return np.concatenate([y[21:], qdd])
         sol = solve_ivp(rhs, (k * DT, (k + 1) * DT), y, method="DOP853", rtol=1e-12, atol=1e-13)

@@ -37,7 +37,7 @@ def test_defaults_are_exact_and_return_the_plants_arrays():
     m = SensorModel(cfg, DT)
     arrays = tuple(np.arange(3.0) + i for i in range(4))
     out = m.measure(0, *arrays)
-    assert all(o is a for o, a in zip(out, arrays))
+    assert all(o is a for o, a in zip(out, arrays, strict=True))
     plain = Plant(load_plant_config())
     modelled = Plant(load_plant_config(), sensor_model=SensorModel(cfg, DT))
     for _ in range(20):

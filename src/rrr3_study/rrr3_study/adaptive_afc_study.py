@@ -111,9 +111,10 @@ def case_summary(rows, ideal, keys: Sequence[str], fixed_mode: str = "flrac_afc"
         paper = fixed[np.isclose(fixed[_IN], 0.1)]
         ad = g[g["mode"] == adaptive_mode]
         sel = np.ones(0 if ideal is None else len(ideal), dtype=bool)
-        for k, v in zip(keys, case if ideal is not None else ()):
-            sel &= (ideal[k] == v).to_numpy()
-        rec = dict(zip(keys, case))
+        if ideal is not None:
+            for k, v in zip(keys, case, strict=True):
+                sel &= (ideal[k] == v).to_numpy()
+        rec = dict(zip(keys, case, strict=True))
         rec.update({
             "rms_in01_mm": 1e3 * float(paper["rms_pos_err_m"].iloc[0]),
             "best_in": float(best[_IN]),
@@ -201,7 +202,7 @@ def sweep_figures(summaries: Dict[str, Any], out: Path) -> List[Path]:
     if "disturbance" in summaries:
         df = summaries["disturbance"]
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
-        for ax, amp in zip(axes, (20.0, 40.0)):
+        for ax, amp in zip(axes, (20.0, 40.0), strict=True):
             d = df[np.isclose(df[_AMP], amp)].sort_values(_OM)
             _curves(ax, d[_OM], d, log_x=True)
             ax.set_xlabel(f"disturbance frequency [rad/s], {amp:g} N m on joint 1")

@@ -377,7 +377,7 @@ def run_sweep(
     progress: Optional[bool] = None,
     figures: bool = True,
     chunk: int = 8,
-    log: Callable[[str], None] = lambda s: None,
+    log: Callable[[str], None] = lambda _s: None,
     engine: str = "fast",
 ):
     """Run a sweep into ``output_dir`` and return its rows (pandas DataFrame, by run_index).

@@ -72,7 +72,7 @@ def _heatmap(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
     ux, uy = np.unique(xs), np.unique(ys)
     grid = np.full((len(uy), len(ux)), np.nan)
     div = np.zeros_like(grid, dtype=bool)
-    for xv, yv, val, d in zip(xs, ys, df[value], df["diverged"]):
+    for xv, yv, val, d in zip(xs, ys, df[value], df["diverged"], strict=True):
         i, j = np.searchsorted(uy, yv), np.searchsorted(ux, xv)
         if bool(d):
             div[i, j] = True
@@ -138,7 +138,7 @@ def _curve(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
         vals = np.array(
             [
                 np.nan if (d or v is None) else scale * float(v)
-                for v, d in zip(g[value], g["diverged"])
+                for v, d in zip(g[value], g["diverged"], strict=True)
             ]
         )
         (line,) = ax.plot(

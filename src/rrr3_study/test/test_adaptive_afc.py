@@ -25,7 +25,7 @@ def test_flrac_aafc_converges_and_beats_the_papers_in():
 
     model = Rrr3Model(plant_robot(make_scenario(mode="flrac_aafc")))
     masses = [model.joint_space_dynamics(p, v)[0]
-              for p, v in zip(tr.actual_pose[::50], tr.actual_velocity[::50])]
+              for p, v in zip(tr.actual_pose[::50], tr.actual_velocity[::50], strict=True)]
     bound = tde_inertia_bound(np.array(masses))
     assert 0.8 * bound <= m["inertia_final"] <= 1.1 * bound
     assert m["inertia_convergence_s"] < 0.3 and m["inertia_outside_fraction"] < 0.2

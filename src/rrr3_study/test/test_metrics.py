@@ -110,7 +110,6 @@ def test_the_metrics_table_shows_every_metric_in_its_unit():
     r["actual_pose"] = r["desired_pose"] - np.array([0.003, 0.004, 0.002])
     r["torque"] = np.tile([1.0, -2.5, 0.125], (N, 1))
     m1 = tracking_metrics(**r)
-    t = np.arange(N) * DT
     dist = np.zeros((N, 3))
     dist[:, 0] = 2.0
     m2 = tracking_metrics(**_run(), disturbance=dist, disturbance_estimate=dist + [0.0, 0.0, 0.25], afc=True)
