@@ -157,8 +157,8 @@ def main() -> None:
 
     out = {}
     load0 = os.getloadavg()
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
         base_src = _export(args.baseline, tmp / "baseline") if args.baseline else None
         nows, bases = [], []
         for _ in range(rounds):  # alternating, so that both trees see the machine's drift

@@ -26,6 +26,7 @@ import platform
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from rrr3_bringup.cell import run_cell
 from rrr3_study.closed_loop import HARMONIC, run_closed_loop
@@ -42,7 +43,7 @@ MODES = ("rac", "flrac", "flrac_afc", "rac_afc")
 LEAN_SIM = {"clock_decimation": 10, "platform_decimation": 10, "disturbance_decimation": 10,
             "joint_state_decimation": 100, "status_decimation": 100}
 LEAN_CTL = {"status_decimation": 10}
-VARIANTS = {
+VARIANTS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
     "single_threaded": ("single_threaded", {}, {}),
     "events": ("events", {}, {}),
     "single_threaded_lean": ("single_threaded", LEAN_SIM, LEAN_CTL),
@@ -66,8 +67,8 @@ def main() -> int:
     run_closed_loop(make_scenario(mode="flrac_afc", duration=0.05))  # JIT warm-up
     n = int(round(DURATION / 1e-3))
     sc = make_scenario(mode="flrac_afc", disturbance=dict(HARMONIC), duration=DURATION, name="bench")
-    walls = {m: [] for m in MODES}
-    gwalls = {name: [] for name in VARIANTS}
+    walls: dict[str, list[float]] = {m: [] for m in MODES}
+    gwalls: dict[str, list[float]] = {name: [] for name in VARIANTS}
     # interleaved repeats, minimum taken: the machine is shared, the least disturbed run is the
     # best estimate of the cost itself, and neighbours see the same load
     for _ in range(REPEATS):
@@ -79,7 +80,7 @@ def main() -> int:
             gwalls[name].append(r.wall_s)
     closed = {m: min(w) for m, w in walls.items()}
     closed_step_us = {m: 1e6 * w / n for m, w in closed.items()}
-    variants = {}
+    variants: dict[str, dict[str, Any]] = {}
     for name, (executor, sim_p, ctl_p) in VARIANTS.items():
         w = min(gwalls[name])
         step_us = 1e6 * w / n

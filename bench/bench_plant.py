@@ -20,6 +20,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 for sub in ("src/rrr3_model", "src/rrr3_sim"):
@@ -64,7 +65,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per measurement")
     ap.add_argument("--out", default=str(ROOT / "results/bench/bench.json"))
     args = ap.parse_args()
-    out = {}
+    out: dict[str, Any] = {}
 
     # numba: import time, compile time with an empty cache (cold) and with the cache filled
     with tempfile.TemporaryDirectory() as cache:
@@ -132,7 +133,7 @@ def main() -> None:
         pl.sensors()
     prof.disable()
     buf = io.StringIO()
-    st = pstats.Stats(prof, stream=buf).sort_stats("tottime")
+    st: Any = pstats.Stats(prof, stream=buf).sort_stats("tottime")  # .stats: not in typeshed
     total = sum(v[2] for v in st.stats.values())
     rows = sorted(st.stats.items(), key=lambda kv: -kv[1][2])[:8]
     out["plant_profile"] = [

@@ -172,7 +172,7 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
             if procs[name].poll() is None:
                 cpu[name] = _cpu_s(procs[name].pid)
                 procs[name].send_signal(signal.SIGINT)
-        codes = {"simulator": sim.returncode}
+        codes: dict[str, int | None] = {"simulator": sim.returncode}
         for name in others:
             try:
                 codes[name] = procs[name].wait(timeout=EXIT_S)

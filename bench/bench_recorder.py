@@ -176,6 +176,7 @@ def end_to_end() -> dict:
         start_new_session=True,
     )
     pub = None
+    assert rec.stdout is not None
     try:
         for line in rec.stdout:
             if line.rstrip().endswith("ready"):
@@ -187,7 +188,7 @@ def end_to_end() -> dict:
             env=env,
             start_new_session=True,
         )
-        assert pub.stdout.readline().strip() == "publishing"
+        assert pub.stdout is not None and pub.stdout.readline().strip() == "publishing"
         cpu0, t0 = _cpu_s(rec.pid), time.monotonic()
         result = json.loads(pub.stdout.readline())
         cpu1, t1 = _cpu_s(rec.pid), time.monotonic()

@@ -30,6 +30,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
@@ -70,7 +71,7 @@ def main() -> None:
         grid={"mode": sorted(CONTROLLERS), "controller_overrides.afc_inertia": inertias},
     )
     runs = len(CONTROLLERS) * len(inertias)
-    out = {}
+    out: dict[str, Any] = {}
     load0 = os.getloadavg()
     engines = ("fast", "reference") if args.reference else ("fast",)
     for engine in engines:

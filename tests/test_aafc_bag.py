@@ -29,6 +29,7 @@ def test_the_recorded_inertia_estimate_is_the_closed_loops(tmp_path, mode):
     ref, _ = run_closed_loop(sc)
     res = run_cell(sc, output_dir=tmp_path, record=True)
     assert res.steps == len(ref.t) == int(round(DURATION / 1e-3))
+    assert res.bag is not None
     run = read_run(res.bag)
     assert run.mode == mode
     assert run.inertia_estimate is not None and run.inertia_estimate.shape == (len(ref.t), 3)

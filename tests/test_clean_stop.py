@@ -25,6 +25,8 @@ are killed.
 """
 from __future__ import annotations
 
+from typing import Any
+
 import random
 import signal
 import time
@@ -79,7 +81,7 @@ def _trial(timing: str, index: int, tmp_root) -> list:
     # a DDS domain of its own per trial, locked for this session (rrr3_bringup.isolation)
     domain = isolate(environ={}).domain_id
     values = _params(timing, tmp)
-    rows = []
+    rows: list[list[Any]] = []
     with Probe(f"clean_stop_probe_{timing}_{index}", domain) as probe, \
             Processes(domain_env(domain), EXIT_S) as procs:
         last_step = probe.latest_step(ControllerStatus, "/controller/status")
@@ -116,7 +118,8 @@ def test_every_executable_stops_cleanly_on_sigint_or_sigterm_at_random_moments(t
     trials = [(timing, i) for timing in TIMINGS for i in range(TRIALS_PER_TIMING)]
     with ThreadPoolExecutor(max_workers=PARALLEL) as pool:
         results = list(pool.map(lambda t: (t, _trial(t[0], t[1], tmp_path)), trials))
-    bad, per_exe = [], {}
+    bad: list[Any] = []
+    per_exe: dict[str, Any] = {}
     for (timing, i), rows in results:
         for name, sig, delay, step, rc, tail, failures in rows:
             per_exe.setdefault(name, []).append((timing, sig))

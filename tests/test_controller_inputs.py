@@ -15,6 +15,8 @@ Private rclpy.Context per test, callbacks driven directly or over DDS with bound
 
 from __future__ import annotations
 
+from typing import Any
+
 import time
 
 import numpy as np
@@ -76,7 +78,9 @@ class Probe(Node):
 
     def __init__(self, ctx, prefix=""):
         super().__init__("inputs_probe", context=ctx)
-        self.commands, self.statuses, self.logs = [], [], []
+        self.commands: list[Any] = []
+        self.statuses: list[Any] = []
+        self.logs: list[Any] = []
         self.create_subscription(TorqueCommand, prefix + "/actuators/command", self.commands.append,
                                  GRAPH_QOS)
         self.create_subscription(ControllerStatus, prefix + "/controller/status",

@@ -211,7 +211,9 @@ def test_config_yaml_is_installed_as_package_data_and_in_share(py_packages):
         src_config = os.path.join(repo, "src", pkg, pkg, "config")
         sources = sorted(os.path.relpath(p, src_config)
                          for p in glob.glob(os.path.join(src_config, "**", "*.yaml"), recursive=True))
-        installed_pkg = os.path.dirname(importlib.util.find_spec(pkg).origin)
+        spec = importlib.util.find_spec(pkg)
+        assert spec is not None and spec.origin is not None, pkg
+        installed_pkg = os.path.dirname(spec.origin)
         share = get_package_share_directory(pkg)
         for rel in sources:
             assert os.path.isfile(os.path.join(installed_pkg, "config", rel)), f"{pkg}: config/{rel} not package data"

@@ -126,6 +126,7 @@ def test_contraction_back_off_is_the_references():
     assert fast[0].engine == "fast"
     off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6),
                           engine="fast")
+    assert off[0].inertia_estimate is not None and fast[0].inertia_estimate is not None
     assert np.abs(off[0].inertia_estimate - fast[0].inertia_estimate).max() > 0.05
 
 
@@ -199,6 +200,7 @@ def test_contraction_first_stairs_and_pool_are_the_references():
     off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6,
                                         controller_overrides={"afc_inertia": 0.05},
                                         sensor_overrides=sens), engine="fast")
+    assert off[0].inertia_estimate is not None and fast[0].inertia_estimate is not None
     assert np.abs(off[0].inertia_estimate - fast[0].inertia_estimate).max() > 0.05
 
 
@@ -217,6 +219,7 @@ def test_contraction_first_growth_is_the_reference():
         off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic",
                                             duration=0.3, controller_overrides=over,
                                             sensor_overrides=sens), engine="fast")
+        assert off[0].inertia_estimate is not None and fast[0].inertia_estimate is not None
         first = int(np.argmax(fast[0].inertia_estimate[:, 0] > 0.3))
         first_off = int(np.argmax(off[0].inertia_estimate[:, 0] > 0.3))
         assert 0 < first < first_off

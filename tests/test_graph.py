@@ -11,6 +11,8 @@ bounded spin loops, no sleeps.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -86,7 +88,7 @@ def _call_service(exe, future, bound=400):
 
 def test_run_time_mode_switch_through_the_parameter_service():
     sc = _scenario("flrac_afc", HARMONIC, duration=0.5)
-    state = {"client": None, "refused": None, "accepted": None, "switch_step": None}
+    state: dict[str, Any] = {"client": None, "refused": None, "accepted": None, "switch_step": None}
 
     def on_step(nodes, exe):
         ctl = nodes["controller"]
@@ -152,7 +154,7 @@ def test_stopped_setpoint_stream_holds_the_last_setpoint_and_flags_it():
     sc = _scenario("flrac_afc", duration=0.4)
     removed = {}
 
-    statuses = []
+    statuses: list[Any] = []
 
     def on_step(nodes, exe):
         traj = nodes["trajectory"]

@@ -9,6 +9,8 @@ Trajectory: an unreachable path is refused. Parameters: descriptors, read-only, 
 
 from __future__ import annotations
 
+from typing import Any
+
 import time
 
 import numpy as np
@@ -48,9 +50,9 @@ class FakeController(Node):
         self.answer = answer
         self.pub = self.create_publisher(TorqueCommand, "/actuators/command", 10)
         self.sub = self.create_subscription(ActuatorState, "/actuators/state", self._on_state, 10)
-        self.statuses = []
+        self.statuses: list[Any] = []
         self.create_subscription(SimulatorStatus, "/simulator/status", self.statuses.append, 100)
-        self.logs = []
+        self.logs: list[Any] = []
         self.create_subscription(Log, "/rosout", self.logs.append, 100)
 
     def _on_state(self, msg):
@@ -179,7 +181,7 @@ def _controller(ctx, **params) -> ControllerNode:
 def test_pairing_by_stamp_does_not_depend_on_arrival_order(graph):
     ctx, _, _ = graph
     states, sps = _samples()
-    orders = {
+    orders: dict[str, list[tuple[Any, ...]]] = {
         "setpoint_first": [(sps[k], states[k]) for k in range(len(states))],
         "sample_first": [(states[k], sps[k]) for k in range(len(states))],
         "all_setpoints_first": [(sp,) for sp in sps] + [(st,) for st in states],
@@ -203,7 +205,7 @@ def test_pairing_by_stamp_does_not_depend_on_arrival_order(graph):
 def test_the_controller_never_publishes_a_non_finite_torque(graph):
     ctx, exe, add = graph
     ctl = add(_controller(ctx))
-    got = []
+    got: list[Any] = []
     probe = add(Node("probe", context=ctx))
     probe.create_subscription(TorqueCommand, "/actuators/command", got.append, 100)
     pub_s = probe.create_publisher(ActuatorState, "/actuators/state", 10)
@@ -253,7 +255,7 @@ def test_a_clock_jump_publishes_one_window_not_every_setpoint_in_between(graph, 
 
     ctx, exe, add = graph
     traj = add(TrajectoryNode(context=ctx, parameter_overrides=[Parameter("lookahead", value=0.01)]))
-    got = []
+    got: list[Any] = []
     probe = add(Node("jump_probe", context=ctx))
     probe.create_subscription(CartesianSetpoint, "/setpoint", got.append, setpoint_qos(100))
     assert (traj.published, traj.depth) == (11, 18)
@@ -288,7 +290,7 @@ def test_a_clock_burst_publishes_every_setpoint_a_clock_jump_only_the_window(gra
     ctx, exe, add = graph
     traj = add(TrajectoryNode(context=ctx, parameter_overrides=[
         Parameter("lookahead", value=0.01), Parameter("max_catch_up", value=max_catch_up)]))
-    got = []
+    got: list[Any] = []
     probe = add(Node("burst_probe", context=ctx))
     probe.create_subscription(CartesianSetpoint, "/setpoint", got.append, setpoint_qos(1000))
     assert (traj.published, traj.depth) == (11, 18)
@@ -316,7 +318,7 @@ def test_the_trajectory_node_publishes_the_lookahead_window_on_the_grid(graph):
     ctx, exe, add = graph
     traj = add(TrajectoryNode(context=ctx, parameter_overrides=[Parameter("lookahead", value=0.01)]))
     assert traj.published == 11  # t = 0 .. 10 ms at 1 kHz
-    got = []
+    got: list[Any] = []
     probe = add(Node("late_joiner", context=ctx))
     probe.create_subscription(CartesianSetpoint, "/setpoint", got.append, setpoint_qos(100))
     spin_until(exe, lambda: len(got) == 11)  # transient local: a late joiner gets the window
@@ -343,7 +345,7 @@ def test_the_trajectory_own_loop_publishes_the_same_stream_from_its_wait_set(gra
     traj = add(TrajectoryNode(context=ctx, parameter_overrides=[
         Parameter("own_loop", value=True), Parameter("lookahead", value=0.02),
         Parameter("wake_period", value=0.005), Parameter("marker_rate", value=0.0)]))
-    got = []
+    got: list[Any] = []
     probe = add(Node("own_loop_probe", context=ctx))
     probe.create_subscription(CartesianSetpoint, "/setpoint", got.append, setpoint_qos(1000))
     pub = probe.create_publisher(ClockMsg, "/clock", GRAPH_QOS)

@@ -5,6 +5,8 @@ module the cell and cell_processes use too) are checked everywhere."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import importlib.util
 import os
 import py_compile
@@ -24,6 +26,7 @@ def test_the_launch_description_names_the_three_nodes():
     pytest.importorskip("launch", reason="launch is not on PyPI (no full ROS 2 install here)")
     pytest.importorskip("launch_ros", reason="launch_ros is not on PyPI (no full ROS 2 install here)")
     spec = importlib.util.spec_from_file_location("cell_launch", LAUNCH)
+    assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     ld = mod.generate_launch_description()
@@ -54,8 +57,8 @@ def test_the_launch_file_reads_the_ros_free_parameters_only():
     assert "rrr3_bringup.graph_parameters" in imported
     others = sorted(m for m in imported if m and m.startswith("rrr3_"))
     assert others == ["rrr3_bringup.graph_parameters", "rrr3_control.controllers"], others
-    arguments = next(n for n in tree.body if isinstance(n, ast.Assign)
-                     and getattr(n.targets[0], "id", "") == "ARGUMENTS")
+    arguments: Any = next(n for n in tree.body if isinstance(n, ast.Assign)
+                          and getattr(n.targets[0], "id", "") == "ARGUMENTS")
     names = [e.elts[0].value for e in arguments.value.elts]
     assert names == list(inspect.signature(launch_parameter_values).parameters)
     assert "bag" in names
@@ -69,8 +72,8 @@ def test_the_launch_files_mode_help_lists_every_registered_mode():
     from rrr3_control.controllers import CONTROLLERS
 
     tree = ast.parse(Path(LAUNCH).read_text(encoding="utf-8"))
-    arguments = next(n for n in tree.body if isinstance(n, ast.Assign)
-                     and getattr(n.targets[0], "id", "") == "ARGUMENTS")
+    arguments: Any = next(n for n in tree.body if isinstance(n, ast.Assign)
+                          and getattr(n.targets[0], "id", "") == "ARGUMENTS")
     mode = next(e for e in arguments.value.elts if e.elts[0].value == "mode")
     help_text = eval(compile(ast.Expression(mode.elts[2]), LAUNCH, "eval"),
                      {"CONTROLLERS": CONTROLLERS})

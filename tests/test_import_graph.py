@@ -54,6 +54,8 @@ def import_edges(modules: Dict[str, str]) -> Edges:
             tree = ast.parse(fh.read(), filename=path)
         package = module if _is_package(module, modules) else module.rpartition(".")[0]
         for node in ast.walk(tree):
+            if not isinstance(node, (ast.Import, ast.ImportFrom)):
+                continue
             targets: List[str] = []
             if isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]

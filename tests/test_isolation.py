@@ -72,6 +72,7 @@ def test_a_locked_domain_is_not_handed_out_twice(tmp_path, monkeypatch):
     monkeypatch.setattr(isolation, "_HELD", {})
     holder = subprocess.Popen([sys.executable, "-c", _HOLDER, str(tmp_path)], text=True,
                               stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    assert holder.stdin is not None and holder.stdout is not None
     try:
         held = int(holder.stdout.readline())
         assert held == DOMAINS[0]  # pid 0: the first candidate
@@ -105,8 +106,9 @@ def test_two_reproduce_runs_at_once_give_the_solo_results(tmp_path):
     logs = [(tmp_path / f"run{i}.log").read_text() for i in (1, 2)]
     assert codes == [0, 0], "\n----\n".join(t[-3000:] for t in logs)
     domains = [re.search(r"DDS domain (\d+) \(a domain of its own", t) for t in logs]
-    assert all(domains), logs
-    assert domains[0].group(1) != domains[1].group(1)
+    first, second = domains
+    assert first and second, logs
+    assert first.group(1) != second.group(1)
     from rrr3_study.metrics import METRIC_KEYS
 
     keys = (*METRIC_KEYS, "diverged", "diverged_reason")

@@ -9,6 +9,8 @@ Each test owns a private ``rclpy.Context``; waiting is a bounded ``spin_once`` l
 """
 from __future__ import annotations
 
+from typing import Any
+
 import array
 import glob
 import importlib
@@ -41,7 +43,7 @@ RRR3_TYPES = [f"rrr3_msgs/msg/{n}" for n in rrr3_message_names()]
 STANDARD_TYPES = ["sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock"]
 
 
-def load_type(name: str) -> type:
+def load_type(name: str) -> Any:
     pkg, kind, cls = name.split("/")
     return getattr(importlib.import_module(f"{pkg}.{kind}"), cls)
 
@@ -90,7 +92,7 @@ def _value_for(slot, c: _Counter):
     raise NotImplementedError(f"no test value for IDL slot {slot!r}")
 
 
-def make_message(cls: type, c: _Counter | None = None):
+def make_message(cls: Any, c: _Counter | None = None):
     """An instance of ``cls`` with a non-default value in every field (recursively)."""
     c = c or _Counter()
     msg = cls()

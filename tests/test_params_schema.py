@@ -3,6 +3,8 @@ tables and the --params-file files do not drift, the files hold the schema's def
 node starts with its file (and reads it), and the choices in the schema equal the core registries."""
 from __future__ import annotations
 
+from typing import Any
+
 import importlib.util
 import os
 
@@ -11,6 +13,7 @@ import yaml
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _spec = importlib.util.spec_from_file_location("params_schema", os.path.join(REPO, "tools", "params_schema.py"))
+assert _spec is not None and _spec.loader is not None
 ps = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(ps)
 
@@ -92,7 +95,7 @@ def _start(node: str, params_file: str):
     bare = Node("bare_probe", context=ctx, use_global_arguments=False)
     own = set(bare._parameters)  # rclpy's own (use_sim_time, start_type_description_service)
     bare.destroy_node()
-    n = cls(context=ctx, use_global_arguments=False,
+    n: Any = cls(context=ctx, use_global_arguments=False,
             cli_args=["--ros-args", "--params-file", params_file])
     n.rclpy_own = own
     return ctx, n

@@ -114,7 +114,7 @@ def probe():
         yield p.node, p.spin, p.received
 
 
-def _values(timing: str, duration: float, period: float = None, **sim) -> dict:
+def _values(timing: str, duration: float, period: float | None = None, **sim) -> dict:
     from rrr3_bringup.cell import launch_parameter_values
 
     values = launch_parameter_values(duration=str(duration), timing=timing, mode="flrac_afc")

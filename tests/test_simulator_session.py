@@ -13,6 +13,8 @@ process, a private rclpy.Context, every loop bounded:
 
 from __future__ import annotations
 
+from typing import Any
+
 import json
 import time
 
@@ -58,7 +60,10 @@ class EchoController(Node):
         super().__init__(name, context=ctx, namespace=namespace)
         self.pub = self.create_publisher(TorqueCommand, "actuators/command", 10)
         self.create_subscription(ActuatorState, "actuators/state", self._on_state, 10)
-        self.states, self.statuses, self.clocks, self.logs = [], [], [], []
+        self.states: list[Any] = []
+        self.statuses: list[Any] = []
+        self.clocks: list[Any] = []
+        self.logs: list[Any] = []
         self.create_subscription(SimulatorStatus, "simulator/status", self.statuses.append, 100)
         self.create_subscription(ClockMsg, "clock", self.clocks.append, 100)
         self.create_subscription(Log, "/rosout", self.logs.append, 100)
@@ -224,7 +229,7 @@ def test_a_nameless_intruder_is_reported_then_listed_once_under_its_name(graph):
         return SimpleNamespace(endpoint_gid=[gid] * 16, node_name=name, node_namespace="/")
 
     echo = writer(1, "echo_controller")
-    seen = {"infos": [echo], "checks": 0}
+    seen: dict[str, Any] = {"infos": [echo], "checks": 0}
 
     def fake_infos(_topic):
         seen["checks"] += 1

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Dict, List
+from typing import Any, Dict, List
 
 import numpy as np
 import pytest
@@ -56,7 +56,7 @@ def msgs(bag):
     return read_messages(bag[0])
 
 
-def _by_stamp(items) -> Dict[int, object]:
+def _by_stamp(items) -> Dict[int, Any]:
     return {msg_stamp_ns(m.header.stamp): m for _, m in items}
 
 
@@ -182,6 +182,7 @@ def test_diagnostics_under_a_provoked_fault(tmp_path):
                                          "diagnostics_saturated_steps": [1, 50]},
                    controller_parameters={**DIAG, "diagnostics_singularity_margin": [0.9, 0.05]})
     assert res.simulator_status["saturated_steps"] > 100
+    assert res.bag is not None
     msgs = read_messages(res.bag, ["/diagnostics"])
     sim, ctl = _levels(msgs, "simulator"), _levels(msgs, "controller")
     assert ERROR in sim["saturation"][1:]                       # > 50 clipped steps per 0.1 s
@@ -206,7 +207,7 @@ def test_report_animates_the_recorded_bag(bag, tmp_path):
     gif = out / "animation.gif"
     assert (out / "metrics.json").is_file() and (out / "path.png").is_file()
     with Image.open(gif) as im:
-        assert im.n_frames == len(frame_indices(read_run(bag[0]).t, 20.0)) == 9
+        assert getattr(im, "n_frames", 1) == len(frame_indices(read_run(bag[0]).t, 20.0)) == 9
     assert main(["report", str(bag[0]), "-o", str(tmp_path / "plain")]) == 0
     assert not (tmp_path / "plain" / "animation.gif").exists()
 

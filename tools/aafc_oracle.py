@@ -54,7 +54,7 @@ def main() -> None:
         for case, runs in cases.items():
             fixed = {in0: _rms(f) for (mode, in0), f in runs.items() if mode == "flrac_afc"}
             fixed = {k: v for k, v in fixed.items() if v == v}  # diverged: nan
-            best_in = min(fixed, key=fixed.get)
+            best_in = min(fixed, key=lambda k: fixed[k])
             best = fixed[best_in]
             for start in STARTS:
                 f = runs[("flrac_aafc", start)]

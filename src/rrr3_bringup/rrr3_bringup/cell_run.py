@@ -120,10 +120,12 @@ def _recorder_ready(g: CellGraph, timeout: float) -> None:
     """Spin until the recorder cannot miss a message of the producers (every recorded topic
     matched both ways, the setpoints sent so far recorded); CellError after ``timeout`` s or the
     deadline."""
-    pubs, subs = _graph_endpoints(g.producers(), g.recorder.topics)
+    recorder = g.recorder
+    assert recorder is not None  # called for recorded runs only
+    pubs, subs = _graph_endpoints(g.producers(), recorder.topics)
     published = {"/setpoint": g.nodes["trajectory"].published}
     try:
-        g.recorder.wait_until_ready(g.executor, pubs, subs, published,
+        recorder.wait_until_ready(g.executor, pubs, subs, published,
                                     timeout=max(0.0, min(timeout, g.deadline - time.monotonic())),
                                     stop=g.stop)
     except RecorderError as exc:
@@ -151,7 +153,7 @@ def build_nodes(g: CellGraph, overwrite: bool = False) -> None:
     added to the executor. The recorder comes after the trajectory, so that it subscribes
     /setpoint transient local (rosbag2's QoS adaptation) and gets the start window published
     before it existed. The simulator is not made yet (``wait_ready``)."""
-    common = dict(context=g.context, use_global_arguments=False)
+    common: Dict[str, Any] = dict(context=g.context, use_global_arguments=False)
     g.nodes["trajectory"] = TrajectoryNode(parameter_overrides=g.params["trajectory"], **common)
     g.nodes["controller"] = ControllerNode(keep_history=True,
                                            parameter_overrides=g.params["controller"], **common)
@@ -202,7 +204,7 @@ def run(g: CellGraph, on_step: Optional[Callable[[Dict[str, Any], Executor], Non
         g.executor.spin_once(timeout_sec=0.05)
         if on_step is not None:
             on_step(g.nodes, g.executor)
-        if _diverged(g):
+        if _diverged(g) and g.watch is not None:
             sim.halt(f"diverged at step {g.watch.stop_step}: {g.watch.reason}")
     wall = time.perf_counter() - t0
     diverged = _diverged(g)  # the last steps too (the simulator may have finished meanwhile)

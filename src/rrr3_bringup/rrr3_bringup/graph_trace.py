@@ -49,7 +49,7 @@ def trace_from_histories(sim: Mapping[str, np.ndarray], ctl: Mapping[str, np.nda
     shaped = {k: np.asarray(sim[k], dtype=float).reshape(n, 3) for k in ("pose", "pose_dot", "disturbance",
                                                                          "applied_torque")}
     sim_sat = np.asarray(sim["saturated"], dtype=bool).reshape(n)
-    cols = {dst: np.full((n, 3), np.nan) for dst, _ in _CONTROLLER_COLUMNS}
+    cols: Dict[str, Any] = {dst: np.full((n, 3), np.nan) for dst, _ in _CONTROLLER_COLUMNS}
     sat = np.zeros(n, dtype=bool)
     near = np.zeros(n, dtype=bool)
     margin = np.full(n, np.nan)

@@ -194,6 +194,8 @@ def smoke_job(folder: Union[str, Path]) -> Dict[str, Any]:
 
     scenario = resolve_scenario("demo").replace(duration=0.02, name="report_smoke")
     result = run_cell(scenario, output_dir=folder, record=True)
+    if result.bag is None:
+        raise ReportError("report: the smoke run recorded no bag")
     return report_run(result.bag, Path(folder) / "report", label="smoke")
 
 

@@ -69,7 +69,7 @@ def _agree(a: Dict[str, Any], b: Dict[str, Any], rtol: float = 1e-12) -> Optiona
         x, y = a.get(key), b.get(key)
         if (x is None) != (y is None):
             return key
-        if x is None:
+        if x is None or y is None:  # both
             continue
         if isinstance(x, int) or isinstance(y, int):
             if x != y:

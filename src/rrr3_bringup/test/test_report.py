@@ -210,7 +210,7 @@ def test_incomplete_bag_is_labelled_and_warned_about(tmp_path):
     sig = _signals()
     dropped = set(range(0, 5)) | set(range(200, 260))
     _write_bag(tmp_path / "bag", sig, drop_all=dropped, repeat_status=(400,))
-    warnings = []
+    warnings: list[str] = []
     m = report([tmp_path / "bag"], tmp_path / "rep", warn=warnings.append)
     cov = m["coverage"]
     assert m["data_complete"] is False and cov["complete"] is False
@@ -319,7 +319,7 @@ def test_report_reindexes_a_bag_without_metadata(tmp_path):
     mcap = next(bag.glob("*.mcap"))
     data = mcap.read_bytes()
     mcap.write_bytes(data[: len(data) - 100])      # cut in the summary, as a kill -9 at close would
-    warnings = []
+    warnings: list[str] = []
     m = report([bag], tmp_path / "rep", warn=warnings.append)
     assert (bag / "metadata.yaml").is_file()
     assert any("no metadata.yaml" in w and "reindexing" in w for w in warnings), warnings

@@ -3,6 +3,8 @@ exits 1 with 'stopped at run time', a finished node its own code, an undeclared 
 'ready' is logged only for a node that started. (rclpy's default context, one run per test.)"""
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 from rclpy.node import Node
 
@@ -105,7 +107,12 @@ def test_a_signal_inside_a_callback_stops_cleanly_with_on_exit_before_teardown(c
         seen["context_ok"] = node.context.ok()
 
     made = []
-    code = run_node(lambda: made.append(_Publisher(sig)) or made[-1], "ticker", ["ticker"],
+
+    def make():
+        made.append(_Publisher(sig))
+        return made[-1]
+
+    code = run_node(make, "ticker", ["ticker"],
                     finished=lambda n: n.ticks >= 10_000, on_exit=on_exit)
     assert code == 0
     assert seen == {"reason": "signal", "context_ok": True}
@@ -153,7 +160,7 @@ def test_the_start_up_objects_are_frozen_before_the_node_spins():
     spinning is not frozen."""
     import gc
 
-    seen = {}
+    seen: dict[str, Any] = {}
 
     def spin_once(node, _executor):
         made_now = [object()]

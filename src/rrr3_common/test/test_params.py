@@ -6,7 +6,7 @@ import dataclasses
 import math
 import sys
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Any, Tuple
 
 import pytest
 import rclpy
@@ -83,7 +83,8 @@ def test_dataclass_fields_become_typed_parameters_with_descriptors(make_node):
     assert "one of: rac, flrac" in d["ex.law"].description
     assert d["ex.limits"].additional_constraints == "every element in [0.0, 5.0]"
     values = read_parameters(node, names, "ex.")
-    assert Example(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}) == Example()
+    fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    assert Example(**fields) == Example()
 
 
 def test_read_only_and_bounds_are_enforced_on_set(make_node):
@@ -163,7 +164,7 @@ def test_each_packaged_node_settings_file_loads_with_units_and_smoke_test(packag
     assert all("[" in spec.description for spec in s.specs.values()), "every description names a unit"
     assert s.defaults["smoke_test"] is False  # the executables contract's parameter, declared
     with pytest.raises(TypeError):
-        s.defaults["smoke_test"] = True  # read-only views
+        s.defaults["smoke_test"] = True  # type: ignore[index]  # read-only views
 
 
 def _settings_package(tmp_path, monkeypatch, text: str) -> str:

@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import Any, Optional, Tuple
 
 import numpy as np
 
@@ -75,7 +75,7 @@ __all__ = [
 
 
 @jitable
-def low_pass_kernel(y, u, alpha):
+def low_pass_kernel(y: Any, u: Any, alpha: float) -> Any:
     """One step of ``FirstOrderLowPass`` from the state y: y + alpha (u - y), on floats or float
     arrays alike (``FirstOrderLowPass`` on (3,) arrays, ``afc_update_kernel`` element by
     element)."""
@@ -83,25 +83,26 @@ def low_pass_kernel(y, u, alpha):
 
 
 @jitable
-def _maximum(a, b):
+def _maximum(a: float, b: float) -> float:
     """np.maximum of two floats (a NaN wins), without an array."""
     return a if (a >= b or a != a) else b
 
 
 @jitable
-def _minimum(a, b):
+def _minimum(a: float, b: float) -> float:
     """np.minimum of two floats (a NaN wins), without an array."""
     return a if (a <= b or a != a) else b
 
 
 @jitable
-def clip_scalar(v, lim):
+def clip_scalar(v: float, lim: float) -> float:
     """np.clip(v, -lim, lim) of one float (np.minimum(np.maximum(v, -lim), lim): a NaN wins)."""
     return _minimum(_maximum(v, -lim), lim)
 
 
 @njit
-def afc_nominal_kernel(classic, inertia, theta_dd, mass, bias, out):
+def afc_nominal_kernel(classic: bool, inertia: np.ndarray, theta_dd: np.ndarray, mass: np.ndarray, bias: np.ndarray,
+                       out: np.ndarray) -> None:
     """``ActiveForceControl.nominal_torque`` into out (3,): IN theta'' (classic) or
     M theta'' + bias (numpy's product)."""
     if classic:
@@ -114,7 +115,8 @@ def afc_nominal_kernel(classic, inertia, theta_dd, mass, bias, out):
 
 
 @jitable
-def _used_torque(q, commanded, use_band, lim, band, j):
+def _used_torque(q: np.ndarray, commanded: np.ndarray, use_band: bool, lim: np.ndarray, band: float,
+                 j: int) -> float:
     """The measured torque of joint j bounded to commanded +- band (use_band) and to +-lim."""
     if use_band:
         lo = _maximum(commanded[j] - band, -lim[j])
@@ -126,7 +128,9 @@ def _used_torque(q, commanded, use_band, lim, band, j):
 
 
 @njit
-def afc_update_kernel(q, nominal, commanded, use_band, lim, band, alpha, y, y_valid, estimate):
+def afc_update_kernel(q: np.ndarray, nominal: np.ndarray, commanded: np.ndarray, use_band: bool, lim: np.ndarray,
+                      band: float, alpha: float, y: np.ndarray, y_valid: bool,
+                      estimate: np.ndarray) -> Tuple[bool, bool]:
     """``ActiveForceControl.update`` (Eq. 32 with the bounds of the module docstring) in place:
     y (3,) the low-pass state (used if y_valid), estimate (3,) tau_d* [N m] (left as it is when
     the raw estimate is not finite). q, nominal, commanded, lim (3,) [N m]; use_band: bound Q to
@@ -148,7 +152,8 @@ def afc_update_kernel(q, nominal, commanded, use_band, lim, band, alpha, y, y_va
 
 
 @njit
-def afc_base_kernel(classic, inertia, theta_ref_dd, computed_torque, out):
+def afc_base_kernel(classic: bool, inertia: np.ndarray, theta_ref_dd: np.ndarray, computed_torque: np.ndarray,
+                    out: np.ndarray) -> None:
     """The AFC command's base torque into out (3,): IN theta_ref'' (classic) or the computed
     torque."""
     for j in range(3):
@@ -156,7 +161,7 @@ def afc_base_kernel(classic, inertia, theta_ref_dd, computed_torque, out):
 
 
 @njit
-def afc_command_kernel(base, estimate, lim, tau):
+def afc_command_kernel(base: np.ndarray, estimate: np.ndarray, lim: np.ndarray, tau: np.ndarray) -> bool:
     """``ActiveForceControl.command`` from its base torque (3,): writes tau (3,) = base + tau_d*
     unclipped and returns whether it back-calculated; when tau exceeds +-lim (and is finite)
     estimate (3,) is set back in place so that the clipped torque equals base + tau_d*."""

@@ -92,7 +92,7 @@ SPIN_TIMEOUT_S = 0.5
 
 #: Stands in the setpoint buffer for a refused setpoint: its sample is answered with the last good
 #: one held (the pairing stays exact, no setpoint_timeout wait).
-_REFUSED = object()
+_REFUSED: Any = object()
 
 
 def _warm_up(robot: RobotParams, config: ControllerConfig) -> None:
@@ -331,6 +331,7 @@ class ControllerNode(Node):
             if self._paired_once:
                 self._timer.reset()
             return
+        assert d.pairing is not None  # PROCESS carries its pairing
         self._process(d.pairing)
 
     def _on_setpoint_timeout(self) -> None:

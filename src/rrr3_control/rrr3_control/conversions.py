@@ -10,6 +10,7 @@ with exactly 3 values by ``torque_effort``.
 from __future__ import annotations
 
 from array import array
+from typing import Any
 
 import numpy as np
 
@@ -28,7 +29,7 @@ __all__ = [
 ]
 
 
-def sample_from_msg(msg) -> ActuatorSample:
+def sample_from_msg(msg: Any) -> ActuatorSample:
     """rrr3_msgs/ActuatorState -> ActuatorSample (copies; no validation: the controller
     validates)."""
     return ActuatorSample(
@@ -39,7 +40,7 @@ def sample_from_msg(msg) -> ActuatorSample:
     )
 
 
-def setpoint_from_msg(msg) -> Setpoint:
+def setpoint_from_msg(msg: Any) -> Setpoint:
     """rrr3_msgs/CartesianSetpoint -> Setpoint (copies)."""
     return Setpoint(
         np.array(msg.pose, dtype=float),
@@ -48,7 +49,7 @@ def setpoint_from_msg(msg) -> Setpoint:
     )
 
 
-def fill_setpoint_msg(msg, sp: Setpoint, ns: int) -> None:
+def fill_setpoint_msg(msg: Any, sp: Setpoint, ns: int) -> None:
     """Write Setpoint ``sp`` at stamp ns [ns] into a CartesianSetpoint (in place, reusable)."""
     set_stamp(msg.header.stamp, ns)
     msg.pose[:] = sp.pose
@@ -56,7 +57,7 @@ def fill_setpoint_msg(msg, sp: Setpoint, ns: int) -> None:
     msg.acceleration[:] = sp.acceleration
 
 
-def torque_effort(tau) -> array:
+def torque_effort(tau: Any) -> array:
     """Torque ``tau`` (3,) [N m] as the ``float64[]`` value of TorqueCommand.effort.
 
     An ``array('d')`` is what rclpy stores for an unbounded float64 sequence (an ndarray is not
@@ -68,19 +69,19 @@ def torque_effort(tau) -> array:
     return array("d", a.tobytes())
 
 
-def fill_torque_command(msg, out: ControlOutput, step: int, stamp) -> None:
+def fill_torque_command(msg: Any, out: ControlOutput, step: int, stamp: Any) -> None:
     """TorqueCommand answering sample ``step`` (stamp echoed) with the torque of ``out``."""
     msg.header.stamp.sec, msg.header.stamp.nanosec = stamp.sec, stamp.nanosec
     msg.step = int(step)
     msg.effort = torque_effort(out.torque)
 
 
-def _finite_or_zero(a) -> np.ndarray:
+def _finite_or_zero(a: Any) -> np.ndarray:
     a = np.asarray(a, dtype=float)
     return np.where(np.isfinite(a), a, 0.0)
 
 
-def fill_controller_status(msg, out: ControlOutput, step: int, stamp) -> None:
+def fill_controller_status(msg: Any, out: ControlOutput, step: int, stamp: Any) -> None:
     """ControllerStatus for sample ``step`` from ``out``. Undefined errors (NaN, after a held
     output) are published as NaN: they are reported, not invented."""
     msg.header.stamp.sec, msg.header.stamp.nanosec = stamp.sec, stamp.nanosec

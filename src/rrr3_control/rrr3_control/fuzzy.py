@@ -77,7 +77,7 @@ def input_memberships(x: np.ndarray, peaks: np.ndarray) -> np.ndarray:
 
 
 @njit
-def _left_peak(x, peaks):
+def _left_peak(x: float, peaks: np.ndarray) -> Tuple[int, float]:
     """Index k in 0..5 of the left peak of the interval of ``peaks`` (7,) holding x, and the
     membership w of set k + 1 (set k has 1 - w): the scalar form of ``input_memberships``."""
     k = -1
@@ -89,7 +89,8 @@ def _left_peak(x, peaks):
 
 
 @njit
-def _product_sum_pd(e, de, s_e, s_de, s_u, peaks_e, peaks_de, normalise, out):
+def _product_sum_pd(e: np.ndarray, de: np.ndarray, s_e: np.ndarray, s_de: np.ndarray, s_u: np.ndarray, peaks_e: np.ndarray,
+                    peaks_de: np.ndarray, normalise: bool, out: np.ndarray) -> None:
     """Product AND, sum aggregation, centre average over the 7x7 rule matrix, per element.
 
     e, de (n,); if normalise, e_n = clip(s_e e, -1, 1), de_n = clip(s_de de, -1, 1) (Eq. 28-29)

@@ -42,7 +42,7 @@ class TrajectoryOutputs:
     """The trajectory's pose and path messages for ``trajectory`` (a ButterflyTrajectory: its
     ``setpoint(t)`` and ``params.duration`` [s])."""
 
-    def __init__(self, trajectory):
+    def __init__(self, trajectory: Any) -> None:
         self.trajectory = trajectory
         times = np.linspace(0.0, float(trajectory.params.duration), PATH_MARKER_SAMPLES)
         self.path_points = np.array([trajectory.setpoint(t).pose[:2] for t in times])
@@ -90,7 +90,7 @@ class ControllerHealth:
         self._min_margin = float("inf")
         self._last = None
 
-    def observe(self, out, rejected_inputs: Optional[int] = None) -> None:
+    def observe(self, out: Any, rejected_inputs: Optional[int] = None) -> None:
         """Account one ControlOutput (saturated, fault, setpoint_stale, singularity_margin, mode);
         rejected_inputs: the node's running total of rejected inputs (default: the core's
         ``out.rejected_inputs``)."""

@@ -4,6 +4,8 @@ mode switching, registry and configuration.
 The plant here is the model's forward dynamics integrated by RK4 sub-steps with the torque held over
 each 1 ms control period (the closed loop of rrr3_bringup uses rrr3_sim's Plant instead)."""
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -101,7 +103,7 @@ def test_garbage_input_never_gives_non_finite_torque(model, traj, mode):
     good = ActuatorSample(th, np.zeros(3), np.zeros(3), np.zeros(3))
     first = ctl.update(0.0, good, sp)
     assert np.all(np.isfinite(first.torque)) and first.message == ""
-    bad_samples = [
+    bad_samples: list[Any] = [
         ActuatorSample(np.array([np.nan, 0.0, 0.0]), np.zeros(3), np.zeros(3), np.zeros(3)),
         ActuatorSample(th, np.array([np.inf, 0.0, 0.0]), np.zeros(3), np.zeros(3)),
         ActuatorSample(th[:2], np.zeros(3), np.zeros(3), np.zeros(3)),
@@ -211,7 +213,7 @@ def test_config_defaults_are_the_papers_and_validated():
 
     assert all(f.default is dataclasses.MISSING for f in dataclasses.fields(ControllerConfig))
     with pytest.raises(TypeError):
-        ControllerConfig(mode="rac")
+        ControllerConfig(mode="rac")  # type: ignore[call-arg]  # the error tested
 
 
 def test_a_rejected_sample_is_a_fault_not_a_saturation(model, traj):

@@ -1,5 +1,7 @@
 """Tests of the rule-coupled fuzzy PD: level-1 linearity, level-2 gains, scikit-fuzzy reference."""
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -166,7 +168,7 @@ def test_level1_on_derived_ranges_reproduces_the_run():
     [dict(kp=(60, 60)), dict(e_max=(1e-3, 0.0, 1e-3)), dict(peaks_e=(0.5, 0.4)), dict(inference="centroid")],
 )
 def test_invalid_params_raise(kwargs):
-    base = dict(kp=KP, kd=KD, e_max=E_MAX)
+    base: dict[str, Any] = dict(kp=KP, kd=KD, e_max=E_MAX)
     base.update(kwargs)
     with pytest.raises(ControlConfigError):
         FuzzyPDParams(**base)

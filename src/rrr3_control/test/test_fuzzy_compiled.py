@@ -52,6 +52,6 @@ def test_jit_and_python_source_agree():
     s_e, s_de, s_u = np.full(500, 20.0), np.full(500, 5.0), np.full(500, 6.0)
     out_jit, out_py = np.empty(500), np.empty(500)
     fuzzy._product_sum_pd(e, de, s_e, s_de, s_u, pe, pde, True, out_jit)
-    fuzzy._product_sum_pd.py_func(e, de, s_e, s_de, s_u, pe, pde, True, out_py)
+    jit.interpreted(fuzzy._product_sum_pd)(e, de, s_e, s_de, s_u, pe, pde, True, out_py)
     np.testing.assert_allclose(out_jit, out_py, rtol=1e-14, atol=1e-15)
     assert np.ptp(out_jit) > 1.0

@@ -2,6 +2,7 @@
 projection's bound, the contraction tuner on a linear time-delay-estimation loop with a known M."""
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 import pytest
@@ -180,7 +181,9 @@ def test_backoff_caps_the_in_below_the_in_at_which_a_mode_grew(release):
                                    backoff=0.8, backoff_release=release), DT)
     rng = np.random.default_rng(1)
     q = np.zeros(3)
-    caps, cs, first = [], [], None
+    caps: Any = []
+    cs: Any = []
+    first = None
     for k in range(1000):
         c_before = float(est.inertia[0])
         a = np.linalg.solve(M_TRUE, q)
@@ -242,7 +245,7 @@ def test_pool_is_the_energy_weighted_least_squares_of_the_alternating_stairs():
         est.update(q[i], np.zeros(3))
         rho_after[i], c_after[i] = est.alternation, float(est.inertia[0])
     a_pool = b_pool = 0.0
-    own = []
+    own: list[Any] = []
     kinds = set()
     for end, sxy, syy in _stair_sums(q):
         c = c_before[end]

@@ -47,6 +47,7 @@ def test_every_sample_gets_the_setpoint_of_its_stamp_whatever_the_arrival_order(
                 answered.append((p.step, p.setpoint))
         d = buf.offer_sample(k, k, f"s{k}")
         if d.action is Action.PROCESS:
+            assert d.pairing is not None
             answered.append((d.pairing.step, d.pairing.setpoint))
         else:
             assert d.action is Action.WAIT and buf.waiting
@@ -91,7 +92,8 @@ def test_re_sent_older_and_superseded_samples():
     assert buf.offer_sample(1, 1, "s1 again").action is Action.IGNORE  # re-sent while it waits
     buf.offer_setpoint(2, "sp2")
     d = buf.offer_sample(2, 2, "s2")  # a newer sample supersedes the waiting one (realtime)
-    assert d.action is Action.PROCESS and (d.pairing.step, d.pairing.sample) == (2, "s2")
+    assert d.action is Action.PROCESS and d.pairing is not None
+    assert (d.pairing.step, d.pairing.sample) == (2, "s2")
     assert not buf.waiting
     assert buf.offer_setpoint(1, "sp1") is None  # the superseded sample is not answered late
     assert buf.offer_sample(1, 1, "s1").action is Action.IGNORE
@@ -104,7 +106,7 @@ def test_memory_is_bounded_and_old_setpoints_are_dropped():
     assert len(buf) == 10 and buf.dropped == 15
     assert buf.offer_sample(105, 0, "s").action is Action.WAIT  # dropped (smallest keys first)
     d = buf.offer_sample(115, 1, "s")
-    assert d.pairing.setpoint == "sp115"
+    assert d.pairing is not None and d.pairing.setpoint == "sp115"
     assert len(buf) == 9  # 116..124: everything older than the answered stamp is gone
     for k in range(200, 1200):  # a long run: the heap does not grow without bound either
         buf.offer_setpoint(k, k)
@@ -117,7 +119,8 @@ def test_a_repeated_setpoint_stamp_keeps_the_newest():
     buf.offer_setpoint(5, "old")
     buf.offer_setpoint(5, "new")
     assert len(buf) == 1
-    assert buf.offer_sample(5, 0, "s").pairing.setpoint == "new"
+    pairing = buf.offer_sample(5, 0, "s").pairing
+    assert pairing is not None and pairing.setpoint == "new"
 
 
 @pytest.mark.parametrize("bad", [0, -1, 2.5, True])

@@ -75,7 +75,7 @@ def test_load_params_from_yaml_and_robot_home():
     with pytest.raises(ControlConfigError):
         ButterflyParams(**{**q.__dict__, "home_pose": (0.5, np.nan, 1.3)})
     with pytest.raises(TypeError):  # no code defaults: trajectory.yaml is the one source
-        ButterflyParams(home_pose=HOME)
+        ButterflyParams(home_pose=HOME)  # type: ignore[call-arg]  # the error tested
 
 
 def test_check_path_on_the_default_home_pose():

@@ -23,7 +23,7 @@ The parameter vector ``p`` is built by ``pack_params(RobotParams)`` (layout in t
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Tuple
 
 import numpy as np
 
@@ -104,7 +104,7 @@ def pack_params(params: RobotParams) -> np.ndarray:
 
 
 @njit
-def leg_terms(x, y, phi, p, i, out):
+def leg_terms(x: float, y: float, phi: float, p: np.ndarray, i: int, out: np.ndarray) -> Tuple[int, float]:
     """Kinematics of leg i at pose (x, y, phi).
 
     out (10,) receives: theta_i, cos/sin theta_i, cos/sin phi_i, w_x, w_y (w = P_i - E_i, the
@@ -151,7 +151,8 @@ def leg_terms(x, y, phi, p, i, out):
 
 
 @njit
-def _add_body(Mx, cx, gx, m, inertia, wr, vxr, vyr, wb, vbx, vby, gxg, gyg):
+def _add_body(Mx: np.ndarray, cx: np.ndarray, gx: np.ndarray, m: float, inertia: float, wr: np.ndarray, vxr: np.ndarray,
+              vyr: np.ndarray, wb: float, vbx: float, vby: float, gxg: float, gyg: float) -> None:
     """Accumulate one body: omega = wr.x', v = (vxr.x', vyr.x'); biases wb, (vbx, vby)."""
     for r in range(3):
         for c in range(3):
@@ -161,7 +162,8 @@ def _add_body(Mx, cx, gx, m, inertia, wr, vxr, vyr, wb, vbx, vby, gxg, gyg):
 
 
 @njit
-def dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad):
+def dynamics_terms(s: np.ndarray, p: np.ndarray, J: np.ndarray, jdxd: np.ndarray, Mx: np.ndarray, cx: np.ndarray, gx: np.ndarray,
+                   theta: np.ndarray, thetad: np.ndarray) -> int:
     """Cartesian NOC dynamics at state s = (x, y, phi, x', y', phi') (6,).
 
     Writes J (3,3) [Eq. 1, J x' = theta'], jdxd (3,) = J_dot x' [rad/s^2], Mx (3,3) =
@@ -173,7 +175,7 @@ def dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad):
 
 
 @njit
-def _leg_rows(x, y, phi, p, LT, B, ST):
+def _leg_rows(x: float, y: float, phi: float, p: np.ndarray, LT: np.ndarray, B: np.ndarray, ST: np.ndarray) -> None:
     """``leg_terms`` of the three legs at one pose: LT (3, 10) the rows ``out``, B (3,) the b_ii,
     ST (3,) int64 the statuses (a leg that cannot be assembled leaves its row as it was). The
     margins, J and J_dot of ``control_terms`` read their legs from here, computed once (the
@@ -185,7 +187,7 @@ def _leg_rows(x, y, phi, p, LT, B, ST):
 
 
 @njit
-def _first_failure(ST):
+def _first_failure(ST: np.ndarray) -> int:
     """The first status in ST (3,) that is not OK, in leg order (OK if none)."""
     for i in range(3):
         if ST[i] != OK:
@@ -194,7 +196,7 @@ def _first_failure(ST):
 
 
 @njit
-def _any_unreachable(ST):
+def _any_unreachable(ST: np.ndarray) -> int:
     """UNREACHABLE if a leg of ST (3,) cannot be assembled, else OK."""
     for i in range(3):
         if ST[i] == UNREACHABLE:
@@ -203,7 +205,8 @@ def _any_unreachable(ST):
 
 
 @njit
-def _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, lt, wr, vxr, vyr):
+def _dynamics_terms(s: np.ndarray, p: np.ndarray, J: np.ndarray, jdxd: np.ndarray, Mx: np.ndarray, cx: np.ndarray, gx: np.ndarray,
+                    theta: np.ndarray, thetad: np.ndarray, lt: np.ndarray, wr: np.ndarray, vxr: np.ndarray, vyr: np.ndarray) -> int:
     """``dynamics_terms`` with its scratch arrays given: lt (10,), wr, vxr, vyr (3,) (fully
     written before they are read, so reusing them changes no number)."""
     x, y, phi, xd, yd, phid = s[0], s[1], s[2], s[3], s[4], s[5]
@@ -278,7 +281,7 @@ def _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, lt, wr, vxr, vyr):
 
 
 @njit
-def solve_sym3(Mx, r, out):
+def solve_sym3(Mx: np.ndarray, r: np.ndarray, out: np.ndarray) -> int:
     """Solve Mx out = r for a symmetric 3x3 Mx by Cramer's rule (closed form, no allocation).
 
     Returns the status code (SINGULAR if det(Mx) <= 0 relative to the scale of Mx).
@@ -302,7 +305,7 @@ def solve_sym3(Mx, r, out):
 
 
 @njit
-def state_derivative_work():
+def state_derivative_work() -> tuple:
     """A scratch tuple for ``state_derivative_ws`` (allocated once per RK4 step, not per
     evaluation)."""
     return (np.empty((3, 3)), np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3),
@@ -311,7 +314,7 @@ def state_derivative_work():
 
 
 @njit
-def state_derivative(s, tau, p, ds, thetadd):
+def state_derivative(s: np.ndarray, tau: np.ndarray, p: np.ndarray, ds: np.ndarray, thetadd: np.ndarray) -> int:
     """ODE right-hand side f(s, tau): ds = (x', y', phi', x'', y'', phi'') (6,).
 
     tau (3,) is the total active-joint torque (command + disturbance) [N m]; thetadd (3,) receives
@@ -321,7 +324,7 @@ def state_derivative(s, tau, p, ds, thetadd):
 
 
 @njit
-def state_derivative_ws(s, tau, p, ds, thetadd, w):
+def state_derivative_ws(s: np.ndarray, tau: np.ndarray, p: np.ndarray, ds: np.ndarray, thetadd: np.ndarray, w: tuple) -> int:
     """``state_derivative`` with the scratch tuple w (``state_derivative_work``): every scratch
     array is written before it is read, so the numbers do not depend on reusing w."""
     J, Mx, jdxd, cx, gx, th, thd, rhs, acc = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8]
@@ -342,7 +345,7 @@ def state_derivative_ws(s, tau, p, ds, thetadd, w):
 
 
 @njit
-def potential_energy_terms(x, y, phi, p):
+def potential_energy_terms(x: float, y: float, phi: float, p: np.ndarray) -> Tuple[int, float]:
     """Potential energy -sum_k m_k g . r_k [J] at a pose, from the leg positions only.
 
     Returns (status, V): OK, or UNREACHABLE (V = 0).  Needs no J, so it is defined at type-1
@@ -366,7 +369,7 @@ def potential_energy_terms(x, y, phi, p):
 
 
 @njit
-def energy_terms(s, p, out):
+def energy_terms(s: np.ndarray, p: np.ndarray, out: np.ndarray) -> int:
     """out (2,) = (kinetic energy 1/2 x'^T Mx x', potential energy -sum m_k g . r_k) [J]."""
     J = np.empty((3, 3))
     Mx = np.empty((3, 3))
@@ -389,7 +392,7 @@ def energy_terms(s, p, out):
 
 
 @njit
-def _margin_rows(x, y, phi, p, Ah):
+def _margin_rows(x: float, y: float, phi: float, p: np.ndarray, Ah: np.ndarray) -> Tuple[int, float]:
     """The type 1 margin and the scaled A (3, 3) of ``margin_terms``: (status, m1), Ah written
     (status UNREACHABLE when a leg cannot be assembled, m1 = 1 and Ah unwritten then)."""
     LT = np.empty((3, 10))
@@ -402,7 +405,7 @@ def _margin_rows(x, y, phi, p, Ah):
 
 
 @njit
-def _margin_rows_legs(LT, B, p, Ah):
+def _margin_rows_legs(LT: np.ndarray, B: np.ndarray, p: np.ndarray, Ah: np.ndarray) -> float:
     """The type 1 margin min_i |B_ii| / (l1 l2) and the scaled A (3, 3) from the legs LT, B of a
     pose (``_leg_rows``; every leg assembled, singular ones included)."""
     l1, l2, l3 = p[P_L1], p[P_L2], p[P_L3]
@@ -416,7 +419,7 @@ def _margin_rows_legs(LT, B, p, Ah):
 
 
 @njit
-def _margins_from_rows(m1, Ah, out):
+def _margins_from_rows(m1: float, Ah: np.ndarray, out: np.ndarray) -> None:
     """out (2,) = (m1, sigma_min / sigma_max of Ah) (``margin_terms``)."""
     ev = np.linalg.eigvalsh(Ah.T @ Ah)          # ascending squared singular values
     out[0] = m1
@@ -424,7 +427,7 @@ def _margins_from_rows(m1, Ah, out):
 
 
 @njit
-def margins_above(x, y, phi, p, limit):
+def margins_above(x: float, y: float, phi: float, p: np.ndarray, limit: float) -> bool:
     """True when both margins of ``margin_terms`` at the pose are certainly >= limit, decided
     without the eigenvalues: the type 1 margin as margin_terms computes it, and the type 2 margin
     sigma_min / sigma_max >= |det A| / |A|_F^3 (lambda_1 >= det / lambda_3^2 for the squared
@@ -446,7 +449,7 @@ def margins_above(x, y, phi, p, limit):
 
 
 @njit
-def margin_terms(x, y, phi, p, out):
+def margin_terms(x: float, y: float, phi: float, p: np.ndarray, out: np.ndarray) -> int:
     """Normalised singularity margins at a pose, out (2,) in [0, 1].
 
     out[0] type 1 (inverse kinematic, J singular): min_i |sin(angle between link 1 and link 2)|
@@ -464,12 +467,12 @@ def margin_terms(x, y, phi, p, out):
 
 
 @njit
-def _wrap(a):
+def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @njit
-def joint_angle_terms(s, p, q9, thetad):
+def joint_angle_terms(s: np.ndarray, p: np.ndarray, q9: np.ndarray, thetad: np.ndarray) -> int:
     """All nine joint angles q9 (9,) and active rates thetad (3,) at state s (6,).
 
     Same convention as ``kinematics.joint_angles``: active absolute, passive = link 2 relative to
@@ -497,14 +500,14 @@ N_MARGINS = 2
 
 
 @njit
-def _solve3(A, r, out):
+def _solve3(A: np.ndarray, r: np.ndarray, out: np.ndarray) -> bool:
     """Solve A out = r for a general 3x3 A by Gaussian elimination with partial pivoting (the
     algorithm of LAPACK's dgesv).  Returns False if a pivot is exactly zero (A singular)."""
     return _solve3_ws(A, r, out, np.empty((3, 4)))
 
 
 @njit
-def _solve3_ws(A, r, out, a):
+def _solve3_ws(A: np.ndarray, r: np.ndarray, out: np.ndarray, a: np.ndarray) -> bool:
     """``_solve3`` with its scratch a (3, 4) given (fully written before it is read)."""
     for i in range(3):
         for j in range(3):
@@ -535,14 +538,14 @@ def _solve3_ws(A, r, out, a):
 
 
 @njit
-def _det3(A):
+def _det3(A: np.ndarray) -> float:
     return (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
             - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
             + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
 
 
 @njit
-def _sign(v):
+def _sign(v: float) -> float:
     if v > 0.0:
         return 1.0
     if v < 0.0:
@@ -551,7 +554,8 @@ def _sign(v):
 
 
 @njit
-def _dk_residual_and_A(x, y, phi, p, ex, ey, F, A):
+def _dk_residual_and_A(x: float, y: float, phi: float, p: np.ndarray, ex: np.ndarray, ey: np.ndarray, F: np.ndarray,
+                       A: np.ndarray) -> None:
     """Loop-closure residuals F_i = |P_i - E_i|^2 - l2^2 (3,) [m^2] and A (3, 3), dF/dx = 2 A."""
     l2, l3 = p[P_L2], p[P_L3]
     for i in range(3):
@@ -566,8 +570,9 @@ def _dk_residual_and_A(x, y, phi, p, ex, ey, F, A):
 
 
 @njit
-def direct_kinematics_newton(theta, seed, p, tol, max_iter, max_step, max_jump, check_mode,
-                             x_out, info):
+def direct_kinematics_newton(theta: np.ndarray, seed: np.ndarray, p: np.ndarray, tol: float, max_iter: int,
+                             max_step: float, max_jump: float, check_mode: bool, x_out: np.ndarray,
+                             info: np.ndarray) -> int:
     """Direct kinematics by Newton on F(x) = 0 seeded by the previous pose (scalar form of
     ``direct_kinematics.newton_polish`` + ``direct_kinematics.direct_kinematics``).
 
@@ -583,7 +588,7 @@ def direct_kinematics_newton(theta, seed, p, tol, max_iter, max_step, max_jump, 
 
 
 @njit
-def direct_kinematics_work():
+def direct_kinematics_work() -> tuple:
     """The scratch tuple of ``direct_kinematics_newton_ws`` (allocated once per loop, not per
     call; every array is written before it is read)."""
     return (np.empty(3), np.empty(3), np.empty(3), np.empty((3, 3)), np.empty((3, 3)),
@@ -591,8 +596,9 @@ def direct_kinematics_work():
 
 
 @njit
-def direct_kinematics_newton_ws(theta, seed, p, tol, max_iter, max_step, max_jump, check_mode,
-                                x_out, info, w):
+def direct_kinematics_newton_ws(theta: np.ndarray, seed: np.ndarray, p: np.ndarray, tol: float, max_iter: int,
+                                max_step: float, max_jump: float, check_mode: bool, x_out: np.ndarray,
+                                info: np.ndarray, w: tuple) -> int:
     """``direct_kinematics_newton`` with the scratch tuple w (``direct_kinematics_work``)."""
     for k in range(3):
         if not (math.isfinite(theta[k]) and math.isfinite(seed[k])):
@@ -656,7 +662,8 @@ def direct_kinematics_newton_ws(theta, seed, p, tol, max_iter, max_step, max_jum
 
 
 @njit
-def jacobian_dot_terms(x, y, phi, xd, yd, phid, p, Jd):
+def jacobian_dot_terms(x: float, y: float, phi: float, xd: float, yd: float, phid: float,
+                       p: np.ndarray, Jd: np.ndarray) -> int:
     """J_dot (3, 3) along the pose rate (xd, yd, phid) (Eq. 7): J_dot = B^-1 (A_dot - B_dot J).
 
     Same formulas as ``kinematics.jacobian_dot`` and as the jdxd of ``dynamics_terms``
@@ -674,7 +681,8 @@ def jacobian_dot_terms(x, y, phi, xd, yd, phid, p, Jd):
 
 
 @njit
-def _jacobian_dot_legs(LT, B, xd, yd, phid, p, Jd):
+def _jacobian_dot_legs(LT: np.ndarray, B: np.ndarray, xd: float, yd: float, phid: float, p: np.ndarray,
+                       Jd: np.ndarray) -> None:
     """``jacobian_dot_terms`` from the legs LT, B of the pose (``_leg_rows``, all OK)."""
     l1, l3 = p[P_L1], p[P_L3]
     for i in range(3):
@@ -693,7 +701,8 @@ def _jacobian_dot_legs(LT, B, xd, yd, phid, p, Jd):
 
 
 @njit
-def control_terms(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, margins):
+def control_terms(pose: np.ndarray, rate: np.ndarray, rate_is_joint: bool, p: np.ndarray, vel: np.ndarray, J: np.ndarray,
+                  Jd: np.ndarray, jdxd: np.ndarray, M: np.ndarray, c: np.ndarray, g: np.ndarray, margins: np.ndarray) -> int:
     """Everything a computed-torque law needs at one pose, in one call.
 
     pose (3,) [m, m, rad]; rate (3,): theta' [rad/s] if rate_is_joint (then x' = J^-1 theta',
@@ -708,7 +717,7 @@ def control_terms(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, margi
 
 
 @njit
-def control_terms_work():
+def control_terms_work() -> tuple:
     """The scratch tuple of ``control_terms_ws`` (allocated once per loop, not per call; every
     array is written before it is read)."""
     return (np.empty((3, 10)), np.empty(3), np.empty(3, dtype=np.int64), np.empty((3, 3)),
@@ -718,7 +727,9 @@ def control_terms_work():
 
 
 @njit
-def control_terms_ws(pose, rate, rate_is_joint, p, vel, J, Jd, jdxd, M, c, g, margins, w):
+def control_terms_ws(pose: np.ndarray, rate: np.ndarray, rate_is_joint: bool, p: np.ndarray, vel: np.ndarray, J: np.ndarray,
+                     Jd: np.ndarray, jdxd: np.ndarray, M: np.ndarray, c: np.ndarray, g: np.ndarray, margins: np.ndarray,
+                     w: tuple) -> int:
     """``control_terms`` with the scratch tuple w (``control_terms_work``). The legs of the pose
     are computed once (``_leg_rows``) for the margins, J and J_dot, which each computed them again
     before (the dynamics still compute their own): the same numbers."""

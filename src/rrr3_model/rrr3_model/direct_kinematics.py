@@ -21,9 +21,10 @@ here:
 
 from __future__ import annotations
 
-from typing import List
+from typing import List, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import AssemblyModeJumpError, DirectKinematicsError
 from .kinematics import elbows, platform_joints, wrap_angle
@@ -32,7 +33,7 @@ from .params import RobotParams
 __all__ = ["direct_kinematics", "assembly_modes", "newton_polish", "elimination_function"]
 
 
-def _residual_and_A(params: RobotParams, pose, E):
+def _residual_and_A(params: RobotParams, pose: np.ndarray, E: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     w = platform_joints(params, pose) - E
     a = pose[2] + np.asarray(params.platform_joint_offsets)
     A = np.column_stack([w[:, 0], w[:, 1],
@@ -40,8 +41,8 @@ def _residual_and_A(params: RobotParams, pose, E):
     return np.sum(w * w, axis=1) - params.l2 ** 2, A
 
 
-def newton_polish(params: RobotParams, theta, seed, tol: float = 1e-13, max_iter: int = 50,
-                  max_step: float = 0.05):
+def newton_polish(params: RobotParams, theta: ArrayLike, seed: ArrayLike, tol: float = 1e-13,
+                  max_iter: int = 50, max_step: float = 0.05) -> Tuple[np.ndarray, bool, int]:
     """Newton iteration on F(x) = 0 from seed (3,); returns (pose (3,), converged, iterations).
 
     tol: convergence when max |F_i| < tol * l2^2 and the last step < 1e-12 m; max_step [m] caps the
@@ -68,8 +69,8 @@ def newton_polish(params: RobotParams, theta, seed, tol: float = 1e-13, max_iter
 
 def direct_kinematics(
     params: RobotParams,
-    theta,
-    seed,
+    theta: ArrayLike,
+    seed: ArrayLike,
     max_jump: float = 0.1,
     check_mode: bool = True,
     tol: float = 1e-13,
@@ -113,7 +114,7 @@ def direct_kinematics(
     return x
 
 
-def _elimination_terms(params: RobotParams, theta, phi):
+def _elimination_terms(params: RobotParams, theta: ArrayLike, phi: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Terms of the elimination at angles phi (n,): D (n,), numerator n (n, 2), e_1 (n, 2)."""
     E = elbows(params, theta)  # (3, 2)
     a = phi[:, None] + np.asarray(params.platform_joint_offsets)[None, :]  # (n, 3)
@@ -129,7 +130,7 @@ def _elimination_terms(params: RobotParams, theta, phi):
     return D, num, e[:, 0, :]
 
 
-def elimination_function(params: RobotParams, theta, phi) -> np.ndarray:
+def elimination_function(params: RobotParams, theta: ArrayLike, phi: ArrayLike) -> np.ndarray:
     """g(phi) (n,) = D^2 F_1(c(phi), phi) with c = n / D the centre solving equations 2-1 and 3-1.
 
     A trigonometric polynomial of degree <= 5 in phi [m^2 * m^8 scale]; its real roots are the
@@ -144,7 +145,7 @@ def elimination_function(params: RobotParams, theta, phi) -> np.ndarray:
     )
 
 
-def _phi_roots_polynomial(params, theta) -> np.ndarray:
+def _phi_roots_polynomial(params: RobotParams, theta: ArrayLike) -> np.ndarray:
     n = 64
     phi = 2.0 * np.pi * np.arange(n) / n
     ck = np.fft.fft(elimination_function(params, theta, phi)) / n  # g = sum_k ck z^k
@@ -160,7 +161,7 @@ def _phi_roots_polynomial(params, theta) -> np.ndarray:
     return np.angle(z[np.abs(np.abs(z) - 1.0) < 1e-2])
 
 
-def _phi_roots_scan(params, theta, n: int = 2048) -> np.ndarray:
+def _phi_roots_scan(params: RobotParams, theta: ArrayLike, n: int = 2048) -> np.ndarray:
     from scipy.optimize import brentq  # here, not at import: scipy.optimize costs ~0.3 s
 
     phi = np.linspace(-np.pi, np.pi, n + 1)
@@ -177,7 +178,7 @@ def _phi_roots_scan(params, theta, n: int = 2048) -> np.ndarray:
 
 
 def assembly_modes(
-    params: RobotParams, theta, method: str = "polynomial", tol: float = 1e-11
+    params: RobotParams, theta: ArrayLike, method: str = "polynomial", tol: float = 1e-11
 ) -> np.ndarray:
     """All real assembly modes (k, 3), 0 <= k <= 6, for active angles theta (3,).
 

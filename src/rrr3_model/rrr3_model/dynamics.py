@@ -19,7 +19,10 @@ model class use ``closed_form`` (the same formulas in scalars, compiled), checke
 
 from __future__ import annotations
 
+from typing import Tuple
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import SingularityError
 from .kinematics import constraint_matrices, inverse_kinematics, jacobian, jacobian_dot
@@ -54,7 +57,7 @@ def gravity_wrench(params: RobotParams) -> np.ndarray:
     return np.column_stack([np.zeros(7), m * g[0], m * g[1]]).ravel()
 
 
-def _legs(params: RobotParams, pose):
+def _legs(params: RobotParams, pose: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     pose = np.asarray(pose, dtype=float)
     theta = inverse_kinematics(params, pose)
     A, b = constraint_matrices(params, pose, theta)
@@ -65,7 +68,7 @@ def _legs(params: RobotParams, pose):
     return pose, theta, J, A[:, :2], np.cos(a), np.sin(a)
 
 
-def twist_map(params: RobotParams, pose) -> np.ndarray:
+def twist_map(params: RobotParams, pose: ArrayLike) -> np.ndarray:
     """T (21, 3): body twists [omega, v_x, v_y] at the centres of mass = T x' (units 1/m, 1, m)."""
     pose, theta, J, w, ca, sa = _legs(params, pose)
     l1, l2, l3 = params.l1, params.l2, params.l3
@@ -84,7 +87,7 @@ def twist_map(params: RobotParams, pose) -> np.ndarray:
     return T
 
 
-def twist_bias(params: RobotParams, pose, pose_dot) -> np.ndarray:
+def twist_bias(params: RobotParams, pose: ArrayLike, pose_dot: ArrayLike) -> np.ndarray:
     """T_dot x' (21,): body twist rates when x'' = 0 (velocity-product terms) [1/s^2, m/s^2]."""
     pose, theta, J, w, ca, sa = _legs(params, pose)
     xd = np.asarray(pose_dot, dtype=float)
@@ -106,7 +109,8 @@ def twist_bias(params: RobotParams, pose, pose_dot) -> np.ndarray:
     return out
 
 
-def cartesian_dynamics_noc(params: RobotParams, pose, pose_dot):
+def cartesian_dynamics_noc(params: RobotParams, pose: ArrayLike,
+                           pose_dot: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Mx (3, 3), cx (3,), gx (3,)) with Mx x'' + cx + gx = J^T tau (NOC in Cartesian form)."""
     T = twist_map(params, pose)
     Mt = body_mass_matrix(params)
@@ -116,7 +120,8 @@ def cartesian_dynamics_noc(params: RobotParams, pose, pose_dot):
     return Mx, cx, gx
 
 
-def joint_space_dynamics_noc(params: RobotParams, pose, pose_dot):
+def joint_space_dynamics_noc(params: RobotParams, pose: ArrayLike,
+                             pose_dot: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(M (3, 3) [kg m^2], c = C theta' (3,) [N m], g = G (3,) [N m]) by A.24-A.26.
 
     N = T J^-1, N_dot theta' = T_dot x' - T J^-1 J_dot x'.

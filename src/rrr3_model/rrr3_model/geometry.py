@@ -13,9 +13,10 @@ the robot the model computes. Conventions of docs/kinematics.md:
 
 from __future__ import annotations
 
-from typing import NamedTuple, Optional
+from typing import NamedTuple, Optional, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import kinematics as kin
 from .params import RobotParams
@@ -36,7 +37,7 @@ class MechanismGeometry(NamedTuple):
     platform_joints: np.ndarray
     centre: np.ndarray
     theta: np.ndarray
-    phi: float
+    phi: Union[float, np.ndarray]  # (N,) from mechanism_geometry_series
 
     @property
     def active_links(self) -> np.ndarray:
@@ -49,7 +50,8 @@ class MechanismGeometry(NamedTuple):
         return np.stack([self.elbows, self.platform_joints], axis=1)
 
 
-def mechanism_geometry(params: RobotParams, pose, theta=None) -> MechanismGeometry:
+def mechanism_geometry(params: RobotParams, pose: ArrayLike,
+                       theta: Optional[ArrayLike] = None) -> MechanismGeometry:
     """The ``MechanismGeometry`` at pose (3,) = (x, y, phi) [m, m, rad].
 
     theta (3,) [rad]: the active joint angles (e.g. the measured ones); default the inverse
@@ -64,7 +66,7 @@ def mechanism_geometry(params: RobotParams, pose, theta=None) -> MechanismGeomet
                              float(pose[2]))
 
 
-def mechanism_geometry_series(params: RobotParams, poses, thetas: Optional[np.ndarray] = None
+def mechanism_geometry_series(params: RobotParams, poses: ArrayLike, thetas: Optional[np.ndarray] = None
                               ) -> MechanismGeometry:
     """The geometry along a motion: poses (N, 3), optional thetas (N, 3) [rad].
 

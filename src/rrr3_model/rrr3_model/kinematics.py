@@ -13,9 +13,10 @@ Conventions (see docs/kinematics.md):
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Optional, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import SingularityError, UnreachablePoseError
 from .params import RobotParams
@@ -49,20 +50,20 @@ def _platform_angles(params: RobotParams, phi: float) -> np.ndarray:
     return phi + np.asarray(params.platform_joint_offsets)           # A.6-A.8
 
 
-def platform_joints(params: RobotParams, pose) -> np.ndarray:
+def platform_joints(params: RobotParams, pose: ArrayLike) -> np.ndarray:
     """(3, 2) platform joint positions P_i [m] at pose (3,) (A.4-A.5)."""
     x, y, phi = np.asarray(pose, dtype=float)
     a = _platform_angles(params, phi)
     return np.column_stack([x - params.l3 * np.cos(a), y - params.l3 * np.sin(a)])
 
 
-def elbows(params: RobotParams, theta) -> np.ndarray:
+def elbows(params: RobotParams, theta: ArrayLike) -> np.ndarray:
     """(3, 2) elbow positions E_i [m] for active angles theta (3,) [rad]."""
     theta = np.asarray(theta, dtype=float)
     return params.base_positions + params.l1 * np.column_stack([np.cos(theta), np.sin(theta)])
 
 
-def inverse_kinematics(params: RobotParams, pose) -> np.ndarray:
+def inverse_kinematics(params: RobotParams, pose: ArrayLike) -> np.ndarray:
     """Active joint angles theta (3,) [rad] for pose (3,), in the configured working modes.
 
     theta_i = alpha_i + mode_i psi_i (A.1), alpha_i the direction of P_i - O_i (A.2, written
@@ -91,13 +92,14 @@ def inverse_kinematics(params: RobotParams, pose) -> np.ndarray:
     return c + wrap_angle(theta - c)          # in [c_i - pi, c_i + pi): continuous in the workspace
 
 
-def loop_closure_residual(params: RobotParams, pose, theta) -> np.ndarray:
+def loop_closure_residual(params: RobotParams, pose: ArrayLike, theta: ArrayLike) -> np.ndarray:
     """(3,) residuals |P_i - E_i|^2 - l2^2 [m^2] of the loop-closure equations."""
     w = platform_joints(params, pose) - elbows(params, theta)
     return np.sum(w * w, axis=1) - params.l2 ** 2
 
 
-def constraint_matrices(params: RobotParams, pose, theta=None):
+def constraint_matrices(params: RobotParams, pose: ArrayLike,
+                        theta: Optional[ArrayLike] = None) -> Tuple[np.ndarray, np.ndarray]:
     """A (3, 3) and the diagonal b (3,) of B in A x' = B theta' (from d/dt |P_i - E_i|^2 = 0).
 
     A rows [m, m, m^2], b [m^2].  theta defaults to the inverse kinematics of pose.
@@ -112,7 +114,7 @@ def constraint_matrices(params: RobotParams, pose, theta=None):
     return A, b
 
 
-def _check_type1(params: RobotParams, b: np.ndarray, pose) -> None:
+def _check_type1(params: RobotParams, b: np.ndarray, pose: ArrayLike) -> None:
     s = np.abs(b) / (params.l1 * params.l2)
     if np.any(s < TYPE1_TOL):
         raise SingularityError(
@@ -122,14 +124,15 @@ def _check_type1(params: RobotParams, b: np.ndarray, pose) -> None:
         )
 
 
-def jacobian(params: RobotParams, pose) -> np.ndarray:
+def jacobian(params: RobotParams, pose: ArrayLike) -> np.ndarray:
     """J (3, 3) of Eq. 1 (J x' = theta'): J = B^-1 A; rows [1/m, 1/m, 1]."""
     A, b = constraint_matrices(params, pose)
     _check_type1(params, b, pose)
     return A / b[:, None]
 
 
-def constraint_matrices_dot(params: RobotParams, pose, pose_dot):
+def constraint_matrices_dot(params: RobotParams, pose: ArrayLike,
+                            pose_dot: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
     """A_dot (3, 3) and b_dot (3,): time derivatives of A and b along pose_dot (3,)."""
     pose = np.asarray(pose, dtype=float)
     xd = np.asarray(pose_dot, dtype=float)
@@ -154,7 +157,7 @@ def constraint_matrices_dot(params: RobotParams, pose, pose_dot):
     return A_dot, b_dot
 
 
-def jacobian_dot(params: RobotParams, pose, pose_dot) -> np.ndarray:
+def jacobian_dot(params: RobotParams, pose: ArrayLike, pose_dot: ArrayLike) -> np.ndarray:
     """J_dot (3, 3) along pose_dot (3,) (Eq. 7): J_dot = B^-1 (A_dot - B_dot J)."""
     A, b = constraint_matrices(params, pose)
     _check_type1(params, b, pose)
@@ -163,7 +166,7 @@ def jacobian_dot(params: RobotParams, pose, pose_dot) -> np.ndarray:
     return (A_dot - b_dot[:, None] * J) / b[:, None]
 
 
-def joint_angles(params: RobotParams, pose) -> np.ndarray:
+def joint_angles(params: RobotParams, pose: ArrayLike) -> np.ndarray:
     """All nine joint angles (9,) [rad] at pose (3,).
 
     [theta_1..3] active, absolute from the x axis; [beta_1..3] passive (elbow) joints, the angle of
@@ -179,7 +182,8 @@ def joint_angles(params: RobotParams, pose) -> np.ndarray:
     return np.concatenate([theta, beta, gamma])
 
 
-def joint_rates(params: RobotParams, pose, pose_dot, theta_dot=None) -> np.ndarray:
+def joint_rates(params: RobotParams, pose: ArrayLike, pose_dot: ArrayLike,
+                theta_dot: Optional[ArrayLike] = None) -> np.ndarray:
     """Rates (9,) of the nine joint angles of ``joint_angles`` [rad/s] at pose (3,), pose_dot (3,).
 
     theta_dot (3,): the active rates (e.g. measured); default J pose_dot (Eq. 1). The link-2
@@ -201,7 +205,7 @@ def joint_rates(params: RobotParams, pose, pose_dot, theta_dot=None) -> np.ndarr
     return np.concatenate([thd, link2_dot - thd, xd[2] - link2_dot])
 
 
-def singularity_margins(params: RobotParams, pose) -> np.ndarray:
+def singularity_margins(params: RobotParams, pose: ArrayLike) -> np.ndarray:
     """Normalised distances (2,) to the two singularity kinds, each in [0, 1], ~1 far from them.
 
     [0] type 1 (inverse kinematic, J singular, leg stretched/folded): min_i |sin(link1, link2)|

@@ -11,9 +11,10 @@ Shapes: pose, pose_dot, pose_ddot (3,) = (x, y, phi) [m, rad] and rates; theta a
 from __future__ import annotations
 
 import inspect
-from typing import NamedTuple, Optional, Tuple
+from typing import Any, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import closed_form as cf
 from . import direct_kinematics as dkin
@@ -79,18 +80,18 @@ class Rrr3Model:
         self._dk_info = np.empty(cf.DK_INFO_SIZE)
 
     # ---- kinematics ---------------------------------------------------------------------------
-    def inverse_kinematics(self, pose) -> np.ndarray:
+    def inverse_kinematics(self, pose: ArrayLike) -> np.ndarray:
         """theta (3,) [rad] for pose (3,) in the configured working modes (A.1-A.10)."""
         return kin.inverse_kinematics(self.params, pose)
 
-    def direct_kinematics(self, theta, seed, **kwargs) -> np.ndarray:
+    def direct_kinematics(self, theta: ArrayLike, seed: ArrayLike, **kwargs: Any) -> np.ndarray:
         """pose (3,) for theta (3,) by Newton from seed (3,); see ``direct_kinematics``."""
         return dkin.direct_kinematics(self.params, theta, seed, **kwargs)
 
     def direct_kinematics_fast(
         self,
-        theta,
-        seed,
+        theta: ArrayLike,
+        seed: ArrayLike,
         max_jump: float = _DK_DEFAULTS["max_jump"],
         check_mode: bool = _DK_DEFAULTS["check_mode"],
         tol: float = _DK_DEFAULTS["tol"],
@@ -148,27 +149,28 @@ class Rrr3Model:
         return (float(d["tol"]), int(d["max_iter"]), float(_DK_MAX_STEP), float(d["max_jump"]),
                 bool(d["check_mode"]))
 
-    def assembly_modes(self, theta, method: str = "polynomial") -> np.ndarray:
+    def assembly_modes(self, theta: ArrayLike, method: str = "polynomial") -> np.ndarray:
         """All real assembly modes (k, 3), k <= 6, for theta (3,)."""
         return dkin.assembly_modes(self.params, theta, method=method)
 
-    def jacobian(self, pose) -> np.ndarray:
+    def jacobian(self, pose: ArrayLike) -> np.ndarray:
         """J (3, 3), J x' = theta' (Eq. 1)."""
         return kin.jacobian(self.params, pose)
 
-    def jacobian_dot(self, pose, pose_dot) -> np.ndarray:
+    def jacobian_dot(self, pose: ArrayLike, pose_dot: ArrayLike) -> np.ndarray:
         """J_dot (3, 3) along pose_dot (Eq. 7: theta'' = J x'' + J_dot x')."""
         return kin.jacobian_dot(self.params, pose, pose_dot)
 
-    def joint_angles(self, pose) -> np.ndarray:
+    def joint_angles(self, pose: ArrayLike) -> np.ndarray:
         """All nine joint angles (9,): active (absolute), passive and platform (relative)."""
         return kin.joint_angles(self.params, pose)
 
-    def singularity_margins(self, pose) -> np.ndarray:
+    def singularity_margins(self, pose: ArrayLike) -> np.ndarray:
         """(2,) normalised margins [type 1 (J), type 2 (A)] in [0, 1]."""
         return kin.singularity_margins(self.params, pose)
 
-    def control_terms(self, pose, pose_dot=None, *, theta_dot=None) -> ControlTerms:
+    def control_terms(self, pose: ArrayLike, pose_dot: Optional[ArrayLike] = None, *,
+                      theta_dot: Optional[ArrayLike] = None) -> ControlTerms:
         """``ControlTerms`` at pose (3,) in one compiled call (closed_form.control_terms).
 
         Give exactly one rate: pose_dot (3,) x', or theta_dot (3,) the measured joint rates, from
@@ -209,7 +211,7 @@ class Rrr3Model:
         )
 
     # ---- dynamics -----------------------------------------------------------------------------
-    def _terms(self, pose, pose_dot):
+    def _terms(self, pose: ArrayLike, pose_dot: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         s = np.concatenate([np.asarray(pose, float), np.asarray(pose_dot, float)])
         status = cf.dynamics_terms(
             s, self.packed, self._J, self._jdxd, self._Mx, self._cx, self._gx, self._th, self._thd
@@ -218,12 +220,13 @@ class Rrr3Model:
             raise cf.status_error(status, s[:3], singular="is a type-1 singularity (J not defined)")
         return self._J.copy(), self._jdxd.copy(), self._Mx.copy(), self._cx.copy(), self._gx.copy()
 
-    def cartesian_dynamics(self, pose, pose_dot):
+    def cartesian_dynamics(self, pose: ArrayLike, pose_dot: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Mx (3,3), cx (3,), gx (3,)): Mx x'' + cx + gx = J^T tau (Cartesian NOC form)."""
         _, _, Mx, cx, gx = self._terms(pose, pose_dot)
         return Mx, cx, gx
 
-    def joint_space_dynamics(self, pose, pose_dot, min_margin: float = JOINT_SPACE_MIN_MARGIN):
+    def joint_space_dynamics(self, pose: Union[Sequence[float], np.ndarray], pose_dot: ArrayLike,
+                             min_margin: float = JOINT_SPACE_MIN_MARGIN) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(M (3,3) [kg m^2], c = C theta' (3,) [N m], g = G (3,) [N m]) (A.24-A.26, Eq. 16).
 
         M theta'' + c + g = tau, with M = J^-T Mx J^-1, c = J^-T (cx - Mx J^-1 J_dot x'),
@@ -252,19 +255,19 @@ class Rrr3Model:
         g = Jinv.T @ gx
         return 0.5 * (M + M.T), c, g
 
-    def forward_dynamics(self, pose, pose_dot, tau):
+    def forward_dynamics(self, pose: ArrayLike, pose_dot: ArrayLike, tau: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
         """(theta_ddot (3,) [rad/s^2], pose_ddot (3,)) for total joint torque tau (3,) [N m]."""
         J, jdxd, Mx, cx, gx = self._terms(pose, pose_dot)
         pose_ddot = np.linalg.solve(Mx, J.T @ np.asarray(tau, float) - cx - gx)
         return J @ pose_ddot + jdxd, pose_ddot
 
-    def kinetic_energy(self, pose, pose_dot) -> float:
+    def kinetic_energy(self, pose: ArrayLike, pose_dot: ArrayLike) -> float:
         """Kinetic energy 1/2 x'^T Mx x' [J]."""
         _, _, Mx, _, _ = self._terms(pose, pose_dot)
         xd = np.asarray(pose_dot, float)
         return float(0.5 * xd @ Mx @ xd)
 
-    def potential_energy(self, pose) -> float:
+    def potential_energy(self, pose: ArrayLike) -> float:
         """Potential energy -sum_k m_k g . r_k [J] (zero for a horizontal plane) at pose (3,).
 
         From the body positions only (closed_form.potential_energy_terms), so it is defined at

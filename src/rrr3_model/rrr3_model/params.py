@@ -49,7 +49,7 @@ _TRIPLES = (
 )
 
 
-def _triple(name: str, value: Any, kind=float) -> tuple:
+def _triple(name: str, value: Any, kind: type = float) -> tuple:
     try:
         out = tuple(kind(v) for v in value)
     except (TypeError, ValueError) as exc:
@@ -137,7 +137,8 @@ class RobotParams:
         d = self.base_positions.mean(axis=0) - self.base_positions
         return np.arctan2(d[:, 1], d[:, 0])
 
-    def _centroidal(self, masses, inertias, length, reference, what) -> np.ndarray:
+    def _centroidal(self, masses: Any, inertias: Any, length: Any, reference: str,
+                    what: str) -> np.ndarray:
         inertia = np.asarray(inertias, dtype=float)
         if reference == "proximal":
             inertia = inertia - np.asarray(masses, dtype=float) * (0.5 * length) ** 2
@@ -178,7 +179,7 @@ class RobotParams:
             out[f.name] = list(v) if isinstance(v, tuple) else v
         return out
 
-    def replace(self, **overrides) -> "RobotParams":
+    def replace(self, **overrides: Any) -> "RobotParams":
         """A copy with some fields replaced (validated again)."""
         return dataclasses.replace(self, **overrides)
 
@@ -188,7 +189,7 @@ def default_robot_yaml() -> Path:
     return Path(str(resources.files("rrr3_model").joinpath("config", "robot.yaml")))
 
 
-def load_robot_params(path: Optional[Union[str, Path]] = None, **overrides) -> RobotParams:
+def load_robot_params(path: Optional[Union[str, Path]] = None, **overrides: Any) -> RobotParams:
     """Load ``RobotParams`` from a YAML file (default: the packaged ``config/robot.yaml``).
 
     ``overrides`` replace single keys (e.g. ``gravity=(0, -9.81)``); unknown keys raise

@@ -17,9 +17,10 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
-from typing import List, Optional
+from typing import Any, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import minimize
 
 from . import closed_form as cf
@@ -33,7 +34,7 @@ PATH_DURATION = 5.0      # s (Eq. 33-34: 0 <= t <= 5 s)
 PATH_AMPLITUDE = 0.1     # m
 
 
-def butterfly_path(home, t) -> np.ndarray:
+def butterfly_path(home: Union[Sequence[float], np.ndarray], t: ArrayLike) -> np.ndarray:
     """Poses (n, 3) of the butterfly about home (3,) at times t (n,) [s] (Eq. 33-34, phi fixed)."""
     t = np.asarray(t, dtype=float)
     return np.column_stack([home[0] + PATH_AMPLITUDE * np.cos(0.4 * np.pi * t),
@@ -42,7 +43,7 @@ def butterfly_path(home, t) -> np.ndarray:
 
 
 @njit
-def path_min_margin(x0, y0, phi0, p, n):
+def path_min_margin(x0: float, y0: float, phi0: float, p: np.ndarray, n: int) -> Tuple[float, float]:
     """(min type-1 margin, min type-2 margin) over n path samples; (-1, -1) if unreachable."""
     out = np.empty(2)
     m1 = 1.0
@@ -58,14 +59,15 @@ def path_min_margin(x0, y0, phi0, p, n):
     return m1, m2
 
 
-def path_margins(params: RobotParams, home, n: int = 2001) -> np.ndarray:
+def path_margins(params: RobotParams, home: Union[Sequence[float], np.ndarray],
+                 n: int = 2001) -> np.ndarray:
     """(n, 2) margins [type 1, type 2] along the butterfly about home (numpy kinematics)."""
     from .kinematics import singularity_margins
     return np.array([singularity_margins(params, x)
                      for x in butterfly_path(home, np.linspace(0.0, PATH_DURATION, n))])
 
 
-def mode_name(modes) -> str:
+def mode_name(modes: Any) -> str:
     """'+-+' style name of working modes (the sign of psi_i in A.1 per leg)."""
     return "".join("+" if m > 0 else "-" for m in modes)
 
@@ -85,7 +87,7 @@ class HomeCandidate:
         return mode_name(self.working_modes)
 
 
-def _objective(p, home, n):
+def _objective(p: np.ndarray, home: Any, n: int) -> float:
     m1, m2 = path_min_margin(home[0], home[1], home[2], p, n)
     return min(m1, m2)
 

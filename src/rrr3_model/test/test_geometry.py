@@ -66,7 +66,7 @@ def test_series_rows_equal_single_instants(model, poses):
     p = model.params
     s = mechanism_geometry_series(p, poses[:7])
     assert s.elbows.shape == s.platform_joints.shape == (7, 3, 2)
-    assert s.centre.shape == (7, 2) and s.theta.shape == (7, 3) and s.phi.shape == (7,)
+    assert s.centre.shape == (7, 2) and s.theta.shape == (7, 3) and np.shape(s.phi) == (7,)
     for k in range(7):
         g = mechanism_geometry(p, poses[k])
         assert np.array_equal(s.elbows[k], g.elbows)

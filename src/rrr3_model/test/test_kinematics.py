@@ -1,5 +1,7 @@
 """Inverse kinematics, the Jacobian and its derivative against finite differences, the nine
 joint angles and the singularity margins."""
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -91,7 +93,8 @@ def test_type2_margin_vanishes_where_A_is_singular(model):
     # type-2 singularity: scan phi for a sign change of det A at a reachable centre and check the margin
     x0 = np.array(p.home_pose)
     phis = np.linspace(-np.pi, np.pi, 1201)
-    dets, mar = [], []
+    dets: Any = []
+    mar: Any = []
     for ph in phis:
         try:
             A, _ = kin.constraint_matrices(p, [x0[0], x0[1], ph])

@@ -12,7 +12,7 @@ from rrr3_model.params import RobotParams, default_robot_yaml, load_robot_params
 def test_defaults_are_the_papers_values():
     p = load_robot_params()
     assert (p.l1, p.l2, p.l3) == (0.4, 0.6, 0.4)
-    np.testing.assert_allclose(p.base_positions, [[0, 0], [1, 0], [0.5, math.sqrt(3) / 2]])
+    np.testing.assert_allclose(p.base_positions, [[0.0, 0.0], [1.0, 0.0], [0.5, math.sqrt(3) / 2]])
     np.testing.assert_allclose(p.platform_joint_offsets, [math.pi / 6, 5 * math.pi / 6, -math.pi / 2])
     assert p.active_link_mass == (3.0,) * 3 and p.passive_link_inertia == (0.12,) * 3
     assert p.platform_mass == 8.0 and p.platform_inertia == 0.0817
@@ -53,7 +53,7 @@ def test_the_packaged_robot_is_built_once_and_equals_the_packaged_file():
     assert load_robot_params() is p
     assert load_robot_params(default_robot_yaml()) == p
     with pytest.raises(dataclasses.FrozenInstanceError):
-        p.l1 = 1.0
+        p.l1 = 1.0  # type: ignore[misc]  # the error tested
     q = load_robot_params(platform_mass=9.0)
     assert q is not p and q.platform_mass == 9.0 and p.platform_mass == 8.0
     with pytest.raises(ParameterError):

@@ -22,7 +22,8 @@ import importlib
 import json
 import re
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Set, Tuple, Union
+from typing import (TYPE_CHECKING, Any, Dict, Final, Iterable, List, Literal, Mapping, Optional,
+                    Sequence, Set, Tuple, Union)
 
 import numpy as np
 
@@ -30,6 +31,9 @@ from rrr3_common.stamps import msg_stamp_ns
 from rrr3_study.run_data import RunData
 
 from .errors import BagReadError
+
+if TYPE_CHECKING:
+    from rosbags.interfaces import Qos, QosTime
 
 __all__ = [
     "CELL_TOPICS",
@@ -81,7 +85,7 @@ STAMPED_TYPES = frozenset({"rrr3_msgs/msg/CartesianSetpoint", "rrr3_msgs/msg/Pla
 
 #: rosbag2 metadata format written by ``ros2 bag record`` of Jazzy (rosbag2 0.26): version 9
 #: (QoS profiles as a YAML list with policy names, type_description_hash, ros_distro).
-ROSBAG2_VERSION = 9
+ROSBAG2_VERSION: Final = 9
 
 _SEPARATOR = "=" * 80 + "\n"
 # rosbag2 local_message_definition_source.cpp: field types at the start of a line
@@ -167,14 +171,14 @@ def message_class(msgtype: str):
         raise BagReadError(f"cannot import the message class of {msgtype}: {exc}") from exc
 
 
-def _qos_time(duration) -> "object":
+def _qos_time(duration: Any) -> QosTime:
     from rosbags.interfaces import QosTime
 
     ns = int(duration.nanoseconds)
     return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
 
 
-def qos_from_rclpy(profile) -> "object":
+def qos_from_rclpy(profile: Any) -> Qos:
     """An rclpy ``QoSProfile`` (e.g. a publisher's offered profile) as a rosbags ``Qos``.
 
     Policies map by name (KEEP_LAST -> keep_last ...), anything else to UNKNOWN; durations as
@@ -208,7 +212,7 @@ def cdr_stamp_step(data: bytes, with_step: bool) -> Tuple[int, Optional[int]]:
     """
     if len(data) < 12:
         raise ValueError(f"CDR buffer of {len(data)} bytes is too short for a stamp")
-    order = "little" if data[1] & 1 else "big"
+    order: Literal["little", "big"] = "little" if data[1] & 1 else "big"
     body = memoryview(data)[4:]
     sec = int.from_bytes(body[0:4], order, signed=True)
     stamp = sec * 1_000_000_000 + int.from_bytes(body[4:8], order)
@@ -242,7 +246,7 @@ def fallback_typestore():
     return store
 
 
-def read_messages(bag: Union[str, Path], topics: Optional[Iterable[str]] = None) -> Dict[str, List[Tuple[int, object]]]:
+def read_messages(bag: Union[str, Path], topics: Optional[Iterable[str]] = None) -> Dict[str, List[Tuple[int, Any]]]:
     """Decoded messages of ``bag`` (a rosbag2 directory, MCAP or sqlite3): topic -> [(log time ns, msg)].
 
     Types come from the bag's own message definitions (``rosbags.highlevel.AnyReader``); a bag
@@ -255,7 +259,7 @@ def read_messages(bag: Union[str, Path], topics: Optional[Iterable[str]] = None)
         raise BagReadError(f"{path} is not a rosbag2 bag (no metadata.yaml); was it finalised? "
                            "(`ros2 bag reindex` can rebuild the metadata of an interrupted bag)")
     wanted = None if topics is None else set(topics)
-    out: Dict[str, List[Tuple[int, object]]] = {}
+    out: Dict[str, List[Tuple[int, Any]]] = {}
     try:
         with AnyReader([path], default_typestore=fallback_typestore()) as reader:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
@@ -266,12 +270,12 @@ def read_messages(bag: Union[str, Path], topics: Optional[Iterable[str]] = None)
     return out
 
 
-def _by_stamp(msgs: Sequence[Tuple[int, object]]) -> Dict[int, object]:
+def _by_stamp(msgs: Sequence[Tuple[int, Any]]) -> Dict[int, Any]:
     """stamp ns -> message (the last one wins if a stamp repeats)."""
     return {msg_stamp_ns(m.header.stamp): m for _, m in msgs}
 
 
-def _plant_saturation(status_msgs: Sequence[Tuple[int, object]], t: np.ndarray) -> np.ndarray:
+def _plant_saturation(status_msgs: Sequence[Tuple[int, Any]], t: np.ndarray) -> np.ndarray:
     """Whether the plant clipped the step that starts at each t[k] (N,) bool, from SimulatorStatus.
 
     A status is published (decimated) and on every change of ``saturated``, which refers to the
@@ -323,14 +327,14 @@ def run_namespace(topics: Iterable[str]) -> str:
     return prefixes[0] if prefixes else ""
 
 
-def _step_of(topic: str, msg) -> Optional[Tuple[int, Optional[int]]]:
+def _step_of(topic: str, msg: Any) -> Tuple[int, Optional[int]]:
     if topic.endswith("clock"):
         return msg_stamp_ns(msg.clock), None
     step = getattr(msg, "step", None)
     return msg_stamp_ns(msg.header.stamp), (None if step is None else int(step))
 
 
-def run_coverage(msgs: Mapping[str, Sequence[Tuple[int, object]]],
+def run_coverage(msgs: Mapping[str, Sequence[Tuple[int, Any]]],
                  namespace: str = "") -> Dict[str, Any]:
     """coverage.coverage_section of the per-step topics of ``msgs`` (topic -> [(t, msg)]):
     stepped topics by their step field, the others by stamp / dt (dt from the stepped ones);

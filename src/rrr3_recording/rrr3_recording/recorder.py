@@ -149,13 +149,13 @@ class _Topic:
     def __init__(self, name: str, msgtype: str) -> None:
         self.name = name
         self.msgtype = msgtype
-        self.sub = None
+        self.sub: Any = None
         self.qos: Optional[QoSProfile] = None
-        self.conn = None
+        self.conn: Any = None
         self.with_step = msgtype in STEPPED_TYPES
         self.stamped = msgtype in STAMPED_TYPES
         self.tracker = GapTracker(0) if (self.with_step or self.stamped) else None
-        self.old_sub = None                 # the subscription being replaced (QoS adaptation)
+        self.old_sub: Any = None            # the subscription being replaced (QoS adaptation)
         # during a replacement: subscription id -> payloads not yet paired
         self.seen: Dict[int, Counter] = {}
         self.resub_t0 = 0.0
@@ -214,8 +214,8 @@ class RecorderNode(Node):
         self.counts: Dict[str, int] = {}
         self._t: Dict[str, _Topic] = {}
         self._pending: List[str] = []          # named topics whose type the graph has not told yet
-        self._subs = []
-        self._sub_of: Dict[str, object] = {}
+        self._subs: List[Any] = []
+        self._sub_of: Dict[str, Any] = {}
         self._flushed_at = time.monotonic()
         self._unflushed = 0
         self.gaps_seen = 0
@@ -323,8 +323,11 @@ class RecorderNode(Node):
         events = SubscriptionEventCallbacks(
             incompatible_qos=partial(self._on_incompatible, rec.name))
         holder: List[object] = []
-        sub = self.create_subscription(message_class(rec.msgtype), rec.name,
-                                       lambda data: self._on_message(rec, holder[0], data), qos,
+
+        def on_data(data: bytes) -> None:  # raw=True: the serialized message
+            self._on_message(rec, holder[0], data)
+
+        sub = self.create_subscription(message_class(rec.msgtype), rec.name, on_data, qos,
                                        raw=True, event_callbacks=events)
         holder.append(sub)
         return sub
@@ -397,13 +400,15 @@ class RecorderNode(Node):
         if not self.count_publishers(rec.name):
             return
         want = self._desired_qos(rec.name, initial=False)
-        if (want.durability, want.reliability) == (rec.qos.durability, rec.qos.reliability):
+        have = rec.qos
+        assert have is not None  # set with the subscription (_subscribe)
+        if (want.durability, want.reliability) == (have.durability, have.reliability):
             return
         self.get_logger().info(
             f"{rec.name}: publishers offer {want.reliability.name.lower()}/"
             f"{want.durability.name.lower()}; re-subscribing (was "
-            f"{rec.qos.reliability.name.lower()}/"
-            f"{rec.qos.durability.name.lower()})")
+            f"{have.reliability.name.lower()}/"
+            f"{have.durability.name.lower()})")
         with self._lock:
             rec.old_sub = rec.sub
             rec.seen = {id(rec.old_sub): Counter()}
@@ -476,12 +481,14 @@ class RecorderNode(Node):
         self._add_step(rec, step)
 
     def _add_step(self, rec: _Topic, step: int) -> None:
-        gap = rec.tracker.add(step)
+        tracker = rec.tracker
+        assert tracker is not None  # _track runs for the tracked topics only
+        gap = tracker.add(step)
         if gap is not None:
             self.gaps_seen += 1
             self.get_logger().warning(
                 f"{rec.name}: steps {gap[0]}..{gap[1]} missing ({gap[1] - gap[0] + 1} messages; "
-                f"{rec.tracker.gap_count} gaps, {rec.tracker.missing} steps missing on this topic; "
+                f"{tracker.gap_count} gaps, {tracker.missing} steps missing on this topic; "
                 f"{self.gaps_seen} gaps in all)", throttle_duration_sec=1.0)
 
     def _flush(self) -> None:
@@ -490,7 +497,7 @@ class RecorderNode(Node):
         self._flushed_at = time.monotonic()
         if not self._unflushed:
             return
-        storage = getattr(self._writer, "storage", None)
+        storage: Any = getattr(self._writer, "storage", None)
         try:
             if hasattr(storage, "close_chunk"):          # rosbags McapWriter
                 if storage.chunk.bio.tell():
@@ -585,7 +592,7 @@ class RecorderNode(Node):
         sub = self._sub_of.get(topic)
         return int(sub.get_publisher_count()) if sub is not None and not self._closed else 0
 
-    def ready_problems(self, publishers: Sequence[object], subscriptions: Sequence[object] = (),
+    def ready_problems(self, publishers: Sequence[Any], subscriptions: Sequence[Any] = (),
                        published: Optional[Mapping[str, int]] = None) -> List[str]:
         """Why the recorder could still miss a message of ``publishers`` ([] = it cannot).
 
@@ -615,7 +622,7 @@ class RecorderNode(Node):
                                 "recorded")
         return problems
 
-    def wait_until_ready(self, executor, publishers: Sequence[object], subscriptions: Sequence[object] = (),
+    def wait_until_ready(self, executor, publishers: Sequence[Any], subscriptions: Sequence[Any] = (),
                          published: Optional[Mapping[str, int]] = None, timeout: float = 10.0,
                          stop: Optional[Callable[[], bool]] = None) -> float:
         """Spin ``executor`` until ``ready_problems(...)`` is empty; returns the wall time taken [s].

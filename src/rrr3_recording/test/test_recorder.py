@@ -13,6 +13,7 @@ import sys
 import threading
 import time
 import uuid
+from typing import Any
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -88,7 +89,7 @@ def _record(ctx, bag: Path, storage: str = "mcap", inject_error_after=None):
                 raise OSError(errno.ENOSPC, "No space left on device")
             real_write(conn, ts, data)
 
-        rec._writer.write = failing_write
+        rec._writer.write = failing_write  # type: ignore[method-assign]  # the fault injected
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(pub_node)
     ex.add_node(rec)
@@ -149,12 +150,14 @@ def test_mcap_round_trip_rosbags_and_independent_mcap_reader_agree(ctx, tmp_path
     with open(mcaps[0], "rb") as fh:
         reader = make_reader(fh, decoder_factories=[DecoderFactory()])
         summary = reader.get_summary()
-        assert summary is not None and summary.statistics.message_count == N_MSGS * len(TOPICS)
+        assert summary is not None and summary.statistics is not None
+        assert summary.statistics.message_count == N_MSGS * len(TOPICS)
         for schema, channel, message, dec in reader.iter_decoded_messages():
             if channel.topic == "/setpoint":
                 via_mcap.append({"sec": dec.header.stamp.sec, "nanosec": dec.header.stamp.nanosec,
                                  "pose": dec.pose, "velocity": dec.velocity, "acceleration": dec.acceleration})
-                assert schema.encoding == "ros2msg" and schema.name == "rrr3_msgs/msg/CartesianSetpoint"
+                assert schema is not None and schema.encoding == "ros2msg"
+                assert schema.name == "rrr3_msgs/msg/CartesianSetpoint"
                 assert channel.message_encoding == "cdr"
                 assert "offered_qos_profiles" in channel.metadata
             elif channel.topic == "/controller/status":
@@ -297,9 +300,9 @@ def test_signal_leaves_a_finalised_bag(ctx, tmp_path, sig):
                              "-p", f"output_dir:={bag}", "-p", "topics:=['/setpoint']"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    lines = queue.Queue()
+    lines: queue.Queue = queue.Queue()
     threading.Thread(target=_reader_thread, args=(proc.stdout, lines), daemon=True).start()
-    log = []
+    log: list[str] = []
     try:
         deadline = time.monotonic() + 30.0
         while not any(ln.rstrip().endswith("ready") for ln in log):
@@ -488,7 +491,7 @@ def test_live_gaps_go_to_the_log_the_status_topic_and_custom_data(ctx, tmp_path)
     pub_node = rclpy.create_node("gappy_sim", context=ctx, namespace=ns)
     pub = pub_node.create_publisher(ActuatorState, "actuators/state", 100)
     sp = pub_node.create_publisher(CartesianSetpoint, "setpoint", 100)
-    statuses = []
+    statuses: list[Any] = []
     pub_node.create_subscription(DiagnosticStatus, "recorder/status", statuses.append, 10)
     rec = RecorderNode(tmp_path / "bag", topics=["actuators/state", "setpoint"], context=ctx, namespace=ns,
                        status_period=0.2)

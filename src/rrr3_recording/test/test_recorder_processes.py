@@ -27,6 +27,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Any
 from pathlib import Path
 
 import pytest
@@ -90,9 +91,9 @@ class Procs:
     (tools/run_tests.sh) with neither tests/ on its path nor an installed copy to import."""
 
     def __init__(self):
-        self.procs = {}
-        self.logs = {}
-        self.lines = queue.Queue()
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, list[str]] = {}
+        self.lines: queue.Queue = queue.Queue()
         self.t0 = time.monotonic()
 
     def start(self, name, cmd, env=None):
@@ -230,10 +231,10 @@ def _steps_by_topic(bag, raw=False):
     from rrr3_common.stamps import msg_stamp_ns
     from rrr3_recording.bag_io import fallback_typestore
 
-    out = {}
+    out: dict[str, Any] = {}
     with AnyReader([Path(bag)], default_typestore=fallback_typestore()) as reader:
         for conn, _ts, data in reader.messages():
-            m = reader.deserialize(data, conn.msgtype)
+            m: Any = reader.deserialize(data, conn.msgtype)
             topic = conn.topic
             if hasattr(m, "step") and topic != "/simulator/status":
                 step = int(m.step)

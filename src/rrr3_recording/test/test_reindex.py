@@ -3,6 +3,7 @@ a record; a sqlite3 file with committed rows) becomes a standard bag again (rosb
 mcap's indexed reader), holding every complete record; the command line."""
 
 import json
+from typing import Any
 from pathlib import Path
 
 import pytest
@@ -25,17 +26,18 @@ def _killed_bag(path: Path, storage, n=300, flush_every=50):
     w.open()
     conn = w.add_connection("/notes", STR.__msgtype__, typestore=STORE)
     flushed = 0
+    store: Any = w.storage  # rosbags' McapWriter or Sqlite3Writer
     for k in range(n):
         w.write(conn, 1_000 + k, STORE.serialize_cdr(STR(data=f"note {k}"), STR.__msgtype__))
         if (k + 1) % flush_every == 0:
             if storage == StoragePlugin.MCAP:
-                w.storage.close_chunk()
-                w.storage.bio.flush()
+                store.close_chunk()
+                store.bio.flush()
             else:
-                w.storage.conn.commit()
+                store.conn.commit()
             flushed = k + 1
     if storage == StoragePlugin.MCAP:
-        w.storage.bio.flush()  # the OS has what was written; the process "dies" here
+        store.bio.flush()  # the OS has what was written; the process "dies" here
     return flushed
 
 
@@ -54,7 +56,9 @@ def test_cut_mcap_is_reindexed_and_opens_in_both_readers(tmp_path):
     assert [m.data for _, m in msgs["/notes"]] == [f"note {k}" for k in range(flushed)]
     with open(mcap, "rb") as fh:
         reader = make_reader(fh)
-        assert reader.get_summary().statistics.message_count == flushed
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert summary.statistics.message_count == flushed
         assert sum(1 for _ in reader.iter_messages()) == flushed
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9 and meta["storage_identifier"] == "mcap"

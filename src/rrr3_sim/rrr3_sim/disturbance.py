@@ -22,7 +22,7 @@ from __future__ import annotations
 import functools
 from importlib import resources
 from pathlib import Path
-from typing import Any, Dict, List, Mapping
+from typing import Any, Dict, List, Mapping, cast
 
 import numpy as np
 import yaml
@@ -43,7 +43,7 @@ class Disturbance:
 
     name = "none"
 
-    def sample(self, times) -> np.ndarray:
+    def sample(self, times: Any) -> np.ndarray:
         times = np.asarray(times, dtype=float).ravel()
         return np.array([self(t) for t in times]).reshape(times.size, 3)
 
@@ -56,11 +56,11 @@ class NoDisturbance(Disturbance):
 
     name = "none"
 
-    def sample(self, times) -> np.ndarray:
+    def sample(self, times: Any) -> np.ndarray:
         return np.zeros((np.asarray(times).size, 3))
 
 
-def _joint_index(joint) -> int:
+def _joint_index(joint: Any) -> int:
     if isinstance(joint, bool) or not isinstance(joint, (int, np.integer)) or not 1 <= joint <= 3:
         raise PlantConfigError(
             f"disturbance joint must be 1, 2 or 3 (paper numbering), got {joint!r}"
@@ -77,7 +77,7 @@ class Harmonic(Disturbance):
         self.joint = _joint_index(joint)
         self.amplitude, self.omega, self.phase = float(amplitude), float(omega), float(phase)
 
-    def sample(self, times) -> np.ndarray:
+    def sample(self, times: Any) -> np.ndarray:
         times = np.asarray(times, dtype=float).ravel()
         out = np.zeros((times.size, 3))
         out[:, self.joint] = self.amplitude * np.sin(self.omega * times + self.phase)
@@ -89,15 +89,16 @@ class Harmonics(Disturbance):
 
     name = "harmonics"
 
-    def __init__(self, components):
+    def __init__(self, components: Any) -> None:
         self.components = [
             c if isinstance(c, Harmonic) else Harmonic(**_kwargs(c, Harmonic)) for c in components
         ]
         if not self.components:
             raise PlantConfigError("harmonics disturbance needs at least one component")
 
-    def sample(self, times) -> np.ndarray:
-        return sum(c.sample(times) for c in self.components)
+    def sample(self, times: Any) -> np.ndarray:
+        # an array: there is at least one component (__init__)
+        return cast(np.ndarray, sum(c.sample(times) for c in self.components))
 
 
 class Step(Disturbance):
@@ -105,13 +106,13 @@ class Step(Disturbance):
 
     name = "step"
 
-    def __init__(self, time: float = 0.0, value=(0.0, 0.0, 0.0)):
+    def __init__(self, time: float = 0.0, value: Any = (0.0, 0.0, 0.0)) -> None:
         self.time = float(time)
         self.value = np.asarray(value, dtype=float)
         if self.value.shape != (3,):
             raise PlantConfigError(f"step disturbance value must have 3 entries, got {value!r}")
 
-    def sample(self, times) -> np.ndarray:
+    def sample(self, times: Any) -> np.ndarray:
         times = np.asarray(times, dtype=float).ravel()
         return np.where((times >= self.time)[:, None], self.value[None, :], 0.0)
 
@@ -124,12 +125,12 @@ class BandLimitedNoise(Disturbance):
 
     def __init__(
         self,
-        std=(1.0, 0.0, 0.0),
+        std: Any = (1.0, 0.0, 0.0),
         cutoff_hz: float = 20.0,
         seed: int = 0,
         sample_rate_hz: float = 2000.0,
         order: int = 4,
-    ):
+    ) -> None:
         self.std = np.asarray(std, dtype=float)
         if self.std.shape != (3,) or np.any(self.std < 0):
             raise PlantConfigError(f"noise std must be 3 non-negative numbers, got {std!r}")
@@ -158,7 +159,7 @@ class BandLimitedNoise(Disturbance):
             y, self._zi = signal.sosfilt(self._sos, w, axis=0, zi=self._zi)
             self._values = np.vstack([self._values, y * self.std[None, :]])
 
-    def sample(self, times) -> np.ndarray:
+    def sample(self, times: Any) -> np.ndarray:
         times = np.asarray(times, dtype=float).ravel()
         if times.size == 0:
             return np.zeros((0, 3))
@@ -181,14 +182,14 @@ _CLASSES = {
 
 
 @functools.lru_cache(maxsize=None)
-def _allowed_keys(cls) -> frozenset:
+def _allowed_keys(cls: Any) -> frozenset:
     """The keyword names of ``cls.__init__`` (one signature per class: 0.25 ms each)."""
     import inspect
 
     return frozenset(inspect.signature(cls.__init__).parameters) - {"self"}
 
 
-def _kwargs(cfg: Mapping, cls) -> dict:
+def _kwargs(cfg: Mapping, cls: Any) -> dict:
     allowed = _allowed_keys(cls)
     extra = sorted(set(cfg) - allowed - {"model"})
     if extra:
@@ -198,7 +199,7 @@ def _kwargs(cfg: Mapping, cls) -> dict:
     return {k: v for k, v in cfg.items() if k != "model"}
 
 
-def disturbance_from_config(cfg) -> Disturbance:
+def disturbance_from_config(cfg: Any) -> Disturbance:
     """Build a disturbance from a mapping with key ``model`` (see module doc); None -> none."""
     if cfg is None:
         return NoDisturbance()

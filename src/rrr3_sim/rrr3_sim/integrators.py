@@ -18,7 +18,8 @@ __all__ = ["rk4_step", "rk4_step_ws", "rk4_work", "INTEGRATORS", "EVALUATIONS_PE
 
 
 @njit
-def rk4_step(s, tau, dist, h, nsub, p, s_out, sdot_out, thetadd_out):
+def rk4_step(s: np.ndarray, tau: np.ndarray, dist: np.ndarray, h: float, nsub: int, p: np.ndarray, s_out: np.ndarray,
+             sdot_out: np.ndarray, thetadd_out: np.ndarray) -> int:
     """RK4 over nsub sub-steps of h [s].
 
     s (6,) start state; tau (3,) held torque [N m]; dist (nsub, 3, 3) disturbance [N m] at the
@@ -30,7 +31,7 @@ def rk4_step(s, tau, dist, h, nsub, p, s_out, sdot_out, thetadd_out):
 
 
 @njit
-def rk4_work():
+def rk4_work() -> tuple:
     """The scratch tuple of ``rk4_step_ws``: the stages, the state, the held input and the
     dynamics' own scratch (``state_derivative_work``); allocated once per loop, not per step
     (every array is written before it is read, so reusing it changes no number)."""
@@ -39,7 +40,8 @@ def rk4_work():
 
 
 @njit
-def rk4_step_ws(s, tau, dist, h, nsub, p, s_out, sdot_out, thetadd_out, rw):
+def rk4_step_ws(s: np.ndarray, tau: np.ndarray, dist: np.ndarray, h: float, nsub: int, p: np.ndarray, s_out: np.ndarray,
+                sdot_out: np.ndarray, thetadd_out: np.ndarray, rw: tuple) -> int:
     """``rk4_step`` with the scratch tuple rw (``rk4_work``)."""
     y, k1, k2, k3, k4, tmp, u, thdd, w = rw
     y[:] = s

@@ -78,7 +78,7 @@ class PlantConfig:
     disturbance: Mapping[str, Any]
     singularity_stop_margin: float
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         try:
             for name in ("torque_limit", "initial_velocity"):
                 object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
@@ -106,7 +106,7 @@ class PlantConfig:
         return d
 
 
-def load_plant_config(path: Optional[Union[str, Path]] = None, **overrides) -> PlantConfig:
+def load_plant_config(path: Optional[Union[str, Path]] = None, **overrides: Any) -> PlantConfig:
     """Load ``PlantConfig`` from YAML (default: packaged ``config/plant.yaml``) plus overrides."""
     if path is None:
         data = dict(plant_schema().defaults)
@@ -124,7 +124,8 @@ def load_plant_config(path: Optional[Union[str, Path]] = None, **overrides) -> P
     return PlantConfig(**data)
 
 
-def plant_rhs(t: float, s, tau, p: np.ndarray, disturbance: Optional[Disturbance] = None):
+def plant_rhs(t: float, s: Any, tau: Any, p: np.ndarray,
+              disturbance: Optional[Disturbance] = None) -> np.ndarray:
     """Pure ODE right-hand side: s' (6,) for state s (6,), joint torque tau (3,) at time t.
 
     p: ``closed_form.pack_params(robot)``; disturbance d(t) added to tau.  Raises PlantStateError.
@@ -142,7 +143,8 @@ def plant_rhs(t: float, s, tau, p: np.ndarray, disturbance: Optional[Disturbance
 
 
 @njit
-def plant_advance(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat, rw):
+def plant_advance(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.ndarray, h: float, nsub: int, p: np.ndarray,
+                  s_out: np.ndarray, sdot: np.ndarray, thdd: np.ndarray, tau: np.ndarray, sat: np.ndarray, rw: tuple) -> int:
     """``plant_step`` without the stop check: saturation into tau, sat and the RK4 step (rw the
     integrator's scratch, ``integrators.rk4_work``); returns the integration status."""
     for j in range(3):
@@ -152,7 +154,9 @@ def plant_advance(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, s
 
 
 @njit
-def plant_step(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat, stop_margin):
+def plant_step(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.ndarray, h: float, nsub: int, p: np.ndarray,
+               s_out: np.ndarray, sdot: np.ndarray, thdd: np.ndarray, tau: np.ndarray, sat: np.ndarray,
+               stop_margin: float) -> Tuple[int, bool]:
     """``plant_step_ws`` with the integrator's scratch made in the call (Plant.step: a tuple of
     arrays is costlier to pass from Python than to allocate here)."""
     return plant_step_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat,
@@ -160,8 +164,9 @@ def plant_step(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat,
 
 
 @njit
-def plant_step_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat, stop_margin,
-                  rw):
+def plant_step_ws(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.ndarray, h: float, nsub: int, p: np.ndarray,
+                  s_out: np.ndarray, sdot: np.ndarray, thdd: np.ndarray, tau: np.ndarray, sat: np.ndarray, stop_margin: float,
+                  rw: tuple) -> Tuple[int, bool]:
     """One control period of the plant (the kernel of ``Plant.step``, also the compiled closed
     loop's): saturation of tau_cmd (3,) [N m] to +-limit (3,) into tau (3,) with the flags sat
     (3,) bool, RK4 over nsub sub-steps of h [s] from s (6,) with the stage
@@ -182,7 +187,7 @@ def plant_step_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, s
 
 
 @njit
-def margins_below(s, p, stop_margin, margins):
+def margins_below(s: np.ndarray, p: np.ndarray, stop_margin: float, margins: np.ndarray) -> bool:
     """The stop check's exact decision at state s (6,): True when a leg cannot be assembled or
     the smaller singularity margin (``closed_form.margin_terms``, written into margins (2,)) is
     below stop_margin (Plant.step and the compiled closed loop, when ``plant_step``'s sufficient
@@ -192,7 +197,8 @@ def margins_below(s, p, stop_margin, margins):
 
 
 @njit
-def sensor_terms(s, p, q9, thetad, with_margins, margins):
+def sensor_terms(s: np.ndarray, p: np.ndarray, q9: np.ndarray, thetad: np.ndarray, with_margins: bool,
+                 margins: np.ndarray) -> int:
     """``Plant.sensors``' kinematics in one compiled call: the joint angles q9 (9,) and rates
     thetad (3,) at state s (6,) (``closed_form.joint_angle_terms``; returns its status) and, if
     with_margins, the singularity margins (2,) of the pose (``closed_form.margin_terms``)."""
@@ -266,9 +272,9 @@ class Plant:
         self,
         config: Optional[PlantConfig] = None,
         robot: Optional[RobotParams] = None,
-        disturbance=None,
-        sensor_model=None,
-    ):
+        disturbance: Any = None,
+        sensor_model: Any = None,
+    ) -> None:
         self.sensor_model = sensor_model
         self.config = load_plant_config() if config is None else config
         self.robot = load_robot_params() if robot is None else robot
@@ -297,7 +303,7 @@ class Plant:
         self.reset(pose, self.config.initial_velocity)
 
     # ---- state --------------------------------------------------------------------------------
-    def reset(self, pose, pose_dot=None, t: float = 0.0) -> None:
+    def reset(self, pose: Any, pose_dot: Any = None, t: float = 0.0) -> None:
         """Set the state: pose (3,), pose_dot (3,) (default zeros = rest), time t [s]; step = 0."""
         pose = np.asarray(pose, dtype=float)
         pose_dot = np.zeros(3) if pose_dot is None else np.asarray(pose_dot, dtype=float)
@@ -342,7 +348,7 @@ class Plant:
         return PlantState(self.t, self._s[:3].copy(), self._s[3:].copy())
 
     # ---- stepping -----------------------------------------------------------------------------
-    def step(self, tau_cmd) -> StepResult:
+    def step(self, tau_cmd: Any) -> StepResult:
         """Advance one control period dt with tau_cmd (3,) [N m] held (after saturation)."""
         if (type(tau_cmd) is np.ndarray and tau_cmd.dtype == _F64
                 and tau_cmd.flags.c_contiguous):  # the usual case, as it is
@@ -404,7 +410,7 @@ class Plant:
             self._margins_step = self._k
         return self._margins
 
-    def _check_margins(self, s, what: str) -> None:
+    def _check_margins(self, s: np.ndarray, what: str) -> None:
         """Raise PlantStateError if a singularity margin at state s (6,) is below the stop margin.
 
         Near a singularity the dynamics turn stiff (Mx grows like 1/margin^2 near type 1, the

@@ -54,8 +54,10 @@ ACCELERATION_CODES = {name: i for i, name in enumerate(ACCELERATION_MODELS)}
 
 
 @njit
-def measure_kernel(first, position, velocity, acceleration, effort, prev_pos, prev_vel, quantum,
-                   velocity_difference, acc_code, dt, bias, acc_noise, torque_noisy, eff_noise):
+def measure_kernel(first: bool, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, effort: np.ndarray,
+                   prev_pos: np.ndarray, prev_vel: np.ndarray, quantum: float, velocity_difference: bool,
+                   acc_code: int, dt: float, bias: np.ndarray, acc_noise: np.ndarray, torque_noisy: bool,
+                   eff_noise: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The measured (position, velocity, acceleration, effort) (3,) each of ``SensorModel`` from
     the exact values (float arrays (3,)), the previous measured position and velocity (ignored
     when ``first``), the encoder quantum [rad] (0: exact), velocity by difference or exact, the

@@ -88,7 +88,7 @@ from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorSt
 from .disturbance import disturbance_parameters, flat_disturbance_config
 from .errors import PlantConfigError, SimError
 from .integrators import INTEGRATORS
-from .plant import Plant, PlantConfig, load_plant_config, plant_schema
+from .plant import Plant, PlantConfig, StepResult, load_plant_config, plant_schema
 from .sensor_models import SensorModel, load_sensor_config, sensor_schema
 from .standard_outputs import SimulatorOutputs
 from .step_schedule import StepSchedule
@@ -285,7 +285,7 @@ class SimulatorNode(Node):
         self._tau_step = -1           # realtime: the sample the held torque answers
         self._fresh = False
         self._sensors = self.plant.sensors()
-        self._last_result = None
+        self._last_result: Optional[StepResult] = None
         self._prev_saturated = False
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._t_created = time.monotonic()
@@ -296,13 +296,13 @@ class SimulatorNode(Node):
         self.schedule = StepSchedule(self.dt, float(self.settings["deadline_tolerance"]))
         self._summary_path = str(self.settings["summary_path"])
         self._keep = keep_history
-        self._hist: Dict[str, List[np.ndarray]] = {k: [] for k in
+        self._hist: Dict[str, List[Any]] = {k: [] for k in
                                                     ("t", "pose", "pose_dot", "disturbance", "applied_torque",
                                                      "saturated")}
         period = float(self.settings["resend_period"])
         tick = self._lockstep_tick if self.timing == "lockstep" else self._hold_tick
         self._timer = self.create_timer(period, tick, clock=self._steady)
-        self._step_timer = None       # realtime: the dt timer, made when the clock starts
+        self._step_timer: Any = None  # realtime: the dt timer, made when the clock starts
         self._driven = False          # spin_once drives this node (the executable): no dt timer
         # realtime with the clock running: the executable's own loop (rrr3_common.own_loop)
         self._own_loop = OwnLoop(self, [(self._sub_cmd, self._on_command, False)])
@@ -418,7 +418,7 @@ class SimulatorNode(Node):
             shown = list(msg.effort)[:6]
             self.get_logger().warning(
                 f"rejected torque command for step {msg.step} ({why}: {shown!r}"
-                f"{'...' if n != '?' and n > 6 else ''}); zero torque for that step "
+                f"{'...' if tau is not None and tau.size > 6 else ''}); zero torque for that step "
                 f"({self.rejected_commands} rejected so far)")
         return None
 
@@ -881,7 +881,9 @@ class SimulatorNode(Node):
     def _realtime_step(self, now: float) -> None:
         k = self._sensors.step
         self.schedule.record(k, now)
-        silent = now - self._last_cmd_wall > float(self.settings["watchdog_timeout"])
+        last_cmd = self._last_cmd_wall
+        assert last_cmd is not None  # set when the clock started (_start_clock)
+        silent = now - last_cmd > float(self.settings["watchdog_timeout"])
         if silent:
             if not self.watchdog_tripped:
                 self.watchdog_tripped = True
@@ -889,7 +891,7 @@ class SimulatorNode(Node):
                 if self.first_watchdog_trip_time is None:
                     self.first_watchdog_trip_time = self._sensors.t
                 self.get_logger().error(
-                    f"watchdog: no torque command for {now - self._last_cmd_wall:.3f} s (> "
+                    f"watchdog: no torque command for {now - last_cmd:.3f} s (> "
                     f"watchdog_timeout = {self.settings['watchdog_timeout']} s) at t = "
                     f"{self._sensors.t:.3f} s: zero torque ({self.watchdog_trips} trips so far)")
                 self._publish_status(self._sensors, "watchdog tripped: zero torque")

@@ -98,7 +98,7 @@ class SimulatorOutputs:
         self.joints.header.frame_id = FRAME_ID
         self.diagnostic_array = DiagnosticArray()
 
-    def fill_markers(self, s, stamp_ns: int) -> MarkerArray:
+    def fill_markers(self, s: Any, stamp_ns: int) -> MarkerArray:
         """The mechanism at sensors s (pose, measured theta) plus the trail (s.pose appended
         every trail_decimation calls, the first one included)."""
         geo = mechanism_geometry(self.robot, s.pose, s.joint_position)
@@ -108,11 +108,11 @@ class SimulatorOutputs:
         specs = mechanism_markers(geo) + [path_marker("actual_path", self.trail.points())]
         return fill_marker_array(self.markers, specs, stamp_ns)
 
-    def fill_pose(self, s, stamp_ns: int) -> PoseStamped:
+    def fill_pose(self, s: Any, stamp_ns: int) -> PoseStamped:
         """The actual platform pose of sensors s."""
         return fill_pose_stamped(self.pose, s.pose, stamp_ns)
 
-    def fill_joint_state(self, s, stamp_ns: int) -> JointState:
+    def fill_joint_state(self, s: Any, stamp_ns: int) -> JointState:
         """All nine joints of sensors s (positions, rates, efforts; see the module docstring)."""
         m = self.joints
         set_stamp(m.header.stamp, stamp_ns)

@@ -44,7 +44,7 @@ def test_the_config_has_no_code_defaults_and_the_plant_imports_no_controller_pac
     assert all(f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
                for f in dataclasses.fields(PlantConfig))
     with pytest.raises(TypeError):
-        PlantConfig(dt=1e-3)
+        PlantConfig(dt=1e-3)  # type: ignore[call-arg]  # the error tested
     for path in Path(rrr3_sim.__file__).parent.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)

@@ -16,6 +16,7 @@ from rrr3_sim.plant import Plant, load_plant_config
 
 _SRC = Path(__file__).resolve().parents[2] / "rrr3_model" / "test" / "test_independent_dynamics.py"
 _spec = importlib.util.spec_from_file_location("rrr3_independent_multibody", _SRC)
+assert _spec is not None and _spec.loader is not None
 _mbmod = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(_mbmod)
 MultibodyRrr3 = _mbmod.MultibodyRrr3

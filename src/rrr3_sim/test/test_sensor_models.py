@@ -3,6 +3,7 @@ formula,
 seeded noise reproducible."""
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -77,7 +78,7 @@ def test_encoder_velocity_and_acceleration_differences():
 def test_accelerometer_and_torque_noise_statistics_and_seed():
     n = 20000
     stream = _stream(n)
-    kw = dict(
+    kw: dict[str, Any] = dict(
         acceleration="accelerometer",
         accelerometer_noise_density=0.02,
         accelerometer_bias=[0.5, 0.0, -0.1],

@@ -1,6 +1,8 @@
 """StepSchedule: due times t0 + (k + 1) dt, lateness, deadline misses beyond the tolerance, and
 the histogram percentiles (pure core, no ROS)."""
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -32,7 +34,7 @@ def test_misses_count_only_beyond_the_tolerance_and_percentiles_follow_the_data(
     for q in (50, 99):
         assert sc.percentile(q) == pytest.approx(np.percentile(late, q), abs=2e-6)
     assert sc.max_lateness == pytest.approx(0.02)
-    s = sc.summary()
+    s: dict[str, Any] = sc.summary()
     assert s["lateness_p99_ms"] < s["lateness_max_ms"] == pytest.approx(20.0)
 
 

@@ -69,7 +69,7 @@ _FIXED_COLUMNS: Dict[str, Dict[str, Any]] = {"aafc_undisturbed": {_AMP: 0.0, _OM
                   "aafc_backoff_sensors": {"mode": "flrac_aafc"}}
 
 
-def _read(sweeps: Path, names) -> Any:
+def _read(sweeps: Path, names: Any) -> Any:
     import pandas as pd
 
     names = (names,) if isinstance(names, str) else names
@@ -82,7 +82,7 @@ def _read(sweeps: Path, names) -> Any:
     return pd.concat(frames, ignore_index=True)
 
 
-def case_rows(sweeps: Path, cs: CaseSet):
+def case_rows(sweeps: Path, cs: CaseSet) -> Any:
     """The rows of a case set: ``rows``' runs, with the adaptive runs taken from
     ``adaptive_rows`` when given."""
     import pandas as pd
@@ -94,8 +94,8 @@ def case_rows(sweeps: Path, cs: CaseSet):
     return pd.concat([fixed, _read(sweeps, cs.adaptive_rows)], ignore_index=True)
 
 
-def case_summary(rows, ideal, keys: Sequence[str], fixed_mode: str = "flrac_afc",
-                 adaptive_mode: str = "flrac_aafc"):
+def case_summary(rows: Any, ideal: Any, keys: Sequence[str], fixed_mode: str = "flrac_afc",
+                 adaptive_mode: str = "flrac_aafc") -> Any:
     """One row per case (the ``keys`` columns): rms at IN = 0.1, the best fixed IN and its rms,
     the adaptive mode's worst and median rms over the starting INs, worst / best-fixed ratio,
     the starts within 20 % of the best fixed (``within``, of ``starts``), diverged counts, the
@@ -166,7 +166,7 @@ def markdown_table(summaries: Dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _curves(ax, x, df, log_x=False):
+def _curves(ax: Any, x: Any, df: Any, log_x: bool = False) -> None:
     ax.plot(x, df["rms_in01_mm"], "o-", label="FLRAC-AFC, IN = 0.1 (paper)")
     ax.plot(x, df["rms_best_mm"], "s-", label="FLRAC-AFC, best fixed IN of the sweep")
     ax.plot(x, df["rms_aafc_median_mm"], "^-", label="FLRAC-AAFC (online IN), median start")

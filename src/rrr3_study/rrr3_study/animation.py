@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Optional, Union
+from typing import Any, Optional, Union
 
 import numpy as np
 
@@ -63,7 +63,7 @@ def error_gain_for(position_error: np.ndarray) -> float:
     return float(max(m * 10.0 ** k for m in (1, 2, 5) if m * 10.0 ** k <= room * (1 + 1e-12)))
 
 
-def _writer(path: Path, fps: int):
+def _writer(path: Path, fps: int) -> Any:
     import matplotlib.animation as manim
 
     kind = WRITERS.get(path.suffix.lower())
@@ -82,7 +82,7 @@ def _writer(path: Path, fps: int):
     return manim.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
 
 
-def render_animation(t, desired_pose, actual_pose, path: Union[str, Path],
+def render_animation(t: Any, desired_pose: Any, actual_pose: Any, path: Union[str, Path],
                      params: Optional[RobotParams] = None, *, fps: int = 20, speed: float = 1.0,
                      error_gain: Optional[float] = None, title: str = "", dpi: int = 72,
                      size_in: float = 5.0) -> Path:

@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any, Dict, Mapping, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, Dict, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -54,6 +54,10 @@ from .metrics import format_metrics_table, tracking_metrics
 # Scenario and load_scenario are imported here for existing callers; the concept is scenario.py's.
 from .scenario import Scenario, load_scenario, make_scenario, resolve_scenario, start_state  # noqa: F401
 from .stray_burst import StrayBurst
+
+if TYPE_CHECKING:
+    from rrr3_model.params import RobotParams
+    from rrr3_sim.plant import Plant
 
 __all__ = [
     "HARMONIC",
@@ -109,7 +113,7 @@ class Trace:
     engine: str = "reference"
 
 
-def _make_plant(scenario: Scenario, dt: float, robot):
+def _make_plant(scenario: Scenario, dt: float, robot: RobotParams) -> Plant:
     """rrr3_sim's Plant for the scenario: the plant's robot ``robot``, plant_overrides, the
     scenario's disturbance, dt = the control period, started at the scenario's start state, the
     scenario's sensor models (sensor_overrides)."""
@@ -343,7 +347,7 @@ def derive_ranges_from_rac(
     return derive_error_ranges(trace.pose_error, trace.velocity_error, cfg.kp, cfg.kd)
 
 
-def main(argv=None) -> int:
+def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(description="ROS-free closed loop of the 3-RRR cell")
     sub = parser.add_subparsers(dest="cmd", required=True)
     p_table = sub.add_parser(

@@ -25,7 +25,7 @@ import numpy as np
 from rrr3_model.closed_form import _wrap as wrap_scalar
 from rrr3_model.errors import SchemaError
 from rrr3_model.jit import interpreted, njit
-from rrr3_model.schema import load_schema
+from rrr3_model.schema import Schema, load_schema
 
 from .errors import MetricsError
 
@@ -48,7 +48,7 @@ OK, NON_FINITE, POSITION, ORIENTATION, SATURATION = range(5)
 
 
 @njit
-def tracking_error_kernel(desired_pose, actual_pose):
+def tracking_error_kernel(desired_pose: np.ndarray, actual_pose: np.ndarray) -> Tuple[float, float]:
     """(|(x, y)_des - (x, y)_act| [m], wrap(phi_des - phi_act) [rad]) of one step's poses (3,):
     the errors the monitor judges, as metrics.tracking_metrics computes them (np.hypot, the one
     wrap; run interpreted by ``step_errors``, compiled by the fast closed loop)."""
@@ -66,7 +66,8 @@ def step_errors(desired_pose: Any, actual_pose: Any) -> Tuple[float, float]:
 
 
 @njit
-def monitor_kernel(pos_err, phi_err, saturated, window, st, max_pos, max_phi, need):
+def monitor_kernel(pos_err: float, phi_err: float, saturated: bool, window: np.ndarray, st: np.ndarray,
+                   max_pos: float, max_phi: float, need: float) -> int:
     """One step of ``DivergenceMonitor`` (run interpreted by the class, compiled by the fast
     closed loop): position error norm [m], orientation error [rad], saturated flag; window (W,)
     the last W saturation flags (ring), st (MONITOR_STATE_SIZE,) in place; need = fraction * W.
@@ -109,10 +110,10 @@ class DivergenceCriterion:
     saturation_fraction: float
 
 
-_SETTINGS = None
+_SETTINGS: Optional[Schema] = None
 
 
-def _settings():
+def _settings() -> Schema:
     global _SETTINGS
     if _SETTINGS is None:
         _SETTINGS = load_schema("rrr3_study", "divergence")
@@ -225,7 +226,8 @@ def divergence_verdict(
 
 
 @njit
-def _first_divergence(pos, phi, sat, window, st, max_pos, max_phi, need):
+def _first_divergence(pos: np.ndarray, phi: np.ndarray, sat: np.ndarray, window: np.ndarray, st: np.ndarray, max_pos: float,
+                      max_phi: float, need: float) -> Tuple[int, int]:
     """``monitor_kernel`` over recorded arrays (n,): (first diverged step, its code), or (-1,
     OK). Comparisons and counts only, so compiled and interpreted agree exactly."""
     for k in range(pos.shape[0]):

@@ -61,7 +61,7 @@ def position_error_norm(desired_pose: np.ndarray, actual_pose: np.ndarray) -> np
     return np.hypot(d[:, 0], d[:, 1])
 
 
-def _rms(x: np.ndarray, axis=None) -> np.ndarray:
+def _rms(x: np.ndarray, axis: Optional[int] = None) -> np.ndarray:
     return np.sqrt(np.mean(np.square(x), axis=axis))
 
 

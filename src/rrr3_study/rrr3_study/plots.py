@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Mapping, Union
+from typing import Any, Mapping, Tuple, Union
 
 import matplotlib
 
@@ -48,7 +48,7 @@ DPI = 90
 MAGNIFIED_FRACTION = 0.15
 
 
-def _save(fig, path: Union[str, Path]) -> Path:
+def _save(fig: Any, path: Union[str, Path]) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI)
@@ -56,7 +56,7 @@ def _save(fig, path: Union[str, Path]) -> Path:
     return path
 
 
-def _broken(t: np.ndarray, y: np.ndarray):
+def _broken(t: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """(t, y) with a NaN after every gap (a step longer than 1.5 x the median), so that a time
     plot shows missing samples as a break instead of bridging them with a straight line."""
     t = np.asarray(t, dtype=float)
@@ -70,7 +70,7 @@ def _broken(t: np.ndarray, y: np.ndarray):
     return np.insert(t, cut, np.nan), np.insert(y, cut, np.nan)
 
 
-def _legend_above(ax, ncol: int) -> None:
+def _legend_above(ax: Any, ncol: int) -> None:
     """The legend in a row above the axes (outside the data area)."""
     handles, labels = ax.get_legend_handles_labels()
     if handles:
@@ -87,7 +87,7 @@ def _legend_above(ax, ncol: int) -> None:
         )
 
 
-def _legend_right(ax) -> None:
+def _legend_right(ax: Any) -> None:
     """The legend to the right of the axes (outside the data area), one entry a line."""
     handles, labels = ax.get_legend_handles_labels()
     if handles:
@@ -102,7 +102,7 @@ def _legend_right(ax) -> None:
         )
 
 
-def _mark_switches(axes, runs: Mapping[str, RunData], label_top: bool = True) -> None:
+def _mark_switches(axes: Any, runs: Mapping[str, RunData], label_top: bool = True) -> None:
     """A dotted vertical line at each mode switch of each run, the new mode named just above the
     top axis (outside the data area); the first mode is named at t = 0."""
     for r, (label, run) in enumerate(runs.items()):
@@ -160,7 +160,7 @@ def path_figure(runs: Mapping[str, RunData], path: Union[str, Path], title: str 
         act = 1e3 * run.actual_pose[:, :2]
         err = 1e3 * position_error_norm(run.desired_pose, run.actual_pose)
         seg = np.stack([act[:-1], act[1:]], axis=1)
-        lc = LineCollection(seg, array=err[:-1], cmap="viridis", lw=2.0, zorder=2)
+        lc = LineCollection(list(seg), array=err[:-1], cmap="viridis", lw=2.0, zorder=2)
         ax.add_collection(lc)
         ax.plot([], [], color=plt.get_cmap("viridis")(0.7), lw=2.0, label="actual (colour: |e_xy|)")
         fig.colorbar(lc, ax=ax, shrink=0.8, label="|e_xy| [mm]")
@@ -224,7 +224,7 @@ def disturbance_figure(
     fig, axes = plt.subplots(2, 1, figsize=(7.0, 6.5), layout="constrained")
     t_end = max(float(r.t[-1]) for r in runs.values())
     for k, ax in enumerate(axes):
-        drawn = []
+        drawn: list[np.ndarray] = []
         for label, run in runs.items():
             if run.disturbance is not None and not any(
                 d.shape == run.disturbance.shape and (d == run.disturbance).all() for d in drawn

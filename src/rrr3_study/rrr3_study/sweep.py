@@ -294,7 +294,7 @@ def run_sweep_row(run: Mapping[str, Any]) -> Dict[str, Any]:
 
 
 # -- execution ------------------------------------------------------------
-def _progress(total: int, enabled: Optional[bool]):
+def _progress(total: int, enabled: Optional[bool]) -> Any:
     from tqdm import tqdm
 
     enabled = sys.stderr.isatty() if enabled is None else enabled
@@ -343,7 +343,7 @@ def _has_parts(folder: Path) -> bool:
     return any((folder / PARTS_DIR).glob("*.parquet"))
 
 
-def read_sweep(folder: Union[str, Path]):
+def read_sweep(folder: Union[str, Path]) -> Any:
     """The rows written to ``folder`` so far (pandas DataFrame by run_index; empty if none)."""
     import pandas as pd
 
@@ -379,7 +379,7 @@ def run_sweep(
     chunk: int = 8,
     log: Callable[[str], None] = lambda _s: None,
     engine: str = "fast",
-):
+) -> Any:
     """Run a sweep into ``output_dir`` and return its rows (pandas DataFrame, by run_index).
 
     spec: SweepSpec, packaged name or YAML path; workers: local processes (0: os.cpu_count(); 1: in

@@ -52,7 +52,7 @@ def path_tde_bound(scenario_fields: Mapping[str, Any], samples: int = 201) -> fl
     return tde_inertia_bound(np.array(mass))
 
 
-def _numeric(values) -> np.ndarray:
+def _numeric(values: Any) -> np.ndarray:
     out = []
     for v in values:
         if isinstance(v, str):
@@ -65,7 +65,7 @@ def _label(key: str) -> str:
     return _SCALE.get(key, (1.0, key))[1]
 
 
-def _heatmap(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
+def _heatmap(df: Any, fig_spec: Mapping[str, Any], spec: Any, path: Path) -> None:
     x, y, value = fig_spec["x"], fig_spec["y"], fig_spec.get("value", "rms_pos_err_m")
     scale = _SCALE.get(value, (1.0, value))[0]
     xs, ys = _numeric(df[x]), _numeric(df[y])
@@ -82,7 +82,7 @@ def _heatmap(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
     cx = np.log10(ux) if fig_spec.get("log_x") else ux
     cy = np.log10(uy) if fig_spec.get("log_y") else uy
 
-    def edges(c):
+    def edges(c: np.ndarray) -> np.ndarray:
         if len(c) == 1:
             return np.array([c[0] - 0.5, c[0] + 0.5])
         mid = 0.5 * (c[1:] + c[:-1])
@@ -127,7 +127,7 @@ def _heatmap(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
     plt.close(fig)
 
 
-def _curve(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
+def _curve(df: Any, fig_spec: Mapping[str, Any], spec: Any, path: Path) -> None:
     x, value, by = fig_spec["x"], fig_spec.get("value", "rms_pos_err_m"), fig_spec.get("by")
     scale = _SCALE.get(value, (1.0, value))[0]
     fig, ax = plt.subplots(figsize=(7.0, 4.5))
@@ -173,7 +173,7 @@ def _curve(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
     plt.close(fig)
 
 
-def sweep_figures(df, spec, folder: Path) -> List[Path]:
+def sweep_figures(df: Any, spec: Any, folder: Path) -> List[Path]:
     """The figures of ``spec.figures`` from the rows ``df`` into ``folder``; returns their paths."""
     paths = []
     for i, f in enumerate(spec.figures):

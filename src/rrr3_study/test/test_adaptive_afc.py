@@ -54,6 +54,7 @@ def test_the_schedule_reference_is_the_fixed_in_it_switches_to():
     tr, m = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance=d, duration=0.3,
                                           controller_overrides={**sched,
                                                                 "aafc_schedule_steps": 12}))
+    assert tr.inertia_estimate is not None
     assert np.array_equal(tr.inertia_estimate[:12], np.full((12, 3), 0.1))
     assert np.array_equal(tr.inertia_estimate[12:], np.full((len(tr.t) - 12, 3), 0.6))
     assert not np.array_equal(tr.actual_pose, fixed.actual_pose)

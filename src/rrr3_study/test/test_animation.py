@@ -49,7 +49,7 @@ def test_gif_has_one_frame_per_period_and_is_small(tmp_path):
     out = render_animation(t, des, act, tmp_path / "run.gif", PARAMS, fps=10, title="test")
     assert out.is_file() and out.stat().st_size < 2_000_000
     with Image.open(out) as im:
-        assert im.n_frames == 11
+        assert getattr(im, "n_frames", 1) == 11  # a GIF has frames
         assert im.size == (360, 468)
         first = np.asarray(im.convert("RGB")).copy()
         im.seek(10)

@@ -82,7 +82,7 @@ def test_claim_2_the_harmonic_disturbance_distorts_rac_and_flrac_flrac_somewhat_
 def test_harmonic_is_the_yaml_disturbance():
     assert dict(HARMONIC) == named_disturbance("harmonic") == make_scenario(disturbance="harmonic").disturbance
     with pytest.raises(TypeError):
-        HARMONIC["amplitude"] = 0.0  # a read-only view of the one source
+        HARMONIC["amplitude"] = 0.0  # type: ignore[index]  # a read-only view of the one source
 
 
 def test_runs_repeat_exactly():

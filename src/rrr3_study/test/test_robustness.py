@@ -1,6 +1,8 @@
 """Robustness of the ROS-free closed loop (issues 8 and 11): the stray-torque burst (AFC bounds and
 anti-windup), the divergence verdict, the plant's robot, sensor models."""
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -74,16 +76,17 @@ def test_stray_burst_validation_and_commands():
     assert [t for t, _ in b.commands(0.001)] == [0.005, 0.006]
     from rrr3_study.errors import ScenarioError
 
-    for bad in (
+    bads: tuple[dict[str, Any], ...] = (
         dict(start_step=-1, steps=1, torque=(0, 0, 0)),
         dict(start_step=0, steps=0, torque=(0, 0, 0)),
         dict(start_step=0, steps=1, torque=(0, np.nan, 0)),
-    ):
+    )
+    for bad in bads:
         with pytest.raises(ScenarioError):
             StrayBurst(**bad)
 
 
-MIRROR = {"home_pose": [0.5083, 0.2895, 1.9635], "working_modes": [-1, -1, -1]}  # docs/home-pose.md
+MIRROR: dict[str, Any] = {"home_pose": [0.5083, 0.2895, 1.9635], "working_modes": [-1, -1, -1]}  # docs/home-pose.md
 
 
 def test_home_pose_alone_on_the_trajectory_is_refused():

@@ -26,7 +26,7 @@ def test_scenario_has_no_code_defaults():
     assert all(f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
                for f in dataclasses.fields(Scenario))
     with pytest.raises(TypeError):
-        Scenario(mode="rac")
+        Scenario(mode="rac")  # type: ignore[call-arg]  # the error tested
 
 
 def test_missing_keys_come_from_the_owners_yaml():

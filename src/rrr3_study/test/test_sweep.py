@@ -192,6 +192,11 @@ def test_interrupted_sweep_keeps_the_finished_rows(tmp_path, monkeypatch):
     assert len(read_sweep(tmp_path)) == 2
     monkeypatch.setattr(sweep_mod, "run_sweep_row", real)
     calls.clear()
-    monkeypatch.setattr(sweep_mod, "run_sweep_row", lambda run: calls.append(run) or real(run))
+
+    def counted(run):
+        calls.append(run)
+        return real(run)
+
+    monkeypatch.setattr(sweep_mod, "run_sweep_row", counted)
     df = run_sweep(spec, tmp_path, workers=1, progress=False)
     assert len(df) == 4 and len(calls) == 2
