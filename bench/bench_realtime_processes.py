@@ -29,6 +29,7 @@ With --partner echo the keys are realtime_processes_echo_* (the simulator's own 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -186,10 +187,8 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
     finally:
         for p in procs.values():  # only the process groups this run made
             if p.poll() is None:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.killpg(p.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
                 p.wait(timeout=EXIT_S)
         for f in logs.values():
             f.close()

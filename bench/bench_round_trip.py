@@ -34,6 +34,7 @@ run one variant and only print (bench.json keeps the make bench variants).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -205,10 +206,8 @@ def no_subscriber_publish_us(n: int = 5000) -> float:
 
 def _kill_group(proc) -> None:
     """SIGKILL the process group of ``proc`` (started with start_new_session), if still there."""
-    try:
+    with contextlib.suppress(ProcessLookupError):  # it exited in between
         os.killpg(proc.pid, signal.SIGKILL)
-    except ProcessLookupError:  # it exited in between
-        pass
 
 
 def _result(proc, role: str, deadline: float, hung: list) -> str:

@@ -26,6 +26,7 @@ parameter set reaches only one of them. Two pieces, usable by any node (duck-typ
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import time
 from typing import Any, Callable, Optional
@@ -121,10 +122,9 @@ def leave_graph_on_failure(init: Callable[..., None]) -> Callable[..., None]:
         try:
             init(self, *args, **kwargs)
         except BaseException:
-            try:
+            # Node.__init__ itself may have failed: then there is nothing to destroy
+            with contextlib.suppress(Exception):
                 self.destroy_node()
-            except Exception:  # noqa: BLE001 - Node.__init__ itself failed: nothing to destroy
-                pass
             raise
 
     return wrapper
