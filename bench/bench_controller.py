@@ -51,7 +51,8 @@ from rrr3_study.closed_loop import HARMONIC, run_closed_loop
 from rrr3_study.scenario import make_scenario
 import inspect
 # the engines of run_closed_loop (a tree before the compiled loop has none: "")
-ENGINES = ("reference", "fast") if "engine" in inspect.signature(run_closed_loop).parameters else ("",)
+ENGINES = (("reference", "fast") if "engine" in inspect.signature(run_closed_loop).parameters
+           else ("",))
 
 modes, n_updates, seconds, trace_path = json.loads(sys.argv[1])
 model = Rrr3Model()
@@ -69,7 +70,8 @@ for mode in modes:
     for k in range(n_updates):                    # record a closed loop's inputs
         t = k * cfg.control_period
         s = plant.sensors()
-        sample = ActuatorSample(s.joint_position, s.joint_velocity, s.joint_acceleration, s.joint_effort)
+        sample = ActuatorSample(s.joint_position, s.joint_velocity, s.joint_acceleration,
+                                s.joint_effort)
         ref = traj.setpoint(t)
         plant.step(ctl.update(t, sample, ref).torque)
         samples.append((t, sample, ref))

@@ -7,10 +7,13 @@ other text files (ament index ``parent_prefix_path`` markers, ``*.cmake`` config
 and CMake refuses to generate while an imported target points at a directory that does not exist.
 
 Rewrites, for any tag ``cpXY-cpXY`` (generic over the Python version):
-  /opt/python/<tag>/include/pythonX.Y[t]                         -> sysconfig include dir of this Python
+  /opt/python/<tag>/include/pythonX.Y[t]
+      -> the sysconfig include dir of this Python
   /opt/python/<tag>/lib/pythonX.Y/site-packages/numpy/_core/include
-  /opt/python/<tag>/lib/pythonX.Y/site-packages/numpy/core/include -> numpy.get_include()
-  /opt/python/<tag>  (anything else)                             -> this environment's prefix (sys.prefix)
+  /opt/python/<tag>/lib/pythonX.Y/site-packages/numpy/core/include
+      -> numpy.get_include()
+  /opt/python/<tag>  (anything else)
+      -> this environment's prefix (sys.prefix)
 
 Run with the venv's interpreter: ``python tools/fix_cmake_paths.py [PREFIX]`` (PREFIX defaults to
 sys.prefix).  Idempotent; prints how many files it changed.  Exit status 0 on success.

@@ -52,7 +52,8 @@ def find_executable(package: str, executable: str) -> str:
     path = os.path.join(libdir, executable)
     if not (os.path.isfile(path) and os.access(path, os.X_OK)):
         found = list_executables(package)
-        raise ExecutableNotFoundError(f"no executable '{executable}' in {libdir} (found: {found or 'none'})")
+        raise ExecutableNotFoundError(f"no executable '{executable}' in {libdir} "
+                                      f"(found: {found or 'none'})")
     return path
 
 

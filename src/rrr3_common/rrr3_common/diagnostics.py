@@ -22,7 +22,7 @@ diagnostic_msgs/DiagnosticArray (status name '<node>: <group>', hardware_id, key
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -97,7 +97,7 @@ class ErrorTextRule(NamedTuple):
     key: str
 
 
-Rule = Union[CountRule, MarginRule, FlagRule, TextRule, ErrorTextRule]
+Rule = CountRule | MarginRule | FlagRule | TextRule | ErrorTextRule
 
 
 class Check(NamedTuple):

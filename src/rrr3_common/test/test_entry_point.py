@@ -29,7 +29,8 @@ class _Ticker(Node):
 
 
 def test_a_node_that_finishes_returns_its_exit_code_after_ready(capfd):
-    code = run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 5, exit_code=lambda _n: 7)
+    code = run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 5,
+                    exit_code=lambda _n: 7)
     assert code == 7
     assert capfd.readouterr().err.rstrip().endswith("[ticker]: ready")
 

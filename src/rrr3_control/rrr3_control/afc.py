@@ -101,8 +101,8 @@ def clip_scalar(v: float, lim: float) -> float:
 
 
 @njit
-def afc_nominal_kernel(classic: bool, inertia: np.ndarray, theta_dd: np.ndarray, mass: np.ndarray, bias: np.ndarray,
-                       out: np.ndarray) -> None:
+def afc_nominal_kernel(classic: bool, inertia: np.ndarray, theta_dd: np.ndarray, mass: np.ndarray,
+                       bias: np.ndarray, out: np.ndarray) -> None:
     """``ActiveForceControl.nominal_torque`` into out (3,): IN theta'' (classic) or
     M theta'' + bias (numpy's product)."""
     if classic:
@@ -128,8 +128,8 @@ def _used_torque(q: np.ndarray, commanded: np.ndarray, use_band: bool, lim: np.n
 
 
 @njit
-def afc_update_kernel(q: np.ndarray, nominal: np.ndarray, commanded: np.ndarray, use_band: bool, lim: np.ndarray,
-                      band: float, alpha: float, y: np.ndarray, y_valid: bool,
+def afc_update_kernel(q: np.ndarray, nominal: np.ndarray, commanded: np.ndarray, use_band: bool,
+                      lim: np.ndarray, band: float, alpha: float, y: np.ndarray, y_valid: bool,
                       estimate: np.ndarray) -> Tuple[bool, bool]:
     """``ActiveForceControl.update`` (Eq. 32 with the bounds of the module docstring) in place:
     y (3,) the low-pass state (used if y_valid), estimate (3,) tau_d* [N m] (left as it is when
@@ -152,8 +152,8 @@ def afc_update_kernel(q: np.ndarray, nominal: np.ndarray, commanded: np.ndarray,
 
 
 @njit
-def afc_base_kernel(classic: bool, inertia: np.ndarray, theta_ref_dd: np.ndarray, computed_torque: np.ndarray,
-                    out: np.ndarray) -> None:
+def afc_base_kernel(classic: bool, inertia: np.ndarray, theta_ref_dd: np.ndarray,
+                    computed_torque: np.ndarray, out: np.ndarray) -> None:
     """The AFC command's base torque into out (3,): IN theta_ref'' (classic) or the computed
     torque."""
     for j in range(3):
@@ -161,7 +161,8 @@ def afc_base_kernel(classic: bool, inertia: np.ndarray, theta_ref_dd: np.ndarray
 
 
 @njit
-def afc_command_kernel(base: np.ndarray, estimate: np.ndarray, lim: np.ndarray, tau: np.ndarray) -> bool:
+def afc_command_kernel(base: np.ndarray, estimate: np.ndarray, lim: np.ndarray,
+                       tau: np.ndarray) -> bool:
     """``ActiveForceControl.command`` from its base torque (3,): writes tau (3,) = base + tau_d*
     unclipped and returns whether it back-calculated; when tau exceeds +-lim (and is finite)
     estimate (3,) is set back in place so that the clipped torque equals base + tau_d*."""

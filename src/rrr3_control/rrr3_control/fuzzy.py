@@ -89,8 +89,9 @@ def _left_peak(x: float, peaks: np.ndarray) -> Tuple[int, float]:
 
 
 @njit
-def _product_sum_pd(e: np.ndarray, de: np.ndarray, s_e: np.ndarray, s_de: np.ndarray, s_u: np.ndarray, peaks_e: np.ndarray,
-                    peaks_de: np.ndarray, normalise: bool, out: np.ndarray) -> None:
+def _product_sum_pd(e: np.ndarray, de: np.ndarray, s_e: np.ndarray, s_de: np.ndarray,
+                    s_u: np.ndarray, peaks_e: np.ndarray, peaks_de: np.ndarray, normalise: bool,
+                    out: np.ndarray) -> None:
     """Product AND, sum aggregation, centre average over the 7x7 rule matrix, per element.
 
     e, de (n,); if normalise, e_n = clip(s_e e, -1, 1), de_n = clip(s_de de, -1, 1) (Eq. 28-29)

@@ -192,8 +192,8 @@ CONTRACTION_STATE_SIZE = 17
 
 
 @njit
-def contraction_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.ndarray, prev_y: np.ndarray, st: np.ndarray,
-                       prm: np.ndarray) -> bool:
+def contraction_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.ndarray,
+                       prev_y: np.ndarray, st: np.ndarray, prm: np.ndarray) -> bool:
     """One sample of the measured-contraction tuner (``InertiaEstimator`` with estimator
     'contraction'; its arithmetic, run interpreted by the class and compiled by the fast loop).
 

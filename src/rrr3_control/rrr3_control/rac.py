@@ -42,8 +42,8 @@ __all__ = [
 
 
 @njit
-def tracking_errors_kernel(pose_des: np.ndarray, vel_des: np.ndarray, pose_act: np.ndarray, vel_act: np.ndarray,
-                           e: np.ndarray, de: np.ndarray) -> None:
+def tracking_errors_kernel(pose_des: np.ndarray, vel_des: np.ndarray, pose_act: np.ndarray,
+                           vel_act: np.ndarray, e: np.ndarray, de: np.ndarray) -> None:
     """``tracking_errors`` on float arrays (3,) into e, de (3,): e (phi wrapped by closed_form's
     scalar wrap, the compiled twin of kinematics.wrap_angle), e'."""
     for j in range(3):
@@ -53,7 +53,8 @@ def tracking_errors_kernel(pose_des: np.ndarray, vel_des: np.ndarray, pose_act: 
 
 
 @njit
-def linear_pd_kernel(e: np.ndarray, de: np.ndarray, kp: np.ndarray, kd: np.ndarray, out: np.ndarray) -> None:
+def linear_pd_kernel(e: np.ndarray, de: np.ndarray, kp: np.ndarray, kd: np.ndarray,
+                     out: np.ndarray) -> None:
     """``linear_pd`` on float arrays (3,) into out (3,)."""
     for j in range(3):
         out[j] = kp[j] * e[j] + kd[j] * de[j]
@@ -67,8 +68,8 @@ def resolved_acceleration_kernel(acc_des: np.ndarray, u_pd: np.ndarray, out: np.
 
 
 @njit
-def joint_reference_acceleration_kernel(jac: np.ndarray, jac_dot: np.ndarray, acc_ref: np.ndarray, vel: np.ndarray,
-                                        out: np.ndarray, work: np.ndarray) -> None:
+def joint_reference_acceleration_kernel(jac: np.ndarray, jac_dot: np.ndarray, acc_ref: np.ndarray,
+                                        vel: np.ndarray, out: np.ndarray, work: np.ndarray) -> None:
     """``joint_reference_acceleration`` on float arrays (J, J_dot C-contiguous (3, 3)) into out
     (3,); work (3,) scratch. The products are numpy's (BLAS), as before."""
     np.dot(jac, acc_ref, out)
@@ -78,7 +79,8 @@ def joint_reference_acceleration_kernel(jac: np.ndarray, jac_dot: np.ndarray, ac
 
 
 @njit
-def computed_torque_kernel(mass: np.ndarray, bias: np.ndarray, theta_ref_dd: np.ndarray, out: np.ndarray) -> None:
+def computed_torque_kernel(mass: np.ndarray, bias: np.ndarray, theta_ref_dd: np.ndarray,
+                           out: np.ndarray) -> None:
     """``computed_torque`` on float arrays (M C-contiguous (3, 3)) into out (3,)."""
     np.dot(mass, theta_ref_dd, out)
     for j in range(3):

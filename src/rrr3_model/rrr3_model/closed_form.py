@@ -104,7 +104,8 @@ def pack_params(params: RobotParams) -> np.ndarray:
 
 
 @njit
-def leg_terms(x: float, y: float, phi: float, p: np.ndarray, i: int, out: np.ndarray) -> Tuple[int, float]:
+def leg_terms(x: float, y: float, phi: float, p: np.ndarray, i: int,
+              out: np.ndarray) -> Tuple[int, float]:
     """Kinematics of leg i at pose (x, y, phi).
 
     out (10,) receives: theta_i, cos/sin theta_i, cos/sin phi_i, w_x, w_y (w = P_i - E_i, the
@@ -151,8 +152,9 @@ def leg_terms(x: float, y: float, phi: float, p: np.ndarray, i: int, out: np.nda
 
 
 @njit
-def _add_body(Mx: np.ndarray, cx: np.ndarray, gx: np.ndarray, m: float, inertia: float, wr: np.ndarray, vxr: np.ndarray,
-              vyr: np.ndarray, wb: float, vbx: float, vby: float, gxg: float, gyg: float) -> None:
+def _add_body(Mx: np.ndarray, cx: np.ndarray, gx: np.ndarray, m: float, inertia: float,
+              wr: np.ndarray, vxr: np.ndarray, vyr: np.ndarray, wb: float, vbx: float, vby: float,
+              gxg: float, gyg: float) -> None:
     """Accumulate one body: omega = wr.x', v = (vxr.x', vyr.x'); biases wb, (vbx, vby)."""
     for r in range(3):
         for c in range(3):
@@ -162,8 +164,8 @@ def _add_body(Mx: np.ndarray, cx: np.ndarray, gx: np.ndarray, m: float, inertia:
 
 
 @njit
-def dynamics_terms(s: np.ndarray, p: np.ndarray, J: np.ndarray, jdxd: np.ndarray, Mx: np.ndarray, cx: np.ndarray, gx: np.ndarray,
-                   theta: np.ndarray, thetad: np.ndarray) -> int:
+def dynamics_terms(s: np.ndarray, p: np.ndarray, J: np.ndarray, jdxd: np.ndarray, Mx: np.ndarray,
+                   cx: np.ndarray, gx: np.ndarray, theta: np.ndarray, thetad: np.ndarray) -> int:
     """Cartesian NOC dynamics at state s = (x, y, phi, x', y', phi') (6,).
 
     Writes J (3,3) [Eq. 1, J x' = theta'], jdxd (3,) = J_dot x' [rad/s^2], Mx (3,3) =
@@ -175,7 +177,8 @@ def dynamics_terms(s: np.ndarray, p: np.ndarray, J: np.ndarray, jdxd: np.ndarray
 
 
 @njit
-def _leg_rows(x: float, y: float, phi: float, p: np.ndarray, LT: np.ndarray, B: np.ndarray, ST: np.ndarray) -> None:
+def _leg_rows(x: float, y: float, phi: float, p: np.ndarray, LT: np.ndarray, B: np.ndarray,
+              ST: np.ndarray) -> None:
     """``leg_terms`` of the three legs at one pose: LT (3, 10) the rows ``out``, B (3,) the b_ii,
     ST (3,) int64 the statuses (a leg that cannot be assembled leaves its row as it was). The
     margins, J and J_dot of ``control_terms`` read their legs from here, computed once (the
@@ -205,8 +208,9 @@ def _any_unreachable(ST: np.ndarray) -> int:
 
 
 @njit
-def _dynamics_terms(s: np.ndarray, p: np.ndarray, J: np.ndarray, jdxd: np.ndarray, Mx: np.ndarray, cx: np.ndarray, gx: np.ndarray,
-                    theta: np.ndarray, thetad: np.ndarray, lt: np.ndarray, wr: np.ndarray, vxr: np.ndarray, vyr: np.ndarray) -> int:
+def _dynamics_terms(s: np.ndarray, p: np.ndarray, J: np.ndarray, jdxd: np.ndarray, Mx: np.ndarray,
+                    cx: np.ndarray, gx: np.ndarray, theta: np.ndarray, thetad: np.ndarray,
+                    lt: np.ndarray, wr: np.ndarray, vxr: np.ndarray, vyr: np.ndarray) -> int:
     """``dynamics_terms`` with its scratch arrays given: lt (10,), wr, vxr, vyr (3,) (fully
     written before they are read, so reusing them changes no number)."""
     x, y, phi, xd, yd, phid = s[0], s[1], s[2], s[3], s[4], s[5]
@@ -314,7 +318,8 @@ def state_derivative_work() -> tuple:
 
 
 @njit
-def state_derivative(s: np.ndarray, tau: np.ndarray, p: np.ndarray, ds: np.ndarray, thetadd: np.ndarray) -> int:
+def state_derivative(s: np.ndarray, tau: np.ndarray, p: np.ndarray, ds: np.ndarray,
+                     thetadd: np.ndarray) -> int:
     """ODE right-hand side f(s, tau): ds = (x', y', phi', x'', y'', phi'') (6,).
 
     tau (3,) is the total active-joint torque (command + disturbance) [N m]; thetadd (3,) receives
@@ -324,7 +329,8 @@ def state_derivative(s: np.ndarray, tau: np.ndarray, p: np.ndarray, ds: np.ndarr
 
 
 @njit
-def state_derivative_ws(s: np.ndarray, tau: np.ndarray, p: np.ndarray, ds: np.ndarray, thetadd: np.ndarray, w: tuple) -> int:
+def state_derivative_ws(s: np.ndarray, tau: np.ndarray, p: np.ndarray, ds: np.ndarray,
+                        thetadd: np.ndarray, w: tuple) -> int:
     """``state_derivative`` with the scratch tuple w (``state_derivative_work``): every scratch
     array is written before it is read, so the numbers do not depend on reusing w."""
     J, Mx, jdxd, cx, gx, th, thd, rhs, acc = w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8]
@@ -392,7 +398,8 @@ def energy_terms(s: np.ndarray, p: np.ndarray, out: np.ndarray) -> int:
 
 
 @njit
-def _margin_rows(x: float, y: float, phi: float, p: np.ndarray, Ah: np.ndarray) -> Tuple[int, float]:
+def _margin_rows(x: float, y: float, phi: float, p: np.ndarray,
+                 Ah: np.ndarray) -> Tuple[int, float]:
     """The type 1 margin and the scaled A (3, 3) of ``margin_terms``: (status, m1), Ah written
     (status UNREACHABLE when a leg cannot be assembled, m1 = 1 and Ah unwritten then)."""
     LT = np.empty((3, 10))
@@ -554,8 +561,8 @@ def _sign(v: float) -> float:
 
 
 @njit
-def _dk_residual_and_A(x: float, y: float, phi: float, p: np.ndarray, ex: np.ndarray, ey: np.ndarray, F: np.ndarray,
-                       A: np.ndarray) -> None:
+def _dk_residual_and_A(x: float, y: float, phi: float, p: np.ndarray, ex: np.ndarray,
+                       ey: np.ndarray, F: np.ndarray, A: np.ndarray) -> None:
     """Loop-closure residuals F_i = |P_i - E_i|^2 - l2^2 (3,) [m^2] and A (3, 3), dF/dx = 2 A."""
     l2, l3 = p[P_L2], p[P_L3]
     for i in range(3):
@@ -570,9 +577,9 @@ def _dk_residual_and_A(x: float, y: float, phi: float, p: np.ndarray, ex: np.nda
 
 
 @njit
-def direct_kinematics_newton(theta: np.ndarray, seed: np.ndarray, p: np.ndarray, tol: float, max_iter: int,
-                             max_step: float, max_jump: float, check_mode: bool, x_out: np.ndarray,
-                             info: np.ndarray) -> int:
+def direct_kinematics_newton(theta: np.ndarray, seed: np.ndarray, p: np.ndarray, tol: float,
+                             max_iter: int, max_step: float, max_jump: float, check_mode: bool,
+                             x_out: np.ndarray, info: np.ndarray) -> int:
     """Direct kinematics by Newton on F(x) = 0 seeded by the previous pose (scalar form of
     ``direct_kinematics.newton_polish`` + ``direct_kinematics.direct_kinematics``).
 
@@ -596,9 +603,9 @@ def direct_kinematics_work() -> tuple:
 
 
 @njit
-def direct_kinematics_newton_ws(theta: np.ndarray, seed: np.ndarray, p: np.ndarray, tol: float, max_iter: int,
-                                max_step: float, max_jump: float, check_mode: bool, x_out: np.ndarray,
-                                info: np.ndarray, w: tuple) -> int:
+def direct_kinematics_newton_ws(theta: np.ndarray, seed: np.ndarray, p: np.ndarray, tol: float,
+                                max_iter: int, max_step: float, max_jump: float, check_mode: bool,
+                                x_out: np.ndarray, info: np.ndarray, w: tuple) -> int:
     """``direct_kinematics_newton`` with the scratch tuple w (``direct_kinematics_work``)."""
     for k in range(3):
         if not (math.isfinite(theta[k]) and math.isfinite(seed[k])):
@@ -681,8 +688,8 @@ def jacobian_dot_terms(x: float, y: float, phi: float, xd: float, yd: float, phi
 
 
 @njit
-def _jacobian_dot_legs(LT: np.ndarray, B: np.ndarray, xd: float, yd: float, phid: float, p: np.ndarray,
-                       Jd: np.ndarray) -> None:
+def _jacobian_dot_legs(LT: np.ndarray, B: np.ndarray, xd: float, yd: float, phid: float,
+                       p: np.ndarray, Jd: np.ndarray) -> None:
     """``jacobian_dot_terms`` from the legs LT, B of the pose (``_leg_rows``, all OK)."""
     l1, l3 = p[P_L1], p[P_L3]
     for i in range(3):
@@ -701,8 +708,9 @@ def _jacobian_dot_legs(LT: np.ndarray, B: np.ndarray, xd: float, yd: float, phid
 
 
 @njit
-def control_terms(pose: np.ndarray, rate: np.ndarray, rate_is_joint: bool, p: np.ndarray, vel: np.ndarray, J: np.ndarray,
-                  Jd: np.ndarray, jdxd: np.ndarray, M: np.ndarray, c: np.ndarray, g: np.ndarray, margins: np.ndarray) -> int:
+def control_terms(pose: np.ndarray, rate: np.ndarray, rate_is_joint: bool, p: np.ndarray,
+                  vel: np.ndarray, J: np.ndarray, Jd: np.ndarray, jdxd: np.ndarray, M: np.ndarray,
+                  c: np.ndarray, g: np.ndarray, margins: np.ndarray) -> int:
     """Everything a computed-torque law needs at one pose, in one call.
 
     pose (3,) [m, m, rad]; rate (3,): theta' [rad/s] if rate_is_joint (then x' = J^-1 theta',
@@ -727,8 +735,9 @@ def control_terms_work() -> tuple:
 
 
 @njit
-def control_terms_ws(pose: np.ndarray, rate: np.ndarray, rate_is_joint: bool, p: np.ndarray, vel: np.ndarray, J: np.ndarray,
-                     Jd: np.ndarray, jdxd: np.ndarray, M: np.ndarray, c: np.ndarray, g: np.ndarray, margins: np.ndarray,
+def control_terms_ws(pose: np.ndarray, rate: np.ndarray, rate_is_joint: bool, p: np.ndarray,
+                     vel: np.ndarray, J: np.ndarray, Jd: np.ndarray, jdxd: np.ndarray,
+                     M: np.ndarray, c: np.ndarray, g: np.ndarray, margins: np.ndarray,
                      w: tuple) -> int:
     """``control_terms`` with the scratch tuple w (``control_terms_work``). The legs of the pose
     are computed once (``_leg_rows``) for the margins, J and J_dot, which each computed them again

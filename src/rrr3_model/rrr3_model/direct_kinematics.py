@@ -33,7 +33,8 @@ from .params import RobotParams
 __all__ = ["direct_kinematics", "assembly_modes", "newton_polish", "elimination_function"]
 
 
-def _residual_and_A(params: RobotParams, pose: np.ndarray, E: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+def _residual_and_A(params: RobotParams, pose: np.ndarray,
+                    E: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     w = platform_joints(params, pose) - E
     a = pose[2] + np.asarray(params.platform_joint_offsets)
     A = np.column_stack([w[:, 0], w[:, 1],
@@ -114,7 +115,8 @@ def direct_kinematics(
     return x
 
 
-def _elimination_terms(params: RobotParams, theta: ArrayLike, phi: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _elimination_terms(params: RobotParams, theta: ArrayLike,
+                       phi: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Terms of the elimination at angles phi (n,): D (n,), numerator n (n, 2), e_1 (n, 2)."""
     E = elbows(params, theta)  # (3, 2)
     a = phi[:, None] + np.asarray(params.platform_joint_offsets)[None, :]  # (n, 3)

@@ -57,7 +57,9 @@ def gravity_wrench(params: RobotParams) -> np.ndarray:
     return np.column_stack([np.zeros(7), m * g[0], m * g[1]]).ravel()
 
 
-def _legs(params: RobotParams, pose: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _legs(
+    params: RobotParams, pose: ArrayLike
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     pose = np.asarray(pose, dtype=float)
     theta = inverse_kinematics(params, pose)
     A, b = constraint_matrices(params, pose, theta)

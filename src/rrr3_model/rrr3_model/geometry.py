@@ -66,8 +66,8 @@ def mechanism_geometry(params: RobotParams, pose: ArrayLike,
                              float(pose[2]))
 
 
-def mechanism_geometry_series(params: RobotParams, poses: ArrayLike, thetas: Optional[np.ndarray] = None
-                              ) -> MechanismGeometry:
+def mechanism_geometry_series(params: RobotParams, poses: ArrayLike,
+                              thetas: Optional[np.ndarray] = None) -> MechanismGeometry:
     """The geometry along a motion: poses (N, 3), optional thetas (N, 3) [rad].
 
     Returns a ``MechanismGeometry`` whose fields carry a leading axis N: motors (3, 2) (fixed),

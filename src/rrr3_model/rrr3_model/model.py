@@ -211,7 +211,9 @@ class Rrr3Model:
         )
 
     # ---- dynamics -----------------------------------------------------------------------------
-    def _terms(self, pose: ArrayLike, pose_dot: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _terms(
+        self, pose: ArrayLike, pose_dot: ArrayLike
+    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         s = np.concatenate([np.asarray(pose, float), np.asarray(pose_dot, float)])
         status = cf.dynamics_terms(
             s, self.packed, self._J, self._jdxd, self._Mx, self._cx, self._gx, self._th, self._thd
@@ -220,13 +222,16 @@ class Rrr3Model:
             raise cf.status_error(status, s[:3], singular="is a type-1 singularity (J not defined)")
         return self._J.copy(), self._jdxd.copy(), self._Mx.copy(), self._cx.copy(), self._gx.copy()
 
-    def cartesian_dynamics(self, pose: ArrayLike, pose_dot: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def cartesian_dynamics(self, pose: ArrayLike,
+                           pose_dot: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Mx (3,3), cx (3,), gx (3,)): Mx x'' + cx + gx = J^T tau (Cartesian NOC form)."""
         _, _, Mx, cx, gx = self._terms(pose, pose_dot)
         return Mx, cx, gx
 
-    def joint_space_dynamics(self, pose: Union[Sequence[float], np.ndarray], pose_dot: ArrayLike,
-                             min_margin: float = JOINT_SPACE_MIN_MARGIN) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def joint_space_dynamics(
+        self, pose: Union[Sequence[float], np.ndarray], pose_dot: ArrayLike,
+        min_margin: float = JOINT_SPACE_MIN_MARGIN
+    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(M (3,3) [kg m^2], c = C theta' (3,) [N m], g = G (3,) [N m]) (A.24-A.26, Eq. 16).
 
         M theta'' + c + g = tau, with M = J^-T Mx J^-1, c = J^-T (cx - Mx J^-1 J_dot x'),
@@ -255,7 +260,8 @@ class Rrr3Model:
         g = Jinv.T @ gx
         return 0.5 * (M + M.T), c, g
 
-    def forward_dynamics(self, pose: ArrayLike, pose_dot: ArrayLike, tau: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
+    def forward_dynamics(self, pose: ArrayLike, pose_dot: ArrayLike,
+                         tau: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
         """(theta_ddot (3,) [rad/s^2], pose_ddot (3,)) for total joint torque tau (3,) [N m]."""
         J, jdxd, Mx, cx, gx = self._terms(pose, pose_dot)
         pose_ddot = np.linalg.solve(Mx, J.T @ np.asarray(tau, float) - cx - gx)

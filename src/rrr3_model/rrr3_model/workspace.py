@@ -43,7 +43,8 @@ def butterfly_path(home: Union[Sequence[float], np.ndarray], t: ArrayLike) -> np
 
 
 @njit
-def path_min_margin(x0: float, y0: float, phi0: float, p: np.ndarray, n: int) -> Tuple[float, float]:
+def path_min_margin(x0: float, y0: float, phi0: float, p: np.ndarray,
+                    n: int) -> Tuple[float, float]:
     """(min type-1 margin, min type-2 margin) over n path samples; (-1, -1) if unreachable."""
     out = np.empty(2)
     m1 = 1.0

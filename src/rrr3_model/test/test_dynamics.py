@@ -53,7 +53,8 @@ def test_closed_form_kernel_equals_noc_matrix_form(gmodel, poses):
     rng = np.random.default_rng(4)
     for x in poses[:30]:
         xd = rng.normal(size=3) * [0.3, 0.3, 1.0]
-        for a, b in zip(gmodel.cartesian_dynamics(x, xd), dyn.cartesian_dynamics_noc(gmodel.params, x, xd), strict=True):
+        for a, b in zip(gmodel.cartesian_dynamics(x, xd),
+                        dyn.cartesian_dynamics_noc(gmodel.params, x, xd), strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
         for a, b in zip(gmodel.joint_space_dynamics(x, xd),
                         dyn.joint_space_dynamics_noc(gmodel.params, x, xd), strict=True):

@@ -77,7 +77,8 @@ def test_fast_dk_detects_the_same_failures_and_jumps(model, poses):
 def test_fast_dk_reports_no_assembly_and_bad_input(model):
     bases = model.params.base_positions
     c = bases.mean(axis=0)
-    theta = np.arctan2(c[1] - bases[:, 1], c[0] - bases[:, 0])      # no assembly (test_direct_kinematics)
+    # no assembly (test_direct_kinematics)
+    theta = np.arctan2(c[1] - bases[:, 1], c[0] - bases[:, 0])
     home = np.asarray(model.params.home_pose)
     with pytest.raises(DirectKinematicsError, match="did not converge"):
         model.direct_kinematics(theta, home)

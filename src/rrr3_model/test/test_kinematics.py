@@ -45,7 +45,8 @@ def test_jacobian_dot_matches_finite_differences_along_motion(model, poses):
         v = rng.normal(size=3) * [0.3, 0.3, 1.0]
         a = rng.normal(size=3)
         # along x(t) = x + v t + a t^2/2: theta'' = J a + J_dot v
-        fd = fd2(lambda t, x=x, v=v, a=a: model.inverse_kinematics(x + v * t + 0.5 * a * t * t), 3e-4)
+        fd = fd2(lambda t, x=x, v=v, a=a: model.inverse_kinematics(x + v * t + 0.5 * a * t * t),
+                 3e-4)
         pred = model.jacobian(x) @ a + model.jacobian_dot(x, v) @ v
         assert np.linalg.norm(pred - fd) < 1e-6 * np.linalg.norm(fd)
         # J_dot itself against the central difference of J along v

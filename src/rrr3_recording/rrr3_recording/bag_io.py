@@ -246,7 +246,8 @@ def fallback_typestore():
     return store
 
 
-def read_messages(bag: Union[str, Path], topics: Optional[Iterable[str]] = None) -> Dict[str, List[Tuple[int, Any]]]:
+def read_messages(bag: Union[str, Path],
+                  topics: Optional[Iterable[str]] = None) -> Dict[str, List[Tuple[int, Any]]]:
     """Decoded messages of ``bag`` (a rosbag2 directory, MCAP or sqlite3): topic -> [(log time ns, msg)].
 
     Types come from the bag's own message definitions (``rosbags.highlevel.AnyReader``); a bag

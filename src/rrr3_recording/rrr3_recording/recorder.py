@@ -622,7 +622,8 @@ class RecorderNode(Node):
                                 "recorded")
         return problems
 
-    def wait_until_ready(self, executor, publishers: Sequence[Any], subscriptions: Sequence[Any] = (),
+    def wait_until_ready(self, executor, publishers: Sequence[Any],
+                         subscriptions: Sequence[Any] = (),
                          published: Optional[Mapping[str, int]] = None, timeout: float = 10.0,
                          stop: Optional[Callable[[], bool]] = None) -> float:
         """Spin ``executor`` until ``ready_problems(...)`` is empty; returns the wall time taken [s].

@@ -32,7 +32,11 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from rrr3_msgs.msg import CartesianSetpoint, ControllerStatus  # noqa: E402
-from rrr3_recording.bag_io import message_definition, read_messages, type_description_hash  # noqa: E402
+from rrr3_recording.bag_io import (  # noqa: E402
+    message_definition,
+    read_messages,
+    type_description_hash,
+)
 from rrr3_recording.errors import RecorderError  # noqa: E402
 from rrr3_recording.recorder import QUEUE_DEPTH, RecorderNode  # noqa: E402
 
@@ -370,7 +374,8 @@ def _ns() -> str:
     return f"/rec_{uuid.uuid4().hex[:10]}"   # a namespace of its own: no other test's endpoints
 
 
-def test_topics_resolve_against_the_namespace_and_the_start_window_is_recorded_when_the_recorder_starts_first(ctx, tmp_path):
+def test_topics_resolve_in_the_namespace_and_a_recorder_made_first_records_the_start_window(
+        ctx, tmp_path):
     """I4 + 9.1: the default topic list is relative; with the recorder made before the trajectory
     publisher exists, /<ns>/setpoint is subscribed transient local and gets the window."""
     ns = _ns()

@@ -18,8 +18,8 @@ __all__ = ["rk4_step", "rk4_step_ws", "rk4_work", "INTEGRATORS", "EVALUATIONS_PE
 
 
 @njit
-def rk4_step(s: np.ndarray, tau: np.ndarray, dist: np.ndarray, h: float, nsub: int, p: np.ndarray, s_out: np.ndarray,
-             sdot_out: np.ndarray, thetadd_out: np.ndarray) -> int:
+def rk4_step(s: np.ndarray, tau: np.ndarray, dist: np.ndarray, h: float, nsub: int, p: np.ndarray,
+             s_out: np.ndarray, sdot_out: np.ndarray, thetadd_out: np.ndarray) -> int:
     """RK4 over nsub sub-steps of h [s].
 
     s (6,) start state; tau (3,) held torque [N m]; dist (nsub, 3, 3) disturbance [N m] at the
@@ -40,8 +40,9 @@ def rk4_work() -> tuple:
 
 
 @njit
-def rk4_step_ws(s: np.ndarray, tau: np.ndarray, dist: np.ndarray, h: float, nsub: int, p: np.ndarray, s_out: np.ndarray,
-                sdot_out: np.ndarray, thetadd_out: np.ndarray, rw: tuple) -> int:
+def rk4_step_ws(s: np.ndarray, tau: np.ndarray, dist: np.ndarray, h: float, nsub: int,
+                p: np.ndarray, s_out: np.ndarray, sdot_out: np.ndarray, thetadd_out: np.ndarray,
+                rw: tuple) -> int:
     """``rk4_step`` with the scratch tuple rw (``rk4_work``)."""
     y, k1, k2, k3, k4, tmp, u, thdd, w = rw
     y[:] = s

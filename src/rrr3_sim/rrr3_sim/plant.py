@@ -143,8 +143,9 @@ def plant_rhs(t: float, s: Any, tau: Any, p: np.ndarray,
 
 
 @njit
-def plant_advance(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.ndarray, h: float, nsub: int, p: np.ndarray,
-                  s_out: np.ndarray, sdot: np.ndarray, thdd: np.ndarray, tau: np.ndarray, sat: np.ndarray, rw: tuple) -> int:
+def plant_advance(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.ndarray, h: float,
+                  nsub: int, p: np.ndarray, s_out: np.ndarray, sdot: np.ndarray, thdd: np.ndarray,
+                  tau: np.ndarray, sat: np.ndarray, rw: tuple) -> int:
     """``plant_step`` without the stop check: saturation into tau, sat and the RK4 step (rw the
     integrator's scratch, ``integrators.rk4_work``); returns the integration status."""
     for j in range(3):
@@ -154,9 +155,9 @@ def plant_advance(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: n
 
 
 @njit
-def plant_step(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.ndarray, h: float, nsub: int, p: np.ndarray,
-               s_out: np.ndarray, sdot: np.ndarray, thdd: np.ndarray, tau: np.ndarray, sat: np.ndarray,
-               stop_margin: float) -> Tuple[int, bool]:
+def plant_step(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.ndarray, h: float,
+               nsub: int, p: np.ndarray, s_out: np.ndarray, sdot: np.ndarray, thdd: np.ndarray,
+               tau: np.ndarray, sat: np.ndarray, stop_margin: float) -> Tuple[int, bool]:
     """``plant_step_ws`` with the integrator's scratch made in the call (Plant.step: a tuple of
     arrays is costlier to pass from Python than to allocate here)."""
     return plant_step_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat,
@@ -164,8 +165,9 @@ def plant_step(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.n
 
 
 @njit
-def plant_step_ws(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.ndarray, h: float, nsub: int, p: np.ndarray,
-                  s_out: np.ndarray, sdot: np.ndarray, thdd: np.ndarray, tau: np.ndarray, sat: np.ndarray, stop_margin: float,
+def plant_step_ws(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.ndarray, h: float,
+                  nsub: int, p: np.ndarray, s_out: np.ndarray, sdot: np.ndarray, thdd: np.ndarray,
+                  tau: np.ndarray, sat: np.ndarray, stop_margin: float,
                   rw: tuple) -> Tuple[int, bool]:
     """One control period of the plant (the kernel of ``Plant.step``, also the compiled closed
     loop's): saturation of tau_cmd (3,) [N m] to +-limit (3,) into tau (3,) with the flags sat
@@ -197,8 +199,8 @@ def margins_below(s: np.ndarray, p: np.ndarray, stop_margin: float, margins: np.
 
 
 @njit
-def sensor_terms(s: np.ndarray, p: np.ndarray, q9: np.ndarray, thetad: np.ndarray, with_margins: bool,
-                 margins: np.ndarray) -> int:
+def sensor_terms(s: np.ndarray, p: np.ndarray, q9: np.ndarray, thetad: np.ndarray,
+                 with_margins: bool, margins: np.ndarray) -> int:
     """``Plant.sensors``' kinematics in one compiled call: the joint angles q9 (9,) and rates
     thetad (3,) at state s (6,) (``closed_form.joint_angle_terms``; returns its status) and, if
     with_margins, the singularity margins (2,) of the pose (``closed_form.margin_terms``)."""

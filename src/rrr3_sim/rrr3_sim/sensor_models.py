@@ -54,9 +54,10 @@ ACCELERATION_CODES = {name: i for i, name in enumerate(ACCELERATION_MODELS)}
 
 
 @njit
-def measure_kernel(first: bool, position: np.ndarray, velocity: np.ndarray, acceleration: np.ndarray, effort: np.ndarray,
-                   prev_pos: np.ndarray, prev_vel: np.ndarray, quantum: float, velocity_difference: bool,
-                   acc_code: int, dt: float, bias: np.ndarray, acc_noise: np.ndarray, torque_noisy: bool,
+def measure_kernel(first: bool, position: np.ndarray, velocity: np.ndarray,
+                   acceleration: np.ndarray, effort: np.ndarray, prev_pos: np.ndarray,
+                   prev_vel: np.ndarray, quantum: float, velocity_difference: bool, acc_code: int,
+                   dt: float, bias: np.ndarray, acc_noise: np.ndarray, torque_noisy: bool,
                    eff_noise: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The measured (position, velocity, acceleration, effort) (3,) each of ``SensorModel`` from
     the exact values (float arrays (3,)), the previous measured position and velocity (ignored

@@ -66,8 +66,8 @@ def step_errors(desired_pose: Any, actual_pose: Any) -> Tuple[float, float]:
 
 
 @njit
-def monitor_kernel(pos_err: float, phi_err: float, saturated: bool, window: np.ndarray, st: np.ndarray,
-                   max_pos: float, max_phi: float, need: float) -> int:
+def monitor_kernel(pos_err: float, phi_err: float, saturated: bool, window: np.ndarray,
+                   st: np.ndarray, max_pos: float, max_phi: float, need: float) -> int:
     """One step of ``DivergenceMonitor`` (run interpreted by the class, compiled by the fast
     closed loop): position error norm [m], orientation error [rad], saturated flag; window (W,)
     the last W saturation flags (ring), st (MONITOR_STATE_SIZE,) in place; need = fraction * W.
@@ -226,8 +226,9 @@ def divergence_verdict(
 
 
 @njit
-def _first_divergence(pos: np.ndarray, phi: np.ndarray, sat: np.ndarray, window: np.ndarray, st: np.ndarray, max_pos: float,
-                      max_phi: float, need: float) -> Tuple[int, int]:
+def _first_divergence(pos: np.ndarray, phi: np.ndarray, sat: np.ndarray, window: np.ndarray,
+                      st: np.ndarray, max_pos: float, max_phi: float,
+                      need: float) -> Tuple[int, int]:
     """``monitor_kernel`` over recorded arrays (n,): (first diverged step, its code), or (-1,
     OK). Comparisons and counts only, so compiled and interpreted agree exactly."""
     for k in range(pos.shape[0]):

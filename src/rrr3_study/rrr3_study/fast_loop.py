@@ -90,23 +90,26 @@ def _finite3_k(a: np.ndarray) -> bool:
 
 @njit
 def _loop(
-    n: int, s0: np.ndarray, thdd0: np.ndarray, dist0: np.ndarray, dist_stage: np.ndarray, h: float, nsub: int,
+    n: int, s0: np.ndarray, thdd0: np.ndarray, dist0: np.ndarray, dist_stage: np.ndarray, h: float,
+    nsub: int,
     p_plant: np.ndarray, limit_plant: np.ndarray, stop_margin: float,
     sens_exact: bool, quantum: float, vel_diff: bool, acc_code: int, dt: float, bias: np.ndarray,
     acc_noise: np.ndarray, torque_noisy: bool, eff_noise: np.ndarray,
     ref_pose: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray,
     p_ctl: np.ndarray, dk_tol: float, dk_iter: int, dk_step: float, dk_jump: float, dk_mode: bool,
-    fuzzy: bool, kp: np.ndarray, kd: np.ndarray, s_e: np.ndarray, s_de: np.ndarray, s_u: np.ndarray, peaks_e: np.ndarray,
-    peaks_de: np.ndarray,
-    afc: bool, adaptive: bool, classic: bool, afc_inertia: np.ndarray, lim_ctl: np.ndarray, band: float,
-    alpha: float, sing_thr: float,
-    ie_prev_q: np.ndarray, ie_hist: np.ndarray, ie_prev_y: np.ndarray, ie_st: np.ndarray, ie_prm: np.ndarray,
+    fuzzy: bool, kp: np.ndarray, kd: np.ndarray, s_e: np.ndarray, s_de: np.ndarray, s_u: np.ndarray,
+    peaks_e: np.ndarray, peaks_de: np.ndarray,
+    afc: bool, adaptive: bool, classic: bool, afc_inertia: np.ndarray, lim_ctl: np.ndarray,
+    band: float, alpha: float, sing_thr: float,
+    ie_prev_q: np.ndarray, ie_hist: np.ndarray, ie_prev_y: np.ndarray, ie_st: np.ndarray,
+    ie_prm: np.ndarray,
     mon_window: np.ndarray, mon_st: np.ndarray, max_pos: float, max_phi: float, need: float,
     stop_on_divergence: bool,
     stray_mask: np.ndarray, stray_tau: np.ndarray,
-    r_des: np.ndarray, r_act: np.ndarray, r_est: np.ndarray, r_desv: np.ndarray, r_actv: np.ndarray, r_e: np.ndarray,
-    r_de: np.ndarray, r_tau: np.ndarray, r_app: np.ndarray, r_dist: np.ndarray, r_dest: np.ndarray, r_in: np.ndarray,
-    r_sat: np.ndarray, r_near: np.ndarray, r_margin: np.ndarray,
+    r_des: np.ndarray, r_act: np.ndarray, r_est: np.ndarray, r_desv: np.ndarray, r_actv: np.ndarray,
+    r_e: np.ndarray, r_de: np.ndarray, r_tau: np.ndarray, r_app: np.ndarray, r_dist: np.ndarray,
+    r_dest: np.ndarray, r_in: np.ndarray, r_sat: np.ndarray, r_near: np.ndarray,
+    r_margin: np.ndarray,
 ) -> Tuple[int, int, int]:
     """The lockstep loop over n steps; returns (steps recorded, exit code, monitor code)."""
     s = s0.copy()

@@ -86,7 +86,8 @@ def test_stray_burst_validation_and_commands():
             StrayBurst(**bad)
 
 
-MIRROR: dict[str, Any] = {"home_pose": [0.5083, 0.2895, 1.9635], "working_modes": [-1, -1, -1]}  # docs/home-pose.md
+# docs/home-pose.md
+MIRROR: dict[str, Any] = {"home_pose": [0.5083, 0.2895, 1.9635], "working_modes": [-1, -1, -1]}
 
 
 def test_home_pose_alone_on_the_trajectory_is_refused():

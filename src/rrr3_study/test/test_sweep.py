@@ -123,7 +123,8 @@ def test_diverged_rows_and_figures(tmp_path):
     )
     df = run_sweep(spec, tmp_path, workers=1, progress=False)
     div = dict(
-        zip(zip(df["controller_overrides.afc_inertia"], df["disturbance.omega"], strict=True), df["diverged"], strict=True)
+        zip(zip(df["controller_overrides.afc_inertia"], df["disturbance.omega"], strict=True),
+            df["diverged"], strict=True)
     )
     assert div == {(0.1, 50.0): False, (0.1, 100.0): False, (0.8, 50.0): True, (0.8, 100.0): True}
     assert all(df.loc[df["diverged"], "steps"] < 300)
