@@ -77,6 +77,7 @@ def main() -> None:
     out["plant_rtf_pure_python"] = round(float(_sub(_PURE, {"RRR3_NO_JIT": "1"})), 3)
 
     import numpy as np
+
     from rrr3_model import closed_form as cf
     from rrr3_model.jit import JIT_ENABLED
     from rrr3_sim.plant import Plant

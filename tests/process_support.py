@@ -25,8 +25,9 @@ import signal
 import subprocess
 import threading
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Self, Sequence, Union
+from typing import Any, Self
 
 import yaml
 
@@ -41,7 +42,7 @@ STEP_S = 0.05
 Spin = Callable[[float], Any]
 
 
-def start_in_group(cmd: Sequence[str], env: Optional[Mapping[str, str]] = None,
+def start_in_group(cmd: Sequence[str], env: Mapping[str, str] | None = None,
                    stdout: Any = subprocess.PIPE) -> subprocess.Popen:
     """``cmd`` in a process group of its own, stderr into stdout (a pipe of text lines, or the
     file object given as ``stdout``); env: the whole environment (os.environ when None)."""
@@ -49,7 +50,7 @@ def start_in_group(cmd: Sequence[str], env: Optional[Mapping[str, str]] = None,
                             env=None if env is None else dict(env), start_new_session=True)
 
 
-def domain_env(domain_id: int) -> Dict[str, str]:
+def domain_env(domain_id: int) -> dict[str, str]:
     """The environment entries that put a child on DDS domain ``domain_id``, this host only."""
     return {"ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
 
@@ -64,7 +65,7 @@ def _sigkill_group(proc: subprocess.Popen) -> None:
             pass
 
 
-def kill_group(proc: subprocess.Popen, exit_s: float = EXIT_S) -> Optional[int]:
+def kill_group(proc: subprocess.Popen, exit_s: float = EXIT_S) -> int | None:
     """SIGKILL to the process group of ``proc`` when proc still runs, then a wait of at most
     ``exit_s``; returns the exit code (None: still there)."""
     _sigkill_group(proc)
@@ -74,7 +75,7 @@ def kill_group(proc: subprocess.Popen, exit_s: float = EXIT_S) -> Optional[int]:
         return None
 
 
-def stop(proc: subprocess.Popen, exit_s: float = EXIT_S, sig: int = signal.SIGINT) -> Optional[int]:
+def stop(proc: subprocess.Popen, exit_s: float = EXIT_S, sig: int = signal.SIGINT) -> int | None:
     """``sig`` (SIGINT) to ``proc`` when it still runs, a wait of at most ``exit_s``, then
     kill_group if it is still there; returns the exit code it ended with by itself (None: it
     had to be killed)."""
@@ -88,7 +89,7 @@ def stop(proc: subprocess.Popen, exit_s: float = EXIT_S, sig: int = signal.SIGIN
     return proc.returncode
 
 
-def finish(procs: Sequence[subprocess.Popen], timeout: float) -> List[int]:
+def finish(procs: Sequence[subprocess.Popen], timeout: float) -> list[int]:
     """The exit codes of ``procs``, all awaited within one deadline ``timeout`` [s] from now
     (subprocess.TimeoutExpired when one outlives it); in any case, every group still running
     is killed afterwards (kill_group)."""
@@ -101,7 +102,7 @@ def finish(procs: Sequence[subprocess.Popen], timeout: float) -> List[int]:
                 kill_group(p, 10.0)
 
 
-def wait_until(done: Callable[[], Any], bound_s: float, spin: Optional[Spin] = None,
+def wait_until(done: Callable[[], Any], bound_s: float, spin: Spin | None = None,
                step: float = STEP_S) -> bool:
     """Spin (``spin(timeout)``, else sleep) in steps of at most ``step`` until ``done()`` is
     true, for at most ``bound_s`` [s]; returns whether it is."""
@@ -114,7 +115,7 @@ def wait_until(done: Callable[[], Any], bound_s: float, spin: Optional[Spin] = N
     return bool(done())
 
 
-def params_file(folder: Union[str, Path], name: str, values: Mapping[str, Any]) -> str:
+def params_file(folder: str | Path, name: str, values: Mapping[str, Any]) -> str:
     """The parameter file launch_ros writes for ``Node(name=name, parameters=[values])``, as
     ``<folder>/<name>.yaml``; returns its path."""
     path = Path(folder) / f"{name}.yaml"
@@ -124,7 +125,7 @@ def params_file(folder: Union[str, Path], name: str, values: Mapping[str, Any]) 
 
 
 def node_command(package: str, executable: str, name: str, params: str = "",
-                 *ros_args: str) -> List[str]:
+                 *ros_args: str) -> list[str]:
     """The command line of ``executable`` of ``package`` (the ament index lookup of ``ros2
     run``, tools/ros2run.py) as node ``name``, with the parameter file ``params`` (if any) and
     further ``ros_args``."""
@@ -141,19 +142,19 @@ class Processes:
     lines (stdout and stderr merged) in ``logs[name]``. Every wait is bounded; ``close()`` (also
     on leaving a ``with`` block) kills only the groups started here."""
 
-    def __init__(self, env: Optional[Mapping[str, str]] = None, exit_s: float = EXIT_S):
+    def __init__(self, env: Mapping[str, str] | None = None, exit_s: float = EXIT_S):
         """env: entries over os.environ for every child (PYTHONUNBUFFERED=1 always); exit_s:
         the bound of a wait for an exit after a signal [s]."""
         self.env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
         self.exit_s = exit_s
-        self.procs: Dict[str, subprocess.Popen] = {}
-        self.logs: Dict[str, List[str]] = {}
-        self._stamps: Dict[str, List[float]] = {}
-        self._eof: Dict[str, threading.Event] = {}
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, list[str]] = {}
+        self._stamps: dict[str, list[float]] = {}
+        self._eof: dict[str, threading.Event] = {}
         self.t0 = time.monotonic()
 
     def start(self, name: str, cmd: Sequence[str],
-              env: Optional[Mapping[str, str]] = None) -> subprocess.Popen:
+              env: Mapping[str, str] | None = None) -> subprocess.Popen:
         """``cmd`` as child ``name`` (env: extra entries for this one)."""
         p = start_in_group(cmd, {**self.env, **(env or {})})
         self.procs[name], self.logs[name], self._stamps[name] = p, [], []
@@ -167,7 +168,7 @@ class Processes:
             self.logs[name].append(line.rstrip("\n"))
         self._eof[name].set()
 
-    def node(self, folder: Union[str, Path], package: str, executable: str, name: str,
+    def node(self, folder: str | Path, package: str, executable: str, name: str,
              values: Mapping[str, Any], *ros_args: str) -> subprocess.Popen:
         """An installed executable as node ``name`` with ``values`` as launch_ros passes them
         (parameter file in ``folder``)."""
@@ -181,7 +182,7 @@ class Processes:
         """The output of ``name`` has ended (every line of it is in logs[name])."""
         return self._eof[name].is_set()
 
-    def wait_until(self, done: Callable[[], Any], bound_s: float, spin: Optional[Spin] = None,
+    def wait_until(self, done: Callable[[], Any], bound_s: float, spin: Spin | None = None,
                    alive: Iterable[str] = ()) -> bool:
         """wait_until(done, bound_s, spin), given up early when a child named in ``alive``
         has exited; returns whether ``done()`` is true."""
@@ -189,14 +190,14 @@ class Processes:
         wait_until(lambda: done() or any(not self.running(n) for n in names), bound_s, spin)
         return bool(done())
 
-    def wait_line(self, name: str, match: Union[str, Callable[[str], bool]], bound_s: float,
-                  spin: Optional[Spin] = None) -> str:
+    def wait_line(self, name: str, match: str | Callable[[str], bool], bound_s: float,
+                  spin: Spin | None = None) -> str:
         """The first output line of ``name`` that contains ``match`` (or for which it is
         true), waited for at most ``bound_s`` [s] and no longer than its output lasts;
         AssertionError (with the report) when none came."""
         hit = match if callable(match) else (lambda ln: match in ln)
 
-        def first() -> Optional[str]:
+        def first() -> str | None:
             return next((ln for ln in list(self.logs[name]) if hit(ln)), None)
 
         wait_until(lambda: first() is not None or self.ended(name), bound_s, spin)
@@ -206,15 +207,15 @@ class Processes:
                                  f"(exit {self.procs[name].poll()}):\n{self.report()}")
         return line
 
-    def wait_exit(self, name: str, bound_s: float, spin: Optional[Spin] = None) -> Optional[int]:
+    def wait_exit(self, name: str, bound_s: float, spin: Spin | None = None) -> int | None:
         """The exit code of ``name``, waited for at most ``bound_s`` [s] (None: still
         running)."""
         p = self.procs[name]
         wait_until(lambda: p.poll() is not None, bound_s, spin)
         return p.poll()
 
-    def wait_output_end(self, bound_s: float, spin: Optional[Spin] = None,
-                        names: Optional[Iterable[str]] = None) -> bool:
+    def wait_output_end(self, bound_s: float, spin: Spin | None = None,
+                        names: Iterable[str] | None = None) -> bool:
         """Wait (at most ``bound_s``) until the output of ``names`` (every child) has ended."""
         wanted = list(self.procs if names is None else names)
         return wait_until(lambda: all(self.ended(n) for n in wanted), bound_s, spin)
@@ -224,12 +225,12 @@ class Processes:
         if self.running(name):
             self.procs[name].send_signal(sig)
 
-    def interrupt_all(self) -> Dict[str, Optional[int]]:
+    def interrupt_all(self) -> dict[str, int | None]:
         """SIGINT to every child still running, then each one's exit code, waited for at most
         exit_s each (None: still running)."""
         for name in self.procs:
             self.signal(name)
-        codes: Dict[str, Optional[int]] = {}
+        codes: dict[str, int | None] = {}
         for name, p in self.procs.items():
             try:
                 codes[name] = p.wait(timeout=self.exit_s)
@@ -265,7 +266,7 @@ class Probe:
     ROS_DOMAIN_ID), not remapped by the process's arguments; ``spin(timeout)`` spins it once.
     ``close()`` (also on leaving a ``with`` block) destroys it and shuts its context down."""
 
-    def __init__(self, name: str, domain_id: Optional[int] = None):
+    def __init__(self, name: str, domain_id: int | None = None):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
 
@@ -278,9 +279,9 @@ class Probe:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         #: topic -> the samples received (subscriptions made without a callback)
-        self.received: Dict[str, list] = {}
+        self.received: dict[str, list] = {}
 
-    def subscribe(self, msg_type: Any, topic: str, callback: Optional[Callable] = None,
+    def subscribe(self, msg_type: Any, topic: str, callback: Callable | None = None,
                   qos: Any = None):
         """A subscription to ``topic`` (GRAPH_QOS unless ``qos``); without ``callback`` its
         samples go to received[topic]. Returns the subscription."""

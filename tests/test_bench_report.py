@@ -51,9 +51,9 @@ def test_a_record_takes_the_runs_times_machine_and_load_from_the_benches(tmp_pat
                               str(page_path)]) == 0
     record = json.loads(record_path.read_text())
     run = record[bench_report.RUN_KEY]
-    utc = dt.datetime.fromtimestamp(_local("2030-01-02T03:01:00"), dt.timezone.utc)
+    utc = dt.datetime.fromtimestamp(_local("2030-01-02T03:01:00"), dt.UTC)
     assert run["start_utc"] == utc.strftime("%Y-%m-%dT%H:%M:%SZ")
-    assert run["end_utc"] == dt.datetime.fromtimestamp(mtime, dt.timezone.utc).strftime(
+    assert run["end_utc"] == dt.datetime.fromtimestamp(mtime, dt.UTC).strftime(
         "%Y-%m-%dT%H:%M:%SZ")
     assert run["cpus"] == [2] and run["python"] == ["3.12.3"]
     assert run["load_avg_1min"] == [0.5, 2.5]

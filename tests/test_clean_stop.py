@@ -25,12 +25,11 @@ are killed.
 """
 from __future__ import annotations
 
-from typing import Any
-
 import random
 import signal
 import time
 from concurrent.futures import ThreadPoolExecutor
+from typing import Any
 
 from process_support import Probe, Processes, domain_env
 

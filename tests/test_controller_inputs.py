@@ -15,23 +15,21 @@ Private rclpy.Context per test, callbacks driven directly or over DDS with bound
 
 from __future__ import annotations
 
-from typing import Any
-
 import time
+from typing import Any
 
 import numpy as np
 import pytest
+from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
-from rcl_interfaces.msg import Log
-from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
 
 from rrr3_common.qos import GRAPH_QOS, setpoint_qos
 from rrr3_common.stamps import stamp_ns
 from rrr3_control.controller_node import ControllerNode
 from rrr3_control.conversions import fill_setpoint_msg
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
+from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
 from rrr3_sim.plant import Plant
 
 SESSION = 0x5EED_1234_ABCD

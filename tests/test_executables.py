@@ -57,7 +57,7 @@ def test_discovery_agrees_with_the_declared_console_scripts(installed, declared_
     assert set(installed) == set(declared_scripts), (
         f"in lib/<pkg>/ but not declared: {sorted(set(installed) - set(declared_scripts))}; "
         f"declared but not installed: {sorted(set(declared_scripts) - set(installed))}")
-    assert REQUIRED <= set(installed), f"missing executables: {sorted(REQUIRED - set(installed))}"
+    assert set(installed) >= REQUIRED, f"missing executables: {sorted(REQUIRED - set(installed))}"
 
 
 def test_rrr3_model_is_in_the_index_without_executables(workspace_packages, installed):

@@ -55,10 +55,10 @@ def test_the_trajectory_waits_for_its_readers_acknowledgements_before_it_exits(t
     0.5: the reader goes on 0.5 s after the trajectory's SIGINT and gets the last setpoint
     (t = 0.15 s, published while it was stopped) from the trajectory still waiting for it."""
     from rosgraph_msgs.msg import Clock
-    from rrr3_msgs.msg import CartesianSetpoint
 
     from rrr3_bringup.cell import launch_parameter_values
     from rrr3_common.qos import EXIT_ACK_TIMEOUT_S, setpoint_qos
+    from rrr3_msgs.msg import CartesianSetpoint
 
     values = launch_parameter_values(duration="1.0", timing="lockstep")
     script = tmp_path / "reader.py"

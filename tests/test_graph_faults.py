@@ -9,18 +9,15 @@ Trajectory: an unreachable path is refused. Parameters: descriptors, read-only, 
 
 from __future__ import annotations
 
-from typing import Any
-
 import time
+from typing import Any
 
 import numpy as np
 import pytest
+from rcl_interfaces.msg import Log
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
-from rcl_interfaces.msg import Log
-from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, SimulatorStatus, TorqueCommand
 
 from rrr3_common.errors import ParameterSpecError
 from rrr3_common.qos import setpoint_qos
@@ -30,6 +27,7 @@ from rrr3_control.conversions import fill_setpoint_msg
 from rrr3_control.errors import TrajectoryError, UnknownModeError
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_control.trajectory_node import TrajectoryNode
+from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, SimulatorStatus, TorqueCommand
 from rrr3_sim.plant import Plant
 from rrr3_sim.simulator_node import SimulatorNode
 
@@ -378,6 +376,7 @@ def test_parameters_have_descriptors_units_bounds_and_read_only(graph):
     assert not sim.set_parameters([Parameter("dt", value=0.002)])[0].successful
     # one source of truth: every PlantConfig field is a parameter with the YAML's value
     import dataclasses
+
     from rrr3_sim.plant import PlantConfig, load_plant_config
 
     yaml_cfg = load_plant_config()

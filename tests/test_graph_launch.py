@@ -5,12 +5,11 @@ module the cell and cell_processes use too) are checked everywhere."""
 
 from __future__ import annotations
 
-from typing import Any
-
 import importlib.util
 import os
 import py_compile
 from pathlib import Path
+from typing import Any
 
 import pytest
 

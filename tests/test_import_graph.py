@@ -13,18 +13,17 @@ from __future__ import annotations
 
 import ast
 import os
-from typing import Dict, List, Set, Tuple
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SRC = os.path.join(REPO, "src")
 
 #: edge (importer, imported) -> "file:line" of one statement that makes it
-Edges = Dict[Tuple[str, str], str]
+Edges = dict[tuple[str, str], str]
 
 
-def source_modules(src: str = SRC) -> Dict[str, str]:
+def source_modules(src: str = SRC) -> dict[str, str]:
     """module name -> file, for every Python package src/<pkg>/<pkg>/ (ament_python layout)."""
-    found: Dict[str, str] = {}
+    found: dict[str, str] = {}
     for pkg in sorted(os.listdir(src)):
         root = os.path.join(src, pkg, pkg)
         if not os.path.isfile(os.path.join(root, "__init__.py")):
@@ -42,11 +41,11 @@ def source_modules(src: str = SRC) -> Dict[str, str]:
     return found
 
 
-def _is_package(module: str, modules: Dict[str, str]) -> bool:
+def _is_package(module: str, modules: dict[str, str]) -> bool:
     return modules.get(module, "").endswith("__init__.py")
 
 
-def import_edges(modules: Dict[str, str]) -> Edges:
+def import_edges(modules: dict[str, str]) -> Edges:
     """Every import between ``modules`` (see the module docstring)."""
     edges: Edges = {}
     for module, path in modules.items():
@@ -56,7 +55,7 @@ def import_edges(modules: Dict[str, str]) -> Edges:
         for node in ast.walk(tree):
             if not isinstance(node, (ast.Import, ast.ImportFrom)):
                 continue
-            targets: List[str] = []
+            targets: list[str] = []
             if isinstance(node, ast.Import):
                 targets = [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom):
@@ -78,16 +77,16 @@ def import_edges(modules: Dict[str, str]) -> Edges:
     return edges
 
 
-def cycles(nodes: Set[str], edges: Edges) -> List[List[str]]:
+def cycles(nodes: set[str], edges: Edges) -> list[list[str]]:
     """Strongly connected components with a cycle (Tarjan), each sorted; sorted list."""
-    succ: Dict[str, List[str]] = {n: [] for n in nodes}
+    succ: dict[str, list[str]] = {n: [] for n in nodes}
     for a, b in edges:
         succ[a].append(b)
-    index: Dict[str, int] = {}
-    low: Dict[str, int] = {}
-    stack: List[str] = []
-    on: Set[str] = set()
-    out: List[List[str]] = []
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on: set[str] = set()
+    out: list[list[str]] = []
     counter = [0]
 
     def visit(v: str) -> None:  # recursion depth <= number of modules (~60)
@@ -167,9 +166,9 @@ LAYERS = (("rrr3_model",), ("rrr3_common",), ("rrr3_sim", "rrr3_control"), ("rrr
 ROS_FREE = {"rrr3_model", "rrr3_study"}
 
 
-def package_edges(edges: Edges) -> Dict[Tuple[str, str], str]:
+def package_edges(edges: Edges) -> dict[tuple[str, str], str]:
     """(importer package, imported package) -> one statement, for imports across packages."""
-    out: Dict[Tuple[str, str], str] = {}
+    out: dict[tuple[str, str], str] = {}
     for (a, b), where in sorted(edges.items()):
         pa, pb = a.split(".")[0], b.split(".")[0]
         if pa != pb:
@@ -177,7 +176,7 @@ def package_edges(edges: Edges) -> Dict[Tuple[str, str], str]:
     return out
 
 
-def layer_violations(pkg_edges: Dict[Tuple[str, str], str]) -> List[str]:
+def layer_violations(pkg_edges: dict[tuple[str, str], str]) -> list[str]:
     """Every cross-package import that goes sideways, up, or from a ROS-free package into
     rrr3_common."""
     level = {p: i for i, layer in enumerate(LAYERS) for p in layer}

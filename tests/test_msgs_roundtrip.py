@@ -9,13 +9,12 @@ Each test owns a private ``rclpy.Context``; waiting is a bounded ``spin_once`` l
 """
 from __future__ import annotations
 
-from typing import Any
-
 import array
 import glob
 import importlib
 import os
 import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -139,7 +138,7 @@ def test_rrr3_types_discovered_match_the_msg_files():
     on_disk = sorted(os.path.splitext(os.path.basename(p))[0] for p in glob.glob(os.path.join(share, "msg", "*.msg")))
     assert on_disk, f"no .msg files installed in {share}/msg"
     assert rrr3_message_names() == on_disk
-    assert REQUIRED_RRR3 <= set(on_disk), f"missing interfaces: {REQUIRED_RRR3 - set(on_disk)}"
+    assert set(on_disk) >= REQUIRED_RRR3, f"missing interfaces: {REQUIRED_RRR3 - set(on_disk)}"
 
 
 @pytest.mark.parametrize("type_name", RRR3_TYPES + STANDARD_TYPES)

@@ -3,10 +3,9 @@ tables and the --params-file files do not drift, the files hold the schema's def
 node starts with its file (and reads it), and the choices in the schema equal the core registries."""
 from __future__ import annotations
 
-from typing import Any
-
 import importlib.util
 import os
+from typing import Any
 
 import pytest
 import yaml

@@ -104,6 +104,7 @@ def probe():
     topic; returns (node, spin(timeout), received: {topic: [msgs]})."""
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import JointState
+
     from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus
 
     with Probe(PROBE) as p:

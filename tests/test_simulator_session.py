@@ -13,22 +13,19 @@ process, a private rclpy.Context, every loop bounded:
 
 from __future__ import annotations
 
-from typing import Any
-
 import json
 import time
+from typing import Any
 
 import numpy as np
 import pytest
+from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-
-from rcl_interfaces.msg import Log
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from rrr3_msgs.msg import (ActuatorState, Disturbance, PlatformState, SimulatorStatus,
-                           TorqueCommand)
 
+from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus, TorqueCommand
 from rrr3_sim.simulator_node import SimulatorNode, draw_session, subscriber_matches
 
 GOOD = [1.0, 0.5, -0.5]

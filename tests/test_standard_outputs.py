@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any, Dict, List
+from typing import Any
 
 import numpy as np
 import pytest
@@ -56,7 +56,7 @@ def msgs(bag):
     return read_messages(bag[0])
 
 
-def _by_stamp(items) -> Dict[int, Any]:
+def _by_stamp(items) -> dict[int, Any]:
     return {msg_stamp_ns(m.header.stamp): m for _, m in items}
 
 
@@ -155,8 +155,8 @@ def test_joint_states_carry_positions_velocities_efforts(msgs):
         assert list(m.effort[:3]) == list(s.effort) and list(m.effort[3:]) == [0.0] * 6
 
 
-def _levels(msgs, node: str) -> Dict[str, List[int]]:
-    out: Dict[str, List[int]] = {}
+def _levels(msgs, node: str) -> dict[str, list[int]]:
+    out: dict[str, list[int]] = {}
     for _, arr in msgs["/diagnostics"]:
         for st in arr.status:
             if st.name.startswith(node + ": "):
@@ -237,7 +237,7 @@ def test_realtime_silent_controller_gives_timing_error_with_the_watchdog():
         fake = Node("fake_controller", context=ctx)
         nodes += [sim, fake]
         pub = fake.create_publisher(TorqueCommand, "/actuators/command", 10)
-        got: List[DiagnosticArray] = []
+        got: list[DiagnosticArray] = []
         fake.create_subscription(DiagnosticArray, "/diagnostics", got.append, 100)
 
         def answer(msg):

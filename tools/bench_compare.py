@@ -26,7 +26,7 @@ import tarfile
 import tempfile
 import time
 from pathlib import Path
-from typing import Any, Dict, List
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
@@ -44,7 +44,7 @@ def _export(rev: str, dest: Path) -> Path:
     return dest
 
 
-def _run(tree: Path, script: str, out: Path, timeout: float) -> Dict[str, Any]:
+def _run(tree: Path, script: str, out: Path, timeout: float) -> dict[str, Any]:
     """Run ``tree/script --out out`` (its own interpreter) and return the keys it wrote."""
     out.unlink(missing_ok=True)
     res = subprocess.run([sys.executable, str(tree / script), "--out", str(out)], cwd=str(tree),
@@ -54,10 +54,10 @@ def _run(tree: Path, script: str, out: Path, timeout: float) -> Dict[str, Any]:
     return json.loads(out.read_text())
 
 
-def _summary(values: Dict[str, Dict[str, List[float]]]) -> Dict[str, Any]:
+def _summary(values: dict[str, dict[str, list[float]]]) -> dict[str, Any]:
     """Per key: each tree's best value (``bench_results.better``), their ratio now / baseline,
     the rounds."""
-    result: Dict[str, Any] = {}
+    result: dict[str, Any] = {}
     for k, v in values.items():
         pick = better(k)
         now, base = pick(v["now"]), pick(v["baseline"])
@@ -92,7 +92,7 @@ def main() -> None:
     if not (args.scripts and args.baseline and args.keys):
         ap.error("scripts, --baseline and --keys are required (or --summarise)")
     keys = [k for k in args.keys.split(",") if k]
-    values: Dict[str, Dict[str, List[float]]] = {k: {"now": [], "baseline": []} for k in keys}
+    values: dict[str, dict[str, list[float]]] = {k: {"now": [], "baseline": []} for k in keys}
     times = []
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
@@ -101,7 +101,7 @@ def main() -> None:
         for r in range(args.rounds):
             for name, tree in trees.items():
                 t0 = time.strftime("%H:%M:%S", time.gmtime())
-                got: Dict[str, Any] = {}
+                got: dict[str, Any] = {}
                 for script in args.scripts:
                     got.update(_run(tree, script, tmp_path / f"{name}.json", args.timeout))
                 for k in keys:

@@ -295,7 +295,7 @@ def _loads(key: str, v: Any) -> list[float]:
 
 
 def _utc(t: dt.datetime) -> str:
-    return t.astimezone(dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return t.astimezone(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def make_record(bench: Mapping[str, Any], mtime: float | None = None) -> dict[str, Any]:

@@ -7,8 +7,9 @@ removes the file before the run), so one run's keys sit side by side.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the file make bench fills

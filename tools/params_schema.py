@@ -24,7 +24,7 @@ import argparse
 import re
 import sys
 from pathlib import Path
-from typing import Any, Dict, List, NamedTuple, Tuple
+from typing import Any, NamedTuple
 
 import yaml
 
@@ -47,7 +47,7 @@ class Section(NamedTuple):
 
 _ROBOT = Section("robot.", "rrr3_model", "robot")
 #: Node name -> (package that owns the executable, its sections in declaration order).
-NODES: Dict[str, Tuple[str, List[Section]]] = {
+NODES: dict[str, tuple[str, list[Section]]] = {
     "simulator": ("rrr3_sim", [_ROBOT, Section("", "rrr3_sim", "plant"),
                                Section("disturbance.", "rrr3_sim", "disturbance_parameters"),
                                Section("sensors.", "rrr3_sim", "sensors"),
@@ -65,7 +65,7 @@ NODES: Dict[str, Tuple[str, List[Section]]] = {
 #: The graph nodes that get a --params-file (the batch executables run a job with their defaults).
 PARAMS_FILE_NODES = ("simulator", "controller", "trajectory")
 #: (node, parameter) -> (package, schema, name) whose default the node takes as this default.
-DERIVED: Dict[Tuple[str, str], Tuple[str, str, str]] = {
+DERIVED: dict[tuple[str, str], tuple[str, str, str]] = {
     ("simulator", "initial_pose"): ("rrr3_model", "robot", "home_pose"),  # [] = the home pose
     ("trajectory", "home_pose"): ("rrr3_model", "robot", "home_pose"),    # [] = the home pose
     ("trajectory", "period"): ("rrr3_control", "controller", "control_period"),
@@ -79,9 +79,9 @@ def _schema(package: str, name: str) -> Schema:
     return load_schema(package, name)
 
 
-def node_parameters(node: str) -> Dict[str, Tuple[Any, ParamSpec]]:
+def node_parameters(node: str) -> dict[str, tuple[Any, ParamSpec]]:
     """Full parameter name -> (the node's default, its ParamSpec), in declaration order."""
-    out: Dict[str, Tuple[Any, ParamSpec]] = {}
+    out: dict[str, tuple[Any, ParamSpec]] = {}
     for section in NODES[node][1]:
         schema = _schema(section.package, section.schema)
         for name, spec in schema.specs.items():
@@ -101,7 +101,7 @@ def _plain(value: Any) -> Any:
 
 def params_file_text(node: str) -> str:
     """The --params-file YAML of ``node``: every declared parameter at its default."""
-    params: Dict[str, Any] = {}
+    params: dict[str, Any] = {}
     for full, (value, _) in node_parameters(node).items():
         head, _, leaf = full.rpartition(".")
         if head:
@@ -175,7 +175,7 @@ def _infer(value: Any) -> str:
     return infer_type(value) or "-"
 
 
-def _markers(node: str) -> Tuple[str, str]:
+def _markers(node: str) -> tuple[str, str]:
     return f"<!-- params:{node} begin -->", f"<!-- params:{node} end -->"
 
 
@@ -200,7 +200,7 @@ def render_docs(text: str) -> str:
     return text
 
 
-def main(argv: List[str] | None = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """Write (default) or check (--check) the docs tables and the params files."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--check", action="store_true", help="exit 1 if a product differs")

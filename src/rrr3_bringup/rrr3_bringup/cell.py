@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional
+from typing import Any
 
 from rclpy.executors import ExternalShutdownException
 
@@ -49,7 +50,7 @@ SMOKE_DURATION_S = 0.02
 RUN_ERRORS = (*PROJECT_ERRORS, ControlError, SimError, ModelError, ValueError)
 
 
-def _summary(r: CellResult) -> Dict[str, Any]:
+def _summary(r: CellResult) -> dict[str, Any]:
     """What cell_summary.json holds for the run ``r``."""
     return {"scenario": r.scenario.name, "mode": r.trace.mode,
             "disturbance": dict(r.scenario.disturbance), "duration_s": r.scenario.duration,
@@ -73,7 +74,7 @@ def _smoke(_folder: str, _logger) -> str:
     return f"{result.steps} steps, rms_pos_err {1e3 * result.metrics['rms_pos_err_m']:.4f} mm"
 
 
-def _job(p: Dict[str, Any], _own: List[str], logger, stop: Optional[StopRequest] = None) -> int:
+def _job(p: dict[str, Any], _own: list[str], logger, stop: StopRequest | None = None) -> int:
     """The run of the parameters ``p`` (config/cell.yaml); returns the exit code. stop: the
     stop request the run polls (SIGINT/SIGTERM: the run ends, nothing is written, exit 0)."""
     try:
@@ -111,7 +112,7 @@ def _job(p: Dict[str, Any], _own: List[str], logger, stop: Optional[StopRequest]
         return EXIT_FAILED
 
 
-def main(args: Optional[list] = None) -> int:
+def main(args: list | None = None) -> int:
     """``ros2 run rrr3_bringup cell --ros-args -p scenario:=demo -p output_dir:=results/demo``
     (module docstring); returns the exit code. The run takes a DDS domain of its own unless
     ROS_DOMAIN_ID or the domain_id parameter says otherwise (rrr3_bringup.isolation), chosen

@@ -44,9 +44,10 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence, TextIO
+from typing import Any, TextIO
 
 import yaml
 
@@ -126,7 +127,7 @@ def write_params_file(path: Path, values: Mapping[str, Any]) -> Path:
     return path
 
 
-def child_command(node: GraphNode, params_file: Path, namespace: str = "") -> List[str]:
+def child_command(node: GraphNode, params_file: Path, namespace: str = "") -> list[str]:
     """The command line of one child, as launch_ros's ``Node`` makes it."""
     cmd = [find_executable(node.package, node.executable), "--ros-args", "-r",
            f"__node:={node.name}"]
@@ -141,14 +142,14 @@ class Child:
 
     node: GraphNode
     proc: subprocess.Popen
-    log: Optional[TextIO] = None
+    log: TextIO | None = None
     ready: threading.Event = field(default_factory=threading.Event)
     eof: threading.Event = field(default_factory=threading.Event)
-    lines: List[str] = field(default_factory=list)
-    signalled: Optional[int] = None
+    lines: list[str] = field(default_factory=list)
+    signalled: int | None = None
     killed: bool = False
     signal_time: float = 0.0
-    pending: Optional[int] = None
+    pending: int | None = None
     started: float = field(default_factory=time.monotonic)
     #: the scheduling it got ('SCHED_FIFO 40', 'SCHED_OTHER', or why SCHED_FIFO was refused)
     scheduling: str = ""
@@ -174,7 +175,7 @@ class Child:
                 return
             self.killed = True
 
-    def record(self) -> Dict[str, Any]:
+    def record(self) -> dict[str, Any]:
         return {"exit_code": self.proc.returncode, "pid": self.proc.pid,
                 "signalled": signal.Signals(self.signalled).name if self.signalled else None,
                 "killed": self.killed, "ready": self.ready.is_set(),
@@ -202,15 +203,15 @@ def _pump(child: Child, echo: bool) -> None:
 class _Supervisor:
     """Starts, watches and stops the children of one run (see ``supervise``)."""
 
-    def __init__(self, folder: Path, logs: Optional[Path], namespace: str, env: Mapping[str, str],
+    def __init__(self, folder: Path, logs: Path | None, namespace: str, env: Mapping[str, str],
                  logger, echo: bool, start_timeout: float, stop_timeout: float,
-                 priorities: Optional[Mapping[str, int]] = None):
+                 priorities: Mapping[str, int] | None = None):
         self.folder, self.logs, self.namespace, self.env = folder, logs, namespace, dict(env)
         self.priorities = dict(priorities or {})
         self.logger, self.echo = logger, echo
         self.start_timeout, self.stop_timeout = start_timeout, stop_timeout
-        self.children: Dict[str, Child] = {}
-        self.interrupted: Optional[int] = None
+        self.children: dict[str, Child] = {}
+        self.interrupted: int | None = None
         self.signals = 0  # how many SIGINT/SIGTERM came
 
     def request(self, child: Child, signum: int) -> None:
@@ -327,7 +328,7 @@ class _Supervisor:
                 child.log.close()
 
 
-def _order(values: Mapping[str, Any]) -> List[GraphNode]:
+def _order(values: Mapping[str, Any]) -> list[GraphNode]:
     """Start order: trajectory, controller, the recorder (if any), then the simulator."""
     first = [n for n in GRAPH_NODES if n.name != "simulator"]
     if RECORDER_NODE.name in values:
@@ -335,7 +336,7 @@ def _order(values: Mapping[str, Any]) -> List[GraphNode]:
     return first + [n for n in GRAPH_NODES if n.name == "simulator"]
 
 
-def _read_summary(path: Optional[Path]) -> tuple:
+def _read_summary(path: Path | None) -> tuple:
     """(counters or None, why missing or None) from the simulator's summary file."""
     if path is None:
         return None, "no summary_path given"
@@ -355,13 +356,13 @@ def _write_json_atomically(path: Path, data: Mapping[str, Any]) -> None:
 
 
 def supervise(values: Mapping[str, Mapping[str, Any]], folder: Path, *, namespace: str = "",
-              logs: Optional[Path] = None, summary_path: Optional[Path] = None,
-              run_file: Optional[Path] = None, env: Optional[Mapping[str, str]] = None,
+              logs: Path | None = None, summary_path: Path | None = None,
+              run_file: Path | None = None, env: Mapping[str, str] | None = None,
               start_timeout: float = 60.0, wall_timeout: float = 120.0,
               stop_timeout: float = 15.0, handle_signals: bool = True, echo: bool = True,
-              logger=None, info: Optional[Mapping[str, Any]] = None,
+              logger=None, info: Mapping[str, Any] | None = None,
               early: Sequence[int] = (),
-              priorities: Optional[Mapping[str, int]] = None) -> Dict[str, Any]:
+              priorities: Mapping[str, int] | None = None) -> dict[str, Any]:
     """Run the graph of ``values`` (node name -> parameter values, process_parameter_values) as
     separate processes (module docstring); parameter files under ``folder``/params. Returns the
     run record (also written to ``run_file`` when given): ok, children {name: exit_code, pid,
@@ -378,7 +379,7 @@ def supervise(values: Mapping[str, Mapping[str, Any]], folder: Path, *, namespac
         previous = {s: signal.signal(s, sup.forward) for s in (signal.SIGINT, signal.SIGTERM)}
     if early:
         sup.interrupted, sup.signals = early[0], len(early)
-    error: Optional[str] = None
+    error: str | None = None
     t0 = time.monotonic()
     try:
         order = _order(values)
@@ -507,17 +508,17 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
     return EXIT_OK
 
 
-def main(argv: Optional[List[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """Entry point (module docstring); returns the exit code."""
     argv = list(sys.argv if argv is None else argv)
     namespace = namespace_of(argv)
     # From the start, a SIGINT/SIGTERM is noted (not a KeyboardInterrupt somewhere in the set-up,
     # nor SIGTERM's default death with children running): the supervisor acts on it.
-    early: List[int] = []
+    early: list[int] = []
     previous = {s: signal.signal(s, lambda signum, _frame: early.append(signum))
                 for s in (signal.SIGINT, signal.SIGTERM)}
 
-    def job(p: Dict[str, Any], _own: List[str], logger) -> int:
+    def job(p: dict[str, Any], _own: list[str], logger) -> int:
         try:
             if p["output_dir"]:
                 folder = Path(p["output_dir"]).absolute()

@@ -16,9 +16,10 @@ command-line parameters, defines them. This module imports no other executable's
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -58,15 +59,15 @@ class CellResult:
 
     scenario: Scenario
     trace: Trace
-    metrics: Dict[str, Any]
+    metrics: dict[str, Any]
     steps: int
     wall_s: float
     rtf: float
-    simulator_status: Dict[str, Any]
-    controller: Dict[str, Any]
-    bag: Optional[str] = None
+    simulator_status: dict[str, Any]
+    controller: dict[str, Any]
+    bag: str | None = None
     timing: str = "lockstep"
-    controller_history: Dict[str, np.ndarray] = field(default_factory=dict)
+    controller_history: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass
@@ -80,30 +81,30 @@ class CellGraph:
     scenario: Scenario
     context: rclpy.Context
     executor: Executor
-    params: Dict[str, List[Parameter]]
+    params: dict[str, list[Parameter]]
     deadline: float
     limit: float
-    nodes: Dict[str, Any] = field(default_factory=dict)
-    recorder: Optional[RecorderNode] = None
-    bag: Optional[str] = None
+    nodes: dict[str, Any] = field(default_factory=dict)
+    recorder: RecorderNode | None = None
+    bag: str | None = None
     #: stop(): a stop request (SIGINT/SIGTERM, rrr3_common.entry_point.StopRequest) ends the run
     stop: Callable[[], bool] = lambda: False
     #: the divergence stop (the scenario's divergence_overrides), fed after every spin
-    watch: Optional[DivergenceWatch] = None
+    watch: DivergenceWatch | None = None
 
     @property
     def simulator(self) -> SimulatorNode:
         return self.nodes["simulator"]
 
-    def producers(self) -> List[Any]:
+    def producers(self) -> list[Any]:
         """The graph nodes whose messages the recorder takes (not the recorder, not probes)."""
         return [self.nodes[n] for n in ("trajectory", "controller", "simulator") if n in self.nodes]
 
 
 def graph_parameters(scenario: Scenario, timing: str = "lockstep",
-                     simulator: Optional[Mapping[str, Any]] = None,
-                     controller: Optional[Mapping[str, Any]] = None,
-                     trajectory: Optional[Mapping[str, Any]] = None) -> Dict[str, List[Parameter]]:
+                     simulator: Mapping[str, Any] | None = None,
+                     controller: Mapping[str, Any] | None = None,
+                     trajectory: Mapping[str, Any] | None = None) -> dict[str, list[Parameter]]:
     """``graph_parameters.graph_parameter_values`` as rclpy Parameter overrides, per node."""
     values = graph_parameter_values(scenario, timing, simulator, controller, trajectory)
     return {name: [Parameter(k, value=v) for k, v in d.items()] for name, d in values.items()}
@@ -132,8 +133,8 @@ def _recorder_ready(g: CellGraph, timeout: float) -> None:
         raise CellError(f"cell: {exc}") from exc
 
 
-def new_graph(scenario: Scenario, params: Dict[str, List[Parameter]], context: rclpy.Context,
-              executor: str, bag: Optional[str], limit: float) -> CellGraph:
+def new_graph(scenario: Scenario, params: dict[str, list[Parameter]], context: rclpy.Context,
+              executor: str, bag: str | None, limit: float) -> CellGraph:
     """An empty graph of one run: a new executor ('events' | 'single_threaded') in ``context``,
     the deadline ``limit`` [s] from now, no node yet."""
     if executor == "events":
@@ -153,7 +154,7 @@ def build_nodes(g: CellGraph, overwrite: bool = False) -> None:
     added to the executor. The recorder comes after the trajectory, so that it subscribes
     /setpoint transient local (rosbag2's QoS adaptation) and gets the start window published
     before it existed. The simulator is not made yet (``wait_ready``)."""
-    common: Dict[str, Any] = dict(context=g.context, use_global_arguments=False)
+    common: dict[str, Any] = dict(context=g.context, use_global_arguments=False)
     g.nodes["trajectory"] = TrajectoryNode(parameter_overrides=g.params["trajectory"], **common)
     g.nodes["controller"] = ControllerNode(keep_history=True,
                                            parameter_overrides=g.params["controller"], **common)
@@ -182,7 +183,7 @@ def wait_ready(g: CellGraph) -> None:
     g.executor.add_node(sim)
 
 
-def run(g: CellGraph, on_step: Optional[Callable[[Dict[str, Any], Executor], None]] = None
+def run(g: CellGraph, on_step: Callable[[dict[str, Any], Executor], None] | None = None
         ) -> float:
     """Step 3: spin until the simulator stops; returns the wall time of the run [s]. CellError
     beyond the deadline or when the simulator stopped with an error; CellInterrupted once
@@ -275,16 +276,16 @@ def _close(g: CellGraph) -> None:
         node.destroy_node()
 
 
-def run_cell(scenario: Union[Scenario, str, Path], *, timing: str = "lockstep",
-             executor: str = "events", output_dir: Optional[Union[str, Path]] = None,
+def run_cell(scenario: Scenario | str | Path, *, timing: str = "lockstep",
+             executor: str = "events", output_dir: str | Path | None = None,
              record: bool = False, overwrite: bool = False,
-             wall_timeout: Optional[float] = None,
-             simulator_parameters: Optional[Mapping[str, Any]] = None,
-             controller_parameters: Optional[Mapping[str, Any]] = None,
-             trajectory_parameters: Optional[Mapping[str, Any]] = None,
-             on_step: Optional[Callable[[Dict[str, Any], Executor], None]] = None,
-             context_args: Optional[List[str]] = None,
-             stop: Optional[Callable[[], bool]] = None) -> CellResult:
+             wall_timeout: float | None = None,
+             simulator_parameters: Mapping[str, Any] | None = None,
+             controller_parameters: Mapping[str, Any] | None = None,
+             trajectory_parameters: Mapping[str, Any] | None = None,
+             on_step: Callable[[dict[str, Any], Executor], None] | None = None,
+             context_args: list[str] | None = None,
+             stop: Callable[[], bool] | None = None) -> CellResult:
     """Run ``scenario`` (a Scenario, a packaged name or a YAML path) through the ROS graph in one
     process.
 
@@ -308,7 +309,7 @@ def run_cell(scenario: Union[Scenario, str, Path], *, timing: str = "lockstep",
     limit = wall_timeout if wall_timeout else 60.0 + 30.0 * scenario.duration
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=context_args)
-    g: Optional[CellGraph] = None
+    g: CellGraph | None = None
     try:
         g = new_graph(scenario, params, ctx, executor, bag, limit)
         if stop is not None:
@@ -324,7 +325,7 @@ def run_cell(scenario: Union[Scenario, str, Path], *, timing: str = "lockstep",
         rclpy.try_shutdown(context=ctx)
 
 
-def format_table(results: List[CellResult]) -> str:
+def format_table(results: list[CellResult]) -> str:
     """A short results table of cell runs (rrr3_study.metrics.format_metrics_table: RMS/max
     errors, peak torques...), with each run's mode, disturbance and real-time factor."""
     label = {id(r): f"{r.scenario.name or '-'}" for r in results}

@@ -21,8 +21,9 @@ Only core modules are imported here (no rclpy): tests/test_core_purity.py checks
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Dict, Mapping, Optional, Tuple
+from typing import Any
 
 from rrr3_control.controllers import load_controller_config
 from rrr3_model.params import load_robot_params
@@ -56,7 +57,7 @@ class GraphNode:
 
 
 #: The graph's nodes in start order: the simulator last (nothing steps before the others exist).
-GRAPH_NODES: Tuple[GraphNode, ...] = (GraphNode("trajectory", "rrr3_control", "trajectory"),
+GRAPH_NODES: tuple[GraphNode, ...] = (GraphNode("trajectory", "rrr3_control", "trajectory"),
                                       GraphNode("controller", "rrr3_control", "controller"),
                                       GraphNode("simulator", "rrr3_sim", "simulator"))
 #: The recorder, when a run is recorded (started before the simulator).
@@ -96,7 +97,7 @@ def _ros_value(value: Any) -> Any:
     return value
 
 
-def _floats(mapping: Mapping[str, Any], reference: Mapping[str, Any]) -> Dict[str, Any]:
+def _floats(mapping: Mapping[str, Any], reference: Mapping[str, Any]) -> dict[str, Any]:
     """Cast numbers to the type of the reference default (ROS parameter types are strict)."""
     out = {}
     for k, v in mapping.items():
@@ -111,10 +112,10 @@ def _floats(mapping: Mapping[str, Any], reference: Mapping[str, Any]) -> Dict[st
 
 
 def graph_parameter_values(scenario: Scenario, timing: str = "lockstep",
-                           simulator: Optional[Mapping[str, Any]] = None,
-                           controller: Optional[Mapping[str, Any]] = None,
-                           trajectory: Optional[Mapping[str, Any]] = None
-                           ) -> Dict[str, Dict[str, Any]]:
+                           simulator: Mapping[str, Any] | None = None,
+                           controller: Mapping[str, Any] | None = None,
+                           trajectory: Mapping[str, Any] | None = None
+                           ) -> dict[str, dict[str, Any]]:
     """Parameter values of each graph node for ``scenario``: {'simulator': {name: value},
     'trajectory': {...}, 'controller': {...}} (module docstring). timing: 'lockstep' |
     'realtime'. simulator, controller, trajectory: extra node parameters (e.g. decimations,
@@ -151,11 +152,11 @@ def graph_parameter_values(scenario: Scenario, timing: str = "lockstep",
 
 
 def scenario_with(scenario: Scenario, mode: str = "", disturbance: str = "",
-                  duration: Optional[float] = None) -> Scenario:
+                  duration: float | None = None) -> Scenario:
     """``scenario`` with the arguments the executables and the launch file take ('' / None =
     the scenario's own): controller mode, named disturbance (rrr3_sim disturbances.yaml),
     duration [s] (> 0). ScenarioError on a bad one."""
-    changes: Dict[str, Any] = {}
+    changes: dict[str, Any] = {}
     if mode:
         changes["mode"] = mode
     if disturbance:
@@ -167,8 +168,8 @@ def scenario_with(scenario: Scenario, mode: str = "", disturbance: str = "",
 
 def process_parameter_values(scenario: Scenario, timing: str = "lockstep", *,
                              bag: str = "", overwrite: bool = False, summary_path: str = "",
-                             simulator: Optional[Mapping[str, Any]] = None
-                             ) -> Dict[str, Dict[str, Any]]:
+                             simulator: Mapping[str, Any] | None = None
+                             ) -> dict[str, dict[str, Any]]:
     """``graph_parameter_values`` for the graph as separate processes (cell_processes, the
     launch file): the simulator also gets ``CROSS_PROCESS_SIMULATOR``, in real time the
     controller ``REALTIME_CROSS_PROCESS_CONTROLLER`` and the trajectory
@@ -206,7 +207,7 @@ def _flag(text: str, what: str) -> bool:
 def launch_parameter_values(scenario: str = "demo", mode: str = "", disturbance: str = "",
                             duration: str = "", timing: str = "lockstep", bag: str = "",
                             overwrite: str = "false", summary_path: str = ""
-                            ) -> Dict[str, Dict[str, Any]]:
+                            ) -> dict[str, dict[str, Any]]:
     """``process_parameter_values`` from the launch arguments of launch/cell.launch.py (strings
     as launch gives them; '' = the scenario's value): scenario name or YAML path, controller
     mode, named disturbance, duration [s], timing, bag directory ('' = no recorder), overwrite

@@ -19,7 +19,8 @@ the watch flagged, as the ROS-free loop ends its own.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Dict, Mapping, Optional, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -49,7 +50,7 @@ def trace_from_histories(sim: Mapping[str, np.ndarray], ctl: Mapping[str, np.nda
     shaped = {k: np.asarray(sim[k], dtype=float).reshape(n, 3) for k in ("pose", "pose_dot", "disturbance",
                                                                          "applied_torque")}
     sim_sat = np.asarray(sim["saturated"], dtype=bool).reshape(n)
-    cols: Dict[str, Any] = {dst: np.full((n, 3), np.nan) for dst, _ in _CONTROLLER_COLUMNS}
+    cols: dict[str, Any] = {dst: np.full((n, 3), np.nan) for dst, _ in _CONTROLLER_COLUMNS}
     sat = np.zeros(n, dtype=bool)
     near = np.zeros(n, dtype=bool)
     margin = np.full(n, np.nan)
@@ -103,10 +104,10 @@ class DivergenceWatch:
         self.monitor = DivergenceMonitor(criterion)
         self.trajectory = trajectory
         self.reason = ""
-        self.stop_step: Optional[int] = None
+        self.stop_step: int | None = None
         self._k = 0         # the next simulator step to check
         self._j = 0         # the next controller row to index
-        self._rows: Dict[int, int] = {}  # step -> controller row
+        self._rows: dict[int, int] = {}  # step -> controller row
 
     def check(self, sim_rows: Mapping[str, Sequence[Any]],
               ctl_rows: Mapping[str, Sequence[Any]]) -> str:

@@ -24,8 +24,8 @@ from __future__ import annotations
 import fcntl
 import os
 import sys
+from collections.abc import MutableMapping
 from dataclasses import dataclass
-from typing import List, MutableMapping, Optional
 
 from .errors import IsolationError
 
@@ -59,7 +59,7 @@ def _lock_path(domain: int, lock_dir: str) -> str:
     return os.path.join(lock_dir, f"rrr3_dds_domain_{domain}.lock")
 
 
-def _try_lock(domain: int, lock_dir: str) -> Optional[int]:
+def _try_lock(domain: int, lock_dir: str) -> int | None:
     """An fd holding the exclusive lock of ``domain``, or None when another process holds it."""
     if domain in _HELD:
         return None  # this process already uses it for another run
@@ -75,8 +75,8 @@ def _try_lock(domain: int, lock_dir: str) -> Optional[int]:
     return fd
 
 
-def isolate(domain_id: int = -1, environ: Optional[MutableMapping[str, str]] = None,
-            lock_dir: str = LOCK_DIR, pid: Optional[int] = None) -> Isolation:
+def isolate(domain_id: int = -1, environ: MutableMapping[str, str] | None = None,
+            lock_dir: str = LOCK_DIR, pid: int | None = None) -> Isolation:
     """Set ``ROS_DOMAIN_ID`` (and the discovery range) in ``environ`` (os.environ) for this run;
     see the module docstring. domain_id >= 0: that one; -1: the environment's, else one of its
     own. Call it before rclpy.init. IsolationError when every domain in DOMAINS is taken."""
@@ -106,7 +106,7 @@ def isolate(domain_id: int = -1, environ: Optional[MutableMapping[str, str]] = N
 
 
 def choose_domain(executable: str, refused: int,
-                  refusal: str = "refused to start: ") -> Optional[int]:
+                  refusal: str = "refused to start: ") -> int | None:
     """The domain choice of an executable's ``main`` (``cell``, ``reproduce``, ``python -m
     rrr3_bringup.isolation``), made before any rclpy context exists: ``isolate()``, then
     ``<executable>: DDS domain ...`` (Isolation.describe) on stderr, and None. When isolate()
@@ -121,7 +121,7 @@ def choose_domain(executable: str, refused: int,
     return None
 
 
-def main(argv: Optional[List[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """``python -m rrr3_bringup.isolation CMD [ARGS...]``: CMD in a domain of its own (unless
     ROS_DOMAIN_ID is set), the lock kept across ``exec`` for CMD's life."""
     argv = sys.argv[1:] if argv is None else argv

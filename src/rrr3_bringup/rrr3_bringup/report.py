@@ -24,8 +24,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
+from typing import Any
 
 from rrr3_control.controllers import is_afc_mode
 from rrr3_recording.bag_io import read_run
@@ -43,14 +44,14 @@ def _stderr(msg: str) -> None:
     print(f"report: WARNING: {msg}", file=sys.stderr)
 
 
-def run_metrics(run: RunData) -> Dict[str, Any]:
+def run_metrics(run: RunData) -> dict[str, Any]:
     """The issue-5 metrics of a recorded run (rrr3_study.metrics.tracking_metrics)."""
     return tracking_metrics(run.t, run.desired_pose, run.actual_pose, run.torque, run.saturated,
                             disturbance=run.disturbance, disturbance_estimate=run.disturbance_estimate,
                             afc=run.afc)
 
 
-def segment_metrics(run: RunData) -> List[Dict[str, Any]]:
+def segment_metrics(run: RunData) -> list[dict[str, Any]]:
     """Per mode segment (the run cut at each mode switch read from /controller/status): mode,
     t_start, t_end [s], steps, and the metrics over that segment's samples alone (AFC judged
     by the segment's own mode)."""
@@ -97,7 +98,7 @@ def _has_disturbance_plot(runs: Mapping[str, RunData]) -> bool:
     return any((r.disturbance is not None and r.disturbance_model not in ("", "none")) or r.afc for r in runs.values())
 
 
-def _figures(runs: Mapping[str, RunData], out: Path, prefix: str, what: str) -> List[Path]:
+def _figures(runs: Mapping[str, RunData], out: Path, prefix: str, what: str) -> list[Path]:
     files = [plots.path_figure(runs, out / f"{prefix}path.png", f"Path in the plane: desired vs actual\n({what})"),
              plots.torque_figure(runs, out / f"{prefix}torques.png", f"Actuated joint torques\n({what})"),
              plots.error_figure(runs, out / f"{prefix}error.png", f"Tracking error (desired minus actual)\n({what})")]
@@ -107,7 +108,7 @@ def _figures(runs: Mapping[str, RunData], out: Path, prefix: str, what: str) -> 
     return files
 
 
-def open_run(bag: Union[str, Path], warn: Callable[[str], None] = _stderr) -> RunData:
+def open_run(bag: str | Path, warn: Callable[[str], None] = _stderr) -> RunData:
     """read_run, after ``reindex`` (with a warning) when the bag has no metadata.yaml (a killed
     recorder); a warning when the data are incomplete."""
     path = Path(bag)
@@ -125,7 +126,7 @@ def open_run(bag: Union[str, Path], warn: Callable[[str], None] = _stderr) -> Ru
     return run
 
 
-def run_report_metrics(run: RunData) -> Dict[str, Any]:
+def run_report_metrics(run: RunData) -> dict[str, Any]:
     """metrics.json of one run: the metrics, ``data_complete``, ``data_note``, ``modes``, the
     per-segment metrics (``segments``) and the ``coverage`` section."""
     metrics = run_metrics(run)
@@ -137,8 +138,8 @@ def run_report_metrics(run: RunData) -> Dict[str, Any]:
     return metrics
 
 
-def report_run(bag: Union[str, Path], out_dir: Union[str, Path], label: str = "",
-               warn: Callable[[str], None] = _stderr, animation: str = "") -> Dict[str, Any]:
+def report_run(bag: str | Path, out_dir: str | Path, label: str = "",
+               warn: Callable[[str], None] = _stderr, animation: str = "") -> dict[str, Any]:
     """Metrics and figures of one bag into ``out_dir``; returns the metrics (also in metrics.json).
     animation: '' (none), 'gif' or 'mp4': also ``out_dir/animation.<animation>``."""
     run = open_run(bag, warn)
@@ -156,16 +157,16 @@ def report_run(bag: Union[str, Path], out_dir: Union[str, Path], label: str = ""
     return metrics
 
 
-def report_overlay(runs: Mapping[str, RunData], out_dir: Union[str, Path], name: str, what: str = "") -> List[Path]:
+def report_overlay(runs: Mapping[str, RunData], out_dir: str | Path, name: str, what: str = "") -> list[Path]:
     """Overlay figures of several runs (label -> RunData) named ``<name>_*.png`` in ``out_dir``."""
     if not runs:
         raise ReportError("report: no runs to overlay")
     return _figures(runs, Path(out_dir), f"{name}_", what or ", ".join(runs))
 
 
-def report(bags: Sequence[Union[str, Path]], out_dir: Union[str, Path], labels: Optional[Sequence[str]] = None,
+def report(bags: Sequence[str | Path], out_dir: str | Path, labels: Sequence[str] | None = None,
            overlay: str = "overlay", warn: Callable[[str], None] = _stderr,
-           animation: str = "") -> Dict[str, Any]:
+           animation: str = "") -> dict[str, Any]:
     """Report on one or several bags (see the module docstring); returns what metrics.json holds."""
     if not bags:
         raise ReportError("report: give at least one bag")
@@ -185,7 +186,7 @@ def report(bags: Sequence[Union[str, Path]], out_dir: Union[str, Path], labels: 
     return table
 
 
-def smoke_job(folder: Union[str, Path]) -> Dict[str, Any]:
+def smoke_job(folder: str | Path) -> dict[str, Any]:
     """The smoke test's tiny job: the demo scenario for 0.02 s through the cell, recorded into
     ``folder/bag`` and reported into ``folder/report``; returns the bag's metrics."""
     from rrr3_study.scenario import resolve_scenario
@@ -199,7 +200,7 @@ def smoke_job(folder: Union[str, Path]) -> Dict[str, Any]:
     return report_run(result.bag, Path(folder) / "report", label="smoke")
 
 
-def main(argv: Optional[List[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """Entry point; exit code 0 on success and on SIGINT (executables contract), 1 on an error,
     2 for a bad or unknown ROS parameter."""
     from rrr3_common.entry_point import run_batch
@@ -215,7 +216,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                      sys.argv if argv is None else argv, _job, smoke_job=smoke, job_errors=PROJECT_ERRORS)
 
 
-def _job(ros: dict, own: List[str], logger) -> int:
+def _job(ros: dict, own: list[str], logger) -> int:
     from rrr3_common.entry_point import EXIT_FAILED
 
     parser = argparse.ArgumentParser(prog="report", description="metrics.json and paper-style figures from rosbag2 bags")

@@ -28,8 +28,9 @@ import json
 import shutil
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any
 
 import numpy as np
 
@@ -47,7 +48,7 @@ __all__ = ["MODES", "DISTURBANCES", "SETTINGS", "DEFAULT_OUTPUT", "reproduce", "
 
 MODES = ("rac", "flrac", "flrac_afc")
 #: The paper's disturbances by name (rrr3_sim config/disturbances.yaml: none, the harmonic one).
-DISTURBANCES: Dict[str, Dict[str, Any]] = {name: named_disturbance(name) for name in PAPER_DISTURBANCES}
+DISTURBANCES: dict[str, dict[str, Any]] = {name: named_disturbance(name) for name in PAPER_DISTURBANCES}
 #: The executable's parameters (config/reproduce.yaml).
 SETTINGS = load_node_settings("rrr3_bringup", "reproduce")
 DEFAULT_OUTPUT = Path(SETTINGS.defaults["output_dir"])
@@ -62,7 +63,7 @@ def _clear_bag(bag: Path) -> None:
     shutil.rmtree(bag)
 
 
-def _agree(a: Dict[str, Any], b: Dict[str, Any], rtol: float = 1e-12) -> Optional[str]:
+def _agree(a: dict[str, Any], b: dict[str, Any], rtol: float = 1e-12) -> str | None:
     """None when two metric dicts agree, else the first differing key: integers and None exactly,
     floats to ``rtol`` relative (no absolute slack: 0.0 must be 0.0)."""
     for key in METRIC_KEYS:
@@ -79,7 +80,7 @@ def _agree(a: Dict[str, Any], b: Dict[str, Any], rtol: float = 1e-12) -> Optiona
     return None
 
 
-def _missing_steps(bag_t: np.ndarray, run_t: np.ndarray) -> List[float]:
+def _missing_steps(bag_t: np.ndarray, run_t: np.ndarray) -> list[float]:
     """Times [s] of the run's control steps (``run_t`` (N,), the simulator's) absent from the bag's
     aligned stamps ``bag_t``, and bag stamps that are no step of the run (compared to the
     microsecond); [] when the bag has exactly the run's steps."""
@@ -90,9 +91,9 @@ def _missing_steps(bag_t: np.ndarray, run_t: np.ndarray) -> List[float]:
     return [1e-6 * v for v in sorted(set(want.tolist()) ^ set(have.tolist()))]
 
 
-def reproduce(output_dir: Union[str, Path] = DEFAULT_OUTPUT, duration: Optional[float] = None,
+def reproduce(output_dir: str | Path = DEFAULT_OUTPUT, duration: float | None = None,
               modes: Sequence[str] = MODES, disturbances: Sequence[str] = tuple(DISTURBANCES),
-              log=print, stop=None) -> Dict[str, Dict[str, Any]]:
+              log=print, stop=None) -> dict[str, dict[str, Any]]:
     """Run, record and report every mode x disturbance; returns the metrics keyed '<mode>/<dist>'.
 
     stop(): a stop request polled by each run (rrr3_common.entry_point.StopRequest): the run in
@@ -103,9 +104,9 @@ def reproduce(output_dir: Union[str, Path] = DEFAULT_OUTPUT, duration: Optional[
 
     out = Path(output_dir).absolute()
     out.mkdir(parents=True, exist_ok=True)
-    table: Dict[str, Dict[str, Any]] = {}
-    runs: Dict[Tuple[str, str], Any] = {}
-    info: Dict[str, Any] = {}
+    table: dict[str, dict[str, Any]] = {}
+    runs: dict[tuple[str, str], Any] = {}
+    info: dict[str, Any] = {}
     for dname in disturbances:
         if dname not in DISTURBANCES:
             raise ReproductionError(f"reproduce: unknown disturbance {dname!r}; known: {sorted(DISTURBANCES)}")
@@ -159,7 +160,7 @@ def reproduce(output_dir: Union[str, Path] = DEFAULT_OUTPUT, duration: Optional[
     return table
 
 
-def main(argv: Optional[List[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """Entry point; exit code 0 on success and on SIGINT (executables contract; the runs made so
     far stay in the output folder, metrics.json is written only at the end), 1 when a run or a
     check failed, 2 for a bad or unknown parameter. Messages go to the ROS log. The runs take a
@@ -184,7 +185,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                      interrupted="interrupted; metrics.json not written", stop=stop, ignore_late_signals=argv is None)
 
 
-def _job(ros: dict, own: List[str], logger, stop=None) -> int:
+def _job(ros: dict, own: list[str], logger, stop=None) -> int:
     from rrr3_common.entry_point import EXIT_FAILED, EXIT_REFUSED
 
     parser = argparse.ArgumentParser(prog="reproduce", description="the paper's six runs through the ROS graph")

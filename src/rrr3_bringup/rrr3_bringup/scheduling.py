@@ -24,7 +24,7 @@ By hand: ``chrt -f 40 ros2 run rrr3_sim simulator ...`` (from the start, the who
 from __future__ import annotations
 
 import os
-from typing import Dict, Mapping
+from collections.abc import Mapping
 
 __all__ = ["PRIORITY_OFFSETS", "child_priorities", "set_fifo", "describe_policy"]
 
@@ -37,7 +37,7 @@ PRIORITY_OFFSETS: Mapping[str, int] = {
 }
 
 
-def child_priorities(priority: int, names) -> Dict[str, int]:
+def child_priorities(priority: int, names) -> dict[str, int]:
     """SCHED_FIFO priority per node of ``names`` for ``realtime_priority`` = priority (0: {});
     every priority at least 1."""
     if priority <= 0:

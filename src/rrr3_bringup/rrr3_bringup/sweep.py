@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import List, Optional
 
 from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, run_batch
 from rrr3_common.params import load_node_settings
@@ -22,7 +21,7 @@ from .errors import PROJECT_ERRORS
 __all__ = ["main"]
 
 
-def _job(ros: dict, own: List[str], logger) -> int:
+def _job(ros: dict, own: list[str], logger) -> int:
     parser = argparse.ArgumentParser(
         prog="sweep", description="ROS-free closed-loop runs over scenario keys"
     )
@@ -65,7 +64,7 @@ def _smoke(folder: str, _logger) -> str:
     return f"a 2-run sweep of 0.02 s runs, {len(df)} rows"
 
 
-def main(argv: Optional[List[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """``ros2 run rrr3_bringup sweep <spec> [-o folder] --ros-args -p scheduler:=<address>``: exit
     0 on success and on SIGINT (the rows finished so far are kept), 1 on an error, 2 for a bad or
     unknown ROS parameter (config/sweep.yaml)."""

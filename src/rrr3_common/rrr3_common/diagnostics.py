@@ -22,7 +22,8 @@ diagnostic_msgs/DiagnosticArray (status name '<node>: <group>', hardware_id, key
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -107,7 +108,7 @@ class Check(NamedTuple):
     name: str
     level: int
     message: str
-    values: Tuple[Tuple[str, str], ...]
+    values: tuple[tuple[str, str], ...]
 
 
 def _fmt(v: Any) -> str:
@@ -133,13 +134,13 @@ class DiagnosticsMonitor:
                     raise ValueError(f"diagnostics {name}/{r.key}: a margin needs error <= warn, "
                                      f"got [{r.warn}, {r.error}]")
         self.groups = {k: tuple(v) for k, v in groups.items()}
-        self._previous: Dict[str, int] = {}
+        self._previous: dict[str, int] = {}
 
-    def evaluate(self, values: Mapping[str, Any]) -> List[Check]:
+    def evaluate(self, values: Mapping[str, Any]) -> list[Check]:
         """One ``Check`` per group for the current ``values`` (key -> number, bool or str);
         count increases are taken against the previous call (the first call: against 0)."""
         out = []
-        seen: Dict[str, int] = {}
+        seen: dict[str, int] = {}
         for name, rules in self.groups.items():
             level, faults, shown = OK, [], []
             for r in rules:
@@ -188,7 +189,7 @@ def fill_diagnostic_array(msg: DiagnosticArray, checks: Sequence[Check], stamp_n
     return msg
 
 
-def level_of(status: DiagnosticStatus) -> Optional[int]:
+def level_of(status: DiagnosticStatus) -> int | None:
     """The level of a received DiagnosticStatus as an int (its ``level`` is a byte)."""
     lv = status.level
     return lv[0] if isinstance(lv, (bytes, bytearray)) else int(lv)

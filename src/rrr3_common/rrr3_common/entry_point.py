@@ -73,7 +73,8 @@ import signal
 import tempfile
 import threading
 import traceback
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Type
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -117,9 +118,9 @@ class StopRequest:
     """
 
     def __init__(self) -> None:
-        self.signum: Optional[int] = None
+        self.signum: int | None = None
         self.count = 0
-        self._previous: Dict[int, Any] = {}
+        self._previous: dict[int, Any] = {}
 
     def __call__(self) -> bool:
         return self.signum is not None
@@ -147,16 +148,16 @@ class StopRequest:
             signal.signal(s, h)
 
 
-def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]] = None, *,
-             startup_errors: Tuple[Type[BaseException], ...] = (),
-             runtime_errors: Tuple[Type[BaseException], ...] = (),
-             finished: Optional[Callable[[Any], bool]] = None,
-             exit_code: Optional[Callable[[Any], int]] = None,
-             before_ready: Optional[Callable[[Any, Callable[[], bool]], None]] = None,
-             on_exit: Optional[Callable[[Any, str], None]] = None,
-             keep_signal_handlers: Optional[bool] = None,
-             spin_once: Optional[Callable[[Any, Any], None]] = None,
-             teardown_timeout: Optional[float] = None) -> int:
+def run_node(factory: Callable[[], Any], name: str, args: Sequence[str] | None = None, *,
+             startup_errors: tuple[type[BaseException], ...] = (),
+             runtime_errors: tuple[type[BaseException], ...] = (),
+             finished: Callable[[Any], bool] | None = None,
+             exit_code: Callable[[Any], int] | None = None,
+             before_ready: Callable[[Any, Callable[[], bool]], None] | None = None,
+             on_exit: Callable[[Any, str], None] | None = None,
+             keep_signal_handlers: bool | None = None,
+             spin_once: Callable[[Any, Any], None] | None = None,
+             teardown_timeout: float | None = None) -> int:
     """Run the node ``factory()`` as an executable named ``name``; returns the exit code.
 
     startup_errors: exception types of a refused construction (besides CommonError, ValueError and
@@ -186,7 +187,7 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
     try:
         rclpy.init(args=None if args is None else list(args),
                    signal_handler_options=SignalHandlerOptions.NO if installed else None)
-        made: Dict[str, Any] = {}
+        made: dict[str, Any] = {}
         code = EXIT_FAILED  # an unexpected exception from _run propagates
         note = ""
         try:
@@ -340,10 +341,10 @@ def batch_parameters(name: str, settings: NodeSettings, args: Sequence[str]) -> 
 
 
 def run_batch(name: str, settings: NodeSettings, argv: Sequence[str],
-              job: Callable[[dict, List[str], object], int], *,
+              job: Callable[[dict, list[str], object], int], *,
               smoke_job: Callable[[str, object], str],
-              job_errors: Tuple[Type[BaseException], ...],
-              interrupted: str = "interrupted", stop: Optional[StopRequest] = None,
+              job_errors: tuple[type[BaseException], ...],
+              interrupted: str = "interrupted", stop: StopRequest | None = None,
               ignore_late_signals: bool = False) -> int:
     """``main()`` of a batch executable ``name``; returns the exit code.
 

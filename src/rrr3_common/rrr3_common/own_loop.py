@@ -23,7 +23,8 @@ An entry's third field ``once``: take at most one message of that subscription p
 from __future__ import annotations
 
 import time
-from typing import Any, Callable, Optional, Sequence, Tuple
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
@@ -33,7 +34,7 @@ __all__ = ["OwnLoop", "SERVICE_PERIOD_S"]
 SERVICE_PERIOD_S = 0.01
 
 #: (subscription, handler(message), once)
-Entry = Tuple[Any, Callable[[Any], None], bool]
+Entry = tuple[Any, Callable[[Any], None], bool]
 
 
 class OwnLoop:
@@ -49,9 +50,9 @@ class OwnLoop:
         self.service_period = float(service_period)
         #: monotonic time [s] of the executor's next turn
         self.next_service = 0.0
-        self._wait_set: Optional[Any] = None
+        self._wait_set: Any | None = None
 
-    def serve(self, executor: Any, now: Optional[float] = None) -> bool:
+    def serve(self, executor: Any, now: float | None = None) -> bool:
         """Give ``executor`` a non-blocking turn (``spin_once(timeout_sec=0)``) when one is due;
         True if it had one. now: time.monotonic() if None."""
         now = time.monotonic() if now is None else now

@@ -32,7 +32,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -117,7 +118,7 @@ def _descriptor(name: str, spec: ParamSpec, ptype: int) -> ParameterDescriptor:
 
 
 def declare_parameters(node, defaults: Mapping[str, Any], specs: Mapping[str, ParamSpec],
-                       prefix: str = "") -> List[str]:
+                       prefix: str = "") -> list[str]:
     """Declare ``prefix + name`` for every name in ``defaults`` with its spec; returns the full names.
 
     Every default needs a spec (a missing one is a ParameterSpecError: no undocumented parameter).
@@ -135,7 +136,7 @@ def declare_parameters(node, defaults: Mapping[str, Any], specs: Mapping[str, Pa
     return names
 
 
-def _dataclass_defaults(instance: Any, skip: Iterable[str] = ()) -> Dict[str, Any]:
+def _dataclass_defaults(instance: Any, skip: Iterable[str] = ()) -> dict[str, Any]:
     out = {}
     for f in dataclasses.fields(instance):
         if f.name in skip:
@@ -145,13 +146,13 @@ def _dataclass_defaults(instance: Any, skip: Iterable[str] = ()) -> Dict[str, An
 
 
 def declare_dataclass(node, instance: Any, specs: Mapping[str, ParamSpec], prefix: str = "",
-                      skip: Iterable[str] = ()) -> List[str]:
+                      skip: Iterable[str] = ()) -> list[str]:
     """Declare one parameter per field of the dataclass ``instance`` (defaults = its values)."""
     return declare_parameters(node, _dataclass_defaults(instance, skip), specs, prefix)
 
 
 def read_parameters(node, names: Sequence[str], prefix: str = "",
-                    validator: Optional["ParameterValidator"] = None) -> Dict[str, Any]:
+                    validator: ParameterValidator | None = None) -> dict[str, Any]:
     """Values of the declared parameters ``names`` (full names), keyed without ``prefix``.
 
     validator: also check the start-up values (overrides bypass the on-set callback, and rclpy
@@ -179,11 +180,11 @@ class ParameterValidator:
     """
 
     def __init__(self, specs: Mapping[str, ParamSpec],
-                 extra: Sequence[Callable[[list], Optional[str]]] = ()):
+                 extra: Sequence[Callable[[list], str | None]] = ()):
         self.specs = dict(specs)
         self.extra = list(extra)
 
-    def reason(self, name: str, value: Any) -> Optional[str]:
+    def reason(self, name: str, value: Any) -> str | None:
         """Why ``value`` is not acceptable for ``name`` (None if it is; ParamSpec.reason)."""
         spec = self.specs.get(name)
         return None if spec is None else spec.reason(name, value)
@@ -241,7 +242,7 @@ def refuse_undeclared(node) -> None:
             f"declared: {', '.join(declared)}")
 
 
-def declare_settings(node, settings: NodeSettings, prefix: str = "") -> Dict[str, Any]:
+def declare_settings(node, settings: NodeSettings, prefix: str = "") -> dict[str, Any]:
     """Declare ``settings`` on ``node`` (descriptors), install their validator as the on-set
     callback, refuse undeclared overrides, and return the validated start-up values (keyed
     without ``prefix``). For nodes whose only parameters are their own settings (the batch

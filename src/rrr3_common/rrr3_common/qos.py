@@ -27,7 +27,8 @@ acknowledged (the simulator, the controller and the trajectory on exit).
 from __future__ import annotations
 
 import time
-from typing import Any, Iterable, List
+from collections.abc import Iterable
+from typing import Any
 
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -69,7 +70,7 @@ def setpoint_qos(depth: int) -> QoSProfile:
 EXIT_ACK_TIMEOUT_S = 4.0
 
 
-def wait_for_acks(publishers: Iterable, timeout: float) -> List[str]:
+def wait_for_acks(publishers: Iterable, timeout: float) -> list[str]:
     """Wait until every reader matched by each of ``publishers`` (rclpy Publisher) acknowledged
     all its samples, ``timeout`` [s wall] for all of them together (a reader that died holds a
     wait until DDS declares it gone; the bound keeps an exit prompt). Returns the topic names
@@ -87,7 +88,7 @@ def wait_for_acks(publishers: Iterable, timeout: float) -> List[str]:
     return left
 
 
-def wait_for_acks_on_exit(node: Any, publishers: Iterable, timeout: float) -> List[str]:
+def wait_for_acks_on_exit(node: Any, publishers: Iterable, timeout: float) -> list[str]:
     """``wait_for_acks`` before ``node`` exits (a process that exits at once takes its unsent or
     unrepaired samples with it: a separate recorder would miss the last ones); a warning on the
     node's logger names the topics still not acknowledged. Returns them."""

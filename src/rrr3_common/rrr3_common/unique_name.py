@@ -29,7 +29,8 @@ from __future__ import annotations
 import contextlib
 import functools
 import time
-from typing import Any, Callable, Optional
+from collections.abc import Callable
+from typing import Any
 
 from .errors import DuplicateNodeNameError
 
@@ -60,7 +61,7 @@ def _advice(node: Any) -> str:
             f"the graph until its DDS lease expires")
 
 
-def wait_for_unique_name(node: Any, wait_s: float, *, stop: Optional[Callable[[], bool]] = None,
+def wait_for_unique_name(node: Any, wait_s: float, *, stop: Callable[[], bool] | None = None,
                          poll_s: float = POLL_S) -> None:
     """Watch the graph for ``wait_s`` [s wall] (at least one look); DuplicateNodeNameError as soon
     as another node named like ``node`` is seen. Returns early when ``stop()`` becomes true (a
@@ -90,7 +91,7 @@ class SameNameMonitor:
         self.node = node
         self.count = 0
         self.appearances = 0
-        self._warned_at: Optional[float] = None
+        self._warned_at: float | None = None
         kw = {} if clock is None else {"clock": clock}
         self.timer = node.create_timer(float(period_s), self.check, **kw)
 

@@ -17,7 +17,8 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Iterable, List, NamedTuple, Sequence, Tuple
+from collections.abc import Iterable, Sequence
+from typing import NamedTuple
 
 import numpy as np
 from geometry_msgs.msg import Point, PoseStamped
@@ -67,7 +68,7 @@ class MarkerSpec(NamedTuple):
     id: int
     kind: str
     points: np.ndarray
-    colour: Tuple[float, float, float, float]
+    colour: tuple[float, float, float, float]
     scale: float
 
 
@@ -80,7 +81,7 @@ def _pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a, b], axis=1).reshape(-1, 2)
 
 
-def mechanism_markers(geometry) -> List[MarkerSpec]:
+def mechanism_markers(geometry) -> list[MarkerSpec]:
     """The mechanism at one instant as ``MarkerSpec`` rows, in ``MECHANISM_NAMESPACES`` order:
     base triangle O1 O2 O3 (closed line strip), motors O_i (spheres), active links O_i -> E_i and
     passive links E_i -> P_i (line lists), joints E_i then P_i (spheres), platform triangle
@@ -124,7 +125,7 @@ class Trail:
         return np.array(self._points, dtype=float).reshape(-1, 2)
 
 
-def planar_quaternion(phi: float) -> Tuple[float, float, float, float]:
+def planar_quaternion(phi: float) -> tuple[float, float, float, float]:
     """(x, y, z, w) of the rotation by phi [rad] about the z axis."""
     return (0.0, 0.0, math.sin(0.5 * phi), math.cos(0.5 * phi))
 

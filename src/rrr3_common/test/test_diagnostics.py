@@ -31,9 +31,9 @@ def test_levels_of_counts_and_margins():
         [OK, OK, WARN, WARN, ERROR, ERROR]
     assert margin_level(math.nan, 0.2, 0.05) == ERROR
     assert margin_level(math.inf, 0.2, 0.05) == OK
-    assert (OK, WARN, ERROR) == tuple(level_of(DiagnosticStatus(level=lv)) for lv in
+    assert tuple(level_of(DiagnosticStatus(level=lv)) for lv in
                                       (DiagnosticStatus.OK, DiagnosticStatus.WARN,
-                                       DiagnosticStatus.ERROR))
+                                       DiagnosticStatus.ERROR)) == (OK, WARN, ERROR)
 
 
 def _monitor():

@@ -6,7 +6,7 @@ import dataclasses
 import math
 import sys
 from dataclasses import dataclass
-from typing import Any, Tuple
+from typing import Any
 
 import pytest
 import rclpy
@@ -35,8 +35,8 @@ class Example:
     count: int = 4
     enabled: bool = True
     law: str = "rac"
-    limits: Tuple[float, ...] = (1.0, 2.0, 3.0)
-    modes: Tuple[int, ...] = (1, -1, 1)
+    limits: tuple[float, ...] = (1.0, 2.0, 3.0)
+    modes: tuple[int, ...] = (1, -1, 1)
 
 
 SPECS = {

@@ -12,8 +12,12 @@ from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 
 from rrr3_common.errors import DuplicateNodeNameError
-from rrr3_common.unique_name import (SameNameMonitor, fully_qualified_name, same_name_count,
-                                     wait_for_unique_name)
+from rrr3_common.unique_name import (
+    SameNameMonitor,
+    fully_qualified_name,
+    same_name_count,
+    wait_for_unique_name,
+)
 
 DOMAIN = 1 + (os.getpid() + 17) % 100
 

@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Optional, Tuple
+from typing import Any
 
 import numpy as np
 
@@ -130,7 +130,7 @@ def _used_torque(q: np.ndarray, commanded: np.ndarray, use_band: bool, lim: np.n
 @njit
 def afc_update_kernel(q: np.ndarray, nominal: np.ndarray, commanded: np.ndarray, use_band: bool,
                       lim: np.ndarray, band: float, alpha: float, y: np.ndarray, y_valid: bool,
-                      estimate: np.ndarray) -> Tuple[bool, bool]:
+                      estimate: np.ndarray) -> tuple[bool, bool]:
     """``ActiveForceControl.update`` (Eq. 32 with the bounds of the module docstring) in place:
     y (3,) the low-pass state (used if y_valid), estimate (3,) tau_d* [N m] (left as it is when
     the raw estimate is not finite). q, nominal, commanded, lim (3,) [N m]; use_band: bound Q to
@@ -196,10 +196,10 @@ class AfcParams:
     before it is bounded (anti-windup against torques the controller did not command) [N m], >= 0.
     """
 
-    inertia: Tuple[float, float, float]
+    inertia: tuple[float, float, float]
     combination: str
     cutoff_hz: float
-    torque_limit: Tuple[float, float, float]
+    torque_limit: tuple[float, float, float]
     torque_band: float
 
     def __post_init__(self) -> None:
@@ -248,14 +248,14 @@ class FirstOrderLowPass:
         if not (np.isfinite(dt) and dt > 0):
             raise ControlConfigError(f"low-pass: dt must be positive, got {dt!r}")
         self.alpha = 1.0 if cutoff_hz == 0 else float(1.0 - np.exp(-2.0 * np.pi * cutoff_hz * dt))
-        self._y: Optional[np.ndarray] = None
+        self._y: np.ndarray | None = None
 
     def reset(self) -> None:
         """Forget the state."""
         self._y = None
 
     @property
-    def state(self) -> Optional[np.ndarray]:
+    def state(self) -> np.ndarray | None:
         """Last output, shape (3,), or None after reset."""
         return None if self._y is None else self._y.copy()
 
@@ -307,9 +307,9 @@ class ActiveForceControl:
     def nominal_torque(
         self,
         theta_dd: np.ndarray,
-        mass: Optional[np.ndarray] = None,
-        bias: Optional[np.ndarray] = None,
-        inertia: Optional[np.ndarray] = None,
+        mass: np.ndarray | None = None,
+        bias: np.ndarray | None = None,
+        inertia: np.ndarray | None = None,
     ) -> np.ndarray:
         """Torque the nominal model explains for the measured acceleration theta_dd (shape (3,)).
 
@@ -336,7 +336,7 @@ class ActiveForceControl:
         self,
         q_measured: np.ndarray,
         nominal_torque: np.ndarray,
-        commanded: Optional[np.ndarray] = None,
+        commanded: np.ndarray | None = None,
     ) -> np.ndarray:
         """Eq. 32: tau_d* = Q - (nominal torque), low-pass filtered, bounded (module docstring);
         returns shape (3,) [N m].
@@ -365,8 +365,8 @@ class ActiveForceControl:
     def command(
         self,
         theta_ref_dd: np.ndarray,
-        computed_torque: Optional[np.ndarray] = None,
-        inertia: Optional[np.ndarray] = None,
+        computed_torque: np.ndarray | None = None,
+        inertia: np.ndarray | None = None,
     ) -> np.ndarray:
         """The AFC torque: classic IN theta_ref'' + tau_d*; model_based computed_torque + tau_d*.
         When it exceeds +-torque_limit, tau_d* is set back (back-calculation, module docstring) so

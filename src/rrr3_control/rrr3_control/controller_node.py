@@ -43,23 +43,26 @@ qualified name is on the graph, and later warns when one appears (``rrr3_common.
 from __future__ import annotations
 
 import time
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
-from diagnostic_msgs.msg import DiagnosticArray
-from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
-
-from rrr3_model.errors import ModelError
-from rrr3_model.model import Rrr3Model
-from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_common.entry_point import run_node
 from rrr3_common.own_loop import OwnLoop
-from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
-                                declare_parameters, load_node_settings, read_parameters,
-                                refuse_undeclared)
+from rrr3_common.params import (
+    ROBOT_SPECS,
+    ParameterValidator,
+    ParamSpec,
+    declare_dataclass,
+    declare_parameters,
+    load_node_settings,
+    read_parameters,
+    refuse_undeclared,
+)
 from rrr3_common.qos import (
     EXIT_ACK_TIMEOUT_S,
     GRAPH_QOS,
@@ -69,17 +72,33 @@ from rrr3_common.qos import (
 )
 from rrr3_common.stamps import decimation, msg_stamp_ns, pairing_key
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
+from rrr3_model.errors import ModelError
+from rrr3_model.model import Rrr3Model
+from rrr3_model.params import RobotParams, load_robot_params
+from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
 
-from .controllers import (CONTROLLERS, ActuatorSample, Controller, ControllerConfig, check_mode,
-                          controller_schema, load_controller_config)
-from .conversions import (fill_controller_status, fill_torque_command, sample_from_msg, setpoint_from_msg,
-                          torque_effort)
+from .controllers import (
+    CONTROLLERS,
+    ActuatorSample,
+    Controller,
+    ControllerConfig,
+    check_mode,
+    controller_schema,
+    load_controller_config,
+)
+from .conversions import (
+    fill_controller_status,
+    fill_torque_command,
+    sample_from_msg,
+    setpoint_from_msg,
+    torque_effort,
+)
 from .errors import ControlError
 from .inertia_estimation import REFERENCE_ESTIMATORS
 from .setpoint_buffer import Action, Pairing, SetpointBuffer
 from .setpoint_check import setpoint_rejection
-from .trajectory import Setpoint
 from .standard_outputs import ControllerHealth
+from .trajectory import Setpoint
 
 __all__ = ["ControllerNode", "CONTROLLER_SPECS", "main"]
 
@@ -115,7 +134,7 @@ def _warm_up(robot: RobotParams, config: ControllerConfig) -> None:
             pass
 
 
-def _mode_reason(params: list) -> Optional[str]:
+def _mode_reason(params: list) -> str | None:
     for p in params:
         if p.name == "mode":
             try:
@@ -215,11 +234,11 @@ class ControllerNode(Node):
         self.rejected_setpoints = 0
         self.stale_setpoints = 0
         self.held_samples = 0
-        self._last_key: Optional[int] = None
-        self._last_step: Optional[int] = None
+        self._last_key: int | None = None
+        self._last_step: int | None = None
         self._last_flags: tuple = ()
         self._keep = keep_history
-        self._hist: Dict[str, List[Any]] = {k: [] for k in (
+        self._hist: dict[str, list[Any]] = {k: [] for k in (
             "step", "t", "torque", "pose_estimate", "pose_error", "velocity_error", "disturbance_estimate",
             "desired_pose", "desired_velocity", "saturated", "near_singularity", "singularity_margin",
             "setpoint_stale", "setpoint_held", "mode")}
@@ -412,7 +431,7 @@ class ControllerNode(Node):
             h["setpoint_held"].append(held)
             h["mode"].append(out.mode)
 
-    def history(self) -> Dict[str, np.ndarray]:
+    def history(self) -> dict[str, np.ndarray]:
         """Per-sample arrays (keep_history=True): step, t (N,); torque, pose_estimate, pose_error,
         velocity_error, disturbance_estimate, desired_pose, desired_velocity (N, 3); saturated,
         near_singularity, singularity_margin, setpoint_stale, setpoint_held, mode (N,)."""
@@ -430,7 +449,7 @@ def _on_exit(node: ControllerNode, _reason: str) -> None:
     wait_for_acks_on_exit(node, (node._pub_cmd, node._pub_status), EXIT_ACK_TIMEOUT_S)
 
 
-def main(args: Optional[list] = None) -> int:
+def main(args: list | None = None) -> int:
     """``ros2 run rrr3_control controller [--ros-args -p mode:=flrac_afc ...]``: spins until
     SIGINT/SIGTERM (0); a refused start exits 2 (also when another node of its fully qualified
     name shows up within ``name_check_wait``), a run-time error 1

@@ -21,19 +21,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import (
     Any,
-    Callable,
-    Dict,
-    List,
-    Mapping,
     NamedTuple,
-    Optional,
     Protocol,
-    Tuple,
-    Union,
     cast,
 )
 
@@ -82,7 +76,7 @@ class ModeSpec(NamedTuple):
     adaptive: bool = False
 
 
-CONTROLLERS: Dict[str, ModeSpec] = {
+CONTROLLERS: dict[str, ModeSpec] = {
     "rac": ModeSpec("pd", False),
     "flrac": ModeSpec("fuzzy", False),
     "flrac_afc": ModeSpec("fuzzy", True),
@@ -120,7 +114,7 @@ def controller_schema() -> Schema:
     return _SCHEMA[0]
 
 
-def _triple(name: str, value: Any) -> Tuple[float, float, float]:
+def _triple(name: str, value: Any) -> tuple[float, float, float]:
     v = np.asarray(value, dtype=float)
     if v.shape == ():
         v = np.full(3, float(v))
@@ -146,17 +140,17 @@ class ControllerConfig:
 
     mode: str
     control_period: float
-    kp: Tuple[float, float, float]
-    kd: Tuple[float, float, float]
-    fuzzy_e_max: Tuple[float, float, float]
-    fuzzy_peaks_e: Tuple[float, float]
-    fuzzy_peaks_de: Tuple[float, float]
+    kp: tuple[float, float, float]
+    kd: tuple[float, float, float]
+    fuzzy_e_max: tuple[float, float, float]
+    fuzzy_peaks_e: tuple[float, float]
+    fuzzy_peaks_de: tuple[float, float]
     fuzzy_inference: str
-    afc_inertia: Tuple[float, float, float]
+    afc_inertia: tuple[float, float, float]
     afc_combination: str
     afc_cutoff_hz: float
     afc_torque_band: float
-    torque_limit: Tuple[float, float, float]
+    torque_limit: tuple[float, float, float]
     singularity_threshold: float
     aafc_estimator: str
     aafc_forgetting: float
@@ -242,13 +236,13 @@ class ControllerConfig:
             schedule_inertia=self.aafc_schedule_inertia,
         )
 
-    def replace(self, **overrides: Any) -> "ControllerConfig":
+    def replace(self, **overrides: Any) -> ControllerConfig:
         """A copy with some fields replaced (validated)."""
         return dataclasses.replace(self, **overrides)
 
 
 def load_controller_config(
-    path: Optional[Union[str, Path]] = None, overrides: Optional[Mapping[str, Any]] = None
+    path: str | Path | None = None, overrides: Mapping[str, Any] | None = None
 ) -> ControllerConfig:
     """ControllerConfig from YAML (default: the packaged config/controller.yaml) plus overrides."""
     if path is None:
@@ -325,7 +319,7 @@ def _finite3(a: np.ndarray) -> bool:
     return math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
 
 
-def _vec3(v: Any) -> Optional[np.ndarray]:
+def _vec3(v: Any) -> np.ndarray | None:
     """v as a finite float array of shape (3,), or None."""
     try:
         a = np.asarray(v, dtype=float)
@@ -347,9 +341,9 @@ class ControllerModel(Protocol):
     def control_terms(
         self,
         pose: np.ndarray,
-        pose_dot: Optional[np.ndarray] = None,
+        pose_dot: np.ndarray | None = None,
         *,
-        theta_dot: Optional[np.ndarray] = None,
+        theta_dot: np.ndarray | None = None,
     ) -> ControlTerms:
         """J, J_dot, M, C theta' + G, the margins and x' at pose (3,) (one compiled call)."""
         ...
@@ -397,7 +391,7 @@ class LinearPD:
 
 
 #: The outer loops a ModeSpec names, each built once per Controller from its ControllerConfig.
-OUTER_LOOPS: Dict[str, Callable[[ControllerConfig], OuterLoop]] = {
+OUTER_LOOPS: dict[str, Callable[[ControllerConfig], OuterLoop]] = {
     "pd": lambda config: LinearPD(np.asarray(config.kp), np.asarray(config.kd)),
     "fuzzy": lambda config: RuleCoupledFuzzyPD(config.fuzzy_params()),
 }
@@ -453,12 +447,12 @@ class Controller:
     """
 
     def __init__(
-        self, model: ControllerModel, config: ControllerConfig, mode: Optional[str] = None
+        self, model: ControllerModel, config: ControllerConfig, mode: str | None = None
     ):
         self.model = model
         self.config = config
         self._limit = np.asarray(config.torque_limit)
-        self.outer_loops: Dict[str, OuterLoop] = {
+        self.outer_loops: dict[str, OuterLoop] = {
             name: OUTER_LOOPS[name](config)
             for name in sorted({m.outer for m in CONTROLLERS.values()})
         }
@@ -474,7 +468,7 @@ class Controller:
         self.reset()
 
     # -- lifecycle ---------------------------------------------------------------------------------
-    def reset(self, seed_pose: Optional[np.ndarray] = None) -> None:
+    def reset(self, seed_pose: np.ndarray | None = None) -> None:
         """Forget all state. seed_pose (3,): first seed of the direct kinematics (default: the first
         setpoint's pose)."""
         self.afc.reset()
@@ -484,8 +478,8 @@ class Controller:
         self._pose = None if seed_pose is None else np.asarray(seed_pose, dtype=float).copy()
         self._vel = np.zeros(3)
         self._last_torque = np.zeros(3)
-        self._last_ref: Optional[Setpoint] = None
-        self._t_prev: Optional[float] = None
+        self._last_ref: Setpoint | None = None
+        self._t_prev: float | None = None
         self.rejected_inputs = 0
         self.faults = 0
         self.lost_samples = 0
@@ -497,13 +491,13 @@ class Controller:
         self.mode = new_mode
 
     @property
-    def pose_estimate(self) -> Optional[np.ndarray]:
+    def pose_estimate(self) -> np.ndarray | None:
         """Last good pose estimate (3,) or None before the first sample."""
         return None if self._pose is None else self._pose.copy()
 
     # -- the step ----------------------------------------------------------------------------------
     def update(
-        self, t: float, sample: JointSample, ref: Optional[Setpoint], setpoint_stale: bool = False
+        self, t: float, sample: JointSample, ref: Setpoint | None, setpoint_stale: bool = False
     ) -> ControlOutput:
         """One control step at time t [s].
 
@@ -550,7 +544,7 @@ class Controller:
             "; ".join(messages),
         )
 
-    def _read_inputs(self, sample: JointSample, ref: Optional[Setpoint], stale: bool) -> _Inputs:
+    def _read_inputs(self, sample: JointSample, ref: Setpoint | None, stale: bool) -> _Inputs:
         """Step 1: the sensor sample and the setpoint, checked (a malformed one is counted in
         rejected_inputs; a missing or malformed setpoint holds the last one, stale)."""
         theta, theta_d, theta_dd, q_meas = (
@@ -564,7 +558,7 @@ class Controller:
             )
         fields = None if ref is None else [_vec3(getattr(ref, n, None)) for n in Setpoint._fields]
         if fields is not None and all(f is not None for f in fields):
-            ref = Setpoint(*cast(List[np.ndarray], fields))
+            ref = Setpoint(*cast(list[np.ndarray], fields))
             self._last_ref = ref
         else:
             if ref is not None:
@@ -733,7 +727,7 @@ class Controller:
 
 
 def make_controller(
-    mode: str, model: ControllerModel, config: Optional[ControllerConfig] = None
+    mode: str, model: ControllerModel, config: ControllerConfig | None = None
 ) -> Controller:
     """A Controller for ``mode`` (one of CONTROLLERS) on the controller's own ``model``.
 

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -43,7 +42,7 @@ __all__ = [
 ]
 
 #: Inner input peaks (S1, S2) for which the product-sum fuzzy PD is exactly linear (level 1).
-LINEAR_PEAKS: Tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)
+LINEAR_PEAKS: tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)
 INFERENCE_METHODS = ("product_sum", "min_max")
 
 _N_SETS = 7  # input sets per input
@@ -77,7 +76,7 @@ def input_memberships(x: np.ndarray, peaks: np.ndarray) -> np.ndarray:
 
 
 @njit
-def _left_peak(x: float, peaks: np.ndarray) -> Tuple[int, float]:
+def _left_peak(x: float, peaks: np.ndarray) -> tuple[int, float]:
     """Index k in 0..5 of the left peak of the interval of ``peaks`` (7,) holding x, and the
     membership w of set k + 1 (set k has 1 - w): the scalar form of ``input_memberships``."""
     k = -1
@@ -143,11 +142,11 @@ class FuzzyPDParams:
     inference: 'product_sum' (centre average) or 'min_max' (centroid on a grid of centroid_points).
     """
 
-    kp: Tuple[float, float, float]
-    kd: Tuple[float, float, float]
-    e_max: Tuple[float, float, float]
-    peaks_e: Tuple[float, float] = LINEAR_PEAKS
-    peaks_de: Tuple[float, float] = LINEAR_PEAKS
+    kp: tuple[float, float, float]
+    kd: tuple[float, float, float]
+    e_max: tuple[float, float, float]
+    peaks_e: tuple[float, float] = LINEAR_PEAKS
+    peaks_de: tuple[float, float] = LINEAR_PEAKS
     inference: str = "product_sum"
     centroid_points: int = 1201
 
@@ -207,7 +206,7 @@ class RuleCoupledFuzzyPD:
             # (13, G)
             self._out_mf = np.stack([_trimf(self._grid, c - h, c, c + h) for c in _OUT_CENTRES])
 
-    def normalise(self, e: np.ndarray, de: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    def normalise(self, e: np.ndarray, de: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Eq. 28-29: normalised, clipped inputs; shapes (3,), (3,) in [-1, 1]."""
         e_n = np.clip(self.s_e * np.asarray(e, dtype=float), -1.0, 1.0)
         de_n = np.clip(self.s_de * np.asarray(de, dtype=float), -1.0, 1.0)
@@ -230,7 +229,7 @@ class RuleCoupledFuzzyPD:
         w = np.minimum(mu_e[:, :, None], mu_de[:, None, :])  # (n, 7, 7)
         strength = np.zeros((w.shape[0], _OUT_CENTRES.size))
         for k in range(_OUT_CENTRES.size):
-            mask = _RULE_INDEX == k
+            mask = k == _RULE_INDEX
             strength[:, k] = np.max(w[:, mask], axis=1)
         agg = np.max(np.minimum(strength[:, :, None], self._out_mf[None, :, :]), axis=1)  # (n, G)
         from scipy.integrate import trapezoid  # here, not at import: only min_max needs scipy
@@ -257,7 +256,7 @@ class RuleCoupledFuzzyPD:
         e_n, de_n = self.normalise(e, de)
         return self.s_u * self.normalised_output(e_n, de_n)
 
-    def small_signal_gains(self) -> Tuple[np.ndarray, np.ndarray]:
+    def small_signal_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """Gains of u_PD at zero error (product-sum): Kp / (3 S1_e), Kd / (3 S1_de); shapes (3,),
         (3,)."""
         kp, kd = np.asarray(self.params.kp), np.asarray(self.params.kd)

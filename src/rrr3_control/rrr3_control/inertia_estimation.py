@@ -57,7 +57,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Tuple
 
 import numpy as np
 
@@ -98,7 +97,7 @@ class InertiaEstimatorParams:
     """
 
     estimator: str
-    initial_inertia: Tuple[float, float, float]
+    initial_inertia: tuple[float, float, float]
     forgetting: float
     initial_covariance: float
     covariance_max: float
@@ -290,7 +289,7 @@ def contraction_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: n
     return True
 
 
-def contraction_settings(params: "InertiaEstimatorParams") -> np.ndarray:
+def contraction_settings(params: InertiaEstimatorParams) -> np.ndarray:
     """The parameter vector (12,) of ``contraction_kernel``: stair_samples, step_factor,
     tracking_factor, contraction_margin, inertia_min, inertia_max, backoff, backoff_release,
     start_stair_samples, pool_forgetting, pool_loud_factor, the first growth (start_step_factor,
@@ -328,8 +327,8 @@ class InertiaEstimator:
         p = self.params
         self._w = np.diag(np.asarray(p.initial_inertia, dtype=float))
         self._p = p.initial_covariance * np.eye(3)
-        self._prev_q: Optional[np.ndarray] = None
-        self._prev_a: Optional[np.ndarray] = None
+        self._prev_q: np.ndarray | None = None
+        self._prev_a: np.ndarray | None = None
         # the contraction tuner's state (contraction_kernel); updates also count the regressions'
         self._cst = np.zeros(CONTRACTION_STATE_SIZE)
         self._cst[_PARITY] = 1.0
@@ -449,7 +448,7 @@ class InertiaEstimator:
 
 
 def convergence_time(t: np.ndarray, inertia: np.ndarray, tol: float = 0.1,
-                     final_window: float = 0.5) -> Tuple[float, float, float]:
+                     final_window: float = 0.5) -> tuple[float, float, float]:
     """(final IN [kg m^2], convergence time [s], fraction outside) of a recorded IN (N,) or (N, 3)
     (first column) over the times t (N,) [s]. The final value is the median over the last
     ``final_window`` s; the convergence time the first t at which |IN - final| <= tol final; the

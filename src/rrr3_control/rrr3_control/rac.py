@@ -12,8 +12,6 @@ All functions are pure: arrays in, arrays out.
 
 from __future__ import annotations
 
-from typing import Tuple
-
 import numpy as np
 
 from rrr3_model.closed_form import _wrap as wrap_scalar
@@ -92,7 +90,7 @@ _f = np.asarray
 
 def tracking_errors(
     pose_des: np.ndarray, vel_des: np.ndarray, pose_act: np.ndarray, vel_act: np.ndarray
-) -> Tuple[np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 18-19 and 22-27: e = x_des - x_act, e' = x_des' - x_act'; shapes (3,), (3,) [m, m, rad].
 
     The orientation error is wrapped to [-pi, pi).

@@ -24,7 +24,7 @@ from __future__ import annotations
 import enum
 import heapq
 from dataclasses import dataclass
-from typing import Any, Dict, List, Optional
+from typing import Any
 
 from .errors import ControlConfigError
 
@@ -51,7 +51,7 @@ class Pairing:
     sample: Any
     step: int
     key: int
-    setpoint: Optional[Any]
+    setpoint: Any | None
     stale_began: bool = False
     stale_ended: bool = False
 
@@ -61,7 +61,7 @@ class Decision:
     """Result of ``offer_sample``: the action and, for PROCESS, the pairing."""
 
     action: Action
-    pairing: Optional[Pairing] = None
+    pairing: Pairing | None = None
 
 
 class SetpointBuffer:
@@ -79,12 +79,12 @@ class SetpointBuffer:
                 f"setpoint buffer: capacity must be a positive integer, got {capacity!r}"
             )
         self.capacity = capacity
-        self._setpoints: Dict[int, Any] = {}
-        self._keys: List[int] = []  # heap of the keys in _setpoints (lazy: stale entries skipped)
-        self._pending: Optional[tuple] = None  # (key, step, sample)
+        self._setpoints: dict[int, Any] = {}
+        self._keys: list[int] = []  # heap of the keys in _setpoints (lazy: stale entries skipped)
+        self._pending: tuple | None = None  # (key, step, sample)
         self.stale = False
         self.has_setpoint = False
-        self.last_step: Optional[int] = None
+        self.last_step: int | None = None
         self.dropped = 0
 
     def __len__(self) -> int:
@@ -106,7 +106,7 @@ class SetpointBuffer:
         while self._keys and self._keys[0] < key:
             self._setpoints.pop(heapq.heappop(self._keys), None)
 
-    def _answer(self, key: int, step: int, sample: Any, setpoint: Optional[Any]) -> Pairing:
+    def _answer(self, key: int, step: int, sample: Any, setpoint: Any | None) -> Pairing:
         began = ended = False
         if setpoint is None:
             began = not self.stale
@@ -119,7 +119,7 @@ class SetpointBuffer:
         return Pairing(sample, step, key, setpoint, began, ended)
 
     # ---- inputs ------------------------------------------------------------------------------
-    def offer_setpoint(self, key: int, setpoint: Any) -> Optional[Pairing]:
+    def offer_setpoint(self, key: int, setpoint: Any) -> Pairing | None:
         """Store ``setpoint`` of stamp ``key``; returns the Pairing of the waiting sample it
         completes (answer it now), else None."""
         self.has_setpoint = True
@@ -152,7 +152,7 @@ class SetpointBuffer:
             return Decision(Action.WAIT)
         return Decision(Action.PROCESS, self._answer(key, step, sample, sp))
 
-    def expire(self) -> Optional[Pairing]:
+    def expire(self) -> Pairing | None:
         """The wait timed out: the Pairing of the waiting sample with no setpoint (stale), or None
         when nothing waits."""
         p = self._pending

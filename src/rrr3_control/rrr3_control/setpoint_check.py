@@ -17,7 +17,7 @@ Pure Python and numpy: no ROS.
 from __future__ import annotations
 
 import math
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from rrr3_model.errors import ModelError, SingularityError, UnreachablePoseError
 __all__ = ["setpoint_rejection"]
 
 
-def setpoint_rejection(model: Any, setpoint: Any, min_margin: float) -> Optional[str]:
+def setpoint_rejection(model: Any, setpoint: Any, min_margin: float) -> str | None:
     """None when ``setpoint`` (pose [m, m, rad], velocity, acceleration: each (3,)) is usable on
     ``model`` (an rrr3_model.model.Rrr3Model) with a singularity margin >= ``min_margin`` [-];
     otherwise the reason, one short clause ('non-finite ...', 'unreachable ...', 'singular ...',

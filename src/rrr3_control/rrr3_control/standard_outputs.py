@@ -13,7 +13,8 @@ The nodes own the publishers and decide when; this module fills the messages.
 
 from __future__ import annotations
 
-from typing import Any, Mapping, Optional
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -90,7 +91,7 @@ class ControllerHealth:
         self._min_margin = float("inf")
         self._last = None
 
-    def observe(self, out: Any, rejected_inputs: Optional[int] = None) -> None:
+    def observe(self, out: Any, rejected_inputs: int | None = None) -> None:
         """Account one ControlOutput (saturated, fault, setpoint_stale, singularity_margin, mode);
         rejected_inputs: the node's running total of rejected inputs (default: the core's
         ``out.rejected_inputs``)."""

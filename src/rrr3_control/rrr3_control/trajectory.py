@@ -11,10 +11,11 @@ acceleration (``hold_after_end``; the paper stops at 5 s). Poses are [x, y, phi]
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping, NamedTuple, Optional, Tuple, Union
+from typing import Any, NamedTuple
 
 import numpy as np
 import yaml
@@ -54,7 +55,7 @@ class ButterflyParams:
     check_samples, check_margin: sampling and minimum normalised singularity margin of check_path.
     """
 
-    home_pose: Tuple[float, float, float]
+    home_pose: tuple[float, float, float]
     amplitude: float
     omega_x: float
     omega_y: float
@@ -94,9 +95,9 @@ def _default_yaml() -> Path:
 
 
 def load_trajectory_params(
-    path: Optional[Union[str, Path]] = None,
+    path: str | Path | None = None,
     robot_params: Any = None,
-    overrides: Optional[Mapping[str, Any]] = None,
+    overrides: Mapping[str, Any] | None = None,
 ) -> ButterflyParams:
     """Load ButterflyParams from YAML (default: the packaged config/trajectory.yaml).
 
@@ -217,7 +218,7 @@ class ButterflyTrajectory:
         return Setpoint(*(np.array([getattr(s, f) for s in sps]) for f in Setpoint._fields))
 
     def check_path(
-        self, model: Any, margin: Optional[float] = None, samples: Optional[int] = None
+        self, model: Any, margin: float | None = None, samples: int | None = None
     ) -> PathCheck:
         """Verify the whole path is reachable and clear of both singularity kinds by ``margin``.
 

@@ -49,24 +49,28 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Dict, Mapping, Optional
-
-from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
+from collections.abc import Mapping
+from typing import Any
 
 from geometry_msgs.msg import PoseStamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from visualization_msgs.msg import MarkerArray
-from rrr3_msgs.msg import CartesianSetpoint
 
-from rrr3_model.errors import ModelError
-from rrr3_model.model import Rrr3Model
-from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_common.entry_point import run_node
 from rrr3_common.own_loop import OwnLoop
-from rrr3_common.params import (ParamSpec, ParameterValidator, ROBOT_SPECS, declare_dataclass,
-                                declare_parameters, load_node_settings, load_specs,
-                                read_parameters, refuse_undeclared)
+from rrr3_common.params import (
+    ROBOT_SPECS,
+    ParameterValidator,
+    ParamSpec,
+    declare_dataclass,
+    declare_parameters,
+    load_node_settings,
+    load_specs,
+    read_parameters,
+    refuse_undeclared,
+)
 from rrr3_common.qos import (
     EXIT_ACK_TIMEOUT_S,
     GRAPH_QOS,
@@ -76,13 +80,21 @@ from rrr3_common.qos import (
 )
 from rrr3_common.stamps import decimation, msg_stamp_ns, stamp_ns
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
+from rrr3_model.errors import ModelError
+from rrr3_model.model import Rrr3Model
+from rrr3_model.params import RobotParams, load_robot_params
+from rrr3_msgs.msg import CartesianSetpoint
 
 from .controllers import load_controller_config
 from .conversions import fill_setpoint_msg
 from .errors import ControlError, TrajectoryError
 from .standard_outputs import TrajectoryOutputs
-from .trajectory import (ButterflyParams, ButterflyTrajectory, load_trajectory_params,
-                         trajectory_schema)
+from .trajectory import (
+    ButterflyParams,
+    ButterflyTrajectory,
+    load_trajectory_params,
+    trajectory_schema,
+)
 
 __all__ = ["TrajectoryNode", "TRAJECTORY_SPECS", "main"]
 
@@ -238,7 +250,7 @@ def _on_exit(node: TrajectoryNode, _reason: str) -> None:
     wait_for_acks_on_exit(node, (node._pub,), EXIT_ACK_TIMEOUT_S)
 
 
-def main(args: Optional[list] = None) -> int:
+def main(args: list | None = None) -> int:
     """``ros2 run rrr3_control trajectory [--ros-args ...]``: spins until SIGINT/SIGTERM (0); a
     refused start (bad parameter, path check, another node of its fully qualified name on the
     graph within ``name_check_wait``) exits 2 (rrr3_common.entry_point.run_node)."""

@@ -8,10 +8,9 @@ import pytest
 from builtin_interfaces.msg import Time
 from rclpy.serialization import deserialize_message, serialize_message
 
-from rrr3_msgs.msg import TorqueCommand
-
 from rrr3_control.controllers import ControlOutput
 from rrr3_control.conversions import fill_torque_command, torque_effort
+from rrr3_msgs.msg import TorqueCommand
 
 
 def _out(torque) -> ControlOutput:

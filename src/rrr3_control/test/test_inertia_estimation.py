@@ -176,7 +176,7 @@ def test_backoff_caps_the_in_below_the_in_at_which_a_mode_grew(release):
     applied IN never exceeds it; with the cap above 2 kappa lambda_min the tuner still ends
     there."""
     lam_min = np.linalg.eigvalsh(M_TRUE)[0]
-    assert 1.0 > 2 * lam_min
+    assert 2 * lam_min < 1.0
     est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(1.0,) * 3,
                                    backoff=0.8, backoff_release=release), DT)
     rng = np.random.default_rng(1)
@@ -198,7 +198,7 @@ def test_backoff_caps_the_in_below_the_in_at_which_a_mode_grew(release):
     k0 = int(np.argmax(np.isfinite(caps)))
     assert np.all(cs[k0:] <= caps[k0:] + 1e-15)
     ratio = caps[k0 + 1:] / caps[k0:-1]
-    assert np.all((ratio <= release * (1 + 1e-12)))
+    assert np.all(ratio <= release * (1 + 1e-12))
     np.testing.assert_allclose(cs[-1], 2 * 0.9 * lam_min, rtol=0.005)
 
 

@@ -23,7 +23,7 @@ The parameter vector ``p`` is built by ``pack_params(RobotParams)`` (layout in t
 from __future__ import annotations
 
 import math
-from typing import Any, Tuple
+from typing import Any
 
 import numpy as np
 
@@ -105,7 +105,7 @@ def pack_params(params: RobotParams) -> np.ndarray:
 
 @njit
 def leg_terms(x: float, y: float, phi: float, p: np.ndarray, i: int,
-              out: np.ndarray) -> Tuple[int, float]:
+              out: np.ndarray) -> tuple[int, float]:
     """Kinematics of leg i at pose (x, y, phi).
 
     out (10,) receives: theta_i, cos/sin theta_i, cos/sin phi_i, w_x, w_y (w = P_i - E_i, the
@@ -351,7 +351,7 @@ def state_derivative_ws(s: np.ndarray, tau: np.ndarray, p: np.ndarray, ds: np.nd
 
 
 @njit
-def potential_energy_terms(x: float, y: float, phi: float, p: np.ndarray) -> Tuple[int, float]:
+def potential_energy_terms(x: float, y: float, phi: float, p: np.ndarray) -> tuple[int, float]:
     """Potential energy -sum_k m_k g . r_k [J] at a pose, from the leg positions only.
 
     Returns (status, V): OK, or UNREACHABLE (V = 0).  Needs no J, so it is defined at type-1
@@ -399,7 +399,7 @@ def energy_terms(s: np.ndarray, p: np.ndarray, out: np.ndarray) -> int:
 
 @njit
 def _margin_rows(x: float, y: float, phi: float, p: np.ndarray,
-                 Ah: np.ndarray) -> Tuple[int, float]:
+                 Ah: np.ndarray) -> tuple[int, float]:
     """The type 1 margin and the scaled A (3, 3) of ``margin_terms``: (status, m1), Ah written
     (status UNREACHABLE when a leg cannot be assembled, m1 = 1 and Ah unwritten then)."""
     LT = np.empty((3, 10))

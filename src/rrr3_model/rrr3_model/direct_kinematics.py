@@ -21,8 +21,6 @@ here:
 
 from __future__ import annotations
 
-from typing import List, Tuple
-
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -34,7 +32,7 @@ __all__ = ["direct_kinematics", "assembly_modes", "newton_polish", "elimination_
 
 
 def _residual_and_A(params: RobotParams, pose: np.ndarray,
-                    E: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+                    E: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     w = platform_joints(params, pose) - E
     a = pose[2] + np.asarray(params.platform_joint_offsets)
     A = np.column_stack([w[:, 0], w[:, 1],
@@ -43,7 +41,7 @@ def _residual_and_A(params: RobotParams, pose: np.ndarray,
 
 
 def newton_polish(params: RobotParams, theta: ArrayLike, seed: ArrayLike, tol: float = 1e-13,
-                  max_iter: int = 50, max_step: float = 0.05) -> Tuple[np.ndarray, bool, int]:
+                  max_iter: int = 50, max_step: float = 0.05) -> tuple[np.ndarray, bool, int]:
     """Newton iteration on F(x) = 0 from seed (3,); returns (pose (3,), converged, iterations).
 
     tol: convergence when max |F_i| < tol * l2^2 and the last step < 1e-12 m; max_step [m] caps the
@@ -116,7 +114,7 @@ def direct_kinematics(
 
 
 def _elimination_terms(params: RobotParams, theta: ArrayLike,
-                       phi: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+                       phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Terms of the elimination at angles phi (n,): D (n,), numerator n (n, 2), e_1 (n, 2)."""
     E = elbows(params, theta)  # (3, 2)
     a = phi[:, None] + np.asarray(params.platform_joint_offsets)[None, :]  # (n, 3)
@@ -195,7 +193,7 @@ def assembly_modes(
         phis = _phi_roots_scan(params, theta)
     else:
         raise ValueError(f"assembly_modes: method must be 'polynomial' or 'scan', got {method!r}")
-    found: List[np.ndarray] = []
+    found: list[np.ndarray] = []
     for phi in phis:
         D, num, _ = _elimination_terms(params, theta, np.array([phi]))
         if abs(D[0]) < 1e-300:

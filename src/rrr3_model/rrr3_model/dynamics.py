@@ -19,8 +19,6 @@ model class use ``closed_form`` (the same formulas in scalars, compiled), checke
 
 from __future__ import annotations
 
-from typing import Tuple
-
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -59,7 +57,7 @@ def gravity_wrench(params: RobotParams) -> np.ndarray:
 
 def _legs(
     params: RobotParams, pose: ArrayLike
-) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     pose = np.asarray(pose, dtype=float)
     theta = inverse_kinematics(params, pose)
     A, b = constraint_matrices(params, pose, theta)
@@ -112,7 +110,7 @@ def twist_bias(params: RobotParams, pose: ArrayLike, pose_dot: ArrayLike) -> np.
 
 
 def cartesian_dynamics_noc(params: RobotParams, pose: ArrayLike,
-                           pose_dot: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+                           pose_dot: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Mx (3, 3), cx (3,), gx (3,)) with Mx x'' + cx + gx = J^T tau (NOC in Cartesian form)."""
     T = twist_map(params, pose)
     Mt = body_mass_matrix(params)
@@ -123,7 +121,7 @@ def cartesian_dynamics_noc(params: RobotParams, pose: ArrayLike,
 
 
 def joint_space_dynamics_noc(params: RobotParams, pose: ArrayLike,
-                             pose_dot: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+                             pose_dot: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(M (3, 3) [kg m^2], c = C theta' (3,) [N m], g = G (3,) [N m]) by A.24-A.26.
 
     N = T J^-1, N_dot theta' = T_dot x' - T J^-1 J_dot x'.

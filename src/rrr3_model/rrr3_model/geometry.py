@@ -13,7 +13,7 @@ the robot the model computes. Conventions of docs/kinematics.md:
 
 from __future__ import annotations
 
-from typing import NamedTuple, Optional, Union
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -37,7 +37,7 @@ class MechanismGeometry(NamedTuple):
     platform_joints: np.ndarray
     centre: np.ndarray
     theta: np.ndarray
-    phi: Union[float, np.ndarray]  # (N,) from mechanism_geometry_series
+    phi: float | np.ndarray  # (N,) from mechanism_geometry_series
 
     @property
     def active_links(self) -> np.ndarray:
@@ -51,7 +51,7 @@ class MechanismGeometry(NamedTuple):
 
 
 def mechanism_geometry(params: RobotParams, pose: ArrayLike,
-                       theta: Optional[ArrayLike] = None) -> MechanismGeometry:
+                       theta: ArrayLike | None = None) -> MechanismGeometry:
     """The ``MechanismGeometry`` at pose (3,) = (x, y, phi) [m, m, rad].
 
     theta (3,) [rad]: the active joint angles (e.g. the measured ones); default the inverse
@@ -67,7 +67,7 @@ def mechanism_geometry(params: RobotParams, pose: ArrayLike,
 
 
 def mechanism_geometry_series(params: RobotParams, poses: ArrayLike,
-                              thetas: Optional[np.ndarray] = None) -> MechanismGeometry:
+                              thetas: np.ndarray | None = None) -> MechanismGeometry:
     """The geometry along a motion: poses (N, 3), optional thetas (N, 3) [rad].
 
     Returns a ``MechanismGeometry`` whose fields carry a leading axis N: motors (3, 2) (fixed),

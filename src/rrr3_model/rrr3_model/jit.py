@@ -8,7 +8,8 @@ very same source runs either way (a test compares the two paths).
 from __future__ import annotations
 
 import os
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 __all__ = ["njit", "jitable", "interpreted", "JIT_ENABLED"]
 

@@ -13,7 +13,7 @@ Conventions (see docs/kinematics.md):
 
 from __future__ import annotations
 
-from typing import Any, Optional, Tuple
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -99,7 +99,7 @@ def loop_closure_residual(params: RobotParams, pose: ArrayLike, theta: ArrayLike
 
 
 def constraint_matrices(params: RobotParams, pose: ArrayLike,
-                        theta: Optional[ArrayLike] = None) -> Tuple[np.ndarray, np.ndarray]:
+                        theta: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A (3, 3) and the diagonal b (3,) of B in A x' = B theta' (from d/dt |P_i - E_i|^2 = 0).
 
     A rows [m, m, m^2], b [m^2].  theta defaults to the inverse kinematics of pose.
@@ -132,7 +132,7 @@ def jacobian(params: RobotParams, pose: ArrayLike) -> np.ndarray:
 
 
 def constraint_matrices_dot(params: RobotParams, pose: ArrayLike,
-                            pose_dot: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
+                            pose_dot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """A_dot (3, 3) and b_dot (3,): time derivatives of A and b along pose_dot (3,)."""
     pose = np.asarray(pose, dtype=float)
     xd = np.asarray(pose_dot, dtype=float)
@@ -183,7 +183,7 @@ def joint_angles(params: RobotParams, pose: ArrayLike) -> np.ndarray:
 
 
 def joint_rates(params: RobotParams, pose: ArrayLike, pose_dot: ArrayLike,
-                theta_dot: Optional[ArrayLike] = None) -> np.ndarray:
+                theta_dot: ArrayLike | None = None) -> np.ndarray:
     """Rates (9,) of the nine joint angles of ``joint_angles`` [rad/s] at pose (3,), pose_dot (3,).
 
     theta_dot (3,): the active rates (e.g. measured); default J pose_dot (Eq. 1). The link-2

@@ -11,7 +11,8 @@ Shapes: pose, pose_dot, pose_ddot (3,) = (x, y, phi) [m, rad] and rates; theta a
 from __future__ import annotations
 
 import inspect
-from typing import Any, NamedTuple, Optional, Sequence, Tuple, Union
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -67,7 +68,7 @@ class ControlTerms(NamedTuple):
 class Rrr3Model:
     """The 3-RRR model for one ``RobotParams`` (default: the packaged ``robot.yaml``)."""
 
-    def __init__(self, params: Optional[RobotParams] = None):
+    def __init__(self, params: RobotParams | None = None):
         self.params = load_robot_params() if params is None else params
         self.packed = cf.pack_params(self.params)
         self._J = np.empty((3, 3))
@@ -141,7 +142,7 @@ class Rrr3Model:
             f"{x.tolist()}"
         )
 
-    def direct_kinematics_settings(self) -> Tuple[float, int, float, float, bool]:
+    def direct_kinematics_settings(self) -> tuple[float, int, float, float, bool]:
         """The default (tol, max_iter, max_step, max_jump, check_mode) of
         ``direct_kinematics_fast``, in the argument order of closed_form.direct_kinematics_newton
         (the compiled closed loop calls that kernel with them)."""
@@ -169,8 +170,8 @@ class Rrr3Model:
         """(2,) normalised margins [type 1 (J), type 2 (A)] in [0, 1]."""
         return kin.singularity_margins(self.params, pose)
 
-    def control_terms(self, pose: ArrayLike, pose_dot: Optional[ArrayLike] = None, *,
-                      theta_dot: Optional[ArrayLike] = None) -> ControlTerms:
+    def control_terms(self, pose: ArrayLike, pose_dot: ArrayLike | None = None, *,
+                      theta_dot: ArrayLike | None = None) -> ControlTerms:
         """``ControlTerms`` at pose (3,) in one compiled call (closed_form.control_terms).
 
         Give exactly one rate: pose_dot (3,) x', or theta_dot (3,) the measured joint rates, from
@@ -213,7 +214,7 @@ class Rrr3Model:
     # ---- dynamics -----------------------------------------------------------------------------
     def _terms(
         self, pose: ArrayLike, pose_dot: ArrayLike
-    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         s = np.concatenate([np.asarray(pose, float), np.asarray(pose_dot, float)])
         status = cf.dynamics_terms(
             s, self.packed, self._J, self._jdxd, self._Mx, self._cx, self._gx, self._th, self._thd
@@ -223,15 +224,15 @@ class Rrr3Model:
         return self._J.copy(), self._jdxd.copy(), self._Mx.copy(), self._cx.copy(), self._gx.copy()
 
     def cartesian_dynamics(self, pose: ArrayLike,
-                           pose_dot: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+                           pose_dot: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Mx (3,3), cx (3,), gx (3,)): Mx x'' + cx + gx = J^T tau (Cartesian NOC form)."""
         _, _, Mx, cx, gx = self._terms(pose, pose_dot)
         return Mx, cx, gx
 
     def joint_space_dynamics(
-        self, pose: Union[Sequence[float], np.ndarray], pose_dot: ArrayLike,
+        self, pose: Sequence[float] | np.ndarray, pose_dot: ArrayLike,
         min_margin: float = JOINT_SPACE_MIN_MARGIN
-    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(M (3,3) [kg m^2], c = C theta' (3,) [N m], g = G (3,) [N m]) (A.24-A.26, Eq. 16).
 
         M theta'' + c + g = tau, with M = J^-T Mx J^-1, c = J^-T (cx - Mx J^-1 J_dot x'),
@@ -261,7 +262,7 @@ class Rrr3Model:
         return 0.5 * (M + M.T), c, g
 
     def forward_dynamics(self, pose: ArrayLike, pose_dot: ArrayLike,
-                         tau: ArrayLike) -> Tuple[np.ndarray, np.ndarray]:
+                         tau: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """(theta_ddot (3,) [rad/s^2], pose_ddot (3,)) for total joint torque tau (3,) [N m]."""
         J, jdxd, Mx, cx, gx = self._terms(pose, pose_dot)
         pose_ddot = np.linalg.solve(Mx, J.T @ np.asarray(tau, float) - cx - gx)

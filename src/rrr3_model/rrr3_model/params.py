@@ -9,10 +9,11 @@ angles in rad.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping, Optional, Tuple, Union
+from typing import Any
 
 import numpy as np
 
@@ -90,20 +91,20 @@ class RobotParams:
     l1: float
     l2: float
     l3: float
-    base_x: Tuple[float, float, float]
-    base_y: Tuple[float, float, float]
-    platform_joint_offsets: Tuple[float, float, float]
-    active_link_mass: Tuple[float, float, float]
-    active_link_inertia: Tuple[float, float, float]
-    passive_link_mass: Tuple[float, float, float]
-    passive_link_inertia: Tuple[float, float, float]
+    base_x: tuple[float, float, float]
+    base_y: tuple[float, float, float]
+    platform_joint_offsets: tuple[float, float, float]
+    active_link_mass: tuple[float, float, float]
+    active_link_inertia: tuple[float, float, float]
+    passive_link_mass: tuple[float, float, float]
+    passive_link_inertia: tuple[float, float, float]
     platform_mass: float
     platform_inertia: float
     inertia_reference_active: str
     inertia_reference_passive: str
-    gravity: Tuple[float, float]
-    working_modes: Tuple[int, int, int]
-    home_pose: Tuple[float, float, float]
+    gravity: tuple[float, float]
+    working_modes: tuple[int, int, int]
+    home_pose: tuple[float, float, float]
 
     def __post_init__(self) -> None:
         for name in _TRIPLES:
@@ -179,7 +180,7 @@ class RobotParams:
             out[f.name] = list(v) if isinstance(v, tuple) else v
         return out
 
-    def replace(self, **overrides: Any) -> "RobotParams":
+    def replace(self, **overrides: Any) -> RobotParams:
         """A copy with some fields replaced (validated again)."""
         return dataclasses.replace(self, **overrides)
 
@@ -189,7 +190,7 @@ def default_robot_yaml() -> Path:
     return Path(str(resources.files("rrr3_model").joinpath("config", "robot.yaml")))
 
 
-def load_robot_params(path: Optional[Union[str, Path]] = None, **overrides: Any) -> RobotParams:
+def load_robot_params(path: str | Path | None = None, **overrides: Any) -> RobotParams:
     """Load ``RobotParams`` from a YAML file (default: the packaged ``config/robot.yaml``).
 
     ``overrides`` replace single keys (e.g. ``gravity=(0, -9.81)``); unknown keys raise
@@ -207,7 +208,7 @@ def load_robot_params(path: Optional[Union[str, Path]] = None, **overrides: Any)
 _DEFAULT_ROBOT: list = []
 
 
-def _load_robot_params(path: Optional[Union[str, Path]], overrides: Mapping[str, Any]
+def _load_robot_params(path: str | Path | None, overrides: Mapping[str, Any]
                        ) -> RobotParams:
     """load_robot_params without the shared default."""
     if path is None:

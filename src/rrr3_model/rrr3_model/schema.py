@@ -25,10 +25,11 @@ string.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from importlib import resources
 from types import MappingProxyType
-from typing import Any, Dict, Mapping, Optional, Sequence, Tuple, Type
+from typing import Any
 
 import yaml
 
@@ -55,13 +56,13 @@ class ParamSpec:
     """
 
     description: str
-    lo: Optional[float] = None
-    hi: Optional[float] = None
+    lo: float | None = None
+    hi: float | None = None
     read_only: bool = True
-    choices: Tuple[str, ...] = ()
+    choices: tuple[str, ...] = ()
     unit: str = ""
     type: str = ""
-    size: Optional[int] = None
+    size: int | None = None
 
     @property
     def value_type(self) -> str:
@@ -70,7 +71,7 @@ class ParamSpec:
         unset counts as empty); '' for every other type (the ROS type follows the default's)."""
         return "string_array" if self.type == "string_array" else ""
 
-    def reason(self, name: str, value: Any) -> Optional[str]:
+    def reason(self, name: str, value: Any) -> str | None:
         """Why ``value`` is not acceptable for ``name`` (None if it is): choices, the size, and
         the bounds and finiteness of every number (element-wise for arrays)."""
         if self.type == "string_array":
@@ -104,7 +105,7 @@ class Schema:
     specs: Mapping[str, ParamSpec]
 
 
-def infer_type(value: Any) -> Optional[str]:
+def infer_type(value: Any) -> str | None:
     """The TYPES name of ``value`` (None for an empty or mixed list, a mapping, or None)."""
     if isinstance(value, bool):
         return "bool"
@@ -144,7 +145,7 @@ def _fits_all(values: Sequence[Any], ptype: str) -> bool:
     return all(isinstance(v, str) for v in values)
 
 
-def _number(value: Any, what: str) -> Optional[float]:
+def _number(value: Any, what: str) -> float | None:
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -153,7 +154,7 @@ def _number(value: Any, what: str) -> Optional[float]:
     return value
 
 
-def _entry(source: str, name: str, entry: Any) -> Tuple[Any, ParamSpec]:
+def _entry(source: str, name: str, entry: Any) -> tuple[Any, ParamSpec]:
     what = f"{source}: {name}"
     if not isinstance(entry, dict) or "default" not in entry or "description" not in entry:
         raise SchemaError(
@@ -210,8 +211,8 @@ def parse_schema(data: Any, source: str) -> Schema:
     ``source`` and the entry on anything else."""
     if not isinstance(data, dict) or not data:
         raise SchemaError(f"{source}: expected a mapping of parameter entries, got {data!r}")
-    defaults: Dict[str, Any] = {}
-    specs: Dict[str, ParamSpec] = {}
+    defaults: dict[str, Any] = {}
+    specs: dict[str, ParamSpec] = {}
     for name, entry in data.items():
         defaults[name], specs[name] = _entry(source, str(name), entry)
     return Schema(source, MappingProxyType(defaults), MappingProxyType(specs))
@@ -228,7 +229,7 @@ def load_schema(package: str, name: str) -> Schema:
     return parse_schema(data, source)
 
 
-def file_values(data: Mapping[str, Any]) -> Dict[str, Any]:
+def file_values(data: Mapping[str, Any]) -> dict[str, Any]:
     """The values of a parsed parameter file: an entry (a mapping with ``default`` and
     ``description``) gives its default (lists as tuples, as in ``Schema.defaults``), any other
     value is taken as it is (a flat ``name: value`` file)."""
@@ -241,7 +242,7 @@ def file_values(data: Mapping[str, Any]) -> Dict[str, Any]:
     return out
 
 
-def check_fields(instance: Any, schema: Schema, error: Type[Exception], what: str = "") -> None:
+def check_fields(instance: Any, schema: Schema, error: type[Exception], what: str = "") -> None:
     """Validate every field of the dataclass ``instance`` that ``schema`` describes: its type
     (numbers finite, no bool for a number), its size, bounds and choices. Raises ``error`` with
     ``what`` + a reason naming the field. Fields without an entry are the dataclass's own."""

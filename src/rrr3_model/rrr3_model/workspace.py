@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, List, Optional, Sequence, Tuple, Union
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -34,7 +35,7 @@ PATH_DURATION = 5.0      # s (Eq. 33-34: 0 <= t <= 5 s)
 PATH_AMPLITUDE = 0.1     # m
 
 
-def butterfly_path(home: Union[Sequence[float], np.ndarray], t: ArrayLike) -> np.ndarray:
+def butterfly_path(home: Sequence[float] | np.ndarray, t: ArrayLike) -> np.ndarray:
     """Poses (n, 3) of the butterfly about home (3,) at times t (n,) [s] (Eq. 33-34, phi fixed)."""
     t = np.asarray(t, dtype=float)
     return np.column_stack([home[0] + PATH_AMPLITUDE * np.cos(0.4 * np.pi * t),
@@ -44,7 +45,7 @@ def butterfly_path(home: Union[Sequence[float], np.ndarray], t: ArrayLike) -> np
 
 @njit
 def path_min_margin(x0: float, y0: float, phi0: float, p: np.ndarray,
-                    n: int) -> Tuple[float, float]:
+                    n: int) -> tuple[float, float]:
     """(min type-1 margin, min type-2 margin) over n path samples; (-1, -1) if unreachable."""
     out = np.empty(2)
     m1 = 1.0
@@ -60,7 +61,7 @@ def path_min_margin(x0: float, y0: float, phi0: float, p: np.ndarray,
     return m1, m2
 
 
-def path_margins(params: RobotParams, home: Union[Sequence[float], np.ndarray],
+def path_margins(params: RobotParams, home: Sequence[float] | np.ndarray,
                  n: int = 2001) -> np.ndarray:
     """(n, 2) margins [type 1, type 2] along the butterfly about home (numpy kinematics)."""
     from .kinematics import singularity_margins
@@ -93,10 +94,10 @@ def _objective(p: np.ndarray, home: Any, n: int) -> float:
     return min(m1, m2)
 
 
-def search_home_pose(params: Optional[RobotParams] = None, grid_step: float = 0.025,
+def search_home_pose(params: RobotParams | None = None, grid_step: float = 0.025,
                      phi_step_deg: float = 5.0, n_coarse: int = 51, n_fine: int = 201,
                      n_check: int = 2001, refine: int = 3,
-                     n_verify: int = 20001) -> List[HomeCandidate]:
+                     n_verify: int = 20001) -> list[HomeCandidate]:
     """Best home pose per working-mode combination (8 entries, best first).
 
     grid_step [m], phi_step_deg [deg]: the grid; n_coarse, n_fine, n_check, n_verify: path samples

@@ -16,7 +16,7 @@ from __future__ import annotations
 import copy
 import os
 from pathlib import Path
-from typing import Any, Dict, Tuple, Union
+from typing import Any
 
 import yaml
 
@@ -25,10 +25,10 @@ __all__ = ["read_yaml", "LOADER"]
 #: the safe loader used: libyaml's when available
 LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
-_CACHE: Dict[Tuple[str, int, int], Any] = {}
+_CACHE: dict[tuple[str, int, int], Any] = {}
 
 
-def read_yaml(path: Union[str, "os.PathLike[str]"]) -> Any:
+def read_yaml(path: str | os.PathLike[str]) -> Any:
     """The parsed content of the YAML file at ``path`` (a fresh copy; None for an empty file).
 
     Raises OSError when the file cannot be read and yaml.YAMLError when it does not parse, as
@@ -38,6 +38,6 @@ def read_yaml(path: Union[str, "os.PathLike[str]"]) -> Any:
     st = p.stat()
     key = (str(p.resolve()), st.st_mtime_ns, st.st_size)
     if key not in _CACHE:
-        with open(p, "r", encoding="utf-8") as fh:
+        with open(p, encoding="utf-8") as fh:
             _CACHE[key] = yaml.load(fh, Loader=LOADER)  # noqa: S506 - a safe loader
     return copy.deepcopy(_CACHE[key])

@@ -3,13 +3,12 @@ and the gravity agree with kinetic and potential energy; forward dynamics solves
 motion."""
 import numpy as np
 import pytest
+from conftest import fd1
 
 from rrr3_model import Rrr3Model, load_robot_params
 from rrr3_model import dynamics as dyn
 from rrr3_model import kinematics as kin
 from rrr3_model.errors import SingularityError
-
-from conftest import fd1
 
 
 def butterfly(home, t):

@@ -12,14 +12,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import random_poses
 
 from rrr3_model import Rrr3Model, jit, load_robot_params
 from rrr3_model import dynamics as dyn
 from rrr3_model import kinematics as kin
-from rrr3_model.errors import (AssemblyModeJumpError, DirectKinematicsError, SingularityError,
-                               UnreachablePoseError)
-
-from conftest import random_poses
+from rrr3_model.errors import (
+    AssemblyModeJumpError,
+    DirectKinematicsError,
+    SingularityError,
+    UnreachablePoseError,
+)
 
 _SRC = Path(__file__).resolve().parents[2]
 

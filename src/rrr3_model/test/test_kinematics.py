@@ -4,11 +4,10 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import fd1, fd2
 
 from rrr3_model import kinematics as kin
 from rrr3_model.errors import UnreachablePoseError
-
-from conftest import fd1, fd2
 
 
 def test_ik_closes_the_loops(model, poses):

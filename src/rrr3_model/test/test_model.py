@@ -43,6 +43,7 @@ def test_every_module_declares_all():
 def _type2_pose(model):
     """A pose on a type-2 singularity (det A = 0): bisection of det A over phi at the home centre."""
     from scipy.optimize import brentq
+
     from rrr3_model import kinematics as kin
     x0, y0, _ = model.params.home_pose
     det = lambda ph: np.linalg.det(kin.constraint_matrices(model.params, [x0, y0, ph])[0])

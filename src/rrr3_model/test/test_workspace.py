@@ -1,6 +1,5 @@
 """Workspace margins and the home pose search: the kernel equals numpy, the home pose is a local
 maximin and the chosen working modes are the best."""
-import math
 
 import numpy as np
 

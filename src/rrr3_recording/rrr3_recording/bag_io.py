@@ -21,9 +21,14 @@ from __future__ import annotations
 import importlib
 import json
 import re
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import (TYPE_CHECKING, Any, Dict, Final, Iterable, List, Literal, Mapping, Optional,
-                    Sequence, Set, Tuple, Union)
+from typing import (
+    TYPE_CHECKING,
+    Any,
+    Final,
+    Literal,
+)
 
 import numpy as np
 
@@ -94,7 +99,7 @@ _PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "i
                "int32", "uint32", "int64", "uint64", "string"}
 
 
-def _split_type(msgtype: str) -> Tuple[str, str, str]:
+def _split_type(msgtype: str) -> tuple[str, str, str]:
     parts = msgtype.split("/")
     if len(parts) == 2:
         return parts[0], "msg", parts[1]
@@ -118,7 +123,7 @@ def _share_file(msgtype: str, ext: str) -> Path:
     return path
 
 
-def _dependencies(text: str, package: str) -> Set[str]:
+def _dependencies(text: str, package: str) -> set[str]:
     deps = set()
     for match in _MSG_FIELD_TYPE.finditer(text):
         typ = match.group(1)
@@ -135,7 +140,7 @@ def message_definition(msgtype: str) -> str:
     in sorted order, as ``\\n`` + 80 '=' + ``\\nMSG: pkg/Type\\n`` + its text (rosbag2's
     LocalMessageDefinitionSource::get_full_text).
     """
-    seen: Set[str] = set()
+    seen: set[str] = set()
 
     def text_of(typ: str, depth: int) -> str:
         if depth <= 0:
@@ -202,7 +207,7 @@ def qos_from_rclpy(profile: Any) -> Qos:
                bool(profile.avoid_ros_namespace_conventions))
 
 
-def cdr_stamp_step(data: bytes, with_step: bool) -> Tuple[int, Optional[int]]:
+def cdr_stamp_step(data: bytes, with_step: bool) -> tuple[int, int | None]:
     """(stamp [ns], step or None) read straight from serialized CDR without deserialising.
 
     For a message that starts with a std_msgs/Header (or a builtin_interfaces/Time): int32 sec,
@@ -246,8 +251,8 @@ def fallback_typestore():
     return store
 
 
-def read_messages(bag: Union[str, Path],
-                  topics: Optional[Iterable[str]] = None) -> Dict[str, List[Tuple[int, Any]]]:
+def read_messages(bag: str | Path,
+                  topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
     """Decoded messages of ``bag`` (a rosbag2 directory, MCAP or sqlite3): topic -> [(log time ns, msg)].
 
     Types come from the bag's own message definitions (``rosbags.highlevel.AnyReader``); a bag
@@ -260,7 +265,7 @@ def read_messages(bag: Union[str, Path],
         raise BagReadError(f"{path} is not a rosbag2 bag (no metadata.yaml); was it finalised? "
                            "(`ros2 bag reindex` can rebuild the metadata of an interrupted bag)")
     wanted = None if topics is None else set(topics)
-    out: Dict[str, List[Tuple[int, Any]]] = {}
+    out: dict[str, list[tuple[int, Any]]] = {}
     try:
         with AnyReader([path], default_typestore=fallback_typestore()) as reader:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
@@ -271,12 +276,12 @@ def read_messages(bag: Union[str, Path],
     return out
 
 
-def _by_stamp(msgs: Sequence[Tuple[int, Any]]) -> Dict[int, Any]:
+def _by_stamp(msgs: Sequence[tuple[int, Any]]) -> dict[int, Any]:
     """stamp ns -> message (the last one wins if a stamp repeats)."""
     return {msg_stamp_ns(m.header.stamp): m for _, m in msgs}
 
 
-def _plant_saturation(status_msgs: Sequence[Tuple[int, Any]], t: np.ndarray) -> np.ndarray:
+def _plant_saturation(status_msgs: Sequence[tuple[int, Any]], t: np.ndarray) -> np.ndarray:
     """Whether the plant clipped the step that starts at each t[k] (N,) bool, from SimulatorStatus.
 
     A status is published (decimated) and on every change of ``saturated``, which refers to the
@@ -300,7 +305,7 @@ PER_STEP_TOPICS = ("actuators/state", "actuators/command", "controller/status", 
 _RUN_TOPICS = PER_STEP_TOPICS + ("simulator/status",)
 
 
-def bag_topics(bag: Union[str, Path]) -> Dict[str, str]:
+def bag_topics(bag: str | Path) -> dict[str, str]:
     """topic -> type of a bag (metadata only, no message read)."""
     from rosbags.highlevel import AnyReader, AnyReaderError
 
@@ -328,23 +333,23 @@ def run_namespace(topics: Iterable[str]) -> str:
     return prefixes[0] if prefixes else ""
 
 
-def _step_of(topic: str, msg: Any) -> Tuple[int, Optional[int]]:
+def _step_of(topic: str, msg: Any) -> tuple[int, int | None]:
     if topic.endswith("clock"):
         return msg_stamp_ns(msg.clock), None
     step = getattr(msg, "step", None)
     return msg_stamp_ns(msg.header.stamp), (None if step is None else int(step))
 
 
-def run_coverage(msgs: Mapping[str, Sequence[Tuple[int, Any]]],
-                 namespace: str = "") -> Dict[str, Any]:
+def run_coverage(msgs: Mapping[str, Sequence[tuple[int, Any]]],
+                 namespace: str = "") -> dict[str, Any]:
     """coverage.coverage_section of the per-step topics of ``msgs`` (topic -> [(t, msg)]):
     stepped topics by their step field, the others by stamp / dt (dt from the stepped ones);
     expected steps: 0 .. the last step of /actuators/state (else of any stepped topic)."""
     from .coverage import coverage_section, infer_period_ns
 
-    stepped: Dict[str, List[int]] = {}
-    stamped: Dict[str, List[int]] = {}
-    pairs: List[Tuple[int, int]] = []
+    stepped: dict[str, list[int]] = {}
+    stamped: dict[str, list[int]] = {}
+    pairs: list[tuple[int, int]] = []
     for rel in PER_STEP_TOPICS:
         topic = f"{namespace}/{rel}"
         if not msgs.get(topic):
@@ -369,8 +374,8 @@ def run_coverage(msgs: Mapping[str, Sequence[Tuple[int, Any]]],
     return section
 
 
-def _segments(modes: Sequence[str]) -> List[Tuple[str, int, int]]:
-    out: List[Tuple[str, int, int]] = []
+def _segments(modes: Sequence[str]) -> list[tuple[str, int, int]]:
+    out: list[tuple[str, int, int]] = []
     for k, m in enumerate(modes):
         if out and out[-1][0] == m:
             out[-1] = (m, out[-1][1], k + 1)
@@ -379,7 +384,7 @@ def _segments(modes: Sequence[str]) -> List[Tuple[str, int, int]]:
     return out
 
 
-def read_run(bag: Union[str, Path]) -> RunData:
+def read_run(bag: str | Path) -> RunData:
     """Read a bag of the cell into a ``RunData`` (see its docstring for the pairing rules)."""
     ns = run_namespace(bag_topics(bag))
     msgs = read_messages(bag, topics=[f"{ns}/{t}" for t in _RUN_TOPICS])

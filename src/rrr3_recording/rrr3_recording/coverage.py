@@ -16,7 +16,8 @@ the dt grid (setpoint, platform state, disturbance, joint states, clock): ``step
 from __future__ import annotations
 
 from collections import Counter
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 __all__ = [
     "step_coverage",
@@ -31,7 +32,7 @@ __all__ = [
 MAX_LISTED_GAPS = 100
 
 
-def _gap_ranges(present: Sequence[int], first: int, last: int) -> List[List[int]]:
+def _gap_ranges(present: Sequence[int], first: int, last: int) -> list[list[int]]:
     """Inclusive ranges [a, b] of first..last not in ``present`` (sorted, distinct, in range)."""
     gaps, expect = [], first
     for k in present:
@@ -44,8 +45,8 @@ def _gap_ranges(present: Sequence[int], first: int, last: int) -> List[List[int]
 
 
 def step_coverage(
-    steps: Iterable[int], first: int = 0, last: Optional[int] = None
-) -> Dict[str, Any]:
+    steps: Iterable[int], first: int = 0, last: int | None = None
+) -> dict[str, Any]:
     """Coverage of one topic's ``steps`` (any order, repeats allowed) over first..last inclusive
     (last None: the largest step seen). Returns the dict described in the module docstring;
     fraction is count / expected (1.0 for an empty expected range with nothing missing)."""
@@ -71,8 +72,8 @@ def step_coverage(
 
 
 def coverage_section(
-    per_topic: Mapping[str, Iterable[int]], first: int = 0, last: Optional[int] = None
-) -> Dict[str, Any]:
+    per_topic: Mapping[str, Iterable[int]], first: int = 0, last: int | None = None
+) -> dict[str, Any]:
     """metrics.json's coverage: {"first", "last", "complete", "topics": {topic: step_coverage}}.
 
     last None: the largest step any topic holds. complete: every topic has every step of the
@@ -86,14 +87,14 @@ def coverage_section(
     return {"first": first, "last": last, "complete": bool(complete), "topics": topics}
 
 
-def steps_from_stamps(stamps_ns: Iterable[int], period_ns: int) -> List[int]:
+def steps_from_stamps(stamps_ns: Iterable[int], period_ns: int) -> list[int]:
     """Step indices of stamps on the dt grid: round(stamp / period) (period_ns > 0)."""
     if period_ns <= 0:
         raise ValueError(f"steps_from_stamps: period_ns must be > 0, got {period_ns}")
     return [int((int(s) + period_ns // 2) // period_ns) for s in stamps_ns]
 
 
-def infer_period_ns(pairs: Iterable[Tuple[int, int]]) -> Optional[int]:
+def infer_period_ns(pairs: Iterable[tuple[int, int]]) -> int | None:
     """dt [ns] from (stamp_ns, step) pairs of a stepped topic: stamp / step of the largest step
     (rounded), None without a pair with step > 0."""
     best = None
@@ -115,13 +116,13 @@ class GapTracker:
     def __init__(self, first_expected: int = 0) -> None:
         self.first_expected = int(first_expected)
         self.count = 0
-        self.highest: Optional[int] = None
+        self.highest: int | None = None
         self.missing = 0
         self.repeats = 0
-        self.gaps: List[List[int]] = []
+        self.gaps: list[list[int]] = []
         self.gap_count = 0
 
-    def add(self, step: int) -> Optional[List[int]]:
+    def add(self, step: int) -> list[int] | None:
         """Record one message's step; returns the new gap [a, b] or None."""
         step = int(step)
         self.count += 1
@@ -139,7 +140,7 @@ class GapTracker:
             return gap
         return None
 
-    def summary(self) -> Dict[str, Any]:
+    def summary(self) -> dict[str, Any]:
         """JSON-ready: first_expected, highest, count, missing, gap_count, gaps, repeats."""
         return {
             "first_expected": self.first_expected,

@@ -52,9 +52,10 @@ import tempfile
 import threading
 import time
 from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any
 
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -150,14 +151,14 @@ class _Topic:
         self.name = name
         self.msgtype = msgtype
         self.sub: Any = None
-        self.qos: Optional[QoSProfile] = None
+        self.qos: QoSProfile | None = None
         self.conn: Any = None
         self.with_step = msgtype in STEPPED_TYPES
         self.stamped = msgtype in STAMPED_TYPES
         self.tracker = GapTracker(0) if (self.with_step or self.stamped) else None
         self.old_sub: Any = None            # the subscription being replaced (QoS adaptation)
         # during a replacement: subscription id -> payloads not yet paired
-        self.seen: Dict[int, Counter] = {}
+        self.seen: dict[int, Counter] = {}
         self.resub_t0 = 0.0
         self.incompatible = 0
 
@@ -179,10 +180,10 @@ class RecorderNode(Node):
     Raises RecorderError when the output exists (and not overwrite) or cannot be created.
     """
 
-    def __init__(self, output_dir: Union[str, Path], topics=None, storage: str = "mcap", overwrite: bool = False,
+    def __init__(self, output_dir: str | Path, topics=None, storage: str = "mcap", overwrite: bool = False,
                  node_name: str = "recorder", record_all: bool = False,
-                 discovery_timeout: Optional[float] = None, flush_period: Optional[float] = None,
-                 status_period: Optional[float] = None, **node_kwargs) -> None:
+                 discovery_timeout: float | None = None, flush_period: float | None = None,
+                 status_period: float | None = None, **node_kwargs) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
         if storage not in STORAGES:
@@ -210,21 +211,21 @@ class RecorderNode(Node):
             raise
         self.storage = storage
         self.record_all = bool(record_all)
-        self.error: Optional[str] = None
-        self.counts: Dict[str, int] = {}
-        self._t: Dict[str, _Topic] = {}
-        self._pending: List[str] = []          # named topics whose type the graph has not told yet
-        self._subs: List[Any] = []
-        self._sub_of: Dict[str, Any] = {}
+        self.error: str | None = None
+        self.counts: dict[str, int] = {}
+        self._t: dict[str, _Topic] = {}
+        self._pending: list[str] = []          # named topics whose type the graph has not told yet
+        self._subs: list[Any] = []
+        self._sub_of: dict[str, Any] = {}
         self._flushed_at = time.monotonic()
         self._unflushed = 0
         self.gaps_seen = 0
-        self._period_ns: Optional[int] = None
-        self._early: List[Tuple[_Topic, int]] = []
+        self._period_ns: int | None = None
+        self._early: list[tuple[_Topic, int]] = []
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.status_topic = self.resolve_topic_name(STATUS_TOPIC)
         #: the QoS each topic is subscribed with (topic -> rclpy QoSProfile)
-        self.subscription_qos: Dict[str, QoSProfile] = {}
+        self.subscription_qos: dict[str, QoSProfile] = {}
         try:
             self._start(topics)
         except (RecorderError, BagReadError) as exc:
@@ -254,7 +255,7 @@ class RecorderNode(Node):
         for name, typ in CELL_TOPICS.items():
             cell[self.resolve_topic_name(name.lstrip("/"))] = typ
             cell.setdefault(name, typ)
-        wanted: Dict[str, Optional[str]] = {}
+        wanted: dict[str, str | None] = {}
         if isinstance(topics, Mapping):
             for k, v in topics.items():
                 wanted[self.resolve_topic_name(str(k))] = str(v)
@@ -279,10 +280,10 @@ class RecorderNode(Node):
         if self.record_all:
             self._discover_all()
 
-    def _types_from_graph(self, topics: Sequence[str], timeout: float) -> Dict[str, str]:
+    def _types_from_graph(self, topics: Sequence[str], timeout: float) -> dict[str, str]:
         """topic -> type for those of ``topics`` the graph lists within ``timeout`` s (bounded)."""
         deadline = time.monotonic() + timeout
-        found: Dict[str, str] = {}
+        found: dict[str, str] = {}
         while True:
             for name, types in self.get_topic_names_and_types():
                 if name in topics and types:
@@ -322,7 +323,7 @@ class RecorderNode(Node):
     def _create_sub(self, rec: _Topic, qos: QoSProfile):
         events = SubscriptionEventCallbacks(
             incompatible_qos=partial(self._on_incompatible, rec.name))
-        holder: List[object] = []
+        holder: list[object] = []
 
         def on_data(data: bytes) -> None:  # raw=True: the serialized message
             self._on_message(rec, holder[0], data)
@@ -543,17 +544,17 @@ class RecorderNode(Node):
     # ----------------------------------------------------------------------------------- public
 
     @property
-    def topics(self) -> Dict[str, str]:
+    def topics(self) -> dict[str, str]:
         """The recorded topics (absolute names) -> type ('pkg/msg/Type'); topics still waiting
         for a publisher to tell their type are in ``pending_topics``."""
         return {t: r.msgtype for t, r in self._t.items() if r.sub is not None}
 
     @property
-    def pending_topics(self) -> List[str]:
+    def pending_topics(self) -> list[str]:
         """Named topics not yet subscribed: no publisher has told their type yet."""
         return list(self._pending)
 
-    def coverage(self) -> Dict[str, Any]:
+    def coverage(self) -> dict[str, Any]:
         """Live coverage per per-step topic (coverage.GapTracker summaries: highest step,
         count, missing, gaps, repeats), plus the dt [ns] learnt (None before any step > 0)."""
         with self._lock:
@@ -582,7 +583,7 @@ class RecorderNode(Node):
                       for t, v in cov["topics"].items()]
         self._status_pub.publish(msg)
 
-    def stream_subscriptions(self) -> List[Any]:
+    def stream_subscriptions(self) -> list[Any]:
         """The subscriptions recording now (a copy; two for a topic during a QoS switch)."""
         return list(self._subs)
 
@@ -593,7 +594,7 @@ class RecorderNode(Node):
         return int(sub.get_publisher_count()) if sub is not None and not self._closed else 0
 
     def ready_problems(self, publishers: Sequence[Any], subscriptions: Sequence[Any] = (),
-                       published: Optional[Mapping[str, int]] = None) -> List[str]:
+                       published: Mapping[str, int] | None = None) -> list[str]:
         """Why the recorder could still miss a message of ``publishers`` ([] = it cannot).
 
         publishers: the rclpy Publishers of the producers (any topic; only recorded topics count);
@@ -624,8 +625,8 @@ class RecorderNode(Node):
 
     def wait_until_ready(self, executor, publishers: Sequence[Any],
                          subscriptions: Sequence[Any] = (),
-                         published: Optional[Mapping[str, int]] = None, timeout: float = 10.0,
-                         stop: Optional[Callable[[], bool]] = None) -> float:
+                         published: Mapping[str, int] | None = None, timeout: float = 10.0,
+                         stop: Callable[[], bool] | None = None) -> float:
         """Spin ``executor`` until ``ready_problems(...)`` is empty; returns the wall time taken [s].
 
         Bounded: raises RecorderError naming what is missing after ``timeout`` s (wall), or when
@@ -683,7 +684,7 @@ class RecorderNode(Node):
 # ------------------------------------------------------------------------------------ executable
 
 
-def main(argv: Optional[List[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """Entry point: parameters of config/recorder.yaml (output_dir, storage, topics, all,
     overwrite, discovery_timeout, flush_period, status_period, smoke_test; declared with
     descriptors, validated, an unknown name refused) and use_sim_time.
@@ -775,11 +776,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     return rc
 
 
-def _own_loop(node: "RecorderNode", executor, stop: threading.Event) -> None:
+def _own_loop(node: RecorderNode, executor, stop: threading.Event) -> None:
     """``own_loop``: until ``stop``, the node closes or the context goes: wait on the recorded
     topics' subscriptions only and take their messages directly (rrr3_common.own_loop; the
     subscription set is re-read when it changes: a late topic, a QoS switch)."""
-    subs: Tuple[Any, ...] = ()
+    subs: tuple[Any, ...] = ()
     loop = OwnLoop(node, ())
     while not stop.is_set() and not node.closed and node.context.ok():
         loop.serve(executor)  # may subscribe or destroy a subscription (a QoS switch ending)

@@ -30,8 +30,9 @@ import os
 import shutil
 import sqlite3
 import sys
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Dict, Iterator, List, Optional, Tuple, Union
+from typing import Any
 
 from .bag_io import ROSBAG2_VERSION
 from .errors import ReindexError
@@ -43,7 +44,7 @@ REINDEX_KEY = "rrr3_reindex"
 
 #: (topic, msgtype, serialization format, message definition text, definition encoding,
 #:  rihs01 or '', offered QoS profiles (rosbags Qos list))
-Channel = Tuple[str, str, str, str, str, str, list]
+Channel = tuple[str, str, str, str, str, str, list]
 
 
 def _rihs01(msgtype: str, text: str, encoding: str) -> str:
@@ -56,8 +57,8 @@ def _rihs01(msgtype: str, text: str, encoding: str) -> str:
 
 
 def recover_mcap(
-    path: Union[str, Path],
-) -> Tuple[Dict[int, Channel], List[Tuple[int, int, bytes]], Dict[str, Any]]:
+    path: str | Path,
+) -> tuple[dict[int, Channel], list[tuple[int, int, bytes]], dict[str, Any]]:
     """Complete records of an MCAP file, however it ends.
 
     Returns (channels: id -> Channel, messages: [(channel id, log time ns, data)] in file order,
@@ -69,10 +70,10 @@ def recover_mcap(
 
     path = Path(path)
     size = path.stat().st_size
-    schemas: Dict[int, Any] = {}
-    channels: Dict[int, Channel] = {}
-    messages: List[Tuple[int, int, bytes]] = []
-    info: Dict[str, Any] = {"file_size": size, "truncated": False, "error": None}
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Channel] = {}
+    messages: list[tuple[int, int, bytes]] = []
+    info: dict[str, Any] = {"file_size": size, "truncated": False, "error": None}
     with open(path, "rb") as fh:
         reader = StreamReader(fh, record_size_limit=size + 1)
         try:
@@ -107,15 +108,15 @@ def recover_mcap(
 
 
 def recover_sqlite3(
-    path: Union[str, Path],
-) -> Tuple[Dict[int, Channel], Iterator[Tuple[int, int, bytes]], Dict[str, Any]]:
+    path: str | Path,
+) -> tuple[dict[int, Channel], Iterator[tuple[int, int, bytes]], dict[str, Any]]:
     """Topics and committed messages of a rosbag2 sqlite3 file (schema 3 or 4)."""
     path = Path(path)
     con = sqlite3.connect(str(path))  # rolls back a hot journal of an interrupted transaction
     try:
         cols = {row[1] for row in con.execute("PRAGMA table_info(topics)")}
         has_hash = "type_description_hash" in cols
-        defs: Dict[str, Tuple[str, str]] = {}
+        defs: dict[str, tuple[str, str]] = {}
         if con.execute(
             "SELECT name FROM sqlite_master WHERE name='message_definitions'"
         ).fetchone():
@@ -125,7 +126,7 @@ def recover_sqlite3(
                 defs[typ] = (text, enc)
         from rosbags.rosbag2.metadata import parse_qos
 
-        channels: Dict[int, Channel] = {}
+        channels: dict[int, Channel] = {}
         query = (
             "SELECT id, name, type, serialization_format, offered_qos_profiles"
             + (", type_description_hash" if has_hash else "")
@@ -157,7 +158,7 @@ def recover_sqlite3(
     )
 
 
-def _storage_file(bag: Path, storage: Optional[str]) -> Tuple[Path, str]:
+def _storage_file(bag: Path, storage: str | None) -> tuple[Path, str]:
     found = {"mcap": sorted(bag.glob("*.mcap")), "sqlite3": sorted(bag.glob("*.db3"))}
     kinds = [storage] if storage else [k for k, v in found.items() if v]
     if storage and storage not in found:
@@ -175,7 +176,7 @@ def _storage_file(bag: Path, storage: Optional[str]) -> Tuple[Path, str]:
     return files[0], kinds[0]
 
 
-def reindex(bag: Union[str, Path], storage: Optional[str] = None) -> Dict[str, Any]:
+def reindex(bag: str | Path, storage: str | None = None) -> dict[str, Any]:
     """Rebuild ``bag``'s metadata.yaml (and an MCAP file's summary) from its storage file.
 
     Returns {storage, file, message_count, topics: {topic: count}, truncated, error, start_ns,
@@ -193,7 +194,7 @@ def reindex(bag: Union[str, Path], storage: Optional[str] = None) -> Dict[str, A
         shutil.rmtree(work)
     work.mkdir()
     tmp_bag = work / file.stem  # rosbags names its file <dir>.<ext>: the original name
-    counts: Dict[str, int] = {}
+    counts: dict[str, int] = {}
     start, end = None, None
     try:
         writer = Writer(
@@ -290,7 +291,7 @@ def _smoke(folder: str, _logger) -> str:
     return f"a cut 10-message MCAP bag reindexed: {result['message_count']} messages"
 
 
-def _job(_ros: dict, own: List[str], logger) -> int:
+def _job(_ros: dict, own: list[str], logger) -> int:
     from rrr3_common.entry_point import EXIT_FAILED
 
     parser = argparse.ArgumentParser(
@@ -320,7 +321,7 @@ def _job(_ros: dict, own: List[str], logger) -> int:
     return 0
 
 
-def main(argv: Optional[List[str]] = None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """Entry point (executables contract: config/reindex.yaml, smoke_test; exit 0, 1 on an
     error, 2 for a bad or unknown ROS parameter)."""
     from rrr3_common.entry_point import run_batch

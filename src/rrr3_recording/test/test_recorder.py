@@ -13,9 +13,9 @@ import sys
 import threading
 import time
 import uuid
-from typing import Any
 from pathlib import Path
 from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest

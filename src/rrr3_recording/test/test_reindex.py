@@ -3,8 +3,8 @@ a record; a sqlite3 file with committed rows) becomes a standard bag again (rosb
 mcap's indexed reader), holding every complete record; the command line."""
 
 import json
-from typing import Any
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml

@@ -20,9 +20,10 @@ packaged ``config/disturbances.yaml``; the model classes hold no paper values.
 from __future__ import annotations
 
 import functools
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, cast
+from typing import Any, cast
 
 import numpy as np
 import yaml
@@ -181,7 +182,7 @@ _CLASSES = {
 }
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _allowed_keys(cls: Any) -> frozenset:
     """The keyword names of ``cls.__init__`` (one signature per class: 0.25 ms each)."""
     import inspect
@@ -225,7 +226,7 @@ def _named_file() -> Path:
     return Path(str(resources.files("rrr3_sim").joinpath("config", "disturbances.yaml")))
 
 
-def _named() -> Dict[str, Any]:
+def _named() -> dict[str, Any]:
     path = _named_file()
     try:
         data = read_yaml(path) or {}
@@ -236,12 +237,12 @@ def _named() -> Dict[str, Any]:
     return dict(data)
 
 
-def disturbance_names() -> List[str]:
+def disturbance_names() -> list[str]:
     """Names of the packaged disturbances (``config/disturbances.yaml``), sorted."""
     return sorted(_named())
 
 
-def named_disturbance(name: str) -> Dict[str, Any]:
+def named_disturbance(name: str) -> dict[str, Any]:
     """The config mapping of the packaged disturbance ``name`` (e.g. 'harmonic', the paper's
     20 sin 50t N m on joint 1), validated; a fresh dict on every call."""
     named = _named()
@@ -259,14 +260,14 @@ def named_disturbance(name: str) -> Dict[str, Any]:
 HARMONIC_KEYS = ("joint", "amplitude", "omega", "phase")
 
 
-def disturbance_parameters(cfg: Mapping[str, Any]) -> Dict[str, Any]:
+def disturbance_parameters(cfg: Mapping[str, Any]) -> dict[str, Any]:
     """The simulator's flat ``disturbance.*`` parameter values (without prefix) for a disturbance
     config mapping: a harmonic one (or none) flat, any other as YAML text in ``spec``. The
     harmonic keys a mapping leaves out take the paper's values (config/disturbances.yaml
     ``harmonic``). The one encoding: the simulator node declares these, the ROS-free graph
     parameters (rrr3_bringup.graph_parameters) give them; ``flat_disturbance_config`` inverts."""
     paper = named_disturbance("harmonic")
-    out: Dict[str, Any] = {"model": "none", **{k: paper[k] for k in HARMONIC_KEYS}, "spec": ""}
+    out: dict[str, Any] = {"model": "none", **{k: paper[k] for k in HARMONIC_KEYS}, "spec": ""}
     cfg = dict(cfg or {"model": "none"})
     if cfg.get("model") in ("none", "harmonic") and set(cfg) <= set(out):
         for k, v in cfg.items():
@@ -277,7 +278,7 @@ def disturbance_parameters(cfg: Mapping[str, Any]) -> Dict[str, Any]:
     return out
 
 
-def flat_disturbance_config(values: Mapping[str, Any]) -> Dict[str, Any]:
+def flat_disturbance_config(values: Mapping[str, Any]) -> dict[str, Any]:
     """The disturbance config mapping of the flat ``disturbance.*`` values (the inverse of
     ``disturbance_parameters``); PlantConfigError on a bad ``spec`` or a model without one."""
     if values["spec"]:

@@ -13,9 +13,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, NamedTuple, Optional, Tuple, Union
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -72,9 +73,9 @@ class PlantConfig:
     dt: float
     substeps: int
     integrator: str
-    torque_limit: Tuple[float, float, float]
-    initial_pose: Tuple[float, ...]
-    initial_velocity: Tuple[float, float, float]
+    torque_limit: tuple[float, float, float]
+    initial_pose: tuple[float, ...]
+    initial_velocity: tuple[float, float, float]
     disturbance: Mapping[str, Any]
     singularity_stop_margin: float
 
@@ -106,7 +107,7 @@ class PlantConfig:
         return d
 
 
-def load_plant_config(path: Optional[Union[str, Path]] = None, **overrides: Any) -> PlantConfig:
+def load_plant_config(path: str | Path | None = None, **overrides: Any) -> PlantConfig:
     """Load ``PlantConfig`` from YAML (default: packaged ``config/plant.yaml``) plus overrides."""
     if path is None:
         data = dict(plant_schema().defaults)
@@ -125,7 +126,7 @@ def load_plant_config(path: Optional[Union[str, Path]] = None, **overrides: Any)
 
 
 def plant_rhs(t: float, s: Any, tau: Any, p: np.ndarray,
-              disturbance: Optional[Disturbance] = None) -> np.ndarray:
+              disturbance: Disturbance | None = None) -> np.ndarray:
     """Pure ODE right-hand side: s' (6,) for state s (6,), joint torque tau (3,) at time t.
 
     p: ``closed_form.pack_params(robot)``; disturbance d(t) added to tau.  Raises PlantStateError.
@@ -157,7 +158,7 @@ def plant_advance(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: n
 @njit
 def plant_step(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.ndarray, h: float,
                nsub: int, p: np.ndarray, s_out: np.ndarray, sdot: np.ndarray, thdd: np.ndarray,
-               tau: np.ndarray, sat: np.ndarray, stop_margin: float) -> Tuple[int, bool]:
+               tau: np.ndarray, sat: np.ndarray, stop_margin: float) -> tuple[int, bool]:
     """``plant_step_ws`` with the integrator's scratch made in the call (Plant.step: a tuple of
     arrays is costlier to pass from Python than to allocate here)."""
     return plant_step_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out, sdot, thdd, tau, sat,
@@ -168,7 +169,7 @@ def plant_step(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.n
 def plant_step_ws(s: np.ndarray, tau_cmd: np.ndarray, limit: np.ndarray, dist: np.ndarray, h: float,
                   nsub: int, p: np.ndarray, s_out: np.ndarray, sdot: np.ndarray, thdd: np.ndarray,
                   tau: np.ndarray, sat: np.ndarray, stop_margin: float,
-                  rw: tuple) -> Tuple[int, bool]:
+                  rw: tuple) -> tuple[int, bool]:
     """One control period of the plant (the kernel of ``Plant.step``, also the compiled closed
     loop's): saturation of tau_cmd (3,) [N m] to +-limit (3,) into tau (3,) with the flags sat
     (3,) bool, RK4 over nsub sub-steps of h [s] from s (6,) with the stage
@@ -272,8 +273,8 @@ class Plant:
 
     def __init__(
         self,
-        config: Optional[PlantConfig] = None,
-        robot: Optional[RobotParams] = None,
+        config: PlantConfig | None = None,
+        robot: RobotParams | None = None,
         disturbance: Any = None,
         sensor_model: Any = None,
     ) -> None:

@@ -23,7 +23,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Optional, Tuple, Union
+from typing import Any
 
 import numpy as np
 import yaml
@@ -58,7 +58,7 @@ def measure_kernel(first: bool, position: np.ndarray, velocity: np.ndarray,
                    acceleration: np.ndarray, effort: np.ndarray, prev_pos: np.ndarray,
                    prev_vel: np.ndarray, quantum: float, velocity_difference: bool, acc_code: int,
                    dt: float, bias: np.ndarray, acc_noise: np.ndarray, torque_noisy: bool,
-                   eff_noise: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                   eff_noise: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The measured (position, velocity, acceleration, effort) (3,) each of ``SensorModel`` from
     the exact values (float arrays (3,)), the previous measured position and velocity (ignored
     when ``first``), the encoder quantum [rad] (0: exact), velocity by difference or exact, the
@@ -95,7 +95,7 @@ class SensorConfig:
     velocity: str
     acceleration: str
     accelerometer_noise_density: float
-    accelerometer_bias: Tuple[float, float, float]
+    accelerometer_bias: tuple[float, float, float]
     torque: str
     torque_noise_std: float
     seed: int
@@ -162,7 +162,7 @@ def sensor_schema() -> Schema:
 _SCHEMA: list = []
 
 
-def load_sensor_config(path: Optional[Union[str, Path]] = None, **overrides: Any) -> SensorConfig:
+def load_sensor_config(path: str | Path | None = None, **overrides: Any) -> SensorConfig:
     """SensorConfig from YAML (default: the packaged config/sensors.yaml, schema entries; a file
     of entries or of plain ``name: value`` lines) plus overrides; unknown names raise
     PlantConfigError."""
@@ -206,8 +206,8 @@ class SensorModel:
     def reset(self) -> None:
         """Forget the previous sample and restart the noise generator from the seed."""
         self._rng = np.random.default_rng(self.config.seed)
-        self._prev: Optional[Tuple[np.ndarray, np.ndarray]] = None
-        self._last: Optional[Tuple[int, Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]] = (
+        self._prev: tuple[np.ndarray, np.ndarray] | None = None
+        self._last: tuple[int, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] | None = (
             None
         )
 
@@ -218,7 +218,7 @@ class SensorModel:
         velocity: np.ndarray,
         acceleration: np.ndarray,
         effort: np.ndarray,
-    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(position, velocity, acceleration, effort) measured at step k from the exact values, each
         (3,) [rad, rad/s, rad/s^2, N m]. Exact sensors return the given arrays themselves."""
         if self._last is not None and self._last[0] == k:

@@ -54,7 +54,8 @@ import os
 import secrets
 import tempfile
 import time
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -87,7 +88,6 @@ from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorSt
 
 from .disturbance import disturbance_parameters, flat_disturbance_config
 from .errors import PlantConfigError, SimError
-from .integrators import INTEGRATORS
 from .plant import Plant, PlantConfig, StepResult, load_plant_config, plant_schema
 from .sensor_models import SensorModel, load_sensor_config, sensor_schema
 from .standard_outputs import SimulatorOutputs
@@ -256,8 +256,8 @@ class SimulatorNode(Node):
 
         # -- run state ---------------------------------------------------------------------------
         self.done = False
-        self.error: Optional[str] = None
-        self.halted: Optional[str] = None  # the run ended from outside (halt), not an error
+        self.error: str | None = None
+        self.halted: str | None = None  # the run ended from outside (halt), not an error
         self.started = False          # sample 0 published (lockstep: the run is on)
         self.clock_running = False    # realtime: the wall-clock schedule runs (step 0 answered)
         self.session = draw_session()
@@ -270,33 +270,33 @@ class SimulatorNode(Node):
         self.resends = 0
         self.watchdog_tripped = False
         self.watchdog_trips = 0
-        self.first_watchdog_trip_time: Optional[float] = None  # [s of simulation]
+        self.first_watchdog_trip_time: float | None = None  # [s of simulation]
         #: fully qualified names of the nodes seen publishing on the command topic (graph), and of
         #: those among them that are not the paired controller
-        self.command_publishers: List[str] = []
-        self.intruders: List[str] = []
-        self._paired: Optional[str] = None
+        self.command_publishers: list[str] = []
+        self.intruders: list[str] = []
+        self._paired: str | None = None
         self._session_seen = False    # a command of this session came (the pairing may follow)
         self._unnamed_checks = 0
         #: endpoint gids of writers reported without a name (check_command_publishers)
         self._nameless_reported: set = set()
-        self._log_next: Dict[str, float] = {}
+        self._log_next: dict[str, float] = {}
         self._tau = np.zeros(3)
         self._tau_step = -1           # realtime: the sample the held torque answers
         self._fresh = False
         self._sensors = self.plant.sensors()
-        self._last_result: Optional[StepResult] = None
+        self._last_result: StepResult | None = None
         self._prev_saturated = False
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._t_created = time.monotonic()
         self._last_progress = self._t_created
-        self._last_cmd_wall: Optional[float] = None
-        self._t_run: Optional[float] = None      # wall time of the first step's origin
-        self._t_end: Optional[float] = None      # wall time the run ended (done or stopped)
+        self._last_cmd_wall: float | None = None
+        self._t_run: float | None = None      # wall time of the first step's origin
+        self._t_end: float | None = None      # wall time the run ended (done or stopped)
         self.schedule = StepSchedule(self.dt, float(self.settings["deadline_tolerance"]))
         self._summary_path = str(self.settings["summary_path"])
         self._keep = keep_history
-        self._hist: Dict[str, List[Any]] = {k: [] for k in
+        self._hist: dict[str, list[Any]] = {k: [] for k in
                                                     ("t", "pose", "pose_dot", "disturbance", "applied_torque",
                                                      "saturated")}
         period = float(self.settings["resend_period"])
@@ -401,7 +401,7 @@ class SimulatorNode(Node):
         self._pub_diag.publish(self._views.fill_diagnostics(values, self._stamp_ns(s.step)))
 
     # ---- stepping -----------------------------------------------------------------------------
-    def _validated_torque(self, msg) -> Optional[np.ndarray]:
+    def _validated_torque(self, msg) -> np.ndarray | None:
         """The (3,) torque of a TorqueCommand, or None (logged, counted) when ``effort`` (an
         unbounded float64[] on the wire) does not hold exactly 3 finite values."""
         try:
@@ -524,7 +524,7 @@ class SimulatorNode(Node):
         return self.done or self.error is not None or self.halted is not None
 
     # ---- the run's summary (I3) ---------------------------------------------------------------
-    def summary(self) -> Dict[str, Any]:
+    def summary(self) -> dict[str, Any]:
         """The run's counters as the summary_path JSON holds them (docs/nodes.md): steps, sim_time
         [s], wall_time [s] (from the first step's origin: lockstep the first sample, realtime the
         clock start; null before), real_time_factor, the command and deadline counters, lateness
@@ -552,7 +552,7 @@ class SimulatorNode(Node):
                "resends": self.resends, "saturated_steps": int(self.plant.saturated_steps)}
         return out
 
-    def write_summary(self) -> Optional[str]:
+    def write_summary(self) -> str | None:
         """Write ``summary()`` to summary_path atomically (a temporary file in the same folder, then
         rename); returns the path, or None when summary_path is ''. An OSError is logged."""
         if not self._summary_path:
@@ -579,7 +579,7 @@ class SimulatorNode(Node):
         super().destroy_node()
 
     # ---- start-up -----------------------------------------------------------------------------
-    def missing_subscribers(self) -> List[str]:
+    def missing_subscribers(self) -> list[str]:
         """What keeps ``required_subscribers`` from being met: one 'name on topic' per required
         node (see ``subscriber_matches``) that the graph does not show subscribed to a topic this
         node publishes, or 'topic: n of m subscribers matched' while DDS has not yet matched every
@@ -587,10 +587,10 @@ class SimulatorNode(Node):
         return self._missing_on(self._publishers_all, self._required)
 
     def _missing_on(self, publishers: Sequence[Any], required: Sequence[str],
-                    counts: bool = True) -> List[str]:
+                    counts: bool = True) -> list[str]:
         """``missing_subscribers`` for the nodes ``required`` on the topics of ``publishers``;
         without ``counts`` the 'n of m subscribers matched' lines are left out."""
-        out: List[str] = []
+        out: list[str] = []
         if not required:
             return out
         for pub in publishers:
@@ -605,7 +605,7 @@ class SimulatorNode(Node):
                 out.append(f"{topic}: {have} of {need} subscribers matched")
         return out
 
-    def _start_blockers(self) -> List[str]:
+    def _start_blockers(self) -> list[str]:
         """Why the first step may not run yet ([] = it may): the controller's /actuators/state
         subscription, the /clock one (start_after_clock_subscriber), required_subscribers,
         required_clock_subscribers."""
@@ -720,7 +720,7 @@ class SimulatorNode(Node):
             self._paired = ""
         self.check_command_publishers()
 
-    def check_command_publishers(self) -> List[str]:
+    def check_command_publishers(self) -> list[str]:
         """Graph check (every intruder_check_period [s wall], not per step): the nodes publishing
         on the command topic; every one but the paired controller is an intruder (a warning names
         it once; status and summary list it). Returns the new intruders.
@@ -907,7 +907,7 @@ class SimulatorNode(Node):
         self._advance(tau)
 
     # ---- results ------------------------------------------------------------------------------
-    def history(self) -> Dict[str, np.ndarray]:
+    def history(self) -> dict[str, np.ndarray]:
         """Per-step arrays (keep_history=True): t (N,), pose, pose_dot, disturbance (N, 3) at t_k
         before step k, applied_torque (N, 3) held over [t_k, t_k+1], saturated (N,)."""
         return {k: np.array(v) for k, v in self._hist.items()}
@@ -918,7 +918,7 @@ class SimulatorNode(Node):
         return self._hist
 
 
-def _on_exit(node: "SimulatorNode", _reason: str) -> None:
+def _on_exit(node: SimulatorNode, _reason: str) -> None:
     """run_node's on_exit: the run is over (done, stopped, signal); before the node and its
     writers go, wait (bounded, EXIT_ACK_TIMEOUT_S) until every matched reader acknowledged what
     was published, so that a separate recorder gets the last step (a process that exits at once
@@ -926,7 +926,7 @@ def _on_exit(node: "SimulatorNode", _reason: str) -> None:
     wait_for_acks_on_exit(node, node._publishers_all, EXIT_ACK_TIMEOUT_S)
 
 
-def main(args: Optional[list] = None) -> int:
+def main(args: list | None = None) -> int:
     """``ros2 run rrr3_sim simulator [--ros-args ...]``: spin until done (0) or stopped (1); a
     refused start (bad or unknown parameter) exits 2 (rrr3_common.entry_point.run_node)."""
     return run_node(SimulatorNode, "simulator", args, startup_errors=(SimError, ModelError),

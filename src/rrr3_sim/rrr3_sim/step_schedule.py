@@ -19,7 +19,6 @@ p50 / p99 are exact to one bin (1 us by default).
 from __future__ import annotations
 
 import math
-from typing import Dict, Optional
 
 import numpy as np
 
@@ -45,7 +44,7 @@ class StepSchedule:
         self.bin_s = float(bin_s)
         self._counts = np.zeros(int(math.ceil(max_s / bin_s)) + 1, dtype=np.int64)
         self._last_bin = self._counts.size - 1
-        self.t0: Optional[float] = None
+        self.t0: float | None = None
         self.steps = 0
         self.misses = 0
         self.max_lateness = 0.0
@@ -79,7 +78,7 @@ class StepSchedule:
             self.max_lateness = late
         return late
 
-    def percentile(self, q: float) -> Optional[float]:
+    def percentile(self, q: float) -> float | None:
         """Lateness [s] that q percent (0..100) of the booked steps did not exceed (upper edge of
         its histogram bin; the exact maximum for the top); None before the first step."""
         if self.steps == 0:
@@ -90,12 +89,12 @@ class StepSchedule:
             return self.max_lateness
         return min((b + 1) * self.bin_s, self.max_lateness)
 
-    def summary(self) -> Dict[str, Optional[float]]:
+    def summary(self) -> dict[str, float | None]:
         """lateness_p50_ms, lateness_p99_ms, lateness_max_ms [ms] (None before any step)."""
         return {"lateness_p50_ms": _ms(self.percentile(50.0)),
                 "lateness_p99_ms": _ms(self.percentile(99.0)),
                 "lateness_max_ms": _ms(self.max_lateness if self.steps else None)}
 
 
-def _ms(seconds: Optional[float]) -> Optional[float]:
+def _ms(seconds: float | None) -> float | None:
     return None if seconds is None else 1e3 * seconds

@@ -204,6 +204,7 @@ def _type1_pose(robot):
 def _type2_pose(robot):
     """A det A = 0 pose (type 2) at the home centre, by bisection over phi."""
     from scipy.optimize import brentq
+
     from rrr3_model import kinematics as kin
     x0, y0, _ = robot.home_pose
     det = lambda ph: np.linalg.det(kin.constraint_matrices(robot, [x0, y0, ph])[0])

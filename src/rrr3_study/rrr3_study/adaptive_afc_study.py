@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -39,17 +40,17 @@ class CaseSet(NamedTuple):
     (None: no ideal), the columns that make a case, the fixed and the adaptive mode, and the
     sweeps whose adaptive runs replace those of ``rows`` (None: ``rows``' own; the back-off)."""
 
-    rows: Tuple[str, ...]
-    ideal: Optional[str]
-    keys: Tuple[str, ...]
+    rows: tuple[str, ...]
+    ideal: str | None
+    keys: tuple[str, ...]
     fixed_mode: str = "flrac_afc"
     adaptive_mode: str = "flrac_aafc"
-    adaptive_rows: Optional[Tuple[str, ...]] = None
+    adaptive_rows: tuple[str, ...] | None = None
 
 
 #: the case sets of the study (payload, disturbance, sensors: the issue's; rac: the ablation;
 #: backoff_*: the contraction tuner with aafc_backoff on against the same fixed runs)
-CASE_SETS: Dict[str, CaseSet] = {
+CASE_SETS: dict[str, CaseSet] = {
     "payload": CaseSet(("aafc_payload",), "aafc_ideal_payload", (_PAY,)),
     "disturbance": CaseSet(("aafc_undisturbed", "aafc_frequency_20", "aafc_frequency_40"),
                            "aafc_ideal", (_AMP, _OM)),
@@ -62,7 +63,7 @@ CASE_SETS: Dict[str, CaseSet] = {
 }
 #: the disturbance (and the mode) of a spec that does not sweep it (aafc_undisturbed:
 #: amplitude 0)
-_FIXED_COLUMNS: Dict[str, Dict[str, Any]] = {"aafc_undisturbed": {_AMP: 0.0, _OM: 1.0},
+_FIXED_COLUMNS: dict[str, dict[str, Any]] = {"aafc_undisturbed": {_AMP: 0.0, _OM: 1.0},
                   "aafc_frequency_20": {_AMP: 20.0}, "aafc_frequency_40": {_AMP: 40.0},
                   "aafc_rac": {_AMP: 20.0},
                   "aafc_backoff_frequency": {_AMP: 20.0, "mode": "flrac_aafc"},
@@ -143,7 +144,7 @@ def _mm(x: float) -> str:
     return "-" if np.isnan(x) else f"{x:.4f}"
 
 
-def markdown_table(summaries: Dict[str, Any]) -> str:
+def markdown_table(summaries: dict[str, Any]) -> str:
     """The table of docs/adaptive-afc.md from the case summaries (mm, kg m^2, s; "-": no
     model-based run for the case set)."""
     lines = [
@@ -179,7 +180,7 @@ def _curves(ax: Any, x: Any, df: Any, log_x: bool = False) -> None:
     ax.grid(True, which="both", alpha=0.3)
 
 
-def sweep_figures(summaries: Dict[str, Any], out: Path) -> List[Path]:
+def sweep_figures(summaries: dict[str, Any], out: Path) -> list[Path]:
     """error_vs_payload.png, error_vs_frequency.png (with the back-off when its summary is
     there) and error_vs_frequency_rac.png (when the rac summary is there) in ``out``."""
     import matplotlib
@@ -188,7 +189,7 @@ def sweep_figures(summaries: Dict[str, Any], out: Path) -> List[Path]:
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
-    paths: List[Path] = []
+    paths: list[Path] = []
     if "payload" in summaries:
         df = summaries["payload"]
         fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -240,13 +241,13 @@ def sweep_figures(summaries: Dict[str, Any], out: Path) -> List[Path]:
 
 #: the contraction tuner's options that the issue's aafc_* specs set (issue 12 item 3: first
 #: stairs, pooled measurement, first growth; docs/adaptive-afc.md); the IN figure runs with them too
-ITEM3_OVERRIDES: Dict[str, Any] = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95,
+ITEM3_OVERRIDES: dict[str, Any] = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95,
                                    "aafc_start_step_factor": 2.0}
 
 
 def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.0),
                         payload: float = 0.0,
-                        overrides: Optional[Dict[str, Any]] = None) -> Path:
+                        overrides: dict[str, Any] | None = None) -> Path:
     """inertia_vs_eig.png: the online IN over time from several starting INs (harmonic, 5 s)
     against the eigenvalues of the plant's M along the path and the bound 2 lambda_min; the
     tuner with ``overrides`` (default ITEM3_OVERRIDES, as the specs)."""
@@ -263,7 +264,7 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
     over = {"plant_robot_overrides": {"payload_mass": payload,
                                       "payload_inertia": payload / 8.0 * 0.0817}}
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    eig: Optional[np.ndarray] = None
+    eig: np.ndarray | None = None
     t_e = np.zeros(0)
     for s in starts:
         sc = make_scenario(mode="flrac_aafc", disturbance="harmonic",
@@ -276,7 +277,7 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
         if eig is None:
             model = Rrr3Model(plant_robot(sc))
             idx = np.arange(0, len(tr.t), 10)
-            masses: List[Any] = [model.joint_space_dynamics(tr.actual_pose[k],
+            masses: list[Any] = [model.joint_space_dynamics(tr.actual_pose[k],
                                                              tr.actual_velocity[k])[0]
                                  for k in idx]
             eig = np.array([np.linalg.eigvalsh(m) for m in masses])

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any, Optional, Union
+from typing import Any
 
 import numpy as np
 
@@ -82,9 +82,9 @@ def _writer(path: Path, fps: int) -> Any:
     return manim.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
 
 
-def render_animation(t: Any, desired_pose: Any, actual_pose: Any, path: Union[str, Path],
-                     params: Optional[RobotParams] = None, *, fps: int = 20, speed: float = 1.0,
-                     error_gain: Optional[float] = None, title: str = "", dpi: int = 72,
+def render_animation(t: Any, desired_pose: Any, actual_pose: Any, path: str | Path,
+                     params: RobotParams | None = None, *, fps: int = 20, speed: float = 1.0,
+                     error_gain: float | None = None, title: str = "", dpi: int = 72,
                      size_in: float = 5.0) -> Path:
     """Write the animation of one run to ``path`` ('.gif' or '.mp4'); returns the path.
 

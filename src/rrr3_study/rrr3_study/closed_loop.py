@@ -23,10 +23,11 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Dict, Mapping, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -109,7 +110,7 @@ class Trace:
     near_singularity: np.ndarray
     singularity_margin: np.ndarray
     mode: str = ""
-    inertia_estimate: Optional[np.ndarray] = None
+    inertia_estimate: np.ndarray | None = None
     engine: str = "reference"
 
 
@@ -156,11 +157,11 @@ def _loop_parts(scenario: Scenario, cfg: ControllerConfig) -> LoopParts:
 
 def run_closed_loop(
     scenario: Scenario,
-    controller_config: Optional[ControllerConfig] = None,
-    stray: Optional[StrayBurst] = None,
+    controller_config: ControllerConfig | None = None,
+    stray: StrayBurst | None = None,
     stop_on_divergence: bool = True,
     engine: str = DEFAULT_ENGINE,
-) -> Tuple[Trace, Dict[str, Any]]:
+) -> tuple[Trace, dict[str, Any]]:
     """Run one scenario; returns (Trace, metrics). See the module docstring for the semantics.
 
     engine: 'fast' (the default; rrr3_study.fast_loop: the reference's kernels compiled into
@@ -251,11 +252,11 @@ def _finish(
     scenario: Scenario,
     dt: float,
     n: int,
-    arrays: Dict[str, np.ndarray],
+    arrays: dict[str, np.ndarray],
     criterion: DivergenceCriterion,
     engine: str,
     fallback: str = "",
-) -> Tuple[Trace, Dict[str, Any]]:
+) -> tuple[Trace, dict[str, Any]]:
     """The Trace of n recorded steps (arrays: the Trace's fields but t) and its metrics, with the
     engine that ran and the reason of a fallback to the reference ('' if none)."""
     trace = Trace(t=np.arange(n) * dt, mode=scenario.mode, engine=engine, **arrays)
@@ -286,8 +287,8 @@ def divergence_step(
 
 
 def compute_metrics(
-    trace: Trace, afc: bool, settle: float = 0.5, criterion: Optional[DivergenceCriterion] = None
-) -> Dict[str, Any]:
+    trace: Trace, afc: bool, settle: float = 0.5, criterion: DivergenceCriterion | None = None
+) -> dict[str, Any]:
     """Metrics of issue 5 from a trace (errors: desired minus ground truth at t_k).
 
     rms_pos_err_m, max_pos_err_m: Cartesian position-error norm [m]; rms_phi_err_rad;
@@ -313,11 +314,11 @@ def compute_metrics(
 
 
 def paper_table(
-    duration: Optional[float] = None,
+    duration: float | None = None,
     modes: Sequence[str] = ("rac", "flrac", "flrac_afc", "rac_afc"),
     disturbances: Sequence[str] = PAPER_DISTURBANCES,
     engine: str = DEFAULT_ENGINE,
-) -> Dict[str, Dict[str, Any]]:
+) -> dict[str, dict[str, Any]]:
     """Metrics keyed '<mode>/<disturbance>' for every mode and named disturbance; duration [s]
     (None: the scenario default, the path's duration in trajectory.yaml); engine: run_closed_loop's
     (each run's metrics name the engine that ran)."""
@@ -334,7 +335,7 @@ def paper_table(
 
 
 def derive_ranges_from_rac(
-    duration: Optional[float] = None, engine: str = DEFAULT_ENGINE
+    duration: float | None = None, engine: str = DEFAULT_ENGINE
 ) -> np.ndarray:
     """Fuzzy normalisation ranges e_max (3,) [m, m, rad] from the linear RAC run with the paper's
     harmonic disturbance (rrr3_control.fuzzy.derive_error_ranges on the controller's errors);
@@ -347,7 +348,7 @@ def derive_ranges_from_rac(
     return derive_error_ranges(trace.pose_error, trace.velocity_error, cfg.kp, cfg.kd)
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="ROS-free closed loop of the 3-RRR cell")
     sub = parser.add_subparsers(dest="cmd", required=True)
     p_table = sub.add_parser(

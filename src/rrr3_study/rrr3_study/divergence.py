@@ -17,8 +17,9 @@ both give the same verdict. A non-finite error is diverged too.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping, Optional, Tuple
+from typing import Any
 
 import numpy as np
 
@@ -48,7 +49,7 @@ OK, NON_FINITE, POSITION, ORIENTATION, SATURATION = range(5)
 
 
 @njit
-def tracking_error_kernel(desired_pose: np.ndarray, actual_pose: np.ndarray) -> Tuple[float, float]:
+def tracking_error_kernel(desired_pose: np.ndarray, actual_pose: np.ndarray) -> tuple[float, float]:
     """(|(x, y)_des - (x, y)_act| [m], wrap(phi_des - phi_act) [rad]) of one step's poses (3,):
     the errors the monitor judges, as metrics.tracking_metrics computes them (np.hypot, the one
     wrap; run interpreted by ``step_errors``, compiled by the fast closed loop)."""
@@ -56,7 +57,7 @@ def tracking_error_kernel(desired_pose: np.ndarray, actual_pose: np.ndarray) -> 
     return pos, wrap_scalar(desired_pose[2] - actual_pose[2])
 
 
-def step_errors(desired_pose: Any, actual_pose: Any) -> Tuple[float, float]:
+def step_errors(desired_pose: Any, actual_pose: Any) -> tuple[float, float]:
     """``tracking_error_kernel`` on poses (3,) [m, m, rad], as Python floats."""
     pos, phi = interpreted(tracking_error_kernel)(
         np.asarray(desired_pose, dtype=float).reshape(3),
@@ -110,7 +111,7 @@ class DivergenceCriterion:
     saturation_fraction: float
 
 
-_SETTINGS: Optional[Schema] = None
+_SETTINGS: Schema | None = None
 
 
 def _settings() -> Schema:
@@ -120,7 +121,7 @@ def _settings() -> Schema:
     return _SETTINGS
 
 
-def load_divergence_criterion(overrides: Optional[Mapping[str, Any]] = None) -> DivergenceCriterion:
+def load_divergence_criterion(overrides: Mapping[str, Any] | None = None) -> DivergenceCriterion:
     """The packaged criterion (config/divergence.yaml) with ``overrides``; unknown names or values
     outside their bounds raise MetricsError."""
     s = _settings()
@@ -153,14 +154,14 @@ class DivergenceMonitor:
     run diverges and on every later step, '' before; ``diverged``, ``reason``, ``step`` (k of the
     first diverged step, None before)."""
 
-    def __init__(self, criterion: Optional[DivergenceCriterion] = None):
+    def __init__(self, criterion: DivergenceCriterion | None = None):
         self.criterion = load_divergence_criterion() if criterion is None else criterion
         c = self.criterion
         self._window = np.zeros(int(c.saturation_window_steps))
         self._st = np.zeros(MONITOR_STATE_SIZE)
         self._need = c.saturation_fraction * c.saturation_window_steps
         self.reason = ""
-        self.step: Optional[int] = None
+        self.step: int | None = None
 
     @property
     def diverged(self) -> bool:
@@ -205,8 +206,8 @@ def divergence_verdict(
     position_error: np.ndarray,
     phi_error: np.ndarray,
     saturated: np.ndarray,
-    criterion: Optional[DivergenceCriterion] = None,
-) -> Tuple[bool, str]:
+    criterion: DivergenceCriterion | None = None,
+) -> tuple[bool, str]:
     """(diverged, reason) of recorded arrays (N,) each: position error norm [m], orientation error
     [rad] (wrapped), saturated flags; the DivergenceMonitor run over them."""
     mon = DivergenceMonitor(criterion)
@@ -228,7 +229,7 @@ def divergence_verdict(
 @njit
 def _first_divergence(pos: np.ndarray, phi: np.ndarray, sat: np.ndarray, window: np.ndarray,
                       st: np.ndarray, max_pos: float, max_phi: float,
-                      need: float) -> Tuple[int, int]:
+                      need: float) -> tuple[int, int]:
     """``monitor_kernel`` over recorded arrays (n,): (first diverged step, its code), or (-1,
     OK). Comparisons and counts only, so compiled and interpreted agree exactly."""
     for k in range(pos.shape[0]):

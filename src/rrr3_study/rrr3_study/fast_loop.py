@@ -32,7 +32,7 @@ singularity stop, a fuzzy PD with min_max inference, an online IN estimator othe
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, NamedTuple, Tuple, Union
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -110,7 +110,7 @@ def _loop(
     r_e: np.ndarray, r_de: np.ndarray, r_tau: np.ndarray, r_app: np.ndarray, r_dist: np.ndarray,
     r_dest: np.ndarray, r_in: np.ndarray, r_sat: np.ndarray, r_near: np.ndarray,
     r_margin: np.ndarray,
-) -> Tuple[int, int, int]:
+) -> tuple[int, int, int]:
     """The lockstep loop over n steps; returns (steps recorded, exit code, monitor code)."""
     s = s0.copy()
     s_out = np.empty(6)
@@ -321,12 +321,12 @@ class FastRun(NamedTuple):
     """A run of the compiled loop: the recorded arrays (the Trace's fields but t, ``steps`` long),
     the steps recorded and the run's DivergenceCriterion."""
 
-    arrays: Dict[str, np.ndarray]
+    arrays: dict[str, np.ndarray]
     steps: int
     criterion: Any
 
 
-def run_fast(parts: LoopParts, stray: Any, stop_on_divergence: bool) -> Union[FastRun, str]:
+def run_fast(parts: LoopParts, stray: Any, stop_on_divergence: bool) -> FastRun | str:
     """Run the compiled loop on fresh ``parts`` (their states are used up); returns the FastRun,
     or why the driver does not cover the run (module docstring; the caller runs the reference
     then, on fresh objects)."""
@@ -392,7 +392,7 @@ def run_fast(parts: LoopParts, stray: Any, stop_on_divergence: bool) -> Union[Fa
         return f"a controller fault at step {done} (rejected sample, pose estimate or torque)"
     if code == _PLANT:
         return f"the plant failed or stopped at step {done}"
-    out: Dict[str, np.ndarray] = {k: v[:done] for k, v in rec.items()}
+    out: dict[str, np.ndarray] = {k: v[:done] for k, v in rec.items()}
     out["saturated"], out["near_singularity"], out["singularity_margin"] = (
         saturated[:done], near[:done], margin[:done]
     )

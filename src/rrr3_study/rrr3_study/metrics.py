@@ -18,7 +18,8 @@ Tables (``format_metrics_table``) print ``diverged`` instead of the numbers of a
 
 from __future__ import annotations
 
-from typing import Any, Dict, Mapping, Optional
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -61,7 +62,7 @@ def position_error_norm(desired_pose: np.ndarray, actual_pose: np.ndarray) -> np
     return np.hypot(d[:, 0], d[:, 1])
 
 
-def _rms(x: np.ndarray, axis: Optional[int] = None) -> np.ndarray:
+def _rms(x: np.ndarray, axis: int | None = None) -> np.ndarray:
     return np.sqrt(np.mean(np.square(x), axis=axis))
 
 
@@ -71,12 +72,12 @@ def tracking_metrics(
     actual_pose: np.ndarray,
     torque: np.ndarray,
     saturated: np.ndarray,
-    disturbance: Optional[np.ndarray] = None,
-    disturbance_estimate: Optional[np.ndarray] = None,
+    disturbance: np.ndarray | None = None,
+    disturbance_estimate: np.ndarray | None = None,
     afc: bool = False,
     settle: float = SETTLE_S,
-    criterion: Optional[DivergenceCriterion] = None,
-) -> Dict[str, Any]:
+    criterion: DivergenceCriterion | None = None,
+) -> dict[str, Any]:
     """The metrics of the module docstring.
 
     t (N,) [s]; desired_pose, actual_pose (N, 3) [m, m, rad]; torque (N, 3) [N m] commanded;
@@ -101,7 +102,7 @@ def tracking_metrics(
             raise MetricsError(f"tracking_metrics: {name} has shape {arr.shape}, expected {shape}")
     pos = position_error_norm(des, act)
     phi = wrap_angle(des[:, 2] - act[:, 2])
-    m: Dict[str, Any] = {
+    m: dict[str, Any] = {
         "rms_pos_err_m": float(_rms(pos)),
         "max_pos_err_m": float(np.max(pos)),
         "rms_phi_err_rad": float(_rms(phi)),
@@ -132,7 +133,7 @@ def tracking_metrics(
 
 
 def format_metrics_table(
-    table: Mapping[str, Mapping[str, Any]], extra: Optional[Mapping[str, Mapping[str, str]]] = None
+    table: Mapping[str, Mapping[str, Any]], extra: Mapping[str, Mapping[str, str]] | None = None
 ) -> str:
     """The metrics of several runs as one Markdown table (mm, mrad, N m), one row per run.
 

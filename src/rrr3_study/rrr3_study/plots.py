@@ -18,8 +18,9 @@ breaks its lines where samples are missing (never a straight line across a gap).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping, Tuple, Union
+from typing import Any
 
 import matplotlib
 
@@ -48,7 +49,7 @@ DPI = 90
 MAGNIFIED_FRACTION = 0.15
 
 
-def _save(fig: Any, path: Union[str, Path]) -> Path:
+def _save(fig: Any, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=DPI)
@@ -56,7 +57,7 @@ def _save(fig: Any, path: Union[str, Path]) -> Path:
     return path
 
 
-def _broken(t: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+def _broken(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(t, y) with a NaN after every gap (a step longer than 1.5 x the median), so that a time
     plot shows missing samples as a break instead of bridging them with a straight line."""
     t = np.asarray(t, dtype=float)
@@ -146,7 +147,7 @@ def error_magnification(runs: Mapping[str, RunData]) -> float:
     return max(1.0, max(m * exp for m in (1.0, 2.0, 5.0) if m * exp <= target))
 
 
-def path_figure(runs: Mapping[str, RunData], path: Union[str, Path], title: str = "") -> Path:
+def path_figure(runs: Mapping[str, RunData], path: str | Path, title: str = "") -> Path:
     """Desired path (of the first run) and each run's actual path in the x-y plane [mm]; left
     as recorded (one run: coloured by |e_xy|), right the error magnified M times."""
     fig, (ax, axm) = plt.subplots(1, 2, figsize=(11.0, 5.4), layout="constrained")
@@ -195,7 +196,7 @@ def path_figure(runs: Mapping[str, RunData], path: Union[str, Path], title: str 
     return _save(fig, path)
 
 
-def torque_figure(runs: Mapping[str, RunData], path: Union[str, Path], title: str = "") -> Path:
+def torque_figure(runs: Mapping[str, RunData], path: str | Path, title: str = "") -> Path:
     """Commanded torque of each active joint over time, one panel per joint [N m]."""
     fig, axes = plt.subplots(3, 1, figsize=(7.0, 7.0), sharex=True, layout="constrained")
     for j, ax in enumerate(axes):
@@ -212,7 +213,7 @@ def torque_figure(runs: Mapping[str, RunData], path: Union[str, Path], title: st
 
 def disturbance_figure(
     runs: Mapping[str, RunData],
-    path: Union[str, Path],
+    path: str | Path,
     joint: int = 1,
     title: str = "",
     zoom_s: float = 0.4,
@@ -252,7 +253,7 @@ def disturbance_figure(
     return _save(fig, path)
 
 
-def error_figure(runs: Mapping[str, RunData], path: Union[str, Path], title: str = "") -> Path:
+def error_figure(runs: Mapping[str, RunData], path: str | Path, title: str = "") -> Path:
     """Position-error norm [mm] and orientation error [mrad] (desired minus ground truth) over time."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 6.0), sharex=True, layout="constrained")
     for label, run in runs.items():

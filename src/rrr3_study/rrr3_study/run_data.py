@@ -7,7 +7,7 @@ reading a bag themselves.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any
 
 import numpy as np
 
@@ -40,16 +40,16 @@ class RunData:
     actual_pose: np.ndarray
     torque: np.ndarray
     saturated: np.ndarray
-    disturbance: Optional[np.ndarray] = None
-    disturbance_estimate: Optional[np.ndarray] = None
-    inertia_estimate: Optional[np.ndarray] = None
+    disturbance: np.ndarray | None = None
+    disturbance_estimate: np.ndarray | None = None
+    inertia_estimate: np.ndarray | None = None
     mode: str = ""
     disturbance_model: str = ""
     source: str = ""
-    topics: Dict[str, int] = field(default_factory=dict)
-    modes: List[str] = field(default_factory=list)
-    segments: List[Tuple[str, int, int]] = field(default_factory=list)
-    coverage: Dict[str, Any] = field(default_factory=dict)
+    topics: dict[str, int] = field(default_factory=dict)
+    modes: list[str] = field(default_factory=list)
+    segments: list[tuple[str, int, int]] = field(default_factory=list)
+    coverage: dict[str, Any] = field(default_factory=dict)
     namespace: str = ""
 
     @property

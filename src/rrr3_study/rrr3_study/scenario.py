@@ -29,10 +29,11 @@ One file runs ROS-free (``closed_loop``) or through the ROS graph (``cell``); th
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
+from typing import Any
 
 import numpy as np
 import yaml
@@ -143,7 +144,7 @@ class Scenario:
     disturbance: Mapping[str, Any]
     duration: float
     initial_state: str
-    initial_offset: Tuple[float, float, float]
+    initial_offset: tuple[float, float, float]
     controller_overrides: Mapping[str, Any]
     controller_model_overrides: Mapping[str, Any]
     trajectory_overrides: Mapping[str, Any]
@@ -228,7 +229,7 @@ class Scenario:
         except SimError as exc:
             raise ScenarioError(f"scenario {self.name!r}: sensor_overrides: {exc}") from None
 
-    def replace(self, **overrides: Any) -> "Scenario":
+    def replace(self, **overrides: Any) -> Scenario:
         """The one way to copy a scenario with some keys replaced (validated again); an unknown
         key raises ScenarioError listing the known ones."""
         known = [f.name for f in dataclasses.fields(self)]
@@ -238,7 +239,7 @@ class Scenario:
         return dataclasses.replace(self, **overrides)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":
+    def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
         """A Scenario from a mapping (e.g. parsed YAML): unknown keys are refused, missing keys
         take their owners' packaged values (module docstring)."""
         return make_scenario(**dict(data))
@@ -248,7 +249,7 @@ def _base_file() -> Path:
     return Path(str(resources.files("rrr3_study").joinpath("config", "scenario.yaml")))
 
 
-def _read_yaml(path: Path, what: str) -> Dict[str, Any]:
+def _read_yaml(path: Path, what: str) -> dict[str, Any]:
     try:
         data = read_yaml(path) or {}
     except (OSError, yaml.YAMLError) as exc:
@@ -287,7 +288,7 @@ def make_scenario(**fields: Any) -> Scenario:
     return Scenario(**{k: data[k] for k in known})
 
 
-def load_scenario(path: Union[str, Path]) -> Scenario:
+def load_scenario(path: str | Path) -> Scenario:
     """A Scenario from a YAML file of scenario keys (missing keys: see ``make_scenario``)."""
     return make_scenario(**_read_yaml(Path(path), "scenario"))
 
@@ -318,7 +319,7 @@ def controller_robot(scenario: Scenario) -> RobotParams:
     )
 
 
-def robot_yaml_overrides(robot: RobotParams) -> Dict[str, Any]:
+def robot_yaml_overrides(robot: RobotParams) -> dict[str, Any]:
     """The robot.yaml keys (RobotParams.to_dict form: lists for triples) in which ``robot`` differs
     from the packaged robot.yaml: what a node's ``robot.*`` parameters must be set to, e.g.
     ``robot_yaml_overrides(plant_robot(sc))`` for the simulator and
@@ -329,7 +330,7 @@ def robot_yaml_overrides(robot: RobotParams) -> Dict[str, Any]:
 
 
 def scenario_trajectory(
-    scenario: Scenario, robot: Optional[RobotParams] = None
+    scenario: Scenario, robot: RobotParams | None = None
 ) -> ButterflyTrajectory:
     """The scenario's desired path: trajectory.yaml plus its trajectory_overrides on ``robot``'s
     home pose (default: the plant's robot, ``plant_robot``)."""
@@ -343,8 +344,8 @@ def scenario_trajectory(
 
 
 def start_state(
-    scenario: Scenario, robot: Optional[RobotParams] = None
-) -> Tuple[np.ndarray, np.ndarray]:
+    scenario: Scenario, robot: RobotParams | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The plant's start (pose (3,) [m, m, rad], pose_dot (3,) [m/s, m/s, rad/s]) from the
     scenario's trajectory at t = 0: its pose plus initial_offset, and its velocity ('on_path') or
     zero ('rest'). The one place the start is computed: the plant knows no path. robot: default
@@ -360,12 +361,12 @@ def scenarios_dir() -> Path:
     return Path(str(resources.files("rrr3_study").joinpath("config", "scenarios")))
 
 
-def list_scenarios() -> List[str]:
+def list_scenarios() -> list[str]:
     """Names of the packaged scenarios (sorted)."""
     return sorted(p.stem for p in scenarios_dir().glob("*.yaml"))
 
 
-def scenario_path(name_or_path: Union[str, Path]) -> Path:
+def scenario_path(name_or_path: str | Path) -> Path:
     """The YAML file of a packaged scenario name, or the given path if it is a file."""
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml") and p.is_file():
@@ -379,7 +380,7 @@ def scenario_path(name_or_path: Union[str, Path]) -> Path:
     )
 
 
-def resolve_scenario(name_or_path: Union[str, Path]) -> Scenario:
+def resolve_scenario(name_or_path: str | Path) -> Scenario:
     """The Scenario of a packaged name or a YAML path; its ``name`` defaults to the file's stem."""
     path = scenario_path(name_or_path)
     try:

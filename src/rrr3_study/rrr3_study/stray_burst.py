@@ -12,7 +12,6 @@ and which drove the unbounded FLRAC-AFC into a singularity (docs/robustness.md).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import List, Optional, Tuple
 
 import numpy as np
 
@@ -27,7 +26,7 @@ class StrayBurst:
 
     start_step: int
     steps: int
-    torque: Tuple[float, float, float]
+    torque: tuple[float, float, float]
 
     def __post_init__(self) -> None:
         if int(self.start_step) != self.start_step or self.start_step < 0:
@@ -45,13 +44,13 @@ class StrayBurst:
         object.__setattr__(self, "steps", int(self.steps))
         object.__setattr__(self, "torque", tuple(float(v) for v in tau))
 
-    def torque_at(self, k: int) -> Optional[np.ndarray]:
+    def torque_at(self, k: int) -> np.ndarray | None:
         """The stray torque (3,) [N m] applied over step k, or None outside the burst."""
         if self.start_step <= k < self.start_step + self.steps:
             return np.array(self.torque)
         return None
 
-    def commands(self, dt: float) -> List[Tuple[float, np.ndarray]]:
+    def commands(self, dt: float) -> list[tuple[float, np.ndarray]]:
         """(t_k [s], torque (3,) [N m]) for every stray step, dt the control period [s]."""
         return [
             (k * dt, np.array(self.torque))

@@ -40,10 +40,11 @@ import json
 import os
 import sys
 import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Union
+from typing import Any
 
 import numpy as np
 import yaml
@@ -84,11 +85,11 @@ class SweepSpec:
     name: str
     base: Mapping[str, Any]
     grid: Mapping[str, Any] = field(default_factory=dict)
-    monte_carlo: Optional[Mapping[str, Any]] = None
+    monte_carlo: Mapping[str, Any] | None = None
     figures: Sequence[Mapping[str, Any]] = ()
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], name: str = "") -> "SweepSpec":
+    def from_dict(cls, data: Mapping[str, Any], name: str = "") -> SweepSpec:
         if not isinstance(data, Mapping):
             raise SweepError(f"sweep spec: expected a mapping, got {type(data).__name__}")
         unknown = sorted(set(data) - set(_SPEC_KEYS))
@@ -111,12 +112,12 @@ def sweeps_dir() -> Path:
     return Path(str(resources.files("rrr3_study").joinpath("config", "sweeps")))
 
 
-def list_sweeps() -> List[str]:
+def list_sweeps() -> list[str]:
     """Names of the packaged sweep specs (sorted)."""
     return sorted(p.stem for p in sweeps_dir().glob("*.yaml"))
 
 
-def load_sweep_spec(name_or_path: Union[str, Path]) -> SweepSpec:
+def load_sweep_spec(name_or_path: str | Path) -> SweepSpec:
     """A SweepSpec from a YAML file, or a packaged spec by name."""
     p = Path(name_or_path)
     if not p.is_file():
@@ -134,7 +135,7 @@ def load_sweep_spec(name_or_path: Union[str, Path]) -> SweepSpec:
 
 
 # -- the runs ------------------------------------------------------------
-def _grid_axes(grid: Mapping[str, Any]) -> List[List[Dict[str, Any]]]:
+def _grid_axes(grid: Mapping[str, Any]) -> list[list[dict[str, Any]]]:
     axes = []
     for key, values in grid.items():
         if key == "zip":
@@ -152,7 +153,7 @@ def _grid_axes(grid: Mapping[str, Any]) -> List[List[Dict[str, Any]]]:
     return axes
 
 
-def _draws(mc: Mapping[str, Any]) -> List[Dict[str, Any]]:
+def _draws(mc: Mapping[str, Any]) -> list[dict[str, Any]]:
     try:
         runs, seed, keys = int(mc["runs"]), int(mc.get("seed", 0)), dict(mc["keys"])
     except (KeyError, TypeError, ValueError) as exc:
@@ -160,7 +161,7 @@ def _draws(mc: Mapping[str, Any]) -> List[Dict[str, Any]]:
     if runs < 1 or not keys:
         raise SweepError("sweep monte_carlo: runs >= 1 and at least one key")
     rng = np.random.default_rng(seed)
-    cols: Dict[str, List[Any]] = {}
+    cols: dict[str, list[Any]] = {}
     for (
         key,
         dist,
@@ -183,7 +184,7 @@ def _draws(mc: Mapping[str, Any]) -> List[Dict[str, Any]]:
     return [{k: cols[k][i] for k in keys} for i in range(runs)]
 
 
-def _set_key(fields: Dict[str, Any], key: str, value: Any) -> None:
+def _set_key(fields: dict[str, Any], key: str, value: Any) -> None:
     head, _, rest = key.partition(".")
     if not rest:
         fields[head] = value
@@ -218,11 +219,11 @@ def _plain(v: Any) -> Any:
     return v
 
 
-def sweep_runs(spec: SweepSpec) -> List[Dict[str, Any]]:
+def sweep_runs(spec: SweepSpec) -> list[dict[str, Any]]:
     """Every run of ``spec``: dicts with run_index, run_id, swept ({key: value}) and scenario
     (make_scenario keyword arguments); every scenario is validated here (SweepError naming the
     run otherwise)."""
-    points: List[Dict[str, Any]] = [{}]
+    points: list[dict[str, Any]] = [{}]
     if spec.grid:
         points = [
             dict(itertools.chain.from_iterable(d.items() for d in combo))
@@ -257,14 +258,14 @@ def _cell(v: Any) -> Any:
     return json.dumps(_plain(v))
 
 
-def run_sweep_row(run: Mapping[str, Any]) -> Dict[str, Any]:
+def run_sweep_row(run: Mapping[str, Any]) -> dict[str, Any]:
     """One row: the ROS-free closed loop of ``run['scenario']`` (one item of ``sweep_runs``) and its
     metrics; a plant stopped at a singularity gives diverged = True with the plant's message.
     ``run['engine']``: run_closed_loop's (default 'fast': compiled, equal to 'reference' to
     1e-12; docs/robustness.md, section Speed)."""
     t0 = time.perf_counter()
     sc = make_scenario(**run["scenario"])
-    row: Dict[str, Any] = {"run_index": int(run["run_index"]), "run_id": run["run_id"]}
+    row: dict[str, Any] = {"run_index": int(run["run_index"]), "run_id": run["run_id"]}
     row.update({k: _cell(v) for k, v in run["swept"].items()})
     try:
         trace, m = run_closed_loop(sc, engine=run.get("engine", "fast"))
@@ -294,14 +295,14 @@ def run_sweep_row(run: Mapping[str, Any]) -> Dict[str, Any]:
 
 
 # -- execution ------------------------------------------------------------
-def _progress(total: int, enabled: Optional[bool]) -> Any:
+def _progress(total: int, enabled: bool | None) -> Any:
     from tqdm import tqdm
 
     enabled = sys.stderr.isatty() if enabled is None else enabled
     return tqdm(total=total, unit="run", disable=not enabled, dynamic_ncols=True)
 
 
-def _local_results(runs: Sequence[Mapping[str, Any]], workers: int) -> Iterable[Dict[str, Any]]:
+def _local_results(runs: Sequence[Mapping[str, Any]], workers: int) -> Iterable[dict[str, Any]]:
     if workers == 1:
         for r in runs:
             yield run_sweep_row(r)
@@ -322,7 +323,7 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _dask_results(runs: Sequence[Mapping[str, Any]], scheduler: Any) -> Iterable[Dict[str, Any]]:
+def _dask_results(runs: Sequence[Mapping[str, Any]], scheduler: Any) -> Iterable[dict[str, Any]]:
     from distributed import Client, as_completed
 
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler, timeout="30s")
@@ -343,7 +344,7 @@ def _has_parts(folder: Path) -> bool:
     return any((folder / PARTS_DIR).glob("*.parquet"))
 
 
-def read_sweep(folder: Union[str, Path]) -> Any:
+def read_sweep(folder: str | Path) -> Any:
     """The rows written to ``folder`` so far (pandas DataFrame by run_index; empty if none)."""
     import pandas as pd
 
@@ -355,7 +356,7 @@ def read_sweep(folder: Union[str, Path]) -> Any:
     return df.drop_duplicates("run_id", keep="last").sort_values("run_index").reset_index(drop=True)
 
 
-def _write_part(folder: Path, rows: List[Dict[str, Any]]) -> None:
+def _write_part(folder: Path, rows: list[dict[str, Any]]) -> None:
     import pandas as pd
 
     if not rows:
@@ -369,12 +370,12 @@ def _write_part(folder: Path, rows: List[Dict[str, Any]]) -> None:
 
 
 def run_sweep(
-    spec: Union[SweepSpec, str, Path],
-    output_dir: Union[str, Path],
+    spec: SweepSpec | str | Path,
+    output_dir: str | Path,
     *,
     workers: int = 0,
     scheduler: Any = None,
-    progress: Optional[bool] = None,
+    progress: bool | None = None,
     figures: bool = True,
     chunk: int = 8,
     log: Callable[[str], None] = lambda _s: None,
@@ -425,7 +426,7 @@ def run_sweep(
             if scheduler is not None
             else _local_results(todo, workers or os.cpu_count() or 1)
         )
-        pending: List[Dict[str, Any]] = []
+        pending: list[dict[str, Any]] = []
         bar = _progress(len(todo), progress)
         try:
             for row in results:

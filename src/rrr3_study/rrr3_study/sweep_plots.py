@@ -15,8 +15,9 @@ that y (the heatmap's y must then be the AFC inertia).
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, List, Mapping
+from typing import Any
 
 import matplotlib
 
@@ -173,7 +174,7 @@ def _curve(df: Any, fig_spec: Mapping[str, Any], spec: Any, path: Path) -> None:
     plt.close(fig)
 
 
-def sweep_figures(df: Any, spec: Any, folder: Path) -> List[Path]:
+def sweep_figures(df: Any, spec: Any, folder: Path) -> list[Path]:
     """The figures of ``spec.figures`` from the rows ``df`` into ``folder``; returns their paths."""
     paths = []
     for i, f in enumerate(spec.figures):
