@@ -20,6 +20,7 @@ own, this folder is neither on their path nor installed).
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -59,10 +60,8 @@ def _sigkill_group(proc: subprocess.Popen) -> None:
     """SIGKILL to the process group of ``proc`` (made by start_in_group: its id is proc's PID)
     when proc still runs (a group whose leader has been reaped is never signalled)."""
     if proc.poll() is None:
-        try:
+        with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
 
 
 def kill_group(proc: subprocess.Popen, exit_s: float = EXIT_S) -> int | None:

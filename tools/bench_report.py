@@ -18,6 +18,7 @@ each with its target where the project set one, and lists the other keys by name
 from __future__ import annotations
 
 import argparse
+import contextlib
 import datetime as dt
 import json
 import sys
@@ -305,10 +306,8 @@ def make_record(bench: Mapping[str, Any], mtime: float | None = None) -> dict[st
     times, cpus, pythons, loads = [], set(), set(), []
     for key, v in _walk({k: v for k, v in bench.items() if k != RUN_KEY}):
         if key == "time" and isinstance(v, str):
-            try:
+            with contextlib.suppress(ValueError):
                 times.append(dt.datetime.strptime(v, BENCH_TIME_FORMAT).astimezone())
-            except ValueError:
-                pass
         elif key == "cpus" and isinstance(v, int):
             cpus.add(v)
         elif key == "python" and isinstance(v, str):

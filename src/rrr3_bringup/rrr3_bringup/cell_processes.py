@@ -35,6 +35,7 @@ Written atomically (tmp + rename). docs/processes.md describes it.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -307,10 +308,8 @@ class _Supervisor:
                                     "after its signal: killed")
                 child.kill()
                 break
-            try:
+            with contextlib.suppress(subprocess.TimeoutExpired):
                 child.proc.wait(timeout=min(POLL_S, left))
-            except subprocess.TimeoutExpired:
-                pass
         child.proc.wait(timeout=self.stop_timeout)
         child.eof.wait(timeout=2.0)
 
@@ -319,10 +318,8 @@ class _Supervisor:
         for child in self.children.values():
             child.kill()
         for child in self.children.values():
-            try:
+            with contextlib.suppress(subprocess.TimeoutExpired):
                 child.proc.wait(timeout=self.stop_timeout)
-            except subprocess.TimeoutExpired:
-                pass
             child.eof.wait(timeout=2.0)
             if child.log is not None:
                 child.log.close()
@@ -403,10 +400,8 @@ def supervise(values: Mapping[str, Mapping[str, Any]], folder: Path, *, namespac
                 if time.monotonic() > deadline:
                     error = f"not done within {wall_timeout:g} s wall"
                     break
-                try:
+                with contextlib.suppress(subprocess.TimeoutExpired):
                     sim.proc.wait(timeout=POLL_S)
-                except subprocess.TimeoutExpired:
-                    pass
         if sup.interrupted is not None:
             sup.stop(list(sup.children), sup.interrupted)
         else:

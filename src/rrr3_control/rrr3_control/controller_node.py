@@ -42,6 +42,7 @@ qualified name is on the graph, and later warns when one appears (``rrr3_common.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -128,10 +129,8 @@ def _warm_up(robot: RobotParams, config: ControllerConfig) -> None:
     except ModelError:
         return
     for mode in sorted(CONTROLLERS):
-        try:
+        with contextlib.suppress(ControlError, ModelError):
             Controller(model, config, mode).update(0.0, sample, Setpoint(pose, z, z))
-        except (ControlError, ModelError):
-            pass
 
 
 def _mode_reason(params: list) -> str | None:

@@ -50,7 +50,8 @@ def test_classic_estimate_converges_to_constant_disturbance():
 
 def test_classic_estimate_follows_slow_disturbance():
     afc = ActiveForceControl(afc_params(), DT)
-    dist = lambda t: np.array([4.0 * np.sin(2.0 * t), 0.0, -2.0 * np.cos(1.0 * t)])
+    def dist(t):
+        return np.array([4.0 * np.sin(2.0 * t), 0.0, -2.0 * np.cos(1.0 * t)])
     applied, est = run_toy(afc, dist, 4000)
     err = np.abs(est[1000:] - applied[1000:])
     # residual: one-sample delay (|d'| dt = 8e-3 N m) plus (M - IN) theta'' of the slow response
@@ -59,7 +60,8 @@ def test_classic_estimate_follows_slow_disturbance():
 
 def test_model_based_with_exact_model_is_one_sample_late():
     afc = ActiveForceControl(afc_params(combination="model_based"), DT)
-    dist = lambda t: np.array([20.0 * np.sin(50.0 * t), 0.0, 0.0])
+    def dist(t):
+        return np.array([20.0 * np.sin(50.0 * t), 0.0, 0.0])
     applied, est = run_toy(afc, dist, 500)
     np.testing.assert_allclose(est[1:], applied[:-1], atol=1e-9)
 

@@ -265,10 +265,7 @@ def test_pool_is_the_energy_weighted_least_squares_of_the_alternating_stairs():
             rho = rho_own
         assert rho_after[end] == pytest.approx(rho, rel=1e-9, abs=1e-12)
         grow = 1.05 if est.measured and c != 0.3 else 1.8
-        if rho > 0:
-            expect = min(2 * 0.9 * c / (1 + rho), c * grow)
-        else:
-            expect = c * grow
+        expect = min(2 * 0.9 * c / (1 + rho), c * grow) if rho > 0 else c * grow
         expect = min(max(expect, 0.05), 5.0)
         if est.measured and c != 0.3:
             assert c_after[end] == pytest.approx(expect, rel=1e-12)

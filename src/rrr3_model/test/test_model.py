@@ -46,7 +46,8 @@ def _type2_pose(model):
 
     from rrr3_model import kinematics as kin
     x0, y0, _ = model.params.home_pose
-    det = lambda ph: np.linalg.det(kin.constraint_matrices(model.params, [x0, y0, ph])[0])
+    def det(ph):
+        return np.linalg.det(kin.constraint_matrices(model.params, [x0, y0, ph])[0])
     phis = np.linspace(2.6, 2.9, 31)               # bracket found by the scan in test_kinematics
     d = [det(ph) for ph in phis]
     k = next(k for k in range(30) if d[k] * d[k + 1] < 0)

@@ -21,7 +21,8 @@ def test_home_pose_keeps_both_margins_large_along_the_whole_path(model):
 
 def test_home_pose_is_a_local_maximin(model):
     home = np.array(model.params.home_pose)
-    f = lambda h: min(ws.path_min_margin(h[0], h[1], h[2], model.packed, 501))
+    def f(h):
+        return min(ws.path_min_margin(h[0], h[1], h[2], model.packed, 501))
     f0 = f(home)
     rng = np.random.default_rng(0)
     for _ in range(40):

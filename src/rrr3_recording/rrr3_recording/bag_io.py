@@ -18,6 +18,7 @@ serves as well. Samples are paired by ``header.stamp`` (simulation time), never 
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import json
 import re
@@ -243,10 +244,8 @@ def fallback_typestore():
     for name in ("ActuatorState", "CartesianSetpoint", "ControllerStatus", "Disturbance",
                  "PlatformState", "SimulatorStatus", "TorqueCommand"):
         typ = f"rrr3_msgs/msg/{name}"
-        try:
+        with contextlib.suppress(BagReadError):
             types.update(get_types_from_msg(_share_file(typ, ".msg").read_text(), typ))
-        except BagReadError:
-            pass
     store.register(types)
     return store
 

@@ -156,7 +156,7 @@ def test_mcap_round_trip_rosbags_and_independent_mcap_reader_agree(ctx, tmp_path
         summary = reader.get_summary()
         assert summary is not None and summary.statistics is not None
         assert summary.statistics.message_count == N_MSGS * len(TOPICS)
-        for schema, channel, message, dec in reader.iter_decoded_messages():
+        for schema, channel, _message, dec in reader.iter_decoded_messages():
             if channel.topic == "/setpoint":
                 via_mcap.append({"sec": dec.header.stamp.sec, "nanosec": dec.header.stamp.nanosec,
                                  "pose": dec.pose, "velocity": dec.velocity, "acceleration": dec.acceleration})

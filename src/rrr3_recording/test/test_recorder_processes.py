@@ -19,6 +19,7 @@ Every wait is bounded; only the process groups made here are killed.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import queue
@@ -148,17 +149,13 @@ class Procs:
         )
 
     def close(self):
-        for name, p in self.procs.items():
+        for _name, p in self.procs.items():
             if p.poll() is None:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.killpg(p.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
         for p in self.procs.values():
-            try:
+            with contextlib.suppress(subprocess.TimeoutExpired):
                 p.wait(timeout=EXIT_S)
-            except subprocess.TimeoutExpired:
-                pass
 
 
 def _hog() -> list:

@@ -68,10 +68,7 @@ def measure_kernel(first: bool, position: np.ndarray, velocity: np.ndarray,
     pos = position
     if quantum != 0.0:
         pos = np.round(pos / quantum) * quantum
-    if velocity_difference and not first:
-        vel = (pos - prev_pos) / dt
-    else:
-        vel = velocity
+    vel = (pos - prev_pos) / dt if velocity_difference and not first else velocity
     if acc_code == 1 and not first:
         acc = (vel - prev_vel) / dt
     elif acc_code == 2:

@@ -97,7 +97,7 @@ def _computed_torque_run(substeps, T=5.0):
     x0, y0, phi0 = robot.home_pose
     w1, w2 = 0.4 * np.pi, 0.8 * np.pi
     traj = []
-    for k in range(int(round(T / pl.config.dt))):
+    for _k in range(int(round(T / pl.config.dt))):
         t = pl.t
         xd = np.array([x0 + 0.1 * np.cos(w1 * t), y0 + 0.1 * np.sin(w2 * t), phi0])
         vd = np.array([-0.1 * w1 * np.sin(w1 * t), 0.1 * w2 * np.cos(w2 * t), 0.0])
@@ -207,7 +207,8 @@ def _type2_pose(robot):
 
     from rrr3_model import kinematics as kin
     x0, y0, _ = robot.home_pose
-    det = lambda ph: np.linalg.det(kin.constraint_matrices(robot, [x0, y0, ph])[0])
+    def det(ph):
+        return np.linalg.det(kin.constraint_matrices(robot, [x0, y0, ph])[0])
     return np.array([x0, y0, brentq(det, 2.7, 2.8, xtol=1e-15)])
 
 
