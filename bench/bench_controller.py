@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Benchmark of the controller core (issue 4, graph_rtf budget): microseconds per
 ``Controller.update`` for every mode and the ROS-free closed loop's real-time factor per mode,
-for the working tree and, on request (--baseline REV), in the same run for a baseline revision, plus how far the two trees' closed-loop torques differ.
+for the working tree and, on request (--baseline REV), in the same run for a baseline revision, plus
+how far the two trees' closed-loop torques differ.
 
 Run alone (not under pytest):  python bench/bench_controller.py [--seconds 5] [--baseline REV]
 Writes/merges keys into results/bench/bench.json: controller_update_us (_min, _cpu variants),
@@ -13,10 +14,10 @@ closed_loop_rtf_by_mode_baseline, closed_loop_max_torque_diff_nm, controller_ben
 
 Each tree is measured in its own interpreter (PYTHONPATH = that tree's src/ packages); the
 baseline tree is exported with ``git archive``. With --rounds N (default 3 with a baseline) the
-trees are measured N times each, alternating, and the best per mode is kept. update_us is the median over 7 batches of the
-mean wall time per update (update_cpu_us: process CPU time, less sensitive to other load),
-replaying sensor samples recorded from a closed loop (after a warm-up that compiles the kernels).
-The machine is shared: the load average is recorded with the numbers.
+trees are measured N times each, alternating, and the best per mode is kept. update_us is the median
+over 7 batches of the mean wall time per update (update_cpu_us: process CPU time, less sensitive to
+other load), replaying sensor samples recorded from a closed loop (after a warm-up that compiles the
+kernels). The machine is shared: the load average is recorded with the numbers.
 """
 
 from __future__ import annotations
@@ -142,11 +143,14 @@ def _export(rev: str, dest: Path) -> Path:
 
 def main() -> None:
     """Measure (module docstring) and merge the keys into --out."""
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds of each closed loop")
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=5.0,
+                    help="simulated seconds of each closed loop")
     ap.add_argument("--updates", type=int, default=1000, help="updates per timing batch")
     ap.add_argument("--baseline", default="",
-                    help=f"git revision to compare with, e.g. {DEFAULT_BASELINE} (the last commit before "
+                    help=f"git revision to compare with, e.g. {DEFAULT_BASELINE} (the last "
+                         "commit before "
                          "the compiled paths; its API must match this script's); default: none")
     ap.add_argument("--rounds", type=int, default=0,
                     help="measurements of each tree, alternating (the best per mode is kept: the "
@@ -185,7 +189,8 @@ def main() -> None:
             out["controller_update_cpu_us_baseline"] = base.get("update_cpu_us")
             out["closed_loop_rtf_by_mode_baseline"] = base["rtf"]
             a, b = np.load(tmp / "now.npz"), np.load(tmp / "base.npz")
-            out["closed_loop_max_torque_diff_nm"] = {m: float(np.max(np.abs(a[m] - b[m]))) for m in MODES}
+            out["closed_loop_max_torque_diff_nm"] = {m: float(np.max(np.abs(a[m] - b[m])))
+                                                     for m in MODES}
     out["controller_bench_meta"] = {
         "baseline": args.baseline or None, "seconds": args.seconds, "updates": args.updates,
         "rounds": rounds,

@@ -66,7 +66,8 @@ def main() -> int:
     """Measure (module docstring), merge the keys into results/bench/bench.json; 0."""
     run_closed_loop(make_scenario(mode="flrac_afc", duration=0.05))  # JIT warm-up
     n = int(round(DURATION / 1e-3))
-    sc = make_scenario(mode="flrac_afc", disturbance=dict(HARMONIC), duration=DURATION, name="bench")
+    sc = make_scenario(mode="flrac_afc", disturbance=dict(HARMONIC), duration=DURATION,
+                       name="bench")
     walls: dict[str, list[float]] = {m: [] for m in MODES}
     gwalls: dict[str, list[float]] = {name: [] for name in VARIANTS}
     # interleaved repeats, minimum taken: the machine is shared, the least disturbed run is the
@@ -75,7 +76,8 @@ def main() -> int:
         for m in MODES:
             walls[m].append(_closed_loop_wall(m))
         for name, (executor, sim_p, ctl_p) in VARIANTS.items():
-            r = run_cell(sc, executor=executor, simulator_parameters=sim_p, controller_parameters=ctl_p)
+            r = run_cell(sc, executor=executor, simulator_parameters=sim_p,
+                         controller_parameters=ctl_p)
             assert r.steps == n
             gwalls[name].append(r.wall_s)
     closed = {m: min(w) for m, w in walls.items()}
@@ -84,14 +86,16 @@ def main() -> int:
     for name, (executor, sim_p, ctl_p) in VARIANTS.items():
         w = min(gwalls[name])
         step_us = 1e6 * w / n
-        variants[name] = {"executor": executor, "simulator_parameters": sim_p, "controller_parameters": ctl_p,
+        variants[name] = {"executor": executor, "simulator_parameters": sim_p,
+                          "controller_parameters": ctl_p,
                           "rtf": DURATION / w, "step_us": step_us,
                           "ros_us_per_step": step_us - closed_step_us["flrac_afc"],
                           "walls_s": gwalls[name]}
         print(f"graph {name:22s} RTF {DURATION / w:5.2f}  {step_us:7.0f} us/step  "
               f"(ROS {step_us - closed_step_us['flrac_afc']:6.0f} us/step)", flush=True)
     for m in MODES:
-        print(f"closed loop {m:10s} RTF {DURATION / closed[m]:5.2f}  {closed_step_us[m]:7.0f} us/step", flush=True)
+        print(f"closed loop {m:10s} RTF {DURATION / closed[m]:5.2f}  "
+              f"{closed_step_us[m]:7.0f} us/step", flush=True)
     default = variants["events_lean"]
     data = json.loads(OUT.read_text()) if OUT.exists() else {}
     data.update({
@@ -101,9 +105,11 @@ def main() -> int:
         "graph_step_us": default["step_us"],
         "ros_roundtrip_us_per_step": default["ros_us_per_step"],
         "graph_variants": variants,
-        "viewer_outputs_us_per_step": default["step_us"] - variants["events_lean_no_viewers"]["step_us"],
+        "viewer_outputs_us_per_step": default["step_us"]
+            - variants["events_lean_no_viewers"]["step_us"],
         "graph_bench_info": {"scenario": "flrac_afc + harmonic, lockstep, 1 kHz, no recorder",
-                             "duration_s": DURATION, "repeats": REPEATS, "statistic": "min of interleaved repeats",
+                             "duration_s": DURATION, "repeats": REPEATS,
+                             "statistic": "min of interleaved repeats",
                              "cpus": os.cpu_count(), "python": platform.python_version(),
                              "load_avg_1min": os.getloadavg()[0],
                              "time": time.strftime("%Y-%m-%dT%H:%M:%S")},

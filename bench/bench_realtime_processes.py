@@ -20,10 +20,11 @@ Merges keys into results/bench/bench.json: realtime_processes_missed_fraction,
 realtime_processes_rtf, realtime_processes_lateness_p50_ms, _p99_ms, _max_ms,
 realtime_processes_deadline_misses, realtime_processes_watchdog_trips,
 realtime_processes_cpu_s (per process, start-up included), realtime_processes_cpu_per_s_running
-(per process: CPU seconds per second of the running clock, start-up excluded) and realtime_processes_meta (load average before and
-after, seconds, mode, repeat). Target (quiet 2-core machine): missed < 0.1 %, RTF 1.00 +/- 0.01,
-p99 lateness < 0.5 ms. With --repeat N the worst run of N is reported (and every run in _runs).
-With --partner echo the keys are realtime_processes_echo_* (the simulator's own share).
+(per process: CPU seconds per second of the running clock, start-up excluded) and
+realtime_processes_meta (load average before and after, seconds, mode, repeat). Target (quiet 2-core
+machine): missed < 0.1 %, RTF 1.00 +/- 0.01, p99 lateness < 0.5 ms. With --repeat N the worst run of
+N is reported (and every run in _runs). With --partner echo the keys are realtime_processes_echo_*
+(the simulator's own share).
 """
 
 from __future__ import annotations
@@ -109,8 +110,8 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
              partner: str = "cell", profile=(), fifo=()) -> dict:
     """One three-process realtime run of ``seconds``; the simulator's summary plus cpu_s and
     the exit codes. sets: extra parameters per node ({'simulator': {name: value}}); profile:
-    node names run under cProfile (``<folder>/<name>.prof``; slower, for where the time goes). Raises
-    RuntimeError when the run did not end within its bounds."""
+    node names run under cProfile (``<folder>/<name>.prof``; slower, for where the time goes).
+    Raises RuntimeError when the run did not end within its bounds."""
     from rrr3_bringup.cell import launch_parameter_values
 
     values = launch_parameter_values(duration=str(seconds), timing="realtime", mode=mode)

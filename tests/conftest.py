@@ -47,11 +47,13 @@ os.environ.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
 os.environ.setdefault("PYTHONUNBUFFERED", "1")
 
 #: The Python packages of this repository (src/), in dependency order.
-PY_PACKAGES = ("rrr3_model", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording", "rrr3_bringup")
+PY_PACKAGES = ("rrr3_model", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
+               "rrr3_bringup")
 
 
 def workspace_package_names() -> list[str]:
-    """Names of the ament packages whose prefix lies in this repository's install space (ros2_ws/install).
+    """Names of the ament packages whose prefix lies in this repository's install space
+    (ros2_ws/install).
 
     Raises a clear error when the workspace is not built/sourced (``make test`` does both).
     """
@@ -60,13 +62,15 @@ def workspace_package_names() -> list[str]:
     pkgs = {name: prefix for name, prefix in get_packages_with_prefixes().items()
             if os.path.realpath(prefix).startswith(INSTALL_SPACE + os.sep)}
     if not pkgs:
-        raise RuntimeError("no package of this repository is in the ament index: build the workspace "
+        raise RuntimeError("no package of this repository is in the ament index: build the "
+                           "workspace "
                            "and source tools/env.sh (make test does both)")
     return sorted(pkgs)
 
 
 def installed_executables() -> list[tuple[str, str]]:
-    """(package, executable) for every executable file in ``<prefix>/lib/<pkg>/`` of our packages."""
+    """(package, executable) for every executable file in ``<prefix>/lib/<pkg>/`` of our
+    packages."""
     from ros2run import list_executables
 
     return [(pkg, exe) for pkg in workspace_package_names() for exe in list_executables(pkg)]

@@ -3,11 +3,12 @@
 Core modules: every module of rrr3_model; in rrr3_common, rrr3_sim, rrr3_control and rrr3_bringup
 every module whose name does not end in ``_node`` and is not in ``SHELL_MODULES`` (the documented
 list of ROS shell modules, docs/architecture.md, "Executables contract"). rrr3_common is ROS-side,
-but only its QoS module and ``entry_point`` (the executables' ``main``) need rclpy: the parameter declaration (rcl_interfaces messages, duck-typed
-node) and the stamps stay importable without it. Each is imported in a fresh
-interpreter (the installed package, as the nodes see it) and that interpreter reports whether
-``rclpy`` (or any ``rclpy.*``) ended up in ``sys.modules``. The subprocesses run two at a time
-in one session fixture; each module still gets its own test and its own verdict.
+but only its QoS module and ``entry_point`` (the executables' ``main``) need rclpy: the parameter
+declaration (rcl_interfaces messages, duck-typed node) and the stamps stay importable without it.
+Each is imported in a fresh interpreter (the installed package, as the nodes see it) and that
+interpreter reports whether ``rclpy`` (or any ``rclpy.*``) ended up in ``sys.modules``. The
+subprocesses run two at a time in one session fixture; each module still gets its own test and its
+own verdict.
 """
 from __future__ import annotations
 
@@ -80,13 +81,15 @@ STARTUP_MODULES = _executable_modules()
 
 def _probe(module: str) -> tuple[int, str, str]:
     proc = subprocess.run([sys.executable, "-c", _PROBE, module], capture_output=True, text=True,
-                          timeout=IMPORT_TIMEOUT_S, env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})
+                          timeout=IMPORT_TIMEOUT_S,
+                          env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})
     return proc.returncode, proc.stdout, proc.stderr
 
 
 @pytest.fixture(scope="module")
 def probes() -> dict[str, tuple[int, str, str]]:
-    with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(2, os.cpu_count() or 1))) as pool:
+    with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(2, os.cpu_count()
+                                                                      or 1))) as pool:
         return dict(zip(ALL_MODULES, pool.map(_probe, ALL_MODULES), strict=True))
 
 
@@ -167,4 +170,5 @@ def test_module_imports_only_declared_packages(module, probes):
     package = module.split(".")[0]
     used = set(json.loads(out.strip().splitlines()[-1])["rrr3"]) - {package}
     undeclared = used - declared_rrr3_dependencies(package)
-    assert not undeclared, f"{module} imports {sorted(undeclared)}, not declared in {package}/package.xml"
+    assert not undeclared, (f"{module} imports {sorted(undeclared)}, not declared in "
+                            f"{package}/package.xml")

@@ -26,7 +26,8 @@ from ros2run import ExecutableNotFoundError, find_executable
 #: Extra parameters per executable (on top of smoke_test:=true), each away from its YAML default,
 #: and a log line that shows the node took it.
 EXTRA_PARAMS = {("rrr3_control", "controller"): (["mode:=rac"], "controller ready: mode=rac"),
-                ("rrr3_sim", "simulator"): (["timing:=realtime", "duration:=0.01"], "done: 10 steps")}
+                ("rrr3_sim", "simulator"): (["timing:=realtime", "duration:=0.01"],
+                                            "done: 10 steps")}
 #: Executables that end by themselves (batch jobs, or a node given a finite run above).
 ENDS_BY_ITSELF = {("rrr3_sim", "simulator"), ("rrr3_bringup", "cell"), ("rrr3_bringup", "report"),
                   ("rrr3_bringup", "reproduce"), ("rrr3_bringup", "sweep"),
@@ -43,7 +44,8 @@ BAD_PARAMS = {("rrr3_sim", "simulator"): ("dt:=abc", "dt"),
               ("rrr3_bringup", "reproduce"): ("duration:=abc", "duration"),
               ("rrr3_bringup", "sweep"): ("workers:=-1", "workers")}
 #: The executables the issues declare: a floor for discovery, not its source.
-REQUIRED = {("rrr3_sim", "simulator"), ("rrr3_control", "trajectory"), ("rrr3_control", "controller"),
+REQUIRED = {("rrr3_sim", "simulator"), ("rrr3_control", "trajectory"),
+            ("rrr3_control", "controller"),
             ("rrr3_bringup", "cell"), ("rrr3_recording", "recorder"), ("rrr3_bringup", "report"),
             ("rrr3_bringup", "reproduce"), ("rrr3_bringup", "sweep"),
             ("rrr3_bringup", "cell_processes")}
@@ -126,12 +128,14 @@ def test_executable_starts_and_stops_cleanly(workspace_executable, declared_scri
     if expected_line:
         assert any(expected_line in ln for ln in log), f"{pkg}/{exe} ignored {extra}:\n{text}"
     if (pkg, exe) in ENDS_BY_ITSELF:
-        assert not interrupted, f"{pkg}/{exe} did not end by itself within {grace} s of 'ready':\n{text}"
+        assert not interrupted, (f"{pkg}/{exe} did not end by itself within {grace} s of "
+                                 f"'ready':\n{text}")
 
 
 def _refused(pkg: str, exe: str, param: str) -> tuple[int, list[str]]:
     """Run the executable with ``-p param`` (and smoke_test); it must exit by itself (bounded)."""
-    smoke = [] if param.startswith("smoke_test:=") else ["-p", "smoke_test:=true"]  # (the first of two wins)
+    # (the first of two wins)
+    smoke = [] if param.startswith("smoke_test:=") else ["-p", "smoke_test:=true"]
     cmd = [find_executable(pkg, exe), "--ros-args", *smoke, "-p", param]
     proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                           timeout=READY_S, env={**os.environ, "PYTHONUNBUFFERED": "1"})
@@ -149,10 +153,11 @@ def test_a_bad_or_unknown_parameter_is_an_error_naming_it(workspace_executable, 
     assert errors, f"{pkg}/{exe} -p {param}: no error line naming {name}:\n{text}"
     assert not [ln for ln in log if "Traceback (most recent call last)" in ln], \
         f"{pkg}/{exe} -p {param} printed a traceback:\n{text}"
-    assert not [ln for ln in log if ln.rstrip().endswith("ready")], f"{pkg}/{exe} started anyway:\n{text}"
+    assert not [ln for ln in log
+                if ln.rstrip().endswith("ready")], f"{pkg}/{exe} started anyway:\n{text}"
 
 
-# ------------------------------------------------------------------ the checker itself, on tiny nodes
+# ---------------------------------------------------------------- the checker itself, on tiny nodes
 
 _NODE = """
 import sys, rclpy
@@ -199,7 +204,8 @@ def test_checker_catches_a_traceback_on_sigint():
 # ------------------------------------------------------------------ packaging of the config YAML
 
 def test_config_yaml_is_installed_as_package_data_and_in_share(py_packages):
-    """Every src/<pkg>/<pkg>/config/**/*.yaml is in the installed Python package and in share/<pkg>/."""
+    """Every src/<pkg>/<pkg>/config/**/*.yaml is in the installed Python package and in
+    share/<pkg>/."""
     import glob
     import importlib.util
 
@@ -210,13 +216,16 @@ def test_config_yaml_is_installed_as_package_data_and_in_share(py_packages):
     for pkg in py_packages:
         src_config = os.path.join(repo, "src", pkg, pkg, "config")
         sources = sorted(os.path.relpath(p, src_config)
-                         for p in glob.glob(os.path.join(src_config, "**", "*.yaml"), recursive=True))
+                         for p in glob.glob(os.path.join(src_config, "**", "*.yaml"),
+                                            recursive=True))
         spec = importlib.util.find_spec(pkg)
         assert spec is not None and spec.origin is not None, pkg
         installed_pkg = os.path.dirname(spec.origin)
         share = get_package_share_directory(pkg)
         for rel in sources:
-            assert os.path.isfile(os.path.join(installed_pkg, "config", rel)), f"{pkg}: config/{rel} not package data"
-            assert os.path.isfile(os.path.join(share, "config", rel)), f"{pkg}: config/{rel} not in {share}"
+            assert os.path.isfile(os.path.join(installed_pkg, "config",
+                                               rel)), f"{pkg}: config/{rel} not package data"
+            assert os.path.isfile(os.path.join(share, "config",
+                                               rel)), f"{pkg}: config/{rel} not in {share}"
             checked += 1
     assert checked > 0, "no config YAML found in any package"

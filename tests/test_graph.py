@@ -23,12 +23,15 @@ from rrr3_control.controllers import CONTROLLERS
 from rrr3_study.closed_loop import HARMONIC, run_closed_loop
 from rrr3_study.scenario import Scenario, make_scenario
 
-TRACE_FIELDS = ("actual_pose", "actual_velocity", "estimated_pose", "pose_error", "velocity_error", "torque",
-                "applied_torque", "disturbance", "disturbance_estimate", "desired_pose", "desired_velocity")
+TRACE_FIELDS = ("actual_pose", "actual_velocity", "estimated_pose", "pose_error", "velocity_error",
+                "torque",
+                "applied_torque", "disturbance", "disturbance_estimate", "desired_pose",
+                "desired_velocity")
 
 
 def _scenario(mode="flrac_afc", disturbance=None, duration=0.3, **kw) -> Scenario:
-    return make_scenario(mode=mode, disturbance=dict(disturbance or {"model": "none"}), duration=duration,
+    return make_scenario(mode=mode, disturbance=dict(disturbance or {"model": "none"}),
+                         duration=duration,
                     name=f"test_{mode}", **kw)
 
 
@@ -143,7 +146,8 @@ def _replica_with_switch(sc: Scenario, ks: int, new_mode: str) -> np.ndarray:
             ctl.switch_mode(new_mode)
         s = plant.sensors()
         o = ctl.update(k * cfg.control_period,
-                       ActuatorSample(s.joint_position, s.joint_velocity, s.joint_acceleration, s.joint_effort),
+                       ActuatorSample(s.joint_position, s.joint_velocity, s.joint_acceleration,
+                                      s.joint_effort),
                        traj.setpoint(k * cfg.control_period))
         out[k] = o.torque
         plant.step(o.torque)

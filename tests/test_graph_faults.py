@@ -129,10 +129,12 @@ def test_lockstep_without_controller_stops_with_a_clear_error(graph, subscriber)
     spin_until(exe, lambda: sim.stopped, bound_s=20.0)
     assert not sim.done
     assert "no command for step 0" in sim.error and "is the controller running" in sim.error
-    assert ("a subscriber exists" if subscriber else "nothing subscribes to /actuators/state") in sim.error
+    assert (("a subscriber exists" if subscriber
+             else "nothing subscribes to /actuators/state") in sim.error)
     if subscriber:
         assert sim.resends >= 1
-        spin_until(exe, lambda: any(s.message.startswith("stopped:") for s in fake.statuses), bound_s=5.0)
+        spin_until(exe, lambda: any(s.message.startswith("stopped:") for s in fake.statuses),
+                   bound_s=5.0)
 
 
 def test_realtime_silent_controller_trips_the_watchdog_to_zero_torque(graph):
@@ -207,7 +209,8 @@ def test_the_controller_never_publishes_a_non_finite_torque(graph):
     probe = add(Node("probe", context=ctx))
     probe.create_subscription(TorqueCommand, "/actuators/command", got.append, 100)
     pub_s = probe.create_publisher(ActuatorState, "/actuators/state", 10)
-    pub_sp = probe.create_publisher(CartesianSetpoint, "/setpoint", setpoint_qos(10))  # transient local
+    # transient local
+    pub_sp = probe.create_publisher(CartesianSetpoint, "/setpoint", setpoint_qos(10))
     spin_until(exe, lambda: pub_s.get_subscription_count() and pub_sp.get_subscription_count()
                and ctl._pub_cmd.get_subscription_count())
     states, sps = _samples(6)
@@ -241,7 +244,8 @@ def test_an_unknown_mode_is_refused_with_the_valid_ones(graph):
 # ---------------------------------------------------------------------------------- trajectory
 def test_the_trajectory_node_refuses_an_unreachable_path(graph):
     ctx, _, _ = graph
-    with pytest.raises(TrajectoryError, match="refuses to start.*not reachable|refuses to start.*margin"):
+    with pytest.raises(TrajectoryError,
+                       match="refuses to start.*not reachable|refuses to start.*margin"):
         TrajectoryNode(context=ctx, parameter_overrides=[Parameter("amplitude", value=0.7)])
 
 
@@ -252,7 +256,8 @@ def test_a_clock_jump_publishes_one_window_not_every_setpoint_in_between(graph, 
     from rosgraph_msgs.msg import Clock as ClockMsg
 
     ctx, exe, add = graph
-    traj = add(TrajectoryNode(context=ctx, parameter_overrides=[Parameter("lookahead", value=0.01)]))
+    traj = add(TrajectoryNode(context=ctx,
+                              parameter_overrides=[Parameter("lookahead", value=0.01)]))
     got: list[Any] = []
     probe = add(Node("jump_probe", context=ctx))
     probe.create_subscription(CartesianSetpoint, "/setpoint", got.append, setpoint_qos(100))
@@ -314,7 +319,8 @@ def test_a_clock_burst_publishes_every_setpoint_a_clock_jump_only_the_window(gra
 
 def test_the_trajectory_node_publishes_the_lookahead_window_on_the_grid(graph):
     ctx, exe, add = graph
-    traj = add(TrajectoryNode(context=ctx, parameter_overrides=[Parameter("lookahead", value=0.01)]))
+    traj = add(TrajectoryNode(context=ctx,
+                              parameter_overrides=[Parameter("lookahead", value=0.01)]))
     assert traj.published == 11  # t = 0 .. 10 ms at 1 kHz
     got: list[Any] = []
     probe = add(Node("late_joiner", context=ctx))
@@ -329,8 +335,9 @@ def test_the_trajectory_node_publishes_the_lookahead_window_on_the_grid(graph):
 def test_the_trajectory_own_loop_publishes_the_same_stream_from_its_wait_set(graph):
     """Real time across processes (``own_loop``): the node takes /clock from a wait set of its
     own, at most every ``wake_period`` (queued ticks together; the executor only gets a turn
-    every 10 ms), driven by its own spin_once alone: 30 ticks sent at once publish every grid setpoint up to the last tick + lookahead, in order,
-    equal to the path; a wake_period not below lookahead / 2 is refused."""
+    every 10 ms), driven by its own spin_once alone: 30 ticks sent at once publish every grid
+    setpoint up to the last tick + lookahead, in order, equal to the path; a wake_period not below
+    lookahead / 2 is refused."""
     from rosgraph_msgs.msg import Clock as ClockMsg
 
     from rrr3_common.qos import GRAPH_QOS
@@ -369,7 +376,8 @@ def test_parameters_have_descriptors_units_bounds_and_read_only(graph):
     ctx, _, add = graph
     sim = add(_sim(ctx))
     d = sim.describe_parameters(["dt", "robot.l1", "timing", "torque_limit"])
-    assert d[0].read_only and "[s]" in d[0].description and d[0].floating_point_range[0].to_value == 1.0
+    assert (d[0].read_only and "[s]" in d[0].description
+            and d[0].floating_point_range[0].to_value == 1.0)
     assert d[1].read_only and "[m]" in d[1].description
     assert "lockstep" in d[2].description and d[2].read_only
     assert "[N m]" in d[3].description
@@ -388,7 +396,8 @@ def test_parameters_have_descriptors_units_bounds_and_read_only(graph):
     home = [sim.robot.home_pose[0] + 0.01, sim.robot.home_pose[1], sim.robot.home_pose[2]]
     moved = add(SimulatorNode("simulator_moved", context=ctx,
                               parameter_overrides=[Parameter("robot.home_pose", value=home)]))
-    assert moved.plant.state.pose == pytest.approx(home)  # its own home pose (the plant knows no path)
+    # its own home pose (the plant knows no path)
+    assert moved.plant.state.pose == pytest.approx(home)
     ctl = add(_controller(ctx))
     assert not ctl.set_parameters([Parameter("setpoint_timeout", value=-1.0)])[0].successful
     assert ctl.set_parameters([Parameter("setpoint_timeout", value=0.2)])[0].successful

@@ -23,7 +23,8 @@ def test_the_launch_file_compiles():
 
 def test_the_launch_description_names_the_three_nodes():
     pytest.importorskip("launch", reason="launch is not on PyPI (no full ROS 2 install here)")
-    pytest.importorskip("launch_ros", reason="launch_ros is not on PyPI (no full ROS 2 install here)")
+    pytest.importorskip("launch_ros",
+                        reason="launch_ros is not on PyPI (no full ROS 2 install here)")
     spec = importlib.util.spec_from_file_location("cell_launch", LAUNCH)
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
@@ -109,13 +110,18 @@ def test_the_launch_parameters_are_the_cells_with_the_start_velocity_on_the_path
     sim = values["simulator"]
     assert sim["initial_pose"] == list(pose) and sim["initial_velocity"] == list(vel)
     assert max(abs(v) for v in vel) > 1e-3  # on the path, not at rest
-    moved = launch_parameter_values(mode="rac", disturbance="none", duration="0.5", timing="realtime")
+    moved = launch_parameter_values(mode="rac", disturbance="none", duration="0.5",
+                                    timing="realtime")
     assert moved == graph_parameter_values(make_scenario(**{
-        **{f: getattr(resolve_scenario("demo"), f) for f in ("initial_state", "initial_offset", "name",
-                                                             "controller_overrides", "controller_model_overrides",
-                                                             "trajectory_overrides", "plant_overrides")},
+        **{f: getattr(resolve_scenario("demo"), f) for f in ("initial_state", "initial_offset",
+                                                             "name",
+                                                             "controller_overrides",
+                                                             "controller_model_overrides",
+                                                             "trajectory_overrides",
+                                                             "plant_overrides")},
         "mode": "rac", "disturbance": "none", "duration": 0.5}), "realtime", simulator=across,
         controller={"newest_sample_only": True, "own_loop": True},  # real time across processes
         trajectory={"own_loop": True})
     assert moved["controller"]["mode"] == "rac" and moved["simulator"]["duration"] == 0.5
-    assert moved["simulator"]["disturbance.model"] == "none" and moved["simulator"]["timing"] == "realtime"
+    assert (moved["simulator"]["disturbance.model"] == "none"
+            and moved["simulator"]["timing"] == "realtime")

@@ -2,7 +2,8 @@
 for the one-process cell, cell_processes and the launch file.
 
 Checked here: the module imports no rclpy (a fresh interpreter), its disturbance encoding is
-the simulator node's own (one implementation, rrr3_sim.disturbance.disturbance_parameters), and the one-process cell's Parameter overrides are exactly these values.
+the simulator node's own (one implementation, rrr3_sim.disturbance.disturbance_parameters), and the
+one-process cell's Parameter overrides are exactly these values.
 """
 from __future__ import annotations
 

@@ -50,7 +50,8 @@ def test_the_three_processes_run_a_lockstep_scenario_like_the_launch_file(tmp_pa
     from rrr3_bringup.cell import launch_parameter_values
     from rrr3_msgs.msg import ControllerStatus
 
-    values = launch_parameter_values(duration=DURATION, timing="lockstep")  # as cell.launch.py calls it
+    # as cell.launch.py calls it
+    values = launch_parameter_values(duration=DURATION, timing="lockstep")
     sim_values = values["simulator"]
     assert sim_values["timing"] == "lockstep" and sim_values["duration"] == float(DURATION)
     assert sim_values["start_after_clock_subscriber"] is True   # the cross-process start-up guards

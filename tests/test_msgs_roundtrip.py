@@ -2,10 +2,11 @@
 real rclpy publisher and subscription (Fast DDS, serialised on the wire) and comes back equal.
 
 The rrr3_msgs types are discovered from the ament index (``rosidl_interfaces`` resource, what
-``ros2 interface list`` reads) and cross-checked against the package's share/rrr3_msgs/msg/*.msg; the
-list the issue asks for is a floor, not the source. Each message gets non-default values in every
-field, derived from its field types, and is compared field by field exactly (arrays bit for bit).
-Each test owns a private ``rclpy.Context``; waiting is a bounded ``spin_once`` loop, never a sleep.
+``ros2 interface list`` reads) and cross-checked against the package's share/rrr3_msgs/msg/*.msg;
+the list the issue asks for is a floor, not the source. Each message gets non-default values in
+every field, derived from its field types, and is compared field by field exactly (arrays bit for
+bit). Each test owns a private ``rclpy.Context``; waiting is a bounded ``spin_once`` loop, never a
+sleep.
 """
 from __future__ import annotations
 
@@ -26,7 +27,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosidl_parser import definition as idl
 
 #: What the issue (2) requires at least; discovery may find more.
-REQUIRED_RRR3 = {"CartesianSetpoint", "ActuatorState", "TorqueCommand", "ControllerStatus", "Disturbance"}
+REQUIRED_RRR3 = {"CartesianSetpoint", "ActuatorState", "TorqueCommand", "ControllerStatus",
+                 "Disturbance"}
 DEADLINE_S = 10.0
 
 
@@ -135,7 +137,8 @@ def differs(a, b) -> bool:
 
 def test_rrr3_types_discovered_match_the_msg_files():
     share = get_package_share_directory("rrr3_msgs")
-    on_disk = sorted(os.path.splitext(os.path.basename(p))[0] for p in glob.glob(os.path.join(share, "msg", "*.msg")))
+    on_disk = sorted(os.path.splitext(os.path.basename(p))[0]
+                     for p in glob.glob(os.path.join(share, "msg", "*.msg")))
     assert on_disk, f"no .msg files installed in {share}/msg"
     assert rrr3_message_names() == on_disk
     assert set(on_disk) >= REQUIRED_RRR3, f"missing interfaces: {REQUIRED_RRR3 - set(on_disk)}"
@@ -147,7 +150,8 @@ def test_every_field_is_set_away_from_its_default(type_name):
     msg = make_message(cls)
     blank = cls()
     for field in cls.get_fields_and_field_types():
-        assert differs(getattr(msg, field), getattr(blank, field)), f"{type_name}.{field} kept its default"
+        assert differs(getattr(msg, field),
+                       getattr(blank, field)), f"{type_name}.{field} kept its default"
 
 
 @pytest.mark.parametrize("type_name", RRR3_TYPES + STANDARD_TYPES)
@@ -217,5 +221,6 @@ def test_torque_command_effort_keeps_any_length_and_any_float_over_dds(effort):
     assert received, "no TorqueCommand received"
     got = received[0]
     assert isinstance(got.effort, array.array) and len(got.effort) == len(effort)
-    assert np.asarray(got.effort, dtype=np.float64).tobytes() == np.asarray(effort, dtype=np.float64).tobytes()
+    assert (np.asarray(got.effort, dtype=np.float64).tobytes()
+            == np.asarray(effort, dtype=np.float64).tobytes())
     assert got.step == 7

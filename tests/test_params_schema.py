@@ -1,6 +1,7 @@
 """The one parameter schema and what is derived from it (tools/params_schema.py): the docs/nodes.md
 tables and the --params-file files do not drift, the files hold the schema's defaults, each graph
-node starts with its file (and reads it), and the choices in the schema equal the core registries."""
+node starts with its file (and reads it), and the choices in the schema equal the core
+registries."""
 from __future__ import annotations
 
 import importlib.util
@@ -11,7 +12,8 @@ import pytest
 import yaml
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-_spec = importlib.util.spec_from_file_location("params_schema", os.path.join(REPO, "tools", "params_schema.py"))
+_spec = importlib.util.spec_from_file_location("params_schema",
+                                               os.path.join(REPO, "tools", "params_schema.py"))
 assert _spec is not None and _spec.loader is not None
 ps = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(ps)
@@ -20,7 +22,8 @@ _spec.loader.exec_module(ps)
 def _installed_params_file(node: str) -> str:
     from ament_index_python.packages import get_package_share_directory
 
-    return os.path.join(get_package_share_directory(ps.NODES[node][0]), "config", "params", f"{node}.yaml")
+    return os.path.join(get_package_share_directory(ps.NODES[node][0]), "config", "params",
+                        f"{node}.yaml")
 
 
 def _flat(tree: dict, prefix: str = "") -> dict:
@@ -40,7 +43,8 @@ def test_docs_tables_and_params_files_do_not_drift(capsys):
 
 def test_a_drifted_product_is_reported(tmp_path, monkeypatch, capsys):
     docs = tmp_path / "nodes.md"
-    docs.write_text(ps.DOCS.read_text().replace("| `robot.l1` | double | 0.4 |", "| `robot.l1` | double | 0.5 |"))
+    docs.write_text(ps.DOCS.read_text().replace("| `robot.l1` | double | 0.4 |",
+                                                "| `robot.l1` | double | 0.5 |"))
     monkeypatch.setattr(ps, "DOCS", docs)
     monkeypatch.setattr(ps, "ROOT", tmp_path)
     monkeypatch.setattr(ps, "params_file_path", lambda node: tmp_path / f"{node}.yaml")
@@ -69,7 +73,8 @@ def test_the_installed_params_file_holds_the_schema_defaults(node):
     if node == "trajectory":
         assert want["home_pose"] == []
         want["home_pose"] = list(robot["home_pose"])
-        assert want["period"] == load_schema("rrr3_control", "controller").defaults["control_period"]
+        assert (want["period"] == load_schema("rrr3_control",
+                                              "controller").defaults["control_period"])
     assert got == want
     assert all(type(got[k]) is type(want[k]) for k in want)  # 0.0 stays a double
 
@@ -161,7 +166,8 @@ def test_the_other_dataclasses_use_the_schema_with_their_own_errors():
         load_plant_config(integrator="rk5")
     with pytest.raises(ControlConfigError, match=r"controller: kp: .* is outside \[0.0, "):
         load_controller_config(overrides={"kp": -1.0})
-    with pytest.raises(ControlConfigError, match="controller: fuzzy_peaks_e: .* must have 2 entries"):
+    with pytest.raises(ControlConfigError,
+                       match="controller: fuzzy_peaks_e: .* must have 2 entries"):
         load_controller_config(overrides={"fuzzy_peaks_e": (0.2, 0.5, 0.7)})
     with pytest.raises(ControlConfigError, match="trajectory: check_samples: 1 is outside"):
         load_trajectory_params(overrides={"check_samples": 1, "home_pose": (0.5, 0.3, -1.9)})

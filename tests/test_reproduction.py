@@ -39,7 +39,8 @@ def test_metrics_file_has_the_six_runs_and_every_metric(reproduction):
         # the metrics with the divergence verdict, plus what the report says of its data (9.4)
         assert set(METRIC_KEYS) | {REASON_KEY} <= set(m), key
         assert m["diverged"] is False and m[REASON_KEY] == "", key
-        assert m["data_complete"] is True and m["coverage"]["complete"] is True, (key, m["data_note"])
+        assert m["data_complete"] is True and m["coverage"]["complete"] is True, (key,
+                                                                                  m["data_note"])
         assert m["modes"] == [key.split("/")[0]] and m["segments"] == [], key
         assert len(m["peak_torque_nm"]) == 3 and len(m["rms_torque_nm"]) == 3
         assert all(np.isfinite(m[k]) for k in ("rms_pos_err_m", "max_pos_err_m", "rms_phi_err_rad"))
@@ -64,15 +65,21 @@ def test_every_bag_is_read_by_the_independent_mcap_reader(reproduction):
             (mcap_file,) = bag.glob("*.mcap")
             with open(mcap_file, "rb") as fh:
                 reader = make_reader(fh, decoder_factories=[DecoderFactory()])
-                poses = [list(dec.pose) for _, ch, _, dec in reader.iter_decoded_messages(topics=["/platform/state"])]
-                modes = {dec.mode for _, _, _, dec in reader.iter_decoded_messages(topics=["/controller/status"])}
+                poses = [list(dec.pose)
+                         for _, ch, _, dec in reader.iter_decoded_messages(topics=[
+                                 "/platform/state"])]
+                modes = {dec.mode
+                         for _, _, _, dec in reader.iter_decoded_messages(topics=[
+                                 "/controller/status"])}
             assert len(poses) == STEPS + 1 and modes == {m}
-            ours = [list(msg.pose) for _, msg in read_messages(bag, ["/platform/state"])["/platform/state"]]
+            ours = [list(msg.pose)
+                    for _, msg in read_messages(bag, ["/platform/state"])["/platform/state"]]
             assert ours == poses     # both readers decode identical values
 
 
 def _stamps(msgs):
-    return sorted(msg_stamp_ns(msg.clock if hasattr(msg, "clock") else msg.header.stamp) for _, msg in msgs)
+    return sorted(msg_stamp_ns(msg.clock if hasattr(msg, "clock") else msg.header.stamp)
+                  for _, msg in msgs)
 
 
 def test_every_bag_holds_every_message_of_every_step(reproduction):
@@ -91,7 +98,8 @@ def test_every_bag_holds_every_message_of_every_step(reproduction):
             # before the recorder existed) to the lookahead past the end, each once
             sp = _stamps(msgs["/setpoint"])
             assert sp == [k * DT_NS for k in range(len(sp))] and len(sp) > STEPS, key
-            for topic in ("/actuators/command", "/controller/status", "/platform/state", "/setpoint"):
+            for topic in ("/actuators/command", "/controller/status", "/platform/state",
+                          "/setpoint"):
                 assert runs[key]["messages"][topic] == len(msgs[topic]), (key, topic)
 
 
@@ -106,12 +114,15 @@ def test_recorder_backlog_stays_far_below_its_queue_depth(tmp_path):
 
     def on_step(nodes, _exe):
         rec, sim = nodes["recorder"], nodes["simulator"]
-        backlog["/setpoint"] = max(backlog["/setpoint"], nodes["trajectory"].published - rec.counts["/setpoint"])
+        backlog["/setpoint"] = max(backlog["/setpoint"],
+                                   nodes["trajectory"].published - rec.counts["/setpoint"])
         if sim.started:   # the simulator has published the states of steps 0..step_index
             backlog["/platform/state"] = max(backlog["/platform/state"],
-                                             sim.plant.step_index + 1 - rec.counts.get("/platform/state", 0))
+                                             sim.plant.step_index + 1
+                                                 - rec.counts.get("/platform/state", 0))
 
-    result = run_cell(make_scenario(mode="flrac", disturbance={"model": "none"}, duration=0.1, name="backlog"),
+    result = run_cell(make_scenario(mode="flrac", disturbance={"model": "none"}, duration=0.1,
+                                    name="backlog"),
                       output_dir=tmp_path, record=True, on_step=on_step)
     assert result.steps == 100
     assert 0 <= max(backlog.values()) <= 8 < QUEUE_DEPTH, backlog
@@ -122,12 +133,15 @@ def test_consistency_checks_are_exact():
     assert _missing_steps(t, t) == []
     assert _missing_steps(np.delete(t, 2), t) == pytest.approx([2e-3])
     assert _missing_steps(np.append(t, 5e-3), t) == pytest.approx([5e-3])
-    a = {"rms_pos_err_m": 3.652e-6, "max_pos_err_m": 1e-5, "rms_phi_err_rad": 0.0, "peak_torque_nm": [1.0, 2.0, 3.0],
-         "rms_torque_nm": [1.0, 1.0, 1.0], "saturated_steps": 0, "dist_rms_nm": 0.0, "dist_est_rms_err_nm": None}
+    a = {"rms_pos_err_m": 3.652e-6, "max_pos_err_m": 1e-5, "rms_phi_err_rad": 0.0,
+         "peak_torque_nm": [1.0, 2.0, 3.0],
+         "rms_torque_nm": [1.0, 1.0, 1.0], "saturated_steps": 0, "dist_rms_nm": 0.0,
+         "dist_est_rms_err_nm": None}
     assert _agree(a, dict(a)) is None
     assert _agree(a, {**a, "rms_pos_err_m": 3.652e-6 * (1 + 1e-13)}) is None
     assert _agree(a, {**a, "rms_pos_err_m": 3.698e-6}) == "rms_pos_err_m"        # the flaky case
-    assert _agree(a, {**a, "rms_pos_err_m": 3.652e-6 + 1e-13}) == "rms_pos_err_m"   # no absolute slack
+    # no absolute slack
+    assert _agree(a, {**a, "rms_pos_err_m": 3.652e-6 + 1e-13}) == "rms_pos_err_m"
     assert _agree(a, {**a, "dist_rms_nm": 1e-300}) == "dist_rms_nm"
     assert _agree(a, {**a, "saturated_steps": 1}) == "saturated_steps"
     assert _agree(a, {**a, "dist_est_rms_err_nm": 0.0}) == "dist_est_rms_err_nm"

@@ -3,12 +3,12 @@
 ROS-free: every module of rrr3_model and rrr3_study, and the core modules of rrr3_sim and
 rrr3_control: all but their ROS shell, the nodes (``*_node``), the standard-message outputs
 (``standard_outputs``) and the message conversions (``rrr3_control.conversions``). A fresh
-interpreter gets a meta-path finder that refuses rclpy, rcl_interfaces, the rosidl and ament modules, every message package
-(``*_msgs``, ``*_interfaces``), launch, and the ROS-side packages of this workspace
-(rrr3_common, rrr3_msgs, rrr3_recording, rrr3_bringup); it then imports every ROS-free module
-and runs a short closed loop on both engines, so an import hidden in a function body that the
-run reaches fails too. The same finder refusing ``rclpy`` itself is checked, so the probe cannot
-pass by not blocking anything.
+interpreter gets a meta-path finder that refuses rclpy, rcl_interfaces, the rosidl and ament
+modules, every message package (``*_msgs``, ``*_interfaces``), launch, and the ROS-side packages of
+this workspace (rrr3_common, rrr3_msgs, rrr3_recording, rrr3_bringup); it then imports every
+ROS-free module and runs a short closed loop on both engines, so an import hidden in a function body
+that the run reaches fails too. The same finder refusing ``rclpy`` itself is checked, so the probe
+cannot pass by not blocking anything.
 """
 from __future__ import annotations
 

@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
-"""Rewrite the build host's Python paths baked into the ROS 2 wheels (see shared notes ros2-on-pip.md).
+"""Rewrite the build host's Python paths baked into the ROS 2 wheels (see shared notes
+ros2-on-pip.md).
 
 The PyPI wheels of ROS 2 were built in manylinux containers whose interpreter lived under
 ``/opt/python/cpXY-cpXY``.  Their exported CMake targets (``share/*/cmake/*Export.cmake``) and a few
-other text files (ament index ``parent_prefix_path`` markers, ``*.cmake`` config files) still name it,
-and CMake refuses to generate while an imported target points at a directory that does not exist.
+other text files (ament index ``parent_prefix_path`` markers, ``*.cmake`` config files) still name
+it, and CMake refuses to generate while an imported target points at a directory that does not
+exist.
 
 Rewrites, for any tag ``cpXY-cpXY`` (generic over the Python version):
   /opt/python/<tag>/include/pythonX.Y[t]
@@ -45,7 +47,8 @@ def rewrite_text(text: str, python_include: str, numpy_include: str, prefix: str
 
 
 def fix_prefix(prefix: str) -> int:
-    """Rewrite every text file under ``prefix``/share and ``prefix``/lib/cmake; return the count changed."""
+    """Rewrite every text file under ``prefix``/share and ``prefix``/lib/cmake; return the count
+    changed."""
     import numpy  # the venv's numpy: the one the generated Python extensions will be built against
 
     python_include = sysconfig.get_paths()["include"]

@@ -37,7 +37,8 @@ def _package_libdir(package: str) -> str:
 
 
 def list_executables(package: str) -> list[str]:
-    """Names of the executable files in ``<prefix>/lib/<package>/`` (sorted), as ros2run lists them."""
+    """Names of the executable files in ``<prefix>/lib/<package>/`` (sorted), as ros2run lists
+    them."""
     libdir = _package_libdir(package)
     if not os.path.isdir(libdir):
         return []

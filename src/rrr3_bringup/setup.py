@@ -1,8 +1,9 @@
 """Packaging of rrr3_bringup (ament_python).
 
 Config YAML (config/*.yaml and its subfolders, e.g. config/scenarios/) ships twice: as package data
-inside the Python package (loaded with importlib.resources) and in share/rrr3_bringup/config (found through the ament index, as ROS tools expect).
-Executables land in lib/rrr3_bringup/ (setup.cfg), where `ros2 run rrr3_bringup <exe>` looks.
+inside the Python package (loaded with importlib.resources) and in share/rrr3_bringup/config (found
+through the ament index, as ROS tools expect). Executables land in lib/rrr3_bringup/ (setup.cfg),
+where `ros2 run rrr3_bringup <exe>` looks.
 """
 import os
 from glob import glob
@@ -37,7 +38,8 @@ setup(
     zip_safe=False,
     maintainer='rrr3 cell team',
     maintainer_email='rrr3@example.com',
-    description='Bring-up of the 3-RRR cell: the runners (one-process cell, cell_processes, reproduce, report, sweep) and the launch file.',
+    description='Bring-up of the 3-RRR cell: the runners (one-process cell, cell_processes, '
+                'reproduce, report, sweep) and the launch file.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -1,8 +1,9 @@
 """Packaging of rrr3_control (ament_python).
 
 Config YAML (config/*.yaml and its subfolders, e.g. config/scenarios/) ships twice: as package data
-inside the Python package (loaded with importlib.resources) and in share/rrr3_control/config (found through the ament index, as ROS tools expect).
-Executables land in lib/rrr3_control/ (setup.cfg), where `ros2 run rrr3_control <exe>` looks.
+inside the Python package (loaded with importlib.resources) and in share/rrr3_control/config (found
+through the ament index, as ROS tools expect). Executables land in lib/rrr3_control/ (setup.cfg),
+where `ros2 run rrr3_control <exe>` looks.
 """
 import os
 from glob import glob
@@ -36,7 +37,8 @@ setup(
     zip_safe=False,
     maintainer='rrr3 cell team',
     maintainer_email='rrr3@example.com',
-    description='Controllers of the 3-RRR cell: butterfly trajectory, RAC, fuzzy PD with two-level tuning, AFC (pure core) and the trajectory and controller nodes (ROS shell).',
+    description='Controllers of the 3-RRR cell: butterfly trajectory, RAC, fuzzy PD with two-level '
+                'tuning, AFC (pure core) and the trajectory and controller nodes (ROS shell).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

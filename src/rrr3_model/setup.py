@@ -1,8 +1,9 @@
 """Packaging of rrr3_model (ament_python).
 
 Config YAML (config/*.yaml and its subfolders, e.g. config/scenarios/) ships twice: as package data
-inside the Python package (loaded with importlib.resources) and in share/rrr3_model/config (found through the ament index, as ROS tools expect).
-Executables land in lib/rrr3_model/ (setup.cfg), where `ros2 run rrr3_model <exe>` looks.
+inside the Python package (loaded with importlib.resources) and in share/rrr3_model/config (found
+through the ament index, as ROS tools expect). Executables land in lib/rrr3_model/ (setup.cfg),
+where `ros2 run rrr3_model <exe>` looks.
 """
 import os
 from glob import glob
@@ -36,7 +37,9 @@ setup(
     zip_safe=False,
     maintainer='rrr3 cell team',
     maintainer_email='rrr3@example.com',
-    description='Model of the 3-RRR planar parallel manipulator (no ROS): parameters, inverse/direct kinematics, Jacobian and its derivative, singularity measures, NOC dynamics M, C, G.',
+    description='Model of the 3-RRR planar parallel manipulator (no ROS): parameters, '
+                'inverse/direct kinematics, Jacobian and its derivative, singularity measures, NOC '
+                'dynamics M, C, G.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

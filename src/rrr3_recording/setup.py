@@ -1,8 +1,9 @@
 """Packaging of rrr3_recording (ament_python).
 
 Config YAML (config/*.yaml and its subfolders, e.g. config/scenarios/) ships twice: as package data
-inside the Python package (loaded with importlib.resources) and in share/rrr3_recording/config (found through the ament index, as ROS tools expect).
-Executables land in lib/rrr3_recording/ (setup.cfg), where `ros2 run rrr3_recording <exe>` looks.
+inside the Python package (loaded with importlib.resources) and in share/rrr3_recording/config
+(found through the ament index, as ROS tools expect). Executables land in lib/rrr3_recording/
+(setup.cfg), where `ros2 run rrr3_recording <exe>` looks.
 """
 import os
 from glob import glob
@@ -36,7 +37,8 @@ setup(
     zip_safe=False,
     maintainer='rrr3 cell team',
     maintainer_email='rrr3@example.com',
-    description='Recording of the 3-RRR cell: the recorder node (rosbag2 bags, MCAP or SQLite), bag reading into runs, reindexing of interrupted bags, per-step coverage.',
+    description='Recording of the 3-RRR cell: the recorder node (rosbag2 bags, MCAP or SQLite), '
+                'bag reading into runs, reindexing of interrupted bags, per-step coverage.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -1,8 +1,9 @@
 """Packaging of rrr3_sim (ament_python).
 
 Config YAML (config/*.yaml and its subfolders, e.g. config/scenarios/) ships twice: as package data
-inside the Python package (loaded with importlib.resources) and in share/rrr3_sim/config (found through the ament index, as ROS tools expect).
-Executables land in lib/rrr3_sim/ (setup.cfg), where `ros2 run rrr3_sim <exe>` looks.
+inside the Python package (loaded with importlib.resources) and in share/rrr3_sim/config (found
+through the ament index, as ROS tools expect). Executables land in lib/rrr3_sim/ (setup.cfg), where
+`ros2 run rrr3_sim <exe>` looks.
 """
 import os
 from glob import glob
@@ -36,7 +37,8 @@ setup(
     zip_safe=False,
     maintainer='rrr3 cell team',
     maintainer_email='rrr3@example.com',
-    description='Plant of the 3-RRR cell: integrator, disturbances, torque limits (pure core) and the simulator node (ROS shell).',
+    description='Plant of the 3-RRR cell: integrator, disturbances, torque limits (pure core) and '
+                'the simulator node (ROS shell).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

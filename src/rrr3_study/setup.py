@@ -1,8 +1,9 @@
 """Packaging of rrr3_study (ament_python).
 
 Config YAML (config/*.yaml and its subfolders, e.g. config/scenarios/) ships twice: as package data
-inside the Python package (loaded with importlib.resources) and in share/rrr3_study/config (found through the ament index, as ROS tools expect).
-Executables land in lib/rrr3_study/ (setup.cfg), where `ros2 run rrr3_study <exe>` looks.
+inside the Python package (loaded with importlib.resources) and in share/rrr3_study/config (found
+through the ament index, as ROS tools expect). Executables land in lib/rrr3_study/ (setup.cfg),
+where `ros2 run rrr3_study <exe>` looks.
 """
 import os
 from glob import glob
@@ -36,7 +37,9 @@ setup(
     zip_safe=False,
     maintainer='rrr3 cell team',
     maintainer_email='rrr3@example.com',
-    description='ROS-free studies of the 3-RRR cell (no ROS import): scenarios, the closed loop (reference and compiled engines), divergence, metrics, sweeps and their figures, plots, animation, the adaptive-AFC study.',
+    description='ROS-free studies of the 3-RRR cell (no ROS import): scenarios, the closed loop '
+                '(reference and compiled engines), divergence, metrics, sweeps and their figures, '
+                'plots, animation, the adaptive-AFC study.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -363,11 +363,11 @@ def supervise(values: Mapping[str, Mapping[str, Any]], folder: Path, *, namespac
     """Run the graph of ``values`` (node name -> parameter values, process_parameter_values) as
     separate processes (module docstring); parameter files under ``folder``/params. Returns the
     run record (also written to ``run_file`` when given): ok, children {name: exit_code, pid,
-    signalled, killed, ready, scheduling}, simulator (summary counters or None), simulator_summary_missing,
-    interrupted (signal name or None), error (str or None), wall_s, namespace, info.
-    early: the SIGINT/SIGTERMs noted before (a list the caller's handler appends to; read once
-    this function's handlers are in place): with one, nothing is started. priorities: node
-    name -> SCHED_FIFO priority of its process (rrr3_bringup.scheduling; absent: normal)."""
+    signalled, killed, ready, scheduling}, simulator (summary counters or None),
+    simulator_summary_missing, interrupted (signal name or None), error (str or None), wall_s,
+    namespace, info. early: the SIGINT/SIGTERMs noted before (a list the caller's handler appends
+    to; read once this function's handlers are in place): with one, nothing is started. priorities:
+    node name -> SCHED_FIFO priority of its process (rrr3_bringup.scheduling; absent: normal)."""
     logger = logger or _PrintLogger()
     sup = _Supervisor(folder, logs, namespace, env if env is not None else os.environ, logger,
                       echo, start_timeout, stop_timeout, priorities)

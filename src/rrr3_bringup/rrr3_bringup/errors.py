@@ -35,5 +35,6 @@ class IsolationError(BringupError):
     """No free DDS domain for an isolated run, or a bad explicit one (rrr3_bringup.isolation)."""
 
 
-#: what a runner of this package catches at its boundary (its own errors, the study's, the recording's)
+#: what a runner of this package catches at its boundary (its own errors, the study's, the
+#: recording's)
 PROJECT_ERRORS = (BringupError, StudyError, RecordingError)

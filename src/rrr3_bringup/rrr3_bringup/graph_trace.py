@@ -47,7 +47,8 @@ def trace_from_histories(sim: Mapping[str, np.ndarray], ctl: Mapping[str, np.nda
     """
     t = np.asarray(sim["t"], dtype=float)
     n = t.shape[0]
-    shaped = {k: np.asarray(sim[k], dtype=float).reshape(n, 3) for k in ("pose", "pose_dot", "disturbance",
+    shaped = {k: np.asarray(sim[k], dtype=float).reshape(n, 3) for k in ("pose", "pose_dot",
+                                                                         "disturbance",
                                                                          "applied_torque")}
     sim_sat = np.asarray(sim["saturated"], dtype=bool).reshape(n)
     cols: dict[str, Any] = {dst: np.full((n, 3), np.nan) for dst, _ in _CONTROLLER_COLUMNS}
@@ -59,12 +60,14 @@ def trace_from_histories(sim: Mapping[str, np.ndarray], ctl: Mapping[str, np.nda
         # the controller may have answered the sample of step N (after the simulator's last step)
         ok = (steps >= 0) & (steps < n)
         if np.any(steps < 0) or np.unique(steps).size != steps.size:
-            raise CellError(f"graph trace: controller steps must be distinct and >= 0, got {steps.tolist()[:20]}")
+            raise CellError("graph trace: controller steps must be distinct and >= 0, got "
+                            f"{steps.tolist()[:20]}")
         idx = steps[ok]
         for dst, src in _CONTROLLER_COLUMNS:
             values = np.asarray(ctl[src], dtype=float)
             if values.shape != (steps.size, 3):
-                raise CellError(f"graph trace: controller {src} has shape {values.shape}, expected {(steps.size, 3)}")
+                raise CellError(f"graph trace: controller {src} has shape {values.shape}, expected "
+                                f"{(steps.size, 3)}")
             cols[dst][idx] = values[ok]
         sat[idx] = np.asarray(ctl["saturated"], dtype=bool)[ok]
         near[idx] = np.asarray(ctl["near_singularity"], dtype=bool)[ok]
@@ -76,7 +79,8 @@ def trace_from_histories(sim: Mapping[str, np.ndarray], ctl: Mapping[str, np.nda
     cols["torque"][missing] = shaped["applied_torque"][missing]
     return Trace(t=t, actual_pose=shaped["pose"], actual_velocity=shaped["pose_dot"],
                  applied_torque=shaped["applied_torque"], disturbance=shaped["disturbance"],
-                 saturated=sat | sim_sat, near_singularity=near, singularity_margin=margin, mode=mode, **cols)
+                 saturated=sat | sim_sat, near_singularity=near, singularity_margin=margin,
+                 mode=mode, **cols)
 
 
 def truncate_trace(trace: Trace, n: int) -> Trace:

@@ -47,7 +47,8 @@ def _stderr(msg: str) -> None:
 def run_metrics(run: RunData) -> dict[str, Any]:
     """The issue-5 metrics of a recorded run (rrr3_study.metrics.tracking_metrics)."""
     return tracking_metrics(run.t, run.desired_pose, run.actual_pose, run.torque, run.saturated,
-                            disturbance=run.disturbance, disturbance_estimate=run.disturbance_estimate,
+                            disturbance=run.disturbance,
+                            disturbance_estimate=run.disturbance_estimate,
                             afc=run.afc)
 
 
@@ -95,16 +96,21 @@ def _describe(run: RunData) -> str:
 
 
 def _has_disturbance_plot(runs: Mapping[str, RunData]) -> bool:
-    return any((r.disturbance is not None and r.disturbance_model not in ("", "none")) or r.afc for r in runs.values())
+    return any((r.disturbance is not None and r.disturbance_model not in ("", "none")) or r.afc
+               for r in runs.values())
 
 
 def _figures(runs: Mapping[str, RunData], out: Path, prefix: str, what: str) -> list[Path]:
-    files = [plots.path_figure(runs, out / f"{prefix}path.png", f"Path in the plane: desired vs actual\n({what})"),
-             plots.torque_figure(runs, out / f"{prefix}torques.png", f"Actuated joint torques\n({what})"),
-             plots.error_figure(runs, out / f"{prefix}error.png", f"Tracking error (desired minus actual)\n({what})")]
+    files = [plots.path_figure(runs, out / f"{prefix}path.png",
+                               f"Path in the plane: desired vs actual\n({what})"),
+             plots.torque_figure(runs, out / f"{prefix}torques.png",
+                                 f"Actuated joint torques\n({what})"),
+             plots.error_figure(runs, out / f"{prefix}error.png",
+                                f"Tracking error (desired minus actual)\n({what})")]
     if _has_disturbance_plot(runs):
         files.append(plots.disturbance_figure(runs, out / f"{prefix}disturbance.png", joint=1,
-                                              title=f"Disturbance on joint 1: applied vs AFC estimate\n({what})"))
+                                              title="Disturbance on joint 1: applied vs AFC "
+                                                    f"estimate\n({what})"))
     return files
 
 
@@ -157,7 +163,8 @@ def report_run(bag: str | Path, out_dir: str | Path, label: str = "",
     return metrics
 
 
-def report_overlay(runs: Mapping[str, RunData], out_dir: str | Path, name: str, what: str = "") -> list[Path]:
+def report_overlay(runs: Mapping[str, RunData], out_dir: str | Path, name: str,
+                   what: str = "") -> list[Path]:
     """Overlay figures of several runs (label -> RunData) named ``<name>_*.png`` in ``out_dir``."""
     if not runs:
         raise ReportError("report: no runs to overlay")
@@ -172,7 +179,8 @@ def report(bags: Sequence[str | Path], out_dir: str | Path, labels: Sequence[str
         raise ReportError("report: give at least one bag")
     labels = list(labels) if labels else [Path(b).name for b in bags]
     if len(labels) != len(bags) or len(set(labels)) != len(labels):
-        raise ReportError(f"report: need one distinct label per bag, got {labels} for {len(bags)} bags")
+        raise ReportError(f"report: need one distinct label per bag, got {labels} for "
+                          f"{len(bags)} bags")
     out = Path(out_dir)
     if len(bags) == 1:
         return report_run(bags[0], out, labels[0], warn, animation)
@@ -213,16 +221,22 @@ def main(argv: list[str] | None = None) -> int:
         return f"a 0.02 s run reported, rms_pos_err {1e3 * metrics['rms_pos_err_m']:.4f} mm"
 
     return run_batch("report", load_node_settings("rrr3_bringup", "report"),
-                     sys.argv if argv is None else argv, _job, smoke_job=smoke, job_errors=PROJECT_ERRORS)
+                     sys.argv if argv is None else argv, _job, smoke_job=smoke,
+                     job_errors=PROJECT_ERRORS)
 
 
 def _job(ros: dict, own: list[str], logger) -> int:
     from rrr3_common.entry_point import EXIT_FAILED
 
-    parser = argparse.ArgumentParser(prog="report", description="metrics.json and paper-style figures from rosbag2 bags")
-    parser.add_argument("bags", nargs="+", type=Path, help="rosbag2 bag directories (MCAP or sqlite3)")
-    parser.add_argument("-o", "--output", type=Path, default=None, help="output folder (default: <bag>_report)")
-    parser.add_argument("--label", action="append", default=None, help="label per bag (repeat), default: folder names")
+    parser = argparse.ArgumentParser(prog="report",
+                                     description="metrics.json and paper-style figures from "
+                                                 "rosbag2 bags")
+    parser.add_argument("bags", nargs="+", type=Path,
+                        help="rosbag2 bag directories (MCAP or sqlite3)")
+    parser.add_argument("-o", "--output", type=Path, default=None,
+                        help="output folder (default: <bag>_report)")
+    parser.add_argument("--label", action="append", default=None,
+                        help="label per bag (repeat), default: folder names")
     parser.add_argument("--overlay", default="overlay", help="file prefix of the overlay figures")
     args = parser.parse_args(own)
     out = args.output or args.bags[0].with_name(args.bags[0].name + "_report")

@@ -48,7 +48,8 @@ __all__ = ["MODES", "DISTURBANCES", "SETTINGS", "DEFAULT_OUTPUT", "reproduce", "
 
 MODES = ("rac", "flrac", "flrac_afc")
 #: The paper's disturbances by name (rrr3_sim config/disturbances.yaml: none, the harmonic one).
-DISTURBANCES: dict[str, dict[str, Any]] = {name: named_disturbance(name) for name in PAPER_DISTURBANCES}
+DISTURBANCES: dict[str, dict[str, Any]] = {name: named_disturbance(name)
+                                           for name in PAPER_DISTURBANCES}
 #: The executable's parameters (config/reproduce.yaml).
 SETTINGS = load_node_settings("rrr3_bringup", "reproduce")
 DEFAULT_OUTPUT = Path(SETTINGS.defaults["output_dir"])
@@ -59,7 +60,8 @@ def _clear_bag(bag: Path) -> None:
     if not bag.exists():
         return
     if not (bag / "metadata.yaml").is_file():
-        raise ReproductionError(f"reproduce: {bag} exists and is not a finalised bag; remove it by hand")
+        raise ReproductionError(f"reproduce: {bag} exists and is not a finalised bag; remove "
+                                "it by hand")
     shutil.rmtree(bag)
 
 
@@ -109,12 +111,14 @@ def reproduce(output_dir: str | Path = DEFAULT_OUTPUT, duration: float | None = 
     info: dict[str, Any] = {}
     for dname in disturbances:
         if dname not in DISTURBANCES:
-            raise ReproductionError(f"reproduce: unknown disturbance {dname!r}; known: {sorted(DISTURBANCES)}")
+            raise ReproductionError(f"reproduce: unknown disturbance {dname!r}; known: "
+                                    f"{sorted(DISTURBANCES)}")
         for mode in modes:
             key, folder = f"{mode}/{dname}", out / f"{mode}_{dname}"
             _clear_bag(folder / "bag")
             extra = {} if duration is None else {"duration": duration}
-            scenario = make_scenario(mode=mode, disturbance=dict(DISTURBANCES[dname]), name=f"{mode}_{dname}",
+            scenario = make_scenario(mode=mode, disturbance=dict(DISTURBANCES[dname]),
+                                     name=f"{mode}_{dname}",
                                      **extra)
             t0 = time.perf_counter()
             try:
@@ -128,32 +132,40 @@ def reproduce(output_dir: str | Path = DEFAULT_OUTPUT, duration: float | None = 
             run = read_run(result.bag)
             gaps = _missing_steps(run.t, result.trace.t)
             if gaps:
-                raise ReproductionError(f"reproduce: {key}: the bag does not hold exactly the run's {result.steps} "
-                                        f"control steps: {len(gaps)} missing or extra, first at t = "
-                                        f"{[round(g, 6) for g in gaps[:10]]} s; messages per topic {run.topics} "
+                raise ReproductionError(f"reproduce: {key}: the bag does not hold exactly the "
+                                        f"run's {result.steps} "
+                                        f"control steps: {len(gaps)} missing or extra, "
+                                        "first at t = "
+                                        f"{[round(g, 6) for g in gaps[:10]]} s; messages per topic "
+                                        f"{run.topics} "
                                         "(the recorder lost messages)")
             metrics = report_run(result.bag, folder / "report", label=key)
             diff = _agree(metrics, result.metrics)
             if diff is not None:
-                raise ReproductionError(f"reproduce: {key}: metric {diff!r} from the bag ({metrics[diff]}) differs "
+                raise ReproductionError(f"reproduce: {key}: metric {diff!r} from the bag "
+                                        f"({metrics[diff]}) differs "
                                         f"from the cell's in-memory value ({result.metrics[diff]})")
             table[key] = metrics
             runs[(mode, dname)] = run
-            info[key] = {"duration_s": scenario.duration, "bag": str(result.bag), "steps": result.steps, "wall_s": round(result.wall_s, 3),
+            info[key] = {"duration_s": scenario.duration, "bag": str(result.bag),
+                         "steps": result.steps, "wall_s": round(result.wall_s, 3),
                          "rtf": round(result.rtf, 4), "simulator": result.simulator_status,
                          "messages": dict(sorted(run.topics.items()))}
-            log(f"reproduce: {key}: rms_pos_err {1e3 * metrics['rms_pos_err_m']:.4f} mm, peak torque "
+            log(f"reproduce: {key}: rms_pos_err {1e3 * metrics['rms_pos_err_m']:.4f} mm, "
+                "peak torque "
                 f"{[round(v, 2) for v in metrics['peak_torque_nm']]} N m "
                 f"({result.steps} steps, {time.perf_counter() - t0:.1f} s wall)")
     for dname in disturbances:
         group = {m: runs[(m, dname)] for m in modes if (m, dname) in runs}
         report_overlay(group, out, dname, f"disturbance {dname}")
     if "flrac_afc" in modes and set(disturbances) >= {"none", "harmonic"}:
-        report_overlay({f"flrac_afc/{d}": runs[("flrac_afc", d)] for d in ("none", "harmonic")}, out, "afc",
+        report_overlay({f"flrac_afc/{d}": runs[("flrac_afc", d)] for d in ("none", "harmonic")},
+                       out, "afc",
                        "FLRAC-AFC with and without the disturbance")
     (out / "metrics.json").write_text(json.dumps(table, indent=2) + "\n")
     durations = sorted({v["duration_s"] for v in info.values()})
-    (out / "runs.json").write_text(json.dumps({"duration_s": durations[0] if len(durations) == 1 else durations,
+    (out / "runs.json").write_text(json.dumps({"duration_s": durations[0] if len(durations) == 1
+                                               else durations,
                                                "runs": info}, indent=2) + "\n")
     (out / "table.md").write_text(format_metrics_table(table) + "\n")
     log(f"reproduce: metrics in {out / 'metrics.json'}, table in {out / 'table.md'}")
@@ -174,24 +186,29 @@ def main(argv: list[str] | None = None) -> int:
     if refused is not None:
         return refused
 
-    def smoke(folder: str, logger) -> str:  # a tiny job: one short run, recorded, checked and reported
-        table = reproduce(folder, 0.02, modes=("flrac_afc",), disturbances=("harmonic",), log=logger.info)
+    # a tiny job: one short run, recorded, checked and reported
+    def smoke(folder: str, logger) -> str:
+        table = reproduce(folder, 0.02, modes=("flrac_afc",), disturbances=("harmonic",),
+                          log=logger.info)
         return f"{sorted(table)} reproduced"
 
     stop = StopRequest()
     return run_batch("reproduce", SETTINGS, sys.argv if argv is None else argv,
                      lambda ros, own, logger: _job(ros, own, logger, stop), smoke_job=smoke,
                      job_errors=(ReproductionError,),
-                     interrupted="interrupted; metrics.json not written", stop=stop, ignore_late_signals=argv is None)
+                     interrupted="interrupted; metrics.json not written", stop=stop,
+                     ignore_late_signals=argv is None)
 
 
 def _job(ros: dict, own: list[str], logger, stop=None) -> int:
     from rrr3_common.entry_point import EXIT_FAILED, EXIT_REFUSED
 
-    parser = argparse.ArgumentParser(prog="reproduce", description="the paper's six runs through the ROS graph")
+    parser = argparse.ArgumentParser(prog="reproduce",
+                                     description="the paper's six runs through the ROS graph")
     parser.add_argument("--duration", type=float, default=ros["duration"],
                         help="simulated seconds per run; 0 = the path's duration (trajectory.yaml)")
-    parser.add_argument("--output", type=Path, default=Path(ros["output_dir"]), help="results folder")
+    parser.add_argument("--output", type=Path, default=Path(ros["output_dir"]),
+                        help="results folder")
     args = parser.parse_args(own)
     if ros["domain_id"] >= 0:
         from .isolation import isolate

@@ -1,5 +1,6 @@
 """graph_trace.trace_from_histories: the simulator's and the controller's histories merged by step,
-the gaps of an unanswered step filled from the path and the applied torque; bad histories refused."""
+the gaps of an unanswered step filled from the path and the applied torque; bad histories
+refused."""
 from __future__ import annotations
 
 import numpy as np
@@ -24,15 +25,19 @@ class _Line:
 def _sim(n):
     t = np.arange(n) * 1e-3
     k = np.arange(n, dtype=float)[:, None]
-    return {"t": t, "pose": k + [0.0, 0.1, 0.2], "pose_dot": np.ones((n, 3)), "disturbance": k * [1.0, 0.0, 0.0],
+    return {"t": t, "pose": k + [0.0, 0.1, 0.2], "pose_dot": np.ones((n, 3)),
+            "disturbance": k * [1.0, 0.0, 0.0],
             "applied_torque": k * [0.0, 1.0, 0.0], "saturated": np.arange(n) == 2}
 
 
 def _ctl(steps):
     s = np.asarray(steps, dtype=float)[:, None]
-    cols = {k: s * f + [0.0, 0.0, 0.0] for k, f in (("torque", -1.0), ("pose_estimate", 10.0), ("pose_error", 0.5),
-                                                    ("velocity_error", 0.25), ("disturbance_estimate", 3.0),
-                                                    ("desired_pose", 7.0), ("desired_velocity", 8.0))}
+    cols = {k: s * f + [0.0, 0.0, 0.0] for k, f in (("torque", -1.0), ("pose_estimate", 10.0),
+                                                    ("pose_error", 0.5),
+                                                    ("velocity_error", 0.25),
+                                                    ("disturbance_estimate", 3.0),
+                                                    ("desired_pose", 7.0),
+                                                    ("desired_velocity", 8.0))}
     m = len(steps)
     return {"step": np.asarray(steps), **cols, "saturated": np.asarray(steps) == 4,
             "near_singularity": np.asarray(steps) == 1, "singularity_margin": np.full(m, 0.6)}
@@ -47,7 +52,8 @@ def test_lockstep_histories_merge_step_by_step():
     np.testing.assert_array_equal(tr.estimated_pose, 10 * k * np.ones(3))
     np.testing.assert_array_equal(tr.actual_pose, _sim(n)["pose"])
     np.testing.assert_array_equal(tr.applied_torque, _sim(n)["applied_torque"])
-    assert tr.saturated.tolist() == [False, False, True, False, True, False]  # simulator's or controller's
+    # simulator's or controller's
+    assert tr.saturated.tolist() == [False, False, True, False, True, False]
     assert tr.near_singularity.tolist() == [False, True, False, False, False, False]
     assert tr.mode == "flrac_afc" and np.all(tr.singularity_margin == 0.6)
 

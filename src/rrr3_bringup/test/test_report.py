@@ -18,8 +18,10 @@ from rrr3_study.errors import ReportError
 
 N = 900            # samples, dt = 1 ms
 DT_NS = 1_000_000
-TYPES = {"/setpoint": "rrr3_msgs/msg/CartesianSetpoint", "/platform/state": "rrr3_msgs/msg/PlatformState",
-         "/controller/status": "rrr3_msgs/msg/ControllerStatus", "/disturbance": "rrr3_msgs/msg/Disturbance",
+TYPES = {"/setpoint": "rrr3_msgs/msg/CartesianSetpoint",
+         "/platform/state": "rrr3_msgs/msg/PlatformState",
+         "/controller/status": "rrr3_msgs/msg/ControllerStatus",
+         "/disturbance": "rrr3_msgs/msg/Disturbance",
          "/simulator/status": "rrr3_msgs/msg/SimulatorStatus"}
 
 
@@ -53,7 +55,8 @@ def _msg(store, typ, **given):
 
 def _signals(offset=0.0):
     t = np.arange(N) * 1e-3
-    des = np.stack([0.5 + 0.1 * np.cos(0.4 * np.pi * t), 0.3 + 0.1 * np.sin(0.8 * np.pi * t), np.full(N, 1.3)], 1)
+    des = np.stack([0.5 + 0.1 * np.cos(0.4 * np.pi * t), 0.3 + 0.1 * np.sin(0.8 * np.pi * t),
+                    np.full(N, 1.3)], 1)
     err = np.stack([2e-3 * np.sin(7 * t) + offset, -1e-3 * np.cos(3 * t), 5e-3 * np.sin(11 * t)], 1)
     act = des - err
     tau = np.stack([20 * np.sin(50 * t) + 5, -3 * t, np.full(N, 0.5)], 1)
@@ -64,7 +67,8 @@ def _signals(offset=0.0):
     return dict(t=t, des=des, act=act, tau=tau, dist=dist, est=est, sat=sat)
 
 
-def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", drop_platform=(), plant_sat=(),
+def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", drop_platform=(),
+               plant_sat=(),
                drop_all=(), repeat_status=()):
     """A bag of the cell's topics, stamped t_k = k ms; the plant clips the steps in ``plant_sat``
     (SimulatorStatus published every 100 steps and on every change, as the simulator does).
@@ -75,7 +79,8 @@ def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", dr
     Time, Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
     with Writer(path, version=9, storage_plugin=storage) as w:
         conns = {topic: w.add_connection(topic, typ, msgdef=message_definition(typ),
-                                         rihs01=store.hash_rihs01(typ)) for topic, typ in TYPES.items()}
+                                         rihs01=store.hash_rihs01(typ))
+                                             for topic, typ in TYPES.items()}
 
         def put(topic, k, msg):
             w.write(conns[topic], 10**18 + k * DT_NS + 1234, store.serialize_cdr(msg, TYPES[topic]))
@@ -84,13 +89,17 @@ def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", dr
         for k in range(N):
             if k in drop_all:
                 continue
-            hdr = Header(stamp=Time(sec=(k * DT_NS) // 10**9, nanosec=(k * DT_NS) % 10**9), frame_id="")
+            hdr = Header(stamp=Time(sec=(k * DT_NS) // 10**9, nanosec=(k * DT_NS) % 10**9),
+                         frame_id="")
             z = np.zeros(3)
-            put("/setpoint", k, T[TYPES["/setpoint"]](header=hdr, pose=sig["des"][k], velocity=z, acceleration=z))
+            put("/setpoint", k,
+                T[TYPES["/setpoint"]](header=hdr, pose=sig["des"][k], velocity=z, acceleration=z))
             if k not in drop_platform:
-                put("/platform/state", k, T[TYPES["/platform/state"]](header=hdr, pose=sig["act"][k], velocity=z,
+                put("/platform/state", k,
+                    T[TYPES["/platform/state"]](header=hdr, pose=sig["act"][k], velocity=z,
                                                                         acceleration=z))
-            put("/disturbance", k, T[TYPES["/disturbance"]](header=hdr, effort=sig["dist"][k], model="harmonic"))
+            put("/disturbance", k,
+                T[TYPES["/disturbance"]](header=hdr, effort=sig["dist"][k], model="harmonic"))
             for _ in range(2 if k in repeat_status else 1):
                 put("/controller/status", k, _msg(
                     store, TYPES["/controller/status"], header=hdr, step=k,
@@ -99,8 +108,10 @@ def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", dr
                     saturated=bool(sig["sat"][k]), singularity_margin=1.0))
             sat_now = (k - 1) in plant_sat          # the step that ended at t_k
             if k % 100 == 0 or sat_now != prev_sat:
-                put("/simulator/status", k, _msg(store, TYPES["/simulator/status"], header=hdr, step=k,
-                                                 timing="lockstep", saturated=sat_now, singularity_margin=1.0))
+                put("/simulator/status", k, _msg(store, TYPES["/simulator/status"], header=hdr,
+                                                 step=k,
+                                                 timing="lockstep", saturated=sat_now,
+                                                 singularity_margin=1.0))
             prev_sat = sat_now
 
 
@@ -114,10 +125,12 @@ def _expected(sig, keep=None, plant_sat=()):
     d_err = sig["est"][keep][late] - sig["dist"][keep][late]
     return {"rms_pos_err_m": np.sqrt(np.mean(exy**2)), "max_pos_err_m": exy.max(),
             "rms_phi_err_rad": np.sqrt(np.mean((des[:, 2] - act[:, 2]) ** 2)),
-            "peak_torque_nm": np.abs(tau).max(axis=0), "rms_torque_nm": np.sqrt(np.mean(tau**2, axis=0)),
+            "peak_torque_nm": np.abs(tau).max(axis=0),
+            "rms_torque_nm": np.sqrt(np.mean(tau**2, axis=0)),
             "saturated_steps": int(sat[keep].sum()),
             "dist_rms_nm": np.sqrt(np.mean(np.sum(sig["dist"][keep] ** 2, axis=1))),
-            "dist_est_rms_err_nm": np.sqrt(np.mean(np.sum(d_err**2, axis=1))) if late.any() else None}
+            "dist_est_rms_err_nm": np.sqrt(np.mean(np.sum(d_err**2, axis=1))) if late.any()
+                else None}
 
 
 def _check(metrics, exp):
@@ -128,7 +141,8 @@ def _check(metrics, exp):
             assert np.allclose(metrics[key], value, rtol=1e-12, atol=0), key
 
 
-@pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3], ids=["mcap", "sqlite3"])
+@pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3],
+                         ids=["mcap", "sqlite3"])
 def test_single_bag_metrics_and_figures(tmp_path, storage):
     sig = _signals()
     bag = tmp_path / "run"
@@ -160,7 +174,8 @@ def test_no_afc_gives_no_estimate_error(tmp_path):
     sig = _signals()
     _write_bag(tmp_path / "rac", sig, mode="rac")
     m = report([tmp_path / "rac"], tmp_path / "rep")
-    assert m["dist_est_rms_err_nm"] is None and m["dist_rms_nm"] == pytest.approx(_expected(sig)["dist_rms_nm"])
+    assert (m["dist_est_rms_err_nm"] is None
+            and m["dist_rms_nm"] == pytest.approx(_expected(sig)["dist_rms_nm"]))
 
 
 def test_overlay_of_several_bags(tmp_path):
@@ -201,9 +216,11 @@ def test_complete_bag_has_a_full_coverage_section(tmp_path):
     cov = m["coverage"]
     assert m["data_complete"] is True and m["data_note"] == "" and cov["complete"] is True
     assert cov["first"] == 0 and cov["last"] == N - 1 and cov["period_ns"] == DT_NS
-    assert set(cov["topics"]) == {"/setpoint", "/platform/state", "/controller/status", "/disturbance"}
+    assert (set(cov["topics"]) == {"/setpoint", "/platform/state", "/controller/status",
+                                   "/disturbance"})
     for c in cov["topics"].values():
-        assert c["fraction"] == 1.0 and c["gaps"] == [] and not c["missing_start"] and c["duplicates"] == 0
+        assert (c["fraction"] == 1.0 and c["gaps"] == [] and not c["missing_start"]
+                and c["duplicates"] == 0)
 
 
 def test_incomplete_bag_is_labelled_and_warned_about(tmp_path):
@@ -240,7 +257,8 @@ def test_mode_switches_give_segments_labels_and_marks(tmp_path):
     m = report([tmp_path / "bag"], tmp_path / "rep")
     assert m["modes"] == ["rac", "flrac", "flrac_afc"]
     seg = m["segments"]
-    assert [(s["mode"], s["steps"]) for s in seg] == [("rac", 300), ("flrac", 300), ("flrac_afc", 300)]
+    assert ([(s["mode"], s["steps"]) for s in seg] == [("rac", 300), ("flrac", 300),
+                                                       ("flrac_afc", 300)])
     assert [v for s in seg for v in (s["t_start"], s["t_end"])] == pytest.approx(
         [0.0, 0.299, 0.3, 0.599, 0.6, N * 1e-3 - 1e-3], abs=1e-12)
     for s, (i0, i1) in zip(seg, ((0, 300), (300, 600), (600, N)), strict=True):
@@ -309,7 +327,8 @@ def test_path_error_is_magnified_to_be_visible():
     run = RunData(t, des, act, np.zeros((100, 3)), np.zeros(100, bool))
     mag = error_magnification({"r": run})
     assert mag == 20.0          # 0.15 * 200 mm / 1 mm = 30 -> the 1-2-5 number below: 20
-    assert error_magnification({"r": RunData(t, des, des, np.zeros((100, 3)), np.zeros(100, bool))}) == 1.0
+    assert (error_magnification({"r": RunData(t, des, des, np.zeros((100, 3)),
+                                              np.zeros(100, bool))}) == 1.0)
 
 
 def test_report_reindexes_a_bag_without_metadata(tmp_path):

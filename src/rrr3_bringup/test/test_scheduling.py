@@ -49,7 +49,8 @@ def test_every_thread_of_a_running_child_is_raised():
     import sys
 
     code = ("import threading, time, sys\n"
-            "for _ in range(3): threading.Thread(target=time.sleep, args=(30,), daemon=True).start()\n"
+            "for _ in range(3): threading.Thread(target=time.sleep, args=(30,), "
+            "daemon=True).start()\n"
             "print('ready', flush=True); time.sleep(30)\n")
     proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
     try:

@@ -41,11 +41,11 @@ after its ``on_exit`` had ended (the cause inside DDS not found: docs/processes.
 executable (``args`` None) therefore arms a watchdog for the teardown: if it has not ended within
 ``TEARDOWN_TIMEOUT_S`` the process logs ``teardown did not end within ... s; exiting without it``
 and every thread's stack on stderr and ends with the run's exit code (``os._exit``). rclpy's
-bindings may hold the GIL while they call rcl/DDS, and a Python thread cannot run then; faulthandler's
-C watchdog therefore backs it up 1 s later (the stacks, exit code 1). Nothing is lost by it: ``on_exit`` (last status, acknowledgements) has run, and
-what is left to do is only freeing DDS entities, which the process's end frees as well.
-``teardown_bound`` is the same bound for another executable's last steps (the recorder's, after
-its bag is closed).
+bindings may hold the GIL while they call rcl/DDS, and a Python thread cannot run then;
+faulthandler's C watchdog therefore backs it up 1 s later (the stacks, exit code 1). Nothing is lost
+by it: ``on_exit`` (last status, acknowledgements) has run, and what is left to do is only freeing
+DDS entities, which the process's end frees as well. ``teardown_bound`` is the same bound for
+another executable's last steps (the recorder's, after its bag is closed).
 
 Garbage collection (issue 8 item 2): right before ``ready`` the start-up objects (modules, numba
 dispatchers, configurations: ~100,000-160,000 objects per node) are collected once and frozen

@@ -119,7 +119,8 @@ def _descriptor(name: str, spec: ParamSpec, ptype: int) -> ParameterDescriptor:
 
 def declare_parameters(node, defaults: Mapping[str, Any], specs: Mapping[str, ParamSpec],
                        prefix: str = "") -> list[str]:
-    """Declare ``prefix + name`` for every name in ``defaults`` with its spec; returns the full names.
+    """Declare ``prefix + name`` for every name in ``defaults`` with its spec; returns the full
+    names.
 
     Every default needs a spec (a missing one is a ParameterSpecError: no undocumented parameter).
     """
@@ -131,7 +132,8 @@ def declare_parameters(node, defaults: Mapping[str, Any], specs: Mapping[str, Pa
         ptype = (ParameterType.PARAMETER_STRING_ARRAY if specs[name].value_type == "string_array"
                  else _ros_type(value))
         full = prefix + name
-        node.declare_parameter(full, _ros_value(value, ptype), _descriptor(full, specs[name], ptype))
+        node.declare_parameter(full, _ros_value(value, ptype),
+                               _descriptor(full, specs[name], ptype))
         names.append(full)
     return names
 
@@ -238,7 +240,8 @@ def refuse_undeclared(node) -> None:
     if unknown:
         declared = sorted(node._parameters) if hasattr(node, "_parameters") else []
         raise ParameterSpecError(
-            f"node {node.get_name()!r}: unknown parameter(s) {unknown} (not declared, would be ignored); "
+            f"node {node.get_name()!r}: unknown parameter(s) {unknown} (not declared, would be "
+            "ignored); "
             f"declared: {', '.join(declared)}")
 
 
@@ -246,7 +249,8 @@ def declare_settings(node, settings: NodeSettings, prefix: str = "") -> dict[str
     """Declare ``settings`` on ``node`` (descriptors), install their validator as the on-set
     callback, refuse undeclared overrides, and return the validated start-up values (keyed
     without ``prefix``). For nodes whose only parameters are their own settings (the batch
-    executables); a node with more parameters declares them all, then calls ``refuse_undeclared``."""
+    executables); a node with more parameters declares them all, then calls
+    ``refuse_undeclared``."""
     names = declare_parameters(node, settings.defaults, settings.specs, prefix)
     validator = ParameterValidator({prefix + k: v for k, v in settings.specs.items()})
     node.add_on_set_parameters_callback(validator)

@@ -1,7 +1,7 @@
 """Simulation-time stamps as integer nanoseconds, shared by every node that pairs messages by stamp.
 
-The simulator stamps sample k with ``stamp_ns(k * dt)``, the trajectory stamps the setpoint of time t
-with ``stamp_ns(t)``, and the controller pairs a sample with the setpoint of the same key: one
+The simulator stamps sample k with ``stamp_ns(k * dt)``, the trajectory stamps the setpoint of time
+t with ``stamp_ns(t)``, and the controller pairs a sample with the setpoint of the same key: one
 rounding rule (round to the nearest nanosecond) in one place keeps the keys equal. ``pairing_key``
 is that key: the stamp in whole microseconds. Messages are
 duck-typed (``builtin_interfaces/Time``: ``sec``, ``nanosec``), so this module imports no ROS.

@@ -57,7 +57,8 @@ def test_a_fault_raises_the_level_for_the_period_it_happens_in_only():
     assert checks["timing"].message == "ok"
     c = {c.name: c for c in mon.evaluate(_values(deadline_misses=3))}["timing"]
     assert c.level == WARN and "deadline_misses +3" in c.message
-    assert ("deadline_misses", "3") in c.values and ("deadline_misses (last period)", "3") in c.values
+    assert (("deadline_misses", "3") in c.values
+            and ("deadline_misses (last period)", "3") in c.values)
     c = {c.name: c for c in mon.evaluate(_values(deadline_misses=40))}["timing"]
     assert c.level == ERROR and "+37" in c.message
     c = {c.name: c for c in mon.evaluate(_values(deadline_misses=40))}["timing"]

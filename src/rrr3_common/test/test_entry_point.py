@@ -66,7 +66,8 @@ def test_an_error_while_spinning_exits_1_as_a_run_time_error(capfd):
 
 def test_an_unexpected_error_is_not_swallowed():
     with pytest.raises(ZeroDivisionError):
-        run_node(lambda: _Ticker(ZeroDivisionError("bug")), "ticker", ["ticker"], finished=lambda n: n.ticks >= 100)
+        run_node(lambda: _Ticker(ZeroDivisionError("bug")), "ticker", ["ticker"],
+                 finished=lambda n: n.ticks >= 100)
 
 
 class _Publisher(_Ticker):

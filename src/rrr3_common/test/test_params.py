@@ -73,7 +73,8 @@ def test_dataclass_fields_become_typed_parameters_with_descriptors(make_node):
     assert names == [f"ex.{f}" for f in ("gain", "count", "enabled", "law", "limits", "modes")]
     d = {n: node.describe_parameter(n) for n in names}
     assert [d[n].type for n in names] == [
-        ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_BOOL,
+        ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_INTEGER,
+        ParameterType.PARAMETER_BOOL,
         ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_DOUBLE_ARRAY,
         ParameterType.PARAMETER_INTEGER_ARRAY]
     r = d["ex.gain"].floating_point_range[0]
@@ -93,7 +94,8 @@ def test_read_only_and_bounds_are_enforced_on_set(make_node):
     validator = ParameterValidator(SPECS)
     node.add_on_set_parameters_callback(validator)
     assert not node.set_parameters([Parameter("count", value=5)])[0].successful  # read-only
-    assert not node.set_parameters([Parameter("gain", value=11.0)])[0].successful  # FloatingPointRange
+    # FloatingPointRange
+    assert not node.set_parameters([Parameter("gain", value=11.0)])[0].successful
     res = node.set_parameters([Parameter("limits", value=[1.0, 6.0, 1.0])])[0]  # element-wise: ours
     assert not res.successful and "limits" in res.reason and "outside [0.0, 5.0]" in res.reason
     res = node.set_parameters([Parameter("law", value="pid")])[0]
@@ -126,7 +128,8 @@ def test_start_up_overrides_outside_the_bounds_raise_naming_the_parameter(make_n
     names = declare_dataclass(node, Example(), SPECS)
     with pytest.raises(ParameterSpecError, match=r"limits: .* is outside \[0.0, 5.0\]"):
         read_parameters(node, names, "", ParameterValidator(SPECS))
-    assert issubclass(ParameterSpecError, CommonError) and issubclass(ParameterSpecError, ValueError)
+    assert (issubclass(ParameterSpecError, CommonError)
+            and issubclass(ParameterSpecError, ValueError))
 
 
 def test_a_field_without_spec_or_without_a_ros_type_is_refused(make_node):
@@ -150,18 +153,20 @@ def test_robot_specs_cover_every_robot_field_with_a_unit():
         assert ParameterValidator(ROBOT_SPECS).reason(name, value) is None, name
 
 
-# ------------------------------------------------------------------ node settings from packaged YAML
+# ----------------------------------------------------------------- node settings from packaged YAML
 #: Every node settings file of the workspace: (package, node).
 NODE_SETTINGS = [("rrr3_sim", "simulator_node"), ("rrr3_control", "controller_node"),
                  ("rrr3_control", "trajectory_node"), ("rrr3_bringup", "cell"),
-                 ("rrr3_recording", "recorder"), ("rrr3_bringup", "report"), ("rrr3_bringup", "reproduce")]
+                 ("rrr3_recording", "recorder"), ("rrr3_bringup", "report"),
+                 ("rrr3_bringup", "reproduce")]
 
 
 @pytest.mark.parametrize("package, node", NODE_SETTINGS)
 def test_each_packaged_node_settings_file_loads_with_units_and_smoke_test(package, node):
     s = load_node_settings(package, node)
     assert set(s.defaults) == set(s.specs) and s.source == f"{package}/config/{node}.yaml"
-    assert all("[" in spec.description for spec in s.specs.values()), "every description names a unit"
+    assert all("[" in spec.description
+               for spec in s.specs.values()), "every description names a unit"
     assert s.defaults["smoke_test"] is False  # the executables contract's parameter, declared
     with pytest.raises(TypeError):
         s.defaults["smoke_test"] = True  # type: ignore[index]  # read-only views
@@ -177,7 +182,8 @@ def _settings_package(tmp_path, monkeypatch, text: str) -> str:
     return "probe_settings_pkg"
 
 
-def test_node_settings_become_declared_parameters_with_their_descriptors(tmp_path, monkeypatch, make_node):
+def test_node_settings_become_declared_parameters_with_their_descriptors(tmp_path, monkeypatch,
+                                                                         make_node):
     pkg = _settings_package(tmp_path, monkeypatch, """
 rate:
   default: 2.5
@@ -207,12 +213,14 @@ law:
     ("rate: {default: 2.0, description: 'r [1/s]', low: 0.0}\n", r"unknown key\(s\) \['low'\]"),
     ("rate: {default: 2.0, description: 'r [1/s]', hi: 1e6}\n", "must be a number.*1e6"),
     ("rate: {default: 2.0, description: 'r [1/s]', hi: 1.0}\n", "violates its own spec.*outside"),
-    ("law: {default: pid, description: 'l [-]', choices: [rac]}\n", "violates its own spec.*not one of"),
+    ("law: {default: pid, description: 'l [-]', choices: [rac]}\n",
+     "violates its own spec.*not one of"),
     ("law: {default: [], description: 'l [-]'}\n", "no ROS type"),
     ("law: {default: rac, description: 'l [-]', read_only: 1}\n", "read_only must be"),
     ("[1, 2]\n", "expected a mapping"),
 ])
-def test_a_malformed_settings_file_is_refused_naming_file_and_entry(tmp_path, monkeypatch, text, match):
+def test_a_malformed_settings_file_is_refused_naming_file_and_entry(tmp_path, monkeypatch, text,
+                                                                    match):
     pkg = _settings_package(tmp_path, monkeypatch, text)
     with pytest.raises(ParameterSpecError, match=match) as info:
         load_node_settings(pkg, "probe")
@@ -224,7 +232,8 @@ def test_a_malformed_settings_file_is_refused_naming_file_and_entry(tmp_path, mo
 def test_an_override_of_an_undeclared_parameter_is_refused(make_node):
     node = make_node(overrides=[("Gain", 3.0), ("gain", 3.0)])
     declare_dataclass(node, Example(), SPECS)
-    with pytest.raises(ParameterSpecError, match=r"unknown parameter\(s\) \['Gain'\].*declared: .*gain"):
+    with pytest.raises(ParameterSpecError,
+                       match=r"unknown parameter\(s\) \['Gain'\].*declared: .*gain"):
         refuse_undeclared(node)
     ok = make_node("params_probe_ok", overrides=[("gain", 3.0)])
     declare_dataclass(ok, Example(), SPECS)

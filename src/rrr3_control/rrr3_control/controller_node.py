@@ -198,7 +198,8 @@ class ControllerNode(Node):
                                                    GRAPH_QOS)
         self._sub_sp = self.create_subscription(CartesianSetpoint, "setpoint", self._on_setpoint,
                                                 setpoint_qos(1000))
-        # writers keep STREAM_DEPTH samples (repairs of a starved separate recorder, rrr3_common.qos)
+        # writers keep STREAM_DEPTH samples (repairs of a starved separate recorder,
+        # rrr3_common.qos)
         # transient local: a separate recorder that matches late still gets them (rrr3_common.qos)
         self._pub_cmd = self.create_publisher(TorqueCommand, "actuators/command",
                                               STREAM_LATE_JOINER_QOS)
@@ -238,8 +239,10 @@ class ControllerNode(Node):
         self._last_flags: tuple = ()
         self._keep = keep_history
         self._hist: dict[str, list[Any]] = {k: [] for k in (
-            "step", "t", "torque", "pose_estimate", "pose_error", "velocity_error", "disturbance_estimate",
-            "desired_pose", "desired_velocity", "saturated", "near_singularity", "singularity_margin",
+            "step", "t", "torque", "pose_estimate", "pose_error", "velocity_error",
+            "disturbance_estimate",
+            "desired_pose", "desired_velocity", "saturated", "near_singularity",
+            "singularity_margin",
             "setpoint_stale", "setpoint_held", "mode")}
         self.get_logger().info(f"controller ready: mode={self.controller.mode}, "
                                f"control period {self.config.control_period} s")
@@ -260,7 +263,8 @@ class ControllerNode(Node):
             if p.name == "mode" and p.value != self.controller.mode:
                 old = self.controller.mode
                 self.controller.switch_mode(p.value)
-                self.get_logger().info(f"mode switched {old} -> {p.value} at sample {self._last_step}")
+                self.get_logger().info(f"mode switched {old} -> {p.value} at sample "
+                                       f"{self._last_step}")
             elif p.name == "setpoint_timeout":
                 self.setpoint_timeout = float(p.value)
                 self._timer.cancel()
@@ -364,7 +368,8 @@ class ControllerNode(Node):
         ns = msg_stamp_ns(msg.header.stamp)
         if pairing.stale_began:
             self.get_logger().warning(
-                f"no setpoint for t = {ns * 1e-9:.6f} s within {self.setpoint_timeout} s: holding the "
+                f"no setpoint for t = {ns * 1e-9:.6f} s within {self.setpoint_timeout} s: "
+                "holding the "
                 "last setpoint (setpoint_stale)")
         elif pairing.stale_ended:
             self.get_logger().info("setpoint stream is back")
@@ -388,7 +393,8 @@ class ControllerNode(Node):
         fill_torque_command(self._m_cmd, out, msg.step, msg.header.stamp)
         self._m_cmd.session = msg.session  # echo the run token (INTERFACES I1)
         if not np.all(np.isfinite(self._m_cmd.effort)):  # the core guarantees it; never publish one
-            self.get_logger().error(f"non-finite torque {list(self._m_cmd.effort)} at step {msg.step}: zeros sent")
+            self.get_logger().error(f"non-finite torque {list(self._m_cmd.effort)} at step "
+                                    f"{msg.step}: zeros sent")
             self._m_cmd.effort = torque_effort(np.zeros(3))
         self._pub_cmd.publish(self._m_cmd)
         self._last_step = msg.step

@@ -123,7 +123,8 @@ class TrajectoryNode(Node):
                                        TRAJECTORY_SPECS)
         own_names += declare_parameters(self, settings.defaults, settings.specs)
         self._validator = ParameterValidator(
-            {**{"robot." + k: v for k, v in ROBOT_SPECS.items()}, **TRAJECTORY_SPECS, **settings.specs})
+            {**{"robot." + k: v for k, v in ROBOT_SPECS.items()}, **TRAJECTORY_SPECS,
+             **settings.specs})
         self.add_on_set_parameters_callback(self._validator)
         refuse_undeclared(self)
 
@@ -149,7 +150,8 @@ class TrajectoryNode(Node):
             self.get_logger().error(f"refusing to start: {exc}")
             raise TrajectoryError(f"trajectory node refuses to start: {exc}") from exc
         self.get_logger().info(
-            f"butterfly on home pose {list(self.params.home_pose)}: path checked, smallest singularity "
+            f"butterfly on home pose {list(self.params.home_pose)}: path checked, smallest "
+            "singularity "
             f"margin {self.path_check.min_margin:.3f} at t = {self.path_check.t_min:.3f} s")
 
         #: the window: setpoints one /clock tick publishes at most in a steady run
@@ -198,7 +200,8 @@ class TrajectoryNode(Node):
             self.clock_jumps += 1
             self.skipped += first - self._next
             self.get_logger().warning(
-                f"/clock jumped to t = {t:.6f} s ({first - self._next} setpoints ahead of the stream): "
+                f"/clock jumped to t = {t:.6f} s ({first - self._next} setpoints ahead of "
+                "the stream): "
                 f"skipping them, publishing only the window from t = {first * self.period:.6f} s "
                 f"({self.clock_jumps} jumps so far)", throttle_duration_sec=1.0)
             self._next = first

@@ -34,7 +34,8 @@ def run_toy(afc, disturbance, n_steps, kp=60.0, kd=40.0):
 
 
 def afc_params(**kw) -> AfcParams:
-    """AfcParams as the controller builds them: controller.yaml (the paper's IN = 0.1) plus overrides."""
+    """AfcParams as the controller builds them: controller.yaml (the paper's IN = 0.1) plus
+    overrides."""
     return load_controller_config(overrides={"afc_" + k: v for k, v in kw.items()}).afc_params()
 
 
@@ -93,7 +94,8 @@ def test_classic_estimate_error_is_the_unmodelled_inertia_term():
         a, d = rng.normal(size=3), rng.normal(size=3) * 5
         q = M_TRUE @ a - d
         afc.update(q, afc.nominal_torque(a))
-        np.testing.assert_allclose(afc.disturbance_estimate, d - (M_TRUE - 0.1 * np.eye(3)) @ a, atol=1e-12)
+        np.testing.assert_allclose(afc.disturbance_estimate, d - (M_TRUE - 0.1 * np.eye(3)) @ a,
+                                   atol=1e-12)
 
 
 def test_non_finite_measurement_keeps_last_estimate():
@@ -105,13 +107,16 @@ def test_non_finite_measurement_keeps_last_estimate():
     np.testing.assert_array_equal(afc.disturbance_estimate, -before)
 
 
-@pytest.mark.parametrize("kw", [dict(inertia=(0.1, 0.0, 0.1)), dict(combination="series"), dict(cutoff_hz=-1.0)])
+@pytest.mark.parametrize("kw",
+                         [dict(inertia=(0.1, 0.0, 0.1)), dict(combination="series"),
+                          dict(cutoff_hz=-1.0)])
 def test_invalid_params(kw):
     with pytest.raises(ControlConfigError):
         afc_params(**kw)
     good = afc_params()
     assert good == AfcParams(inertia=(0.1, 0.1, 0.1), combination="classic", cutoff_hz=0.0,
-                             torque_limit=(200.0, 200.0, 200.0), torque_band=10.0)  # controller.yaml
+                             # controller.yaml
+                             torque_limit=(200.0, 200.0, 200.0), torque_band=10.0)
     with pytest.raises(ControlConfigError):
         AfcParams(**{**good.__dict__, **kw})
 
@@ -127,7 +132,8 @@ def test_invalid_bounds(kw):
 def test_bounds_do_not_act_when_the_actuators_obey():
     """Q = the own last command, command inside the limit: the same numbers as Eq. 32 unbounded."""
     afc = ActiveForceControl(afc_params(), DT)
-    free = ActiveForceControl(AfcParams(**{**afc_params().__dict__, "torque_limit": (1e300,) * 3}), DT)
+    free = ActiveForceControl(AfcParams(**{**afc_params().__dict__, "torque_limit": (1e300,) * 3}),
+                              DT)
     rng = np.random.default_rng(3)
     cmd = np.zeros(3)
     for _ in range(200):
@@ -157,6 +163,7 @@ def test_command_clips_with_back_calculation():
     afc = ActiveForceControl(afc_params(), DT)
     afc.update(np.array([150.0, 0.0, 0.0]), np.zeros(3))
     tau = afc.command(np.array([1000.0, 0.0, -3000.0]))  # IN theta_ref'' = 100, -300
-    np.testing.assert_array_equal(tau, [250.0, 0.0, -300.0])  # returned unclipped: the controller clips
+    # returned unclipped: the controller clips
+    np.testing.assert_array_equal(tau, [250.0, 0.0, -300.0])
     # the estimate keeps only what the actuators deliver: 200 - 100 and -200 + 300
     np.testing.assert_array_equal(afc.tau_d_star, [100.0, 0.0, 100.0])

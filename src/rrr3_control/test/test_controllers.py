@@ -70,7 +70,8 @@ def test_rac_error_follows_eq21(model, traj):
     """A perturbed start on the exact model: e'' + Kd e' + Kp e = 0 (Eq. 21), per axis."""
     ctl = make_controller("rac", model, load_controller_config())
     sp = traj.setpoint(0.0)
-    e0 = np.array([1e-3, -0.8e-3, 2e-3])  # small: the loop is linearised exactly by the model anyway
+    # small: the loop is linearised exactly by the model anyway
+    e0 = np.array([1e-3, -0.8e-3, 2e-3])
     n = 400
     poses, _ = simulate(model, ctl, traj, sp.pose - e0, sp.velocity, n)
     t = np.arange(n + 1) * DT
@@ -81,7 +82,8 @@ def test_rac_error_follows_eq21(model, traj):
     # ZOH at 1 kHz acts like a 0.5 ms delay: at most ~ (fast pole) * dt / 2 = 2 % of e0;
     # the butterfly itself adds ~1e-6 m of discretisation error
     tol = 0.01 * np.abs(e0) + 2e-6  # measured: 0.06 %, 0.56 %, 0.05 % of e0
-    assert np.all(np.abs(err - analytic) <= tol[None, :]), np.max(np.abs(err - analytic) / tol, axis=0)
+    assert np.all(np.abs(err - analytic) <= tol[None, :]), np.max(np.abs(err - analytic) / tol,
+                                                                  axis=0)
     # and the error did decay substantially (it cannot pass without the loop acting)
     assert np.all(np.abs(err[-1]) < 0.6 * np.abs(e0))
 
@@ -107,7 +109,8 @@ def test_garbage_input_never_gives_non_finite_torque(model, traj, mode):
         ActuatorSample(np.array([np.nan, 0.0, 0.0]), np.zeros(3), np.zeros(3), np.zeros(3)),
         ActuatorSample(th, np.array([np.inf, 0.0, 0.0]), np.zeros(3), np.zeros(3)),
         ActuatorSample(th[:2], np.zeros(3), np.zeros(3), np.zeros(3)),
-        ActuatorSample(th + np.array([3.0, -2.0, 1.0]), np.zeros(3), np.zeros(3), np.zeros(3)),  # no assembly near
+        # no assembly near
+        ActuatorSample(th + np.array([3.0, -2.0, 1.0]), np.zeros(3), np.zeros(3), np.zeros(3)),
         ActuatorSample(th, np.full(3, 1e9), np.full(3, 1e12), np.full(3, 1e12)),
         object(),
     ]
@@ -118,7 +121,8 @@ def test_garbage_input_never_gives_non_finite_torque(model, traj, mode):
         assert out.torque.shape == (3,) and np.all(np.isfinite(out.torque))
         assert np.all(np.abs(out.torque) <= np.asarray(ctl.config.torque_limit))
     assert ctl.rejected_inputs >= 3
-    for bad_ref in (None, Setpoint(np.full(3, np.nan), np.zeros(3), np.zeros(3)), Setpoint(sp.pose[:2], sp.velocity, sp.acceleration)):
+    for bad_ref in (None, Setpoint(np.full(3, np.nan), np.zeros(3), np.zeros(3)),
+                    Setpoint(sp.pose[:2], sp.velocity, sp.acceleration)):
         k += 1
         out = ctl.update(k * DT, good, bad_ref)
         assert out.setpoint_stale and np.all(np.isfinite(out.torque))
@@ -154,7 +158,9 @@ def test_near_singularity_is_flagged_and_torque_finite(model, mode):
     rng = np.random.default_rng(7)
     ref = Setpoint(pose + [0.01, 0.0, 0.0], np.zeros(3), np.zeros(3))
     for k in range(5):
-        out = ctl.update(k * DT, ActuatorSample(th, rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)), ref)
+        out = ctl.update(k * DT,
+                         ActuatorSample(th, rng.normal(size=3), rng.normal(size=3),
+                                        rng.normal(size=3)), ref)
         assert np.all(np.isfinite(out.torque))
         assert np.all(np.abs(out.torque) <= np.asarray(ctl.config.torque_limit))
         assert out.near_singularity
@@ -177,7 +183,8 @@ def test_mode_switch_torque_equals_new_law_with_warm_states(model, traj):
         b.update(k * DT, s, traj.setpoint(k * DT))
     a2.switch_mode("flrac_afc")
     for k, s in enumerate(stream[30:], start=30):
-        oa, ob = a2.update(k * DT, s, traj.setpoint(k * DT)), b.update(k * DT, s, traj.setpoint(k * DT))
+        oa, ob = a2.update(k * DT, s, traj.setpoint(k * DT)), b.update(k * DT, s,
+                                                                       traj.setpoint(k * DT))
         np.testing.assert_array_equal(oa.torque, ob.torque)
         np.testing.assert_array_equal(oa.disturbance_estimate, ob.disturbance_estimate)
     assert a2.mode == "flrac_afc"
@@ -217,14 +224,16 @@ def test_config_defaults_are_the_papers_and_validated():
 
 
 def test_a_rejected_sample_is_a_fault_not_a_saturation(model, traj):
-    """Faults (the law did not run, the last torque is held) are flagged apart from real clipping."""
+    """Faults (the law did not run, the last torque is held) are flagged apart from real
+    clipping."""
     ctl = make_controller("rac", model, load_controller_config())
     sp = traj.setpoint(0.0)
     th = model.inverse_kinematics(sp.pose)
     good = ActuatorSample(th, np.zeros(3), np.zeros(3), np.zeros(3))
     first = ctl.update(0.0, good, sp)
     assert not first.fault and not first.saturated and ctl.faults == 0
-    out = ctl.update(DT, ActuatorSample(np.full(3, np.nan), np.zeros(3), np.zeros(3), np.zeros(3)), sp)
+    out = ctl.update(DT, ActuatorSample(np.full(3, np.nan), np.zeros(3), np.zeros(3), np.zeros(3)),
+                     sp)
     assert out.fault and not out.saturated and "rejected" in out.message
     np.testing.assert_array_equal(out.torque, first.torque)  # the last good torque, held
     assert ctl.faults == 1
@@ -239,28 +248,33 @@ def test_a_rejected_sample_is_a_fault_not_a_saturation(model, traj):
 def _stamped_run(model, traj, cfg, times):
     ctl = make_controller("rac", model, cfg)
     sp = traj.setpoint(0.0)
-    sample = ActuatorSample(model.inverse_kinematics(sp.pose), np.zeros(3), np.zeros(3), np.zeros(3))
+    sample = ActuatorSample(model.inverse_kinematics(sp.pose), np.zeros(3), np.zeros(3),
+                            np.zeros(3))
     return ctl, [ctl.update(t, sample, sp) for t in times]
 
 
 def test_sample_spacing_of_the_control_period_passes_and_lost_samples_are_counted(model, traj):
     cfg = load_controller_config()
-    ns = [0, 1_000_000, 2_000_000, 5_000_000, 6_000_001]  # whole-nanosecond stamps, one 1 ns rounding
+    # whole-nanosecond stamps, one 1 ns rounding
+    ns = [0, 1_000_000, 2_000_000, 5_000_000, 6_000_001]
     ctl, outs = _stamped_run(model, traj, cfg, [n * 1e-9 for n in ns])
     assert ctl.lost_samples == 2
     assert "2 sample(s) lost" in outs[3].message and outs[4].message == ""
 
 
 @pytest.mark.parametrize("control_period, plant_dt", [(2e-3, 1e-3), (1e-3, 1.5e-3), (1e-3, 0.5e-3)])
-def test_a_plant_step_other_than_the_control_period_fails_loudly(model, traj, control_period, plant_dt):
+def test_a_plant_step_other_than_the_control_period_fails_loudly(model, traj, control_period,
+                                                                 plant_dt):
     """The standalone-graph mismatch (plant.yaml dt != controller.yaml control_period) is caught at
-    the second sample with both numbers in the message, instead of setpoints silently not pairing."""
+    the second sample with both numbers in the message, instead of setpoints silently not
+    pairing."""
     cfg = load_controller_config(overrides={"control_period": control_period})
     with pytest.raises(SamplePeriodError, match="control_period") as exc:
         _stamped_run(model, traj, cfg, [0.0, plant_dt, 2 * plant_dt])
     assert f"{plant_dt * 1e3:.6g} ms after" in str(exc.value)
     assert f"control_period = {control_period * 1e3:.6g} ms" in str(exc.value)
-    assert isinstance(exc.value, ControlConfigError)  # a configuration error: the node exits non-zero
+    # a configuration error: the node exits non-zero
+    assert isinstance(exc.value, ControlConfigError)
 
 
 def test_time_must_advance_and_reset_forgets_the_last_stamp(model, traj):
@@ -272,5 +286,7 @@ def test_time_must_advance_and_reset_forgets_the_last_stamp(model, traj):
     ctl, _ = _stamped_run(model, traj, cfg, [0.5, 0.501])
     ctl.reset()
     sp = traj.setpoint(0.0)
-    ctl.update(0.0, ActuatorSample(model.inverse_kinematics(sp.pose), np.zeros(3), np.zeros(3), np.zeros(3)), sp)
+    ctl.update(0.0,
+               ActuatorSample(model.inverse_kinematics(sp.pose), np.zeros(3), np.zeros(3),
+                              np.zeros(3)), sp)
     assert ctl.lost_samples == 0

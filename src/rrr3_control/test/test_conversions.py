@@ -15,9 +15,12 @@ from rrr3_msgs.msg import TorqueCommand
 
 def _out(torque) -> ControlOutput:
     z = np.zeros(3)
-    return ControlOutput(mode="rac", torque=np.asarray(torque, dtype=float), pose_estimate=z, velocity_estimate=z,
-                         pose_error=z, velocity_error=z, disturbance_estimate=z, theta_ref_dd=z, saturated=False,
-                         fault=False, near_singularity=False, singularity_margin=1.0, setpoint_stale=False,
+    return ControlOutput(mode="rac", torque=np.asarray(torque, dtype=float), pose_estimate=z,
+                         velocity_estimate=z,
+                         pose_error=z, velocity_error=z, disturbance_estimate=z, theta_ref_dd=z,
+                         saturated=False,
+                         fault=False, near_singularity=False, singularity_margin=1.0,
+                         setpoint_stale=False,
                          rejected_inputs=0)
 
 
@@ -40,5 +43,6 @@ def test_fill_torque_command_survives_serialisation_bit_for_bit():
     back = deserialize_message(serialize_message(msg), TorqueCommand)
     assert (back.step, back.header.stamp.sec, back.header.stamp.nanosec) == (12345, 12, 345_000_000)
     assert len(back.effort) == 3 and np.array(back.effort).tobytes() == tau.tobytes()
-    fill_torque_command(msg, _out(-tau), 12346, stamp)  # the reused message is overwritten, not appended
+    # the reused message is overwritten, not appended
+    fill_torque_command(msg, _out(-tau), 12346, stamp)
     assert np.array_equal(msg.effort, -tau)

@@ -40,7 +40,8 @@ def test_level1_equals_linear_pd_inside_range():
     for _ in range(200):
         e = rng.uniform(-1, 1, 3) * e_max
         de = rng.uniform(-1, 1, 3) * de_max
-        np.testing.assert_allclose(pd(e, de), np.asarray(KP) * e + np.asarray(KD) * de, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(pd(e, de), np.asarray(KP) * e + np.asarray(KD) * de, rtol=0,
+                                   atol=1e-12)
 
 
 def test_level1_per_axis_gains_and_saturation_outside_range():
@@ -68,7 +69,8 @@ def test_rule_matrix_matches_closed_form_for_nonlinear_peaks():
 
 def test_level2_raises_small_signal_gain_keeps_full_scale():
     lin = linear_pd()
-    nl = RuleCoupledFuzzyPD(FuzzyPDParams(kp=KP, kd=KD, e_max=E_MAX, peaks_e=(0.2, 0.5), peaks_de=(0.2, 0.5)))
+    nl = RuleCoupledFuzzyPD(FuzzyPDParams(kp=KP, kd=KD, e_max=E_MAX, peaks_e=(0.2, 0.5),
+                                          peaks_de=(0.2, 0.5)))
     kp_eff, kd_eff = nl.small_signal_gains()
     np.testing.assert_allclose(kp_eff, 60.0 / 0.6)
     h = 1e-9
@@ -94,7 +96,8 @@ def test_min_max_centroid_is_nearly_linear():
     # nearly linear away from the corners (measured 0.026 on a grid) ...
     assert dev[inner].max() < 0.03
     assert dev[inner].max() > 1e-3  # ... but not exactly
-    # near the corners the half-triangle output sets at +/-1 pull the centroid inward (0.108 measured)
+    # near the corners the half-triangle output sets at +/-1 pull the centroid inward (0.108
+    # measured)
     assert dev.max() < 0.12
 
 
@@ -130,7 +133,8 @@ def _skfuzzy_reference(en, den, s_e, s_de, method):
 @pytest.mark.parametrize("method", ["product_sum", "min_max"])
 @pytest.mark.parametrize("peaks", [LINEAR_PEAKS, (0.2, 0.5)])
 def test_against_scikit_fuzzy(method, peaks):
-    params = FuzzyPDParams(kp=KP, kd=KD, e_max=E_MAX, peaks_e=peaks, peaks_de=peaks, inference=method)
+    params = FuzzyPDParams(kp=KP, kd=KD, e_max=E_MAX, peaks_e=peaks, peaks_de=peaks,
+                           inference=method)
     pd = RuleCoupledFuzzyPD(params)
     points = [(0.0, 0.0), (0.13, -0.41), (-0.77, 0.52), (0.95, 0.9), (-0.3, -0.66)]
     for en, den in points:
@@ -165,7 +169,8 @@ def test_level1_on_derived_ranges_reproduces_the_run():
 
 @pytest.mark.parametrize(
     "kwargs",
-    [dict(kp=(60, 60)), dict(e_max=(1e-3, 0.0, 1e-3)), dict(peaks_e=(0.5, 0.4)), dict(inference="centroid")],
+    [dict(kp=(60, 60)), dict(e_max=(1e-3, 0.0, 1e-3)), dict(peaks_e=(0.5, 0.4)),
+     dict(inference="centroid")],
 )
 def test_invalid_params_raise(kwargs):
     base: dict[str, Any] = dict(kp=KP, kd=KD, e_max=E_MAX)

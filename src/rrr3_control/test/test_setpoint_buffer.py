@@ -73,7 +73,8 @@ def test_a_timed_out_wait_goes_stale_holds_and_recovers_when_setpoints_return():
     assert out == [(0, "sp0")]
     assert buf.offer_sample(1, 1, "s1").action is Action.WAIT
     p = buf.expire()  # the node's timer fired
-    assert (p.step, p.setpoint, p.stale_began, p.stale_ended) == (1, None, True, False) and buf.stale
+    assert ((p.step, p.setpoint, p.stale_began, p.stale_ended) == (1, None, True, False)
+            and buf.stale)
     assert buf.expire() is None  # nothing waits any more
     d = buf.offer_sample(2, 2, "s2")  # stale: answered at once, no second 'began'
     assert d.action is Action.PROCESS and d.pairing.setpoint is None and not d.pairing.stale_began

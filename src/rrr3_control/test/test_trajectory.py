@@ -1,4 +1,5 @@
-"""Tests of the butterfly path: Eq. 33-34, analytic derivatives against finite differences, hold, checks."""
+"""Tests of the butterfly path: Eq. 33-34, analytic derivatives against finite differences, hold,
+checks."""
 
 import numpy as np
 import pytest
@@ -41,7 +42,8 @@ def test_derivatives_against_finite_differences():
 def test_hold_after_end_and_invalid_time():
     tr = traj()
     end = tr.setpoint(5.0)
-    assert end.velocity[1] == pytest.approx(0.1 * 0.8 * np.pi)  # the paper's path is still moving at 5 s
+    # the paper's path is still moving at 5 s
+    assert end.velocity[1] == pytest.approx(0.1 * 0.8 * np.pi)
     late = tr.setpoint(7.0)
     np.testing.assert_allclose(late.pose, end.pose, atol=1e-15)
     np.testing.assert_array_equal(late.velocity, np.zeros(3))

@@ -166,5 +166,6 @@ def test_potential_energy_is_defined_at_a_type1_singular_pose(gmodel):
     assert abs(v_bodies) > 1.0
     np.testing.assert_allclose(gmodel.potential_energy(x), v_bodies, rtol=1e-12)
     # and continuous: the limit from the reachable side (leg bent by ~sqrt(1e-12 m / l) rad)
-    np.testing.assert_allclose(gmodel.potential_energy(x - np.r_[d / np.linalg.norm(d), 0.0] * 1e-12),
+    np.testing.assert_allclose(gmodel.potential_energy(x - np.r_[d / np.linalg.norm(d), 0.0]
+                                                       * 1e-12),
                                v_bodies, rtol=1e-5)

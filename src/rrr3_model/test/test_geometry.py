@@ -38,7 +38,8 @@ def test_points_equal_the_kinematics_and_the_compiled_chain(model, poses):
         assert np.max(np.abs(g.elbows - e)) < TOL
         assert np.max(np.abs(g.platform_joints - pj)) < TOL
         assert np.max(np.abs(centre - g.centre)) < TOL          # every leg ends at the centre
-        assert np.max(np.abs(kin.wrap_angle(a3 - g.phi - np.asarray(p.platform_joint_offsets)))) < TOL
+        assert (np.max(np.abs(kin.wrap_angle(a3 - g.phi - np.asarray(p.platform_joint_offsets))))
+                < TOL)
 
 
 def test_link_lengths_and_segments(model, poses):

@@ -8,8 +8,8 @@ Nothing here uses the package's kinematics or dynamics: only ``RobotParams`` (th
   passive link i from elbow (-l2/2, 0) to platform joint (l2/2, 0); platform centred at the pose
   point, angle = phi, joint i at local -l3 (cos off_i, sin off_i) (A.4-A.8).
 * Nine revolute joints, two equations each (18): motor i pins active link i to the ground at O_i;
-  elbow i pins active link i to passive link i; platform joint i pins passive link i to the platform.
-  Each is Phi = r_a + R(a_a) s_a - r_b - R(a_b) s_b = 0.
+  elbow i pins active link i to passive link i; platform joint i pins passive link i to the
+  platform. Each is Phi = r_a + R(a_a) s_a - r_b - R(a_b) s_b = 0.
 * Mass matrix diag(m_k, m_k, I_k) per body (centroidal I_k: a printed 'proximal' value is moved to
   the centre of mass here by the parallel-axis theorem).
 * Lagrange multipliers: [[Mbig, Phi_q^T], [Phi_q, 0]] [q''; lambda] = [Q; gamma] with
@@ -82,10 +82,11 @@ class MultibodyRrr3:
         for i in range(3):
             self.joints.append((i, np.array([-l1 / 2, 0.0]), -1, self.base[i]))            # motor
         for i in range(3):
-            self.joints.append((i, np.array([l1 / 2, 0.0]), 3 + i, np.array([-l2 / 2, 0.0])))  # elbow
+            # elbow
+            self.joints.append((i, np.array([l1 / 2, 0.0]), 3 + i, np.array([-l2 / 2, 0.0])))
         for i in range(3):
             s = -l3 * np.array([math.cos(self.off[i]), math.sin(self.off[i])])
-            self.joints.append((3 + i, np.array([l2 / 2, 0.0]), self.PLATFORM, s))         # platform
+            self.joints.append((3 + i, np.array([l2 / 2, 0.0]), self.PLATFORM, s))  # platform
 
     # ---- constraints --------------------------------------------------------------------------
     def _terms(self, q, qd):
@@ -133,8 +134,9 @@ class MultibodyRrr3:
         return np.linalg.solve(np.column_stack([S, -Jq.T]), -self.Qg)[:3]
 
     def inverse_dynamics(self, q, qd, theta_ddot):
-        """Motor torques tau (3,) [N m] that give the active links the accelerations theta_ddot (3,):
-        Mbig q'' + Phi_q^T lambda - S tau = Q_g, Phi_q q'' = gamma, S^T q'' = theta_ddot (42 x 42)."""
+        """Motor torques tau (3,) [N m] that give the active links the accelerations theta_ddot
+        (3,): Mbig q'' + Phi_q^T lambda - S tau = Q_g, Phi_q q'' = gamma, S^T q'' = theta_ddot (42 x
+        42)."""
         _, Jq, gam = self._terms(q, qd)
         S = np.zeros((21, 3))
         S[[2, 5, 8], [0, 1, 2]] = 1.0
@@ -207,7 +209,8 @@ class MultibodyRrr3:
         for i in range(3):
             a = q[9 + 3 * i + 2]
             w = np.array([math.cos(a), math.sin(a)])                    # passive link direction
-            r = _rot(q[20]) @ (-self.p.l3 * np.array([math.cos(self.off[i]), math.sin(self.off[i])]))
+            r = (_rot(q[20])
+                 @ (-self.p.l3 * np.array([math.cos(self.off[i]), math.sin(self.off[i])])))
             rows.append([w[0], w[1], (r[0] * w[1] - r[1] * w[0]) / self.p.l3])
         return float(np.linalg.cond(np.array(rows)))
 
@@ -293,7 +296,8 @@ def test_forward_dynamics_with_gravity_only_and_at_rest():
     """Pure gravity response from rest (no velocity terms, no torque) and pure velocity terms."""
     params = load_robot_params(gravity=[0.0, -9.81])
     mb, model = MultibodyRrr3(params), Rrr3Model(params)
-    states = [(p, np.zeros(3), np.zeros(3)) for p, _, _ in random_states(mb, 20, 13, params.home_pose)]
+    states = [(p, np.zeros(3), np.zeros(3))
+              for p, _, _ in random_states(mb, 20, 13, params.home_pose)]
     assert max(_compare(model, mb, states)) < 1e-9
     params0 = load_robot_params()
     mb0, model0 = MultibodyRrr3(params0), Rrr3Model(params0)
@@ -323,7 +327,8 @@ def test_lagrange_multipliers_are_the_joint_forces():
         Q[[2, 5, 8]] += tau
         np.testing.assert_allclose(mb.Mbig @ qdd, Q - Jq.T @ lam, atol=1e-10)
         # the ground (motor) reactions close the balance of linear momentum of the whole robot
-        total_force = -lam[:6].reshape(3, 2).sum(axis=0) + mb.mass.sum() * np.asarray(params.gravity)
+        total_force = (-lam[:6].reshape(3, 2).sum(axis=0) + mb.mass.sum()
+                       * np.asarray(params.gravity))
         np.testing.assert_allclose((mb.mass[:, None] * qdd.reshape(7, 3)[:, :2]).sum(axis=0),
                                    total_force, atol=1e-10)
 
@@ -389,7 +394,8 @@ def test_direct_kinematics_inverts_the_own_inverse_kinematics():
 _PERTURBATIONS = ([((k, w), 1.001) for k in range(7) for w in ("m", "I")])
 
 
-@pytest.mark.parametrize("scale", _PERTURBATIONS, ids=[f"body{k}-{w}" for (k, w), _ in _PERTURBATIONS])
+@pytest.mark.parametrize("scale", _PERTURBATIONS,
+                         ids=[f"body{k}-{w}" for (k, w), _ in _PERTURBATIONS])
 def test_a_perturbed_inertia_is_detected(scale):
     """Every one of the 14 inertial parameters matters: 0.1 % on one of them moves the accelerations
     by far more than the 1e-9 tolerance of the comparison above."""

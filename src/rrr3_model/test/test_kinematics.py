@@ -63,7 +63,8 @@ def test_nine_joint_angles_rebuild_the_chain(model, poses):
         P = kin.elbows(p, theta) + p.l2 * np.column_stack([np.cos(link2), np.sin(link2)])
         np.testing.assert_allclose(P, kin.platform_joints(p, x), atol=1e-12)
         phi_i = link2 + gamma
-        np.testing.assert_allclose(kin.wrap_angle(phi_i - x[2] - np.array(p.platform_joint_offsets)),
+        np.testing.assert_allclose(kin.wrap_angle(phi_i - x[2]
+                                                  - np.array(p.platform_joint_offsets)),
                                    0.0, atol=1e-12)
 
 
@@ -90,7 +91,8 @@ def test_singularity_margins(model, poses):
 def test_type2_margin_vanishes_where_A_is_singular(model):
     p = model.params
     # a platform rotated so that all three passive links point through its centre is a classical
-    # type-2 singularity: scan phi for a sign change of det A at a reachable centre and check the margin
+    # type-2 singularity: scan phi for a sign change of det A at a reachable centre and check the
+    # margin
     x0 = np.array(p.home_pose)
     phis = np.linspace(-np.pi, np.pi, 1201)
     dets: Any = []

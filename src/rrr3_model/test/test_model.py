@@ -41,7 +41,8 @@ def test_every_module_declares_all():
 
 
 def _type2_pose(model):
-    """A pose on a type-2 singularity (det A = 0): bisection of det A over phi at the home centre."""
+    """A pose on a type-2 singularity (det A = 0): bisection of det A over phi at the home
+    centre."""
     from scipy.optimize import brentq
 
     from rrr3_model import kinematics as kin
@@ -57,7 +58,8 @@ def _type2_pose(model):
 def test_joint_space_dynamics_refuses_poses_near_a_type2_singularity(model):
     from rrr3_model.model import JOINT_SPACE_MIN_MARGIN
     xs = _type2_pose(model)
-    home_norm = np.linalg.norm(model.joint_space_dynamics(model.params.home_pose, np.zeros(3))[0], 2)
+    home_norm = np.linalg.norm(model.joint_space_dynamics(model.params.home_pose, np.zeros(3))[0],
+                               2)
     for dphi in (1e-6, 1e-4):                     # margins ~5e-7, ~5e-5
         x = xs + [0.0, 0.0, dphi]
         assert model.singularity_margins(x)[1] < JOINT_SPACE_MIN_MARGIN

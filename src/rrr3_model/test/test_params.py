@@ -13,7 +13,8 @@ def test_defaults_are_the_papers_values():
     p = load_robot_params()
     assert (p.l1, p.l2, p.l3) == (0.4, 0.6, 0.4)
     np.testing.assert_allclose(p.base_positions, [[0.0, 0.0], [1.0, 0.0], [0.5, math.sqrt(3) / 2]])
-    np.testing.assert_allclose(p.platform_joint_offsets, [math.pi / 6, 5 * math.pi / 6, -math.pi / 2])
+    np.testing.assert_allclose(p.platform_joint_offsets,
+                               [math.pi / 6, 5 * math.pi / 6, -math.pi / 2])
     assert p.active_link_mass == (3.0,) * 3 and p.passive_link_inertia == (0.12,) * 3
     assert p.platform_mass == 8.0 and p.platform_inertia == 0.0817
     assert p.gravity == (0.0, 0.0)

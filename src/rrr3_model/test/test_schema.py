@@ -16,8 +16,10 @@ def test_an_entry_with_every_key_parses():
     s = parse_schema({"gain": {"type": "double_array", "default": [1, 2, 3], "unit": "1/s",
                                "description": "a gain [1/s]", "lo": 0.0, "hi": 10.0, "size": 3,
                                "read_only": False}}, "probe.yaml")
-    assert s.defaults["gain"] == (1.0, 2.0, 3.0) and all(type(v) is float for v in s.defaults["gain"])
-    assert s.specs["gain"] == ParamSpec("a gain [1/s]", 0.0, 10.0, False, (), "1/s", "double_array", 3)
+    assert (s.defaults["gain"] == (1.0, 2.0, 3.0)
+            and all(type(v) is float for v in s.defaults["gain"]))
+    assert (s.specs["gain"] == ParamSpec("a gain [1/s]", 0.0, 10.0, False, (), "1/s",
+                                         "double_array", 3))
     assert s.source == "probe.yaml"
 
 
@@ -26,7 +28,8 @@ def test_an_entry_with_every_key_parses():
     ({"type": "float", "default": 1.0, "description": "d [-]"}, "type 'float' is not one of"),
     ({"default": [], "description": "d [-]"}, "no ROS type: give 'type'"),
     ({"default": 1.0, "unit": "m", "description": "d [s]"}, r"names as \[unit\]"),
-    ({"type": "double_array", "default": [1.0], "size": 3, "description": "d [-]"}, "must have 3 entries"),
+    ({"type": "double_array", "default": [1.0], "size": 3, "description": "d [-]"},
+     "must have 3 entries"),
     ({"type": "double_array", "default": [1.0], "size": 0, "description": "d [-]"}, "size must be"),
     ({"default": 1.0, "description": "d [-]", "hi": 0.5}, "violates its own spec"),
 ])
@@ -38,14 +41,17 @@ def test_a_bad_entry_is_refused_naming_file_and_entry(entry, match):
 
 def test_an_empty_typed_array_and_a_mapping_need_their_type():
     s = parse_schema({"pose": {"type": "double_array", "default": [], "description": "p [m]"},
-                      "cfg": {"type": "mapping", "default": {"model": "none"}, "description": "c [-]"}},
+                      "cfg": {"type": "mapping", "default": {"model": "none"},
+                              "description": "c [-]"}},
                      "probe.yaml")
     assert s.defaults["pose"] == () and s.defaults["cfg"] == {"model": "none"}
-    assert infer_type({"a": 1}) is None and infer_type(()) is None and infer_type((1, 2.5)) == "double_array"
+    assert (infer_type({"a": 1}) is None and infer_type(()) is None
+            and infer_type((1, 2.5)) == "double_array")
 
 
 def test_file_values_reads_entries_and_flat_values():
-    assert file_values({"a": {"default": [1, 2], "description": "x"}, "b": 3, "c": {"model": "none"}}) == \
+    assert file_values({"a": {"default": [1, 2], "description": "x"}, "b": 3,
+                        "c": {"model": "none"}}) == \
         {"a": (1, 2), "b": 3, "c": {"model": "none"}}
 
 

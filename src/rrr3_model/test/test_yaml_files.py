@@ -12,7 +12,8 @@ from rrr3_model.yaml_files import read_yaml
 
 def _packaged_yaml():
     files = []
-    for pkg in ("rrr3_model", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording", "rrr3_bringup"):
+    for pkg in ("rrr3_model", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
+                "rrr3_bringup"):
         root = Path(str(resources.files(pkg)))
         files += sorted(root.rglob("*.yaml"))
     return files

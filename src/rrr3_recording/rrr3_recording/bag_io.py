@@ -202,9 +202,11 @@ def qos_from_rclpy(profile: Any) -> Qos:
         return enum.__members__.get(name.upper(), enum.UNKNOWN)
 
     return Qos(policy(QosHistory, profile.history), int(profile.depth),
-               policy(QosReliability, profile.reliability), policy(QosDurability, profile.durability),
+               policy(QosReliability, profile.reliability),
+               policy(QosDurability, profile.durability),
                _qos_time(profile.deadline), _qos_time(profile.lifespan),
-               policy(QosLiveliness, profile.liveliness), _qos_time(profile.liveliness_lease_duration),
+               policy(QosLiveliness, profile.liveliness),
+               _qos_time(profile.liveliness_lease_duration),
                bool(profile.avoid_ros_namespace_conventions))
 
 
@@ -252,7 +254,8 @@ def fallback_typestore():
 
 def read_messages(bag: str | Path,
                   topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
-    """Decoded messages of ``bag`` (a rosbag2 directory, MCAP or sqlite3): topic -> [(log time ns, msg)].
+    """Decoded messages of ``bag`` (a rosbag2 directory, MCAP or sqlite3): topic -> [(log time ns,
+    msg)].
 
     Types come from the bag's own message definitions (``rosbags.highlevel.AnyReader``); a bag
     without definitions falls back to Jazzy's standard types plus the installed rrr3_msgs.
@@ -269,7 +272,8 @@ def read_messages(bag: str | Path,
         with AnyReader([path], default_typestore=fallback_typestore()) as reader:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             for conn, timestamp, raw in reader.messages(connections=conns):
-                out.setdefault(conn.topic, []).append((timestamp, reader.deserialize(raw, conn.msgtype)))
+                out.setdefault(conn.topic,
+                               []).append((timestamp, reader.deserialize(raw, conn.msgtype)))
     except AnyReaderError as exc:
         raise BagReadError(f"cannot read {path}: {exc}") from exc
     return out
@@ -401,10 +405,12 @@ def read_run(bag: str | Path) -> RunData:
         raise BagReadError(f"{bag}: neither /controller/status nor /actuators/command has messages")
     stamps = sorted(set(sp) & set(gt) & set(torque_src))
     if not stamps:
-        raise BagReadError(f"{bag}: no header stamp is common to /setpoint, /platform/state and the torque topic")
+        raise BagReadError(f"{bag}: no header stamp is common to /setpoint, /platform/state and "
+                           "the torque topic")
     dist = _by_stamp(msgs.get("/disturbance", []))
     t = np.array(stamps, dtype=np.int64)
-    ctl_sat = np.array([bool(getattr(status.get(s), "saturated", False)) for s in stamps], dtype=bool)
+    ctl_sat = np.array([bool(getattr(status.get(s), "saturated", False)) for s in stamps],
+                       dtype=bool)
     run = RunData(
         t=t * 1e-9,
         desired_pose=np.array([sp[s].pose for s in stamps], dtype=float),
@@ -417,10 +423,12 @@ def read_run(bag: str | Path) -> RunData:
         namespace=ns,
     )
     if dist:
-        run.disturbance = np.array([dist[s].effort if s in dist else np.zeros(3) for s in stamps], dtype=float)
+        run.disturbance = np.array([dist[s].effort if s in dist else np.zeros(3) for s in stamps],
+                                   dtype=float)
         run.disturbance_model = str(next(iter(dist.values())).model)
     if status:
-        run.disturbance_estimate = np.array([status[s].disturbance_estimate for s in stamps], dtype=float)
+        run.disturbance_estimate = np.array([status[s].disturbance_estimate for s in stamps],
+                                            dtype=float)
         # issue 12: the online IN (nan in a bag recorded before ControllerStatus had the field)
         run.inertia_estimate = np.array(
             [getattr(status[s], "inertia_estimate", (np.nan,) * 3) for s in stamps], dtype=float)

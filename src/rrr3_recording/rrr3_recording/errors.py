@@ -10,7 +10,8 @@ class RecordingError(Exception):
 
 
 class RecorderError(RecordingError):
-    """The recorder cannot start or had to stop (existing output, unwritable path, write failure)."""
+    """The recorder cannot start or had to stop (existing output, unwritable path, write
+    failure)."""
 
 
 class BagReadError(RecordingError):

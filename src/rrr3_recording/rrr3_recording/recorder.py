@@ -132,7 +132,8 @@ def _prepare_output(path: Path, overwrite: bool) -> None:
             raise RecorderError(f"recorder: output {path} exists already; not overwriting it "
                                 "(choose another output_dir, or set overwrite to true)")
         if not path.is_dir() or not _is_bag_dir(path):
-            raise RecorderError(f"recorder: output {path} exists and is not a rosbag2 bag directory; "
+            raise RecorderError(f"recorder: output {path} exists and is not a rosbag2 bag "
+                                "directory; "
                                 "refusing to delete it even with overwrite")
         shutil.rmtree(path)
 
@@ -180,7 +181,8 @@ class RecorderNode(Node):
     Raises RecorderError when the output exists (and not overwrite) or cannot be created.
     """
 
-    def __init__(self, output_dir: str | Path, topics=None, storage: str = "mcap", overwrite: bool = False,
+    def __init__(self, output_dir: str | Path, topics=None, storage: str = "mcap",
+                 overwrite: bool = False,
                  node_name: str = "recorder", record_all: bool = False,
                  discovery_timeout: float | None = None, flush_period: float | None = None,
                  status_period: float | None = None, **node_kwargs) -> None:
@@ -198,7 +200,8 @@ class RecorderNode(Node):
         self.path = Path(output_dir).absolute()
         _prepare_output(self.path, overwrite)
         self._lock = threading.RLock()
-        self._writer = Writer(self.path, version=ROSBAG2_VERSION, storage_plugin=StoragePlugin[storage.upper()])
+        self._writer = Writer(self.path, version=ROSBAG2_VERSION,
+                              storage_plugin=StoragePlugin[storage.upper()])
         try:
             self._writer.open()
         except (OSError, WriterError) as exc:
@@ -307,7 +310,8 @@ class RecorderNode(Node):
         best effort if any publisher is best effort, transient local if all are. Without any
         publisher a cell topic published transient local by design is subscribed so."""
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=QUEUE_DEPTH,
-                         reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
         pubs = self.get_publishers_info_by_topic(topic)
         if pubs:
             if any(p.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for p in pubs):
@@ -424,9 +428,11 @@ class RecorderNode(Node):
         topic, msgtype = rec.name, rec.msgtype
         pubs = self.get_publishers_info_by_topic(topic)
         offered = [qos_from_rclpy(p.qos_profile) for p in pubs]
-        rihs01 = str(pubs[0].topic_type_hash) if pubs and str(pubs[0].topic_type_hash).startswith("RIHS01_") \
+        rihs01 = str(pubs[0].topic_type_hash) if pubs and str(pubs[0].topic_type_hash).startswith(
+            "RIHS01_") \
             else type_description_hash(msgtype)
-        conn = self._writer.add_connection(topic, msgtype, msgdef=message_definition(msgtype), rihs01=rihs01,
+        conn = self._writer.add_connection(topic, msgtype, msgdef=message_definition(msgtype),
+                                           rihs01=rihs01,
                                            serialization_format="cdr", offered_qos_profiles=offered)
         rec.conn = conn
         self.counts[topic] = 0
@@ -519,7 +525,8 @@ class RecorderNode(Node):
     def _fail(self, reason: str) -> None:
         """Stop recording after a write error; finalise what was written (lock held)."""
         self.error = reason
-        self.get_logger().error(f"recorder stopped: {reason}; {sum(self.counts.values())} messages were written "
+        self.get_logger().error(f"recorder stopped: {reason}; {sum(self.counts.values())} messages "
+                                "were written "
                                 "before the error and are kept")
         for sub in self._subs:
             self.destroy_subscription(sub)
@@ -612,14 +619,16 @@ class RecorderNode(Node):
             n_subs = 1 + sum(1 for s in subscriptions if s.topic_name == topic)
             matched = self.matched_publishers(topic)
             if matched < len(pubs):
-                problems.append(f"{topic}: the recorder matched {matched} of {len(pubs)} publishers")
+                problems.append(f"{topic}: the recorder matched {matched} of {len(pubs)} "
+                                "publishers")
             for p in pubs:
                 got = p.get_subscription_count()
                 if got < n_subs:
                     problems.append(f"{topic}: a publisher matched {got} of {n_subs} subscriptions")
             want = published.get(topic, 0)
             if self.counts.get(topic, 0) < want:
-                problems.append(f"{topic}: {self.counts.get(topic, 0)} of the {want} messages published so far "
+                problems.append(f"{topic}: {self.counts.get(topic, 0)} of the {want} messages "
+                                "published so far "
                                 "recorded")
         return problems
 
@@ -627,7 +636,8 @@ class RecorderNode(Node):
                          subscriptions: Sequence[Any] = (),
                          published: Mapping[str, int] | None = None, timeout: float = 10.0,
                          stop: Callable[[], bool] | None = None) -> float:
-        """Spin ``executor`` until ``ready_problems(...)`` is empty; returns the wall time taken [s].
+        """Spin ``executor`` until ``ready_problems(...)`` is empty; returns the wall time taken
+        [s].
 
         Bounded: raises RecorderError naming what is missing after ``timeout`` s (wall), or when
         the recorder stopped (write error). Returns early (not ready) once ``stop()`` is true.
@@ -639,13 +649,17 @@ class RecorderNode(Node):
             if not problems or (stop is not None and stop()):
                 return time.monotonic() - t0
             if self._closed:
-                raise RecorderError(f"recorder: stopped before the run started: {self.error or 'closed'}")
+                raise RecorderError("recorder: stopped before the run started: "
+                                    f"{self.error or 'closed'}")
             if time.monotonic() > deadline:
-                raise RecorderError(f"recorder: not ready to record without loss within {timeout:g} s "
-                                    f"(DDS discovery / late-joiner delivery): {'; '.join(problems)}")
+                raise RecorderError("recorder: not ready to record without loss within "
+                                    f"{timeout:g} s "
+                                    "(DDS discovery / late-joiner delivery): "
+                                    f"{'; '.join(problems)}")
             executor.spin_once(timeout_sec=0.01)
 
-    def drain(self, executor, timeout: float = 10.0, patience: int = 20, idle_wait: float = 0.01) -> int:
+    def drain(self, executor, timeout: float = 10.0, patience: int = 20,
+              idle_wait: float = 0.01) -> int:
         """Take what is still queued for the recorder before ``close()``: spin ``executor`` until
         ``patience`` spins in a row (each waiting up to ``idle_wait`` s) wrote nothing, bounded by
         ``timeout`` s wall (RecorderError beyond it). Returns the messages written meanwhile."""
@@ -654,7 +668,8 @@ class RecorderNode(Node):
         idle = 0
         while idle < patience and not self._closed:
             if time.monotonic() > deadline:
-                raise RecorderError(f"recorder: messages still arriving after {timeout:g} s of draining "
+                raise RecorderError(f"recorder: messages still arriving after {timeout:g} s "
+                                    "of draining "
                                     f"({sum(self.counts.values()) - start} taken)")
             before = sum(self.counts.values())
             executor.spin_once(timeout_sec=idle_wait)
@@ -672,7 +687,8 @@ class RecorderNode(Node):
             was_open = not self._closed
             self._finalise()
         if was_open:
-            self.get_logger().info(f"bag finalised: {self.path} ({sum(self.counts.values())} messages, "
+            self.get_logger().info(f"bag finalised: {self.path} ({sum(self.counts.values())} "
+                                   "messages, "
                                    f"{len(self.counts)} topics)")
 
     def destroy_node(self) -> None:
@@ -737,7 +753,8 @@ def main(argv: list[str] | None = None) -> int:
         tmp = tempfile.mkdtemp(prefix="rrr3_recorder_smoke_") if p["smoke_test"] else None
         output_dir = p["output_dir"] or (os.path.join(tmp, "bag") if tmp else time_named_output())
         topics = [t for t in p["topics"] if t] or None
-        node = RecorderNode(output_dir, topics=topics, storage=p["storage"], overwrite=p["overwrite"],
+        node = RecorderNode(output_dir, topics=topics, storage=p["storage"],
+                            overwrite=p["overwrite"],
                             record_all=p["all"], discovery_timeout=p["discovery_timeout"],
                             flush_period=p["flush_period"], status_period=p["status_period"],
                             parameter_overrides=[Parameter("use_sim_time", value=use_sim_time)])

@@ -41,7 +41,8 @@ from rrr3_recording.errors import RecorderError  # noqa: E402
 from rrr3_recording.recorder import QUEUE_DEPTH, RecorderNode  # noqa: E402
 
 N_MSGS = 40
-TOPICS = {"/setpoint": "rrr3_msgs/msg/CartesianSetpoint", "/controller/status": "rrr3_msgs/msg/ControllerStatus",
+TOPICS = {"/setpoint": "rrr3_msgs/msg/CartesianSetpoint",
+          "/controller/status": "rrr3_msgs/msg/ControllerStatus",
           "/joint_states": "sensor_msgs/msg/JointState", "/clock": "rosgraph_msgs/msg/Clock"}
 
 
@@ -137,7 +138,8 @@ def test_mcap_round_trip_rosbags_and_independent_mcap_reader_agree(ctx, tmp_path
     # reader 1: rosbags AnyReader with the bag's own message definitions
     msgs = read_messages(bag)
     via_rosbags = [{"sec": m.header.stamp.sec, "nanosec": m.header.stamp.nanosec, "pose": m.pose,
-                    "velocity": m.velocity, "acceleration": m.acceleration} for _, m in msgs["/setpoint"]]
+                    "velocity": m.velocity, "acceleration": m.acceleration}
+                        for _, m in msgs["/setpoint"]]
     _assert_same_setpoints(via_rosbags, sent)
     status = [m for _, m in msgs["/controller/status"]]
     assert [s.message for s in status] == [f"sample {k}" for k in range(N_MSGS)]
@@ -159,7 +161,8 @@ def test_mcap_round_trip_rosbags_and_independent_mcap_reader_agree(ctx, tmp_path
         for schema, channel, _message, dec in reader.iter_decoded_messages():
             if channel.topic == "/setpoint":
                 via_mcap.append({"sec": dec.header.stamp.sec, "nanosec": dec.header.stamp.nanosec,
-                                 "pose": dec.pose, "velocity": dec.velocity, "acceleration": dec.acceleration})
+                                 "pose": dec.pose, "velocity": dec.velocity,
+                                 "acceleration": dec.acceleration})
                 assert schema is not None and schema.encoding == "ros2msg"
                 assert schema.name == "rrr3_msgs/msg/CartesianSetpoint"
                 assert channel.message_encoding == "cdr"
@@ -169,7 +172,8 @@ def test_mcap_round_trip_rosbags_and_independent_mcap_reader_agree(ctx, tmp_path
     _assert_same_setpoints(via_mcap, sent)
     for a, b in zip(status, status_mcap, strict=True):   # both readers decode identical values
         assert (a.step, a.mode, a.message, a.saturated) == (b.step, b.mode, b.message, b.saturated)
-        assert list(a.effort) == list(b.effort) and list(a.disturbance_estimate) == list(b.disturbance_estimate)
+        assert (list(a.effort) == list(b.effort)
+                and list(a.disturbance_estimate) == list(b.disturbance_estimate))
 
 
 def test_metadata_is_what_jazzy_ros2_bag_record_writes(ctx, tmp_path):
@@ -195,7 +199,7 @@ def test_metadata_is_what_jazzy_ros2_bag_record_writes(ctx, tmp_path):
         qos = tm["offered_qos_profiles"]
         assert isinstance(qos, list) and len(qos) == 1      # one publisher
         assert qos[0]["reliability"] == "reliable" and qos[0]["durability"] == "volatile"
-        assert qos[0]["deadline"] == {"sec": 9223372036, "nsec": 854775807}   # RMW_DURATION_INFINITE
+        assert qos[0]["deadline"] == {"sec": 9223372036, "nsec": 854775807}  # RMW_DURATION_INFINITE
 
 
 def test_message_definition_has_the_msg_text_and_its_dependencies():
@@ -214,7 +218,8 @@ def test_sqlite3_round_trip(ctx, tmp_path):
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["storage_identifier"] == "sqlite3"
     msgs = read_messages(bag, topics=["/setpoint"])
-    assert [list(m.pose) for _, m in msgs["/setpoint"]] == [list(_messages(k)["/setpoint"].pose) for k in range(N_MSGS)]
+    assert ([list(m.pose) for _, m in msgs["/setpoint"]]
+            == [list(_messages(k)["/setpoint"].pose) for k in range(N_MSGS)])
 
 
 def test_existing_output_is_not_overwritten_unless_asked(ctx, tmp_path):
@@ -254,14 +259,17 @@ def test_write_error_stops_the_recorder_and_keeps_what_was_written(ctx, tmp_path
     assert sum(len(v) for v in msgs.values()) == 25      # finalised, readable, nothing half-written
 
 
-def test_ready_wait_takes_a_history_sent_before_the_recorder_existed_and_drain_takes_the_rest(ctx, tmp_path):
+def test_ready_wait_takes_a_history_sent_before_the_recorder_existed_and_drain_takes_the_rest(
+        ctx, tmp_path):
     """The cell's start-up race: a transient-local window published before the recorder exists
     reaches it only asynchronously; wait_until_ready (bounded) returns once all of it is written,
     and names what is missing on timeout. drain() takes what is queued before close()."""
     pub_node = rclpy.create_node("early_pub", context=ctx)
-    qos = QoSProfile(depth=N_MSGS, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+    qos = QoSProfile(depth=N_MSGS, history=HistoryPolicy.KEEP_LAST,
+                     reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    topic = f"/ready_test_{uuid.uuid4().hex[:12]}/setpoint"   # exact match counts: no other test's endpoints
+    # exact match counts: no other test's endpoints
+    topic = f"/ready_test_{uuid.uuid4().hex[:12]}/setpoint"
     pub = pub_node.create_publisher(CartesianSetpoint, topic, qos)
     for k in range(N_MSGS):
         pub.publish(_messages(k)["/setpoint"])
@@ -276,8 +284,10 @@ def test_ready_wait_takes_a_history_sent_before_the_recorder_existed_and_drain_t
         assert rec.counts == {topic: N_MSGS} and rec.matched_publishers(topic) == 1
         assert rec.ready_problems([pub]) == []
         other = SimpleNamespace(topic_name=topic)   # a subscriber the publisher has not matched
-        assert rec.ready_problems([pub], [other]) == [f"{topic}: a publisher matched 1 of 2 subscriptions"]
-        with pytest.raises(RecorderError, match=rf"within 0.2 s .*{topic}: {N_MSGS} of the {N_MSGS + 1} messages"):
+        assert (rec.ready_problems([pub], [other])
+                == [f"{topic}: a publisher matched 1 of 2 subscriptions"])
+        with pytest.raises(RecorderError,
+                           match=rf"within 0.2 s .*{topic}: {N_MSGS} of the {N_MSGS + 1} messages"):
             rec.wait_until_ready(ex, [pub], published={topic: N_MSGS + 1}, timeout=0.2)
         for k in range(N_MSGS, 2 * N_MSGS):     # queued, not yet taken
             pub.publish(_messages(k)["/setpoint"])
@@ -358,7 +368,8 @@ def test_signal_leaves_a_finalised_bag(ctx, tmp_path, sig):
     assert meta["message_count"] == len(poses) > N_MSGS, text
     n_warm = len(poses) - N_MSGS
     assert poses[:n_warm] == [[-1.0, -1.0, -1.0]] * n_warm
-    assert poses[n_warm:] == [list(_messages(k)["/setpoint"].pose) for k in range(N_MSGS)]   # none lost
+    # none lost
+    assert poses[n_warm:] == [list(_messages(k)["/setpoint"].pose) for k in range(N_MSGS)]
 
 
 # ------------------------------------------------------------------ issue 9: the recorder's side
@@ -381,12 +392,14 @@ def test_topics_resolve_in_the_namespace_and_a_recorder_made_first_records_the_s
     ns = _ns()
     rec = RecorderNode(tmp_path / "bag", context=ctx, namespace=ns, status_period=0.0)
     assert set(rec.topics) == {ns + t for t in TOPICS} | {ns + t for t in (
-        "/actuators/state", "/actuators/command", "/platform/state", "/disturbance", "/simulator/status",
+        "/actuators/state", "/actuators/command", "/platform/state", "/disturbance",
+        "/simulator/status",
         "/robot_markers", "/platform/pose", "/setpoint/pose", "/diagnostics")}
     assert rec.subscription_qos[f"{ns}/setpoint"].durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert rec.subscription_qos[f"{ns}/clock"].durability == DurabilityPolicy.VOLATILE
     pub_node = rclpy.create_node("late_trajectory", context=ctx, namespace=ns)
-    qos = QoSProfile(depth=58, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+    qos = QoSProfile(depth=58, history=HistoryPolicy.KEEP_LAST,
+                     reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
     pub = pub_node.create_publisher(CartesianSetpoint, "setpoint", qos)
     for k in range(51):                           # the start window, before anyone matched
@@ -404,7 +417,8 @@ def test_topics_resolve_in_the_namespace_and_a_recorder_made_first_records_the_s
         pub_node.destroy_node()
     msgs = read_messages(tmp_path / "bag")
     assert list(msgs) == [f"{ns}/setpoint"]
-    assert [list(m.pose) for _, m in msgs[f"{ns}/setpoint"]] == [list(_messages(k)["/setpoint"].pose)
+    assert [list(m.pose)
+            for _, m in msgs[f"{ns}/setpoint"]] == [list(_messages(k)["/setpoint"].pose)
                                                                 for k in range(51)]
 
 
@@ -412,7 +426,8 @@ def test_a_publisher_that_needs_other_qos_is_resubscribed_without_loss_or_duplic
     """A volatile publisher on a topic the recorder subscribed transient local (incompatible) is
     matched by a new subscription; messages published across the switch are written once."""
     ns = _ns()
-    rec = RecorderNode(tmp_path / "bag", topics=["setpoint"], context=ctx, namespace=ns, status_period=0.0)
+    rec = RecorderNode(tmp_path / "bag", topics=["setpoint"], context=ctx, namespace=ns,
+                       status_period=0.0)
     topic = f"{ns}/setpoint"
     assert rec.subscription_qos[topic].durability == DurabilityPolicy.TRANSIENT_LOCAL
     pub_node = rclpy.create_node("volatile_pub", context=ctx, namespace=ns)
@@ -439,7 +454,8 @@ def test_a_publisher_that_needs_other_qos_is_resubscribed_without_loss_or_duplic
     assert poses == [list(_messages(k)["/setpoint"].pose) for k in range(N_MSGS)]
 
 
-def test_named_topics_take_their_type_from_the_graph_and_all_records_topics_that_appear_later(ctx, tmp_path):
+def test_named_topics_take_their_type_from_the_graph_and_all_records_topics_that_appear_later(
+        ctx, tmp_path):
     from std_msgs.msg import String
 
     ns = _ns()
@@ -451,7 +467,8 @@ def test_named_topics_take_their_type_from_the_graph_and_all_records_topics_that
                          discovery_timeout=10.0, status_period=0.0)
     assert named.topics == {f"{ns}/notes": "std_msgs/msg/String"}     # typed from the graph
     assert named.pending_topics == [f"{ns}/later"]                   # no publisher yet: waits
-    every = RecorderNode(tmp_path / "all", record_all=True, context=ctx, namespace=ns, status_period=0.0)
+    every = RecorderNode(tmp_path / "all", record_all=True, context=ctx, namespace=ns,
+                         status_period=0.0)
     ex.add_node(named)
     ex.add_node(every)
     try:
@@ -498,7 +515,8 @@ def test_live_gaps_go_to_the_log_the_status_topic_and_custom_data(ctx, tmp_path)
     sp = pub_node.create_publisher(CartesianSetpoint, "setpoint", 100)
     statuses: list[Any] = []
     pub_node.create_subscription(DiagnosticStatus, "recorder/status", statuses.append, 10)
-    rec = RecorderNode(tmp_path / "bag", topics=["actuators/state", "setpoint"], context=ctx, namespace=ns,
+    rec = RecorderNode(tmp_path / "bag", topics=["actuators/state", "setpoint"], context=ctx,
+                       namespace=ns,
                        status_period=0.2)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(pub_node)
@@ -516,7 +534,8 @@ def test_live_gaps_go_to_the_log_the_status_topic_and_custom_data(ctx, tmp_path)
             if k not in (20, 21):
                 sp.publish(_messages(k)["/setpoint"])
         _spin_until(ex, lambda: sum(rec.counts.values()) >= 2 * len(sent) - 2, what=str(rec.counts))
-        _spin_until(ex, lambda: any(s.level == DiagnosticStatus.WARN for s in statuses), what="no status")
+        _spin_until(ex, lambda: any(s.level == DiagnosticStatus.WARN for s in statuses),
+                    what="no status")
         cov = rec.coverage()
         rec.close()
     finally:
@@ -529,7 +548,8 @@ def test_live_gaps_go_to_the_log_the_status_topic_and_custom_data(ctx, tmp_path)
     assert cov["missing"] == 5 + 7 and cov["gaps"] == 3
     warn = [s for s in statuses if s.level == DiagnosticStatus.WARN][-1]
     assert "steps missing" in warn.message and {v.key for v in warn.values} == set(cov["topics"])
-    meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    meta = yaml.safe_load((tmp_path / "bag"
+                           / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     import json
 
     assert json.loads(meta["custom_data"]["rrr3_recorder.coverage"]) == json.loads(json.dumps(cov))
@@ -543,22 +563,24 @@ def test_data_is_on_disk_within_the_flush_period_before_close(ctx, tmp_path):
     pub_node = rclpy.create_node("flush_pub", context=ctx)
     topic = f"/flush_{uuid.uuid4().hex[:10]}/setpoint"
     pub = pub_node.create_publisher(CartesianSetpoint, topic, 10)
-    rec = RecorderNode(tmp_path / "bag", topics={topic: TOPICS["/setpoint"]}, context=ctx, flush_period=0.2,
+    rec = RecorderNode(tmp_path / "bag", topics={topic: TOPICS["/setpoint"]}, context=ctx,
+                       flush_period=0.2,
                        status_period=0.0)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(pub_node)
     ex.add_node(rec)
     try:
-        _spin_until(ex, lambda: rec.matched_publishers(topic) == 1 and pub.get_subscription_count() >= 1)
+        _spin_until(ex, lambda: rec.matched_publishers(topic) == 1
+                    and pub.get_subscription_count() >= 1)
         time.sleep(0.5)
         for k in range(N_MSGS):
             pub.publish(_messages(k)["/setpoint"])
         _spin_until(ex, lambda: rec.counts.get(topic, 0) >= N_MSGS, what=str(rec.counts))
-        end = time.monotonic() + 0.5             # > flush_period: the timer flushes an idle recorder
+        end = time.monotonic() + 0.5  # > flush_period: the timer flushes an idle recorder
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.02)
         channels, messages, info = recover_mcap(next((tmp_path / "bag").glob("*.mcap")))
-        assert info["truncated"] and len(messages) == N_MSGS     # no footer yet, every message there
+        assert info["truncated"] and len(messages) == N_MSGS  # no footer yet, every message there
         assert [c[0] for c in channels.values()] == [topic]
     finally:
         rec.close()
@@ -578,7 +600,8 @@ def test_cdr_stamp_step_reads_the_serialized_header_and_step():
             m = cls()
             m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id = 7, 123456789, frame
             m.step = 2**40 + 3
-            assert cdr_stamp_step(serialize_message(m), True) == (7_123_456_789, 2**40 + 3), (cls, frame)
+            assert cdr_stamp_step(serialize_message(m), True) == (7_123_456_789, 2**40 + 3), (cls,
+                                                                                              frame)
     clk = Clock()
     clk.clock.sec, clk.clock.nanosec = 2, 5
     assert cdr_stamp_step(serialize_message(clk), False) == (2_000_000_005, None)

@@ -100,7 +100,8 @@ TIMING_MODES = ("lockstep", "realtime")
 _TRANSIENT_LOCAL = DurabilityPolicy.TRANSIENT_LOCAL  # a subscriber our volatile writers never match
 
 #: Names of the nine joints of /joint_states (order of rrr3_model.kinematics.joint_angles).
-JOINT_NAMES = tuple([f"active_joint_{i}" for i in (1, 2, 3)] + [f"passive_joint_{i}" for i in (1, 2, 3)]
+JOINT_NAMES = tuple([f"active_joint_{i}" for i in (1, 2, 3)]
+                    + [f"passive_joint_{i}" for i in (1, 2, 3)]
                     + [f"platform_joint_{i}" for i in (1, 2, 3)])
 
 #: Descriptors of the PlantConfig fields (rrr3_sim/config/plant.yaml; the disturbance mapping is
@@ -190,7 +191,8 @@ class SimulatorNode(Node):
         if not plant_defaults["initial_pose"]:  # [] in plant.yaml: this robot's home pose
             plant_defaults["initial_pose"] = tuple(float(v) for v in self.robot.home_pose)
         plant_names = declare_parameters(self, plant_defaults, _PLANT_SPECS)
-        dist_names = declare_parameters(self, disturbance_parameters(plant0.disturbance), _DIST_SPECS,
+        dist_names = declare_parameters(self, disturbance_parameters(plant0.disturbance),
+                                        _DIST_SPECS,
                                         prefix="disturbance.")
         sensor_names = declare_parameters(self, sensors0.defaults, sensors0.specs,
                                           prefix="sensors.")
@@ -248,7 +250,8 @@ class SimulatorNode(Node):
         # their first messages, never a data topic's
         self._required = _node_names(self.settings, "required_subscribers")
         self._required_clock = _node_names(self.settings, "required_clock_subscribers")
-        self._m_clock, self._m_state, self._m_platform = ClockMsg(), ActuatorState(), PlatformState()
+        self._m_clock, self._m_state, self._m_platform = (ClockMsg(), ActuatorState(),
+                                                          PlatformState())
         self._m_dist, self._m_status = Disturbance(), SimulatorStatus()
         self._m_dist.model = self.plant.disturbance.name
         self._m_status.timing = self.timing
@@ -297,7 +300,8 @@ class SimulatorNode(Node):
         self._summary_path = str(self.settings["summary_path"])
         self._keep = keep_history
         self._hist: dict[str, list[Any]] = {k: [] for k in
-                                                    ("t", "pose", "pose_dot", "disturbance", "applied_torque",
+                                                    ("t", "pose", "pose_dot", "disturbance",
+                                                     "applied_torque",
                                                      "saturated")}
         period = float(self.settings["resend_period"])
         tick = self._lockstep_tick if self.timing == "lockstep" else self._hold_tick
@@ -320,7 +324,8 @@ class SimulatorNode(Node):
 
     # ---- publishing ---------------------------------------------------------------------------
     def _stamp_ns(self, k: int) -> int:
-        return stamp_ns(k * self.dt)  # t_k = k dt, the rounding every node uses (rrr3_common.stamps)
+        # t_k = k dt, the rounding every node uses (rrr3_common.stamps)
+        return stamp_ns(k * self.dt)
 
     def _publish_sample(self, s) -> None:
         """The essential per-step messages: /clock and /actuators/state of sensors ``s``
@@ -383,7 +388,8 @@ class SimulatorNode(Node):
         m.intruders = list(self.intruders)
         m.saturated = bool(self._last_result.saturated) if self._last_result is not None else False
         m.watchdog_tripped = self.watchdog_tripped
-        m.singularity_margin = float(min(s.singularity_margins))  # the plant's, at every accepted state
+        # the plant's, at every accepted state
+        m.singularity_margin = float(min(s.singularity_margins))
         m.message = message
         self._pub_status.publish(m)
 
@@ -473,8 +479,10 @@ class SimulatorNode(Node):
         self._t_end = time.monotonic()
         self._end_timers()
         s = self._sensors
-        msg = (f"done: {s.step} steps, t = {s.t:.6f} s; rejected commands {self.rejected_commands}, "
-               f"saturated steps {self.plant.saturated_steps}, deadline misses {self.deadline_misses}, "
+        msg = (f"done: {s.step} steps, t = {s.t:.6f} s; rejected commands "
+               f"{self.rejected_commands}, "
+               f"saturated steps {self.plant.saturated_steps}, deadline misses "
+               f"{self.deadline_misses}, "
                f"missed commands {self.missed_commands}, refused commands {self.refused_commands}, "
                f"stale commands {self.stale_commands}, watchdog trips {self.watchdog_trips}")
         set_stamp(self._m_clock.clock, self._stamp_ns(s.step))
@@ -782,8 +790,10 @@ class SimulatorNode(Node):
                 why = f"nothing subscribes to {self._pub_state.topic_name}"
             else:
                 why = "a subscriber exists but no TorqueCommand with that step arrived"
-            self._stop(f"lockstep: no command for step {self._sensors.step} (t = {self._sensors.t:.6f} s) "
-                       f"within command_timeout = {self.settings['command_timeout']} s ({why}): is the "
+            self._stop(f"lockstep: no command for step {self._sensors.step} (t = "
+                       f"{self._sensors.t:.6f} s) "
+                       f"within command_timeout = {self.settings['command_timeout']} s "
+                       f"({why}): is the "
                        f"controller running, and does it receive setpoints? Stopping.")
             return
         if idle >= float(self.settings["resend_period"]):

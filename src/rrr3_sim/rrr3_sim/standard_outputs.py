@@ -81,7 +81,8 @@ class SimulatorOutputs:
     robot: the RobotParams; joint_names (9,); trail_length: points of the actual-path trail,
     one every trail_decimation marker messages (the trail's points dominate the cost of a
     MarkerArray: about 4 us per point to serialise); settings: the node's settings
-    (``diagnostics_*`` thresholds); node_name: the diagnostics' status prefix. Reuses its message objects (publish them at once).
+    (``diagnostics_*`` thresholds); node_name: the diagnostics' status prefix. Reuses its message
+    objects (publish them at once).
     """
 
     def __init__(self, robot: RobotParams, joint_names: Sequence[str], trail_length: int,

@@ -47,8 +47,10 @@ def test_noise_is_seeded_band_limited_and_scaled():
     assert np.sum(pxx[f > 60]) < 1e-3 * np.sum(pxx[f < 20])
 
 
-@pytest.mark.parametrize("cfg", [{"model": "harmonic", "joint": 0}, {"model": "harmonic", "joint": 4},
-                                 {"model": "step", "value": [1, 2]}, {"model": "harmonics", "components": []},
+@pytest.mark.parametrize("cfg", [{"model": "harmonic", "joint": 0},
+                                 {"model": "harmonic", "joint": 4},
+                                 {"model": "step", "value": [1, 2]},
+                                 {"model": "harmonics", "components": []},
                                  {"model": "noise", "cutoff_hz": 5000.0}, {"joint": 1},
                                  {"model": "harmonic", "frequency": 3.0}])
 def test_bad_configs_raise(cfg):
@@ -63,7 +65,8 @@ def test_the_papers_disturbance_is_named_once_in_yaml():
     cfg = named_disturbance("harmonic")
     t = np.linspace(0.0, 0.3, 31)
     d = disturbance_from_config(cfg).sample(t)
-    np.testing.assert_allclose(d[:, 0], 20.0 * np.sin(50.0 * t))  # paper Sec. 4: 20 sin 50t N m, joint 1
+    # paper Sec. 4: 20 sin 50t N m, joint 1
+    np.testing.assert_allclose(d[:, 0], 20.0 * np.sin(50.0 * t))
     np.testing.assert_allclose(d[:, 1:], 0.0)
     cfg["amplitude"] = 0.0                              # a fresh copy each call
     assert named_disturbance("harmonic")["amplitude"] == 20.0

@@ -28,7 +28,8 @@ print(json.dumps({"jit": jit.JIT_ENABLED, "s": list(pl._s), "thdd": list(s.joint
 
 
 def _run(no_jit: bool) -> dict:
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(_SRC / "rrr3_model"), str(_SRC / "rrr3_sim"),
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(_SRC / "rrr3_model"),
+                                                       str(_SRC / "rrr3_sim"),
                                                       os.environ.get("PYTHONPATH", "")]))
     env["RRR3_NO_JIT"] = "1" if no_jit else "0"
     out = subprocess.run([sys.executable, "-c", _SCRIPT], env=env, capture_output=True, text=True,

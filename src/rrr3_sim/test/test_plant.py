@@ -19,7 +19,8 @@ V0 = np.array([0.01, 0.02, 0.05])       # a drift that stays well inside the wor
 
 
 def test_defaults_start_at_rest_at_the_home_pose():
-    """initial_pose [] is robot.yaml's home pose: the plant knows no path (the bringup passes it)."""
+    """initial_pose [] is robot.yaml's home pose: the plant knows no path (the bringup passes
+    it)."""
     pl = Plant()
     np.testing.assert_array_equal(pl.state.pose, pl.robot.home_pose)
     np.testing.assert_allclose(pl.state.pose_dot, 0.0)
@@ -28,7 +29,8 @@ def test_defaults_start_at_rest_at_the_home_pose():
     for _ in range(10):
         pl.step(np.zeros(3))
     np.testing.assert_allclose(pl.state.pose, pl.robot.home_pose, atol=1e-15)
-    moved = Plant(load_plant_config(initial_pose=[0.55, 0.3, -1.9], initial_velocity=[0.01, 0.0, 0.0]))
+    moved = Plant(load_plant_config(initial_pose=[0.55, 0.3, -1.9],
+                                    initial_velocity=[0.01, 0.0, 0.0]))
     np.testing.assert_array_equal(moved.state.pose, [0.55, 0.3, -1.9])
     np.testing.assert_array_equal(moved.state.pose_dot, [0.01, 0.0, 0.0])
 
@@ -105,7 +107,8 @@ def _computed_torque_run(substeps, T=5.0):
         st = pl.state
         a_ref = ad + 60.0 * (xd - st.pose) + 40.0 * (vd - st.pose_dot)
         M, c, g = model.joint_space_dynamics(st.pose, st.pose_dot)
-        thdd = model.jacobian(st.pose) @ a_ref + model.jacobian_dot(st.pose, st.pose_dot) @ st.pose_dot
+        thdd = (model.jacobian(st.pose) @ a_ref + model.jacobian_dot(st.pose, st.pose_dot)
+                @ st.pose_dot)
         pl.step(M @ thdd + c + g)
         traj.append(pl.state.pose.copy())
     return np.array(traj)
@@ -185,7 +188,8 @@ def test_bad_configuration_and_unreachable_start():
 
 def test_leaving_the_workspace_raises_instead_of_nan():
     pl = Plant()
-    pl.reset(np.asarray(pl.robot.home_pose) + [0.1, 0.0, 0.0])  # from here joint 1 alone drives it out of reach
+    # from here joint 1 alone drives it out of reach
+    pl.reset(np.asarray(pl.robot.home_pose) + [0.1, 0.0, 0.0])
     with pytest.raises(PlantStateError, match="undefined"):
         for _ in range(20000):             # bounded: a constant torque drives it out in ~3 s
             pl.step([3.0, 0.0, 0.0])

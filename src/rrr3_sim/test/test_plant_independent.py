@@ -37,7 +37,8 @@ def schedule(tau0):
 
 
 def simulate_dae(mb, pose, pose_dot, taus):
-    """(q (STEPS+1, 21), q' (STEPS+1, 21), max constraint residual) of the DAE under the ZOH taus."""
+    """(q (STEPS+1, 21), q' (STEPS+1, 21), max constraint residual) of the DAE under the ZOH
+    taus."""
     q = mb.coordinates(pose)
     qd, _ = mb.velocities(q, pose_dot)
     y = np.concatenate([q, qd])
@@ -81,7 +82,8 @@ def _errors(mb, sens, Q, QD, taus):
         e["joint_vel"] = max(e["joint_vel"], np.max(np.abs(s.joint_velocity - qd[[2, 5, 8]])))
         if k > 0:
             qdd, _ = mb.accelerations(q, qd, taus[k - 1])
-            e["joint_acc"] = max(e["joint_acc"], np.max(np.abs(s.joint_acceleration - qdd[[2, 5, 8]])))
+            e["joint_acc"] = max(e["joint_acc"],
+                                 np.max(np.abs(s.joint_acceleration - qdd[[2, 5, 8]])))
     return e
 
 
@@ -90,7 +92,7 @@ def case(request):
     robot = load_robot_params(gravity=list(request.param))
     mb = MultibodyRrr3(robot)
     pose = np.asarray(robot.home_pose) + [0.05, -0.03, 0.05]  # a generic pose (margins 0.91, 0.71)
-    pose_dot = np.array([0.0, 0.08 * math.pi, 0.3])         # the butterfly's start velocity + a spin
+    pose_dot = np.array([0.0, 0.08 * math.pi, 0.3])  # the butterfly's start velocity + a spin
     taus = schedule(mb.static_torque(pose))
     Q, QD, res = simulate_dae(mb, pose, pose_dot, taus)
     return robot, mb, pose, pose_dot, taus, Q, QD, res

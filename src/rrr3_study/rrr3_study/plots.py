@@ -254,7 +254,8 @@ def disturbance_figure(
 
 
 def error_figure(runs: Mapping[str, RunData], path: str | Path, title: str = "") -> Path:
-    """Position-error norm [mm] and orientation error [mrad] (desired minus ground truth) over time."""
+    """Position-error norm [mm] and orientation error [mrad] (desired minus ground truth) over
+    time."""
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7.0, 6.0), sharex=True, layout="constrained")
     for label, run in runs.items():
         exy = 1e3 * position_error_norm(run.desired_pose, run.actual_pose)

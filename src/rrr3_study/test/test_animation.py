@@ -16,7 +16,8 @@ PARAMS = load_robot_params()
 def _run(duration=1.0, dt=1e-3, err=1e-4):
     h = np.asarray(PARAMS.home_pose)
     t = np.arange(int(round(duration / dt)) + 1) * dt
-    des = np.column_stack([h[0] + 0.1 * np.cos(0.4 * np.pi * t), h[1] + 0.1 * np.sin(0.8 * np.pi * t),
+    des = np.column_stack([h[0] + 0.1 * np.cos(0.4 * np.pi * t),
+                           h[1] + 0.1 * np.sin(0.8 * np.pi * t),
                            np.full_like(t, h[2])])
     act = des + np.column_stack([err * np.sin(3 * t), err * np.cos(2 * t), 0 * t])
     return t, des, act

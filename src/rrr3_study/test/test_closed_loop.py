@@ -25,7 +25,8 @@ def runs():
     out = {}
     for mode in sorted(CONTROLLERS):
         for name in PAPER_DISTURBANCES:  # named in rrr3_sim config/disturbances.yaml
-            out[(mode, name)] = run_closed_loop(make_scenario(mode=mode, disturbance=name, duration=SHORT))
+            out[(mode, name)] = run_closed_loop(make_scenario(mode=mode, disturbance=name,
+                                                              duration=SHORT))
     return out
 
 
@@ -61,7 +62,8 @@ def test_claim_1_flrac_tracks_better_than_rac_without_disturbance_at_the_same_to
     """README claim 1 on the 1 s runs. Measured: FLRAC/RAC RMS 0.59 (1 s) and 0.58 (5 s); peak and
     RMS torques equal to 6e-5 relative (the path's inverse dynamics dominate both)."""
     rac, fl = runs[("rac", "none")][1], runs[("flrac", "none")][1]
-    assert fl["rms_pos_err_m"] < 0.8 * rac["rms_pos_err_m"], (fl["rms_pos_err_m"], rac["rms_pos_err_m"])
+    assert fl["rms_pos_err_m"] < 0.8 * rac["rms_pos_err_m"], (fl["rms_pos_err_m"],
+                                                              rac["rms_pos_err_m"])
     assert fl["max_pos_err_m"] < rac["max_pos_err_m"]
     np.testing.assert_allclose(fl["peak_torque_nm"], rac["peak_torque_nm"], rtol=1e-3)
     np.testing.assert_allclose(fl["rms_torque_nm"], rac["rms_torque_nm"], rtol=1e-3)
@@ -75,12 +77,14 @@ def test_claim_2_the_harmonic_disturbance_distorts_rac_and_flrac_flrac_somewhat_
         assert hit["rms_pos_err_m"] > 100 * clean["rms_pos_err_m"], mode
         assert hit["max_pos_err_m"] > 1e-3, mode  # millimetres on a 0.2 m path: visibly distorted
     rac, fl = runs[("rac", "harmonic")][1], runs[("flrac", "harmonic")][1]
-    assert fl["rms_pos_err_m"] < 0.9 * rac["rms_pos_err_m"], (fl["rms_pos_err_m"], rac["rms_pos_err_m"])
+    assert fl["rms_pos_err_m"] < 0.9 * rac["rms_pos_err_m"], (fl["rms_pos_err_m"],
+                                                              rac["rms_pos_err_m"])
     assert fl["max_pos_err_m"] < rac["max_pos_err_m"]
 
 
 def test_harmonic_is_the_yaml_disturbance():
-    assert dict(HARMONIC) == named_disturbance("harmonic") == make_scenario(disturbance="harmonic").disturbance
+    assert (dict(HARMONIC) == named_disturbance("harmonic")
+            == make_scenario(disturbance="harmonic").disturbance)
     with pytest.raises(TypeError):
         HARMONIC["amplitude"] = 0.0  # type: ignore[index]  # a read-only view of the one source
 
@@ -98,15 +102,19 @@ def test_level1_flrac_reproduces_rac_on_the_run_that_defined_its_ranges():
     sc = make_scenario(mode="rac", disturbance="harmonic", duration=0.5)
     rac_trace, _ = run_closed_loop(sc, cfg)
     e_max = derive_error_ranges(rac_trace.pose_error, rac_trace.velocity_error, cfg.kp, cfg.kd)
-    lin = cfg.replace(fuzzy_e_max=tuple(e_max), fuzzy_peaks_e=LINEAR_PEAKS, fuzzy_peaks_de=LINEAR_PEAKS)
-    fl_trace, _ = run_closed_loop(make_scenario(mode="flrac", disturbance="harmonic", duration=0.5), lin)
+    lin = cfg.replace(fuzzy_e_max=tuple(e_max), fuzzy_peaks_e=LINEAR_PEAKS,
+                      fuzzy_peaks_de=LINEAR_PEAKS)
+    fl_trace, _ = run_closed_loop(make_scenario(mode="flrac", disturbance="harmonic", duration=0.5),
+                                  lin)
     np.testing.assert_allclose(fl_trace.torque, rac_trace.torque, rtol=0, atol=1e-9)
     np.testing.assert_allclose(fl_trace.actual_pose, rac_trace.actual_pose, rtol=0, atol=1e-12)
 
 
-@pytest.mark.parametrize("combination, tol", [("classic", 1e-4), ("model_based", 1e-9)])  # classic: 1.8e-5 measured at 3 s
+# classic: 1.8e-5 measured at 3 s
+@pytest.mark.parametrize("combination, tol", [("classic", 1e-4), ("model_based", 1e-9)])
 def test_afc_estimate_converges_to_a_constant_disturbance(combination, tol):
-    """Hold the home pose (amplitude 0: a constant setpoint) against a step disturbance from t = 0.1 s."""
+    """Hold the home pose (amplitude 0: a constant setpoint) against a step disturbance from t = 0.1
+    s."""
     d0 = np.array([3.0, -2.0, 1.0])
     sc = make_scenario(
         mode="rac_afc", duration=3.0, initial_state="rest",
@@ -118,7 +126,8 @@ def test_afc_estimate_converges_to_a_constant_disturbance(combination, tol):
     np.testing.assert_allclose(trace.disturbance[-1], d0)
     err = np.abs(trace.disturbance_estimate[-1] - d0)
     assert np.all(err < tol), err
-    assert np.abs(trace.disturbance_estimate[50]).max() < 1e-6  # before the step: nothing to estimate
+    # before the step: nothing to estimate
+    assert np.abs(trace.disturbance_estimate[50]).max() < 1e-6
 
 
 def test_metrics_on_a_known_trace():
@@ -138,7 +147,8 @@ def test_metrics_on_a_known_trace():
     est[:, 0] += 0.5
     sat = np.zeros(n, bool)
     sat[:4] = True
-    tr = Trace(t, des, act, act, z, z, des - act, z, tau, tau, dist, est, sat, np.zeros(n, bool), np.ones(n))
+    tr = Trace(t, des, act, act, z, z, des - act, z, tau, tau, dist, est, sat, np.zeros(n, bool),
+               np.ones(n))
     m = compute_metrics(tr, afc=True)
     assert m["rms_pos_err_m"] == pytest.approx(5e-3) and m["max_pos_err_m"] == pytest.approx(5e-3)
     assert m["rms_phi_err_rad"] == pytest.approx(2e-3)
@@ -151,7 +161,8 @@ def test_metrics_on_a_known_trace():
 
 def test_scenario_from_yaml(tmp_path):
     p = tmp_path / "s.yaml"
-    p.write_text("mode: rac\nduration: 0.05\ndisturbance: {model: harmonic, joint: 1, amplitude: 20.0, omega: 50.0}\n")
+    p.write_text("mode: rac\nduration: 0.05\ndisturbance: {model: harmonic, joint: 1, amplitude: "
+                 "20.0, omega: 50.0}\n")
     sc = load_scenario(p)
     assert sc.mode == "rac" and sc.duration == 0.05 and sc.disturbance["model"] == "harmonic"
     trace, _ = run_closed_loop(sc)

@@ -48,7 +48,8 @@ def test_ramp_error_rms_is_the_continuous_value():
     r["actual_pose"] = r["desired_pose"].copy()
     r["actual_pose"][:, 0] -= a * np.arange(N) / N
     m = tracking_metrics(**r)
-    assert m["rms_pos_err_m"] == pytest.approx(a * np.sqrt((N - 1) * (2 * N - 1) / (6.0 * N * N)), rel=1e-12)
+    assert (m["rms_pos_err_m"] == pytest.approx(a * np.sqrt((N - 1) * (2 * N - 1) / (6.0 * N * N)),
+                                                rel=1e-12))
     assert m["max_pos_err_m"] == pytest.approx(a * (N - 1) / N, rel=1e-12)
 
 
@@ -63,7 +64,8 @@ def test_orientation_error_is_wrapped():
 
 def test_sinusoidal_torque_peak_and_rms_per_joint():
     t = np.arange(N) * DT  # 2 s: whole periods of 5 Hz and 10 Hz
-    tau = np.stack([20 * np.sin(2 * np.pi * 5 * t), -7 * np.cos(2 * np.pi * 10 * t), np.full(N, 3.0)], axis=1)
+    tau = np.stack([20 * np.sin(2 * np.pi * 5 * t), -7 * np.cos(2 * np.pi * 10 * t),
+                    np.full(N, 3.0)], axis=1)
     m = tracking_metrics(**_run(torque=tau))
     assert m["peak_torque_nm"] == pytest.approx([20.0, 7.0, 3.0], rel=1e-9)
     assert m["rms_torque_nm"] == pytest.approx([20 / np.sqrt(2), 7 / np.sqrt(2), 3.0], rel=1e-9)
@@ -82,7 +84,8 @@ def test_disturbance_metrics_after_settling_only():
     est = dist + np.array([1.0, 2.0, 2.0])          # |error| = 3 after settling
     est[t < 0.5] = 1e3                                # start-up transient: excluded
     m = tracking_metrics(**_run(), disturbance=dist, disturbance_estimate=est, afc=True)
-    assert m["dist_rms_nm"] == pytest.approx(np.sqrt(np.mean((20 * np.sin(50 * t)) ** 2)), rel=1e-12)
+    assert (m["dist_rms_nm"] == pytest.approx(np.sqrt(np.mean((20 * np.sin(50 * t)) ** 2)),
+                                              rel=1e-12))
     assert m["dist_est_rms_err_nm"] == pytest.approx(3.0, rel=1e-12)
     m_no_afc = tracking_metrics(**_run(), disturbance=dist, disturbance_estimate=est, afc=False)
     assert m_no_afc["dist_est_rms_err_nm"] is None
@@ -95,7 +98,8 @@ def test_bad_shapes_are_refused():
     with pytest.raises(MetricsError, match="torque has shape"):
         tracking_metrics(**r)
     with pytest.raises(MetricsError, match="no samples") as exc:
-        tracking_metrics(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, bool))
+        tracking_metrics(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)),
+                         np.zeros(0, bool))
     assert isinstance(exc.value, StudyError) and isinstance(exc.value, ValueError)
 
 
@@ -112,21 +116,24 @@ def test_the_metrics_table_shows_every_metric_in_its_unit():
     m1 = tracking_metrics(**r)
     dist = np.zeros((N, 3))
     dist[:, 0] = 2.0
-    m2 = tracking_metrics(**_run(), disturbance=dist, disturbance_estimate=dist + [0.0, 0.0, 0.25], afc=True)
+    m2 = tracking_metrics(**_run(), disturbance=dist, disturbance_estimate=dist + [0.0, 0.0, 0.25],
+                          afc=True)
     text = format_metrics_table({"a/none": m1, "b/step": m2}, extra={"RTF": {"a/none": "0.50"}})
     lines = text.splitlines()
     assert len(lines) == 4 and lines[0].startswith("| run |") and lines[0].endswith("| RTF |")
     assert lines[1] == "|---" * 10 + "|"
     cells = [c.strip() for c in lines[2].strip("|").split("|")]
     # 5 mm position error, 2 mrad, per-joint torques, no saturation, no disturbance, RTF given
-    assert cells == ["a/none", "5.0000", "5.0000", "2.0000", "1.00, 2.50, 0.12", "1.00, 2.50, 0.12", "0", "-", "-", "0.50"]
+    assert (cells == ["a/none", "5.0000", "5.0000", "2.0000", "1.00, 2.50, 0.12",
+                      "1.00, 2.50, 0.12", "0", "-", "-", "0.50"])
     cells = [c.strip() for c in lines[3].strip("|").split("|")]
     assert cells[0] == "b/step" and cells[-3:] == ["2.000", "0.250", "-"]
     assert all(line.count("|") == 11 for line in lines)
 
 
 def test_divergence_verdict_in_every_metrics_dict():
-    """The I6 verdict: error bound, orientation bound, saturation fraction (config/divergence.yaml)."""
+    """The I6 verdict: error bound, orientation bound, saturation fraction
+    (config/divergence.yaml)."""
     from rrr3_study.divergence import load_divergence_criterion
 
     r = _run()
@@ -145,7 +152,8 @@ def test_divergence_verdict_in_every_metrics_dict():
     assert tracking_metrics(**_run(saturated=sat), criterion=crit)["diverged"] is False  # 4 of 10
     sat[24] = True
     m = tracking_metrics(**_run(saturated=sat), criterion=crit)
-    assert m["diverged"] is True and "5 of the last 10" in m[REASON_KEY] and "step 24" in m[REASON_KEY]
+    assert (m["diverged"] is True and "5 of the last 10" in m[REASON_KEY]
+            and "step 24" in m[REASON_KEY])
     for bad in ({"saturation_fraction": 1.5}, {"max_position_error_m": -1.0}, {"nope": 1},
                 {"saturation_window_steps": 2.5}):
         with pytest.raises(ValueError):

@@ -43,14 +43,16 @@ def test_missing_keys_come_from_the_owners_yaml():
 def test_a_disturbance_name_is_the_packaged_mapping():
     sc = make_scenario(mode="rac", disturbance="harmonic")
     assert sc.disturbance == named_disturbance("harmonic")
-    assert sc.disturbance == {"model": "harmonic", "joint": 1, "amplitude": 20.0, "omega": 50.0, "phase": 0.0}
+    assert (sc.disturbance == {"model": "harmonic", "joint": 1, "amplitude": 20.0, "omega": 50.0,
+                               "phase": 0.0})
     with pytest.raises(ScenarioError, match="wind"):
         make_scenario(disturbance="wind")
 
 
 @pytest.mark.parametrize("bad", [dict(mode="pid"), dict(duration=0.0), dict(duration="long"),
                                  dict(initial_state="flying"), dict(initial_offset=[1.0, 2.0]),
-                                 dict(disturbance={"model": "harmonic", "joint": 7, "amplitude": 1.0, "omega": 1.0}),
+                                 dict(disturbance={"model": "harmonic", "joint": 7,
+                                                   "amplitude": 1.0, "omega": 1.0}),
                                  dict(plant_overrides=[1, 2]), dict(durration=1.0)])
 def test_bad_values_raise_scenario_error(bad):
     with pytest.raises(ScenarioError):

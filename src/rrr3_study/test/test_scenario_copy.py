@@ -1,4 +1,5 @@
-"""Scenario.replace: the one way to copy a scenario with overrides (validated, unknown keys refused)."""
+"""Scenario.replace: the one way to copy a scenario with overrides (validated, unknown keys
+refused)."""
 from __future__ import annotations
 
 import pytest
