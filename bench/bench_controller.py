@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """Benchmark of the controller core (issue 4, graph_rtf budget): microseconds per
 ``Controller.update`` for every mode and the ROS-free closed loop's real-time factor per mode,
-for the working tree and, on request (--baseline REV), in the same run for a baseline revision, plus how far the two trees' closed-loop torques differ.
+for the working tree and, on request (--baseline REV), in the same run for a baseline revision, plus
+how far the two trees' closed-loop torques differ.
 
 Run alone (not under pytest):  python bench/bench_controller.py [--seconds 5] [--baseline REV]
 Writes/merges keys into results/bench/bench.json: controller_update_us (_min, _cpu variants),
@@ -13,10 +14,10 @@ closed_loop_rtf_by_mode_baseline, closed_loop_max_torque_diff_nm, controller_ben
 
 Each tree is measured in its own interpreter (PYTHONPATH = that tree's src/ packages); the
 baseline tree is exported with ``git archive``. With --rounds N (default 3 with a baseline) the
-trees are measured N times each, alternating, and the best per mode is kept. update_us is the median over 7 batches of the
-mean wall time per update (update_cpu_us: process CPU time, less sensitive to other load),
-replaying sensor samples recorded from a closed loop (after a warm-up that compiles the kernels).
-The machine is shared: the load average is recorded with the numbers.
+trees are measured N times each, alternating, and the best per mode is kept. update_us is the median
+over 7 batches of the mean wall time per update (update_cpu_us: process CPU time, less sensitive to
+other load), replaying sensor samples recorded from a closed loop (after a warm-up that compiles the
+kernels). The machine is shared: the load average is recorded with the numbers.
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ from rrr3_study.closed_loop import HARMONIC, run_closed_loop
 from rrr3_study.scenario import make_scenario
 import inspect
 # the engines of run_closed_loop (a tree before the compiled loop has none: "")
-ENGINES = ("reference", "fast") if "engine" in inspect.signature(run_closed_loop).parameters else ("",)
+ENGINES = (("reference", "fast") if "engine" in inspect.signature(run_closed_loop).parameters
+           else ("",))
 
 modes, n_updates, seconds, trace_path = json.loads(sys.argv[1])
 model = Rrr3Model()
@@ -69,7 +71,8 @@ for mode in modes:
     for k in range(n_updates):                    # record a closed loop's inputs
         t = k * cfg.control_period
         s = plant.sensors()
-        sample = ActuatorSample(s.joint_position, s.joint_velocity, s.joint_acceleration, s.joint_effort)
+        sample = ActuatorSample(s.joint_position, s.joint_velocity, s.joint_acceleration,
+                                s.joint_effort)
         ref = traj.setpoint(t)
         plant.step(ctl.update(t, sample, ref).torque)
         samples.append((t, sample, ref))
@@ -139,11 +142,15 @@ def _export(rev: str, dest: Path) -> Path:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds of each closed loop")
+    """Measure (module docstring) and merge the keys into --out."""
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--seconds", type=float, default=5.0,
+                    help="simulated seconds of each closed loop")
     ap.add_argument("--updates", type=int, default=1000, help="updates per timing batch")
     ap.add_argument("--baseline", default="",
-                    help=f"git revision to compare with, e.g. {DEFAULT_BASELINE} (the last commit before "
+                    help=f"git revision to compare with, e.g. {DEFAULT_BASELINE} (the last "
+                         "commit before "
                          "the compiled paths; its API must match this script's); default: none")
     ap.add_argument("--rounds", type=int, default=0,
                     help="measurements of each tree, alternating (the best per mode is kept: the "
@@ -156,8 +163,8 @@ def main() -> None:
 
     out = {}
     load0 = os.getloadavg()
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
         base_src = _export(args.baseline, tmp / "baseline") if args.baseline else None
         nows, bases = [], []
         for _ in range(rounds):  # alternating, so that both trees see the machine's drift
@@ -182,7 +189,8 @@ def main() -> None:
             out["controller_update_cpu_us_baseline"] = base.get("update_cpu_us")
             out["closed_loop_rtf_by_mode_baseline"] = base["rtf"]
             a, b = np.load(tmp / "now.npz"), np.load(tmp / "base.npz")
-            out["closed_loop_max_torque_diff_nm"] = {m: float(np.max(np.abs(a[m] - b[m]))) for m in MODES}
+            out["closed_loop_max_torque_diff_nm"] = {m: float(np.max(np.abs(a[m] - b[m])))
+                                                     for m in MODES}
     out["controller_bench_meta"] = {
         "baseline": args.baseline or None, "seconds": args.seconds, "updates": args.updates,
         "rounds": rounds,

@@ -20,15 +20,17 @@ Merges keys into results/bench/bench.json: realtime_processes_missed_fraction,
 realtime_processes_rtf, realtime_processes_lateness_p50_ms, _p99_ms, _max_ms,
 realtime_processes_deadline_misses, realtime_processes_watchdog_trips,
 realtime_processes_cpu_s (per process, start-up included), realtime_processes_cpu_per_s_running
-(per process: CPU seconds per second of the running clock, start-up excluded) and realtime_processes_meta (load average before and
-after, seconds, mode, repeat). Target (quiet 2-core machine): missed < 0.1 %, RTF 1.00 +/- 0.01,
-p99 lateness < 0.5 ms. With --repeat N the worst run of N is reported (and every run in _runs).
-With --partner echo the keys are realtime_processes_echo_* (the simulator's own share).
+(per process: CPU seconds per second of the running clock, start-up excluded) and
+realtime_processes_meta (load average before and after, seconds, mode, repeat). Target (quiet 2-core
+machine): missed < 0.1 %, RTF 1.00 +/- 0.01, p99 lateness < 0.5 ms. With --repeat N the worst run of
+N is reported (and every run in _runs). With --partner echo the keys are realtime_processes_echo_*
+(the simulator's own share).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import signal
@@ -108,8 +110,8 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
              partner: str = "cell", profile=(), fifo=()) -> dict:
     """One three-process realtime run of ``seconds``; the simulator's summary plus cpu_s and
     the exit codes. sets: extra parameters per node ({'simulator': {name: value}}); profile:
-    node names run under cProfile (``<folder>/<name>.prof``; slower, for where the time goes). Raises
-    RuntimeError when the run did not end within its bounds."""
+    node names run under cProfile (``<folder>/<name>.prof``; slower, for where the time goes).
+    Raises RuntimeError when the run did not end within its bounds."""
     from rrr3_bringup.cell import launch_parameter_values
 
     values = launch_parameter_values(duration=str(seconds), timing="realtime", mode=mode)
@@ -143,7 +145,7 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
                 cmd = [sys.executable, "-m", "cProfile", "-o", str(folder / f"{name}.prof")] + cmd
             if taskset:
                 cmd = ["taskset", "-c", cores[name]] + cmd
-            logs[name] = open(folder / f"{name}.log", "w")
+            logs[name] = open(folder / f"{name}.log", "w")  # noqa: SIM115 - closed with the child
             procs[name] = subprocess.Popen(cmd, stdout=logs[name], stderr=subprocess.STDOUT,
                                            env=env, start_new_session=True)
             if name in fifo:  # from its start, the whole process (its DDS threads inherit it)
@@ -172,7 +174,7 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
             if procs[name].poll() is None:
                 cpu[name] = _cpu_s(procs[name].pid)
                 procs[name].send_signal(signal.SIGINT)
-        codes = {"simulator": sim.returncode}
+        codes: dict[str, int | None] = {"simulator": sim.returncode}
         for name in others:
             try:
                 codes[name] = procs[name].wait(timeout=EXIT_S)
@@ -186,16 +188,15 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
     finally:
         for p in procs.values():  # only the process groups this run made
             if p.poll() is None:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.killpg(p.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
                 p.wait(timeout=EXIT_S)
         for f in logs.values():
             f.close()
 
 
 def main(argv=None) -> int:
+    """Run and measure (module docstring), merge the keys into results/bench/bench.json."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seconds", type=float, default=10.0,
                     help="simulated (= wall) seconds per run")

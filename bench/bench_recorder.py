@@ -152,6 +152,7 @@ def write_path_us() -> float:
 
 
 def end_to_end() -> dict:
+    """The recorder_1khz measurement (module docstring): its numbers."""
     import yaml
 
     tmp = Path(tempfile.mkdtemp(prefix="rrr3_bench_rec_"))
@@ -175,6 +176,7 @@ def end_to_end() -> dict:
         start_new_session=True,
     )
     pub = None
+    assert rec.stdout is not None
     try:
         for line in rec.stdout:
             if line.rstrip().endswith("ready"):
@@ -186,7 +188,7 @@ def end_to_end() -> dict:
             env=env,
             start_new_session=True,
         )
-        assert pub.stdout.readline().strip() == "publishing"
+        assert pub.stdout is not None and pub.stdout.readline().strip() == "publishing"
         cpu0, t0 = _cpu_s(rec.pid), time.monotonic()
         result = json.loads(pub.stdout.readline())
         cpu1, t1 = _cpu_s(rec.pid), time.monotonic()
@@ -216,6 +218,7 @@ def end_to_end() -> dict:
 
 
 def main() -> int:
+    """Measure both (module docstring), merge the keys into results/bench/bench.json."""
     us = write_path_us()
     print(
         f"recorder write path {us:6.1f} us/message (budget at 1 kHz x {len(TOPICS)} topics: "

@@ -11,6 +11,8 @@ bounded spin loops, no sleeps.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
@@ -21,12 +23,15 @@ from rrr3_control.controllers import CONTROLLERS
 from rrr3_study.closed_loop import HARMONIC, run_closed_loop
 from rrr3_study.scenario import Scenario, make_scenario
 
-TRACE_FIELDS = ("actual_pose", "actual_velocity", "estimated_pose", "pose_error", "velocity_error", "torque",
-                "applied_torque", "disturbance", "disturbance_estimate", "desired_pose", "desired_velocity")
+TRACE_FIELDS = ("actual_pose", "actual_velocity", "estimated_pose", "pose_error", "velocity_error",
+                "torque",
+                "applied_torque", "disturbance", "disturbance_estimate", "desired_pose",
+                "desired_velocity")
 
 
 def _scenario(mode="flrac_afc", disturbance=None, duration=0.3, **kw) -> Scenario:
-    return make_scenario(mode=mode, disturbance=dict(disturbance or {"model": "none"}), duration=duration,
+    return make_scenario(mode=mode, disturbance=dict(disturbance or {"model": "none"}),
+                         duration=duration,
                     name=f"test_{mode}", **kw)
 
 
@@ -76,7 +81,7 @@ def test_afc_rejects_the_harmonic_disturbance_in_the_graph():
     assert afc["rms_pos_err_m"] < fl["rms_pos_err_m"], (afc, fl)
 
 
-def _call_service(nodes, exe, future, bound=400):
+def _call_service(exe, future, bound=400):
     for _ in range(bound):
         if future.done():
             return future.result()
@@ -86,7 +91,7 @@ def _call_service(nodes, exe, future, bound=400):
 
 def test_run_time_mode_switch_through_the_parameter_service():
     sc = _scenario("flrac_afc", HARMONIC, duration=0.5)
-    state = {"client": None, "refused": None, "accepted": None, "switch_step": None}
+    state: dict[str, Any] = {"client": None, "refused": None, "accepted": None, "switch_step": None}
 
     def on_step(nodes, exe):
         ctl = nodes["controller"]
@@ -99,9 +104,9 @@ def test_run_time_mode_switch_through_the_parameter_service():
             state["client"] = AsyncParameterClient(helper, "controller")
         if state["refused"] is None and nodes["simulator"].plant.step_index >= 100:
             fut = state["client"].set_parameters([Parameter("mode", value="pid")])
-            state["refused"] = _call_service(nodes, exe, fut).results[0]
+            state["refused"] = _call_service(exe, fut).results[0]
             fut = state["client"].set_parameters([Parameter("mode", value="rac")])
-            state["accepted"] = _call_service(nodes, exe, fut).results[0]
+            state["accepted"] = _call_service(exe, fut).results[0]
             state["switch_step"] = nodes["simulator"].plant.step_index
 
     res = run_cell(sc, on_step=on_step)
@@ -141,7 +146,8 @@ def _replica_with_switch(sc: Scenario, ks: int, new_mode: str) -> np.ndarray:
             ctl.switch_mode(new_mode)
         s = plant.sensors()
         o = ctl.update(k * cfg.control_period,
-                       ActuatorSample(s.joint_position, s.joint_velocity, s.joint_acceleration, s.joint_effort),
+                       ActuatorSample(s.joint_position, s.joint_velocity, s.joint_acceleration,
+                                      s.joint_effort),
                        traj.setpoint(k * cfg.control_period))
         out[k] = o.torque
         plant.step(o.torque)
@@ -152,7 +158,7 @@ def test_stopped_setpoint_stream_holds_the_last_setpoint_and_flags_it():
     sc = _scenario("flrac_afc", duration=0.4)
     removed = {}
 
-    statuses = []
+    statuses: list[Any] = []
 
     def on_step(nodes, exe):
         traj = nodes["trajectory"]

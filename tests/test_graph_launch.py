@@ -8,6 +8,8 @@ from __future__ import annotations
 import importlib.util
 import os
 import py_compile
+from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -21,8 +23,10 @@ def test_the_launch_file_compiles():
 
 def test_the_launch_description_names_the_three_nodes():
     pytest.importorskip("launch", reason="launch is not on PyPI (no full ROS 2 install here)")
-    pytest.importorskip("launch_ros", reason="launch_ros is not on PyPI (no full ROS 2 install here)")
+    pytest.importorskip("launch_ros",
+                        reason="launch_ros is not on PyPI (no full ROS 2 install here)")
     spec = importlib.util.spec_from_file_location("cell_launch", LAUNCH)
+    assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     ld = mod.generate_launch_description()
@@ -48,13 +52,13 @@ def test_the_launch_file_reads_the_ros_free_parameters_only():
 
     from rrr3_bringup.graph_parameters import launch_parameter_values
 
-    tree = ast.parse(open(LAUNCH, encoding="utf-8").read())
+    tree = ast.parse(Path(LAUNCH).read_text(encoding="utf-8"))
     imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     assert "rrr3_bringup.graph_parameters" in imported
     others = sorted(m for m in imported if m and m.startswith("rrr3_"))
     assert others == ["rrr3_bringup.graph_parameters", "rrr3_control.controllers"], others
-    arguments = next(n for n in tree.body if isinstance(n, ast.Assign)
-                     and getattr(n.targets[0], "id", "") == "ARGUMENTS")
+    arguments: Any = next(n for n in tree.body if isinstance(n, ast.Assign)
+                          and getattr(n.targets[0], "id", "") == "ARGUMENTS")
     names = [e.elts[0].value for e in arguments.value.elts]
     assert names == list(inspect.signature(launch_parameter_values).parameters)
     assert "bag" in names
@@ -67,9 +71,9 @@ def test_the_launch_files_mode_help_lists_every_registered_mode():
 
     from rrr3_control.controllers import CONTROLLERS
 
-    tree = ast.parse(open(LAUNCH, encoding="utf-8").read())
-    arguments = next(n for n in tree.body if isinstance(n, ast.Assign)
-                     and getattr(n.targets[0], "id", "") == "ARGUMENTS")
+    tree = ast.parse(Path(LAUNCH).read_text(encoding="utf-8"))
+    arguments: Any = next(n for n in tree.body if isinstance(n, ast.Assign)
+                          and getattr(n.targets[0], "id", "") == "ARGUMENTS")
     mode = next(e for e in arguments.value.elts if e.elts[0].value == "mode")
     help_text = eval(compile(ast.Expression(mode.elts[2]), LAUNCH, "eval"),
                      {"CONTROLLERS": CONTROLLERS})
@@ -106,13 +110,18 @@ def test_the_launch_parameters_are_the_cells_with_the_start_velocity_on_the_path
     sim = values["simulator"]
     assert sim["initial_pose"] == list(pose) and sim["initial_velocity"] == list(vel)
     assert max(abs(v) for v in vel) > 1e-3  # on the path, not at rest
-    moved = launch_parameter_values(mode="rac", disturbance="none", duration="0.5", timing="realtime")
+    moved = launch_parameter_values(mode="rac", disturbance="none", duration="0.5",
+                                    timing="realtime")
     assert moved == graph_parameter_values(make_scenario(**{
-        **{f: getattr(resolve_scenario("demo"), f) for f in ("initial_state", "initial_offset", "name",
-                                                             "controller_overrides", "controller_model_overrides",
-                                                             "trajectory_overrides", "plant_overrides")},
+        **{f: getattr(resolve_scenario("demo"), f) for f in ("initial_state", "initial_offset",
+                                                             "name",
+                                                             "controller_overrides",
+                                                             "controller_model_overrides",
+                                                             "trajectory_overrides",
+                                                             "plant_overrides")},
         "mode": "rac", "disturbance": "none", "duration": 0.5}), "realtime", simulator=across,
         controller={"newest_sample_only": True, "own_loop": True},  # real time across processes
         trajectory={"own_loop": True})
     assert moved["controller"]["mode"] == "rac" and moved["simulator"]["duration"] == 0.5
-    assert moved["simulator"]["disturbance.model"] == "none" and moved["simulator"]["timing"] == "realtime"
+    assert (moved["simulator"]["disturbance.model"] == "none"
+            and moved["simulator"]["timing"] == "realtime")

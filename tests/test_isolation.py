@@ -72,6 +72,7 @@ def test_a_locked_domain_is_not_handed_out_twice(tmp_path, monkeypatch):
     monkeypatch.setattr(isolation, "_HELD", {})
     holder = subprocess.Popen([sys.executable, "-c", _HOLDER, str(tmp_path)], text=True,
                               stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+    assert holder.stdin is not None and holder.stdout is not None
     try:
         held = int(holder.stdout.readline())
         assert held == DOMAINS[0]  # pid 0: the first candidate
@@ -105,8 +106,9 @@ def test_two_reproduce_runs_at_once_give_the_solo_results(tmp_path):
     logs = [(tmp_path / f"run{i}.log").read_text() for i in (1, 2)]
     assert codes == [0, 0], "\n----\n".join(t[-3000:] for t in logs)
     domains = [re.search(r"DDS domain (\d+) \(a domain of its own", t) for t in logs]
-    assert all(domains), logs
-    assert domains[0].group(1) != domains[1].group(1)
+    first, second = domains
+    assert first and second, logs
+    assert first.group(1) != second.group(1)
     from rrr3_study.metrics import METRIC_KEYS
 
     keys = (*METRIC_KEYS, "diverged", "diverged_reason")
@@ -150,7 +152,7 @@ def test_two_namespaced_cells_side_by_side_on_one_domain(tmp_path):
 
 
 @pytest.mark.parametrize("given", [None, "own"])
-def test_cell_takes_its_own_domain_unless_one_is_given(tmp_path, given):
+def test_cell_takes_its_own_domain_unless_one_is_given(given):
     """``cell`` (make demo) picks a domain of its own when ROS_DOMAIN_ID is unset, and keeps the
     environment's when it is set; it says which on stderr, before any context exists."""
     env = _env_without_domain()
@@ -185,8 +187,7 @@ def test_a_domain_refused_before_start_exits_with_the_executables_code(executabl
         cmd = [sys.executable, "-m", "rrr3_bringup.isolation", "true"]
     else:
         cmd = [find_executable("rrr3_bringup", executable)]
-    proc = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                          env=env, timeout=CELL_S)
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=CELL_S)
     assert (proc.returncode, proc.stderr.strip(), proc.stdout) == (code, line, ""), proc
 
 

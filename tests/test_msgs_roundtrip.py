@@ -2,10 +2,11 @@
 real rclpy publisher and subscription (Fast DDS, serialised on the wire) and comes back equal.
 
 The rrr3_msgs types are discovered from the ament index (``rosidl_interfaces`` resource, what
-``ros2 interface list`` reads) and cross-checked against the package's share/rrr3_msgs/msg/*.msg; the
-list the issue asks for is a floor, not the source. Each message gets non-default values in every
-field, derived from its field types, and is compared field by field exactly (arrays bit for bit).
-Each test owns a private ``rclpy.Context``; waiting is a bounded ``spin_once`` loop, never a sleep.
+``ros2 interface list`` reads) and cross-checked against the package's share/rrr3_msgs/msg/*.msg;
+the list the issue asks for is a floor, not the source. Each message gets non-default values in
+every field, derived from its field types, and is compared field by field exactly (arrays bit for
+bit). Each test owns a private ``rclpy.Context``; waiting is a bounded ``spin_once`` loop, never a
+sleep.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import glob
 import importlib
 import os
 import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -25,7 +27,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosidl_parser import definition as idl
 
 #: What the issue (2) requires at least; discovery may find more.
-REQUIRED_RRR3 = {"CartesianSetpoint", "ActuatorState", "TorqueCommand", "ControllerStatus", "Disturbance"}
+REQUIRED_RRR3 = {"CartesianSetpoint", "ActuatorState", "TorqueCommand", "ControllerStatus",
+                 "Disturbance"}
 DEADLINE_S = 10.0
 
 
@@ -41,7 +44,7 @@ RRR3_TYPES = [f"rrr3_msgs/msg/{n}" for n in rrr3_message_names()]
 STANDARD_TYPES = ["sensor_msgs/msg/JointState", "rosgraph_msgs/msg/Clock"]
 
 
-def load_type(name: str) -> type:
+def load_type(name: str) -> Any:
     pkg, kind, cls = name.split("/")
     return getattr(importlib.import_module(f"{pkg}.{kind}"), cls)
 
@@ -90,11 +93,11 @@ def _value_for(slot, c: _Counter):
     raise NotImplementedError(f"no test value for IDL slot {slot!r}")
 
 
-def make_message(cls: type, c: _Counter | None = None):
+def make_message(cls: Any, c: _Counter | None = None):
     """An instance of ``cls`` with a non-default value in every field (recursively)."""
     c = c or _Counter()
     msg = cls()
-    for field, slot in zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES):
+    for field, slot in zip(cls.get_fields_and_field_types(), cls.SLOT_TYPES, strict=True):
         setattr(msg, field, _value_for(slot, c))
     return msg
 
@@ -113,7 +116,7 @@ def assert_same(a, b, path: str = "msg") -> None:
     elif isinstance(a, _SEQUENCES) or isinstance(b, _SEQUENCES):
         la, lb = list(a), list(b)
         assert len(la) == len(lb), f"{path}: length {len(la)} != {len(lb)}"
-        for i, (x, y) in enumerate(zip(la, lb)):
+        for i, (x, y) in enumerate(zip(la, lb, strict=True)):
             assert_same(x, y, f"{path}[{i}]")
     else:
         if isinstance(a, float) or isinstance(b, float):
@@ -134,10 +137,11 @@ def differs(a, b) -> bool:
 
 def test_rrr3_types_discovered_match_the_msg_files():
     share = get_package_share_directory("rrr3_msgs")
-    on_disk = sorted(os.path.splitext(os.path.basename(p))[0] for p in glob.glob(os.path.join(share, "msg", "*.msg")))
+    on_disk = sorted(os.path.splitext(os.path.basename(p))[0]
+                     for p in glob.glob(os.path.join(share, "msg", "*.msg")))
     assert on_disk, f"no .msg files installed in {share}/msg"
     assert rrr3_message_names() == on_disk
-    assert REQUIRED_RRR3 <= set(on_disk), f"missing interfaces: {REQUIRED_RRR3 - set(on_disk)}"
+    assert set(on_disk) >= REQUIRED_RRR3, f"missing interfaces: {REQUIRED_RRR3 - set(on_disk)}"
 
 
 @pytest.mark.parametrize("type_name", RRR3_TYPES + STANDARD_TYPES)
@@ -146,7 +150,8 @@ def test_every_field_is_set_away_from_its_default(type_name):
     msg = make_message(cls)
     blank = cls()
     for field in cls.get_fields_and_field_types():
-        assert differs(getattr(msg, field), getattr(blank, field)), f"{type_name}.{field} kept its default"
+        assert differs(getattr(msg, field),
+                       getattr(blank, field)), f"{type_name}.{field} kept its default"
 
 
 @pytest.mark.parametrize("type_name", RRR3_TYPES + STANDARD_TYPES)
@@ -216,5 +221,6 @@ def test_torque_command_effort_keeps_any_length_and_any_float_over_dds(effort):
     assert received, "no TorqueCommand received"
     got = received[0]
     assert isinstance(got.effort, array.array) and len(got.effort) == len(effort)
-    assert np.asarray(got.effort, dtype=np.float64).tobytes() == np.asarray(effort, dtype=np.float64).tobytes()
+    assert (np.asarray(got.effort, dtype=np.float64).tobytes()
+            == np.asarray(effort, dtype=np.float64).tobytes())
     assert got.step == 7

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -56,7 +57,10 @@ class EchoController(Node):
         super().__init__(name, context=ctx, namespace=namespace)
         self.pub = self.create_publisher(TorqueCommand, "actuators/command", 10)
         self.create_subscription(ActuatorState, "actuators/state", self._on_state, 10)
-        self.states, self.statuses, self.clocks, self.logs = [], [], [], []
+        self.states: list[Any] = []
+        self.statuses: list[Any] = []
+        self.clocks: list[Any] = []
+        self.logs: list[Any] = []
         self.create_subscription(SimulatorStatus, "simulator/status", self.statuses.append, 100)
         self.create_subscription(ClockMsg, "clock", self.clocks.append, 100)
         self.create_subscription(Log, "/rosout", self.logs.append, 100)
@@ -222,9 +226,9 @@ def test_a_nameless_intruder_is_reported_then_listed_once_under_its_name(graph):
         return SimpleNamespace(endpoint_gid=[gid] * 16, node_name=name, node_namespace="/")
 
     echo = writer(1, "echo_controller")
-    seen = {"infos": [echo], "checks": 0}
+    seen: dict[str, Any] = {"infos": [echo], "checks": 0}
 
-    def fake_infos(topic):
+    def fake_infos(_topic):
         seen["checks"] += 1
         return list(seen["infos"])
 
@@ -330,12 +334,12 @@ def test_required_subscribers_hold_the_start_until_the_named_node_subscribes_eve
     line = ctl.lines("waiting")[0]
     assert "late_recorder on /clock" in line and "late_recorder on /simulator/status" in line
     rec = add(Node("late_recorder", context=ctx))
-    subs = [rec.create_subscription(t, n, lambda m: None, 10) for n, t in SIM_TOPICS[:-1]]
+    subs = [rec.create_subscription(t, n, lambda _m: None, 10) for n, t in SIM_TOPICS[:-1]]
     _wait_matched(exe, subs)
     spin_for(exe, 0.3)
     assert not sim.started, "started with /simulator/status not subscribed by late_recorder"
     assert sim.missing_subscribers() == ["late_recorder on /simulator/status"]
-    subs.append(rec.create_subscription(SimulatorStatus, "/simulator/status", lambda m: None, 10))
+    subs.append(rec.create_subscription(SimulatorStatus, "/simulator/status", lambda _m: None, 10))
     spin_until(exe, lambda: sim.stopped, 30.0, "the run")
     assert sim.done and sim.error is None, sim.error
     assert sim.missing_subscribers() == []

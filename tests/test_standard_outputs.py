@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Dict, List
+from typing import Any
 
 import numpy as np
 import pytest
@@ -56,7 +56,7 @@ def msgs(bag):
     return read_messages(bag[0])
 
 
-def _by_stamp(items) -> Dict[int, object]:
+def _by_stamp(items) -> dict[int, Any]:
     return {msg_stamp_ns(m.header.stamp): m for _, m in items}
 
 
@@ -155,8 +155,8 @@ def test_joint_states_carry_positions_velocities_efforts(msgs):
         assert list(m.effort[:3]) == list(s.effort) and list(m.effort[3:]) == [0.0] * 6
 
 
-def _levels(msgs, node: str) -> Dict[str, List[int]]:
-    out: Dict[str, List[int]] = {}
+def _levels(msgs, node: str) -> dict[str, list[int]]:
+    out: dict[str, list[int]] = {}
     for _, arr in msgs["/diagnostics"]:
         for st in arr.status:
             if st.name.startswith(node + ": "):
@@ -182,6 +182,7 @@ def test_diagnostics_under_a_provoked_fault(tmp_path):
                                          "diagnostics_saturated_steps": [1, 50]},
                    controller_parameters={**DIAG, "diagnostics_singularity_margin": [0.9, 0.05]})
     assert res.simulator_status["saturated_steps"] > 100
+    assert res.bag is not None
     msgs = read_messages(res.bag, ["/diagnostics"])
     sim, ctl = _levels(msgs, "simulator"), _levels(msgs, "controller")
     assert ERROR in sim["saturation"][1:]                       # > 50 clipped steps per 0.1 s
@@ -206,7 +207,7 @@ def test_report_animates_the_recorded_bag(bag, tmp_path):
     gif = out / "animation.gif"
     assert (out / "metrics.json").is_file() and (out / "path.png").is_file()
     with Image.open(gif) as im:
-        assert im.n_frames == len(frame_indices(read_run(bag[0]).t, 20.0)) == 9
+        assert getattr(im, "n_frames", 1) == len(frame_indices(read_run(bag[0]).t, 20.0)) == 9
     assert main(["report", str(bag[0]), "-o", str(tmp_path / "plain")]) == 0
     assert not (tmp_path / "plain" / "animation.gif").exists()
 
@@ -236,7 +237,7 @@ def test_realtime_silent_controller_gives_timing_error_with_the_watchdog():
         fake = Node("fake_controller", context=ctx)
         nodes += [sim, fake]
         pub = fake.create_publisher(TorqueCommand, "/actuators/command", 10)
-        got: List[DiagnosticArray] = []
+        got: list[DiagnosticArray] = []
         fake.create_subscription(DiagnosticArray, "/diagnostics", got.append, 100)
 
         def answer(msg):

@@ -1,16 +1,21 @@
 #!/usr/bin/env python3
-"""Rewrite the build host's Python paths baked into the ROS 2 wheels (see shared notes ros2-on-pip.md).
+"""Rewrite the build host's Python paths baked into the ROS 2 wheels (see shared notes
+ros2-on-pip.md).
 
 The PyPI wheels of ROS 2 were built in manylinux containers whose interpreter lived under
 ``/opt/python/cpXY-cpXY``.  Their exported CMake targets (``share/*/cmake/*Export.cmake``) and a few
-other text files (ament index ``parent_prefix_path`` markers, ``*.cmake`` config files) still name it,
-and CMake refuses to generate while an imported target points at a directory that does not exist.
+other text files (ament index ``parent_prefix_path`` markers, ``*.cmake`` config files) still name
+it, and CMake refuses to generate while an imported target points at a directory that does not
+exist.
 
 Rewrites, for any tag ``cpXY-cpXY`` (generic over the Python version):
-  /opt/python/<tag>/include/pythonX.Y[t]                         -> sysconfig include dir of this Python
+  /opt/python/<tag>/include/pythonX.Y[t]
+      -> the sysconfig include dir of this Python
   /opt/python/<tag>/lib/pythonX.Y/site-packages/numpy/_core/include
-  /opt/python/<tag>/lib/pythonX.Y/site-packages/numpy/core/include -> numpy.get_include()
-  /opt/python/<tag>  (anything else)                             -> this environment's prefix (sys.prefix)
+  /opt/python/<tag>/lib/pythonX.Y/site-packages/numpy/core/include
+      -> numpy.get_include()
+  /opt/python/<tag>  (anything else)
+      -> this environment's prefix (sys.prefix)
 
 Run with the venv's interpreter: ``python tools/fix_cmake_paths.py [PREFIX]`` (PREFIX defaults to
 sys.prefix).  Idempotent; prints how many files it changed.  Exit status 0 on success.
@@ -42,7 +47,8 @@ def rewrite_text(text: str, python_include: str, numpy_include: str, prefix: str
 
 
 def fix_prefix(prefix: str) -> int:
-    """Rewrite every text file under ``prefix``/share and ``prefix``/lib/cmake; return the count changed."""
+    """Rewrite every text file under ``prefix``/share and ``prefix``/lib/cmake; return the count
+    changed."""
     import numpy  # the venv's numpy: the one the generated Python extensions will be built against
 
     python_include = sysconfig.get_paths()["include"]
@@ -72,6 +78,7 @@ def fix_prefix(prefix: str) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Rewrite the files of the prefix argv[0] (default sys.prefix, ``fix_prefix``); 0."""
     argv = sys.argv[1:] if argv is None else argv
     prefix = os.path.abspath(argv[0]) if argv else sys.prefix
     n = fix_prefix(prefix)

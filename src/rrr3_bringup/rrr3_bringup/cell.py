@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional
+from typing import Any
 
 from rclpy.executors import ExternalShutdownException
 
@@ -49,7 +50,7 @@ SMOKE_DURATION_S = 0.02
 RUN_ERRORS = (*PROJECT_ERRORS, ControlError, SimError, ModelError, ValueError)
 
 
-def _summary(r: CellResult) -> Dict[str, Any]:
+def _summary(r: CellResult) -> dict[str, Any]:
     """What cell_summary.json holds for the run ``r``."""
     return {"scenario": r.scenario.name, "mode": r.trace.mode,
             "disturbance": dict(r.scenario.disturbance), "duration_s": r.scenario.duration,
@@ -65,7 +66,7 @@ def _scenario(p: Mapping[str, Any], smoke: bool = False) -> ResolvedScenario:
     return resolve(p["scenario"], **scenario_changes(p["mode"], "", duration))
 
 
-def _smoke(folder: str, logger) -> str:
+def _smoke(_folder: str, _logger) -> str:
     """The smoke test's tiny job (like report's and reproduce's, it does not see the other
     parameters): the default scenario for 0.02 s with the default timing and executor, not
     recorded."""
@@ -74,7 +75,7 @@ def _smoke(folder: str, logger) -> str:
     return f"{result.steps} steps, rms_pos_err {1e3 * result.metrics['rms_pos_err_m']:.4f} mm"
 
 
-def _job(p: Dict[str, Any], own: List[str], logger, stop: Optional[StopRequest] = None) -> int:
+def _job(p: dict[str, Any], _own: list[str], logger, stop: StopRequest | None = None) -> int:
     """The run of the parameters ``p`` (config/cell.yaml); returns the exit code. stop: the
     stop request the run polls (SIGINT/SIGTERM: the run ends, nothing is written, exit 0)."""
     try:
@@ -112,7 +113,7 @@ def _job(p: Dict[str, Any], own: List[str], logger, stop: Optional[StopRequest] 
         return EXIT_FAILED
 
 
-def main(args: Optional[list] = None) -> int:
+def main(args: list | None = None) -> int:
     """``ros2 run rrr3_bringup cell --ros-args -p scenario:=demo -p output_dir:=results/demo``
     (module docstring); returns the exit code. The run takes a DDS domain of its own unless
     ROS_DOMAIN_ID or the domain_id parameter says otherwise (rrr3_bringup.isolation), chosen

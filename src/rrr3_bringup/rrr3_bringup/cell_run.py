@@ -18,9 +18,10 @@ command-line parameters, defines them. This module imports no other executable's
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Union
+from typing import Any
 
 import numpy as np
 import rclpy
@@ -59,15 +60,15 @@ class CellResult:
 
     scenario: Scenario
     trace: Trace
-    metrics: Dict[str, Any]
+    metrics: dict[str, Any]
     steps: int
     wall_s: float
     rtf: float
-    simulator_status: Dict[str, Any]
-    controller: Dict[str, Any]
-    bag: Optional[str] = None
+    simulator_status: dict[str, Any]
+    controller: dict[str, Any]
+    bag: str | None = None
     timing: str = "lockstep"
-    controller_history: Dict[str, np.ndarray] = field(default_factory=dict)
+    controller_history: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 @dataclass
@@ -82,30 +83,30 @@ class CellGraph:
     scenario: ResolvedScenario
     context: rclpy.Context
     executor: Executor
-    params: Dict[str, List[Parameter]]
+    params: dict[str, list[Parameter]]
     deadline: float
     limit: float
-    nodes: Dict[str, Any] = field(default_factory=dict)
-    recorder: Optional[RecorderNode] = None
-    bag: Optional[str] = None
+    nodes: dict[str, Any] = field(default_factory=dict)
+    recorder: RecorderNode | None = None
+    bag: str | None = None
     #: stop(): a stop request (SIGINT/SIGTERM, rrr3_common.entry_point.StopRequest) ends the run
     stop: Callable[[], bool] = lambda: False
     #: the divergence stop (the scenario's divergence_overrides), fed after every spin
-    watch: Optional[DivergenceWatch] = None
+    watch: DivergenceWatch | None = None
 
     @property
     def simulator(self) -> SimulatorNode:
         return self.nodes["simulator"]
 
-    def producers(self) -> List[Any]:
+    def producers(self) -> list[Any]:
         """The graph nodes whose messages the recorder takes (not the recorder, not probes)."""
         return [self.nodes[n] for n in ("trajectory", "controller", "simulator") if n in self.nodes]
 
 
 def graph_parameters(scenario: ScenarioSource, timing: str = "lockstep",
-                     simulator: Optional[Mapping[str, Any]] = None,
-                     controller: Optional[Mapping[str, Any]] = None,
-                     trajectory: Optional[Mapping[str, Any]] = None) -> Dict[str, List[Parameter]]:
+                     simulator: Mapping[str, Any] | None = None,
+                     controller: Mapping[str, Any] | None = None,
+                     trajectory: Mapping[str, Any] | None = None) -> dict[str, list[Parameter]]:
     """``graph_parameters.graph_parameter_values`` as rclpy Parameter overrides, per node."""
     values = graph_parameter_values(scenario, timing, simulator, controller, trajectory)
     return {name: [Parameter(k, value=v) for k, v in d.items()] for name, d in values.items()}
@@ -122,18 +123,20 @@ def _recorder_ready(g: CellGraph, timeout: float) -> None:
     """Spin until the recorder cannot miss a message of the producers (every recorded topic
     matched both ways, the setpoints sent so far recorded); CellError after ``timeout`` s or the
     deadline."""
-    pubs, subs = _graph_endpoints(g.producers(), g.recorder.topics)
+    recorder = g.recorder
+    assert recorder is not None  # called for recorded runs only
+    pubs, subs = _graph_endpoints(g.producers(), recorder.topics)
     published = {"/setpoint": g.nodes["trajectory"].published}
     try:
-        g.recorder.wait_until_ready(g.executor, pubs, subs, published,
+        recorder.wait_until_ready(g.executor, pubs, subs, published,
                                     timeout=max(0.0, min(timeout, g.deadline - time.monotonic())),
                                     stop=g.stop)
     except RecorderError as exc:
         raise CellError(f"cell: {exc}") from exc
 
 
-def new_graph(scenario: ResolvedScenario, params: Dict[str, List[Parameter]],
-              context: rclpy.Context, executor: str, bag: Optional[str], limit: float
+def new_graph(scenario: ResolvedScenario, params: dict[str, list[Parameter]],
+              context: rclpy.Context, executor: str, bag: str | None, limit: float
               ) -> CellGraph:
     """An empty graph of one run: a new executor ('events' | 'single_threaded') in ``context``,
     the deadline ``limit`` [s] from now, the divergence watch (the scenario's criterion and
@@ -154,7 +157,7 @@ def build_nodes(g: CellGraph, overwrite: bool = False) -> None:
     added to the executor. The recorder comes after the trajectory, so that it subscribes
     /setpoint transient local (rosbag2's QoS adaptation) and gets the start window published
     before it existed. The simulator is not made yet (``wait_ready``)."""
-    common = dict(context=g.context, use_global_arguments=False)
+    common: dict[str, Any] = dict(context=g.context, use_global_arguments=False)
     g.nodes["trajectory"] = TrajectoryNode(parameter_overrides=g.params["trajectory"], **common)
     g.nodes["controller"] = ControllerNode(keep_history=True,
                                            parameter_overrides=g.params["controller"], **common)
@@ -183,7 +186,7 @@ def wait_ready(g: CellGraph) -> None:
     g.executor.add_node(sim)
 
 
-def run(g: CellGraph, on_step: Optional[Callable[[Dict[str, Any], Executor], None]] = None
+def run(g: CellGraph, on_step: Callable[[dict[str, Any], Executor], None] | None = None
         ) -> float:
     """Step 3: spin until the simulator stops; returns the wall time of the run [s]. CellError
     beyond the deadline or when the simulator stopped with an error; CellInterrupted once
@@ -205,7 +208,7 @@ def run(g: CellGraph, on_step: Optional[Callable[[Dict[str, Any], Executor], Non
         g.executor.spin_once(timeout_sec=0.05)
         if on_step is not None:
             on_step(g.nodes, g.executor)
-        if _diverged(g):
+        if _diverged(g) and g.watch is not None:
             sim.halt(f"diverged at step {g.watch.stop_step}: {g.watch.reason}")
     wall = time.perf_counter() - t0
     diverged = _diverged(g)  # the last steps too (the simulator may have finished meanwhile)
@@ -277,15 +280,15 @@ def _close(g: CellGraph) -> None:
 
 
 def run_cell(scenario: ScenarioSource, *, timing: str = "lockstep",
-             executor: str = "events", output_dir: Optional[Union[str, Path]] = None,
+             executor: str = "events", output_dir: str | Path | None = None,
              record: bool = False, overwrite: bool = False,
-             wall_timeout: Optional[float] = None,
-             simulator_parameters: Optional[Mapping[str, Any]] = None,
-             controller_parameters: Optional[Mapping[str, Any]] = None,
-             trajectory_parameters: Optional[Mapping[str, Any]] = None,
-             on_step: Optional[Callable[[Dict[str, Any], Executor], None]] = None,
-             context_args: Optional[List[str]] = None,
-             stop: Optional[Callable[[], bool]] = None) -> CellResult:
+             wall_timeout: float | None = None,
+             simulator_parameters: Mapping[str, Any] | None = None,
+             controller_parameters: Mapping[str, Any] | None = None,
+             trajectory_parameters: Mapping[str, Any] | None = None,
+             on_step: Callable[[dict[str, Any], Executor], None] | None = None,
+             context_args: list[str] | None = None,
+             stop: Callable[[], bool] | None = None) -> CellResult:
     """Run ``scenario`` (a ResolvedScenario, or what rrr3_study.scenario.resolve takes: a
     Scenario, a packaged name or a YAML path, resolved once here) through the ROS graph in one
     process.
@@ -309,7 +312,7 @@ def run_cell(scenario: ScenarioSource, *, timing: str = "lockstep",
     limit = wall_timeout if wall_timeout else 60.0 + 30.0 * scenario.duration
     ctx = rclpy.Context()
     rclpy.init(context=ctx, args=context_args)
-    g: Optional[CellGraph] = None
+    g: CellGraph | None = None
     try:
         g = new_graph(scenario, params, ctx, executor, bag, limit)
         if stop is not None:
@@ -325,7 +328,7 @@ def run_cell(scenario: ScenarioSource, *, timing: str = "lockstep",
         rclpy.try_shutdown(context=ctx)
 
 
-def format_table(results: List[CellResult]) -> str:
+def format_table(results: list[CellResult]) -> str:
     """A short results table of cell runs (rrr3_study.metrics.format_metrics_table: RMS/max
     errors, peak torques...), with each run's mode, disturbance and real-time factor."""
     label = {id(r): f"{r.scenario.name or '-'}" for r in results}

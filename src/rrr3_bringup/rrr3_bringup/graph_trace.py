@@ -19,7 +19,8 @@ the watch flagged, as the ROS-free loop ends its own.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Dict, Mapping, Optional, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -46,10 +47,11 @@ def trace_from_histories(sim: Mapping[str, np.ndarray], ctl: Mapping[str, np.nda
     """
     t = np.asarray(sim["t"], dtype=float)
     n = t.shape[0]
-    shaped = {k: np.asarray(sim[k], dtype=float).reshape(n, 3) for k in ("pose", "pose_dot", "disturbance",
+    shaped = {k: np.asarray(sim[k], dtype=float).reshape(n, 3) for k in ("pose", "pose_dot",
+                                                                         "disturbance",
                                                                          "applied_torque")}
     sim_sat = np.asarray(sim["saturated"], dtype=bool).reshape(n)
-    cols = {dst: np.full((n, 3), np.nan) for dst, _ in _CONTROLLER_COLUMNS}
+    cols: dict[str, Any] = {dst: np.full((n, 3), np.nan) for dst, _ in _CONTROLLER_COLUMNS}
     sat = np.zeros(n, dtype=bool)
     near = np.zeros(n, dtype=bool)
     margin = np.full(n, np.nan)
@@ -58,12 +60,14 @@ def trace_from_histories(sim: Mapping[str, np.ndarray], ctl: Mapping[str, np.nda
         # the controller may have answered the sample of step N (after the simulator's last step)
         ok = (steps >= 0) & (steps < n)
         if np.any(steps < 0) or np.unique(steps).size != steps.size:
-            raise CellError(f"graph trace: controller steps must be distinct and >= 0, got {steps.tolist()[:20]}")
+            raise CellError("graph trace: controller steps must be distinct and >= 0, got "
+                            f"{steps.tolist()[:20]}")
         idx = steps[ok]
         for dst, src in _CONTROLLER_COLUMNS:
             values = np.asarray(ctl[src], dtype=float)
             if values.shape != (steps.size, 3):
-                raise CellError(f"graph trace: controller {src} has shape {values.shape}, expected {(steps.size, 3)}")
+                raise CellError(f"graph trace: controller {src} has shape {values.shape}, expected "
+                                f"{(steps.size, 3)}")
             cols[dst][idx] = values[ok]
         sat[idx] = np.asarray(ctl["saturated"], dtype=bool)[ok]
         near[idx] = np.asarray(ctl["near_singularity"], dtype=bool)[ok]
@@ -75,7 +79,8 @@ def trace_from_histories(sim: Mapping[str, np.ndarray], ctl: Mapping[str, np.nda
     cols["torque"][missing] = shaped["applied_torque"][missing]
     return Trace(t=t, actual_pose=shaped["pose"], actual_velocity=shaped["pose_dot"],
                  applied_torque=shaped["applied_torque"], disturbance=shaped["disturbance"],
-                 saturated=sat | sim_sat, near_singularity=near, singularity_margin=margin, mode=mode, **cols)
+                 saturated=sat | sim_sat, near_singularity=near, singularity_margin=margin,
+                 mode=mode, **cols)
 
 
 def truncate_trace(trace: Trace, n: int) -> Trace:
@@ -103,10 +108,10 @@ class DivergenceWatch:
         self.monitor = DivergenceMonitor(criterion)
         self.trajectory = trajectory
         self.reason = ""
-        self.stop_step: Optional[int] = None
+        self.stop_step: int | None = None
         self._k = 0         # the next simulator step to check
         self._j = 0         # the next controller row to index
-        self._rows: Dict[int, int] = {}  # step -> controller row
+        self._rows: dict[int, int] = {}  # step -> controller row
 
     def check(self, sim_rows: Mapping[str, Sequence[Any]],
               ctl_rows: Mapping[str, Sequence[Any]]) -> str:

@@ -41,9 +41,10 @@ after its ``on_exit`` had ended (the cause inside DDS not found: docs/processes.
 executable (``args`` None) therefore arms a watchdog for the teardown: if it has not ended within
 ``TEARDOWN_TIMEOUT_S`` the process logs ``teardown did not end within ... s; exiting without it``
 and every thread's stack on stderr and ends with the run's exit code (``os._exit``). rclpy's
-bindings may hold the GIL while they call rcl/DDS, and a Python thread cannot run then; faulthandler's
-C watchdog therefore backs it up 1 s later (the stacks, exit code 1). Nothing is lost by it: ``on_exit`` (last status, acknowledgements) has run, and
-what is left to do is only freeing DDS entities, which the process's end frees as well.
+bindings may hold the GIL while they call rcl/DDS, and a Python thread cannot run then;
+faulthandler's C watchdog therefore backs it up 1 s later (the stacks, exit code 1). Nothing is
+lost by it: ``on_exit`` (last status, acknowledgements) has run, and what is left to do is only
+freeing DDS entities, which the process's end frees as well.
 ``teardown_bound`` is that bound as a context manager. Data that must be safe are made safe
 before it, outside the bound: ``finalise(node)`` (the recorder closes its bag there).
 
@@ -73,7 +74,8 @@ import signal
 import tempfile
 import threading
 import traceback
-from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple, Type
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -115,9 +117,9 @@ class StopRequest:
     """
 
     def __init__(self) -> None:
-        self.signum: Optional[int] = None
+        self.signum: int | None = None
         self.count = 0
-        self._previous: Dict[int, Any] = {}
+        self._previous: dict[int, Any] = {}
 
     def __call__(self) -> bool:
         return self.signum is not None
@@ -145,25 +147,26 @@ class StopRequest:
             signal.signal(s, h)
 
 
-def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]] = None, *,
-             startup_errors: Tuple[Type[BaseException], ...] = (),
-             start_failures: Tuple[Type[BaseException], ...] = (),
-             runtime_errors: Tuple[Type[BaseException], ...] = (),
-             finished: Optional[Callable[[Any], bool]] = None,
-             exit_code: Optional[Callable[[Any], int]] = None,
-             before_ready: Optional[Callable[[Any, Callable[[], bool]], None]] = None,
-             on_exit: Optional[Callable[[Any, str], None]] = None,
-             finalise: Optional[Callable[[Any], None]] = None,
-             keep_signal_handlers: Optional[bool] = None,
-             spin_once: Optional[Callable[[Any, Any], None]] = None,
-             teardown_timeout: Optional[float] = None) -> int:
+def run_node(factory: Callable[[], Any], name: str, args: Sequence[str] | None = None, *,
+             startup_errors: tuple[type[BaseException], ...] = (),
+             start_failures: tuple[type[BaseException], ...] = (),
+             runtime_errors: tuple[type[BaseException], ...] = (),
+             finished: Callable[[Any], bool] | None = None,
+             exit_code: Callable[[Any], int] | None = None,
+             before_ready: Callable[[Any, Callable[[], bool]], None] | None = None,
+             on_exit: Callable[[Any, str], None] | None = None,
+             finalise: Callable[[Any], None] | None = None,
+             keep_signal_handlers: bool | None = None,
+             spin_once: Callable[[Any, Any], None] | None = None,
+             teardown_timeout: float | None = None) -> int:
     """Run the node ``factory()`` as an executable named ``name``; returns the exit code.
 
     startup_errors: exception types of a refused construction (besides CommonError, ValueError and
     rclpy's ParameterException); start_failures: exception types of a construction that failed
     for a reason other than its configuration (the recorder's output exists or cannot be
-    created): logged as ``could not start: ...``, EXIT_FAILED; runtime_errors: exception types a callback may raise that end the
-    run with a logged error (besides the startup ones); finished(node): stop spinning when true
+    created): logged as ``could not start: ...``, EXIT_FAILED; runtime_errors: exception types a
+    callback may raise that end the run with a logged error (besides the startup ones);
+    finished(node): stop spinning when true
     (None: spin until a signal); exit_code(node): the code once finished (default 0).
     before_ready(node, stop): runs after construction, before ``ready`` and before any callback
     (e.g. ``unique_name.wait_for_unique_name``); it may raise a startup error (refused, exit 2) and
@@ -191,7 +194,7 @@ def run_node(factory: Callable[[], Any], name: str, args: Optional[Sequence[str]
     try:
         rclpy.init(args=None if args is None else list(args),
                    signal_handler_options=SignalHandlerOptions.NO if installed else None)
-        made: Dict[str, Any] = {}
+        made: dict[str, Any] = {}
         code = EXIT_FAILED  # an unexpected exception from _run propagates
         note = ""
         try:
@@ -353,10 +356,10 @@ def batch_parameters(name: str, settings: NodeSettings, args: Sequence[str]) -> 
 
 
 def run_batch(name: str, settings: NodeSettings, argv: Sequence[str],
-              job: Callable[[dict, List[str], object], int], *,
+              job: Callable[[dict, list[str], object], int], *,
               smoke_job: Callable[[str, object], str],
-              job_errors: Tuple[Type[BaseException], ...],
-              interrupted: str = "interrupted", stop: Optional[StopRequest] = None,
+              job_errors: tuple[type[BaseException], ...],
+              interrupted: str = "interrupted", stop: StopRequest | None = None,
               ignore_late_signals: bool = False) -> int:
     """``main()`` of a batch executable ``name``; returns the exit code.
 

@@ -35,7 +35,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Type
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import Any
 
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -121,8 +122,9 @@ def _descriptor(name: str, spec: ParamSpec, ptype: int) -> ParameterDescriptor:
 
 
 def declare_parameters(node, defaults: Mapping[str, Any], specs: Mapping[str, ParamSpec],
-                       prefix: str = "") -> List[str]:
-    """Declare ``prefix + name`` for every name in ``defaults`` with its spec; returns the full names.
+                       prefix: str = "") -> list[str]:
+    """Declare ``prefix + name`` for every name in ``defaults`` with its spec; returns the full
+    names.
 
     Every default needs a spec (a missing one is a ParameterSpecError: no undocumented parameter).
     """
@@ -134,12 +136,13 @@ def declare_parameters(node, defaults: Mapping[str, Any], specs: Mapping[str, Pa
         ptype = (ParameterType.PARAMETER_STRING_ARRAY if specs[name].value_type == "string_array"
                  else _ros_type(value))
         full = prefix + name
-        node.declare_parameter(full, _ros_value(value, ptype), _descriptor(full, specs[name], ptype))
+        node.declare_parameter(full, _ros_value(value, ptype),
+                               _descriptor(full, specs[name], ptype))
         names.append(full)
     return names
 
 
-def _dataclass_defaults(instance: Any, skip: Iterable[str] = ()) -> Dict[str, Any]:
+def _dataclass_defaults(instance: Any, skip: Iterable[str] = ()) -> dict[str, Any]:
     out = {}
     for f in dataclasses.fields(instance):
         if f.name in skip:
@@ -149,13 +152,13 @@ def _dataclass_defaults(instance: Any, skip: Iterable[str] = ()) -> Dict[str, An
 
 
 def declare_dataclass(node, instance: Any, specs: Mapping[str, ParamSpec], prefix: str = "",
-                      skip: Iterable[str] = ()) -> List[str]:
+                      skip: Iterable[str] = ()) -> list[str]:
     """Declare one parameter per field of the dataclass ``instance`` (defaults = its values)."""
     return declare_parameters(node, _dataclass_defaults(instance, skip), specs, prefix)
 
 
 def read_parameters(node, names: Sequence[str], prefix: str = "",
-                    validator: Optional["ParameterValidator"] = None) -> Dict[str, Any]:
+                    validator: ParameterValidator | None = None) -> dict[str, Any]:
     """Values of the declared parameters ``names`` (full names), keyed without ``prefix``.
 
     validator: also check the start-up values (overrides bypass the on-set callback, and rclpy
@@ -187,18 +190,18 @@ class ParameterValidator:
     """
 
     def __init__(self, specs: Mapping[str, ParamSpec],
-                 extra: Sequence[Callable[[list], Optional[str]]] = ()):
+                 extra: Sequence[Callable[[list], str | None]] = ()):
         self.specs = dict(specs)
         self.extra = list(extra)
-        self.checks: Dict[str, Tuple[CoreCheck, Tuple[Type[BaseException], ...]]] = {}
+        self.checks: dict[str, tuple[CoreCheck, tuple[type[BaseException], ...]]] = {}
 
     def add_check(self, name: str, check: CoreCheck,
-                  errors: Tuple[Type[BaseException], ...]) -> None:
+                  errors: tuple[type[BaseException], ...]) -> None:
         """Check ``name``'s values with ``check(value)`` too, which raises one of ``errors`` for a
         bad one: at start-up that error itself (``require``), on a set its message as the reason."""
         self.checks[name] = (check, tuple(errors))
 
-    def reason(self, name: str, value: Any) -> Optional[str]:
+    def reason(self, name: str, value: Any) -> str | None:
         """Why ``value`` is not acceptable for ``name`` (None if it is): the core's check (its
         message), then ParamSpec.reason."""
         if name in self.checks:
@@ -269,7 +272,8 @@ def refuse_undeclared(node) -> None:
     if unknown:
         declared = sorted(node._parameters) if hasattr(node, "_parameters") else []
         raise ParameterSpecError(
-            f"node {node.get_name()!r}: unknown parameter(s) {unknown} (not declared, would be ignored); "
+            f"node {node.get_name()!r}: unknown parameter(s) {unknown} (not declared, would be "
+            "ignored); "
             f"declared: {', '.join(declared)}")
 
 
@@ -295,11 +299,11 @@ class NodeParameters:
     def __init__(self, node: Any) -> None:
         self.node = node
         self.validator = ParameterValidator({})
-        self._groups: Dict[str, Tuple[List[str], str]] = {}
+        self._groups: dict[str, tuple[list[str], str]] = {}
         self.started = False
 
     def declare(self, group: str, defaults: Mapping[str, Any], specs: Mapping[str, ParamSpec],
-                prefix: str = "") -> List[str]:
+                prefix: str = "") -> list[str]:
         """Declare ``prefix + name`` for every name of ``defaults`` with its spec (descriptors,
         ``declare_parameters``) as the group ``group``; returns the full names."""
         if group in self._groups:
@@ -313,18 +317,18 @@ class NodeParameters:
         return names
 
     def declare_dataclass(self, group: str, instance: Any, specs: Mapping[str, ParamSpec],
-                          prefix: str = "", skip: Iterable[str] = ()) -> List[str]:
+                          prefix: str = "", skip: Iterable[str] = ()) -> list[str]:
         """``declare`` with one parameter per field of the dataclass ``instance`` (its values the
         defaults)."""
         return self.declare(group, _dataclass_defaults(instance, skip), specs, prefix)
 
-    def declare_schema(self, group: str, schema: Schema, prefix: str = "") -> List[str]:
+    def declare_schema(self, group: str, schema: Schema, prefix: str = "") -> list[str]:
         """``declare`` with the defaults and specs of ``schema`` (a node's own settings:
         ``load_node_settings``)."""
         return self.declare(group, schema.defaults, schema.specs, prefix)
 
     def add_check(self, name: str, check: CoreCheck,
-                  errors: Tuple[Type[BaseException], ...]) -> None:
+                  errors: tuple[type[BaseException], ...]) -> None:
         """Check the values of the declared parameter ``name`` (full name) with a core's own
         ``check(value)`` too, before its spec (ParameterValidator.add_check)."""
         self.validator.add_check(name, check, errors)
@@ -338,7 +342,7 @@ class NodeParameters:
         self.node.add_on_set_parameters_callback(self.validator)
         refuse_undeclared(self.node)
 
-    def read(self, group: str) -> Dict[str, Any]:
+    def read(self, group: str) -> dict[str, Any]:
         """The validated start-up values of ``group``, keyed without its prefix."""
         try:
             names, prefix = self._groups[group]
@@ -348,7 +352,7 @@ class NodeParameters:
         return read_parameters(self.node, names, prefix, self.validator)
 
 
-def declare_settings(node, settings: NodeSettings, prefix: str = "") -> Dict[str, Any]:
+def declare_settings(node, settings: NodeSettings, prefix: str = "") -> dict[str, Any]:
     """Declare ``settings`` on ``node`` (descriptors), install their validator as the on-set
     callback, refuse undeclared overrides, and return the validated start-up values (keyed
     without ``prefix``): ``NodeParameters`` for a node whose only parameters are its own settings

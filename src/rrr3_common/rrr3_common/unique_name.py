@@ -26,9 +26,11 @@ parameter set reaches only one of them. Two pieces, usable by any node (duck-typ
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import time
-from typing import Any, Callable, Optional
+from collections.abc import Callable
+from typing import Any
 
 from .errors import DuplicateNodeNameError
 
@@ -59,7 +61,7 @@ def _advice(node: Any) -> str:
             f"the graph until its DDS lease expires")
 
 
-def wait_for_unique_name(node: Any, wait_s: float, *, stop: Optional[Callable[[], bool]] = None,
+def wait_for_unique_name(node: Any, wait_s: float, *, stop: Callable[[], bool] | None = None,
                          poll_s: float = POLL_S) -> None:
     """Watch the graph for ``wait_s`` [s wall] (at least one look); DuplicateNodeNameError as soon
     as another node named like ``node`` is seen. Returns early when ``stop()`` becomes true (a
@@ -89,7 +91,7 @@ class SameNameMonitor:
         self.node = node
         self.count = 0
         self.appearances = 0
-        self._warned_at: Optional[float] = None
+        self._warned_at: float | None = None
         kw = {} if clock is None else {"clock": clock}
         self.timer = node.create_timer(float(period_s), self.check, **kw)
 
@@ -121,10 +123,9 @@ def leave_graph_on_failure(init: Callable[..., None]) -> Callable[..., None]:
         try:
             init(self, *args, **kwargs)
         except BaseException:
-            try:
+            # Node.__init__ itself may have failed: then there is nothing to destroy
+            with contextlib.suppress(Exception):
                 self.destroy_node()
-            except Exception:  # noqa: BLE001 - Node.__init__ itself failed: nothing to destroy
-                pass
             raise
 
     return wrapper

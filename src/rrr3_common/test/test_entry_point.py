@@ -3,6 +3,8 @@ exits 1 with 'stopped at run time', a finished node its own code, an undeclared 
 'ready' is logged only for a node that started. (rclpy's default context, one run per test.)"""
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 from rclpy.node import Node
 
@@ -27,7 +29,8 @@ class _Ticker(Node):
 
 
 def test_a_node_that_finishes_returns_its_exit_code_after_ready(capfd):
-    code = run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 5, exit_code=lambda n: 7)
+    code = run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 5,
+                    exit_code=lambda _n: 7)
     assert code == 7
     assert capfd.readouterr().err.rstrip().endswith("[ticker]: ready")
 
@@ -43,7 +46,7 @@ def test_a_refused_construction_exits_2_without_ready(capfd):
 
 def test_an_undeclared_override_is_refused(capfd):
     args = ["ticker", "--ros-args", "-p", "Gain:=2.0"]
-    assert run_node(_Ticker, "ticker", args, finished=lambda n: True) == EXIT_REFUSED
+    assert run_node(_Ticker, "ticker", args, finished=lambda _n: True) == EXIT_REFUSED
     assert "unknown parameter(s) ['Gain']" in capfd.readouterr().err
     assert run_node(_Ticker, "ticker", ["ticker", "--ros-args", "-p", "gain:=2.0"],
                     finished=lambda n: n.get_parameter("gain").value == 2.0) == 0
@@ -63,7 +66,8 @@ def test_an_error_while_spinning_exits_1_as_a_run_time_error(capfd):
 
 def test_an_unexpected_error_is_not_swallowed():
     with pytest.raises(ZeroDivisionError):
-        run_node(lambda: _Ticker(ZeroDivisionError("bug")), "ticker", ["ticker"], finished=lambda n: n.ticks >= 100)
+        run_node(lambda: _Ticker(ZeroDivisionError("bug")), "ticker", ["ticker"],
+                 finished=lambda n: n.ticks >= 100)
 
 
 class _Publisher(_Ticker):
@@ -105,7 +109,12 @@ def test_a_signal_inside_a_callback_stops_cleanly_with_on_exit_before_teardown(c
         seen["context_ok"] = node.context.ok()
 
     made = []
-    code = run_node(lambda: made.append(_Publisher(sig)) or made[-1], "ticker", ["ticker"],
+
+    def make():
+        made.append(_Publisher(sig))
+        return made[-1]
+
+    code = run_node(make, "ticker", ["ticker"],
                     finished=lambda n: n.ticks >= 10_000, on_exit=on_exit)
     assert code == 0
     assert seen == {"reason": "signal", "context_ok": True}
@@ -117,7 +126,7 @@ def test_a_signal_inside_a_callback_stops_cleanly_with_on_exit_before_teardown(c
 def test_before_ready_may_refuse_and_on_exit_sees_the_finish(capfd):
     from rrr3_common.errors import DuplicateNodeNameError
 
-    def refuse(node, stop):
+    def refuse(_node, stop):
         assert not stop()
         raise DuplicateNodeNameError("another node named /ticker is already on the graph")
 
@@ -126,7 +135,7 @@ def test_before_ready_may_refuse_and_on_exit_sees_the_finish(capfd):
     assert "refused to start: another node named /ticker" in err and ": ready" not in err
     reasons = []
     code = run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 3,
-                    exit_code=lambda n: 4, on_exit=lambda n, r: reasons.append(r))
+                    exit_code=lambda _n: 4, on_exit=lambda _n, r: reasons.append(r))
     assert (code, reasons) == (4, ["finished"])
 
 
@@ -144,18 +153,18 @@ def test_a_start_failure_exits_1_and_finalise_runs_on_every_way_out(capfd):
     order = []
     code = run_node(lambda: _Ticker(_PackageError("disk full")), "ticker", ["ticker"],
                     runtime_errors=(_PackageError,), finished=lambda n: n.ticks >= 100,
-                    on_exit=lambda n, r: order.append(("on_exit", r)),
+                    on_exit=lambda _n, r: order.append(("on_exit", r)),
                     finalise=lambda n: order.append(("finalise", n.context.ok())))
     assert code == EXIT_FAILED
     assert order == [("on_exit", "failed"), ("finalise", True)]  # before the context goes
     order.clear()
     with pytest.raises(ZeroDivisionError):  # an unexpected error: finalise all the same
         run_node(lambda: _Ticker(ZeroDivisionError("bug")), "ticker", ["ticker"],
-                 finished=lambda n: n.ticks >= 100, finalise=lambda n: order.append("finalise"))
+                 finished=lambda n: n.ticks >= 100, finalise=lambda _n: order.append("finalise"))
     assert order == ["finalise"]
     order.clear()
     assert run_node(fails, "ticker", ["ticker"], start_failures=(_OutputExists,),
-                    finalise=lambda n: order.append("finalise")) == EXIT_FAILED
+                    finalise=lambda _n: order.append("finalise")) == EXIT_FAILED
     assert order == []  # no node was made: nothing to finalise
 
 
@@ -182,9 +191,9 @@ def test_the_start_up_objects_are_frozen_before_the_node_spins():
     spinning is not frozen."""
     import gc
 
-    seen = {}
+    seen: dict[str, Any] = {}
 
-    def spin_once(node, executor):
+    def spin_once(node, _executor):
         made_now = [object()]
         tracked = {id(o) for o in gc.get_objects()}
         seen.update(frozen=gc.get_freeze_count(), node_tracked=id(node) in tracked,

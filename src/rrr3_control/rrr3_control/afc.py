@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional, Tuple
+from typing import Any
 
 import numpy as np
 
@@ -75,7 +75,7 @@ __all__ = [
 
 
 @jitable
-def low_pass_kernel(y, u, alpha):
+def low_pass_kernel(y: Any, u: Any, alpha: float) -> Any:
     """One step of ``FirstOrderLowPass`` from the state y: y + alpha (u - y), on floats or float
     arrays alike (``FirstOrderLowPass`` on (3,) arrays, ``afc_update_kernel`` element by
     element)."""
@@ -83,25 +83,26 @@ def low_pass_kernel(y, u, alpha):
 
 
 @jitable
-def _maximum(a, b):
+def _maximum(a: float, b: float) -> float:
     """np.maximum of two floats (a NaN wins), without an array."""
     return a if (a >= b or a != a) else b
 
 
 @jitable
-def _minimum(a, b):
+def _minimum(a: float, b: float) -> float:
     """np.minimum of two floats (a NaN wins), without an array."""
     return a if (a <= b or a != a) else b
 
 
 @jitable
-def clip_scalar(v, lim):
+def clip_scalar(v: float, lim: float) -> float:
     """np.clip(v, -lim, lim) of one float (np.minimum(np.maximum(v, -lim), lim): a NaN wins)."""
     return _minimum(_maximum(v, -lim), lim)
 
 
 @njit
-def afc_nominal_kernel(classic, inertia, theta_dd, mass, bias, out):
+def afc_nominal_kernel(classic: bool, inertia: np.ndarray, theta_dd: np.ndarray, mass: np.ndarray,
+                       bias: np.ndarray, out: np.ndarray) -> None:
     """``ActiveForceControl.nominal_torque`` into out (3,): IN theta'' (classic) or
     M theta'' + bias (numpy's product)."""
     if classic:
@@ -114,7 +115,8 @@ def afc_nominal_kernel(classic, inertia, theta_dd, mass, bias, out):
 
 
 @jitable
-def _used_torque(q, commanded, use_band, lim, band, j):
+def _used_torque(q: np.ndarray, commanded: np.ndarray, use_band: bool, lim: np.ndarray, band: float,
+                 j: int) -> float:
     """The measured torque of joint j bounded to commanded +- band (use_band) and to +-lim."""
     if use_band:
         lo = _maximum(commanded[j] - band, -lim[j])
@@ -126,7 +128,9 @@ def _used_torque(q, commanded, use_band, lim, band, j):
 
 
 @njit
-def afc_update_kernel(q, nominal, commanded, use_band, lim, band, alpha, y, y_valid, estimate):
+def afc_update_kernel(q: np.ndarray, nominal: np.ndarray, commanded: np.ndarray, use_band: bool,
+                      lim: np.ndarray, band: float, alpha: float, y: np.ndarray, y_valid: bool,
+                      estimate: np.ndarray) -> tuple[bool, bool]:
     """``ActiveForceControl.update`` (Eq. 32 with the bounds of the module docstring) in place:
     y (3,) the low-pass state (used if y_valid), estimate (3,) tau_d* [N m] (left as it is when
     the raw estimate is not finite). q, nominal, commanded, lim (3,) [N m]; use_band: bound Q to
@@ -148,7 +152,8 @@ def afc_update_kernel(q, nominal, commanded, use_band, lim, band, alpha, y, y_va
 
 
 @njit
-def afc_base_kernel(classic, inertia, theta_ref_dd, computed_torque, out):
+def afc_base_kernel(classic: bool, inertia: np.ndarray, theta_ref_dd: np.ndarray,
+                    computed_torque: np.ndarray, out: np.ndarray) -> None:
     """The AFC command's base torque into out (3,): IN theta_ref'' (classic) or the computed
     torque."""
     for j in range(3):
@@ -156,7 +161,8 @@ def afc_base_kernel(classic, inertia, theta_ref_dd, computed_torque, out):
 
 
 @njit
-def afc_command_kernel(base, estimate, lim, tau):
+def afc_command_kernel(base: np.ndarray, estimate: np.ndarray, lim: np.ndarray,
+                       tau: np.ndarray) -> bool:
     """``ActiveForceControl.command`` from its base torque (3,): writes tau (3,) = base + tau_d*
     unclipped and returns whether it back-calculated; when tau exceeds +-lim (and is finite)
     estimate (3,) is set back in place so that the clipped torque equals base + tau_d*."""
@@ -190,10 +196,10 @@ class AfcParams:
     before it is bounded (anti-windup against torques the controller did not command) [N m], >= 0.
     """
 
-    inertia: Tuple[float, float, float]
+    inertia: tuple[float, float, float]
     combination: str
     cutoff_hz: float
-    torque_limit: Tuple[float, float, float]
+    torque_limit: tuple[float, float, float]
     torque_band: float
 
     def __post_init__(self) -> None:
@@ -242,14 +248,14 @@ class FirstOrderLowPass:
         if not (np.isfinite(dt) and dt > 0):
             raise ControlConfigError(f"low-pass: dt must be positive, got {dt!r}")
         self.alpha = 1.0 if cutoff_hz == 0 else float(1.0 - np.exp(-2.0 * np.pi * cutoff_hz * dt))
-        self._y: Optional[np.ndarray] = None
+        self._y: np.ndarray | None = None
 
     def reset(self) -> None:
         """Forget the state."""
         self._y = None
 
     @property
-    def state(self) -> Optional[np.ndarray]:
+    def state(self) -> np.ndarray | None:
         """Last output, shape (3,), or None after reset."""
         return None if self._y is None else self._y.copy()
 
@@ -301,9 +307,9 @@ class ActiveForceControl:
     def nominal_torque(
         self,
         theta_dd: np.ndarray,
-        mass: Optional[np.ndarray] = None,
-        bias: Optional[np.ndarray] = None,
-        inertia: Optional[np.ndarray] = None,
+        mass: np.ndarray | None = None,
+        bias: np.ndarray | None = None,
+        inertia: np.ndarray | None = None,
     ) -> np.ndarray:
         """Torque the nominal model explains for the measured acceleration theta_dd (shape (3,)).
 
@@ -330,7 +336,7 @@ class ActiveForceControl:
         self,
         q_measured: np.ndarray,
         nominal_torque: np.ndarray,
-        commanded: Optional[np.ndarray] = None,
+        commanded: np.ndarray | None = None,
     ) -> np.ndarray:
         """Eq. 32: tau_d* = Q - (nominal torque), low-pass filtered, bounded (module docstring);
         returns shape (3,) [N m].
@@ -359,8 +365,8 @@ class ActiveForceControl:
     def command(
         self,
         theta_ref_dd: np.ndarray,
-        computed_torque: Optional[np.ndarray] = None,
-        inertia: Optional[np.ndarray] = None,
+        computed_torque: np.ndarray | None = None,
+        inertia: np.ndarray | None = None,
     ) -> np.ndarray:
         """The AFC torque: classic IN theta_ref'' + tau_d*; model_based computed_torque + tau_d*.
         When it exceeds +-torque_limit, tau_d* is set back (back-calculation, module docstring) so

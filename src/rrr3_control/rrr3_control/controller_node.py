@@ -42,8 +42,10 @@ qualified name is on the graph, and later warns when one appears (``rrr3_common.
 
 from __future__ import annotations
 
+import contextlib
 import time
-from typing import Any, Dict, List, Mapping, Optional, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -101,7 +103,7 @@ SPIN_TIMEOUT_S = 0.5
 
 #: Stands in the setpoint buffer for a refused setpoint: its sample is answered with the last good
 #: one held (the pairing stays exact, no setpoint_timeout wait).
-_REFUSED = object()
+_REFUSED: Any = object()
 
 
 def _warm_up(robot: RobotParams, config: ControllerConfig) -> None:
@@ -118,10 +120,8 @@ def _warm_up(robot: RobotParams, config: ControllerConfig) -> None:
     except ModelError:
         return
     for mode in sorted(CONTROLLERS):
-        try:
+        with contextlib.suppress(ControlError, ModelError):
             Controller(model, config, mode).update(0.0, sample, Setpoint(pose, z, z))
-        except (ControlError, ModelError):
-            pass
 
 
 class ControllerNode(Node):
@@ -171,7 +171,8 @@ class ControllerNode(Node):
                                                    GRAPH_QOS)
         self._sub_sp = self.create_subscription(CartesianSetpoint, "setpoint", self._on_setpoint,
                                                 setpoint_qos(1000))
-        # writers keep STREAM_DEPTH samples (repairs of a starved separate recorder, rrr3_common.qos)
+        # writers keep STREAM_DEPTH samples (repairs of a starved separate recorder,
+        # rrr3_common.qos)
         # transient local: a separate recorder that matches late still gets them (rrr3_common.qos)
         self._pub_cmd = self.create_publisher(TorqueCommand, "actuators/command",
                                               STREAM_LATE_JOINER_QOS)
@@ -206,13 +207,15 @@ class ControllerNode(Node):
         self.rejected_setpoints = 0
         self.stale_setpoints = 0
         self.held_samples = 0
-        self._last_key: Optional[int] = None
-        self._last_step: Optional[int] = None
+        self._last_key: int | None = None
+        self._last_step: int | None = None
         self._last_flags: tuple = ()
         self._keep = keep_history
-        self._hist: Dict[str, List[Any]] = {k: [] for k in (
-            "step", "t", "torque", "pose_estimate", "pose_error", "velocity_error", "disturbance_estimate",
-            "desired_pose", "desired_velocity", "saturated", "near_singularity", "singularity_margin",
+        self._hist: dict[str, list[Any]] = {k: [] for k in (
+            "step", "t", "torque", "pose_estimate", "pose_error", "velocity_error",
+            "disturbance_estimate",
+            "desired_pose", "desired_velocity", "saturated", "near_singularity",
+            "singularity_margin",
             "setpoint_stale", "setpoint_held", "mode")}
         self.get_logger().info(f"controller ready: mode={self.controller.mode}, "
                                f"control period {self.config.control_period} s")
@@ -233,7 +236,8 @@ class ControllerNode(Node):
             if p.name == "mode" and p.value != self.controller.mode:
                 old = self.controller.mode
                 self.controller.switch_mode(p.value)
-                self.get_logger().info(f"mode switched {old} -> {p.value} at sample {self._last_step}")
+                self.get_logger().info(f"mode switched {old} -> {p.value} at sample "
+                                       f"{self._last_step}")
             elif p.name == "setpoint_timeout":
                 self.setpoint_timeout = float(p.value)
                 self._timer.cancel()
@@ -322,6 +326,7 @@ class ControllerNode(Node):
             if self._paired_once:
                 self._timer.reset()
             return
+        assert d.pairing is not None  # PROCESS carries its pairing
         self._process(d.pairing)
 
     def _on_setpoint_timeout(self) -> None:
@@ -336,7 +341,8 @@ class ControllerNode(Node):
         ns = msg_stamp_ns(msg.header.stamp)
         if pairing.stale_began:
             self.get_logger().warning(
-                f"no setpoint for t = {ns * 1e-9:.6f} s within {self.setpoint_timeout} s: holding the "
+                f"no setpoint for t = {ns * 1e-9:.6f} s within {self.setpoint_timeout} s: "
+                "holding the "
                 "last setpoint (setpoint_stale)")
         elif pairing.stale_ended:
             self.get_logger().info("setpoint stream is back")
@@ -360,7 +366,8 @@ class ControllerNode(Node):
         fill_torque_command(self._m_cmd, out, msg.step, msg.header.stamp)
         self._m_cmd.session = msg.session  # echo the run token (INTERFACES I1)
         if not np.all(np.isfinite(self._m_cmd.effort)):  # the core guarantees it; never publish one
-            self.get_logger().error(f"non-finite torque {list(self._m_cmd.effort)} at step {msg.step}: zeros sent")
+            self.get_logger().error(f"non-finite torque {list(self._m_cmd.effort)} at step "
+                                    f"{msg.step}: zeros sent")
             self._m_cmd.effort = torque_effort(np.zeros(3))
         self._pub_cmd.publish(self._m_cmd)
         self._last_step = msg.step
@@ -402,7 +409,7 @@ class ControllerNode(Node):
             h["setpoint_held"].append(held)
             h["mode"].append(out.mode)
 
-    def history(self) -> Dict[str, np.ndarray]:
+    def history(self) -> dict[str, np.ndarray]:
         """Per-sample arrays (keep_history=True): step, t (N,); torque, pose_estimate, pose_error,
         velocity_error, disturbance_estimate, desired_pose, desired_velocity (N, 3); saturated,
         near_singularity, singularity_margin, setpoint_stale, setpoint_held, mode (N,)."""
@@ -414,13 +421,13 @@ class ControllerNode(Node):
         return self._hist
 
 
-def _on_exit(node: ControllerNode, reason: str) -> None:
+def _on_exit(node: ControllerNode, _reason: str) -> None:
     """run_node's on_exit: wait (bounded) until the readers acknowledged the last commands and
     statuses, so that a separate recorder gets them (rrr3_common.qos.wait_for_acks_on_exit)."""
     wait_for_acks_on_exit(node, (node._pub_cmd, node._pub_status), EXIT_ACK_TIMEOUT_S)
 
 
-def main(args: Optional[list] = None) -> int:
+def main(args: list | None = None) -> int:
     """``ros2 run rrr3_control controller [--ros-args -p mode:=flrac_afc ...]``: spins until
     SIGINT/SIGTERM (0); a refused start exits 2 (also when another node of its fully qualified
     name shows up within ``name_check_wait``), a run-time error 1

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -43,7 +42,7 @@ __all__ = [
 ]
 
 #: Inner input peaks (S1, S2) for which the product-sum fuzzy PD is exactly linear (level 1).
-LINEAR_PEAKS: Tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)
+LINEAR_PEAKS: tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)
 INFERENCE_METHODS = ("product_sum", "min_max")
 
 _N_SETS = 7  # input sets per input
@@ -75,7 +74,7 @@ def input_memberships(x: np.ndarray, peaks: np.ndarray) -> np.ndarray:
 
 
 @njit
-def _left_peak(x, peaks):
+def _left_peak(x: float, peaks: np.ndarray) -> tuple[int, float]:
     """Index k in 0..5 of the left peak of the interval of ``peaks`` (7,) holding x, and the
     membership w of set k + 1 (set k has 1 - w): the scalar form of ``input_memberships``."""
     k = -1
@@ -87,7 +86,9 @@ def _left_peak(x, peaks):
 
 
 @njit
-def _product_sum_pd(e, de, s_e, s_de, s_u, peaks_e, peaks_de, normalise, out):
+def _product_sum_pd(e: np.ndarray, de: np.ndarray, s_e: np.ndarray, s_de: np.ndarray,
+                    s_u: np.ndarray, peaks_e: np.ndarray, peaks_de: np.ndarray, normalise: bool,
+                    out: np.ndarray) -> None:
     """Product AND, sum aggregation, centre average over the 7x7 rule matrix, per element.
 
     e, de (n,); if normalise, e_n = clip(s_e e, -1, 1), de_n = clip(s_de de, -1, 1) (Eq. 28-29)
@@ -255,11 +256,11 @@ class FuzzyPDParams:
     inference: 'product_sum' (centre average) or 'min_max' (centroid on a grid of centroid_points).
     """
 
-    kp: Tuple[float, float, float]
-    kd: Tuple[float, float, float]
-    e_max: Tuple[float, float, float]
-    peaks_e: Tuple[float, float] = LINEAR_PEAKS
-    peaks_de: Tuple[float, float] = LINEAR_PEAKS
+    kp: tuple[float, float, float]
+    kd: tuple[float, float, float]
+    e_max: tuple[float, float, float]
+    peaks_e: tuple[float, float] = LINEAR_PEAKS
+    peaks_de: tuple[float, float] = LINEAR_PEAKS
     inference: str = "product_sum"
     centroid_points: int = 1201
 
@@ -319,7 +320,7 @@ class RuleCoupledFuzzyPD:
         self._out_mf = np.stack([_trimf(self._grid, c - h, c, c + h) for c in _OUT_CENTRES])
         self._mm_work = np.empty((3, self._grid.shape[0]))
 
-    def normalise(self, e: np.ndarray, de: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    def normalise(self, e: np.ndarray, de: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Eq. 28-29: normalised, clipped inputs; shapes (3,), (3,) in [-1, 1]."""
         e_n = np.clip(self.s_e * np.asarray(e, dtype=float), -1.0, 1.0)
         de_n = np.clip(self.s_de * np.asarray(de, dtype=float), -1.0, 1.0)
@@ -380,7 +381,7 @@ class RuleCoupledFuzzyPD:
         )
         return out
 
-    def small_signal_gains(self) -> Tuple[np.ndarray, np.ndarray]:
+    def small_signal_gains(self) -> tuple[np.ndarray, np.ndarray]:
         """Gains of u_PD at zero error (product-sum): Kp / (3 S1_e), Kd / (3 S1_de); shapes (3,),
         (3,)."""
         kp, kd = np.asarray(self.params.kp), np.asarray(self.params.kd)

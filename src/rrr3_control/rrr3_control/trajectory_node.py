@@ -49,7 +49,8 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Mapping, Optional
+from collections.abc import Mapping
+from typing import Any
 
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
@@ -141,7 +142,8 @@ class TrajectoryNode(Node):
             self.get_logger().error(f"refusing to start: {exc}")
             raise TrajectoryError(f"trajectory node refuses to start: {exc}") from exc
         self.get_logger().info(
-            f"butterfly on home pose {list(self.params.home_pose)}: path checked, smallest singularity "
+            f"butterfly on home pose {list(self.params.home_pose)}: path checked, smallest "
+            "singularity "
             f"margin {self.path_check.min_margin:.3f} at t = {self.path_check.t_min:.3f} s")
 
         #: the window: setpoints one /clock tick publishes at most in a steady run
@@ -190,7 +192,8 @@ class TrajectoryNode(Node):
             self.clock_jumps += 1
             self.skipped += first - self._next
             self.get_logger().warning(
-                f"/clock jumped to t = {t:.6f} s ({first - self._next} setpoints ahead of the stream): "
+                f"/clock jumped to t = {t:.6f} s ({first - self._next} setpoints ahead of "
+                "the stream): "
                 f"skipping them, publishing only the window from t = {first * self.period:.6f} s "
                 f"({self.clock_jumps} jumps so far)", throttle_duration_sec=1.0)
             self._next = first
@@ -235,14 +238,14 @@ class TrajectoryNode(Node):
             self._next_wake = time.monotonic() + self.wake_period
 
 
-def _on_exit(node: TrajectoryNode, reason: str) -> None:
+def _on_exit(node: TrajectoryNode, _reason: str) -> None:
     """run_node's on_exit: wait (bounded) until every reader acknowledged the last setpoints, so
     that a separate recorder starved of CPU gets them repaired before this writer goes (measured:
     without it a realtime recording under SCHED_FIFO lost the last 66 of 551 setpoints)."""
     wait_for_acks_on_exit(node, (node._pub,), EXIT_ACK_TIMEOUT_S)
 
 
-def main(args: Optional[list] = None) -> int:
+def main(args: list | None = None) -> int:
     """``ros2 run rrr3_control trajectory [--ros-args ...]``: spins until SIGINT/SIGTERM (0); a
     refused start (bad parameter, path check, another node of its fully qualified name on the
     graph within ``name_check_wait``) exits 2 (rrr3_common.entry_point.run_node)."""

@@ -34,14 +34,15 @@ def run_toy(afc, disturbance, n_steps, kp=60.0, kd=40.0):
 
 
 def afc_params(**kw) -> AfcParams:
-    """AfcParams as the controller builds them: controller.yaml (the paper's IN = 0.1) plus overrides."""
+    """AfcParams as the controller builds them: controller.yaml (the paper's IN = 0.1) plus
+    overrides."""
     return load_controller_config(overrides={"afc_" + k: v for k, v in kw.items()}).afc_params()
 
 
 def test_classic_estimate_converges_to_constant_disturbance():
     afc = ActiveForceControl(afc_params(inertia=(0.1, 0.1, 0.1)), DT)
     d0 = np.array([5.0, -3.0, 1.0])
-    applied, est = run_toy(afc, lambda t: d0, 10000)
+    applied, est = run_toy(afc, lambda _t: d0, 10000)
     # the error of the estimate is (M - IN) theta'' of the last step; the slow closed-loop pole
     # (about Kp/Kd = 1.5 1/s) leaves exp(-15) of the start-up transient after 10 s
     np.testing.assert_allclose(est[-1], d0, atol=1e-5)
@@ -50,7 +51,8 @@ def test_classic_estimate_converges_to_constant_disturbance():
 
 def test_classic_estimate_follows_slow_disturbance():
     afc = ActiveForceControl(afc_params(), DT)
-    dist = lambda t: np.array([4.0 * np.sin(2.0 * t), 0.0, -2.0 * np.cos(1.0 * t)])
+    def dist(t):
+        return np.array([4.0 * np.sin(2.0 * t), 0.0, -2.0 * np.cos(1.0 * t)])
     applied, est = run_toy(afc, dist, 4000)
     err = np.abs(est[1000:] - applied[1000:])
     # residual: one-sample delay (|d'| dt = 8e-3 N m) plus (M - IN) theta'' of the slow response
@@ -59,7 +61,8 @@ def test_classic_estimate_follows_slow_disturbance():
 
 def test_model_based_with_exact_model_is_one_sample_late():
     afc = ActiveForceControl(afc_params(combination="model_based"), DT)
-    dist = lambda t: np.array([20.0 * np.sin(50.0 * t), 0.0, 0.0])
+    def dist(t):
+        return np.array([20.0 * np.sin(50.0 * t), 0.0, 0.0])
     applied, est = run_toy(afc, dist, 500)
     np.testing.assert_allclose(est[1:], applied[:-1], atol=1e-9)
 
@@ -79,7 +82,7 @@ def test_low_pass_matches_first_order_step_response():
 def test_filtered_estimate_still_converges():
     afc = ActiveForceControl(afc_params(cutoff_hz=30.0), DT)
     d0 = np.array([2.0, 2.0, -4.0])
-    _, est = run_toy(afc, lambda t: d0, 10000)
+    _, est = run_toy(afc, lambda _t: d0, 10000)
     np.testing.assert_allclose(est[-1], d0, atol=1e-5)
 
 
@@ -91,7 +94,8 @@ def test_classic_estimate_error_is_the_unmodelled_inertia_term():
         a, d = rng.normal(size=3), rng.normal(size=3) * 5
         q = M_TRUE @ a - d
         afc.update(q, afc.nominal_torque(a))
-        np.testing.assert_allclose(afc.disturbance_estimate, d - (M_TRUE - 0.1 * np.eye(3)) @ a, atol=1e-12)
+        np.testing.assert_allclose(afc.disturbance_estimate, d - (M_TRUE - 0.1 * np.eye(3)) @ a,
+                                   atol=1e-12)
 
 
 def test_non_finite_measurement_keeps_last_estimate():
@@ -103,13 +107,16 @@ def test_non_finite_measurement_keeps_last_estimate():
     np.testing.assert_array_equal(afc.disturbance_estimate, -before)
 
 
-@pytest.mark.parametrize("kw", [dict(inertia=(0.1, 0.0, 0.1)), dict(combination="series"), dict(cutoff_hz=-1.0)])
+@pytest.mark.parametrize("kw",
+                         [dict(inertia=(0.1, 0.0, 0.1)), dict(combination="series"),
+                          dict(cutoff_hz=-1.0)])
 def test_invalid_params(kw):
     with pytest.raises(ControlConfigError):
         afc_params(**kw)
     good = afc_params()
     assert good == AfcParams(inertia=(0.1, 0.1, 0.1), combination="classic", cutoff_hz=0.0,
-                             torque_limit=(200.0, 200.0, 200.0), torque_band=10.0)  # controller.yaml
+                             # controller.yaml
+                             torque_limit=(200.0, 200.0, 200.0), torque_band=10.0)
     with pytest.raises(ControlConfigError):
         AfcParams(**{**good.__dict__, **kw})
 
@@ -125,7 +132,8 @@ def test_invalid_bounds(kw):
 def test_bounds_do_not_act_when_the_actuators_obey():
     """Q = the own last command, command inside the limit: the same numbers as Eq. 32 unbounded."""
     afc = ActiveForceControl(afc_params(), DT)
-    free = ActiveForceControl(AfcParams(**{**afc_params().__dict__, "torque_limit": (1e300,) * 3}), DT)
+    free = ActiveForceControl(AfcParams(**{**afc_params().__dict__, "torque_limit": (1e300,) * 3}),
+                              DT)
     rng = np.random.default_rng(3)
     cmd = np.zeros(3)
     for _ in range(200):
@@ -155,6 +163,7 @@ def test_command_clips_with_back_calculation():
     afc = ActiveForceControl(afc_params(), DT)
     afc.update(np.array([150.0, 0.0, 0.0]), np.zeros(3))
     tau = afc.command(np.array([1000.0, 0.0, -3000.0]))  # IN theta_ref'' = 100, -300
-    np.testing.assert_array_equal(tau, [250.0, 0.0, -300.0])  # returned unclipped: the controller clips
+    # returned unclipped: the controller clips
+    np.testing.assert_array_equal(tau, [250.0, 0.0, -300.0])
     # the estimate keeps only what the actuators deliver: 200 - 100 and -200 + 300
     np.testing.assert_array_equal(afc.tau_d_star, [100.0, 0.0, 100.0])

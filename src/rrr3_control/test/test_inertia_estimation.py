@@ -2,6 +2,7 @@
 projection's bound, the contraction tuner on a linear time-delay-estimation loop with a known M."""
 
 import dataclasses
+from typing import Any
 
 import numpy as np
 import pytest
@@ -175,12 +176,14 @@ def test_backoff_caps_the_in_below_the_in_at_which_a_mode_grew(release):
     applied IN never exceeds it; with the cap above 2 kappa lambda_min the tuner still ends
     there."""
     lam_min = np.linalg.eigvalsh(M_TRUE)[0]
-    assert 1.0 > 2 * lam_min
+    assert 2 * lam_min < 1.0
     est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(1.0,) * 3,
                                    backoff=0.8, backoff_release=release), DT)
     rng = np.random.default_rng(1)
     q = np.zeros(3)
-    caps, cs, first = [], [], None
+    caps: Any = []
+    cs: Any = []
+    first = None
     for k in range(1000):
         c_before = float(est.inertia[0])
         a = np.linalg.solve(M_TRUE, q)
@@ -195,7 +198,7 @@ def test_backoff_caps_the_in_below_the_in_at_which_a_mode_grew(release):
     k0 = int(np.argmax(np.isfinite(caps)))
     assert np.all(cs[k0:] <= caps[k0:] + 1e-15)
     ratio = caps[k0 + 1:] / caps[k0:-1]
-    assert np.all((ratio <= release * (1 + 1e-12)))
+    assert np.all(ratio <= release * (1 + 1e-12))
     np.testing.assert_allclose(cs[-1], 2 * 0.9 * lam_min, rtol=0.005)
 
 
@@ -242,7 +245,7 @@ def test_pool_is_the_energy_weighted_least_squares_of_the_alternating_stairs():
         est.update(q[i], np.zeros(3))
         rho_after[i], c_after[i] = est.alternation, float(est.inertia[0])
     a_pool = b_pool = 0.0
-    own = []
+    own: list[Any] = []
     kinds = set()
     for end, sxy, syy in _stair_sums(q):
         c = c_before[end]
@@ -262,10 +265,7 @@ def test_pool_is_the_energy_weighted_least_squares_of_the_alternating_stairs():
             rho = rho_own
         assert rho_after[end] == pytest.approx(rho, rel=1e-9, abs=1e-12)
         grow = 1.05 if est.measured and c != 0.3 else 1.8
-        if rho > 0:
-            expect = min(2 * 0.9 * c / (1 + rho), c * grow)
-        else:
-            expect = c * grow
+        expect = min(2 * 0.9 * c / (1 + rho), c * grow) if rho > 0 else c * grow
         expect = min(max(expect, 0.05), 5.0)
         if est.measured and c != 0.3:
             assert c_after[end] == pytest.approx(expect, rel=1e-12)

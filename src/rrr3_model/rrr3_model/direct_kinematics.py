@@ -24,9 +24,9 @@ here:
 from __future__ import annotations
 
 import math
-from typing import List, Optional
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import closed_form as cf
 from .errors import AssemblyModeJumpError, DirectKinematicsError
@@ -95,7 +95,7 @@ def direct_kinematics_error(status: int, theta: np.ndarray, seed: np.ndarray, x:
 
 def direct_kinematics_packed(p: np.ndarray, theta, seed, max_jump: float, check_mode: bool,
                              tol: float, max_iter: int, max_step: float,
-                             info: Optional[np.ndarray] = None) -> np.ndarray:
+                             info: np.ndarray | None = None) -> np.ndarray:
     """``direct_kinematics`` on the packed parameters p (``closed_form.pack_params``): the kernel
     ``closed_form.direct_kinematics_newton`` and its status as the exceptions
     (``direct_kinematics_error``). info (DK_INFO_SIZE,): the kernel's info vector, written
@@ -112,8 +112,8 @@ def direct_kinematics_packed(p: np.ndarray, theta, seed, max_jump: float, check_
 
 def direct_kinematics(
     params: RobotParams,
-    theta,
-    seed,
+    theta: ArrayLike,
+    seed: ArrayLike,
     max_jump: float = 0.1,
     check_mode: bool = True,
     tol: float = 1e-13,
@@ -130,7 +130,8 @@ def direct_kinematics(
                                     tol, max_iter, _NEWTON_MAX_STEP)
 
 
-def _elimination_terms(params: RobotParams, theta, phi):
+def _elimination_terms(params: RobotParams, theta: ArrayLike,
+                       phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Terms of the elimination at angles phi (n,): D (n,), numerator n (n, 2), e_1 (n, 2)."""
     E = elbows(params, theta)  # (3, 2)
     a = phi[:, None] + np.asarray(params.platform_joint_offsets)[None, :]  # (n, 3)
@@ -146,7 +147,7 @@ def _elimination_terms(params: RobotParams, theta, phi):
     return D, num, e[:, 0, :]
 
 
-def elimination_function(params: RobotParams, theta, phi) -> np.ndarray:
+def elimination_function(params: RobotParams, theta: ArrayLike, phi: ArrayLike) -> np.ndarray:
     """g(phi) (n,) = D^2 F_1(c(phi), phi) with c = n / D the centre solving equations 2-1 and 3-1.
 
     A trigonometric polynomial of degree <= 5 in phi [m^2 * m^8 scale]; its real roots are the
@@ -161,7 +162,7 @@ def elimination_function(params: RobotParams, theta, phi) -> np.ndarray:
     )
 
 
-def _phi_roots_polynomial(params, theta) -> np.ndarray:
+def _phi_roots_polynomial(params: RobotParams, theta: ArrayLike) -> np.ndarray:
     n = 64
     phi = 2.0 * np.pi * np.arange(n) / n
     ck = np.fft.fft(elimination_function(params, theta, phi)) / n  # g = sum_k ck z^k
@@ -177,7 +178,7 @@ def _phi_roots_polynomial(params, theta) -> np.ndarray:
     return np.angle(z[np.abs(np.abs(z) - 1.0) < 1e-2])
 
 
-def _phi_roots_scan(params, theta, n: int = 2048) -> np.ndarray:
+def _phi_roots_scan(params: RobotParams, theta: ArrayLike, n: int = 2048) -> np.ndarray:
     from scipy.optimize import brentq  # here, not at import: scipy.optimize costs ~0.3 s
 
     phi = np.linspace(-np.pi, np.pi, n + 1)
@@ -194,7 +195,7 @@ def _phi_roots_scan(params, theta, n: int = 2048) -> np.ndarray:
 
 
 def assembly_modes(
-    params: RobotParams, theta, method: str = "polynomial", tol: float = 1e-11
+    params: RobotParams, theta: ArrayLike, method: str = "polynomial", tol: float = 1e-11
 ) -> np.ndarray:
     """All real assembly modes (k, 3), 0 <= k <= 6, for active angles theta (3,).
 
@@ -209,7 +210,7 @@ def assembly_modes(
         phis = _phi_roots_scan(params, theta)
     else:
         raise ValueError(f"assembly_modes: method must be 'polynomial' or 'scan', got {method!r}")
-    found: List[np.ndarray] = []
+    found: list[np.ndarray] = []
     for phi in phis:
         D, num, _ = _elimination_terms(params, theta, np.array([phi]))
         if abs(D[0]) < 1e-300:

@@ -24,6 +24,7 @@ kinematics (test/test_dynamics.py).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import closed_form as cf
 from .kinematics import pose_legs
@@ -73,17 +74,18 @@ def _twists(params: RobotParams, pose, pose_dot):
     return T, Tb
 
 
-def twist_map(params: RobotParams, pose) -> np.ndarray:
+def twist_map(params: RobotParams, pose: ArrayLike) -> np.ndarray:
     """T (21, 3): body twists [omega, v_x, v_y] at the centres of mass = T x' (units 1/m, 1, m)."""
     return _twists(params, pose, np.zeros(3))[0]
 
 
-def twist_bias(params: RobotParams, pose, pose_dot) -> np.ndarray:
+def twist_bias(params: RobotParams, pose: ArrayLike, pose_dot: ArrayLike) -> np.ndarray:
     """T_dot x' (21,): body twist rates when x'' = 0 (velocity-product terms) [1/s^2, m/s^2]."""
     return _twists(params, pose, pose_dot)[1]
 
 
-def cartesian_dynamics_noc(params: RobotParams, pose, pose_dot):
+def cartesian_dynamics_noc(params: RobotParams, pose: ArrayLike,
+                           pose_dot: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(Mx (3, 3), cx (3,), gx (3,)) with Mx x'' + cx + gx = J^T tau (NOC in Cartesian form)."""
     s, p = _state(params, pose, pose_dot)
     J, Mx = np.empty((3, 3)), np.empty((3, 3))
@@ -94,7 +96,8 @@ def cartesian_dynamics_noc(params: RobotParams, pose, pose_dot):
     return Mx, cx, gx
 
 
-def joint_space_dynamics_noc(params: RobotParams, pose, pose_dot):
+def joint_space_dynamics_noc(params: RobotParams, pose: ArrayLike,
+                             pose_dot: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(M (3, 3) [kg m^2], c = C theta' (3,) [N m], g = G (3,) [N m]) by A.24-A.26.
 
     N = T J^-1, N_dot theta' = T_dot x' - T J^-1 J_dot x'; M = N^T Mtot N = J^-T Mx J^-1,

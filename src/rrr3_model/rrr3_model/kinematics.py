@@ -17,9 +17,10 @@ check their inputs, compute the pose's legs once (``closed_form.leg_rows``), rai
 
 from __future__ import annotations
 
-from typing import Any, Tuple
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import closed_form as cf
 from .errors import SingularityError, UnreachablePoseError
@@ -67,7 +68,7 @@ def _pose(pose) -> np.ndarray:
 
 
 def pose_legs(params: RobotParams, pose, type1: bool
-              ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(pose (3,), p, LT (3, LEG_SIZE), B (3,)): the legs of ``closed_form.leg_rows`` at pose
     (p = ``closed_form.packed_params(params)``), for the kernels that take a pose's legs.
 
@@ -96,21 +97,21 @@ def pose_legs(params: RobotParams, pose, type1: bool
     return x, p, LT, B
 
 
-def platform_joints(params: RobotParams, pose) -> np.ndarray:
+def platform_joints(params: RobotParams, pose: ArrayLike) -> np.ndarray:
     """(3, 2) platform joint positions P_i [m] at pose (3,) (A.4-A.5)."""
     P = np.empty((3, 2))
     cf.platform_joint_terms(_vector3(pose), cf.packed_params(params), P)
     return P
 
 
-def elbows(params: RobotParams, theta) -> np.ndarray:
+def elbows(params: RobotParams, theta: ArrayLike) -> np.ndarray:
     """(3, 2) elbow positions E_i [m] for active angles theta (3,) [rad]."""
     E = np.empty((3, 2))
     cf.elbow_terms(_vector3(theta), cf.packed_params(params), E)
     return E
 
 
-def inverse_kinematics(params: RobotParams, pose) -> np.ndarray:
+def inverse_kinematics(params: RobotParams, pose: ArrayLike) -> np.ndarray:
     """Active joint angles theta (3,) [rad] for pose (3,), in the configured working modes.
 
     theta_i = alpha_i + mode_i psi_i (A.1), alpha_i the direction of P_i - O_i (A.2, written
@@ -123,14 +124,15 @@ def inverse_kinematics(params: RobotParams, pose) -> np.ndarray:
     return LT[:, 0].copy()
 
 
-def loop_closure_residual(params: RobotParams, pose, theta) -> np.ndarray:
+def loop_closure_residual(params: RobotParams, pose: ArrayLike, theta: ArrayLike) -> np.ndarray:
     """(3,) residuals |P_i - E_i|^2 - l2^2 [m^2] of the loop-closure equations."""
     F = np.empty(3)
     cf.loop_closure_terms(_vector3(pose), _vector3(theta), cf.packed_params(params), F)
     return F
 
 
-def constraint_matrices(params: RobotParams, pose, theta=None):
+def constraint_matrices(params: RobotParams, pose: ArrayLike,
+                        theta: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
     """A (3, 3) and the diagonal b (3,) of B in A x' = B theta' (from d/dt |P_i - E_i|^2 = 0).
 
     A rows [m, m, m^2], b [m^2].  theta defaults to the inverse kinematics of pose.
@@ -151,7 +153,8 @@ def jacobian(params: RobotParams, pose) -> np.ndarray:
     return J
 
 
-def constraint_matrices_dot(params: RobotParams, pose, pose_dot):
+def constraint_matrices_dot(params: RobotParams, pose: ArrayLike,
+                            pose_dot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """A_dot (3, 3) and b_dot (3,): time derivatives of A and b along pose_dot (3,)."""
     _, p, LT, B = pose_legs(params, pose, type1=True)
     A_dot, b_dot = np.empty((3, 3)), np.empty(3)
@@ -159,7 +162,7 @@ def constraint_matrices_dot(params: RobotParams, pose, pose_dot):
     return A_dot, b_dot
 
 
-def jacobian_dot(params: RobotParams, pose, pose_dot) -> np.ndarray:
+def jacobian_dot(params: RobotParams, pose: ArrayLike, pose_dot: ArrayLike) -> np.ndarray:
     """J_dot (3, 3) along pose_dot (3,) (Eq. 7): J_dot = B^-1 (A_dot - B_dot J)."""
     _, p, LT, B = pose_legs(params, pose, type1=True)
     J, Jd = np.empty((3, 3)), np.empty((3, 3))
@@ -167,7 +170,7 @@ def jacobian_dot(params: RobotParams, pose, pose_dot) -> np.ndarray:
     return Jd
 
 
-def joint_angles(params: RobotParams, pose) -> np.ndarray:
+def joint_angles(params: RobotParams, pose: ArrayLike) -> np.ndarray:
     """All nine joint angles (9,) [rad] at pose (3,).
 
     [theta_1..3] active, absolute from the x axis; [beta_1..3] passive (elbow) joints, the angle of
@@ -180,7 +183,8 @@ def joint_angles(params: RobotParams, pose) -> np.ndarray:
     return q9
 
 
-def joint_rates(params: RobotParams, pose, pose_dot, theta_dot=None) -> np.ndarray:
+def joint_rates(params: RobotParams, pose: ArrayLike, pose_dot: ArrayLike,
+                theta_dot: ArrayLike | None = None) -> np.ndarray:
     """Rates (9,) of the nine joint angles of ``joint_angles`` [rad/s] at pose (3,), pose_dot (3,).
 
     theta_dot (3,): the active rates (e.g. measured); default J pose_dot (Eq. 1). The link-2
@@ -196,7 +200,7 @@ def joint_rates(params: RobotParams, pose, pose_dot, theta_dot=None) -> np.ndarr
     return out
 
 
-def singularity_margins(params: RobotParams, pose) -> np.ndarray:
+def singularity_margins(params: RobotParams, pose: ArrayLike) -> np.ndarray:
     """Normalised distances (2,) to the two singularity kinds, each in [0, 1], ~1 far from them.
 
     [0] type 1 (inverse kinematic, J singular, leg stretched/folded): min_i |sin(link1, link2)|

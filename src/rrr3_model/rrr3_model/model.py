@@ -11,9 +11,11 @@ Shapes: pose, pose_dot, pose_ddot (3,) = (x, y, phi) [m, rad] and rates; theta a
 from __future__ import annotations
 
 import inspect
-from typing import NamedTuple, Optional, Tuple
+from collections.abc import Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import closed_form as cf
 from . import direct_kinematics as dkin
@@ -74,7 +76,7 @@ class ControlTerms(NamedTuple):
 class Rrr3Model:
     """The 3-RRR model for one ``RobotParams`` (default: the packaged ``robot.yaml``)."""
 
-    def __init__(self, params: Optional[RobotParams] = None):
+    def __init__(self, params: RobotParams | None = None):
         self.params = load_robot_params() if params is None else params
         self.packed = cf.pack_params(self.params)
         self._J = np.empty((3, 3))
@@ -87,18 +89,18 @@ class Rrr3Model:
         self._dk_info = np.empty(cf.DK_INFO_SIZE)
 
     # ---- kinematics ---------------------------------------------------------------------------
-    def inverse_kinematics(self, pose) -> np.ndarray:
+    def inverse_kinematics(self, pose: ArrayLike) -> np.ndarray:
         """theta (3,) [rad] for pose (3,) in the configured working modes (A.1-A.10)."""
         return kin.inverse_kinematics(self.params, pose)
 
-    def direct_kinematics(self, theta, seed, **kwargs) -> np.ndarray:
+    def direct_kinematics(self, theta: ArrayLike, seed: ArrayLike, **kwargs: Any) -> np.ndarray:
         """pose (3,) for theta (3,) by Newton from seed (3,); see ``direct_kinematics``."""
         return dkin.direct_kinematics(self.params, theta, seed, **kwargs)
 
     def direct_kinematics_fast(
         self,
-        theta,
-        seed,
+        theta: ArrayLike,
+        seed: ArrayLike,
         max_jump: float = _DK_DEFAULTS["max_jump"],
         check_mode: bool = _DK_DEFAULTS["check_mode"],
         tol: float = _DK_DEFAULTS["tol"],
@@ -113,7 +115,7 @@ class Rrr3Model:
         return dkin.direct_kinematics_packed(self.packed, theta, seed, max_jump, check_mode, tol,
                                              max_iter, _DK_MAX_STEP, self._dk_info)
 
-    def direct_kinematics_settings(self) -> Tuple[float, int, float, float, bool]:
+    def direct_kinematics_settings(self) -> tuple[float, int, float, float, bool]:
         """The default (tol, max_iter, max_step, max_jump, check_mode) of
         ``direct_kinematics_fast``, in the argument order of closed_form.direct_kinematics_newton
         (the compiled closed loop calls that kernel with them)."""
@@ -121,27 +123,28 @@ class Rrr3Model:
         return (float(d["tol"]), int(d["max_iter"]), float(_DK_MAX_STEP), float(d["max_jump"]),
                 bool(d["check_mode"]))
 
-    def assembly_modes(self, theta, method: str = "polynomial") -> np.ndarray:
+    def assembly_modes(self, theta: ArrayLike, method: str = "polynomial") -> np.ndarray:
         """All real assembly modes (k, 3), k <= 6, for theta (3,)."""
         return dkin.assembly_modes(self.params, theta, method=method)
 
-    def jacobian(self, pose) -> np.ndarray:
+    def jacobian(self, pose: ArrayLike) -> np.ndarray:
         """J (3, 3), J x' = theta' (Eq. 1)."""
         return kin.jacobian(self.params, pose)
 
-    def jacobian_dot(self, pose, pose_dot) -> np.ndarray:
+    def jacobian_dot(self, pose: ArrayLike, pose_dot: ArrayLike) -> np.ndarray:
         """J_dot (3, 3) along pose_dot (Eq. 7: theta'' = J x'' + J_dot x')."""
         return kin.jacobian_dot(self.params, pose, pose_dot)
 
-    def joint_angles(self, pose) -> np.ndarray:
+    def joint_angles(self, pose: ArrayLike) -> np.ndarray:
         """All nine joint angles (9,): active (absolute), passive and platform (relative)."""
         return kin.joint_angles(self.params, pose)
 
-    def singularity_margins(self, pose) -> np.ndarray:
+    def singularity_margins(self, pose: ArrayLike) -> np.ndarray:
         """(2,) normalised margins [type 1 (J), type 2 (A)] in [0, 1]."""
         return kin.singularity_margins(self.params, pose)
 
-    def control_terms(self, pose, pose_dot=None, *, theta_dot=None) -> ControlTerms:
+    def control_terms(self, pose: ArrayLike, pose_dot: ArrayLike | None = None, *,
+                      theta_dot: ArrayLike | None = None) -> ControlTerms:
         """``ControlTerms`` at pose (3,) in one compiled call (closed_form.control_terms).
 
         Give exactly one rate: pose_dot (3,) x', or theta_dot (3,) the measured joint rates, from
@@ -190,7 +193,10 @@ class Rrr3Model:
             raise cf.status_error(status, s[:3], singular="is a type-1 singularity (J not defined)")
         return self._Mx.copy(), self._cx.copy(), self._gx.copy()
 
-    def joint_space_dynamics(self, pose, pose_dot, min_margin: float = JOINT_SPACE_MIN_MARGIN):
+    def joint_space_dynamics(
+        self, pose: Sequence[float] | np.ndarray, pose_dot: ArrayLike,
+        min_margin: float = JOINT_SPACE_MIN_MARGIN
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(M (3,3) [kg m^2], c = C theta' (3,) [N m], g = G (3,) [N m]) (A.24-A.26, Eq. 16).
 
         M theta'' + c + g = tau, with M = J^-T Mx J^-1, c = J^-T (cx - Mx J^-1 J_dot x'),
@@ -230,7 +236,7 @@ class Rrr3Model:
             raise cf.status_error(status, s[:3], singular="is a type-1 singularity (J not defined)")
         return float(out[0])
 
-    def potential_energy(self, pose) -> float:
+    def potential_energy(self, pose: ArrayLike) -> float:
         """Potential energy -sum_k m_k g . r_k [J] (zero for a horizontal plane) at pose (3,).
 
         From the body positions only (closed_form.potential_energy_terms), so it is defined at

@@ -16,10 +16,12 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import List, Optional
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.optimize import minimize
 
 from . import closed_form as cf
@@ -33,7 +35,7 @@ PATH_DURATION = 5.0      # s (Eq. 33-34: 0 <= t <= 5 s)
 PATH_AMPLITUDE = 0.1     # m
 
 
-def butterfly_path(home, t) -> np.ndarray:
+def butterfly_path(home: Sequence[float] | np.ndarray, t: ArrayLike) -> np.ndarray:
     """Poses (n, 3) of the butterfly about home (3,) at times t (n,) [s] (Eq. 33-34, phi fixed)."""
     t = np.asarray(t, dtype=float)
     return np.column_stack([home[0] + PATH_AMPLITUDE * np.cos(0.4 * np.pi * t),
@@ -42,7 +44,8 @@ def butterfly_path(home, t) -> np.ndarray:
 
 
 @njit
-def path_min_margin(x0, y0, phi0, p, n):
+def path_min_margin(x0: float, y0: float, phi0: float, p: np.ndarray,
+                    n: int) -> tuple[float, float]:
     """(min type-1 margin, min type-2 margin) over n path samples; (-1, -1) if unreachable."""
     out = np.empty(2)
     m1 = 1.0
@@ -58,14 +61,15 @@ def path_min_margin(x0, y0, phi0, p, n):
     return m1, m2
 
 
-def path_margins(params: RobotParams, home, n: int = 2001) -> np.ndarray:
+def path_margins(params: RobotParams, home: Sequence[float] | np.ndarray,
+                 n: int = 2001) -> np.ndarray:
     """(n, 2) margins [type 1, type 2] along the butterfly about home (numpy kinematics)."""
     from .kinematics import singularity_margins
     return np.array([singularity_margins(params, x)
                      for x in butterfly_path(home, np.linspace(0.0, PATH_DURATION, n))])
 
 
-def mode_name(modes) -> str:
+def mode_name(modes: Any) -> str:
     """'+-+' style name of working modes (the sign of psi_i in A.1 per leg)."""
     return "".join("+" if m > 0 else "-" for m in modes)
 
@@ -85,15 +89,15 @@ class HomeCandidate:
         return mode_name(self.working_modes)
 
 
-def _objective(p, home, n):
+def _objective(p: np.ndarray, home: Any, n: int) -> float:
     m1, m2 = path_min_margin(home[0], home[1], home[2], p, n)
     return min(m1, m2)
 
 
-def search_home_pose(params: Optional[RobotParams] = None, grid_step: float = 0.025,
+def search_home_pose(params: RobotParams | None = None, grid_step: float = 0.025,
                      phi_step_deg: float = 5.0, n_coarse: int = 51, n_fine: int = 201,
                      n_check: int = 2001, refine: int = 3,
-                     n_verify: int = 20001) -> List[HomeCandidate]:
+                     n_verify: int = 20001) -> list[HomeCandidate]:
     """Best home pose per working-mode combination (8 entries, best first).
 
     grid_step [m], phi_step_deg [deg]: the grid; n_coarse, n_fine, n_check, n_verify: path samples
@@ -119,7 +123,7 @@ def search_home_pose(params: Optional[RobotParams] = None, grid_step: float = 0.
             if scores[i, j, k] <= 0:
                 continue
             x0 = np.array([xs[i], ys[j], phis[k]])
-            res = minimize(lambda h: -_objective(p, h, n_fine), x0, method="Nelder-Mead",
+            res = minimize(lambda h, p=p: -_objective(p, h, n_fine), x0, method="Nelder-Mead",
                            options=dict(xatol=1e-4, fatol=1e-6, maxiter=400,
                                         initial_simplex=x0 + np.vstack(
                                             [np.zeros(3), np.diag([0.02, 0.02, 0.05])])))

@@ -74,10 +74,11 @@ def test_dk_detects_failures_and_jumps(model, poses):
             seed = x + t * (other - x)
             for kwargs in ({}, {"max_jump": 0.05}, {"max_iter": 3}):
                 budget = {k: v for k, v in kwargs.items() if k == "max_iter"}
-                e_free, free = _outcome(lambda: model.direct_kinematics_fast(
-                    theta, seed, check_mode=False, **budget))
-                e_chk, checked = _outcome(
-                    lambda: model.direct_kinematics_fast(theta, seed, **kwargs))
+                e_free, free = _outcome(lambda theta=theta, seed=seed, budget=budget:
+                                        model.direct_kinematics_fast(theta, seed,
+                                                                     check_mode=False, **budget))
+                e_chk, checked = _outcome(lambda theta=theta, seed=seed, kwargs=kwargs:
+                                          model.direct_kinematics_fast(theta, seed, **kwargs))
                 if e_free is not None:
                     assert e_free is DirectKinematicsError and e_chk is DirectKinematicsError
                     seen.add(e_free)
@@ -98,9 +99,10 @@ def test_dk_detects_failures_and_jumps(model, poses):
 
 
 def test_fast_dk_reports_no_assembly_and_bad_input(model):
-    O = model.params.base_positions
-    c = O.mean(axis=0)
-    theta = np.arctan2(c[1] - O[:, 1], c[0] - O[:, 0])      # no assembly (test_direct_kinematics)
+    bases = model.params.base_positions
+    c = bases.mean(axis=0)
+    # no assembly (test_direct_kinematics)
+    theta = np.arctan2(c[1] - bases[:, 1], c[0] - bases[:, 0])
     home = np.asarray(model.params.home_pose)
     with pytest.raises(DirectKinematicsError, match="did not converge"):
         model.direct_kinematics(theta, home)

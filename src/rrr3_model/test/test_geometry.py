@@ -38,7 +38,8 @@ def test_points_equal_the_kinematics_and_the_compiled_chain(model, poses):
         assert np.max(np.abs(g.elbows - e)) < TOL
         assert np.max(np.abs(g.platform_joints - pj)) < TOL
         assert np.max(np.abs(centre - g.centre)) < TOL          # every leg ends at the centre
-        assert np.max(np.abs(kin.wrap_angle(a3 - g.phi - np.asarray(p.platform_joint_offsets)))) < TOL
+        assert (np.max(np.abs(kin.wrap_angle(a3 - g.phi - np.asarray(p.platform_joint_offsets))))
+                < TOL)
 
 
 def test_link_lengths_and_segments(model, poses):
@@ -66,7 +67,7 @@ def test_series_rows_equal_single_instants(model, poses):
     p = model.params
     s = mechanism_geometry_series(p, poses[:7])
     assert s.elbows.shape == s.platform_joints.shape == (7, 3, 2)
-    assert s.centre.shape == (7, 2) and s.theta.shape == (7, 3) and s.phi.shape == (7,)
+    assert s.centre.shape == (7, 2) and s.theta.shape == (7, 3) and np.shape(s.phi) == (7,)
     for k in range(7):
         g = mechanism_geometry(p, poses[k])
         assert np.array_equal(s.elbows[k], g.elbows)
@@ -86,8 +87,8 @@ def test_joint_rates_are_the_time_derivative_of_the_nine_joint_angles(model, pos
     for x in poses[:30]:
         v = rng.normal(size=3) * [0.3, 0.3, 1.0]
         rates = kin.joint_rates(p, x, v)
-        fd = fd1(lambda t: kin.wrap_angle(kin.joint_angles(p, x + t * v)
-                                          - kin.joint_angles(p, x)), 1e-4)
+        fd = fd1(lambda t, x=x, v=v: kin.wrap_angle(kin.joint_angles(p, x + t * v)
+                                                    - kin.joint_angles(p, x)), 1e-4)
         assert np.linalg.norm(rates - fd) < 1e-6 * np.linalg.norm(fd)
         thd = model.jacobian(x) @ v
         assert np.max(np.abs(kin.joint_rates(p, x, v, theta_dot=thd) - rates)) < 1e-12

@@ -1,3 +1,7 @@
+"""Inverse kinematics, the Jacobian and its derivative against finite differences, the nine
+joint angles and the singularity margins."""
+from typing import Any
+
 import numpy as np
 import pytest
 from conftest import fd1, fd2
@@ -40,11 +44,12 @@ def test_jacobian_dot_matches_finite_differences_along_motion(model, poses):
         v = rng.normal(size=3) * [0.3, 0.3, 1.0]
         a = rng.normal(size=3)
         # along x(t) = x + v t + a t^2/2: theta'' = J a + J_dot v
-        fd = fd2(lambda t: model.inverse_kinematics(x + v * t + 0.5 * a * t * t), 3e-4)
+        fd = fd2(lambda t, x=x, v=v, a=a: model.inverse_kinematics(x + v * t + 0.5 * a * t * t),
+                 3e-4)
         pred = model.jacobian(x) @ a + model.jacobian_dot(x, v) @ v
         assert np.linalg.norm(pred - fd) < 1e-6 * np.linalg.norm(fd)
         # J_dot itself against the central difference of J along v
-        jfd = fd1(lambda t: model.jacobian(x + t * v), 1e-4)
+        jfd = fd1(lambda t, x=x, v=v: model.jacobian(x + t * v), 1e-4)
         jd = model.jacobian_dot(x, v)
         assert np.linalg.norm(jd - jfd) < 1e-6 * np.linalg.norm(jfd)
 
@@ -58,7 +63,8 @@ def test_nine_joint_angles_rebuild_the_chain(model, poses):
         P = kin.elbows(p, theta) + p.l2 * np.column_stack([np.cos(link2), np.sin(link2)])
         np.testing.assert_allclose(P, kin.platform_joints(p, x), atol=1e-12)
         phi_i = link2 + gamma
-        np.testing.assert_allclose(kin.wrap_angle(phi_i - x[2] - np.array(p.platform_joint_offsets)),
+        np.testing.assert_allclose(kin.wrap_angle(phi_i - x[2]
+                                                  - np.array(p.platform_joint_offsets)),
                                    0.0, atol=1e-12)
 
 
@@ -85,10 +91,12 @@ def test_singularity_margins(model, poses):
 def test_type2_margin_vanishes_where_A_is_singular(model):
     p = model.params
     # a platform rotated so that all three passive links point through its centre is a classical
-    # type-2 singularity: scan phi for a sign change of det A at a reachable centre and check the margin
+    # type-2 singularity: scan phi for a sign change of det A at a reachable centre and check the
+    # margin
     x0 = np.array(p.home_pose)
     phis = np.linspace(-np.pi, np.pi, 1201)
-    dets, mar = [], []
+    dets: Any = []
+    mar: Any = []
     for ph in phis:
         try:
             A, _ = kin.constraint_matrices(p, [x0[0], x0[1], ph])

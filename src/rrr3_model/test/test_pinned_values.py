@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Dict
 
 import numpy as np
 import pytest
@@ -65,17 +64,17 @@ def _states(model: Rrr3Model):
     return poses, vel, rates, tau
 
 
-def compute() -> Dict[str, np.ndarray]:
+def compute() -> dict[str, np.ndarray]:
     """Every pinned quantity, by name (arrays stacked over the states)."""
     model = Rrr3Model(load_robot_params(gravity=[0.0, -9.81]))
     p = model.params
     poses, vel, rates, tau = _states(model)
-    out: Dict[str, list] = {}
+    out: dict[str, list] = {}
 
     def put(name, value):
         out.setdefault(name, []).append(np.array(value, dtype=float))
 
-    for x, xd, thd, t in zip(poses, vel, rates, tau):
+    for x, xd, thd, t in zip(poses, vel, rates, tau, strict=True):
         theta = kin.inverse_kinematics(p, x)
         put("kin.platform_joints", kin.platform_joints(p, x))
         put("kin.elbows", kin.elbows(p, theta))
@@ -95,13 +94,13 @@ def compute() -> Dict[str, np.ndarray]:
         put("kin.singularity_margins", kin.singularity_margins(p, x))
         put("dyn.twist_map", dyn.twist_map(p, x))
         put("dyn.twist_bias", dyn.twist_bias(p, x, xd))
-        for name, v in zip("Mcg", dyn.cartesian_dynamics_noc(p, x, xd)):
+        for name, v in zip("Mcg", dyn.cartesian_dynamics_noc(p, x, xd), strict=True):
             put(f"dyn.cartesian_dynamics_noc.{name}", v)
-        for name, v in zip("Mcg", dyn.joint_space_dynamics_noc(p, x, xd)):
+        for name, v in zip("Mcg", dyn.joint_space_dynamics_noc(p, x, xd), strict=True):
             put(f"dyn.joint_space_dynamics_noc.{name}", v)
-        for name, v in zip("Mcg", model.cartesian_dynamics(x, xd)):
+        for name, v in zip("Mcg", model.cartesian_dynamics(x, xd), strict=True):
             put(f"model.cartesian_dynamics.{name}", v)
-        for name, v in zip("Mcg", model.joint_space_dynamics(x, xd, min_margin=0.0)):
+        for name, v in zip("Mcg", model.joint_space_dynamics(x, xd, min_margin=0.0), strict=True):
             put(f"model.joint_space_dynamics.{name}", v)
         thdd, xdd = model.forward_dynamics(x, xd, t)
         put("model.forward_dynamics.theta_ddot", thdd)
@@ -118,7 +117,7 @@ def compute() -> Dict[str, np.ndarray]:
         put("model.direct_kinematics_fast", model.direct_kinematics_fast(theta, seed))
         for tag, terms in (("pose_dot", model.control_terms(x, xd)),
                            ("theta_dot", model.control_terms(x, theta_dot=thd))):
-            for name, v in zip(terms._fields, terms):
+            for name, v in zip(terms._fields, terms, strict=True):
                 put(f"model.control_terms.{tag}.{name}", v)
         # the kernels themselves
         s = np.concatenate([x, xd])

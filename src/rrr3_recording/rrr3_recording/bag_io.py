@@ -18,11 +18,18 @@ serves as well. Samples are paired by ``header.stamp`` (simulation time), never 
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import json
 import re
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Set, Tuple, Union
+from typing import (
+    TYPE_CHECKING,
+    Any,
+    Final,
+    Literal,
+)
 
 import numpy as np
 
@@ -30,6 +37,9 @@ from rrr3_common.stamps import msg_stamp_ns
 from rrr3_study.run_data import RunData
 
 from .errors import BagReadError
+
+if TYPE_CHECKING:
+    from rosbags.interfaces import Qos, QosTime
 
 __all__ = [
     "CELL_TOPICS",
@@ -81,7 +91,7 @@ STAMPED_TYPES = frozenset({"rrr3_msgs/msg/CartesianSetpoint", "rrr3_msgs/msg/Pla
 
 #: rosbag2 metadata format written by ``ros2 bag record`` of Jazzy (rosbag2 0.26): version 9
 #: (QoS profiles as a YAML list with policy names, type_description_hash, ros_distro).
-ROSBAG2_VERSION = 9
+ROSBAG2_VERSION: Final = 9
 
 _SEPARATOR = "=" * 80 + "\n"
 # rosbag2 local_message_definition_source.cpp: field types at the start of a line
@@ -90,7 +100,7 @@ _PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "i
                "int32", "uint32", "int64", "uint64", "string"}
 
 
-def _split_type(msgtype: str) -> Tuple[str, str, str]:
+def _split_type(msgtype: str) -> tuple[str, str, str]:
     parts = msgtype.split("/")
     if len(parts) == 2:
         return parts[0], "msg", parts[1]
@@ -114,7 +124,7 @@ def _share_file(msgtype: str, ext: str) -> Path:
     return path
 
 
-def _dependencies(text: str, package: str) -> Set[str]:
+def _dependencies(text: str, package: str) -> set[str]:
     deps = set()
     for match in _MSG_FIELD_TYPE.finditer(text):
         typ = match.group(1)
@@ -131,7 +141,7 @@ def message_definition(msgtype: str) -> str:
     in sorted order, as ``\\n`` + 80 '=' + ``\\nMSG: pkg/Type\\n`` + its text (rosbag2's
     LocalMessageDefinitionSource::get_full_text).
     """
-    seen: Set[str] = set()
+    seen: set[str] = set()
 
     def text_of(typ: str, depth: int) -> str:
         if depth <= 0:
@@ -167,14 +177,14 @@ def message_class(msgtype: str):
         raise BagReadError(f"cannot import the message class of {msgtype}: {exc}") from exc
 
 
-def _qos_time(duration) -> "object":
+def _qos_time(duration: Any) -> QosTime:
     from rosbags.interfaces import QosTime
 
     ns = int(duration.nanoseconds)
     return QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
 
 
-def qos_from_rclpy(profile) -> "object":
+def qos_from_rclpy(profile: Any) -> Qos:
     """An rclpy ``QoSProfile`` (e.g. a publisher's offered profile) as a rosbags ``Qos``.
 
     Policies map by name (KEEP_LAST -> keep_last ...), anything else to UNKNOWN; durations as
@@ -192,13 +202,15 @@ def qos_from_rclpy(profile) -> "object":
         return enum.__members__.get(name.upper(), enum.UNKNOWN)
 
     return Qos(policy(QosHistory, profile.history), int(profile.depth),
-               policy(QosReliability, profile.reliability), policy(QosDurability, profile.durability),
+               policy(QosReliability, profile.reliability),
+               policy(QosDurability, profile.durability),
                _qos_time(profile.deadline), _qos_time(profile.lifespan),
-               policy(QosLiveliness, profile.liveliness), _qos_time(profile.liveliness_lease_duration),
+               policy(QosLiveliness, profile.liveliness),
+               _qos_time(profile.liveliness_lease_duration),
                bool(profile.avoid_ros_namespace_conventions))
 
 
-def cdr_stamp_step(data: bytes, with_step: bool) -> Tuple[int, Optional[int]]:
+def cdr_stamp_step(data: bytes, with_step: bool) -> tuple[int, int | None]:
     """(stamp [ns], step or None) read straight from serialized CDR without deserialising.
 
     For a message that starts with a std_msgs/Header (or a builtin_interfaces/Time): int32 sec,
@@ -208,7 +220,7 @@ def cdr_stamp_step(data: bytes, with_step: bool) -> Tuple[int, Optional[int]]:
     """
     if len(data) < 12:
         raise ValueError(f"CDR buffer of {len(data)} bytes is too short for a stamp")
-    order = "little" if data[1] & 1 else "big"
+    order: Literal["little", "big"] = "little" if data[1] & 1 else "big"
     body = memoryview(data)[4:]
     sec = int.from_bytes(body[0:4], order, signed=True)
     stamp = sec * 1_000_000_000 + int.from_bytes(body[4:8], order)
@@ -234,16 +246,16 @@ def fallback_typestore():
     for name in ("ActuatorState", "CartesianSetpoint", "ControllerStatus", "Disturbance",
                  "PlatformState", "SimulatorStatus", "TorqueCommand"):
         typ = f"rrr3_msgs/msg/{name}"
-        try:
+        with contextlib.suppress(BagReadError):
             types.update(get_types_from_msg(_share_file(typ, ".msg").read_text(), typ))
-        except BagReadError:
-            pass
     store.register(types)
     return store
 
 
-def read_messages(bag: Union[str, Path], topics: Optional[Iterable[str]] = None) -> Dict[str, List[Tuple[int, object]]]:
-    """Decoded messages of ``bag`` (a rosbag2 directory, MCAP or sqlite3): topic -> [(log time ns, msg)].
+def read_messages(bag: str | Path,
+                  topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
+    """Decoded messages of ``bag`` (a rosbag2 directory, MCAP or sqlite3): topic -> [(log time ns,
+    msg)].
 
     Types come from the bag's own message definitions (``rosbags.highlevel.AnyReader``); a bag
     without definitions falls back to Jazzy's standard types plus the installed rrr3_msgs.
@@ -255,23 +267,24 @@ def read_messages(bag: Union[str, Path], topics: Optional[Iterable[str]] = None)
         raise BagReadError(f"{path} is not a rosbag2 bag (no metadata.yaml); was it finalised? "
                            "(`ros2 bag reindex` can rebuild the metadata of an interrupted bag)")
     wanted = None if topics is None else set(topics)
-    out: Dict[str, List[Tuple[int, object]]] = {}
+    out: dict[str, list[tuple[int, Any]]] = {}
     try:
         with AnyReader([path], default_typestore=fallback_typestore()) as reader:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             for conn, timestamp, raw in reader.messages(connections=conns):
-                out.setdefault(conn.topic, []).append((timestamp, reader.deserialize(raw, conn.msgtype)))
+                out.setdefault(conn.topic,
+                               []).append((timestamp, reader.deserialize(raw, conn.msgtype)))
     except AnyReaderError as exc:
         raise BagReadError(f"cannot read {path}: {exc}") from exc
     return out
 
 
-def _by_stamp(msgs: Sequence[Tuple[int, object]]) -> Dict[int, object]:
+def _by_stamp(msgs: Sequence[tuple[int, Any]]) -> dict[int, Any]:
     """stamp ns -> message (the last one wins if a stamp repeats)."""
     return {msg_stamp_ns(m.header.stamp): m for _, m in msgs}
 
 
-def _plant_saturation(status_msgs: Sequence[Tuple[int, object]], t: np.ndarray) -> np.ndarray:
+def _plant_saturation(status_msgs: Sequence[tuple[int, Any]], t: np.ndarray) -> np.ndarray:
     """Whether the plant clipped the step that starts at each t[k] (N,) bool, from SimulatorStatus.
 
     A status is published (decimated) and on every change of ``saturated``, which refers to the
@@ -295,7 +308,7 @@ PER_STEP_TOPICS = ("actuators/state", "actuators/command", "controller/status", 
 _RUN_TOPICS = PER_STEP_TOPICS + ("simulator/status",)
 
 
-def bag_topics(bag: Union[str, Path]) -> Dict[str, str]:
+def bag_topics(bag: str | Path) -> dict[str, str]:
     """topic -> type of a bag (metadata only, no message read)."""
     from rosbags.highlevel import AnyReader, AnyReaderError
 
@@ -323,23 +336,23 @@ def run_namespace(topics: Iterable[str]) -> str:
     return prefixes[0] if prefixes else ""
 
 
-def _step_of(topic: str, msg) -> Optional[Tuple[int, Optional[int]]]:
+def _step_of(topic: str, msg: Any) -> tuple[int, int | None]:
     if topic.endswith("clock"):
         return msg_stamp_ns(msg.clock), None
     step = getattr(msg, "step", None)
     return msg_stamp_ns(msg.header.stamp), (None if step is None else int(step))
 
 
-def run_coverage(msgs: Mapping[str, Sequence[Tuple[int, object]]],
-                 namespace: str = "") -> Dict[str, Any]:
+def run_coverage(msgs: Mapping[str, Sequence[tuple[int, Any]]],
+                 namespace: str = "") -> dict[str, Any]:
     """coverage.coverage_section of the per-step topics of ``msgs`` (topic -> [(t, msg)]):
     stepped topics by their step field, the others by stamp / dt (dt from the stepped ones);
     expected steps: 0 .. the last step of /actuators/state (else of any stepped topic)."""
     from .coverage import coverage_section, infer_period_ns
 
-    stepped: Dict[str, List[int]] = {}
-    stamped: Dict[str, List[int]] = {}
-    pairs: List[Tuple[int, int]] = []
+    stepped: dict[str, list[int]] = {}
+    stamped: dict[str, list[int]] = {}
+    pairs: list[tuple[int, int]] = []
     for rel in PER_STEP_TOPICS:
         topic = f"{namespace}/{rel}"
         if not msgs.get(topic):
@@ -364,8 +377,8 @@ def run_coverage(msgs: Mapping[str, Sequence[Tuple[int, object]]],
     return section
 
 
-def _segments(modes: Sequence[str]) -> List[Tuple[str, int, int]]:
-    out: List[Tuple[str, int, int]] = []
+def _segments(modes: Sequence[str]) -> list[tuple[str, int, int]]:
+    out: list[tuple[str, int, int]] = []
     for k, m in enumerate(modes):
         if out and out[-1][0] == m:
             out[-1] = (m, out[-1][1], k + 1)
@@ -374,7 +387,7 @@ def _segments(modes: Sequence[str]) -> List[Tuple[str, int, int]]:
     return out
 
 
-def read_run(bag: Union[str, Path]) -> RunData:
+def read_run(bag: str | Path) -> RunData:
     """Read a bag of the cell into a ``RunData`` (see its docstring for the pairing rules)."""
     ns = run_namespace(bag_topics(bag))
     msgs = read_messages(bag, topics=[f"{ns}/{t}" for t in _RUN_TOPICS])
@@ -392,10 +405,12 @@ def read_run(bag: Union[str, Path]) -> RunData:
         raise BagReadError(f"{bag}: neither /controller/status nor /actuators/command has messages")
     stamps = sorted(set(sp) & set(gt) & set(torque_src))
     if not stamps:
-        raise BagReadError(f"{bag}: no header stamp is common to /setpoint, /platform/state and the torque topic")
+        raise BagReadError(f"{bag}: no header stamp is common to /setpoint, /platform/state and "
+                           "the torque topic")
     dist = _by_stamp(msgs.get("/disturbance", []))
     t = np.array(stamps, dtype=np.int64)
-    ctl_sat = np.array([bool(getattr(status.get(s), "saturated", False)) for s in stamps], dtype=bool)
+    ctl_sat = np.array([bool(getattr(status.get(s), "saturated", False)) for s in stamps],
+                       dtype=bool)
     run = RunData(
         t=t * 1e-9,
         desired_pose=np.array([sp[s].pose for s in stamps], dtype=float),
@@ -408,10 +423,12 @@ def read_run(bag: Union[str, Path]) -> RunData:
         namespace=ns,
     )
     if dist:
-        run.disturbance = np.array([dist[s].effort if s in dist else np.zeros(3) for s in stamps], dtype=float)
+        run.disturbance = np.array([dist[s].effort if s in dist else np.zeros(3) for s in stamps],
+                                   dtype=float)
         run.disturbance_model = str(next(iter(dist.values())).model)
     if status:
-        run.disturbance_estimate = np.array([status[s].disturbance_estimate for s in stamps], dtype=float)
+        run.disturbance_estimate = np.array([status[s].disturbance_estimate for s in stamps],
+                                            dtype=float)
         # issue 12: the online IN (nan in a bag recorded before ControllerStatus had the field)
         run.inertia_estimate = np.array(
             [getattr(status[s], "inertia_estimate", (np.nan,) * 3) for s in stamps], dtype=float)

@@ -18,7 +18,8 @@ the dt grid (setpoint, platform state, disturbance, joint states, clock): ``step
 from __future__ import annotations
 
 from collections import Counter
-from typing import Any, Dict, Iterable, List, Mapping, NamedTuple, Optional, Sequence, Tuple
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any, NamedTuple
 
 __all__ = [
     "step_coverage",
@@ -35,7 +36,7 @@ __all__ = [
 MAX_LISTED_GAPS = 100
 
 
-def _gap_ranges(present: Sequence[int], first: int, last: int) -> List[List[int]]:
+def _gap_ranges(present: Sequence[int], first: int, last: int) -> list[list[int]]:
     """Inclusive ranges [a, b] of first..last not in ``present`` (sorted, distinct, in range)."""
     gaps, expect = [], first
     for k in present:
@@ -48,8 +49,8 @@ def _gap_ranges(present: Sequence[int], first: int, last: int) -> List[List[int]
 
 
 def step_coverage(
-    steps: Iterable[int], first: int = 0, last: Optional[int] = None
-) -> Dict[str, Any]:
+    steps: Iterable[int], first: int = 0, last: int | None = None
+) -> dict[str, Any]:
     """Coverage of one topic's ``steps`` (any order, repeats allowed) over first..last inclusive
     (last None: the largest step seen). Returns the dict described in the module docstring;
     fraction is count / expected (1.0 for an empty expected range with nothing missing)."""
@@ -75,8 +76,8 @@ def step_coverage(
 
 
 def coverage_section(
-    per_topic: Mapping[str, Iterable[int]], first: int = 0, last: Optional[int] = None
-) -> Dict[str, Any]:
+    per_topic: Mapping[str, Iterable[int]], first: int = 0, last: int | None = None
+) -> dict[str, Any]:
     """metrics.json's coverage: {"first", "last", "complete", "topics": {topic: step_coverage}}.
 
     last None: the largest step any topic holds. complete: every topic has every step of the
@@ -90,14 +91,14 @@ def coverage_section(
     return {"first": first, "last": last, "complete": bool(complete), "topics": topics}
 
 
-def steps_from_stamps(stamps_ns: Iterable[int], period_ns: int) -> List[int]:
+def steps_from_stamps(stamps_ns: Iterable[int], period_ns: int) -> list[int]:
     """Step indices of stamps on the dt grid: round(stamp / period) (period_ns > 0)."""
     if period_ns <= 0:
         raise ValueError(f"steps_from_stamps: period_ns must be > 0, got {period_ns}")
     return [int((int(s) + period_ns // 2) // period_ns) for s in stamps_ns]
 
 
-def infer_period_ns(pairs: Iterable[Tuple[int, int]]) -> Optional[int]:
+def infer_period_ns(pairs: Iterable[tuple[int, int]]) -> int | None:
     """dt [ns] from (stamp_ns, step) pairs of a stepped topic: stamp / step of the largest step
     (rounded), None without a pair with step > 0."""
     best = None
@@ -119,13 +120,13 @@ class GapTracker:
     def __init__(self, first_expected: int = 0) -> None:
         self.first_expected = int(first_expected)
         self.count = 0
-        self.highest: Optional[int] = None
+        self.highest: int | None = None
         self.missing = 0
         self.repeats = 0
-        self.gaps: List[List[int]] = []
+        self.gaps: list[list[int]] = []
         self.gap_count = 0
 
-    def add(self, step: int) -> Optional[List[int]]:
+    def add(self, step: int) -> list[int] | None:
         """Record one message's step; returns the new gap [a, b] or None."""
         step = int(step)
         self.count += 1
@@ -143,7 +144,7 @@ class GapTracker:
             return gap
         return None
 
-    def summary(self) -> Dict[str, Any]:
+    def summary(self) -> dict[str, Any]:
         """JSON-ready: first_expected, highest, count, missing, gap_count, gaps, repeats."""
         return {
             "first_expected": self.first_expected,
@@ -189,18 +190,18 @@ class StepCoverage:
     EARLY_LIMIT = 100_000
 
     def __init__(self) -> None:
-        self.trackers: Dict[str, GapTracker] = {}
+        self.trackers: dict[str, GapTracker] = {}
         #: dt [ns] once learnt
-        self.period_ns: Optional[int] = None
+        self.period_ns: int | None = None
         #: gaps opened so far, every topic
         self.gaps_seen = 0
-        self._early: List[Tuple[str, int]] = []
+        self._early: list[tuple[str, int]] = []
 
     def watch(self, topic: str) -> None:
         """Track ``topic`` from step 0 (a new tracker)."""
         self.trackers[topic] = GapTracker(0)
 
-    def add(self, topic: str, stamp_ns: int, step: Optional[int]) -> List[Gap]:
+    def add(self, topic: str, stamp_ns: int, step: int | None) -> list[Gap]:
         """Take one message of the watched ``topic`` (class docstring)."""
         period = self.period_ns
         if step is None:
@@ -209,7 +210,7 @@ class StepCoverage:
                     self._early.append((topic, stamp_ns))
                 return []
             return self._add_step(topic, (stamp_ns + period // 2) // period)
-        gaps: List[Gap] = []
+        gaps: list[Gap] = []
         if period is None and step > 0:
             period = self.period_ns = int(round(stamp_ns / step))
             early, self._early = self._early, []
@@ -217,7 +218,7 @@ class StepCoverage:
                 gaps += self._add_step(t, (st + period // 2) // period)
         return gaps + self._add_step(topic, step)
 
-    def _add_step(self, topic: str, step: int) -> List[Gap]:
+    def _add_step(self, topic: str, step: int) -> list[Gap]:
         tracker = self.trackers[topic]
         gap = tracker.add(step)
         if gap is None:
@@ -225,7 +226,7 @@ class StepCoverage:
         self.gaps_seen += 1
         return [Gap(topic, gap[0], gap[1], tracker.gap_count, tracker.missing, self.gaps_seen)]
 
-    def summary(self) -> Dict[str, Any]:
+    def summary(self) -> dict[str, Any]:
         """JSON-ready: period_ns (None before dt is known), gaps and missing (every topic), and
         per topic that has a message its GapTracker summary (sorted by topic)."""
         topics = {t: tr.summary() for t, tr in sorted(self.trackers.items()) if tr.count}

@@ -51,9 +51,10 @@ import shutil
 import tempfile
 import threading
 import time
+from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any
 
 from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -105,7 +106,7 @@ SPIN_TIMEOUT_S = 0.1
 
 
 def _keyword_settings(output_dir, topics, storage, overwrite, record_all, discovery_timeout,
-                      flush_period, status_period) -> Dict[str, Any]:
+                      flush_period, status_period) -> dict[str, Any]:
     """The library keywords as config/recorder.yaml's settings (None: the file's default)."""
     if output_dir is None:
         raise RecorderError("recorder: no output_dir given")
@@ -117,7 +118,7 @@ def _keyword_settings(output_dir, topics, storage, overwrite, record_all, discov
             "overwrite": overwrite, "all": record_all, "own_loop": False}
 
 
-def parameter_settings(node: Node) -> Dict[str, Any]:
+def parameter_settings(node: Node) -> dict[str, Any]:
     """The executable's settings: config/recorder.yaml's entries as the ROS parameters of
     ``node`` (rrr3_common.params.NodeParameters: declared with descriptors, validated, an
     undeclared override refused). With ``smoke_test`` a temporary folder (``smoke_dir``, None
@@ -147,10 +148,10 @@ class _Topic:
         self.name = name
         self.msgtype = msgtype
         self.sub = None
-        self.qos: Optional[QoSProfile] = None
+        self.qos: QoSProfile | None = None
         self.old_sub = None                 # the subscription being replaced (QoS adaptation)
         #: during a replacement: what both subscriptions deliver, written once
-        self.dedup: Optional[SwitchDedup] = None
+        self.dedup: SwitchDedup | None = None
         self.resub_t0 = 0.0
         self.incompatible = 0
 
@@ -174,15 +175,15 @@ class RecorderNode(Node):
     Raises RecorderError when the output exists (and not overwrite) or cannot be created.
     """
 
-    def __init__(self, output_dir: Union[str, Path, None] = None, topics=None,
+    def __init__(self, output_dir: str | Path | None = None, topics=None,
                  storage: str = "mcap", overwrite: bool = False, node_name: str = "recorder",
-                 record_all: bool = False, discovery_timeout: Optional[float] = None,
-                 flush_period: Optional[float] = None, status_period: Optional[float] = None, *,
+                 record_all: bool = False, discovery_timeout: float | None = None,
+                 flush_period: float | None = None, status_period: float | None = None, *,
                  from_parameters: bool = False, **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
         self._bag: BagRecording  # _start opens it
         #: the smoke test's temporary folder (from_parameters with smoke_test), else None
-        self.smoke_dir: Optional[str] = None
+        self.smoke_dir: str | None = None
         try:
             if from_parameters:
                 settings = parameter_settings(self)
@@ -218,14 +219,14 @@ class RecorderNode(Node):
         self.path = self._bag.path
         self.storage = self._bag.storage
         self._lock = threading.RLock()
-        self._t: Dict[str, _Topic] = {}
-        self._pending: List[str] = []          # named topics whose type the graph has not told yet
-        self._subs: List[Any] = []
-        self._sub_of: Dict[str, Any] = {}
+        self._t: dict[str, _Topic] = {}
+        self._pending: list[str] = []          # named topics whose type the graph has not told yet
+        self._subs: list[Any] = []
+        self._sub_of: dict[str, Any] = {}
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.status_topic = self.resolve_topic_name(STATUS_TOPIC)
         #: the QoS each topic is subscribed with (topic -> rclpy QoSProfile)
-        self.subscription_qos: Dict[str, QoSProfile] = {}
+        self.subscription_qos: dict[str, QoSProfile] = {}
         self._subscribe_wanted(topics)
         self._status_pub = None
         status_period = float(s["status_period"])
@@ -247,12 +248,12 @@ class RecorderNode(Node):
             self.smoke_dir = None
 
     @property
-    def error(self) -> Optional[str]:
+    def error(self) -> str | None:
         """Why the recorder stopped early (a write error), None while it did not."""
         return self._bag.error
 
     @property
-    def counts(self) -> Dict[str, int]:
+    def counts(self) -> dict[str, int]:
         """Messages written per topic (absolute name; a topic appears with its first message)."""
         return self._bag.counts
 
@@ -279,10 +280,10 @@ class RecorderNode(Node):
         if self.record_all:
             self._discover_all()
 
-    def _types_from_graph(self, topics: Sequence[str], timeout: float) -> Dict[str, str]:
+    def _types_from_graph(self, topics: Sequence[str], timeout: float) -> dict[str, str]:
         """topic -> type for those of ``topics`` the graph lists within ``timeout`` s (bounded)."""
         deadline = time.monotonic() + timeout
-        found: Dict[str, str] = {}
+        found: dict[str, str] = {}
         while True:
             for name, types in self.get_topic_names_and_types():
                 if name in topics and types:
@@ -313,9 +314,12 @@ class RecorderNode(Node):
     def _create_sub(self, rec: _Topic, qos: QoSProfile):
         events = SubscriptionEventCallbacks(
             incompatible_qos=partial(self._on_incompatible, rec.name))
-        holder: List[object] = []
-        sub = self.create_subscription(message_class(rec.msgtype), rec.name,
-                                       lambda data: self._on_message(rec, holder[0], data), qos,
+        holder: list[object] = []
+
+        def on_data(data: bytes) -> None:  # raw=True: the serialized message
+            self._on_message(rec, holder[0], data)
+
+        sub = self.create_subscription(message_class(rec.msgtype), rec.name, on_data, qos,
                                        raw=True, event_callbacks=events)
         holder.append(sub)
         return sub
@@ -389,13 +393,15 @@ class RecorderNode(Node):
         if not self.count_publishers(rec.name):
             return
         want = self._desired_qos(rec.name, initial=False)
-        if (want.durability, want.reliability) == (rec.qos.durability, rec.qos.reliability):
+        have = rec.qos
+        assert have is not None  # set with the subscription (_subscribe)
+        if (want.durability, want.reliability) == (have.durability, have.reliability):
             return
         self.get_logger().info(
             f"{rec.name}: publishers offer {want.reliability.name.lower()}/"
             f"{want.durability.name.lower()}; re-subscribing (was "
-            f"{rec.qos.reliability.name.lower()}/"
-            f"{rec.qos.durability.name.lower()})")
+            f"{have.reliability.name.lower()}/"
+            f"{have.durability.name.lower()})")
         with self._lock:
             rec.old_sub = rec.sub
             rec.qos = self.subscription_qos[rec.name] = want
@@ -458,17 +464,17 @@ class RecorderNode(Node):
     # ----------------------------------------------------------------------------------- public
 
     @property
-    def topics(self) -> Dict[str, str]:
+    def topics(self) -> dict[str, str]:
         """The recorded topics (absolute names) -> type ('pkg/msg/Type'); topics still waiting
         for a publisher to tell their type are in ``pending_topics``."""
         return {t: r.msgtype for t, r in self._t.items() if r.sub is not None}
 
     @property
-    def pending_topics(self) -> List[str]:
+    def pending_topics(self) -> list[str]:
         """Named topics not yet subscribed: no publisher has told their type yet."""
         return list(self._pending)
 
-    def coverage(self) -> Dict[str, Any]:
+    def coverage(self) -> dict[str, Any]:
         """Live coverage per per-step topic (coverage.GapTracker summaries: highest step,
         count, missing, gaps, repeats), plus the dt [ns] learnt (None before any step > 0)."""
         with self._lock:
@@ -487,7 +493,7 @@ class RecorderNode(Node):
             level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
             values=[KeyValue(key=k, value=v) for k, v in values]))
 
-    def stream_subscriptions(self) -> List[Any]:
+    def stream_subscriptions(self) -> list[Any]:
         """The subscriptions recording now (a copy; two for a topic during a QoS switch)."""
         return list(self._subs)
 
@@ -498,16 +504,18 @@ class RecorderNode(Node):
         return int(sub.get_publisher_count()) if sub is not None and not self.closed else 0
 
     def ready_problems(self, publishers: Sequence[object], subscriptions: Sequence[object] = (),
-                       published: Optional[Mapping[str, int]] = None) -> List[str]:
+                       published: Mapping[str, int] | None = None) -> list[str]:
         """Why the recorder could still miss a message of ``publishers`` ([] = it cannot):
         recording.ready_problems for the recorded topics (rclpy Publishers and Subscriptions)."""
         return ready_problems(list(self.topics), self.counts, self.matched_publishers,
                               publishers, subscriptions, published)
 
-    def wait_until_ready(self, executor, publishers: Sequence[object], subscriptions: Sequence[object] = (),
-                         published: Optional[Mapping[str, int]] = None, timeout: float = 10.0,
-                         stop: Optional[Callable[[], bool]] = None) -> float:
-        """Spin ``executor`` until ``ready_problems(...)`` is empty; returns the wall time taken [s].
+    def wait_until_ready(self, executor, publishers: Sequence[Any],
+                         subscriptions: Sequence[Any] = (),
+                         published: Mapping[str, int] | None = None, timeout: float = 10.0,
+                         stop: Callable[[], bool] | None = None) -> float:
+        """Spin ``executor`` until ``ready_problems(...)`` is empty; returns the wall time taken
+        [s].
 
         Bounded: raises RecorderError naming what is missing after ``timeout`` s (wall), or when
         the recorder stopped (write error). Returns early (not ready) once ``stop()`` is true.
@@ -519,13 +527,20 @@ class RecorderNode(Node):
             if not problems or (stop is not None and stop()):
                 return time.monotonic() - t0
             if self.closed:
-                raise RecorderError(f"recorder: stopped before the run started: {self.error or 'closed'}")
+                raise RecorderError(
+                    f"recorder: stopped before the run started: {self.error or 'closed'}")
             if time.monotonic() > deadline:
-                raise RecorderError(f"recorder: not ready to record without loss within {timeout:g} s "
-                                    f"(DDS discovery / late-joiner delivery): {'; '.join(problems)}")
+                raise RecorderError(
+                    "recorder: not ready to record without loss within "
+                    f"{timeout:g} s "
+                    "(DDS discovery / late-joiner delivery): "
+                    f"{'; '.join(problems)}"
+                )
             executor.spin_once(timeout_sec=0.01)
 
-    def drain(self, executor, timeout: float = 10.0, patience: int = 20, idle_wait: float = 0.01) -> int:
+    def drain(
+        self, executor, timeout: float = 10.0, patience: int = 20, idle_wait: float = 0.01
+    ) -> int:
         """Take what is still queued for the recorder before ``close()``: spin ``executor`` until
         ``patience`` spins in a row (each waiting up to ``idle_wait`` s) wrote nothing, bounded by
         ``timeout`` s wall (RecorderError beyond it). Returns the messages written meanwhile."""
@@ -534,8 +549,11 @@ class RecorderNode(Node):
         idle = 0
         while idle < patience and not self.closed:
             if time.monotonic() > deadline:
-                raise RecorderError(f"recorder: messages still arriving after {timeout:g} s of draining "
-                                    f"({sum(self.counts.values()) - start} taken)")
+                raise RecorderError(
+                    f"recorder: messages still arriving after {timeout:g} s "
+                    "of draining "
+                    f"({sum(self.counts.values()) - start} taken)"
+                )
             before = sum(self.counts.values())
             executor.spin_once(timeout_sec=idle_wait)
             idle = idle + 1 if sum(self.counts.values()) == before else 0
@@ -552,8 +570,11 @@ class RecorderNode(Node):
             was_open = not self._bag.closed
             self._finalise()
         if was_open:
-            self.get_logger().info(f"bag finalised: {self.path} ({sum(self.counts.values())} messages, "
-                                   f"{len(self.counts)} topics)")
+            self.get_logger().info(
+                f"bag finalised: {self.path} ({sum(self.counts.values())} "
+                "messages, "
+                f"{len(self.counts)} topics)"
+            )
 
     def destroy_node(self) -> None:
         """Close the bag, then destroy the node."""
@@ -574,8 +595,8 @@ class _SpinTurn:
 
     def __init__(self) -> None:
         self.stop: Callable[[], bool] = lambda: False
-        self._subs: Tuple[Any, ...] = ()
-        self._loop: Optional[OwnLoop] = None
+        self._subs: tuple[Any, ...] = ()
+        self._loop: OwnLoop | None = None
 
     def before_ready(self, _node: RecorderNode, stop: Callable[[], bool]) -> None:
         """run_node's before_ready: keep its stop request (the own loop's take ends on it)."""
@@ -595,7 +616,7 @@ class _SpinTurn:
         loop.take(stop=self.stop)
 
 
-def _on_exit(node: RecorderNode, reason: str) -> None:
+def _on_exit(node: RecorderNode, _reason: str) -> None:
     """run_node's on_exit: take what is already queued (bounded: a producer that never stops
     must not keep the recorder here); a write error meanwhile ends the run with exit 1. The bag
     is finalised next (run_node's ``finalise``: ``close``), whatever the way out."""
@@ -608,7 +629,7 @@ def _on_exit(node: RecorderNode, reason: str) -> None:
         raise RecorderError(f"recorder stopped while draining: {node.error}")
 
 
-def main(args: Optional[List[str]] = None) -> int:
+def main(args: list[str] | None = None) -> int:
     """Entry point (rrr3_common.entry_point.run_node): parameters of config/recorder.yaml
     (output_dir, storage, topics, all, overwrite, discovery_timeout, flush_period,
     status_period, own_loop, smoke_test; declared with descriptors, validated, an unknown name
@@ -618,7 +639,7 @@ def main(args: Optional[List[str]] = None) -> int:
     (the output exists, cannot be created) or stopped on a write error; 2 for a bad or unknown
     parameter. Errors go to the ROS log.
     """
-    made: List[RecorderNode] = []
+    made: list[RecorderNode] = []
 
     def make() -> RecorderNode:
         made.append(RecorderNode(from_parameters=True))
@@ -626,11 +647,19 @@ def main(args: Optional[List[str]] = None) -> int:
 
     turn = _SpinTurn()
     try:
-        return run_node(make, "recorder", args, start_failures=(RecorderError,),
-                        runtime_errors=(RecorderError,), finished=lambda node: node.closed,
-                        exit_code=lambda node: EXIT_OK if node.error is None else EXIT_FAILED,
-                        before_ready=turn.before_ready, on_exit=_on_exit,
-                        finalise=lambda node: node.close(), spin_once=turn)
+        return run_node(
+            make,
+            "recorder",
+            args,
+            start_failures=(RecorderError,),
+            runtime_errors=(RecorderError,),
+            finished=lambda node: node.closed,
+            exit_code=lambda node: EXIT_OK if node.error is None else EXIT_FAILED,
+            before_ready=turn.before_ready,
+            on_exit=_on_exit,
+            finalise=lambda node: node.close(),
+            spin_once=turn,
+        )
     finally:
         for node in made:
             node.remove_smoke_dir()

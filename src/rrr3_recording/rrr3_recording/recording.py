@@ -24,8 +24,9 @@ import json
 import shutil
 import time
 from collections import Counter
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any
 
 from .bag_io import (
     ROSBAG2_VERSION,
@@ -98,12 +99,12 @@ class BagRecording:
             raise RecorderError(f"recorder: cannot create the bag at {self.path}: {exc}") from exc
         self.closed = False
         #: why the recording stopped early (None: it did not)
-        self.error: Optional[str] = None
+        self.error: str | None = None
         #: messages written per topic (a topic appears with its first message)
-        self.counts: Dict[str, int] = {}
+        self.counts: dict[str, int] = {}
         self.coverage = StepCoverage()
-        self._connections: Dict[str, Any] = {}
-        self._with_step: Dict[str, bool] = {}
+        self._connections: dict[str, Any] = {}
+        self._with_step: dict[str, bool] = {}
         self._flushed_at = clock()
         self._unflushed = 0
 
@@ -136,7 +137,7 @@ class BagRecording:
         self._connections[topic] = conn
         self.counts[topic] = 0
 
-    def write(self, topic: str, stamp_ns: int, data: bytes) -> List[Gap]:
+    def write(self, topic: str, stamp_ns: int, data: bytes) -> list[Gap]:
         """Write one serialized message of the connected ``topic``, received at ``stamp_ns``;
         returns the coverage gaps it opened. BagWriteError on a write error."""
         try:
@@ -176,7 +177,7 @@ class BagRecording:
             raise BagWriteError(f"cannot write to {self.path}: {exc}") from exc
         self._unflushed = 0
 
-    def finalise(self) -> Optional[str]:
+    def finalise(self) -> str | None:
         """Close the bag (metadata.yaml with the coverage in custom_data, MCAP summary, sqlite3
         commit); idempotent. Returns why finalising failed (the writer is then aborted and the
         flushed data remain for ``reindex``; ``error`` says so unless it held a reason already),
@@ -215,7 +216,7 @@ class SwitchDedup:
     delivered (same payload, counted) is dropped. ``subscriptions``: their ids."""
 
     def __init__(self, *subscriptions: int) -> None:
-        self._seen: Dict[int, Counter] = {s: Counter() for s in subscriptions}
+        self._seen: dict[int, Counter] = {s: Counter() for s in subscriptions}
 
     def first_delivery(self, subscription: int, data: bytes) -> bool:
         """True when this delivery of ``data`` by ``subscription`` is to be written (counted);
@@ -231,9 +232,9 @@ class SwitchDedup:
         return True
 
 
-def wanted_topics(topics: Union[None, Sequence[str], Mapping[str, str]],
+def wanted_topics(topics: None | Sequence[str] | Mapping[str, str],
                   resolve: Callable[[str], str],
-                  cell_topics: Mapping[str, str]) -> Dict[str, Optional[str]]:
+                  cell_topics: Mapping[str, str]) -> dict[str, str | None]:
     """The topics to record, full names (``resolve``: the node's name resolution) -> type
     ('pkg/msg/Type'; None: not a cell topic, its type is to be read from the graph).
 
@@ -242,7 +243,7 @@ def wanted_topics(topics: Union[None, Sequence[str], Mapping[str, str]],
     resolved name (in the node's namespace) or by the absolute name itself."""
     if topics is None:
         topics = {name.lstrip("/"): typ for name, typ in cell_topics.items()}
-    cell: Dict[str, str] = {}
+    cell: dict[str, str] = {}
     for name, typ in cell_topics.items():
         cell[resolve(name.lstrip("/"))] = typ
         cell.setdefault(name, typ)
@@ -254,7 +255,7 @@ def wanted_topics(topics: Union[None, Sequence[str], Mapping[str, str]],
 def ready_problems(topics: Sequence[str], counts: Mapping[str, int],
                    matched: Callable[[str], int], publishers: Sequence[Any],
                    subscriptions: Sequence[Any] = (),
-                   published: Optional[Mapping[str, int]] = None) -> List[str]:
+                   published: Mapping[str, int] | None = None) -> list[str]:
     """Why the recorder could still miss a message of ``publishers`` ([] = it cannot).
 
     topics: the recorded topics; counts: messages written per topic; matched(topic): how many
@@ -285,8 +286,8 @@ def ready_problems(topics: Sequence[str], counts: Mapping[str, int],
     return problems
 
 
-def adapted_qos(offers: Sequence[Tuple[bool, bool, int]], transient_by_design: bool,
-                depth: int) -> Tuple[bool, bool, int]:
+def adapted_qos(offers: Sequence[tuple[bool, bool, int]], transient_by_design: bool,
+                depth: int) -> tuple[bool, bool, int]:
     """rosbag2's adaptation of a recording subscription to the publishers there are, each offer
     (best effort, transient local, kept depth): reliable unless a publisher is best effort;
     transient local if every publisher is (then at least twice their kept depth), volatile
@@ -301,7 +302,7 @@ def adapted_qos(offers: Sequence[Tuple[bool, bool, int]], transient_by_design: b
 
 
 def status_summary(coverage: Mapping[str, Any],
-                   counts: Mapping[str, int]) -> Tuple[bool, str, List[Tuple[str, str]]]:
+                   counts: Mapping[str, int]) -> tuple[bool, str, list[tuple[str, str]]]:
     """The recorder's status from its ``coverage`` (BagRecording.coverage.summary()) and
     ``counts``: (a step is missing on a per-step topic, the message, per topic (topic,
     'count=.. missing=.. gaps=..'))."""

@@ -19,6 +19,7 @@ Every wait is bounded; only the process groups made here are killed.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import queue
@@ -28,6 +29,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -90,9 +92,9 @@ class Procs:
     (tools/run_tests.sh) with neither tests/ on its path nor an installed copy to import."""
 
     def __init__(self):
-        self.procs = {}
-        self.logs = {}
-        self.lines = queue.Queue()
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, list[str]] = {}
+        self.lines: queue.Queue = queue.Queue()
         self.t0 = time.monotonic()
 
     def start(self, name, cmd, env=None):
@@ -147,17 +149,13 @@ class Procs:
         )
 
     def close(self):
-        for name, p in self.procs.items():
+        for _name, p in self.procs.items():
             if p.poll() is None:
-                try:
+                with contextlib.suppress(ProcessLookupError):
                     os.killpg(p.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
         for p in self.procs.values():
-            try:
+            with contextlib.suppress(subprocess.TimeoutExpired):
                 p.wait(timeout=EXIT_S)
-            except subprocess.TimeoutExpired:
-                pass
 
 
 def _hog() -> list:
@@ -230,10 +228,10 @@ def _steps_by_topic(bag, raw=False):
     from rrr3_common.stamps import msg_stamp_ns
     from rrr3_recording.bag_io import fallback_typestore
 
-    out = {}
+    out: dict[str, Any] = {}
     with AnyReader([Path(bag)], default_typestore=fallback_typestore()) as reader:
         for conn, _ts, data in reader.messages():
-            m = reader.deserialize(data, conn.msgtype)
+            m: Any = reader.deserialize(data, conn.msgtype)
             topic = conn.topic
             if hasattr(m, "step") and topic != "/simulator/status":
                 step = int(m.step)

@@ -206,10 +206,10 @@ def test_ready_problems_name_each_missing_match_and_message():
     assert ready_problems(["/a"], {"/a": 3}, matched.get, [pub], published={"/a": 3}) == []
     assert ready_problems(["/a"], {"/a": 3}, matched.get, [pub], [other_sub]) == [
         "/a: a publisher matched 1 of 2 subscriptions"]
-    assert ready_problems(["/a"], {}, lambda t: 0, [pub], published={"/a": 2}) == [
+    assert ready_problems(["/a"], {}, lambda _t: 0, [pub], published={"/a": 2}) == [
         "/a: the recorder matched 0 of 1 publishers",
         "/a: 0 of the 2 messages published so far recorded"]
-    assert ready_problems([], {}, lambda t: 0, [pub]) == []   # only recorded topics count
+    assert ready_problems([], {}, lambda _t: 0, [pub]) == []   # only recorded topics count
 
 
 def test_the_qos_follows_the_publishers_as_rosbag2_adapts_it():

@@ -23,7 +23,7 @@ from __future__ import annotations
 import enum
 import secrets
 from dataclasses import dataclass
-from typing import Any, Optional, Union
+from typing import Any
 
 import numpy as np
 
@@ -57,9 +57,9 @@ class TorqueCheck:
     with ``why`` ('not numbers', 'n values instead of 3', 'NaN or inf') and ``size`` (the number
     of values, '?' when they are not numbers)."""
 
-    tau: Optional[np.ndarray]
+    tau: np.ndarray | None
     why: str = ""
-    size: Union[int, str] = 3
+    size: int | str = 3
 
     @property
     def ok(self) -> bool:
@@ -77,7 +77,7 @@ class CommandArbiter:
     (non-zero; None: ``draw_session()``).
     """
 
-    def __init__(self, counters: CommandCounters, session: Optional[int] = None):
+    def __init__(self, counters: CommandCounters, session: int | None = None):
         self.session = draw_session() if session is None else int(session)
         if self.session == 0:
             raise SimError("command arbiter: the session must not be 0 (0 is 'no session')")
@@ -103,7 +103,7 @@ class CommandArbiter:
         """The check of a command's ``effort``; a rejected one is counted
         (``rejected_commands``)."""
         try:
-            tau: Optional[np.ndarray] = np.array(effort, dtype=float)
+            tau: np.ndarray | None = np.array(effort, dtype=float)
         except (TypeError, ValueError):
             tau = None
         if tau is not None and tau.shape == (3,) and np.isfinite(tau).all():

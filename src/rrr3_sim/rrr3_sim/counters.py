@@ -11,7 +11,6 @@ plant.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from typing import Dict
 
 __all__ = ["CommandCounters"]
 
@@ -33,6 +32,6 @@ class CommandCounters:
     missed_commands: int = 0
     resends: int = 0
 
-    def as_dict(self) -> Dict[str, int]:
+    def as_dict(self) -> dict[str, int]:
         """The counters by name (the names the status message and the summary use)."""
         return asdict(self)

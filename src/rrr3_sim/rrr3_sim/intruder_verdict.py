@@ -24,8 +24,9 @@ controller itself); one that leaves the graph without a name stays listed as it 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import List, NamedTuple, Optional, Sequence, Set, Tuple
+from typing import NamedTuple
 
 __all__ = ["Writer", "Check", "IntruderVerdict", "UNKNOWN_NODE", "UNNAMED_CHECKS"]
 
@@ -40,7 +41,7 @@ class Writer(NamedTuple):
 
     node_namespace: str
     node_name: str
-    gid: Tuple[int, ...]
+    gid: tuple[int, ...]
 
     @property
     def name(self) -> str:
@@ -59,8 +60,8 @@ class Check:
     ``names`` as judged (in the graph's order; nameless ones left out while they may still get a
     name) and ``writers``, how many the graph showed."""
 
-    new: Tuple[str, ...]
-    names: Tuple[str, ...]
+    new: tuple[str, ...]
+    names: tuple[str, ...]
     writers: int
 
 
@@ -75,13 +76,13 @@ class IntruderVerdict:
 
     def __init__(self, unnamed_checks: int = UNNAMED_CHECKS):
         self.unnamed_checks = int(unnamed_checks)
-        self.command_publishers: List[str] = []
-        self.intruders: List[str] = []
-        self.paired: Optional[str] = None
+        self.command_publishers: list[str] = []
+        self.intruders: list[str] = []
+        self.paired: str | None = None
         self.session_seen = False
         self._unnamed_in_a_row = 0
         #: endpoint gids of writers reported without a name
-        self._nameless_reported: Set[Tuple[int, ...]] = set()
+        self._nameless_reported: set[tuple[int, ...]] = set()
 
     def note_session_command(self) -> bool:
         """A command of this session answered the current sample; True the first time (pair
@@ -95,7 +96,7 @@ class IntruderVerdict:
         """A command of this session came but the pairing is not made yet (``pair`` first)."""
         return self.paired is None and self.session_seen
 
-    def pair(self, writers: Sequence[Writer]) -> Optional[str]:
+    def pair(self, writers: Sequence[Writer]) -> str | None:
         """Pair with the one writer on the topic; returns ``paired`` ('' for several) once made,
         None while the graph does not show the writers' names yet (call again later). Once made,
         a ``check`` is due (with the graph of that moment)."""

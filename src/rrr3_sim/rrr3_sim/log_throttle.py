@@ -9,7 +9,7 @@ and file on every call, ~0.1 ms here: too dear for a line that may come every st
 from __future__ import annotations
 
 import time
-from typing import Callable, Dict
+from collections.abc import Callable
 
 __all__ = ["LogThrottle", "LOG_THROTTLE_S"]
 
@@ -26,7 +26,7 @@ class LogThrottle:
                  clock: Callable[[], float] = time.monotonic):
         self.period_s = float(period_s)
         self._clock = clock
-        self._next: Dict[str, float] = {}
+        self._next: dict[str, float] = {}
 
     def allow(self, key: str) -> bool:
         """Whether a line of kind ``key`` may go out now (if so, the next one waits a period)."""

@@ -25,7 +25,8 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from typing import Any, Dict, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 from .counters import CommandCounters
 from .intruder_verdict import IntruderVerdict
@@ -59,7 +60,7 @@ class RunReport:
         self.plant = plant
 
     def status(self, step: int, margins: Sequence[float], saturated: bool,
-               message: str = "") -> Dict[str, Any]:
+               message: str = "") -> dict[str, Any]:
         """The status fields at sample ``step``: ``margins`` its singularity margins (the
         smaller one is reported), ``saturated`` the last step's."""
         c = self.counters
@@ -73,7 +74,7 @@ class RunReport:
                 "watchdog_tripped": self.watchdog.tripped,
                 "singularity_margin": float(min(margins)), "message": message}
 
-    def diagnostics(self, margins: Sequence[float]) -> Dict[str, Any]:
+    def diagnostics(self, margins: Sequence[float]) -> dict[str, Any]:
         """The diagnostics values (``DIAGNOSTIC_KEYS``) at a sample with
         singularity ``margins``."""
         c = self.counters
@@ -86,7 +87,7 @@ class RunReport:
                 "singularity_margin": float(min(margins)), "state": self.run.state,
                 "error": self.run.error or ""}
 
-    def summary(self, steps: int, now: float) -> Dict[str, Any]:
+    def summary(self, steps: int, now: float) -> dict[str, Any]:
         """The summary at sample ``steps`` and wall time ``now`` [s] (module docstring)."""
         run, c = self.run, self.counters
         wall = run.wall_time(now)

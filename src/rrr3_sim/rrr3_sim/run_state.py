@@ -22,7 +22,6 @@ The node's steady timer (every ``resend_period``) asks ``tick(now)`` what to do:
 from __future__ import annotations
 
 import enum
-from typing import Optional
 
 from .counters import CommandCounters
 from .errors import SimError
@@ -64,12 +63,12 @@ class RunState:
         self.started = False
         self.clock_running = False
         self.done = False
-        self.error: Optional[str] = None
-        self.halted: Optional[str] = None
+        self.error: str | None = None
+        self.halted: str | None = None
         self.t_created = now
         self.last_progress = now
-        self.t_run: Optional[float] = None
-        self.t_end: Optional[float] = None
+        self.t_run: float | None = None
+        self.t_end: float | None = None
 
     @property
     def stopped(self) -> bool:
@@ -161,7 +160,7 @@ class RunState:
         if self.t_end is None:
             self.t_end = now
 
-    def wall_time(self, now: float) -> Optional[float]:
+    def wall_time(self, now: float) -> float | None:
         """Wall seconds from the first step's origin to the end (or ``now``); None before."""
         if self.t_run is None:
             return None

@@ -58,7 +58,8 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -130,7 +131,7 @@ class _Parameters(NamedTuple):
     robot: RobotParams
     plant_config: PlantConfig
     sensor_config: SensorConfig
-    settings: Dict[str, Any]
+    settings: dict[str, Any]
     validator: ParameterValidator
 
 
@@ -186,7 +187,7 @@ class _Graph:
     def matched(self, w: Any) -> int:
         return w.get_subscription_count()
 
-    def subscribers(self, w: Any) -> List[Subscriber]:
+    def subscribers(self, w: Any) -> list[Subscriber]:
         return [Subscriber(i.node_namespace, i.node_name,
                            i.qos_profile.durability != _TRANSIENT_LOCAL)
                 for i in self._node.get_subscriptions_info_by_topic(w.topic_name)]
@@ -478,11 +479,11 @@ class SimulatorNode(Node):
         self.write_summary()
 
     # ---- the run's summary (I3) ---------------------------------------------------------------
-    def summary(self) -> Dict[str, Any]:
+    def summary(self) -> dict[str, Any]:
         """The run's counters as the summary_path JSON holds them (``RunReport.summary``)."""
         return self._report.summary(self._sensors.step, time.monotonic())
 
-    def write_summary(self) -> Optional[str]:
+    def write_summary(self) -> str | None:
         """Write ``summary()`` to summary_path atomically; returns the path, or None when
         summary_path is ''. An OSError is logged."""
         if not self._summary_path:
@@ -501,7 +502,7 @@ class SimulatorNode(Node):
         super().destroy_node()
 
     # ---- start-up and the steady timer ----------------------------------------------------------
-    def missing_subscribers(self) -> List[str]:
+    def missing_subscribers(self) -> list[str]:
         """What keeps ``required_subscribers`` from being met (``StartGate.missing``) on the
         topics this node publishes. [] when all are there."""
         return self._gate.missing(self._graph, self._publishers_all, self._gate.required)
@@ -575,7 +576,7 @@ class SimulatorNode(Node):
                     and self._hold.late(msg.step, time.monotonic()):
                 self._hold.hold_late(msg.step, self._torque(msg))
 
-    def _command_writers(self) -> List[Writer]:
+    def _command_writers(self) -> list[Writer]:
         return [Writer(i.node_namespace, i.node_name, tuple(i.endpoint_gid))
                 for i in self.get_publishers_info_by_topic(self._sub_cmd.topic_name)]
 
@@ -589,7 +590,7 @@ class SimulatorNode(Node):
             self.get_logger().info(f"paired with {paired} (session {self.session})")
         self.check_command_publishers()
 
-    def check_command_publishers(self) -> List[str]:
+    def check_command_publishers(self) -> list[str]:
         """Graph check (every intruder_check_period [s wall], not per step): the nodes publishing
         on the command topic; every one but the paired controller is an intruder
         (``IntruderVerdict.check``): a warning names it once; status and summary list it.
@@ -668,7 +669,7 @@ class SimulatorNode(Node):
             n += 1
 
     # ---- results ------------------------------------------------------------------------------
-    def history(self) -> Dict[str, np.ndarray]:
+    def history(self) -> dict[str, np.ndarray]:
         """Per-step arrays (keep_history=True): t (N,), pose, pose_dot, disturbance (N, 3) at t_k
         before step k, applied_torque (N, 3) held over [t_k, t_k+1], saturated (N,)."""
         return self._history.arrays()
@@ -679,7 +680,7 @@ class SimulatorNode(Node):
         return self._history.rows()
 
 
-def _on_exit(node: "SimulatorNode", reason: str) -> None:
+def _on_exit(node: SimulatorNode, _reason: str) -> None:
     """run_node's on_exit: the run is over (done, stopped, signal); before the node and its
     writers go, wait (bounded, EXIT_ACK_TIMEOUT_S) until every matched reader acknowledged what
     was published, so that a separate recorder gets the last step (a process that exits at once
@@ -687,7 +688,7 @@ def _on_exit(node: "SimulatorNode", reason: str) -> None:
     wait_for_acks_on_exit(node, node._publishers_all, EXIT_ACK_TIMEOUT_S)
 
 
-def main(args: Optional[list] = None) -> int:
+def main(args: list | None = None) -> int:
     """``ros2 run rrr3_sim simulator [--ros-args ...]``: spin until done (0) or stopped (1); a
     refused start (bad or unknown parameter) exits 2 (rrr3_common.entry_point.run_node)."""
     return run_node(SimulatorNode, "simulator", args, startup_errors=(SimError, ModelError),

@@ -18,8 +18,9 @@ when required names are set); or give up after ``start_wait_timeout`` (0: ``comm
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, List, Mapping, NamedTuple, Optional, Protocol, Sequence, Tuple
+from typing import Any, NamedTuple, Protocol
 
 from .errors import SimError
 
@@ -27,7 +28,7 @@ __all__ = ["Subscriber", "Graph", "StartDecision", "StartGate", "node_names",
            "subscriber_matches"]
 
 
-def node_names(settings: Mapping[str, Any], key: str) -> Tuple[str, ...]:
+def node_names(settings: Mapping[str, Any], key: str) -> tuple[str, ...]:
     """The node names of the string-array setting ``key`` ('name' or '/namespace/name');
     SimError for one that is neither."""
     names = tuple(str(n) for n in settings[key])
@@ -73,8 +74,8 @@ class StartDecision:
     waiting, ``waiting`` (a line to log, throttled, when required names are set) or neither."""
 
     start: bool
-    stop: Optional[str] = None
-    waiting: Optional[str] = None
+    stop: str | None = None
+    waiting: str | None = None
 
 
 class StartGate:
@@ -96,12 +97,12 @@ class StartGate:
             self.bound, self.bound_name = float(command_timeout), "command_timeout"
 
     def missing(self, graph: Graph, writers: Sequence[Any], required: Sequence[str],
-                counts: bool = True) -> List[str]:
+                counts: bool = True) -> list[str]:
         """What keeps the nodes ``required`` from being met on the topics of ``writers``: one
         'name on topic' per required node the graph does not show subscribed to a topic, and
         (with ``counts``) 'topic: n of m subscribers matched' while DDS has not yet matched
         every matchable subscriber the graph shows. [] when all are there."""
-        out: List[str] = []
+        out: list[str] = []
         if not required:
             return out
         for w in writers:
@@ -116,7 +117,7 @@ class StartGate:
                 out.append(f"{topic}: {have} of {need} subscribers matched")
         return out
 
-    def blockers(self, graph: Graph, state: Any, clock: Any, writers: Sequence[Any]) -> List[str]:
+    def blockers(self, graph: Graph, state: Any, clock: Any, writers: Sequence[Any]) -> list[str]:
         """Why the first step may not run yet ([] = it may): ``state`` and ``clock`` are the
         sample and clock writers, ``writers`` every data writer (required_subscribers')."""
         why = []

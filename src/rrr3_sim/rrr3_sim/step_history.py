@@ -7,7 +7,8 @@ applied over [t_k, t_k+1] after the limit, saturated). Nothing is kept when it i
 
 from __future__ import annotations
 
-from typing import Any, Dict, List, Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -22,7 +23,7 @@ class StepHistory:
 
     def __init__(self, keep: bool):
         self.keep = bool(keep)
-        self._rows: Dict[str, List[Any]] = {k: [] for k in HISTORY_KEYS}
+        self._rows: dict[str, list[Any]] = {k: [] for k in HISTORY_KEYS}
 
     def record(self, before: Any, result: Any) -> None:
         """Book a step: ``before`` the sensors of sample k (``t``, ``pose``, ``pose_dot``,
@@ -38,7 +39,7 @@ class StepHistory:
         h["applied_torque"].append(result.applied_torque)
         h["saturated"].append(result.saturated)
 
-    def arrays(self) -> Dict[str, np.ndarray]:
+    def arrays(self) -> dict[str, np.ndarray]:
         """t (N,), pose, pose_dot, disturbance (N, 3) at t_k before step k, applied_torque
         (N, 3) held over [t_k, t_k+1], saturated (N,)."""
         return {k: np.array(v) for k, v in self._rows.items()}

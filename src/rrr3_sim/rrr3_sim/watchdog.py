@@ -11,7 +11,6 @@ simulation time of the first one is kept (``first_trip_time``). The check return
 from __future__ import annotations
 
 import enum
-from typing import Optional
 
 from .errors import SimError
 
@@ -35,10 +34,10 @@ class Watchdog:
         if not timeout > 0:
             raise SimError(f"watchdog: need timeout > 0 s, got {timeout!r}")
         self.timeout = float(timeout)
-        self.last_command: Optional[float] = None
+        self.last_command: float | None = None
         self.tripped = False
         self.trips = 0
-        self.first_trip_time: Optional[float] = None
+        self.first_trip_time: float | None = None
 
     def feed(self, now: float) -> None:
         """A command (or the clock start) at wall time ``now`` [s]."""

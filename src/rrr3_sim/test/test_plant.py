@@ -1,3 +1,5 @@
+"""The plant: its start state, energy balance, integration step, torque commands, sensors,
+configuration errors and the stops at the workspace border and before singularities."""
 import numpy as np
 import pytest
 
@@ -17,7 +19,8 @@ V0 = np.array([0.01, 0.02, 0.05])       # a drift that stays well inside the wor
 
 
 def test_defaults_start_at_rest_at_the_home_pose():
-    """initial_pose [] is robot.yaml's home pose: the plant knows no path (the bringup passes it)."""
+    """initial_pose [] is robot.yaml's home pose: the plant knows no path (the bringup passes
+    it)."""
     pl = Plant()
     np.testing.assert_array_equal(pl.state.pose, pl.robot.home_pose)
     np.testing.assert_allclose(pl.state.pose_dot, 0.0)
@@ -26,7 +29,8 @@ def test_defaults_start_at_rest_at_the_home_pose():
     for _ in range(10):
         pl.step(np.zeros(3))
     np.testing.assert_allclose(pl.state.pose, pl.robot.home_pose, atol=1e-15)
-    moved = Plant(load_plant_config(initial_pose=[0.55, 0.3, -1.9], initial_velocity=[0.01, 0.0, 0.0]))
+    moved = Plant(load_plant_config(initial_pose=[0.55, 0.3, -1.9],
+                                    initial_velocity=[0.01, 0.0, 0.0]))
     np.testing.assert_array_equal(moved.state.pose, [0.55, 0.3, -1.9])
     np.testing.assert_array_equal(moved.state.pose_dot, [0.01, 0.0, 0.0])
 
@@ -42,7 +46,7 @@ def test_the_config_has_no_code_defaults_and_the_plant_imports_no_controller_pac
     assert all(f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
                for f in dataclasses.fields(PlantConfig))
     with pytest.raises(TypeError):
-        PlantConfig(dt=1e-3)
+        PlantConfig(dt=1e-3)  # type: ignore[call-arg]  # the error tested
     for path in Path(rrr3_sim.__file__).parent.glob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)
@@ -95,7 +99,7 @@ def _computed_torque_run(substeps, T=5.0):
     x0, y0, phi0 = robot.home_pose
     w1, w2 = 0.4 * np.pi, 0.8 * np.pi
     traj = []
-    for k in range(int(round(T / pl.config.dt))):
+    for _k in range(int(round(T / pl.config.dt))):
         t = pl.t
         xd = np.array([x0 + 0.1 * np.cos(w1 * t), y0 + 0.1 * np.sin(w2 * t), phi0])
         vd = np.array([-0.1 * w1 * np.sin(w1 * t), 0.1 * w2 * np.cos(w2 * t), 0.0])
@@ -103,7 +107,8 @@ def _computed_torque_run(substeps, T=5.0):
         st = pl.state
         a_ref = ad + 60.0 * (xd - st.pose) + 40.0 * (vd - st.pose_dot)
         M, c, g = model.joint_space_dynamics(st.pose, st.pose_dot)
-        thdd = model.jacobian(st.pose) @ a_ref + model.jacobian_dot(st.pose, st.pose_dot) @ st.pose_dot
+        thdd = (model.jacobian(st.pose) @ a_ref + model.jacobian_dot(st.pose, st.pose_dot)
+                @ st.pose_dot)
         pl.step(M @ thdd + c + g)
         traj.append(pl.state.pose.copy())
     return np.array(traj)
@@ -142,7 +147,7 @@ def test_every_form_of_a_torque_command_steps_the_same():
         r = pl.step(form)
         states.append((pl._s.copy(), r.applied_torque, pl.sensors().joint_acceleration))
     for st in states[1:]:
-        for a, b in zip(states[0], st):
+        for a, b in zip(states[0], st, strict=True):
             assert np.array_equal(a, b)
 
 
@@ -183,7 +188,8 @@ def test_bad_configuration_and_unreachable_start():
 
 def test_leaving_the_workspace_raises_instead_of_nan():
     pl = Plant()
-    pl.reset(np.asarray(pl.robot.home_pose) + [0.1, 0.0, 0.0])  # from here joint 1 alone drives it out of reach
+    # from here joint 1 alone drives it out of reach
+    pl.reset(np.asarray(pl.robot.home_pose) + [0.1, 0.0, 0.0])
     with pytest.raises(PlantStateError, match="undefined"):
         for _ in range(20000):             # bounded: a constant torque drives it out in ~3 s
             pl.step([3.0, 0.0, 0.0])
@@ -205,7 +211,8 @@ def _type2_pose(robot):
 
     from rrr3_model import kinematics as kin
     x0, y0, _ = robot.home_pose
-    det = lambda ph: np.linalg.det(kin.constraint_matrices(robot, [x0, y0, ph])[0])
+    def det(ph):
+        return np.linalg.det(kin.constraint_matrices(robot, [x0, y0, ph])[0])
     return np.array([x0, y0, brentq(det, 2.7, 2.8, xtol=1e-15)])
 
 

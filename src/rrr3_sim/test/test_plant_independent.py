@@ -16,6 +16,7 @@ from rrr3_sim.plant import Plant, load_plant_config
 
 _SRC = Path(__file__).resolve().parents[2] / "rrr3_model" / "test" / "test_independent_dynamics.py"
 _spec = importlib.util.spec_from_file_location("rrr3_independent_multibody", _SRC)
+assert _spec is not None and _spec.loader is not None
 _mbmod = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(_mbmod)
 MultibodyRrr3 = _mbmod.MultibodyRrr3
@@ -36,13 +37,14 @@ def schedule(tau0):
 
 
 def simulate_dae(mb, pose, pose_dot, taus):
-    """(q (STEPS+1, 21), q' (STEPS+1, 21), max constraint residual) of the DAE under the ZOH taus."""
+    """(q (STEPS+1, 21), q' (STEPS+1, 21), max constraint residual) of the DAE under the ZOH
+    taus."""
     q = mb.coordinates(pose)
     qd, _ = mb.velocities(q, pose_dot)
     y = np.concatenate([q, qd])
     Q, QD, res = [q], [qd], 0.0
     for k, tau in enumerate(taus):
-        def rhs(t, y, tau=tau):
+        def rhs(_t, y, tau=tau):
             qdd, _ = mb.accelerations(y[:21], y[21:], tau, baumgarte=BAUMGARTE)
             return np.concatenate([y[21:], qdd])
         sol = solve_ivp(rhs, (k * DT, (k + 1) * DT), y, method="DOP853", rtol=1e-12, atol=1e-13)
@@ -80,7 +82,8 @@ def _errors(mb, sens, Q, QD, taus):
         e["joint_vel"] = max(e["joint_vel"], np.max(np.abs(s.joint_velocity - qd[[2, 5, 8]])))
         if k > 0:
             qdd, _ = mb.accelerations(q, qd, taus[k - 1])
-            e["joint_acc"] = max(e["joint_acc"], np.max(np.abs(s.joint_acceleration - qdd[[2, 5, 8]])))
+            e["joint_acc"] = max(e["joint_acc"],
+                                 np.max(np.abs(s.joint_acceleration - qdd[[2, 5, 8]])))
     return e
 
 
@@ -89,7 +92,7 @@ def case(request):
     robot = load_robot_params(gravity=list(request.param))
     mb = MultibodyRrr3(robot)
     pose = np.asarray(robot.home_pose) + [0.05, -0.03, 0.05]  # a generic pose (margins 0.91, 0.71)
-    pose_dot = np.array([0.0, 0.08 * math.pi, 0.3])         # the butterfly's start velocity + a spin
+    pose_dot = np.array([0.0, 0.08 * math.pi, 0.3])  # the butterfly's start velocity + a spin
     taus = schedule(mb.static_torque(pose))
     Q, QD, res = simulate_dae(mb, pose, pose_dot, taus)
     return robot, mb, pose, pose_dot, taus, Q, QD, res

@@ -3,6 +3,7 @@ formula,
 seeded noise reproducible."""
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -37,7 +38,7 @@ def test_defaults_are_exact_and_return_the_plants_arrays():
     m = SensorModel(cfg, DT)
     arrays = tuple(np.arange(3.0) + i for i in range(4))
     out = m.measure(0, *arrays)
-    assert all(o is a for o, a in zip(out, arrays))
+    assert all(o is a for o, a in zip(out, arrays, strict=True))
     plain = Plant(load_plant_config())
     modelled = Plant(load_plant_config(), sensor_model=SensorModel(cfg, DT))
     for _ in range(20):
@@ -77,7 +78,7 @@ def test_encoder_velocity_and_acceleration_differences():
 def test_accelerometer_and_torque_noise_statistics_and_seed():
     n = 20000
     stream = _stream(n)
-    kw = dict(
+    kw: dict[str, Any] = dict(
         acceleration="accelerometer",
         accelerometer_noise_density=0.02,
         accelerometer_bias=[0.5, 0.0, -0.1],

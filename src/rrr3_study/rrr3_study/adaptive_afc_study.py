@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Dict, List, NamedTuple, Optional, Sequence, Tuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -39,17 +40,17 @@ class CaseSet(NamedTuple):
     (None: no ideal), the columns that make a case, the fixed and the adaptive mode, and the
     sweeps whose adaptive runs replace those of ``rows`` (None: ``rows``' own; the back-off)."""
 
-    rows: Tuple[str, ...]
-    ideal: Optional[str]
-    keys: Tuple[str, ...]
+    rows: tuple[str, ...]
+    ideal: str | None
+    keys: tuple[str, ...]
     fixed_mode: str = "flrac_afc"
     adaptive_mode: str = "flrac_aafc"
-    adaptive_rows: Optional[Tuple[str, ...]] = None
+    adaptive_rows: tuple[str, ...] | None = None
 
 
 #: the case sets of the study (payload, disturbance, sensors: the issue's; rac: the ablation;
 #: backoff_*: the contraction tuner with aafc_backoff on against the same fixed runs)
-CASE_SETS: Dict[str, CaseSet] = {
+CASE_SETS: dict[str, CaseSet] = {
     "payload": CaseSet(("aafc_payload",), "aafc_ideal_payload", (_PAY,)),
     "disturbance": CaseSet(("aafc_undisturbed", "aafc_frequency_20", "aafc_frequency_40"),
                            "aafc_ideal", (_AMP, _OM)),
@@ -62,14 +63,14 @@ CASE_SETS: Dict[str, CaseSet] = {
 }
 #: the disturbance (and the mode) of a spec that does not sweep it (aafc_undisturbed:
 #: amplitude 0)
-_FIXED_COLUMNS: Dict[str, Dict[str, Any]] = {"aafc_undisturbed": {_AMP: 0.0, _OM: 1.0},
+_FIXED_COLUMNS: dict[str, dict[str, Any]] = {"aafc_undisturbed": {_AMP: 0.0, _OM: 1.0},
                   "aafc_frequency_20": {_AMP: 20.0}, "aafc_frequency_40": {_AMP: 40.0},
                   "aafc_rac": {_AMP: 20.0},
                   "aafc_backoff_frequency": {_AMP: 20.0, "mode": "flrac_aafc"},
                   "aafc_backoff_sensors": {"mode": "flrac_aafc"}}
 
 
-def _read(sweeps: Path, names) -> Any:
+def _read(sweeps: Path, names: Any) -> Any:
     import pandas as pd
 
     names = (names,) if isinstance(names, str) else names
@@ -82,7 +83,7 @@ def _read(sweeps: Path, names) -> Any:
     return pd.concat(frames, ignore_index=True)
 
 
-def case_rows(sweeps: Path, cs: CaseSet):
+def case_rows(sweeps: Path, cs: CaseSet) -> Any:
     """The rows of a case set: ``rows``' runs, with the adaptive runs taken from
     ``adaptive_rows`` when given."""
     import pandas as pd
@@ -94,8 +95,8 @@ def case_rows(sweeps: Path, cs: CaseSet):
     return pd.concat([fixed, _read(sweeps, cs.adaptive_rows)], ignore_index=True)
 
 
-def case_summary(rows, ideal, keys: Sequence[str], fixed_mode: str = "flrac_afc",
-                 adaptive_mode: str = "flrac_aafc"):
+def case_summary(rows: Any, ideal: Any, keys: Sequence[str], fixed_mode: str = "flrac_afc",
+                 adaptive_mode: str = "flrac_aafc") -> Any:
     """One row per case (the ``keys`` columns): rms at IN = 0.1, the best fixed IN and its rms,
     the adaptive mode's worst and median rms over the starting INs, worst / best-fixed ratio,
     the starts within 20 % of the best fixed (``within``, of ``starts``), diverged counts, the
@@ -111,9 +112,10 @@ def case_summary(rows, ideal, keys: Sequence[str], fixed_mode: str = "flrac_afc"
         paper = fixed[np.isclose(fixed[_IN], 0.1)]
         ad = g[g["mode"] == adaptive_mode]
         sel = np.ones(0 if ideal is None else len(ideal), dtype=bool)
-        for k, v in zip(keys, case if ideal is not None else ()):
-            sel &= (ideal[k] == v).to_numpy()
-        rec = dict(zip(keys, case))
+        if ideal is not None:
+            for k, v in zip(keys, case, strict=True):
+                sel &= (ideal[k] == v).to_numpy()
+        rec = dict(zip(keys, case, strict=True))
         rec.update({
             "rms_in01_mm": 1e3 * float(paper["rms_pos_err_m"].iloc[0]),
             "best_in": float(best[_IN]),
@@ -142,7 +144,7 @@ def _mm(x: float) -> str:
     return "-" if np.isnan(x) else f"{x:.4f}"
 
 
-def markdown_table(summaries: Dict[str, Any]) -> str:
+def markdown_table(summaries: dict[str, Any]) -> str:
     """The table of docs/adaptive-afc.md from the case summaries (mm, kg m^2, s; "-": no
     model-based run for the case set)."""
     lines = [
@@ -165,7 +167,7 @@ def markdown_table(summaries: Dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _curves(ax, x, df, log_x=False):
+def _curves(ax: Any, x: Any, df: Any, log_x: bool = False) -> None:
     ax.plot(x, df["rms_in01_mm"], "o-", label="FLRAC-AFC, IN = 0.1 (paper)")
     ax.plot(x, df["rms_best_mm"], "s-", label="FLRAC-AFC, best fixed IN of the sweep")
     ax.plot(x, df["rms_aafc_median_mm"], "^-", label="FLRAC-AAFC (online IN), median start")
@@ -178,7 +180,7 @@ def _curves(ax, x, df, log_x=False):
     ax.grid(True, which="both", alpha=0.3)
 
 
-def sweep_figures(summaries: Dict[str, Any], out: Path) -> List[Path]:
+def sweep_figures(summaries: dict[str, Any], out: Path) -> list[Path]:
     """error_vs_payload.png, error_vs_frequency.png (with the back-off when its summary is
     there) and error_vs_frequency_rac.png (when the rac summary is there) in ``out``."""
     import matplotlib
@@ -187,7 +189,7 @@ def sweep_figures(summaries: Dict[str, Any], out: Path) -> List[Path]:
     import matplotlib.pyplot as plt
 
     out.mkdir(parents=True, exist_ok=True)
-    paths: List[Path] = []
+    paths: list[Path] = []
     if "payload" in summaries:
         df = summaries["payload"]
         fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -201,7 +203,7 @@ def sweep_figures(summaries: Dict[str, Any], out: Path) -> List[Path]:
     if "disturbance" in summaries:
         df = summaries["disturbance"]
         fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), sharey=True)
-        for ax, amp in zip(axes, (20.0, 40.0)):
+        for ax, amp in zip(axes, (20.0, 40.0), strict=True):
             d = df[np.isclose(df[_AMP], amp)].sort_values(_OM)
             _curves(ax, d[_OM], d, log_x=True)
             ax.set_xlabel(f"disturbance frequency [rad/s], {amp:g} N m on joint 1")
@@ -239,13 +241,13 @@ def sweep_figures(summaries: Dict[str, Any], out: Path) -> List[Path]:
 
 #: the contraction tuner's options that the issue's aafc_* specs set (issue 12 item 3: first
 #: stairs, pooled measurement, first growth; docs/adaptive-afc.md); the IN figure runs with them too
-ITEM3_OVERRIDES: Dict[str, Any] = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95,
+ITEM3_OVERRIDES: dict[str, Any] = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95,
                                    "aafc_start_step_factor": 2.0}
 
 
 def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.0),
                         payload: float = 0.0,
-                        overrides: Optional[Dict[str, Any]] = None) -> Path:
+                        overrides: dict[str, Any] | None = None) -> Path:
     """inertia_vs_eig.png: the online IN over time from several starting INs (harmonic, 5 s)
     against the eigenvalues of the plant's M along the path and the bound 2 lambda_min; the
     tuner with ``overrides`` (default ITEM3_OVERRIDES, as the specs)."""
@@ -262,7 +264,7 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
     over = {"plant_robot_overrides": {"payload_mass": payload,
                                       "payload_inertia": payload / 8.0 * 0.0817}}
     fig, ax = plt.subplots(figsize=(8, 4.5))
-    eig: Optional[np.ndarray] = None
+    eig: np.ndarray | None = None
     t_e = np.zeros(0)
     for s in starts:
         sc = resolve(dict(mode="flrac_aafc", disturbance="harmonic",
@@ -275,7 +277,7 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
         if eig is None:
             model = Rrr3Model(sc.plant_robot)
             idx = np.arange(0, len(tr.t), 10)
-            masses: List[Any] = [model.joint_space_dynamics(tr.actual_pose[k],
+            masses: list[Any] = [model.joint_space_dynamics(tr.actual_pose[k],
                                                              tr.actual_velocity[k])[0]
                                  for k in idx]
             eig = np.array([np.linalg.eigvalsh(m) for m in masses])

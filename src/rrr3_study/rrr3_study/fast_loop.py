@@ -32,7 +32,7 @@ it before a run).
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, NamedTuple, Union
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -68,7 +68,7 @@ _REC3 = (
 
 
 @njit
-def _finite3_k(a):
+def _finite3_k(a: np.ndarray) -> bool:
     """All three entries of a (3,) finite."""
     return math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
 
@@ -220,12 +220,12 @@ class FastRun(NamedTuple):
     """A run of the compiled loop: the recorded arrays (the Trace's fields but t, ``steps`` long),
     the steps recorded and the run's DivergenceCriterion."""
 
-    arrays: Dict[str, np.ndarray]
+    arrays: dict[str, np.ndarray]
     steps: int
     criterion: Any
 
 
-def run_fast(parts: LoopParts, stray: Any, stop_on_divergence: bool) -> Union[FastRun, str]:
+def run_fast(parts: LoopParts, stray: Any, stop_on_divergence: bool) -> FastRun | str:
     """Run the compiled loop on fresh ``parts`` (their states are used up); returns the FastRun,
     or why the driver does not cover the run (module docstring; the caller runs the reference
     then, on fresh objects)."""
@@ -286,7 +286,7 @@ def run_fast(parts: LoopParts, stray: Any, stop_on_divergence: bool) -> Union[Fa
         return f"a controller fault at step {done} (rejected sample, pose estimate or torque)"
     if code == _PLANT:
         return f"the plant failed or stopped at step {done}"
-    out: Dict[str, np.ndarray] = {k: v[:done] for k, v in rec.items()}
+    out: dict[str, np.ndarray] = {k: v[:done] for k, v in rec.items()}
     out["saturated"], out["near_singularity"], out["singularity_margin"] = (
         saturated[:done], near[:done], margin[:done]
     )

@@ -37,10 +37,11 @@ configuration are built by the Scenario's own checks and kept with it.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import yaml
@@ -174,7 +175,7 @@ class Scenario:
     disturbance: Mapping[str, Any]
     duration: float
     initial_state: str
-    initial_offset: Tuple[float, float, float]
+    initial_offset: tuple[float, float, float]
     controller_overrides: Mapping[str, Any]
     controller_model_overrides: Mapping[str, Any]
     trajectory_overrides: Mapping[str, Any]
@@ -262,7 +263,7 @@ class Scenario:
         # twice (not a field: no key of the scenario, not compared, rebuilt by replace())
         object.__setattr__(self, "_checked", _Checked(spec, plant, controller, sensors))
 
-    def replace(self, **overrides: Any) -> "Scenario":
+    def replace(self, **overrides: Any) -> Scenario:
         """The one way to copy a scenario with some keys replaced (validated again); an unknown
         key raises ScenarioError listing the known ones."""
         known = [f.name for f in dataclasses.fields(self)]
@@ -272,7 +273,7 @@ class Scenario:
         return dataclasses.replace(self, **overrides)
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> "Scenario":
+    def from_dict(cls, data: Mapping[str, Any]) -> Scenario:
         """A Scenario from a mapping (e.g. parsed YAML): unknown keys are refused, missing keys
         take their owners' packaged values (module docstring)."""
         return make_scenario(**dict(data))
@@ -282,7 +283,7 @@ def _base_file() -> Path:
     return Path(str(resources.files("rrr3_study").joinpath("config", "scenario.yaml")))
 
 
-def _read_yaml(path: Path, what: str) -> Dict[str, Any]:
+def _read_yaml(path: Path, what: str) -> dict[str, Any]:
     try:
         data = read_yaml(path) or {}
     except (OSError, yaml.YAMLError) as exc:
@@ -321,7 +322,7 @@ def make_scenario(**fields: Any) -> Scenario:
     return Scenario(**{k: data[k] for k in known})
 
 
-def load_scenario(path: Union[str, Path]) -> Scenario:
+def load_scenario(path: str | Path) -> Scenario:
     """A Scenario from a YAML file of scenario keys (missing keys: see ``make_scenario``)."""
     return make_scenario(**_read_yaml(Path(path), "scenario"))
 
@@ -372,7 +373,7 @@ def sensor_config(scenario: Scenario) -> SensorConfig:
     return _parts(scenario).sensor_config
 
 
-def robot_yaml_overrides(robot: RobotParams) -> Dict[str, Any]:
+def robot_yaml_overrides(robot: RobotParams) -> dict[str, Any]:
     """The robot.yaml keys (RobotParams.to_dict form: lists for triples) in which ``robot`` differs
     from the packaged robot.yaml: what a node's ``robot.*`` parameters must be set to, e.g.
     ``robot_yaml_overrides(plant_robot(sc))`` for the simulator and
@@ -383,7 +384,7 @@ def robot_yaml_overrides(robot: RobotParams) -> Dict[str, Any]:
 
 
 def scenario_trajectory(
-    scenario: Scenario, robot: Optional[RobotParams] = None
+    scenario: Scenario, robot: RobotParams | None = None
 ) -> ButterflyTrajectory:
     """The scenario's desired path: trajectory.yaml plus its trajectory_overrides on ``robot``'s
     home pose (default: the plant's robot, ``plant_robot``)."""
@@ -397,8 +398,8 @@ def scenario_trajectory(
 
 
 def start_state(
-    scenario: Scenario, robot: Optional[RobotParams] = None
-) -> Tuple[np.ndarray, np.ndarray]:
+    scenario: Scenario, robot: RobotParams | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """The plant's start (pose (3,) [m, m, rad], pose_dot (3,) [m/s, m/s, rad/s]) from the
     scenario's trajectory at t = 0: its pose plus initial_offset, and its velocity ('on_path') or
     zero ('rest'). The one place the start is computed: the plant knows no path. robot: default
@@ -406,7 +407,7 @@ def start_state(
     return _start(scenario, scenario_trajectory(scenario, robot))
 
 
-def _start(scenario: Scenario, trajectory: ButterflyTrajectory) -> Tuple[np.ndarray, np.ndarray]:
+def _start(scenario: Scenario, trajectory: ButterflyTrajectory) -> tuple[np.ndarray, np.ndarray]:
     sp0 = trajectory.setpoint(0.0)
     pose = sp0.pose + np.asarray(scenario.initial_offset, dtype=float)
     vel = sp0.velocity.copy() if scenario.initial_state == "on_path" else np.zeros(3)
@@ -415,7 +416,7 @@ def _start(scenario: Scenario, trajectory: ButterflyTrajectory) -> Tuple[np.ndar
 
 def scenario_plant_config(
     scenario: Scenario, dt: float, pose: np.ndarray, velocity: np.ndarray
-) -> "PlantConfig":
+) -> PlantConfig:
     """rrr3_sim's PlantConfig of the scenario: plant.yaml plus plant_overrides, the scenario's
     disturbance, step ``dt`` [s] (the control period), started at ``pose`` (3,) [m, m, rad] and
     ``velocity`` (3,) [m/s, m/s, rad/s] (``start_state``). Raises rrr3_sim's PlantConfigError."""
@@ -437,12 +438,12 @@ def scenarios_dir() -> Path:
     return Path(str(resources.files("rrr3_study").joinpath("config", "scenarios")))
 
 
-def list_scenarios() -> List[str]:
+def list_scenarios() -> list[str]:
     """Names of the packaged scenarios (sorted)."""
     return sorted(p.stem for p in scenarios_dir().glob("*.yaml"))
 
 
-def scenario_path(name_or_path: Union[str, Path]) -> Path:
+def scenario_path(name_or_path: str | Path) -> Path:
     """The YAML file of a packaged scenario name, or the given path if it is a file."""
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml") and p.is_file():
@@ -456,12 +457,12 @@ def scenario_path(name_or_path: Union[str, Path]) -> Path:
     )
 
 
-def resolve_scenario(name_or_path: Union[str, Path]) -> Scenario:
+def resolve_scenario(name_or_path: str | Path) -> Scenario:
     """The Scenario of a packaged name or a YAML path; its ``name`` defaults to the file's stem."""
     return _file_scenario(name_or_path, {})
 
 
-def _file_scenario(name_or_path: Union[str, Path], changes: Mapping[str, Any]) -> Scenario:
+def _file_scenario(name_or_path: str | Path, changes: Mapping[str, Any]) -> Scenario:
     """The Scenario of a packaged name or a YAML path (read once) with ``changes`` (scenario
     keys) in place of the file's; ``name`` (when neither gives one) the file's stem."""
     path = scenario_path(name_or_path)
@@ -500,7 +501,7 @@ class ResolvedScenario:
     trajectory: ButterflyTrajectory
     start_pose: np.ndarray
     start_velocity: np.ndarray
-    plant_config: "PlantConfig"
+    plant_config: PlantConfig
     sensor_config: SensorConfig
     divergence: DivergenceCriterion
     steps: int
@@ -531,12 +532,12 @@ class ResolvedScenario:
 
 #: What ``resolve`` takes: a resolved scenario, a Scenario, a mapping of scenario keys, or a
 #: packaged scenario name or YAML path.
-ScenarioSource = Union[ResolvedScenario, Scenario, Mapping[str, Any], str, Path]
+ScenarioSource = ResolvedScenario | Scenario | Mapping[str, Any] | str | Path
 
 
 def resolve(
     source: ScenarioSource,
-    controller_config: Optional[ControllerConfig] = None,
+    controller_config: ControllerConfig | None = None,
     **changes: Any,
 ) -> ResolvedScenario:
     """The one resolution of a scenario into its parts (ResolvedScenario), each file read once
@@ -564,7 +565,7 @@ def resolve(
     return _resolve(sc, controller_config)
 
 
-def _resolve(scenario: Scenario, cfg: Optional[ControllerConfig]) -> ResolvedScenario:
+def _resolve(scenario: Scenario, cfg: ControllerConfig | None) -> ResolvedScenario:
     checked = _parts(scenario)
     if cfg is None:
         cfg = load_controller_config(overrides=scenario.controller_overrides)

@@ -15,8 +15,9 @@ that y (the heatmap's y must then be the AFC inertia).
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, List, Mapping
+from typing import Any
 
 import matplotlib
 
@@ -52,7 +53,7 @@ def path_tde_bound(scenario_fields: Mapping[str, Any], samples: int = 201) -> fl
     return tde_inertia_bound(np.array(mass))
 
 
-def _numeric(values) -> np.ndarray:
+def _numeric(values: Any) -> np.ndarray:
     out = []
     for v in values:
         if isinstance(v, str):
@@ -65,14 +66,14 @@ def _label(key: str) -> str:
     return _SCALE.get(key, (1.0, key))[1]
 
 
-def _heatmap(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
+def _heatmap(df: Any, fig_spec: Mapping[str, Any], spec: Any, path: Path) -> None:
     x, y, value = fig_spec["x"], fig_spec["y"], fig_spec.get("value", "rms_pos_err_m")
     scale = _SCALE.get(value, (1.0, value))[0]
     xs, ys = _numeric(df[x]), _numeric(df[y])
     ux, uy = np.unique(xs), np.unique(ys)
     grid = np.full((len(uy), len(ux)), np.nan)
     div = np.zeros_like(grid, dtype=bool)
-    for xv, yv, val, d in zip(xs, ys, df[value], df["diverged"]):
+    for xv, yv, val, d in zip(xs, ys, df[value], df["diverged"], strict=True):
         i, j = np.searchsorted(uy, yv), np.searchsorted(ux, xv)
         if bool(d):
             div[i, j] = True
@@ -82,7 +83,7 @@ def _heatmap(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
     cx = np.log10(ux) if fig_spec.get("log_x") else ux
     cy = np.log10(uy) if fig_spec.get("log_y") else uy
 
-    def edges(c):
+    def edges(c: np.ndarray) -> np.ndarray:
         if len(c) == 1:
             return np.array([c[0] - 0.5, c[0] + 0.5])
         mid = 0.5 * (c[1:] + c[:-1])
@@ -127,7 +128,7 @@ def _heatmap(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
     plt.close(fig)
 
 
-def _curve(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
+def _curve(df: Any, fig_spec: Mapping[str, Any], spec: Any, path: Path) -> None:
     x, value, by = fig_spec["x"], fig_spec.get("value", "rms_pos_err_m"), fig_spec.get("by")
     scale = _SCALE.get(value, (1.0, value))[0]
     fig, ax = plt.subplots(figsize=(7.0, 4.5))
@@ -138,7 +139,7 @@ def _curve(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
         vals = np.array(
             [
                 np.nan if (d or v is None) else scale * float(v)
-                for v, d in zip(g[value], g["diverged"])
+                for v, d in zip(g[value], g["diverged"], strict=True)
             ]
         )
         (line,) = ax.plot(
@@ -173,7 +174,7 @@ def _curve(df, fig_spec: Mapping[str, Any], spec, path: Path) -> None:
     plt.close(fig)
 
 
-def sweep_figures(df, spec, folder: Path) -> List[Path]:
+def sweep_figures(df: Any, spec: Any, folder: Path) -> list[Path]:
     """The figures of ``spec.figures`` from the rows ``df`` into ``folder``; returns their paths."""
     paths = []
     for i, f in enumerate(spec.figures):

@@ -25,7 +25,7 @@ def test_flrac_aafc_converges_and_beats_the_papers_in():
 
     model = Rrr3Model(plant_robot(make_scenario(mode="flrac_aafc")))
     masses = [model.joint_space_dynamics(p, v)[0]
-              for p, v in zip(tr.actual_pose[::50], tr.actual_velocity[::50])]
+              for p, v in zip(tr.actual_pose[::50], tr.actual_velocity[::50], strict=True)]
     bound = tde_inertia_bound(np.array(masses))
     assert 0.8 * bound <= m["inertia_final"] <= 1.1 * bound
     assert m["inertia_convergence_s"] < 0.3 and m["inertia_outside_fraction"] < 0.2
@@ -54,6 +54,7 @@ def test_the_schedule_reference_is_the_fixed_in_it_switches_to():
     tr, m = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance=d, duration=0.3,
                                           controller_overrides={**sched,
                                                                 "aafc_schedule_steps": 12}))
+    assert tr.inertia_estimate is not None
     assert np.array_equal(tr.inertia_estimate[:12], np.full((12, 3), 0.1))
     assert np.array_equal(tr.inertia_estimate[12:], np.full((len(tr.t) - 12, 3), 0.6))
     assert not np.array_equal(tr.actual_pose, fixed.actual_pose)

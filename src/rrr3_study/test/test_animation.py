@@ -16,7 +16,8 @@ PARAMS = load_robot_params()
 def _run(duration=1.0, dt=1e-3, err=1e-4):
     h = np.asarray(PARAMS.home_pose)
     t = np.arange(int(round(duration / dt)) + 1) * dt
-    des = np.column_stack([h[0] + 0.1 * np.cos(0.4 * np.pi * t), h[1] + 0.1 * np.sin(0.8 * np.pi * t),
+    des = np.column_stack([h[0] + 0.1 * np.cos(0.4 * np.pi * t),
+                           h[1] + 0.1 * np.sin(0.8 * np.pi * t),
                            np.full_like(t, h[2])])
     act = des + np.column_stack([err * np.sin(3 * t), err * np.cos(2 * t), 0 * t])
     return t, des, act
@@ -49,7 +50,7 @@ def test_gif_has_one_frame_per_period_and_is_small(tmp_path):
     out = render_animation(t, des, act, tmp_path / "run.gif", PARAMS, fps=10, title="test")
     assert out.is_file() and out.stat().st_size < 2_000_000
     with Image.open(out) as im:
-        assert im.n_frames == 11
+        assert getattr(im, "n_frames", 1) == 11  # a GIF has frames
         assert im.size == (360, 468)
         first = np.asarray(im.convert("RGB")).copy()
         im.seek(10)

@@ -123,7 +123,8 @@ def test_diverged_rows_and_figures(tmp_path):
     )
     df = run_sweep(spec, tmp_path, workers=1, progress=False)
     div = dict(
-        zip(zip(df["controller_overrides.afc_inertia"], df["disturbance.omega"]), df["diverged"])
+        zip(zip(df["controller_overrides.afc_inertia"], df["disturbance.omega"], strict=True),
+            df["diverged"], strict=True)
     )
     assert div == {(0.1, 50.0): False, (0.1, 100.0): False, (0.8, 50.0): True, (0.8, 100.0): True}
     assert all(df.loc[df["diverged"], "steps"] < 300)
@@ -192,6 +193,11 @@ def test_interrupted_sweep_keeps_the_finished_rows(tmp_path, monkeypatch):
     assert len(read_sweep(tmp_path)) == 2
     monkeypatch.setattr(sweep_mod, "run_sweep_row", real)
     calls.clear()
-    monkeypatch.setattr(sweep_mod, "run_sweep_row", lambda run: calls.append(run) or real(run))
+
+    def counted(run):
+        calls.append(run)
+        return real(run)
+
+    monkeypatch.setattr(sweep_mod, "run_sweep_row", counted)
     df = run_sweep(spec, tmp_path, workers=1, progress=False)
     assert len(df) == 4 and len(calls) == 2
