@@ -36,9 +36,17 @@ if TOOLS not in sys.path:
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
-if not os.environ.get("ROS_DOMAIN_ID", "").strip():
-    # pytest run directly (tools/run_tests.sh sets one): a domain locked for this session's life,
-    # so concurrent sessions on one machine never share it (rrr3_bringup.isolation)
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # a pytest-xdist worker (tools/run_tests.sh runs this suite so): a domain of the worker's own,
+    # locked for its life, whatever ROS_DOMAIN_ID the controlling pytest process was given (that
+    # one is held by the controller), so the workers of one run never see each other's graphs
+    from rrr3_bringup.isolation import isolate
+
+    os.environ.pop("ROS_DOMAIN_ID", None)
+    isolate()
+elif not os.environ.get("ROS_DOMAIN_ID", "").strip():
+    # pytest run directly: a domain locked for this session's life, so concurrent sessions on
+    # one machine never share it (rrr3_bringup.isolation)
     from rrr3_bringup.isolation import isolate
 
     isolate()
@@ -116,6 +124,66 @@ def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
     if "workspace_executable" in metafunc.fixturenames:
         exes = installed_executables()
         metafunc.parametrize("workspace_executable", exes, ids=[f"{p}/{e}" for p, e in exes])
+
+
+#: Under pytest-xdist (tools/run_tests.sh): the tests, or xdist groups, that the workers start
+#: first, the longest first (``pytest --durations``; docs/testing.md). A worker that took one of
+#: them last would end the run alone; started first, they run beside the many short tests. Node-id
+#: prefixes relative to this folder; the other tests follow in collection order. A scheduling
+#: hint: every collected test runs either way.
+START_FIRST = (
+    "test_core_purity.py",
+    "test_isolation.py::test_two_reproduce_runs_at_once_give_the_solo_results",
+    "test_clean_stop.py",
+    "test_reproduction.py",
+    "test_simulator_processes.py::test_a_stray_process_on_the_command_topic_is_refused",
+    "test_isolation.py::test_two_namespaced_cells_side_by_side_on_one_domain",
+    "test_controller_name.py",
+    "test_cell_processes.py::test_a_short_lockstep_run_with_the_launch_files_parameters",
+    "test_executables.py::test_executable_starts_and_stops_cleanly[rrr3_bringup/",
+    "test_stray_burst.py",
+    "test_cell_processes.py",
+    "test_graph_processes.py",
+    "test_standard_outputs.py",
+    "test_cell_stop.py",
+    "test_graph.py::test_lockstep_graph_equals_the_ros_free_closed_loop",
+    "test_simulator_processes.py",
+    "test_exit_acks.py",
+)
+
+
+def _start_rank(nodeid: str) -> int:
+    path, _, name = nodeid.partition("::")
+    rel = f"{os.path.basename(path)}::{name}"
+    return next((k for k, prefix in enumerate(START_FIRST) if rel.startswith(prefix)),
+                len(START_FIRST))
+
+
+#: RRR3_TEST_PHASE (tools/run_tests.sh): 'parallel' runs the tests not marked ``serial`` (the
+#: xdist pool), 'serial' only those (alone, after every other suite); unset: every test.
+PHASES = ("parallel", "serial")
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line(
+        "markers", "serial: judges real-time behaviour (steps on time, a recorder keeping up with "
+        "a 1 kHz graph): tools/run_tests.sh runs it alone, after the parallel suites, not beside "
+        "other tests' processes on the 2 cores")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list) -> None:
+    phase = os.environ.get("RRR3_TEST_PHASE", "")
+    if phase:
+        if phase not in PHASES:
+            raise pytest.UsageError(f"RRR3_TEST_PHASE={phase!r}: not one of {PHASES}")
+        keep, drop = [], []
+        for item in items:
+            serial = item.get_closest_marker("serial") is not None
+            (keep if serial == (phase == "serial") else drop).append(item)
+        config.hook.pytest_deselected(items=drop)
+        items[:] = keep
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # every worker sorts alike: one collection
+        items.sort(key=lambda item: _start_rank(item.nodeid))
 
 
 @pytest.fixture

@@ -13,6 +13,7 @@ a bounded teardown that signals only what the test started, and probe nodes.
 * ``params_file`` / ``node_command``: a node's parameters and command line as launch_ros gives
   them (``--ros-args -r __node:=<name> --params-file <file>``, the file
   ``{'/**': {'ros__parameters': values}}``), the executable resolved as ``ros2 run`` does.
+* ``own_domain()``: a DDS domain locked for one trial (a ``with`` block), released after it.
 
 Not a test module (no ``test_`` prefix); imported by the test modules of tests/ (pytest puts the
 folder on sys.path). The package suites under src/<pkg>/test cannot import it (a suite of their
@@ -26,14 +27,14 @@ import signal
 import subprocess
 import threading
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Self
 
 import yaml
 
 __all__ = ["EXIT_S", "Probe", "Processes", "domain_env", "finish", "kill_group", "node_command",
-           "params_file", "start_in_group", "stop", "wait_until"]
+           "own_domain", "params_file", "start_in_group", "stop", "wait_until"]
 
 #: Default bound of a wait for a process to end after its signal [s wall].
 EXIT_S = 15.0
@@ -49,6 +50,20 @@ def start_in_group(cmd: Sequence[str], env: Mapping[str, str] | None = None,
     file object given as ``stdout``); env: the whole environment (os.environ when None)."""
     return subprocess.Popen(list(cmd), stdout=stdout, stderr=subprocess.STDOUT, text=True,
                             env=None if env is None else dict(env), start_new_session=True)
+
+
+@contextlib.contextmanager
+def own_domain() -> Iterator[int]:
+    """A DDS domain for one trial of a test: locked by this process (rrr3_bringup.isolation) while
+    the ``with`` block runs (its processes and probe end inside it), released afterwards, so that
+    the trials of a long session do not hold a domain each until the session ends."""
+    from rrr3_bringup.isolation import isolate, release
+
+    domain = isolate(environ={}).domain_id
+    try:
+        yield domain
+    finally:
+        release(domain)
 
 
 def domain_env(domain_id: int) -> dict[str, str]:

@@ -152,6 +152,7 @@ def test_a_signal_is_forwarded_and_a_namespace_moves_every_child(tmp_path, signu
     assert "Traceback (most recent call last)" not in log, log[-3000:]
 
 
+@pytest.mark.serial  # the recorder keeps up with a 1 kHz graph in real time
 def test_a_short_realtime_run_records_every_step_through_the_recorders_own_loop(tmp_path):
     """Real time across processes: with realtime_priority 40 the children, once ready, run
     under SCHED_FIFO (where the OS allows it, else the refusal is in run.json) and get the

@@ -17,10 +17,8 @@ import random
 import signal
 from concurrent.futures import ThreadPoolExecutor
 
-from process_support import Probe, Processes, domain_env
+from process_support import Probe, Processes, domain_env, own_domain
 from ros2run import find_executable
-
-from rrr3_bringup.isolation import isolate
 
 TRIALS = 6
 PARALLEL = 2
@@ -41,7 +39,6 @@ def _trial(index: int, tmp_root, executable: str = "cell") -> dict:
     sig = signal.SIGINT if index % 2 == 0 else signal.SIGTERM
     record = index % 4 >= 2
     out = tmp_root / f"cell_{index}"
-    domain = isolate(environ={}).domain_id  # a domain of the trial's own, locked for the session
     if executable == "reproduce":  # its runs are always recorded
         record = True
         cmd = [find_executable("rrr3_bringup", "reproduce"), "--duration", str(DURATION_S),
@@ -51,7 +48,8 @@ def _trial(index: int, tmp_root, executable: str = "cell") -> dict:
                "-p", f"duration:={DURATION_S}", "-p", "scenario:=demo", "-p", "report:=false"]
         if record:
             cmd += ["-p", f"output_dir:={out}", "-p", "record:=true"]
-    with Probe(f"{executable}_stop_probe_{index}", domain) as probe, \
+    # a domain of the trial's own, locked while the trial runs (rrr3_bringup.isolation)
+    with own_domain() as domain, Probe(f"{executable}_stop_probe_{index}", domain) as probe, \
             Processes(domain_env(domain), EXIT_S) as procs:
         step = probe.latest_step(ControllerStatus, "/controller/status")
         procs.start(executable, cmd)

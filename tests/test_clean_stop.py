@@ -31,9 +31,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
-from process_support import Probe, Processes, domain_env
-
-from rrr3_bringup.isolation import isolate
+from process_support import Probe, Processes, domain_env, own_domain
 
 #: (package, executable, node name), in start order.
 NODES = (("rrr3_control", "trajectory", "trajectory"), ("rrr3_control", "controller", "controller"),
@@ -77,11 +75,10 @@ def _trial(timing: str, index: int, tmp_root) -> list:
     rng = random.Random(1000 * TIMINGS.index(timing) + index)
     tmp = tmp_root / f"{timing}_{index}"
     tmp.mkdir()
-    # a DDS domain of its own per trial, locked for this session (rrr3_bringup.isolation)
-    domain = isolate(environ={}).domain_id
     values = _params(timing, tmp)
-    rows: list[list[Any]] = []
-    with Probe(f"clean_stop_probe_{timing}_{index}", domain) as probe, \
+    rows = []
+    # a DDS domain of its own per trial, locked while the trial runs (rrr3_bringup.isolation)
+    with own_domain() as domain, Probe(f"clean_stop_probe_{timing}_{index}", domain) as probe, \
             Processes(domain_env(domain), EXIT_S) as procs:
         last_step = probe.latest_step(ControllerStatus, "/controller/status")
         for pkg, exe_name, name in NODES:

@@ -5,10 +5,15 @@ every module whose name does not end in ``_node`` and is not in ``SHELL_MODULES`
 list of ROS shell modules, docs/architecture.md, "Executables contract"). rrr3_common is ROS-side,
 but only its QoS module and ``entry_point`` (the executables' ``main``) need rclpy: the parameter
 declaration (rcl_interfaces messages, duck-typed node) and the stamps stay importable without it.
-Each is imported in a fresh interpreter (the installed package, as the nodes see it) and that
-interpreter reports whether ``rclpy`` (or any ``rclpy.*``) ended up in ``sys.modules``. The
-subprocesses run two at a time in one session fixture; each module still gets its own test and its
-own verdict.
+Each is imported in a process of its own (the
+installed package, as the nodes see it) and that process reports whether ``rclpy`` (or any
+``rclpy.*``) ended up in ``sys.modules``. The process is forked from a probe server, an
+interpreter that has imported only ``SHARED_IMPORTS`` (numpy, numba, yaml: most of a fresh
+interpreter's import time, paid once per server instead of once per module), none of them a
+watched module (rclpy, rrr3_*, the scipy subpackages of ``LAZY_SCIPY``; the server checks that
+and refuses otherwise), so what a probe reports is what its module's import brought in. Two
+servers, each probing half of the modules one after another, in one module fixture; each module
+still gets its own test and its own verdict.
 """
 from __future__ import annotations
 
@@ -22,23 +27,75 @@ import sys
 
 import pytest
 
+# one xdist worker runs this module: its tests share the module fixture ``probes`` (one import
+# probe per module, computed once)
+pytestmark = pytest.mark.xdist_group("core_purity")
+
 #: ROS shell modules that are not named *_node (they may import rclpy). Keep in step with
 #: docs/architecture.md, "Executables contract".
 SHELL_MODULES = frozenset({"rrr3_common.qos", "rrr3_common.entry_point", "rrr3_common.own_loop",
-                           "rrr3_bringup.cell", "rrr3_bringup.sweep",
+                           "rrr3_bringup.cell", "rrr3_study.sweep",
                            "rrr3_bringup.cell_run", "rrr3_bringup.cell_processes",
                            "rrr3_recording.recorder"})
 PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
             "rrr3_bringup")
 IMPORT_TIMEOUT_S = 120.0
 
-_PROBE = """
-import importlib, json, sys
-importlib.import_module(sys.argv[1])
-print(json.dumps({"rclpy": sorted(m for m in sys.modules if m == 'rclpy' or m.startswith('rclpy.')),
-                  "rrr3": sorted({m.split('.')[0] for m in sys.modules if m.startswith('rrr3_')}),
-                  "scipy": sorted(m for m in sys.modules if m.count('.') == 1
-                                  and m.startswith('scipy.') and not m.startswith('scipy._'))}))
+#: What the probe server imports before it forks the probes: third-party packages that the
+#: probed modules import and that import no watched module (the server refuses otherwise).
+SHARED_IMPORTS = ("numpy", "numba", "yaml")
+
+#: The probe server: ``python -c _SERVER SHARED LAZY MODULE...`` (SHARED and LAZY comma-separated).
+#: It imports SHARED, refuses (exit 3) when that brought in a watched module, then forks one child
+#: per MODULE, one at a time: the child imports MODULE (stdout and stderr into files, killed by
+#: SIGALRM after IMPORT_TIMEOUT_S) and prints what it found; the server prints one JSON line per
+#: module: {"module", "rc", "out", "err"}.
+_SERVER = """
+import importlib, json, os, shutil, signal, sys, tempfile, traceback
+shared, lazy, modules = sys.argv[1].split(","), set(sys.argv[2].split(",")), sys.argv[4:]
+timeout = int(float(sys.argv[3]))
+for name in shared:
+    importlib.import_module(name)
+watched = sorted(m for m in sys.modules if m == "rclpy" or m.startswith(("rclpy.", "rrr3_"))
+                 or m in lazy)
+if watched:
+    print(f"probe server: importing {shared} imported watched modules {watched}", file=sys.stderr)
+    sys.exit(3)
+folder = tempfile.mkdtemp(prefix="core_purity_")
+try:
+    for module in modules:
+        out, err = os.path.join(folder, "out"), os.path.join(folder, "err")
+        sys.stdout.flush()
+        sys.stderr.flush()
+        pid = os.fork()
+        if pid == 0:  # the probe: only what the import of module adds to sys.modules is new
+            code = 1
+            try:
+                signal.alarm(timeout)
+                os.dup2(os.open(out, os.O_WRONLY | os.O_CREAT | os.O_TRUNC), 1)
+                os.dup2(os.open(err, os.O_WRONLY | os.O_CREAT | os.O_TRUNC), 2)
+                importlib.import_module(module)
+                print(json.dumps({
+                    "rclpy": sorted(m for m in sys.modules
+                                    if m == "rclpy" or m.startswith("rclpy.")),
+                    "rrr3": sorted({m.split(".")[0] for m in sys.modules
+                                    if m.startswith("rrr3_")}),
+                    "scipy": sorted(m for m in sys.modules if m.count(".") == 1
+                                    and m.startswith("scipy.") and not m.startswith("scipy._"))}))
+                code = 0
+            except BaseException:
+                traceback.print_exc()
+            finally:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(code)
+        _, status = os.waitpid(pid, 0)
+        rc = os.waitstatus_to_exitcode(status)
+        with open(out) as fo, open(err) as fe:
+            print(json.dumps({"module": module, "rc": rc, "out": fo.read(), "err": fe.read()}),
+                  flush=True)
+finally:
+    shutil.rmtree(folder, ignore_errors=True)
 """
 
 #: scipy's subpackages that only some classes and functions need (the band-limited noise, the
@@ -79,18 +136,29 @@ def _executable_modules() -> list[str]:
 STARTUP_MODULES = _executable_modules()
 
 
-def _probe(module: str) -> tuple[int, str, str]:
-    proc = subprocess.run([sys.executable, "-c", _PROBE, module], capture_output=True, text=True,
-                          timeout=IMPORT_TIMEOUT_S,
+def _probe_all(modules: list[str]) -> dict[str, tuple[int, str, str]]:
+    """module -> (exit code, stdout, stderr) of its probe, from one probe server."""
+    cmd = [sys.executable, "-c", _SERVER, ",".join(SHARED_IMPORTS), ",".join(sorted(LAZY_SCIPY)),
+           str(IMPORT_TIMEOUT_S), *modules]
+    proc = subprocess.run(cmd, capture_output=True, text=True,
+                          timeout=IMPORT_TIMEOUT_S * (len(modules) + 1),
                           env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"})
-    return proc.returncode, proc.stdout, proc.stderr
+    assert proc.returncode == 0, f"probe server: exit {proc.returncode}\n{proc.stderr[-3000:]}"
+    found = {r["module"]: (r["rc"], r["out"], r["err"])
+             for r in map(json.loads, proc.stdout.splitlines())}
+    assert list(found) == list(modules), (modules, proc.stdout[-3000:], proc.stderr[-3000:])
+    return found
+
+
+def _probe(module: str) -> tuple[int, str, str]:
+    return _probe_all([module])[module]
 
 
 @pytest.fixture(scope="module")
 def probes() -> dict[str, tuple[int, str, str]]:
-    with concurrent.futures.ThreadPoolExecutor(max_workers=max(1, min(2, os.cpu_count()
-                                                                      or 1))) as pool:
-        return dict(zip(ALL_MODULES, pool.map(_probe, ALL_MODULES), strict=True))
+    halves = [ALL_MODULES[0::2], ALL_MODULES[1::2]]
+    with concurrent.futures.ThreadPoolExecutor(max_workers=len(halves)) as pool:
+        return {m: r for found in pool.map(_probe_all, halves) for m, r in found.items()}
 
 
 def test_rule_classifies_modules():
@@ -127,7 +195,7 @@ def test_starting_an_executable_does_not_import_the_heavy_scipy_subpackages(modu
 def test_the_executables_are_found():
     assert {"rrr3_sim.simulator_node", "rrr3_control.controller_node",
             "rrr3_control.trajectory_node", "rrr3_recording.recorder",
-            "rrr3_bringup.sweep"} <= set(STARTUP_MODULES), STARTUP_MODULES
+            "rrr3_study.sweep"} <= set(STARTUP_MODULES), STARTUP_MODULES
 
 
 def test_probe_detects_a_scipy_subpackage():

@@ -14,6 +14,10 @@ from rrr3_common.stamps import msg_stamp_ns
 from rrr3_recording.bag_io import read_messages
 from rrr3_study.metrics import METRIC_KEYS, REASON_KEY
 
+# one xdist worker runs this module: its tests share the module fixture ``reproduction`` (one
+# shortened reproduction, six recorded runs)
+pytestmark = pytest.mark.xdist_group("reproduction")
+
 DURATION = 0.56   # s per run: past the 0.5 s settling time of the AFC estimate metric
 STEPS = 560
 DT_NS = 1_000_000  # control period 1 ms

@@ -174,7 +174,8 @@ def test_commands_of_another_session_are_refused_counted_logged_and_never_applie
     # the graph check names the second publisher (and only it: the echo controller is paired)
     assert sim.intruders == ["/stray_publisher"], sim.intruders
     assert sim.command_publishers == ["/echo_controller", "/stray_publisher"]
-    assert ctl.lines("intruder(s) /stray_publisher")
+    # the log line travels on /rosout: awaited (bounded), as the other log lines here
+    spin_until(exe, lambda: ctl.lines("intruder(s) /stray_publisher"), 5.0, "the intruder log line")
     spin_until(exe, lambda: any(s.intruders for s in ctl.statuses), 5.0, "a status with intruders")
     assert [list(s.intruders) for s in ctl.statuses if s.intruders][-1] == ["/stray_publisher"]
     data = json.loads(summary.read_text())
@@ -243,7 +244,7 @@ def test_a_nameless_intruder_is_reported_then_listed_once_under_its_name(graph):
     assert sim.intruders == [placeholder]
     graph_shows(writer(2, "stray"))
     assert sim.intruders == ["/stray"], sim.intruders
-    assert ctl.lines("intruder(s) /stray")
+    spin_until(exe, lambda: ctl.lines("intruder(s) /stray"), 5.0, "the intruder log line")
     # 2. a second writer of /stray, nameless for too long, then named /stray: listed once
     graph_shows(writer(2, "stray"), writer(3), checks=UNNAMED_CHECKS + 2)
     assert sim.intruders == ["/stray", placeholder]
@@ -373,6 +374,7 @@ def test_start_wait_timeout_bounds_the_start_up_wait_instead_of_command_timeout(
     assert "required_clock_subscribers never_clk on /clock" in sim.error, sim.error
 
 
+@pytest.mark.serial  # 1 kHz in real time: "at most a share of the steps are late"
 def test_realtime_holds_the_start_state_until_step_0_is_answered(graph, tmp_path):
     """Realtime: while the controller is silent the simulator publishes sample 0 (and /clock 0)
     again every resend_period, steps nothing and trips no watchdog; the first answer to step 0

@@ -33,6 +33,10 @@ from rrr3_recording.bag_io import (
 )
 from rrr3_study.scenario import resolve_scenario, scenario_trajectory
 
+# one xdist worker runs this module: its tests share the module fixtures ``bag`` and ``msgs``
+# (one recorded cell run)
+pytestmark = pytest.mark.xdist_group("standard_outputs")
+
 NEW_TOPICS = {"/robot_markers": "visualization_msgs/msg/MarkerArray",
               "/platform/pose": "geometry_msgs/msg/PoseStamped",
               "/setpoint/pose": "geometry_msgs/msg/PoseStamped",

@@ -10,8 +10,9 @@ two such runs on one machine never see each other's topics:
   from their PID, tests/conftest.py; 232 is the largest id Fast DDS's default port mapping
   allows) is taken, starting from one derived from the process id, and held with an exclusive
   ``flock`` on ``/tmp/rrr3_dds_domain_<id>.lock`` for the life of the process (the kernel drops
-  the lock when the process ends, however it ends: no stale locks). A domain whose lock another
-  live process holds is skipped, so two concurrent runs never share one;
+  the lock when the process ends, however it ends: no stale locks), or until ``release()`` (a
+  test's run that has ended). A domain whose lock another live process holds is skipped, so two
+  concurrent runs never share one;
 * ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (unless set): discovery stays on this host.
 
 Child processes inherit the environment (``cell_processes`` children, ``make bench``'s scripts
@@ -30,7 +31,7 @@ from dataclasses import dataclass
 from .errors import IsolationError
 
 __all__ = ["DOMAINS", "LOCK_DIR", "Isolation", "IsolationError", "choose_domain", "isolate",
-           "main"]
+           "main", "release"]
 
 #: Domain ids this module hands out.
 DOMAINS = range(101, 233)
@@ -103,6 +104,15 @@ def isolate(domain_id: int = -1, environ: MutableMapping[str, str] | None = None
             return Isolation(domain, "own", _lock_path(domain, lock_dir))
     raise IsolationError(f"no free DDS domain in {DOMAINS.start}..{DOMAINS[-1]} (every "
                          f"{LOCK_DIR}/rrr3_dds_domain_*.lock is held)")
+
+
+def release(domain_id: int) -> None:
+    """Give up the lock this process holds on ``domain_id`` (taken by isolate() for a run that
+    has ended, every process of it gone), so that another run may take the domain; a domain this
+    process does not hold is left alone."""
+    fd = _HELD.pop(domain_id, None)
+    if fd is not None:
+        os.close(fd)
 
 
 def choose_domain(executable: str, refused: int,

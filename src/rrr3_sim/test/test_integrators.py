@@ -3,15 +3,12 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rrr3_model import jit
 from rrr3_sim.plant import Plant
-
-_SRC = Path(__file__).resolve().parents[2]
 
 _SCRIPT = r"""
 import json, numpy as np
@@ -27,20 +24,30 @@ print(json.dumps({"jit": jit.JIT_ENABLED, "s": list(pl._s), "thdd": list(s.joint
 """
 
 
-def _run(no_jit: bool) -> dict:
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(_SRC / "rrr3_model"),
-                                                       str(_SRC / "rrr3_sim"),
-                                                      os.environ.get("PYTHONPATH", "")]))
-    env["RRR3_NO_JIT"] = "1" if no_jit else "0"
-    out = subprocess.run([sys.executable, "-c", _SCRIPT], env=env, capture_output=True, text=True,
-                         timeout=300, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+def _run_both() -> tuple:
+    """The results of _SCRIPT interpreted (RRR3_NO_JIT=1) and compiled, both processes at once,
+    on the installed packages (as the nodes and the rest of this suite import them)."""
+    procs = [subprocess.Popen([sys.executable, "-c", _SCRIPT], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True,
+                              env=dict(os.environ, RRR3_NO_JIT=flag))
+             for flag in ("1", "0")]
+    outs = []
+    try:
+        for p in procs:
+            out, err = p.communicate(timeout=300)
+            assert p.returncode == 0, err[-3000:]
+            outs.append(json.loads(out.strip().splitlines()[-1]))
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=30)
+    return tuple(outs)
 
 
 @pytest.mark.skipif(not jit.JIT_ENABLED, reason="numba not installed: only the Python path exists")
 def test_jit_and_pure_python_paths_agree():
-    pure = _run(no_jit=True)
-    comp = _run(no_jit=False)
+    pure, comp = _run_both()
     assert pure["jit"] is False and comp["jit"] is True
     np.testing.assert_allclose(comp["s"], pure["s"], rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(comp["thdd"], pure["thdd"], rtol=1e-10, atol=1e-12)

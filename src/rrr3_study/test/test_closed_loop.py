@@ -18,6 +18,9 @@ from rrr3_study.scenario import load_scenario, make_scenario
 
 SHORT = 1.0  # [s] per run: keeps the suite fast; the 5 s table is in docs/control.md
 
+# one xdist worker runs this module: its tests share the module fixture ``runs`` (12 runs)
+pytestmark = pytest.mark.xdist_group("closed_loop")
+
 
 @pytest.fixture(scope="module")
 def runs():
