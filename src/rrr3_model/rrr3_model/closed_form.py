@@ -124,14 +124,15 @@ LEG_SIZE = 12
 
 
 @njit
-def _wrap(a):
+def _wrap(a: Any) -> Any:
     """Angle a [rad] wrapped to [-pi, pi) (floats, or numpy arrays when run interpreted:
     ``kinematics.wrap_angle`` is this function on arrays)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @njit
-def _platform_joint(x, y, phi, p, i):
+def _platform_joint(x: float, y: float, phi: float, p: np.ndarray,
+                    i: int) -> tuple[float, float, float, float]:
     """Platform joint i, P_i = (x, y) - l3 (cos phi_i, sin phi_i) (A.4-A.5), and (cos phi_i,
     sin phi_i) of phi_i = phi + offset_i (A.6-A.8): (px, py, cos phi_i, sin phi_i)."""
     cph = math.cos(phi + p[P_OFF + i])
@@ -140,20 +141,20 @@ def _platform_joint(x, y, phi, p, i):
 
 
 @njit
-def _elbow(ct, st, p, i):
+def _elbow(ct: float, st: float, p: np.ndarray, i: int) -> tuple[float, float]:
     """Elbow i, E_i = O_i + l1 (cos theta_i, sin theta_i), from ct, st = cos, sin theta_i."""
     return p[P_OX + i] + p[P_L1] * ct, p[P_OY + i] + p[P_L1] * st
 
 
 @njit
-def _a_phi(wx, wy, cph, sph, l3):
+def _a_phi(wx: float, wy: float, cph: float, sph: float, l3: float) -> float:
     """A_i2 = l3 (w_x sin phi_i - w_y cos phi_i), the phi entry of row i of A (A_i0, A_i1 =
     w_x, w_y) in A x' = B theta'."""
     return l3 * (wx * sph - wy * cph)
 
 
 @njit
-def _b_diag(wx, wy, ct, st, l1):
+def _b_diag(wx: float, wy: float, ct: float, st: float, l1: float) -> float:
     """B_ii = l1 (u_theta x w) = l1 (w_y cos theta_i - w_x sin theta_i) (planar cross product,
     u_theta = (cos theta_i, sin theta_i)), the diagonal of B in A x' = B theta'."""
     return l1 * (wy * ct - wx * st)
@@ -188,7 +189,8 @@ def leg_terms(x: float, y: float, phi: float, p: np.ndarray, i: int,
 
 
 @njit
-def _leg_row(px, py, cph, sph, theta, p, i, out):
+def _leg_row(px: float, py: float, cph: float, sph: float, theta: float, p: np.ndarray, i: int,
+             out: np.ndarray) -> float:
     """The row out (LEG_SIZE,) of ``leg_terms`` for leg i with platform joint (px, py), (cos, sin)
     phi_i = (cph, sph) and active angle theta (the inverse kinematics', or any); returns b_ii."""
     ct = math.cos(theta)
@@ -212,7 +214,7 @@ def _leg_row(px, py, cph, sph, theta, p, i, out):
 
 
 @njit
-def _jacobian_row(lt, b, J, i):
+def _jacobian_row(lt: np.ndarray, b: float, J: np.ndarray, i: int) -> None:
     """Row i of J = B^-1 A (Eq. 1) from leg i's row lt of ``leg_terms`` and its b_ii."""
     J[i, 0] = lt[7] / b
     J[i, 1] = lt[8] / b
@@ -220,13 +222,14 @@ def _jacobian_row(lt, b, J, i):
 
 
 @njit
-def _row_rate(J, i, xd, yd, phid):
+def _row_rate(J: np.ndarray, i: int, xd: float, yd: float, phid: float) -> float:
     """theta_i' = J_i x' (row i of Eq. 1) along x' = (xd, yd, phid)."""
     return J[i, 0] * xd + J[i, 1] * yd + J[i, 2] * phid
 
 
 @njit
-def _leg_rates(lt, thd, xd, yd, phid, p):
+def _leg_rates(lt: np.ndarray, thd: float, xd: float, yd: float, phid: float,
+               p: np.ndarray) -> tuple[float, float, float, float]:
     """Time derivatives along x' = (xd, yd, phid) of leg i (row lt of ``leg_terms``) turning at
     theta_i' = thd: (w_x', w_y', A_i2', B_ii') with w' = P_i' - E_i', P_i' = (x', y') + l3 phi'
     (sin phi_i, -cos phi_i), E_i' = l1 theta_i' (-sin theta_i, cos theta_i); A_i0' = w_x',
@@ -267,7 +270,8 @@ def dynamics_terms(s: np.ndarray, p: np.ndarray, J: np.ndarray, jdxd: np.ndarray
 
 
 @njit
-def leg_rows(x, y, phi, p, LT, B, ST):
+def leg_rows(x: float, y: float, phi: float, p: np.ndarray, LT: np.ndarray, B: np.ndarray,
+             ST: np.ndarray) -> None:
     """``leg_terms`` of the three legs at one pose: LT (3, LEG_SIZE) the rows ``out``, B (3,) the
     b_ii, ST (3,) int64 the statuses (a leg that cannot be assembled leaves its row as it was).
     The margins, J and J_dot of ``control_terms`` read their legs from here, computed once (the
@@ -297,7 +301,8 @@ def _any_unreachable(ST: np.ndarray) -> int:
 
 
 @njit
-def _twists(s, p, J, jdxd, theta, thetad, lt, T, Tb):
+def _twists(s: np.ndarray, p: np.ndarray, J: np.ndarray, jdxd: np.ndarray, theta: np.ndarray,
+            thetad: np.ndarray, lt: np.ndarray, T: np.ndarray, Tb: np.ndarray) -> int:
     """The NOC twists at state s (6,): the twist map T (21, 3), body twists [omega, v_x, v_y] at
     the centres of mass = T x' (bodies: active links 1-3, passive links 4-6, platform 7; units
     1/m, 1, m), and the bias Tb (21,) = T_dot x' (the twist rates when x'' = 0). Also writes J
@@ -363,7 +368,7 @@ def _twists(s, p, J, jdxd, theta, thetad, lt, T, Tb):
 
 
 @njit
-def twist_terms(s, p, T, Tb):
+def twist_terms(s: np.ndarray, p: np.ndarray, T: np.ndarray, Tb: np.ndarray) -> int:
     """The twist map T (21, 3) and the twist bias Tb (21,) = T_dot x' at state s (6,) (``_twists``;
     the rows of ``dynamics.twist_map`` / ``twist_bias``). Returns the status code."""
     return _twists(s, p, np.empty((3, 3)), np.empty(3), np.empty(3), np.empty(3),
@@ -371,7 +376,9 @@ def twist_terms(s, p, T, Tb):
 
 
 @njit
-def _dynamics_terms(s, p, J, jdxd, Mx, cx, gx, theta, thetad, lt, T, Tb):
+def _dynamics_terms(s: np.ndarray, p: np.ndarray, J: np.ndarray, jdxd: np.ndarray, Mx: np.ndarray,
+                    cx: np.ndarray, gx: np.ndarray, theta: np.ndarray, thetad: np.ndarray,
+                    lt: np.ndarray, T: np.ndarray, Tb: np.ndarray) -> int:
     """``dynamics_terms`` with its scratch arrays given: lt (LEG_SIZE,), T (21, 3), Tb (21,)
     (fully written before they are read, so reusing them changes no number). Mx = T^T Mtot T,
     cx = T^T Mtot Tb, gx = -T^T W^g, summed body by body (platform first)."""
@@ -586,7 +593,7 @@ def margin_terms(x: float, y: float, phi: float, p: np.ndarray, out: np.ndarray)
 
 
 @njit
-def _leg_joint_angles(lt, phi, p, i, q9):
+def _leg_joint_angles(lt: np.ndarray, phi: float, p: np.ndarray, i: int, q9: np.ndarray) -> None:
     """The three joint angles of leg i into q9 (9,) (``joint_angle_terms``' convention) from its
     row lt of ``leg_terms``: theta_i, the link-2 direction relative to link 1, the platform ray's
     relative to link 2."""
@@ -619,7 +626,7 @@ def joint_angle_terms(s: np.ndarray, p: np.ndarray, q9: np.ndarray, thetad: np.n
 
 
 @njit
-def platform_joint_terms(pose, p, P):
+def platform_joint_terms(pose: np.ndarray, p: np.ndarray, P: np.ndarray) -> None:
     """The platform joints P (3, 2) [m] at pose (3,) (A.4-A.5)."""
     for i in range(3):
         px, py, _c, _s = _platform_joint(pose[0], pose[1], pose[2], p, i)
@@ -628,7 +635,7 @@ def platform_joint_terms(pose, p, P):
 
 
 @njit
-def elbow_terms(theta, p, E):
+def elbow_terms(theta: np.ndarray, p: np.ndarray, E: np.ndarray) -> None:
     """The elbows E (3, 2) [m] for the active angles theta (3,) [rad]."""
     for i in range(3):
         ex, ey = _elbow(math.cos(theta[i]), math.sin(theta[i]), p, i)
@@ -637,7 +644,7 @@ def elbow_terms(theta, p, E):
 
 
 @njit
-def loop_closure_terms(pose, theta, p, F):
+def loop_closure_terms(pose: np.ndarray, theta: np.ndarray, p: np.ndarray, F: np.ndarray) -> None:
     """The loop-closure residuals F (3,) = |P_i - E_i|^2 - l2^2 [m^2] at pose (3,) and theta
     (3,) (the residual of the direct kinematics' Newton)."""
     ex = np.empty(3)
@@ -648,7 +655,8 @@ def loop_closure_terms(pose, theta, p, F):
 
 
 @njit
-def constraint_terms(pose, theta, p, A, b):
+def constraint_terms(pose: np.ndarray, theta: np.ndarray, p: np.ndarray, A: np.ndarray,
+                     b: np.ndarray) -> None:
     """A (3, 3) and the diagonal b (3,) of B in A x' = B theta' at pose (3,) and the active
     angles theta (3,) (any: A and B as functions of both)."""
     lt = np.empty(LEG_SIZE)
@@ -661,7 +669,7 @@ def constraint_terms(pose, theta, p, A, b):
 
 
 @njit
-def legs_jacobian(LT, B, J):
+def legs_jacobian(LT: np.ndarray, B: np.ndarray, J: np.ndarray) -> None:
     """J (3, 3) = B^-1 A (Eq. 1) from the legs LT (3, LEG_SIZE), B (3,) of ``leg_rows`` (no leg
     singular)."""
     for i in range(3):
@@ -669,7 +677,8 @@ def legs_jacobian(LT, B, J):
 
 
 @njit
-def legs_jacobian_dot(LT, B, pose_dot, p, J, Jd):
+def legs_jacobian_dot(LT: np.ndarray, B: np.ndarray, pose_dot: np.ndarray, p: np.ndarray,
+                      J: np.ndarray, Jd: np.ndarray) -> None:
     """J (3, 3) (Eq. 1) and J_dot (3, 3) along pose_dot (3,) (Eq. 7) from the legs of
     ``leg_rows`` (no leg singular): the formulas of ``jacobian_dot_terms``."""
     legs_jacobian(LT, B, J)
@@ -677,7 +686,8 @@ def legs_jacobian_dot(LT, B, pose_dot, p, J, Jd):
 
 
 @njit
-def legs_constraint_rates(LT, B, pose_dot, p, A_dot, b_dot):
+def legs_constraint_rates(LT: np.ndarray, B: np.ndarray, pose_dot: np.ndarray, p: np.ndarray,
+                          A_dot: np.ndarray, b_dot: np.ndarray) -> None:
     """A_dot (3, 3) and b_dot (3,): the time derivatives of A and b along pose_dot (3,) with
     theta' = J x' (``_leg_rates``), from the legs of ``leg_rows`` (no leg singular)."""
     J = np.empty((3, 3))
@@ -692,7 +702,7 @@ def legs_constraint_rates(LT, B, pose_dot, p, A_dot, b_dot):
 
 
 @njit
-def legs_joint_angles(LT, phi, p, q9):
+def legs_joint_angles(LT: np.ndarray, phi: float, p: np.ndarray, q9: np.ndarray) -> None:
     """The nine joint angles q9 (9,) (``joint_angle_terms``' convention) from the legs of
     ``leg_rows`` at a pose of orientation phi (singular legs included)."""
     for i in range(3):
@@ -700,7 +710,8 @@ def legs_joint_angles(LT, phi, p, q9):
 
 
 @njit
-def legs_joint_rates(LT, B, pose_dot, theta_dot, measured, p, out):
+def legs_joint_rates(LT: np.ndarray, B: np.ndarray, pose_dot: np.ndarray, theta_dot: np.ndarray,
+                     measured: bool, p: np.ndarray, out: np.ndarray) -> None:
     """The rates out (9,) of the nine joint angles [rad/s] along pose_dot (3,), from the legs of
     ``leg_rows``: the active rates theta_dot (3,) if measured, else J x' (then no leg may be
     singular); the link-2 direction turns at (w x w') / |w|^2 (w' of ``_leg_rates``), so the
@@ -721,7 +732,7 @@ def legs_joint_rates(LT, B, pose_dot, theta_dot, measured, p, out):
 
 
 @njit
-def legs_margins(LT, B, p, out):
+def legs_margins(LT: np.ndarray, B: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
     """The singularity margins out (2,) of ``margin_terms`` from the legs of ``leg_rows`` (every
     leg assembled, singular ones included)."""
     Ah = np.empty((3, 3))
@@ -919,7 +930,8 @@ def jacobian_dot_terms(x: float, y: float, phi: float, xd: float, yd: float, phi
 
 
 @njit
-def _jacobian_dot_legs(LT, B, J, xd, yd, phid, p, Jd):
+def _jacobian_dot_legs(LT: np.ndarray, B: np.ndarray, J: np.ndarray, xd: float, yd: float,
+                       phid: float, p: np.ndarray, Jd: np.ndarray) -> None:
     """``jacobian_dot_terms`` from the legs LT, B of the pose (``leg_rows``, all OK) and their J:
     J_dot = B^-1 (A_dot - B_dot J)."""
     for i in range(3):

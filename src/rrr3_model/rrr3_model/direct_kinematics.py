@@ -37,7 +37,7 @@ __all__ = ["direct_kinematics", "direct_kinematics_packed", "direct_kinematics_e
            "assembly_modes", "newton_polish", "elimination_function"]
 
 
-def _inputs(theta, seed):
+def _inputs(theta: ArrayLike, seed: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """theta, seed as contiguous float arrays (3,); DirectKinematicsError unless both are 3 finite
     numbers."""
     th = np.ascontiguousarray(theta, dtype=float)
@@ -54,8 +54,9 @@ def _inputs(theta, seed):
 _NEWTON_MAX_STEP = 0.05
 
 
-def newton_polish(params: RobotParams, theta, seed, tol: float = 1e-13, max_iter: int = 50,
-                  max_step: float = _NEWTON_MAX_STEP):
+def newton_polish(params: RobotParams, theta: ArrayLike, seed: ArrayLike, tol: float = 1e-13,
+                  max_iter: int = 50, max_step: float = _NEWTON_MAX_STEP
+                  ) -> tuple[np.ndarray, bool, int]:
     """Newton iteration on F(x) = 0 from seed (3,); returns (pose (3,), converged, iterations).
 
     tol: convergence when max |F_i| < tol * l2^2 and the last step < 1e-12 m; max_step [m] caps the
@@ -93,7 +94,8 @@ def direct_kinematics_error(status: int, theta: np.ndarray, seed: np.ndarray, x:
     return cf.status_error(status, seed)
 
 
-def direct_kinematics_packed(p: np.ndarray, theta, seed, max_jump: float, check_mode: bool,
+def direct_kinematics_packed(p: np.ndarray, theta: ArrayLike, seed: ArrayLike, max_jump: float,
+                             check_mode: bool,
                              tol: float, max_iter: int, max_step: float,
                              info: np.ndarray | None = None) -> np.ndarray:
     """``direct_kinematics`` on the packed parameters p (``closed_form.pack_params``): the kernel

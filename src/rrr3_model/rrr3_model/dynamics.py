@@ -59,13 +59,15 @@ def gravity_wrench(params: RobotParams) -> np.ndarray:
     return np.column_stack([np.zeros(7), m * g[0], m * g[1]]).ravel()
 
 
-def _state(params: RobotParams, pose, pose_dot):
+def _state(params: RobotParams, pose: ArrayLike,
+           pose_dot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """(s (6,), p) at a pose where J is defined (UnreachablePoseError, SingularityError else)."""
     x, p, _, _ = pose_legs(params, pose, type1=True)
     return np.concatenate([x, np.asarray(pose_dot, dtype=float).reshape(3)]), p
 
 
-def _twists(params: RobotParams, pose, pose_dot):
+def _twists(params: RobotParams, pose: ArrayLike,
+            pose_dot: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     s, p = _state(params, pose, pose_dot)
     T, Tb = np.empty((21, 3)), np.empty(21)
     status = cf.twist_terms(s, p, T, Tb)

@@ -54,12 +54,12 @@ def wrap_angle(a: Any) -> np.ndarray:
     return interpreted(cf._wrap)(np.asarray(a, dtype=float))
 
 
-def _vector3(v) -> np.ndarray:
+def _vector3(v: ArrayLike) -> np.ndarray:
     """v as a contiguous float array (3,) (the kernels' argument)."""
     return np.ascontiguousarray(v, dtype=float).reshape(3)
 
 
-def _pose(pose) -> np.ndarray:
+def _pose(pose: ArrayLike) -> np.ndarray:
     """pose as a float array (3,); UnreachablePoseError unless it is 3 finite numbers."""
     x = np.asarray(pose, dtype=float)
     if x.shape != (3,) or not np.all(np.isfinite(x)):
@@ -67,7 +67,7 @@ def _pose(pose) -> np.ndarray:
     return np.ascontiguousarray(x)
 
 
-def pose_legs(params: RobotParams, pose, type1: bool
+def pose_legs(params: RobotParams, pose: ArrayLike, type1: bool
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(pose (3,), p, LT (3, LEG_SIZE), B (3,)): the legs of ``closed_form.leg_rows`` at pose
     (p = ``closed_form.packed_params(params)``), for the kernels that take a pose's legs.
@@ -145,7 +145,7 @@ def constraint_matrices(params: RobotParams, pose: ArrayLike,
     return A, b
 
 
-def jacobian(params: RobotParams, pose) -> np.ndarray:
+def jacobian(params: RobotParams, pose: ArrayLike) -> np.ndarray:
     """J (3, 3) of Eq. 1 (J x' = theta'): J = B^-1 A; rows [1/m, 1/m, 1]."""
     _, _, LT, B = pose_legs(params, pose, type1=True)
     J = np.empty((3, 3))
@@ -196,7 +196,8 @@ def joint_rates(params: RobotParams, pose: ArrayLike, pose_dot: ArrayLike,
     _, p, LT, B = pose_legs(params, pose, type1=not measured)
     out = np.empty(9)
     cf.legs_joint_rates(LT, B, _vector3(pose_dot),
-                        _vector3(theta_dot) if measured else np.zeros(3), measured, p, out)
+                        _vector3(theta_dot) if theta_dot is not None else np.zeros(3), measured,
+                        p, out)
     return out
 
 

@@ -180,10 +180,11 @@ class Rrr3Model:
 
     # ---- dynamics -----------------------------------------------------------------------------
     @staticmethod
-    def _state(pose, pose_dot) -> np.ndarray:
+    def _state(pose: ArrayLike, pose_dot: ArrayLike) -> np.ndarray:
         return np.concatenate([np.asarray(pose, float), np.asarray(pose_dot, float)])
 
-    def cartesian_dynamics(self, pose, pose_dot):
+    def cartesian_dynamics(self, pose: ArrayLike,
+                           pose_dot: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(Mx (3,3), cx (3,), gx (3,)): Mx x'' + cx + gx = J^T tau (Cartesian NOC form)."""
         s = self._state(pose, pose_dot)
         status = cf.dynamics_terms(
@@ -215,7 +216,8 @@ class Rrr3Model:
             )
         return terms.mass, terms.velocity_torque, terms.gravity_torque
 
-    def forward_dynamics(self, pose, pose_dot, tau):
+    def forward_dynamics(self, pose: ArrayLike, pose_dot: ArrayLike,
+                         tau: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """(theta_ddot (3,) [rad/s^2], pose_ddot (3,)) for total joint torque tau (3,) [N m]:
         x'' = Mx^-1 (J^T tau - cx - gx), theta'' = J x'' + J_dot x' (the plant's
         ``closed_form.state_derivative``)."""
@@ -227,7 +229,7 @@ class Rrr3Model:
             raise cf.status_error(status, s[:3], singular="is singular (J or Mx not invertible)")
         return thetadd, ds[3:].copy()
 
-    def kinetic_energy(self, pose, pose_dot) -> float:
+    def kinetic_energy(self, pose: ArrayLike, pose_dot: ArrayLike) -> float:
         """Kinetic energy 1/2 x'^T Mx x' [J] (``closed_form.energy_terms``)."""
         s = self._state(pose, pose_dot)
         out = np.empty(2)

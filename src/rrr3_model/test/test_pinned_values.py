@@ -43,7 +43,8 @@ def _states(model: Rrr3Model):
     singularity (smaller margin in [0.003, 0.02]); velocities, joint rates and torques (n, 3)."""
     rng = np.random.default_rng(20)
     home = np.asarray(model.params.home_pose)
-    far, near = [], []
+    far: list[np.ndarray] = []
+    near: list[np.ndarray] = []
     for _ in range(200000):
         x = home + rng.uniform([-0.25, -0.25, -0.8], [0.25, 0.25, 0.8])
         try:
@@ -180,5 +181,6 @@ if __name__ == "__main__":
         sys.exit(f"usage: python {Path(__file__).name} --write  (stores today's values in {DATA})")
     DATA.parent.mkdir(exist_ok=True)
     values = compute()
-    np.savez_compressed(DATA, **values)
+    # numpy's stub types **kwds as if a key could be its allow_pickle flag; these are array names
+    np.savez_compressed(DATA, **values)  # type: ignore[arg-type]
     print(f"wrote {len(values)} arrays to {DATA}")
