@@ -510,13 +510,15 @@ def step_mode(spec: ModeSpec, inference: str) -> tuple[int, bool, bool]:
 
 
 @njit
-def _finite3_kernel(a):
+def _finite3_kernel(a: np.ndarray) -> bool:
     """All three entries of a (3,) finite."""
     return math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
 
 
 @njit
-def _afc_update(k, inertia, theta_dd, mass, bias, q_meas, prm, st, nom):
+def _afc_update(k: int, inertia: np.ndarray, theta_dd: np.ndarray, mass: np.ndarray,
+                bias: np.ndarray, q_meas: np.ndarray, prm: StepParams, st: StepState,
+                nom: np.ndarray) -> None:
     """AFC estimator k (0: fixed IN, 1: online IN) from the measured torque and acceleration
     (Eq. 32, ActiveForceControl.update with the last command as the band's centre)."""
     afc_nominal_kernel(prm.classic, inertia, theta_dd, mass, bias, nom)
@@ -527,7 +529,9 @@ def _afc_update(k, inertia, theta_dd, mass, bias, q_meas, prm, st, nom):
 
 
 @njit
-def _afc_without_pose(theta_dd, q_meas, inertia, prm, st, nom, mass, bias):
+def _afc_without_pose(theta_dd: np.ndarray, q_meas: np.ndarray, inertia: np.ndarray,
+                      prm: StepParams, st: StepState, nom: np.ndarray, mass: np.ndarray,
+                      bias: np.ndarray) -> None:
     """A step without a pose estimate keeps the classic AFC estimates current (they need no
     pose: IN theta''); the model-based ones wait."""
     if prm.classic:
@@ -536,7 +540,10 @@ def _afc_without_pose(theta_dd, q_meas, inertia, prm, st, nom, mass, bias):
 
 
 @njit
-def control_step(sample, ref, inertia, mode, prm, st, out, w):
+def control_step(sample: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+                 ref: tuple[np.ndarray, np.ndarray, np.ndarray], inertia: np.ndarray,
+                 mode: tuple[int, bool, bool], prm: StepParams, st: StepState, out: StepOutput,
+                 w: tuple[Any, ...]) -> int:
     """One controller step after its inputs were accepted: the pose estimate, the mode's law, the
     AFC estimates and the clipped command (``Controller.update`` and the compiled closed loop,
     rrr3_study.fast_loop, both run it).

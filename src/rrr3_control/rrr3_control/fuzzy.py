@@ -122,7 +122,7 @@ def _product_sum_pd(e: np.ndarray, de: np.ndarray, s_e: np.ndarray, s_de: np.nda
 
 
 @njit
-def _block_sum(a, lo, n):
+def _block_sum(a: np.ndarray, lo: int, n: int) -> float:
     """numpy's sum of a block a[lo:lo + n], n <= 128: one accumulator below 8 entries, else eight
     (entry i into accumulator i % 8) combined pairwise, then the rest (``_pairwise_sum``)."""
     if n < 8:
@@ -151,7 +151,7 @@ def _block_sum(a, lo, n):
 
 
 @njit
-def _pairwise_sum(a, lo, n):
+def _pairwise_sum(a: np.ndarray, lo: int, n: int) -> float:
     """The sum of a[lo:lo + n] in numpy's pairwise order (np.sum of a float64 array: blocks of up
     to 128 entries (``_block_sum``), a longer range split in two at n / 2 rounded down to a
     multiple of 8, the halves' sums added), so that the compiled min-max inference rounds as
@@ -190,7 +190,7 @@ def _pairwise_sum(a, lo, n):
 
 
 @njit
-def _trapezoid(y, x, terms):
+def _trapezoid(y: np.ndarray, x: np.ndarray, terms: np.ndarray) -> float:
     """The trapezoid rule of scipy.integrate.trapezoid(y, x) on (G,) arrays: the terms
     (x_(i+1) - x_i) (y_(i+1) + y_i) / 2 into terms (G - 1,) and their pairwise sum."""
     n = x.shape[0] - 1
@@ -200,7 +200,9 @@ def _trapezoid(y, x, terms):
 
 
 @njit
-def _min_max_pd(e, de, s_e, s_de, s_u, peaks_e, peaks_de, normalise, grid, out_mf, work, out):
+def _min_max_pd(e: np.ndarray, de: np.ndarray, s_e: np.ndarray, s_de: np.ndarray, s_u: np.ndarray,
+                peaks_e: np.ndarray, peaks_de: np.ndarray, normalise: bool, grid: np.ndarray,
+                out_mf: np.ndarray, work: np.ndarray, out: np.ndarray) -> None:
     """Min AND, max aggregation per output set, centroid of the clipped union, per element.
 
     e, de (n,), normalise, s_e, s_de, s_u (n,) as in ``_product_sum_pd``; grid (G,) the output
