@@ -66,7 +66,9 @@ from .scenario import (  # noqa: F401
 from .stray_burst import StrayBurst
 
 if TYPE_CHECKING:
-    pass
+    from rrr3_model.params import RobotParams
+    from rrr3_sim.plant import Plant, PlantConfig
+    from rrr3_sim.sensor_models import SensorConfig
 
 __all__ = [
     "HARMONIC",
@@ -122,7 +124,7 @@ class Trace:
     engine: str = "reference"
 
 
-def _make_plant(scenario: Scenario, dt: float, robot):
+def _make_plant(scenario: Scenario, dt: float, robot: RobotParams) -> Plant:
     """rrr3_sim's Plant for the scenario outside a run (a run's is made from its ResolvedScenario,
     ``_loop_parts``): the plant's robot ``robot``, step ``dt`` [s], started at the scenario's
     start state, its plant_overrides, disturbance and sensor models."""
@@ -132,7 +134,8 @@ def _make_plant(scenario: Scenario, dt: float, robot):
     )
 
 
-def _new_plant(config, robot, sensors, dt: float):
+def _new_plant(config: PlantConfig, robot: RobotParams, sensors: SensorConfig,
+               dt: float) -> Plant:
     """A fresh rrr3_sim Plant of a PlantConfig, a RobotParams and a SensorConfig (step dt)."""
     from rrr3_sim.plant import Plant
     from rrr3_sim.sensor_models import SensorModel

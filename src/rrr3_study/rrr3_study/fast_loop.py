@@ -74,7 +74,9 @@ def _finite3_k(a: np.ndarray) -> bool:
 
 
 @njit
-def _loop(n, plant, sensors, inputs, controller, estimator, monitor, rec):
+def _loop(n: int, plant: tuple[Any, ...], sensors: tuple[Any, ...], inputs: tuple[Any, ...],
+          controller: tuple[Any, ...], estimator: tuple[Any, ...], monitor: tuple[Any, ...],
+          rec: tuple[Any, ...]) -> tuple[int, int, int]:
     """The lockstep loop over n steps; returns (steps recorded, exit code, monitor code).
 
     plant: (s0 (6,), theta''_0 (3,), disturbance at t_0 (3,), stage disturbances (n, nsub, 3, 3),

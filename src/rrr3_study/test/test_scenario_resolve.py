@@ -68,7 +68,9 @@ def test_one_resolve_and_one_run_read_each_file_once_and_build_each_part_once(
     import rrr3_sim.plant
 
     load_robot_params()  # the packaged robot: built once per process and shared
-    reads, robots, loads = collections.Counter(), collections.Counter(), collections.Counter()
+    reads: collections.Counter[str] = collections.Counter()
+    robots: collections.Counter[str] = collections.Counter()
+    loads: collections.Counter[str] = collections.Counter()
     _count_everywhere(monkeypatch, rrr3_model.yaml_files, "read_yaml", reads,
                       key=lambda args: str(args[0]).rsplit("/", 1)[-1])
     post_init = RobotParams.__post_init__
@@ -144,7 +146,7 @@ def test_the_resolved_parts_are_the_scenarios(heavy):
     with pytest.raises(ValueError):
         rs.start_pose[0] = 1.0  # read-only
     with pytest.raises(dataclasses.FrozenInstanceError):
-        rs.steps = 1
+        rs.steps = 1  # type: ignore[misc]  # the assignment a frozen dataclass refuses
 
 
 def test_resolve_takes_a_name_a_path_keys_a_scenario_or_a_resolved_one(heavy):
@@ -172,9 +174,14 @@ def test_resolve_takes_a_name_a_path_keys_a_scenario_or_a_resolved_one(heavy):
 
 def test_changes_are_validated_once_with_the_file(monkeypatch):
     """A name with the executables' changes (mode, duration) is one Scenario, checked once."""
-    calls = []
+    calls: list[int] = []
     original = Scenario.__post_init__
-    monkeypatch.setattr(Scenario, "__post_init__", lambda self: calls.append(1) or original(self))
+
+    def counting(self):
+        calls.append(1)
+        original(self)
+
+    monkeypatch.setattr(Scenario, "__post_init__", counting)
     resolve("demo", mode="rac", duration=0.5)
     assert len(calls) == 1
 
