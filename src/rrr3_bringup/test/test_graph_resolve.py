@@ -26,7 +26,7 @@ controller_model_overrides: {payload_mass: 1.0}
 def _counted(monkeypatch):
     """Counters of read_yaml per file, RobotParams and Scenario constructions and controller
     configuration loads, from now on."""
-    counts = collections.Counter()
+    counts: collections.Counter[str] = collections.Counter()
     read_yaml = rrr3_model.yaml_files.read_yaml
 
     def counting_read(path):

@@ -150,7 +150,7 @@ def test_a_start_failure_exits_1_and_finalise_runs_on_every_way_out(capfd):
     assert run_node(fails, "ticker", ["ticker"], start_failures=(_OutputExists,)) == EXIT_FAILED
     err = capfd.readouterr().err
     assert "[ticker]: could not start: output exists already" in err and ": ready" not in err
-    order = []
+    order: list[object] = []  # the callbacks' records: tuples, then names
     code = run_node(lambda: _Ticker(_PackageError("disk full")), "ticker", ["ticker"],
                     runtime_errors=(_PackageError,), finished=lambda n: n.ticks >= 100,
                     on_exit=lambda _n, r: order.append(("on_exit", r)),

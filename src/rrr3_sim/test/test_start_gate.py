@@ -15,7 +15,7 @@ class FakeGraph:
     what DDS matched."""
 
     def __init__(self):
-        self.subs = {t: [] for t in TOPICS}
+        self.subs: dict[str, list[Subscriber]] = {t: [] for t in TOPICS}
         self.matched_ = {t: 0 for t in TOPICS}
 
     def subscribe(self, node, topics=TOPICS, namespace="/", matched=True, matchable=True):
