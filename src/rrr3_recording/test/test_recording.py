@@ -145,7 +145,7 @@ def test_a_write_error_is_a_bag_write_error_and_what_was_written_is_kept(tmp_pat
             raise OSError(errno.ENOSPC, "No space left on device")
         real(conn, stamp, data)
 
-    bag.writer.write = failing
+    bag.writer.write = failing  # type: ignore[method-assign]  # a disk that fills up
     for k in range(3):
         bag.write("/clock", k, _clock(k))
     with pytest.raises(BagWriteError, match="cannot write to .*No space left on device"):
@@ -203,8 +203,9 @@ def test_ready_problems_name_each_missing_match_and_message():
     pub = SimpleNamespace(topic_name="/a", get_subscription_count=lambda: 1)
     other_sub = SimpleNamespace(topic_name="/a")
     matched = {"/a": 1}
-    assert ready_problems(["/a"], {"/a": 3}, matched.get, [pub], published={"/a": 3}) == []
-    assert ready_problems(["/a"], {"/a": 3}, matched.get, [pub], [other_sub]) == [
+    assert ready_problems(["/a"], {"/a": 3}, matched.__getitem__, [pub],
+                          published={"/a": 3}) == []
+    assert ready_problems(["/a"], {"/a": 3}, matched.__getitem__, [pub], [other_sub]) == [
         "/a: a publisher matched 1 of 2 subscriptions"]
     assert ready_problems(["/a"], {}, lambda _t: 0, [pub], published={"/a": 2}) == [
         "/a: the recorder matched 0 of 1 publishers",
