@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark of the controller core (issue 4, graph_rtf budget): microseconds per
+"""Benchmark of the controller core (graph_rtf budget): microseconds per
 ``Controller.update`` for every mode and the ROS-free closed loop's real-time factor per mode,
 for the working tree and, on request (--baseline REV), in the same run for a baseline revision, plus
 how far the two trees' closed-loop torques differ.
@@ -175,7 +175,7 @@ def main() -> None:
         out["controller_update_us"] = now["update_us"]
         out["controller_update_us_min"] = now["update_us_min"]
         out["controller_update_cpu_us"] = now["update_cpu_us"]
-        out["closed_loop_rtf_by_mode"] = now["rtf"]  # the fast engine (issue 11 item 4)
+        out["closed_loop_rtf_by_mode"] = now["rtf"]  # the fast engine
         out["closed_loop_cpu_rtf_by_mode"] = now["rtf_cpu"]
         out["closed_loop_rtf_by_mode_reference"] = now.get("rtf_reference")
         out["closed_loop_cpu_rtf_by_mode_reference"] = now.get("rtf_reference_cpu")

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark of the plant core (issue 3): plant sim-seconds per wall-second at 1 kHz, dynamics
+"""Benchmark of the plant core: plant sim-seconds per wall-second at 1 kHz, dynamics
 evaluations per second, numba import/compile times, and a profile of where the time goes.
 
 Run alone (not under pytest):  python bench/bench_plant.py [--seconds 5]

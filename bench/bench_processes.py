@@ -1,4 +1,4 @@
-"""The cell as separate processes in real time, with the recorder (issue 8 item 2; not a test).
+"""The cell as separate processes in real time, with the recorder (not a test).
 
 ``cell_processes`` (the installed executable, resolved through the ament index) runs the demo
 scenario's graph (flrac_afc, harmonic disturbance) with ``timing:=realtime`` at 1 kHz (dt = the
@@ -18,7 +18,7 @@ Merges into results/bench/bench.json:
   processes_realtime_watchdog_trips      zero-torque trips of the simulator's watchdog
   processes_realtime_info                steps, exit codes, ok, duration, load (uptime before and
                                          after), cpus, time
-Target (quiet 2-core machine, issue 8): missed < 0.1 %, RTF 1.00 +/- 0.01, p99 lateness < 0.5 ms.
+Target (quiet 2-core machine): missed < 0.1 %, RTF 1.00 +/- 0.01, p99 lateness < 0.5 ms.
 One run (30 s of wall time): the machine's load shows in the numbers; the info says how loaded.
 """
 

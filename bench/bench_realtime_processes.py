@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark: the realtime cell as three separate processes at 1 kHz (issue 8 item 2, simulator).
+"""Benchmark: the realtime cell as three separate processes at 1 kHz (simulator).
 
 The installed executables (``make build``) simulator (``timing:=realtime``), trajectory and
 controller (default ``flrac_afc``) run as separate OS processes, each in its own process group,

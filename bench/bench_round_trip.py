@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Benchmark: the floor of a 1 kHz round trip between two rclpy processes on this machine
-(issue 8 item 2, "where the machine is the limit").
+("where the machine is the limit").
 
 Not the cell: two bare processes with the cell's message types and QoS, each on its own wait
 set (rrr3_common.own_loop, no executor), so what is measured is rclpy + Fast DDS + the OS, not

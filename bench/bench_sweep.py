@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark of the sweep (issue 11 item 4): simulated seconds per wall-clock second of
+"""Benchmark of the sweep: simulated seconds per wall-clock second of
 ``rrr3_study.sweep.run_sweep`` on a local pool of 2 processes over the fast closed loop
 (rrr3_study.fast_loop), everything included (pool start, imports, numba cache load in each
 worker, Parquet parts, the final table; no figures).

@@ -1,4 +1,4 @@
-"""``cell_processes``: the cell as separate OS processes (issue 8 item 1).
+"""``cell_processes``: the cell as separate OS processes.
 
 Each test starts the installed executable (resolved as ``ros2 run`` resolves it) in a process
 group of its own, bounds every wait and kills only that group in the end. Each test runs its

@@ -1,4 +1,4 @@
-"""Clean stop of the one-process ``cell`` executable and of ``reproduce`` (issue 8 item 3):
+"""Clean stop of the one-process ``cell`` executable and of ``reproduce``:
 SIGINT or SIGTERM mid-run exits 0 with ``interrupted`` logged and no traceback.
 
 Before the fix, the cell's run was interrupted by Python's KeyboardInterrupt wherever it landed (a

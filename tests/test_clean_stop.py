@@ -1,4 +1,4 @@
-"""Clean stop (issue 8 item 3): SIGINT or SIGTERM at a random moment of a running multi-process
+"""Clean stop: SIGINT or SIGTERM at a random moment of a running multi-process
 cell makes every executable exit 0 without a traceback, in lockstep and in real time.
 
 Each trial starts the installed executables (resolved as ``ros2 run`` does) as separate OS

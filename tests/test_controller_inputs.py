@@ -1,4 +1,4 @@
-"""The controller node's inputs (issue 8): what it answers, what it refuses, how it reports it.
+"""The controller node's inputs: what it answers, what it refuses, how it reports it.
 
 * Session echo (INTERFACES I1): every TorqueCommand carries the ActuatorState.session of the sample
   it answers, also for a re-sent sample.

@@ -1,4 +1,4 @@
-"""Two controllers of one fully qualified name (issue 8): the second refuses to start with a clear
+"""Two controllers of one fully qualified name: the second refuses to start with a clear
 message and exit code 2; one in another namespace starts. Installed executables as separate
 processes (own process groups, a DDS domain of this test's own), every wait bounded, only the
 processes started here are killed."""

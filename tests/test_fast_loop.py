@@ -198,7 +198,7 @@ def test_sweep_rows_fast_equal_reference(tmp_path):
 
 def test_contraction_first_stairs_and_pool_are_the_references():
     """The first stairs (aafc_start_stair_samples) and the pooled measurement
-    (aafc_pool_forgetting, issue 12 item 3) are in contraction_kernel: the compiled loop equals
+    (aafc_pool_forgetting) are in contraction_kernel: the compiled loop equals
     the reference with them on, with accelerometer noise, and they act."""
     over = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95, "afc_inertia": 0.05}
     sens = {"acceleration": "accelerometer", "accelerometer_noise_density": 0.01, "seed": 1}
@@ -215,7 +215,7 @@ def test_contraction_first_stairs_and_pool_are_the_references():
 
 
 def test_contraction_first_growth_is_the_reference():
-    """The first growth (aafc_start_step_factor, issue 12 item 3) is in contraction_kernel: the
+    """The first growth (aafc_start_step_factor) is in contraction_kernel: the
     compiled loop equals the reference with it and the other item-3 options on, from a small
     start, exact and finite-difference acceleration, and it acts (reaches the bound's region
     sooner than without it)."""

@@ -1,4 +1,4 @@
-"""Runs that nobody watches keep to themselves (issue 8 item 4; rrr3_bringup.isolation).
+"""Runs that nobody watches keep to themselves (rrr3_bringup.isolation).
 
 * the domain choice: the environment's ROS_DOMAIN_ID or an explicit one wins; otherwise a free
   domain of its own, locked for the life of the process: a second process never gets the same

@@ -1,4 +1,4 @@
-"""A node module never imports another node module (team rule; issue 13 item 3): shared graph
+"""A node module never imports another node module (team rule): shared graph
 pieces (QoS profiles, the stamp pairing key, the entry point) live in rrr3_common. Checked on the
 source text (AST of every ``*_node.py`` under src/), so no import is hidden inside a function."""
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The simulator keeps to its own controller (issue 8 items 2, 5; INTERFACES I1-I3, I5), one
+"""The simulator keeps to its own controller (INTERFACES I1-I3, I5), one
 process, a private rclpy.Context, every loop bounded:
 
 * the session token: drawn per run, non-zero, in every ActuatorState; commands with another or no

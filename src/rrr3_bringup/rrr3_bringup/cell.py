@@ -100,7 +100,7 @@ def _job(p: dict[str, Any], _own: list[str], logger, stop: StopRequest | None = 
             (out / "cell_summary.json").write_text(json.dumps(_summary(result), indent=2))
             logger.info(f"summary written to {out / 'cell_summary.json'}")
             if result.bag and p["report"]:
-                from .report import report_run  # the bag's own analysis (issue 5)
+                from .report import report_run  # the bag's own analysis
 
                 report_run(result.bag, out, label=scenario.name,
                            animation="gif" if p["animation"] else "")

@@ -1,4 +1,4 @@
-"""A DDS domain of its own for a run nobody watches from outside (issue 8 item 4).
+"""A DDS domain of its own for a run nobody watches from outside.
 
 ``reproduce``, ``cell`` (``make demo``, ``make reproduce``) and the benchmarks call ``isolate()``
 before any rclpy context exists (rcl reads ``ROS_DOMAIN_ID`` when a context is initialised), so

@@ -15,7 +15,7 @@ the graph: ``rrr3_common.unique_name``); then ``ready`` is logged and the node s
 is logged as ``stopped at run time: ...`` and exits with ``EXIT_FAILED`` (1). SIGINT, SIGTERM or an
 external shutdown exit 0.
 
-Clean stop (issue 8): rclpy's own signal handlers (``rclpy.init``'s default) shut the context down
+Clean stop: rclpy's own signal handlers (``rclpy.init``'s default) shut the context down
 from the signal, under the callbacks that are still running: a callback then failed with
 ``RCLError: Failed to publish: publisher's context is invalid`` and the next ``spin_once`` with
 ``failed to initialize wait set: the given context is not valid`` (seen in 5 of 9 controller
@@ -48,7 +48,7 @@ freeing DDS entities, which the process's end frees as well.
 ``teardown_bound`` is that bound as a context manager. Data that must be safe are made safe
 before it, outside the bound: ``finalise(node)`` (the recorder closes its bag there).
 
-Garbage collection (issue 8 item 2): right before ``ready`` the start-up objects (modules, numba
+Garbage collection: right before ``ready`` the start-up objects (modules, numba
 dispatchers, configurations: ~100,000-160,000 objects per node) are collected once and frozen
 (``gc.freeze()``: moved to a permanent generation the collector no longer scans). Unfrozen, the
 first full (generation-2) collection during a run walked all of them: a 70-110 ms pause of the

@@ -17,7 +17,7 @@ IN theta'' (the rest of the inertia, the velocity terms and the external disturb
 time-delay estimation. Adding the classic tau_d* on top of a full computed torque would apply the
 modelled dynamics once through the model and once more through the estimate.
 
-Bounds and anti-windup (issue 8 item 6; docs/robustness.md). Written as a time-delay estimate,
+Bounds and anti-windup (docs/robustness.md). Written as a time-delay estimate,
 the classic loop is an integrator, tau_k = Q_(k-1) + IN (theta_ref''_k - theta''_(k-1)): its state
 is the measured torque. A torque the controller did not command (a stray publisher's burst,
 clipped by

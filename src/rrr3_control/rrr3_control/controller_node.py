@@ -29,7 +29,7 @@ Parameters: the robot's (``robot.*``), the ControllerConfig fields (controller.y
 own (config/controller_node.yaml: setpoint_timeout, status_decimation, setpoint_capacity,
 setpoint_min_margin, name_check_wait, name_check_period).
 
-Rejected inputs (issue 8), each counted in ControllerStatus (``rejected_samples``,
+Rejected inputs, each counted in ControllerStatus (``rejected_samples``,
 ``rejected_setpoints``, ``stale_setpoints``; ``rejected_inputs`` is their sum) and logged as a
 throttled warning with the running count: a sensor sample with NaN/inf (the core holds the last good
 torque); a setpoint that is non-finite, unreachable or singular for the controller's own model or

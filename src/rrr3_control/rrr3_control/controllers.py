@@ -7,7 +7,7 @@ Modes (``CONTROLLERS``):
     flrac      fuzzy PD outer loop (two-level tuning), Eq. 7, computed torque
     flrac_afc  fuzzy PD, Eq. 7, AFC (Eq. 32) in series: tau = IN theta_ref'' + tau_d* (classic)
     rac_afc    linear PD, Eq. 7, AFC (ablation)
-    flrac_aafc fuzzy PD, Eq. 7, AFC with IN estimated online (inertia_estimation; issue 12)
+    flrac_aafc fuzzy PD, Eq. 7, AFC with IN estimated online (inertia_estimation)
     rac_aafc   linear PD, Eq. 7, AFC with IN estimated online (ablation)
 
 The pose is estimated by direct kinematics from the joint sensors (seeded by the previous estimate),

@@ -1,4 +1,4 @@
-"""Online estimation of the AFC's estimated inertia IN (issue 12; docs/adaptive-afc.md).
+"""Online estimation of the AFC's estimated inertia IN (docs/adaptive-afc.md).
 
 The paper takes IN = diag(0.1, 0.1, 0.1) kg m^2 from trial runs and names "intelligent methods"
 as the alternative. Here IN = c I comes from what the AFC already measures, the actuator torque

@@ -1,4 +1,4 @@
-"""Standard-type outputs of the controller and trajectory nodes (issue 10); no rclpy.
+"""Standard-type outputs of the controller and trajectory nodes; no rclpy.
 
 * trajectory: ``setpoint/pose`` (geometry_msgs/PoseStamped, the desired pose at the current sim
   time) and the whole desired path as a ``desired_path`` line strip on ``robot_markers``

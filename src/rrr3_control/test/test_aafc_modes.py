@@ -1,4 +1,4 @@
-"""The *_aafc modes (issue 12): registry, run-time switch with warm states, the published estimate,
+"""The *_aafc modes: registry, run-time switch with warm states, the published estimate,
 and the fixed-IN modes untouched by the estimator's parameters."""
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""The online IN estimator (issue 12): the estimators against independent computations, the
+"""The online IN estimator: the estimators against independent computations, the
 projection's bound, the contraction tuner on a linear time-delay-estimation loop with a known M."""
 
 import dataclasses

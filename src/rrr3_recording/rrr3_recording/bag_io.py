@@ -429,7 +429,7 @@ def read_run(bag: str | Path) -> RunData:
     if status:
         run.disturbance_estimate = np.array([status[s].disturbance_estimate for s in stamps],
                                             dtype=float)
-        # issue 12: the online IN (nan in a bag recorded before ControllerStatus had the field)
+        # the online IN (nan in a bag recorded before ControllerStatus had the field)
         run.inertia_estimate = np.array(
             [getattr(status[s], "inertia_estimate", (np.nan,) * 3) for s in stamps], dtype=float)
         run.mode = str(status[stamps[-1]].mode)

@@ -1,4 +1,4 @@
-"""Sensor models of the active joints (issue 11 item 2): what the simulator reports as measured
+"""Sensor models of the active joints: what the simulator reports as measured
 joint angle, velocity, acceleration and torque, from the plant's exact values. Pure numpy.
 
 Parameters (``SensorConfig``, packaged ``config/sensors.yaml``; defaults = exact sensors, which

@@ -1,4 +1,4 @@
-"""The simulator's standard-type outputs (issue 10), filled from the plant's ``Sensors``.
+"""The simulator's standard-type outputs, filled from the plant's ``Sensors``.
 
 * ``robot_markers`` (visualization_msgs/MarkerArray, frame ``world``): the mechanism at the sample
   (rrr3_model.geometry, through rrr3_common.visualization) and a trail of the actual path (the

@@ -1,4 +1,4 @@
-"""Sensor models (issue 11 item 2): defaults exact and bit-identical, each model against its
+"""Sensor models: defaults exact and bit-identical, each model against its
 formula,
 seeded noise reproducible."""
 

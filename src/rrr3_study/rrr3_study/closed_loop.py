@@ -100,7 +100,7 @@ class Trace:
     the plant's limit; disturbance (N, 3) [N m] applied at t_k (ground truth); disturbance_estimate
     (N, 3) [N m] (zeros without AFC); saturated (N,) bool (controller or plant clipped);
     near_singularity (N,) bool; singularity_margin (N,); inertia_estimate (N, 3) [kg m^2]: the
-    controller's online IN (issue 12; None when not recorded); engine: the loop that ran it
+    controller's online IN (None when not recorded); engine: the loop that ran it
     ('reference' or 'fast', run_closed_loop; a trace of the ROS graph says 'reference').
     """
 
@@ -180,7 +180,7 @@ def run_closed_loop(
     the golden results.
 
     stray: a StrayBurst whose torques the actuators apply instead of the controller's command
-    during its steps (a second publisher on the command topic; issue 8 item 6).
+    during its steps (a second publisher on the command topic).
     stop_on_divergence: stop at the first step the divergence monitor (rrr3_study.divergence,
     the scenario's divergence_overrides) flags; the trace then ends with that step and the
     metrics carry diverged = True and the reason.
@@ -264,7 +264,7 @@ def _finish(
     engine that ran and the reason of a fallback to the reference ('' if none)."""
     trace = Trace(t=np.arange(n) * dt, mode=rs.mode, engine=engine, **arrays)
     metrics = compute_metrics(trace, afc=rs.mode_spec.afc, criterion=criterion)
-    if rs.mode_spec.adaptive:  # issue 12: the online IN's final value, convergence
+    if rs.mode_spec.adaptive:  # the online IN's final value, convergence
         (
             metrics["inertia_final"],
             metrics["inertia_convergence_s"],

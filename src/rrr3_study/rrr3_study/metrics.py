@@ -1,4 +1,4 @@
-"""Tracking metrics of a run (issue 5): the single implementation, pure numpy, no ROS.
+"""Tracking metrics of a run: the single implementation, pure numpy, no ROS.
 
 Used by the ROS-free closed loop (``closed_loop.compute_metrics``) and by the report on bags.
 Inputs are arrays over the control steps k = 0..N-1 at t_k:

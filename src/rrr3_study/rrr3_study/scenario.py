@@ -11,7 +11,7 @@ from the package that owns the parameter (one source of truth each):
     disturbance  rrr3_sim config/plant.yaml ``disturbance``
     the rest     rrr3_study config/scenario.yaml (start on the path, no offset, no overrides)
 
-Two robots (issue 11 item 1): ``plant_robot_overrides`` sets the plant's robot, and
+Two robots: ``plant_robot_overrides`` sets the plant's robot, and
 ``controller_model_overrides`` the controller's model, each on top of rrr3_model's robot.yaml (keys
 of robot.yaml plus ``payload_mass`` [kg] and ``payload_inertia`` [kg m^2], a payload at the platform
 centre added to the platform's mass and inertia). The home pose and the working modes are the plant

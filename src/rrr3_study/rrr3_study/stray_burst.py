@@ -1,4 +1,4 @@
-"""A burst of stray torque commands (issue 8 items 5-6): what a second publisher on the command
+"""A burst of stray torque commands: what a second publisher on the command
 topic sends, as a pure description both the ROS-free loop and a node-level test can use.
 
 ``StrayBurst(start_step, steps, torque)``: during steps k = start_step .. start_step + steps - 1 the

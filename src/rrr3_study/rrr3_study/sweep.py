@@ -1,4 +1,4 @@
-"""Sweeps (issue 11 item 3): ROS-free closed-loop runs over scenario keys, one Parquet row each.
+"""Sweeps: ROS-free closed-loop runs over scenario keys, one Parquet row each.
 
 A spec (YAML, ``load_sweep_spec``) names
 

@@ -1,4 +1,4 @@
-"""flrac_aafc in the ROS-free closed loop (issue 12): converges, is not diverged, beats IN = 0.1,
+"""flrac_aafc in the ROS-free closed loop: converges, is not diverged, beats IN = 0.1,
 and its IN estimate is recorded and within the time-delay-estimation bound of the path."""
 
 import numpy as np

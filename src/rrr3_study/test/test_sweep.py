@@ -1,4 +1,4 @@
-"""Sweeps (issue 11 item 3): the same rows from a local process pool and a Dask LocalCluster,
+"""Sweeps: the same rows from a local process pool and a Dask LocalCluster,
 resumable, seeded Monte Carlo, the diverged verdict in the rows, figures, bad specs refused.
 Every sweep here is tiny (0.05-0.3 s runs) and bounded."""
 
@@ -138,7 +138,7 @@ def test_tde_bound_along_the_default_path():
     from rrr3_study.sweep_plots import path_tde_bound
 
     b = path_tde_bound({"mode": "flrac_afc"})
-    assert 0.6 < b < 0.7  # issue 11: eigenvalues of M along the path 0.33-1.27, IN < 0.66
+    assert 0.6 < b < 0.7  # eigenvalues of M along the path 0.33-1.27, IN < 0.66
 
 
 @pytest.mark.parametrize(
