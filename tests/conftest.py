@@ -176,7 +176,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list) -> None:
     if phase:
         if phase not in PHASES:
             raise pytest.UsageError(f"RRR3_TEST_PHASE={phase!r}: not one of {PHASES}")
-        keep, drop = [], []
+        keep: list[pytest.Item] = []
+        drop: list[pytest.Item] = []
         for item in items:
             serial = item.get_closest_marker("serial") is not None
             (keep if serial == (phase == "serial") else drop).append(item)

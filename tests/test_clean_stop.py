@@ -104,7 +104,7 @@ def _trial(timing: str, index: int, tmp_root) -> list:
             rows.append([name, signal.Signals(sig).name, round(delay, 3), step, rc])
         procs.wait_output_end(5.0, probe.spin)  # the last lines of every process
         for row in rows:
-            log = procs.logs[row[0]]
+            log = procs.logs[str(row[0])]
             row.append("\n".join(log[-15:]))
             row.append([k for k in KNOWN_FAILURES if any(k in ln for ln in log)])
     return rows
