@@ -109,7 +109,10 @@ def _record(ctx, bag: Path, storage: str = "mcap", inject_error_after=None):
             pubs[t].publish(m)
         sent.append(msgs)
         ex.spin_once(timeout_sec=0.0)
-    target = min(N_MSGS * len(TOPICS), inject_error_after or 10**9)
+    # with a fault injected, spin until the write after the last good one has been tried (the
+    # recorder then stops): the fault must have happened before the recorder is closed
+    target = min(N_MSGS * len(TOPICS),
+                 10**9 if inject_error_after is None else inject_error_after + 1)
     deadline = time.monotonic() + 20.0
     while sum(rec.counts.values()) < target and not rec.closed:
         assert time.monotonic() < deadline, f"recorded only {rec.counts}"
