@@ -34,7 +34,7 @@ pytestmark = pytest.mark.xdist_group("core_purity")
 #: ROS shell modules that are not named *_node (they may import rclpy). Keep in step with
 #: docs/architecture.md, "Executables contract".
 SHELL_MODULES = frozenset({"rrr3_common.qos", "rrr3_common.entry_point", "rrr3_common.own_loop",
-                           "rrr3_bringup.cell", "rrr3_study.sweep",
+                           "rrr3_bringup.cell", "rrr3_bringup.sweep",
                            "rrr3_bringup.cell_run", "rrr3_bringup.cell_processes",
                            "rrr3_recording.recorder"})
 PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
@@ -195,7 +195,7 @@ def test_starting_an_executable_does_not_import_the_heavy_scipy_subpackages(modu
 def test_the_executables_are_found():
     assert {"rrr3_sim.simulator_node", "rrr3_control.controller_node",
             "rrr3_control.trajectory_node", "rrr3_recording.recorder",
-            "rrr3_study.sweep"} <= set(STARTUP_MODULES), STARTUP_MODULES
+            "rrr3_bringup.sweep"} <= set(STARTUP_MODULES), STARTUP_MODULES
 
 
 def test_probe_detects_a_scipy_subpackage():
