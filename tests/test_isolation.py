@@ -93,8 +93,10 @@ def test_a_locked_domain_is_not_handed_out_twice(tmp_path, monkeypatch):
 # -------------------------------------------------------------- two reproduce runs at once
 
 def _reproduce(out: Path, log: Path) -> subprocess.Popen:
+    # the figures are left out: this test compares the numbers (domains, metrics), and figures
+    # are ~2/3 of a short reproduce run's CPU (tests/test_reproduction.py checks them)
     cmd = [find_executable("rrr3_bringup", "reproduce"), "--ros-args", "-p",
-           f"output_dir:={out}", "-p", f"duration:={DURATION}"]
+           f"output_dir:={out}", "-p", f"duration:={DURATION}", "-p", "figures:=false"]
     return _popen(cmd, log, _env_without_domain())
 
 
@@ -117,6 +119,7 @@ def test_two_reproduce_runs_at_once_give_the_solo_results(tmp_path):
         data = json.loads((folder / "metrics.json").read_text())
         return {run: {k: m[k] for k in keys if k in m} for run, m in data.items()}
 
+    assert not sorted((tmp_path / "solo").rglob("*.png")), "figures:=false wrote figures"
     reference = table(tmp_path / "solo")
     assert len(reference) == 6 and all(set(METRIC_KEYS) <= set(m) for m in reference.values())
     for i in (1, 2):

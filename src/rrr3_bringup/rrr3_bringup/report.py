@@ -37,6 +37,7 @@ from rrr3_study.metrics import tracking_metrics
 from rrr3_study.run_data import RunData
 
 __all__ = ["run_metrics", "segment_metrics", "coverage_note", "open_run", "run_report_metrics",
+           "report_run_data",
            "report_run", "report_overlay", "report", "smoke_job", "main"]
 
 
@@ -148,12 +149,18 @@ def report_run(bag: str | Path, out_dir: str | Path, label: str = "",
                warn: Callable[[str], None] = _stderr, animation: str = "") -> dict[str, Any]:
     """Metrics and figures of one bag into ``out_dir``; returns the metrics (also in metrics.json).
     animation: '' (none), 'gif' or 'mp4': also ``out_dir/animation.<animation>``."""
-    run = open_run(bag, warn)
+    return report_run_data(open_run(bag, warn), out_dir, label or Path(bag).name, animation)
+
+
+def report_run_data(run: RunData, out_dir: str | Path, label: str, animation: str = "",
+                    figures: bool = True) -> dict[str, Any]:
+    """``report_run`` of a run already read (``open_run``): metrics.json, the figures unless
+    ``figures`` is False, and the animation when asked; returns the metrics."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     metrics = run_report_metrics(run)
-    label = label or Path(bag).name
-    _figures({label: run}, out, "", _describe(run) or label)
+    if figures:
+        _figures({label: run}, out, "", _describe(run) or label)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     if animation:
         from rrr3_study.animation import render_animation
@@ -186,8 +193,8 @@ def report(bags: Sequence[str | Path], out_dir: str | Path, labels: Sequence[str
         return report_run(bags[0], out, labels[0], warn, animation)
     runs, table = {}, {}
     for bag, label in zip(bags, labels, strict=True):
-        table[label] = report_run(bag, out / label, label, warn, animation)
-        runs[label] = read_run(bag)
+        runs[label] = open_run(bag, warn)
+        table[label] = report_run_data(runs[label], out / label, label, animation)
     what = ", ".join(k + ("" if r.complete else " (INCOMPLETE DATA)") for k, r in runs.items())
     report_overlay(runs, out, overlay, what)
     (out / "metrics.json").write_text(json.dumps(table, indent=2) + "\n")

@@ -4,13 +4,13 @@
     ros2 run rrr3_bringup reproduce --ros-args -p output_dir:=results/reproduction -p duration:=1.0
 
 Parameters (config/reproduce.yaml, declared with descriptors; an unknown or bad one exits 2):
-output_dir, duration (0 = the path's duration, trajectory.yaml), smoke_test (one 0.02 s run into a
-temporary folder). The command-line options, when given, win over the parameters.
+output_dir, duration (0 = the path's duration, trajectory.yaml), figures (false: the numbers
+without the figures), smoke_test (one 0.02 s run into a temporary folder). The command-line options, when given, win over the parameters.
 
 Modes rac, flrac, flrac_afc x disturbance none, harmonic (20 sin 50t N m on joint 1,
 closed_loop.HARMONIC): each runs in the one-process cell (``cell.run_cell``, lockstep), recorded
 by the recorder into ``OUT/<mode>_<disturbance>/bag``, then reported from the bag alone
-(``report.report_run`` into ``OUT/<mode>_<disturbance>/report/``). ``OUT/metrics.json`` holds
+(``report.report_run_data`` into ``OUT/<mode>_<disturbance>/report/``). ``OUT/metrics.json`` holds
 the bag metrics keyed ``"<mode>/<disturbance>"``; ``OUT/table.md`` the table; overlay figures
 ``OUT/none_*.png`` and ``OUT/harmonic_*.png`` put the three modes in one figure each, and
 ``OUT/afc_*.png`` the undisturbed and disturbed FLRAC-AFC runs. Two consistency checks, each a
@@ -42,7 +42,7 @@ from rrr3_study.metrics import METRIC_KEYS, format_metrics_table
 from rrr3_study.scenario import resolve
 
 from .errors import CellInterrupted, ReproductionError
-from .report import report_overlay, report_run
+from .report import report_overlay, report_run_data
 
 __all__ = ["MODES", "DISTURBANCES", "SETTINGS", "DEFAULT_OUTPUT", "reproduce", "main"]
 
@@ -95,13 +95,14 @@ def _missing_steps(bag_t: np.ndarray, run_t: np.ndarray) -> list[float]:
 
 def reproduce(output_dir: str | Path = DEFAULT_OUTPUT, duration: float | None = None,
               modes: Sequence[str] = MODES, disturbances: Sequence[str] = tuple(DISTURBANCES),
-              log=print, stop=None) -> dict[str, dict[str, Any]]:
+              log=print, stop=None, figures: bool = True) -> dict[str, dict[str, Any]]:
     """Run, record and report every mode x disturbance; returns the metrics keyed '<mode>/<dist>'.
 
     stop(): a stop request polled by each run (rrr3_common.entry_point.StopRequest): the run in
     progress ends with CellInterrupted (raised from here; metrics.json is not written).
 
-    duration [s] per run: None = the scenario default (the path's duration, trajectory.yaml)."""
+    duration [s] per run: None = the scenario default (the path's duration, trajectory.yaml).
+    figures: False writes the metrics, the table and runs.json without any figure."""
     from .cell import run_cell  # ROS: imported only when runs are made
 
     out = Path(output_dir).absolute()
@@ -138,7 +139,7 @@ def reproduce(output_dir: str | Path = DEFAULT_OUTPUT, duration: float | None = 
                                         f"{[round(g, 6) for g in gaps[:10]]} s; messages per topic "
                                         f"{run.topics} "
                                         "(the recorder lost messages)")
-            metrics = report_run(result.bag, folder / "report", label=key)
+            metrics = report_run_data(run, folder / "report", key, figures=figures)
             diff = _agree(metrics, result.metrics)
             if diff is not None:
                 raise ReproductionError(f"reproduce: {key}: metric {diff!r} from the bag "
@@ -154,10 +155,10 @@ def reproduce(output_dir: str | Path = DEFAULT_OUTPUT, duration: float | None = 
                 "peak torque "
                 f"{[round(v, 2) for v in metrics['peak_torque_nm']]} N m "
                 f"({result.steps} steps, {time.perf_counter() - t0:.1f} s wall)")
-    for dname in disturbances:
+    for dname in disturbances if figures else ():
         group = {m: runs[(m, dname)] for m in modes if (m, dname) in runs}
         report_overlay(group, out, dname, f"disturbance {dname}")
-    if "flrac_afc" in modes and set(disturbances) >= {"none", "harmonic"}:
+    if figures and "flrac_afc" in modes and set(disturbances) >= {"none", "harmonic"}:
         report_overlay({f"flrac_afc/{d}": runs[("flrac_afc", d)] for d in ("none", "harmonic")},
                        out, "afc",
                        "FLRAC-AFC with and without the disturbance")
@@ -218,7 +219,8 @@ def _job(ros: dict, own: list[str], logger, stop=None) -> int:
         return EXIT_REFUSED
     logger.info("ready")
     try:
-        reproduce(args.output, args.duration or None, log=logger.info, stop=stop)
+        reproduce(args.output, args.duration or None, log=logger.info, stop=stop,
+                  figures=ros["figures"])
     except CellInterrupted:
         return 0
     except ReproductionError as exc:

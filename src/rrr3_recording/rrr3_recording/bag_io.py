@@ -22,7 +22,7 @@ import contextlib
 import importlib
 import json
 import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import (
     TYPE_CHECKING,
@@ -260,16 +260,29 @@ def read_messages(bag: str | Path,
     Types come from the bag's own message definitions (``rosbags.highlevel.AnyReader``); a bag
     without definitions falls back to Jazzy's standard types plus the installed rrr3_msgs.
     """
+    wanted = None if topics is None else set(topics)
+    return _read_selected(bag, lambda _all: wanted)
+
+
+def _not_a_bag(path: Path) -> BagReadError:
+    return BagReadError(f"{path} is not a rosbag2 bag (no metadata.yaml); was it finalised? "
+                        "(`ros2 run rrr3_recording reindex` rebuilds the metadata of an "
+                        "interrupted bag)")
+
+
+def _read_selected(bag: str | Path, select: Callable[[set[str]], set[str] | None]
+                   ) -> dict[str, list[tuple[int, Any]]]:
+    """The messages of the topics ``select(every topic of the bag)`` names (None: all), read
+    with the bag opened once (opening parses metadata.yaml and every QoS profile in it)."""
     from rosbags.highlevel import AnyReader, AnyReaderError
 
     path = Path(bag)
     if not (path / "metadata.yaml").is_file():
-        raise BagReadError(f"{path} is not a rosbag2 bag (no metadata.yaml); was it finalised? "
-                           "(`ros2 bag reindex` can rebuild the metadata of an interrupted bag)")
-    wanted = None if topics is None else set(topics)
+        raise _not_a_bag(path)
     out: dict[str, list[tuple[int, Any]]] = {}
     try:
         with AnyReader([path], default_typestore=fallback_typestore()) as reader:
+            wanted = select({c.topic for c in reader.connections})
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
             for conn, timestamp, raw in reader.messages(connections=conns):
                 out.setdefault(conn.topic,
@@ -314,9 +327,7 @@ def bag_topics(bag: str | Path) -> dict[str, str]:
 
     path = Path(bag)
     if not (path / "metadata.yaml").is_file():
-        raise BagReadError(f"{path} is not a rosbag2 bag (no metadata.yaml); was it finalised? "
-                           "(`ros2 run rrr3_recording reindex` rebuilds the metadata of an "
-                           "interrupted bag)")
+        raise _not_a_bag(path)
     try:
         with AnyReader([path], default_typestore=fallback_typestore()) as reader:
             return {c.topic: c.msgtype for c in reader.connections}
@@ -389,8 +400,14 @@ def _segments(modes: Sequence[str]) -> list[tuple[str, int, int]]:
 
 def read_run(bag: str | Path) -> RunData:
     """Read a bag of the cell into a ``RunData`` (see its docstring for the pairing rules)."""
-    ns = run_namespace(bag_topics(bag))
-    msgs = read_messages(bag, topics=[f"{ns}/{t}" for t in _RUN_TOPICS])
+    found: list[str] = []
+
+    def select(every: set[str]) -> set[str]:
+        found.append(run_namespace(every))
+        return {f"{found[0]}/{t}" for t in _RUN_TOPICS}
+
+    msgs = _read_selected(bag, select)
+    ns = found[0]
     if ns:   # analyse under the root names
         msgs = {k[len(ns):]: v for k, v in msgs.items()}
     missing = [t for t in ("/setpoint", "/platform/state") if not msgs.get(t)]

@@ -8,6 +8,9 @@ duration:
   description: "simulated time per run [s]; 0 = the path's duration (rrr3_control trajectory.yaml)"
   lo: 0.0
   hi: 1.0e+4
+figures:
+  default: true
+  description: "the paper-style figures of every run and the overlays; false: metrics.json, table.md and runs.json only (the numbers are the same either way) [-]"
 smoke_test:
   default: false
   description: "tiny job: one 0.02 s run (flrac_afc, harmonic) into a temporary folder [-]"
