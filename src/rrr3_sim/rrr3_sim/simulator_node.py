@@ -42,8 +42,9 @@ Parameters: the robot's (``robot.*``, robot.yaml), the plant's (PlantConfig fiel
 the disturbance (``disturbance.*``: plant.yaml's, the harmonic keys' defaults the paper's from
 disturbances.yaml), the joint sensor models (``sensors.*``, sensors.yaml: defaults exact) and
 the node's own (config/simulator_node.yaml: timing, duration, timeouts, decimations,
-required_subscribers, summary_path...); every one declared with a descriptor, an
-unknown override refused.
+required_subscribers, summary_path...); every one declared with a descriptor, validated and
+read through ``rrr3_common.params.NodeParameters`` (every node's one settings path), an unknown
+override refused.
 
 The node translates messages, parameters and timers into calls on pure cores beside
 ``plant.py`` (no ROS, tested without rclpy): ``command_arbiter`` (each command's session and
@@ -59,7 +60,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Mapping, Sequence
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -75,14 +76,10 @@ from rrr3_common.entry_point import run_node
 from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import (
     ROBOT_SPECS,
-    ParameterValidator,
+    NodeParameters,
     ParamSpec,
-    declare_dataclass,
-    declare_parameters,
     load_node_settings,
     load_specs,
-    read_parameters,
-    refuse_undeclared,
 )
 from rrr3_common.qos import EXIT_ACK_TIMEOUT_S, GRAPH_QOS, STREAM_QOS, wait_for_acks_on_exit
 from rrr3_common.stamps import decimation, set_stamp, stamp_ns
@@ -100,7 +97,7 @@ from .plant import Plant, PlantConfig, load_plant_config, plant_schema, warm_up
 from .realtime_hold import RealtimeHold
 from .run_report import RunReport, write_summary
 from .run_state import TIMING_MODES, RunState, Tick
-from .sensor_models import SensorConfig, SensorModel, load_sensor_config, sensor_schema
+from .sensor_models import SensorModel, load_sensor_config, sensor_schema
 from .standard_outputs import SimulatorOutputs
 from .start_gate import StartGate, Subscriber, node_names, subscriber_matches
 from .step_history import StepHistory
@@ -125,49 +122,6 @@ _DIST_SPECS: Mapping[str, ParamSpec] = load_specs("rrr3_sim", "disturbance_param
 MAX_CATCH_UP = 10
 #: spin_once: the executor's turn when it waits for anything [s wall] (run_node's granularity).
 SPIN_TIMEOUT_S = 0.5
-
-
-class _Parameters(NamedTuple):
-    robot: RobotParams
-    plant_config: PlantConfig
-    sensor_config: SensorConfig
-    settings: dict[str, Any]
-    validator: ParameterValidator
-
-
-def _declare_and_read(node: Node) -> _Parameters:
-    """Declare every parameter of the simulator on ``node`` with its descriptor (an unknown
-    override refused; later sets checked by the validator) and read them once."""
-    robot0 = load_robot_params()
-    plant0 = load_plant_config()
-    own = load_node_settings("rrr3_sim", "simulator_node")
-    sensors0 = sensor_schema()
-    specs = {**{"robot." + k: v for k, v in ROBOT_SPECS.items()}, **_PLANT_SPECS,
-             **{"disturbance." + k: v for k, v in _DIST_SPECS.items()},
-             **{"sensors." + k: v for k, v in sensors0.specs.items()}, **own.specs}
-    validator = ParameterValidator(specs)
-    robot_names = declare_dataclass(node, robot0, ROBOT_SPECS, prefix="robot.")
-    robot = RobotParams(**read_parameters(node, robot_names, "robot.", validator))
-    # every PlantConfig field but the disturbance mapping (declared flat below); a new field
-    # without a ParamSpec fails here loudly
-    plant_defaults = {f.name: getattr(plant0, f.name) for f in dataclasses.fields(PlantConfig)
-                      if f.name != "disturbance"}
-    if not plant_defaults["initial_pose"]:  # [] in plant.yaml: this robot's home pose
-        plant_defaults["initial_pose"] = tuple(float(v) for v in robot.home_pose)
-    plant_names = declare_parameters(node, plant_defaults, _PLANT_SPECS)
-    dist_names = declare_parameters(node, disturbance_parameters(plant0.disturbance),
-                                    _DIST_SPECS, prefix="disturbance.")
-    sensor_names = declare_parameters(node, sensors0.defaults, sensors0.specs, prefix="sensors.")
-    sim_names = declare_parameters(node, own.defaults, own.specs)
-    node.add_on_set_parameters_callback(validator)
-    refuse_undeclared(node)
-    dist = flat_disturbance_config(read_parameters(node, dist_names, "disturbance.", validator))
-    plant_config = PlantConfig(**read_parameters(node, plant_names, "", validator),
-                               disturbance=dist)
-    settings = read_parameters(node, sim_names, "", validator)
-    sensor_config = load_sensor_config(**read_parameters(node, sensor_names, "sensors.",
-                                                         validator))
-    return _Parameters(robot, plant_config, sensor_config, settings, validator)
 
 
 def _of(core: str, name: str, doc: str) -> property:
@@ -333,8 +287,24 @@ class SimulatorNode(Node):
 
     def __init__(self, node_name: str = "simulator", *, keep_history: bool = False, **kwargs: Any):
         super().__init__(node_name, **kwargs)
-        self.robot, self.plant_config, self.sensor_config, self.settings, self._validator = \
-            _declare_and_read(self)
+        params = NodeParameters(self)
+        params.declare_dataclass("robot", load_robot_params(), ROBOT_SPECS, prefix="robot.")
+        self.robot = RobotParams(**params.read("robot"))  # before the plant's: its home pose
+        plant0 = load_plant_config()
+        if not plant0.initial_pose:  # [] in plant.yaml: this robot's home pose
+            plant0 = dataclasses.replace(plant0, initial_pose=self.robot.home_pose)
+        # every PlantConfig field but the disturbance mapping, declared flat (disturbance.*); a
+        # new field without a ParamSpec fails here loudly
+        params.declare_dataclass("plant", plant0, _PLANT_SPECS, skip=("disturbance",))
+        params.declare("disturbance", disturbance_parameters(plant0.disturbance), _DIST_SPECS,
+                       prefix="disturbance.")
+        params.declare_schema("sensors", sensor_schema(), prefix="sensors.")
+        params.declare_schema("own", load_node_settings("rrr3_sim", "simulator_node"))
+        params.start()
+        dist = flat_disturbance_config(params.read("disturbance"))
+        self.plant_config = PlantConfig(**params.read("plant"), disturbance=dist)
+        self.settings = params.read("own")
+        self.sensor_config = load_sensor_config(**params.read("sensors"))
         # -- the plant and the run's cores (package errors are reported at the boundary: main) --
         st = self.settings
         self.plant = Plant(self.plant_config, self.robot,
