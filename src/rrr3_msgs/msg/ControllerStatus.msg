@@ -18,4 +18,4 @@ uint32 rejected_samples            # sensor samples with NaN/inf: the last good 
 uint32 rejected_setpoints          # non-finite, unreachable or singular setpoints (the controller's model, setpoint_min_margin)
 uint32 stale_setpoints             # setpoints that came after their sample had been answered: dropped
 bool setpoint_held                 # this sample's setpoint was refused: the last good one is held (setpoint_stale is set too)
-float64[3] inertia_estimate        # online AFC inertia IN, diagonal [kg m^2] (issue 12; estimated in every mode, applied by *_aafc)
+float64[3] inertia_estimate        # online AFC inertia IN, diagonal [kg m^2] (estimated in every mode, applied by *_aafc)

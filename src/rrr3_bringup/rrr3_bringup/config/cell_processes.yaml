@@ -1,5 +1,5 @@
 # The cell_processes executable's own parameters (rrr3_common.params.load_node_settings). The
-# children's parameters come from the scenario through rrr3_bringup.graph_parameters (I7), as the
+# children's parameters come from the scenario through rrr3_bringup.graph_parameters, as the
 # launch file's do. Entry format: see rrr3_sim simulator_node.yaml.
 scenario:
   default: demo

@@ -5,7 +5,7 @@
 # defaults, the ROS declarations, the dataclass's field checks, docs/nodes.md and the --params-file
 # files (tools/params_schema.py).
 
-# mode: rac | flrac | flrac_afc | rac_afc | flrac_aafc | rac_aafc (the last two: IN online, issue 12)
+# mode: rac | flrac | flrac_afc | rac_afc | flrac_aafc | rac_aafc (the last two: IN online)
 mode:
   type: string
   default: flrac_afc
@@ -259,7 +259,7 @@ aafc_stair_samples:
   lo: 6
   hi: 1000000
 
-# Back-off of the contraction estimator (issue 12 follow-up, docs/adaptive-afc.md): a stair that
+# Back-off of the contraction estimator (docs/adaptive-afc.md): a stair that
 # measures a growing mode (rho > 1) at c caps the IN at aafc_backoff x c; the cap rises by
 # aafc_backoff_release per stair. It only lowers the IN. 1.0 = off (the default).
 aafc_backoff:
@@ -278,12 +278,12 @@ aafc_backoff_release:
   lo: 1.0
   hi: 2.0
 
-# The contraction estimator's first stairs (issue 12 item 3, docs/adaptive-afc.md): until a fast
+# The contraction estimator's first stairs (docs/adaptive-afc.md): until a fast
 # mode has been measured, IN is held for aafc_start_stair_samples samples per stair instead of
 # aafc_stair_samples (not the very first stair: the starting IN may be above the bound). Each stair
 # still grows IN by at most aafc_step_factor <= 2 kappa, so the contraction argument is unchanged;
 # shorter stairs reach the region sooner from a small start. 6 = as every stair (the default; the
-# issue's aafc_* sweep specs use 4).
+# study's aafc_* sweep specs use 4).
 aafc_start_stair_samples:
   type: int
   default: 6
@@ -292,13 +292,13 @@ aafc_start_stair_samples:
   lo: 4
   hi: 1000000
 
-# Pooled measurement of the contraction estimator (issue 12 item 3, docs/adaptive-afc.md): each
+# Pooled measurement of the contraction estimator (docs/adaptive-afc.md): each
 # stair j's lag-1 sums give 1 + rho_j = c_j / lambda_min; the stairs are pooled, weighted by their
 # energy sum y^2 and with this forgetting per pooled stair, into one least-squares lambda_min, so that a
-# noisy stair does not set c alone (white accelerometer noise made single stairs cut c often).
+# noisy stair does not set c alone (with white accelerometer noise, single stairs cut c often).
 # Only stairs that measured an alternating mode (rho_j > 0) enter the pool, so the pooled lambda_min
 # is a convex combination of the stairs' own measurements c_j / (1 + rho_j).
-# 0 = off (each stair alone; the default; the issue's aafc_* sweep specs use 0.95).
+# 0 = off (each stair alone; the default; the study's aafc_* sweep specs use 0.95).
 aafc_pool_forgetting:
   type: double
   default: 0.0
@@ -318,12 +318,12 @@ aafc_pool_loud_factor:
   lo: 1.0e-06
   hi: 1.0e+12
 
-# Faster first growth of the contraction estimator (issue 12 item 3, docs/adaptive-afc.md): until
+# Faster first growth of the contraction estimator (docs/adaptive-afc.md): until
 # a fast mode has been measured, each stair grows IN by this factor instead of aafc_step_factor.
 # At most 2: a stair from below lambda_min(M) then ends below 2 lambda_min, still inside the region
 # where the loop contracts (without the margin kappa of aafc_step_factor <= 2 kappa); the
 # correction of a measured mode still grows IN by at most aafc_step_factor. 0 = off (the
-# default: aafc_step_factor; the issue's aafc_* sweep specs use 2.0).
+# default: aafc_step_factor; the study's aafc_* sweep specs use 2.0).
 aafc_start_step_factor:
   type: double
   default: 0.0

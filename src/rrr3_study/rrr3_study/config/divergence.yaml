@@ -6,7 +6,7 @@
 # The closed loop stops a diverged run there; every metrics dict carries diverged / diverged_reason.
 max_position_error_m:
   default: 0.1
-  description: "position error bound [m] (the butterfly's amplitude: beyond it the platform is off the whole path; a paper run stays below 3.4 mm, the stray burst of issue 8 peaks at 63 mm and recovers)"
+  description: "position error bound [m] (the butterfly's amplitude: beyond it the platform is off the whole path; a paper run stays below 3.4 mm, the stray burst (stray_burst.PAPER_BURST) peaks at 63 mm and recovers)"
   lo: 0.0
 max_orientation_error_rad:
   default: 0.5

@@ -1,4 +1,4 @@
-# Issue 12: FLRAC-AAFC with the contraction tuner's back-off on (aafc_backoff 0.9, release 1.003 per
+# Online IN: FLRAC-AAFC with the contraction tuner's back-off on (aafc_backoff 0.9, release 1.003 per
 # stair; off by default), the cases of aafc_frequency_20 (20 N m on joint 1 at 1-200 rad/s), every
 # starting IN, 5 s. 5 x 6 = 30 runs (docs/adaptive-afc.md: it fixes 100-200 rad/s, it costs with
 # accelerometer noise: aafc_backoff_sensors).

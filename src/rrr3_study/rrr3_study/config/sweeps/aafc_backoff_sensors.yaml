@@ -1,4 +1,4 @@
-# Issue 12: FLRAC-AAFC with the back-off on (as aafc_backoff_frequency) on the cases of
+# Online IN: FLRAC-AAFC with the back-off on (as aafc_backoff_frequency) on the cases of
 # aafc_sensors (exact, finite-difference, accelerometer 0.01 / 0.03 / 0.1), every starting IN, 5 s.
 # 5 x 5 = 25 runs.
 name: aafc_backoff_sensors

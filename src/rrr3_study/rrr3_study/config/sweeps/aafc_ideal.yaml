@@ -1,4 +1,4 @@
-# Issue 12: the model-based combination (the AFC's IN -> M(theta) of the exact model: the ideal the
+# Online IN: the model-based combination (the AFC's IN -> M(theta) of the exact model: the ideal the
 # online IN is compared with) on the cases of aafc_frequency_20 / _40 and aafc_undisturbed. 6 x 3 = 18 runs.
 name: aafc_ideal
 base:

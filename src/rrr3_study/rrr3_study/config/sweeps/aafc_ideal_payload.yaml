@@ -1,4 +1,4 @@
-# Issue 12: the model-based combination (ideal; the controller's model stays nominal, the plant
+# Online IN: the model-based combination (ideal; the controller's model stays nominal, the plant
 # carries the payload) on the cases of aafc_payload. 6 runs.
 name: aafc_ideal_payload
 base:

@@ -1,4 +1,4 @@
-# Issue 12: the model-based combination (ideal) on the cases of aafc_sensors. 5 runs.
+# Online IN: the model-based combination (ideal) on the cases of aafc_sensors. 5 runs.
 name: aafc_ideal_sensors
 base:
   mode: flrac_afc

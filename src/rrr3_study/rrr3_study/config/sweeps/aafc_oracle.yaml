@@ -1,4 +1,4 @@
-# Issue 12 item 3: a reference, not an estimator (docs/adaptive-afc.md, "References that know the
+# Online IN: a reference, not an estimator (docs/adaptive-afc.md, "References that know the
 # best IN in hindsight"). FLRAC-AAFC's law with aafc_estimator: schedule: the starting IN for
 # aafc_schedule_steps samples, then 0.6, the best of the fixed INs of aafc_frequency_20 in these
 # cases, known beforehand: what K samples at the start cost. 20 N m on joint 1 at 20-200 rad/s;

@@ -1,11 +1,11 @@
-# Issue 12: FLRAC-AFC with a fixed IN against FLRAC-AAFC (IN online, started from that IN), payload
+# Online IN: FLRAC-AFC with a fixed IN against FLRAC-AAFC (IN online, started from that IN), payload
 # 0 to +100 % of the platform (8 kg, 0.0817 kg m^2) in the plant only, the paper's harmonic
 # disturbance, 5 s. 2 modes x 5 IN x 6 payloads = 60 runs (the model-based ideal:
 # aafc_ideal_payload; study: python -m rrr3_study.adaptive_afc_study, docs/adaptive-afc.md).
 name: aafc_payload
 base:
-  # the contraction tuner's first stairs, pooled measurement and first growth (issue 12
-  # item 3, docs/adaptive-afc.md); no effect on the fixed-IN runs
+  # the contraction tuner's start options: first stairs, pooled measurement and first growth
+  # (docs/adaptive-afc.md); no effect on the fixed-IN runs
   controller_overrides: {aafc_start_stair_samples: 4, aafc_pool_forgetting: 0.95,
                          aafc_start_step_factor: 2.0}
   disturbance: harmonic

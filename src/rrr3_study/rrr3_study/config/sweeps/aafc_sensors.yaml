@@ -1,10 +1,10 @@
-# Issue 12: FLRAC-AFC (fixed IN) against FLRAC-AAFC with the sensor models: exact, finite-difference
+# Online IN: FLRAC-AFC (fixed IN) against FLRAC-AAFC with the sensor models: exact, finite-difference
 # acceleration, accelerometer noise 0.01 / 0.03 / 0.1 rad/s^2/sqrt(Hz); harmonic, 5 s.
 # 2 x 5 x 5 = 50 runs.
 name: aafc_sensors
 base:
-  # the contraction tuner's first stairs, pooled measurement and first growth (issue 12
-  # item 3, docs/adaptive-afc.md); no effect on the fixed-IN runs
+  # the contraction tuner's start options: first stairs, pooled measurement and first growth
+  # (docs/adaptive-afc.md); no effect on the fixed-IN runs
   controller_overrides: {aafc_start_stair_samples: 4, aafc_pool_forgetting: 0.95,
                          aafc_start_step_factor: 2.0}
   disturbance: harmonic
