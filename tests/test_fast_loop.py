@@ -30,7 +30,7 @@ from rrr3_study.stray_burst import PAPER_BURST
 TOL = 1e-12
 MODES = sorted(CONTROLLERS)
 PINNED = Path(__file__).resolve().parent / "data" / "closed_loop_pinned.npz"
-#: sensor models of issue 11 item 2: finite-difference acceleration; all of them at once (encoder,
+#: sensor models: finite-difference acceleration; all of them at once (encoder,
 #: velocity by difference, accelerometer with noise and bias, noisy torque)
 SENSORS = {
     "exact": {},
@@ -216,7 +216,7 @@ def test_contraction_first_stairs_and_pool_are_the_references():
 
 def test_contraction_first_growth_is_the_reference():
     """The first growth (aafc_start_step_factor) is in contraction_kernel: the
-    compiled loop equals the reference with it and the other item-3 options on, from a small
+    compiled loop equals the reference with it and the other start options on, from a small
     start, exact and finite-difference acceleration, and it acts (reaches the bound's region
     sooner than without it)."""
     over = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95, "afc_inertia": 0.05}

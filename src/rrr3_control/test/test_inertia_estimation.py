@@ -209,7 +209,7 @@ def test_backoff_bounds_are_refused():
             _params(**over)
 
 
-# -- issue 12 item 3: the first stairs and the pooled measurement ---------------------------------
+# -- the first stairs and the pooled measurement --------------------------------------------------
 def _stair_sums(q, stair=6):
     """Per stair j (ending at sample 6 + 6 j) the kernel's lag-1 sums from the definition:
     y_i = (-1)^i (Q_i - 2 Q_(i-1) + Q_(i-2)) on the stair's samples 3..6, SXY = sum y_i y_(i-1),
@@ -291,9 +291,10 @@ def test_a_loud_growing_stair_acts_on_its_own_rho():
     assert rhos[1] < 1.5
 
 
-def test_item3_options_off_are_the_tuner_without_them():
+def test_start_options_off_are_the_tuner_without_them():
     """start_stair_samples = stair_samples and pool_forgetting = 0 (the defaults) are the tuner
-    as it was, whatever the loud factor: the same IN sequence on the disturbed linear loop."""
+    without these options, whatever the loud factor: the same IN sequence on the disturbed linear
+    loop."""
     runs = []
     for over in ({}, {"start_stair_samples": 6, "pool_forgetting": 0.0, "pool_loud_factor": 3.0}):
         est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(0.05,) * 3,
@@ -323,7 +324,7 @@ def test_first_stairs_are_start_stair_samples_long():
     np.testing.assert_allclose(cs[-1], 2 * 0.9 * lam_min, rtol=0.01)
 
 
-def test_item3_bounds_are_refused():
+def test_start_option_bounds_are_refused():
     """start_stair_samples below 4, pool_forgetting outside [0, 1), loud factor <= 0 refused."""
     for over, word in (({"start_stair_samples": 3}, "start_stair_samples"),
                        ({"pool_forgetting": 1.0}, "pool_forgetting"),
@@ -334,15 +335,15 @@ def test_item3_bounds_are_refused():
 
 
 def test_first_growth_off_is_the_tuner_without_it():
-    """start_step_factor = 0 (the default) and start_step_factor = step_factor are the tuner as it
-    was: the kernel's first growth is step_factor, the same IN sequence on the disturbed linear
-    loop, with and without the other item-3 options."""
+    """start_step_factor = 0 (the default) and start_step_factor = step_factor are the tuner
+    without a first growth: the kernel's first growth is step_factor, the same IN sequence on the
+    disturbed linear loop, with and without the other start options."""
     assert contraction_settings(_params())[11] == _params().step_factor
-    for item3 in ({}, {"start_stair_samples": 4, "pool_forgetting": 0.95}):
+    for opts in ({}, {"start_stair_samples": 4, "pool_forgetting": 0.95}):
         runs = []
         for over in ({}, {"start_step_factor": 0.0}, {"start_step_factor": 1.8}):
             est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(0.05,) * 3,
-                                           **item3, **over), DT)
+                                           **opts, **over), DT)
             runs.append(_tde_loop(est, M_TRUE, 600, np.random.default_rng(2), h_amp=1.0)[0])
         assert np.array_equal(runs[0], runs[1]) and np.array_equal(runs[0], runs[2])
 

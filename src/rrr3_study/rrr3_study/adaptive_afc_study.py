@@ -1,5 +1,5 @@
-"""The online-IN study of issue 12 (docs/adaptive-afc.md): from the rows of the aafc_* sweeps, per
-case the best fixed IN, FLRAC-AFC at the paper's IN = 0.1, FLRAC-AAFC from every starting IN, the
+"""The online-IN study (docs/adaptive-afc.md): from the rows of the aafc_* sweeps, per case the
+best fixed IN, FLRAC-AFC at the paper's IN = 0.1, FLRAC-AAFC from every starting IN, the
 model-based ideal; the divergence count and the convergence time; the figures and the table.
 
     python -m rrr3_study.adaptive_afc_study <sweeps folder> <figures folder> [--table out.md]
@@ -25,7 +25,7 @@ import numpy as np
 __all__ = ["WITHIN", "CaseSet", "CASE_SETS", "case_rows", "case_summary", "markdown_table",
            "inertia_path_figure", "main"]
 
-#: the issue's criterion: the adaptive run's RMS at most WITHIN x the best fixed IN's
+#: the study's criterion: the adaptive run's RMS at most WITHIN x the best fixed IN's
 WITHIN = 1.2
 
 _IN = "controller_overrides.afc_inertia"
@@ -48,7 +48,7 @@ class CaseSet(NamedTuple):
     adaptive_rows: tuple[str, ...] | None = None
 
 
-#: the case sets of the study (payload, disturbance, sensors: the issue's; rac: the ablation;
+#: the case sets of the study (payload, disturbance, sensors: the main ones; rac: the ablation;
 #: backoff_*: the contraction tuner with aafc_backoff on against the same fixed runs)
 CASE_SETS: dict[str, CaseSet] = {
     "payload": CaseSet(("aafc_payload",), "aafc_ideal_payload", (_PAY,)),
@@ -239,10 +239,10 @@ def sweep_figures(summaries: dict[str, Any], out: Path) -> list[Path]:
     return paths
 
 
-#: the contraction tuner's options that the issue's aafc_* specs set (issue 12 item 3: first
-#: stairs, pooled measurement, first growth; docs/adaptive-afc.md); the IN figure runs with them too
-ITEM3_OVERRIDES: dict[str, Any] = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95,
-                                   "aafc_start_step_factor": 2.0}
+#: the contraction tuner's start options that the aafc_* specs set (first stairs, pooled
+#: measurement, first growth; docs/adaptive-afc.md); the IN figure runs with them too
+START_OPTIONS: dict[str, Any] = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95,
+                                 "aafc_start_step_factor": 2.0}
 
 
 def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.0),
@@ -250,7 +250,7 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
                         overrides: dict[str, Any] | None = None) -> Path:
     """inertia_vs_eig.png: the online IN over time from several starting INs (harmonic, 5 s)
     against the eigenvalues of the plant's M along the path and the bound 2 lambda_min; the
-    tuner with ``overrides`` (default ITEM3_OVERRIDES, as the specs)."""
+    tuner with ``overrides`` (default START_OPTIONS, as the specs)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -268,7 +268,7 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
     t_e = np.zeros(0)
     for s in starts:
         sc = resolve(dict(mode="flrac_aafc", disturbance="harmonic",
-                          controller_overrides={**(ITEM3_OVERRIDES if overrides is None
+                          controller_overrides={**(START_OPTIONS if overrides is None
                                                    else overrides), "afc_inertia": s}, **over))
         tr, _ = run_closed_loop(sc)
         est = tr.inertia_estimate

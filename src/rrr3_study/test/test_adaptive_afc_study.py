@@ -1,4 +1,4 @@
-"""The issue 12 study (rrr3_study.adaptive_afc_study): per case the best fixed IN (diverged runs
+"""The online-IN study (rrr3_study.adaptive_afc_study): per case the best fixed IN (diverged runs
 left out), the adaptive runs within 20 % of it and better than it, the ratios; the back-off's case
 sets take their adaptive runs from the back-off sweeps and their fixed runs from the plain ones; the
 case sets match the shipped sweep specs; a set without an ideal shows "-"; a set whose sweeps are
@@ -117,13 +117,13 @@ def test_figures_of_the_sets_that_are_there(tmp_path):
     assert [p.name for p in paths] == ["error_vs_frequency_rac.png"] and paths[0].stat().st_size
 
 
-def test_the_issue_specs_set_the_item3_options():
-    """The issue's aafc_* specs and the IN figure run the tuner with the same item-3 options
+def test_the_study_specs_set_the_start_options():
+    """The study's aafc_* specs and the IN figure run the tuner with the same start options
     (first stairs, pooled measurement, first growth); the back-off specs run it without them."""
     for name in ("aafc_payload", "aafc_frequency_20", "aafc_frequency_40", "aafc_undisturbed",
                  "aafc_sensors", "aafc_rac"):
         over = load_sweep_spec(name).base["controller_overrides"]
-        assert {k: over[k] for k in st.ITEM3_OVERRIDES} == st.ITEM3_OVERRIDES, name
+        assert {k: over[k] for k in st.START_OPTIONS} == st.START_OPTIONS, name
     for name in ("aafc_backoff_frequency", "aafc_backoff_sensors"):
         over = load_sweep_spec(name).base["controller_overrides"]
-        assert not set(st.ITEM3_OVERRIDES) & set(over), name
+        assert not set(st.START_OPTIONS) & set(over), name
