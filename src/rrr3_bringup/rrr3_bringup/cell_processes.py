@@ -6,10 +6,10 @@
 Starts the trajectory, the controller, (with ``output_dir`` and ``record``) the recorder, and the
 simulator as separate processes, each resolved through the ament index as ``ros2 run`` resolves
 it (``<prefix>/lib/<pkg>/<exe>``) and each in a process group of its own, with exactly the
-launch file's parameters (rrr3_bringup.graph_parameters.process_parameter_values, I7), given
+launch file's parameters (rrr3_bringup.graph_parameters.process_parameter_values), given
 the way launch_ros gives them (``--ros-args -r __node:=<name> --params-file <file>``, the file
 ``{'/**': {'ros__parameters': values}}``). A ``-r __ns:=/cell2`` on its own command line is given
-to every child (the whole cell moves; its topics are relative, I4).
+to every child (the whole cell moves; its topics are relative).
 
 Sequence: trajectory, controller and recorder first, each awaited until it logs ``ready``
 (``start_timeout``), then the simulator (which itself waits for its subscribers:
@@ -26,10 +26,10 @@ In real time with ``realtime_priority`` > 0 each child, once ready, runs under S
 
 With ``output_dir``: ``params/<node>.yaml`` (the files given), ``logs/<node>.log`` (each child's
 output, also printed here prefixed ``[<node>]``), the simulator's ``simulator_summary.json``
-(I3 ``summary_path``) and ``run.json``: each child's exit code, pid, whether it was signalled or
+(its ``summary_path``) and ``run.json``: each child's exit code, pid, whether it was signalled or
 killed, and the simulator's final counters from its summary (or why they are missing); when a bag
 was recorded, ``metrics``: the bag's metrics (rrr3_bringup.report.run_metrics, with the divergence
-verdict ``diverged``/``diverged_reason``, I6) or ``metrics_error`` saying why there are none.
+verdict ``diverged``/``diverged_reason``) or ``metrics_error`` saying why there are none.
 Written atomically (tmp + rename). docs/processes.md describes it.
 """
 
@@ -73,7 +73,7 @@ __all__ = ["SETTINGS", "RUN_FILE", "SUMMARY_FILE", "Child", "find_executable", "
 SETTINGS = load_node_settings("rrr3_bringup", "cell_processes")
 RUN_FILE = "run.json"
 SUMMARY_FILE = "simulator_summary.json"
-#: The counters run.json copies from the simulator's summary (I3), when it has them.
+#: The counters run.json copies from the simulator's summary (summary_path), when it has them.
 SUMMARY_KEYS = ("steps", "sim_time", "wall_time", "real_time_factor", "missed_commands",
                 "deadline_misses", "rejected_commands", "refused_commands", "stale_commands",
                 "watchdog_trips", "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms", "done",

@@ -4,7 +4,7 @@ the recorder) in ONE process on ONE executor, running a scenario until the simul
 ``run_cell(scenario)`` (tests, bench, reproduction, the ``cell`` executable) builds the nodes in
 a private ``rclpy.Context`` from the scenario, resolved once (the same
 ``rrr3_study.scenario.ResolvedScenario`` the ROS-free loop runs; parameter values from
-rrr3_bringup.graph_parameters, interface I7; the divergence stop's criterion and path from the
+rrr3_bringup.graph_parameters; the divergence stop's criterion and path from the
 resolved scenario), then runs the named steps ``build_nodes`` -> ``wait_ready`` -> ``run`` ->
 ``drain`` -> ``report``, spinning with a bounded loop (``spin_once(timeout_sec)`` under a
 wall-clock deadline), and returns a
@@ -53,10 +53,10 @@ EXECUTORS = load_node_settings("rrr3_bringup", "cell").specs["executor"].choices
 
 @dataclass
 class CellResult:
-    """Outcome of ``run_cell``: trace (closed_loop.Trace over the simulator's steps), metrics (issue
-    5 metrics), steps, wall_s [s], rtf (simulated / wall time), simulator_status (counters),
-    controller (samples, stale_samples, rejected_inputs), bag (path or None), controller_history
-    (ControllerNode.history(): per-sample step, mode, torque...)."""
+    """Outcome of ``run_cell``: trace (closed_loop.Trace over the simulator's steps), metrics (the
+    tracking metrics, rrr3_study.metrics), steps, wall_s [s], rtf (simulated / wall time),
+    simulator_status (counters), controller (samples, stale_samples, rejected_inputs), bag (path
+    or None), controller_history (ControllerNode.history(): per-sample step, mode, torque...)."""
 
     scenario: Scenario
     trace: Trace

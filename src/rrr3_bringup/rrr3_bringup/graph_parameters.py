@@ -1,4 +1,4 @@
-"""The graph's parameter values, without ROS (interface I7): what each node of the cell is given
+"""The graph's parameter values, without ROS: what each node of the cell is given
 for a scenario and a timing. One source for the three ways the graph is started, so they cannot
 drift: the one-process ``cell`` (rrr3_bringup.cell_run), the separate processes of
 ``cell_processes`` and the launch file (launch/cell.launch.py).
@@ -179,8 +179,8 @@ def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     ``REALTIME_CROSS_PROCESS_TRAJECTORY`` (and the recorder, when there is one,
     ``REALTIME_CROSS_PROCESS_RECORDER``); with ``bag`` (a bag
     directory) a 'recorder' entry (output_dir = bag, overwrite) and the simulator's
-    ``required_subscribers`` ['recorder'] (I2: nothing is stepped before the recorder has
-    subscribed every topic); with ``summary_path`` the simulator's ``summary_path`` (I3: its final
+    ``required_subscribers`` ['recorder'] (nothing is stepped before the recorder has
+    subscribed every topic); with ``summary_path`` the simulator's ``summary_path`` (its final
     counters as JSON)."""
     sim = dict(CROSS_PROCESS_SIMULATOR)
     if bag:

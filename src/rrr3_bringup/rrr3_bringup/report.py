@@ -45,7 +45,7 @@ def _stderr(msg: str) -> None:
 
 
 def run_metrics(run: RunData) -> dict[str, Any]:
-    """The issue-5 metrics of a recorded run (rrr3_study.metrics.tracking_metrics)."""
+    """The tracking metrics of a recorded run (rrr3_study.metrics.tracking_metrics)."""
     return tracking_metrics(run.t, run.desired_pose, run.actual_pose, run.torque, run.saturated,
                             disturbance=run.disturbance,
                             disturbance_estimate=run.disturbance_estimate,

@@ -1,4 +1,4 @@
-"""One node per fully qualified name on the ROS graph (issue 8: "two controllers at once").
+"""One node per fully qualified name on the ROS graph (two controllers at once are refused).
 
 ROS 2 does not stop a second node from taking a name that is in use: two controllers named
 ``/controller`` both answer every sample (seen: 6,133 of 11,971 steps got two commands) and a

@@ -166,7 +166,7 @@ class ControllerNode(Node):
         self._check_model = Rrr3Model(self.robot)
         self.setpoint_min_margin = float(own["setpoint_min_margin"])
 
-        # relative names (INTERFACES I4): `--ros-args -r __ns:=/cell2` moves the whole cell
+        # relative names: `--ros-args -r __ns:=/cell2` moves the whole cell
         self._sub_state = self.create_subscription(ActuatorState, "actuators/state", self._on_state,
                                                    GRAPH_QOS)
         self._sub_sp = self.create_subscription(CartesianSetpoint, "setpoint", self._on_setpoint,
@@ -320,9 +320,9 @@ class ControllerNode(Node):
         self._timer.cancel()  # a wait (if any) ended: answered, superseded or a new one begins
         if d.action is Action.WAIT:
             # Until a sample has been answered with its own setpoint, wait without a timeout: the
-            # controller answers a sample only when it has a setpoint for that stamp (INTERFACES
-            # I5: the realtime simulator holds the robot until step 0 is answered). Afterwards a
-            # missing setpoint times out into the stale hold.
+            # controller answers a sample only when it has a setpoint for that stamp (the realtime
+            # simulator holds the robot until step 0 is answered). Afterwards a missing setpoint
+            # times out into the stale hold.
             if self._paired_once:
                 self._timer.reset()
             return
@@ -364,7 +364,7 @@ class ControllerNode(Node):
                 f"good torque is held ({self.rejected_samples} rejected samples so far)",
                 throttle_duration_sec=1.0)
         fill_torque_command(self._m_cmd, out, msg.step, msg.header.stamp)
-        self._m_cmd.session = msg.session  # echo the run token (INTERFACES I1)
+        self._m_cmd.session = msg.session  # echo the run token (the simulator refuses others)
         if not np.all(np.isfinite(self._m_cmd.effort)):  # the core guarantees it; never publish one
             self.get_logger().error(f"non-finite torque {list(self._m_cmd.effort)} at step "
                                     f"{msg.step}: zeros sent")

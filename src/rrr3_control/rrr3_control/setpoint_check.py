@@ -2,8 +2,8 @@
 
 The trajectory node checks its whole path before it publishes (``ButterflyTrajectory.check_path``),
 but the controller cannot trust every message on ``setpoint`` (a stray publisher, a different
-trajectory): issue 8 asks that non-finite, unreachable and singular setpoints be refused, counted
-and logged, and that the controller hold the last good one. ``setpoint_rejection`` is the test, on
+trajectory): non-finite, unreachable and singular setpoints are refused, counted and logged, and
+the controller holds the last good one. ``setpoint_rejection`` is the test, on
 the controller's model (its parameters may differ from the plant's):
 
 * every entry of pose, velocity and acceleration (3,) each finite;

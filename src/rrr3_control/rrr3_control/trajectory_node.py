@@ -153,7 +153,7 @@ class TrajectoryNode(Node):
                                 int(math.floor(float(own["max_catch_up"]) / self.period)))
         #: the writer's history (late joiners, repairs of a starved reader)
         self.history_depth = max(self.depth, STREAM_DEPTH)
-        # relative names (INTERFACES I4): `--ros-args -r __ns:=/cell2` moves the whole cell
+        # relative names: `--ros-args -r __ns:=/cell2` moves the whole cell
         self._pub = self.create_publisher(CartesianSetpoint, "setpoint",
                                           setpoint_qos(self.history_depth))
         self._sub = self.create_subscription(ClockMsg, "clock", self._on_clock, 10)

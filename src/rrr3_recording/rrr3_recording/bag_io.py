@@ -72,7 +72,7 @@ CELL_TOPICS: Mapping[str, str] = {
     "/setpoint": "rrr3_msgs/msg/CartesianSetpoint",
     "/controller/status": "rrr3_msgs/msg/ControllerStatus",
     "/simulator/status": "rrr3_msgs/msg/SimulatorStatus",
-    # standard types for viewers (issue 10: RViz/Foxglove, fixed frame world; diagnostics panel)
+    # standard types for viewers (RViz/Foxglove, fixed frame world; a diagnostics panel)
     "/robot_markers": "visualization_msgs/msg/MarkerArray",
     "/platform/pose": "geometry_msgs/msg/PoseStamped",
     "/setpoint/pose": "geometry_msgs/msg/PoseStamped",

@@ -91,7 +91,7 @@ __all__ = ["RecorderNode", "STORAGES", "QUEUE_DEPTH", "TRANSIENT_LOCAL_CELL_TOPI
 #: recorder (two CPU hogs, load average ~11) lost /clock steps 67..904 of a 2 s lockstep run in
 #: alternating gaps, one message surviving every 40-110 steps: the round-robin take of a reader
 #: history (1000) that was full and overwritten (the writers acknowledge on receipt, not on take).
-#: 10000 = 16 s of a lockstep run at ~600 steps/s behind; memory only (engineer `rt`).
+#: 10000 = 16 s of a lockstep run at ~600 steps/s behind; memory only.
 QUEUE_DEPTH = 10000
 #: Cell topics (relative names) published transient local by design (the trajectory's start
 #: window): subscribed so even when the recorder starts before their publisher.

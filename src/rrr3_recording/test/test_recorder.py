@@ -375,7 +375,7 @@ def test_signal_leaves_a_finalised_bag(ctx, tmp_path, sig):
     assert poses[n_warm:] == [list(_messages(k)["/setpoint"].pose) for k in range(N_MSGS)]
 
 
-# ------------------------------------------------------------------ issue 9: the recorder's side
+# ---------------------------------- the recorder in a graph: namespaces, QoS, discovery, gaps
 
 def _spin_until(ex, cond, timeout=20.0, what=""):
     deadline = time.monotonic() + timeout
@@ -390,7 +390,7 @@ def _ns() -> str:
 
 def test_topics_resolve_in_the_namespace_and_a_recorder_made_first_records_the_start_window(
         ctx, tmp_path):
-    """I4 + 9.1: the default topic list is relative; with the recorder made before the trajectory
+    """The default topic list is relative; with the recorder made before the trajectory
     publisher exists, /<ns>/setpoint is subscribed transient local and gets the window."""
     ns = _ns()
     rec = RecorderNode(tmp_path / "bag", context=ctx, namespace=ns, status_period=0.0)

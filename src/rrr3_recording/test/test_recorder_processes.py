@@ -47,13 +47,13 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 
 DT_NS = 1_000_000  # plant.yaml dt [ns]
 # start-up on a loaded 2-core machine plus the run: a bound, not an expectation. A 3 s lockstep
-# run beside the recorder takes ~12 s of wall time here (RTF 0.25, 2026-12-21); in the slowest
-# phase seen (fresh clone 2026-12-21, other lockstep runs at RTF 0.05) it did not end within 180 s.
+# run beside the recorder takes ~12 s of wall time here (RTF 0.25); in the slowest phase seen (a
+# fresh clone's suite, other lockstep runs at RTF 0.05) it did not end within 180 s.
 OVERALL_S = 600.0
 EXIT_S = 20.0
 #: the per-step topics: one message per simulator step each
-#: the simulator waits for the recorder on every topic it publishes (I2) and for the trajectory's
-#: /clock subscription
+#: the simulator waits for the recorder on every topic it publishes (required_subscribers) and
+#: for the trajectory's /clock subscription
 #: command_timeout 30 s (default 5): under the two hogs and a loaded machine a lockstep step can
 #: stall for several seconds when a sample or command is lost in transport, as Fast DDS repairs it
 #: only after the writer's next heartbeat (3 s period by default); seen once in 10 runs (8.3 s at

@@ -478,7 +478,7 @@ class SimulatorNode(Node):
         self._status("halted: " + reason)
         self.write_summary()
 
-    # ---- the run's summary (I3) ---------------------------------------------------------------
+    # ---- the run's summary (summary_path) -----------------------------------------------------
     def summary(self) -> dict[str, Any]:
         """The run's counters as the summary_path JSON holds them (``RunReport.summary``)."""
         return self._report.summary(self._sensors.step, time.monotonic())

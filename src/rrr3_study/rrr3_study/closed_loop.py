@@ -3,8 +3,9 @@ rate.
 
 Lockstep semantics (the same as the ROS graph's): at step k the controller sees the plant's sensors
 at t_k = k dt and the setpoint of t_k; its torque is held over [t_k, t_k+1]. Returns a ``Trace``
-(arrays over k = 0..N-1) and the metrics of issue 5. What is run is a ``rrr3_study.scenario``
-Scenario (mode, disturbance, duration, start, overrides; defaults from the packaged YAML).
+(arrays over k = 0..N-1) and its tracking metrics (rrr3_study.metrics). What is run is a
+``rrr3_study.scenario`` Scenario (mode, disturbance, duration, start, overrides; defaults from the
+packaged YAML).
 
 Two engines run the loop: 'fast' (the default: rrr3_study.fast_loop, compiled) and 'reference'
 (the controller, plant and monitor classes step by step). Where the fast engine does not cover a
@@ -292,7 +293,7 @@ def divergence_step(
 def compute_metrics(
     trace: Trace, afc: bool, settle: float = 0.5, criterion: DivergenceCriterion | None = None
 ) -> dict[str, Any]:
-    """Metrics of issue 5 from a trace (errors: desired minus ground truth at t_k).
+    """Tracking metrics of a trace (errors: desired minus ground truth at t_k).
 
     rms_pos_err_m, max_pos_err_m: Cartesian position-error norm [m]; rms_phi_err_rad;
     peak_torque_nm, rms_torque_nm: per joint (3 values) of the commanded torque; saturated_steps;

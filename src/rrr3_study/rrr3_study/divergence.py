@@ -1,4 +1,4 @@
-"""The divergence verdict (interface I6): pure, no ROS.
+"""The divergence verdict: pure, no ROS.
 
 A run is *diverged* from the first step k at which one of these holds (parameters in
 ``config/divergence.yaml``, overridable per scenario by ``divergence_overrides``):

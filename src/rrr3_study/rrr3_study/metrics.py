@@ -10,7 +10,7 @@ Inputs are arrays over the control steps k = 0..N-1 at t_k:
     dist_rms_nm                    RMS of the applied disturbance's norm [N m] (None if not given)
     dist_est_rms_err_nm            RMS of |tau_d* - tau_dist| at the same t_k for t_k >= settle
                                    (AFC runs only, else None) [N m]
-    diverged, diverged_reason      the divergence verdict (rrr3_study.divergence, interface I6):
+    diverged, diverged_reason      the divergence verdict (rrr3_study.divergence):
                                    bool and its reason ('' if not diverged)
 
 Tables (``format_metrics_table``) print ``diverged`` instead of the numbers of a diverged run.

@@ -26,7 +26,7 @@ class RunData:
     (controller clipped at t_k, or the simulator clipped the step that started at t_k);
     disturbance (N, 3) [N m] applied (ground truth; None when /disturbance is absent);
     disturbance_estimate (N, 3) [N m] (ControllerStatus; None when absent); inertia_estimate
-    (N, 3) [kg m^2] the controller's online IN (ControllerStatus, issue 12; None when absent,
+    (N, 3) [kg m^2] the controller's online IN (ControllerStatus; None when absent,
     nan in a bag of a status without the field); mode and
     disturbance_model: the strings the cell published ('' when absent; mode: the last one).
     modes: every controller mode of the run in order of first use; segments: the run cut where

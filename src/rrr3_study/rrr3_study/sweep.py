@@ -291,7 +291,7 @@ def run_sweep_row(run: Mapping[str, Any]) -> dict[str, Any]:
                 row[f"{key}_{j}"] = None
         else:
             row[key] = v
-    for key in ("inertia_final", "inertia_convergence_s", "inertia_outside_fraction"):  # issue 12
+    for key in ("inertia_final", "inertia_convergence_s", "inertia_outside_fraction"):  # online IN
         row[key] = float(m[key]) if m.get(key) is not None else None
     row["steps"] = steps
     # the engine that ran (a plant stop is raised by the reference: the fast engine hands such a

@@ -132,7 +132,7 @@ def test_the_metrics_table_shows_every_metric_in_its_unit():
 
 
 def test_divergence_verdict_in_every_metrics_dict():
-    """The I6 verdict: error bound, orientation bound, saturation fraction
+    """The divergence verdict: error bound, orientation bound, saturation fraction
     (config/divergence.yaml)."""
     from rrr3_study.divergence import load_divergence_criterion
 

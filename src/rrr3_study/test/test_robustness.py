@@ -1,5 +1,5 @@
-"""Robustness of the ROS-free closed loop (issues 8 and 11): the stray-torque burst (AFC bounds and
-anti-windup), the divergence verdict, the plant's robot, sensor models."""
+"""Robustness of the ROS-free closed loop: the stray-torque burst (AFC bounds and anti-windup), the
+divergence verdict, the plant's robot, sensor models."""
 
 from typing import Any
 
@@ -46,8 +46,8 @@ def test_stray_burst_without_the_anti_windup_band_ends_in_a_singularity():
 
 
 def test_in_08_is_diverged_and_stopped():
-    """Issue 8 item 7: FLRAC-AFC with IN = 0.8 at the default home pose (time-delay estimation
-    needs IN < 0.66 here): diverged, stopped, and the table says so instead of numbers."""
+    """FLRAC-AFC with IN = 0.8 at the default home pose (time-delay estimation needs IN < 0.66
+    here): diverged, stopped, and the table says so instead of numbers."""
     from rrr3_study.metrics import format_metrics_table
 
     sc = make_scenario(
@@ -91,7 +91,7 @@ MIRROR: dict[str, Any] = {"home_pose": [0.5083, 0.2895, 1.9635], "working_modes"
 
 
 def test_home_pose_alone_on_the_trajectory_is_refused():
-    """Issue 11: moving the path alone would keep robot.yaml's working modes (another robot)."""
+    """Moving the path alone would keep robot.yaml's working modes (another robot): refused."""
     from rrr3_study.errors import ScenarioError
 
     with pytest.raises(ScenarioError, match="plant_robot_overrides"):
