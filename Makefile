@@ -33,8 +33,8 @@ demo: build
 	$(ENV) && $(RUN) rrr3_bringup cell --ros-args -p scenario:=demo -p output_dir:=$(ROOT)/results/demo \
 	    -p overwrite:=true -p animation:=true
 
-# The paper's six runs (3 modes x 2 disturbances), recorded and reported into results/reproduction/
-# (the issue's name); each run replaces its previous bag.
+# The paper's six runs (3 modes x 2 disturbances), recorded and reported into results/reproduction/;
+# each run replaces its previous bag.
 reproduce: build
 	$(ENV) && $(RUN) rrr3_bringup reproduce --ros-args -p output_dir:=$(ROOT)/results/reproduction
 

@@ -38,8 +38,6 @@ from bench_results import better  # noqa: E402  (tools/ is not a package)
 PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
             "rrr3_bringup")
 MODES = ("rac", "flrac", "flrac_afc", "rac_afc", "flrac_aafc", "rac_aafc")
-#: the last commit before the compiled controller paths (the "before" of the fast paths)
-DEFAULT_BASELINE = "2fc512b"
 
 _MEASURE = r"""
 import json, statistics, sys, time
@@ -149,9 +147,8 @@ def main() -> None:
                     help="simulated seconds of each closed loop")
     ap.add_argument("--updates", type=int, default=1000, help="updates per timing batch")
     ap.add_argument("--baseline", default="",
-                    help=f"git revision to compare with, e.g. {DEFAULT_BASELINE} (the last "
-                         "commit before "
-                         "the compiled paths; its API must match this script's); default: none")
+                    help="git revision to compare with (its API must match this script's); "
+                         "default: none")
     ap.add_argument("--rounds", type=int, default=0,
                     help="measurements of each tree, alternating (the best per mode is kept: the "
                          "machine's speed drifts by tens of percent over minutes, and alternating "

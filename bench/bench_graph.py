@@ -48,7 +48,7 @@ VARIANTS: dict[str, tuple[str, dict[str, Any], dict[str, Any]]] = {
     "events": ("events", {}, {}),
     "single_threaded_lean": ("single_threaded", LEAN_SIM, LEAN_CTL),
     "events_lean": ("events", LEAN_SIM, LEAN_CTL),
-    # the same without the standard-type outputs for viewers (issue 10: markers, platform pose,
+    # the same without the standard-type outputs for viewers (markers, platform pose,
     # diagnostics); the difference is what they cost a step
     "events_lean_no_viewers": ("events", {**LEAN_SIM, "marker_rate": 0.0, "diagnostics_rate": 0.0},
                                {**LEAN_CTL, "diagnostics_rate": 0.0}),

@@ -4,7 +4,7 @@
 scenario's graph (flrac_afc, harmonic disturbance) with ``timing:=realtime`` at 1 kHz (dt = the
 control period, 1 ms) for BENCH_PROCESSES_DURATION s of simulation (default 30), the recorder
 included (output_dir in a temporary folder), in a DDS domain of its own (rrr3_bringup.isolation).
-The numbers are the simulator's own summary (I3 summary_path), copied by cell_processes into
+The numbers are the simulator's own summary (summary_path), copied by cell_processes into
 run.json.
 
 Merges into results/bench/bench.json:

@@ -8,8 +8,8 @@ Run alone (not under pytest):  python bench/bench_sweep.py [--runs-per-mode 8] [
     [--large-runs-per-mode 67]
 Writes/merges keys into results/bench/bench.json: sweep_sim_s_per_wall_s (2 workers, fast
 engine), sweep_sim_s_per_wall_s_reference (the same sweep, reference engine; only with
---reference), sweep_sim_s_per_wall_s_large (the same on a grid of 6 x 67 = 402 runs, the size of
-the issue's "400-run grid of 5 s runs"; --large-runs-per-mode 0: not run, the key left out),
+--reference), sweep_sim_s_per_wall_s_large (the same on a grid of 6 x 67 = 402 runs, a
+"400-run grid of 5 s runs"; --large-runs-per-mode 0: not run, the key left out),
 sweep_bench_meta (runs, seconds, workers,
 load average, CPU count).
 

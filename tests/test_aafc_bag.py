@@ -1,4 +1,4 @@
-"""Issue 12 in a recorded bag: the online IN of flrac_aafc (ControllerStatus.inertia_estimate) is
+"""In a recorded bag: the online IN of flrac_aafc (ControllerStatus.inertia_estimate) is
 recorded by the cell and read back by rrr3_recording.bag_io.read_run, equal to the ROS-free closed
 loop's Trace.inertia_estimate (the lockstep cell equals the closed loop); a fixed-IN mode's bag
 carries the estimator that runs in every mode, not applied."""

@@ -9,7 +9,7 @@ namespaced run uses a namespace of its own on top.
 * a short lockstep run with output_dir: exit 0; run.json names each child with exit code 0; the
   parameter files the children got equal the launch file's values for the same arguments
   (graph_parameters.launch_parameter_values); the recorder's bag exists; the simulator's counters
-  (I3 summary_path) are in run.json;
+  (its summary_path) are in run.json;
 * SIGINT or SIGTERM to cell_processes mid-run (namespaced: every child seen on the graph in that
   namespace first) is forwarded to every child; it exits within a bounded time, nothing is left
   running, run.json says interrupted, every child exits 0 without a traceback and so does
@@ -103,7 +103,7 @@ def test_a_short_lockstep_run_with_the_launch_files_parameters(tmp_path):
     assert run["simulator_summary_missing"] is None, run
     assert counters["steps"] == 200 and counters["done"] is True and counters["error"] is None
     assert counters["rejected_commands"] == 0 and counters["missed_commands"] == 0
-    # the bag's metrics with the divergence verdict (I6)
+    # the bag's metrics with the divergence verdict
     assert run["metrics_error"] is None, run
     assert run["metrics"]["diverged"] is False and run["metrics"]["diverged_reason"] == ""
     assert 0.0 < run["metrics"]["rms_pos_err_m"] < 1e-2, run["metrics"]  # rac, 0.2 s

@@ -3,13 +3,13 @@ cell makes every executable exit 0 without a traceback, in lockstep and in real 
 
 Each trial starts the installed executables (resolved as ``ros2 run`` does) as separate OS
 processes, each in its own process group, with the launch file's parameters
-(``rrr3_bringup.cell.launch_parameter_values``) on a DDS domain of the trial's own: the trajectory,
-the controller, the simulator and the recorder (bag in a temporary folder). Once the run is under
-way (a probe in this process has seen ``/controller/status`` for a step > 0), every process gets
-SIGINT or SIGTERM after its own uniformly random delay, independently of the others, so the signal
-lands in a callback, in the executor's wait, while a peer is already gone, or in the teardown of a
-peer. Checks per process: exit code 0 within EXIT_S of its signal, no ``Traceback`` and none of the
-two known failures (``context is invalid``, ``failed to initialize wait set``) in its output.
+(``rrr3_bringup.graph_parameters.launch_parameter_values``) on a DDS domain of the trial's own: the
+trajectory, the controller, the simulator and the recorder (bag in a temporary folder). Once the run
+is under way (a probe in this process has seen ``/controller/status`` for a step > 0), every process
+gets SIGINT or SIGTERM after its own uniformly random delay, independently of the others, so the
+signal lands in a callback, in the executor's wait, while a peer is already gone, or in the teardown
+of a peer. Checks per process: exit code 0 within EXIT_S of its signal, no ``Traceback`` and none of
+the two known failures (``context is invalid``, ``failed to initialize wait set``) in its output.
 
 TRIALS_PER_TIMING trials per timing (lockstep, realtime), two at a time (each on its own domain):
 every executable is interrupted 2 x TRIALS_PER_TIMING times, half with SIGINT, half with SIGTERM.

@@ -1,9 +1,9 @@
 """The controller node's inputs: what it answers, what it refuses, how it reports it.
 
-* Session echo (INTERFACES I1): every TorqueCommand carries the ActuatorState.session of the sample
+* Session echo: every TorqueCommand carries the ActuatorState.session of the sample
   it answers, also for a re-sent sample.
-* Relative topic names (I4): a namespaced controller lives on ``/<ns>/actuators/...``.
-* Start (I5): a sample is answered only once its own setpoint is there; no stale answer (zero
+* Relative topic names: a namespaced controller lives on ``/<ns>/actuators/...``.
+* Start: a sample is answered only once its own setpoint is there; no stale answer (zero
   torque) before the first pairing, however long the wait.
 * Rejected inputs: non-finite sensor samples, non-finite / unreachable / singular setpoints and
   stale setpoints (stamped before the last answered sample) are each counted in ControllerStatus
@@ -160,7 +160,7 @@ def test_rejected_inputs_are_counted_logged_and_a_refused_setpoint_holds_the_las
     _connected(exe, probe, ctl)
     states, sps = _samples(9)
     sps[2].pose[0] = float("nan")                 # non-finite
-    sps[3].pose[:] = [5.0, 5.0, 3.0]              # unreachable (issue 8's example)
+    sps[3].pose[:] = [5.0, 5.0, 3.0]              # unreachable
     states[5].velocity[1] = float("inf")          # a bad sensor sample
     _publish_run(exe, probe, [(sps[k], states[k]) for k in range(7)])
     probe.pub_sp.publish(sps[1])                  # long after its sample was answered: stale

@@ -100,7 +100,7 @@ finally:
 
 #: scipy's subpackages that only some classes and functions need (the band-limited noise, the
 #: min_max fuzzy inference, the scan for assembly modes, the home-pose search) and import where
-#: they are used: together ~1 s of every process's start-up (-X importtime, 2026-12-21), which
+#: they are used: together ~1 s of every process's start-up (measured with -X importtime), which
 #: the executables do not pay (a sweep's pool workers are forked: they inherit the parent's).
 LAZY_SCIPY = frozenset({"scipy.signal", "scipy.optimize", "scipy.integrate", "scipy.stats"})
 

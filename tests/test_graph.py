@@ -209,7 +209,7 @@ def test_the_realtime_graph_runs_to_the_end_and_reports_its_counters():
 
 
 def test_the_cell_stops_a_diverged_run_like_the_ros_free_loop():
-    """Issue 8 item 7 in the graph: FLRAC-AFC with IN = 0.8 at the default home pose diverges
+    """In the graph: FLRAC-AFC with IN = 0.8 at the default home pose diverges
     (time-delay estimation needs IN < 0.66); the cell halts the simulator at the step the
     divergence monitor flags, its trace ends there and its verdict, reason and stop step equal
     the ROS-free loop's."""
@@ -237,7 +237,7 @@ def test_a_sound_run_is_not_cut_by_the_divergence_watch():
 
 
 def test_two_robots_and_sensor_models_through_the_graph_equal_the_ros_free_loop():
-    """Issue 11 items 1-2 in the ROS graph: the plant's robot (a payload, lighter active links),
+    """In the ROS graph: the plant's robot (a payload, lighter active links),
     the controller's own model, and non-exact sensors (encoder quantisation, velocity by
     differencing, accelerometer noise, noisy torque) reach the simulator's robot.* / sensors.*
     and the controller's robot.* (rrr3_bringup.graph_parameters); the lockstep graph equals the

@@ -60,7 +60,7 @@ class FakeController(Node):
         cmd = TorqueCommand()  # field checks on: NaN and inf are valid float64 values
         cmd.header.stamp = msg.header.stamp
         cmd.step = msg.step
-        cmd.session = msg.session  # the run token the simulator announces (I1)
+        cmd.session = msg.session  # the run token the simulator announces
         cmd.effort = [float(v) for v in tau]
         self.pub.publish(cmd)
 

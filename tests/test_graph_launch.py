@@ -87,7 +87,7 @@ def test_the_launch_parameters_with_a_bag_start_the_recorder(tmp_path):
     bag = str(tmp_path / "bag")
     values = launch_parameter_values(duration="0.3", bag=bag)
     assert values["recorder"] == {"output_dir": bag, "overwrite": False}
-    assert values["simulator"]["required_subscribers"] == ["recorder"]   # I2
+    assert values["simulator"]["required_subscribers"] == ["recorder"]  # it waits for it
     assert "recorder" not in launch_parameter_values(duration="0.3")
 
 

@@ -1,4 +1,4 @@
-"""The graph's parameter values (rrr3_bringup.graph_parameters, interface I7): one ROS-free source
+"""The graph's parameter values (rrr3_bringup.graph_parameters): one ROS-free source
 for the one-process cell, cell_processes and the launch file.
 
 Checked here: the module imports no rclpy (a fresh interpreter), its disturbance encoding is

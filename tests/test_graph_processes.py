@@ -5,19 +5,19 @@ launch file itself cannot run here).
 Each executable is resolved as ``ros2 run`` / launch_ros resolve it (tools/ros2run.py:
 ``<prefix>/lib/<pkg>/<exe>`` from the ament index) and gets what launch_ros's ``Node`` gives it:
 ``--ros-args -r __node:=<name> --params-file <file>``, the file written as launch_ros writes a
-``parameters=[dict]`` (``{'/**': {'ros__parameters': dict}}``), the dict being the launch file's
-own (``rrr3_bringup.cell.launch_parameter_values``), here with a short lockstep run. Start-up is
-the nodes' business (the lockstep simulator starts when /actuators/state has a subscriber and
-re-sends unanswered samples, the controller waits for its first setpoint, the setpoint window is
-transient local), with one ordering: trajectory and controller start first, the simulator once this
-test's /controller/status subscriber has matched the controller (an event, not a sleep), so that
-the observer cannot miss the run. Fast DDS discovery between processes can take ~2.5 s here; a
-simulator that stepped before the trajectory's /clock subscription matched would lose the ticks, the
-trajectory would never extend its 50 ms start window and the controller would hold a stale setpoint
-(seen in 2 of 3 runs before the fix): the launch parameters therefore set the simulator's
-``start_after_clock_subscriber`` and, since any /clock subscriber met that one (this test's probe,
-a recorder) while the trajectory's was not yet discovered, ``required_clock_subscribers``
-['trajectory'] (both checked below, and the check on setpoint_stale stays).
+``parameters=[dict]`` (``{'/**': {'ros__parameters': dict}}``), the dict being the launch file's own
+(``rrr3_bringup.graph_parameters.launch_parameter_values``), here with a short lockstep run.
+Start-up is the nodes' business (the lockstep simulator starts when /actuators/state has a
+subscriber and re-sends unanswered samples, the controller waits for its first setpoint, the
+setpoint window is transient local), with one ordering: trajectory and controller start first, the
+simulator once this test's /controller/status subscriber has matched the controller (an event, not a
+sleep), so that the observer cannot miss the run. Fast DDS discovery between processes can take
+~2.5 s here; a simulator that stepped before the trajectory's /clock subscription matched would lose
+the ticks, the trajectory would never extend its 50 ms start window and the controller would hold a
+stale setpoint (seen in 2 of 3 runs without the two parameters that follow): the launch parameters
+therefore set the simulator's ``start_after_clock_subscriber`` and, since any /clock subscriber
+(this test's probe, a recorder) meets that one while the trajectory's is not yet discovered,
+``required_clock_subscribers`` ['trajectory'] (both checked below, as is setpoint_stale).
 
 Checks: the simulator ends by itself with exit code 0 and logs ``done`` with the expected step
 count and no rejected command; the controller's /controller/status, observed from this process (a

@@ -3,10 +3,10 @@ real rclpy publisher and subscription (Fast DDS, serialised on the wire) and com
 
 The rrr3_msgs types are discovered from the ament index (``rosidl_interfaces`` resource, what
 ``ros2 interface list`` reads) and cross-checked against the package's share/rrr3_msgs/msg/*.msg;
-the list the issue asks for is a floor, not the source. Each message gets non-default values in
-every field, derived from its field types, and is compared field by field exactly (arrays bit for
-bit). Each test owns a private ``rclpy.Context``; waiting is a bounded ``spin_once`` loop, never a
-sleep.
+the list of required types (REQUIRED_RRR3) is a floor, not the source. Each message gets
+non-default values in every field, derived from its field types, and is compared field by field
+exactly (arrays bit for bit). Each test owns a private ``rclpy.Context``; waiting is a bounded
+``spin_once`` loop, never a sleep.
 """
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosidl_parser import definition as idl
 
-#: What the issue (2) requires at least; discovery may find more.
+#: The interfaces the graph needs at least; discovery may find more.
 REQUIRED_RRR3 = {"CartesianSetpoint", "ActuatorState", "TorqueCommand", "ControllerStatus",
                  "Disturbance"}
 DEADLINE_S = 10.0

@@ -1,6 +1,6 @@
 """Shortened reproduction end to end: six runs through the ROS graph (lockstep cell), each recorded,
 read back by rosbags and by the independent mcap + mcap_ros2 reader, reported; the metrics file
-has the six keys and the metrics of the issue; the figures exist; every bag holds every message
+has the six keys and the tracking metrics; the figures exist; every bag holds every message
 of every step (nothing lost at the start, in the run or at the end)."""
 
 import json

@@ -1,16 +1,17 @@
-"""The simulator among separate processes (issue 8 items 2 and 5, issue 9 item 1; INTERFACES
-I1-I3, I5): the installed executables (``make build``) started with subprocess, each in a process
-group of its own, with the launch file's parameters (rrr3_bringup.cell.launch_parameter_values),
-every wait bounded, only the groups started here killed. Fakes (a stray publisher, a late
-subscriber) are small rclpy scripts run as processes of their own. Outcomes are read from the
+"""The simulator among separate processes (the session, required subscribers, the summary, the
+start): the installed executables (``make build``) started with subprocess, each in a process
+group of its own, with the launch file's parameters
+(rrr3_bringup.graph_parameters.launch_parameter_values), every wait bounded, only the groups
+started here killed. Fakes (a stray publisher, a late subscriber) are small rclpy scripts run as
+processes of their own. Outcomes are read from the
 simulator's summary JSON (summary_path) and, where the start matters, from a probe node in this
 process that the simulator must wait for (``required_subscribers``), so it sees the run from
 sample 0.
 
 * realtime, three processes (simulator, trajectory, controller flrac_afc): they start connected:
   the clock is held (statuses at step 0, clock_running false, /clock at 0) until the controller
-  answered sample 0, no watchdog trip at start-up, the run ends done. The controller must echo the
-  session (engineer ctl's change, merged here).
+  answered sample 0, no watchdog trip at start-up, the run ends done. The controller echoes the
+  session.
 * a stray process on the command topic, without the session or with stale steps: refused or
   counted as stale, named as an intruder; the run ends done.
 * required_subscribers: the lockstep start waits (logging who is missing) until a separate
@@ -140,7 +141,7 @@ def test_realtime_three_processes_start_connected_and_hold_the_clock_until_answe
     # ms; a start before the controller is connected still trips it (discovery takes ~2.5 s here)
     # period 20 ms (4 s, 200 steps): this test is about the start-up, and the realtime loop must
     # keep its period beside the rest of the suite. At 5 ms, in the slowest phase seen here (a
-    # lockstep round trip of 19 ms, fresh clone 2026-12-21), the controller fell 3 steps behind
+    # lockstep round trip of 19 ms in a fresh clone's suite), the controller fell 3 steps behind
     # at once and the plant, driven by late answers, left the workspace at step 135. The closed
     # loop itself is stable at 20 ms (ROS-free, 2 s, harmonic disturbance, flrac_afc and rac).
     values = _values("realtime", 4.0, period=0.02, summary_path=str(summary),

@@ -1,4 +1,4 @@
-"""The simulator keeps to its own controller (INTERFACES I1-I3, I5), one
+"""The simulator keeps to its own controller (session, required subscribers, summary, start), one
 process, a private rclpy.Context, every loop bounded:
 
 * the session token: drawn per run, non-zero, in every ActuatorState; commands with another or no
@@ -50,7 +50,7 @@ def spin_for(exe, seconds: float) -> None:
 
 class EchoController(Node):
     """Answers each ActuatorState with GOOD torques, echoing step, stamp and session (what the
-    real controller does, I1); optionally also sends a duplicate of the previous answer (a stale
+    real controller does); optionally also sends a duplicate of the previous answer (a stale
     step), and answers nothing while ``silent``. Collects statuses, /clock stamps and /rosout."""
 
     def __init__(self, ctx, name="echo_controller", stale_duplicates=False, namespace=""):
@@ -282,7 +282,7 @@ def test_stale_step_commands_are_counted_and_logged(graph):
 
 
 def test_a_namespace_moves_every_simulator_topic_and_two_cells_keep_apart(graph):
-    """Relative topic names (I4): '-r __ns:=/cell2' puts every topic of the simulator under
+    """Relative topic names: '-r __ns:=/cell2' puts every topic of the simulator under
     /cell2; a cell in / and one in /cell2 run side by side on one domain, each refusing nothing
     (nothing of the other cell reaches it) and naming no intruder."""
     ctx, exe, add = graph

@@ -1,4 +1,4 @@
-"""Issue 10 in a recorded bag: the standard-type topics, read back with rosbags.
+"""The standard-type topics for viewers in a recorded bag, read back with rosbags.
 
 One short recorded run of the one-process cell (demo scenario, lockstep). The bag carries
 /robot_markers, /platform/pose, /setpoint/pose and /diagnostics with type hashes equal to the

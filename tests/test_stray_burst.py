@@ -1,4 +1,4 @@
-"""Issue 8 item 6 at node level: a burst of huge torques from a SEPARATE publisher process.
+"""The stray burst at node level: huge torques from a SEPARATE publisher process.
 
 The stray (tests/stray_controller.py) is a buggy second controller in its own OS process on the
 test's DDS domain: it copies each sample's stamp, step and session from ``actuators/state`` (the

@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
-"""The hindsight references of issue 12 item 3 over the issue's 24 cases (docs/adaptive-afc.md,
+"""The hindsight references over the online-IN study's 24 cases (docs/adaptive-afc.md,
 "References that know the best IN in hindsight").
 
-For every case of the five issue specs (aafc_payload, aafc_frequency_20, aafc_frequency_40,
+For every case of the study's five specs (aafc_payload, aafc_frequency_20, aafc_frequency_40,
 aafc_undisturbed, aafc_sensors) and the starts 0.05 and 0.1: the best fixed IN of the case (the
 specs' flrac_afc runs), flrac_aafc's RMS (the shipped tuner, the specs' options), and flrac_aafc
 with ``aafc_estimator: schedule``: the start for K samples, then the case's best fixed IN, for
 each K of --steps, and with ``aafc_estimator: climb``: the fastest climb the contraction argument
 admits with the specs' options (the first stair of 6 samples, then x2 per 4 samples), stopped at
-the best fixed IN. Ratios to the best fixed RMS; within 20 % is the issue's criterion.
+the best fixed IN. Ratios to the best fixed RMS; within 20 % is the study's criterion.
 
     python tools/aafc_oracle.py [--steps 4,8,12,18] [--out oracle.json]
 (from a built workspace: . tools/env.sh). One process; about 5 minutes here.

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Paired benchmark: this tree against a git revision, in one run, alternating.
 
-    python tools/bench_compare.py --baseline 621ce12 [--rounds 3] bench/bench_plant.py \
+    python tools/bench_compare.py --baseline REV [--rounds 3] bench/bench_plant.py \
         bench/bench_sweep.py --keys plant_rtf,plant_rtf_with_sensors,sweep_sim_s_per_wall_s
 
 The machine's speed drifts by tens of percent over minutes (a firecracker microVM on a shared
