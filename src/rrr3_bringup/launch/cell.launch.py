@@ -30,7 +30,7 @@ from launch_ros.actions import Node
 from rrr3_control.controllers import CONTROLLERS
 
 ARGUMENTS = (
-    ("scenario", "demo", "scenario name (rrr3_bringup config/scenarios) or YAML path"),
+    ("scenario", "demo", "scenario name (rrr3_study config/scenarios) or YAML path"),
     ("mode", "", f"{' | '.join(CONTROLLERS)} ('' = the scenario's)"),
     ("disturbance", "", "none | harmonic ('' = the scenario's)"),
     ("duration", "", "run length [s of simulation] ('' = the scenario's)"),

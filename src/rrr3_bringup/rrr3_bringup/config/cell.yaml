@@ -1,9 +1,9 @@
 # The cell executable's own parameters (rrr3_common.params.load_node_settings). The graph nodes'
-# parameters come from the scenario (config/scenarios/<name>.yaml) and the packages' YAML.
+# parameters come from the scenario (rrr3_study config/scenarios/<name>.yaml) and the packages' YAML.
 # Entry format: see rrr3_sim simulator_node.yaml.
 scenario:
   default: demo
-  description: "scenario name (rrr3_bringup/config/scenarios/<name>.yaml) or YAML path [-]"
+  description: "scenario name (rrr3_study/config/scenarios/<name>.yaml) or YAML path [-]"
 output_dir:
   default: ""
   description: "results folder; '' = none. The bag goes to <output_dir>/bag [-]"

@@ -3,7 +3,7 @@
 # launch file's do. Entry format: see rrr3_sim simulator_node.yaml.
 scenario:
   default: demo
-  description: "scenario name (rrr3_bringup/config/scenarios/<name>.yaml) or YAML path [-]"
+  description: "scenario name (rrr3_study/config/scenarios/<name>.yaml) or YAML path [-]"
 mode:
   default: ""
   description: "controller mode; '' = the scenario's [-]"
