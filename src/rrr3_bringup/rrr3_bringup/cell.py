@@ -12,8 +12,8 @@ Exit code 0 when the scenario ran (and on SIGINT/SIGTERM: the run stops between 
 executor, the bag is finalised, ``interrupted`` is logged), 2 for a bad or unknown parameter,
 1 when the run failed.
 
-The library names that lived here (run_cell, CellResult, format_table, graph_parameter_values,
-launch_parameter_values) are re-exported from cell_run and graph_parameters.
+It re-exports the library names run_cell, CellResult, format_table (from cell_run),
+graph_parameter_values and launch_parameter_values (from graph_parameters).
 """
 
 from __future__ import annotations

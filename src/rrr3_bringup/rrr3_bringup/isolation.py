@@ -6,8 +6,8 @@ two such runs on one machine never see each other's topics:
 
 * the user's choice wins: ``ROS_DOMAIN_ID`` already set in the environment, or an explicit
   ``domain_id`` (the executables' ``domain_id`` parameter, >= 0), is used as it is;
-* otherwise a free domain in ``DOMAINS`` (101..232: above the 1..100 the test sessions derive
-  from their PID, tests/conftest.py; 232 is the largest id Fast DDS's default port mapping
+* otherwise a free domain in ``DOMAINS`` (101..232: above the 1..100 that some package tests
+  derive from their PID, e.g. rrr3_common's; 232 is the largest id Fast DDS's default port mapping
   allows) is taken, starting from one derived from the process id, and held with an exclusive
   ``flock`` on ``/tmp/rrr3_dds_domain_<id>.lock`` for the life of the process (the kernel drops
   the lock when the process ends, however it ends: no stale locks), or until ``release()`` (a
