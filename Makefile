@@ -18,8 +18,9 @@ setup:
 build: setup
 	bash tools/build.sh
 
-# Every package's src/<pkg>/test/ and the cross-package tests/, one pytest process each
-# (tools/run_tests.sh); pytest's "no tests collected" (exit 5) fails the target.
+# The lint and type gates, then every package's src/<pkg>/test/ and the cross-package tests/, one
+# pytest process each, side by side, tests/ with pytest-xdist workers, the real-time tests alone at
+# the end (tools/run_tests.sh, docs/testing.md); pytest's "no tests collected" (exit 5) fails it.
 test: build
 	$(ENV) && bash tools/run_tests.sh $(PYTEST_ARGS)
 
