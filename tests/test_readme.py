@@ -20,7 +20,7 @@ A block that is not run says so in its first line, visibly, with a reason:
 * ``# needs CMD: REASON``: run only where the command CMD exists (a full ROS 2 install).
 
 Besides: the README has at most 200 lines, links every page of docs/, names only paths that
-exist, and neither it nor docs/ cites issues by number.
+exist, and neither it, docs/ nor the code, configurations and tests cite issues by number.
 """
 
 from __future__ import annotations
@@ -58,6 +58,11 @@ NEEDS = re.compile(r"^# needs (?P<command>[\w.-]+): (?P<reason>\S.*)$")
 WRITES = re.compile(r"#.*\bwrites (?P<paths>[\w./-]+(?:, [\w./-]+)*)\s*$")
 PRINTS = re.compile(r'#.*\bprints "(?P<text>[^"]+)"')
 ISSUE_NUMBER = re.compile(r"\b[Ii]ssues? [0-9]+")
+#: where no "issue N" may stand: the folders (their text files, by suffix) and single files
+HISTORY_FREE_DIRS = ("docs", "src", "tests", "tools", "bench", "requirements", ".ci")
+HISTORY_FREE_FILES = ("README.md", "Makefile", "ruff.toml", "mypy.ini")
+TEXT_SUFFIXES = (".md", ".py", ".yaml", ".yml", ".msg", ".sh", ".txt", ".in", ".cfg", ".toml",
+                 ".ini", ".xml", ".json", ".cmake")
 
 
 class Block(NamedTuple):
@@ -159,11 +164,24 @@ def test_the_readme_links_every_page_of_the_docs_and_names_only_paths_that_exist
     assert not missing, f"paths the README names that do not exist: {missing}"
 
 
-def test_no_issue_numbers_in_the_readme_or_the_docs():
-    """History belongs in git: no "issue N" in README.md or docs/*.md."""
+def _history_free_files() -> list[Path]:
+    files = [REPO / name for name in HISTORY_FREE_FILES if (REPO / name).is_file()]
+    for d in HISTORY_FREE_DIRS:
+        files += sorted(p for p in (REPO / d).rglob("*")
+                        if p.is_file() and p.suffix in TEXT_SUFFIXES
+                        and "__pycache__" not in p.parts and not p.name.startswith("."))
+    return files
+
+
+def test_no_issue_numbers_in_the_readme_the_docs_or_the_code():
+    """History belongs in git: no "issue N" in README.md, docs/, the packages (code, YAML,
+    messages), the tests, tools and benches."""
+    files = _history_free_files()
+    assert README in files and len(files) > 100, len(files)  # the walk found the tree
     found = [f"{p.relative_to(REPO)}:{i}: {m.group(0)}"
-             for p in [README, *sorted((REPO / "docs").glob("*.md"))]
-             for i, line in enumerate(p.read_text(encoding="utf-8").splitlines(), 1)
+             for p in files
+             for i, line in enumerate(p.read_text(encoding="utf-8", errors="replace").splitlines(),
+                                      1)
              for m in ISSUE_NUMBER.finditer(line)]
     assert not found, found
 
