@@ -75,10 +75,13 @@ def test_the_launch_files_mode_help_lists_every_registered_mode():
     arguments: Any = next(n for n in tree.body if isinstance(n, ast.Assign)
                           and getattr(n.targets[0], "id", "") == "ARGUMENTS")
     mode = next(e for e in arguments.value.elts if e.elts[0].value == "mode")
-    help_text = eval(compile(ast.Expression(mode.elts[2]), LAUNCH, "eval"),
-                     {"CONTROLLERS": CONTROLLERS})
+    help_code = compile(ast.Expression(mode.elts[2]), LAUNCH, "eval")
+    help_text = eval(help_code, {"CONTROLLERS": CONTROLLERS})
     listed = help_text.split(" (")[0].split(" | ")
     assert listed == list(CONTROLLERS), help_text
+    # made from the registry, not a list written out: another registry gives another help
+    other = eval(help_code, {"CONTROLLERS": {"mode_a": None, "mode_b": None}})
+    assert other.split(" (")[0].split(" | ") == ["mode_a", "mode_b"], other
 
 
 def test_the_launch_parameters_with_a_bag_start_the_recorder(tmp_path):
