@@ -18,8 +18,9 @@ setup:
 build: setup
 	bash tools/build.sh
 
-# Every package's src/<pkg>/test/ and the cross-package tests/, one pytest process each
-# (tools/run_tests.sh); pytest's "no tests collected" (exit 5) fails the target.
+# The lint and type gates, then every package's src/<pkg>/test/ and the cross-package tests/, one
+# pytest process each, side by side, tests/ with pytest-xdist workers, the real-time tests alone at
+# the end (tools/run_tests.sh, docs/testing.md); pytest's "no tests collected" (exit 5) fails it.
 test: build
 	$(ENV) && bash tools/run_tests.sh $(PYTEST_ARGS)
 
@@ -33,8 +34,8 @@ demo: build
 	$(ENV) && $(RUN) rrr3_bringup cell --ros-args -p scenario:=demo -p output_dir:=$(ROOT)/results/demo \
 	    -p overwrite:=true -p animation:=true
 
-# The paper's six runs (3 modes x 2 disturbances), recorded and reported into results/reproduction/
-# (the issue's name); each run replaces its previous bag.
+# The paper's six runs (3 modes x 2 disturbances), recorded and reported into results/reproduction/;
+# each run replaces its previous bag.
 reproduce: build
 	$(ENV) && $(RUN) rrr3_bringup reproduce --ros-args -p output_dir:=$(ROOT)/results/reproduction
 
