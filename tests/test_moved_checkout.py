@@ -31,11 +31,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import marshal
 import os
 import re
 import shutil
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import pytest
@@ -125,7 +127,9 @@ def _names_of_checkout() -> re.Pattern[bytes]:
     roots = sorted({str(REPO), os.path.realpath(REPO)})
     venv_rel = [os.path.relpath(v, r) for r in roots for v in (str(VENV), os.path.realpath(VENV))
                 if (v + os.sep).startswith(r + os.sep)]
-    skip = "".join(f"(?!{re.escape(v)}(?:[/\"';:\\s]|$))" for v in sorted(set(venv_rel)))
+    # the venv's path ends where no path character follows (a quote, a slash, a line end;
+    # bytecode is read as its strings, one a line: _readable)
+    skip = "".join(f"(?!{re.escape(v)}(?![\\w.-]))" for v in sorted(set(venv_rel)))
     alts = "|".join(re.escape(r) for r in roots)
     return re.compile(f"(?:{alts})/{skip}".encode())
 
@@ -138,10 +142,33 @@ def _files_naming(trees: list[Path], pattern: re.Pattern[bytes]) -> list[str]:
                 path = os.path.join(folder, name)
                 if os.path.islink(path):
                     continue
-                with open(path, "rb") as f:
-                    if pattern.search(f.read()):
-                        hits.append(os.path.relpath(path, tree.parent))
+                if pattern.search(_readable(path)):
+                    hits.append(os.path.relpath(path, tree.parent))
     return hits
+
+
+def _readable(path: str) -> bytes:
+    """A file's bytes; for a .pyc, the strings of its code objects, one a line (in the marshalled
+    bytes a string runs into the next object's type byte, so where a path ends is not seen)."""
+    with open(path, "rb") as f:
+        data = f.read()
+    if not path.endswith(".pyc"):
+        return data
+    strings: list[str] = []
+
+    def walk(obj: object) -> None:
+        if isinstance(obj, str):
+            strings.append(obj)
+        elif isinstance(obj, bytes):
+            strings.append(obj.decode("latin-1"))
+        elif isinstance(obj, tuple | frozenset):
+            for item in obj:
+                walk(item)
+        elif isinstance(obj, types.CodeType):
+            walk((obj.co_filename, obj.co_name, obj.co_consts, obj.co_names))
+
+    walk(marshal.loads(data[16:]))   # after the 16-byte header (PEP 552)
+    return "\n".join(strings).encode() + b"\n"
 
 
 # ------------------------------------------------------------------------ the copied checkout
@@ -168,10 +195,6 @@ print(json.dumps({
 """
 
 
-@pytest.mark.xfail(strict=False, reason="a fresh-clone make test found bytecode under the copy's "
-                   "build/*/prefix_override/__pycache__ naming the original checkout; not yet "
-                   "explained (the copy leaves __pycache__ out and build.sh removes a foreign "
-                   "build/), so it is reported, not hidden")
 def test_a_copied_checkout_builds_its_own_trees_and_leaves_the_original_alone(tmp_path):
     """The copy, with this checkout's trees, builds its own; this checkout stays as it was."""
     assert (WS / "build").is_dir() and (WS / "install").is_dir(), \
