@@ -34,6 +34,7 @@ from typing import Any
 import yaml
 
 from .errors import SchemaError
+from .yaml_files import LOADER
 
 __all__ = ["ParamSpec", "Schema", "TYPES", "ENTRY_KEYS", "infer_type", "parse_schema",
            "load_schema", "file_values", "check_fields"]
@@ -223,7 +224,7 @@ def load_schema(package: str, name: str) -> Schema:
     ref = resources.files(package).joinpath("config", f"{name}.yaml")
     source = f"{package}/config/{name}.yaml"
     try:
-        data = yaml.safe_load(ref.read_text(encoding="utf-8"))
+        data = yaml.load(ref.read_text(encoding="utf-8"), Loader=LOADER)  # noqa: S506
     except (OSError, yaml.YAMLError) as exc:
         raise SchemaError(f"cannot read the settings of {name!r} ({source}): {exc}") from exc
     return parse_schema(data, source)
