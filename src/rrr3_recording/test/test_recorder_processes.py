@@ -204,6 +204,9 @@ def run_cell_beside_recorder(
                 procs.pump(0.01)
             procs.signal("recorder", signal.SIGKILL)
             info["kill_wall"] = time.monotonic()
+            # the rest of the run records nothing: the simulator stops on SIGINT (exit 0, as
+            # after its last step) instead of running its steps for nobody
+            procs.signal("simulator", signal.SIGINT)
         rc = procs.wait_exit("simulator", deadline)
         assert rc == 0, f"simulator exit {rc}:\n{procs.report()}"
         if kill_recorder_after is None:
