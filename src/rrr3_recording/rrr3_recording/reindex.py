@@ -17,7 +17,12 @@ with a summary and footer, which rosbags' AnyReader and mcap's indexed reader ne
 ``metadata.yaml`` is what ``ros2 bag record`` would have written for those messages. Message
 bytes and timestamps are unchanged; a topic's type hash is the stored one (sqlite3), else
 rosbags' RIHS01 computation from the stored message definition. ``custom_data`` gains
-``rrr3_reindex`` (JSON: messages recovered, bytes of the file read, whether it was cut).
+``rrr3_reindex`` (JSON: messages recovered, bytes of the file read, whether it was cut) and keeps
+every other entry the bag had, which reindex cannot rebuild from the messages (the recorder's live
+coverage, ``rrr3_recorder.coverage``): from the bag's ``metadata.yaml`` when there is a readable
+one, else from the copy a finalised bag holds in its storage file (the MCAP ``rosbag2`` metadata
+record, the sqlite3 ``metadata`` table; what ``rm metadata.yaml`` leaves). A bag cut before it
+was finalised holds neither: its custom_data is ``rrr3_reindex`` alone.
 
 Pure file I/O, no ROS (the executable's parameter handling comes from rrr3_common.entry_point).
 """
@@ -37,7 +42,8 @@ from typing import Any
 from .bag_io import ROSBAG2_VERSION
 from .errors import ReindexError
 
-__all__ = ["reindex", "recover_mcap", "recover_sqlite3", "REINDEX_KEY", "main"]
+__all__ = ["reindex", "recover_mcap", "recover_sqlite3", "kept_custom_data", "REINDEX_KEY",
+           "main"]
 
 #: custom_data key written by reindex (JSON).
 REINDEX_KEY = "rrr3_reindex"
@@ -62,9 +68,11 @@ def recover_mcap(
     """Complete records of an MCAP file, however it ends.
 
     Returns (channels: id -> Channel, messages: [(channel id, log time ns, data)] in file order,
-    info: bytes_read, file_size, truncated (bool), error (str or None))."""
+    info: bytes_read, file_size, truncated (bool), error (str or None), serialized_metadata (the
+    metadata.yaml text a finalised rosbag2 MCAP file holds in its ``rosbag2`` metadata record,
+    or None))."""
     from mcap.records import Channel as McapChannel
-    from mcap.records import Message, Schema
+    from mcap.records import Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
     from rosbags.rosbag2.metadata import parse_qos
 
@@ -73,7 +81,8 @@ def recover_mcap(
     schemas: dict[int, Any] = {}
     channels: dict[int, Channel] = {}
     messages: list[tuple[int, int, bytes]] = []
-    info: dict[str, Any] = {"file_size": size, "truncated": False, "error": None}
+    info: dict[str, Any] = {"file_size": size, "truncated": False, "error": None,
+                            "serialized_metadata": None}
     with open(path, "rb") as fh:
         reader = StreamReader(fh, record_size_limit=size + 1)
         try:
@@ -98,6 +107,8 @@ def recover_mcap(
                     )
                 elif isinstance(rec, Message) and rec.channel_id in channels:
                     messages.append((rec.channel_id, rec.log_time, bytes(rec.data)))
+                elif isinstance(rec, Metadata) and rec.name == "rosbag2":
+                    info["serialized_metadata"] = rec.metadata.get("serialized_metadata")
         except ReindexError:
             raise
         except Exception as exc:  # noqa: BLE001 - any decoding error marks the end of what is whole
@@ -147,6 +158,10 @@ def recover_sqlite3(
         messages = con.execute(
             "SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp, id"
         ).fetchall()
+        serialized = None
+        if con.execute("SELECT name FROM sqlite_master WHERE name='metadata'").fetchone():
+            row = con.execute("SELECT metadata FROM metadata ORDER BY rowid DESC").fetchone()
+            serialized = row[0] if row else None
     except sqlite3.DatabaseError as exc:
         raise ReindexError(f"{path}: cannot read the sqlite3 tables: {exc}") from exc
     finally:
@@ -154,8 +169,41 @@ def recover_sqlite3(
     return (
         channels,
         iter((t, ts, bytes(d)) for t, ts, d in messages),
-        {"file_size": path.stat().st_size, "truncated": False, "error": None},
+        {"file_size": path.stat().st_size, "truncated": False, "error": None,
+         "serialized_metadata": serialized},
     )
+
+
+def _custom_data_of(text: str) -> dict[str, str] | None:
+    """custom_data of a metadata.yaml text, or of the storage file's copy (the same mapping
+    without the ``rosbag2_bagfile_information`` level); None: unreadable, or none in it."""
+    import yaml
+
+    try:
+        doc = yaml.safe_load(text)
+        info = doc.get("rosbag2_bagfile_information", doc)
+        custom = info.get("custom_data")
+    except (yaml.YAMLError, TypeError, AttributeError):
+        return None
+    if not isinstance(custom, dict):
+        return None
+    return {str(k): str(v) for k, v in custom.items()}
+
+
+def kept_custom_data(bag: Path, serialized_metadata: str | None) -> dict[str, str]:
+    """The custom_data entries reindex keeps (module docstring): those of ``bag``'s
+    metadata.yaml when readable, else those of the storage file's ``serialized_metadata``;
+    never ``REINDEX_KEY`` (written anew). {} when there are none."""
+    custom = None
+    meta = bag / "metadata.yaml"
+    if meta.is_file():
+        try:
+            custom = _custom_data_of(meta.read_text())
+        except (OSError, UnicodeDecodeError):
+            custom = None
+    if custom is None and serialized_metadata:
+        custom = _custom_data_of(serialized_metadata)
+    return {k: v for k, v in (custom or {}).items() if k != REINDEX_KEY}
 
 
 def _storage_file(bag: Path, storage: str | None) -> tuple[Path, str]:
@@ -180,7 +228,7 @@ def reindex(bag: str | Path, storage: str | None = None) -> dict[str, Any]:
     """Rebuild ``bag``'s metadata.yaml (and an MCAP file's summary) from its storage file.
 
     Returns {storage, file, message_count, topics: {topic: count}, truncated, error, start_ns,
-    end_ns}. Raises ReindexError when the bag has no (or several, or an unreadable) storage file.
+    end_ns, kept_custom_data: [the custom_data keys kept]}. Raises ReindexError when the bag has no (or several, or an unreadable) storage file.
     """
     from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
@@ -189,6 +237,7 @@ def reindex(bag: str | Path, storage: str | None = None) -> dict[str, Any]:
         raise ReindexError(f"reindex: {bag} is not a directory")
     file, kind = _storage_file(bag, storage)
     channels, messages, info = recover_mcap(file) if kind == "mcap" else recover_sqlite3(file)
+    kept = kept_custom_data(bag, info.get("serialized_metadata"))
     work = bag.parent / f".{bag.name}.reindex"
     if work.exists():
         shutil.rmtree(work)
@@ -241,7 +290,10 @@ def reindex(bag: str | Path, storage: str | None = None) -> dict[str, Any]:
             "error": info["error"],
             "start_ns": start,
             "end_ns": end,
+            "kept_custom_data": sorted(kept),
         }
+        for key, value in kept.items():
+            writer.set_custom_data(key, value)
         writer.set_custom_data(
             REINDEX_KEY,
             json.dumps(
