@@ -19,7 +19,11 @@ readers' acknowledgements), then the recorder (it drains and finalises the bag).
 to ``cell_processes`` is forwarded to every child's process group (to a child still starting once
 it is ready: a Python process signalled while it imports dies before its handlers exist; at once
 on a second signal or ``start_timeout`` after its start); a child still running ``stop_timeout``
-s after its signal is killed (SIGKILL to its group). Exit code 0 only if every
+s after its signal is killed (SIGKILL to its group). Every child also gets SIGTERM from the
+kernel the moment ``cell_processes`` is gone, however it ended (SIGKILL, the OOM killer:
+rrr3_common.parent_watch, the parent-death signal), and stops as after a forwarded signal (the
+recorder closes its bag); ``supervise`` therefore runs in the thread that outlives the children
+(it stops them all before it returns). Exit code 0 only if every
 child exited 0; 1 otherwise (or beyond ``wall_timeout``); 2 for a bad or unknown parameter.
 In real time with ``realtime_priority`` > 0 each child, once ready, runs under SCHED_FIFO
 (rrr3_bringup.scheduling).
@@ -54,6 +58,7 @@ import yaml
 
 from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, run_batch
 from rrr3_common.params import load_node_settings
+from rrr3_common.parent_watch import ParentDeathSignal
 from rrr3_study.scenario import resolve
 
 from .errors import PROJECT_ERRORS, CellError
@@ -212,6 +217,9 @@ class _Supervisor:
         self.logger, self.echo = logger, echo
         self.start_timeout, self.stop_timeout = start_timeout, stop_timeout
         self.children: dict[str, Child] = {}
+        #: every child gets SIGTERM from the kernel when the thread that started it ends
+        #: (rrr3_common.parent_watch): a supervisor killed by SIGKILL leaves no child behind
+        self.parent_death = ParentDeathSignal(signal.SIGTERM)
         self.interrupted: int | None = None
         self.signals = 0  # how many SIGINT/SIGTERM came
 
@@ -241,7 +249,7 @@ class _Supervisor:
             log = open(path, "w", encoding="utf-8")  # noqa: SIM115 - closed with the child
         proc = subprocess.Popen(child_command(node, params, self.namespace), env=self.env,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                start_new_session=True)
+                                start_new_session=True, preexec_fn=self.parent_death)
         child = self.children[node.name] = Child(node, proc, log)
         child.scheduling = describe_policy(proc.pid)
         threading.Thread(target=_pump, args=(child, self.echo), daemon=True).start()
