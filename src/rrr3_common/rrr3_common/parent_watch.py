@@ -34,7 +34,8 @@ import signal
 import sys
 from collections.abc import Callable
 
-__all__ = ["PR_SET_PDEATHSIG", "PR_GET_PDEATHSIG", "EXIT_PARENT_GONE", "ParentDeathSignal", "parent_death_signal"]
+__all__ = ["PR_SET_PDEATHSIG", "PR_GET_PDEATHSIG", "EXIT_PARENT_GONE", "ParentDeathSignal",
+           "parent_death_signal"]
 
 #: prctl option: the signal sent to the calling process when its parent (thread) dies.
 PR_SET_PDEATHSIG = 1

@@ -228,7 +228,8 @@ def reindex(bag: str | Path, storage: str | None = None) -> dict[str, Any]:
     """Rebuild ``bag``'s metadata.yaml (and an MCAP file's summary) from its storage file.
 
     Returns {storage, file, message_count, topics: {topic: count}, truncated, error, start_ns,
-    end_ns, kept_custom_data: [the custom_data keys kept]}. Raises ReindexError when the bag has no (or several, or an unreadable) storage file.
+    end_ns, kept_custom_data: [the custom_data keys kept]}. Raises ReindexError when the bag has
+    no (or several, or an unreadable) storage file.
     """
     from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
