@@ -33,8 +33,11 @@ output, also printed here prefixed ``[<node>]``), the simulator's ``simulator_su
 (I3 ``summary_path``) and ``run.json``: each child's exit code, pid, whether it was signalled or
 killed, and the simulator's final counters from its summary (or why they are missing); when a bag
 was recorded, ``metrics``: the bag's metrics (rrr3_bringup.report.run_metrics, with the divergence
-verdict ``diverged``/``diverged_reason``, I6) or ``metrics_error`` saying why there are none.
-Written atomically (tmp + rename). docs/processes.md describes it.
+verdict ``diverged``/``diverged_reason``, I6) or ``metrics_error`` saying why there are none
+(only for a bag this run's recorder wrote). Written atomically (tmp + rename). An
+``output_dir`` that holds a previous run (its run.json, or its bag when this run records) is
+refused before anything starts, unless ``overwrite`` (``previous_run``); docs/processes.md
+describes it.
 """
 
 from __future__ import annotations
@@ -71,13 +74,16 @@ from .graph_parameters import (
 )
 from .scheduling import child_priorities, describe_policy, set_fifo
 
-__all__ = ["SETTINGS", "RUN_FILE", "SUMMARY_FILE", "Child", "find_executable", "namespace_of",
-           "child_command", "write_params_file", "supervise", "main"]
+__all__ = ["SETTINGS", "RUN_FILE", "SUMMARY_FILE", "BAG_DIR", "Child", "find_executable",
+           "namespace_of", "child_command", "write_params_file", "previous_run", "supervise",
+           "main"]
 
 #: The executable's own parameters (config/cell_processes.yaml).
 SETTINGS = load_node_settings("rrr3_bringup", "cell_processes")
 RUN_FILE = "run.json"
 SUMMARY_FILE = "simulator_summary.json"
+#: The bag directory inside output_dir.
+BAG_DIR = "bag"
 #: The counters run.json copies from the simulator's summary (I3), when it has them.
 SUMMARY_KEYS = ("steps", "sim_time", "wall_time", "real_time_factor", "missed_commands",
                 "deadline_misses", "rejected_commands", "refused_commands", "stale_commands",
@@ -354,6 +360,28 @@ def _read_summary(path: Path | None) -> tuple:
     return {k: data[k] for k in SUMMARY_KEYS if k in data}, None
 
 
+def previous_run(folder: Path, record: bool) -> list[str]:
+    """What a previous run left in ``folder`` that this run would replace: its ``run.json``
+    and, when this run records, its ``bag`` (a killed cell_processes leaves a bag without
+    run.json). [] when there is nothing."""
+    found = [RUN_FILE] if (folder / RUN_FILE).exists() else []
+    if record and (folder / BAG_DIR).exists():
+        found.append(BAG_DIR)
+    return found
+
+
+def _clear_previous(folder: Path) -> None:
+    """``overwrite``: remove a previous run's files that this run may not rewrite (run.json, the
+    simulator's summary, the children's logs and parameter files); its bag is replaced by the
+    recorder (``overwrite``)."""
+    names = [n.name for n in (*GRAPH_NODES, RECORDER_NODE)]
+    for path in (folder / RUN_FILE, folder / SUMMARY_FILE,
+                 *(folder / "logs" / f"{n}.log" for n in names),
+                 *(folder / "params" / f"{n}.yaml" for n in names)):
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
+
+
 def _write_json_atomically(path: Path, data: Mapping[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(json.dumps(data, indent=2) + "\n")
@@ -468,12 +496,19 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
     scenario = resolve(p["scenario"], **scenario_changes(
         p["mode"], p["disturbance"], p["duration"] if p["duration"] > 0 else None))
     record = keep and bool(p["record"])
-    bag = str(folder / "bag") if record else ""
+    bag = str(folder / BAG_DIR) if record else ""
     summary = folder / SUMMARY_FILE
     values = process_parameter_values(scenario, p["timing"], bag=bag,
                                       overwrite=bool(p["overwrite"]), summary_path=str(summary))
-    if summary.exists():
-        summary.unlink()  # a previous run's
+    if keep:  # nothing is started, and nothing written, over a previous run's results
+        found = previous_run(folder, record)
+        if found and not p["overwrite"]:
+            raise CellError(f"cell_processes: {folder} holds a previous run's "
+                            f"{' and '.join(found)}; not overwriting it (-p overwrite:=true "
+                            "replaces it, or give another output_dir); nothing started")
+        _clear_previous(folder)
+    elif summary.exists():
+        summary.unlink()
     wall = p["wall_timeout"] or 60.0 + 30.0 * scenario.duration
     info = {"scenario": scenario.name, "mode": scenario.mode, "timing": p["timing"],
             "duration_s": scenario.duration, "bag": bag or None}
@@ -490,7 +525,8 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
                        logger=logger, info=info, early=early,
                        priorities=child_priorities(p["realtime_priority"], values)
                        if p["timing"] == "realtime" else None)
-    if keep and bag and Path(bag, "metadata.yaml").is_file():
+    recorded = result["children"].get(RECORDER_NODE.name, {}).get("ready", False)
+    if keep and bag and recorded and Path(bag, "metadata.yaml").is_file():  # this run's bag only
         result["metrics"], result["metrics_error"] = bag_metrics(bag)
         _write_json_atomically(folder / RUN_FILE, result)
         if result["metrics"] is not None and result["metrics"]["diverged"]:

@@ -27,7 +27,7 @@ record:
   description: "with output_dir: start the recorder too (the simulator waits for it: required_subscribers) [-]"
 overwrite:
   default: false
-  description: "replace an existing bag in <output_dir>/bag [-]"
+  description: "replace a previous run in output_dir (its run.json, summary, logs, parameter files and, when recording, its bag); false: a run into an output_dir holding a run.json, or a bag when recording, is refused before anything starts (exit 1) [-]"
 start_timeout:
   default: 60.0
   description: "wait this long for each child's 'ready' before the simulator starts [s wall]"
