@@ -273,6 +273,9 @@ def test_a_signal_mid_run_exits_0_and_writes_the_summary(procs, probe, tmp_path,
                      command_timeout=60.0)
     if phase == "realtime_hold":  # the simulator alone: no trajectory to wait for on /clock
         values["simulator"]["required_clock_subscribers"] = []
+        # and the probe stands in for the controller: a required subscriber alone on the
+        # samples does not start a run (rrr3_sim.start_gate)
+        values["simulator"]["required_subscribers"] = []
         procs.node(tmp_path, "rrr3_sim", "simulator", "simulator", values["simulator"])
         procs.wait_line("simulator", "ready", START_S, spin)
         # the held sample 0 (the probe is its subscriber)

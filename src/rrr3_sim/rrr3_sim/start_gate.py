@@ -4,7 +4,10 @@ Both timings start only when (each checked on the graph the node shows this core
 ``Graph``):
 
 * the sample topic (``actuators/state``) has a matched subscriber (the controller), and with
-  ``start_after_clock_subscriber`` the ``clock`` topic too;
+  ``start_after_clock_subscriber`` the ``clock`` topic too; with ``required_subscribers`` the
+  sample topic needs a subscriber besides them (they record: a recorder subscribes to the samples
+  too, and a run started on its subscription alone re-sent sample 0 until the controller came,
+  each copy recorded and answered);
 * every node of ``required_subscribers`` subscribes to every topic of the node's data writers
   and DDS has matched every (QoS-compatible) subscriber the graph shows (a subscriber in the
   graph is not yet one that receives);
@@ -117,12 +120,21 @@ class StartGate:
                 out.append(f"{topic}: {have} of {need} subscribers matched")
         return out
 
+    def answerers(self, graph: Graph, state: Any) -> list[Subscriber]:
+        """The matchable subscribers of the sample writer ``state`` the graph shows that are not
+        ``required_subscribers`` (the controller)."""
+        return [s for s in graph.subscribers(state) if s.matchable and not any(
+            subscriber_matches(r, s.node_namespace, s.node_name) for r in self.required)]
+
     def blockers(self, graph: Graph, state: Any, clock: Any, writers: Sequence[Any]) -> list[str]:
         """Why the first step may not run yet ([] = it may): ``state`` and ``clock`` are the
         sample and clock writers, ``writers`` every data writer (required_subscribers')."""
         why = []
         if graph.matched(state) == 0:
             why.append(f"nothing subscribes to {graph.topic(state)}")
+        elif self.required and not self.answerers(graph, state):
+            why.append(f"nothing but required_subscribers {', '.join(self.required)} subscribes "
+                       f"to {graph.topic(state)} (no controller)")
         if self.after_clock_subscriber and graph.matched(clock) == 0:
             why.append(f"nothing subscribes to {graph.topic(clock)}")
         missing = self.missing(graph, writers, self.required)
