@@ -37,7 +37,11 @@ has a singularity margin below ``setpoint_min_margin`` (``rrr3_control.setpoint_
 sample is answered with the last good setpoint held, flagged ``setpoint_held`` (and
 ``setpoint_stale``); a setpoint stamped at or before the last answered sample (it came too late to
 be used): dropped. At start-up the executable refuses to run when another node of its fully
-qualified name is on the graph, and later warns when one appears (``rrr3_common.unique_name``).
+qualified name is on the graph, and later warns when one appears (``rrr3_common.unique_name``);
+it subscribes to the samples only once that check has passed and it spins (``open_samples``: the
+simulator starts when its samples have a subscriber). With ``exit_on_done`` (default true) the
+executable ends, as after SIGINT, once the run is over: the simulator's sample writer had matched
+and is gone (``run_over``); false keeps it up for the next run.
 """
 
 from __future__ import annotations
@@ -55,6 +59,7 @@ from rclpy.node import Node
 from rrr3_common.entry_point import run_node
 from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import ROBOT_SPECS, NodeParameters, ParamSpec, load_node_settings
+from rrr3_common.peer_departure import PeerDeparture
 from rrr3_common.qos import (
     EXIT_ACK_TIMEOUT_S,
     GRAPH_QOS,
@@ -129,7 +134,8 @@ class ControllerNode(Node):
     ``rclpy.node.Node``; ``keep_history=True`` keeps per-sample arrays in memory (``history()``)."""
 
     @leave_graph_on_failure
-    def __init__(self, node_name: str = "controller", *, keep_history: bool = False, **kwargs: Any):
+    def __init__(self, node_name: str = "controller", *, keep_history: bool = False,
+                 defer_samples: bool = False, **kwargs: Any):
         super().__init__(node_name, **kwargs)
         params = NodeParameters(self)
         params.declare_dataclass("robot", load_robot_params(), ROBOT_SPECS, prefix="robot.")
@@ -167,8 +173,6 @@ class ControllerNode(Node):
         self.setpoint_min_margin = float(own["setpoint_min_margin"])
 
         # relative names (INTERFACES I4): `--ros-args -r __ns:=/cell2` moves the whole cell
-        self._sub_state = self.create_subscription(ActuatorState, "actuators/state", self._on_state,
-                                                   GRAPH_QOS)
         self._sub_sp = self.create_subscription(CartesianSetpoint, "setpoint", self._on_setpoint,
                                                 setpoint_qos(1000))
         # writers keep STREAM_DEPTH samples (repairs of a starved separate recorder,
@@ -181,10 +185,12 @@ class ControllerNode(Node):
         self._pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", GRAPH_QOS)
         self.newest_sample_only = bool(own["newest_sample_only"])
         self.own_loop = bool(own["own_loop"])
-        # setpoints first: a sample may need its setpoint; with newest_sample_only _on_state takes
-        # the rest of the sample queue itself
-        self._own_loop = OwnLoop(self, [(self._sub_sp, self._on_setpoint, False),
-                                        (self._sub_state, self._on_state, self.newest_sample_only)])
+        #: the executable: end once the simulator's samples are gone (``run_over``)
+        self.exit_on_done = bool(own["exit_on_done"])
+        self._simulator = PeerDeparture()
+        #: the sample subscription and the own loop (``open_samples``)
+        self._sub_state: Any = None
+        self._own_loop: Any = None
         #: samples taken from the queue but not answered, a newer one being there (newest policy)
         self.skipped_samples = 0
         self._log_next = 0.0
@@ -217,8 +223,37 @@ class ControllerNode(Node):
             "desired_pose", "desired_velocity", "saturated", "near_singularity",
             "singularity_margin",
             "setpoint_stale", "setpoint_held", "mode")}
+        if not defer_samples:
+            self.open_samples()
         self.get_logger().info(f"controller ready: mode={self.controller.mode}, "
                                f"control period {self.config.control_period} s")
+
+    def open_samples(self) -> None:
+        """Subscribe ``actuators/state`` (once). The simulator starts when its sample writer has
+        matched a subscriber: the executable (``defer_samples``) subscribes only at its first spin,
+        after its start-up name check (``name_check_wait``, 3 s), so that the simulator does not
+        start, and re-send sample 0 every resend_period, while nothing takes the samples (a graph
+        started by hand recorded the duplicates and the stale answers to them)."""
+        if self._sub_state is not None:
+            return
+        self._sub_state = self.create_subscription(ActuatorState, "actuators/state",
+                                                   self._on_state, GRAPH_QOS)
+        # setpoints first: a sample may need its setpoint; with newest_sample_only _on_state takes
+        # the rest of the sample queue itself
+        self._own_loop = OwnLoop(self, [(self._sub_sp, self._on_setpoint, False),
+                                        (self._sub_state, self._on_state, self.newest_sample_only)])
+
+    def run_over(self) -> bool:
+        """``exit_on_done``: true once a simulator's sample writer had matched and none is left
+        (the run ended: done, stopped, or the simulator killed and its DDS lease expired); looks
+        at most every PeerDeparture.PERIOD_S. False without ``exit_on_done``."""
+        if not self.exit_on_done or self._sub_state is None:
+            return False
+        was = self._simulator.gone
+        if self._simulator.check(time.monotonic(), self._sub_state.get_publisher_count) and not was:
+            self.get_logger().info(f"the run is over (no writer of {self._sub_state.topic_name} "
+                                   "left): exiting (exit_on_done)")
+        return self._simulator.gone
 
     @property
     def rejected_inputs(self) -> int:
@@ -278,6 +313,7 @@ class ControllerNode(Node):
         take and handle what is there (the same callbacks), and give the executor a non-blocking
         turn every SERVICE_PERIOD_S (the setpoint timeout, parameter services, the same-name
         check)."""
+        self.open_samples()
         if not self.own_loop:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
             return
@@ -429,14 +465,18 @@ def _on_exit(node: ControllerNode, _reason: str) -> None:
 
 def main(args: list | None = None) -> int:
     """``ros2 run rrr3_control controller [--ros-args -p mode:=flrac_afc ...]``: spins until
-    SIGINT/SIGTERM (0); a refused start exits 2 (also when another node of its fully qualified
-    name shows up within ``name_check_wait``), a run-time error 1
-    (rrr3_common.entry_point.run_node)."""
-    return run_node(ControllerNode, "controller", args, startup_errors=(ControlError, ModelError),
+    SIGINT/SIGTERM or, with ``exit_on_done`` (default), until the run is over (``run_over``: the
+    simulator's sample writer gone), exit 0 either way; a refused start exits 2 (also when another
+    node of its fully qualified name shows up within ``name_check_wait``), a run-time error 1
+    (rrr3_common.entry_point.run_node). The sample subscription is made at the first spin, after
+    the name check (``open_samples``)."""
+    return run_node(lambda: ControllerNode(defer_samples=True), "controller", args,
+                    startup_errors=(ControlError, ModelError),
                     runtime_errors=(ControlError, ModelError),
                     before_ready=lambda node, stop: wait_for_unique_name(
                         node, node.name_check_wait, stop=stop), on_exit=_on_exit,
-                    spin_once=lambda node, executor: node.spin_once(executor))
+                    spin_once=lambda node, executor: node.spin_once(executor),
+                    finished=lambda node: node.run_over())
 
 
 if __name__ == "__main__":

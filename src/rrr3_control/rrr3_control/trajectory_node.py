@@ -39,7 +39,11 @@ the setpoints ahead in between (``wake_period`` < lookahead / 2, refused otherwi
 
 Like the controller, the executable refuses to start (exit 2) when another node of its fully
 qualified name is on the graph within ``name_check_wait`` and later warns when one appears
-(``rrr3_common.unique_name``): two trajectories would both publish every setpoint.
+(``rrr3_common.unique_name``): two trajectories would both publish every setpoint. It subscribes
+to /clock only once that check has passed and it spins (``open_clock``: the simulator waits for
+the trajectory on /clock). With ``exit_on_done`` (default true) the executable ends, as after
+SIGINT, once the run is over: the simulator's /clock writer had matched and is gone
+(``run_over``); false keeps it up for the next run.
 
 Before it publishes anything the node checks the whole path (``ButterflyTrajectory.check_path``:
 reachable, both singularity margins >= ``check_margin``) and refuses to start with a clear error.
@@ -67,6 +71,7 @@ from rrr3_common.params import (
     load_node_settings,
     load_specs,
 )
+from rrr3_common.peer_departure import PeerDeparture
 from rrr3_common.qos import (
     EXIT_ACK_TIMEOUT_S,
     GRAPH_QOS,
@@ -108,7 +113,8 @@ class TrajectoryNode(Node):
     when the path fails its check. Keyword arguments go to ``rclpy.node.Node``."""
 
     @leave_graph_on_failure
-    def __init__(self, node_name: str = "trajectory", **kwargs: Any):
+    def __init__(self, node_name: str = "trajectory", *, defer_clock: bool = False,
+                 **kwargs: Any):
         super().__init__(node_name, **kwargs)
         robot0 = load_robot_params()
         params = NodeParameters(self)
@@ -127,6 +133,9 @@ class TrajectoryNode(Node):
         self.lookahead = float(own["lookahead"])
         self.own_loop = bool(own["own_loop"])
         self.wake_period = float(own["wake_period"])
+        #: the executable: end once the simulator's /clock is gone (``run_over``)
+        self.exit_on_done = bool(own["exit_on_done"])
+        self._simulator = PeerDeparture()
         if self.own_loop and self.wake_period >= 0.5 * self.lookahead:
             msg = (f"wake_period = {self.wake_period} s must stay below lookahead / 2 = "
                    f"{0.5 * self.lookahead} s with own_loop (the setpoints would fall behind)")
@@ -156,8 +165,9 @@ class TrajectoryNode(Node):
         # relative names (INTERFACES I4): `--ros-args -r __ns:=/cell2` moves the whole cell
         self._pub = self.create_publisher(CartesianSetpoint, "setpoint",
                                           setpoint_qos(self.history_depth))
-        self._sub = self.create_subscription(ClockMsg, "clock", self._on_clock, 10)
-        self._own_loop = OwnLoop(self, [(self._sub, self._on_clock, False)])
+        #: the /clock subscription and the own loop (``open_clock``)
+        self._sub: Any = None
+        self._own_loop: Any = None
         self._next_wake = 0.0
         self._msg = CartesianSetpoint()
         self.name_monitor = (SameNameMonitor(self, period, Clock(clock_type=ClockType.STEADY_TIME))
@@ -175,6 +185,30 @@ class TrajectoryNode(Node):
         self._path_slot = -1  # the path goes out at the first /clock, then once per _path_every
         self.caught_up = 0
         self._publish_until(0.0)
+        if not defer_clock:
+            self.open_clock()
+
+    def open_clock(self) -> None:
+        """Subscribe ``clock`` (once). The simulator starts when the trajectory is on /clock
+        (``required_clock_subscribers``): the executable (``defer_clock``) subscribes only at its
+        first spin, after its start-up name check (``name_check_wait``, 3 s), so that the run does
+        not start while nothing extends the setpoint window."""
+        if self._sub is not None:
+            return
+        self._sub = self.create_subscription(ClockMsg, "clock", self._on_clock, 10)
+        self._own_loop = OwnLoop(self, [(self._sub, self._on_clock, False)])
+
+    def run_over(self) -> bool:
+        """``exit_on_done``: true once a simulator's /clock writer had matched and none is left
+        (the run ended: done, stopped, or the simulator killed and its DDS lease expired); looks
+        at most every PeerDeparture.PERIOD_S. False without ``exit_on_done``."""
+        if not self.exit_on_done or self._sub is None:
+            return False
+        was = self._simulator.gone
+        if self._simulator.check(time.monotonic(), self._sub.get_publisher_count) and not was:
+            self.get_logger().info(f"the run is over (no writer of {self._sub.topic_name} "
+                                   "left): exiting (exit_on_done)")
+        return self._simulator.gone
 
     def _publish_until(self, t: float) -> None:
         """Publish every grid setpoint with t_j <= t + lookahead not yet sent: beyond the window
@@ -224,6 +258,7 @@ class TrajectoryNode(Node):
         order) and give the executor a non-blocking turn every SERVICE_PERIOD_S (parameter
         services, the same-name check). At 1 kHz and a 5 ms wake_period the node wakes 200
         times a second instead of 1000, publishing every setpoint all the same."""
+        self.open_clock()
         if not self.own_loop:
             executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
             return
@@ -246,14 +281,19 @@ def _on_exit(node: TrajectoryNode, _reason: str) -> None:
 
 
 def main(args: list | None = None) -> int:
-    """``ros2 run rrr3_control trajectory [--ros-args ...]``: spins until SIGINT/SIGTERM (0); a
-    refused start (bad parameter, path check, another node of its fully qualified name on the
-    graph within ``name_check_wait``) exits 2 (rrr3_common.entry_point.run_node)."""
-    return run_node(TrajectoryNode, "trajectory", args, startup_errors=(ControlError, ModelError),
+    """``ros2 run rrr3_control trajectory [--ros-args ...]``: spins until SIGINT/SIGTERM or, with
+    ``exit_on_done`` (default), until the run is over (``run_over``: the simulator's /clock
+    gone), exit 0 either way; a refused start (bad parameter, path check, another node of its
+    fully qualified name on the graph within ``name_check_wait``) exits 2
+    (rrr3_common.entry_point.run_node). /clock is subscribed at the first spin, after the name
+    check (``open_clock``)."""
+    return run_node(lambda: TrajectoryNode(defer_clock=True), "trajectory", args,
+                    startup_errors=(ControlError, ModelError),
                     runtime_errors=(ControlError, ModelError),
                     before_ready=lambda node, stop: wait_for_unique_name(
                         node, node.name_check_wait, stop=stop), on_exit=_on_exit,
-                    spin_once=lambda node, executor: node.spin_once(executor))
+                    spin_once=lambda node, executor: node.spin_once(executor),
+                    finished=lambda node: node.run_over())
 
 
 if __name__ == "__main__":

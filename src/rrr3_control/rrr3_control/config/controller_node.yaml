@@ -71,3 +71,6 @@ setpoint_min_margin:
   description: "refuse a setpoint whose pose is unreachable for the controller's own model, or whose smaller normalised singularity margin is below this, and hold the last good one (setpoint_held); the trajectory refuses paths below its check_margin 0.05, the simulator stops below 0.001 [-]"
   lo: 0.0
   hi: 1.0
+exit_on_done:
+  default: true
+  description: "executable: end (exit 0, as after SIGINT) once the run is over, i.e. the simulator's writer of actuators/state had matched and is gone (done, stopped, interrupted; a killed simulator once its DDS lease expires); false keeps the controller up for the next run; cell_processes and the launch file end their nodes themselves and set it false [-]"

@@ -42,3 +42,6 @@ name_check_period:
   description: "after start-up: look for a node of this fully qualified name this often and warn when one appears; 0 = never [s wall]"
   lo: 0.0
   hi: 3600.0
+exit_on_done:
+  default: true
+  description: "executable: end (exit 0, as after SIGINT) once the run is over, i.e. the simulator's writer of clock had matched and is gone (done, stopped, interrupted; a killed simulator once its DDS lease expires); false keeps the trajectory up for the next run; cell_processes and the launch file end their nodes themselves and set it false [-]"
