@@ -86,7 +86,7 @@ def test_the_launch_parameters_with_a_bag_start_the_recorder(tmp_path):
 
     bag = str(tmp_path / "bag")
     values = launch_parameter_values(duration="0.3", bag=bag)
-    assert values["recorder"] == {"output_dir": bag, "overwrite": False}
+    assert values["recorder"] == {"output_dir": bag, "overwrite": False, "exit_on_done": False}
     assert values["simulator"]["required_subscribers"] == ["recorder"]   # I2
     assert "recorder" not in launch_parameter_values(duration="0.3")
 
@@ -102,7 +102,10 @@ def test_the_launch_parameters_are_the_cells_with_the_start_velocity_on_the_path
     # subscriber, and for the trajectory's by name, up to 30 s (docs/processes.md)
     across = {"start_after_clock_subscriber": True, "required_clock_subscribers": ["trajectory"],
               "start_wait_timeout": 30.0}
-    assert values == graph_parameter_values(resolve_scenario("demo"), simulator=across)
+    # and a supervisor (the launch file, cell_processes) ends the trajectory and the controller
+    supervised = {"exit_on_done": False}
+    assert values == graph_parameter_values(resolve_scenario("demo"), simulator=across,
+                                            controller=supervised, trajectory=supervised)
     one_process = graph_parameter_values(resolve_scenario("demo"))["simulator"]
     assert "start_after_clock_subscriber" not in one_process
     assert "required_clock_subscribers" not in one_process
@@ -120,8 +123,9 @@ def test_the_launch_parameters_are_the_cells_with_the_start_velocity_on_the_path
                                                              "trajectory_overrides",
                                                              "plant_overrides")},
         "mode": "rac", "disturbance": "none", "duration": 0.5}), "realtime", simulator=across,
-        controller={"newest_sample_only": True, "own_loop": True},  # real time across processes
-        trajectory={"own_loop": True})
+        # real time across processes
+        controller={"newest_sample_only": True, "own_loop": True, **supervised},
+        trajectory={"own_loop": True, **supervised})
     assert moved["controller"]["mode"] == "rac" and moved["simulator"]["duration"] == 0.5
     assert (moved["simulator"]["disturbance.model"] == "none"
             and moved["simulator"]["timing"] == "realtime")

@@ -16,6 +16,7 @@ import pytest
 from rrr3_bringup.graph_parameters import (
     CROSS_PROCESS_SIMULATOR,
     GRAPH_NODES,
+    SUPERVISED,
     disturbance_parameters,
     graph_parameter_values,
     process_parameter_values,
@@ -62,10 +63,13 @@ def test_the_processes_add_only_the_start_up_guard_and_the_recorder(tmp_path):
     assert (sc.mode, sc.disturbance, sc.duration) == ("rac", {"model": "none"}, 0.5)
     plain = graph_parameter_values(sc, "lockstep")
     procs = process_parameter_values(sc, "lockstep")
-    assert procs == graph_parameter_values(sc, "lockstep", simulator=CROSS_PROCESS_SIMULATOR)
+    # a supervisor (cell_processes, the launch file) ends the trajectory and the controller
+    assert procs == graph_parameter_values(sc, "lockstep", simulator=CROSS_PROCESS_SIMULATOR,
+                                           controller=SUPERVISED, trajectory=SUPERVISED)
     assert {k: v for k, v in procs["simulator"].items() if k not in CROSS_PROCESS_SIMULATOR} \
         == plain["simulator"]
     bag = str(tmp_path / "bag")
     rec = process_parameter_values(sc, "lockstep", bag=bag)
-    assert rec["recorder"] == {"output_dir": bag, "overwrite": False}
-    assert {k: rec[k] for k in plain} != {} and rec["controller"] == plain["controller"]
+    assert rec["recorder"] == {"output_dir": bag, "overwrite": False, "exit_on_done": False}
+    assert {k: rec[k] for k in plain} != {}
+    assert rec["controller"] == {**plain["controller"], "exit_on_done": False}

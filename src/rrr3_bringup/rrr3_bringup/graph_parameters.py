@@ -34,7 +34,7 @@ from rrr3_study.scenario import Scenario, ScenarioSource, resolve, robot_yaml_ov
 
 __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
            "REALTIME_CROSS_PROCESS_CONTROLLER",
-           "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_CROSS_PROCESS_RECORDER",
+           "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_CROSS_PROCESS_RECORDER", "SUPERVISED",
            "disturbance_parameters", "graph_parameter_values", "scenario_changes", "scenario_with",
            "process_parameter_values", "launch_parameter_values"]
 
@@ -75,6 +75,11 @@ REALTIME_CROSS_PROCESS_CONTROLLER: Mapping[str, Any] = {"newest_sample_only": Tr
 #: Separate processes in real time: the trajectory waits for /clock on its own wait set and wakes
 #: at most every wake_period (5 ms), taking the queued ticks together (docs/processes.md).
 REALTIME_CROSS_PROCESS_TRAJECTORY: Mapping[str, Any] = {"own_loop": True}
+#: Separate processes started by a supervisor (cell_processes, the launch file): it ends the
+#: trajectory, the controller and the recorder itself, in order, once the simulator has exited;
+#: they do not end by themselves when the simulator's writers go (exit_on_done, the default for a
+#: node started by hand).
+SUPERVISED: Mapping[str, Any] = {"exit_on_done": False}
 #: Separate processes in real time: the recorder takes its ~7000 messages a second from its own
 #: wait set instead of the executor's callbacks (docs/processes.md).
 REALTIME_CROSS_PROCESS_RECORDER: Mapping[str, Any] = {"own_loop": True}
@@ -174,7 +179,8 @@ def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
                              simulator: Mapping[str, Any] | None = None
                              ) -> dict[str, dict[str, Any]]:
     """``graph_parameter_values`` for the graph as separate processes (cell_processes, the
-    launch file): the simulator also gets ``CROSS_PROCESS_SIMULATOR``, in real time the
+    launch file): the trajectory, the controller and the recorder get ``SUPERVISED``, the
+    simulator ``CROSS_PROCESS_SIMULATOR``, in real time the
     controller ``REALTIME_CROSS_PROCESS_CONTROLLER`` and the trajectory
     ``REALTIME_CROSS_PROCESS_TRAJECTORY`` (and the recorder, when there is one,
     ``REALTIME_CROSS_PROCESS_RECORDER``); with ``bag`` (a bag
@@ -189,12 +195,13 @@ def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
         sim["summary_path"] = summary_path
     sim.update(dict(simulator or {}))
     realtime = timing == "realtime"
-    ctl = dict(REALTIME_CROSS_PROCESS_CONTROLLER) if realtime else {}
-    traj = dict(REALTIME_CROSS_PROCESS_TRAJECTORY) if realtime else {}
+    ctl = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_CONTROLLER if realtime else {})}
+    traj = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_TRAJECTORY if realtime else {})}
     values = graph_parameter_values(scenario, timing, simulator=sim, controller=ctl,
                                     trajectory=traj)
     if bag:
         values[RECORDER_NODE.name] = {"output_dir": bag, "overwrite": bool(overwrite),
+                                      **SUPERVISED,
                                       **(REALTIME_CROSS_PROCESS_RECORDER if realtime else {})}
     return values
 

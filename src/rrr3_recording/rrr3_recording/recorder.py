@@ -35,7 +35,9 @@ stored in the bag. ``drain(executor)`` takes everything still queued before ``cl
 finalises (idempotent). ``main`` runs the node through ``rrr3_common.entry_point.run_node``:
 SIGINT and SIGTERM only ask its spin loop to stop (rclpy's own signal handling is off), the
 recorder then drains (``on_exit``) and finalises the bag (``finalise``, on every way out) before
-the node and the context go.
+the node and the context go. With ``exit_on_done`` (default true) the executable ends the same way
+once the run is over: the recorded topics had a publisher and none is left (``run_over``; with
+``all``, any other node keeps it up: every node publishes /rosout); false keeps it recording.
 The bag itself (writing, counts, live coverage, flushing, finalising) is the ROS-free
 ``recording.BagRecording``; this node is its ROS shell.
 An existing output is refused unless ``overwrite`` (and then only a bag directory is replaced).
@@ -64,6 +66,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, run_node
 from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import NodeParameters, load_node_settings
+from rrr3_common.peer_departure import PeerDeparture
 
 from .bag_io import CELL_TOPICS, message_class, qos_from_rclpy
 from .errors import BagReadError, BagWriteError, RecorderError
@@ -115,7 +118,7 @@ def _keyword_settings(output_dir, topics, storage, overwrite, record_all, discov
              "status_period": status_period}
     return {**{k: cfg[k] if v is None else v for k, v in given.items()},
             "output_dir": output_dir, "topics": topics, "storage": storage,
-            "overwrite": overwrite, "all": record_all, "own_loop": False}
+            "overwrite": overwrite, "all": record_all, "own_loop": False, "exit_on_done": False}
 
 
 def parameter_settings(node: Node) -> dict[str, Any]:
@@ -210,6 +213,9 @@ class RecorderNode(Node):
         self.flush_period = float(s["flush_period"])
         #: the executable's spin: a wait set of the recorded topics only (_SpinTurn)
         self.own_loop = bool(s["own_loop"])
+        #: the executable: end once no writer of the recorded topics is left (``run_over``)
+        self.exit_on_done = bool(s["exit_on_done"])
+        self._producers = PeerDeparture()
         if isinstance(topics, (list, tuple)) and not topics and not self.record_all:
             raise RecorderError("recorder: the topic list is empty")
         self._bag = BagRecording(Path(s["output_dir"]), s["storage"], bool(s["overwrite"]),
@@ -564,6 +570,27 @@ class RecorderNode(Node):
         """True once the bag is finalised (by ``close()`` or after a write error)."""
         return self._bag.closed
 
+    def producer_count(self) -> int:
+        """Publishers on the graph of the recorded topics (and of those still waiting for a
+        type), the recorder's own excepted (it publishes /rosout and /parameter_events too)."""
+        me = (self.get_name(), self.get_namespace())
+        return sum(1 for topic in [*self._t, *self._pending]
+                   for info in self.get_publishers_info_by_topic(topic)
+                   if (info.node_name, info.node_namespace) != me)
+
+    def run_over(self) -> bool:
+        """``exit_on_done``: true once the recorded topics had a publisher and none is left (the
+        simulator, the trajectory and the controller have ended, each after its readers
+        acknowledged its last samples); looks at most every PeerDeparture.PERIOD_S. False
+        without ``exit_on_done`` (and for the library's recorder)."""
+        if not self.exit_on_done or self._bag.closed:
+            return False
+        was = self._producers.gone
+        if self._producers.check(time.monotonic(), self.producer_count) and not was:
+            self.get_logger().info("the run is over (no publisher of the recorded topics left): "
+                                   "closing the bag (exit_on_done)")
+        return self._producers.gone
+
     def close(self) -> None:
         """Finalise the bag (metadata.yaml, MCAP summary / sqlite3 commit). Idempotent."""
         with self._lock:
@@ -632,10 +659,11 @@ def _on_exit(node: RecorderNode, _reason: str) -> None:
 def main(args: list[str] | None = None) -> int:
     """Entry point (rrr3_common.entry_point.run_node): parameters of config/recorder.yaml
     (output_dir, storage, topics, all, overwrite, discovery_timeout, flush_period,
-    status_period, own_loop, smoke_test; declared with descriptors, validated, an unknown name
-    refused) and use_sim_time.
+    status_period, own_loop, exit_on_done, smoke_test; declared with descriptors, validated, an
+    unknown name refused) and use_sim_time.
 
-    Exit code 0 after SIGINT/SIGTERM with the bag finalised; 1 when the recorder could not start
+    Exit code 0 after SIGINT/SIGTERM, or with ``exit_on_done`` once the run is over
+    (``run_over``), with the bag finalised; 1 when the recorder could not start
     (the output exists, cannot be created) or stopped on a write error; 2 for a bad or unknown
     parameter. Errors go to the ROS log.
     """
@@ -653,7 +681,7 @@ def main(args: list[str] | None = None) -> int:
             args,
             start_failures=(RecorderError,),
             runtime_errors=(RecorderError,),
-            finished=lambda node: node.closed,
+            finished=lambda node: node.closed or node.run_over(),
             exit_code=lambda node: EXIT_OK if node.error is None else EXIT_FAILED,
             before_ready=turn.before_ready,
             on_exit=_on_exit,

@@ -37,3 +37,6 @@ status_period:
 own_loop:
   default: false
   description: "executable only (real time across processes): wait on a wait set holding just the recorded topics' subscriptions and take their messages directly (rrr3_common.own_loop); the executor (timers, graph polls, status, /clock for use_sim_time receive stamps) gets a non-blocking turn every 10 ms [-]"
+exit_on_done:
+  default: true
+  description: "executable: end (exit 0, the bag finalised, as after SIGINT) once the run is over, i.e. the recorded topics had a publisher and none but the recorder's own is left (the simulator, trajectory and controller ended; with all, any other node keeps it up, every node publishing /rosout); false records until stopped; cell_processes and the launch file end their nodes themselves and set it false [-]"
