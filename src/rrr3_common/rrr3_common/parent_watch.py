@@ -89,12 +89,13 @@ class ParentDeathSignal:
 
 def parent_death_signal() -> int:
     """The calling process's parent-death signal (0: none; also off Linux)."""
-    prctl = _libc_prctl()
-    if prctl is None:
+    if _libc_prctl() is None:
         return 0
-    value = ctypes.c_int(0)
+    prctl = ctypes.CDLL(None, use_errno=True).prctl  # its own function object: other argtypes
     prctl.argtypes = [ctypes.c_int, ctypes.c_void_p, ctypes.c_ulong, ctypes.c_ulong,
                       ctypes.c_ulong]
+    prctl.restype = ctypes.c_int
+    value = ctypes.c_int(0)
     if prctl(PR_GET_PDEATHSIG, ctypes.addressof(value), 0, 0, 0) != 0:
         return 0
     return value.value

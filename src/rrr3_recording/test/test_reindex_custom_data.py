@@ -5,6 +5,7 @@ only reindex's own entry. Both storages; the bag opens in rosbags' AnyReader aft
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -34,7 +35,7 @@ def _bag(path: Path, storage, finalise: bool = True) -> Path:
     if finalise:
         w.close()
     else:
-        store = w.storage
+        store: Any = w.storage  # rosbags' McapWriter or Sqlite3Writer
         if storage == StoragePlugin.MCAP:
             store.close_chunk()
             store.bio.flush()
