@@ -144,6 +144,8 @@ START_FIRST = (
     "test_stray_burst.py",
     "test_cell_processes.py",
     "test_graph_processes.py",
+    "test_cell_processes_orphans.py",
+    "test_graph_by_hand.py",
     "test_standard_outputs.py",
     "test_cell_stop.py",
     "test_graph.py::test_lockstep_graph_equals_the_ros_free_closed_loop",

@@ -27,6 +27,9 @@ import yaml
 from process_support import finish, start_in_group
 from ros2run import find_executable
 
+#: the killed run is one module fixture: its tests stay on one worker (docs/testing.md)
+pytestmark = pytest.mark.xdist_group("cell_processes_orphans")
+
 START_S = 120.0   # four children ready (numba caches, discovery on two shared cores), paired
 ORPHAN_S = 60.0   # after the parent's death: each child's exit waits (acks 4 s, drain 5 s,
 #                   teardown 5 s) with room for a loaded machine
