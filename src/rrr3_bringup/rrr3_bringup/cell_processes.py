@@ -19,7 +19,11 @@ readers' acknowledgements), then the recorder (it drains and finalises the bag).
 to ``cell_processes`` is forwarded to every child's process group (to a child still starting once
 it is ready: a Python process signalled while it imports dies before its handlers exist; at once
 on a second signal or ``start_timeout`` after its start); a child still running ``stop_timeout``
-s after its signal is killed (SIGKILL to its group). Exit code 0 only if every
+s after its signal is killed (SIGKILL to its group). Every child also gets SIGTERM from the
+kernel the moment ``cell_processes`` is gone, however it ended (SIGKILL, the OOM killer:
+rrr3_common.parent_watch, the parent-death signal), and stops as after a forwarded signal (the
+recorder closes its bag); ``supervise`` therefore runs in the thread that outlives the children
+(it stops them all before it returns). Exit code 0 only if every
 child exited 0; 1 otherwise (or beyond ``wall_timeout``); 2 for a bad or unknown parameter.
 In real time with ``realtime_priority`` > 0 each child, once ready, runs under SCHED_FIFO
 (rrr3_bringup.scheduling).
@@ -29,8 +33,11 @@ output, also printed here prefixed ``[<node>]``), the simulator's ``simulator_su
 (its ``summary_path``) and ``run.json``: each child's exit code, pid, whether it was signalled or
 killed, and the simulator's final counters from its summary (or why they are missing); when a bag
 was recorded, ``metrics``: the bag's metrics (rrr3_bringup.report.run_metrics, with the divergence
-verdict ``diverged``/``diverged_reason``) or ``metrics_error`` saying why there are none.
-Written atomically (tmp + rename). docs/processes.md describes it.
+verdict ``diverged``/``diverged_reason``) or ``metrics_error`` saying why there are none
+(only for a bag this run's recorder wrote). Written atomically (tmp + rename). An
+``output_dir`` that holds a previous run (its run.json, or its bag when this run records) is
+refused before anything starts, unless ``overwrite`` (``previous_run``); docs/processes.md
+describes it.
 """
 
 from __future__ import annotations
@@ -54,6 +61,7 @@ import yaml
 
 from rrr3_common.entry_point import EXIT_FAILED, EXIT_OK, run_batch
 from rrr3_common.params import load_node_settings
+from rrr3_common.parent_watch import ParentDeathSignal
 from rrr3_study.scenario import resolve
 
 from .errors import PROJECT_ERRORS, CellError
@@ -66,13 +74,16 @@ from .graph_parameters import (
 )
 from .scheduling import child_priorities, describe_policy, set_fifo
 
-__all__ = ["SETTINGS", "RUN_FILE", "SUMMARY_FILE", "Child", "find_executable", "namespace_of",
-           "child_command", "write_params_file", "supervise", "main"]
+__all__ = ["SETTINGS", "RUN_FILE", "SUMMARY_FILE", "BAG_DIR", "Child", "find_executable",
+           "namespace_of", "child_command", "write_params_file", "previous_run", "supervise",
+           "main"]
 
 #: The executable's own parameters (config/cell_processes.yaml).
 SETTINGS = load_node_settings("rrr3_bringup", "cell_processes")
 RUN_FILE = "run.json"
 SUMMARY_FILE = "simulator_summary.json"
+#: The bag directory inside output_dir.
+BAG_DIR = "bag"
 #: The counters run.json copies from the simulator's summary (summary_path), when it has them.
 SUMMARY_KEYS = ("steps", "sim_time", "wall_time", "real_time_factor", "missed_commands",
                 "deadline_misses", "rejected_commands", "refused_commands", "stale_commands",
@@ -212,6 +223,9 @@ class _Supervisor:
         self.logger, self.echo = logger, echo
         self.start_timeout, self.stop_timeout = start_timeout, stop_timeout
         self.children: dict[str, Child] = {}
+        #: every child gets SIGTERM from the kernel when the thread that started it ends
+        #: (rrr3_common.parent_watch): a supervisor killed by SIGKILL leaves no child behind
+        self.parent_death = ParentDeathSignal(signal.SIGTERM)
         self.interrupted: int | None = None
         self.signals = 0  # how many SIGINT/SIGTERM came
 
@@ -241,7 +255,7 @@ class _Supervisor:
             log = open(path, "w", encoding="utf-8")  # noqa: SIM115 - closed with the child
         proc = subprocess.Popen(child_command(node, params, self.namespace), env=self.env,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                start_new_session=True)
+                                start_new_session=True, preexec_fn=self.parent_death)
         child = self.children[node.name] = Child(node, proc, log)
         child.scheduling = describe_policy(proc.pid)
         threading.Thread(target=_pump, args=(child, self.echo), daemon=True).start()
@@ -344,6 +358,28 @@ def _read_summary(path: Path | None) -> tuple:
     except (OSError, ValueError) as exc:
         return None, f"unreadable summary {path}: {exc}"
     return {k: data[k] for k in SUMMARY_KEYS if k in data}, None
+
+
+def previous_run(folder: Path, record: bool) -> list[str]:
+    """What a previous run left in ``folder`` that this run would replace: its ``run.json``
+    and, when this run records, its ``bag`` (a killed cell_processes leaves a bag without
+    run.json). [] when there is nothing."""
+    found = [RUN_FILE] if (folder / RUN_FILE).exists() else []
+    if record and (folder / BAG_DIR).exists():
+        found.append(BAG_DIR)
+    return found
+
+
+def _clear_previous(folder: Path) -> None:
+    """``overwrite``: remove a previous run's files that this run may not rewrite (run.json, the
+    simulator's summary, the children's logs and parameter files); its bag is replaced by the
+    recorder (``overwrite``)."""
+    names = [n.name for n in (*GRAPH_NODES, RECORDER_NODE)]
+    for path in (folder / RUN_FILE, folder / SUMMARY_FILE,
+                 *(folder / "logs" / f"{n}.log" for n in names),
+                 *(folder / "params" / f"{n}.yaml" for n in names)):
+        with contextlib.suppress(FileNotFoundError):
+            path.unlink()
 
 
 def _write_json_atomically(path: Path, data: Mapping[str, Any]) -> None:
@@ -460,12 +496,19 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
     scenario = resolve(p["scenario"], **scenario_changes(
         p["mode"], p["disturbance"], p["duration"] if p["duration"] > 0 else None))
     record = keep and bool(p["record"])
-    bag = str(folder / "bag") if record else ""
+    bag = str(folder / BAG_DIR) if record else ""
     summary = folder / SUMMARY_FILE
     values = process_parameter_values(scenario, p["timing"], bag=bag,
                                       overwrite=bool(p["overwrite"]), summary_path=str(summary))
-    if summary.exists():
-        summary.unlink()  # a previous run's
+    if keep:  # nothing is started, and nothing written, over a previous run's results
+        found = previous_run(folder, record)
+        if found and not p["overwrite"]:
+            raise CellError(f"cell_processes: {folder} holds a previous run's "
+                            f"{' and '.join(found)}; not overwriting it (-p overwrite:=true "
+                            "replaces it, or give another output_dir); nothing started")
+        _clear_previous(folder)
+    elif summary.exists():
+        summary.unlink()
     wall = p["wall_timeout"] or 60.0 + 30.0 * scenario.duration
     info = {"scenario": scenario.name, "mode": scenario.mode, "timing": p["timing"],
             "duration_s": scenario.duration, "bag": bag or None}
@@ -482,7 +525,8 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
                        logger=logger, info=info, early=early,
                        priorities=child_priorities(p["realtime_priority"], values)
                        if p["timing"] == "realtime" else None)
-    if keep and bag and Path(bag, "metadata.yaml").is_file():
+    recorded = result["children"].get(RECORDER_NODE.name, {}).get("ready", False)
+    if keep and bag and recorded and Path(bag, "metadata.yaml").is_file():  # this run's bag only
         result["metrics"], result["metrics_error"] = bag_metrics(bag)
         _write_json_atomically(folder / RUN_FILE, result)
         if result["metrics"] is not None and result["metrics"]["diverged"]:
