@@ -5,7 +5,8 @@
 
 Parameters (config/reproduce.yaml, declared with descriptors; an unknown or bad one exits 2):
 output_dir, duration (0 = the path's duration, trajectory.yaml), figures (false: the numbers
-without the figures), smoke_test (one 0.02 s run into a temporary folder). The command-line options, when given, win over the parameters.
+without the figures), smoke_test (one 0.02 s run into a temporary folder). The command-line
+options, when given, win over the parameters.
 
 Modes rac, flrac, flrac_afc x disturbance none, harmonic (20 sin 50t N m on joint 1,
 closed_loop.HARMONIC): each runs in the one-process cell (``cell.run_cell``, lockstep), recorded

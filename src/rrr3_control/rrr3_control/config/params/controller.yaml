@@ -70,3 +70,4 @@ controller:
     name_check_wait: 3.0
     name_check_period: 1.0
     setpoint_min_margin: 0.01
+    exit_on_done: true

@@ -39,3 +39,4 @@ trajectory:
     smoke_test: false
     name_check_wait: 3.0
     name_check_period: 1.0
+    exit_on_done: true
