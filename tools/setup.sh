@@ -70,7 +70,7 @@ ROSREQ="$REQ/ros-jazzy.txt"
 hash_inputs() {
     {
         echo "mode=$MODE py=$PY ver=$PYVER ros=${ROS_DISTRO:-} venv=$VENV_REAL"
-        cat "$PYREQ" "$ROSREQ" "$ROOT/tools/setup.sh" "$ROOT/tools/fix_cmake_paths.py"
+        cat "$PYREQ" "$ROSREQ" "$REQ/installer.txt" "$ROOT/tools/setup.sh" "$ROOT/tools/fix_cmake_paths.py"
     } | sha256sum | cut -d' ' -f1
 }
 WANT="$(hash_inputs)"
@@ -209,10 +209,47 @@ pip_install() {
     return "${st[0]}"
 }
 
+# uv (requirements/installer.txt) installs the pinned closures in a fraction of pip's time (parallel
+# downloads, unpacking and bytecode compilation; ~20 s against ~80 s here). uv does not read pip's
+# configuration, so the index, extra indexes and find-links pip is configured with (pip config,
+# PIP_* variables) are handed to it; a file: index or a find-links folder that does not exist is
+# left out, as pip leaves it out with a warning.
+uv_args_from_pip() {
+    local line key value item
+    while IFS= read -r line; do
+        key="${line%%=*}"; value="${line#*=}"; value="${value#\'}"; value="${value%\'}"
+        case "${key##*.}" in
+            index-url|extra-index-url|find-links) ;;
+            *) continue ;;
+        esac
+        for item in $value; do
+            if [[ "$item" == file://* && ! -e "${item#file://}" ]] || [[ "$item" == /* && ! -e "$item" ]]; then
+                continue
+            fi
+            case "${key##*.}" in
+                index-url) printf '%s\n' --index-url "$item" ;;
+                extra-index-url) printf '%s\n' --extra-index-url "$item" ;;
+                find-links) printf '%s\n' --find-links "$item" ;;
+            esac
+        done
+    done < <("$VPY" -m pip config list 2>/dev/null | sed 's/^:env:\./global./' | sort -u)
+}
+uv_install() {
+    local uv="$VENV/bin/uv" args=()
+    if [[ ! -x "$uv" ]]; then
+        pip_install --no-deps -r "$REQ/installer.txt" || return 1
+    fi
+    mapfile -t args < <(uv_args_from_pip)
+    "$uv" pip install --quiet --python "$VPY" --no-deps --compile-bytecode "${args[@]}" "$@"
+}
+
 if [[ "$MODE" == pip ]]; then
     say "installing ROS 2 Jazzy wheels ($(grep -c '^ros-' "$ROSREQ") ros-* pins) and Python requirements"
     # The .txt files are complete closures (tools/freeze_requirements.py): no resolution needed.
-    pip_install --no-deps -r "$ROSREQ" -r "$PYREQ" || die "pip could not install the pinned requirements (see above)."
+    if ! uv_install -r "$ROSREQ" -r "$PYREQ"; then
+        say "uv did not install them (see above); installing with pip"
+        pip_install --no-deps -r "$ROSREQ" -r "$PYREQ" || die "pip could not install the pinned requirements (see above)."
+    fi
     say "rewriting the build host's Python paths in the wheels' CMake files"
     "$VPY" "$ROOT/tools/fix_cmake_paths.py" "$VENV"
 else
