@@ -240,7 +240,9 @@ uv_install() {
         pip_install --no-deps -r "$REQ/installer.txt" || return 1
     fi
     mapfile -t args < <(uv_args_from_pip)
-    "$uv" pip install --quiet --python "$VPY" --no-deps --compile-bytecode "${args[@]}" "$@"
+    # unsafe-best-match: every index is searched for the pinned version, as pip does
+    "$uv" pip install --quiet --python "$VPY" --no-deps --compile-bytecode \
+        --index-strategy unsafe-best-match "${args[@]}" "$@"
 }
 
 if [[ "$MODE" == pip ]]; then
