@@ -79,7 +79,8 @@ from typing import Any
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from .errors import CommonError
@@ -87,7 +88,8 @@ from .params import NodeSettings, declare_settings, refuse_undeclared
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_REFUSED", "STOP_SIGNALS", "TEARDOWN_TIMEOUT_S",
            "BACKSTOP_DELAY_S", "StopRequest", "run_node", "teardown_bound",
-           "freeze_start_up_objects", "batch_parameters", "run_batch"]
+           "freeze_start_up_objects", "batch_parameters", "run_batch", "EXECUTORS",
+           "EXECUTOR_ENV", "make_executor"]
 
 EXIT_OK = 0
 #: The node started and then failed (its own error state, or an error raised while spinning).
@@ -101,6 +103,26 @@ EXIT_REFUSED = 2
 SPIN_TIMEOUT_S = 0.5
 #: The signals that ask a node executable to stop.
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: The executors an executable can spin, by the name ``RRR3_EXECUTOR`` gives (default
+#: ``events``). rclpy's EventsExecutor takes what is ready from callbacks of the middleware
+#: instead of building a wait set on every ``spin_once``: across processes in lockstep it costs
+#: ~2.5 ms of CPU per 1 kHz step for the four processes where SingleThreadedExecutor costs
+#: ~4.5 ms, and ~25 % less to start (docs/processes.md, "Executors").
+EXECUTORS: dict[str, Callable[[], Executor]] = {"events": EventsExecutor,
+                                                 "single_threaded": SingleThreadedExecutor}
+#: The environment variable that picks the executor (one name of EXECUTORS).
+EXECUTOR_ENV = "RRR3_EXECUTOR"
+
+
+def make_executor(environ: Any = None) -> Executor:
+    """The executor ``RRR3_EXECUTOR`` names (default ``events``); CommonError for another name."""
+    name = (os.environ if environ is None else environ).get(EXECUTOR_ENV, "") or "events"
+    if name not in EXECUTORS:
+        raise CommonError(f"{EXECUTOR_ENV}={name!r} is not an executor; choose one of "
+                          f"{sorted(EXECUTORS)}")
+    return EXECUTORS[name]()
+
+
 #: The longest an executable's teardown (executor, node, context) may take [s wall] before the
 #: process ends without it (module docstring, "Bounded teardown"): the executor's own bound (1 s)
 #: and a few seconds for DDS to delete its entities (about 0.1 s when it works).
@@ -295,7 +317,11 @@ def _run(factory, name, stop, startup_errors, start_failures, runtime_errors, fi
     logger = rclpy.logging.get_logger(name)
     refused = (CommonError, ValueError, ParameterException, *startup_errors)
     failed = (*refused, *runtime_errors)
-    executor = made["executor"] = SingleThreadedExecutor()
+    try:
+        executor = made["executor"] = make_executor()
+    except CommonError as exc:
+        logger.error(f"refused to start: {exc}")
+        return EXIT_REFUSED
     try:
         node = made["node"] = factory()
         refuse_undeclared(node)

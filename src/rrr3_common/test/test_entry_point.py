@@ -258,3 +258,36 @@ def test_an_executable_whose_teardown_hangs_ends_with_its_code_after_the_bound(c
     assert ("teardown did not end within 1.5 s" in err) == (case == "hang"), err
     assert ("Timeout (0:00:02.500000)!" in err) == (case == "hang_holding_gil"), err
     assert ("in destroy_node" in err) == (case != "normal"), err  # the threads' stacks
+
+
+@pytest.mark.parametrize("name", ["events", "single_threaded", ""])
+def test_the_executor_is_the_one_rrr3_executor_names(monkeypatch, name):
+    """Every executable spins the executor RRR3_EXECUTOR names (unset or empty: events) and
+    runs its node on it the same way."""
+    import rrr3_common.entry_point as ep
+
+    monkeypatch.setenv(ep.EXECUTOR_ENV, name)
+    seen: list[Any] = []
+    real = ep.make_executor
+
+    def spy(environ=None):
+        seen.append(real(environ))
+        return seen[-1]
+
+    monkeypatch.setattr(ep, "make_executor", spy)
+    code = run_node(_Ticker, "ticker", ["ticker"], finished=lambda n: n.ticks >= 5,
+                    exit_code=lambda _n: 0)
+    assert code == 0
+    # rclpy.experimental.EventsExecutor is a factory of the C++ class of that name
+    want = "SingleThreadedExecutor" if name == "single_threaded" else "EventsExecutor"
+    assert len(seen) == 1 and type(seen[0]).__name__ == want
+
+
+def test_an_unknown_executor_is_refused_with_the_choices(monkeypatch, capfd):
+    from rrr3_common.entry_point import EXECUTOR_ENV
+
+    monkeypatch.setenv(EXECUTOR_ENV, "multi")
+    assert run_node(_Ticker, "ticker", ["ticker"], finished=lambda _n: True) == EXIT_REFUSED
+    err = capfd.readouterr().err
+    assert "RRR3_EXECUTOR='multi' is not an executor; choose one of ['events', " in err
+    assert "ready" not in err
