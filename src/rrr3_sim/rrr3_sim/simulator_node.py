@@ -6,9 +6,12 @@ them all; without a namespace ``/clock`` ...): ``clock``, ``actuators/state``
 ``disturbance`` (applied), ``joint_states`` (9 joints: positions, velocities, efforts;
 decimated), ``simulator/status`` (decimated, and on every event); standard types for viewers
 (rrr3_sim.standard_outputs, rates in simulation time): ``robot_markers`` and ``platform/pose``
-(``marker_rate``), ``diagnostics`` (``diagnostics_rate``, and when the run ends). Subscribes
-``actuators/command`` (rrr3_msgs/TorqueCommand; ``step`` and ``session`` echo the sample it
-answers).
+(``marker_rate``), ``diagnostics`` (``diagnostics_rate``, and when the run ends). Subscribes, by
+``command_interface``, ``actuators/command`` (rrr3_msgs/TorqueCommand; ``step`` and ``session``
+echo the sample it answers; the default), ``forward_command_topic`` (std_msgs/Float64MultiArray
+as a forward_command_controller publishes it: answers the step awaiting a command) or
+``joint_command_topic`` (sensor_msgs/JointState efforts by joint name as topic_based_ros2_control
+publishes them: answers the step of its header stamp); ``command_interfaces`` translates them.
 
 Start (both timings): once ``actuators/state`` has a subscriber (and ``clock`` with
 ``start_after_clock_subscriber``), every node of ``required_subscribers`` subscribes to every
@@ -70,6 +73,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 from visualization_msgs.msg import MarkerArray
 
 from rrr3_common.entry_point import run_node
@@ -82,12 +86,13 @@ from rrr3_common.params import (
     load_specs,
 )
 from rrr3_common.qos import EXIT_ACK_TIMEOUT_S, GRAPH_QOS, STREAM_QOS, wait_for_acks_on_exit
-from rrr3_common.stamps import decimation, set_stamp, stamp_ns
+from rrr3_common.stamps import decimation, msg_stamp_ns, set_stamp, stamp_ns
 from rrr3_model.errors import ModelError
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus, TorqueCommand
 
 from .command_arbiter import CommandArbiter, Verdict, draw_session
+from .command_interfaces import FLOAT64_MULTI_ARRAY, JOINT_STATE, Command, CommandTranslator
 from .counters import CommandCounters
 from .disturbance import disturbance_parameters, flat_disturbance_config
 from .errors import PlantConfigError, SimError
@@ -343,8 +348,10 @@ class SimulatorNode(Node):
                              self.plant.disturbance.name)
         self._pub_state, self._pub_clock = self._out.state, self._out.clock
         self._publishers_all = self._out.data
-        self._sub_cmd = self.create_subscription(TorqueCommand, "actuators/command",
-                                                 self._on_command, GRAPH_QOS)
+        self.command_interface = str(st["command_interface"])
+        self._translator = CommandTranslator(self.session, self.dt, JOINT_NAMES[:3],
+                                             JOINT_NAMES[3:])
+        self._sub_cmd, on_command = self._command_subscription(st)
         self._gate = StartGate(self.timing, node_names(st, "required_subscribers"),
                                node_names(st, "required_clock_subscribers"),
                                st["start_after_clock_subscriber"], st["start_wait_timeout"],
@@ -356,7 +363,7 @@ class SimulatorNode(Node):
         self._timer = self.create_timer(float(st["resend_period"]), self._tick, clock=self._steady)
         self._step_timer: Any = None
         self._driven = False  # spin_once drives this node (the executable): no dt timer
-        self._own_loop = OwnLoop(self, [(self._sub_cmd, self._on_command, False)])
+        self._own_loop = OwnLoop(self, [(self._sub_cmd, on_command, False)])
         self._graph_timer = self.create_timer(float(st["intruder_check_period"]),
                                               self.check_command_publishers, clock=self._steady)
         self.get_logger().info(
@@ -365,18 +372,37 @@ class SimulatorNode(Node):
             f"start pose {np.round(self.plant.state.pose, 4).tolist()}, session {self.session}")
 
     # ---- stepping -----------------------------------------------------------------------------
-    def _torque(self, msg: TorqueCommand) -> np.ndarray:
+    def _command_subscription(self, st: Mapping[str, Any]) -> tuple[Any, Any]:
+        """The subscription of ``command_interface`` and its callback."""
+        if self.command_interface == FLOAT64_MULTI_ARRAY:
+            return self.create_subscription(Float64MultiArray, str(st["forward_command_topic"]),
+                                            self._on_array, GRAPH_QOS), self._on_array
+        if self.command_interface == JOINT_STATE:
+            return self.create_subscription(JointState, str(st["joint_command_topic"]),
+                                            self._on_joint_command, GRAPH_QOS), \
+                self._on_joint_command
+        return self.create_subscription(TorqueCommand, "actuators/command", self._on_command,
+                                        GRAPH_QOS), self._on_command
+
+    def _torque(self, cmd: Command) -> np.ndarray:
         """The torque of a command (``CommandArbiter.torque``); zeros for a rejected one (logged
         with its reason, throttled)."""
-        check = self._arbiter.torque(msg.effort)
-        if not check.ok and self._throttle.allow("rejected"):
+        if cmd.bad:
+            self.counters.rejected_commands += 1
+            why, shown, more = cmd.why, "", False
+        else:
+            check = self._arbiter.torque(cmd.effort)
+            if check.ok:
+                return check.applied()
             n = check.size
-            shown = list(msg.effort)[:6]
+            why, shown = check.why, f": {list(cmd.effort or [])[:6]!r}"
+            more = isinstance(n, int) and n > 6
+        if self._throttle.allow("rejected"):
             self.get_logger().warning(
-                f"rejected torque command for step {msg.step} ({check.why}: {shown!r}"
-                f"{'...' if isinstance(n, int) and n > 6 else ''}); zero torque for that step "
+                f"rejected {self.command_interface} command for step {cmd.step} ({why}{shown}"
+                f"{'...' if more else ''}); zero torque for that step "
                 f"({self.counters.rejected_commands} rejected so far)")
-        return check.applied()
+        return np.zeros(3)
 
     def _advance(self, tau: np.ndarray) -> None:
         """One plant step with tau held; publish the new sample (or finish)."""
@@ -503,6 +529,19 @@ class SimulatorNode(Node):
 
     # ---- commands (both timings) ---------------------------------------------------------------
     def _on_command(self, msg: TorqueCommand) -> None:
+        self._judge(Command(msg.session, msg.step, msg.effort))
+
+    def _on_array(self, msg: Float64MultiArray) -> None:
+        if not self._run.stopped:
+            self._judge(self._translator.from_array(msg.data, self._sensors.step))
+
+    def _on_joint_command(self, msg: JointState) -> None:
+        if not self._run.stopped:
+            self._judge(self._translator.from_joint_state(msg.name, msg.effort,
+                                                          msg_stamp_ns(msg.header.stamp)))
+
+    def _judge(self, msg: Command) -> None:
+        """A command of any interface: the arbiter's verdict and what follows from it."""
         if self._run.stopped:
             return
         k = self._sensors.step

@@ -139,3 +139,13 @@ intruder_check_period:
   description: "look at the graph for other publishers on the command topic this often (never per step) [s wall]"
   lo: 1.0e-2
   hi: 3600.0
+command_interface:
+  default: torque_command
+  description: "the effort commands the simulator takes: torque_command (rrr3_msgs/TorqueCommand on actuators/command, step and session echoed), float64_multi_array (std_msgs/Float64MultiArray on forward_command_topic, a forward_command_controller's: the 3 actuated joints' efforts in order, answers the step awaiting a command) or joint_state (sensor_msgs/JointState on joint_command_topic, topic_based_ros2_control's: efforts by actuated joint name, answers the step of its header stamp); one writer on the topic in use, any other is an intruder [-]"
+  choices: [torque_command, float64_multi_array, joint_state]
+forward_command_topic:
+  default: effort_controller/commands
+  description: "command_interface float64_multi_array: the topic of the Float64MultiArray efforts (a forward_command_controller named effort_controller publishes on effort_controller/commands; relative: moved by the namespace) [-]"
+joint_command_topic:
+  default: joint_commands
+  description: "command_interface joint_state: the topic of the JointState efforts (topic_based_ros2_control's joint_commands_topic; relative: moved by the namespace) [-]"
