@@ -97,7 +97,7 @@ class CommandTranslator:
         unknown = [n for n in names if n not in self.actuated and n not in self.ignored]
         if unknown:
             return self._bad(step, f"unknown joint(s) {', '.join(unknown)}")
-        by_name = dict(zip(names, effort))
+        by_name = dict(zip(names, effort, strict=True))  # lengths checked above
         missing = [n for n in self.actuated if n not in by_name]
         if missing:
             return self._bad(step, f"no effort for {', '.join(missing)}")
