@@ -92,7 +92,13 @@ from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus, TorqueCommand
 
 from .command_arbiter import CommandArbiter, Verdict, draw_session
-from .command_interfaces import FLOAT64_MULTI_ARRAY, JOINT_STATE, Command, CommandTranslator
+from .command_interfaces import (
+    FLOAT64_MULTI_ARRAY,
+    JOINT_STATE,
+    TORQUE_COMMAND,
+    Command,
+    CommandTranslator,
+)
 from .counters import CommandCounters
 from .disturbance import disturbance_parameters, flat_disturbance_config
 from .errors import PlantConfigError, SimError
@@ -122,6 +128,10 @@ JOINT_NAMES = tuple(f"{kind}_joint_{i}" for kind in ("active", "passive", "platf
 #: declared flat, disturbance.*: rrr3_sim/config/disturbance_parameters.yaml).
 _PLANT_SPECS: Mapping[str, ParamSpec] = plant_schema().specs
 _DIST_SPECS: Mapping[str, ParamSpec] = load_specs("rrr3_sim", "disturbance_parameters").specs
+
+#: The commands of each command_interface as the log names them.
+_KIND = {TORQUE_COMMAND: "torque", FLOAT64_MULTI_ARRAY: "Float64MultiArray effort",
+         JOINT_STATE: "JointState effort"}
 
 #: Realtime: at most this many overdue steps are run back to back in one timer call.
 MAX_CATCH_UP = 10
@@ -399,7 +409,8 @@ class SimulatorNode(Node):
             more = isinstance(n, int) and n > 6
         if self._throttle.allow("rejected"):
             self.get_logger().warning(
-                f"rejected {self.command_interface} command for step {cmd.step} ({why}{shown}"
+                f"rejected {_KIND[self.command_interface]} command for step {cmd.step} "
+                f"({why}{shown}"
                 f"{'...' if more else ''}); zero torque for that step "
                 f"({self.counters.rejected_commands} rejected so far)")
         return np.zeros(3)

@@ -67,3 +67,6 @@ simulator:
     summary_path: ''
     deadline_tolerance: 0.0005
     intruder_check_period: 1.0
+    command_interface: torque_command
+    forward_command_topic: effort_controller/commands
+    joint_command_topic: joint_commands
