@@ -3,9 +3,9 @@ rclpy.Context, every wait bounded: stand-in nodes publish exactly as a forward_c
 (std_msgs/Float64MultiArray on ``/<name>/commands``, layout empty, data = the efforts) and
 topic_based_ros2_control (sensor_msgs/JointState on its command topic: name and effort, position
 and velocity empty, header.stamp = the time of the state it answers) do. A lockstep run answered
-through either completes every step with the efforts applied and nothing refused; a bad
-JointState is rejected (counted, logged, zero torque for its step); a second writer on the
-command topic in use is named as an intruder."""
+through either (and a realtime one) completes every step with the efforts applied and nothing
+refused; a bad JointState is rejected (counted, logged, zero torque for its step); a second
+writer on the command topic in use is named as an intruder."""
 
 from __future__ import annotations
 
@@ -89,6 +89,20 @@ def test_a_lockstep_run_through_a_standard_interface_completes_with_nothing_refu
     assert len(h["t"]) == 50 and np.all(h["applied_torque"] == GOOD)
     assert (sim.refused_commands, sim.rejected_commands, sim.stale_commands) == (0, 0, 0)
     assert sim.command_publishers == ["/" + ctl.get_name()] and sim.intruders == []
+
+
+@pytest.mark.parametrize("interface", ["float64_multi_array", "joint_state"])
+def test_a_realtime_run_through_a_standard_interface_applies_the_efforts(graph, interface):
+    """Realtime: the answer to sample 0 starts the clock, the latest command is held (a
+    watchdog_timeout far above any scheduling pause here: only the interface is under test)."""
+    ctx, exe, add = graph
+    sim = add(_sim(ctx, timing="realtime", duration=0.05, status_decimation=1000,
+                   command_interface=interface, watchdog_timeout=2.0))
+    add(StandardEcho(ctx, interface))
+    spin_until(exe, lambda: sim.stopped)
+    assert sim.done and sim.watchdog_trips == 0
+    assert (sim.refused_commands, sim.rejected_commands) == (0, 0)
+    assert len(sim.history()["t"]) == 50 and np.all(sim.history()["applied_torque"] == GOOD)
 
 
 def test_a_bad_joint_state_is_rejected_counted_logged_and_its_step_gets_zero_torque(graph):
