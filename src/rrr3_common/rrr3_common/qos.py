@@ -33,7 +33,8 @@ from typing import Any
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["GRAPH_QOS", "STREAM_DEPTH", "STREAM_QOS", "STREAM_LATE_JOINER_QOS", "setpoint_qos",
+__all__ = ["GRAPH_QOS", "STREAM_DEPTH", "STREAM_QOS", "STREAM_LATE_JOINER_QOS", "DESCRIPTION_QOS",
+           "setpoint_qos",
            "wait_for_acks", "wait_for_acks_on_exit", "EXIT_ACK_TIMEOUT_S"]
 
 GRAPH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -53,6 +54,11 @@ STREAM_QOS = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIAB
 STREAM_LATE_JOINER_QOS = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                                     history=HistoryPolicy.KEEP_LAST,
                                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: A latched description (/robot_description, as robot_state_publisher offers it): published once,
+#: the last message kept for late subscribers.
+DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             history=HistoryPolicy.KEEP_LAST,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def setpoint_qos(depth: int) -> QoSProfile:

@@ -6,7 +6,9 @@ them all; without a namespace ``/clock`` ...): ``clock``, ``actuators/state``
 ``disturbance`` (applied), ``joint_states`` (9 joints: positions, velocities, efforts;
 decimated), ``simulator/status`` (decimated, and on every event); standard types for viewers
 (rrr3_sim.standard_outputs, rates in simulation time): ``robot_markers`` and ``platform/pose``
-(``marker_rate``), ``diagnostics`` (``diagnostics_rate``, and when the run ends). Subscribes
+(``marker_rate``), ``diagnostics`` (``diagnostics_rate``, and when the run ends);
+``robot_description`` (std_msgs/String, the URDF of rrr3_model.urdf, transient local, once at
+start; ``publish_robot_description``). Subscribes
 ``actuators/command`` (rrr3_msgs/TorqueCommand; ``step`` and ``session`` echo the sample it
 answers).
 
@@ -70,6 +72,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from rrr3_common.entry_point import run_node
@@ -81,10 +84,17 @@ from rrr3_common.params import (
     load_node_settings,
     load_specs,
 )
-from rrr3_common.qos import EXIT_ACK_TIMEOUT_S, GRAPH_QOS, STREAM_QOS, wait_for_acks_on_exit
+from rrr3_common.qos import (
+    DESCRIPTION_QOS,
+    EXIT_ACK_TIMEOUT_S,
+    GRAPH_QOS,
+    STREAM_QOS,
+    wait_for_acks_on_exit,
+)
 from rrr3_common.stamps import decimation, set_stamp, stamp_ns
 from rrr3_model.errors import ModelError
 from rrr3_model.params import RobotParams, load_robot_params
+from rrr3_model.urdf import JOINT_NAMES as URDF_JOINT_NAMES
 from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus, TorqueCommand
 
 from .command_arbiter import CommandArbiter, Verdict, draw_session
@@ -98,7 +108,7 @@ from .realtime_hold import RealtimeHold
 from .run_report import RunReport, write_summary
 from .run_state import TIMING_MODES, RunState, Tick
 from .sensor_models import SensorModel, load_sensor_config, sensor_schema
-from .standard_outputs import SimulatorOutputs
+from .standard_outputs import SimulatorOutputs, robot_description
 from .start_gate import StartGate, Subscriber, node_names, subscriber_matches
 from .step_history import StepHistory
 from .step_schedule import StepSchedule
@@ -109,9 +119,9 @@ __all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_paramete
 
 _TRANSIENT_LOCAL = DurabilityPolicy.TRANSIENT_LOCAL  # a subscriber our volatile writers never match
 
-#: Names of the nine joints of /joint_states (order of rrr3_model.kinematics.joint_angles).
-JOINT_NAMES = tuple(f"{kind}_joint_{i}" for kind in ("active", "passive", "platform")
-                    for i in (1, 2, 3))
+#: Names of the nine joints of /joint_states (order of rrr3_model.kinematics.joint_angles), the
+#: joints of the robot description (rrr3_model.urdf).
+JOINT_NAMES = URDF_JOINT_NAMES
 
 #: Descriptors of the PlantConfig fields (rrr3_sim/config/plant.yaml; the disturbance mapping is
 #: declared flat, disturbance.*: rrr3_sim/config/disturbance_parameters.yaml).
@@ -342,6 +352,11 @@ class SimulatorNode(Node):
         self._out = _Writers(self, self._report, views, st, self.dt, self.timing,
                              self.plant.disturbance.name)
         self._pub_state, self._pub_clock = self._out.state, self._out.clock
+        self._pub_description = None  # /robot_description, latched: once, for late subscribers
+        if st["publish_robot_description"]:
+            self._pub_description = self.create_publisher(String, "robot_description",
+                                                          DESCRIPTION_QOS)
+            self._pub_description.publish(robot_description(self.robot))
         self._publishers_all = self._out.data
         self._sub_cmd = self.create_subscription(TorqueCommand, "actuators/command",
                                                  self._on_command, GRAPH_QOS)

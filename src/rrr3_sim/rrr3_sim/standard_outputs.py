@@ -8,6 +8,8 @@
   all nine joints: the three actuated ones as measured (effort = the applied torque of the last
   step [N m]), the passive and platform joints' positions and rates from the kinematics
   (rrr3_model.kinematics.joint_rates) and effort 0 (unactuated, frictionless);
+* ``robot_description`` (std_msgs/String): the URDF of the robot (rrr3_model.urdf), whose joint
+  names are those of ``joint_states``;
 * ``diagnostics`` (diagnostic_msgs/DiagnosticArray): timing, inputs, saturation, singularity margin
   and run state, levels from ``rrr3_common.diagnostics`` with the node's thresholds.
 
@@ -23,6 +25,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
 from rrr3_common.diagnostics import (
@@ -49,10 +52,16 @@ from rrr3_common.visualization import (
 from rrr3_model import kinematics as kin
 from rrr3_model.geometry import mechanism_geometry
 from rrr3_model.params import RobotParams
+from rrr3_model.urdf import robot_urdf
 
 from .run_report import DIAGNOSTIC_KEYS
 
-__all__ = ["SimulatorOutputs", "simulator_monitor", "DIAGNOSTIC_KEYS"]
+__all__ = ["SimulatorOutputs", "simulator_monitor", "robot_description", "DIAGNOSTIC_KEYS"]
+
+
+def robot_description(robot: RobotParams) -> String:
+    """The std_msgs/String holding the URDF of robot (rrr3_model.urdf.robot_urdf)."""
+    return String(data=robot_urdf(robot))
 
 
 def simulator_monitor(settings: Mapping[str, Any]) -> DiagnosticsMonitor:

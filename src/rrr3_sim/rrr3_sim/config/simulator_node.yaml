@@ -55,6 +55,9 @@ status_decimation:
   description: "publish /simulator/status every N steps (and on events) [-]"
   lo: 1
   hi: 100000
+publish_robot_description:
+  default: true
+  description: "publish the URDF of the robot (rrr3_model.urdf, the node's robot.* parameters) once at start on /robot_description (std_msgs/String, transient local, depth 1: late subscribers get it), for robot_state_publisher and RViz [-]"
 marker_rate:
   default: 30.0
   description: "publish /robot_markers (MarkerArray of the mechanism and the actual-path trail, frame world) and /platform/pose at this rate; 0 = off [Hz of simulation time]"

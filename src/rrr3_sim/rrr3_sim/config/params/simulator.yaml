@@ -49,6 +49,7 @@ simulator:
     disturbance_decimation: 1
     joint_state_decimation: 20
     status_decimation: 50
+    publish_robot_description: true
     marker_rate: 30.0
     marker_trail_length: 100
     marker_trail_decimation: 3
