@@ -25,6 +25,7 @@ from rrr3_common.stamps import msg_stamp_ns
 from rrr3_model import kinematics as kin
 from rrr3_model.geometry import mechanism_geometry
 from rrr3_model.params import load_robot_params
+from rrr3_model.urdf import robot_urdf
 from rrr3_recording.bag_io import (
     CELL_TOPICS,
     message_definition,
@@ -40,7 +41,8 @@ pytestmark = pytest.mark.xdist_group("standard_outputs")
 NEW_TOPICS = {"/robot_markers": "visualization_msgs/msg/MarkerArray",
               "/platform/pose": "geometry_msgs/msg/PoseStamped",
               "/setpoint/pose": "geometry_msgs/msg/PoseStamped",
-              "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray"}
+              "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+              "/robot_description": "std_msgs/msg/String"}
 DURATION = 0.4
 DIAG = {"diagnostics_rate": 10.0}   # 10 reports in 1 s of simulation (default 1 Hz)
 
@@ -139,6 +141,12 @@ def test_poses_equal_the_ground_truth_and_the_setpoints(msgs):
             assert m.header.frame_id == "world"
             assert (m.pose.position.x, m.pose.position.y, m.pose.position.z) == (x, y, 0.0)
             assert abs(2.0 * np.arctan2(q.z, q.w) - phi) < 1e-12
+
+
+def test_the_bag_holds_the_robot_description_once(msgs):
+    """Published once at the simulator's start, transient local: the recorder gets that one."""
+    (only,) = msgs["/robot_description"]
+    assert only[1].data == robot_urdf(load_robot_params())
 
 
 def test_joint_states_carry_positions_velocities_efforts(msgs):

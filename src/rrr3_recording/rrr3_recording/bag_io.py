@@ -77,6 +77,8 @@ CELL_TOPICS: Mapping[str, str] = {
     "/platform/pose": "geometry_msgs/msg/PoseStamped",
     "/setpoint/pose": "geometry_msgs/msg/PoseStamped",
     "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
+    # the URDF (rrr3_model.urdf), once per run, transient local (robot_state_publisher)
+    "/robot_description": "std_msgs/msg/String",
 }
 
 #: Per-step message types that carry the step index as ``uint64 step`` right after their

@@ -97,8 +97,9 @@ __all__ = ["RecorderNode", "STORAGES", "QUEUE_DEPTH", "TRANSIENT_LOCAL_CELL_TOPI
 #: 10000 = 16 s of a lockstep run at ~600 steps/s behind; memory only.
 QUEUE_DEPTH = 10000
 #: Cell topics (relative names) published transient local by design (the trajectory's start
-#: window): subscribed so even when the recorder starts before their publisher.
-TRANSIENT_LOCAL_CELL_TOPICS = ("setpoint",)
+#: window, the simulator's robot description): subscribed so even when the recorder starts before
+#: their publisher.
+TRANSIENT_LOCAL_CELL_TOPICS = ("setpoint", "robot_description")
 #: The recorder's own status topic (relative; diagnostic_msgs/DiagnosticStatus), never recorded.
 STATUS_TOPIC = "recorder/status"
 #: Graph poll period [s wall]: new publishers (QoS adaptation), named topics' types, ``all``.

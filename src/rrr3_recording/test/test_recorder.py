@@ -397,8 +397,11 @@ def test_topics_resolve_in_the_namespace_and_a_recorder_made_first_records_the_s
     assert set(rec.topics) == {ns + t for t in TOPICS} | {ns + t for t in (
         "/actuators/state", "/actuators/command", "/platform/state", "/disturbance",
         "/simulator/status",
-        "/robot_markers", "/platform/pose", "/setpoint/pose", "/diagnostics")}
+        "/robot_markers", "/platform/pose", "/setpoint/pose", "/diagnostics",
+        "/robot_description")}
     assert rec.subscription_qos[f"{ns}/setpoint"].durability == DurabilityPolicy.TRANSIENT_LOCAL
+    assert (rec.subscription_qos[f"{ns}/robot_description"].durability
+            == DurabilityPolicy.TRANSIENT_LOCAL)
     assert rec.subscription_qos[f"{ns}/clock"].durability == DurabilityPolicy.VOLATILE
     pub_node = rclpy.create_node("late_trajectory", context=ctx, namespace=ns)
     qos = QoSProfile(depth=58, history=HistoryPolicy.KEEP_LAST,
