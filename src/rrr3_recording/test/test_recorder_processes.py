@@ -234,8 +234,10 @@ def _steps_by_topic(bag, raw=False):
     out: dict[str, Any] = {}
     with AnyReader([Path(bag)], default_typestore=fallback_typestore()) as reader:
         for conn, _ts, data in reader.messages():
-            m: Any = reader.deserialize(data, conn.msgtype)
             topic = conn.topic
+            if topic == "/robot_description":   # once per run: no step, no stamp
+                continue
+            m: Any = reader.deserialize(data, conn.msgtype)
             if hasattr(m, "step") and topic != "/simulator/status":
                 step = int(m.step)
             else:
