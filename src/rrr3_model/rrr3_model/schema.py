@@ -37,7 +37,7 @@ from .errors import SchemaError
 from .yaml_files import LOADER
 
 __all__ = ["ParamSpec", "Schema", "TYPES", "ENTRY_KEYS", "infer_type", "parse_schema",
-           "load_schema", "file_values", "check_fields"]
+           "load_schema", "file_values", "check_fields", "check_value"]
 
 #: Parameter types (generate_parameter_library names); ``mapping`` is no ROS parameter type.
 TYPES = ("bool", "int", "double", "string", "bool_array", "int_array", "double_array",
@@ -248,17 +248,23 @@ def check_fields(instance: Any, schema: Schema, error: type[Exception], what: st
     (numbers finite, no bool for a number), its size, bounds and choices. Raises ``error`` with
     ``what`` + a reason naming the field. Fields without an entry are the dataclass's own."""
     for f in fields(instance):
-        spec = schema.specs.get(f.name)
-        if spec is None:
-            continue
-        value = getattr(instance, f.name)
-        ptype = spec.type or infer_type(schema.defaults[f.name]) or ""
-        if ptype and not _fits(value, ptype):
-            raise error(f"{what}{f.name} must be of type {ptype}, got {value!r}")
-        if ptype in ("double", "double_array"):
-            values = value if isinstance(value, (list, tuple)) else [value]
-            if not all(math.isfinite(float(v)) for v in values):
-                raise error(f"{what}{f.name} must be finite, got {value!r}")
-        why = spec.reason(f.name, value)
-        if why:
-            raise error(f"{what}{why}")
+        if f.name in schema.specs:
+            check_value(f.name, getattr(instance, f.name), schema, error, what)
+
+
+def check_value(name: str, value: Any, schema: Schema, error: type[Exception],
+                what: str = "") -> None:
+    """Validate ``value`` of the parameter ``name`` against its entry in ``schema``: its type
+    (numbers finite, no bool for a number), its size, bounds and choices. Raises ``error`` with
+    ``what`` + a reason naming the parameter (``check_fields`` for one value)."""
+    spec = schema.specs[name]
+    ptype = spec.type or infer_type(schema.defaults[name]) or ""
+    if ptype and not _fits(value, ptype):
+        raise error(f"{what}{name} must be of type {ptype}, got {value!r}")
+    if ptype in ("double", "double_array"):
+        values = value if isinstance(value, (list, tuple)) else [value]
+        if not all(math.isfinite(float(v)) for v in values):
+            raise error(f"{what}{name} must be finite, got {value!r}")
+    why = spec.reason(name, value)
+    if why:
+        raise error(f"{what}{why}")
