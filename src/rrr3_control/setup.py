@@ -45,5 +45,15 @@ setup(
             'trajectory = rrr3_control.trajectory_node:main',
             'controller = rrr3_control.controller_node:main',
         ],
+        # the controller registry (rrr3_control.registry): the built-in modes register as any
+        # plug-in does
+        'rrr3_control.controllers': [
+            'rac = rrr3_control.builtin_modes:RAC',
+            'flrac = rrr3_control.builtin_modes:FLRAC',
+            'flrac_afc = rrr3_control.builtin_modes:FLRAC_AFC',
+            'rac_afc = rrr3_control.builtin_modes:RAC_AFC',
+            'flrac_aafc = rrr3_control.builtin_modes:FLRAC_AAFC',
+            'rac_aafc = rrr3_control.builtin_modes:RAC_AAFC',
+        ],
     },
 )

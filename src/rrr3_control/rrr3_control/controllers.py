@@ -1,7 +1,10 @@
-"""The controller contract (after ros2_control): ``Controller.reset()`` and
-``Controller.update(t, sample, ref) -> ControlOutput``, the mode registry and the configuration.
+"""The controller contract (after ros2_control): ``reset()`` and ``update(t, sample, ref,
+setpoint_stale=False) -> ControlOutput``, the built-in modes' ``Controller`` and the
+configuration.
 
-Modes (``CONTROLLERS``):
+The modes are those of the registry (rrr3_control.registry: entry points of the group
+``rrr3_control.controllers``); ``make_controller`` builds any of them. The built-in modes
+(``CONTROLLERS``, the ones the compiled step serves) are this module's ``Controller``:
 
     rac        linear PD outer loop (Eq. 17), Eq. 7, computed torque through the controller's model
     flrac      fuzzy PD outer loop (two-level tuning), Eq. 7, computed torque
@@ -13,15 +16,19 @@ Modes (``CONTROLLERS``):
 The pose is estimated by direct kinematics from the joint sensors (seeded by the previous estimate),
 never from the ground truth; x' = J^-1 theta'. The AFC estimator runs in every mode, so a run-time
 ``switch_mode`` finds warm states: the torque after a switch is exactly what the new law asks for
-the
-same inputs. The torque is always finite and within the controller's torque limit.
+the same inputs. The torque is always finite and within the controller's torque limit.
+
+Any other registered mode is a plug-in law: ``make_controller`` puts it behind the fault boundary
+``PluginController`` (the same input checks; a law that raises or returns a non-finite torque or
+one of the wrong shape is a counted fault, the torque held safe). docs/extending.md.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import (
@@ -51,9 +58,11 @@ from .afc import (
     afc_update_kernel,
     clip_scalar,
 )
-from .errors import ControlConfigError, SamplePeriodError, UnknownModeError
+from .contract import ActuatorSample, ControlOutput, JointSample, law_output
+from .errors import ControlConfigError, PluginError, SamplePeriodError
 from .fuzzy import FuzzyPDParams, RuleCoupledFuzzyPD, _min_max_pd, _product_sum_pd
 from .inertia_estimation import InertiaEstimator, InertiaEstimatorParams
+from .registry import LawContext, ModeSpec, builtin_modes, check_mode, is_afc_mode
 from .trajectory import Setpoint
 
 __all__ = [
@@ -65,6 +74,9 @@ __all__ = [
     "ActuatorSample",
     "ControlOutput",
     "Controller",
+    "InputChecks",
+    "InputHold",
+    "Inputs",
     "ControllerModel",
     "JointSample",
     "OuterLoop",
@@ -73,6 +85,9 @@ __all__ = [
     "load_controller_config",
     "controller_schema",
     "make_controller",
+    "builtin_controller",
+    "PluginController",
+    "law_output",
     "control_step",
     "StepParams",
     "StepState",
@@ -83,42 +98,37 @@ __all__ = [
 ]
 
 
-class ModeSpec(NamedTuple):
-    """What a mode is made of: the outer loop ('pd' or 'fuzzy'), whether AFC closes the inner
-    loop, and whether the AFC's IN is the online estimate (inertia_estimation) rather than the
-    fixed afc_inertia."""
+class _BuiltinModes(Mapping[str, ModeSpec]):
+    """The built-in modes (the registry's modes the compiled step serves) and their ModeSpec, in
+    sorted order; read from the registry when first used (``registry.builtin_modes``)."""
 
-    outer: str
-    afc: bool
-    adaptive: bool = False
+    def __getitem__(self, mode: str) -> ModeSpec:
+        return builtin_modes()[mode]
 
+    def __iter__(self) -> Iterator[str]:
+        return iter(builtin_modes())
 
-CONTROLLERS: dict[str, ModeSpec] = {
-    "rac": ModeSpec("pd", False),
-    "flrac": ModeSpec("fuzzy", False),
-    "flrac_afc": ModeSpec("fuzzy", True),
-    "rac_afc": ModeSpec("pd", True),
-    "flrac_aafc": ModeSpec("fuzzy", True, True),
-    "rac_aafc": ModeSpec("pd", True, True),
-}
+    def __len__(self) -> int:
+        return len(builtin_modes())
+
+    def __repr__(self) -> str:
+        return f"CONTROLLERS({builtin_modes()!r})"
 
 
-def check_mode(mode: str) -> ModeSpec:
-    """The ModeSpec of ``mode``; UnknownModeError (the one wording, listing the valid modes)
-    otherwise."""
-    try:
-        return CONTROLLERS[mode]
-    except (KeyError, TypeError):
-        raise UnknownModeError(
-            f"unknown controller mode {mode!r}; valid modes: {', '.join(sorted(CONTROLLERS))}"
-        ) from None
+#: The built-in modes: name -> ModeSpec (from the registry; ``registry.mode_names`` lists every
+#: registered mode, plug-ins included). check_mode and is_afc_mode are the registry's.
+CONTROLLERS: Mapping[str, ModeSpec] = _BuiltinModes()
 
 
-def is_afc_mode(mode: str) -> bool:
-    """True when ``mode`` is a registered mode with the AFC loop (fixed or adaptive IN); False
-    for any other string (a bag may name modes this registry does not know)."""
-    spec = CONTROLLERS.get(mode) if isinstance(mode, str) else None
-    return bool(spec is not None and spec.afc)
+def _builtin_spec(mode: str) -> ModeSpec:
+    """The ModeSpec of a built-in mode; UnknownModeError for an unregistered one (listing the
+    valid modes), ControlConfigError for a plug-in (the Controller class runs the built-ins)."""
+    spec = check_mode(mode).compiled
+    if spec is None:
+        raise ControlConfigError(
+            f"controller mode {mode!r} is a plug-in: the Controller class runs the built-in modes "
+            f"({', '.join(CONTROLLERS)}); make_controller builds any registered mode")
+    return spec
 
 
 _SCHEMA: list = []
@@ -150,7 +160,8 @@ class ControllerConfig:
     Gains per axis (x, y, phi): kp [1/s^2], kd [1/s]; fuzzy_e_max [m, m, rad]; fuzzy_peaks_e/_de
     (S1, S2);
     afc_inertia [kg m^2]; afc_cutoff_hz [Hz]; afc_torque_band [N m]; torque_limit [N m];
-    singularity_threshold [-]; aafc_*: the online IN estimator (inertia_estimation,
+    singularity_threshold [-]; plugin_fault_torque: 'hold' | 'zero' (a plug-in law's failed
+    step, PluginController); aafc_*: the online IN estimator (inertia_estimation,
     controller.yaml);
     control_period [s] (the spacing the controller expects between sample stamps).
     """
@@ -169,6 +180,7 @@ class ControllerConfig:
     afc_torque_band: float
     torque_limit: tuple[float, float, float]
     singularity_threshold: float
+    plugin_fault_torque: str
     aafc_estimator: str
     aafc_forgetting: float
     aafc_initial_covariance: float
@@ -285,51 +297,6 @@ def load_controller_config(
     return ControllerConfig(**data)
 
 
-@dataclass(frozen=True)
-class ActuatorSample:
-    """Sensing of the three active joints at t_k (rrr3_msgs/ActuatorState): position [rad],
-    velocity [rad/s], acceleration [rad/s^2] over the step that ended at t_k, and effort: the
-    measured actuator torque [N m] applied over that step. Each shape (3,)."""
-
-    position: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    effort: np.ndarray
-
-
-@dataclass(frozen=True)
-class ControlOutput:
-    """What the controller did for one sample (rrr3_msgs/ControllerStatus + TorqueCommand).
-
-    torque (3,) [N m] (finite, within the limit); pose_estimate, velocity_estimate (3,);
-    pose_error, velocity_error (3,) = desired - estimated; disturbance_estimate (3,) [N m] (the
-    AFC's
-    estimate of the applied disturbance, plant sign; zeros in modes without AFC); theta_ref_dd (3,).
-    saturated: the control law's torque was clipped to the torque limit (real clipping only);
-    fault: the control law did not run for this sample (rejected input, no setpoint yet, pose
-    estimate or control law failed) and the last good torque is held; ``message`` says why.
-    inertia_estimate (3,) [kg m^2]: the online IN (inertia_estimation; it runs in every mode, the
-    *_aafc modes apply it).
-    """
-
-    mode: str
-    torque: np.ndarray
-    pose_estimate: np.ndarray
-    velocity_estimate: np.ndarray
-    pose_error: np.ndarray
-    velocity_error: np.ndarray
-    disturbance_estimate: np.ndarray
-    theta_ref_dd: np.ndarray
-    saturated: bool
-    fault: bool
-    near_singularity: bool
-    singularity_margin: float
-    setpoint_stale: bool
-    rejected_inputs: int
-    message: str = ""
-    inertia_estimate: np.ndarray = dataclasses.field(default_factory=lambda: np.full(3, np.nan))
-
-
 def _finite3(a: np.ndarray) -> bool:
     """True if the three entries of a (shape (3,)) are finite (scalar math: ~10x faster than
     np.isfinite(a).all() on three numbers)."""
@@ -361,27 +328,6 @@ class ControllerModel(Protocol):
     def direct_kinematics_settings(self) -> tuple[float, int, float, float, bool]:
         """(tol, max_iter, max_step, max_jump, check_mode) of the direct kinematics."""
         ...
-
-
-class JointSample(Protocol):
-    """What the controller reads of a sensor sample (ActuatorSample, or a message converted to
-    one): each of shape (3,), possibly malformed (then the sample is rejected)."""
-
-    @property
-    def position(self) -> Any:
-        """Active joint angles [rad]."""
-
-    @property
-    def velocity(self) -> Any:
-        """Active joint rates [rad/s]."""
-
-    @property
-    def acceleration(self) -> Any:
-        """Active joint accelerations over the last step [rad/s^2]."""
-
-    @property
-    def effort(self) -> Any:
-        """Measured actuator torque over the last step [N m]."""
 
 
 class OuterLoop(Protocol):
@@ -623,9 +569,10 @@ def control_step(sample: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     return STEP_OK
 
 
-class _Inputs(NamedTuple):
-    """One sample's accepted inputs: theta, theta', theta'' [rad, rad/s, rad/s^2], the measured
-    torque [N m] (3,) each; the setpoint used and whether it is a held (stale) one."""
+class Inputs(NamedTuple):
+    """(InputChecks) One sample's accepted inputs: theta, theta', theta'' [rad, rad/s, rad/s^2],
+    the measured torque [N m] (3,) each; the setpoint used and whether it is a held (stale)
+    one."""
 
     theta: np.ndarray
     theta_d: np.ndarray
@@ -635,8 +582,9 @@ class _Inputs(NamedTuple):
     stale: bool
 
 
-class _Hold(Exception):
-    """Internal: the law cannot run for this sample; ``update`` answers with the held torque."""
+class InputHold(Exception):
+    """(InputChecks) The law cannot run for this sample (``message`` says why; ``stale``: the
+    setpoint is a held one); ``update`` answers with the held torque."""
 
     def __init__(self, message: str, stale: bool, margin: float = float("nan")):
         super().__init__(message)
@@ -646,7 +594,71 @@ class _Hold(Exception):
 _NAN3 = np.full(3, np.nan)
 
 
-class Controller:
+class InputChecks:
+    """The input side of the controller contract, shared by the built-in ``Controller`` and the
+    plug-in boundary (``PluginController``): the sample stamps' spacing and the sample
+    and setpoint checks. Uses ``config.control_period`` and keeps ``_t_prev``, ``_last_ref``,
+    ``rejected_inputs`` and ``lost_samples`` (the subclass's ``reset`` sets them)."""
+
+    config: ControllerConfig
+    _t_prev: float | None
+    _last_ref: Setpoint | None
+    rejected_inputs: int
+    lost_samples: int
+
+    def _read_inputs(self, sample: JointSample, ref: Setpoint | None, stale: bool) -> Inputs:
+        """The sensor sample and the setpoint, checked (a malformed one is counted in
+        rejected_inputs; a missing or malformed setpoint holds the last one, stale)."""
+        theta, theta_d, theta_dd, q_meas = (
+            _vec3(getattr(sample, n, None))
+            for n in ("position", "velocity", "acceleration", "effort")
+        )
+        if theta is None or theta_d is None or theta_dd is None or q_meas is None:
+            self.rejected_inputs += 1
+            raise InputHold(
+                "rejected sensor sample (NaN, inf or wrong length)", stale or self._last_ref is None
+            )
+        fields = None if ref is None else [_vec3(getattr(ref, n, None)) for n in Setpoint._fields]
+        if fields is not None and all(f is not None for f in fields):
+            ref = Setpoint(*cast(list[np.ndarray], fields))
+            self._last_ref = ref
+        else:
+            if ref is not None:
+                self.rejected_inputs += 1
+            if self._last_ref is None:
+                raise InputHold("no setpoint yet", True)
+            ref, stale = self._last_ref, True
+        return Inputs(theta, theta_d, theta_dd, q_meas, ref, stale)
+
+    def _check_sample_time(self, t: float) -> int:
+        """Check the stamp t [s] against the previous one; returns the number of lost samples (0
+        when
+        the spacing is one control period). Raises SamplePeriodError otherwise."""
+        dt = self.config.control_period
+        t = float(t)
+        if not math.isfinite(t):
+            raise SamplePeriodError(f"controller: sample stamp t = {t!r} s is not finite")
+        prev, self._t_prev = self._t_prev, t
+        if prev is None:
+            return 0
+        gap = t - prev
+        periods = round(gap / dt)
+        # stamps are whole nanoseconds: allow their rounding, and a thousandth of a period
+        if periods >= 1 and abs(gap - periods * dt) <= max(1e-3 * dt, 2e-9):
+            self.lost_samples += periods - 1
+            return periods - 1
+        self._t_prev = prev
+        raise SamplePeriodError(
+            f"controller: sample at t = {t:.9f} s comes {gap * 1e3:.6g} ms after the previous one "
+            f"(t = {prev:.9f} s), which is not a whole multiple of the control period "
+            f"control_period = {dt * 1e3:.6g} ms: the plant's step (rrr3_sim plant.yaml / "
+            f"simulator parameter 'dt') must equal the controller's control_period "
+            f"(controller.yaml)"
+            + (" (time did not advance)" if gap <= 0 else "")
+        )
+
+
+class Controller(InputChecks):
     """A controller of the registry. Never touches hardware: arrays in, ControlOutput out.
 
     model: the controller's own model (ControllerModel, e.g. rrr3_model.model.Rrr3Model: its
@@ -662,8 +674,7 @@ class Controller:
         self.config = config
         self._limit = np.asarray(config.torque_limit)
         self.outer_loops: dict[str, OuterLoop] = {
-            name: OUTER_LOOPS[name](config)
-            for name in sorted({m.outer for m in CONTROLLERS.values()})
+            name: OUTER_LOOPS[name](config) for name in sorted(OUTER_LOOPS)
         }
         self.fuzzy = cast(RuleCoupledFuzzyPD, self.outer_loops["fuzzy"])
         pd = cast(LinearPD, self.outer_loops["pd"])
@@ -689,7 +700,7 @@ class Controller:
         self.inertia_estimator = InertiaEstimator(
             config.inertia_estimator_params(), config.control_period)
         self.mode = config.mode if mode is None else mode
-        self._spec = check_mode(self.mode)
+        self._spec = _builtin_spec(self.mode)
         self._outer = self.outer_loops[self._spec.outer]
         self.step_mode = step_mode(self._spec, config.fuzzy_inference)
         self.reset()
@@ -710,11 +721,13 @@ class Controller:
         self._t_prev: float | None = None
         self.rejected_inputs = 0
         self.faults = 0
+        #: samples whose control law gave no usable torque (here: a non-finite one)
+        self.law_faults = 0
         self.lost_samples = 0
 
     def switch_mode(self, new_mode: str) -> None:
         """Change the control law at run time; pose estimate and AFC/filter states are kept."""
-        self._spec = check_mode(new_mode)
+        self._spec = _builtin_spec(new_mode)
         self._outer = self.outer_loops[self._spec.outer]
         self.step_mode = step_mode(self._spec, self.config.fuzzy_inference)
         self.mode = new_mode
@@ -747,7 +760,7 @@ class Controller:
         lost = self._check_sample_time(t)
         try:
             inputs = self._read_inputs(sample, ref, setpoint_stale)
-        except _Hold as hold:
+        except InputHold as hold:
             return self._hold(hold.message, hold.stale, hold.margin)
         # the online IN estimate, from the measured torque and acceleration: every mode
         self._inertia = self.inertia_estimator.update(inputs.q_meas, inputs.theta_dd)
@@ -760,6 +773,7 @@ class Controller:
         )
         margin = float(min(out.margins[0], out.margins[1]))
         if status != STEP_OK:
+            self.law_faults += status == STEP_TAU_NOT_FINITE
             return self._hold(self._step_failure(status, inputs, seed), inputs.stale,
                               margin if status == STEP_TAU_NOT_FINITE else float("nan"))
         messages = [f"{lost} sample(s) lost before this one"] if lost else []
@@ -782,7 +796,7 @@ class Controller:
             "; ".join(messages),
         )
 
-    def _step_failure(self, status: int, inputs: _Inputs, seed: np.ndarray) -> str:
+    def _step_failure(self, status: int, inputs: Inputs, seed: np.ndarray) -> str:
         """The message of a ``control_step`` that stopped with ``status``."""
         out = self.step_output
         if status == STEP_DK_FAILED:
@@ -797,30 +811,6 @@ class Controller:
         if status == STEP_VEL_NOT_FINITE:
             return "velocity estimate not finite (singular J), last good estimate held"
         return "control law gave a non-finite torque, last torque held"
-
-    def _read_inputs(self, sample: JointSample, ref: Setpoint | None, stale: bool) -> _Inputs:
-        """The sensor sample and the setpoint, checked (a malformed one is counted in
-        rejected_inputs; a missing or malformed setpoint holds the last one, stale)."""
-        theta, theta_d, theta_dd, q_meas = (
-            _vec3(getattr(sample, n, None))
-            for n in ("position", "velocity", "acceleration", "effort")
-        )
-        if theta is None or theta_d is None or theta_dd is None or q_meas is None:
-            self.rejected_inputs += 1
-            raise _Hold(
-                "rejected sensor sample (NaN, inf or wrong length)", stale or self._last_ref is None
-            )
-        fields = None if ref is None else [_vec3(getattr(ref, n, None)) for n in Setpoint._fields]
-        if fields is not None and all(f is not None for f in fields):
-            ref = Setpoint(*cast(list[np.ndarray], fields))
-            self._last_ref = ref
-        else:
-            if ref is not None:
-                self.rejected_inputs += 1
-            if self._last_ref is None:
-                raise _Hold("no setpoint yet", True)
-            ref, stale = self._last_ref, True
-        return _Inputs(theta, theta_d, theta_dd, q_meas, ref, stale)
 
     def _hold(self, message: str, stale: bool, margin: float = float("nan")) -> ControlOutput:
         """Fallback output (fault = True): the last good torque within the limit, the last good
@@ -880,42 +870,215 @@ class Controller:
             inertia_estimate=self._inertia.copy(),
         )
 
-    def _check_sample_time(self, t: float) -> int:
-        """Check the stamp t [s] against the previous one; returns the number of lost samples (0
-        when
-        the spacing is one control period). Raises SamplePeriodError otherwise."""
-        dt = self.config.control_period
-        t = float(t)
-        if not math.isfinite(t):
-            raise SamplePeriodError(f"controller: sample stamp t = {t!r} s is not finite")
-        prev, self._t_prev = self._t_prev, t
-        if prev is None:
-            return 0
-        gap = t - prev
-        periods = round(gap / dt)
-        # stamps are whole nanoseconds: allow their rounding, and a thousandth of a period
-        if periods >= 1 and abs(gap - periods * dt) <= max(1e-3 * dt, 2e-9):
-            self.lost_samples += periods - 1
-            return periods - 1
-        self._t_prev = prev
-        raise SamplePeriodError(
-            f"controller: sample at t = {t:.9f} s comes {gap * 1e3:.6g} ms after the previous one "
-            f"(t = {prev:.9f} s), which is not a whole multiple of the control period "
-            f"control_period = {dt * 1e3:.6g} ms: the plant's step (rrr3_sim plant.yaml / "
-            f"simulator parameter 'dt') must equal the controller's control_period "
-            f"(controller.yaml)"
-            + (" (time did not advance)" if gap <= 0 else "")
+
+#: ControlOutput's (3,) arrays a plug-in law may fill (PluginController reads each; NaN = unknown)
+_PLUGIN_ARRAYS = ("pose_estimate", "velocity_estimate", "pose_error", "velocity_error",
+                  "disturbance_estimate", "theta_ref_dd", "inertia_estimate")
+
+
+def _array3(v: Any) -> np.ndarray | None:
+    """v as a float array of shape (3,) (NaN allowed: an estimate the law does not make), or
+    None."""
+    try:
+        a = np.array(v, dtype=float)
+    except (TypeError, ValueError):
+        return None
+    return a if a.shape == (3,) else None
+
+
+def _describe(v: Any) -> str:
+    """A short account of a value a law returned (its shape, or its type)."""
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        return f"a {type(v).__name__}"
+    return f"{np.array2string(a, precision=4, threshold=6)} (shape {a.shape})"
+
+
+class PluginController(InputChecks):
+    """A plug-in law (a registry mode the compiled step does not serve) behind the fault
+    boundary, with the contract of ``Controller`` (``make_controller`` builds it).
+
+    law: its RegisteredLaw; model: the controller's own model; config: the ControllerConfig;
+    params: the law's own parameters (None: its schema's defaults). The law object comes from the
+    law's factory (``RegisteredLaw.build``) and is ``law``.
+
+    The inputs are checked as the built-in Controller checks them (``InputChecks``: the stamps'
+    spacing, a sample with NaN/inf or of the wrong length is rejected and counted in
+    ``rejected_inputs``, a malformed or missing setpoint holds the last one): the law sees only
+    finite samples (ActuatorSample) and setpoints. Its answer must carry a ``torque`` of three
+    finite numbers (a ControlOutput, e.g. ``law_output``; the other (3,) fields of ControlOutput
+    are taken when present, NaN otherwise). A step that raises, or returns no such torque, or an
+    estimate of another shape, is a law fault: counted in ``law_faults`` (and ``faults``), its
+    reason in the output's ``message`` (``last_law_fault`` keeps the latest, ``first_law_fault``
+    the first) and the torque is the last good one (``plugin_fault_torque: hold``) or zeros
+    (``zero``). A good torque is clipped to ``torque_limit`` (``saturated``). ``mode`` is the
+    registered name; ``switch_mode`` only to that name (a plug-in is chosen at start).
+    """
+
+    def __init__(self, law: Any, model: ControllerModel, config: ControllerConfig,
+                 params: Mapping[str, Any] | None = None):
+        self.registered = law
+        self.mode: str = law.name
+        self.model = model
+        self.config = config
+        self.params = law.parameters() if params is None else dict(params)
+        self._limit = np.asarray(config.torque_limit)
+        self.law = law.build(model, config, self.params)
+        for name in ("reset", "update"):
+            if not callable(getattr(self.law, name, None)):
+                raise PluginError(f"controller plug-in {self.mode!r} ('{law.entry_point}'): its "
+                                  f"law {type(self.law).__name__} has no {name}() method")
+        try:
+            params_of_update = inspect.signature(self.law.update).parameters.values()
+        except (TypeError, ValueError):
+            params_of_update = ()
+        #: the law's update takes setpoint_stale (the contract's keyword; optional for a law)
+        self._passes_stale = any(p.name == "setpoint_stale" or p.kind is p.VAR_KEYWORD
+                                 for p in params_of_update)
+        self.reset()
+
+    def reset(self, seed_pose: np.ndarray | None = None) -> None:
+        """Forget all state and reset the law (``law.reset()``). seed_pose: accepted for the
+        contract of Controller.reset; a plug-in seeds its own estimates."""
+        del seed_pose
+        self._last_ref: Setpoint | None = None
+        self._t_prev: float | None = None
+        self.rejected_inputs = 0
+        self.faults = 0
+        self.law_faults = 0
+        self.lost_samples = 0
+        self.first_law_fault = ""
+        self.last_law_fault = ""
+        self._last_torque = np.zeros(3)
+        self._pose = _NAN3.copy()
+        self._vel = _NAN3.copy()
+        try:
+            self.law.reset()
+        except Exception as exc:  # noqa: BLE001 - a plug-in may raise anything
+            raise PluginError(f"controller plug-in {self.mode!r} "
+                              f"('{self.registered.entry_point}'): reset() raised "
+                              f"{type(exc).__name__}: {exc}") from exc
+
+    def switch_mode(self, new_mode: str) -> None:
+        """A plug-in runs as the mode it was built for: ControlConfigError for any other."""
+        if new_mode != self.mode:
+            raise ControlConfigError(
+                f"controller mode {self.mode!r} is a plug-in, chosen at start: no run-time switch "
+                f"to {new_mode!r}")
+
+    @property
+    def pose_estimate(self) -> np.ndarray | None:
+        """The law's last finite pose estimate (3,), or None."""
+        return self._pose.copy() if _finite3(self._pose) else None
+
+    def update(
+        self, t: float, sample: JointSample, ref: Setpoint | None, setpoint_stale: bool = False
+    ) -> ControlOutput:
+        """One step at time t [s] (Controller.update's contract; see the class docstring)."""
+        lost = self._check_sample_time(t)
+        try:
+            inputs = self._read_inputs(sample, ref, setpoint_stale)
+        except InputHold as hold:
+            return self._hold(hold.message, hold.stale, self._last_torque)
+        clean = ActuatorSample(inputs.theta, inputs.theta_d, inputs.theta_dd, inputs.q_meas)
+        try:
+            if self._passes_stale:
+                out = self.law.update(float(t), clean, inputs.ref, setpoint_stale=inputs.stale)
+            else:
+                out = self.law.update(float(t), clean, inputs.ref)
+        except Exception as exc:  # noqa: BLE001 - the boundary: a plug-in may raise anything
+            return self._law_fault(f"raised {type(exc).__name__}: {exc}", inputs.stale)
+        raw = getattr(out, "torque", None)
+        tau = _vec3(raw)
+        if tau is None:
+            what = (f"a {type(out).__name__} without a torque" if raw is None
+                    else f"the torque {_describe(raw)}")
+            return self._law_fault(f"returned {what}, not three finite numbers", inputs.stale)
+        arrays = {}
+        for name in _PLUGIN_ARRAYS:
+            v = getattr(out, name, None)
+            a = _NAN3.copy() if v is None else _array3(v)
+            if a is None:
+                return self._law_fault(f"returned {name} {_describe(v)}, not of shape (3,)",
+                                       inputs.stale)
+            arrays[name] = a
+        torque = np.clip(tau, -self._limit, self._limit)
+        saturated = bool((torque != tau).any())
+        self._last_torque = torque
+        self._pose, self._vel = arrays["pose_estimate"], arrays["velocity_estimate"]
+        try:
+            margin = float(getattr(out, "singularity_margin", float("nan")))
+        except (TypeError, ValueError):
+            margin = float("nan")
+        law_fault = bool(getattr(out, "fault", False))
+        self.faults += law_fault
+        messages = [f"{lost} sample(s) lost before this one"] if lost else []
+        note = getattr(out, "message", "")
+        if isinstance(note, str) and note:
+            messages.append(note)
+        if saturated:
+            messages.append("torque clipped to the limit")
+        return ControlOutput(
+            mode=self.mode, torque=torque, pose_estimate=arrays["pose_estimate"].copy(),
+            velocity_estimate=arrays["velocity_estimate"].copy(),
+            pose_error=arrays["pose_error"], velocity_error=arrays["velocity_error"],
+            disturbance_estimate=arrays["disturbance_estimate"],
+            theta_ref_dd=arrays["theta_ref_dd"], saturated=saturated, fault=law_fault,
+            near_singularity=math.isfinite(margin) and margin < self.config.singularity_threshold,
+            singularity_margin=margin, setpoint_stale=bool(inputs.stale),
+            rejected_inputs=self.rejected_inputs, message="; ".join(messages),
+            inertia_estimate=arrays["inertia_estimate"],
+        )
+
+    def _law_fault(self, reason: str, stale: bool) -> ControlOutput:
+        """The law's step failed: counted, the torque held safe (plugin_fault_torque)."""
+        self.law_faults += 1
+        zero = self.config.plugin_fault_torque == "zero"
+        message = (f"plug-in law {self.mode!r} {reason}; "
+                   + ("zero torque sent" if zero else "last good torque held"))
+        self.last_law_fault = message
+        self.first_law_fault = self.first_law_fault or message
+        return self._hold(message, stale, np.zeros(3) if zero else self._last_torque)
+
+    def _hold(self, message: str, stale: bool, torque: np.ndarray) -> ControlOutput:
+        """Fallback output (fault = True) with ``torque`` within the limit, the last estimates."""
+        self.faults += 1
+        tau = np.clip(torque, -self._limit, self._limit)
+        return ControlOutput(
+            mode=self.mode, torque=tau, pose_estimate=self._pose.copy(),
+            velocity_estimate=self._vel.copy(), pose_error=_NAN3.copy(),
+            velocity_error=_NAN3.copy(), disturbance_estimate=np.zeros(3),
+            theta_ref_dd=_NAN3.copy(), saturated=bool((tau != torque).any()), fault=True,
+            near_singularity=False, singularity_margin=float("nan"), setpoint_stale=bool(stale),
+            rejected_inputs=self.rejected_inputs, message=message,
         )
 
 
-def make_controller(
-    mode: str, model: ControllerModel, config: ControllerConfig | None = None
-) -> Controller:
-    """A Controller for ``mode`` (one of CONTROLLERS) on the controller's own ``model``.
+def builtin_controller(ctx: LawContext) -> Controller:
+    """The factory of the built-in modes (registry entries of ``builtin_modes``): the Controller
+    of ``ctx.mode`` on ``ctx.model`` and ``ctx.config``."""
+    return Controller(ctx.model, ctx.config, ctx.mode)
 
-    config: ControllerConfig (default: load_controller_config()). Unknown mode: UnknownModeError
-    listing the valid ones.
+
+def make_controller(
+    mode: str,
+    model: ControllerModel,
+    config: ControllerConfig | None = None,
+    params: Mapping[str, Any] | None = None,
+) -> Any:
+    """The controller of any registered ``mode`` (rrr3_control.registry) on the controller's own
+    ``model``: a ``Controller`` for a built-in mode, the plug-in's law behind the fault boundary
+    (``PluginController``) otherwise. Both keep the contract: ``reset()``,
+    ``update(t, sample, ref, setpoint_stale=False) -> ControlOutput``, ``mode``, ``config``,
+    ``rejected_inputs``, ``faults``, ``law_faults``, ``lost_samples``.
+
+    config: ControllerConfig (default: load_controller_config()); params: the law's own
+    parameters (``RegisteredLaw.parameters``; None: its schema's defaults). Unknown mode:
+    UnknownModeError listing the valid ones; a plug-in that does not load: PluginError.
     """
-    check_mode(mode)
+    law = check_mode(mode)
     config = load_controller_config() if config is None else config
-    return Controller(model, config, mode)
+    if law.builtin:
+        return law.build(model, config, params)
+    return PluginController(law, model, config, params)

@@ -3,6 +3,7 @@
 __all__ = [
     "ControlError",
     "ControlConfigError",
+    "PluginError",
     "SamplePeriodError",
     "TrajectoryError",
     "UnknownModeError",
@@ -32,3 +33,9 @@ class UnknownModeError(ControlError, KeyError):
 
     def __str__(self) -> str:  # KeyError would quote the message otherwise
         return str(self.args[0]) if self.args else ""
+
+
+class PluginError(ControlError):
+    """A registered controller law cannot be used: its entry point does not load or names no
+    ControllerLaw, its factory or parameter schema does not import or read, building it failed,
+    or its mode is registered twice. The message names the entry point and its distribution."""

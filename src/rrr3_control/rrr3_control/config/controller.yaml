@@ -5,13 +5,15 @@
 # defaults, the ROS declarations, the dataclass's field checks, docs/nodes.md and the --params-file
 # files (tools/params_schema.py).
 
-# mode: rac | flrac | flrac_afc | rac_afc | flrac_aafc | rac_aafc (the last two: IN online)
+# mode: a mode of the controller registry (rrr3_control.registry, the entry-point group
+# rrr3_control.controllers): the built-in rac | flrac | flrac_afc | rac_afc | flrac_aafc | rac_aafc
+# (the last two: IN online) or an installed plug-in (docs/extending.md). No choices here: the
+# registry checks the name (UnknownModeError lists the registered modes).
 mode:
   type: string
   default: flrac_afc
   unit: '-'
-  description: control law; may change at run time [-]
-  choices: [flrac, flrac_aafc, flrac_afc, rac, rac_aafc, rac_afc]
+  description: control law, a mode of the controller registry (built-in or plug-in); may change at run time between built-in modes [-]
   read_only: false
 
 # [s] (1 kHz): the spacing the controller expects between sample stamps (it must equal the plant's
@@ -151,6 +153,17 @@ singularity_threshold:
   description: normalised singularity margin below which the command is flagged near_singularity [-]
   lo: 0.0
   hi: 1.0
+
+# A plug-in law (a registry mode without a compiled step) that raises, returns a non-finite torque
+# or one of another shape is caught at the boundary (rrr3_control.controllers.PluginController):
+# the sample is a fault (counted in law_faults) and the command is the last good torque (hold) or
+# zeros (zero). The built-in modes hold the last good torque on their own faults.
+plugin_fault_torque:
+  type: string
+  default: hold
+  unit: '-'
+  description: torque a plug-in law's failed step sends, the last good one or zeros [-]
+  choices: [hold, zero]
 
 # Online estimate of IN (modes flrac_aafc, rac_aafc; rrr3_control.inertia_estimation,
 # docs/adaptive-afc.md). It starts from afc_inertia, estimates the joint-space inertia M from the

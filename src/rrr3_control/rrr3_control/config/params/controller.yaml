@@ -35,6 +35,7 @@ controller:
     afc_torque_band: 10.0
     torque_limit: [200.0, 200.0, 200.0]
     singularity_threshold: 0.05
+    plugin_fault_torque: hold
     aafc_estimator: contraction
     aafc_forgetting: 0.99
     aafc_initial_covariance: 1000.0
