@@ -17,17 +17,25 @@ until the stream comes back. Also ``diagnostics`` (diagnostic_msgs, every ``diag
 simulation time, rrr3_control.standard_outputs.ControllerHealth).
 
 The pose is estimated by direct kinematics from the joint sensors inside the core (never from
-ground truth). ``mode`` can change at run time through the parameter service: the on-set callback
-refuses unknown modes with the list of valid ones, and the switch keeps the controller's state
-(``Controller.switch_mode``). The published torque is always finite (the core guarantees it; the
-node checks again and sends zeros with an error log otherwise). A re-sent sample (same step) is
+ground truth). ``mode`` is any mode of the controller registry (rrr3_control.registry: the built-in
+ones and installed plug-ins, docs/extending.md); a plug-in's own parameters are declared as
+``<mode>.<name>`` from its schema (only the start mode's). ``mode`` can change at run time between
+built-in modes through the parameter service: the on-set callback refuses unknown modes with the
+list of valid ones, and a switch to or from a plug-in (chosen at start); the switch keeps the
+controller's state (``Controller.switch_mode``). A plug-in law runs behind the fault boundary
+(``rrr3_control.controllers.PluginController``): a step that raises or returns a non-finite torque
+or one of the wrong shape is answered with the torque held safe (``plugin_fault_torque``), flagged
+in the status's message, counted in ``law_faults`` and logged as a throttled warning. The
+published torque is always finite (the core guarantees it; the node checks again and sends zeros
+with an error log otherwise). A re-sent sample (same step) is
 answered with the same command again, without running the control law twice. The pairing and
 stale-state decisions are the pure ``rrr3_control.setpoint_buffer.SetpointBuffer``; this node only
 translates messages, publishes and runs the wall-clock timer.
 
-Parameters: the robot's (``robot.*``), the ControllerConfig fields (controller.yaml) and the node's
-own (config/controller_node.yaml: setpoint_timeout, status_decimation, setpoint_capacity,
-setpoint_min_margin, name_check_wait, name_check_period).
+Parameters: the robot's (``robot.*``), the ControllerConfig fields (controller.yaml), a plug-in
+start mode's own (``<mode>.*``, its schema) and the node's own (config/controller_node.yaml:
+setpoint_timeout, status_decimation, setpoint_capacity, setpoint_min_margin, name_check_wait,
+name_check_period).
 
 Rejected inputs, each counted in ControllerStatus (``rejected_samples``,
 ``rejected_setpoints``, ``stale_setpoints``; ``rejected_inputs`` is their sum) and logged as a
@@ -74,9 +82,9 @@ from .controllers import (
     ActuatorSample,
     Controller,
     ControllerConfig,
-    check_mode,
     controller_schema,
     load_controller_config,
+    make_controller,
 )
 from .conversions import (
     fill_controller_status,
@@ -85,8 +93,9 @@ from .conversions import (
     setpoint_from_msg,
     torque_effort,
 )
-from .errors import ControlError
+from .errors import ControlConfigError, ControlError
 from .inertia_estimation import REFERENCE_ESTIMATORS
+from .registry import RegisteredLaw, check_mode
 from .setpoint_buffer import Action, Pairing, SetpointBuffer
 from .setpoint_check import setpoint_rejection
 from .standard_outputs import ControllerHealth
@@ -106,12 +115,14 @@ SPIN_TIMEOUT_S = 0.5
 _REFUSED: Any = object()
 
 
-def _warm_up(robot: RobotParams, config: ControllerConfig) -> None:
-    """One step of a throwaway controller in every mode (the node can be switched to any), at
-    rest on the home pose, so that the compiled kernels (numba: loaded from its cache at the first
-    call, or compiled after a build, seconds to a minute) are ready before the node says it is
-    ready: the first sample is answered within the simulator's command_timeout. The node's own
-    controller is not touched. A failure here is left to the real first step."""
+def _warm_up(robot: RobotParams, config: ControllerConfig, law: RegisteredLaw,
+             law_params: Mapping[str, Any]) -> None:
+    """One step of a throwaway controller in every built-in mode (the node can be switched to
+    any) and in a plug-in start mode ``law`` (with ``law_params``), at rest on the home pose, so
+    that the compiled kernels (numba: loaded from its cache at the first call, or compiled after
+    a build, seconds to a minute) are ready before the node says it is ready: the first sample is
+    answered within the simulator's command_timeout. The node's own controller is not touched. A
+    failure here is left to the real first step."""
     model = Rrr3Model(robot)
     z = np.zeros(3)
     pose = np.asarray(robot.home_pose, dtype=float)
@@ -122,6 +133,10 @@ def _warm_up(robot: RobotParams, config: ControllerConfig) -> None:
     for mode in sorted(CONTROLLERS):
         with contextlib.suppress(ControlError, ModelError):
             Controller(model, config, mode).update(0.0, sample, Setpoint(pose, z, z))
+    if not law.builtin:  # the boundary catches the law's own failures
+        with contextlib.suppress(ControlError, ModelError):
+            make_controller(law.name, model, config, law_params).update(
+                0.0, sample, Setpoint(pose, z, z))
 
 
 class ControllerNode(Node):
@@ -135,13 +150,21 @@ class ControllerNode(Node):
         params.declare_dataclass("robot", load_robot_params(), ROBOT_SPECS, prefix="robot.")
         params.declare_dataclass("controller", load_controller_config(), CONTROLLER_SPECS)
         params.declare_schema("own", load_node_settings("rrr3_control", "controller_node"))
-        # the registry checks 'mode' first: UnknownModeError, its wording with the valid modes
-        params.add_check("mode", check_mode, (ControlError,))
-        params.start()
-        self.add_post_set_parameters_callback(self._on_parameters_set)
-
+        # the registry checks 'mode' first: UnknownModeError, its wording with the valid modes;
+        # at run time also no switch to or from a plug-in (_check_mode_switch)
+        self._start_law: RegisteredLaw | None = None
+        params.add_check("mode", self._check_mode_switch, (ControlError,))
         self.robot = RobotParams(**params.read("robot"))
         self.config = ControllerConfig(**params.read("controller"))
+        # the start mode's law; a plug-in's own parameters are declared as '<mode>.<name>'
+        law = check_mode(self.config.mode)
+        schema = law.schema()
+        if schema is not None:
+            params.declare_schema("law", schema, prefix=f"{law.name}.")
+        params.start()
+        self.add_post_set_parameters_callback(self._on_parameters_set)
+        self._start_law = law
+        self.law_params = law.parameters(params.read("law") if schema is not None else None)
         own = params.read("own")
         self.setpoint_timeout = float(own["setpoint_timeout"])
         self.status_decimation = int(own["status_decimation"])
@@ -149,14 +172,15 @@ class ControllerNode(Node):
         t_warm = time.monotonic()
         self.get_logger().info("loading the control laws' compiled kernels (numba; after a build "
                                "they compile once, seconds to a minute)")
-        _warm_up(self.robot, self.config)
+        _warm_up(self.robot, self.config, law, self.law_params)
         self.get_logger().info(f"kernels ready in {time.monotonic() - t_warm:.2f} s")
         if self.config.aafc_estimator in REFERENCE_ESTIMATORS:
             self.get_logger().warning(
                 f"aafc_estimator {self.config.aafc_estimator!r} is a reference for studies: it "
                 "measures nothing and sets IN from aafc_schedule_* (counted from the controller's "
                 "reset), whatever the robot carries")
-        self.controller = Controller(Rrr3Model(self.robot), self.config, self.config.mode)
+        self.controller = make_controller(law.name, Rrr3Model(self.robot), self.config,
+                                          self.law_params)
         self._diag_every = decimation(own["diagnostics_rate"], self.config.control_period)
         try:
             self._health = ControllerHealth(own, node_name=self.get_name())
@@ -207,6 +231,9 @@ class ControllerNode(Node):
         self.rejected_setpoints = 0
         self.stale_setpoints = 0
         self.held_samples = 0
+        #: samples whose control law gave no usable torque (a plug-in that raised, returned NaN or
+        #: the wrong shape; the built-in law's non-finite torque): the torque was held safe
+        self.law_faults = 0
         self._last_key: int | None = None
         self._last_step: int | None = None
         self._last_flags: tuple = ()
@@ -231,6 +258,21 @@ class ControllerNode(Node):
         return self._buffer.stale
 
     # ---- parameters ---------------------------------------------------------------------------
+    def _check_mode_switch(self, mode: str) -> None:
+        """The on-set check of ``mode``: a registered mode (check_mode: UnknownModeError listing
+        the valid ones); once started, a switch only between built-in modes (a plug-in is chosen
+        at start)."""
+        law = check_mode(mode)
+        start = self._start_law
+        if start is None or mode == self.controller.mode:
+            return
+        if not (law.builtin and start.builtin):
+            plugin = start.name if not start.builtin else mode
+            raise ControlConfigError(
+                f"mode {mode!r}: controller mode {plugin!r} is a plug-in, chosen at start "
+                f"(-p mode:={plugin}); run-time switches are between the built-in modes "
+                f"({', '.join(CONTROLLERS)})")
+
     def _on_parameters_set(self, params: list) -> None:
         for p in params:
             if p.name == "mode" and p.value != self.controller.mode:
@@ -354,6 +396,7 @@ class ControllerNode(Node):
             self._last_sp = sp
             self._paired_once = True
         rejected_before = self.controller.rejected_inputs
+        law_faults_before = self.controller.law_faults
         out = self.controller.update(ns * 1e-9, sample_from_msg(msg), sp,
                                      setpoint_stale=stale or held)
         self._last_key = pairing.key
@@ -363,6 +406,11 @@ class ControllerNode(Node):
                 f"rejected sensor sample for step {msg.step} (NaN or inf): {out.message}; the last "
                 f"good torque is held ({self.rejected_samples} rejected samples so far)",
                 throttle_duration_sec=1.0)
+        if self.controller.law_faults != law_faults_before:  # the law gave no usable torque
+            self.law_faults += self.controller.law_faults - law_faults_before
+            self.get_logger().warning(
+                f"control law fault at step {msg.step}: {out.message} ({self.law_faults} law "
+                "faults so far)", throttle_duration_sec=1.0)
         fill_torque_command(self._m_cmd, out, msg.step, msg.header.stamp)
         self._m_cmd.session = msg.session  # echo the run token (the simulator refuses others)
         if not np.all(np.isfinite(self._m_cmd.effort)):  # the core guarantees it; never publish one
