@@ -20,6 +20,7 @@ from rclpy.parameter_client import AsyncParameterClient
 
 from rrr3_bringup.cell import run_cell
 from rrr3_control.controllers import CONTROLLERS
+from rrr3_control.registry import mode_names
 from rrr3_study.closed_loop import HARMONIC, run_closed_loop
 from rrr3_study.scenario import Scenario, make_scenario
 
@@ -113,7 +114,7 @@ def test_run_time_mode_switch_through_the_parameter_service():
     refused, accepted = state["refused"], state["accepted"]
     assert not refused.successful
     assert "pid" in refused.reason
-    assert "valid modes: flrac, flrac_aafc, flrac_afc, rac, rac_aafc, rac_afc" in refused.reason
+    assert f"valid modes: {', '.join(mode_names())}" in refused.reason
     assert accepted.successful, accepted.reason
     modes = res.controller_history["mode"]
     ks = int(np.argmax(modes == "rac"))

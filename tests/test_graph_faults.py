@@ -9,6 +9,7 @@ Trajectory: an unreachable path is refused. Parameters: descriptors, read-only, 
 
 from __future__ import annotations
 
+import re
 import time
 from typing import Any
 
@@ -25,6 +26,7 @@ from rrr3_common.stamps import stamp_ns
 from rrr3_control.controller_node import ControllerNode
 from rrr3_control.conversions import fill_setpoint_msg
 from rrr3_control.errors import TrajectoryError, UnknownModeError
+from rrr3_control.registry import mode_names
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_control.trajectory_node import TrajectoryNode
 from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, SimulatorStatus, TorqueCommand
@@ -229,13 +231,15 @@ def test_the_controller_never_publishes_a_non_finite_torque(graph):
 
 def test_an_unknown_mode_is_refused_with_the_valid_ones(graph):
     ctx, _, add = graph
-    with pytest.raises(UnknownModeError,
-                       match="valid modes: flrac, flrac_aafc, flrac_afc, rac, rac_aafc, rac_afc"):
+    # the registry's modes (the built-ins and any installed plug-in), not a list written out
+    valid = f"valid modes: {', '.join(mode_names())}"
+    assert {"flrac", "flrac_aafc", "flrac_afc", "rac", "rac_aafc", "rac_afc"} <= set(mode_names())
+    with pytest.raises(UnknownModeError, match=re.escape(valid)):
         _controller(ctx, mode="pid")
     ctl = add(_controller(ctx, mode="rac"))
     res = ctl.set_parameters([Parameter("mode", value="fuzzy")])[0]
     assert not res.successful
-    assert "valid modes: flrac, flrac_aafc, flrac_afc, rac, rac_aafc, rac_afc" in res.reason
+    assert valid in res.reason
     assert ctl.controller.mode == "rac"
     assert ctl.set_parameters([Parameter("mode", value="flrac")])[0].successful
     assert ctl.controller.mode == "flrac"

@@ -66,21 +66,22 @@ def test_the_launch_file_reads_the_ros_free_parameters_only():
 
 def test_the_launch_files_mode_help_lists_every_registered_mode():
     """The mode argument's help is made from the controller registry: every mode of
-    rrr3_control.controllers.CONTROLLERS, in the registry's order, and nothing else."""
+    rrr3_control.registry.mode_names (built-in and plug-in), in the registry's order, and nothing
+    else."""
     import ast
 
-    from rrr3_control.controllers import CONTROLLERS
+    from rrr3_control.registry import mode_names
 
     tree = ast.parse(Path(LAUNCH).read_text(encoding="utf-8"))
     arguments: Any = next(n for n in tree.body if isinstance(n, ast.Assign)
                           and getattr(n.targets[0], "id", "") == "ARGUMENTS")
     mode = next(e for e in arguments.value.elts if e.elts[0].value == "mode")
     help_code = compile(ast.Expression(mode.elts[2]), LAUNCH, "eval")
-    help_text = eval(help_code, {"CONTROLLERS": CONTROLLERS})
+    help_text = eval(help_code, {"mode_names": mode_names})
     listed = help_text.split(" (")[0].split(" | ")
-    assert listed == list(CONTROLLERS), help_text
+    assert listed == list(mode_names()) and "rac" in listed, help_text
     # made from the registry, not a list written out: another registry gives another help
-    other = eval(help_code, {"CONTROLLERS": {"mode_a": None, "mode_b": None}})
+    other = eval(help_code, {"mode_names": lambda: ("mode_a", "mode_b")})
     assert other.split(" (")[0].split(" | ") == ["mode_a", "mode_b"], other
 
 

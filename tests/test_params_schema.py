@@ -137,14 +137,20 @@ def test_each_graph_node_starts_with_its_params_file(node, tmp_path):
 
 
 def test_schema_choices_and_derived_defaults_equal_the_core():
-    from rrr3_control.controllers import CONTROLLERS, controller_schema, load_controller_config
+    from rrr3_control.controllers import controller_schema, load_controller_config
+    from rrr3_control.errors import UnknownModeError
+    from rrr3_control.registry import mode_names
     from rrr3_model.schema import load_schema
     from rrr3_sim.disturbance import MODEL_NAMES
     from rrr3_sim.integrators import INTEGRATORS
     from rrr3_sim.plant import load_plant_config, plant_schema
     from rrr3_sim.simulator_node import disturbance_parameters
 
-    assert controller_schema().specs["mode"].choices == tuple(sorted(CONTROLLERS))
+    # the mode names a registry that plug-ins extend: no choices written out, the registry checks
+    assert controller_schema().specs["mode"].choices == ()
+    assert controller_schema().defaults["mode"] in mode_names()
+    with pytest.raises(UnknownModeError, match=f"valid modes: {', '.join(mode_names())}"):
+        load_controller_config(overrides={"mode": "pid"})
     assert plant_schema().specs["integrator"].choices == tuple(sorted(INTEGRATORS))
     dist = load_schema("rrr3_sim", "disturbance_parameters")
     assert dist.specs["model"].choices == MODEL_NAMES

@@ -7,7 +7,7 @@ ROS-free: the scenario's start state, initial pose AND velocity on the path, its
 disturbance, duration and mode, dt = the control period), so the graphs run the same. The
 launch ends when the simulator exits (its `duration` reached, or a stop with an error).
 Arguments ('' = the scenario's): scenario (name or YAML path), mode (a mode of the controller
-registry, rrr3_control.controllers.CONTROLLERS), disturbance (a name of
+registry, rrr3_control.registry: built-in or plug-in), disturbance (a name of
 rrr3_sim config/disturbances.yaml: none | harmonic), duration [s], timing (lockstep | realtime),
 bag (a bag directory: the recorder records the run there and the simulator waits for it, its
 required_subscribers; '' = no recorder), overwrite (an existing bag), summary_path (the
@@ -27,11 +27,11 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from rrr3_control.controllers import CONTROLLERS
+from rrr3_control.registry import mode_names
 
 ARGUMENTS = (
     ("scenario", "demo", "scenario name (rrr3_study config/scenarios) or YAML path"),
-    ("mode", "", f"{' | '.join(CONTROLLERS)} ('' = the scenario's)"),
+    ("mode", "", f"{' | '.join(mode_names())} ('' = the scenario's)"),
     ("disturbance", "", "none | harmonic ('' = the scenario's)"),
     ("duration", "", "run length [s of simulation] ('' = the scenario's)"),
     ("timing", "lockstep", "lockstep | realtime"),

@@ -31,7 +31,8 @@ from rclpy.parameter import Parameter
 
 from rrr3_common.params import load_node_settings
 from rrr3_control.controller_node import ControllerNode
-from rrr3_control.controllers import is_afc_mode
+from rrr3_control.controllers import PluginController
+from rrr3_control.registry import is_afc_mode
 from rrr3_control.trajectory_node import TrajectoryNode
 from rrr3_recording.errors import RecorderError
 from rrr3_recording.recorder import RecorderNode
@@ -256,6 +257,9 @@ def report(g: CellGraph, wall: float, timing: str) -> CellResult:
         if g.watch.stop_step is not None:
             trace = truncate_trace(trace, g.watch.stop_step + 1)
     metrics = compute_metrics(trace, afc=is_afc_mode(trace.mode), criterion=criterion)
+    law = ctl.controller
+    if isinstance(law, PluginController):  # a plug-in law: its boundary's verdict, as ROS-free
+        metrics["law_faults"], metrics["law_fault"] = int(law.law_faults), law.first_law_fault
     steps = len(trace.t)
     status = {"rejected_commands": sim.rejected_commands,
               "saturated_steps": sim.plant.saturated_steps,
@@ -264,7 +268,8 @@ def report(g: CellGraph, wall: float, timing: str) -> CellResult:
               "diverged": bool(metrics["diverged"]),
               "diverged_reason": metrics["diverged_reason"]}
     ctl_info = {"samples": ctl.samples, "stale_samples": ctl.stale_samples,
-                "rejected_inputs": ctl.controller.rejected_inputs, "mode": ctl.controller.mode}
+                "rejected_inputs": ctl.controller.rejected_inputs, "law_faults": ctl.law_faults,
+                "mode": ctl.controller.mode}
     rtf = steps * sim.dt / wall if wall > 0 else float("inf")
     return CellResult(g.scenario.scenario, trace, metrics, steps, wall, rtf, status, ctl_info,
                       g.bag, timing, ctl.history())

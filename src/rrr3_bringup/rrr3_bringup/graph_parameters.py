@@ -26,6 +26,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from rrr3_control.registry import split_overrides
 from rrr3_model.params import load_robot_params
 from rrr3_sim.disturbance import disturbance_parameters
 from rrr3_sim.sensor_models import load_sensor_config
@@ -131,7 +132,11 @@ def graph_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     sim.update({"sensors." + k: v for k, v in _floats(
         dict(sc.sensor_overrides), load_sensor_config().__dict__).items()})
     sim.update(dict(simulator or {}))
-    ctl = {"mode": sc.mode, **_floats(dict(sc.controller_overrides), cfg.__dict__)}
+    # ControllerConfig fields as they are; a plug-in's own '<mode>.<name>' (those of the run's
+    # mode: the node declares only its start mode's) as the scenario's resolution checked them
+    config_over, law_over = split_overrides(sc.controller_overrides)
+    ctl = {"mode": sc.mode, **_floats(config_over, cfg.__dict__)}
+    ctl.update({f"{sc.mode}.{k}": rs.law_params[k] for k in law_over.get(sc.mode, {})})
     ctl.update({"robot." + k: v for k, v in _floats(
         robot_yaml_overrides(rs.controller_robot), robot).items()})
     # the path is centred on the plant's home pose, in the plant's working modes (scenario.py)

@@ -28,7 +28,7 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from rrr3_control.controllers import is_afc_mode
+from rrr3_control.registry import is_afc_mode
 from rrr3_recording.bag_io import read_run
 from rrr3_recording.errors import BagReadError
 from rrr3_study import plots

@@ -9,8 +9,11 @@ packaged YAML).
 
 Two engines run the loop: 'fast' (the default: rrr3_study.fast_loop, compiled) and 'reference'
 (the controller, plant and monitor classes step by step). Where the fast engine does not cover a
-run, the reference runs it; the metrics say which engine ran (``engine``) and why the fast one did
-not (``engine_fallback``, '' when the engine asked for ran).
+run (a plug-in law among others: it serves the built-in modes), the reference runs it; the
+metrics say which engine ran (``engine``) and why the fast one did not (``engine_fallback``, ''
+when the engine asked for ran). A run of a plug-in law also reports its faults (``law_faults``:
+steps whose law raised or gave no usable torque, the torque held safe; ``law_fault``: the first
+one's message, '' if none).
 
     # every mode x {none, harmonic}, the path's duration
     python -m rrr3_study.closed_loop table [--engine reference]
@@ -48,7 +51,7 @@ from .divergence import (
     step_errors,
 )
 from .errors import ScenarioError
-from .fast_loop import DEFAULT_ENGINE, ENGINES, FastRun, LoopParts, run_fast
+from .fast_loop import DEFAULT_ENGINE, ENGINES, FastRun, LoopParts, fast_unsupported, run_fast
 from .metrics import format_metrics_table, tracking_metrics
 
 # Scenario and load_scenario are imported here for existing callers; the concept is scenario.py's.
@@ -152,7 +155,7 @@ def _loop_parts(rs: ResolvedScenario) -> LoopParts:
 
     plant = _new_plant(rs.plant_config, rs.plant_robot, rs.sensor_config, rs.dt)
     ctl_model = Rrr3Model(rs.controller_robot)
-    ctl = make_controller(rs.mode, ctl_model, rs.controller_config)
+    ctl = make_controller(rs.mode, ctl_model, rs.controller_config, rs.law_params)
     ctl.reset()
     monitor = DivergenceMonitor(rs.divergence)
     return LoopParts(
@@ -192,7 +195,9 @@ def run_closed_loop(
     dt = rs.dt
     fallback = ""
     if engine == "fast":
-        fast = run_fast(_loop_parts(rs), stray, stop_on_divergence)
+        # a run it cannot cover by its configuration is not built for it
+        fast = (fast_unsupported(rs.mode, rs.controller_config)
+                or run_fast(_loop_parts(rs), stray, stop_on_divergence))
         if isinstance(fast, FastRun):
             return _finish(rs, dt, fast.steps, fast.arrays, fast.criterion, "fast")
         # not covered: the reference runs, with fresh objects, and the metrics say why
@@ -249,7 +254,11 @@ def run_closed_loop(
             saturated, near, margin = saturated[:n], near[:n], margin[:n]
             break
     arrays = {**rec, "saturated": saturated, "near_singularity": near, "singularity_margin": margin}
-    return _finish(rs, dt, n, arrays, criterion, "reference", fallback)
+    trace, metrics = _finish(rs, dt, n, arrays, criterion, "reference", fallback)
+    if not rs.law.builtin:  # the plug-in boundary's verdict on the law
+        metrics["law_faults"] = int(ctl.law_faults)
+        metrics["law_fault"] = ctl.first_law_fault
+    return trace, metrics
 
 
 def _finish(
@@ -264,8 +273,9 @@ def _finish(
     """The Trace of n recorded steps (arrays: the Trace's fields but t) and its metrics, with the
     engine that ran and the reason of a fallback to the reference ('' if none)."""
     trace = Trace(t=np.arange(n) * dt, mode=rs.mode, engine=engine, **arrays)
-    metrics = compute_metrics(trace, afc=rs.mode_spec.afc, criterion=criterion)
-    if rs.mode_spec.adaptive:  # the online IN's final value, convergence
+    metrics = compute_metrics(trace, afc=rs.law.afc, criterion=criterion)
+    spec = rs.law.compiled
+    if spec is not None and spec.adaptive:  # the online IN's final value, convergence
         (
             metrics["inertia_final"],
             metrics["inertia_convergence_s"],

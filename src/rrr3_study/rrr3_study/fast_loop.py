@@ -25,8 +25,8 @@ may differ from the interpreted ones in the last bit. Whatever the driver does n
 ``run_fast`` return the reason (a string) instead of a ``FastRun``, and the caller runs the
 reference loop, which then gives the reference's result or raises the reference's exception: a
 controller fault (rejected sample, failed pose estimate, non-finite torque), a plant failure or
-singularity stop, an online IN estimator other than 'contraction' (``fast_unsupported`` names
-it before a run).
+singularity stop, an online IN estimator other than 'contraction', a plug-in law (a registry mode
+the compiled step does not serve; ``fast_unsupported`` names these two before a run).
 """
 
 from __future__ import annotations
@@ -36,8 +36,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from rrr3_control.controllers import STEP_OK, ControllerConfig, check_mode, control_step
+from rrr3_control.controllers import STEP_OK, ControllerConfig, control_step
 from rrr3_control.inertia_estimation import contraction_kernel
+from rrr3_control.registry import check_mode
 from rrr3_model import closed_form as cf
 from rrr3_model.jit import njit
 from rrr3_sim.disturbance import NoDisturbance, disturbance_from_config
@@ -188,10 +189,12 @@ def _loop(n: int, plant: tuple[Any, ...], sensors: tuple[Any, ...], inputs: tupl
 
 def fast_unsupported(mode: str, cfg: ControllerConfig) -> str:
     """Why the compiled driver does not cover this configuration, '' when it does. It covers
-    every mode, outer loop and AFC form (they are control_step's) and the 'contraction' online IN
-    estimator (which runs in every mode; its back-off, aafc_backoff < 1, is part of
-    contraction_kernel, so it is covered too)."""
-    check_mode(mode)
+    every built-in mode, outer loop and AFC form (they are control_step's) and the 'contraction'
+    online IN estimator (which runs in every mode; its back-off, aafc_backoff < 1, is part of
+    contraction_kernel, so it is covered too); a plug-in law (a registry mode without a compiled
+    step) is not covered."""
+    if check_mode(mode).compiled is None:
+        return f"mode {mode!r} is a plug-in law (compiled: the built-in modes only)"
     if cfg.aafc_estimator != "contraction":
         return f"aafc_estimator {cfg.aafc_estimator!r} (compiled: 'contraction' only)"
     return ""

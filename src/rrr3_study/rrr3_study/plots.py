@@ -29,7 +29,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from rrr3_control.controllers import is_afc_mode
+from rrr3_control.registry import is_afc_mode
 
 from .metrics import position_error_norm, wrap_angle  # noqa: E402
 from .run_data import RunData  # noqa: E402

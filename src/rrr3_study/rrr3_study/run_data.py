@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from rrr3_control.controllers import is_afc_mode
+from rrr3_control.registry import is_afc_mode
 
 __all__ = ["RunData"]
 

@@ -49,10 +49,10 @@ import yaml
 from rrr3_control.controllers import (
     ControllerConfig,
     ModeSpec,
-    check_mode,
     load_controller_config,
 )
 from rrr3_control.errors import ControlError
+from rrr3_control.registry import RegisteredLaw, check_mode, law_parameters, split_overrides
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_model.errors import ModelError
 from rrr3_model.params import RobotParams, load_robot_params
@@ -148,7 +148,8 @@ def robot_with_overrides(
 class _Checked(NamedTuple):
     """What a Scenario's checks build (kept by the scenario, handed on by ``resolve``)."""
 
-    mode_spec: ModeSpec
+    law: RegisteredLaw
+    law_params: Mapping[str, Any]
     plant_robot: RobotParams
     controller_robot: RobotParams
     sensor_config: SensorConfig
@@ -158,10 +159,13 @@ class _Checked(NamedTuple):
 class Scenario:
     """One closed-loop run (build it with ``make_scenario`` / ``load_scenario``: no defaults here).
 
-    mode: controller mode (rrr3_control.controllers.CONTROLLERS); disturbance: rrr3_sim disturbance
-    config mapping, or the name of a packaged one (stored as its mapping); duration [s];
-    initial_state: one of INITIAL_STATES; initial_offset (3,) added to the start pose [m, m, rad];
-    controller / trajectory / plant overrides: mappings passed to the respective loaders;
+    mode: controller mode (a mode of rrr3_control.registry: built-in or plug-in); disturbance:
+    rrr3_sim disturbance config mapping, or the name of a packaged one (stored as its mapping);
+    duration [s]; initial_state: one of INITIAL_STATES; initial_offset (3,) added to the start
+    pose [m, m, rad];
+    controller / trajectory / plant overrides: mappings passed to the respective loaders (the
+    controller's: ControllerConfig fields, and a plug-in law's own parameters as
+    ``<mode>.<name>``, those of the scenario's mode applied, rrr3_control.registry);
     controller_model_overrides: robot overrides for the controller's own model (robot.yaml plus
     these; working modes and home pose always the plant's); plant_robot_overrides: robot overrides
     for the plant's robot (robot.yaml plus these; see the module docstring); sensor_overrides:
@@ -187,7 +191,7 @@ class Scenario:
 
     def __post_init__(self) -> None:
         try:
-            spec = check_mode(self.mode)
+            law = check_mode(self.mode)
             dist = (
                 named_disturbance(self.disturbance)
                 if isinstance(self.disturbance, str)
@@ -259,9 +263,14 @@ class Scenario:
             sensors = load_sensor_config(**self.sensor_overrides)
         except SimError as exc:
             raise ScenarioError(f"scenario {self.name!r}: sensor_overrides: {exc}") from None
+        try:
+            law_params = law_parameters(self.mode, self.controller_overrides)
+        except ControlError as exc:
+            raise ScenarioError(f"scenario {self.name!r}: controller_overrides: {exc}") from None
         # what the checks built is the scenario's: resolve() takes it from here, nothing is built
         # twice (not a field: no key of the scenario, not compared, rebuilt by replace())
-        object.__setattr__(self, "_checked", _Checked(spec, plant, controller, sensors))
+        object.__setattr__(self, "_checked",
+                           _Checked(law, law_params, plant, controller, sensors))
 
     def replace(self, **overrides: Any) -> Scenario:
         """The one way to copy a scenario with some keys replaced (validated again); an unknown
@@ -482,7 +491,10 @@ class ResolvedScenario:
     launch file through rrr3_bringup.graph_parameters, the sweeps). The stateful objects (plant,
     controller, divergence monitor) are made per run from these parts.
 
-    scenario: the Scenario (its keys); mode_spec: the ModeSpec of its mode (rrr3_control);
+    scenario: the Scenario (its keys); law: the registry's entry of its mode (rrr3_control.registry;
+    ``mode_spec``: its compiled ModeSpec, None for a plug-in); law_params: the law's own
+    parameters (a plug-in's ``<mode>.<name>`` controller_overrides on its schema; {} for a
+    built-in mode);
     plant_robot, controller_robot: the plant's robot and the controller's model (module
     docstring); controller_config: controller.yaml plus controller_overrides (or the one given to
     ``resolve``); trajectory: the desired path on the plant robot's home pose; start_pose (3,)
@@ -494,7 +506,8 @@ class ResolvedScenario:
     """
 
     scenario: Scenario
-    mode_spec: ModeSpec
+    law: RegisteredLaw
+    law_params: Mapping[str, Any]
     plant_robot: RobotParams
     controller_robot: RobotParams
     controller_config: ControllerConfig
@@ -513,6 +526,11 @@ class ResolvedScenario:
     @property
     def mode(self) -> str:
         return self.scenario.mode
+
+    @property
+    def mode_spec(self) -> ModeSpec | None:
+        """The compiled step's ModeSpec of the mode (a built-in one), None for a plug-in."""
+        return self.law.compiled
 
     @property
     def duration(self) -> float:
@@ -568,7 +586,7 @@ def resolve(
 def _resolve(scenario: Scenario, cfg: ControllerConfig | None) -> ResolvedScenario:
     checked = _parts(scenario)
     if cfg is None:
-        cfg = load_controller_config(overrides=scenario.controller_overrides)
+        cfg = load_controller_config(overrides=split_overrides(scenario.controller_overrides)[0])
     trajectory = scenario_trajectory(scenario, checked.plant_robot)
     pose, vel = _start(scenario, trajectory)
     dt = cfg.control_period
@@ -578,7 +596,8 @@ def _resolve(scenario: Scenario, cfg: ControllerConfig | None) -> ResolvedScenar
     vel.setflags(write=False)
     return ResolvedScenario(
         scenario,
-        checked.mode_spec,
+        checked.law,
+        checked.law_params,
         checked.plant_robot,
         checked.controller_robot,
         cfg,

@@ -12,15 +12,17 @@ A spec (YAML, ``load_sweep_spec``) names
 
 A key is a scenario key (``mode``, ``duration``...) or a dotted path into one of its mappings
 (``controller_overrides.afc_inertia``, ``plant_robot_overrides.payload_mass``,
-``disturbance.omega``, ``sensor_overrides.accelerometer_noise_density``); grid and Monte Carlo may
+``disturbance.omega``, ``sensor_overrides.accelerometer_noise_density``; a plug-in law's own
+parameter: ``controller_overrides.<mode>.<name>``, rrr3_control.registry); grid and Monte Carlo may
 be combined (every grid point times every draw). Every run's scenario is built and validated before
 the first run starts. A run is identified by ``run_id``, a hash of its scenario keys, so a sweep
 written to the same folder again skips the rows already there (resumable).
 
 Rows: run_index, run_id, one column per swept key (lists as JSON text), the metrics
 (rrr3_study.metrics; per-joint lists as ``<name>_1..3``), diverged, diverged_reason (a plant that
-stops at a singularity is diverged too, with the plant's message), steps, engine (the closed
-loop's engine that ran the row), wall_s. Execution: a
+stops at a singularity is diverged too, with the plant's message), steps, law_faults (a plug-in
+law's faults, closed_loop; None for a built-in mode), engine (the closed loop's engine that ran the
+row), wall_s. Execution: a
 local process pool (``workers``, default the CPU count) or a Dask cluster (``scheduler``, the
 address of a dask.distributed scheduler); both run ``run_sweep_row``, so their rows are equal but
 for wall_s.
@@ -198,7 +200,7 @@ def _set_key(fields: dict[str, Any], key: str, value: Any) -> None:
             f"sweep key {key!r}: {head!r} is not a scenario mapping "
             f"({', '.join(_SCENARIO_MAPPINGS)})"
         )
-    if "." in rest:
+    if "." in rest and head != "controller_overrides":  # there: a plug-in's '<mode>.<name>'
         raise SweepError(f"sweep key {key!r}: one level below the scenario key only")
     cur = fields.get(head)
     if head == "disturbance" and isinstance(cur, str):
@@ -294,6 +296,8 @@ def run_sweep_row(run: Mapping[str, Any]) -> dict[str, Any]:
     for key in ("inertia_final", "inertia_convergence_s", "inertia_outside_fraction"):  # online IN
         row[key] = float(m[key]) if m.get(key) is not None else None
     row["steps"] = steps
+    # a plug-in law's faults (its boundary's count; None for a built-in mode)
+    row["law_faults"] = m.get("law_faults")
     # the engine that ran (a plant stop is raised by the reference: the fast engine hands such a
     # run to it)
     row["engine"] = m.get("engine", "reference")
