@@ -38,7 +38,7 @@ SHELL_MODULES = frozenset({"rrr3_common.qos", "rrr3_common.entry_point", "rrr3_c
                            "rrr3_bringup.cell_run", "rrr3_bringup.cell_processes",
                            "rrr3_recording.recorder"})
 PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
-            "rrr3_bringup")
+            "rrr3_bringup", "rrr3_examples")
 IMPORT_TIMEOUT_S = 120.0
 
 #: What the probe server imports before it forks the probes: third-party packages that the
