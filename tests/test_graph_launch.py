@@ -45,7 +45,7 @@ def test_the_launch_description_names_the_three_nodes():
 
 def test_the_launch_file_reads_the_ros_free_parameters_only():
     """The launch file imports rrr3_bringup.graph_parameters (no rclpy, no node class) and the
-    controller registry (rrr3_control.controllers, for the mode list), not the cell, and declares
+    controller registry (rrr3_control.registry, for the mode list), not the cell, and declares
     a launch argument for every launch_parameter_values argument (bag: the recorder)."""
     import ast
     import inspect
@@ -56,7 +56,7 @@ def test_the_launch_file_reads_the_ros_free_parameters_only():
     imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     assert "rrr3_bringup.graph_parameters" in imported
     others = sorted(m for m in imported if m and m.startswith("rrr3_"))
-    assert others == ["rrr3_bringup.graph_parameters", "rrr3_control.controllers"], others
+    assert others == ["rrr3_bringup.graph_parameters", "rrr3_control.registry"], others
     arguments: Any = next(n for n in tree.body if isinstance(n, ast.Assign)
                           and getattr(n.targets[0], "id", "") == "ARGUMENTS")
     names = [e.elts[0].value for e in arguments.value.elts]

@@ -930,9 +930,9 @@ class PluginController(InputChecks):
                 raise PluginError(f"controller plug-in {self.mode!r} ('{law.entry_point}'): its "
                                   f"law {type(self.law).__name__} has no {name}() method")
         try:
-            params_of_update = inspect.signature(self.law.update).parameters.values()
+            params_of_update = list(inspect.signature(self.law.update).parameters.values())
         except (TypeError, ValueError):
-            params_of_update = ()
+            params_of_update = []
         #: the law's update takes setpoint_stale (the contract's keyword; optional for a law)
         self._passes_stale = any(p.name == "setpoint_stale" or p.kind is p.VAR_KEYWORD
                                  for p in params_of_update)

@@ -44,7 +44,7 @@ def extra_entry_points(monkeypatch: pytest.MonkeyPatch) -> Iterator[Callable[...
 def test_the_builtin_modes_are_entry_points_of_rrr3_control():
     for name, spec in BUILTIN.items():
         law = check_mode(name)
-        assert law.distribution == "rrr3_control", law
+        assert law.distribution.replace("-", "_") == "rrr3_control", law
         assert law.entry_point.startswith(f"{name} = rrr3_control.builtin_modes:"), law
         assert law.builtin and law.compiled == spec and law.afc == spec.afc
         assert law.schema() is None and law.parameters() == {}

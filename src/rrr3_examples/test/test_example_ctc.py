@@ -24,7 +24,7 @@ def _run(mode: str, disturbance: str = "none", **overrides: object) -> dict:
 def test_it_is_discovered_through_its_entry_point():
     assert "example_ctc" in mode_names()
     law = check_mode("example_ctc")
-    assert law.distribution == "rrr3_examples"
+    assert law.distribution.replace("-", "_") == "rrr3_examples"  # metadata: rrr3-examples
     assert law.entry_point == "example_ctc = rrr3_examples.example_ctc:LAW"
     assert not law.builtin and law.compiled is None and not is_afc_mode("example_ctc")
     assert "example_ctc" not in CONTROLLERS  # the compiled step serves the built-ins only

@@ -134,7 +134,8 @@ def test_the_resolved_parts_are_the_scenarios(heavy):
     assert (rs.name, rs.mode, rs.duration, rs.disturbance) == (
         "heavy", "flrac_afc", 0.05, sc.disturbance)
     assert rs.plant_robot is plant_robot(sc) and rs.controller_robot is controller_robot(sc)
-    assert rs.mode_spec.afc and not rs.mode_spec.adaptive
+    assert rs.mode_spec is not None and rs.mode_spec.afc and not rs.mode_spec.adaptive
+    assert rs.law.name == "flrac_afc" and rs.law.builtin and rs.law_params == {}
     assert rs.controller_config == load_controller_config(overrides=sc.controller_overrides)
     assert rs.dt == rs.controller_config.control_period
     assert rs.trajectory.params == scenario_trajectory(sc).params
