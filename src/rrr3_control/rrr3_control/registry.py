@@ -28,8 +28,9 @@ schema does not read) raises ``PluginError`` naming the entry point when its mod
 the other modes are not affected.
 
 This module imports no compiled kernel and no ROS (only the standard library and rrr3_control's
-errors; a schema is read through rrr3_model.schema when asked for): a light process (the
-recorder, a report) asks ``is_afc_mode`` of a built-in mode without loading numba.
+errors; a schema is read through rrr3_model.schema when asked for): asking it about a built-in
+mode (``is_afc_mode`` in the recorder's and the reports' RunData) adds neither numba nor the
+model to a process's imports.
 """
 
 from __future__ import annotations
