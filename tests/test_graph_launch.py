@@ -45,7 +45,7 @@ def test_the_launch_description_names_the_three_nodes():
 
 def test_the_launch_file_reads_the_ros_free_parameters_only():
     """The launch file imports rrr3_bringup.graph_parameters (no rclpy, no node class) and the
-    controller registry (rrr3_control.controllers, for the mode list), not the cell, and declares
+    controller registry (rrr3_control.registry, for the mode list), not the cell, and declares
     a launch argument for every launch_parameter_values argument (bag: the recorder)."""
     import ast
     import inspect
@@ -56,7 +56,7 @@ def test_the_launch_file_reads_the_ros_free_parameters_only():
     imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     assert "rrr3_bringup.graph_parameters" in imported
     others = sorted(m for m in imported if m and m.startswith("rrr3_"))
-    assert others == ["rrr3_bringup.graph_parameters", "rrr3_control.controllers"], others
+    assert others == ["rrr3_bringup.graph_parameters", "rrr3_control.registry"], others
     arguments: Any = next(n for n in tree.body if isinstance(n, ast.Assign)
                           and getattr(n.targets[0], "id", "") == "ARGUMENTS")
     names = [e.elts[0].value for e in arguments.value.elts]
@@ -66,21 +66,22 @@ def test_the_launch_file_reads_the_ros_free_parameters_only():
 
 def test_the_launch_files_mode_help_lists_every_registered_mode():
     """The mode argument's help is made from the controller registry: every mode of
-    rrr3_control.controllers.CONTROLLERS, in the registry's order, and nothing else."""
+    rrr3_control.registry.mode_names (built-in and plug-in), in the registry's order, and nothing
+    else."""
     import ast
 
-    from rrr3_control.controllers import CONTROLLERS
+    from rrr3_control.registry import mode_names
 
     tree = ast.parse(Path(LAUNCH).read_text(encoding="utf-8"))
     arguments: Any = next(n for n in tree.body if isinstance(n, ast.Assign)
                           and getattr(n.targets[0], "id", "") == "ARGUMENTS")
     mode = next(e for e in arguments.value.elts if e.elts[0].value == "mode")
     help_code = compile(ast.Expression(mode.elts[2]), LAUNCH, "eval")
-    help_text = eval(help_code, {"CONTROLLERS": CONTROLLERS})
+    help_text = eval(help_code, {"mode_names": mode_names})
     listed = help_text.split(" (")[0].split(" | ")
-    assert listed == list(CONTROLLERS), help_text
+    assert listed == list(mode_names()) and "rac" in listed, help_text
     # made from the registry, not a list written out: another registry gives another help
-    other = eval(help_code, {"CONTROLLERS": {"mode_a": None, "mode_b": None}})
+    other = eval(help_code, {"mode_names": lambda: ("mode_a", "mode_b")})
     assert other.split(" (")[0].split(" | ") == ["mode_a", "mode_b"], other
 
 
