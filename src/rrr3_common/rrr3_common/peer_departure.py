@@ -22,13 +22,16 @@ __all__ = ["PeerDeparture"]
 class PeerDeparture:
     """Seen, then gone: ``check(now, count)`` is true from the first look that finds no peer
     after one that found some (and stays true). ``count()`` is called at most every ``period``
-    [s wall] (the first call at once); ``seen``: a peer was found at some look."""
+    [s wall] (the first call at once); ``seen``: a peer was found at some look. ``on_gone``, if
+    given, is called once, at the look that finds the peers gone (a node logs why it ends)."""
 
     #: The default time between two looks [s wall].
     PERIOD_S = 0.5
 
-    def __init__(self, period: float = PERIOD_S) -> None:
+    def __init__(self, period: float = PERIOD_S,
+                 on_gone: Callable[[], None] | None = None) -> None:
         self.period = float(period)
+        self.on_gone = on_gone
         self.seen = False
         self.gone = False
         self._next = float("-inf")
@@ -45,6 +48,8 @@ class PeerDeparture:
         """One look that found ``n`` peers; whether they have come and gone."""
         if n > 0:
             self.seen = True
-        elif self.seen:
+        elif self.seen and not self.gone:
             self.gone = True
+            if self.on_gone is not None:
+                self.on_gone()
         return self.gone

@@ -23,3 +23,12 @@ def test_the_count_is_asked_at_most_once_a_period():
     assert not w.check(10.4, count) and len(calls) == 1   # within the period: no look
     assert w.check(10.5, count) and len(calls) == 2
     assert w.check(11.5, count) and len(calls) == 2       # gone: no more looks
+
+
+def test_on_gone_is_called_once_at_the_look_that_finds_the_peers_gone():
+    calls = []
+    w = PeerDeparture(period=1.0, on_gone=lambda: calls.append(len(calls)))
+    w.observe(1)
+    assert not calls
+    assert w.observe(0) and calls == [0]
+    assert w.observe(0) and w.observe(2) and calls == [0]

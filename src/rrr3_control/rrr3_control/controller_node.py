@@ -211,7 +211,9 @@ class ControllerNode(Node):
         self.own_loop = bool(own["own_loop"])
         #: the executable: end once the simulator's samples are gone (``run_over``)
         self.exit_on_done = bool(own["exit_on_done"])
-        self._simulator = PeerDeparture()
+        self._simulator = PeerDeparture(on_gone=lambda: self.get_logger().info(
+            f"the run is over (no writer of {self._sub_state.topic_name} left): exiting "
+            "(exit_on_done)"))
         #: the sample subscription and the own loop (``open_samples``)
         self._sub_state: Any = None
         self._own_loop: Any = None
@@ -276,11 +278,7 @@ class ControllerNode(Node):
         at most every PeerDeparture.PERIOD_S. False without ``exit_on_done``."""
         if not self.exit_on_done or self._sub_state is None:
             return False
-        was = self._simulator.gone
-        if self._simulator.check(time.monotonic(), self._sub_state.get_publisher_count) and not was:
-            self.get_logger().info(f"the run is over (no writer of {self._sub_state.topic_name} "
-                                   "left): exiting (exit_on_done)")
-        return self._simulator.gone
+        return self._simulator.check(time.monotonic(), self._sub_state.get_publisher_count)
 
     @property
     def rejected_inputs(self) -> int:

@@ -135,7 +135,9 @@ class TrajectoryNode(Node):
         self.wake_period = float(own["wake_period"])
         #: the executable: end once the simulator's /clock is gone (``run_over``)
         self.exit_on_done = bool(own["exit_on_done"])
-        self._simulator = PeerDeparture()
+        self._simulator = PeerDeparture(on_gone=lambda: self.get_logger().info(
+            f"the run is over (no writer of {self._sub.topic_name} left): exiting "
+            "(exit_on_done)"))
         if self.own_loop and self.wake_period >= 0.5 * self.lookahead:
             msg = (f"wake_period = {self.wake_period} s must stay below lookahead / 2 = "
                    f"{0.5 * self.lookahead} s with own_loop (the setpoints would fall behind)")
@@ -204,11 +206,7 @@ class TrajectoryNode(Node):
         at most every PeerDeparture.PERIOD_S. False without ``exit_on_done``."""
         if not self.exit_on_done or self._sub is None:
             return False
-        was = self._simulator.gone
-        if self._simulator.check(time.monotonic(), self._sub.get_publisher_count) and not was:
-            self.get_logger().info(f"the run is over (no writer of {self._sub.topic_name} "
-                                   "left): exiting (exit_on_done)")
-        return self._simulator.gone
+        return self._simulator.check(time.monotonic(), self._sub.get_publisher_count)
 
     def _publish_until(self, t: float) -> None:
         """Publish every grid setpoint with t_j <= t + lookahead not yet sent: beyond the window

@@ -216,7 +216,9 @@ class RecorderNode(Node):
         self.own_loop = bool(s["own_loop"])
         #: the executable: end once no writer of the recorded topics is left (``run_over``)
         self.exit_on_done = bool(s["exit_on_done"])
-        self._producers = PeerDeparture()
+        self._producers = PeerDeparture(on_gone=lambda: self.get_logger().info(
+            "the run is over (no publisher of the recorded topics left): closing the bag "
+            "(exit_on_done)"))
         if isinstance(topics, (list, tuple)) and not topics and not self.record_all:
             raise RecorderError("recorder: the topic list is empty")
         self._bag = BagRecording(Path(s["output_dir"]), s["storage"], bool(s["overwrite"]),
@@ -586,11 +588,7 @@ class RecorderNode(Node):
         without ``exit_on_done`` (and for the library's recorder)."""
         if not self.exit_on_done or self._bag.closed:
             return False
-        was = self._producers.gone
-        if self._producers.check(time.monotonic(), self.producer_count) and not was:
-            self.get_logger().info("the run is over (no publisher of the recorded topics left): "
-                                   "closing the bag (exit_on_done)")
-        return self._producers.gone
+        return self._producers.check(time.monotonic(), self.producer_count)
 
     def close(self) -> None:
         """Finalise the bag (metadata.yaml, MCAP summary / sqlite3 commit). Idempotent."""

@@ -126,3 +126,30 @@ def test_node_names_and_matches():
     assert subscriber_matches("/cell2/recorder", "/cell2/", "recorder")
     assert not subscriber_matches("/recorder", "/cell2", "recorder")
     assert not subscriber_matches("recorder", "/", "recorder2")
+
+
+# required_subscribers: a required node (a recorder) subscribing to the samples does not start
+# the run; a subscriber besides it (the controller) must be on the sample topic, matched by DDS (a
+# hand-started graph otherwise started on the recorder's subscription and re-sent sample 0 until
+# the controller came).
+
+
+def test_the_recorder_alone_does_not_start_the_run_the_controller_does():
+    gate = StartGate("lockstep", ["recorder"], (), False, 0.0, 5.0)
+    g = FakeGraph()
+    g.subscribe("recorder")
+    assert _blockers(gate, g) == ["nothing but required_subscribers recorder subscribes to "
+                                  "/actuators/state (no controller)"]
+    g.subscribe("controller", ("/actuators/state",), matched=False)  # in the graph only
+    assert _blockers(gate, g) == ["required_subscribers /actuators/state: 1 of 2 subscribers "
+                                  "matched"]
+    g.matched_["/actuators/state"] += 1
+    assert _blockers(gate, g) == []
+    assert [s.node_name for s in gate.answerers(g, "/actuators/state")] == ["controller"]
+
+
+def test_without_required_subscribers_any_sample_subscriber_starts_it():
+    gate = StartGate("lockstep", (), (), False, 0.0, 5.0)
+    g = FakeGraph()
+    g.subscribe("recorder")
+    assert _blockers(gate, g) == []
