@@ -86,6 +86,25 @@ def _left_peak(x: float, peaks: np.ndarray) -> tuple[int, float]:
 
 
 @njit
+def _fired_sets(e: float, de: float, s_e: float, s_de: float, normalise: bool,
+                peaks_e: np.ndarray, peaks_de: np.ndarray) -> tuple[bool, int, float, int, float]:
+    """The inputs of one element as both inference kernels take them: normalised if asked
+    (e_n = clip(s_e e, -1, 1), de_n = clip(s_de de, -1, 1), Eq. 28-29), then the left peak and
+    the right membership of each (``_left_peak``). Returns (finite, ke, we, kd, wd); finite is
+    False (and the rest meaningless) when e_n or de_n is not finite."""
+    en = e
+    dn = de
+    if normalise:
+        en = min(max(s_e * en, -1.0), 1.0)
+        dn = min(max(s_de * dn, -1.0), 1.0)
+    if not (math.isfinite(en) and math.isfinite(dn)):
+        return False, 0, 0.0, 0, 0.0
+    ke, we = _left_peak(en, peaks_e)
+    kd, wd = _left_peak(dn, peaks_de)
+    return True, ke, we, kd, wd
+
+
+@njit
 def _product_sum_pd(e: np.ndarray, de: np.ndarray, s_e: np.ndarray, s_de: np.ndarray,
                     s_u: np.ndarray, peaks_e: np.ndarray, peaks_de: np.ndarray, normalise: bool,
                     out: np.ndarray) -> None:
@@ -97,16 +116,11 @@ def _product_sum_pd(e: np.ndarray, de: np.ndarray, s_e: np.ndarray, s_de: np.nda
     has the output centre (i + j - 6) / 6.
     """
     for r in range(e.shape[0]):
-        en = e[r]
-        dn = de[r]
-        if normalise:
-            en = min(max(s_e[r] * en, -1.0), 1.0)
-            dn = min(max(s_de[r] * dn, -1.0), 1.0)
-        if not (math.isfinite(en) and math.isfinite(dn)):
+        finite, ke, we, kd, wd = _fired_sets(e[r], de[r], s_e[r], s_de[r], normalise, peaks_e,
+                                             peaks_de)
+        if not finite:
             out[r] = math.nan
             continue
-        ke, we = _left_peak(en, peaks_e)
-        kd, wd = _left_peak(dn, peaks_de)
         num = 0.0
         den = 0.0
         for a in range(2):
@@ -212,16 +226,11 @@ def _min_max_pd(e: np.ndarray, de: np.ndarray, s_e: np.ndarray, s_de: np.ndarray
     agg, y, terms = work[0], work[1], work[2]
     strength = np.zeros(13)
     for r in range(e.shape[0]):
-        en = e[r]
-        dn = de[r]
-        if normalise:
-            en = min(max(s_e[r] * en, -1.0), 1.0)
-            dn = min(max(s_de[r] * dn, -1.0), 1.0)
-        if not (math.isfinite(en) and math.isfinite(dn)):
+        finite, ke, we, kd, wd = _fired_sets(e[r], de[r], s_e[r], s_de[r], normalise, peaks_e,
+                                             peaks_de)
+        if not finite:
             out[r] = math.nan
             continue
-        ke, we = _left_peak(en, peaks_e)
-        kd, wd = _left_peak(dn, peaks_de)
         for k in range(13):
             strength[k] = 0.0
         for a in range(2):
