@@ -12,7 +12,8 @@ ament index as ``ros2 run`` does), the recorder started first, two CPU hogs spin
 * lossless: 2 s lockstep, exactly one message per step on every per-step topic, the
   trajectory's transient-local start window included (read back with rosbags' AnyReader);
 * kill -9: the recorder is SIGKILLed mid-run; ``reindex`` rebuilds the bag; rosbags' AnyReader and
-  the mcap library's reader open it and hold every message up to within 0.5 s of the kill.
+  the mcap library's reader open it and hold every step that a reader in the test process had
+  received 0.5 s before the kill.
 
 Every wait is bounded; only the process groups made here are killed.
 """
@@ -162,6 +163,47 @@ def _hog() -> list:
     return [sys.executable, "-c", "while True: pass"]
 
 
+class StepObserver:
+    """A reader of /controller/status in the test process (a context and executor of its own,
+    spun in a thread): ``seen`` holds (monotonic receive time, step) of every message. It tells
+    what the cell delivered before an instant, independent of the recorder under test: a lockstep
+    cell can stall for seconds (a sample lost in transport waits for the writer's heartbeat)."""
+
+    def __init__(self) -> None:
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        from rrr3_common.qos import STREAM_QOS
+        from rrr3_msgs.msg import ControllerStatus
+
+        self.seen: list[tuple[float, int]] = []
+        self._ctx = rclpy.Context()
+        rclpy.init(context=self._ctx)
+        self._node = rclpy.create_node("kill_test_observer", context=self._ctx)
+        self._node.create_subscription(ControllerStatus, "controller/status", self._on, STREAM_QOS)
+        self._ex = SingleThreadedExecutor(context=self._ctx)
+        self._ex.add_node(self._node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _on(self, msg) -> None:
+        self.seen.append((time.monotonic(), int(msg.step)))
+
+    def _spin(self) -> None:
+        with contextlib.suppress(Exception):  # the context shut down under it
+            while self._ctx.ok():
+                self._ex.spin_once(timeout_sec=0.05)
+
+    def last_step_before(self, t: float) -> int:
+        """The highest step received before monotonic time ``t`` (-1: none)."""
+        return max((k for when, k in self.seen if when < t), default=-1)
+
+    def close(self) -> None:
+        self._ctx.try_shutdown()
+        self._thread.join(timeout=5.0)
+        self._node.destroy_node()
+
+
 def run_cell_beside_recorder(
     tmp_path, duration, hogs=2, kill_recorder_after=None, recorder_args=(), recorder_env=None
 ):
@@ -174,6 +216,8 @@ def run_cell_beside_recorder(
     info = {}
     deadline = time.monotonic() + OVERALL_S
     try:
+        if kill_recorder_after is not None:
+            info["observer"] = StepObserver()
         for k in range(hogs):
             procs.start(f"hog{k}", _hog())
         procs.start(
@@ -221,6 +265,8 @@ def run_cell_beside_recorder(
         return bag, procs, info
     finally:
         procs.close()
+        if "observer" in info:
+            info["observer"].close()
 
 
 def _steps_by_topic(bag, raw=False):
@@ -310,14 +356,21 @@ def test_kill_9_loses_at_most_half_a_second_and_reindex_reopens_the_bag(tmp_path
     assert msgs, log
     total = sum(len(v) for v in msgs.values())
     assert result["message_count"] == total
-    # receive times are system time: the last recovered message is within 0.5 s of the kill
+    # receive times are system time
     last_ns = max(t for v in msgs.values() for t, _ in v)
     first_ns = min(t for v in msgs.values() for t, _ in v)
     kill_unix = time.time() - (time.monotonic() - info["kill_wall"])
     lost_s = kill_unix - last_ns * 1e-9
-    assert lost_s < 0.5, f"the last recovered message is {lost_s:.3f} s before the kill"
-    # nothing in between is missing: every per-step topic holds a contiguous run of steps from 0
+    # at most 0.5 s lost: every step another reader had received 0.5 s before the kill is in
+    # the bag (the cell's own pace, stalls included, is what that reader saw)
     steps = _steps_by_topic(bag)
+    due = info["observer"].last_step_before(info["kill_wall"] - 0.5)
+    assert due >= 0, "the observer saw no step in the first second: no test of the loss"
+    got_last = max(steps["/controller/status"])
+    assert got_last >= due, (
+        f"the bag ends at step {got_last}; step {due} had reached another reader 0.5 s before "
+        f"the kill (last recovered message {lost_s:.3f} s before the kill)")
+    # nothing in between is missing: every per-step topic holds a contiguous run of steps from 0
     for topic in ("/actuators/state", "/controller/status", "/platform/state"):
         got = sorted(set(steps[topic]))
         assert got[0] == 0 and got == list(range(got[-1] + 1)), (topic, got[:3], len(got))
