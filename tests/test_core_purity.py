@@ -34,6 +34,7 @@ pytestmark = pytest.mark.xdist_group("core_purity")
 #: ROS shell modules that are not named *_node (they may import rclpy). Keep in step with
 #: docs/architecture.md, "Executables contract".
 SHELL_MODULES = frozenset({"rrr3_common.qos", "rrr3_common.entry_point", "rrr3_common.own_loop",
+                           "rrr3_control.trajectory_main",
                            "rrr3_bringup.cell", "rrr3_bringup.sweep",
                            "rrr3_bringup.cell_run", "rrr3_bringup.cell_processes",
                            "rrr3_recording.recorder"})

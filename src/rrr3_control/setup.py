@@ -42,7 +42,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'trajectory = rrr3_control.trajectory_node:main',
+            'trajectory = rrr3_control.trajectory_main:main',
             'controller = rrr3_control.controller_node:main',
         ],
         # the controller registry (rrr3_control.registry): the built-in modes register as any

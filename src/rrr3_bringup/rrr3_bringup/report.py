@@ -31,7 +31,6 @@ from typing import Any
 from rrr3_control.registry import is_afc_mode
 from rrr3_recording.bag_io import read_run
 from rrr3_recording.errors import BagReadError
-from rrr3_study import plots
 from rrr3_study.errors import ReportError
 from rrr3_study.metrics import tracking_metrics
 from rrr3_study.run_data import RunData
@@ -102,6 +101,10 @@ def _has_disturbance_plot(runs: Mapping[str, RunData]) -> bool:
 
 
 def _figures(runs: Mapping[str, RunData], out: Path, prefix: str, what: str) -> list[Path]:
+    # matplotlib only where figures are drawn: a run's metrics alone (cell_processes after every
+    # recorded run, reproduce with figures:=false) do not pay its import (~0.8 s of CPU)
+    from rrr3_study import plots
+
     files = [plots.path_figure(runs, out / f"{prefix}path.png",
                                f"Path in the plane: desired vs actual\n({what})"),
              plots.torque_figure(runs, out / f"{prefix}torques.png",

@@ -213,7 +213,7 @@ def run_cell_beside_recorder(
     controller's first answer; recorder_env: extra environment of the recorder process."""
     bag = tmp_path / "bag"
     procs = Procs()
-    info = {}
+    info: dict[str, Any] = {}
     deadline = time.monotonic() + OVERALL_S
     try:
         if kill_recorder_after is not None:
