@@ -31,5 +31,8 @@ setup(
         'rrr3_control.controllers': [
             'example_ctc = rrr3_examples.example_ctc:LAW',
         ],
+        'console_scripts': [
+            'foreign_pd = rrr3_examples.foreign_pd:main',
+        ],
     },
 )
