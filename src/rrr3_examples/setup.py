@@ -32,7 +32,7 @@ setup(
             'example_ctc = rrr3_examples.example_ctc:LAW',
         ],
         'console_scripts': [
-            'foreign_pd = rrr3_examples.foreign_pd:main',
+            'foreign_pd = rrr3_examples.foreign_pd_node:main',
         ],
     },
 )

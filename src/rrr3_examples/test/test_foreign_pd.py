@@ -46,7 +46,7 @@ REALTIME_GAINS = {"kp": [500.0, 500.0, 500.0], "kd": [20.0, 20.0, 20.0]}
 
 
 def test_the_node_imports_only_rclpy_the_messages_and_numpy() -> None:
-    code = ("import sys, rrr3_examples.foreign_pd; "
+    code = ("import sys, rrr3_examples.foreign_pd_node; "
             "print(' '.join(sorted({m.split('.')[0] for m in sys.modules})))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=60, check=True).stdout.split()
@@ -56,7 +56,7 @@ def test_the_node_imports_only_rclpy_the_messages_and_numpy() -> None:
 
 def test_its_kinematics_and_geometry_are_the_models() -> None:
     from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
-    from rrr3_examples import foreign_pd as fpd
+    from rrr3_examples import foreign_pd_node as fpd
     from rrr3_model.kinematics import inverse_kinematics, jacobian
     from rrr3_model.params import load_robot_params
 
@@ -82,7 +82,7 @@ def test_its_parameters_are_declared_checked_and_read_only_where_they_should_be(
     import rclpy
     from rclpy.parameter import Parameter
 
-    from rrr3_examples.foreign_pd import ForeignPD
+    from rrr3_examples.foreign_pd_node import ForeignPD
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -102,6 +102,10 @@ def test_its_parameters_are_declared_checked_and_read_only_where_they_should_be(
             assert node.g["l1"] == 0.4 and node.g["torque_limit"] == 200.0
         finally:
             node.destroy_node()
+        for bad in (Parameter("Kp", value=[1.0, 2.0, 3.0]),
+                    Parameter("kd", value=[1.0, -2.0, 3.0])):
+            with pytest.raises(ValueError, match="unknown parameter|finite and >= 0"):
+                ForeignPD(context=ctx, parameter_overrides=[bad])
     finally:
         rclpy.try_shutdown(context=ctx)
 
@@ -268,7 +272,7 @@ def reference_run(steps: int) -> dict[int, np.ndarray]:
 
     from rrr3_common.stamps import stamp_ns
     from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
-    from rrr3_examples.foreign_pd import PARAMETERS, pd_torque
+    from rrr3_examples.foreign_pd_node import PARAMETERS, pd_torque
     from rrr3_model.params import load_robot_params
     from rrr3_sim.plant import Plant, load_plant_config
     from rrr3_study.scenario import resolve

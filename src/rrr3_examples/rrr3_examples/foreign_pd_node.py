@@ -14,12 +14,16 @@ The protocol (lockstep, real time, what the simulator refuses) is in docs/extend
 from __future__ import annotations
 
 import math
+import signal
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.logging import get_logger
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.signals import SignalHandlerOptions
 
 from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, TorqueCommand
 
@@ -37,6 +41,7 @@ PARAMETERS = {
     "platform_joint_offsets": ([0.5235987755982988, 2.6179938779914944, -1.5707963267948966],
                                "platform joint angles relative to phi [rad]", True),
     "working_modes": ([1, 1, 1], "elbow sign per leg, theta = alpha + mode psi [-]", True),
+    "smoke_test": (False, "accepted (executables contract); the node runs until stopped", True),
 }
 
 
@@ -93,7 +98,13 @@ class ForeignPD(Node):
         for name, (default, text, read_only) in PARAMETERS.items():
             self.declare_parameter(name, default, ParameterDescriptor(
                 description=text, read_only=read_only))
+        unknown = [n for n in self._parameter_overrides if not self.has_parameter(n)]  # -p ...
+        if unknown:
+            raise ValueError(f"unknown parameter(s) {unknown}; declared: {list(PARAMETERS)}")
         self.g = {n: self.get_parameter(n).value for n in PARAMETERS}
+        start = self._on_set([self.get_parameter(n) for n in ("kp", "kd", "torque_limit")])
+        if not start.successful:
+            raise ValueError(start.reason)
         self.add_on_set_parameters_callback(self._on_set)
         self.setpoints: dict[int, CartesianSetpoint] = {}  # by stamp [ns], oldest first
         self.held: CartesianSetpoint | None = None  # the newest setpoint before the sample
@@ -151,16 +162,30 @@ class ForeignPD(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """``ros2 run rrr3_examples foreign_pd``: spin until SIGINT; exit 0."""
-    rclpy.init(args=args)
-    node = ForeignPD()
+    """``ros2 run rrr3_examples foreign_pd``: spin until SIGINT or SIGTERM, exit 0; a bad or
+    unknown parameter: an error naming it, exit 2."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop: list[int] = []  # our own handlers: the context stays valid until the loop has ended
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, _frame: stop.append(signum))
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        node = ForeignPD()
+    except (ParameterException, ValueError) as exc:
+        get_logger("foreign_pd").error(f"refused to start: {exc}")
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    node.get_logger().info("ready")
+    try:
+        while not stop:
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
         pass
     finally:
         node.get_logger().info(f"answered {node.answered} samples, held a setpoint "
                                f"{node.held_setpoints} times")
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
