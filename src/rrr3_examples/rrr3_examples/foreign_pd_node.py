@@ -98,7 +98,8 @@ class ForeignPD(Node):
         for name, (default, text, read_only) in PARAMETERS.items():
             self.declare_parameter(name, default, ParameterDescriptor(
                 description=text, read_only=read_only))
-        unknown = [n for n in self._parameter_overrides if not self.has_parameter(n)]  # -p ...
+        # rclpy ignores an override (-p name:=value) of an undeclared name; it keeps them here
+        unknown = [n for n in self._parameter_overrides if not self.has_parameter(n)]
         if unknown:
             raise ValueError(f"unknown parameter(s) {unknown}; declared: {list(PARAMETERS)}")
         self.g = {n: self.get_parameter(n).value for n in PARAMETERS}
