@@ -39,12 +39,13 @@ setup(
     maintainer='rrr3 cell team',
     maintainer_email='rrr3@example.com',
     description='Bring-up of the 3-RRR cell: the runners (one-process cell, cell_processes, '
-                'reproduce, report, sweep) and the launch file.',
+                'reproduce, report, compare, sweep) and the launch file.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'cell = rrr3_bringup.cell:main',
             'cell_processes = rrr3_bringup.cell_processes:main',
+            'compare = rrr3_bringup.compare:main',
             'report = rrr3_bringup.report:main',
             'reproduce = rrr3_bringup.reproduce:main',
             'sweep = rrr3_bringup.sweep:main',

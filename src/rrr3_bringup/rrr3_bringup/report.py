@@ -96,23 +96,8 @@ def _describe(run: RunData) -> str:
     return ", ".join(parts)
 
 
-def _has_disturbance_plot(runs: Mapping[str, RunData]) -> bool:
-    return any((r.disturbance is not None and r.disturbance_model not in ("", "none")) or r.afc
-               for r in runs.values())
-
-
 def _figures(runs: Mapping[str, RunData], out: Path, prefix: str, what: str) -> list[Path]:
-    files = [plots.path_figure(runs, out / f"{prefix}path.png",
-                               f"Path in the plane: desired vs actual\n({what})"),
-             plots.torque_figure(runs, out / f"{prefix}torques.png",
-                                 f"Actuated joint torques\n({what})"),
-             plots.error_figure(runs, out / f"{prefix}error.png",
-                                f"Tracking error (desired minus actual)\n({what})")]
-    if _has_disturbance_plot(runs):
-        files.append(plots.disturbance_figure(runs, out / f"{prefix}disturbance.png", joint=1,
-                                              title="Disturbance on joint 1: applied vs AFC "
-                                                    f"estimate\n({what})"))
-    return files
+    return plots.run_figures(runs, out, prefix, what)  # the figure set is the study's
 
 
 def open_run(bag: str | Path, warn: Callable[[str], None] = _stderr) -> RunData:

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-__all__ = ["StudyError", "ScenarioError", "MetricsError", "SweepError", "ReportError"]
+__all__ = ["StudyError", "ScenarioError", "MetricsError", "SweepError", "ReportError",
+           "CompareError"]
 
 
 class StudyError(Exception):
@@ -23,3 +24,8 @@ class SweepError(StudyError, ValueError):
 
 class ReportError(StudyError):
     """A report or figure cannot be produced (bad arguments, nothing to analyse)."""
+
+
+class CompareError(StudyError, ValueError):
+    """A comparison's input cannot be used (no such bag or scenario, a bad mode, a mode given
+    to a bag, labels that clash) (rrr3_study.compare)."""

@@ -7,6 +7,8 @@
     torque_figure      joint torques over time, one panel per joint (Figs. 11, 14) [N m]
     disturbance_figure applied disturbance vs the AFC estimate tau_d* (Fig. 15) [N m]
     error_figure       position-error norm [mm] and orientation error [mrad] over time
+    run_figures        the set a report or a comparison writes: path, torques, error and, when
+                       a run has a disturbance or an AFC estimate, disturbance
 
 Each takes ``runs``: a mapping label -> bag_io.RunData (one entry for a single run) and the PNG
 path to write; it returns the path. Titles, axis units and legends on every figure; legends sit
@@ -40,6 +42,7 @@ __all__ = [
     "disturbance_figure",
     "error_figure",
     "error_magnification",
+    "run_figures",
     "DPI",
 ]
 
@@ -271,3 +274,28 @@ def error_figure(runs: Mapping[str, RunData], path: str | Path, title: str = "")
     _legend_right(ax1)
     fig.suptitle(title or "Tracking error (desired minus actual)", fontsize=10)
     return _save(fig, path)
+
+
+def _has_disturbance_plot(runs: Mapping[str, RunData]) -> bool:
+    return any((r.disturbance is not None and r.disturbance_model not in ("", "none")) or r.afc
+               for r in runs.values())
+
+
+def run_figures(runs: Mapping[str, RunData], out: str | Path, prefix: str,
+                what: str) -> list[Path]:
+    """The figures of one run or of several overlaid, ``out/<prefix>{path,torques,error}.png``
+    and, when a run has a disturbance (other than 'none') or is an AFC run,
+    ``<prefix>disturbance.png`` (joint 1); ``what`` ends each title (the runs, in brackets).
+    Returns the paths written."""
+    out = Path(out)
+    files = [path_figure(runs, out / f"{prefix}path.png",
+                         f"Path in the plane: desired vs actual\n({what})"),
+             torque_figure(runs, out / f"{prefix}torques.png",
+                           f"Actuated joint torques\n({what})"),
+             error_figure(runs, out / f"{prefix}error.png",
+                          f"Tracking error (desired minus actual)\n({what})")]
+    if _has_disturbance_plot(runs):
+        files.append(disturbance_figure(runs, out / f"{prefix}disturbance.png", joint=1,
+                                        title="Disturbance on joint 1: applied vs AFC "
+                                              f"estimate\n({what})"))
+    return files
