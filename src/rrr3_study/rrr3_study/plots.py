@@ -151,14 +151,23 @@ def error_magnification(runs: Mapping[str, RunData]) -> float:
 
 
 def path_figure(runs: Mapping[str, RunData], path: str | Path, title: str = "") -> Path:
-    """Desired path (of the first run) and each run's actual path in the x-y plane [mm]; left
-    as recorded (one run: coloured by |e_xy|), right the error magnified M times."""
+    """Desired path (of the first run, and of each later run whose desired path differs) and
+    each run's actual path in the x-y plane [mm]; left as recorded (one run: coloured by |e_xy|),
+    right the error magnified M times about each run's own desired path."""
     fig, (ax, axm) = plt.subplots(1, 2, figsize=(11.0, 5.4), layout="constrained")
     first = next(iter(runs.values()))
     des = 1e3 * first.desired_pose[:, :2]
     mag = error_magnification(runs)
     for a in (ax, axm):
         a.plot(des[:, 0], des[:, 1], "k--", lw=1.2, label="desired", zorder=3)
+    drawn = [first.desired_pose[:, :2]]
+    for label, run in list(runs.items())[1:]:  # another desired path (a run of another scenario)
+        own = run.desired_pose[:, :2]
+        if not any(d.shape == own.shape and np.array_equal(d, own) for d in drawn):
+            for a in (ax, axm):
+                a.plot(1e3 * own[:, 0], 1e3 * own[:, 1], "k:", lw=1.2,
+                       label=f"desired: {label}", zorder=3)
+            drawn.append(own)
     if len(runs) == 1:
         run = first
         act = 1e3 * run.actual_pose[:, :2]
@@ -177,16 +186,19 @@ def path_figure(runs: Mapping[str, RunData], path: str | Path, title: str = "") 
                 label=f"actual: {label}",
             )
     for label, run in runs.items():
-        magnified = des + mag * (1e3 * run.actual_pose[:, :2] - 1e3 * run.desired_pose[:, :2])
+        own_des = 1e3 * run.desired_pose[:, :2]
+        magnified = own_des + mag * (1e3 * run.actual_pose[:, :2] - own_des)
         axm.plot(
             magnified[:, 0],
             magnified[:, 1],
             lw=1.0,
             label=f"actual, error x{mag:g}" + ("" if len(runs) == 1 else f": {label}"),
         )
-    ax.set_title("as recorded", fontsize=9, pad=18)
+    rows = math.ceil((len(drawn) + len(runs)) / 2)  # of the legends above the axes
+    pad = 6 + 15 * rows  # [pt]: the title above the legend's rows (about 15 pt each)
+    ax.set_title("as recorded", fontsize=9, pad=pad)
     axm.set_title(
-        f"error magnified {mag:g} times: desired + {mag:g} (actual - desired)", fontsize=9, pad=18
+        f"error magnified {mag:g} times: desired + {mag:g} (actual - desired)", fontsize=9, pad=pad
     )
     for a in (ax, axm):
         a.set_xlabel("x [mm]")
