@@ -36,7 +36,8 @@ __all__ = ["bag_opener", "main"]
 
 
 def bag_opener(warn: Callable[[str], None]) -> BagOpener:
-    """``open_bag`` for rrr3_study.compare: the report's reader and metrics, warnings to ``warn``."""
+    """``open_bag`` for rrr3_study.compare: the report's reader and metrics; warnings to
+    ``warn``."""
 
     def open_bag(path: Path) -> tuple[RunData, dict[str, Any]]:
         run = open_run(path, warn)

@@ -27,8 +27,8 @@ INPUTS = {"undisturbed:rac": ("undisturbed:rac", "undisturbed", "rac"),
 
 def _alone(source: str, mode: str) -> dict:
     """The scenario run alone; its metrics computed apart from the run's own."""
-    changes = {"duration": DURATION, **({"mode": mode} if mode else {})}
-    trace, own = run_closed_loop(resolve(source, **changes))
+    changes: dict[str, object] = {"duration": DURATION, **({"mode": mode} if mode else {})}
+    trace, own = run_closed_loop(resolve(source, None, **changes))
     m = tracking_metrics(trace.t, trace.desired_pose, trace.actual_pose, trace.torque,
                          trace.saturated, disturbance=trace.disturbance)
     exy = np.hypot(*(trace.desired_pose[:, :2] - trace.actual_pose[:, :2]).T)
