@@ -69,11 +69,13 @@ def _signals(offset=0.0):
 
 def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", drop_platform=(),
                plant_sat=(),
-               drop_all=(), repeat_status=()):
+               drop_all=(), repeat_status=(), resend_status=()):
     """A bag of the cell's topics, stamped t_k = k ms; the plant clips the steps in ``plant_sat``
     (SimulatorStatus published every 100 steps and on every change, as the simulator does).
     mode: a string, or a function of k (run-time switches); drop_all: steps absent from every
-    topic; repeat_status: steps whose /controller/status is recorded twice."""
+    topic; repeat_status: steps whose /controller/status is recorded twice, first with another
+    effort (a duplicate); resend_status: steps whose /controller/status is recorded twice, the
+    same bytes (a lockstep re-send)."""
     store = _store()
     T = store.types
     Time, Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
@@ -100,11 +102,13 @@ def _write_bag(path: Path, sig, storage=StoragePlugin.MCAP, mode="flrac_afc", dr
                                                                         acceleration=z))
             put("/disturbance", k,
                 T[TYPES["/disturbance"]](header=hdr, effort=sig["dist"][k], model="harmonic"))
-            for _ in range(2 if k in repeat_status else 1):
+            copies = [1.0] if k in repeat_status else []
+            copies += [0.0, 0.0] if k in resend_status else [0.0]
+            for shift in copies:   # the last copy is the step's own status
                 put("/controller/status", k, _msg(
                     store, TYPES["/controller/status"], header=hdr, step=k,
                     mode=mode(k) if callable(mode) else mode, pose_error=z, velocity_error=z,
-                    disturbance_estimate=sig["est"][k], effort=sig["tau"][k],
+                    disturbance_estimate=sig["est"][k], effort=sig["tau"][k] + shift,
                     saturated=bool(sig["sat"][k]), singularity_margin=1.0))
             sat_now = (k - 1) in plant_sat          # the step that ended at t_k
             if k % 100 == 0 or sat_now != prev_sat:
@@ -221,6 +225,18 @@ def test_complete_bag_has_a_full_coverage_section(tmp_path):
     for c in cov["topics"].values():
         assert (c["fraction"] == 1.0 and c["gaps"] == [] and not c["missing_start"]
                 and c["duplicates"] == 0)
+
+
+def test_a_lockstep_resend_is_left_out_and_counted_not_held_against_completeness(tmp_path):
+    sig = _signals()
+    _write_bag(tmp_path / "bag", sig, resend_status=(0, 7))
+    warnings: list[str] = []
+    m = report([tmp_path / "bag"], tmp_path / "rep", warn=warnings.append)
+    cov = m["coverage"]
+    assert m["data_complete"] is True and cov["complete"] is True and warnings == [], warnings
+    assert cov["resent"] == {"/controller/status": 2}
+    assert cov["topics"]["/controller/status"]["duplicates"] == 0
+    _check(m, _expected(sig))
 
 
 def test_incomplete_bag_is_labelled_and_warned_about(tmp_path):

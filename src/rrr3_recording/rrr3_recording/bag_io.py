@@ -272,10 +272,14 @@ def _not_a_bag(path: Path) -> BagReadError:
                         "interrupted bag)")
 
 
-def _read_selected(bag: str | Path, select: Callable[[set[str]], set[str] | None]
-                   ) -> dict[str, list[tuple[int, Any]]]:
+def _read_selected(bag: str | Path, select: Callable[[set[str]], set[str] | None],
+                   resent: dict[str, int] | None = None) -> dict[str, list[tuple[int, Any]]]:
     """The messages of the topics ``select(every topic of the bag)`` names (None: all), read
-    with the bag opened once (opening parses metadata.yaml and every QoS profile in it)."""
+    with the bag opened once (opening parses metadata.yaml and every QoS profile in it).
+
+    resent: when given, a message whose serialized bytes equal the previous message of its topic
+    (a lockstep re-send: the simulator publishes an unanswered sample again, with its /clock, and
+    the controller answers it again) is left out and counted there per topic."""
     from rosbags.highlevel import AnyReader, AnyReaderError
 
     path = Path(bag)
@@ -286,7 +290,13 @@ def _read_selected(bag: str | Path, select: Callable[[set[str]], set[str] | None
         with AnyReader([path], default_typestore=fallback_typestore()) as reader:
             wanted = select({c.topic for c in reader.connections})
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            last: dict[str, bytes] = {}
             for conn, timestamp, raw in reader.messages(connections=conns):
+                if resent is not None:
+                    if last.get(conn.topic) == raw:
+                        resent[conn.topic] = resent.get(conn.topic, 0) + 1
+                        continue
+                    last[conn.topic] = bytes(raw)
                 out.setdefault(conn.topic,
                                []).append((timestamp, reader.deserialize(raw, conn.msgtype)))
     except AnyReaderError as exc:
@@ -408,10 +418,12 @@ def read_run(bag: str | Path) -> RunData:
         found.append(run_namespace(every))
         return {f"{found[0]}/{t}" for t in _RUN_TOPICS}
 
-    msgs = _read_selected(bag, select)
+    resent: dict[str, int] = {}
+    msgs = _read_selected(bag, select, resent)
     ns = found[0]
     if ns:   # analyse under the root names
         msgs = {k[len(ns):]: v for k, v in msgs.items()}
+        resent = {k[len(ns):]: v for k, v in resent.items()}
     missing = [t for t in ("/setpoint", "/platform/state") if not msgs.get(t)]
     if missing:
         raise BagReadError(f"{bag}: no messages on {[ns + t for t in missing]}; "
@@ -438,7 +450,7 @@ def read_run(bag: str | Path) -> RunData:
         saturated=ctl_sat | _plant_saturation(msgs.get("/simulator/status", []), t),
         source=str(bag),
         topics={ns + k: len(v) for k, v in msgs.items()},
-        coverage=run_coverage(msgs),
+        coverage=dict(run_coverage(msgs), resent=resent),
         namespace=ns,
     )
     if dist:

@@ -32,7 +32,8 @@ class RunData:
     modes: every controller mode of the run in order of first use; segments: the run cut where
     the mode switched, [(mode, i0, i1)] (sample indices i0 <= k < i1 of t; [] without
     /controller/status). coverage: coverage.coverage_section of the bag's per-step topics
-    (steps 0 .. the last simulator step). namespace: the topics' prefix ('' = root).
+    (steps 0 .. the last simulator step), with ``resent`` {topic: identical lockstep re-sends
+    left out}. namespace: the topics' prefix ('' = root).
     """
 
     t: np.ndarray
