@@ -195,7 +195,7 @@ def test_starting_an_executable_does_not_import_the_heavy_scipy_subpackages(modu
 
 def test_the_executables_are_found():
     assert {"rrr3_sim.simulator_node", "rrr3_control.controller_node",
-            "rrr3_control.trajectory_node", "rrr3_recording.recorder",
+            "rrr3_control.trajectory_main", "rrr3_recording.recorder",
             "rrr3_bringup.sweep"} <= set(STARTUP_MODULES), STARTUP_MODULES
 
 

@@ -93,7 +93,12 @@ def test_every_bag_holds_every_message_of_every_step(reproduction):
         for d in DISTURBANCES:
             key = f"{m}/{d}"
             assert runs[key]["steps"] == STEPS, key
-            msgs = read_messages(out / f"{m}_{d}" / "bag", PER_STEP + PER_STATE + ("/setpoint",))
+            # a lockstep re-send (an unanswered sample published again after resend_period, its
+            # /clock, the second answer: byte for byte the previous message of the topic) is
+            # left out and counted; any other message of a step already seen stays and fails
+            resent: dict[str, int] = {}
+            msgs = read_messages(out / f"{m}_{d}" / "bag", PER_STEP + PER_STATE + ("/setpoint",),
+                                 resent)
             for topic in PER_STEP:      # exactly once per step: none lost, none twice
                 assert _stamps(msgs[topic]) == [k * DT_NS for k in range(STEPS)], (key, topic)
             for topic in PER_STATE:
@@ -104,6 +109,7 @@ def test_every_bag_holds_every_message_of_every_step(reproduction):
             assert sp == [k * DT_NS for k in range(len(sp))] and len(sp) > STEPS, key
             for topic in ("/actuators/command", "/controller/status", "/platform/state",
                           "/setpoint"):
+                # the report's counts are of the same messages (re-sends left out the same way)
                 assert runs[key]["messages"][topic] == len(msgs[topic]), (key, topic)
 
 

@@ -254,16 +254,18 @@ def fallback_typestore():
     return store
 
 
-def read_messages(bag: str | Path,
-                  topics: Iterable[str] | None = None) -> dict[str, list[tuple[int, Any]]]:
+def read_messages(bag: str | Path, topics: Iterable[str] | None = None,
+                  resent: dict[str, int] | None = None) -> dict[str, list[tuple[int, Any]]]:
     """Decoded messages of ``bag`` (a rosbag2 directory, MCAP or sqlite3): topic -> [(log time ns,
     msg)].
 
     Types come from the bag's own message definitions (``rosbags.highlevel.AnyReader``); a bag
     without definitions falls back to Jazzy's standard types plus the installed rrr3_msgs.
+    resent: when given, a message byte for byte equal to the previous one of its topic (a lockstep
+    re-send) is left out and counted there per topic.
     """
     wanted = None if topics is None else set(topics)
-    return _read_selected(bag, lambda _all: wanted)
+    return _read_selected(bag, lambda _all: wanted, resent)
 
 
 def _not_a_bag(path: Path) -> BagReadError:
