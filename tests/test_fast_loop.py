@@ -25,6 +25,10 @@ from rrr3_sim.errors import PlantStateError
 from rrr3_study.closed_loop import Trace, run_closed_loop
 from rrr3_study.errors import ScenarioError
 from rrr3_study.scenario import make_scenario
+
+#: the contraction tuner without its start options (first stairs, pooled measurement, first
+#: growth: on by default)
+PLAIN = {"aafc_start_stair_samples": 6, "aafc_pool_forgetting": 0.0, "aafc_start_step_factor": 0.0}
 from rrr3_study.stray_burst import PAPER_BURST
 
 TOL = 1e-12
@@ -126,15 +130,16 @@ def test_stray_burst_and_divergence_stop_are_the_references():
 
 def test_contraction_back_off_is_the_references():
     """The tuner's back-off (aafc_backoff < 1) is in contraction_kernel, so the compiled loop
-    covers it: equal to the reference, and it acts (the IN differs from the run without it)."""
-    over = {"aafc_backoff": 0.7, "aafc_backoff_release": 1.02}
+    covers it: equal to the reference, and it acts on the tuner without its start options (the
+    IN differs from the run without it)."""
+    over = {**PLAIN, "aafc_backoff": 0.7, "aafc_backoff_release": 1.02}
     sc = make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6,
                        controller_overrides=over)
     ref, fast = run_closed_loop(sc, engine="reference"), run_closed_loop(sc, engine="fast")
     _assert_equal_runs(ref, fast)
     assert fast[0].engine == "fast"
-    off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6),
-                          engine="fast")
+    off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6,
+                                        controller_overrides=PLAIN), engine="fast")
     assert off[0].inertia_estimate is not None and fast[0].inertia_estimate is not None
     assert np.abs(off[0].inertia_estimate - fast[0].inertia_estimate).max() > 0.05
 
@@ -200,7 +205,8 @@ def test_contraction_first_stairs_and_pool_are_the_references():
     """The first stairs (aafc_start_stair_samples) and the pooled measurement
     (aafc_pool_forgetting) are in contraction_kernel: the compiled loop equals
     the reference with them on, with accelerometer noise, and they act."""
-    over = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95, "afc_inertia": 0.05}
+    over = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95,
+            "aafc_start_step_factor": 0.0, "afc_inertia": 0.05}
     sens = {"acceleration": "accelerometer", "accelerometer_noise_density": 0.01, "seed": 1}
     sc = make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6,
                        controller_overrides=over, sensor_overrides=sens)
@@ -208,7 +214,7 @@ def test_contraction_first_stairs_and_pool_are_the_references():
     _assert_equal_runs(ref, fast)
     assert fast[0].engine == "fast"
     off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6,
-                                        controller_overrides={"afc_inertia": 0.05},
+                                        controller_overrides={**PLAIN, "afc_inertia": 0.05},
                                         sensor_overrides=sens), engine="fast")
     assert off[0].inertia_estimate is not None and fast[0].inertia_estimate is not None
     assert np.abs(off[0].inertia_estimate - fast[0].inertia_estimate).max() > 0.05
@@ -227,7 +233,9 @@ def test_contraction_first_growth_is_the_reference():
         ref, fast = run_closed_loop(sc, engine="reference"), run_closed_loop(sc, engine="fast")
         _assert_equal_runs(ref, fast)
         off = run_closed_loop(make_scenario(mode="flrac_aafc", disturbance="harmonic",
-                                            duration=0.3, controller_overrides=over,
+                                            duration=0.3,
+                                            controller_overrides={**over,
+                                                                  "aafc_start_step_factor": 0.0},
                                             sensor_overrides=sens), engine="fast")
         assert off[0].inertia_estimate is not None and fast[0].inertia_estimate is not None
         first = int(np.argmax(fast[0].inertia_estimate[:, 0] > 0.3))
@@ -235,12 +243,13 @@ def test_contraction_first_growth_is_the_reference():
         assert 0 < first < first_off
 
 
-#: the pinned runs: name -> (mode, duration [s], controller overrides, sensor overrides)
+#: the pinned runs: name -> (mode, duration [s], controller overrides, sensor overrides); the
+#: online IN (estimated in every mode) by the tuner without its start options (PLAIN)
 PINNED_RUNS = {
-    **{m: (m, 0.25, {}, SENSORS["all"]) for m in MODES},
-    "flrac_min_max": ("flrac", 0.1, {"fuzzy_inference": "min_max"}, {}),
-    "flrac_aafc_rls": ("flrac_aafc", 0.1, {"aafc_estimator": "rls"}, {}),
-    "rac_afc_model_based": ("rac_afc", 0.1, {"afc_combination": "model_based"}, {}),
+    **{m: (m, 0.25, PLAIN, SENSORS["all"]) for m in MODES},
+    "flrac_min_max": ("flrac", 0.1, {**PLAIN, "fuzzy_inference": "min_max"}, {}),
+    "flrac_aafc_rls": ("flrac_aafc", 0.1, {**PLAIN, "aafc_estimator": "rls"}, {}),
+    "rac_afc_model_based": ("rac_afc", 0.1, {**PLAIN, "afc_combination": "model_based"}, {}),
 }
 #: the Trace fields pinned
 PINNED_FIELDS = ("actual_pose", "estimated_pose", "velocity_error", "torque",

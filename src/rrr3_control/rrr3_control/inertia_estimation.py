@@ -17,17 +17,17 @@ e_(k+1) = (I - IN M^-1) e_k: the eigenvalues are 1 - c / lambda_i(M), so the loo
               lambda_min; otherwise c grows by step_factor (tracking_factor once a mode has been
               measured). A stair ends at once when the mode grows (rho > 1). step_factor <= 2 kappa,
               so a stair from c < lambda_min ends below 2 kappa lambda_min. Until a mode has been
-              measured the stairs after the first are start_stair_samples long (default 6: all
-              stairs alike; the aafc_* specs use 4). Pooled (pool_forgetting > 0; default 0, off;
-              the aafc_* specs use 0.95): 1 + rho_j = c_j / lambda_min for every stair j, so the
+              measured the stairs after the first are start_stair_samples long (default 4; 6: all
+              stairs alike). Pooled (pool_forgetting > 0; default 0.95; 0: off):
+              1 + rho_j = c_j / lambda_min for every stair j, so the
               sums of the stairs that measured an alternating mode (rho_j > 0) are pooled,
               weighted by their energy and with forgetting per pooled stair, into one least-squares
               lambda_min = sum c_j SYY_j / sum (SXY_j + SYY_j), a convex combination of the
               stairs' own c_j / (1 + rho_j); rho = c / lambda_min - 1 then drives the rule above.
               A stair with its own rho > 1 and an energy above pool_loud_factor times the pool's
               mean acts on its own rho when that is the larger. The pool keeps one noisy stair
-              from setting c. First growth (start_step_factor in [1, 2]; default 0, off: the
-              step_factor; the aafc_* specs use 2): until a mode has been measured c grows by it
+              from setting c. First growth (start_step_factor in [1, 2]; default 2; 0: off,
+              the step_factor): until a mode has been measured c grows by it
               per stair, a stair from below lambda_min then ends below 2 lambda_min, inside the
               region (without the margin kappa). Optional back-off
               (backoff < 1): after a growing mode at c, c <= cap = backoff c, the cap released by
@@ -90,10 +90,9 @@ class InertiaEstimatorParams:
     in [0, 1) (0: off) and pool_loud_factor > 0: the pooled measurement (module docstring);
     start_step_factor 0 (off: step_factor) or in [1, 2]: the growth per stair until a mode has
     been measured; schedule_steps >= 0 and schedule_inertia > 0 [kg m^2]: the 'schedule'
-    reference. The defaults of start_stair_samples .. start_step_factor are controller.yaml's:
-    start_stair_samples = 6
-    with pool_forgetting = 0 and start_step_factor = 0 is the tuner without them (the aafc_*
-    sweep specs set 4, 0.95 and 2).
+    reference. The defaults of start_stair_samples .. start_step_factor are controller.yaml's
+    (4, 0.95 and 2: the best settings of the adaptive-AFC study); start_stair_samples = 6 with
+    pool_forgetting = 0 and start_step_factor = 0 is the tuner without them.
     """
 
     estimator: str
@@ -111,10 +110,10 @@ class InertiaEstimatorParams:
     stair_samples: int
     backoff: float = 1.0
     backoff_release: float = 1.0
-    start_stair_samples: int = 6
-    pool_forgetting: float = 0.0
+    start_stair_samples: int = 4
+    pool_forgetting: float = 0.95
     pool_loud_factor: float = 20.0
-    start_step_factor: float = 0.0
+    start_step_factor: float = 2.0
     schedule_steps: int = 0
     schedule_inertia: float = 0.6
 

@@ -20,6 +20,11 @@ DT = 1e-3
 M_TRUE = np.array([[0.859, -0.316, -0.286], [-0.316, 0.900, -0.170], [-0.286, -0.170, 0.835]])
 
 
+#: the contraction tuner without its start options (first stairs, pooled measurement, first
+#: growth: on by default)
+PLAIN = {"start_stair_samples": 6, "pool_forgetting": 0.0, "start_step_factor": 0.0}
+
+
 def _params(**overrides):
     cfg = load_controller_config()
     return dataclasses.replace(cfg.inertia_estimator_params(), **overrides)
@@ -120,7 +125,8 @@ def test_contraction_tuner_measures_lambda_min(start, mass):
     2 kappa lambda_min (0.5 %) from below and from above the stability bound 2 lambda_min, and the
     applied IN is above 2 lambda_min only in the first stairs (< 2 % of the steps)."""
     lam_min = np.linalg.eigvalsh(mass)[0]
-    est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(start,) * 3), DT)
+    est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(start,) * 3,
+                                   **PLAIN), DT)
     cs, taus = _tde_loop(est, mass, 1000, np.random.default_rng(1))
     assert est.measured and est.cuts >= 1
     np.testing.assert_allclose(cs[-1], 2 * 0.9 * lam_min, rtol=0.005)
@@ -292,11 +298,10 @@ def test_a_loud_growing_stair_acts_on_its_own_rho():
 
 
 def test_start_options_off_are_the_tuner_without_them():
-    """start_stair_samples = stair_samples and pool_forgetting = 0 (the defaults) are the tuner
-    without these options, whatever the loud factor: the same IN sequence on the disturbed linear
-    loop."""
+    """start_stair_samples = stair_samples and pool_forgetting = 0 are the tuner without these
+    options, whatever the loud factor: the same IN sequence on the disturbed linear loop."""
     runs = []
-    for over in ({}, {"start_stair_samples": 6, "pool_forgetting": 0.0, "pool_loud_factor": 3.0}):
+    for over in (PLAIN, {**PLAIN, "pool_loud_factor": 3.0}):
         est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(0.05,) * 3,
                                        **over), DT)
         runs.append(_tde_loop(est, M_TRUE, 600, np.random.default_rng(2), h_amp=1.0)[0])
@@ -308,7 +313,8 @@ def test_first_stairs_are_start_stair_samples_long():
     start may be above the bound), the next ones, until a mode is measured, start_stair_samples
     long, each growing IN by step_factor; afterwards the stairs are stair_samples long."""
     est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(0.05,) * 3,
-                                   start_stair_samples=4, pool_forgetting=0.95), DT)
+                                   start_stair_samples=4, pool_forgetting=0.95,
+                                   start_step_factor=0.0), DT)
     cs, _ = _tde_loop(est, M_TRUE, 200, np.random.default_rng(1))
     changes = np.flatnonzero(np.diff(cs) != 0) + 1  # the first sample with a new IN
     levels = cs[np.r_[0, changes]]
@@ -335,17 +341,19 @@ def test_start_option_bounds_are_refused():
 
 
 def test_first_growth_off_is_the_tuner_without_it():
-    """start_step_factor = 0 (the default) and start_step_factor = step_factor are the tuner
-    without a first growth: the kernel's first growth is step_factor, the same IN sequence on the
-    disturbed linear loop, with and without the other start options."""
-    assert contraction_settings(_params())[11] == _params().step_factor
-    for opts in ({}, {"start_stair_samples": 4, "pool_forgetting": 0.95}):
+    """start_step_factor = 0 and start_step_factor = step_factor are the tuner without a first
+    growth: the kernel's first growth is step_factor, the same IN sequence on the disturbed
+    linear loop, with and without the other start options."""
+    off = _params(start_step_factor=0.0)
+    assert contraction_settings(off)[11] == off.step_factor == 1.8
+    for opts in ({"start_stair_samples": 6, "pool_forgetting": 0.0},
+                 {"start_stair_samples": 4, "pool_forgetting": 0.95}):
         runs = []
-        for over in ({}, {"start_step_factor": 0.0}, {"start_step_factor": 1.8}):
+        for over in ({"start_step_factor": 0.0}, {"start_step_factor": 1.8}):
             est = InertiaEstimator(_params(estimator="contraction", initial_inertia=(0.05,) * 3,
                                            **opts, **over), DT)
             runs.append(_tde_loop(est, M_TRUE, 600, np.random.default_rng(2), h_amp=1.0)[0])
-        assert np.array_equal(runs[0], runs[1]) and np.array_equal(runs[0], runs[2])
+        assert np.array_equal(runs[0], runs[1])
 
 
 def _levels(cs):

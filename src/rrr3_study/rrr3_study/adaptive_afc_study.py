@@ -239,10 +239,13 @@ def sweep_figures(summaries: dict[str, Any], out: Path) -> list[Path]:
     return paths
 
 
-#: the contraction tuner's start options that the aafc_* specs set (first stairs, pooled
-#: measurement, first growth; docs/adaptive-afc.md); the IN figure runs with them too
+#: the contraction tuner's start options (first stairs, pooled measurement, first growth;
+#: docs/adaptive-afc.md): the controller's defaults, which the study's aafc_* specs and the IN
+#: figure run with; the back-off specs turn them off (START_OPTIONS_OFF)
 START_OPTIONS: dict[str, Any] = {"aafc_start_stair_samples": 4, "aafc_pool_forgetting": 0.95,
                                  "aafc_start_step_factor": 2.0}
+START_OPTIONS_OFF: dict[str, Any] = {"aafc_start_stair_samples": 6, "aafc_pool_forgetting": 0.0,
+                                     "aafc_start_step_factor": 0.0}
 
 
 def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.0),
@@ -250,7 +253,7 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
                         overrides: dict[str, Any] | None = None) -> Path:
     """inertia_vs_eig.png: the online IN over time from several starting INs (harmonic, 5 s)
     against the eigenvalues of the plant's M along the path and the bound 2 lambda_min; the
-    tuner with ``overrides`` (default START_OPTIONS, as the specs)."""
+    tuner with ``overrides`` (default: none, the controller's defaults, as the specs)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -268,8 +271,8 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
     t_e = np.zeros(0)
     for s in starts:
         sc = resolve(dict(mode="flrac_aafc", disturbance="harmonic",
-                          controller_overrides={**(START_OPTIONS if overrides is None
-                                                   else overrides), "afc_inertia": s}, **over))
+                          controller_overrides={**(overrides or {}), "afc_inertia": s},
+                          **over))
         tr, _ = run_closed_loop(sc)
         est = tr.inertia_estimate
         assert est is not None, "an adaptive mode records its IN"

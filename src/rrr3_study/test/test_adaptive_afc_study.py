@@ -4,6 +4,7 @@ sets take their adaptive runs from the back-off sweeps and their fixed runs from
 case sets match the shipped sweep specs; a set without an ideal shows "-"; a set whose sweeps are
 missing is left out."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -117,13 +118,21 @@ def test_figures_of_the_sets_that_are_there(tmp_path):
     assert [p.name for p in paths] == ["error_vs_frequency_rac.png"] and paths[0].stat().st_size
 
 
-def test_the_study_specs_set_the_start_options():
-    """The study's aafc_* specs and the IN figure run the tuner with the same start options
-    (first stairs, pooled measurement, first growth); the back-off specs run it without them."""
+def test_the_start_options_are_the_defaults_and_the_specs_do_not_repeat_them():
+    """The tuner's start options (first stairs, pooled measurement, first growth) are the
+    controller's defaults, in the configuration and in the estimator's own parameters; the
+    study's aafc_* specs run on them without repeating them; the back-off specs turn them off."""
+    from rrr3_control.controllers import load_controller_config
+    from rrr3_control.inertia_estimation import InertiaEstimatorParams
+
+    cfg = load_controller_config()
+    assert {k: getattr(cfg, k) for k in st.START_OPTIONS} == st.START_OPTIONS
+    fields = {f.name: f.default for f in dataclasses.fields(InertiaEstimatorParams)}
+    assert {k: fields[k.removeprefix("aafc_")] for k in st.START_OPTIONS} == st.START_OPTIONS
     for name in ("aafc_payload", "aafc_frequency_20", "aafc_frequency_40", "aafc_undisturbed",
                  "aafc_sensors", "aafc_rac"):
-        over = load_sweep_spec(name).base["controller_overrides"]
-        assert {k: over[k] for k in st.START_OPTIONS} == st.START_OPTIONS, name
+        over = load_sweep_spec(name).base.get("controller_overrides", {})
+        assert not set(st.START_OPTIONS) & set(over), name
     for name in ("aafc_backoff_frequency", "aafc_backoff_sensors"):
         over = load_sweep_spec(name).base["controller_overrides"]
-        assert not set(st.START_OPTIONS) & set(over), name
+        assert {k: over[k] for k in st.START_OPTIONS_OFF} == st.START_OPTIONS_OFF, name

@@ -295,11 +295,11 @@ aafc_backoff_release:
 # mode has been measured, IN is held for aafc_start_stair_samples samples per stair instead of
 # aafc_stair_samples (not the very first stair: the starting IN may be above the bound). Each stair
 # still grows IN by at most aafc_step_factor <= 2 kappa, so the contraction argument is unchanged;
-# shorter stairs reach the region sooner from a small start. 6 = as every stair (the default; the
-# study's aafc_* sweep specs use 4).
+# shorter stairs reach the region sooner from a small start. 4 (the default: the best setting the
+# adaptive-AFC study found); 6 = as every stair.
 aafc_start_stair_samples:
   type: int
-  default: 6
+  default: 4
   unit: samples
   description: samples per stair until a fast mode has been measured (the first stairs) [samples]
   lo: 4
@@ -311,10 +311,10 @@ aafc_start_stair_samples:
 # noisy stair does not set c alone (with white accelerometer noise, single stairs cut c often).
 # Only stairs that measured an alternating mode (rho_j > 0) enter the pool, so the pooled lambda_min
 # is a convex combination of the stairs' own measurements c_j / (1 + rho_j).
-# 0 = off (each stair alone; the default; the study's aafc_* sweep specs use 0.95).
+# 0.95 (the default: the best setting the adaptive-AFC study found); 0 = off (each stair alone).
 aafc_pool_forgetting:
   type: double
-  default: 0.0
+  default: 0.95
   unit: '-'
   description: 'forgetting per pooled stair of the pooled lambda_min measurement [-] (0: each stair alone)'
   lo: 0.0
@@ -335,11 +335,11 @@ aafc_pool_loud_factor:
 # a fast mode has been measured, each stair grows IN by this factor instead of aafc_step_factor.
 # At most 2: a stair from below lambda_min(M) then ends below 2 lambda_min, still inside the region
 # where the loop contracts (without the margin kappa of aafc_step_factor <= 2 kappa); the
-# correction of a measured mode still grows IN by at most aafc_step_factor. 0 = off (the
-# default: aafc_step_factor; the study's aafc_* sweep specs use 2.0).
+# correction of a measured mode still grows IN by at most aafc_step_factor. 2.0 (the default: the
+# best setting the adaptive-AFC study found); 0 = off (aafc_step_factor).
 aafc_start_step_factor:
   type: double
-  default: 0.0
+  default: 2.0
   unit: '-'
   description: 'growth of the online IN per stair until a fast mode is measured [-] (0: aafc_step_factor; else 1 .. 2)'
   lo: 0.0

@@ -50,10 +50,10 @@ controller:
     aafc_stair_samples: 6
     aafc_backoff: 1.0
     aafc_backoff_release: 1.0
-    aafc_start_stair_samples: 6
-    aafc_pool_forgetting: 0.0
+    aafc_start_stair_samples: 4
+    aafc_pool_forgetting: 0.95
     aafc_pool_loud_factor: 20.0
-    aafc_start_step_factor: 0.0
+    aafc_start_step_factor: 2.0
     aafc_schedule_steps: 0
     aafc_schedule_inertia: 0.6
     setpoint_timeout: 0.5

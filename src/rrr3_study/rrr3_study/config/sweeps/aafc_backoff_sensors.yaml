@@ -5,7 +5,11 @@ name: aafc_backoff_sensors
 base:
   mode: flrac_aafc
   disturbance: harmonic
-  controller_overrides: {aafc_backoff: 0.9, aafc_backoff_release: 1.003}
+  # the back-off on the tuner without its start options (first stairs, pooled measurement and
+  # first growth, on by default): the back-off is the other answer to the same sawtooth
+  controller_overrides: {aafc_backoff: 0.9, aafc_backoff_release: 1.003,
+                         aafc_start_stair_samples: 6, aafc_pool_forgetting: 0.0,
+                         aafc_start_step_factor: 0.0}
 grid:
   controller_overrides.afc_inertia: [0.05, 0.1, 0.6, 0.7, 1.0]
   zip:

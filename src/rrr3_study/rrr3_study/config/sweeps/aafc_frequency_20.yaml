@@ -2,10 +2,6 @@
 # disturbance of 20 N m on joint 1 at 1-200 rad/s, 5 s. 2 x 5 x 6 = 60 runs.
 name: aafc_frequency_20
 base:
-  # the contraction tuner's start options: first stairs, pooled measurement and first growth
-  # (docs/adaptive-afc.md); no effect on the fixed-IN runs
-  controller_overrides: {aafc_start_stair_samples: 4, aafc_pool_forgetting: 0.95,
-                         aafc_start_step_factor: 2.0}
   disturbance: {model: harmonic, joint: 1, amplitude: 20.0, omega: 50.0, phase: 0.0}
 grid:
   mode: [flrac_afc, flrac_aafc]

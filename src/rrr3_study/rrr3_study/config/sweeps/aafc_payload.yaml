@@ -4,10 +4,6 @@
 # aafc_ideal_payload; study: python -m rrr3_study.adaptive_afc_study, docs/adaptive-afc.md).
 name: aafc_payload
 base:
-  # the contraction tuner's start options: first stairs, pooled measurement and first growth
-  # (docs/adaptive-afc.md); no effect on the fixed-IN runs
-  controller_overrides: {aafc_start_stair_samples: 4, aafc_pool_forgetting: 0.95,
-                         aafc_start_step_factor: 2.0}
   disturbance: harmonic
 grid:
   mode: [flrac_afc, flrac_aafc]

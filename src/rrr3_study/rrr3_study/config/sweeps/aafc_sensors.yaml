@@ -3,10 +3,6 @@
 # 2 x 5 x 5 = 50 runs.
 name: aafc_sensors
 base:
-  # the contraction tuner's start options: first stairs, pooled measurement and first growth
-  # (docs/adaptive-afc.md); no effect on the fixed-IN runs
-  controller_overrides: {aafc_start_stair_samples: 4, aafc_pool_forgetting: 0.95,
-                         aafc_start_step_factor: 2.0}
   disturbance: harmonic
 grid:
   mode: [flrac_afc, flrac_aafc]
