@@ -25,14 +25,13 @@ from rrr3_sim.errors import PlantStateError
 from rrr3_study.closed_loop import Trace, run_closed_loop
 from rrr3_study.errors import ScenarioError
 from rrr3_study.scenario import make_scenario
-
-#: the contraction tuner without its start options (first stairs, pooled measurement, first
-#: growth: on by default)
-PLAIN = {"aafc_start_stair_samples": 6, "aafc_pool_forgetting": 0.0, "aafc_start_step_factor": 0.0}
 from rrr3_study.stray_burst import PAPER_BURST
 
 TOL = 1e-12
 MODES = sorted(CONTROLLERS)
+#: the contraction tuner without its start options (first stairs, pooled measurement, first
+#: growth: on by default)
+PLAIN = {"aafc_start_stair_samples": 6, "aafc_pool_forgetting": 0.0, "aafc_start_step_factor": 0.0}
 PINNED = Path(__file__).resolve().parent / "data" / "closed_loop_pinned.npz"
 #: sensor models: finite-difference acceleration; all of them at once (encoder,
 #: velocity by difference, accelerometer with noise and bias, noisy torque)
