@@ -36,7 +36,7 @@ pytestmark = pytest.mark.xdist_group("core_purity")
 SHELL_MODULES = frozenset({"rrr3_common.qos", "rrr3_common.entry_point", "rrr3_common.own_loop",
                            "rrr3_bringup.cell", "rrr3_bringup.sweep",
                            "rrr3_bringup.cell_run", "rrr3_bringup.cell_processes",
-                           "rrr3_recording.recorder"})
+                           "rrr3_recording.recorder", "rrr3_bringup.play"})
 PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
             "rrr3_bringup", "rrr3_examples")
 IMPORT_TIMEOUT_S = 120.0

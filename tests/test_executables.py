@@ -31,7 +31,8 @@ EXTRA_PARAMS = {("rrr3_control", "controller"): (["mode:=rac"], "controller read
 #: Executables that end by themselves (batch jobs, or a node given a finite run above).
 ENDS_BY_ITSELF = {("rrr3_sim", "simulator"), ("rrr3_bringup", "cell"), ("rrr3_bringup", "report"),
                   ("rrr3_bringup", "reproduce"), ("rrr3_bringup", "sweep"),
-                  ("rrr3_recording", "reindex"), ("rrr3_bringup", "cell_processes")}
+                  ("rrr3_recording", "reindex"), ("rrr3_bringup", "cell_processes"),
+                  ("rrr3_bringup", "play")}
 #: One bad value per executable (wrong type or outside its bounds/choices) and the name to be named.
 BAD_PARAMS = {("rrr3_sim", "simulator"): ("dt:=abc", "dt"),
               ("rrr3_control", "trajectory"): ("amplitude:=-1.0", "amplitude"),
@@ -42,7 +43,8 @@ BAD_PARAMS = {("rrr3_sim", "simulator"): ("dt:=abc", "dt"),
               ("rrr3_bringup", "report"): ("smoke_test:=maybe", "smoke_test"),
               ("rrr3_recording", "reindex"): ("smoke_test:=maybe", "smoke_test"),
               ("rrr3_bringup", "reproduce"): ("duration:=abc", "duration"),
-              ("rrr3_bringup", "sweep"): ("workers:=-1", "workers")}
+              ("rrr3_bringup", "sweep"): ("workers:=-1", "workers"),
+              ("rrr3_bringup", "play"): ("rate:=0.0", "rate")}
 #: The executables docs/architecture.md declares: a floor for discovery, not its source.
 REQUIRED = {("rrr3_sim", "simulator"), ("rrr3_control", "trajectory"),
             ("rrr3_control", "controller"),

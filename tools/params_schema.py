@@ -61,6 +61,7 @@ NODES: dict[str, tuple[str, list[Section]]] = {
     "recorder": ("rrr3_recording", [Section("", "rrr3_recording", "recorder")]),
     "report": ("rrr3_bringup", [Section("", "rrr3_bringup", "report")]),
     "reproduce": ("rrr3_bringup", [Section("", "rrr3_bringup", "reproduce")]),
+    "play": ("rrr3_bringup", [Section("", "rrr3_bringup", "play")]),
 }
 #: The graph nodes that get a --params-file (the batch executables run a job with their defaults).
 PARAMS_FILE_NODES = ("simulator", "controller", "trajectory")
