@@ -222,10 +222,10 @@ class PlayerNode(Node):
         """The player's publishers (played topics and /clock), e.g. for a recorder's readiness."""
         return list(self.publishers_by_topic.values())
 
-    def _tick(self, offset_ns: int) -> None:
+    def _tick(self, t: int) -> None:
+        """Publish /clock at bag time ``t`` [ns] (with ``clock``)."""
         if self._clock_pub is None:
             return
-        t = self.playback.bag_time(offset_ns)
         self._clock_msg.clock.sec, self._clock_msg.clock.nanosec = divmod(t, 1_000_000_000)
         self._clock_pub.publish(self._clock_msg)
         self.ticks += 1
@@ -245,7 +245,7 @@ class PlayerNode(Node):
             if due > elapsed:
                 return due
             if tick_first:
-                self._tick(self._next_tick)
+                self._tick(self.playback.bag_time(self._next_tick))
                 self._next_tick += self._period_ns
                 continue
             assert nxt is not None
@@ -253,12 +253,12 @@ class PlayerNode(Node):
             self.published += 1
             self._next = next(self._events, None)
             if self._next is None:
-                self._finish(nxt.offset_ns)
+                self._finish(nxt.bag_ns)
         return -1
 
-    def _finish(self, last_offset_ns: int) -> None:
+    def _finish(self, last_bag_ns: int) -> None:
         """The last message is out: a last clock tick at its bag time, the progress line ends."""
-        self._tick(last_offset_ns)
+        self._tick(last_bag_ns)
         self.done = True
         self.show_progress(force=True)
         if self._progress is not None:

@@ -191,6 +191,7 @@ class Playback:
             raise BagReadError(f"playback: {self.path} is not a rosbag2 bag (no such directory, "
                                "or no metadata.yaml: `ros2 run rrr3_recording reindex` rebuilds "
                                "the metadata of an interrupted recording)")
+        self._reader: Any = None
         try:
             self._reader = AnyReader([self.path], default_typestore=fallback_typestore())
             self._reader.open()

@@ -7,6 +7,7 @@ Bags are written here with rosbags (MCAP and sqlite3), no ROS graph."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pytest
 from rosbags.interfaces import (
@@ -61,7 +62,8 @@ def _bag(path: Path, storage: str = "mcap") -> Path:
 
 
 def _text(data: bytes) -> str:
-    return STORE.deserialize_cdr(data, STRING.__msgtype__).data
+    msg: Any = STORE.deserialize_cdr(data, STRING.__msgtype__)
+    return str(msg.data)
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
