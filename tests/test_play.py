@@ -27,7 +27,6 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from rrr3_bringup.cell import run_cell
-from rrr3_bringup.errors import CellError
 from rrr3_bringup.play import CLOCK_TOPIC, PlayerNode, _argument
 from rrr3_bringup.report import open_run, run_report_metrics
 from rrr3_recording.bag_io import ROSBAG2_VERSION, fallback_typestore, read_messages
@@ -37,23 +36,17 @@ from rrr3_study.scenario import resolve
 
 DURATION = 0.1
 REPLAY_BOUND_S = 60.0
+COMPILE_BOUND_S = 300.0
 
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory) -> Path:
-    """A recorded lockstep run of the demo scenario (every cell topic). The one-process cell
-    sometimes stalls at step 0 under load (seen here: no first step within 60 s in 2 of 4 runs
-    at load average 5); that is not what these tests are about, so a stalled start is retried
-    once, with a shorter bound."""
+    """A recorded lockstep run of the demo scenario (every cell topic). The bound is generous:
+    after a build the control laws' kernels compile first (numba, up to a minute on a loaded
+    machine), inside the cell's wall-time bound."""
     scenario = resolve("demo", duration=DURATION, name="play_original")
-    try:
-        res = run_cell(scenario, output_dir=tmp_path_factory.mktemp("play_original"),
-                       record=True, wall_timeout=30.0)
-    except CellError as exc:
-        if "at step 0" not in str(exc):
-            raise
-        res = run_cell(scenario, output_dir=tmp_path_factory.mktemp("play_original"),
-                       record=True, wall_timeout=30.0)
+    res = run_cell(scenario, output_dir=tmp_path_factory.mktemp("play_original"), record=True,
+                   wall_timeout=COMPILE_BOUND_S)
     assert res.bag is not None and res.steps == round(DURATION / 1e-3)
     return Path(res.bag)
 
@@ -118,6 +111,14 @@ def _stamps(bag: Path) -> dict[str, list[int]]:
     return out
 
 
+def _rate(bag: Path, least: float, longest_s: float) -> float:
+    """At least ``least``, and fast enough for the replay to last at most ``longest_s`` [s
+    wall] (a recording made while the kernels compiled spans tens of seconds of waiting)."""
+    with AnyReader([bag]) as reader:
+        span = (reader.end_time - reader.start_time) / 1e9
+    return max(least, span / longest_s)
+
+
 def _payloads(raw: dict[str, list[tuple[int, bytes]]]) -> dict[str, list[bytes]]:
     return {t: [d for _, d in v] for t, v in raw.items()}
 
@@ -125,7 +126,7 @@ def _payloads(raw: dict[str, list[tuple[int, bytes]]]) -> dict[str, list[bytes]]
 def test_a_replay_recorded_again_equals_the_original(recorded, tmp_path, ctx):
     """clock:=false: every topic (the recorded /clock too) republished byte for byte, in order;
     the report's metrics.json content of the replayed bag is the original's."""
-    rate = 2.0
+    rate = _rate(recorded, 2.0, 1.0)
     player, t_sys0 = _replay(recorded, tmp_path / "replay", ctx, clock=False, rate=rate)
     original, replay = _raw(recorded), _raw(tmp_path / "replay")
     assert player.published == sum(len(v) for v in original.values())
@@ -152,13 +153,13 @@ def test_a_replay_recorded_again_equals_the_original(recorded, tmp_path, ctx):
     assert json.dumps(m_b, sort_keys=True) == json.dumps(m_a, sort_keys=True)
     late.sort()
     print(f"replayed {player.published} messages on {len(original)} topics, a recorded span of "
-          f"{span:.3f} s at rate {rate:g}; received after their due time by {late[0]:.4f} s "
+          f"{span:.3f} s at rate {rate:.3g}; received after their due time by {late[0]:.4f} s "
           f"(least), {late[len(late) // 2]:.4f} s (median), {late[-1]:.4f} s (most)")
 
 
 def test_with_clock_the_bag_time_is_published_and_the_rest_is_unchanged(recorded, tmp_path,
                                                                          ctx):
-    rate = 4.0
+    rate = _rate(recorded, 4.0, 0.5)
     progress = io.StringIO()
     player, _ = _replay(recorded, tmp_path / "replay", ctx, clock=True, rate=rate,
                             clock_rate=200.0, progress=progress)
@@ -176,7 +177,8 @@ def test_with_clock_the_bag_time_is_published_and_the_rest_is_unchanged(recorded
     assert all(b >= a for a, b in zip(clock, clock[1:], strict=False))
     # a tick every 1/clock_rate wall s: rate/clock_rate of bag time apart, the last one excepted
     steps = {b - a for a, b in zip(clock[:-1], clock[1:-1], strict=False)}
-    assert steps <= {round(rate * 1e9 / 200.0)}
+    period = round(1e9 / 200.0)
+    assert steps and all(abs(d - period * rate) <= 1 for d in steps), steps
     text = progress.getvalue()
     assert "[play]" in text and text.endswith("\n")
     assert f"{player.published} messages" in text.rsplit("\r", 1)[-1]

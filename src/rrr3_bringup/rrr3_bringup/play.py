@@ -205,7 +205,8 @@ class PlayerNode(Node):
                  f"rate {pb.rate:g}{', looping' if pb.loop else ''}"
                  f"{', with /clock' if self.with_clock else ''}{dropped}")
         for name, info in pb.topics.items():
-            log.info(f"  {name} ({info.msgtype}, {info.count} messages): {info.qos.describe()}"
+            n = f"{info.count} message{'' if info.count == 1 else 's'}"
+            log.info(f"  {name} ({info.msgtype}, {n}): {info.qos.describe()}"
                      + (" (adapted from differing recorded profiles)"
                         if info.qos.adapted and info.count else ""))
 
