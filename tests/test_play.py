@@ -208,6 +208,8 @@ def test_a_bag_that_cannot_be_played_is_refused_before_any_publisher(tmp_path, c
         assert probe.count_publishers("/fine") == 0
         with pytest.raises(BagReadError, match=r"\['/nope'\] not in"):
             PlayerNode(recorded, topics=["/nope"], context=ctx, use_global_arguments=False)
+        with pytest.raises(BagReadError, match="clock:=false plays the recorded /clock"):
+            PlayerNode(recorded, topics=["clock"], context=ctx, use_global_arguments=False)
         with pytest.raises(BagReadError, match="not a rosbag2 bag"):
             PlayerNode(tmp_path / "missing", context=ctx, use_global_arguments=False)
         assert probe.count_publishers("/setpoint") == 0

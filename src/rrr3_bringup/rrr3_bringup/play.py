@@ -21,8 +21,9 @@ one, is then not played (two clocks would make time jump; ``clock:=false`` plays
 topic: for the cell's bags that is the simulation time the header stamps use).
 
 Checked before anything is published (exit 2, ``refused to start: ...``, nothing half-done): the
-bag exists and is readable, every topic named is in it, every type is installed (its Python
-message class) and, when the bag records a type hash, equals the installed type's.
+bag exists and is readable, every topic named is in it (and is not /clock with ``clock``), every
+type is installed (its Python message class) and, when the bag records a type hash, equals the
+installed type's.
 Runs until the last message is published (then waits, bounded, for reliable readers to
 acknowledge it, and exits 0), or, with ``loop``, until stopped; SIGINT/SIGTERM exit 0 at any
 moment (rrr3_common.entry_point.run_node). On a terminal (stderr a tty) one progress line is
@@ -55,7 +56,7 @@ from rrr3_common.params import NodeParameters, load_node_settings
 from rrr3_common.qos import wait_for_acks_on_exit
 from rrr3_recording.bag_io import message_class, type_description_hash
 from rrr3_recording.errors import BagReadError, RecordingError
-from rrr3_recording.playback import Due, Playback, QosSpec, write_tiny_bag
+from rrr3_recording.playback import Due, Playback, QosSpec, normalise_topic, write_tiny_bag
 
 __all__ = ["PlayerNode", "qos_profile", "CLOCK_TOPIC", "CLOCK_QOS", "main"]
 
@@ -161,6 +162,9 @@ class PlayerNode(Node):
         self.settings = dict(s)
         self.with_clock = bool(s["clock"])
         topics = [t for t in (s["topics"] or ()) if t]
+        if self.with_clock and CLOCK_TOPIC in {normalise_topic(t) for t in topics}:
+            raise BagReadError("play: topics names /clock, which clock:=true publishes itself "
+                               "(the bag time); -p clock:=false plays the recorded /clock")
         pb = self._playback = Playback(s["bag"], topics, float(s["start_offset"]),
                                        float(s["rate"]), bool(s["loop"]),
                                        exclude=[CLOCK_TOPIC] if self.with_clock else [])
