@@ -199,7 +199,24 @@ def _foreign_bag(path: Path) -> Path:
     return path
 
 
+def _other_definition_bag(path: Path) -> Path:
+    """A std_msgs/String topic recorded from another definition of the type (one field more):
+    its definition and type hash agree with each other, not with the installed type."""
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg("string data\nint32 extra\n", "std_msgs/msg/String"))
+    string = store.types["std_msgs/msg/String"]
+    w = Writer(path, version=ROSBAG2_VERSION, storage_plugin=StoragePlugin.MCAP)
+    w.open()
+    c = w.add_connection("/other", string.__msgtype__, typestore=store)
+    w.write(c, 1, store.serialize_cdr(string(data="x", extra=1), string.__msgtype__))
+    w.close()
+    return path
+
+
 def test_a_bag_that_cannot_be_played_is_refused_before_any_publisher(tmp_path, ctx, recorded):
+    with pytest.raises(BagReadError, match="of another definition"):
+        PlayerNode(_other_definition_bag(tmp_path / "other"), context=ctx,
+                   use_global_arguments=False)
     bag = _foreign_bag(tmp_path / "foreign")
     probe = rclpy.create_node("play_probe", context=ctx)
     try:

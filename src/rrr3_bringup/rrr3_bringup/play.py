@@ -172,7 +172,10 @@ class PlayerNode(Node):
         for name, info in pb.topics.items():    # every check before the first publisher
             classes[name] = message_class(info.msgtype)
             if info.type_hash.startswith("RIHS01_"):
-                installed = type_description_hash(info.msgtype)
+                try:
+                    installed = type_description_hash(info.msgtype)
+                except BagReadError:     # no installed type description: nothing to compare
+                    installed = info.type_hash
                 if installed != info.type_hash:
                     raise BagReadError(f"play: {name} was recorded as {info.msgtype} of another "
                                        f"definition (type hash {info.type_hash}, installed "
