@@ -41,10 +41,10 @@ BAD_PARAMS = {("rrr3_sim", "simulator"): ("dt:=abc", "dt"),
               ("rrr3_bringup", "cell_processes"): ("stop_timeout:=0.0", "stop_timeout"),
               ("rrr3_recording", "recorder"): ("storage:=zip", "storage"),
               ("rrr3_bringup", "report"): ("smoke_test:=maybe", "smoke_test"),
+              ("rrr3_bringup", "play"): ("rate:=0.0", "rate"),
               ("rrr3_recording", "reindex"): ("smoke_test:=maybe", "smoke_test"),
               ("rrr3_bringup", "reproduce"): ("duration:=abc", "duration"),
-              ("rrr3_bringup", "sweep"): ("workers:=-1", "workers"),
-              ("rrr3_bringup", "play"): ("rate:=0.0", "rate")}
+              ("rrr3_bringup", "sweep"): ("workers:=-1", "workers")}
 #: The executables docs/architecture.md declares: a floor for discovery, not its source.
 REQUIRED = {("rrr3_sim", "simulator"), ("rrr3_control", "trajectory"),
             ("rrr3_control", "controller"),

@@ -59,9 +59,9 @@ NODES: dict[str, tuple[str, list[Section]]] = {
                                     Section("", "rrr3_control", "trajectory_node")]),
     "cell": ("rrr3_bringup", [Section("", "rrr3_bringup", "cell")]),
     "recorder": ("rrr3_recording", [Section("", "rrr3_recording", "recorder")]),
+    "play": ("rrr3_bringup", [Section("", "rrr3_bringup", "play")]),
     "report": ("rrr3_bringup", [Section("", "rrr3_bringup", "report")]),
     "reproduce": ("rrr3_bringup", [Section("", "rrr3_bringup", "reproduce")]),
-    "play": ("rrr3_bringup", [Section("", "rrr3_bringup", "play")]),
 }
 #: The graph nodes that get a --params-file (the batch executables run a job with their defaults).
 PARAMS_FILE_NODES = ("simulator", "controller", "trajectory")

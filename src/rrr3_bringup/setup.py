@@ -45,10 +45,10 @@ setup(
         'console_scripts': [
             'cell = rrr3_bringup.cell:main',
             'cell_processes = rrr3_bringup.cell_processes:main',
-            'play = rrr3_bringup.play:main',
             'report = rrr3_bringup.report:main',
             'reproduce = rrr3_bringup.reproduce:main',
             'sweep = rrr3_bringup.sweep:main',
+            'play = rrr3_bringup.play:main',
         ],
     },
 )
