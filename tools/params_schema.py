@@ -59,6 +59,7 @@ NODES: dict[str, tuple[str, list[Section]]] = {
                                     Section("", "rrr3_control", "trajectory_node")]),
     "cell": ("rrr3_bringup", [Section("", "rrr3_bringup", "cell")]),
     "recorder": ("rrr3_recording", [Section("", "rrr3_recording", "recorder")]),
+    "play": ("rrr3_bringup", [Section("", "rrr3_bringup", "play")]),
     "report": ("rrr3_bringup", [Section("", "rrr3_bringup", "report")]),
     "reproduce": ("rrr3_bringup", [Section("", "rrr3_bringup", "reproduce")]),
     "compare": ("rrr3_bringup", [Section("", "rrr3_bringup", "compare")]),

@@ -49,6 +49,7 @@ setup(
             'report = rrr3_bringup.report:main',
             'reproduce = rrr3_bringup.reproduce:main',
             'sweep = rrr3_bringup.sweep:main',
+            'play = rrr3_bringup.play:main',
         ],
     },
 )
