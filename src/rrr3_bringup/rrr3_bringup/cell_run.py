@@ -11,7 +11,10 @@ wall-clock deadline), and returns a
 ``CellResult``: the run as a ``closed_loop.Trace`` (from the nodes' in-memory histories: ground
 truth from the simulator, commands and estimates from the controller) and its metrics.
 The graph nodes are made with ``use_global_arguments=False``: the scenario, not stray
-command-line parameters, defines them. This module imports no other executable's module (the
+command-line parameters, defines them. ``controller_node`` puts a node of one's own (any rclpy
+node that answers the samples with TorqueCommands) in the controller's place; the trace then
+has the simulator's side only (the applied torque as the command, the path's own desired
+motion, no estimates) and ``controller`` names the node. This module imports no other executable's module (the
 ``cell`` executable, rrr3_bringup.cell, and ``report`` import it, not the other way round).
 """
 
@@ -27,6 +30,7 @@ import numpy as np
 import rclpy
 from rclpy.duration import Duration
 from rclpy.executors import Executor, SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rrr3_common.params import load_node_settings
@@ -94,6 +98,8 @@ class CellGraph:
     stop: Callable[[], bool] = lambda: False
     #: the divergence stop (the scenario's divergence_overrides), fed after every spin
     watch: DivergenceWatch | None = None
+    #: nodes['controller'] is a node of one's own (run_cell's controller_node), no ControllerNode
+    foreign: bool = False
 
     @property
     def simulator(self) -> SimulatorNode:
@@ -153,19 +159,40 @@ def new_graph(scenario: ResolvedScenario, params: dict[str, list[Parameter]],
                      watch=watch)
 
 
-def build_nodes(g: CellGraph, overwrite: bool = False) -> None:
+def build_nodes(g: CellGraph, overwrite: bool = False,
+                controller_node: Callable[..., Node] | None = None) -> None:
     """Step 1: the trajectory, the controller and (``g.bag``: a bag directory) the recorder,
     added to the executor. The recorder comes after the trajectory, so that it subscribes
     /setpoint transient local (rosbag2's QoS adaptation) and gets the start window published
-    before it existed. The simulator is not made yet (``wait_ready``)."""
+    before it existed. The simulator is not made yet (``wait_ready``). controller_node: the
+    controller is ``controller_node(context=g.context)`` instead of a ControllerNode (CellError
+    unless that returns an rclpy Node of the graph's context)."""
     common: dict[str, Any] = dict(context=g.context, use_global_arguments=False)
     g.nodes["trajectory"] = TrajectoryNode(parameter_overrides=g.params["trajectory"], **common)
-    g.nodes["controller"] = ControllerNode(keep_history=True,
-                                           parameter_overrides=g.params["controller"], **common)
+    if controller_node is None:
+        g.nodes["controller"] = ControllerNode(keep_history=True,
+                                               parameter_overrides=g.params["controller"],
+                                               **common)
+    else:
+        g.nodes["controller"] = _own_controller(controller_node, g.context)
+        g.foreign = True
     if g.bag is not None:
         g.recorder = g.nodes["recorder"] = RecorderNode(g.bag, overwrite=overwrite, **common)
     for node in g.nodes.values():
         g.executor.add_node(node)
+
+
+def _own_controller(make: Callable[..., Node], context: rclpy.Context) -> Node:
+    """``make(context=context)``, checked: an rclpy Node of ``context``."""
+    node = make(context=context)
+    if not isinstance(node, Node):
+        raise CellError(f"cell: controller_node must return an rclpy Node, got "
+                        f"{type(node).__name__}")
+    if node.context is not context:
+        node.destroy_node()
+        raise CellError("cell: the controller node must be made in the context it is given "
+                        "(Node(..., context=context))")
+    return node
 
 
 def wait_ready(g: CellGraph) -> None:
@@ -220,9 +247,8 @@ def run(g: CellGraph, on_step: Callable[[dict[str, Any], Executor], None] | None
 
 def _diverged(g: CellGraph) -> bool:
     """The watch fed with the steps made so far; True once it flagged one."""
-    ctl = g.nodes["controller"]
-    return g.watch is not None and bool(g.watch.check(g.simulator.history_rows(),
-                                                      ctl.history_rows()))
+    rows = {} if g.foreign else g.nodes["controller"].history_rows()
+    return g.watch is not None and bool(g.watch.check(g.simulator.history_rows(), rows))
 
 
 def drain(g: CellGraph) -> None:
@@ -249,15 +275,19 @@ def report(g: CellGraph, wall: float, timing: str) -> CellResult:
     """Step 5: the run's trace from the nodes' histories (ending at the diverged step when the
     watch flagged one), its metrics (with the scenario's divergence criterion) and counters."""
     sim, ctl = g.simulator, g.nodes["controller"]
-    trace = trace_from_histories(sim.history(), ctl.history(), g.scenario.trajectory,
-                                 ctl.controller.mode)
+    if g.foreign:
+        mode = f"node:{ctl.get_fully_qualified_name()}"
+        history: dict[str, np.ndarray] = {}
+    else:
+        mode, history = ctl.controller.mode, ctl.history()
+    trace = trace_from_histories(sim.history(), history, g.scenario.trajectory, mode)
     criterion = None
     if g.watch is not None:
         criterion = g.watch.criterion
         if g.watch.stop_step is not None:
             trace = truncate_trace(trace, g.watch.stop_step + 1)
     metrics = compute_metrics(trace, afc=is_afc_mode(trace.mode), criterion=criterion)
-    law = ctl.controller
+    law = None if g.foreign else ctl.controller
     if isinstance(law, PluginController):  # a plug-in law: its boundary's verdict, as ROS-free
         metrics["law_faults"], metrics["law_fault"] = int(law.law_faults), law.first_law_fault
     steps = len(trace.t)
@@ -267,12 +297,15 @@ def report(g: CellGraph, wall: float, timing: str) -> CellResult:
               "resends": sim.resends, "watchdog_tripped": sim.watchdog_tripped,
               "diverged": bool(metrics["diverged"]),
               "diverged_reason": metrics["diverged_reason"]}
-    ctl_info = {"samples": ctl.samples, "stale_samples": ctl.stale_samples,
-                "rejected_inputs": ctl.controller.rejected_inputs, "law_faults": ctl.law_faults,
-                "mode": ctl.controller.mode}
+    if g.foreign:
+        ctl_info: dict[str, Any] = {"node": ctl.get_fully_qualified_name(), "mode": mode}
+    else:
+        ctl_info = {"samples": ctl.samples, "stale_samples": ctl.stale_samples,
+                    "rejected_inputs": ctl.controller.rejected_inputs,
+                    "law_faults": ctl.law_faults, "mode": ctl.controller.mode}
     rtf = steps * sim.dt / wall if wall > 0 else float("inf")
     return CellResult(g.scenario.scenario, trace, metrics, steps, wall, rtf, status, ctl_info,
-                      g.bag, timing, ctl.history())
+                      g.bag, timing, history)
 
 
 def _close(g: CellGraph) -> None:
@@ -293,7 +326,9 @@ def run_cell(scenario: ScenarioSource, *, timing: str = "lockstep",
              trajectory_parameters: Mapping[str, Any] | None = None,
              on_step: Callable[[dict[str, Any], Executor], None] | None = None,
              context_args: list[str] | None = None,
-             stop: Callable[[], bool] | None = None) -> CellResult:
+             stop: Callable[[], bool] | None = None,
+             controller_node: Callable[..., Node] | None = None,
+             domain_id: int | None = None) -> CellResult:
     """Run ``scenario`` (a ResolvedScenario, or what rrr3_study.scenario.resolve takes: a
     Scenario, a packaged name or a YAML path, resolved once here) through the ROS graph in one
     process.
@@ -306,7 +341,11 @@ def run_cell(scenario: ScenarioSource, *, timing: str = "lockstep",
     spin_once (tests: run-time parameter changes, faults); context_args: rclpy.init arguments of
     the private context; stop(): a stop request (rrr3_common.entry_point.StopRequest), polled
     between two spins: the run ends with CellInterrupted (the nodes torn down, an open bag
-    finalised). Raises CellError when the run did not finish.
+    finalised); controller_node: a callable (a Node subclass, a lambda) called as
+    ``controller_node(context=ctx)`` that returns the controller, an rclpy Node made in ``ctx``,
+    in place of the ControllerNode (the module docstring: what the trace then holds); domain_id:
+    the private context's DDS domain (None: ROS_DOMAIN_ID's). Raises CellError when the run did
+    not finish.
     """
     scenario = resolve(scenario)
     if executor not in EXECUTORS:
@@ -316,13 +355,13 @@ def run_cell(scenario: ScenarioSource, *, timing: str = "lockstep",
     bag = str(Path(output_dir) / "bag") if record and output_dir else None
     limit = wall_timeout if wall_timeout else 60.0 + 30.0 * scenario.duration
     ctx = rclpy.Context()
-    rclpy.init(context=ctx, args=context_args)
+    rclpy.init(context=ctx, args=context_args, domain_id=domain_id)
     g: CellGraph | None = None
     try:
         g = new_graph(scenario, params, ctx, executor, bag, limit)
         if stop is not None:
             g.stop = stop
-        build_nodes(g, overwrite)
+        build_nodes(g, overwrite, controller_node)
         wait_ready(g)
         wall = run(g, on_step)
         drain(g)
