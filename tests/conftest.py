@@ -56,7 +56,7 @@ os.environ.setdefault("PYTHONUNBUFFERED", "1")
 
 #: The Python packages of this repository (src/), in dependency order.
 PY_PACKAGES = ("rrr3_model", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
-               "rrr3_bringup", "rrr3_examples")
+               "rrr3_bringup", "rrr3_examples", "rrr3_testing")
 
 
 def workspace_package_names() -> list[str]:

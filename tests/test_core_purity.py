@@ -36,9 +36,9 @@ pytestmark = pytest.mark.xdist_group("core_purity")
 SHELL_MODULES = frozenset({"rrr3_common.qos", "rrr3_common.entry_point", "rrr3_common.own_loop",
                            "rrr3_bringup.cell", "rrr3_bringup.sweep",
                            "rrr3_bringup.cell_run", "rrr3_bringup.cell_processes",
-                           "rrr3_recording.recorder"})
+                           "rrr3_recording.recorder", "rrr3_testing.in_process"})
 PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
-            "rrr3_bringup", "rrr3_examples")
+            "rrr3_bringup", "rrr3_examples", "rrr3_testing")
 IMPORT_TIMEOUT_S = 120.0
 
 #: What the probe server imports before it forks the probes: third-party packages that the

@@ -162,7 +162,8 @@ def test_imports_inside_functions_count(tmp_path):
 #: stamps); the ROS-free packages below never import it (ROS_FREE; tests/test_ros_free.py runs
 #: them where ROS cannot be imported).
 LAYERS = (("rrr3_model",), ("rrr3_common",), ("rrr3_sim", "rrr3_control"),
-          ("rrr3_study", "rrr3_examples"), ("rrr3_recording",), ("rrr3_bringup",))
+          ("rrr3_study", "rrr3_examples"), ("rrr3_recording",), ("rrr3_bringup",),
+          ("rrr3_testing",))
 ROS_FREE = {"rrr3_model", "rrr3_study"}
 
 

@@ -16,6 +16,7 @@
   <test_depend>rrr3_bringup</test_depend>
   <test_depend>rrr3_model</test_depend>
   <test_depend>rrr3_study</test_depend>
+  <test_depend>rrr3_testing</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -14,8 +14,9 @@ The graph nodes are made with ``use_global_arguments=False``: the scenario, not 
 command-line parameters, defines them. ``controller_node`` puts a node of one's own (any rclpy
 node that answers the samples with TorqueCommands) in the controller's place; the trace then
 has the simulator's side only (the applied torque as the command, the path's own desired
-motion, no estimates) and ``controller`` names the node. This module imports no other executable's module (the
-``cell`` executable, rrr3_bringup.cell, and ``report`` import it, not the other way round).
+motion, no estimates) and ``controller`` names the node. This module imports no other
+executable's module (the ``cell`` executable, rrr3_bringup.cell, and ``report`` import it, not
+the other way round).
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ from __future__ import annotations
 from importlib import import_module
 from typing import Any
 
-__all__ = ["CellResult", "private_domain", "run_cell_in_process"]
+__all__ = ["CellError", "CellResult", "private_domain", "run_cell_in_process"]
 
 
 def __getattr__(name: str) -> Any:
