@@ -10,12 +10,17 @@
   <buildtool_depend>ament_python</buildtool_depend>
 
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>rrr3_bringup</exec_depend>
+  <exec_depend>rrr3_msgs</exec_depend>
+  <exec_depend>rrr3_model</exec_depend>
+  <exec_depend>rrr3_common</exec_depend>
+  <exec_depend>rrr3_sim</exec_depend>
+  <exec_depend>rrr3_control</exec_depend>
   <exec_depend>rrr3_study</exec_depend>
+  <exec_depend>rrr3_recording</exec_depend>
+  <exec_depend>rrr3_bringup</exec_depend>
   <exec_depend>python3-pytest</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>rrr3_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
