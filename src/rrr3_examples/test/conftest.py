@@ -1,6 +1,7 @@
-"""Set-up of the rrr3_examples tests: their in-process graphs run on a DDS domain of their own
-(unless the caller, tools/run_tests.sh, chose one: rrr3_bringup.isolation), and the fixture
-``register_plugin`` adds a controller plug-in at run time."""
+"""Set-up of the rrr3_examples tests: their in-process nodes run on a DDS domain of their own
+(unless the caller, tools/run_tests.sh, chose one: rrr3_bringup.isolation; the cell runs of the
+fixture ``rrr3_cell``, from the rrr3_testing pytest plugin, take one of their own), and the
+fixture ``register_plugin`` adds a controller plug-in at run time."""
 
 from __future__ import annotations
 

@@ -112,6 +112,10 @@ def run_cell_in_process(scenario: ScenarioSource | None = None, *, mode: str | N
     (docs/nodes.md). Raises CellError when the run did not finish (a controller that stopped
     answering: the simulator's command_timeout), ScenarioError for a bad scenario key.
     """
+    if isinstance(controller_node, Node):
+        raise CellError("run_cell_in_process: controller_node takes what makes the node (its class "
+                        "or a function of context), not a node: the node must be made in the "
+                        "run's private context, which exists only during the run")
     if controller_node is not None and mode is not None:
         raise CellError("run_cell_in_process: mode selects the law of the cell's controller node "
                         "and controller_node replaces that node: give one of them")

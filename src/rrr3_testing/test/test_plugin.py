@@ -86,11 +86,15 @@ def test_what_cannot_run_is_refused(rrr3_cell, rrr3_domain):
         rrr3_cell(controller_node=lambda context: 3, duration=0.01)  # noqa: ARG005
     other = rclpy.Context()
     rclpy.init(context=other, domain_id=rrr3_domain)
+    made_before = Node("made_before", context=other)
     try:
+        with pytest.raises(CellError, match="not a node: the node must be made in the run's"):
+            rrr3_cell(controller_node=made_before, duration=0.01)
         with pytest.raises(CellError, match="made in the context it is given"):
-            rrr3_cell(controller_node=lambda context: Node("elsewhere", context=other),  # noqa: ARG005
-                      duration=0.01)
+            rrr3_cell(controller_node=lambda context: Node("elsewhere",  # noqa: ARG005
+                                                           context=other), duration=0.01)
     finally:
+        made_before.destroy_node()
         rclpy.try_shutdown(context=other)
     assert rrr3_cell.runs == []
 
