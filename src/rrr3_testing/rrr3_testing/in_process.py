@@ -18,7 +18,8 @@ The context takes a DDS domain of this process's own (``private_domain``): a run
 graph on the machine, whatever ``ROS_DOMAIN_ID`` says, and no other graph sees it. Every wait is
 bounded: the run is a ``CellError`` beyond ``wall_timeout`` (default 60 s + 30 x duration),
 and the simulator stops with an error after ``command_timeout`` (simulator parameter, 5 s wall)
-without an answer.
+without an answer. The compiled kernels of a mode are loaded (after a build: compiled, up to a
+minute) before the first run of that mode in the process, outside its wall-clock bound.
 """
 
 from __future__ import annotations
@@ -33,13 +34,15 @@ from rclpy.node import Node
 from rrr3_bringup import cell_run
 from rrr3_bringup.errors import CellError
 from rrr3_bringup.isolation import isolate
-from rrr3_study.closed_loop import Trace
-from rrr3_study.scenario import ScenarioSource, resolve
+from rrr3_study.closed_loop import Trace, run_closed_loop
+from rrr3_study.scenario import ResolvedScenario, ScenarioSource, resolve
 
 __all__ = ["CellResult", "CellError", "private_domain", "run_cell_in_process"]
 
 #: The domain of this process's runs, once taken (``private_domain``).
 _DOMAIN: list[int] = []
+#: The modes whose kernels this process has loaded (``_load_kernels``).
+_LOADED: set[str] = set()
 
 
 def private_domain() -> int:
@@ -53,6 +56,15 @@ def private_domain() -> int:
         os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         _DOMAIN.append(isolate(environ={}).domain_id)
     return _DOMAIN[0]
+
+
+def _load_kernels(rs: ResolvedScenario) -> None:
+    """The compiled kernels of the run's plant and law in memory before the run's wall clock
+    starts: five steps of the same scenario through the ROS-free loop on the reference engine
+    (the classes the nodes run, calling the same kernels), once per mode and process."""
+    if rs.scenario.mode not in _LOADED:
+        run_closed_loop(resolve(rs, duration=5 * rs.dt), engine="reference")
+        _LOADED.add(rs.scenario.mode)
 
 
 @dataclass(frozen=True)
@@ -127,6 +139,7 @@ def run_cell_in_process(scenario: ScenarioSource | None = None, *, mode: str | N
         changes["disturbance"] = disturbance
     resolved = resolve({} if scenario is None else scenario, **changes)
     domain = private_domain() if domain_id is None else int(domain_id)
+    _load_kernels(resolved)
     res = cell_run.run_cell(resolved, timing=timing,
                             wall_timeout=wall_timeout, simulator_parameters=simulator_parameters,
                             controller_parameters=controller_parameters,
