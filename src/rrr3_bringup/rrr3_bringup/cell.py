@@ -90,7 +90,8 @@ def _job(p: dict[str, Any], _own: list[str], logger, stop: StopRequest | None = 
         result = run_cell(scenario, timing=p["timing"], executor=p["executor"], output_dir=out,
                           record=bool(p["record"]) and out is not None,
                           overwrite=bool(p["overwrite"]), wall_timeout=p["wall_timeout"] or None,
-                          stop=stop)
+                          stop=stop, simulator_parameters={  # the live view (rrr3_sim.live_view)
+                              k: p[k] for k in ("foxglove_port", "foxglove_rate_hz")})
         print(format_table([result]), flush=True)
         print(f"{result.steps} steps in {result.wall_s:.2f} s wall (real-time factor "
               f"{result.rtf:.2f}); simulator {result.simulator_status}; controller "

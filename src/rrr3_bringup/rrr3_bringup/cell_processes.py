@@ -499,7 +499,9 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
     bag = str(folder / BAG_DIR) if record else ""
     summary = folder / SUMMARY_FILE
     values = process_parameter_values(scenario, p["timing"], bag=bag,
-                                      overwrite=bool(p["overwrite"]), summary_path=str(summary))
+                                      overwrite=bool(p["overwrite"]), summary_path=str(summary),
+                                      simulator={k: p[k] for k in  # the live view
+                                                 ("foxglove_port", "foxglove_rate_hz")})
     if keep:  # nothing is started, and nothing written, over a previous run's results
         found = previous_run(folder, record)
         if found and not p["overwrite"]:

@@ -8,7 +8,10 @@ decimated), ``simulator/status`` (decimated, and on every event); standard types
 (rrr3_sim.standard_outputs, rates in simulation time): ``robot_markers`` and ``platform/pose``
 (``marker_rate``), ``diagnostics`` (``diagnostics_rate``, and when the run ends);
 ``robot_description`` (std_msgs/String, the URDF of rrr3_model.urdf, transient local, once at
-start; ``publish_robot_description``). Subscribes, by
+start; ``publish_robot_description``). With ``foxglove_port`` > 0 the live view
+(rrr3_sim.live_view: a Foxglove WebSocket server of its own threads) gets the sensors of every
+step, samples them at ``foxglove_rate_hz``, the diagnostics and the trajectory's viewer pose
+(``setpoint/pose``, subscribed only then). Subscribes, by
 ``command_interface``, ``actuators/command`` (rrr3_msgs/TorqueCommand; ``step`` and ``session``
 echo the sample it answers; the default), ``forward_command_topic`` (std_msgs/Float64MultiArray
 as a forward_command_controller publishes it: answers the step awaiting a command) or
@@ -95,6 +98,7 @@ from rrr3_common.qos import (
     wait_for_acks_on_exit,
 )
 from rrr3_common.stamps import decimation, msg_stamp_ns, set_stamp, stamp_ns
+from rrr3_common.visualization import Trail, path_marker
 from rrr3_model.errors import ModelError
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_model.urdf import JOINT_NAMES as URDF_JOINT_NAMES
@@ -112,6 +116,7 @@ from .counters import CommandCounters
 from .disturbance import disturbance_parameters, flat_disturbance_config
 from .errors import PlantConfigError, SimError
 from .intruder_verdict import UNNAMED_CHECKS, IntruderVerdict, Writer
+from .live_view import LiveView, planar_angle
 from .log_throttle import LogThrottle
 from .plant import Plant, PlantConfig, load_plant_config, plant_schema, warm_up
 from .realtime_hold import RealtimeHold
@@ -178,11 +183,13 @@ class _Writers:
     of CPU is repaired from them: rrr3_common.qos); the viewers' writers are GRAPH_QOS.
 
     node: the SimulatorNode; report: its ``RunReport`` (status and diagnostics values); views:
-    its ``SimulatorOutputs`` (the standard messages); settings: the node's (decimations, rates).
+    its ``SimulatorOutputs`` (the standard messages); settings: the node's (decimations, rates);
+    live: the live view (``rrr3_sim.live_view.LiveView``) or None.
     """
 
     def __init__(self, node: Node, report: RunReport, views: SimulatorOutputs,
-                 settings: Mapping[str, Any], dt: float, timing: str, disturbance: str):
+                 settings: Mapping[str, Any], dt: float, timing: str, disturbance: str,
+                 live: LiveView | None = None):
         pub = node.create_publisher
         self.clock = pub(ClockMsg, "clock", STREAM_QOS)
         self.state = pub(ActuatorState, "actuators/state", STREAM_QOS)
@@ -209,6 +216,7 @@ class _Writers:
         self._m_status.timing = timing
         self._m_state.session = self._m_status.session = report.session
         self._state_first = timing == "realtime"
+        self.live = live
 
     def _stamp_ns(self, k: int) -> int:
         return stamp_ns(k * self._dt)  # t_k = k dt, every node's rounding (rrr3_common.stamps)
@@ -258,6 +266,8 @@ class _Writers:
         if self._dec_markers and k % self._dec_markers == 0:
             self.markers.publish(self._views.fill_markers(s, ns))
             self.pose.publish(self._views.fill_pose(s, ns))
+        if self.live is not None:
+            self.live.step(s, ns)
         if self.dec_diag and k % self.dec_diag == 0:
             self.diagnostics(s)
         if k % self._dec["status"] == 0 or force_status:
@@ -275,7 +285,11 @@ class _Writers:
     def diagnostics(self, s) -> None:
         """/diagnostics at sensors ``s`` (``RunReport.diagnostics``)."""
         values = self._report.diagnostics(s.singularity_margins)
-        self.diag.publish(self._views.fill_diagnostics(values, self._stamp_ns(s.step)))
+        ns = self._stamp_ns(s.step)
+        msg = self._views.fill_diagnostics(values, ns)
+        self.diag.publish(msg)
+        if self.live is not None:
+            self.live.diagnostics(msg, ns)
 
 
 class SimulatorNode(Node):
@@ -363,8 +377,9 @@ class SimulatorNode(Node):
         self._summary_path = str(st["summary_path"])
 
         # -- ROS interfaces ------------------------------------------------------------------------
+        self.live_view = self._open_live_view(st, views)
         self._out = _Writers(self, self._report, views, st, self.dt, self.timing,
-                             self.plant.disturbance.name)
+                             self.plant.disturbance.name, self.live_view)
         self._pub_state, self._pub_clock = self._out.state, self._out.clock
         self._pub_description = None  # /robot_description, latched: once, for late subscribers
         if st["publish_robot_description"]:
@@ -394,6 +409,29 @@ class SimulatorNode(Node):
             f"simulator ready: timing={self.timing}, dt={self.dt} s, duration="
             f"{dur if dur > 0 else 'unlimited'} s, disturbance={self.plant.disturbance.name}, "
             f"start pose {np.round(self.plant.state.pose, 4).tolist()}, session {self.session}")
+
+    def _open_live_view(self, st: Mapping[str, Any], views: SimulatorOutputs) -> LiveView | None:
+        """The live view of ``foxglove_port`` (None when 0; the scene and the joints' rates are
+        ``views``' own, the trails those of ``robot_markers``) and its subscription to the
+        trajectory's viewer pose ``setpoint/pose`` (the desired path, the tracking error)."""
+        if not st["foxglove_port"]:
+            return None
+        live = LiveView(port=int(st["foxglove_port"]), host=str(st["foxglove_host"]),
+                        rate_hz=float(st["foxglove_rate_hz"]), dt=self.dt,
+                        joint_names=JOINT_NAMES, joint_rates=views.joint_rates,
+                        scene=views.mechanism, path=path_marker,
+                        trail=lambda: Trail(int(st["marker_trail_length"])),
+                        trail_decimation=int(st["marker_trail_decimation"]),
+                        name=self.get_fully_qualified_name())
+
+        def on_desired(m: PoseStamped) -> None:
+            p, q = m.pose.position, m.pose.orientation
+            live.desired(msg_stamp_ns(m.header.stamp), (p.x, p.y, planar_angle(q.z, q.w)))
+
+        self.create_subscription(PoseStamped, "setpoint/pose", on_desired, GRAPH_QOS)
+        self.get_logger().info(f"live view: Foxglove server on ws://{st['foxglove_host']}:"
+                               f"{live.port} (a sample every {live.every} steps)")
+        return live
 
     # ---- stepping -----------------------------------------------------------------------------
     def _command_subscription(self, st: Mapping[str, Any]) -> tuple[Any, Any]:
@@ -520,6 +558,8 @@ class SimulatorNode(Node):
         rrr3_common.entry_point.run_node's finally, the one-process cell), then destroy."""
         self._run.close(time.monotonic())
         self.write_summary()
+        if self.live_view is not None:
+            self.live_view.close()
         super().destroy_node()
 
     # ---- start-up and the steady timer ----------------------------------------------------------

@@ -43,6 +43,7 @@ from rrr3_common.diagnostics import (
 from rrr3_common.stamps import set_stamp
 from rrr3_common.visualization import (
     FRAME_ID,
+    MarkerSpec,
     Trail,
     fill_marker_array,
     fill_pose_stamped,
@@ -109,12 +110,17 @@ class SimulatorOutputs:
     def fill_markers(self, s: Any, stamp_ns: int) -> MarkerArray:
         """The mechanism at sensors s (pose, measured theta) plus the trail (s.pose appended
         every trail_decimation calls, the first one included)."""
-        geo = mechanism_geometry(self.robot, s.pose, s.joint_position)
         if self._marker_messages % self.trail_decimation == 0:
             self.trail.append(s.pose[:2])
         self._marker_messages += 1
-        specs = mechanism_markers(geo) + [path_marker("actual_path", self.trail.points())]
+        specs = self.mechanism(s) + [path_marker("actual_path", self.trail.points())]
         return fill_marker_array(self.markers, specs, stamp_ns)
+
+    def mechanism(self, s: Any) -> list[MarkerSpec]:
+        """The mechanism at sensors s (pose, measured theta) as marker rows
+        (rrr3_common.visualization.mechanism_markers): the scene of ``robot_markers`` and of the
+        live view."""
+        return mechanism_markers(mechanism_geometry(self.robot, s.pose, s.joint_position))
 
     def fill_pose(self, s: Any, stamp_ns: int) -> PoseStamped:
         """The actual platform pose of sensors s."""
@@ -125,11 +131,16 @@ class SimulatorOutputs:
         m = self.joints
         set_stamp(m.header.stamp, stamp_ns)
         m.position = [float(v) for v in s.joint_angles]
-        rates = kin.joint_rates(self.robot, s.pose, s.pose_dot, theta_dot=s.joint_velocity)
-        rates[:3] = s.joint_velocity
-        m.velocity = [float(v) for v in rates]
+        m.velocity = [float(v) for v in self.joint_rates(s)]
         m.effort = [float(v) for v in s.joint_effort] + [0.0] * (len(m.name) - 3)
         return m
+
+    def joint_rates(self, s: Any) -> Any:
+        """(9,) the rates of all nine joints of sensors s: the actuated ones as measured, the
+        others from the kinematics (rrr3_model.kinematics.joint_rates)."""
+        rates = kin.joint_rates(self.robot, s.pose, s.pose_dot, theta_dot=s.joint_velocity)
+        rates[:3] = s.joint_velocity
+        return rates
 
     def fill_diagnostics(self, values: Mapping[str, Any], stamp_ns: int) -> DiagnosticArray:
         """The DiagnosticArray for the node's current values (keys ``DIAGNOSTIC_KEYS``)."""

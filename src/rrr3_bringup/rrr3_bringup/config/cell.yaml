@@ -40,6 +40,16 @@ report:
 animation:
   default: false
   description: "with report: also write <output_dir>/animation.gif, the mechanism moving (rrr3_study.animation) [-]"
+foxglove_port:
+  default: 0
+  description: "live view: the simulator serves the run to the Foxglove app on this TCP port (rrr3_sim simulator foxglove_port; docs/visualization.md); 0 = off [-]"
+  lo: 0
+  hi: 65535
+foxglove_rate_hz:
+  default: 30.0
+  description: "live view: the simulator's foxglove_rate_hz [Hz of simulation time]"
+  lo: 0.1
+  hi: 1000.0
 smoke_test:
   default: false
   description: "tiny run of the default scenario, timing and executor (0.02 s, no recording) to check the executable [-]"

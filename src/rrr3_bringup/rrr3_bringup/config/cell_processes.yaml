@@ -48,6 +48,16 @@ realtime_priority:
   description: "timing realtime, opt-in: once each child is ready, run it (every thread) under SCHED_FIFO, the simulator and the controller at this priority, the trajectory at priority - 1, the recorder at priority - 2 (rrr3_bringup.scheduling); refused by the OS: a warning, normal scheduling, noted in run.json scheduling; 0 = normal scheduling; lockstep: unused [-]"
   lo: 0
   hi: 80
+foxglove_port:
+  default: 0
+  description: "live view: the simulator serves the run to the Foxglove app on this TCP port (rrr3_sim simulator foxglove_port; docs/visualization.md); 0 = off [-]"
+  lo: 0
+  hi: 65535
+foxglove_rate_hz:
+  default: 30.0
+  description: "live view: the simulator's foxglove_rate_hz [Hz of simulation time]"
+  lo: 0.1
+  hi: 1000.0
 smoke_test:
   default: false
   description: "tiny job: the default scenario for 0.02 s, lockstep, three processes, no recorder, in a temporary folder [-]"

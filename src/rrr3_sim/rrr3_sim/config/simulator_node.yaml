@@ -78,6 +78,19 @@ diagnostics_rate:
   description: "publish /diagnostics (DiagnosticArray) at this rate, and once when the run ends; 0 = off [Hz of simulation time]"
   lo: 0.0
   hi: 1000.0
+foxglove_port:
+  default: 0
+  description: "live view: serve the run to the Foxglove app on this TCP port (a Foxglove WebSocket server, foxglove-sdk: rrr3_sim.live_view; the app's Open connection, ws://localhost:PORT); 0 = off [-]"
+  lo: 0
+  hi: 65535
+foxglove_host:
+  default: 127.0.0.1
+  description: "live view: the address the Foxglove server binds (0.0.0.0: every interface, for an app on another machine) [-]"
+foxglove_rate_hz:
+  default: 30.0
+  description: "live view: a sample of the run (scene, pose, joints, torques) every 1 / this of simulation time; the desired poses and the diagnostics come at their own nodes' rates [Hz of simulation time]"
+  lo: 0.1
+  hi: 1000.0
 diagnostics_deadline_misses:
   default: [1, 50]
   description: "diagnostics timing: WARN, ERROR at this many deadline misses within one diagnostics period [-]"

@@ -54,6 +54,9 @@ simulator:
     marker_trail_length: 100
     marker_trail_decimation: 3
     diagnostics_rate: 1.0
+    foxglove_port: 0
+    foxglove_host: 127.0.0.1
+    foxglove_rate_hz: 30.0
     diagnostics_deadline_misses: [1, 50]
     diagnostics_missed_commands: [1, 50]
     diagnostics_rejected_commands: [1, 10]
