@@ -37,7 +37,7 @@ from rrr3_bringup.cell import run_cell
 from rrr3_common.visualization import MECHANISM_NAMESPACES, planar_quaternion
 from rrr3_model import kinematics as kin
 from rrr3_model.params import load_robot_params
-from rrr3_sim.live_view import TOPICS, LiveView, LiveViewError, every_steps, planar_angle
+from rrr3_sim.live_view import PHASES, TOPICS, LiveView, LiveViewError, every_steps, planar_angle
 from rrr3_sim.simulator_node import JOINT_NAMES
 from rrr3_study.closed_loop import HARMONIC
 from rrr3_study.scenario import make_scenario
@@ -296,10 +296,10 @@ def test_the_platform_pose_is_the_simulators_at_the_same_stamp(live_run):
     pose = res.trace.actual_pose
     n = len(res.trace.t)
     every = every_steps(30.0, DT)
-    for topic in ("/platform/pose", "/platform/state"):
+    for topic, phase in (("/platform/pose", "pose"), ("/platform/state", "state")):
         steps = [_step_of(t) for t, _m in got[topic]]
         assert len(steps) >= 10, (topic, steps)
-        assert all(k % every == 0 for k in steps), steps
+        assert all(k % every == PHASES[phase] for k in steps), steps
         assert steps == sorted(steps)
     compared = 0
     for log_time, m in got["/platform/pose"]:
@@ -346,12 +346,16 @@ def test_joints_torques_and_scene_are_those_of_the_run(live_run):
             assert m["applied"] == res.trace.applied_torque[k - 1].tolist(), k
             assert m["disturbance"] == res.trace.disturbance[k].tolist(), k
     assert np.max(np.abs(res.trace.disturbance)) > 1.0  # the disturbance acted: a real check
-    scenes = got["/scene"]
-    assert len(scenes) >= 10
-    for log_time, m in scenes:
+    every = every_steps(30.0, DT)
+    scenes = [(log_time, {e["id"]: e for e in m["entities"]}) for log_time, m in got["/scene"]]
+    mechanism = [(t, e) for t, e in scenes if set(e) == set(MECHANISM_NAMESPACES)]
+    trails = [(t, e) for t, e in scenes if set(e) == {"actual_path", "desired_path"}]
+    assert len(mechanism) + len(trails) == len(scenes)  # nothing else
+    assert len(mechanism) >= 10 and len(trails) >= 3
+    assert all(_step_of(t) % every == PHASES["mechanism"] for t, _e in mechanism)
+    assert all(_step_of(t) % every == PHASES["trails"] for t, _e in trails)
+    for log_time, ents in mechanism:
         k = _step_of(log_time)
-        ents = {e["id"]: e for e in m["entities"]}
-        assert set(ents) == {*MECHANISM_NAMESPACES, "actual_path", "desired_path"}
         assert all(e["frame_id"] == "world" for e in ents.values())
         if k >= n:
             continue
@@ -361,9 +365,16 @@ def test_joints_torques_and_scene_are_those_of_the_run(live_run):
         assert np.max(np.abs(pts - np.vstack([tri, tri[:1]]))) < 1e-12, k
         assert len(ents["motors"]["spheres"]) == 3
         checked += 1
-    last = scenes[-1][1]["entities"]
-    trail = [e for e in last if e["id"] == "actual_path"][0]["lines"][0]["points"]
-    assert len(trail) >= 3
+    # the last trails: the actual path's points are the run's poses at mechanism samples
+    last = trails[-1][1]
+    pts = np.array([[p.get("x", 0.0), p.get("y", 0.0)]
+                    for p in last["actual_path"]["lines"][0]["points"]])
+    assert len(pts) >= 3
+    sampled = pose[:n:every, :2]
+    for p in pts:
+        assert np.min(np.max(np.abs(sampled - p), axis=1)) == 0.0, p  # exactly one of them
+    desired = last["desired_path"]["lines"][0]["points"]
+    assert len(desired) >= 3
     assert checked >= 20
 
 
@@ -426,4 +437,59 @@ def test_decimation_and_a_taken_port():
         with pytest.raises(LiveViewError, match="cannot start"):
             LiveView(port=s.getsockname()[1], host="127.0.0.1", rate_hz=30.0, dt=1e-3,
                      joint_names=JOINT_NAMES, joint_rates=lambda _s: [0.0] * 9,
-                     scene=lambda _s: [], path=lambda _ns, _p: None, trail=list)
+                     scene=lambda _s: [], path=lambda _ns, _p: None)
+
+
+# ---- the layout the package ships ---------------------------------------------------------------
+
+def _panels(node) -> list[str]:
+    if isinstance(node, str):
+        return [node]
+    return _panels(node["first"]) + _panels(node["second"])
+
+
+def _schema_has(schema: dict[str, Any], path: str) -> bool:
+    """path 'a.b[1]' is a field of the JSON schema (arrays: an index below maxItems)."""
+    node = schema
+    for part in path.split("."):
+        name, _, index = part.partition("[")
+        node = node.get("properties", {}).get(name)
+        if node is None:
+            return False
+        if index:
+            if node.get("type") != "array" or int(index.rstrip("]")) >= node.get("maxItems", 0):
+                return False
+            node = node["items"]
+    return True
+
+
+def test_the_shipped_layout_shows_the_live_views_channels():
+    from ament_index_python.packages import get_package_share_directory
+
+    from rrr3_sim.live_view import JSON_SCHEMAS
+
+    path = f"{get_package_share_directory('rrr3_bringup')}/config/foxglove_layout.json"
+    with open(path) as f:
+        layout = json.load(f)
+    panels = _panels(layout["layout"])
+    assert sorted(panels) == sorted(layout["configById"])
+    kinds = {p.split("!")[0] for p in panels}
+    assert {"3D", "Plot", "DiagnosticSummary"} <= kinds
+    plotted = []
+    for pid in panels:
+        cfg = layout["configById"][pid]
+        kind = pid.split("!")[0]
+        if kind == "3D":
+            assert "/scene" in cfg["topics"] and set(cfg["topics"]) <= set(TOPICS)
+            assert cfg["followTf"] == "world"
+        elif kind == "Plot":
+            for series in cfg["paths"]:
+                topic = next(t for t in TOPICS if series["value"].startswith(t + "."))
+                field_path = series["value"][len(topic) + 1:]
+                assert _schema_has(JSON_SCHEMAS[topic], field_path), series["value"]
+                plotted.append(topic)
+        elif kind == "DiagnosticSummary":
+            assert cfg["topicToRender"] == "/diagnostics"
+        elif kind == "RawMessages":
+            assert cfg["topicPath"].split(".")[0] in TOPICS
+    assert {"/tracking_error", "/torques"} <= set(plotted)

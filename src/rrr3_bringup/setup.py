@@ -14,10 +14,11 @@ PACKAGE = 'rrr3_bringup'
 
 
 def config_data_files() -> list[tuple[str, list[str]]]:
-    """share/<pkg>/config/... entries mirroring <pkg>/config/ (every folder's *.yaml)."""
+    """share/<pkg>/config/... entries mirroring <pkg>/config/ (every folder's *.yaml, and the
+    Foxglove layout *.json)."""
     entries = []
     for folder, _dirs, _files in sorted(os.walk(os.path.join(PACKAGE, 'config'))):
-        yamls = sorted(glob(os.path.join(folder, '*.yaml')))
+        yamls = sorted(glob(os.path.join(folder, '*.yaml')) + glob(os.path.join(folder, '*.json')))
         if yamls:
             rel = os.path.relpath(folder, PACKAGE)
             entries.append((os.path.join('share', PACKAGE, rel), yamls))
@@ -28,7 +29,7 @@ setup(
     name=PACKAGE,
     version='0.1.0',
     packages=find_packages(exclude=['test', 'test.*']),
-    package_data={PACKAGE: ['config/*.yaml', 'config/**/*.yaml']},
+    package_data={PACKAGE: ['config/*.yaml', 'config/**/*.yaml', 'config/*.json']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         (os.path.join('share', PACKAGE), ['package.xml']),

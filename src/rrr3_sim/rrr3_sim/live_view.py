@@ -20,17 +20,20 @@ channels, every message stamped (log time) with the sample's simulation time [ns
 
 It never feeds back into the run: the caller hands it what the run already computed (the sensors
 of each step, the desired poses the trajectory publishes for viewers, the diagnostics message),
-``step`` costs a ring append and a modulo on the steps between two samples, and the payloads are
-built only for channels a client subscribed (``has_sinks``). A client that stalls loses the oldest
+and the payloads are built only for channels a client subscribed (``has_sinks``). The work of a
+sample is spread over the first steps of its period (``PHASES``: the mechanism, the pose, the
+state, the torques, the joints, then the trails when they grew, one step each), each message with
+the sensors and stamp of its own step, so that no single step carries all of it; the other steps
+cost a dict entry (the pose of the step, for the tracking error) and a modulo. The trails keep
+their points as scene points (built once per point). A client that stalls loses the oldest
 messages of its queue (the SDK's ``message_backlog_size``), it never blocks a ``log``.
 
 ROS-free (numpy and foxglove only): the scene is built by the caller's functions, the ones
 ``/robot_markers`` is built with: ``scene(s)`` the mechanism's marker rows at sensors s and
 ``path(ns, points)`` a path's row (duck-typed ``rrr3_common.visualization.MarkerSpec``: ns, kind,
-points (n, 2), colour, scale), the trails are objects of the caller's ``trail`` factory
-(``append(xy)``, ``points()`` (n, 2): ``rrr3_common.visualization.Trail``), the joints' rates
-come from ``joint_rates(s)``, the diagnostics as a duck-typed DiagnosticArray (``status``: level,
-name, message, hardware_id, values of key/value).
+points (n, 2), colour, scale: the trails are drawn in its style), the joints' rates come from
+``joint_rates(s)``, the diagnostics as a duck-typed DiagnosticArray (``status``: level, name,
+message, hardware_id, values of key/value).
 """
 
 from __future__ import annotations
@@ -62,14 +65,19 @@ from foxglove.messages import (
 
 from .errors import SimError
 
-__all__ = ["LiveView", "LiveViewError", "TOPICS", "FRAME_ID", "every_steps", "timestamp",
-           "planar_angle", "scene_update", "pose_in_frame", "joint_states", "diagnostics_json"]
+__all__ = ["LiveView", "LiveViewError", "TOPICS", "JSON_SCHEMAS", "FRAME_ID", "PHASES",
+           "every_steps", "timestamp", "planar_angle", "scene_update", "pose_in_frame",
+           "joint_states", "diagnostics_json"]
 
 #: The frame of every scene entity and pose (the plane of the base, z = 0), as /robot_markers.
 FRAME_ID = "world"
 #: The channels' topics (module docstring).
 TOPICS = ("/scene", "/platform/pose", "/joint_states", "/platform/state", "/tracking_error",
           "/torques", "/diagnostics")
+#: The step of each part of a sample within the sample's period (``every`` steps; a shorter
+#: period takes the parts from its last step on): the mechanism's scene, the pose, the state, the
+#: torques, the joints, the trails (only when a point was added since their last update).
+PHASES = {"mechanism": 0, "pose": 1, "state": 2, "torques": 3, "joints": 4, "trails": 5}
 #: The actual poses kept by step for the tracking error (a desired pose older than this many
 #: steps finds no actual pose and is drawn, not compared).
 POSE_RING = 4096
@@ -82,7 +90,8 @@ _IDENTITY = Pose(position=Vector3(x=0.0, y=0.0, z=0.0), orientation=_NO_ROTATION
 _VEC3 = {"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3}
 _STAMP = {"type": "object", "properties": {"sec": {"type": "integer"},
                                            "nsec": {"type": "integer"}}}
-_SCHEMAS: dict[str, dict[str, Any]] = {
+#: The JSON channels' schemas (JSON Schema; the title is the schema name the app shows).
+JSON_SCHEMAS: dict[str, dict[str, Any]] = {
     "/platform/state": {"title": "rrr3.PlatformState", "type": "object", "properties": {
         "timestamp": _STAMP, "step": {"type": "integer"}, "t": {"type": "number"},
         "pose": _VEC3, "velocity": _VEC3}},
@@ -210,7 +219,7 @@ class LiveView:
     the viewer rate [Hz of simulation time]; dt: the step [s]; joint_names (9,): the joints of
     joint_angles; joint_rates(s) -> (9,): the joints' rates of sensors s; scene(s) -> marker rows
     of the mechanism at sensors s; path(ns, points (n, 2)) -> the row of a path ('actual_path',
-    'desired_path'); trail(): a new trail (its length is the caller's); trail_decimation: a
+    'desired_path': the trails' style); trail_length: points of each trail; trail_decimation: a
     trail point every N samples (actual) or desired poses (desired); name: the server's name in
     the app; backlog: messages kept per client (the oldest dropped first). Raises
     LiveViewError when the server cannot start.
@@ -219,16 +228,23 @@ class LiveView:
     def __init__(self, *, port: int, host: str, rate_hz: float, dt: float,
                  joint_names: Sequence[str], joint_rates: Callable[[Any], Sequence[float]],
                  scene: Callable[[Any], list[Any]], path: Callable[[str, Any], Any],
-                 trail: Callable[[], Any],
-                 trail_decimation: int = 1, name: str = "rrr3 cell", backlog: int = 1024):
+                 trail_length: int = 100, trail_decimation: int = 1, name: str = "rrr3 cell",
+                 backlog: int = 1024):
         self.every = every_steps(rate_hz, dt)
         self.dt = float(dt)
         self._names = list(joint_names)
-        self._rates, self._scene, self._path = joint_rates, scene, path
+        self._rates, self._scene = joint_rates, scene
         self._trail_every = max(1, int(trail_decimation))
-        self._actual, self._desired = trail(), trail()
+        n = max(1, int(trail_length))
+        self._trails: dict[str, deque[Point3]] = {"actual_path": deque(maxlen=n),
+                                                  "desired_path": deque(maxlen=n)}
+        self._trail_style = {ns: path(ns, np.zeros((0, 2))) for ns in self._trails}
+        self._trails_grew = False
         self._n_actual = self._n_desired = 0
-        self._poses: deque[tuple[int, np.ndarray]] = deque(maxlen=POSE_RING)
+        last = self.every - 1
+        self._phase = {part: min(p, last) for part, p in PHASES.items()}
+        self._phases = set(self._phase.values())
+        self._poses: dict[int, np.ndarray] = {}  # step -> pose, the last POSE_RING steps
         self._context = foxglove.Context()
         try:
             self._server = foxglove.start_server(name=name, host=host, port=int(port),
@@ -242,7 +258,7 @@ class LiveView:
         self._ch_pose = PoseInFrameChannel("/platform/pose", context=ctx)
         self._ch_joints = JointStatesChannel("/joint_states", context=ctx)
         self._ch_json = {topic: foxglove.Channel(topic, schema=schema, context=ctx)
-                         for topic, schema in _SCHEMAS.items()}
+                         for topic, schema in JSON_SCHEMAS.items()}
         self.samples = 0    # samples taken (every ``every`` steps)
         self.closed = False
 
@@ -260,37 +276,58 @@ class LiveView:
     # ---- what the run hands in ---------------------------------------------------------------
     def step(self, s: Any, stamp_ns: int) -> None:
         """Sensors ``s`` of step s.step, stamped stamp_ns [ns]: kept for the tracking error;
-        every ``every`` steps a sample of every subscribed channel (``sample``)."""
-        self._poses.append((s.step, s.pose))
-        if s.step % self.every == 0:
-            self.sample(s, stamp_ns)
+        the parts of the sample due at this step of the period (``PHASES``) are logged."""
+        self._poses[s.step] = s.pose
+        self._poses.pop(s.step - POSE_RING, None)
+        phase = s.step % self.every
+        if phase in self._phases and not self.closed:
+            self.sample(s, stamp_ns, phase)
 
-    def sample(self, s: Any, ns: int) -> None:
-        """Log sensors ``s`` (step, t, pose, pose_dot, joint_angles, joint_velocity,
-        joint_effort, disturbance) stamped ns [ns] to the channels a client subscribed; the
-        actual trail grows whether or not one did."""
-        if self.closed:
-            return
-        self.samples += 1
-        if self._n_actual % self._trail_every == 0:
-            self._actual.append(s.pose[:2])
-        self._n_actual += 1
-        if self._ch_scene.has_sinks():
-            specs = list(self._scene(s)) + [self._path("actual_path", self._actual.points()),
-                                            self._path("desired_path", self._desired.points())]
-            self._ch_scene.log(scene_update(specs, ns), log_time=ns)
-        if self._ch_pose.has_sinks():
+    def sample(self, s: Any, ns: int, phase: int | None = None) -> None:
+        """Log the parts of a sample of phase ``phase`` (None: every part) of sensors ``s``
+        (step, t, pose, pose_dot, joint_angles, joint_velocity, joint_effort, disturbance)
+        stamped ns [ns] to the channels a client subscribed; the actual trail grows (with the
+        mechanism's part) whether or not one did."""
+        due = self._phase if phase is None else {k: v for k, v in self._phase.items()
+                                                 if v == phase}
+        if "mechanism" in due:
+            self.samples += 1
+            if self._n_actual % self._trail_every == 0:
+                self._trails["actual_path"].append(Point3(x=float(s.pose[0]),
+                                                          y=float(s.pose[1]), z=0.0))
+                self._trails_grew = True
+            self._n_actual += 1
+            if self._ch_scene.has_sinks():
+                self._ch_scene.log(scene_update(self._scene(s), ns), log_time=ns)
+        if "pose" in due and self._ch_pose.has_sinks():
             self._ch_pose.log(pose_in_frame(s.pose, ns), log_time=ns)
-        if self._ch_joints.has_sinks():
+        head = {"timestamp": _stamp_json(ns), "step": int(s.step), "t": float(s.t)}
+        if "state" in due:
+            self._json("/platform/state", lambda: {**head, "pose": _vec(s.pose),
+                                                   "velocity": _vec(s.pose_dot)}, ns)
+        if "torques" in due:
+            self._json("/torques", lambda: {**head, "applied": _vec(s.joint_effort),
+                                            "disturbance": _vec(s.disturbance)}, ns)
+        if "joints" in due and self._ch_joints.has_sinks():
             rates = self._rates(s)
             effort = list(s.joint_effort) + [0.0] * (len(self._names) - len(s.joint_effort))
             self._ch_joints.log(joint_states(self._names, s.joint_angles, rates, effort, ns),
                                 log_time=ns)
-        head = {"timestamp": _stamp_json(ns), "step": int(s.step), "t": float(s.t)}
-        self._json("/platform/state", {**head, "pose": _vec(s.pose),
-                                       "velocity": _vec(s.pose_dot)}, ns)
-        self._json("/torques", {**head, "applied": _vec(s.joint_effort),
-                                "disturbance": _vec(s.disturbance)}, ns)
+        if "trails" in due and self._trails_grew and self._ch_scene.has_sinks():
+            self._trails_grew = False
+            self._ch_scene.log(self._trail_update(ns), log_time=ns)
+
+    def _trail_update(self, ns: int) -> SceneUpdate:
+        """Both trails as entities of their path rows' style (the other entities stay)."""
+        ts = timestamp(ns)
+        entities = []
+        for name, points in self._trails.items():
+            style = self._trail_style[name]
+            line = LinePrimitive(type=_LINE_TYPES[style.kind], pose=_IDENTITY,
+                                 thickness=float(style.scale), points=list(points),
+                                 color=_colour(style.colour))
+            entities.append(SceneEntity(timestamp=ts, frame_id=FRAME_ID, id=name, lines=[line]))
+        return SceneUpdate(entities=entities)
 
     def desired(self, stamp_ns: int, pose: Sequence[float]) -> None:
         """A desired pose (x, y, phi) at stamp_ns [ns] (the trajectory's viewer pose): the
@@ -299,7 +336,9 @@ class LiveView:
         if self.closed:
             return
         if self._n_desired % self._trail_every == 0:
-            self._desired.append(pose[:2])
+            self._trails["desired_path"].append(Point3(x=float(pose[0]), y=float(pose[1]),
+                                                       z=0.0))
+            self._trails_grew = True
         self._n_desired += 1
         ch = self._ch_json["/tracking_error"]
         if not ch.has_sinks():
@@ -328,19 +367,12 @@ class LiveView:
         self._server.stop()
 
     # ---- helpers ------------------------------------------------------------------------------
-    def _json(self, topic: str, payload: dict[str, Any], ns: int) -> None:
+    def _json(self, topic: str, payload: Callable[[], dict[str, Any]], ns: int) -> None:
         ch = self._ch_json[topic]
         if ch.has_sinks():
-            ch.log(payload, log_time=ns)
+            ch.log(payload(), log_time=ns)
 
     def _actual_at(self, k: int) -> np.ndarray | None:
-        """The actual pose (3,) of step k if the ring still holds it."""
-        if not self._poses or not self._poses[0][0] <= k <= self._poses[-1][0]:
-            return None
-        i = k - self._poses[0][0]
-        if 0 <= i < len(self._poses) and self._poses[i][0] == k:
-            return np.asarray(self._poses[i][1], dtype=float)
-        for step, pose in self._poses:  # steps not contiguous (a re-sent sample): search
-            if step == k:
-                return np.asarray(pose, dtype=float)
-        return None
+        """The actual pose (3,) of step k if it is still kept."""
+        pose = self._poses.get(k)
+        return None if pose is None else np.asarray(pose, dtype=float)

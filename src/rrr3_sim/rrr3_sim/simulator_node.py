@@ -98,7 +98,7 @@ from rrr3_common.qos import (
     wait_for_acks_on_exit,
 )
 from rrr3_common.stamps import decimation, msg_stamp_ns, set_stamp, stamp_ns
-from rrr3_common.visualization import Trail, path_marker
+from rrr3_common.visualization import path_marker
 from rrr3_model.errors import ModelError
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_model.urdf import JOINT_NAMES as URDF_JOINT_NAMES
@@ -420,7 +420,7 @@ class SimulatorNode(Node):
                         rate_hz=float(st["foxglove_rate_hz"]), dt=self.dt,
                         joint_names=JOINT_NAMES, joint_rates=views.joint_rates,
                         scene=views.mechanism, path=path_marker,
-                        trail=lambda: Trail(int(st["marker_trail_length"])),
+                        trail_length=int(st["marker_trail_length"]),
                         trail_decimation=int(st["marker_trail_decimation"]),
                         name=self.get_fully_qualified_name())
 
