@@ -32,6 +32,7 @@ import numpy as np
 import pytest
 from websockets.exceptions import ConnectionClosed
 from websockets.sync.client import connect
+from websockets.typing import Subprotocol
 
 from rrr3_bringup.cell import run_cell
 from rrr3_common.visualization import MECHANISM_NAMESPACES, planar_quaternion
@@ -45,7 +46,7 @@ from rrr3_study.scenario import make_scenario
 PARAMS = load_robot_params()
 DT = 1e-3
 WAIT_S = 30.0           # every wait of the client and of the paused run
-SUBPROTOCOL = "foxglove.sdk.v1"
+SUBPROTOCOL = Subprotocol("foxglove.sdk.v1")
 
 
 def _free_port() -> int:
@@ -78,6 +79,7 @@ def _fields(buf: bytes) -> list[tuple[int, int, Any]]:
     while i < len(buf):
         key, i = _varint(buf, i)
         num, wt = key >> 3, key & 7
+        v: int | bytes
         if wt == 0:
             v, i = _varint(buf, i)
         elif wt == 1:
@@ -133,6 +135,7 @@ def _decode(types, type_name: str, buf: bytes) -> dict[str, Any]:
         if num not in spec:
             continue
         name, label, typ, tname = spec[num]
+        vals: list[Any]
         if typ == 11:
             vals = [_decode(types, tname, v)]
         elif typ in (9, 12):
@@ -141,7 +144,8 @@ def _decode(types, type_name: str, buf: bytes) -> dict[str, Any]:
             fmt = _SCALAR[typ]
             vals = list(struct.unpack(f"<{len(v) // struct.calcsize(fmt)}{fmt[1]}", v))
         elif wt == 2:  # packed varints
-            vals, i = [], 0
+            i = 0
+            vals = []
             while i < len(v):
                 x, i = _varint(v, i)
                 vals.append(x)
