@@ -43,6 +43,9 @@ from rrr3_sim.simulator_node import JOINT_NAMES
 from rrr3_study.closed_loop import HARMONIC
 from rrr3_study.scenario import make_scenario
 
+#: the module fixture's cell run (four tests read it) is made once: one worker takes the module
+pytestmark = pytest.mark.xdist_group("live_view")
+
 PARAMS = load_robot_params()
 DT = 1e-3
 WAIT_S = 30.0           # every wait of the client and of the paused run
