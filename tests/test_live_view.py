@@ -9,8 +9,9 @@ client (the ``websockets`` library) speaking the Foxglove WebSocket protocol.
   stamp, exactly; the joints are the kinematics' joint angles of that pose; the scene's platform
   is the kinematics' platform triangle; the torques are the applied ones; the tracking error's
   desired pose is the trajectory's; the diagnostics are the simulator's groups.
-* Lockstep results are bit-identical with the server off, on with a client reading, and on with
-  a client that subscribes to everything (every step sampled) and never reads.
+* Lockstep results are bit-identical with the server off, on with a client reading, with one
+  that leaves after 20 messages, and with one that subscribes to everything (every step
+  sampled) and never reads.
 * The core without a cell: the quaternion angle, the decimation, a taken port.
 
 The run is paused (bounded) at its first executor turn until the client has subscribed, so the
@@ -166,12 +167,14 @@ def _decode(types, type_name: str, buf: bytes) -> dict[str, Any]:
 class Client(threading.Thread):
     """A Foxglove WebSocket client: connects (retrying up to WAIT_S), waits for every TOPICS
     channel to be advertised, subscribes to all, then reads binary message data until the
-    server closes (read=True) or holds the connection without reading (read=False) until
-    ``stop`` is set. ``subscribed`` is set once the subscribe request went out."""
+    server closes (read=True; with leave_after, until that many messages came, then it closes
+    the connection) or holds the connection without reading (read=False: the library's receive
+    queue of 16 frames fills, then it reads no more from the socket) until ``stop`` is set.
+    ``subscribed`` is set once the subscribe request went out."""
 
-    def __init__(self, port: int, read: bool = True):
+    def __init__(self, port: int, read: bool = True, leave_after: int = 0):
         super().__init__(daemon=True)
-        self.port, self.read = port, read
+        self.port, self.read, self.leave_after = port, read, leave_after
         self.subscribed, self.stop = threading.Event(), threading.Event()
         self.channels: dict[int, dict[str, Any]] = {}
         self.subprotocol: str | None = None
@@ -218,6 +221,8 @@ class Client(threading.Thread):
                 if isinstance(msg, bytes) and msg[0] == 0x01:  # message data
                     sub, log_time = struct.unpack_from("<IQ", msg, 1)
                     self.messages.append((self.channels[sub]["topic"], log_time, msg[13:]))
+                    if self.leave_after and len(self.messages) >= self.leave_after:
+                        return  # the context manager closes the connection
 
     def decoded(self) -> dict[str, list[tuple[int, dict[str, Any]]]]:
         """topic -> [(log time, message as a dict)] in arrival order."""
@@ -257,9 +262,10 @@ def _paused_until(client: Client):
     return on_step
 
 
-def _run_with_client(duration: float, read: bool = True, rate: float = 30.0, **sim: Any):
+def _run_with_client(duration: float, read: bool = True, rate: float = 30.0,
+                     leave_after: int = 0, **sim: Any):
     port = _free_port()
-    client = Client(port, read=read)
+    client = Client(port, read=read, leave_after=leave_after)
     try:
         res = run_cell(_scenario(duration), on_step=_paused_until(client), wall_timeout=300.0,
                        simulator_parameters={"foxglove_port": port, "foxglove_rate_hz": rate,
@@ -404,14 +410,16 @@ def test_tracking_error_and_diagnostics(live_run):
 
 
 def test_lockstep_results_do_not_depend_on_the_live_view():
-    """Off, on with a client reading, on with a client that subscribed to every channel at the
-    viewer rate of every step and never reads: the same trace and counters, bit for bit."""
+    """Off, on with a client reading, on with a client that leaves after 20 messages, on with a
+    client that subscribed to every channel at the viewer rate of every step and never reads:
+    the same trace and counters, bit for bit."""
     duration = 0.3
     off = run_cell(_scenario(duration))
     reading, c1 = _run_with_client(duration)
     stalled, c2 = _run_with_client(duration, read=False, rate=1000.0)
-    assert c1.messages and not c2.messages
-    for other in (reading, stalled):
+    left, c3 = _run_with_client(duration, rate=1000.0, leave_after=20)
+    assert len(c1.messages) > 50 and not c2.messages and len(c3.messages) == 20
+    for other in (reading, stalled, left):
         for f in ("t", "actual_pose", "actual_velocity", "pose_error", "torque",
                   "applied_torque", "disturbance", "disturbance_estimate", "desired_pose"):
             assert np.array_equal(getattr(off.trace, f), getattr(other.trace, f)), f

@@ -298,7 +298,8 @@ class SimulatorNode(Node):
     Keyword arguments go to ``rclpy.node.Node`` (``context``, ``parameter_overrides``,
     ``cli_args``...). ``keep_history=True`` keeps per-step arrays in memory (``history()``) for the
     one-process cell and the tests; it publishes nothing more. Attributes ``done`` (bool) and
-    ``error`` (str or None) tell how the run ended.
+    ``error`` (str or None) tell how the run ended; ``live_view`` is the live view
+    (``foxglove_port``) or None.
     """
 
     done = _of("_run", "done", "The run reached its duration.")
@@ -412,8 +413,9 @@ class SimulatorNode(Node):
 
     def _open_live_view(self, st: Mapping[str, Any], views: SimulatorOutputs) -> LiveView | None:
         """The live view of ``foxglove_port`` (None when 0; the scene and the joints' rates are
-        ``views``' own, the trails those of ``robot_markers``) and its subscription to the
-        trajectory's viewer pose ``setpoint/pose`` (the desired path, the tracking error)."""
+        ``views``' own, the trails' length and decimation those of ``robot_markers``) and its
+        subscription to the trajectory's viewer pose ``setpoint/pose`` (the desired path, the
+        tracking error)."""
         if not st["foxglove_port"]:
             return None
         live = LiveView(port=int(st["foxglove_port"]), host=str(st["foxglove_host"]),
