@@ -68,7 +68,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -116,7 +116,6 @@ from .counters import CommandCounters
 from .disturbance import disturbance_parameters, flat_disturbance_config
 from .errors import PlantConfigError, SimError
 from .intruder_verdict import UNNAMED_CHECKS, IntruderVerdict, Writer
-from .live_view import LiveView, planar_angle
 from .log_throttle import LogThrottle
 from .plant import Plant, PlantConfig, load_plant_config, plant_schema, warm_up
 from .realtime_hold import RealtimeHold
@@ -128,6 +127,9 @@ from .start_gate import StartGate, Subscriber, node_names, subscriber_matches
 from .step_history import StepHistory
 from .step_schedule import StepSchedule
 from .watchdog import Change, Watchdog
+
+if TYPE_CHECKING:
+    from .live_view import LiveView
 
 __all__ = ["SimulatorNode", "TIMING_MODES", "JOINT_NAMES", "disturbance_parameters",
            "subscriber_matches", "draw_session", "MAX_CATCH_UP", "UNNAMED_CHECKS", "main"]
@@ -418,6 +420,9 @@ class SimulatorNode(Node):
         tracking error)."""
         if not st["foxglove_port"]:
             return None
+        # the Foxglove SDK only when the view is on (its import: ~0.15 s of CPU per start)
+        from .live_view import LiveView, planar_angle
+
         live = LiveView(port=int(st["foxglove_port"]), host=str(st["foxglove_host"]),
                         rate_hz=float(st["foxglove_rate_hz"]), dt=self.dt,
                         joint_names=JOINT_NAMES, joint_rates=views.joint_rates,
