@@ -41,8 +41,10 @@ PROBE = "foreign_pd_probe"
 RMS_BOUND_M = 0.5e-3
 #: Real time on a loaded machine: answers come late or not at all (the simulator holds the last
 #: torque, the watchdog zeros it after 50 ms of silence). Offline, the default gains tolerate a
-#: constant delay of 12 ms and diverge at 25 ms; these softer ones stay stable at 25 ms.
-REALTIME_GAINS = {"kp": [500.0, 500.0, 500.0], "kd": [20.0, 20.0, 20.0]}
+#: constant delay of 12 ms and diverge at 25 ms; 500 / 20 stayed stable at 25 ms. These, softer
+#: still (natural frequency ~14 rad/s against M's 0.33-1.27 kg m^2), keep the loop stable under
+#: the longer stalls of a loaded suite: the test is about the protocol in real time, not tracking.
+REALTIME_GAINS = {"kp": [100.0, 100.0, 100.0], "kd": [10.0, 10.0, 10.0]}
 
 
 def test_the_node_imports_only_rclpy_the_messages_and_numpy() -> None:
