@@ -53,6 +53,25 @@ def test_a_drifted_product_is_reported(tmp_path, monkeypatch, capsys):
     assert "nodes.md" in err and "simulator.yaml" in err  # the table and the missing file
 
 
+def test_the_products_follow_the_source_schemas_before_any_build(tmp_path, monkeypatch, capsys):
+    """The tool reads the schemas of the source tree (SRC), not the installed copies: a
+    description edited in a copy of the sources makes --check report docs/nodes.md at once."""
+    import shutil
+
+    src = tmp_path / "src"
+    for config in sorted((ps.SRC).glob("*/*/config")):
+        shutil.copytree(config, src / config.relative_to(ps.SRC))
+    cell = src / "rrr3_bringup" / "rrr3_bringup" / "config" / "cell.yaml"
+    text = cell.read_text()
+    assert "or YAML path [-]" in text
+    cell.write_text(text.replace("or YAML path [-]", "or YAML path, edited [-]", 1))
+    monkeypatch.setattr(ps, "SRC", src)
+    assert ps.main(["--check"]) == 1
+    assert "nodes.md" in capsys.readouterr().err
+    monkeypatch.setattr(ps, "SRC", ps.ROOT / "src")
+    assert ps.main(["--check"]) == 0
+
+
 @pytest.mark.parametrize("node", ps.PARAMS_FILE_NODES)
 def test_the_installed_params_file_holds_the_schema_defaults(node):
     from rrr3_model.schema import load_schema

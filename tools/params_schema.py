@@ -28,13 +28,17 @@ from typing import Any, NamedTuple
 
 import yaml
 
-from rrr3_model.schema import ParamSpec, Schema, load_schema
+from rrr3_model.errors import SchemaError
+from rrr3_model.schema import ParamSpec, Schema, parse_schema
+from rrr3_model.yaml_files import LOADER
 
 __all__ = ["Section", "NODES", "PARAMS_FILE_NODES", "DERIVED", "SKIP", "node_parameters",
            "params_file_text", "params_file_path", "docs_table", "render_docs", "main"]
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "nodes.md"
+#: the packages' sources, where the schemas are read
+SRC = ROOT / "src"
 
 
 class Section(NamedTuple):
@@ -78,7 +82,15 @@ SKIP = {("simulator", "disturbance")}
 
 
 def _schema(package: str, name: str) -> Schema:
-    return load_schema(package, name)
+    """The schema ``<package>/config/<name>.yaml`` of this source tree (not the installed copy:
+    the products follow an edit before any build)."""
+    path = SRC / package / package / "config" / f"{name}.yaml"
+    source = f"{package}/config/{name}.yaml"
+    try:
+        data = yaml.load(path.read_text(encoding="utf-8"), Loader=LOADER)  # noqa: S506
+    except (OSError, yaml.YAMLError) as exc:
+        raise SchemaError(f"cannot read the settings of {name!r} ({path}): {exc}") from exc
+    return parse_schema(data, source)
 
 
 def node_parameters(node: str) -> dict[str, tuple[Any, ParamSpec]]:
