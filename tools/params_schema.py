@@ -28,9 +28,7 @@ from typing import Any, NamedTuple
 
 import yaml
 
-from rrr3_model.errors import SchemaError
-from rrr3_model.schema import ParamSpec, Schema, parse_schema
-from rrr3_model.yaml_files import LOADER
+from rrr3_model.schema import ParamSpec, Schema, read_schema
 
 __all__ = ["Section", "NODES", "PARAMS_FILE_NODES", "DERIVED", "SKIP", "node_parameters",
            "params_file_text", "params_file_path", "docs_table", "render_docs", "main"]
@@ -84,13 +82,8 @@ SKIP = {("simulator", "disturbance")}
 def _schema(package: str, name: str) -> Schema:
     """The schema ``<package>/config/<name>.yaml`` of this source tree (not the installed copy:
     the products follow an edit before any build)."""
-    path = SRC / package / package / "config" / f"{name}.yaml"
-    source = f"{package}/config/{name}.yaml"
-    try:
-        data = yaml.load(path.read_text(encoding="utf-8"), Loader=LOADER)  # noqa: S506
-    except (OSError, yaml.YAMLError) as exc:
-        raise SchemaError(f"cannot read the settings of {name!r} ({path}): {exc}") from exc
-    return parse_schema(data, source)
+    return read_schema(SRC / package / package / "config" / f"{name}.yaml", name,
+                       f"{package}/config/{name}.yaml")
 
 
 def node_parameters(node: str) -> dict[str, tuple[Any, ParamSpec]]:

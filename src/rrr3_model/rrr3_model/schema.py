@@ -37,7 +37,7 @@ from .errors import SchemaError
 from .yaml_files import LOADER
 
 __all__ = ["ParamSpec", "Schema", "TYPES", "ENTRY_KEYS", "infer_type", "parse_schema",
-           "load_schema", "file_values", "check_fields", "check_value"]
+           "load_schema", "read_schema", "file_values", "check_fields", "check_value"]
 
 #: Parameter types (generate_parameter_library names); ``mapping`` is no ROS parameter type.
 TYPES = ("bool", "int", "double", "string", "bool_array", "int_array", "double_array",
@@ -221,8 +221,13 @@ def parse_schema(data: Any, source: str) -> Schema:
 
 def load_schema(package: str, name: str) -> Schema:
     """The Schema in ``<package>/config/<name>.yaml`` (package data); SchemaError on failure."""
-    ref = resources.files(package).joinpath("config", f"{name}.yaml")
-    source = f"{package}/config/{name}.yaml"
+    return read_schema(resources.files(package).joinpath("config", f"{name}.yaml"), name,
+                       f"{package}/config/{name}.yaml")
+
+
+def read_schema(ref: Any, name: str, source: str) -> Schema:
+    """The Schema of the YAML file ``ref`` (a path or a package resource: anything with
+    ``read_text``), named ``name`` and cited as ``source`` in errors; SchemaError on failure."""
     try:
         data = yaml.load(ref.read_text(encoding="utf-8"), Loader=LOADER)  # noqa: S506
     except (OSError, yaml.YAMLError) as exc:
