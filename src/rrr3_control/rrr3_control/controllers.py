@@ -598,13 +598,26 @@ class InputChecks:
     """The input side of the controller contract, shared by the built-in ``Controller`` and the
     plug-in boundary (``PluginController``): the sample stamps' spacing and the sample
     and setpoint checks. Uses ``config.control_period`` and keeps ``_t_prev``, ``_last_ref``,
-    ``rejected_inputs`` and ``lost_samples`` (the subclass's ``reset`` sets them)."""
+    ``rejected_inputs`` and ``lost_samples``, beside the contract's fault counters ``faults`` and
+    ``law_faults`` (``_reset_checks`` clears them all; the subclass's ``reset`` calls it)."""
 
     config: ControllerConfig
     _t_prev: float | None
     _last_ref: Setpoint | None
     rejected_inputs: int
     lost_samples: int
+    faults: int
+    #: samples whose control law gave no usable torque
+    law_faults: int
+
+    def _reset_checks(self) -> None:
+        """Forget the last setpoint and sample time; every input and fault counter to 0."""
+        self._last_ref = None
+        self._t_prev = None
+        self.rejected_inputs = 0
+        self.faults = 0
+        self.law_faults = 0
+        self.lost_samples = 0
 
     def _read_inputs(self, sample: JointSample, ref: Setpoint | None, stale: bool) -> Inputs:
         """The sensor sample and the setpoint, checked (a malformed one is counted in
@@ -717,13 +730,7 @@ class Controller(InputChecks):
         if seed_pose is not None:
             st.pose[:] = np.asarray(seed_pose, dtype=float)
             st.flags[0] = 1
-        self._last_ref: Setpoint | None = None
-        self._t_prev: float | None = None
-        self.rejected_inputs = 0
-        self.faults = 0
-        #: samples whose control law gave no usable torque (here: a non-finite one)
-        self.law_faults = 0
-        self.lost_samples = 0
+        self._reset_checks()  # law_faults here: a non-finite torque
 
     def switch_mode(self, new_mode: str) -> None:
         """Change the control law at run time; pose estimate and AFC/filter states are kept."""
@@ -942,12 +949,7 @@ class PluginController(InputChecks):
         """Forget all state and reset the law (``law.reset()``). seed_pose: accepted for the
         contract of Controller.reset; a plug-in seeds its own estimates."""
         del seed_pose
-        self._last_ref: Setpoint | None = None
-        self._t_prev: float | None = None
-        self.rejected_inputs = 0
-        self.faults = 0
-        self.law_faults = 0
-        self.lost_samples = 0
+        self._reset_checks()
         self.first_law_fault = ""
         self.last_law_fault = ""
         self._last_torque = np.zeros(3)
