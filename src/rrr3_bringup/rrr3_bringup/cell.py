@@ -35,7 +35,12 @@ from rrr3_study.scenario import ResolvedScenario, resolve
 
 from .cell_run import EXECUTORS, CellResult, format_table, graph_parameters, run_cell
 from .errors import PROJECT_ERRORS, CellInterrupted
-from .graph_parameters import graph_parameter_values, launch_parameter_values, scenario_changes
+from .graph_parameters import (
+    graph_parameter_values,
+    launch_parameter_values,
+    live_view_parameters,
+    scenario_changes,
+)
 from .isolation import choose_domain, isolate
 
 __all__ = ["CellResult", "EXECUTORS", "CELL_SETTINGS", "CELL_SPECS", "graph_parameter_values",
@@ -90,8 +95,7 @@ def _job(p: dict[str, Any], _own: list[str], logger, stop: StopRequest | None = 
         result = run_cell(scenario, timing=p["timing"], executor=p["executor"], output_dir=out,
                           record=bool(p["record"]) and out is not None,
                           overwrite=bool(p["overwrite"]), wall_timeout=p["wall_timeout"] or None,
-                          stop=stop, simulator_parameters={  # the live view (rrr3_sim.live_view)
-                              k: p[k] for k in ("foxglove_port", "foxglove_rate_hz")})
+                          stop=stop, simulator_parameters=live_view_parameters(p))
         print(format_table([result]), flush=True)
         print(f"{result.steps} steps in {result.wall_s:.2f} s wall (real-time factor "
               f"{result.rtf:.2f}); simulator {result.simulator_status}; controller "

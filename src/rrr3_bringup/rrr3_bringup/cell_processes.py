@@ -69,6 +69,7 @@ from .graph_parameters import (
     GRAPH_NODES,
     RECORDER_NODE,
     GraphNode,
+    live_view_parameters,
     process_parameter_values,
     scenario_changes,
 )
@@ -476,14 +477,6 @@ class _PrintLogger:
     warning = error = info
 
 
-def _live_view_parameters(p: Mapping[str, Any]) -> dict[str, Any]:
-    """The simulator's live-view parameters when the view is on (foxglove_port > 0), else none:
-    with it off the children's parameters are the launch file's for the same arguments."""
-    if not p["foxglove_port"]:
-        return {}
-    return {k: p[k] for k in ("foxglove_port", "foxglove_rate_hz")}
-
-
 def bag_metrics(bag: str) -> tuple:
     """(metrics, error): the recorded run's metrics (report.run_metrics: the divergence verdict
     among them) or (None, why not) when the bag cannot be read."""
@@ -508,7 +501,7 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
     summary = folder / SUMMARY_FILE
     values = process_parameter_values(scenario, p["timing"], bag=bag,
                                       overwrite=bool(p["overwrite"]), summary_path=str(summary),
-                                      simulator=_live_view_parameters(p))
+                                      simulator=live_view_parameters(p))
     if keep:  # nothing is started, and nothing written, over a previous run's results
         found = previous_run(folder, record)
         if found and not p["overwrite"]:

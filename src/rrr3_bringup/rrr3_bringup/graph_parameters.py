@@ -37,7 +37,7 @@ __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR
            "REALTIME_CROSS_PROCESS_CONTROLLER",
            "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_CROSS_PROCESS_RECORDER", "SUPERVISED",
            "disturbance_parameters", "graph_parameter_values", "scenario_changes", "scenario_with",
-           "process_parameter_values", "launch_parameter_values"]
+           "process_parameter_values", "launch_parameter_values", "live_view_parameters"]
 
 
 @dataclass(frozen=True)
@@ -154,6 +154,15 @@ def graph_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     traj.update(dict(trajectory or {}))
     return {name: {k: _ros_value(v) for k, v in d.items()}
             for name, d in (("simulator", sim), ("trajectory", traj), ("controller", ctl))}
+
+
+def live_view_parameters(p: Mapping[str, Any]) -> dict[str, Any]:
+    """The simulator's live-view parameters of a runner's parameters ``p`` (``foxglove_port``,
+    ``foxglove_rate_hz``) when the view is on (foxglove_port > 0), else none: with it off the
+    simulator's parameters are the launch file's for the same arguments."""
+    if not p["foxglove_port"]:
+        return {}
+    return {k: p[k] for k in ("foxglove_port", "foxglove_rate_hz")}
 
 
 def scenario_changes(mode: str = "", disturbance: str = "",
