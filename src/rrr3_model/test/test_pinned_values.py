@@ -5,7 +5,11 @@ above 1) at the 16 states well inside the workspace (both singularity margins > 
 states nearer a singularity (margin 0.009 to 0.02) the problems are ill-conditioned (cond Mx ~ 1e4,
 |J| ~ 250, J_dot ~ 1e6): another order of the same operations moves the last digits of the inputs
 and the results by up to ~2e-8 relative (forward dynamics' theta''), so they are pinned to 1e-7
-relative, which still catches any change of a formula.
+relative, which still catches any change of a formula. A second test shows where those
+differences come from: each is at most 16 times what a change of one ulp in one pose coordinate
+makes of the same value, and there such a change alone moves some values by more than 1e-9
+relative. Agreement to 1e-12 at those states is below the problem's conditioning for any two
+orders of the operations.
 
 The stored values were computed by the model before its numpy functions became a layer over the
 compiled kernels (one source per formula), so this test shows that the change kept the numbers.
@@ -32,6 +36,9 @@ DATA = Path(__file__).resolve().parent / "data" / "pinned_values.npz"
 TOL = 1e-12
 #: the tolerance (relative above 1) at the states near a singularity (module docstring)
 NEAR_TOL = 1e-7
+#: at the states near a singularity: a difference at most this many times the change of one ulp in
+#: one pose coordinate (test_near_a_singularity_...)
+ULP_FACTOR = 16.0
 #: the number of states well inside the workspace (the first ones; the rest are near ones)
 N_FAR = 16
 #: the values computed once, not per state
@@ -65,11 +72,16 @@ def _states(model: Rrr3Model):
     return poses, vel, rates, tau
 
 
-def compute() -> dict[str, np.ndarray]:
-    """Every pinned quantity, by name (arrays stacked over the states)."""
-    model = Rrr3Model(load_robot_params(gravity=[0.0, -9.81]))
+def _model() -> Rrr3Model:
+    return Rrr3Model(load_robot_params(gravity=[0.0, -9.81]))
+
+
+def compute(states: tuple[np.ndarray, ...] | None = None) -> dict[str, np.ndarray]:
+    """Every pinned quantity, by name (arrays stacked over the states); ``states``: (poses, vel,
+    rates, tau) instead of ``_states``."""
+    model = _model()
     p = model.params
-    poses, vel, rates, tau = _states(model)
+    poses, vel, rates, tau = _states(model) if states is None else states
     out: dict[str, list] = {}
 
     def put(name, value):
@@ -162,8 +174,17 @@ def pinned():
         return dict(data)
 
 
-def test_every_pinned_value_is_unchanged(pinned):
-    now = compute()
+@pytest.fixture(scope="module")
+def states():
+    return _states(_model())
+
+
+@pytest.fixture(scope="module")
+def now(states):
+    return compute(states)
+
+
+def test_every_pinned_value_is_unchanged(pinned, now):
     assert sorted(now) == sorted(pinned)
     for name, ref in pinned.items():
         assert now[name].shape == ref.shape, name
@@ -174,6 +195,38 @@ def test_every_pinned_value_is_unchanged(pinned):
             np.testing.assert_allclose(now[name][N_FAR:], ref[N_FAR:], rtol=NEAR_TOL,
                                        atol=NEAR_TOL, err_msg=name)
     assert len(pinned) > 60 and pinned["kin.jacobian"].shape == (22, 3, 3)
+
+
+def test_near_a_singularity_each_value_moves_only_as_far_as_a_few_ulp_of_the_pose_move_it(
+        pinned, states, now):
+    """At the states near a singularity, a value that differs from its pinned one by more than
+    1e-12 (relative above 1) differs by at most ULP_FACTOR times what a change of one ulp in one
+    pose coordinate changes it by: the difference is the problem's conditioning acting on
+    rounding, not a changed formula. And the conditioning is real: there a one-ulp change of the
+    pose alone moves some value by more than 1e-9 relative, far above the 1e-12 that the states
+    inside the workspace meet."""
+    near = tuple(a[N_FAR:] for a in states)
+    base = {name: v[N_FAR:] for name, v in now.items() if name not in ONCE}
+    spread = {name: np.zeros_like(v) for name, v in base.items()}
+    for k in range(3):
+        for direction in (np.inf, -np.inf):
+            poses = near[0].copy()
+            poses[:, k] = np.nextafter(poses[:, k], direction)
+            moved = compute((poses, *near[1:]))
+            for name in base:  # each state's values depend on that state only
+                spread[name] = np.maximum(spread[name], np.abs(moved[name] - base[name]))
+    worst_spread = 0.0
+    for name, ref in pinned.items():
+        if name in ONCE:
+            continue
+        scale = np.maximum(1.0, np.abs(ref[N_FAR:]))
+        diff = np.abs(base[name] - ref[N_FAR:]) / scale
+        moved_by = spread[name] / scale
+        worst_spread = max(worst_spread, float(moved_by.max()))
+        off = diff > TOL
+        assert np.all(diff[off] <= ULP_FACTOR * moved_by[off]), (
+            name, float(diff.max()), float(moved_by[off].min()) if off.any() else 0.0)
+    assert worst_spread > 1e-9
 
 
 if __name__ == "__main__":
