@@ -105,6 +105,12 @@ warm_up() {
 }
 
 EXTRA=("$@")
+# RRR3_CPU_LOG=FILE: every test's CPU (its own and its waited-for children's) into FILE, one JSON
+# line per phase (tools/cpu_per_test.py; `python tools/cpu_per_test.py FILE` sums it up)
+if [[ -n "${RRR3_CPU_LOG:-}" ]]; then
+    export PYTHONPATH="$ROOT/tools${PYTHONPATH:+:$PYTHONPATH}"
+    EXTRA+=(-p cpu_per_test)
+fi
 XDIST=(--dist loadgroup --no-loadscope-reorder)
 small=()
 for d in "${dirs[@]}"; do
