@@ -108,7 +108,11 @@ print(json.dumps(out))
 
 def _measure(src: Path, args, trace_path: Path) -> dict:
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(str(src / p) for p in PACKAGES)
+    # the tree's packages first; then the environment's path (the built workspace), whose
+    # installed metadata holds the entry points of the controller registry (rrr3_control.registry:
+    # a source tree has none), naming modules that the tree's packages provide
+    env["PYTHONPATH"] = os.pathsep.join([str(src / p) for p in PACKAGES]
+                                        + [os.environ.get("PYTHONPATH", "")])
     payload = json.dumps([list(MODES), args.updates, args.seconds, str(trace_path)])
     res = subprocess.run([sys.executable, "-c", _MEASURE, payload], env=env, capture_output=True,
                          text=True, timeout=1800)
