@@ -1,15 +1,18 @@
 """The online-IN study (docs/adaptive-afc.md): from the rows of the aafc_* sweeps, per case the
-best fixed IN, FLRAC-AFC at the paper's IN = 0.1, FLRAC-AAFC from every starting IN, the
-model-based ideal; the divergence count and the convergence time; the figures and the table.
+best fixed IN of the fine grid (``FIXED_GRID`` and the specs' 0.7 and 1.0), over the whole run and
+after the start transient (``rms_pos_err_after_m``, from 0.5 s), FLRAC-AFC at the paper's
+IN = 0.1, FLRAC-AAFC from every starting IN, the model-based ideal; the divergence count and the
+convergence time; the criterion (``meets_criterion``); the figures and the tables.
 
     python -m rrr3_study.adaptive_afc_study <sweeps folder> <figures folder> [--table out.md]
 
 The sweeps folder holds the folders of the aafc_* specs (aafc_payload, aafc_frequency_20,
 aafc_frequency_40, aafc_undisturbed, aafc_sensors, aafc_ideal, aafc_ideal_payload,
 aafc_ideal_sensors; aafc_rac for the RAC ablation; aafc_backoff_frequency, aafc_backoff_sensors for
-the tuner's back-off), written by ``python -m rrr3_study.sweep <spec> -o <sweeps folder>/<spec>``.
-A case set (``CASE_SETS``) whose sweeps are not all there is left out (said on stdout). Pure (no
-rclpy).
+the tuner's back-off; the fine grid's aafc_grid_payload, aafc_grid_undisturbed,
+aafc_grid_frequency_20, aafc_grid_frequency_40, aafc_grid_sensors, aafc_grid_rac), written by
+``python -m rrr3_study.sweep <spec> -o <sweeps folder>/<spec>``. A case set (``CASE_SETS``) whose
+sweeps are not all there is left out (said on stdout). Pure (no rclpy).
 """
 
 from __future__ import annotations
@@ -22,11 +25,22 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-__all__ = ["WITHIN", "CaseSet", "CASE_SETS", "case_rows", "case_summary", "markdown_table",
+from .errors import StudyError
+
+__all__ = ["WITHIN", "FIXED_GRID", "AFTER", "CaseSet", "CASE_SETS", "case_rows", "case_summary",
+           "meets_criterion", "worst_cases", "markdown_table", "criterion_table",
            "inertia_path_figure", "main"]
 
-#: the study's criterion: the adaptive run's RMS at most WITHIN x the best fixed IN's
+#: the study's criterion: the adaptive run's RMS after the start transient (AFTER) at most
+#: WITHIN x that of the case's best fixed IN, from every start, and no adaptive run diverged
 WITHIN = 1.2
+#: the fine grid of fixed IN = c I [kg m^2] every case's fixed runs hold (0.05-0.65 in steps of
+#: 0.05: the aafc_* specs' 0.05, 0.1, 0.6 and the aafc_grid_* specs' others; the specs add 0.7, 1.0)
+FIXED_GRID: tuple[float, ...] = tuple(round(0.05 * k, 2) for k in range(1, 14))
+#: the sweep column of the RMS position error after the start transient (rrr3_study.metrics,
+#: t >= RMS_AFTER_S = 0.5 s) [m]
+AFTER = "rms_pos_err_after_m"
+_WHOLE = "rms_pos_err_m"
 
 _IN = "controller_overrides.afc_inertia"
 _PAY = "plant_robot_overrides.payload_mass"
@@ -37,8 +51,9 @@ _DEN = "sensor_overrides.accelerometer_noise_density"
 
 class CaseSet(NamedTuple):
     """A set of cases: the sweeps with the fixed and the adaptive runs, the sweep of the ideal
-    (None: no ideal), the columns that make a case, the fixed and the adaptive mode, and the
-    sweeps whose adaptive runs replace those of ``rows`` (None: ``rows``' own; the back-off)."""
+    (None: no ideal), the columns that make a case, the fixed and the adaptive mode, the
+    sweeps whose adaptive runs replace those of ``rows`` (None: ``rows``' own; the back-off), and
+    the sweeps of the fine grid's other fixed INs (their fixed runs join ``rows``')."""
 
     rows: tuple[str, ...]
     ideal: str | None
@@ -46,20 +61,27 @@ class CaseSet(NamedTuple):
     fixed_mode: str = "flrac_afc"
     adaptive_mode: str = "flrac_aafc"
     adaptive_rows: tuple[str, ...] | None = None
+    grid: tuple[str, ...] = ()
 
 
 #: the case sets of the study (payload, disturbance, sensors: the main ones; rac: the ablation;
 #: backoff_*: the contraction tuner with aafc_backoff on against the same fixed runs)
+_GRID_DISTURBANCE = ("aafc_grid_undisturbed", "aafc_grid_frequency_20", "aafc_grid_frequency_40")
 CASE_SETS: dict[str, CaseSet] = {
-    "payload": CaseSet(("aafc_payload",), "aafc_ideal_payload", (_PAY,)),
+    "payload": CaseSet(("aafc_payload",), "aafc_ideal_payload", (_PAY,),
+                       grid=("aafc_grid_payload",)),
     "disturbance": CaseSet(("aafc_undisturbed", "aafc_frequency_20", "aafc_frequency_40"),
-                           "aafc_ideal", (_AMP, _OM)),
-    "sensors": CaseSet(("aafc_sensors",), "aafc_ideal_sensors", (_ACC, _DEN)),
-    "rac": CaseSet(("aafc_rac",), None, (_AMP, _OM), "rac_afc", "rac_aafc"),
+                           "aafc_ideal", (_AMP, _OM), grid=_GRID_DISTURBANCE),
+    "sensors": CaseSet(("aafc_sensors",), "aafc_ideal_sensors", (_ACC, _DEN),
+                       grid=("aafc_grid_sensors",)),
+    "rac": CaseSet(("aafc_rac",), None, (_AMP, _OM), "rac_afc", "rac_aafc",
+                   grid=("aafc_grid_rac",)),
     "backoff_frequency": CaseSet(("aafc_frequency_20",), "aafc_ideal", (_AMP, _OM),
-                                 adaptive_rows=("aafc_backoff_frequency",)),
+                                 adaptive_rows=("aafc_backoff_frequency",),
+                                 grid=("aafc_grid_frequency_20",)),
     "backoff_sensors": CaseSet(("aafc_sensors",), "aafc_ideal_sensors", (_ACC, _DEN),
-                               adaptive_rows=("aafc_backoff_sensors",)),
+                               adaptive_rows=("aafc_backoff_sensors",),
+                               grid=("aafc_grid_sensors",)),
 }
 #: the disturbance (and the mode) of a spec that does not sweep it (aafc_undisturbed:
 #: amplitude 0)
@@ -67,7 +89,10 @@ _FIXED_COLUMNS: dict[str, dict[str, Any]] = {"aafc_undisturbed": {_AMP: 0.0, _OM
                   "aafc_frequency_20": {_AMP: 20.0}, "aafc_frequency_40": {_AMP: 40.0},
                   "aafc_rac": {_AMP: 20.0},
                   "aafc_backoff_frequency": {_AMP: 20.0, "mode": "flrac_aafc"},
-                  "aafc_backoff_sensors": {"mode": "flrac_aafc"}}
+                  "aafc_backoff_sensors": {"mode": "flrac_aafc"},
+                  "aafc_grid_undisturbed": {_AMP: 0.0, _OM: 1.0},
+                  "aafc_grid_frequency_20": {_AMP: 20.0}, "aafc_grid_frequency_40": {_AMP: 40.0},
+                  "aafc_grid_rac": {_AMP: 20.0}}
 
 
 def _read(sweeps: Path, names: Any) -> Any:
@@ -84,86 +109,159 @@ def _read(sweeps: Path, names: Any) -> Any:
 
 
 def case_rows(sweeps: Path, cs: CaseSet) -> Any:
-    """The rows of a case set: ``rows``' runs, with the adaptive runs taken from
-    ``adaptive_rows`` when given."""
+    """The rows of a case set: ``rows``' and ``grid``'s runs, with the adaptive runs taken from
+    ``adaptive_rows`` when given; a run in two sweeps (the same ``run_id``) once."""
     import pandas as pd
 
-    rows = _read(sweeps, cs.rows)
-    if cs.adaptive_rows is None:
-        return rows
-    fixed = rows[rows["mode"] == cs.fixed_mode]
-    return pd.concat([fixed, _read(sweeps, cs.adaptive_rows)], ignore_index=True)
+    rows = _read(sweeps, cs.rows + cs.grid)
+    if cs.adaptive_rows is not None:
+        fixed = rows[rows["mode"] == cs.fixed_mode]
+        rows = pd.concat([fixed, _read(sweeps, cs.adaptive_rows)], ignore_index=True)
+    if "run_id" in rows.columns:
+        rows = rows.drop_duplicates("run_id").reset_index(drop=True)
+    return rows
 
 
 def case_summary(rows: Any, ideal: Any, keys: Sequence[str], fixed_mode: str = "flrac_afc",
                  adaptive_mode: str = "flrac_aafc") -> Any:
-    """One row per case (the ``keys`` columns): rms at IN = 0.1, the best fixed IN and its rms,
-    the adaptive mode's worst and median rms over the starting INs, worst / best-fixed ratio,
-    the starts within 20 % of the best fixed (``within``, of ``starts``), diverged counts, the
-    largest convergence time and the final IN; rms in mm. ideal: None gives nan."""
+    """One row per case (the ``keys`` columns), rms in mm. Over the whole run: rms at IN = 0.1,
+    the best fixed IN and its rms, the adaptive mode's worst and median rms over the starting
+    INs, worst / best-fixed ratio, the starts within 20 % of the best fixed (``within``, of
+    ``starts``) and better than it. After the start transient (column AFTER), the same with the
+    suffix ``_after`` (the best fixed IN after 0.5 s may be another IN). Besides: the fixed INs
+    run (``fixed_ins``), diverged counts, the largest convergence time, the final IN, the
+    ideal's rms (both; ideal None gives nan) and ``meets`` (``meets_criterion``). A diverged
+    fixed run is never the best; a diverged adaptive run is never within. Raises StudyError when
+    the rows have no AFTER column (sweeps written before the metric)."""
     import pandas as pd
 
+    if AFTER not in rows.columns:
+        raise StudyError(f"adaptive_afc_study: the sweep rows have no {AFTER} column: run the "
+                         "aafc_* sweeps again into empty folders")
     out = []
     for case, g in rows.groupby(list(keys), sort=True):
         case = case if isinstance(case, tuple) else (case,)
         fixed = g[g["mode"] == fixed_mode]
         ok = fixed[~fixed["diverged"].astype(bool)]
-        best = ok.loc[ok["rms_pos_err_m"].idxmin()]
         paper = fixed[np.isclose(fixed[_IN], 0.1)]
         ad = g[g["mode"] == adaptive_mode]
+        ad_ok = ~ad["diverged"].astype(bool)
         sel = np.ones(0 if ideal is None else len(ideal), dtype=bool)
         if ideal is not None:
             for k, v in zip(keys, case, strict=True):
                 sel &= (ideal[k] == v).to_numpy()
-        rec = dict(zip(keys, case, strict=True))
+        rec: dict[str, Any] = dict(zip(keys, case, strict=True))
         rec.update({
-            "rms_in01_mm": 1e3 * float(paper["rms_pos_err_m"].iloc[0]),
-            "best_in": float(best[_IN]),
-            "rms_best_mm": 1e3 * float(best["rms_pos_err_m"]),
+            "rms_in01_mm": 1e3 * float(paper[_WHOLE].iloc[0]),
+            "fixed_ins": tuple(sorted(float(v) for v in fixed[_IN].unique())),
             "fixed_diverged": int(fixed["diverged"].astype(bool).sum()),
-            "rms_aafc_worst_mm": 1e3 * float(ad["rms_pos_err_m"].max()),
-            "worst_start": float(ad.loc[ad["rms_pos_err_m"].idxmax(), _IN]),
-            "rms_aafc_median_mm": 1e3 * float(ad["rms_pos_err_m"].median()),
-            "aafc_diverged": int(ad["diverged"].astype(bool).sum()),
+            "aafc_diverged": int((~ad_ok).sum()),
             "starts": int(len(ad)),
-            "within": int((ad["rms_pos_err_m"] <= WITHIN * float(best["rms_pos_err_m"])).sum()),
-            "better": int((ad["rms_pos_err_m"] < float(best["rms_pos_err_m"])).sum()),
             "conv_max_s": float(ad["inertia_convergence_s"].max()),
             "in_final": float(ad["inertia_final"].median()),
             "outside_max": float(ad["inertia_outside_fraction"].max()),
-            "rms_ideal_mm": 1e3 * float(ideal.loc[sel, "rms_pos_err_m"].iloc[0])
-            if ideal is not None and sel.any() else float("nan"),
         })
-        rec["ratio_worst"] = rec["rms_aafc_worst_mm"] / rec["rms_best_mm"]
-        rec["ratio_median"] = rec["rms_aafc_median_mm"] / rec["rms_best_mm"]
+        for col, sfx in ((_WHOLE, ""), (AFTER, "_after")):
+            vals = ok[col].astype(float)
+            best = ok.loc[vals.idxmin()]
+            best_rms = float(best[col])
+            a = ad[col].astype(float)
+            rec.update({
+                f"best_in{sfx}": float(best[_IN]),
+                f"rms_best{sfx}_mm": 1e3 * best_rms,
+                f"rms_aafc{sfx}_worst_mm": 1e3 * float(a.max()),
+                f"worst_start{sfx}": float(ad.loc[a.idxmax(), _IN]),
+                f"rms_aafc{sfx}_median_mm": 1e3 * float(a.median()),
+                f"within{sfx}": int(((a <= WITHIN * best_rms) & ad_ok).sum()),
+                f"better{sfx}": int(((a < best_rms) & ad_ok).sum()),
+                f"rms_ideal{sfx}_mm": 1e3 * float(ideal.loc[sel, col].iloc[0])
+                if ideal is not None and sel.any() else float("nan"),
+            })
+            rec[f"ratio{sfx}_worst"] = rec[f"rms_aafc{sfx}_worst_mm"] / rec[f"rms_best{sfx}_mm"]
+            rec[f"ratio{sfx}_median"] = rec[f"rms_aafc{sfx}_median_mm"] / rec[f"rms_best{sfx}_mm"]
         out.append(rec)
-    return pd.DataFrame(out)
+    df = pd.DataFrame(out)
+    if len(df):
+        df["meets"] = meets_criterion(df)
+    return df
+
+
+def meets_criterion(summary: Any) -> Any:
+    """Per case (a row of ``case_summary``): True when every start's RMS after the start transient
+    is within WITHIN x the best fixed IN's (``within_after == starts``) and no adaptive run
+    diverged (pandas Series of bool)."""
+    return (summary["within_after"] == summary["starts"]) & (summary["aafc_diverged"] == 0)
+
+
+def worst_cases(summary: Any, n: int = 5) -> Any:
+    """The ``n`` cases with the largest worst-start ratio after the start transient, largest
+    first (rows of ``case_summary``)."""
+    return summary.sort_values("ratio_after_worst", ascending=False).head(n)
 
 
 def _mm(x: float) -> str:
     return "-" if np.isnan(x) else f"{x:.4f}"
 
 
+def _label(r: Any, keys: Sequence[str]) -> str:
+    return ", ".join(f"{k.split('.')[-1]} {r[k]}" for k in keys)
+
+
+def _one_row_per_case(df: Any, keys: Sequence[str]) -> Any:
+    """``df`` without the repeats of the undisturbed case (amplitude 0: its frequency does not
+    matter, one row)."""
+    if _AMP not in keys:
+        return df
+    return df[~((df[_AMP] == 0) & (df[_OM] != df[_OM].min()))]
+
+
 def markdown_table(summaries: dict[str, Any]) -> str:
-    """The table of docs/adaptive-afc.md from the case summaries (mm, kg m^2, s; "-": no
-    model-based run for the case set)."""
+    """The per-case table of docs/adaptive-afc.md from the case summaries (mm, kg m^2, s; "5 s":
+    the whole run, "0.5 s": after the start transient; "-": no model-based run for the case
+    set)."""
     lines = [
-        "| case | IN 0.1 | best fixed IN | best fixed | AAFC median / worst start | "
-        "worst / best | within 20 % (better) | AAFC final IN | conv. max [s] | model-based |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| case | IN 0.1, 5 s | best fixed IN: 5 s / 0.5 s | best fixed: 5 s / 0.5 s | "
+        "AAFC median / worst start, 5 s | AAFC median / worst start, 0.5 s | "
+        "worst / best: 5 s / 0.5 s | within 20 %: 5 s / 0.5 s | AAFC final IN | "
+        "conv. max [s] | model-based: 5 s / 0.5 s |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, df in summaries.items():
         keys = CASE_SETS[name].keys
-        for _, r in df.iterrows():
-            if _AMP in keys and r[_AMP] == 0 and r[_OM] != df[_OM].min():
-                continue  # without a disturbance its frequency does not matter: one row
-            label = ", ".join(f"{k.split('.')[-1]} {r[k]}" for k in keys)
+        for _, r in _one_row_per_case(df, keys).iterrows():
+            n = int(r.starts)
             lines.append(
-                f"| {label} | {r.rms_in01_mm:.4f} | {r.best_in:g} | {r.rms_best_mm:.4f} | "
-                f"{r.rms_aafc_median_mm:.4f} / {r.rms_aafc_worst_mm:.4f} (IN0 {r.worst_start:g}) | "
-                f"{r.ratio_worst:.2f} | {int(r.within)}/{int(r.starts)} ({int(r.better)}) | "
+                f"| {_label(r, keys)} | {r.rms_in01_mm:.4f} | "
+                f"{r.best_in:g} / {r.best_in_after:g} | "
+                f"{r.rms_best_mm:.4f} / {r.rms_best_after_mm:.4f} | "
+                f"{r.rms_aafc_median_mm:.4f} / {r.rms_aafc_worst_mm:.4f} | "
+                f"{r.rms_aafc_after_median_mm:.4f} / {r.rms_aafc_after_worst_mm:.4f} "
+                f"(IN0 {r.worst_start_after:g}) | "
+                f"{r.ratio_worst:.2f} / {r.ratio_after_worst:.2f} | "
+                f"{int(r.within)}/{n} / {int(r.within_after)}/{n} | "
                 f"{r.in_final:.3f} | {r.conv_max_s:.3f} | "
-                f"{_mm(r.rms_ideal_mm)} |")
+                f"{_mm(r.rms_ideal_mm)} / {_mm(r.rms_ideal_after_mm)} |")
+    return "\n".join(lines)
+
+
+def criterion_table(summaries: dict[str, Any]) -> str:
+    """One row per case set: the cases that meet the criterion (``meets_criterion``), the
+    adaptive runs within 20 % of the best fixed IN after the start transient and over the whole
+    run, the diverged adaptive runs, and the worst case's ratio after 0.5 s."""
+    lines = [
+        "| case set | cases meeting the criterion | runs within 20 %, after 0.5 s | "
+        "runs within 20 %, 5 s | adaptive diverged | worst / best after 0.5 s (case, start) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, df in summaries.items():
+        keys = CASE_SETS[name].keys
+        d = _one_row_per_case(df, keys)
+        w = worst_cases(d, 1).iloc[0]
+        lines.append(
+            f"| {name} | {int(d.meets.sum())} of {len(d)} | {int(d.within_after.sum())} of "
+            f"{int(d.starts.sum())} | {int(d.within.sum())} of {int(d.starts.sum())} | "
+            f"{int(d.aafc_diverged.sum())} | {w.ratio_after_worst:.2f} ({_label(w, keys)}, "
+            f"IN0 {w.worst_start_after:g}) |")
     return "\n".join(lines)
 
 
@@ -304,17 +402,19 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
 
 
 def main(argv: Sequence[str] = ()) -> int:
-    """The command line of the module docstring: table on stdout (and --table), the figures."""
+    """The command line of the module docstring: the tables on stdout (and --table), the
+    criterion per case set and its worst cases, the figures (--no-figures: none)."""
     ap = argparse.ArgumentParser(prog="python -m rrr3_study.adaptive_afc_study")
     ap.add_argument("sweeps", type=Path)
     ap.add_argument("figures", type=Path)
     ap.add_argument("--table", type=Path, default=None)
+    ap.add_argument("--no-figures", action="store_true")
     args = ap.parse_args(list(argv))
     summaries = {}
     tables = {}
     for name, cs in CASE_SETS.items():
         if not all((args.sweeps / n / "sweep.parquet").exists()
-                   for n in cs.rows + (cs.adaptive_rows or ())):
+                   for n in cs.rows + (cs.adaptive_rows or ()) + cs.grid):
             print(f"{name}: not all of its sweeps are in {args.sweeps}: left out")
             continue
         ideal = _read(args.sweeps, cs.ideal) if cs.ideal is not None else None
@@ -322,20 +422,30 @@ def main(argv: Sequence[str] = ()) -> int:
                                        cs.fixed_mode, cs.adaptive_mode)
         tables[name] = markdown_table({name: summaries[name]})
     table = "\n\n".join(f"{name}:\n\n{t}" for name, t in tables.items())
+    if summaries:
+        table += "\n\ncriterion:\n\n" + criterion_table(summaries)
     print(table)
     for name, df in summaries.items():
-        print(f"{name}: {len(df)} cases, AAFC runs within 20 % {int(df.within.sum())} of "
-              f"{int(df.starts.sum())} (better {int(df.better.sum())}), "
+        print(f"{name}: {len(df)} cases, meeting the criterion {int(df.meets.sum())}; AAFC runs "
+              f"within 20 % after 0.5 s {int(df.within_after.sum())} of {int(df.starts.sum())} "
+              f"(better {int(df.better_after.sum())}), over the whole run "
+              f"{int(df.within.sum())} (better {int(df.better.sum())}); "
               f"AAFC diverged {int(df.aafc_diverged.sum())}, fixed "
-              f"diverged {int(df.fixed_diverged.sum())}, worst/best > {WITHIN:g} in "
-              f"{int((df.ratio_worst > WITHIN).sum())}, median/best > {WITHIN:g} in "
-              f"{int((df.ratio_median > WITHIN).sum())}, worst ratio "
-              f"{df.ratio_worst.max():.2f}, convergence max {df.conv_max_s.max():.3f} s")
+              f"diverged {int(df.fixed_diverged.sum())}; worst ratio after 0.5 s "
+              f"{df.ratio_after_worst.max():.2f}, whole run {df.ratio_worst.max():.2f}; "
+              f"convergence max {df.conv_max_s.max():.3f} s")
+        for _, r in worst_cases(df[~df.meets], 3).iterrows():
+            print(f"  misses: {_label(r, CASE_SETS[name].keys)}: after 0.5 s "
+                  f"{r.rms_aafc_after_worst_mm:.4f} mm (start {r.worst_start_after:g}) against "
+                  f"{r.rms_best_after_mm:.4f} (IN {r.best_in_after:g}), "
+                  f"{r.ratio_after_worst:.2f} x; {int(r.within_after)} of {int(r.starts)} "
+                  f"starts within")
     if args.table:
         args.table.write_text(table + "\n")
-    for p in sweep_figures(summaries, args.figures):
-        print(f"figure {p}")
-    print(f"figure {inertia_path_figure(args.figures)}")
+    if not args.no_figures:
+        for p in sweep_figures(summaries, args.figures):
+            print(f"figure {p}")
+        print(f"figure {inertia_path_figure(args.figures)}")
     return 0
 
 

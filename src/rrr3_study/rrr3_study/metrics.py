@@ -4,6 +4,8 @@ Used by the ROS-free closed loop (``closed_loop.compute_metrics``) and by the re
 Inputs are arrays over the control steps k = 0..N-1 at t_k:
 
     rms_pos_err_m, max_pos_err_m   RMS and max of |(x, y)_des - (x, y)_act| [m]
+    rms_pos_err_after_m            RMS of the same for t_k >= rms_after (default RMS_AFTER_S =
+                                   0.5 s: the start transient left out; None if no sample) [m]
     rms_phi_err_rad                RMS of phi_des - phi_act wrapped to [-pi, pi) [rad]
     peak_torque_nm, rms_torque_nm  per joint, of the commanded torque (3 values each) [N m]
     saturated_steps                steps in which a torque was clipped
@@ -32,6 +34,8 @@ __all__ = [
     "METRIC_KEYS",
     "REASON_KEY",
     "SETTLE_S",
+    "RMS_AFTER_S",
+    "rms_after",
     "wrap_angle",
     "position_error_norm",
     "tracking_metrics",
@@ -41,6 +45,7 @@ __all__ = [
 #: Keys of the metrics dictionary, in table order.
 METRIC_KEYS = (
     "rms_pos_err_m",
+    "rms_pos_err_after_m",
     "max_pos_err_m",
     "rms_phi_err_rad",
     "peak_torque_nm",
@@ -54,6 +59,8 @@ METRIC_KEYS = (
 REASON_KEY = "diverged_reason"
 #: Time after which the disturbance estimate is judged [s] (the estimator's start-up is excluded).
 SETTLE_S = 0.5
+#: Start time of the RMS position error after the start transient (rms_pos_err_after_m) [s].
+RMS_AFTER_S = 0.5
 
 
 def position_error_norm(desired_pose: np.ndarray, actual_pose: np.ndarray) -> np.ndarray:
@@ -64,6 +71,15 @@ def position_error_norm(desired_pose: np.ndarray, actual_pose: np.ndarray) -> np
 
 def _rms(x: np.ndarray, axis: int | None = None) -> np.ndarray:
     return np.sqrt(np.mean(np.square(x), axis=axis))
+
+
+def rms_after(t: np.ndarray, x: np.ndarray, start: float = RMS_AFTER_S) -> float | None:
+    """RMS of x (N,) over the samples with t (N,) [s] >= start [s]; None if there is none."""
+    t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
+    if t.shape != x.shape:
+        raise MetricsError(f"rms_after: t has shape {t.shape}, x {x.shape}")
+    after = t >= start
+    return float(_rms(x[after])) if np.any(after) else None
 
 
 def tracking_metrics(
@@ -77,13 +93,15 @@ def tracking_metrics(
     afc: bool = False,
     settle: float = SETTLE_S,
     criterion: DivergenceCriterion | None = None,
+    rms_start: float = RMS_AFTER_S,
 ) -> dict[str, Any]:
     """The metrics of the module docstring.
 
     t (N,) [s]; desired_pose, actual_pose (N, 3) [m, m, rad]; torque (N, 3) [N m] commanded;
     saturated (N,) bool; disturbance, disturbance_estimate (N, 3) [N m] or None; afc: whether the
     run's controller estimates the disturbance (only then is dist_est_rms_err_nm computed);
-    criterion: the divergence criterion (None: config/divergence.yaml). Raises MetricsError (a
+    criterion: the divergence criterion (None: config/divergence.yaml); rms_start: the start
+    time [s] of rms_pos_err_after_m (on the run's own clock t). Raises MetricsError (a
     ValueError) on empty or mismatched inputs.
     """
     t = np.asarray(t, dtype=float)
@@ -104,6 +122,7 @@ def tracking_metrics(
     phi = wrap_angle(des[:, 2] - act[:, 2])
     m: dict[str, Any] = {
         "rms_pos_err_m": float(_rms(pos)),
+        "rms_pos_err_after_m": rms_after(t, pos, rms_start),
         "max_pos_err_m": float(np.max(pos)),
         "rms_phi_err_rad": float(_rms(phi)),
         "peak_torque_nm": [float(v) for v in np.max(np.abs(tau), axis=0)],

@@ -12,16 +12,19 @@ import pandas as pd
 import pytest
 
 from rrr3_study import adaptive_afc_study as st
-from rrr3_study.sweep import load_sweep_spec
+from rrr3_study.sweep import load_sweep_spec, sweep_runs
 
 _IN, _OM, _AMP = st._IN, st._OM, st._AMP
 
 
-def _rows(mode, rms_by_in, omega=50.0, diverged=()):
-    """Sweep rows of one mode at one frequency: {IN: rms [m]}."""
+def _rows(mode, rms_by_in, omega=50.0, diverged=(), after=None):
+    """Sweep rows of one mode at one frequency: {IN: rms [m]}, and {IN: rms after 0.5 s [m]}
+    (None: the whole run's)."""
+    after = rms_by_in if after is None else after
     return pd.DataFrame({
         "mode": mode, _IN: list(rms_by_in), _OM: omega,
         "rms_pos_err_m": list(rms_by_in.values()),
+        st.AFTER: [after[i] for i in rms_by_in],
         "diverged": [i in diverged for i in rms_by_in],
         "inertia_final": 0.65, "inertia_convergence_s": 0.04, "inertia_outside_fraction": 0.1,
     })
@@ -36,7 +39,7 @@ def test_case_summary_counts_the_starts_within_20_percent_of_the_best_fixed_in()
     rows = pd.concat([fixed, ad], ignore_index=True)
     rows[_AMP] = 20.0
     ideal = pd.DataFrame({_AMP: [20.0, 20.0], _OM: [50.0, 100.0],
-                          "rms_pos_err_m": [4e-4, 9e-4]})
+                          "rms_pos_err_m": [4e-4, 9e-4], st.AFTER: [3e-4, 8e-4]})
     s = st.case_summary(rows, ideal, (_AMP, _OM))
     assert len(s) == 1
     r = s.iloc[0]
@@ -46,13 +49,63 @@ def test_case_summary_counts_the_starts_within_20_percent_of_the_best_fixed_in()
     assert r.rms_aafc_worst_mm == pytest.approx(1.3) and r.worst_start == 1.0
     assert r.ratio_worst == pytest.approx(1.3) and r.ratio_median == pytest.approx(1.19)
     assert r.rms_ideal_mm == pytest.approx(0.4)  # the ideal of this case, not of omega 100
+    assert r.rms_ideal_after_mm == pytest.approx(0.3)
     assert r.fixed_diverged == 1 and r.aafc_diverged == 0
     # no ideal (the rac ablation): nan, shown as "-"
     s = st.case_summary(rows.replace({"flrac_afc": "rac_afc", "flrac_aafc": "rac_aafc"}), None,
                         (_AMP, _OM), "rac_afc", "rac_aafc")
     assert math.isnan(s.iloc[0].rms_ideal_mm) and s.iloc[0].within == 2
     table = st.markdown_table({"rac": s})
-    assert table.splitlines()[2].endswith("| - |") and "| 2/3 (1) |" in table
+    assert table.splitlines()[2].endswith("| - / - |") and "| 2/3 / 2/3 |" in table
+
+
+def test_the_best_fixed_in_after_the_start_is_chosen_on_the_later_rms():
+    """After 0.5 s another fixed IN may be best: the ratios and counts after 0.5 s are against
+    it, the whole-run ones against the whole run's best."""
+    fixed = _rows("flrac_afc", {0.1: 5e-3, 0.55: 1.1e-3, 0.6: 1e-3},
+                  after={0.1: 4e-3, 0.55: 0.5e-3, 0.6: 0.8e-3})
+    ad = _rows("flrac_aafc", {0.1: 1.1e-3, 0.6: 1.0e-3}, after={0.1: 0.7e-3, 0.6: 0.55e-3})
+    rows = pd.concat([fixed, ad], ignore_index=True)
+    r = st.case_summary(rows, None, (_OM,)).iloc[0]
+    assert (r.best_in, r.best_in_after) == (0.6, 0.55)
+    assert r.rms_best_after_mm == pytest.approx(0.5)
+    assert r.ratio_after_worst == pytest.approx(1.4) and r.worst_start_after == 0.1
+    assert (r.within, r.within_after, r.better_after) == (2, 1, 0)
+    assert not r.meets
+    with pytest.raises(st.StudyError, match=st.AFTER):
+        st.case_summary(rows.drop(columns=st.AFTER), None, (_OM,))
+
+
+def _summary(after_ratios, diverged=()):
+    """A case summary of one case per entry: {omega: the starts' ratios after 0.5 s}."""
+    frames = []
+    for om, ratios in after_ratios.items():
+        frames.append(_rows("flrac_afc", {0.1: 5e-3, 0.6: 1e-3}, omega=om))
+        ins = [0.05, 0.1, 0.6, 0.7, 1.0][: len(ratios)]
+        frames.append(_rows("flrac_aafc", dict(zip(ins, [2e-3] * len(ins), strict=True)),
+                            omega=om, after=dict(zip(ins, [q * 1e-3 for q in ratios], strict=True)),
+                            diverged=[i for i in ins if (om, i) in diverged]))
+    return st.case_summary(pd.concat(frames, ignore_index=True), None, (_OM,))
+
+
+def test_the_criterion_verdict_on_a_table_that_meets_it_and_on_one_that_does_not():
+    """Every start within 20 % after 0.5 s and none diverged: met (1.2 x exactly is within);
+    one start at 1.21 x, or one diverged start, misses; the worst cases come first."""
+    good = _summary({1.0: [0.9, 1.0, 1.2, 1.1, 0.95], 50.0: [1.05, 1.19, 1.0, 1.0, 1.0]})
+    assert list(st.meets_criterion(good)) == [True, True] and good.meets.all()
+    bad = _summary({1.0: [0.9, 1.0, 1.2, 1.1, 0.95], 50.0: [1.21, 1.0, 1.0, 1.0, 1.0],
+                    200.0: [3.5, 1.5, 1.0, 1.0, 1.0], 5.0: [1.0, 1.0, 1.0, 1.0, 1.0]},
+                   diverged=[(5.0, 0.7)])
+    by_om = dict(zip(bad[_OM], st.meets_criterion(bad), strict=True))
+    assert by_om == {1.0: True, 5.0: False, 50.0: False, 200.0: False}
+    assert list(st.worst_cases(bad, 2)[_OM]) == [200.0, 50.0]
+    assert st.worst_cases(bad, 1).iloc[0].ratio_after_worst == pytest.approx(3.5)
+    st.CASE_SETS["_test"] = st.CaseSet(("x",), None, (_OM,))
+    try:
+        table = st.criterion_table({"_test": bad})
+    finally:
+        del st.CASE_SETS["_test"]
+    assert "| _test | 1 of 4 | 16 of 20 |" in table and "3.50 (omega 200.0, IN0 0.05)" in table
 
 
 def test_back_off_case_sets_take_fixed_runs_from_the_plain_sweep(tmp_path):
@@ -60,17 +113,19 @@ def test_back_off_case_sets_take_fixed_runs_from_the_plain_sweep(tmp_path):
     plain = pd.concat([_rows("flrac_afc", {0.1: 5e-3, 0.6: 1e-3}),
                        _rows("flrac_aafc", {0.1: 9e-3, 0.6: 9e-3})], ignore_index=True)
     backoff = _rows("flrac_aafc", {0.1: 1.1e-3, 0.6: 0.8e-3}).drop(columns="mode")
-    for name, df in (("aafc_frequency_20", plain), ("aafc_backoff_frequency", backoff)):
+    grid = _rows("flrac_afc", {0.3: 2e-3})
+    for name, df in (("aafc_frequency_20", plain), ("aafc_backoff_frequency", backoff),
+                     ("aafc_grid_frequency_20", grid)):
         (tmp_path / name).mkdir()
         df.to_parquet(tmp_path / name / "sweep.parquet")
     cs = st.CASE_SETS["backoff_frequency"]
     rows = st.case_rows(tmp_path, cs)
-    assert sorted(rows["mode"]) == ["flrac_aafc"] * 2 + ["flrac_afc"] * 2
+    assert sorted(rows["mode"]) == ["flrac_aafc"] * 2 + ["flrac_afc"] * 3  # with the grid's
     assert np.all(rows[_AMP] == 20.0)  # the specs' base amplitude
     r = st.case_summary(rows, None, cs.keys).iloc[0]
     assert (r.within, r.better) == (2, 1)  # the back-off's runs, not the plain 9 mm ones
     plain_r = st.case_summary(st.case_rows(tmp_path, st.CASE_SETS["disturbance"]._replace(
-        rows=("aafc_frequency_20",))), None, cs.keys).iloc[0]
+        rows=("aafc_frequency_20",), grid=())), None, cs.keys).iloc[0]
     assert plain_r.within == 0
 
 
@@ -81,7 +136,7 @@ def test_case_sets_match_the_shipped_specs(name):
     adaptive mode with aafc_backoff < 1 and the ideal sweeps hold every case's keys."""
     cs = st.CASE_SETS[name]
     ins = []
-    for spec_name in cs.rows + (cs.adaptive_rows or ()):
+    for spec_name in cs.rows + (cs.adaptive_rows or ()) + cs.grid:
         spec = load_sweep_spec(spec_name)
         grid = set(spec.grid) | set(spec.grid.get("zip", {}))
         fixed = st._FIXED_COLUMNS.get(spec_name, {})
@@ -96,6 +151,9 @@ def test_case_sets_match_the_shipped_specs(name):
         if spec_name in (cs.adaptive_rows or ()):
             assert modes == [cs.adaptive_mode]
             assert spec.base["controller_overrides"]["aafc_backoff"] < 1.0
+        elif spec_name in cs.grid:
+            assert modes == [cs.fixed_mode]
+            continue  # the fine grid's other INs (test below)
         else:
             assert set(modes) == {cs.fixed_mode, cs.adaptive_mode}
         ins.append(spec.grid[_IN])
@@ -136,3 +194,53 @@ def test_the_start_options_are_the_defaults_and_the_specs_do_not_repeat_them():
     for name in ("aafc_backoff_frequency", "aafc_backoff_sensors"):
         over = load_sweep_spec(name).base["controller_overrides"]
         assert {k: over[k] for k in st.START_OPTIONS_OFF} == st.START_OPTIONS_OFF, name
+
+
+@pytest.mark.parametrize("name", sorted(st.CASE_SETS))
+def test_every_case_holds_the_fine_grid_of_fixed_in(name):
+    """FIXED_GRID is 0.05-0.65 in steps of 0.05; the fixed runs of every case of a set (its
+    specs' and its fine-grid specs' runs) hold all of it, each IN once, diagonal (one scalar
+    afc_inertia), and the fine-grid specs sweep the same cases as the set's specs."""
+    assert st.FIXED_GRID == pytest.approx(np.arange(1, 14) * 0.05, abs=1e-12)
+    assert len(st.FIXED_GRID) == 13
+    cs = st.CASE_SETS[name]
+    assert cs.grid, name
+
+    def cases(spec_names):
+        """{case: [fixed INs]} over the fixed runs of the specs."""
+        out: dict = {}
+        for spec_name in spec_names:
+            spec = load_sweep_spec(spec_name)
+            fixed = st._FIXED_COLUMNS.get(spec_name, {})
+            for run in sweep_runs(spec):
+                sc = run["scenario"]
+                if sc.get("mode") != cs.fixed_mode:
+                    continue
+                vals = {**run["swept"], **fixed}
+                key = tuple(vals[k] for k in cs.keys)
+                assert isinstance(sc["controller_overrides"]["afc_inertia"], float)
+                out.setdefault(key, []).append(sc["controller_overrides"]["afc_inertia"])
+        return out
+
+    main, grid = cases(cs.rows), cases(cs.grid)
+    if cs.adaptive_rows is None:
+        assert set(grid) == set(main), name
+    else:
+        assert set(grid) <= set(main), name
+    for key in grid:
+        ins = main[key] + grid[key]
+        assert len(set(ins)) == len(ins), (name, key)  # no IN run twice
+        assert {round(v, 2) for v in st.FIXED_GRID} <= {round(v, 2) for v in ins}, (name, key)
+
+
+def test_case_rows_join_the_grid_and_keep_a_run_once(tmp_path):
+    """A case set's rows: its specs' and its fine grid's; a run in both (one run_id) once."""
+    a = _rows("flrac_afc", {0.1: 5e-3, 0.6: 1e-3})
+    a["run_id"] = ["r01", "r06"]
+    g = _rows("flrac_afc", {0.3: 2e-3, 0.6: 1e-3})
+    g["run_id"] = ["r03", "r06"]
+    for name, df in (("s", a), ("g", g)):
+        (tmp_path / name).mkdir()
+        df.to_parquet(tmp_path / name / "sweep.parquet")
+    rows = st.case_rows(tmp_path, st.CaseSet(("s",), None, (_OM,), grid=("g",)))
+    assert sorted(rows["run_id"]) == ["r01", "r03", "r06"]

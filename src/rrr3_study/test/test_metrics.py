@@ -160,3 +160,36 @@ def test_divergence_verdict_in_every_metrics_dict():
             load_divergence_criterion(bad)
     table = format_metrics_table({"bad": m})
     assert table.splitlines()[-1].count("diverged") == 7
+
+
+@pytest.mark.parametrize("start", [0.5, 1.2345, 0.0])
+def test_rms_after_the_start_equals_numpys_over_the_later_samples(start):
+    """rms_pos_err_after_m: the RMS over t_k >= start of the Cartesian error norm, against numpy
+    written out on a random error; the whole-run RMS beside it is unchanged by the start."""
+    rng = np.random.default_rng(7)
+    r = _run()
+    dxy = rng.normal(0.0, 1e-3, (N, 2)) * (1.0 + 5.0 * (r["t"] < 0.5))[:, None]  # a loud start
+    r["actual_pose"] = r["desired_pose"].copy()
+    r["actual_pose"][:, :2] -= dxy
+    m = tracking_metrics(**r, rms_start=start)
+    later = r["t"] >= start
+    expect = np.sqrt(np.mean(dxy[later, 0] ** 2 + dxy[later, 1] ** 2))
+    assert m["rms_pos_err_after_m"] == pytest.approx(expect, rel=1e-12)
+    assert m["rms_pos_err_m"] == pytest.approx(np.sqrt(np.mean(np.sum(dxy**2, axis=1))),
+                                               rel=1e-12)
+    if start > 0.0:
+        assert m["rms_pos_err_after_m"] < 0.5 * m["rms_pos_err_m"]  # the loud start left out
+
+
+def test_rms_after_defaults_to_half_a_second_and_is_none_without_later_samples():
+    from rrr3_study.metrics import RMS_AFTER_S, rms_after
+
+    assert RMS_AFTER_S == 0.5
+    r = _run()
+    r["actual_pose"] = r["desired_pose"].copy()
+    r["actual_pose"][: 500, 0] -= 0.01  # an error over t < 0.5 s only
+    m = tracking_metrics(**r)
+    assert m["rms_pos_err_after_m"] == 0.0 and m["rms_pos_err_m"] > 0.0
+    assert tracking_metrics(**r, rms_start=N * DT)["rms_pos_err_after_m"] is None
+    with pytest.raises(MetricsError):
+        rms_after(np.zeros(3), np.zeros(4))

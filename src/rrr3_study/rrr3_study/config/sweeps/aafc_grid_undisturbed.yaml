@@ -1,0 +1,10 @@
+# The fine grid of fixed IN (diagonal IN = c I) beside the fixed INs of aafc_undisturbed
+# {0.05, 0.1, 0.6, 0.7, 1.0}: together 0.05-0.7 in steps of 0.05 and 1.0, where the study
+# (python -m rrr3_study.adaptive_afc_study, docs/adaptive-afc.md) finds each case's best fixed IN,
+# over the whole run and after 0.5 s. 10 runs.
+name: aafc_grid_undisturbed
+base:
+  disturbance: {model: harmonic, joint: 1, amplitude: 0.0, omega: 1.0, phase: 0.0}
+grid:
+  mode: [flrac_afc]
+  controller_overrides.afc_inertia: [0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55, 0.65]
