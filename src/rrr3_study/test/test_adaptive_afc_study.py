@@ -201,7 +201,7 @@ def test_every_case_holds_the_fine_grid_of_fixed_in(name):
     """FIXED_GRID is 0.05-0.65 in steps of 0.05; the fixed runs of every case of a set (its
     specs' and its fine-grid specs' runs) hold all of it, each IN once, diagonal (one scalar
     afc_inertia), and the fine-grid specs sweep the same cases as the set's specs."""
-    assert st.FIXED_GRID == pytest.approx(np.arange(1, 14) * 0.05, abs=1e-12)
+    assert np.allclose(st.FIXED_GRID, np.arange(1, 14) * 0.05, rtol=0.0, atol=1e-12)
     assert len(st.FIXED_GRID) == 13
     cs = st.CASE_SETS[name]
     assert cs.grid, name
