@@ -4,7 +4,7 @@ Used by the ROS-free closed loop (``closed_loop.compute_metrics``) and by the re
 Inputs are arrays over the control steps k = 0..N-1 at t_k:
 
     rms_pos_err_m, max_pos_err_m   RMS and max of |(x, y)_des - (x, y)_act| [m]
-    rms_pos_err_after_m            RMS of the same for t_k >= rms_after (default RMS_AFTER_S =
+    rms_pos_err_after_m            RMS of the same for t_k >= rms_start (default RMS_AFTER_S =
                                    0.5 s: the start transient left out; None if no sample) [m]
     rms_phi_err_rad                RMS of phi_des - phi_act wrapped to [-pi, pi) [rad]
     peak_torque_nm, rms_torque_nm  per joint, of the commanded torque (3 values each) [N m]

@@ -1,8 +1,9 @@
 """The online-IN study (rrr3_study.adaptive_afc_study): per case the best fixed IN (diverged runs
-left out), the adaptive runs within 20 % of it and better than it, the ratios; the back-off's case
-sets take their adaptive runs from the back-off sweeps and their fixed runs from the plain ones; the
-case sets match the shipped sweep specs; a set without an ideal shows "-"; a set whose sweeps are
-missing is left out."""
+left out), over the whole run and after 0.5 s, the adaptive runs within 20 % of it and better than
+it, the ratios; the criterion's verdict on synthetic tables that meet it and miss it; the back-off's
+case sets take their adaptive runs from the back-off sweeps and their fixed runs from the plain
+ones; the case sets match the shipped sweep specs and every case holds the fine grid of fixed IN;
+a set without an ideal shows "-"; a set whose sweeps are missing is left out."""
 
 import dataclasses
 import math
