@@ -34,8 +34,9 @@ from rrr3_study.errors import ScenarioError
 from rrr3_study.scenario import Scenario, ScenarioSource, resolve, robot_yaml_overrides
 
 __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
-           "REALTIME_CROSS_PROCESS_CONTROLLER",
-           "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_CROSS_PROCESS_RECORDER", "SUPERVISED",
+           "REALTIME_CROSS_PROCESS_CONTROLLER", "REALTIME_CLOCK_RATE_HZ",
+           "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_RECORDED_TRAJECTORY",
+           "REALTIME_CROSS_PROCESS_RECORDER", "SUPERVISED",
            "disturbance_parameters", "graph_parameter_values", "scenario_changes", "scenario_with",
            "process_parameter_values", "launch_parameter_values", "live_view_parameters"]
 
@@ -70,12 +71,26 @@ CROSS_PROCESS_SIMULATOR: Mapping[str, Any] = {"start_after_clock_subscriber": Tr
                                               "start_wait_timeout": 30.0}
 #: Separate processes in real time: a controller short of CPU answers only the newest sample
 #: (an older one's answer would be late anyway) and waits on its own wait set rather than the
-#: executor (~0.1 ms a callback saved twice a step; docs/processes.md).
+#: executor (~0.1 ms a callback saved twice a step); it takes its setpoints from the windows only
+#: (docs/processes.md, "Setpoints ahead of need").
 REALTIME_CROSS_PROCESS_CONTROLLER: Mapping[str, Any] = {"newest_sample_only": True,
-                                                        "own_loop": True}
+                                                        "own_loop": True,
+                                                        "setpoint_stream": False}
 #: Separate processes in real time: the trajectory waits for /clock on its own wait set and wakes
-#: at most every wake_period (5 ms), taking the queued ticks together (docs/processes.md).
-REALTIME_CROSS_PROCESS_TRAJECTORY: Mapping[str, Any] = {"own_loop": True}
+#: at most every wake_period (5 ms), taking the queued ticks together, and publishes windows of
+#: setpoints at 10 Hz reaching 0.3 s ahead instead of the per-setpoint stream (which it keeps
+#: only for a recorder: REALTIME_RECORDED_TRAJECTORY) (docs/processes.md).
+REALTIME_CROSS_PROCESS_TRAJECTORY: Mapping[str, Any] = {"own_loop": True, "stream": False,
+                                                        "window_rate_hz": 10.0,
+                                                        "window_length": 0.3}
+#: ... with a recorder: the bag's /setpoint is the stream (the recorder records setpoint), which
+#: then goes to the recorder only (the controller takes the windows).
+REALTIME_RECORDED_TRAJECTORY: Mapping[str, Any] = {"stream": True}
+#: Separate processes in real time without a recorder: /clock at this rate [Hz of simulation
+#: time] (the simulator's clock_decimation = round(1 / (rate * dt))): the trajectory needs it
+#: only for its windows (10 Hz) and its desired-pose view (marker_rate, 30 Hz). A recorder
+#: records /clock per step, so with one it stays per step.
+REALTIME_CLOCK_RATE_HZ = 50.0
 #: Separate processes started by a supervisor (cell_processes, the launch file): it ends the
 #: trajectory, the controller and the recorder itself, in order, once the simulator has exited;
 #: they do not end by themselves when the simulator's writers go (exit_on_done, the default for a
@@ -196,23 +211,28 @@ def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     launch file): the trajectory, the controller and the recorder get ``SUPERVISED``, the
     simulator ``CROSS_PROCESS_SIMULATOR``, in real time the
     controller ``REALTIME_CROSS_PROCESS_CONTROLLER`` and the trajectory
-    ``REALTIME_CROSS_PROCESS_TRAJECTORY`` (and the recorder, when there is one,
-    ``REALTIME_CROSS_PROCESS_RECORDER``); with ``bag`` (a bag
+    ``REALTIME_CROSS_PROCESS_TRAJECTORY`` (and, when there is a recorder,
+    ``REALTIME_RECORDED_TRAJECTORY`` and the recorder ``REALTIME_CROSS_PROCESS_RECORDER``;
+    without one the simulator's /clock at ``REALTIME_CLOCK_RATE_HZ``); with ``bag`` (a bag
     directory) a 'recorder' entry (output_dir = bag, overwrite) and the simulator's
     ``required_subscribers`` ['recorder'] (nothing is stepped before the recorder has
     subscribed every topic); with ``summary_path`` the simulator's ``summary_path`` (its final
     counters as JSON)."""
+    realtime = timing == "realtime"
+    rs = resolve(scenario)  # once: graph_parameter_values takes it as it is
     sim = dict(CROSS_PROCESS_SIMULATOR)
     if bag:
         sim["required_subscribers"] = [RECORDER_NODE.name]
+    elif realtime:
+        period = rs.controller_config.control_period
+        sim["clock_decimation"] = max(1, round(1.0 / (REALTIME_CLOCK_RATE_HZ * period)))
     if summary_path:
         sim["summary_path"] = summary_path
     sim.update(dict(simulator or {}))
-    realtime = timing == "realtime"
     ctl = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_CONTROLLER if realtime else {})}
-    traj = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_TRAJECTORY if realtime else {})}
-    values = graph_parameter_values(scenario, timing, simulator=sim, controller=ctl,
-                                    trajectory=traj)
+    traj = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_TRAJECTORY if realtime else {}),
+            **(REALTIME_RECORDED_TRAJECTORY if realtime and bag else {})}
+    values = graph_parameter_values(rs, timing, simulator=sim, controller=ctl, trajectory=traj)
     if bag:
         values[RECORDER_NODE.name] = {"output_dir": bag, "overwrite": bool(overwrite),
                                       **SUPERVISED,

@@ -80,7 +80,13 @@ from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wai
 from rrr3_model.errors import ModelError
 from rrr3_model.model import Rrr3Model
 from rrr3_model.params import RobotParams, load_robot_params
-from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
+from rrr3_msgs.msg import (
+    ActuatorState,
+    CartesianSetpoint,
+    CartesianSetpointWindow,
+    ControllerStatus,
+    TorqueCommand,
+)
 
 from .controllers import (
     CONTROLLERS,
@@ -98,11 +104,12 @@ from .conversions import (
     setpoint_from_msg,
     torque_effort,
 )
-from .errors import ControlConfigError, ControlError
+from .errors import ControlConfigError, ControlError, SetpointWindowError
 from .inertia_estimation import REFERENCE_ESTIMATORS
 from .registry import RegisteredLaw, check_mode
 from .setpoint_buffer import Action, Pairing, SetpointBuffer
 from .setpoint_check import setpoint_rejection
+from .setpoint_window import PlannedSetpoint, take_window, window_arrays
 from .standard_outputs import ControllerHealth
 from .trajectory import Setpoint
 
@@ -114,6 +121,9 @@ CONTROLLER_SPECS: Mapping[str, ParamSpec] = controller_schema().specs
 
 #: spin_once without own_loop: the executor's turn [s wall] (run_node's granularity).
 SPIN_TIMEOUT_S = 0.5
+
+#: Windows the subscription queues (a window holds 1 / window_rate_hz of setpoints).
+WINDOW_DEPTH = 100
 
 #: Stands in the setpoint buffer for a refused setpoint: its sample is answered with the last good
 #: one held (the pairing stays exact, no setpoint_timeout wait).
@@ -197,8 +207,20 @@ class ControllerNode(Node):
         self.setpoint_min_margin = float(own["setpoint_min_margin"])
 
         # relative names: `--ros-args -r __ns:=/cell2` moves the whole cell
-        self._sub_sp = self.create_subscription(CartesianSetpoint, "setpoint", self._on_setpoint,
-                                                setpoint_qos(1000))
+        #: the per-setpoint stream (``setpoint_stream``) and the windows: both feed the buffer
+        self.setpoint_stream = bool(own["setpoint_stream"])
+        self._sub_sp = (self.create_subscription(CartesianSetpoint, "setpoint",
+                                                 self._on_setpoint, setpoint_qos(1000))
+                        if self.setpoint_stream else None)
+        self._sub_window = self.create_subscription(CartesianSetpointWindow, "setpoint/window",
+                                                    self._on_window, setpoint_qos(WINDOW_DEPTH))
+        #: messages taken: samples, stream setpoints, windows (and the setpoints they held)
+        self.received = {"samples": 0, "setpoints": 0, "windows": 0, "window_setpoints": 0}
+        #: window setpoints ignored (a stamp the buffer held already), windows refused whole
+        #: (malformed), windows whose stamps were not in increasing order (taken all the same)
+        self.duplicate_setpoints = 0
+        self.rejected_windows = 0
+        self.out_of_order_windows = 0
         # writers keep STREAM_DEPTH samples (repairs of a starved separate recorder,
         # rrr3_common.qos)
         # transient local: a separate recorder that matches late still gets them (rrr3_common.qos)
@@ -269,8 +291,11 @@ class ControllerNode(Node):
                                                    self._on_state, GRAPH_QOS)
         # setpoints first: a sample may need its setpoint; with newest_sample_only _on_state takes
         # the rest of the sample queue itself
-        self._own_loop = OwnLoop(self, [(self._sub_sp, self._on_setpoint, False),
-                                        (self._sub_state, self._on_state, self.newest_sample_only)])
+        subs = [(self._sub_window, self._on_window, False)]
+        if self._sub_sp is not None:
+            subs.append((self._sub_sp, self._on_setpoint, False))
+        self._own_loop = OwnLoop(self, [*subs, (self._sub_state, self._on_state,
+                                                self.newest_sample_only)])
 
     def run_over(self) -> bool:
         """``exit_on_done``: true once a simulator's sample writer had matched and none is left
@@ -323,28 +348,79 @@ class ControllerNode(Node):
                 self.status_decimation = int(p.value)
 
     # ---- inputs -------------------------------------------------------------------------------
+    def _warn_stale(self, ns: int, count: int, answered_key: int) -> None:
+        self.stale_setpoints += count
+        self.get_logger().warning(
+            f"setpoint for t = {ns * 1e-9:.6f} s came after the sample of t = "
+            f"{answered_key * 1e-6:.6f} s had been answered: dropped ({self.stale_setpoints} "
+            "stale setpoints so far)", throttle_duration_sec=1.0)
+
+    def _admitted(self, sp: Setpoint, ns: int) -> Any:
+        """``sp`` if the controller's model admits it (rrr3_control.setpoint_check), else the
+        refusal marker (counted, logged): its sample is answered with the last good one held."""
+        why = setpoint_rejection(self._check_model, sp, self.setpoint_min_margin)
+        if why is None:
+            return sp
+        self._warn_rejected(ns, why, 1)
+        return _REFUSED
+
+    def _warn_rejected(self, ns: int, why: str, count: int) -> None:
+        self.rejected_setpoints += count
+        self.get_logger().warning(
+            f"rejected setpoint for t = {ns * 1e-9:.6f} s: {why}; holding the last good one "
+            f"({self.rejected_setpoints} rejected setpoints so far)", throttle_duration_sec=1.0)
+
     def _on_setpoint(self, msg: CartesianSetpoint) -> None:
+        """The stream: check on arrival; a setpoint of a stamp the buffer holds replaces it (a
+        live stream corrects what it or a window sent before)."""
+        self.received["setpoints"] += 1
         ns = msg_stamp_ns(msg.header.stamp)
         key = pairing_key(ns)
         if self._last_key is not None and key <= self._last_key:
-            self.stale_setpoints += 1
-            self.get_logger().warning(
-                f"setpoint for t = {ns * 1e-9:.6f} s came after the sample of t = "
-                f"{self._last_key * 1e-6:.6f} s had been answered: dropped ({self.stale_setpoints} "
-                "stale setpoints so far)", throttle_duration_sec=1.0)
+            self._warn_stale(ns, 1, self._last_key)
             return
-        sp = setpoint_from_msg(msg)
-        why = setpoint_rejection(self._check_model, sp, self.setpoint_min_margin)
-        if why is not None:  # its sample will be answered with the last good setpoint held
-            self.rejected_setpoints += 1
-            self.get_logger().warning(
-                f"rejected setpoint for t = {ns * 1e-9:.6f} s: {why}; holding the last good one "
-                f"({self.rejected_setpoints} rejected setpoints so far)", throttle_duration_sec=1.0)
-            sp = _REFUSED
+        sp = self._admitted(setpoint_from_msg(msg), ns)
         pairing = self._buffer.offer_setpoint(key, sp)
         if pairing is not None:  # it completes the waiting sample
             self._timer.cancel()
             self._process(pairing)
+
+    def _on_window(self, msg: CartesianSetpointWindow) -> None:
+        """A window: every setpoint into the buffer (rrr3_control.setpoint_window.take_window:
+        stale and non-finite ones counted as from the stream, a stamp held already ignored and
+        counted in ``duplicate_setpoints``); the model check runs when a sample uses one
+        (``_process``). A malformed window is refused whole, one out of order taken and
+        counted; both logged."""
+        self.received["windows"] += 1
+        stamps = msg.stamp_ns
+        self.received["window_setpoints"] += len(stamps)
+        try:
+            arrays = window_arrays(len(stamps), msg.pose, msg.velocity, msg.acceleration)
+        except SetpointWindowError as exc:
+            self.rejected_windows += 1
+            self.get_logger().warning(f"refused a setpoint window: {exc} ({self.rejected_windows} "
+                                      "windows refused so far)", throttle_duration_sec=1.0)
+            return
+        keys = [pairing_key(ns) for ns in stamps]
+        last_key = self._last_key
+        got = take_window(self._buffer, keys, arrays, last_key, _REFUSED)
+        self.duplicate_setpoints += got.duplicates
+        if got.out_of_order:
+            self.out_of_order_windows += 1
+            self.get_logger().warning(
+                f"setpoint window of {len(keys)} setpoints has {got.out_of_order} stamps not "
+                "above the one before: each taken by its own stamp "
+                f"({self.out_of_order_windows} such windows so far)", throttle_duration_sec=1.0)
+        if got.stale:
+            assert last_key is not None or got.pairing is not None  # a floor made it stale
+            answered = last_key if last_key is not None else got.pairing.key
+            self._warn_stale(min(stamps), got.stale, answered)
+        if got.refused:
+            self._warn_rejected(got.refused_at[0] * 1000, "non-finite pose, velocity or "
+                                "acceleration in a window", got.refused)
+        if got.pairing is not None:  # it completes the waiting sample
+            self._timer.cancel()
+            self._process(got.pairing)
 
     def spin_once(self, executor) -> None:
         """One turn of the executable's spin loop (run_node's ``spin_once``). Without
@@ -385,6 +461,7 @@ class ControllerNode(Node):
             msg = newer
 
     def _on_state(self, msg: ActuatorState) -> None:
+        self.received["samples"] += 1
         if self.newest_sample_only:
             msg = self._newest_sample(msg)
         d = self._buffer.offer_sample(pairing_key(msg_stamp_ns(msg.header.stamp)), msg.step, msg)
@@ -415,6 +492,8 @@ class ControllerNode(Node):
     def _process(self, pairing: Pairing) -> None:
         msg, sp = pairing.sample, pairing.setpoint
         ns = msg_stamp_ns(msg.header.stamp)
+        if isinstance(sp, PlannedSetpoint):  # from a window: the model check at its use
+            sp = self._admitted(sp.setpoint(), ns)
         if pairing.stale_began:
             self.get_logger().warning(
                 f"no setpoint for t = {ns * 1e-9:.6f} s within {self.setpoint_timeout} s: "
@@ -504,8 +583,13 @@ class ControllerNode(Node):
 
 
 def _on_exit(node: ControllerNode, _reason: str) -> None:
-    """run_node's on_exit: wait (bounded) until the readers acknowledged the last commands and
-    statuses, so that a separate recorder gets them (rrr3_common.qos.wait_for_acks_on_exit)."""
+    """run_node's on_exit: log what was taken, then wait (bounded) until the readers
+    acknowledged the last commands and statuses, so that a separate recorder gets them
+    (rrr3_common.qos.wait_for_acks_on_exit)."""
+    r = node.received
+    node.get_logger().info(
+        f"received {r['samples']} samples, {r['setpoints']} stream setpoints, {r['windows']} "
+        f"windows ({r['window_setpoints']} setpoints, {node.duplicate_setpoints} duplicates)")
     wait_for_acks_on_exit(node, (node._pub_cmd, node._pub_status), EXIT_ACK_TIMEOUT_S)
 
 

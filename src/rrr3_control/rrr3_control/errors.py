@@ -5,6 +5,7 @@ __all__ = [
     "ControlConfigError",
     "PluginError",
     "SamplePeriodError",
+    "SetpointWindowError",
     "TrajectoryError",
     "UnknownModeError",
 ]
@@ -22,6 +23,11 @@ class SamplePeriodError(ControlConfigError):
     """The sensor samples' stamps are not spaced by the controller's control_period (or a whole
     multiple of it, lost samples): the plant's dt and the controller's control_period disagree, or
     time went backwards. A configuration mismatch, so a ControlConfigError."""
+
+
+class SetpointWindowError(ControlError):
+    """A setpoint window (rrr3_msgs/CartesianSetpointWindow) is malformed: its arrays do not hold
+    three values per stamp. The controller refuses the whole window (counted, logged)."""
 
 
 class TrajectoryError(ControlError):

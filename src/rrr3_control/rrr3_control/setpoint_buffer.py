@@ -90,6 +90,10 @@ class SetpointBuffer:
     def __len__(self) -> int:
         return len(self._setpoints)
 
+    def holds(self, key: int) -> bool:
+        """A setpoint of stamp ``key`` is in the buffer (not yet used)."""
+        return key in self._setpoints
+
     @property
     def waiting(self) -> bool:
         return self._pending is not None

@@ -51,8 +51,8 @@ reachable, both singularity margins >= ``check_margin``) and refuses to start wi
 
 from __future__ import annotations
 
-import math
 import time
+from array import array
 from collections.abc import Mapping
 from typing import Any
 
@@ -79,16 +79,17 @@ from rrr3_common.qos import (
     setpoint_qos,
     wait_for_acks_on_exit,
 )
-from rrr3_common.stamps import decimation, msg_stamp_ns, stamp_ns
+from rrr3_common.stamps import decimation, msg_stamp_ns, set_stamp, stamp_ns
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 from rrr3_model.errors import ModelError
 from rrr3_model.model import Rrr3Model
 from rrr3_model.params import RobotParams, load_robot_params
-from rrr3_msgs.msg import CartesianSetpoint
+from rrr3_msgs.msg import CartesianSetpoint, CartesianSetpointWindow
 
 from .controllers import load_controller_config
 from .conversions import fill_setpoint_msg
 from .errors import ControlError, TrajectoryError
+from .setpoint_window import GridSchedule, planned_motion
 from .standard_outputs import TrajectoryOutputs
 from .trajectory import (
     ButterflyParams,
@@ -138,11 +139,12 @@ class TrajectoryNode(Node):
         self._simulator = PeerDeparture(on_gone=lambda: self.get_logger().info(
             f"the run is over (no writer of {self._sub.topic_name} left): exiting "
             "(exit_on_done)"))
-        if self.own_loop and self.wake_period >= 0.5 * self.lookahead:
-            msg = (f"wake_period = {self.wake_period} s must stay below lookahead / 2 = "
-                   f"{0.5 * self.lookahead} s with own_loop (the setpoints would fall behind)")
-            self.get_logger().error(f"refusing to start: {msg}")
-            raise TrajectoryError(f"trajectory node refuses to start: {msg}")
+        self.stream = bool(own["stream"])
+        self.window_rate_hz = float(own["window_rate_hz"])
+        self.window_length = float(own["window_length"])
+        #: grid periods between two windows (0: no windows)
+        self.window_every = decimation(self.window_rate_hz, self.period)
+        self._check_outputs()
         #: start-up wait of the executable for a same-name node (main: run_node before_ready)
         self.name_check_wait = float(own["name_check_wait"])
         period = float(own["name_check_period"])
@@ -157,16 +159,33 @@ class TrajectoryNode(Node):
             "singularity "
             f"margin {self.path_check.min_margin:.3f} at t = {self.path_check.t_min:.3f} s")
 
+        max_catch_up = float(own["max_catch_up"])
+        #: which grid setpoints each output sends for a /clock time (rrr3_control.setpoint_window)
+        self._stream = (GridSchedule(self.period, self.lookahead, max_catch_up)
+                        if self.stream else None)
+        self._window = (GridSchedule(self.period, self.window_length, max_catch_up)
+                        if self.window_every else None)
+        primary = self._stream or self._window
+        assert primary is not None  # _check_outputs: one of them is on
+        self._primary = primary
         #: the window: setpoints one /clock tick publishes at most in a steady run
-        self.depth = int(math.ceil(self.lookahead / self.period)) + 8
+        self.depth = primary.depth
         #: a /clock advance publishing more than this many setpoints is a jump (module docstring)
-        self.max_catch_up = max(self.depth,
-                                int(math.floor(float(own["max_catch_up"]) / self.period)))
+        self.max_catch_up = primary.max_catch_up
         #: the writer's history (late joiners, repairs of a starved reader)
         self.history_depth = max(self.depth, STREAM_DEPTH)
         # relative names: `--ros-args -r __ns:=/cell2` moves the whole cell
-        self._pub = self.create_publisher(CartesianSetpoint, "setpoint",
-                                          setpoint_qos(self.history_depth))
+        self._pub = (self.create_publisher(CartesianSetpoint, "setpoint",
+                                           setpoint_qos(self.history_depth))
+                     if self.stream else None)
+        #: windows kept for late joiners and repairs: as many setpoints as the stream's history
+        self.window_history = (max(2, -(-self.history_depth // self.window_every) + 1)
+                               if self.window_every else 0)
+        self._pub_window = (self.create_publisher(CartesianSetpointWindow, "setpoint/window",
+                                                  setpoint_qos(self.window_history))
+                            if self.window_every else None)
+        self.windows_published = 0
+        self._window_slot = 0  # the start window is slot 0; then one per window_every periods
         #: the /clock subscription and the own loop (``open_clock``)
         self._sub: Any = None
         self._own_loop: Any = None
@@ -174,10 +193,8 @@ class TrajectoryNode(Node):
         self._msg = CartesianSetpoint()
         self.name_monitor = (SameNameMonitor(self, period, Clock(clock_type=ClockType.STEADY_TIME))
                              if period > 0 else None)
-        self._next = 0
-        self.published = 0
-        self.clock_jumps = 0
-        self.skipped = 0
+        #: /clock messages taken
+        self.clock_received = 0
         self._views = TrajectoryOutputs(self.trajectory)
         self._pose_every = decimation(own["marker_rate"], self.period)   # grid periods; 0 = off
         self._path_every = decimation(own["path_marker_rate"], self.period)
@@ -185,8 +202,8 @@ class TrajectoryNode(Node):
         self._pub_path = self.create_publisher(MarkerArray, "robot_markers", GRAPH_QOS)
         self._pose_slot = -1  # last j // _pose_every published (j: the /clock's grid index)
         self._path_slot = -1  # the path goes out at the first /clock, then once per _path_every
-        self.caught_up = 0
         self._publish_until(0.0)
+        self._publish_window(0.0, 0)
         if not defer_clock:
             self.open_clock()
 
@@ -208,45 +225,112 @@ class TrajectoryNode(Node):
             return False
         return self._simulator.check(time.monotonic(), self._sub.get_publisher_count)
 
+    # ---- counters of the stream (or, without it, of the windows) -------------------------------
+    @property
+    def published(self) -> int:
+        """Setpoints published on the stream (without it: in windows)."""
+        return self._primary.published
+
+    @property
+    def caught_up(self) -> int:
+        """/clock advances beyond the window published whole (bursts)."""
+        return self._primary.caught_up
+
+    @property
+    def clock_jumps(self) -> int:
+        return self._primary.clock_jumps
+
+    @property
+    def skipped(self) -> int:
+        """Setpoints skipped by clock jumps."""
+        return self._primary.skipped
+
+    @property
+    def window_setpoints(self) -> int:
+        """Setpoints published in windows."""
+        return self._window.published if self._window is not None else 0
+
+    def _check_outputs(self) -> None:
+        """Refuse (TrajectoryError, logged) a set-up that publishes nothing or whose windows
+        come too late for the buffer ahead."""
+        problems = []
+        if not self.stream and not self.window_every:
+            problems.append("stream is false and window_rate_hz is 0: nothing would be published")
+        if self.window_every and self.window_length <= self.window_every * self.period:
+            problems.append(
+                f"window_length = {self.window_length} s must exceed the window period "
+                f"1 / window_rate_hz = {self.window_every * self.period} s (the controller's "
+                "buffer would run dry before the next window)")
+        horizons = ([("lookahead", self.lookahead)] if self.stream else []) + (
+            [("window_length", self.window_length)] if self.window_every else [])
+        for name, horizon in horizons:
+            if self.own_loop and self.wake_period >= 0.5 * horizon:
+                problems.append(f"wake_period = {self.wake_period} s must stay below {name} / 2 "
+                                f"= {0.5 * horizon} s with own_loop (the setpoints would fall "
+                                "behind)")
+        if problems:
+            msg = "; ".join(problems)
+            self.get_logger().error(f"refusing to start: {msg}")
+            raise TrajectoryError(f"trajectory node refuses to start: {msg}")
+
+    def _log_jump(self, t: float, skipped: int, first: int, jumps: int) -> None:
+        self.get_logger().warning(
+            f"/clock jumped to t = {t:.6f} s ({skipped} setpoints ahead of "
+            "the stream): "
+            f"skipping them, publishing only the window from t = {first * self.period:.6f} s "
+            f"({jumps} jumps so far)", throttle_duration_sec=1.0)
+
     def _publish_until(self, t: float) -> None:
-        """Publish every grid setpoint with t_j <= t + lookahead not yet sent: beyond the window
-        ``depth`` a burst up to ``max_catch_up`` setpoints (all published, counted in
-        ``caught_up``), beyond that a jump (only the window of the new time; counted, logged)."""
-        horizon = t + self.lookahead + 1e-9 * self.period
-        if not math.isfinite(horizon):
+        """The stream (``stream``): publish every grid setpoint with t_j <= t + lookahead not yet
+        sent: beyond the window ``depth`` a burst up to ``max_catch_up`` setpoints (all
+        published, counted in ``caught_up``), beyond that a jump (only the window of the new
+        time; counted, logged)."""
+        if self._stream is None:
             return
-        last = math.floor(horizon / self.period)  # index of the last grid point to send
-        count = last - self._next + 1
-        if self.depth < count <= self.max_catch_up:
-            self.caught_up += 1
-        elif count > self.max_catch_up:
-            first = last - self.depth + 1
-            self.clock_jumps += 1
-            self.skipped += first - self._next
-            self.get_logger().warning(
-                f"/clock jumped to t = {t:.6f} s ({first - self._next} setpoints ahead of "
-                "the stream): "
-                f"skipping them, publishing only the window from t = {first * self.period:.6f} s "
-                f"({self.clock_jumps} jumps so far)", throttle_duration_sec=1.0)
-            self._next = first
-        while self._next <= last:
-            tj = self._next * self.period
+        adv = self._stream.advance(t)
+        if adv.skipped:
+            self._log_jump(t, adv.skipped, adv.first, self._stream.clock_jumps)
+        for j in range(adv.first, adv.last + 1):
+            tj = j * self.period
             fill_setpoint_msg(self._msg, self.trajectory.setpoint(tj), stamp_ns(tj))
             self._pub.publish(self._msg)
-            self._next += 1
-            self.published += 1
+
+    def _publish_window(self, t: float, ns: int) -> None:
+        """Windows (``window_rate_hz``): one CartesianSetpointWindow of every grid setpoint with
+        t_j <= t + window_length not yet sent (the same burst and jump rules), stamped ``ns``
+        (the /clock time); nothing when none is new."""
+        if self._window is None:
+            return
+        adv = self._window.advance(t)
+        if adv.skipped and self._stream is None:
+            self._log_jump(t, adv.skipped, adv.first, self._window.clock_jumps)
+        if adv.count == 0:
+            return
+        times, pose, vel, acc = planned_motion(self.trajectory, adv.first, adv.last,
+                                               self.period)
+        m = CartesianSetpointWindow()
+        set_stamp(m.header.stamp, ns)
+        m.stamp_ns = array("q", [stamp_ns(tj) for tj in times])
+        m.pose = array("d", pose.tobytes())
+        m.velocity = array("d", vel.tobytes())
+        m.acceleration = array("d", acc.tobytes())
+        self._pub_window.publish(m)
+        self.windows_published += 1
 
     def _on_clock(self, msg: ClockMsg) -> None:
+        self.clock_received += 1
         ns = msg_stamp_ns(msg.clock)
         self._publish_until(ns * 1e-9)
         j = int(round(ns * 1e-9 / self.period))  # the clock's grid index
+        if self.window_every and j // self.window_every > self._window_slot:  # once per slot
+            self._window_slot = j // self.window_every
+            self._publish_window(ns * 1e-9, ns)
         if self._pose_every and j // self._pose_every > self._pose_slot:  # once per slot
             self._pose_slot = j // self._pose_every
             self._pub_pose.publish(self._views.fill_pose(j * self.period, ns))
         if self._path_every and j // self._path_every > self._path_slot:
             self._path_slot = j // self._path_every
             self._pub_path.publish(self._views.fill_path(ns))
-
 
     def spin_once(self, executor) -> None:
         """One turn of the executable's spin loop (run_node's ``spin_once``). Without
@@ -275,7 +359,12 @@ def _on_exit(node: TrajectoryNode, _reason: str) -> None:
     """run_node's on_exit: wait (bounded) until every reader acknowledged the last setpoints, so
     that a separate recorder starved of CPU gets them repaired before this writer goes (measured:
     without it a realtime recording under SCHED_FIFO lost the last 66 of 551 setpoints)."""
-    wait_for_acks_on_exit(node, (node._pub,), EXIT_ACK_TIMEOUT_S)
+    node.get_logger().info(
+        f"received {node.clock_received} /clock; published {node._primary.published if node.stream else 0} "
+        f"setpoints on the stream, {node.windows_published} windows ({node.window_setpoints} "
+        "setpoints)")
+    wait_for_acks_on_exit(node, tuple(p for p in (node._pub, node._pub_window) if p is not None),
+                          EXIT_ACK_TIMEOUT_S)
 
 
 def main(args: list | None = None) -> int:

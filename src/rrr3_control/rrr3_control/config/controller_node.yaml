@@ -12,6 +12,9 @@ status_decimation:
   lo: 1
   hi: 100000
   read_only: false
+setpoint_stream:
+  default: true
+  description: "subscribe the per-setpoint stream setpoint (rrr3_msgs/CartesianSetpoint) beside the windows on setpoint/window (always subscribed); both feed one buffer by stamp: a window's setpoint of a stamp held already is ignored (duplicate_setpoints), a stream setpoint replaces what is held; false: windows only (cell_processes in real time, whose trajectory publishes windows) [-]"
 setpoint_capacity:
   default: 100000
   description: "setpoints kept while waiting for their samples; the oldest is dropped beyond [-]"

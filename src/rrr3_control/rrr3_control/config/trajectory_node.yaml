@@ -1,9 +1,22 @@
 # The trajectory node's own parameters (rrr3_common.params.load_node_settings): what
 # ButterflyParams (trajectory.yaml) does not hold. The setpoint grid period defaults to the
 # controller's control_period (controller.yaml). Entry format: see rrr3_sim simulator_node.yaml.
+stream:
+  default: true
+  description: "publish the per-setpoint stream on setpoint (rrr3_msgs/CartesianSetpoint, one message per grid setpoint, lookahead ahead of /clock); the recorder records it as the bag's /setpoint; false with windows on: windows only [-]"
 lookahead:
   default: 0.05
-  description: "publish setpoints this far ahead of /clock [s of simulation]; must cover the simulator's clock_decimation periods"
+  description: "stream: publish setpoints this far ahead of /clock [s of simulation]; must cover the simulator's clock_decimation periods"
+  lo: 0.0
+  hi: 100.0
+window_rate_hz:
+  default: 0.0
+  description: "publish windows of future setpoints on setpoint/window (rrr3_msgs/CartesianSetpointWindow: every grid setpoint not yet sent up to window_length ahead of /clock, consecutive windows never overlap) once per 1 / this of simulation time, at the first /clock of each such period; the trajectory then needs /clock only at this rate; 0 = no windows [Hz of simulation time]"
+  lo: 0.0
+  hi: 1000.0
+window_length:
+  default: 0.25
+  description: "windows: reach this far ahead of /clock; must exceed the window period 1 / window_rate_hz (refused otherwise) and also cover the simulator's clock_decimation periods and the trajectory's wake_period, so that the controller's buffer holds the setpoint of every sample before it comes [s of simulation]"
   lo: 0.0
   hi: 100.0
 marker_rate:
@@ -26,7 +39,7 @@ own_loop:
   description: "executable only (real time across processes): wait for /clock on a wait set holding just that subscription and handle it directly (rrr3_common.own_loop), taking /clock at most every wake_period; the executor (parameters, timers, graph checks) gets a non-blocking turn every 10 ms [-]"
 wake_period:
   default: 0.005
-  description: "own_loop: after a wake, sleep until this long has passed before taking /clock again (the queued ticks are then taken together); the lookahead window keeps the setpoints ahead meanwhile, so it must stay below lookahead / 2 (refused otherwise); 0 = wake on every /clock [s wall]"
+  description: "own_loop: after a wake, sleep until this long has passed before taking /clock again (the queued ticks are then taken together); the lookahead (windows: window_length) keeps the setpoints ahead meanwhile, so it must stay below lookahead / 2 (window_length / 2; refused otherwise); 0 = wake on every /clock [s wall]"
   lo: 0.0
   hi: 1.0
 smoke_test:
