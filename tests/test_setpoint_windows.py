@@ -28,14 +28,14 @@ from rrr3_bringup.cell import run_cell
 from rrr3_common.qos import setpoint_qos
 from rrr3_common.stamps import msg_stamp_ns, set_stamp, stamp_ns
 from rrr3_control.controller_node import ControllerNode
+from rrr3_control.conversions import fill_setpoint_msg
 from rrr3_control.errors import TrajectoryError
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_control.trajectory_node import TrajectoryNode
-from rrr3_msgs.msg import CartesianSetpoint, CartesianSetpointWindow
+from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, CartesianSetpointWindow
+from rrr3_sim.plant import Plant
 from rrr3_study.closed_loop import HARMONIC
 from rrr3_study.scenario import make_scenario
-
-from test_controller_inputs import _samples  # noqa: E402  (tests/ is on sys.path)
 
 
 def spin_until(exe, cond, bound_s: float = 20.0) -> None:
@@ -43,6 +43,29 @@ def spin_until(exe, cond, bound_s: float = 20.0) -> None:
     while not cond():
         assert time.monotonic() < deadline, "condition not reached within the bound"
         exe.spin_once(timeout_sec=0.02)
+
+
+def _samples(n):
+    """ActuatorState messages of an open-loop plant run (steps 0..n-1, 1 ms) and the stream's
+    setpoints of the same stamps."""
+    plant = Plant()
+    traj = ButterflyTrajectory(load_trajectory_params())
+    sp0 = traj.setpoint(0.0)
+    plant.reset(sp0.pose, sp0.velocity)
+    states, setpoints = [], []
+    for k in range(n):
+        s = plant.sensors()
+        m = ActuatorState()
+        set_stamp(m.header.stamp, stamp_ns(k * 1e-3))
+        m.step = k
+        m.position[:], m.velocity[:] = s.joint_position, s.joint_velocity
+        m.acceleration[:], m.effort[:] = s.joint_acceleration, s.joint_effort
+        states.append(m)
+        sp = CartesianSetpoint()
+        fill_setpoint_msg(sp, traj.setpoint(k * 1e-3), stamp_ns(k * 1e-3))
+        setpoints.append(sp)
+        plant.step([1.0, -1.0, 0.5])
+    return states, setpoints
 
 
 def _params(**values):
@@ -72,7 +95,8 @@ def test_the_trajectorys_windows_hold_the_streams_setpoints_once_each(graph):
     traj = add(TrajectoryNode(context=ctx, parameter_overrides=_params(
         window_rate_hz=10.0, window_length=0.2, marker_rate=0.0, path_marker_rate=0.0)))
     probe = add(Node("window_probe", context=ctx))
-    stream, windows = [], []
+    stream: list[CartesianSetpoint] = []
+    windows: list[CartesianSetpointWindow] = []
     probe.create_subscription(CartesianSetpoint, "/setpoint", stream.append, setpoint_qos(1000))
     probe.create_subscription(CartesianSetpointWindow, "/setpoint/window", windows.append,
                               setpoint_qos(100))

@@ -412,8 +412,10 @@ class ControllerNode(Node):
                 "above the one before: each taken by its own stamp "
                 f"({self.out_of_order_windows} such windows so far)", throttle_duration_sec=1.0)
         if got.stale:
-            assert last_key is not None or got.pairing is not None  # a floor made it stale
-            answered = last_key if last_key is not None else got.pairing.key
+            answered = last_key
+            if answered is None:  # stale behind the sample a setpoint of this window answered
+                assert got.pairing is not None
+                answered = got.pairing.key
             self._warn_stale(min(stamps), got.stale, answered)
         if got.refused:
             self._warn_rejected(got.refused_at[0] * 1000, "non-finite pose, velocity or "

@@ -51,7 +51,8 @@ class Advance(NamedTuple):
     skipped: int = 0
 
     @property
-    def count(self) -> int:
+    def size(self) -> int:
+        """How many indices are sent."""
         return max(0, self.last - self.first + 1)
 
 
@@ -85,7 +86,7 @@ class GridSchedule:
         nothing)."""
         horizon = t + self.horizon + 1e-9 * self.period
         if not math.isfinite(horizon):
-            return Advance(self.next, self.next - 1)
+            return Advance(self.next, self.next - 1)  # nothing
         last = math.floor(horizon / self.period)  # index of the last grid point to send
         count = last - self.next + 1
         burst, skipped = False, 0

@@ -285,7 +285,7 @@ class TrajectoryNode(Node):
         sent: beyond the window ``depth`` a burst up to ``max_catch_up`` setpoints (all
         published, counted in ``caught_up``), beyond that a jump (only the window of the new
         time; counted, logged)."""
-        if self._stream is None:
+        if self._stream is None or self._pub is None:
             return
         adv = self._stream.advance(t)
         if adv.skipped:
@@ -299,12 +299,12 @@ class TrajectoryNode(Node):
         """Windows (``window_rate_hz``): one CartesianSetpointWindow of every grid setpoint with
         t_j <= t + window_length not yet sent (the same burst and jump rules), stamped ``ns``
         (the /clock time); nothing when none is new."""
-        if self._window is None:
+        if self._window is None or self._pub_window is None:
             return
         adv = self._window.advance(t)
         if adv.skipped and self._stream is None:
             self._log_jump(t, adv.skipped, adv.first, self._window.clock_jumps)
-        if adv.count == 0:
+        if adv.size == 0:
             return
         times, pose, vel, acc = planned_motion(self.trajectory, adv.first, adv.last,
                                                self.period)
@@ -359,10 +359,10 @@ def _on_exit(node: TrajectoryNode, _reason: str) -> None:
     """run_node's on_exit: wait (bounded) until every reader acknowledged the last setpoints, so
     that a separate recorder starved of CPU gets them repaired before this writer goes (measured:
     without it a realtime recording under SCHED_FIFO lost the last 66 of 551 setpoints)."""
+    streamed = node._stream.published if node._stream is not None else 0
     node.get_logger().info(
-        f"received {node.clock_received} /clock; published {node._primary.published if node.stream else 0} "
-        f"setpoints on the stream, {node.windows_published} windows ({node.window_setpoints} "
-        "setpoints)")
+        f"received {node.clock_received} /clock; published {streamed} setpoints on the stream, "
+        f"{node.windows_published} windows ({node.window_setpoints} setpoints)")
     wait_for_acks_on_exit(node, tuple(p for p in (node._pub, node._pub_window) if p is not None),
                           EXIT_ACK_TIMEOUT_S)
 

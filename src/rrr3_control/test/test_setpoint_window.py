@@ -43,14 +43,14 @@ def _answer(buf, k):
 # ------------------------------------------------------------------------------ the schedule
 def test_a_schedule_sends_every_grid_index_once_up_to_the_horizon():
     s = GridSchedule(PERIOD, 0.05, 1.0)
-    sent = []
+    sent: list[int] = []
     for k in range(0, 300, 7):  # /clock every 7 steps
         a = s.advance(k * PERIOD)
         assert a.last == k + 50  # t_c + horizon, on the grid
         sent.extend(range(a.first, a.last + 1))
     assert sent == list(range(0, 294 + 51))
     assert (s.published, s.caught_up, s.clock_jumps, s.skipped) == (len(sent), 0, 0, 0)
-    assert s.advance(294 * PERIOD).count == 0  # the same time again: nothing new
+    assert s.advance(294 * PERIOD).size == 0  # the same time again: nothing new
 
 
 def test_a_burst_is_sent_whole_and_a_jump_only_its_window():
@@ -60,9 +60,9 @@ def test_a_burst_is_sent_whole_and_a_jump_only_its_window():
     a = s.advance(0.05)  # 50 new: a burst
     assert (a.first, a.last, a.burst, a.skipped) == (11, 60, True, 0)
     a = s.advance(10.0)  # a jump: only the window of the new time
-    assert (a.count, a.skipped) == (18, 10010 - 18 + 1 - 61)
+    assert (a.size, a.skipped) == (18, 10010 - 18 + 1 - 61)
     assert (s.caught_up, s.clock_jumps) == (1, 1)
-    assert s.advance(float("nan")).count == 0
+    assert s.advance(float("nan")).size == 0
 
 
 def test_a_schedule_refuses_a_bad_period():
@@ -87,7 +87,7 @@ def _stream_and_window_buffers(traj, n, window_every, window_length, overlap=0):
             assert stream.offer_setpoint(_key(j), traj.setpoint(j * PERIOD)) is None
         if k % window_every == 0:
             a = w_sched.advance(k * PERIOD)
-            if a.count:
+            if a.size:
                 keys, arrays = _window(traj, max(0, a.first - overlap), a.last)
                 intakes.append(take_window(windows, keys, arrays, last_key, REFUSED))
                 assert intakes[-1].pairing is None  # ahead of need: nothing waited
@@ -121,6 +121,7 @@ def test_a_window_completes_the_sample_that_waited_for_it():
     keys, arrays = _window(traj, 0, 99)
     got = take_window(buf, keys, arrays, None, REFUSED)
     assert got.pairing is not None and got.pairing.step == 0
+    assert isinstance(got.pairing.setpoint, PlannedSetpoint)
     assert got.pairing.setpoint.setpoint().pose.tobytes() == traj.setpoint(0.0).pose.tobytes()
     assert got.taken == 100 and len(buf) == 99
 

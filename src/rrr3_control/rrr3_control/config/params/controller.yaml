@@ -58,6 +58,7 @@ controller:
     aafc_schedule_inertia: 0.6
     setpoint_timeout: 0.5
     status_decimation: 1
+    setpoint_stream: true
     setpoint_capacity: 100000
     diagnostics_rate: 1.0
     diagnostics_stale_samples: [1, 50]

@@ -30,7 +30,10 @@ trajectory:
     check_margin: 0.05
     home_pose: [0.4917, 0.2895, -1.9635]
     period: 0.001
+    stream: true
     lookahead: 0.05
+    window_rate_hz: 0.0
+    window_length: 0.25
     marker_rate: 30.0
     path_marker_rate: 1.0
     max_catch_up: 1.0
