@@ -2,7 +2,9 @@
 
     ros2 run rrr3_control controller --ros-args -p mode:=flrac_afc
 
-Subscribes ``actuators/state`` (sample k) and ``setpoint`` (buffered by stamp); publishes
+Subscribes ``actuators/state`` (sample k), ``setpoint/window`` (windows of future setpoints) and,
+with ``setpoint_stream`` (default true), ``setpoint`` (one setpoint a message), every setpoint
+buffered by stamp; publishes
 ``actuators/command`` (TorqueCommand echoing the sample's ``step``, stamp and ``session``, the
 simulator's run token) and ``controller/status``. Topic names are relative: without a namespace
 they are ``/actuators/state`` ..., with ``-r __ns:=/cell2`` the whole cell moves. Each sample is
@@ -44,7 +46,19 @@ torque); a setpoint that is non-finite, unreachable or singular for the controll
 has a singularity margin below ``setpoint_min_margin`` (``rrr3_control.setpoint_check``): its
 sample is answered with the last good setpoint held, flagged ``setpoint_held`` (and
 ``setpoint_stale``); a setpoint stamped at or before the last answered sample (it came too late to
-be used): dropped. At start-up the executable refuses to run when another node of its fully
+be used): dropped.
+
+Windows and the stream (rrr3_control.setpoint_window, docs/processes.md): every setpoint of a
+window goes into the same buffer as the stream's, by its own stamp (a window out of stamp order is
+taken all the same, counted in ``out_of_order_windows`` and logged; one whose arrays do not hold
+three values per stamp is refused whole, ``rejected_windows``). On arrival a window's setpoint
+stamped at or before the last answered sample is stale, a non-finite one is rejected (both counted
+as the stream's), and one of a stamp the buffer holds already is ignored (``duplicate_setpoints``:
+overlapping windows, a window beside the stream); the model check (reachable, singular, margin)
+runs when a sample uses it, so that a window costs one check per sample, not one per setpoint in
+one callback. A stream setpoint replaces what the buffer holds for its stamp (as a repeated stream
+setpoint does): a live stream corrects a planned window. ``received`` counts the messages taken
+(samples, stream setpoints, windows and their setpoints), logged at exit. At start-up the executable refuses to run when another node of its fully
 qualified name is on the graph, and later warns when one appears (``rrr3_common.unique_name``);
 it subscribes to the samples only once that check has passed and it spins (``open_samples``: the
 simulator starts when its samples have a subscriber). With ``exit_on_done`` (default true) the
@@ -452,6 +466,7 @@ class ControllerNode(Node):
             if taken is None:
                 return msg
             newer = taken[0]
+            self.received["samples"] += 1
             if newer.step != msg.step:
                 self.skipped_samples += 1
                 now = self._steady.now().nanoseconds * 1e-9
@@ -590,8 +605,9 @@ def _on_exit(node: ControllerNode, _reason: str) -> None:
     (rrr3_common.qos.wait_for_acks_on_exit)."""
     r = node.received
     node.get_logger().info(
-        f"received {r['samples']} samples, {r['setpoints']} stream setpoints, {r['windows']} "
-        f"windows ({r['window_setpoints']} setpoints, {node.duplicate_setpoints} duplicates)")
+        f"received {r['samples']} samples ({node.samples} answered), {r['setpoints']} stream "
+        f"setpoints, {r['windows']} windows ({r['window_setpoints']} setpoints, "
+        f"{node.duplicate_setpoints} duplicates)")
     wait_for_acks_on_exit(node, (node._pub_cmd, node._pub_status), EXIT_ACK_TIMEOUT_S)
 
 

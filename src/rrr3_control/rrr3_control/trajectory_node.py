@@ -1,16 +1,30 @@
-"""The ``trajectory`` node: publishes the butterfly (Eq. 33-34) as ``setpoint``, in sim time.
+"""The ``trajectory`` node: publishes the butterfly (Eq. 33-34) ahead of need, in sim time.
 
-Topic names are relative (``setpoint``, ``clock``): ``/setpoint`` and ``/clock`` without a
-namespace, ``/cell2/setpoint`` ... with ``--ros-args -r __ns:=/cell2``.
+Topic names are relative (``setpoint``, ``setpoint/window``, ``clock``): ``/setpoint`` ... without
+a namespace, ``/cell2/setpoint`` ... with ``--ros-args -r __ns:=/cell2``.
 
 Setpoints lie on the grid t_j = j * period (period = the controller's control period, read-only).
-Lookahead scheme: at start the node publishes every t_j <= lookahead; on each ``/clock`` message at
-t_c it publishes every t_j <= t_c + lookahead not yet sent. The setpoint of an instant therefore
-reaches the controller before (or at worst together with) the sensor sample of that instant, and
-the setpoint stream never sits on the lockstep critical path. ``lookahead`` must cover the
-simulator's ``clock_decimation`` periods. The publisher is reliable and transient-local, so a
-controller (or recorder) that joins late still receives the start window. Its history keeps
-``history_depth`` = max(``depth``, rrr3_common.qos.STREAM_DEPTH) setpoints (1000): a separate
+Two outputs carry them (rrr3_control.setpoint_window; each on or off, at least one on):
+
+* the stream (``stream``, default on): one ``setpoint`` (CartesianSetpoint) per grid setpoint.
+  At start the node publishes every t_j <= lookahead; on each ``/clock`` message at t_c every
+  t_j <= t_c + lookahead not yet sent. The setpoint of an instant therefore reaches the
+  controller before (or at worst together with) the sensor sample of that instant, and the
+  setpoint stream never sits on the lockstep critical path. ``lookahead`` must cover the
+  simulator's ``clock_decimation`` periods.
+* windows (``window_rate_hz`` > 0, default off): one ``setpoint/window``
+  (CartesianSetpointWindow) at start with every t_j <= window_length, then at the first /clock
+  of each 1 / window_rate_hz of simulation time one with every t_j <= t_c + window_length not
+  yet sent. Windows are consecutive and never overlap; together they hold the stream's setpoints
+  bit for bit. The trajectory then needs /clock only at window_rate_hz, and a controller in
+  another process gets a few messages a second instead of one per step. ``window_length`` must
+  exceed the window period (refused otherwise) and also cover the simulator's clock_decimation
+  periods and the wake_period.
+
+The publishers are reliable and transient-local, so a
+controller (or recorder) that joins late still receives the start window. The stream's history
+keeps ``history_depth`` = max(``depth``, rrr3_common.qos.STREAM_DEPTH) setpoints (1000), the
+windows' as many setpoints (``window_history`` windows): a separate
 recorder starved of CPU is repaired from it (a keep-last 58 writer lost 599 setpoints of a
 lockstep run under two CPU hogs, docs/recording.md). Before the run starts the history holds
 only the start window (nothing else was published), so a late joiner at start gets exactly it; one
@@ -23,7 +37,9 @@ ticks at once, or its keep-last reader dropped some): every setpoint in between 
 the controller needs each of them (``caught_up`` counts such bursts). Beyond ``max_catch_up`` it is
 a jump (a garbage stamp, a system-time clock): the node skips forward to the window of the new
 time, counts the jump (``clock_jumps``, ``skipped``) and logs a throttled warning, so one /clock
-message costs at most max(``depth``, max_catch_up / period) setpoints.
+message costs at most max(``depth``, max_catch_up / period) setpoints. Windows follow the same
+rules (``GridSchedule``), with window_length for lookahead; the counters (``published``,
+``caught_up``, ``clock_jumps``, ``skipped``) are the stream's, or without it the windows'.
 
 Parameters: the robot's (``robot.*``), the ButterflyParams fields (trajectory.yaml), ``period``
 (default: controller.yaml's control_period) and the node's own (config/trajectory_node.yaml).
@@ -34,8 +50,9 @@ the desired pose at the /clock time, ``marker_rate``) and the whole desired path
 
 Real time across processes (``own_loop``, set by rrr3_bringup.graph_parameters): the executable
 waits for /clock on a wait set of its own and wakes at most every ``wake_period`` (the queued
-ticks are taken together), so at 1 kHz it wakes 200 times a second; the lookahead window keeps
-the setpoints ahead in between (``wake_period`` < lookahead / 2, refused otherwise).
+ticks are taken together), so at 1 kHz it wakes at most 200 times a second; the lookahead keeps
+the setpoints ahead in between (``wake_period`` < lookahead / 2 and < window_length / 2, refused
+otherwise).
 
 Like the controller, the executable refuses to start (exit 2) when another node of its fully
 qualified name is on the graph within ``name_check_wait`` and later warns when one appears
