@@ -126,10 +126,13 @@ def test_the_launch_parameters_are_the_cells_with_the_start_velocity_on_the_path
                                                              "controller_model_overrides",
                                                              "trajectory_overrides",
                                                              "plant_overrides")},
-        "mode": "rac", "disturbance": "none", "duration": 0.5}), "realtime", simulator=across,
-        # real time across processes
-        controller={"newest_sample_only": True, "own_loop": True, **supervised},
-        trajectory={"own_loop": True, **supervised})
+        "mode": "rac", "disturbance": "none", "duration": 0.5}), "realtime",
+        # real time across processes: setpoints in windows, /clock at 50 Hz (no recorder)
+        simulator={**across, "clock_decimation": 20},
+        controller={"newest_sample_only": True, "own_loop": True, "setpoint_stream": False,
+                    **supervised},
+        trajectory={"own_loop": True, "stream": False, "window_rate_hz": 10.0,
+                    "window_length": 0.3, **supervised})
     assert moved["controller"]["mode"] == "rac" and moved["simulator"]["duration"] == 0.5
     assert (moved["simulator"]["disturbance.model"] == "none"
             and moved["simulator"]["timing"] == "realtime")

@@ -73,3 +73,36 @@ def test_the_processes_add_only_the_start_up_guard_and_the_recorder(tmp_path):
     assert rec["recorder"] == {"output_dir": bag, "overwrite": False, "exit_on_done": False}
     assert {k: rec[k] for k in plain} != {}
     assert rec["controller"] == {**plain["controller"], "exit_on_done": False}
+
+
+def test_realtime_processes_take_setpoints_in_windows_and_nothing_for_viewers_goes_per_step(
+        tmp_path):
+    """In real time across processes the trajectory publishes windows (not the stream, unless a
+    recorder records it), the controller takes only them, /clock comes at REALTIME_CLOCK_RATE_HZ
+    without a recorder and per step with one; the viewer topics' rates (the packaged defaults,
+    which no runner overrides) are below one message a step."""
+    from rrr3_bringup.graph_parameters import REALTIME_CLOCK_RATE_HZ
+    from rrr3_common.params import load_node_settings
+    from rrr3_common.stamps import decimation
+
+    from rrr3_study.scenario import resolve
+
+    sc = resolve("demo")
+    dt = sc.controller_config.control_period
+    live = process_parameter_values(sc, "realtime")
+    assert live["simulator"]["clock_decimation"] == round(1.0 / (REALTIME_CLOCK_RATE_HZ * dt)) > 1
+    assert live["trajectory"]["stream"] is False and live["trajectory"]["window_rate_hz"] > 0
+    assert live["trajectory"]["window_length"] > 1.0 / live["trajectory"]["window_rate_hz"]
+    assert live["controller"]["setpoint_stream"] is False
+    rec = process_parameter_values(sc, "realtime", bag=str(tmp_path / "bag"))
+    assert "clock_decimation" not in rec["simulator"]  # the recorder records /clock per step
+    assert rec["trajectory"]["stream"] is True and rec["controller"]["setpoint_stream"] is False
+    for values in (live, rec):
+        for name, rates in (("trajectory", ("marker_rate", "path_marker_rate")),
+                            ("controller", ("diagnostics_rate",))):
+            own = {**load_node_settings("rrr3_control", f"{name}_node").defaults,
+                   **values[name]}
+            assert all(decimation(own[r], dt) > 1 for r in rates), (name, rates)
+    lock = process_parameter_values(sc, "lockstep")  # lockstep: the stream, /clock per step
+    assert not {"stream", "window_rate_hz", "clock_decimation", "setpoint_stream"} & {
+        k for v in lock.values() for k in v}
