@@ -84,7 +84,6 @@ def test_realtime_processes_take_setpoints_in_windows_and_nothing_for_viewers_go
     from rrr3_bringup.graph_parameters import REALTIME_CLOCK_RATE_HZ
     from rrr3_common.params import load_node_settings
     from rrr3_common.stamps import decimation
-
     from rrr3_study.scenario import resolve
 
     sc = resolve("demo")

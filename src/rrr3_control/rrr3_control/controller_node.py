@@ -58,7 +58,9 @@ overlapping windows, a window beside the stream); the model check (reachable, si
 runs when a sample uses it, so that a window costs one check per sample, not one per setpoint in
 one callback. A stream setpoint replaces what the buffer holds for its stamp (as a repeated stream
 setpoint does): a live stream corrects a planned window. ``received`` counts the messages taken
-(samples, stream setpoints, windows and their setpoints), logged at exit. At start-up the executable refuses to run when another node of its fully
+(samples, stream setpoints, windows and their setpoints), logged at exit.
+
+At start-up the executable refuses to run when another node of its fully
 qualified name is on the graph, and later warns when one appears (``rrr3_common.unique_name``);
 it subscribes to the samples only once that check has passed and it spins (``open_samples``: the
 simulator starts when its samples have a subscriber). With ``exit_on_done`` (default true) the
