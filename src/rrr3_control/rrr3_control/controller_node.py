@@ -221,6 +221,11 @@ class ControllerNode(Node):
         #: the setpoint admission test's own model instance (same parameters as the controller's)
         self._check_model = Rrr3Model(self.robot)
         self.setpoint_min_margin = float(own["setpoint_min_margin"])
+        # the admission check's kernels too: a window's setpoint is checked when its sample
+        # comes, and the first sample must not wait for a compilation (command_timeout)
+        z = np.zeros(3)
+        setpoint_rejection(self._check_model, Setpoint(np.asarray(self.robot.home_pose, float),
+                                                       z, z), self.setpoint_min_margin)
 
         # relative names: `--ros-args -r __ns:=/cell2` moves the whole cell
         #: the per-setpoint stream (``setpoint_stream``) and the windows: both feed the buffer
