@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import time
@@ -107,6 +108,41 @@ def test_a_short_lockstep_run_with_the_launch_files_parameters(tmp_path):
     assert run["metrics_error"] is None, run
     assert run["metrics"]["diverged"] is False and run["metrics"]["diverged_reason"] == ""
     assert 0.0 < run["metrics"]["rms_pos_err_m"] < 1e-2, run["metrics"]  # rac, 0.2 s
+
+
+def test_a_realtime_run_without_a_recorder_takes_its_setpoints_in_windows(tmp_path):
+    """Real time across processes without a recorder (docs/processes.md, "Setpoints ahead of
+    need"): the controller takes windows only, no per-setpoint stream; the trajectory hears
+    /clock at 50 Hz. Only the deliveries are checked (the children's exit lines), not the
+    timing: on a loaded machine the platform may still coast into a singularity and the
+    simulator stop early, so its step count, whatever it is, is the reference."""
+    out = tmp_path / "run"
+    proc = _start(["-p", "duration:=0.5", "-p", "mode:=rac", "-p", "timing:=realtime",
+                   "-p", "record:=false", "-p", f"output_dir:={out}"], tmp_path / "cp.log",
+                  _domain_env())
+    _finish(proc, RUN_S)
+    text = (tmp_path / "cp.log").read_text()
+    run = json.loads((out / "run.json").read_text())
+    assert set(run["children"]) == {"trajectory", "controller", "simulator"}, text[-4000:]
+    assert {run["children"][n]["exit_code"] for n in ("trajectory", "controller")} == {0}, run
+    steps = run["simulator"]["steps"]
+    params = {n: yaml.safe_load((out / "params" / f"{n}.yaml").read_text())["/**"][
+        "ros__parameters"] for n in ("simulator", "trajectory")}
+    every = params["simulator"]["clock_decimation"]
+    assert every == 20 and params["trajectory"]["stream"] is False, params
+    logs = {n: (out / "logs" / f"{n}.log").read_text() for n in ("trajectory", "controller")}
+    ctl = [ln for ln in logs["controller"].splitlines() if "received " in ln][-1]
+    got = re.search(r"received (\d+) samples .*, (\d+) stream setpoints, (\d+) windows "
+                    r"\((\d+) setpoints", ctl)
+    assert got is not None, ctl
+    samples, streamed, windows, in_windows = (int(g) for g in got.groups())
+    assert streamed == 0 and windows >= 1 and in_windows >= steps, ctl
+    assert windows <= 2 + steps // 100, ctl  # 10 Hz at 1 kHz, and the start window
+    traj = [ln for ln in logs["trajectory"].splitlines() if "received " in ln][-1]
+    clocks = int(re.search(r"received (\d+) /clock", traj).group(1))
+    assert clocks <= 2 + steps // every, traj
+    assert "stale setpoints so far" not in logs["controller"]
+    assert "Traceback" not in text, text[-4000:]
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
