@@ -139,7 +139,9 @@ def test_a_realtime_run_without_a_recorder_takes_its_setpoints_in_windows(tmp_pa
     assert streamed == 0 and windows >= 1 and in_windows >= steps, ctl
     assert windows <= 2 + steps // 100, ctl  # 10 Hz at 1 kHz, and the start window
     traj = [ln for ln in logs["trajectory"].splitlines() if "received " in ln][-1]
-    clocks = int(re.search(r"received (\d+) /clock", traj).group(1))
+    heard = re.search(r"received (\d+) /clock", traj)
+    assert heard is not None, traj
+    clocks = int(heard.group(1))
     assert clocks <= 2 + steps // every, traj
     assert "stale setpoints so far" not in logs["controller"]
     assert "Traceback" not in text, text[-4000:]
