@@ -43,7 +43,7 @@ import yaml
 
 from rrr3_model import closed_form as cf
 from rrr3_model.direct_kinematics import direct_kinematics_error
-from rrr3_model.jit import njit
+from rrr3_model.jit import jitable, njit
 from rrr3_model.model import control_terms_error
 from rrr3_model.schema import Schema, check_fields, file_values, load_schema
 from rrr3_model.yaml_files import read_yaml
@@ -61,7 +61,12 @@ from .afc import (
 from .contract import ActuatorSample, ControlOutput, JointSample, law_output
 from .errors import ControlConfigError, PluginError, SamplePeriodError
 from .fuzzy import FuzzyPDParams, RuleCoupledFuzzyPD, _min_max_pd, _product_sum_pd
-from .inertia_estimation import InertiaEstimator, InertiaEstimatorParams
+from .inertia_estimation import (
+    InertiaEstimator,
+    InertiaEstimatorParams,
+    contraction_inertia,
+    contraction_kernel,
+)
 from .registry import LawContext, ModeSpec, builtin_modes, check_mode, is_afc_mode
 from .trajectory import Setpoint
 
@@ -94,7 +99,10 @@ __all__ = [
     "StepOutput",
     "step_mode",
     "step_work",
+    "controller_step",
     "STEP_OK",
+    "STEP_SAMPLE_NOT_FINITE",
+    "STEP_REF_NOT_FINITE",
 ]
 
 
@@ -436,6 +444,7 @@ class StepOutput(NamedTuple):
     codes: np.ndarray
 
 
+@njit
 def step_work(grid_points: int) -> tuple[Any, ...]:
     """The scratch tuple of ``control_step`` (every array written before it is read): the kernels'
     own, J, J_dot, J_dot x', M, c, g, and the law's intermediate results; grid_points: the fuzzy
@@ -569,6 +578,137 @@ def control_step(sample: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
     return STEP_OK
 
 
+#: controller_step's answers before control_step runs (nothing is changed): a sample or setpoint
+#: entry is not finite (Controller.update then takes the checked path, InputChecks)
+STEP_SAMPLE_NOT_FINITE = 6
+STEP_REF_NOT_FINITE = 7
+
+#: The Controller's float buffer (``Controller.update``'s one owned store, ``_pack``): control_step's
+#: parameters, state and output, the online IN's state, the held setpoint. ``block`` (8, 3) holds
+#: the rows a ControlOutput takes: torque, pose, velocity, e, e', theta_ref'', the disturbance
+#: estimate and the IN of the sample.
+_F_FIELDS = ("p", "kp", "kd", "s_e", "s_de", "s_u", "peaks_e", "peaks_de", "grid", "out_mf",
+             "afc_inertia", "limit", "scalars", "st_pose", "st_vel", "last_torque", "afc_y", "tau_d",
+             "block", "tau", "margins", "dk_info", "prev_q", "hist", "prev_y", "cst", "cprm", "ref")
+(_P, _KP, _KD, _SE, _SDE, _SU, _PE, _PDE, _GRID, _OUTMF, _AFCIN, _LIMIT, _SCAL, _STPOSE, _STVEL,
+ _LASTTAU, _AFCY, _TAUD, _BLOCK, _TAU, _MARGINS, _DKINFO, _PREVQ, _HIST, _PREVY, _CST, _CPRM,
+ _REF) = range(len(_F_FIELDS))
+#: block's rows
+(_B_TORQUE, _B_POSE, _B_VEL, _B_E, _B_DE, _B_THDD, _B_DIST, _B_INERTIA) = range(8)
+#: the int buffer: dk_max_iter, dk_check_mode, classic, then StepState.flags (3), StepOutput.codes
+#: (2)
+_I_SIZE = 8
+
+
+@jitable
+def _v(f: np.ndarray, lay: np.ndarray, k: int) -> np.ndarray:
+    """Field k of the packed buffer f, 1-D (a view)."""
+    return f[lay[k, 0]:lay[k, 1]]
+
+
+@jitable
+def _m(f: np.ndarray, lay: np.ndarray, k: int) -> np.ndarray:
+    """Field k of the packed buffer f, 2-D of lay[k, 2] rows (a view)."""
+    a = f[lay[k, 0]:lay[k, 1]]
+    return a.reshape((lay[k, 2], (lay[k, 1] - lay[k, 0]) // lay[k, 2]))
+
+
+@jitable
+def _views(f: np.ndarray, fi: np.ndarray, lay: np.ndarray) -> tuple[Any, ...]:
+    """StepParams, StepState and StepOutput as views of the packed buffers (f, fi; lay the
+    layout, ``_pack``), and the block (8, 3)."""
+    sc = _v(f, lay, _SCAL)
+    blk = _m(f, lay, _BLOCK)
+    prm = StepParams(_v(f, lay, _P), sc[0], fi[0], sc[1], sc[2], fi[1] != 0, _v(f, lay, _KP),
+                     _v(f, lay, _KD), _v(f, lay, _SE), _v(f, lay, _SDE), _v(f, lay, _SU),
+                     _v(f, lay, _PE), _v(f, lay, _PDE), _v(f, lay, _GRID), _m(f, lay, _OUTMF),
+                     fi[2] != 0, _v(f, lay, _AFCIN), _v(f, lay, _LIMIT), sc[3], sc[4])
+    st = StepState(_v(f, lay, _STPOSE), _v(f, lay, _STVEL), _v(f, lay, _LASTTAU),
+                   _m(f, lay, _AFCY), _m(f, lay, _TAUD), fi[3:6])
+    out = StepOutput(blk[_B_POSE], blk[_B_VEL], blk[_B_E], blk[_B_DE], blk[_B_THDD],
+                     _v(f, lay, _TAU), blk[_B_TORQUE], _v(f, lay, _MARGINS), _v(f, lay, _DKINFO),
+                     fi[6:8])
+    return prm, st, out, blk
+
+
+@njit
+def controller_step(theta: np.ndarray, theta_d: np.ndarray, theta_dd: np.ndarray,
+                    q_meas: np.ndarray, ref_pose: np.ndarray, ref_vel: np.ndarray,
+                    ref_acc: np.ndarray, f: np.ndarray, fi: np.ndarray, lay: np.ndarray,
+                    mode: tuple[int, bool, bool], estimate: bool) -> int:
+    """``Controller.update``'s per-sample work in one compiled call, on the Controller's packed
+    buffers (f float, fi int, lay their layout: ``Controller._f``, ``_fi``, ``_lay``).
+
+    The sample (theta, theta', theta'', Q) and the setpoint (pose, velocity, acceleration), (3,)
+    float arrays each: STEP_SAMPLE_NOT_FINITE or STEP_REF_NOT_FINITE (nothing changed) when an
+    entry is not finite. Else the setpoint is kept (the held one, row ``ref``), the online IN
+    is updated from Q and theta'' when ``estimate`` (contraction_kernel: the 'contraction'
+    estimator; otherwise the caller has written the IN into the block's last row), and
+    ``control_step`` runs (mode: ``step_mode``'s tuple) on the views of the buffers with a scratch
+    of its own (``step_work``: every array written before it is read); the block's disturbance
+    row gets the AFC's estimate (plant sign; zeros without AFC). Returns control_step's code."""
+    if not (_finite3_kernel(theta) and _finite3_kernel(theta_d) and _finite3_kernel(theta_dd)
+            and _finite3_kernel(q_meas)):
+        return STEP_SAMPLE_NOT_FINITE
+    if not (_finite3_kernel(ref_pose) and _finite3_kernel(ref_vel)
+            and _finite3_kernel(ref_acc)):
+        return STEP_REF_NOT_FINITE
+    prm, st, out, blk = _views(f, fi, lay)
+    held = _m(f, lay, _REF)
+    for j in range(3):
+        held[0, j] = ref_pose[j]
+        held[1, j] = ref_vel[j]
+        held[2, j] = ref_acc[j]
+    inertia = blk[_B_INERTIA]
+    if estimate:
+        cst = _v(f, lay, _CST)
+        contraction_kernel(q_meas, theta_dd, _v(f, lay, _PREVQ), _m(f, lay, _HIST),
+                           _v(f, lay, _PREVY), cst, _v(f, lay, _CPRM))
+        c = contraction_inertia(cst)
+        for j in range(3):
+            inertia[j] = c
+    status = control_step((theta, theta_d, theta_dd, q_meas), (held[0], held[1], held[2]),
+                          inertia, mode, prm, st, out, step_work(prm.grid.shape[0]))
+    afc, adaptive = mode[1], mode[2]
+    k = 1 if adaptive else 0
+    for j in range(3):
+        blk[_B_DIST, j] = -st.tau_d[k, j] if afc else 0.0
+    return status
+
+
+def _pack(fields: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """The float buffer of ``_F_FIELDS`` holding a copy of each of ``fields`` (name -> array),
+    its layout (n, 3) int64 (start, stop, rows of a 2-D field, else 1) and a view of each field
+    shaped as given."""
+    lay = np.zeros((len(_F_FIELDS), 3), dtype=np.int64)
+    start = 0
+    for k, name in enumerate(_F_FIELDS):
+        a = fields[name]
+        lay[k] = start, start + a.size, a.shape[0] if a.ndim == 2 else 1
+        start += a.size
+    f = np.empty(start)
+    views = {}
+    for k, name in enumerate(_F_FIELDS):
+        a = fields[name]
+        v = f[lay[k, 0]:lay[k, 1]].reshape(a.shape)
+        v[...] = a
+        views[name] = v
+    return f, lay, views
+
+
+_F64 = np.dtype(np.float64)
+
+
+def _arrays3(*values: Any) -> bool:
+    """True when every value is a C-contiguous float64 array of shape (3,): what controller_step
+    takes as it is (anything else goes through InputChecks' conversion)."""
+    for a in values:
+        if not (type(a) is np.ndarray and a.dtype is _F64 and a.shape == (3,)
+                and a.flags.c_contiguous):
+            return False
+    return True
+
+
 class Inputs(NamedTuple):
     """(InputChecks) One sample's accepted inputs: theta, theta', theta'' [rad, rad/s, rad/s^2],
     the measured torque [N m] (3,) each; the setpoint used and whether it is a held (stale)
@@ -694,24 +834,51 @@ class Controller(InputChecks):
         afc = config.afc_params()
         tol, max_iter, max_step, max_jump, dk_check = model.direct_kinematics_settings()
         fz = self.fuzzy
-        #: control_step's fixed inputs
+        g = fz._grid.shape[0]
+        ie_arrays = InertiaEstimator.contraction_arrays(config.inertia_estimator_params())
+        # every array the step reads or writes, in one float buffer (and one int buffer): the
+        # compiled step (controller_step) takes three arrays for all of them
+        self._f, self._lay, v = _pack({
+            "p": np.asarray(model.packed, dtype=float), "kp": np.asarray(pd.kp, dtype=float),
+            "kd": np.asarray(pd.kd, dtype=float), "s_e": fz.s_e, "s_de": fz.s_de, "s_u": fz.s_u,
+            "peaks_e": fz._peaks_e, "peaks_de": fz._peaks_de, "grid": fz._grid,
+            "out_mf": fz._out_mf, "afc_inertia": np.asarray(afc.inertia, dtype=float),
+            "limit": np.asarray(afc.torque_limit, dtype=float),
+            "scalars": np.array([tol, max_step, max_jump, afc.torque_band,
+                                 FirstOrderLowPass(afc.cutoff_hz, config.control_period).alpha]),
+            "st_pose": np.zeros(3), "st_vel": np.zeros(3), "last_torque": np.zeros(3),
+            "afc_y": np.zeros((2, 3)), "tau_d": np.zeros((2, 3)), "block": np.zeros((8, 3)),
+            "tau": np.zeros(3), "margins": np.zeros(cf.N_MARGINS),
+            "dk_info": np.zeros(cf.DK_INFO_SIZE), "prev_q": ie_arrays[0], "hist": ie_arrays[1],
+            "prev_y": ie_arrays[2], "cst": ie_arrays[3], "cprm": ie_arrays[4],
+            "ref": np.zeros((3, 3)),
+        })
+        self._fi = np.zeros(_I_SIZE, dtype=np.int64)
+        self._fi[:3] = int(max_iter), int(bool(dk_check)), int(afc.combination == "classic")
+        blk = self._block = v["block"]
+        #: control_step's fixed inputs (views of the packed buffer)
         self.step_params = StepParams(
-            np.ascontiguousarray(model.packed, dtype=float), tol, max_iter, max_step, max_jump,
-            dk_check, np.array(pd.kp, dtype=float), np.array(pd.kd, dtype=float), fz.s_e,
-            fz.s_de, fz.s_u, fz._peaks_e, fz._peaks_de, fz._grid, fz._out_mf,
-            afc.combination == "classic", np.array(afc.inertia), np.array(afc.torque_limit),
-            afc.torque_band, FirstOrderLowPass(afc.cutoff_hz, config.control_period).alpha,
+            v["p"], float(tol), int(max_iter), float(max_step), float(max_jump), bool(dk_check),
+            v["kp"], v["kd"], v["s_e"], v["s_de"], v["s_u"], v["peaks_e"], v["peaks_de"],
+            v["grid"], v["out_mf"], afc.combination == "classic", v["afc_inertia"], v["limit"],
+            float(afc.torque_band), float(v["scalars"][4]),
         )
-        #: the state control_step updates (reset() zeroes it)
-        self.step_state = StepState(np.zeros(3), np.zeros(3), np.zeros(3), np.zeros((2, 3)),
-                                    np.zeros((2, 3)), np.zeros(3, dtype=np.int64))
-        self.step_output = StepOutput(np.empty(3), np.empty(3), np.empty(3), np.empty(3),
-                                      np.empty(3), np.empty(3), np.empty(3),
-                                      np.empty(cf.N_MARGINS), np.empty(cf.DK_INFO_SIZE),
-                                      np.zeros(2, dtype=np.int64))
-        self.step_scratch = step_work(fz._grid.shape[0])
+        #: the state control_step updates (reset() zeroes it; views of the packed buffers)
+        self.step_state = StepState(v["st_pose"], v["st_vel"], v["last_torque"], v["afc_y"],
+                                    v["tau_d"], self._fi[3:6])
+        #: what control_step wrote (views of the packed buffers)
+        self.step_output = StepOutput(blk[_B_POSE], blk[_B_VEL], blk[_B_E], blk[_B_DE],
+                                      blk[_B_THDD], v["tau"], blk[_B_TORQUE], v["margins"],
+                                      v["dk_info"], self._fi[6:8])
+        self.step_scratch = step_work(g)
+        #: the IN of the sample (the block's row; control_step's inertia)
+        self._inertia = blk[_B_INERTIA]
+        self._held_ref = Setpoint(v["ref"][0], v["ref"][1], v["ref"][2])
         self.inertia_estimator = InertiaEstimator(
-            config.inertia_estimator_params(), config.control_period)
+            config.inertia_estimator_params(), config.control_period,
+            arrays=(v["prev_q"], v["hist"], v["prev_y"], v["cst"], v["cprm"]))
+        #: the online IN runs inside controller_step ('contraction'), else in Python before it
+        self._compiled_estimator = config.aafc_estimator == "contraction"
         self.mode = config.mode if mode is None else mode
         self._spec = _builtin_spec(self.mode)
         self._outer = self.outer_loops[self._spec.outer]
@@ -724,7 +891,7 @@ class Controller(InputChecks):
         setpoint's pose)."""
         st = self.step_state
         self.inertia_estimator.reset()
-        self._inertia = self.inertia_estimator.inertia
+        self._inertia[:] = self.inertia_estimator.inertia
         for a in (st.vel, st.last_torque, st.afc_y, st.tau_d, st.flags):
             a[...] = 0
         if seed_pose is not None:
@@ -765,55 +932,76 @@ class Controller(InputChecks):
         ``_hold``).
         """
         lost = self._check_sample_time(t)
+        if ref is not None and self._compiled_estimator:
+            # the usual case, as the nodes and the closed loop call it: float arrays (3,), passed
+            # as they are (the kernel checks that they are finite)
+            theta, theta_d = getattr(sample, "position", None), getattr(sample, "velocity", None)
+            theta_dd, q_meas = getattr(sample, "acceleration", None), getattr(sample, "effort",
+                                                                               None)
+            pose, vel, acc = (getattr(ref, "pose", None), getattr(ref, "velocity", None),
+                              getattr(ref, "acceleration", None))
+            if _arrays3(theta, theta_d, theta_dd, q_meas, pose, vel, acc):
+                status = controller_step(theta, theta_d, theta_dd, q_meas, pose, vel, acc,
+                                         self._f, self._fi, self._lay, self.step_mode, True)
+                if status < STEP_SAMPLE_NOT_FINITE:
+                    self._last_ref = self._held_ref
+                    return self._finish(status, lost, bool(setpoint_stale), theta, theta_d)
+        # anything else: the checked inputs (a rejected sample, a missing or malformed setpoint)
         try:
             inputs = self._read_inputs(sample, ref, setpoint_stale)
         except InputHold as hold:
             return self._hold(hold.message, hold.stale, hold.margin)
-        # the online IN estimate, from the measured torque and acceleration: every mode
-        self._inertia = self.inertia_estimator.update(inputs.q_meas, inputs.theta_dd)
-        st, out, r = self.step_state, self.step_output, inputs.ref
-        seed = st.pose.copy() if st.flags[0] else r.pose
-        status = control_step(
-            (inputs.theta, inputs.theta_d, inputs.theta_dd, inputs.q_meas),
-            (r.pose, r.velocity, r.acceleration), self._inertia, self.step_mode,
-            self.step_params, st, out, self.step_scratch,
-        )
-        margin = float(min(out.margins[0], out.margins[1]))
+        if not self._compiled_estimator:  # the online IN of the other estimators, interpreted
+            self._inertia[:] = self.inertia_estimator.update(inputs.q_meas, inputs.theta_dd)
+        r = inputs.ref
+        status = controller_step(inputs.theta, inputs.theta_d, inputs.theta_dd, inputs.q_meas,
+                                 r.pose, r.velocity, r.acceleration, self._f, self._fi,
+                                 self._lay, self.step_mode, self._compiled_estimator)
+        return self._finish(status, lost, inputs.stale, inputs.theta, inputs.theta_d)
+
+    def _finish(self, status: int, lost: int, stale: bool, theta: np.ndarray,
+                theta_d: np.ndarray) -> ControlOutput:
+        """The ControlOutput of a controller_step that answered ``status`` (its block copied once:
+        the output's arrays are the caller's)."""
+        m0, m1 = self._f[self._lay[_MARGINS, 0]:self._lay[_MARGINS, 0] + 2].tolist()
+        margin = min(m0, m1)
         if status != STEP_OK:
             self.law_faults += status == STEP_TAU_NOT_FINITE
-            return self._hold(self._step_failure(status, inputs, seed), inputs.stale,
+            return self._hold(self._step_failure(status, theta, theta_d), stale,
                               margin if status == STEP_TAU_NOT_FINITE else float("nan"))
-        messages = [f"{lost} sample(s) lost before this one"] if lost else []
-        if not (margin >= self.config.singularity_threshold):
-            messages.append(f"near singularity (margin {margin:.3g})")
-        saturated = bool(out.codes[1])
-        if saturated:
-            messages.append("torque clipped to the limit")
-        return self._output(
-            out.torque.copy(),
-            out.pose,
-            out.vel,
-            out.e.copy(),
-            out.de.copy(),
-            out.theta_ref_dd.copy(),
-            saturated,
-            False,
-            margin,
-            inputs.stale,
-            "; ".join(messages),
+        near = not (margin >= self.config.singularity_threshold)
+        saturated = bool(self._fi[7])
+        message = ""
+        if lost or near or saturated:
+            messages = [f"{lost} sample(s) lost before this one"] if lost else []
+            if near:
+                messages.append(f"near singularity (margin {margin:.3g})")
+            if saturated:
+                messages.append("torque clipped to the limit")
+            message = "; ".join(messages)
+        blk = self._block.copy()
+        return ControlOutput(
+            mode=self.mode, torque=blk[_B_TORQUE], pose_estimate=blk[_B_POSE],
+            velocity_estimate=blk[_B_VEL], pose_error=blk[_B_E], velocity_error=blk[_B_DE],
+            disturbance_estimate=blk[_B_DIST], theta_ref_dd=blk[_B_THDD], saturated=saturated,
+            fault=False, near_singularity=near, singularity_margin=margin, setpoint_stale=stale,
+            rejected_inputs=self.rejected_inputs, message=message,
+            inertia_estimate=blk[_B_INERTIA],
         )
 
-    def _step_failure(self, status: int, inputs: Inputs, seed: np.ndarray) -> str:
-        """The message of a ``control_step`` that stopped with ``status``."""
-        out = self.step_output
+    def _step_failure(self, status: int, theta: np.ndarray, theta_d: np.ndarray) -> str:
+        """The message of a ``control_step`` that stopped with ``status`` (the sample's theta
+        and theta'; the state is the one before the step: a failed step does not change it)."""
+        out, st = self.step_output, self.step_state
+        seed = st.pose.copy() if st.flags[0] else self._held_ref.pose.copy()
         if status == STEP_DK_FAILED:
-            exc = direct_kinematics_error(int(out.codes[0]), inputs.theta, seed, out.pose,
+            exc = direct_kinematics_error(int(out.codes[0]), theta, seed, out.pose,
                                           out.dk_info, self.step_params.dk_max_jump)
             return f"pose estimate failed, last good estimate held: {exc}"
         if status == STEP_DK_NOT_FINITE:
             return "pose estimate failed, last good estimate held: non-finite direct kinematics"
         if status == STEP_TERMS_FAILED:
-            exc = control_terms_error(int(out.codes[0]), out.pose, inputs.theta_d)
+            exc = control_terms_error(int(out.codes[0]), out.pose, theta_d)
             return f"pose estimate failed, last good estimate held: {exc}"
         if status == STEP_VEL_NOT_FINITE:
             return "velocity estimate not finite (singular J), last good estimate held"

@@ -60,13 +60,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rrr3_model.jit import interpreted, njit
+from rrr3_model.jit import interpreted, jitable, njit
 
 from .errors import ControlConfigError
 
 __all__ = ["INERTIA_ESTIMATORS", "REFERENCE_ESTIMATORS", "InertiaEstimatorParams",
            "InertiaEstimator", "project_inertia", "convergence_time", "contraction_kernel",
-           "CONTRACTION_STATE_SIZE", "contraction_settings"]
+           "CONTRACTION_STATE_SIZE", "contraction_settings", "contraction_inertia"]
 
 INERTIA_ESTIMATORS = ("contraction", "rls", "gradient", "schedule", "climb")
 #: the entries of INERTIA_ESTIMATORS that measure nothing (references for studies)
@@ -288,6 +288,12 @@ def contraction_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: n
     return True
 
 
+@jitable
+def contraction_inertia(st: np.ndarray) -> float:
+    """The IN c [kg m^2] of the contraction tuner's state st (``contraction_kernel``): IN = c I."""
+    return st[_C]
+
+
 def contraction_settings(params: InertiaEstimatorParams) -> np.ndarray:
     """The parameter vector (12,) of ``contraction_kernel``: stair_samples, step_factor,
     tracking_factor, contraction_margin, inertia_min, inertia_max, backoff, backoff_release,
@@ -313,11 +319,28 @@ class InertiaEstimator:
     dt: the control period [s] (the climb rate is per second).
     """
 
-    def __init__(self, params: InertiaEstimatorParams, dt: float):
+    def __init__(self, params: InertiaEstimatorParams, dt: float,
+                 arrays: tuple[np.ndarray, ...] | None = None):
         if not (math.isfinite(dt) and dt > 0):
             raise ControlConfigError(f"AAFC: dt must be positive, got {dt!r}")
         self.params = params
+        # the contraction tuner's arrays (contraction_kernel's prev_q, hist, prev_y, state,
+        # settings), reset in place: the Controller's compiled step updates them where it keeps
+        # them (arrays: the shapes of contraction_arrays)
+        c_arrays = self.contraction_arrays(params) if arrays is None else arrays
+        shapes = [a.shape for a in self.contraction_arrays(params)]
+        if [a.shape for a in c_arrays] != shapes:
+            raise ControlConfigError(f"AAFC: the tuner's arrays must have the shapes {shapes}")
+        self._c_prev_q, self._c_hist, self._c_prev_y, self._cst, self._cprm = c_arrays
         self.reset()
+
+    @staticmethod
+    def contraction_arrays(params: InertiaEstimatorParams) -> tuple[np.ndarray, ...]:
+        """New arrays for the contraction tuner (``contraction_kernel``'s prev_q (3,), hist (2, 3),
+        prev_y (3,), state (CONTRACTION_STATE_SIZE,), settings (12,) = contraction_settings); the
+        state is set by ``reset``."""
+        return (np.zeros(3), np.zeros((2, 3)), np.zeros(3), np.zeros(CONTRACTION_STATE_SIZE),
+                contraction_settings(params))
 
     def reset(self) -> None:
         """Back to the start: W = diag(initial_inertia), P = p0 I, IN = c I with c the mean of
@@ -329,13 +352,13 @@ class InertiaEstimator:
         self._prev_q: np.ndarray | None = None
         self._prev_a: np.ndarray | None = None
         # the contraction tuner's state (contraction_kernel); updates also count the regressions'
-        self._cst = np.zeros(CONTRACTION_STATE_SIZE)
+        self._cst[:] = 0.0
         self._cst[_PARITY] = 1.0
         self._cst[_CAP] = math.inf
-        self._cprm = contraction_settings(p)
-        self._c_prev_q = np.zeros(3)
-        self._c_hist = np.zeros((2, 3))
-        self._c_prev_y = np.zeros(3)
+        self._cprm[:] = contraction_settings(p)
+        self._c_prev_q[:] = 0.0
+        self._c_hist[:] = 0.0
+        self._c_prev_y[:] = 0.0
         if p.estimator in ("contraction", "climb"):
             c = self._within_bounds(float(np.mean(p.initial_inertia)))
             self._cst[_C] = c
@@ -382,7 +405,10 @@ class InertiaEstimator:
 
     @property
     def inertia(self) -> np.ndarray:
-        """The current IN (3,) [kg m^2]."""
+        """The current IN (3,) [kg m^2] (contraction: c I from the tuner's state, which the
+        Controller's compiled step may have advanced)."""
+        if self.params.estimator == "contraction":
+            return np.full(3, self._cst[_C])
         return self._inertia.copy()
 
     def update(self, q_measured: np.ndarray, acceleration: np.ndarray) -> np.ndarray:
@@ -394,9 +420,7 @@ class InertiaEstimator:
             interpreted(contraction_kernel)(
                 q, a, self._c_prev_q, self._c_hist, self._c_prev_y, self._cst, self._cprm
             )
-            if self._cst[_C] != self._inertia[0]:
-                self._inertia = np.full(3, self._cst[_C])
-            return self._inertia.copy()
+            return np.full(3, self._cst[_C])
         if self.params.estimator == "climb":
             p = self.params
             k = self._samples  # this sample's index
