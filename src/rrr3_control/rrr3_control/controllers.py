@@ -699,6 +699,16 @@ def _pack(fields: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray, dict[s
 _F64 = np.dtype(np.float64)
 
 
+def _control_output(values: dict[str, Any]) -> ControlOutput:
+    """The ControlOutput of ``values`` (every field by name), made without the frozen
+    dataclass's generated ``__init__`` (sixteen ``object.__setattr__`` calls: a fifth of the
+    step's time): the instance's dict is set at once; the same object (ControlOutput has no
+    ``__post_init__``, no slots)."""
+    out = object.__new__(ControlOutput)
+    out.__dict__.update(values)
+    return out
+
+
 def _arrays3(*values: Any) -> bool:
     """True when every value is a C-contiguous float64 array of shape (3,): what controller_step
     takes as it is (anything else goes through InputChecks' conversion)."""
@@ -980,14 +990,15 @@ class Controller(InputChecks):
                 messages.append("torque clipped to the limit")
             message = "; ".join(messages)
         blk = self._block.copy()
-        return ControlOutput(
-            mode=self.mode, torque=blk[_B_TORQUE], pose_estimate=blk[_B_POSE],
-            velocity_estimate=blk[_B_VEL], pose_error=blk[_B_E], velocity_error=blk[_B_DE],
-            disturbance_estimate=blk[_B_DIST], theta_ref_dd=blk[_B_THDD], saturated=saturated,
-            fault=False, near_singularity=near, singularity_margin=margin, setpoint_stale=stale,
-            rejected_inputs=self.rejected_inputs, message=message,
-            inertia_estimate=blk[_B_INERTIA],
-        )
+        return _control_output({
+            "mode": self.mode, "torque": blk[_B_TORQUE], "pose_estimate": blk[_B_POSE],
+            "velocity_estimate": blk[_B_VEL], "pose_error": blk[_B_E],
+            "velocity_error": blk[_B_DE], "disturbance_estimate": blk[_B_DIST],
+            "theta_ref_dd": blk[_B_THDD], "saturated": saturated, "fault": False,
+            "near_singularity": near, "singularity_margin": margin, "setpoint_stale": stale,
+            "rejected_inputs": self.rejected_inputs, "message": message,
+            "inertia_estimate": blk[_B_INERTIA],
+        })
 
     def _step_failure(self, status: int, theta: np.ndarray, theta_d: np.ndarray) -> str:
         """The message of a ``control_step`` that stopped with ``status`` (the sample's theta

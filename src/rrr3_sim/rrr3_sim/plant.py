@@ -44,6 +44,7 @@ __all__ = [
     "plant_step_ws",
     "margins_below",
     "sensor_terms",
+    "plant_step_sensed",
     "warm_up",
 ]
 
@@ -212,6 +213,65 @@ def sensor_terms(s: np.ndarray, p: np.ndarray, q9: np.ndarray, thetad: np.ndarra
     return status
 
 
+#: The Plant's float buffer (``Plant._buf``): first what ``Plant.sensors`` reports, in the order
+#: Sensors takes it (one copy of [0, _PB_SENSORS) per sample), then the step's own arrays: theta
+#: (3), joint angles (9), theta' (3), theta'' (3), applied torque (3), state s (6), s' (6), the
+#: disturbance at t (3), the singularity margins (2); the end state of a step (6), the applied
+#: torque of a step (3).
+_PB_POS, _PB_Q9, _PB_THD, _PB_THDD, _PB_TAU, _PB_S, _PB_SDOT, _PB_DIST, _PB_MARGINS = (
+    0, 3, 12, 15, 18, 21, 27, 33, 36)
+_PB_SENSORS = 38
+_PB_SOUT, _PB_TAU_NEW = 38, 44
+_PB_SIZE = 47
+#: plant_step_sensed's stop codes
+_GO, _NOT_FINITE, _STOPPED = 0, 1, 2
+
+
+@njit
+def plant_step_sensed(tau_cmd: np.ndarray, dist: np.ndarray, buf: np.ndarray, sat: np.ndarray,
+                      p: np.ndarray, limit: np.ndarray, h: float, nsub: int,
+                      stop_margin: float) -> tuple[int, int, int, bool]:
+    """``Plant.step`` and the kinematics of the next ``Plant.sensors`` in one compiled call, on the
+    plant's buffer buf (layout above; sat (3,) bool the saturation flags).
+
+    A tau_cmd (3,) with an entry not finite: (OK, _NOT_FINITE, OK, False), nothing changed. Else
+    ``plant_step_ws`` from the state; a failed integration: (its status, _GO, OK, False), the
+    state kept; the stop check (the exact margins when the sufficient test cannot decide,
+    ``margins_below``): (OK, _STOPPED, OK, False), the state kept, buf's margins those of the
+    refused state. Else the end state becomes the state (s, s', theta'', the applied torque, the
+    disturbance at the end: dist[-1, 2]) and the sensors' kinematics at it are computed: the
+    joint angles and rates (``closed_form.joint_angle_terms``, its status third) and, when the
+    stop check did not compute them, the margins (``closed_form.margin_terms``). Returns
+    (integration status, stop code, joint_angle_terms' status, any joint saturated)."""
+    for j in range(3):
+        if not math.isfinite(tau_cmd[j]):
+            return cf.OK, _NOT_FINITE, cf.OK, False
+    s = buf[_PB_S:_PB_S + 6]
+    s_out = buf[_PB_SOUT:_PB_SOUT + 6]
+    tau_new = buf[_PB_TAU_NEW:_PB_TAU_NEW + 3]
+    margins = buf[_PB_MARGINS:_PB_MARGINS + 2]
+    status, above = plant_step_ws(s, tau_cmd, limit, dist, h, nsub, p, s_out,
+                                  buf[_PB_SDOT:_PB_SDOT + 6], buf[_PB_THDD:_PB_THDD + 3],
+                                  tau_new, sat, stop_margin, rk4_work())
+    if status != cf.OK:
+        return status, _GO, cf.OK, False
+    if not above and margins_below(s_out, p, stop_margin, margins):
+        return status, _STOPPED, cf.OK, False
+    for j in range(6):
+        s[j] = s_out[j]
+    for j in range(3):
+        buf[_PB_TAU + j] = tau_new[j]
+        buf[_PB_DIST + j] = dist[nsub - 1, 2, j]
+    q9 = buf[_PB_Q9:_PB_Q9 + 9]
+    sensed = cf.joint_angle_terms(s, p, q9, buf[_PB_THD:_PB_THD + 3])
+    if sensed == cf.OK:
+        for j in range(3):
+            buf[_PB_POS + j] = q9[j]
+        if above:
+            cf.margin_terms(s[0], s[1], s[2], p, margins)
+    return status, _GO, sensed, bool(sat[0] or sat[1] or sat[2])
+
+
 @dataclass(frozen=True)
 class PlantState:
     """t [s]; pose (3,) [m, m, rad]; pose_dot (3,)."""
@@ -293,11 +353,21 @@ class Plant:
         n = self.config.substeps
         self._h = self.config.dt / n
         self._stage_offsets = (np.arange(n)[:, None] + np.array([0.0, 0.5, 1.0])[None, :]) * self._h
-        self._s_out = np.empty(6)
-        self._sdot = np.empty(6)
-        self._thdd = np.empty(3)
-        self._margins = np.empty(cf.N_MARGINS)
+        # the state and what the sensors report, in one buffer (plant_step_sensed's layout)
+        b = self._buf = np.zeros(_PB_SIZE)
+        self._s = b[_PB_S:_PB_S + 6]
+        self._sdot = b[_PB_SDOT:_PB_SDOT + 6]
+        self._thdd = b[_PB_THDD:_PB_THDD + 3]
+        self._tau = b[_PB_TAU:_PB_TAU + 3]
+        self._dist = b[_PB_DIST:_PB_DIST + 3]
+        self._q9 = b[_PB_Q9:_PB_Q9 + 9]
+        self._thd = b[_PB_THD:_PB_THD + 3]
+        self._s_out = b[_PB_SOUT:_PB_SOUT + 6]
+        self._margins = b[_PB_MARGINS:_PB_MARGINS + cf.N_MARGINS]
+        self._sat = np.zeros(3, dtype=np.bool_)
         self._margins_step = -1  # the step whose state _margins holds (-1: none)
+        self._sensed_step = -1  # the step whose state the joint angles and rates are of
+        self._sensed_status = cf.OK  # joint_angle_terms' status there
         self._no_disturbance = type(self.disturbance) is NoDisturbance
         # never written (plant_step does not write dist; step() keeps a view of it as _dist); not
         # flagged read-only: numba would compile every kernel it reaches once more for that type
@@ -327,14 +397,15 @@ class Plant:
                 f"there (status {status}: {cause})"
             ) from cause
         self._check_margins(s, f"cannot start at t = {float(t):.6f} s")
-        self._s = s
+        self._s[:] = s
         self._t0 = float(t)
         self._k = 0
         self._margins_step = 0  # _check_margins computed them at s
-        self._tau = np.zeros(3)
+        self._sensed_step = -1
+        self._tau[:] = 0.0
         self._sdot[:] = sdot
         self._thdd[:] = thdd
-        self._dist = d
+        self._dist[:] = d
         self.saturated_steps = 0
         if self.sensor_model is not None:
             self.sensor_model.reset()
@@ -366,22 +437,18 @@ class Plant:
                 ) from exc
         if tau.shape != (3,):
             raise TorqueCommandError(f"torque command must be 3 finite numbers, got {tau_cmd!r}")
-        a, b, c = tau.tolist()  # Python floats: isfinite on them is a third of numpy scalars'
-        if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
-            raise TorqueCommandError(f"torque command must be 3 finite numbers, got {tau_cmd!r}")
-        tau_in = tau
         if self._no_disturbance:  # the same zeros, without sampling
             dist = self._zero_dist
         else:
             t0 = self._t0 + self._k * self._dt  # = self.t
             dist = self.disturbance.sample((t0 + self._stage_offsets).ravel()).reshape(-1, 3, 3)
-        tau = np.empty(3)
-        sat = np.empty(3, dtype=np.bool_)
         limit = self._stop_margin
-        status, above = plant_step(
-            self._s, tau_in, self._limit, dist, self._h, self.config.substeps,
-            self._p, self._s_out, self._sdot, self._thdd, tau, sat, limit,
-        )
+        # the step and the next sample's kinematics: one compiled call on the plant's buffer
+        status, stop, sensed, any_sat = plant_step_sensed(
+            tau, dist, self._buf, self._sat, self._p, self._limit, self._h, self.config.substeps,
+            limit)
+        if stop == _NOT_FINITE:
+            raise TorqueCommandError(f"torque command must be 3 finite numbers, got {tau_cmd!r}")
         if status != cf.OK:
             m = self._margins_now()
             cause = cf.status_error(status, self._s_out[:3])
@@ -392,17 +459,21 @@ class Plant:
                 f"accepted state: type 1 = {m[0]:.3e}, type 2 = {m[1]:.3e}; "
                 f"singularity_stop_margin = {limit:.3e})"
             ) from cause
-        if not above:  # the sufficient test cannot tell: the exact margins decide
-            self._check_margins(self._s_out, f"stopped in the step from t = {self.t:.6f} s")
-            self._margins_step = self._k + 1
-        self._s, self._s_out = self._s_out, self._s  # the new state; the old buffer is reused
+        if stop == _STOPPED:  # the exact margins (of the refused state) decided
+            self._margins_step = -1
+            m, s = self._margins, self._s_out
+            raise PlantStateError(
+                f"stopped in the step from t = {self.t:.6f} s: the platform is too close to a "
+                f"singularity at pose {s[:3].tolist()}: margins type 1 = {m[0]:.3e}, type 2 = "
+                f"{m[1]:.3e}, below singularity_stop_margin = {limit:.3e}"
+            )
         self._k += 1
-        self._tau = tau
-        d_end = dist[-1, 2]
-        self._dist = d_end  # a view: dist is new each step, or the zeros never written
-        any_sat = bool(sat[0] or sat[1] or sat[2])
+        self._sensed_step, self._sensed_status = self._k, sensed
+        if sensed == cf.OK:  # the margins: the stop check's, or computed with the joint angles
+            self._margins_step = self._k
         self.saturated_steps += any_sat
-        return StepResult(self._k, self.t, tau.copy(), sat, any_sat, d_end.copy())
+        return StepResult(self._k, self.t, self._tau.copy(), self._sat.copy(), any_sat,
+                          self._dist.copy())
 
     def _margins_now(self) -> np.ndarray:
         """The singularity margins (2,) of the current state (``closed_form.margin_terms``),
@@ -432,30 +503,28 @@ class Plant:
             )
 
     def sensors(self) -> Sensors:
-        """Measurements and ground truth at the current time (see ``Sensors``)."""
-        q9 = np.empty(9)
-        thd = np.empty(3)
-        need = self._margins_step != self._k
-        if sensor_terms(self._s, self._p, q9, thd, need, self._margins) != cf.OK:
+        """Measurements and ground truth at the current time (see ``Sensors``; fresh arrays). The
+        kinematics were computed by the step that reached this state (``plant_step_sensed``), or
+        here after a reset."""
+        if self._sensed_step != self._k:
+            need = self._margins_step != self._k
+            self._sensed_status = sensor_terms(self._s, self._p, self._q9, self._thd, need,
+                                               self._margins)
+            self._sensed_step = self._k
+            if self._sensed_status == cf.OK:
+                self._buf[_PB_POS:_PB_POS + 3] = self._q9[:3]
+                self._margins_step = self._k
+        if self._sensed_status != cf.OK:
             raise PlantStateError(f"joint angles undefined at {self._s[:3].tolist()}")
-        if need:
-            self._margins_step = self._k
-        pose = self._s[:3].copy()
-        pose_dot = self._s[3:].copy()
-        meas = (q9[:3].copy(), thd, self._thdd.copy(), self._tau.copy())
+        c = self._buf[:_PB_SENSORS].copy()  # every array of the sample: views of one copy
+        pos, thd, thdd, tau = (c[_PB_POS:_PB_POS + 3], c[_PB_THD:_PB_THD + 3],
+                               c[_PB_THDD:_PB_THDD + 3], c[_PB_TAU:_PB_TAU + 3])
         if self.sensor_model is not None:
-            meas = self.sensor_model.measure(self._k, *meas)
-        return Sensors(
-            self._k,
-            self.t,
-            *meas,
-            q9,
-            pose,
-            pose_dot,
-            self._sdot[3:].copy(),
-            np.asarray(self._dist, float).copy(),
-            self._margins.copy(),
-        )
+            pos, thd, thdd, tau = self.sensor_model.measure(self._k, pos, thd, thdd, tau)
+        return Sensors(self._k, self._t0 + self._k * self._dt, pos, thd, thdd, tau,
+                       c[_PB_Q9:_PB_Q9 + 9], c[_PB_S:_PB_S + 3], c[_PB_S + 3:_PB_S + 6],
+                       c[_PB_SDOT + 3:_PB_SDOT + 6], c[_PB_DIST:_PB_DIST + 3],
+                       c[_PB_MARGINS:_PB_MARGINS + cf.N_MARGINS])
 
 
 def warm_up(config: PlantConfig, robot: RobotParams) -> None:
