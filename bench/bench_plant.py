@@ -2,9 +2,15 @@
 """Benchmark of the plant core: plant sim-seconds per wall-second at 1 kHz, dynamics
 evaluations per second, numba import/compile times, and a profile of where the time goes.
 
-Run alone (not under pytest):  python bench/bench_plant.py [--seconds 5]
+Run alone (not under pytest):  python bench/bench_plant.py [--seconds 5] [--baseline REV]
 Writes/merges keys into results/bench/bench.json: plant_rtf, plant_rtf_with_sensors,
-plant_rtf_pure_python, dynamics_evals_per_s, us_per_step, numba_*_s, plant_profile.
+plant_rtf_pure_python, dynamics_evals_per_s, us_per_step, numba_*_s, plant_profile, and the
+simulator's per-step work as its node runs it, ``Plant.step`` then ``Plant.sensors``, in process
+CPU time: plant_step_sensors_cpu_us (no disturbance) and plant_step_sensors_cpu_us_harmonic (the
+harmonic disturbance of the closed loop's benchmarks), each the best of 5 batches of 1000 steps,
+measured in an interpreter of its own on the tree's src/ packages; with --baseline REV the same
+for that git revision's tree (``_baseline`` keys), the trees alternating over 3 rounds (best
+kept). tools/bench_report.py relates these to the floor's CPU per step (bench_round_trip).
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import os
 import pstats
 import subprocess
 import sys
+import tarfile
 import tempfile
 import time
 from pathlib import Path
@@ -52,6 +59,75 @@ print(0.2 / (time.perf_counter() - t0))
 """
 
 
+_CPU = r"""
+import json, time
+import numpy as np
+from rrr3_sim.plant import Plant, load_plant_config
+out = {}
+for key, dist in (("plant_step_sensors_cpu_us", None),
+                  ("plant_step_sensors_cpu_us_harmonic",
+                   {"model": "harmonic", "joint": 1, "amplitude": 20.0, "omega": 50.0})):
+    kw = {} if dist is None else {"disturbance": dist}
+    pl = Plant(load_plant_config(**kw))
+    pose, v0 = pl.state.pose, np.array([0.01, 0.02, 0.05])
+    z = np.zeros(3)
+    best = float("inf")
+    for batch in range(6):                       # the first: a warm-up (compilation)
+        pl.reset(pose, v0)
+        c0 = time.process_time()
+        for _ in range(1000):
+            pl.step(z)
+            pl.sensors()
+        if batch:
+            best = min(best, 1e3 * (time.process_time() - c0))
+    out[key] = round(best, 2)
+print(json.dumps(out))
+"""
+
+
+def _tree_cpu(src: Path) -> dict:
+    """plant_step_sensors_cpu_us(_harmonic) of the tree whose src/ is ``src`` (module
+    docstring), in an interpreter of its own."""
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(src / "rrr3_model"), str(src / "rrr3_sim"),
+                                         env.get("PYTHONPATH", "")])
+    res = subprocess.run([sys.executable, "-c", _CPU], env=env, capture_output=True, text=True,
+                         timeout=900)
+    if res.returncode != 0:
+        raise RuntimeError(f"plant CPU measurement in {src} failed:\n{res.stderr[-3000:]}")
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def _export(rev: str, dest: Path) -> Path:
+    """The src/ tree of git revision rev, extracted under dest; returns dest / 'src'."""
+    dest.mkdir(parents=True, exist_ok=True)
+    archive = dest / "src.tar"
+    with open(archive, "wb") as fh:
+        subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", rev, "src"], stdout=fh,
+                       check=True, timeout=120)
+    with tarfile.open(archive) as tar:
+        tar.extractall(dest)
+    return dest / "src"
+
+
+def _cpu_keys(baseline: str) -> dict[str, Any]:
+    """The per-step CPU keys of the working tree (and of ``baseline``: alternating rounds)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        base = _export(baseline, Path(tmp) / "baseline") if baseline else None
+        nows, bases = [], []
+        for _ in range(3 if base is not None else 1):
+            nows.append(_tree_cpu(ROOT / "src"))
+            if base is not None:
+                bases.append(_tree_cpu(base))
+    out: dict[str, Any] = {k: min(r[k] for r in nows) for k in nows[0]}
+    for k in (bases[0] if bases else {}):
+        out[k + "_baseline"] = min(r[k] for r in bases)
+    out["plant_cpu_bench_meta"] = {"baseline": baseline or None, "rounds": len(nows),
+                                   "loadavg_1min_end": round(os.getloadavg()[0], 2),
+                                   "cpus": os.cpu_count()}
+    return out
+
+
 def _sub(code: str, env_extra: dict) -> str:
     env = dict(os.environ, **env_extra)
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src/rrr3_model"), str(ROOT / "src/rrr3_sim")])
@@ -63,9 +139,11 @@ def main() -> None:
     """Measure (module docstring) and merge the keys into --out."""
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=5.0, help="simulated seconds per measurement")
+    ap.add_argument("--baseline", default="",
+                    help="git revision whose tree's per-step CPU to measure beside this one's")
     ap.add_argument("--out", default=str(ROOT / "results/bench/bench.json"))
     args = ap.parse_args()
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = _cpu_keys(args.baseline)
 
     # numba: import time, compile time with an empty cache (cold) and with the cache filled
     with tempfile.TemporaryDirectory() as cache:

@@ -87,3 +87,24 @@ def test_a_missing_bench_json_is_a_clear_refusal(tmp_path, capsys):
                               str(tmp_path / "r.json"), "--page", str(tmp_path / "p.md")]) == 1
     assert "no such file" in capsys.readouterr().err
     assert not (tmp_path / "r.json").exists()
+
+
+def test_the_nodes_work_is_related_to_the_floor_measured_in_the_same_run():
+    """With the floor's CPU per step and the nodes' per-step work in one bench.json, the record
+    carries each ratio (the controller's costliest mode, the simulator's step with sensors) and
+    the page its verdict; without the floor, no ratio."""
+    bench = {"round_trip_plain_cpu_us_per_step_ping": 300.0,
+             "round_trip_plain_cpu_us_per_step_echo": 240.0,
+             "controller_update_cpu_us": {"rac": 20.0, "flrac_aafc": 30.0},
+             "plant_step_sensors_cpu_us": 90.0}
+    r = bench_report.make_record(bench)[bench_report.FLOOR_RATIO_KEY]
+    assert r["floor_cpu_us_per_step"] == 240.0
+    assert r["controller_update_us"] == 30.0 and r["controller_update_ratio"] == 0.125
+    assert r["simulator_step_sensors_ratio"] == 0.375
+    page = bench_report.render_page(bench_report.make_record(bench))
+    assert "not met" in page.split(bench_report.FLOOR_RATIO_KEY)[1].splitlines()[0]
+    bench["plant_step_sensors_cpu_us"] = 50.0
+    page = bench_report.render_page(bench_report.make_record(bench))
+    assert ": met" in page.split(bench_report.FLOOR_RATIO_KEY)[1].splitlines()[0]
+    del bench["round_trip_plain_cpu_us_per_step_echo"]
+    assert bench_report.FLOOR_RATIO_KEY not in bench_report.make_record(bench)

@@ -10,7 +10,11 @@ docs/benchmarks.md.
 The record is the run's bench.json with one key added, ``bench_run``: when the run was (the
 earliest and the latest ``time`` the benches wrote, and the file's modification time; the benches
 write local time, converted here to UTC), the CPU count, the Python version and the range of the
-1-minute load averages the benches recorded. A record may carry ``bench_run.note`` (where its
+1-minute load averages the benches recorded; and, when the run measured the floor
+(bench_round_trip's plain variant) and the nodes' per-step work, ``cpu_per_step_vs_floor``
+(``floor_ratios``): the controller's update (its costliest mode, bench_controller) and the
+simulator's step with sensors (bench_plant) in CPU per step, each divided by the floor's CPU per
+step (the smaller of its two sides). A record may carry ``bench_run.note`` (where its
 numbers came from); the page prints it. The page shows the keys of ``ROWS`` that the record has,
 each with its target where the project set one, and lists the other keys by name.
 """
@@ -31,10 +35,21 @@ BENCH_JSON = ROOT / "results" / "bench" / "bench.json"
 RECORD = ROOT / "docs" / "benchmarks.json"
 PAGE = ROOT / "docs" / "benchmarks.md"
 RUN_KEY = "bench_run"
+#: the record's key of the nodes' per-step work against the floor (``floor_ratios``)
+FLOOR_RATIO_KEY = "cpu_per_step_vs_floor"
+#: the floor's CPU per step, one key per side (bench_round_trip, plain variant)
+FLOOR_KEYS = ("round_trip_plain_cpu_us_per_step_ping", "round_trip_plain_cpu_us_per_step_echo")
+#: the nodes' per-step work in CPU per step: the controller's update (a mapping per mode: its
+#: largest value) and the simulator's step with sensors
+NODE_WORK_KEYS = (("controller_update_cpu_us", "controller_update"),
+                  ("plant_step_sensors_cpu_us", "simulator_step_sensors"),
+                  ("plant_step_sensors_cpu_us_harmonic", "simulator_step_sensors_harmonic"))
+#: the target of each ratio: at most a quarter of the floor's CPU per step
+FLOOR_RATIO_MAX = 0.25
 #: the format the benches write their ``time`` fields in (time.strftime, local time)
 BENCH_TIME_FORMAT = "%Y-%m-%dT%H:%M:%S"
 
-__all__ = ["BenchReportError", "ROWS", "make_record", "main", "render_page"]
+__all__ = ["BenchReportError", "ROWS", "make_record", "floor_ratios", "main", "render_page"]
 
 Record = Mapping[str, Any]
 
@@ -210,6 +225,26 @@ def _round_trip(rec: Record) -> str:
     return "; ".join(parts)
 
 
+def _vs_floor(rec: Record) -> str:
+    r = rec[FLOOR_RATIO_KEY]
+    parts = [f"floor {_num(r['floor_cpu_us_per_step'])} us of CPU per step"]
+    for _, name in NODE_WORK_KEYS:
+        if r.get(f"{name}_ratio") is not None:
+            label = name.replace("_", " ")
+            parts.append(f"{label} {_num(r[name + '_us'])} us = {r[name + '_ratio']:.2f} x floor")
+    return "; ".join(parts)
+
+
+def _within_floor_share(rec: Record) -> bool | None:
+    r = rec.get(FLOOR_RATIO_KEY)
+    if not isinstance(r, Mapping):
+        return None
+    ratios = [r.get(f"{name}_ratio") for _, name in NODE_WORK_KEYS[:2]]
+    if any(v is None for v in ratios):
+        return None
+    return all(v <= FLOOR_RATIO_MAX for v in ratios)
+
+
 def _realtime(prefix: str, seconds: tuple[str, str]) -> Callable[[Record], str]:
     def text(rec: Record) -> str:
         parts = [f"missed {_pct(rec[prefix + 'missed_fraction'])}"]
@@ -259,6 +294,12 @@ ROWS: tuple[Row, ...] = (
         + ("round_trip_no_subscriber_publish_us",),
         "the floor: two bare rclpy processes answering each other at 1 kHz "
         "(`bench/bench_round_trip.py`)", _round_trip),
+    Row((FLOOR_RATIO_KEY, "controller_update_cpu_us", "plant_step_sensors_cpu_us",
+         "plant_step_sensors_cpu_us_harmonic"),
+        "the nodes' per-step work against the floor, CPU per step: the controller's update "
+        "(costliest mode) and the simulator's step with sensors, each over the floor's CPU per "
+        "step (the smaller side of its plain variant), same run", _vs_floor,
+        (Target(f"each <= {FLOOR_RATIO_MAX} x floor (no disturbance)", _within_floor_share),)),
     Row(tuple(f"realtime_processes_{k}" for k in ("missed_fraction", "rtf", "lateness_p50_ms",
                                                   "lateness_p99_ms", "watchdog_trips", "meta")),
         "simulator, trajectory and controller as 3 processes, realtime, 1 kHz, flrac_afc, no "
@@ -299,6 +340,28 @@ def _utc(t: dt.datetime) -> str:
     return t.astimezone(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
+def floor_ratios(bench: Mapping[str, Any]) -> dict[str, Any] | None:
+    """``cpu_per_step_vs_floor`` of a bench.json: the floor's CPU per step [us] (the smaller of
+    FLOOR_KEYS), and for each NODE_WORK_KEYS entry present its CPU per step [us] and its ratio
+    to the floor (``<name>_us``, ``<name>_ratio``); None when the floor or every entry is
+    missing."""
+    sides = [bench.get(k) for k in FLOOR_KEYS]
+    if not all(isinstance(v, (int, float)) and v > 0 for v in sides):
+        return None
+    floor = min(float(v) for v in sides)
+    out: dict[str, Any] = {"floor_cpu_us_per_step": round(floor, 2),
+                           "ratio_max": FLOOR_RATIO_MAX}
+    for key, name in NODE_WORK_KEYS:
+        v = bench.get(key)
+        if isinstance(v, Mapping):
+            vals = [x for x in v.values() if isinstance(x, (int, float))]
+            v = max(vals) if vals else None
+        if isinstance(v, (int, float)):
+            out[f"{name}_us"] = float(v)
+            out[f"{name}_ratio"] = round(float(v) / floor, 4)
+    return out if len(out) > 2 else None
+
+
 def make_record(bench: Mapping[str, Any], mtime: float | None = None) -> dict[str, Any]:
     """The record of one run: ``bench`` (a bench.json object) with ``bench_run`` made from the
     times, CPU counts, Python versions and load averages its benches wrote (``mtime``: the
@@ -325,7 +388,11 @@ def make_record(bench: Mapping[str, Any], mtime: float | None = None) -> dict[st
         run["python"] = sorted(pythons)
     if loads:
         run["load_avg_1min"] = [min(loads), max(loads)]
-    return {RUN_KEY: run, **{k: v for k, v in bench.items() if k != RUN_KEY}}
+    record = {RUN_KEY: run, **{k: v for k, v in bench.items() if k != RUN_KEY}}
+    ratios = floor_ratios(bench)
+    if ratios is not None:
+        record[FLOOR_RATIO_KEY] = ratios
+    return record
 
 
 def _when(run: Mapping[str, Any]) -> str:
