@@ -583,13 +583,14 @@ def control_step(sample: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
 STEP_SAMPLE_NOT_FINITE = 6
 STEP_REF_NOT_FINITE = 7
 
-#: The Controller's float buffer (``Controller.update``'s one owned store, ``_pack``): control_step's
-#: parameters, state and output, the online IN's state, the held setpoint. ``block`` (8, 3) holds
-#: the rows a ControlOutput takes: torque, pose, velocity, e, e', theta_ref'', the disturbance
-#: estimate and the IN of the sample.
+#: The Controller's float buffer (``Controller.update``'s one owned store, ``_pack``):
+#: control_step's parameters, state and output, the online IN's state, the held setpoint.
+#: ``block`` (8, 3) holds the rows a ControlOutput takes: torque, pose, velocity, e, e',
+#: theta_ref'', the disturbance estimate and the IN of the sample.
 _F_FIELDS = ("p", "kp", "kd", "s_e", "s_de", "s_u", "peaks_e", "peaks_de", "grid", "out_mf",
-             "afc_inertia", "limit", "scalars", "st_pose", "st_vel", "last_torque", "afc_y", "tau_d",
-             "block", "tau", "margins", "dk_info", "prev_q", "hist", "prev_y", "cst", "cprm", "ref")
+             "afc_inertia", "limit", "scalars", "st_pose", "st_vel", "last_torque", "afc_y",
+             "tau_d", "block", "tau", "margins", "dk_info", "prev_q", "hist", "prev_y", "cst",
+             "cprm", "ref")
 (_P, _KP, _KD, _SE, _SDE, _SU, _PE, _PDE, _GRID, _OUTMF, _AFCIN, _LIMIT, _SCAL, _STPOSE, _STVEL,
  _LASTTAU, _AFCY, _TAUD, _BLOCK, _TAU, _MARGINS, _DKINFO, _PREVQ, _HIST, _PREVY, _CST, _CPRM,
  _REF) = range(len(_F_FIELDS))
@@ -955,7 +956,8 @@ class Controller(InputChecks):
                                          self._f, self._fi, self._lay, self.step_mode, True)
                 if status < STEP_SAMPLE_NOT_FINITE:
                     self._last_ref = self._held_ref
-                    return self._finish(status, lost, bool(setpoint_stale), theta, theta_d)
+                    return self._finish(status, lost, bool(setpoint_stale),
+                                        cast(np.ndarray, theta), cast(np.ndarray, theta_d))
         # anything else: the checked inputs (a rejected sample, a missing or malformed setpoint)
         try:
             inputs = self._read_inputs(sample, ref, setpoint_stale)
