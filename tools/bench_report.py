@@ -240,9 +240,10 @@ def _within_floor_share(rec: Record) -> bool | None:
     if not isinstance(r, Mapping):
         return None
     ratios = [r.get(f"{name}_ratio") for _, name in NODE_WORK_KEYS[:2]]
-    if any(v is None for v in ratios):
+    numbers = [float(v) for v in ratios if isinstance(v, (int, float))]
+    if len(numbers) != len(ratios):
         return None
-    return all(v <= FLOOR_RATIO_MAX for v in ratios)
+    return all(v <= FLOOR_RATIO_MAX for v in numbers)
 
 
 def _realtime(prefix: str, seconds: tuple[str, str]) -> Callable[[Record], str]:
@@ -345,10 +346,11 @@ def floor_ratios(bench: Mapping[str, Any]) -> dict[str, Any] | None:
     FLOOR_KEYS), and for each NODE_WORK_KEYS entry present its CPU per step [us] and its ratio
     to the floor (``<name>_us``, ``<name>_ratio``); None when the floor or every entry is
     missing."""
-    sides = [bench.get(k) for k in FLOOR_KEYS]
-    if not all(isinstance(v, (int, float)) and v > 0 for v in sides):
+    sides = [float(v) for v in (bench.get(k) for k in FLOOR_KEYS)
+             if isinstance(v, (int, float)) and v > 0]
+    if len(sides) != len(FLOOR_KEYS):
         return None
-    floor = min(float(v) for v in sides)
+    floor = min(sides)
     out: dict[str, Any] = {"floor_cpu_us_per_step": round(floor, 2),
                            "ratio_max": FLOOR_RATIO_MAX}
     for key, name in NODE_WORK_KEYS:
