@@ -5,6 +5,8 @@ project(rrr3_msgs C CXX)
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(rosgraph_msgs REQUIRED)
+find_package(sensor_msgs REQUIRED)
 
 file(GLOB _msg_files RELATIVE "${CMAKE_CURRENT_SOURCE_DIR}" CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/msg/*.msg")
 list(SORT _msg_files)
@@ -14,7 +16,7 @@ endif()
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   ${_msg_files}
-  DEPENDENCIES std_msgs
+  DEPENDENCIES std_msgs rosgraph_msgs sensor_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

@@ -178,7 +178,11 @@ def build_nodes(g: CellGraph, overwrite: bool = False,
         g.nodes["controller"] = _own_controller(controller_node, g.context)
         g.foreign = True
     if g.bag is not None:
-        g.recorder = g.nodes["recorder"] = RecorderNode(g.bag, overwrite=overwrite, **common)
+        # the simulator's batches (record_batch_steps > 0): the recorder takes them
+        batched = any(p.name == "record_batch_steps" and p.value
+                      for p in g.params["simulator"])
+        g.recorder = g.nodes["recorder"] = RecorderNode(g.bag, overwrite=overwrite,
+                                                        batches=batched, **common)
     for node in g.nodes.values():
         g.executor.add_node(node)
 
@@ -259,6 +263,10 @@ def drain(g: CellGraph) -> None:
     unacknowledged."""
     if g.recorder is None:
         return
+    for node in g.producers():  # partial batches (record_batch_steps, status_batch_samples)
+        flush = getattr(node, "flush_batch", None)
+        if flush is not None:
+            flush()
     pubs, _ = _graph_endpoints(g.producers(), g.recorder.topics)
     for p in pubs:
         left = max(0.1, min(10.0, g.deadline - time.monotonic()))

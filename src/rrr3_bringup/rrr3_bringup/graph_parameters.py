@@ -36,6 +36,7 @@ from rrr3_study.scenario import Scenario, ScenarioSource, resolve, robot_yaml_ov
 __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
            "REALTIME_CROSS_PROCESS_CONTROLLER",
            "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_CROSS_PROCESS_RECORDER", "SUPERVISED",
+           "RECORDED_CROSS_PROCESS",
            "disturbance_parameters", "graph_parameter_values", "scenario_changes", "scenario_with",
            "process_parameter_values", "launch_parameter_values", "live_view_parameters"]
 
@@ -81,6 +82,16 @@ REALTIME_CROSS_PROCESS_TRAJECTORY: Mapping[str, Any] = {"own_loop": True}
 #: they do not end by themselves when the simulator's writers go (exit_on_done, the default for a
 #: node started by hand).
 SUPERVISED: Mapping[str, Any] = {"exit_on_done": False}
+#: Separate processes with a recorder: the simulator and the controller hand it their per-step
+#: messages in batches of 10 steps (one delivery each per 10 ms at 1 kHz instead of ~8 a step),
+#: their live per-step topics but actuators/state going out at a tenth of the rate (the
+#: trajectory's 50 ms lookahead covers the 10 ms /clock); the bag is the same (docs/recording.md,
+#: "Batches").
+RECORDED_CROSS_PROCESS: Mapping[str, Mapping[str, Any]] = {
+    "simulator": {"record_batch_steps": 10, "batch_live_decimation": 10},
+    "controller": {"status_batch_samples": 10, "status_live_decimation": 10},
+    "recorder": {"batches": True},
+}
 #: Separate processes in real time: the recorder takes its ~7000 messages a second from its own
 #: wait set instead of the executor's callbacks (docs/processes.md).
 REALTIME_CROSS_PROCESS_RECORDER: Mapping[str, Any] = {"own_loop": True}
@@ -198,24 +209,26 @@ def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     controller ``REALTIME_CROSS_PROCESS_CONTROLLER`` and the trajectory
     ``REALTIME_CROSS_PROCESS_TRAJECTORY`` (and the recorder, when there is one,
     ``REALTIME_CROSS_PROCESS_RECORDER``); with ``bag`` (a bag
-    directory) a 'recorder' entry (output_dir = bag, overwrite) and the simulator's
-    ``required_subscribers`` ['recorder'] (nothing is stepped before the recorder has
+    directory) a 'recorder' entry (output_dir = bag, overwrite), the simulator's
+    ``required_subscribers`` ['recorder'] and ``RECORDED_CROSS_PROCESS`` (batches) (nothing is stepped before the recorder has
     subscribed every topic); with ``summary_path`` the simulator's ``summary_path`` (its final
     counters as JSON)."""
     sim = dict(CROSS_PROCESS_SIMULATOR)
     if bag:
         sim["required_subscribers"] = [RECORDER_NODE.name]
+        sim.update(RECORDED_CROSS_PROCESS["simulator"])
     if summary_path:
         sim["summary_path"] = summary_path
     sim.update(dict(simulator or {}))
     realtime = timing == "realtime"
-    ctl = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_CONTROLLER if realtime else {})}
+    ctl = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_CONTROLLER if realtime else {}),
+           **(RECORDED_CROSS_PROCESS["controller"] if bag else {})}
     traj = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_TRAJECTORY if realtime else {})}
     values = graph_parameter_values(scenario, timing, simulator=sim, controller=ctl,
                                     trajectory=traj)
     if bag:
         values[RECORDER_NODE.name] = {"output_dir": bag, "overwrite": bool(overwrite),
-                                      **SUPERVISED,
+                                      **SUPERVISED, **RECORDED_CROSS_PROCESS["recorder"],
                                       **(REALTIME_CROSS_PROCESS_RECORDER if realtime else {})}
     return values
 

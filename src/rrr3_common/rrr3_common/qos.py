@@ -34,7 +34,7 @@ from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 __all__ = ["GRAPH_QOS", "STREAM_DEPTH", "STREAM_QOS", "STREAM_LATE_JOINER_QOS", "DESCRIPTION_QOS",
-           "setpoint_qos",
+           "BATCH_DEPTH", "BATCH_QOS", "setpoint_qos",
            "wait_for_acks", "wait_for_acks_on_exit", "EXIT_ACK_TIMEOUT_S"]
 
 GRAPH_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -54,6 +54,13 @@ STREAM_QOS = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIAB
 STREAM_LATE_JOINER_QOS = QoSProfile(depth=STREAM_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
                                     history=HistoryPolicy.KEEP_LAST,
                                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: History depth of the batch publishers (simulator/batch, controller/batch) [batches]: at 10
+#: steps a batch, as many steps as STREAM_DEPTH.
+BATCH_DEPTH = 100
+#: The batch publishers: reliable, transient local (a recorder that matches late still gets the
+#: last BATCH_DEPTH batches, as from STREAM_LATE_JOINER_QOS).
+BATCH_QOS = QoSProfile(depth=BATCH_DEPTH, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: A latched description (/robot_description, as robot_state_publisher offers it): published once,
 #: the last message kept for late subscribers.
 DESCRIPTION_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,

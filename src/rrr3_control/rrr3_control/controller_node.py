@@ -69,6 +69,7 @@ from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import ROBOT_SPECS, NodeParameters, ParamSpec, load_node_settings
 from rrr3_common.peer_departure import PeerDeparture
 from rrr3_common.qos import (
+    BATCH_QOS,
     EXIT_ACK_TIMEOUT_S,
     GRAPH_QOS,
     STREAM_LATE_JOINER_QOS,
@@ -76,11 +77,18 @@ from rrr3_common.qos import (
     wait_for_acks_on_exit,
 )
 from rrr3_common.stamps import decimation, msg_stamp_ns, pairing_key
+from rrr3_common.step_batch import StepBatch
 from rrr3_common.unique_name import SameNameMonitor, leave_graph_on_failure, wait_for_unique_name
 from rrr3_model.errors import ModelError
 from rrr3_model.model import Rrr3Model
 from rrr3_model.params import RobotParams, load_robot_params
-from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
+from rrr3_msgs.msg import (
+    ActuatorState,
+    CartesianSetpoint,
+    ControllerStatus,
+    ControllerStatusBatch,
+    TorqueCommand,
+)
 
 from .controllers import (
     CONTROLLERS,
@@ -207,6 +215,12 @@ class ControllerNode(Node):
         self._pub_status = self.create_publisher(ControllerStatus, "controller/status",
                                                  STREAM_LATE_JOINER_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, "diagnostics", GRAPH_QOS)
+        # status_batch_samples: the statuses also in batches for a separate recorder
+        batch = int(own["status_batch_samples"])
+        self._batch = StepBatch(batch, int(own["status_live_decimation"])) if batch else None
+        self._pub_batch = (self.create_publisher(ControllerStatusBatch, "controller/batch",
+                                                 BATCH_QOS) if batch else None)
+        self._m_batch = ControllerStatusBatch()
         self.newest_sample_only = bool(own["newest_sample_only"])
         self.own_loop = bool(own["own_loop"])
         #: the executable: end once the simulator's samples are gone (``run_over``)
@@ -460,15 +474,21 @@ class ControllerNode(Node):
                                           out.message]))
         flags = (out.saturated, out.near_singularity, out.setpoint_stale, held, message, out.mode,
                  self.rejected_inputs)  # a status on every flag change and every new rejection
+        batch = self._batch
         if self.samples % self.status_decimation == 0 or flags != self._last_flags:
-            m = self._m_status
+            m = self._m_status if batch is None else batch.slot("status", ControllerStatus)
             fill_controller_status(m, out, msg.step, msg.header.stamp)
             m.rejected_samples = self.rejected_samples
             m.rejected_setpoints = self.rejected_setpoints
             m.stale_setpoints, m.rejected_inputs = self.stale_setpoints, self.rejected_inputs
             m.setpoint_held, m.message = held, message
-            self._pub_status.publish(m)
+            if batch is None or batch.live(self.samples, batch.live_every(self.status_decimation)):
+                self._pub_status.publish(m)
         self._last_flags = flags
+        if batch is not None:
+            batch.note_step(self.samples)
+            if batch.due():
+                self.flush_batch()
         self._health.observe(out, rejected_inputs=self.rejected_inputs)
         if self._diag_every and self.samples % self._diag_every == 0:
             self._pub_diag.publish(self._health.fill(ns))
@@ -491,6 +511,27 @@ class ControllerNode(Node):
             h["setpoint_held"].append(held)
             h["mode"].append(out.mode)
 
+    def flush_batch(self) -> None:
+        """Publish the statuses gathered so far (status_batch_samples) as one
+        ControllerStatusBatch on controller/batch: every status_batch_samples samples, on exit
+        (on_exit, destroy_node) and when a runner asks for it (the one-process cell before its
+        recorder drains); nothing without batching, when empty or once the context is gone."""
+        batch = getattr(self, "_batch", None)  # None also for a node whose __init__ failed
+        if batch is None or self._pub_batch is None or not self.context.ok():
+            return
+        if not len(batch):
+            batch.skip()
+            return
+        seq, _first, _last, items = batch.take()
+        self._m_batch.sequence = seq
+        self._m_batch.status = items.get("status", [])
+        self._pub_batch.publish(self._m_batch)
+
+    def destroy_node(self) -> None:
+        """Publish the partial status batch (if any), then destroy the node."""
+        self.flush_batch()
+        super().destroy_node()
+
     def history(self) -> dict[str, np.ndarray]:
         """Per-sample arrays (keep_history=True): step, t (N,); torque, pose_estimate, pose_error,
         velocity_error, disturbance_estimate, desired_pose, desired_velocity (N, 3); saturated,
@@ -506,7 +547,10 @@ class ControllerNode(Node):
 def _on_exit(node: ControllerNode, _reason: str) -> None:
     """run_node's on_exit: wait (bounded) until the readers acknowledged the last commands and
     statuses, so that a separate recorder gets them (rrr3_common.qos.wait_for_acks_on_exit)."""
-    wait_for_acks_on_exit(node, (node._pub_cmd, node._pub_status), EXIT_ACK_TIMEOUT_S)
+    node.flush_batch()
+    wait_for_acks_on_exit(node, tuple(p for p in (node._pub_cmd, node._pub_status,
+                                                  node._pub_batch) if p is not None),
+                          EXIT_ACK_TIMEOUT_S)
 
 
 def main(args: list | None = None) -> int:

@@ -48,6 +48,7 @@ the reason).
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import tempfile
@@ -68,7 +69,8 @@ from rrr3_common.own_loop import OwnLoop
 from rrr3_common.params import NodeParameters, load_node_settings
 from rrr3_common.peer_departure import PeerDeparture
 
-from .bag_io import CELL_TOPICS, message_class, qos_from_rclpy
+from .bag_io import CELL_TOPICS, fallback_typestore, message_class, qos_from_rclpy
+from .batches import BATCH_KEY, BatchError, BatchExpander
 from .errors import BagReadError, BagWriteError, RecorderError
 from .recording import (
     COVERAGE_KEY,
@@ -110,7 +112,7 @@ SPIN_TIMEOUT_S = 0.1
 
 
 def _keyword_settings(output_dir, topics, storage, overwrite, record_all, discovery_timeout,
-                      flush_period, status_period) -> dict[str, Any]:
+                      flush_period, status_period, batches) -> dict[str, Any]:
     """The library keywords as config/recorder.yaml's settings (None: the file's default)."""
     if output_dir is None:
         raise RecorderError("recorder: no output_dir given")
@@ -119,7 +121,8 @@ def _keyword_settings(output_dir, topics, storage, overwrite, record_all, discov
              "status_period": status_period}
     return {**{k: cfg[k] if v is None else v for k, v in given.items()},
             "output_dir": output_dir, "topics": topics, "storage": storage,
-            "overwrite": overwrite, "all": record_all, "own_loop": False, "exit_on_done": False}
+            "overwrite": overwrite, "all": record_all, "own_loop": False, "exit_on_done": False,
+            "batches": cfg["batches"] if batches is None else bool(batches)}
 
 
 def parameter_settings(node: Node) -> dict[str, Any]:
@@ -146,10 +149,13 @@ def _hidden(topic: str) -> bool:
 class _Topic:
     """One recorded topic: type, subscription(s) (two during a QoS switch)."""
 
-    __slots__ = ("name", "msgtype", "sub", "qos", "old_sub", "dedup", "resub_t0", "incompatible")
+    __slots__ = ("name", "msgtype", "sub", "qos", "old_sub", "dedup", "resub_t0", "incompatible",
+                 "batch")
 
-    def __init__(self, name: str, msgtype: str) -> None:
+    def __init__(self, name: str, msgtype: str, batch: bool = False) -> None:
         self.name = name
+        #: a batch topic: its messages are expanded into the per-step topics (batches)
+        self.batch = batch
         self.msgtype = msgtype
         self.sub = None
         self.qos: QoSProfile | None = None
@@ -172,6 +178,8 @@ class RecorderNode(Node):
     excluded). storage: 'mcap' (default) or 'sqlite3'; flush_period [s wall]: at most this much
     recorded data stays in memory (MCAP chunk closed and flushed, sqlite3 committed);
     status_period [s wall]: diagnostic_msgs/DiagnosticStatus on ``recorder/status`` (0 = none).
+    batches: take the per-step topics the simulator and the controller batch (batches.BATCHED_TOPICS)
+    from their batch topics instead (docs/recording.md, "Batches"); the bag is the same.
     Keywords left None take config/recorder.yaml's defaults. node_kwargs go to rclpy's Node
     (e.g. ``parameter_overrides``, ``context``); ``node_name`` defaults to 'recorder'.
     from_parameters (the executable): the settings are the node's own ROS parameters instead
@@ -182,7 +190,8 @@ class RecorderNode(Node):
     def __init__(self, output_dir: str | Path | None = None, topics=None,
                  storage: str = "mcap", overwrite: bool = False, node_name: str = "recorder",
                  record_all: bool = False, discovery_timeout: float | None = None,
-                 flush_period: float | None = None, status_period: float | None = None, *,
+                 flush_period: float | None = None, status_period: float | None = None,
+                 batches: bool | None = None, *,
                  from_parameters: bool = False, **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
         self._bag: BagRecording  # _start opens it
@@ -194,7 +203,8 @@ class RecorderNode(Node):
                 self.smoke_dir = settings["smoke_dir"]
             else:
                 settings = _keyword_settings(output_dir, topics, storage, overwrite, record_all,
-                                             discovery_timeout, flush_period, status_period)
+                                             discovery_timeout, flush_period, status_period,
+                                             batches)
             self._start(settings)
         except BaseException as exc:
             bag = getattr(self, "_bag", None)
@@ -228,6 +238,13 @@ class RecorderNode(Node):
         self.path = self._bag.path
         self.storage = self._bag.storage
         self._lock = threading.RLock()
+        #: batches: the expander of the batch topics (None: per-step topics subscribed)
+        self._expander: BatchExpander | None = None
+        if s["batches"]:
+            try:
+                self._expander = BatchExpander(fallback_typestore(), self.resolve_topic_name)
+            except BatchError as exc:
+                raise RecorderError(f"recorder: batches: {exc}") from exc
         self._t: dict[str, _Topic] = {}
         self._pending: list[str] = []          # named topics whose type the graph has not told yet
         self._subs: list[Any] = []
@@ -277,6 +294,7 @@ class RecorderNode(Node):
             found = self._types_from_graph(unknown, self.discovery_timeout)
             for t in unknown:
                 wanted[t] = found.get(t)
+        wanted = self._batch_topics_for(wanted)
         for topic, msgtype in wanted.items():
             if msgtype is None:
                 self._pending.append(topic)
@@ -288,6 +306,22 @@ class RecorderNode(Node):
             self._subscribe(topic, msgtype, initial=True)
         if self.record_all:
             self._discover_all()
+
+    def _batch_topics_for(self, wanted: dict[str, str | None]) -> dict[str, str | None]:
+        """With batches: ``wanted`` with every per-step topic a batch carries replaced by its
+        batch topic (each followed for coverage under its own name); as it is without."""
+        ex = self._expander
+        if ex is None:
+            return wanted
+        out: dict[str, str | None] = {}
+        for topic, msgtype in wanted.items():
+            batch_topic = ex.batch_of(topic)
+            if batch_topic is None:
+                out[topic] = msgtype
+                continue
+            self._bag.add_topic(topic, ex.topics()[topic])
+            out[batch_topic] = ex.layouts[batch_topic][0]
+        return out
 
     def _types_from_graph(self, topics: Sequence[str], timeout: float) -> dict[str, str]:
         """topic -> type for those of ``topics`` the graph lists within ``timeout`` s (bounded)."""
@@ -334,7 +368,8 @@ class RecorderNode(Node):
         return sub
 
     def _subscribe(self, topic: str, msgtype: str, initial: bool = False) -> None:
-        rec = self._t[topic] = _Topic(topic, msgtype)
+        batch = self._expander is not None and topic in self._expander.layouts
+        rec = self._t[topic] = _Topic(topic, msgtype, batch)
         self._bag.add_topic(topic, msgtype)
         rec.qos = self.subscription_qos[topic] = self._desired_qos(topic, initial)
         rec.sub = self._create_sub(rec, rec.qos)
@@ -370,9 +405,15 @@ class RecorderNode(Node):
             self._adapt(rec)
 
     def _discover_all(self) -> None:
+        ex = self._expander
         for name, types in self.get_topic_names_and_types():
             if name in self._t or name == self.status_topic or _hidden(name) or not types:
                 continue
+            if ex is not None and ex.batch_of(name) is not None:
+                continue   # batches: taken from its batch topic
+            if ex is not None and name in ex.layouts:
+                self._batch_topics_for({t: v for t, v in ex.topics().items()
+                                        if ex.batch_of(t) == name})
             try:
                 message_class(types[0])
             except BagReadError as exc:
@@ -420,13 +461,21 @@ class RecorderNode(Node):
             self._subs.append(rec.sub)
             self._sub_of[rec.name] = rec.sub
 
-    def _connect(self, rec: _Topic) -> None:
-        """The bag's connection of ``rec`` at its first message: the publishers' offered QoS
-        and type hash from the graph (BagWriteError if it cannot be added)."""
-        pubs = self.get_publishers_info_by_topic(rec.name)
-        self._bag.connect(rec.name, rec.msgtype, [qos_from_rclpy(p.qos_profile) for p in pubs],
+    def _connect(self, topic: str, msgtype: str) -> None:
+        """The bag's connection of ``topic`` at its first message: the publishers' offered QoS
+        and type hash from the graph (BagWriteError if it cannot be added). A batched topic's
+        are those of its live publishers."""
+        pubs = self.get_publishers_info_by_topic(topic)
+        self._bag.connect(topic, msgtype, [qos_from_rclpy(p.qos_profile) for p in pubs],
                           str(pubs[0].topic_type_hash) if pubs else "")
-        self.get_logger().info(f"first message on {rec.name} ({rec.msgtype}): recording it")
+        self.get_logger().info(f"first message on {topic} ({msgtype}): recording it")
+
+    def _write(self, topic: str, msgtype: str, stamp: int, data: bytes) -> None:
+        bag = self._bag
+        if not bag.connected(topic):
+            self._connect(topic, msgtype)
+        for gap in bag.write(topic, stamp, data):
+            self.get_logger().warning(gap.describe(), throttle_duration_sec=1.0)
 
     def _on_message(self, rec: _Topic, sub, data: bytes) -> None:
         stamp = self.get_clock().now().nanoseconds
@@ -436,14 +485,32 @@ class RecorderNode(Node):
                               not rec.dedup.first_delivery(id(sub), data)):
                 return
             try:
-                if not bag.connected(rec.name):
-                    self._connect(rec)
-                for gap in bag.write(rec.name, stamp, data):
-                    self.get_logger().warning(gap.describe(), throttle_duration_sec=1.0)
+                if rec.batch:
+                    self._expand(rec, stamp, data)
+                else:
+                    self._write(rec.name, rec.msgtype, stamp, data)
                 if bag.flush_due():
                     bag.flush()
             except BagWriteError as exc:
                 self._fail(str(exc))
+
+    def _expand(self, rec: _Topic, stamp: int, data: bytes) -> None:
+        """A batch: its per-step messages written on their topics; a garbled one logged
+        (throttled, with the running count) and dropped; a lost one (sequence gap) logged."""
+        ex = self._expander
+        assert ex is not None  # a batch topic is subscribed only with batches
+        lost = ex.lost[rec.name]
+        try:
+            items = ex.expand(rec.name, data, stamp)
+        except BatchError as exc:
+            self.get_logger().warning(f"{exc} ({ex.garbled[rec.name]} garbled so far)",
+                                      throttle_duration_sec=1.0)
+            return
+        if ex.lost[rec.name] != lost:
+            self.get_logger().warning(f"{rec.name}: {ex.lost[rec.name]} batches lost so far "
+                                      "(sequence gap)", throttle_duration_sec=1.0)
+        for item in items:
+            self._write(item.topic, item.msgtype, item.log_ns, item.data)
 
     def _flush_if_due(self) -> None:
         with self._lock:
@@ -464,6 +531,9 @@ class RecorderNode(Node):
         self._finalise()
 
     def _finalise(self) -> None:
+        if self._expander is not None:
+            self._bag.custom_data[BATCH_KEY] = json.dumps(self._expander.summary(),
+                                                          separators=(",", ":"))
         why = self._bag.finalise()
         if why is not None:
             self.get_logger().error(f"recorder: cannot finalise {self.path}: {why}; the flushed "
@@ -497,10 +567,20 @@ class RecorderNode(Node):
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
         warn, message, values = status_summary(self.coverage(), self.counts)
+        for topic, b in self.batch_summary().items():
+            warn = warn or bool(b["garbled"] or b["lost"])
+            values.append((topic, f"{b['received']} batches {b['garbled']} garbled "
+                                  f"{b['lost']} lost"))
         self._status_pub.publish(DiagnosticStatus(
             name=self.get_fully_qualified_name(), hardware_id=str(self.path), message=message,
             level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
             values=[KeyValue(key=k, value=v) for k, v in values]))
+
+    def batch_summary(self) -> dict[str, dict[str, int]]:
+        """batches: per batch topic, batches received, garbled, lost (sequence gaps) and the
+        messages written from them; {} without batches."""
+        with self._lock:
+            return {} if self._expander is None else self._expander.summary()
 
     def stream_subscriptions(self) -> list[Any]:
         """The subscriptions recording now (a copy; two for a topic during a QoS switch)."""

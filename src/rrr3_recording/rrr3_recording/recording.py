@@ -103,6 +103,8 @@ class BagRecording:
         #: messages written per topic (a topic appears with its first message)
         self.counts: dict[str, int] = {}
         self.coverage = StepCoverage()
+        #: further custom_data entries written at ``finalise`` (key -> string)
+        self.custom_data: dict[str, str] = {}
         self._connections: dict[str, Any] = {}
         self._with_step: dict[str, bool] = {}
         self._flushed_at = clock()
@@ -188,6 +190,8 @@ class BagRecording:
         try:
             self.writer.set_custom_data(COVERAGE_KEY, json.dumps(self.coverage.summary(),
                                                                  separators=(",", ":")))
+            for key, value in self.custom_data.items():
+                self.writer.set_custom_data(key, value)
             self.writer.close()
         except OSError as exc:
             self.error = self.error or f"cannot finalise {self.path}: {exc}"

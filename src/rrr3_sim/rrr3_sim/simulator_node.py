@@ -65,6 +65,7 @@ step, the torque check), ``run_state`` (the run's course, what the steady timer 
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import time
 from collections.abc import Mapping, Sequence
@@ -91,6 +92,7 @@ from rrr3_common.params import (
     load_specs,
 )
 from rrr3_common.qos import (
+    BATCH_QOS,
     DESCRIPTION_QOS,
     EXIT_ACK_TIMEOUT_S,
     GRAPH_QOS,
@@ -98,11 +100,19 @@ from rrr3_common.qos import (
     wait_for_acks_on_exit,
 )
 from rrr3_common.stamps import decimation, msg_stamp_ns, set_stamp, stamp_ns
+from rrr3_common.step_batch import StepBatch
 from rrr3_common.visualization import path_marker
 from rrr3_model.errors import ModelError
 from rrr3_model.params import RobotParams, load_robot_params
 from rrr3_model.urdf import JOINT_NAMES as URDF_JOINT_NAMES
-from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, SimulatorStatus, TorqueCommand
+from rrr3_msgs.msg import (
+    ActuatorState,
+    Disturbance,
+    PlatformState,
+    SimulatorBatch,
+    SimulatorStatus,
+    TorqueCommand,
+)
 
 from .command_arbiter import CommandArbiter, Verdict, draw_session
 from .command_interfaces import (
@@ -185,8 +195,15 @@ class _Writers:
     of CPU is repaired from them: rrr3_common.qos); the viewers' writers are GRAPH_QOS.
 
     node: the SimulatorNode; report: its ``RunReport`` (status and diagnostics values); views:
-    its ``SimulatorOutputs`` (the standard messages); settings: the node's (decimations, rates);
-    live: the live view (``rrr3_sim.live_view.LiveView``) or None.
+    its ``SimulatorOutputs`` (the standard messages); settings: the node's (decimations, rates,
+    record_batch_steps); live: the live view (``rrr3_sim.live_view.LiveView``) or None.
+
+    With ``record_batch_steps`` > 0 every message of the data topics also goes into a
+    ``StepBatch`` (with the commands received, ``command``), published as one
+    rrr3_msgs/SimulatorBatch on ``simulator/batch`` every that many steps (``flush``: also at
+    the run's end); the data topics but ``actuators/state`` then carry every
+    ``batch_live_decimation``-th of their messages (events' statuses and the end's /clock
+    always). Without it every call publishes as before and nothing else is made.
     """
 
     def __init__(self, node: Node, report: RunReport, views: SimulatorOutputs,
@@ -219,6 +236,75 @@ class _Writers:
         self._m_state.session = self._m_status.session = report.session
         self._state_first = timing == "realtime"
         self.live = live
+        steps = int(settings["record_batch_steps"])
+        #: the batch being filled (record_batch_steps > 0), else None
+        self.batching = (StepBatch(steps, int(settings["batch_live_decimation"])) if steps
+                         else None)
+        self.batch = None
+        self._m_batch = SimulatorBatch(session=report.session)
+        if self.batching is not None:
+            self.batch = pub(SimulatorBatch, "simulator/batch", BATCH_QOS)
+            self.data = (*self.data, self.batch)
+        #: topic key -> live period [steps] (batching: every batch_live_decimation-th message)
+        self._every = {k: (self.batching.live_every(d) if self.batching is not None else 1)
+                       for k, d in self._dec.items()}
+        self._session = report.session
+        self._disturbance_model = disturbance
+
+    def _make(self, key: str, reused: Any) -> Any:
+        """The message to fill for topic ``key``: the reused one, or with batching a batch slot
+        (pooled) of the same type and constant fields."""
+        b = self.batching
+        if b is None:
+            return reused
+        if key == "state":
+            return b.slot(key, lambda: ActuatorState(session=self._session))
+        if key == "disturbance":
+            return b.slot(key, lambda: Disturbance(model=self._disturbance_model))
+        return b.slot(key, type(reused))
+
+    def _send(self, key: str, pub: Any, msg: Any, k: int, force_live: bool = False) -> None:
+        """Publish ``msg`` of step ``k`` on ``pub``; with batching only when the live rule says
+        so (or ``force_live``): the batch has it already (``_make``, ``_keep``)."""
+        b = self.batching
+        if b is None or force_live or b.live(k, self._every[key]):
+            pub.publish(msg)
+
+    def _keep(self, key: str, msg: Any, k: int) -> Any:
+        """With batching: a copy of the reused ``msg`` into the batch (the decimated topics:
+        joint_states, simulator/status)."""
+        if self.batching is not None:
+            self.batching.add(key, copy.deepcopy(msg))
+            self.batching.note_step(k)
+        return msg
+
+    def command(self, msg: TorqueCommand) -> None:
+        """A TorqueCommand received (any verdict): into the batch (no copy: rclpy made it)."""
+        if self.batching is not None:
+            self.batching.add("commands", msg)
+
+    def flush(self) -> None:
+        """Publish the batch being filled as one SimulatorBatch (nothing when empty)."""
+        b = self.batching
+        if b is None or self.batch is None:
+            return
+        if not len(b):
+            b.skip()
+            return
+        seq, first, last, items = b.take()
+        m = self._m_batch
+        m.sequence, m.first_step, m.last_step = seq, first, last
+        for name in ("clock", "state", "platform", "disturbance", "commands", "joint_states",
+                     "status"):
+            setattr(m, name, items.get(name, []))
+        self.batch.publish(m)
+        for name in ("commands", "joint_states", "status"):
+            setattr(m, name, [])  # not kept alive until the next batch
+
+    def flush_if_due(self) -> None:
+        """``flush`` once the batch spans record_batch_steps steps."""
+        if self.batching is not None and self.batching.due():
+            self.flush()
 
     def _stamp_ns(self, k: int) -> int:
         return stamp_ns(k * self._dt)  # t_k = k dt, every node's rounding (rrr3_common.stamps)
@@ -227,7 +313,9 @@ class _Writers:
         """The essential per-step messages: /clock and /actuators/state of sensors ``s``
         (realtime: the state first, it is the controller's critical path; lockstep: as ever)."""
         ns = self._stamp_ns(s.step)
-        m = self._m_state
+        m = self._make("state", self._m_state)
+        if self.batching is not None:
+            self.batching.note_step(s.step)
         set_stamp(m.header.stamp, ns)
         m.step = s.step
         m.position[:] = s.joint_position
@@ -241,10 +329,11 @@ class _Writers:
         if not self._state_first:
             self.state.publish(m)
 
-    def clock_at(self, k: int) -> None:
-        """/clock at sample k."""
-        set_stamp(self._m_clock.clock, self._stamp_ns(k))
-        self.clock.publish(self._m_clock)
+    def clock_at(self, k: int, force_live: bool = False) -> None:
+        """/clock at sample k (``force_live``: also with batching: the run's last)."""
+        m = self._make("clock", self._m_clock)
+        set_stamp(m.clock, self._stamp_ns(k))
+        self._send("clock", self.clock, m, k, force_live)
 
     def truth(self, s, saturated: bool, force_status: bool = False, message: str = "") -> None:
         """Ground truth, joint states, viewers, diagnostics and status of sensors ``s`` (each
@@ -252,19 +341,20 @@ class _Writers:
         ns = self._stamp_ns(s.step)
         k = s.step
         if k % self._dec["platform"] == 0 or force_status:
-            m = self._m_platform
+            m = self._make("platform", self._m_platform)
             set_stamp(m.header.stamp, ns)
             m.pose[:] = s.pose
             m.velocity[:] = s.pose_dot
             m.acceleration[:] = s.pose_ddot
-            self.platform.publish(m)
+            self._send("platform", self.platform, m, k)
         if k % self._dec["disturbance"] == 0 or force_status:
-            m = self._m_dist
+            m = self._make("disturbance", self._m_dist)
             set_stamp(m.header.stamp, ns)
             m.effort[:] = s.disturbance
-            self.dist.publish(m)
+            self._send("disturbance", self.dist, m, k)
         if k % self._dec["joint_state"] == 0:
-            self.joints.publish(self._views.fill_joint_state(s, ns))
+            self._send("joint_state", self.joints,
+                       self._keep("joint_states", self._views.fill_joint_state(s, ns), k), k)
         if self._dec_markers and k % self._dec_markers == 0:
             self.markers.publish(self._views.fill_markers(s, ns))
             self.pose.publish(self._views.fill_pose(s, ns))
@@ -282,7 +372,8 @@ class _Writers:
         for key, value in self._report.status(s.step, s.singularity_margins, saturated,
                                               message).items():
             setattr(m, key, value)
-        self.status.publish(m)
+        self._send("status", self.status, self._keep("status", m, s.step), s.step,
+                   force_live=bool(message))
 
     def diagnostics(self, s) -> None:
         """/diagnostics at sensors ``s`` (``RunReport.diagnostics``)."""
@@ -390,6 +481,10 @@ class SimulatorNode(Node):
                                                           DESCRIPTION_QOS)
             self._pub_description.publish(robot_description(self.robot))
         self._publishers_all = self._out.data
+        #: the writers required_subscribers must subscribe to: with batching the batch alone
+        #: (a recorder takes the data topics from it), else every data topic
+        self._required_writers = ((self._out.batch,) if self._out.batch is not None
+                                  else self._out.data)
         self.command_interface = str(st["command_interface"])
         self._translator = CommandTranslator(self.session, self.dt, JOINT_NAMES[:3],
                                              JOINT_NAMES[3:])
@@ -495,6 +590,7 @@ class SimulatorNode(Node):
             return
         self._out.sample(s)
         self._out.truth(s, self._saturated, force_status=self._saturated != prev)  # on changes
+        self._out.flush_if_due()
 
     def _status(self, message: str) -> None:
         self._out.status_of(self._sensors, self._saturated, message)
@@ -517,8 +613,9 @@ class SimulatorNode(Node):
         self._end()
         s = self._sensors
         msg = self._report.done_message(s.step, s.t)
-        self._out.clock_at(s.step)
+        self._out.clock_at(s.step, force_live=True)
         self._out.truth(s, self._saturated, force_status=True, message=msg)
+        self._out.flush()  # the partial batch: nothing of the run stays behind
         if self._out.dec_diag and s.step % self._out.dec_diag:  # else truth() just did
             self._out.diagnostics(s)
         self.get_logger().info(msg)
@@ -529,6 +626,7 @@ class SimulatorNode(Node):
         self._end()
         self.get_logger().error(reason)
         self._status("stopped: " + reason)
+        self._out.flush()
         if self._out.dec_diag:
             self._out.diagnostics(self._sensors)
         self.write_summary()
@@ -542,6 +640,7 @@ class SimulatorNode(Node):
         self._end()
         self.get_logger().warning(f"halted: {reason}")
         self._status("halted: " + reason)
+        self._out.flush()
         self.write_summary()
 
     # ---- the run's summary (summary_path) -----------------------------------------------------
@@ -564,6 +663,7 @@ class SimulatorNode(Node):
         """Write the summary (every exit path ends here: done, stopped, SIGINT/SIGTERM through
         rrr3_common.entry_point.run_node's finally, the one-process cell), then destroy."""
         self._run.close(time.monotonic())
+        self.flush_batch()
         self.write_summary()
         if self.live_view is not None:
             self.live_view.close()
@@ -573,7 +673,7 @@ class SimulatorNode(Node):
     def missing_subscribers(self) -> list[str]:
         """What keeps ``required_subscribers`` from being met (``StartGate.missing``) on the
         topics this node publishes. [] when all are there."""
-        return self._gate.missing(self._graph, self._publishers_all, self._gate.required)
+        return self._gate.missing(self._graph, self._required_writers, self._gate.required)
 
     def _tick(self) -> None:
         """The steady timer (every resend_period): what ``RunState.tick`` asks for."""
@@ -581,7 +681,7 @@ class SimulatorNode(Node):
         tick = self._run.tick(now)
         if tick is Tick.STARTUP:
             decision = self._gate.decide(now - self._run.t_created, self._gate.blockers(
-                self._graph, self._pub_state, self._pub_clock, self._publishers_all))
+                self._graph, self._pub_state, self._pub_clock, self._required_writers))
             if decision.start:
                 self._start()
             elif decision.stop is not None:
@@ -600,7 +700,14 @@ class SimulatorNode(Node):
             self._out.sample(self._sensors)
 
     # ---- commands (both timings) ---------------------------------------------------------------
+    def flush_batch(self) -> None:
+        """Publish the partial batch (record_batch_steps) now: the run's end, SIGINT (on_exit),
+        destroy_node; nothing without batching or when it is empty."""
+        if self.context.ok():
+            self._out.flush()
+
     def _on_command(self, msg: TorqueCommand) -> None:
+        self._out.command(msg)
         self._judge(Command(msg.session, msg.step, msg.effort))
 
     def _on_array(self, msg: Float64MultiArray) -> None:
@@ -765,7 +872,8 @@ def _on_exit(node: SimulatorNode, _reason: str) -> None:
     """run_node's on_exit: the run is over (done, stopped, signal); before the node and its
     writers go, wait (bounded, EXIT_ACK_TIMEOUT_S) until every matched reader acknowledged what
     was published, so that a separate recorder gets the last step (a process that exits at once
-    takes its unsent or unrepaired samples with it)."""
+    takes its unsent or unrepaired samples with it). The partial batch goes out first."""
+    node.flush_batch()
     wait_for_acks_on_exit(node, node._publishers_all, EXIT_ACK_TIMEOUT_S)
 
 

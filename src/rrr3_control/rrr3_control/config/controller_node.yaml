@@ -12,6 +12,16 @@ status_decimation:
   lo: 1
   hi: 100000
   read_only: false
+status_batch_samples:
+  default: 0
+  description: "for a recorder in another process: every this many samples publish the controller/status messages made over them (status_decimation and the statuses on changes) as one rrr3_msgs/ControllerStatusBatch on controller/batch (reliable, transient local, depth 100), the partial batch on exit; the live controller/status then carries every status_live_decimation-th sample's status (docs/recording.md); 0 = off [samples]"
+  lo: 0
+  hi: 100000
+status_live_decimation:
+  default: 10
+  description: "with status_batch_samples > 0: controller/status goes out live only for samples n with n % (status_decimation x N) == 0; the batches hold every status [-]"
+  lo: 1
+  hi: 100000
 setpoint_capacity:
   default: 100000
   description: "setpoints kept while waiting for their samples; the oldest is dropped beyond [-]"

@@ -40,3 +40,6 @@ own_loop:
 exit_on_done:
   default: true
   description: "executable: end (exit 0, the bag finalised, as after SIGINT) once the run is over, i.e. the recorded topics had a publisher and none but the recorder's own is left (the simulator, trajectory and controller ended; with all, any other node keeps it up, every node publishing /rosout); false records until stopped; cell_processes and the launch file end their nodes themselves and set it false [-]"
+batches:
+  default: false
+  description: "take the per-step topics the simulator and the controller also publish in batches (clock, actuators/state, platform/state, disturbance, joint_states, simulator/status, actuators/command; controller/status) from their batch topics simulator/batch and controller/batch instead (the simulator's record_batch_steps, the controller's status_batch_samples) and write their messages into the bag on their own topics, as without; so no per-step delivery reaches the recorder (docs/recording.md, Batches) [-]"

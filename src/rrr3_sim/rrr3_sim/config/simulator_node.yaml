@@ -55,6 +55,16 @@ status_decimation:
   description: "publish /simulator/status every N steps (and on events) [-]"
   lo: 1
   hi: 100000
+record_batch_steps:
+  default: 0
+  description: "for a recorder in another process: every this many steps publish the data topics' messages of those steps (clock, actuators/state, platform/state, disturbance, joint_states, simulator/status, each with its decimation, and every TorqueCommand received) as one rrr3_msgs/SimulatorBatch on simulator/batch (reliable, transient local, depth 100), the partial batch at the run's end, on a stop and on SIGINT; the live data topics but actuators/state then carry every batch_live_decimation-th of their messages, and required_subscribers must subscribe to simulator/batch only (docs/recording.md); 0 = off [steps]"
+  lo: 0
+  hi: 100000
+batch_live_decimation:
+  default: 10
+  description: "with record_batch_steps > 0: clock, platform/state, disturbance, joint_states and simulator/status go out live at every N-th of their messages (step k live when k % (its decimation x N) == 0; statuses with a message and the run's last /clock always), the batches hold every one; the trajectory's lookahead must cover clock_decimation x N steps [-]"
+  lo: 1
+  hi: 100000
 publish_robot_description:
   default: true
   description: "publish the URDF of the robot (rrr3_model.urdf, the node's robot.* parameters) once at start on /robot_description (std_msgs/String, transient local, depth 1: late subscribers get it), for robot_state_publisher and RViz [-]"

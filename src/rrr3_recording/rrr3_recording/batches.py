@@ -1,0 +1,162 @@
+"""Batches of per-step messages into the bag's per-step messages (no ROS: rosbags only).
+
+A simulator with ``record_batch_steps`` publishes its data topics' messages of a span of steps
+as one rrr3_msgs/SimulatorBatch on ``simulator/batch``, a controller with
+``status_batch_samples`` its statuses as one rrr3_msgs/ControllerStatusBatch on
+``controller/batch`` (docs/recording.md, "Batches"). A recorder with ``batches`` subscribes to
+those instead of the per-step topics and writes each batch's messages into the bag one by one,
+on their own topics with their own types: the bag then holds what a recorder of the per-step
+topics writes (the same messages in the same order per topic, the same field values; the
+padding bytes of the CDR are zeros here, where rclpy leaves whatever its buffer held).
+
+    BATCH_TOPICS       batch topic (relative) -> batch type
+    BATCH_FIELDS       batch type -> ((field, per-step topic (relative), element type), ...)
+    BATCHED_TOPICS     per-step topic (relative) -> (its batch topic, its type)
+    BatchExpander      expand(batch topic, CDR, receive stamp) -> [Expanded(topic, ...)]
+
+``BatchExpander.expand`` checks the batch (its CDR, its type, every element's), numbers it
+(``sequence``: a gap counts the batches lost, ``lost``) and gives each message a log time: the
+batch's receive time moved back by the distance of its stamp to the batch's last stamp (in real
+time about when it was published), and later than the topic's previous message, so the
+per-topic order is the publishing order. A batch it cannot read
+raises ``BatchError`` (counted in ``garbled``); the caller logs it and goes on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any, NamedTuple
+
+__all__ = ["BATCH_KEY", "BATCH_TOPICS", "BATCH_FIELDS", "BATCHED_TOPICS", "BATCH_TYPE_NAMES", "BatchError",
+           "Expanded", "BatchExpander"]
+
+#: custom_data key of metadata.yaml holding a batched recording's counts (JSON: batch topic ->
+#: received, garbled, lost, messages).
+BATCH_KEY = "rrr3_recorder.batches"
+#: Batch topics (relative names) -> their type.
+BATCH_TOPICS: Mapping[str, str] = {
+    "simulator/batch": "rrr3_msgs/msg/SimulatorBatch",
+    "controller/batch": "rrr3_msgs/msg/ControllerStatusBatch",
+}
+#: The rrr3_msgs batch types' names (the typestore registers them).
+BATCH_TYPE_NAMES = ("SimulatorBatch", "ControllerStatusBatch")
+#: Each batch type's array fields: (field, per-step topic (relative), element type).
+BATCH_FIELDS: Mapping[str, tuple[tuple[str, str, str], ...]] = {
+    "rrr3_msgs/msg/SimulatorBatch": (
+        ("clock", "clock", "rosgraph_msgs/msg/Clock"),
+        ("state", "actuators/state", "rrr3_msgs/msg/ActuatorState"),
+        ("platform", "platform/state", "rrr3_msgs/msg/PlatformState"),
+        ("disturbance", "disturbance", "rrr3_msgs/msg/Disturbance"),
+        ("commands", "actuators/command", "rrr3_msgs/msg/TorqueCommand"),
+        ("joint_states", "joint_states", "sensor_msgs/msg/JointState"),
+        ("status", "simulator/status", "rrr3_msgs/msg/SimulatorStatus"),
+    ),
+    "rrr3_msgs/msg/ControllerStatusBatch": (
+        ("status", "controller/status", "rrr3_msgs/msg/ControllerStatus"),
+    ),
+}
+#: Per-step topic (relative) -> (the batch topic that carries it, its type).
+BATCHED_TOPICS: Mapping[str, tuple[str, str]] = {
+    topic: (batch_topic, typ)
+    for batch_topic, batch_type in BATCH_TOPICS.items()
+    for _field, topic, typ in BATCH_FIELDS[batch_type]
+}
+
+
+class BatchError(ValueError):
+    """A batch that cannot be expanded (garbled CDR, a wrong type)."""
+
+
+class Expanded(NamedTuple):
+    """One per-step message of a batch: topic (full name), type, log time [ns], CDR."""
+
+    topic: str
+    msgtype: str
+    log_ns: int
+    data: bytes
+
+
+def _stamp_ns(msg: Any) -> int:
+    stamp = msg.clock if hasattr(msg, "clock") else msg.header.stamp
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+class BatchExpander:
+    """Expands the batches of the batch topics (module docstring).
+
+    typestore: a rosbags typestore that knows the batch types and their elements
+    (bag_io.fallback_typestore); resolve: relative topic name -> full name (the recorder's
+    namespace). ``received``, ``garbled``, ``lost`` and ``messages`` count per batch topic (full
+    name): batches expanded, batches refused, batches missing by their sequence numbers,
+    messages given out."""
+
+    def __init__(self, typestore: Any, resolve: Callable[[str], str] = lambda t: "/" + t) -> None:
+        self._store = typestore
+        #: batch topic (full) -> (batch type, ((field, per-step topic (full), type), ...))
+        self.layouts: dict[str, tuple[str, tuple[tuple[str, str, str], ...]]] = {
+            resolve(t): (typ, tuple((f, resolve(topic), et) for f, topic, et in BATCH_FIELDS[typ]))
+            for t, typ in BATCH_TOPICS.items()}
+        missing = [typ for typ, _ in self.layouts.values() if typ not in typestore.types]
+        if missing:
+            raise BatchError(f"the typestore does not know {missing} (rrr3_msgs not installed "
+                             "or older than the recorder?)")
+        self.received: dict[str, int] = dict.fromkeys(self.layouts, 0)
+        self.garbled: dict[str, int] = dict.fromkeys(self.layouts, 0)
+        self.lost: dict[str, int] = dict.fromkeys(self.layouts, 0)
+        self.messages: dict[str, int] = dict.fromkeys(self.layouts, 0)
+        self._next: dict[str, int] = {}
+        self._last_log: dict[str, int] = {}
+
+    def topics(self) -> dict[str, str]:
+        """Per-step topic (full) -> type, of every batch topic."""
+        return {topic: typ for _bt, fields in self.layouts.values() for _f, topic, typ in fields}
+
+    def batch_of(self, topic: str) -> str | None:
+        """The batch topic (full) carrying the per-step ``topic`` (full), or None."""
+        for batch_topic, (_typ, fields) in self.layouts.items():
+            if any(t == topic for _f, t, _et in fields):
+                return batch_topic
+        return None
+
+    def expand(self, batch_topic: str, data: bytes, recv_ns: int) -> list[Expanded]:
+        """The per-step messages of one batch received on ``batch_topic`` at ``recv_ns``, in
+        publishing order per topic. BatchError (counted in ``garbled``) when it cannot be read;
+        a jump of its sequence number is counted in ``lost``."""
+        if batch_topic not in self.layouts:
+            raise BatchError(f"{batch_topic} is not a batch topic ({sorted(self.layouts)})")
+        batch_type, fields = self.layouts[batch_topic]
+        try:
+            batch = self._store.deserialize_cdr(bytes(data), batch_type)
+            parts = []
+            for field, topic, msgtype in fields:
+                for msg in getattr(batch, field):
+                    if getattr(msg, "__msgtype__", msgtype) != msgtype:
+                        raise BatchError(f"{field} holds a {msg.__msgtype__}, not {msgtype}")
+                    parts.append((topic, msgtype, _stamp_ns(msg),
+                                  bytes(self._store.serialize_cdr(msg, msgtype))))
+        except BatchError as exc:
+            self.garbled[batch_topic] += 1
+            raise BatchError(f"{batch_topic}: a garbled batch ({len(data)} bytes): {exc}") from exc
+        except Exception as exc:  # noqa: BLE001 - rosbags raises several kinds on bad CDR
+            self.garbled[batch_topic] += 1
+            raise BatchError(f"{batch_topic}: a garbled batch ({len(data)} bytes) is dropped: "
+                             f"{type(exc).__name__}: {exc}") from exc
+        seq = int(batch.sequence)
+        expected = self._next.get(batch_topic)
+        if expected is not None and seq > expected:
+            self.lost[batch_topic] += seq - expected
+        self._next[batch_topic] = seq + 1
+        self.received[batch_topic] += 1
+        self.messages[batch_topic] += len(parts)
+        last_stamp = max((p[2] for p in parts), default=0)
+        out = []
+        for topic, msgtype, stamp, payload in parts:
+            log = max(recv_ns - max(0, last_stamp - stamp), self._last_log.get(topic, -1) + 1)
+            self._last_log[topic] = log
+            out.append(Expanded(topic, msgtype, log, payload))
+        return out
+
+    def summary(self) -> dict[str, dict[str, int]]:
+        """Per batch topic (full): received, garbled, lost, messages."""
+        return {t: {"received": self.received[t], "garbled": self.garbled[t],
+                    "lost": self.lost[t], "messages": self.messages[t]} for t in self.layouts}
