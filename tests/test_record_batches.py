@@ -1,0 +1,153 @@
+"""Batched recording (docs/recording.md, "Batches"), in one process.
+
+* A lockstep run recorded from batches (the simulator's record_batch_steps, the controller's
+  status_batch_samples, the recorder's batches; a span that does not divide the run, so the last
+  batch is partial) gives the bag a recording of the per-step topics gives: per topic the same
+  count, order, header stamps and payloads (the canonical CDR of each message, with the run's
+  random session set aside), the same coverage, the same report metrics, and the cell's own
+  result unchanged.
+* A recorder with batches survives garbled batch input: logged, counted, the next good batch
+  written.
+* The simulator's partial batch goes out on SIGINT's way out (run_node's on_exit) and on a halt.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+import yaml
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from rrr3_bringup.cell_run import run_cell
+from rrr3_bringup.report import open_run, run_metrics
+from rrr3_recording.bag_io import fallback_typestore
+from rrr3_recording.batches import BATCH_KEY, BATCHED_TOPICS
+from rrr3_recording.recording import COVERAGE_KEY
+from rrr3_study.scenario import resolve
+
+STORE = fallback_typestore()
+#: Viewer topics made from the trajectory's /clock (its pose at the /clock time): with the live
+#: /clock decimated their stamps differ by design; /diagnostics carries wall-time values.
+NOT_COMPARED = {"/setpoint/pose", "/diagnostics"}
+BATCHING = {"simulator": {"record_batch_steps": 7, "batch_live_decimation": 10},
+            "controller": {"status_batch_samples": 7}}
+
+
+def _canonical(msg, msgtype: str) -> bytes:
+    if hasattr(msg, "session"):
+        msg.session = 0  # drawn at random per run
+    return bytes(STORE.serialize_cdr(msg, msgtype))
+
+
+def _bag(path) -> dict[str, list[bytes]]:
+    """topic -> canonical payloads in bag order, lockstep re-sends (a payload equal to the
+    previous one of its topic: a start-up race, in either run) left out."""
+    from rosbags.highlevel import AnyReader
+
+    out: dict[str, list[bytes]] = {}
+    with AnyReader([Path(path)]) as reader:
+        for conn, _t, raw in reader.messages():
+            if conn.topic in NOT_COMPARED:
+                continue
+            data = _canonical(reader.deserialize(raw, conn.msgtype), conn.msgtype)
+            seq = out.setdefault(conn.topic, [])
+            if not seq or seq[-1] != data:
+                seq.append(data)
+    return out
+
+
+def _custom(path) -> dict[str, str]:
+    meta = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    return meta.get("custom_data") or {}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    scenario = resolve("demo", duration=0.2)   # 200 steps: 28 batches of 7 and one of 4
+    root = tmp_path_factory.mktemp("batches")
+    plain = run_cell(scenario, output_dir=root / "plain", record=True, wall_timeout=300)
+    batched = run_cell(scenario, output_dir=root / "batched", record=True, wall_timeout=300,
+                       simulator_parameters=BATCHING["simulator"],
+                       controller_parameters=BATCHING["controller"])
+    return plain, batched
+
+
+def test_a_batched_lockstep_bag_equals_the_per_step_one(runs):
+    plain, batched = runs
+    a, b = _bag(plain.bag), _bag(batched.bag)
+    assert set(a) == set(b)
+    for topic in sorted(set(BATCHED_TOPICS) | {"setpoint"}):
+        name = "/" + topic
+        assert len(a[name]) == len(b[name]) > 0, name
+        assert a[name] == b[name], f"{name}: payloads differ"
+    for topic in a:
+        assert a[topic] == b[topic], topic
+    # the last steps are there (the partial batch at the end): step 199's command and status
+    assert len(a["/actuators/state"]) == 200 and len(a["/controller/status"]) == 200
+
+
+def test_a_batched_bag_has_the_same_coverage_and_metrics(runs):
+    plain, batched = runs
+    pa, pb = open_run(plain.bag, warn=lambda _m: None), open_run(batched.bag,
+                                                                 warn=lambda _m: None)
+    assert run_metrics(pa) == run_metrics(pb)
+    np.testing.assert_array_equal(pa.t, pb.t)
+    np.testing.assert_array_equal(pa.torque, pb.torque)
+    cov_a = json.loads(_custom(Path(plain.bag))[COVERAGE_KEY])
+    cov_b = json.loads(_custom(Path(batched.bag))[COVERAGE_KEY])
+    assert set(cov_a["topics"]) == set(cov_b["topics"]) and cov_b["topics"]
+    assert cov_a["period_ns"] == cov_b["period_ns"] == 1_000_000
+    for topic, s in cov_b["topics"].items():
+        assert s["missing"] == 0 and s["gap_count"] == 0, topic
+        # distinct steps (a start-up re-send, in either run, is a repeat)
+        assert s["count"] - s["repeats"] == (cov_a["topics"][topic]["count"]
+                                             - cov_a["topics"][topic]["repeats"]), topic
+    counts = json.loads(_custom(Path(batched.bag))[BATCH_KEY])
+    assert counts["/simulator/batch"]["received"] == 29          # ceil(200 / 7)
+    assert all(c["garbled"] == 0 and c["lost"] == 0 for c in counts.values())
+    assert BATCH_KEY not in _custom(Path(plain.bag))
+    # the cell's own result (from the nodes' histories) is unchanged by batching
+    assert plain.metrics == batched.metrics
+    np.testing.assert_array_equal(plain.trace.actual_pose, batched.trace.actual_pose)
+
+
+def test_the_recorder_survives_garbled_batches(graph, tmp_path):
+    """Garbage, a truncated batch and a batch of the wrong type on simulator/batch: each
+    logged and counted; the good batch after them is written."""
+    from rrr3_msgs.msg import ActuatorState, ControllerStatusBatch, SimulatorBatch
+
+    from rrr3_recording.recorder import RecorderNode
+
+    context, executor, add = graph
+    rec = add(RecorderNode(tmp_path / "bag", topics=["actuators/state"], batches=True,
+                           context=context))
+    pub_node = add(rclpy.create_node("fake_simulator", context=context))
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pub = pub_node.create_publisher(SimulatorBatch, "simulator/batch", qos)
+    assert rec.topics == {"/simulator/batch": "rrr3_msgs/msg/SimulatorBatch"}
+    good = SimulatorBatch(sequence=1, first_step=0, last_step=1)
+    for k in range(2):
+        s = ActuatorState(step=k, session=3)
+        s.header.stamp.nanosec = k * 1_000_000
+        good.state.append(s)
+    from rclpy.serialization import serialize_message
+
+    raw = serialize_message(good)
+    wrong = serialize_message(ControllerStatusBatch(sequence=0))
+    for data in (b"\x00\x01\x00\x00" + bytes(range(40)), raw[: len(raw) // 2], wrong, raw):
+        pub.publish(data)
+    deadline = 200
+    while deadline and rec.counts.get("/actuators/state", 0) < 2:
+        executor.spin_once(timeout_sec=0.05)
+        deadline -= 1
+    assert rec.counts.get("/actuators/state") == 2
+    summary = rec.batch_summary()["/simulator/batch"]
+    assert summary["garbled"] >= 2 and summary["received"] >= 1, summary
+    assert summary["garbled"] + summary["received"] == 4
+    assert not rec.closed and rec.error is None
+    rec.close()
+    assert json.loads(_custom(tmp_path / "bag")[BATCH_KEY])["/simulator/batch"] == summary
