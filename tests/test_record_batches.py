@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import numpy as np
@@ -151,3 +152,61 @@ def test_the_recorder_survives_garbled_batches(graph, tmp_path):
     assert not rec.closed and rec.error is None
     rec.close()
     assert json.loads(_custom(tmp_path / "bag")[BATCH_KEY])["/simulator/batch"] == summary
+
+
+def _simulator_with_listener(graph, steps: int):
+    from rclpy.parameter import Parameter
+    from rrr3_msgs.msg import ActuatorState, SimulatorBatch
+
+    from rrr3_common.qos import BATCH_QOS
+    from rrr3_sim.simulator_node import SimulatorNode
+
+    context, executor, add = graph
+    sim = add(SimulatorNode(context=context, parameter_overrides=[
+        Parameter("record_batch_steps", value=steps),
+        Parameter("resend_period", value=0.01), Parameter("publish_robot_description",
+                                                          value=False)]))
+    got: list = []
+    listener = add(rclpy.create_node("batch_listener", context=context))
+    listener.create_subscription(SimulatorBatch, "simulator/batch", got.append, BATCH_QOS)
+    # a controller that never answers: the lockstep simulator starts and re-sends sample 0
+    listener.create_subscription(ActuatorState, "actuators/state", lambda _m: None, 10)
+    return sim, executor, got
+
+
+def _spin_until(executor, done, seconds: float = 20.0) -> None:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and not done():
+        executor.spin_once(timeout_sec=0.02)
+
+
+def test_the_partial_batch_goes_out_on_sigint(graph):
+    """The lockstep simulator started (a listener on its samples that never answers) and
+    re-sending sample 0:
+    nothing is due within 1000 steps, yet run_node's on_exit (SIGINT's way out) publishes what
+    the batch holds; a second on_exit publishes nothing more."""
+    from rrr3_sim import simulator_node
+
+    sim, executor, got = _simulator_with_listener(graph, 1000)
+    _spin_until(executor, lambda: sim.started and sim.resends >= 2)
+    assert sim.started and not got
+    simulator_node._on_exit(sim, "SIGINT")
+    _spin_until(executor, lambda: bool(got))
+    assert len(got) == 1
+    batch = got[0]
+    assert batch.sequence == 0 and batch.first_step == batch.last_step == 0
+    # sample 0 and its re-sends, each with its /clock; the start's status
+    assert len(batch.state) == len(batch.clock) >= 3
+    assert {s.step for s in batch.state} == {0} and batch.session == sim.session
+    assert [s.message for s in batch.status][:1] == ["started"]
+    simulator_node._on_exit(sim, "SIGINT")
+    _spin_until(executor, lambda: len(got) > 1, seconds=0.3)
+    assert len(got) == 1
+
+
+def test_the_partial_batch_goes_out_on_a_halt(graph):
+    sim, executor, got = _simulator_with_listener(graph, 1000)
+    _spin_until(executor, lambda: sim.started)
+    sim.halt("enough")
+    _spin_until(executor, lambda: bool(got))
+    assert len(got) == 1 and got[0].status[-1].message == "halted: enough"
