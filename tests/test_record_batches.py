@@ -119,7 +119,6 @@ def test_the_recorder_survives_garbled_batches(graph, tmp_path):
     """Garbage, a truncated batch and a batch of the wrong type on simulator/batch: each
     logged and counted; the good batch after them is written."""
     from rrr3_msgs.msg import ActuatorState, ControllerStatusBatch, SimulatorBatch
-
     from rrr3_recording.recorder import RecorderNode
 
     context, executor, add = graph
@@ -156,9 +155,9 @@ def test_the_recorder_survives_garbled_batches(graph, tmp_path):
 
 def _simulator_with_listener(graph, steps: int):
     from rclpy.parameter import Parameter
-    from rrr3_msgs.msg import ActuatorState, SimulatorBatch
 
     from rrr3_common.qos import BATCH_QOS
+    from rrr3_msgs.msg import ActuatorState, SimulatorBatch
     from rrr3_sim.simulator_node import SimulatorNode
 
     context, executor, add = graph

@@ -210,9 +210,9 @@ def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     ``REALTIME_CROSS_PROCESS_TRAJECTORY`` (and the recorder, when there is one,
     ``REALTIME_CROSS_PROCESS_RECORDER``); with ``bag`` (a bag
     directory) a 'recorder' entry (output_dir = bag, overwrite), the simulator's
-    ``required_subscribers`` ['recorder'] and ``RECORDED_CROSS_PROCESS`` (batches) (nothing is stepped before the recorder has
-    subscribed every topic); with ``summary_path`` the simulator's ``summary_path`` (its final
-    counters as JSON)."""
+    ``required_subscribers`` ['recorder'] (nothing is stepped before the recorder has
+    subscribed every topic) and ``RECORDED_CROSS_PROCESS`` (batches); with ``summary_path``
+    the simulator's ``summary_path`` (its final counters as JSON)."""
     sim = dict(CROSS_PROCESS_SIMULATOR)
     if bag:
         sim["required_subscribers"] = [RECORDER_NODE.name]

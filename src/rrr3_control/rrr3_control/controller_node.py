@@ -14,7 +14,10 @@ simulator holds the robot until step 0 is answered). After that, if no setpoint 
 ``setpoint_timeout`` wall seconds (the stream stopped), the last setpoint is held, the status says
 ``setpoint_stale``, and later samples without a setpoint are answered at once in the same way
 until the stream comes back. Also ``diagnostics`` (diagnostic_msgs, every ``diagnostics_rate`` of
-simulation time, rrr3_control.standard_outputs.ControllerHealth).
+simulation time, rrr3_control.standard_outputs.ControllerHealth). With ``status_batch_samples``
+> 0 also ``controller/batch`` (rrr3_msgs/ControllerStatusBatch: the statuses of that many samples,
+for a recorder in another process; ``controller/status`` then goes out live every
+``status_live_decimation``-th status: docs/recording.md, "Batches").
 
 The pose is estimated by direct kinematics from the joint sensors inside the core (never from
 ground truth). ``mode`` is any mode of the controller registry (rrr3_control.registry: the built-in

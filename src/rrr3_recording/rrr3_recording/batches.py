@@ -27,8 +27,8 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
 
-__all__ = ["BATCH_KEY", "BATCH_TOPICS", "BATCH_FIELDS", "BATCHED_TOPICS", "BATCH_TYPE_NAMES", "BatchError",
-           "Expanded", "BatchExpander"]
+__all__ = ["BATCH_KEY", "BATCH_TOPICS", "BATCH_FIELDS", "BATCHED_TOPICS", "BATCH_TYPE_NAMES",
+           "BatchError", "Expanded", "BatchExpander"]
 
 #: custom_data key of metadata.yaml holding a batched recording's counts (JSON: batch topic ->
 #: received, garbled, lost, messages).

@@ -178,8 +178,9 @@ class RecorderNode(Node):
     excluded). storage: 'mcap' (default) or 'sqlite3'; flush_period [s wall]: at most this much
     recorded data stays in memory (MCAP chunk closed and flushed, sqlite3 committed);
     status_period [s wall]: diagnostic_msgs/DiagnosticStatus on ``recorder/status`` (0 = none).
-    batches: take the per-step topics the simulator and the controller batch (batches.BATCHED_TOPICS)
-    from their batch topics instead (docs/recording.md, "Batches"); the bag is the same.
+    batches: take the per-step topics the simulator and the controller batch
+    (batches.BATCHED_TOPICS) from their batch topics instead (docs/recording.md, "Batches");
+    the bag is the same.
     Keywords left None take config/recorder.yaml's defaults. node_kwargs go to rclpy's Node
     (e.g. ``parameter_overrides``, ``context``); ``node_name`` defaults to 'recorder'.
     from_parameters (the executable): the settings are the node's own ROS parameters instead

@@ -8,7 +8,11 @@ decimated), ``simulator/status`` (decimated, and on every event); standard types
 (rrr3_sim.standard_outputs, rates in simulation time): ``robot_markers`` and ``platform/pose``
 (``marker_rate``), ``diagnostics`` (``diagnostics_rate``, and when the run ends);
 ``robot_description`` (std_msgs/String, the URDF of rrr3_model.urdf, transient local, once at
-start; ``publish_robot_description``). With ``foxglove_port`` > 0 the live view
+start; ``publish_robot_description``); with ``record_batch_steps`` > 0 ``simulator/batch``
+(rrr3_msgs/SimulatorBatch: the data topics' messages and the commands received over that many
+steps, for a recorder in another process; the data topics but ``actuators/state`` then go out live
+at every ``batch_live_decimation``-th message: docs/recording.md, "Batches"). With
+``foxglove_port`` > 0 the live view
 (rrr3_sim.live_view: a Foxglove WebSocket server of its own threads) gets the sensors of every
 step, samples them at ``foxglove_rate_hz``, the diagnostics and the trajectory's viewer pose
 (``setpoint/pose``, subscribed only then). Subscribes, by
@@ -222,7 +226,8 @@ class _Writers:
         # the data topics (required_subscribers subscribe to each); not the viewers' topics
         # (robot_markers, platform/pose, diagnostics): a late recorder may miss their first
         # messages, never a data topic's
-        self.data = (self.clock, self.state, self.platform, self.dist, self.joints, self.status)
+        self.data: tuple[Any, ...] = (self.clock, self.state, self.platform, self.dist,
+                                      self.joints, self.status)
         self._report, self._views, self._dt = report, views, dt
         self._dec = {k: int(settings[k + "_decimation"]) for k in
                      ("clock", "platform", "disturbance", "joint_state", "status")}

@@ -58,6 +58,8 @@ controller:
     aafc_schedule_inertia: 0.6
     setpoint_timeout: 0.5
     status_decimation: 1
+    status_batch_samples: 0
+    status_live_decimation: 10
     setpoint_capacity: 100000
     diagnostics_rate: 1.0
     diagnostics_stale_samples: [1, 50]

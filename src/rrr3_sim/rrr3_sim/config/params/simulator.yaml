@@ -49,6 +49,8 @@ simulator:
     disturbance_decimation: 1
     joint_state_decimation: 20
     status_decimation: 50
+    record_batch_steps: 0
+    batch_live_decimation: 10
     publish_robot_description: true
     marker_rate: 30.0
     marker_trail_length: 100
