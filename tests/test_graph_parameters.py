@@ -16,6 +16,7 @@ import pytest
 from rrr3_bringup.graph_parameters import (
     CROSS_PROCESS_SIMULATOR,
     GRAPH_NODES,
+    RECORDED_CROSS_PROCESS,
     SUPERVISED,
     disturbance_parameters,
     graph_parameter_values,
@@ -70,6 +71,11 @@ def test_the_processes_add_only_the_start_up_guard_and_the_recorder(tmp_path):
         == plain["simulator"]
     bag = str(tmp_path / "bag")
     rec = process_parameter_values(sc, "lockstep", bag=bag)
-    assert rec["recorder"] == {"output_dir": bag, "overwrite": False, "exit_on_done": False}
+    assert rec["recorder"] == {"output_dir": bag, "overwrite": False, "exit_on_done": False,
+                               "batches": True}
     assert {k: rec[k] for k in plain} != {}
-    assert rec["controller"] == {**plain["controller"], "exit_on_done": False}
+    # recorded: the simulator's and the controller's per-step messages reach it in batches
+    assert rec["controller"] == {**plain["controller"], "exit_on_done": False,
+                                 **RECORDED_CROSS_PROCESS["controller"]}
+    assert rec["simulator"] == {**procs["simulator"], "required_subscribers": ["recorder"],
+                                **RECORDED_CROSS_PROCESS["simulator"]}
