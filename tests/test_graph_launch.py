@@ -90,8 +90,12 @@ def test_the_launch_parameters_with_a_bag_start_the_recorder(tmp_path):
 
     bag = str(tmp_path / "bag")
     values = launch_parameter_values(duration="0.3", bag=bag)
-    assert values["recorder"] == {"output_dir": bag, "overwrite": False, "exit_on_done": False}
+    assert values["recorder"] == {"output_dir": bag, "overwrite": False, "exit_on_done": False,
+                                  "batches": True}
     assert values["simulator"]["required_subscribers"] == ["recorder"]  # it waits for it
+    # the recorder takes the simulator's and the controller's batches (docs/recording.md)
+    assert values["simulator"]["record_batch_steps"] == 10
+    assert values["controller"]["status_batch_samples"] == 10
     assert "recorder" not in launch_parameter_values(duration="0.3")
 
 
