@@ -69,7 +69,6 @@ step, the torque check), ``run_state`` (the run's course, what the steady timer 
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import time
 from collections.abc import Mapping, Sequence
@@ -253,7 +252,7 @@ class _Writers:
         #: topic key -> live period [steps] (batching: every batch_live_decimation-th message)
         self._every = {k: (self.batching.live_every(d) if self.batching is not None else 1)
                        for k, d in self._dec.items()}
-        self._session = report.session
+        self._session, self._timing = report.session, timing
         self._disturbance_model = disturbance
 
     def _make(self, key: str, reused: Any) -> Any:
@@ -266,20 +265,28 @@ class _Writers:
             return b.slot(key, lambda: ActuatorState(session=self._session))
         if key == "disturbance":
             return b.slot(key, lambda: Disturbance(model=self._disturbance_model))
+        if key == "status":
+            return b.slot(key, lambda: SimulatorStatus(timing=self._timing,
+                                                        session=self._session))
         return b.slot(key, type(reused))
 
     def _send(self, key: str, pub: Any, msg: Any, k: int, force_live: bool = False) -> None:
         """Publish ``msg`` of step ``k`` on ``pub``; with batching only when the live rule says
-        so (or ``force_live``): the batch has it already (``_make``, ``_keep``)."""
+        so (or ``force_live``): the batch has it already (``_make``, ``_keep_joints``)."""
         b = self.batching
         if b is None or force_live or b.live(k, self._every[key]):
             pub.publish(msg)
 
-    def _keep(self, key: str, msg: Any, k: int) -> Any:
-        """With batching: a copy of the reused ``msg`` into the batch (the decimated topics:
-        joint_states, simulator/status)."""
+    def _keep_joints(self, msg: JointState, k: int) -> JointState:
+        """With batching: a copy of the reused joint state ``msg`` into the batch (its arrays
+        are shared: ``fill_joint_state`` replaces them, never changes them)."""
         if self.batching is not None:
-            self.batching.add(key, copy.deepcopy(msg))
+            c = JointState(name=msg.name, position=msg.position, velocity=msg.velocity,
+                           effort=msg.effort)
+            c.header.frame_id = msg.header.frame_id
+            c.header.stamp.sec, c.header.stamp.nanosec = (msg.header.stamp.sec,
+                                                          msg.header.stamp.nanosec)
+            self.batching.add("joint_states", c)
             self.batching.note_step(k)
         return msg
 
@@ -359,7 +366,7 @@ class _Writers:
             self._send("disturbance", self.dist, m, k)
         if k % self._dec["joint_state"] == 0:
             self._send("joint_state", self.joints,
-                       self._keep("joint_states", self._views.fill_joint_state(s, ns), k), k)
+                       self._keep_joints(self._views.fill_joint_state(s, ns), k), k)
         if self._dec_markers and k % self._dec_markers == 0:
             self.markers.publish(self._views.fill_markers(s, ns))
             self.pose.publish(self._views.fill_pose(s, ns))
@@ -372,13 +379,14 @@ class _Writers:
 
     def status_of(self, s, saturated: bool, message: str = "") -> None:
         """/simulator/status at sensors ``s`` (``RunReport.status``)."""
-        m = self._m_status
+        m = self._make("status", self._m_status)
+        if self.batching is not None:
+            self.batching.note_step(s.step)
         set_stamp(m.header.stamp, self._stamp_ns(s.step))
         for key, value in self._report.status(s.step, s.singularity_margins, saturated,
                                               message).items():
             setattr(m, key, value)
-        self._send("status", self.status, self._keep("status", m, s.step), s.step,
-                   force_live=bool(message))
+        self._send("status", self.status, m, s.step, force_live=bool(message))
 
     def diagnostics(self, s) -> None:
         """/diagnostics at sensors ``s`` (``RunReport.diagnostics``)."""
