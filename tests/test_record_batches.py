@@ -4,8 +4,9 @@
   status_batch_samples, the recorder's batches; a span that does not divide the run, so the last
   batch is partial) gives the bag a recording of the per-step topics gives: per topic the same
   count, order, header stamps and payloads (the canonical CDR of each message, with the run's
-  random session set aside), the same coverage, the same report metrics, and the cell's own
-  result unchanged.
+  random session and the start-up race's stale count set aside), the same coverage, the same
+  report metrics, and the cell's own result unchanged.
+* A recorder with batches warns when the per-step topics have a writer and their batch none.
 * A recorder with batches survives garbled batch input: logged, counted, the next good batch
   written.
 * The simulator's partial batch goes out on SIGINT's way out (run_node's on_exit) and on a halt.
@@ -13,6 +14,7 @@
 from __future__ import annotations
 
 import json
+import re
 import time
 from pathlib import Path
 
@@ -40,6 +42,11 @@ BATCHING = {"simulator": {"record_batch_steps": 7, "batch_live_decimation": 10},
 def _canonical(msg, msgtype: str) -> bytes:
     if hasattr(msg, "session"):
         msg.session = 0  # drawn at random per run
+    if hasattr(msg, "stale_commands"):
+        # a lockstep start-up race (sample 0 re-sent before the controller's answer came, in
+        # either run) counts the duplicate answer as stale
+        msg.stale_commands = 0
+        msg.message = re.sub(r"stale commands \d+", "stale commands N", msg.message)  # 'done: ...'
     return bytes(STORE.serialize_cdr(msg, msgtype))
 
 
@@ -209,3 +216,34 @@ def test_the_partial_batch_goes_out_on_a_halt(graph):
     sim.halt("enough")
     _spin_until(executor, lambda: bool(got))
     assert len(got) == 1 and got[0].status[-1].message == "halted: enough"
+
+
+def test_a_recorder_with_batches_warns_when_nothing_batches(graph, tmp_path, monkeypatch):
+    """A simulator without record_batch_steps beside a recorder with batches: the per-step
+    topics have a publisher, their batch topic none; the recorder says so (once)."""
+    from rrr3_msgs.msg import ActuatorState
+    from rrr3_recording import recorder as recorder_module
+    from rrr3_recording.recorder import RecorderNode
+
+    monkeypatch.setattr(recorder_module, "UNBATCHED_GRACE_S", 0.2)
+    context, executor, add = graph
+    rec = add(RecorderNode(tmp_path / "bag", topics=["actuators/state"], batches=True,
+                           context=context))
+    warnings: list[str] = []
+    real = rec.get_logger()
+
+    class _Logger:
+        def warning(self, msg, **kw):
+            warnings.append(msg)
+            return real.warning(msg, **kw)
+
+        def __getattr__(self, name):
+            return getattr(real, name)
+
+    monkeypatch.setattr(rec, "get_logger", lambda: _Logger())
+    node = add(rclpy.create_node("unbatched_simulator", context=context))
+    node.create_publisher(ActuatorState, "actuators/state", 10)
+    _spin_until(executor, lambda: any("has none" in w for w in warnings), seconds=10.0)
+    assert [w for w in warnings if "has none" in w] and "/simulator/batch" in warnings[-1]
+    _spin_until(executor, lambda: False, seconds=0.5)
+    assert len([w for w in warnings if "has none" in w]) == 1

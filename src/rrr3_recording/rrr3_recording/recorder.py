@@ -106,6 +106,9 @@ TRANSIENT_LOCAL_CELL_TOPICS = ("setpoint", "robot_description")
 STATUS_TOPIC = "recorder/status"
 #: Graph poll period [s wall]: new publishers (QoS adaptation), named topics' types, ``all``.
 GRAPH_POLL_S = 0.1
+#: batches: how long a batch topic may lack a publisher while its per-step topics have one before
+#: the recorder warns [s wall] (discovery can show a node's writers one by one).
+UNBATCHED_GRACE_S = 3.0
 #: The executable's spin turn without own_loop [s wall]: the longest an idle recorder takes to
 #: notice a stop request.
 SPIN_TIMEOUT_S = 0.1
@@ -247,6 +250,9 @@ class RecorderNode(Node):
             except BatchError as exc:
                 raise RecorderError(f"recorder: batches: {exc}") from exc
         self._t: dict[str, _Topic] = {}
+        #: batches: the batch topics not yet seen with a publisher (``_warn_unbatched``)
+        self._unbatched = set(self._expander.layouts) if self._expander is not None else set()
+        self._unbatched_since: dict[str, float] = {}
         self._pending: list[str] = []          # named topics whose type the graph has not told yet
         self._subs: list[Any] = []
         self._sub_of: dict[str, Any] = {}
@@ -346,8 +352,12 @@ class RecorderNode(Node):
         offers = [(q.reliability == ReliabilityPolicy.BEST_EFFORT,
                    q.durability == DurabilityPolicy.TRANSIENT_LOCAL, int(q.depth))
                   for q in (p.qos_profile for p in self.get_publishers_info_by_topic(topic))]
-        by_design = initial and topic in {self.resolve_topic_name(t)
-                                          for t in TRANSIENT_LOCAL_CELL_TOPICS}
+        # the batch writers are transient local (rrr3_common.qos.BATCH_QOS): subscribed so from
+        # the start, no QoS switch when they appear (a switch could write a batch twice)
+        by_design = initial and (topic in {self.resolve_topic_name(t)
+                                           for t in TRANSIENT_LOCAL_CELL_TOPICS}
+                                 or (self._expander is not None
+                                     and topic in self._expander.layouts))
         best_effort, transient, depth = adapted_qos(offers, by_design, QUEUE_DEPTH)
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                           reliability=(ReliabilityPolicy.BEST_EFFORT if best_effort
@@ -389,6 +399,8 @@ class RecorderNode(Node):
         discover new topics for ``all``."""
         if self._bag.closed:
             return
+        if self._unbatched:
+            self._warn_unbatched()
         if self._pending:
             found = self._types_from_graph(self._pending, 0.0)
             for topic, msgtype in found.items():
@@ -404,6 +416,30 @@ class RecorderNode(Node):
             self._discover_all()
         for rec in list(self._t.values()):
             self._adapt(rec)
+
+    def _warn_unbatched(self) -> None:
+        """batches: warn once per batch topic whose per-step topics have a publisher while it has
+        none (a simulator without record_batch_steps, a controller without
+        status_batch_samples: the recorder would write none of their messages)."""
+        ex = self._expander
+        assert ex is not None
+        for batch_topic in list(self._unbatched):
+            if batch_topic not in self._t or self.count_publishers(batch_topic):
+                self._unbatched.discard(batch_topic)
+                continue
+            carried = [t for t in ex.topics() if ex.batch_of(t) == batch_topic]
+            live = [t for t in carried if self.count_publishers(t)]
+            if not live:
+                continue
+            # discovery may show a node's per-step writers before its batch writer: a grace
+            since = self._unbatched_since.setdefault(batch_topic, time.monotonic())
+            if time.monotonic() - since >= UNBATCHED_GRACE_S:
+                self._unbatched.discard(batch_topic)
+                self.get_logger().warning(
+                    f"batches: {', '.join(live)} have publishers but {batch_topic} has none: "
+                    "their messages are taken from the batches only (give the simulator "
+                    "record_batch_steps, the controller status_batch_samples, or record "
+                    "without batches)")
 
     def _discover_all(self) -> None:
         ex = self._expander
