@@ -201,6 +201,7 @@ class ControllerConfig:
     aafc_start_step_factor: float
     aafc_schedule_steps: int
     aafc_schedule_inertia: float
+    aafc_shape_spread: float
 
     def __post_init__(self) -> None:
         check_mode(self.mode)
@@ -213,7 +214,7 @@ class ControllerConfig:
                          "aafc_inertia_min", "aafc_inertia_max", "aafc_step_factor",
                          "aafc_tracking_factor", "aafc_backoff", "aafc_backoff_release",
                          "aafc_pool_forgetting", "aafc_pool_loud_factor", "aafc_start_step_factor",
-                         "aafc_schedule_inertia"):
+                         "aafc_schedule_inertia", "aafc_shape_spread"):
                 object.__setattr__(self, name, float(getattr(self, name)))
             for name in ("fuzzy_peaks_e", "fuzzy_peaks_de"):
                 object.__setattr__(self, name, tuple(float(v) for v in getattr(self, name)))
@@ -263,6 +264,7 @@ class ControllerConfig:
             start_step_factor=self.aafc_start_step_factor,
             schedule_steps=self.aafc_schedule_steps,
             schedule_inertia=self.aafc_schedule_inertia,
+            shape_spread=self.aafc_shape_spread,
         )
 
     def replace(self, **overrides: Any) -> ControllerConfig:

@@ -32,6 +32,10 @@ e_(k+1) = (I - IN M^-1) e_k: the eigenvalues are 1 - c / lambda_i(M), so the loo
               region (without the margin kappa). Optional back-off
               (backoff < 1): after a growing mode at c, c <= cap = backoff c, the cap released by
               backoff_release per stair; it only lowers c.
+    diagonal  the measured-contraction tuner per joint: IN = diag(d_1, d_2, d_3), the stairs
+              shared, each d_i set from joint i's own y_i (its own rho_i, pooled per joint) as c
+              above, the three factors of a stair kept within shape_spread gamma < 1 / kappa of
+              each other (``diagonal_kernel``; docs/adaptive-afc.md, the diagonal case).
     rls       recursive least squares with forgetting lam on the increments dQ_k = M dA_k + dh_k
               (dA_k = a_k - a_(k-1), h = C theta' + G - tau_dist):
                   g = P dA / (lam + dA' P dA);  W += (dQ - W dA) g';  P = (P - g dA' P) / lam,
@@ -66,9 +70,12 @@ from .errors import ControlConfigError
 
 __all__ = ["INERTIA_ESTIMATORS", "REFERENCE_ESTIMATORS", "InertiaEstimatorParams",
            "InertiaEstimator", "project_inertia", "convergence_time", "contraction_kernel",
-           "CONTRACTION_STATE_SIZE", "contraction_settings"]
+           "CONTRACTION_STATE_SIZE", "contraction_settings", "diagonal_kernel",
+           "estimator_kernel", "JOINT_STATE_SIZE", "COMPILED_ESTIMATORS"]
 
-INERTIA_ESTIMATORS = ("contraction", "rls", "gradient", "schedule", "climb")
+INERTIA_ESTIMATORS = ("contraction", "diagonal", "rls", "gradient", "schedule", "climb")
+#: the estimators with a compiled kernel (``estimator_kernel``: the fast loop runs them)
+COMPILED_ESTIMATORS = ("contraction", "diagonal")
 #: the entries of INERTIA_ESTIMATORS that measure nothing (references for studies)
 REFERENCE_ESTIMATORS = ("schedule", "climb")
 
@@ -116,6 +123,7 @@ class InertiaEstimatorParams:
     start_step_factor: float = 2.0
     schedule_steps: int = 0
     schedule_inertia: float = 0.6
+    shape_spread: float = 1.05
 
     def __post_init__(self) -> None:
         if self.estimator not in INERTIA_ESTIMATORS:
@@ -136,7 +144,7 @@ class InertiaEstimatorParams:
             ("backoff", lambda x: 0 < x <= 1), ("backoff_release", lambda x: x >= 1),
             ("pool_forgetting", lambda x: 0 <= x < 1), ("pool_loud_factor", lambda x: x > 0),
             ("start_step_factor", lambda x: x == 0 or 1 <= x <= 2),
-            ("schedule_inertia", lambda x: x > 0),
+            ("schedule_inertia", lambda x: x > 0), ("shape_spread", lambda x: x >= 1),
         )
         for name, ok in checks:
             x = float(getattr(self, name))
@@ -162,6 +170,11 @@ class InertiaEstimatorParams:
                 f"AAFC: step_factor {self.step_factor} and tracking_factor {self.tracking_factor} "
                 f"must be <= 2 kappa = {2.0 * self.contraction_margin} (contraction_margin): a "
                 f"larger stair could jump from below lambda_min past 2 kappa lambda_min")
+        if self.estimator == "diagonal" and self.shape_spread * self.contraction_margin >= 1.0:
+            raise ControlConfigError(
+                f"AAFC: shape_spread {self.shape_spread} must be < 1 / kappa = "
+                f"{1.0 / self.contraction_margin} (contraction_margin): the diagonal tuner's "
+                f"corrections could otherwise end past 2 lambda_min")
         if self.inertia_min > self.inertia_max:
             raise ControlConfigError(
                 f"AAFC: inertia_min {self.inertia_min} > inertia_max {self.inertia_max}")
@@ -288,16 +301,145 @@ def contraction_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: n
     return True
 
 
+#: Layout of the diagonal tuner's per-joint state (``diagonal_kernel``, js (3, JOINT_STATE_SIZE)):
+#: sum y_k y_(k-1), sum y_(k-1)^2 of the joint over the stair, its IN d_i [kg m^2], its last rho,
+#: its pool's sum (SXY + SYY), sum d SYY and sum SYY.
+_J_SXY, _J_SYY, _J_C, _J_RHO, _J_POOL_A, _J_POOL_B, _J_POOL_S = range(7)
+JOINT_STATE_SIZE = 7
+
+
+@njit
+def diagonal_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.ndarray,
+                    prev_y: np.ndarray, st: np.ndarray, js: np.ndarray, prm: np.ndarray) -> bool:
+    """One sample of the diagonal tuner (``InertiaEstimator`` with estimator 'diagonal'; run
+    interpreted by the class and compiled by the fast loop): IN = diag(d_1, d_2, d_3), each d_i
+    set by the contraction measurement of joint i's own demodulated torque difference y_i.
+
+    Arguments as ``contraction_kernel``'s, with js (3, JOINT_STATE_SIZE) the per-joint state
+    (layout above; d_i in js[i, 2]); st keeps the shared stair (its c and pool entries unused);
+    prm = ``contraction_settings`` (prm[13]: shape_spread gamma).
+
+    The stairs are common to the three joints (first stairs, stair_samples, a stair ends at once
+    when any joint's mode grows). At a stair's end each joint has its rho_i (its own lag-1 ratio
+    over the stair, or its pooled one as in ``contraction_kernel``, per joint). If no joint
+    measured an alternating mode (all rho_i <= 0), every d_i grows by the first growth
+    (start_step_factor) until a mode has been measured, by tracking_factor after. Otherwise
+    f_i = min(2 kappa / (1 + rho_i), grow) for rho_i > 0 and grow for the others, then every
+    f_i <= gamma min_j f_j: the factors differ by at most gamma < 1 / kappa, so after the
+    correction the fastest mode contracts with mu <= 2 kappa gamma < 2 (docs/adaptive-afc.md,
+    the diagonal case). d_i = clip(f_i d_i, inertia_min, inertia_max)."""
+    if not (math.isfinite(q[0]) and math.isfinite(q[1]) and math.isfinite(q[2])
+            and math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])):
+        return False
+    had = st[_HAS_PREV] != 0.0
+    if had:
+        dq = q - prev_q
+    prev_q[:] = q
+    st[_HAS_PREV] = 1.0
+    if not had:
+        return True
+    if st[_NHIST] < 2.0:
+        hist[int(st[_NHIST])] = dq
+        st[_NHIST] += 1.0
+    else:
+        hist[0] = hist[1]
+        hist[1] = dq
+    st[_PARITY] = -st[_PARITY]
+    st[_STAIR] += 1.0
+    if st[_NHIST] == 2.0 and st[_STAIR] > 2.0:
+        y = st[_PARITY] * (hist[1] - hist[0])  # demodulated second difference of Q, per joint
+        if st[_HAS_Y] != 0.0:
+            for i in range(3):
+                js[i, _J_SXY] += y[i] * prev_y[i]
+                js[i, _J_SYY] += prev_y[i] * prev_y[i]
+        prev_y[:] = y
+        st[_HAS_Y] = 1.0
+    stair = st[_STAIR]
+    length = prm[8] if st[_MEASURED] == 0.0 and st[_STAIRS] > 0.0 else prm[0]
+    growing = False
+    for i in range(3):
+        if stair >= 6.0 and js[i, _J_SXY] > js[i, _J_SYY] > 1e-300:
+            growing = True
+    if stair < length and not growing:
+        return True  # a stair ends early when a joint's measured mode grows
+    rho = np.empty(3)
+    for i in range(3):
+        r = js[i, _J_SXY] / js[i, _J_SYY] if js[i, _J_SYY] > 1e-300 else math.nan
+        if prm[9] > 0.0:
+            # joint i's pool, as contraction_kernel's: lambda_i = B / A, a convex combination of
+            # its stairs' d_i,j / (1 + rho_i,j) over the stairs with rho_i,j > 0
+            loud = js[i, _J_SYY] > prm[10] * (1.0 - prm[9]) * js[i, _J_POOL_S]
+            js[i, _J_POOL_S] = prm[9] * js[i, _J_POOL_S] + js[i, _J_SYY]
+            if js[i, _J_SYY] > 1e-300 and r > 0.0:
+                js[i, _J_POOL_A] = prm[9] * js[i, _J_POOL_A] + (js[i, _J_SXY] + js[i, _J_SYY])
+                js[i, _J_POOL_B] = prm[9] * js[i, _J_POOL_B] + js[i, _J_C] * js[i, _J_SYY]
+            if js[i, _J_POOL_B] > 1e-300:
+                pooled = js[i, _J_C] * js[i, _J_POOL_A] / js[i, _J_POOL_B] - 1.0
+                if not (r > 1.0 and loud and pooled < r):
+                    r = pooled
+        rho[i] = r
+        js[i, _J_RHO] = r
+    grow = prm[2] if st[_MEASURED] != 0.0 else prm[1]
+    f = np.empty(3)
+    mode = rho[0] > 0.0 or rho[1] > 0.0 or rho[2] > 0.0
+    for i in range(3):
+        if mode:
+            f[i] = min(2.0 * prm[3] / (1.0 + rho[i]), grow) if rho[i] > 0.0 else grow
+        elif st[_MEASURED] == 0.0:
+            f[i] = prm[11]
+        else:
+            f[i] = grow
+    if mode:
+        # the factors' spread: at most gamma between joints (the diagonal case's bound)
+        f_min = min(f[0], min(f[1], f[2]))
+        for i in range(3):
+            f[i] = min(f[i], prm[13] * f_min)
+        st[_MEASURED] = 1.0
+        st[_CUTS] += 1.0
+    changed = False
+    for i in range(3):
+        d = min(max(js[i, _J_C] * f[i], prm[4]), prm[5])
+        changed = changed or d != js[i, _J_C]
+        js[i, _J_C] = d
+        js[i, _J_SXY] = 0.0
+        js[i, _J_SYY] = 0.0
+    if changed:
+        st[_UPDATES] += 1.0
+    st[_STAIRS] += 1.0
+    st[_STAIR] = 0.0
+    st[_HAS_Y] = 0.0
+    return True
+
+
+@njit
+def estimator_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.ndarray,
+                     prev_y: np.ndarray, st: np.ndarray, js: np.ndarray, prm: np.ndarray,
+                     inertia: np.ndarray) -> bool:
+    """One sample of the compiled estimator prm[12] selects (0: ``contraction_kernel``, IN = c I;
+    1: ``diagonal_kernel``), its IN (3,) [kg m^2] written into inertia."""
+    if prm[12] == 1.0:
+        ok = diagonal_kernel(q, a, prev_q, hist, prev_y, st, js, prm)
+        for j in range(3):
+            inertia[j] = js[j, _J_C]
+        return ok
+    ok = contraction_kernel(q, a, prev_q, hist, prev_y, st, prm)
+    for j in range(3):
+        inertia[j] = st[_C]
+    return ok
+
+
 def contraction_settings(params: InertiaEstimatorParams) -> np.ndarray:
     """The parameter vector (12,) of ``contraction_kernel``: stair_samples, step_factor,
     tracking_factor, contraction_margin, inertia_min, inertia_max, backoff, backoff_release,
     start_stair_samples, pool_forgetting, pool_loud_factor, the first growth (start_step_factor,
-    or step_factor when it is 0)."""
+    or step_factor when it is 0), the compiled estimator's code (``estimator_kernel``: 1 for
+    'diagonal', else 0), shape_spread."""
     p = params
     return np.array([p.stair_samples, p.step_factor, p.tracking_factor, p.contraction_margin,
                      p.inertia_min, p.inertia_max, p.backoff, p.backoff_release,
                      p.start_stair_samples, p.pool_forgetting, p.pool_loud_factor,
-                     p.start_step_factor if p.start_step_factor > 0 else p.step_factor],
+                     p.start_step_factor if p.start_step_factor > 0 else p.step_factor,
+                     1.0 if p.estimator == "diagonal" else 0.0, p.shape_spread],
                     dtype=float)
 
 
@@ -336,7 +478,13 @@ class InertiaEstimator:
         self._c_prev_q = np.zeros(3)
         self._c_hist = np.zeros((2, 3))
         self._c_prev_y = np.zeros(3)
-        if p.estimator in ("contraction", "climb"):
+        self._js = np.zeros((3, JOINT_STATE_SIZE))
+        self._js[:, _J_RHO] = math.nan
+        if p.estimator == "diagonal":
+            for i in range(3):
+                self._js[i, _J_C] = self._within_bounds(p.initial_inertia[i])
+            self._inertia = self._js[:, _J_C].copy()
+        elif p.estimator in ("contraction", "climb"):
             c = self._within_bounds(float(np.mean(p.initial_inertia)))
             self._cst[_C] = c
             self._inertia = np.full(3, c)
@@ -359,6 +507,11 @@ class InertiaEstimator:
     def alternation(self) -> float:
         """The last measured rho of the fast TDE mode (contraction; nan before)."""
         return float(self._cst[_RHO])
+
+    @property
+    def joint_alternation(self) -> np.ndarray:
+        """The diagonal tuner's last rho per joint (3,) (nan before)."""
+        return self._js[:, _J_RHO].copy()
 
     @property
     def cap(self) -> float:
@@ -396,6 +549,13 @@ class InertiaEstimator:
             )
             if self._cst[_C] != self._inertia[0]:
                 self._inertia = np.full(3, self._cst[_C])
+            return self._inertia.copy()
+        if self.params.estimator == "diagonal":
+            interpreted(diagonal_kernel)(
+                q, a, self._c_prev_q, self._c_hist, self._c_prev_y, self._cst, self._js,
+                self._cprm
+            )
+            self._inertia = self._js[:, _J_C].copy()
             return self._inertia.copy()
         if self.params.estimator == "climb":
             p = self.params

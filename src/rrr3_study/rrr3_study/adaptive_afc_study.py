@@ -65,7 +65,8 @@ class CaseSet(NamedTuple):
 
 
 #: the case sets of the study (payload, disturbance, sensors: the main ones; rac: the ablation;
-#: backoff_*: the contraction tuner with aafc_backoff on against the same fixed runs)
+#: backoff_*: the contraction tuner with aafc_backoff on against the same fixed runs; diagonal_*:
+#: the diagonal tuner, aafc_estimator: diagonal, against the same fixed runs)
 _GRID_DISTURBANCE = ("aafc_grid_undisturbed", "aafc_grid_frequency_20", "aafc_grid_frequency_40")
 CASE_SETS: dict[str, CaseSet] = {
     "payload": CaseSet(("aafc_payload",), "aafc_ideal_payload", (_PAY,),
@@ -82,6 +83,18 @@ CASE_SETS: dict[str, CaseSet] = {
     "backoff_sensors": CaseSet(("aafc_sensors",), "aafc_ideal_sensors", (_ACC, _DEN),
                                adaptive_rows=("aafc_backoff_sensors",),
                                grid=("aafc_grid_sensors",)),
+    "diagonal_payload": CaseSet(("aafc_payload",), "aafc_ideal_payload", (_PAY,),
+                                adaptive_rows=("aafc_diagonal_payload",),
+                                grid=("aafc_grid_payload",)),
+    "diagonal_disturbance": CaseSet(("aafc_undisturbed", "aafc_frequency_20", "aafc_frequency_40"),
+                                    "aafc_ideal", (_AMP, _OM),
+                                    adaptive_rows=("aafc_diagonal_undisturbed",
+                                                   "aafc_diagonal_frequency_20",
+                                                   "aafc_diagonal_frequency_40"),
+                                    grid=_GRID_DISTURBANCE),
+    "diagonal_sensors": CaseSet(("aafc_sensors",), "aafc_ideal_sensors", (_ACC, _DEN),
+                                adaptive_rows=("aafc_diagonal_sensors",),
+                                grid=("aafc_grid_sensors",)),
 }
 #: the disturbance (and the mode) of a spec that does not sweep it (aafc_undisturbed:
 #: amplitude 0)
@@ -92,7 +105,12 @@ _FIXED_COLUMNS: dict[str, dict[str, Any]] = {"aafc_undisturbed": {_AMP: 0.0, _OM
                   "aafc_backoff_sensors": {"mode": "flrac_aafc"},
                   "aafc_grid_undisturbed": {_AMP: 0.0, _OM: 1.0},
                   "aafc_grid_frequency_20": {_AMP: 20.0}, "aafc_grid_frequency_40": {_AMP: 40.0},
-                  "aafc_grid_rac": {_AMP: 20.0}}
+                  "aafc_grid_rac": {_AMP: 20.0},
+                  "aafc_diagonal_payload": {"mode": "flrac_aafc"},
+                  "aafc_diagonal_undisturbed": {_AMP: 0.0, _OM: 1.0, "mode": "flrac_aafc"},
+                  "aafc_diagonal_frequency_20": {_AMP: 20.0, "mode": "flrac_aafc"},
+                  "aafc_diagonal_frequency_40": {_AMP: 40.0, "mode": "flrac_aafc"},
+                  "aafc_diagonal_sensors": {"mode": "flrac_aafc"}}
 
 
 def _read(sweeps: Path, names: Any) -> Any:

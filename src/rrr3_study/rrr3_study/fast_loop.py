@@ -8,7 +8,8 @@ run, so that no law exists twice:
                  sufficient test), closed_form joint_angle_terms, margin_terms (the stop check
                  when the sufficient test cannot decide)
     sensors      rrr3_sim.sensor_models.measure_kernel (SensorModel.measure)
-    controller   inertia_estimation.contraction_kernel (the online IN, InertiaEstimator.update),
+    controller   inertia_estimation.estimator_kernel (the online IN, contraction or diagonal;
+                 InertiaEstimator.update),
                  then rrr3_control.controllers.control_step: the step Controller.update runs
                  (pose estimate, the mode's law, AFC, clipped command) on the Controller's own
                  parameters and state (Controller.step_params, step_state)
@@ -25,8 +26,9 @@ may differ from the interpreted ones in the last bit. Whatever the driver does n
 ``run_fast`` return the reason (a string) instead of a ``FastRun``, and the caller runs the
 reference loop, which then gives the reference's result or raises the reference's exception: a
 controller fault (rejected sample, failed pose estimate, non-finite torque), a plant failure or
-singularity stop, an online IN estimator other than 'contraction', a plug-in law (a registry mode
-the compiled step does not serve; ``fast_unsupported`` names these two before a run).
+singularity stop, an online IN estimator other than 'contraction' and 'diagonal', a plug-in
+law (a registry mode the compiled step does not serve; ``fast_unsupported`` names these two
+before a run).
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from rrr3_control.controllers import STEP_OK, ControllerConfig, control_step
-from rrr3_control.inertia_estimation import contraction_kernel
+from rrr3_control.inertia_estimation import COMPILED_ESTIMATORS, estimator_kernel
 from rrr3_control.registry import check_mode
 from rrr3_model import closed_form as cf
 from rrr3_model.jit import njit
@@ -85,15 +87,15 @@ def _loop(n: int, plant: tuple[Any, ...], sensors: tuple[Any, ...], inputs: tupl
     velocity by difference, acceleration code, dt, accelerometer bias (3,), its noise (n, 3),
     torque noisy, torque noise (n, 3)); inputs: (setpoint pose, velocity, acceleration (n, 3),
     stray-burst mask (n,), its torque (3,)); controller: (control_step's mode, StepParams,
-    StepState, StepOutput, scratch, singularity threshold); estimator: the contraction tuner's
-    arrays (contraction_kernel); monitor: (window, state, max position and orientation errors,
+    StepState, StepOutput, scratch, singularity threshold); estimator: the compiled IN estimator's
+    arrays (estimator_kernel); monitor: (window, state, max position and orientation errors,
     samples needed, stop on divergence); rec: the recorded arrays (_REC3, then saturated, near
     singularity, margin)."""
     s0, thdd0, dist0, dist_stage, h, nsub, p_plant, limit_plant, stop_margin = plant
     sens_exact, quantum, vel_diff, acc_code, dt, bias, acc_noise, torque_noisy, eff_noise = sensors
     ref_pose, ref_vel, ref_acc, stray_mask, stray_tau = inputs
     mode, prm, st, out, work, sing_thr = controller
-    ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_prm = estimator
+    ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_js, ie_prm = estimator
     mon_window, mon_st, max_pos, max_phi, need, stop_on_divergence = monitor
     r_des, r_act, r_est, r_desv, r_actv, r_e, r_de, r_tau, r_app, r_dist, r_dest, r_in, \
         r_sat, r_near, r_margin = rec
@@ -140,9 +142,8 @@ def _loop(n: int, plant: tuple[Any, ...], sensors: tuple[Any, ...], inputs: tupl
         if not (_finite3_k(theta) and _finite3_k(theta_d) and _finite3_k(theta_dd)
                 and _finite3_k(q_meas)):
             return k, _FAULT, MONITOR_OK
-        contraction_kernel(q_meas, theta_dd, ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_prm)
-        for j in range(3):
-            inertia[j] = ie_st[8]
+        estimator_kernel(q_meas, theta_dd, ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_js, ie_prm,
+                         inertia)
         if control_step((theta, theta_d, theta_dd, q_meas), (ref_pose[k], ref_vel[k], ref_acc[k]),
                         inertia, mode, prm, st, out, work) != STEP_OK:
             return k, _FAULT, MONITOR_OK
@@ -190,13 +191,14 @@ def _loop(n: int, plant: tuple[Any, ...], sensors: tuple[Any, ...], inputs: tupl
 def fast_unsupported(mode: str, cfg: ControllerConfig) -> str:
     """Why the compiled driver does not cover this configuration, '' when it does. It covers
     every built-in mode, outer loop and AFC form (they are control_step's) and the 'contraction'
-    online IN estimator (which runs in every mode; its back-off, aafc_backoff < 1, is part of
-    contraction_kernel, so it is covered too); a plug-in law (a registry mode without a compiled
+    and 'diagonal' online IN estimators (estimator_kernel, which runs in every mode; the back-off,
+    aafc_backoff < 1, is part of contraction_kernel, so it is covered too); a plug-in law (a registry mode without a compiled
     step) is not covered."""
     if check_mode(mode).compiled is None:
         return f"mode {mode!r} is a plug-in law (compiled: the built-in modes only)"
-    if cfg.aafc_estimator != "contraction":
-        return f"aafc_estimator {cfg.aafc_estimator!r} (compiled: 'contraction' only)"
+    if cfg.aafc_estimator not in COMPILED_ESTIMATORS:
+        return (f"aafc_estimator {cfg.aafc_estimator!r} "
+                f"(compiled: {', '.join(COMPILED_ESTIMATORS)})")
     return ""
 
 
@@ -282,7 +284,7 @@ def run_fast(parts: LoopParts, stray: Any, stop_on_divergence: bool) -> FastRun 
          np.ascontiguousarray(ref.acceleration), stray_mask, stray_tau),
         (ctl.step_mode, ctl.step_params, ctl.step_state, ctl.step_output, ctl.step_scratch,
          cfg.singularity_threshold),
-        (ie._c_prev_q, ie._c_hist, ie._c_prev_y, ie._cst, ie._cprm),
+        (ie._c_prev_q, ie._c_hist, ie._c_prev_y, ie._cst, ie._js, ie._cprm),
         (monitor._window, monitor._st, criterion.max_position_error_m,
          criterion.max_orientation_error_rad, monitor._need, stop_on_divergence),
         (*(rec[k] for k in _REC3), saturated, near, margin),

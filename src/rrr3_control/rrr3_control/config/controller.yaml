@@ -173,8 +173,8 @@ aafc_estimator:
   type: string
   default: contraction
   unit: '-'
-  description: 'online IN estimator [-] (contraction: measured TDE contraction; rls: least squares with forgetting; gradient: NLMS; schedule, climb: references that measure nothing, aafc_schedule_*)'
-  choices: [climb, contraction, gradient, rls, schedule]
+  description: 'online IN estimator [-] (contraction: measured TDE contraction, IN = c I; diagonal: the same per joint, IN diagonal; rls: least squares with forgetting; gradient: NLMS; schedule, climb: references that measure nothing, aafc_schedule_*)'
+  choices: [climb, contraction, diagonal, gradient, rls, schedule]
 
 aafc_forgetting:
   type: double
@@ -370,4 +370,16 @@ aafc_schedule_inertia:
   unit: kg m^2
   description: 'aafc_estimator schedule: the IN after aafc_schedule_steps samples; climb: where the climb stops [kg m^2]'
   lo: 1.0e-06
+  hi: 100.0
+
+# aafc_estimator: diagonal (off by default): the contraction tuner per joint, IN = diag(d_i), each
+# d_i from its joint's own measured contraction; the per-joint factors of a stair's correction
+# differ by at most aafc_shape_spread gamma, which must be < 1 / aafc_contraction_margin: then
+# the corrected loop contracts with its fastest mode at most 2 kappa gamma < 2 (docs/adaptive-afc.md).
+aafc_shape_spread:
+  type: double
+  default: 1.05
+  unit: '-'
+  description: 'aafc_estimator diagonal: largest ratio between the joints'' correction factors in a stair [-] (1: all alike; < 1 / aafc_contraction_margin)'
+  lo: 1.0
   hi: 100.0
