@@ -1,7 +1,8 @@
 """The compiled closed loop (rrr3_study.fast_loop, ``run_closed_loop(engine="fast")``) equals
 the reference loop (the controller, plant, sensor and monitor classes step by step) to 1e-12 in
 every mode, with and without the harmonic disturbance, with exact and with modelled sensors, with
-min_max inference; a stray burst, a divergence stop, the contraction tuner's back-off and the runs
+min_max inference; a stray burst, a divergence stop, the contraction tuner's back-off, the diagonal
+tuner and the runs
 the driver does not cover give the reference's result or exception (and the metrics say the
 reference ran, and why); the sweep's fast rows equal its reference rows.
 
@@ -141,6 +142,21 @@ def test_contraction_back_off_is_the_references():
                                         controller_overrides=PLAIN), engine="fast")
     assert off[0].inertia_estimate is not None and fast[0].inertia_estimate is not None
     assert np.abs(off[0].inertia_estimate - fast[0].inertia_estimate).max() > 0.05
+
+
+@pytest.mark.parametrize("acc", ["exact", "finite_difference"])
+def test_diagonal_tuner_is_the_references(acc):
+    """The diagonal tuner (aafc_estimator: diagonal) is estimator_kernel's: the compiled loop runs
+    it (no fallback), equal to the reference, with a per-joint IN that is not c I."""
+    sc = make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.6,
+                       controller_overrides={"aafc_estimator": "diagonal",
+                                             "afc_inertia": [0.1, 0.2, 0.3]},
+                       sensor_overrides=SENSORS[acc])
+    ref, fast = run_closed_loop(sc, engine="reference"), run_closed_loop(sc, engine="fast")
+    _assert_equal_runs(ref, fast)
+    assert fast[0].engine == "fast" and fast[1]["engine_fallback"] == ""
+    est = fast[0].inertia_estimate
+    assert est is not None and np.ptp(est[-1]) > 1e-3
 
 
 def test_runs_the_driver_does_not_cover_are_the_references():

@@ -324,7 +324,8 @@ def diagonal_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.n
     over the stair, or its pooled one as in ``contraction_kernel``, per joint). If no joint
     measured an alternating mode (all rho_i <= 0), every d_i grows by the first growth
     (start_step_factor) until a mode has been measured, by tracking_factor after. Otherwise
-    f_i = min(2 kappa / (1 + rho_i), grow) for rho_i > 0 and grow for the others, then every
+    f_i = min(2 kappa / (1 + rho_i), grow) for the joints with rho_i > 0, f_i = the smallest of
+    those for the others (a joint whose mode is not seen does not grow apart), then every
     f_i <= gamma min_j f_j: the factors differ by at most gamma < 1 / kappa, so after the
     correction the fastest mode contracts with mu <= 2 kappa gamma < 2 (docs/adaptive-afc.md,
     the diagonal case). d_i = clip(f_i d_i, inertia_min, inertia_max)."""
@@ -382,20 +383,22 @@ def diagonal_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.n
     grow = prm[2] if st[_MEASURED] != 0.0 else prm[1]
     f = np.empty(3)
     mode = rho[0] > 0.0 or rho[1] > 0.0 or rho[2] > 0.0
-    for i in range(3):
-        if mode:
-            f[i] = min(2.0 * prm[3] / (1.0 + rho[i]), grow) if rho[i] > 0.0 else grow
-        elif st[_MEASURED] == 0.0:
-            f[i] = prm[11]
-        else:
-            f[i] = grow
     if mode:
-        # the factors' spread: at most gamma between joints (the diagonal case's bound)
-        f_min = min(f[0], min(f[1], f[2]))
+        # the joints that measured an alternating mode: their own correction; the others follow
+        # the smallest of those (a joint whose mode is not seen does not grow apart); then the
+        # spread: at most gamma between the joints' factors (the diagonal case's bound)
+        f_min = math.inf
         for i in range(3):
-            f[i] = min(f[i], prm[13] * f_min)
+            if rho[i] > 0.0:
+                f[i] = min(2.0 * prm[3] / (1.0 + rho[i]), grow)
+                f_min = min(f_min, f[i])
+        for i in range(3):
+            f[i] = min(f[i], prm[13] * f_min) if rho[i] > 0.0 else f_min
         st[_MEASURED] = 1.0
         st[_CUTS] += 1.0
+    else:
+        for i in range(3):
+            f[i] = prm[11] if st[_MEASURED] == 0.0 else grow
     changed = False
     for i in range(3):
         d = min(max(js[i, _J_C] * f[i], prm[4]), prm[5])

@@ -10,8 +10,12 @@ import pytest
 from rrr3_control.controllers import load_controller_config
 from rrr3_control.errors import ControlConfigError
 from rrr3_control.inertia_estimation import (
+    CONTRACTION_STATE_SIZE,
+    JOINT_STATE_SIZE,
     InertiaEstimator,
     contraction_settings,
+    diagonal_kernel,
+    estimator_kernel,
     convergence_time,
     project_inertia,
 )
@@ -493,3 +497,97 @@ def test_climb_without_a_target_is_the_contraction_tuner_that_never_sees_a_mode(
     assert np.array_equal(a, b)
     assert a[0, 0] == max(float(np.mean(initial)), 0.05) and a[-1, 0] == 5.0  # clamped both ends
     assert climb.updates == tuner.updates > 3
+
+
+# -- the diagonal tuner ------------------------------------------------------------------------
+
+
+def _tde_loop_diag(est, mass, steps, rng, h_amp=0.0):
+    """_tde_loop with the whole IN (3,) recorded per step."""
+    q = np.zeros(3)
+    ds, taus = [], []
+    for k in range(steps):
+        h = h_amp * np.array([np.sin(50 * k * DT), 0.3, -0.2])
+        a = np.linalg.solve(mass, q - h)
+        d = est.update(q, a)
+        tau = q - d * a
+        ds.append(d)
+        taus.append(np.linalg.norm(tau))
+        q = tau + (1e-3 * rng.normal(size=3) if k == 0 else 0.0)
+    return np.array(ds), np.array(taus)
+
+
+DIAGONAL_MASSES = (np.diag([0.45, 1.1, 1.5]), np.diag([1.2, 0.5, 0.7]))
+
+
+@pytest.mark.parametrize("start", [(0.05, 0.05, 0.05), (1.0, 1.0, 1.0), (0.05, 0.3, 2.0)])
+@pytest.mark.parametrize("mass", DIAGONAL_MASSES)
+def test_diagonal_tuner_finds_each_joints_inertia(start, mass):
+    """On the linear TDE loop with a known diagonal M (the joints' modes apart), excited once, the
+    diagonal tuner ends at 2 kappa M_ii per joint (3 %), from below, from above the bound and from
+    a start of another shape; the IN stays within [inertia_min, inertia_max], the kick never grows,
+    and the IN is above the bound 2 M_ii only in the first stairs (< 5 % of the steps)."""
+    p = _params(estimator="diagonal", initial_inertia=start)
+    est = InertiaEstimator(p, DT)
+    ds, taus = _tde_loop_diag(est, mass, 2000, np.random.default_rng(1))
+    np.testing.assert_allclose(ds[-1], 2 * 0.9 * np.diag(mass), rtol=0.03)
+    assert (ds >= p.inertia_min).all() and (ds <= p.inertia_max).all()
+    assert taus.max() < 0.05
+    assert (ds > 2 * np.diag(mass)).any(axis=1).mean() < 0.05
+    assert est.measured and np.isfinite(est.joint_alternation).all()
+
+
+def test_diagonal_tuner_corrections_keep_the_spread():
+    """On the coupled M of the path (M_TRUE), under a smooth disturbance, each stair's per-joint
+    factors differ by at most shape_spread when a mode is measured; the loop stays bounded and the
+    IN inside the region: max eig(IN M^-1) < 2 after the first stairs."""
+    p = _params(estimator="diagonal", initial_inertia=(0.05,) * 3, shape_spread=1.05)
+    est = InertiaEstimator(p, DT)
+    ds, taus = _tde_loop_diag(est, M_TRUE, 1500, np.random.default_rng(2), h_amp=1.0)
+    ratios = ds[1:] / ds[:-1]
+    moved = np.abs(ratios - 1.0).max(axis=1) > 0
+    spread = ratios[moved].max(axis=1) / ratios[moved].min(axis=1)
+    assert spread.max() <= 1.05 * (1 + 1e-12)  # growth stairs: one factor for all joints
+    assert spread.max() > 1.0 + 1e-6  # the joints' corrections did differ
+    mu = np.array([np.linalg.eigvals(np.diag(d) @ np.linalg.inv(M_TRUE)).real.max()
+                   for d in ds[200:]])
+    assert mu.max() < 2.0
+    assert np.isfinite(taus).all() and taus[100:].max() < 1.5
+
+
+def test_diagonal_kernel_compiled_equals_interpreted():
+    """estimator_kernel (compiled, as the fast loop runs it) and the class's interpreted
+    diagonal_kernel give the same IN and state, sample by sample, on a random record."""
+    p = _params(estimator="diagonal", initial_inertia=(0.1, 0.2, 0.3))
+    est = InertiaEstimator(p, DT)
+    prm = contraction_settings(p)
+    assert prm[12] == 1.0
+    st = np.zeros(CONTRACTION_STATE_SIZE)
+    st[1] = 1.0  # parity
+    st[12] = np.inf  # cap
+    js = np.zeros((3, JOINT_STATE_SIZE))
+    js[:, 2] = (0.1, 0.2, 0.3)
+    js[:, 3] = np.nan
+    prev_q, hist, prev_y, inertia = np.zeros(3), np.zeros((2, 3)), np.zeros(3), np.empty(3)
+    rng = np.random.default_rng(5)
+    q = np.cumsum(rng.normal(size=(600, 3)), axis=0)
+    q[::7] *= -1.0  # alternating content
+    a = rng.normal(size=(600, 3))
+    for k in range(600):
+        want = est.update(q[k], a[k])
+        assert estimator_kernel(q[k], a[k], prev_q, hist, prev_y, st, js, prm, inertia)
+        np.testing.assert_array_equal(inertia, want)
+    assert est.updates > 10 and np.ptp(inertia) > 0
+    assert diagonal_kernel(np.full(3, np.nan), a[0], prev_q, hist, prev_y, st, js, prm) is False
+
+
+def test_diagonal_tuner_bad_parameters_are_refused():
+    """shape_spread below 1, or at or above 1 / kappa (the corrected loop could end past the
+    bound), is refused; the contraction tuner does not depend on it."""
+    with pytest.raises(ControlConfigError, match="shape_spread"):
+        _params(estimator="diagonal", shape_spread=0.99)
+    with pytest.raises(ControlConfigError, match="1 / kappa"):
+        _params(estimator="diagonal", shape_spread=1.12, contraction_margin=0.9)
+    _params(estimator="contraction", shape_spread=1.12, contraction_margin=0.9)
+    cfg = load_controller_config()
+    assert cfg.aafc_estimator == "contraction" and cfg.aafc_shape_spread == 1.05
