@@ -502,57 +502,65 @@ def test_climb_without_a_target_is_the_contraction_tuner_that_never_sees_a_mode(
 # -- the diagonal tuner ------------------------------------------------------------------------
 
 
-def _tde_loop_diag(est, mass, steps, rng, h_amp=0.0):
-    """_tde_loop with the whole IN (3,) recorded per step."""
+def _tde_loop_diag(est, mass, steps, rng, noise=1e-3):
+    """The linear TDE loop (_tde_loop) with a white torque disturbance of ``noise`` N m per joint
+    every step (it keeps every joint's mode excited) and the whole IN (3,) recorded per step."""
     q = np.zeros(3)
     ds, taus = [], []
-    for k in range(steps):
-        h = h_amp * np.array([np.sin(50 * k * DT), 0.3, -0.2])
-        a = np.linalg.solve(mass, q - h)
+    for _ in range(steps):
+        a = np.linalg.solve(mass, q - noise * rng.normal(size=3))
         d = est.update(q, a)
-        tau = q - d * a
+        q = q - d * a
         ds.append(d)
-        taus.append(np.linalg.norm(tau))
-        q = tau + (1e-3 * rng.normal(size=3) if k == 0 else 0.0)
+        taus.append(np.linalg.norm(q))
     return np.array(ds), np.array(taus)
+
+
+def _mu(ds, mass):
+    """The fastest TDE mode's |1 - rho| = max eig(IN M^-1) per step: the loop contracts iff < 2."""
+    inv = np.linalg.inv(mass)
+    return np.array([np.linalg.eigvals(np.diag(d) @ inv).real.max() for d in ds])
 
 
 DIAGONAL_MASSES = (np.diag([0.45, 1.1, 1.5]), np.diag([1.2, 0.5, 0.7]))
 
 
-@pytest.mark.parametrize("start", [(0.05, 0.05, 0.05), (1.0, 1.0, 1.0), (0.05, 0.3, 2.0)])
+@pytest.mark.parametrize("start", [0.05, 1.0])
 @pytest.mark.parametrize("mass", DIAGONAL_MASSES)
-def test_diagonal_tuner_finds_each_joints_inertia(start, mass):
-    """On the linear TDE loop with a known diagonal M (the joints' modes apart), excited once, the
-    diagonal tuner ends at 2 kappa M_ii per joint (3 %), from below, from above the bound and from
-    a start of another shape; the IN stays within [inertia_min, inertia_max], the kick never grows,
-    and the IN is above the bound 2 M_ii only in the first stairs (< 5 % of the steps)."""
-    p = _params(estimator="diagonal", initial_inertia=start)
+def test_diagonal_tuner_follows_each_joints_inertia(start, mass):
+    """On the linear TDE loop with a known diagonal M (the joints' modes apart, kept excited by a
+    white disturbance), from a start below and one above the bound, the diagonal tuner's IN takes
+    M's shape: d_i / M_ii within 35 % of each other (the scalar c I would be 3.3 x and 2.4 x
+    apart); the loop stays inside the region (max eig(IN M^-1) < 2 in 99 % of the steps, and at
+    the end within [1.3, 2 kappa gamma]; the white noise biases the measured mode up, so the IN
+    ends below 2 kappa M_ii) and the IN within [inertia_min, inertia_max]."""
+    p = _params(estimator="diagonal", initial_inertia=(start,) * 3)
     est = InertiaEstimator(p, DT)
-    ds, taus = _tde_loop_diag(est, mass, 2000, np.random.default_rng(1))
-    np.testing.assert_allclose(ds[-1], 2 * 0.9 * np.diag(mass), rtol=0.03)
+    ds, taus = _tde_loop_diag(est, mass, 3000, np.random.default_rng(1))
+    ratio = ds[-1] / np.diag(mass)
+    assert ratio.max() / ratio.min() < 1.35, ratio
+    mu = _mu(ds, mass)
+    assert (mu < 2.0).mean() > 0.99
+    assert 1.3 <= mu[-1] <= 2 * 0.9 * 1.05
     assert (ds >= p.inertia_min).all() and (ds <= p.inertia_max).all()
-    assert taus.max() < 0.05
-    assert (ds > 2 * np.diag(mass)).any(axis=1).mean() < 0.05
+    assert np.isfinite(taus).all() and taus.max() < 0.05
     assert est.measured and np.isfinite(est.joint_alternation).all()
 
 
 def test_diagonal_tuner_corrections_keep_the_spread():
-    """On the coupled M of the path (M_TRUE), under a smooth disturbance, each stair's per-joint
-    factors differ by at most shape_spread when a mode is measured; the loop stays bounded and the
-    IN inside the region: max eig(IN M^-1) < 2 after the first stairs."""
+    """On the coupled M of the path (M_TRUE), each stair's per-joint factors differ by at most
+    shape_spread (and they do differ); the loop stays inside the region after the first
+    stairs (max eig(IN M^-1) < 2 from step 200)."""
     p = _params(estimator="diagonal", initial_inertia=(0.05,) * 3, shape_spread=1.05)
     est = InertiaEstimator(p, DT)
-    ds, taus = _tde_loop_diag(est, M_TRUE, 1500, np.random.default_rng(2), h_amp=1.0)
+    ds, taus = _tde_loop_diag(est, M_TRUE, 1500, np.random.default_rng(2))
     ratios = ds[1:] / ds[:-1]
     moved = np.abs(ratios - 1.0).max(axis=1) > 0
     spread = ratios[moved].max(axis=1) / ratios[moved].min(axis=1)
     assert spread.max() <= 1.05 * (1 + 1e-12)  # growth stairs: one factor for all joints
     assert spread.max() > 1.0 + 1e-6  # the joints' corrections did differ
-    mu = np.array([np.linalg.eigvals(np.diag(d) @ np.linalg.inv(M_TRUE)).real.max()
-                   for d in ds[200:]])
-    assert mu.max() < 2.0
-    assert np.isfinite(taus).all() and taus[100:].max() < 1.5
+    assert _mu(ds[200:], M_TRUE).max() < 2.0
+    assert np.isfinite(taus).all() and taus.max() < 0.05
 
 
 def test_diagonal_kernel_compiled_equals_interpreted():

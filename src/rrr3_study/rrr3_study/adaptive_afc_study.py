@@ -18,6 +18,7 @@ sweeps are not all there is left out (said on stdout). Pure (no rclpy).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -29,7 +30,8 @@ from .errors import StudyError
 
 __all__ = ["WITHIN", "FIXED_GRID", "AFTER", "CaseSet", "CASE_SETS", "case_rows", "case_summary",
            "meets_criterion", "worst_cases", "markdown_table", "criterion_table",
-           "inertia_path_figure", "main"]
+           "inertia_path_figure", "diagonal_path_figure", "paper_case_rows",
+           "paper_case_table", "PAPER_CASES", "main"]
 
 #: the study's criterion: the adaptive run's RMS after the start transient (AFTER) at most
 #: WITHIN x that of the case's best fixed IN, from every start, and no adaptive run diverged
@@ -419,6 +421,140 @@ def inertia_path_figure(out: Path, starts: Sequence[float] = (0.05, 0.1, 0.4, 1.
     return path
 
 
+#: the paper case's four runs of the diagonal tuner's comparison: (label, payload [kg], the
+#: acceleration sensor); harmonic 20 sin 50t on joint 1, 5 s
+PAPER_CASES: tuple[tuple[str, float, str], ...] = (
+    ("nominal, exact", 0.0, "exact"), ("nominal, finite difference", 0.0, "finite_difference"),
+    ("+100 % payload, exact", 8.0, "exact"),
+    ("+100 % payload, finite difference", 8.0, "finite_difference"))
+#: the fixed INs of the paper-case comparison: the fine grid and 0.7
+PAPER_FIXED: tuple[float, ...] = FIXED_GRID + (0.7,)
+#: the starting INs of the adaptive runs (the specs')
+STARTS: tuple[float, ...] = (0.05, 0.1, 0.6, 0.7, 1.0)
+
+
+def _paper_scenario(payload: float, acceleration: str, mode: str,
+                    controller: dict[str, Any]) -> dict[str, Any]:
+    """The scenario keys of a paper-case run (harmonic, payload in the plant only)."""
+    return dict(mode=mode, disturbance="harmonic", controller_overrides=controller,
+                plant_robot_overrides={"payload_mass": payload,
+                                       "payload_inertia": payload / 8.0 * 0.0817},
+                sensor_overrides={"acceleration": acceleration})
+
+
+def paper_case_rows() -> Any:
+    """The paper case's comparison (PAPER_CASES, the fast engine): per case the model-based ideal,
+    the fixed INs PAPER_FIXED, and the scalar and the diagonal tuner from every start; one row
+    per run (case, kind, IN or start, RMS after 0.5 s and over the run [m], diverged, the
+    median IN per joint over the last 0.5 s)."""
+    import pandas as pd
+
+    from .closed_loop import run_closed_loop
+
+    rows = []
+    for label, payload, acc in PAPER_CASES:
+        runs: list[tuple[str, float, str, dict[str, Any]]] = [
+            ("ideal", math.nan, "flrac_afc", {"afc_combination": "model_based"})]
+        runs += [("fixed", c, "flrac_afc", {"afc_inertia": c}) for c in PAPER_FIXED]
+        runs += [(est, c, "flrac_aafc", {"afc_inertia": c, "aafc_estimator": est})
+                 for est in ("contraction", "diagonal") for c in STARTS]
+        for kind, c, mode, ctl in runs:
+            tr, m = run_closed_loop(_paper_scenario(payload, acc, mode, ctl))
+            final = (np.median(tr.inertia_estimate[tr.t >= tr.t[-1] - 0.5], axis=0)
+                     if tr.inertia_estimate is not None and kind != "fixed"
+                     and kind != "ideal" else np.full(3, math.nan))
+            rows.append(dict(case=label, kind=kind, inertia=c, after=m[AFTER], whole=m[_WHOLE],
+                             diverged=bool(m["diverged"]), final_1=final[0], final_2=final[1],
+                             final_3=final[2]))
+    return pd.DataFrame(rows)
+
+
+def paper_case_table(rows: Any) -> str:
+    """The markdown table of ``paper_case_rows``: per case the ideal, the best fixed IN (after
+    0.5 s), the scalar and the diagonal tuner (median and worst start after 0.5 s, the median
+    start's final IN per joint) and the ratios to the ideal."""
+    head = ("| case | model-based ideal [mm] | best fixed IN (c) [mm] | scalar tuner: median / "
+            "worst start [mm] | diagonal tuner: median / worst start [mm] | diagonal final IN "
+            "(median start) [kg m^2] | diagonal / ideal: median / worst | diverged |\n"
+            "|---|---|---|---|---|---|---|---|\n")
+    out = []
+    for label, _, _ in PAPER_CASES:
+        r = rows[rows.case == label]
+        ideal = float(r[r.kind == "ideal"].after.iloc[0])
+        fixed = r[(r.kind == "fixed") & ~r.diverged]
+        best = fixed.loc[fixed.after.idxmin()]
+        cells = []
+        for kind in ("contraction", "diagonal"):
+            a = r[r.kind == kind].sort_values("after")
+            cells.append((float(a.after.median()), float(a.after.max()), a))
+        (sm, sw, _), (dm, dw, d) = cells
+        mid = d.iloc[len(d) // 2]
+        fin = ", ".join(f"{mid[f'final_{j}']:.2f}" for j in (1, 2, 3))
+        div = int(r[r.kind.isin(("contraction", "diagonal"))].diverged.sum())
+        out.append(f"| {label} | {1e3 * ideal:.4f} | {1e3 * best.after:.4f} ({best.inertia:g}) "
+                   f"| {1e3 * sm:.4f} / {1e3 * sw:.4f} | {1e3 * dm:.4f} / {1e3 * dw:.4f} "
+                   f"| {fin} | {dm / ideal:.2f} / {dw / ideal:.2f} | {div} |")
+    return head + "\n".join(out)
+
+
+def diagonal_path_figure(out: Path, starts: Sequence[float] = (0.1, 0.6)) -> Path:
+    """inertia_diagonal.png: the diagonal tuner's IN per joint over time (the paper case, from
+    ``starts``) against M's diagonal M_ii along the path, with the scalar tuner's c and the
+    scalar bound 2 lambda_min(M)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from rrr3_model.model import Rrr3Model
+
+    from .closed_loop import run_closed_loop
+    from .scenario import resolve
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 7.5), sharex=True)
+    colors = ("C0", "C1", "C2", "C3")
+    diag: np.ndarray | None = None
+    lam = np.zeros(0)
+    t_m = np.zeros(0)
+    for n, s in enumerate(starts):
+        sc = resolve(_paper_scenario(0.0, "exact", "flrac_aafc",
+                                     {"afc_inertia": s, "aafc_estimator": "diagonal"}))
+        tr, _ = run_closed_loop(sc)
+        scalar, _ = run_closed_loop(_paper_scenario(0.0, "exact", "flrac_aafc",
+                                                    {"afc_inertia": s}))
+        est, est_c = tr.inertia_estimate, scalar.inertia_estimate
+        assert est is not None and est_c is not None, "an adaptive mode records its IN"
+        for j, ax in enumerate(axes):
+            ax.plot(tr.t, est[:, j], color=colors[n], lw=0.9, label=f"diagonal tuner, start {s:g}")
+            ax.plot(scalar.t, est_c[:, 0], color=colors[n], lw=0.7, ls=":",
+                    label=f"scalar tuner c, start {s:g}")
+        if diag is None:
+            model = Rrr3Model(sc.plant_robot)
+            idx = np.arange(0, len(tr.t), 10)
+            masses = [model.joint_space_dynamics(tr.actual_pose[k], tr.actual_velocity[k])[0]
+                      for k in idx]
+            diag = np.array([np.diag(m) for m in masses])
+            lam = np.array([np.linalg.eigvalsh(m)[0] for m in masses])
+            t_m = tr.t[idx]
+    assert diag is not None, "no starting IN"
+    for j, ax in enumerate(axes):
+        ax.plot(t_m, diag[:, j], "k-", lw=1.3, label=f"M_{j + 1}{j + 1} along the path")
+        ax.plot(t_m, 2 * lam, "r--", lw=1.0, label="2 lambda_min(M): bound of c I")
+        ax.set_ylabel(f"joint {j + 1} [kg m^2]")
+        ax.set_ylim(0, 1.2)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7, loc="lower right", ncol=2)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle("IN per joint (20 sin 50t, nominal, exact sensors) against M's diagonal",
+                 fontsize=10)
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "inertia_diagonal.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def main(argv: Sequence[str] = ()) -> int:
     """The command line of the module docstring: the tables on stdout (and --table), the
     criterion per case set and its worst cases, the figures (--no-figures: none)."""
@@ -427,7 +563,15 @@ def main(argv: Sequence[str] = ()) -> int:
     ap.add_argument("figures", type=Path)
     ap.add_argument("--table", type=Path, default=None)
     ap.add_argument("--no-figures", action="store_true")
+    ap.add_argument("--paper-case", action="store_true",
+                    help="only the paper case's comparison of the diagonal tuner (its own runs; "
+                         "the sweeps folder is not read) and its figure")
     args = ap.parse_args(list(argv))
+    if args.paper_case:
+        print(paper_case_table(paper_case_rows()))
+        if not args.no_figures:
+            print(f"figure {diagonal_path_figure(args.figures)}")
+        return 0
     summaries = {}
     tables = {}
     for name, cs in CASE_SETS.items():

@@ -134,7 +134,8 @@ def test_back_off_case_sets_take_fixed_runs_from_the_plain_sweep(tmp_path):
 def test_case_sets_match_the_shipped_specs(name):
     """Every case key is swept by every spec of the set or fixed by its base (_FIXED_COLUMNS, equal
     to the spec's base); fixed and adaptive runs share the starting INs; the back-off sets run the
-    adaptive mode with aafc_backoff < 1 and the ideal sweeps hold every case's keys."""
+    adaptive mode with aafc_backoff < 1, the diagonal sets with aafc_estimator diagonal (one of
+    the two), and the ideal sweeps hold every case's keys."""
     cs = st.CASE_SETS[name]
     ins = []
     for spec_name in cs.rows + (cs.adaptive_rows or ()) + cs.grid:
@@ -151,7 +152,9 @@ def test_case_sets_match_the_shipped_specs(name):
         modes = spec.grid.get("mode", [spec.base.get("mode")])
         if spec_name in (cs.adaptive_rows or ()):
             assert modes == [cs.adaptive_mode]
-            assert spec.base["controller_overrides"]["aafc_backoff"] < 1.0
+            over = spec.base["controller_overrides"]
+            assert (over.get("aafc_backoff", 1.0) < 1.0) != (
+                over.get("aafc_estimator") == "diagonal"), spec_name
         elif spec_name in cs.grid:
             assert modes == [cs.fixed_mode]
             continue  # the fine grid's other INs (test below)
@@ -245,3 +248,27 @@ def test_case_rows_join_the_grid_and_keep_a_run_once(tmp_path):
         df.to_parquet(tmp_path / name / "sweep.parquet")
     rows = st.case_rows(tmp_path, st.CaseSet(("s",), None, (_OM,), grid=("g",)))
     assert sorted(rows["run_id"]) == ["r01", "r03", "r06"]
+
+
+def test_paper_case_table_from_synthetic_rows():
+    """paper_case_table: per case the ideal, the best fixed IN after 0.5 s among the runs that did
+    not diverge, both tuners' median and worst start and the diagonal's ratio to the ideal."""
+    rows = []
+    for label, _, _ in st.PAPER_CASES:
+        rows.append(dict(case=label, kind="ideal", inertia=np.nan, after=0.02e-3, whole=0.02e-3,
+                         diverged=False, final_1=np.nan, final_2=np.nan, final_3=np.nan))
+        for c, v, div in ((0.6, 0.05e-3, False), (0.65, 0.048e-3, False), (0.7, 1e-6, True)):
+            rows.append(dict(case=label, kind="fixed", inertia=c, after=v, whole=v, diverged=div,
+                             final_1=np.nan, final_2=np.nan, final_3=np.nan))
+        for kind, base in (("contraction", 0.05e-3), ("diagonal", 0.06e-3)):
+            for n, c in enumerate(st.STARTS):
+                v = base * (1 + 0.1 * n)
+                rows.append(dict(case=label, kind=kind, inertia=c, after=v, whole=v,
+                                 diverged=False, final_1=0.5 + n, final_2=0.6, final_3=0.7))
+    table = st.paper_case_table(pd.DataFrame(rows))
+    lines = table.splitlines()
+    assert len(lines) == 2 + len(st.PAPER_CASES)
+    cells = [c.strip() for c in lines[2].split("|")[1:-1]]
+    assert cells[1] == "0.0200" and cells[2] == "0.0480 (0.65)"
+    assert cells[3] == "0.0600 / 0.0700" and cells[4] == "0.0720 / 0.0840"
+    assert cells[5] == "2.50, 0.60, 0.70" and cells[6] == "3.60 / 4.20" and cells[7] == "0"
