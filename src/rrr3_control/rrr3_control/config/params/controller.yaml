@@ -56,6 +56,7 @@ controller:
     aafc_start_step_factor: 2.0
     aafc_schedule_steps: 0
     aafc_schedule_inertia: 0.6
+    aafc_shape_spread: 1.05
     setpoint_timeout: 0.5
     status_decimation: 1
     setpoint_capacity: 100000
