@@ -14,9 +14,9 @@ from rrr3_control.inertia_estimation import (
     JOINT_STATE_SIZE,
     InertiaEstimator,
     contraction_settings,
+    convergence_time,
     diagonal_kernel,
     estimator_kernel,
-    convergence_time,
     project_inertia,
 )
 

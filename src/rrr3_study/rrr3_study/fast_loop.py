@@ -192,8 +192,8 @@ def fast_unsupported(mode: str, cfg: ControllerConfig) -> str:
     """Why the compiled driver does not cover this configuration, '' when it does. It covers
     every built-in mode, outer loop and AFC form (they are control_step's) and the 'contraction'
     and 'diagonal' online IN estimators (estimator_kernel, which runs in every mode; the back-off,
-    aafc_backoff < 1, is part of contraction_kernel, so it is covered too); a plug-in law (a registry mode without a compiled
-    step) is not covered."""
+    aafc_backoff < 1, is part of contraction_kernel, so it is covered too); a plug-in law (a
+    registry mode without a compiled step) is not covered."""
     if check_mode(mode).compiled is None:
         return f"mode {mode!r} is a plug-in law (compiled: the built-in modes only)"
     if cfg.aafc_estimator not in COMPILED_ESTIMATORS:
