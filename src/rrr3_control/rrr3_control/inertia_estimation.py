@@ -374,7 +374,9 @@ def diagonal_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.n
             if js[i, _J_SYY] > 1e-300 and r > 0.0:
                 js[i, _J_POOL_A] = prm[9] * js[i, _J_POOL_A] + (js[i, _J_SXY] + js[i, _J_SYY])
                 js[i, _J_POOL_B] = prm[9] * js[i, _J_POOL_B] + js[i, _J_C] * js[i, _J_SYY]
-            if js[i, _J_POOL_B] > 1e-300:
+            if js[i, _J_POOL_B] > 1e-300 and r > 0.0:
+                # applied only when the joint's own stair saw an alternating mode: one early
+                # misreading in a joint's pool cannot hold all three joints
                 pooled = js[i, _J_C] * js[i, _J_POOL_A] / js[i, _J_POOL_B] - 1.0
                 if not (r > 1.0 and loud and pooled < r):
                     r = pooled
