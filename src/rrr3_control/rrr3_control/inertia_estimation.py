@@ -33,9 +33,10 @@ e_(k+1) = (I - IN M^-1) e_k: the eigenvalues are 1 - c / lambda_i(M), so the loo
               (backoff < 1): after a growing mode at c, c <= cap = backoff c, the cap released by
               backoff_release per stair; it only lowers c.
     diagonal  the measured-contraction tuner per joint: IN = diag(d_1, d_2, d_3), the stairs
-              shared, each d_i set from joint i's own y_i (its own rho_i, pooled per joint) as c
-              above, the three factors of a stair kept within shape_spread gamma < 1 / kappa of
-              each other (``diagonal_kernel``; docs/adaptive-afc.md, the diagonal case).
+              shared, each d_i set from joint i's own y_i (its own rho_i, pooled per joint on the
+              stairs where it is > 0) as c above, the three factors of a stair kept within
+              shape_spread gamma < 1 / kappa of each other (``diagonal_kernel``;
+              docs/adaptive-afc.md, the diagonal case).
     rls       recursive least squares with forgetting lam on the increments dQ_k = M dA_k + dh_k
               (dA_k = a_k - a_(k-1), h = C theta' + G - tau_dist):
                   g = P dA / (lam + dA' P dA);  W += (dQ - W dA) g';  P = (P - g dA' P) / lam,
@@ -321,8 +322,8 @@ def diagonal_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.n
 
     The stairs are common to the three joints (first stairs, stair_samples, a stair ends at once
     when any joint's mode grows). At a stair's end each joint has its rho_i (its own lag-1 ratio
-    over the stair, or its pooled one as in ``contraction_kernel``, per joint). If no joint
-    measured an alternating mode (all rho_i <= 0), every d_i grows by the first growth
+    over the stair; when that is > 0, its pooled one as in ``contraction_kernel``, per joint). If
+    no joint measured an alternating mode (all rho_i <= 0), every d_i grows by the first growth
     (start_step_factor) until a mode has been measured, by tracking_factor after. Otherwise
     f_i = min(2 kappa / (1 + rho_i), grow) for the joints with rho_i > 0, f_i = the smallest of
     those for the others (a joint whose mode is not seen does not grow apart), then every
