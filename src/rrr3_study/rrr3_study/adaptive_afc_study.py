@@ -10,9 +10,15 @@ The sweeps folder holds the folders of the aafc_* specs (aafc_payload, aafc_freq
 aafc_frequency_40, aafc_undisturbed, aafc_sensors, aafc_ideal, aafc_ideal_payload,
 aafc_ideal_sensors; aafc_rac for the RAC ablation; aafc_backoff_frequency, aafc_backoff_sensors for
 the tuner's back-off; the fine grid's aafc_grid_payload, aafc_grid_undisturbed,
-aafc_grid_frequency_20, aafc_grid_frequency_40, aafc_grid_sensors, aafc_grid_rac), written by
+aafc_grid_frequency_20, aafc_grid_frequency_40, aafc_grid_sensors, aafc_grid_rac; the diagonal
+tuner's aafc_diagonal_payload, _frequency_20, _frequency_40, _undisturbed, _sensors), written by
 ``python -m rrr3_study.sweep <spec> -o <sweeps folder>/<spec>``. A case set (``CASE_SETS``) whose
 sweeps are not all there is left out (said on stdout). Pure (no rclpy).
+
+    python -m rrr3_study.adaptive_afc_study - <figures folder> --paper-case
+
+runs the paper case's comparison of the diagonal tuner itself (``paper_case_rows``: the ideal,
+the fixed INs, both tuners from every start; no sweeps folder is read) and draws its figure.
 """
 
 from __future__ import annotations
