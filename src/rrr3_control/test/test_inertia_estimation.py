@@ -10,9 +10,13 @@ import pytest
 from rrr3_control.controllers import load_controller_config
 from rrr3_control.errors import ControlConfigError
 from rrr3_control.inertia_estimation import (
+    CONTRACTION_STATE_SIZE,
+    JOINT_STATE_SIZE,
     InertiaEstimator,
     contraction_settings,
     convergence_time,
+    diagonal_kernel,
+    estimator_kernel,
     project_inertia,
 )
 
@@ -493,3 +497,105 @@ def test_climb_without_a_target_is_the_contraction_tuner_that_never_sees_a_mode(
     assert np.array_equal(a, b)
     assert a[0, 0] == max(float(np.mean(initial)), 0.05) and a[-1, 0] == 5.0  # clamped both ends
     assert climb.updates == tuner.updates > 3
+
+
+# -- the diagonal tuner ------------------------------------------------------------------------
+
+
+def _tde_loop_diag(est, mass, steps, rng, noise=1e-3):
+    """The linear TDE loop (_tde_loop) with a white torque disturbance of ``noise`` N m per joint
+    every step (it keeps every joint's mode excited) and the whole IN (3,) recorded per step."""
+    q = np.zeros(3)
+    ds, taus = [], []
+    for _ in range(steps):
+        a = np.linalg.solve(mass, q - noise * rng.normal(size=3))
+        d = est.update(q, a)
+        q = q - d * a
+        ds.append(d)
+        taus.append(np.linalg.norm(q))
+    return np.array(ds), np.array(taus)
+
+
+def _mu(ds, mass):
+    """The fastest TDE mode's |1 - rho| = max eig(IN M^-1) per step: the loop contracts iff < 2."""
+    inv = np.linalg.inv(mass)
+    return np.array([np.linalg.eigvals(np.diag(d) @ inv).real.max() for d in ds])
+
+
+DIAGONAL_MASSES = (np.diag([0.45, 1.1, 1.5]), np.diag([1.2, 0.5, 0.7]))
+
+
+@pytest.mark.parametrize("start", [0.05, 1.0])
+@pytest.mark.parametrize("mass", DIAGONAL_MASSES)
+def test_diagonal_tuner_follows_each_joints_inertia(start, mass):
+    """On the linear TDE loop with a known diagonal M (the joints' modes apart, kept excited by a
+    white disturbance), from a start below and one above the bound, the diagonal tuner's IN takes
+    M's shape: d_i / M_ii within 35 % of each other (the scalar c I would be 3.3 x and 2.4 x
+    apart); the loop stays inside the region (max eig(IN M^-1) < 2 in 99 % of the steps, and at
+    the end within [1.3, 2 kappa gamma]; the white noise biases the measured mode up, so the IN
+    ends below 2 kappa M_ii) and the IN within [inertia_min, inertia_max]."""
+    p = _params(estimator="diagonal", initial_inertia=(start,) * 3)
+    est = InertiaEstimator(p, DT)
+    ds, taus = _tde_loop_diag(est, mass, 3000, np.random.default_rng(1))
+    ratio = ds[-1] / np.diag(mass)
+    assert ratio.max() / ratio.min() < 1.35, ratio
+    mu = _mu(ds, mass)
+    assert (mu < 2.0).mean() > 0.99
+    assert 1.3 <= mu[-1] <= 2 * 0.9 * 1.05
+    assert (ds >= p.inertia_min).all() and (ds <= p.inertia_max).all()
+    assert np.isfinite(taus).all() and taus.max() < 0.05
+    assert est.measured and np.isfinite(est.joint_alternation).all()
+
+
+def test_diagonal_tuner_corrections_keep_the_spread():
+    """On the coupled M of the path (M_TRUE), each stair's per-joint factors differ by at most
+    shape_spread (and they do differ); the loop stays inside the region after the first
+    stairs (max eig(IN M^-1) < 2 from step 200)."""
+    p = _params(estimator="diagonal", initial_inertia=(0.05,) * 3, shape_spread=1.05)
+    est = InertiaEstimator(p, DT)
+    ds, taus = _tde_loop_diag(est, M_TRUE, 1500, np.random.default_rng(2))
+    ratios = ds[1:] / ds[:-1]
+    moved = np.abs(ratios - 1.0).max(axis=1) > 0
+    spread = ratios[moved].max(axis=1) / ratios[moved].min(axis=1)
+    assert spread.max() <= 1.05 * (1 + 1e-12)  # growth stairs: one factor for all joints
+    assert spread.max() > 1.0 + 1e-6  # the joints' corrections did differ
+    assert _mu(ds[200:], M_TRUE).max() < 2.0
+    assert np.isfinite(taus).all() and taus.max() < 0.05
+
+
+def test_diagonal_kernel_compiled_equals_interpreted():
+    """estimator_kernel (compiled, as the fast loop runs it) and the class's interpreted
+    diagonal_kernel give the same IN and state, sample by sample, on a random record."""
+    p = _params(estimator="diagonal", initial_inertia=(0.1, 0.2, 0.3))
+    est = InertiaEstimator(p, DT)
+    prm = contraction_settings(p)
+    assert prm[12] == 1.0
+    st = np.zeros(CONTRACTION_STATE_SIZE)
+    st[1] = 1.0  # parity
+    st[12] = np.inf  # cap
+    js = np.zeros((3, JOINT_STATE_SIZE))
+    js[:, 2] = (0.1, 0.2, 0.3)
+    js[:, 3] = np.nan
+    prev_q, hist, prev_y, inertia = np.zeros(3), np.zeros((2, 3)), np.zeros(3), np.empty(3)
+    rng = np.random.default_rng(5)
+    q = np.cumsum(rng.normal(size=(600, 3)), axis=0)
+    q[::7] *= -1.0  # alternating content
+    a = rng.normal(size=(600, 3))
+    for k in range(600):
+        want = est.update(q[k], a[k])
+        assert estimator_kernel(q[k], a[k], prev_q, hist, prev_y, st, js, prm, inertia)
+        np.testing.assert_array_equal(inertia, want)
+    assert est.updates > 10 and np.ptp(inertia) > 0
+    assert diagonal_kernel(np.full(3, np.nan), a[0], prev_q, hist, prev_y, st, js, prm) is False
+
+
+def test_diagonal_tuner_bad_parameters_are_refused():
+    """shape_spread below 1, or at or above 1 / kappa (the corrected loop could end past the
+    bound), is refused; the contraction tuner does not depend on it."""
+    with pytest.raises(ControlConfigError, match="shape_spread"):
+        _params(estimator="diagonal", shape_spread=0.99)
+    with pytest.raises(ControlConfigError, match="1 / kappa"):
+        _params(estimator="diagonal", shape_spread=1.12, contraction_margin=0.9)
+    _params(estimator="contraction", shape_spread=1.12, contraction_margin=0.9)
+    cfg = load_controller_config()
+    assert cfg.aafc_estimator == "contraction" and cfg.aafc_shape_spread == 1.05
