@@ -169,9 +169,12 @@ def graph(folder: Path, timing: str, duration: float, simulator: dict[str, Any],
     and ``duration``, no disturbance, ``simulator`` on top); the summary in folder/summary.json."""
     values = launch_parameter_values(disturbance="none", duration=str(duration), timing=timing,
                                      summary_path=str(folder / "summary.json"))
+    # foreign_pd reads the per-setpoint stream; in real time the launch file's trajectory
+    # publishes windows only (docs/extending.md, "Topics and types")
+    trajectory = {**values["trajectory"], "stream": True}
     g = Graph(folder)
     try:
-        g.start("rrr3_control", "trajectory", "trajectory", values["trajectory"])
+        g.start("rrr3_control", "trajectory", "trajectory", trajectory)
         g.start("rrr3_examples", "foreign_pd", "foreign_pd", foreign_pd or {})
         g.start("rrr3_sim", "simulator", "simulator", {**values["simulator"], **simulator})
         yield g
