@@ -27,13 +27,12 @@ import json
 import os
 import subprocess
 import sys
-import tarfile
 import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
-from bench_results import better  # noqa: E402  (tools/ is not a package)
+from bench_results import better, export_tree  # noqa: E402  (tools/ is not a package)
 
 PACKAGES = ("rrr3_model", "rrr3_common", "rrr3_sim", "rrr3_control", "rrr3_study", "rrr3_recording",
             "rrr3_bringup")
@@ -131,18 +130,6 @@ def _best(results: list) -> dict:
     return best
 
 
-def _export(rev: str, dest: Path) -> Path:
-    """The src/ tree of git revision rev, extracted under dest; returns dest / 'src'."""
-    dest.mkdir(parents=True, exist_ok=True)
-    archive = dest / "src.tar"
-    with open(archive, "wb") as fh:
-        subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", rev, "src"], stdout=fh,
-                       check=True, timeout=120)
-    with tarfile.open(archive) as tar:
-        tar.extractall(dest)
-    return dest / "src"
-
-
 def main() -> None:
     """Measure (module docstring) and merge the keys into --out."""
     ap = argparse.ArgumentParser(description=__doc__,
@@ -166,7 +153,7 @@ def main() -> None:
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
-        base_src = _export(args.baseline, tmp / "baseline") if args.baseline else None
+        base_src = export_tree(args.baseline, tmp / "baseline") if args.baseline else None
         nows, bases = [], []
         for _ in range(rounds):  # alternating, so that both trees see the machine's drift
             nows.append(_measure(ROOT / "src", args, tmp / "now.npz"))

@@ -23,7 +23,6 @@ import os
 import pstats
 import subprocess
 import sys
-import tarfile
 import tempfile
 import time
 from pathlib import Path
@@ -33,6 +32,8 @@ ROOT = Path(__file__).resolve().parents[1]
 for sub in ("src/rrr3_model", "src/rrr3_sim"):
     if str(ROOT / sub) not in sys.path:
         sys.path.insert(0, str(ROOT / sub))
+sys.path.insert(0, str(ROOT / "tools"))
+from bench_results import export_tree  # noqa: E402  (tools/ is not a package)
 
 _COMPILE = r"""
 import time
@@ -98,22 +99,10 @@ def _tree_cpu(src: Path) -> dict:
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
-def _export(rev: str, dest: Path) -> Path:
-    """The src/ tree of git revision rev, extracted under dest; returns dest / 'src'."""
-    dest.mkdir(parents=True, exist_ok=True)
-    archive = dest / "src.tar"
-    with open(archive, "wb") as fh:
-        subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", rev, "src"], stdout=fh,
-                       check=True, timeout=120)
-    with tarfile.open(archive) as tar:
-        tar.extractall(dest)
-    return dest / "src"
-
-
 def _cpu_keys(baseline: str) -> dict[str, Any]:
     """The per-step CPU keys of the working tree (and of ``baseline``: alternating rounds)."""
     with tempfile.TemporaryDirectory() as tmp:
-        base = _export(baseline, Path(tmp) / "baseline") if baseline else None
+        base = export_tree(baseline, Path(tmp) / "baseline") if baseline else None
         nows, bases = [], []
         for _ in range(3 if base is not None else 1):
             nows.append(_tree_cpu(ROOT / "src"))

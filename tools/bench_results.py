@@ -7,6 +7,8 @@ removes the file before the run), so one run's keys sit side by side.
 from __future__ import annotations
 
 import json
+import subprocess
+import tarfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -34,3 +36,16 @@ def better(key: str):
     """``max`` for a key whose values are better when larger (``LARGER_IS_BETTER``), else
     ``min`` (times): how several measurements of one key reduce to the best."""
     return max if any(tag in key for tag in LARGER_IS_BETTER) else min
+
+
+def export_tree(rev: str, dest: Path) -> Path:
+    """The src/ tree of git revision ``rev`` (a baseline to measure beside the working tree),
+    extracted under ``dest``; returns dest / 'src'."""
+    dest.mkdir(parents=True, exist_ok=True)
+    archive = dest / "src.tar"
+    with open(archive, "wb") as fh:
+        subprocess.run(["git", "-C", str(ROOT), "archive", "--format=tar", rev, "src"], stdout=fh,
+                       check=True, timeout=120)
+    with tarfile.open(archive) as tar:
+        tar.extractall(dest)
+    return dest / "src"
