@@ -203,6 +203,34 @@ def project_inertia(mass_estimate: np.ndarray, kappa: float, lo: float, hi: floa
 CONTRACTION_STATE_SIZE = 17
 
 
+@jitable
+def _take_sample(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.ndarray,
+                 st: np.ndarray) -> int:
+    """The tuners' common start of a sample (``contraction_kernel``, ``diagonal_kernel``):
+    0 when q or a is not finite (skipped); 1 for the first sample (q kept, nothing else); else 2,
+    with dQ = q - prev_q pushed into the two-sample history hist, q kept, the parity flipped and
+    the stair's sample count advanced."""
+    if not (math.isfinite(q[0]) and math.isfinite(q[1]) and math.isfinite(q[2])
+            and math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])):
+        return 0
+    had = st[_HAS_PREV] != 0.0
+    if had:
+        dq = q - prev_q
+    prev_q[:] = q
+    st[_HAS_PREV] = 1.0
+    if not had:
+        return 1
+    if st[_NHIST] < 2.0:
+        hist[int(st[_NHIST])] = dq
+        st[_NHIST] += 1.0
+    else:
+        hist[0] = hist[1]
+        hist[1] = dq
+    st[_PARITY] = -st[_PARITY]
+    st[_STAIR] += 1.0
+    return 2
+
+
 @njit
 def contraction_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.ndarray,
                        prev_y: np.ndarray, st: np.ndarray, prm: np.ndarray) -> bool:
@@ -223,24 +251,9 @@ def contraction_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: n
     With backoff prm[6] < 1, a stair that measures a growing mode (rho > 1) at c sets the cap to
     backoff c, the cap rises by backoff_release prm[7] per stair, and c never exceeds it; with
     backoff = 1 (off) that branch is not taken and the arithmetic is the tuner's without it."""
-    if not (math.isfinite(q[0]) and math.isfinite(q[1]) and math.isfinite(q[2])
-            and math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])):
-        return False
-    had = st[_HAS_PREV] != 0.0
-    if had:
-        dq = q - prev_q
-    prev_q[:] = q
-    st[_HAS_PREV] = 1.0
-    if not had:
-        return True
-    if st[_NHIST] < 2.0:
-        hist[int(st[_NHIST])] = dq
-        st[_NHIST] += 1.0
-    else:
-        hist[0] = hist[1]
-        hist[1] = dq
-    st[_PARITY] = -st[_PARITY]
-    st[_STAIR] += 1.0
+    taken = _take_sample(q, a, prev_q, hist, st)
+    if taken < 2:
+        return taken == 1
     if st[_NHIST] == 2.0 and st[_STAIR] > 2.0:
         y = st[_PARITY] * (hist[1] - hist[0])  # demodulated second difference of Q
         if st[_HAS_Y] != 0.0:
@@ -336,24 +349,9 @@ def diagonal_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.n
     f_i <= gamma min_j f_j: the factors differ by at most gamma < 1 / kappa, so after the
     correction the fastest mode contracts with mu <= 2 kappa gamma < 2 (docs/adaptive-afc.md,
     the diagonal case). d_i = clip(f_i d_i, inertia_min, inertia_max)."""
-    if not (math.isfinite(q[0]) and math.isfinite(q[1]) and math.isfinite(q[2])
-            and math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])):
-        return False
-    had = st[_HAS_PREV] != 0.0
-    if had:
-        dq = q - prev_q
-    prev_q[:] = q
-    st[_HAS_PREV] = 1.0
-    if not had:
-        return True
-    if st[_NHIST] < 2.0:
-        hist[int(st[_NHIST])] = dq
-        st[_NHIST] += 1.0
-    else:
-        hist[0] = hist[1]
-        hist[1] = dq
-    st[_PARITY] = -st[_PARITY]
-    st[_STAIR] += 1.0
+    taken = _take_sample(q, a, prev_q, hist, st)
+    if taken < 2:
+        return taken == 1
     if st[_NHIST] == 2.0 and st[_STAIR] > 2.0:
         y = st[_PARITY] * (hist[1] - hist[0])  # demodulated second difference of Q, per joint
         if st[_HAS_Y] != 0.0:
