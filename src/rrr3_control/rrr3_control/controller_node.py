@@ -129,6 +129,7 @@ from .conversions import (
 from .errors import ControlConfigError, ControlError, SetpointWindowError
 from .inertia_estimation import REFERENCE_ESTIMATORS
 from .registry import RegisteredLaw, check_mode
+from .sample_history import SampleHistory
 from .setpoint_buffer import Action, Pairing, SetpointBuffer
 from .setpoint_check import setpoint_rejection
 from .setpoint_window import PlannedSetpoint, take_window, window_arrays
@@ -300,13 +301,7 @@ class ControllerNode(Node):
         self._last_key: int | None = None
         self._last_step: int | None = None
         self._last_flags: tuple = ()
-        self._keep = keep_history
-        self._hist: dict[str, list[Any]] = {k: [] for k in (
-            "step", "t", "torque", "pose_estimate", "pose_error", "velocity_error",
-            "disturbance_estimate",
-            "desired_pose", "desired_velocity", "saturated", "near_singularity",
-            "singularity_margin",
-            "setpoint_stale", "setpoint_held", "mode")}
+        self._history = SampleHistory(keep_history)
         if not defer_samples:
             self.open_samples()
         self.get_logger().info(f"controller ready: mode={self.controller.mode}, "
@@ -593,24 +588,7 @@ class ControllerNode(Node):
         self._health.observe(out, rejected_inputs=self.rejected_inputs)
         if self._diag_every and self.samples % self._diag_every == 0:
             self._pub_diag.publish(self._health.fill(ns))
-        if self._keep:
-            h = self._hist
-            ref = self._last_sp
-            h["step"].append(msg.step)
-            h["t"].append(ns * 1e-9)
-            h["torque"].append(np.array(self._m_cmd.effort))
-            h["pose_estimate"].append(out.pose_estimate)
-            h["pose_error"].append(out.pose_error)
-            h["velocity_error"].append(out.velocity_error)
-            h["disturbance_estimate"].append(out.disturbance_estimate)
-            h["desired_pose"].append(np.full(3, np.nan) if ref is None else ref.pose)
-            h["desired_velocity"].append(np.full(3, np.nan) if ref is None else ref.velocity)
-            h["saturated"].append(out.saturated)
-            h["near_singularity"].append(out.near_singularity)
-            h["singularity_margin"].append(out.singularity_margin)
-            h["setpoint_stale"].append(out.setpoint_stale)
-            h["setpoint_held"].append(held)
-            h["mode"].append(out.mode)
+        self._history.record(msg.step, ns * 1e-9, self._m_cmd.effort, out, self._last_sp, held)
 
     def flush_batch(self) -> None:
         """Publish the statuses gathered so far (status_batch_samples) as one
@@ -634,15 +612,13 @@ class ControllerNode(Node):
         super().destroy_node()
 
     def history(self) -> dict[str, np.ndarray]:
-        """Per-sample arrays (keep_history=True): step, t (N,); torque, pose_estimate, pose_error,
-        velocity_error, disturbance_estimate, desired_pose, desired_velocity (N, 3); saturated,
-        near_singularity, singularity_margin, setpoint_stale, setpoint_held, mode (N,)."""
-        return {k: np.array(v) for k, v in self._hist.items()}
+        """Per-sample arrays (keep_history=True: ``SampleHistory.arrays``)."""
+        return self._history.arrays()
 
     def history_rows(self) -> Mapping[str, Sequence[Any]]:
         """The live per-sample lists behind ``history()`` (no copy; read them, never change
         them): a watcher of the run (the cell's divergence stop) reads the new rows."""
-        return self._hist
+        return self._history.rows()
 
 
 def _on_exit(node: ControllerNode, _reason: str) -> None:
