@@ -7,7 +7,8 @@
 # DDS domain of its own (docs/testing.md):
 #
 #   1. the lint gate, numba's kernel cache filled once (tools/numba_warmup.py; a build empties
-#      it) with the install space's bytecode, and the rrr3_common suite (it calls no kernel);
+#      it) with the install space's bytecode, the rrr3_common suite and tests/test_moved_checkout.py
+#      (neither calls a kernel);
 #   2. once the cache is full: tests/ (RRR3_TEST_WORKERS workers, default 3),
 #      src/rrr3_recording/test (2 workers) and the other package suites one after another, beside
 #      what still runs of 1.;
@@ -91,9 +92,18 @@ small_suites() {
     done
 }
 
-# tests/ in two runs (tests/conftest.py, RRR3_TEST_PHASE): the workers' pool, then the serial rest
+# tests/ in two runs (tests/conftest.py, RRR3_TEST_PHASE): the workers' pool, then the serial rest;
+# the copied-checkout test (it builds a copy of the workspace and calls no kernel) runs on its own
+# in phase 1
+CHECKOUT_TEST=tests/test_moved_checkout.py
 tests_parallel() {
-    RRR3_TEST_PHASE=parallel pytest_suite tests tests -n "$WORKERS" "${XDIST[@]}" "${EXTRA[@]}"
+    local ignore=()
+    [[ -f "$CHECKOUT_TEST" ]] && ignore=(--ignore="$CHECKOUT_TEST")
+    RRR3_TEST_PHASE=parallel pytest_suite tests tests -n "$WORKERS" "${XDIST[@]}" "${ignore[@]}" \
+        "${EXTRA[@]}"
+}
+tests_checkout() {
+    RRR3_TEST_PHASE=parallel pytest_suite tests_checkout "$CHECKOUT_TEST" "${EXTRA[@]}"
 }
 tests_serial() {
     RRR3_TEST_PHASE=serial pytest_suite tests_serial tests "${EXTRA[@]}"
@@ -126,6 +136,7 @@ start lint bash "$ROOT/tools/lint.sh"
 start warm_up warm_up
 [[ -d src/rrr3_common/test ]] && start pytest_src_rrr3_common_test \
     pytest_suite src_rrr3_common_test src/rrr3_common/test "${EXTRA[@]}"
+[[ -f "$CHECKOUT_TEST" ]] && start pytest_tests_checkout tests_checkout
 wait_for warm_up
 
 # 2. the suites, side by side
@@ -156,6 +167,7 @@ verdict() {  # verdict DIR RC: a suite's exit code (5: nothing collected) into f
 if [[ ${#small[@]} -gt 0 ]]; then
     while read -r d _ rc; do verdict "$d" "$rc"; done < "$REPORTS/small_suites.rc"
 fi
+[[ -f "$CHECKOUT_TEST" ]] && verdict "$CHECKOUT_TEST" "${rc_of[pytest_tests_checkout]}"
 if [[ -d tests ]]; then
     # two runs of one folder: "nothing collected" in one of them is no failure by itself
     par=${rc_of[pytest_tests]} ser=${rc_of[pytest_tests_serial]}
