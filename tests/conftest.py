@@ -11,6 +11,10 @@
   ament index), ``declared_scripts`` (the console scripts the installed distributions declare),
   and the parameter ``workspace_executable`` = (package, executable) for every file in
   ``<prefix>/lib/<pkg>/``, as ``ros2 run`` resolves it.
+* ``realtime_floor``: the machine's floor, measured once per session (the first test that asks):
+  bench/bench_round_trip.py's ping / echo pair at 1 kHz for ``FLOOR_S`` on this session's DDS
+  domain, under SCHED_FIFO as the real-time cell with ``realtime_priority:=40`` (its ``fifo``
+  variant, no listener); its missed fraction and p99 tick lateness.
 * ``graph``: an in-process node graph of the test's own, (context, executor, add(node) -> node)
   in a private rclpy.Context; every node destroyed and the context shut down afterwards.
 """
@@ -24,6 +28,7 @@ import pytest
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TOOLS = os.path.join(REPO, "tools")
+BENCH = os.path.join(REPO, "bench")
 INSTALL_SPACE = os.path.realpath(os.path.join(REPO, "ros2_ws", "install"))
 if TOOLS not in sys.path:
     sys.path.insert(0, TOOLS)
@@ -187,6 +192,23 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list) -> None:
         items[:] = keep
     if os.environ.get("PYTEST_XDIST_WORKER"):  # every worker sorts alike: one collection
         items.sort(key=lambda item: _start_rank(item.nodeid))
+
+
+#: Seconds of 1 kHz stepping of the ``realtime_floor`` measurement (start-up comes on top).
+FLOOR_S = 2.0
+
+
+@pytest.fixture(scope="session")
+def realtime_floor() -> dict:
+    """{'missed_fraction', 'late_p99_ms', 'rtt_p99_ms', 'fifo', 'seconds'} of the floor (module
+    docstring): bench_round_trip.run_variant itself, in the processes it starts and kills."""
+    if BENCH not in sys.path:
+        sys.path.insert(0, BENCH)
+    import bench_round_trip
+
+    r = bench_round_trip.run_variant(FLOOR_S, fifo=True, listeners=0)
+    return {"missed_fraction": r["missed_fraction"], "late_p99_ms": r["late_p99_ms"],
+            "rtt_p99_ms": r["rtt_p99_ms"], "fifo": True, "seconds": FLOOR_S}
 
 
 @pytest.fixture
