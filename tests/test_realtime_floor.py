@@ -4,8 +4,9 @@
 SCHED_FIFO (``realtime_priority:=40``), for ``RUN_S`` simulated seconds; its missed fraction
 (steps whose command had not arrived when the next step was due, over the steps made) against
 the floor measured in the same session (the ``realtime_floor`` fixture of conftest.py:
-bench_round_trip's ping / echo pair, same scheduling, same DDS domain). A ratio to the floor,
-never a fixed time. Serial: judges real-time behaviour (docs/testing.md).
+bench_round_trip's ping / echo pair under the same scheduling, on the session's DDS domain; the
+cell runs on a domain locked for the test). A ratio to the floor, never a fixed time. Serial:
+judges real-time behaviour (docs/testing.md).
 """
 from __future__ import annotations
 
