@@ -14,7 +14,8 @@
 * ``realtime_floor``: the machine's floor, measured once per session (the first test that asks):
   bench/bench_round_trip.py's ping / echo pair at 1 kHz for ``FLOOR_S`` on this session's DDS
   domain, under SCHED_FIFO as the real-time cell with ``realtime_priority:=40`` (its ``fifo``
-  variant, no listener); its missed fraction and p99 tick lateness.
+  variant, no listener; normal scheduling where the OS refuses SCHED_FIFO, as the cell's
+  children then keep it); its missed fraction and p99 tick lateness.
 * ``graph``: an in-process node graph of the test's own, (context, executor, add(node) -> node)
   in a private rclpy.Context; every node destroyed and the context shut down afterwards.
 """
@@ -204,11 +205,21 @@ def realtime_floor() -> dict:
     docstring): bench_round_trip.run_variant itself, in the processes it starts and kills."""
     if BENCH not in sys.path:
         sys.path.insert(0, BENCH)
+    import subprocess
+
     import bench_round_trip
 
-    r = bench_round_trip.run_variant(FLOOR_S, fifo=True, listeners=0)
+    from rrr3_bringup.scheduling import set_fifo
+
+    probe = subprocess.Popen(["sleep", "10"])  # where the OS refuses SCHED_FIFO, the cell too
+    try:
+        fifo = set_fifo(probe.pid, bench_round_trip.REALTIME_PRIORITY) == ""
+    finally:
+        probe.kill()
+        probe.wait(timeout=10)
+    r = bench_round_trip.run_variant(FLOOR_S, fifo=fifo, listeners=0)
     return {"missed_fraction": r["missed_fraction"], "late_p99_ms": r["late_p99_ms"],
-            "rtt_p99_ms": r["rtt_p99_ms"], "fifo": True, "seconds": FLOOR_S}
+            "rtt_p99_ms": r["rtt_p99_ms"], "fifo": fifo, "seconds": FLOOR_S}
 
 
 @pytest.fixture

@@ -60,7 +60,8 @@ def test_a_1khz_realtime_cell_misses_within_a_ratio_of_the_floor(tmp_path, realt
     missed = sim["missed_commands"] / sim["steps"]
     floor = realtime_floor["missed_fraction"]
     bound = FLOOR_FACTOR * floor + MISSED_MARGIN
-    print(f"realtime floor: cell missed {missed:.4f} (p99 lateness {sim['lateness_p99_ms']} ms, "
+    print(f"realtime floor (fifo {realtime_floor['fifo']}): cell missed {missed:.4f} "
+          f"(p99 lateness {sim['lateness_p99_ms']} ms, "
           f"RTF {sim['real_time_factor']:.4f}), floor missed {floor:.4f} (p99 lateness "
           f"{realtime_floor['late_p99_ms']:.3f} ms), bound {bound:.4f}, "
           f"loadavg {os.getloadavg()}")
