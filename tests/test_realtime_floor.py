@@ -20,7 +20,7 @@ from ros2run import find_executable
 RUN_S = 3.0       # simulated (= wall) seconds at 1 kHz
 BOUND_S = 120.0   # start-up (four Python processes on two shared cores) and the run
 #: The allowance: missed <= FLOOR_FACTOR x floor + MISSED_MARGIN. The target is 2 x floor + 0.2
-#: percentage points (MISSED_MARGIN 0.002); on this 2-core machine the cell misses 0.7-6.5 %
+#: percentage points (MISSED_MARGIN 0.002); on this 2-core machine the cell misses 0.6-6.5 %
 #: beside a floor of 0.1-0.6 % (docs/processes.md, "Against the floor"), so the margin asserted
 #: is the widest gap measured (5.6 points) with room to spare: the best bound that holds
 #: reliably, not the target.
@@ -42,7 +42,7 @@ def test_a_1khz_realtime_cell_misses_within_a_ratio_of_the_floor(tmp_path, realt
     """The missed fraction of a 1 kHz real-time cell across processes (no recorder, SCHED_FIFO)
     is at most FLOOR_FACTOR x the floor's + MISSED_MARGIN: the best bound that holds reliably
     here, 10 percentage points over twice the floor, not the target of 0.2 points over it (the
-    cell misses 0.7-6.5 %, the floor 0.1-0.6 %). The run itself is whole: exit 0, every step made,
+    cell misses 0.6-6.5 %, the floor 0.1-0.6 %). The run itself is whole: exit 0, every step made,
     no error."""
     out = tmp_path / "run"
     cmd = [find_executable("rrr3_bringup", "cell_processes"), "--ros-args",
