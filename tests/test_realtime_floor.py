@@ -44,6 +44,9 @@ def test_a_1khz_realtime_cell_misses_within_a_ratio_of_the_floor(tmp_path, realt
     here, 10 percentage points over twice the floor, not the target of 0.2 points over it (the
     cell misses 0.6-6.5 %, the floor 0.1-0.6 %). The run itself is whole: exit 0, every step made,
     no error."""
+    if not realtime_floor["fifo"]:
+        pytest.skip("the OS refuses SCHED_FIFO here: the bound is measured under it (normal "
+                    "scheduling missed 43 % beside a floor of 0.65 %, docs/processes.md)")
     out = tmp_path / "run"
     cmd = [find_executable("rrr3_bringup", "cell_processes"), "--ros-args",
            "-p", f"duration:={RUN_S}", "-p", "timing:=realtime", "-p", "record:=false",
