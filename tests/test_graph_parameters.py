@@ -83,8 +83,9 @@ def test_the_processes_add_only_the_start_up_guard_and_the_recorder(tmp_path):
 
 def test_realtime_processes_take_setpoints_in_windows_and_nothing_for_viewers_goes_per_step(
         tmp_path):
-    """In real time across processes the trajectory publishes windows (not the stream, unless a
-    recorder records it), the controller takes only them, /clock comes at REALTIME_CLOCK_RATE_HZ
+    """In real time across processes the trajectory publishes windows (not the stream, also when
+    a recorder records it: the recorder writes the windows' setpoints as /setpoint), the
+    controller takes only them, the recorder takes its per-step messages in batches, /clock comes at REALTIME_CLOCK_RATE_HZ
     without a recorder and per step with one; the viewer topics' rates (the packaged defaults,
     which no runner overrides) are below one message a step."""
     from rrr3_bringup.graph_parameters import REALTIME_CLOCK_RATE_HZ
@@ -101,7 +102,9 @@ def test_realtime_processes_take_setpoints_in_windows_and_nothing_for_viewers_go
     assert live["controller"]["setpoint_stream"] is False
     rec = process_parameter_values(sc, "realtime", bag=str(tmp_path / "bag"))
     assert "clock_decimation" not in rec["simulator"]  # the recorder records /clock per step
-    assert rec["trajectory"]["stream"] is True and rec["controller"]["setpoint_stream"] is False
+    assert rec["trajectory"] == live["trajectory"]  # windows only: nothing per step
+    assert rec["trajectory"]["stream"] is False and rec["controller"]["setpoint_stream"] is False
+    assert rec["recorder"]["batches"] is True  # it expands the windows into /setpoint
     for values in (live, rec):
         for name, rates in (("trajectory", ("marker_rate", "path_marker_rate")),
                             ("controller", ("diagnostics_rate",))):

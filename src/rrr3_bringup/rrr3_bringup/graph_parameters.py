@@ -35,8 +35,7 @@ from rrr3_study.scenario import Scenario, ScenarioSource, resolve, robot_yaml_ov
 
 __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
             "REALTIME_CROSS_PROCESS_CONTROLLER", "REALTIME_CLOCK_RATE_HZ",
-            "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_RECORDED_TRAJECTORY",
-            "REALTIME_CROSS_PROCESS_RECORDER", "SUPERVISED", "RECORDED_CROSS_PROCESS",
+            "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_CROSS_PROCESS_RECORDER", "SUPERVISED", "RECORDED_CROSS_PROCESS",
            "disturbance_parameters", "graph_parameter_values", "scenario_changes", "scenario_with",
            "process_parameter_values", "launch_parameter_values", "live_view_parameters"]
 
@@ -78,14 +77,12 @@ REALTIME_CROSS_PROCESS_CONTROLLER: Mapping[str, Any] = {"newest_sample_only": Tr
                                                         "setpoint_stream": False}
 #: Separate processes in real time: the trajectory waits for /clock on its own wait set and wakes
 #: at most every wake_period (5 ms), taking the queued ticks together, and publishes windows of
-#: setpoints at 10 Hz reaching 0.3 s ahead instead of the per-setpoint stream (which it keeps
-#: only for a recorder: REALTIME_RECORDED_TRAJECTORY) (docs/processes.md).
+#: setpoints at 10 Hz reaching 0.3 s ahead instead of the per-setpoint stream, also when recorded
+#: (the recorder writes the windows' setpoints into the bag as /setpoint: docs/recording.md,
+#: "Batches") (docs/processes.md).
 REALTIME_CROSS_PROCESS_TRAJECTORY: Mapping[str, Any] = {"own_loop": True, "stream": False,
                                                         "window_rate_hz": 10.0,
                                                         "window_length": 0.3}
-#: ... with a recorder: the bag's /setpoint is the stream (the recorder records setpoint), which
-#: then goes to the recorder only (the controller takes the windows).
-REALTIME_RECORDED_TRAJECTORY: Mapping[str, Any] = {"stream": True}
 #: Separate processes in real time without a recorder: /clock at this rate [Hz of simulation
 #: time] (the simulator's clock_decimation = round(1 / (rate * dt))): the trajectory needs it
 #: only for its windows (10 Hz) and its desired-pose view (marker_rate, 30 Hz). A recorder
@@ -221,8 +218,8 @@ def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     launch file): the trajectory, the controller and the recorder get ``SUPERVISED``, the
     simulator ``CROSS_PROCESS_SIMULATOR``, in real time the
     controller ``REALTIME_CROSS_PROCESS_CONTROLLER`` and the trajectory
-    ``REALTIME_CROSS_PROCESS_TRAJECTORY`` (and, when there is a recorder,
-    ``REALTIME_RECORDED_TRAJECTORY`` and the recorder ``REALTIME_CROSS_PROCESS_RECORDER``;
+    ``REALTIME_CROSS_PROCESS_TRAJECTORY`` (and, when there is a recorder, the recorder
+    ``REALTIME_CROSS_PROCESS_RECORDER``;
     without one the simulator's /clock at ``REALTIME_CLOCK_RATE_HZ``); with ``bag`` (a bag
     directory) a 'recorder' entry (output_dir = bag, overwrite), the simulator's
     ``required_subscribers`` ['recorder'] (nothing is stepped before the recorder has
@@ -242,8 +239,7 @@ def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     sim.update(dict(simulator or {}))
     ctl = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_CONTROLLER if realtime else {}),
            **(RECORDED_CROSS_PROCESS["controller"] if bag else {})}
-    traj = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_TRAJECTORY if realtime else {}),
-            **(REALTIME_RECORDED_TRAJECTORY if realtime and bag else {})}
+    traj = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_TRAJECTORY if realtime else {})}
     values = graph_parameter_values(rs, timing, simulator=sim, controller=ctl, trajectory=traj)
     if bag:
         values[RECORDER_NODE.name] = {"output_dir": bag, "overwrite": bool(overwrite),

@@ -246,9 +246,9 @@ def fallback_typestore():
     store = get_typestore(Stores.ROS2_JAZZY)
     types = {}
     # the batch types last: their elements are registered by then
-    for name in ("ActuatorState", "CartesianSetpoint", "ControllerStatus", "Disturbance",
-                 "PlatformState", "SimulatorStatus", "TorqueCommand", "SimulatorBatch",
-                 "ControllerStatusBatch"):
+    for name in ("ActuatorState", "CartesianSetpoint", "CartesianSetpointWindow",
+                 "ControllerStatus", "Disturbance", "PlatformState", "SimulatorStatus",
+                 "TorqueCommand", "SimulatorBatch", "ControllerStatusBatch"):
         typ = f"rrr3_msgs/msg/{name}"
         with contextlib.suppress(BagReadError):
             types.update(get_types_from_msg(_share_file(typ, ".msg").read_text(), typ))

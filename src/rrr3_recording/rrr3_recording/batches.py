@@ -20,6 +20,18 @@ batch's receive time moved back by the distance of its stamp to the batch's last
 time about when it was published), and later than the topic's previous message, so the
 per-topic order is the publishing order. A batch it cannot read
 raises ``BatchError`` (counted in ``garbled``); the caller logs it and goes on.
+
+The trajectory's setpoints ahead of need come the same way: ``SetpointWindows`` expands each
+rrr3_msgs/CartesianSetpointWindow of ``setpoint/window`` (flat arrays, 3 values per stamp) into
+the per-step rrr3_msgs/CartesianSetpoint messages the trajectory's stream (``setpoint``) carries
+for the same stamps (header stamp, empty frame_id, pose, velocity, acceleration: the same values).
+The stream's own messages pass the same filter (``take_stream``): a stamp at or before the last
+one written (from either) is not written again, only counted (``repeated``), so that a
+trajectory publishing both gives one ``setpoint`` per stamp. A window it cannot read raises
+``BatchError`` (counted in ``garbled``).
+
+    WINDOW_TOPIC, WINDOW_TYPE, SETPOINT_TOPIC, SETPOINT_TYPE
+    SetpointWindows    expand(CDR, receive stamp) -> [Expanded(setpoint topic, ...)]
 """
 
 from __future__ import annotations
@@ -27,8 +39,11 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
 
+import numpy as np
+
 __all__ = ["BATCH_KEY", "BATCH_TOPICS", "BATCH_FIELDS", "BATCHED_TOPICS", "BATCH_TYPE_NAMES",
-           "BatchError", "Expanded", "BatchExpander"]
+           "BatchError", "Expanded", "BatchExpander", "WINDOW_TOPIC", "WINDOW_TYPE",
+           "SETPOINT_TOPIC", "SETPOINT_TYPE", "SetpointWindows"]
 
 #: custom_data key of metadata.yaml holding a batched recording's counts (JSON: batch topic ->
 #: received, garbled, lost, messages).
@@ -61,6 +76,15 @@ BATCHED_TOPICS: Mapping[str, tuple[str, str]] = {
     for batch_topic, batch_type in BATCH_TOPICS.items()
     for _field, topic, typ in BATCH_FIELDS[batch_type]
 }
+
+
+#: The trajectory's window topic (relative) and type.
+WINDOW_TOPIC = "setpoint/window"
+WINDOW_TYPE = "rrr3_msgs/msg/CartesianSetpointWindow"
+#: The per-step topic (relative) a window's setpoints are written on, and its type.
+SETPOINT_TOPIC = "setpoint"
+SETPOINT_TYPE = "rrr3_msgs/msg/CartesianSetpoint"
+_NS = 1_000_000_000
 
 
 class BatchError(ValueError):
@@ -160,3 +184,99 @@ class BatchExpander:
         """Per batch topic (full): received, garbled, lost, messages."""
         return {t: {"received": self.received[t], "garbled": self.garbled[t],
                     "lost": self.lost[t], "messages": self.messages[t]} for t in self.layouts}
+
+
+class SetpointWindows:
+    """Expands the trajectory's setpoint windows into per-step setpoints (module docstring).
+
+    typestore: a rosbags typestore that knows rrr3_msgs (bag_io.fallback_typestore); resolve:
+    relative topic name -> full name. ``window_topic`` and ``topic`` are the full names of
+    ``setpoint/window`` and ``setpoint``. Counters: ``received`` (windows expanded), ``garbled``
+    (windows refused), ``messages`` (setpoints given out, from windows), ``repeated`` (stamps at
+    or before the last one written, from windows or the stream: not written)."""
+
+    def __init__(self, typestore: Any, resolve: Callable[[str], str] = lambda t: "/" + t) -> None:
+        missing = [t for t in (WINDOW_TYPE, SETPOINT_TYPE) if t not in typestore.types]
+        if missing:
+            raise BatchError(f"the typestore does not know {missing} (rrr3_msgs not installed "
+                             "or older than the recorder?)")
+        self._store = typestore
+        self.window_topic = resolve(WINDOW_TOPIC)
+        self.topic = resolve(SETPOINT_TOPIC)
+        types = typestore.types
+        self._setpoint = types[SETPOINT_TYPE]
+        self._header = types["std_msgs/msg/Header"]
+        self._time = types["builtin_interfaces/msg/Time"]
+        self.received = 0
+        self.garbled = 0
+        self.messages = 0
+        self.repeated = 0
+        #: the last stamp written [ns] (None before the first)
+        self.last_stamp: int | None = None
+        self._last_log = -1
+
+    def _fresh(self, stamp: int) -> bool:
+        """True (and marks it written) for a stamp after the last one written, else counts it."""
+        if self.last_stamp is not None and stamp <= self.last_stamp:
+            self.repeated += 1
+            return False
+        self.last_stamp = stamp
+        return True
+
+    def take_stream(self, data: bytes) -> bool:
+        """A stream message (CDR of a CartesianSetpoint): True when it is to be written (its
+        stamp is new), False when its stamp was written already (counted in ``repeated``) or it
+        cannot be read (then written as it is: True)."""
+        try:
+            msg = self._store.deserialize_cdr(bytes(data), SETPOINT_TYPE)
+        except Exception:  # noqa: BLE001 - not ours to judge: the stream's message is recorded
+            return True
+        return self._fresh(_stamp_ns(msg))
+
+    def expand(self, data: bytes, recv_ns: int) -> list[Expanded]:
+        """The per-step setpoints of one window received at ``recv_ns``, in stamp order, each
+        logged at the receive time (1 ns apart, after the previous one); stamps written already
+        are left out (``repeated``). BatchError (counted in ``garbled``) when it cannot be read:
+        garbled CDR, arrays whose lengths are not 3 per stamp, stamps not increasing."""
+        try:
+            win = self._store.deserialize_cdr(bytes(data), WINDOW_TYPE)
+            stamps = [int(v) for v in win.stamp_ns]
+            n = len(stamps)
+            arrays = []
+            for name in ("pose", "velocity", "acceleration"):
+                a = np.asarray(getattr(win, name), dtype=np.float64)
+                if a.shape != (3 * n,):
+                    raise BatchError(f"{n} stamps but {a.size} {name} values (3 per stamp)")
+                arrays.append(a.reshape(n, 3))
+            if any(b <= a for a, b in zip(stamps, stamps[1:])) or (stamps and stamps[0] < 0):
+                raise BatchError("stamps not increasing (or negative)")
+        except BatchError as exc:
+            self.garbled += 1
+            raise BatchError(f"{self.window_topic}: a garbled window ({len(data)} bytes) is "
+                             f"dropped: {exc}") from exc
+        except Exception as exc:  # noqa: BLE001 - rosbags raises several kinds on bad CDR
+            self.garbled += 1
+            raise BatchError(f"{self.window_topic}: a garbled window ({len(data)} bytes) is "
+                             f"dropped: {type(exc).__name__}: {exc}") from exc
+        self.received += 1
+        pose, vel, acc = arrays
+        out = []
+        for i, stamp in enumerate(stamps):
+            if not self._fresh(stamp):
+                continue
+            sec, nanosec = divmod(stamp, _NS)
+            msg = self._setpoint(
+                header=self._header(stamp=self._time(sec=sec, nanosec=nanosec), frame_id=""),
+                pose=pose[i].copy(), velocity=vel[i].copy(), acceleration=acc[i].copy())
+            log = max(recv_ns, self._last_log + 1)
+            self._last_log = log
+            out.append(Expanded(self.topic, SETPOINT_TYPE, log,
+                                bytes(self._store.serialize_cdr(msg, SETPOINT_TYPE))))
+        self.messages += len(out)
+        return out
+
+    def summary(self) -> dict[str, int]:
+        """received, garbled, lost (always 0: windows carry no sequence number), messages,
+        repeated."""
+        return {"received": self.received, "garbled": self.garbled, "lost": 0,
+                "messages": self.messages, "repeated": self.repeated}

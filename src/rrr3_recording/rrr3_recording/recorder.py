@@ -70,7 +70,8 @@ from rrr3_common.params import NodeParameters, load_node_settings
 from rrr3_common.peer_departure import PeerDeparture
 
 from .bag_io import CELL_TOPICS, fallback_typestore, message_class, qos_from_rclpy
-from .batches import BATCH_KEY, BatchError, BatchExpander
+from .batches import (BATCH_KEY, SETPOINT_TYPE, WINDOW_TYPE, BatchError, BatchExpander,
+                      SetpointWindows)
 from .errors import BagReadError, BagWriteError, RecorderError
 from .recording import (
     COVERAGE_KEY,
@@ -99,9 +100,9 @@ __all__ = ["RecorderNode", "STORAGES", "QUEUE_DEPTH", "TRANSIENT_LOCAL_CELL_TOPI
 #: 10000 = 16 s of a lockstep run at ~600 steps/s behind; memory only.
 QUEUE_DEPTH = 10000
 #: Cell topics (relative names) published transient local by design (the trajectory's start
-#: window, the simulator's robot description): subscribed so even when the recorder starts before
-#: their publisher.
-TRANSIENT_LOCAL_CELL_TOPICS = ("setpoint", "robot_description")
+#: window and its setpoint windows, the simulator's robot description): subscribed so even when
+#: the recorder starts before their publisher.
+TRANSIENT_LOCAL_CELL_TOPICS = ("setpoint", "setpoint/window", "robot_description")
 #: The recorder's own status topic (relative; diagnostic_msgs/DiagnosticStatus), never recorded.
 STATUS_TOPIC = "recorder/status"
 #: Graph poll period [s wall]: new publishers (QoS adaptation), named topics' types, ``all``.
@@ -153,12 +154,17 @@ class _Topic:
     """One recorded topic: type, subscription(s) (two during a QoS switch)."""
 
     __slots__ = ("name", "msgtype", "sub", "qos", "old_sub", "dedup", "resub_t0", "incompatible",
-                 "batch")
+                 "batch", "window", "stream")
 
-    def __init__(self, name: str, msgtype: str, batch: bool = False) -> None:
+    def __init__(self, name: str, msgtype: str, batch: bool = False, window: bool = False,
+                 stream: bool = False) -> None:
         self.name = name
         #: a batch topic: its messages are expanded into the per-step topics (batches)
         self.batch = batch
+        #: batches: the trajectory's setpoint windows, expanded into per-step setpoints
+        self.window = window
+        #: batches: the trajectory's setpoint stream, written unless a window had the stamp
+        self.stream = stream
         self.msgtype = msgtype
         self.sub = None
         self.qos: QoSProfile | None = None
@@ -182,8 +188,10 @@ class RecorderNode(Node):
     recorded data stays in memory (MCAP chunk closed and flushed, sqlite3 committed);
     status_period [s wall]: diagnostic_msgs/DiagnosticStatus on ``recorder/status`` (0 = none).
     batches: take the per-step topics the simulator and the controller batch
-    (batches.BATCHED_TOPICS) from their batch topics instead (docs/recording.md, "Batches");
-    the bag is the same.
+    (batches.BATCHED_TOPICS) from their batch topics instead, and with ``setpoint`` also the
+    trajectory's setpoint windows (``setpoint/window``: each setpoint written as a ``setpoint``
+    message, once per stamp with the stream's; batches.SetpointWindows) (docs/recording.md,
+    "Batches"); the bag is the same.
     Keywords left None take config/recorder.yaml's defaults. node_kwargs go to rclpy's Node
     (e.g. ``parameter_overrides``, ``context``); ``node_name`` defaults to 'recorder'.
     from_parameters (the executable): the settings are the node's own ROS parameters instead
@@ -247,6 +255,13 @@ class RecorderNode(Node):
         if s["batches"]:
             try:
                 self._expander = BatchExpander(fallback_typestore(), self.resolve_topic_name)
+            except BatchError as exc:
+                raise RecorderError(f"recorder: batches: {exc}") from exc
+        #: batches: the expander of the trajectory's setpoint windows (None without batches)
+        self._windows: SetpointWindows | None = None
+        if s["batches"]:
+            try:
+                self._windows = SetpointWindows(fallback_typestore(), self.resolve_topic_name)
             except BatchError as exc:
                 raise RecorderError(f"recorder: batches: {exc}") from exc
         self._t: dict[str, _Topic] = {}
@@ -316,11 +331,16 @@ class RecorderNode(Node):
 
     def _batch_topics_for(self, wanted: dict[str, str | None]) -> dict[str, str | None]:
         """With batches: ``wanted`` with every per-step topic a batch carries replaced by its
-        batch topic (each followed for coverage under its own name); as it is without."""
+        batch topic (each followed for coverage under its own name), and with ``setpoint``
+        ``setpoint/window`` too (its windows' setpoints written as ``setpoint``); as it is
+        without."""
         ex = self._expander
         if ex is None:
             return wanted
         out: dict[str, str | None] = {}
+        win = self._windows
+        if win is not None and win.topic in wanted:
+            out[win.window_topic] = WINDOW_TYPE
         for topic, msgtype in wanted.items():
             batch_topic = ex.batch_of(topic)
             if batch_topic is None:
@@ -380,7 +400,10 @@ class RecorderNode(Node):
 
     def _subscribe(self, topic: str, msgtype: str, initial: bool = False) -> None:
         batch = self._expander is not None and topic in self._expander.layouts
-        rec = self._t[topic] = _Topic(topic, msgtype, batch)
+        win = self._windows
+        rec = self._t[topic] = _Topic(topic, msgtype, batch,
+                                      window=win is not None and topic == win.window_topic,
+                                      stream=win is not None and topic == win.topic)
         self._bag.add_topic(topic, msgtype)
         rec.qos = self.subscription_qos[topic] = self._desired_qos(topic, initial)
         rec.sub = self._create_sub(rec, rec.qos)
@@ -451,6 +474,9 @@ class RecorderNode(Node):
             if ex is not None and name in ex.layouts:
                 self._batch_topics_for({t: v for t, v in ex.topics().items()
                                         if ex.batch_of(t) == name})
+            if (self._windows is not None and name == self._windows.window_topic
+                    and self._windows.topic not in self._t):
+                self._bag.add_topic(self._windows.topic, SETPOINT_TYPE)
             try:
                 message_class(types[0])
             except BagReadError as exc:
@@ -524,6 +550,12 @@ class RecorderNode(Node):
             try:
                 if rec.batch:
                     self._expand(rec, stamp, data)
+                elif rec.window:
+                    self._expand_window(stamp, data)
+                elif rec.stream:
+                    assert self._windows is not None  # a stream topic only with windows
+                    if self._windows.take_stream(data):
+                        self._write(rec.name, rec.msgtype, stamp, data)
                 else:
                     self._write(rec.name, rec.msgtype, stamp, data)
                 if bag.flush_due():
@@ -549,6 +581,21 @@ class RecorderNode(Node):
         for item in items:
             self._write(item.topic, item.msgtype, item.log_ns, item.data)
 
+    def _expand_window(self, stamp: int, data: bytes) -> None:
+        """A setpoint window: its setpoints written as per-step ``setpoint`` messages (stamps
+        written already left out); a garbled one logged (throttled, with the count) and
+        dropped."""
+        win = self._windows
+        assert win is not None  # the window topic is subscribed so only with batches
+        try:
+            items = win.expand(data, stamp)
+        except BatchError as exc:
+            self.get_logger().warning(f"{exc} ({win.garbled} garbled so far)",
+                                      throttle_duration_sec=1.0)
+            return
+        for item in items:
+            self._write(item.topic, item.msgtype, item.log_ns, item.data)
+
     def _flush_if_due(self) -> None:
         with self._lock:
             if not self._bag.closed and self._bag.flush_due():
@@ -569,7 +616,7 @@ class RecorderNode(Node):
 
     def _finalise(self) -> None:
         if self._expander is not None:
-            self._bag.custom_data[BATCH_KEY] = json.dumps(self._expander.summary(),
+            self._bag.custom_data[BATCH_KEY] = json.dumps(self._batch_counts(),
                                                           separators=(",", ":"))
         why = self._bag.finalise()
         if why is not None:
@@ -615,9 +662,17 @@ class RecorderNode(Node):
 
     def batch_summary(self) -> dict[str, dict[str, int]]:
         """batches: per batch topic, batches received, garbled, lost (sequence gaps) and the
-        messages written from them; {} without batches."""
+        messages written from them, and for the setpoint windows (the trajectory's
+        ``setpoint/window``) also ``repeated`` (stamps written already, from a window or the
+        stream: left out); {} without batches."""
         with self._lock:
-            return {} if self._expander is None else self._expander.summary()
+            return self._batch_counts()
+
+    def _batch_counts(self) -> dict[str, dict[str, int]]:
+        out = {} if self._expander is None else self._expander.summary()
+        if self._windows is not None:
+            out[self._windows.window_topic] = self._windows.summary()
+        return out
 
     def stream_subscriptions(self) -> list[Any]:
         """The subscriptions recording now (a copy; two for a topic during a QoS switch)."""
