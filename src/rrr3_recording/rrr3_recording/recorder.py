@@ -527,10 +527,17 @@ class RecorderNode(Node):
     def _connect(self, topic: str, msgtype: str) -> None:
         """The bag's connection of ``topic`` at its first message: the publishers' offered QoS
         and type hash from the graph (BagWriteError if it cannot be added). A batched topic's
-        are those of its live publishers."""
+        are those of its live publishers; ``setpoint`` without a publisher (the trajectory's
+        windows only) takes the window writer's QoS and the installed type's hash."""
         pubs = self.get_publishers_info_by_topic(topic)
-        self._bag.connect(topic, msgtype, [qos_from_rclpy(p.qos_profile) for p in pubs],
-                          str(pubs[0].topic_type_hash) if pubs else "")
+        win = self._windows
+        if not pubs and win is not None and topic == win.topic:
+            qos = [qos_from_rclpy(p.qos_profile)
+                   for p in self.get_publishers_info_by_topic(win.window_topic)]
+            self._bag.connect(topic, msgtype, qos, "")
+        else:
+            self._bag.connect(topic, msgtype, [qos_from_rclpy(p.qos_profile) for p in pubs],
+                              str(pubs[0].topic_type_hash) if pubs else "")
         self.get_logger().info(f"first message on {topic} ({msgtype}): recording it")
 
     def _write(self, topic: str, msgtype: str, stamp: int, data: bytes) -> None:
