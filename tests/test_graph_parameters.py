@@ -85,9 +85,9 @@ def test_realtime_processes_take_setpoints_in_windows_and_nothing_for_viewers_go
         tmp_path):
     """In real time across processes the trajectory publishes windows (not the stream, also when
     a recorder records it: the recorder writes the windows' setpoints as /setpoint), the
-    controller takes only them, the recorder takes its per-step messages in batches, /clock comes at REALTIME_CLOCK_RATE_HZ
-    without a recorder and per step with one; the viewer topics' rates (the packaged defaults,
-    which no runner overrides) are below one message a step."""
+    controller takes only them, the recorder takes its per-step messages in batches, /clock
+    comes at REALTIME_CLOCK_RATE_HZ without a recorder and per step with one; the viewer topics'
+    rates (the packaged defaults, which no runner overrides) are below one message a step."""
     from rrr3_bringup.graph_parameters import REALTIME_CLOCK_RATE_HZ
     from rrr3_common.params import load_node_settings
     from rrr3_common.stamps import decimation

@@ -35,7 +35,8 @@ from rrr3_study.scenario import Scenario, ScenarioSource, resolve, robot_yaml_ov
 
 __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
             "REALTIME_CROSS_PROCESS_CONTROLLER", "REALTIME_CLOCK_RATE_HZ",
-            "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_CROSS_PROCESS_RECORDER", "SUPERVISED", "RECORDED_CROSS_PROCESS",
+            "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_CROSS_PROCESS_RECORDER",
+            "SUPERVISED", "RECORDED_CROSS_PROCESS",
            "disturbance_parameters", "graph_parameter_values", "scenario_changes", "scenario_with",
            "process_parameter_values", "launch_parameter_values", "live_view_parameters"]
 

@@ -248,7 +248,8 @@ class SetpointWindows:
                 if a.shape != (3 * n,):
                     raise BatchError(f"{n} stamps but {a.size} {name} values (3 per stamp)")
                 arrays.append(a.reshape(n, 3))
-            if any(b <= a for a, b in zip(stamps, stamps[1:])) or (stamps and stamps[0] < 0):
+            if (any(b <= a for a, b in zip(stamps, stamps[1:], strict=False))
+                    or (stamps and stamps[0] < 0)):
                 raise BatchError("stamps not increasing (or negative)")
         except BatchError as exc:
             self.garbled += 1

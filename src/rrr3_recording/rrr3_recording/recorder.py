@@ -70,8 +70,14 @@ from rrr3_common.params import NodeParameters, load_node_settings
 from rrr3_common.peer_departure import PeerDeparture
 
 from .bag_io import CELL_TOPICS, fallback_typestore, message_class, qos_from_rclpy
-from .batches import (BATCH_KEY, SETPOINT_TYPE, WINDOW_TYPE, BatchError, BatchExpander,
-                      SetpointWindows)
+from .batches import (
+    BATCH_KEY,
+    SETPOINT_TYPE,
+    WINDOW_TYPE,
+    BatchError,
+    BatchExpander,
+    SetpointWindows,
+)
 from .errors import BagReadError, BagWriteError, RecorderError
 from .recording import (
     COVERAGE_KEY,

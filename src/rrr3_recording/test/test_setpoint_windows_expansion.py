@@ -13,12 +13,12 @@ from array import array
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
-from rrr3_msgs.msg import CartesianSetpoint
 
 from rrr3_common.stamps import stamp_ns
 from rrr3_control.conversions import fill_setpoint_msg
 from rrr3_control.setpoint_window import GridSchedule, planned_motion
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
+from rrr3_msgs.msg import CartesianSetpoint
 from rrr3_recording.bag_io import fallback_typestore, read_messages
 from rrr3_recording.batches import (
     SETPOINT_TYPE,
@@ -85,7 +85,7 @@ def test_windows_give_the_streams_setpoints_bit_for_bit(trajectory):
         again = STORE.serialize_cdr(STORE.deserialize_cdr(stream, SETPOINT_TYPE), SETPOINT_TYPE)
         assert e.data == bytes(again), j
     logs = [e.log_ns for e in out]
-    assert logs[0] == 1000 and all(b > a for a, b in zip(logs, logs[1:]))
+    assert logs[0] == 1000 and all(b > a for a, b in zip(logs, logs[1:], strict=False))
 
 
 def test_stamps_written_already_are_left_out_and_counted(trajectory):
