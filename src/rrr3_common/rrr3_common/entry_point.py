@@ -84,6 +84,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from .errors import CommonError
+from .own_loop import log_profile
 from .params import NodeSettings, declare_settings, refuse_undeclared
 
 __all__ = ["EXIT_OK", "EXIT_FAILED", "EXIT_REFUSED", "STOP_SIGNALS", "TEARDOWN_TIMEOUT_S",
@@ -361,6 +362,7 @@ def _run(factory, name, stop, startup_errors, start_failures, runtime_errors, fi
         except failed as exc:
             node.get_logger().error(f"failed while stopping: {exc}")
             code = EXIT_FAILED
+    log_profile(node)  # RRR3_LOOP_PROFILE=1: the own loop's profile (rrr3_common.own_loop)
     return code
 
 

@@ -17,24 +17,56 @@ the node offers is lost, only served at that granularity.
         loop.take()                              # handlers in the entries' order
 
 An entry's third field ``once``: take at most one message of that subscription per ``take``
-(its handler takes the rest itself, e.g. the controller's newest-sample policy).
+(its handler takes the rest itself through ``take_message``, e.g. the controller's newest-sample
+policy).
+
+Profile (rrr3_common.loop_profile): with ``RRR3_LOOP_PROFILE=1`` in the environment the node's
+loops share one ``LoopProfile`` (``profile_of(node)``): the take calls are timed apart from the
+handlers, the handlers (and what the node runs through ``compute``, the simulator's step) as
+compute, the executor's turns as serve, and every publisher the node has when its loop is made
+is wrapped so that each publish is timed and its deliveries counted. ``run_node`` logs the totals
+as one line ``loop profile: {json}`` at exit (``log_profile``). Without it no profile is made: one
+``is None`` test per ``take``, ``serve`` and ``compute``.
 """
 
 from __future__ import annotations
 
+import json
 import time
+import weakref
 from collections.abc import Callable, Sequence
 from typing import Any
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-__all__ = ["OwnLoop", "SERVICE_PERIOD_S"]
+from .loop_profile import LoopProfile, enabled
+
+__all__ = ["OwnLoop", "SERVICE_PERIOD_S", "log_profile", "profile_of"]
 
 #: The executor's non-blocking turn this often [s wall] (timers, services, graph checks).
 SERVICE_PERIOD_S = 0.01
 
 #: (subscription, handler(message), once)
 Entry = tuple[Any, Callable[[Any], None], bool]
+
+#: node -> its loops' profile (RRR3_LOOP_PROFILE=1 only)
+_PROFILES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def profile_of(node: Any) -> LoopProfile | None:
+    """The ``LoopProfile`` of ``node``'s own loops, or None (profiling off, or no loop made)."""
+    return _PROFILES.get(node)
+
+
+def log_profile(node: Any) -> dict | None:
+    """Log ``node``'s profile totals as one line ``loop profile: {json}`` (info); returns them,
+    or None without a profile."""
+    profile = profile_of(node)
+    if profile is None:
+        return None
+    totals = profile.totals()
+    node.get_logger().info("loop profile: " + json.dumps(totals, sort_keys=True))
+    return totals
 
 
 class OwnLoop:
@@ -51,6 +83,14 @@ class OwnLoop:
         #: monotonic time [s] of the executor's next turn
         self.next_service = 0.0
         self._wait_set: Any | None = None
+        #: the node's LoopProfile (RRR3_LOOP_PROFILE=1), else None
+        self.profile: LoopProfile | None = None
+        if enabled():
+            self.profile = _PROFILES.get(node)
+            if self.profile is None:
+                self.profile = _PROFILES[node] = LoopProfile()
+            for pub in node.publishers:
+                self.profile.wrap(pub)
 
     def serve(self, executor: Any, now: float | None = None) -> bool:
         """Give ``executor`` a non-blocking turn (``spin_once(timeout_sec=0)``) when one is due;
@@ -59,8 +99,25 @@ class OwnLoop:
         if now < self.next_service:
             return False
         self.next_service = now + self.service_period
-        executor.spin_once(timeout_sec=0.0)
+        if self.profile is None:
+            executor.spin_once(timeout_sec=0.0)
+        else:
+            self.profile.serve(executor.spin_once, 0.0)
         return True
+
+    def compute(self, fn: Callable[[], Any]) -> Any:
+        """``fn()``, timed as compute when profiling (the simulator's step)."""
+        if self.profile is None:
+            return fn()
+        return self.profile.compute(fn)
+
+    def take_message(self, sub: Any) -> Any:
+        """One ``take_message`` of ``sub`` (a handler taking more itself): the (message, info)
+        pair or None; timed and counted when profiling."""
+        if self.profile is None:
+            return sub.handle.take_message(sub.msg_type, sub.raw)
+        return self.profile.take(lambda: sub.handle.take_message(sub.msg_type, sub.raw),
+                                 sub.topic_name)
 
     def wait(self, timeout: float) -> None:
         """Wait up to ``timeout`` [s wall] (<= 0: do not block) until a subscription has data
@@ -80,6 +137,8 @@ class OwnLoop:
     def take(self, stop: Callable[[], bool] = lambda: False) -> int:
         """Take every queued message of each subscription in turn (one only for a ``once``
         entry) and hand it to its handler, until ``stop()`` is true; returns how many."""
+        if self.profile is not None:
+            return self._take_profiled(stop, self.profile)
         taken_count = 0
         for sub, handler, once in self._entries:
             while not stop():
@@ -87,6 +146,22 @@ class OwnLoop:
                 if taken is None:
                     break
                 handler(taken[0])
+                taken_count += 1
+                if once:
+                    break
+        return taken_count
+
+    def _take_profiled(self, stop: Callable[[], bool], profile: LoopProfile) -> int:
+        """``take`` with the take calls and the handlers timed apart (``LoopProfile``)."""
+        taken_count = 0
+        for sub, handler, once in self._entries:
+            topic = sub.topic_name
+            while not stop():
+                taken = profile.take(lambda s=sub: s.handle.take_message(s.msg_type, s.raw),
+                                     topic)
+                if taken is None:
+                    break
+                profile.compute(handler, taken[0])
                 taken_count += 1
                 if once:
                     break

@@ -12,7 +12,8 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from std_msgs.msg import Int32
 
-from rrr3_common.own_loop import SERVICE_PERIOD_S, OwnLoop
+from rrr3_common.loop_profile import ENV
+from rrr3_common.own_loop import SERVICE_PERIOD_S, OwnLoop, log_profile, profile_of
 
 DOMAIN = 1 + (os.getpid() + 29) % 100
 QOS = 10
@@ -100,3 +101,32 @@ def test_the_executor_gets_a_turn_only_when_one_is_due(node):
     loop.wait(0.02)  # no subscriptions: sleeps the timeout (rcl refuses an empty wait set)
     assert time.monotonic() - t1 >= 0.02
     exe.shutdown()
+
+
+def test_profile_is_off_by_default_and_with_rrr3_loop_profile_counts_takes_and_publishes(
+        node, monkeypatch):
+    monkeypatch.delenv(ENV, raising=False)
+    sub = node.create_subscription(Int32, "d", lambda _m: None, QOS)
+    pub_in = node.create_publisher(Int32, "d", QOS)
+    assert OwnLoop(node, [(sub, lambda _m: None, False)]).profile is None
+    assert profile_of(node) is None and log_profile(node) is None
+    monkeypatch.setenv(ENV, "1")
+    echo = node.create_publisher(Int32, "e", QOS)
+    listener = node.create_subscription(Int32, "e", lambda _m: None, QOS)
+    _wait_matched([pub_in, echo])
+    loop = OwnLoop(node, [(sub, lambda m: echo.publish(Int32(data=m.data)), False)])
+    assert loop.profile is profile_of(node) is not None
+    assert OwnLoop(node, []).profile is loop.profile  # one profile per node
+    for i in range(3):
+        pub_in.publish(Int32(data=i))  # pub_in is wrapped too: every publisher of the node
+    time.sleep(0.3)
+    loop.wait(1.0)
+    assert loop.take() == 3
+    assert loop.compute(lambda: 7) == 7
+    t = log_profile(node)
+    assert t["taken"] == {"/d": 3} and t["deliveries_received"] == 3
+    assert t["published"] == {"/d": 3, "/e": 3}
+    assert t["deliveries_made"] == 6  # one matched reader each
+    assert t["take_calls"] == 4 and t["compute_calls"] == 4 and t["publish_calls"] == 6
+    assert all(t[f"{s}_s"] > 0.0 for s in ("take", "compute", "publish"))
+    node.destroy_subscription(listener)

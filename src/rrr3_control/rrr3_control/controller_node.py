@@ -476,7 +476,7 @@ class ControllerNode(Node):
         re-sent sample) is not a skip."""
         sub = self._sub_state
         while True:
-            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            taken = self._own_loop.take_message(sub)
             if taken is None:
                 return msg
             newer = taken[0]

@@ -86,7 +86,7 @@ from std_msgs.msg import Float64MultiArray, String
 from visualization_msgs.msg import MarkerArray
 
 from rrr3_common.entry_point import run_node
-from rrr3_common.own_loop import OwnLoop
+from rrr3_common.own_loop import OwnLoop, profile_of
 from rrr3_common.params import (
     ROBOT_SPECS,
     NodeParameters,
@@ -659,7 +659,9 @@ class SimulatorNode(Node):
     # ---- the run's summary (summary_path) -----------------------------------------------------
     def summary(self) -> dict[str, Any]:
         """The run's counters as the summary_path JSON holds them (``RunReport.summary``)."""
-        return self._report.summary(self._sensors.step, time.monotonic())
+        profile = profile_of(self)  # RRR3_LOOP_PROFILE=1 (rrr3_common.own_loop)
+        return {**self._report.summary(self._sensors.step, time.monotonic()),
+                **({"loop_profile": profile.totals()} if profile is not None else {})}
 
     def write_summary(self) -> str | None:
         """Write ``summary()`` to summary_path atomically; returns the path, or None when
@@ -846,7 +848,7 @@ class SimulatorNode(Node):
             loop.take(stop=lambda: run.stopped)
             if time.monotonic() < self.schedule.due(self._sensors.step):
                 return
-        self._realtime_tick()
+        loop.compute(self._realtime_tick)
 
     def _realtime_tick(self) -> None:
         """Every due step (catching up, at most MAX_CATCH_UP per call, when the timer was late)."""

@@ -1,0 +1,158 @@
+"""Where a node's own loop spends its time: take, compute, publish and the executor's turn.
+
+``LoopProfile`` accumulates, on one clock (``time.perf_counter``), the count and total seconds of
+each section of a node's own loop (rrr3_common.own_loop):
+
+* ``take``: the rclpy take calls (``take_message``), the empty ones included;
+* ``compute``: the handlers and the simulator's step, less the takes and publishes inside them
+  (each measured directly around its own call, on the same clock);
+* ``publish``: every ``publish`` of the node's publishers;
+* ``serve``: the executor's non-blocking turns (timers, parameter services, graph checks).
+
+Besides the seconds it counts the messages taken per topic, the messages published per topic and
+the deliveries made: a publish counts its writer's matched subscriptions
+(``publisher.get_subscription_count()``, cached and asked again at most every ``refresh_s``).
+
+Off unless the environment variable ``RRR3_LOOP_PROFILE`` is ``1`` (``enabled``): an own loop
+then makes no profile and calls nothing of this module. ``per_period(totals, periods)`` divides the
+totals by a run's control periods (microseconds per period). No ROS import: the publishers are any
+object with ``publish`` and ``get_subscription_count`` and ``topic_name``.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Mapping
+from typing import Any
+
+__all__ = ["ENV", "SECTIONS", "LoopProfile", "enabled", "per_period"]
+
+#: the environment variable that turns profiling on (``1``)
+ENV = "RRR3_LOOP_PROFILE"
+#: the timed sections
+SECTIONS = ("take", "compute", "publish", "serve")
+#: seconds between two ``get_subscription_count`` of one writer
+REFRESH_S = 1.0
+
+
+def enabled(environ: Mapping[str, str] | None = None) -> bool:
+    """True when ``RRR3_LOOP_PROFILE`` is ``1`` in ``environ`` (os.environ if None)."""
+    return (os.environ if environ is None else environ).get(ENV, "").strip() == "1"
+
+
+class _Writer:
+    """One wrapped publisher: its original ``publish`` and its cached matched count."""
+
+    __slots__ = ("topic", "publish", "count", "matched", "asked_at")
+
+    def __init__(self, topic: str, publish: Callable[[Any], None], count: Callable[[], int]):
+        self.topic, self.publish, self.count = topic, publish, count
+        self.matched = 0
+        self.asked_at = float("-inf")
+
+
+class LoopProfile:
+    """Counts and total seconds per section, messages per topic, deliveries (module docstring).
+
+    clock: seconds (``time.perf_counter``); refresh_s: the matched-count cache's age bound."""
+
+    def __init__(self, clock: Callable[[], float] = time.perf_counter,
+                 refresh_s: float = REFRESH_S):
+        self.clock = clock
+        self.refresh_s = float(refresh_s)
+        self.seconds = dict.fromkeys(SECTIONS, 0.0)
+        self.calls = dict.fromkeys(SECTIONS, 0)
+        #: messages taken / published per topic; deliveries made (matched readers per publish)
+        self.taken: dict[str, int] = {}
+        self.published: dict[str, int] = {}
+        self.deliveries_made = 0
+        #: seconds of take and publish so far: a section timed around them subtracts them
+        self.inner_s = 0.0
+        self._wrapped: set[int] = set()
+
+    # ---- timed calls ----------------------------------------------------------------------------
+    def take(self, take: Callable[[], Any], topic: str) -> Any:
+        """``take()`` timed as a take; a result that is not None counts one message of
+        ``topic``."""
+        t0 = self.clock()
+        got = take()
+        dt = self.clock() - t0
+        self.seconds["take"] += dt
+        self.calls["take"] += 1
+        self.inner_s += dt
+        if got is not None:
+            self.taken[topic] = self.taken.get(topic, 0) + 1
+        return got
+
+    def compute(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """``fn(*args)`` timed as compute: its time less the takes and publishes inside it."""
+        inner0 = self.inner_s
+        t0 = self.clock()
+        try:
+            return fn(*args)
+        finally:
+            elapsed = self.clock() - t0
+            self.seconds["compute"] += elapsed - (self.inner_s - inner0)
+            self.calls["compute"] += 1
+
+    def serve(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """``fn(*args)`` timed as the executor's turn (publishes inside it are subtracted)."""
+        inner0 = self.inner_s
+        t0 = self.clock()
+        try:
+            return fn(*args)
+        finally:
+            elapsed = self.clock() - t0
+            self.seconds["serve"] += elapsed - (self.inner_s - inner0)
+            self.calls["serve"] += 1
+
+    def wrap(self, publisher: Any) -> None:
+        """Time every later ``publisher.publish(msg)`` (its instance attribute shadows the
+        method) and count its deliveries; once per publisher."""
+        if id(publisher) in self._wrapped:
+            return
+        self._wrapped.add(id(publisher))
+        w = _Writer(str(publisher.topic_name), publisher.publish, publisher.get_subscription_count)
+        publisher.publish = lambda msg: self._publish(w, msg)
+
+    def _publish(self, w: _Writer, msg: Any) -> None:
+        now = self.clock()
+        if now - w.asked_at >= self.refresh_s:  # outside the timed call
+            w.matched, w.asked_at = int(w.count()), now
+        t0 = self.clock()
+        try:
+            w.publish(msg)
+        finally:
+            dt = self.clock() - t0
+            self.seconds["publish"] += dt
+            self.calls["publish"] += 1
+            self.inner_s += dt
+        self.published[w.topic] = self.published.get(w.topic, 0) + 1
+        self.deliveries_made += w.matched
+
+    # ---- results --------------------------------------------------------------------------------
+    def totals(self) -> dict[str, Any]:
+        """The totals as JSON-ready values: ``<section>_s`` and ``<section>_calls`` per section,
+        ``taken`` and ``published`` per topic, ``deliveries_received`` (messages taken),
+        ``deliveries_made``."""
+        out: dict[str, Any] = {}
+        for s in SECTIONS:
+            out[f"{s}_s"] = self.seconds[s]
+            out[f"{s}_calls"] = self.calls[s]
+        out["taken"] = dict(self.taken)
+        out["published"] = dict(self.published)
+        out["deliveries_received"] = sum(self.taken.values())
+        out["deliveries_made"] = self.deliveries_made
+        return out
+
+
+def per_period(totals: Mapping[str, Any], periods: int) -> dict[str, float]:
+    """``totals`` (``LoopProfile.totals``) per control period: ``<section>_us`` [us],
+    ``deliveries_made``, ``deliveries_received``, ``published`` (messages) per period."""
+    n = max(1, int(periods))
+    out = {f"{s}_us": totals[f"{s}_s"] * 1e6 / n for s in SECTIONS}
+    out["deliveries_made"] = totals["deliveries_made"] / n
+    out["deliveries_received"] = totals["deliveries_received"] / n
+    out["published"] = sum(totals["published"].values()) / n
+    return out

@@ -1,0 +1,118 @@
+"""rrr3_common.loop_profile: sections timed on the given clock, compute less the takes and
+publishes inside it, deliveries from the cached matched count (asked again at most every
+refresh_s), the per-period division; no rclpy (a fake clock, fake publishers)."""
+from __future__ import annotations
+
+import pytest
+
+from rrr3_common.loop_profile import ENV, LoopProfile, enabled, per_period
+
+
+class FakeClock:
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self):
+        return self.t
+
+
+class FakePublisher:
+    """publish advances the clock by ``cost``; get_subscription_count returns ``matched``."""
+
+    def __init__(self, clock, topic, cost, matched):
+        self.clock, self.topic_name, self.cost, self.matched = clock, topic, cost, matched
+        self.sent, self.asked = [], 0
+
+    def publish(self, msg):
+        self.clock.t += self.cost
+        self.sent.append(msg)
+
+    def get_subscription_count(self):
+        self.asked += 1
+        return self.matched
+
+
+def test_enabled_only_for_1():
+    assert enabled({ENV: "1"}) and not enabled({}) and not enabled({ENV: "0"})
+    assert not enabled({ENV: ""})
+
+
+def test_take_compute_publish_are_measured_apart_and_deliveries_counted():
+    clock = FakeClock()
+    prof = LoopProfile(clock=clock, refresh_s=1.0)
+    pub = FakePublisher(clock, "cmd", cost=0.002, matched=3)
+    prof.wrap(pub)
+    prof.wrap(pub)  # once only
+
+    queue = ["m1", "m2"]
+
+    def take():
+        clock.t += 0.001
+        return queue.pop(0) if queue else None
+
+    def empty():
+        clock.t += 0.001
+
+    def handler(msg):
+        clock.t += 0.010  # the law
+        pub.publish(msg)
+        clock.t += 0.005
+        prof.take(empty, "state")  # a take inside the handler (newest-sample policy): empty
+
+    while (got := prof.take(take, "state")) is not None:
+        prof.compute(handler, got)
+    t = prof.totals()
+    assert pub.sent == ["m1", "m2"]
+    assert t["take_calls"] == 5 and t["take_s"] == pytest.approx(0.005)
+    assert t["compute_calls"] == 2 and t["compute_s"] == pytest.approx(0.030)
+    assert t["publish_calls"] == 2 and t["publish_s"] == pytest.approx(0.004)
+    assert t["taken"] == {"state": 2} and t["deliveries_received"] == 2
+    assert t["published"] == {"cmd": 2} and t["deliveries_made"] == 6
+    assert pub.asked == 1  # both publishes within refresh_s: one count
+    assert clock.t == pytest.approx(t["take_s"] + t["compute_s"] + t["publish_s"])
+
+
+def test_matched_count_is_asked_again_after_refresh_s():
+    clock = FakeClock()
+    prof = LoopProfile(clock=clock, refresh_s=1.0)
+    pub = FakePublisher(clock, "clock", cost=0.0, matched=1)
+    prof.wrap(pub)
+    pub.publish(0)
+    pub.matched = 4
+    clock.t += 0.5
+    pub.publish(1)  # cached: still 1
+    clock.t += 0.6
+    pub.publish(2)  # 1.1 s after the first ask: 4
+    assert pub.asked == 2 and prof.totals()["deliveries_made"] == 1 + 1 + 4
+
+
+def test_serve_less_publishes_and_per_period():
+    clock = FakeClock()
+    prof = LoopProfile(clock=clock)
+    pub = FakePublisher(clock, "diag", cost=0.001, matched=2)
+    prof.wrap(pub)
+
+    def turn(_timeout):
+        clock.t += 0.003
+        pub.publish("d")
+
+    prof.serve(turn, 0.0)
+    t = prof.totals()
+    assert t["serve_s"] == pytest.approx(0.003) and t["publish_s"] == pytest.approx(0.001)
+    p = per_period(t, 4)
+    assert p["serve_us"] == pytest.approx(750.0) and p["publish_us"] == pytest.approx(250.0)
+    assert p["deliveries_made"] == 0.5 and p["published"] == 0.25
+    assert p["take_us"] == 0.0 and p["deliveries_received"] == 0.0
+
+
+def test_compute_counts_its_time_when_the_function_raises():
+    clock = FakeClock()
+    prof = LoopProfile(clock=clock)
+
+    def boom():
+        clock.t += 0.002
+        raise ValueError("law")
+
+    with pytest.raises(ValueError):
+        prof.compute(boom)
+    assert prof.totals()["compute_s"] == pytest.approx(0.002)
