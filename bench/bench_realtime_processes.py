@@ -15,13 +15,18 @@ Run alone (not under pytest; the machine should be quiet):
         [--taskset]   # pin simulator and controller to a core each, trajectory with the simulator
         [--set simulator.clock_decimation=10 ...]   # extra node parameters (the knobs)
         [--partner echo]   # a minimal answering process instead of trajectory + controller
+        [--no-loop-profile]   # the nodes without RRR3_LOOP_PROFILE=1 (rrr3_common.loop_profile)
 
 Merges keys into results/bench/bench.json: realtime_processes_missed_fraction,
 realtime_processes_rtf, realtime_processes_lateness_p50_ms, _p99_ms, _max_ms,
 realtime_processes_deadline_misses, realtime_processes_watchdog_trips,
 realtime_processes_cpu_s (per process, start-up included), realtime_processes_cpu_per_s_running
 (per process: CPU seconds per second of the running clock, start-up excluded) and
-realtime_processes_meta (load average before and after, seconds, mode, repeat). Target (quiet 2-core
+realtime_processes_meta (load average before and after, seconds, mode, repeat), and
+realtime_processes_per_period: per process and per control period (the simulator's steps), the CPU
+[us] of the running clock and, from each node's own-loop profile (RRR3_LOOP_PROFILE=1, on unless
+--no-loop-profile: rrr3_common.loop_profile), the deliveries made and received and the time [us] in
+take, compute, publish and serve (the executor's turns). Target (quiet 2-core
 machine): missed < 0.1 %, RTF 1.00 +/- 0.01, p99 lateness < 0.5 ms. With --repeat N the worst run of
 N is reported (and every run in _runs). With --partner echo the keys are realtime_processes_echo_*
 (the simulator's own share).
@@ -49,6 +54,8 @@ from bench_results import merge_bench_keys  # noqa: E402  (tools/ is not a packa
 from ros2run import find_executable  # noqa: E402
 
 from rrr3_bringup.scheduling import child_priorities, set_fifo  # noqa: E402
+from rrr3_common.loop_profile import ENV as PROFILE_ENV  # noqa: E402
+from rrr3_common.loop_profile import per_period  # noqa: E402
 
 #: (package, executable, node name), in start order: the simulator last
 NODES = (("rrr3_control", "trajectory", "trajectory"), ("rrr3_control", "controller", "controller"),
@@ -106,8 +113,32 @@ def _parse_sets(sets) -> dict:
     return out
 
 
+def _logged_profile(log: Path) -> dict | None:
+    """The totals a node logged at exit (``loop profile: {json}``, rrr3_common.own_loop), or
+    None."""
+    marker = "loop profile: "
+    for line in reversed(log.read_text(errors="replace").splitlines()):
+        if marker in line:
+            return json.loads(line.split(marker, 1)[1])
+    return None
+
+
+def _per_period(r: dict) -> dict:
+    """Per process, per control period (the run's simulator steps): cpu_us (running clock) and
+    the loop profile's deliveries and section times [us] (``per_period``)."""
+    steps = max(1, int(r["steps"]))
+    out: dict = {}
+    for name, cpu in r["cpu_running_s"].items():
+        row = {"cpu_us": cpu * 1e6 / steps}
+        totals = r["loop_profiles"].get(name)
+        if totals is not None:
+            row.update(per_period(totals, steps))
+        out[name] = {k: round(v, 3) for k, v in row.items()}
+    return out
+
+
 def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
-             partner: str = "cell", profile=(), fifo=()) -> dict:
+             partner: str = "cell", profile=(), fifo=(), loop_profile: bool = True) -> dict:
     """One three-process realtime run of ``seconds``; the simulator's summary plus cpu_s and
     the exit codes. sets: extra parameters per node ({'simulator': {name: value}}); profile:
     node names run under cProfile (``<folder>/<name>.prof``; slower, for where the time goes).
@@ -122,6 +153,9 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
     domain = 1 + (os.getpid() + 17) % 100
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
            "PYTHONUNBUFFERED": "1", "RCUTILS_COLORIZED_OUTPUT": "0"}
+    env.pop(PROFILE_ENV, None)
+    if loop_profile:
+        env[PROFILE_ENV] = "1"
     cores = {"simulator": "0", "trajectory": "0", "controller": "1"}
     procs, logs, cpu = {}, {}, {}
     try:
@@ -183,8 +217,14 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
         summary = json.loads(summary_path.read_text())
         run_wall = time.monotonic() - t_clock if cpu0 else float("nan")
         # CPU per second of the running clock (after start-up: imports, discovery, name checks)
-        cpu_rate = {n: round((cpu[n] - cpu0[n]) / run_wall, 3) for n in cpu0 if n in cpu}
-        return {**summary, "cpu_s": cpu, "cpu_per_s_running": cpu_rate, "exit_codes": codes}
+        cpu_running = {n: cpu[n] - cpu0[n] for n in cpu0 if n in cpu}
+        cpu_rate = {n: round(c / run_wall, 3) for n, c in cpu_running.items()}
+        profiles = {"simulator": summary.pop("loop_profile", None)}
+        for name in others:
+            profiles[name] = _logged_profile(folder / f"{name}.log")
+        return {**summary, "cpu_s": cpu, "cpu_running_s": cpu_running,
+                "cpu_per_s_running": cpu_rate, "exit_codes": codes,
+                "loop_profiles": {n: p for n, p in profiles.items() if p is not None}}
     finally:
         for p in procs.values():  # only the process groups this run made
             if p.poll() is None:
@@ -214,6 +254,8 @@ def main(argv=None) -> int:
                          "rrr3_bringup.scheduling's per-node offsets; repeatable)")
     ap.add_argument("--profile", action="append", default=[], metavar="NODE",
                     help="run NODE under cProfile (NODE.prof in the --keep folder; repeatable)")
+    ap.add_argument("--no-loop-profile", action="store_true",
+                    help="run the nodes without RRR3_LOOP_PROFILE=1 (no per-period sections)")
     ap.add_argument("--no-write", action="store_true", help="print only; leave bench.json alone")
     a = ap.parse_args(argv)
     load0 = os.getloadavg()
@@ -223,7 +265,8 @@ def main(argv=None) -> int:
             folder = Path(a.keep) / f"run{i}" if a.keep else Path(tmp)
             folder.mkdir(parents=True, exist_ok=True)
             r = run_once(a.seconds, a.mode, a.taskset, folder, _parse_sets(a.set), a.partner,
-                         a.profile, a.fifo)
+                         a.profile, a.fifo, not a.no_loop_profile)
+        r["per_period"] = _per_period(r)
         steps = max(1, r["steps"])
         r["missed_fraction"] = r["missed_commands"] / steps
         runs.append(r)
@@ -231,7 +274,7 @@ def main(argv=None) -> int:
                                             "missed_fraction", "deadline_misses", "lateness_p50_ms",
                                             "lateness_p99_ms", "lateness_max_ms", "watchdog_trips",
                                             "stale_commands", "refused_commands", "cpu_s",
-                                            "cpu_per_s_running",
+                                            "cpu_per_s_running", "per_period",
                                             "exit_codes", "error")}), flush=True)
     load1 = os.getloadavg()
     worst = max(runs, key=lambda r: (r["missed_fraction"], r["lateness_p99_ms"] or 0.0))
@@ -245,10 +288,12 @@ def main(argv=None) -> int:
             "realtime_processes_watchdog_trips": worst["watchdog_trips"],
             "realtime_processes_cpu_s": worst["cpu_s"],
             "realtime_processes_cpu_per_s_running": worst["cpu_per_s_running"],
+            "realtime_processes_per_period": worst["per_period"],
             "realtime_processes_runs": runs,
             "realtime_processes_meta": {"seconds": a.seconds, "mode": a.mode, "repeat": a.repeat,
                                         "taskset": a.taskset, "set": a.set or [],
                                         "partner": a.partner,
+                                        "loop_profile": not a.no_loop_profile,
                                         "loadavg_before": load0,
                                         "loadavg_after": load1, "cpus": os.cpu_count()}}
     keys = {prefix + k[len("realtime_processes"):]: v for k, v in keys.items()}

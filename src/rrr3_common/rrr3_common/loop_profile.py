@@ -9,7 +9,9 @@ each section of a node's own loop (rrr3_common.own_loop):
 * ``publish``: every ``publish`` of the node's publishers;
 * ``serve``: the executor's non-blocking turns (timers, parameter services, graph checks).
 
-Besides the seconds it counts the messages taken per topic, the messages published per topic and
+The totals cover the run from the first message taken on (``take``: what came before, the
+start-up wait of a node whose loop runs long before the stream flows, is dropped then), to the
+exit. Besides the seconds it counts the messages taken per topic, the messages published per topic and
 the deliveries made: a publish counts its writer's matched subscriptions
 (``publisher.get_subscription_count()``, cached and asked again at most every ``refresh_s``).
 
@@ -61,15 +63,20 @@ class LoopProfile:
                  refresh_s: float = REFRESH_S):
         self.clock = clock
         self.refresh_s = float(refresh_s)
+        self._wrapped: set[int] = set()
+        #: seconds of take and publish so far: a section timed around them subtracts them
+        self.inner_s = 0.0
+        self._reset()
+        #: False until the first message is taken (the totals start there)
+        self.flowing = False
+
+    def _reset(self) -> None:
         self.seconds = dict.fromkeys(SECTIONS, 0.0)
         self.calls = dict.fromkeys(SECTIONS, 0)
         #: messages taken / published per topic; deliveries made (matched readers per publish)
         self.taken: dict[str, int] = {}
         self.published: dict[str, int] = {}
         self.deliveries_made = 0
-        #: seconds of take and publish so far: a section timed around them subtracts them
-        self.inner_s = 0.0
-        self._wrapped: set[int] = set()
 
     # ---- timed calls ----------------------------------------------------------------------------
     def take(self, take: Callable[[], Any], topic: str) -> Any:
@@ -82,6 +89,10 @@ class LoopProfile:
         self.calls["take"] += 1
         self.inner_s += dt
         if got is not None:
+            if not self.flowing:  # the stream flows: the totals start with this take
+                self.flowing = True
+                self._reset()
+                self.seconds["take"], self.calls["take"] = dt, 1
             self.taken[topic] = self.taken.get(topic, 0) + 1
         return got
 

@@ -116,3 +116,27 @@ def test_compute_counts_its_time_when_the_function_raises():
     with pytest.raises(ValueError):
         prof.compute(boom)
     assert prof.totals()["compute_s"] == pytest.approx(0.002)
+
+
+def test_the_totals_start_at_the_first_message_taken():
+    clock = FakeClock()
+    prof = LoopProfile(clock=clock)
+    pub = FakePublisher(clock, "state", cost=0.001, matched=1)
+    prof.wrap(pub)
+    queue = [None, None, "m"]
+
+    def take():
+        clock.t += 0.001
+        return queue.pop(0)
+
+    pub.publish("resend")  # start-up: before the stream flows
+    prof.serve(lambda _t: None, 0.0)
+    assert prof.take(take, "cmd") is None and prof.take(take, "cmd") is None
+    assert not prof.flowing and prof.totals()["take_calls"] == 2
+    assert prof.take(take, "cmd") == "m" and prof.flowing
+    t = prof.totals()
+    assert t["take_calls"] == 1 and t["take_s"] == pytest.approx(0.001)
+    assert t["publish_calls"] == 0 and t["serve_calls"] == 0 and t["deliveries_made"] == 0
+    assert t["taken"] == {"cmd": 1}
+    pub.publish("sample")
+    assert prof.totals()["published"] == {"state": 1}

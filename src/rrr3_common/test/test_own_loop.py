@@ -118,15 +118,16 @@ def test_profile_is_off_by_default_and_with_rrr3_loop_profile_counts_takes_and_p
     assert loop.profile is profile_of(node) is not None
     assert OwnLoop(node, []).profile is loop.profile  # one profile per node
     for i in range(3):
-        pub_in.publish(Int32(data=i))  # pub_in is wrapped too: every publisher of the node
+        pub_in.publish(Int32(data=i))  # before the first take: not in the totals
     time.sleep(0.3)
     loop.wait(1.0)
     assert loop.take() == 3
     assert loop.compute(lambda: 7) == 7
+    pub_in.publish(Int32(data=3))  # pub_in is wrapped too: every publisher of the node
     t = log_profile(node)
     assert t["taken"] == {"/d": 3} and t["deliveries_received"] == 3
-    assert t["published"] == {"/d": 3, "/e": 3}
-    assert t["deliveries_made"] == 6  # one matched reader each
-    assert t["take_calls"] == 4 and t["compute_calls"] == 4 and t["publish_calls"] == 6
+    assert t["published"] == {"/d": 1, "/e": 3}
+    assert t["deliveries_made"] == 4  # one matched reader each
+    assert t["take_calls"] == 4 and t["compute_calls"] == 4 and t["publish_calls"] == 4
     assert all(t[f"{s}_s"] > 0.0 for s in ("take", "compute", "publish"))
     node.destroy_subscription(listener)
