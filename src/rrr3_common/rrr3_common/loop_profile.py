@@ -1,7 +1,9 @@
 """Where a node's own loop spends its time: take, compute, publish and the executor's turn.
 
-``LoopProfile`` accumulates, on one clock (``time.perf_counter``), the count and total seconds of
-each section of a node's own loop (rrr3_common.own_loop):
+``LoopProfile`` accumulates, on one clock (``time.perf_counter``: wall time, preemption
+included), the count and total seconds of each section of a node's own loop
+(rrr3_common.own_loop), and on a second (``time.thread_time``) the CPU time the loop's thread
+spent in it:
 
 * ``take``: the rclpy take calls (``take_message``), the empty ones included;
 * ``compute``: the handlers and the simulator's step, less the takes and publishes inside them
@@ -57,21 +59,25 @@ class _Writer:
 class LoopProfile:
     """Counts and total seconds per section, messages per topic, deliveries (module docstring).
 
-    clock: seconds (``time.perf_counter``); refresh_s: the matched-count cache's age bound."""
+    clock: seconds (``time.perf_counter``); cpu_clock: the thread's CPU seconds
+    (``time.thread_time``); refresh_s: the matched-count cache's age bound."""
 
     def __init__(self, clock: Callable[[], float] = time.perf_counter,
-                 refresh_s: float = REFRESH_S):
+                 refresh_s: float = REFRESH_S,
+                 cpu_clock: Callable[[], float] = time.thread_time):
         self.clock = clock
+        self.cpu_clock = cpu_clock
         self.refresh_s = float(refresh_s)
         self._wrapped: set[int] = set()
         #: seconds of take and publish so far: a section timed around them subtracts them
-        self.inner_s = 0.0
+        self.inner_s = self.inner_cpu_s = 0.0
         self._reset()
         #: False until the first message is taken (the totals start there)
         self.flowing = False
 
     def _reset(self) -> None:
         self.seconds = dict.fromkeys(SECTIONS, 0.0)
+        self.cpu_seconds = dict.fromkeys(SECTIONS, 0.0)
         self.calls = dict.fromkeys(SECTIONS, 0)
         #: messages taken / published per topic; deliveries made (matched readers per publish)
         self.taken: dict[str, int] = {}
@@ -82,41 +88,40 @@ class LoopProfile:
     def take(self, take: Callable[[], Any], topic: str) -> Any:
         """``take()`` timed as a take; a result that is not None counts one message of
         ``topic``."""
-        t0 = self.clock()
+        t0, c0 = self.clock(), self.cpu_clock()
         got = take()
-        dt = self.clock() - t0
+        dt, dc = self.clock() - t0, self.cpu_clock() - c0
         self.seconds["take"] += dt
+        self.cpu_seconds["take"] += dc
         self.calls["take"] += 1
         self.inner_s += dt
+        self.inner_cpu_s += dc
         if got is not None:
             if not self.flowing:  # the stream flows: the totals start with this take
                 self.flowing = True
                 self._reset()
-                self.seconds["take"], self.calls["take"] = dt, 1
+                self.seconds["take"], self.cpu_seconds["take"], self.calls["take"] = dt, dc, 1
             self.taken[topic] = self.taken.get(topic, 0) + 1
         return got
 
     def compute(self, fn: Callable[..., Any], *args: Any) -> Any:
         """``fn(*args)`` timed as compute: its time less the takes and publishes inside it."""
-        inner0 = self.inner_s
-        t0 = self.clock()
-        try:
-            return fn(*args)
-        finally:
-            elapsed = self.clock() - t0
-            self.seconds["compute"] += elapsed - (self.inner_s - inner0)
-            self.calls["compute"] += 1
+        return self._outer("compute", fn, args)
 
     def serve(self, fn: Callable[..., Any], *args: Any) -> Any:
         """``fn(*args)`` timed as the executor's turn (publishes inside it are subtracted)."""
-        inner0 = self.inner_s
-        t0 = self.clock()
+        return self._outer("serve", fn, args)
+
+    def _outer(self, section: str, fn: Callable[..., Any], args: tuple) -> Any:
+        inner0, inner_cpu0 = self.inner_s, self.inner_cpu_s
+        t0, c0 = self.clock(), self.cpu_clock()
         try:
             return fn(*args)
         finally:
-            elapsed = self.clock() - t0
-            self.seconds["serve"] += elapsed - (self.inner_s - inner0)
-            self.calls["serve"] += 1
+            dt, dc = self.clock() - t0, self.cpu_clock() - c0
+            self.seconds[section] += dt - (self.inner_s - inner0)
+            self.cpu_seconds[section] += dc - (self.inner_cpu_s - inner_cpu0)
+            self.calls[section] += 1
 
     def wrap(self, publisher: Any) -> None:
         """Time every later ``publisher.publish(msg)`` (its instance attribute shadows the
@@ -131,25 +136,29 @@ class LoopProfile:
         now = self.clock()
         if now - w.asked_at >= self.refresh_s:  # outside the timed call
             w.matched, w.asked_at = int(w.count()), now
-        t0 = self.clock()
+        t0, c0 = self.clock(), self.cpu_clock()
         try:
             w.publish(msg)
         finally:
-            dt = self.clock() - t0
+            dt, dc = self.clock() - t0, self.cpu_clock() - c0
             self.seconds["publish"] += dt
+            self.cpu_seconds["publish"] += dc
             self.calls["publish"] += 1
             self.inner_s += dt
+            self.inner_cpu_s += dc
         self.published[w.topic] = self.published.get(w.topic, 0) + 1
         self.deliveries_made += w.matched
 
     # ---- results --------------------------------------------------------------------------------
     def totals(self) -> dict[str, Any]:
-        """The totals as JSON-ready values: ``<section>_s`` and ``<section>_calls`` per section,
+        """The totals as JSON-ready values: ``<section>_s`` (wall), ``<section>_cpu_s`` (the
+        thread's CPU) and ``<section>_calls`` per section,
         ``taken`` and ``published`` per topic, ``deliveries_received`` (messages taken),
         ``deliveries_made``."""
         out: dict[str, Any] = {}
         for s in SECTIONS:
             out[f"{s}_s"] = self.seconds[s]
+            out[f"{s}_cpu_s"] = self.cpu_seconds[s]
             out[f"{s}_calls"] = self.calls[s]
         out["taken"] = dict(self.taken)
         out["published"] = dict(self.published)
@@ -159,10 +168,12 @@ class LoopProfile:
 
 
 def per_period(totals: Mapping[str, Any], periods: int) -> dict[str, float]:
-    """``totals`` (``LoopProfile.totals``) per control period: ``<section>_us`` [us],
+    """``totals`` (``LoopProfile.totals``) per control period: ``<section>_us`` [us wall],
+    ``<section>_cpu_us`` [us of the thread's CPU],
     ``deliveries_made``, ``deliveries_received``, ``published`` (messages) per period."""
     n = max(1, int(periods))
     out = {f"{s}_us": totals[f"{s}_s"] * 1e6 / n for s in SECTIONS}
+    out.update({f"{s}_cpu_us": totals[f"{s}_cpu_s"] * 1e6 / n for s in SECTIONS})
     out["deliveries_made"] = totals["deliveries_made"] / n
     out["deliveries_received"] = totals["deliveries_received"] / n
     out["published"] = sum(totals["published"].values()) / n

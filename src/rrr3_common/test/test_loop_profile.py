@@ -39,7 +39,7 @@ def test_enabled_only_for_1():
 
 def test_take_compute_publish_are_measured_apart_and_deliveries_counted():
     clock = FakeClock()
-    prof = LoopProfile(clock=clock, refresh_s=1.0)
+    prof = LoopProfile(clock=clock, refresh_s=1.0, cpu_clock=clock)
     pub = FakePublisher(clock, "cmd", cost=0.002, matched=3)
     prof.wrap(pub)
     prof.wrap(pub)  # once only
@@ -70,11 +70,12 @@ def test_take_compute_publish_are_measured_apart_and_deliveries_counted():
     assert t["published"] == {"cmd": 2} and t["deliveries_made"] == 6
     assert pub.asked == 1  # both publishes within refresh_s: one count
     assert clock.t == pytest.approx(t["take_s"] + t["compute_s"] + t["publish_s"])
+    assert t["compute_cpu_s"] == pytest.approx(0.030) and t["take_cpu_s"] == pytest.approx(0.005)
 
 
 def test_matched_count_is_asked_again_after_refresh_s():
     clock = FakeClock()
-    prof = LoopProfile(clock=clock, refresh_s=1.0)
+    prof = LoopProfile(clock=clock, refresh_s=1.0, cpu_clock=clock)
     pub = FakePublisher(clock, "clock", cost=0.0, matched=1)
     prof.wrap(pub)
     pub.publish(0)
@@ -88,7 +89,7 @@ def test_matched_count_is_asked_again_after_refresh_s():
 
 def test_serve_less_publishes_and_per_period():
     clock = FakeClock()
-    prof = LoopProfile(clock=clock)
+    prof = LoopProfile(clock=clock, cpu_clock=clock)
     pub = FakePublisher(clock, "diag", cost=0.001, matched=2)
     prof.wrap(pub)
 
@@ -103,11 +104,12 @@ def test_serve_less_publishes_and_per_period():
     assert p["serve_us"] == pytest.approx(750.0) and p["publish_us"] == pytest.approx(250.0)
     assert p["deliveries_made"] == 0.5 and p["published"] == 0.25
     assert p["take_us"] == 0.0 and p["deliveries_received"] == 0.0
+    assert p["serve_cpu_us"] == pytest.approx(750.0) and p["publish_cpu_us"] == pytest.approx(250.0)
 
 
 def test_compute_counts_its_time_when_the_function_raises():
     clock = FakeClock()
-    prof = LoopProfile(clock=clock)
+    prof = LoopProfile(clock=clock, cpu_clock=clock)
 
     def boom():
         clock.t += 0.002
@@ -120,7 +122,7 @@ def test_compute_counts_its_time_when_the_function_raises():
 
 def test_the_totals_start_at_the_first_message_taken():
     clock = FakeClock()
-    prof = LoopProfile(clock=clock)
+    prof = LoopProfile(clock=clock, cpu_clock=clock)
     pub = FakePublisher(clock, "state", cost=0.001, matched=1)
     prof.wrap(pub)
     queue = [None, None, "m"]
@@ -140,3 +142,16 @@ def test_the_totals_start_at_the_first_message_taken():
     assert t["taken"] == {"cmd": 1}
     pub.publish("sample")
     assert prof.totals()["published"] == {"state": 1}
+
+
+def test_cpu_is_on_its_own_clock():
+    wall, cpu = FakeClock(), FakeClock()
+    prof = LoopProfile(clock=wall, cpu_clock=cpu)
+
+    def preempted():
+        wall.t += 0.010  # 10 ms wall of which 2 ms on the CPU
+        cpu.t += 0.002
+
+    prof.compute(preempted)
+    t = prof.totals()
+    assert t["compute_s"] == pytest.approx(0.010) and t["compute_cpu_s"] == pytest.approx(0.002)
