@@ -13,8 +13,8 @@ spent in it:
 
 The totals cover the run from the first message taken on (``take``: what came before, the
 start-up wait of a node whose loop runs long before the stream flows, is dropped then), to the
-exit. Besides the seconds it counts the messages taken per topic, the messages published per topic and
-the deliveries made: a publish counts its writer's matched subscriptions
+exit. Besides the seconds it counts the messages taken per topic, the messages published per
+topic and the deliveries made: a publish counts its writer's matched subscriptions
 (``publisher.get_subscription_count()``, cached and asked again at most every ``refresh_s``).
 
 Off unless the environment variable ``RRR3_LOOP_PROFILE`` is ``1`` (``enabled``): an own loop

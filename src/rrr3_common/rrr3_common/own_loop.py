@@ -35,6 +35,7 @@ import json
 import time
 import weakref
 from collections.abc import Callable, Sequence
+from functools import partial
 from typing import Any
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -116,7 +117,7 @@ class OwnLoop:
         pair or None; timed and counted when profiling."""
         if self.profile is None:
             return sub.handle.take_message(sub.msg_type, sub.raw)
-        return self.profile.take(lambda: sub.handle.take_message(sub.msg_type, sub.raw),
+        return self.profile.take(partial(sub.handle.take_message, sub.msg_type, sub.raw),
                                  sub.topic_name)
 
     def wait(self, timeout: float) -> None:
@@ -156,9 +157,9 @@ class OwnLoop:
         taken_count = 0
         for sub, handler, once in self._entries:
             topic = sub.topic_name
+            take_one = partial(sub.handle.take_message, sub.msg_type, sub.raw)
             while not stop():
-                taken = profile.take(lambda s=sub: s.handle.take_message(s.msg_type, s.raw),
-                                     topic)
+                taken = profile.take(take_one, topic)
                 if taken is None:
                     break
                 profile.compute(handler, taken[0])

@@ -9,6 +9,8 @@ from rrr3_common.loop_profile import ENV, LoopProfile, enabled, per_period
 
 
 class FakeClock:
+    """A clock the test advances (``t`` [s])."""
+
     def __init__(self):
         self.t = 0.0
 

@@ -125,6 +125,7 @@ def test_profile_is_off_by_default_and_with_rrr3_loop_profile_counts_takes_and_p
     assert loop.compute(lambda: 7) == 7
     pub_in.publish(Int32(data=3))  # pub_in is wrapped too: every publisher of the node
     t = log_profile(node)
+    assert t is not None
     assert t["taken"] == {"/d": 3} and t["deliveries_received"] == 3
     assert t["published"] == {"/d": 1, "/e": 3}
     assert t["deliveries_made"] == 4  # one matched reader each
