@@ -34,8 +34,10 @@ in the status's message, counted in ``law_faults`` and logged as a throttled war
 published torque is always finite (the core guarantees it; the node checks again and sends zeros
 with an error log otherwise). A re-sent sample (same step) is
 answered with the same command again, without running the control law twice. The pairing and
-stale-state decisions are the pure ``rrr3_control.setpoint_buffer.SetpointBuffer``; this node only
-translates messages, publishes and runs the wall-clock timer.
+stale-state decisions are the pure ``rrr3_control.setpoint_buffer.SetpointBuffer``, the
+setpoints' intake (checks on arrival, counts, warnings) the pure
+``rrr3_control.setpoint_intake.SetpointIntake``; this node only translates messages, publishes
+and runs the wall-clock timer.
 
 Parameters: the robot's (``robot.*``), the ControllerConfig fields (controller.yaml), a plug-in
 start mode's own (``<mode>.*``, its schema) and the node's own (config/controller_node.yaml:
@@ -123,16 +125,16 @@ from .conversions import (
     fill_controller_status,
     fill_torque_command,
     sample_from_msg,
-    setpoint_from_msg,
     torque_effort,
 )
-from .errors import ControlConfigError, ControlError, SetpointWindowError
+from .errors import ControlConfigError, ControlError
 from .inertia_estimation import REFERENCE_ESTIMATORS
 from .registry import RegisteredLaw, check_mode
 from .sample_history import SampleHistory
 from .setpoint_buffer import Action, Pairing, SetpointBuffer
 from .setpoint_check import setpoint_rejection
-from .setpoint_window import PlannedSetpoint, take_window, window_arrays
+from .setpoint_intake import REFUSED, SetpointIntake
+from .setpoint_window import PlannedSetpoint
 from .standard_outputs import ControllerHealth
 from .trajectory import Setpoint
 
@@ -147,11 +149,6 @@ SPIN_TIMEOUT_S = 0.5
 
 #: Windows the subscription queues (a window holds 1 / window_rate_hz of setpoints).
 WINDOW_DEPTH = 100
-
-#: Stands in the setpoint buffer for a refused setpoint: its sample is answered with the last good
-#: one held (the pairing stays exact, no setpoint_timeout wait).
-_REFUSED: Any = object()
-
 
 def _warm_up(robot: RobotParams, config: ControllerConfig, law: RegisteredLaw,
              law_params: Mapping[str, Any]) -> None:
@@ -177,9 +174,21 @@ def _warm_up(robot: RobotParams, config: ControllerConfig, law: RegisteredLaw,
                 0.0, sample, Setpoint(pose, z, z))
 
 
+def _of_intake(name: str, doc: str) -> property:
+    """A read-only property: the setpoint intake's attribute ``name``."""
+    return property(lambda self: getattr(self.intake, name), doc=doc)
+
+
 class ControllerNode(Node):
     """The controller node (see the module docstring). Keyword arguments go to
     ``rclpy.node.Node``; ``keep_history=True`` keeps per-sample arrays in memory (``history()``)."""
+
+    received = _of_intake("received", "Messages taken: samples, stream setpoints, windows, theirs.")
+    rejected_setpoints = _of_intake("rejected_setpoints", "Refused: non-finite or by the model.")
+    stale_setpoints = _of_intake("stale_setpoints", "Came after their sample was answered.")
+    duplicate_setpoints = _of_intake("duplicate_setpoints", "Window setpoints of a held stamp.")
+    rejected_windows = _of_intake("rejected_windows", "Windows refused whole (malformed).")
+    out_of_order_windows = _of_intake("out_of_order_windows", "Windows not in stamp order.")
 
     @leave_graph_on_failure
     def __init__(self, node_name: str = "controller", *, keep_history: bool = False,
@@ -225,14 +234,15 @@ class ControllerNode(Node):
             self._health = ControllerHealth(own, node_name=self.get_name())
         except ValueError as exc:
             raise ControlError(f"controller: bad diagnostics thresholds: {exc}") from exc
-        #: the setpoint admission test's own model instance (same parameters as the controller's)
-        self._check_model = Rrr3Model(self.robot)
-        self.setpoint_min_margin = float(own["setpoint_min_margin"])
+        #: the stream's and the windows' setpoints into the buffer, with the admission test's
+        #: own model instance (same parameters as the controller's)
+        self.intake = SetpointIntake(self._buffer, Rrr3Model(self.robot),
+                                     float(own["setpoint_min_margin"]), self.get_logger())
         # the admission check's kernels too: a window's setpoint is checked when its sample
         # comes, and the first sample must not wait for a compilation (command_timeout)
         z = np.zeros(3)
-        setpoint_rejection(self._check_model, Setpoint(np.asarray(self.robot.home_pose, float),
-                                                       z, z), self.setpoint_min_margin)
+        setpoint_rejection(self.intake.model, Setpoint(np.asarray(self.robot.home_pose, float),
+                                                       z, z), self.intake.min_margin)
 
         # relative names: `--ros-args -r __ns:=/cell2` moves the whole cell
         #: the per-setpoint stream (``setpoint_stream``) and the windows: both feed the buffer
@@ -242,13 +252,6 @@ class ControllerNode(Node):
                         if self.setpoint_stream else None)
         self._sub_window = self.create_subscription(CartesianSetpointWindow, "setpoint/window",
                                                     self._on_window, setpoint_qos(WINDOW_DEPTH))
-        #: messages taken: samples, stream setpoints, windows (and the setpoints they held)
-        self.received = {"samples": 0, "setpoints": 0, "windows": 0, "window_setpoints": 0}
-        #: window setpoints ignored (a stamp the buffer held already), windows refused whole
-        #: (malformed), windows whose stamps were not in increasing order (taken all the same)
-        self.duplicate_setpoints = 0
-        self.rejected_windows = 0
-        self.out_of_order_windows = 0
         # writers keep STREAM_DEPTH samples (repairs of a starved separate recorder,
         # rrr3_common.qos)
         # transient local: a separate recorder that matches late still gets them (rrr3_common.qos)
@@ -290,10 +293,8 @@ class ControllerNode(Node):
         self._paired_once = False
         self.samples = 0
         self.stale_samples = 0
-        #: rejected inputs by kind (ControllerStatus), and samples answered with a held setpoint
+        #: rejected sensor samples (the setpoints': ``intake``), samples answered with a held one
         self.rejected_samples = 0
-        self.rejected_setpoints = 0
-        self.stale_setpoints = 0
         self.held_samples = 0
         #: samples whose control law gave no usable torque (a plug-in that raised, returned NaN or
         #: the wrong shape; the built-in law's non-finite torque): the torque was held safe
@@ -376,81 +377,19 @@ class ControllerNode(Node):
                 self.status_decimation = int(p.value)
 
     # ---- inputs -------------------------------------------------------------------------------
-    def _warn_stale(self, ns: int, count: int, answered_key: int) -> None:
-        self.stale_setpoints += count
-        self.get_logger().warning(
-            f"setpoint for t = {ns * 1e-9:.6f} s came after the sample of t = "
-            f"{answered_key * 1e-6:.6f} s had been answered: dropped ({self.stale_setpoints} "
-            "stale setpoints so far)", throttle_duration_sec=1.0)
-
-    def _admitted(self, sp: Setpoint, ns: int) -> Any:
-        """``sp`` if the controller's model admits it (rrr3_control.setpoint_check), else the
-        refusal marker (counted, logged): its sample is answered with the last good one held."""
-        why = setpoint_rejection(self._check_model, sp, self.setpoint_min_margin)
-        if why is None:
-            return sp
-        self._warn_rejected(ns, why, 1)
-        return _REFUSED
-
-    def _warn_rejected(self, ns: int, why: str, count: int) -> None:
-        self.rejected_setpoints += count
-        self.get_logger().warning(
-            f"rejected setpoint for t = {ns * 1e-9:.6f} s: {why}; holding the last good one "
-            f"({self.rejected_setpoints} rejected setpoints so far)", throttle_duration_sec=1.0)
-
     def _on_setpoint(self, msg: CartesianSetpoint) -> None:
-        """The stream: check on arrival; a setpoint of a stamp the buffer holds replaces it (a
-        live stream corrects what it or a window sent before)."""
-        self.received["setpoints"] += 1
-        ns = msg_stamp_ns(msg.header.stamp)
-        key = pairing_key(ns)
-        if self._last_key is not None and key <= self._last_key:
-            self._warn_stale(ns, 1, self._last_key)
-            return
-        sp = self._admitted(setpoint_from_msg(msg), ns)
-        pairing = self._buffer.offer_setpoint(key, sp)
-        if pairing is not None:  # it completes the waiting sample
-            self._timer.cancel()
-            self._process(pairing)
+        """The stream (``SetpointIntake.stream``)."""
+        self._answer_if_paired(self.intake.stream(msg, self._last_key))
 
     def _on_window(self, msg: CartesianSetpointWindow) -> None:
-        """A window: every setpoint into the buffer (rrr3_control.setpoint_window.take_window:
-        stale and non-finite ones counted as from the stream, a stamp held already ignored and
-        counted in ``duplicate_setpoints``); the model check runs when a sample uses one
-        (``_process``). A malformed window is refused whole, one out of order taken and
-        counted; both logged."""
-        self.received["windows"] += 1
-        stamps = msg.stamp_ns
-        self.received["window_setpoints"] += len(stamps)
-        try:
-            arrays = window_arrays(len(stamps), msg.pose, msg.velocity, msg.acceleration)
-        except SetpointWindowError as exc:
-            self.rejected_windows += 1
-            self.get_logger().warning(f"refused a setpoint window: {exc} ({self.rejected_windows} "
-                                      "windows refused so far)", throttle_duration_sec=1.0)
-            return
-        keys = [pairing_key(ns) for ns in stamps]
-        last_key = self._last_key
-        got = take_window(self._buffer, keys, arrays, last_key, _REFUSED)
-        self.duplicate_setpoints += got.duplicates
-        if got.out_of_order:
-            self.out_of_order_windows += 1
-            self.get_logger().warning(
-                f"setpoint window of {len(keys)} setpoints has {got.out_of_order} stamps not "
-                "above the one before: each taken by its own stamp "
-                f"({self.out_of_order_windows} such windows so far)", throttle_duration_sec=1.0)
-        if got.stale:
-            answered = last_key
-            if answered is None:  # stale behind the sample a setpoint of this window answered
-                assert got.pairing is not None
-                answered = got.pairing.key
-            self._warn_stale(min(stamps), got.stale, answered)
-        if got.refused:
-            self._warn_rejected(got.refused_at[0] * 1000, "non-finite pose, velocity or "
-                                "acceleration in a window", got.refused)
-        if got.pairing is not None:  # it completes the waiting sample
+        """A window (``SetpointIntake.window``); the model check of its setpoints runs when a
+        sample uses one (``_process``)."""
+        self._answer_if_paired(self.intake.window(msg, self._last_key))
+
+    def _answer_if_paired(self, pairing: Pairing | None) -> None:
+        if pairing is not None:  # a setpoint completed the waiting sample
             self._timer.cancel()
-            self._process(got.pairing)
+            self._process(pairing)
 
     def spin_once(self, executor) -> None:
         """One turn of the executable's spin loop (run_node's ``spin_once``). Without
@@ -524,7 +463,7 @@ class ControllerNode(Node):
         msg, sp = pairing.sample, pairing.setpoint
         ns = msg_stamp_ns(msg.header.stamp)
         if isinstance(sp, PlannedSetpoint):  # from a window: the model check at its use
-            sp = self._admitted(sp.setpoint(), ns)
+            sp = self.intake.admitted(sp.setpoint(), ns)
         if pairing.stale_began:
             self.get_logger().warning(
                 f"no setpoint for t = {ns * 1e-9:.6f} s within {self.setpoint_timeout} s: "
@@ -532,7 +471,7 @@ class ControllerNode(Node):
                 "last setpoint (setpoint_stale)")
         elif pairing.stale_ended:
             self.get_logger().info("setpoint stream is back")
-        held = sp is _REFUSED
+        held = sp is REFUSED
         stale = sp is None
         if held:  # a refused setpoint: the core holds the last good one (and flags it stale)
             sp = None
