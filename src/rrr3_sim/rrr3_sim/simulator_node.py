@@ -125,10 +125,11 @@ from .command_interfaces import (
     Command,
     CommandTranslator,
 )
+from .command_publishers import CommandPublishers
 from .counters import CommandCounters
 from .disturbance import disturbance_parameters, flat_disturbance_config
 from .errors import PlantConfigError, SimError
-from .intruder_verdict import UNNAMED_CHECKS, IntruderVerdict, Writer
+from .intruder_verdict import UNNAMED_CHECKS, IntruderVerdict
 from .log_throttle import LogThrottle
 from .plant import Plant, PlantConfig, load_plant_config, plant_schema, warm_up
 from .realtime_hold import RealtimeHold
@@ -502,6 +503,8 @@ class SimulatorNode(Node):
         self._translator = CommandTranslator(self.session, self.dt, JOINT_NAMES[:3],
                                              JOINT_NAMES[3:])
         self._sub_cmd, on_command = self._command_subscription(st)
+        self._command_watch = CommandPublishers(self, self._verdict, self._sub_cmd.topic_name,
+                                             self.session, self._status)
         self._gate = StartGate(self.timing, node_names(st, "required_subscribers"),
                                node_names(st, "required_clock_subscribers"),
                                st["start_after_clock_subscriber"], st["start_wait_timeout"],
@@ -740,7 +743,7 @@ class SimulatorNode(Node):
         verdict = self._arbiter.judge(msg.session, msg.step, k, self._run.started)
         if verdict is Verdict.CURRENT:
             if self._verdict.note_session_command():
-                self._pair()
+                self._command_watch.pair()
             if self.timing == "realtime":
                 now = time.monotonic()  # the answer is held from the next step on (fresh)
                 self._hold.answer(msg.step, self._torque(msg), now)
@@ -777,38 +780,9 @@ class SimulatorNode(Node):
                     and self._hold.late(msg.step, time.monotonic()):
                 self._hold.hold_late(msg.step, self._torque(msg))
 
-    def _command_writers(self) -> list[Writer]:
-        return [Writer(i.node_namespace, i.node_name, tuple(i.endpoint_gid))
-                for i in self.get_publishers_info_by_topic(self._sub_cmd.topic_name)]
-
-    def _pair(self) -> None:
-        """From the first command with this session on: pair with the one publisher on the
-        command topic (``IntruderVerdict.pair``); once paired, a graph check at once."""
-        paired = self._verdict.pair(self._command_writers())
-        if paired is None:
-            return  # the graph does not name the writers yet: the next graph check pairs
-        if paired:
-            self.get_logger().info(f"paired with {paired} (session {self.session})")
-        self.check_command_publishers()
-
     def check_command_publishers(self) -> list[str]:
-        """Graph check (every intruder_check_period [s wall], not per step): the nodes publishing
-        on the command topic; every one but the paired controller is an intruder
-        (``IntruderVerdict.check``): a warning names it once; status and summary list it.
-        Returns the new intruders."""
-        if self._verdict.needs_pairing:
-            self._pair()  # calls back here once paired
-            return []
-        check = self._verdict.check(self._command_writers())
-        if check.new:
-            new = ", ".join(check.new)
-            self.get_logger().warning(
-                f"{check.writers} publishers on {self._sub_cmd.topic_name}: "
-                f"{', '.join(check.names)}; intruder(s) {new} (paired with "
-                f"{self._verdict.paired or 'none: several published at the first command'}); "
-                "commands without this run's session are refused")
-            self._status("intruder on the command topic: " + new)
-        return list(check.new)
+        """The graph check (``CommandPublishers.check``): the new intruders."""
+        return self._command_watch.check()
 
     # ---- realtime -----------------------------------------------------------------------------
     def _start_clock(self, now: float, why: str) -> None:
