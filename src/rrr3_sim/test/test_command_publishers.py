@@ -28,7 +28,7 @@ def _info(ns: str, name: str, gid: int) -> SimpleNamespace:
 
 
 def test_pairs_with_the_one_publisher_and_warns_once_about_an_intruder():
-    node, statuses = _Node(), []
+    node, statuses = _Node(), list[str]()
     verdict = IntruderVerdict()
     pubs = CommandPublishers(node, verdict, "/actuators/command", 7, statuses.append)
     node.graph = [_info("/", "controller", 1)]
@@ -48,7 +48,7 @@ def test_pairs_with_the_one_publisher_and_warns_once_about_an_intruder():
 
 
 def test_a_check_before_the_pairing_pairs_first():
-    node, statuses = _Node(), []
+    node, statuses = _Node(), list[str]()
     verdict = IntruderVerdict()
     pubs = CommandPublishers(node, verdict, "/actuators/command", 3, statuses.append)
     verdict.note_session_command()
