@@ -2,7 +2,8 @@
 
 ROS-free: every module of rrr3_model and rrr3_study, and the core modules of rrr3_sim and
 rrr3_control: all but their ROS shell, the nodes (``*_node``), the standard-message outputs
-(``standard_outputs``), the message conversions (``rrr3_control.conversions``) and the trajectory
+(``standard_outputs``), the message conversions (``rrr3_control.conversions``), the controller's
+setpoint intake (``rrr3_control.setpoint_intake``: it reads the messages) and the trajectory
 executable's module (``rrr3_control.trajectory_main``, its node's ``main``). A fresh
 interpreter gets a meta-path finder that refuses rclpy, rcl_interfaces, the rosidl and ament
 modules, every message package (``*_msgs``, ``*_interfaces``), launch, and the ROS-side packages of
@@ -65,7 +66,7 @@ for pkg in sys.argv[3].split(","):
     core.append(pkg)
     for info in pkgutil.walk_packages(mod.__path__, prefix=pkg + "."):
         if not info.name.endswith(("_node", ".standard_outputs", ".conversions",
-                                   ".trajectory_main")):
+                                   ".setpoint_intake", ".trajectory_main")):
             core.append(info.name)
 for name in modules + core:
     importlib.import_module(name)

@@ -13,8 +13,10 @@ out of stamp order taken all the same (``out_of_order_windows``). A window's set
 against the model when a sample uses it (``admitted``, from the node's step). ``received`` counts
 the messages taken (the node adds its samples).
 
-The logger is the node's (``warning(text, throttle_duration_sec=...)``); pure Python otherwise:
-no ROS import.
+The logger is the node's (``warning(text, throttle_duration_sec=...)``). It reads the messages
+themselves (their stamps through rrr3_common.stamps, a setpoint through
+rrr3_control.conversions), so it belongs to the controller's ROS shell, beside the node and the
+conversions; it imports no rclpy and is tested without it.
 """
 
 from __future__ import annotations
