@@ -11,7 +11,15 @@ trajectory 39, recorder 38: rrr3_bringup.scheduling). Both in the DDS domain of 
 bounded; only the groups this benchmark started are killed.
 
     python -m rrr3_bringup.isolation python bench/bench_cell_vs_floor.py [--seconds 10]
-        [--mode flrac_afc] [--no-write]
+        [--mode flrac_afc] [--no-record] [--trace DIR] [--no-write]
+
+``--no-record``: the cell without its recorder (the floor keeps its listener). ``--trace DIR``: the
+cell's nodes run with their loop profile and event trace (``RRR3_LOOP_PROFILE=1``,
+``RRR3_LOOP_TRACE=DIR``: rrr3_common.loop_profile); the simulator's and the controller's traces
+are lined up per step (``trace_breakdown``: where each command's period went, the missed ones
+apart) and printed with the loop profiles' totals (the garbage collector's pauses among them);
+DIR keeps the traces and the run's folder. Only the default run (the recorder, no trace) merges
+its keys into bench.json.
 
 Merges keys into results/bench/bench.json: cell_vs_floor_cell_missed_fraction, _cell_rtf,
 _cell_lateness_p99_ms (the simulator's step lateness), _floor_missed_fraction,
@@ -27,12 +35,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tools"))
@@ -42,6 +53,9 @@ import bench_round_trip  # noqa: E402  (bench/ is not a package)
 from bench_results import merge_bench_keys  # noqa: E402  (tools/ is not a package)
 from ros2run import find_executable  # noqa: E402
 
+from rrr3_common.loop_profile import ENV as PROFILE_ENV  # noqa: E402
+from rrr3_common.loop_profile import TRACE_ENV  # noqa: E402
+
 REALTIME_PRIORITY = bench_round_trip.REALTIME_PRIORITY
 START_S = 90.0   # bound on the cell's start-up and teardown on top of the run
 #: the targets: missed <= MISSED_FACTOR x floor + MISSED_MARGIN; |RTF - 1| <= RTF_TOL;
@@ -49,16 +63,22 @@ START_S = 90.0   # bound on the cell's start-up and teardown on top of the run
 MISSED_FACTOR, MISSED_MARGIN, RTF_TOL, P99_MARGIN_MS, MACHINE_LIMIT = 2.0, 0.002, 0.01, 0.2, 0.05
 
 
-def run_cell(seconds: float, mode: str, folder: Path) -> dict:
-    """One ``cell_processes`` run with the recorder; run.json's simulator counters. Raises
+def run_cell(seconds: float, mode: str, folder: Path, record: bool = True,
+             trace: Path | None = None) -> dict:
+    """One ``cell_processes`` run (with the recorder unless not ``record``); run.json's simulator
+    counters, and with ``trace`` each node's loop profile totals (``loop_profiles``). Raises
     RuntimeError when it does not end within its bound or has no counters."""
     out = folder / "run"
     cmd = [find_executable("rrr3_bringup", "cell_processes"), "--ros-args",
            "-p", f"duration:={seconds}", "-p", "timing:=realtime", "-p", f"mode:={mode}",
-           "-p", f"realtime_priority:={REALTIME_PRIORITY}", "-p", f"output_dir:={out}"]
+           "-p", f"realtime_priority:={REALTIME_PRIORITY}", "-p", f"output_dir:={out}",
+           "-p", f"record:={'true' if record else 'false'}"]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    if trace is not None:
+        env.update({PROFILE_ENV: "1", TRACE_ENV: str(trace)})
     with open(folder / "cell_processes.log", "w") as log:
         proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+                                start_new_session=True, env=env)
         try:
             rc = proc.wait(timeout=START_S + 2.0 * seconds)
         except subprocess.TimeoutExpired:
@@ -77,8 +97,121 @@ def run_cell(seconds: float, mode: str, folder: Path) -> dict:
     sim = run.get("simulator") or {}
     if not sim.get("steps"):
         raise RuntimeError(f"cell_processes (exit {rc}): no simulator counters: {run}")
+    profiles = {}
+    for name in run["children"]:
+        log_file = out / "logs" / f"{name}.log"
+        text = log_file.read_text() if log_file.is_file() else ""
+        found = re.findall(r"loop profile: (\{.*\})", text)
+        if found:
+            profiles[name] = json.loads(found[-1])
     return {**sim, "exit_code": rc, "ok": run["ok"],
-            "scheduling": {n: c["scheduling"] for n, c in run["children"].items()}}
+            "scheduling": {n: c["scheduling"] for n, c in run["children"].items()},
+            "loop_profiles": profiles}
+
+
+def _load_trace(path: Path) -> dict:
+    """One node's event trace (rrr3_common.loop_profile.EventTrace.save)."""
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}
+
+
+def _firsts(tr: dict, kind: str, topic_suffix: str) -> dict[int, float]:
+    """step -> time of the first event of ``kind`` on the topic ending in ``topic_suffix``."""
+    kinds = list(tr["events"])
+    codes = [i for i, name in enumerate(tr["topics"]) if str(name).endswith(topic_suffix)]
+    sel = (tr["kind"] == kinds.index(kind)) & np.isin(tr["topic"], codes) & (tr["step"] >= 0)
+    out: dict[int, float] = {}
+    for step, t in zip(tr["step"][sel].tolist(), tr["t"][sel].tolist(), strict=True):
+        out.setdefault(step, t)
+    return out
+
+
+def _spans(tr: dict, start: str, end: str) -> np.ndarray:
+    """(n, 2) [start, end] of the ``start``/``end`` event pairs of a trace."""
+    kinds = list(tr["events"])
+    s = tr["t"][tr["kind"] == kinds.index(start)]
+    e = tr["t"][tr["kind"] == kinds.index(end)]
+    n = min(len(s), len(e))
+    return np.stack([s[:n], e[:n]], axis=1) if n else np.zeros((0, 2))
+
+
+SEGMENTS = ("sim_late", "sim_to_publish", "to_controller", "controller", "to_simulator",
+            "slack")
+
+
+def trace_breakdown(sim: dict, ctl: dict, dt: float = 0.001) -> dict:
+    """Where each command's period went, from the simulator's and the controller's traces.
+
+    Per step k, on the one monotonic clock: the simulator's tick that published sample k starts
+    at A_k (its due time t0 + k dt, t0 estimated as the 0.5th percentile of A_k - k dt over the
+    run), publishes the sample at P_k; the controller takes it at T_k and
+    publishes the command at C_k; the simulator takes that at S_k; the step k -> k + 1 starts at
+    A_{k+1}. Segments [ms]: sim_late A_k - due_k, sim_to_publish P_k - A_k, to_controller T_k -
+    P_k, controller C_k - T_k, to_simulator S_k - C_k, slack A_{k+1} - S_k (< 0: missed).
+    Returns p50/p99 of each segment over all steps and over the missed ones, the count of missed
+    steps each segment is most to blame for (the largest excess over its own median), and the
+    missed steps whose period held a garbage collection of the simulator or the controller."""
+    comp = _spans(sim, "compute_start", "compute_end")
+    pub = _firsts(sim, "publish", "actuators/state")
+    take_cmd = _firsts(sim, "take", "actuators/command")
+    take_s = _firsts(ctl, "take", "actuators/state")
+    pub_c = _firsts(ctl, "publish", "actuators/command")
+    steps = sorted(k for k in pub if k + 1 in pub)
+    if not steps or not len(comp):
+        return {"steps": 0}
+    starts = comp[:, 0]
+    pk = np.array([pub[k] for k in steps])
+    idx = np.searchsorted(starts, pk, side="right") - 1
+    a = starts[np.clip(idx, 0, None)]
+    ks = np.array(steps, dtype=float)
+    t0 = float(np.percentile((a - ks * dt)[ks >= 2], 0.5))  # the held start and outliers aside
+    nxt = np.array([pub[k + 1] for k in steps])
+    a_next = starts[np.clip(np.searchsorted(starts, nxt, side="right") - 1, 0, None)]
+    nan = float("nan")
+    tk = np.array([take_s.get(k, nan) for k in steps])
+    ck = np.array([pub_c.get(k, nan) for k in steps])
+    sk = np.array([take_cmd.get(k, nan) for k in steps])
+    seg = {"sim_late": a - (t0 + ks * dt), "sim_to_publish": pk - a, "to_controller": tk - pk,
+           "controller": ck - tk, "to_simulator": sk - ck, "slack": a_next - sk}
+    seg = {k: v * 1e3 for k, v in seg.items()}
+    missed = ~(seg["slack"] >= 0.0)  # NaN (never answered) counts as missed
+
+    def stats(v):
+        v = v[np.isfinite(v)]
+        if not len(v):
+            return None
+        return {"p50": round(float(np.percentile(v, 50)), 4),
+                "p99": round(float(np.percentile(v, 99)), 4), "max": round(float(v.max()), 4)}
+
+    med = {k: np.nanmedian(v) for k, v in seg.items() if k in SEGMENTS and k != "slack"}
+    blame: dict[str, int] = {}
+    for i in np.flatnonzero(missed):
+        excess = {k: seg[k][i] - med[k] for k in med}
+        finite = {k: v for k, v in excess.items() if np.isfinite(v)}
+        who = max(finite, key=finite.get) if finite else "unanswered"
+        if not np.isfinite(excess["to_controller"]):
+            who = "controller never took the sample"
+        elif not np.isfinite(excess["controller"]):
+            who = "controller never answered"
+        blame[who] = blame.get(who, 0) + 1
+    gc_hit = {}
+    for name, tr in (("simulator", sim), ("controller", ctl)):
+        g = _spans(tr, "gc_start", "gc_end")
+        hits = 0
+        for i in np.flatnonzero(missed):
+            lo, hi = a[i], a_next[i]
+            if len(g) and np.any((g[:, 1] > lo) & (g[:, 0] < hi)):
+                hits += 1
+        gc_hit[name] = hits
+    ends = comp[np.clip(idx, 0, None), 1]
+    seg["sim_after_publish"] = (ends - pk) * 1e3
+    late_cmd = ck >= a_next  # the command went out after the next step began: the sample side
+    return {"steps": len(steps), "missed": int(missed.sum()),
+            "missed_published_after_next_step": int((missed & late_cmd).sum()),
+            "missed_published_in_time": int((missed & (ck < a_next)).sum()),
+            "all": {k: stats(v) for k, v in seg.items()},
+            "missed_steps": {k: stats(v[missed]) for k, v in seg.items()},
+            "blame": blame, "missed_with_gc": gc_hit}
 
 
 def verdicts(cell: dict, floor: dict) -> dict:
@@ -111,17 +244,30 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="seconds of each, at 1 kHz")
     ap.add_argument("--mode", default="flrac_afc")
+    ap.add_argument("--no-record", action="store_true", help="the cell without its recorder")
+    ap.add_argument("--trace", type=Path, default=None,
+                    help="directory: trace the cell's loops there and print the breakdown")
     ap.add_argument("--no-write", action="store_true", help="print only; leave bench.json alone")
     a = ap.parse_args(argv)
     load0 = os.getloadavg()
     t0 = time.monotonic()
     floor = bench_round_trip.run_variant(a.seconds, fifo=True, listeners=1)
     print(f"bench_cell_vs_floor floor (fifo_listener): {json.dumps(floor)}", flush=True)
-    with tempfile.TemporaryDirectory(prefix="rrr3_cell_vs_floor_") as tmp:
-        cell = run_cell(a.seconds, a.mode, Path(tmp))
+    if a.trace is not None:
+        a.trace.mkdir(parents=True, exist_ok=True)
+        cell = run_cell(a.seconds, a.mode, a.trace, not a.no_record, a.trace)
+    else:
+        with tempfile.TemporaryDirectory(prefix="rrr3_cell_vs_floor_") as tmp:
+            cell = run_cell(a.seconds, a.mode, Path(tmp), not a.no_record)
     print(f"bench_cell_vs_floor cell: {json.dumps(cell)}", flush=True)
+    if a.trace is not None and (a.trace / "simulator.npz").is_file() \
+            and (a.trace / "controller.npz").is_file():
+        breakdown = trace_breakdown(_load_trace(a.trace / "simulator.npz"),
+                                    _load_trace(a.trace / "controller.npz"))
+        print(f"bench_cell_vs_floor trace: {json.dumps(breakdown, indent=1)}", flush=True)
     keys = verdicts(cell, floor)
     keys["cell_vs_floor_meta"] = {"seconds": a.seconds, "mode": a.mode,
+                                  "record": not a.no_record,
                                   "floor_variant": "fifo_listener",
                                   "realtime_priority": REALTIME_PRIORITY,
                                   "cell_scheduling": cell["scheduling"],
@@ -130,7 +276,7 @@ def main(argv=None) -> int:
                                   "wall_s": round(time.monotonic() - t0, 1),
                                   "cpus": os.cpu_count()}
     print(json.dumps(keys, indent=1))
-    if not a.no_write:
+    if not (a.no_write or a.no_record or a.trace is not None):  # bench.json: the target's run
         merge_bench_keys(keys)
     return 0
 

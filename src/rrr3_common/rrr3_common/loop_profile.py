@@ -17,6 +17,19 @@ exit. Besides the seconds it counts the messages taken per topic, the messages p
 topic and the deliveries made: a publish counts its writer's matched subscriptions
 (``publisher.get_subscription_count()``, cached and asked again at most every ``refresh_s``).
 
+Garbage collection: while a profile exists it times every collection of the process
+(``gc.callbacks``): ``gc_<generation>_calls``, ``gc_<generation>_s`` and ``gc_max_s`` in the totals,
+so that a collector's pause in a real-time loop is seen, not guessed.
+
+The event trace (``EventTrace``): with ``RRR3_LOOP_TRACE`` naming a directory (and the profile
+on), the loop also records each message taken, each publish, each compute's start and end and
+each collection's start and end as (kind, topic, step, ``time.monotonic``) events (the
+message's ``step`` field, -1 without one), in preallocated arrays (no allocation per event);
+``save`` writes them as ``<dir>/<name>.npz`` at exit. ``time.monotonic`` is the clock the
+simulator's schedule runs on and one clock for every process of the machine, so the traces of
+the processes of one run line up: where a late command's period went (bench/bench_cell_vs_floor.py
+``--trace``).
+
 Off unless the environment variable ``RRR3_LOOP_PROFILE`` is ``1`` (``enabled``): an own loop
 then makes no profile and calls nothing of this module. ``per_period(totals, periods)`` divides the
 totals by a run's control periods (microseconds per period). No ROS import: the publishers are any
@@ -25,15 +38,27 @@ object with ``publish`` and ``get_subscription_count`` and ``topic_name``.
 
 from __future__ import annotations
 
+import gc
 import os
 import time
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
-__all__ = ["ENV", "SECTIONS", "LoopProfile", "enabled", "per_period"]
+import numpy as np
+
+__all__ = ["ENV", "EVENTS", "SECTIONS", "TRACE_ENV", "EventTrace", "LoopProfile", "enabled",
+           "per_period", "trace_dir"]
 
 #: the environment variable that turns profiling on (``1``)
 ENV = "RRR3_LOOP_PROFILE"
+#: the environment variable naming the directory of the event traces (module docstring)
+TRACE_ENV = "RRR3_LOOP_TRACE"
+#: the trace's event kinds, in the order of their codes
+EVENTS = ("take", "publish", "compute_start", "compute_end", "gc_start", "gc_end")
+_TAKE, _PUBLISH, _COMPUTE_START, _COMPUTE_END, _GC_START, _GC_END = range(len(EVENTS))
+#: events a trace holds at most (later ones are counted in ``dropped``, not kept)
+TRACE_CAPACITY = 400_000
 #: the timed sections
 SECTIONS = ("take", "compute", "publish", "serve")
 #: seconds between two ``get_subscription_count`` of one writer
@@ -43,6 +68,66 @@ REFRESH_S = 1.0
 def enabled(environ: Mapping[str, str] | None = None) -> bool:
     """True when ``RRR3_LOOP_PROFILE`` is ``1`` in ``environ`` (os.environ if None)."""
     return (os.environ if environ is None else environ).get(ENV, "").strip() == "1"
+
+
+def trace_dir(environ: Mapping[str, str] | None = None) -> Path | None:
+    """The directory ``RRR3_LOOP_TRACE`` names, or None (unset or empty)."""
+    value = (os.environ if environ is None else environ).get(TRACE_ENV, "").strip()
+    return Path(value) if value else None
+
+
+class EventTrace:
+    """(kind, topic, step, time) events in preallocated arrays (module docstring).
+
+    capacity: events kept (later ones counted in ``dropped``); clock: ``time.monotonic``."""
+
+    def __init__(self, capacity: int = TRACE_CAPACITY,
+                 clock: Callable[[], float] = time.monotonic):
+        self.clock = clock
+        self.t = np.zeros(capacity)
+        self.kind = np.zeros(capacity, np.int8)
+        self.topic = np.zeros(capacity, np.int16)
+        self.step = np.zeros(capacity, np.int64)
+        self.n = 0
+        self.dropped = 0
+        #: topic name -> its code (``topics`` in the saved file, in code order)
+        self.topics: dict[str, int] = {}
+
+    def note(self, kind: int, topic: str = "", step: int = -1) -> None:
+        """One event of ``kind`` (its code in EVENTS) now."""
+        i = self.n
+        if i >= len(self.t):
+            self.dropped += 1
+            return
+        code = self.topics.get(topic)
+        if code is None:
+            code = self.topics[topic] = len(self.topics)
+        self.t[i] = self.clock()
+        self.kind[i] = kind
+        self.topic[i] = code
+        self.step[i] = step
+        self.n = i + 1
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The events so far: t [s monotonic], kind, topic, step (codes as in EVENTS and
+        ``topics``)."""
+        n = self.n
+        return {"t": self.t[:n].copy(), "kind": self.kind[:n].copy(),
+                "topic": self.topic[:n].copy(), "step": self.step[:n].copy(),
+                "topics": np.array(list(self.topics), dtype=str),
+                "events": np.array(EVENTS, dtype=str), "dropped": np.array(self.dropped)}
+
+    def save(self, path: Path) -> Path:
+        """Write the events as an .npz file at ``path``; returns it."""
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez(path, **self.arrays())
+        return path
+
+
+def _step_of(msg: Any) -> int:
+    """A message's ``step`` field, -1 without one."""
+    step = getattr(msg, "step", -1)
+    return step if isinstance(step, int) else -1
 
 
 class _Writer:
@@ -64,16 +149,41 @@ class LoopProfile:
 
     def __init__(self, clock: Callable[[], float] = time.perf_counter,
                  refresh_s: float = REFRESH_S,
-                 cpu_clock: Callable[[], float] = time.thread_time):
+                 cpu_clock: Callable[[], float] = time.thread_time,
+                 trace: EventTrace | None = None):
         self.clock = clock
         self.cpu_clock = cpu_clock
         self.refresh_s = float(refresh_s)
+        #: the event trace (RRR3_LOOP_TRACE), or None
+        self.trace = trace
         self._wrapped: set[int] = set()
         #: seconds of take and publish so far: a section timed around them subtracts them
         self.inner_s = self.inner_cpu_s = 0.0
+        self._gc_t0 = 0.0
         self._reset()
         #: False until the first message is taken (the totals start there)
         self.flowing = False
+        gc.callbacks.append(self._on_gc)
+
+    def close(self) -> None:
+        """Stop timing the collector (remove the ``gc.callbacks`` entry)."""
+        if self._on_gc in gc.callbacks:
+            gc.callbacks.remove(self._on_gc)
+
+    def _on_gc(self, phase: str, info: Mapping[str, Any]) -> None:
+        """``gc.callbacks``: time each collection by generation."""
+        gen = int(info.get("generation", 0))
+        if phase == "start":
+            self._gc_t0 = self.clock()
+            if self.trace is not None:
+                self.trace.note(_GC_START, "", gen)
+            return
+        dt = self.clock() - self._gc_t0
+        if self.trace is not None:
+            self.trace.note(_GC_END, "", gen)
+        self.gc_calls[gen] = self.gc_calls.get(gen, 0) + 1
+        self.gc_seconds[gen] = self.gc_seconds.get(gen, 0.0) + dt
+        self.gc_max_s = max(self.gc_max_s, dt)
 
     def _reset(self) -> None:
         self.seconds = dict.fromkeys(SECTIONS, 0.0)
@@ -83,6 +193,10 @@ class LoopProfile:
         self.taken: dict[str, int] = {}
         self.published: dict[str, int] = {}
         self.deliveries_made = 0
+        #: collections per generation: count, seconds; the longest pause [s]
+        self.gc_calls: dict[int, int] = {}
+        self.gc_seconds: dict[int, float] = {}
+        self.gc_max_s = 0.0
 
     # ---- timed calls ----------------------------------------------------------------------------
     def take(self, take: Callable[[], Any], topic: str) -> Any:
@@ -102,6 +216,8 @@ class LoopProfile:
                 self._reset()
                 self.seconds["take"], self.cpu_seconds["take"], self.calls["take"] = dt, dc, 1
             self.taken[topic] = self.taken.get(topic, 0) + 1
+            if self.trace is not None:
+                self.trace.note(_TAKE, topic, _step_of(got[0]) if isinstance(got, tuple) else -1)
         return got
 
     def compute(self, fn: Callable[..., Any], *args: Any) -> Any:
@@ -114,11 +230,16 @@ class LoopProfile:
 
     def _outer(self, section: str, fn: Callable[..., Any], args: tuple) -> Any:
         inner0, inner_cpu0 = self.inner_s, self.inner_cpu_s
+        trace = self.trace if section == "compute" else None
+        if trace is not None:
+            trace.note(_COMPUTE_START)
         t0, c0 = self.clock(), self.cpu_clock()
         try:
             return fn(*args)
         finally:
             dt, dc = self.clock() - t0, self.cpu_clock() - c0
+            if trace is not None:
+                trace.note(_COMPUTE_END)
             self.seconds[section] += dt - (self.inner_s - inner0)
             self.cpu_seconds[section] += dc - (self.inner_cpu_s - inner_cpu0)
             self.calls[section] += 1
@@ -136,6 +257,8 @@ class LoopProfile:
         now = self.clock()
         if now - w.asked_at >= self.refresh_s:  # outside the timed call
             w.matched, w.asked_at = int(w.count()), now
+        if self.trace is not None:
+            self.trace.note(_PUBLISH, w.topic, _step_of(msg))
         t0, c0 = self.clock(), self.cpu_clock()
         try:
             w.publish(msg)
@@ -164,6 +287,10 @@ class LoopProfile:
         out["published"] = dict(self.published)
         out["deliveries_received"] = sum(self.taken.values())
         out["deliveries_made"] = self.deliveries_made
+        for gen in range(3):
+            out[f"gc_{gen}_calls"] = self.gc_calls.get(gen, 0)
+            out[f"gc_{gen}_s"] = self.gc_seconds.get(gen, 0.0)
+        out["gc_max_s"] = self.gc_max_s
         return out
 
 

@@ -25,7 +25,8 @@ loops share one ``LoopProfile`` (``profile_of(node)``): the take calls are timed
 handlers, the handlers (and what the node runs through ``compute``, the simulator's step) as
 compute, the executor's turns as serve, and every publisher the node has when its loop is made
 is wrapped so that each publish is timed and its deliveries counted. ``run_node`` logs the totals
-as one line ``loop profile: {json}`` at exit (``log_profile``). Without it no profile is made: one
+as one line ``loop profile: {json}`` at exit (``log_profile``), and with ``RRR3_LOOP_TRACE`` set
+writes the event trace to ``<RRR3_LOOP_TRACE>/<node name>.npz`` (rrr3_common.loop_profile). Without it no profile is made: one
 ``is None`` test per ``take``, ``serve`` and ``compute``.
 """
 
@@ -40,7 +41,7 @@ from typing import Any
 
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-from .loop_profile import LoopProfile, enabled
+from .loop_profile import EventTrace, LoopProfile, enabled, trace_dir
 
 __all__ = ["OwnLoop", "SERVICE_PERIOD_S", "log_profile", "profile_of"]
 
@@ -67,6 +68,10 @@ def log_profile(node: Any) -> dict | None:
         return None
     totals = profile.totals()
     node.get_logger().info("loop profile: " + json.dumps(totals, sort_keys=True))
+    folder = trace_dir()
+    if profile.trace is not None and folder is not None:
+        path = profile.trace.save(folder / f"{node.get_name()}.npz")
+        node.get_logger().info(f"loop trace: {profile.trace.n} events in {path}")
     return totals
 
 
@@ -89,7 +94,8 @@ class OwnLoop:
         if enabled():
             self.profile = _PROFILES.get(node)
             if self.profile is None:
-                self.profile = _PROFILES[node] = LoopProfile()
+                trace = EventTrace() if trace_dir() is not None else None
+                self.profile = _PROFILES[node] = LoopProfile(trace=trace)
             for pub in node.publishers:
                 self.profile.wrap(pub)
 

@@ -76,6 +76,7 @@ and is gone (``run_over``); false keeps it up for the next run.
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -462,8 +463,8 @@ class ControllerNode(Node):
     def _process(self, pairing: Pairing) -> None:
         msg, sp = pairing.sample, pairing.setpoint
         ns = msg_stamp_ns(msg.header.stamp)
-        if isinstance(sp, PlannedSetpoint):  # from a window: the model check at its use
-            sp = self.intake.admitted(sp.setpoint(), ns)
+        if isinstance(sp, PlannedSetpoint):  # from a window: the model check at its use (or the
+            sp = self.intake.admitted_planned(sp, ns)  # one check_ahead ran for it)
         if pairing.stale_began:
             self.get_logger().warning(
                 f"no setpoint for t = {ns * 1e-9:.6f} s within {self.setpoint_timeout} s: "
@@ -496,7 +497,9 @@ class ControllerNode(Node):
                 "faults so far)", throttle_duration_sec=1.0)
         fill_torque_command(self._m_cmd, out, msg.step, msg.header.stamp)
         self._m_cmd.session = msg.session  # echo the run token (the simulator refuses others)
-        if not np.all(np.isfinite(self._m_cmd.effort)):  # the core guarantees it; never publish one
+        effort = self._m_cmd.effort
+        if not (math.isfinite(effort[0]) and math.isfinite(effort[1])
+                and math.isfinite(effort[2])):  # the core guarantees it; never publish one
             self.get_logger().error(f"non-finite torque {list(self._m_cmd.effort)} at step "
                                     f"{msg.step}: zeros sent")
             self._m_cmd.effort = torque_effort(np.zeros(3))
@@ -528,6 +531,8 @@ class ControllerNode(Node):
         if self._diag_every and self.samples % self._diag_every == 0:
             self._pub_diag.publish(self._health.fill(ns))
         self._history.record(msg.step, ns * 1e-9, self._m_cmd.effort, out, self._last_sp, held)
+        # the next sample's setpoint, if a window's: its model check now, while the simulator steps
+        self.intake.check_ahead(self._buffer.next_held())
 
     def flush_batch(self) -> None:
         """Publish the statuses gathered so far (status_batch_samples) as one

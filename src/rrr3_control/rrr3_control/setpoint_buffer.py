@@ -98,6 +98,17 @@ class SetpointBuffer:
     def waiting(self) -> bool:
         return self._pending is not None
 
+    def next_held(self) -> Any | None:
+        """The held setpoint of the smallest stamp (the next sample's, in a run that flows), or
+        None when the buffer is empty; nothing changes but the heap's lazy clean-up."""
+        keys = self._keys
+        while keys:
+            sp = self._setpoints.get(keys[0])
+            if sp is not None:
+                return sp
+            heapq.heappop(keys)  # a key used or dropped already
+        return None
+
     # ---- internals ---------------------------------------------------------------------------
     def _pop_oldest(self) -> None:
         while self._keys:

@@ -10,8 +10,12 @@ a window's non-finite one go in as ``REFUSED`` (``rejected_setpoints``: the samp
 with the last good setpoint held); a window's setpoint of a stamp the buffer holds already is
 ignored (``duplicate_setpoints``); a malformed window is refused whole (``rejected_windows``), one
 out of stamp order taken all the same (``out_of_order_windows``). A window's setpoint is checked
-against the model when a sample uses it (``admitted``, from the node's step). ``received`` counts
-the messages taken (the node adds its samples).
+against the model when a sample uses it (``admitted_planned``, from the node's step): one check
+per sample. ``check_ahead`` runs that check early, for the setpoint the next sample will use,
+after the node has answered the current one (off the path from the sample to its command); its
+result is kept and used, counted and logged when the sample comes, so what is counted, logged and
+answered is the same either way. ``received`` counts the messages taken (the node adds its
+samples).
 
 The logger is the node's (``warning(text, throttle_duration_sec=...)``). It reads the messages
 themselves (their stamps through rrr3_common.stamps, a setpoint through
@@ -30,7 +34,7 @@ from .conversions import setpoint_from_msg
 from .errors import SetpointWindowError
 from .setpoint_buffer import Pairing, SetpointBuffer
 from .setpoint_check import setpoint_rejection
-from .setpoint_window import take_window, window_arrays
+from .setpoint_window import PlannedSetpoint, take_window, window_arrays
 from .trajectory import Setpoint
 
 __all__ = ["REFUSED", "SetpointIntake"]
@@ -52,6 +56,8 @@ class SetpointIntake:
         #: messages taken: samples (counted by the node), stream setpoints, windows (and the
         #: setpoints they held)
         self.received = {"samples": 0, "setpoints": 0, "windows": 0, "window_setpoints": 0}
+        #: check_ahead's result: (the PlannedSetpoint, its Setpoint, the rejection or None)
+        self._ahead: tuple[PlannedSetpoint, Setpoint, str | None] | None = None
         self.rejected_setpoints = 0
         self.stale_setpoints = 0
         #: window setpoints ignored (a stamp the buffer held already), windows refused whole
@@ -64,6 +70,27 @@ class SetpointIntake:
         """``sp`` if the controller's model admits it (rrr3_control.setpoint_check), else
         ``REFUSED`` (counted, logged): its sample is answered with the last good one held."""
         why = setpoint_rejection(self.model, sp, self.min_margin)
+        if why is None:
+            return sp
+        self._warn_rejected(ns, why, 1)
+        return REFUSED
+
+    def check_ahead(self, planned: Any) -> None:
+        """Run the model check of ``planned`` (a window's PlannedSetpoint; anything else is
+        ignored) now and keep its result for ``admitted_planned``."""
+        if isinstance(planned, PlannedSetpoint):
+            sp = planned.setpoint()
+            self._ahead = (planned, sp, setpoint_rejection(self.model, sp, self.min_margin))
+
+    def admitted_planned(self, planned: PlannedSetpoint, ns: int) -> Any:
+        """``admitted`` for a window's setpoint: its Setpoint if the model admits it, else
+        ``REFUSED`` (counted, logged); the check ``check_ahead`` ran for this very setpoint is
+        used, else it runs now."""
+        ahead = self._ahead
+        self._ahead = None
+        if ahead is None or ahead[0] is not planned:
+            return self.admitted(planned.setpoint(), ns)
+        sp, why = ahead[1], ahead[2]
         if why is None:
             return sp
         self._warn_rejected(ns, why, 1)
