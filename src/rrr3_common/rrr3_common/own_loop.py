@@ -26,8 +26,8 @@ handlers, the handlers (and what the node runs through ``compute``, the simulato
 compute, the executor's turns as serve, and every publisher the node has when its loop is made
 is wrapped so that each publish is timed and its deliveries counted. ``run_node`` logs the totals
 as one line ``loop profile: {json}`` at exit (``log_profile``), and with ``RRR3_LOOP_TRACE`` set
-writes the event trace to ``<RRR3_LOOP_TRACE>/<node name>.npz`` (rrr3_common.loop_profile). Without it no profile is made: one
-``is None`` test per ``take``, ``serve`` and ``compute``.
+writes the event trace to ``<RRR3_LOOP_TRACE>/<node name>.npz`` (rrr3_common.loop_profile).
+Without it no profile is made: one ``is None`` test per ``take``, ``serve`` and ``compute``.
 """
 
 from __future__ import annotations
