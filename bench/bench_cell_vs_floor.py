@@ -188,7 +188,7 @@ def trace_breakdown(sim: dict, ctl: dict, dt: float = 0.001) -> dict:
     for i in np.flatnonzero(missed):
         excess = {k: seg[k][i] - med[k] for k in med}
         finite = {k: v for k, v in excess.items() if np.isfinite(v)}
-        who = max(finite, key=finite.get) if finite else "unanswered"
+        who = max(finite, key=lambda seg: finite[seg]) if finite else "unanswered"
         if not np.isfinite(excess["to_controller"]):
             who = "controller never took the sample"
         elif not np.isfinite(excess["controller"]):

@@ -41,6 +41,7 @@ from __future__ import annotations
 import gc
 import os
 import time
+import weakref
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -163,12 +164,20 @@ class LoopProfile:
         self._reset()
         #: False until the first message is taken (the totals start there)
         self.flowing = False
-        gc.callbacks.append(self._on_gc)
+        ref = weakref.ref(self)
+
+        def on_gc(phase: str, info: Mapping[str, Any]) -> None:
+            profile = ref()  # the entry does not keep the profile alive; a dead one does nothing
+            if profile is not None:  # (removing it here would skip the next entry of the list)
+                profile._on_gc(phase, info)
+
+        self._gc_callback = on_gc
+        gc.callbacks.append(on_gc)
 
     def close(self) -> None:
         """Stop timing the collector (remove the ``gc.callbacks`` entry)."""
-        if self._on_gc in gc.callbacks:
-            gc.callbacks.remove(self._on_gc)
+        if self._gc_callback in gc.callbacks:
+            gc.callbacks.remove(self._gc_callback)
 
     def _on_gc(self, phase: str, info: Mapping[str, Any]) -> None:
         """``gc.callbacks``: time each collection by generation."""

@@ -157,3 +157,57 @@ def test_cpu_is_on_its_own_clock():
     prof.compute(preempted)
     t = prof.totals()
     assert t["compute_s"] == pytest.approx(0.010) and t["compute_cpu_s"] == pytest.approx(0.002)
+
+
+def test_collections_are_timed_from_the_first_message_on():
+    import gc
+
+    clock = FakeClock()
+    prof = LoopProfile(clock=clock, cpu_clock=clock)
+    try:
+        gc.collect()  # before the stream flows: dropped with the start-up
+        prof.take(lambda: ("m", None), "state")
+        gc.collect(1)
+        t = prof.totals()
+        assert t["gc_1_calls"] == 1 and t["gc_2_calls"] == 0
+        assert t["gc_1_s"] >= 0.0 and t["gc_max_s"] >= 0.0
+    finally:
+        prof.close()
+    gc.collect(1)  # closed: no longer timed
+    assert prof.totals()["gc_1_calls"] == 1
+
+
+def test_event_trace_records_takes_publishes_computes_and_collections(tmp_path):
+    import gc
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from rrr3_common.loop_profile import EVENTS, TRACE_ENV, EventTrace, trace_dir
+
+    assert trace_dir({TRACE_ENV: str(tmp_path)}) == tmp_path and trace_dir({}) is None
+    clock = FakeClock()
+    trace = EventTrace(capacity=8, clock=clock)
+    prof = LoopProfile(clock=clock, cpu_clock=clock, trace=trace)
+    pub = FakePublisher(clock, "cmd", cost=0.001, matched=1)
+    prof.wrap(pub)
+    try:
+        clock.t = 1.0
+        prof.take(lambda: (SimpleNamespace(step=7), None), "state")
+        clock.t = 1.5
+        prof.compute(lambda: pub.publish(SimpleNamespace(step=7)))
+        gc.collect(0)
+    finally:
+        prof.close()
+    a = np.load(trace.save(tmp_path / "node.npz"))
+    kinds = [str(a["events"][k]) for k in a["kind"]]
+    assert kinds[:4] == ["take", "compute_start", "publish", "compute_end"]
+    assert kinds[4:] == ["gc_start", "gc_end"]
+    topics = [str(a["topics"][c]) for c in a["topic"][:4]]
+    assert topics[0] == "state" and topics[2] == "cmd"
+    assert a["step"][:4].tolist() == [7, -1, 7, -1]
+    assert a["t"][:2].tolist() == [1.0, 1.5]
+    assert tuple(str(e) for e in a["events"]) == EVENTS
+    for _ in range(5):  # beyond the capacity: counted, not kept
+        trace.note(0)
+    assert trace.n == 8 and trace.dropped == 3

@@ -60,9 +60,12 @@ three values per stamp is refused whole, ``rejected_windows``). On arrival a win
 stamped at or before the last answered sample is stale, a non-finite one is rejected (both counted
 as the stream's), and one of a stamp the buffer holds already is ignored (``duplicate_setpoints``:
 overlapping windows, a window beside the stream); the model check (reachable, singular, margin)
-runs when a sample uses it, so that a window costs one check per sample, not one per setpoint in
-one callback. A stream setpoint replaces what the buffer holds for its stamp (as a repeated stream
-setpoint does): a live stream corrects a planned window. ``received`` counts the messages taken
+runs for the sample that uses it, so that a window costs one check per sample, not one per
+setpoint in one callback: right after a command, for the setpoint the next sample will use
+(``SetpointIntake.check_ahead``: off the path from a sample to its command, while the simulator
+steps), its result counted and logged when that sample comes. A stream setpoint replaces what
+the buffer holds for its stamp (as a repeated stream setpoint does): a live stream corrects a
+planned window. ``received`` counts the messages taken
 (samples, stream setpoints, windows and their setpoints), logged at exit.
 
 At start-up the executable refuses to run when another node of its fully
@@ -319,13 +322,15 @@ class ControllerNode(Node):
             return
         self._sub_state = self.create_subscription(ActuatorState, "actuators/state",
                                                    self._on_state, GRAPH_QOS)
-        # setpoints first: a sample may need its setpoint; with newest_sample_only _on_state takes
-        # the rest of the sample queue itself
+        # the sample first: its command is the deadline, a window (~0.3 ms to take in, 10 a
+        # second) is not; a sample whose setpoint is not there yet waits in the buffer and is
+        # answered by the setpoint's handler in the same turn. With newest_sample_only _on_state
+        # takes the rest of the sample queue itself
         subs = [(self._sub_window, self._on_window, False)]
         if self._sub_sp is not None:
             subs.append((self._sub_sp, self._on_setpoint, False))
-        self._own_loop = OwnLoop(self, [*subs, (self._sub_state, self._on_state,
-                                                self.newest_sample_only)])
+        self._own_loop = OwnLoop(self, [(self._sub_state, self._on_state,
+                                         self.newest_sample_only), *subs])
 
     def run_over(self) -> bool:
         """``exit_on_done``: true once a simulator's sample writer had matched and none is left

@@ -128,3 +128,15 @@ def test_a_repeated_setpoint_stamp_keeps_the_newest():
 def test_capacity_must_be_a_positive_integer(bad):
     with pytest.raises(ControlConfigError, match="capacity"):
         SetpointBuffer(bad)
+
+
+def test_next_held_is_the_setpoint_of_the_smallest_stamp_still_held():
+    buf = SetpointBuffer()
+    assert buf.next_held() is None
+    for k in (3, 1, 2):
+        buf.offer_setpoint(k, f"sp{k}")
+    assert buf.next_held() == "sp1" and len(buf) == 3  # a look only
+    assert buf.offer_sample(1, 1, "s1").pairing.setpoint == "sp1"
+    assert buf.next_held() == "sp2"
+    buf.offer_sample(3, 3, "s3")  # sample 2 skipped (real time): 2 dropped with it
+    assert buf.next_held() is None and len(buf) == 0

@@ -94,3 +94,42 @@ def test_malformed_window_is_refused_whole():
     assert intake.window(msg, None) is None
     assert intake.rejected_windows == 1 and not intake.buffer.holds(1000)
     assert log.lines[-1][0].startswith("refused a setpoint window: ")
+
+
+def test_check_ahead_gives_the_same_answers_counts_and_warnings_as_the_check_at_use():
+    """The node checks the next window setpoint right after a command (check_ahead); the sample
+    that uses it gets, counts and logs what the check at use gives."""
+    outcomes = []
+    for ahead in (False, True):
+        intake, robot, log = _intake()
+        home = list(robot.home_pose)
+        intake.window(_window([MS, 2 * MS], home), last_key=None)
+        intake.window(_window([3 * MS], [5.0, 5.0, 0.0]), last_key=None)  # finite, unreachable
+        got = []
+        for k in (1, 2, 3):
+            if ahead:
+                intake.check_ahead(intake.buffer.next_held())
+                assert intake.rejected_setpoints == 0  # counted at use only
+            planned = intake.buffer.offer_sample(k * 1000, k, f"s{k}").pairing.setpoint
+            assert isinstance(planned, PlannedSetpoint)
+            sp = intake.admitted_planned(planned, k * MS)
+            got.append(None if sp is REFUSED else sp.pose.tolist())
+        outcomes.append((got, intake.rejected_setpoints, [t for t, _ in log.lines]))
+    assert outcomes[0] == outcomes[1]
+    got, rejected, lines = outcomes[1]
+    assert got[2] is None and got[0] is not None and rejected == 1
+    assert "unreachable" in lines[-1]
+
+
+def test_check_ahead_of_another_setpoint_is_not_used():
+    intake, robot, _log = _intake()
+    intake.window(_window([MS], [5.0, 5.0, 0.0]), last_key=None)
+    intake.window(_window([2 * MS], list(robot.home_pose)), last_key=None)
+    first = intake.buffer.next_held()
+    intake.check_ahead(first)
+    intake.buffer.offer_sample(1000, 1, "s1")  # sample 1 used it; sample 2 comes with its own
+    planned = intake.buffer.offer_sample(2000, 2, "s2").pairing.setpoint
+    assert planned is not first
+    assert intake.admitted_planned(planned, 2 * MS) is not REFUSED  # its own check, not first's
+    intake.check_ahead("not a planned setpoint")  # stream setpoints were checked on arrival
+    assert intake.rejected_setpoints == 0
