@@ -121,7 +121,8 @@ class EventTrace:
     def save(self, path: Path) -> Path:
         """Write the events as an .npz file at ``path``; returns it."""
         path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez(path, **self.arrays())
+        arrays: dict[str, Any] = self.arrays()
+        np.savez(path, **arrays)
         return path
 
 
@@ -147,6 +148,9 @@ class LoopProfile:
 
     clock: seconds (``time.perf_counter``); cpu_clock: the thread's CPU seconds
     (``time.thread_time``); refresh_s: the matched-count cache's age bound."""
+
+    #: the longest collection so far [s]
+    gc_max_s: float
 
     def __init__(self, clock: Callable[[], float] = time.perf_counter,
                  refresh_s: float = REFRESH_S,

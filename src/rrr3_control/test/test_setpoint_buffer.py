@@ -136,7 +136,8 @@ def test_next_held_is_the_setpoint_of_the_smallest_stamp_still_held():
     for k in (3, 1, 2):
         buf.offer_setpoint(k, f"sp{k}")
     assert buf.next_held() == "sp1" and len(buf) == 3  # a look only
-    assert buf.offer_sample(1, 1, "s1").pairing.setpoint == "sp1"
+    pairing = buf.offer_sample(1, 1, "s1").pairing
+    assert pairing is not None and pairing.setpoint == "sp1"
     assert buf.next_held() == "sp2"
     buf.offer_sample(3, 3, "s3")  # sample 2 skipped (real time): 2 dropped with it
     assert buf.next_held() is None and len(buf) == 0
