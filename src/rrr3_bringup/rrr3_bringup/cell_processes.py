@@ -11,8 +11,9 @@ the way launch_ros gives them (``--ros-args -r __node:=<name> --params-file <fil
 ``{'/**': {'ros__parameters': values}}``). A ``-r __ns:=/cell2`` on its own command line is given
 to every child (the whole cell moves; its topics are relative).
 
-Sequence: trajectory, controller and recorder first, each awaited until it logs ``ready``
-(``start_timeout``), then the simulator (which itself waits for its subscribers:
+Sequence: trajectory, controller and recorder first, started at once (their imports, kernel
+loading and name checks overlap) and each awaited until it logs ``ready`` (``start_timeout``
+from the moment it is awaited), then the simulator (which itself waits for its subscribers:
 start_after_clock_subscriber, required_clock_subscribers, required_subscribers). When the
 simulator exits, the trajectory and the controller get SIGINT (each waits, bounded, for its
 readers' acknowledgements), then the recorder (it drains and finalises the bag). SIGINT or SIGTERM
@@ -417,10 +418,13 @@ def supervise(values: Mapping[str, Mapping[str, Any]], folder: Path, *, namespac
     t0 = time.monotonic()
     try:
         order = _order(values)
-        for node in order[:-1]:
+        first = []
+        for node in order[:-1]:  # started at once: their imports and name checks overlap
             if sup.interrupted is not None:
                 break
-            sup.await_ready(sup.start(node, values[node.name]), start_timeout)
+            first.append(sup.start(node, values[node.name]))
+        for child in first:
+            sup.await_ready(child, start_timeout)
         if sup.interrupted is None:
             sim = sup.start(order[-1], values[order[-1].name])
             deadline = t0 + wall_timeout
