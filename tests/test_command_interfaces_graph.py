@@ -9,11 +9,11 @@ writer on the command topic in use is named as an intruder."""
 
 from __future__ import annotations
 
-import time
 from typing import Any
 
 import numpy as np
 import pytest
+from graph_support import spin_until
 from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -25,13 +25,6 @@ from rrr3_sim.simulator_node import JOINT_NAMES, SimulatorNode
 
 GOOD = [1.0, 0.5, -0.5]
 ACTUATED = list(JOINT_NAMES[:3])
-
-
-def spin_until(exe, cond, bound_s: float = 30.0, what: str = "condition") -> None:
-    deadline = time.monotonic() + bound_s
-    while not cond():
-        assert time.monotonic() < deadline, f"{what} not reached within {bound_s} s"
-        exe.spin_once(timeout_sec=0.01)
 
 
 class StandardEcho(Node):

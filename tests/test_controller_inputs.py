@@ -20,49 +20,16 @@ from typing import Any
 
 import numpy as np
 import pytest
+from graph_support import open_loop_samples, spin_until
 from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from rrr3_common.qos import GRAPH_QOS, setpoint_qos
-from rrr3_common.stamps import stamp_ns
 from rrr3_control.controller_node import ControllerNode
-from rrr3_control.conversions import fill_setpoint_msg
-from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, ControllerStatus, TorqueCommand
-from rrr3_sim.plant import Plant
 
 SESSION = 0x5EED_1234_ABCD
-
-
-def spin_until(exe, cond, bound_s: float = 20.0) -> None:
-    deadline = time.monotonic() + bound_s
-    while not cond():
-        assert time.monotonic() < deadline, "condition not reached within the bound"
-        exe.spin_once(timeout_sec=0.02)
-
-
-def _samples(n=12, session=SESSION):
-    """ActuatorState messages of an open-loop plant run and the setpoints of the same stamps."""
-    plant = Plant()
-    traj = ButterflyTrajectory(load_trajectory_params())
-    sp0 = traj.setpoint(0.0)
-    plant.reset(sp0.pose, sp0.velocity)
-    states, setpoints = [], []
-    for k in range(n):
-        s = plant.sensors()
-        m = ActuatorState()
-        m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns(k * 1e-3), 10**9)
-        m.step = k
-        m.session = session
-        m.position[:], m.velocity[:] = s.joint_position, s.joint_velocity
-        m.acceleration[:], m.effort[:] = s.joint_acceleration, s.joint_effort
-        states.append(m)
-        sp = CartesianSetpoint()
-        fill_setpoint_msg(sp, traj.setpoint(k * 1e-3), stamp_ns(k * 1e-3))
-        setpoints.append(sp)
-        plant.step([1.0, -1.0, 0.5])
-    return states, setpoints
 
 
 def _controller(ctx, namespace=None, **params) -> ControllerNode:
@@ -105,7 +72,7 @@ def test_every_command_echoes_the_session_on_relative_topics(graph, namespace):
     probe = add(Probe(ctx, namespace or ""))
     assert ctl._pub_cmd.topic_name == (namespace or "") + "/actuators/command"
     _connected(exe, probe, ctl)
-    states, sps = _samples(4)
+    states, sps = open_loop_samples(4, SESSION)
     for st, sp in zip(states, sps, strict=True):
         probe.pub_sp.publish(sp)
         probe.pub_state.publish(st)
@@ -123,7 +90,7 @@ def test_no_answer_before_the_sample_has_its_own_setpoint(graph):
     zero-torque answer after setpoint_timeout); once its setpoint comes, it answers with it."""
     ctx, exe, add = graph
     ctl = add(_controller(ctx, setpoint_timeout=0.05))
-    states, sps = _samples(6)
+    states, sps = open_loop_samples(6, SESSION)
     for sp in sps[1:4]:
         ctl._on_setpoint(sp)
     ctl._on_state(states[0])
@@ -158,7 +125,7 @@ def test_rejected_inputs_are_counted_logged_and_a_refused_setpoint_holds_the_las
     ctl = add(_controller(ctx))
     probe = add(Probe(ctx))
     _connected(exe, probe, ctl)
-    states, sps = _samples(9)
+    states, sps = open_loop_samples(9, SESSION)
     sps[2].pose[0] = float("nan")                 # non-finite
     sps[3].pose[:] = [5.0, 5.0, 3.0]              # unreachable
     states[5].velocity[1] = float("inf")          # a bad sensor sample
@@ -199,7 +166,7 @@ def test_an_unreachable_setpoint_is_named_as_such_and_a_low_margin_one_is_refuse
     ctx, exe, add = graph
     probe = add(Probe(ctx))
     ctl = add(_controller(ctx))
-    states, sps = _samples(3)
+    states, sps = open_loop_samples(3, SESSION)
     sps[1].pose[:] = [5.0, 5.0, 3.0]
     for k in range(3):
         ctl._on_setpoint(sps[k])
@@ -244,7 +211,7 @@ def test_a_burst_of_samples_is_answered_by_the_newest_only_and_the_rest_counted(
         exe = _Loop()
     probe = add(Probe(ctx))
     _connected(exe, probe, ctl)
-    states, sps = _samples(8)
+    states, sps = open_loop_samples(8, SESSION)
     for sp in sps:
         ctl._on_setpoint(sp)  # every setpoint in the buffer before any sample
     for st in states:

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from graph_support import open_loop_samples, spin_until
 from rcl_interfaces.msg import Log
 from rclpy.exceptions import InvalidParameterValueException
 from rclpy.node import Node
@@ -24,21 +25,12 @@ from rrr3_common.errors import ParameterSpecError
 from rrr3_common.qos import setpoint_qos
 from rrr3_common.stamps import stamp_ns
 from rrr3_control.controller_node import ControllerNode
-from rrr3_control.conversions import fill_setpoint_msg
 from rrr3_control.errors import TrajectoryError, UnknownModeError
 from rrr3_control.registry import mode_names
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_control.trajectory_node import TrajectoryNode
 from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, SimulatorStatus, TorqueCommand
-from rrr3_sim.plant import Plant
 from rrr3_sim.simulator_node import SimulatorNode
-
-
-def spin_until(exe, cond, bound_s: float = 30.0) -> None:
-    deadline = time.monotonic() + bound_s
-    while not cond():
-        assert time.monotonic() < deadline, "condition not reached within the bound"
-        exe.spin_once(timeout_sec=0.02)
 
 
 class FakeController(Node):
@@ -153,28 +145,6 @@ def test_realtime_silent_controller_trips_the_watchdog_to_zero_torque(graph):
 
 
 # ---------------------------------------------------------------------------------- controller
-def _samples(n=15):
-    """ActuatorState messages of an open-loop plant run and the setpoints of the same stamps."""
-    plant = Plant()
-    traj = ButterflyTrajectory(load_trajectory_params())
-    sp0 = traj.setpoint(0.0)
-    plant.reset(sp0.pose, sp0.velocity)
-    states, setpoints = [], []
-    for k in range(n):
-        s = plant.sensors()
-        m = ActuatorState()
-        m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns(k * 1e-3), 10**9)
-        m.step = k
-        m.position[:], m.velocity[:] = s.joint_position, s.joint_velocity
-        m.acceleration[:], m.effort[:] = s.joint_acceleration, s.joint_effort
-        states.append(m)
-        sp = CartesianSetpoint()
-        fill_setpoint_msg(sp, traj.setpoint(k * 1e-3), stamp_ns(k * 1e-3))
-        setpoints.append(sp)
-        plant.step([1.0, -1.0, 0.5])
-    return states, setpoints
-
-
 def _controller(ctx, **params) -> ControllerNode:
     return ControllerNode(context=ctx, keep_history=True,
                           parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
@@ -182,7 +152,7 @@ def _controller(ctx, **params) -> ControllerNode:
 
 def test_pairing_by_stamp_does_not_depend_on_arrival_order(graph):
     ctx, _, _ = graph
-    states, sps = _samples()
+    states, sps = open_loop_samples(15)
     orders: dict[str, list[tuple[Any, ...]]] = {
         "setpoint_first": [(sps[k], states[k]) for k in range(len(states))],
         "sample_first": [(states[k], sps[k]) for k in range(len(states))],
@@ -215,7 +185,7 @@ def test_the_controller_never_publishes_a_non_finite_torque(graph):
     pub_sp = probe.create_publisher(CartesianSetpoint, "/setpoint", setpoint_qos(10))
     spin_until(exe, lambda: pub_s.get_subscription_count() and pub_sp.get_subscription_count()
                and ctl._pub_cmd.get_subscription_count())
-    states, sps = _samples(6)
+    states, sps = open_loop_samples(6)
     states[3].position[:] = [np.nan, 0.0, 0.0]
     states[4].velocity[:] = [np.inf, 0.0, 0.0]
     for st, sp in zip(states, sps, strict=True):

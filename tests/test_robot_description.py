@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import time
 
+from graph_support import spin_until
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
@@ -14,13 +15,6 @@ from std_msgs.msg import String
 from rrr3_common.qos import DESCRIPTION_QOS
 from rrr3_model.urdf import robot_urdf
 from rrr3_sim.simulator_node import SimulatorNode
-
-
-def spin_until(exe, cond, bound_s: float, what: str) -> None:
-    deadline = time.monotonic() + bound_s
-    while not cond():
-        assert time.monotonic() < deadline, f"{what} not reached within {bound_s} s"
-        exe.spin_once(timeout_sec=0.01)
 
 
 def _sim(ctx, **params) -> SimulatorNode:

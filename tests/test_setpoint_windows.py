@@ -14,11 +14,11 @@ Private rclpy.Context per test (tests/conftest.py ``graph``); callbacks driven d
 
 from __future__ import annotations
 
-import time
 from array import array
 
 import numpy as np
 import pytest
+from graph_support import open_loop_samples, spin_until
 from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -28,44 +28,12 @@ from rrr3_bringup.cell import run_cell
 from rrr3_common.qos import setpoint_qos
 from rrr3_common.stamps import msg_stamp_ns, set_stamp, stamp_ns
 from rrr3_control.controller_node import ControllerNode
-from rrr3_control.conversions import fill_setpoint_msg
 from rrr3_control.errors import TrajectoryError
 from rrr3_control.trajectory import ButterflyTrajectory, load_trajectory_params
 from rrr3_control.trajectory_node import TrajectoryNode
-from rrr3_msgs.msg import ActuatorState, CartesianSetpoint, CartesianSetpointWindow
-from rrr3_sim.plant import Plant
+from rrr3_msgs.msg import CartesianSetpoint, CartesianSetpointWindow
 from rrr3_study.closed_loop import HARMONIC
 from rrr3_study.scenario import make_scenario
-
-
-def spin_until(exe, cond, bound_s: float = 20.0) -> None:
-    deadline = time.monotonic() + bound_s
-    while not cond():
-        assert time.monotonic() < deadline, "condition not reached within the bound"
-        exe.spin_once(timeout_sec=0.02)
-
-
-def _samples(n):
-    """ActuatorState messages of an open-loop plant run (steps 0..n-1, 1 ms) and the stream's
-    setpoints of the same stamps."""
-    plant = Plant()
-    traj = ButterflyTrajectory(load_trajectory_params())
-    sp0 = traj.setpoint(0.0)
-    plant.reset(sp0.pose, sp0.velocity)
-    states, setpoints = [], []
-    for k in range(n):
-        s = plant.sensors()
-        m = ActuatorState()
-        set_stamp(m.header.stamp, stamp_ns(k * 1e-3))
-        m.step = k
-        m.position[:], m.velocity[:] = s.joint_position, s.joint_velocity
-        m.acceleration[:], m.effort[:] = s.joint_acceleration, s.joint_effort
-        states.append(m)
-        sp = CartesianSetpoint()
-        fill_setpoint_msg(sp, traj.setpoint(k * 1e-3), stamp_ns(k * 1e-3))
-        setpoints.append(sp)
-        plant.step([1.0, -1.0, 0.5])
-    return states, setpoints
 
 
 def _params(**values):
@@ -139,7 +107,7 @@ def _controller(ctx, name="controller", **values):
 @pytest.mark.parametrize("feed", ["windows", "both"])
 def test_the_controller_answers_from_windows_as_from_the_stream(graph, feed):
     ctx, _exe, add = graph
-    states, sps = _samples(60)
+    states, sps = open_loop_samples(60)
     traj = ButterflyTrajectory(load_trajectory_params())
     ref = add(_controller(ctx, "ref"))
     win = add(_controller(ctx, "win", setpoint_stream=(feed == "both")))
@@ -166,7 +134,7 @@ def test_a_garbled_window_is_logged_counted_and_survived(graph):
     logs: list = []
     probe = add(Node("log_probe", context=ctx))
     probe.create_subscription(Log, "/rosout", logs.append, 1000)
-    states, _sps = _samples(40)
+    states, _sps = open_loop_samples(40)
     traj = ButterflyTrajectory(load_trajectory_params())
     ctl = add(_controller(ctx, setpoint_stream=False))
     ctl._on_window(_window(traj, range(0, 10)))
@@ -198,7 +166,7 @@ def test_a_garbled_window_is_logged_counted_and_survived(graph):
 
 def test_a_window_with_a_model_refused_setpoint_holds_the_last_good_one_at_its_use(graph):
     ctx, _exe, add = graph
-    states, _sps = _samples(6)
+    states, _sps = open_loop_samples(6)
     traj = ButterflyTrajectory(load_trajectory_params())
     ctl = add(_controller(ctx, setpoint_stream=False))
     w = _window(traj, range(6))

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from graph_support import spin_until
 from rcl_interfaces.msg import Log
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -33,13 +34,6 @@ GOOD = [1.0, 0.5, -0.5]
 SIM_TOPICS = (("/clock", ClockMsg), ("/actuators/state", ActuatorState),
               ("/platform/state", PlatformState), ("/disturbance", Disturbance),
               ("/joint_states", JointState), ("/simulator/status", SimulatorStatus))
-
-
-def spin_until(exe, cond, bound_s: float = 30.0, what: str = "condition") -> None:
-    deadline = time.monotonic() + bound_s
-    while not cond():
-        assert time.monotonic() < deadline, f"{what} not reached within {bound_s} s"
-        exe.spin_once(timeout_sec=0.01)
 
 
 def spin_for(exe, seconds: float) -> None:
