@@ -159,6 +159,31 @@ def test_diagonal_tuner_is_the_references(acc):
     assert est is not None and np.ptp(est[-1]) > 1e-3
 
 
+@pytest.mark.parametrize("over", [
+    {"aafc_estimator": "climb", "afc_inertia": 0.05, "aafc_schedule_inertia": 0.65},
+    {"aafc_estimator": "schedule", "afc_inertia": [0.1, 0.2, 0.3], "aafc_schedule_steps": 12,
+     "aafc_schedule_inertia": 0.6},
+])
+def test_climb_and_schedule_references_are_the_references(over):
+    """The hindsight references (aafc_estimator climb, schedule) are estimator_kernel's: the
+    compiled loop runs them (no fallback), equal to the reference, with the IN they prescribe
+    (the climb: 0.05 for 6 samples, then 0.1, 0.2, 0.4 for 4 each, then 0.65; the schedule: the
+    start per joint for 12 samples, then 0.6)."""
+    sc = make_scenario(mode="flrac_aafc", disturbance="harmonic", duration=0.3,
+                       controller_overrides=over)
+    ref, fast = run_closed_loop(sc, engine="reference"), run_closed_loop(sc, engine="fast")
+    _assert_equal_runs(ref, fast)
+    assert fast[0].engine == "fast" and fast[1]["engine_fallback"] == ""
+    est = fast[0].inertia_estimate
+    assert est is not None
+    if over["aafc_estimator"] == "climb":
+        want = np.r_[[0.05] * 6, [0.1] * 4, [0.2] * 4, [0.4] * 4, [0.65] * (len(est) - 18)]
+        np.testing.assert_allclose(est, np.repeat(want[:, None], 3, axis=1), rtol=1e-15)
+    else:
+        np.testing.assert_array_equal(est[:12], np.tile([0.1, 0.2, 0.3], (12, 1)))
+        np.testing.assert_array_equal(est[12:], np.full((len(est) - 12, 3), 0.6))
+
+
 def test_runs_the_driver_does_not_cover_are_the_references():
     """A plant stopped at a singularity raises the reference's PlantStateError (same message);
     the rls estimator runs the reference loop; min_max inference is control_step's (compiled):

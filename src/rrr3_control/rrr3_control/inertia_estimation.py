@@ -72,11 +72,11 @@ from .errors import ControlConfigError
 __all__ = ["INERTIA_ESTIMATORS", "REFERENCE_ESTIMATORS", "InertiaEstimatorParams",
            "InertiaEstimator", "project_inertia", "convergence_time", "contraction_kernel",
            "CONTRACTION_STATE_SIZE", "contraction_settings", "contraction_inertia",
-           "diagonal_kernel", "estimator_kernel", "JOINT_STATE_SIZE", "COMPILED_ESTIMATORS"]
+           "diagonal_kernel", "reference_kernel", "estimator_kernel", "JOINT_STATE_SIZE", "COMPILED_ESTIMATORS"]
 
 INERTIA_ESTIMATORS = ("contraction", "diagonal", "rls", "gradient", "schedule", "climb")
 #: the estimators with a compiled kernel (``estimator_kernel``: the fast loop runs them)
-COMPILED_ESTIMATORS = ("contraction", "diagonal")
+COMPILED_ESTIMATORS = ("contraction", "diagonal", "schedule", "climb")
 #: the entries of INERTIA_ESTIMATORS that measure nothing (references for studies)
 REFERENCE_ESTIMATORS = ("schedule", "climb")
 
@@ -197,10 +197,12 @@ def project_inertia(mass_estimate: np.ndarray, kappa: float, lo: float, hi: floa
 #: exists, parity, samples in the stair, sum y_k y_(k-1), sum y_(k-1)^2, second differences held
 #: (0..2), a previous y exists, a mode was measured, c [kg m^2], the last rho, updates, cuts,
 #: the back-off's cap on c [kg m^2] (inf: none), the pool's sum (SXY + SYY), sum c SYY and sum SYY
-#: (each with forgetting pool_forgetting per pooled stair).
+#: (each with forgetting pool_forgetting per pooled stair), the stairs ended, the climb's level
+#: before the target's cap [kg m^2] (``reference_kernel``; it counts its samples in the stair's
+#: slot).
 (_HAS_PREV, _PARITY, _STAIR, _SXY, _SYY, _NHIST, _HAS_Y, _MEASURED, _C, _RHO, _UPDATES, _CUTS,
- _CAP, _POOL_A, _POOL_B, _POOL_S, _STAIRS) = range(17)
-CONTRACTION_STATE_SIZE = 17
+ _CAP, _POOL_A, _POOL_B, _POOL_S, _STAIRS, _CLIMB) = range(18)
+CONTRACTION_STATE_SIZE = 18
 
 
 @jitable
@@ -422,11 +424,47 @@ def diagonal_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.n
 
 
 @njit
+def reference_kernel(st: np.ndarray, js: np.ndarray, prm: np.ndarray) -> None:
+    """One sample of a reference that measures nothing (module docstring; run interpreted by
+    ``InertiaEstimator`` and compiled by the fast loop), on the tuners' state: st[_STAIR] counts
+    the samples (k, this one's index), prm = ``contraction_settings``.
+
+    prm[12] = 2, 'climb': IN = c I, c in st[_C] (the start's mean within the bounds), its level
+    before the cap in st[_CLIMB]; at k = stair_samples prm[0] + j start_stair_samples prm[8]
+    (j = 0, 1, ...) the level grows by the first growth prm[11] while below the target
+    schedule_inertia prm[14], and c = min(level, target) within [inertia_min, inertia_max].
+    prm[12] = 3, 'schedule': IN per joint in js[:, _J_C] (the start as given), at k =
+    schedule_steps prm[15] set to the target within the bounds."""
+    k = st[_STAIR]
+    st[_STAIR] = k + 1.0
+    if prm[12] == 2.0:
+        if k >= prm[0] and (k - prm[0]) % prm[8] == 0.0:
+            # a stair ends: one growth step, until the target
+            if st[_CLIMB] < prm[14]:
+                st[_CLIMB] *= prm[11]
+            c = min(max(min(st[_CLIMB], prm[14]), prm[4]), prm[5])
+            if c != st[_C]:
+                st[_C] = c
+                st[_UPDATES] += 1.0
+    elif k == prm[15]:
+        c = min(max(prm[14], prm[4]), prm[5])
+        for j in range(3):
+            js[j, _J_C] = c
+        st[_UPDATES] += 1.0
+
+
+@njit
 def estimator_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.ndarray,
                      prev_y: np.ndarray, st: np.ndarray, js: np.ndarray, prm: np.ndarray,
                      inertia: np.ndarray) -> bool:
     """One sample of the compiled estimator prm[12] selects (0: ``contraction_kernel``, IN = c I;
-    1: ``diagonal_kernel``), its IN (3,) [kg m^2] written into inertia."""
+    1: ``diagonal_kernel``; 2, 3: ``reference_kernel``, the 'climb' and 'schedule' references),
+    its IN (3,) [kg m^2] written into inertia."""
+    if prm[12] >= 2.0:
+        reference_kernel(st, js, prm)
+        for j in range(3):
+            inertia[j] = st[_C] if prm[12] == 2.0 else js[j, _J_C]
+        return True
     if prm[12] == 1.0:
         ok = diagonal_kernel(q, a, prev_q, hist, prev_y, st, js, prm)
         for j in range(3):
@@ -438,18 +476,24 @@ def estimator_kernel(q: np.ndarray, a: np.ndarray, prev_q: np.ndarray, hist: np.
     return ok
 
 
+#: the compiled estimator's code in ``contraction_settings`` (``estimator_kernel``; 0 else)
+_KERNEL_CODES = {"diagonal": 1.0, "climb": 2.0, "schedule": 3.0}
+
+
 def contraction_settings(params: InertiaEstimatorParams) -> np.ndarray:
-    """The parameter vector (14,) of ``contraction_kernel``: stair_samples, step_factor,
+    """The parameter vector (16,) of ``contraction_kernel``: stair_samples, step_factor,
     tracking_factor, contraction_margin, inertia_min, inertia_max, backoff, backoff_release,
     start_stair_samples, pool_forgetting, pool_loud_factor, the first growth (start_step_factor,
     or step_factor when it is 0), the compiled estimator's code (``estimator_kernel``: 1 for
-    'diagonal', else 0), shape_spread."""
+    'diagonal', 2 'climb', 3 'schedule', else 0), shape_spread, schedule_inertia,
+    schedule_steps."""
     p = params
     return np.array([p.stair_samples, p.step_factor, p.tracking_factor, p.contraction_margin,
                      p.inertia_min, p.inertia_max, p.backoff, p.backoff_release,
                      p.start_stair_samples, p.pool_forgetting, p.pool_loud_factor,
                      p.start_step_factor if p.start_step_factor > 0 else p.step_factor,
-                     1.0 if p.estimator == "diagonal" else 0.0, p.shape_spread],
+                     _KERNEL_CODES.get(p.estimator, 0.0), p.shape_spread, p.schedule_inertia,
+                     p.schedule_steps],
                     dtype=float)
 
 
@@ -485,7 +529,7 @@ class InertiaEstimator:
     @staticmethod
     def contraction_arrays(params: InertiaEstimatorParams) -> tuple[np.ndarray, ...]:
         """New arrays for the contraction tuner (``contraction_kernel``'s prev_q (3,), hist (2, 3),
-        prev_y (3,), state (CONTRACTION_STATE_SIZE,), settings (14,) = contraction_settings); the
+        prev_y (3,), state (CONTRACTION_STATE_SIZE,), settings (16,) = contraction_settings); the
         state is set by ``reset``."""
         return (np.zeros(3), np.zeros((2, 3)), np.zeros(3), np.zeros(CONTRACTION_STATE_SIZE),
                 contraction_settings(params))
@@ -516,12 +560,12 @@ class InertiaEstimator:
         elif p.estimator in ("contraction", "climb"):
             c = self._within_bounds(float(np.mean(p.initial_inertia)))
             self._cst[_C] = c
+            self._cst[_CLIMB] = c  # the climb's level before the target's cap
             self._inertia = np.full(3, c)
         else:
             self._inertia = np.asarray(p.initial_inertia, dtype=float).copy()
+            self._js[:, _J_C] = self._inertia  # the schedule's IN per joint (reference_kernel)
         self._cst[_RHO] = float("nan")
-        self._samples = 0  # the schedule's and the climb's sample count
-        self._climb_c = float(self._inertia[0])  # the climb's level before the target's cap
 
     def _within_bounds(self, c: float) -> float:
         """c [kg m^2] kept within [inertia_min, inertia_max]."""
@@ -587,24 +631,10 @@ class InertiaEstimator:
             )
             self._inertia = self._js[:, _J_C].copy()
             return self._inertia.copy()
-        if self.params.estimator == "climb":
-            p = self.params
-            k = self._samples  # this sample's index
-            self._samples += 1
-            if k >= p.stair_samples and (k - p.stair_samples) % p.start_stair_samples == 0:
-                # a stair ends: one growth step, until the target
-                if self._climb_c < p.schedule_inertia:
-                    self._climb_c *= p.start_step_factor or p.step_factor
-                c = self._within_bounds(min(self._climb_c, p.schedule_inertia))
-                if c != self._inertia[0]:
-                    self._inertia = np.full(3, c)
-                    self._cst[_UPDATES] += 1.0
-            return self._inertia.copy()
-        if self.params.estimator == "schedule":
-            self._samples += 1
-            if self._samples == self.params.schedule_steps + 1:  # this sample is the first after
-                self._inertia = np.full(3, self._within_bounds(self.params.schedule_inertia))
-                self._cst[_UPDATES] += 1.0
+        if self.params.estimator in REFERENCE_ESTIMATORS:
+            interpreted(reference_kernel)(self._cst, self._js, self._cprm)
+            self._inertia = (np.full(3, self._cst[_C]) if self.params.estimator == "climb"
+                             else self._js[:, _J_C].copy())
             return self._inertia.copy()
         if not (all(map(math.isfinite, q.tolist())) and all(map(math.isfinite, a.tolist()))):
             return self._inertia.copy()

@@ -37,7 +37,8 @@ from .errors import StudyError
 __all__ = ["WITHIN", "FIXED_GRID", "AFTER", "CaseSet", "CASE_SETS", "case_rows", "case_summary",
            "meets_criterion", "worst_cases", "markdown_table", "criterion_table",
            "inertia_path_figure", "diagonal_path_figure", "paper_case_rows",
-           "paper_case_table", "PAPER_CASES", "main"]
+           "paper_case_table", "PAPER_CASES", "ORACLE_SPECS", "ORACLE_STARTS",
+           "ORACLE_STEPS", "ORACLE_TARGETS", "oracle_rows", "oracle_table", "main"]
 
 #: the study's criterion: the adaptive run's RMS after the start transient (AFTER) at most
 #: WITHIN x that of the case's best fixed IN, from every start, and no adaptive run diverged
@@ -561,6 +562,157 @@ def diagonal_path_figure(out: Path, starts: Sequence[float] = (0.1, 0.6)) -> Pat
     return path
 
 
+#: the hindsight oracle's cases: those of the study's five main specs (a case in several specs
+#: once), and the starts where the tuner misses the criterion (docs/adaptive-afc.md)
+ORACLE_SPECS: tuple[str, ...] = ("aafc_payload", "aafc_frequency_20", "aafc_frequency_40",
+                                 "aafc_undisturbed", "aafc_sensors")
+ORACLE_STARTS: tuple[float, ...] = (0.05, 0.1)
+#: the schedule reference's samples at the start before the jump to the best fixed IN (beyond
+#: the argument: what the criterion would need)
+ORACLE_STEPS: tuple[int, ...] = (4, 8, 12)
+#: the climb's targets of the best climb (the fixed INs near the bound)
+ORACLE_TARGETS: tuple[float, ...] = (0.5, 0.55, 0.6, 0.65, 0.7)
+
+
+def _oracle_runs(specs: Sequence[str]) -> list[tuple[str, str, dict[str, Any], dict[str, Any]]]:
+    """(spec, case label, the flrac_afc scenario fields, {start: flrac_aafc fields}) per case of
+    ``specs`` (a spec's runs but the mode and the IN; a case in several specs once per spec, as
+    the study counts it: the paper case is in three)."""
+    import copy
+
+    from .sweep import load_sweep_spec, sweep_runs
+
+    cases: dict[tuple[str, str], tuple[str, str, dict[str, Any], dict[str, Any]]] = {}
+    for name in specs:
+        for r in sweep_runs(load_sweep_spec(name)):
+            f = r["scenario"]
+            sw = {k.split(".")[-1]: v for k, v in r["swept"].items() if k not in ("mode", _IN)}
+            label = ", ".join(f"{k} {v}" for k, v in sw.items()) or "-"
+            _, _, fixed, starts = cases.setdefault((name, label), (name, label, {}, {}))
+            if f["mode"] == "flrac_afc" and not fixed:
+                fixed.update(copy.deepcopy(f))
+            elif f["mode"] == "flrac_aafc":
+                starts[float(f["controller_overrides"]["afc_inertia"])] = f
+    return list(cases.values())
+
+
+def _with(fields: dict[str, Any], **controller: Any) -> dict[str, Any]:
+    import copy
+
+    g = copy.deepcopy(fields)
+    g.setdefault("controller_overrides", {}).update(controller)
+    return g
+
+
+def _metrics_of(runs: list[dict[str, Any]], workers: int) -> list[tuple[float, float, bool]]:
+    """(RMS after 0.5 s [m], RMS over the run [m], diverged) of each scenario (fields) of
+    ``runs``, in order: ``sweep.run_sweep_row`` (the fast engine), in ``workers`` processes."""
+    import concurrent.futures
+
+    from .sweep import run_sweep_row
+
+    rows = [{"run_index": i, "run_id": str(i), "swept": {}, "scenario": f}
+            for i, f in enumerate(runs)]
+    if workers <= 1:
+        out = [run_sweep_row(r) for r in rows]
+    else:
+        with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as pool:
+            out = list(pool.map(run_sweep_row, rows))
+    return [(math.nan if o[AFTER] is None else float(o[AFTER]),
+             math.nan if o[_WHOLE] is None else float(o[_WHOLE]), bool(o["diverged"]))
+            for o in out]
+
+
+def oracle_rows(specs: Sequence[str] = ORACLE_SPECS, starts: Sequence[float] = ORACLE_STARTS,
+                fixed: Sequence[float] = PAPER_FIXED, steps: Sequence[int] = ORACLE_STEPS,
+                targets: Sequence[float] = ORACLE_TARGETS, workers: int = 1) -> Any:
+    """The hindsight oracle against the tuner (docs/adaptive-afc.md, "The oracle after 0.5 s"):
+    per case of ``specs`` (``_oracle_runs``) the fixed INs ``fixed`` (flrac_afc), the best of
+    them after 0.5 s, and from each start of ``starts``: the tuner (the spec's flrac_aafc run),
+    the ``climb`` reference to that best IN (the fastest climb the contraction argument admits,
+    told where to stop: the first stair of stair_samples at the start, then x the first growth
+    per start_stair_samples samples), the best climb over the targets ``targets``
+    (``climb_best``, its target ``climb_best_in``) and the ``schedule`` reference that jumps to the
+    best IN after each K of ``steps`` samples. One row per (case, start); RMS in m, after 0.5 s
+    (``<kind>_after``) and over the run (``<kind>_whole``), the diverged runs of the tuner, the
+    climb and the schedules (``diverged``; a climb to another target may diverge, it is then
+    not the best). The compiled loop runs them all (estimator_kernel); ``workers`` > 1: in a
+    process pool."""
+    import pandas as pd
+
+    cases = _oracle_runs(specs)
+    first: list[dict[str, Any]] = []
+    for _, _, f, st in cases:
+        first += [_with(f, afc_inertia=c) for c in fixed]
+        first += [st[s] for s in starts]
+    m1 = iter(_metrics_of(first, workers))
+    plan: list[tuple[dict[str, Any], list[tuple[str, dict[str, Any]]]]] = []
+    for spec, label, _, st in cases:
+        fx = {c: next(m1) for c in fixed}
+        tuner = {s: next(m1) for s in starts}
+        ok = {c: v for c, v in fx.items() if not v[2] and v[0] == v[0]}
+        best = min(ok, key=lambda c: ok[c][0])
+        for s in starts:
+            rec = {"spec": spec, "case": label, "start": s, "best_in": best,
+                   "best_after": ok[best][0], "best_whole": ok[best][1],
+                   "tuner_after": tuner[s][0], "tuner_whole": tuner[s][1],
+                   "tuner_diverged": tuner[s][2]}
+            runs = [("climb", _with(st[s], aafc_estimator="climb", aafc_schedule_inertia=best))]
+            runs += [(f"climb_to_{c:g}", _with(st[s], aafc_estimator="climb",
+                                               aafc_schedule_inertia=c)) for c in targets]
+            runs += [(f"schedule_{k}", _with(st[s], aafc_estimator="schedule",
+                                             aafc_schedule_steps=k, aafc_schedule_inertia=best))
+                     for k in steps]
+            plan.append((rec, runs))
+    m2 = iter(_metrics_of([f for _, runs in plan for _, f in runs], workers))
+    out = []
+    for rec, runs in plan:
+        div = int(rec.pop("tuner_diverged"))
+        climbs: dict[float, float] = {}
+        for kind, _ in runs:
+            after, whole, diverged = next(m2)
+            if kind.startswith("climb_to_"):  # a target past the bound may diverge
+                climbs[float(kind.removeprefix("climb_to_"))] = math.inf if diverged else after
+            else:
+                div += int(diverged)
+                rec[f"{kind}_after"], rec[f"{kind}_whole"] = after, whole
+        c_best = min(climbs, key=lambda c: climbs[c])
+        rec.update(climb_best_after=climbs[c_best], climb_best_in=c_best, diverged=div)
+        for kind in ("tuner", "climb", "climb_best", *(f"schedule_{k}" for k in steps)):
+            rec[f"{kind}_ratio"] = rec[f"{kind}_after"] / rec["best_after"]
+        out.append(rec)
+    return pd.DataFrame(out)
+
+
+def oracle_table(rows: Any, only_missed: bool = True) -> str:
+    """The markdown table of ``oracle_rows`` (mm, after 0.5 s; ratios to the best fixed IN): the
+    rows where the tuner misses the criterion (``only_missed``; else all), worst tuner first,
+    then the counts within WITHIN of all rows."""
+    steps = sorted(int(c.split("_")[1]) for c in rows.columns
+                   if c.startswith("schedule_") and c.endswith("_ratio"))
+    head = ("| case | start | tuner [mm] | oracle climb [mm] | best climb (target) [mm] | "
+            "best fixed (IN) [mm] | tuner / best | oracle / best | best climb / best | "
+            + " | ".join(f"jump at K = {k} / best" for k in steps) + " |\n"
+            + "|---" * (9 + len(steps)) + "|\n")
+    sel = rows[rows.tuner_ratio > WITHIN] if only_missed else rows
+    lines = []
+    for _, r in sel.sort_values("tuner_ratio", ascending=False).iterrows():
+        lines.append(
+            f"| {r.case} ({r.spec}) | {r.start:g} | {1e3 * r.tuner_after:.4f} | "
+            f"{1e3 * r.climb_after:.4f} | {1e3 * r.climb_best_after:.4f} "
+            f"({r.climb_best_in:g}) | {1e3 * r.best_after:.4f} ({r.best_in:g}) | "
+            f"{r.tuner_ratio:.2f} | {r.climb_ratio:.2f} | {r.climb_best_ratio:.2f} | "
+            + " | ".join(f"{r[f'schedule_{k}_ratio']:.2f}" for k in steps) + " |")
+    n = len(rows)
+    counts = ", ".join(
+        f"{name} {int((rows[f'{col}_ratio'] <= WITHIN).sum())}"
+        for name, col in (("tuner", "tuner"), ("oracle climb", "climb"),
+                          ("best climb", "climb_best"),
+                          *((f"jump at K = {k}", f"schedule_{k}") for k in steps)))
+    return (head + "\n".join(lines) + f"\n\nwithin {WITHIN:g} x of the best fixed IN after "
+            f"0.5 s, of {n} runs: {counts}; diverged {int(rows.diverged.sum())}")
+
+
 def main(argv: Sequence[str] = ()) -> int:
     """The command line of the module docstring: the tables on stdout (and --table), the
     criterion per case set and its worst cases, the figures (--no-figures: none)."""
@@ -572,7 +724,18 @@ def main(argv: Sequence[str] = ()) -> int:
     ap.add_argument("--paper-case", action="store_true",
                     help="only the paper case's comparison of the diagonal tuner (its own runs; "
                          "the sweeps folder is not read) and its figure")
+    ap.add_argument("--oracle", action="store_true",
+                    help="only the hindsight oracle against the tuner (oracle_rows: its own runs; "
+                         "the sweeps folder is not read); --table writes its table")
+    ap.add_argument("--workers", type=int, default=1, help="local processes of --oracle")
     args = ap.parse_args(list(argv))
+    if args.oracle:
+        rows = oracle_rows(workers=args.workers)
+        print(oracle_table(rows))
+        if args.table:
+            rows.to_csv(args.table.with_suffix(".csv"), index=False)
+            args.table.write_text(oracle_table(rows) + "\n")
+        return 0
     if args.paper_case:
         print(paper_case_table(paper_case_rows()))
         if not args.no_figures:

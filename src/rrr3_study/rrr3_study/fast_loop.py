@@ -8,8 +8,8 @@ run, so that no law exists twice:
                  sufficient test), closed_form joint_angle_terms, margin_terms (the stop check
                  when the sufficient test cannot decide)
     sensors      rrr3_sim.sensor_models.measure_kernel (SensorModel.measure)
-    controller   inertia_estimation.estimator_kernel (the online IN, contraction or diagonal;
-                 InertiaEstimator.update),
+    controller   inertia_estimation.estimator_kernel (the online IN, contraction or diagonal,
+                 or the climb and schedule references; InertiaEstimator.update),
                  then rrr3_control.controllers.control_step: the step Controller.update runs
                  (pose estimate, the mode's law, AFC, clipped command) on the Controller's own
                  parameters and state (Controller.step_params, step_state)
@@ -26,7 +26,8 @@ may differ from the interpreted ones in the last bit. Whatever the driver does n
 ``run_fast`` return the reason (a string) instead of a ``FastRun``, and the caller runs the
 reference loop, which then gives the reference's result or raises the reference's exception: a
 controller fault (rejected sample, failed pose estimate, non-finite torque), a plant failure or
-singularity stop, an online IN estimator other than 'contraction' and 'diagonal', a plug-in
+singularity stop, an online IN estimator other than 'contraction', 'diagonal' and the references
+'climb' and 'schedule' (the rls and gradient estimators), a plug-in
 law (a registry mode the compiled step does not serve; ``fast_unsupported`` names these two
 before a run).
 """
@@ -191,7 +192,8 @@ def _loop(n: int, plant: tuple[Any, ...], sensors: tuple[Any, ...], inputs: tupl
 def fast_unsupported(mode: str, cfg: ControllerConfig) -> str:
     """Why the compiled driver does not cover this configuration, '' when it does. It covers
     every built-in mode, outer loop and AFC form (they are control_step's) and the 'contraction'
-    and 'diagonal' online IN estimators (estimator_kernel, which runs in every mode; the back-off,
+    and 'diagonal' online IN estimators and the 'climb' and 'schedule' references
+    (estimator_kernel, which runs in every mode; the back-off,
     aafc_backoff < 1, is part of contraction_kernel, so it is covered too); a plug-in law (a
     registry mode without a compiled step) is not covered."""
     if check_mode(mode).compiled is None:
