@@ -72,7 +72,8 @@ from .errors import ControlConfigError
 __all__ = ["INERTIA_ESTIMATORS", "REFERENCE_ESTIMATORS", "InertiaEstimatorParams",
            "InertiaEstimator", "project_inertia", "convergence_time", "contraction_kernel",
            "CONTRACTION_STATE_SIZE", "contraction_settings", "contraction_inertia",
-           "diagonal_kernel", "reference_kernel", "estimator_kernel", "JOINT_STATE_SIZE", "COMPILED_ESTIMATORS"]
+           "diagonal_kernel", "reference_kernel", "estimator_kernel", "JOINT_STATE_SIZE",
+           "COMPILED_ESTIMATORS"]
 
 INERTIA_ESTIMATORS = ("contraction", "diagonal", "rls", "gradient", "schedule", "climb")
 #: the estimators with a compiled kernel (``estimator_kernel``: the fast loop runs them)

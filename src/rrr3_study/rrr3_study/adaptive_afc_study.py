@@ -19,6 +19,13 @@ sweeps are not all there is left out (said on stdout). Pure (no rclpy).
 
 runs the paper case's comparison of the diagonal tuner itself (``paper_case_rows``: the ideal,
 the fixed INs, both tuners from every start; no sweeps folder is read) and draws its figure.
+
+    python -m rrr3_study.adaptive_afc_study - <figures folder> --oracle [--table oracle.md]
+
+runs the hindsight oracle against the tuner (``oracle_rows``: per case of the five main specs
+and the starts 0.05 and 0.1, the fastest climb the contraction argument admits, told the best
+fixed IN; no sweeps folder is read) and prints its table (``oracle_table``); --table writes it
+and the rows (.csv).
 """
 
 from __future__ import annotations
@@ -574,7 +581,10 @@ ORACLE_STEPS: tuple[int, ...] = (4, 8, 12)
 ORACLE_TARGETS: tuple[float, ...] = (0.5, 0.55, 0.6, 0.65, 0.7)
 
 
-def _oracle_runs(specs: Sequence[str]) -> list[tuple[str, str, dict[str, Any], dict[str, Any]]]:
+_OracleCase = tuple[str, str, dict[str, Any], dict[float, dict[str, Any]]]
+
+
+def _oracle_runs(specs: Sequence[str]) -> list[_OracleCase]:
     """(spec, case label, the flrac_afc scenario fields, {start: flrac_aafc fields}) per case of
     ``specs`` (a spec's runs but the mode and the IN; a case in several specs once per spec, as
     the study counts it: the paper case is in three)."""
@@ -582,7 +592,7 @@ def _oracle_runs(specs: Sequence[str]) -> list[tuple[str, str, dict[str, Any], d
 
     from .sweep import load_sweep_spec, sweep_runs
 
-    cases: dict[tuple[str, str], tuple[str, str, dict[str, Any], dict[str, Any]]] = {}
+    cases: dict[tuple[str, str], _OracleCase] = {}
     for name in specs:
         for r in sweep_runs(load_sweep_spec(name)):
             f = r["scenario"]
@@ -653,10 +663,11 @@ def oracle_rows(specs: Sequence[str] = ORACLE_SPECS, starts: Sequence[float] = O
         ok = {c: v for c, v in fx.items() if not v[2] and v[0] == v[0]}
         best = min(ok, key=lambda c: ok[c][0])
         for s in starts:
-            rec = {"spec": spec, "case": label, "start": s, "best_in": best,
-                   "best_after": ok[best][0], "best_whole": ok[best][1],
-                   "tuner_after": tuner[s][0], "tuner_whole": tuner[s][1],
-                   "tuner_diverged": tuner[s][2]}
+            rec: dict[str, Any] = {
+                "spec": spec, "case": label, "start": s, "best_in": best,
+                "best_after": ok[best][0], "best_whole": ok[best][1],
+                "tuner_after": tuner[s][0], "tuner_whole": tuner[s][1],
+                "tuner_diverged": tuner[s][2]}
             runs = [("climb", _with(st[s], aafc_estimator="climb", aafc_schedule_inertia=best))]
             runs += [(f"climb_to_{c:g}", _with(st[s], aafc_estimator="climb",
                                                aafc_schedule_inertia=c)) for c in targets]

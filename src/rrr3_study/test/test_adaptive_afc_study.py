@@ -272,3 +272,39 @@ def test_paper_case_table_from_synthetic_rows():
     assert cells[1] == "0.0200" and cells[2] == "0.0480 (0.65)"
     assert cells[3] == "0.0600 / 0.0700" and cells[4] == "0.0720 / 0.0840"
     assert cells[5] == "2.50, 0.60, 0.70" and cells[6] == "3.60 / 4.20" and cells[7] == "0"
+
+
+def test_oracle_rows_climb_to_the_best_fixed_in_of_the_case():
+    """The hindsight oracle on one case (undisturbed, start 0.1, two fixed INs): the best fixed
+    IN is the lower after 0.5 s; the climb to it is the best climb over the targets (the same
+    run), none diverged, and the jump at 4 samples, sooner than any climb the argument admits
+    (the best IN at sample 14 from 0.1), has less error than the climb."""
+    rows = st.oracle_rows(specs=("aafc_undisturbed",), starts=(0.1,), fixed=(0.3, 0.65),
+                          steps=(4,), targets=(0.3, 0.65))
+    assert len(rows) == 1
+    r = rows.iloc[0]
+    assert r.best_in == 0.65 and r.case == "-" and r.start == 0.1 and r.diverged == 0
+    assert r.climb_best_in == 0.65 and r.climb_best_after == r.climb_after
+    assert r.schedule_4_after < r.climb_after
+    assert r.climb_ratio == pytest.approx(r.climb_after / r.best_after)
+    assert r.tuner_ratio == pytest.approx(r.tuner_after / r.best_after)
+
+
+def test_oracle_table_shows_the_missed_runs_and_counts_all():
+    """oracle_table: only the rows where the tuner is outside 20 % (worst first), the counts
+    within 20 % over every row."""
+    base = dict(spec="s", best_in=0.65, best_after=1e-3, best_whole=1e-3, tuner_whole=1e-3,
+                climb_whole=1e-3, climb_best_in=0.65, schedule_4_whole=1e-3, diverged=0)
+    recs = []
+    for case, tuner, climb, jump in (("a", 1.1, 1.0, 1.0), ("b", 3.0, 2.5, 1.1),
+                                     ("c", 1.3, 1.15, 1.0)):
+        recs.append({**base, "case": case, "start": 0.05, "tuner_after": tuner * 1e-3,
+                     "climb_after": climb * 1e-3, "climb_best_after": climb * 1e-3,
+                     "schedule_4_after": jump * 1e-3, "tuner_ratio": tuner, "climb_ratio": climb,
+                     "climb_best_ratio": climb, "schedule_4_ratio": jump})
+    text = st.oracle_table(pd.DataFrame(recs))
+    lines = [ln for ln in text.splitlines() if ln.startswith("| ") and "(s)" in ln]
+    assert [ln.split(" (s)")[0] for ln in lines] == ["| b", "| c"]
+    assert "3.00 | 2.50 | 2.50 | 1.10 |" in lines[0]
+    assert ("of 3 runs: tuner 1, oracle climb 2, best climb 2, jump at K = 4 3; diverged 0"
+            in text)
