@@ -11,7 +11,8 @@ registry, rrr3_control.registry: built-in or plug-in), disturbance (a name of
 rrr3_sim config/disturbances.yaml: none | harmonic), duration [s], timing (lockstep | realtime),
 bag (a bag directory: the recorder records the run there and the simulator waits for it, its
 required_subscribers; '' = no recorder), overwrite (an existing bag), summary_path (the
-simulator's final counters as JSON). `ros2 run rrr3_bringup cell_processes` starts the same
+simulator's final counters as JSON), control_rate_hz (the control rate of a sampled-data run:
+the simulator's, the controller's control period and the trajectory's grid follow it). `ros2 run rrr3_bringup cell_processes` starts the same
 processes with the same values where `launch` is not installed (docs/processes.md).
 
     ros2 launch rrr3_bringup cell.launch.py scenario:=demo mode:=flrac_afc disturbance:=harmonic
@@ -38,6 +39,8 @@ ARGUMENTS = (
     ("bag", "", "record the run into this bag directory ('' = no recorder)"),
     ("overwrite", "false", "true: replace an existing bag at bag"),
     ("summary_path", "", "the simulator writes its final counters there as JSON ('' = none)"),
+    ("control_rate_hz", "", "control rate [Hz], a whole divisor of the plant rate: a sample and "
+     "a command every plant rate / control_rate_hz plant steps ('' = the plant rate)"),
 )
 
 

@@ -86,7 +86,7 @@ SUMMARY_FILE = "simulator_summary.json"
 #: The bag directory inside output_dir.
 BAG_DIR = "bag"
 #: The counters run.json copies from the simulator's summary (summary_path), when it has them.
-SUMMARY_KEYS = ("steps", "sim_time", "wall_time", "real_time_factor", "missed_commands",
+SUMMARY_KEYS = ("steps", "samples", "control_rate_hz", "sim_time", "wall_time", "real_time_factor", "missed_commands",
                 "deadline_misses", "rejected_commands", "refused_commands", "stale_commands",
                 "watchdog_trips", "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms", "done",
                 "error", "session", "intruders")
@@ -501,7 +501,8 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
     summary = folder / SUMMARY_FILE
     values = process_parameter_values(scenario, p["timing"], bag=bag,
                                       overwrite=bool(p["overwrite"]), summary_path=str(summary),
-                                      simulator=live_view_parameters(p))
+                                      simulator=live_view_parameters(p),
+                                      control_rate_hz=p["control_rate_hz"])
     if keep:  # nothing is started, and nothing written, over a previous run's results
         found = previous_run(folder, record)
         if found and not p["overwrite"]:
@@ -513,9 +514,11 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
         summary.unlink()
     wall = p["wall_timeout"] or 60.0 + 30.0 * scenario.duration
     info = {"scenario": scenario.name, "mode": scenario.mode, "timing": p["timing"],
-            "duration_s": scenario.duration, "bag": bag or None}
+            "duration_s": scenario.duration, "bag": bag or None,
+            "control_rate_hz": p["control_rate_hz"] or 1.0 / scenario.dt}
     logger.info(f"cell_processes: scenario {scenario.name!r}, mode {scenario.mode}, "
                 f"{scenario.duration} s, timing {p['timing']}"
+                + (f", control rate {p['control_rate_hz']:g} Hz" if p["control_rate_hz"] else "")
                 + (f", namespace {namespace}" if namespace else "")
                 + (f", bag {bag}" if bag else "") + f", files in {folder}")
     if not smoke:

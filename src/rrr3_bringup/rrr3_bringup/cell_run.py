@@ -114,9 +114,11 @@ class CellGraph:
 def graph_parameters(scenario: ScenarioSource, timing: str = "lockstep",
                      simulator: Mapping[str, Any] | None = None,
                      controller: Mapping[str, Any] | None = None,
-                     trajectory: Mapping[str, Any] | None = None) -> dict[str, list[Parameter]]:
+                     trajectory: Mapping[str, Any] | None = None,
+                     control_rate_hz: float = 0.0) -> dict[str, list[Parameter]]:
     """``graph_parameters.graph_parameter_values`` as rclpy Parameter overrides, per node."""
-    values = graph_parameter_values(scenario, timing, simulator, controller, trajectory)
+    values = graph_parameter_values(scenario, timing, simulator, controller, trajectory,
+                                    control_rate_hz=control_rate_hz)
     return {name: [Parameter(k, value=v) for k, v in d.items()] for name, d in values.items()}
 
 
@@ -337,7 +339,7 @@ def run_cell(scenario: ScenarioSource, *, timing: str = "lockstep",
              context_args: list[str] | None = None,
              stop: Callable[[], bool] | None = None,
              controller_node: Callable[..., Node] | None = None,
-             domain_id: int | None = None) -> CellResult:
+             domain_id: int | None = None, control_rate_hz: float = 0.0) -> CellResult:
     """Run ``scenario`` (a ResolvedScenario, or what rrr3_study.scenario.resolve takes: a
     Scenario, a packaged name or a YAML path, resolved once here) through the ROS graph in one
     process.
@@ -353,14 +355,16 @@ def run_cell(scenario: ScenarioSource, *, timing: str = "lockstep",
     finalised); controller_node: a callable (a Node subclass, a lambda) called as
     ``controller_node(context=ctx)`` that returns the controller, an rclpy Node made in ``ctx``,
     in place of the ControllerNode (the module docstring: what the trace then holds); domain_id:
-    the private context's DDS domain (None: ROS_DOMAIN_ID's). Raises CellError when the run did
-    not finish.
+    the private context's DDS domain (None: ROS_DOMAIN_ID's); control_rate_hz: the control rate
+    (graph_parameter_values; 0 = the plant rate): in a sampled-data run the trace's controller
+    columns are those of the sample steps, NaN (the desired path: the path's own) between them. Raises CellError when the run
+    did not finish.
     """
     scenario = resolve(scenario)
     if executor not in EXECUTORS:
         raise CellError(f"executor must be one of {EXECUTORS}, got {executor!r}")
     params = graph_parameters(scenario, timing, simulator_parameters, controller_parameters,
-                              trajectory_parameters)
+                              trajectory_parameters, control_rate_hz)
     bag = str(Path(output_dir) / "bag") if record and output_dir else None
     limit = wall_timeout if wall_timeout else 60.0 + 30.0 * scenario.duration
     ctx = rclpy.Context()

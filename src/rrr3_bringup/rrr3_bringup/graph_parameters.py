@@ -16,6 +16,10 @@ scenario.robot_yaml_overrides), its sensors.* the scenario's sensor_overrides; t
 robot.* its own model (controller_model_overrides on the plant's working modes and home pose);
 the trajectory's robot.* the plant's (its home pose and working modes). divergence_overrides are
 no node parameter: the one-process cell's divergence stop takes the resolved criterion (cell_run).
+A control rate (``control_rate_hz`` > 0, a whole divisor of the plant rate 1 / dt: a sampled-data
+run, rrr3_sim.control_rate) goes to the simulator, and its period 1 / control_rate_hz is the
+controller's control_period and the trajectory's grid period (derived here, so the controller's
+discrete parts and the samples it gets cannot disagree); 0 keeps every value as it is.
 Values are as ROS takes them: lists not tuples, numbers of a float parameter as floats.
 Only core modules are imported here (no rclpy): tests/test_core_purity.py checks it.
 """
@@ -28,7 +32,9 @@ from typing import Any
 
 from rrr3_control.registry import split_overrides
 from rrr3_model.params import load_robot_params
+from rrr3_sim.control_rate import ControlRate
 from rrr3_sim.disturbance import disturbance_parameters
+from rrr3_sim.errors import ControlRateError
 from rrr3_sim.sensor_models import load_sensor_config
 from rrr3_study.errors import ScenarioError
 from rrr3_study.scenario import Scenario, ScenarioSource, resolve, robot_yaml_overrides
@@ -136,14 +142,17 @@ def _floats(mapping: Mapping[str, Any], reference: Mapping[str, Any]) -> dict[st
 def graph_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
                            simulator: Mapping[str, Any] | None = None,
                            controller: Mapping[str, Any] | None = None,
-                           trajectory: Mapping[str, Any] | None = None
+                           trajectory: Mapping[str, Any] | None = None,
+                           control_rate_hz: float = 0.0
                            ) -> dict[str, dict[str, Any]]:
     """Parameter values of each graph node for ``scenario`` (a ResolvedScenario, or what
     rrr3_study.scenario.resolve takes): {'simulator': {name: value}, 'trajectory': {...},
     'controller': {...}} (module docstring). timing: 'lockstep' | 'realtime'. simulator,
     controller, trajectory: extra node parameters (e.g. decimations, setpoint_timeout,
-    lookahead), applied last."""
+    lookahead), applied last. control_rate_hz: the control rate [Hz] (0 = the plant rate;
+    ScenarioError when it does not divide the plant rate)."""
     rs = resolve(scenario)
+    sampled = _sampled(rs.dt, control_rate_hz)
     sc, cfg = rs.scenario, rs.controller_config
     robot = load_robot_params().to_dict()
     plant_robot_values = _floats(robot_yaml_overrides(rs.plant_robot), robot)
@@ -159,6 +168,7 @@ def graph_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     sim.update({"robot." + k: v for k, v in plant_robot_values.items()})
     sim.update({"sensors." + k: v for k, v in _floats(
         dict(sc.sensor_overrides), load_sensor_config().__dict__).items()})
+    sim.update(sampled.get("simulator", {}))
     sim.update(dict(simulator or {}))
     # ControllerConfig fields as they are; a plug-in's own '<mode>.<name>' (those of the run's
     # mode: the node declares only its start mode's) as the scenario's resolution checked them
@@ -173,10 +183,25 @@ def graph_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
             **dict(sc.trajectory_overrides)}
     if "home_pose" in traj:
         traj["home_pose"] = [float(v) for v in traj["home_pose"]]
+    ctl.update(sampled.get("controller", {}))
+    traj.update(sampled.get("trajectory", {}))
     ctl.update(dict(controller or {}))
     traj.update(dict(trajectory or {}))
     return {name: {k: _ros_value(v) for k, v in d.items()}
             for name, d in (("simulator", sim), ("trajectory", traj), ("controller", ctl))}
+
+
+def _sampled(dt: float, control_rate_hz: float) -> dict[str, dict[str, Any]]:
+    """The values a control rate sets (module docstring): {} at the plant rate (0)."""
+    if not control_rate_hz:
+        return {}
+    try:
+        rate = ControlRate(dt, control_rate_hz)
+    except ControlRateError as exc:
+        raise ScenarioError(str(exc)) from exc
+    return {"simulator": {"control_rate_hz": float(control_rate_hz)},
+            "controller": {"control_period": rate.period},
+            "trajectory": {"period": rate.period}}
 
 
 def live_view_parameters(p: Mapping[str, Any]) -> dict[str, Any]:
@@ -213,7 +238,8 @@ def scenario_with(scenario: Scenario, mode: str = "", disturbance: str = "",
 
 def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep", *,
                              bag: str = "", overwrite: bool = False, summary_path: str = "",
-                             simulator: Mapping[str, Any] | None = None
+                             simulator: Mapping[str, Any] | None = None,
+                             control_rate_hz: float = 0.0
                              ) -> dict[str, dict[str, Any]]:
     """``graph_parameter_values`` for the graph as separate processes (cell_processes, the
     launch file): the trajectory, the controller and the recorder get ``SUPERVISED``, the
@@ -225,7 +251,8 @@ def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     directory) a 'recorder' entry (output_dir = bag, overwrite), the simulator's
     ``required_subscribers`` ['recorder'] (nothing is stepped before the recorder has
     subscribed every topic) and ``RECORDED_CROSS_PROCESS`` (batches); with ``summary_path`` the
-    simulator's ``summary_path`` (its final counters as JSON)."""
+    simulator's ``summary_path`` (its final counters as JSON); control_rate_hz: as
+    ``graph_parameter_values``'s."""
     realtime = timing == "realtime"
     rs = resolve(scenario)  # once: graph_parameter_values takes it as it is
     sim = dict(CROSS_PROCESS_SIMULATOR)
@@ -241,7 +268,8 @@ def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     ctl = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_CONTROLLER if realtime else {}),
            **(RECORDED_CROSS_PROCESS["controller"] if bag else {})}
     traj = {**SUPERVISED, **(REALTIME_CROSS_PROCESS_TRAJECTORY if realtime else {})}
-    values = graph_parameter_values(rs, timing, simulator=sim, controller=ctl, trajectory=traj)
+    values = graph_parameter_values(rs, timing, simulator=sim, controller=ctl, trajectory=traj,
+                                    control_rate_hz=control_rate_hz)
     if bag:
         values[RECORDER_NODE.name] = {"output_dir": bag, "overwrite": bool(overwrite),
                                       **SUPERVISED, **RECORDED_CROSS_PROCESS["recorder"],
@@ -259,13 +287,14 @@ def _flag(text: str, what: str) -> bool:
 
 def launch_parameter_values(scenario: str = "demo", mode: str = "", disturbance: str = "",
                             duration: str = "", timing: str = "lockstep", bag: str = "",
-                            overwrite: str = "false", summary_path: str = ""
+                            overwrite: str = "false", summary_path: str = "",
+                            control_rate_hz: str = ""
                             ) -> dict[str, dict[str, Any]]:
     """``process_parameter_values`` from the launch arguments of launch/cell.launch.py (strings
     as launch gives them; '' = the scenario's value): scenario name or YAML path, controller
     mode, named disturbance, duration [s], timing, bag directory ('' = no recorder), overwrite
-    (true | false: an existing bag), summary_path (the simulator's final counters, '' = none).
-    ScenarioError on a bad one."""
+    (true | false: an existing bag), summary_path (the simulator's final counters, '' = none),
+    control_rate_hz [Hz] ('' or 0 = the plant rate). ScenarioError on a bad one."""
     seconds = None
     if duration:
         try:
@@ -273,6 +302,11 @@ def launch_parameter_values(scenario: str = "demo", mode: str = "", disturbance:
         except ValueError:
             raise ScenarioError("launch: duration must be a number of seconds, got "
                                 f"{duration!r}") from None
+    try:
+        rate = float(control_rate_hz) if control_rate_hz else 0.0
+    except ValueError:
+        raise ScenarioError("launch: control_rate_hz must be a number of Hz, got "
+                            f"{control_rate_hz!r}") from None
     rs = resolve(scenario, **scenario_changes(mode, disturbance, seconds))
     return process_parameter_values(rs, timing, bag=bag, overwrite=_flag(overwrite, "overwrite"),
-                                    summary_path=summary_path)
+                                    summary_path=summary_path, control_rate_hz=rate)

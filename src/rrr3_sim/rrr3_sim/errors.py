@@ -1,6 +1,7 @@
 """Exception types of the simulator core (one base class, ``SimError``)."""
 
-__all__ = ["SimError", "PlantConfigError", "TorqueCommandError", "PlantStateError"]
+__all__ = ["SimError", "PlantConfigError", "TorqueCommandError", "PlantStateError",
+           "ControlRateError"]
 
 
 class SimError(Exception):
@@ -17,3 +18,7 @@ class TorqueCommandError(SimError, ValueError):
 
 class PlantStateError(SimError):
     """The integration reached a pose where the model is undefined (unreachable or singular)."""
+
+
+class ControlRateError(SimError, ValueError):
+    """The control rate is not the plant's rate divided by a whole number (>= 1)."""

@@ -13,7 +13,8 @@ by field name:
   start; null before), real_time_factor, the command and deadline counters, lateness
   p50/p99/max [ms] (realtime; null otherwise), done, error, halted (the reason of an end from
   outside, else null), session, intruders, command_publishers, timing, dt, started,
-  clock_running, resends, saturated_steps;
+  clock_running, resends, saturated_steps, control_rate_hz and samples (the control periods
+  begun: commands expected; the missed fraction is missed_commands / samples);
 * ``done_message``: the line that ends a run that reached its duration.
 
 ``write_summary`` writes a summary atomically (a temporary file in the same folder, then a
@@ -44,13 +45,15 @@ DIAGNOSTIC_KEYS = ("deadline_misses", "missed_commands", "stale_commands", "watc
 
 
 class RunReport:
-    """The reports of one run (module docstring). dt: the period [s]; session: the run's token;
-    plant: anything with ``saturated_steps`` (``plant.Plant``)."""
+    """The reports of one run (module docstring). dt: the plant's step [s]; every: plant steps
+    per control period (control_rate.ControlRate); session: the run's token; plant: anything
+    with ``saturated_steps`` (``plant.Plant``)."""
 
     def __init__(self, *, dt: float, session: int, run: RunState, counters: CommandCounters,
                  schedule: StepSchedule, watchdog: Watchdog, verdict: IntruderVerdict,
-                 plant: Any):
+                 plant: Any, every: int = 1):
         self.dt = dt
+        self.every = int(every)
         self.session = int(session)
         self.run = run
         self.counters = counters
@@ -106,7 +109,9 @@ class RunReport:
                 "command_publishers": list(self.verdict.command_publishers),
                 "timing": run.timing, "dt": self.dt, "started": run.started,
                 "clock_running": run.clock_shown,
-                "resends": c.resends, "saturated_steps": int(self.plant.saturated_steps)}
+                "resends": c.resends, "saturated_steps": int(self.plant.saturated_steps),
+                "control_rate_hz": 1.0 / (self.every * self.dt),
+                "samples": -(-int(steps) // self.every)}
 
     def done_message(self, step: int, t: float) -> str:
         """The line of a run done at sample ``step``, time ``t`` [s]."""

@@ -126,6 +126,7 @@ from .command_interfaces import (
     CommandTranslator,
 )
 from .command_publishers import CommandPublishers
+from .control_rate import ControlRate
 from .counters import CommandCounters
 from .disturbance import disturbance_parameters, flat_disturbance_config
 from .errors import PlantConfigError, SimError
@@ -322,9 +323,14 @@ class _Writers:
     def _stamp_ns(self, k: int) -> int:
         return stamp_ns(k * self._dt)  # t_k = k dt, every node's rounding (rrr3_common.stamps)
 
-    def sample(self, s) -> None:
-        """The essential per-step messages: /clock and /actuators/state of sensors ``s``
-        (realtime: the state first, it is the controller's critical path; lockstep: as ever)."""
+    def sample(self, s, to_controller: bool = True) -> None:
+        """The essential per-step messages: /clock and (``to_controller``: a sample of the
+        control rate) /actuators/state of sensors ``s`` (realtime: the state first, it is the
+        controller's critical path; lockstep: as ever)."""
+        if not to_controller:
+            if s.step % self._dec["clock"] == 0:
+                self.clock_at(s.step)
+            return
         ns = self._stamp_ns(s.step)
         m = self._make("state", self._m_state)
         if self.batching is not None:
@@ -458,7 +464,12 @@ class SimulatorNode(Node):
         self.plant.reset(self.plant_config.initial_pose, self.plant_config.initial_velocity)
         warm_up(self.plant_config, self.robot)
         self.dt = self.plant_config.dt
+        #: the samples: every rate.every plant steps (control_rate_hz; ControlRateError if not
+        #: a whole divisor of the plant rate)
+        self.rate = ControlRate(self.dt, float(st["control_rate_hz"]))
         self.timing = st["timing"]
+        if self.timing == "realtime":
+            self.rate.check_watchdog(float(st["watchdog_timeout"]))
         dur = float(st["duration"])
         self.n_steps = int(round(dur / self.dt)) if dur > 0 else 0
         try:
@@ -474,8 +485,10 @@ class SimulatorNode(Node):
         self._watchdog = Watchdog(st["watchdog_timeout"])
         self._hold = RealtimeHold(self._watchdog, self.counters)
         self._verdict = IntruderVerdict()
-        self.schedule = StepSchedule(self.dt, float(st["deadline_tolerance"]))
-        self._report = RunReport(dt=self.dt, session=self.session, run=self._run,
+        # realtime: one due time per control period (k plant steps run together at its end)
+        self.schedule = StepSchedule(self.rate.period, float(st["deadline_tolerance"]))
+        self._report = RunReport(dt=self.dt, every=self.rate.every, session=self.session,
+                                 run=self._run,
                                  counters=self.counters, schedule=self.schedule,
                                  watchdog=self._watchdog, verdict=self._verdict, plant=self.plant)
         self._throttle = LogThrottle()
@@ -520,7 +533,8 @@ class SimulatorNode(Node):
         self._graph_timer = self.create_timer(float(st["intruder_check_period"]),
                                               self.check_command_publishers, clock=self._steady)
         self.get_logger().info(
-            f"simulator ready: timing={self.timing}, dt={self.dt} s, duration="
+            f"simulator ready: timing={self.timing}, dt={self.dt} s, control rate "
+            f"{self.rate.rate_hz:g} Hz (a sample every {self.rate.every} steps), duration="
             f"{dur if dur > 0 else 'unlimited'} s, disturbance={self.plant.disturbance.name}, "
             f"start pose {np.round(self.plant.state.pose, 4).tolist()}, session {self.session}")
 
@@ -586,27 +600,29 @@ class SimulatorNode(Node):
         return np.zeros(3)
 
     def _advance(self, tau: np.ndarray) -> None:
-        """One plant step with tau held; publish the new sample (or finish)."""
-        s0 = self._sensors
-        try:
-            res = self.plant.step(tau)
-        except SimError as exc:
-            self._stop(f"plant integration failed at step {s0.step}: {exc}")
-            return
-        self._history.record(s0, res)
-        prev, self._saturated = self._saturated, bool(res.saturated)
-        try:
-            s = self.plant.sensors()
-        except SimError as exc:
-            self._stop(f"sensors undefined after step {s0.step}: {exc}")
-            return
-        self._sensors = s
-        if self.n_steps and s.step >= self.n_steps:
-            self._finish()
-            return
-        self._out.sample(s)
-        self._out.truth(s, self._saturated, force_status=self._saturated != prev)  # on changes
-        self._out.flush_if_due()
+        """One control period: ``rate.every`` plant steps with tau held (zero-order hold), each
+        step's truth published; then the next sample (or finish)."""
+        for _ in range(self.rate.every):
+            s0 = self._sensors
+            try:
+                res = self.plant.step(tau)
+            except SimError as exc:
+                self._stop(f"plant integration failed at step {s0.step}: {exc}")
+                return
+            self._history.record(s0, res)
+            prev, self._saturated = self._saturated, bool(res.saturated)
+            try:
+                s = self.plant.sensors()
+            except SimError as exc:
+                self._stop(f"sensors undefined after step {s0.step}: {exc}")
+                return
+            self._sensors = s
+            if self.n_steps and s.step >= self.n_steps:
+                self._finish()
+                return
+            self._out.sample(s, self.rate.is_sample(s.step))
+            self._out.truth(s, self._saturated, force_status=self._saturated != prev)
+            self._out.flush_if_due()
 
     def _status(self, message: str) -> None:
         self._out.status_of(self._sensors, self._saturated, message)
@@ -794,7 +810,8 @@ class SimulatorNode(Node):
         self.schedule.start(now)
         self._timer.cancel()
         if not self._driven:  # an executor we do not drive (the one-process cell): a dt timer
-            self._step_timer = self.create_timer(self.dt, self._realtime_tick, clock=self._steady)
+            self._step_timer = self.create_timer(self.rate.period, self._realtime_tick,
+                                                 clock=self._steady)
         self.get_logger().info(f"clock running: {why}")
         self._status("clock running")
 
@@ -816,23 +833,25 @@ class SimulatorNode(Node):
         loop = self._own_loop
         if loop.serve(executor) and run.stopped:
             return
-        wait = self.schedule.due(self._sensors.step) - time.monotonic()
-        if wait > 0.0:
-            loop.wait(wait)
+        due = self.schedule.due(self.rate.sample_index(self._sensors.step))
+        if due > time.monotonic():
+            loop.wait(due - time.monotonic())
             loop.take(stop=lambda: run.stopped)
-            if time.monotonic() < self.schedule.due(self._sensors.step):
+            if time.monotonic() < due:
                 return
         loop.compute(self._realtime_tick)
 
     def _realtime_tick(self) -> None:
-        """Every due step (catching up, at most MAX_CATCH_UP per call, when the timer was late)."""
+        """Every due control period (catching up, at most MAX_CATCH_UP per call, when the timer
+        was late)."""
         n = 0
         while not self._run.stopped and n < MAX_CATCH_UP:
             now = time.monotonic()
             s = self._sensors
-            if now < self.schedule.due(s.step):
+            m = self.rate.sample_index(s.step)
+            if now < self.schedule.due(m):
                 return
-            self.schedule.record(s.step, now)
+            self.schedule.record(m, now)
             change = self._hold.check(now, s.t)
             if change is Change.TRIPPED:
                 self.get_logger().error(

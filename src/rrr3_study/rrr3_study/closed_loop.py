@@ -28,7 +28,7 @@ import json
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
@@ -43,7 +43,9 @@ from rrr3_control.controllers import (
 )
 from rrr3_control.fuzzy import derive_error_ranges
 from rrr3_control.inertia_estimation import convergence_time
+from rrr3_sim.control_rate import ControlRate
 from rrr3_sim.disturbance import named_disturbance
+from rrr3_sim.errors import ControlRateError
 
 from .divergence import (
     DivergenceCriterion,
@@ -169,6 +171,7 @@ def run_closed_loop(
     stray: StrayBurst | None = None,
     stop_on_divergence: bool = True,
     engine: str = DEFAULT_ENGINE,
+    control_rate_hz: float = 0.0,
 ) -> tuple[Trace, dict[str, Any]]:
     """Run one scenario; returns (Trace, metrics). See the module docstring for the semantics.
 
@@ -188,12 +191,25 @@ def run_closed_loop(
     stop_on_divergence: stop at the first step the divergence monitor (rrr3_study.divergence,
     the scenario's divergence_overrides) flags; the trace then ends with that step and the
     metrics carry diverged = True and the reason.
+    control_rate_hz: a sampled-data run (rrr3_sim.control_rate.ControlRate, as the simulator
+    node's parameter of that name; 0 = the plant rate): the plant steps at the scenario's dt,
+    the controller (its control_period = 1 / control_rate_hz) is asked only at every
+    plant rate / control_rate_hz-th step and its output held over the steps between; the
+    trace stays per plant step. The reference engine runs it (the fast one runs at the plant
+    rate). ScenarioError when the rate does not divide the plant rate.
     """
     if engine not in ENGINES:
         raise ScenarioError(f"closed loop: engine {engine!r} is not one of {ENGINES}")
     rs = resolve(scenario, controller_config)
     dt = rs.dt
+    try:
+        rate = ControlRate(dt, control_rate_hz)
+    except ControlRateError as exc:
+        raise ScenarioError(f"closed loop: {exc}") from exc
     fallback = ""
+    if engine == "fast" and rate.every > 1:
+        fallback, engine = (f"the fast engine runs at the plant rate only (control rate "
+                            f"{rate.rate_hz:g} Hz)"), "reference"
     if engine == "fast":
         # a run it cannot cover by its configuration is not built for it
         fast = (fast_unsupported(rs.mode, rs.controller_config)
@@ -203,6 +219,11 @@ def run_closed_loop(
         # not covered: the reference runs, with fresh objects, and the metrics say why
         fallback = f"the fast engine does not cover this run: {fast}"
     _, plant, ctl_model, traj, ctl, criterion, monitor, n = _loop_parts(rs)
+    if rate.every > 1:  # the controller's discrete parts at the control period
+        ctl = make_controller(rs.mode, ctl_model, replace(rs.controller_config,
+                                                          control_period=rate.period),
+                              rs.law_params)
+        ctl.reset()
     rec = {
         k: np.zeros((n, 3))
         for k in (
@@ -230,7 +251,8 @@ def run_closed_loop(
             s.joint_position, s.joint_velocity, s.joint_acceleration, s.joint_effort
         )
         ref = traj.setpoint(t)
-        out = ctl.update(t, sample, ref)
+        if rate.is_sample(k):  # else the last output is held (zero-order hold)
+            out = ctl.update(t, sample, ref)
         stray_tau = None if stray is None else stray.torque_at(k)
         res = plant.step(out.torque if stray_tau is None else stray_tau)  # held over [t_k, t_k+1]
         rec["desired_pose"][k], rec["desired_velocity"][k] = ref.pose, ref.velocity

@@ -19,6 +19,11 @@ timing:
   default: lockstep
   description: "simulator timing [-]"
   choices: [lockstep, realtime]
+control_rate_hz:
+  default: 0.0
+  description: "control rate: the simulator samples for the controller and takes its command every plant rate / control_rate_hz plant steps (a whole number, refused before anything starts otherwise), the plant integrating at its own step under a zero-order hold; the controller's control_period and the trajectory's grid period follow it (rrr3_bringup.graph_parameters); 0 = the plant rate [Hz]"
+  lo: 0.0
+  hi: 1.0e+6
 output_dir:
   default: ""
   description: "results folder: run.json, the children's parameter files and logs, and (record) the bag in <output_dir>/bag; '' = none [-]"

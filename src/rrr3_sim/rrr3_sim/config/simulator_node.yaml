@@ -12,6 +12,11 @@ duration:
   description: "run length [s of simulation]; 0 = run until stopped"
   lo: 0.0
   hi: 1.0e+6
+control_rate_hz:
+  default: 0.0
+  description: "control rate: the simulator publishes a sample (actuators/state) and expects the command answering it only every plant rate / control_rate_hz plant steps (a whole number, refused otherwise), the plant integrating at its own dt under a zero-order hold of the last command (a sampled-data system; realtime: the schedule, the watchdog, lateness and missed commands are per control period); the controller's control_period must be 1 / control_rate_hz (the runners set it: rrr3_bringup.graph_parameters); 0 = the plant rate 1 / dt, a sample every step [Hz]"
+  lo: 0.0
+  hi: 1.0e+6
 command_timeout:
   default: 5.0
   description: "lockstep: stop with an error after this long without the answering command [s wall]"

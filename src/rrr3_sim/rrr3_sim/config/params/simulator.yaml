@@ -40,6 +40,7 @@ simulator:
       seed: 0
     timing: lockstep
     duration: 0.0
+    control_rate_hz: 0.0
     command_timeout: 5.0
     resend_period: 0.2
     start_after_clock_subscriber: false
