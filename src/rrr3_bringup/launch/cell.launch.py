@@ -12,8 +12,9 @@ rrr3_sim config/disturbances.yaml: none | harmonic), duration [s], timing (locks
 bag (a bag directory: the recorder records the run there and the simulator waits for it, its
 required_subscribers; '' = no recorder), overwrite (an existing bag), summary_path (the
 simulator's final counters as JSON), control_rate_hz (the control rate of a sampled-data run:
-the simulator's, the controller's control period and the trajectory's grid follow it). `ros2 run rrr3_bringup cell_processes` starts the same
-processes with the same values where `launch` is not installed (docs/processes.md).
+the simulator's, the controller's control period and the trajectory's grid follow it).
+`ros2 run rrr3_bringup cell_processes` starts the same processes with the same values where
+`launch` is not installed (docs/processes.md).
 
     ros2 launch rrr3_bringup cell.launch.py scenario:=demo mode:=flrac_afc disturbance:=harmonic
 

@@ -86,7 +86,8 @@ SUMMARY_FILE = "simulator_summary.json"
 #: The bag directory inside output_dir.
 BAG_DIR = "bag"
 #: The counters run.json copies from the simulator's summary (summary_path), when it has them.
-SUMMARY_KEYS = ("steps", "samples", "control_rate_hz", "sim_time", "wall_time", "real_time_factor", "missed_commands",
+SUMMARY_KEYS = ("steps", "samples", "control_rate_hz", "sim_time", "wall_time",
+                "real_time_factor", "missed_commands",
                 "deadline_misses", "rejected_commands", "refused_commands", "stale_commands",
                 "watchdog_trips", "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms", "done",
                 "error", "session", "intruders")

@@ -357,8 +357,8 @@ def run_cell(scenario: ScenarioSource, *, timing: str = "lockstep",
     in place of the ControllerNode (the module docstring: what the trace then holds); domain_id:
     the private context's DDS domain (None: ROS_DOMAIN_ID's); control_rate_hz: the control rate
     (graph_parameter_values; 0 = the plant rate): in a sampled-data run the trace's controller
-    columns are those of the sample steps, NaN (the desired path: the path's own) between them. Raises CellError when the run
-    did not finish.
+    columns are those of the sample steps, NaN (the desired path: the path's own) between them.
+    Raises CellError when the run did not finish.
     """
     scenario = resolve(scenario)
     if executor not in EXECUTORS:

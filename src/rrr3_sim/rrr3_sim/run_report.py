@@ -18,7 +18,8 @@ by field name:
 * ``done_message``: the line that ends a run that reached its duration.
 
 ``write_summary`` writes a summary atomically (a temporary file in the same folder, then a
-rename), so a reader never sees half a file.
+rename), so a reader never sees half a file; ``save_summary`` does it for a node's
+``summary_path`` ('' = none) and gives the error line of a failed write instead of raising.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from .counters import CommandCounters
@@ -35,7 +36,7 @@ from .run_state import RunState
 from .step_schedule import StepSchedule
 from .watchdog import Watchdog
 
-__all__ = ["RunReport", "write_summary", "DIAGNOSTIC_KEYS"]
+__all__ = ["RunReport", "write_summary", "save_summary", "DIAGNOSTIC_KEYS"]
 
 #: the values ``RunReport.diagnostics`` gives (``standard_outputs.SimulatorOutputs`` evaluates
 #: them with the node's thresholds)
@@ -133,3 +134,15 @@ def write_summary(path: str, summary: Mapping[str, Any]) -> str:
         json.dump(summary, f, indent=2)
     os.replace(tmp, path)
     return path
+
+
+def save_summary(path: str, summary: Callable[[], Mapping[str, Any]]
+                 ) -> tuple[str | None, str | None]:
+    """Write ``summary()`` to ``path`` (``write_summary``; nothing is computed when ``path`` is
+    ''): (the path written or None, the error line of an OSError or None)."""
+    if not path:
+        return None, None
+    try:
+        return write_summary(path, summary()), None
+    except OSError as exc:
+        return None, f"cannot write summary_path {path!r}: {exc}"

@@ -121,7 +121,6 @@ from .command_arbiter import CommandArbiter, Verdict, draw_session
 from .command_interfaces import (
     FLOAT64_MULTI_ARRAY,
     JOINT_STATE,
-    TORQUE_COMMAND,
     Command,
     CommandTranslator,
 )
@@ -131,16 +130,18 @@ from .counters import CommandCounters
 from .disturbance import disturbance_parameters, flat_disturbance_config
 from .errors import PlantConfigError, SimError
 from .intruder_verdict import UNNAMED_CHECKS, IntruderVerdict
+from .live_view_opening import desired_pose, open_live_view, opened_line
 from .log_throttle import LogThrottle
 from .plant import Plant, PlantConfig, load_plant_config, plant_schema, warm_up
 from .realtime_hold import RealtimeHold
-from .run_report import RunReport, write_summary
+from .run_report import RunReport, save_summary
 from .run_state import TIMING_MODES, RunState, Tick
-from .sensor_models import SensorModel, load_sensor_config, sensor_schema
+from .sensor_models import SensorConfig, SensorModel, load_sensor_config, sensor_schema
 from .standard_outputs import SimulatorOutputs, robot_description
 from .start_gate import StartGate, Subscriber, node_names, subscriber_matches
 from .step_history import StepHistory
 from .step_schedule import StepSchedule
+from .verdict_warnings import VerdictWarnings
 from .watchdog import Change, Watchdog
 
 if TYPE_CHECKING:
@@ -160,10 +161,6 @@ JOINT_NAMES = URDF_JOINT_NAMES
 _PLANT_SPECS: Mapping[str, ParamSpec] = plant_schema().specs
 _DIST_SPECS: Mapping[str, ParamSpec] = load_specs("rrr3_sim", "disturbance_parameters").specs
 
-#: The commands of each command_interface as the log names them.
-_KIND = {TORQUE_COMMAND: "torque", FLOAT64_MULTI_ARRAY: "Float64MultiArray effort",
-         JOINT_STATE: "JointState effort"}
-
 #: Realtime: at most this many overdue steps are run back to back in one timer call.
 MAX_CATCH_UP = 10
 #: spin_once: the executor's turn when it waits for anything [s wall] (run_node's granularity).
@@ -173,6 +170,29 @@ SPIN_TIMEOUT_S = 0.5
 def _of(core: str, name: str, doc: str) -> property:
     """A read-only attribute of the node that is the attribute ``name`` of its core ``core``."""
     return property(lambda self: getattr(getattr(self, core), name), doc=doc)
+
+
+def _parameters(node: Node) -> tuple[RobotParams, PlantConfig, dict[str, Any], SensorConfig]:
+    """The simulator's parameters (the module docstring's), declared with their descriptors,
+    validated and read through ``NodeParameters``: (robot, plant config, the node's own
+    settings, sensor config)."""
+    params = NodeParameters(node)
+    params.declare_dataclass("robot", load_robot_params(), ROBOT_SPECS, prefix="robot.")
+    robot = RobotParams(**params.read("robot"))  # before the plant's: its home pose
+    plant0 = load_plant_config()
+    if not plant0.initial_pose:  # [] in plant.yaml: this robot's home pose
+        plant0 = dataclasses.replace(plant0, initial_pose=robot.home_pose)
+    # every PlantConfig field but the disturbance mapping, declared flat (disturbance.*); a new
+    # field without a ParamSpec fails here loudly
+    params.declare_dataclass("plant", plant0, _PLANT_SPECS, skip=("disturbance",))
+    params.declare("disturbance", disturbance_parameters(plant0.disturbance), _DIST_SPECS,
+                   prefix="disturbance.")
+    params.declare_schema("sensors", sensor_schema(), prefix="sensors.")
+    params.declare_schema("own", load_node_settings("rrr3_sim", "simulator_node"))
+    params.start()
+    dist = flat_disturbance_config(params.read("disturbance"))
+    return (robot, PlantConfig(**params.read("plant"), disturbance=dist), params.read("own"),
+            load_sensor_config(**params.read("sensors")))
 
 
 class _Graph:
@@ -429,34 +449,15 @@ class SimulatorNode(Node):
     resends = _of("counters", "resends", "Samples published again for want of an answer.")
     watchdog_tripped = _of("_watchdog", "tripped", "Realtime: zero torque for silence now.")
     watchdog_trips = _of("_watchdog", "trips", "Realtime: how often the watchdog tripped.")
-    first_watchdog_trip_time = _of("_watchdog", "first_trip_time",
-                                   "Simulation time [s] of the first trip, or None.")
-    command_publishers = _of("_verdict", "command_publishers",
-                             "Fully qualified names of the nodes publishing commands (graph).")
+    first_watchdog_trip_time = _of("_watchdog", "first_trip_time", "Sim time of trip 1 or None.")
+    command_publishers = _of("_verdict", "command_publishers", "The command publishers' names.")
     intruders = _of("_verdict", "intruders", "Command publishers other than the paired one.")
     _paired = _of("_verdict", "paired", "The paired controller ('' several, None not yet).")
     deadline_misses = _of("schedule", "misses", "Realtime steps later than due + tolerance.")
 
     def __init__(self, node_name: str = "simulator", *, keep_history: bool = False, **kwargs: Any):
         super().__init__(node_name, **kwargs)
-        params = NodeParameters(self)
-        params.declare_dataclass("robot", load_robot_params(), ROBOT_SPECS, prefix="robot.")
-        self.robot = RobotParams(**params.read("robot"))  # before the plant's: its home pose
-        plant0 = load_plant_config()
-        if not plant0.initial_pose:  # [] in plant.yaml: this robot's home pose
-            plant0 = dataclasses.replace(plant0, initial_pose=self.robot.home_pose)
-        # every PlantConfig field but the disturbance mapping, declared flat (disturbance.*); a
-        # new field without a ParamSpec fails here loudly
-        params.declare_dataclass("plant", plant0, _PLANT_SPECS, skip=("disturbance",))
-        params.declare("disturbance", disturbance_parameters(plant0.disturbance), _DIST_SPECS,
-                       prefix="disturbance.")
-        params.declare_schema("sensors", sensor_schema(), prefix="sensors.")
-        params.declare_schema("own", load_node_settings("rrr3_sim", "simulator_node"))
-        params.start()
-        dist = flat_disturbance_config(params.read("disturbance"))
-        self.plant_config = PlantConfig(**params.read("plant"), disturbance=dist)
-        self.settings = params.read("own")
-        self.sensor_config = load_sensor_config(**params.read("sensors"))
+        self.robot, self.plant_config, self.settings, self.sensor_config = _parameters(self)
         # -- the plant and the run's cores (package errors are reported at the boundary: main) --
         st = self.settings
         self.plant = Plant(self.plant_config, self.robot,
@@ -492,13 +493,21 @@ class SimulatorNode(Node):
                                  counters=self.counters, schedule=self.schedule,
                                  watchdog=self._watchdog, verdict=self._verdict, plant=self.plant)
         self._throttle = LogThrottle()
+        self._warn = VerdictWarnings(self._arbiter, str(st["command_interface"]), self._throttle)
         self._history = StepHistory(keep_history)
         self._sensors = self.plant.sensors()
         self._saturated = False  # the last step's
         self._summary_path = str(st["summary_path"])
 
         # -- ROS interfaces ------------------------------------------------------------------------
-        self.live_view = self._open_live_view(st, views)
+        self.live_view = open_live_view(st, self.dt, JOINT_NAMES, views, path_marker,
+                                        self.get_fully_qualified_name())
+        if self.live_view is not None:  # the trajectory's viewer pose: the desired path, errors
+            live = self.live_view
+            self.create_subscription(PoseStamped, "setpoint/pose", lambda m: desired_pose(
+                live, msg_stamp_ns(m.header.stamp), m.pose.position, m.pose.orientation),
+                GRAPH_QOS)
+            self.get_logger().info(opened_line(live, str(st["foxglove_host"])))
         self._out = _Writers(self, self._report, views, st, self.dt, self.timing,
                              self.plant.disturbance.name, self.live_view)
         self._pub_state, self._pub_clock = self._out.state, self._out.clock
@@ -538,66 +547,22 @@ class SimulatorNode(Node):
             f"{dur if dur > 0 else 'unlimited'} s, disturbance={self.plant.disturbance.name}, "
             f"start pose {np.round(self.plant.state.pose, 4).tolist()}, session {self.session}")
 
-    def _open_live_view(self, st: Mapping[str, Any], views: SimulatorOutputs) -> LiveView | None:
-        """The live view of ``foxglove_port`` (None when 0; the scene and the joints' rates are
-        ``views``' own, the trails' length and decimation those of ``robot_markers``) and its
-        subscription to the trajectory's viewer pose ``setpoint/pose`` (the desired path, the
-        tracking error)."""
-        if not st["foxglove_port"]:
-            return None
-        # the Foxglove SDK only when the view is on (its import: ~0.15 s of CPU per start)
-        from .live_view import LiveView, planar_angle
-
-        live = LiveView(port=int(st["foxglove_port"]), host=str(st["foxglove_host"]),
-                        rate_hz=float(st["foxglove_rate_hz"]), dt=self.dt,
-                        joint_names=JOINT_NAMES, joint_rates=views.joint_rates,
-                        scene=views.mechanism, path=path_marker,
-                        trail_length=int(st["marker_trail_length"]),
-                        trail_decimation=int(st["marker_trail_decimation"]),
-                        name=self.get_fully_qualified_name())
-
-        def on_desired(m: PoseStamped) -> None:
-            p, q = m.pose.position, m.pose.orientation
-            live.desired(msg_stamp_ns(m.header.stamp), (p.x, p.y, planar_angle(q.z, q.w)))
-
-        self.create_subscription(PoseStamped, "setpoint/pose", on_desired, GRAPH_QOS)
-        self.get_logger().info(f"live view: Foxglove server on ws://{st['foxglove_host']}:"
-                               f"{live.port} (a sample every {live.every} steps)")
-        return live
-
     # ---- stepping -----------------------------------------------------------------------------
     def _command_subscription(self, st: Mapping[str, Any]) -> tuple[Any, Any]:
         """The subscription of ``command_interface`` and its callback."""
-        if self.command_interface == FLOAT64_MULTI_ARRAY:
-            return self.create_subscription(Float64MultiArray, str(st["forward_command_topic"]),
-                                            self._on_array, GRAPH_QOS), self._on_array
-        if self.command_interface == JOINT_STATE:
-            return self.create_subscription(JointState, str(st["joint_command_topic"]),
-                                            self._on_joint_command, GRAPH_QOS), \
-                self._on_joint_command
-        return self.create_subscription(TorqueCommand, "actuators/command", self._on_command,
-                                        GRAPH_QOS), self._on_command
+        msg_type, topic, callback = {
+            FLOAT64_MULTI_ARRAY: (Float64MultiArray, st["forward_command_topic"], self._on_array),
+            JOINT_STATE: (JointState, st["joint_command_topic"], self._on_joint_command),
+        }.get(self.command_interface, (TorqueCommand, "actuators/command", self._on_command))
+        return self.create_subscription(msg_type, str(topic), callback, GRAPH_QOS), callback
 
     def _torque(self, cmd: Command) -> np.ndarray:
-        """The torque of a command (``CommandArbiter.torque``); zeros for a rejected one (logged
-        with its reason, throttled)."""
-        if cmd.bad:
-            self.counters.rejected_commands += 1
-            why, shown, more = cmd.why, "", False
-        else:
-            check = self._arbiter.torque(cmd.effort)
-            if check.ok:
-                return check.applied()
-            n = check.size
-            why, shown = check.why, f": {list(cmd.effort or [])[:6]!r}"
-            more = isinstance(n, int) and n > 6
-        if self._throttle.allow("rejected"):
-            self.get_logger().warning(
-                f"rejected {_KIND[self.command_interface]} command for step {cmd.step} "
-                f"({why}{shown}"
-                f"{'...' if more else ''}); zero torque for that step "
-                f"({self.counters.rejected_commands} rejected so far)")
-        return np.zeros(3)
+        """The torque of a command (``VerdictWarnings.torque``); zeros for a rejected one, its
+        warning logged (throttled)."""
+        tau, line = self._warn.torque(cmd)
+        if line is not None:
+            self.get_logger().warning(line)
+        return tau
 
     def _advance(self, tau: np.ndarray) -> None:
         """One control period: ``rate.every`` plant steps with tau held (zero-order hold), each
@@ -683,15 +648,12 @@ class SimulatorNode(Node):
                 **({"loop_profile": profile.totals()} if profile is not None else {})}
 
     def write_summary(self) -> str | None:
-        """Write ``summary()`` to summary_path atomically; returns the path, or None when
-        summary_path is ''. An OSError is logged."""
-        if not self._summary_path:
-            return None
-        try:
-            return write_summary(self._summary_path, self.summary())
-        except OSError as exc:
-            self.get_logger().error(f"cannot write summary_path {self._summary_path!r}: {exc}")
-            return None
+        """Write ``summary()`` to summary_path atomically (``run_report.save_summary``); the
+        path, or None when summary_path is '' or the write failed (logged)."""
+        path, error = save_summary(self._summary_path, self.summary)
+        if error is not None:
+            self.get_logger().error(error)
+        return path
 
     def destroy_node(self) -> None:
         """Write the summary (every exit path ends here: done, stopped, SIGINT/SIGTERM through
@@ -775,27 +737,13 @@ class SimulatorNode(Node):
             # (a step that compiles a kernel, tens of seconds on a loaded machine, is not the
             # controller's silence)
             self._run.progress(time.monotonic())
-        elif verdict is Verdict.REFUSED:
-            if self._throttle.allow("refused"):
-                self.get_logger().warning(
-                    f"refused a torque command for step {msg.step} with session {msg.session} "
-                    f"(this run's: {self.session}): another cell's controller or a stray "
-                    f"publisher ({self.counters.refused_commands} refused so far; command "
-                    f"publishers {self._verdict.command_publishers or '?'})")
-        elif verdict is Verdict.FUTURE:  # answers a sample that was never sent
-            if self._throttle.allow("future"):
-                self.get_logger().warning(
-                    f"command for step {msg.step} while at step {k}: ignored "
-                    f"({self.counters.rejected_commands} rejected so far)")
-        elif verdict is Verdict.STALE:
-            if self._throttle.allow("stale"):
-                self.get_logger().warning(
-                    f"command for step {msg.step} while at step {k}: stale "
-                    f"({self.counters.stale_commands} stale so far; duplicates of re-sent "
-                    "samples, late answers or stale garbage)")
+        else:  # refused (another session), future (never sampled) or stale (passed)
+            line = self._warn.of(verdict, msg, k, self._verdict.command_publishers)
+            if line is not None:
+                self.get_logger().warning(line)
             # realtime holds a late answer's torque if it is newer (no fresh command for step k)
-            if self.timing == "realtime" and self._run.clock_running \
-                    and self._hold.late(msg.step, time.monotonic()):
+            if verdict is Verdict.STALE and self.timing == "realtime" \
+                    and self._run.clock_running and self._hold.late(msg.step, time.monotonic()):
                 self._hold.hold_late(msg.step, self._torque(msg))
 
     def check_command_publishers(self) -> list[str]:
@@ -816,15 +764,11 @@ class SimulatorNode(Node):
         self._status("clock running")
 
     def spin_once(self, executor) -> None:
-        """One turn of the executable's spin loop (``rrr3_common.entry_point.run_node``'s
-        ``spin_once``). Lockstep, and realtime until the clock runs: ``executor.spin_once``.
-        Realtime with the clock running: the node waits for its commands itself, on a wait set
-        holding the command subscription alone, up to the next step's due time, and steps on
-        time (rrr3_common.own_loop); the executor gets a non-blocking turn every
-        own_loop.SERVICE_PERIOD_S for everything else (parameter services, the graph check).
-        That saves the executor's per-callback cost (its wait set holds every timer and
-        service, ~0.1 ms a callback here) twice per step (docs/nodes.md, "Real time across
-        processes")."""
+        """One turn of ``run_node``'s spin loop: ``executor.spin_once`` but in realtime with the
+        clock running; then the node waits for its commands on a wait set of the command
+        subscription alone up to the next control period's due time and steps on time
+        (rrr3_common.own_loop), the executor getting a non-blocking turn every
+        own_loop.SERVICE_PERIOD_S (docs/nodes.md, "Real time across processes")."""
         self._driven = True
         run = self._run
         if self.timing != "realtime" or not run.clock_running or run.stopped:
@@ -847,17 +791,13 @@ class SimulatorNode(Node):
         n = 0
         while not self._run.stopped and n < MAX_CATCH_UP:
             now = time.monotonic()
-            s = self._sensors
-            m = self.rate.sample_index(s.step)
+            s, m = self._sensors, self.rate.sample_index(self._sensors.step)
             if now < self.schedule.due(m):
                 return
             self.schedule.record(m, now)
             change = self._hold.check(now, s.t)
             if change is Change.TRIPPED:
-                self.get_logger().error(
-                    f"watchdog: no torque command for {self._watchdog.silence(now):.3f} s (> "
-                    f"watchdog_timeout = {self.settings['watchdog_timeout']} s) at t = "
-                    f"{s.t:.3f} s: zero torque ({self._watchdog.trips} trips so far)")
+                self.get_logger().error(self._warn.watchdog_tripped(self._watchdog, now, s.t))
                 self._status("watchdog tripped: zero torque")
             elif change is Change.CLEARED:
                 self.get_logger().info("watchdog: commands are back")
