@@ -84,8 +84,8 @@ def _take_until_quiet(loop, seconds: float) -> None:
             break
 
 
-def role_ping(seconds: float, listeners: int) -> dict:
-    """The stepping side (module docstring); its numbers."""
+def role_ping(seconds: float, listeners: int, step_s: float = STEP_S) -> dict:
+    """The stepping side (module docstring), a tick every ``step_s`` [s]; its numbers."""
     from rrr3_common.own_loop import OwnLoop
     from rrr3_common.qos import GRAPH_QOS, STREAM_QOS
     from rrr3_msgs.msg import ActuatorState, TorqueCommand
@@ -112,12 +112,12 @@ def role_ping(seconds: float, listeners: int) -> dict:
     time.sleep(1.0)  # let the matches settle (reliable writers' first heartbeats)
     msg = ActuatorState(position=[0.0] * 3, velocity=[0.0] * 3, acceleration=[0.0] * 3,
                         effort=[0.0] * 3)
-    n = int(round(seconds / STEP_S))
+    n = int(round(seconds / step_s))
     missed, lateness, publish_s = 0, [], 0.0
     t0 = time.monotonic() + 0.01
     c0 = time.process_time()
     for k in range(n):
-        due = t0 + k * STEP_S
+        due = t0 + k * step_s
         while True:
             now = time.monotonic()
             if now >= due:
@@ -232,8 +232,9 @@ def _result(proc, role: str, deadline: float, hung: list) -> str:
     raise RuntimeError(f"{role}: no result (exit {proc.returncode})")
 
 
-def run_variant(seconds: float, fifo: bool, listeners: int) -> dict:
-    """One ping / echo (/ listeners) run in separate processes; the ping's and echo's numbers."""
+def run_variant(seconds: float, fifo: bool, listeners: int, step_s: float = STEP_S) -> dict:
+    """One ping / echo (/ listeners) run in separate processes, the ping ticking every
+    ``step_s`` [s]; the ping's and echo's numbers."""
     from rrr3_bringup.scheduling import child_priorities, set_fifo
 
     prio = child_priorities(REALTIME_PRIORITY if fifo else 0,
@@ -254,8 +255,8 @@ def run_variant(seconds: float, fifo: bool, listeners: int) -> dict:
         lst = [start(["--role", "listen", "--seconds", str(seconds)], "recorder")
                for _ in range(listeners)]
         echo = start(["--role", "echo", "--seconds", str(seconds)], "controller")
-        ping = start(["--role", "ping", "--seconds", str(seconds), "--listeners", str(listeners)],
-                     "simulator")
+        ping = start(["--role", "ping", "--seconds", str(seconds), "--listeners", str(listeners),
+                      "--step-s", repr(step_s)], "simulator")
         bound = time.monotonic() + START_S + seconds + 20.0
         hung: list = []
         out_ping = _result(ping, "ping", bound, hung)
@@ -289,10 +290,11 @@ def main(argv=None) -> int:
     ap.add_argument("--fifo", action="store_true", help="only the SCHED_FIFO variant")
     ap.add_argument("--listeners", type=int, default=None, help="only this many listeners")
     ap.add_argument("--role", choices=("ping", "echo", "listen"), help=argparse.SUPPRESS)
+    ap.add_argument("--step-s", type=float, default=STEP_S, help=argparse.SUPPRESS)
     ap.add_argument("--no-write", action="store_true", help="print only; leave bench.json alone")
     a = ap.parse_args(argv)
     if a.role:
-        fn = {"ping": lambda: role_ping(a.seconds, a.listeners or 0),
+        fn = {"ping": lambda: role_ping(a.seconds, a.listeners or 0, a.step_s),
               "echo": lambda: role_echo(a.seconds), "listen": lambda: role_listen(a.seconds)}
         print(json.dumps(fn[a.role]()), flush=True)
         return 0

@@ -42,6 +42,11 @@ Timing (parameter ``timing``, read-only):
   own sample are missed commands; after ``watchdog_timeout`` wall seconds of silence the torque
   is zero (``watchdog_tripped``, ``watchdog_trips``).
 
+Control rate (``control_rate_hz``, 0 = the plant rate): a sample on ``actuators/state`` and a
+command only every plant rate / control rate plant steps, the plant stepping at its own dt under
+a zero-order hold of the command (``control_rate.ControlRate``); realtime schedules, watches and
+counts per control period, its plant steps run together at the period's due time.
+
 Commands with another session are refused (``refused_commands``), for a past step counted stale
 (``stale_commands``), for a future step rejected; bad commands (NaN, inf, wrong length) are
 rejected with zero torque for that step; each kind is logged (one line a second, with the running
@@ -63,8 +68,9 @@ The node translates messages, parameters and timers into calls on pure cores bes
 step, the torque check), ``run_state`` (the run's course, what the steady timer does),
 ``start_gate`` (who must be there before the first step), ``realtime_hold`` and ``watchdog``
 (the torque of a realtime step), ``step_schedule`` (due times, lateness), ``intruder_verdict``
-(the paired controller, the intruders), ``counters``, ``log_throttle``, ``step_history`` and
-``run_summary``.
+(the paired controller, the intruders), ``counters``, ``log_throttle``, ``step_history``,
+``run_report``, ``control_rate`` (the samples), ``verdict_warnings`` (the lines of the commands'
+verdicts and of the watchdog) and ``live_view_opening``.
 """
 
 from __future__ import annotations
