@@ -16,6 +16,7 @@ rrr3_sim.control_rate), one process, a private rclpy.Context, every loop bounded
 from __future__ import annotations
 
 import time
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -65,12 +66,17 @@ class HoldController(Node):
         self.states: list[Any] = []
         self.stamps: dict[str, list[int]] = {"clock": [], "platform": [], "disturbance": []}
         self.create_subscription(ActuatorState, "actuators/state", self._on_state, 100)
-        self.create_subscription(ClockMsg, "clock",
-                                 lambda m: self.stamps["clock"].append(msg_stamp_ns(m.clock)), 100)
-        for key, typ, topic in (("platform", PlatformState, "platform/state"),
-                                ("disturbance", Disturbance, "disturbance")):
-            self.create_subscription(typ, topic, lambda m, key=key: self.stamps[key].append(
-                msg_stamp_ns(m.header.stamp)), 1000)
+        self.create_subscription(ClockMsg, "clock", self._on_clock, 100)
+        self.create_subscription(PlatformState, "platform/state",
+                                 partial(self._on_stamped, "platform"), 1000)
+        self.create_subscription(Disturbance, "disturbance",
+                                 partial(self._on_stamped, "disturbance"), 1000)
+
+    def _on_clock(self, msg: ClockMsg) -> None:
+        self.stamps["clock"].append(msg_stamp_ns(msg.clock))
+
+    def _on_stamped(self, key: str, msg: Any) -> None:
+        self.stamps[key].append(msg_stamp_ns(msg.header.stamp))
 
     def _on_state(self, msg):
         self.states.append(msg)

@@ -77,7 +77,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -199,6 +199,14 @@ def _parameters(node: Node) -> tuple[RobotParams, PlantConfig, dict[str, Any], S
     dist = flat_disturbance_config(params.read("disturbance"))
     return (robot, PlantConfig(**params.read("plant"), disturbance=dist), params.read("own"),
             load_sensor_config(**params.read("sensors")))
+
+
+def _on_desired(live: LiveView) -> Callable[[PoseStamped], None]:
+    """The ``setpoint/pose`` callback of the live view ``live`` (live_view_opening.desired_pose)."""
+    def on_desired(m: PoseStamped) -> None:
+        p = m.pose
+        desired_pose(live, msg_stamp_ns(m.header.stamp), p.position, p.orientation)
+    return on_desired
 
 
 class _Graph:
@@ -509,11 +517,9 @@ class SimulatorNode(Node):
         self.live_view = open_live_view(st, self.dt, JOINT_NAMES, views, path_marker,
                                         self.get_fully_qualified_name())
         if self.live_view is not None:  # the trajectory's viewer pose: the desired path, errors
-            live = self.live_view
-            self.create_subscription(PoseStamped, "setpoint/pose", lambda m: desired_pose(
-                live, msg_stamp_ns(m.header.stamp), m.pose.position, m.pose.orientation),
-                GRAPH_QOS)
-            self.get_logger().info(opened_line(live, str(st["foxglove_host"])))
+            self.create_subscription(PoseStamped, "setpoint/pose", _on_desired(self.live_view),
+                                     GRAPH_QOS)
+            self.get_logger().info(opened_line(self.live_view, str(st["foxglove_host"])))
         self._out = _Writers(self, self._report, views, st, self.dt, self.timing,
                              self.plant.disturbance.name, self.live_view)
         self._pub_state, self._pub_clock = self._out.state, self._out.clock

@@ -18,7 +18,7 @@ def test_port_zero_opens_nothing_and_imports_no_foxglove():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, check=True).stdout.strip()
     assert out == "False"
-    assert open_live_view({"foxglove_port": 0}, 1e-3, [], None, None, "x") is None
+    assert open_live_view({"foxglove_port": 0}, 1e-3, [], None, lambda *_: None, "x") is None
 
 
 def test_the_desired_pose_is_the_planar_angle_of_the_quaternion():
