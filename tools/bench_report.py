@@ -225,6 +225,20 @@ def _round_trip(rec: Record) -> str:
     return "; ".join(parts)
 
 
+def _sustained(rec: Record) -> str:
+    """The highest control rate the cell and the floor held, and each rate's missed fractions."""
+    def hz(v: Any) -> str:
+        return "none of the rates" if v is None else f"{float(v):g} Hz"
+    runs = rec.get("sustained_rate_runs") or {}
+    rows = [f"{rate} Hz: cell {_pct(r['cell']['missed_fraction'])}"
+            + ("" if r["cell"].get("exit_code") == 0 else " (stopped)")
+            + f", floor {_pct(r['floor']['missed_fraction'])}"
+            for rate, r in runs.items() if "cell" in r and "floor" in r]
+    return (f"cell {hz(rec.get('max_sustained_rate_hz'))}, floor "
+            f"{hz(rec.get('max_sustained_rate_floor_hz'))}" + (f" ({'; '.join(rows)})"
+                                                               if rows else ""))
+
+
 def _vs_floor(rec: Record) -> str:
     r = rec[FLOOR_RATIO_KEY]
     parts = [f"floor {_num(r['floor_cpu_us_per_step'])} us of CPU per step"]
@@ -307,6 +321,11 @@ ROWS: tuple[Row, ...] = (
         "recorder (`bench/bench_realtime_processes.py`)",
         _realtime("realtime_processes_", ("realtime_processes_meta", "seconds")),
         _realtime_targets("realtime_processes_")),
+    Row(("max_sustained_rate_hz", "max_sustained_rate_floor_hz", "sustained_rate_runs",
+         "sustained_rate_meta"),
+        "the highest control rate (1000, 500, 250, 200, 100 Hz) the realtime cell holds with "
+        "< 0.1 % missed (`cell_processes`, no recorder, FIFO 40), beside the floor's at the same "
+        "rates (`bench/bench_sustained_rate.py`)", _sustained),
     Row(tuple(f"processes_realtime_{k}" for k in ("missed_fraction", "rtf", "lateness_p50_ms",
                                                   "lateness_p99_ms", "watchdog_trips", "info")),
         "`cell_processes` realtime, 1 kHz, with the recorder (`bench/bench_processes.py`)",
