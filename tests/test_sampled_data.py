@@ -26,7 +26,11 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from rrr3_bringup.cell import run_cell
-from rrr3_bringup.graph_parameters import graph_parameter_values, launch_parameter_values
+from rrr3_bringup.graph_parameters import (
+    graph_parameter_values,
+    launch_parameter_values,
+    process_parameter_values,
+)
 from rrr3_common.stamps import msg_stamp_ns
 from rrr3_msgs.msg import ActuatorState, Disturbance, PlatformState, TorqueCommand
 from rrr3_sim.errors import ControlRateError
@@ -179,6 +183,11 @@ def test_the_graph_values_derive_the_controllers_period_from_the_rate():
     assert launch_parameter_values(control_rate_hz="") == launch_parameter_values()
     with pytest.raises(ScenarioError, match="not a whole number"):
         graph_parameter_values("demo", control_rate_hz=300.0)
+    with pytest.raises(ScenarioError, match="not a whole number"):  # before anything starts
+        process_parameter_values("demo", "realtime", control_rate_hz=300.0)
+    processes = process_parameter_values("demo", "realtime", control_rate_hz=RATE_HZ)
+    assert processes["controller"]["control_period"] == v["controller"]["control_period"]
+    assert processes["simulator"]["control_rate_hz"] == RATE_HZ
     with pytest.raises(ScenarioError, match="control_rate_hz must be a number"):
         launch_parameter_values(control_rate_hz="fast")
     with pytest.raises(ScenarioError, match="not a whole number"):
