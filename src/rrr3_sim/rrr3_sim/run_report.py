@@ -13,11 +13,13 @@ by field name:
   start; null before), real_time_factor, the command and deadline counters, lateness
   p50/p99/max [ms] (realtime; null otherwise), done, error, halted (the reason of an end from
   outside, else null), session, intruders, command_publishers, timing, dt, started,
-  clock_running, resends, saturated_steps;
+  clock_running, resends, saturated_steps, control_rate_hz and samples (the control periods
+  begun: commands expected; the missed fraction is missed_commands / samples);
 * ``done_message``: the line that ends a run that reached its duration.
 
 ``write_summary`` writes a summary atomically (a temporary file in the same folder, then a
-rename), so a reader never sees half a file.
+rename), so a reader never sees half a file; ``save_summary`` does it for a node's
+``summary_path`` ('' = none) and gives the error line of a failed write instead of raising.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from .counters import CommandCounters
@@ -34,7 +36,7 @@ from .run_state import RunState
 from .step_schedule import StepSchedule
 from .watchdog import Watchdog
 
-__all__ = ["RunReport", "write_summary", "DIAGNOSTIC_KEYS"]
+__all__ = ["RunReport", "write_summary", "save_summary", "DIAGNOSTIC_KEYS"]
 
 #: the values ``RunReport.diagnostics`` gives (``standard_outputs.SimulatorOutputs`` evaluates
 #: them with the node's thresholds)
@@ -44,13 +46,15 @@ DIAGNOSTIC_KEYS = ("deadline_misses", "missed_commands", "stale_commands", "watc
 
 
 class RunReport:
-    """The reports of one run (module docstring). dt: the period [s]; session: the run's token;
-    plant: anything with ``saturated_steps`` (``plant.Plant``)."""
+    """The reports of one run (module docstring). dt: the plant's step [s]; every: plant steps
+    per control period (control_rate.ControlRate); session: the run's token; plant: anything
+    with ``saturated_steps`` (``plant.Plant``)."""
 
     def __init__(self, *, dt: float, session: int, run: RunState, counters: CommandCounters,
                  schedule: StepSchedule, watchdog: Watchdog, verdict: IntruderVerdict,
-                 plant: Any):
+                 plant: Any, every: int = 1):
         self.dt = dt
+        self.every = int(every)
         self.session = int(session)
         self.run = run
         self.counters = counters
@@ -106,7 +110,9 @@ class RunReport:
                 "command_publishers": list(self.verdict.command_publishers),
                 "timing": run.timing, "dt": self.dt, "started": run.started,
                 "clock_running": run.clock_shown,
-                "resends": c.resends, "saturated_steps": int(self.plant.saturated_steps)}
+                "resends": c.resends, "saturated_steps": int(self.plant.saturated_steps),
+                "control_rate_hz": 1.0 / (self.every * self.dt),
+                "samples": -(-int(steps) // self.every)}
 
     def done_message(self, step: int, t: float) -> str:
         """The line of a run done at sample ``step``, time ``t`` [s]."""
@@ -128,3 +134,15 @@ def write_summary(path: str, summary: Mapping[str, Any]) -> str:
         json.dump(summary, f, indent=2)
     os.replace(tmp, path)
     return path
+
+
+def save_summary(path: str, summary: Callable[[], Mapping[str, Any]]
+                 ) -> tuple[str | None, str | None]:
+    """Write ``summary()`` to ``path`` (``write_summary``; nothing is computed when ``path`` is
+    ''): (the path written or None, the error line of an OSError or None)."""
+    if not path:
+        return None, None
+    try:
+        return write_summary(path, summary()), None
+    except OSError as exc:
+        return None, f"cannot write summary_path {path!r}: {exc}"
