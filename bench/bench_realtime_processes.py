@@ -16,6 +16,10 @@ Run alone (not under pytest; the machine should be quiet):
         [--set simulator.clock_decimation=10 ...]   # extra node parameters (the knobs)
         [--partner echo]   # a minimal answering process instead of trajectory + controller
         [--no-loop-profile]   # the nodes without RRR3_LOOP_PROFILE=1 (rrr3_common.loop_profile)
+        [--fifo simulator --fifo controller ...]   # SCHED_FIFO from each node's start
+        [--tree DIR --tree .]   # the graphs of other trees (built), runs alternating
+        [--record both]   # with the recorder (its bag in the run's folder), without, or both
+        [--count-deliveries]   # runs of their own with the delivery counter beside the graph
 
 Merges keys into results/bench/bench.json: realtime_processes_missed_fraction,
 realtime_processes_rtf, realtime_processes_lateness_p50_ms, _p99_ms, _max_ms,
@@ -30,6 +34,21 @@ take, compute, publish and serve (the executor's turns). Target (quiet 2-core
 machine): missed < 0.1 %, RTF 1.00 +/- 0.01, p99 lateness < 0.5 ms. With --repeat N the worst run of
 N is reported (and every run in _runs). With --partner echo the keys are realtime_processes_echo_*
 (the simulator's own share).
+
+Before and after (docs/processes.md, "Where the time goes: before and after"): ``--tree DIR``
+(repeatable) runs the graph of the tree DIR, its installed executables and launch parameters in
+its own environment (its tools/env.sh, sourced from a clean one), so a tree without the loop
+profile can be measured beside this one; the runs alternate between the trees (and, with
+``--record both``, between without and with the recorder) so that a drift of the machine's load
+meets each. What is measured from outside is the same for every tree: the CPU of each process
+per control period (/proc), the simulator's summary (missed fraction, RTF, lateness) and, with
+``--count-deliveries``, the messages published and the deliveries made and received per control
+period, per topic and per node, from a listener (DELIVERY_COUNTER: the writers' publication
+sequence numbers, the graph's readers). The listener is one more reader of every topic, so it
+runs in runs of its own, one per tree and recorder setting after the timed ones; the take,
+compute, publish and serve times come from the loop profile where a tree has one. The key is
+then realtime_processes_trees (per configuration: each run's missed fraction, RTF, p99
+lateness, and per process the medians; every run), and the two tables are printed.
 """
 
 from __future__ import annotations
@@ -179,7 +198,7 @@ while not flags["stop"]:
         take_all()
         marks.append({"t": time.monotonic(), "topics": json.loads(json.dumps(seen)),
                       "graph": merged()})
-    time.sleep(0.02)
+    time.sleep(0.1)  # a few takes a second: the sequence numbers need no more
 while len(marks) < flags["marks"]:  # one asked for just before the stop
     take_all()
     marks.append({"t": time.monotonic(), "topics": json.loads(json.dumps(seen)),
@@ -372,16 +391,23 @@ def _own_graph(seconds: float, mode: str, bag: str) -> tuple[dict, list]:
     return values, nodes + [(name, find_executable(pkg, exe))]
 
 
+#: the simulator's sample to the controller: one a control period in every tree
+SAMPLE_TOPIC = "/actuators/state"
+
+
 def _counted_deliveries(marks: list, steps: int) -> dict:
-    """From the delivery counter's two marks (clock start, simulator's exit): per topic the
-    messages published per step (the writer's sequence numbers; the messages the counter took
-    where a topic has several writers: a lower bound, ``method`` says which) and its readers
-    (the counter not among them), per node the deliveries made (published x readers in other
-    nodes, shared among a topic's writers) and received, per step. The graph is the widest the
-    counter saw (a writer that ended before the last mark is kept); a topic it met after the
-    first mark counts from its writer's start."""
+    """From the delivery counter's two marks (clock start, simulator's exit), per control
+    period (the SAMPLE_TOPIC messages between the marks; steps if there are none): per topic the
+    messages published (the writer's sequence numbers; where a topic has several writers, the
+    messages the counter took: a lower bound, ``method`` says which) and its readers (the
+    counter not among them); per node the deliveries made (published x readers in other nodes,
+    shared among a topic's writers) and received. The graph is the widest the counter saw (a
+    writer that ended before the last mark is kept); a topic it met after the first mark counts
+    from its writer's start."""
     first, last = marks[0], marks[-1]
-    n = max(1, steps)
+    # the control periods between the marks: the simulator's samples (one a period)
+    a, b = (m["topics"].get(SAMPLE_TOPIC, {}).get("seq") for m in (first, last))
+    n = b - a if a and b and b > a else max(1, steps)
     topics: dict = {}
     made: dict = {}
     received: dict = {}
@@ -410,7 +436,7 @@ def _counted_deliveries(marks: list, steps: int) -> dict:
                        "deliveries_received": round(received.get(name, 0.0), 3),
                        "published": round(published.get(name, 0.0), 3)}
                 for name in sorted(set(made) | set(received) | set(published))}
-    return {"topics": topics, "per_node": per_node,
+    return {"topics": topics, "per_node": per_node, "periods": n,
             "total_per_step": round(sum(made.values()), 3)}
 
 
@@ -430,8 +456,9 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
         values[node].update(extra)
     summary_path = folder / "summary.json"
     values["simulator"]["summary_path"] = str(summary_path)
-    domain = 1 + (os.getpid() + 17) % 100
-    env = {**(tree.env if tree else os.environ), "ROS_DOMAIN_ID": str(domain),
+    # the domain rrr3_bringup.isolation holds for this process (python -m rrr3_bringup.isolation)
+    domain = os.environ.get("ROS_DOMAIN_ID") or str(1 + (os.getpid() + 17) % 100)
+    env = {**(tree.env if tree else os.environ), "ROS_DOMAIN_ID": domain,
            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "PYTHONUNBUFFERED": "1",
            "RCUTILS_COLORIZED_OUTPUT": "0"}
     env.pop(PROFILE_ENV, None)
