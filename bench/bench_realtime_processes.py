@@ -540,10 +540,12 @@ def run_once(seconds: float, mode: str, taskset: bool, folder: Path, sets=None,
             if procs[name].poll() is None:
                 procs[name].send_signal(signal.SIGINT)
         codes: dict[str, int | None] = {"simulator": sim.returncode}
-        for name in others + (["counter"] if counter is not None else []):
+        waited = {n: procs[n] for n in others}
+        if counter is not None:
+            waited["counter"] = counter
+        for name, proc in waited.items():
             try:
-                codes[name] = (counter if name == "counter" else procs[name]).wait(
-                    timeout=RECORDER_EXIT_S if name == "recorder" else EXIT_S)
+                codes[name] = proc.wait(timeout=RECORDER_EXIT_S if name == "recorder" else EXIT_S)
             except subprocess.TimeoutExpired:
                 codes[name] = None
         summary = json.loads(summary_path.read_text())
@@ -632,7 +634,7 @@ def main(argv=None) -> int:
                          "deliveries per topic and per node, the same for every tree)")
     ap.add_argument("--no-write", action="store_true", help="print only; leave bench.json alone")
     a = ap.parse_args(argv)
-    trees = [Tree(Path(t)) for t in a.tree] or [None]
+    trees: list[Tree | None] = [Tree(Path(t)) for t in a.tree] or [None]
     records = {"no": [False], "yes": [True], "both": [False, True]}[a.record]
     load0 = os.getloadavg()
     runs = []
