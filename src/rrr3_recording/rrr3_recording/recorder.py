@@ -48,11 +48,9 @@ the reason).
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import tempfile
-import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from functools import partial
@@ -70,25 +68,24 @@ from rrr3_common.params import NodeParameters, load_node_settings
 from rrr3_common.peer_departure import PeerDeparture
 
 from .bag_io import CELL_TOPICS, fallback_typestore, message_class, qos_from_rclpy
-from .batches import (
-    BATCH_KEY,
-    SETPOINT_TYPE,
-    WINDOW_TYPE,
-    BatchError,
-    BatchExpander,
-    SetpointWindows,
-)
-from .errors import BagReadError, BagWriteError, RecorderError
+from .batch_routing import BATCH, GARBLED_BATCH, LOST_BATCHES, PLAIN, BatchRouting
+from .batches import BatchError
+from .bounded_spin import drain, spin_until_ready
+from .errors import BagReadError, RecorderError
+from .graph_lookup import discoverable, foreign_publishers, types_from_graph
+from .message_intake import GAP, MessageIntake
+from .recorded_topic import RecordedTopic
 from .recording import (
     COVERAGE_KEY,
     STORAGES,
     BagRecording,
-    SwitchDedup,
     adapted_qos,
     ready_problems,
     status_summary,
     wanted_topics,
 )
+from .topic_table import TopicTable
+from .unbatched_watch import UnbatchedWatch
 
 __all__ = ["RecorderNode", "STORAGES", "QUEUE_DEPTH", "TRANSIENT_LOCAL_CELL_TOPICS", "STATUS_TOPIC",
            "COVERAGE_KEY", "main"]
@@ -152,35 +149,6 @@ def parameter_settings(node: Node) -> dict[str, Any]:
     return p
 
 
-def _hidden(topic: str) -> bool:
-    return any(part.startswith("_") for part in topic.split("/") if part)
-
-
-class _Topic:
-    """One recorded topic: type, subscription(s) (two during a QoS switch)."""
-
-    __slots__ = ("name", "msgtype", "sub", "qos", "old_sub", "dedup", "resub_t0", "incompatible",
-                 "batch", "window", "stream")
-
-    def __init__(self, name: str, msgtype: str, batch: bool = False, window: bool = False,
-                 stream: bool = False) -> None:
-        self.name = name
-        #: a batch topic: its messages are expanded into the per-step topics (batches)
-        self.batch = batch
-        #: batches: the trajectory's setpoint windows, expanded into per-step setpoints
-        self.window = window
-        #: batches: the trajectory's setpoint stream, written unless a window had the stamp
-        self.stream = stream
-        self.msgtype = msgtype
-        self.sub = None
-        self.qos: QoSProfile | None = None
-        self.old_sub = None                 # the subscription being replaced (QoS adaptation)
-        #: during a replacement: what both subscriptions deliver, written once
-        self.dedup: SwitchDedup | None = None
-        self.resub_t0 = 0.0
-        self.incompatible = 0
-
-
 class RecorderNode(Node):
     """Records topics into a rosbag2 bag at ``output_dir`` (the bag directory itself, as
     ``ros2 bag record -o``; it must not exist unless ``overwrite``).
@@ -236,7 +204,6 @@ class RecorderNode(Node):
 
     def _start(self, s: Mapping[str, Any]) -> None:
         """Open the bag, subscribe what has a type, make the status publisher and the timers."""
-        topics = s["topics"]
         self.record_all = bool(s["all"])
         self.discovery_timeout = float(s["discovery_timeout"])
         self.flush_period = float(s["flush_period"])
@@ -247,52 +214,42 @@ class RecorderNode(Node):
         self._producers = PeerDeparture(on_gone=lambda: self.get_logger().info(
             "the run is over (no publisher of the recorded topics left): closing the bag "
             "(exit_on_done)"))
-        if isinstance(topics, (list, tuple)) and not topics and not self.record_all:
+        if isinstance(s["topics"], (list, tuple)) and not s["topics"] and not self.record_all:
             raise RecorderError("recorder: the topic list is empty")
         self._bag = BagRecording(Path(s["output_dir"]), s["storage"], bool(s["overwrite"]),
                                  self.flush_period)
-        #: the rosbags Writer (``_bag.writer``)
-        self._writer = self._bag.writer
-        self.path = self._bag.path
-        self.storage = self._bag.storage
-        self._lock = threading.RLock()
-        #: batches: the expander of the batch topics (None: per-step topics subscribed)
-        self._expander: BatchExpander | None = None
+        self._writer = self._bag.writer  #: the rosbags Writer (``_bag.writer``)
+        self.path, self.storage = self._bag.path, self._bag.storage
+        #: batches: the routing of batch and window topics (None: per-step topics subscribed)
+        self._routing: BatchRouting | None = None
         if s["batches"]:
             try:
-                self._expander = BatchExpander(fallback_typestore(), self.resolve_topic_name)
+                self._routing = BatchRouting(fallback_typestore(), self.resolve_topic_name)
             except BatchError as exc:
                 raise RecorderError(f"recorder: batches: {exc}") from exc
-        #: batches: the expander of the trajectory's setpoint windows (None without batches)
-        self._windows: SetpointWindows | None = None
-        if s["batches"]:
-            try:
-                self._windows = SetpointWindows(fallback_typestore(), self.resolve_topic_name)
-            except BatchError as exc:
-                raise RecorderError(f"recorder: batches: {exc}") from exc
-        self._t: dict[str, _Topic] = {}
-        #: batches: the batch topics not yet seen with a publisher (``_warn_unbatched``)
-        self._unbatched = set(self._expander.layouts) if self._expander is not None else set()
-        self._unbatched_since: dict[str, float] = {}
-        self._pending: list[str] = []          # named topics whose type the graph has not told yet
-        self._subs: list[Any] = []
-        self._sub_of: dict[str, Any] = {}
+        self._unbatched = UnbatchedWatch(  # read here: a test shortens UNBATCHED_GRACE_S
+            {t: self._routing.carried(t) for t in self._routing.batch_topics}
+            if self._routing is not None else {}, UNBATCHED_GRACE_S)
+        self._intake = MessageIntake(self._bag, self._routing, self._connect, self._stopped,
+                                     self.get_logger().error)
+        self._lock = self._intake.lock
+        self._t = TopicTable()
+        #: the QoS each topic is subscribed with (topic -> rclpy QoSProfile)
+        self.subscription_qos: dict[str, QoSProfile] = self._t.qos
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.status_topic = self.resolve_topic_name(STATUS_TOPIC)
-        #: the QoS each topic is subscribed with (topic -> rclpy QoSProfile)
-        self.subscription_qos: dict[str, QoSProfile] = {}
-        self._subscribe_wanted(topics)
+        self._subscribe_wanted(s["topics"])
         self._status_pub = None
-        status_period = float(s["status_period"])
-        if status_period > 0:
+        if float(s["status_period"]) > 0:
             from diagnostic_msgs.msg import DiagnosticStatus
 
             self._status_pub = self.create_publisher(DiagnosticStatus, STATUS_TOPIC, 10)
-            self.create_timer(status_period, self.publish_status, clock=self._steady)
+            self.create_timer(float(s["status_period"]), self.publish_status, clock=self._steady)
         self.create_timer(GRAPH_POLL_S, self._poll_graph, clock=self._steady)
         if self.flush_period > 0:
-            self.create_timer(0.5 * self.flush_period, self._flush_if_due, clock=self._steady)
-        what = "every topic" if self.record_all else f"{len(self._t) + len(self._pending)} topics"
+            self.create_timer(0.5 * self.flush_period, self._intake.flush_if_due,
+                              clock=self._steady)
+        what = "every topic" if self.record_all else f"{len(self._t.waiting())} topics"
         self.get_logger().info(f"recording {what} to {self.path} ({self.storage})")
 
     def remove_smoke_dir(self) -> None:
@@ -322,10 +279,11 @@ class RecorderNode(Node):
             found = self._types_from_graph(unknown, self.discovery_timeout)
             for t in unknown:
                 wanted[t] = found.get(t)
-        wanted = self._batch_topics_for(wanted)
+        if self._routing is not None:
+            wanted = self._routing.subscribed_instead(wanted, self._bag)
         for topic, msgtype in wanted.items():
             if msgtype is None:
-                self._pending.append(topic)
+                self._t.pending.append(topic)
                 self.get_logger().warning(
                     f"{topic}: no publisher within {self.discovery_timeout:g} s to tell its type; "
                     "it is subscribed as soon as one appears")
@@ -335,41 +293,9 @@ class RecorderNode(Node):
         if self.record_all:
             self._discover_all()
 
-    def _batch_topics_for(self, wanted: dict[str, str | None]) -> dict[str, str | None]:
-        """With batches: ``wanted`` with every per-step topic a batch carries replaced by its
-        batch topic (each followed for coverage under its own name), and with ``setpoint``
-        ``setpoint/window`` too (its windows' setpoints written as ``setpoint``); as it is
-        without."""
-        ex = self._expander
-        if ex is None:
-            return wanted
-        out: dict[str, str | None] = {}
-        win = self._windows
-        if win is not None and win.topic in wanted:
-            out[win.window_topic] = WINDOW_TYPE
-        for topic, msgtype in wanted.items():
-            batch_topic = ex.batch_of(topic)
-            if batch_topic is None:
-                out[topic] = msgtype
-                continue
-            self._bag.add_topic(topic, ex.topics()[topic])
-            out[batch_topic] = ex.layouts[batch_topic][0]
-        return out
-
     def _types_from_graph(self, topics: Sequence[str], timeout: float) -> dict[str, str]:
-        """topic -> type for those of ``topics`` the graph lists within ``timeout`` s (bounded)."""
-        deadline = time.monotonic() + timeout
-        found: dict[str, str] = {}
-        while True:
-            for name, types in self.get_topic_names_and_types():
-                if name in topics and types:
-                    if len(types) > 1:
-                        self.get_logger().warning(
-                            f"{name}: several types {types}; recording {types[0]}")
-                    found[name] = types[0]
-            if len(found) == len(topics) or time.monotonic() >= deadline:
-                return found
-            time.sleep(0.05)
+        return types_from_graph(self.get_topic_names_and_types, topics, timeout,
+                                warn=self.get_logger().warning)
 
     def _desired_qos(self, topic: str, initial: bool) -> QoSProfile:
         """Reliable and volatile, deep queue; adapted as rosbag2 does to the publishers that exist:
@@ -382,8 +308,8 @@ class RecorderNode(Node):
         # the start, no QoS switch when they appear (a switch could write a batch twice)
         by_design = initial and (topic in {self.resolve_topic_name(t)
                                            for t in TRANSIENT_LOCAL_CELL_TOPICS}
-                                 or (self._expander is not None
-                                     and topic in self._expander.layouts))
+                                 or (self._routing is not None
+                                     and self._routing.route_of(topic) == BATCH))
         best_effort, transient, depth = adapted_qos(offers, by_design, QUEUE_DEPTH)
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                           reliability=(ReliabilityPolicy.BEST_EFFORT if best_effort
@@ -391,7 +317,7 @@ class RecorderNode(Node):
                           durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient
                                       else DurabilityPolicy.VOLATILE))
 
-    def _create_sub(self, rec: _Topic, qos: QoSProfile):
+    def _create_sub(self, rec: RecordedTopic, qos: QoSProfile):
         events = SubscriptionEventCallbacks(
             incompatible_qos=partial(self._on_incompatible, rec.name))
         holder: list[object] = []
@@ -402,19 +328,15 @@ class RecorderNode(Node):
         sub = self.create_subscription(message_class(rec.msgtype), rec.name, on_data, qos,
                                        raw=True, event_callbacks=events)
         holder.append(sub)
+        self._t.subscribed(rec, sub, qos)
         return sub
 
     def _subscribe(self, topic: str, msgtype: str, initial: bool = False) -> None:
-        batch = self._expander is not None and topic in self._expander.layouts
-        win = self._windows
-        rec = self._t[topic] = _Topic(topic, msgtype, batch,
-                                      window=win is not None and topic == win.window_topic,
-                                      stream=win is not None and topic == win.topic)
+        route = self._routing.route_of(topic) if self._routing is not None else PLAIN
+        rec = self._t.add(RecordedTopic(topic, msgtype, route))
         self._bag.add_topic(topic, msgtype)
-        rec.qos = self.subscription_qos[topic] = self._desired_qos(topic, initial)
+        rec.qos = self._desired_qos(topic, initial)
         rec.sub = self._create_sub(rec, rec.qos)
-        self._subs.append(rec.sub)
-        self._sub_of[topic] = rec.sub
 
     def _on_incompatible(self, topic: str, _status) -> None:
         rec = self._t.get(topic)
@@ -428,107 +350,62 @@ class RecorderNode(Node):
         discover new topics for ``all``."""
         if self._bag.closed:
             return
-        if self._unbatched:
-            self._warn_unbatched()
-        if self._pending:
-            found = self._types_from_graph(self._pending, 0.0)
-            for topic, msgtype in found.items():
-                self._pending.remove(topic)
-                try:
-                    message_class(msgtype)
-                except BagReadError as exc:
-                    self.get_logger().error(f"{topic}: {exc}; not recorded")
-                    continue
-                self.get_logger().info(f"{topic}: publisher found ({msgtype}); subscribing")
-                self._subscribe(topic, msgtype)
+        if self._unbatched.watching:
+            for warning in self._unbatched.check(self._t, self.count_publishers):
+                self.get_logger().warning(warning)
+        for topic, msgtype in self._types_from_graph(self._t.pending, 0.0).items():
+            self._t.pending.remove(topic)
+            try:
+                message_class(msgtype)
+            except BagReadError as exc:
+                self.get_logger().error(f"{topic}: {exc}; not recorded")
+                continue
+            self.get_logger().info(f"{topic}: publisher found ({msgtype}); subscribing")
+            self._subscribe(topic, msgtype)
         if self.record_all:
             self._discover_all()
-        for rec in list(self._t.values()):
+        for rec in list(self._t.records.values()):
             self._adapt(rec)
 
-    def _warn_unbatched(self) -> None:
-        """batches: warn once per batch topic whose per-step topics have a publisher while it has
-        none (a simulator without record_batch_steps, a controller without
-        status_batch_samples: the recorder would write none of their messages)."""
-        ex = self._expander
-        assert ex is not None
-        for batch_topic in list(self._unbatched):
-            if batch_topic not in self._t or self.count_publishers(batch_topic):
-                self._unbatched.discard(batch_topic)
-                continue
-            carried = [t for t in ex.topics() if ex.batch_of(t) == batch_topic]
-            live = [t for t in carried if self.count_publishers(t)]
-            if not live:
-                continue
-            # discovery may show a node's per-step writers before its batch writer: a grace
-            since = self._unbatched_since.setdefault(batch_topic, time.monotonic())
-            if time.monotonic() - since >= UNBATCHED_GRACE_S:
-                self._unbatched.discard(batch_topic)
-                self.get_logger().warning(
-                    f"batches: {', '.join(live)} have publishers but {batch_topic} has none: "
-                    "their messages are taken from the batches only (give the simulator "
-                    "record_batch_steps, the controller status_batch_samples, or record "
-                    "without batches)")
-
     def _discover_all(self) -> None:
-        ex = self._expander
         for name, types in self.get_topic_names_and_types():
-            if name in self._t or name == self.status_topic or _hidden(name) or not types:
+            if not discoverable(name, types, self._t, (self.status_topic,)) or (
+                    self._routing is not None
+                    and not self._routing.discovered(name, self._t, self._bag)):
                 continue
-            if ex is not None and ex.batch_of(name) is not None:
-                continue   # batches: taken from its batch topic
-            if ex is not None and name in ex.layouts:
-                self._batch_topics_for({t: v for t, v in ex.topics().items()
-                                        if ex.batch_of(t) == name})
-            if (self._windows is not None and name == self._windows.window_topic
-                    and self._windows.topic not in self._t):
-                self._bag.add_topic(self._windows.topic, SETPOINT_TYPE)
             try:
                 message_class(types[0])
             except BagReadError as exc:
-                self._t[name] = _Topic(name, types[0])   # remembered: not retried every poll
+                self._t.add(RecordedTopic(name, types[0]))   # remembered: not retried
                 self.get_logger().warning(f"{name}: {exc}; not recorded")
                 continue
             self._subscribe(name, types[0])
 
-    def _adapt(self, rec: _Topic) -> None:
-        """rosbag2's QoS adaptation, also for publishers that appear after the subscription: when
-        the publishers' offers call for another durability or reliability, a new subscription is
-        made; the old one stays until the new one has matched every publisher (messages both
-        deliver are written once), so nothing is lost in the switch."""
+    def _adapt(self, rec: RecordedTopic) -> None:
+        """rosbag2's QoS adaptation to publishers that appear after the subscription
+        (recorded_topic: a new subscription, the old one kept until it has matched them all)."""
         if rec.sub is None:
             return
         if rec.old_sub is not None:
-            pubs = self.count_publishers(rec.name)
-            if rec.sub.get_publisher_count() >= pubs or time.monotonic() - rec.resub_t0 > 5.0:
+            if rec.switch_over(rec.sub.get_publisher_count(), self.count_publishers(rec.name),
+                               time.monotonic()):
                 with self._lock:
-                    old, rec.old_sub = rec.old_sub, None
+                    old = rec.take_old()
                 self.destroy_subscription(old)
-                if old in self._subs:
-                    self._subs.remove(old)
-                # payloads still unpaired came from one subscription only: nothing to drop later
-                rec.dedup = None
+                self._t.unsubscribed(old)
+                rec.end_switch()
             return
         if not self.count_publishers(rec.name):
             return
-        want = self._desired_qos(rec.name, initial=False)
-        have = rec.qos
-        assert have is not None  # set with the subscription (_subscribe)
-        if (want.durability, want.reliability) == (have.durability, have.reliability):
+        want, have = self._desired_qos(rec.name, initial=False), rec.qos
+        if not rec.calls_for_switch(want, have):
             return
         self.get_logger().info(
             f"{rec.name}: publishers offer {want.reliability.name.lower()}/"
             f"{want.durability.name.lower()}; re-subscribing (was "
-            f"{have.reliability.name.lower()}/"
-            f"{have.durability.name.lower()})")
+            f"{have.reliability.name.lower()}/{have.durability.name.lower()})")
         with self._lock:
-            rec.old_sub = rec.sub
-            rec.qos = self.subscription_qos[rec.name] = want
-            rec.sub = self._create_sub(rec, want)
-            rec.dedup = SwitchDedup(id(rec.old_sub), id(rec.sub))
-            rec.resub_t0 = time.monotonic()
-            self._subs.append(rec.sub)
-            self._sub_of[rec.name] = rec.sub
+            rec.begin_switch(want, self._create_sub(rec, want), time.monotonic())
 
     def _connect(self, topic: str, msgtype: str) -> None:
         """The bag's connection of ``topic`` at its first message: the publishers' offered QoS
@@ -536,106 +413,34 @@ class RecorderNode(Node):
         are those of its live publishers; ``setpoint`` without a publisher (the trajectory's
         windows only) takes the window writer's QoS and the installed type's hash."""
         pubs = self.get_publishers_info_by_topic(topic)
-        win = self._windows
-        if not pubs and win is not None and topic == win.topic:
-            qos = [qos_from_rclpy(p.qos_profile)
-                   for p in self.get_publishers_info_by_topic(win.window_topic)]
-            self._bag.connect(topic, msgtype, qos, "")
+        writer = self._routing.window_writer_of(topic) if self._routing is not None else None
+        if not pubs and writer is not None:
+            self._bag.connect(topic, msgtype, [qos_from_rclpy(p.qos_profile) for p in
+                                               self.get_publishers_info_by_topic(writer)], "")
         else:
             self._bag.connect(topic, msgtype, [qos_from_rclpy(p.qos_profile) for p in pubs],
                               str(pubs[0].topic_type_hash) if pubs else "")
         self.get_logger().info(f"first message on {topic} ({msgtype}): recording it")
 
-    def _write(self, topic: str, msgtype: str, stamp: int, data: bytes) -> None:
-        bag = self._bag
-        if not bag.connected(topic):
-            self._connect(topic, msgtype)
-        for gap in bag.write(topic, stamp, data):
-            self.get_logger().warning(gap.describe(), throttle_duration_sec=1.0)
+    def _on_message(self, rec: RecordedTopic, sub, data: bytes) -> None:
+        notes = self._intake.receive(rec, sub, data, self.get_clock().now().nanoseconds)
+        log = self.get_logger()
+        for note in notes:  # one call site per kind: rclpy throttles per call site
+            if note.kind == GAP:  # noqa: SIM114
+                log.warning(note.text, throttle_duration_sec=1.0)
+            elif note.kind == GARBLED_BATCH:  # noqa: SIM114
+                log.warning(note.text, throttle_duration_sec=1.0)
+            elif note.kind == LOST_BATCHES:  # noqa: SIM114
+                log.warning(note.text, throttle_duration_sec=1.0)
+            else:
+                log.warning(note.text, throttle_duration_sec=1.0)
 
-    def _on_message(self, rec: _Topic, sub, data: bytes) -> None:
-        stamp = self.get_clock().now().nanoseconds
-        with self._lock:
-            bag = self._bag
-            if bag.closed or (rec.dedup is not None and
-                              not rec.dedup.first_delivery(id(sub), data)):
-                return
-            try:
-                if rec.batch:
-                    self._expand(rec, stamp, data)
-                elif rec.window:
-                    self._expand_window(stamp, data)
-                elif rec.stream:
-                    assert self._windows is not None  # a stream topic only with windows
-                    if self._windows.take_stream(data):
-                        self._write(rec.name, rec.msgtype, stamp, data)
-                else:
-                    self._write(rec.name, rec.msgtype, stamp, data)
-                if bag.flush_due():
-                    bag.flush()
-            except BagWriteError as exc:
-                self._fail(str(exc))
-
-    def _expand(self, rec: _Topic, stamp: int, data: bytes) -> None:
-        """A batch: its per-step messages written on their topics; a garbled one logged
-        (throttled, with the running count) and dropped; a lost one (sequence gap) logged."""
-        ex = self._expander
-        assert ex is not None  # a batch topic is subscribed only with batches
-        lost = ex.lost[rec.name]
-        try:
-            items = ex.expand(rec.name, data, stamp)
-        except BatchError as exc:
-            self.get_logger().warning(f"{exc} ({ex.garbled[rec.name]} garbled so far)",
-                                      throttle_duration_sec=1.0)
-            return
-        if ex.lost[rec.name] != lost:
-            self.get_logger().warning(f"{rec.name}: {ex.lost[rec.name]} batches lost so far "
-                                      "(sequence gap)", throttle_duration_sec=1.0)
-        for item in items:
-            self._write(item.topic, item.msgtype, item.log_ns, item.data)
-
-    def _expand_window(self, stamp: int, data: bytes) -> None:
-        """A setpoint window: its setpoints written as per-step ``setpoint`` messages (stamps
-        written already left out); a garbled one logged (throttled, with the count) and
-        dropped."""
-        win = self._windows
-        assert win is not None  # the window topic is subscribed so only with batches
-        try:
-            items = win.expand(data, stamp)
-        except BatchError as exc:
-            self.get_logger().warning(f"{exc} ({win.garbled} garbled so far)",
-                                      throttle_duration_sec=1.0)
-            return
-        for item in items:
-            self._write(item.topic, item.msgtype, item.log_ns, item.data)
-
-    def _flush_if_due(self) -> None:
-        with self._lock:
-            if not self._bag.closed and self._bag.flush_due():
-                try:
-                    self._bag.flush()
-                except BagWriteError as exc:
-                    self._fail(str(exc))
-
-    def _fail(self, reason: str) -> None:
-        """Stop recording after a write error; finalise what was written (lock held)."""
-        self._bag.error = reason
-        self.get_logger().error(f"recorder stopped: {reason}; {self._bag.total} messages were "
+    def _stopped(self, reason: str, written: int) -> None:
+        """A write error stopped the recording (the intake finalises next): unsubscribe."""
+        self.get_logger().error(f"recorder stopped: {reason}; {written} messages were "
                                 "written before the error and are kept")
-        for sub in self._subs:
+        for sub in self._t.take_subscriptions():
             self.destroy_subscription(sub)
-        self._subs = []
-        self._finalise()
-
-    def _finalise(self) -> None:
-        if self._expander is not None:
-            self._bag.custom_data[BATCH_KEY] = json.dumps(self._batch_counts(),
-                                                          separators=(",", ":"))
-        why = self._bag.finalise()
-        if why is not None:
-            self.get_logger().error(f"recorder: cannot finalise {self.path}: {why}; the flushed "
-                                    "data remain (`ros2 run rrr3_recording reindex` rebuilds the "
-                                    "metadata)")
 
     # ----------------------------------------------------------------------------------- public
 
@@ -643,12 +448,12 @@ class RecorderNode(Node):
     def topics(self) -> dict[str, str]:
         """The recorded topics (absolute names) -> type ('pkg/msg/Type'); topics still waiting
         for a publisher to tell their type are in ``pending_topics``."""
-        return {t: r.msgtype for t, r in self._t.items() if r.sub is not None}
+        return self._t.types()
 
     @property
     def pending_topics(self) -> list[str]:
         """Named topics not yet subscribed: no publisher has told their type yet."""
-        return list(self._pending)
+        return list(self._t.pending)
 
     def coverage(self) -> dict[str, Any]:
         """Live coverage per per-step topic (coverage.GapTracker summaries: highest step,
@@ -658,20 +463,18 @@ class RecorderNode(Node):
 
     def publish_status(self) -> None:
         """One diagnostic_msgs/DiagnosticStatus on ``recorder/status``: level WARN once a step is
-        missing on a per-step topic; values per topic ``count missing gaps``."""
+        missing on a per-step topic, or a batch was garbled or lost; values per topic
+        ``count missing gaps``, per batch topic ``received garbled lost``."""
         if self._status_pub is None or self._bag.closed:
             return
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
         warn, message, values = status_summary(self.coverage(), self.counts)
-        for topic, b in self.batch_summary().items():
-            warn = warn or bool(b["garbled"] or b["lost"])
-            values.append((topic, f"{b['received']} batches {b['garbled']} garbled "
-                                  f"{b['lost']} lost"))
+        batch_warn, batch_values = BatchRouting.status_values(self.batch_summary())
         self._status_pub.publish(DiagnosticStatus(
             name=self.get_fully_qualified_name(), hardware_id=str(self.path), message=message,
-            level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
-            values=[KeyValue(key=k, value=v) for k, v in values]))
+            level=DiagnosticStatus.WARN if warn or batch_warn else DiagnosticStatus.OK,
+            values=[KeyValue(key=k, value=v) for k, v in values + batch_values]))
 
     def batch_summary(self) -> dict[str, dict[str, int]]:
         """batches: per batch topic, batches received, garbled, lost (sequence gaps) and the
@@ -679,22 +482,16 @@ class RecorderNode(Node):
         ``setpoint/window``) also ``repeated`` (stamps written already, from a window or the
         stream: left out); {} without batches."""
         with self._lock:
-            return self._batch_counts()
-
-    def _batch_counts(self) -> dict[str, dict[str, int]]:
-        out = {} if self._expander is None else self._expander.summary()
-        if self._windows is not None:
-            out[self._windows.window_topic] = self._windows.summary()
-        return out
+            return {} if self._routing is None else self._routing.summary()
 
     def stream_subscriptions(self) -> list[Any]:
         """The subscriptions recording now (a copy; two for a topic during a QoS switch)."""
-        return list(self._subs)
+        return self._t.subscriptions()
 
     def matched_publishers(self, topic: str) -> int:
         """How many publishers the recorder's subscription on ``topic`` has matched (DDS matching,
         not the graph cache); 0 once the recorder stopped."""
-        sub = self._sub_of.get(topic)
+        sub = self._t.subscription_of(topic)
         return int(sub.get_publisher_count()) if sub is not None and not self.closed else 0
 
     def ready_problems(self, publishers: Sequence[object], subscriptions: Sequence[object] = (),
@@ -709,49 +506,22 @@ class RecorderNode(Node):
                          published: Mapping[str, int] | None = None, timeout: float = 10.0,
                          stop: Callable[[], bool] | None = None) -> float:
         """Spin ``executor`` until ``ready_problems(...)`` is empty; returns the wall time taken
-        [s].
-
-        Bounded: raises RecorderError naming what is missing after ``timeout`` s (wall), or when
-        the recorder stopped (write error). Returns early (not ready) once ``stop()`` is true.
-        """
-        t0 = time.monotonic()
-        deadline = t0 + timeout
-        while True:
-            problems = self.ready_problems(publishers, subscriptions, published)
-            if not problems or (stop is not None and stop()):
-                return time.monotonic() - t0
-            if self.closed:
-                raise RecorderError(
-                    f"recorder: stopped before the run started: {self.error or 'closed'}")
-            if time.monotonic() > deadline:
-                raise RecorderError(
-                    "recorder: not ready to record without loss within "
-                    f"{timeout:g} s "
-                    "(DDS discovery / late-joiner delivery): "
-                    f"{'; '.join(problems)}"
-                )
-            executor.spin_once(timeout_sec=0.01)
+        [s]. Bounded (bounded_spin.spin_until_ready): RecorderError naming what is missing after
+        ``timeout`` s (wall), or when the recorder stopped (write error). Returns early (not
+        ready) once ``stop()`` is true."""
+        return spin_until_ready(
+            executor, lambda: self.ready_problems(publishers, subscriptions, published),
+            lambda: self.error, lambda: self.closed, timeout, stop)
 
     def drain(
         self, executor, timeout: float = 10.0, patience: int = 20, idle_wait: float = 0.01
     ) -> int:
         """Take what is still queued for the recorder before ``close()``: spin ``executor`` until
         ``patience`` spins in a row (each waiting up to ``idle_wait`` s) wrote nothing, bounded by
-        ``timeout`` s wall (RecorderError beyond it). Returns the messages written meanwhile."""
-        start = sum(self.counts.values())
-        deadline = time.monotonic() + timeout
-        idle = 0
-        while idle < patience and not self.closed:
-            if time.monotonic() > deadline:
-                raise RecorderError(
-                    f"recorder: messages still arriving after {timeout:g} s "
-                    "of draining "
-                    f"({sum(self.counts.values()) - start} taken)"
-                )
-            before = sum(self.counts.values())
-            executor.spin_once(timeout_sec=idle_wait)
-            idle = idle + 1 if sum(self.counts.values()) == before else 0
-        return sum(self.counts.values()) - start
+        ``timeout`` s wall (RecorderError beyond it; bounded_spin.drain). Returns the messages
+        written meanwhile."""
+        return drain(executor, lambda: sum(self.counts.values()), lambda: self.closed, timeout,
+                     patience, idle_wait)
 
     @property
     def closed(self) -> bool:
@@ -761,10 +531,8 @@ class RecorderNode(Node):
     def producer_count(self) -> int:
         """Publishers on the graph of the recorded topics (and of those still waiting for a
         type), the recorder's own excepted (it publishes /rosout and /parameter_events too)."""
-        me = (self.get_name(), self.get_namespace())
-        return sum(1 for topic in [*self._t, *self._pending]
-                   for info in self.get_publishers_info_by_topic(topic)
-                   if (info.node_name, info.node_namespace) != me)
+        return foreign_publishers(self._t.waiting(), self.get_publishers_info_by_topic,
+                                  (self.get_name(), self.get_namespace()))
 
     def run_over(self) -> bool:
         """``exit_on_done``: true once the recorded topics had a publisher and none is left (the
@@ -777,15 +545,9 @@ class RecorderNode(Node):
 
     def close(self) -> None:
         """Finalise the bag (metadata.yaml, MCAP summary / sqlite3 commit). Idempotent."""
-        with self._lock:
-            was_open = not self._bag.closed
-            self._finalise()
-        if was_open:
-            self.get_logger().info(
-                f"bag finalised: {self.path} ({sum(self.counts.values())} "
-                "messages, "
-                f"{len(self.counts)} topics)"
-            )
+        if self._intake.close():
+            self.get_logger().info(f"bag finalised: {self.path} ({sum(self.counts.values())} "
+                                   f"messages, {len(self.counts)} topics)")
 
     def destroy_node(self) -> None:
         """Close the bag, then destroy the node."""
