@@ -12,7 +12,7 @@ answers the recorder's questions about them:
     route_of(topic)                   PLAIN, BATCH, WINDOW or STREAM (``setpoint`` beside windows)
     messages(route, topic, ...)       the per-step messages one received message gives, with the
                                       notes to log (garbled, lost, each of its own ``Note`` kind)
-    summary(), status_values()        the counters (metadata custom_data, recorder/status)
+    summary(), custom_data()          the counters (recorder/status, metadata custom_data)
 
 ``recorder.RecorderNode`` is its ROS shell (it holds the lock; these are not thread-safe).
 """
@@ -67,10 +67,10 @@ class BatchRouting:
         """The batch topics (full names)."""
         return list(self.expander.layouts)
 
-    def carried(self, batch_topic: str) -> list[str]:
-        """The per-step topics (full names) that ``batch_topic`` carries."""
+    def carried(self) -> dict[str, list[str]]:
+        """Batch topic -> the per-step topics it carries (full names)."""
         ex = self.expander
-        return [t for t in ex.topics() if ex.batch_of(t) == batch_topic]
+        return {b: [t for t in ex.topics() if ex.batch_of(t) == b] for b in ex.layouts}
 
     def route_of(self, topic: str) -> str:
         """How a message of the subscribed ``topic`` is written (PLAIN, BATCH, WINDOW, STREAM)."""
@@ -156,11 +156,3 @@ class BatchRouting:
     def custom_data(self) -> tuple[str, str]:
         """metadata.yaml's custom_data entry of the counters: (BATCH_KEY, JSON)."""
         return BATCH_KEY, json.dumps(self.summary(), separators=(",", ":"))
-
-    @staticmethod
-    def status_values(summary: Mapping[str, Mapping[str, int]]) -> tuple[bool, list[tuple[str,
-                                                                                          str]]]:
-        """recorder/status of ``summary``: (warn: a batch garbled or lost, [(topic, value)])."""
-        warn = any(b["garbled"] or b["lost"] for b in summary.values())
-        return warn, [(topic, f"{b['received']} batches {b['garbled']} garbled {b['lost']} lost")
-                      for topic, b in summary.items()]

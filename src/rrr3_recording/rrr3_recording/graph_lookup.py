@@ -22,9 +22,12 @@ def types_from_graph(names_and_types: Callable[[], Iterable[tuple[str, Sequence[
                      sleep: Callable[[float], None] = time.sleep,
                      poll_s: float = 0.05) -> dict[str, str]:
     """topic -> type for those of ``topics`` the graph (``names_and_types()``) lists within
-    ``timeout`` s, asking every ``poll_s``; a topic of several types takes the first (``warn``)."""
-    deadline = clock() + timeout
+    ``timeout`` s, asking every ``poll_s``; a topic of several types takes the first (``warn``);
+    {} at once for no topics."""
     found: dict[str, str] = {}
+    if not topics:
+        return found
+    deadline = clock() + timeout
     while True:
         for name, types in names_and_types():
             if name in topics and types:

@@ -6,8 +6,8 @@ QoS switch delivered already is left out; a plain topic's payload is written as 
 one's (batch_routing: a batch, a setpoint window, the stream beside the windows) as the per-step
 messages it gives; a topic's first message first gets its connection (``connect``, the node's:
 the publishers' QoS and type hash come from the graph); the bag is flushed when due. What to log
-comes back as ``batch_routing.Note``s (the node logs each kind at a call site of its own,
-throttled): the coverage gaps a write opened (``GAP``), garbled and lost batches.
+comes back as ``batch_routing.Note``s (the node logs them, each kind throttled:
+note_throttle): the coverage gaps a write opened (``GAP``), garbled and lost batches.
 
 Stop and close: a write error (full disk) stops the recording (``fail``): ``error`` holds the
 reason, ``on_stop`` (the node's: it destroys its subscriptions and logs the reason) is called once,

@@ -5,8 +5,8 @@ rosbag2's QoS adaptation, also for publishers that appear after the subscription
 publishers' offers call for another durability or reliability (``calls_for_switch``), the node
 makes a new subscription and ``begin_switch`` keeps the old one until the new one has matched
 every publisher (``switch_over``: or after ``SWITCH_TIMEOUT_S``; then ``take_old``,
-``end_switch``); meanwhile a payload both deliver
-is written once (``first_delivery``: recording.SwitchDedup), so nothing is lost or doubled.
+``end_switch``); meanwhile a payload both deliver is written once (``first_delivery``:
+recording.SwitchDedup), so nothing is lost or doubled.
 """
 
 from __future__ import annotations

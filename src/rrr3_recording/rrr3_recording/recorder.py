@@ -38,8 +38,13 @@ recorder then drains (``on_exit``) and finalises the bag (``finalise``, on every
 the node and the context go. With ``exit_on_done`` (default true) the executable ends the same way
 once the run is over: the recorded topics had a publisher and none is left (``run_over``; with
 ``all``, any other node keeps it up: every node publishes /rosout); false keeps it recording.
-The bag itself (writing, counts, live coverage, flushing, finalising) is the ROS-free
-``recording.BagRecording``; this node is its ROS shell.
+The node is the ROS shell of plain cores (no rclpy, tested without it): the bag itself (writing,
+counts, live coverage, flushing, finalising) is ``recording.BagRecording``; ``message_intake``
+takes each payload into it and stops on a write error; ``batch_routing`` says what a batched
+recording subscribes to and what each batch or window becomes; ``topic_table`` and
+``recorded_topic`` hold the topics, subscriptions and QoS switches; ``unbatched_watch``,
+``note_throttle``, ``graph_lookup``, ``bounded_spin`` and ``recorder_settings`` do what their
+names say.
 An existing output is refused unless ``overwrite`` (and then only a bag directory is replaced).
 An unwritable path raises RecorderError at construction; a write error while recording (full
 disk) stops the recorder: it logs why, unsubscribes and finalises what it wrote (``error`` holds
@@ -68,13 +73,15 @@ from rrr3_common.params import NodeParameters, load_node_settings
 from rrr3_common.peer_departure import PeerDeparture
 
 from .bag_io import CELL_TOPICS, fallback_typestore, message_class, qos_from_rclpy
-from .batch_routing import BATCH, GARBLED_BATCH, LOST_BATCHES, PLAIN, BatchRouting
+from .batch_routing import PLAIN, BatchRouting
 from .batches import BatchError
 from .bounded_spin import drain, spin_until_ready
 from .errors import BagReadError, RecorderError
 from .graph_lookup import discoverable, foreign_publishers, types_from_graph
-from .message_intake import GAP, MessageIntake
+from .message_intake import MessageIntake
+from .note_throttle import NoteThrottle
 from .recorded_topic import RecordedTopic
+from .recorder_settings import RecorderSettings
 from .recording import (
     COVERAGE_KEY,
     STORAGES,
@@ -118,20 +125,6 @@ UNBATCHED_GRACE_S = 3.0
 SPIN_TIMEOUT_S = 0.1
 
 
-def _keyword_settings(output_dir, topics, storage, overwrite, record_all, discovery_timeout,
-                      flush_period, status_period, batches) -> dict[str, Any]:
-    """The library keywords as config/recorder.yaml's settings (None: the file's default)."""
-    if output_dir is None:
-        raise RecorderError("recorder: no output_dir given")
-    cfg = load_node_settings("rrr3_recording", "recorder").defaults
-    given = {"discovery_timeout": discovery_timeout, "flush_period": flush_period,
-             "status_period": status_period}
-    return {**{k: cfg[k] if v is None else v for k, v in given.items()},
-            "output_dir": output_dir, "topics": topics, "storage": storage,
-            "overwrite": overwrite, "all": record_all, "own_loop": False, "exit_on_done": False,
-            "batches": cfg["batches"] if batches is None else bool(batches)}
-
-
 def parameter_settings(node: Node) -> dict[str, Any]:
     """The executable's settings: config/recorder.yaml's entries as the ROS parameters of
     ``node`` (rrr3_common.params.NodeParameters: declared with descriptors, validated, an
@@ -153,21 +146,11 @@ class RecorderNode(Node):
     """Records topics into a rosbag2 bag at ``output_dir`` (the bag directory itself, as
     ``ros2 bag record -o``; it must not exist unless ``overwrite``).
 
-    topics: None (every cell topic, relative names resolved against the node's namespace), a
-    list of topic names (cell topics get their type from bag_io.CELL_TOPICS, any other its type
-    from the ROS graph, waiting up to ``discovery_timeout`` s, then subscribed whenever it
-    appears) or a mapping topic -> type ('pkg/msg/Type'); record_all: every topic of the graph
-    now and later (as ``ros2 bag record -a``: hidden topics and the recorder's own status
-    excluded). storage: 'mcap' (default) or 'sqlite3'; flush_period [s wall]: at most this much
-    recorded data stays in memory (MCAP chunk closed and flushed, sqlite3 committed);
-    status_period [s wall]: diagnostic_msgs/DiagnosticStatus on ``recorder/status`` (0 = none).
-    batches: take the per-step topics the simulator and the controller batch
-    (batches.BATCHED_TOPICS) from their batch topics instead, and with ``setpoint`` also the
-    trajectory's setpoint windows (``setpoint/window``: each setpoint written as a ``setpoint``
-    message, once per stamp with the stream's; batches.SetpointWindows) (docs/recording.md,
-    "Batches"); the bag is the same.
-    Keywords left None take config/recorder.yaml's defaults. node_kwargs go to rclpy's Node
-    (e.g. ``parameter_overrides``, ``context``); ``node_name`` defaults to 'recorder'.
+    The keywords are recorder_settings.RecorderSettings' (None: config/recorder.yaml's
+    default): topics, record_all, storage, flush_period, status_period, batches (the per-step
+    topics and the setpoints from their batch and window topics; the bag is the same).
+    node_kwargs go to rclpy's Node (e.g. ``parameter_overrides``, ``context``); ``node_name``
+    defaults to 'recorder'.
     from_parameters (the executable): the settings are the node's own ROS parameters instead
     (``parameter_settings``; the keywords are not used).
     Raises RecorderError when the output exists (and not overwrite) or cannot be created.
@@ -185,12 +168,13 @@ class RecorderNode(Node):
         self.smoke_dir: str | None = None
         try:
             if from_parameters:
-                settings = parameter_settings(self)
-                self.smoke_dir = settings["smoke_dir"]
+                p = parameter_settings(self)
+                self.smoke_dir = p["smoke_dir"]
+                settings = RecorderSettings.from_mapping(p)
             else:
-                settings = _keyword_settings(output_dir, topics, storage, overwrite, record_all,
-                                             discovery_timeout, flush_period, status_period,
-                                             batches)
+                settings = RecorderSettings.from_keywords(
+                    output_dir, topics, storage, overwrite, record_all, discovery_timeout,
+                    flush_period, status_period, batches)
             self._start(settings)
         except BaseException as exc:
             bag = getattr(self, "_bag", None)
@@ -202,49 +186,50 @@ class RecorderNode(Node):
                 raise RecorderError(f"recorder: {exc}") from exc
             raise
 
-    def _start(self, s: Mapping[str, Any]) -> None:
+    def _start(self, s: RecorderSettings) -> None:
         """Open the bag, subscribe what has a type, make the status publisher and the timers."""
-        self.record_all = bool(s["all"])
-        self.discovery_timeout = float(s["discovery_timeout"])
-        self.flush_period = float(s["flush_period"])
-        #: the executable's spin: a wait set of the recorded topics only (_SpinTurn)
-        self.own_loop = bool(s["own_loop"])
-        #: the executable: end once no writer of the recorded topics is left (``run_over``)
-        self.exit_on_done = bool(s["exit_on_done"])
+        self.settings = s
+        self.record_all, self.discovery_timeout, self.flush_period = (
+            s.record_all, s.discovery_timeout, s.flush_period)
+        #: own_loop: the executable's spin: a wait set of the recorded topics only (_SpinTurn);
+        #: exit_on_done: the executable ends once no writer of the recorded topics is left
+        self.own_loop, self.exit_on_done = s.own_loop, s.exit_on_done
         self._producers = PeerDeparture(on_gone=lambda: self.get_logger().info(
             "the run is over (no publisher of the recorded topics left): closing the bag "
             "(exit_on_done)"))
-        if isinstance(s["topics"], (list, tuple)) and not s["topics"] and not self.record_all:
-            raise RecorderError("recorder: the topic list is empty")
-        self._bag = BagRecording(Path(s["output_dir"]), s["storage"], bool(s["overwrite"]),
-                                 self.flush_period)
+        self._bag = BagRecording(s.output_dir, s.storage, s.overwrite, self.flush_period)
         self._writer = self._bag.writer  #: the rosbags Writer (``_bag.writer``)
         self.path, self.storage = self._bag.path, self._bag.storage
         #: batches: the routing of batch and window topics (None: per-step topics subscribed)
         self._routing: BatchRouting | None = None
-        if s["batches"]:
+        if s.batches:
             try:
                 self._routing = BatchRouting(fallback_typestore(), self.resolve_topic_name)
             except BatchError as exc:
                 raise RecorderError(f"recorder: batches: {exc}") from exc
         self._unbatched = UnbatchedWatch(  # read here: a test shortens UNBATCHED_GRACE_S
-            {t: self._routing.carried(t) for t in self._routing.batch_topics}
-            if self._routing is not None else {}, UNBATCHED_GRACE_S)
+            self._routing.carried() if self._routing is not None else {}, UNBATCHED_GRACE_S)
         self._intake = MessageIntake(self._bag, self._routing, self._connect, self._stopped,
                                      self.get_logger().error)
         self._lock = self._intake.lock
+        self._throttle = NoteThrottle(1.0)
         self._t = TopicTable()
         #: the QoS each topic is subscribed with (topic -> rclpy QoSProfile)
         self.subscription_qos: dict[str, QoSProfile] = self._t.qos
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.status_topic = self.resolve_topic_name(STATUS_TOPIC)
-        self._subscribe_wanted(s["topics"])
+        # the batch writers are transient local (rrr3_common.qos.BATCH_QOS): subscribed so from
+        # the start, no QoS switch when they appear (a switch could write a batch twice)
+        self._transient_by_design = {self.resolve_topic_name(t) for t in
+                                     TRANSIENT_LOCAL_CELL_TOPICS}
+        self._transient_by_design.update(self._routing.batch_topics if self._routing else ())
+        self._subscribe_wanted(s.topics)
         self._status_pub = None
-        if float(s["status_period"]) > 0:
+        if s.status_period > 0:
             from diagnostic_msgs.msg import DiagnosticStatus
 
             self._status_pub = self.create_publisher(DiagnosticStatus, STATUS_TOPIC, 10)
-            self.create_timer(float(s["status_period"]), self.publish_status, clock=self._steady)
+            self.create_timer(s.status_period, self.publish_status, clock=self._steady)
         self.create_timer(GRAPH_POLL_S, self._poll_graph, clock=self._steady)
         if self.flush_period > 0:
             self.create_timer(0.5 * self.flush_period, self._intake.flush_if_due,
@@ -274,11 +259,9 @@ class RecorderNode(Node):
         """Resolve the topic list against the namespace; subscribe what has a type."""
         wanted = ({} if topics is None and self.record_all else
                   wanted_topics(topics, self.resolve_topic_name, CELL_TOPICS))
-        unknown = [t for t, v in wanted.items() if v is None]
-        if unknown:
-            found = self._types_from_graph(unknown, self.discovery_timeout)
-            for t in unknown:
-                wanted[t] = found.get(t)
+        found = self._types_from_graph([t for t, v in wanted.items() if v is None],
+                                       self.discovery_timeout)
+        wanted = {t: found.get(t) if v is None else v for t, v in wanted.items()}
         if self._routing is not None:
             wanted = self._routing.subscribed_instead(wanted, self._bag)
         for topic, msgtype in wanted.items():
@@ -304,13 +287,8 @@ class RecorderNode(Node):
         offers = [(q.reliability == ReliabilityPolicy.BEST_EFFORT,
                    q.durability == DurabilityPolicy.TRANSIENT_LOCAL, int(q.depth))
                   for q in (p.qos_profile for p in self.get_publishers_info_by_topic(topic))]
-        # the batch writers are transient local (rrr3_common.qos.BATCH_QOS): subscribed so from
-        # the start, no QoS switch when they appear (a switch could write a batch twice)
-        by_design = initial and (topic in {self.resolve_topic_name(t)
-                                           for t in TRANSIENT_LOCAL_CELL_TOPICS}
-                                 or (self._routing is not None
-                                     and self._routing.route_of(topic) == BATCH))
-        best_effort, transient, depth = adapted_qos(offers, by_design, QUEUE_DEPTH)
+        best_effort, transient, depth = adapted_qos(
+            offers, initial and topic in self._transient_by_design, QUEUE_DEPTH)
         return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                           reliability=(ReliabilityPolicy.BEST_EFFORT if best_effort
                                        else ReliabilityPolicy.RELIABLE),
@@ -413,27 +391,17 @@ class RecorderNode(Node):
         are those of its live publishers; ``setpoint`` without a publisher (the trajectory's
         windows only) takes the window writer's QoS and the installed type's hash."""
         pubs = self.get_publishers_info_by_topic(topic)
+        rihs01 = str(pubs[0].topic_type_hash) if pubs else ""
         writer = self._routing.window_writer_of(topic) if self._routing is not None else None
         if not pubs and writer is not None:
-            self._bag.connect(topic, msgtype, [qos_from_rclpy(p.qos_profile) for p in
-                                               self.get_publishers_info_by_topic(writer)], "")
-        else:
-            self._bag.connect(topic, msgtype, [qos_from_rclpy(p.qos_profile) for p in pubs],
-                              str(pubs[0].topic_type_hash) if pubs else "")
+            pubs = self.get_publishers_info_by_topic(writer)
+        self._bag.connect(topic, msgtype, [qos_from_rclpy(p.qos_profile) for p in pubs], rihs01)
         self.get_logger().info(f"first message on {topic} ({msgtype}): recording it")
 
     def _on_message(self, rec: RecordedTopic, sub, data: bytes) -> None:
         notes = self._intake.receive(rec, sub, data, self.get_clock().now().nanoseconds)
-        log = self.get_logger()
-        for note in notes:  # one call site per kind: rclpy throttles per call site
-            if note.kind == GAP:  # noqa: SIM114
-                log.warning(note.text, throttle_duration_sec=1.0)
-            elif note.kind == GARBLED_BATCH:  # noqa: SIM114
-                log.warning(note.text, throttle_duration_sec=1.0)
-            elif note.kind == LOST_BATCHES:  # noqa: SIM114
-                log.warning(note.text, throttle_duration_sec=1.0)
-            else:
-                log.warning(note.text, throttle_duration_sec=1.0)
+        for note in self._throttle.passed(notes):  # gaps, garbled, lost: each kind 1/s
+            self.get_logger().warning(note.text)
 
     def _stopped(self, reason: str, written: int) -> None:
         """A write error stopped the recording (the intake finalises next): unsubscribe."""
@@ -469,12 +437,11 @@ class RecorderNode(Node):
             return
         from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
-        warn, message, values = status_summary(self.coverage(), self.counts)
-        batch_warn, batch_values = BatchRouting.status_values(self.batch_summary())
+        warn, message, values = status_summary(self.coverage(), self.counts, self.batch_summary())
         self._status_pub.publish(DiagnosticStatus(
             name=self.get_fully_qualified_name(), hardware_id=str(self.path), message=message,
-            level=DiagnosticStatus.WARN if warn or batch_warn else DiagnosticStatus.OK,
-            values=[KeyValue(key=k, value=v) for k, v in values + batch_values]))
+            level=DiagnosticStatus.WARN if warn else DiagnosticStatus.OK,
+            values=[KeyValue(key=k, value=v) for k, v in values]))
 
     def batch_summary(self) -> dict[str, dict[str, int]]:
         """batches: per batch topic, batches received, garbled, lost (sequence gaps) and the

@@ -305,13 +305,20 @@ def adapted_qos(offers: Sequence[tuple[bool, bool, int]], transient_by_design: b
     return best_effort, False, depth
 
 
-def status_summary(coverage: Mapping[str, Any],
-                   counts: Mapping[str, int]) -> tuple[bool, str, list[tuple[str, str]]]:
-    """The recorder's status from its ``coverage`` (BagRecording.coverage.summary()) and
-    ``counts``: (a step is missing on a per-step topic, the message, per topic (topic,
-    'count=.. missing=.. gaps=..'))."""
+def status_summary(coverage: Mapping[str, Any], counts: Mapping[str, int],
+                   batches: Mapping[str, Mapping[str, int]] | None = None,
+                   ) -> tuple[bool, str, list[tuple[str, str]]]:
+    """The recorder's status from its ``coverage`` (BagRecording.coverage.summary()),
+    ``counts`` and ``batches`` (its batch counters, batch_routing.BatchRouting.summary()):
+    (warn: a step is missing on a per-step topic or a batch was garbled or lost, the message,
+    per topic (topic, 'count=.. missing=.. gaps=..') and per batch topic (topic,
+    '.. batches .. garbled .. lost'))."""
     message = (f"{sum(counts.values())} messages, {len(counts)} topics, "
                f"{coverage['gaps']} gaps, {coverage['missing']} steps missing")
     values = [(t, f"count={v['count']} missing={v['missing']} gaps={v['gap_count']}")
               for t, v in coverage["topics"].items()]
-    return bool(coverage["missing"]), message, values
+    batches = batches or {}
+    values += [(t, f"{b['received']} batches {b['garbled']} garbled {b['lost']} lost")
+               for t, b in batches.items()]
+    warn = bool(coverage["missing"]) or any(b["garbled"] or b["lost"] for b in batches.values())
+    return warn, message, values
