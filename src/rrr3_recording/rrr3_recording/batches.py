@@ -14,7 +14,9 @@ padding bytes of the CDR are zeros here, where rclpy leaves whatever its buffer 
     BATCHED_TOPICS     per-step topic (relative) -> (its batch topic, its type)
     BatchExpander      expand(batch topic, CDR, receive stamp) -> [Expanded(topic, ...)]
 
-``BatchExpander.expand`` checks the batch (its CDR, its type, every element's), numbers it
+``BatchExpander.expand`` cuts each message's CDR out of the batch's without deserialising
+(``cdr_split.CdrSplitter``: the bytes rosbags' serialisation of the message gives, checked as
+rosbags' deserialiser checks the batch), numbers it
 (``sequence``: a gap counts the batches lost, ``lost``) and gives each message a log time: the
 batch's receive time moved back by the distance of its stamp to the batch's last stamp (in real
 time about when it was published), and later than the topic's previous message, so the
@@ -36,10 +38,13 @@ trajectory publishing both gives one ``setpoint`` per stamp. A window it cannot 
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
+
+from .cdr_split import CdrSplitter
 
 __all__ = ["BATCH_KEY", "BATCH_TOPICS", "BATCH_FIELDS", "BATCHED_TOPICS", "BATCH_TYPE_NAMES",
            "BatchError", "Expanded", "BatchExpander", "WINDOW_TOPIC", "WINDOW_TYPE",
@@ -85,6 +90,8 @@ WINDOW_TYPE = "rrr3_msgs/msg/CartesianSetpointWindow"
 SETPOINT_TOPIC = "setpoint"
 SETPOINT_TYPE = "rrr3_msgs/msg/CartesianSetpoint"
 _NS = 1_000_000_000
+#: the stamp (builtin_interfaces/Time) at the start of a per-step message's CDR body
+_STAMP = struct.Struct("<iI")
 
 
 class BatchError(ValueError):
@@ -124,6 +131,8 @@ class BatchExpander:
         if missing:
             raise BatchError(f"the typestore does not know {missing} (rrr3_msgs not installed "
                              "or older than the recorder?)")
+        #: batch type -> its CDR splitter (cdr_split: the elements' CDR without deserialising)
+        self._splitters = {typ: CdrSplitter(typestore, typ) for typ, _ in self.layouts.values()}
         self.received: dict[str, int] = dict.fromkeys(self.layouts, 0)
         self.garbled: dict[str, int] = dict.fromkeys(self.layouts, 0)
         self.lost: dict[str, int] = dict.fromkeys(self.layouts, 0)
@@ -150,22 +159,17 @@ class BatchExpander:
             raise BatchError(f"{batch_topic} is not a batch topic ({sorted(self.layouts)})")
         batch_type, fields = self.layouts[batch_topic]
         try:
-            batch = self._store.deserialize_cdr(bytes(data), batch_type)
+            values, elements = self._splitters[batch_type].split(data)
             parts = []
             for field, topic, msgtype in fields:
-                for msg in getattr(batch, field):
-                    if getattr(msg, "__msgtype__", msgtype) != msgtype:
-                        raise BatchError(f"{field} holds a {msg.__msgtype__}, not {msgtype}")
-                    parts.append((topic, msgtype, _stamp_ns(msg),
-                                  bytes(self._store.serialize_cdr(msg, msgtype))))
-        except BatchError as exc:
-            self.garbled[batch_topic] += 1
-            raise BatchError(f"{batch_topic}: a garbled batch ({len(data)} bytes): {exc}") from exc
-        except Exception as exc:  # noqa: BLE001 - rosbags raises several kinds on bad CDR
+                for payload in elements[field]:
+                    sec, nanosec = _STAMP.unpack_from(payload, 4)  # Clock.clock, header.stamp
+                    parts.append((topic, msgtype, sec * _NS + nanosec, payload))
+        except Exception as exc:  # noqa: BLE001 - CdrError, or a fault of the walk itself
             self.garbled[batch_topic] += 1
             raise BatchError(f"{batch_topic}: a garbled batch ({len(data)} bytes) is dropped: "
                              f"{type(exc).__name__}: {exc}") from exc
-        seq = int(batch.sequence)
+        seq = int(values["sequence"])
         expected = self._next.get(batch_topic)
         if expected is not None and seq > expected:
             self.lost[batch_topic] += seq - expected
@@ -186,6 +190,19 @@ class BatchExpander:
                     "lost": self.lost[t], "messages": self.messages[t]} for t in self.layouts}
 
 
+#: The CDR (little endian) of a CartesianSetpoint with an empty frame_id: encapsulation, header
+#: stamp (sec, nanosec), frame_id (length 1, its NUL and 3 bytes of padding to the 8-byte
+#: alignment of the floats), pose, velocity, acceleration (SetpointWindows checks it against
+#: rosbags' serialisation at construction).
+SETPOINT_CDR = struct.Struct("<4siII4x9d")
+_LE_HEADER = b"\x00\x01\x00\x00"
+
+
+def _setpoint_cdr(sec: int, nanosec: int, motion: Any) -> bytes:
+    """SETPOINT_CDR of a stamp and the 9 values pose, velocity, acceleration."""
+    return SETPOINT_CDR.pack(_LE_HEADER, sec, nanosec, 1, *motion.tolist())
+
+
 class SetpointWindows:
     """Expands the trajectory's setpoint windows into per-step setpoints (module docstring).
 
@@ -203,10 +220,7 @@ class SetpointWindows:
         self._store = typestore
         self.window_topic = resolve(WINDOW_TOPIC)
         self.topic = resolve(SETPOINT_TOPIC)
-        types = typestore.types
-        self._setpoint = types[SETPOINT_TYPE]
-        self._header = types["std_msgs/msg/Header"]
-        self._time = types["builtin_interfaces/msg/Time"]
+        self._check_layout()
         self.received = 0
         self.garbled = 0
         self.messages = 0
@@ -214,6 +228,17 @@ class SetpointWindows:
         #: the last stamp written [ns] (None before the first)
         self.last_stamp: int | None = None
         self._last_log = -1
+
+    def _check_layout(self) -> None:
+        """BatchError unless SETPOINT_CDR packs a setpoint as rosbags serialises it."""
+        types = self._store.types
+        stamp = types["builtin_interfaces/msg/Time"](sec=1234, nanosec=567_000_000)
+        vals = np.arange(1.0, 10.0) / 7.0
+        msg = types[SETPOINT_TYPE](header=types["std_msgs/msg/Header"](stamp=stamp, frame_id=""),
+                                   pose=vals[:3], velocity=vals[3:6], acceleration=vals[6:])
+        if _setpoint_cdr(1234, 567_000_000, vals) != bytes(self._store.serialize_cdr(
+                msg, SETPOINT_TYPE)):
+            raise BatchError(f"the installed {SETPOINT_TYPE} is not the layout SETPOINT_CDR packs")
 
     def _fresh(self, stamp: int) -> bool:
         """True (and marks it written) for a stamp after the last one written, else counts it."""
@@ -260,19 +285,16 @@ class SetpointWindows:
             raise BatchError(f"{self.window_topic}: a garbled window ({len(data)} bytes) is "
                              f"dropped: {type(exc).__name__}: {exc}") from exc
         self.received += 1
-        pose, vel, acc = arrays
+        motion = np.concatenate(arrays, axis=1)   # per stamp: pose, velocity, acceleration
         out = []
         for i, stamp in enumerate(stamps):
             if not self._fresh(stamp):
                 continue
             sec, nanosec = divmod(stamp, _NS)
-            msg = self._setpoint(
-                header=self._header(stamp=self._time(sec=sec, nanosec=nanosec), frame_id=""),
-                pose=pose[i].copy(), velocity=vel[i].copy(), acceleration=acc[i].copy())
             log = max(recv_ns, self._last_log + 1)
             self._last_log = log
             out.append(Expanded(self.topic, SETPOINT_TYPE, log,
-                                bytes(self._store.serialize_cdr(msg, SETPOINT_TYPE))))
+                                _setpoint_cdr(sec, nanosec, motion[i])))
         self.messages += len(out)
         return out
 

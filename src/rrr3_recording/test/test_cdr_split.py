@@ -1,0 +1,111 @@
+"""rrr3_recording.cdr_split: the per-step messages cut out of a batch's CDR are, byte for byte,
+rosbags' serialisation of each deserialised element (what the recorder wrote before), and rclpy
+reads them back as the messages the batch was made of. The batches are made as the simulator and
+the controller make them (rrr3_msgs classes, serialised by rclpy), with frame_ids and strings of
+every length mod 8 so that each element starts at every alignment, empty and long sequences of
+strings; a garbled batch raises CdrError at every cut. (Sequences of numbers are not empty here:
+rclpy reports such a message's CDR with more trailing padding than rosbags' deserialiser accepts,
+so that rosbags refuses the batch; the splitter checks the size as rosbags does.)"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+
+from rrr3_msgs.msg import (
+    ActuatorState,
+    ControllerStatus,
+    ControllerStatusBatch,
+    Disturbance,
+    PlatformState,
+    SimulatorBatch,
+    SimulatorStatus,
+    TorqueCommand,
+)
+from rrr3_recording.bag_io import fallback_typestore, message_class
+from rrr3_recording.batches import BATCH_FIELDS
+from rrr3_recording.cdr_split import CdrError, CdrSplitter
+
+STORE = fallback_typestore()
+SIM, CTL = "rrr3_msgs/msg/SimulatorBatch", "rrr3_msgs/msg/ControllerStatusBatch"
+RNG = np.random.default_rng(7)
+
+
+def _header(k: int) -> Header:
+    return Header(stamp=Time(sec=k // 1000, nanosec=(k % 1000) * 1_000_000),
+                  frame_id="f" * (k % 9))        # 0..8 characters: every alignment after it
+
+
+def _v3() -> np.ndarray:
+    return RNG.standard_normal(3)
+
+
+def _sim_batch(steps: range) -> SimulatorBatch:
+    b = SimulatorBatch(session=3, sequence=41, first_step=steps[0], last_step=steps[-1])
+    for k in steps:
+        b.clock.append(Clock(clock=_header(k).stamp))
+        b.state.append(ActuatorState(header=_header(k), step=k, session=3, position=_v3(),
+                                     velocity=_v3(), acceleration=_v3(), effort=_v3()))
+        b.platform.append(PlatformState(header=_header(k + 1), pose=_v3(), velocity=_v3(),
+                                        acceleration=_v3()))
+        b.disturbance.append(Disturbance(header=_header(k + 2), effort=_v3(),
+                                         model="harmonic"[: k % 9]))
+        b.commands.append(TorqueCommand(header=_header(k + 3), step=k, session=3,
+                                        effort=list(RNG.standard_normal(1 + k % 4))))
+        if k % 2 == 0:
+            b.joint_states.append(JointState(
+                header=_header(k + 4), name=[f"joint_{i}" * (i % 3) for i in range(9)],
+                position=list(np.arange(9.0) * k), velocity=[0.25], effort=[0.5] * 9))
+        if k % 3 == 0:
+            b.status.append(SimulatorStatus(
+                header=_header(k + 5), step=k, timing="realtime"[: k % 9], rejected_commands=k,
+                session=3, clock_running=bool(k % 2), command_publishers=["/ctl"] * (k % 3),
+                intruders=["é/x"] if k % 4 == 0 else [], saturated=True,
+                singularity_margin=0.25 * k, message="step é ü" if k == 0 else ""))
+    return b
+
+
+def _ctl_batch(steps: range) -> ControllerStatusBatch:
+    return ControllerStatusBatch(sequence=9, status=[ControllerStatus(
+        header=_header(k), step=k, mode="flrac_afc"[: k % 10], pose_error=_v3(),
+        velocity_error=_v3(), disturbance_estimate=_v3(), effort=_v3(), saturated=bool(k % 2),
+        singularity_margin=0.5, rejected_inputs=k, message="m" * (k % 5), rejected_samples=1,
+        stale_setpoints=2, setpoint_held=True, inertia_estimate=_v3()) for k in steps])
+
+
+@pytest.mark.parametrize("batch_type, make", [(SIM, _sim_batch), (CTL, _ctl_batch)])
+def test_the_cut_elements_are_rosbags_bytes_and_rclpys_messages(batch_type, make):
+    for steps in (range(0, 1), range(5, 15), range(100, 137)):
+        batch = make(steps)
+        data = bytes(serialize_message(batch))
+        values, elements = CdrSplitter(STORE, batch_type).split(data)
+        assert values["sequence"] == batch.sequence
+        reference = STORE.deserialize_cdr(data, batch_type)
+        for field, _topic, msgtype in BATCH_FIELDS[batch_type]:
+            ours = elements[field]
+            theirs = [bytes(STORE.serialize_cdr(m, msgtype)) for m in getattr(reference, field)]
+            assert ours == theirs, (field, steps)
+            assert len(ours) == len(getattr(batch, field))
+            cls = message_class(msgtype)
+            assert [deserialize_message(b, cls) for b in ours] == list(getattr(batch, field))
+
+
+def test_every_cut_of_a_batch_is_refused():
+    data = bytes(serialize_message(_sim_batch(range(3))))
+    splitter = CdrSplitter(STORE, SIM)
+    refused = 0
+    for cut in range(0, len(data) - 8):      # beyond: only the trailing padding is missing
+        with pytest.raises(CdrError):
+            splitter.split(data[:cut])
+        refused += 1
+    assert refused > 500
+    with pytest.raises(CdrError, match="after"):
+        splitter.split(data + bytes(8))
+    with pytest.raises(CdrError, match="encapsulation"):
+        splitter.split(b"\x00\x00" + data[2:])          # big endian: not written by this cell
+    with pytest.raises(CdrError):
+        splitter.split(bytes(serialize_message(_ctl_batch(range(3)))))  # another type
