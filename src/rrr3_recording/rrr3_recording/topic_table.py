@@ -38,6 +38,9 @@ class TopicTable:
     def __len__(self) -> int:
         return len(self.records)
 
+    def __getitem__(self, topic: str) -> RecordedTopic:
+        return self.records[topic]
+
     def get(self, topic: str) -> RecordedTopic | None:
         """The record of ``topic``, or None."""
         return self.records.get(topic)

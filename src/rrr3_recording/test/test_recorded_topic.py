@@ -48,5 +48,6 @@ def test_the_table_lists_types_pending_and_takes_its_subscriptions():
     table.subscribed(rec, "s", _qos("volatile"))
     assert table.types() == {"/clock": "rosgraph_msgs/msg/Clock"}
     assert "/odd" in table and "/later" not in table and len(table) == 2
+    assert table["/clock"] is rec and list(table) == ["/clock", "/odd"]
     assert table.waiting() == ["/clock", "/odd", "/later"] and table.get("/x") is None
     assert table.take_subscriptions() == ["s"] and table.subscriptions() == []
