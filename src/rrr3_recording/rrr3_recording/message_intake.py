@@ -56,7 +56,7 @@ class MessageIntake:
         notes: list[Note] = []
         with self.lock:
             bag = self.bag
-            if bag.closed or not rec.first_delivery(sub, data):
+            if bag.closed or (rec.dedup is not None and not rec.first_delivery(sub, data)):
                 return notes
             try:
                 if rec.route == PLAIN:
@@ -77,7 +77,9 @@ class MessageIntake:
                notes: list[Note]) -> None:
         if not self.bag.connected(topic):
             self._connect(topic, msgtype)
-        notes.extend(Note(GAP, gap.describe()) for gap in self.bag.write(topic, stamp, data))
+        gaps = self.bag.write(topic, stamp, data)
+        if gaps:
+            notes.extend(Note(GAP, gap.describe()) for gap in gaps)
 
     def flush_if_due(self) -> None:
         """Flush the bag when ``flush_period`` has passed (an idle recorder's timer)."""

@@ -400,8 +400,9 @@ class RecorderNode(Node):
 
     def _on_message(self, rec: RecordedTopic, sub, data: bytes) -> None:
         notes = self._intake.receive(rec, sub, data, self.get_clock().now().nanoseconds)
-        for note in self._throttle.passed(notes):  # gaps, garbled, lost: each kind 1/s
-            self.get_logger().warning(note.text)
+        if notes:
+            for note in self._throttle.passed(notes):  # gaps, garbled, lost: each kind 1/s
+                self.get_logger().warning(note.text)
 
     def _stopped(self, reason: str, written: int) -> None:
         """A write error stopped the recording (the intake finalises next): unsubscribe."""
