@@ -217,10 +217,12 @@ aafc_excitation_min:
   hi: 1.0e+6
 
 # kappa: IN = c I with c <= 2 kappa lambda_min(M estimate); the TDE loop contracts iff c < 2 lambda_min(M),
-# so kappa < 1 leaves 1/kappa room for an over-stated estimate (docs/adaptive-afc.md).
+# so kappa < 1 leaves 1/kappa room for an over-stated estimate (docs/adaptive-afc.md). 0.95 (the
+# default: the best setting the adaptive-AFC study found); it bounds aafc_step_factor and
+# aafc_tracking_factor (<= 2 kappa = 1.9) and aafc_shape_spread (< 1 / kappa = 1.053).
 aafc_contraction_margin:
   type: double
-  default: 0.9
+  default: 0.95
   unit: '-'
   description: 'contraction margin kappa [-]: IN <= 2 kappa lambda_min(estimated M)'
   lo: 0.01

@@ -42,7 +42,7 @@ controller:
     aafc_covariance_max: 10000.0
     aafc_gradient_gain: 0.1
     aafc_excitation_min: 0.01
-    aafc_contraction_margin: 0.9
+    aafc_contraction_margin: 0.95
     aafc_inertia_min: 0.05
     aafc_inertia_max: 5.0
     aafc_step_factor: 1.8
