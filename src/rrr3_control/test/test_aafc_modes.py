@@ -72,7 +72,7 @@ def test_fixed_modes_ignore_the_estimator_parameters(model, traj):
     stream = _stream(model, traj, 40, 3)
     for mode in ("rac", "flrac", "flrac_afc", "rac_afc"):
         outs = []
-        for over in ({}, {"aafc_estimator": "rls", "aafc_contraction_margin": 0.95}):
+        for over in ({}, {"aafc_estimator": "rls", "aafc_contraction_margin": 0.9}):
             ctl = make_controller(mode, model, load_controller_config(overrides=over))
             outs.append([ctl.update(k * DT, s, traj.setpoint(k * DT)).torque
                          for k, s in enumerate(stream)])

@@ -34,6 +34,10 @@ def _params(**overrides):
     return dataclasses.replace(cfg.inertia_estimator_params(), **overrides)
 
 
+#: the default contraction margin kappa (aafc_contraction_margin), which the tuner ends at
+KAPPA = _params().contraction_margin
+
+
 def _increment_data(n=400, seed=3, noise=0.0):
     """Q_k, a_k (n, 3) with Q_k - Q_(k-1) = M (a_k - a_(k-1)) + noise."""
     rng = np.random.default_rng(seed)
@@ -73,7 +77,7 @@ def test_gradient_converges_to_the_true_inertia_on_clean_data():
     np.testing.assert_allclose(est.mass_estimate, M_TRUE, atol=1e-6)
     # and the IN it gives is the projection of that estimate
     lam_min = np.linalg.eigvalsh(M_TRUE)[0]
-    np.testing.assert_allclose(est.inertia, 2 * 0.9 * lam_min, rtol=1e-5)
+    np.testing.assert_allclose(est.inertia, 2 * KAPPA * lam_min, rtol=1e-5)
 
 
 def test_dead_zone_and_non_finite_inputs_leave_the_estimate():
@@ -133,7 +137,7 @@ def test_contraction_tuner_measures_lambda_min(start, mass):
                                    **PLAIN), DT)
     cs, taus = _tde_loop(est, mass, 1000, np.random.default_rng(1))
     assert est.measured and est.cuts >= 1
-    np.testing.assert_allclose(cs[-1], 2 * 0.9 * lam_min, rtol=0.005)
+    np.testing.assert_allclose(cs[-1], 2 * KAPPA * lam_min, rtol=0.005)
     assert (cs > 2 * lam_min).mean() < 0.02
     assert taus.max() < 0.05  # the kick never grew
 
@@ -209,7 +213,7 @@ def test_backoff_caps_the_in_below_the_in_at_which_a_mode_grew(release):
     assert np.all(cs[k0:] <= caps[k0:] + 1e-15)
     ratio = caps[k0 + 1:] / caps[k0:-1]
     assert np.all(ratio <= release * (1 + 1e-12))
-    np.testing.assert_allclose(cs[-1], 2 * 0.9 * lam_min, rtol=0.005)
+    np.testing.assert_allclose(cs[-1], 2 * KAPPA * lam_min, rtol=0.005)
 
 
 def test_backoff_bounds_are_refused():
@@ -275,7 +279,7 @@ def test_pool_is_the_energy_weighted_least_squares_of_the_alternating_stairs():
             rho = rho_own
         assert rho_after[end] == pytest.approx(rho, rel=1e-9, abs=1e-12)
         grow = 1.05 if est.measured and c != 0.3 else 1.8
-        expect = min(2 * 0.9 * c / (1 + rho), c * grow) if rho > 0 else c * grow
+        expect = min(2 * KAPPA * c / (1 + rho), c * grow) if rho > 0 else c * grow
         expect = min(max(expect, 0.05), 5.0)
         if est.measured and c != 0.3:
             assert c_after[end] == pytest.approx(expect, rel=1e-12)
@@ -331,7 +335,7 @@ def test_first_stairs_are_start_stair_samples_long():
     np.testing.assert_array_equal(np.diff(changes[:n_up + 1]), 4)
     assert est.measured
     lam_min = np.linalg.eigvalsh(M_TRUE)[0]
-    np.testing.assert_allclose(cs[-1], 2 * 0.9 * lam_min, rtol=0.01)
+    np.testing.assert_allclose(cs[-1], 2 * KAPPA * lam_min, rtol=0.01)
 
 
 def test_start_option_bounds_are_refused():
@@ -384,7 +388,7 @@ def test_first_growth_is_start_step_factor_until_a_mode_is_measured(mass):
     n_up = int(np.argmax(~np.isclose(growth, 2.0, rtol=1e-12)))  # stairs that grew by 2
     assert n_up >= 2
     assert growth[n_up] <= 1.8 * (1 + 1e-12)  # the first correction: at most step_factor
-    np.testing.assert_allclose(cs[-1], 2 * 0.9 * lam_min, rtol=0.005)
+    np.testing.assert_allclose(cs[-1], 2 * KAPPA * lam_min, rtol=0.005)
     assert taus.max() < 0.05
 
 
@@ -541,7 +545,7 @@ def test_diagonal_tuner_follows_each_joints_inertia(start, mass):
     assert ratio.max() / ratio.min() < 1.35, ratio
     mu = _mu(ds, mass)
     assert (mu < 2.0).mean() > 0.99
-    assert 1.3 <= mu[-1] <= 2 * 0.9 * 1.05
+    assert 1.3 <= mu[-1] <= 2 * p.contraction_margin * p.shape_spread
     assert (ds >= p.inertia_min).all() and (ds <= p.inertia_max).all()
     assert np.isfinite(taus).all() and taus.max() < 0.05
     assert est.measured and np.isfinite(est.joint_alternation).all()
@@ -599,3 +603,17 @@ def test_diagonal_tuner_bad_parameters_are_refused():
     _params(estimator="contraction", shape_spread=1.12, contraction_margin=0.9)
     cfg = load_controller_config()
     assert cfg.aafc_estimator == "contraction" and cfg.aafc_shape_spread == 1.05
+
+
+def test_the_default_margin_keeps_the_arguments_bounds():
+    """At the default kappa (0.95) the shipped factors keep to the argument: step and tracking
+    factor <= 2 kappa = 1.9, the diagonal tuner's shape_spread 1.05 < 1 / kappa = 1.053; just past
+    those bounds (a step factor of 1.95, a spread of 1.06) the defaults' kappa refuses them."""
+    p = _params(estimator="diagonal")
+    assert p.contraction_margin == KAPPA == 0.95
+    assert max(p.step_factor, p.tracking_factor) <= 2 * KAPPA
+    assert p.shape_spread * KAPPA < 1.0
+    with pytest.raises(ControlConfigError, match="2 kappa"):
+        _params(step_factor=1.95)
+    with pytest.raises(ControlConfigError, match="1 / kappa"):
+        _params(estimator="diagonal", shape_spread=1.06)
