@@ -284,12 +284,15 @@ def test_contraction_first_growth_is_the_reference():
 
 
 #: the pinned runs: name -> (mode, duration [s], controller overrides, sensor overrides); the
-#: online IN (estimated in every mode) by the tuner without its start options (PLAIN)
+#: online IN (estimated in every mode) by the tuner without its start options (PLAIN) and with
+#: the contraction margin the traces were recorded with (0.9; the default is 0.95)
+PINNED_TUNER = {**PLAIN, "aafc_contraction_margin": 0.9}
 PINNED_RUNS = {
-    **{m: (m, 0.25, PLAIN, SENSORS["all"]) for m in MODES},
-    "flrac_min_max": ("flrac", 0.1, {**PLAIN, "fuzzy_inference": "min_max"}, {}),
-    "flrac_aafc_rls": ("flrac_aafc", 0.1, {**PLAIN, "aafc_estimator": "rls"}, {}),
-    "rac_afc_model_based": ("rac_afc", 0.1, {**PLAIN, "afc_combination": "model_based"}, {}),
+    **{m: (m, 0.25, PINNED_TUNER, SENSORS["all"]) for m in MODES},
+    "flrac_min_max": ("flrac", 0.1, {**PINNED_TUNER, "fuzzy_inference": "min_max"}, {}),
+    "flrac_aafc_rls": ("flrac_aafc", 0.1, {**PINNED_TUNER, "aafc_estimator": "rls"}, {}),
+    "rac_afc_model_based": ("rac_afc", 0.1, {**PINNED_TUNER, "afc_combination": "model_based"},
+                            {}),
 }
 #: the Trace fields pinned
 PINNED_FIELDS = ("actual_pose", "estimated_pose", "velocity_error", "torque",
