@@ -11,8 +11,9 @@ the way launch_ros gives them (``--ros-args -r __node:=<name> --params-file <fil
 ``{'/**': {'ros__parameters': values}}``). A ``-r __ns:=/cell2`` on its own command line is given
 to every child (the whole cell moves; its topics are relative).
 
-Sequence: trajectory, controller and recorder first, each awaited until it logs ``ready``
-(``start_timeout``), then the simulator (which itself waits for its subscribers:
+Sequence: trajectory, controller and recorder first, started at once (their imports, kernel
+loading and name checks overlap) and each awaited until it logs ``ready`` (``start_timeout``
+from the moment it is awaited), then the simulator (which itself waits for its subscribers:
 start_after_clock_subscriber, required_clock_subscribers, required_subscribers). When the
 simulator exits, the trajectory and the controller get SIGINT (each waits, bounded, for its
 readers' acknowledgements), then the recorder (it drains and finalises the bag). SIGINT or SIGTERM
@@ -86,7 +87,8 @@ SUMMARY_FILE = "simulator_summary.json"
 #: The bag directory inside output_dir.
 BAG_DIR = "bag"
 #: The counters run.json copies from the simulator's summary (summary_path), when it has them.
-SUMMARY_KEYS = ("steps", "sim_time", "wall_time", "real_time_factor", "missed_commands",
+SUMMARY_KEYS = ("steps", "samples", "control_rate_hz", "sim_time", "wall_time",
+                "real_time_factor", "missed_commands",
                 "deadline_misses", "rejected_commands", "refused_commands", "stale_commands",
                 "watchdog_trips", "lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms", "done",
                 "error", "session", "intruders")
@@ -417,10 +419,13 @@ def supervise(values: Mapping[str, Mapping[str, Any]], folder: Path, *, namespac
     t0 = time.monotonic()
     try:
         order = _order(values)
-        for node in order[:-1]:
+        first = []
+        for node in order[:-1]:  # started at once: their imports and name checks overlap
             if sup.interrupted is not None:
                 break
-            sup.await_ready(sup.start(node, values[node.name]), start_timeout)
+            first.append(sup.start(node, values[node.name]))
+        for child in first:
+            sup.await_ready(child, start_timeout)
         if sup.interrupted is None:
             sim = sup.start(order[-1], values[order[-1].name])
             deadline = t0 + wall_timeout
@@ -501,7 +506,8 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
     summary = folder / SUMMARY_FILE
     values = process_parameter_values(scenario, p["timing"], bag=bag,
                                       overwrite=bool(p["overwrite"]), summary_path=str(summary),
-                                      simulator=live_view_parameters(p))
+                                      simulator=live_view_parameters(p),
+                                      control_rate_hz=p["control_rate_hz"])
     if keep:  # nothing is started, and nothing written, over a previous run's results
         found = previous_run(folder, record)
         if found and not p["overwrite"]:
@@ -513,9 +519,11 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
         summary.unlink()
     wall = p["wall_timeout"] or 60.0 + 30.0 * scenario.duration
     info = {"scenario": scenario.name, "mode": scenario.mode, "timing": p["timing"],
-            "duration_s": scenario.duration, "bag": bag or None}
+            "duration_s": scenario.duration, "bag": bag or None,
+            "control_rate_hz": p["control_rate_hz"] or 1.0 / scenario.dt}
     logger.info(f"cell_processes: scenario {scenario.name!r}, mode {scenario.mode}, "
                 f"{scenario.duration} s, timing {p['timing']}"
+                + (f", control rate {p['control_rate_hz']:g} Hz" if p["control_rate_hz"] else "")
                 + (f", namespace {namespace}" if namespace else "")
                 + (f", bag {bag}" if bag else "") + f", files in {folder}")
     if not smoke:
