@@ -60,9 +60,12 @@ three values per stamp is refused whole, ``rejected_windows``). On arrival a win
 stamped at or before the last answered sample is stale, a non-finite one is rejected (both counted
 as the stream's), and one of a stamp the buffer holds already is ignored (``duplicate_setpoints``:
 overlapping windows, a window beside the stream); the model check (reachable, singular, margin)
-runs when a sample uses it, so that a window costs one check per sample, not one per setpoint in
-one callback. A stream setpoint replaces what the buffer holds for its stamp (as a repeated stream
-setpoint does): a live stream corrects a planned window. ``received`` counts the messages taken
+runs for the sample that uses it, so that a window costs one check per sample, not one per
+setpoint in one callback: right after a command, for the setpoint the next sample will use
+(``SetpointIntake.check_ahead``: off the path from a sample to its command, while the simulator
+steps), its result counted and logged when that sample comes. A stream setpoint replaces what
+the buffer holds for its stamp (as a repeated stream setpoint does): a live stream corrects a
+planned window. ``received`` counts the messages taken
 (samples, stream setpoints, windows and their setpoints), logged at exit.
 
 At start-up the executable refuses to run when another node of its fully
@@ -76,6 +79,7 @@ and is gone (``run_over``); false keeps it up for the next run.
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -318,13 +322,15 @@ class ControllerNode(Node):
             return
         self._sub_state = self.create_subscription(ActuatorState, "actuators/state",
                                                    self._on_state, GRAPH_QOS)
-        # setpoints first: a sample may need its setpoint; with newest_sample_only _on_state takes
-        # the rest of the sample queue itself
+        # the sample first: its command is the deadline, a window (~0.3 ms to take in, 10 a
+        # second) is not; a sample whose setpoint is not there yet waits in the buffer and is
+        # answered by the setpoint's handler in the same turn. With newest_sample_only _on_state
+        # takes the rest of the sample queue itself
         subs = [(self._sub_window, self._on_window, False)]
         if self._sub_sp is not None:
             subs.append((self._sub_sp, self._on_setpoint, False))
-        self._own_loop = OwnLoop(self, [*subs, (self._sub_state, self._on_state,
-                                                self.newest_sample_only)])
+        self._own_loop = OwnLoop(self, [(self._sub_state, self._on_state,
+                                         self.newest_sample_only), *subs])
 
     def run_over(self) -> bool:
         """``exit_on_done``: true once a simulator's sample writer had matched and none is left
@@ -462,8 +468,8 @@ class ControllerNode(Node):
     def _process(self, pairing: Pairing) -> None:
         msg, sp = pairing.sample, pairing.setpoint
         ns = msg_stamp_ns(msg.header.stamp)
-        if isinstance(sp, PlannedSetpoint):  # from a window: the model check at its use
-            sp = self.intake.admitted(sp.setpoint(), ns)
+        if isinstance(sp, PlannedSetpoint):  # from a window: the model check at its use (or the
+            sp = self.intake.admitted_planned(sp, ns)  # one check_ahead ran for it)
         if pairing.stale_began:
             self.get_logger().warning(
                 f"no setpoint for t = {ns * 1e-9:.6f} s within {self.setpoint_timeout} s: "
@@ -496,7 +502,9 @@ class ControllerNode(Node):
                 "faults so far)", throttle_duration_sec=1.0)
         fill_torque_command(self._m_cmd, out, msg.step, msg.header.stamp)
         self._m_cmd.session = msg.session  # echo the run token (the simulator refuses others)
-        if not np.all(np.isfinite(self._m_cmd.effort)):  # the core guarantees it; never publish one
+        effort = self._m_cmd.effort
+        if not (math.isfinite(effort[0]) and math.isfinite(effort[1])
+                and math.isfinite(effort[2])):  # the core guarantees it; never publish one
             self.get_logger().error(f"non-finite torque {list(self._m_cmd.effort)} at step "
                                     f"{msg.step}: zeros sent")
             self._m_cmd.effort = torque_effort(np.zeros(3))
@@ -528,6 +536,8 @@ class ControllerNode(Node):
         if self._diag_every and self.samples % self._diag_every == 0:
             self._pub_diag.publish(self._health.fill(ns))
         self._history.record(msg.step, ns * 1e-9, self._m_cmd.effort, out, self._last_sp, held)
+        # the next sample's setpoint, if a window's: its model check now, while the simulator steps
+        self.intake.check_ahead(self._buffer.next_held())
 
     def flush_batch(self) -> None:
         """Publish the statuses gathered so far (status_batch_samples) as one
