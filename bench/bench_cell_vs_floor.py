@@ -63,6 +63,32 @@ START_S = 90.0   # bound on the cell's start-up and teardown on top of the run
 MISSED_FACTOR, MISSED_MARGIN, RTF_TOL, P99_MARGIN_MS, MACHINE_LIMIT = 2.0, 0.002, 0.01, 0.2, 0.05
 
 
+def run_cell_processes(cmd: list[str], env: dict[str, str], log_path: Path, out: Path,
+                       seconds: float) -> tuple[int, dict]:
+    """Run the ``cell_processes`` command line ``cmd`` (its output into ``log_path``, its
+    ``output_dir`` ``out``) within START_S + 2 x ``seconds``; past that SIGINT (it forwards, stops
+    its children and writes run.json), then SIGKILL to its group. Returns (exit code, run.json);
+    RuntimeError when it does not end or writes no run.json."""
+    with open(log_path, "w") as log:
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True, env=env)
+        try:
+            rc = proc.wait(timeout=START_S + 2.0 * seconds)
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGINT)
+            try:
+                rc = proc.wait(timeout=30.0)
+            except subprocess.TimeoutExpired:
+                bench_round_trip._kill_group(proc)
+                proc.wait(timeout=10.0)
+                raise RuntimeError(f"cell_processes did not end; log {log_path}") from None
+    run_file = out / "run.json"
+    if not run_file.is_file():
+        raise RuntimeError(f"cell_processes (exit {rc}) wrote no run.json: "
+                           f"{log_path.read_text()[-2000:]}")
+    return rc, json.loads(run_file.read_text())
+
+
 def run_cell(seconds: float, mode: str, folder: Path, record: bool = True,
              trace: Path | None = None) -> dict:
     """One ``cell_processes`` run (with the recorder unless not ``record``); run.json's simulator
@@ -76,24 +102,7 @@ def run_cell(seconds: float, mode: str, folder: Path, record: bool = True,
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     if trace is not None:
         env.update({PROFILE_ENV: "1", TRACE_ENV: str(trace)})
-    with open(folder / "cell_processes.log", "w") as log:
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True, env=env)
-        try:
-            rc = proc.wait(timeout=START_S + 2.0 * seconds)
-        except subprocess.TimeoutExpired:
-            proc.send_signal(signal.SIGINT)  # it forwards, stops its children, writes run.json
-            try:
-                rc = proc.wait(timeout=30.0)
-            except subprocess.TimeoutExpired:
-                bench_round_trip._kill_group(proc)
-                proc.wait(timeout=10.0)
-                raise RuntimeError(f"cell_processes did not end; log in {folder}") from None
-    run_file = out / "run.json"
-    if not run_file.is_file():
-        raise RuntimeError(f"cell_processes (exit {rc}) wrote no run.json: "
-                           f"{(folder / 'cell_processes.log').read_text()[-2000:]}")
-    run = json.loads(run_file.read_text())
+    rc, run = run_cell_processes(cmd, env, folder / "cell_processes.log", out, seconds)
     sim = run.get("simulator") or {}
     if not sim.get("steps"):
         raise RuntimeError(f"cell_processes (exit {rc}): no simulator counters: {run}")

@@ -31,7 +31,6 @@ import argparse
 import json
 import os
 import signal
-import subprocess
 import sys
 import tempfile
 import time
@@ -42,13 +41,13 @@ sys.path.insert(0, str(ROOT / "tools"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bench_round_trip  # noqa: E402  (bench/ is not a package)
+from bench_cell_vs_floor import run_cell_processes  # noqa: E402
 from bench_results import merge_bench_keys  # noqa: E402  (tools/ is not a package)
 from ros2run import find_executable  # noqa: E402
 
 REALTIME_PRIORITY = bench_round_trip.REALTIME_PRIORITY
 RATES_HZ = (1000.0, 500.0, 250.0, 200.0, 100.0)
 BOUND = 0.001    # a rate holds below this missed fraction
-START_S = 90.0   # bound on a cell's start-up and teardown on top of its run
 
 
 def run_cell(seconds: float, rate_hz: float, mode: str, folder: Path) -> dict:
@@ -59,25 +58,8 @@ def run_cell(seconds: float, rate_hz: float, mode: str, folder: Path) -> dict:
            "-p", f"duration:={seconds}", "-p", "timing:=realtime", "-p", f"mode:={mode}",
            "-p", f"control_rate_hz:={float(rate_hz)}", "-p", "record:=false",
            "-p", f"realtime_priority:={REALTIME_PRIORITY}", "-p", f"output_dir:={out}"]
-    log_path = folder / f"cell_{rate_hz:g}.log"
-    with open(log_path, "w") as log:
-        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
-        try:
-            rc = proc.wait(timeout=START_S + 2.0 * seconds)
-        except subprocess.TimeoutExpired:
-            proc.send_signal(signal.SIGINT)  # it forwards, stops its children, writes run.json
-            try:
-                rc = proc.wait(timeout=30.0)
-            except subprocess.TimeoutExpired:
-                bench_round_trip._kill_group(proc)
-                proc.wait(timeout=10.0)
-                raise RuntimeError(f"cell_processes did not end; log {log_path}") from None
-    run_file = out / "run.json"
-    if not run_file.is_file():
-        raise RuntimeError(f"cell_processes (exit {rc}) wrote no run.json: "
-                           f"{log_path.read_text()[-2000:]}")
-    run = json.loads(run_file.read_text())
+    rc, run = run_cell_processes(cmd, {**os.environ, "PYTHONUNBUFFERED": "1"},
+                                 folder / f"cell_{rate_hz:g}.log", out, seconds)
     sim = run.get("simulator") or {}
     if not sim.get("samples"):
         raise RuntimeError(f"cell_processes (exit {rc}): no simulator counters: {run}")
