@@ -125,7 +125,7 @@ def _copy(ops: list[tuple], src: bytes, sp: int, out: bytearray) -> int:
                 _utf8(src, sp + 4, stop - 1)
             out += src[sp:stop]
             sp = stop
-        elif kind == _SEQ_PRIM:
+        else:                           # a sequence: its uint32 count, then its elements
             sp = (sp + 3) & -4
             out += bytes(-len(out) & 3)
             if sp + 4 > end:
@@ -133,28 +133,21 @@ def _copy(ops: list[tuple], src: bytes, sp: int, out: bytearray) -> int:
             (count,) = _U32.unpack_from(src, sp)
             out += src[sp:sp + 4]
             sp += 4
-            if count:
-                a = op[1]
-                sp = (sp + a - 1) & -a
-                n = count * a
-                if sp + n > end:
-                    raise CdrError(f"sequence of {count} beyond the data at {sp}")
-                out += bytes(-len(out) & (a - 1))
-                out += src[sp:sp + n]
-                sp += n
-        else:
-            sp = (sp + 3) & -4
-            out += bytes(-len(out) & 3)
-            if sp + 4 > end:
-                raise CdrError(f"truncated at {sp}")
-            (count,) = _U32.unpack_from(src, sp)
-            out += src[sp:sp + 4]
-            sp += 4
-            if kind == _SEQ_STRING:
+            if kind == _SEQ_PRIM:
+                if count:
+                    a = op[1]
+                    sp = (sp + a - 1) & -a
+                    n = count * a
+                    if sp + n > end:
+                        raise CdrError(f"sequence of {count} beyond the data at {sp}")
+                    out += bytes(-len(out) & (a - 1))
+                    out += src[sp:sp + n]
+                    sp += n
+            elif kind == _SEQ_STRING:
                 for _ in range(count):
                     sp = _string(src, sp, out)
             else:
-                sub, a = op[1], op[2]
+                sub = op[1]
                 for _ in range(count):
                     sp = _copy(sub, src, sp, out)
     return sp
