@@ -218,11 +218,7 @@ class LoopProfile:
         t0, c0 = self.clock(), self.cpu_clock()
         got = take()
         dt, dc = self.clock() - t0, self.cpu_clock() - c0
-        self.seconds["take"] += dt
-        self.cpu_seconds["take"] += dc
-        self.calls["take"] += 1
-        self.inner_s += dt
-        self.inner_cpu_s += dc
+        self._inner("take", dt, dc)
         if got is not None:
             if not self.flowing:  # the stream flows: the totals start with this take
                 self.flowing = True
@@ -232,6 +228,15 @@ class LoopProfile:
             if self.trace is not None:
                 self.trace.note(_TAKE, topic, _step_of(got[0]) if isinstance(got, tuple) else -1)
         return got
+
+    def _inner(self, section: str, dt: float, dc: float) -> None:
+        """One take or publish of ``dt`` wall and ``dc`` CPU seconds: counted in ``section`` and
+        in the inner time that compute and serve subtract."""
+        self.seconds[section] += dt
+        self.cpu_seconds[section] += dc
+        self.calls[section] += 1
+        self.inner_s += dt
+        self.inner_cpu_s += dc
 
     def compute(self, fn: Callable[..., Any], *args: Any) -> Any:
         """``fn(*args)`` timed as compute: its time less the takes and publishes inside it."""
@@ -276,12 +281,7 @@ class LoopProfile:
         try:
             w.publish(msg)
         finally:
-            dt, dc = self.clock() - t0, self.cpu_clock() - c0
-            self.seconds["publish"] += dt
-            self.cpu_seconds["publish"] += dc
-            self.calls["publish"] += 1
-            self.inner_s += dt
-            self.inner_cpu_s += dc
+            self._inner("publish", self.clock() - t0, self.cpu_clock() - c0)
         self.published[w.topic] = self.published.get(w.topic, 0) + 1
         self.deliveries_made += w.matched
 
