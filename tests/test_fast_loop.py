@@ -106,6 +106,30 @@ def test_fast_loop_equals_the_reference_over_the_whole_path():
     assert len(fast[0].t) == 5000 and fast[0].engine == "fast"
 
 
+#: a sampled-data run: the controller every 4th plant step (plant 1 kHz, rrr3_sim.control_rate)
+EVERY, RATE_HZ = 4, 250.0
+
+
+@pytest.mark.parametrize("sensors", ["exact", "all"])
+@pytest.mark.parametrize("mode", MODES)
+def test_fast_loop_equals_the_reference_at_a_quarter_of_the_plant_rate(mode, sensors):
+    """At control_rate_hz = plant rate / 4 both engines ask the controller (built at the 4 ms
+    control period) every 4th plant step and hold its output between; 0.6 s, harmonic."""
+    sc = make_scenario(mode=mode, disturbance="harmonic", duration=0.6,
+                       sensor_overrides=SENSORS[sensors])
+    ref = run_closed_loop(sc, engine="reference", control_rate_hz=RATE_HZ)
+    fast = run_closed_loop(sc, engine="fast", control_rate_hz=RATE_HZ)
+    _assert_equal_runs(ref, fast)
+    assert fast[1]["engine"] == "fast" and fast[1]["engine_fallback"] == ""
+    assert len(fast[0].t) == 600
+    # held: the command changes only at the samples; and not the plant-rate run
+    tau = fast[0].torque
+    np.testing.assert_array_equal(tau, np.repeat(tau[::EVERY], EVERY, axis=0))
+    assert np.any(tau[::EVERY][1:] != tau[::EVERY][:-1])
+    plant_rate, _ = run_closed_loop(sc, engine="fast")
+    assert np.max(np.abs(plant_rate.torque - tau)) > 1e-6
+
+
 def test_stray_burst_and_divergence_stop_are_the_references():
     """The burst without the anti-windup band: both stop at the same step with the same verdict;
     the IN = 0.8 run stops on saturation at the same step."""

@@ -149,9 +149,8 @@ def test_realtime_at_a_quarter_of_the_plant_rate_runs_per_control_period(graph):
 def test_the_node_path_equals_the_ros_free_loop_at_a_quarter_of_the_plant_rate():
     sc = make_scenario(mode="flrac_afc", disturbance=dict(HARMONIC), duration=0.2,
                        name="test_control_rate")
-    ref, ref_metrics = run_closed_loop(sc, control_rate_hz=RATE_HZ)
-    assert ref_metrics["engine"] == "reference" and "plant rate only" in \
-        ref_metrics["engine_fallback"]
+    ref, ref_metrics = run_closed_loop(sc, control_rate_hz=RATE_HZ, engine="reference")
+    assert ref_metrics["engine"] == "reference" and ref_metrics["engine_fallback"] == ""
     res = run_cell(sc, control_rate_hz=RATE_HZ)
     assert res.steps == len(ref.t) == 200 and res.controller["samples"] == 200 // EVERY
     assert res.controller["stale_samples"] == 0 and res.simulator_status["missed_commands"] == 0
@@ -165,8 +164,8 @@ def test_the_node_path_equals_the_ros_free_loop_at_a_quarter_of_the_plant_rate()
     np.testing.assert_array_equal(ref.torque, np.repeat(ref.torque[idx], EVERY, axis=0))
     assert np.max(np.abs(ref.disturbance_estimate[:, 0])) > 5.0
     # a slower control rate is a sampled-data system: not the plant-rate run
-    fast, _ = run_closed_loop(sc)
-    assert np.max(np.abs(fast.applied_torque - ref.applied_torque)) > 1e-3
+    plant_rate, _ = run_closed_loop(sc, engine="reference")
+    assert np.max(np.abs(plant_rate.applied_torque - ref.applied_torque)) > 1e-3
 
 
 def test_the_graph_values_derive_the_controllers_period_from_the_rate():

@@ -2,7 +2,10 @@
 rate.
 
 Lockstep semantics (the same as the ROS graph's): at step k the controller sees the plant's sensors
-at t_k = k dt and the setpoint of t_k; its torque is held over [t_k, t_k+1]. Returns a ``Trace``
+at t_k = k dt and the setpoint of t_k; its torque is held over [t_k, t_k+1]. At a control rate
+below the plant rate (``control_rate_hz``, rrr3_sim.control_rate: a sampled-data run) it is asked
+only at every plant rate / control rate-th step and its output held over the plant steps
+between, in both engines. Returns a ``Trace``
 (arrays over k = 0..N-1) and its tracking metrics (rrr3_study.metrics). What is run is a
 ``rrr3_study.scenario`` Scenario (mode, disturbance, duration, start, overrides; defaults from the
 packaged YAML).
@@ -149,15 +152,22 @@ def _new_plant(config: PlantConfig, robot: RobotParams, sensors: SensorConfig,
     return Plant(config, robot, sensor_model=SensorModel(sensors, dt))
 
 
-def _loop_parts(rs: ResolvedScenario) -> LoopParts:
+def _loop_parts(rs: ResolvedScenario, rate: ControlRate | None = None) -> LoopParts:
     """The objects of one run, fresh, from the resolved scenario's parts: (scenario, plant (the
-    plant's robot and configuration, the sensor models), controller model, trajectory, controller
-    (reset), divergence criterion, monitor, steps n)."""
+    plant's robot and configuration, the sensor models; step rs.dt), controller model,
+    trajectory, controller (reset; its control_period the period of ``rate``, the rate it is
+    asked at; None: the plant rate), divergence criterion, monitor, plant steps n)."""
     from rrr3_model.model import Rrr3Model
+
+    if rate is None:
+        rate = ControlRate(rs.dt)
 
     plant = _new_plant(rs.plant_config, rs.plant_robot, rs.sensor_config, rs.dt)
     ctl_model = Rrr3Model(rs.controller_robot)
-    ctl = make_controller(rs.mode, ctl_model, rs.controller_config, rs.law_params)
+    cfg = rs.controller_config  # its own object at the plant rate, else one at the rate's period
+    if cfg.control_period != rate.period:
+        cfg = replace(cfg, control_period=rate.period)
+    ctl = make_controller(rs.mode, ctl_model, cfg, rs.law_params)
     ctl.reset()
     monitor = DivergenceMonitor(rs.divergence)
     return LoopParts(
@@ -195,8 +205,8 @@ def run_closed_loop(
     node's parameter of that name; 0 = the plant rate): the plant steps at the scenario's dt,
     the controller (its control_period = 1 / control_rate_hz) is asked only at every
     plant rate / control_rate_hz-th step and its output held over the steps between; the
-    trace stays per plant step. The reference engine runs it (the fast one runs at the plant
-    rate). ScenarioError when the rate does not divide the plant rate.
+    trace stays per plant step (its controller columns held between samples). Both engines run
+    it. ScenarioError when the rate does not divide the plant rate.
     """
     if engine not in ENGINES:
         raise ScenarioError(f"closed loop: engine {engine!r} is not one of {ENGINES}")
@@ -207,23 +217,15 @@ def run_closed_loop(
     except ControlRateError as exc:
         raise ScenarioError(f"closed loop: {exc}") from exc
     fallback = ""
-    if engine == "fast" and rate.every > 1:
-        fallback, engine = (f"the fast engine runs at the plant rate only (control rate "
-                            f"{rate.rate_hz:g} Hz)"), "reference"
     if engine == "fast":
         # a run it cannot cover by its configuration is not built for it
         fast = (fast_unsupported(rs.mode, rs.controller_config)
-                or run_fast(_loop_parts(rs), stray, stop_on_divergence))
+                or run_fast(_loop_parts(rs, rate), stray, stop_on_divergence, rate.every))
         if isinstance(fast, FastRun):
             return _finish(rs, dt, fast.steps, fast.arrays, fast.criterion, "fast")
         # not covered: the reference runs, with fresh objects, and the metrics say why
         fallback = f"the fast engine does not cover this run: {fast}"
-    _, plant, ctl_model, traj, ctl, criterion, monitor, n = _loop_parts(rs)
-    if rate.every > 1:  # the controller's discrete parts at the control period
-        ctl = make_controller(rs.mode, ctl_model, replace(rs.controller_config,
-                                                          control_period=rate.period),
-                              rs.law_params)
-        ctl.reset()
+    _, plant, _, traj, ctl, criterion, monitor, n = _loop_parts(rs, rate)
     rec = {
         k: np.zeros((n, 3))
         for k in (

@@ -20,8 +20,13 @@ setpoints (ButterflyTrajectory.motion, the setpoint formula on arrays), the dist
 RK4 stage time (the scenario's Disturbance.sample) and the sensor noise (the SensorModel's seeded
 generator, drawn in the order measure draws it).
 
+At a control rate below the plant rate (a sampled-data run, rrr3_sim.control_rate) the driver
+steps the plant, its sensors and the monitor at every plant step and the controller at every
+``every``-th one only (the Controller built at the control period), holding its output between,
+as the reference does.
+
 Equal to the reference to rounding (tests/test_fast_loop.py: 1e-12 in every mode, with and
-without the harmonic disturbance, with sensor models): compiled numpy matrix products and sin/cos
+without the harmonic disturbance, with sensor models, at a quarter of the plant rate): compiled numpy matrix products and sin/cos
 may differ from the interpreted ones in the last bit. Whatever the driver does not cover makes
 ``run_fast`` return the reason (a string) instead of a ``FastRun``, and the caller runs the
 reference loop, which then gives the reference's result or raises the reference's exception: a
@@ -78,10 +83,15 @@ def _finite3_k(a: np.ndarray) -> bool:
 
 
 @njit
-def _loop(n: int, plant: tuple[Any, ...], sensors: tuple[Any, ...], inputs: tuple[Any, ...],
-          controller: tuple[Any, ...], estimator: tuple[Any, ...], monitor: tuple[Any, ...],
-          rec: tuple[Any, ...]) -> tuple[int, int, int]:
-    """The lockstep loop over n steps; returns (steps recorded, exit code, monitor code).
+def _loop(n: int, every: int, plant: tuple[Any, ...], sensors: tuple[Any, ...],
+          inputs: tuple[Any, ...], controller: tuple[Any, ...], estimator: tuple[Any, ...],
+          monitor: tuple[Any, ...], rec: tuple[Any, ...]) -> tuple[int, int, int]:
+    """The lockstep loop over n plant steps; returns (steps recorded, exit code, monitor code).
+
+    every: plant steps per control period (rrr3_sim.control_rate.ControlRate.every): the
+    controller is asked at the plant steps k with k % every == 0 (ControlRate.is_sample) and its
+    output held over the steps between; the plant, its sensors, the stray burst and the monitor
+    step at every plant step.
 
     plant: (s0 (6,), theta''_0 (3,), disturbance at t_0 (3,), stage disturbances (n, nsub, 3, 3),
     h, nsub, packed parameters, torque limit (3,), stop margin); sensors: (exact, encoder quantum,
@@ -139,15 +149,18 @@ def _loop(n: int, plant: tuple[Any, ...], sensors: tuple[Any, ...], inputs: tupl
             )
             prev_pos = theta.copy()     # the measured values may be th_b / thd_b themselves,
             prev_vel = theta_d.copy()   # which the next step writes before it reads these
-        # the controller (Controller.update): the accepted inputs, the online IN, control_step
-        if not (_finite3_k(theta) and _finite3_k(theta_d) and _finite3_k(theta_dd)
-                and _finite3_k(q_meas)):
-            return k, _FAULT, MONITOR_OK
-        estimator_kernel(q_meas, theta_dd, ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_js, ie_prm,
-                         inertia)
-        if control_step((theta, theta_d, theta_dd, q_meas), (ref_pose[k], ref_vel[k], ref_acc[k]),
-                        inertia, mode, prm, st, out, work) != STEP_OK:
-            return k, _FAULT, MONITOR_OK
+        # the controller (Controller.update) at a sample: the accepted inputs, the online IN,
+        # control_step; between samples its last output is held (zero-order hold)
+        if k % every == 0:
+            if not (_finite3_k(theta) and _finite3_k(theta_d) and _finite3_k(theta_dd)
+                    and _finite3_k(q_meas)):
+                return k, _FAULT, MONITOR_OK
+            estimator_kernel(q_meas, theta_dd, ie_prev_q, ie_hist, ie_prev_y, ie_st, ie_js,
+                             ie_prm, inertia)
+            if control_step((theta, theta_d, theta_dd, q_meas),
+                            (ref_pose[k], ref_vel[k], ref_acc[k]), inertia, mode, prm, st, out,
+                            work) != STEP_OK:
+                return k, _FAULT, MONITOR_OK
         margin = min(out.margins[0], out.margins[1])
         # the actuators: the stray burst's torque instead of the command during its steps
         cmd = stray_tau if stray_mask[k] else out.torque
@@ -234,16 +247,18 @@ class FastRun(NamedTuple):
     criterion: Any
 
 
-def run_fast(parts: LoopParts, stray: Any, stop_on_divergence: bool) -> FastRun | str:
+def run_fast(parts: LoopParts, stray: Any, stop_on_divergence: bool,
+             every: int = 1) -> FastRun | str:
     """Run the compiled loop on fresh ``parts`` (their states are used up); returns the FastRun,
     or why the driver does not cover the run (module docstring; the caller runs the reference
-    then, on fresh objects)."""
+    then, on fresh objects). every: plant steps per control period (ControlRate.every; the
+    controller of ``parts`` built at that period, closed_loop._loop_parts)."""
     scenario, plant, ctl_model, traj, ctl, criterion, monitor, n = parts
     cfg = ctl.config
     reason = fast_unsupported(scenario.mode, cfg)
     if reason:
         return reason
-    dt = cfg.control_period
+    dt = plant.config.dt  # the plant step: n, the setpoints and the trace are per plant step
 
     # open-loop inputs, from the reference objects
     steps = np.arange(n)
@@ -278,6 +293,7 @@ def run_fast(parts: LoopParts, stray: Any, stop_on_divergence: bool) -> FastRun 
     margin = np.zeros(n)
     done, code, _ = _loop(
         n,
+        int(every),
         (plant._s, plant._thdd, np.asarray(plant._dist, dtype=float), dist_stage, plant._h, nsub,
          plant._p, plant._limit, plant.config.singularity_stop_margin),
         (sc.exact, sm._quantum, sc.velocity == "difference", acc_code, sm.dt, sm._bias,
