@@ -6,6 +6,7 @@ rrr3_sim.control_rate), one process, a private rclpy.Context, every loop bounded
   plant step;
 * realtime at plant rate / 4: one due time, one watchdog check and at most one missed command
   per control period, the torque constant over each period;
+* the cell executable (its control_rate_hz parameter) answers every 4th plant step;
 * the node path (the one-process cell) equals the ROS-free closed loop at the same control rate
   exactly; the graph's values derive the controller's control_period and the trajectory's
   period from the rate; a rate that does not divide the plant rate is refused with a package
@@ -15,6 +16,7 @@ rrr3_sim.control_rate), one process, a private rclpy.Context, every loop bounded
 
 from __future__ import annotations
 
+import json
 import time
 from functools import partial
 from typing import Any
@@ -25,6 +27,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from rrr3_bringup.cell import main as cell_main
 from rrr3_bringup.cell import run_cell
 from rrr3_bringup.graph_parameters import (
     graph_parameter_values,
@@ -166,6 +169,29 @@ def test_the_node_path_equals_the_ros_free_loop_at_a_quarter_of_the_plant_rate()
     # a slower control rate is a sampled-data system: not the plant-rate run
     plant_rate, _ = run_closed_loop(sc, engine="reference")
     assert np.max(np.abs(plant_rate.applied_torque - ref.applied_torque)) > 1e-3
+
+
+def test_the_cell_executable_at_a_quarter_of_the_plant_rate_answers_every_fourth_step(tmp_path):
+    """``ros2 run rrr3_bringup cell --ros-args -p control_rate_hz:=250.0`` (cell.main, in this
+    process): the controller answers 10 samples in 40 plant steps (40 at the plant rate), none
+    stale or missed, and cell_summary.json names the rate; a rate that does not divide the
+    plant rate fails the run (exit 1) and writes nothing."""
+    def run(out, *params: str) -> int:
+        args = ["-p", "duration:=0.04", "-p", f"output_dir:={out}", "-p", "record:=false"]
+        for p in params:
+            args += ["-p", p]
+        return cell_main(["cell", "--ros-args", *args])
+
+    assert run(tmp_path / "sampled", f"control_rate_hz:={RATE_HZ}") == 0
+    s = json.loads((tmp_path / "sampled" / "cell_summary.json").read_text())
+    assert s["steps"] == 40 and s["controller"]["samples"] == 40 // EVERY
+    assert s["controller"]["stale_samples"] == 0 and s["simulator"]["missed_commands"] == 0
+    assert s["control_rate_hz"] == RATE_HZ
+    assert run(tmp_path / "plant") == 0
+    s = json.loads((tmp_path / "plant" / "cell_summary.json").read_text())
+    assert s["steps"] == s["controller"]["samples"] == 40 and s["control_rate_hz"] == 1000.0
+    assert run(tmp_path / "refused", "control_rate_hz:=300.0") == 1
+    assert not (tmp_path / "refused").exists()
 
 
 def test_the_graph_values_derive_the_controllers_period_from_the_rate():

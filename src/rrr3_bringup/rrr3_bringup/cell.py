@@ -1,14 +1,18 @@
 """The ``cell`` executable: a scenario through the one-process cell (rrr3_bringup.cell_run).
 
     ros2 run rrr3_bringup cell --ros-args -p scenario:=demo -p output_dir:=results/demo
+    ros2 run rrr3_bringup cell --ros-args -p scenario:=demo -p control_rate_hz:=250.0
 
 Parameters: config/cell.yaml (declared with descriptors; a bad or unknown one exits 2), read by
 ``rrr3_common.entry_point.run_batch`` like every batch job's. The run itself is
 ``cell_run.run_cell``; with ``output_dir`` the executable writes ``cell_summary.json`` and, when
 recorded and ``report`` is true, the bag's own analysis (rrr3_bringup.report: metrics.json and
-the figures). ``smoke_test`` makes a 0.02 s run without recording. The run is isolated: a DDS
-domain of its own unless ROS_DOMAIN_ID or ``domain_id`` names one (rrr3_bringup.isolation).
-Exit code 0 when the scenario ran (and on SIGINT/SIGTERM: the run stops between two spins of its
+the figures). ``control_rate_hz`` (0: the plant rate) makes the run a sampled-data one
+(``run_cell``'s control_rate_hz: the controller answers every plant rate / control_rate_hz-th
+plant step, its command held between; a rate that does not divide the plant rate fails the run,
+exit 1, before anything starts; cell_summary.json names the rate). ``smoke_test`` makes a
+0.02 s run without recording. The run is isolated: a DDS domain of its own unless ROS_DOMAIN_ID
+or ``domain_id`` names one (rrr3_bringup.isolation). Exit code 0 when the scenario ran (and on SIGINT/SIGTERM: the run stops between two spins of its
 executor, the bag is finalised, ``interrupted`` is logged), 2 for a bad or unknown parameter,
 1 when the run failed.
 
@@ -55,11 +59,13 @@ SMOKE_DURATION_S = 0.02
 RUN_ERRORS = (*PROJECT_ERRORS, ControlError, SimError, ModelError, ValueError)
 
 
-def _summary(r: CellResult) -> dict[str, Any]:
-    """What cell_summary.json holds for the run ``r``."""
+def _summary(r: CellResult, control_rate_hz: float) -> dict[str, Any]:
+    """What cell_summary.json holds for the run ``r`` at ``control_rate_hz`` [Hz] (the plant
+    rate 1 / dt when it ran at the plant rate)."""
     return {"scenario": r.scenario.name, "mode": r.trace.mode,
             "disturbance": dict(r.scenario.disturbance), "duration_s": r.scenario.duration,
-            "timing": r.timing, "steps": r.steps, "wall_s": r.wall_s, "rtf": r.rtf,
+            "timing": r.timing, "control_rate_hz": control_rate_hz,
+            "steps": r.steps, "wall_s": r.wall_s, "rtf": r.rtf,
             "metrics": r.metrics, "simulator": r.simulator_status, "controller": r.controller,
             "bag": r.bag}
 
@@ -88,21 +94,25 @@ def _job(p: dict[str, Any], _own: list[str], logger, stop: StopRequest | None = 
             logger.info(isolate(p["domain_id"]).describe())
         scenario = _scenario(p)
         out = Path(p["output_dir"]) if p["output_dir"] else None
+        rate = f", control rate {p['control_rate_hz']:g} Hz" if p["control_rate_hz"] else ""
         logger.info(f"running scenario {scenario.name!r}: mode {scenario.mode}, disturbance "
                     f"{scenario.disturbance.get('model')}, {scenario.duration} s, timing "
-                    f"{p['timing']}, executor {p['executor']}" + (f", output {out}" if out else ""))
+                    f"{p['timing']}, executor {p['executor']}{rate}"
+                    + (f", output {out}" if out else ""))
         logger.info("ready")
         result = run_cell(scenario, timing=p["timing"], executor=p["executor"], output_dir=out,
                           record=bool(p["record"]) and out is not None,
                           overwrite=bool(p["overwrite"]), wall_timeout=p["wall_timeout"] or None,
-                          stop=stop, simulator_parameters=live_view_parameters(p))
+                          stop=stop, simulator_parameters=live_view_parameters(p),
+                          control_rate_hz=p["control_rate_hz"])
         print(format_table([result]), flush=True)
         print(f"{result.steps} steps in {result.wall_s:.2f} s wall (real-time factor "
               f"{result.rtf:.2f}); simulator {result.simulator_status}; controller "
               f"{result.controller}", flush=True)
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
-            (out / "cell_summary.json").write_text(json.dumps(_summary(result), indent=2))
+            summary = _summary(result, p["control_rate_hz"] or 1.0 / scenario.dt)
+            (out / "cell_summary.json").write_text(json.dumps(summary, indent=2))
             logger.info(f"summary written to {out / 'cell_summary.json'}")
             if result.bag and p["report"]:
                 from .report import report_run  # the bag's own analysis

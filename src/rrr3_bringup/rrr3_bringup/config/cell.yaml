@@ -14,6 +14,11 @@ timing:
   default: lockstep
   description: "simulator timing [-]"
   choices: [lockstep, realtime]
+control_rate_hz:
+  default: 0.0
+  description: "control rate: the simulator samples for the controller and takes its command every plant rate / control_rate_hz plant steps (a whole number, refused before anything starts otherwise), the plant integrating at its own step under a zero-order hold; the controller's control_period and the trajectory's grid period follow it (rrr3_bringup.graph_parameters); 0 = the plant rate [Hz]"
+  lo: 0.0
+  hi: 1.0e+6
 executor:
   default: events
   description: "executor of the one process: events (rclpy.experimental.EventsExecutor, about 2x faster here) or single_threaded [-]"
