@@ -6,15 +6,15 @@
 Parameters: config/cell.yaml (declared with descriptors; a bad or unknown one exits 2), read by
 ``rrr3_common.entry_point.run_batch`` like every batch job's. The run itself is
 ``cell_run.run_cell``; with ``output_dir`` the executable writes ``cell_summary.json`` and, when
-recorded and ``report`` is true, the bag's own analysis (rrr3_bringup.report: metrics.json and
-the figures). ``control_rate_hz`` (0: the plant rate) makes the run a sampled-data one
-(``run_cell``'s control_rate_hz: the controller answers every plant rate / control_rate_hz-th
-plant step, its command held between; a rate that does not divide the plant rate fails the run,
-exit 1, before anything starts; cell_summary.json names the rate). ``smoke_test`` makes a
-0.02 s run without recording. The run is isolated: a DDS domain of its own unless ROS_DOMAIN_ID
-or ``domain_id`` names one (rrr3_bringup.isolation). Exit code 0 when the scenario ran (and on SIGINT/SIGTERM: the run stops between two spins of its
-executor, the bag is finalised, ``interrupted`` is logged), 2 for a bad or unknown parameter,
-1 when the run failed.
+recorded and ``report`` is true, the bag's own analysis (rrr3_bringup.report: metrics.json and the
+figures). ``control_rate_hz`` (0: the plant rate) makes the run a sampled-data one (``run_cell``'s
+control_rate_hz: the controller answers every plant rate / control_rate_hz-th plant step, its
+command held between; a rate that does not divide the plant rate fails the run, exit 1, before
+anything starts; cell_summary.json names the rate). ``smoke_test`` makes a 0.02 s run without
+recording. The run is isolated: a DDS domain of its own unless ROS_DOMAIN_ID or ``domain_id`` names
+one (rrr3_bringup.isolation). Exit code 0 when the scenario ran (and on SIGINT/SIGTERM: the run
+stops between two spins of its executor, the bag is finalised, ``interrupted`` is logged), 2 for a
+bad or unknown parameter, 1 when the run failed.
 
 It re-exports the library names run_cell, CellResult, format_table (from cell_run),
 graph_parameter_values and launch_parameter_values (from graph_parameters).

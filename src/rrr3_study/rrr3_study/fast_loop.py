@@ -25,16 +25,15 @@ steps the plant, its sensors and the monitor at every plant step and the control
 ``every``-th one only (the Controller built at the control period), holding its output between,
 as the reference does.
 
-Equal to the reference to rounding (tests/test_fast_loop.py: 1e-12 in every mode, with and
-without the harmonic disturbance, with sensor models, at a quarter of the plant rate): compiled numpy matrix products and sin/cos
-may differ from the interpreted ones in the last bit. Whatever the driver does not cover makes
-``run_fast`` return the reason (a string) instead of a ``FastRun``, and the caller runs the
-reference loop, which then gives the reference's result or raises the reference's exception: a
-controller fault (rejected sample, failed pose estimate, non-finite torque), a plant failure or
-singularity stop, an online IN estimator other than 'contraction', 'diagonal' and the references
-'climb' and 'schedule' (the rls and gradient estimators), a plug-in
-law (a registry mode the compiled step does not serve; ``fast_unsupported`` names these two
-before a run).
+Equal to the reference to rounding (tests/test_fast_loop.py: 1e-12 in every mode, with and without
+the harmonic disturbance, with sensor models, at a quarter of the plant rate): compiled numpy matrix
+products and sin/cos may differ from the interpreted ones in the last bit. Whatever the driver does
+not cover makes ``run_fast`` return the reason (a string) instead of a ``FastRun``, and the caller
+runs the reference loop, which then gives the reference's result or raises the reference's
+exception: a controller fault (rejected sample, failed pose estimate, non-finite torque), a plant
+failure or singularity stop, an online IN estimator other than 'contraction', 'diagonal' and the
+references 'climb' and 'schedule' (the rls and gradient estimators), a plug-in law (a registry mode
+the compiled step does not serve; ``fast_unsupported`` names these two before a run).
 """
 
 from __future__ import annotations
