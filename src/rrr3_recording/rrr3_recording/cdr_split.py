@@ -12,8 +12,15 @@ when it is not empty) and zeros as padding, so the bytes are those of rosbags'
 cell). Fixed runs of primitives are copied as one slice.
 
 It checks what rosbags' deserialiser checks: the encapsulation, every length against the data,
-the strings' terminator and UTF-8, the size (at most 7 bytes left over); anything else raises
-``CdrError``.
+the strings' terminator and UTF-8, the size (at most 3 bytes left over after the last field);
+anything else raises ``CdrError``. One more ending is accepted: the length Fast CDR's size
+estimate gives (``CdrSplitter.fastcdr_size``), which is the length
+``rclpy.serialization.serialize_message`` reports (rmw_serialize: the buffer sized by the type
+support's ``get_serialized_size``). That estimate aligns an empty sequence of numbers to its
+element size although no element follows, so a batch holding one (a TorqueCommand with an empty
+effort: a stray publisher's garbage command the simulator received; a JointState without
+velocities) ends with those alignment bytes, never written and so of any value, beyond what
+rosbags accepts; the cut elements are the same either way.
 """
 
 from __future__ import annotations
@@ -153,6 +160,38 @@ def _copy(ops: list[tuple], src: bytes, sp: int, out: bytearray) -> int:
     return sp
 
 
+def _estimate(ops: list[tuple], src: bytes, sp: int, ep: int) -> tuple[int, int]:
+    """Walk one message at ``src[sp:]`` (already checked by ``_copy``) as Fast CDR's size
+    estimate counts it: ``ep`` the estimate's position, aligned like ``sp`` except that an empty
+    sequence of numbers aligns it to the element size too. Returns (sp, ep) after it."""
+    for op in ops:
+        kind = op[0]
+        if kind == _RUN:
+            a, n = op[1], op[2]
+            sp = ((sp + a - 1) & -a) + n
+            ep = ((ep + a - 1) & -a) + n
+        elif kind == _STRING:
+            sp, ep = (sp + 3) & -4, (ep + 3) & -4
+            n = 4 + _U32.unpack_from(src, sp)[0]
+            sp, ep = sp + n, ep + n
+        else:
+            sp, ep = ((sp + 3) & -4) + 4, ((ep + 3) & -4) + 4
+            (count,) = _U32.unpack_from(src, sp - 4)
+            if kind == _SEQ_PRIM:
+                a = op[1]
+                sp = ((sp + a - 1) & -a) + count * a if count else sp
+                ep = ((ep + a - 1) & -a) + count * a
+            elif kind == _SEQ_STRING:
+                for _ in range(count):
+                    sp, ep = (sp + 3) & -4, (ep + 3) & -4
+                    n = 4 + _U32.unpack_from(src, sp)[0]
+                    sp, ep = sp + n, ep + n
+            else:
+                for _ in range(count):
+                    sp, ep = _estimate(op[1], src, sp, ep)
+    return sp, ep
+
+
 def _string(src: bytes, sp: int, out: bytearray) -> int:
     sp = (sp + 3) & -4
     out += bytes(-len(out) & 3)
@@ -229,6 +268,24 @@ class CdrSplitter:
                 out = bytearray()    # the body alone: its length is the write position
                 sp = _copy(ops, src, sp, out)
                 items.append(_LE_HEADER + bytes(out))
-        if sp + 3 < end:
-            raise CdrError(f"{end - sp} bytes after the {self.batch_type} message")
+        if sp + 3 < end and 4 + end != self.fastcdr_size(data):
+            raise CdrError(f"{end - sp} bytes after the {self.batch_type} message (Fast CDR's "
+                           f"size estimate of it: {self.fastcdr_size(data) - 4 - sp})")
         return values, elements
+
+    def fastcdr_size(self, data: bytes) -> int:
+        """The length [bytes, with the 4 of the encapsulation] Fast CDR's size estimate gives
+        the batch ``data`` holds (module docstring); ``data`` must split without error up to its
+        last field."""
+        src = bytes(data[4:])
+        sp = ep = 0
+        for _name, ops, spec in self._fields:
+            if ops is None:
+                a = spec[0]
+                sp, ep = ((sp + a - 1) & -a) + a, ((ep + a - 1) & -a) + a
+                continue
+            sp, ep = ((sp + 3) & -4) + 4, ((ep + 3) & -4) + 4
+            for _ in range(_U32.unpack_from(src, sp - 4)[0]):
+                sp, ep = (sp + spec - 1) & -spec, (ep + spec - 1) & -spec
+                sp, ep = _estimate(ops, src, sp, ep)
+        return 4 + ep

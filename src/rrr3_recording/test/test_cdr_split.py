@@ -3,9 +3,11 @@ rosbags' serialisation of each deserialised element (what the recorder wrote bef
 reads them back as the messages the batch was made of. The batches are made as the simulator and
 the controller make them (rrr3_msgs classes, serialised by rclpy), with frame_ids and strings of
 every length mod 8 so that each element starts at every alignment, empty and long sequences of
-strings; a garbled batch raises CdrError at every cut. (Sequences of numbers are not empty here:
-rclpy reports such a message's CDR with more trailing padding than rosbags' deserialiser accepts,
-so that rosbags refuses the batch; the splitter checks the size as rosbags does.)"""
+strings; a garbled batch raises CdrError at every cut. A batch holding empty sequences of numbers
+(a TorqueCommand with an empty effort, a JointState without velocities) ends, as rclpy serialises
+it, with the alignment bytes Fast CDR's size estimate counts for them: the splitter accepts
+exactly that length (its elements open in rosbags and in rclpy, and a bag written from them reads
+back) and still refuses every cut, a byte more and garbage beyond it."""
 from __future__ import annotations
 
 import numpy as np
@@ -27,7 +29,7 @@ from rrr3_msgs.msg import (
     TorqueCommand,
 )
 from rrr3_recording.bag_io import fallback_typestore, message_class
-from rrr3_recording.batches import BATCH_FIELDS
+from rrr3_recording.batches import BATCH_FIELDS, BatchExpander
 from rrr3_recording.cdr_split import CdrError, CdrSplitter
 
 STORE = fallback_typestore()
@@ -109,3 +111,71 @@ def test_every_cut_of_a_batch_is_refused():
         splitter.split(b"\x00\x00" + data[2:])          # big endian: not written by this cell
     with pytest.raises(CdrError):
         splitter.split(bytes(serialize_message(_ctl_batch(range(3)))))  # another type
+
+
+def _batch_with_empty_sequences() -> SimulatorBatch:
+    """A batch whose rclpy CDR ends with Fast CDR's alignment bytes for its empty effort (a
+    stray publisher's garbage command the simulator received) and empty joint velocities."""
+    b = _sim_batch(range(2, 4))
+    b.commands.insert(1, TorqueCommand(header=_header(3), step=3, session=99, effort=[]))
+    b.joint_states.append(JointState(header=_header(4), name=["j"], position=[0.5]))
+    return b
+
+
+def test_a_batch_with_empty_number_sequences_splits_and_opens_in_rosbags(tmp_path):
+    batch = _batch_with_empty_sequences()
+    data = bytes(serialize_message(batch))
+    splitter = CdrSplitter(STORE, SIM)
+    with pytest.raises(Exception, match="size mismatch"):   # rosbags refuses the batch itself
+        STORE.deserialize_cdr(data, SIM)
+    assert splitter.fastcdr_size(data) == len(data)
+    values, elements = splitter.split(data)
+    assert values["sequence"] == batch.sequence
+    for field, _topic, msgtype in BATCH_FIELDS[SIM]:
+        ours = elements[field]
+        cls = message_class(msgtype)
+        assert [deserialize_message(b, cls) for b in ours] == list(getattr(batch, field)), field
+        # each element is rosbags' own serialisation of what rosbags reads from it
+        assert [bytes(STORE.serialize_cdr(STORE.deserialize_cdr(b, msgtype), msgtype))
+                for b in ours] == ours, field
+    empty = STORE.deserialize_cdr(elements["commands"][1], "rrr3_msgs/msg/TorqueCommand")
+    assert empty.session == 99 and len(empty.effort) == 0
+    # written into a bag through the recorder's expansion, read back by rosbags
+    from rrr3_recording.bag_io import read_messages
+    from rrr3_recording.recording import BagRecording
+
+    bag = BagRecording(tmp_path / "bag", flush_period=0.0)
+    for item in BatchExpander(STORE).expand("/simulator/batch", data, 1):
+        if not bag.connected(item.topic):
+            bag.connect(item.topic, item.msgtype)
+        bag.write(item.topic, item.log_ns, item.data)
+    assert bag.finalise() is None
+    cmds = [m for _t, m in read_messages(tmp_path / "bag")["/actuators/command"]]
+    assert [c.session for c in cmds] == [3, 99, 3] and len(cmds[1].effort) == 0
+
+
+def test_only_fast_cdrs_own_ending_is_accepted_beyond_rosbags():
+    """The lengths accepted: the data's last field and up to 3 bytes more (as rosbags), and
+    exactly Fast CDR's estimate (the alignment bytes, never written: of any value); every other
+    cut and anything appended is refused."""
+    data = bytes(serialize_message(_batch_with_empty_sequences()))
+    splitter = CdrSplitter(STORE, SIM)
+    accepted = []
+    for cut in range(len(data) + 1):
+        try:
+            splitter.split(data[:cut])
+        except CdrError:
+            continue
+        accepted.append(cut)
+    stop = accepted[0]                       # where the last field ends
+    assert accepted == [stop, stop + 1, stop + 2, stop + 3, len(data)]
+    assert len(data) - stop >= 8             # the alignment bytes: beyond rosbags' 3
+    assert splitter.split(data[:stop]) == splitter.split(data)
+    for extra in (b"\x00", bytes(4), bytes(8), b"\xff" * 4):
+        with pytest.raises(CdrError, match="after"):
+            splitter.split(data + extra)
+    # a batch without empty sequences of numbers gets no such allowance
+    plain = bytes(serialize_message(_sim_batch(range(2, 4))))
+    assert splitter.fastcdr_size(plain) == len(plain)
+    with pytest.raises(CdrError, match="after"):
+        splitter.split(plain + bytes(4))
