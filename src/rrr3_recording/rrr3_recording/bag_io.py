@@ -50,6 +50,8 @@ __all__ = [
     "qos_from_rclpy",
     "STEPPED_TYPES",
     "STAMPED_TYPES",
+    "SAMPLED_TYPES",
+    "SAMPLE_SOURCE_TYPES",
     "cdr_stamp_step",
     "RunData",
     "fallback_typestore",
@@ -59,6 +61,8 @@ __all__ = [
     "run_namespace",
     "run_coverage",
     "PER_STEP_TOPICS",
+    "SAMPLED_TOPICS",
+    "SAMPLE_SOURCE_TOPICS",
 ]
 
 #: The cell's topics and their types (docs/architecture.md, "Topics").
@@ -90,6 +94,14 @@ STEPPED_TYPES = frozenset({"rrr3_msgs/msg/ActuatorState", "rrr3_msgs/msg/TorqueC
 #: default) nor SimulatorStatus (decimated and on change).
 STAMPED_TYPES = frozenset({"rrr3_msgs/msg/CartesianSetpoint", "rrr3_msgs/msg/PlatformState",
                            "rrr3_msgs/msg/Disturbance", "rosgraph_msgs/msg/Clock"})
+#: Of those, the per-sample types: one message per sample (every plant rate / control rate
+#: plant steps: the simulator's control_rate_hz), the others one per plant step (coverage.py).
+SAMPLED_TYPES = frozenset({"rrr3_msgs/msg/ActuatorState", "rrr3_msgs/msg/TorqueCommand",
+                           "rrr3_msgs/msg/ControllerStatus", "rrr3_msgs/msg/CartesianSetpoint"})
+#: The samples' own types, whose steps tell the plant steps per sample (coverage.sample_every):
+#: the simulator's samples and the controller's statuses of them; not TorqueCommand, whose step
+#: is whatever its publisher wrote (a stray publisher's garbage among them).
+SAMPLE_SOURCE_TYPES = frozenset({"rrr3_msgs/msg/ActuatorState", "rrr3_msgs/msg/ControllerStatus"})
 
 #: rosbag2 metadata format written by ``ros2 bag record`` of Jazzy (rosbag2 0.26): version 9
 #: (QoS profiles as a YAML list with policy names, type_description_hash, ros_distro).
@@ -331,9 +343,12 @@ def _plant_saturation(status_msgs: Sequence[tuple[int, Any]], t: np.ndarray) -> 
     return out
 
 
-#: Topics of a run (relative to its namespace) that carry one message per step.
+#: Topics of a run (relative to its namespace) that carry one message per step or per sample.
 PER_STEP_TOPICS = ("actuators/state", "actuators/command", "controller/status", "platform/state",
                    "disturbance", "setpoint", "clock")
+#: Of those, the per-sample ones (SAMPLED_TYPES) and the samples' own (SAMPLE_SOURCE_TYPES).
+SAMPLED_TOPICS = ("actuators/state", "actuators/command", "controller/status", "setpoint")
+SAMPLE_SOURCE_TOPICS = ("actuators/state", "controller/status")
 _RUN_TOPICS = PER_STEP_TOPICS + ("simulator/status",)
 
 
@@ -373,9 +388,13 @@ def _step_of(topic: str, msg: Any) -> tuple[int, int | None]:
 def run_coverage(msgs: Mapping[str, Sequence[tuple[int, Any]]],
                  namespace: str = "") -> dict[str, Any]:
     """coverage.coverage_section of the per-step topics of ``msgs`` (topic -> [(t, msg)]):
-    stepped topics by their step field, the others by stamp / dt (dt from the stepped ones);
-    expected steps: 0 .. the last step of /actuators/state (else of any stepped topic)."""
-    from .coverage import coverage_section, infer_period_ns
+    stepped topics by their step field, the others by stamp / dt (dt from the stepped ones); the
+    per-sample topics (SAMPLED_TOPICS) against the samples, every ``sample_every`` plant steps
+    (coverage.sample_every of the SAMPLE_SOURCE_TOPICS' steps; 1 without them), the others
+    against every step; expected steps: 0 .. the last step of /actuators/state (else of any
+    stepped topic). The section adds period_ns, sample_every and untracked (stamped topics
+    without a dt)."""
+    from .coverage import coverage_section, infer_period_ns, sample_every
 
     stepped: dict[str, list[int]] = {}
     stamped: dict[str, list[int]] = {}
@@ -396,10 +415,14 @@ def run_coverage(msgs: Mapping[str, Sequence[tuple[int, Any]]],
     if period:
         for topic, stamps in stamped.items():
             per_topic[topic] = [int((s + period // 2) // period) for s in stamps]
+    every = sample_every(k for rel in SAMPLE_SOURCE_TOPICS
+                         for k in stepped.get(f"{namespace}/{rel}", ())) or 1
     ref = stepped.get(f"{namespace}/actuators/state") or [k for v in stepped.values() for k in v]
     last = max(ref) if ref else None
-    section = coverage_section(per_topic, 0, last)
+    section = coverage_section(per_topic, 0, last,
+                               {f"{namespace}/{rel}": every for rel in SAMPLED_TOPICS})
     section["period_ns"] = period
+    section["sample_every"] = every
     section["untracked"] = sorted(set(stamped) - set(per_topic))
     return section
 

@@ -30,6 +30,8 @@ from typing import Any
 
 from .bag_io import (
     ROSBAG2_VERSION,
+    SAMPLE_SOURCE_TYPES,
+    SAMPLED_TYPES,
     STAMPED_TYPES,
     STEPPED_TYPES,
     cdr_stamp_step,
@@ -112,10 +114,13 @@ class BagRecording:
 
     def add_topic(self, topic: str, msgtype: str) -> None:
         """Announce ``topic`` ('pkg/msg/Type'): a per-step type's coverage is followed from step 0
-        (the step field of STEPPED_TYPES, the stamp on the dt grid for STAMPED_TYPES)."""
+        (the step field of STEPPED_TYPES, the stamp on the dt grid for STAMPED_TYPES), a
+        per-sample type's (SAMPLED_TYPES) against the samples, whose stride the
+        SAMPLE_SOURCE_TYPES' steps tell (coverage.StepCoverage)."""
         if msgtype in STEPPED_TYPES or msgtype in STAMPED_TYPES:
             self._with_step[topic] = msgtype in STEPPED_TYPES
-            self.coverage.watch(topic)
+            self.coverage.watch(topic, sampled=msgtype in SAMPLED_TYPES,
+                                source=msgtype in SAMPLE_SOURCE_TYPES)
 
     def connected(self, topic: str) -> bool:
         """True once ``topic`` has its connection (its first message came)."""

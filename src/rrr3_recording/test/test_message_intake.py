@@ -44,12 +44,13 @@ def test_plain_payloads_are_written_as_received_and_gaps_noted(tmp_path):
     rec = RecordedTopic("/controller/status", STATUS)
     bag.add_topic(rec.name, STATUS)
     assert intake.receive(rec, "sub", _cdr(0), 10) == []
-    notes = intake.receive(rec, "sub", _cdr(3), 20)
+    assert intake.receive(rec, "sub", _cdr(1), 15) == []    # a sample every step
+    notes = intake.receive(rec, "sub", _cdr(4), 20)
     assert [n.kind for n in notes] == [GAP] and "/controller/status" in notes[0].text
     assert calls["connect"] == ["/controller/status"]      # once, at the first message
     assert intake.close() is True and intake.close() is False
     got = read_messages(tmp_path / "bag")["/controller/status"]
-    assert [(t, int(m.step)) for t, m in got] == [(10, 0), (20, 3)]
+    assert [(t, int(m.step)) for t, m in got] == [(10, 0), (15, 1), (20, 4)]
 
 
 def test_a_switch_writes_what_both_subscriptions_deliver_once(tmp_path):
