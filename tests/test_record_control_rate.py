@@ -37,7 +37,7 @@ def bag(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("rate")
     res = run_cell(resolve("demo", duration=STEPS / 1000), output_dir=root, record=True,
                    wall_timeout=120, control_rate_hz=RATE_HZ)
-    assert res.controller["samples"] == STEPS // EVERY
+    assert res.controller["samples"] == STEPS // EVERY and res.bag is not None
     return Path(res.bag)
 
 
