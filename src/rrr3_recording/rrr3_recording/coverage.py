@@ -314,44 +314,56 @@ class StepCoverage:
 
     def add(self, topic: str, stamp_ns: int, step: int | None) -> list[Gap]:
         """Take one message of the watched ``topic`` (class docstring)."""
+        gaps = None
+        if step is not None and step > 0 and (self.period_ns is None or (
+                topic in self._sources and (self.every is None or step % self.every))):
+            gaps = self._learn(topic, stamp_ns, step)
+        placed = self._place(topic, stamp_ns, step)
+        return gaps + placed if gaps else placed
+
+    def _learn(self, topic: str, stamp_ns: int, step: int) -> list[Gap]:
+        """dt and every from a message with a step > 0 (class docstring); the gaps a restride
+        lists and the buffered messages then placed."""
         gaps: list[Gap] = []
         learnt = False
-        if step is not None and step > 0:
-            if self.period_ns is None:
-                self.period_ns = int(round(stamp_ns / step))
-                learnt = True
-            if topic in self._sources:
-                every = math.gcd(self.every or 0, int(step))
-                if self.every is None:
-                    self.every, learnt = every, True
-                    for t in self._sampled:
-                        self.trackers[t].every = every
-                elif every != self.every:
-                    self.every = every
-                    for t in sorted(self._sampled):
-                        tracker = self.trackers[t]
-                        before = tracker.gap_count
-                        listed = tracker.restride(every)
-                        self.gaps_seen += tracker.gap_count - before - len(listed)
-                        gaps += [self._gap(t, g) for g in listed]
+        if self.period_ns is None:
+            self.period_ns = int(round(stamp_ns / step))
+            learnt = True
+        if topic in self._sources:
+            every = math.gcd(self.every or 0, int(step))
+            if self.every is None:
+                self.every, learnt = every, True
+                for t in self._sampled:
+                    self.trackers[t].every = every
+            elif every != self.every:
+                self.every = every
+                for t in sorted(self._sampled):
+                    tracker = self.trackers[t]
+                    before = tracker.gap_count
+                    listed = tracker.restride(every)
+                    self.gaps_seen += tracker.gap_count - before - len(listed)
+                    gaps += [self._gap(t, g) for g in listed]
         if learnt and self._early:
             early, self._early = self._early, []
             for t, st, k in early:
                 gaps += self._place(t, st, k)
-        return gaps + self._place(topic, stamp_ns, step)
+        return gaps
 
     def _place(self, topic: str, stamp_ns: int, step: int | None) -> list[Gap]:
-        period = self.period_ns
-        if (step is None and period is None) or (
-                topic in self._sampled and self.every is None and self._sources):
-            if len(self._early) < self.EARLY_LIMIT:
-                self._early.append((topic, stamp_ns, step))
-            return []
+        if self.every is None and topic in self._sampled and self._sources:
+            return self._wait(topic, stamp_ns, step)
         if step is None:
-            assert period is not None
+            period = self.period_ns
+            if period is None:
+                return self._wait(topic, stamp_ns, None)
             step = (stamp_ns + period // 2) // period
         gap = self.trackers[topic].add(step)
         return [] if gap is None else [self._gap(topic, gap)]
+
+    def _wait(self, topic: str, stamp_ns: int, step: int | None) -> list[Gap]:
+        if len(self._early) < self.EARLY_LIMIT:
+            self._early.append((topic, stamp_ns, step))
+        return []
 
     def _gap(self, topic: str, gap: list[int]) -> Gap:
         tracker = self.trackers[topic]
