@@ -197,3 +197,32 @@ def test_step_coverage_restrides_when_the_first_sample_was_lost():
     gaps = cov.add("/actuators/state", 12_000_000, 12)   # 12: the samples are every 4
     assert cov.every == 4 and [(g.first, g.last) for g in gaps] == [(4, 4)]
     assert cov.summary()["missing"] == 1 and cov.summary()["gaps"] == 1
+
+
+def test_the_live_coverage_equals_the_offline_one_at_the_learnt_stride():
+    """Random sampled-data recordings (strides 1..10, losses from none to most, restrides and
+    more gaps than are listed among them): the recorder's trackers and step_coverage agree on
+    missing, gap_count and the listed gaps."""
+    import random
+
+    from rrr3_recording.coverage import StepCoverage, sample_every
+
+    rng = random.Random(3)
+    checked = 0
+    for _ in range(500):
+        k, n = rng.choice([1, 2, 3, 4, 5, 10]), rng.randint(2, 400)
+        loss = rng.choice([0.0, 0.05, 0.5, 0.9])
+        kept = [m * k for m in range(n) if rng.random() >= loss]
+        if not kept or max(kept) == 0:
+            continue
+        cov = StepCoverage()
+        cov.watch("/s", sampled=True, source=True)
+        for s in kept:
+            cov.add("/s", s * 1000, s)
+        assert cov.every == sample_every(kept)
+        offline = step_coverage(kept, 0, max(kept), cov.every)
+        tracker = cov.trackers["/s"]
+        assert (tracker.missing, tracker.gap_count, tracker.gaps) == (
+            offline["missing"], offline["gap_count"], offline["gaps"])
+        checked += 1
+    assert checked > 400
