@@ -219,7 +219,7 @@ def test_the_live_coverage_equals_the_offline_one_at_the_learnt_stride():
         cov.watch("/s", sampled=True, source=True)
         for s in kept:
             cov.add("/s", s * 1000, s)
-        assert cov.every == sample_every(kept)
+        assert cov.every is not None and cov.every == sample_every(kept)
         offline = step_coverage(kept, 0, max(kept), cov.every)
         tracker = cov.trackers["/s"]
         assert (tracker.missing, tracker.gap_count, tracker.gaps) == (
