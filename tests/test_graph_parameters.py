@@ -114,3 +114,24 @@ def test_realtime_processes_take_setpoints_in_windows_and_nothing_for_viewers_go
     lock = process_parameter_values(sc, "lockstep")  # lockstep: the stream, /clock per step
     assert not {"stream", "window_rate_hz", "clock_decimation", "setpoint_stream"} & {
         k for v in lock.values() for k in v}
+
+
+def test_realtime_processes_leave_the_mechanism_markers_out_unless_asked(tmp_path):
+    """In real time across processes the simulator's marker_rate is 0 (a MarkerArray costs about
+    a 1 kHz period of its thread), with or without a recorder; lockstep keeps the simulator's
+    own; a runner's marker_rate (>= 0) wins over both, -1 leaves the graph's choice."""
+    from rrr3_bringup.graph_parameters import REALTIME_CROSS_PROCESS_SIMULATOR, marker_parameters
+    from rrr3_study.scenario import resolve
+
+    sc = resolve("demo")
+    assert REALTIME_CROSS_PROCESS_SIMULATOR == {"marker_rate": 0.0}
+    for bag in ("", str(tmp_path / "bag")):
+        assert process_parameter_values(sc, "realtime", bag=bag)["simulator"]["marker_rate"] == 0
+        assert "marker_rate" not in process_parameter_values(sc, "lockstep", bag=bag)["simulator"]
+    assert marker_parameters({"marker_rate": -1.0}) == {} == marker_parameters({})
+    back = marker_parameters({"marker_rate": 30.0})
+    assert back == {"marker_rate": 30.0}
+    assert process_parameter_values(sc, "realtime", simulator=back)["simulator"][
+        "marker_rate"] == 30.0
+    assert process_parameter_values(sc, "lockstep", simulator=marker_parameters(
+        {"marker_rate": 0.0}))["simulator"]["marker_rate"] == 0.0

@@ -71,6 +71,7 @@ from .graph_parameters import (
     RECORDER_NODE,
     GraphNode,
     live_view_parameters,
+    marker_parameters,
     process_parameter_values,
     scenario_changes,
 )
@@ -506,7 +507,8 @@ def _run(p: Mapping[str, Any], folder: Path, keep: bool, namespace: str, logger,
     summary = folder / SUMMARY_FILE
     values = process_parameter_values(scenario, p["timing"], bag=bag,
                                       overwrite=bool(p["overwrite"]), summary_path=str(summary),
-                                      simulator=live_view_parameters(p),
+                                      simulator={**live_view_parameters(p),
+                                                 **marker_parameters(p)},
                                       control_rate_hz=p["control_rate_hz"])
     if keep:  # nothing is started, and nothing written, over a previous run's results
         found = previous_run(folder, record)

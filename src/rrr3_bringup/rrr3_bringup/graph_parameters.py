@@ -42,6 +42,7 @@ from rrr3_study.scenario import Scenario, ScenarioSource, resolve, robot_yaml_ov
 __all__ = ["GraphNode", "GRAPH_NODES", "RECORDER_NODE", "CROSS_PROCESS_SIMULATOR",
             "REALTIME_CROSS_PROCESS_CONTROLLER", "REALTIME_CLOCK_RATE_HZ",
             "REALTIME_CROSS_PROCESS_TRAJECTORY", "REALTIME_CROSS_PROCESS_RECORDER",
+            "REALTIME_CROSS_PROCESS_SIMULATOR", "marker_parameters",
             "SUPERVISED", "RECORDED_CROSS_PROCESS",
            "disturbance_parameters", "graph_parameter_values", "scenario_changes", "scenario_with",
            "process_parameter_values", "launch_parameter_values", "live_view_parameters"]
@@ -110,6 +111,13 @@ RECORDED_CROSS_PROCESS: Mapping[str, Mapping[str, Any]] = {
     "controller": {"status_batch_samples": 10, "status_live_decimation": 10},
     "recorder": {"batches": True},
 }
+#: Separate processes in real time: the simulator's /robot_markers and /platform/pose off
+#: (marker_rate 0). A MarkerArray of the mechanism and its 100-point trail costs about 1 ms of the
+#: simulator's one thread (filling 0.3 ms, serialising 0.35 ms, the write), a whole 1 kHz period:
+#: at 30 Hz the overrun periods and their catch-up steps were the largest share of the missed
+#: commands (docs/processes.md, "Viewer topics in real time"). cell_processes' marker_rate puts
+#: them back; /joint_states and /robot_description still serve RViz (robot_state_publisher).
+REALTIME_CROSS_PROCESS_SIMULATOR: Mapping[str, Any] = {"marker_rate": 0.0}
 #: Separate processes in real time: the recorder takes its ~7000 messages a second from its own
 #: wait set instead of the executor's callbacks (docs/processes.md).
 REALTIME_CROSS_PROCESS_RECORDER: Mapping[str, Any] = {"own_loop": True}
@@ -213,6 +221,14 @@ def live_view_parameters(p: Mapping[str, Any]) -> dict[str, Any]:
     return {k: p[k] for k in ("foxglove_port", "foxglove_rate_hz")}
 
 
+def marker_parameters(p: Mapping[str, Any]) -> dict[str, Any]:
+    """The simulator's ``marker_rate`` of a runner's parameters ``p`` when it is given
+    (``marker_rate`` >= 0), else none (the graph's own: the simulator's default, off in real time
+    across processes: ``REALTIME_CROSS_PROCESS_SIMULATOR``)."""
+    rate = float(p.get("marker_rate", -1.0))
+    return {"marker_rate": rate} if rate >= 0 else {}
+
+
 def scenario_changes(mode: str = "", disturbance: str = "",
                      duration: float | None = None) -> dict[str, Any]:
     """The scenario keys of the arguments the executables and the launch file take ('' / None =
@@ -262,6 +278,8 @@ def process_parameter_values(scenario: ScenarioSource, timing: str = "lockstep",
     elif realtime:
         period = rs.controller_config.control_period
         sim["clock_decimation"] = max(1, round(1.0 / (REALTIME_CLOCK_RATE_HZ * period)))
+    if realtime:
+        sim.update(REALTIME_CROSS_PROCESS_SIMULATOR)
     if summary_path:
         sim["summary_path"] = summary_path
     sim.update(dict(simulator or {}))

@@ -63,6 +63,11 @@ foxglove_rate_hz:
   description: "live view: the simulator's foxglove_rate_hz [Hz of simulation time]"
   lo: 0.1
   hi: 1000.0
+marker_rate:
+  default: -1.0
+  description: "the simulator's marker_rate (/robot_markers and /platform/pose) [Hz of simulation time]; -1 = the graph's own: the simulator's 30 Hz in lockstep, off in real time (a MarkerArray costs about 1 ms of the simulator's thread, a whole 1 kHz period: docs/processes.md); 0 = off"
+  lo: -1.0
+  hi: 1.0e+4
 smoke_test:
   default: false
   description: "tiny job: the default scenario for 0.02 s, lockstep, three processes, no recorder, in a temporary folder [-]"
