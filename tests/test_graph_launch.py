@@ -132,7 +132,7 @@ def test_the_launch_parameters_are_the_cells_with_the_start_velocity_on_the_path
                                                              "plant_overrides")},
         "mode": "rac", "disturbance": "none", "duration": 0.5}), "realtime",
         # real time across processes: setpoints in windows, /clock at 50 Hz (no recorder)
-        simulator={**across, "clock_decimation": 20},
+        simulator={**across, "clock_decimation": 20, "marker_rate": 0.0},
         controller={"newest_sample_only": True, "own_loop": True, "setpoint_stream": False,
                     **supervised},
         trajectory={"own_loop": True, "stream": False, "window_rate_hz": 10.0,
