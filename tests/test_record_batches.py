@@ -125,7 +125,7 @@ def test_a_batched_bag_has_the_same_coverage_and_metrics(runs):
 def test_the_recorder_survives_garbled_batches(graph, tmp_path):
     """Garbage, a truncated batch and a batch of the wrong type on simulator/batch: each
     logged and counted; the good batch after them is written."""
-    from rrr3_msgs.msg import ActuatorState, ControllerStatusBatch, SimulatorBatch
+    from rrr3_msgs.msg import ControllerStatusBatch, SimulatorBatch
     from rrr3_recording.recorder import RecorderNode
 
     context, executor, add = graph
@@ -136,11 +136,10 @@ def test_the_recorder_survives_garbled_batches(graph, tmp_path):
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
     pub = pub_node.create_publisher(SimulatorBatch, "simulator/batch", qos)
     assert rec.topics == {"/simulator/batch": "rrr3_msgs/msg/SimulatorBatch"}
-    good = SimulatorBatch(sequence=1, first_step=0, last_step=1)
-    for k in range(2):
-        s = ActuatorState(step=k, session=3)
-        s.header.stamp.nanosec = k * 1_000_000
-        good.state.append(s)
+    good = SimulatorBatch(session=3, sequence=1, first_step=0, last_step=1,
+                          state_ns=[0, 1_000_000], state_step=[0, 1], state_position=[0.0] * 6,
+                          state_velocity=[0.0] * 6, state_acceleration=[0.0] * 6,
+                          state_effort=[0.0] * 6)
     from rclpy.serialization import serialize_message
 
     raw = serialize_message(good)
@@ -202,8 +201,9 @@ def test_the_partial_batch_goes_out_on_sigint(graph):
     batch = got[0]
     assert batch.sequence == 0 and batch.first_step == batch.last_step == 0
     # sample 0 and its re-sends, each with its /clock; the start's status
-    assert len(batch.state) == len(batch.clock) >= 3
-    assert {s.step for s in batch.state} == {0} and batch.session == sim.session
+    assert len(batch.state_ns) == len(batch.state_step) == len(batch.clock_ns) >= 3
+    assert len(batch.state_position) == 3 * len(batch.state_step)
+    assert set(batch.state_step) == {0} and batch.session == sim.session
     assert [s.message for s in batch.status][:1] == ["started"]
     simulator_node._on_exit(sim, "SIGINT")
     _spin_until(executor, lambda: len(got) > 1, seconds=0.3)

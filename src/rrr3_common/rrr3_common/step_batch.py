@@ -9,17 +9,22 @@ batch being filled:
     batch = StepBatch(10, live_decimation=10)
     m = batch.slot("state", ActuatorState)   # a message to fill (pooled: reused after take())
     batch.add("commands", received)          # a message kept as it is (no copy)
+    batch.put("clock_ns", "q", (ns,), row=True)  # numbers appended to a column (array.array)
     batch.note_step(k)                       # the span: first .. last step
     if batch.due(): seq, first, last, items = batch.take()
     batch.live(k, every)                     # the live topic's decimated rule: k % every == 0
 
 Pooled messages are handed out again once the batch is taken: the node serialises the batch
-(publish) before it fills the next one, so no message is allocated in a steady run.
+(publish) before it fills the next one, so no message is allocated in a steady run. Columns are
+flat ``array.array`` of numbers (the batch message's primitive sequences: one or three values a
+message, no nested message to convert when it is serialised); ``put(..., row=True)`` on a
+message's first column counts the message.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from array import array
+from collections.abc import Callable, Iterable
 from typing import Any
 
 __all__ = ["StepBatch"]
@@ -42,6 +47,8 @@ class StepBatch:
         self.last: int | None = None
         self._items: dict[str, list[Any]] = {}
         self._pools: dict[str, list[Any]] = {}
+        self._columns: dict[str, array] = {}
+        self._rows = 0
 
     def slot(self, field: str, factory: Callable[[], Any]) -> Any:
         """A message of ``field`` to fill, kept in the batch: a pooled one of an earlier batch,
@@ -60,6 +67,15 @@ class StepBatch:
         """Keep ``msg`` (not copied: the caller never changes it afterwards) in ``field``."""
         self._items.setdefault(field, []).append(msg)
 
+    def put(self, field: str, typecode: str, values: Iterable[float], row: bool = False) -> None:
+        """Append ``values`` to the column ``field`` (an ``array.array`` of ``typecode``: 'q'
+        int64, 'Q' uint64, 'd' float64); ``row``: they begin a message (counted in len)."""
+        col = self._columns.get(field)
+        if col is None:
+            col = self._columns[field] = array(typecode)
+        col.extend(values)
+        self._rows += row
+
     def note_step(self, step: int) -> None:
         """A message of step ``step`` went in: the span grows to it."""
         if self.first is None:
@@ -67,22 +83,25 @@ class StepBatch:
         self.last = step if self.last is None else max(self.last, step)
 
     def __len__(self) -> int:
-        """Messages in the batch, every field."""
-        return sum(len(v) for v in self._items.values())
+        """Messages in the batch, every field (a column group's: its ``row`` puts)."""
+        return sum(len(v) for v in self._items.values()) + self._rows
 
     def due(self) -> bool:
         """True once the batch spans ``steps`` steps."""
         return (self.first is not None and self.last is not None
                 and self.last - self.first + 1 >= self.steps)
 
-    def take(self) -> tuple[int, int, int, dict[str, list[Any]]]:
+    def take(self) -> tuple[int, int, int, dict[str, Any]]:
         """(sequence, first step, last step, field -> messages) of the batch, which is then
         emptied (its pooled messages handed out again) and numbered on. The lists are the
-        caller's to publish before the next ``slot``."""
+        caller's to publish before the next ``slot``; the columns (field -> array.array) are in
+        the same mapping, handed over (the next batch fills new ones)."""
         out = (self.sequence, self.first or 0, self.last if self.last is not None else 0,
-               {k: list(v) for k, v in self._items.items()})
+               {**{k: list(v) for k, v in self._items.items()}, **self._columns})
         for v in self._items.values():
             v.clear()
+        self._columns = {k: array(v.typecode) for k, v in self._columns.items()}
+        self._rows = 0
         self.sequence += 1
         self.first = self.last = None
         return out

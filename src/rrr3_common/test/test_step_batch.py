@@ -60,3 +60,21 @@ def test_the_live_rule_and_bad_sizes():
         StepBatch(0)
     with pytest.raises(ValueError):
         StepBatch(5, live_decimation=0)
+
+
+def test_columns_gather_numbers_count_their_rows_and_are_handed_over_by_take():
+    b = StepBatch(2)
+    for k in range(2):
+        b.put("state_step", "Q", (k,), row=True)
+        b.put("state_position", "d", (0.1 * k, 0.2, 0.3))
+        b.note_step(k)
+    b.add("commands", "kept")
+    assert len(b) == 3 and b.due()
+    _seq, _first, _last, items = b.take()
+    assert list(items["state_step"]) == [0, 1]
+    assert getattr(items["state_step"], "typecode", None) == "Q"
+    assert list(items["state_position"]) == [0.0, 0.2, 0.3, 0.1, 0.2, 0.3]
+    assert items["commands"] == ["kept"] and len(b) == 0
+    b.put("state_step", "Q", (2,), row=True)  # a new column: the taken one stays as it was
+    assert list(items["state_step"]) == [0, 1] and len(b) == 1
+    assert list(b.take()[3]["state_step"]) == [2]

@@ -16,7 +16,8 @@ padding bytes of the CDR are zeros here, where rclpy leaves whatever its buffer 
 
 ``BatchExpander.expand`` cuts each message's CDR out of the batch's without deserialising
 (``cdr_split.CdrSplitter``: the bytes rosbags' serialisation of the message gives, checked as
-rosbags' deserialiser checks the batch), numbers it
+rosbags' deserialiser checks the batch; SimulatorBatch's clock, state, platform and disturbance
+come as columns, each row made into its message's CDR at once, ``column_rows``), numbers it
 (``sequence``: a gap counts the batches lost, ``lost``) and gives each message a log time: the
 batch's receive time moved back by the distance of its stamp to the batch's last stamp (in real
 time about when it was published), and later than the topic's previous message, so the
@@ -48,7 +49,7 @@ from .cdr_split import CdrSplitter
 
 __all__ = ["BATCH_KEY", "BATCH_TOPICS", "BATCH_FIELDS", "BATCHED_TOPICS", "BATCH_TYPE_NAMES",
            "BatchError", "Expanded", "BatchExpander", "WINDOW_TOPIC", "WINDOW_TYPE",
-           "SETPOINT_TOPIC", "SETPOINT_TYPE", "SetpointWindows"]
+           "SETPOINT_TOPIC", "SETPOINT_TYPE", "SetpointWindows", "ROW_LAYOUTS", "column_rows"]
 
 #: custom_data key of metadata.yaml holding a batched recording's counts (JSON: batch topic ->
 #: received, garbled, lost, messages).
@@ -112,6 +113,96 @@ def _stamp_ns(msg: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
+#: SimulatorBatch's column groups (its clock, state, platform and disturbance rows): each row
+#: becomes the CDR (little endian) of one message of a fixed form, built for all rows at once as
+#: a packed numpy record: encapsulation, header stamp (sec, nanosec), frame_id (length 1, its NUL
+#: and 3 bytes of padding to the 8-byte alignment that follows), then the fields in order
+#: (BatchExpander checks each layout against rosbags' serialisation at construction).
+_HEAD = [("enc", "<u4"), ("sec", "<i4"), ("nanosec", "<u4"), ("frame_id", "<u4"), ("nul", "<u4")]
+_V3 = ("<f8", (3,))
+ROW_LAYOUTS: Mapping[str, np.dtype] = {
+    "clock": np.dtype([("enc", "<u4"), ("sec", "<i4"), ("nanosec", "<u4")]),
+    "state": np.dtype(_HEAD + [("step", "<u8"), ("session", "<u8"), ("position", *_V3),
+                               ("velocity", *_V3), ("acceleration", *_V3), ("effort", *_V3)]),
+    "platform": np.dtype(_HEAD + [("pose", *_V3), ("velocity", *_V3),
+                                  ("acceleration", *_V3)]),
+    "disturbance": np.dtype(_HEAD + [("effort", *_V3), ("model", "<u4")]),
+}
+#: column group -> its stamp column and (record field, column) of its other columns
+_COLUMNS: Mapping[str, tuple[str, tuple[tuple[str, str], ...]]] = {
+    "clock": ("clock_ns", ()),
+    "state": ("state_ns", (("step", "state_step"), ("position", "state_position"),
+                           ("velocity", "state_velocity"),
+                           ("acceleration", "state_acceleration"),
+                           ("effort", "state_effort"))),
+    "platform": ("platform_ns", (("pose", "platform_pose"), ("velocity", "platform_velocity"),
+                                 ("acceleration", "platform_acceleration"))),
+    "disturbance": ("disturbance_ns", (("effort", "disturbance_effort"),)),
+}
+_LE_ENCAPSULATION = 0x100  # b"\x00\x01\x00\x00" as a little-endian uint32
+
+
+def column_rows(group: str, values: Mapping[str, Any]) -> list[bytes]:
+    """The CDR of each row of SimulatorBatch column group ``group`` ('clock', 'state',
+    'platform', 'disturbance') of a split batch's ``values`` (cdr_split: field -> value, the
+    columns as numpy arrays); ValueError when the columns' lengths disagree."""
+    layout = ROW_LAYOUTS[group]
+    stamp_column, columns = _COLUMNS[group]
+    ns = np.asarray(values[stamp_column], dtype=np.int64)
+    n = len(ns)
+    rows = np.zeros(n, layout)
+    rows["enc"] = _LE_ENCAPSULATION
+    rows["sec"], rows["nanosec"] = np.divmod(ns, _NS)
+    if "frame_id" in (layout.names or ()):
+        rows["frame_id"] = 1
+    for field, column in columns:
+        col = values[column]
+        shape = layout[field].shape
+        if len(col) != n * (shape[0] if shape else 1):
+            raise ValueError(f"{column} holds {len(col)} values for {n} rows of {group}")
+        rows[field] = np.asarray(col).reshape((n, *shape))
+    suffix = b""
+    if group == "state":
+        rows["session"] = values["session"]
+    elif group == "disturbance":
+        suffix = str(values["disturbance_model"]).encode() + b"\x00"
+        rows["model"] = len(suffix)
+    data, size = rows.tobytes(), layout.itemsize
+    return [data[i * size:(i + 1) * size] + suffix for i in range(n)]
+
+
+def _check_row_layouts(typestore: Any) -> None:
+    """BatchError unless ``column_rows`` gives rosbags' serialisation of each group's message."""
+    t = typestore.types
+    stamp = t["builtin_interfaces/msg/Time"](sec=12, nanosec=345_000_000)
+    header = t["std_msgs/msg/Header"](stamp=stamp, frame_id="")
+    v = np.array([0.5, -1.25, 2.0])
+    ns = [12_345_000_000]
+    cases: dict[str, tuple[Any, str, dict[str, Any]]] = {
+        "clock": (t["rosgraph_msgs/msg/Clock"](clock=stamp), "rosgraph_msgs/msg/Clock",
+                  {"clock_ns": ns}),
+        "state": (t["rrr3_msgs/msg/ActuatorState"](header=header, step=7, session=99, position=v,
+                                                   velocity=v + 1, acceleration=v + 2,
+                                                   effort=v + 3),
+                  "rrr3_msgs/msg/ActuatorState",
+                  {"state_ns": ns, "state_step": [7], "session": 99, "state_position": v,
+                   "state_velocity": v + 1, "state_acceleration": v + 2, "state_effort": v + 3}),
+        "platform": (t["rrr3_msgs/msg/PlatformState"](header=header, pose=v, velocity=v + 1,
+                                                      acceleration=v + 2),
+                     "rrr3_msgs/msg/PlatformState",
+                     {"platform_ns": ns, "platform_pose": v, "platform_velocity": v + 1,
+                      "platform_acceleration": v + 2}),
+        "disturbance": (t["rrr3_msgs/msg/Disturbance"](header=header, effort=v,
+                                                       model="harmonic"),
+                        "rrr3_msgs/msg/Disturbance",
+                        {"disturbance_ns": ns, "disturbance_effort": v,
+                         "disturbance_model": "harmonic"}),
+    }
+    for group, (msg, msgtype, values) in cases.items():
+        if column_rows(group, values) != [bytes(typestore.serialize_cdr(msg, msgtype))]:
+            raise BatchError(f"the {group} row layout is not rosbags' CDR of {msgtype}")
+
+
 class BatchExpander:
     """Expands the batches of the batch topics (module docstring).
 
@@ -133,6 +224,7 @@ class BatchExpander:
                              "or older than the recorder?)")
         #: batch type -> its CDR splitter (cdr_split: the elements' CDR without deserialising)
         self._splitters = {typ: CdrSplitter(typestore, typ) for typ, _ in self.layouts.values()}
+        _check_row_layouts(typestore)
         self.received: dict[str, int] = dict.fromkeys(self.layouts, 0)
         self.garbled: dict[str, int] = dict.fromkeys(self.layouts, 0)
         self.lost: dict[str, int] = dict.fromkeys(self.layouts, 0)
@@ -162,7 +254,9 @@ class BatchExpander:
             values, elements = self._splitters[batch_type].split(data)
             parts = []
             for field, topic, msgtype in fields:
-                for payload in elements[field]:
+                payloads = (elements[field] if field in elements
+                            else column_rows(field, values))
+                for payload in payloads:
                     sec, nanosec = _STAMP.unpack_from(payload, 4)  # Clock.clock, header.stamp
                     parts.append((topic, msgtype, sec * _NS + nanosec, payload))
         except Exception as exc:  # noqa: BLE001 - CdrError, or a fault of the walk itself

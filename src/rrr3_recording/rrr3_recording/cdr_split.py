@@ -1,10 +1,12 @@
 """A batch's per-step messages cut out of the batch's CDR, without deserialising (no ROS).
 
-A batch (rrr3_msgs/SimulatorBatch, ControllerStatusBatch) holds its per-step messages as
-sequences of messages. ``CdrSplitter(typestore, batch type).split(data)`` walks the batch's CDR
-(little endian, as every rmw of this cell writes it) by the types' field definitions (the
-typestore's ``fielddefs``) and gives the batch's primitive fields (``sequence`` ...) and, per
-sequence field, each element as the CDR a serialisation of that element alone gives: its fields'
+A batch (rrr3_msgs/SimulatorBatch, ControllerStatusBatch) holds per-step messages as sequences
+of messages (and, SimulatorBatch, as columns: sequences of numbers). ``CdrSplitter(typestore,
+batch type).split(data)`` walks the batch's CDR (little endian, as every rmw of this cell writes
+it) by the types' field definitions (the typestore's ``fielddefs``) and gives the batch's
+primitive fields (``sequence`` ...), its strings, its sequences of numbers (read-only numpy
+arrays over the data) and, per sequence field of messages, each element as the CDR a
+serialisation of that element alone gives: its fields'
 bytes copied with the alignment of a message of its own (each primitive aligned to its size from
 the start of the message, strings and sequence lengths to 4, a sequence's elements to their size
 when it is not empty) and zeros as padding, so the bytes are those of rosbags'
@@ -29,6 +31,8 @@ import struct
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 __all__ = ["CdrError", "CdrSplitter"]
 
 _SIZES = {"bool": 1, "byte": 1, "char": 1, "int8": 1, "uint8": 1, "int16": 2, "uint16": 2,
@@ -41,6 +45,8 @@ _U32 = struct.Struct("<I")
 
 # ops: (RUN, align, size) | (STRING,) | (SEQ_PRIM, size) | (SEQ_STRING,) | (SEQ_MSG, ops, align)
 _RUN, _STRING, _SEQ_PRIM, _SEQ_STRING, _SEQ_MSG = range(5)
+#: a batch's own field kinds beside primitives and sequences of messages
+_PRIM_SEQ, _STR = "sequence of numbers", "string"
 
 
 class CdrError(ValueError):
@@ -218,8 +224,8 @@ class CdrSplitter:
     """Splits the CDR of one batch type (module docstring).
 
     typestore: a rosbags typestore knowing the batch type and its elements; batch_type: e.g.
-    'rrr3_msgs/msg/SimulatorBatch'. Its fields must be primitives (read) or sequences of
-    messages (split); CdrError otherwise."""
+    'rrr3_msgs/msg/SimulatorBatch'. Its fields must be primitives, strings or sequences of
+    numbers (read) or sequences of messages (split); CdrError otherwise."""
 
     def __init__(self, typestore: Any, batch_type: str) -> None:
         from rosbags.interfaces import Nodetype
@@ -227,16 +233,24 @@ class CdrSplitter:
         self.batch_type = batch_type
         compiler = _Compiler(typestore.fielddefs)
         #: per field: (name, None, (align, struct format)) for a primitive, (name, ops, align)
-        #: for a sequence of messages
+        #: for a sequence of messages, (name, _PRIM_SEQ, (size, numpy dtype)) for a sequence of
+        #: numbers, (name, _STR, None) for a string
         self._fields: list[tuple[str, Any, Any]] = []
         for name, (kind, desc) in typestore.fielddefs[batch_type][1]:
             if kind == Nodetype.BASE and desc[0] in _FORMATS:
                 self._fields.append((name, None, (_SIZES[desc[0]], "<" + _FORMATS[desc[0]])))
+            elif kind == Nodetype.BASE and desc[0] == "string":
+                self._fields.append((name, _STR, None))
             elif kind == Nodetype.SEQUENCE and desc[0][0] == Nodetype.NAME:
                 self._fields.append((name, *compiler.message(desc[0][1])))
+            elif (kind == Nodetype.SEQUENCE and desc[0][0] == Nodetype.BASE
+                  and desc[0][1][0] in _FORMATS and desc[0][1][0] != "bool"):
+                size = _SIZES[desc[0][1][0]]
+                self._fields.append((name, _PRIM_SEQ, (size, np.dtype("<" + _FORMATS[
+                    desc[0][1][0]].replace("B", "u1").replace("b", "i1")))))
             else:
-                raise CdrError(f"{batch_type}.{name}: only primitives and sequences of messages "
-                               "can be split")
+                raise CdrError(f"{batch_type}.{name}: only primitives, strings, sequences of "
+                               "numbers and sequences of messages can be split")
 
     def split(self, data: bytes) -> tuple[dict[str, Any], dict[str, list[bytes]]]:
         """(primitive field -> value, sequence field -> [each element's CDR]) of ``data``;
@@ -257,11 +271,26 @@ class CdrSplitter:
                 (values[name],) = struct.unpack_from(fmt, src, sp)
                 sp += a
                 continue
+            if ops is _STR:
+                out = bytearray()
+                stop = _string(src, sp, out)
+                values[name] = bytes(out[4:-1]).decode()
+                sp = stop
+                continue
             sp = (sp + 3) & -4
             if sp + 4 > end:
                 raise CdrError(f"truncated at {sp}")
             (count,) = _U32.unpack_from(src, sp)
             sp += 4
+            if ops is _PRIM_SEQ:       # numbers: a read-only array over the data
+                a, dtype = spec
+                if count:
+                    sp = (sp + a - 1) & -a
+                if sp + count * a > end:
+                    raise CdrError(f"sequence of {count} beyond the data at {sp}")
+                values[name] = np.frombuffer(src, dtype, count, sp)
+                sp += count * a
+                continue
             items = elements[name] = []
             for _ in range(count):
                 sp = (sp + spec - 1) & -spec
@@ -284,8 +313,19 @@ class CdrSplitter:
                 a = spec[0]
                 sp, ep = ((sp + a - 1) & -a) + a, ((ep + a - 1) & -a) + a
                 continue
-            sp, ep = ((sp + 3) & -4) + 4, ((ep + 3) & -4) + 4
-            for _ in range(_U32.unpack_from(src, sp - 4)[0]):
+            sp, ep = (sp + 3) & -4, (ep + 3) & -4
+            if ops is _STR:
+                n = 4 + _U32.unpack_from(src, sp)[0]
+                sp, ep = sp + n, ep + n
+                continue
+            sp, ep = sp + 4, ep + 4
+            count = _U32.unpack_from(src, sp - 4)[0]
+            if ops is _PRIM_SEQ:
+                a = spec[0]
+                sp = ((sp + a - 1) & -a) + count * a if count else sp
+                ep = ((ep + a - 1) & -a) + count * a
+                continue
+            for _ in range(count):
                 sp, ep = (sp + spec - 1) & -spec, (ep + spec - 1) & -spec
                 sp, ep = _estimate(ops, src, sp, ep)
         return 4 + ep

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from typing import Any
 
 import numpy as np
 import pytest
@@ -78,8 +79,33 @@ def _sim_batch(seq: int, steps: range, extra_command=None) -> tuple[bytes, dict[
     if extra_command is not None:
         fields["commands"].append(extra_command)
     msg = T[SIM_BATCH](session=7, sequence=seq, first_step=steps[0], last_step=steps[-1],
-                       **fields)
+                       commands=fields["commands"], joint_states=fields["joint_states"],
+                       status=fields["status"], **_columns(fields))
     return bytes(STORE.serialize_cdr(msg, SIM_BATCH)), fields
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def _columns(fields: dict[str, list]) -> dict[str, Any]:
+    """The column groups of a SimulatorBatch holding ``fields``' clock, state, platform and
+    disturbance messages (one row each, vectors flat), as a simulator fills them."""
+    def col(msgs, get, dtype=float):
+        return np.array([v for m in msgs for v in np.atleast_1d(get(m))], dtype=dtype)
+
+    st, pl, di = fields["state"], fields["platform"], fields["disturbance"]
+    return {"clock_ns": col(fields["clock"], lambda m: _ns(m.clock), np.int64),
+            "state_ns": col(st, lambda m: _ns(m.header.stamp), np.int64),
+            "state_step": col(st, lambda m: m.step, np.uint64),
+            **{f"state_{f}": col(st, lambda m, f=f: getattr(m, f))
+               for f in ("position", "velocity", "acceleration", "effort")},
+            "platform_ns": col(pl, lambda m: _ns(m.header.stamp), np.int64),
+            **{f"platform_{f}": col(pl, lambda m, f=f: getattr(m, f))
+               for f in ("pose", "velocity", "acceleration")},
+            "disturbance_ns": col(di, lambda m: _ns(m.header.stamp), np.int64),
+            "disturbance_effort": col(di, lambda m: m.effort),
+            "disturbance_model": di[0].model if di else ""}
 
 
 def _status(k: int):
@@ -240,3 +266,18 @@ def test_batches_module_imports_without_rclpy():
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                          timeout=60)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_columns_whose_lengths_disagree_are_a_garbled_batch():
+    """A row count that the vectors do not match (two values for one state row) is refused."""
+    fields: dict[str, list] = {f: [] for f, _t, _e in BATCH_FIELDS[SIM_BATCH]}
+    for f, m in _step_messages(0).items():
+        fields[f].append(m)
+    cols = _columns(fields)
+    cols["state_position"] = cols["state_position"][:2]
+    msg = T[SIM_BATCH](session=7, sequence=0, first_step=0, last_step=0, commands=[],
+                       joint_states=[], status=[], **cols)
+    ex = BatchExpander(STORE)
+    with pytest.raises(BatchError, match="garbled.*state_position holds 2 values for 1 rows"):
+        ex.expand("/simulator/batch", bytes(STORE.serialize_cdr(msg, SIM_BATCH)), 1)
+    assert ex.summary()["/simulator/batch"]["garbled"] == 1

@@ -29,7 +29,7 @@ from rrr3_msgs.msg import (
     TorqueCommand,
 )
 from rrr3_recording.bag_io import fallback_typestore, message_class
-from rrr3_recording.batches import BATCH_FIELDS, BatchExpander
+from rrr3_recording.batches import BATCH_FIELDS, BatchExpander, column_rows
 from rrr3_recording.cdr_split import CdrError, CdrSplitter
 
 STORE = fallback_typestore()
@@ -46,16 +46,33 @@ def _v3() -> np.ndarray:
     return RNG.standard_normal(3)
 
 
+#: SimulatorBatch's column groups: their rows are built, not cut (batches.column_rows)
+GROUPS = ("clock", "state", "platform", "disturbance")
+
+
+def _ns(stamp: Time) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
 def _sim_batch(steps: range) -> SimulatorBatch:
-    b = SimulatorBatch(session=3, sequence=41, first_step=steps[0], last_step=steps[-1])
+    b = SimulatorBatch(session=3, sequence=41, first_step=steps[0], last_step=steps[-1],
+                       disturbance_model="harmonic"[: len(steps) % 9])
+    cols: dict[str, list] = {}
+
+    def put(name, *values):
+        cols.setdefault(name, []).extend(values)
+
     for k in steps:
-        b.clock.append(Clock(clock=_header(k).stamp))
-        b.state.append(ActuatorState(header=_header(k), step=k, session=3, position=_v3(),
-                                     velocity=_v3(), acceleration=_v3(), effort=_v3()))
-        b.platform.append(PlatformState(header=_header(k + 1), pose=_v3(), velocity=_v3(),
-                                        acceleration=_v3()))
-        b.disturbance.append(Disturbance(header=_header(k + 2), effort=_v3(),
-                                         model="harmonic"[: k % 9]))
+        put("clock_ns", _ns(_header(k).stamp))
+        put("state_ns", _ns(_header(k).stamp))
+        put("state_step", k)
+        for f in ("position", "velocity", "acceleration", "effort"):
+            put(f"state_{f}", *_v3())
+        put("platform_ns", _ns(_header(k + 1).stamp))
+        for f in ("pose", "velocity", "acceleration"):
+            put(f"platform_{f}", *_v3())
+        put("disturbance_ns", _ns(_header(k + 2).stamp))
+        put("disturbance_effort", *_v3())
         b.commands.append(TorqueCommand(header=_header(k + 3), step=k, session=3,
                                         effort=list(RNG.standard_normal(1 + k % 4))))
         if k % 2 == 0:
@@ -68,7 +85,36 @@ def _sim_batch(steps: range) -> SimulatorBatch:
                 session=3, clock_running=bool(k % 2), command_publishers=["/ctl"] * (k % 3),
                 intruders=["é/x"] if k % 4 == 0 else [], saturated=True,
                 singularity_margin=0.25 * k, message="step é ü" if k == 0 else ""))
+    for name, values in cols.items():
+        setattr(b, name, values)
     return b
+
+
+def _rows(batch: SimulatorBatch, group: str) -> list:
+    """The rclpy messages of a column group of ``batch`` (what the simulator publishes live)."""
+    def stamp(ns):
+        return Time(sec=int(ns) // 1_000_000_000, nanosec=int(ns) % 1_000_000_000)
+
+    def v3(name, i):
+        return np.asarray(getattr(batch, name)[3 * i:3 * i + 3])
+
+    if group == "clock":
+        return [Clock(clock=stamp(ns)) for ns in batch.clock_ns]
+    if group == "state":
+        return [ActuatorState(header=Header(stamp=stamp(ns)), step=int(batch.state_step[i]),
+                              session=batch.session, position=v3("state_position", i),
+                              velocity=v3("state_velocity", i),
+                              acceleration=v3("state_acceleration", i),
+                              effort=v3("state_effort", i))
+                for i, ns in enumerate(batch.state_ns)]
+    if group == "platform":
+        return [PlatformState(header=Header(stamp=stamp(ns)), pose=v3("platform_pose", i),
+                              velocity=v3("platform_velocity", i),
+                              acceleration=v3("platform_acceleration", i))
+                for i, ns in enumerate(batch.platform_ns)]
+    return [Disturbance(header=Header(stamp=stamp(ns)), effort=v3("disturbance_effort", i),
+                        model=batch.disturbance_model)
+            for i, ns in enumerate(batch.disturbance_ns)]
 
 
 def _ctl_batch(steps: range) -> ControllerStatusBatch:
@@ -88,11 +134,18 @@ def test_the_cut_elements_are_rosbags_bytes_and_rclpys_messages(batch_type, make
         assert values["sequence"] == batch.sequence
         reference = STORE.deserialize_cdr(data, batch_type)
         for field, _topic, msgtype in BATCH_FIELDS[batch_type]:
+            cls = message_class(msgtype)
+            if field in GROUPS:  # built from the columns: rclpy's messages, rosbags' bytes
+                ours = column_rows(field, values)
+                assert [deserialize_message(b, cls) for b in ours] == _rows(batch, field)
+                assert [bytes(STORE.serialize_cdr(STORE.deserialize_cdr(b, msgtype), msgtype))
+                        for b in ours] == ours, field
+                assert len(ours) == len(steps), field
+                continue
             ours = elements[field]
             theirs = [bytes(STORE.serialize_cdr(m, msgtype)) for m in getattr(reference, field)]
             assert ours == theirs, (field, steps)
             assert len(ours) == len(getattr(batch, field))
-            cls = message_class(msgtype)
             assert [deserialize_message(b, cls) for b in ours] == list(getattr(batch, field))
 
 
@@ -132,6 +185,8 @@ def test_a_batch_with_empty_number_sequences_splits_and_opens_in_rosbags(tmp_pat
     values, elements = splitter.split(data)
     assert values["sequence"] == batch.sequence
     for field, _topic, msgtype in BATCH_FIELDS[SIM]:
+        if field in GROUPS:
+            continue
         ours = elements[field]
         cls = message_class(msgtype)
         assert [deserialize_message(b, cls) for b in ours] == list(getattr(batch, field)), field
@@ -170,7 +225,10 @@ def test_only_fast_cdrs_own_ending_is_accepted_beyond_rosbags():
     stop = accepted[0]                       # where the last field ends
     assert accepted == [stop, stop + 1, stop + 2, stop + 3, len(data)]
     assert len(data) - stop >= 8             # the alignment bytes: beyond rosbags' 3
-    assert splitter.split(data[:stop]) == splitter.split(data)
+    cut_values, cut_elements = splitter.split(data[:stop])
+    values, elements = splitter.split(data)
+    assert cut_elements == elements and cut_values.keys() == values.keys()
+    assert all(np.array_equal(cut_values[k], values[k]) for k in values)
     for extra in (b"\x00", bytes(4), bytes(8), b"\xff" * 4):
         with pytest.raises(CdrError, match="after"):
             splitter.split(data + extra)

@@ -77,6 +77,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from array import array
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -169,6 +170,11 @@ _DIST_SPECS: Mapping[str, ParamSpec] = load_specs("rrr3_sim", "disturbance_param
 
 #: Realtime: at most this many overdue steps are run back to back in one timer call.
 MAX_CATCH_UP = 10
+#: SimulatorBatch's columns (rrr3_msgs/msg/SimulatorBatch.msg) -> their array typecode
+BATCH_COLUMNS = {"clock_ns": "q", "state_ns": "q", "state_step": "Q", "state_position": "d",
+                 "state_velocity": "d", "state_acceleration": "d", "state_effort": "d",
+                 "platform_ns": "q", "platform_pose": "d", "platform_velocity": "d",
+                 "platform_acceleration": "d", "disturbance_ns": "q", "disturbance_effort": "d"}
 #: spin_once: the executor's turn when it waits for anything [s wall] (run_node's granularity).
 SPIN_TIMEOUT_S = 0.5
 
@@ -281,7 +287,7 @@ class _Writers:
         self.batching = (StepBatch(steps, int(settings["batch_live_decimation"])) if steps
                          else None)
         self.batch = None
-        self._m_batch = SimulatorBatch(session=report.session)
+        self._m_batch = SimulatorBatch(session=report.session, disturbance_model=disturbance)
         if self.batching is not None:
             self.batch = pub(SimulatorBatch, "simulator/batch", BATCH_QOS)
             self.data = (*self.data, self.batch)
@@ -289,26 +295,19 @@ class _Writers:
         self._every = {k: (self.batching.live_every(d) if self.batching is not None else 1)
                        for k, d in self._dec.items()}
         self._session, self._timing = report.session, timing
-        self._disturbance_model = disturbance
 
-    def _make(self, key: str, reused: Any) -> Any:
-        """The message to fill for topic ``key``: the reused one, or with batching a batch slot
-        (pooled) of the same type and constant fields."""
+    def _status_message(self) -> SimulatorStatus:
+        """The status to fill: the reused one, or with batching a batch slot (pooled) of the same
+        constant fields."""
         b = self.batching
         if b is None:
-            return reused
-        if key == "state":
-            return b.slot(key, lambda: ActuatorState(session=self._session))
-        if key == "disturbance":
-            return b.slot(key, lambda: Disturbance(model=self._disturbance_model))
-        if key == "status":
-            return b.slot(key, lambda: SimulatorStatus(timing=self._timing,
-                                                        session=self._session))
-        return b.slot(key, type(reused))
+            return self._m_status
+        return b.slot("status", lambda: SimulatorStatus(timing=self._timing,
+                                                         session=self._session))
 
     def _send(self, key: str, pub: Any, msg: Any, k: int, force_live: bool = False) -> None:
         """Publish ``msg`` of step ``k`` on ``pub``; with batching only when the live rule says
-        so (or ``force_live``): the batch has it already (``_make``, ``_keep_joints``)."""
+        so (or ``force_live``): the batch has it already (its columns, ``_keep_joints``)."""
         b = self.batching
         if b is None or force_live or b.live(k, self._every[key]):
             pub.publish(msg)
@@ -342,8 +341,9 @@ class _Writers:
         seq, first, last, items = b.take()
         m = self._m_batch
         m.sequence, m.first_step, m.last_step = seq, first, last
-        for name in ("clock", "state", "platform", "disturbance", "commands", "joint_states",
-                     "status"):
+        for name, typecode in BATCH_COLUMNS.items():
+            setattr(m, name, items.get(name) or array(typecode))
+        for name in ("commands", "joint_states", "status"):
             setattr(m, name, items.get(name, []))
         self.batch.publish(m)
         for name in ("commands", "joint_states", "status"):
@@ -366,9 +366,7 @@ class _Writers:
                 self.clock_at(s.step)
             return
         ns = self._stamp_ns(s.step)
-        m = self._make("state", self._m_state)
-        if self.batching is not None:
-            self.batching.note_step(s.step)
+        m = self._m_state
         set_stamp(m.header.stamp, ns)
         m.step = s.step
         m.position[:] = s.joint_position
@@ -381,11 +379,23 @@ class _Writers:
             self.clock_at(s.step)
         if not self._state_first:
             self.state.publish(m)
+        b = self.batching
+        if b is not None:  # the batch's columns (SimulatorBatch): one row a message
+            b.note_step(s.step)
+            b.put("state_ns", "q", (ns,), row=True)
+            b.put("state_step", "Q", (s.step,))
+            b.put("state_position", "d", s.joint_position)
+            b.put("state_velocity", "d", s.joint_velocity)
+            b.put("state_acceleration", "d", s.joint_acceleration)
+            b.put("state_effort", "d", s.joint_effort)
 
     def clock_at(self, k: int, force_live: bool = False) -> None:
         """/clock at sample k (``force_live``: also with batching: the run's last)."""
-        m = self._make("clock", self._m_clock)
-        set_stamp(m.clock, self._stamp_ns(k))
+        ns = self._stamp_ns(k)
+        m = self._m_clock
+        set_stamp(m.clock, ns)
+        if self.batching is not None:
+            self.batching.put("clock_ns", "q", (ns,), row=True)
         self._send("clock", self.clock, m, k, force_live)
 
     def truth(self, s, saturated: bool, force_status: bool = False, message: str = "") -> None:
@@ -394,16 +404,25 @@ class _Writers:
         ns = self._stamp_ns(s.step)
         k = s.step
         if k % self._dec["platform"] == 0 or force_status:
-            m = self._make("platform", self._m_platform)
+            m = self._m_platform
             set_stamp(m.header.stamp, ns)
             m.pose[:] = s.pose
             m.velocity[:] = s.pose_dot
             m.acceleration[:] = s.pose_ddot
+            b = self.batching
+            if b is not None:
+                b.put("platform_ns", "q", (ns,), row=True)
+                b.put("platform_pose", "d", s.pose)
+                b.put("platform_velocity", "d", s.pose_dot)
+                b.put("platform_acceleration", "d", s.pose_ddot)
             self._send("platform", self.platform, m, k)
         if k % self._dec["disturbance"] == 0 or force_status:
-            m = self._make("disturbance", self._m_dist)
+            m = self._m_dist
             set_stamp(m.header.stamp, ns)
             m.effort[:] = s.disturbance
+            if self.batching is not None:
+                self.batching.put("disturbance_ns", "q", (ns,), row=True)
+                self.batching.put("disturbance_effort", "d", s.disturbance)
             self._send("disturbance", self.dist, m, k)
         if k % self._dec["joint_state"] == 0:
             self._send("joint_state", self.joints,
@@ -420,7 +439,7 @@ class _Writers:
 
     def status_of(self, s, saturated: bool, message: str = "") -> None:
         """/simulator/status at sensors ``s`` (``RunReport.status``)."""
-        m = self._make("status", self._m_status)
+        m = self._status_message()
         if self.batching is not None:
             self.batching.note_step(s.step)
         set_stamp(m.header.stamp, self._stamp_ns(s.step))
