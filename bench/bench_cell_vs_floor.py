@@ -26,8 +26,11 @@ _cell_lateness_p99_ms (the simulator's step lateness), _floor_missed_fraction,
 _floor_late_p99_ms (the ping's tick lateness), the verdicts _missed_ok (cell missed <= 2 x floor
 + 0.2 percentage points), _rtf_ok (RTF 1.00 +/- 0.01), _p99_ok (cell p99 <= floor p99 + 0.2 ms),
 each beside the bound it was judged against (_missed_bound, _p99_bound_ms), _machine_limit (when
-the floor itself misses more than 5 %: by how much, else null) and cell_vs_floor_meta (seconds,
-mode, load average before and after, cpus).
+the floor itself misses more than 5 %: by how much, else null), then of a run of the cell with
+its recorder at ``--slow-rate`` (250 Hz) for ``--slow-seconds`` (30 s): _slow_rate_hz,
+_slow_samples, _slow_missed_commands, _slow_rtf, _slow_lateness_p99_ms and _slow_ok (no command
+missed, RTF 1.00 +/- 0.01), and cell_vs_floor_meta (seconds, mode, load average before and
+after, cpus).
 """
 
 from __future__ import annotations
@@ -90,15 +93,17 @@ def run_cell_processes(cmd: list[str], env: dict[str, str], log_path: Path, out:
 
 
 def run_cell(seconds: float, mode: str, folder: Path, record: bool = True,
-             trace: Path | None = None) -> dict:
+             trace: Path | None = None, control_rate_hz: float = 0.0) -> dict:
     """One ``cell_processes`` run (with the recorder unless not ``record``); run.json's simulator
     counters, and with ``trace`` each node's loop profile totals (``loop_profiles``). Raises
-    RuntimeError when it does not end within its bound or has no counters."""
+    RuntimeError when it does not end within its bound or has no counters. control_rate_hz: the
+    cell's control rate (0: the plant's 1 kHz)."""
     out = folder / "run"
     cmd = [find_executable("rrr3_bringup", "cell_processes"), "--ros-args",
            "-p", f"duration:={seconds}", "-p", "timing:=realtime", "-p", f"mode:={mode}",
            "-p", f"realtime_priority:={REALTIME_PRIORITY}", "-p", f"output_dir:={out}",
-           "-p", f"record:={'true' if record else 'false'}"]
+           "-p", f"record:={'true' if record else 'false'}",
+           "-p", f"control_rate_hz:={float(control_rate_hz)}"]
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     if trace is not None:
         env.update({PROFILE_ENV: "1", TRACE_ENV: str(trace)})
@@ -247,6 +252,19 @@ def verdicts(cell: dict, floor: dict) -> dict:
             "cell_vs_floor_machine_limit": limit}
 
 
+def slow_verdicts(cell: dict, rate_hz: float) -> dict:
+    """The keys of the run at a slower control rate: its rate, samples, missed commands, RTF,
+    p99 lateness and ``slow_ok`` (no command missed, RTF 1.00 +/- 0.01)."""
+    missed = int(cell["missed_commands"])
+    return {"cell_vs_floor_slow_rate_hz": rate_hz,
+            "cell_vs_floor_slow_samples": int(cell["samples"]),
+            "cell_vs_floor_slow_missed_commands": missed,
+            "cell_vs_floor_slow_rtf": cell["real_time_factor"],
+            "cell_vs_floor_slow_lateness_p99_ms": cell["lateness_p99_ms"],
+            "cell_vs_floor_slow_ok": missed == 0
+            and abs(cell["real_time_factor"] - 1.0) <= RTF_TOL}
+
+
 def main(argv=None) -> int:
     """Floor, then cell; print and merge the keys."""
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # the finally blocks kill children
@@ -256,6 +274,10 @@ def main(argv=None) -> int:
     ap.add_argument("--no-record", action="store_true", help="the cell without its recorder")
     ap.add_argument("--trace", type=Path, default=None,
                     help="directory: trace the cell's loops there and print the breakdown")
+    ap.add_argument("--slow-rate", type=float, default=250.0,
+                    help="then the cell with its recorder at this control rate [Hz]")
+    ap.add_argument("--slow-seconds", type=float, default=30.0,
+                    help="seconds of that run (0: none; not with --trace or --no-record)")
     ap.add_argument("--no-write", action="store_true", help="print only; leave bench.json alone")
     a = ap.parse_args(argv)
     load0 = os.getloadavg()
@@ -275,7 +297,14 @@ def main(argv=None) -> int:
                                     _load_trace(a.trace / "controller.npz"))
         print(f"bench_cell_vs_floor trace: {json.dumps(breakdown, indent=1)}", flush=True)
     keys = verdicts(cell, floor)
+    if a.slow_seconds > 0 and a.trace is None and not a.no_record:
+        with tempfile.TemporaryDirectory(prefix="rrr3_cell_slow_") as tmp:
+            slow = run_cell(a.slow_seconds, a.mode, Path(tmp), True,
+                            control_rate_hz=a.slow_rate)
+        print(f"bench_cell_vs_floor cell at {a.slow_rate:g} Hz: {json.dumps(slow)}", flush=True)
+        keys.update(slow_verdicts(slow, a.slow_rate))
     keys["cell_vs_floor_meta"] = {"seconds": a.seconds, "mode": a.mode,
+                                  "slow_seconds": a.slow_seconds,
                                   "record": not a.no_record,
                                   "floor_variant": "fifo_listener",
                                   "realtime_priority": REALTIME_PRIORITY,
