@@ -20,12 +20,13 @@ from ros2run import find_executable
 RUN_S = 3.0       # simulated (= wall) seconds at 1 kHz
 BOUND_S = 120.0   # start-up (four Python processes on two shared cores) and the run
 #: The allowance: missed <= FLOOR_FACTOR x floor + MISSED_MARGIN. The target is 2 x floor + 0.2
-#: percentage points (MISSED_MARGIN 0.002); on this 2-core machine the cell misses 0.6-6.5 %
-#: beside a floor of 0.1-0.6 % (docs/processes.md, "Against the floor"), so the margin asserted
-#: is the widest gap measured (5.6 points) with room to spare: the best bound that holds
-#: reliably, not the target.
+#: percentage points (MISSED_MARGIN 0.002), which the benchmark judges (bench_cell_vs_floor.py,
+#: 10 s: 0.1-0.5 % beside a floor of 0.02-0.2 % on a quiet hour, 0.9-1.6 % with two other jobs on
+#: the machine, docs/processes.md, "Viewer topics in real time"). This test's 3 s include the
+#: start's first periods and share the machine with whatever runs beside it (0.6-2.1 % at load
+#: 1.2-1.4), so it asserts 5 points over twice the floor.
 FLOOR_FACTOR = 2.0
-MISSED_MARGIN = 0.10
+MISSED_MARGIN = 0.05
 
 
 def _domain_env() -> dict:
@@ -40,10 +41,9 @@ def _domain_env() -> dict:
 @pytest.mark.serial  # 1 kHz across processes against the floor of the same session
 def test_a_1khz_realtime_cell_misses_within_a_ratio_of_the_floor(tmp_path, realtime_floor):
     """The missed fraction of a 1 kHz real-time cell across processes (no recorder, SCHED_FIFO)
-    is at most FLOOR_FACTOR x the floor's + MISSED_MARGIN: the best bound that holds reliably
-    here, 10 percentage points over twice the floor, not the target of 0.2 points over it (the
-    cell misses 0.6-6.5 %, the floor 0.1-0.6 %). The run itself is whole: exit 0, every step made,
-    no error."""
+    is at most FLOOR_FACTOR x the floor's + MISSED_MARGIN (5 percentage points over twice the
+    floor: the benchmark judges the target of 0.2 points). The run itself is whole: exit 0,
+    every step made, no error."""
     if not realtime_floor["fifo"]:
         pytest.skip("the OS refuses SCHED_FIFO here: the bound is measured under it (normal "
                     "scheduling missed 43 % beside a floor of 0.65 %, docs/processes.md)")
