@@ -72,13 +72,19 @@ def test_a_record_takes_the_runs_times_machine_and_load_from_the_benches(tmp_pat
 
 
 def test_the_realtime_targets_follow_the_numbers():
-    """Each realtime target is judged from its own number."""
-    rec = {"processes_realtime_missed_fraction": 0.0005, "processes_realtime_rtf": 1.02,
-           "processes_realtime_lateness_p50_ms": 0.1, "processes_realtime_lateness_p99_ms": 0.4}
+    """Each target of the cell against the floor is judged from its own verdict."""
+    c = "cell_vs_floor_"
+    rec = {c + "cell_missed_fraction": 0.004, c + "missed_bound": 0.005,
+           c + "floor_missed_fraction": 0.0015, c + "cell_rtf": 1.02,
+           c + "cell_lateness_p99_ms": 0.4, c + "p99_bound_ms": 0.29, c + "missed_ok": True,
+           c + "rtf_ok": False, c + "p99_ok": False, c + "slow_rate_hz": 250.0,
+           c + "slow_samples": 7500, c + "slow_missed_commands": 0, c + "slow_ok": True,
+           c + "meta": {"seconds": 10.0, "slow_seconds": 30.0}}
     line = next(x for x in bench_report.render_page(rec).splitlines()
-                if x.startswith("| `processes_realtime_missed_fraction`"))
-    assert line.endswith("missed < 0.1 %: met; RTF 1.00 +/- 0.01: not met; "
-                         "p99 lateness < 0.5 ms: met |"), line
+                if x.startswith("| `cell_vs_floor_cell_missed_fraction`"))
+    assert "0 of 7500 commands missed" in line, line
+    assert line.endswith("missed <= 2 x floor + 0.2 pp: met; RTF 1.00 +/- 0.01: not met; "
+                         "p99 <= floor p99 + 0.2 ms: not met; 250 Hz: none missed: met |"), line
 
 
 def test_a_missing_bench_json_is_a_clear_refusal(tmp_path, capsys):

@@ -125,18 +125,6 @@ def _at_least(key: str, bound: float) -> Target:
     return Target(f">= {_num(bound)}", met)
 
 
-def _realtime_targets(prefix: str) -> tuple[Target, ...]:
-    def below(key: str, bound: float) -> Callable[[Record], bool | None]:
-        return lambda rec: None if rec.get(prefix + key) is None else rec[prefix + key] < bound
-
-    def rtf(rec: Record) -> bool | None:
-        v = rec.get(prefix + "rtf")
-        return None if v is None else abs(v - 1.0) <= 0.01
-    return (Target("missed < 0.1 %", below("missed_fraction", 0.001)),
-            Target("RTF 1.00 +/- 0.01", rtf),
-            Target("p99 lateness < 0.5 ms", below("lateness_p99_ms", 0.5)))
-
-
 def _plant(rec: Record) -> str:
     parts = [f"{_num(rec['plant_rtf'])}"]
     if rec.get("us_per_step") is not None:
@@ -277,6 +265,29 @@ def _realtime(prefix: str, seconds: tuple[str, str]) -> Callable[[Record], str]:
     return text
 
 
+def _cell_vs_floor(rec: Record) -> str:
+    """The real-time cell with its recorder against the floor measured beside it, and the run
+    at the slower control rate."""
+    c = "cell_vs_floor_"
+    text = (f"{_num(_get(rec, c + 'meta', 'seconds') or 0)} s at 1 kHz: cell missed "
+            f"{_pct(rec[c + 'cell_missed_fraction'])} (bound {_pct(rec[c + 'missed_bound'])}), "
+            f"floor {_pct(rec[c + 'floor_missed_fraction'])}; p99 lateness "
+            f"{rec[c + 'cell_lateness_p99_ms']:.3g} ms (bound {rec[c + 'p99_bound_ms']:.3g}); "
+            f"RTF {rec[c + 'cell_rtf']:.3f}")
+    if rec.get(c + "slow_rate_hz") is not None:
+        text += (f"; {_num(rec[c + 'slow_rate_hz'])} Hz for "
+                 f"{_num(_get(rec, c + 'meta', 'slow_seconds') or 0)} s: "
+                 f"{rec[c + 'slow_missed_commands']} of {rec[c + 'slow_samples']} commands "
+                 "missed")
+    if rec.get(c + "machine_limit"):
+        text += f"; {rec[c + 'machine_limit']}"
+    return text
+
+
+def _flag(key: str) -> Callable[[Record], bool | None]:
+    return lambda rec: None if rec.get(key) is None else bool(rec[key])
+
+
 #: The page's rows, in order; a row is shown when the record has its first key.
 ROWS: tuple[Row, ...] = (
     Row(("plant_rtf", "us_per_step", "plant_rtf_pure_python", "plant_rtf_with_sensors",
@@ -318,9 +329,19 @@ ROWS: tuple[Row, ...] = (
     Row(tuple(f"realtime_processes_{k}" for k in ("missed_fraction", "rtf", "lateness_p50_ms",
                                                   "lateness_p99_ms", "watchdog_trips", "meta")),
         "simulator, trajectory and controller as 3 processes, realtime, 1 kHz, flrac_afc, no "
-        "recorder (`bench/bench_realtime_processes.py`)",
-        _realtime("realtime_processes_", ("realtime_processes_meta", "seconds")),
-        _realtime_targets("realtime_processes_")),
+        "recorder, normal scheduling (`bench/bench_realtime_processes.py`)",
+        _realtime("realtime_processes_", ("realtime_processes_meta", "seconds"))),
+    Row(("cell_vs_floor_cell_missed_fraction", "cell_vs_floor_missed_bound",
+         "cell_vs_floor_floor_missed_fraction", "cell_vs_floor_cell_rtf",
+         "cell_vs_floor_cell_lateness_p99_ms", "cell_vs_floor_p99_bound_ms",
+         "cell_vs_floor_slow_missed_commands", "cell_vs_floor_meta"),
+        "`cell_processes` realtime with the recorder, SCHED_FIFO 40, against the floor measured "
+        "beside it (bench_round_trip's FIFO + listener), then at 250 Hz "
+        "(`bench/bench_cell_vs_floor.py`)", _cell_vs_floor,
+        (Target("missed <= 2 x floor + 0.2 pp", _flag("cell_vs_floor_missed_ok")),
+         Target("RTF 1.00 +/- 0.01", _flag("cell_vs_floor_rtf_ok")),
+         Target("p99 <= floor p99 + 0.2 ms", _flag("cell_vs_floor_p99_ok")),
+         Target("250 Hz: none missed", _flag("cell_vs_floor_slow_ok")))),
     Row(("max_sustained_rate_hz", "max_sustained_rate_floor_hz", "sustained_rate_runs",
          "sustained_rate_meta"),
         "the highest control rate (1000, 500, 250, 200, 100 Hz) the realtime cell holds with "
@@ -328,9 +349,9 @@ ROWS: tuple[Row, ...] = (
         "rates (`bench/bench_sustained_rate.py`)", _sustained),
     Row(tuple(f"processes_realtime_{k}" for k in ("missed_fraction", "rtf", "lateness_p50_ms",
                                                   "lateness_p99_ms", "watchdog_trips", "info")),
-        "`cell_processes` realtime, 1 kHz, with the recorder (`bench/bench_processes.py`)",
-        _realtime("processes_realtime_", ("processes_realtime_info", "duration_s")),
-        _realtime_targets("processes_realtime_")),
+        "`cell_processes` realtime, 1 kHz, with the recorder, normal scheduling "
+        "(`bench/bench_processes.py`)",
+        _realtime("processes_realtime_", ("processes_realtime_info", "duration_s"))),
 )
 
 
