@@ -11,7 +11,8 @@ trajectory 39, recorder 38: rrr3_bringup.scheduling). Both in the DDS domain of 
 bounded; only the groups this benchmark started are killed.
 
     python -m rrr3_bringup.isolation python bench/bench_cell_vs_floor.py [--seconds 10]
-        [--mode flrac_afc] [--no-record] [--trace DIR] [--no-write]
+        [--mode flrac_afc] [--no-record] [--trace DIR] [--slow-rate 250] [--slow-seconds 30]
+        [--no-write]
 
 ``--no-record``: the cell without its recorder (the floor keeps its listener). ``--trace DIR``: the
 cell's nodes run with their loop profile and event trace (``RRR3_LOOP_PROFILE=1``,
@@ -252,16 +253,19 @@ def verdicts(cell: dict, floor: dict) -> dict:
             "cell_vs_floor_machine_limit": limit}
 
 
-def slow_verdicts(cell: dict, rate_hz: float) -> dict:
+def slow_verdicts(cell: dict, rate_hz: float, seconds: float) -> dict:
     """The keys of the run at a slower control rate: its rate, samples, missed commands, RTF,
-    p99 lateness and ``slow_ok`` (no command missed, RTF 1.00 +/- 0.01)."""
+    p99 lateness and ``slow_ok`` (the run done without error, every sample of ``seconds`` made,
+    no command missed, RTF 1.00 +/- 0.01)."""
     missed = int(cell["missed_commands"])
+    whole = (bool(cell.get("done")) and cell.get("error") is None
+             and int(cell["samples"]) == round(rate_hz * seconds))
     return {"cell_vs_floor_slow_rate_hz": rate_hz,
             "cell_vs_floor_slow_samples": int(cell["samples"]),
             "cell_vs_floor_slow_missed_commands": missed,
             "cell_vs_floor_slow_rtf": cell["real_time_factor"],
             "cell_vs_floor_slow_lateness_p99_ms": cell["lateness_p99_ms"],
-            "cell_vs_floor_slow_ok": missed == 0
+            "cell_vs_floor_slow_ok": whole and missed == 0
             and abs(cell["real_time_factor"] - 1.0) <= RTF_TOL}
 
 
@@ -298,11 +302,19 @@ def main(argv=None) -> int:
         print(f"bench_cell_vs_floor trace: {json.dumps(breakdown, indent=1)}", flush=True)
     keys = verdicts(cell, floor)
     if a.slow_seconds > 0 and a.trace is None and not a.no_record:
-        with tempfile.TemporaryDirectory(prefix="rrr3_cell_slow_") as tmp:
-            slow = run_cell(a.slow_seconds, a.mode, Path(tmp), True,
-                            control_rate_hz=a.slow_rate)
-        print(f"bench_cell_vs_floor cell at {a.slow_rate:g} Hz: {json.dumps(slow)}", flush=True)
-        keys.update(slow_verdicts(slow, a.slow_rate))
+        try:
+            with tempfile.TemporaryDirectory(prefix="rrr3_cell_slow_") as tmp:
+                slow = run_cell(a.slow_seconds, a.mode, Path(tmp), True,
+                                control_rate_hz=a.slow_rate)
+        except RuntimeError as exc:  # the 1 kHz keys are kept; the slow run says why it failed
+            print(f"bench_cell_vs_floor cell at {a.slow_rate:g} Hz failed: {exc}", flush=True)
+            keys.update({"cell_vs_floor_slow_rate_hz": a.slow_rate,
+                         "cell_vs_floor_slow_ok": False,
+                         "cell_vs_floor_slow_error": str(exc)[-500:]})
+        else:
+            print(f"bench_cell_vs_floor cell at {a.slow_rate:g} Hz: {json.dumps(slow)}",
+                  flush=True)
+            keys.update(slow_verdicts(slow, a.slow_rate, a.slow_seconds))
     keys["cell_vs_floor_meta"] = {"seconds": a.seconds, "mode": a.mode,
                                   "slow_seconds": a.slow_seconds,
                                   "record": not a.no_record,

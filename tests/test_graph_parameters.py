@@ -135,3 +135,17 @@ def test_realtime_processes_leave_the_mechanism_markers_out_unless_asked(tmp_pat
         "marker_rate"] == 30.0
     assert process_parameter_values(sc, "lockstep", simulator=marker_parameters(
         {"marker_rate": 0.0}))["simulator"]["marker_rate"] == 0.0
+
+
+def test_the_launch_files_marker_rate_reaches_the_simulator():
+    """launch_parameter_values' marker_rate: '' keeps the graph's own (off in real time), a number
+    sets the simulator's, anything else is a ScenarioError naming it."""
+    from rrr3_bringup.graph_parameters import launch_parameter_values
+    from rrr3_study.scenario import ScenarioError
+
+    assert launch_parameter_values(timing="realtime")["simulator"]["marker_rate"] == 0.0
+    assert "marker_rate" not in launch_parameter_values()["simulator"]
+    assert launch_parameter_values(timing="realtime", marker_rate="30")["simulator"][
+        "marker_rate"] == 30.0
+    with pytest.raises(ScenarioError, match="marker_rate must be a number of Hz, got 'fast'"):
+        launch_parameter_values(marker_rate="fast")

@@ -274,7 +274,9 @@ def _cell_vs_floor(rec: Record) -> str:
             f"floor {_pct(rec[c + 'floor_missed_fraction'])}; p99 lateness "
             f"{rec[c + 'cell_lateness_p99_ms']:.3g} ms (bound {rec[c + 'p99_bound_ms']:.3g}); "
             f"RTF {rec[c + 'cell_rtf']:.3f}")
-    if rec.get(c + "slow_rate_hz") is not None:
+    if rec.get(c + "slow_error"):
+        text += f"; {_num(rec[c + 'slow_rate_hz'])} Hz: failed ({rec[c + 'slow_error']})"
+    elif rec.get(c + "slow_missed_commands") is not None:
         text += (f"; {_num(rec[c + 'slow_rate_hz'])} Hz for "
                  f"{_num(_get(rec, c + 'meta', 'slow_seconds') or 0)} s: "
                  f"{rec[c + 'slow_missed_commands']} of {rec[c + 'slow_samples']} commands "

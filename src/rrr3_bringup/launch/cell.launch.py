@@ -12,7 +12,9 @@ rrr3_sim config/disturbances.yaml: none | harmonic), duration [s], timing (locks
 bag (a bag directory: the recorder records the run there and the simulator waits for it, its
 required_subscribers; '' = no recorder), overwrite (an existing bag), summary_path (the
 simulator's final counters as JSON), control_rate_hz (the control rate of a sampled-data run:
-the simulator's, the controller's control period and the trajectory's grid follow it).
+the simulator's, the controller's control period and the trajectory's grid follow it),
+marker_rate (the simulator's mechanism markers; off in real time unless given: each costs about
+a 1 kHz period of the simulator's thread, docs/processes.md).
 `ros2 run rrr3_bringup cell_processes` starts the same processes with the same values where
 `launch` is not installed (docs/processes.md).
 
@@ -42,6 +44,8 @@ ARGUMENTS = (
     ("summary_path", "", "the simulator writes its final counters there as JSON ('' = none)"),
     ("control_rate_hz", "", "control rate [Hz], a whole divisor of the plant rate: a sample and "
      "a command every plant rate / control_rate_hz plant steps ('' = the plant rate)"),
+    ("marker_rate", "", "the simulator's /robot_markers and /platform/pose [Hz of simulation "
+     "time] ('' = the graph's own: 30 Hz in lockstep, off in real time; 0 = off)"),
 )
 
 

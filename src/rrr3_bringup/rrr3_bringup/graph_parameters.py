@@ -113,10 +113,11 @@ RECORDED_CROSS_PROCESS: Mapping[str, Mapping[str, Any]] = {
 }
 #: Separate processes in real time: the simulator's /robot_markers and /platform/pose off
 #: (marker_rate 0). A MarkerArray of the mechanism and its 100-point trail costs about 1 ms of the
-#: simulator's one thread (filling 0.3 ms, serialising 0.35 ms, the write), a whole 1 kHz period:
-#: at 30 Hz the overrun periods and their catch-up steps were the largest share of the missed
-#: commands (docs/processes.md, "Viewer topics in real time"). cell_processes' marker_rate puts
-#: them back; /joint_states and /robot_description still serve RViz (robot_state_publisher).
+#: simulator's one thread (filling and publishing it, 0.5 + 0.7 ms p50 in a traced real-time run),
+#: a whole 1 kHz period: at 30 Hz the overrun periods and their catch-up steps were the largest
+#: share of the missed commands (docs/processes.md, "Viewer topics in real time"). The marker_rate
+#: of cell_processes and of the launch file puts them back; /joint_states and /robot_description
+#: still serve RViz (robot_state_publisher).
 REALTIME_CROSS_PROCESS_SIMULATOR: Mapping[str, Any] = {"marker_rate": 0.0}
 #: Separate processes in real time: the recorder takes its ~7000 messages a second from its own
 #: wait set instead of the executor's callbacks (docs/processes.md).
@@ -223,8 +224,8 @@ def live_view_parameters(p: Mapping[str, Any]) -> dict[str, Any]:
 
 def marker_parameters(p: Mapping[str, Any]) -> dict[str, Any]:
     """The simulator's ``marker_rate`` of a runner's parameters ``p`` when it is given
-    (``marker_rate`` >= 0), else none (the graph's own: the simulator's default, off in real time
-    across processes: ``REALTIME_CROSS_PROCESS_SIMULATOR``)."""
+    (``marker_rate`` >= 0), else (negative, -1 by default) none: the graph's own, the simulator's
+    default, off in real time across processes (``REALTIME_CROSS_PROCESS_SIMULATOR``)."""
     rate = float(p.get("marker_rate", -1.0))
     return {"marker_rate": rate} if rate >= 0 else {}
 
@@ -306,13 +307,14 @@ def _flag(text: str, what: str) -> bool:
 def launch_parameter_values(scenario: str = "demo", mode: str = "", disturbance: str = "",
                             duration: str = "", timing: str = "lockstep", bag: str = "",
                             overwrite: str = "false", summary_path: str = "",
-                            control_rate_hz: str = ""
+                            control_rate_hz: str = "", marker_rate: str = ""
                             ) -> dict[str, dict[str, Any]]:
     """``process_parameter_values`` from the launch arguments of launch/cell.launch.py (strings
     as launch gives them; '' = the scenario's value): scenario name or YAML path, controller
     mode, named disturbance, duration [s], timing, bag directory ('' = no recorder), overwrite
     (true | false: an existing bag), summary_path (the simulator's final counters, '' = none),
-    control_rate_hz [Hz] ('' or 0 = the plant rate). ScenarioError on a bad one."""
+    control_rate_hz [Hz] ('' or 0 = the plant rate), marker_rate [Hz] (the simulator's; '' = the
+    graph's own, ``marker_parameters``). ScenarioError on a bad one."""
     seconds = None
     if duration:
         try:
@@ -325,6 +327,12 @@ def launch_parameter_values(scenario: str = "demo", mode: str = "", disturbance:
     except ValueError:
         raise ScenarioError("launch: control_rate_hz must be a number of Hz, got "
                             f"{control_rate_hz!r}") from None
+    try:
+        markers = marker_parameters({"marker_rate": float(marker_rate) if marker_rate else -1.0})
+    except ValueError:
+        raise ScenarioError("launch: marker_rate must be a number of Hz, got "
+                            f"{marker_rate!r}") from None
     rs = resolve(scenario, **scenario_changes(mode, disturbance, seconds))
     return process_parameter_values(rs, timing, bag=bag, overwrite=_flag(overwrite, "overwrite"),
-                                    summary_path=summary_path, control_rate_hz=rate)
+                                    summary_path=summary_path, simulator=markers,
+                                    control_rate_hz=rate)

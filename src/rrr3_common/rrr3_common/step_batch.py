@@ -7,7 +7,7 @@ per-step topics need not reach the recorder's process one delivery each. ``StepB
 batch being filled:
 
     batch = StepBatch(10, live_decimation=10)
-    m = batch.slot("state", ActuatorState)   # a message to fill (pooled: reused after take())
+    m = batch.slot("status", SimulatorStatus)  # a message to fill (pooled: reused after take())
     batch.add("commands", received)          # a message kept as it is (no copy)
     batch.put("clock_ns", "q", (ns,), row=True)  # numbers appended to a column (array.array)
     batch.note_step(k)                       # the span: first .. last step

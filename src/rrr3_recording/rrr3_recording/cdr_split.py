@@ -253,8 +253,9 @@ class CdrSplitter:
                                "numbers and sequences of messages can be split")
 
     def split(self, data: bytes) -> tuple[dict[str, Any], dict[str, list[bytes]]]:
-        """(primitive field -> value, sequence field -> [each element's CDR]) of ``data``;
-        CdrError when it is not a little-endian CDR of the batch type."""
+        """(field -> value: each primitive, string and sequence of numbers (a read-only numpy
+        array), sequence of messages field -> [each element's CDR]) of ``data``; CdrError when
+        it is not a little-endian CDR of the batch type."""
         if len(data) < 4 or bytes(data[:2]) != b"\x00\x01":
             raise CdrError("not a little-endian CDR encapsulation")
         src = bytes(data[4:])

@@ -65,7 +65,7 @@ foxglove_rate_hz:
   hi: 1000.0
 marker_rate:
   default: -1.0
-  description: "the simulator's marker_rate (/robot_markers and /platform/pose) [Hz of simulation time]; -1 = the graph's own: the simulator's 30 Hz in lockstep, off in real time (a MarkerArray costs about 1 ms of the simulator's thread, a whole 1 kHz period: docs/processes.md); 0 = off"
+  description: "the simulator's marker_rate (/robot_markers and /platform/pose) [Hz of simulation time]; negative (-1) = the graph's own: the simulator's 30 Hz in lockstep, off in real time (a MarkerArray costs about 1 ms of the simulator's thread, a whole 1 kHz period: docs/processes.md); 0 = off"
   lo: -1.0
   hi: 1.0e+4
 smoke_test:
