@@ -511,6 +511,10 @@ class SimulatorNode(Node):
         self._history = StepHistory(keep_history)
         self._sensors = self.plant.sensors()
         self._saturated = False  # the last step's
+        #: the plant steps run but not published yet: (sensors, saturated, saturation changed)
+        self._pending: list[tuple[Any, bool, bool]] = []
+        #: realtime, stepped ahead: (m, due) of the period whose steps wait in _pending
+        self._ahead: tuple[int, float] | None = None
         self._summary_path = str(st["summary_path"])
 
         # -- ROS interfaces ------------------------------------------------------------------------
@@ -576,9 +580,11 @@ class SimulatorNode(Node):
             self.get_logger().warning(line)
         return tau
 
-    def _advance(self, tau: np.ndarray) -> None:
-        """One control period: ``rate.every`` plant steps with tau held (zero-order hold), each
-        step's truth published; then the next sample (or finish)."""
+    def _advance(self, tau: np.ndarray, release: bool = True) -> None:
+        """One control period: ``rate.every`` plant steps with tau held (zero-order hold); each
+        step's sample and truth published at once or, ``release`` false (realtime, stepped ahead
+        of the period's due time), kept in order until ``_release``; then the next sample (or
+        finish)."""
         for _ in range(self.rate.every):
             s0 = self._sensors
             try:
@@ -597,9 +603,19 @@ class SimulatorNode(Node):
             if self.n_steps and s.step >= self.n_steps:
                 self._finish()
                 return
-            self._out.sample(s, self.rate.is_sample(s.step))
-            self._out.truth(s, self._saturated, force_status=self._saturated != prev)
-            self._out.flush_if_due()
+            self._pending.append((s, self._saturated, self._saturated != prev))
+            if release:
+                self._release()
+
+    def _release(self) -> None:
+        """Publish the steps kept by ``_advance`` in their order: each its sample (a sample step:
+        the controller's; else /clock), its truth, and the batch when due."""
+        out, pending = self._out, self._pending
+        while pending:
+            s, saturated, changed = pending.pop(0)
+            out.sample(s, self.rate.is_sample(s.step))
+            out.truth(s, saturated, force_status=changed)
+            out.flush_if_due()
 
     def _status(self, message: str) -> None:
         self._out.status_of(self._sensors, self._saturated, message)
@@ -618,6 +634,7 @@ class SimulatorNode(Node):
                 t.cancel()
 
     def _finish(self) -> None:
+        self._release()
         self._run.finish(time.monotonic())
         self._end()
         s = self._sensors
@@ -631,6 +648,7 @@ class SimulatorNode(Node):
         self.write_summary()
 
     def _stop(self, reason: str) -> None:
+        self._release()
         self._run.stop(reason, time.monotonic())
         self._end()
         self.get_logger().error(reason)
@@ -646,6 +664,7 @@ class SimulatorNode(Node):
         true, ``error`` stays None, ``halted`` holds the reason. Nothing once stopped."""
         if not self._run.halt(reason, time.monotonic()):
             return
+        self._release()
         self._end()
         self.get_logger().warning(f"halted: {reason}")
         self._status("halted: " + reason)
@@ -712,6 +731,7 @@ class SimulatorNode(Node):
         """Publish the partial batch (record_batch_steps) now: the run's end, SIGINT (on_exit),
         destroy_node; nothing without batching or when it is empty."""
         if self.context.ok():
+            self._release()
             self._out.flush()
 
     def _on_command(self, msg: TorqueCommand) -> None:
@@ -778,9 +798,10 @@ class SimulatorNode(Node):
     def spin_once(self, executor) -> None:
         """One turn of ``run_node``'s spin loop: ``executor.spin_once`` but in realtime with the
         clock running; then the node waits for its commands on a wait set of the command
-        subscription alone up to the next control period's due time and steps on time
-        (rrr3_common.own_loop), the executor getting a non-blocking turn every
-        own_loop.SERVICE_PERIOD_S (docs/nodes.md, "Real time across processes")."""
+        subscription alone up to the next control period's due time, steps ahead as soon as the
+        period's answer is in (``_step_ahead``) and publishes on time (rrr3_common.own_loop), the
+        executor getting a non-blocking turn every own_loop.SERVICE_PERIOD_S (docs/nodes.md, "Real
+        time across processes")."""
         self._driven = True
         run = self._run
         if self.timing != "realtime" or not run.clock_running or run.stopped:
@@ -789,30 +810,66 @@ class SimulatorNode(Node):
         loop = self._own_loop
         if loop.serve(executor) and run.stopped:
             return
-        due = self.schedule.due(self.rate.sample_index(self._sensors.step))
+        stop: Callable[[], bool] = lambda: run.stopped  # noqa: E731
+        due = self._ahead[1] if self._ahead is not None else self.schedule.due(
+            self.rate.sample_index(self._sensors.step))
         if due > time.monotonic():
             loop.wait(due - time.monotonic())
-            loop.take(stop=lambda: run.stopped)
+            loop.take(stop=stop)
+            if self._ahead is None and self._hold.fresh and not run.stopped \
+                    and time.monotonic() < due and not self._last_period():
+                loop.compute(self._step_ahead)
             if time.monotonic() < due:
                 return
+        else:  # the tick is late: what came meanwhile is this step's, if it is its answer
+            loop.take(stop=stop)
         loop.compute(self._realtime_tick)
+
+    def _last_period(self) -> bool:
+        """The current control period ends the run (its end is published as it runs)."""
+        return bool(self.n_steps) and self._sensors.step + self.rate.every >= self.n_steps
+
+    def _watch(self, now: float) -> None:
+        """The watchdog at a step at wall time ``now`` (``RealtimeHold.check``), its change
+        logged and in a status."""
+        change = self._hold.check(now, self._sensors.t)
+        if change is Change.TRIPPED:
+            self.get_logger().error(self._warn.watchdog_tripped(self._watchdog, now,
+                                                                self._sensors.t))
+            self._status("watchdog tripped: zero torque")
+        elif change is Change.CLEARED:
+            self.get_logger().info("watchdog: commands are back")
+
+    def _step_ahead(self) -> None:
+        """Realtime, the answer to the current sample in before the period's due time: run the
+        period's plant steps now (the same torque, the same steps as at the due time), their
+        messages kept until the due time (``_realtime_tick`` releases them), so the next sample
+        leaves on time without the step's compute in front of it (docs/processes.md)."""
+        m = self.rate.sample_index(self._sensors.step)
+        self._watch(time.monotonic())
+        self._ahead = (m, self.schedule.due(m))
+        self._advance(self._hold.take(), release=False)
 
     def _realtime_tick(self) -> None:
         """Every due control period (catching up, at most MAX_CATCH_UP per call, when the timer
-        was late)."""
+        was late): the steps run ahead released, or the period's steps run now."""
         n = 0
         while not self._run.stopped and n < MAX_CATCH_UP:
             now = time.monotonic()
-            s, m = self._sensors, self.rate.sample_index(self._sensors.step)
+            if self._ahead is not None:
+                m, due = self._ahead
+                if now < due:
+                    return
+                self.schedule.record(m, now)
+                self._ahead = None
+                self._release()
+                n += 1
+                continue
+            m = self.rate.sample_index(self._sensors.step)
             if now < self.schedule.due(m):
                 return
             self.schedule.record(m, now)
-            change = self._hold.check(now, s.t)
-            if change is Change.TRIPPED:
-                self.get_logger().error(self._warn.watchdog_tripped(self._watchdog, now, s.t))
-                self._status("watchdog tripped: zero torque")
-            elif change is Change.CLEARED:
-                self.get_logger().info("watchdog: commands are back")
+            self._watch(now)
             self._advance(self._hold.take())
             n += 1
 
