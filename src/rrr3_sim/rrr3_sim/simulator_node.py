@@ -77,7 +77,6 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from array import array
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -170,11 +169,12 @@ _DIST_SPECS: Mapping[str, ParamSpec] = load_specs("rrr3_sim", "disturbance_param
 
 #: Realtime: at most this many overdue steps are run back to back in one timer call.
 MAX_CATCH_UP = 10
-#: SimulatorBatch's columns (rrr3_msgs/msg/SimulatorBatch.msg) -> their array typecode
-BATCH_COLUMNS = {"clock_ns": "q", "state_ns": "q", "state_step": "Q", "state_position": "d",
-                 "state_velocity": "d", "state_acceleration": "d", "state_effort": "d",
-                 "platform_ns": "q", "platform_pose": "d", "platform_velocity": "d",
-                 "platform_acceleration": "d", "disturbance_ns": "q", "disturbance_effort": "d"}
+#: SimulatorBatch's sequences (its .msg): the columns of numbers and the arrays of messages
+_BATCH_SEQUENCES = tuple(name for name, t in SimulatorBatch.get_fields_and_field_types().items()
+                         if t.startswith("sequence<"))
+#: of those, the arrays of messages (not kept alive from one batch to the next)
+_BATCH_MESSAGES = tuple(name for name, t in SimulatorBatch.get_fields_and_field_types().items()
+                        if t.startswith("sequence<") and "/" in t)
 #: spin_once: the executor's turn when it waits for anything [s wall] (run_node's granularity).
 SPIN_TIMEOUT_S = 0.5
 
@@ -341,12 +341,10 @@ class _Writers:
         seq, first, last, items = b.take()
         m = self._m_batch
         m.sequence, m.first_step, m.last_step = seq, first, last
-        for name, typecode in BATCH_COLUMNS.items():
-            setattr(m, name, items.get(name) or array(typecode))
-        for name in ("commands", "joint_states", "status"):
-            setattr(m, name, items.get(name, []))
+        for name in _BATCH_SEQUENCES:  # what this batch has none of: empty
+            setattr(m, name, items.get(name, ()))
         self.batch.publish(m)
-        for name in ("commands", "joint_states", "status"):
+        for name in _BATCH_MESSAGES:
             setattr(m, name, [])  # not kept alive until the next batch
 
     def flush_if_due(self) -> None:
@@ -532,8 +530,8 @@ class SimulatorNode(Node):
         self._saturated = False  # the last step's
         #: the plant steps run but not published yet: (sensors, saturated, saturation changed)
         self._pending: list[tuple[Any, bool, bool]] = []
-        #: realtime, stepped ahead: (m, due) of the period whose steps wait in _pending
-        self._ahead: tuple[int, float] | None = None
+        #: realtime, stepped ahead: the control period m whose steps wait in _pending
+        self._ahead: int | None = None
         self._summary_path = str(st["summary_path"])
 
         # -- ROS interfaces ------------------------------------------------------------------------
@@ -830,8 +828,8 @@ class SimulatorNode(Node):
         if loop.serve(executor) and run.stopped:
             return
         stop: Callable[[], bool] = lambda: run.stopped  # noqa: E731
-        due = self._ahead[1] if self._ahead is not None else self.schedule.due(
-            self.rate.sample_index(self._sensors.step))
+        due = self.schedule.due(self._ahead if self._ahead is not None
+                                else self.rate.sample_index(self._sensors.step))
         if due > time.monotonic():
             loop.wait(due - time.monotonic())
             loop.take(stop=stop)
@@ -864,9 +862,8 @@ class SimulatorNode(Node):
         period's plant steps now (the same torque, the same steps as at the due time), their
         messages kept until the due time (``_realtime_tick`` releases them), so the next sample
         leaves on time without the step's compute in front of it (docs/processes.md)."""
-        m = self.rate.sample_index(self._sensors.step)
         self._watch(time.monotonic())
-        self._ahead = (m, self.schedule.due(m))
+        self._ahead = self.rate.sample_index(self._sensors.step)
         self._advance(self._hold.take(), release=False)
 
     def _realtime_tick(self) -> None:
@@ -876,8 +873,8 @@ class SimulatorNode(Node):
         while not self._run.stopped and n < MAX_CATCH_UP:
             now = time.monotonic()
             if self._ahead is not None:
-                m, due = self._ahead
-                if now < due:
+                m = self._ahead
+                if now < self.schedule.due(m):
                     return
                 self.schedule.record(m, now)
                 self._ahead = None
