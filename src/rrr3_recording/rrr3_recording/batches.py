@@ -113,20 +113,22 @@ def _stamp_ns(msg: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-#: SimulatorBatch's column groups (its clock, state, platform and disturbance rows): each row
-#: becomes the CDR (little endian) of one message of a fixed form, built for all rows at once as
-#: a packed numpy record: encapsulation, header stamp (sec, nanosec), frame_id (length 1, its NUL
-#: and 3 bytes of padding to the 8-byte alignment that follows), then the fields in order
-#: (BatchExpander checks each layout against rosbags' serialisation at construction).
+#: Column groups: SimulatorBatch's clock, state, platform and disturbance rows, and a setpoint
+#: window's setpoints. Each row becomes the CDR (little endian) of one message of a fixed form,
+#: built for all rows at once as a packed numpy record: encapsulation, header stamp (sec,
+#: nanosec), frame_id (length 1, its NUL and 3 bytes of padding to the 8-byte alignment that
+#: follows), then the fields in order (BatchExpander and SetpointWindows check their groups'
+#: layouts against rosbags' serialisation at construction).
 _HEAD = [("enc", "<u4"), ("sec", "<i4"), ("nanosec", "<u4"), ("frame_id", "<u4"), ("nul", "<u4")]
 _V3 = ("<f8", (3,))
+_MOTION = np.dtype(_HEAD + [("pose", *_V3), ("velocity", *_V3), ("acceleration", *_V3)])
 ROW_LAYOUTS: Mapping[str, np.dtype] = {
     "clock": np.dtype([("enc", "<u4"), ("sec", "<i4"), ("nanosec", "<u4")]),
     "state": np.dtype(_HEAD + [("step", "<u8"), ("session", "<u8"), ("position", *_V3),
                                ("velocity", *_V3), ("acceleration", *_V3), ("effort", *_V3)]),
-    "platform": np.dtype(_HEAD + [("pose", *_V3), ("velocity", *_V3),
-                                  ("acceleration", *_V3)]),
+    "platform": _MOTION,
     "disturbance": np.dtype(_HEAD + [("effort", *_V3), ("model", "<u4")]),
+    "setpoint": _MOTION,
 }
 #: column group -> its stamp column and (record field, column) of its other columns
 _COLUMNS: Mapping[str, tuple[str, tuple[tuple[str, str], ...]]] = {
@@ -138,14 +140,17 @@ _COLUMNS: Mapping[str, tuple[str, tuple[tuple[str, str], ...]]] = {
     "platform": ("platform_ns", (("pose", "platform_pose"), ("velocity", "platform_velocity"),
                                  ("acceleration", "platform_acceleration"))),
     "disturbance": ("disturbance_ns", (("effort", "disturbance_effort"),)),
+    "setpoint": ("stamp_ns", (("pose", "pose"), ("velocity", "velocity"),
+                              ("acceleration", "acceleration"))),
 }
 _LE_ENCAPSULATION = 0x100  # b"\x00\x01\x00\x00" as a little-endian uint32
 
 
 def column_rows(group: str, values: Mapping[str, Any]) -> list[bytes]:
-    """The CDR of each row of SimulatorBatch column group ``group`` ('clock', 'state',
-    'platform', 'disturbance') of a split batch's ``values`` (cdr_split: field -> value, the
-    columns as numpy arrays); ValueError when the columns' lengths disagree."""
+    """The CDR of each row of column group ``group`` ('clock', 'state', 'platform',
+    'disturbance' of a split SimulatorBatch's ``values``, cdr_split: field -> value, the columns
+    as numpy arrays; 'setpoint' of a CartesianSetpointWindow's stamp_ns, pose, velocity,
+    acceleration); ValueError when the columns' lengths disagree."""
     layout = ROW_LAYOUTS[group]
     stamp_column, columns = _COLUMNS[group]
     ns = np.asarray(values[stamp_column], dtype=np.int64)
@@ -171,8 +176,9 @@ def column_rows(group: str, values: Mapping[str, Any]) -> list[bytes]:
     return [data[i * size:(i + 1) * size] + suffix for i in range(n)]
 
 
-def _check_row_layouts(typestore: Any) -> None:
-    """BatchError unless ``column_rows`` gives rosbags' serialisation of each group's message."""
+def _check_row_layouts(typestore: Any, groups: tuple[str, ...]) -> None:
+    """BatchError unless ``column_rows`` gives rosbags' serialisation of the message of each of
+    ``groups``."""
     t = typestore.types
     stamp = t["builtin_interfaces/msg/Time"](sec=12, nanosec=345_000_000)
     header = t["std_msgs/msg/Header"](stamp=stamp, frame_id="")
@@ -197,8 +203,12 @@ def _check_row_layouts(typestore: Any) -> None:
                         "rrr3_msgs/msg/Disturbance",
                         {"disturbance_ns": ns, "disturbance_effort": v,
                          "disturbance_model": "harmonic"}),
+        "setpoint": (t[SETPOINT_TYPE](header=header, pose=v, velocity=v + 1, acceleration=v + 2),
+                     SETPOINT_TYPE, {"stamp_ns": ns, "pose": v, "velocity": v + 1,
+                                     "acceleration": v + 2}),
     }
-    for group, (msg, msgtype, values) in cases.items():
+    for group in groups:
+        msg, msgtype, values = cases[group]
         if column_rows(group, values) != [bytes(typestore.serialize_cdr(msg, msgtype))]:
             raise BatchError(f"the {group} row layout is not rosbags' CDR of {msgtype}")
 
@@ -224,7 +234,7 @@ class BatchExpander:
                              "or older than the recorder?)")
         #: batch type -> its CDR splitter (cdr_split: the elements' CDR without deserialising)
         self._splitters = {typ: CdrSplitter(typestore, typ) for typ, _ in self.layouts.values()}
-        _check_row_layouts(typestore)
+        _check_row_layouts(typestore, ("clock", "state", "platform", "disturbance"))
         self.received: dict[str, int] = dict.fromkeys(self.layouts, 0)
         self.garbled: dict[str, int] = dict.fromkeys(self.layouts, 0)
         self.lost: dict[str, int] = dict.fromkeys(self.layouts, 0)
@@ -284,19 +294,6 @@ class BatchExpander:
                     "lost": self.lost[t], "messages": self.messages[t]} for t in self.layouts}
 
 
-#: The CDR (little endian) of a CartesianSetpoint with an empty frame_id: encapsulation, header
-#: stamp (sec, nanosec), frame_id (length 1, its NUL and 3 bytes of padding to the 8-byte
-#: alignment of the floats), pose, velocity, acceleration (SetpointWindows checks it against
-#: rosbags' serialisation at construction).
-SETPOINT_CDR = struct.Struct("<4siII4x9d")
-_LE_HEADER = b"\x00\x01\x00\x00"
-
-
-def _setpoint_cdr(sec: int, nanosec: int, motion: Any) -> bytes:
-    """SETPOINT_CDR of a stamp and the 9 values pose, velocity, acceleration."""
-    return SETPOINT_CDR.pack(_LE_HEADER, sec, nanosec, 1, *motion.tolist())
-
-
 class SetpointWindows:
     """Expands the trajectory's setpoint windows into per-step setpoints (module docstring).
 
@@ -314,7 +311,7 @@ class SetpointWindows:
         self._store = typestore
         self.window_topic = resolve(WINDOW_TOPIC)
         self.topic = resolve(SETPOINT_TOPIC)
-        self._check_layout()
+        _check_row_layouts(typestore, ("setpoint",))
         self.received = 0
         self.garbled = 0
         self.messages = 0
@@ -322,17 +319,6 @@ class SetpointWindows:
         #: the last stamp written [ns] (None before the first)
         self.last_stamp: int | None = None
         self._last_log = -1
-
-    def _check_layout(self) -> None:
-        """BatchError unless SETPOINT_CDR packs a setpoint as rosbags serialises it."""
-        types = self._store.types
-        stamp = types["builtin_interfaces/msg/Time"](sec=1234, nanosec=567_000_000)
-        vals = np.arange(1.0, 10.0) / 7.0
-        msg = types[SETPOINT_TYPE](header=types["std_msgs/msg/Header"](stamp=stamp, frame_id=""),
-                                   pose=vals[:3], velocity=vals[3:6], acceleration=vals[6:])
-        if _setpoint_cdr(1234, 567_000_000, vals) != bytes(self._store.serialize_cdr(
-                msg, SETPOINT_TYPE)):
-            raise BatchError(f"the installed {SETPOINT_TYPE} is not the layout SETPOINT_CDR packs")
 
     def _fresh(self, stamp: int) -> bool:
         """True (and marks it written) for a stamp after the last one written, else counts it."""
@@ -361,12 +347,12 @@ class SetpointWindows:
             win = self._store.deserialize_cdr(bytes(data), WINDOW_TYPE)
             stamps = [int(v) for v in win.stamp_ns]
             n = len(stamps)
-            arrays = []
+            columns: dict[str, Any] = {"stamp_ns": stamps}
             for name in ("pose", "velocity", "acceleration"):
                 a = np.asarray(getattr(win, name), dtype=np.float64)
                 if a.shape != (3 * n,):
                     raise BatchError(f"{n} stamps but {a.size} {name} values (3 per stamp)")
-                arrays.append(a.reshape(n, 3))
+                columns[name] = a
             if (any(b <= a for a, b in zip(stamps, stamps[1:], strict=False))
                     or (stamps and stamps[0] < 0)):
                 raise BatchError("stamps not increasing (or negative)")
@@ -379,16 +365,13 @@ class SetpointWindows:
             raise BatchError(f"{self.window_topic}: a garbled window ({len(data)} bytes) is "
                              f"dropped: {type(exc).__name__}: {exc}") from exc
         self.received += 1
-        motion = np.concatenate(arrays, axis=1)   # per stamp: pose, velocity, acceleration
         out = []
-        for i, stamp in enumerate(stamps):
+        for stamp, payload in zip(stamps, column_rows("setpoint", columns), strict=True):
             if not self._fresh(stamp):
                 continue
-            sec, nanosec = divmod(stamp, _NS)
             log = max(recv_ns, self._last_log + 1)
             self._last_log = log
-            out.append(Expanded(self.topic, SETPOINT_TYPE, log,
-                                _setpoint_cdr(sec, nanosec, motion[i])))
+            out.append(Expanded(self.topic, SETPOINT_TYPE, log, payload))
         self.messages += len(out)
         return out
 
